@@ -1,0 +1,182 @@
+//! Campbell diagram with branches tracked by MAC, and critical speeds as the
+//! roots of `w_branch(Omega) - Omega`.
+
+use super::modal::{mac, modes_at, Mode, ModalResult, Whirl};
+use super::{rad_s_to_rpm, LinearSystem};
+use crate::error::AnalysisError;
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::brent::BrentRoot;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// One tracked branch: the same mode followed across speeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Branch {
+    /// 1-based number, by frequency at the lowest speed.
+    pub mode: usize,
+    /// Damped frequency at each speed (rad/s).
+    pub frequency_rad_s: Vec<f64>,
+    /// Damping ratio at each speed.
+    pub damping_ratio: Vec<f64>,
+    /// Whirl at each speed.
+    pub whirl: Vec<Whirl>,
+}
+
+/// A Campbell diagram.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Campbell {
+    /// Speeds (rad/s).
+    pub speeds_rad_s: Vec<f64>,
+    /// Tracked branches.
+    pub branches: Vec<Branch>,
+    /// Largest real part over all speeds (1/s).
+    pub max_real_part: f64,
+}
+
+/// A crossing of a branch with the 1x line.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CriticalSpeed {
+    /// Speed (rpm).
+    pub rpm: f64,
+    /// Whirl of the mode at the crossing.
+    pub whirl: Whirl,
+    /// Branch number.
+    pub mode: usize,
+    /// Damping ratio at the crossing.
+    pub damping_ratio: f64,
+}
+
+/// Settings of a Campbell run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CampbellSettings {
+    /// Number of branches tracked.
+    pub branches: usize,
+}
+
+impl Default for CampbellSettings {
+    fn default() -> Self {
+        CampbellSettings { branches: 12 }
+    }
+}
+
+/// Greedy MAC assignment: for each previous shape the best unused current mode.
+fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> Vec<usize> {
+    let mut pairs = Vec::new();
+    for (b, shape) in previous.iter().enumerate() {
+        for (k, m) in current.iter().enumerate() {
+            let closeness = 1.0 / (1.0 + ((m.frequency_rad_s - prev_freq[b]) / prev_freq[b].max(1.0)).abs());
+            pairs.push((mac(shape, &m.shape) + 1e-3 * closeness, b, k));
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut out = vec![usize::MAX; previous.len()];
+    let mut used = vec![false; current.len()];
+    for (_, b, k) in pairs {
+        if out[b] == usize::MAX && !used[k] {
+            out[b] = k;
+            used[k] = true;
+        }
+    }
+    out
+}
+
+/// Campbell diagram over `speeds_rad_s` (computed in parallel, tracked in order).
+pub fn campbell(sys: &LinearSystem, speeds_rad_s: &[f64], settings: CampbellSettings) -> Result<Campbell, AnalysisError> {
+    let results: Vec<ModalResult> = speeds_rad_s.par_iter().map(|&w| modes_at(sys, w)).collect::<Result<_, _>>()?;
+    track(speeds_rad_s, &results, settings)
+}
+
+fn track(speeds: &[f64], results: &[ModalResult], settings: CampbellSettings) -> Result<Campbell, AnalysisError> {
+    let nb = settings.branches.min(results.first().map_or(0, |r| r.modes.len()));
+    let mut branches: Vec<Branch> = (0..nb)
+        .map(|b| Branch { mode: b + 1, frequency_rad_s: Vec::new(), damping_ratio: Vec::new(), whirl: Vec::new() })
+        .collect();
+    let mut shapes: Vec<Vec<faer::c64>> = Vec::new();
+    let mut freqs: Vec<f64> = Vec::new();
+    for (s, r) in results.iter().enumerate() {
+        let picks: Vec<usize> = if s == 0 { (0..nb).collect() } else { assign(&shapes, &freqs, &r.modes) };
+        shapes.clear();
+        freqs.clear();
+        for (b, &k) in picks.iter().enumerate() {
+            let m = r.modes.get(k).ok_or(AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(speeds[s]) })?;
+            branches[b].frequency_rad_s.push(m.frequency_rad_s);
+            branches[b].damping_ratio.push(m.damping_ratio);
+            branches[b].whirl.push(m.whirl);
+            shapes.push(m.shape.clone());
+            freqs.push(m.frequency_rad_s);
+        }
+    }
+    // at zero speed forward and backward coincide: label the first point like the second
+    for b in &mut branches {
+        if b.whirl.len() > 1 && speeds[0] == 0.0 {
+            b.whirl[0] = b.whirl[1];
+        }
+    }
+    let max_real_part = results.iter().map(|r| r.max_real_part).fold(f64::NEG_INFINITY, f64::max);
+    Ok(Campbell { speeds_rad_s: speeds.to_vec(), branches, max_real_part })
+}
+
+struct Crossing<'a> {
+    sys: &'a LinearSystem,
+    reference: Vec<faer::c64>,
+    reference_freq: f64,
+}
+
+impl Crossing<'_> {
+    fn mode_at(&self, omega: f64) -> Result<Mode, AnalysisError> {
+        let r = modes_at(self.sys, omega)?;
+        let k = assign(std::slice::from_ref(&self.reference), &[self.reference_freq], &r.modes)[0];
+        r.modes.get(k).cloned().ok_or(AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(omega) })
+    }
+}
+
+impl CostFunction for Crossing<'_> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, omega: &f64) -> Result<f64, argmin::core::Error> {
+        Ok(self.mode_at(*omega)?.frequency_rad_s - omega)
+    }
+}
+
+/// Critical speeds: every sign change of `w_b - Omega` on the Campbell grid,
+/// refined by Brent's method to `tol_rpm`.
+pub fn critical_speeds(sys: &LinearSystem, c: &Campbell, tol_rpm: f64) -> Result<Vec<CriticalSpeed>, AnalysisError> {
+    let modal: Vec<ModalResult> = c.speeds_rad_s.par_iter().map(|&w| modes_at(sys, w)).collect::<Result<_, _>>()?;
+    let mut brackets = Vec::new();
+    for b in &c.branches {
+        for s in 0..c.speeds_rad_s.len() - 1 {
+            let (w0, w1) = (c.speeds_rad_s[s], c.speeds_rad_s[s + 1]);
+            let (f0, f1) = (b.frequency_rad_s[s] - w0, b.frequency_rad_s[s + 1] - w1);
+            if f0 == 0.0 || f0 * f1 < 0.0 {
+                let reference = modal[s]
+                    .modes
+                    .iter()
+                    .min_by(|x, y| (x.frequency_rad_s - b.frequency_rad_s[s]).abs().total_cmp(&(y.frequency_rad_s - b.frequency_rad_s[s]).abs()))
+                    .map(|m| m.shape.clone())
+                    .unwrap_or_default();
+                brackets.push((b.mode, w0, w1, reference, b.frequency_rad_s[s]));
+            }
+        }
+    }
+    let tol = super::rpm_to_rad_s(tol_rpm);
+    let mut out: Vec<CriticalSpeed> = brackets
+        .into_par_iter()
+        .map(|(mode, w0, w1, reference, reference_freq)| {
+            let problem = Crossing { sys, reference: reference.clone(), reference_freq };
+            let fail = |_| AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(w0) };
+            let root = if (problem.cost(&w0).map_err(fail)?).abs() == 0.0 {
+                w0
+            } else {
+                let res = Executor::new(problem, BrentRoot::new(w0, w1, tol))
+                    .configure(|s| s.param(0.5 * (w0 + w1)).max_iters(100))
+                    .run()
+                    .map_err(fail)?;
+                *res.state().get_best_param().unwrap_or(&w0)
+            };
+            let pick = Crossing { sys, reference, reference_freq }.mode_at(root)?;
+            Ok(CriticalSpeed { rpm: rad_s_to_rpm(root), whirl: pick.whirl, mode, damping_ratio: pick.damping_ratio })
+        })
+        .collect::<Result<_, AnalysisError>>()?;
+    out.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
+    Ok(out)
+}

@@ -1,0 +1,95 @@
+//! Linear and nonlinear analyses of a rotor model.
+//!
+//! Every analysis works on a [`LinearSystem`]: the assembled matrices with
+//! the dampers (if any) and their designs. Speeds are in rad/s inside.
+
+pub mod campbell;
+pub mod modal;
+pub mod unbalance;
+
+use crate::damper::{DamperDesign, DamperSite, Impedance};
+use crate::model::{BearingTreatment, Model, Point, SystemMatrices};
+
+/// A damper with the design it is evaluated at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedDamper {
+    /// Where and how it is built.
+    pub site: DamperSite,
+    /// Its design variables.
+    pub design: DamperDesign,
+}
+
+/// Assembled matrices plus the dampers: what the linear analyses need.
+#[derive(Debug, Clone)]
+pub struct LinearSystem {
+    /// The FE model.
+    pub model: Model,
+    /// Its matrices with the bearings' linear coefficients.
+    pub matrices: SystemMatrices,
+    /// Dampers fitted to supports; empty for the baseline.
+    pub dampers: Vec<FittedDamper>,
+}
+
+impl LinearSystem {
+    /// Assemble `model` and fit `dampers`.
+    pub fn new(model: Model, dampers: Vec<FittedDamper>) -> Self {
+        let matrices = model.assemble(BearingTreatment::Linear);
+        LinearSystem { model, matrices, dampers }
+    }
+
+    /// The same matrices with other dampers (no reassembly).
+    pub fn with_dampers(&self, dampers: Vec<FittedDamper>) -> Self {
+        LinearSystem { model: self.model.clone(), matrices: self.matrices.clone(), dampers }
+    }
+
+    /// Number of DOFs.
+    pub fn dofs(&self) -> usize {
+        self.model.dofs()
+    }
+
+    /// Each damper's impedance at shaft speed `omega`, with its x DOF.
+    pub fn damper_impedances(&self, omega_rad_s: f64) -> Vec<(usize, Impedance)> {
+        self.dampers
+            .iter()
+            .map(|d| (self.model.x_dof(Point::Support(d.site.support)), d.site.impedance_at_speed(&d.design, omega_rad_s)))
+            .collect()
+    }
+}
+
+/// Convert rpm to rad/s.
+pub fn rpm_to_rad_s(rpm: f64) -> f64 {
+    rpm * std::f64::consts::PI / 30.0
+}
+
+/// Convert rad/s to rpm.
+pub fn rad_s_to_rpm(rad_s: f64) -> f64 {
+    rad_s * 30.0 / std::f64::consts::PI
+}
+
+/// Forward and backward circle radii of an orbit `x = Re(X e^{iwt})`,
+/// `y = Re(Y e^{iwt})`: the major semi-axis is their sum.
+pub fn orbit_radii(x: faer::c64, y: faer::c64) -> (f64, f64) {
+    let i = faer::c64::new(0.0, 1.0);
+    ((x + i * y).norm() / 2.0, (x - i * y).norm() / 2.0)
+}
+
+/// Major semi-axis (0-peak) of the orbit.
+pub fn orbit_major(x: faer::c64, y: faer::c64) -> f64 {
+    let (f, b) = orbit_radii(x, y);
+    f + b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::c64;
+
+    // Truth: an ellipse with semi-axes 3 (along x) and 1 traced forward has
+    // forward radius 2 and backward radius 1.
+    #[test]
+    fn orbit_of_an_ellipse() {
+        let (f, b) = orbit_radii(c64::new(3.0, 0.0), c64::new(0.0, -1.0));
+        assert!((f - 2.0).abs() < 1e-12 && (b - 1.0).abs() < 1e-12);
+        assert!((orbit_major(c64::new(3.0, 0.0), c64::new(0.0, -1.0)) - 3.0).abs() < 1e-12);
+    }
+}

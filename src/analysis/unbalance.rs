@@ -1,0 +1,196 @@
+//! Synchronous unbalance response:
+//! `(K - Omega^2 M + i Omega (C + Omega G) + Z_dampers(i Omega)) X = F`.
+
+use super::{orbit_major, rad_s_to_rpm, LinearSystem};
+use crate::error::AnalysisError;
+use crate::model::Point;
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::brent::BrentOpt;
+use faer::linalg::solvers::Solve;
+use faer::{c64, Mat};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// An unbalance distribution: one phase per disk (same order as the model's disks).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct UnbalanceCase {
+    /// Name, e.g. "static" or "couple".
+    pub name: String,
+    /// Phase of each disk's mass centre (rad).
+    pub phases_rad: Vec<f64>,
+}
+
+/// The dynamic stiffness at speed `omega` (the forcing frequency is the speed).
+#[allow(non_snake_case)]
+pub fn dynamic_stiffness(sys: &LinearSystem, omega: f64) -> Mat<c64> {
+    let n = sys.dofs();
+    let m = &sys.matrices;
+    let mut H = Mat::<c64>::from_fn(n, n, |i, j| {
+        c64::new(m.K[(i, j)] - omega * omega * m.M[(i, j)], omega * (m.C[(i, j)] + omega * m.G[(i, j)]))
+    });
+    let s = c64::new(0.0, omega);
+    for (x, z) in sys.damper_impedances(omega) {
+        let zz = z.at(s);
+        H[(x, x)] += zz;
+        H[(x + 1, x + 1)] += zz;
+    }
+    H
+}
+
+/// Unbalance force amplitudes (N) for each case, one column per case.
+pub fn unbalance_forces(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64) -> Mat<c64> {
+    let n = sys.dofs();
+    let mut f = Mat::<c64>::zeros(n, cases.len());
+    for (c, case) in cases.iter().enumerate() {
+        for (d, disk) in sys.model.disks.iter().enumerate() {
+            let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
+            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
+            // Fx = Re(F e^{i w t}) = amp cos(wt + phi), Fy = amp sin(wt + phi) = Re(-i F e^{iwt})
+            f[(4 * disk.node, c)] += ph;
+            f[(4 * disk.node + 1, c)] += c64::new(0.0, -1.0) * ph;
+        }
+    }
+    f
+}
+
+/// Solve `H X = F` by LU, refusing a singular H.
+pub fn solve_checked(h: &Mat<c64>, f: &Mat<c64>, context: &str, omega: f64) -> Result<Mat<c64>, AnalysisError> {
+    let lu = h.partial_piv_lu();
+    let u = lu.U();
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for i in 0..u.nrows() {
+        let v = u[(i, i)].norm();
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    let ratio = if hi > 0.0 { lo / hi } else { 0.0 };
+    let x = lu.solve(f);
+    let finite = (0..x.nrows()).all(|i| (0..x.ncols()).all(|j| x[(i, j)].re.is_finite() && x[(i, j)].im.is_finite()));
+    if !(ratio > 1e-15) || !finite {
+        return Err(AnalysisError::Singular { context: context.into(), speed_rpm: rad_s_to_rpm(omega), pivot_ratio: ratio });
+    }
+    Ok(x)
+}
+
+/// Complex amplitudes of every DOF (m, rad), one column per case.
+pub fn response_at(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64) -> Result<Mat<c64>, AnalysisError> {
+    solve_checked(&dynamic_stiffness(sys, omega), &unbalance_forces(sys, cases, omega), "solving the unbalance response", omega)
+}
+
+/// Where the response is reported.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResponsePoint {
+    /// Name, e.g. "node2" or "LPC support".
+    pub name: String,
+    /// The point.
+    #[serde(skip)]
+    pub point: Point,
+}
+
+/// A speed sweep of the unbalance response.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// Speeds (rad/s).
+    pub speeds_rad_s: Vec<f64>,
+    /// Reported points.
+    pub points: Vec<ResponsePoint>,
+    /// `amplitudes[case][speed][point] = (X, Y)` (m).
+    pub amplitudes: Vec<Vec<Vec<(c64, c64)>>>,
+}
+
+impl Sweep {
+    /// Orbit major semi-axis (m) of `point` in `case` at speed index `s`.
+    pub fn major_m(&self, case: usize, s: usize, point: usize) -> f64 {
+        let (x, y) = self.amplitudes[case][s][point];
+        orbit_major(x, y)
+    }
+}
+
+/// Sweep the response over `speeds_rad_s` in parallel (order kept).
+pub fn sweep(sys: &LinearSystem, cases: &[UnbalanceCase], points: &[ResponsePoint], speeds_rad_s: &[f64]) -> Result<Sweep, AnalysisError> {
+    let per_speed: Vec<Vec<Vec<(c64, c64)>>> = speeds_rad_s
+        .par_iter()
+        .map(|&w| {
+            let x = response_at(sys, cases, w)?;
+            Ok((0..cases.len())
+                .map(|c| {
+                    points
+                        .iter()
+                        .map(|p| {
+                            let i = sys.model.x_dof(p.point);
+                            (x[(i, c)], x[(i + 1, c)])
+                        })
+                        .collect()
+                })
+                .collect())
+        })
+        .collect::<Result<_, AnalysisError>>()?;
+    let amplitudes = (0..cases.len()).map(|c| per_speed.iter().map(|s| s[c].clone()).collect()).collect();
+    Ok(Sweep { speeds_rad_s: speeds_rad_s.to_vec(), points: points.to_vec(), amplitudes })
+}
+
+/// A peak of the largest orbit over a set of points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Peak {
+    /// Orbit major semi-axis (m).
+    pub amplitude_m: f64,
+    /// Speed (rad/s).
+    pub speed_rad_s: f64,
+}
+
+struct NegAmplitude<'a> {
+    sys: &'a LinearSystem,
+    case: &'a UnbalanceCase,
+    points: Vec<Point>,
+}
+
+impl NegAmplitude<'_> {
+    fn amplitude(&self, w: f64) -> Result<f64, AnalysisError> {
+        let x = response_at(self.sys, std::slice::from_ref(self.case), w)?;
+        Ok(self
+            .points
+            .iter()
+            .map(|&p| {
+                let i = self.sys.model.x_dof(p);
+                orbit_major(x[(i, 0)], x[(i + 1, 0)])
+            })
+            .fold(0.0, f64::max))
+    }
+}
+
+impl CostFunction for NegAmplitude<'_> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
+        Ok(-self.amplitude(*w)?)
+    }
+}
+
+/// Largest orbit over `point_idx` of the sweep within `[lo, hi]` (rad/s),
+/// refined between grid points by Brent's method on the true response.
+pub fn peak(sys: &LinearSystem, cases: &[UnbalanceCase], sweep: &Sweep, case: usize, point_idx: &[usize], lo: f64, hi: f64) -> Result<Peak, AnalysisError> {
+    let amp = |s: usize| point_idx.iter().map(|&p| sweep.major_m(case, s, p)).fold(0.0, f64::max);
+    let inside: Vec<usize> = (0..sweep.speeds_rad_s.len()).filter(|&s| sweep.speeds_rad_s[s] >= lo && sweep.speeds_rad_s[s] <= hi).collect();
+    let Some(&best) = inside.iter().max_by(|&&a, &&b| amp(a).total_cmp(&amp(b)).then(b.cmp(&a))) else {
+        return Ok(Peak { amplitude_m: 0.0, speed_rad_s: lo });
+    };
+    let grid = Peak { amplitude_m: amp(best), speed_rad_s: sweep.speeds_rad_s[best] };
+    let a = if best > 0 { sweep.speeds_rad_s[best - 1].max(lo) } else { sweep.speeds_rad_s[best] };
+    let b = if best + 1 < sweep.speeds_rad_s.len() { sweep.speeds_rad_s[best + 1].min(hi) } else { sweep.speeds_rad_s[best] };
+    if b - a <= 0.0 {
+        return Ok(grid);
+    }
+    let problem = NegAmplitude { sys, case: &cases[case], points: point_idx.iter().map(|&p| sweep.points[p].point).collect() };
+    let tol = 1e-7;
+    let res = Executor::new(problem, BrentOpt::new(a, b).set_tolerance(tol, 1e-9 * (b - a).max(1e-9)))
+        .configure(|s| s.max_iters(60))
+        .run()
+        .map_err(|e| AnalysisError::NonFinite { context: format!("refining a response peak: {e}"), hint: "check the model".into() })?;
+    let w = *res.state().get_best_param().unwrap_or(&grid.speed_rad_s);
+    let v = -res.state().get_best_cost();
+    if v.is_finite() && v >= grid.amplitude_m {
+        Ok(Peak { amplitude_m: v, speed_rad_s: w })
+    } else {
+        Ok(grid)
+    }
+}

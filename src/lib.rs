@@ -1,0 +1,17 @@
+//! samd-opt: finite element rotordynamics and the design of semi-active
+//! magnetic dampers (SAMD) for flexible rotors.
+//!
+//! Equation of motion, one sign convention everywhere:
+//! `M q'' + (C + Omega G) q' + K q = f(t)`, with per rotor node the DOFs
+//! `[x, y, theta_x, theta_y]` (`theta_y = du/dz`, `theta_x = -dv/dz`) and per
+//! support mass `[x, y]`, after all rotor nodes. Gravity acts in -y.
+//! Units are SI inside; rpm, mm and um appear only at the edges, in names
+//! that say so.
+#![warn(missing_docs)]
+
+pub mod analysis;
+pub mod damper;
+pub mod error;
+pub mod model;
+
+pub use error::{AnalysisError, InputError};

@@ -1,0 +1,348 @@
+//! The finite element model of rotor, bearings and supports, and its assembly.
+//!
+//! DOF order: rotor node `i` owns `4 i .. 4 i + 4` as `[x, y, theta_x, theta_y]`;
+//! support mass `j` owns the two translations `4 n + 2 j .. 4 n + 2 j + 2` after
+//! all `n` rotor nodes. The equation of motion is
+//! `M q'' + (C + Omega G) q' + K q = f(t)`.
+
+pub mod bearing;
+pub mod beam;
+
+use faer::Mat;
+
+pub use bearing::BallBearing;
+pub use beam::BeamSection;
+
+/// A point that carries translations: a rotor node or a support mass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Point {
+    /// Rotor node index (0-based, in the refined mesh).
+    Rotor(usize),
+    /// Support mass index.
+    Support(usize),
+}
+
+/// One uniform shaft element between consecutive rotor nodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShaftElement {
+    /// Left node (0-based); the right node is `left + 1`.
+    pub left: usize,
+    /// Section and material.
+    pub section: BeamSection,
+}
+
+/// A rigid disk on a rotor node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disk {
+    /// Name from the problem file.
+    pub name: String,
+    /// Rotor node (0-based, refined mesh).
+    pub node: usize,
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Polar moment of inertia (kg m^2).
+    pub polar_inertia_kg_m2: f64,
+    /// Diametral moment of inertia (kg m^2).
+    pub diametral_inertia_kg_m2: f64,
+    /// Mass eccentricity (m).
+    pub eccentricity_m: f64,
+}
+
+/// A linear spring-damper on translations between a point and another point
+/// or the ground. Coefficients act on the relative displacement `a - b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Link {
+    /// What the link is (for messages and reports).
+    pub name: String,
+    /// First point.
+    pub a: Point,
+    /// Second point; `None` is the ground.
+    pub b: Option<Point>,
+    /// Stiffness `[[kxx, kxy], [kyx, kyy]]` (N/m).
+    pub stiffness_n_per_m: [[f64; 2]; 2],
+    /// Damping `[[cxx, cxy], [cyx, cyy]]` (N s/m).
+    pub damping_ns_per_m: [[f64; 2]; 2],
+    /// Rotational stiffness to ground on both rotations, rotor points only (N m/rad).
+    pub rotational_stiffness_n_m_per_rad: f64,
+}
+
+impl Link {
+    /// An isotropic spring-damper.
+    pub fn isotropic(name: &str, a: Point, b: Option<Point>, k_n_per_m: f64, c_ns_per_m: f64) -> Self {
+        Link {
+            name: name.to_string(),
+            a,
+            b,
+            stiffness_n_per_m: [[k_n_per_m, 0.0], [0.0, k_n_per_m]],
+            damping_ns_per_m: [[c_ns_per_m, 0.0], [0.0, c_ns_per_m]],
+            rotational_stiffness_n_m_per_rad: 0.0,
+        }
+    }
+}
+
+/// A rolling-element bearing between a rotor node and a support mass (or the ground).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BearingSite {
+    /// Name from the problem file.
+    pub name: String,
+    /// Rotor node carrying the inner race.
+    pub node: usize,
+    /// Support mass carrying the outer race; `None` is the ground.
+    pub support: Option<usize>,
+    /// The nonlinear contact law, if the bearing is a ball bearing.
+    pub ball: Option<BallBearing>,
+    /// Isotropic linear stiffness used by the linear analyses (N/m).
+    pub linear_stiffness_n_per_m: f64,
+    /// Linear damping (N s/m).
+    pub linear_damping_ns_per_m: f64,
+}
+
+/// A support mass (the bearing housing) with its name.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupportMass {
+    /// Name from the problem file.
+    pub name: String,
+    /// Mass (kg).
+    pub mass_kg: f64,
+}
+
+/// The whole linear-analysis model.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Model {
+    /// Axial position of every rotor node (m), ascending.
+    pub node_z_m: Vec<f64>,
+    /// Shaft elements.
+    pub elements: Vec<ShaftElement>,
+    /// Rigid disks.
+    pub disks: Vec<Disk>,
+    /// Point masses `(node, mass_kg)`.
+    pub point_masses: Vec<(usize, f64)>,
+    /// Support masses.
+    pub supports: Vec<SupportMass>,
+    /// Bearings.
+    pub bearings: Vec<BearingSite>,
+    /// Other linear links (support springs, ground springs).
+    pub links: Vec<Link>,
+}
+
+/// Assembled system matrices, dense.
+#[derive(Debug, Clone)]
+#[allow(non_snake_case)]
+pub struct SystemMatrices {
+    /// Mass (kg).
+    pub M: Mat<f64>,
+    /// Damping (N s/m).
+    pub C: Mat<f64>,
+    /// Gyroscopic per unit spin speed (kg m^2).
+    pub G: Mat<f64>,
+    /// Stiffness (N/m).
+    pub K: Mat<f64>,
+}
+
+/// Which bearing contributions an assembly includes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BearingTreatment {
+    /// Each bearing as its linear stiffness and damping.
+    Linear,
+    /// Bearings left out (the static and transient solvers add their own forces).
+    Omitted,
+}
+
+impl Model {
+    /// Number of rotor nodes.
+    pub fn rotor_nodes(&self) -> usize {
+        self.node_z_m.len()
+    }
+    /// Total number of DOFs.
+    pub fn dofs(&self) -> usize {
+        4 * self.rotor_nodes() + 2 * self.supports.len()
+    }
+    /// Index of the x DOF of a point (y is the next one).
+    pub fn x_dof(&self, p: Point) -> usize {
+        match p {
+            Point::Rotor(i) => 4 * i,
+            Point::Support(j) => 4 * self.rotor_nodes() + 2 * j,
+        }
+    }
+    /// Rotor mass without support masses (kg).
+    pub fn rotor_mass_kg(&self) -> f64 {
+        self.elements.iter().map(|e| e.section.mass_kg()).sum::<f64>()
+            + self.disks.iter().map(|d| d.mass_kg).sum::<f64>()
+            + self.point_masses.iter().map(|p| p.1).sum::<f64>()
+    }
+
+    /// Assemble M, C, G and K.
+    #[allow(non_snake_case)]
+    pub fn assemble(&self, bearings: BearingTreatment) -> SystemMatrices {
+        let n = self.dofs();
+        let mut M = Mat::<f64>::zeros(n, n);
+        let mut C = Mat::<f64>::zeros(n, n);
+        let mut G = Mat::<f64>::zeros(n, n);
+        let mut K = Mat::<f64>::zeros(n, n);
+        for e in &self.elements {
+            let base = 4 * e.left;
+            let (me, ke, ge) = (beam::mass(&e.section), beam::stiffness(&e.section), beam::gyroscopic(&e.section));
+            for i in 0..8 {
+                for j in 0..8 {
+                    M[(base + i, base + j)] += me[(i, j)];
+                    K[(base + i, base + j)] += ke[(i, j)];
+                    G[(base + i, base + j)] += ge[(i, j)];
+                }
+            }
+        }
+        for d in &self.disks {
+            let b = 4 * d.node;
+            M[(b, b)] += d.mass_kg;
+            M[(b + 1, b + 1)] += d.mass_kg;
+            M[(b + 2, b + 2)] += d.diametral_inertia_kg_m2;
+            M[(b + 3, b + 3)] += d.diametral_inertia_kg_m2;
+            G[(b + 2, b + 3)] += d.polar_inertia_kg_m2;
+            G[(b + 3, b + 2)] -= d.polar_inertia_kg_m2;
+        }
+        for &(node, m) in &self.point_masses {
+            M[(4 * node, 4 * node)] += m;
+            M[(4 * node + 1, 4 * node + 1)] += m;
+        }
+        for (j, s) in self.supports.iter().enumerate() {
+            let b = self.x_dof(Point::Support(j));
+            M[(b, b)] += s.mass_kg;
+            M[(b + 1, b + 1)] += s.mass_kg;
+        }
+        let bearing_links: Vec<Link> = match bearings {
+            BearingTreatment::Linear => self.bearings.iter().map(|b| self.bearing_link(b)).collect(),
+            BearingTreatment::Omitted => Vec::new(),
+        };
+        for l in self.links.iter().chain(bearing_links.iter()) {
+            self.add_link(&mut K, &mut C, l);
+        }
+        SystemMatrices { M, C, G, K }
+    }
+
+    /// The linear link that stands for a bearing.
+    pub fn bearing_link(&self, b: &BearingSite) -> Link {
+        Link::isotropic(
+            &b.name,
+            Point::Rotor(b.node),
+            b.support.map(Point::Support),
+            b.linear_stiffness_n_per_m,
+            b.linear_damping_ns_per_m,
+        )
+    }
+
+    #[allow(non_snake_case)]
+    fn add_link(&self, K: &mut Mat<f64>, C: &mut Mat<f64>, l: &Link) {
+        let a = self.x_dof(l.a);
+        let b = l.b.map(|p| self.x_dof(p));
+        for (mat, coef) in [(&mut *K, &l.stiffness_n_per_m), (&mut *C, &l.damping_ns_per_m)] {
+            for i in 0..2 {
+                for j in 0..2 {
+                    let v = coef[i][j];
+                    mat[(a + i, a + j)] += v;
+                    if let Some(b) = b {
+                        mat[(b + i, b + j)] += v;
+                        mat[(a + i, b + j)] -= v;
+                        mat[(b + i, a + j)] -= v;
+                    }
+                }
+            }
+        }
+        if let Point::Rotor(node) = l.a {
+            let r = 4 * node;
+            K[(r + 2, r + 2)] += l.rotational_stiffness_n_m_per_rad;
+            K[(r + 3, r + 3)] += l.rotational_stiffness_n_m_per_rad;
+        }
+    }
+
+    /// Gravity load vector for acceleration `g` in -y (N, N m).
+    pub fn gravity_load(&self, g_m_per_s2: f64) -> Vec<f64> {
+        let mut f = vec![0.0; self.dofs()];
+        for e in &self.elements {
+            let w = beam::weight_load(&e.section, 0.0, -g_m_per_s2);
+            for i in 0..8 {
+                f[4 * e.left + i] += w[i];
+            }
+        }
+        for d in &self.disks {
+            f[4 * d.node + 1] -= d.mass_kg * g_m_per_s2;
+        }
+        for &(node, m) in &self.point_masses {
+            f[4 * node + 1] -= m * g_m_per_s2;
+        }
+        for (j, s) in self.supports.iter().enumerate() {
+            f[self.x_dof(Point::Support(j)) + 1] -= s.mass_kg * g_m_per_s2;
+        }
+        f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_element_model() -> Model {
+        let s = BeamSection {
+            length_m: 0.2,
+            outer_diameter_m: 0.025,
+            inner_diameter_m: 0.015,
+            youngs_modulus_pa: 207e9,
+            shear_modulus_pa: 207e9 / 2.6,
+            density_kg_per_m3: 7840.0,
+            shear_factor: 0.65,
+        };
+        Model {
+            node_z_m: vec![0.0, 0.2, 0.4],
+            elements: vec![ShaftElement { left: 0, section: s }, ShaftElement { left: 1, section: s }],
+            disks: vec![Disk {
+                name: "d".into(),
+                node: 1,
+                mass_kg: 1.0,
+                polar_inertia_kg_m2: 0.004,
+                diametral_inertia_kg_m2: 0.002,
+                eccentricity_m: 1e-5,
+            }],
+            point_masses: vec![],
+            supports: vec![SupportMass { name: "s".into(), mass_kg: 0.2 }],
+            bearings: vec![BearingSite {
+                name: "b".into(),
+                node: 0,
+                support: Some(0),
+                ball: None,
+                linear_stiffness_n_per_m: 1e7,
+                linear_damping_ns_per_m: 0.0,
+            }],
+            links: vec![
+                Link::isotropic("s", Point::Support(0), None, 3e5, 10.0),
+                Link::isotropic("g", Point::Rotor(2), None, 3e5, 0.0),
+            ],
+        }
+    }
+
+    // Truth: assembled M and K symmetric, M positive definite, G skew; total
+    // translational mass equals the sum of the parts.
+    #[test]
+    fn assembled_matrices_have_their_structure() {
+        let m = two_element_model();
+        let s = m.assemble(BearingTreatment::Linear);
+        let n = m.dofs();
+        let mut mt = faer::Mat::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                assert!((s.M[(i, j)] - s.M[(j, i)]).abs() < 1e-14);
+                assert!((s.K[(i, j)] - s.K[(j, i)]).abs() < 1e-6);
+                assert!((s.G[(i, j)] + s.G[(j, i)]).abs() < 1e-14);
+                mt[(i, j)] = s.M[(i, j)];
+            }
+        }
+        let ev = mt.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+        assert!(ev.iter().all(|&v| v > 0.0));
+        let ones: Vec<f64> = (0..n).map(|i| if i % 4 == 0 && i < 12 || (i >= 12 && (i - 12) % 2 == 0) { 1.0 } else { 0.0 }).collect();
+        let mut total = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                total += ones[i] * s.M[(i, j)] * ones[j];
+            }
+        }
+        let expect = m.rotor_mass_kg() + 0.2;
+        assert!((total - expect).abs() < 1e-12, "{total} vs {expect}");
+    }
+}
