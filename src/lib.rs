@@ -12,6 +12,7 @@
 pub mod analysis;
 pub mod damper;
 pub mod error;
+pub mod input;
 pub mod model;
 
 pub use error::{AnalysisError, InputError};

@@ -8,6 +8,7 @@ pub mod modal;
 pub mod unbalance;
 
 use crate::damper::{DamperDesign, DamperSite, Impedance};
+use crate::error::AnalysisError;
 use crate::model::{BearingTreatment, Model, Point, SystemMatrices};
 
 /// A damper with the design it is evaluated at.
@@ -28,18 +29,28 @@ pub struct LinearSystem {
     pub matrices: SystemMatrices,
     /// Dampers fitted to supports; empty for the baseline.
     pub dampers: Vec<FittedDamper>,
+    /// The modal basis of the modal analyses.
+    pub basis: modal::ModalBasis,
 }
 
 impl LinearSystem {
-    /// Assemble `model` and fit `dampers`.
-    pub fn new(model: Model, dampers: Vec<FittedDamper>) -> Self {
-        let matrices = model.assemble(BearingTreatment::Linear);
-        LinearSystem { model, matrices, dampers }
+    /// Assemble `model`, fit `dampers`, and keep every mode in the modal basis.
+    pub fn new(model: Model, dampers: Vec<FittedDamper>) -> Result<Self, AnalysisError> {
+        Self::with_cutoff(model, dampers, None)
     }
 
-    /// The same matrices with other dampers (no reassembly).
+    /// As [`LinearSystem::new`], keeping only modes below `cutoff_rad_s`
+    /// (non-rotating, undamped) in the modal analyses; harmonic analyses
+    /// always use the full matrices.
+    pub fn with_cutoff(model: Model, dampers: Vec<FittedDamper>, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
+        let matrices = model.assemble(BearingTreatment::Linear);
+        let basis = modal::ModalBasis::new(&matrices, cutoff_rad_s)?;
+        Ok(LinearSystem { model, matrices, dampers, basis })
+    }
+
+    /// The same matrices and basis with other dampers (no reassembly).
     pub fn with_dampers(&self, dampers: Vec<FittedDamper>) -> Self {
-        LinearSystem { model: self.model.clone(), matrices: self.matrices.clone(), dampers }
+        LinearSystem { dampers, ..self.clone() }
     }
 
     /// Number of DOFs.

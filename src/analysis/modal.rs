@@ -6,7 +6,6 @@
 
 use super::{rad_s_to_rpm, LinearSystem};
 use crate::error::AnalysisError;
-use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
 use serde::Serialize;
 
@@ -102,54 +101,118 @@ pub fn whirl_of(shape: &[c64], rotor_nodes: usize) -> Whirl {
     }
 }
 
-/// The real state matrix at speed `omega` (rad/s).
+/// The undamped, non-rotating modes of `(K, M)` (bearings and supports
+/// included, dampers not): the basis in which the first-order form is built.
+///
+/// Each mode's state is scaled by its own frequency, `[w_k eta_k, eta_k']`,
+/// so the state matrix has entries of size w rather than w^2. Without that
+/// the spread between the support-mass modes and the rotor modes costs
+/// several digits of the low eigenvalues.
+#[derive(Debug, Clone)]
 #[allow(non_snake_case)]
-pub fn state_matrix(sys: &LinearSystem, omega_rad_s: f64) -> Result<Mat<f64>, AnalysisError> {
-    let n = sys.dofs();
-    let m = &sys.matrices;
+pub struct ModalBasis {
+    /// Mass-normalised shapes, one column per mode (n x m).
+    pub phi: Mat<f64>,
+    /// Squared natural frequencies (rad^2/s^2), ascending.
+    pub omega2: Vec<f64>,
+    /// Projected damping (m x m).
+    pub C: Mat<f64>,
+    /// Projected gyroscopic matrix (m x m).
+    pub G: Mat<f64>,
+}
+
+impl ModalBasis {
+    /// All modes of the system, or those below `cutoff_rad_s`.
+    #[allow(non_snake_case)]
+    pub fn new(m: &crate::model::SystemMatrices, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
+        let n = m.M.nrows();
+        let llt = m.M.llt(faer::Side::Lower).map_err(|_| AnalysisError::MassNotPositive)?;
+        let L = llt.L();
+        let mut X = m.K.clone();
+        L.solve_lower_triangular_in_place(X.as_mut());
+        let mut S = X.transpose().to_owned();
+        L.solve_lower_triangular_in_place(S.as_mut());
+        // nalgebra's symmetric QR, not faer's self_adjoint_eigen: the latter
+        // returned a wrong eigenvector pair (residual 1e8) on this very
+        // matrix at 200 DOFs (lp_rotor, refine 8), while its eigenvalues were right.
+        let S = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| 0.5 * (S[(i, j)] + S[(j, i)]));
+        let eig = nalgebra::SymmetricEigen::new(S);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let w2: Vec<f64> = order.iter().map(|&k| eig.eigenvalues[k]).collect();
+        let keep = match cutoff_rad_s {
+            Some(c) => w2.iter().filter(|&&v| v <= c * c).count().max(1),
+            None => n,
+        };
+        let mut V = Mat::<f64>::from_fn(n, keep, |i, k| eig.eigenvectors[(i, order[k])]);
+        L.transpose().solve_upper_triangular_in_place(V.as_mut());
+        let project = |A: &Mat<f64>| -> Mat<f64> {
+            let t = A * &V;
+            V.transpose() * &t
+        };
+        Ok(ModalBasis { C: project(&m.C), G: project(&m.G), omega2: w2[..keep].to_vec(), phi: V })
+    }
+
+    /// Number of modes kept.
+    pub fn len(&self) -> usize {
+        self.omega2.len()
+    }
+
+    /// Whether no mode is kept.
+    pub fn is_empty(&self) -> bool {
+        self.omega2.is_empty()
+    }
+
+    fn scale(&self, k: usize) -> f64 {
+        self.omega2[k].max(1.0).sqrt()
+    }
+}
+
+/// The real state matrix at speed `omega` (rad/s) in the scaled modal
+/// state `[w_k eta_k, eta_k', f]`.
+#[allow(non_snake_case)]
+pub fn state_matrix(sys: &LinearSystem, omega_rad_s: f64) -> Mat<f64> {
+    let b = &sys.basis;
+    let m = b.len();
     let dampers = sys.damper_impedances(omega_rad_s);
     let nf = 2 * dampers.len();
-    // right-hand sides [K' | C + Omega G | B] solved with M
-    let mut rhs = Mat::<f64>::zeros(n, 2 * n + nf);
-    for i in 0..n {
-        for j in 0..n {
-            rhs[(i, j)] = m.K[(i, j)];
-            rhs[(i, n + j)] = m.C[(i, j)] + omega_rad_s * m.G[(i, j)];
-        }
-    }
-    for (d, (x, z)) in dampers.iter().enumerate() {
-        for a in 0..2 {
-            rhs[(x + a, x + a)] += z.k_m_n_per_m;
-            rhs[(x + a, 2 * n + 2 * d + a)] = 1.0;
-        }
-    }
-    let dim = 2 * n + nf;
-    let lu = m.M.partial_piv_lu();
-    let sol = lu.solve(&rhs);
-    if !(0..n).all(|i| (0..rhs.ncols()).all(|j| sol[(i, j)].is_finite())) {
-        return Err(AnalysisError::MassNotPositive);
-    }
+    let dim = 2 * m + nf;
     let mut A = Mat::<f64>::zeros(dim, dim);
-    for i in 0..n {
-        A[(i, n + i)] = 1.0;
-        for j in 0..dim {
-            A[(n + i, j)] = -sol[(i, j)];
+    for k in 0..m {
+        let sk = b.scale(k);
+        A[(k, m + k)] = sk;
+        A[(m + k, k)] = -b.omega2[k] / sk;
+        for j in 0..m {
+            A[(m + k, m + j)] = -(b.C[(k, j)] + omega_rad_s * b.G[(k, j)]);
         }
     }
     for (d, (x, z)) in dampers.iter().enumerate() {
         for a in 0..2 {
-            let r = 2 * n + 2 * d + a;
-            A[(r, x + a)] = z.w_rl_rad_s * z.k_em_n_per_m;
+            let dof = x + a;
+            let r = 2 * m + 2 * d + a;
+            for k in 0..m {
+                let pk = b.phi[(dof, k)];
+                // spring k_m on the support: -phi_k k_m phi_j eta_j
+                for j in 0..m {
+                    A[(m + k, j)] -= pk * z.k_m_n_per_m * b.phi[(dof, j)] / b.scale(j);
+                }
+                // electromagnet force -f on the support
+                A[(m + k, r)] = -pk;
+                // f' = w (k_EM u - f), u = sum phi_j eta_j
+                A[(r, k)] = z.w_rl_rad_s * z.k_em_n_per_m * pk / b.scale(k);
+            }
             A[(r, r)] = -z.w_rl_rad_s;
         }
     }
-    Ok(A)
+    A
 }
 
 /// Modes at speed `omega` (rad/s).
 pub fn modes_at(sys: &LinearSystem, omega_rad_s: f64) -> Result<ModalResult, AnalysisError> {
     let n = sys.dofs();
-    let a = state_matrix(sys, omega_rad_s)?;
+    let b = &sys.basis;
+    let m = b.len();
+    let a = state_matrix(sys, omega_rad_s);
     let eig = a.eigen().map_err(|_| AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(omega_rad_s) })?;
     let s = eig.S();
     let u = eig.U();
@@ -170,11 +233,12 @@ pub fn modes_at(sys: &LinearSystem, omega_rad_s: f64) -> Result<ModalResult, Ana
         if lam.im < 0.0 {
             continue;
         }
-        let mut shape: Vec<c64> = (0..n).map(|i| u[(i, k)]).collect();
+        let eta: Vec<c64> = (0..m).map(|j| u[(j, k)] / b.scale(j)).collect();
+        let mut shape: Vec<c64> = (0..n).map(|i| (0..m).map(|j| eta[j] * b.phi[(i, j)]).sum()).collect();
         let norm = shape.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
         if norm > 0.0 {
             // fix the phase so the largest component is real: reproducible shapes
-            let big = *shape.iter().max_by(|a, b| a.norm().total_cmp(&b.norm())).unwrap();
+            let big = *shape.iter().max_by(|a, b| a.norm().total_cmp(&b.norm())).expect("n > 0");
             let rot = big.conj() / (big.norm() * norm);
             for v in &mut shape {
                 *v *= rot;

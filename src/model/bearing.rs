@@ -144,7 +144,42 @@ pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<Static
     };
     let norm = |r: &[f64]| vdofs.iter().map(|&i| r[i] * r[i]).sum::<f64>().sqrt();
 
+    // Start on the stiff side of the contact law, where Newton converges
+    // monotonically: a linear solve with a secant stiffness softer than the
+    // true one (about twice the deflection of one ball carrying its share).
+    let share = (model.rotor_mass_kg() * gravity_m_per_s2).max(1e-9) / balls.len().max(1) as f64;
     let mut q = vec![0.0; n];
+    {
+        let mut J = faer::Mat::<f64>::zeros(nv, nv);
+        let mut rhs = faer::Mat::<f64>::zeros(nv, 1);
+        for (a, &i) in vdofs.iter().enumerate() {
+            rhs[(a, 0)] = f[i];
+            for (b, &j) in vdofs.iter().enumerate() {
+                J[(a, b)] = K[(i, j)];
+            }
+        }
+        for (b, bb) in &balls {
+            let delta = 2.0 * (share / bb.contact_stiffness_n_per_m1_5).powf(2.0 / 3.0);
+            let k = share / delta;
+            let (ys, yo, _) = relative_y(model, &q, b.node, b.support);
+            let (a, o) = (pos[ys], yo.map(|i| pos[i]));
+            J[(a, a)] += k;
+            rhs[(a, 0)] -= k * bb.clearance_m;
+            if let Some(o) = o {
+                J[(o, o)] += k;
+                J[(a, o)] -= k;
+                J[(o, a)] -= k;
+                rhs[(o, 0)] += k * bb.clearance_m;
+            }
+        }
+        use faer::linalg::solvers::Solve;
+        let x = J.partial_piv_lu().solve(&rhs);
+        for (a, &i) in vdofs.iter().enumerate() {
+            if x[(a, 0)].is_finite() {
+                q[i] = x[(a, 0)];
+            }
+        }
+    }
     let mut r = residual(&q);
     let mut iterations = 0;
     while norm(&r) > 1e-10 * fnorm {
@@ -165,7 +200,7 @@ pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<Static
         for (b, bb) in &balls {
             let (ys, yo, d) = relative_y(model, &q, b.node, b.support);
             let (_, kt) = bb.force_and_stiffness(0.0, d, cage);
-            let k = kt[1][1].max(k_floor);
+            let k = if kt[1][1] > 0.0 { kt[1][1] } else { k_floor };
             let (a, o) = (pos[ys], yo.map(|i| pos[i]));
             J[(a, a)] += k;
             if let Some(o) = o {
@@ -195,7 +230,7 @@ pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<Static
                 trial[i] += alpha * step[(a, 0)];
             }
             let rt = residual(&trial);
-            if norm(&rt) < r0 || alpha < 1e-6 {
+            if norm(&rt) < (1.0 - 1e-4 * alpha) * r0 || alpha < 1e-6 {
                 q = trial;
                 r = rt;
                 break;

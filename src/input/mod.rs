@@ -1,0 +1,713 @@
+//! Problem files: parse, validate into SI, and build the FE model.
+//!
+//! Parsing keeps the source text so that every error names the file, the
+//! key path and the line (see [`InputError`]).
+
+pub mod schema;
+pub mod spans;
+
+use crate::analysis::unbalance::UnbalanceCase;
+use crate::analysis::{rpm_to_rad_s, FittedDamper};
+use crate::damper::{DamperDesign, DamperGeometry, DamperSite, MU0_H_PER_M};
+use crate::error::{AnalysisError, InputError};
+use crate::model::bearing::{static_equilibrium, StaticEquilibrium};
+use crate::model::{BallBearing, BeamSection, BearingSite, Disk, Link, Model, Point, ShaftElement, SupportMass};
+use schema::*;
+use serde::Serialize;
+use std::collections::HashSet;
+
+/// Largest number of points a speed grid may have.
+pub const MAX_GRID_POINTS: usize = 200_000;
+/// Largest mesh refinement factor.
+pub const MAX_REFINE: i64 = 50;
+
+/// A material (SI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    /// Name.
+    pub name: String,
+    /// Young's modulus (Pa).
+    pub youngs_modulus_pa: f64,
+    /// Shear modulus (Pa).
+    pub shear_modulus_pa: f64,
+    /// Density (kg/m^3).
+    pub density_kg_per_m3: f64,
+}
+
+/// A support mass on springs to the casing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupportSpec {
+    /// Name.
+    pub name: String,
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Stiffness to the casing per direction (N/m).
+    pub stiffness_n_per_m: f64,
+    /// Viscous damping to the casing per direction (N s/m).
+    pub damping_ns_per_m: f64,
+}
+
+/// A bearing as specified.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BearingSpec {
+    /// Name.
+    pub name: String,
+    /// Input node index (0-based).
+    pub node: usize,
+    /// Support index, or the ground.
+    pub support: Option<usize>,
+    /// Hertz law, for ball bearings.
+    pub ball: Option<BallBearing>,
+    /// Linear stiffness given in the file (N/m).
+    pub linear_stiffness_n_per_m: Option<f64>,
+    /// Linear damping (N s/m).
+    pub damping_ns_per_m: f64,
+}
+
+/// Limits a real damper must respect (SI).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DamperLimits {
+    /// Supply voltage limit (V).
+    pub v_max_volt: f64,
+    /// Current density limit (A/m^2).
+    pub current_density_max_a_per_m2: f64,
+    /// Bias flux density limit (T).
+    pub flux_density_max_t: f64,
+    /// Smallest buildable gap (m).
+    pub gap_min_m: f64,
+    /// Largest support orbit as a fraction of the gap.
+    pub gap_ratio: f64,
+    /// Required stability margin: k_m >= (1 + margin)(-k_EM).
+    pub stability_margin: f64,
+}
+
+/// A damper as specified.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DamperSpec {
+    /// Site (support, geometry, window).
+    pub site: DamperSite,
+    /// The hand design, if given.
+    pub hand: Option<DamperDesign>,
+    /// The damping ratio the hand design was made for, if given.
+    pub hand_damping_ratio: Option<f64>,
+    /// Physical limits, if given.
+    pub limits: Option<DamperLimits>,
+}
+
+/// A uniform speed grid (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedGrid {
+    /// First speed (rad/s).
+    pub from_rad_s: f64,
+    /// Last speed (rad/s).
+    pub to_rad_s: f64,
+    /// Step (rad/s).
+    pub step_rad_s: f64,
+}
+
+impl SpeedGrid {
+    /// The speeds, both ends included.
+    pub fn speeds(&self) -> Vec<f64> {
+        let n = ((self.to_rad_s - self.from_rad_s) / self.step_rad_s + 1e-9).floor() as usize;
+        let mut v: Vec<f64> = (0..=n).map(|k| self.from_rad_s + k as f64 * self.step_rad_s).collect();
+        if *v.last().unwrap_or(&f64::NAN) < self.to_rad_s - 1e-9 * self.step_rad_s {
+            v.push(self.to_rad_s);
+        }
+        v
+    }
+}
+
+/// Analysis settings (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnalysisSettings {
+    /// Gravity (m/s^2), acting in -y.
+    pub gravity_m_per_s2: f64,
+    /// Campbell grid.
+    pub campbell: SpeedGrid,
+    /// Unbalance response grid.
+    pub response: SpeedGrid,
+    /// Branches tracked in the Campbell diagram.
+    pub branches: usize,
+}
+
+/// A validated problem, SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// Problem name (names the results folder).
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// The file it came from.
+    pub file: String,
+    /// Shaft node positions as given (m).
+    pub node_z_m: Vec<f64>,
+    /// Mesh refinement: each element is split into this many.
+    pub refine: usize,
+    /// Shaft section and material (length set per element).
+    pub shaft: BeamSection,
+    /// Disks; `node` is the input node index.
+    pub disks: Vec<Disk>,
+    /// Point masses `(input node, kg)`.
+    pub point_masses: Vec<(usize, f64)>,
+    /// Supports.
+    pub supports: Vec<SupportSpec>,
+    /// Bearings.
+    pub bearings: Vec<BearingSpec>,
+    /// Unbalance cases.
+    pub cases: Vec<UnbalanceCase>,
+    /// Operating band (rad/s).
+    pub band_rad_s: (f64, f64),
+    /// Analysis settings.
+    pub analysis: AnalysisSettings,
+    /// Dampers.
+    pub dampers: Vec<DamperSpec>,
+}
+
+/// How a bearing's linear stiffness was obtained.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BearingStiffness {
+    /// Bearing name.
+    pub name: String,
+    /// "hertz_static_equilibrium" or "given".
+    pub method: String,
+    /// Vertical tangent stiffness (N/m).
+    pub vertical_n_per_m: f64,
+    /// Horizontal tangent stiffness (N/m).
+    pub horizontal_n_per_m: f64,
+    /// The isotropic value the linear analyses use (N/m).
+    pub used_n_per_m: f64,
+    /// Static load carried (N).
+    pub static_load_n: f64,
+    /// Balls in contact at equilibrium.
+    pub balls_in_contact: usize,
+}
+
+/// The FE model built from a problem.
+#[derive(Debug, Clone)]
+pub struct Built {
+    /// The model (refined mesh).
+    pub model: Model,
+    /// Refined node index of each input node.
+    pub input_nodes: Vec<usize>,
+    /// How each bearing's linear stiffness was found.
+    pub bearing_stiffness: Vec<BearingStiffness>,
+    /// The static equilibrium under gravity, if computed.
+    pub static_equilibrium: Option<StaticEquilibrium>,
+}
+
+struct Fault {
+    key: String,
+    message: String,
+}
+
+fn fault(key: impl Into<String>, message: impl Into<String>) -> Fault {
+    Fault { key: key.into(), message: message.into() }
+}
+
+type Check<T> = Result<T, Fault>;
+
+fn finite(key: &str, v: f64) -> Check<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(fault(key, format!("= {v}: must be a finite number")))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Check<f64> {
+    finite(key, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(fault(key, format!("= {v}: must be greater than 0")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Check<f64> {
+    finite(key, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(fault(key, format!("= {v}: must not be negative")))
+    }
+}
+
+fn range(key: &str, v: &[f64], min: f64) -> Check<(f64, f64)> {
+    if v.len() != 2 {
+        return Err(fault(key, format!("has {} values: give [from, to]", v.len())));
+    }
+    let (a, b) = (finite(key, v[0])?, finite(key, v[1])?);
+    if a < min {
+        return Err(fault(key, format!("= [{a}, {b}]: the lower end must be at least {min}")));
+    }
+    if b <= a {
+        return Err(fault(key, format!("= [{a}, {b}]: empty or inverted range (need from < to)")));
+    }
+    Ok((a, b))
+}
+
+fn node_index(key: &str, node: i64, nodes: usize) -> Check<usize> {
+    if node < 1 || node as usize > nodes {
+        return Err(fault(key, format!("= {node}: the shaft has nodes 1..{nodes}")));
+    }
+    Ok(node as usize - 1)
+}
+
+fn grid(key: &str, r: &[f64], step_key: &str, step_rpm: f64) -> Check<SpeedGrid> {
+    let (a, b) = range(key, r, 0.0)?;
+    let step = positive(step_key, step_rpm)?;
+    let count = (b - a) / step;
+    if count > MAX_GRID_POINTS as f64 {
+        return Err(fault(step_key, format!("= {step}: {count:.0} points over {a}..{b} rpm, more than the limit of {MAX_GRID_POINTS}")));
+    }
+    Ok(SpeedGrid { from_rad_s: rpm_to_rad_s(a), to_rad_s: rpm_to_rad_s(b), step_rad_s: rpm_to_rad_s(step) })
+}
+
+fn unique<'a>(what: &str, names: impl Iterator<Item = &'a String>) -> Check<()> {
+    let mut seen = HashSet::new();
+    for (i, n) in names.enumerate() {
+        if n.trim().is_empty() {
+            return Err(fault(format!("{what}[{i}].name"), "must not be empty"));
+        }
+        if !seen.insert(n.clone()) {
+            return Err(fault(format!("{what}[{i}].name"), format!("= \"{n}\": the name is used twice")));
+        }
+    }
+    Ok(())
+}
+
+fn material(raw: &RawMaterial, i: usize) -> Check<Material> {
+    let k = |f: &str| format!("materials[{i}].{f}");
+    let e = positive(&k("youngs_modulus_gpa"), raw.youngs_modulus_gpa)? * 1e9;
+    let rho = positive(&k("density_kg_per_m3"), raw.density_kg_per_m3)?;
+    let g = match (raw.shear_modulus_gpa, raw.poisson_ratio) {
+        (Some(g), _) => positive(&k("shear_modulus_gpa"), g)? * 1e9,
+        (None, Some(nu)) => {
+            finite(&k("poisson_ratio"), nu)?;
+            if nu <= -1.0 || nu >= 0.5 {
+                return Err(fault(k("poisson_ratio"), format!("= {nu}: must lie in (-1, 0.5)")));
+            }
+            e / (2.0 * (1.0 + nu))
+        }
+        (None, None) => return Err(fault(format!("materials[{i}]"), "give poisson_ratio or shear_modulus_gpa")),
+    };
+    Ok(Material { name: raw.name.clone(), youngs_modulus_pa: e, shear_modulus_pa: g, density_kg_per_m3: rho })
+}
+
+fn find<'a>(mats: &'a [Material], key: &str, name: &str) -> Check<&'a Material> {
+    mats.iter().find(|m| m.name == name).ok_or_else(|| {
+        let names: Vec<&str> = mats.iter().map(|m| m.name.as_str()).collect();
+        fault(key, format!("= \"{name}\": no such material; defined: {}", names.join(", ")))
+    })
+}
+
+fn disk(raw: &RawDisk, i: usize, nodes: usize, mats: &[Material], shaft_material: &str) -> Check<Disk> {
+    let k = |f: &str| format!("disks[{i}].{f}");
+    let node = node_index(&k("node"), raw.node, nodes)?;
+    let e = non_negative(&k("eccentricity_um"), raw.eccentricity_um)? * 1e-6;
+    let (mass, ip, id) = match (raw.mass_kg, raw.outer_diameter_mm) {
+        (Some(m), None) => {
+            let m = positive(&k("mass_kg"), m)?;
+            let ip = positive(&k("polar_inertia_kg_m2"), raw.polar_inertia_kg_m2.ok_or_else(|| fault(k("polar_inertia_kg_m2"), "is required with mass_kg"))?)?;
+            let id = positive(&k("diametral_inertia_kg_m2"), raw.diametral_inertia_kg_m2.ok_or_else(|| fault(k("diametral_inertia_kg_m2"), "is required with mass_kg"))?)?;
+            (m, ip, id)
+        }
+        (None, Some(od)) => {
+            let od = positive(&k("outer_diameter_mm"), od)? * 1e-3;
+            let bore = non_negative(&k("bore_mm"), raw.bore_mm.unwrap_or(0.0))? * 1e-3;
+            let t = positive(&k("thickness_mm"), raw.thickness_mm.ok_or_else(|| fault(k("thickness_mm"), "is required with outer_diameter_mm"))?)? * 1e-3;
+            if bore >= od {
+                return Err(fault(k("bore_mm"), format!("= {}: the bore must be smaller than outer_diameter_mm = {}", bore * 1e3, od * 1e3)));
+            }
+            let mat = find(mats, &k("material"), raw.material.as_deref().unwrap_or(shaft_material))?;
+            let (ro, ri) = (od / 2.0, bore / 2.0);
+            let m = mat.density_kg_per_m3 * std::f64::consts::PI * (ro * ro - ri * ri) * t;
+            (m, m * (ro * ro + ri * ri) / 2.0, m * (3.0 * (ro * ro + ri * ri) + t * t) / 12.0)
+        }
+        (Some(_), Some(_)) => return Err(fault(k("mass_kg"), "give either mass_kg with inertias, or outer_diameter_mm with bore_mm and thickness_mm, not both")),
+        (None, None) => return Err(fault(format!("disks[{i}]"), "give mass_kg with inertias, or outer_diameter_mm, bore_mm and thickness_mm")),
+    };
+    Ok(Disk { name: raw.name.clone(), node, mass_kg: mass, polar_inertia_kg_m2: ip, diametral_inertia_kg_m2: id, eccentricity_m: e })
+}
+
+fn bearing(raw: &RawBearing, i: usize, nodes: usize, supports: &[SupportSpec]) -> Check<BearingSpec> {
+    let k = |f: &str| format!("bearings[{i}].{f}");
+    let node = node_index(&k("node"), raw.node, nodes)?;
+    let support = match &raw.support {
+        None => None,
+        Some(s) => Some(supports.iter().position(|x| &x.name == s).ok_or_else(|| {
+            let names: Vec<&str> = supports.iter().map(|x| x.name.as_str()).collect();
+            fault(k("support"), format!("= \"{s}\": no such support; defined: {}", names.join(", ")))
+        })?),
+    };
+    let linear = match raw.linear_stiffness_n_per_m {
+        Some(v) => Some(positive(&k("linear_stiffness_n_per_m"), v)?),
+        None => None,
+    };
+    let ball = match raw.kind {
+        RawBearingKind::Linear => {
+            if linear.is_none() {
+                return Err(fault(k("linear_stiffness_n_per_m"), "is required for type = \"linear\""));
+            }
+            None
+        }
+        RawBearingKind::Ball => {
+            let need = |f: &str, v: Option<f64>| v.ok_or_else(|| fault(k(f), "is required for type = \"ball\""));
+            let balls = raw.balls.ok_or_else(|| fault(k("balls"), "is required for type = \"ball\""))?;
+            if !(3..=200).contains(&balls) {
+                return Err(fault(k("balls"), format!("= {balls}: a ball bearing needs 3..200 balls")));
+            }
+            let r = positive(&k("inner_race_radius_mm"), need("inner_race_radius_mm", raw.inner_race_radius_mm)?)? * 1e-3;
+            let big_r = positive(&k("outer_race_radius_mm"), need("outer_race_radius_mm", raw.outer_race_radius_mm)?)? * 1e-3;
+            if big_r <= r {
+                return Err(fault(k("outer_race_radius_mm"), format!("= {}: must exceed inner_race_radius_mm = {} (the balls need room)", big_r * 1e3, r * 1e3)));
+            }
+            let c0 = non_negative(&k("clearance_um"), need("clearance_um", raw.clearance_um)?)? * 1e-6;
+            if c0 >= (big_r - r) / 2.0 {
+                return Err(fault(k("clearance_um"), format!("= {}: larger than the ball radius; the bearing is undefined", c0 * 1e6)));
+            }
+            Some(BallBearing {
+                balls: balls as usize,
+                clearance_m: c0,
+                contact_stiffness_n_per_m1_5: positive(&k("contact_stiffness_n_per_m1_5"), need("contact_stiffness_n_per_m1_5", raw.contact_stiffness_n_per_m1_5)?)?,
+                inner_race_radius_m: r,
+                outer_race_radius_m: big_r,
+            })
+        }
+    };
+    Ok(BearingSpec { name: raw.name.clone(), node, support, ball, linear_stiffness_n_per_m: linear, damping_ns_per_m: non_negative(&k("damping_ns_per_m"), raw.damping_ns_per_m)? })
+}
+
+fn damper(raw: &RawDamper, i: usize, supports: &[SupportSpec], band: (f64, f64)) -> Check<DamperSpec> {
+    let k = |f: &str| format!("dampers[{i}].{f}");
+    let support = supports.iter().position(|x| x.name == raw.support).ok_or_else(|| {
+        let names: Vec<&str> = supports.iter().map(|x| x.name.as_str()).collect();
+        fault(k("support"), format!("= \"{}\": no such support; defined: {}", raw.support, names.join(", ")))
+    })?;
+    let window = match &raw.window_rpm {
+        Some(w) => {
+            let (a, b) = range(&k("window_rpm"), w, 0.0)?;
+            (rpm_to_rad_s(a), rpm_to_rad_s(b))
+        }
+        None => band,
+    };
+    let hand = match &raw.hand {
+        None => None,
+        Some(h) => {
+            let kh = |f: &str| format!("dampers[{i}].hand.{f}");
+            let r = positive(&kh("r_ohm"), h.r_ohm)?;
+            let n = positive(&kh("n_turns"), h.n_turns)?;
+            let v = non_negative(&kh("v_volt"), h.v_volt)?;
+            let g = positive(&kh("gap_mm"), h.gap_mm)? * 1e-3;
+            Some((r, n, v, g, h))
+        }
+    };
+    let area = match (raw.pole_area_mm2, hand.as_ref().and_then(|h| h.4.l0_mh)) {
+        (Some(a), _) => positive(&k("pole_area_mm2"), a)? * 1e-6,
+        (None, Some(l0)) => {
+            let (_, n, _, g, _) = hand.as_ref().expect("l0 comes from hand");
+            2.0 * g * positive(&format!("dampers[{i}].hand.l0_mh"), l0)? * 1e-3 / (MU0_H_PER_M * n * n)
+        }
+        (None, None) => return Err(fault(k("pole_area_mm2"), "is required (or give hand.l0_mh, from which A = 2 G L0 / (mu0 N^2))")),
+    };
+    let geometry = DamperGeometry {
+        pole_area_m2: area,
+        wire_diameter_m: positive(&k("wire_diameter_mm"), raw.wire_diameter_mm)? * 1e-3,
+        turn_length_m: positive(&k("mean_turn_length_mm"), raw.mean_turn_length_mm)? * 1e-3,
+        resistivity_ohm_m: positive(&k("resistivity_ohm_m"), raw.resistivity_ohm_m)?,
+    };
+    let mut hand_damping_ratio = None;
+    let hand = match hand {
+        None => None,
+        Some((r, n, v, g, h)) => {
+            let kh = |f: &str| format!("dampers[{i}].hand.{f}");
+            let k_m = match (h.k_m_n_per_m, h.damping_ratio) {
+                (Some(km), None) => positive(&kh("k_m_n_per_m"), km)?,
+                (None, Some(z)) => {
+                    let z = positive(&kh("damping_ratio"), z)?;
+                    hand_damping_ratio = Some(z);
+                    let s = &supports[support];
+                    let w_rl = r / (MU0_H_PER_M * n * n * area / (2.0 * g));
+                    crate::damper::paper_damping(z, s.stiffness_n_per_m, s.mass_kg) * w_rl
+                }
+                (Some(_), Some(_)) => return Err(fault(kh("k_m_n_per_m"), "give k_m_n_per_m or damping_ratio, not both")),
+                (None, None) => return Err(fault(format!("dampers[{i}].hand"), "give k_m_n_per_m or damping_ratio")),
+            };
+            Some(DamperDesign { r_ohm: r, n_turns: n, v_volt: v, gap_m: g, k_m_n_per_m: k_m })
+        }
+    };
+    let limits = match &raw.limits {
+        None => None,
+        Some(l) => {
+            let kl = |f: &str| format!("dampers[{i}].limits.{f}");
+            Some(DamperLimits {
+                v_max_volt: positive(&kl("v_max_volt"), l.v_max_volt)?,
+                current_density_max_a_per_m2: positive(&kl("current_density_max_a_per_mm2"), l.current_density_max_a_per_mm2)? * 1e6,
+                flux_density_max_t: positive(&kl("flux_density_max_t"), l.flux_density_max_t)?,
+                gap_min_m: positive(&kl("gap_min_mm"), l.gap_min_mm)? * 1e-3,
+                gap_ratio: positive(&kl("gap_ratio"), l.gap_ratio)?,
+                stability_margin: non_negative(&kl("stability_margin"), l.stability_margin)?,
+            })
+        }
+    };
+    Ok(DamperSpec { site: DamperSite { name: raw.name.clone(), support, geometry, window_rad_s: window }, hand, hand_damping_ratio, limits })
+}
+
+fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
+    if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
+        return Err(fault("name", format!("= \"{}\": must be a non-empty name without slashes (it names the results folder)", raw.name)));
+    }
+    if raw.materials.is_empty() {
+        return Err(fault("materials", "define at least one material"));
+    }
+    unique("materials", raw.materials.iter().map(|m| &m.name))?;
+    let mats: Vec<Material> = raw.materials.iter().enumerate().map(|(i, m)| material(m, i)).collect::<Check<_>>()?;
+    let s = &raw.shaft;
+    let mat = find(&mats, "shaft.material", &s.material)?;
+    let od = positive("shaft.outer_diameter_mm", s.outer_diameter_mm)? * 1e-3;
+    let id = non_negative("shaft.inner_diameter_mm", s.inner_diameter_mm)? * 1e-3;
+    if id >= od {
+        return Err(fault("shaft.inner_diameter_mm", format!("= {}: must be smaller than outer_diameter_mm = {}", s.inner_diameter_mm, s.outer_diameter_mm)));
+    }
+    let kappa = positive("shaft.shear_factor", s.shear_factor)?;
+    if s.node_z_mm.len() < 2 {
+        return Err(fault("shaft.node_z_mm", "needs at least two nodes"));
+    }
+    for (i, &z) in s.node_z_mm.iter().enumerate() {
+        finite(&format!("shaft.node_z_mm[{i}]"), z)?;
+        if i > 0 && z <= s.node_z_mm[i - 1] {
+            return Err(fault(format!("shaft.node_z_mm[{i}]"), format!("= {z}: nodes must be strictly increasing (previous is {})", s.node_z_mm[i - 1])));
+        }
+    }
+    let nodes = s.node_z_mm.len();
+    if raw.mesh.refine < 1 || raw.mesh.refine > MAX_REFINE {
+        return Err(fault("mesh.refine", format!("= {}: must be 1..{MAX_REFINE}", raw.mesh.refine)));
+    }
+    unique("disks", raw.disks.iter().map(|d| &d.name))?;
+    let disks: Vec<Disk> = raw.disks.iter().enumerate().map(|(i, d)| disk(d, i, nodes, &mats, &s.material)).collect::<Check<_>>()?;
+    let point_masses = raw
+        .point_masses
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Ok((node_index(&format!("point_masses[{i}].node"), p.node, nodes)?, positive(&format!("point_masses[{i}].mass_kg"), p.mass_kg)?)))
+        .collect::<Check<Vec<_>>>()?;
+    unique("supports", raw.supports.iter().map(|d| &d.name))?;
+    let supports: Vec<SupportSpec> = raw
+        .supports
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            let k = |f: &str| format!("supports[{i}].{f}");
+            Ok(SupportSpec {
+                name: x.name.clone(),
+                mass_kg: positive(&k("mass_kg"), x.mass_kg)?,
+                stiffness_n_per_m: positive(&k("stiffness_n_per_m"), x.stiffness_n_per_m)?,
+                damping_ns_per_m: non_negative(&k("damping_ns_per_m"), x.damping_ns_per_m)?,
+            })
+        })
+        .collect::<Check<_>>()?;
+    if raw.bearings.is_empty() {
+        return Err(fault("bearings", "define at least one bearing: the rotor is otherwise unrestrained"));
+    }
+    unique("bearings", raw.bearings.iter().map(|d| &d.name))?;
+    let bearings: Vec<BearingSpec> = raw.bearings.iter().enumerate().map(|(i, b)| bearing(b, i, nodes, &supports)).collect::<Check<_>>()?;
+    for (i, b) in bearings.iter().enumerate() {
+        if let Some(j) = bearings[..i].iter().position(|o| o.node == b.node) {
+            return Err(fault(format!("bearings[{i}].node"), format!("= {}: bearings[{j}] is on the same node; one bearing per node", b.node + 1)));
+        }
+        if let Some(sup) = b.support {
+            if let Some(j) = bearings[..i].iter().position(|o| o.support == Some(sup)) {
+                return Err(fault(format!("bearings[{i}].support"), format!("= \"{}\": bearings[{j}] sits on that support already", supports[sup].name)));
+            }
+        }
+    }
+    for (j, sup) in supports.iter().enumerate() {
+        if !bearings.iter().any(|b| b.support == Some(j)) {
+            return Err(fault(format!("supports[{j}].name"), format!("= \"{}\": no bearing sits on this support", sup.name)));
+        }
+    }
+    unique("unbalance_cases", raw.unbalance_cases.iter().map(|d| &d.name))?;
+    let cases: Vec<UnbalanceCase> = if raw.unbalance_cases.is_empty() {
+        vec![UnbalanceCase { name: "static".into(), phases_rad: vec![0.0; disks.len()] }]
+    } else {
+        raw.unbalance_cases
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let key = format!("unbalance_cases[{i}].disk_phase_deg");
+                if c.disk_phase_deg.len() != disks.len() {
+                    return Err(fault(key, format!("has {} phases for {} disks: give one per disk, in file order", c.disk_phase_deg.len(), disks.len())));
+                }
+                let phases = c.disk_phase_deg.iter().map(|&p| finite(&key, p).map(f64::to_radians)).collect::<Check<_>>()?;
+                Ok(UnbalanceCase { name: c.name.clone(), phases_rad: phases })
+            })
+            .collect::<Check<_>>()?
+    };
+    let (b0, b1) = range("operating.band_rpm", &raw.operating.band_rpm, 0.0)?;
+    let band = (rpm_to_rad_s(b0), rpm_to_rad_s(b1));
+    let a = &raw.analysis;
+    let g = non_negative("analysis.gravity_m_per_s2", a.gravity_m_per_s2)?;
+    if !(1..=100).contains(&a.branches) {
+        return Err(fault("analysis.branches", format!("= {}: must be 1..100", a.branches)));
+    }
+    let analysis = AnalysisSettings {
+        gravity_m_per_s2: g,
+        campbell: grid("analysis.campbell_rpm", &a.campbell_rpm, "analysis.campbell_step_rpm", a.campbell_step_rpm)?,
+        response: grid("analysis.response_rpm", &a.response_rpm, "analysis.response_step_rpm", a.response_step_rpm)?,
+        branches: a.branches as usize,
+    };
+    unique("dampers", raw.dampers.iter().map(|d| &d.name))?;
+    let dampers: Vec<DamperSpec> = raw.dampers.iter().enumerate().map(|(i, d)| damper(d, i, &supports, band)).collect::<Check<_>>()?;
+    for (i, d) in dampers.iter().enumerate() {
+        if let Some(j) = dampers[..i].iter().position(|o| o.site.support == d.site.support) {
+            return Err(fault(format!("dampers[{i}].support"), format!("dampers[{j}] acts on that support already")));
+        }
+    }
+    for (i, b) in bearings.iter().enumerate() {
+        if b.ball.is_some() && b.linear_stiffness_n_per_m.is_none() && g == 0.0 {
+            return Err(fault(format!("bearings[{i}]"), "with analysis.gravity_m_per_s2 = 0 a ball bearing carries no load and its linear stiffness is undefined: give linear_stiffness_n_per_m"));
+        }
+    }
+    Ok(Problem {
+        name: raw.name.clone(),
+        description: raw.description.clone(),
+        file: file.to_string(),
+        node_z_m: s.node_z_mm.iter().map(|z| z * 1e-3).collect(),
+        refine: raw.mesh.refine as usize,
+        shaft: BeamSection {
+            length_m: 0.0,
+            outer_diameter_m: od,
+            inner_diameter_m: id,
+            youngs_modulus_pa: mat.youngs_modulus_pa,
+            shear_modulus_pa: mat.shear_modulus_pa,
+            density_kg_per_m3: mat.density_kg_per_m3,
+            shear_factor: kappa,
+        },
+        disks,
+        point_masses,
+        supports,
+        bearings,
+        cases,
+        band_rad_s: band,
+        analysis,
+        dampers,
+    })
+}
+
+fn input_error(src: &str, file: &str, key: String, message: String, offset: Option<usize>) -> InputError {
+    let span = offset.map(|o| o..o).or_else(|| spans::span_of(src, &key));
+    let (line, column) = span.map_or((0, 0), |s| spans::line_col(src, s.start));
+    InputError { file: file.to_string(), line, column, key, message }
+}
+
+impl Problem {
+    /// Parse and validate problem text; `file` names it in messages.
+    pub fn from_toml(src: &str, file: &str) -> Result<Problem, InputError> {
+        let raw: RawProblem = toml::from_str(src).map_err(|e| {
+            let offset = e.span().map(|s| s.start);
+            let key = offset.map(|o| spans::path_at(src, o)).filter(|k| !k.is_empty()).unwrap_or_else(|| "(document)".into());
+            input_error(src, file, key, e.message().trim().to_string(), offset)
+        })?;
+        validate(&raw, file).map_err(|f| input_error(src, file, f.key, f.message, None))
+    }
+
+    /// Read, parse and validate a problem file.
+    pub fn from_file(path: &std::path::Path) -> Result<Problem, InputError> {
+        let file = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| InputError { file: file.clone(), line: 0, column: 0, key: "(file)".into(), message: format!("cannot read: {e}") })?;
+        Problem::from_toml(&src, &file)
+    }
+
+    /// The same problem with another mesh refinement.
+    pub fn with_refine(&self, refine: usize) -> Problem {
+        Problem { refine, ..self.clone() }
+    }
+
+    /// The hand designs of all dampers, if every damper has one.
+    pub fn hand_dampers(&self) -> Option<Vec<FittedDamper>> {
+        self.dampers.iter().map(|d| d.hand.map(|h| FittedDamper { site: d.site.clone(), design: h })).collect()
+    }
+
+    /// Build the FE model: refine the mesh, place disks, supports and
+    /// bearings, and linearise ball bearings at the static equilibrium.
+    pub fn build(&self) -> Result<Built, AnalysisError> {
+        let r = self.refine;
+        let mut z = Vec::new();
+        for w in self.node_z_m.windows(2) {
+            for k in 0..r {
+                z.push(w[0] + (w[1] - w[0]) * k as f64 / r as f64);
+            }
+        }
+        z.push(*self.node_z_m.last().expect("validated: two nodes or more"));
+        let input_nodes: Vec<usize> = (0..self.node_z_m.len()).map(|i| i * r).collect();
+        let elements = z
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| ShaftElement { left: i, section: BeamSection { length_m: w[1] - w[0], ..self.shaft } })
+            .collect();
+        let mut model = Model {
+            node_z_m: z,
+            elements,
+            disks: self.disks.iter().map(|d| Disk { node: input_nodes[d.node], ..d.clone() }).collect(),
+            point_masses: self.point_masses.iter().map(|&(n, m)| (input_nodes[n], m)).collect(),
+            supports: self.supports.iter().map(|s| SupportMass { name: s.name.clone(), mass_kg: s.mass_kg }).collect(),
+            bearings: self
+                .bearings
+                .iter()
+                .map(|b| BearingSite {
+                    name: b.name.clone(),
+                    node: input_nodes[b.node],
+                    support: b.support,
+                    ball: b.ball,
+                    linear_stiffness_n_per_m: b.linear_stiffness_n_per_m.unwrap_or(0.0),
+                    linear_damping_ns_per_m: b.damping_ns_per_m,
+                })
+                .collect(),
+            links: self
+                .supports
+                .iter()
+                .enumerate()
+                .map(|(j, s)| Link::isotropic(&s.name, Point::Support(j), None, s.stiffness_n_per_m, s.damping_ns_per_m))
+                .collect(),
+        };
+        let needs_static = self.bearings.iter().any(|b| b.ball.is_some() && b.linear_stiffness_n_per_m.is_none());
+        let static_eq = if needs_static { Some(static_equilibrium(&model, self.analysis.gravity_m_per_s2)?) } else { None };
+        let mut report = Vec::new();
+        for (i, b) in self.bearings.iter().enumerate() {
+            let entry = match (b.linear_stiffness_n_per_m, &static_eq) {
+                (Some(k), _) => BearingStiffness {
+                    name: b.name.clone(),
+                    method: "given".into(),
+                    vertical_n_per_m: k,
+                    horizontal_n_per_m: k,
+                    used_n_per_m: k,
+                    static_load_n: static_eq.as_ref().map_or(0.0, |s| s.bearing_load_n[i]),
+                    balls_in_contact: 0,
+                },
+                (None, Some(s)) => {
+                    let kv = s.vertical_stiffness_n_per_m[i];
+                    if !(kv > 0.0) {
+                        return Err(AnalysisError::StaticNotConverged {
+                            iterations: s.iterations,
+                            residual_n: 0.0,
+                            hint: format!("bearing \"{}\" carries no load at equilibrium; give linear_stiffness_n_per_m", b.name),
+                        });
+                    }
+                    model.bearings[i].linear_stiffness_n_per_m = kv;
+                    BearingStiffness {
+                        name: b.name.clone(),
+                        method: "hertz_static_equilibrium".into(),
+                        vertical_n_per_m: kv,
+                        horizontal_n_per_m: s.horizontal_stiffness_n_per_m[i],
+                        used_n_per_m: kv,
+                        static_load_n: s.bearing_load_n[i],
+                        balls_in_contact: s.balls_in_contact[i],
+                    }
+                }
+                (None, None) => unreachable!("validated: ball bearings without stiffness trigger the static solve"),
+            };
+            report.push(entry);
+        }
+        Ok(Built { model, input_nodes, bearing_stiffness: report, static_equilibrium: static_eq })
+    }
+}

@@ -1,0 +1,237 @@
+//! The problem file as written: edge units in the key names, every table
+//! closed to unknown keys. See docs/problem-format.md.
+// The keys are documented in docs/problem-format.md, next to their units.
+#![allow(missing_docs)]
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawProblem {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub materials: Vec<RawMaterial>,
+    pub shaft: RawShaft,
+    #[serde(default)]
+    pub mesh: RawMesh,
+    #[serde(default)]
+    pub disks: Vec<RawDisk>,
+    #[serde(default)]
+    pub point_masses: Vec<RawPointMass>,
+    #[serde(default)]
+    pub supports: Vec<RawSupport>,
+    pub bearings: Vec<RawBearing>,
+    #[serde(default)]
+    pub unbalance_cases: Vec<RawCase>,
+    pub operating: RawOperating,
+    #[serde(default)]
+    pub analysis: RawAnalysis,
+    #[serde(default)]
+    pub dampers: Vec<RawDamper>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMaterial {
+    pub name: String,
+    pub youngs_modulus_gpa: f64,
+    pub density_kg_per_m3: f64,
+    pub poisson_ratio: Option<f64>,
+    pub shear_modulus_gpa: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawShaft {
+    pub material: String,
+    pub outer_diameter_mm: f64,
+    #[serde(default)]
+    pub inner_diameter_mm: f64,
+    pub shear_factor: f64,
+    pub node_z_mm: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMesh {
+    #[serde(default = "default_refine")]
+    pub refine: i64,
+}
+
+fn default_refine() -> i64 {
+    2
+}
+
+impl Default for RawMesh {
+    fn default() -> Self {
+        RawMesh { refine: default_refine() }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDisk {
+    pub name: String,
+    pub node: i64,
+    pub material: Option<String>,
+    pub outer_diameter_mm: Option<f64>,
+    pub bore_mm: Option<f64>,
+    pub thickness_mm: Option<f64>,
+    pub mass_kg: Option<f64>,
+    pub polar_inertia_kg_m2: Option<f64>,
+    pub diametral_inertia_kg_m2: Option<f64>,
+    #[serde(default)]
+    pub eccentricity_um: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPointMass {
+    pub node: i64,
+    pub mass_kg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSupport {
+    pub name: String,
+    pub mass_kg: f64,
+    pub stiffness_n_per_m: f64,
+    #[serde(default)]
+    pub damping_ns_per_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum RawBearingKind {
+    Ball,
+    Linear,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBearing {
+    pub name: String,
+    pub node: i64,
+    pub support: Option<String>,
+    #[serde(rename = "type")]
+    pub kind: RawBearingKind,
+    pub balls: Option<i64>,
+    pub clearance_um: Option<f64>,
+    pub contact_stiffness_n_per_m1_5: Option<f64>,
+    pub inner_race_radius_mm: Option<f64>,
+    pub outer_race_radius_mm: Option<f64>,
+    pub linear_stiffness_n_per_m: Option<f64>,
+    #[serde(default)]
+    pub damping_ns_per_m: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCase {
+    pub name: String,
+    pub disk_phase_deg: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOperating {
+    pub band_rpm: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAnalysis {
+    #[serde(default = "gravity")]
+    pub gravity_m_per_s2: f64,
+    #[serde(default = "campbell_range")]
+    pub campbell_rpm: Vec<f64>,
+    #[serde(default = "campbell_step")]
+    pub campbell_step_rpm: f64,
+    #[serde(default = "response_range")]
+    pub response_rpm: Vec<f64>,
+    #[serde(default = "response_step")]
+    pub response_step_rpm: f64,
+    #[serde(default = "branches")]
+    pub branches: i64,
+}
+
+fn gravity() -> f64 {
+    9.81
+}
+fn campbell_range() -> Vec<f64> {
+    vec![0.0, 6000.0]
+}
+fn campbell_step() -> f64 {
+    100.0
+}
+fn response_range() -> Vec<f64> {
+    vec![500.0, 6000.0]
+}
+fn response_step() -> f64 {
+    5.0
+}
+fn branches() -> i64 {
+    12
+}
+
+impl Default for RawAnalysis {
+    fn default() -> Self {
+        RawAnalysis {
+            gravity_m_per_s2: gravity(),
+            campbell_rpm: campbell_range(),
+            campbell_step_rpm: campbell_step(),
+            response_rpm: response_range(),
+            response_step_rpm: response_step(),
+            branches: branches(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDamper {
+    pub name: String,
+    pub support: String,
+    pub wire_diameter_mm: f64,
+    pub mean_turn_length_mm: f64,
+    #[serde(default = "copper")]
+    pub resistivity_ohm_m: f64,
+    pub pole_area_mm2: Option<f64>,
+    pub window_rpm: Option<Vec<f64>>,
+    pub hand: Option<RawHand>,
+    pub limits: Option<RawLimits>,
+}
+
+fn copper() -> f64 {
+    1.72e-8
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawHand {
+    pub r_ohm: f64,
+    pub n_turns: f64,
+    pub v_volt: f64,
+    pub gap_mm: f64,
+    pub k_m_n_per_m: Option<f64>,
+    pub damping_ratio: Option<f64>,
+    pub l0_mh: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawLimits {
+    pub v_max_volt: f64,
+    pub current_density_max_a_per_mm2: f64,
+    pub flux_density_max_t: f64,
+    pub gap_min_mm: f64,
+    pub gap_ratio: f64,
+    #[serde(default = "margin")]
+    pub stability_margin: f64,
+}
+
+fn margin() -> f64 {
+    0.1
+}
