@@ -14,5 +14,7 @@ pub mod damper;
 pub mod error;
 pub mod input;
 pub mod model;
+pub mod report;
+pub mod study;
 
 pub use error::{AnalysisError, InputError};

@@ -1,0 +1,92 @@
+//! Command line: clap definitions only; the work is in the library.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// samd-opt designs semi-active magnetic dampers (SAMD) for flexible rotors:
+/// it builds the finite element model of the rotor from a TOML problem file,
+/// finds its critical speeds, computes the unbalance response and evaluates
+/// damper designs.
+///
+/// Example: samd-opt run problems/lp_rotor.toml
+#[derive(Debug, Parser)]
+#[command(name = "samd-opt", version, about, long_about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    /// Print nothing but errors.
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// How to print results on stdout.
+    #[arg(long, global = true, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+}
+
+/// Output format of what is printed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// For people.
+    Text,
+    /// For scripts.
+    Json,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate a problem file and print the model: nodes, elements, DOFs,
+    /// masses, inertias, and each bearing's linear stiffness and its origin.
+    ///
+    /// Example: samd-opt check problems/lp_rotor.toml
+    Check {
+        /// Problem file.
+        file: PathBuf,
+    },
+    /// Run the paper's analytic damper design (section 3.2) on the file's
+    /// hand designs and print every derived quantity with the exact
+    /// equivalent damping at the band edges and critical speeds.
+    ///
+    /// Example: samd-opt design problems/lp_rotor.toml
+    Design {
+        /// Problem file.
+        file: PathBuf,
+    },
+    /// Campbell diagram and critical speeds (baseline and hand design);
+    /// writes campbell*.csv.
+    ///
+    /// Example: samd-opt campbell problems/lp_rotor.toml --out /tmp/lp
+    Campbell {
+        /// Problem file.
+        file: PathBuf,
+        /// Output folder (default results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Unbalance response sweeps per case (baseline and hand design);
+    /// writes response_<case>.csv.
+    ///
+    /// Example: samd-opt response problems/lp_rotor.toml
+    Response {
+        /// Problem file.
+        file: PathBuf,
+        /// Output folder (default results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The whole job: model, Campbell diagram, critical speeds, unbalance
+    /// response of the baseline and the hand design; writes summary.json and
+    /// the CSV tables to results/<name>/ (or --out).
+    ///
+    /// Example: samd-opt run problems/lp_rotor.toml
+    Run {
+        /// Problem file.
+        file: PathBuf,
+        /// Output folder (default results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}

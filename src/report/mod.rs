@@ -1,0 +1,191 @@
+//! Results on disk: summary.json and CSV tables, each written to a
+//! temporary file in the target folder and renamed, so a killed run leaves
+//! the old file or the new one, never a torn one.
+
+pub mod text;
+
+use crate::analysis::{orbit_major, rad_s_to_rpm};
+use crate::study::{DesignResult, Study};
+use serde_json::{json, Map, Value};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+fn um(m: f64) -> f64 {
+    m * 1e6
+}
+
+fn peaks_json(d: &DesignResult, case: usize) -> Value {
+    let p = &d.peaks[case];
+    json!({
+        "peak_um": um(p.peak.amplitude_m),
+        "peak_rpm": rad_s_to_rpm(p.peak.speed_rad_s),
+        "band_peak_um": um(p.band_peak.amplitude_m),
+        "band_peak_rpm": rad_s_to_rpm(p.band_peak.speed_rad_s),
+    })
+}
+
+fn critical_json(d: &DesignResult) -> Value {
+    Value::Array(
+        d.critical_speeds
+            .iter()
+            .map(|c| json!({"rpm": c.rpm, "whirl": c.whirl.as_str(), "mode": c.mode, "damping_ratio": c.damping_ratio}))
+            .collect(),
+    )
+}
+
+/// The paper's figures beside ours.
+pub const PAPER_CRITICAL_RPM: [f64; 2] = [2684.0, 3767.0];
+
+/// The summary as JSON.
+pub fn summary(study: &Study) -> Value {
+    let p = &study.problem;
+    let b = &study.built;
+    let base = &study.designs[0];
+    let mut response = Map::new();
+    for (k, case) in p.cases.iter().enumerate() {
+        let mut per = Map::new();
+        for d in &study.designs {
+            per.insert(d.label.clone(), peaks_json(d, k));
+        }
+        response.insert(case.name.clone(), Value::Object(per));
+    }
+    let mut objective = Map::new();
+    for d in &study.designs {
+        objective.insert(d.label.clone(), json!(um(d.objective_m())));
+    }
+    let mut dampers = Map::new();
+    for d in study.designs.iter().filter(|d| !d.dampers.is_empty()) {
+        let list: Vec<Value> = study
+            .damper_reports(&d.dampers)
+            .into_iter()
+            .map(|r| {
+                let (x, q) = (r.design, r.properties);
+                json!({
+                    "name": r.name, "support": r.support, "node": r.node,
+                    "r_ohm": x.r_ohm, "n_turns": x.n_turns, "v_volt": x.v_volt, "gap_m": x.gap_m, "k_m_n_per_m": x.k_m_n_per_m,
+                    "l0_h": q.l0_h, "w_rl_rad_s": q.w_rl_rad_s, "w_z_rad_s": q.w_z_rad_s, "k_em_n_per_m": q.k_em_n_per_m,
+                    "k_eq_n_per_m": q.k_eq_n_per_m, "power_w": q.power_w, "power_support_w": 2.0 * q.power_w,
+                    "current_a": q.current_a, "current_density_a_per_mm2": q.current_density_a_per_m2 * 1e-6,
+                    "flux_density_t": q.flux_density_t, "coil_resistance_ohm": q.coil_resistance_ohm,
+                    "c_nominal_ns_per_m": q.c_nominal_ns_per_m, "c_eq_ns_per_m": r.c_eq_ns_per_m,
+                })
+            })
+            .collect();
+        dampers.insert(d.label.clone(), Value::Array(list));
+    }
+    let forward: Vec<f64> = base.critical_speeds.iter().filter(|c| c.whirl.as_str() == "forward").map(|c| c.rpm).collect();
+    let paper: Vec<Value> = PAPER_CRITICAL_RPM
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| {
+            let ours = forward.get(i).copied();
+            json!({"paper_rpm": r, "samd_opt_rpm": ours, "difference_percent": ours.map(|o| 100.0 * (o - r) / r)})
+        })
+        .collect();
+    let mut critical = Map::new();
+    for d in &study.designs {
+        critical.insert(d.label.clone(), critical_json(d));
+    }
+    json!({
+        "problem": p.name,
+        "file": p.file,
+        "assumptions": {
+            "baseline_damping": "the paper gives no support damping; each support has the viscous damping of the problem file (lp_rotor: 10 N s/m per direction), no shaft damping",
+            "bearing_linearisation": "ball bearings enter the linear analyses as isotropic springs equal to the vertical Hertz tangent stiffness at the static equilibrium under gravity, ball 1 at the bottom",
+        },
+        "model": {
+            "dofs": b.model.dofs(),
+            "elements": b.model.elements.len(),
+            "mesh_refine": p.refine,
+            "total_mass_kg": b.model.rotor_mass_kg(),
+            "bearing_linear_stiffness_n_per_m": b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect::<Vec<_>>(),
+            "bearings": b.bearing_stiffness,
+            "modal_cutoff_hz": crate::study::MODAL_CUTOFF_HZ,
+        },
+        "natural_frequencies_hz": study.natural_frequencies_rad_s.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect::<Vec<_>>(),
+        "critical_speeds": critical_json(base),
+        "critical_speeds_by_design": critical,
+        "paper_comparison": {"forward_critical_speeds": paper},
+        "response": response,
+        "objective_um": objective,
+        "dampers": dampers,
+    })
+}
+
+/// campbell.csv of one design: speed and, per branch, frequency, damping ratio, whirl.
+pub fn campbell_csv(d: &DesignResult) -> String {
+    let c = &d.campbell;
+    let mut s = String::from("speed_rpm");
+    for b in &c.branches {
+        let _ = write!(s, ",mode{0}_hz,mode{0}_damping_ratio,mode{0}_whirl", b.mode);
+    }
+    s.push('\n');
+    for (k, &w) in c.speeds_rad_s.iter().enumerate() {
+        let _ = write!(s, "{:.3}", rad_s_to_rpm(w));
+        for b in &c.branches {
+            let _ = write!(s, ",{:.6},{:.6e},{}", b.frequency_rad_s[k] / (2.0 * std::f64::consts::PI), b.damping_ratio[k], b.whirl[k].as_str());
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// response_<case>.csv: per speed, per design, per point the major semi-axis (um) and x phase (deg).
+pub fn response_csv(study: &Study, case: usize) -> String {
+    let mut s = String::from("speed_rpm");
+    for d in &study.designs {
+        for p in &study.points {
+            let _ = write!(s, ",{0}_{1}_major_um,{0}_{1}_phase_deg", d.label, p.name);
+        }
+    }
+    s.push('\n');
+    let speeds = &study.designs[0].sweep.speeds_rad_s;
+    for (k, &w) in speeds.iter().enumerate() {
+        let _ = write!(s, "{:.3}", rad_s_to_rpm(w));
+        for d in &study.designs {
+            for (i, _) in study.points.iter().enumerate() {
+                let (x, y) = d.sweep.amplitudes[case][k][i];
+                let _ = write!(s, ",{:.6e},{:.3}", um(orbit_major(x, y)), x.arg().to_degrees());
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Write summary.json and the CSV tables into `dir`; returns the files written.
+pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let mut put = |name: String, bytes: Vec<u8>| -> std::io::Result<()> {
+        let path = dir.join(name);
+        write_atomic(&path, &bytes)?;
+        files.push(path);
+        Ok(())
+    };
+    for d in &study.designs {
+        let name = if d.label == "baseline" { "campbell.csv".to_string() } else { format!("campbell_{}.csv", d.label) };
+        put(name, campbell_csv(d).into_bytes())?;
+    }
+    for (k, case) in study.problem.cases.iter().enumerate() {
+        put(format!("response_{}.csv", case.name), response_csv(study, k).into_bytes())?;
+    }
+    let mut json = serde_json::to_string_pretty(&summary(study)).expect("summary is plain data");
+    json.push('\n');
+    put("summary.json".into(), json.into_bytes())?;
+    Ok(files)
+}

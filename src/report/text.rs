@@ -1,0 +1,142 @@
+//! Plain-text renderings for the terminal.
+
+use crate::analysis::rad_s_to_rpm;
+use crate::damper::{Impedance, PaperProcedure};
+use crate::input::{Built, Problem};
+use crate::study::Study;
+use std::fmt::Write as _;
+
+/// What `samd-opt check` prints: the model as built.
+pub fn model_text(problem: &Problem, built: &Built) -> String {
+    let m = &built.model;
+    let mut s = String::new();
+    let _ = writeln!(s, "{}: {}", problem.name, problem.description);
+    let _ = writeln!(
+        s,
+        "mesh: {} input nodes, refine {} -> {} nodes, {} Timoshenko elements, {} DOFs ({} rotor + {} support)",
+        problem.node_z_m.len(),
+        problem.refine,
+        m.rotor_nodes(),
+        m.elements.len(),
+        m.dofs(),
+        4 * m.rotor_nodes(),
+        2 * m.supports.len()
+    );
+    let sec = &problem.shaft;
+    let _ = writeln!(
+        s,
+        "shaft: OD {:.2} mm, ID {:.2} mm, E {:.1} GPa, G {:.2} GPa, rho {:.0} kg/m^3, kappa {:.3}, mass {:.4} kg",
+        sec.outer_diameter_m * 1e3,
+        sec.inner_diameter_m * 1e3,
+        sec.youngs_modulus_pa * 1e-9,
+        sec.shear_modulus_pa * 1e-9,
+        sec.density_kg_per_m3,
+        sec.shear_factor,
+        m.elements.iter().map(|e| e.section.mass_kg()).sum::<f64>()
+    );
+    let _ = writeln!(s, "nodes (paper numbering):");
+    for (i, z) in problem.node_z_m.iter().enumerate() {
+        let mut what = Vec::new();
+        for d in problem.disks.iter().filter(|d| d.node == i) {
+            what.push(format!("disk {}", d.name));
+        }
+        for b in problem.bearings.iter().filter(|b| b.node == i) {
+            what.push(format!("bearing {}", b.name));
+        }
+        let _ = writeln!(s, "  {:>3}  z = {:7.2} mm  {}", i + 1, z * 1e3, what.join(", "));
+    }
+    for d in &problem.disks {
+        let _ = writeln!(
+            s,
+            "disk {}: node {}, m {:.4} kg, Ip {:.4e} kg m^2, Id {:.4e} kg m^2, e {:.1} um",
+            d.name,
+            d.node + 1,
+            d.mass_kg,
+            d.polar_inertia_kg_m2,
+            d.diametral_inertia_kg_m2,
+            d.eccentricity_m * 1e6
+        );
+    }
+    for sp in &problem.supports {
+        let _ = writeln!(s, "support {}: m {:.3} kg, k_s {:.4e} N/m, c_s {:.2} N s/m per direction", sp.name, sp.mass_kg, sp.stiffness_n_per_m, sp.damping_ns_per_m);
+    }
+    for b in &built.bearing_stiffness {
+        let _ = writeln!(
+            s,
+            "bearing {}: linear stiffness {:.4e} N/m ({}); vertical {:.4e}, horizontal {:.4e} N/m, static load {:.3} N on {} ball(s)",
+            b.name, b.used_n_per_m, b.method, b.vertical_n_per_m, b.horizontal_n_per_m, b.static_load_n, b.balls_in_contact
+        );
+    }
+    let _ = writeln!(s, "rotor mass {:.4} kg (without support masses)", m.rotor_mass_kg());
+    s
+}
+
+/// What `samd-opt design` prints: the paper's procedure, per damper.
+pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
+    let mut s = String::new();
+    for d in &problem.dampers {
+        let Some(h) = d.hand else {
+            let _ = writeln!(s, "damper {}: no hand design in the file", d.site.name);
+            continue;
+        };
+        let sup = &problem.supports[d.site.support];
+        let p = h.properties(&d.site.geometry);
+        let _ = writeln!(s, "damper {} on support {} (m = {} kg, k_s = {:.0} N/m)", d.site.name, sup.name, sup.mass_kg, sup.stiffness_n_per_m);
+        let _ = writeln!(s, "  R = {} ohm, N = {}, G = {} mm, V = {} V", h.r_ohm, h.n_turns, h.gap_m * 1e3, h.v_volt);
+        let _ = writeln!(s, "  L0 = {:.4} mH   w_RL = R/L0 = {:.2} rad/s ({:.0} rpm)", p.l0_h * 1e3, p.w_rl_rad_s, rad_s_to_rpm(p.w_rl_rad_s));
+        if let Some(z) = d.hand_damping_ratio {
+            let proc = PaperProcedure {
+                damping_ratio: z,
+                support_mass_kg: sup.mass_kg,
+                support_stiffness_n_per_m: sup.stiffness_n_per_m,
+                pole_rad_s: p.w_rl_rad_s,
+                zero_rad_s: p.w_z_rad_s,
+                gap_m: h.gap_m,
+                voltage_v: h.v_volt,
+            }
+            .solve();
+            let _ = writeln!(s, "  zeta = {z}: c = zeta sqrt(k_s/m) = {:.4} (the paper's rule; 2 zeta sqrt(k_s m) = {:.4} N s/m)", proc.c_paper_ns_per_m, proc.c_critical_ns_per_m);
+            let _ = writeln!(s, "  k_m = c w_RL = {:.2} N/m", proc.k_m_n_per_m);
+            let _ = writeln!(s, "  P = V^2/R = 0.5 G^2 w_RL k_m (1 - w_z/w_RL) = {:.5} W per axis; R = V^2/P = {:.4} ohm; N^2 A = {:.4e} m^2", proc.power_w, proc.r_ohm, proc.n2a_m2);
+        }
+        let _ = writeln!(s, "  k_EM = {:.2} N/m, k_eq = {:.2} N/m, w_z = {:.2} rad/s ({:.0} rpm)", p.k_em_n_per_m, p.k_eq_n_per_m, p.w_z_rad_s, rad_s_to_rpm(p.w_z_rad_s));
+        let _ = writeln!(
+            s,
+            "  I = {:.4} A, J = {:.3} A/mm^2, B = {:.4} T, coil wire {:.3} ohm, nominal c = k_m/w_RL = {:.4} N s/m",
+            p.current_a,
+            p.current_density_a_per_m2 * 1e-6,
+            p.flux_density_t,
+            p.coil_resistance_ohm,
+            p.c_nominal_ns_per_m
+        );
+        let z = Impedance::of(&h, &d.site.geometry);
+        for &rpm in c_eq_rpm {
+            let _ = writeln!(s, "  exact c_eq at {rpm:8.2} rpm = {:.4} N s/m", z.c_eq_ns_per_m(crate::analysis::rpm_to_rad_s(rpm)));
+        }
+    }
+    s
+}
+
+/// The closing summary of `samd-opt run`.
+pub fn study_text(study: &Study, out: &std::path::Path) -> String {
+    let mut s = String::new();
+    for d in &study.designs {
+        let crit: Vec<String> = d.critical_speeds.iter().map(|c| format!("{:.1} ({})", c.rpm, c.whirl.as_str())).collect();
+        let _ = writeln!(s, "{}: critical speeds rpm {}", d.label, crit.join(", "));
+        for (k, case) in study.problem.cases.iter().enumerate() {
+            let p = &d.peaks[k];
+            let _ = writeln!(
+                s,
+                "  {}: peak {:.2} um at {:.1} rpm; band peak {:.2} um at {:.1} rpm",
+                case.name,
+                p.peak.amplitude_m * 1e6,
+                rad_s_to_rpm(p.peak.speed_rad_s),
+                p.band_peak.amplitude_m * 1e6,
+                rad_s_to_rpm(p.band_peak.speed_rad_s)
+            );
+        }
+        let _ = writeln!(s, "  objective (max band peak over cases): {:.3} um", d.objective_m() * 1e6);
+    }
+    let _ = writeln!(s, "results in {}", out.display());
+    s
+}

@@ -1,0 +1,191 @@
+//! The whole linear study of a problem: model, modes, Campbell diagram,
+//! critical speeds and unbalance response, for the baseline and for each
+//! damper design. The results are plain data for the report.
+
+use crate::analysis::campbell::{campbell, critical_speeds, Campbell, CampbellSettings, CriticalSpeed};
+use crate::analysis::modal::modes_at;
+use crate::analysis::unbalance::{peak, sweep, Peak, ResponsePoint, Sweep};
+use crate::analysis::{rad_s_to_rpm, rpm_to_rad_s, FittedDamper, LinearSystem};
+use crate::damper::{DamperDesign, DamperProperties, Impedance};
+use crate::error::AnalysisError;
+use crate::input::{Built, Problem};
+use crate::model::Point;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Modes above this (non-rotating, undamped) are left out of the modal
+/// analyses; the harmonic response always uses the full model.
+pub const MODAL_CUTOFF_HZ: f64 = 3000.0;
+
+/// Peak response of one design in one unbalance case (SI).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResponsePeaks {
+    /// Largest disk orbit over the whole sweep.
+    pub peak: Peak,
+    /// Largest disk orbit inside the operating band.
+    pub band_peak: Peak,
+}
+
+/// Everything computed for one damper configuration.
+#[derive(Debug, Clone)]
+pub struct DesignResult {
+    /// "baseline", "hand", ...
+    pub label: String,
+    /// Dampers fitted (empty for the baseline).
+    pub dampers: Vec<FittedDamper>,
+    /// Campbell diagram.
+    pub campbell: Campbell,
+    /// Critical speeds.
+    pub critical_speeds: Vec<CriticalSpeed>,
+    /// Unbalance sweep, all cases.
+    pub sweep: Sweep,
+    /// Peaks per case, in problem case order.
+    pub peaks: Vec<ResponsePeaks>,
+}
+
+impl DesignResult {
+    /// The objective: the largest band peak over the cases (m).
+    pub fn objective_m(&self) -> f64 {
+        self.peaks.iter().map(|p| p.band_peak.amplitude_m).fold(0.0, f64::max)
+    }
+}
+
+/// One damper's derived quantities with c_eq at named speeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DamperReport {
+    /// Damper name.
+    pub name: String,
+    /// Support name.
+    pub support: String,
+    /// Paper node number of the bearing on that support.
+    pub node: usize,
+    /// The design.
+    pub design: DamperDesign,
+    /// Derived quantities.
+    pub properties: DamperProperties,
+    /// Exact c_eq (N s/m) at speeds (rpm).
+    pub c_eq_ns_per_m: BTreeMap<String, f64>,
+}
+
+/// The study of a problem.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The problem.
+    pub problem: Problem,
+    /// The built model.
+    pub built: Built,
+    /// Natural frequencies at rest (rad/s), ascending.
+    pub natural_frequencies_rad_s: Vec<f64>,
+    /// Baseline first, then the hand design if the problem has one.
+    pub designs: Vec<DesignResult>,
+    /// Where the response is reported.
+    pub points: Vec<ResponsePoint>,
+    /// Indices into `points` of the disk nodes.
+    pub disk_points: Vec<usize>,
+}
+
+/// Response points: every input node, then every support mass.
+pub fn response_points(problem: &Problem, built: &Built) -> (Vec<ResponsePoint>, Vec<usize>) {
+    let mut pts: Vec<ResponsePoint> = built
+        .input_nodes
+        .iter()
+        .enumerate()
+        .map(|(i, &n)| ResponsePoint { name: format!("node{}", i + 1), point: Point::Rotor(n) })
+        .collect();
+    for (j, s) in problem.supports.iter().enumerate() {
+        pts.push(ResponsePoint { name: format!("support_{}", s.name), point: Point::Support(j) });
+    }
+    let disks = problem.disks.iter().map(|d| d.node).collect();
+    (pts, disks)
+}
+
+/// Analyse one damper configuration.
+pub fn analyse_design(problem: &Problem, base: &LinearSystem, label: &str, dampers: Vec<FittedDamper>, points: &[ResponsePoint], disk_points: &[usize]) -> Result<DesignResult, AnalysisError> {
+    for d in &dampers {
+        let p = d.design.properties(&d.site.geometry);
+        if !(p.k_eq_n_per_m > 0.0) {
+            return Err(AnalysisError::Unstable {
+                detail: format!(
+                    "{} design of damper \"{}\": k_eq = k_m + k_EM = {:.1} + ({:.1}) = {:.1} N/m <= 0; raise k_m above {:.1} N/m or lower V",
+                    label, d.site.name, d.design.k_m_n_per_m, p.k_em_n_per_m, p.k_eq_n_per_m, -p.k_em_n_per_m
+                ),
+            });
+        }
+    }
+    let sys = base.with_dampers(dampers.clone());
+    let speeds = problem.analysis.campbell.speeds();
+    let c = campbell(&sys, &speeds, CampbellSettings { branches: problem.analysis.branches })?;
+    if c.max_real_part > 0.0 {
+        return Err(AnalysisError::Unstable {
+            detail: format!("{label} design: an eigenvalue has real part {:.3e} 1/s > 0 within the Campbell range; add damping or move the damper zero", c.max_real_part),
+        });
+    }
+    let crit = critical_speeds(&sys, &c, 0.01)?;
+    let resp_speeds = problem.analysis.response.speeds();
+    let sw = sweep(&sys, &problem.cases, points, &resp_speeds)?;
+    let (lo, hi) = (resp_speeds[0], *resp_speeds.last().expect("grid has points"));
+    let peaks = (0..problem.cases.len())
+        .map(|k| {
+            Ok(ResponsePeaks {
+                peak: peak(&sys, &problem.cases, &sw, k, disk_points, lo, hi)?,
+                band_peak: peak(&sys, &problem.cases, &sw, k, disk_points, problem.band_rad_s.0, problem.band_rad_s.1)?,
+            })
+        })
+        .collect::<Result<_, AnalysisError>>()?;
+    Ok(DesignResult { label: label.into(), dampers, campbell: c, critical_speeds: crit, sweep: sw, peaks })
+}
+
+impl Study {
+    /// Run the linear study.
+    pub fn run(problem: &Problem) -> Result<Study, AnalysisError> {
+        let built = problem.build()?;
+        let base = LinearSystem::with_cutoff(built.model.clone(), vec![], Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ))?;
+        let rest = modes_at(&base, 0.0)?;
+        let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
+        let (points, disk_points) = response_points(problem, &built);
+        let mut designs = vec![analyse_design(problem, &base, "baseline", vec![], &points, &disk_points)?];
+        if let Some(hand) = problem.hand_dampers() {
+            if !hand.is_empty() {
+                designs.push(analyse_design(problem, &base, "hand", hand, &points, &disk_points)?);
+            }
+        }
+        Ok(Study { problem: problem.clone(), built, natural_frequencies_rad_s: natural, designs, points, disk_points })
+    }
+
+    /// Speeds (rpm, labelled) at which c_eq is reported: band edges and the
+    /// baseline's forward critical speeds.
+    pub fn c_eq_speeds_rpm(&self) -> Vec<f64> {
+        let mut v = vec![rad_s_to_rpm(self.problem.band_rad_s.0), rad_s_to_rpm(self.problem.band_rad_s.1)];
+        v.extend(self.designs[0].critical_speeds.iter().map(|c| c.rpm));
+        v
+    }
+
+    /// Damper reports for a configuration.
+    pub fn damper_reports(&self, dampers: &[FittedDamper]) -> Vec<DamperReport> {
+        dampers
+            .iter()
+            .map(|d| {
+                let node = self
+                    .problem
+                    .bearings
+                    .iter()
+                    .find(|b| b.support == Some(d.site.support))
+                    .map_or(0, |b| b.node + 1);
+                let z = Impedance::of(&d.design, &d.site.geometry);
+                let c_eq = self
+                    .c_eq_speeds_rpm()
+                    .into_iter()
+                    .map(|rpm| (format!("{rpm:.2}"), z.c_eq_ns_per_m(rpm_to_rad_s(rpm))))
+                    .collect();
+                DamperReport {
+                    name: d.site.name.clone(),
+                    support: self.problem.supports[d.site.support].name.clone(),
+                    node,
+                    design: d.design,
+                    properties: d.design.properties(&d.site.geometry),
+                    c_eq_ns_per_m: c_eq,
+                }
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,73 @@
+//! Small models built through the library API for the physics tests.
+#![allow(dead_code)]
+
+use samd_opt::model::{BeamSection, Disk, Link, Model, Point, ShaftElement};
+
+pub const E: f64 = 207e9;
+pub const RHO: f64 = 7840.0;
+
+pub fn section(od: f64, id: f64, rho: f64, kappa: f64) -> BeamSection {
+    BeamSection {
+        length_m: 0.0,
+        outer_diameter_m: od,
+        inner_diameter_m: id,
+        youngs_modulus_pa: E,
+        shear_modulus_pa: E / 2.6,
+        density_kg_per_m3: rho,
+        shear_factor: kappa,
+    }
+}
+
+/// A uniform shaft of `n` elements over `length`.
+pub fn shaft(length: f64, n: usize, s: BeamSection) -> Model {
+    let z: Vec<f64> = (0..=n).map(|i| length * i as f64 / n as f64).collect();
+    Model {
+        elements: (0..n).map(|i| ShaftElement { left: i, section: BeamSection { length_m: z[i + 1] - z[i], ..s } }).collect(),
+        node_z_m: z,
+        ..Default::default()
+    }
+}
+
+/// Ground spring on the translations of a rotor node (and its rotations if `k_rot` > 0).
+pub fn ground(node: usize, k: f64, c: f64, k_rot: f64) -> Link {
+    let mut l = Link::isotropic("ground", Point::Rotor(node), None, k, c);
+    l.rotational_stiffness_n_m_per_rad = k_rot;
+    l
+}
+
+pub fn disk(node: usize, m: f64, ip: f64, id: f64, e: f64) -> Disk {
+    Disk { name: format!("disk{node}"), node, mass_kg: m, polar_inertia_kg_m2: ip, diametral_inertia_kg_m2: id, eccentricity_m: e }
+}
+
+pub fn lp_rotor() -> samd_opt::input::Problem {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+    samd_opt::input::Problem::from_file(&path).expect("lp_rotor.toml is valid")
+}
+
+/// Lowest root of f on (a, b) by scanning and bisection: an independent solver.
+pub fn lowest_root(f: impl Fn(f64) -> f64, a: f64, b: f64, steps: usize) -> f64 {
+    let h = (b - a) / steps as f64;
+    let mut x0 = a;
+    let mut f0 = f(x0);
+    for k in 1..=steps {
+        let x1 = a + h * k as f64;
+        let f1 = f(x1);
+        if f0 * f1 <= 0.0 {
+            let (mut lo, mut hi, mut flo) = (x0, x1, f0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                let fm = f(mid);
+                if fm * flo <= 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                    flo = fm;
+                }
+            }
+            return 0.5 * (lo + hi);
+        }
+        x0 = x1;
+        f0 = f1;
+    }
+    panic!("no root in ({a}, {b})");
+}
