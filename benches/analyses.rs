@@ -1,1 +1,40 @@
-fn main(){}
+//! Benchmarks on problems/lp_rotor.toml: the unbalance sweep and the
+//! Campbell diagram, one thread (the figures in benches/README.md).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use samd_opt::analysis::campbell::{campbell, CampbellSettings};
+use samd_opt::analysis::unbalance::{response_at, sweep};
+use samd_opt::analysis::{rpm_to_rad_s, LinearSystem};
+use samd_opt::input::Problem;
+use samd_opt::study::{response_points, MODAL_CUTOFF_HZ};
+use std::hint::black_box;
+
+fn setup() -> (Problem, samd_opt::input::Built, LinearSystem) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+    let p = Problem::from_file(&path).unwrap();
+    let b = p.build().unwrap();
+    let sys = LinearSystem::with_cutoff(b.model.clone(), vec![], Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ)).unwrap();
+    (p, b, sys)
+}
+
+fn benches(c: &mut Criterion) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let (p, b, sys) = setup();
+    let (points, _) = response_points(&p, &b);
+    let speeds: Vec<f64> = (0..=1100).map(|k| rpm_to_rad_s(500.0 + 5.0 * k as f64)).collect();
+    let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
+    let mut g = c.benchmark_group("lp_rotor");
+    g.sample_size(20);
+    // baseline of the same run: one full FE harmonic solve, both cases
+    g.bench_function("one_harmonic_solve", |bch| bch.iter(|| response_at(&sys, &p.cases, black_box(300.0)).unwrap()));
+    g.bench_function("unbalance_sweep_1101_speeds_2_cases", |bch| {
+        bch.iter(|| pool.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
+    });
+    g.bench_function("campbell_61_speeds", |bch| {
+        bch.iter(|| pool.install(|| campbell(&sys, black_box(&campbell_speeds), CampbellSettings::default()).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(group, benches);
+criterion_main!(group);

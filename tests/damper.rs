@@ -150,3 +150,55 @@ fn window_switches_the_voltage() {
     assert!(on.k_em_n_per_m < 0.0);
     assert_eq!(off.at(c64::new(0.0, 300.0)), c64::new(d.design.k_m_n_per_m, 0.0));
 }
+
+// Truth: the forward-whirl half system of an isotropic rotor gives the same
+// response as the full complex system (the full solve is the reference).
+#[test]
+fn isotropic_half_system_equals_full_solve() {
+    let (p, h) = hand();
+    let b = p.build().unwrap();
+    let mut sys = LinearSystem::new(b.model, h).unwrap();
+    assert!(matches!(sys.harmonic, samd_opt::analysis::unbalance::HarmonicSolver::Isotropic { .. }));
+    for rpm in [800.0, 2700.0, 3560.0, 5000.0] {
+        let w = rpm * std::f64::consts::PI / 30.0;
+        let fast = response_at(&sys, &p.cases, w).unwrap();
+        sys.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+        let full = response_at(&sys, &p.cases, w).unwrap();
+        sys.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::for_system(&sys.model, &sys.matrices);
+        let scale = (0..full.nrows()).map(|i| full[(i, 0)].norm()).fold(0.0, f64::max);
+        // both are LU solves of systems with condition numbers near 1e8 close
+        // to resonance: they agree to eps * cond, not to eps
+        for c in 0..2 {
+            for i in 0..full.nrows() {
+                assert!((fast[(i, c)] - full[(i, c)]).norm() < 1e-8 * scale, "{rpm} rpm dof {i}: {} vs {}", fast[(i, c)], full[(i, c)]);
+            }
+        }
+    }
+}
+
+// Truth: a support mass alone on its spring, dashpot and damper has the
+// receptance 1 / (k - m w^2 + i c w + Z(i w)); the rotor node it hangs from
+// is clamped so the support is a single DOF per axis.
+#[test]
+fn single_dof_support_with_damper() {
+    use samd_opt::analysis::unbalance::{dynamic_stiffness, solve_checked};
+    use samd_opt::model::{BearingSite, Link, SupportMass};
+    let (_, h) = hand();
+    let mut m = common::shaft(0.1, 1, common::section(0.02, 0.0, common::RHO, 0.886));
+    m.supports = vec![SupportMass { name: "s".into(), mass_kg: 0.287 }];
+    // the "bearing" is the support spring: from a clamped rotor node to the support mass
+    m.bearings = vec![BearingSite { name: "b".into(), node: 0, support: Some(0), ball: None, linear_stiffness_n_per_m: 3e5, linear_damping_ns_per_m: 0.0 }];
+    m.links = vec![common::ground(0, 1e14, 0.0, 1e14), common::ground(1, 1e14, 0.0, 1e14), Link::isotropic("c", Point::Support(0), None, 0.0, 10.0)];
+    let damper = FittedDamper { site: samd_opt::damper::DamperSite { support: 0, ..h[0].site.clone() }, design: h[0].design };
+    let sys = LinearSystem::new(m, vec![damper.clone()]).unwrap();
+    let x = sys.model.x_dof(Point::Support(0));
+    for rpm in [2600.0, 3000.0, 3900.0] {
+        let w = rpm * std::f64::consts::PI / 30.0;
+        let mut f = faer::Mat::<c64>::zeros(sys.dofs(), 1);
+        f[(x, 0)] = c64::new(1.0, 0.0);
+        let r = solve_checked(&dynamic_stiffness(&sys, w), &f, "test", w).unwrap()[(x, 0)];
+        let z = Impedance::of(&damper.design, &damper.site.geometry).at(c64::new(0.0, w));
+        let exact = c64::new(1.0, 0.0) / (c64::new(3e5 - 0.287 * w * w, 10.0 * w) + z);
+        assert!((r - exact).norm() < 1e-6 * exact.norm(), "{rpm}: {r} vs {exact}");
+    }
+}

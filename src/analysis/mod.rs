@@ -31,6 +31,8 @@ pub struct LinearSystem {
     pub dampers: Vec<FittedDamper>,
     /// The modal basis of the modal analyses.
     pub basis: modal::ModalBasis,
+    /// How harmonic responses are solved.
+    pub harmonic: unbalance::HarmonicSolver,
 }
 
 impl LinearSystem {
@@ -45,7 +47,8 @@ impl LinearSystem {
     pub fn with_cutoff(model: Model, dampers: Vec<FittedDamper>, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
         let matrices = model.assemble(BearingTreatment::Linear);
         let basis = modal::ModalBasis::new(&matrices, cutoff_rad_s)?;
-        Ok(LinearSystem { model, matrices, dampers, basis })
+        let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
+        Ok(LinearSystem { model, matrices, dampers, basis, harmonic })
     }
 
     /// The same matrices and basis with other dampers (no reassembly).

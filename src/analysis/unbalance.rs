@@ -72,9 +72,95 @@ pub fn solve_checked(h: &Mat<c64>, f: &Mat<c64>, context: &str, omega: f64) -> R
     Ok(x)
 }
 
+/// How the harmonic response is solved.
+///
+/// For an isotropic system (same stiffness, damping and mass in both planes,
+/// cross terms only skew, as the gyroscopic ones) the synchronous unbalance
+/// response is a pure forward whirl: `Y = -i X` on translations and
+/// `theta_x = i theta_y` on rotations. The x-z plane equations then carry
+/// everything, in half the unknowns:
+/// `H_r[a, b] = H[a, b] + t_b H[a, b']`, with `b'` the y-z partner of `b` and
+/// `t_b` its factor. Anything else is solved in full.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HarmonicSolver {
+    /// The full complex system.
+    General,
+    /// The forward-whirl half system.
+    Isotropic {
+        /// x-z plane DOFs (x and theta_y), in order.
+        u_dofs: Vec<usize>,
+        /// Their y-z partners (y and theta_x).
+        partners: Vec<usize>,
+        /// Partner amplitude over own amplitude: -i for translations, +i for rotations.
+        factors: Vec<c64>,
+    },
+}
+
+impl HarmonicSolver {
+    /// Choose the solver for `sys`, checking isotropy numerically.
+    pub fn for_system(model: &crate::model::Model, m: &crate::model::SystemMatrices) -> Self {
+        let n = model.dofs();
+        let mut u_dofs = Vec::new();
+        let mut partners = Vec::new();
+        let mut factors = Vec::new();
+        for i in 0..model.rotor_nodes() {
+            u_dofs.extend([4 * i, 4 * i + 3]);
+            partners.extend([4 * i + 1, 4 * i + 2]);
+            factors.extend([c64::new(0.0, -1.0), c64::new(0.0, 1.0)]);
+        }
+        for j in 0..model.supports.len() {
+            let x = model.x_dof(Point::Support(j));
+            u_dofs.push(x);
+            partners.push(x + 1);
+            factors.push(c64::new(0.0, -1.0));
+        }
+        // the y-z equations must hold for the forward solution:
+        // A[a', b] + A[a', b'] t_b = t_a (A[a, b] + A[a, b'] t_b) for A in M, C, G, K
+        for a_mat in [&m.M, &m.C, &m.G, &m.K] {
+            let scale = (0..n).map(|i| a_mat[(i, i)].abs()).fold(0.0, f64::max).max(
+                (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| a_mat[(i, j)].abs()).fold(0.0, f64::max),
+            );
+            for (ia, &a) in u_dofs.iter().enumerate() {
+                for (ib, &b) in u_dofs.iter().enumerate() {
+                    let (ap, bp, ta, tb) = (partners[ia], partners[ib], factors[ia], factors[ib]);
+                    let lhs = c64::new(a_mat[(ap, b)], 0.0) + tb * a_mat[(ap, bp)];
+                    let rhs = ta * (c64::new(a_mat[(a, b)], 0.0) + tb * a_mat[(a, bp)]);
+                    if (lhs - rhs).norm() > 1e-12 * scale {
+                        return HarmonicSolver::General;
+                    }
+                }
+            }
+        }
+        HarmonicSolver::Isotropic { u_dofs, partners, factors }
+    }
+}
+
 /// Complex amplitudes of every DOF (m, rad), one column per case.
+#[allow(non_snake_case)]
 pub fn response_at(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64) -> Result<Mat<c64>, AnalysisError> {
-    solve_checked(&dynamic_stiffness(sys, omega), &unbalance_forces(sys, cases, omega), "solving the unbalance response", omega)
+    let f = unbalance_forces(sys, cases, omega);
+    let HarmonicSolver::Isotropic { u_dofs, partners, factors } = &sys.harmonic else {
+        return solve_checked(&dynamic_stiffness(sys, omega), &f, "solving the unbalance response", omega);
+    };
+    let m = &sys.matrices;
+    let nr = u_dofs.len();
+    let entry = |i: usize, j: usize| c64::new(m.K[(i, j)] - omega * omega * m.M[(i, j)], omega * (m.C[(i, j)] + omega * m.G[(i, j)]));
+    let mut H = Mat::<c64>::from_fn(nr, nr, |a, b| entry(u_dofs[a], u_dofs[b]) + factors[b] * entry(u_dofs[a], partners[b]));
+    let s = c64::new(0.0, omega);
+    for (x, z) in sys.damper_impedances(omega) {
+        let a = u_dofs.iter().position(|&d| d == x).expect("support x DOFs are in the x-z plane");
+        H[(a, a)] += z.at(s);
+    }
+    let fr = Mat::<c64>::from_fn(nr, cases.len(), |a, c| f[(u_dofs[a], c)]);
+    let xr = solve_checked(&H, &fr, "solving the unbalance response", omega)?;
+    let mut x = Mat::<c64>::zeros(sys.dofs(), cases.len());
+    for c in 0..cases.len() {
+        for a in 0..nr {
+            x[(u_dofs[a], c)] = xr[(a, c)];
+            x[(partners[a], c)] = factors[a] * xr[(a, c)];
+        }
+    }
+    Ok(x)
 }
 
 /// Where the response is reported.
