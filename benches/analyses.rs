@@ -25,7 +25,11 @@ fn benches(c: &mut Criterion) {
     let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     let mut g = c.benchmark_group("lp_rotor");
     g.sample_size(20);
-    // baseline of the same run: one full FE harmonic solve, both cases
+    // baseline of the same run: one harmonic solve of the full complex
+    // system (dense LU), against the forward-whirl banded half system
+    let mut general = sys.clone();
+    general.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+    g.bench_function("one_harmonic_solve_full_dense", |bch| bch.iter(|| response_at(&general, &p.cases, black_box(300.0)).unwrap()));
     g.bench_function("one_harmonic_solve", |bch| bch.iter(|| response_at(&sys, &p.cases, black_box(300.0)).unwrap()));
     g.bench_function("unbalance_sweep_1101_speeds_2_cases", |bch| {
         bch.iter(|| pool.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))

@@ -4,7 +4,7 @@ use thiserror::Error;
 
 /// A problem file that cannot be read or does not describe a valid rotor.
 #[derive(Debug, Error, Clone, PartialEq)]
-#[error("{file}:{line}:{column}: {key}: {message}")]
+#[error("{file}:{line}:{column}: {key}{}{message}", if message.starts_with("= ") { " " } else { ": " })]
 pub struct InputError {
     /// The file as the user named it.
     pub file: String,

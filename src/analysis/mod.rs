@@ -3,6 +3,7 @@
 //! Every analysis works on a [`LinearSystem`]: the assembled matrices with
 //! the dampers (if any) and their designs. Speeds are in rad/s inside.
 
+pub mod banded;
 pub mod campbell;
 pub mod modal;
 pub mod unbalance;

@@ -86,14 +86,24 @@ pub enum HarmonicSolver {
     /// The full complex system.
     General,
     /// The forward-whirl half system.
-    Isotropic {
-        /// x-z plane DOFs (x and theta_y), in order.
-        u_dofs: Vec<usize>,
-        /// Their y-z partners (y and theta_x).
-        partners: Vec<usize>,
-        /// Partner amplitude over own amplitude: -i for translations, +i for rotations.
-        factors: Vec<c64>,
-    },
+    Isotropic(Box<HalfSystem>),
+}
+
+/// The forward-whirl half system, ordered for a narrow band:
+/// `H_r(w) = P0 + w P1 + w^2 P2` with `P0 = K_r`, `P1 = i C_r`,
+/// `P2 = i G_r - M_r` (synchronous: the spin equals the frequency).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HalfSystem {
+    /// x-z plane DOFs (x and theta_y), in solve order.
+    pub u_dofs: Vec<usize>,
+    /// Their y-z partners (y and theta_x).
+    pub partners: Vec<usize>,
+    /// Partner amplitude over own amplitude: -i for translations, +i for rotations.
+    pub factors: Vec<c64>,
+    /// Row-major n_r x n_r coefficient matrices.
+    pub p: [Vec<c64>; 3],
+    /// Lower and upper bandwidth.
+    pub bands: (usize, usize),
 }
 
 impl HarmonicSolver {
@@ -103,16 +113,27 @@ impl HarmonicSolver {
         let mut u_dofs = Vec::new();
         let mut partners = Vec::new();
         let mut factors = Vec::new();
+        // each support right after the rotor node of its bearing keeps the band narrow
         for i in 0..model.rotor_nodes() {
             u_dofs.extend([4 * i, 4 * i + 3]);
             partners.extend([4 * i + 1, 4 * i + 2]);
             factors.extend([c64::new(0.0, -1.0), c64::new(0.0, 1.0)]);
+            for b in model.bearings.iter().filter(|b| b.node == i) {
+                if let Some(j) = b.support {
+                    let x = model.x_dof(Point::Support(j));
+                    u_dofs.push(x);
+                    partners.push(x + 1);
+                    factors.push(c64::new(0.0, -1.0));
+                }
+            }
         }
         for j in 0..model.supports.len() {
             let x = model.x_dof(Point::Support(j));
-            u_dofs.push(x);
-            partners.push(x + 1);
-            factors.push(c64::new(0.0, -1.0));
+            if !u_dofs.contains(&x) {
+                u_dofs.push(x);
+                partners.push(x + 1);
+                factors.push(c64::new(0.0, -1.0));
+            }
         }
         // the y-z equations must hold for the forward solution:
         // A[a', b] + A[a', b'] t_b = t_a (A[a, b] + A[a, b'] t_b) for A in M, C, G, K
@@ -131,33 +152,50 @@ impl HarmonicSolver {
                 }
             }
         }
-        HarmonicSolver::Isotropic { u_dofs, partners, factors }
+        let nr = u_dofs.len();
+        let red = |a_mat: &Mat<f64>| -> Vec<c64> {
+            let mut out = vec![c64::new(0.0, 0.0); nr * nr];
+            for a in 0..nr {
+                for b in 0..nr {
+                    out[a * nr + b] = c64::new(a_mat[(u_dofs[a], u_dofs[b])], 0.0) + factors[b] * a_mat[(u_dofs[a], partners[b])];
+                }
+            }
+            out
+        };
+        let (k, c, g, mm) = (red(&m.K), red(&m.C), red(&m.G), red(&m.M));
+        let i = c64::new(0.0, 1.0);
+        let p = [k, c.iter().map(|v| i * v).collect(), g.iter().zip(&mm).map(|(g, m)| i * g - m).collect()];
+        let zero = c64::new(0.0, 0.0);
+        let bands = super::banded::bandwidths(nr, |a, b| p.iter().any(|pk| pk[a * nr + b] != zero));
+        HarmonicSolver::Isotropic(Box::new(HalfSystem { u_dofs, partners, factors, p, bands }))
     }
 }
 
 /// Complex amplitudes of every DOF (m, rad), one column per case.
-#[allow(non_snake_case)]
 pub fn response_at(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64) -> Result<Mat<c64>, AnalysisError> {
     let f = unbalance_forces(sys, cases, omega);
-    let HarmonicSolver::Isotropic { u_dofs, partners, factors } = &sys.harmonic else {
+    let HarmonicSolver::Isotropic(h) = &sys.harmonic else {
         return solve_checked(&dynamic_stiffness(sys, omega), &f, "solving the unbalance response", omega);
     };
-    let m = &sys.matrices;
-    let nr = u_dofs.len();
-    let entry = |i: usize, j: usize| c64::new(m.K[(i, j)] - omega * omega * m.M[(i, j)], omega * (m.C[(i, j)] + omega * m.G[(i, j)]));
-    let mut H = Mat::<c64>::from_fn(nr, nr, |a, b| entry(u_dofs[a], u_dofs[b]) + factors[b] * entry(u_dofs[a], partners[b]));
+    let nr = h.u_dofs.len();
+    let nc = cases.len();
+    let w2 = omega * omega;
+    let mut a: Vec<c64> = (0..nr * nr).map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2).collect();
     let s = c64::new(0.0, omega);
     for (x, z) in sys.damper_impedances(omega) {
-        let a = u_dofs.iter().position(|&d| d == x).expect("support x DOFs are in the x-z plane");
-        H[(a, a)] += z.at(s);
+        let d = h.u_dofs.iter().position(|&u| u == x).expect("support x DOFs are in the x-z plane");
+        a[d * nr + d] += z.at(s);
     }
-    let fr = Mat::<c64>::from_fn(nr, cases.len(), |a, c| f[(u_dofs[a], c)]);
-    let xr = solve_checked(&H, &fr, "solving the unbalance response", omega)?;
-    let mut x = Mat::<c64>::zeros(sys.dofs(), cases.len());
-    for c in 0..cases.len() {
-        for a in 0..nr {
-            x[(u_dofs[a], c)] = xr[(a, c)];
-            x[(partners[a], c)] = factors[a] * xr[(a, c)];
+    let mut b: Vec<c64> = (0..nr * nc).map(|k| f[(h.u_dofs[k / nc], k % nc)]).collect();
+    let ratio = super::banded::solve_in_place(&mut a, nr, h.bands.0, h.bands.1, &mut b, nc);
+    if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+        return Err(AnalysisError::Singular { context: "solving the unbalance response".into(), speed_rpm: rad_s_to_rpm(omega), pivot_ratio: ratio });
+    }
+    let mut x = Mat::<c64>::zeros(sys.dofs(), nc);
+    for c in 0..nc {
+        for k in 0..nr {
+            x[(h.u_dofs[k], c)] = b[k * nc + c];
+            x[(h.partners[k], c)] = h.factors[k] * b[k * nc + c];
         }
     }
     Ok(x)

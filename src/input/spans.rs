@@ -66,40 +66,36 @@ pub fn span_of(src: &str, path: &str) -> Option<std::ops::Range<usize>> {
     span
 }
 
-/// Dotted key path of the innermost key whose value contains `offset`.
+/// Dotted key path of the innermost key whose key or value contains `offset`.
 pub fn path_at(src: &str, offset: usize) -> String {
     let Ok(tree) = DeTable::parse(src) else { return String::new() };
-    let mut path = String::new();
-    let mut current: &DeTable = tree.get_ref();
-    'outer: loop {
-        for (k, v) in current.iter() {
-            let inside = v.span().contains(&offset) || k.span().contains(&offset);
-            if !inside {
-                continue;
-            }
-            if !path.is_empty() {
-                path.push('.');
-            }
-            path.push_str(k.get_ref());
-            let mut v = v;
-            loop {
-                match v.get_ref() {
-                    DeValue::Table(t) => {
-                        current = t;
-                        continue 'outer;
-                    }
-                    DeValue::Array(a) => match a.iter().position(|e| e.span().contains(&offset)) {
-                        Some(i) => {
-                            path.push_str(&format!("[{i}]"));
-                            v = &a[i];
-                        }
-                        None => break 'outer,
-                    },
-                    _ => break 'outer,
+    let mut best = (0usize, String::new());
+    search_table(tree.get_ref(), offset, "", 0, &mut best);
+    best.1
+}
+
+fn search_table(t: &DeTable, offset: usize, prefix: &str, depth: usize, best: &mut (usize, String)) {
+    for (k, v) in t.iter() {
+        let path = if prefix.is_empty() { k.get_ref().to_string() } else { format!("{prefix}.{}", k.get_ref()) };
+        if (k.span().contains(&offset) || v.span().contains(&offset)) && depth + 1 > best.0 {
+            *best = (depth + 1, path.clone());
+        }
+        search_value(v, offset, &path, depth + 1, best);
+    }
+}
+
+fn search_value(v: &Spanned<DeValue>, offset: usize, path: &str, depth: usize, best: &mut (usize, String)) {
+    match v.get_ref() {
+        DeValue::Table(t) => search_table(t, offset, path, depth, best),
+        DeValue::Array(a) => {
+            for (i, e) in a.iter().enumerate() {
+                let p = format!("{path}[{i}]");
+                if e.span().contains(&offset) && depth + 1 > best.0 {
+                    *best = (depth + 1, p.clone());
                 }
+                search_value(e, offset, &p, depth + 1, best);
             }
         }
-        break;
+        _ => {}
     }
-    path
 }

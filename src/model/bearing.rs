@@ -256,7 +256,8 @@ pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<Static
                     .count();
                 out.bearing_load_n.push(fc[1]);
                 out.vertical_stiffness_n_per_m.push(kt[1][1]);
-                out.horizontal_stiffness_n_per_m.push(kt[0][0]);
+                // cos^2 of the bottom ball is round-off, not stiffness
+                out.horizontal_stiffness_n_per_m.push(if kt[0][0] < 1e-12 * kt[1][1] { 0.0 } else { kt[0][0] });
                 out.balls_in_contact.push(contacts);
             }
             None => {

@@ -63,8 +63,15 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
     for b in &built.bearing_stiffness {
         let _ = writeln!(
             s,
-            "bearing {}: linear stiffness {:.4e} N/m ({}); vertical {:.4e}, horizontal {:.4e} N/m, static load {:.3} N on {} ball(s)",
-            b.name, b.used_n_per_m, b.method, b.vertical_n_per_m, b.horizontal_n_per_m, b.static_load_n, b.balls_in_contact
+            "bearing {}: linear stiffness {:.4e} N/m ({}); vertical {:.4e}, horizontal {:.4e} N/m, static load {:.3} N on {} ball(s){}",
+            b.name,
+            b.used_n_per_m,
+            b.method,
+            b.vertical_n_per_m,
+            b.horizontal_n_per_m,
+            b.static_load_n,
+            b.balls_in_contact,
+            if b.balls_in_contact == 1 { " (one ball at the bottom: no horizontal stiffness at this cage position; the linear analyses use the vertical value in both directions)" } else { "" }
         );
     }
     let _ = writeln!(s, "rotor mass {:.4} kg (without support masses)", m.rotor_mass_kg());
