@@ -13,15 +13,25 @@ fn setup() -> (Problem, samd_opt::input::Built, LinearSystem) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
     let p = Problem::from_file(&path).unwrap();
     let b = p.build().unwrap();
-    let sys = LinearSystem::with_cutoff(b.model.clone(), vec![], Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ)).unwrap();
+    let sys = LinearSystem::with_cutoff(
+        b.model.clone(),
+        vec![],
+        Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
+    )
+    .unwrap();
     (p, b, sys)
 }
 
 fn benches(c: &mut Criterion) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let (p, b, sys) = setup();
     let (points, _) = response_points(&p, &b);
-    let speeds: Vec<f64> = (0..=1100).map(|k| rpm_to_rad_s(500.0 + 5.0 * k as f64)).collect();
+    let speeds: Vec<f64> = (0..=1100)
+        .map(|k| rpm_to_rad_s(500.0 + 5.0 * k as f64))
+        .collect();
     let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     let mut g = c.benchmark_group("lp_rotor");
     g.sample_size(20);
@@ -29,13 +39,26 @@ fn benches(c: &mut Criterion) {
     // system (dense LU), against the forward-whirl banded half system
     let mut general = sys.clone();
     general.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
-    g.bench_function("one_harmonic_solve_full_dense", |bch| bch.iter(|| response_at(&general, &p.cases, black_box(300.0)).unwrap()));
-    g.bench_function("one_harmonic_solve", |bch| bch.iter(|| response_at(&sys, &p.cases, black_box(300.0)).unwrap()));
+    g.bench_function("one_harmonic_solve_full_dense", |bch| {
+        bch.iter(|| response_at(&general, &p.cases, black_box(300.0)).unwrap())
+    });
+    g.bench_function("one_harmonic_solve", |bch| {
+        bch.iter(|| response_at(&sys, &p.cases, black_box(300.0)).unwrap())
+    });
     g.bench_function("unbalance_sweep_1101_speeds_2_cases", |bch| {
         bch.iter(|| pool.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
     });
     g.bench_function("campbell_61_speeds", |bch| {
-        bch.iter(|| pool.install(|| campbell(&sys, black_box(&campbell_speeds), CampbellSettings::default()).unwrap()))
+        bch.iter(|| {
+            pool.install(|| {
+                campbell(
+                    &sys,
+                    black_box(&campbell_speeds),
+                    CampbellSettings::default(),
+                )
+                .unwrap()
+            })
+        })
     });
     g.finish();
 }

@@ -77,9 +77,33 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Optimise the dampers at the problem's power budget: minimise the
+    /// largest disk orbit over the band and the unbalance cases, subject to
+    /// the pole/zero rules, the budget, stability and the physical limits.
+    ///
+    /// Example: samd-opt optimize problems/lp_rotor.toml
+    Optimize {
+        /// Problem file.
+        file: PathBuf,
+        /// Output folder (default results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The Pareto fronts of peak response against total power, with and
+    /// without the paper's pole/zero rules; writes pareto.csv and pareto.json.
+    ///
+    /// Example: samd-opt pareto problems/lp_rotor.toml
+    Pareto {
+        /// Problem file.
+        file: PathBuf,
+        /// Output folder (default results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// The whole job: model, Campbell diagram, critical speeds, unbalance
-    /// response of the baseline and the hand design; writes summary.json and
-    /// the CSV tables to results/<name>/ (or --out).
+    /// response of the baseline, the hand design and the optimised design,
+    /// the Pareto fronts; writes summary.json and the tables to
+    /// results/<name>/ (or --out).
     ///
     /// Example: samd-opt run problems/lp_rotor.toml
     Run {

@@ -14,6 +14,7 @@ pub mod damper;
 pub mod error;
 pub mod input;
 pub mod model;
+pub mod optimise;
 pub mod report;
 pub mod study;
 

@@ -8,13 +8,14 @@ use anyhow::Context;
 use clap::Parser;
 use cli::{Cli, Command, Format};
 use samd_opt::input::Problem;
-use samd_opt::study::Study;
+use samd_opt::study::{Study, StudySettings};
 use samd_opt::{report, AnalysisError, InputError};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 fn out_dir(out: &Option<PathBuf>, problem: &Problem) -> PathBuf {
-    out.clone().unwrap_or_else(|| Path::new("results").join(&problem.name))
+    out.clone()
+        .unwrap_or_else(|| Path::new("results").join(&problem.name))
 }
 
 fn load(file: &Path) -> anyhow::Result<Problem> {
@@ -41,29 +42,68 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         }
         Command::Design { file } => {
             let p = load(file)?;
-            let study = Study::run(&p)?;
+            let study = Study::run(&p, StudySettings::linear())?;
             let text = report::text::design_text(&p, &study.c_eq_speeds_rpm());
             let json = report::summary(&study)["dampers"].clone();
             emit(cli, &text, &json);
         }
-        Command::Campbell { file, out } | Command::Response { file, out } | Command::Run { file, out } => {
+        Command::Campbell { file, out }
+        | Command::Response { file, out }
+        | Command::Optimize { file, out }
+        | Command::Pareto { file, out }
+        | Command::Run { file, out } => {
             let p = load(file)?;
-            let study = Study::run(&p)?;
+            let settings = match cli.command {
+                Command::Campbell { .. } | Command::Response { .. } => StudySettings::linear(),
+                Command::Optimize { .. } => StudySettings {
+                    optimise: true,
+                    pareto: false,
+                },
+                _ => StudySettings::all(),
+            };
+            let study = Study::run(&p, settings)?;
             let dir = out_dir(out, &p);
-            let files = report::write_study(&study, &dir).with_context(|| format!("writing results to {}", dir.display()))?;
+            let files = report::write_study(&study, &dir)
+                .with_context(|| format!("writing results to {}", dir.display()))?;
             let mut text = report::text::study_text(&study, &dir);
             if !matches!(cli.command, Command::Run { .. }) {
                 text.push_str(&format!("{} files written\n", files.len()));
             }
             emit(cli, &text, &report::summary(&study));
+            if let Some(o) = &study.optimisation {
+                if !o.optimum.feasible
+                    || o.optimum.termination != samd_opt::optimise::slp::Termination::Converged
+                {
+                    return Err(NotAcceptable(format!(
+                        "the optimiser stopped with {:?} (feasible: {}); results are written, but no acceptable optimum: relax the budget, the bounds or the limits",
+                        o.optimum.termination, o.optimum.feasible
+                    ))
+                    .into());
+                }
+            }
         }
     }
     Ok(())
 }
 
+/// The job ran, but its result is not acceptable (exit code 1).
+#[derive(Debug)]
+struct NotAcceptable(String);
+
+impl std::fmt::Display for NotAcceptable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for NotAcceptable {}
+
 fn exit_code(e: &anyhow::Error) -> u8 {
     if e.downcast_ref::<InputError>().is_some() {
         return 2;
+    }
+    if e.downcast_ref::<NotAcceptable>().is_some() {
+        return 1;
     }
     match e.downcast_ref::<AnalysisError>() {
         Some(AnalysisError::Unstable { .. }) => 1,
@@ -73,7 +113,10 @@ fn exit_code(e: &anyhow::Error) -> u8 {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let pool = match rayon::ThreadPoolBuilder::new().num_threads(cli.threads.unwrap_or(0)).build() {
+    let pool = match rayon::ThreadPoolBuilder::new()
+        .num_threads(cli.threads.unwrap_or(0))
+        .build()
+    {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: cannot start worker threads: {e}");

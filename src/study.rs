@@ -2,7 +2,9 @@
 //! critical speeds and unbalance response, for the baseline and for each
 //! damper design. The results are plain data for the report.
 
-use crate::analysis::campbell::{campbell, critical_speeds, Campbell, CampbellSettings, CriticalSpeed};
+use crate::analysis::campbell::{
+    campbell, critical_speeds, Campbell, CampbellSettings, CriticalSpeed,
+};
 use crate::analysis::modal::modes_at;
 use crate::analysis::unbalance::{peak, sweep, Peak, ResponsePoint, Sweep};
 use crate::analysis::{rad_s_to_rpm, rpm_to_rad_s, FittedDamper, LinearSystem};
@@ -10,6 +12,10 @@ use crate::damper::{DamperDesign, DamperProperties, Impedance};
 use crate::error::AnalysisError;
 use crate::input::{Built, Problem};
 use crate::model::Point;
+use crate::optimise::design::{
+    budgets, optimise, pareto, variables_of, DesignProblem, DesignSpec, Optimum, ParetoPoint,
+};
+use crate::optimise::evaluator::Evaluator;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -46,7 +52,10 @@ pub struct DesignResult {
 impl DesignResult {
     /// The objective: the largest band peak over the cases (m).
     pub fn objective_m(&self) -> f64 {
-        self.peaks.iter().map(|p| p.band_peak.amplitude_m).fold(0.0, f64::max)
+        self.peaks
+            .iter()
+            .map(|p| p.band_peak.amplitude_m)
+            .fold(0.0, f64::max)
     }
 }
 
@@ -82,6 +91,161 @@ pub struct Study {
     pub points: Vec<ResponsePoint>,
     /// Indices into `points` of the disk nodes.
     pub disk_points: Vec<usize>,
+    /// The optimisation, if the problem allows one and it was asked for.
+    pub optimisation: Option<Optimisation>,
+}
+
+/// What to run beyond the linear analyses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StudySettings {
+    /// Optimise the dampers.
+    pub optimise: bool,
+    /// Compute the Pareto fronts (with and without the pole/zero rules).
+    pub pareto: bool,
+}
+
+impl StudySettings {
+    /// Everything.
+    pub fn all() -> Self {
+        StudySettings {
+            optimise: true,
+            pareto: true,
+        }
+    }
+    /// The linear analyses only.
+    pub fn linear() -> Self {
+        StudySettings {
+            optimise: false,
+            pareto: false,
+        }
+    }
+}
+
+/// The optimiser's results.
+#[derive(Debug, Clone)]
+pub struct Optimisation {
+    /// The constraints it ran with.
+    pub spec: DesignSpec,
+    /// The optimum at the problem's budget.
+    pub optimum: Optimum,
+    /// The hand design's constraint values (value > 0 is violated), if there is one.
+    pub hand_constraints: Vec<(String, f64)>,
+    /// The hand design's objective by the optimiser's evaluation (m).
+    pub hand_objective_m: Option<f64>,
+    /// Front with the problem's constraints.
+    pub pareto: Vec<ParetoPoint>,
+    /// Front without the pole/zero rules.
+    pub pareto_without_rules: Vec<ParetoPoint>,
+    /// Wall time of the optimisation at the budget (s); not in summary.json.
+    pub seconds: f64,
+    /// Wall time of the fronts (s); not in summary.json.
+    pub pareto_seconds: f64,
+}
+
+/// The optimiser's setting-up: evaluator on the band grid and the constraints.
+pub fn optimiser_setup(
+    problem: &Problem,
+    built: &Built,
+    base: &LinearSystem,
+) -> Result<Option<(Evaluator, DesignSpec)>, AnalysisError> {
+    let o = &problem.optimizer;
+    let hand_power = problem.hand_dampers().map(|h| {
+        h.iter()
+            .map(|d| 2.0 * d.design.properties(&d.site.geometry).power_w)
+            .sum::<f64>()
+    });
+    let Some(budget) = o.power_budget_w.or(hand_power) else {
+        return Ok(None);
+    };
+    let Some(spec) = DesignSpec::from_specs(
+        &problem.dampers,
+        budget,
+        o.support_power_budget_w,
+        o.pole_zero_rules,
+    ) else {
+        return Ok(None);
+    };
+    if problem.dampers.is_empty() {
+        return Ok(None);
+    }
+    let response: Vec<Point> = match &o.response_nodes {
+        Some(nodes) => nodes
+            .iter()
+            .map(|&n| Point::Rotor(built.input_nodes[n]))
+            .collect(),
+        None => built
+            .model
+            .disks
+            .iter()
+            .map(|d| Point::Rotor(d.node))
+            .collect(),
+    };
+    let step = problem.analysis.response.step_rad_s;
+    let (lo, hi) = problem.band_rad_s;
+    let n = ((hi - lo) / step).ceil().max(1.0) as usize;
+    let speeds: Vec<f64> = (0..=n)
+        .map(|k| lo + (hi - lo) * k as f64 / n as f64)
+        .collect();
+    let sites: Vec<_> = problem.dampers.iter().map(|d| d.site.clone()).collect();
+    Ok(Some((
+        Evaluator::new(base, &sites, &problem.cases, &response, &speeds)?,
+        spec,
+    )))
+}
+
+fn run_optimisation(
+    problem: &Problem,
+    ev: &Evaluator,
+    spec: DesignSpec,
+    settings: StudySettings,
+) -> Result<Optimisation, AnalysisError> {
+    let o = &problem.optimizer;
+    let hand: Option<Vec<DamperDesign>> = problem.dampers.iter().map(|d| d.hand).collect();
+    let warm: Vec<Vec<DamperDesign>> = hand.clone().into_iter().collect();
+    let halton = o.starts.saturating_sub(warm.len());
+    let t = std::time::Instant::now();
+    let optimum = optimise(ev, &spec, &warm, halton, o.max_iterations)?;
+    let seconds = t.elapsed().as_secs_f64();
+    let (hand_constraints, hand_objective_m) = match &hand {
+        Some(h) => {
+            let (samples, cons) = DesignProblem { ev, spec: &spec }.linearise(&variables_of(h))?;
+            (
+                cons.into_iter().map(|c| (c.name, c.value)).collect(),
+                Some(samples.iter().map(|s| s.value).fold(0.0, f64::max) * 1e-6),
+            )
+        }
+        None => (Vec::new(), None),
+    };
+    let t = std::time::Instant::now();
+    let (mut front, mut free) = (Vec::new(), Vec::new());
+    if settings.pareto {
+        let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
+        let mut starts = warm.clone();
+        if optimum.feasible {
+            starts.push(optimum.designs.clone());
+        }
+        front = pareto(ev, &spec, &b, &starts, &[], 1, o.max_iterations)?;
+        // the rules only remove designs: each rules optimum seeds the free front
+        let seeds: Vec<Option<Vec<DamperDesign>>> = front
+            .iter()
+            .map(|p| p.optimum.feasible.then(|| p.optimum.designs.clone()))
+            .collect();
+        let spec_free = DesignSpec {
+            pole_zero_rules: false,
+            ..spec.clone()
+        };
+        free = pareto(ev, &spec_free, &b, &starts, &seeds, 1, o.max_iterations)?;
+    }
+    Ok(Optimisation {
+        spec,
+        optimum,
+        hand_constraints,
+        hand_objective_m,
+        pareto: front,
+        pareto_without_rules: free,
+        seconds,
+        pareto_seconds: t.elapsed().as_secs_f64(),
+    })
 }
 
 /// Response points: every input node, then every support mass.
@@ -90,17 +254,30 @@ pub fn response_points(problem: &Problem, built: &Built) -> (Vec<ResponsePoint>,
         .input_nodes
         .iter()
         .enumerate()
-        .map(|(i, &n)| ResponsePoint { name: format!("node{}", i + 1), point: Point::Rotor(n) })
+        .map(|(i, &n)| ResponsePoint {
+            name: format!("node{}", i + 1),
+            point: Point::Rotor(n),
+        })
         .collect();
     for (j, s) in problem.supports.iter().enumerate() {
-        pts.push(ResponsePoint { name: format!("support_{}", s.name), point: Point::Support(j) });
+        pts.push(ResponsePoint {
+            name: format!("support_{}", s.name),
+            point: Point::Support(j),
+        });
     }
     let disks = problem.disks.iter().map(|d| d.node).collect();
     (pts, disks)
 }
 
 /// Analyse one damper configuration.
-pub fn analyse_design(problem: &Problem, base: &LinearSystem, label: &str, dampers: Vec<FittedDamper>, points: &[ResponsePoint], disk_points: &[usize]) -> Result<DesignResult, AnalysisError> {
+pub fn analyse_design(
+    problem: &Problem,
+    base: &LinearSystem,
+    label: &str,
+    dampers: Vec<FittedDamper>,
+    points: &[ResponsePoint],
+    disk_points: &[usize],
+) -> Result<DesignResult, AnalysisError> {
     for d in &dampers {
         let p = d.design.properties(&d.site.geometry);
         if !(p.k_eq_n_per_m > 0.0) {
@@ -114,8 +291,14 @@ pub fn analyse_design(problem: &Problem, base: &LinearSystem, label: &str, dampe
     }
     let sys = base.with_dampers(dampers.clone());
     let speeds = problem.analysis.campbell.speeds();
-    let c = campbell(&sys, &speeds, CampbellSettings { branches: problem.analysis.branches })?;
-    if c.max_real_part > 0.0 {
+    let c = campbell(
+        &sys,
+        &speeds,
+        CampbellSettings {
+            branches: problem.analysis.branches,
+        },
+    )?;
+    if c.max_growth > crate::analysis::modal::UNSTABLE_GROWTH {
         return Err(AnalysisError::Unstable {
             detail: format!("{label} design: an eigenvalue has real part {:.3e} 1/s > 0 within the Campbell range; add damping or move the damper zero", c.max_real_part),
         });
@@ -123,39 +306,113 @@ pub fn analyse_design(problem: &Problem, base: &LinearSystem, label: &str, dampe
     let crit = critical_speeds(&sys, &c, 0.01)?;
     let resp_speeds = problem.analysis.response.speeds();
     let sw = sweep(&sys, &problem.cases, points, &resp_speeds)?;
-    let (lo, hi) = (resp_speeds[0], *resp_speeds.last().expect("grid has points"));
+    let (lo, hi) = (
+        resp_speeds[0],
+        *resp_speeds.last().expect("grid has points"),
+    );
     let peaks = (0..problem.cases.len())
         .map(|k| {
             Ok(ResponsePeaks {
                 peak: peak(&sys, &problem.cases, &sw, k, disk_points, lo, hi)?,
-                band_peak: peak(&sys, &problem.cases, &sw, k, disk_points, problem.band_rad_s.0, problem.band_rad_s.1)?,
+                band_peak: peak(
+                    &sys,
+                    &problem.cases,
+                    &sw,
+                    k,
+                    disk_points,
+                    problem.band_rad_s.0,
+                    problem.band_rad_s.1,
+                )?,
             })
         })
         .collect::<Result<_, AnalysisError>>()?;
-    Ok(DesignResult { label: label.into(), dampers, campbell: c, critical_speeds: crit, sweep: sw, peaks })
+    Ok(DesignResult {
+        label: label.into(),
+        dampers,
+        campbell: c,
+        critical_speeds: crit,
+        sweep: sw,
+        peaks,
+    })
 }
 
 impl Study {
     /// Run the linear study.
-    pub fn run(problem: &Problem) -> Result<Study, AnalysisError> {
+    pub fn run(problem: &Problem, settings: StudySettings) -> Result<Study, AnalysisError> {
         let built = problem.build()?;
-        let base = LinearSystem::with_cutoff(built.model.clone(), vec![], Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ))?;
+        let base = LinearSystem::with_cutoff(
+            built.model.clone(),
+            vec![],
+            Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
+        )?;
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let (points, disk_points) = response_points(problem, &built);
-        let mut designs = vec![analyse_design(problem, &base, "baseline", vec![], &points, &disk_points)?];
+        let mut designs = vec![analyse_design(
+            problem,
+            &base,
+            "baseline",
+            vec![],
+            &points,
+            &disk_points,
+        )?];
         if let Some(hand) = problem.hand_dampers() {
             if !hand.is_empty() {
-                designs.push(analyse_design(problem, &base, "hand", hand, &points, &disk_points)?);
+                designs.push(analyse_design(
+                    problem,
+                    &base,
+                    "hand",
+                    hand,
+                    &points,
+                    &disk_points,
+                )?);
             }
         }
-        Ok(Study { problem: problem.clone(), built, natural_frequencies_rad_s: natural, designs, points, disk_points })
+        let mut optimisation = None;
+        if settings.optimise {
+            if let Some((ev, spec)) = optimiser_setup(problem, &built, &base)? {
+                let opt = run_optimisation(problem, &ev, spec, settings)?;
+                if opt.optimum.feasible {
+                    let fitted = problem
+                        .dampers
+                        .iter()
+                        .zip(&opt.optimum.designs)
+                        .map(|(d, x)| FittedDamper {
+                            site: d.site.clone(),
+                            design: *x,
+                        })
+                        .collect();
+                    // the modal check: an optimum that is not stable is no optimum
+                    designs.push(analyse_design(
+                        problem,
+                        &base,
+                        "optimized",
+                        fitted,
+                        &points,
+                        &disk_points,
+                    )?);
+                }
+                optimisation = Some(opt);
+            }
+        }
+        Ok(Study {
+            problem: problem.clone(),
+            built,
+            natural_frequencies_rad_s: natural,
+            designs,
+            points,
+            disk_points,
+            optimisation,
+        })
     }
 
     /// Speeds (rpm, labelled) at which c_eq is reported: band edges and the
     /// baseline's forward critical speeds.
     pub fn c_eq_speeds_rpm(&self) -> Vec<f64> {
-        let mut v = vec![rad_s_to_rpm(self.problem.band_rad_s.0), rad_s_to_rpm(self.problem.band_rad_s.1)];
+        let mut v = vec![
+            rad_s_to_rpm(self.problem.band_rad_s.0),
+            rad_s_to_rpm(self.problem.band_rad_s.1),
+        ];
         v.extend(self.designs[0].critical_speeds.iter().map(|c| c.rpm));
         v
     }

@@ -10,7 +10,12 @@ fn frequencies(model: samd_opt::model::Model) -> Vec<f64> {
     let sys = LinearSystem::new(model, vec![]).unwrap();
     let r = modes_at(&sys, 0.0).unwrap();
     // planes are identical: take every other frequency of each degenerate pair
-    r.modes.iter().map(|m| m.frequency_rad_s).filter(|w| *w > 1.0).step_by(2).collect()
+    r.modes
+        .iter()
+        .map(|m| m.frequency_rad_s)
+        .filter(|w| *w > 1.0)
+        .step_by(2)
+        .collect()
 }
 
 /// Exact Timoshenko frequency (rad/s) of mode n of a simply supported beam:
@@ -46,7 +51,10 @@ fn simply_supported_thick_beam_matches_timoshenko_theory() {
         #[rustfmt::skip]
         println!("mode {mode}: FE {:.3} Timoshenko {:.3} EB {:.3} rad/s, error {err:.2e}", f[mode - 1], exact, eb);
         assert!(err < 5e-3, "mode {mode}: {err}");
-        assert!(exact < 0.99 * eb, "the test beam must be thick enough to tell the theories apart");
+        assert!(
+            exact < 0.99 * eb,
+            "the test beam must be thick enough to tell the theories apart"
+        );
     }
 }
 
@@ -61,7 +69,13 @@ fn free_free_slender_beam_matches_euler_bernoulli() {
     for (k, bl) in [4.730_040_7, 7.853_204_6, 10.995_607_8].iter().enumerate() {
         let exact = (bl / l).powi(2) * c;
         let err = (f[k] - exact).abs() / exact;
-        println!("mode {}: FE {:.4} EB {:.4} rad/s, error {:.2e}", k + 1, f[k], exact, err);
+        println!(
+            "mode {}: FE {:.4} EB {:.4} rad/s, error {:.2e}",
+            k + 1,
+            f[k],
+            exact,
+            err
+        );
         assert!(err < 5e-3, "mode {}: {err}", k + 1);
     }
 }

@@ -10,7 +10,12 @@ use samd_opt::analysis::{rpm_to_rad_s, LinearSystem};
 fn rest_frequencies(refine: usize) -> Vec<f64> {
     let b = lp_rotor().with_refine(refine).build().unwrap();
     let sys = LinearSystem::new(b.model, vec![]).unwrap();
-    modes_at(&sys, 0.0).unwrap().modes.iter().map(|m| m.frequency_rad_s).collect()
+    modes_at(&sys, 0.0)
+        .unwrap()
+        .modes
+        .iter()
+        .map(|m| m.frequency_rad_s)
+        .collect()
 }
 
 // Truth: convergence under mesh refinement. The first four frequency pairs
@@ -22,9 +27,24 @@ fn default_mesh_is_converged() {
     for k in 0..8 {
         let d_2 = (f[1][k] - f[3][k]).abs() / f[3][k];
         let d_1 = (f[0][k] - f[3][k]).abs() / f[3][k];
-        println!("mode {}: {:.4} {:.4} {:.4} {:.4} Hz", k + 1, f[0][k] / 6.2832, f[1][k] / 6.2832, f[2][k] / 6.2832, f[3][k] / 6.2832);
-        assert!(d_2 < 5e-4, "mode {}: refine 2 is {d_2:.2e} from refine 8", k + 1);
-        assert!(d_2 <= d_1 + 1e-9, "mode {}: refinement must not move away", k + 1);
+        println!(
+            "mode {}: {:.4} {:.4} {:.4} {:.4} Hz",
+            k + 1,
+            f[0][k] / 6.2832,
+            f[1][k] / 6.2832,
+            f[2][k] / 6.2832,
+            f[3][k] / 6.2832
+        );
+        assert!(
+            d_2 < 5e-4,
+            "mode {}: refine 2 is {d_2:.2e} from refine 8",
+            k + 1
+        );
+        assert!(
+            d_2 <= d_1 + 1e-9,
+            "mode {}: refinement must not move away",
+            k + 1
+        );
     }
     // isotropic rotor at rest: the pairs are degenerate
     for k in 0..4 {
@@ -39,8 +59,15 @@ fn static_equilibrium_carries_the_weight() {
     let p = lp_rotor();
     let b = p.build().unwrap();
     let weight = b.model.rotor_mass_kg() * 9.81;
-    let loads: Vec<f64> = b.bearing_stiffness.iter().map(|s| s.static_load_n).collect();
-    assert!((loads.iter().sum::<f64>() - weight).abs() < 1e-6 * weight, "{loads:?} vs {weight}");
+    let loads: Vec<f64> = b
+        .bearing_stiffness
+        .iter()
+        .map(|s| s.static_load_n)
+        .collect();
+    assert!(
+        (loads.iter().sum::<f64>() - weight).abs() < 1e-6 * weight,
+        "{loads:?} vs {weight}"
+    );
     // symmetric rotor: equal shares
     assert!((loads[0] - loads[1]).abs() < 1e-6 * weight);
     // one ball at the bottom carries it: F = C_b delta^1.5, k = 1.5 C_b delta^0.5
@@ -61,13 +88,20 @@ fn critical_speeds_beside_the_paper() {
     let speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     let c = campbell(&sys, &speeds, CampbellSettings::default()).unwrap();
     let crit = critical_speeds(&sys, &c, 0.01).unwrap();
-    let fw: Vec<f64> = crit.iter().filter(|c| c.whirl == Whirl::Forward).map(|c| c.rpm).collect();
+    let fw: Vec<f64> = crit
+        .iter()
+        .filter(|c| c.whirl == Whirl::Forward)
+        .map(|c| c.rpm)
+        .collect();
     for (ours, paper) in fw.iter().zip([2684.0, 3767.0]) {
         let d = 100.0 * (ours - paper) / paper;
         println!("forward critical speed {ours:.2} rpm, paper {paper} rpm, difference {d:+.2} %");
         assert!(d.abs() < 7.0);
     }
-    assert!(fw.len() >= 2 && fw[0] > 2500.0 && fw[1] < 4000.0, "both in the band, as the paper says: {fw:?}");
+    assert!(
+        fw.len() >= 2 && fw[0] > 2500.0 && fw[1] < 4000.0,
+        "both in the band, as the paper says: {fw:?}"
+    );
 }
 
 // Truth: determinism. A parallel Campbell sweep gives bit-identical numbers
@@ -76,10 +110,15 @@ fn critical_speeds_beside_the_paper() {
 fn same_numbers_with_any_thread_count() {
     let p = lp_rotor();
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
-            let s = samd_opt::study::Study::run(&p).unwrap();
-            serde_json::to_string(&samd_opt::report::summary(&s)).unwrap()
-        })
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let s =
+                    samd_opt::study::Study::run(&p, samd_opt::study::StudySettings::all()).unwrap();
+                serde_json::to_string(&samd_opt::report::summary(&s)).unwrap()
+            })
     };
     assert_eq!(run(1), run(3));
 }

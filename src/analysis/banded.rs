@@ -7,7 +7,14 @@ use faer::c64;
 /// super-diagonals, stored row-major and dense in `a` (n x n); `b` is
 /// n x nrhs row-major. Returns the ratio of the smallest to the largest
 /// pivot magnitude (0 for a singular matrix, in which case `b` is garbage).
-pub fn solve_in_place(a: &mut [c64], n: usize, kl: usize, ku: usize, b: &mut [c64], nrhs: usize) -> f64 {
+pub fn solve_in_place(
+    a: &mut [c64],
+    n: usize,
+    kl: usize,
+    ku: usize,
+    b: &mut [c64],
+    nrhs: usize,
+) -> f64 {
     debug_assert_eq!(a.len(), n * n);
     debug_assert_eq!(b.len(), n * nrhs);
     let width = kl + ku;
@@ -102,7 +109,9 @@ mod tests {
         let (kl, ku) = (3, 2);
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
         let mut a = vec![c64::new(0.0, 0.0); n * n];
@@ -118,7 +127,10 @@ mod tests {
         let rhs = faer::Mat::<c64>::from_fn(n, 2, |i, r| c64::new(i as f64 + 1.0, r as f64));
         let x = dense.partial_piv_lu().solve(&rhs);
         let mut b: Vec<c64> = (0..n * 2).map(|k| rhs[(k / 2, k % 2)]).collect();
-        assert_eq!(bandwidths(n, |i, j| a[i * n + j] != c64::new(0.0, 0.0)), (kl, ku));
+        assert_eq!(
+            bandwidths(n, |i, j| a[i * n + j] != c64::new(0.0, 0.0)),
+            (kl, ku)
+        );
         let ratio = solve_in_place(&mut a, n, kl, ku, &mut b, 2);
         assert!(ratio > 0.0);
         for i in 0..n {

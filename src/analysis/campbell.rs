@@ -1,7 +1,7 @@
 //! Campbell diagram with branches tracked by MAC, and critical speeds as the
 //! roots of `w_branch(Omega) - Omega`.
 
-use super::modal::{mac, modes_at, Mode, ModalResult, Whirl};
+use super::modal::{mac, modes_at, ModalResult, Mode, Whirl};
 use super::{rad_s_to_rpm, LinearSystem};
 use crate::error::AnalysisError;
 use argmin::core::{CostFunction, Executor, State};
@@ -31,6 +31,8 @@ pub struct Campbell {
     pub branches: Vec<Branch>,
     /// Largest real part over all speeds (1/s).
     pub max_real_part: f64,
+    /// Largest relative growth `Re / |lambda|` over all speeds.
+    pub max_growth: f64,
 }
 
 /// A crossing of a branch with the 1x line.
@@ -64,7 +66,8 @@ fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> V
     let mut pairs = Vec::new();
     for (b, shape) in previous.iter().enumerate() {
         for (k, m) in current.iter().enumerate() {
-            let closeness = 1.0 / (1.0 + ((m.frequency_rad_s - prev_freq[b]) / prev_freq[b].max(1.0)).abs());
+            let closeness =
+                1.0 / (1.0 + ((m.frequency_rad_s - prev_freq[b]) / prev_freq[b].max(1.0)).abs());
             pairs.push((mac(shape, &m.shape) + 1e-3 * closeness, b, k));
         }
     }
@@ -81,24 +84,48 @@ fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> V
 }
 
 /// Campbell diagram over `speeds_rad_s` (computed in parallel, tracked in order).
-pub fn campbell(sys: &LinearSystem, speeds_rad_s: &[f64], settings: CampbellSettings) -> Result<Campbell, AnalysisError> {
-    let results: Vec<ModalResult> = speeds_rad_s.par_iter().map(|&w| modes_at(sys, w)).collect::<Result<_, _>>()?;
+pub fn campbell(
+    sys: &LinearSystem,
+    speeds_rad_s: &[f64],
+    settings: CampbellSettings,
+) -> Result<Campbell, AnalysisError> {
+    let results: Vec<ModalResult> = speeds_rad_s
+        .par_iter()
+        .map(|&w| modes_at(sys, w))
+        .collect::<Result<_, _>>()?;
     track(speeds_rad_s, &results, settings)
 }
 
-fn track(speeds: &[f64], results: &[ModalResult], settings: CampbellSettings) -> Result<Campbell, AnalysisError> {
-    let nb = settings.branches.min(results.first().map_or(0, |r| r.modes.len()));
+fn track(
+    speeds: &[f64],
+    results: &[ModalResult],
+    settings: CampbellSettings,
+) -> Result<Campbell, AnalysisError> {
+    let nb = settings
+        .branches
+        .min(results.first().map_or(0, |r| r.modes.len()));
     let mut branches: Vec<Branch> = (0..nb)
-        .map(|b| Branch { mode: b + 1, frequency_rad_s: Vec::new(), damping_ratio: Vec::new(), whirl: Vec::new() })
+        .map(|b| Branch {
+            mode: b + 1,
+            frequency_rad_s: Vec::new(),
+            damping_ratio: Vec::new(),
+            whirl: Vec::new(),
+        })
         .collect();
     let mut shapes: Vec<Vec<faer::c64>> = Vec::new();
     let mut freqs: Vec<f64> = Vec::new();
     for (s, r) in results.iter().enumerate() {
-        let picks: Vec<usize> = if s == 0 { (0..nb).collect() } else { assign(&shapes, &freqs, &r.modes) };
+        let picks: Vec<usize> = if s == 0 {
+            (0..nb).collect()
+        } else {
+            assign(&shapes, &freqs, &r.modes)
+        };
         shapes.clear();
         freqs.clear();
         for (b, &k) in picks.iter().enumerate() {
-            let m = r.modes.get(k).ok_or(AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(speeds[s]) })?;
+            let m = r.modes.get(k).ok_or(AnalysisError::EigenFailed {
+                speed_rpm: rad_s_to_rpm(speeds[s]),
+            })?;
             branches[b].frequency_rad_s.push(m.frequency_rad_s);
             branches[b].damping_ratio.push(m.damping_ratio);
             branches[b].whirl.push(m.whirl);
@@ -112,8 +139,20 @@ fn track(speeds: &[f64], results: &[ModalResult], settings: CampbellSettings) ->
             b.whirl[0] = b.whirl[1];
         }
     }
-    let max_real_part = results.iter().map(|r| r.max_real_part).fold(f64::NEG_INFINITY, f64::max);
-    Ok(Campbell { speeds_rad_s: speeds.to_vec(), branches, max_real_part })
+    let max_real_part = results
+        .iter()
+        .map(|r| r.max_real_part)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let max_growth = results
+        .iter()
+        .map(|r| r.max_growth)
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(Campbell {
+        speeds_rad_s: speeds.to_vec(),
+        branches,
+        max_real_part,
+        max_growth,
+    })
 }
 
 struct Crossing<'a> {
@@ -125,8 +164,14 @@ struct Crossing<'a> {
 impl Crossing<'_> {
     fn mode_at(&self, omega: f64) -> Result<Mode, AnalysisError> {
         let r = modes_at(self.sys, omega)?;
-        let k = assign(std::slice::from_ref(&self.reference), &[self.reference_freq], &r.modes)[0];
-        r.modes.get(k).cloned().ok_or(AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(omega) })
+        let k = assign(
+            std::slice::from_ref(&self.reference),
+            &[self.reference_freq],
+            &r.modes,
+        )[0];
+        r.modes.get(k).cloned().ok_or(AnalysisError::EigenFailed {
+            speed_rpm: rad_s_to_rpm(omega),
+        })
     }
 }
 
@@ -140,8 +185,16 @@ impl CostFunction for Crossing<'_> {
 
 /// Critical speeds: every sign change of `w_b - Omega` on the Campbell grid,
 /// refined by Brent's method to `tol_rpm`.
-pub fn critical_speeds(sys: &LinearSystem, c: &Campbell, tol_rpm: f64) -> Result<Vec<CriticalSpeed>, AnalysisError> {
-    let modal: Vec<ModalResult> = c.speeds_rad_s.par_iter().map(|&w| modes_at(sys, w)).collect::<Result<_, _>>()?;
+pub fn critical_speeds(
+    sys: &LinearSystem,
+    c: &Campbell,
+    tol_rpm: f64,
+) -> Result<Vec<CriticalSpeed>, AnalysisError> {
+    let modal: Vec<ModalResult> = c
+        .speeds_rad_s
+        .par_iter()
+        .map(|&w| modes_at(sys, w))
+        .collect::<Result<_, _>>()?;
     let mut brackets = Vec::new();
     for b in &c.branches {
         for s in 0..c.speeds_rad_s.len() - 1 {
@@ -151,7 +204,11 @@ pub fn critical_speeds(sys: &LinearSystem, c: &Campbell, tol_rpm: f64) -> Result
                 let reference = modal[s]
                     .modes
                     .iter()
-                    .min_by(|x, y| (x.frequency_rad_s - b.frequency_rad_s[s]).abs().total_cmp(&(y.frequency_rad_s - b.frequency_rad_s[s]).abs()))
+                    .min_by(|x, y| {
+                        (x.frequency_rad_s - b.frequency_rad_s[s])
+                            .abs()
+                            .total_cmp(&(y.frequency_rad_s - b.frequency_rad_s[s]).abs())
+                    })
                     .map(|m| m.shape.clone())
                     .unwrap_or_default();
                 brackets.push((b.mode, w0, w1, reference, b.frequency_rad_s[s]));
@@ -162,8 +219,14 @@ pub fn critical_speeds(sys: &LinearSystem, c: &Campbell, tol_rpm: f64) -> Result
     let mut out: Vec<CriticalSpeed> = brackets
         .into_par_iter()
         .map(|(mode, w0, w1, reference, reference_freq)| {
-            let problem = Crossing { sys, reference: reference.clone(), reference_freq };
-            let fail = |_| AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(w0) };
+            let problem = Crossing {
+                sys,
+                reference: reference.clone(),
+                reference_freq,
+            };
+            let fail = |_| AnalysisError::EigenFailed {
+                speed_rpm: rad_s_to_rpm(w0),
+            };
             let root = if (problem.cost(&w0).map_err(fail)?).abs() == 0.0 {
                 w0
             } else {
@@ -173,8 +236,18 @@ pub fn critical_speeds(sys: &LinearSystem, c: &Campbell, tol_rpm: f64) -> Result
                     .map_err(fail)?;
                 *res.state().get_best_param().unwrap_or(&w0)
             };
-            let pick = Crossing { sys, reference, reference_freq }.mode_at(root)?;
-            Ok(CriticalSpeed { rpm: rad_s_to_rpm(root), whirl: pick.whirl, mode, damping_ratio: pick.damping_ratio })
+            let pick = Crossing {
+                sys,
+                reference,
+                reference_freq,
+            }
+            .mode_at(root)?;
+            Ok(CriticalSpeed {
+                rpm: rad_s_to_rpm(root),
+                whirl: pick.whirl,
+                mode,
+                damping_ratio: pick.damping_ratio,
+            })
         })
         .collect::<Result<_, AnalysisError>>()?;
     out.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));

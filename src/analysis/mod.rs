@@ -45,16 +45,29 @@ impl LinearSystem {
     /// As [`LinearSystem::new`], keeping only modes below `cutoff_rad_s`
     /// (non-rotating, undamped) in the modal analyses; harmonic analyses
     /// always use the full matrices.
-    pub fn with_cutoff(model: Model, dampers: Vec<FittedDamper>, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
+    pub fn with_cutoff(
+        model: Model,
+        dampers: Vec<FittedDamper>,
+        cutoff_rad_s: Option<f64>,
+    ) -> Result<Self, AnalysisError> {
         let matrices = model.assemble(BearingTreatment::Linear);
         let basis = modal::ModalBasis::new(&matrices, cutoff_rad_s)?;
         let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
-        Ok(LinearSystem { model, matrices, dampers, basis, harmonic })
+        Ok(LinearSystem {
+            model,
+            matrices,
+            dampers,
+            basis,
+            harmonic,
+        })
     }
 
     /// The same matrices and basis with other dampers (no reassembly).
     pub fn with_dampers(&self, dampers: Vec<FittedDamper>) -> Self {
-        LinearSystem { dampers, ..self.clone() }
+        LinearSystem {
+            dampers,
+            ..self.clone()
+        }
     }
 
     /// Number of DOFs.
@@ -66,7 +79,12 @@ impl LinearSystem {
     pub fn damper_impedances(&self, omega_rad_s: f64) -> Vec<(usize, Impedance)> {
         self.dampers
             .iter()
-            .map(|d| (self.model.x_dof(Point::Support(d.site.support)), d.site.impedance_at_speed(&d.design, omega_rad_s)))
+            .map(|d| {
+                (
+                    self.model.x_dof(Point::Support(d.site.support)),
+                    d.site.impedance_at_speed(&d.design, omega_rad_s),
+                )
+            })
             .collect()
     }
 }

@@ -64,9 +64,17 @@ pub struct ModalResult {
     pub modes: Vec<Mode>,
     /// Real eigenvalues (1/s), e.g. the electrical poles.
     pub real_eigenvalues: Vec<f64>,
-    /// Largest real part of any eigenvalue (1/s); positive is unstable.
+    /// Largest real part of any eigenvalue (1/s).
     pub max_real_part: f64,
+    /// Largest `Re(lambda) / |lambda|` (the negative of the smallest damping
+    /// ratio); above [`UNSTABLE_GROWTH`] the system is unstable.
+    pub max_growth: f64,
 }
+
+/// Relative growth rate above which an eigenvalue counts as unstable: an
+/// undamped mode (no shaft damping, a node at the supports) sits at zero up
+/// to round-off, about 1e-13 relative.
+pub const UNSTABLE_GROWTH: f64 = 1e-9;
 
 /// Modal Assurance Criterion of two complex shapes.
 pub fn mac(a: &[c64], b: &[c64]) -> f64 {
@@ -124,9 +132,14 @@ pub struct ModalBasis {
 impl ModalBasis {
     /// All modes of the system, or those below `cutoff_rad_s`.
     #[allow(non_snake_case)]
-    pub fn new(m: &crate::model::SystemMatrices, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
+    pub fn new(
+        m: &crate::model::SystemMatrices,
+        cutoff_rad_s: Option<f64>,
+    ) -> Result<Self, AnalysisError> {
         let n = m.M.nrows();
-        let llt = m.M.llt(faer::Side::Lower).map_err(|_| AnalysisError::MassNotPositive)?;
+        let llt =
+            m.M.llt(faer::Side::Lower)
+                .map_err(|_| AnalysisError::MassNotPositive)?;
         let L = llt.L();
         let mut X = m.K.clone();
         L.solve_lower_triangular_in_place(X.as_mut());
@@ -150,7 +163,12 @@ impl ModalBasis {
             let t = A * &V;
             V.transpose() * &t
         };
-        Ok(ModalBasis { C: project(&m.C), G: project(&m.G), omega2: w2[..keep].to_vec(), phi: V })
+        Ok(ModalBasis {
+            C: project(&m.C),
+            G: project(&m.G),
+            omega2: w2[..keep].to_vec(),
+            phi: V,
+        })
     }
 
     /// Number of modes kept.
@@ -213,19 +231,25 @@ pub fn modes_at(sys: &LinearSystem, omega_rad_s: f64) -> Result<ModalResult, Ana
     let b = &sys.basis;
     let m = b.len();
     let a = state_matrix(sys, omega_rad_s);
-    let eig = a.eigen().map_err(|_| AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(omega_rad_s) })?;
+    let eig = a.eigen().map_err(|_| AnalysisError::EigenFailed {
+        speed_rpm: rad_s_to_rpm(omega_rad_s),
+    })?;
     let s = eig.S();
     let u = eig.U();
     let dim = a.nrows();
     let mut modes = Vec::new();
     let mut real_eigenvalues = Vec::new();
     let mut max_real_part = f64::NEG_INFINITY;
+    let mut max_growth = f64::NEG_INFINITY;
     for k in 0..dim {
         let lam = s[k];
         if !(lam.re.is_finite() && lam.im.is_finite()) {
-            return Err(AnalysisError::EigenFailed { speed_rpm: rad_s_to_rpm(omega_rad_s) });
+            return Err(AnalysisError::EigenFailed {
+                speed_rpm: rad_s_to_rpm(omega_rad_s),
+            });
         }
         max_real_part = max_real_part.max(lam.re);
+        max_growth = max_growth.max(lam.re / lam.norm().max(1e-300));
         if lam.im.abs() <= 1e-9 * lam.norm().max(1e-12) {
             real_eigenvalues.push(lam.re);
             continue;
@@ -234,11 +258,16 @@ pub fn modes_at(sys: &LinearSystem, omega_rad_s: f64) -> Result<ModalResult, Ana
             continue;
         }
         let eta: Vec<c64> = (0..m).map(|j| u[(j, k)] / b.scale(j)).collect();
-        let mut shape: Vec<c64> = (0..n).map(|i| (0..m).map(|j| eta[j] * b.phi[(i, j)]).sum()).collect();
+        let mut shape: Vec<c64> = (0..n)
+            .map(|i| (0..m).map(|j| eta[j] * b.phi[(i, j)]).sum())
+            .collect();
         let norm = shape.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
         if norm > 0.0 {
             // fix the phase so the largest component is real: reproducible shapes
-            let big = *shape.iter().max_by(|a, b| a.norm().total_cmp(&b.norm())).expect("n > 0");
+            let big = *shape
+                .iter()
+                .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+                .expect("n > 0");
             let rot = big.conj() / (big.norm() * norm);
             for v in &mut shape {
                 *v *= rot;
@@ -254,5 +283,11 @@ pub fn modes_at(sys: &LinearSystem, omega_rad_s: f64) -> Result<ModalResult, Ana
     }
     modes.sort_by(|a, b| a.frequency_rad_s.total_cmp(&b.frequency_rad_s));
     real_eigenvalues.sort_by(f64::total_cmp);
-    Ok(ModalResult { speed_rad_s: omega_rad_s, modes, real_eigenvalues, max_real_part })
+    Ok(ModalResult {
+        speed_rad_s: omega_rad_s,
+        modes,
+        real_eigenvalues,
+        max_real_part,
+        max_growth,
+    })
 }

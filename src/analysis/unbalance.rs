@@ -26,7 +26,10 @@ pub fn dynamic_stiffness(sys: &LinearSystem, omega: f64) -> Mat<c64> {
     let n = sys.dofs();
     let m = &sys.matrices;
     let mut H = Mat::<c64>::from_fn(n, n, |i, j| {
-        c64::new(m.K[(i, j)] - omega * omega * m.M[(i, j)], omega * (m.C[(i, j)] + omega * m.G[(i, j)]))
+        c64::new(
+            m.K[(i, j)] - omega * omega * m.M[(i, j)],
+            omega * (m.C[(i, j)] + omega * m.G[(i, j)]),
+        )
     });
     let s = c64::new(0.0, omega);
     for (x, z) in sys.damper_impedances(omega) {
@@ -54,7 +57,12 @@ pub fn unbalance_forces(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64)
 }
 
 /// Solve `H X = F` by LU, refusing a singular H.
-pub fn solve_checked(h: &Mat<c64>, f: &Mat<c64>, context: &str, omega: f64) -> Result<Mat<c64>, AnalysisError> {
+pub fn solve_checked(
+    h: &Mat<c64>,
+    f: &Mat<c64>,
+    context: &str,
+    omega: f64,
+) -> Result<Mat<c64>, AnalysisError> {
     let lu = h.partial_piv_lu();
     let u = lu.U();
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
@@ -65,9 +73,14 @@ pub fn solve_checked(h: &Mat<c64>, f: &Mat<c64>, context: &str, omega: f64) -> R
     }
     let ratio = if hi > 0.0 { lo / hi } else { 0.0 };
     let x = lu.solve(f);
-    let finite = (0..x.nrows()).all(|i| (0..x.ncols()).all(|j| x[(i, j)].re.is_finite() && x[(i, j)].im.is_finite()));
+    let finite = (0..x.nrows())
+        .all(|i| (0..x.ncols()).all(|j| x[(i, j)].re.is_finite() && x[(i, j)].im.is_finite()));
     if !(ratio > 1e-15) || !finite {
-        return Err(AnalysisError::Singular { context: context.into(), speed_rpm: rad_s_to_rpm(omega), pivot_ratio: ratio });
+        return Err(AnalysisError::Singular {
+            context: context.into(),
+            speed_rpm: rad_s_to_rpm(omega),
+            pivot_ratio: ratio,
+        });
     }
     Ok(x)
 }
@@ -139,7 +152,10 @@ impl HarmonicSolver {
         // A[a', b] + A[a', b'] t_b = t_a (A[a, b] + A[a, b'] t_b) for A in M, C, G, K
         for a_mat in [&m.M, &m.C, &m.G, &m.K] {
             let scale = (0..n).map(|i| a_mat[(i, i)].abs()).fold(0.0, f64::max).max(
-                (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| a_mat[(i, j)].abs()).fold(0.0, f64::max),
+                (0..n)
+                    .flat_map(|i| (0..n).map(move |j| (i, j)))
+                    .map(|(i, j)| a_mat[(i, j)].abs())
+                    .fold(0.0, f64::max),
             );
             for (ia, &a) in u_dofs.iter().enumerate() {
                 for (ib, &b) in u_dofs.iter().enumerate() {
@@ -157,39 +173,71 @@ impl HarmonicSolver {
             let mut out = vec![c64::new(0.0, 0.0); nr * nr];
             for a in 0..nr {
                 for b in 0..nr {
-                    out[a * nr + b] = c64::new(a_mat[(u_dofs[a], u_dofs[b])], 0.0) + factors[b] * a_mat[(u_dofs[a], partners[b])];
+                    out[a * nr + b] = c64::new(a_mat[(u_dofs[a], u_dofs[b])], 0.0)
+                        + factors[b] * a_mat[(u_dofs[a], partners[b])];
                 }
             }
             out
         };
         let (k, c, g, mm) = (red(&m.K), red(&m.C), red(&m.G), red(&m.M));
         let i = c64::new(0.0, 1.0);
-        let p = [k, c.iter().map(|v| i * v).collect(), g.iter().zip(&mm).map(|(g, m)| i * g - m).collect()];
+        let p = [
+            k,
+            c.iter().map(|v| i * v).collect(),
+            g.iter().zip(&mm).map(|(g, m)| i * g - m).collect(),
+        ];
         let zero = c64::new(0.0, 0.0);
         let bands = super::banded::bandwidths(nr, |a, b| p.iter().any(|pk| pk[a * nr + b] != zero));
-        HarmonicSolver::Isotropic(Box::new(HalfSystem { u_dofs, partners, factors, p, bands }))
+        HarmonicSolver::Isotropic(Box::new(HalfSystem {
+            u_dofs,
+            partners,
+            factors,
+            p,
+            bands,
+        }))
     }
 }
 
 /// Complex amplitudes of every DOF (m, rad), one column per case.
-pub fn response_at(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64) -> Result<Mat<c64>, AnalysisError> {
+pub fn response_at(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    omega: f64,
+) -> Result<Mat<c64>, AnalysisError> {
     let f = unbalance_forces(sys, cases, omega);
     let HarmonicSolver::Isotropic(h) = &sys.harmonic else {
-        return solve_checked(&dynamic_stiffness(sys, omega), &f, "solving the unbalance response", omega);
+        return solve_checked(
+            &dynamic_stiffness(sys, omega),
+            &f,
+            "solving the unbalance response",
+            omega,
+        );
     };
     let nr = h.u_dofs.len();
     let nc = cases.len();
     let w2 = omega * omega;
-    let mut a: Vec<c64> = (0..nr * nr).map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2).collect();
+    let mut a: Vec<c64> = (0..nr * nr)
+        .map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2)
+        .collect();
     let s = c64::new(0.0, omega);
     for (x, z) in sys.damper_impedances(omega) {
-        let d = h.u_dofs.iter().position(|&u| u == x).expect("support x DOFs are in the x-z plane");
+        let d = h
+            .u_dofs
+            .iter()
+            .position(|&u| u == x)
+            .expect("support x DOFs are in the x-z plane");
         a[d * nr + d] += z.at(s);
     }
-    let mut b: Vec<c64> = (0..nr * nc).map(|k| f[(h.u_dofs[k / nc], k % nc)]).collect();
+    let mut b: Vec<c64> = (0..nr * nc)
+        .map(|k| f[(h.u_dofs[k / nc], k % nc)])
+        .collect();
     let ratio = super::banded::solve_in_place(&mut a, nr, h.bands.0, h.bands.1, &mut b, nc);
     if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
-        return Err(AnalysisError::Singular { context: "solving the unbalance response".into(), speed_rpm: rad_s_to_rpm(omega), pivot_ratio: ratio });
+        return Err(AnalysisError::Singular {
+            context: "solving the unbalance response".into(),
+            speed_rpm: rad_s_to_rpm(omega),
+            pivot_ratio: ratio,
+        });
     }
     let mut x = Mat::<c64>::zeros(sys.dofs(), nc);
     for c in 0..nc {
@@ -231,7 +279,12 @@ impl Sweep {
 }
 
 /// Sweep the response over `speeds_rad_s` in parallel (order kept).
-pub fn sweep(sys: &LinearSystem, cases: &[UnbalanceCase], points: &[ResponsePoint], speeds_rad_s: &[f64]) -> Result<Sweep, AnalysisError> {
+pub fn sweep(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    points: &[ResponsePoint],
+    speeds_rad_s: &[f64],
+) -> Result<Sweep, AnalysisError> {
     let per_speed: Vec<Vec<Vec<(c64, c64)>>> = speeds_rad_s
         .par_iter()
         .map(|&w| {
@@ -249,8 +302,14 @@ pub fn sweep(sys: &LinearSystem, cases: &[UnbalanceCase], points: &[ResponsePoin
                 .collect())
         })
         .collect::<Result<_, AnalysisError>>()?;
-    let amplitudes = (0..cases.len()).map(|c| per_speed.iter().map(|s| s[c].clone()).collect()).collect();
-    Ok(Sweep { speeds_rad_s: speeds_rad_s.to_vec(), points: points.to_vec(), amplitudes })
+    let amplitudes = (0..cases.len())
+        .map(|c| per_speed.iter().map(|s| s[c].clone()).collect())
+        .collect();
+    Ok(Sweep {
+        speeds_rad_s: speeds_rad_s.to_vec(),
+        points: points.to_vec(),
+        amplitudes,
+    })
 }
 
 /// A peak of the largest orbit over a set of points.
@@ -292,28 +351,73 @@ impl CostFunction for NegAmplitude<'_> {
 
 /// Largest orbit over `point_idx` of the sweep within `[lo, hi]` (rad/s),
 /// refined between grid points by Brent's method on the true response.
-pub fn peak(sys: &LinearSystem, cases: &[UnbalanceCase], sweep: &Sweep, case: usize, point_idx: &[usize], lo: f64, hi: f64) -> Result<Peak, AnalysisError> {
-    let amp = |s: usize| point_idx.iter().map(|&p| sweep.major_m(case, s, p)).fold(0.0, f64::max);
-    let inside: Vec<usize> = (0..sweep.speeds_rad_s.len()).filter(|&s| sweep.speeds_rad_s[s] >= lo && sweep.speeds_rad_s[s] <= hi).collect();
-    let Some(&best) = inside.iter().max_by(|&&a, &&b| amp(a).total_cmp(&amp(b)).then(b.cmp(&a))) else {
-        return Ok(Peak { amplitude_m: 0.0, speed_rad_s: lo });
+pub fn peak(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    sweep: &Sweep,
+    case: usize,
+    point_idx: &[usize],
+    lo: f64,
+    hi: f64,
+) -> Result<Peak, AnalysisError> {
+    let amp = |s: usize| {
+        point_idx
+            .iter()
+            .map(|&p| sweep.major_m(case, s, p))
+            .fold(0.0, f64::max)
     };
-    let grid = Peak { amplitude_m: amp(best), speed_rad_s: sweep.speeds_rad_s[best] };
-    let a = if best > 0 { sweep.speeds_rad_s[best - 1].max(lo) } else { sweep.speeds_rad_s[best] };
-    let b = if best + 1 < sweep.speeds_rad_s.len() { sweep.speeds_rad_s[best + 1].min(hi) } else { sweep.speeds_rad_s[best] };
+    let inside: Vec<usize> = (0..sweep.speeds_rad_s.len())
+        .filter(|&s| sweep.speeds_rad_s[s] >= lo && sweep.speeds_rad_s[s] <= hi)
+        .collect();
+    let Some(&best) = inside
+        .iter()
+        .max_by(|&&a, &&b| amp(a).total_cmp(&amp(b)).then(b.cmp(&a)))
+    else {
+        return Ok(Peak {
+            amplitude_m: 0.0,
+            speed_rad_s: lo,
+        });
+    };
+    let grid = Peak {
+        amplitude_m: amp(best),
+        speed_rad_s: sweep.speeds_rad_s[best],
+    };
+    let a = if best > 0 {
+        sweep.speeds_rad_s[best - 1].max(lo)
+    } else {
+        sweep.speeds_rad_s[best]
+    };
+    let b = if best + 1 < sweep.speeds_rad_s.len() {
+        sweep.speeds_rad_s[best + 1].min(hi)
+    } else {
+        sweep.speeds_rad_s[best]
+    };
     if b - a <= 0.0 {
         return Ok(grid);
     }
-    let problem = NegAmplitude { sys, case: &cases[case], points: point_idx.iter().map(|&p| sweep.points[p].point).collect() };
+    let problem = NegAmplitude {
+        sys,
+        case: &cases[case],
+        points: point_idx.iter().map(|&p| sweep.points[p].point).collect(),
+    };
     let tol = 1e-7;
-    let res = Executor::new(problem, BrentOpt::new(a, b).set_tolerance(tol, 1e-9 * (b - a).max(1e-9)))
-        .configure(|s| s.max_iters(60))
-        .run()
-        .map_err(|e| AnalysisError::NonFinite { context: format!("refining a response peak: {e}"), hint: "check the model".into() })?;
+    let res = Executor::new(
+        problem,
+        BrentOpt::new(a, b).set_tolerance(tol, 1e-9 * (b - a).max(1e-9)),
+    )
+    .configure(|s| s.max_iters(60))
+    .run()
+    .map_err(|e| AnalysisError::NonFinite {
+        context: format!("refining a response peak: {e}"),
+        hint: "check the model".into(),
+    })?;
     let w = *res.state().get_best_param().unwrap_or(&grid.speed_rad_s);
     let v = -res.state().get_best_cost();
     if v.is_finite() && v >= grid.amplitude_m {
-        Ok(Peak { amplitude_m: v, speed_rad_s: w })
+        Ok(Peak {
+            amplitude_m: v,
+            speed_rad_s: w,
+        })
     } else {
         Ok(grid)
     }

@@ -90,14 +90,18 @@ impl DamperDesign {
             current_a: current,
             current_density_a_per_m2: current / geom.wire_area_m2(),
             flux_density_t: MU0_H_PER_M * self.n_turns * current / (2.0 * self.gap_m),
-            coil_resistance_ohm: geom.resistivity_ohm_m * self.n_turns * geom.turn_length_m / geom.wire_area_m2(),
+            coil_resistance_ohm: geom.resistivity_ohm_m * self.n_turns * geom.turn_length_m
+                / geom.wire_area_m2(),
             c_nominal_ns_per_m: self.k_m_n_per_m / w_rl,
         }
     }
 
     /// The same design with the voltage off: the damper is the spring k_m.
     pub fn switched_off(&self) -> DamperDesign {
-        DamperDesign { v_volt: 0.0, ..*self }
+        DamperDesign {
+            v_volt: 0.0,
+            ..*self
+        }
     }
 }
 
@@ -116,7 +120,11 @@ impl Impedance {
     /// From a design and its geometry.
     pub fn of(design: &DamperDesign, geom: &DamperGeometry) -> Self {
         let p = design.properties(geom);
-        Impedance { k_m_n_per_m: design.k_m_n_per_m, k_em_n_per_m: p.k_em_n_per_m, w_rl_rad_s: p.w_rl_rad_s }
+        Impedance {
+            k_m_n_per_m: design.k_m_n_per_m,
+            k_em_n_per_m: p.k_em_n_per_m,
+            w_rl_rad_s: p.w_rl_rad_s,
+        }
     }
     /// Dynamic stiffness Z(s) (N/m).
     pub fn at(&self, s: c64) -> c64 {
@@ -137,7 +145,13 @@ pub fn impedance_gradient(design: &DamperDesign, geom: &DamperGeometry, s: c64) 
     let dz_dw = s * a / ((s + w) * (s + w));
     // k_EM = -V^2 mu0 N^2 A / (R^2 G^3), w_RL = 2 G R / (mu0 N^2 A)
     let d = design;
-    let da = [-2.0 * a / d.r_ohm, 2.0 * a / d.n_turns, 2.0 * a / d.v_volt.max(f64::MIN_POSITIVE), -3.0 * a / d.gap_m, 0.0];
+    let da = [
+        -2.0 * a / d.r_ohm,
+        2.0 * a / d.n_turns,
+        2.0 * a / d.v_volt.max(f64::MIN_POSITIVE),
+        -3.0 * a / d.gap_m,
+        0.0,
+    ];
     let dw = [w / d.r_ohm, -2.0 * w / d.n_turns, 0.0, w / d.gap_m, 0.0];
     let mut g = [c64::new(0.0, 0.0); 5];
     for i in 0..5 {
@@ -199,14 +213,24 @@ pub fn paper_damping(damping_ratio: f64, k_s_n_per_m: f64, mass_kg: f64) -> f64 
 impl PaperProcedure {
     /// Run the procedure.
     pub fn solve(&self) -> PaperDesign {
-        let c = paper_damping(self.damping_ratio, self.support_stiffness_n_per_m, self.support_mass_kg);
+        let c = paper_damping(
+            self.damping_ratio,
+            self.support_stiffness_n_per_m,
+            self.support_mass_kg,
+        );
         let k_m = c * self.pole_rad_s;
-        let p = 0.5 * self.gap_m.powi(2) * self.pole_rad_s * k_m * (1.0 - self.zero_rad_s / self.pole_rad_s);
+        let p = 0.5
+            * self.gap_m.powi(2)
+            * self.pole_rad_s
+            * k_m
+            * (1.0 - self.zero_rad_s / self.pole_rad_s);
         let r = self.voltage_v.powi(2) / p;
         let l0 = r / self.pole_rad_s;
         PaperDesign {
             c_paper_ns_per_m: c,
-            c_critical_ns_per_m: 2.0 * self.damping_ratio * (self.support_stiffness_n_per_m * self.support_mass_kg).sqrt(),
+            c_critical_ns_per_m: 2.0
+                * self.damping_ratio
+                * (self.support_stiffness_n_per_m * self.support_mass_kg).sqrt(),
             k_m_n_per_m: k_m,
             power_w: p,
             r_ohm: r,
@@ -253,8 +277,19 @@ mod tests {
         let g = 0.5e-3;
         let a = 2.0 * g * 2.5e-3 / (MU0_H_PER_M * n * n);
         (
-            DamperDesign { r_ohm: 1.1, n_turns: n, v_volt: 0.2, gap_m: g, k_m_n_per_m: 1934.24 },
-            DamperGeometry { pole_area_m2: a, wire_diameter_m: 0.5e-3, turn_length_m: 0.03, resistivity_ohm_m: 1.72e-8 },
+            DamperDesign {
+                r_ohm: 1.1,
+                n_turns: n,
+                v_volt: 0.2,
+                gap_m: g,
+                k_m_n_per_m: 1934.24,
+            },
+            DamperGeometry {
+                pole_area_m2: a,
+                wire_diameter_m: 0.5e-3,
+                turn_length_m: 0.03,
+                resistivity_ohm_m: 1.72e-8,
+            },
         )
     }
 
@@ -272,10 +307,21 @@ mod tests {
                 let mut m = x;
                 p[i] += h;
                 m[i] -= h;
-                let mk = |v: [f64; 5]| DamperDesign { r_ohm: v[0], n_turns: v[1], v_volt: v[2], gap_m: v[3], k_m_n_per_m: v[4] };
-                let fd = (Impedance::of(&mk(p), &g).at(s) - Impedance::of(&mk(m), &g).at(s)) / (2.0 * h);
+                let mk = |v: [f64; 5]| DamperDesign {
+                    r_ohm: v[0],
+                    n_turns: v[1],
+                    v_volt: v[2],
+                    gap_m: v[3],
+                    k_m_n_per_m: v[4],
+                };
+                let fd =
+                    (Impedance::of(&mk(p), &g).at(s) - Impedance::of(&mk(m), &g).at(s)) / (2.0 * h);
                 let err = (fd - grad[i]).norm();
-                assert!(err <= 1e-6 * grad[i].norm().max(1e-3), "param {i} at {w}: fd {fd} vs {}", grad[i]);
+                assert!(
+                    err <= 1e-6 * grad[i].norm().max(1e-3),
+                    "param {i} at {w}: fd {fd} vs {}",
+                    grad[i]
+                );
             }
         }
     }

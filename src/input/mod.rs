@@ -11,7 +11,9 @@ use crate::analysis::{rpm_to_rad_s, FittedDamper};
 use crate::damper::{DamperDesign, DamperGeometry, DamperSite, MU0_H_PER_M};
 use crate::error::{AnalysisError, InputError};
 use crate::model::bearing::{static_equilibrium, StaticEquilibrium};
-use crate::model::{BallBearing, BeamSection, BearingSite, Disk, Link, Model, Point, ShaftElement, SupportMass};
+use crate::model::{
+    BallBearing, BeamSection, BearingSite, Disk, Link, Model, Point, ShaftElement, SupportMass,
+};
 use schema::*;
 use serde::Serialize;
 use std::collections::HashSet;
@@ -92,6 +94,31 @@ pub struct DamperSpec {
     pub hand_damping_ratio: Option<f64>,
     /// Physical limits, if given.
     pub limits: Option<DamperLimits>,
+    /// Bounds of `[R, N, V, G, k_m]` for the optimiser (SI), if given.
+    pub bounds: Option<[(f64, f64); 5]>,
+    /// Band of the pole/zero rules (rad/s): w_z below its start, w_RL above its end.
+    pub rule_band_rad_s: (f64, f64),
+}
+
+/// What the optimiser is asked to do (SI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptimizerSpec {
+    /// Total electrical power budget, all dampers, both axes (W); `None`: the hand design's.
+    pub power_budget_w: Option<f64>,
+    /// Per-support power budget (W), if any.
+    pub support_power_budget_w: Option<f64>,
+    /// Whether the paper's pole/zero placement rules are constraints.
+    pub pole_zero_rules: bool,
+    /// Number of starts.
+    pub starts: usize,
+    /// SLP iteration limit per start.
+    pub max_iterations: usize,
+    /// Input nodes (0-based) whose orbits make the objective; `None`: the disks.
+    pub response_nodes: Option<Vec<usize>>,
+    /// Budgets on the Pareto front.
+    pub pareto_budgets: usize,
+    /// Range of the Pareto budgets (W).
+    pub pareto_power_w: (f64, f64),
 }
 
 /// A uniform speed grid (rad/s).
@@ -109,7 +136,9 @@ impl SpeedGrid {
     /// The speeds, both ends included.
     pub fn speeds(&self) -> Vec<f64> {
         let n = ((self.to_rad_s - self.from_rad_s) / self.step_rad_s + 1e-9).floor() as usize;
-        let mut v: Vec<f64> = (0..=n).map(|k| self.from_rad_s + k as f64 * self.step_rad_s).collect();
+        let mut v: Vec<f64> = (0..=n)
+            .map(|k| self.from_rad_s + k as f64 * self.step_rad_s)
+            .collect();
         if *v.last().unwrap_or(&f64::NAN) < self.to_rad_s - 1e-9 * self.step_rad_s {
             v.push(self.to_rad_s);
         }
@@ -161,6 +190,8 @@ pub struct Problem {
     pub analysis: AnalysisSettings,
     /// Dampers.
     pub dampers: Vec<DamperSpec>,
+    /// Optimiser settings.
+    pub optimizer: OptimizerSpec,
 }
 
 /// How a bearing's linear stiffness was obtained.
@@ -201,7 +232,10 @@ struct Fault {
 }
 
 fn fault(key: impl Into<String>, message: impl Into<String>) -> Fault {
-    Fault { key: key.into(), message: message.into() }
+    Fault {
+        key: key.into(),
+        message: message.into(),
+    }
 }
 
 type Check<T> = Result<T, Fault>;
@@ -234,21 +268,33 @@ fn non_negative(key: &str, v: f64) -> Check<f64> {
 
 fn range(key: &str, v: &[f64], min: f64) -> Check<(f64, f64)> {
     if v.len() != 2 {
-        return Err(fault(key, format!("has {} values: give [from, to]", v.len())));
+        return Err(fault(
+            key,
+            format!("has {} values: give [from, to]", v.len()),
+        ));
     }
     let (a, b) = (finite(key, v[0])?, finite(key, v[1])?);
     if a < min {
-        return Err(fault(key, format!("= [{a}, {b}]: the lower end must be at least {min}")));
+        return Err(fault(
+            key,
+            format!("= [{a}, {b}]: the lower end must be at least {min}"),
+        ));
     }
     if b <= a {
-        return Err(fault(key, format!("= [{a}, {b}]: empty or inverted range (need from < to)")));
+        return Err(fault(
+            key,
+            format!("= [{a}, {b}]: empty or inverted range (need from < to)"),
+        ));
     }
     Ok((a, b))
 }
 
 fn node_index(key: &str, node: i64, nodes: usize) -> Check<usize> {
     if node < 1 || node as usize > nodes {
-        return Err(fault(key, format!("= {node}: the shaft has nodes 1..{nodes}")));
+        return Err(fault(
+            key,
+            format!("= {node}: the shaft has nodes 1..{nodes}"),
+        ));
     }
     Ok(node as usize - 1)
 }
@@ -260,7 +306,11 @@ fn grid(key: &str, r: &[f64], step_key: &str, step_rpm: f64) -> Check<SpeedGrid>
     if count > MAX_GRID_POINTS as f64 {
         return Err(fault(step_key, format!("= {step}: {count:.0} points over {a}..{b} rpm, more than the limit of {MAX_GRID_POINTS}")));
     }
-    Ok(SpeedGrid { from_rad_s: rpm_to_rad_s(a), to_rad_s: rpm_to_rad_s(b), step_rad_s: rpm_to_rad_s(step) })
+    Ok(SpeedGrid {
+        from_rad_s: rpm_to_rad_s(a),
+        to_rad_s: rpm_to_rad_s(b),
+        step_rad_s: rpm_to_rad_s(step),
+    })
 }
 
 fn unique<'a>(what: &str, names: impl Iterator<Item = &'a String>) -> Check<()> {
@@ -270,7 +320,10 @@ fn unique<'a>(what: &str, names: impl Iterator<Item = &'a String>) -> Check<()> 
             return Err(fault(format!("{what}[{i}].name"), "must not be empty"));
         }
         if !seen.insert(n.clone()) {
-            return Err(fault(format!("{what}[{i}].name"), format!("= \"{n}\": the name is used twice")));
+            return Err(fault(
+                format!("{what}[{i}].name"),
+                format!("= \"{n}\": the name is used twice"),
+            ));
         }
     }
     Ok(())
@@ -285,23 +338,48 @@ fn material(raw: &RawMaterial, i: usize) -> Check<Material> {
         (None, Some(nu)) => {
             finite(&k("poisson_ratio"), nu)?;
             if nu <= -1.0 || nu >= 0.5 {
-                return Err(fault(k("poisson_ratio"), format!("= {nu}: must lie in (-1, 0.5)")));
+                return Err(fault(
+                    k("poisson_ratio"),
+                    format!("= {nu}: must lie in (-1, 0.5)"),
+                ));
             }
             e / (2.0 * (1.0 + nu))
         }
-        (None, None) => return Err(fault(format!("materials[{i}]"), "give poisson_ratio or shear_modulus_gpa")),
+        (None, None) => {
+            return Err(fault(
+                format!("materials[{i}]"),
+                "give poisson_ratio or shear_modulus_gpa",
+            ))
+        }
     };
-    Ok(Material { name: raw.name.clone(), youngs_modulus_pa: e, shear_modulus_pa: g, density_kg_per_m3: rho })
+    Ok(Material {
+        name: raw.name.clone(),
+        youngs_modulus_pa: e,
+        shear_modulus_pa: g,
+        density_kg_per_m3: rho,
+    })
 }
 
 fn find<'a>(mats: &'a [Material], key: &str, name: &str) -> Check<&'a Material> {
     mats.iter().find(|m| m.name == name).ok_or_else(|| {
         let names: Vec<&str> = mats.iter().map(|m| m.name.as_str()).collect();
-        fault(key, format!("= \"{name}\": no such material; defined: {}", names.join(", ")))
+        fault(
+            key,
+            format!(
+                "= \"{name}\": no such material; defined: {}",
+                names.join(", ")
+            ),
+        )
     })
 }
 
-fn disk(raw: &RawDisk, i: usize, nodes: usize, mats: &[Material], shaft_material: &str) -> Check<Disk> {
+fn disk(
+    raw: &RawDisk,
+    i: usize,
+    nodes: usize,
+    mats: &[Material],
+    shaft_material: &str,
+) -> Check<Disk> {
     let k = |f: &str| format!("disks[{i}].{f}");
     let node = node_index(&k("node"), raw.node, nodes)?;
     let e = non_negative(&k("eccentricity_um"), raw.eccentricity_um)? * 1e-6;
@@ -327,17 +405,32 @@ fn disk(raw: &RawDisk, i: usize, nodes: usize, mats: &[Material], shaft_material
         (Some(_), Some(_)) => return Err(fault(k("mass_kg"), "give either mass_kg with inertias, or outer_diameter_mm with bore_mm and thickness_mm, not both")),
         (None, None) => return Err(fault(format!("disks[{i}]"), "give mass_kg with inertias, or outer_diameter_mm, bore_mm and thickness_mm")),
     };
-    Ok(Disk { name: raw.name.clone(), node, mass_kg: mass, polar_inertia_kg_m2: ip, diametral_inertia_kg_m2: id, eccentricity_m: e })
+    Ok(Disk {
+        name: raw.name.clone(),
+        node,
+        mass_kg: mass,
+        polar_inertia_kg_m2: ip,
+        diametral_inertia_kg_m2: id,
+        eccentricity_m: e,
+    })
 }
 
-fn bearing(raw: &RawBearing, i: usize, nodes: usize, supports: &[SupportSpec]) -> Check<BearingSpec> {
+fn bearing(
+    raw: &RawBearing,
+    i: usize,
+    nodes: usize,
+    supports: &[SupportSpec],
+) -> Check<BearingSpec> {
     let k = |f: &str| format!("bearings[{i}].{f}");
     let node = node_index(&k("node"), raw.node, nodes)?;
     let support = match &raw.support {
         None => None,
         Some(s) => Some(supports.iter().position(|x| &x.name == s).ok_or_else(|| {
             let names: Vec<&str> = supports.iter().map(|x| x.name.as_str()).collect();
-            fault(k("support"), format!("= \"{s}\": no such support; defined: {}", names.join(", ")))
+            fault(
+                k("support"),
+                format!("= \"{s}\": no such support; defined: {}", names.join(", ")),
+            )
         })?),
     };
     let linear = match raw.linear_stiffness_n_per_m {
@@ -347,43 +440,101 @@ fn bearing(raw: &RawBearing, i: usize, nodes: usize, supports: &[SupportSpec]) -
     let ball = match raw.kind {
         RawBearingKind::Linear => {
             if linear.is_none() {
-                return Err(fault(k("linear_stiffness_n_per_m"), "is required for type = \"linear\""));
+                return Err(fault(
+                    k("linear_stiffness_n_per_m"),
+                    "is required for type = \"linear\"",
+                ));
             }
             None
         }
         RawBearingKind::Ball => {
-            let need = |f: &str, v: Option<f64>| v.ok_or_else(|| fault(k(f), "is required for type = \"ball\""));
-            let balls = raw.balls.ok_or_else(|| fault(k("balls"), "is required for type = \"ball\""))?;
+            let need = |f: &str, v: Option<f64>| {
+                v.ok_or_else(|| fault(k(f), "is required for type = \"ball\""))
+            };
+            let balls = raw
+                .balls
+                .ok_or_else(|| fault(k("balls"), "is required for type = \"ball\""))?;
             if !(3..=200).contains(&balls) {
-                return Err(fault(k("balls"), format!("= {balls}: a ball bearing needs 3..200 balls")));
+                return Err(fault(
+                    k("balls"),
+                    format!("= {balls}: a ball bearing needs 3..200 balls"),
+                ));
             }
-            let r = positive(&k("inner_race_radius_mm"), need("inner_race_radius_mm", raw.inner_race_radius_mm)?)? * 1e-3;
-            let big_r = positive(&k("outer_race_radius_mm"), need("outer_race_radius_mm", raw.outer_race_radius_mm)?)? * 1e-3;
+            let r = positive(
+                &k("inner_race_radius_mm"),
+                need("inner_race_radius_mm", raw.inner_race_radius_mm)?,
+            )? * 1e-3;
+            let big_r = positive(
+                &k("outer_race_radius_mm"),
+                need("outer_race_radius_mm", raw.outer_race_radius_mm)?,
+            )? * 1e-3;
             if big_r <= r {
-                return Err(fault(k("outer_race_radius_mm"), format!("= {}: must exceed inner_race_radius_mm = {} (the balls need room)", big_r * 1e3, r * 1e3)));
+                return Err(fault(
+                    k("outer_race_radius_mm"),
+                    format!(
+                        "= {}: must exceed inner_race_radius_mm = {} (the balls need room)",
+                        big_r * 1e3,
+                        r * 1e3
+                    ),
+                ));
             }
-            let c0 = non_negative(&k("clearance_um"), need("clearance_um", raw.clearance_um)?)? * 1e-6;
+            let c0 =
+                non_negative(&k("clearance_um"), need("clearance_um", raw.clearance_um)?)? * 1e-6;
             if c0 >= (big_r - r) / 2.0 {
-                return Err(fault(k("clearance_um"), format!("= {}: larger than the ball radius; the bearing is undefined", c0 * 1e6)));
+                return Err(fault(
+                    k("clearance_um"),
+                    format!(
+                        "= {}: larger than the ball radius; the bearing is undefined",
+                        c0 * 1e6
+                    ),
+                ));
             }
             Some(BallBearing {
                 balls: balls as usize,
                 clearance_m: c0,
-                contact_stiffness_n_per_m1_5: positive(&k("contact_stiffness_n_per_m1_5"), need("contact_stiffness_n_per_m1_5", raw.contact_stiffness_n_per_m1_5)?)?,
+                contact_stiffness_n_per_m1_5: positive(
+                    &k("contact_stiffness_n_per_m1_5"),
+                    need(
+                        "contact_stiffness_n_per_m1_5",
+                        raw.contact_stiffness_n_per_m1_5,
+                    )?,
+                )?,
                 inner_race_radius_m: r,
                 outer_race_radius_m: big_r,
             })
         }
     };
-    Ok(BearingSpec { name: raw.name.clone(), node, support, ball, linear_stiffness_n_per_m: linear, damping_ns_per_m: non_negative(&k("damping_ns_per_m"), raw.damping_ns_per_m)? })
+    Ok(BearingSpec {
+        name: raw.name.clone(),
+        node,
+        support,
+        ball,
+        linear_stiffness_n_per_m: linear,
+        damping_ns_per_m: non_negative(&k("damping_ns_per_m"), raw.damping_ns_per_m)?,
+    })
 }
 
-fn damper(raw: &RawDamper, i: usize, supports: &[SupportSpec], band: (f64, f64)) -> Check<DamperSpec> {
+fn damper(
+    raw: &RawDamper,
+    i: usize,
+    supports: &[SupportSpec],
+    band: (f64, f64),
+) -> Check<DamperSpec> {
     let k = |f: &str| format!("dampers[{i}].{f}");
-    let support = supports.iter().position(|x| x.name == raw.support).ok_or_else(|| {
-        let names: Vec<&str> = supports.iter().map(|x| x.name.as_str()).collect();
-        fault(k("support"), format!("= \"{}\": no such support; defined: {}", raw.support, names.join(", ")))
-    })?;
+    let support = supports
+        .iter()
+        .position(|x| x.name == raw.support)
+        .ok_or_else(|| {
+            let names: Vec<&str> = supports.iter().map(|x| x.name.as_str()).collect();
+            fault(
+                k("support"),
+                format!(
+                    "= \"{}\": no such support; defined: {}",
+                    raw.support,
+                    names.join(", ")
+                ),
+            )
+        })?;
     let window = match &raw.window_rpm {
         Some(w) => {
             let (a, b) = range(&k("window_rpm"), w, 0.0)?;
@@ -406,9 +557,15 @@ fn damper(raw: &RawDamper, i: usize, supports: &[SupportSpec], band: (f64, f64))
         (Some(a), _) => positive(&k("pole_area_mm2"), a)? * 1e-6,
         (None, Some(l0)) => {
             let (_, n, _, g, _) = hand.as_ref().expect("l0 comes from hand");
-            2.0 * g * positive(&format!("dampers[{i}].hand.l0_mh"), l0)? * 1e-3 / (MU0_H_PER_M * n * n)
+            2.0 * g * positive(&format!("dampers[{i}].hand.l0_mh"), l0)? * 1e-3
+                / (MU0_H_PER_M * n * n)
         }
-        (None, None) => return Err(fault(k("pole_area_mm2"), "is required (or give hand.l0_mh, from which A = 2 G L0 / (mu0 N^2))")),
+        (None, None) => {
+            return Err(fault(
+                k("pole_area_mm2"),
+                "is required (or give hand.l0_mh, from which A = 2 G L0 / (mu0 N^2))",
+            ))
+        }
     };
     let geometry = DamperGeometry {
         pole_area_m2: area,
@@ -430,10 +587,26 @@ fn damper(raw: &RawDamper, i: usize, supports: &[SupportSpec], band: (f64, f64))
                     let w_rl = r / (MU0_H_PER_M * n * n * area / (2.0 * g));
                     crate::damper::paper_damping(z, s.stiffness_n_per_m, s.mass_kg) * w_rl
                 }
-                (Some(_), Some(_)) => return Err(fault(kh("k_m_n_per_m"), "give k_m_n_per_m or damping_ratio, not both")),
-                (None, None) => return Err(fault(format!("dampers[{i}].hand"), "give k_m_n_per_m or damping_ratio")),
+                (Some(_), Some(_)) => {
+                    return Err(fault(
+                        kh("k_m_n_per_m"),
+                        "give k_m_n_per_m or damping_ratio, not both",
+                    ))
+                }
+                (None, None) => {
+                    return Err(fault(
+                        format!("dampers[{i}].hand"),
+                        "give k_m_n_per_m or damping_ratio",
+                    ))
+                }
             };
-            Some(DamperDesign { r_ohm: r, n_turns: n, v_volt: v, gap_m: g, k_m_n_per_m: k_m })
+            Some(DamperDesign {
+                r_ohm: r,
+                n_turns: n,
+                v_volt: v,
+                gap_m: g,
+                k_m_n_per_m: k_m,
+            })
         }
     };
     let limits = match &raw.limits {
@@ -442,7 +615,10 @@ fn damper(raw: &RawDamper, i: usize, supports: &[SupportSpec], band: (f64, f64))
             let kl = |f: &str| format!("dampers[{i}].limits.{f}");
             Some(DamperLimits {
                 v_max_volt: positive(&kl("v_max_volt"), l.v_max_volt)?,
-                current_density_max_a_per_m2: positive(&kl("current_density_max_a_per_mm2"), l.current_density_max_a_per_mm2)? * 1e6,
+                current_density_max_a_per_m2: positive(
+                    &kl("current_density_max_a_per_mm2"),
+                    l.current_density_max_a_per_mm2,
+                )? * 1e6,
                 flux_density_max_t: positive(&kl("flux_density_max_t"), l.flux_density_max_t)?,
                 gap_min_m: positive(&kl("gap_min_mm"), l.gap_min_mm)? * 1e-3,
                 gap_ratio: positive(&kl("gap_ratio"), l.gap_ratio)?,
@@ -450,24 +626,80 @@ fn damper(raw: &RawDamper, i: usize, supports: &[SupportSpec], band: (f64, f64))
             })
         }
     };
-    Ok(DamperSpec { site: DamperSite { name: raw.name.clone(), support, geometry, window_rad_s: window }, hand, hand_damping_ratio, limits })
+    let bounds = match &raw.bounds {
+        None => None,
+        Some(b) => {
+            let kb = |f: &str| format!("dampers[{i}].bounds.{f}");
+            let pos_range = |key: String, v: &[f64], scale: f64| -> Check<(f64, f64)> {
+                let (a, b) = range(&key, v, 0.0)?;
+                if a <= 0.0 {
+                    return Err(fault(key, format!("= [{a}, {b}]: the lower bound must be greater than 0 (the optimiser works in logarithms)")));
+                }
+                Ok((a * scale, b * scale))
+            };
+            Some([
+                pos_range(kb("r_ohm"), &b.r_ohm, 1.0)?,
+                pos_range(kb("n_turns"), &b.n_turns, 1.0)?,
+                pos_range(kb("v_volt"), &b.v_volt, 1.0)?,
+                pos_range(kb("gap_mm"), &b.gap_mm, 1e-3)?,
+                pos_range(kb("k_m_n_per_m"), &b.k_m_n_per_m, 1.0)?,
+            ])
+        }
+    };
+    let rule_band = match &raw.rule_band_rpm {
+        Some(w) => {
+            let (a, b) = range(&k("rule_band_rpm"), w, 0.0)?;
+            (rpm_to_rad_s(a), rpm_to_rad_s(b))
+        }
+        None => window,
+    };
+    Ok(DamperSpec {
+        site: DamperSite {
+            name: raw.name.clone(),
+            support,
+            geometry,
+            window_rad_s: window,
+        },
+        hand,
+        hand_damping_ratio,
+        limits,
+        bounds,
+        rule_band_rad_s: rule_band,
+    })
 }
 
 fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
-        return Err(fault("name", format!("= \"{}\": must be a non-empty name without slashes (it names the results folder)", raw.name)));
+        return Err(fault(
+            "name",
+            format!(
+                "= \"{}\": must be a non-empty name without slashes (it names the results folder)",
+                raw.name
+            ),
+        ));
     }
     if raw.materials.is_empty() {
         return Err(fault("materials", "define at least one material"));
     }
     unique("materials", raw.materials.iter().map(|m| &m.name))?;
-    let mats: Vec<Material> = raw.materials.iter().enumerate().map(|(i, m)| material(m, i)).collect::<Check<_>>()?;
+    let mats: Vec<Material> = raw
+        .materials
+        .iter()
+        .enumerate()
+        .map(|(i, m)| material(m, i))
+        .collect::<Check<_>>()?;
     let s = &raw.shaft;
     let mat = find(&mats, "shaft.material", &s.material)?;
     let od = positive("shaft.outer_diameter_mm", s.outer_diameter_mm)? * 1e-3;
     let id = non_negative("shaft.inner_diameter_mm", s.inner_diameter_mm)? * 1e-3;
     if id >= od {
-        return Err(fault("shaft.inner_diameter_mm", format!("= {}: must be smaller than outer_diameter_mm = {}", s.inner_diameter_mm, s.outer_diameter_mm)));
+        return Err(fault(
+            "shaft.inner_diameter_mm",
+            format!(
+                "= {}: must be smaller than outer_diameter_mm = {}",
+                s.inner_diameter_mm, s.outer_diameter_mm
+            ),
+        ));
     }
     let kappa = positive("shaft.shear_factor", s.shear_factor)?;
     if s.node_z_mm.len() < 2 {
@@ -476,20 +708,39 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     for (i, &z) in s.node_z_mm.iter().enumerate() {
         finite(&format!("shaft.node_z_mm[{i}]"), z)?;
         if i > 0 && z <= s.node_z_mm[i - 1] {
-            return Err(fault(format!("shaft.node_z_mm[{i}]"), format!("= {z}: nodes must be strictly increasing (previous is {})", s.node_z_mm[i - 1])));
+            return Err(fault(
+                format!("shaft.node_z_mm[{i}]"),
+                format!(
+                    "= {z}: nodes must be strictly increasing (previous is {})",
+                    s.node_z_mm[i - 1]
+                ),
+            ));
         }
     }
     let nodes = s.node_z_mm.len();
     if raw.mesh.refine < 1 || raw.mesh.refine > MAX_REFINE {
-        return Err(fault("mesh.refine", format!("= {}: must be 1..{MAX_REFINE}", raw.mesh.refine)));
+        return Err(fault(
+            "mesh.refine",
+            format!("= {}: must be 1..{MAX_REFINE}", raw.mesh.refine),
+        ));
     }
     unique("disks", raw.disks.iter().map(|d| &d.name))?;
-    let disks: Vec<Disk> = raw.disks.iter().enumerate().map(|(i, d)| disk(d, i, nodes, &mats, &s.material)).collect::<Check<_>>()?;
+    let disks: Vec<Disk> = raw
+        .disks
+        .iter()
+        .enumerate()
+        .map(|(i, d)| disk(d, i, nodes, &mats, &s.material))
+        .collect::<Check<_>>()?;
     let point_masses = raw
         .point_masses
         .iter()
         .enumerate()
-        .map(|(i, p)| Ok((node_index(&format!("point_masses[{i}].node"), p.node, nodes)?, positive(&format!("point_masses[{i}].mass_kg"), p.mass_kg)?)))
+        .map(|(i, p)| {
+            Ok((
+                node_index(&format!("point_masses[{i}].node"), p.node, nodes)?,
+                positive(&format!("point_masses[{i}].mass_kg"), p.mass_kg)?,
+            ))
+        })
         .collect::<Check<Vec<_>>>()?;
     unique("supports", raw.supports.iter().map(|d| &d.name))?;
     let supports: Vec<SupportSpec> = raw
@@ -507,28 +758,57 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         })
         .collect::<Check<_>>()?;
     if raw.bearings.is_empty() {
-        return Err(fault("bearings", "define at least one bearing: the rotor is otherwise unrestrained"));
+        return Err(fault(
+            "bearings",
+            "define at least one bearing: the rotor is otherwise unrestrained",
+        ));
     }
     unique("bearings", raw.bearings.iter().map(|d| &d.name))?;
-    let bearings: Vec<BearingSpec> = raw.bearings.iter().enumerate().map(|(i, b)| bearing(b, i, nodes, &supports)).collect::<Check<_>>()?;
+    let bearings: Vec<BearingSpec> = raw
+        .bearings
+        .iter()
+        .enumerate()
+        .map(|(i, b)| bearing(b, i, nodes, &supports))
+        .collect::<Check<_>>()?;
     for (i, b) in bearings.iter().enumerate() {
         if let Some(j) = bearings[..i].iter().position(|o| o.node == b.node) {
-            return Err(fault(format!("bearings[{i}].node"), format!("= {}: bearings[{j}] is on the same node; one bearing per node", b.node + 1)));
+            return Err(fault(
+                format!("bearings[{i}].node"),
+                format!(
+                    "= {}: bearings[{j}] is on the same node; one bearing per node",
+                    b.node + 1
+                ),
+            ));
         }
         if let Some(sup) = b.support {
             if let Some(j) = bearings[..i].iter().position(|o| o.support == Some(sup)) {
-                return Err(fault(format!("bearings[{i}].support"), format!("= \"{}\": bearings[{j}] sits on that support already", supports[sup].name)));
+                return Err(fault(
+                    format!("bearings[{i}].support"),
+                    format!(
+                        "= \"{}\": bearings[{j}] sits on that support already",
+                        supports[sup].name
+                    ),
+                ));
             }
         }
     }
     for (j, sup) in supports.iter().enumerate() {
         if !bearings.iter().any(|b| b.support == Some(j)) {
-            return Err(fault(format!("supports[{j}].name"), format!("= \"{}\": no bearing sits on this support", sup.name)));
+            return Err(fault(
+                format!("supports[{j}].name"),
+                format!("= \"{}\": no bearing sits on this support", sup.name),
+            ));
         }
     }
-    unique("unbalance_cases", raw.unbalance_cases.iter().map(|d| &d.name))?;
+    unique(
+        "unbalance_cases",
+        raw.unbalance_cases.iter().map(|d| &d.name),
+    )?;
     let cases: Vec<UnbalanceCase> = if raw.unbalance_cases.is_empty() {
-        vec![UnbalanceCase { name: "static".into(), phases_rad: vec![0.0; disks.len()] }]
+        vec![UnbalanceCase {
+            name: "static".into(),
+            phases_rad: vec![0.0; disks.len()],
+        }]
     } else {
         raw.unbalance_cases
             .iter()
@@ -536,10 +816,24 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             .map(|(i, c)| {
                 let key = format!("unbalance_cases[{i}].disk_phase_deg");
                 if c.disk_phase_deg.len() != disks.len() {
-                    return Err(fault(key, format!("has {} phases for {} disks: give one per disk, in file order", c.disk_phase_deg.len(), disks.len())));
+                    return Err(fault(
+                        key,
+                        format!(
+                            "has {} phases for {} disks: give one per disk, in file order",
+                            c.disk_phase_deg.len(),
+                            disks.len()
+                        ),
+                    ));
                 }
-                let phases = c.disk_phase_deg.iter().map(|&p| finite(&key, p).map(f64::to_radians)).collect::<Check<_>>()?;
-                Ok(UnbalanceCase { name: c.name.clone(), phases_rad: phases })
+                let phases = c
+                    .disk_phase_deg
+                    .iter()
+                    .map(|&p| finite(&key, p).map(f64::to_radians))
+                    .collect::<Check<_>>()?;
+                Ok(UnbalanceCase {
+                    name: c.name.clone(),
+                    phases_rad: phases,
+                })
             })
             .collect::<Check<_>>()?
     };
@@ -548,19 +842,43 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     let a = &raw.analysis;
     let g = non_negative("analysis.gravity_m_per_s2", a.gravity_m_per_s2)?;
     if !(1..=100).contains(&a.branches) {
-        return Err(fault("analysis.branches", format!("= {}: must be 1..100", a.branches)));
+        return Err(fault(
+            "analysis.branches",
+            format!("= {}: must be 1..100", a.branches),
+        ));
     }
     let analysis = AnalysisSettings {
         gravity_m_per_s2: g,
-        campbell: grid("analysis.campbell_rpm", &a.campbell_rpm, "analysis.campbell_step_rpm", a.campbell_step_rpm)?,
-        response: grid("analysis.response_rpm", &a.response_rpm, "analysis.response_step_rpm", a.response_step_rpm)?,
+        campbell: grid(
+            "analysis.campbell_rpm",
+            &a.campbell_rpm,
+            "analysis.campbell_step_rpm",
+            a.campbell_step_rpm,
+        )?,
+        response: grid(
+            "analysis.response_rpm",
+            &a.response_rpm,
+            "analysis.response_step_rpm",
+            a.response_step_rpm,
+        )?,
         branches: a.branches as usize,
     };
     unique("dampers", raw.dampers.iter().map(|d| &d.name))?;
-    let dampers: Vec<DamperSpec> = raw.dampers.iter().enumerate().map(|(i, d)| damper(d, i, &supports, band)).collect::<Check<_>>()?;
+    let dampers: Vec<DamperSpec> = raw
+        .dampers
+        .iter()
+        .enumerate()
+        .map(|(i, d)| damper(d, i, &supports, band))
+        .collect::<Check<_>>()?;
     for (i, d) in dampers.iter().enumerate() {
-        if let Some(j) = dampers[..i].iter().position(|o| o.site.support == d.site.support) {
-            return Err(fault(format!("dampers[{i}].support"), format!("dampers[{j}] acts on that support already")));
+        if let Some(j) = dampers[..i]
+            .iter()
+            .position(|o| o.site.support == d.site.support)
+        {
+            return Err(fault(
+                format!("dampers[{i}].support"),
+                format!("dampers[{j}] acts on that support already"),
+            ));
         }
     }
     for (i, b) in bearings.iter().enumerate() {
@@ -568,6 +886,71 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             return Err(fault(format!("bearings[{i}]"), "with analysis.gravity_m_per_s2 = 0 a ball bearing carries no load and its linear stiffness is undefined: give linear_stiffness_n_per_m"));
         }
     }
+    let o = &raw.optimizer;
+    let optimizer = OptimizerSpec {
+        power_budget_w: o
+            .power_budget_w
+            .map(|v| positive("optimizer.power_budget_w", v))
+            .transpose()?,
+        support_power_budget_w: o
+            .support_power_budget_w
+            .map(|v| positive("optimizer.support_power_budget_w", v))
+            .transpose()?,
+        pole_zero_rules: o.pole_zero_rules,
+        starts: if (1..=256).contains(&o.starts) {
+            o.starts as usize
+        } else {
+            return Err(fault(
+                "optimizer.starts",
+                format!("= {}: must be 1..256", o.starts),
+            ));
+        },
+        max_iterations: if (1..=10_000).contains(&o.max_iterations) {
+            o.max_iterations as usize
+        } else {
+            return Err(fault(
+                "optimizer.max_iterations",
+                format!("= {}: must be 1..10000", o.max_iterations),
+            ));
+        },
+        response_nodes: match &o.response_nodes {
+            None => None,
+            Some(v) => {
+                if v.is_empty() {
+                    return Err(fault(
+                        "optimizer.response_nodes",
+                        "is empty: name at least one node, or leave it out for the disks",
+                    ));
+                }
+                Some(
+                    v.iter()
+                        .enumerate()
+                        .map(|(i, &n)| {
+                            node_index(&format!("optimizer.response_nodes[{i}]"), n, nodes)
+                        })
+                        .collect::<Check<_>>()?,
+                )
+            }
+        },
+        pareto_budgets: if (2..=200).contains(&o.pareto_budgets) {
+            o.pareto_budgets as usize
+        } else {
+            return Err(fault(
+                "optimizer.pareto_budgets",
+                format!("= {}: must be 2..200", o.pareto_budgets),
+            ));
+        },
+        pareto_power_w: {
+            let (a, b) = range("optimizer.pareto_power_w", &o.pareto_power_w, 0.0)?;
+            if a <= 0.0 {
+                return Err(fault(
+                    "optimizer.pareto_power_w",
+                    "the lowest budget must be greater than 0 (the budgets are log-spaced)",
+                ));
+            }
+            (a, b)
+        },
+    };
     Ok(Problem {
         name: raw.name.clone(),
         description: raw.description.clone(),
@@ -591,13 +974,26 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         band_rad_s: band,
         analysis,
         dampers,
+        optimizer,
     })
 }
 
-fn input_error(src: &str, file: &str, key: String, message: String, offset: Option<usize>) -> InputError {
+fn input_error(
+    src: &str,
+    file: &str,
+    key: String,
+    message: String,
+    offset: Option<usize>,
+) -> InputError {
     let span = offset.map(|o| o..o).or_else(|| spans::span_of(src, &key));
     let (line, column) = span.map_or((0, 0), |s| spans::line_col(src, s.start));
-    InputError { file: file.to_string(), line, column, key, message }
+    InputError {
+        file: file.to_string(),
+        line,
+        column,
+        key,
+        message,
+    }
 }
 
 impl Problem {
@@ -605,7 +1001,10 @@ impl Problem {
     pub fn from_toml(src: &str, file: &str) -> Result<Problem, InputError> {
         let raw: RawProblem = toml::from_str(src).map_err(|e| {
             let offset = e.span().map(|s| s.start);
-            let key = offset.map(|o| spans::path_at(src, o)).filter(|k| !k.is_empty()).unwrap_or_else(|| "(document)".into());
+            let key = offset
+                .map(|o| spans::path_at(src, o))
+                .filter(|k| !k.is_empty())
+                .unwrap_or_else(|| "(document)".into());
             input_error(src, file, key, e.message().trim().to_string(), offset)
         })?;
         validate(&raw, file).map_err(|f| input_error(src, file, f.key, f.message, None))
@@ -614,18 +1013,35 @@ impl Problem {
     /// Read, parse and validate a problem file.
     pub fn from_file(path: &std::path::Path) -> Result<Problem, InputError> {
         let file = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| InputError { file: file.clone(), line: 0, column: 0, key: "(file)".into(), message: format!("cannot read: {e}") })?;
+        let src = std::fs::read_to_string(path).map_err(|e| InputError {
+            file: file.clone(),
+            line: 0,
+            column: 0,
+            key: "(file)".into(),
+            message: format!("cannot read: {e}"),
+        })?;
         Problem::from_toml(&src, &file)
     }
 
     /// The same problem with another mesh refinement.
     pub fn with_refine(&self, refine: usize) -> Problem {
-        Problem { refine, ..self.clone() }
+        Problem {
+            refine,
+            ..self.clone()
+        }
     }
 
     /// The hand designs of all dampers, if every damper has one.
     pub fn hand_dampers(&self) -> Option<Vec<FittedDamper>> {
-        self.dampers.iter().map(|d| d.hand.map(|h| FittedDamper { site: d.site.clone(), design: h })).collect()
+        self.dampers
+            .iter()
+            .map(|d| {
+                d.hand.map(|h| FittedDamper {
+                    site: d.site.clone(),
+                    design: h,
+                })
+            })
+            .collect()
     }
 
     /// Build the FE model: refine the mesh, place disks, supports and
@@ -643,14 +1059,38 @@ impl Problem {
         let elements = z
             .windows(2)
             .enumerate()
-            .map(|(i, w)| ShaftElement { left: i, section: BeamSection { length_m: w[1] - w[0], ..self.shaft } })
+            .map(|(i, w)| ShaftElement {
+                left: i,
+                section: BeamSection {
+                    length_m: w[1] - w[0],
+                    ..self.shaft
+                },
+            })
             .collect();
         let mut model = Model {
             node_z_m: z,
             elements,
-            disks: self.disks.iter().map(|d| Disk { node: input_nodes[d.node], ..d.clone() }).collect(),
-            point_masses: self.point_masses.iter().map(|&(n, m)| (input_nodes[n], m)).collect(),
-            supports: self.supports.iter().map(|s| SupportMass { name: s.name.clone(), mass_kg: s.mass_kg }).collect(),
+            disks: self
+                .disks
+                .iter()
+                .map(|d| Disk {
+                    node: input_nodes[d.node],
+                    ..d.clone()
+                })
+                .collect(),
+            point_masses: self
+                .point_masses
+                .iter()
+                .map(|&(n, m)| (input_nodes[n], m))
+                .collect(),
+            supports: self
+                .supports
+                .iter()
+                .map(|s| SupportMass {
+                    name: s.name.clone(),
+                    mass_kg: s.mass_kg,
+                })
+                .collect(),
             bearings: self
                 .bearings
                 .iter()
@@ -667,11 +1107,26 @@ impl Problem {
                 .supports
                 .iter()
                 .enumerate()
-                .map(|(j, s)| Link::isotropic(&s.name, Point::Support(j), None, s.stiffness_n_per_m, s.damping_ns_per_m))
+                .map(|(j, s)| {
+                    Link::isotropic(
+                        &s.name,
+                        Point::Support(j),
+                        None,
+                        s.stiffness_n_per_m,
+                        s.damping_ns_per_m,
+                    )
+                })
                 .collect(),
         };
-        let needs_static = self.bearings.iter().any(|b| b.ball.is_some() && b.linear_stiffness_n_per_m.is_none());
-        let static_eq = if needs_static { Some(static_equilibrium(&model, self.analysis.gravity_m_per_s2)?) } else { None };
+        let needs_static = self
+            .bearings
+            .iter()
+            .any(|b| b.ball.is_some() && b.linear_stiffness_n_per_m.is_none());
+        let static_eq = if needs_static {
+            Some(static_equilibrium(&model, self.analysis.gravity_m_per_s2)?)
+        } else {
+            None
+        };
         let mut report = Vec::new();
         for (i, b) in self.bearings.iter().enumerate() {
             let entry = match (b.linear_stiffness_n_per_m, &static_eq) {
@@ -704,10 +1159,17 @@ impl Problem {
                         balls_in_contact: s.balls_in_contact[i],
                     }
                 }
-                (None, None) => unreachable!("validated: ball bearings without stiffness trigger the static solve"),
+                (None, None) => unreachable!(
+                    "validated: ball bearings without stiffness trigger the static solve"
+                ),
             };
             report.push(entry);
         }
-        Ok(Built { model, input_nodes, bearing_stiffness: report, static_equilibrium: static_eq })
+        Ok(Built {
+            model,
+            input_nodes,
+            bearing_stiffness: report,
+            static_equilibrium: static_eq,
+        })
     }
 }

@@ -29,6 +29,67 @@ pub struct RawProblem {
     pub analysis: RawAnalysis,
     #[serde(default)]
     pub dampers: Vec<RawDamper>,
+    #[serde(default)]
+    pub optimizer: RawOptimizer,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOptimizer {
+    pub power_budget_w: Option<f64>,
+    pub support_power_budget_w: Option<f64>,
+    #[serde(default = "yes")]
+    pub pole_zero_rules: bool,
+    #[serde(default = "starts")]
+    pub starts: i64,
+    #[serde(default = "iterations")]
+    pub max_iterations: i64,
+    pub response_nodes: Option<Vec<i64>>,
+    #[serde(default = "pareto_budgets")]
+    pub pareto_budgets: i64,
+    #[serde(default = "pareto_range")]
+    pub pareto_power_w: Vec<f64>,
+}
+
+fn yes() -> bool {
+    true
+}
+fn starts() -> i64 {
+    8
+}
+fn iterations() -> i64 {
+    100
+}
+fn pareto_budgets() -> i64 {
+    16
+}
+fn pareto_range() -> Vec<f64> {
+    vec![1e-3, 10.0]
+}
+
+impl Default for RawOptimizer {
+    fn default() -> Self {
+        RawOptimizer {
+            power_budget_w: None,
+            support_power_budget_w: None,
+            pole_zero_rules: yes(),
+            starts: starts(),
+            max_iterations: iterations(),
+            response_nodes: None,
+            pareto_budgets: pareto_budgets(),
+            pareto_power_w: pareto_range(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBounds {
+    pub r_ohm: Vec<f64>,
+    pub n_turns: Vec<f64>,
+    pub v_volt: Vec<f64>,
+    pub gap_mm: Vec<f64>,
+    pub k_m_n_per_m: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -65,7 +126,9 @@ fn default_refine() -> i64 {
 
 impl Default for RawMesh {
     fn default() -> Self {
-        RawMesh { refine: default_refine() }
+        RawMesh {
+            refine: default_refine(),
+        }
     }
 }
 
@@ -200,8 +263,10 @@ pub struct RawDamper {
     pub resistivity_ohm_m: f64,
     pub pole_area_mm2: Option<f64>,
     pub window_rpm: Option<Vec<f64>>,
+    pub rule_band_rpm: Option<Vec<f64>>,
     pub hand: Option<RawHand>,
     pub limits: Option<RawLimits>,
+    pub bounds: Option<RawBounds>,
 }
 
 fn copper() -> f64 {

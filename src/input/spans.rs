@@ -50,13 +50,17 @@ pub fn span_of(src: &str, path: &str) -> Option<std::ops::Range<usize>> {
                         None => break,
                     },
                 };
-                let Some((key, v)) = t.get_key_value(k.as_str()) else { break };
+                let Some((key, v)) = t.get_key_value(k.as_str()) else {
+                    break;
+                };
                 span = Some(key.span());
                 value = Some(v);
                 table = None;
             }
             Seg::Index(i) => {
-                let Some(DeValue::Array(a)) = value.map(|v| v.get_ref()) else { break };
+                let Some(DeValue::Array(a)) = value.map(|v| v.get_ref()) else {
+                    break;
+                };
                 let Some(v) = a.get(i) else { break };
                 span = Some(v.span());
                 value = Some(v);
@@ -68,15 +72,27 @@ pub fn span_of(src: &str, path: &str) -> Option<std::ops::Range<usize>> {
 
 /// Dotted key path of the innermost key whose key or value contains `offset`.
 pub fn path_at(src: &str, offset: usize) -> String {
-    let Ok(tree) = DeTable::parse(src) else { return String::new() };
+    let Ok(tree) = DeTable::parse(src) else {
+        return String::new();
+    };
     let mut best = (0usize, String::new());
     search_table(tree.get_ref(), offset, "", 0, &mut best);
     best.1
 }
 
-fn search_table(t: &DeTable, offset: usize, prefix: &str, depth: usize, best: &mut (usize, String)) {
+fn search_table(
+    t: &DeTable,
+    offset: usize,
+    prefix: &str,
+    depth: usize,
+    best: &mut (usize, String),
+) {
     for (k, v) in t.iter() {
-        let path = if prefix.is_empty() { k.get_ref().to_string() } else { format!("{prefix}.{}", k.get_ref()) };
+        let path = if prefix.is_empty() {
+            k.get_ref().to_string()
+        } else {
+            format!("{prefix}.{}", k.get_ref())
+        };
         if (k.span().contains(&offset) || v.span().contains(&offset)) && depth + 1 > best.0 {
             *best = (depth + 1, path.clone());
         }
@@ -84,7 +100,13 @@ fn search_table(t: &DeTable, offset: usize, prefix: &str, depth: usize, best: &m
     }
 }
 
-fn search_value(v: &Spanned<DeValue>, offset: usize, path: &str, depth: usize, best: &mut (usize, String)) {
+fn search_value(
+    v: &Spanned<DeValue>,
+    offset: usize,
+    path: &str,
+    depth: usize,
+    best: &mut (usize, String),
+) {
     match v.get_ref() {
         DeValue::Table(t) => search_table(t, offset, path, depth, best),
         DeValue::Array(a) => {

@@ -37,7 +37,8 @@ impl BeamSection {
     }
     /// Second moment of area about a diameter (m^4).
     pub fn inertia_m4(&self) -> f64 {
-        std::f64::consts::PI / 64.0 * (self.outer_diameter_m.powi(4) - self.inner_diameter_m.powi(4))
+        std::f64::consts::PI / 64.0
+            * (self.outer_diameter_m.powi(4) - self.inner_diameter_m.powi(4))
     }
     /// Mass of the element (kg).
     pub fn mass_kg(&self) -> f64 {
@@ -58,7 +59,13 @@ impl BeamSection {
 const PLANE_U: ([usize; 4], [f64; 4]) = ([0, 3, 4, 7], [1.0, 1.0, 1.0, 1.0]);
 const PLANE_V: ([usize; 4], [f64; 4]) = ([1, 2, 5, 6], [1.0, -1.0, 1.0, -1.0]);
 
-fn place(out: &mut Mat8, rows: ([usize; 4], [f64; 4]), cols: ([usize; 4], [f64; 4]), p: &Mat4, scale: f64) {
+fn place(
+    out: &mut Mat8,
+    rows: ([usize; 4], [f64; 4]),
+    cols: ([usize; 4], [f64; 4]),
+    p: &Mat4,
+    scale: f64,
+) {
     for i in 0..4 {
         for j in 0..4 {
             out[(rows.0[i], cols.0[j])] += scale * rows.1[i] * cols.1[j] * p[(i, j)];
@@ -215,6 +222,9 @@ mod tests {
         let rot = SVector::<f64, 4>::from_column_slice(&[0.0, 1.0, l, 1.0]);
         let e_rot = (rot.transpose() * r * rot)[(0, 0)];
         let expect = s.density_kg_per_m3 * s.inertia_m4() * l;
-        assert!((e_rot - expect).abs() < 1e-10 * expect, "{e_rot} vs {expect}");
+        assert!(
+            (e_rot - expect).abs() < 1e-10 * expect,
+            "{e_rot} vs {expect}"
+        );
     }
 }

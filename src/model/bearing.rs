@@ -27,7 +27,8 @@ impl BallBearing {
     }
     /// Cage angular speed Omega r / (R + r) (rad/s) for shaft speed `omega`.
     pub fn cage_speed_rad_s(&self, omega_rad_s: f64) -> f64 {
-        omega_rad_s * self.inner_race_radius_m / (self.outer_race_radius_m + self.inner_race_radius_m)
+        omega_rad_s * self.inner_race_radius_m
+            / (self.outer_race_radius_m + self.inner_race_radius_m)
     }
     /// Ball passage ("varying compliance") frequency N_b omega_cage (rad/s).
     pub fn varying_compliance_rad_s(&self, omega_rad_s: f64) -> f64 {
@@ -41,7 +42,12 @@ impl BallBearing {
     /// Contact force on the shaft (N) and its tangent stiffness
     /// `[[kxx, kxy], [kyx, kyy]]` (N/m, as `-dF/dd`) for the inner race
     /// displaced by `(dx, dy)` (m) relative to the outer race.
-    pub fn force_and_stiffness(&self, dx: f64, dy: f64, cage_rad: f64) -> ([f64; 2], [[f64; 2]; 2]) {
+    pub fn force_and_stiffness(
+        &self,
+        dx: f64,
+        dy: f64,
+        cage_rad: f64,
+    ) -> ([f64; 2], [[f64; 2]; 2]) {
         let mut f = [0.0; 2];
         let mut k = [[0.0; 2]; 2];
         for j in 0..self.balls {
@@ -86,7 +92,12 @@ pub struct StaticEquilibrium {
     pub iterations: usize,
 }
 
-fn relative_y(model: &Model, q: &[f64], node: usize, support: Option<usize>) -> (usize, Option<usize>, f64) {
+fn relative_y(
+    model: &Model,
+    q: &[f64],
+    node: usize,
+    support: Option<usize>,
+) -> (usize, Option<usize>, f64) {
     let ys = 4 * node + 1;
     let yo = support.map(|j| model.x_dof(Point::Support(j)) + 1);
     let d = q[ys] - yo.map_or(0.0, |i| q[i]);
@@ -98,7 +109,10 @@ fn relative_y(model: &Model, q: &[f64], node: usize, support: Option<usize>) -> 
 /// at [`BallBearing::bottom_cage_rad`]; other bearings their linear stiffness.
 /// The horizontal plane carries no load and stays centred by symmetry.
 #[allow(non_snake_case)]
-pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<StaticEquilibrium, AnalysisError> {
+pub fn static_equilibrium(
+    model: &Model,
+    gravity_m_per_s2: f64,
+) -> Result<StaticEquilibrium, AnalysisError> {
     let n = model.dofs();
     let mut lin = model.clone();
     lin.bearings.retain(|b| b.ball.is_none());
@@ -106,14 +120,24 @@ pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<Static
     let f = model.gravity_load(gravity_m_per_s2);
     // vertical-plane DOFs: y and theta_x of rotor nodes, y of supports
     let vdofs: Vec<usize> = (0..n)
-        .filter(|&i| if i < 4 * model.rotor_nodes() { i % 4 == 1 || i % 4 == 2 } else { (i - 4 * model.rotor_nodes()) % 2 == 1 })
+        .filter(|&i| {
+            if i < 4 * model.rotor_nodes() {
+                i % 4 == 1 || i % 4 == 2
+            } else {
+                (i - 4 * model.rotor_nodes()) % 2 == 1
+            }
+        })
         .collect();
     let nv = vdofs.len();
     let mut pos = vec![usize::MAX; n];
     for (k, &i) in vdofs.iter().enumerate() {
         pos[i] = k;
     }
-    let balls: Vec<_> = model.bearings.iter().filter_map(|b| b.ball.map(|bb| (b, bb))).collect();
+    let balls: Vec<_> = model
+        .bearings
+        .iter()
+        .filter_map(|b| b.ball.map(|bb| (b, bb)))
+        .collect();
     let k_floor = model
         .links
         .iter()
@@ -257,13 +281,20 @@ pub fn static_equilibrium(model: &Model, gravity_m_per_s2: f64) -> Result<Static
                 out.bearing_load_n.push(fc[1]);
                 out.vertical_stiffness_n_per_m.push(kt[1][1]);
                 // cos^2 of the bottom ball is round-off, not stiffness
-                out.horizontal_stiffness_n_per_m.push(if kt[0][0] < 1e-12 * kt[1][1] { 0.0 } else { kt[0][0] });
+                out.horizontal_stiffness_n_per_m
+                    .push(if kt[0][0] < 1e-12 * kt[1][1] {
+                        0.0
+                    } else {
+                        kt[0][0]
+                    });
                 out.balls_in_contact.push(contacts);
             }
             None => {
                 out.bearing_load_n.push(-b.linear_stiffness_n_per_m * d);
-                out.vertical_stiffness_n_per_m.push(b.linear_stiffness_n_per_m);
-                out.horizontal_stiffness_n_per_m.push(b.linear_stiffness_n_per_m);
+                out.vertical_stiffness_n_per_m
+                    .push(b.linear_stiffness_n_per_m);
+                out.horizontal_stiffness_n_per_m
+                    .push(b.linear_stiffness_n_per_m);
                 out.balls_in_contact.push(0);
             }
         }
@@ -299,7 +330,12 @@ mod tests {
         let d0: f64 = 10e-6;
         let d45: f64 = 30e-6 * (0.5f64).sqrt() - 20e-6;
         let expect = -3.527e9 * (d0.powf(1.5) + 2.0 * d45.powf(1.5) * (0.5f64).sqrt());
-        assert!((f[0] - expect).abs() < 1e-9 * expect.abs(), "{} vs {}", f[0], expect);
+        assert!(
+            (f[0] - expect).abs() < 1e-9 * expect.abs(),
+            "{} vs {}",
+            f[0],
+            expect
+        );
         assert!(f[1].abs() < 1e-9 * expect.abs());
         // 25 um straight down: only the ball at 270 deg, 5 um
         let (f, k) = b.force_and_stiffness(0.0, -25e-6, 0.0);
@@ -320,10 +356,24 @@ mod tests {
         let fxm = b.force_and_stiffness(dx - h, dy, cage).0;
         let fyp = b.force_and_stiffness(dx, dy + h, cage).0;
         let fym = b.force_and_stiffness(dx, dy - h, cage).0;
-        let num = [[-(fxp[0] - fxm[0]) / (2.0 * h), -(fyp[0] - fym[0]) / (2.0 * h)], [-(fxp[1] - fxm[1]) / (2.0 * h), -(fyp[1] - fym[1]) / (2.0 * h)]];
+        let num = [
+            [
+                -(fxp[0] - fxm[0]) / (2.0 * h),
+                -(fyp[0] - fym[0]) / (2.0 * h),
+            ],
+            [
+                -(fxp[1] - fxm[1]) / (2.0 * h),
+                -(fyp[1] - fym[1]) / (2.0 * h),
+            ],
+        ];
         for i in 0..2 {
             for j in 0..2 {
-                assert!((num[i][j] - k[i][j]).abs() < 1e-5 * k[1][1].abs(), "{i}{j}: {} vs {}", num[i][j], k[i][j]);
+                assert!(
+                    (num[i][j] - k[i][j]).abs() < 1e-5 * k[1][1].abs(),
+                    "{i}{j}: {} vs {}",
+                    num[i][j],
+                    k[i][j]
+                );
             }
         }
     }

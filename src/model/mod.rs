@@ -5,13 +5,13 @@
 //! all `n` rotor nodes. The equation of motion is
 //! `M q'' + (C + Omega G) q' + K q = f(t)`.
 
-pub mod bearing;
 pub mod beam;
+pub mod bearing;
 
 use faer::Mat;
 
-pub use bearing::BallBearing;
 pub use beam::BeamSection;
+pub use bearing::BallBearing;
 
 /// A point that carries translations: a rotor node or a support mass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -68,7 +68,13 @@ pub struct Link {
 
 impl Link {
     /// An isotropic spring-damper.
-    pub fn isotropic(name: &str, a: Point, b: Option<Point>, k_n_per_m: f64, c_ns_per_m: f64) -> Self {
+    pub fn isotropic(
+        name: &str,
+        a: Point,
+        b: Option<Point>,
+        k_n_per_m: f64,
+        c_ns_per_m: f64,
+    ) -> Self {
         Link {
             name: name.to_string(),
             a,
@@ -166,7 +172,10 @@ impl Model {
     }
     /// Rotor mass without support masses (kg).
     pub fn rotor_mass_kg(&self) -> f64 {
-        self.elements.iter().map(|e| e.section.mass_kg()).sum::<f64>()
+        self.elements
+            .iter()
+            .map(|e| e.section.mass_kg())
+            .sum::<f64>()
             + self.disks.iter().map(|d| d.mass_kg).sum::<f64>()
             + self.point_masses.iter().map(|p| p.1).sum::<f64>()
     }
@@ -181,7 +190,11 @@ impl Model {
         let mut K = Mat::<f64>::zeros(n, n);
         for e in &self.elements {
             let base = 4 * e.left;
-            let (me, ke, ge) = (beam::mass(&e.section), beam::stiffness(&e.section), beam::gyroscopic(&e.section));
+            let (me, ke, ge) = (
+                beam::mass(&e.section),
+                beam::stiffness(&e.section),
+                beam::gyroscopic(&e.section),
+            );
             for i in 0..8 {
                 for j in 0..8 {
                     M[(base + i, base + j)] += me[(i, j)];
@@ -209,7 +222,9 @@ impl Model {
             M[(b + 1, b + 1)] += s.mass_kg;
         }
         let bearing_links: Vec<Link> = match bearings {
-            BearingTreatment::Linear => self.bearings.iter().map(|b| self.bearing_link(b)).collect(),
+            BearingTreatment::Linear => {
+                self.bearings.iter().map(|b| self.bearing_link(b)).collect()
+            }
             BearingTreatment::Omitted => Vec::new(),
         };
         for l in self.links.iter().chain(bearing_links.iter()) {
@@ -233,7 +248,10 @@ impl Model {
     fn add_link(&self, K: &mut Mat<f64>, C: &mut Mat<f64>, l: &Link) {
         let a = self.x_dof(l.a);
         let b = l.b.map(|p| self.x_dof(p));
-        for (mat, coef) in [(&mut *K, &l.stiffness_n_per_m), (&mut *C, &l.damping_ns_per_m)] {
+        for (mat, coef) in [
+            (&mut *K, &l.stiffness_n_per_m),
+            (&mut *C, &l.damping_ns_per_m),
+        ] {
             for i in 0..2 {
                 for j in 0..2 {
                     let v = coef[i][j];
@@ -291,7 +309,16 @@ mod tests {
         };
         Model {
             node_z_m: vec![0.0, 0.2, 0.4],
-            elements: vec![ShaftElement { left: 0, section: s }, ShaftElement { left: 1, section: s }],
+            elements: vec![
+                ShaftElement {
+                    left: 0,
+                    section: s,
+                },
+                ShaftElement {
+                    left: 1,
+                    section: s,
+                },
+            ],
             disks: vec![Disk {
                 name: "d".into(),
                 node: 1,
@@ -301,7 +328,10 @@ mod tests {
                 eccentricity_m: 1e-5,
             }],
             point_masses: vec![],
-            supports: vec![SupportMass { name: "s".into(), mass_kg: 0.2 }],
+            supports: vec![SupportMass {
+                name: "s".into(),
+                mass_kg: 0.2,
+            }],
             bearings: vec![BearingSite {
                 name: "b".into(),
                 node: 0,
@@ -335,7 +365,15 @@ mod tests {
         }
         let ev = mt.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
         assert!(ev.iter().all(|&v| v > 0.0));
-        let ones: Vec<f64> = (0..n).map(|i| if i % 4 == 0 && i < 12 || (i >= 12 && (i - 12) % 2 == 0) { 1.0 } else { 0.0 }).collect();
+        let ones: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 4 == 0 && i < 12 || (i >= 12 && (i - 12) % 2 == 0) {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let mut total = 0.0;
         for i in 0..n {
             for j in 0..n {

@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     {
         let mut f = std::fs::File::create(&tmp)?;
@@ -88,7 +91,12 @@ pub fn summary(study: &Study) -> Value {
             .collect();
         dampers.insert(d.label.clone(), Value::Array(list));
     }
-    let forward: Vec<f64> = base.critical_speeds.iter().filter(|c| c.whirl.as_str() == "forward").map(|c| c.rpm).collect();
+    let forward: Vec<f64> = base
+        .critical_speeds
+        .iter()
+        .filter(|c| c.whirl.as_str() == "forward")
+        .map(|c| c.rpm)
+        .collect();
     let paper: Vec<Value> = PAPER_CRITICAL_RPM
         .iter()
         .enumerate()
@@ -101,6 +109,10 @@ pub fn summary(study: &Study) -> Value {
     for d in &study.designs {
         critical.insert(d.label.clone(), critical_json(d));
     }
+    let (optimizer, pareto_list) = match &study.optimisation {
+        Some(o) => optimiser_json(o),
+        None => (Value::Null, Value::Null),
+    };
     json!({
         "problem": p.name,
         "file": p.file,
@@ -124,7 +136,125 @@ pub fn summary(study: &Study) -> Value {
         "response": response,
         "objective_um": objective,
         "dampers": dampers,
+        "optimizer": optimizer,
+        "pareto": pareto_list,
     })
+}
+
+fn designs_json(designs: &[crate::damper::DamperDesign]) -> Value {
+    Value::Array(
+        designs
+            .iter()
+            .map(|d| json!({"r_ohm": d.r_ohm, "n_turns": d.n_turns, "v_volt": d.v_volt, "gap_m": d.gap_m, "k_m_n_per_m": d.k_m_n_per_m}))
+            .collect(),
+    )
+}
+
+fn front_json(front: &[crate::optimise::design::ParetoPoint]) -> Value {
+    Value::Array(
+        front
+            .iter()
+            .map(|pt| {
+                let o = &pt.optimum;
+                json!({
+                    "power_budget_w": pt.power_budget_w,
+                    "power_w": o.power_w,
+                    "objective_um": if o.feasible { json!(um(o.objective_m)) } else { Value::Null },
+                    "feasible": o.feasible,
+                    "termination": o.termination,
+                    "active_constraints": o.active_constraints,
+                    "designs": designs_json(&o.designs),
+                })
+            })
+            .collect(),
+    )
+}
+
+fn optimiser_json(o: &crate::study::Optimisation) -> (Value, Value) {
+    let opt = &o.optimum;
+    let hand: Vec<Value> = o
+        .hand_constraints
+        .iter()
+        .map(|(n, v)| json!({"constraint": n, "value": v, "violated": *v > 1e-6}))
+        .collect();
+    let violated: Vec<&str> = o
+        .hand_constraints
+        .iter()
+        .filter(|(_, v)| *v > 1e-6)
+        .map(|(n, _)| n.as_str())
+        .collect();
+    let optimizer = json!({
+        "termination": opt.termination,
+        "feasible": opt.feasible,
+        "iterations": opt.iterations,
+        "starts": opt.starts,
+        "starts_at_best": opt.starts_at_best,
+        "evaluations": opt.evaluations,
+        "active_constraints": opt.active_constraints,
+        "objective_um": if opt.feasible { json!(um(opt.objective_m)) } else { Value::Null },
+        "power_w": opt.power_w,
+        "power_budget_w": o.spec.power_budget_w,
+        "pole_zero_rules": o.spec.pole_zero_rules,
+        "tie_break": "least total power, then least current, at the same k_m, k_EM and w_RL per damper",
+        "designs": designs_json(&opt.designs),
+        "seconds": "in timings.json (wall time would make summary.json differ between runs)",
+        "hand_design": {
+            "objective_um": o.hand_objective_m.map(um),
+            "feasible": violated.is_empty(),
+            "violated_constraints": violated,
+            "constraints": hand,
+        },
+    });
+    let pareto = json!({
+        "with_rules": front_json(&o.pareto),
+        "without_pole_zero_rules": front_json(&o.pareto_without_rules),
+        "hand": o.hand_objective_m.map(|j| json!({"power_w": o.spec.power_budget_w, "objective_um": um(j)})),
+    });
+    (optimizer, pareto)
+}
+
+/// pareto.csv: both fronts, one row per budget.
+pub fn pareto_csv(o: &crate::study::Optimisation) -> String {
+    let mut s = String::from("front,power_budget_w,power_w,objective_um,feasible");
+    let nd = o.optimum.designs.len();
+    for d in 0..nd {
+        let _ = write!(
+            s,
+            ",d{d}_r_ohm,d{d}_n_turns,d{d}_v_volt,d{d}_gap_mm,d{d}_k_m_n_per_m"
+        );
+    }
+    s.push('\n');
+    for (name, front) in [
+        ("with_rules", &o.pareto),
+        ("without_pole_zero_rules", &o.pareto_without_rules),
+    ] {
+        for pt in front {
+            let op = &pt.optimum;
+            let j = if op.feasible {
+                format!("{:.6}", um(op.objective_m))
+            } else {
+                String::new()
+            };
+            let _ = write!(
+                s,
+                "{name},{:.6e},{:.6e},{j},{}",
+                pt.power_budget_w, op.power_w, op.feasible
+            );
+            for d in &op.designs {
+                let _ = write!(
+                    s,
+                    ",{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+                    d.r_ohm,
+                    d.n_turns,
+                    d.v_volt,
+                    d.gap_m * 1e3,
+                    d.k_m_n_per_m
+                );
+            }
+            s.push('\n');
+        }
+    }
+    s
 }
 
 /// campbell.csv of one design: speed and, per branch, frequency, damping ratio, whirl.
@@ -138,7 +268,13 @@ pub fn campbell_csv(d: &DesignResult) -> String {
     for (k, &w) in c.speeds_rad_s.iter().enumerate() {
         let _ = write!(s, "{:.3}", rad_s_to_rpm(w));
         for b in &c.branches {
-            let _ = write!(s, ",{:.6},{:.6e},{}", b.frequency_rad_s[k] / (2.0 * std::f64::consts::PI), b.damping_ratio[k], b.whirl[k].as_str());
+            let _ = write!(
+                s,
+                ",{:.6},{:.6e},{}",
+                b.frequency_rad_s[k] / (2.0 * std::f64::consts::PI),
+                b.damping_ratio[k],
+                b.whirl[k].as_str()
+            );
         }
         s.push('\n');
     }
@@ -160,7 +296,12 @@ pub fn response_csv(study: &Study, case: usize) -> String {
         for d in &study.designs {
             for (i, _) in study.points.iter().enumerate() {
                 let (x, y) = d.sweep.amplitudes[case][k][i];
-                let _ = write!(s, ",{:.6e},{:.3}", um(orbit_major(x, y)), x.arg().to_degrees());
+                let _ = write!(
+                    s,
+                    ",{:.6e},{:.3}",
+                    um(orbit_major(x, y)),
+                    x.arg().to_degrees()
+                );
             }
         }
         s.push('\n');
@@ -178,11 +319,33 @@ pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
         Ok(())
     };
     for d in &study.designs {
-        let name = if d.label == "baseline" { "campbell.csv".to_string() } else { format!("campbell_{}.csv", d.label) };
+        let name = if d.label == "baseline" {
+            "campbell.csv".to_string()
+        } else {
+            format!("campbell_{}.csv", d.label)
+        };
         put(name, campbell_csv(d).into_bytes())?;
     }
     for (k, case) in study.problem.cases.iter().enumerate() {
-        put(format!("response_{}.csv", case.name), response_csv(study, k).into_bytes())?;
+        put(
+            format!("response_{}.csv", case.name),
+            response_csv(study, k).into_bytes(),
+        )?;
+    }
+    if let Some(o) = &study.optimisation {
+        if !o.pareto.is_empty() {
+            put("pareto.csv".into(), pareto_csv(o).into_bytes())?;
+            let (_, front) = optimiser_json(o);
+            put(
+                "pareto.json".into(),
+                (serde_json::to_string_pretty(&front).expect("plain data") + "\n").into_bytes(),
+            )?;
+        }
+        let t = json!({"optimizer_seconds": o.seconds, "pareto_seconds": o.pareto_seconds});
+        put(
+            "timings.json".into(),
+            (serde_json::to_string_pretty(&t).expect("plain data") + "\n").into_bytes(),
+        )?;
     }
     let mut json = serde_json::to_string_pretty(&summary(study)).expect("summary is plain data");
     json.push('\n');

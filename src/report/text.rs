@@ -43,7 +43,13 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
         for b in problem.bearings.iter().filter(|b| b.node == i) {
             what.push(format!("bearing {}", b.name));
         }
-        let _ = writeln!(s, "  {:>3}  z = {:7.2} mm  {}", i + 1, z * 1e3, what.join(", "));
+        let _ = writeln!(
+            s,
+            "  {:>3}  z = {:7.2} mm  {}",
+            i + 1,
+            z * 1e3,
+            what.join(", ")
+        );
     }
     for d in &problem.disks {
         let _ = writeln!(
@@ -58,7 +64,11 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
         );
     }
     for sp in &problem.supports {
-        let _ = writeln!(s, "support {}: m {:.3} kg, k_s {:.4e} N/m, c_s {:.2} N s/m per direction", sp.name, sp.mass_kg, sp.stiffness_n_per_m, sp.damping_ns_per_m);
+        let _ = writeln!(
+            s,
+            "support {}: m {:.3} kg, k_s {:.4e} N/m, c_s {:.2} N s/m per direction",
+            sp.name, sp.mass_kg, sp.stiffness_n_per_m, sp.damping_ns_per_m
+        );
     }
     for b in &built.bearing_stiffness {
         let _ = writeln!(
@@ -74,7 +84,11 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
             if b.balls_in_contact == 1 { " (one ball at the bottom: no horizontal stiffness at this cage position; the linear analyses use the vertical value in both directions)" } else { "" }
         );
     }
-    let _ = writeln!(s, "rotor mass {:.4} kg (without support masses)", m.rotor_mass_kg());
+    let _ = writeln!(
+        s,
+        "rotor mass {:.4} kg (without support masses)",
+        m.rotor_mass_kg()
+    );
     s
 }
 
@@ -88,9 +102,26 @@ pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
         };
         let sup = &problem.supports[d.site.support];
         let p = h.properties(&d.site.geometry);
-        let _ = writeln!(s, "damper {} on support {} (m = {} kg, k_s = {:.0} N/m)", d.site.name, sup.name, sup.mass_kg, sup.stiffness_n_per_m);
-        let _ = writeln!(s, "  R = {} ohm, N = {}, G = {} mm, V = {} V", h.r_ohm, h.n_turns, h.gap_m * 1e3, h.v_volt);
-        let _ = writeln!(s, "  L0 = {:.4} mH   w_RL = R/L0 = {:.2} rad/s ({:.0} rpm)", p.l0_h * 1e3, p.w_rl_rad_s, rad_s_to_rpm(p.w_rl_rad_s));
+        let _ = writeln!(
+            s,
+            "damper {} on support {} (m = {} kg, k_s = {:.0} N/m)",
+            d.site.name, sup.name, sup.mass_kg, sup.stiffness_n_per_m
+        );
+        let _ = writeln!(
+            s,
+            "  R = {} ohm, N = {}, G = {} mm, V = {} V",
+            h.r_ohm,
+            h.n_turns,
+            h.gap_m * 1e3,
+            h.v_volt
+        );
+        let _ = writeln!(
+            s,
+            "  L0 = {:.4} mH   w_RL = R/L0 = {:.2} rad/s ({:.0} rpm)",
+            p.l0_h * 1e3,
+            p.w_rl_rad_s,
+            rad_s_to_rpm(p.w_rl_rad_s)
+        );
         if let Some(z) = d.hand_damping_ratio {
             let proc = PaperProcedure {
                 damping_ratio: z,
@@ -106,7 +137,14 @@ pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
             let _ = writeln!(s, "  k_m = c w_RL = {:.2} N/m", proc.k_m_n_per_m);
             let _ = writeln!(s, "  P = V^2/R = 0.5 G^2 w_RL k_m (1 - w_z/w_RL) = {:.5} W per axis; R = V^2/P = {:.4} ohm; N^2 A = {:.4e} m^2", proc.power_w, proc.r_ohm, proc.n2a_m2);
         }
-        let _ = writeln!(s, "  k_EM = {:.2} N/m, k_eq = {:.2} N/m, w_z = {:.2} rad/s ({:.0} rpm)", p.k_em_n_per_m, p.k_eq_n_per_m, p.w_z_rad_s, rad_s_to_rpm(p.w_z_rad_s));
+        let _ = writeln!(
+            s,
+            "  k_EM = {:.2} N/m, k_eq = {:.2} N/m, w_z = {:.2} rad/s ({:.0} rpm)",
+            p.k_em_n_per_m,
+            p.k_eq_n_per_m,
+            p.w_z_rad_s,
+            rad_s_to_rpm(p.w_z_rad_s)
+        );
         let _ = writeln!(
             s,
             "  I = {:.4} A, J = {:.3} A/mm^2, B = {:.4} T, coil wire {:.3} ohm, nominal c = k_m/w_RL = {:.4} N s/m",
@@ -118,7 +156,11 @@ pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
         );
         let z = Impedance::of(&h, &d.site.geometry);
         for &rpm in c_eq_rpm {
-            let _ = writeln!(s, "  exact c_eq at {rpm:8.2} rpm = {:.4} N s/m", z.c_eq_ns_per_m(crate::analysis::rpm_to_rad_s(rpm)));
+            let _ = writeln!(
+                s,
+                "  exact c_eq at {rpm:8.2} rpm = {:.4} N s/m",
+                z.c_eq_ns_per_m(crate::analysis::rpm_to_rad_s(rpm))
+            );
         }
     }
     s
@@ -128,7 +170,11 @@ pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
 pub fn study_text(study: &Study, out: &std::path::Path) -> String {
     let mut s = String::new();
     for d in &study.designs {
-        let crit: Vec<String> = d.critical_speeds.iter().map(|c| format!("{:.1} ({})", c.rpm, c.whirl.as_str())).collect();
+        let crit: Vec<String> = d
+            .critical_speeds
+            .iter()
+            .map(|c| format!("{:.1} ({})", c.rpm, c.whirl.as_str()))
+            .collect();
         let _ = writeln!(s, "{}: critical speeds rpm {}", d.label, crit.join(", "));
         for (k, case) in study.problem.cases.iter().enumerate() {
             let p = &d.peaks[k];
@@ -142,7 +188,51 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
                 rad_s_to_rpm(p.band_peak.speed_rad_s)
             );
         }
-        let _ = writeln!(s, "  objective (max band peak over cases): {:.3} um", d.objective_m() * 1e6);
+        let _ = writeln!(
+            s,
+            "  objective (max band peak over cases): {:.3} um",
+            d.objective_m() * 1e6
+        );
+    }
+    if let Some(o) = &study.optimisation {
+        let op = &o.optimum;
+        let _ = writeln!(
+            s,
+            "optimizer: {:?}, feasible {}, {} iterations, {}/{} starts at the best, {} evaluations, {:.2} s",
+            op.termination, op.feasible, op.iterations, op.starts_at_best, op.starts, op.evaluations, o.seconds
+        );
+        let _ = writeln!(
+            s,
+            "  power {:.4} W of {:.4} W budget; active: {}",
+            op.power_w,
+            o.spec.power_budget_w,
+            op.active_constraints.join(", ")
+        );
+        for (site, d) in study.problem.dampers.iter().zip(&op.designs) {
+            let p = d.properties(&site.site.geometry);
+            let _ = writeln!(
+                s,
+                "  {}: R {:.3} ohm, N {:.0}, V {:.3} V, G {:.3} mm, k_m {:.1} N/m -> w_z {:.1}, w_RL {:.1} rad/s",
+                site.site.name, d.r_ohm, d.n_turns, d.v_volt, d.gap_m * 1e3, d.k_m_n_per_m, p.w_z_rad_s, p.w_rl_rad_s
+            );
+        }
+        let bad: Vec<&str> = o
+            .hand_constraints
+            .iter()
+            .filter(|(_, v)| *v > 1e-6)
+            .map(|(n, _)| n.as_str())
+            .collect();
+        if !bad.is_empty() {
+            let _ = writeln!(s, "  the hand design violates: {}", bad.join(", "));
+        }
+        if !o.pareto.is_empty() {
+            let _ = writeln!(
+                s,
+                "  Pareto fronts: {} budgets each, {:.2} s",
+                o.pareto.len(),
+                o.pareto_seconds
+            );
+        }
     }
     let _ = writeln!(s, "results in {}", out.display());
     s

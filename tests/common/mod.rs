@@ -22,7 +22,15 @@ pub fn section(od: f64, id: f64, rho: f64, kappa: f64) -> BeamSection {
 pub fn shaft(length: f64, n: usize, s: BeamSection) -> Model {
     let z: Vec<f64> = (0..=n).map(|i| length * i as f64 / n as f64).collect();
     Model {
-        elements: (0..n).map(|i| ShaftElement { left: i, section: BeamSection { length_m: z[i + 1] - z[i], ..s } }).collect(),
+        elements: (0..n)
+            .map(|i| ShaftElement {
+                left: i,
+                section: BeamSection {
+                    length_m: z[i + 1] - z[i],
+                    ..s
+                },
+            })
+            .collect(),
         node_z_m: z,
         ..Default::default()
     }
@@ -36,7 +44,14 @@ pub fn ground(node: usize, k: f64, c: f64, k_rot: f64) -> Link {
 }
 
 pub fn disk(node: usize, m: f64, ip: f64, id: f64, e: f64) -> Disk {
-    Disk { name: format!("disk{node}"), node, mass_kg: m, polar_inertia_kg_m2: ip, diametral_inertia_kg_m2: id, eccentricity_m: e }
+    Disk {
+        name: format!("disk{node}"),
+        node,
+        mass_kg: m,
+        polar_inertia_kg_m2: ip,
+        diametral_inertia_kg_m2: id,
+        eccentricity_m: e,
+    }
 }
 
 pub fn lp_rotor() -> samd_opt::input::Problem {

@@ -1,0 +1,255 @@
+//! Fast, exact evaluation of damper designs.
+//!
+//! A damper touches the rotor only at its support DOF (per axis), so at each
+//! speed the rotor's forward-whirl system `H` is solved once for the
+//! unbalance forces and for unit loads at the supports. A design then costs a
+//! tiny update by the push-through identity
+//! `(H + E D E^T)^-1 F = X0 - W D (I + W_ss D)^-1 X0_s`,
+//! with `X0 = H^-1 F`, `W = H^-1 E`, `D = diag(Z_d(i w))`: exact, not a
+//! reduction by truncation.
+
+use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver, UnbalanceCase};
+use crate::analysis::{banded, rad_s_to_rpm, LinearSystem};
+use crate::damper::{impedance_gradient, DamperDesign, DamperSite};
+use crate::error::AnalysisError;
+use crate::model::Point;
+use faer::c64;
+
+/// Rotor data at one speed (forward whirl, x-z plane amplitudes).
+#[derive(Debug, Clone)]
+pub struct SpeedData {
+    /// Speed (rad/s).
+    pub omega: f64,
+    /// `X0[p][c]`: undamped response at point p for case c.
+    pub x0: Vec<Vec<c64>>,
+    /// `W[p][d]`: response at point p to a unit force at support d.
+    pub w: Vec<Vec<c64>>,
+}
+
+/// What the evaluator reports at a point of interest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PointKind {
+    /// A response node (a disk): enters the objective.
+    Response,
+    /// The support mass of damper `d`: enters its orbit constraint.
+    Support(usize),
+}
+
+/// Precomputed rotor data over a set of speeds.
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    /// The system without dampers (their sites are kept for windows).
+    pub sys: LinearSystem,
+    /// Damper sites, in design order.
+    pub sites: Vec<DamperSite>,
+    /// Unbalance cases.
+    pub cases: Vec<UnbalanceCase>,
+    /// Points of interest: response nodes, then each damper's support.
+    pub points: Vec<(Point, PointKind)>,
+    /// Index of each damper's support among the points.
+    pub support_points: Vec<usize>,
+    /// Data at the grid speeds.
+    pub grid: Vec<SpeedData>,
+}
+
+/// Amplitudes and their gradients with respect to each damper's
+/// `[R, N, V, G, k_m]` at one speed.
+#[derive(Debug, Clone)]
+pub struct Response {
+    /// `amp[p][c]` (m).
+    pub amp: Vec<Vec<f64>>,
+    /// `grad[p][c][5 d + i]` (m per SI unit of the parameter).
+    pub grad: Vec<Vec<Vec<f64>>>,
+}
+
+fn half(sys: &LinearSystem) -> Result<&crate::analysis::unbalance::HalfSystem, AnalysisError> {
+    match &sys.harmonic {
+        HarmonicSolver::Isotropic(h) => Ok(h),
+        HarmonicSolver::General => Err(AnalysisError::NonFinite {
+            context: "setting up the damper optimiser".into(),
+            hint: "the fast evaluator needs an isotropic rotor (same stiffness in x and y); this model is not".into(),
+        }),
+    }
+}
+
+impl Evaluator {
+    /// Precompute at `speeds` (rad/s). `response` are the objective's points.
+    pub fn new(
+        base: &LinearSystem,
+        sites: &[DamperSite],
+        cases: &[UnbalanceCase],
+        response: &[Point],
+        speeds: &[f64],
+    ) -> Result<Self, AnalysisError> {
+        let sys = base.with_dampers(Vec::new());
+        half(&sys)?;
+        let mut points: Vec<(Point, PointKind)> =
+            response.iter().map(|&p| (p, PointKind::Response)).collect();
+        let mut support_points = Vec::new();
+        for (d, s) in sites.iter().enumerate() {
+            support_points.push(points.len());
+            points.push((Point::Support(s.support), PointKind::Support(d)));
+        }
+        let mut ev = Evaluator {
+            sys,
+            sites: sites.to_vec(),
+            cases: cases.to_vec(),
+            points,
+            support_points,
+            grid: Vec::new(),
+        };
+        use rayon::prelude::*;
+        ev.grid = speeds
+            .par_iter()
+            .map(|&w| ev.speed_data(w))
+            .collect::<Result<_, _>>()?;
+        Ok(ev)
+    }
+
+    /// Solve the rotor at one speed for the unbalance and the unit support loads.
+    pub fn speed_data(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
+        let h = half(&self.sys)?;
+        let nr = h.u_dofs.len();
+        let (nc, nd) = (self.cases.len(), self.sites.len());
+        let nrhs = nc + nd;
+        let w2 = omega * omega;
+        let mut a: Vec<c64> = (0..nr * nr)
+            .map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2)
+            .collect();
+        let f = unbalance_forces(&self.sys, &self.cases, omega);
+        let pos = |dof: usize| {
+            h.u_dofs
+                .iter()
+                .position(|&u| u == dof)
+                .expect("x DOFs are in the half system")
+        };
+        let mut b = vec![c64::new(0.0, 0.0); nr * nrhs];
+        for k in 0..nr {
+            for c in 0..nc {
+                b[k * nrhs + c] = f[(h.u_dofs[k], c)];
+            }
+        }
+        for (d, s) in self.sites.iter().enumerate() {
+            b[pos(self.sys.model.x_dof(Point::Support(s.support))) * nrhs + nc + d] =
+                c64::new(1.0, 0.0);
+        }
+        let ratio = banded::solve_in_place(&mut a, nr, h.bands.0, h.bands.1, &mut b, nrhs);
+        if !(ratio > 1e-15) {
+            return Err(AnalysisError::Singular {
+                context: "precomputing the rotor for the optimiser".into(),
+                speed_rpm: rad_s_to_rpm(omega),
+                pivot_ratio: ratio,
+            });
+        }
+        let rows: Vec<usize> = self
+            .points
+            .iter()
+            .map(|(p, _)| pos(self.sys.model.x_dof(*p)))
+            .collect();
+        Ok(SpeedData {
+            omega,
+            x0: rows
+                .iter()
+                .map(|&r| (0..nc).map(|c| b[r * nrhs + c]).collect())
+                .collect(),
+            w: rows
+                .iter()
+                .map(|&r| (0..nd).map(|d| b[r * nrhs + nc + d]).collect())
+                .collect(),
+        })
+    }
+
+    /// Amplitudes (and gradients if `with_grad`) for `designs` at one speed.
+    pub fn response(&self, s: &SpeedData, designs: &[DamperDesign], with_grad: bool) -> Response {
+        let (np, nc, nd) = (self.points.len(), self.cases.len(), self.sites.len());
+        let sw = c64::new(0.0, s.omega);
+        let mut z = Vec::with_capacity(nd);
+        let mut dz = Vec::with_capacity(nd);
+        for (site, design) in self.sites.iter().zip(designs) {
+            let on = site.is_on(s.omega);
+            let eff = if on { *design } else { design.switched_off() };
+            z.push(crate::damper::Impedance::of(&eff, &site.geometry).at(sw));
+            let mut g = impedance_gradient(&eff, &site.geometry, sw);
+            if !on {
+                g = [
+                    c64::new(0.0, 0.0),
+                    c64::new(0.0, 0.0),
+                    c64::new(0.0, 0.0),
+                    c64::new(0.0, 0.0),
+                    c64::new(1.0, 0.0),
+                ];
+            }
+            dz.push(g);
+        }
+        // M = I + W_ss D, small and dense: Gauss-Jordan with partial pivoting
+        let wss = |i: usize, j: usize| s.w[self.support_points[i]][j];
+        let mut m = vec![c64::new(0.0, 0.0); nd * nd];
+        for i in 0..nd {
+            for j in 0..nd {
+                m[i * nd + j] = wss(i, j) * z[j]
+                    + if i == j {
+                        c64::new(1.0, 0.0)
+                    } else {
+                        c64::new(0.0, 0.0)
+                    };
+            }
+        }
+        // right-hand sides: X0_s (nc columns) and W_ss columns (nd, for the gradient)
+        let ncols = nc + nd;
+        let mut rhs = vec![c64::new(0.0, 0.0); nd * ncols];
+        for i in 0..nd {
+            for c in 0..nc {
+                rhs[i * ncols + c] = s.x0[self.support_points[i]][c];
+            }
+            for j in 0..nd {
+                rhs[i * ncols + nc + j] = wss(i, j);
+            }
+        }
+        banded::solve_in_place(
+            &mut m,
+            nd,
+            nd.saturating_sub(1),
+            nd.saturating_sub(1),
+            &mut rhs,
+            ncols,
+        );
+        let y = |d: usize, c: usize| rhs[d * ncols + c];
+        let u = |i: usize, d: usize| rhs[i * ncols + nc + d];
+        let mut amp = vec![vec![0.0; nc]; np];
+        let mut x = vec![vec![c64::new(0.0, 0.0); nc]; np];
+        for p in 0..np {
+            for c in 0..nc {
+                let mut v = s.x0[p][c];
+                for d in 0..nd {
+                    v -= s.w[p][d] * z[d] * y(d, c);
+                }
+                x[p][c] = v;
+                amp[p][c] = v.norm();
+            }
+        }
+        let mut grad = Vec::new();
+        if with_grad {
+            grad = vec![vec![vec![0.0; 5 * nd]; nc]; np];
+            for d in 0..nd {
+                for p in 0..np {
+                    // v_d = W[:, d] - W D u_d
+                    let mut vd = s.w[p][d];
+                    for j in 0..nd {
+                        vd -= s.w[p][j] * z[j] * u(j, d);
+                    }
+                    for c in 0..nc {
+                        if amp[p][c] == 0.0 {
+                            continue;
+                        }
+                        let dx_dz = -vd * y(d, c);
+                        let base = x[p][c].conj() * dx_dz / amp[p][c];
+                        for i in 0..5 {
+                            grad[p][c][5 * d + i] = (base * dz[d][i]).re;
+                        }
+                    }
+                }
+            }
+        }
+        Response { amp, grad }
+    }
+}

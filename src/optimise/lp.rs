@@ -1,0 +1,98 @@
+//! The one place clarabel is called: small LP/QP subproblems
+//! `min 1/2 z'Pz + q'z  s.t.  A_eq z = b_eq,  A z <= b`.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+};
+
+/// A sparse row: `(column, value)` pairs and the right-hand side.
+pub type Row = (Vec<(usize, f64)>, f64);
+
+/// Why a subproblem has no solution.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LpFailure {
+    /// The constraints cannot all hold.
+    Infeasible,
+    /// The solver stopped without a solution (its status, as text).
+    Failed(String),
+}
+
+/// A solution: primal `x` and the multipliers of the rows (equalities first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// Primal solution.
+    pub x: Vec<f64>,
+    /// Row multipliers, `>= 0` for the inequalities.
+    pub z: Vec<f64>,
+}
+
+/// Solve an LP or a QP with diagonal `p_diag`.
+pub fn solve(
+    n: usize,
+    p_diag: &[f64],
+    q: &[f64],
+    eq: &[Row],
+    le: &[Row],
+) -> Result<Vec<f64>, LpFailure> {
+    let p: Vec<(usize, usize, f64)> = p_diag
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v != 0.0)
+        .map(|(i, &v)| (i, i, v))
+        .collect();
+    solve_qp(n, &p, q, eq, le).map(|s| s.x)
+}
+
+/// Solve a QP; `p` lists the entries `(i, j, v)` of P with `i <= j` (upper triangle).
+pub fn solve_qp(
+    n: usize,
+    p: &[(usize, usize, f64)],
+    q: &[f64],
+    eq: &[Row],
+    le: &[Row],
+) -> Result<Solution, LpFailure> {
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for &(i, j, v) in p {
+        debug_assert!(i <= j, "upper triangle only");
+        pi.push(i);
+        pj.push(j);
+        pv.push(v);
+    }
+    let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (r, (cols, rhs)) in eq.iter().chain(le.iter()).enumerate() {
+        for &(c, v) in cols {
+            ai.push(r);
+            aj.push(c);
+            av.push(v);
+        }
+        b.push(*rhs);
+    }
+    let a = CscMatrix::new_from_triplets(eq.len() + le.len(), n, ai, aj, av);
+    let mut cones = Vec::new();
+    if !eq.is_empty() {
+        cones.push(ZeroConeT(eq.len()));
+    }
+    if !le.is_empty() {
+        cones.push(NonnegativeConeT(le.len()));
+    }
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .build()
+        .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
+    let mut solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)
+        .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(Solution {
+            x: solver.solution.x.clone(),
+            z: solver.solution.z.clone(),
+        }),
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            Err(LpFailure::Infeasible)
+        }
+        s => Err(LpFailure::Failed(format!("{s:?}"))),
+    }
+}

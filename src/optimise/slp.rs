@@ -1,0 +1,408 @@
+//! A trust-region sequential linear programming (SLP) solver for
+//! constrained minimax problems: minimise `max_k a_k(x)` subject to
+//! `g_j(x) <= 0` and bounds. Each iteration linearises every sample and
+//! constraint and solves the elastic step (slacks on the constraints, so it
+//! is always feasible) inside a box trust region; the step is accepted on
+//! the l1 merit `max_k a_k + mu sum max(0, g_j)`. A rejected step that the
+//! constraints' curvature made infeasible gets a second-order correction
+//! (without it the steps along a curved active constraint, the power
+//! budget, crawl). A damped-BFGS curvature model was tried and removed: on
+//! lp_rotor it inflated on the non-smooth maximum and stalled the steps.
+
+use super::lp::{self, Row};
+use serde::Serialize;
+
+/// A value with its gradient.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linearised {
+    /// What it is (for reports).
+    pub name: String,
+    /// Value.
+    pub value: f64,
+    /// Gradient.
+    pub grad: Vec<f64>,
+}
+
+/// The problem as the solver sees it.
+pub trait Minimax {
+    /// The error of an evaluation.
+    type Error;
+    /// Number of variables.
+    fn dim(&self) -> usize;
+    /// Lower and upper bounds.
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>);
+    /// Objective samples (the objective is their maximum) and constraints.
+    fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error>;
+}
+
+/// Why the solver stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The predicted improvement fell below the tolerance.
+    Converged,
+    /// The trust region shrank below its minimum.
+    RadiusCollapsed,
+    /// The iteration limit was reached.
+    IterationLimit,
+    /// Converged, but the constraints cannot be met.
+    Infeasible,
+}
+
+/// Settings with their defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlpSettings {
+    /// Initial trust radius (variable units; 0.5).
+    pub radius: f64,
+    /// Smallest radius before giving up (1e-6).
+    pub min_radius: f64,
+    /// Iteration limit (100).
+    pub max_iterations: usize,
+    /// Relative tolerance on the predicted merit decrease (1e-6).
+    pub tolerance: f64,
+    /// Constraint violation accepted as feasible (1e-6).
+    pub feasibility: f64,
+    /// Quadratic regularisation of the step (1e-6): picks the shortest step
+    /// where the LP has many solutions.
+    pub regularisation: f64,
+}
+
+impl Default for SlpSettings {
+    fn default() -> Self {
+        SlpSettings {
+            radius: 0.5,
+            min_radius: 1e-6,
+            max_iterations: 100,
+            tolerance: 1e-6,
+            feasibility: 1e-6,
+            regularisation: 1e-6,
+        }
+    }
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlpResult {
+    /// Final point.
+    pub x: Vec<f64>,
+    /// Objective there.
+    pub objective: f64,
+    /// Sum of constraint violations there.
+    pub violation: f64,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Problem evaluations.
+    pub evaluations: usize,
+    /// Why it stopped.
+    pub termination: Termination,
+    /// Constraints active (within 1e-4) at the end.
+    pub active: Vec<String>,
+}
+
+fn objective(samples: &[Linearised]) -> f64 {
+    samples
+        .iter()
+        .map(|s| s.value)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn violation(cons: &[Linearised]) -> f64 {
+    cons.iter().map(|c| c.value.max(0.0)).sum()
+}
+
+/// Run the SLP from `x0` (clipped to the bounds).
+pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult, P::Error> {
+    let n = p.dim();
+    let (lb, ub) = p.bounds();
+    let mut x: Vec<f64> = x0
+        .iter()
+        .zip(lb.iter().zip(&ub))
+        .map(|(v, (l, u))| v.clamp(*l, *u))
+        .collect();
+    let (mut samples, mut cons) = p.evaluate(&x)?;
+    let mut evaluations = 1;
+    let scale = objective(&samples).abs().max(1e-12);
+    let mut mu = 100.0 * scale;
+    let merit = |sm: &[Linearised], c: &[Linearised], mu: f64| objective(sm) + mu * violation(c);
+    let mut phi = merit(&samples, &cons, mu);
+    let mut restoring = 0;
+    let mut radius = s.radius;
+    let mut termination = Termination::IterationLimit;
+    let mut iterations = 0;
+    let mut checks = 0;
+    loop {
+        if iterations >= s.max_iterations + restoring {
+            // out of iterations: spend a few on feasibility before giving up
+            if violation(&cons) > s.feasibility && restoring == 0 {
+                restoring = 20;
+                mu *= 1e3;
+                phi = merit(&samples, &cons, mu);
+                radius = radius.max(1e-3);
+                continue;
+            }
+            break;
+        }
+        iterations += 1;
+        let m = cons.len();
+        // variables: d (n), t, slacks (m)
+        let nv = n + 1 + m;
+        let mut q = vec![0.0; nv];
+        q[n] = 1.0;
+        for j in 0..m {
+            q[n + 1 + j] = mu;
+        }
+        let mut pd = vec![0.0; nv];
+        for v in pd.iter_mut().take(n) {
+            *v = s.regularisation * scale;
+        }
+        let mut le: Vec<Row> = Vec::new();
+        for a in &samples {
+            let mut row: Vec<(usize, f64)> =
+                a.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
+            row.push((n, -1.0));
+            le.push((row, -a.value));
+        }
+        for (j, c) in cons.iter().enumerate() {
+            let mut row: Vec<(usize, f64)> =
+                c.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
+            row.push((n + 1 + j, -1.0));
+            le.push((row, -c.value));
+            le.push((vec![(n + 1 + j, -1.0)], 0.0));
+        }
+        for i in 0..n {
+            le.push((vec![(i, 1.0)], radius.min(ub[i] - x[i]).max(0.0)));
+            le.push((vec![(i, -1.0)], radius.min(x[i] - lb[i]).max(0.0)));
+        }
+        let pentries: Vec<(usize, usize, f64)> = (0..n)
+            .filter(|&i| pd[i] != 0.0)
+            .map(|i| (i, i, pd[i]))
+            .collect();
+        let sol = match lp::solve_qp(nv, &pentries, &q, &[], &le) {
+            Ok(sol) => sol,
+            Err(_) => {
+                radius *= 0.25;
+                if radius < s.min_radius {
+                    termination = Termination::RadiusCollapsed;
+                    break;
+                }
+                continue;
+            }
+        };
+        let z = &sol.x;
+        let d = &z[..n];
+        let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
+        if predicted <= s.tolerance * phi.abs().max(scale) {
+            // a small prediction inside a shrunken region says nothing
+            // about stationarity: check it on a region of fixed size first
+            if checks < 2 && radius < s.radius * 0.2 {
+                radius = s.radius * 0.2;
+                checks += 1;
+                continue;
+            }
+            termination = Termination::Converged;
+            break;
+        }
+        let trial: Vec<f64> = x
+            .iter()
+            .zip(d)
+            .zip(lb.iter().zip(&ub))
+            .map(|((v, dv), (l, u))| (v + dv).clamp(*l, *u))
+            .collect();
+        let (mut ts, mut tc) = p.evaluate(&trial)?;
+        evaluations += 1;
+        let mut tphi = merit(&ts, &tc, mu);
+        let mut trial = trial;
+        if (phi - tphi) < 0.1 * predicted
+            && violation(&tc) > violation(&cons)
+            && tc.len() == cons.len()
+        {
+            // second-order correction: the constraints' curvature, not the
+            // step, made the trial infeasible (the Maratos effect); re-solve
+            // with their values at the trial point
+            let mut le2 = le.clone();
+            for (j, c) in cons.iter().enumerate() {
+                let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
+                le2[samples.len() + 2 * j].1 = -(tc[j].value - gd);
+            }
+            if let Ok(sol2) = lp::solve_qp(nv, &pentries, &q, &[], &le2) {
+                let d2 = &sol2.x[..n];
+                let t2: Vec<f64> = x
+                    .iter()
+                    .zip(d2)
+                    .zip(lb.iter().zip(&ub))
+                    .map(|((v, dv), (l, u))| (v + dv).clamp(*l, *u))
+                    .collect();
+                let (s2, c2) = p.evaluate(&t2)?;
+                evaluations += 1;
+                let phi2 = merit(&s2, &c2, mu);
+                if phi2 < tphi {
+                    trial = t2;
+                    ts = s2;
+                    tc = c2;
+                    tphi = phi2;
+                }
+            }
+        }
+        let rho = (phi - tphi) / predicted;
+        let step = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if rho > 0.1 && tphi.is_finite() {
+            x = trial;
+            samples = ts;
+            cons = tc;
+            phi = tphi;
+            checks = 0;
+            // expand on a fair model too: the steps of a linear model sit on
+            // the trust region, so a radius that only grows at 0.75 crawls
+            if rho > 0.5 && step > 0.9 * radius {
+                radius *= 2.0;
+            }
+        } else {
+            radius = 0.25 * step.min(radius);
+        }
+        if rho < 0.25 {
+            radius *= 0.5;
+        }
+        if radius < s.min_radius {
+            termination = Termination::RadiusCollapsed;
+            break;
+        }
+    }
+    let viol = violation(&cons);
+    if viol > s.feasibility {
+        termination = Termination::Infeasible;
+    }
+    let active = cons
+        .iter()
+        .filter(|c| c.value > -1e-4)
+        .map(|c| c.name.clone())
+        .collect();
+    Ok(SlpResult {
+        objective: objective(&samples),
+        violation: viol,
+        x,
+        iterations,
+        evaluations,
+        termination,
+        active,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Fn<F>(usize, Vec<f64>, Vec<f64>, F);
+    impl<F: std::ops::Fn(&[f64]) -> (Vec<Linearised>, Vec<Linearised>)> Minimax for Fn<F> {
+        type Error = ();
+        fn dim(&self) -> usize {
+            self.0
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (self.1.clone(), self.2.clone())
+        }
+        fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), ()> {
+            Ok((self.3)(x))
+        }
+    }
+
+    fn lin(name: &str, value: f64, grad: Vec<f64>) -> Linearised {
+        Linearised {
+            name: name.into(),
+            value,
+            grad,
+        }
+    }
+
+    // Truth: Charalambous-Conn problem 1 (CB2): min max(x1^2 + x2^4,
+    // (2 - x1)^2 + (2 - x2)^2, 2 exp(x2 - x1)); optimum 1.9522245 at
+    // (1.1390, 0.8996).
+    #[test]
+    fn charalambous_conn_cb2() {
+        let p = Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
+            let (a, b) = (x[0], x[1]);
+            (
+                vec![
+                    lin("f1", a * a + b.powi(4), vec![2.0 * a, 4.0 * b.powi(3)]),
+                    lin(
+                        "f2",
+                        (2.0 - a).powi(2) + (2.0 - b).powi(2),
+                        vec![-2.0 * (2.0 - a), -2.0 * (2.0 - b)],
+                    ),
+                    lin(
+                        "f3",
+                        2.0 * (b - a).exp(),
+                        vec![-2.0 * (b - a).exp(), 2.0 * (b - a).exp()],
+                    ),
+                ],
+                vec![],
+            )
+        });
+        let r = solve(
+            &p,
+            &[1.0, -0.1],
+            &SlpSettings {
+                tolerance: 1e-10,
+                min_radius: 1e-9,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(r.termination, Termination::Converged);
+        assert!((r.objective - 1.952_224_5).abs() < 1e-6, "{}", r.objective);
+        assert!(
+            (r.x[0] - 1.139_0).abs() < 1e-3 && (r.x[1] - 0.899_6).abs() < 1e-3,
+            "{:?}",
+            r.x
+        );
+    }
+
+    // Truth: Hock-Schittkowski 22: min (x1 - 2)^2 + (x2 - 1)^2 s.t.
+    // x1 + x2 <= 2, x1^2 <= x2; optimum 1 at (1, 1), both constraints active.
+    #[test]
+    fn hock_schittkowski_22() {
+        let p = Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
+            let (a, b) = (x[0], x[1]);
+            (
+                vec![lin(
+                    "f",
+                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
+                    vec![2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+                )],
+                vec![
+                    lin("sum", a + b - 2.0, vec![1.0, 1.0]),
+                    lin("parabola", a * a - b, vec![2.0 * a, -1.0]),
+                ],
+            )
+        });
+        let r = solve(&p, &[2.0, 2.0], &SlpSettings::default()).unwrap();
+        assert!(
+            matches!(
+                r.termination,
+                Termination::Converged | Termination::RadiusCollapsed
+            ),
+            "{:?}",
+            r.termination
+        );
+        assert!(
+            (r.objective - 1.0).abs() < 1e-5 && r.violation < 1e-6,
+            "{r:?}"
+        );
+        assert_eq!(r.active.len(), 2);
+    }
+
+    // Truth: an infeasible problem is reported as such, not as an optimum.
+    #[test]
+    fn infeasible_is_reported() {
+        let p = Fn(1, vec![-10.0], vec![10.0], |x: &[f64]| {
+            (
+                vec![lin("f", x[0], vec![1.0])],
+                vec![
+                    lin("a", x[0] - 1.0, vec![1.0]),
+                    lin("b", 2.0 - x[0], vec![-1.0]),
+                ],
+            )
+        });
+        let r = solve(&p, &[0.0], &SlpSettings::default()).unwrap();
+        assert_eq!(r.termination, Termination::Infeasible);
+    }
+}

@@ -1,0 +1,310 @@
+//! The damper optimiser: exactness of the fast evaluation, gradients
+//! against finite differences, and the optimum on lp_rotor.
+
+mod common;
+use common::lp_rotor;
+use samd_opt::analysis::unbalance::response_at;
+use samd_opt::analysis::{rpm_to_rad_s, FittedDamper, LinearSystem};
+use samd_opt::damper::DamperDesign;
+use samd_opt::model::Point;
+use samd_opt::optimise::design::{variables_of, DesignProblem, DesignSpec};
+use samd_opt::optimise::evaluator::Evaluator;
+
+fn setup() -> (
+    samd_opt::input::Problem,
+    LinearSystem,
+    Evaluator,
+    Vec<DamperDesign>,
+) {
+    let p = lp_rotor();
+    let b = p.build().unwrap();
+    let sys = LinearSystem::new(b.model.clone(), vec![]).unwrap();
+    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
+    let resp: Vec<Point> = b.model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
+    let speeds: Vec<f64> = (0..=300)
+        .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
+        .collect();
+    let ev = Evaluator::new(&sys, &sites, &p.cases, &resp, &speeds).unwrap();
+    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    (p, sys, ev, hand)
+}
+
+// Truth: the full FE harmonic solve with the dampers in the matrix. The
+// push-through update on the precomputed rotor must equal it.
+#[test]
+fn fast_evaluation_equals_full_solve() {
+    let (p, sys, ev, hand) = setup();
+    let fitted: Vec<FittedDamper> = p
+        .dampers
+        .iter()
+        .zip(&hand)
+        .map(|(d, h)| FittedDamper {
+            site: d.site.clone(),
+            design: *h,
+        })
+        .collect();
+    let full_sys = sys.with_dampers(fitted);
+    let mut full_sys_general = full_sys.clone();
+    full_sys_general.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+    for k in [0, 37, 64, 150, 300] {
+        let s = &ev.grid[k];
+        let fast = ev.response(s, &hand, false);
+        let x = response_at(&full_sys_general, &p.cases, s.omega).unwrap();
+        for (i, (pt, _)) in ev.points.iter().enumerate() {
+            let dof = full_sys.model.x_dof(*pt);
+            for c in 0..2 {
+                let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
+                let rel = (fast.amp[i][c] - exact).abs() / exact;
+                assert!(rel < 1e-9, "speed {k} point {i} case {c}: {rel:e}");
+            }
+        }
+    }
+}
+
+// Truth: central finite differences of every objective sample and every
+// constraint in every variable, at the hand design and at a perturbed one.
+// The samples sit at refined peaks, where the speed derivative vanishes, so
+// the fixed-speed gradient is the total one.
+#[test]
+fn gradients_match_finite_differences() {
+    let (p, _, ev, hand) = setup();
+    for rules in [true, false] {
+        let spec = DesignSpec::from_specs(&p.dampers, 0.2, Some(0.15), rules).unwrap();
+        let prob = DesignProblem {
+            ev: &ev,
+            spec: &spec,
+        };
+        let mut x0 = variables_of(&hand);
+        if !rules {
+            for (i, v) in x0.iter_mut().enumerate() {
+                *v += 0.05 * ((i % 3) as f64 - 1.0);
+            }
+        }
+        let (s0, c0) = prob.linearise(&x0).unwrap();
+        let h = 1e-5;
+        for i in 0..x0.len() {
+            let mut xp = x0.clone();
+            let mut xm = x0.clone();
+            xp[i] += h;
+            xm[i] -= h;
+            let (sp, cp) = prob.linearise(&xp).unwrap();
+            let (sm, cm) = prob.linearise(&xm).unwrap();
+            for (a, (ap, am)) in s0.iter().zip(sp.iter().zip(&sm)) {
+                let fd = (ap.value - am.value) / (2.0 * h);
+                assert!(
+                    (fd - a.grad[i]).abs() <= 1e-4 * a.value.abs().max(1.0),
+                    "{} d/dx{i}: fd {fd} vs {}",
+                    a.name,
+                    a.grad[i]
+                );
+            }
+            for (a, (ap, am)) in c0.iter().zip(cp.iter().zip(&cm)) {
+                let fd = (ap.value - am.value) / (2.0 * h);
+                assert!(
+                    (fd - a.grad[i]).abs() <= 1e-5 * (1.0 + a.value.abs()),
+                    "{} d/dx{i}: fd {fd} vs {}",
+                    a.name,
+                    a.grad[i]
+                );
+            }
+        }
+    }
+}
+
+fn spec(p: &samd_opt::input::Problem, budget: f64, rules: bool) -> DesignSpec {
+    DesignSpec::from_specs(&p.dampers, budget, None, rules).unwrap()
+}
+
+fn hand_power(hand: &[DamperDesign]) -> f64 {
+    hand.iter().map(|d| 2.0 * d.v_volt.powi(2) / d.r_ohm).sum()
+}
+
+// Truth: the constraints themselves, recomputed from the optimum by the
+// damper formulas and the full FE response (not by the optimiser's code).
+#[test]
+fn lp_rotor_optimum_satisfies_every_constraint() {
+    use samd_opt::optimise::design::optimise;
+    let (p, sys, ev, hand) = setup();
+    let budget = hand_power(&hand);
+    let s = spec(&p, budget, true);
+    let o = optimise(&ev, &s, &[hand.clone()], 5, 100).unwrap();
+    assert!(o.feasible, "{o:?}");
+    assert!(o.power_w <= budget * (1.0 + 1e-6));
+    let fitted: Vec<FittedDamper> = p
+        .dampers
+        .iter()
+        .zip(&o.designs)
+        .map(|(d, x)| FittedDamper {
+            site: d.site.clone(),
+            design: *x,
+        })
+        .collect();
+    let full = sys.with_dampers(fitted.clone());
+    for (spec_d, d) in p.dampers.iter().zip(&o.designs) {
+        let q = d.properties(&spec_d.site.geometry);
+        let lim = spec_d.limits.unwrap();
+        let tol = 1.0 + 1e-6;
+        assert!(
+            q.w_z_rad_s <= spec_d.rule_band_rad_s.0 * tol,
+            "zero {}",
+            q.w_z_rad_s
+        );
+        assert!(
+            q.w_rl_rad_s * tol >= spec_d.rule_band_rad_s.1,
+            "pole {}",
+            q.w_rl_rad_s
+        );
+        assert!(d.k_m_n_per_m * tol >= (1.0 + lim.stability_margin) * -q.k_em_n_per_m);
+        assert!(q.coil_resistance_ohm <= d.r_ohm * tol);
+        assert!(q.current_density_a_per_m2 <= lim.current_density_max_a_per_m2 * tol);
+        assert!(q.flux_density_t <= lim.flux_density_max_t * tol);
+        assert!(d.v_volt <= lim.v_max_volt * tol && d.gap_m * tol >= lim.gap_min_m);
+        for (k, (lo, hi)) in spec_d.bounds.unwrap().iter().enumerate() {
+            let v = [d.r_ohm, d.n_turns, d.v_volt, d.gap_m, d.k_m_n_per_m][k];
+            assert!(v >= lo / tol && v <= hi * tol, "bound {k}: {v}");
+        }
+        // support orbit over the band, every 1 rpm, from the full model
+        let sp = full.model.x_dof(Point::Support(spec_d.site.support));
+        let mut worst: f64 = 0.0;
+        for r in 0..=1500 {
+            let x = response_at(&full, &p.cases, rpm_to_rad_s(2500.0 + r as f64)).unwrap();
+            for c in 0..2 {
+                worst = worst.max(samd_opt::analysis::orbit_major(x[(sp, c)], x[(sp + 1, c)]));
+            }
+        }
+        assert!(
+            worst <= lim.gap_ratio * d.gap_m * (1.0 + 1e-4),
+            "orbit {worst} vs {}",
+            lim.gap_ratio * d.gap_m
+        );
+    }
+    // and it is stable: every eigenvalue in the left half-plane over the band
+    for r in [2500.0, 2800.0, 3200.0, 3600.0, 4000.0] {
+        let m = samd_opt::analysis::modal::modes_at(&full, rpm_to_rad_s(r)).unwrap();
+        assert!(
+            m.max_growth < samd_opt::analysis::modal::UNSTABLE_GROWTH,
+            "{r} rpm: {}",
+            m.max_growth
+        );
+    }
+}
+
+// Truth: the hand design is infeasible for the spec (its zeros sit above
+// the band start and its support orbits exceed 0.3 G), so the comparison at
+// its power is made where it is feasible: without the rules and the orbit
+// limit relaxed, the optimum must not be worse than the hand design.
+#[test]
+fn lp_rotor_optimum_not_worse_than_hand_where_hand_is_feasible() {
+    use samd_opt::optimise::design::optimise;
+    let (mut p, _, ev, hand) = setup();
+    let budget = hand_power(&hand);
+    let strict = spec(&p, budget, true);
+    let (_, cons) = DesignProblem {
+        ev: &ev,
+        spec: &strict,
+    }
+    .linearise(&variables_of(&hand))
+    .unwrap();
+    let violated: Vec<&str> = cons
+        .iter()
+        .filter(|c| c.value > 0.0)
+        .map(|c| c.name.as_str())
+        .collect();
+    assert!(
+        violated.iter().any(|n| n.ends_with("zero_below_band"))
+            && violated.iter().any(|n| n.ends_with("support_orbit")),
+        "{violated:?}"
+    );
+    for d in &mut p.dampers {
+        let mut l = d.limits.unwrap();
+        l.gap_ratio = 10.0;
+        d.limits = Some(l);
+    }
+    let relaxed = spec(&p, budget, false);
+    let prob = DesignProblem {
+        ev: &ev,
+        spec: &relaxed,
+    };
+    let (samples, cons) = prob.linearise(&variables_of(&hand)).unwrap();
+    assert!(
+        cons.iter().all(|c| c.value <= 1e-9),
+        "the hand design is feasible once relaxed"
+    );
+    let j_hand = samples.iter().map(|s| s.value).fold(0.0, f64::max);
+    let o = optimise(&ev, &relaxed, &[hand.clone()], 3, 100).unwrap();
+    println!(
+        "relaxed: hand {j_hand:.3} um, optimum {:.3} um",
+        o.objective_m * 1e6
+    );
+    assert!(o.feasible && o.objective_m * 1e6 <= j_hand * (1.0 + 1e-9));
+}
+
+// Truth: dense scans. On 1-D slices through the optimum along every
+// variable and the diagonal (each point put back on the power budget by
+// scaling the voltages where it went over), no feasible point does
+// better: the optimum is a local one (a global claim would need more than a
+// local method with a few starts). With the pole/zero rules the optimum is
+// a vertex of active constraints and no slice point is feasible, so the
+// scans run without them, at the hand design's power and at 1 W.
+#[test]
+fn no_better_feasible_point_on_slices_around_the_optimum() {
+    let (_, _, _, hand) = setup();
+    for budget in [hand_power(&hand), 1.0] {
+        scan_around_optimum(budget, false);
+    }
+}
+
+fn scan_around_optimum(budget: f64, rules: bool) {
+    use samd_opt::optimise::design::optimise;
+    let (p, _, ev, hand) = setup();
+    let s = spec(&p, budget, rules);
+    let o = optimise(&ev, &s, &[hand.clone()], 5, 200).unwrap();
+    assert!(o.feasible);
+    let prob = DesignProblem { ev: &ev, spec: &s };
+    let x0 = variables_of(&o.designs);
+    let j0 = o.objective_m * 1e6;
+    let (lo, hi) = samd_opt::optimise::slp::Minimax::bounds(&prob);
+    let n = x0.len();
+    let mut directions: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+        .collect();
+    directions.push(vec![1.0; n]);
+    let mut points: Vec<Vec<f64>> = Vec::new();
+    for dir in &directions {
+        for k in -20..=20 {
+            let t = 0.005 * k as f64;
+            let mut x: Vec<f64> = x0.iter().zip(dir).map(|(v, d)| v + t * d).collect();
+            // back onto the budget if over it: P ~ V^2, so ln V shifts by half the log ratio
+            let pw: f64 = x.chunks(5).map(|v| 2.0 * (2.0 * v[2] - v[0]).exp()).sum();
+            if pw > budget {
+                for v in x.chunks_mut(5) {
+                    v[2] += 0.5 * (budget / pw).ln();
+                }
+            }
+            points.push(x);
+        }
+    }
+    let mut feasible = 0;
+    for x in &points {
+        if x.iter()
+            .zip(lo.iter().zip(&hi))
+            .any(|(v, (l, h))| v < l || v > h)
+        {
+            continue;
+        }
+        let (samples, cons) = prob.linearise(x).unwrap();
+        if cons.iter().all(|c| c.value <= 0.0) {
+            feasible += 1;
+            let j = samples.iter().map(|s| s.value).fold(0.0, f64::max);
+            assert!(
+                j >= j0 * (1.0 - 1e-6),
+                "better feasible point {x:?}: {j} < {j0}"
+            );
+        }
+    }
+    println!("budget {budget} W, rules {rules}: {feasible} feasible points of {} scanned; optimum {j0:.3} um ({:?})", points.len(), o.termination);
+    assert!(
+        feasible >= 10,
+        "the scan must find feasible points to compare: {feasible}"
+    );
+}
