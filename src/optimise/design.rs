@@ -107,6 +107,7 @@ struct PeakSample {
 struct Curve<'a> {
     ev: &'a Evaluator,
     designs: &'a [DamperDesign],
+    impedances: Vec<(crate::damper::Impedance, crate::damper::Impedance)>,
     point: usize,
     case: usize,
 }
@@ -116,7 +117,11 @@ impl CostFunction for Curve<'_> {
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
         let s = self.ev.speed_data(*w)?;
-        Ok(-self.ev.response(&s, self.designs, false).amp[self.point][self.case])
+        let nc = self.ev.cases.len();
+        let mut buf = vec![0.0; self.ev.points.len() * nc];
+        self.ev
+            .amplitudes_into(&s, self.designs, &self.impedances, &mut buf);
+        Ok(-buf[self.point * nc + self.case])
     }
 }
 
@@ -178,18 +183,20 @@ impl DesignProblem<'_> {
     /// at least `keep` times the largest of their kind, from grid amplitudes `amps`.
     fn grid_peaks(
         &self,
-        amps: &[Vec<Vec<f64>>],
+        amps: &[f64],
         kind: impl Fn(PointKind) -> bool,
         keep: f64,
     ) -> Vec<(PeakSample, f64, usize)> {
         let ev = self.ev;
+        let nc = ev.cases.len();
+        let stride = ev.points.len() * nc;
         let mut peaks = Vec::new();
         for (p, (_, k)) in ev.points.iter().enumerate() {
             if !kind(*k) {
                 continue;
             }
             for c in 0..ev.cases.len() {
-                let a = |i: usize| amps[i][p][c];
+                let a = |i: usize| amps[i * stride + p * nc + c];
                 let n = ev.grid.len();
                 let max = (0..n).map(a).fold(0.0, f64::max);
                 for i in 0..n {
@@ -230,6 +237,7 @@ impl DesignProblem<'_> {
         let curve = Curve {
             ev,
             designs,
+            impedances: super::evaluator::impedances(&ev.sites, designs),
             point: s.point,
             case: s.case,
         };
@@ -265,11 +273,12 @@ impl DesignProblem<'_> {
         let scale_grad = |g: &[f64], factor: f64| -> Vec<f64> {
             (0..nv).map(|k| g[k] * x[k].exp() * factor).collect()
         };
-        let amps: Vec<Vec<Vec<f64>>> = ev
-            .grid
-            .iter()
-            .map(|s| ev.response(s, &designs, false).amp)
-            .collect();
+        let stride = ev.points.len() * ev.cases.len();
+        let mut amps = vec![0.0; ev.grid.len() * stride];
+        let imp = super::evaluator::impedances(&ev.sites, &designs);
+        for (k, s) in ev.grid.iter().enumerate() {
+            ev.amplitudes_into(s, &designs, &imp, &mut amps[k * stride..(k + 1) * stride]);
+        }
         let mut samples = Vec::new();
         // every peak in the LP is refined: a sample switching between grid and
         // refined values would make the merit jump and stall the trust region

@@ -10,7 +10,7 @@
 
 use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver, UnbalanceCase};
 use crate::analysis::{banded, rad_s_to_rpm, LinearSystem};
-use crate::damper::{impedance_gradient, DamperDesign, DamperSite};
+use crate::damper::{impedance_gradient, DamperDesign, DamperSite, Impedance};
 use crate::error::AnalysisError;
 use crate::model::Point;
 use faer::c64;
@@ -72,7 +72,43 @@ fn half(sys: &LinearSystem) -> Result<&crate::analysis::unbalance::HalfSystem, A
     }
 }
 
+/// Each damper's impedance with the voltage on and off, for [`Evaluator::amplitudes_into`].
+pub fn impedances(sites: &[DamperSite], designs: &[DamperDesign]) -> Vec<(Impedance, Impedance)> {
+    sites
+        .iter()
+        .zip(designs)
+        .map(|(s, d)| {
+            (
+                Impedance::of(d, &s.geometry),
+                Impedance::of(&d.switched_off(), &s.geometry),
+            )
+        })
+        .collect()
+}
+
 impl Evaluator {
+    /// The objective alone: the largest response-point amplitude over the
+    /// grid and the cases (m), and where it is `(grid index, point, case)`.
+    pub fn grid_objective(&self, designs: &[DamperDesign]) -> (f64, (usize, usize, usize)) {
+        let imp = impedances(&self.sites, designs);
+        let nc = self.cases.len();
+        let mut buf = vec![0.0; self.points.len() * nc];
+        let mut best = (0.0, (0, 0, 0));
+        for (k, s) in self.grid.iter().enumerate() {
+            self.amplitudes_into(s, designs, &imp, &mut buf);
+            for (p, (_, kind)) in self.points.iter().enumerate() {
+                if *kind == PointKind::Response {
+                    for c in 0..nc {
+                        if buf[p * nc + c] > best.0 {
+                            best = (buf[p * nc + c], (k, p, c));
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+
     /// Precompute at `speeds` (rad/s). `response` are the objective's points.
     pub fn new(
         base: &LinearSystem,
@@ -157,6 +193,65 @@ impl Evaluator {
                 .map(|&r| (0..nd).map(|d| b[r * nrhs + nc + d]).collect())
                 .collect(),
         })
+    }
+
+    /// Amplitudes `out[p * n_cases + c]` (m) for `designs` at one speed,
+    /// without gradients and without allocating: the grid sweep of every
+    /// evaluation. One or two dampers are solved in closed form.
+    pub fn amplitudes_into(
+        &self,
+        s: &SpeedData,
+        designs: &[DamperDesign],
+        impedances: &[(Impedance, Impedance)],
+        out: &mut [f64],
+    ) {
+        let (nc, nd) = (self.cases.len(), self.sites.len());
+        if nd > 2 {
+            let r = self.response(s, designs, false);
+            for (p, row) in r.amp.iter().enumerate() {
+                out[p * nc..(p + 1) * nc].copy_from_slice(row);
+            }
+            return;
+        }
+        let sw = c64::new(0.0, s.omega);
+        let one = c64::new(1.0, 0.0);
+        let mut z = [c64::new(0.0, 0.0); 2];
+        for d in 0..nd {
+            let (on, off) = &impedances[d];
+            z[d] = if self.sites[d].is_on(s.omega) {
+                on.at(sw)
+            } else {
+                off.at(sw)
+            };
+        }
+        let sp = &self.support_points;
+        // inverse of M = I + W_ss D
+        let inv: [[c64; 2]; 2] = if nd == 1 {
+            [
+                [one / (one + s.w[sp[0]][0] * z[0]), c64::new(0.0, 0.0)],
+                [c64::new(0.0, 0.0); 2],
+            ]
+        } else {
+            let (a, b) = (one + s.w[sp[0]][0] * z[0], s.w[sp[0]][1] * z[1]);
+            let (c, d) = (s.w[sp[1]][0] * z[0], one + s.w[sp[1]][1] * z[1]);
+            let det = one / (a * d - b * c);
+            [[d * det, -b * det], [-c * det, a * det]]
+        };
+        for c in 0..nc {
+            let mut y = [c64::new(0.0, 0.0); 2];
+            for i in 0..nd {
+                for j in 0..nd {
+                    y[i] += inv[i][j] * s.x0[sp[j]][c];
+                }
+            }
+            for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
+                let mut v = x0[c];
+                for d in 0..nd {
+                    v -= w[d] * z[d] * y[d];
+                }
+                out[p * nc + c] = v.norm();
+            }
+        }
     }
 
     /// Amplitudes (and gradients if `with_grad`) for `designs` at one speed.
