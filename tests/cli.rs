@@ -97,12 +97,124 @@ fn run_writes_the_summary_and_tables() {
     );
     let campbell = std::fs::read_to_string(dir.join("campbell.csv")).unwrap();
     assert_eq!(campbell.lines().count(), 1 + 61);
+    // the optimiser's keys
+    for key in [
+        "termination",
+        "iterations",
+        "starts",
+        "starts_at_best",
+        "evaluations",
+        "active_constraints",
+    ] {
+        assert!(!summary["optimizer"][key].is_null(), "optimizer.{key}");
+    }
+    assert!(summary["objective_um"]["optimized"].as_f64().is_some());
+    assert!(!summary["dampers"]["optimized"].is_null());
+    assert_eq!(
+        summary["pareto"]["with_rules"].as_array().unwrap().len(),
+        16
+    );
+    let front: Vec<f64> = summary["pareto"]["without_pole_zero_rules"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|p| p["objective_um"].as_f64())
+        .collect();
+    assert!(
+        front.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-9)),
+        "the front must not rise with the budget: {front:?}"
+    );
+    // charts: valid SVG with the expected series, PNG signature
+    for (name, series) in [
+        ("campbell", 3),
+        ("response_static", 6),
+        ("response_couple_log", 6),
+        ("pareto", 2),
+        ("modes", 4),
+        ("damper_hand", 2),
+    ] {
+        let svg = std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{name}.svg"
+        );
+        let lines = svg.matches("<polyline").count();
+        assert!(
+            lines >= series,
+            "{name}.svg has {lines} polylines, expected at least {series}"
+        );
+        let png = std::fs::read(dir.join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png");
+    }
+    let svg = std::fs::read_to_string(dir.join("campbell.svg")).unwrap();
+    assert!(
+        svg.contains("forward whirl")
+            && svg.contains("backward whirl")
+            && svg.contains("shaft speed (rpm)")
+    );
+    let report = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    for needle in [
+        "Campbell diagram, baseline design",
+        "Unbalance response, couple case",
+        "Mode shapes",
+        "Damper impedance, hand design",
+        "Pareto fronts",
+        "Damper designs",
+        "Constraint status of the hand design",
+        "Against the paper",
+        "Baseline damping assumption",
+    ] {
+        assert!(report.contains(needle), "report.html lacks {needle}");
+    }
+    assert_eq!(
+        report.matches("<svg").count(),
+        11,
+        "every chart inline: 3 Campbell, 4 response, modes, 2 damper, Pareto"
+    );
+    assert!(
+        !report.contains("http://")
+            || report.matches("http://").count() == report.matches("xmlns").count(),
+        "no network references"
+    );
     // no temporary files left behind
     assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e
         .unwrap()
         .file_name()
         .to_string_lossy()
         .ends_with(".tmp")));
+}
+
+#[test]
+fn optimize_and_campbell_subcommands() {
+    let dir = temp_dir("optimize");
+    let out = bin()
+        .args(["optimize", problem().to_str().unwrap(), "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("optimizer: Converged"));
+    assert!(dir.join("campbell_optimized.csv").exists() && !dir.join("pareto.csv").exists());
+    let dir = temp_dir("campbell");
+    let out = bin()
+        .args(["campbell", problem().to_str().unwrap(), "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success() && out.stdout.is_empty());
+    assert!(dir.join("campbell.csv").exists() && dir.join("campbell.svg").exists());
+    let out = bin().arg("--help").output().unwrap();
+    let help = String::from_utf8_lossy(&out.stdout);
+    for cmd in [
+        "check", "design", "campbell", "response", "optimize", "pareto", "run",
+    ] {
+        assert!(help.contains(cmd), "--help lists {cmd}");
+    }
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! temporary file in the target folder and renamed, so a killed run leaves
 //! the old file or the new one, never a torn one.
 
+pub mod charts;
+pub mod html;
 pub mod text;
 
 use crate::analysis::{orbit_major, rad_s_to_rpm};
@@ -347,8 +349,10 @@ pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
             (serde_json::to_string_pretty(&t).expect("plain data") + "\n").into_bytes(),
         )?;
     }
+    let pages = html::write(study, dir)?;
     let mut json = serde_json::to_string_pretty(&summary(study)).expect("summary is plain data");
     json.push('\n');
     put("summary.json".into(), json.into_bytes())?;
+    files.extend(pages);
     Ok(files)
 }

@@ -1,0 +1,680 @@
+//! Charts (plotters): SVG for the report, PNG beside it. The font is
+//! embedded (DejaVu Sans), so no system font library is needed.
+
+use crate::analysis::modal::Whirl;
+use crate::analysis::{rad_s_to_rpm, rpm_to_rad_s};
+use crate::damper::Impedance;
+use crate::study::{DesignResult, Study};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+const FONT: &str = "sans-serif";
+
+/// plotters keeps its fonts in a process-wide table; register ours once.
+pub fn fonts() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+/// The colour of a design, the same in every chart.
+pub fn design_colour(label: &str) -> RGBColor {
+    match label {
+        "baseline" => RGBColor(90, 90, 90),
+        "hand" => RGBColor(31, 119, 180),
+        "optimized" => RGBColor(214, 39, 40),
+        _ => RGBColor(44, 160, 44),
+    }
+}
+
+const BAND: RGBColor = RGBColor(255, 200, 120);
+type Res = Result<(), String>;
+
+fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// Draw a chart to SVG text and to a PNG file (written to a temporary name
+/// and renamed). The drawing expression is expanded once per backend.
+#[macro_export]
+macro_rules! render_chart {
+    ($size:expr, $png:expr, $draw:expr) => {{
+        use plotters::prelude::*;
+        $crate::report::charts::fonts();
+        let mut svg = String::new();
+        let result: Result<String, String> = (|| {
+            {
+                let root = SVGBackend::with_string(&mut svg, $size).into_drawing_area();
+                root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+                ($draw)(&root)?;
+                root.present().map_err(|e| format!("{e:?}"))?;
+            }
+            let path: &std::path::Path = $png;
+            let dir = path.parent().unwrap_or(std::path::Path::new("."));
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
+            let tmp = dir.join(format!(".tmp-{}-{name}", std::process::id()));
+            {
+                let root = BitMapBackend::new(&tmp, $size).into_drawing_area();
+                root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+                ($draw)(&root)?;
+                root.present().map_err(|e| format!("{e:?}"))?;
+            }
+            std::fs::rename(&tmp, path).map_err(|e| format!("{e:?}"))?;
+            Ok(std::mem::take(&mut svg))
+        })();
+        result
+    }};
+}
+
+fn band_rect<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    band_rpm: (f64, f64),
+    y: (f64, f64),
+) -> Res {
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(band_rpm.0, y.0), (band_rpm.1, y.1)],
+            BAND.mix(0.25).filled(),
+        )))
+        .map_err(err)?
+        .label("operating band")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], BAND.mix(0.5).filled()));
+    Ok(())
+}
+
+/// Campbell diagram of one design.
+pub fn campbell<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    d: &DesignResult,
+    band_rpm: (f64, f64),
+) -> Res {
+    let c = &d.campbell;
+    let rpm: Vec<f64> = c.speeds_rad_s.iter().map(|w| rad_s_to_rpm(*w)).collect();
+    let x_max = *rpm.last().unwrap_or(&1.0);
+    let y_max = c
+        .branches
+        .iter()
+        .flat_map(|b| b.frequency_rad_s.iter())
+        .fold(0.0f64, |a, w| a.max(w / (2.0 * std::f64::consts::PI)))
+        .min(x_max / 60.0 * 1.6)
+        .max(1.0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("Campbell diagram ({})", d.label), (FONT, 22))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("shaft speed (rpm)")
+        .y_desc("natural frequency (Hz)")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(err)?;
+    band_rect(&mut chart, band_rpm, (0.0, y_max))?;
+    let fw = RGBColor(31, 119, 180);
+    let bw = RGBColor(255, 127, 14);
+    let (mut fw_labelled, mut bw_labelled) = (false, false);
+    for b in c.branches.iter().filter(|b| {
+        b.frequency_rad_s
+            .iter()
+            .any(|w| w / (2.0 * std::f64::consts::PI) < y_max)
+    }) {
+        // split each branch into runs of one whirl direction
+        let mut start = 0;
+        while start < rpm.len() {
+            let w = b.whirl[start];
+            let mut end = start;
+            while end + 1 < rpm.len() && b.whirl[end + 1] == w {
+                end += 1;
+            }
+            let pts: Vec<(f64, f64)> = (start..=(end + 1).min(rpm.len() - 1))
+                .map(|k| (rpm[k], b.frequency_rad_s[k] / (2.0 * std::f64::consts::PI)))
+                .collect();
+            let colour = if w == Whirl::Backward { bw } else { fw };
+            let series = chart
+                .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(err)?;
+            if w == Whirl::Backward && !bw_labelled {
+                series.label("backward whirl").legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], bw.stroke_width(2))
+                });
+                bw_labelled = true;
+            } else if w != Whirl::Backward && !fw_labelled {
+                series.label("forward whirl").legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], fw.stroke_width(2))
+                });
+                fw_labelled = true;
+            }
+            start = end + 1;
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(
+            vec![(0.0, 0.0), (x_max, x_max / 60.0)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(err)?
+        .label("1x (synchronous)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
+    for (i, cs) in d.critical_speeds.iter().enumerate() {
+        let (x, y) = (cs.rpm, cs.rpm / 60.0);
+        chart
+            .draw_series(std::iter::once(Circle::new((x, y), 5, RED.filled())))
+            .map_err(err)?;
+        let label = format!(
+            "{:.0} rpm {}",
+            cs.rpm,
+            if cs.whirl == Whirl::Backward {
+                "B"
+            } else {
+                "F"
+            }
+        );
+        // alternate the labels below and above the line: close crossings stay readable
+        let dy = if i % 2 == 0 { -0.04 } else { 0.06 };
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label,
+                (x + 0.012 * x_max, y + dy * y_max),
+                (FONT, 13),
+            )))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+fn response_lines<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
+    chart: &mut ChartContext<DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    study: &Study,
+    rpm: &[f64],
+    f: &dyn Fn(&DesignResult, usize, usize) -> f64,
+) -> Res {
+    for d in &study.designs {
+        let colour = design_colour(&d.label);
+        for (i, &p) in study.disk_points.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = (0..rpm.len()).map(|k| (rpm[k], f(d, k, p))).collect();
+            // first disk solid and bold, the others thinner and lighter
+            let style = if i == 0 {
+                colour.stroke_width(2)
+            } else {
+                colour.mix(0.55).stroke_width(1)
+            };
+            let label = format!("{} {}", d.label, study.points[p].name);
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(err)?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], style));
+        }
+    }
+    Ok(())
+}
+
+/// Unbalance response of every design in one case: disk amplitudes (top) and phase (bottom).
+pub fn response<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    study: &Study,
+    case: usize,
+    log: bool,
+) -> Res {
+    let (top, bottom) = root.split_vertically((root.dim_in_pixel().1 as f64 * 0.68) as u32);
+    let base = &study.designs[0];
+    let rpm: Vec<f64> = base
+        .sweep
+        .speeds_rad_s
+        .iter()
+        .map(|w| rad_s_to_rpm(*w))
+        .collect();
+    let (x0, x1) = (rpm[0], *rpm.last().unwrap_or(&1.0));
+    let band = (
+        rad_s_to_rpm(study.problem.band_rad_s.0),
+        rad_s_to_rpm(study.problem.band_rad_s.1),
+    );
+    let nk = rpm.len();
+    let all: Vec<f64> = study
+        .designs
+        .iter()
+        .flat_map(|d| {
+            study
+                .disk_points
+                .iter()
+                .flat_map(move |&p| (0..nk).map(move |k| d.sweep.major_m(case, k, p) * 1e6))
+        })
+        .collect();
+    let y_max = all.iter().fold(0.0f64, |a, v| a.max(*v)) * 1.15;
+    let y_min = all.iter().fold(f64::INFINITY, |a, v| a.min(*v)).max(1e-6);
+    let name = &study.problem.cases[case].name;
+    if log {
+        let mut chart = ChartBuilder::on(&top)
+            .caption(format!("Unbalance response, {name} case"), (FONT, 22))
+            .margin(12)
+            .margin_right(30)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, (y_min..y_max).log_scale())
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .y_desc("orbit major semi-axis (um)")
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(band.0, y_min), (band.1, y_max)],
+                BAND.mix(0.25).filled(),
+            )))
+            .map_err(err)?;
+        response_lines(&mut chart, study, &rpm, &|d, k, p| {
+            (d.sweep.major_m(case, k, p) * 1e6).max(y_min)
+        })?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 12))
+            .draw()
+            .map_err(err)?;
+    } else {
+        let mut chart = ChartBuilder::on(&top)
+            .caption(format!("Unbalance response, {name} case"), (FONT, 22))
+            .margin(12)
+            .margin_right(30)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, 0.0..y_max)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .y_desc("orbit major semi-axis (um)")
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        band_rect(&mut chart, band, (0.0, y_max))?;
+        response_lines(&mut chart, study, &rpm, &|d, k, p| {
+            d.sweep.major_m(case, k, p) * 1e6
+        })?;
+        for d in &study.designs {
+            let pk = d.peaks[case].band_peak;
+            let (x, y) = (rad_s_to_rpm(pk.speed_rad_s), pk.amplitude_m * 1e6);
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (x, y),
+                    4,
+                    design_colour(&d.label).filled(),
+                )))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{y:.1} um"),
+                    (x + 0.01 * (x1 - x0), y),
+                    (FONT, 12),
+                )))
+                .map_err(err)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 12))
+            .draw()
+            .map_err(err)?;
+    }
+    let mut chart = ChartBuilder::on(&bottom)
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, -180.0..180.0)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("shaft speed (rpm)")
+        .y_desc("phase of x (deg)")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(err)?;
+    for d in &study.designs {
+        let colour = design_colour(&d.label);
+        for &p in &study.disk_points {
+            let pts: Vec<(f64, f64)> = (0..rpm.len())
+                .map(|k| (rpm[k], d.sweep.amplitudes[case][k][p].0.arg().to_degrees()))
+                .collect();
+            chart
+                .draw_series(
+                    pts.into_iter()
+                        .map(|xy| Circle::new(xy, 1, colour.filled())),
+                )
+                .map_err(err)?;
+        }
+    }
+    Ok(())
+}
+
+/// Deflected shaft of the mode at each critical speed (real part of the x motion).
+pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) -> Res {
+    let base = crate::analysis::LinearSystem::with_cutoff(
+        study.built.model.clone(),
+        vec![],
+        Some(2.0 * std::f64::consts::PI * crate::study::MODAL_CUTOFF_HZ),
+    )
+    .map_err(err)?;
+    let model = &study.built.model;
+    let crit = &study.designs[0].critical_speeds;
+    let n = crit.len().max(1);
+    let areas = root.split_evenly((n.div_ceil(2), 2.min(n)));
+    for (cs, area) in crit.iter().zip(areas.iter()) {
+        let r = crate::analysis::modal::modes_at(&base, rpm_to_rad_s(cs.rpm)).map_err(err)?;
+        let Some(m) = r.modes.iter().min_by(|a, b| {
+            (a.frequency_rad_s - rpm_to_rad_s(cs.rpm))
+                .abs()
+                .total_cmp(&(b.frequency_rad_s - rpm_to_rad_s(cs.rpm)).abs())
+        }) else {
+            continue;
+        };
+        let z: Vec<f64> = model.node_z_m.iter().map(|z| z * 1e3).collect();
+        // the shape is phased so its largest component is real: its real
+        // part is the deflected shaft at that instant, signs kept
+        let lead = (0..model.rotor_nodes())
+            .map(|i| m.shape[4 * i])
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .unwrap_or(faer::c64::new(1.0, 0.0));
+        let rot = if lead.norm() > 0.0 {
+            lead.conj() / lead.norm()
+        } else {
+            faer::c64::new(1.0, 0.0)
+        };
+        let defl: Vec<f64> = (0..model.rotor_nodes())
+            .map(|i| (m.shape[4 * i] * rot).re)
+            .collect();
+        let scale = defl.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-30);
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "mode {} at {:.0} rpm ({}, {:.1} Hz)",
+                    cs.mode,
+                    cs.rpm,
+                    cs.whirl.as_str(),
+                    m.frequency_rad_s / (2.0 * std::f64::consts::PI)
+                ),
+                (FONT, 15),
+            )
+            .margin(8)
+            .margin_right(20)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(z[0] - 10.0..z[z.len() - 1] + 10.0, -1.3..1.3)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("axial position (mm)")
+            .y_desc("x deflection (normalised)")
+            .label_style((FONT, 11))
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                z.iter().zip(&defl).map(|(a, b)| (*a, b / scale)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(err)?;
+        for d in &model.disks {
+            let x = z[d.node];
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [
+                        (x - 3.0, defl[d.node] / scale - 0.15),
+                        (x + 3.0, defl[d.node] / scale + 0.15),
+                    ],
+                    RGBColor(120, 120, 120).filled(),
+                )))
+                .map_err(err)?;
+        }
+        for b in &model.bearings {
+            let x = z[b.node];
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    (x, -1.2),
+                    8,
+                    RED.filled(),
+                )))
+                .map_err(err)?;
+            if let Some(j) = b.support {
+                let i = model.x_dof(crate::model::Point::Support(j));
+                let s = (m.shape[i] * rot).re / scale;
+                chart
+                    .draw_series(std::iter::once(Circle::new(
+                        (x, s),
+                        4,
+                        RED.mix(0.6).filled(),
+                    )))
+                    .map_err(err)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Damper impedance against frequency: |Z|, phase and exact c_eq, with w_z, w_RL and the band.
+pub fn damper<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    study: &Study,
+    design: &DesignResult,
+) -> Res {
+    let nd = design.dampers.len().max(1);
+    let cols = root.split_evenly((1, nd));
+    let band = study.problem.band_rad_s;
+    for (d, area) in design.dampers.iter().zip(cols.iter()) {
+        let z = Impedance::of(&d.design, &d.site.geometry);
+        let p = d.design.properties(&d.site.geometry);
+        let (w0, w1) = (10.0f64, 5000.0f64);
+        let ws: Vec<f64> = (0..=300)
+            .map(|k| (w0.ln() + (w1.ln() - w0.ln()) * k as f64 / 300.0).exp())
+            .collect();
+        let parts = area.split_evenly((3, 1));
+        let mag: Vec<f64> = ws
+            .iter()
+            .map(|&w| z.at(faer::c64::new(0.0, w)).norm())
+            .collect();
+        let ph: Vec<f64> = ws
+            .iter()
+            .map(|&w| z.at(faer::c64::new(0.0, w)).arg().to_degrees())
+            .collect();
+        let ceq: Vec<f64> = ws.iter().map(|&w| z.c_eq_ns_per_m(w)).collect();
+        let series: [(&str, &Vec<f64>); 3] = [
+            ("|Z| (N/m)", &mag),
+            ("phase of Z (deg)", &ph),
+            ("c_eq (N s/m)", &ceq),
+        ];
+        for (k, ((desc, ys), part)) in series.iter().zip(parts.iter()).enumerate() {
+            let (lo, hi) = ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
+                (a.0.min(*v), a.1.max(*v))
+            });
+            let (lo, hi) = if k == 2 {
+                (0.0, hi.max(p.c_nominal_ns_per_m) * 1.1)
+            } else {
+                (
+                    lo - 0.05 * (hi - lo).abs() - 1e-9,
+                    hi + 0.05 * (hi - lo).abs() + 1e-9,
+                )
+            };
+            let mut chart = ChartBuilder::on(part)
+                .caption(
+                    if k == 0 {
+                        format!("damper {} ({})", d.site.name, design.label)
+                    } else {
+                        String::new()
+                    },
+                    (FONT, 15),
+                )
+                .margin(6)
+                .margin_right(20)
+                .x_label_area_size(30)
+                .y_label_area_size(60)
+                .build_cartesian_2d((w0..w1).log_scale(), lo..hi)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("frequency (rad/s)")
+                .y_desc(*desc)
+                .label_style((FONT, 11))
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(band.0, lo), (band.1, hi)],
+                    BAND.mix(0.25).filled(),
+                )))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    ws.iter().zip(ys.iter()).map(|(a, b)| (*a, *b)),
+                    design_colour(&design.label).stroke_width(2),
+                ))
+                .map_err(err)?;
+            for (w, c) in [(p.w_z_rad_s, GREEN), (p.w_rl_rad_s, MAGENTA)] {
+                chart
+                    .draw_series(LineSeries::new(vec![(w, lo), (w, hi)], c.stroke_width(1)))
+                    .map_err(err)?;
+            }
+            if k == 2 {
+                chart
+                    .draw_series(LineSeries::new(
+                        vec![
+                            (p.w_z_rad_s, p.c_nominal_ns_per_m),
+                            (p.w_rl_rad_s, p.c_nominal_ns_per_m),
+                        ],
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        format!("nominal k_m/w_RL = {:.2}", p.c_nominal_ns_per_m),
+                        (p.w_z_rad_s, p.c_nominal_ns_per_m * 1.02),
+                        (FONT, 11),
+                    )))
+                    .map_err(err)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Pareto fronts: peak response against total power, the hand design marked.
+pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) -> Res {
+    let Some(o) = &study.optimisation else {
+        return Ok(());
+    };
+    let fronts = [
+        (
+            "with the pole/zero rules",
+            &o.pareto,
+            design_colour("optimized"),
+        ),
+        (
+            "without the pole/zero rules",
+            &o.pareto_without_rules,
+            RGBColor(148, 103, 189),
+        ),
+    ];
+    let pts = |f: &Vec<crate::optimise::design::ParetoPoint>| -> Vec<(f64, f64)> {
+        f.iter()
+            .filter(|p| p.optimum.feasible)
+            .map(|p| (p.optimum.power_w, p.optimum.objective_m * 1e6))
+            .collect()
+    };
+    let all: Vec<(f64, f64)> = fronts
+        .iter()
+        .flat_map(|f| pts(f.1))
+        .chain(o.hand_objective_m.map(|j| (o.spec.power_budget_w, j * 1e6)))
+        .collect();
+    if all.is_empty() {
+        return Ok(());
+    }
+    let (x0, x1) = all
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+    let y1 = all.iter().fold(0.0f64, |a, p| a.max(p.1)) * 1.1;
+    let baseline = study.designs[0].objective_m() * 1e6;
+    let mut chart = ChartBuilder::on(root)
+        .caption("Peak response against damper power", (FONT, 22))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (x0 * 0.7..x1 * 1.4).log_scale(),
+            0.0..y1.max(baseline * 1.05),
+        )
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("total electrical power, all dampers (W)")
+        .y_desc("peak disk orbit in the band (um)")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(err)?;
+    for (name, f, colour) in fronts {
+        let p = pts(f);
+        chart
+            .draw_series(LineSeries::new(p.clone(), colour.stroke_width(2)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
+            });
+        chart
+            .draw_series(p.into_iter().map(|xy| Circle::new(xy, 4, colour.filled())))
+            .map_err(err)?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            vec![(x0 * 0.7, baseline), (x1 * 1.4, baseline)],
+            design_colour("baseline").stroke_width(1),
+        ))
+        .map_err(err)?
+        .label("baseline (no damper)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], design_colour("baseline")));
+    if let Some(j) = o.hand_objective_m {
+        let hand = design_colour("hand");
+        chart
+            .draw_series(std::iter::once(Cross::new(
+                (o.spec.power_budget_w, j * 1e6),
+                8,
+                hand.stroke_width(3),
+            )))
+            .map_err(err)?
+            .label("hand design (violates the spec)")
+            .legend(move |(x, y)| Cross::new((x + 7, y), 5, hand.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
