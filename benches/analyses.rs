@@ -60,6 +60,32 @@ fn benches(c: &mut Criterion) {
             })
         })
     });
+    // one simulated second, nonlinear bearings, gravity, hand dampers
+    let hand = p.hand_dampers().unwrap();
+    let n = b.model.dofs();
+    let start = samd_opt::analysis::transient::InitialState {
+        q: b.static_equilibrium.clone().unwrap().q,
+        v: vec![0.0; n],
+        f: vec![0.0; 2 * hand.len()],
+    };
+    let settings = samd_opt::analysis::transient::TransientSettings {
+        duration_s: 1.0,
+        ..Default::default()
+    };
+    g.sample_size(10);
+    g.bench_function("transient_1s_at_1e-4_hertz_bearings_dampers", |bch| {
+        bch.iter(|| {
+            samd_opt::analysis::transient::simulate(
+                &b.model,
+                &hand,
+                &p.cases[0],
+                &samd_opt::analysis::transient::SpeedProfile::Constant(rpm_to_rad_s(2680.0)),
+                black_box(&start),
+                &settings,
+            )
+            .unwrap()
+        })
+    });
     g.finish();
 }
 

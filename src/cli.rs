@@ -100,6 +100,38 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Nonlinear transient response (Wilson-theta, Hertz ball bearings,
+    /// gravity, damper states), from the static equilibrium, at constant
+    /// speed or in a run-up; writes transient.json, the time histories
+    /// (CSV) and a chart.
+    ///
+    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2680 --duration-s 1
+    /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
+    Transient {
+        /// Problem file.
+        file: PathBuf,
+        /// Constant speed (rpm).
+        #[arg(long, conflicts_with = "run_up")]
+        speed_rpm: Option<f64>,
+        /// Linear run-up FROM:TO (rpm) over the duration.
+        #[arg(long)]
+        run_up: Option<String>,
+        /// Simulated time (s).
+        #[arg(long, default_value_t = 1.0)]
+        duration_s: f64,
+        /// Time step (s).
+        #[arg(long, default_value_t = 1e-4)]
+        dt_s: f64,
+        /// Unbalance case (default: the first in the file).
+        #[arg(long)]
+        case: Option<String>,
+        /// Dampers: none, hand, or optimized (runs the optimiser first).
+        #[arg(long, default_value = "none")]
+        design: String,
+        /// Output folder (default results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// The whole job: model, Campbell diagram, critical speeds, unbalance
     /// response of the baseline, the hand design and the optimised design,
     /// the Pareto fronts; writes summary.json and the tables to

@@ -59,6 +59,18 @@ pub enum AnalysisError {
         /// What is unstable and by how much.
         detail: String,
     },
+    /// A transient run could not go on.
+    #[error("transient stopped at t = {time_s:.5} s ({speed_rpm:.1} rpm): {detail}; {hint}")]
+    TransientFailed {
+        /// Simulated time (s).
+        time_s: f64,
+        /// Shaft speed (rpm).
+        speed_rpm: f64,
+        /// What happened.
+        detail: String,
+        /// What to change.
+        hint: String,
+    },
     /// A result contains a non-finite number.
     #[error("non-finite result while {context}: {hint}")]
     NonFinite {

@@ -17,5 +17,6 @@ pub mod model;
 pub mod optimise;
 pub mod report;
 pub mod study;
+pub mod transient_study;
 
 pub use error::{AnalysisError, InputError};

@@ -7,6 +7,8 @@ mod cli;
 use anyhow::Context;
 use clap::Parser;
 use cli::{Cli, Command, Format};
+use samd_opt::analysis::rpm_to_rad_s;
+use samd_opt::analysis::transient::{SpeedProfile, TransientSettings};
 use samd_opt::input::Problem;
 use samd_opt::study::{Study, StudySettings};
 use samd_opt::{report, AnalysisError, InputError};
@@ -47,6 +49,118 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             let json = report::summary(&study)["dampers"].clone();
             emit(cli, &text, &json);
         }
+        Command::Transient {
+            file,
+            speed_rpm,
+            run_up,
+            duration_s,
+            dt_s,
+            case,
+            design,
+            out,
+        } => {
+            let p = load(file)?;
+            let profile = match (speed_rpm, run_up) {
+                (Some(r), None) => SpeedProfile::Constant(rpm_to_rad_s(*r)),
+                (None, Some(s)) => {
+                    let (a, b) = s
+                        .split_once(':')
+                        .and_then(|(a, b)| {
+                            Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?))
+                        })
+                        .filter(|(a, b)| a.is_finite() && b.is_finite() && *a >= 0.0 && *b >= 0.0)
+                        .ok_or_else(|| {
+                            anyhow::anyhow!("--run-up {s}: give FROM:TO in rpm, e.g. 1500:5000")
+                        })?;
+                    SpeedProfile::Ramp {
+                        from: rpm_to_rad_s(a),
+                        to: rpm_to_rad_s(b),
+                        duration: *duration_s,
+                    }
+                }
+                _ => return Err(BadArgs("give --speed-rpm RPM or --run-up FROM:TO".into()).into()),
+            };
+            if !(duration_s.is_finite() && *duration_s > 0.0 && *duration_s <= 60.0)
+                || !(dt_s.is_finite() && *dt_s > 0.0 && *dt_s <= 1e-2)
+                || duration_s / dt_s > 2e6
+            {
+                return Err(BadArgs(format!("--duration-s {duration_s} / --dt-s {dt_s}: need 0 < duration <= 60 s, 0 < dt <= 0.01 s, at most 2e6 steps")).into());
+            }
+            let case_idx = match case {
+                None => 0,
+                Some(c) => p.cases.iter().position(|x| &x.name == c).ok_or_else(|| {
+                    BadArgs(format!(
+                        "--case {c}: the file has cases {}",
+                        p.cases
+                            .iter()
+                            .map(|x| x.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ))
+                })?,
+            };
+            let b = p.build()?;
+            let dampers = match design.as_str() {
+                "none" => Vec::new(),
+                "hand" => p.hand_dampers().ok_or_else(|| {
+                    BadArgs("--design hand: the file has no hand design for every damper".into())
+                })?,
+                "optimized" => {
+                    let study = Study::run(
+                        &p,
+                        StudySettings {
+                            optimise: true,
+                            pareto: false,
+                            transient: false,
+                        },
+                    )?;
+                    let d = study
+                        .designs
+                        .iter()
+                        .find(|d| d.label == "optimized")
+                        .ok_or_else(|| {
+                            NotAcceptable(
+                                "--design optimized: the optimiser found no acceptable design"
+                                    .into(),
+                            )
+                        })?;
+                    d.dampers.clone()
+                }
+                other => {
+                    return Err(
+                        BadArgs(format!("--design {other}: use none, hand or optimized")).into(),
+                    )
+                }
+            };
+            let settings = TransientSettings {
+                duration_s: *duration_s,
+                dt_s: *dt_s,
+                gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+                ..Default::default()
+            };
+            let r = samd_opt::transient_study::run(
+                &p, &b, design, &dampers, case_idx, profile, &settings,
+            )?;
+            let dir = out_dir(out, &p);
+            report::write_transient(&r, &b, &dir)
+                .with_context(|| format!("writing results to {}", dir.display()))?;
+            let json = report::transient_report_json(&r);
+            let mut text = String::new();
+            for (name, d) in &r.disks {
+                text.push_str(&format!(
+                    "disk {name}: mean ({:.2}, {:.2}) um, 1x major {} um, r_max {:.2} um, max from static {:.2} um at {:.0} rpm\n",
+                    d.mean_x_um, d.mean_y_um, d.one_x_major_um.map_or("-".into(), |v| format!("{v:.2}")), d.r_max_um, d.max_amplitude_um, d.at_rpm
+                ));
+            }
+            text.push_str(&format!(
+                "{} steps in {:.2} s, {:.2} Newton iterations per step; results in {}\n",
+                r.result.steps,
+                r.seconds,
+                r.newton_per_step,
+                dir.display()
+            ));
+            emit(cli, &text, &json);
+        }
         Command::Campbell { file, out }
         | Command::Response { file, out }
         | Command::Optimize { file, out }
@@ -58,6 +172,12 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 Command::Optimize { .. } => StudySettings {
                     optimise: true,
                     pareto: false,
+                    transient: false,
+                },
+                Command::Pareto { .. } => StudySettings {
+                    optimise: true,
+                    pareto: true,
+                    transient: false,
                 },
                 _ => StudySettings::all(),
             };
@@ -86,6 +206,18 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The command line asks for something impossible (exit code 2).
+#[derive(Debug)]
+struct BadArgs(String);
+
+impl std::fmt::Display for BadArgs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadArgs {}
+
 /// The job ran, but its result is not acceptable (exit code 1).
 #[derive(Debug)]
 struct NotAcceptable(String);
@@ -106,7 +238,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         return 1;
     }
     match e.downcast_ref::<AnalysisError>() {
-        Some(AnalysisError::Unstable { .. }) => 1,
+        Some(AnalysisError::Unstable { .. } | AnalysisError::TransientFailed { .. }) => 1,
         _ => 2,
     }
 }

@@ -93,6 +93,8 @@ pub struct Study {
     pub disk_points: Vec<usize>,
     /// The optimisation, if the problem allows one and it was asked for.
     pub optimisation: Option<Optimisation>,
+    /// Transient checks: per design, a constant-speed run and a run-up.
+    pub transients: Vec<crate::transient_study::TransientReport>,
 }
 
 /// What to run beyond the linear analyses.
@@ -102,6 +104,8 @@ pub struct StudySettings {
     pub optimise: bool,
     /// Compute the Pareto fronts (with and without the pole/zero rules).
     pub pareto: bool,
+    /// Run the transient checks.
+    pub transient: bool,
 }
 
 impl StudySettings {
@@ -110,6 +114,7 @@ impl StudySettings {
         StudySettings {
             optimise: true,
             pareto: true,
+            transient: true,
         }
     }
     /// The linear analyses only.
@@ -117,6 +122,7 @@ impl StudySettings {
         StudySettings {
             optimise: false,
             pareto: false,
+            transient: false,
         }
     }
 }
@@ -140,6 +146,69 @@ pub struct Optimisation {
     pub seconds: f64,
     /// Wall time of the fronts (s); not in summary.json.
     pub pareto_seconds: f64,
+}
+
+/// Constant speed at the baseline's first forward critical speed (0.5 s)
+/// and a run-up through the band (2 s), for every design, in the case that
+/// governs the baseline's objective; the runs go in parallel.
+pub fn transient_checks(
+    problem: &Problem,
+    built: &Built,
+    designs: &[DesignResult],
+) -> Result<Vec<crate::transient_study::TransientReport>, AnalysisError> {
+    use crate::analysis::transient::{SpeedProfile, TransientSettings};
+    use rayon::prelude::*;
+    let base = &designs[0];
+    let case = (0..problem.cases.len())
+        .max_by(|&a, &b| {
+            base.peaks[a]
+                .band_peak
+                .amplitude_m
+                .total_cmp(&base.peaks[b].band_peak.amplitude_m)
+        })
+        .unwrap_or(0);
+    let crit = base
+        .critical_speeds
+        .iter()
+        .find(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
+        .map_or(problem.band_rad_s.0, |c| rpm_to_rad_s(c.rpm));
+    let (lo, hi) = problem.band_rad_s;
+    let mut jobs = Vec::new();
+    for d in designs {
+        jobs.push((d, SpeedProfile::Constant(crit), 0.5));
+        jobs.push((
+            d,
+            SpeedProfile::Ramp {
+                from: 0.8 * lo,
+                to: 1.1 * hi,
+                duration: 2.0,
+            },
+            2.0,
+        ));
+    }
+    jobs.par_iter()
+        .map(|(d, profile, duration)| {
+            let label = if d.label == "baseline" {
+                "none"
+            } else {
+                d.label.as_str()
+            };
+            let settings = TransientSettings {
+                duration_s: *duration,
+                gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
+                ..Default::default()
+            };
+            crate::transient_study::run(
+                problem,
+                built,
+                label,
+                &d.dampers,
+                case,
+                profile.clone(),
+                &settings,
+            )
+        })
+        .collect()
 }
 
 /// The optimiser's setting-up: evaluator on the band grid and the constraints.
@@ -395,6 +464,11 @@ impl Study {
                 optimisation = Some(opt);
             }
         }
+        let transients = if settings.transient {
+            transient_checks(problem, &built, &designs)?
+        } else {
+            Vec::new()
+        };
         Ok(Study {
             problem: problem.clone(),
             built,
@@ -403,6 +477,7 @@ impl Study {
             points,
             disk_points,
             optimisation,
+            transients,
         })
     }
 

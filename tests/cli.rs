@@ -293,3 +293,74 @@ fn bad_input_exits_2_naming_file_key_and_line_and_writes_nothing() {
     assert!(!err.contains("panicked"));
     assert!(!out_dir.exists());
 }
+
+#[test]
+fn transient_subcommand_writes_its_files() {
+    let dir = temp_dir("transient");
+    let out = bin()
+        .args([
+            "transient",
+            problem().to_str().unwrap(),
+            "--speed-rpm",
+            "2680",
+            "--duration-s",
+            "0.3",
+            "--format",
+            "json",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "rpm",
+        "duration_s",
+        "case",
+        "design",
+        "seconds",
+        "disks",
+        "spectrum",
+    ] {
+        assert!(!v[key].is_null(), "{key}");
+    }
+    for disk in ["LPT", "LPC"] {
+        for key in [
+            "mean_x_um",
+            "mean_y_um",
+            "one_x_major_um",
+            "r_max_um",
+            "max_amplitude_um",
+            "at_rpm",
+        ] {
+            assert!(
+                v["disks"][disk][key].as_f64().unwrap().is_finite(),
+                "{disk}.{key}"
+            );
+        }
+        // the static sag under gravity: the disks sit below the centre
+        assert!(v["disks"][disk]["mean_y_um"].as_f64().unwrap() < -20.0);
+    }
+    assert!(
+        dir.join("transient.json").exists()
+            && dir.join("transient_none_constant.csv").exists()
+            && dir.join("transient_none_constant.svg").exists()
+    );
+    let bad = bin()
+        .args([
+            "transient",
+            problem().to_str().unwrap(),
+            "--run-up",
+            "abc",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -6,6 +6,8 @@
 pub mod banded;
 pub mod campbell;
 pub mod modal;
+pub mod spectrum;
+pub mod transient;
 pub mod unbalance;
 
 use crate::damper::{DamperDesign, DamperSite, Impedance};

@@ -678,3 +678,141 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
         .map_err(err)?;
     Ok(())
 }
+
+/// A transient run: disk displacement from the static position against time
+/// (or speed, for a run-up) on top, the first disk's x spectrum below.
+pub fn transient<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    r: &crate::transient_study::TransientReport,
+    model: &crate::model::Model,
+    q0: &[f64],
+) -> Res {
+    let (top, bottom) = root.split_vertically((root.dim_in_pixel().1 as f64 * 0.6) as u32);
+    let h = &r.result.history;
+    let against_speed = r.run_up_rpm.is_some();
+    let xs: Vec<f64> = if against_speed {
+        h.speed_rad_s.iter().map(|w| rad_s_to_rpm(*w)).collect()
+    } else {
+        h.t.clone()
+    };
+    let (x0, x1) = (xs[0], xs[xs.len() - 1].max(xs[0] + 1e-9));
+    let series: Vec<(String, Vec<f64>)> = model
+        .disks
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let (sx, sy) = (q0[4 * d.node], q0[4 * d.node + 1]);
+            let v = (0..h.t.len())
+                .map(|k| {
+                    ((h.values[2 * i][k] - sx).powi(2) + (h.values[2 * i + 1][k] - sy).powi(2))
+                        .sqrt()
+                        * 1e6
+                })
+                .collect();
+            (d.name.clone(), v)
+        })
+        .collect();
+    let y1 = series
+        .iter()
+        .flat_map(|s| s.1.iter())
+        .fold(0.0f64, |a, v| a.max(*v))
+        .max(1e-9)
+        * 1.1;
+    let title = match (r.rpm, r.run_up_rpm) {
+        (Some(rpm), _) => format!(
+            "Transient at {rpm:.0} rpm, {} design, {} case",
+            r.design, r.case
+        ),
+        (_, Some([a, b])) => format!(
+            "Run-up {a:.0} to {b:.0} rpm, {} design, {} case",
+            r.design, r.case
+        ),
+        _ => String::new(),
+    };
+    let mut chart = ChartBuilder::on(&top)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, 0.0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(if against_speed {
+            "shaft speed (rpm)"
+        } else {
+            "time (s)"
+        })
+        .y_desc("disk displacement from static (um)")
+        .label_style((FONT, 13))
+        .draw()
+        .map_err(err)?;
+    let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
+    let stride = (h.t.len() / 4000).max(1);
+    for (i, (name, v)) in series.iter().enumerate() {
+        let c = colours[i % 2];
+        let pts: Vec<(f64, f64)> = (0..h.t.len())
+            .step_by(stride)
+            .map(|k| (xs[k], v[k]))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(1)))
+            .map_err(err)?
+            .label(format!("disk {name}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 12))
+        .draw()
+        .map_err(err)?;
+    let half = h.t.len() / 2;
+    let spec = crate::analysis::spectrum::amplitude_spectrum(&h.values[0][half..], r.dt_s);
+    let f_max = 500.0f64;
+    let pts: Vec<(f64, f64)> = spec
+        .iter()
+        .filter(|l| l.freq_hz <= f_max)
+        .map(|l| (l.freq_hz, l.amp * 1e6))
+        .collect();
+    let a1 = pts.iter().fold(0.0f64, |a, p| a.max(p.1)).max(1e-9) * 1.1;
+    let mut chart = ChartBuilder::on(&bottom)
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..f_max, 0.0..a1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency (Hz), first disk x, second half of the run")
+        .y_desc("amplitude (um)")
+        .label_style((FONT, 13))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(pts, BLACK.stroke_width(1)))
+        .map_err(err)?;
+    if let Some(vc) = r.varying_compliance_hz.filter(|v| *v < f_max) {
+        chart
+            .draw_series(LineSeries::new(
+                vec![(vc, 0.0), (vc, a1)],
+                RED.stroke_width(1),
+            ))
+            .map_err(err)?
+            .label("ball passage N_b w_cage")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 12))
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}

@@ -79,6 +79,32 @@ pub fn charts(study: &Study, dir: &Path) -> std::io::Result<Vec<Chart>> {
             render_chart!((900, 700), &png, |root| charts::damper(root, study, d)).map_err(io)?;
         push(name, format!("Damper impedance, {} design", d.label), svg)?;
     }
+    let q0 = study
+        .built
+        .static_equilibrium
+        .as_ref()
+        .map_or_else(|| vec![0.0; study.built.model.dofs()], |s| s.q.clone());
+    for r in &study.transients {
+        let name = super::transient_stem(r);
+        let png = dir.join(format!("{name}.png"));
+        let svg = render_chart!((900, 650), &png, |root| charts::transient(
+            root,
+            r,
+            &study.built.model,
+            &q0
+        ))
+        .map_err(io)?;
+        let what = match (r.rpm, r.run_up_rpm) {
+            (Some(rpm), _) => format!("Transient at {rpm:.0} rpm"),
+            (_, Some([a, b])) => format!("Run-up {a:.0} to {b:.0} rpm"),
+            _ => String::new(),
+        };
+        push(
+            name,
+            format!("{what}, {} design (nonlinear bearings, gravity)", r.design),
+            svg,
+        )?;
+    }
     if study
         .optimisation
         .as_ref()

@@ -140,7 +140,81 @@ pub fn summary(study: &Study) -> Value {
         "dampers": dampers,
         "optimizer": optimizer,
         "pareto": pareto_list,
+        "transient": transient_json(study),
     })
+}
+
+fn design_name(label: &str) -> &str {
+    if label == "none" {
+        "baseline"
+    } else {
+        label
+    }
+}
+
+fn transient_json(study: &Study) -> Value {
+    if study.transients.is_empty() {
+        return Value::Null;
+    }
+    let mut constant = Map::new();
+    let mut run_up = Map::new();
+    for r in &study.transients {
+        let worst = r
+            .disks
+            .values()
+            .map(|d| d.max_amplitude_um)
+            .fold(0.0, f64::max);
+        let at = r
+            .disks
+            .values()
+            .max_by(|a, b| a.max_amplitude_um.total_cmp(&b.max_amplitude_um))
+            .map_or(0.0, |d| d.at_rpm);
+        match r.rpm {
+            Some(rpm) => {
+                constant.insert("rpm".into(), json!(rpm));
+                constant.insert("case".into(), json!(r.case));
+                let amp = r
+                    .disks
+                    .values()
+                    .filter_map(|d| d.one_x_major_um)
+                    .fold(0.0, f64::max);
+                constant.insert(design_name(&r.design).into(), json!({"disk_amplitude_um": amp, "r_max_um": r.disks.values().map(|d| d.r_max_um).fold(0.0, f64::max), "disks": r.disks}));
+            }
+            None => {
+                run_up.insert("run_up_rpm".into(), json!(r.run_up_rpm));
+                run_up.insert("case".into(), json!(r.case));
+                run_up.insert(
+                    design_name(&r.design).into(),
+                    json!({"max_disk_amplitude_um": worst, "at_rpm": at, "disks": r.disks}),
+                );
+            }
+        }
+    }
+    json!({"constant_speed": constant, "run_up": run_up, "dt_s": study.transients[0].dt_s, "scheme": "Wilson-theta, theta 1.4, Hertz ball bearings, gravity, damper states"})
+}
+
+/// transient.json of one run (the `transient` command).
+pub fn transient_report_json(r: &crate::transient_study::TransientReport) -> Value {
+    json!({
+        "rpm": r.rpm, "run_up_rpm": r.run_up_rpm, "duration_s": r.duration_s, "dt_s": r.dt_s,
+        "case": r.case, "design": r.design, "seconds": r.seconds, "newton_per_step": r.newton_per_step,
+        "disks": r.disks,
+        "spectrum": r.spectrum.iter().map(|l| json!({"freq_hz": l.freq_hz, "amp_um": l.amp})).collect::<Vec<_>>(),
+        "varying_compliance_hz": r.varying_compliance_hz,
+    })
+}
+
+/// Stem of a transient run's files.
+pub fn transient_stem(r: &crate::transient_study::TransientReport) -> String {
+    format!(
+        "transient_{}_{}",
+        design_name(&r.design),
+        if r.rpm.is_some() {
+            "constant"
+        } else {
+            "run_up"
+        }
+    )
 }
 
 fn designs_json(designs: &[crate::damper::DamperDesign]) -> Value {
@@ -349,10 +423,50 @@ pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
             (serde_json::to_string_pretty(&t).expect("plain data") + "\n").into_bytes(),
         )?;
     }
+    for r in &study.transients {
+        put(
+            format!("{}.csv", transient_stem(r)),
+            crate::transient_study::history_csv(r, 10).into_bytes(),
+        )?;
+    }
     let pages = html::write(study, dir)?;
     let mut json = serde_json::to_string_pretty(&summary(study)).expect("summary is plain data");
     json.push('\n');
     put("summary.json".into(), json.into_bytes())?;
     files.extend(pages);
+    Ok(files)
+}
+
+/// The files of one `transient` command: transient.json, the histories, a chart.
+pub fn write_transient(
+    r: &crate::transient_study::TransientReport,
+    built: &crate::input::Built,
+    dir: &Path,
+) -> std::io::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    let stem = transient_stem(r);
+    let mut files = Vec::new();
+    let json = serde_json::to_string_pretty(&transient_report_json(r)).expect("plain data") + "\n";
+    let p = dir.join("transient.json");
+    write_atomic(&p, json.as_bytes())?;
+    files.push(p);
+    let p = dir.join(format!("{stem}.csv"));
+    write_atomic(&p, crate::transient_study::history_csv(r, 10).as_bytes())?;
+    files.push(p);
+    let q0 = built
+        .static_equilibrium
+        .as_ref()
+        .map_or_else(|| vec![0.0; built.model.dofs()], |s| s.q.clone());
+    let png = dir.join(format!("{stem}.png"));
+    let svg = crate::render_chart!((900, 650), &png, |root| charts::transient(
+        root,
+        r,
+        &built.model,
+        &q0
+    ))
+    .map_err(std::io::Error::other)?;
+    let p = dir.join(format!("{stem}.svg"));
+    write_atomic(&p, svg.as_bytes())?;
+    files.extend([p, png]);
     Ok(files)
 }

@@ -1,0 +1,575 @@
+//! Nonlinear transient response (MODEL.md sections 1-4, 6): Wilson-theta
+//! (theta = 1.4) or Newmark average acceleration, Newton iterations on the
+//! implicit equations at each step, with the ball bearings' Hertz contact
+//! and clearance, gravity, the unbalance with its run-up terms, and the
+//! dampers' electromagnet states switching with their speed windows.
+
+use super::unbalance::UnbalanceCase;
+use super::{rad_s_to_rpm, FittedDamper};
+use crate::error::AnalysisError;
+use crate::model::{BallBearing, BearingTreatment, Model, Point};
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use serde::Serialize;
+
+/// Shaft speed against time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SpeedProfile {
+    /// Constant speed (rad/s).
+    Constant(f64),
+    /// Linear ramp from one speed to another (rad/s) over a time (s).
+    Ramp {
+        /// Start speed (rad/s).
+        from: f64,
+        /// End speed (rad/s).
+        to: f64,
+        /// Ramp time (s); constant at `to` afterwards.
+        duration: f64,
+    },
+    /// Piecewise-linear table of (time s, speed rad/s), times ascending.
+    Table(Vec<(f64, f64)>),
+}
+
+impl SpeedProfile {
+    /// Speed (rad/s) and acceleration (rad/s^2) at `t`.
+    pub fn speed(&self, t: f64) -> (f64, f64) {
+        match self {
+            SpeedProfile::Constant(w) => (*w, 0.0),
+            SpeedProfile::Ramp { from, to, duration } => {
+                if t >= *duration {
+                    (*to, 0.0)
+                } else {
+                    let a = (to - from) / duration;
+                    (from + a * t, a)
+                }
+            }
+            SpeedProfile::Table(v) => {
+                let k = v.iter().position(|p| p.0 > t).unwrap_or(v.len());
+                if k == 0 {
+                    (v[0].1, 0.0)
+                } else if k == v.len() {
+                    (v[v.len() - 1].1, 0.0)
+                } else {
+                    let (t0, w0) = v[k - 1];
+                    let (t1, w1) = v[k];
+                    let a = (w1 - w0) / (t1 - t0);
+                    (w0 + a * (t - t0), a)
+                }
+            }
+        }
+    }
+
+    /// Shaft angle (rad) at `t`: the integral of the speed.
+    pub fn angle(&self, t: f64) -> f64 {
+        match self {
+            SpeedProfile::Constant(w) => w * t,
+            SpeedProfile::Ramp { from, to, duration } => {
+                let tr = t.min(*duration);
+                from * tr + 0.5 * (to - from) / duration * tr * tr + to * (t - tr)
+            }
+            SpeedProfile::Table(v) => {
+                let mut phi = 0.0;
+                let mut prev = (0.0f64.min(v[0].0), v[0].1);
+                for &(ti, wi) in v.iter() {
+                    let t1 = ti.min(t);
+                    if t1 > prev.0 {
+                        let (wa, _) = self.speed(prev.0);
+                        let (wb, _) = self.speed(t1);
+                        phi += 0.5 * (wa + wb) * (t1 - prev.0);
+                    }
+                    if ti >= t {
+                        return phi;
+                    }
+                    prev = (ti, wi);
+                }
+                phi + v[v.len() - 1].1 * (t - prev.0).max(0.0)
+            }
+        }
+    }
+}
+
+/// The integration scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Scheme {
+    /// Wilson-theta with this theta (1.4 by default; >= 1.37 is unconditionally stable).
+    WilsonTheta(f64),
+    /// Newmark, average acceleration (gamma 1/2, beta 1/4).
+    NewmarkAverage,
+}
+
+/// Settings with their defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TransientSettings {
+    /// Time step (s); 1e-4.
+    pub dt_s: f64,
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Scheme; Wilson-theta 1.4.
+    pub scheme: Scheme,
+    /// Gravity (m/s^2) in -y; 9.81.
+    pub gravity_m_per_s2: f64,
+    /// Ball bearings as their linear stiffness instead of the Hertz law.
+    pub linear_bearings: bool,
+    /// Newton tolerance on the displacement correction, relative to the largest displacement; 1e-7.
+    pub tolerance: f64,
+    /// Newton iterations before the step is refused; 30.
+    pub max_newton: usize,
+    /// A displacement beyond this (m) is a diverging run; 0.01.
+    pub divergence_m: f64,
+}
+
+impl Default for TransientSettings {
+    fn default() -> Self {
+        TransientSettings {
+            dt_s: 1e-4,
+            duration_s: 1.0,
+            scheme: Scheme::WilsonTheta(1.4),
+            gravity_m_per_s2: 9.81,
+            linear_bearings: false,
+            tolerance: 1e-7,
+            max_newton: 30,
+            divergence_m: 0.01,
+        }
+    }
+}
+
+/// The start of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InitialState {
+    /// Displacements (m, rad).
+    pub q: Vec<f64>,
+    /// Velocities.
+    pub v: Vec<f64>,
+    /// Electromagnet forces, two per damper (N).
+    pub f: Vec<f64>,
+}
+
+/// Channels recorded at every step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct History {
+    /// Time (s).
+    pub t: Vec<f64>,
+    /// Shaft speed (rad/s).
+    pub speed_rad_s: Vec<f64>,
+    /// Channel names, e.g. "LPT_x_m".
+    pub names: Vec<String>,
+    /// `values[channel][step]`.
+    pub values: Vec<Vec<f64>>,
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransientResult {
+    /// Recorded channels.
+    pub history: History,
+    /// State at the end.
+    pub last: InitialState,
+    /// Newton iterations over all steps.
+    pub newton_iterations: usize,
+    /// Steps taken.
+    pub steps: usize,
+}
+
+/// The time-domain model: matrices without the ball bearings, the bearings'
+/// contact laws, the dampers, and the loads.
+struct Dynamics<'a> {
+    model: &'a Model,
+    m: Mat<f64>,
+    c: Mat<f64>,
+    g: Mat<f64>,
+    k: Mat<f64>,
+    gravity: Vec<f64>,
+    balls: Vec<(usize, Option<usize>, BallBearing)>,
+    case: &'a UnbalanceCase,
+}
+
+impl Dynamics<'_> {
+    fn unbalance(&self, profile: &SpeedProfile, t: f64, out: &mut [f64]) {
+        let (w, a) = profile.speed(t);
+        let phi = profile.angle(t);
+        for (d, disk) in self.model.disks.iter().enumerate() {
+            let me = disk.mass_kg * disk.eccentricity_m;
+            let ph = phi + self.case.phases_rad.get(d).copied().unwrap_or(0.0);
+            let (s, c) = ph.sin_cos();
+            out[4 * disk.node] += me * (w * w * c + a * s);
+            out[4 * disk.node + 1] += me * (w * w * s - a * c);
+        }
+    }
+
+    /// Contact forces on the shaft (added to `out` on shaft and support) and
+    /// their tangent blocks, at shaft angle `phi`.
+    fn bearings(
+        &self,
+        q: &[f64],
+        phi: f64,
+        out: &mut [f64],
+        jac: Option<&mut Mat<f64>>,
+    ) -> Vec<[f64; 2]> {
+        let mut forces = Vec::with_capacity(self.balls.len());
+        let mut jac = jac;
+        for &(node, support, bb) in &self.balls {
+            let a = 4 * node;
+            let b = support.map(|j| self.model.x_dof(Point::Support(j)));
+            let (dx, dy) = (
+                q[a] - b.map_or(0.0, |i| q[i]),
+                q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
+            );
+            let cage =
+                phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
+            let (f, kt) = bb.force_and_stiffness(dx, dy, cage);
+            out[a] += f[0];
+            out[a + 1] += f[1];
+            if let Some(b) = b {
+                out[b] -= f[0];
+                out[b + 1] -= f[1];
+            }
+            if let Some(j) = jac.as_deref_mut() {
+                for r in 0..2 {
+                    for c in 0..2 {
+                        j[(a + r, a + c)] += kt[r][c];
+                        if let Some(b) = b {
+                            j[(b + r, b + c)] += kt[r][c];
+                            j[(a + r, b + c)] -= kt[r][c];
+                            j[(b + r, a + c)] -= kt[r][c];
+                        }
+                    }
+                }
+            }
+            forces.push(f);
+        }
+        forces
+    }
+}
+
+fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
+    let n = x.len();
+    for j in 0..n {
+        let xj = x[j] * scale;
+        if xj != 0.0 {
+            let col = a.col(j);
+            for i in 0..n {
+                out[i] += col[i] * xj;
+            }
+        }
+    }
+}
+
+/// Integrate the response from `start` (or rest at the static equilibrium `q0`).
+#[allow(clippy::too_many_arguments)]
+pub fn simulate(
+    model: &Model,
+    dampers: &[FittedDamper],
+    case: &UnbalanceCase,
+    profile: &SpeedProfile,
+    start: &InitialState,
+    settings: &TransientSettings,
+) -> Result<TransientResult, AnalysisError> {
+    let n = model.dofs();
+    let treatment = if settings.linear_bearings {
+        BearingTreatment::Linear
+    } else {
+        BearingTreatment::Omitted
+    };
+    let mut lin = model.clone();
+    if !settings.linear_bearings {
+        // bearings without a contact law stay linear springs
+        lin.bearings.retain(|b| b.ball.is_none());
+        lin.links.extend(
+            model
+                .bearings
+                .iter()
+                .filter(|b| b.ball.is_none())
+                .map(|b| model.bearing_link(b)),
+        );
+        lin.bearings.clear();
+    }
+    let mats = lin.assemble(treatment);
+    let mut k = mats.K.clone();
+    let sdofs: Vec<usize> = dampers
+        .iter()
+        .map(|d| model.x_dof(Point::Support(d.site.support)))
+        .collect();
+    for (d, &x) in dampers.iter().zip(&sdofs) {
+        k[(x, x)] += d.design.k_m_n_per_m;
+        k[(x + 1, x + 1)] += d.design.k_m_n_per_m;
+    }
+    let balls = if settings.linear_bearings {
+        Vec::new()
+    } else {
+        model
+            .bearings
+            .iter()
+            .filter_map(|b| b.ball.map(|bb| (b.node, b.support, bb)))
+            .collect()
+    };
+    let dyn_ = Dynamics {
+        model,
+        m: mats.M.clone(),
+        c: mats.C.clone(),
+        g: mats.G.clone(),
+        k,
+        gravity: model.gravity_load(settings.gravity_m_per_s2),
+        balls,
+        case,
+    };
+    let dt = settings.dt_s;
+    let steps = (settings.duration_s / dt).round() as usize;
+    let (tau, theta) = match settings.scheme {
+        Scheme::WilsonTheta(th) => (th * dt, th),
+        Scheme::NewmarkAverage => (dt, 1.0),
+    };
+    let (c0, c1, c2) = match settings.scheme {
+        Scheme::WilsonTheta(_) => (6.0 / (tau * tau), 6.0 / tau, 3.0 / tau),
+        Scheme::NewmarkAverage => (4.0 / (dt * dt), 4.0 / dt, 2.0 / dt),
+    };
+    let em = |t: f64| -> Vec<(f64, f64, f64)> {
+        // (k_EM, w_RL, k_m) per damper at time t
+        let (w, _) = profile.speed(t);
+        dampers
+            .iter()
+            .map(|d| {
+                let z = d.site.impedance_at_speed(&d.design, w);
+                (z.k_em_n_per_m, z.w_rl_rad_s, z.k_m_n_per_m)
+            })
+            .collect()
+    };
+    let forces_at = |t: f64, q: &[f64], v: &[f64], f: &[f64], out: &mut Vec<f64>| {
+        // everything but M a: F_ext + contact - (C + W G) v - K q - damper forces
+        out.iter_mut().zip(&dyn_.gravity).for_each(|(o, g)| *o = *g);
+        dyn_.unbalance(profile, t, out);
+        let (w, _) = profile.speed(t);
+        dyn_.bearings(q, profile.angle(t), out, None);
+        matvec(&dyn_.c, v, out, -1.0);
+        matvec(&dyn_.g, v, out, -w);
+        matvec(&dyn_.k, q, out, -1.0);
+        for (d, &x) in sdofs.iter().enumerate() {
+            out[x] -= f[2 * d];
+            out[x + 1] -= f[2 * d + 1];
+        }
+    };
+    let mlu = dyn_.m.partial_piv_lu();
+    let (mut q, mut v, mut f) = (start.q.clone(), start.v.clone(), start.f.clone());
+    let mut rhs = vec![0.0; n];
+    forces_at(0.0, &q, &v, &f, &mut rhs);
+    let mut a: Vec<f64> = {
+        let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
+        let s = mlu.solve(&r);
+        (0..n).map(|i| s[(i, 0)]).collect()
+    };
+    // channels: disks, bearing nodes and supports (x, y), contact forces, damper forces
+    let mut names = Vec::new();
+    let mut dofs = Vec::new();
+    for d in &model.disks {
+        names.extend([
+            format!("disk_{}_x_m", d.name),
+            format!("disk_{}_y_m", d.name),
+        ]);
+        dofs.extend([4 * d.node, 4 * d.node + 1]);
+    }
+    for b in &model.bearings {
+        names.extend([
+            format!("bearing_{}_x_m", b.name),
+            format!("bearing_{}_y_m", b.name),
+        ]);
+        dofs.extend([4 * b.node, 4 * b.node + 1]);
+    }
+    for s in 0..model.supports.len() {
+        let x = model.x_dof(Point::Support(s));
+        names.extend([
+            format!("support_{}_x_m", model.supports[s].name),
+            format!("support_{}_y_m", model.supports[s].name),
+        ]);
+        dofs.extend([x, x + 1]);
+    }
+    let nd = dofs.len();
+    for &(node, _, _) in &dyn_.balls {
+        let b = model
+            .bearings
+            .iter()
+            .find(|b| b.node == node)
+            .expect("ball bearing site");
+        names.extend([
+            format!("contact_{}_fx_n", b.name),
+            format!("contact_{}_fy_n", b.name),
+        ]);
+    }
+    for d in dampers {
+        names.extend([
+            format!("damper_{}_fx_n", d.site.name),
+            format!("damper_{}_fy_n", d.site.name),
+        ]);
+    }
+    let mut hist = History {
+        t: Vec::with_capacity(steps + 1),
+        speed_rad_s: Vec::with_capacity(steps + 1),
+        values: vec![Vec::with_capacity(steps + 1); names.len()],
+        names,
+    };
+    let record = |hist: &mut History, t: f64, q: &[f64], f: &[f64]| {
+        hist.t.push(t);
+        hist.speed_rad_s.push(profile.speed(t).0);
+        for (c, &i) in dofs.iter().enumerate() {
+            hist.values[c].push(q[i]);
+        }
+        let mut scratch = vec![0.0; n];
+        let contact = dyn_.bearings(q, profile.angle(t), &mut scratch, None);
+        let mut c = nd;
+        for fc in contact {
+            hist.values[c].push(fc[0]);
+            hist.values[c + 1].push(fc[1]);
+            c += 2;
+        }
+        let par = em(t);
+        for (d, &x) in sdofs.iter().enumerate() {
+            // total damper force on the support: -(k_m u + f)
+            hist.values[c].push(-(par[d].2 * q[x] + f[2 * d]));
+            hist.values[c + 1].push(-(par[d].2 * q[x + 1] + f[2 * d + 1]));
+            c += 2;
+        }
+    };
+    record(&mut hist, 0.0, &q, &f);
+    let mut newton_total = 0;
+    let mut lu: Option<faer::linalg::solvers::PartialPivLu<f64>> = None;
+    // the speed enters the Jacobian through the gyroscopic term
+    let run_up = !matches!(profile, SpeedProfile::Constant(_));
+    let mut qt = vec![0.0; n];
+    let mut res = vec![0.0; n];
+    for step in 0..steps {
+        let t = step as f64 * dt;
+        let tt = t + tau;
+        let (w_t, _) = profile.speed(tt);
+        let par = em(tt);
+        // predictor: constant acceleration
+        for i in 0..n {
+            qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
+        }
+        let alpha: Vec<f64> = par.iter().map(|p| 0.5 * tau * p.1).collect();
+        let f_theta = |qt: &[f64]| -> Vec<f64> {
+            let mut out = vec![0.0; f.len()];
+            for (d, &x) in sdofs.iter().enumerate() {
+                for ax in 0..2 {
+                    let (u0, u1) = (q[x + ax], qt[x + ax]);
+                    out[2 * d + ax] = (f[2 * d + ax] * (1.0 - alpha[d])
+                        + alpha[d] * par[d].0 * (u0 + u1))
+                        / (1.0 + alpha[d]);
+                }
+            }
+            out
+        };
+        let mut converged = false;
+        let mut last_norm = f64::INFINITY;
+        let mut fresh = false;
+        let mut iters = 0;
+        let scale = qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
+        while iters < settings.max_newton {
+            iters += 1;
+            let acc: Vec<f64> = (0..n)
+                .map(|i| c0 * (qt[i] - q[i]) - c1 * v[i] - 2.0 * a[i])
+                .collect();
+            let acc = if matches!(settings.scheme, Scheme::NewmarkAverage) {
+                (0..n).map(|i| acc[i] + a[i]).collect::<Vec<_>>()
+            } else {
+                acc
+            };
+            let vel: Vec<f64> = match settings.scheme {
+                Scheme::WilsonTheta(_) => (0..n)
+                    .map(|i| c2 * (qt[i] - q[i]) - 2.0 * v[i] - 0.5 * tau * a[i])
+                    .collect(),
+                Scheme::NewmarkAverage => (0..n).map(|i| c2 * (qt[i] - q[i]) - v[i]).collect(),
+            };
+            let ft = f_theta(&qt);
+            res.iter_mut().for_each(|r| *r = 0.0);
+            forces_at(tt, &qt, &vel, &ft, &mut res);
+            matvec(&dyn_.m, &acc, &mut res, -1.0);
+            // res = F - (M a + C v + K q + ...): the Newton right-hand side
+            // modified Newton: the factorisation is kept across steps and
+            // renewed only when the iterations stop contracting fast
+            if lu.is_none() || (iters > 1 && !fresh && iters % 3 == 0) || run_up {
+                fresh = true;
+                let mut j = Mat::<f64>::from_fn(n, n, |r, c| {
+                    c0 * dyn_.m[(r, c)]
+                        + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)])
+                        + dyn_.k[(r, c)]
+                });
+                for (d, &x) in sdofs.iter().enumerate() {
+                    let kd = alpha[d] * par[d].0 / (1.0 + alpha[d]);
+                    j[(x, x)] += kd;
+                    j[(x + 1, x + 1)] += kd;
+                }
+                let mut scratch = vec![0.0; n];
+                // the contact force's derivative is minus the tangent stiffness
+                dyn_.bearings(&qt, profile.angle(tt), &mut scratch, Some(&mut j));
+                lu = Some(j.partial_piv_lu());
+            }
+            let r = Mat::<f64>::from_fn(n, 1, |i, _| res[i]);
+            let dq = lu.as_ref().expect("factorised above").solve(&r);
+            let mut norm = 0.0f64;
+            for i in 0..n {
+                qt[i] += dq[(i, 0)];
+                norm = norm.max(dq[(i, 0)].abs());
+            }
+            if !norm.is_finite() {
+                break;
+            }
+            if norm <= settings.tolerance * scale {
+                converged = true;
+                break;
+            }
+            if norm > 0.25 * last_norm && !fresh {
+                lu = None;
+            }
+            last_norm = norm;
+        }
+        newton_total += iters;
+        if !converged {
+            return Err(AnalysisError::TransientFailed {
+                time_s: tt,
+                speed_rpm: rad_s_to_rpm(w_t),
+                detail: format!("Newton did not converge in {} iterations", settings.max_newton),
+                hint: "halve the time step (--dt-s), or check the bearing clearance and contact stiffness".into(),
+            });
+        }
+        // the state at t + dt from the state at t + tau
+        let acc_t: Vec<f64> = match settings.scheme {
+            Scheme::WilsonTheta(_) => (0..n)
+                .map(|i| c0 * (qt[i] - q[i]) - c1 * v[i] - 2.0 * a[i])
+                .collect(),
+            Scheme::NewmarkAverage => (0..n)
+                .map(|i| c0 * (qt[i] - q[i]) - c1 * v[i] - a[i])
+                .collect(),
+        };
+        let ft = f_theta(&qt);
+        for i in 0..n {
+            let a1 = a[i] + (acc_t[i] - a[i]) / theta;
+            let v1 = v[i] + 0.5 * dt * (a[i] + a1);
+            let q1 = q[i] + dt * v[i] + dt * dt / 6.0 * (a1 + 2.0 * a[i]);
+            let q1 = if matches!(settings.scheme, Scheme::NewmarkAverage) {
+                qt[i]
+            } else {
+                q1
+            };
+            a[i] = a1;
+            v[i] = v1;
+            q[i] = q1;
+        }
+        for i in 0..f.len() {
+            f[i] += (ft[i] - f[i]) / theta;
+        }
+        let worst = q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if !worst.is_finite() || worst > settings.divergence_m {
+            return Err(AnalysisError::TransientFailed {
+                time_s: t + dt,
+                speed_rpm: rad_s_to_rpm(profile.speed(t + dt).0),
+                detail: format!("a displacement reached {:.3e} m", worst),
+                hint: "the response diverges: the design is unstable or the bearing clearance is exceeded; add damping or shorten the run".into(),
+            });
+        }
+        record(&mut hist, t + dt, &q, &f);
+    }
+    Ok(TransientResult {
+        history: hist,
+        last: InitialState { q, v, f },
+        newton_iterations: newton_total,
+        steps,
+    })
+}

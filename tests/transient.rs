@@ -1,0 +1,214 @@
+//! The nonlinear transient solver against independent truths.
+
+mod common;
+use common::lp_rotor;
+use faer::c64;
+use samd_opt::analysis::spectrum::orbit_figures;
+use samd_opt::analysis::transient::{
+    simulate, InitialState, Scheme, SpeedProfile, TransientSettings,
+};
+use samd_opt::analysis::unbalance::response_at;
+use samd_opt::analysis::{orbit_major, rpm_to_rad_s, LinearSystem};
+use samd_opt::damper::Impedance;
+use samd_opt::model::Point;
+
+// Truth: the harmonic solution. With the bearings as linear springs and no
+// gravity, started on the harmonic orbit (displacements, velocities and
+// electromagnet forces), the transient must stay on it: the 1x orbit of
+// each disk, and the damper force against Z(i w) u, within 0.5 %.
+#[test]
+fn linear_limit_matches_the_harmonic_response() {
+    let p = lp_rotor();
+    let b = p.build().unwrap();
+    let hand = p.hand_dampers().unwrap();
+    let sys = LinearSystem::new(b.model.clone(), hand.clone()).unwrap();
+    let w = rpm_to_rad_s(3000.0);
+    let case = &p.cases[1];
+    let x = response_at(&sys, std::slice::from_ref(case), w).unwrap();
+    let n = sys.dofs();
+    let q: Vec<f64> = (0..n).map(|i| x[(i, 0)].re).collect();
+    let v: Vec<f64> = (0..n).map(|i| (c64::new(0.0, w) * x[(i, 0)]).re).collect();
+    let mut f = Vec::new();
+    for d in &hand {
+        let z = d.site.impedance_at_speed(&d.design, w);
+        let xs = sys.model.x_dof(Point::Support(d.site.support));
+        for a in 0..2 {
+            // F_em = k_EM u / (1 + i w / w_RL)
+            f.push(
+                (c64::new(z.k_em_n_per_m, 0.0) * x[(xs + a, 0)] / c64::new(1.0, w / z.w_rl_rad_s))
+                    .re,
+            );
+        }
+    }
+    let settings = TransientSettings {
+        duration_s: 0.1,
+        gravity_m_per_s2: 0.0,
+        linear_bearings: true,
+        ..Default::default()
+    };
+    let r = simulate(
+        &b.model,
+        &hand,
+        case,
+        &SpeedProfile::Constant(w),
+        &InitialState { q, v, f },
+        &settings,
+    )
+    .unwrap();
+    let h = &r.history;
+    let k0 = h.t.len() / 2;
+    for (i, d) in b.model.disks.iter().enumerate() {
+        let fig = orbit_figures(
+            &h.t[k0..],
+            &h.values[2 * i][k0..],
+            &h.values[2 * i + 1][k0..],
+            w,
+        );
+        let exact = orbit_major(x[(4 * d.node, 0)], x[(4 * d.node + 1, 0)]);
+        let err = (fig.one_x_major_m - exact).abs() / exact;
+        println!(
+            "disk {}: transient {:.4} um, harmonic {:.4} um, error {err:.2e}",
+            d.name,
+            fig.one_x_major_m * 1e6,
+            exact * 1e6
+        );
+        assert!(err < 5e-3, "{err}");
+    }
+    // damper force amplitude against |Z(i w)| |u|
+    for (j, d) in hand.iter().enumerate() {
+        let c = h
+            .names
+            .iter()
+            .position(|nm| *nm == format!("damper_{}_fx_n", d.site.name))
+            .unwrap();
+        let amp = h.values[c][k0..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let xs = sys.model.x_dof(Point::Support(d.site.support));
+        let exact =
+            (Impedance::of(&d.design, &d.site.geometry).at(c64::new(0.0, w)) * x[(xs, 0)]).norm();
+        let err = (amp - exact).abs() / exact;
+        println!("damper {j}: transient {amp:.5} N, Z(iw) u {exact:.5} N, error {err:.2e}");
+        assert!(err < 5e-3, "{err}");
+    }
+}
+
+fn energy(m: &faer::Mat<f64>, k: &faer::Mat<f64>, q: &[f64], v: &[f64]) -> f64 {
+    let n = q.len();
+    let mut e = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            e += 0.5 * (v[i] * m[(i, j)] * v[j] + q[i] * k[(i, j)] * q[j]);
+        }
+    }
+    e
+}
+
+// Truth: an undamped, non-rotating system conserves energy; both schemes'
+// error shrinks at least as their order (2) predicts when the step is halved,
+// and the average-acceleration Newmark scheme conserves it to round-off.
+#[test]
+fn energy_error_shrinks_with_the_step() {
+    let s = common::section(0.02, 0.0, common::RHO, 0.886);
+    let mut m = common::shaft(0.6, 6, s);
+    let nn = m.rotor_nodes();
+    m.disks = vec![common::disk(3, 5.0, 0.01, 0.005, 0.0)];
+    m.links = vec![
+        common::ground(0, 2e6, 0.0, 0.0),
+        common::ground(nn - 1, 2e6, 0.0, 0.0),
+    ];
+    let sys = LinearSystem::new(m.clone(), vec![]).unwrap();
+    let n = sys.dofs();
+    // start from the first mode shape: the schemes' asymptotic regime
+    // (w dt from 0.1 down); content at high frequencies is damped by
+    // Wilson-theta on purpose and would swamp the order
+    let q0: Vec<f64> = (0..n).map(|i| 1e-4 * sys.basis.phi[(i, 0)]).collect();
+    let e0 = energy(&sys.matrices.M, &sys.matrices.K, &q0, &vec![0.0; n]);
+    let case = samd_opt::analysis::unbalance::UnbalanceCase {
+        name: "none".into(),
+        phases_rad: vec![0.0],
+    };
+    let run = |dt: f64, scheme: Scheme| {
+        let st = TransientSettings {
+            dt_s: dt,
+            duration_s: 0.08,
+            gravity_m_per_s2: 0.0,
+            linear_bearings: true,
+            scheme,
+            ..Default::default()
+        };
+        let r = simulate(
+            &m,
+            &[],
+            &case,
+            &SpeedProfile::Constant(0.0),
+            &InitialState {
+                q: q0.clone(),
+                v: vec![0.0; n],
+                f: vec![],
+            },
+            &st,
+        )
+        .unwrap();
+        (energy(&sys.matrices.M, &sys.matrices.K, &r.last.q, &r.last.v) - e0).abs() / e0
+    };
+    let errs: Vec<f64> = [4e-4, 2e-4, 1e-4]
+        .iter()
+        .map(|&dt| run(dt, Scheme::WilsonTheta(1.4)))
+        .collect();
+    println!("Wilson-theta energy errors {errs:?}");
+    assert!(
+        errs[1] < errs[0] / 3.0 && errs[2] < errs[1] / 3.0,
+        "{errs:?}"
+    );
+    let newmark = run(2e-4, Scheme::NewmarkAverage);
+    println!("Newmark average acceleration energy error {newmark:e}");
+    assert!(newmark < 1e-8);
+}
+
+// Truth: the static solver. Started at rest at the centre (inside the
+// clearance) with heavy support damping and no unbalance, the rotor falls
+// onto its bearings and settles at the static equilibrium.
+#[test]
+fn transient_settles_at_the_static_equilibrium() {
+    let p = lp_rotor();
+    let mut b = p.build().unwrap();
+    for l in &mut b.model.links {
+        l.damping_ns_per_m = [[3000.0, 0.0], [0.0, 3000.0]];
+    }
+    let n = b.model.dofs();
+    let case = samd_opt::analysis::unbalance::UnbalanceCase {
+        name: "none".into(),
+        phases_rad: vec![0.0, 0.0],
+    };
+    let mut model = b.model.clone();
+    for d in &mut model.disks {
+        d.eccentricity_m = 0.0;
+    }
+    let st = TransientSettings {
+        duration_s: 0.4,
+        ..Default::default()
+    };
+    let r = simulate(
+        &model,
+        &[],
+        &case,
+        &SpeedProfile::Constant(0.0),
+        &InitialState {
+            q: vec![0.0; n],
+            v: vec![0.0; n],
+            f: vec![],
+        },
+        &st,
+    )
+    .unwrap();
+    let q_static = &b.static_equilibrium.as_ref().unwrap().q;
+    for d in &model.disks {
+        let (a, e) = (r.last.q[4 * d.node + 1], q_static[4 * d.node + 1]);
+        println!(
+            "disk {} y: transient {:.4} um, static {:.4} um",
+            d.name,
+            a * 1e6,
+            e * 1e6
+        );
+        assert!((a - e).abs() < 1e-3 * e.abs(), "{a} vs {e}");
+    }
+}
