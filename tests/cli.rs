@@ -348,8 +348,8 @@ fn transient_subcommand_writes_its_files() {
     }
     assert!(
         dir.join("transient.json").exists()
-            && dir.join("transient_none_constant.csv").exists()
-            && dir.join("transient_none_constant.svg").exists()
+            && dir.join("transient_baseline_constant.csv").exists()
+            && dir.join("transient_baseline_constant.svg").exists()
     );
     let bad = bin()
         .args([
