@@ -24,6 +24,45 @@ fn load(file: &Path) -> anyhow::Result<Problem> {
     Ok(Problem::from_file(file)?)
 }
 
+/// Stage progress: a spinner on a terminal, plain timed lines otherwise
+/// (CI, pipes), nothing with --quiet.
+struct Progress {
+    start: std::time::Instant,
+    bar: Option<indicatif::ProgressBar>,
+    quiet: bool,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Self {
+        use std::io::IsTerminal;
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new_spinner();
+            b.set_style(indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()));
+            b.enable_steady_tick(std::time::Duration::from_millis(120));
+            b
+        });
+        Progress { start: std::time::Instant::now(), bar, quiet }
+    }
+}
+
+impl samd_opt::study::Observer for Progress {
+    fn stage(&self, name: &str) {
+        match &self.bar {
+            Some(b) => b.set_message(name.to_string()),
+            None if !self.quiet => eprintln!("[{:7.2} s] {name}", self.start.elapsed().as_secs_f64()),
+            None => {}
+        }
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
 fn emit(cli: &Cli, text: &str, json: &serde_json::Value) {
     if cli.quiet {
         return;
@@ -153,10 +192,11 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 ));
             }
             text.push_str(&format!(
-                "{} steps in {:.2} s, {:.2} Newton iterations per step; results in {}\n",
+                "{} steps in {:.2} s, {:.2} Newton iterations per step, {} factorisations; results in {}\n",
                 r.result.steps,
                 r.seconds,
                 r.newton_per_step,
+                r.result.factorisations,
                 dir.display()
             ));
             emit(cli, &text, &json);
@@ -181,10 +221,13 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 },
                 _ => StudySettings::all(),
             };
-            let study = Study::run(&p, settings)?;
+            let progress = Progress::new(cli.quiet);
+            let study = Study::run_observed(&p, settings, &progress)?;
+            samd_opt::study::Observer::stage(&progress, "charts and report");
             let dir = out_dir(out, &p);
             let files = report::write_study(&study, &dir)
                 .with_context(|| format!("writing results to {}", dir.display()))?;
+            drop(progress);
             let mut text = report::text::study_text(&study, &dir);
             if !matches!(cli.command, Command::Run { .. }) {
                 text.push_str(&format!("{} files written\n", files.len()));

@@ -267,6 +267,7 @@ fn run_optimisation(
     ev: &Evaluator,
     spec: DesignSpec,
     settings: StudySettings,
+    obs: &dyn Observer,
 ) -> Result<Optimisation, AnalysisError> {
     let o = &problem.optimizer;
     let hand: Option<Vec<DamperDesign>> = problem.dampers.iter().map(|d| d.hand).collect();
@@ -288,6 +289,7 @@ fn run_optimisation(
     let t = std::time::Instant::now();
     let (mut front, mut free) = (Vec::new(), Vec::new());
     if settings.pareto {
+        obs.stage(&format!("Pareto fronts: 2 x {} budgets", o.pareto_budgets));
         let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
         let mut starts = warm.clone();
         if optimum.feasible {
@@ -405,9 +407,29 @@ pub fn analyse_design(
     })
 }
 
+/// Told when each stage of a study starts: the binary shows progress with
+/// it, the library itself prints nothing.
+pub trait Observer: Sync {
+    /// A stage begins.
+    fn stage(&self, name: &str);
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+
+impl Observer for Silent {
+    fn stage(&self, _: &str) {}
+}
+
 impl Study {
-    /// Run the linear study.
+    /// Run the study.
     pub fn run(problem: &Problem, settings: StudySettings) -> Result<Study, AnalysisError> {
+        Self::run_observed(problem, settings, &Silent)
+    }
+
+    /// Run the study, telling `obs` when each stage starts.
+    pub fn run_observed(problem: &Problem, settings: StudySettings, obs: &dyn Observer) -> Result<Study, AnalysisError> {
+        obs.stage("model and static equilibrium");
         let built = problem.build()?;
         let base = LinearSystem::with_cutoff(
             built.model.clone(),
@@ -417,6 +439,7 @@ impl Study {
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let (points, disk_points) = response_points(problem, &built);
+        obs.stage("baseline: Campbell diagram, critical speeds, unbalance response");
         let mut designs = vec![analyse_design(
             problem,
             &base,
@@ -427,6 +450,7 @@ impl Study {
         )?];
         if let Some(hand) = problem.hand_dampers() {
             if !hand.is_empty() {
+                obs.stage("hand design: Campbell diagram, critical speeds, unbalance response");
                 designs.push(analyse_design(
                     problem,
                     &base,
@@ -440,7 +464,8 @@ impl Study {
         let mut optimisation = None;
         if settings.optimise {
             if let Some((ev, spec)) = optimiser_setup(problem, &built, &base)? {
-                let opt = run_optimisation(problem, &ev, spec, settings)?;
+                obs.stage(&format!("optimiser: {} starts", problem.optimizer.starts));
+                let opt = run_optimisation(problem, &ev, spec, settings, obs)?;
                 if opt.optimum.feasible {
                     let fitted = problem
                         .dampers
@@ -465,6 +490,7 @@ impl Study {
             }
         }
         let transients = if settings.transient {
+            obs.stage(&format!("transient checks: {} runs with Hertz bearings", 2 * designs.len()));
             transient_checks(problem, &built, &designs)?
         } else {
             Vec::new()

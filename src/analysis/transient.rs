@@ -168,6 +168,8 @@ pub struct TransientResult {
     pub newton_iterations: usize,
     /// Steps taken.
     pub steps: usize,
+    /// Jacobian factorisations over all steps.
+    pub factorisations: usize,
 }
 
 /// The time-domain model: matrices without the ball bearings, the bearings'
@@ -429,6 +431,9 @@ pub fn simulate(
     };
     record(&mut hist, 0.0, &q, &f);
     let mut newton_total = 0;
+    let mut a_lin: Option<Mat<f64>> = None;
+    let mut factorisations = 0usize;
+    let mut scratch = vec![0.0; n];
     let mut lu: Option<faer::linalg::solvers::PartialPivLu<f64>> = None;
     // the speed enters the Jacobian through the gyroscopic term
     let run_up = !matches!(profile, SpeedProfile::Constant(_));
@@ -461,48 +466,50 @@ pub fn simulate(
         let mut fresh = false;
         let mut iters = 0;
         let scale = qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
+        // R(qt) = b - A qt + F_contact(qt) - f_theta(qt), with b everything
+        // that does not depend on qt: one matrix-vector product per iteration
+        let (pa, pv): (Vec<f64>, Vec<f64>) = match settings.scheme {
+            Scheme::WilsonTheta(_) => ((0..n).map(|i| -c0 * q[i] - c1 * v[i] - 2.0 * a[i]).collect(), (0..n).map(|i| -c2 * q[i] - 2.0 * v[i] - 0.5 * tau * a[i]).collect()),
+            Scheme::NewmarkAverage => ((0..n).map(|i| -c0 * q[i] - c1 * v[i] - a[i]).collect(), (0..n).map(|i| -c2 * q[i] - v[i]).collect()),
+        };
+        let mut b = dyn_.gravity.clone();
+        dyn_.unbalance(profile, tt, &mut b);
+        matvec(&dyn_.m, &pa, &mut b, -1.0);
+        matvec(&dyn_.c, &pv, &mut b, -1.0);
+        matvec(&dyn_.g, &pv, &mut b, -w_t);
+        if a_lin.is_none() || run_up {
+            a_lin = Some(Mat::<f64>::from_fn(n, n, |r, c| c0 * dyn_.m[(r, c)] + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]) + dyn_.k[(r, c)]));
+        }
+        let a_mat = a_lin.as_ref().expect("set above");
+        let phi_t = profile.angle(tt);
         while iters < settings.max_newton {
             iters += 1;
-            let acc: Vec<f64> = (0..n)
-                .map(|i| c0 * (qt[i] - q[i]) - c1 * v[i] - 2.0 * a[i])
-                .collect();
-            let acc = if matches!(settings.scheme, Scheme::NewmarkAverage) {
-                (0..n).map(|i| acc[i] + a[i]).collect::<Vec<_>>()
-            } else {
-                acc
-            };
-            let vel: Vec<f64> = match settings.scheme {
-                Scheme::WilsonTheta(_) => (0..n)
-                    .map(|i| c2 * (qt[i] - q[i]) - 2.0 * v[i] - 0.5 * tau * a[i])
-                    .collect(),
-                Scheme::NewmarkAverage => (0..n).map(|i| c2 * (qt[i] - q[i]) - v[i]).collect(),
-            };
+            res.copy_from_slice(&b);
+            matvec(a_mat, &qt, &mut res, -1.0);
+            dyn_.bearings(&qt, phi_t, &mut res, None);
             let ft = f_theta(&qt);
-            res.iter_mut().for_each(|r| *r = 0.0);
-            forces_at(tt, &qt, &vel, &ft, &mut res);
-            matvec(&dyn_.m, &acc, &mut res, -1.0);
-            // res = F - (M a + C v + K q + ...): the Newton right-hand side
+            for (d, &x) in sdofs.iter().enumerate() {
+                res[x] -= ft[2 * d];
+                res[x + 1] -= ft[2 * d + 1];
+            }
             // modified Newton: the factorisation is kept across steps and
             // renewed only when the iterations stop contracting fast
             if lu.is_none() || (iters > 1 && !fresh && iters % 3 == 0) || run_up {
                 fresh = true;
-                let mut j = Mat::<f64>::from_fn(n, n, |r, c| {
-                    c0 * dyn_.m[(r, c)]
-                        + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)])
-                        + dyn_.k[(r, c)]
-                });
+                let mut j = a_mat.clone();
                 for (d, &x) in sdofs.iter().enumerate() {
                     let kd = alpha[d] * par[d].0 / (1.0 + alpha[d]);
                     j[(x, x)] += kd;
                     j[(x + 1, x + 1)] += kd;
                 }
-                let mut scratch = vec![0.0; n];
+                scratch.iter_mut().for_each(|v| *v = 0.0);
                 // the contact force's derivative is minus the tangent stiffness
-                dyn_.bearings(&qt, profile.angle(tt), &mut scratch, Some(&mut j));
+                dyn_.bearings(&qt, phi_t, &mut scratch, Some(&mut j));
                 lu = Some(j.partial_piv_lu());
+                factorisations += 1;
             }
-            let r = Mat::<f64>::from_fn(n, 1, |i, _| res[i]);
-            let dq = lu.as_ref().expect("factorised above").solve(&r);
+            let r = faer::MatRef::from_column_major_slice(&res, n, 1);
+            let dq = lu.as_ref().expect("factorised above").solve(r);
             let mut norm = 0.0f64;
             for i in 0..n {
                 qt[i] += dq[(i, 0)];
@@ -571,5 +578,6 @@ pub fn simulate(
         last: InitialState { q, v, f },
         newton_iterations: newton_total,
         steps,
+        factorisations,
     })
 }
