@@ -37,11 +37,18 @@ impl Progress {
         use std::io::IsTerminal;
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new_spinner();
-            b.set_style(indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()));
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+            );
             b.enable_steady_tick(std::time::Duration::from_millis(120));
             b
         });
-        Progress { start: std::time::Instant::now(), bar, quiet }
+        Progress {
+            start: std::time::Instant::now(),
+            bar,
+            quiet,
+        }
     }
 }
 
@@ -49,7 +56,9 @@ impl samd_opt::study::Observer for Progress {
     fn stage(&self, name: &str) {
         match &self.bar {
             Some(b) => b.set_message(name.to_string()),
-            None if !self.quiet => eprintln!("[{:7.2} s] {name}", self.start.elapsed().as_secs_f64()),
+            None if !self.quiet => {
+                eprintln!("[{:7.2} s] {name}", self.start.elapsed().as_secs_f64())
+            }
             None => {}
         }
     }

@@ -428,7 +428,11 @@ impl Study {
     }
 
     /// Run the study, telling `obs` when each stage starts.
-    pub fn run_observed(problem: &Problem, settings: StudySettings, obs: &dyn Observer) -> Result<Study, AnalysisError> {
+    pub fn run_observed(
+        problem: &Problem,
+        settings: StudySettings,
+        obs: &dyn Observer,
+    ) -> Result<Study, AnalysisError> {
         obs.stage("model and static equilibrium");
         let built = problem.build()?;
         let base = LinearSystem::with_cutoff(
@@ -490,7 +494,10 @@ impl Study {
             }
         }
         let transients = if settings.transient {
-            obs.stage(&format!("transient checks: {} runs with Hertz bearings", 2 * designs.len()));
+            obs.stage(&format!(
+                "transient checks: {} runs with Hertz bearings",
+                2 * designs.len()
+            ));
             transient_checks(problem, &built, &designs)?
         } else {
             Vec::new()

@@ -469,8 +469,18 @@ pub fn simulate(
         // R(qt) = b - A qt + F_contact(qt) - f_theta(qt), with b everything
         // that does not depend on qt: one matrix-vector product per iteration
         let (pa, pv): (Vec<f64>, Vec<f64>) = match settings.scheme {
-            Scheme::WilsonTheta(_) => ((0..n).map(|i| -c0 * q[i] - c1 * v[i] - 2.0 * a[i]).collect(), (0..n).map(|i| -c2 * q[i] - 2.0 * v[i] - 0.5 * tau * a[i]).collect()),
-            Scheme::NewmarkAverage => ((0..n).map(|i| -c0 * q[i] - c1 * v[i] - a[i]).collect(), (0..n).map(|i| -c2 * q[i] - v[i]).collect()),
+            Scheme::WilsonTheta(_) => (
+                (0..n)
+                    .map(|i| -c0 * q[i] - c1 * v[i] - 2.0 * a[i])
+                    .collect(),
+                (0..n)
+                    .map(|i| -c2 * q[i] - 2.0 * v[i] - 0.5 * tau * a[i])
+                    .collect(),
+            ),
+            Scheme::NewmarkAverage => (
+                (0..n).map(|i| -c0 * q[i] - c1 * v[i] - a[i]).collect(),
+                (0..n).map(|i| -c2 * q[i] - v[i]).collect(),
+            ),
         };
         let mut b = dyn_.gravity.clone();
         dyn_.unbalance(profile, tt, &mut b);
@@ -478,7 +488,9 @@ pub fn simulate(
         matvec(&dyn_.c, &pv, &mut b, -1.0);
         matvec(&dyn_.g, &pv, &mut b, -w_t);
         if a_lin.is_none() || run_up {
-            a_lin = Some(Mat::<f64>::from_fn(n, n, |r, c| c0 * dyn_.m[(r, c)] + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]) + dyn_.k[(r, c)]));
+            a_lin = Some(Mat::<f64>::from_fn(n, n, |r, c| {
+                c0 * dyn_.m[(r, c)] + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]) + dyn_.k[(r, c)]
+            }));
         }
         let a_mat = a_lin.as_ref().expect("set above");
         let phi_t = profile.angle(tt);

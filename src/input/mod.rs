@@ -1001,9 +1001,23 @@ impl Problem {
     pub fn from_toml(src: &str, file: &str) -> Result<Problem, InputError> {
         let raw: RawProblem = toml::from_str(src).map_err(|e| {
             let offset = e.span().map(|s| s.start);
+            // a syntax error leaves no tree to walk: name the key on that line
+            let line_key = |o: usize| -> Option<String> {
+                let start = src[..o.min(src.len())].rfind('\n').map_or(0, |p| p + 1);
+                let line = src[start..].lines().next().unwrap_or("");
+                let k = line
+                    .split('=')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .trim_matches(|c| c == '[' || c == ']')
+                    .trim();
+                (!k.is_empty() && !k.starts_with('#')).then(|| k.to_string())
+            };
             let key = offset
                 .map(|o| spans::path_at(src, o))
                 .filter(|k| !k.is_empty())
+                .or_else(|| offset.and_then(line_key))
                 .unwrap_or_else(|| "(document)".into());
             input_error(src, file, key, e.message().trim().to_string(), offset)
         })?;

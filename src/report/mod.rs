@@ -385,8 +385,63 @@ pub fn response_csv(study: &Study, case: usize) -> String {
     s
 }
 
+/// Refuse to write a result with a non-finite number in it: JSON would turn
+/// it into null and a CSV into "NaN", both silently.
+pub fn check_finite(study: &Study) -> Result<(), String> {
+    let bad = |what: &str| {
+        Err(format!(
+            "non-finite {what}: the model or a design is numerically broken; check the inputs"
+        ))
+    };
+    if study
+        .natural_frequencies_rad_s
+        .iter()
+        .any(|v| !v.is_finite())
+    {
+        return bad("natural frequency");
+    }
+    for d in &study.designs {
+        if d.critical_speeds
+            .iter()
+            .any(|c| !c.rpm.is_finite() || !c.damping_ratio.is_finite())
+        {
+            return bad(&format!("critical speed ({})", d.label));
+        }
+        if d.peaks.iter().any(|p| {
+            !(p.peak.amplitude_m.is_finite()
+                && p.band_peak.amplitude_m.is_finite()
+                && p.peak.speed_rad_s.is_finite()
+                && p.band_peak.speed_rad_s.is_finite())
+        }) {
+            return bad(&format!("response peak ({})", d.label));
+        }
+        if d.sweep.amplitudes.iter().flatten().flatten().any(|(x, y)| {
+            !(x.re.is_finite() && x.im.is_finite() && y.re.is_finite() && y.im.is_finite())
+        }) {
+            return bad(&format!("response amplitude ({})", d.label));
+        }
+        if d.campbell.branches.iter().any(|b| {
+            b.frequency_rad_s
+                .iter()
+                .chain(&b.damping_ratio)
+                .any(|v| !v.is_finite())
+        }) {
+            return bad(&format!("Campbell frequency ({})", d.label));
+        }
+    }
+    for r in &study.transients {
+        if r.disks.values().any(|d| {
+            !(d.max_amplitude_um.is_finite() && d.r_max_um.is_finite() && d.mean_y_um.is_finite())
+        }) {
+            return bad("transient figure");
+        }
+    }
+    Ok(())
+}
+
 /// Write summary.json and the CSV tables into `dir`; returns the files written.
 pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    check_finite(study).map_err(std::io::Error::other)?;
     let mut files = Vec::new();
     let mut put = |name: String, bytes: Vec<u8>| -> std::io::Result<()> {
         let path = dir.join(name);
