@@ -110,11 +110,8 @@ fn run_writes_the_summary_and_tables() {
     }
     assert!(summary["objective_um"]["optimized"].as_f64().is_some());
     assert!(!summary["dampers"]["optimized"].is_null());
-    assert_eq!(
-        summary["pareto"]["with_rules"].as_array().unwrap().len(),
-        16
-    );
-    let front: Vec<f64> = summary["pareto"]["without_pole_zero_rules"]
+    assert_eq!(summary["pareto"].as_array().unwrap().len(), 16);
+    let front: Vec<f64> = summary["pareto_without_pole_zero_rules"]
         .as_array()
         .unwrap()
         .iter()
@@ -166,10 +163,20 @@ fn run_writes_the_summary_and_tables() {
     ] {
         assert!(report.contains(needle), "report.html lacks {needle}");
     }
-    assert_eq!(
-        report.matches("<svg").count(),
-        11,
-        "every chart inline: 3 Campbell, 4 response, modes, 2 damper, Pareto"
+    let charts = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "svg")
+        })
+        .count();
+    assert_eq!(report.matches("<svg").count(), charts, "every chart inline");
+    assert!(
+        charts >= 20,
+        "3 Campbell, 4 response, modes, 2 damper, Pareto, 6 transient, 3 waterfall: {charts}"
     );
     assert!(
         !report.contains("http://")
@@ -200,6 +207,23 @@ fn optimize_and_campbell_subcommands() {
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("optimizer: Converged"));
     assert!(dir.join("campbell_optimized.csv").exists() && !dir.join("pareto.csv").exists());
+    let dir = temp_dir("pareto");
+    let out = bin()
+        .args(["pareto", problem().to_str().unwrap(), "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let csv = std::fs::read_to_string(dir.join("pareto.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 16);
+    let dir = temp_dir("response");
+    let out = bin()
+        .args(["response", problem().to_str().unwrap(), "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(dir.join("response_static.csv").exists() && dir.join("response_couple.svg").exists());
     let dir = temp_dir("campbell");
     let out = bin()
         .args(["campbell", problem().to_str().unwrap(), "--quiet", "--out"])

@@ -19,6 +19,15 @@ pub fn fonts() {
     });
 }
 
+/// The design's name in a chart: the transient's "none" is the baseline.
+fn shown(design: &str) -> &str {
+    if design == "none" {
+        "baseline"
+    } else {
+        design
+    }
+}
+
 /// The colour of a design, the same in every chart.
 pub fn design_colour(label: &str) -> RGBColor {
     match label {
@@ -687,9 +696,15 @@ pub fn transient<DB: DrawingBackend>(
     model: &crate::model::Model,
     q0: &[f64],
 ) -> Res {
-    let (top, bottom) = root.split_vertically((root.dim_in_pixel().1 as f64 * 0.6) as u32);
+    let height = root.dim_in_pixel().1 as f64;
+    let (top, rest) = root.split_vertically((height * 0.38) as u32);
+    let (middle, bottom) = rest.split_vertically((height * 0.34) as u32);
+    let (orbit_area, force_area) =
+        middle.split_horizontally((root.dim_in_pixel().0 as f64 * 0.4) as u32);
     let h = &r.result.history;
     let against_speed = r.run_up_rpm.is_some();
+    orbit(&orbit_area, r, model)?;
+    forces(&force_area, r)?;
     let xs: Vec<f64> = if against_speed {
         h.speed_rad_s.iter().map(|w| rad_s_to_rpm(*w)).collect()
     } else {
@@ -814,5 +829,216 @@ pub fn transient<DB: DrawingBackend>(
             .draw()
             .map_err(err)?;
     }
+    Ok(())
+}
+
+/// Orbits of the disks over the last 0.2 s, about their means.
+fn orbit<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    r: &crate::transient_study::TransientReport,
+    model: &crate::model::Model,
+) -> Res {
+    let h = &r.result.history;
+    let k0 = h.t.len().saturating_sub((0.2 / r.dt_s) as usize);
+    let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
+    let mut curves = Vec::new();
+    let mut lim = 1e-9f64;
+    for i in 0..model.disks.len() {
+        let (x, y) = (&h.values[2 * i][k0..], &h.values[2 * i + 1][k0..]);
+        let (mx, my) = (
+            x.iter().sum::<f64>() / x.len() as f64,
+            y.iter().sum::<f64>() / y.len() as f64,
+        );
+        let pts: Vec<(f64, f64)> = x
+            .iter()
+            .zip(y)
+            .map(|(a, b)| ((a - mx) * 1e6, (b - my) * 1e6))
+            .collect();
+        lim = pts.iter().fold(lim, |m, p| m.max(p.0.abs()).max(p.1.abs()));
+        curves.push(pts);
+    }
+    let lim = lim * 1.1;
+    let mut chart = ChartBuilder::on(area)
+        .caption("disk orbits, last 0.2 s", (FONT, 14))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(-lim..lim, -lim..lim)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (um)")
+        .y_desc("y (um)")
+        .label_style((FONT, 11))
+        .draw()
+        .map_err(err)?;
+    for (i, pts) in curves.into_iter().enumerate() {
+        let c = colours[i % 2];
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(1)))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Damper forces on the supports (the paper's Fig. 7), or the bearing contact forces without dampers.
+fn forces<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    r: &crate::transient_study::TransientReport,
+) -> Res {
+    let h = &r.result.history;
+    let prefix = if h.names.iter().any(|n| n.starts_with("damper_")) {
+        "damper_"
+    } else {
+        "contact_"
+    };
+    let chans: Vec<usize> = h
+        .names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.starts_with(prefix) && n.ends_with("_fx_n"))
+        .map(|(i, _)| i)
+        .collect();
+    let lim = chans
+        .iter()
+        .flat_map(|&c| h.values[c].iter())
+        .fold(1e-12f64, |m, v| m.max(v.abs()))
+        * 1.1;
+    let (t0, t1) = (h.t[0], h.t[h.t.len() - 1].max(h.t[0] + 1e-9));
+    let title = if prefix == "damper_" {
+        "damper forces on the supports, x"
+    } else {
+        "bearing contact forces, x"
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 14))
+        .margin(8)
+        .margin_right(20)
+        .x_label_area_size(30)
+        .y_label_area_size(55)
+        .build_cartesian_2d(t0..t1, -lim..lim)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("force (N)")
+        .label_style((FONT, 11))
+        .draw()
+        .map_err(err)?;
+    let colours = [RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+    let stride = (h.t.len() / 3000).max(1);
+    for (i, &c) in chans.iter().enumerate() {
+        let col = colours[i % 2];
+        let name = h.names[c]
+            .trim_start_matches(prefix)
+            .trim_end_matches("_fx_n")
+            .to_string();
+        let pts: Vec<(f64, f64)> = (0..h.t.len())
+            .step_by(stride)
+            .map(|k| (h.t[k], h.values[c][k]))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts, col.stroke_width(1)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 11))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Waterfall of a run-up: amplitude of the first disk's x against speed and
+/// frequency (short-time spectra, 0.2 s windows every 0.05 s), with the 1x line.
+pub fn waterfall<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    r: &crate::transient_study::TransientReport,
+) -> Res {
+    let h = &r.result.history;
+    let win = (0.2 / r.dt_s) as usize;
+    let hop = (0.05 / r.dt_s) as usize;
+    let f_max = 150.0f64;
+    let mut cells = Vec::new();
+    let mut k = 0;
+    while k + win <= h.t.len() {
+        let spec = crate::analysis::spectrum::amplitude_spectrum(&h.values[0][k..k + win], r.dt_s);
+        let rpm = rad_s_to_rpm(h.speed_rad_s[k + win / 2]);
+        for l in spec.iter().filter(|l| l.freq_hz <= f_max) {
+            cells.push((rpm, l.freq_hz, l.amp * 1e6));
+        }
+        k += hop;
+    }
+    if cells.is_empty() {
+        return Ok(());
+    }
+    let top = cells.iter().fold(1e-12f64, |m, c| m.max(c.2));
+    let (r0, r1) = cells
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, c| {
+            (a.0.min(c.0), a.1.max(c.0))
+        });
+    let dr = ((r1 - r0) / ((h.t.len() - win) / hop).max(1) as f64).max(1.0);
+    let df = 1.0 / (win as f64 * r.dt_s);
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!(
+                "Run-up waterfall, {} design, first disk x (colour: amplitude, log)",
+                shown(&r.design)
+            ),
+            (FONT, 18),
+        )
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(r0 - dr / 2.0..r1 + dr / 2.0, 0.0..f_max)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("shaft speed (rpm)")
+        .y_desc("frequency (Hz)")
+        .label_style((FONT, 13))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(cells.iter().map(|&(rpm, f, a)| {
+            // three decades of amplitude from white to dark red
+            let level = ((a / top).log10() / 3.0 + 1.0).clamp(0.0, 1.0);
+            let c = RGBColor(
+                255,
+                (255.0 * (1.0 - level)) as u8,
+                (255.0 * (1.0 - level).powi(2)) as u8,
+            );
+            Rectangle::new(
+                [
+                    (rpm - dr / 2.0, f - df / 2.0),
+                    (rpm + dr / 2.0, f + df / 2.0),
+                ],
+                c.filled(),
+            )
+        }))
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(
+            vec![(r0, r0 / 60.0), (r1, r1 / 60.0)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(err)?
+        .label("1x")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 12))
+        .draw()
+        .map_err(err)?;
     Ok(())
 }

@@ -104,6 +104,13 @@ pub fn charts(study: &Study, dir: &Path) -> std::io::Result<Vec<Chart>> {
             format!("{what}, {} design (nonlinear bearings, gravity)", r.design),
             svg,
         )?;
+        if r.run_up_rpm.is_some() {
+            let name = format!("{}_waterfall", super::transient_stem(r));
+            let png = dir.join(format!("{name}.png"));
+            let svg =
+                render_chart!((900, 550), &png, |root| charts::waterfall(root, r)).map_err(io)?;
+            push(name, format!("Run-up waterfall, {} design", r.design), svg)?;
+        }
     }
     if study
         .optimisation

@@ -139,7 +139,9 @@ pub fn summary(study: &Study) -> Value {
         "objective_um": objective,
         "dampers": dampers,
         "optimizer": optimizer,
-        "pareto": pareto_list,
+        "pareto": pareto_list.get("with_rules").cloned().unwrap_or(Value::Null),
+        "pareto_without_pole_zero_rules": pareto_list.get("without_pole_zero_rules").cloned().unwrap_or(Value::Null),
+        "pareto_hand": pareto_list.get("hand").cloned().unwrap_or(Value::Null),
         "transient": transient_json(study),
     })
 }
