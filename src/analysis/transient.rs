@@ -110,7 +110,7 @@ pub struct TransientSettings {
     pub gravity_m_per_s2: f64,
     /// Ball bearings as their linear stiffness instead of the Hertz law.
     pub linear_bearings: bool,
-    /// Newton tolerance on the displacement correction, relative to the largest displacement; 1e-7.
+    /// Newton tolerance on the displacement correction, relative to the largest displacement; 1e-6 (0.1 nm on lp_rotor).
     pub tolerance: f64,
     /// Newton iterations before the step is refused; 30.
     pub max_newton: usize,
@@ -126,7 +126,7 @@ impl Default for TransientSettings {
             scheme: Scheme::WilsonTheta(1.4),
             gravity_m_per_s2: 9.81,
             linear_bearings: false,
-            tolerance: 1e-7,
+            tolerance: 1e-6,
             max_newton: 30,
             divergence_m: 0.01,
         }
@@ -186,6 +186,24 @@ struct Dynamics<'a> {
 }
 
 impl Dynamics<'_> {
+    /// The 2x2 contact tangent of each ball bearing at `q`.
+    fn tangents(&self, q: &[f64], phi: f64) -> Vec<[[f64; 2]; 2]> {
+        self.balls
+            .iter()
+            .map(|&(node, support, bb)| {
+                let a = 4 * node;
+                let b = support.map(|j| self.model.x_dof(Point::Support(j)));
+                let (dx, dy) = (
+                    q[a] - b.map_or(0.0, |i| q[i]),
+                    q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
+                );
+                let cage = phi * bb.inner_race_radius_m
+                    / (bb.outer_race_radius_m + bb.inner_race_radius_m);
+                bb.force_and_stiffness(dx, dy, cage).1
+            })
+            .collect()
+    }
+
     fn unbalance(&self, profile: &SpeedProfile, t: f64, out: &mut [f64]) {
         let (w, a) = profile.speed(t);
         let phi = profile.angle(t);
@@ -433,8 +451,37 @@ pub fn simulate(
     let mut newton_total = 0;
     let mut a_lin: Option<Mat<f64>> = None;
     let mut factorisations = 0usize;
-    let mut scratch = vec![0.0; n];
-    let mut lu: Option<faer::linalg::solvers::PartialPivLu<f64>> = None;
+    #[allow(clippy::type_complexity)]
+    let mut lin: Option<(
+        faer::linalg::solvers::PartialPivLu<f64>,
+        Mat<f64>,
+        Vec<f64>,
+        Vec<f64>,
+    )> = None;
+    let mut ybuf = Mat::<f64>::zeros(n, 1);
+    let mut dq = vec![0.0; n];
+    let u_pairs: Vec<(usize, Option<usize>)> = (0..2 * dyn_.balls.len())
+        .map(|k| {
+            let (node, support, _) = dyn_.balls[k / 2];
+            (
+                4 * node + k % 2,
+                support.map(|j| model.x_dof(Point::Support(j)) + k % 2),
+            )
+        })
+        .collect();
+    // U: one column per bearing axis, +1 on the shaft, -1 on the support
+    let u_mat = Mat::<f64>::from_fn(n, 2 * dyn_.balls.len(), |i, k| {
+        let (node, support, _) = dyn_.balls[k / 2];
+        let a = 4 * node + k % 2;
+        let b = support.map(|j| model.x_dof(Point::Support(j)) + k % 2);
+        if i == a {
+            1.0
+        } else if Some(i) == b {
+            -1.0
+        } else {
+            0.0
+        }
+    });
     // the speed enters the Jacobian through the gyroscopic term
     let run_up = !matches!(profile, SpeedProfile::Constant(_));
     let mut qt = vec![0.0; n];
@@ -462,8 +509,6 @@ pub fn simulate(
             out
         };
         let mut converged = false;
-        let mut last_norm = f64::INFINITY;
-        let mut fresh = false;
         let mut iters = 0;
         let scale = qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
         // R(qt) = b - A qt + F_contact(qt) - f_theta(qt), with b everything
@@ -504,28 +549,78 @@ pub fn simulate(
                 res[x] -= ft[2 * d];
                 res[x + 1] -= ft[2 * d + 1];
             }
-            // modified Newton: the factorisation is kept across steps and
-            // renewed only when the iterations stop contracting fast
-            if lu.is_none() || (iters > 1 && !fresh && iters % 3 == 0) || run_up {
-                fresh = true;
+            // exact Newton by the push-through identity: the linear part is
+            // factorised once (per speed), the contact tangents enter as a
+            // rank-2 update per bearing, J = J_lin + U S U^T
+            let kd: Vec<f64> = sdofs
+                .iter()
+                .enumerate()
+                .map(|(d, _)| alpha[d] * par[d].0 / (1.0 + alpha[d]))
+                .collect();
+            if lin.as_ref().is_none_or(|l| l.3 != kd) || (run_up && iters == 1) {
                 let mut j = a_mat.clone();
                 for (d, &x) in sdofs.iter().enumerate() {
-                    let kd = alpha[d] * par[d].0 / (1.0 + alpha[d]);
-                    j[(x, x)] += kd;
-                    j[(x + 1, x + 1)] += kd;
+                    j[(x, x)] += kd[d];
+                    j[(x + 1, x + 1)] += kd[d];
                 }
-                scratch.iter_mut().for_each(|v| *v = 0.0);
-                // the contact force's derivative is minus the tangent stiffness
-                dyn_.bearings(&qt, phi_t, &mut scratch, Some(&mut j));
-                lu = Some(j.partial_piv_lu());
+                let lu = j.partial_piv_lu();
                 factorisations += 1;
+                let z = lu.solve(&u_mat);
+                let nb = u_mat.ncols();
+                let w: Vec<f64> = (0..nb * nb)
+                    .map(|k| (0..n).map(|i| u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
+                    .collect();
+                lin = Some((lu, z, w, kd));
             }
-            let r = faer::MatRef::from_column_major_slice(&res, n, 1);
-            let dq = lu.as_ref().expect("factorised above").solve(r);
+            let (lu, z, w, _) = lin.as_ref().expect("factorised above");
+            for i in 0..n {
+                ybuf[(i, 0)] = res[i];
+            }
+            lu.solve_in_place(ybuf.as_mut());
+            let y = &ybuf;
+            let nb = u_mat.ncols();
+            for i in 0..n {
+                dq[i] = y[(i, 0)];
+            }
+            if nb > 0 {
+                // S: the 2x2 tangent of each bearing on its (x, y) relative motion
+                let tangents = dyn_.tangents(&qt, phi_t);
+                let mut sm = vec![0.0; nb * nb];
+                for (b, kt) in tangents.iter().enumerate() {
+                    for r in 0..2 {
+                        for c in 0..2 {
+                            sm[(2 * b + r) * nb + 2 * b + c] = kt[r][c];
+                        }
+                    }
+                }
+                // (I + S W) c = S U^T y; dq = y - Z c
+                // U is +1 on the shaft DOF and -1 on the support DOF of each column
+                let uty: Vec<f64> = u_pairs
+                    .iter()
+                    .map(|&(a, b)| y[(a, 0)] - b.map_or(0.0, |b| y[(b, 0)]))
+                    .collect();
+                let mut m4 = vec![0.0; nb * nb];
+                let mut rhs4 = vec![0.0; nb];
+                for r in 0..nb {
+                    for c in 0..nb {
+                        m4[r * nb + c] = if r == c { 1.0 } else { 0.0 }
+                            + (0..nb).map(|k| sm[r * nb + k] * w[k * nb + c]).sum::<f64>();
+                    }
+                    rhs4[r] = (0..nb).map(|k| sm[r * nb + k] * uty[k]).sum();
+                }
+                let mm = nalgebra::DMatrix::from_row_slice(nb, nb, &m4);
+                let cc = mm
+                    .lu()
+                    .solve(&nalgebra::DVector::from_vec(rhs4))
+                    .unwrap_or_else(|| nalgebra::DVector::zeros(nb));
+                for i in 0..n {
+                    dq[i] -= (0..nb).map(|k| z[(i, k)] * cc[k]).sum::<f64>();
+                }
+            }
             let mut norm = 0.0f64;
             for i in 0..n {
-                qt[i] += dq[(i, 0)];
-                norm = norm.max(dq[(i, 0)].abs());
+                qt[i] += dq[i];
+                norm = norm.max(dq[i].abs());
             }
             if !norm.is_finite() {
                 break;
@@ -534,10 +629,6 @@ pub fn simulate(
                 converged = true;
                 break;
             }
-            if norm > 0.25 * last_norm && !fresh {
-                lu = None;
-            }
-            last_norm = norm;
         }
         newton_total += iters;
         if !converged {

@@ -55,7 +55,7 @@ impl BallBearing {
             let (s, c) = th.sin_cos();
             let delta = dx * c + dy * s - self.clearance_m;
             if delta > 0.0 {
-                let load = self.contact_stiffness_n_per_m1_5 * delta.powf(1.5);
+                let load = self.contact_stiffness_n_per_m1_5 * delta * delta.sqrt();
                 let kt = 1.5 * self.contact_stiffness_n_per_m1_5 * delta.sqrt();
                 f[0] -= load * c;
                 f[1] -= load * s;
