@@ -8,6 +8,10 @@
 //! Units are SI inside; rpm, mm and um appear only at the edges, in names
 //! that say so.
 #![warn(missing_docs)]
+// `!(x > 0.0)` is written on purpose: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops mirror the matrix algebra they implement.
+#![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
 pub mod damper;

@@ -128,10 +128,13 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 }
                 _ => return Err(BadArgs("give --speed-rpm RPM or --run-up FROM:TO".into()).into()),
             };
-            if !(duration_s.is_finite() && *duration_s > 0.0 && *duration_s <= 60.0)
-                || !(dt_s.is_finite() && *dt_s > 0.0 && *dt_s <= 1e-2)
-                || duration_s / dt_s > 2e6
-            {
+            let sane = duration_s.is_finite()
+                && *duration_s > 0.0
+                && *duration_s <= 60.0
+                && dt_s.is_finite()
+                && *dt_s > 0.0
+                && *dt_s <= 1e-2;
+            if !sane || duration_s / dt_s > 2e6 {
                 return Err(BadArgs(format!("--duration-s {duration_s} / --dt-s {dt_s}: need 0 < duration <= 60 s, 0 < dt <= 0.01 s, at most 2e6 steps")).into());
             }
             let case_idx = match case {

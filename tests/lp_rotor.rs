@@ -1,3 +1,4 @@
+#![allow(clippy::needless_range_loop)]
 //! The paper's rotor: mesh convergence, the comparison with the paper's
 //! critical speeds, the static equilibrium, and determinism.
 
@@ -30,10 +31,10 @@ fn default_mesh_is_converged() {
         println!(
             "mode {}: {:.4} {:.4} {:.4} {:.4} Hz",
             k + 1,
-            f[0][k] / 6.2832,
-            f[1][k] / 6.2832,
-            f[2][k] / 6.2832,
-            f[3][k] / 6.2832
+            f[0][k] / std::f64::consts::TAU,
+            f[1][k] / std::f64::consts::TAU,
+            f[2][k] / std::f64::consts::TAU,
+            f[3][k] / std::f64::consts::TAU
         );
         assert!(
             d_2 < 5e-4,

@@ -18,11 +18,15 @@ use serde::Serialize;
 /// Variables per damper.
 pub const NVAR: usize = 5;
 
+/// One damper's part of a spec: limits, bounds of `[R, N, V, G, k_m]` (SI),
+/// and the band of the pole/zero rules (rad/s).
+pub type DamperSpecPart = (DamperLimits, [(f64, f64); 5], (f64, f64));
+
 /// The optimiser's constraints for one run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DesignSpec {
     /// Per damper: limits, bounds (SI), rule band (rad/s).
-    pub dampers: Vec<(DamperLimits, [(f64, f64); 5], (f64, f64))>,
+    pub dampers: Vec<DamperSpecPart>,
     /// Total power budget, all dampers, both axes (W).
     pub power_budget_w: f64,
     /// Per-support budget (W).

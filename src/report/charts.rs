@@ -80,6 +80,22 @@ macro_rules! render_chart {
     }};
 }
 
+/// The legend box, the same in every chart.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    size: u32,
+) -> Res {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, size))
+        .draw()
+        .map_err(err)
+}
+
 fn band_rect<DB: DrawingBackend>(
     chart: &mut ChartContext<
         DB,
@@ -200,14 +216,7 @@ pub fn campbell<DB: DrawingBackend>(
             )))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;
     Ok(())
 }
 
@@ -296,14 +305,7 @@ pub fn response<DB: DrawingBackend>(
         response_lines(&mut chart, study, &rpm, &|d, k, p| {
             (d.sweep.major_m(case, k, p) * 1e6).max(y_min)
         })?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     } else {
         let mut chart = ChartBuilder::on(&top)
             .caption(format!("Unbalance response, {name} case"), (FONT, 22))
@@ -341,14 +343,7 @@ pub fn response<DB: DrawingBackend>(
                 )))
                 .map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     }
     let mut chart = ChartBuilder::on(&bottom)
         .margin(12)
@@ -677,14 +672,7 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
             .label("hand design (violates the spec)")
             .legend(move |(x, y)| Cross::new((x + 7, y), 5, hand.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::LowerLeft, 13)?;
     Ok(())
 }
 
@@ -777,14 +765,7 @@ pub fn transient<DB: DrawingBackend>(
             .label(format!("disk {name}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 12))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)?;
     let half = h.t.len() / 2;
     let spec = crate::analysis::spectrum::amplitude_spectrum(&h.values[0][half..], r.dt_s);
     let f_max = 500.0f64;
@@ -820,14 +801,7 @@ pub fn transient<DB: DrawingBackend>(
             .map_err(err)?
             .label("ball passage N_b w_cage")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], RED));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     }
     Ok(())
 }
@@ -943,14 +917,7 @@ fn forces<DB: DrawingBackend>(
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 11))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
     Ok(())
 }
 
@@ -1032,13 +999,6 @@ pub fn waterfall<DB: DrawingBackend>(
         .map_err(err)?
         .label("1x")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 12))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)?;
     Ok(())
 }
