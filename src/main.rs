@@ -62,6 +62,19 @@ impl samd_opt::study::Observer for Progress {
             None => {}
         }
     }
+    fn step(&self, stage: &str, done: usize, total: usize) {
+        match &self.bar {
+            Some(b) => b.set_message(format!("{stage}: {done}/{total}")),
+            // plain lines: a few per stage, not one per item
+            None if !self.quiet && (done == total || done % (total / 4).max(1) == 0) => {
+                eprintln!(
+                    "[{:7.2} s]   {stage}: {done}/{total}",
+                    self.start.elapsed().as_secs_f64()
+                )
+            }
+            None => {}
+        }
+    }
 }
 
 impl Drop for Progress {

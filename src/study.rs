@@ -155,6 +155,7 @@ pub fn transient_checks(
     problem: &Problem,
     built: &Built,
     designs: &[DesignResult],
+    obs: &dyn Observer,
 ) -> Result<Vec<crate::transient_study::TransientReport>, AnalysisError> {
     use crate::analysis::transient::{SpeedProfile, TransientSettings};
     use rayon::prelude::*;
@@ -186,8 +187,10 @@ pub fn transient_checks(
             2.0,
         ));
     }
+    let finished = std::sync::atomic::AtomicUsize::new(0);
     jobs.par_iter()
         .map(|(d, profile, duration)| {
+            let _tell = Tell(&finished, obs, jobs.len());
             let label = if d.label == "baseline" {
                 "none"
             } else {
@@ -209,6 +212,16 @@ pub fn transient_checks(
             )
         })
         .collect()
+}
+
+/// Counts a finished job when dropped, whichever way the job ended.
+struct Tell<'a>(&'a std::sync::atomic::AtomicUsize, &'a dyn Observer, usize);
+
+impl Drop for Tell<'_> {
+    fn drop(&mut self) {
+        let n = self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        self.1.step("transient checks", n, self.2);
+    }
 }
 
 /// The optimiser's setting-up: evaluator on the band grid and the constraints.
@@ -295,7 +308,10 @@ fn run_optimisation(
         if optimum.feasible {
             starts.push(optimum.designs.clone());
         }
-        front = pareto(ev, &spec, &b, &starts, &[], 1, o.max_iterations)?;
+        let total = 2 * b.len();
+        front = pareto(ev, &spec, &b, &starts, &[], 1, o.max_iterations, &|k| {
+            obs.step("Pareto fronts, budgets", k, total)
+        })?;
         // the rules only remove designs: each rules optimum seeds the free front
         let seeds: Vec<Option<Vec<DamperDesign>>> = front
             .iter()
@@ -305,7 +321,17 @@ fn run_optimisation(
             pole_zero_rules: false,
             ..spec.clone()
         };
-        free = pareto(ev, &spec_free, &b, &starts, &seeds, 1, o.max_iterations)?;
+        let half = b.len();
+        free = pareto(
+            ev,
+            &spec_free,
+            &b,
+            &starts,
+            &seeds,
+            1,
+            o.max_iterations,
+            &|k| obs.step("Pareto fronts, budgets", half + k, total),
+        )?;
     }
     Ok(Optimisation {
         spec,
@@ -412,6 +438,8 @@ pub fn analyse_design(
 pub trait Observer: Sync {
     /// A stage begins.
     fn stage(&self, name: &str);
+    /// Within a stage, `done` of `total` items are finished.
+    fn step(&self, _stage: &str, _done: usize, _total: usize) {}
 }
 
 /// An observer that ignores everything.
@@ -498,7 +526,7 @@ impl Study {
                 "transient checks: {} runs with Hertz bearings",
                 2 * designs.len()
             ));
-            transient_checks(problem, &built, &designs)?
+            transient_checks(problem, &built, &designs, obs)?
         } else {
             Vec::new()
         };

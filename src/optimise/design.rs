@@ -621,9 +621,11 @@ pub fn pareto(
     seeds: &[Option<Vec<DamperDesign>>],
     halton_starts: usize,
     max_iterations: usize,
+    done: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<ParetoPoint>, AnalysisError> {
     let mut out: Vec<ParetoPoint> = Vec::new();
     for (k, &b) in budgets.iter().enumerate() {
+        done(k);
         let s = DesignSpec {
             power_budget_w: b,
             ..spec.clone()
