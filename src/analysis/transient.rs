@@ -186,22 +186,33 @@ struct Dynamics<'a> {
 }
 
 impl Dynamics<'_> {
-    /// The 2x2 contact tangent of each ball bearing at `q`.
-    fn tangents(&self, q: &[f64], phi: f64) -> Vec<[[f64; 2]; 2]> {
-        self.balls
-            .iter()
-            .map(|&(node, support, bb)| {
-                let a = 4 * node;
-                let b = support.map(|j| self.model.x_dof(Point::Support(j)));
-                let (dx, dy) = (
-                    q[a] - b.map_or(0.0, |i| q[i]),
-                    q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
-                );
-                let cage = phi * bb.inner_race_radius_m
-                    / (bb.outer_race_radius_m + bb.inner_race_radius_m);
-                bb.force_and_stiffness(dx, dy, cage).1
-            })
-            .collect()
+    /// Add the contact forces at `q` to `out` (shaft and support) and put
+    /// each bearing's 2x2 tangent in `tangents`.
+    fn bearings_and_tangents(
+        &self,
+        q: &[f64],
+        phi: f64,
+        out: &mut [f64],
+        tangents: &mut [[[f64; 2]; 2]],
+    ) {
+        for (k, &(node, support, bb)) in self.balls.iter().enumerate() {
+            let a = 4 * node;
+            let b = support.map(|j| self.model.x_dof(Point::Support(j)));
+            let (dx, dy) = (
+                q[a] - b.map_or(0.0, |i| q[i]),
+                q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
+            );
+            let cage =
+                phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
+            let (f, kt) = bb.force_and_stiffness(dx, dy, cage);
+            out[a] += f[0];
+            out[a + 1] += f[1];
+            if let Some(b) = b {
+                out[b] -= f[0];
+                out[b + 1] -= f[1];
+            }
+            tangents[k] = kt;
+        }
     }
 
     fn unbalance(&self, profile: &SpeedProfile, t: f64, out: &mut [f64]) {
@@ -450,6 +461,7 @@ pub fn simulate(
     record(&mut hist, 0.0, &q, &f);
     let mut newton_total = 0;
     let mut a_lin: Option<Mat<f64>> = None;
+    let mut d_mat = Mat::<f64>::zeros(n, n);
     let mut factorisations = 0usize;
     #[allow(clippy::type_complexity)]
     let mut lin: Option<(
@@ -457,8 +469,27 @@ pub fn simulate(
         Mat<f64>,
         Vec<f64>,
         Vec<f64>,
+        Mat<f64>,
     )> = None;
     let mut ybuf = Mat::<f64>::zeros(n, 1);
+    let mut cbuf = Mat::<f64>::zeros(n, 1);
+    // DOFs where the contact and damper forces act
+    let mut sparse: Vec<usize> = dyn_
+        .balls
+        .iter()
+        .flat_map(|&(node, support, _)| {
+            let mut v = vec![4 * node, 4 * node + 1];
+            if let Some(j) = support {
+                let x = model.x_dof(Point::Support(j));
+                v.extend([x, x + 1]);
+            }
+            v
+        })
+        .chain(sdofs.iter().flat_map(|&x| [x, x + 1]))
+        .collect();
+    sparse.sort_unstable();
+    sparse.dedup();
+    let mut tangents = vec![[[0.0; 2]; 2]; dyn_.balls.len()];
     let mut dq = vec![0.0; n];
     let u_pairs: Vec<(usize, Option<usize>)> = (0..2 * dyn_.balls.len())
         .map(|k| {
@@ -527,56 +558,82 @@ pub fn simulate(
                 (0..n).map(|i| -c2 * q[i] - v[i]).collect(),
             ),
         };
-        let mut b = dyn_.gravity.clone();
-        dyn_.unbalance(profile, tt, &mut b);
-        matvec(&dyn_.m, &pa, &mut b, -1.0);
-        matvec(&dyn_.c, &pv, &mut b, -1.0);
-        matvec(&dyn_.g, &pv, &mut b, -w_t);
         if a_lin.is_none() || run_up {
             a_lin = Some(Mat::<f64>::from_fn(n, n, |r, c| {
                 c0 * dyn_.m[(r, c)] + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]) + dyn_.k[(r, c)]
             }));
+            d_mat = Mat::<f64>::from_fn(n, n, |r, c| dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]);
         }
+        let mut b = dyn_.gravity.clone();
+        dyn_.unbalance(profile, tt, &mut b);
+        matvec(&dyn_.m, &pa, &mut b, -1.0);
+        matvec(&d_mat, &pv, &mut b, -1.0);
         let a_mat = a_lin.as_ref().expect("set above");
         let phi_t = profile.angle(tt);
+        // exact Newton by the push-through identity: the linear part
+        // J_lin = A + K_d is factorised once per speed, the contact tangents
+        // enter as a rank-2 update per bearing, J = J_lin + U S U^T. With
+        // R(qt) = b - J_lin qt + F_c(qt) - d0 (d0: the damper force's part
+        // that does not move with qt), J_lin^-1 R = c - qt + J_lin^-1 (F_c - d0),
+        // c = J_lin^-1 b once per step, the last term on the few contact and
+        // support DOFs only.
+        let kd: Vec<f64> = sdofs
+            .iter()
+            .enumerate()
+            .map(|(d, _)| alpha[d] * par[d].0 / (1.0 + alpha[d]))
+            .collect();
+        if lin.as_ref().is_none_or(|l| l.3 != kd) || run_up {
+            let mut j = a_mat.clone();
+            for (d, &x) in sdofs.iter().enumerate() {
+                j[(x, x)] += kd[d];
+                j[(x + 1, x + 1)] += kd[d];
+            }
+            let lu = j.partial_piv_lu();
+            factorisations += 1;
+            let z = lu.solve(&u_mat);
+            let nb = u_mat.ncols();
+            let w: Vec<f64> = (0..nb * nb)
+                .map(|k| (0..n).map(|i| u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
+                .collect();
+            let e = Mat::<f64>::from_fn(
+                n,
+                sparse.len(),
+                |i, k| if i == sparse[k] { 1.0 } else { 0.0 },
+            );
+            let cols = lu.solve(&e);
+            lin = Some((lu, z, w, kd, cols));
+        }
+        let (lu, z, w, _, cols) = lin.as_ref().expect("factorised above");
+        for i in 0..n {
+            cbuf[(i, 0)] = b[i];
+        }
+        lu.solve_in_place(cbuf.as_mut());
         while iters < settings.max_newton {
             iters += 1;
-            res.copy_from_slice(&b);
-            matvec(a_mat, &qt, &mut res, -1.0);
-            dyn_.bearings(&qt, phi_t, &mut res, None);
-            let ft = f_theta(&qt);
+            // F_c - d0 on the sparse DOFs
+            for &i in &sparse {
+                res[i] = 0.0;
+            }
+            dyn_.bearings_and_tangents(&qt, phi_t, &mut res, &mut tangents);
             for (d, &x) in sdofs.iter().enumerate() {
-                res[x] -= ft[2 * d];
-                res[x + 1] -= ft[2 * d + 1];
-            }
-            // exact Newton by the push-through identity: the linear part is
-            // factorised once (per speed), the contact tangents enter as a
-            // rank-2 update per bearing, J = J_lin + U S U^T
-            let kd: Vec<f64> = sdofs
-                .iter()
-                .enumerate()
-                .map(|(d, _)| alpha[d] * par[d].0 / (1.0 + alpha[d]))
-                .collect();
-            if lin.as_ref().is_none_or(|l| l.3 != kd) || (run_up && iters == 1) {
-                let mut j = a_mat.clone();
-                for (d, &x) in sdofs.iter().enumerate() {
-                    j[(x, x)] += kd[d];
-                    j[(x + 1, x + 1)] += kd[d];
+                for ax in 0..2 {
+                    let i = 2 * d + ax;
+                    res[x + ax] -= (f[i] * (1.0 - alpha[d]) + alpha[d] * par[d].0 * q[x + ax])
+                        / (1.0 + alpha[d]);
                 }
-                let lu = j.partial_piv_lu();
-                factorisations += 1;
-                let z = lu.solve(&u_mat);
-                let nb = u_mat.ncols();
-                let w: Vec<f64> = (0..nb * nb)
-                    .map(|k| (0..n).map(|i| u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
-                    .collect();
-                lin = Some((lu, z, w, kd));
             }
-            let (lu, z, w, _) = lin.as_ref().expect("factorised above");
             for i in 0..n {
-                ybuf[(i, 0)] = res[i];
+                ybuf[(i, 0)] = cbuf[(i, 0)] - qt[i];
             }
-            lu.solve_in_place(ybuf.as_mut());
+            for (k, &sd) in sparse.iter().enumerate() {
+                let v = res[sd];
+                if v != 0.0 {
+                    let col = cols.col(k);
+                    for i in 0..n {
+                        ybuf[(i, 0)] += col[i] * v;
+                    }
+                }
+            }
             let y = &ybuf;
             let nb = u_mat.ncols();
             for i in 0..n {
@@ -584,7 +641,6 @@ pub fn simulate(
             }
             if nb > 0 {
                 // S: the 2x2 tangent of each bearing on its (x, y) relative motion
-                let tangents = dyn_.tangents(&qt, phi_t);
                 let mut sm = vec![0.0; nb * nb];
                 for (b, kt) in tangents.iter().enumerate() {
                     for r in 0..2 {
