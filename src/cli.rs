@@ -114,8 +114,14 @@ pub enum Command {
         #[arg(long, conflicts_with = "run_up")]
         speed_rpm: Option<f64>,
         /// Linear run-up FROM:TO (rpm) over the duration.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "speed_table")]
         run_up: Option<String>,
+        /// Speed table T:RPM,T:RPM,... (s, rpm), linear between points.
+        #[arg(long, conflicts_with = "speed_rpm")]
+        speed_table: Option<String>,
+        /// Start at rest at the centre instead of the static equilibrium.
+        #[arg(long)]
+        from_rest: bool,
         /// Simulated time (s).
         #[arg(long, default_value_t = 1.0)]
         duration_s: f64,

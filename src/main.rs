@@ -114,6 +114,8 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             file,
             speed_rpm,
             run_up,
+            speed_table,
+            from_rest,
             duration_s,
             dt_s,
             case,
@@ -122,6 +124,20 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         } => {
             let p = load(file)?;
             let profile = match (speed_rpm, run_up) {
+                (None, None) if speed_table.is_some() => {
+                    let text = speed_table.as_deref().unwrap_or_default();
+                    let mut table = Vec::new();
+                    for item in text.split(',') {
+                        let pair = item.split_once(':').and_then(|(t, r)| {
+                            Some((t.trim().parse::<f64>().ok()?, r.trim().parse::<f64>().ok()?))
+                        });
+                        match pair {
+                            Some((t, r)) if t.is_finite() && r.is_finite() && r >= 0.0 && table.last().is_none_or(|p: &(f64, f64)| t > p.0) => table.push((t, rpm_to_rad_s(r))),
+                            _ => return Err(BadArgs(format!("--speed-table {text}: give T:RPM pairs with times increasing, e.g. 0:1500,2:5000")).into()),
+                        }
+                    }
+                    SpeedProfile::Table(table)
+                }
                 (Some(r), None) => SpeedProfile::Constant(rpm_to_rad_s(*r)),
                 (None, Some(s)) => {
                     let (a, b) = s
@@ -139,7 +155,12 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                         duration: *duration_s,
                     }
                 }
-                _ => return Err(BadArgs("give --speed-rpm RPM or --run-up FROM:TO".into()).into()),
+                _ => {
+                    return Err(BadArgs(
+                        "give --speed-rpm RPM, --run-up FROM:TO or --speed-table T:RPM,...".into(),
+                    )
+                    .into())
+                }
             };
             let sane = duration_s.is_finite()
                 && *duration_s > 0.0
@@ -203,7 +224,7 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let r = samd_opt::transient_study::run(
-                &p, &b, design, &dampers, case_idx, profile, &settings,
+                &p, &b, design, &dampers, case_idx, profile, &settings, *from_rest,
             )?;
             let dir = out_dir(out, &p);
             report::write_transient(&r, &b, &dir)

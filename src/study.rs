@@ -209,6 +209,7 @@ pub fn transient_checks(
                 case,
                 profile.clone(),
                 &settings,
+                false,
             )
         })
         .collect()

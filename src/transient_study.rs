@@ -59,7 +59,7 @@ pub struct TransientReport {
     pub result: TransientResult,
 }
 
-/// Run one transient.
+/// Run one transient, from the static equilibrium (or at rest at the centre with `from_rest`).
 pub fn run(
     problem: &Problem,
     built: &Built,
@@ -68,14 +68,16 @@ pub fn run(
     case: usize,
     profile: SpeedProfile,
     settings: &TransientSettings,
+    from_rest: bool,
 ) -> Result<TransientReport, AnalysisError> {
     let n = built.model.dofs();
     let q0 = built
         .static_equilibrium
         .as_ref()
         .map_or_else(|| vec![0.0; n], |s| s.q.clone());
+    // the static equilibrium unless asked to start at rest at the centre
     let start = InitialState {
-        q: q0.clone(),
+        q: if from_rest { vec![0.0; n] } else { q0.clone() },
         v: vec![0.0; n],
         f: vec![0.0; 2 * dampers.len()],
     };
