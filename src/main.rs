@@ -66,7 +66,7 @@ impl samd_opt::study::Observer for Progress {
         match &self.bar {
             Some(b) => b.set_message(format!("{stage}: {done}/{total}")),
             // plain lines: a few per stage, not one per item
-            None if !self.quiet && (done == total || done % (total / 4).max(1) == 0) => {
+            None if !self.quiet && (done == total || done.is_multiple_of((total / 4).max(1))) => {
                 eprintln!(
                     "[{:7.2} s]   {stage}: {done}/{total}",
                     self.start.elapsed().as_secs_f64()

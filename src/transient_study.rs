@@ -60,6 +60,7 @@ pub struct TransientReport {
 }
 
 /// Run one transient, from the static equilibrium (or at rest at the centre with `from_rest`).
+#[allow(clippy::too_many_arguments)] // each is one independent choice of the run
 pub fn run(
     problem: &Problem,
     built: &Built,

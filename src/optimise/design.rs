@@ -613,6 +613,7 @@ pub fn budgets(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 /// from `seeds[k]` (designs known at budget k, e.g. another front's), from
 /// `warm` scaled into the budget, and from `halton_starts` spread points;
 /// the starts of one budget run in parallel.
+#[allow(clippy::too_many_arguments)] // the front's inputs, none derivable from another
 pub fn pareto(
     ev: &Evaluator,
     spec: &DesignSpec,
