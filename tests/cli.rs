@@ -11,6 +11,11 @@ fn problem() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml")
 }
 
+/// Run the binary with `args` and `--out dir`.
+fn run_out(args: &[&str], dir: &Path) -> std::process::Output {
+    bin().args(args).arg("--out").arg(dir).output().unwrap()
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("samd-opt-test-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -21,11 +26,7 @@ fn temp_dir(name: &str) -> PathBuf {
 #[test]
 fn run_writes_the_summary_and_tables() {
     let dir = temp_dir("run");
-    let out = bin()
-        .args(["run", problem().to_str().unwrap(), "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = run_out(&["run", problem().to_str().unwrap()], &dir);
     assert!(
         out.status.success(),
         "{}",
@@ -194,11 +195,7 @@ fn run_writes_the_summary_and_tables() {
 #[test]
 fn optimize_and_campbell_subcommands() {
     let dir = temp_dir("optimize");
-    let out = bin()
-        .args(["optimize", problem().to_str().unwrap(), "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = run_out(&["optimize", problem().to_str().unwrap()], &dir);
     assert_eq!(
         out.status.code(),
         Some(0),
@@ -208,28 +205,16 @@ fn optimize_and_campbell_subcommands() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("optimizer: Converged"));
     assert!(dir.join("campbell_optimized.csv").exists() && !dir.join("pareto.csv").exists());
     let dir = temp_dir("pareto");
-    let out = bin()
-        .args(["pareto", problem().to_str().unwrap(), "--quiet", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = run_out(&["pareto", problem().to_str().unwrap(), "--quiet"], &dir);
     assert_eq!(out.status.code(), Some(0));
     let csv = std::fs::read_to_string(dir.join("pareto.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 16);
     let dir = temp_dir("response");
-    let out = bin()
-        .args(["response", problem().to_str().unwrap(), "--quiet", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = run_out(&["response", problem().to_str().unwrap(), "--quiet"], &dir);
     assert_eq!(out.status.code(), Some(0));
     assert!(dir.join("response_static.csv").exists() && dir.join("response_couple.svg").exists());
     let dir = temp_dir("campbell");
-    let out = bin()
-        .args(["campbell", problem().to_str().unwrap(), "--quiet", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = run_out(&["campbell", problem().to_str().unwrap(), "--quiet"], &dir);
     assert!(out.status.success() && out.stdout.is_empty());
     assert!(dir.join("campbell.csv").exists() && dir.join("campbell.svg").exists());
     let out = bin().arg("--help").output().unwrap();
@@ -245,18 +230,16 @@ fn optimize_and_campbell_subcommands() {
 fn summary_is_identical_with_one_or_two_threads() {
     let read = |threads: &str| {
         let dir = temp_dir(&format!("threads{threads}"));
-        let out = bin()
-            .args([
+        let out = run_out(
+            &[
                 "run",
                 problem().to_str().unwrap(),
                 "--quiet",
                 "--threads",
                 threads,
-                "--out",
-            ])
-            .arg(&dir)
-            .output()
-            .unwrap();
+            ],
+            &dir,
+        );
         assert!(out.status.success());
         std::fs::read(dir.join("summary.json")).unwrap()
     };
@@ -303,11 +286,7 @@ fn bad_input_exits_2_naming_file_key_and_line_and_writes_nothing() {
     let file = dir.join("bad.toml");
     std::fs::write(&file, bad).unwrap();
     let out_dir = dir.join("out");
-    let out = bin()
-        .args(["run", file.to_str().unwrap(), "--out"])
-        .arg(&out_dir)
-        .output()
-        .unwrap();
+    let out = run_out(&["run", file.to_str().unwrap()], &out_dir);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -321,8 +300,8 @@ fn bad_input_exits_2_naming_file_key_and_line_and_writes_nothing() {
 #[test]
 fn transient_subcommand_writes_its_files() {
     let dir = temp_dir("transient");
-    let out = bin()
-        .args([
+    let out = run_out(
+        &[
             "transient",
             problem().to_str().unwrap(),
             "--speed-rpm",
@@ -331,11 +310,9 @@ fn transient_subcommand_writes_its_files() {
             "0.3",
             "--format",
             "json",
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
+        ],
+        &dir,
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -375,16 +352,9 @@ fn transient_subcommand_writes_its_files() {
             && dir.join("transient_baseline_constant.csv").exists()
             && dir.join("transient_baseline_constant.svg").exists()
     );
-    let bad = bin()
-        .args([
-            "transient",
-            problem().to_str().unwrap(),
-            "--run-up",
-            "abc",
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let bad = run_out(
+        &["transient", problem().to_str().unwrap(), "--run-up", "abc"],
+        &dir,
+    );
     assert_eq!(bad.status.code(), Some(2));
 }

@@ -227,48 +227,19 @@ impl Dynamics<'_> {
         }
     }
 
-    /// Contact forces on the shaft (added to `out` on shaft and support) and
-    /// their tangent blocks, at shaft angle `phi`.
-    fn bearings(
-        &self,
-        q: &[f64],
-        phi: f64,
-        out: &mut [f64],
-        jac: Option<&mut Mat<f64>>,
-    ) -> Vec<[f64; 2]> {
-        let mut forces = Vec::with_capacity(self.balls.len());
-        let mut jac = jac;
-        for &(node, support, bb) in &self.balls {
-            let a = 4 * node;
-            let b = support.map(|j| self.model.x_dof(Point::Support(j)));
-            let (dx, dy) = (
-                q[a] - b.map_or(0.0, |i| q[i]),
-                q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
-            );
-            let cage =
-                phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
-            let (f, kt) = bb.force_and_stiffness(dx, dy, cage);
-            out[a] += f[0];
-            out[a + 1] += f[1];
-            if let Some(b) = b {
-                out[b] -= f[0];
-                out[b + 1] -= f[1];
-            }
-            if let Some(j) = jac.as_deref_mut() {
-                for r in 0..2 {
-                    for c in 0..2 {
-                        j[(a + r, a + c)] += kt[r][c];
-                        if let Some(b) = b {
-                            j[(b + r, b + c)] += kt[r][c];
-                            j[(a + r, b + c)] -= kt[r][c];
-                            j[(b + r, a + c)] -= kt[r][c];
-                        }
-                    }
-                }
-            }
-            forces.push(f);
+    /// Contact forces on the shaft (added to `out` on shaft and support), one
+    /// per bearing, at shaft angle `phi`.
+    fn bearings(&self, q: &[f64], phi: f64, out: &mut [f64]) -> Vec<[f64; 2]> {
+        let mut tangents = vec![[[0.0; 2]; 2]; self.balls.len()];
+        let mut own = vec![0.0; out.len()];
+        self.bearings_and_tangents(q, phi, &mut own, &mut tangents);
+        for (o, v) in out.iter_mut().zip(&own) {
+            *o += v;
         }
-        forces
+        self.balls
+            .iter()
+            .map(|&(node, _, _)| [own[4 * node], own[4 * node + 1]])
+            .collect()
     }
 }
 
@@ -369,7 +340,7 @@ pub fn simulate(
         out.iter_mut().zip(&dyn_.gravity).for_each(|(o, g)| *o = *g);
         dyn_.unbalance(profile, t, out);
         let (w, _) = profile.speed(t);
-        dyn_.bearings(q, profile.angle(t), out, None);
+        dyn_.bearings(q, profile.angle(t), out);
         matvec(&dyn_.c, v, out, -1.0);
         matvec(&dyn_.g, v, out, -w);
         matvec(&dyn_.k, q, out, -1.0);
@@ -443,7 +414,7 @@ pub fn simulate(
             hist.values[c].push(q[i]);
         }
         let mut scratch = vec![0.0; n];
-        let contact = dyn_.bearings(q, profile.angle(t), &mut scratch, None);
+        let contact = dyn_.bearings(q, profile.angle(t), &mut scratch);
         let mut c = nd;
         for fc in contact {
             hist.values[c].push(fc[0]);
