@@ -106,6 +106,7 @@ pub enum Command {
     /// (CSV) and a chart.
     ///
     /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2680 --duration-s 1
+    ///
     /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
     Transient {
         /// Problem file.
@@ -140,8 +141,8 @@ pub enum Command {
     },
     /// The whole job: model, Campbell diagram, critical speeds, unbalance
     /// response of the baseline, the hand design and the optimised design,
-    /// the Pareto fronts; writes summary.json and the tables to
-    /// results/<name>/ (or --out).
+    /// the Pareto fronts, nonlinear transient checks; writes summary.json,
+    /// the tables, the charts and report.html to results/<name>/ (or --out).
     ///
     /// Example: samd-opt run problems/lp_rotor.toml
     Run {
