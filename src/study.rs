@@ -434,6 +434,18 @@ pub fn analyse_design(
     })
 }
 
+/// The names once each, in first-seen order (a constraint sampled at
+/// several peaks appears once).
+pub fn distinct(names: Vec<&str>) -> Vec<&str> {
+    let mut out: Vec<&str> = Vec::new();
+    for n in names {
+        if !out.contains(&n) {
+            out.push(n);
+        }
+    }
+    out
+}
+
 /// Told when each stage of a study starts: the binary shows progress with
 /// it, the library itself prints nothing.
 pub trait Observer: Sync {

@@ -261,6 +261,7 @@ fn optimiser_json(o: &crate::study::Optimisation) -> (Value, Value) {
         .filter(|(_, v)| *v > 1e-6)
         .map(|(n, _)| n.as_str())
         .collect();
+    let violated = crate::study::distinct(violated);
     let optimizer = json!({
         "termination": opt.termination,
         "feasible": opt.feasible,

@@ -222,6 +222,7 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             .filter(|(_, v)| *v > 1e-6)
             .map(|(n, _)| n.as_str())
             .collect();
+        let bad = crate::study::distinct(bad);
         if !bad.is_empty() {
             let _ = writeln!(s, "  the hand design violates: {}", bad.join(", "));
         }
