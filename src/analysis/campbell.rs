@@ -20,6 +20,9 @@ pub struct Branch {
     pub damping_ratio: Vec<f64>,
     /// Whirl at each speed.
     pub whirl: Vec<Whirl>,
+    /// Mode shape at each speed (kept for the critical-speed search).
+    #[serde(skip)]
+    pub shapes: Vec<Vec<faer::c64>>,
 }
 
 /// A Campbell diagram.
@@ -110,6 +113,7 @@ fn track(
             frequency_rad_s: Vec::new(),
             damping_ratio: Vec::new(),
             whirl: Vec::new(),
+            shapes: Vec::new(),
         })
         .collect();
     let mut shapes: Vec<Vec<faer::c64>> = Vec::new();
@@ -129,6 +133,7 @@ fn track(
             branches[b].frequency_rad_s.push(m.frequency_rad_s);
             branches[b].damping_ratio.push(m.damping_ratio);
             branches[b].whirl.push(m.whirl);
+            branches[b].shapes.push(m.shape.clone());
             shapes.push(m.shape.clone());
             freqs.push(m.frequency_rad_s);
         }
@@ -190,27 +195,14 @@ pub fn critical_speeds(
     c: &Campbell,
     tol_rpm: f64,
 ) -> Result<Vec<CriticalSpeed>, AnalysisError> {
-    let modal: Vec<ModalResult> = c
-        .speeds_rad_s
-        .par_iter()
-        .map(|&w| modes_at(sys, w))
-        .collect::<Result<_, _>>()?;
     let mut brackets = Vec::new();
     for b in &c.branches {
         for s in 0..c.speeds_rad_s.len() - 1 {
             let (w0, w1) = (c.speeds_rad_s[s], c.speeds_rad_s[s + 1]);
             let (f0, f1) = (b.frequency_rad_s[s] - w0, b.frequency_rad_s[s + 1] - w1);
             if f0 == 0.0 || f0 * f1 < 0.0 {
-                let reference = modal[s]
-                    .modes
-                    .iter()
-                    .min_by(|x, y| {
-                        (x.frequency_rad_s - b.frequency_rad_s[s])
-                            .abs()
-                            .total_cmp(&(y.frequency_rad_s - b.frequency_rad_s[s]).abs())
-                    })
-                    .map(|m| m.shape.clone())
-                    .unwrap_or_default();
+                // the tracked shape: the search follows this mode, not its neighbour
+                let reference = b.shapes[s].clone();
                 brackets.push((b.mode, w0, w1, reference, b.frequency_rad_s[s]));
             }
         }
