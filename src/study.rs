@@ -434,16 +434,21 @@ pub fn analyse_design(
     })
 }
 
-/// The names once each, in first-seen order (a constraint sampled at
-/// several peaks appears once).
-pub fn distinct(names: Vec<&str>) -> Vec<&str> {
-    let mut out: Vec<&str> = Vec::new();
-    for n in names {
-        if !out.contains(&n) {
-            out.push(n);
+/// A normalised constraint value above this is violated.
+pub const VIOLATED: f64 = 1e-6;
+
+impl Optimisation {
+    /// The constraints the hand design violates, each named once (a
+    /// constraint sampled at several peaks appears once).
+    pub fn hand_violations(&self) -> Vec<&str> {
+        let mut out: Vec<&str> = Vec::new();
+        for (n, v) in &self.hand_constraints {
+            if *v > VIOLATED && !out.contains(&n.as_str()) {
+                out.push(n);
+            }
         }
+        out
     }
-    out
 }
 
 /// Told when each stage of a study starts: the binary shows progress with

@@ -96,22 +96,25 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
         .map_err(err)
 }
 
-fn band_rect<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    band_rpm: (f64, f64),
+/// The shaded band (speeds or frequencies) over the whole height, with a
+/// legend entry when `label` is given.
+fn band_rect<DB: DrawingBackend, X: Ranged<ValueType = f64>, Y: Ranged<ValueType = f64>>(
+    chart: &mut ChartContext<DB, Cartesian2d<X, Y>>,
+    band: (f64, f64),
     y: (f64, f64),
+    label: bool,
 ) -> Res {
-    chart
+    let series = chart
         .draw_series(std::iter::once(Rectangle::new(
-            [(band_rpm.0, y.0), (band_rpm.1, y.1)],
+            [(band.0, y.0), (band.1, y.1)],
             BAND.mix(0.25).filled(),
         )))
-        .map_err(err)?
-        .label("operating band")
-        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], BAND.mix(0.5).filled()));
+        .map_err(err)?;
+    if label {
+        series
+            .label("operating band")
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], BAND.mix(0.5).filled()));
+    }
     Ok(())
 }
 
@@ -146,7 +149,7 @@ pub fn campbell<DB: DrawingBackend>(
         .label_style((FONT, 14))
         .draw()
         .map_err(err)?;
-    band_rect(&mut chart, band_rpm, (0.0, y_max))?;
+    band_rect(&mut chart, band_rpm, (0.0, y_max), true)?;
     let fw = RGBColor(31, 119, 180);
     let bw = RGBColor(255, 127, 14);
     let (mut fw_labelled, mut bw_labelled) = (false, false);
@@ -296,12 +299,7 @@ pub fn response<DB: DrawingBackend>(
             .label_style((FONT, 14))
             .draw()
             .map_err(err)?;
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(band.0, y_min), (band.1, y_max)],
-                BAND.mix(0.25).filled(),
-            )))
-            .map_err(err)?;
+        band_rect(&mut chart, band, (y_min, y_max), false)?;
         response_lines(&mut chart, study, &rpm, &|d, k, p| {
             (d.sweep.major_m(case, k, p) * 1e6).max(y_min)
         })?;
@@ -321,7 +319,7 @@ pub fn response<DB: DrawingBackend>(
             .label_style((FONT, 14))
             .draw()
             .map_err(err)?;
-        band_rect(&mut chart, band, (0.0, y_max))?;
+        band_rect(&mut chart, band, (0.0, y_max), true)?;
         response_lines(&mut chart, study, &rpm, &|d, k, p| {
             d.sweep.major_m(case, k, p) * 1e6
         })?;
@@ -545,12 +543,7 @@ pub fn damper<DB: DrawingBackend>(
                 .label_style((FONT, 11))
                 .draw()
                 .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(band.0, lo), (band.1, hi)],
-                    BAND.mix(0.25).filled(),
-                )))
-                .map_err(err)?;
+            band_rect(&mut chart, band, (lo, hi), false)?;
             chart
                 .draw_series(LineSeries::new(
                     ws.iter().zip(ys.iter()).map(|(a, b)| (*a, *b)),

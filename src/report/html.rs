@@ -386,7 +386,7 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
                 vec![
                     n.clone(),
                     format!("{v:+.4}"),
-                    if *v > 1e-6 {
+                    if *v > crate::study::VIOLATED {
                         "violated".into()
                     } else {
                         "ok".into()

@@ -253,15 +253,9 @@ fn optimiser_json(o: &crate::study::Optimisation) -> (Value, Value) {
     let hand: Vec<Value> = o
         .hand_constraints
         .iter()
-        .map(|(n, v)| json!({"constraint": n, "value": v, "violated": *v > 1e-6}))
+        .map(|(n, v)| json!({"constraint": n, "value": v, "violated": *v > crate::study::VIOLATED}))
         .collect();
-    let violated: Vec<&str> = o
-        .hand_constraints
-        .iter()
-        .filter(|(_, v)| *v > 1e-6)
-        .map(|(n, _)| n.as_str())
-        .collect();
-    let violated = crate::study::distinct(violated);
+    let violated = o.hand_violations();
     let optimizer = json!({
         "termination": opt.termination,
         "feasible": opt.feasible,

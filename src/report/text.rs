@@ -216,13 +216,7 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
                 site.site.name, d.r_ohm, d.n_turns, d.v_volt, d.gap_m * 1e3, d.k_m_n_per_m, p.w_z_rad_s, p.w_rl_rad_s
             );
         }
-        let bad: Vec<&str> = o
-            .hand_constraints
-            .iter()
-            .filter(|(_, v)| *v > 1e-6)
-            .map(|(n, _)| n.as_str())
-            .collect();
-        let bad = crate::study::distinct(bad);
+        let bad = o.hand_violations();
         if !bad.is_empty() {
             let _ = writeln!(s, "  the hand design violates: {}", bad.join(", "));
         }
