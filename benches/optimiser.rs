@@ -69,6 +69,8 @@ fn benches(c: &mut Criterion) {
                     std::slice::from_ref(&hand),
                     7,
                     p.optimizer.max_iterations,
+                    &samd_opt::checkpoint::Checkpoints::none(),
+                    "",
                 )
                 .unwrap()
             })

@@ -24,6 +24,11 @@ pub struct Cli {
     /// How to print results on stdout.
     #[arg(long, global = true, value_enum, default_value_t = Format::Text)]
     pub format: Format,
+    /// Continue an interrupted optimize, pareto, transient or run from the
+    /// work it kept in OUT/.checkpoint; the result is the same as an
+    /// uninterrupted run's. Give the same command and input as before.
+    #[arg(long, global = true)]
+    pub resume: bool,
 }
 
 /// Output format of what is printed.

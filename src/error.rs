@@ -79,4 +79,20 @@ pub enum AnalysisError {
         /// What to change.
         hint: String,
     },
+    /// The user asked to stop (Ctrl-C); completed work is kept.
+    #[error("interrupted: {kept} completed pieces of work kept{}", dir.as_ref().map_or(String::new(), |d| format!(" in {d}; run the same command with --resume to continue")))]
+    Interrupted {
+        /// Records kept.
+        kept: usize,
+        /// Where, if anywhere.
+        dir: Option<String>,
+    },
+    /// Completed work could not be kept or read back.
+    #[error("checkpoint {path}: {detail}")]
+    Checkpoint {
+        /// The file or folder.
+        path: String,
+        /// What went wrong, and what to do.
+        detail: String,
+    },
 }

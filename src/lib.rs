@@ -14,6 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod checkpoint;
 pub mod damper;
 pub mod error;
 pub mod input;

@@ -9,11 +9,14 @@ use clap::Parser;
 use cli::{Cli, Command, Format};
 use samd_opt::analysis::rpm_to_rad_s;
 use samd_opt::analysis::transient::{SpeedProfile, TransientSettings};
+use samd_opt::checkpoint::Checkpoints;
 use samd_opt::input::Problem;
 use samd_opt::study::{Study, StudySettings};
 use samd_opt::{report, AnalysisError, InputError};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 fn out_dir(out: &Option<PathBuf>, problem: &Problem) -> PathBuf {
     out.clone()
@@ -22,6 +25,29 @@ fn out_dir(out: &Option<PathBuf>, problem: &Problem) -> PathBuf {
 
 fn load(file: &Path) -> anyhow::Result<Problem> {
     Ok(Problem::from_file(file)?)
+}
+
+/// The kept work of a long command in `dir`, stamped with the input file's
+/// bytes and the command, so that a resume cannot mix two problems.
+fn checkpoints(
+    cli: &Cli,
+    file: &Path,
+    dir: &Path,
+    cancel: &Arc<AtomicBool>,
+) -> anyhow::Result<Checkpoints> {
+    let bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
+    let command = format!("{:?}", cli.command);
+    let stamp = samd_opt::checkpoint::stamp_of(&[
+        env!("CARGO_PKG_VERSION").as_bytes(),
+        &bytes,
+        command.as_bytes(),
+    ]);
+    Ok(Checkpoints::open(
+        dir,
+        &stamp,
+        cli.resume,
+        Some(cancel.clone()),
+    )?)
 }
 
 /// Stage progress: a spinner on a terminal, plain timed lines otherwise
@@ -95,7 +121,7 @@ fn emit(cli: &Cli, text: &str, json: &serde_json::Value) {
     }
 }
 
-fn run(cli: &Cli) -> anyhow::Result<()> {
+fn run(cli: &Cli, cancel: &Arc<AtomicBool>) -> anyhow::Result<()> {
     match &cli.command {
         Command::Check { file } => {
             let p = load(file)?;
@@ -185,19 +211,23 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 })?,
             };
             let b = p.build()?;
+            let dir = out_dir(out, &p);
+            let keep = checkpoints(cli, file, &dir, cancel)?;
             let dampers = match design.as_str() {
                 "none" => Vec::new(),
                 "hand" => p.hand_dampers().ok_or_else(|| {
                     BadArgs("--design hand: the file has no hand design for every damper".into())
                 })?,
                 "optimized" => {
-                    let study = Study::run(
+                    let study = Study::run_observed(
                         &p,
                         StudySettings {
                             optimise: true,
                             pareto: false,
                             transient: false,
                         },
+                        &samd_opt::study::Silent,
+                        &keep,
                     )?;
                     let d = study
                         .designs
@@ -224,11 +254,20 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let r = samd_opt::transient_study::run(
-                &p, &b, design, &dampers, case_idx, profile, &settings, *from_rest,
+                &p,
+                &b,
+                design,
+                &dampers,
+                case_idx,
+                profile,
+                &settings,
+                *from_rest,
+                &keep,
+                "transient",
             )?;
-            let dir = out_dir(out, &p);
             report::write_transient(&r, &b, &dir)
                 .with_context(|| format!("writing results to {}", dir.display()))?;
+            keep.finish()?;
             let json = report::transient_report_json(&r);
             let mut text = String::new();
             for (name, d) in &r.disks {
@@ -267,12 +306,19 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
                 },
                 _ => StudySettings::all(),
             };
-            let progress = Progress::new(cli.quiet);
-            let study = Study::run_observed(&p, settings, &progress)?;
-            samd_opt::study::Observer::stage(&progress, "charts and report");
             let dir = out_dir(out, &p);
+            // the linear analyses take seconds: only the long jobs keep work
+            let keep = if settings.optimise || settings.transient {
+                checkpoints(cli, file, &dir, cancel)?
+            } else {
+                Checkpoints::cancellable(cancel.clone())
+            };
+            let progress = Progress::new(cli.quiet);
+            let study = Study::run_observed(&p, settings, &progress, &keep)?;
+            samd_opt::study::Observer::stage(&progress, "charts and report");
             let files = report::write_study(&study, &dir)
                 .with_context(|| format!("writing results to {}", dir.display()))?;
+            keep.finish()?;
             drop(progress);
             let mut text = report::text::study_text(&study, &dir);
             if !matches!(cli.command, Command::Run { .. }) {
@@ -327,6 +373,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         return 1;
     }
     match e.downcast_ref::<AnalysisError>() {
+        Some(AnalysisError::Interrupted { .. }) => 130,
         Some(AnalysisError::Unstable { .. } | AnalysisError::TransientFailed { .. }) => 1,
         _ => 2,
     }
@@ -344,7 +391,23 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match pool.install(|| run(&cli)) {
+    // Ctrl-C: finish the piece of work in hand, keep it, stop; a second
+    // Ctrl-C quits at once (kept work stays whole: files are renamed in)
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = cancel.clone();
+    let quiet = cli.quiet;
+    let handler = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        if !quiet {
+            eprintln!("stopping after the work in hand (Ctrl-C again to quit at once)");
+        }
+    });
+    if let Err(e) = handler {
+        eprintln!("warning: Ctrl-C will stop the run without keeping work in hand: {e}");
+    }
+    match pool.install(|| run(&cli, &cancel)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -8,6 +8,7 @@ use crate::analysis::campbell::{
 use crate::analysis::modal::modes_at;
 use crate::analysis::unbalance::{peak, sweep, Peak, ResponsePoint, Sweep};
 use crate::analysis::{rad_s_to_rpm, rpm_to_rad_s, FittedDamper, LinearSystem};
+use crate::checkpoint::Checkpoints;
 use crate::damper::{DamperDesign, DamperProperties, Impedance};
 use crate::error::AnalysisError;
 use crate::input::{Built, Problem};
@@ -156,6 +157,7 @@ pub fn transient_checks(
     built: &Built,
     designs: &[DesignResult],
     obs: &dyn Observer,
+    keep: &Checkpoints,
 ) -> Result<Vec<crate::transient_study::TransientReport>, AnalysisError> {
     use crate::analysis::transient::{SpeedProfile, TransientSettings};
     use rayon::prelude::*;
@@ -210,6 +212,15 @@ pub fn transient_checks(
                 profile.clone(),
                 &settings,
                 false,
+                keep,
+                &format!(
+                    "transient-{label}-{}",
+                    if matches!(profile, SpeedProfile::Constant(_)) {
+                        "constant"
+                    } else {
+                        "run-up"
+                    }
+                ),
             )
         })
         .collect()
@@ -282,13 +293,14 @@ fn run_optimisation(
     spec: DesignSpec,
     settings: StudySettings,
     obs: &dyn Observer,
+    keep: &Checkpoints,
 ) -> Result<Optimisation, AnalysisError> {
     let o = &problem.optimizer;
     let hand: Option<Vec<DamperDesign>> = problem.dampers.iter().map(|d| d.hand).collect();
     let warm: Vec<Vec<DamperDesign>> = hand.clone().into_iter().collect();
     let halton = o.starts.saturating_sub(warm.len());
     let t = std::time::Instant::now();
-    let optimum = optimise(ev, &spec, &warm, halton, o.max_iterations)?;
+    let optimum = optimise(ev, &spec, &warm, halton, o.max_iterations, keep, "optimum")?;
     let seconds = t.elapsed().as_secs_f64();
     let (hand_constraints, hand_objective_m) = match &hand {
         Some(h) => {
@@ -310,9 +322,18 @@ fn run_optimisation(
             starts.push(optimum.designs.clone());
         }
         let total = 2 * b.len();
-        front = pareto(ev, &spec, &b, &starts, &[], 1, o.max_iterations, &|k| {
-            obs.step("Pareto fronts, budgets", k, total)
-        })?;
+        front = pareto(
+            ev,
+            &spec,
+            &b,
+            &starts,
+            &[],
+            1,
+            o.max_iterations,
+            &|k| obs.step("Pareto fronts, budgets", k, total),
+            keep,
+            "pareto-rules",
+        )?;
         // the rules only remove designs: each rules optimum seeds the free front
         let seeds: Vec<Option<Vec<DamperDesign>>> = front
             .iter()
@@ -332,6 +353,8 @@ fn run_optimisation(
             1,
             o.max_iterations,
             &|k| obs.step("Pareto fronts, budgets", half + k, total),
+            keep,
+            "pareto-free",
         )?;
     }
     Ok(Optimisation {
@@ -470,14 +493,16 @@ impl Observer for Silent {
 impl Study {
     /// Run the study.
     pub fn run(problem: &Problem, settings: StudySettings) -> Result<Study, AnalysisError> {
-        Self::run_observed(problem, settings, &Silent)
+        Self::run_observed(problem, settings, &Silent, &Checkpoints::none())
     }
 
-    /// Run the study, telling `obs` when each stage starts.
+    /// Run the study, telling `obs` when each stage starts, keeping the
+    /// long stages' finished work in `keep` (and stopping when it is cancelled).
     pub fn run_observed(
         problem: &Problem,
         settings: StudySettings,
         obs: &dyn Observer,
+        keep: &Checkpoints,
     ) -> Result<Study, AnalysisError> {
         obs.stage("model and static equilibrium");
         let built = problem.build()?;
@@ -515,7 +540,7 @@ impl Study {
         if settings.optimise {
             if let Some((ev, spec)) = optimiser_setup(problem, &built, &base)? {
                 obs.stage(&format!("optimiser: {} starts", problem.optimizer.starts));
-                let opt = run_optimisation(problem, &ev, spec, settings, obs)?;
+                let opt = run_optimisation(problem, &ev, spec, settings, obs, keep)?;
                 if opt.optimum.feasible {
                     let fitted = problem
                         .dampers
@@ -544,7 +569,7 @@ impl Study {
                 "transient checks: {} runs with Hertz bearings",
                 2 * designs.len()
             ));
-            transient_checks(problem, &built, &designs, obs)?
+            transient_checks(problem, &built, &designs, obs, keep)?
         } else {
             Vec::new()
         };

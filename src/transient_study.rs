@@ -3,9 +3,10 @@
 
 use crate::analysis::spectrum::{amplitude_spectrum, orbit_figures, peaks, Line};
 use crate::analysis::transient::{
-    simulate, InitialState, SpeedProfile, TransientResult, TransientSettings,
+    simulate_kept, InitialState, SpeedProfile, TransientResult, TransientSettings,
 };
 use crate::analysis::{rad_s_to_rpm, FittedDamper};
+use crate::checkpoint::Checkpoints;
 use crate::error::AnalysisError;
 use crate::input::{Built, Problem};
 use serde::Serialize;
@@ -70,6 +71,8 @@ pub fn run(
     profile: SpeedProfile,
     settings: &TransientSettings,
     from_rest: bool,
+    keep: &Checkpoints,
+    key: &str,
 ) -> Result<TransientReport, AnalysisError> {
     let n = built.model.dofs();
     let q0 = built
@@ -84,7 +87,16 @@ pub fn run(
     };
     let case_ref = &problem.cases[case];
     let t0 = std::time::Instant::now();
-    let result = simulate(&built.model, dampers, case_ref, &profile, &start, settings)?;
+    let result = simulate_kept(
+        &built.model,
+        dampers,
+        case_ref,
+        &profile,
+        &start,
+        settings,
+        keep,
+        key,
+    )?;
     let seconds = t0.elapsed().as_secs_f64();
     let h = &result.history;
     let dt = settings.dt_s;

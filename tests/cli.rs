@@ -1,26 +1,12 @@
 //! End-to-end tests of the built binary, each in its own temporary folder.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_samd-opt"))
-}
-
-fn problem() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml")
-}
+mod common;
+use common::{bin, problem, temp_dir};
+use std::path::Path;
 
 /// Run the binary with `args` and `--out dir`.
 fn run_out(args: &[&str], dir: &Path) -> std::process::Output {
     bin().args(args).arg("--out").arg(dir).output().unwrap()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("samd-opt-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 #[test]

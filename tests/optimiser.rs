@@ -5,6 +5,7 @@ mod common;
 use common::lp_rotor;
 use samd_opt::analysis::unbalance::response_at;
 use samd_opt::analysis::{rpm_to_rad_s, FittedDamper, LinearSystem};
+use samd_opt::checkpoint::Checkpoints;
 use samd_opt::damper::DamperDesign;
 use samd_opt::model::Point;
 use samd_opt::optimise::design::{variables_of, DesignProblem, DesignSpec};
@@ -127,7 +128,16 @@ fn lp_rotor_optimum_satisfies_every_constraint() {
     let (p, sys, ev, hand) = setup();
     let budget = hand_power(&hand);
     let s = spec(&p, budget, true);
-    let o = optimise(&ev, &s, std::slice::from_ref(&hand), 5, 100).unwrap();
+    let o = optimise(
+        &ev,
+        &s,
+        std::slice::from_ref(&hand),
+        5,
+        100,
+        &Checkpoints::none(),
+        "",
+    )
+    .unwrap();
     assert!(o.feasible, "{o:?}");
     assert!(o.power_w <= budget * (1.0 + 1e-6));
     let fitted: Vec<FittedDamper> = p
@@ -231,7 +241,16 @@ fn lp_rotor_optimum_not_worse_than_hand_where_hand_is_feasible() {
         "the hand design is feasible once relaxed"
     );
     let j_hand = samples.iter().map(|s| s.value).fold(0.0, f64::max);
-    let o = optimise(&ev, &relaxed, std::slice::from_ref(&hand), 3, 100).unwrap();
+    let o = optimise(
+        &ev,
+        &relaxed,
+        std::slice::from_ref(&hand),
+        3,
+        100,
+        &Checkpoints::none(),
+        "",
+    )
+    .unwrap();
     println!(
         "relaxed: hand {j_hand:.3} um, optimum {:.3} um",
         o.objective_m * 1e6
@@ -258,7 +277,16 @@ fn scan_around_optimum(budget: f64, rules: bool) {
     use samd_opt::optimise::design::optimise;
     let (p, _, ev, hand) = setup();
     let s = spec(&p, budget, rules);
-    let o = optimise(&ev, &s, std::slice::from_ref(&hand), 5, 200).unwrap();
+    let o = optimise(
+        &ev,
+        &s,
+        std::slice::from_ref(&hand),
+        5,
+        200,
+        &Checkpoints::none(),
+        "",
+    )
+    .unwrap();
     assert!(o.feasible);
     let prob = DesignProblem { ev: &ev, spec: &s };
     let x0 = variables_of(&o.designs);

@@ -6,11 +6,12 @@
 
 use super::unbalance::UnbalanceCase;
 use super::{rad_s_to_rpm, FittedDamper};
+use crate::checkpoint::Checkpoints;
 use crate::error::AnalysisError;
 use crate::model::{BallBearing, BearingTreatment, Model, Point};
 use faer::linalg::solvers::Solve;
 use faer::Mat;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Shaft speed against time.
 #[derive(Debug, Clone, PartialEq)]
@@ -257,7 +258,6 @@ fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
 }
 
 /// Integrate the response from `start` (or rest at the static equilibrium `q0`).
-#[allow(clippy::too_many_arguments)]
 pub fn simulate(
     model: &Model,
     dampers: &[FittedDamper],
@@ -265,6 +265,107 @@ pub fn simulate(
     profile: &SpeedProfile,
     start: &InitialState,
     settings: &TransientSettings,
+) -> Result<TransientResult, AnalysisError> {
+    simulate_kept(
+        model,
+        dampers,
+        case,
+        profile,
+        start,
+        settings,
+        &Checkpoints::none(),
+        "",
+    )
+}
+
+/// Steps between kept snapshots of a run.
+pub const SNAPSHOT_STEPS: usize = 5000;
+/// Steps between looks at whether the user asked to stop.
+const CANCEL_CHECK_STEPS: usize = 250;
+
+/// The integrator's state after `step` steps; the history recorded up to
+/// then is in `segments` binary files beside it.
+#[derive(Debug, Serialize, Deserialize)]
+struct Snapshot {
+    step: usize,
+    segments: usize,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    f: Vec<f64>,
+    newton_iterations: usize,
+    factorisations: usize,
+}
+
+/// Keep the history recorded since the last snapshot, then the state.
+fn keep_snapshot(
+    keep: &Checkpoints,
+    key: &str,
+    hist: &History,
+    saved: &mut usize,
+    snap: &mut Snapshot,
+) -> Result<(), AnalysisError> {
+    if keep.dir().is_none() {
+        return Ok(());
+    }
+    let mut rows = Vec::with_capacity((hist.t.len() - *saved) * (2 + hist.values.len()));
+    for k in *saved..hist.t.len() {
+        rows.push(hist.t[k]);
+        rows.push(hist.speed_rad_s[k]);
+        rows.extend(hist.values.iter().map(|c| c[k]));
+    }
+    keep.save_f64s(&format!("{key}-seg{}", snap.segments), &rows)?;
+    snap.segments += 1;
+    *saved = hist.t.len();
+    keep.save(key, &*snap)
+}
+
+/// A kept snapshot and its history, if whole and of this run's shape.
+fn resume_snapshot(
+    keep: &Checkpoints,
+    key: &str,
+    hist: &mut History,
+    n: usize,
+) -> Option<Snapshot> {
+    let snap: Snapshot = keep.load(key)?;
+    if snap.q.len() != n {
+        return None;
+    }
+    let width = 2 + hist.values.len();
+    hist.t.clear();
+    hist.speed_rad_s.clear();
+    hist.values.iter_mut().for_each(Vec::clear);
+    for s in 0..snap.segments {
+        let rows = keep.load_f64s(&format!("{key}-seg{s}"))?;
+        if !rows.len().is_multiple_of(width) {
+            return None;
+        }
+        for r in rows.chunks_exact(width) {
+            hist.t.push(r[0]);
+            hist.speed_rad_s.push(r[1]);
+            for (c, v) in hist.values.iter_mut().zip(&r[2..]) {
+                c.push(*v);
+            }
+        }
+    }
+    (hist.t.len() == snap.step + 1).then_some(snap)
+}
+
+/// [`simulate`], keeping a snapshot every [`SNAPSHOT_STEPS`] steps and at
+/// the end under `key` in `keep`, and continuing from a kept one: the
+/// resumed run takes the same steps from the same state, so its result is
+/// bit-identical. Stops with `Interrupted` (after a last snapshot) when
+/// `keep` is cancelled.
+#[allow(clippy::too_many_arguments)] // simulate's inputs, and where to keep it
+pub fn simulate_kept(
+    model: &Model,
+    dampers: &[FittedDamper],
+    case: &UnbalanceCase,
+    profile: &SpeedProfile,
+    start: &InitialState,
+    settings: &TransientSettings,
+    keep: &Checkpoints,
+    key: &str,
 ) -> Result<TransientResult, AnalysisError> {
     let n = model.dofs();
     let treatment = if settings.linear_bearings {
@@ -431,9 +532,48 @@ pub fn simulate(
     };
     record(&mut hist, 0.0, &q, &f);
     let mut newton_total = 0;
+    let mut factorisations = 0usize;
+    let mut first = 0;
+    if let Some(s) = resume_snapshot(keep, key, &mut hist, n) {
+        (q, v, a, f) = (s.q, s.v, s.a, s.f);
+        (first, newton_total, factorisations) = (s.step, s.newton_iterations, s.factorisations);
+    }
+    let mut saved = 0;
+    let mut snap = Snapshot {
+        step: first,
+        segments: 0,
+        q: Vec::new(),
+        v: Vec::new(),
+        a: Vec::new(),
+        f: Vec::new(),
+        newton_iterations: 0,
+        factorisations: 0,
+    };
+    if first > 0 {
+        // the kept segments stay; new ones follow them
+        saved = hist.t.len();
+        snap.segments = keep.load::<Snapshot>(key).map_or(0, |s| s.segments);
+    }
+    let mut take_snapshot = |step: usize,
+                             hist: &History,
+                             q: &[f64],
+                             v: &[f64],
+                             a: &[f64],
+                             f: &[f64],
+                             newton: usize,
+                             facts: usize|
+     -> Result<(), AnalysisError> {
+        snap.step = step;
+        snap.q = q.to_vec();
+        snap.v = v.to_vec();
+        snap.a = a.to_vec();
+        snap.f = f.to_vec();
+        snap.newton_iterations = newton;
+        snap.factorisations = facts;
+        keep_snapshot(keep, key, hist, &mut saved, &mut snap)
+    };
     let mut a_lin: Option<Mat<f64>> = None;
     let mut d_mat = Mat::<f64>::zeros(n, n);
-    let mut factorisations = 0usize;
     #[allow(clippy::type_complexity)]
     let mut lin: Option<(
         faer::linalg::solvers::PartialPivLu<f64>,
@@ -488,7 +628,11 @@ pub fn simulate(
     let run_up = !matches!(profile, SpeedProfile::Constant(_));
     let mut qt = vec![0.0; n];
     let mut res = vec![0.0; n];
-    for step in 0..steps {
+    for step in first..steps {
+        if step % CANCEL_CHECK_STEPS == 0 && keep.cancelled() {
+            take_snapshot(step, &hist, &q, &v, &a, &f, newton_total, factorisations)?;
+            keep.check()?;
+        }
         let t = step as f64 * dt;
         let tt = t + tau;
         let (w_t, _) = profile.speed(tt);
@@ -702,6 +846,18 @@ pub fn simulate(
             });
         }
         record(&mut hist, t + dt, &q, &f);
+        if (step + 1) % SNAPSHOT_STEPS == 0 || step + 1 == steps {
+            take_snapshot(
+                step + 1,
+                &hist,
+                &q,
+                &v,
+                &a,
+                &f,
+                newton_total,
+                factorisations,
+            )?;
+        }
     }
     Ok(TransientResult {
         history: hist,

@@ -11,7 +11,7 @@ use serde::Serialize;
 pub const MU0_H_PER_M: f64 = 1.256_637_062_12e-6;
 
 /// The five design variables of one damper (SI).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct DamperDesign {
     /// Total circuit resistance R (ohm).
     pub r_ohm: f64,

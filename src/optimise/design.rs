@@ -7,13 +7,14 @@ use super::evaluator::{Evaluator, PointKind, SpeedData};
 use super::lp::{self, Row};
 use super::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
 use crate::analysis::rad_s_to_rpm;
+use crate::checkpoint::Checkpoints;
 use crate::damper::{DamperDesign, MU0_H_PER_M};
 use crate::error::AnalysisError;
 use crate::input::{DamperLimits, DamperSpec};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentOpt;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Variables per damper.
 pub const NVAR: usize = 5;
@@ -420,7 +421,7 @@ impl Minimax for DesignProblem<'_> {
 }
 
 /// The outcome of an optimisation.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Optimum {
     /// The chosen designs, after the tie-break.
     pub designs: Vec<DamperDesign>,
@@ -515,13 +516,17 @@ fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Optimise from the given starts (in parallel, deterministic).
+/// Optimise from the given starts (in parallel, deterministic). Each
+/// finished start is kept in `keep` under `key`, so an interrupted
+/// optimisation resumes with the starts it had finished.
 pub fn optimise(
     ev: &Evaluator,
     spec: &DesignSpec,
     extra_starts: &[Vec<DamperDesign>],
     halton_starts: usize,
     max_iterations: usize,
+    keep: &Checkpoints,
+    key: &str,
 ) -> Result<Optimum, AnalysisError> {
     let problem = DesignProblem { ev, spec };
     let (lo, hi) = problem.bounds();
@@ -540,7 +545,12 @@ pub fn optimise(
     };
     let runs: Vec<SlpResult> = starts
         .par_iter()
-        .map(|x0| slp::solve(&problem, x0, &settings))
+        .enumerate()
+        .map(|(i, x0)| {
+            keep.cached(&format!("{key}-start{i}"), || {
+                slp::solve(&problem, x0, &settings)
+            })
+        })
         .collect::<Result<_, _>>()?;
     let feasible =
         |r: &SlpResult| r.termination != Termination::Infeasible && r.objective.is_finite();
@@ -592,7 +602,7 @@ pub fn optimise(
 }
 
 /// One point of the Pareto front.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParetoPoint {
     /// Budget (W).
     pub power_budget_w: f64,
@@ -623,6 +633,8 @@ pub fn pareto(
     halton_starts: usize,
     max_iterations: usize,
     done: &(dyn Fn(usize) + Sync),
+    keep: &Checkpoints,
+    key: &str,
 ) -> Result<Vec<ParetoPoint>, AnalysisError> {
     let mut out: Vec<ParetoPoint> = Vec::new();
     for (k, &b) in budgets.iter().enumerate() {
@@ -651,10 +663,13 @@ pub fn pareto(
                     .collect(),
             );
         }
-        out.push(ParetoPoint {
-            power_budget_w: b,
-            optimum: optimise(ev, &s, &starts, halton_starts, max_iterations)?,
-        });
+        let key = format!("{key}-budget{k}");
+        out.push(keep.cached(&key, || {
+            Ok(ParetoPoint {
+                power_budget_w: b,
+                optimum: optimise(ev, &s, &starts, halton_starts, max_iterations, keep, &key)?,
+            })
+        })?);
     }
     Ok(out)
 }

@@ -10,7 +10,7 @@
 //! lp_rotor it inflated on the non-smooth maximum and stalled the steps.
 
 use super::lp::{self, Row};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A value with its gradient.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,7 +36,7 @@ pub trait Minimax {
 }
 
 /// Why the solver stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Termination {
     /// The predicted improvement fell below the tolerance.
@@ -81,7 +81,7 @@ impl Default for SlpSettings {
 }
 
 /// The outcome of a run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlpResult {
     /// Final point.
     pub x: Vec<f64>,

@@ -86,3 +86,21 @@ pub fn lowest_root(f: impl Fn(f64) -> f64, a: f64, b: f64, steps: usize) -> f64 
     }
     panic!("no root in ({a}, {b})");
 }
+
+/// The built binary.
+pub fn bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_samd-opt"))
+}
+
+/// The paper's problem file.
+pub fn problem() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml")
+}
+
+/// A fresh, empty temporary folder for one test.
+pub fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("samd-opt-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

@@ -1,0 +1,159 @@
+//! Interrupted runs: a run killed part-way (SIGKILL: no chance to tidy up)
+//! or stopped with Ctrl-C (SIGINT) and then resumed must give the same
+//! result as a run that was never interrupted: the truth is the
+//! uninterrupted run's output, compared byte for byte.
+
+mod common;
+use common::{bin, problem, temp_dir};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+/// Start `args --out dir` in the background.
+fn start(args: &[&str], dir: &Path) -> Child {
+    bin()
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .arg("--quiet")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Wait until `file` exists in the checkpoint folder (the run is part-way).
+fn wait_for(dir: &Path, file: &str, child: &mut Child) {
+    let path = dir.join(".checkpoint").join(file);
+    let t = Instant::now();
+    while !path.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before {file} was kept"
+        );
+        assert!(t.elapsed() < Duration::from_secs(300), "{file} never kept");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn run_to_end(args: &[&str], dir: &Path) {
+    let out = bin()
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The paper's problem with a shorter front, so the test stays short.
+fn small_problem(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(problem())
+        .unwrap()
+        .replace("pareto_budgets = 16", "pareto_budgets = 6");
+    assert!(text.contains("pareto_budgets = 6"));
+    let path = dir.join("lp_small.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_run_killed_part_way_resumes_to_the_same_summary() {
+    let base = temp_dir("resume-run");
+    let file = small_problem(&base);
+    let args = ["run", file.to_str().unwrap()];
+    let whole = base.join("whole");
+    run_to_end(&args, &whole);
+
+    let cut = base.join("cut");
+    let mut child = start(&args, &cut);
+    // killed once the first Pareto point of the free front is kept: the
+    // optimiser and the rules front are done, the rest is not
+    wait_for(&cut, "pareto-free-budget0.toml", &mut child);
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !cut.join("summary.json").exists(),
+        "a killed run writes no summary"
+    );
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    run_to_end(&resumed, &cut);
+    for f in ["summary.json", "pareto.csv", "response_static.csv"] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f} differs after the resume"
+        );
+    }
+    assert!(
+        !cut.join(".checkpoint").exists(),
+        "a finished run leaves no kept work"
+    );
+}
+
+#[test]
+fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
+    let base = temp_dir("resume-transient");
+    let p = problem();
+    let args = [
+        "transient",
+        p.to_str().unwrap(),
+        "--speed-rpm",
+        "2800",
+        "--duration-s",
+        "12",
+        "--design",
+        "hand",
+    ];
+    let whole = base.join("whole");
+    run_to_end(&args, &whole);
+
+    let cut = base.join("cut");
+    let mut child = start(&args, &cut);
+    wait_for(&cut, "transient-seg3.bin", &mut child);
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("kept") && stderr.contains("--resume") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    assert!(!cut.join("transient.json").exists());
+
+    // a resume of a different command is refused, and keeps the work
+    let mut other = args.to_vec();
+    other[5] = "13";
+    other.push("--resume");
+    let refused = bin().args(&other).arg("--out").arg(&cut).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("different input"));
+
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    run_to_end(&resumed, &cut);
+    let figures = |d: &Path| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("transient.json")).unwrap())
+                .unwrap();
+        // wall time is the one thing allowed to differ
+        v.as_object_mut().unwrap().remove("seconds");
+        v
+    };
+    assert_eq!(figures(&whole), figures(&cut));
+    assert_eq!(
+        std::fs::read(whole.join("transient_hand_constant.csv")).unwrap(),
+        std::fs::read(cut.join("transient_hand_constant.csv")).unwrap()
+    );
+}
