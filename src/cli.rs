@@ -144,6 +144,31 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Read a rotor saved by ROSS (ross.Rotor.save, TOML or JSON) and write
+    /// it as a samd-opt problem file, with a header saying where it came
+    /// from and what was assumed. Any command also reads a ROSS file directly.
+    ///
+    /// Example: samd-opt import-ross rotor.toml --out problems/rotor.toml
+    ImportRoss {
+        /// ROSS rotor file (.toml or .json).
+        file: PathBuf,
+        /// Problem file to write (default problems/<name>.toml).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Write a problem as a ROSS rotor file, loadable by ross.Rotor.load.
+    ///
+    /// Example: samd-opt export-ross problems/lp_rotor.toml --out lp_rotor_ross.toml --without-dampers
+    ExportRoss {
+        /// Problem file.
+        file: PathBuf,
+        /// ROSS file to write (default <name>_ross.toml).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Leave the dampers out (ROSS has no semi-active magnetic damper).
+        #[arg(long)]
+        without_dampers: bool,
+    },
     /// The whole job: model, Campbell diagram, critical speeds, unbalance
     /// response of the baseline, the hand design and the optimised design,
     /// the Pareto fronts, nonlinear transient checks; writes summary.json,

@@ -23,8 +23,40 @@ fn out_dir(out: &Option<PathBuf>, problem: &Problem) -> PathBuf {
         .unwrap_or_else(|| Path::new("results").join(&problem.name))
 }
 
+/// A problem file, or a rotor saved by ROSS (read as its import would be).
 fn load(file: &Path) -> anyhow::Result<Problem> {
-    Ok(Problem::from_file(file)?)
+    Ok(load_any(file, false)?.0)
+}
+
+/// The problem, and whether it came from a ROSS file; tells what a ROSS
+/// import assumed unless `quiet`.
+fn load_any(file: &Path, tell: bool) -> Result<(Problem, bool), InputError> {
+    let text = read_text(file)?;
+    let name = file.display().to_string();
+    if samd_opt::input::ross::is_ross(&text) {
+        let stem = file
+            .file_stem()
+            .map_or("rotor".into(), |s| s.to_string_lossy().to_string());
+        let (p, imported) = samd_opt::input::ross::problem(&text, &name, &stem)?;
+        if tell {
+            eprintln!("{name}: a ROSS rotor");
+            for n in &imported.notes {
+                eprintln!("  {n}");
+            }
+        }
+        return Ok((p, true));
+    }
+    Ok((Problem::from_toml(&text, &name)?, false))
+}
+
+fn read_text(file: &Path) -> Result<String, InputError> {
+    std::fs::read_to_string(file).map_err(|e| InputError {
+        file: file.display().to_string(),
+        line: 0,
+        column: 0,
+        key: "(file)".into(),
+        message: format!("cannot read: {e}"),
+    })
 }
 
 /// The kept work of a long command in `dir`, stamped with the input file's
@@ -123,6 +155,63 @@ fn emit(cli: &Cli, text: &str, json: &serde_json::Value) {
 
 fn run(cli: &Cli, cancel: &Arc<AtomicBool>) -> anyhow::Result<()> {
     match &cli.command {
+        Command::ImportRoss { file, out } => {
+            let text = read_text(file)?;
+            let stem = file
+                .file_stem()
+                .map_or("rotor".into(), |s| s.to_string_lossy().to_string());
+            let name = file.display().to_string();
+            let (problem, imported) = samd_opt::input::ross::problem(&text, &name, &stem)?;
+            let dest = out
+                .clone()
+                .unwrap_or_else(|| Path::new("problems").join(format!("{stem}.toml")));
+            let body =
+                samd_opt::input::ross::problem_text(&imported).map_err(anyhow::Error::msg)?;
+            report::write_atomic(&dest, body.as_bytes())
+                .with_context(|| format!("writing {}", dest.display()))?;
+            let mut text = format!(
+                "{}: {} shaft elements, {} disks, {} bearings, {} supports -> {}\n",
+                name,
+                problem.elements.len(),
+                problem.disks.len(),
+                problem.bearings.len(),
+                problem.supports.len(),
+                dest.display()
+            );
+            for n in &imported.notes {
+                text.push_str(&format!("  {n}\n"));
+            }
+            emit(
+                cli,
+                &text,
+                &serde_json::json!({"written": dest, "notes": imported.notes}),
+            );
+        }
+        Command::ExportRoss {
+            file,
+            out,
+            without_dampers,
+        } => {
+            let (p, _) = load_any(file, !cli.quiet)?;
+            let b = p.build()?;
+            let k: Vec<f64> = b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect();
+            let (body, notes) = samd_opt::input::ross::export(&p, &k, *without_dampers)
+                .map_err(|e| BadArgs(e.to_string()))?;
+            let dest = out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("{}_ross.toml", p.name)));
+            report::write_atomic(&dest, body.as_bytes())
+                .with_context(|| format!("writing {}", dest.display()))?;
+            let mut text = format!("{} -> {} (ROSS rotor)\n", file.display(), dest.display());
+            for n in &notes {
+                text.push_str(&format!("  {n}\n"));
+            }
+            emit(
+                cli,
+                &text,
+                &serde_json::json!({"written": dest, "notes": notes}),
+            );
+        }
         Command::Check { file } => {
             let p = load(file)?;
             let b = p.build()?;
@@ -291,7 +380,7 @@ fn run(cli: &Cli, cancel: &Arc<AtomicBool>) -> anyhow::Result<()> {
         | Command::Optimize { file, out }
         | Command::Pareto { file, out }
         | Command::Run { file, out } => {
-            let p = load(file)?;
+            let (p, from_ross) = load_any(file, !cli.quiet)?;
             let settings = match cli.command {
                 Command::Campbell { .. } | Command::Response { .. } => StudySettings::linear(),
                 Command::Optimize { .. } => StudySettings {
@@ -304,6 +393,12 @@ fn run(cli: &Cli, cancel: &Arc<AtomicBool>) -> anyhow::Result<()> {
                     pareto: true,
                     transient: false,
                 },
+                _ if from_ross && p.dampers.is_empty() => {
+                    if !cli.quiet {
+                        eprintln!("  without damper data: the model, Campbell diagram, critical speeds and unbalance response only");
+                    }
+                    StudySettings::linear()
+                }
                 _ => StudySettings::all(),
             };
             let dir = out_dir(out, &p);

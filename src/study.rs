@@ -419,9 +419,15 @@ pub fn analyse_design(
             branches: problem.analysis.branches,
         },
     )?;
-    if c.max_growth > crate::analysis::modal::UNSTABLE_GROWTH {
+    // a damper design that destabilises the rotor is no design; the bare
+    // rotor's own instability (cross-coupled seals, say) is a finding
+    if let (Some(onset), false) = (c.onset_rad_s, sys.dampers.is_empty()) {
         return Err(AnalysisError::Unstable {
-            detail: format!("{label} design: an eigenvalue has real part {:.3e} 1/s > 0 within the Campbell range; add damping or move the damper zero", c.max_real_part),
+            detail: format!(
+                "{label} design: an eigenvalue grows from {:.0} rpm (largest real part {:.3e} 1/s within the Campbell range); add damping or move the damper zero",
+                rad_s_to_rpm(onset),
+                c.max_real_part
+            ),
         });
     }
     let crit = critical_speeds(&sys, &c, 0.01)?;

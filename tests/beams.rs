@@ -79,3 +79,98 @@ fn free_free_slender_beam_matches_euler_bernoulli() {
         assert!(err < 5e-3, "mode {}: {err}", k + 1);
     }
 }
+
+/// A tapered (conical, solid) cantilever of `n` tapered elements, Euler-
+/// Bernoulli, clamped at z = 0: tip deflection under a unit tip load (m/N).
+fn tapered_tip_deflection(n: usize, l: f64, d0: f64, d1: f64) -> f64 {
+    use samd_opt::model::{beam::Taper, BeamSection, BearingTreatment, Model, ShaftElement};
+    let whole = BeamSection {
+        length_m: l,
+        outer_diameter_m: d0,
+        inner_diameter_m: 0.0,
+        youngs_modulus_pa: E,
+        shear_modulus_pa: E / 2.6,
+        density_kg_per_m3: RHO,
+        shear_factor: f64::INFINITY,
+        taper: Some(Taper {
+            outer_diameter_m: d1,
+            inner_diameter_m: 0.0,
+        }),
+    };
+    let model = Model {
+        node_z_m: (0..=n).map(|i| l * i as f64 / n as f64).collect(),
+        elements: (0..n)
+            .map(|i| {
+                ShaftElement::new(
+                    i,
+                    whole.part(i as f64 / n as f64, (i + 1) as f64 / n as f64),
+                )
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let k = model.assemble(BearingTreatment::Linear).K;
+    // clamp node 0: drop its DOFs; load the tip in x
+    let m = 4 * n;
+    let kr = nalgebra::DMatrix::<f64>::from_fn(m, m, |i, j| k[(i + 4, j + 4)]);
+    let mut f = nalgebra::DVector::<f64>::zeros(m);
+    f[m - 4] = 1.0;
+    kr.lu().solve(&f).unwrap()[m - 4]
+}
+
+// Truth: the deflection of a conical cantilever by the unit-load integral
+// delta = int_0^L (L - z)^2 / (E I(z)) dz (Simpson, 20000 intervals), which
+// the tapered elements must converge to, and a cone's mass, rho pi L /12
+// (d0^2 + d0 d1 + d1^2).
+#[test]
+fn tapered_elements_converge_to_the_conical_cantilever() {
+    let (l, d0, d1) = (0.8, 0.06, 0.03);
+    let i_of = |z: f64| {
+        let d = d0 + (d1 - d0) * z / l;
+        PI * d.powi(4) / 64.0
+    };
+    let steps = 20000;
+    let h = l / steps as f64;
+    let g = |z: f64| (l - z).powi(2) / (E * i_of(z));
+    let exact = h / 3.0
+        * (g(0.0)
+            + g(l)
+            + (1..steps)
+                .map(|k| if k % 2 == 1 { 4.0 } else { 2.0 } * g(k as f64 * h))
+                .sum::<f64>());
+    let errors: Vec<f64> = [2, 4, 8, 16]
+        .iter()
+        .map(|&n| (tapered_tip_deflection(n, l, d0, d1) / exact - 1.0).abs())
+        .collect();
+    assert!(errors[3] < 1e-4, "{errors:?}");
+    // refinement pays: the error falls at least 8x per halving
+    for w in errors.windows(2) {
+        assert!(w[1] < w[0] / 8.0, "{errors:?}");
+    }
+    let s = samd_opt::model::BeamSection {
+        length_m: l,
+        outer_diameter_m: d0,
+        inner_diameter_m: 0.0,
+        youngs_modulus_pa: E,
+        shear_modulus_pa: E / 2.6,
+        density_kg_per_m3: RHO,
+        shear_factor: f64::INFINITY,
+        taper: Some(samd_opt::model::beam::Taper {
+            outer_diameter_m: d1,
+            inner_diameter_m: 0.0,
+        }),
+    };
+    let cone = RHO * PI * l / 12.0 * (d0 * d0 + d0 * d1 + d1 * d1);
+    assert!((s.mass_kg() / cone - 1.0).abs() < 1e-14);
+    let rigid: f64 = {
+        let m = samd_opt::model::beam::mass(&s);
+        let t = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+        (0..8)
+            .map(|i| (0..8).map(|j| t[i] * m[(i, j)] * t[j]).sum::<f64>())
+            .sum()
+    };
+    assert!(
+        (rigid / cone - 1.0).abs() < 1e-12,
+        "rigid-body mass {rigid} vs {cone}"
+    );
+}

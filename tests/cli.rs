@@ -344,3 +344,77 @@ fn transient_subcommand_writes_its_files() {
     );
     assert_eq!(bad.status.code(), Some(2));
 }
+
+#[test]
+fn ross_files_import_export_and_run() {
+    let dir = temp_dir("ross");
+    let rotor = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ross/rotor_example.toml");
+    // import writes a problem file that the other commands accept
+    let problem_file = dir.join("rotor_example.toml");
+    let out = bin()
+        .args(["import-ross", rotor.to_str().unwrap(), "--out"])
+        .arg(&problem_file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&problem_file).unwrap();
+    assert!(text.starts_with("# samd-opt problem file written by `samd-opt import-ross`"));
+    assert!(text.contains("rotor_example.toml (saved by ROSS"));
+    let check = bin().args(["check"]).arg(&problem_file).output().unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    // run reads the ROSS file itself, says what it skips, writes the summary
+    let out = run_out(&["run", rotor.to_str().unwrap()], &dir.join("run"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("a ROSS rotor") && err.contains("without damper data"),
+        "{err}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run/summary.json")).unwrap())
+            .unwrap();
+    assert!(summary["critical_speeds"].as_array().unwrap().len() >= 4);
+    assert_eq!(summary["stability"]["baseline"]["stable"], true);
+    // export: dampers are refused unless left out on purpose
+    let out = bin()
+        .args(["export-ross", problem().to_str().unwrap(), "--out"])
+        .arg(dir.join("lp.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--without-dampers"));
+    assert!(!dir.join("lp.toml").exists());
+    let out = bin()
+        .args([
+            "export-ross",
+            problem().to_str().unwrap(),
+            "--without-dampers",
+            "--out",
+        ])
+        .arg(dir.join("lp.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let back = bin()
+        .args(["check"])
+        .arg(dir.join("lp.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        back.status.success(),
+        "{}",
+        String::from_utf8_lossy(&back.stderr)
+    );
+}

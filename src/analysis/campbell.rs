@@ -36,6 +36,8 @@ pub struct Campbell {
     pub max_real_part: f64,
     /// Largest relative growth `Re / |lambda|` over all speeds.
     pub max_growth: f64,
+    /// The first speed at which an eigenvalue grows (rad/s), if any.
+    pub onset_rad_s: Option<f64>,
 }
 
 /// A crossing of a branch with the 1x line.
@@ -152,11 +154,17 @@ fn track(
         .iter()
         .map(|r| r.max_growth)
         .fold(f64::NEG_INFINITY, f64::max);
+    let onset_rad_s = results
+        .iter()
+        .zip(speeds)
+        .find(|(r, _)| r.max_growth > crate::analysis::modal::UNSTABLE_GROWTH)
+        .map(|(_, &w)| w);
     Ok(Campbell {
         speeds_rad_s: speeds.to_vec(),
         branches,
         max_real_part,
         max_growth,
+        onset_rad_s,
     })
 }
 

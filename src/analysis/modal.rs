@@ -127,6 +127,10 @@ pub struct ModalBasis {
     pub C: Mat<f64>,
     /// Projected gyroscopic matrix (m x m).
     pub G: Mat<f64>,
+    /// Projected skew-symmetric part of the stiffness (cross-coupled
+    /// bearings and seals), which the symmetric basis does not hold; `None`
+    /// when the stiffness is symmetric.
+    pub K_skew: Option<Mat<f64>>,
 }
 
 impl ModalBasis {
@@ -163,7 +167,11 @@ impl ModalBasis {
             let t = A * &V;
             V.transpose() * &t
         };
+        let skew = Mat::<f64>::from_fn(n, n, |i, j| 0.5 * (m.K[(i, j)] - m.K[(j, i)]));
+        let scale = (0..n).map(|i| m.K[(i, i)].abs()).fold(0.0, f64::max);
+        let has_skew = (0..n).any(|i| (0..n).any(|j| skew[(i, j)].abs() > 1e-14 * scale));
         Ok(ModalBasis {
+            K_skew: has_skew.then(|| project(&skew)),
             C: project(&m.C),
             G: project(&m.G),
             omega2: w2[..keep].to_vec(),
@@ -204,6 +212,30 @@ pub fn state_matrix(sys: &LinearSystem, omega_rad_s: f64) -> Mat<f64> {
             A[(m + k, m + j)] = -(b.C[(k, j)] + omega_rad_s * b.G[(k, j)]);
         }
     }
+    // what the symmetric, speed-independent basis leaves out: the skew part
+    // of the stiffness and the change of speed-dependent coefficients
+    let mut dk = b.K_skew.clone();
+    let delta = sys.model.speed_delta(omega_rad_s);
+    let mut dc = None;
+    if !delta.is_empty() {
+        let (pk, pc) = project_entries(&b.phi, &delta);
+        dk = Some(dk.map_or(pk.clone(), |s| s + pk));
+        dc = Some(pc);
+    }
+    if let Some(dk) = dk {
+        for k in 0..m {
+            for j in 0..m {
+                A[(m + k, j)] -= dk[(k, j)] / b.scale(j);
+            }
+        }
+    }
+    if let Some(dc) = dc {
+        for k in 0..m {
+            for j in 0..m {
+                A[(m + k, m + j)] -= dc[(k, j)];
+            }
+        }
+    }
     for (d, (x, z)) in dampers.iter().enumerate() {
         for a in 0..2 {
             let dof = x + a;
@@ -223,6 +255,28 @@ pub fn state_matrix(sys: &LinearSystem, omega_rad_s: f64) -> Mat<f64> {
         }
     }
     A
+}
+
+/// `phi^T D phi` for the stiffness and damping parts of sparse entries
+/// `(row, column, dK, dC)`.
+fn project_entries(phi: &Mat<f64>, entries: &[(usize, usize, f64, f64)]) -> (Mat<f64>, Mat<f64>) {
+    let m = phi.ncols();
+    let mut pk = Mat::<f64>::zeros(m, m);
+    let mut pc = Mat::<f64>::zeros(m, m);
+    for &(r, c, vk, vc) in entries {
+        for k in 0..m {
+            let a = phi[(r, k)];
+            if a == 0.0 {
+                continue;
+            }
+            for j in 0..m {
+                let p = a * phi[(c, j)];
+                pk[(k, j)] += p * vk;
+                pc[(k, j)] += p * vc;
+            }
+        }
+    }
+    (pk, pc)
 }
 
 /// Modes at speed `omega` (rad/s).

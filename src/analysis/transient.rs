@@ -367,6 +367,19 @@ pub fn simulate_kept(
     keep: &Checkpoints,
     key: &str,
 ) -> Result<TransientResult, AnalysisError> {
+    let frozen;
+    let model = if model.speed_dependent() {
+        // coefficients tabulated over speed hold at one speed only
+        let SpeedProfile::Constant(w) = profile else {
+            return Err(AnalysisError::Unsupported {
+                detail: "a run-up with speed-dependent bearing or seal coefficients is not supported: run at constant speed (--speed-rpm), where the coefficients are taken at that speed".into(),
+            });
+        };
+        frozen = model.at_speed(*w);
+        &frozen
+    } else {
+        model
+    };
     let n = model.dofs();
     let treatment = if settings.linear_bearings {
         BearingTreatment::Linear

@@ -37,6 +37,9 @@ pub fn dynamic_stiffness(sys: &LinearSystem, omega: f64) -> Mat<c64> {
         H[(x, x)] += zz;
         H[(x + 1, x + 1)] += zz;
     }
+    for (i, j, dk, dc) in sys.model.speed_delta(omega) {
+        H[(i, j)] += c64::new(dk, omega * dc);
+    }
     H
 }
 
@@ -123,6 +126,10 @@ impl HarmonicSolver {
     /// Choose the solver for `sys`, checking isotropy numerically.
     pub fn for_system(model: &crate::model::Model, m: &crate::model::SystemMatrices) -> Self {
         let n = model.dofs();
+        if model.speed_dependent() {
+            // isotropy at one speed says nothing about the others
+            return HarmonicSolver::General;
+        }
         let mut u_dofs = Vec::new();
         let mut partners = Vec::new();
         let mut factors = Vec::new();

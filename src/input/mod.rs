@@ -3,6 +3,7 @@
 //! Parsing keeps the source text so that every error names the file, the
 //! key path and the line (see [`InputError`]).
 
+pub mod ross;
 pub mod schema;
 pub mod spans;
 
@@ -12,7 +13,8 @@ use crate::damper::{DamperDesign, DamperGeometry, DamperSite, MU0_H_PER_M};
 use crate::error::{AnalysisError, InputError};
 use crate::model::bearing::{static_equilibrium, StaticEquilibrium};
 use crate::model::{
-    BallBearing, BeamSection, BearingSite, Disk, Link, Model, Point, ShaftElement, SupportMass,
+    BallBearing, BeamSection, BearingSite, CoefficientTable, Disk, Link, Matrix2, Model, Point,
+    ShaftElement, SupportMass,
 };
 use schema::*;
 use serde::Serialize;
@@ -47,6 +49,9 @@ pub struct SupportSpec {
     pub stiffness_n_per_m: f64,
     /// Viscous damping to the casing per direction (N s/m).
     pub damping_ns_per_m: f64,
+    /// Full (and possibly speed-dependent) coefficients to the casing,
+    /// instead of the two scalars.
+    pub coefficients: Option<CoefficientTable>,
 }
 
 /// A bearing as specified.
@@ -64,6 +69,8 @@ pub struct BearingSpec {
     pub linear_stiffness_n_per_m: Option<f64>,
     /// Linear damping (N s/m).
     pub damping_ns_per_m: f64,
+    /// Full (and possibly speed-dependent) coefficients of a linear bearing.
+    pub coefficients: Option<CoefficientTable>,
 }
 
 /// Limits a real damper must respect (SI).
@@ -172,8 +179,8 @@ pub struct Problem {
     pub node_z_m: Vec<f64>,
     /// Mesh refinement: each element is split into this many.
     pub refine: usize,
-    /// Shaft section and material (length set per element).
-    pub shaft: BeamSection,
+    /// Shaft elements as given, element i between input nodes i and i + 1.
+    pub elements: Vec<ShaftElement>,
     /// Disks; `node` is the input node index.
     pub disks: Vec<Disk>,
     /// Point masses `(input node, kg)`.
@@ -386,8 +393,8 @@ fn disk(
     let (mass, ip, id) = match (raw.mass_kg, raw.outer_diameter_mm) {
         (Some(m), None) => {
             let m = positive(&k("mass_kg"), m)?;
-            let ip = positive(&k("polar_inertia_kg_m2"), raw.polar_inertia_kg_m2.ok_or_else(|| fault(k("polar_inertia_kg_m2"), "is required with mass_kg"))?)?;
-            let id = positive(&k("diametral_inertia_kg_m2"), raw.diametral_inertia_kg_m2.ok_or_else(|| fault(k("diametral_inertia_kg_m2"), "is required with mass_kg"))?)?;
+            let ip = non_negative(&k("polar_inertia_kg_m2"), raw.polar_inertia_kg_m2.ok_or_else(|| fault(k("polar_inertia_kg_m2"), "is required with mass_kg"))?)?;
+            let id = non_negative(&k("diametral_inertia_kg_m2"), raw.diametral_inertia_kg_m2.ok_or_else(|| fault(k("diametral_inertia_kg_m2"), "is required with mass_kg"))?)?;
             (m, ip, id)
         }
         (None, Some(od)) => {
@@ -415,6 +422,95 @@ fn disk(
     })
 }
 
+/// Most entries of a coefficient table.
+pub const MAX_TABLE_SPEEDS: usize = 200;
+
+/// A coefficient table: every coefficient one value, or one per speed.
+fn coefficients(raw: &RawCoefficients, key: &str) -> Check<CoefficientTable> {
+    let speeds: Vec<f64> = match &raw.speeds_rpm {
+        None => vec![0.0],
+        Some(v) => {
+            let k = format!("{key}.speeds_rpm");
+            if v.is_empty() || v.len() > MAX_TABLE_SPEEDS {
+                return Err(fault(
+                    &k,
+                    format!("has {} speeds: give 1..{MAX_TABLE_SPEEDS}", v.len()),
+                ));
+            }
+            for (i, &w) in v.iter().enumerate() {
+                non_negative(&format!("{k}[{i}]"), w)?;
+                if i > 0 && w <= v[i - 1] {
+                    return Err(fault(
+                        format!("{k}[{i}]"),
+                        format!(
+                            "= {w}: speeds must be strictly increasing (previous is {})",
+                            v[i - 1]
+                        ),
+                    ));
+                }
+            }
+            v.iter().map(|&r| rpm_to_rad_s(r)).collect()
+        }
+    };
+    let n = speeds.len();
+    let values = |name: &str,
+                  v: Option<&RawValues>,
+                  default: Option<&Vec<f64>>,
+                  diagonal: bool|
+     -> Check<Vec<f64>> {
+        let k = format!("{key}.{name}");
+        let out = match v {
+            None => match default {
+                Some(d) => d.clone(),
+                None => vec![0.0; n],
+            },
+            Some(RawValues::One(x)) => vec![*x; n],
+            Some(RawValues::Many(xs)) if xs.len() == n => xs.clone(),
+            Some(RawValues::Many(xs)) => return Err(fault(
+                &k,
+                format!(
+                    "has {} values for {n} speeds: give one value, or one per entry of speeds_rpm",
+                    xs.len()
+                ),
+            )),
+        };
+        for (i, &x) in out.iter().enumerate() {
+            finite(&format!("{k}[{i}]"), x)?;
+            if diagonal && name.starts_with('c') && x < 0.0 {
+                return Err(fault(
+                    format!("{k}[{i}]"),
+                    format!("= {x}: direct damping must be >= 0"),
+                ));
+            }
+        }
+        Ok(out)
+    };
+    let kxx = values(
+        "kxx_n_per_m",
+        Some(
+            raw.kxx_n_per_m
+                .as_ref()
+                .ok_or_else(|| fault(format!("{key}.kxx_n_per_m"), "is required"))?,
+        ),
+        None,
+        true,
+    )?;
+    let kyy = values("kyy_n_per_m", raw.kyy_n_per_m.as_ref(), Some(&kxx), true)?;
+    let kxy = values("kxy_n_per_m", raw.kxy_n_per_m.as_ref(), None, false)?;
+    let kyx = values("kyx_n_per_m", raw.kyx_n_per_m.as_ref(), None, false)?;
+    let cxx = values("cxx_ns_per_m", raw.cxx_ns_per_m.as_ref(), None, true)?;
+    let cyy = values("cyy_ns_per_m", raw.cyy_ns_per_m.as_ref(), Some(&cxx), true)?;
+    let cxy = values("cxy_ns_per_m", raw.cxy_ns_per_m.as_ref(), None, false)?;
+    let cyx = values("cyx_ns_per_m", raw.cyx_ns_per_m.as_ref(), None, false)?;
+    let k: Vec<Matrix2> = (0..n)
+        .map(|s| [[kxx[s], kxy[s]], [kyx[s], kyy[s]]])
+        .collect();
+    let c: Vec<Matrix2> = (0..n)
+        .map(|s| [[cxx[s], cxy[s]], [cyx[s], cyy[s]]])
+        .collect();
+    Ok(CoefficientTable::new(&speeds, &k, &c))
+}
+
 fn bearing(
     raw: &RawBearing,
     i: usize,
@@ -437,13 +533,33 @@ fn bearing(
         Some(v) => Some(positive(&k("linear_stiffness_n_per_m"), v)?),
         None => None,
     };
+    let table = match &raw.coefficients {
+        Some(c) if raw.kind == RawBearingKind::Ball => {
+            let _ = c;
+            return Err(fault(
+                k("coefficients"),
+                "is for type = \"linear\" bearings only",
+            ));
+        }
+        Some(c) => Some(coefficients(c, &k("coefficients"))?),
+        None => None,
+    };
     let ball = match raw.kind {
         RawBearingKind::Linear => {
-            if linear.is_none() {
-                return Err(fault(
-                    k("linear_stiffness_n_per_m"),
-                    "is required for type = \"linear\"",
-                ));
+            match (linear.is_some(), table.is_some()) {
+                (false, false) => {
+                    return Err(fault(
+                        k("linear_stiffness_n_per_m"),
+                        "is required for type = \"linear\" (or give the coefficients table)",
+                    ))
+                }
+                (true, true) => {
+                    return Err(fault(
+                        k("coefficients"),
+                        "give linear_stiffness_n_per_m or coefficients, not both",
+                    ))
+                }
+                _ => {}
             }
             None
         }
@@ -511,6 +627,7 @@ fn bearing(
         ball,
         linear_stiffness_n_per_m: linear,
         damping_ns_per_m: non_negative(&k("damping_ns_per_m"), raw.damping_ns_per_m)?,
+        coefficients: table,
     })
 }
 
@@ -535,6 +652,15 @@ fn damper(
                 ),
             )
         })?;
+    if supports[support].coefficients.is_some() {
+        return Err(fault(
+            k("support"),
+            format!(
+                "= \"{}\": a damper needs a support with a scalar stiffness_n_per_m (its design rules use it), not a coefficients table",
+                raw.support
+            ),
+        ));
+    }
     let window = match &raw.window_rpm {
         Some(w) => {
             let (a, b) = range(&k("window_rpm"), w, 0.0)?;
@@ -668,6 +794,208 @@ fn damper(
     })
 }
 
+/// Most input shaft elements, and most elements after refinement: beyond
+/// this the dense analyses take minutes.
+pub const MAX_ELEMENTS: usize = 1000;
+
+fn section(
+    key: &str,
+    mat: &Material,
+    length_m: f64,
+    (od, id): (f64, f64),
+    right: Option<(f64, f64)>,
+    kappa: f64,
+) -> Check<BeamSection> {
+    for (end, (o, i)) in [Some(("", (od, id))), right.map(|r| ("_right", r))]
+        .into_iter()
+        .flatten()
+    {
+        if i >= o {
+            return Err(fault(
+                format!("{key}.inner_diameter{end}_mm"),
+                format!(
+                    "= {}: must be smaller than outer_diameter{end}_mm = {}",
+                    i * 1e3,
+                    o * 1e3
+                ),
+            ));
+        }
+    }
+    Ok(BeamSection {
+        length_m,
+        outer_diameter_m: od,
+        inner_diameter_m: id,
+        youngs_modulus_pa: mat.youngs_modulus_pa,
+        shear_modulus_pa: mat.shear_modulus_pa,
+        density_kg_per_m3: mat.density_kg_per_m3,
+        shear_factor: kappa,
+        taper: right
+            .filter(|&r| r != (od, id))
+            .map(|(o, i)| crate::model::beam::Taper {
+                outer_diameter_m: o,
+                inner_diameter_m: i,
+            }),
+    })
+}
+
+/// The shaft, in either form: one section over `node_z_mm`, or a list of
+/// elements (each its own material, diameters, taper and options).
+/// Returns node positions, elements, and the material disks default to.
+fn shaft(s: &RawShaft, mats: &[Material]) -> Check<(Vec<f64>, Vec<ShaftElement>, String)> {
+    let Some(list) = &s.elements else {
+        let need = |key: &str| {
+            fault(
+                format!("shaft.{key}"),
+                "is required (or give shaft.elements)",
+            )
+        };
+        let name = s.material.as_deref().ok_or_else(|| need("material"))?;
+        let mat = find(mats, "shaft.material", name)?;
+        let od = positive(
+            "shaft.outer_diameter_mm",
+            s.outer_diameter_mm
+                .ok_or_else(|| need("outer_diameter_mm"))?,
+        )? * 1e-3;
+        let id = non_negative(
+            "shaft.inner_diameter_mm",
+            s.inner_diameter_mm.unwrap_or(0.0),
+        )? * 1e-3;
+        let kappa = positive(
+            "shaft.shear_factor",
+            s.shear_factor.ok_or_else(|| need("shear_factor"))?,
+        )?;
+        let z = s.node_z_mm.as_ref().ok_or_else(|| need("node_z_mm"))?;
+        if z.len() < 2 {
+            return Err(fault("shaft.node_z_mm", "needs at least two nodes"));
+        }
+        if z.len() > MAX_ELEMENTS + 1 {
+            return Err(fault(
+                "shaft.node_z_mm",
+                format!("has {} nodes: at most {}", z.len(), MAX_ELEMENTS + 1),
+            ));
+        }
+        for (i, &v) in z.iter().enumerate() {
+            finite(&format!("shaft.node_z_mm[{i}]"), v)?;
+            if i > 0 && v <= z[i - 1] {
+                return Err(fault(
+                    format!("shaft.node_z_mm[{i}]"),
+                    format!(
+                        "= {v}: nodes must be strictly increasing (previous is {})",
+                        z[i - 1]
+                    ),
+                ));
+            }
+        }
+        let z_m: Vec<f64> = z.iter().map(|v| v * 1e-3).collect();
+        let elements = z_m
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| {
+                Ok(ShaftElement::new(
+                    i,
+                    section("shaft", mat, w[1] - w[0], (od, id), None, kappa)?,
+                ))
+            })
+            .collect::<Check<_>>()?;
+        return Ok((z_m, elements, name.to_string()));
+    };
+    for key in [
+        "material",
+        "outer_diameter_mm",
+        "inner_diameter_mm",
+        "shear_factor",
+        "node_z_mm",
+    ] {
+        let given = match key {
+            "material" => s.material.is_some(),
+            "outer_diameter_mm" => s.outer_diameter_mm.is_some(),
+            "inner_diameter_mm" => s.inner_diameter_mm.is_some(),
+            "shear_factor" => s.shear_factor.is_some(),
+            _ => s.node_z_mm.is_some(),
+        };
+        if given {
+            return Err(fault(
+                format!("shaft.{key}"),
+                "give either the uniform shaft (material, diameters, shear_factor, node_z_mm) or shaft.elements, not both",
+            ));
+        }
+    }
+    if list.is_empty() || list.len() > MAX_ELEMENTS {
+        return Err(fault(
+            "shaft.elements",
+            format!("has {} elements: give 1..{MAX_ELEMENTS}", list.len()),
+        ));
+    }
+    let mut z = vec![0.0];
+    let mut elements = Vec::new();
+    for (i, e) in list.iter().enumerate() {
+        let key = format!("shaft.elements[{i}]");
+        let k = |f: &str| format!("{key}.{f}");
+        let mat = find(mats, &k("material"), &e.material)?;
+        let l = positive(&k("length_mm"), e.length_mm)? * 1e-3;
+        let od = positive(&k("outer_diameter_mm"), e.outer_diameter_mm)? * 1e-3;
+        let id = non_negative(&k("inner_diameter_mm"), e.inner_diameter_mm)? * 1e-3;
+        let right = match (e.outer_diameter_right_mm, e.inner_diameter_right_mm) {
+            (None, None) => None,
+            (o, i) => Some((
+                positive(&k("outer_diameter_right_mm"), o.unwrap_or(od * 1e3))? * 1e-3,
+                non_negative(&k("inner_diameter_right_mm"), i.unwrap_or(id * 1e3))? * 1e-3,
+            )),
+        };
+        // the shear factor from the mean diameters, as ROSS computes it
+        let (om, im) = right.map_or((od, id), |(o, i)| ((od + o) / 2.0, (id + i) / 2.0));
+        let nu = mat.youngs_modulus_pa / (2.0 * mat.shear_modulus_pa) - 1.0;
+        let kappa = match (e.shear_factor, e.shear_method.as_deref()) {
+            (Some(v), None) => positive(&k("shear_factor"), v)?,
+            (None, None | Some("cowper")) => crate::model::beam::cowper_shear_factor(im / om, nu),
+            (None, Some("hutchinson")) => crate::model::beam::hutchinson_shear_factor(im / om, nu),
+            (None, Some("none")) => f64::INFINITY,
+            (None, Some(other)) => {
+                return Err(fault(
+                    k("shear_method"),
+                    format!("= \"{other}\": use cowper, hutchinson or none"),
+                ))
+            }
+            (Some(_), Some(_)) => {
+                return Err(fault(
+                    k("shear_method"),
+                    "give shear_factor or shear_method, not both",
+                ))
+            }
+        };
+        let alpha = non_negative(&k("damping_alpha_per_s"), e.damping_alpha_per_s)?;
+        let beta = non_negative(&k("damping_beta_s"), e.damping_beta_s)?;
+        if e.layer {
+            // alongside the previous element, between the same two nodes
+            let Some(prev) = elements.last().map(|p: &ShaftElement| p.section.length_m) else {
+                return Err(fault(
+                    k("layer"),
+                    "the first element cannot be a layer: there is no element to lie alongside",
+                ));
+            };
+            if (l - prev).abs() > 1e-9 * prev {
+                return Err(fault(
+                    k("length_mm"),
+                    format!(
+                        "= {}: a layer must be as long as the element it lies alongside ({} mm)",
+                        l * 1e3,
+                        prev * 1e3
+                    ),
+                ));
+            }
+        } else {
+            z.push(z[z.len() - 1] + l);
+        }
+        elements.push(ShaftElement {
+            rotary_inertia: e.rotary_inertia,
+            gyroscopic: e.gyroscopic,
+            proportional_damping: (alpha, beta),
+            ..ShaftElement::new(z.len() - 2, section(&key, mat, l, (od, id), right, kappa)?)
+        });
+    }
+    Ok((z, elements, list[0].material.clone()))
+}
+
 fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
         return Err(fault(
@@ -688,40 +1016,23 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         .enumerate()
         .map(|(i, m)| material(m, i))
         .collect::<Check<_>>()?;
-    let s = &raw.shaft;
-    let mat = find(&mats, "shaft.material", &s.material)?;
-    let od = positive("shaft.outer_diameter_mm", s.outer_diameter_mm)? * 1e-3;
-    let id = non_negative("shaft.inner_diameter_mm", s.inner_diameter_mm)? * 1e-3;
-    if id >= od {
-        return Err(fault(
-            "shaft.inner_diameter_mm",
-            format!(
-                "= {}: must be smaller than outer_diameter_mm = {}",
-                s.inner_diameter_mm, s.outer_diameter_mm
-            ),
-        ));
-    }
-    let kappa = positive("shaft.shear_factor", s.shear_factor)?;
-    if s.node_z_mm.len() < 2 {
-        return Err(fault("shaft.node_z_mm", "needs at least two nodes"));
-    }
-    for (i, &z) in s.node_z_mm.iter().enumerate() {
-        finite(&format!("shaft.node_z_mm[{i}]"), z)?;
-        if i > 0 && z <= s.node_z_mm[i - 1] {
-            return Err(fault(
-                format!("shaft.node_z_mm[{i}]"),
-                format!(
-                    "= {z}: nodes must be strictly increasing (previous is {})",
-                    s.node_z_mm[i - 1]
-                ),
-            ));
-        }
-    }
-    let nodes = s.node_z_mm.len();
+    let (node_z_m, elements, shaft_material) = shaft(&raw.shaft, &mats)?;
+    let nodes = node_z_m.len();
     if raw.mesh.refine < 1 || raw.mesh.refine > MAX_REFINE {
         return Err(fault(
             "mesh.refine",
             format!("= {}: must be 1..{MAX_REFINE}", raw.mesh.refine),
+        ));
+    }
+    if elements.len() * raw.mesh.refine as usize > 2 * MAX_ELEMENTS {
+        return Err(fault(
+            "mesh.refine",
+            format!(
+                "= {}: {} elements after refinement, at most {}",
+                raw.mesh.refine,
+                elements.len() * raw.mesh.refine as usize,
+                2 * MAX_ELEMENTS
+            ),
         ));
     }
     unique("disks", raw.disks.iter().map(|d| &d.name))?;
@@ -729,7 +1040,7 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         .disks
         .iter()
         .enumerate()
-        .map(|(i, d)| disk(d, i, nodes, &mats, &s.material))
+        .map(|(i, d)| disk(d, i, nodes, &mats, &shaft_material))
         .collect::<Check<_>>()?;
     let point_masses = raw
         .point_masses
@@ -743,20 +1054,39 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         })
         .collect::<Check<Vec<_>>>()?;
     unique("supports", raw.supports.iter().map(|d| &d.name))?;
-    let supports: Vec<SupportSpec> = raw
-        .supports
-        .iter()
-        .enumerate()
-        .map(|(i, x)| {
-            let k = |f: &str| format!("supports[{i}].{f}");
-            Ok(SupportSpec {
-                name: x.name.clone(),
-                mass_kg: positive(&k("mass_kg"), x.mass_kg)?,
-                stiffness_n_per_m: positive(&k("stiffness_n_per_m"), x.stiffness_n_per_m)?,
-                damping_ns_per_m: non_negative(&k("damping_ns_per_m"), x.damping_ns_per_m)?,
+    let supports: Vec<SupportSpec> =
+        raw.supports
+            .iter()
+            .enumerate()
+            .map(|(i, x)| {
+                let k = |f: &str| format!("supports[{i}].{f}");
+                let table = match &x.coefficients {
+                    Some(c) => Some(coefficients(c, &k("coefficients"))?),
+                    None => None,
+                };
+                let stiffness = match (x.stiffness_n_per_m, &table) {
+                    (Some(v), None) => positive(&k("stiffness_n_per_m"), v)?,
+                    (None, Some(t)) => t.at(t.speeds_rad_s[0]).0[0][0],
+                    (Some(_), Some(_)) => return Err(fault(
+                        k("coefficients"),
+                        "give stiffness_n_per_m (with damping_ns_per_m) or coefficients, not both",
+                    )),
+                    (None, None) => {
+                        return Err(fault(
+                            k("stiffness_n_per_m"),
+                            "is required (or give the coefficients table)",
+                        ))
+                    }
+                };
+                Ok(SupportSpec {
+                    name: x.name.clone(),
+                    mass_kg: positive(&k("mass_kg"), x.mass_kg)?,
+                    stiffness_n_per_m: stiffness,
+                    damping_ns_per_m: non_negative(&k("damping_ns_per_m"), x.damping_ns_per_m)?,
+                    coefficients: table,
+                })
             })
-        })
-        .collect::<Check<_>>()?;
+            .collect::<Check<_>>()?;
     if raw.bearings.is_empty() {
         return Err(fault(
             "bearings",
@@ -955,17 +1285,9 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         name: raw.name.clone(),
         description: raw.description.clone(),
         file: file.to_string(),
-        node_z_m: s.node_z_mm.iter().map(|z| z * 1e-3).collect(),
+        node_z_m,
         refine: raw.mesh.refine as usize,
-        shaft: BeamSection {
-            length_m: 0.0,
-            outer_diameter_m: od,
-            inner_diameter_m: id,
-            youngs_modulus_pa: mat.youngs_modulus_pa,
-            shear_modulus_pa: mat.shear_modulus_pa,
-            density_kg_per_m3: mat.density_kg_per_m3,
-            shear_factor: kappa,
-        },
+        elements,
         disks,
         point_masses,
         supports,
@@ -993,6 +1315,20 @@ fn input_error(
         column,
         key,
         message,
+    }
+}
+
+/// The link for a coefficient table: a constant one for a single speed.
+fn table_link(name: &str, a: Point, b: Option<Point>, t: &CoefficientTable) -> Link {
+    if t.speeds_rad_s.len() == 1 {
+        let (k, c) = t.at(t.speeds_rad_s[0]);
+        Link {
+            stiffness_n_per_m: k,
+            damping_ns_per_m: c,
+            ..Link::isotropic(name, a, b, 0.0, 0.0)
+        }
+    } else {
+        Link::tabulated(name, a, b, t.clone())
     }
 }
 
@@ -1070,15 +1406,17 @@ impl Problem {
         }
         z.push(*self.node_z_m.last().expect("validated: two nodes or more"));
         let input_nodes: Vec<usize> = (0..self.node_z_m.len()).map(|i| i * r).collect();
-        let elements = z
-            .windows(2)
-            .enumerate()
-            .map(|(i, w)| ShaftElement {
-                left: i,
-                section: BeamSection {
-                    length_m: w[1] - w[0],
-                    ..self.shaft
-                },
+        let elements = self
+            .elements
+            .iter()
+            .flat_map(|e| {
+                (0..r).map(move |k| ShaftElement {
+                    left: e.left * r + k,
+                    section: e
+                        .section
+                        .part(k as f64 / r as f64, (k + 1) as f64 / r as f64),
+                    ..*e
+                })
             })
             .collect();
         let mut model = Model {
@@ -1108,6 +1446,7 @@ impl Problem {
             bearings: self
                 .bearings
                 .iter()
+                .filter(|b| b.coefficients.is_none())
                 .map(|b| BearingSite {
                     name: b.name.clone(),
                     node: input_nodes[b.node],
@@ -1121,15 +1460,26 @@ impl Problem {
                 .supports
                 .iter()
                 .enumerate()
-                .map(|(j, s)| {
-                    Link::isotropic(
+                .map(|(j, s)| match &s.coefficients {
+                    Some(t) => table_link(&s.name, Point::Support(j), None, t),
+                    None => Link::isotropic(
                         &s.name,
                         Point::Support(j),
                         None,
                         s.stiffness_n_per_m,
                         s.damping_ns_per_m,
-                    )
+                    ),
                 })
+                .chain(self.bearings.iter().filter_map(|b| {
+                    b.coefficients.as_ref().map(|t| {
+                        table_link(
+                            &b.name,
+                            Point::Rotor(input_nodes[b.node]),
+                            b.support.map(Point::Support),
+                            t,
+                        )
+                    })
+                }))
                 .collect(),
         };
         let needs_static = self
@@ -1142,7 +1492,26 @@ impl Problem {
             None
         };
         let mut report = Vec::new();
-        for (i, b) in self.bearings.iter().enumerate() {
+        // model.bearings holds the bearings without a coefficient table, in order
+        let mut i = 0;
+        for b in &self.bearings {
+            if let Some(t) = &b.coefficients {
+                let (k, _) = t.at(t.speeds_rad_s[0]);
+                report.push(BearingStiffness {
+                    name: b.name.clone(),
+                    method: if t.speeds_rad_s.len() > 1 {
+                        "coefficients_over_speed".into()
+                    } else {
+                        "coefficients".into()
+                    },
+                    vertical_n_per_m: k[1][1],
+                    horizontal_n_per_m: k[0][0],
+                    used_n_per_m: k[0][0],
+                    static_load_n: 0.0,
+                    balls_in_contact: 0,
+                });
+                continue;
+            }
             let entry = match (b.linear_stiffness_n_per_m, &static_eq) {
                 (Some(k), _) => BearingStiffness {
                     name: b.name.clone(),
@@ -1178,6 +1547,7 @@ impl Problem {
                 ),
             };
             report.push(entry);
+            i += 1;
         }
         Ok(Built {
             model,

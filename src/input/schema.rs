@@ -105,12 +105,52 @@ pub struct RawMaterial {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawShaft {
+    pub material: Option<String>,
+    pub outer_diameter_mm: Option<f64>,
+    pub inner_diameter_mm: Option<f64>,
+    pub shear_factor: Option<f64>,
+    pub node_z_mm: Option<Vec<f64>>,
+    pub elements: Option<Vec<RawElement>>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawElement {
+    pub length_mm: f64,
     pub material: String,
     pub outer_diameter_mm: f64,
     #[serde(default)]
     pub inner_diameter_mm: f64,
-    pub shear_factor: f64,
-    pub node_z_mm: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outer_diameter_right_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inner_diameter_right_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shear_factor: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shear_method: Option<String>,
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub rotary_inertia: bool,
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub gyroscopic: bool,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub damping_alpha_per_s: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub damping_beta_s: f64,
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub layer: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -160,9 +200,43 @@ pub struct RawPointMass {
 pub struct RawSupport {
     pub name: String,
     pub mass_kg: f64,
-    pub stiffness_n_per_m: f64,
-    #[serde(default)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stiffness_n_per_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub damping_ns_per_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coefficients: Option<RawCoefficients>,
+}
+
+/// A coefficient: one value, or one per table speed.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum RawValues {
+    One(f64),
+    Many(Vec<f64>),
+}
+
+/// Linear stiffness and damping, cross terms included, optionally over speed.
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawCoefficients {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speeds_rpm: Option<Vec<f64>>,
+    pub kxx_n_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kxy_n_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kyx_n_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kyy_n_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cxx_ns_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cxy_ns_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cyx_ns_per_m: Option<RawValues>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cyy_ns_per_m: Option<RawValues>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
@@ -188,6 +262,7 @@ pub struct RawBearing {
     pub linear_stiffness_n_per_m: Option<f64>,
     #[serde(default)]
     pub damping_ns_per_m: f64,
+    pub coefficients: Option<RawCoefficients>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

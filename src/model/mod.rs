@@ -7,11 +7,13 @@
 
 pub mod beam;
 pub mod bearing;
+pub mod coefficients;
 
 use faer::Mat;
 
 pub use beam::BeamSection;
 pub use bearing::BallBearing;
+pub use coefficients::{CoefficientTable, Matrix2};
 
 /// A point that carries translations: a rotor node or a support mass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -22,13 +24,32 @@ pub enum Point {
     Support(usize),
 }
 
-/// One uniform shaft element between consecutive rotor nodes.
+/// One shaft element between consecutive rotor nodes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShaftElement {
     /// Left node (0-based); the right node is `left + 1`.
     pub left: usize,
     /// Section and material.
     pub section: BeamSection,
+    /// Whether the rotary inertia of the sections is kept in the mass matrix.
+    pub rotary_inertia: bool,
+    /// Whether the element contributes gyroscopic moments.
+    pub gyroscopic: bool,
+    /// Proportional (internal) damping C = alpha M + beta K: (alpha 1/s, beta s).
+    pub proportional_damping: (f64, f64),
+}
+
+impl ShaftElement {
+    /// An element with rotary inertia, gyroscopics and no internal damping.
+    pub fn new(left: usize, section: BeamSection) -> Self {
+        ShaftElement {
+            left,
+            section,
+            rotary_inertia: true,
+            gyroscopic: true,
+            proportional_damping: (0.0, 0.0),
+        }
+    }
 }
 
 /// A rigid disk on a rotor node.
@@ -64,6 +85,9 @@ pub struct Link {
     pub damping_ns_per_m: [[f64; 2]; 2],
     /// Rotational stiffness to ground on both rotations, rotor points only (N m/rad).
     pub rotational_stiffness_n_m_per_rad: f64,
+    /// Coefficients that vary with shaft speed; the two matrices above are
+    /// then the table's values at its first speed (the assembled reference).
+    pub table: Option<CoefficientTable>,
 }
 
 impl Link {
@@ -82,6 +106,21 @@ impl Link {
             stiffness_n_per_m: [[k_n_per_m, 0.0], [0.0, k_n_per_m]],
             damping_ns_per_m: [[c_ns_per_m, 0.0], [0.0, c_ns_per_m]],
             rotational_stiffness_n_m_per_rad: 0.0,
+            table: None,
+        }
+    }
+
+    /// A link whose coefficients follow `table`.
+    pub fn tabulated(name: &str, a: Point, b: Option<Point>, table: CoefficientTable) -> Self {
+        let (k, c) = table.at(table.speeds_rad_s[0]);
+        Link {
+            name: name.to_string(),
+            a,
+            b,
+            stiffness_n_per_m: k,
+            damping_ns_per_m: c,
+            rotational_stiffness_n_m_per_rad: 0.0,
+            table: Some(table),
         }
     }
 }
@@ -190,16 +229,24 @@ impl Model {
         let mut K = Mat::<f64>::zeros(n, n);
         for e in &self.elements {
             let base = 4 * e.left;
-            let (me, ke, ge) = (
-                beam::mass(&e.section),
-                beam::stiffness(&e.section),
-                beam::gyroscopic(&e.section),
-            );
+            let me = if e.rotary_inertia {
+                beam::mass(&e.section)
+            } else {
+                beam::translational_mass(&e.section)
+            };
+            let ke = beam::stiffness(&e.section);
+            let ge = if e.gyroscopic {
+                beam::gyroscopic(&e.section)
+            } else {
+                beam::Mat8::zeros()
+            };
+            let (alpha, beta) = e.proportional_damping;
             for i in 0..8 {
                 for j in 0..8 {
                     M[(base + i, base + j)] += me[(i, j)];
                     K[(base + i, base + j)] += ke[(i, j)];
                     G[(base + i, base + j)] += ge[(i, j)];
+                    C[(base + i, base + j)] += alpha * me[(i, j)] + beta * ke[(i, j)];
                 }
             }
         }
@@ -244,25 +291,69 @@ impl Model {
         )
     }
 
-    #[allow(non_snake_case)]
-    fn add_link(&self, K: &mut Mat<f64>, C: &mut Mat<f64>, l: &Link) {
+    /// The DOF entries `(row, column, stiffness, damping)` of link `l`
+    /// with coefficients `k`, `c`.
+    fn link_entries(&self, l: &Link, k: &Matrix2, c: &Matrix2) -> Vec<(usize, usize, f64, f64)> {
         let a = self.x_dof(l.a);
         let b = l.b.map(|p| self.x_dof(p));
-        for (mat, coef) in [
-            (&mut *K, &l.stiffness_n_per_m),
-            (&mut *C, &l.damping_ns_per_m),
-        ] {
-            for i in 0..2 {
-                for j in 0..2 {
-                    let v = coef[i][j];
-                    mat[(a + i, a + j)] += v;
-                    if let Some(b) = b {
-                        mat[(b + i, b + j)] += v;
-                        mat[(a + i, b + j)] -= v;
-                        mat[(b + i, a + j)] -= v;
-                    }
+        let mut out = Vec::with_capacity(16);
+        for i in 0..2 {
+            for j in 0..2 {
+                let (vk, vc) = (k[i][j], c[i][j]);
+                out.push((a + i, a + j, vk, vc));
+                if let Some(b) = b {
+                    out.push((b + i, b + j, vk, vc));
+                    out.push((a + i, b + j, -vk, -vc));
+                    out.push((b + i, a + j, -vk, -vc));
                 }
             }
+        }
+        out
+    }
+
+    /// Whether any link's coefficients change with speed.
+    pub fn speed_dependent(&self) -> bool {
+        self.links.iter().any(|l| l.table.is_some())
+    }
+
+    /// What the speed-dependent links add at `speed_rad_s` to the
+    /// assembled (reference) matrices: `(row, column, dK, dC)`. Empty when
+    /// nothing depends on speed.
+    pub fn speed_delta(&self, speed_rad_s: f64) -> Vec<(usize, usize, f64, f64)> {
+        let mut out = Vec::new();
+        for l in &self.links {
+            if let Some(t) = &l.table {
+                let (k, c) = t.at(speed_rad_s);
+                let mut dk = k;
+                let mut dc = c;
+                for i in 0..2 {
+                    for j in 0..2 {
+                        dk[i][j] -= l.stiffness_n_per_m[i][j];
+                        dc[i][j] -= l.damping_ns_per_m[i][j];
+                    }
+                }
+                out.extend(self.link_entries(l, &dk, &dc));
+            }
+        }
+        out
+    }
+
+    /// The model with every speed-dependent link fixed at `speed_rad_s`.
+    pub fn at_speed(&self, speed_rad_s: f64) -> Model {
+        let mut m = self.clone();
+        for l in &mut m.links {
+            if let Some(t) = l.table.take() {
+                (l.stiffness_n_per_m, l.damping_ns_per_m) = t.at(speed_rad_s);
+            }
+        }
+        m
+    }
+
+    #[allow(non_snake_case)]
+    fn add_link(&self, K: &mut Mat<f64>, C: &mut Mat<f64>, l: &Link) {
+        for (i, j, k, c) in self.link_entries(l, &l.stiffness_n_per_m, &l.damping_ns_per_m) {
+            K[(i, j)] += k;
+            C[(i, j)] += c;
         }
         if let Point::Rotor(node) = l.a {
             let r = 4 * node;
@@ -306,19 +397,11 @@ mod tests {
             shear_modulus_pa: 207e9 / 2.6,
             density_kg_per_m3: 7840.0,
             shear_factor: 0.65,
+            taper: None,
         };
         Model {
             node_z_m: vec![0.0, 0.2, 0.4],
-            elements: vec![
-                ShaftElement {
-                    left: 0,
-                    section: s,
-                },
-                ShaftElement {
-                    left: 1,
-                    section: s,
-                },
-            ],
+            elements: vec![ShaftElement::new(0, s), ShaftElement::new(1, s)],
             disks: vec![Disk {
                 name: "d".into(),
                 node: 1,

@@ -134,6 +134,11 @@ pub fn summary(study: &Study) -> Value {
         "natural_frequencies_hz": study.natural_frequencies_rad_s.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect::<Vec<_>>(),
         "critical_speeds": critical_json(base),
         "critical_speeds_by_design": critical,
+        "stability": study.designs.iter().map(|d| (d.label.clone(), json!({
+            "stable": d.campbell.onset_rad_s.is_none(),
+            "onset_rpm": d.campbell.onset_rad_s.map(rad_s_to_rpm),
+            "max_real_part_per_s": d.campbell.max_real_part,
+        }))).collect::<serde_json::Map<_, _>>(),
         "paper_comparison": {"forward_critical_speeds": paper},
         "response": response,
         "objective_um": objective,

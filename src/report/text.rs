@@ -3,6 +3,7 @@
 use crate::analysis::rad_s_to_rpm;
 use crate::damper::{Impedance, PaperProcedure};
 use crate::input::{Built, Problem};
+use crate::model::BeamSection;
 use crate::study::Study;
 use std::fmt::Write as _;
 
@@ -22,18 +23,39 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
         4 * m.rotor_nodes(),
         2 * m.supports.len()
     );
-    let sec = &problem.shaft;
-    let _ = writeln!(
-        s,
-        "shaft: OD {:.2} mm, ID {:.2} mm, E {:.1} GPa, G {:.2} GPa, rho {:.0} kg/m^3, kappa {:.3}, mass {:.4} kg",
-        sec.outer_diameter_m * 1e3,
-        sec.inner_diameter_m * 1e3,
-        sec.youngs_modulus_pa * 1e-9,
-        sec.shear_modulus_pa * 1e-9,
-        sec.density_kg_per_m3,
-        sec.shear_factor,
-        m.elements.iter().map(|e| e.section.mass_kg()).sum::<f64>()
-    );
+    let sections: Vec<_> = problem.elements.iter().map(|e| e.section).collect();
+    let uniform = sections.iter().all(|x| {
+        BeamSection {
+            length_m: 0.0,
+            ..*x
+        } == BeamSection {
+            length_m: 0.0,
+            ..sections[0]
+        }
+    });
+    let sec = &sections[0];
+    let shaft_mass = m.elements.iter().map(|e| e.section.mass_kg()).sum::<f64>();
+    if uniform {
+        let _ = writeln!(
+            s,
+            "shaft: OD {:.2} mm, ID {:.2} mm, E {:.1} GPa, G {:.2} GPa, rho {:.0} kg/m^3, kappa {:.3}, mass {:.4} kg",
+            sec.outer_diameter_m * 1e3,
+            sec.inner_diameter_m * 1e3,
+            sec.youngs_modulus_pa * 1e-9,
+            sec.shear_modulus_pa * 1e-9,
+            sec.density_kg_per_m3,
+            sec.shear_factor,
+            shaft_mass
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "shaft: {} elements of varying section ({} tapered), mass {:.4} kg",
+            sections.len(),
+            sections.iter().filter(|x| x.taper.is_some()).count(),
+            shaft_mass
+        );
+    }
     let _ = writeln!(s, "nodes (paper numbering):");
     for (i, z) in problem.node_z_m.iter().enumerate() {
         let mut what = Vec::new();
@@ -176,6 +198,14 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             .map(|c| format!("{:.1} ({})", c.rpm, c.whirl.as_str()))
             .collect();
         let _ = writeln!(s, "{}: critical speeds rpm {}", d.label, crit.join(", "));
+        if let Some(w) = d.campbell.onset_rad_s {
+            let _ = writeln!(
+                s,
+                "  UNSTABLE from {:.0} rpm (largest eigenvalue real part {:.3e} 1/s): the responses above that speed are not reached in practice",
+                rad_s_to_rpm(w),
+                d.campbell.max_real_part
+            );
+        }
         for (k, case) in study.problem.cases.iter().enumerate() {
             let p = &d.peaks[k];
             let _ = writeln!(

@@ -15,6 +15,7 @@ pub fn section(od: f64, id: f64, rho: f64, kappa: f64) -> BeamSection {
         shear_modulus_pa: E / 2.6,
         density_kg_per_m3: rho,
         shear_factor: kappa,
+        taper: None,
     }
 }
 
@@ -23,12 +24,14 @@ pub fn shaft(length: f64, n: usize, s: BeamSection) -> Model {
     let z: Vec<f64> = (0..=n).map(|i| length * i as f64 / n as f64).collect();
     Model {
         elements: (0..n)
-            .map(|i| ShaftElement {
-                left: i,
-                section: BeamSection {
-                    length_m: z[i + 1] - z[i],
-                    ..s
-                },
+            .map(|i| {
+                ShaftElement::new(
+                    i,
+                    BeamSection {
+                        length_m: z[i + 1] - z[i],
+                        ..s
+                    },
+                )
             })
             .collect(),
         node_z_m: z,
