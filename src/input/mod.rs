@@ -466,13 +466,15 @@ fn coefficients(raw: &RawCoefficients, key: &str) -> Check<CoefficientTable> {
             },
             Some(RawValues::One(x)) => vec![*x; n],
             Some(RawValues::Many(xs)) if xs.len() == n => xs.clone(),
-            Some(RawValues::Many(xs)) => return Err(fault(
-                &k,
-                format!(
+            Some(RawValues::Many(xs)) => {
+                return Err(fault(
+                    &k,
+                    format!(
                     "has {} values for {n} speeds: give one value, or one per entry of speeds_rpm",
                     xs.len()
                 ),
-            )),
+                ))
+            }
         };
         for (i, &x) in out.iter().enumerate() {
             finite(&format!("{k}[{i}]"), x)?;

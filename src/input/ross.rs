@@ -834,14 +834,9 @@ pub fn export(
         let tag = tag_for(&format!("point mass {}", k + 1), "disk");
         doc.insert(format!("DiskElement_{tag}"), disk(&tag, n * r, m, 0.0, 0.0));
     }
-    let bearing = |tag: &str,
-                   n: usize,
-                   n_link: Option<usize>,
-                   table: &[TableEntry]| {
+    let bearing = |tag: &str, n: usize, n_link: Option<usize>, table: &[TableEntry]| {
         let mut t = toml::Table::new();
-        let pick = |f: &dyn Fn(&TableEntry) -> f64| {
-            list(&table.iter().map(f).collect::<Vec<_>>())
-        };
+        let pick = |f: &dyn Fn(&TableEntry) -> f64| list(&table.iter().map(f).collect::<Vec<_>>());
         t.insert("kxx".into(), pick(&|e| e.1[0][0]));
         t.insert("kxy".into(), pick(&|e| e.1[0][1]));
         t.insert("kyx".into(), pick(&|e| e.1[1][0]));
