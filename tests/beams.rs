@@ -80,11 +80,9 @@ fn free_free_slender_beam_matches_euler_bernoulli() {
     }
 }
 
-/// A tapered (conical, solid) cantilever of `n` tapered elements, Euler-
-/// Bernoulli, clamped at z = 0: tip deflection under a unit tip load (m/N).
-fn tapered_tip_deflection(n: usize, l: f64, d0: f64, d1: f64) -> f64 {
-    use samd_opt::model::{beam::Taper, BeamSection, BearingTreatment, Model, ShaftElement};
-    let whole = BeamSection {
+/// A solid cone of length `l` from diameter `d0` to `d1`, Euler-Bernoulli.
+fn cone(l: f64, d0: f64, d1: f64) -> samd_opt::model::BeamSection {
+    samd_opt::model::BeamSection {
         length_m: l,
         outer_diameter_m: d0,
         inner_diameter_m: 0.0,
@@ -92,11 +90,18 @@ fn tapered_tip_deflection(n: usize, l: f64, d0: f64, d1: f64) -> f64 {
         shear_modulus_pa: E / 2.6,
         density_kg_per_m3: RHO,
         shear_factor: f64::INFINITY,
-        taper: Some(Taper {
+        taper: Some(samd_opt::model::beam::Taper {
             outer_diameter_m: d1,
             inner_diameter_m: 0.0,
         }),
-    };
+    }
+}
+
+/// A tapered (conical, solid) cantilever of `n` tapered elements, Euler-
+/// Bernoulli, clamped at z = 0: tip deflection under a unit tip load (m/N).
+fn tapered_tip_deflection(n: usize, l: f64, d0: f64, d1: f64) -> f64 {
+    use samd_opt::model::{BearingTreatment, Model, ShaftElement};
+    let whole = cone(l, d0, d1);
     let model = Model {
         node_z_m: (0..=n).map(|i| l * i as f64 / n as f64).collect(),
         elements: (0..n)
@@ -147,19 +152,7 @@ fn tapered_elements_converge_to_the_conical_cantilever() {
     for w in errors.windows(2) {
         assert!(w[1] < w[0] / 8.0, "{errors:?}");
     }
-    let s = samd_opt::model::BeamSection {
-        length_m: l,
-        outer_diameter_m: d0,
-        inner_diameter_m: 0.0,
-        youngs_modulus_pa: E,
-        shear_modulus_pa: E / 2.6,
-        density_kg_per_m3: RHO,
-        shear_factor: f64::INFINITY,
-        taper: Some(samd_opt::model::beam::Taper {
-            outer_diameter_m: d1,
-            inner_diameter_m: 0.0,
-        }),
-    };
+    let s = cone(l, d0, d1);
     let cone = RHO * PI * l / 12.0 * (d0 * d0 + d0 * d1 + d1 * d1);
     assert!((s.mass_kg() / cone - 1.0).abs() < 1e-14);
     let rigid: f64 = {

@@ -39,17 +39,13 @@ fn f64s(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap()
 }
 
-/// Every lateral mode ROSS found at each speed has a samd-opt mode within
-/// `tol` (relative damped frequency); returns the worst deviation.
-fn natural_frequencies_match(name: &str, tol: f64) -> f64 {
-    let (path, results) = fixture(name);
-    let p = import(&path);
-    let built = p.build().unwrap();
-    let sys = LinearSystem::new(built.model, vec![]).unwrap();
+/// The largest relative difference between each lateral mode ROSS found
+/// at each speed and the nearest of `sys`'s modes (damped frequency).
+fn worst_frequency_deviation(name: &str, sys: &LinearSystem, results: &serde_json::Value) -> f64 {
     let mut worst = 0.0f64;
     for at in results["modes"].as_array().unwrap() {
         let w = f64s(&at["speed_rad_s"]);
-        let ours = modes_at(&sys, w).unwrap();
+        let ours = modes_at(sys, w).unwrap();
         for m in at["modes"].as_array().unwrap() {
             let wd = f64s(&m["wd_rad_s"]);
             let (best, dev) = ours
@@ -62,6 +58,17 @@ fn natural_frequencies_match(name: &str, tol: f64) -> f64 {
             worst = worst.max(dev);
         }
     }
+    worst
+}
+
+/// Every lateral mode ROSS found at each speed has a samd-opt mode within
+/// `tol` (relative damped frequency); returns the worst deviation.
+fn natural_frequencies_match(name: &str, tol: f64) -> f64 {
+    let (path, results) = fixture(name);
+    let p = import(&path);
+    let built = p.build().unwrap();
+    let sys = LinearSystem::new(built.model, vec![]).unwrap();
+    let worst = worst_frequency_deviation(name, &sys, &results);
     assert!(
         worst < tol,
         "{name}: worst natural frequency deviation {worst:.3e}"
@@ -287,20 +294,7 @@ fn the_exported_paper_rotor_is_what_ross_analysed() {
     );
     let built = p.build().unwrap();
     let sys = LinearSystem::new(built.model.clone(), vec![]).unwrap();
-    let mut worst = 0.0f64;
-    for at in results["modes"].as_array().unwrap() {
-        let w = f64s(&at["speed_rad_s"]);
-        let ours = modes_at(&sys, w).unwrap();
-        for m in at["modes"].as_array().unwrap() {
-            let wd = f64s(&m["wd_rad_s"]);
-            let dev = ours
-                .modes
-                .iter()
-                .map(|o| (o.frequency_rad_s / wd - 1.0).abs())
-                .fold(f64::INFINITY, f64::min);
-            worst = worst.max(dev);
-        }
-    }
+    let worst = worst_frequency_deviation("lp_rotor_exported", &sys, &results);
     assert!(worst < 1e-6, "natural frequencies: {worst:.3e}");
     // ROSS's in-phase unbalance on the disks is the problem's "static" case
     let case = p.cases.iter().position(|c| c.name == "static").unwrap();

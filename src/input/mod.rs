@@ -1375,6 +1375,32 @@ impl Problem {
         Problem::from_toml(&src, &file)
     }
 
+    /// The elements of the refined mesh, each with the index of the input
+    /// element it is part of: each input element split `refine` times
+    /// (tapered ones into tapered parts).
+    pub fn refined_elements(&self) -> Vec<(usize, ShaftElement)> {
+        let r = self.refine;
+        self.elements
+            .iter()
+            .enumerate()
+            .flat_map(|(i, e)| {
+                (0..r).map(move |k| {
+                    let part = e
+                        .section
+                        .part(k as f64 / r as f64, (k + 1) as f64 / r as f64);
+                    (
+                        i,
+                        ShaftElement {
+                            left: e.left * r + k,
+                            section: part,
+                            ..*e
+                        },
+                    )
+                })
+            })
+            .collect()
+    }
+
     /// The same problem with another mesh refinement.
     pub fn with_refine(&self, refine: usize) -> Problem {
         Problem {
@@ -1409,17 +1435,9 @@ impl Problem {
         z.push(*self.node_z_m.last().expect("validated: two nodes or more"));
         let input_nodes: Vec<usize> = (0..self.node_z_m.len()).map(|i| i * r).collect();
         let elements = self
-            .elements
-            .iter()
-            .flat_map(|e| {
-                (0..r).map(move |k| ShaftElement {
-                    left: e.left * r + k,
-                    section: e
-                        .section
-                        .part(k as f64 / r as f64, (k + 1) as f64 / r as f64),
-                    ..*e
-                })
-            })
+            .refined_elements()
+            .into_iter()
+            .map(|(_, e)| e)
             .collect();
         let mut model = Model {
             node_z_m: z,

@@ -680,25 +680,7 @@ pub fn export(
     let list = |v: &[f64]| T::Array(v.iter().map(|&x| T::Float(x)).collect());
     // the mesh samd-opt analyses: each element split `refine` times
     let r = problem.refine;
-    let elements: Vec<(usize, crate::model::ShaftElement)> = problem
-        .elements
-        .iter()
-        .enumerate()
-        .flat_map(|(i, e)| {
-            (0..r).map(move |k| {
-                (
-                    i,
-                    crate::model::ShaftElement {
-                        left: e.left * r + k,
-                        section: e
-                            .section
-                            .part(k as f64 / r as f64, (k + 1) as f64 / r as f64),
-                        ..*e
-                    },
-                )
-            })
-        })
-        .collect();
+    let elements = problem.refined_elements();
     if r > 1 {
         notes.push(format!("mesh.refine = {r}: the refined mesh is written ({} elements), so ROSS analyses the same model", elements.len()));
     }
