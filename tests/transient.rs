@@ -212,3 +212,45 @@ fn transient_settles_at_the_static_equilibrium() {
         assert!((a - e).abs() < 1e-3 * e.abs(), "{a} vs {e}");
     }
 }
+
+// Truth: the physical limits of the state. A damper whose air gap is
+// smaller than its support's static sag (the support's share of the weight
+// over its stiffness, about 60 um on lp_rotor) must stop the run at once,
+// and so must a ball bearing pushed 1 mm into its races, far beyond the
+// Hertz law's range (1 % of the ball diameter).
+#[test]
+fn air_gap_and_bearing_limits_stop_the_run() {
+    let p = lp_rotor();
+    let b = p.build().unwrap();
+    let n = b.model.dofs();
+    let q0 = b.static_equilibrium.as_ref().unwrap().q.clone();
+    let mut hand = p.hand_dampers().unwrap();
+    for d in &mut hand {
+        // passive (no voltage), so only the gap changes
+        d.design.gap_m = 20e-6;
+        d.design.v_volt = 0.0;
+    }
+    let settings = TransientSettings {
+        duration_s: 0.01,
+        ..Default::default()
+    };
+    let start = InitialState {
+        q: q0.clone(),
+        v: vec![0.0; n],
+        f: vec![0.0; 2 * hand.len()],
+    };
+    let profile = SpeedProfile::Constant(rpm_to_rad_s(1000.0));
+    let e = simulate(&b.model, &hand, &p.cases[0], &profile, &start, &settings).unwrap_err();
+    assert!(e.to_string().contains("air gap"), "{e}");
+    let bearing = &b.model.bearings[0];
+    let mut q = q0;
+    q[4 * bearing.node] += 1e-3;
+    let start = InitialState {
+        q,
+        v: vec![0.0; n],
+        f: vec![],
+    };
+    let e = simulate(&b.model, &[], &p.cases[0], &profile, &start, &settings).unwrap_err();
+    assert!(e.to_string().contains("Hertz law"), "{e}");
+    assert!(e.to_string().contains(&bearing.name), "{e}");
+}

@@ -278,6 +278,62 @@ pub fn simulate(
     )
 }
 
+/// Largest Hertz contact deformation, as a fraction of the ball diameter,
+/// that the contact law is trusted for: beyond it the races would yield.
+pub const MAX_CONTACT_STRAIN: f64 = 0.01;
+
+/// The physical limits of a state: each damper's support inside its air
+/// gap, each ball bearing's deformation inside the Hertz law's range.
+/// `Err((what happened, what to change))` otherwise.
+fn limits_hold(
+    model: &Model,
+    dampers: &[FittedDamper],
+    sdofs: &[usize],
+    balls: &[(usize, Option<usize>, BallBearing)],
+    q: &[f64],
+) -> Result<(), (String, String)> {
+    for (d, &x) in dampers.iter().zip(sdofs) {
+        let r = q[x].hypot(q[x + 1]);
+        if r >= d.design.gap_m {
+            return Err((
+                format!(
+                    "the support of damper \"{}\" reached its air gap: orbit radius {:.4} mm, gap {:.4} mm",
+                    d.site.name,
+                    r * 1e3,
+                    d.design.gap_m * 1e3
+                ),
+                "the armature would strike the magnet: a larger gap, more damping or less unbalance".into(),
+            ));
+        }
+    }
+    for &(node, support, b) in balls {
+        let (mut ex, mut ey) = (q[4 * node], q[4 * node + 1]);
+        if let Some(j) = support {
+            let x = model.x_dof(Point::Support(j));
+            ex -= q[x];
+            ey -= q[x + 1];
+        }
+        let deformation = ex.hypot(ey) - b.clearance_m;
+        let ball_d = b.outer_race_radius_m - b.inner_race_radius_m;
+        if deformation > MAX_CONTACT_STRAIN * ball_d {
+            let name = model
+                .bearings
+                .iter()
+                .find(|s| s.node == node)
+                .map_or("?", |s| s.name.as_str());
+            return Err((
+                format!(
+                    "ball bearing \"{name}\" is deformed by {:.1} um, beyond {} % of the ball diameter: outside the Hertz law, the races would yield",
+                    deformation * 1e6,
+                    MAX_CONTACT_STRAIN * 100.0
+                ),
+                "the bearing is overloaded: less unbalance, a stiffer or larger bearing, or more damping".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Steps between kept snapshots of a run.
 pub const SNAPSHOT_STEPS: usize = 5000;
 /// Steps between looks at whether the user asked to stop.
@@ -641,6 +697,17 @@ pub fn simulate_kept(
     let run_up = !matches!(profile, SpeedProfile::Constant(_));
     let mut qt = vec![0.0; n];
     let mut res = vec![0.0; n];
+    let at_limit = |t: f64, q: &[f64]| {
+        limits_hold(model, dampers, &sdofs, &dyn_.balls, q).map_err(|(detail, hint)| {
+            AnalysisError::TransientFailed {
+                time_s: t,
+                speed_rpm: rad_s_to_rpm(profile.speed(t).0),
+                detail,
+                hint,
+            }
+        })
+    };
+    at_limit(first as f64 * dt, &q)?;
     for step in first..steps {
         if step % CANCEL_CHECK_STEPS == 0 && keep.cancelled() {
             take_snapshot(step, &hist, &q, &v, &a, &f, newton_total, factorisations)?;
@@ -858,6 +925,7 @@ pub fn simulate_kept(
                 hint: "the response diverges: the design is unstable or the bearing clearance is exceeded; add damping or shorten the run".into(),
             });
         }
+        at_limit(t + dt, &q)?;
         record(&mut hist, t + dt, &q, &f);
         if (step + 1) % SNAPSHOT_STEPS == 0 || step + 1 == steps {
             take_snapshot(
