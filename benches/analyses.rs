@@ -87,6 +87,39 @@ fn benches(c: &mut Criterion) {
         })
     });
     g.finish();
+    ross_compressor(c, &pool);
+}
+
+/// ROSS's compressor example (91 elements, 14 bearings and seals with
+/// speed tables, 220 DOFs): the cost of speed-dependent coefficients.
+fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ross/compressor_example.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (p, _) = samd_opt::input::ross::problem(&text, "compressor", "compressor").unwrap();
+    let b = p.build().unwrap();
+    let cutoff = Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ);
+    let sys = LinearSystem::with_cutoff(b.model.clone(), vec![], cutoff).unwrap();
+    let w = 800.0;
+    // baseline of the same run: the same rotor with its coefficients frozen at w
+    let frozen = LinearSystem::with_cutoff(b.model.at_speed(w), vec![], cutoff).unwrap();
+    let mut g = c.benchmark_group("ross_compressor");
+    g.sample_size(20);
+    g.bench_function("one_harmonic_solve_coefficients_frozen", |bch| {
+        bch.iter(|| response_at(&frozen, &p.cases, black_box(w)).unwrap())
+    });
+    g.bench_function("one_harmonic_solve_coefficients_over_speed", |bch| {
+        bch.iter(|| response_at(&sys, &p.cases, black_box(w)).unwrap())
+    });
+    let speeds: Vec<f64> = (0..=30).map(|k| 40.0 * k as f64).collect();
+    g.bench_function("campbell_31_speeds", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                campbell(&sys, black_box(&speeds), CampbellSettings::default()).unwrap()
+            })
+        })
+    });
+    g.finish();
 }
 
 criterion_group!(group, benches);

@@ -77,6 +77,25 @@ fn static_equilibrium_carries_the_weight() {
     assert!((b.bearing_stiffness[0].vertical_n_per_m - k).abs() < 1e-6 * k);
 }
 
+// Truth: force balance again, on a stiff, fine mesh (refine 20, E doubled:
+// stiffness entries near 1e13 N/m), where the residual of K q cannot fall
+// below its round-off: Newton must stop there, not report a failure (the
+// fuzzer found it).
+#[test]
+fn static_equilibrium_on_a_stiff_fine_mesh() {
+    let mut p = lp_rotor().with_refine(20);
+    for e in &mut p.elements {
+        e.section.youngs_modulus_pa *= 2.0;
+    }
+    let b = p.build().unwrap();
+    let weight = b.model.rotor_mass_kg() * 9.81;
+    let total: f64 = b.bearing_stiffness.iter().map(|s| s.static_load_n).sum();
+    assert!(
+        (total - weight).abs() < 1e-6 * weight,
+        "{total} vs {weight}"
+    );
+}
+
 // The paper reports the first two critical speeds at about 2684 and 3767 rpm.
 // Its bearing and support modelling is not fully stated, so the test pins the
 // agreement we have and explains it (README, Validation): it fails if a change

@@ -199,6 +199,19 @@ pub struct Problem {
     pub dampers: Vec<DamperSpec>,
     /// Optimiser settings.
     pub optimizer: OptimizerSpec,
+    /// Published figures to compare with, and assumptions to state.
+    pub reference: Option<Reference>,
+}
+
+/// Published figures the results are compared with (`[reference]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    /// Where the figures come from.
+    pub source: String,
+    /// Forward critical speeds, ascending (rpm, as published).
+    pub forward_critical_speeds_rpm: Vec<f64>,
+    /// Modelling assumptions the report states.
+    pub assumptions: Vec<String>,
 }
 
 /// How a bearing's linear stiffness was obtained.
@@ -1299,6 +1312,19 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         analysis,
         dampers,
         optimizer,
+        reference: match &raw.reference {
+            None => None,
+            Some(r) => {
+                for (i, &v) in r.forward_critical_speeds_rpm.iter().enumerate() {
+                    positive(&format!("reference.forward_critical_speeds_rpm[{i}]"), v)?;
+                }
+                Some(Reference {
+                    source: r.source.clone(),
+                    forward_critical_speeds_rpm: r.forward_critical_speeds_rpm.clone(),
+                    assumptions: r.assumptions.clone(),
+                })
+            }
+        },
     })
 }
 

@@ -583,6 +583,7 @@ pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError
         },
         dampers: Vec::new(),
         optimizer: RawOptimizer::default(),
+        reference: None,
     };
     Ok(Imported { raw, notes })
 }

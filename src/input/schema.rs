@@ -31,6 +31,20 @@ pub struct RawProblem {
     pub dampers: Vec<RawDamper>,
     #[serde(default)]
     pub optimizer: RawOptimizer,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<RawReference>,
+}
+
+/// Published figures the results are compared with, and the modelling
+/// assumptions the report must state.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawReference {
+    pub source: String,
+    #[serde(default)]
+    pub forward_critical_speeds_rpm: Vec<f64>,
+    #[serde(default)]
+    pub assumptions: Vec<String>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

@@ -206,6 +206,7 @@ pub fn static_equilibrium(
     }
     let mut r = residual(&q);
     let mut iterations = 0;
+    let mut previous = f64::INFINITY;
     while norm(&r) > 1e-10 * fnorm {
         if iterations >= 200 {
             return Err(AnalysisError::StaticNotConverged {
@@ -246,6 +247,12 @@ pub fn static_equilibrium(
                 hint: "the vertical stiffness matrix is singular: the rotor needs bearings or supports".into(),
             });
         }
+        // a stiff, fine mesh leaves a residual at the round-off of K q, above
+        // the load-relative tolerance: small and no longer falling is converged
+        if norm(&r) <= 1e-7 * fnorm && norm(&r) > 0.5 * previous {
+            break;
+        }
+        previous = norm(&r);
         let r0 = norm(&r);
         let mut alpha = 1.0;
         loop {

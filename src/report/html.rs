@@ -166,7 +166,9 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
         name = esc(&p.name),
         desc = esc(&p.description)
     );
-    s.push_str("<p class=\"note\">Baseline damping assumption: the paper gives no support damping. Each support carries the viscous damping of the problem file (lp_rotor: 10 N s/m per support per direction), in parallel with its stiffness; there is no shaft damping.</p>");
+    for a in super::assumptions(study) {
+        s.push_str(&format!("<p class=\"note\">{}</p>", esc(&a)));
+    }
     s.push_str("<h2>Model</h2>");
     let mut rows = vec![
         vec!["DOFs".into(), b.model.dofs().to_string()],
@@ -235,32 +237,26 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
         &head.iter().map(String::as_str).collect::<Vec<_>>(),
         &rows,
     );
-    let forward: Vec<f64> = study.designs[0]
-        .critical_speeds
-        .iter()
-        .filter(|c| c.whirl.as_str() == "forward")
-        .map(|c| c.rpm)
-        .collect();
-    let rows: Vec<Vec<String>> = super::PAPER_CRITICAL_RPM
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| {
-            let o = forward.get(i).copied();
-            vec![
-                format!("forward critical speed {}", i + 1),
-                format!("{r:.0}"),
-                o.map_or("-".into(), |o| format!("{o:.1}")),
-                o.map_or("-".into(), |o| format!("{:+.2} %", 100.0 * (o - r) / r)),
-            ]
-        })
-        .collect();
-    s.push_str("<h3>Against the paper</h3>");
-    table(
-        &mut s,
-        &["", "paper (rpm)", "samd-opt (rpm)", "difference"],
-        &rows,
-    );
-    s.push_str("<p>The paper does not state its bearing and support modelling; the README's validation section shows which modelling choice explains each difference. Nothing is tuned toward the paper.</p>");
+    if let Some(r) = &study.problem.reference {
+        let rows: Vec<Vec<String>> = super::reference_rows(study)
+            .into_iter()
+            .map(|(label, r, o)| {
+                vec![
+                    label,
+                    format!("{r:.0}"),
+                    o.map_or("-".into(), |o| format!("{o:.1}")),
+                    o.map_or("-".into(), |o| format!("{:+.2} %", 100.0 * (o - r) / r)),
+                ]
+            })
+            .collect();
+        s.push_str(&format!("<h3>Against {}</h3>", esc(&r.source)));
+        table(
+            &mut s,
+            &["", "reference (rpm)", "samd-opt (rpm)", "difference"],
+            &rows,
+        );
+        s.push_str("<p>The README's validation section shows which modelling choice explains each difference. Nothing is tuned toward the reference.</p>");
+    }
     s.push_str("<h2>Damper designs</h2>");
     let designs: Vec<_> = study
         .designs

@@ -53,8 +53,45 @@ fn critical_json(d: &DesignResult) -> Value {
     )
 }
 
-/// The paper's figures beside ours.
-pub const PAPER_CRITICAL_RPM: [f64; 2] = [2684.0, 3767.0];
+/// The problem's reference figures (`[reference]`) beside ours:
+/// `(label, published rpm, samd-opt rpm)` per forward critical speed.
+pub fn reference_rows(study: &Study) -> Vec<(String, f64, Option<f64>)> {
+    let forward: Vec<f64> = study.designs[0]
+        .critical_speeds
+        .iter()
+        .filter(|c| c.whirl.as_str() == "forward")
+        .map(|c| c.rpm)
+        .collect();
+    study
+        .problem
+        .reference
+        .iter()
+        .flat_map(|r| r.forward_critical_speeds_rpm.iter().copied())
+        .enumerate()
+        .map(|(i, r)| {
+            (
+                format!("forward critical speed {}", i + 1),
+                r,
+                forward.get(i).copied(),
+            )
+        })
+        .collect()
+}
+
+/// What the results assume: the problem's stated assumptions, and how ball
+/// bearings enter the linear analyses when there are any.
+pub fn assumptions(study: &Study) -> Vec<String> {
+    let mut out: Vec<String> = study
+        .problem
+        .reference
+        .iter()
+        .flat_map(|r| r.assumptions.iter().cloned())
+        .collect();
+    if study.problem.bearings.iter().any(|b| b.ball.is_some()) {
+        out.push("Bearing linearisation: ball bearings enter the linear analyses as isotropic springs equal to the vertical Hertz tangent stiffness at the static equilibrium under gravity, ball 1 at the bottom.".into());
+    }
+    out
+}
 
 /// The summary as JSON.
 pub fn summary(study: &Study) -> Value {
@@ -93,20 +130,16 @@ pub fn summary(study: &Study) -> Value {
             .collect();
         dampers.insert(d.label.clone(), Value::Array(list));
     }
-    let forward: Vec<f64> = base
-        .critical_speeds
-        .iter()
-        .filter(|c| c.whirl.as_str() == "forward")
-        .map(|c| c.rpm)
-        .collect();
-    let paper: Vec<Value> = PAPER_CRITICAL_RPM
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| {
-            let ours = forward.get(i).copied();
-            json!({"paper_rpm": r, "samd_opt_rpm": ours, "difference_percent": ours.map(|o| 100.0 * (o - r) / r)})
-        })
-        .collect();
+    let reference: Value = match &p.reference {
+        Some(r) => json!({
+            "source": r.source,
+            "forward_critical_speeds": reference_rows(study)
+                .into_iter()
+                .map(|(_, r, ours)| json!({"reference_rpm": r, "samd_opt_rpm": ours, "difference_percent": ours.map(|o| 100.0 * (o - r) / r)}))
+                .collect::<Vec<_>>(),
+        }),
+        None => Value::Null,
+    };
     let mut critical = Map::new();
     for d in &study.designs {
         critical.insert(d.label.clone(), critical_json(d));
@@ -118,10 +151,7 @@ pub fn summary(study: &Study) -> Value {
     json!({
         "problem": p.name,
         "file": p.file,
-        "assumptions": {
-            "baseline_damping": "the paper gives no support damping; each support has the viscous damping of the problem file (lp_rotor: 10 N s/m per direction), no shaft damping",
-            "bearing_linearisation": "ball bearings enter the linear analyses as isotropic springs equal to the vertical Hertz tangent stiffness at the static equilibrium under gravity, ball 1 at the bottom",
-        },
+        "assumptions": assumptions(study),
         "model": {
             "dofs": b.model.dofs(),
             "elements": b.model.elements.len(),
@@ -139,7 +169,7 @@ pub fn summary(study: &Study) -> Value {
             "onset_rpm": d.campbell.onset_rad_s.map(rad_s_to_rpm),
             "max_real_part_per_s": d.campbell.max_real_part,
         }))).collect::<serde_json::Map<_, _>>(),
-        "paper_comparison": {"forward_critical_speeds": paper},
+        "reference_comparison": reference,
         "response": response,
         "objective_um": objective,
         "dampers": dampers,
