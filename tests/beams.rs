@@ -147,6 +147,7 @@ fn tapered_elements_converge_to_the_conical_cantilever() {
         .iter()
         .map(|&n| (tapered_tip_deflection(n, l, d0, d1) / exact - 1.0).abs())
         .collect();
+    println!("tip deflection error at 2, 4, 8, 16 elements: {errors:?}");
     assert!(errors[3] < 1e-4, "{errors:?}");
     // refinement pays: the error falls at least 8x per halving
     for w in errors.windows(2) {
