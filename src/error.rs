@@ -79,12 +79,6 @@ pub enum AnalysisError {
         /// What to change.
         hint: String,
     },
-    /// The model holds something this analysis cannot treat.
-    #[error("{detail}")]
-    Unsupported {
-        /// What, and what to do instead.
-        detail: String,
-    },
     /// The user asked to stop (Ctrl-C); completed work is kept.
     #[error("interrupted: {kept} completed pieces of work kept{}", dir.as_ref().map_or(String::new(), |d| format!(" in {d}; run the same command with --resume to continue")))]
     Interrupted {

@@ -383,6 +383,26 @@ fn ross_files_import_export_and_run() {
             .unwrap();
     assert!(summary["critical_speeds"].as_array().unwrap().len() >= 4);
     assert_eq!(summary["stability"]["baseline"]["stable"], true);
+    // a rotor that goes unstable (ROSS's compressor: cross-coupled seals) is
+    // analysed, and the instability reported with its onset, not refused
+    let compressor =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ross/compressor_example.toml");
+    let out = run_out(
+        &["run", compressor.to_str().unwrap(), "--quiet"],
+        &dir.join("compressor"),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("compressor/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let st = &summary["stability"]["baseline"];
+    assert_eq!(st["stable"], false);
+    assert!(st["onset_rpm"].as_f64().unwrap() > 1000.0);
     // export: dampers are refused unless left out on purpose
     let out = bin()
         .args(["export-ross", problem().to_str().unwrap(), "--out"])

@@ -254,3 +254,105 @@ fn air_gap_and_bearing_limits_stop_the_run() {
     assert!(e.to_string().contains("Hertz law"), "{e}");
     assert!(e.to_string().contains(&bearing.name), "{e}");
 }
+
+// A rotor on two fluid-film-like bearings whose stiffness and damping
+// change strongly with speed (no cross-coupling, well damped, stable).
+const SPEED_TABLE_ROTOR: &str = r#"
+name = "speed_table_rotor"
+[[materials]]
+name = "steel"
+youngs_modulus_gpa = 211.0
+density_kg_per_m3 = 7810.0
+shear_modulus_gpa = 81.2
+[shaft]
+material = "steel"
+outer_diameter_mm = 50.0
+shear_factor = 0.886
+node_z_mm = [0.0, 150.0, 300.0, 450.0, 600.0, 750.0, 900.0]
+[mesh]
+refine = 1
+[[disks]]
+name = "wheel"
+node = 4
+mass_kg = 20.0
+polar_inertia_kg_m2 = 0.2
+diametral_inertia_kg_m2 = 0.1
+eccentricity_um = 20.0
+[[bearings]]
+name = "left"
+node = 2
+type = "linear"
+[bearings.coefficients]
+speeds_rpm = [0.0, 3000.0, 6000.0, 9000.0]
+kxx_n_per_m = [4.0e6, 8.0e6, 1.6e7, 2.2e7]
+kyy_n_per_m = [5.0e6, 1.0e7, 1.9e7, 2.6e7]
+cxx_ns_per_m = [6000.0, 5000.0, 4000.0, 3500.0]
+cyy_ns_per_m = [7000.0, 5800.0, 4600.0, 4000.0]
+[[bearings]]
+name = "right"
+node = 6
+type = "linear"
+[bearings.coefficients]
+speeds_rpm = [0.0, 3000.0, 6000.0, 9000.0]
+kxx_n_per_m = [4.0e6, 8.0e6, 1.6e7, 2.2e7]
+kyy_n_per_m = [5.0e6, 1.0e7, 1.9e7, 2.6e7]
+cxx_ns_per_m = [6000.0, 5000.0, 4000.0, 3500.0]
+cyy_ns_per_m = [7000.0, 5800.0, 4600.0, 4000.0]
+[operating]
+band_rpm = [3000.0, 7000.0]
+"#;
+
+// Truth: the harmonic response with the coefficients of the speed. The
+// rotor above runs up from 2000 to 6000 rpm and holds there: once the
+// start has died away, its 1x orbit is the harmonic one with the 6000 rpm
+// coefficients, and far from the one with the table's first ones (so the
+// test fails if the run-up does not follow the table).
+#[test]
+fn a_run_up_follows_speed_dependent_coefficients() {
+    let p =
+        samd_opt::input::Problem::from_toml(SPEED_TABLE_ROTOR, "speed_table_rotor.toml").unwrap();
+    let b = p.build().unwrap();
+    let n = b.model.dofs();
+    let w = rpm_to_rad_s(6000.0);
+    let profile = SpeedProfile::Table(vec![(0.0, rpm_to_rad_s(2000.0)), (0.2, w), (1.2, w)]);
+    let settings = TransientSettings {
+        duration_s: 1.2,
+        gravity_m_per_s2: 0.0,
+        ..Default::default()
+    };
+    let start = InitialState {
+        q: vec![0.0; n],
+        v: vec![0.0; n],
+        f: vec![],
+    };
+    let r = simulate(&b.model, &[], &p.cases[0], &profile, &start, &settings).unwrap();
+    let h = &r.history;
+    let k0 = h.t.len() - (0.2 / settings.dt_s) as usize;
+    let at_speed = LinearSystem::new(b.model.clone(), vec![]).unwrap();
+    let first = LinearSystem::new(b.model.at_speed(0.0), vec![]).unwrap();
+    let x = response_at(&at_speed, &p.cases, w).unwrap();
+    let x_first = response_at(&first, &p.cases, w).unwrap();
+    for (i, d) in b.model.disks.iter().enumerate() {
+        let fig = orbit_figures(
+            &h.t[k0..],
+            &h.values[2 * i][k0..],
+            &h.values[2 * i + 1][k0..],
+            w,
+        );
+        let exact = orbit_major(x[(4 * d.node, 0)], x[(4 * d.node + 1, 0)]);
+        let wrong = orbit_major(x_first[(4 * d.node, 0)], x_first[(4 * d.node + 1, 0)]);
+        let err = (fig.one_x_major_m - exact).abs() / exact;
+        println!(
+            "disk {}: transient {:.4} um, harmonic at speed {:.4} um ({err:.2e}), with the first coefficients {:.4} um",
+            d.name,
+            fig.one_x_major_m * 1e6,
+            exact * 1e6,
+            wrong * 1e6
+        );
+        assert!(err < 5e-3, "{err}");
+        assert!(
+            (wrong - exact).abs() / exact > 5e-2,
+            "the coefficients barely matter here"
+        );
+    }
+}

@@ -424,17 +424,13 @@ pub fn simulate_kept(
     key: &str,
 ) -> Result<TransientResult, AnalysisError> {
     let frozen;
-    let model = if model.speed_dependent() {
-        // coefficients tabulated over speed hold at one speed only
-        let SpeedProfile::Constant(w) = profile else {
-            return Err(AnalysisError::Unsupported {
-                detail: "a run-up with speed-dependent bearing or seal coefficients is not supported: run at constant speed (--speed-rpm), where the coefficients are taken at that speed".into(),
-            });
-        };
-        frozen = model.at_speed(*w);
-        &frozen
-    } else {
-        model
+    let model = match profile {
+        // at constant speed the tabulated coefficients are those of that speed
+        SpeedProfile::Constant(w) if model.speed_dependent() => {
+            frozen = model.at_speed(*w);
+            &frozen
+        }
+        _ => model,
     };
     let n = model.dofs();
     let treatment = if settings.linear_bearings {
@@ -514,6 +510,9 @@ pub fn simulate_kept(
         matvec(&dyn_.c, v, out, -1.0);
         matvec(&dyn_.g, v, out, -w);
         matvec(&dyn_.k, q, out, -1.0);
+        for (i, j, dk, dc) in model.speed_delta(w) {
+            out[i] -= dk * q[j] + dc * v[j];
+        }
         for (d, &x) in sdofs.iter().enumerate() {
             out[x] -= f[2 * d];
             out[x + 1] -= f[2 * d + 1];
@@ -754,10 +753,16 @@ pub fn simulate_kept(
             ),
         };
         if a_lin.is_none() || run_up {
-            a_lin = Some(Mat::<f64>::from_fn(n, n, |r, c| {
+            let mut al = Mat::<f64>::from_fn(n, n, |r, c| {
                 c0 * dyn_.m[(r, c)] + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]) + dyn_.k[(r, c)]
-            }));
+            });
             d_mat = Mat::<f64>::from_fn(n, n, |r, c| dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]);
+            // bearings and seals whose coefficients follow the speed
+            for (i, j, dk, dc) in model.speed_delta(w_t) {
+                al[(i, j)] += c2 * dc + dk;
+                d_mat[(i, j)] += dc;
+            }
+            a_lin = Some(al);
         }
         let mut b = dyn_.gravity.clone();
         dyn_.unbalance(profile, tt, &mut b);
