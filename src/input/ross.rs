@@ -583,7 +583,12 @@ pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError
         },
         dampers: Vec::new(),
         optimizer: RawOptimizer::default(),
-        reference: None,
+        // the report states what the import assumed
+        reference: Some(RawReference {
+            source: format!("the ROSS file {file}"),
+            forward_critical_speeds_rpm: Vec::new(),
+            assumptions: notes.clone(),
+        }),
     };
     Ok(Imported { raw, notes })
 }

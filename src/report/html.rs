@@ -237,7 +237,12 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
         &head.iter().map(String::as_str).collect::<Vec<_>>(),
         &rows,
     );
-    if let Some(r) = &study.problem.reference {
+    if let Some(r) = study
+        .problem
+        .reference
+        .as_ref()
+        .filter(|r| !r.forward_critical_speeds_rpm.is_empty())
+    {
         let rows: Vec<Vec<String>> = super::reference_rows(study)
             .into_iter()
             .map(|(label, r, o)| {

@@ -130,7 +130,11 @@ pub fn summary(study: &Study) -> Value {
             .collect();
         dampers.insert(d.label.clone(), Value::Array(list));
     }
-    let reference: Value = match &p.reference {
+    let reference: Value = match p
+        .reference
+        .as_ref()
+        .filter(|r| !r.forward_critical_speeds_rpm.is_empty())
+    {
         Some(r) => json!({
             "source": r.source,
             "forward_critical_speeds": reference_rows(study)
