@@ -12,6 +12,28 @@ use samd_opt::analysis::{orbit_major, rpm_to_rad_s, LinearSystem};
 use samd_opt::damper::Impedance;
 use samd_opt::model::Point;
 
+/// Disk `i`'s (at `node`) 1x orbit major semi-axis in the history from step
+/// `k0`, and the harmonic one of the amplitudes `x` (first case), at `w`.
+fn one_x_against_harmonic(
+    h: &samd_opt::analysis::transient::History,
+    k0: usize,
+    i: usize,
+    node: usize,
+    x: &faer::Mat<c64>,
+    w: f64,
+) -> (f64, f64) {
+    let fig = orbit_figures(
+        &h.t[k0..],
+        &h.values[2 * i][k0..],
+        &h.values[2 * i + 1][k0..],
+        w,
+    );
+    (
+        fig.one_x_major_m,
+        orbit_major(x[(4 * node, 0)], x[(4 * node + 1, 0)]),
+    )
+}
+
 // Truth: the harmonic solution. With the bearings as linear springs and no
 // gravity, started on the harmonic orbit (displacements, velocities and
 // electromagnet forces), the transient must stay on it: the 1x orbit of
@@ -58,18 +80,12 @@ fn linear_limit_matches_the_harmonic_response() {
     let h = &r.history;
     let k0 = h.t.len() / 2;
     for (i, d) in b.model.disks.iter().enumerate() {
-        let fig = orbit_figures(
-            &h.t[k0..],
-            &h.values[2 * i][k0..],
-            &h.values[2 * i + 1][k0..],
-            w,
-        );
-        let exact = orbit_major(x[(4 * d.node, 0)], x[(4 * d.node + 1, 0)]);
-        let err = (fig.one_x_major_m - exact).abs() / exact;
+        let (one_x, exact) = one_x_against_harmonic(h, k0, i, d.node, &x, w);
+        let err = (one_x - exact).abs() / exact;
         println!(
             "disk {}: transient {:.4} um, harmonic {:.4} um, error {err:.2e}",
             d.name,
-            fig.one_x_major_m * 1e6,
+            one_x * 1e6,
             exact * 1e6
         );
         assert!(err < 5e-3, "{err}");
@@ -333,19 +349,13 @@ fn a_run_up_follows_speed_dependent_coefficients() {
     let x = response_at(&at_speed, &p.cases, w).unwrap();
     let x_first = response_at(&first, &p.cases, w).unwrap();
     for (i, d) in b.model.disks.iter().enumerate() {
-        let fig = orbit_figures(
-            &h.t[k0..],
-            &h.values[2 * i][k0..],
-            &h.values[2 * i + 1][k0..],
-            w,
-        );
-        let exact = orbit_major(x[(4 * d.node, 0)], x[(4 * d.node + 1, 0)]);
+        let (one_x, exact) = one_x_against_harmonic(h, k0, i, d.node, &x, w);
         let wrong = orbit_major(x_first[(4 * d.node, 0)], x_first[(4 * d.node + 1, 0)]);
-        let err = (fig.one_x_major_m - exact).abs() / exact;
+        let err = (one_x - exact).abs() / exact;
         println!(
             "disk {}: transient {:.4} um, harmonic at speed {:.4} um ({err:.2e}), with the first coefficients {:.4} um",
             d.name,
-            fig.one_x_major_m * 1e6,
+            one_x * 1e6,
             exact * 1e6,
             wrong * 1e6
         );
