@@ -4,6 +4,7 @@ results for them, which the Rust tests (tests/ross.rs) compare against.
     python3 -m venv /tmp/rossenv
     /tmp/rossenv/bin/pip install "ross-rotordynamics==2.3.*" "plotly<6"
     /tmp/rossenv/bin/python tests/ross/make_fixtures.py
+    /tmp/rossenv/bin/python tests/ross/make_fixtures.py --check-exports target/release/samd-opt
 
 Writes tests/ross/<name>.toml (or .json), saved by ROSS's Rotor.save, and
 tests/ross/<name>.results.json with, per rotor:
@@ -192,8 +193,32 @@ def speed_bearing_rotor():
     return rs.Rotor(shaft, disks, bearings)
 
 
+def check_exports(binary):
+    """ROSS loads samd-opt's export of each fixture and finds the same lateral
+    natural frequencies as on the rotor it saved (printed, not recorded)."""
+    import subprocess
+    import tempfile
+    for src in sorted(HERE.glob("*.toml")) + sorted(HERE.glob("*.json")):
+        name = src.name.split(".")[0]
+        if src.name.endswith(".results.json") or name == "lp_rotor_exported":
+            continue
+        out = Path(tempfile.mkdtemp()) / f"{name}.toml"
+        subprocess.run([binary, "export-ross", str(src), "--out", str(out), "--quiet"], check=True)
+        res = json.loads((HERE / f"{name}.results.json").read_text())
+        rotor = rs.Rotor.load(out)
+        worst = 0.0
+        for at in res["modes"]:
+            m = rotor.run_modal(speed=at["speed_rad_s"], num_modes=44)
+            for mode in at["modes"]:
+                worst = max(worst, float(np.min(np.abs(m.wd / mode["wd_rad_s"] - 1.0))))
+        print(f"{name}: ROSS on samd-opt's export against ROSS on its own file: {worst:.2e}")
+
+
 def main():
     only = sys.argv[1:]
+    if only and only[0] == "--check-exports":
+        # e.g. --check-exports target/release/samd-opt
+        return check_exports(only[1])
     def want(name):
         return not only or name in only
     if want("rotor_example"):
