@@ -336,3 +336,186 @@ fn scan_around_optimum(budget: f64, rules: bool) {
         "the scan must find feasible points to compare: {feasible}"
     );
 }
+
+/// lp_rotor made anisotropic and cross-coupled: a spring to the ground at
+/// the LPT disk with kxx != kyy and cross terms, so the fast evaluation
+/// keeps both axes (no forward-whirl half system).
+fn anisotropic_setup() -> (
+    samd_opt::input::Problem,
+    LinearSystem,
+    Evaluator,
+    Vec<DamperDesign>,
+) {
+    let p = lp_rotor();
+    let b = p.build().unwrap();
+    let mut model = b.model.clone();
+    model.links.push(samd_opt::model::Link {
+        stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
+        damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
+        ..samd_opt::model::Link::isotropic(
+            "seal",
+            Point::Rotor(model.disks[0].node),
+            None,
+            0.0,
+            0.0,
+        )
+    });
+    let sys = LinearSystem::new(model, vec![]).unwrap();
+    assert!(matches!(
+        sys.harmonic,
+        samd_opt::analysis::unbalance::HarmonicSolver::General
+    ));
+    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
+    let resp: Vec<Point> = b.model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
+    let speeds: Vec<f64> = (0..=60)
+        .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
+        .collect();
+    let ev = Evaluator::new(&sys, &sites, &p.cases, &resp, &speeds).unwrap();
+    assert_eq!(ev.axes, 2);
+    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    (p, sys, ev, hand)
+}
+
+// Truth: the full FE harmonic solve with the dampers in the matrix, for a
+// rotor that is not isotropic: the two-axis push-through equals it.
+#[test]
+fn fast_evaluation_equals_full_solve_on_an_anisotropic_rotor() {
+    let (p, sys, ev, hand) = anisotropic_setup();
+    let fitted: Vec<FittedDamper> = p
+        .dampers
+        .iter()
+        .zip(&hand)
+        .map(|(d, h)| FittedDamper {
+            site: d.site.clone(),
+            design: *h,
+        })
+        .collect();
+    let full = sys.with_dampers(fitted);
+    let mut worst = 0.0f64;
+    for k in [0, 11, 23, 40, 60] {
+        let s = &ev.grid[k];
+        let fast = ev.response(s, &hand, false);
+        let mut buf = vec![0.0; ev.points.len() * p.cases.len()];
+        ev.amplitudes_into(
+            s,
+            &hand,
+            &samd_opt::optimise::evaluator::impedances(&ev.sites, &hand),
+            &mut buf,
+        );
+        let x = response_at(&full, &p.cases, s.omega).unwrap();
+        for (i, (pt, _)) in ev.points.iter().enumerate() {
+            let dof = full.model.x_dof(*pt);
+            for c in 0..p.cases.len() {
+                let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
+                let rel = (fast.amp[i][c] - exact).abs() / exact;
+                worst = worst.max(rel);
+                assert!(rel < 1e-9, "speed {k} point {i} case {c}: {rel:e}");
+                assert_eq!(buf[i * p.cases.len() + c], fast.amp[i][c]);
+            }
+        }
+    }
+    println!("two-axis fast evaluation against the full solve: {worst:.2e}");
+}
+
+// Truth: central finite differences of every amplitude in every design
+// parameter of both dampers, on the anisotropic rotor.
+#[test]
+fn two_axis_gradients_match_finite_differences() {
+    let (_, _, ev, hand) = anisotropic_setup();
+    let mut worst = 0.0f64;
+    for k in [5, 30, 55] {
+        let s = &ev.grid[k];
+        let r = ev.response(s, &hand, true);
+        for d in 0..hand.len() {
+            for i in 0..5 {
+                let perturbed = |f: f64| {
+                    let mut ds = hand.clone();
+                    let v = match i {
+                        0 => &mut ds[d].r_ohm,
+                        1 => &mut ds[d].n_turns,
+                        2 => &mut ds[d].v_volt,
+                        3 => &mut ds[d].gap_m,
+                        _ => &mut ds[d].k_m_n_per_m,
+                    };
+                    *v *= f;
+                    ds
+                };
+                let base = [
+                    hand[d].r_ohm,
+                    hand[d].n_turns,
+                    hand[d].v_volt,
+                    hand[d].gap_m,
+                    hand[d].k_m_n_per_m,
+                ][i];
+                let h = 1e-6;
+                let (up, down) = (
+                    ev.response(s, &perturbed(1.0 + h), false),
+                    ev.response(s, &perturbed(1.0 - h), false),
+                );
+                for p in 0..r.amp.len() {
+                    for c in 0..r.amp[p].len() {
+                        let fd = (up.amp[p][c] - down.amp[p][c]) / (2.0 * h * base);
+                        let scale = r.amp[p][c] / base;
+                        let err = (r.grad[p][c][5 * d + i] - fd).abs() / scale.max(fd.abs());
+                        worst = worst.max(err);
+                        assert!(err < 1e-5, "speed {k} damper {d} param {i} point {p} case {c}: {} vs fd {fd} ({err:e})", r.grad[p][c][5 * d + i]);
+                    }
+                }
+            }
+        }
+    }
+    println!("two-axis gradients against central differences: {worst:.2e}");
+}
+
+// Truth: the full FE solve of the optimum. On the anisotropic rotor the
+// optimiser runs on the two-axis evaluation; its optimum is feasible and
+// its objective is what the full solve with those dampers gives over the
+// band (within the gap between the grid and the refined peaks).
+#[test]
+fn optimiser_runs_on_an_anisotropic_rotor() {
+    let (p, sys, ev, hand) = anisotropic_setup();
+    let spec = DesignSpec::from_specs(&p.dampers, 0.136, None, false).unwrap();
+    let o = samd_opt::optimise::design::optimise(
+        &ev,
+        &spec,
+        std::slice::from_ref(&hand),
+        3,
+        100,
+        &Checkpoints::none(),
+        "",
+    )
+    .unwrap();
+    assert!(o.feasible, "{o:?}");
+    let fitted: Vec<FittedDamper> = p
+        .dampers
+        .iter()
+        .zip(&o.designs)
+        .map(|(d, x)| FittedDamper {
+            site: d.site.clone(),
+            design: *x,
+        })
+        .collect();
+    let full = sys.with_dampers(fitted);
+    let mut grid_max = 0.0f64;
+    for s in &ev.grid {
+        let x = response_at(&full, &p.cases, s.omega).unwrap();
+        for (pt, kind) in &ev.points {
+            if *kind == samd_opt::optimise::evaluator::PointKind::Response {
+                let dof = full.model.x_dof(*pt);
+                for c in 0..p.cases.len() {
+                    grid_max = grid_max.max(samd_opt::analysis::orbit_major(
+                        x[(dof, c)],
+                        x[(dof + 1, c)],
+                    ));
+                }
+            }
+        }
+    }
+    println!(
+        "anisotropic optimum {:.3} um (full solve on the grid {:.3} um), {:?}",
+        o.objective_m * 1e6,
+        grid_max * 1e6,
+        o.termination
+    );
+    assert!(grid_max <= o.objective_m * (1.0 + 1e-6) && grid_max >= 0.97 * o.objective_m);
+}

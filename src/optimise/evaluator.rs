@@ -7,6 +7,13 @@
 //! `(H + E D E^T)^-1 F = X0 - W D (I + W_ss D)^-1 X0_s`,
 //! with `X0 = H^-1 F`, `W = H^-1 E`, `D = diag(Z_d(i w))`: exact, not a
 //! reduction by truncation.
+//!
+//! An isotropic rotor keeps one complex amplitude per point (the x-z plane
+//! of the forward whirl, banded solve) and one unit load per damper. Any
+//! other rotor (anisotropic, cross-coupled or speed-dependent bearings)
+//! keeps both axes: two amplitudes per point, a unit load per damper and
+//! axis, the full dense solve, and the orbit's major semi-axis as the
+//! amplitude; the identity is the same.
 
 use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver, UnbalanceCase};
 use crate::analysis::{banded, rad_s_to_rpm, LinearSystem};
@@ -15,14 +22,17 @@ use crate::error::AnalysisError;
 use crate::model::Point;
 use faer::c64;
 
-/// Rotor data at one speed (forward whirl, x-z plane amplitudes).
+/// Rotor data at one speed, per slot: a point's x amplitude (isotropic:
+/// the forward whirl, one slot per point), or its x and y amplitudes (two
+/// slots per point, `axes` = 2).
 #[derive(Debug, Clone)]
 pub struct SpeedData {
     /// Speed (rad/s).
     pub omega: f64,
-    /// `X0[p][c]`: undamped response at point p for case c.
+    /// `X0[slot][c]`: undamped response for case c.
     pub x0: Vec<Vec<c64>>,
-    /// `W[p][d]`: response at point p to a unit force at support d.
+    /// `W[slot][k]`: response to a unit force at damper DOF k (damper
+    /// `k / axes`, axis `k % axes`).
     pub w: Vec<Vec<c64>>,
 }
 
@@ -50,6 +60,9 @@ pub struct Evaluator {
     pub support_points: Vec<usize>,
     /// Data at the grid speeds.
     pub grid: Vec<SpeedData>,
+    /// Axes kept per point and per damper: 1 (isotropic rotor, forward
+    /// whirl) or 2 (any other rotor).
+    pub axes: usize,
 }
 
 /// Amplitudes and their gradients with respect to each damper's
@@ -62,14 +75,24 @@ pub struct Response {
     pub grad: Vec<Vec<Vec<f64>>>,
 }
 
-fn half(sys: &LinearSystem) -> Result<&crate::analysis::unbalance::HalfSystem, AnalysisError> {
-    match &sys.harmonic {
-        HarmonicSolver::Isotropic(h) => Ok(h),
-        HarmonicSolver::General => Err(AnalysisError::NonFinite {
-            context: "setting up the damper optimiser".into(),
-            hint: "the fast evaluator needs an isotropic rotor (same stiffness in x and y); this model is not".into(),
-        }),
-    }
+/// The orbit's major semi-axis from its x and y amplitudes, and its
+/// derivatives with respect to them: `d major = Re(gx dx + gy dy)`.
+fn major_and_gradient(x: c64, y: c64) -> (f64, c64, c64) {
+    let i = c64::new(0.0, 1.0);
+    let (f, b) = ((x + i * y) * 0.5, (x - i * y) * 0.5);
+    let (nf, nb) = (f.norm(), b.norm());
+    // d|f| = Re(conj(f) df) / |f|, df = (dx + i dy) / 2
+    let uf = if nf > 0.0 {
+        f.conj() / nf
+    } else {
+        c64::new(0.0, 0.0)
+    };
+    let ub = if nb > 0.0 {
+        b.conj() / nb
+    } else {
+        c64::new(0.0, 0.0)
+    };
+    (nf + nb, (uf + ub) * 0.5, (uf - ub) * (i * 0.5))
 }
 
 /// Each damper's impedance with the voltage on and off, for [`Evaluator::amplitudes_into`].
@@ -118,7 +141,10 @@ impl Evaluator {
         speeds: &[f64],
     ) -> Result<Self, AnalysisError> {
         let sys = base.with_dampers(Vec::new());
-        half(&sys)?;
+        let axes = match sys.harmonic {
+            HarmonicSolver::Isotropic(_) => 1,
+            HarmonicSolver::General => 2,
+        };
         let mut points: Vec<(Point, PointKind)> =
             response.iter().map(|&p| (p, PointKind::Response)).collect();
         let mut support_points = Vec::new();
@@ -133,6 +159,7 @@ impl Evaluator {
             points,
             support_points,
             grid: Vec::new(),
+            axes,
         };
         use rayon::prelude::*;
         ev.grid = speeds
@@ -144,7 +171,9 @@ impl Evaluator {
 
     /// Solve the rotor at one speed for the unbalance and the unit support loads.
     pub fn speed_data(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
-        let h = half(&self.sys)?;
+        let HarmonicSolver::Isotropic(h) = &self.sys.harmonic else {
+            return self.speed_data_two_axes(omega);
+        };
         let nr = h.u_dofs.len();
         let (nc, nd) = (self.cases.len(), self.sites.len());
         let nrhs = nc + nd;
@@ -195,6 +224,57 @@ impl Evaluator {
         })
     }
 
+    /// [`Evaluator::speed_data`] for a rotor that is not isotropic: the full
+    /// dense solve, both axes of every point and every damper.
+    fn speed_data_two_axes(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
+        let (nc, nd) = (self.cases.len(), self.sites.len());
+        let h = crate::analysis::unbalance::dynamic_stiffness(&self.sys, omega);
+        let f = unbalance_forces(&self.sys, &self.cases, omega);
+        let n = h.nrows();
+        let rhs = faer::Mat::<c64>::from_fn(n, nc + 2 * nd, |i, j| {
+            if j < nc {
+                f[(i, j)]
+            } else {
+                let k = j - nc;
+                let dof = self
+                    .sys
+                    .model
+                    .x_dof(Point::Support(self.sites[k / 2].support))
+                    + k % 2;
+                if i == dof {
+                    c64::new(1.0, 0.0)
+                } else {
+                    c64::new(0.0, 0.0)
+                }
+            }
+        });
+        let x = crate::analysis::unbalance::solve_checked(
+            &h,
+            &rhs,
+            "precomputing the rotor for the optimiser",
+            omega,
+        )?;
+        let rows: Vec<usize> = self
+            .points
+            .iter()
+            .flat_map(|(p, _)| {
+                let d = self.sys.model.x_dof(*p);
+                [d, d + 1]
+            })
+            .collect();
+        Ok(SpeedData {
+            omega,
+            x0: rows
+                .iter()
+                .map(|&r| (0..nc).map(|c| x[(r, c)]).collect())
+                .collect(),
+            w: rows
+                .iter()
+                .map(|&r| (0..2 * nd).map(|k| x[(r, nc + k)]).collect())
+                .collect(),
+        })
+    }
+
     /// Amplitudes `out[p * n_cases + c]` (m) for `designs` at one speed,
     /// without gradients and without allocating: the grid sweep of every
     /// evaluation. One or two dampers are solved in closed form.
@@ -206,7 +286,7 @@ impl Evaluator {
         out: &mut [f64],
     ) {
         let (nc, nd) = (self.cases.len(), self.sites.len());
-        if nd > 2 {
+        if nd > 2 || self.axes > 1 {
             let r = self.response(s, designs, false);
             for (p, row) in r.amp.iter().enumerate() {
                 out[p * nc..(p + 1) * nc].copy_from_slice(row);
@@ -256,7 +336,14 @@ impl Evaluator {
 
     /// Amplitudes (and gradients if `with_grad`) for `designs` at one speed.
     pub fn response(&self, s: &SpeedData, designs: &[DamperDesign], with_grad: bool) -> Response {
-        let (np, nc, nd) = (self.points.len(), self.cases.len(), self.sites.len());
+        let (np, nc, nd, ax) = (
+            self.points.len(),
+            self.cases.len(),
+            self.sites.len(),
+            self.axes,
+        );
+        // damper DOFs: damper k / ax on axis k % ax, the damper's Z on each
+        let nk = nd * ax;
         let sw = c64::new(0.0, s.omega);
         let mut z = Vec::with_capacity(nd);
         let mut dz = Vec::with_capacity(nd);
@@ -276,12 +363,15 @@ impl Evaluator {
             }
             dz.push(g);
         }
+        let zk = |k: usize| z[k / ax];
+        // the slot of damper DOF k's own support
+        let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
         // M = I + W_ss D, small and dense: Gauss-Jordan with partial pivoting
-        let wss = |i: usize, j: usize| s.w[self.support_points[i]][j];
-        let mut m = vec![c64::new(0.0, 0.0); nd * nd];
-        for i in 0..nd {
-            for j in 0..nd {
-                m[i * nd + j] = wss(i, j) * z[j]
+        let wss = |i: usize, j: usize| s.w[support_slot(i)][j];
+        let mut m = vec![c64::new(0.0, 0.0); nk * nk];
+        for i in 0..nk {
+            for j in 0..nk {
+                m[i * nk + j] = wss(i, j) * zk(j)
                     + if i == j {
                         c64::new(1.0, 0.0)
                     } else {
@@ -289,57 +379,70 @@ impl Evaluator {
                     };
             }
         }
-        // right-hand sides: X0_s (nc columns) and W_ss columns (nd, for the gradient)
-        let ncols = nc + nd;
-        let mut rhs = vec![c64::new(0.0, 0.0); nd * ncols];
-        for i in 0..nd {
+        // right-hand sides: X0_s (nc columns) and W_ss columns (nk, for the gradient)
+        let ncols = nc + nk;
+        let mut rhs = vec![c64::new(0.0, 0.0); nk * ncols];
+        for i in 0..nk {
             for c in 0..nc {
-                rhs[i * ncols + c] = s.x0[self.support_points[i]][c];
+                rhs[i * ncols + c] = s.x0[support_slot(i)][c];
             }
-            for j in 0..nd {
+            for j in 0..nk {
                 rhs[i * ncols + nc + j] = wss(i, j);
             }
         }
         banded::solve_in_place(
             &mut m,
-            nd,
-            nd.saturating_sub(1),
-            nd.saturating_sub(1),
+            nk,
+            nk.saturating_sub(1),
+            nk.saturating_sub(1),
             &mut rhs,
             ncols,
         );
-        let y = |d: usize, c: usize| rhs[d * ncols + c];
-        let u = |i: usize, d: usize| rhs[i * ncols + nc + d];
+        let y = |k: usize, c: usize| rhs[k * ncols + c];
+        let u = |i: usize, k: usize| rhs[i * ncols + nc + k];
+        let slots = np * ax;
+        let mut x = vec![vec![c64::new(0.0, 0.0); nc]; slots];
+        for (q, xq) in x.iter_mut().enumerate() {
+            for (c, v) in xq.iter_mut().enumerate() {
+                *v = s.x0[q][c];
+                for k in 0..nk {
+                    *v -= s.w[q][k] * zk(k) * y(k, c);
+                }
+            }
+        }
+        // amplitude per point, and its derivative with respect to each slot
         let mut amp = vec![vec![0.0; nc]; np];
-        let mut x = vec![vec![c64::new(0.0, 0.0); nc]; np];
+        let mut dadx = vec![vec![c64::new(0.0, 0.0); nc]; slots];
         for p in 0..np {
             for c in 0..nc {
-                let mut v = s.x0[p][c];
-                for d in 0..nd {
-                    v -= s.w[p][d] * z[d] * y(d, c);
+                if ax == 1 {
+                    amp[p][c] = x[p][c].norm();
+                    if amp[p][c] > 0.0 {
+                        dadx[p][c] = x[p][c].conj() / amp[p][c];
+                    }
+                } else {
+                    let (a, gx, gy) = major_and_gradient(x[2 * p][c], x[2 * p + 1][c]);
+                    amp[p][c] = a;
+                    dadx[2 * p][c] = gx;
+                    dadx[2 * p + 1][c] = gy;
                 }
-                x[p][c] = v;
-                amp[p][c] = v.norm();
             }
         }
         let mut grad = Vec::new();
         if with_grad {
             grad = vec![vec![vec![0.0; 5 * nd]; nc]; np];
-            for d in 0..nd {
-                for p in 0..np {
-                    // v_d = W[:, d] - W D u_d
-                    let mut vd = s.w[p][d];
-                    for j in 0..nd {
-                        vd -= s.w[p][j] * z[j] * u(j, d);
+            for k in 0..nk {
+                let d = k / ax;
+                for q in 0..slots {
+                    // v_k = W[:, k] - W D u_k: dX / dZ_k = -v_k y_k
+                    let mut vk = s.w[q][k];
+                    for j in 0..nk {
+                        vk -= s.w[q][j] * zk(j) * u(j, k);
                     }
                     for c in 0..nc {
-                        if amp[p][c] == 0.0 {
-                            continue;
-                        }
-                        let dx_dz = -vd * y(d, c);
-                        let base = x[p][c].conj() * dx_dz / amp[p][c];
+                        let base = dadx[q][c] * (-vk * y(k, c));
                         for i in 0..5 {
-                            grad[p][c][5 * d + i] = (base * dz[d][i]).re;
+                            grad[q / ax][c][5 * d + i] += (base * dz[d][i]).re;
                         }
                     }
                 }
