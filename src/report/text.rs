@@ -56,7 +56,7 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
             shaft_mass
         );
     }
-    let _ = writeln!(s, "nodes (paper numbering):");
+    let _ = writeln!(s, "nodes (input numbering, from 1):");
     for (i, z) in problem.node_z_m.iter().enumerate() {
         let mut what = Vec::new();
         for d in problem.disks.iter().filter(|d| d.node == i) {
