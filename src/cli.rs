@@ -155,6 +155,13 @@ pub enum Command {
         /// Problem file to write (default problems/<name>.toml).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Operating band FROM:TO (rpm); ROSS saves none (default: the
+        /// rotor's min_w..max_w, else the coefficient tables' range).
+        #[arg(long)]
+        band_rpm: Option<String>,
+        /// Eccentricity on every disk (um) for the unbalance case (default 10).
+        #[arg(long)]
+        eccentricity_um: Option<f64>,
     },
     /// Write a problem as a ROSS rotor file, loadable by ross.Rotor.load.
     ///

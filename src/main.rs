@@ -155,13 +155,46 @@ fn emit(cli: &Cli, text: &str, json: &serde_json::Value) {
 
 fn run(cli: &Cli, cancel: &Arc<AtomicBool>) -> anyhow::Result<()> {
     match &cli.command {
-        Command::ImportRoss { file, out } => {
+        Command::ImportRoss {
+            file,
+            out,
+            band_rpm,
+            eccentricity_um,
+        } => {
+            let band = match band_rpm {
+                None => None,
+                Some(s) => Some(
+                    s.split_once(':')
+                        .and_then(|(a, b)| {
+                            Some([a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?])
+                        })
+                        .filter(|[a, b]| a.is_finite() && b.is_finite() && *a >= 0.0 && b > a)
+                        .ok_or_else(|| {
+                            BadArgs(format!(
+                                "--band-rpm {s}: give FROM:TO in rpm, FROM < TO, e.g. 3000:9000"
+                            ))
+                        })?,
+                ),
+            };
+            if let Some(e) = eccentricity_um {
+                if !(e.is_finite() && *e >= 0.0) {
+                    return Err(BadArgs(format!(
+                        "--eccentricity-um {e}: give a finite value >= 0"
+                    ))
+                    .into());
+                }
+            }
+            let options = samd_opt::input::ross::ImportOptions {
+                band_rpm: band,
+                eccentricity_um: *eccentricity_um,
+            };
             let text = read_text(file)?;
             let stem = file
                 .file_stem()
                 .map_or("rotor".into(), |s| s.to_string_lossy().to_string());
             let name = file.display().to_string();
-            let (problem, imported) = samd_opt::input::ross::problem(&text, &name, &stem)?;
+            let (problem, imported) =
+                samd_opt::input::ross::problem_with(&text, &name, &stem, &options)?;
             let dest = out
                 .clone()
                 .unwrap_or_else(|| Path::new("problems").join(format!("{stem}.toml")));

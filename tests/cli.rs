@@ -364,6 +364,44 @@ fn ross_files_import_export_and_run() {
     let text = std::fs::read_to_string(&problem_file).unwrap();
     assert!(text.starts_with("# samd-opt problem file written by `samd-opt import-ross`"));
     assert!(text.contains("rotor_example.toml (saved by ROSS"));
+    // what ROSS does not save can be given with the import
+    let given = dir.join("given.toml");
+    let out = bin()
+        .args([
+            "import-ross",
+            rotor.to_str().unwrap(),
+            "--band-rpm",
+            "2000:4000",
+            "--eccentricity-um",
+            "5",
+            "--out",
+        ])
+        .arg(&given)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let g = std::fs::read_to_string(&given).unwrap();
+    assert!(
+        g.contains("band_rpm = [2000.0, 4000.0]") && g.contains("eccentricity_um = 5.0"),
+        "{g}"
+    );
+    let bad = bin()
+        .args([
+            "import-ross",
+            rotor.to_str().unwrap(),
+            "--band-rpm",
+            "4000:2000",
+            "--out",
+        ])
+        .arg(dir.join("bad.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(!dir.join("bad.toml").exists());
     let check = bin().args(["check"]).arg(&problem_file).output().unwrap();
     assert!(
         check.status.success(),

@@ -143,8 +143,29 @@ fn rpm(rad_s: f64) -> f64 {
     crate::analysis::rad_s_to_rpm(rad_s)
 }
 
-/// Read a ROSS rotor (`text` from `file`) as a problem named `name`.
+/// What the user tells an import that the ROSS file does not hold.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImportOptions {
+    /// Operating band (rpm); default from the file (see [`import`]).
+    pub band_rpm: Option<[f64; 2]>,
+    /// Eccentricity on every disk (um); default [`ASSUMED_ECCENTRICITY_UM`].
+    pub eccentricity_um: Option<f64>,
+}
+
+/// Read a ROSS rotor (`text` from `file`) as a problem named `name`, with
+/// the defaults for what ROSS does not save.
 pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError> {
+    import_with(text, file, name, &ImportOptions::default())
+}
+
+/// [`import`], with the operating band and the eccentricity given.
+pub fn import_with(
+    text: &str,
+    file: &str,
+    name: &str,
+    options: &ImportOptions,
+) -> Result<Imported, InputError> {
+    let eccentricity_um = options.eccentricity_um.unwrap_or(ASSUMED_ECCENTRICITY_UM);
     let r = Reader { text, file };
     let doc = parse(text).ok_or_else(|| InputError {
         file: file.to_string(),
@@ -353,7 +374,7 @@ pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError
             mass_kg: Some(m),
             polar_inertia_kg_m2: Some(ip),
             diametral_inertia_kg_m2: Some(id),
-            eccentricity_um: ASSUMED_ECCENTRICITY_UM,
+            eccentricity_um,
         });
     }
     let mut parsed = Vec::new();
@@ -522,8 +543,9 @@ pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError
         .filter_map(|(_, b)| b.coefficients.speeds_rpm.clone())
         .flatten()
         .collect();
-    let (band, why) = match (p("min_w"), p("max_w")) {
-        (Some(a), Some(b)) if b > a => ([rpm(a), rpm(b)], "the rotor's min_w and max_w"),
+    let (band, why) = match (options.band_rpm, p("min_w"), p("max_w")) {
+        (Some(b), _, _) => (b, "given with the import"),
+        (None, Some(a), Some(b)) if b > a => ([rpm(a), rpm(b)], "the rotor's min_w and max_w"),
         _ if !table_speeds.is_empty() => (
             [
                 table_speeds.iter().copied().fold(f64::INFINITY, f64::min),
@@ -544,7 +566,12 @@ pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError
     let unbalance = if raw_disks.is_empty() {
         Vec::new()
     } else {
-        notes.push(format!("unbalance: ROSS saves none; {ASSUMED_ECCENTRICITY_UM} um eccentricity assumed on every disk, all in phase"));
+        let how = if options.eccentricity_um.is_some() {
+            "given with the import"
+        } else {
+            "assumed"
+        };
+        notes.push(format!("unbalance: ROSS saves none; {eccentricity_um} um eccentricity {how} on every disk, all in phase"));
         vec![RawCase {
             name: "in_phase".into(),
             disk_phase_deg: vec![0.0; raw_disks.len()],
@@ -608,7 +635,17 @@ pub fn problem_text(imported: &Imported) -> Result<String, String> {
 
 /// A ROSS import as a validated problem (the same checks as a problem file).
 pub fn problem(text: &str, file: &str, name: &str) -> Result<(Problem, Imported), InputError> {
-    let imported = import(text, file, name)?;
+    problem_with(text, file, name, &ImportOptions::default())
+}
+
+/// [`problem`], with the operating band and the eccentricity given.
+pub fn problem_with(
+    text: &str,
+    file: &str,
+    name: &str,
+    options: &ImportOptions,
+) -> Result<(Problem, Imported), InputError> {
+    let imported = import_with(text, file, name, options)?;
     let src = problem_text(&imported).map_err(|e| InputError {
         file: file.to_string(),
         line: 0,
