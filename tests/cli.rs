@@ -1,7 +1,7 @@
 //! End-to-end tests of the built binary, each in its own temporary folder.
 
 mod common;
-use common::{bin, problem, temp_dir};
+use common::{bin, problem, succeed, temp_dir};
 use std::path::Path;
 
 /// Run the binary with `args` and `--out dir`.
@@ -351,38 +351,28 @@ fn ross_files_import_export_and_run() {
     let rotor = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ross/rotor_example.toml");
     // import writes a problem file that the other commands accept
     let problem_file = dir.join("rotor_example.toml");
-    let out = bin()
-        .args(["import-ross", rotor.to_str().unwrap(), "--out"])
-        .arg(&problem_file)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        &mut bin()
+            .args(["import-ross", rotor.to_str().unwrap(), "--out"])
+            .arg(&problem_file),
     );
     let text = std::fs::read_to_string(&problem_file).unwrap();
     assert!(text.starts_with("# samd-opt problem file written by `samd-opt import-ross`"));
     assert!(text.contains("rotor_example.toml (saved by ROSS"));
     // what ROSS does not save can be given with the import
     let given = dir.join("given.toml");
-    let out = bin()
-        .args([
-            "import-ross",
-            rotor.to_str().unwrap(),
-            "--band-rpm",
-            "2000:4000",
-            "--eccentricity-um",
-            "5",
-            "--out",
-        ])
-        .arg(&given)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        &mut bin()
+            .args([
+                "import-ross",
+                rotor.to_str().unwrap(),
+                "--band-rpm",
+                "2000:4000",
+                "--eccentricity-um",
+                "5",
+                "--out",
+            ])
+            .arg(&given),
     );
     let g = std::fs::read_to_string(&given).unwrap();
     assert!(
@@ -402,12 +392,7 @@ fn ross_files_import_export_and_run() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(!dir.join("bad.toml").exists());
-    let check = bin().args(["check"]).arg(&problem_file).output().unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    succeed(&mut bin().args(["check"]).arg(&problem_file));
     // run reads the ROSS file itself, says what it skips, writes the summary
     let out = run_out(&["run", rotor.to_str().unwrap()], &dir.join("run"));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -450,29 +435,15 @@ fn ross_files_import_export_and_run() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--without-dampers"));
     assert!(!dir.join("lp.toml").exists());
-    let out = bin()
-        .args([
-            "export-ross",
-            problem().to_str().unwrap(),
-            "--without-dampers",
-            "--out",
-        ])
-        .arg(dir.join("lp.toml"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        &mut bin()
+            .args([
+                "export-ross",
+                problem().to_str().unwrap(),
+                "--without-dampers",
+                "--out",
+            ])
+            .arg(dir.join("lp.toml")),
     );
-    let back = bin()
-        .args(["check"])
-        .arg(dir.join("lp.toml"))
-        .output()
-        .unwrap();
-    assert!(
-        back.status.success(),
-        "{}",
-        String::from_utf8_lossy(&back.stderr)
-    );
+    succeed(&mut bin().args(["check"]).arg(dir.join("lp.toml")));
 }

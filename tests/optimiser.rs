@@ -11,6 +11,25 @@ use samd_opt::model::Point;
 use samd_opt::optimise::design::{variables_of, DesignProblem, DesignSpec};
 use samd_opt::optimise::evaluator::Evaluator;
 
+/// The evaluator on `model` (lp_rotor's, perhaps changed) over `speeds`.
+fn setup_on(
+    p: samd_opt::input::Problem,
+    model: samd_opt::model::Model,
+    speeds: &[f64],
+) -> (
+    samd_opt::input::Problem,
+    LinearSystem,
+    Evaluator,
+    Vec<DamperDesign>,
+) {
+    let resp: Vec<Point> = model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
+    let sys = LinearSystem::new(model, vec![]).unwrap();
+    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
+    let ev = Evaluator::new(&sys, &sites, &p.cases, &resp, speeds).unwrap();
+    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    (p, sys, ev, hand)
+}
+
 fn setup() -> (
     samd_opt::input::Problem,
     LinearSystem,
@@ -18,16 +37,23 @@ fn setup() -> (
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor();
-    let b = p.build().unwrap();
-    let sys = LinearSystem::new(b.model.clone(), vec![]).unwrap();
-    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
-    let resp: Vec<Point> = b.model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
+    let model = p.build().unwrap().model;
     let speeds: Vec<f64> = (0..=300)
         .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
         .collect();
-    let ev = Evaluator::new(&sys, &sites, &p.cases, &resp, &speeds).unwrap();
-    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
-    (p, sys, ev, hand)
+    setup_on(p, model, &speeds)
+}
+
+/// The problem's dampers with `designs` fitted.
+fn fit(p: &samd_opt::input::Problem, designs: &[DamperDesign]) -> Vec<FittedDamper> {
+    p.dampers
+        .iter()
+        .zip(designs)
+        .map(|(d, x)| FittedDamper {
+            site: d.site.clone(),
+            design: *x,
+        })
+        .collect()
 }
 
 // Truth: the full FE harmonic solve with the dampers in the matrix. The
@@ -35,15 +61,7 @@ fn setup() -> (
 #[test]
 fn fast_evaluation_equals_full_solve() {
     let (p, sys, ev, hand) = setup();
-    let fitted: Vec<FittedDamper> = p
-        .dampers
-        .iter()
-        .zip(&hand)
-        .map(|(d, h)| FittedDamper {
-            site: d.site.clone(),
-            design: *h,
-        })
-        .collect();
+    let fitted = fit(&p, &hand);
     let full_sys = sys.with_dampers(fitted);
     let mut full_sys_general = full_sys.clone();
     full_sys_general.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
@@ -140,15 +158,7 @@ fn lp_rotor_optimum_satisfies_every_constraint() {
     .unwrap();
     assert!(o.feasible, "{o:?}");
     assert!(o.power_w <= budget * (1.0 + 1e-6));
-    let fitted: Vec<FittedDamper> = p
-        .dampers
-        .iter()
-        .zip(&o.designs)
-        .map(|(d, x)| FittedDamper {
-            site: d.site.clone(),
-            design: *x,
-        })
-        .collect();
+    let fitted = fit(&p, &o.designs);
     let full = sys.with_dampers(fitted.clone());
     for (spec_d, d) in p.dampers.iter().zip(&o.designs) {
         let q = d.properties(&spec_d.site.geometry);
@@ -347,8 +357,7 @@ fn anisotropic_setup() -> (
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor();
-    let b = p.build().unwrap();
-    let mut model = b.model.clone();
+    let mut model = p.build().unwrap().model;
     model.links.push(samd_opt::model::Link {
         stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
         damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
@@ -360,20 +369,16 @@ fn anisotropic_setup() -> (
             0.0,
         )
     });
-    let sys = LinearSystem::new(model, vec![]).unwrap();
-    assert!(matches!(
-        sys.harmonic,
-        samd_opt::analysis::unbalance::HarmonicSolver::General
-    ));
-    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
-    let resp: Vec<Point> = b.model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
     let speeds: Vec<f64> = (0..=60)
         .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
         .collect();
-    let ev = Evaluator::new(&sys, &sites, &p.cases, &resp, &speeds).unwrap();
-    assert_eq!(ev.axes, 2);
-    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
-    (p, sys, ev, hand)
+    let out = setup_on(p, model, &speeds);
+    assert!(matches!(
+        out.1.harmonic,
+        samd_opt::analysis::unbalance::HarmonicSolver::General
+    ));
+    assert_eq!(out.2.axes, 2);
+    out
 }
 
 // Truth: the full FE harmonic solve with the dampers in the matrix, for a
@@ -381,15 +386,7 @@ fn anisotropic_setup() -> (
 #[test]
 fn fast_evaluation_equals_full_solve_on_an_anisotropic_rotor() {
     let (p, sys, ev, hand) = anisotropic_setup();
-    let fitted: Vec<FittedDamper> = p
-        .dampers
-        .iter()
-        .zip(&hand)
-        .map(|(d, h)| FittedDamper {
-            site: d.site.clone(),
-            design: *h,
-        })
-        .collect();
+    let fitted = fit(&p, &hand);
     let full = sys.with_dampers(fitted);
     let mut worst = 0.0f64;
     for k in [0, 11, 23, 40, 60] {
@@ -486,15 +483,7 @@ fn optimiser_runs_on_an_anisotropic_rotor() {
     )
     .unwrap();
     assert!(o.feasible, "{o:?}");
-    let fitted: Vec<FittedDamper> = p
-        .dampers
-        .iter()
-        .zip(&o.designs)
-        .map(|(d, x)| FittedDamper {
-            site: d.site.clone(),
-            design: *x,
-        })
-        .collect();
+    let fitted = fit(&p, &o.designs);
     let full = sys.with_dampers(fitted);
     let mut grid_max = 0.0f64;
     for s in &ev.grid {

@@ -4,7 +4,7 @@
 //! uninterrupted run's output, compared byte for byte.
 
 mod common;
-use common::{bin, problem, temp_dir};
+use common::{bin, problem, succeed, temp_dir};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -37,18 +37,7 @@ fn wait_for(dir: &Path, file: &str, child: &mut Child) {
 }
 
 fn run_to_end(args: &[&str], dir: &Path) {
-    let out = bin()
-        .args(args)
-        .arg("--out")
-        .arg(dir)
-        .arg("--quiet")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed(&mut bin().args(args).arg("--out").arg(dir).arg("--quiet"));
 }
 
 /// The paper's problem with a shorter front, so the test stays short.
