@@ -352,7 +352,7 @@ fn ross_files_import_export_and_run() {
     // import writes a problem file that the other commands accept
     let problem_file = dir.join("rotor_example.toml");
     succeed(
-        &mut bin()
+        bin()
             .args(["import-ross", rotor.to_str().unwrap(), "--out"])
             .arg(&problem_file),
     );
@@ -362,7 +362,7 @@ fn ross_files_import_export_and_run() {
     // what ROSS does not save can be given with the import
     let given = dir.join("given.toml");
     succeed(
-        &mut bin()
+        bin()
             .args([
                 "import-ross",
                 rotor.to_str().unwrap(),
@@ -392,7 +392,7 @@ fn ross_files_import_export_and_run() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(!dir.join("bad.toml").exists());
-    succeed(&mut bin().args(["check"]).arg(&problem_file));
+    succeed(bin().args(["check"]).arg(&problem_file));
     // run reads the ROSS file itself, says what it skips, writes the summary
     let out = run_out(&["run", rotor.to_str().unwrap()], &dir.join("run"));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -436,7 +436,7 @@ fn ross_files_import_export_and_run() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--without-dampers"));
     assert!(!dir.join("lp.toml").exists());
     succeed(
-        &mut bin()
+        bin()
             .args([
                 "export-ross",
                 problem().to_str().unwrap(),
@@ -445,5 +445,5 @@ fn ross_files_import_export_and_run() {
             ])
             .arg(dir.join("lp.toml")),
     );
-    succeed(&mut bin().args(["check"]).arg(dir.join("lp.toml")));
+    succeed(bin().args(["check"]).arg(dir.join("lp.toml")));
 }

@@ -37,7 +37,7 @@ fn wait_for(dir: &Path, file: &str, child: &mut Child) {
 }
 
 fn run_to_end(args: &[&str], dir: &Path) {
-    succeed(&mut bin().args(args).arg("--out").arg(dir).arg("--quiet"));
+    succeed(bin().args(args).arg("--out").arg(dir).arg("--quiet"));
 }
 
 /// The paper's problem with a shorter front, so the test stays short.
