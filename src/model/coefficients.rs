@@ -63,11 +63,6 @@ impl Curve {
         }
     }
 
-    /// The knots.
-    pub fn xs(&self) -> &[f64] {
-        &self.xs
-    }
-
     /// The values at the knots.
     pub fn ys(&self) -> &[f64] {
         &self.ys
