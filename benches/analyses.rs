@@ -4,15 +4,17 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use samd_opt::analysis::campbell::{campbell, CampbellSettings};
 use samd_opt::analysis::unbalance::{response_at, sweep};
-use samd_opt::analysis::{rpm_to_rad_s, LinearSystem};
+use samd_opt::analysis::LinearSystem;
 use samd_opt::input::Problem;
-use samd_opt::study::{response_points, MODAL_CUTOFF_HZ};
+use samd_opt::study::linear::response_points;
+use samd_opt::study::MODAL_CUTOFF_HZ;
+use samd_opt::units::rpm_to_rad_s;
 use std::hint::black_box;
 
-fn setup() -> (Problem, samd_opt::input::Built, LinearSystem) {
+fn setup() -> (Problem, samd_opt::study::Built, LinearSystem) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
     let p = Problem::from_file(&path).unwrap();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::with_cutoff(
         b.model.clone(),
         vec![],
@@ -28,7 +30,7 @@ fn benches(c: &mut Criterion) {
         .build()
         .unwrap();
     let (p, b, sys) = setup();
-    let (points, _) = response_points(&p, &b);
+    let (points, _) = response_points(&p, &b.input_nodes);
     let speeds: Vec<f64> = (0..=1100)
         .map(|k| rpm_to_rad_s(500.0 + 5.0 * k as f64))
         .collect();
@@ -97,7 +99,7 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ross/compressor_example.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let (p, _) = samd_opt::input::ross::problem(&text, "compressor", "compressor").unwrap();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let cutoff = Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ);
     let sys = LinearSystem::with_cutoff(b.model.clone(), vec![], cutoff).unwrap();
     let w = 800.0;

@@ -3,10 +3,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use samd_opt::analysis::unbalance::response_at;
-use samd_opt::analysis::{FittedDamper, LinearSystem};
+use samd_opt::analysis::LinearSystem;
+use samd_opt::damper::FittedDamper;
 use samd_opt::input::Problem;
 use samd_opt::optimise::design::{optimise, variables_of, DesignProblem};
-use samd_opt::study::optimiser_setup;
+use samd_opt::study::optimisation::optimiser_setup;
 use std::hint::black_box;
 
 fn benches(c: &mut Criterion) {
@@ -16,7 +17,7 @@ fn benches(c: &mut Criterion) {
         .unwrap();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
     let p = Problem::from_file(&path).unwrap();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
     let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
     let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
@@ -69,8 +70,6 @@ fn benches(c: &mut Criterion) {
                     std::slice::from_ref(&hand),
                     7,
                     p.optimizer.max_iterations,
-                    &samd_opt::checkpoint::Checkpoints::none(),
-                    "",
                 )
                 .unwrap()
             })

@@ -4,6 +4,7 @@
 use samd_opt::analysis::campbell::*;
 use samd_opt::analysis::*;
 use samd_opt::input::Problem;
+use samd_opt::units::rpm_to_rad_s;
 /// Forward critical speeds (rpm); with `nog` the gyroscopic matrix is dropped and every crossing is listed.
 fn crit(model: samd_opt::model::Model, nog: bool) -> Vec<f64> {
     let mut sys = LinearSystem::new(model, vec![]).unwrap();
@@ -16,12 +17,12 @@ fn crit(model: samd_opt::model::Model, nog: bool) -> Vec<f64> {
         .unwrap()
         .iter()
         .filter(|c| c.whirl == modal::Whirl::Forward || nog)
-        .map(|c| c.rpm)
+        .map(|c| c.speed_rpm())
         .collect()
 }
 fn main() {
     let p = Problem::from_file(std::path::Path::new("problems/lp_rotor.toml")).unwrap();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     println!("samd-opt model {:?}", crit(b.model.clone(), false));
     println!("no gyro {:?}", crit(b.model.clone(), true));
     let mut m = b.model.clone();

@@ -3,19 +3,24 @@
 //!
 //! Each finished piece of work (one optimiser start, one Pareto budget, one
 //! transient run, a stretch of a long transient) is one file under
-//! `OUT/.checkpoint/`, written to a temporary file and renamed, so a file
-//! that exists is whole. Records are TOML, because TOML keeps infinities
-//! and every f64 exactly (shortest round-trip digits): a resumed run reads
-//! back the very numbers it would have computed, and its final result is
-//! bit-identical to an uninterrupted run's. Long float series (transient
-//! histories) go in little-endian binary beside the record.
+//! `OUT/.checkpoint/`, written whole or not at all ([`crate::files`]), so a
+//! file that exists is whole. Records are TOML, because TOML keeps
+//! infinities and every f64 exactly (shortest round-trip digits): a resumed
+//! run reads back the very numbers it would have computed, and its final
+//! result is bit-identical to an uninterrupted run's. Long float series
+//! (transient histories) go in little-endian binary beside the record.
 //!
 //! The folder carries a stamp of the input and the command; `--resume` with
 //! a different stamp is refused rather than mixing two problems' results.
+//!
+//! Two separate things: the [`Store`] of records, and the [`Cancel`] token
+//! the user sets with Ctrl-C. Only the executors of long jobs (the study)
+//! take them; the numerical kernels know neither.
 
-use crate::error::AnalysisError;
+use crate::error::StoreError;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -42,71 +47,70 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-/// Where completed work is kept, and whether the user asked to stop.
+/// Whether the user asked to stop: set from outside (the Ctrl-C handler),
+/// polled by the executors between pieces of work.
 #[derive(Debug, Clone, Default)]
-pub struct Checkpoints {
-    dir: Option<PathBuf>,
-    cancel: Option<Arc<AtomicBool>>,
+pub struct Cancel(Option<Arc<AtomicBool>>);
+
+impl Cancel {
+    /// Never set: library use and tests.
+    pub fn never() -> Self {
+        Cancel(None)
+    }
+
+    /// Set when `flag` is.
+    pub fn from_flag(flag: Arc<AtomicBool>) -> Self {
+        Cancel(Some(flag))
+    }
+
+    /// Whether the user asked to stop.
+    pub fn is_set(&self) -> bool {
+        self.0.as_ref().is_some_and(|c| c.load(Ordering::Relaxed))
+    }
 }
 
-fn io_error(path: &Path, e: std::io::Error) -> AnalysisError {
-    AnalysisError::Checkpoint {
+/// Where completed work is kept (nowhere, for library use and short jobs).
+#[derive(Debug, Clone, Default)]
+pub struct Store {
+    dir: Option<PathBuf>,
+}
+
+fn io_error(path: &Path, e: impl Display) -> StoreError {
+    StoreError {
         path: path.display().to_string(),
         detail: e.to_string(),
     }
 }
 
-impl Checkpoints {
-    /// Nothing kept, never cancelled: library use and tests.
+impl Store {
+    /// Nothing kept.
     pub fn none() -> Self {
         Self::default()
     }
 
-    /// Nothing kept, but stop when `cancel` is set.
-    pub fn cancellable(cancel: Arc<AtomicBool>) -> Self {
-        Checkpoints {
-            dir: None,
-            cancel: Some(cancel),
-        }
-    }
-
     /// Keep work in `out/.checkpoint`. A fresh run (`resume` false) clears
     /// what an earlier run left; a resumed one checks the stamp and reuses it.
-    pub fn open(
-        out: &Path,
-        stamp: &str,
-        resume: bool,
-        cancel: Option<Arc<AtomicBool>>,
-    ) -> Result<Self, AnalysisError> {
+    pub fn open(out: &Path, stamp: &str, resume: bool) -> Result<Self, StoreError> {
         let dir = out.join(FOLDER);
         let stamp_file = dir.join(STAMP);
         if resume {
+            let refuse = |detail: &str| StoreError {
+                path: dir.display().to_string(),
+                detail: detail.into(),
+            };
             match std::fs::read_to_string(&stamp_file) {
                 Ok(s) if s.trim() == stamp => {}
-                Ok(_) => {
-                    return Err(AnalysisError::Checkpoint {
-                        path: dir.display().to_string(),
-                        detail: "the kept work is for a different input or command; run without --resume to start over".into(),
-                    })
-                }
-                Err(_) => {
-                    return Err(AnalysisError::Checkpoint {
-                        path: dir.display().to_string(),
-                        detail: "no interrupted run to resume here; run without --resume".into(),
-                    })
-                }
+                Ok(_) => return Err(refuse("the kept work is for a different input or command; run without --resume to start over")),
+                Err(_) => return Err(refuse("no interrupted run to resume here; run without --resume")),
             }
         } else {
             if dir.exists() {
                 std::fs::remove_dir_all(&dir).map_err(|e| io_error(&dir, e))?;
             }
             std::fs::create_dir_all(&dir).map_err(|e| io_error(&dir, e))?;
-            write_atomic(&stamp_file, stamp.as_bytes())?;
+            write(&stamp_file, stamp.as_bytes())?;
         }
-        Ok(Checkpoints {
-            dir: Some(dir),
-            cancel,
-        })
+        Ok(Store { dir: Some(dir) })
     }
 
     /// The folder, when work is kept.
@@ -114,25 +118,7 @@ impl Checkpoints {
         self.dir.as_deref()
     }
 
-    /// Whether the user asked to stop.
-    pub fn cancelled(&self) -> bool {
-        self.cancel
-            .as_ref()
-            .is_some_and(|c| c.load(Ordering::Relaxed))
-    }
-
-    /// `Err(Interrupted)` once the user asked to stop.
-    pub fn check(&self) -> Result<(), AnalysisError> {
-        if self.cancelled() {
-            return Err(AnalysisError::Interrupted {
-                kept: self.kept(),
-                dir: self.dir.as_ref().map(|d| d.display().to_string()),
-            });
-        }
-        Ok(())
-    }
-
-    /// Pieces of work kept so far.
+    /// Pieces of work kept so far (records, not the float series beside them).
     pub fn kept(&self) -> usize {
         self.dir
             .as_ref()
@@ -144,30 +130,27 @@ impl Checkpoints {
             })
     }
 
-    fn path(&self, key: &str, ext: &str) -> Option<PathBuf> {
+    fn path(&self, key: &impl Display, ext: &str) -> Option<PathBuf> {
         self.dir.as_ref().map(|d| d.join(format!("{key}.{ext}")))
     }
 
     /// A kept record, if there is a whole one.
-    pub fn load<T: DeserializeOwned>(&self, key: &str) -> Option<T> {
+    pub fn load<T: DeserializeOwned>(&self, key: &impl Display) -> Option<T> {
         let text = std::fs::read_to_string(self.path(key, "toml")?).ok()?;
         toml::from_str(&text).ok()
     }
 
     /// Keep a record.
-    pub fn save<T: Serialize>(&self, key: &str, value: &T) -> Result<(), AnalysisError> {
+    pub fn save<T: Serialize>(&self, key: &impl Display, value: &T) -> Result<(), StoreError> {
         let Some(path) = self.path(key, "toml") else {
             return Ok(());
         };
-        let text = toml::to_string(value).map_err(|e| AnalysisError::Checkpoint {
-            path: path.display().to_string(),
-            detail: e.to_string(),
-        })?;
-        write_atomic(&path, text.as_bytes())
+        let text = toml::to_string(value).map_err(|e| io_error(&path, e))?;
+        write(&path, text.as_bytes())
     }
 
     /// Kept float series, if whole.
-    pub fn load_f64s(&self, key: &str) -> Option<Vec<f64>> {
+    pub fn load_f64s(&self, key: &impl Display) -> Option<Vec<f64>> {
         let bytes = std::fs::read(self.path(key, "bin")?).ok()?;
         if !bytes.len().is_multiple_of(8) {
             return None;
@@ -181,31 +164,16 @@ impl Checkpoints {
     }
 
     /// Keep float series (save the record that refers to them after these).
-    pub fn save_f64s(&self, key: &str, values: &[f64]) -> Result<(), AnalysisError> {
+    pub fn save_f64s(&self, key: &impl Display, values: &[f64]) -> Result<(), StoreError> {
         let Some(path) = self.path(key, "bin") else {
             return Ok(());
         };
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-        write_atomic(&path, &bytes)
-    }
-
-    /// The kept result of `key`, or compute it (unless cancelled) and keep it.
-    pub fn cached<T: Serialize + DeserializeOwned>(
-        &self,
-        key: &str,
-        compute: impl FnOnce() -> Result<T, AnalysisError>,
-    ) -> Result<T, AnalysisError> {
-        if let Some(v) = self.load(key) {
-            return Ok(v);
-        }
-        self.check()?;
-        let v = compute()?;
-        self.save(key, &v)?;
-        Ok(v)
+        write(&path, &bytes)
     }
 
     /// The job is done and its results written: the kept work goes.
-    pub fn finish(&self) -> Result<(), AnalysisError> {
+    pub fn finish(&self) -> Result<(), StoreError> {
         match &self.dir {
             Some(d) if d.exists() => std::fs::remove_dir_all(d).map_err(|e| io_error(d, e)),
             _ => Ok(()),
@@ -213,8 +181,8 @@ impl Checkpoints {
     }
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AnalysisError> {
-    crate::report::write_atomic(path, bytes).map_err(|e| io_error(path, e))
+fn write(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
+    crate::files::write_atomic(path, bytes).map_err(|e| io_error(path, e))
 }
 
 #[cfg(test)]
@@ -230,10 +198,10 @@ mod tests {
 
     #[test]
     fn records_round_trip_every_float_exactly() {
-        // truth: a record read back equals, bit for bit, what was saved,
+        // Truth: a record read back equals, bit for bit, what was saved,
         // infinities and subnormals included
         let dir = std::env::temp_dir().join(format!("samd-ckpt-{}", std::process::id()));
-        let c = Checkpoints::open(&dir, "s1", false, None).unwrap();
+        let c = Store::open(&dir, "s1", false).unwrap();
         let r = R {
             x: vec![
                 0.1 + 0.2,
@@ -245,18 +213,18 @@ mod tests {
             worst: f64::NEG_INFINITY,
             name: "a \"quoted\" name".into(),
         };
-        c.save("r", &r).unwrap();
-        let back: R = c.load("r").unwrap();
+        c.save(&"r", &r).unwrap();
+        let back: R = c.load(&"r").unwrap();
         assert_eq!(back.worst, f64::NEG_INFINITY);
         for (a, b) in r.x.iter().zip(&back.x) {
             assert_eq!(a.to_bits(), b.to_bits());
         }
-        c.save_f64s("h", &r.x).unwrap();
-        assert_eq!(c.load_f64s("h").unwrap(), r.x);
+        c.save_f64s(&"h", &r.x).unwrap();
+        assert_eq!(c.load_f64s(&"h").unwrap(), r.x);
         // a resume with another stamp is refused; with the same one it reads
-        assert!(Checkpoints::open(&dir, "s2", true, None).is_err());
-        let again = Checkpoints::open(&dir, "s1", true, None).unwrap();
-        assert_eq!(again.load::<R>("r").unwrap(), r);
+        assert!(Store::open(&dir, "s2", true).is_err());
+        let again = Store::open(&dir, "s1", true).unwrap();
+        assert_eq!(again.load::<R>(&"r").unwrap(), r);
         assert_eq!(again.kept(), 1);
         again.finish().unwrap();
         assert!(!dir.join(FOLDER).exists());
@@ -265,7 +233,7 @@ mod tests {
 
     #[test]
     fn stamps_are_fnv1a_and_separate_their_parts() {
-        // truth: the published FNV-1a 64-bit test vectors
+        // Truth: the published FNV-1a 64-bit test vectors
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
         assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
         assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);

@@ -1,6 +1,6 @@
 //! Command line: clap definitions only; the work is in the library.
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 /// samd-opt designs semi-active magnetic dampers (SAMD) for flexible rotors:
@@ -24,11 +24,91 @@ pub struct Cli {
     /// How to print results on stdout.
     #[arg(long, global = true, value_enum, default_value_t = Format::Text)]
     pub format: Format,
-    /// Continue an interrupted optimize, pareto, transient or run from the
-    /// work it kept in OUT/.checkpoint; the result is the same as an
-    /// uninterrupted run's. Give the same command and input as before.
-    #[arg(long, global = true)]
+}
+
+/// Where a long command writes, and whether it continues kept work.
+#[derive(Debug, Clone, Args)]
+pub struct Keep {
+    /// Output folder (default results/<name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue an interrupted run from the work it kept in
+    /// OUT/.checkpoint; the result is the same as an uninterrupted run's.
+    /// Give the same command and input as before.
+    #[arg(long)]
     pub resume: bool,
+}
+
+/// The dampers of a transient run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DesignChoice {
+    /// No dampers (the baseline).
+    None,
+    /// The file's hand design.
+    Hand,
+    /// The optimiser's design (runs the optimiser first).
+    Optimized,
+}
+
+/// A speed range FROM:TO (rpm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RpmRange {
+    /// First speed (rpm).
+    pub from: f64,
+    /// Last speed (rpm).
+    pub to: f64,
+}
+
+fn pair(s: &str) -> Option<(f64, f64)> {
+    let (a, b) = s.split_once(':')?;
+    let (a, b) = (a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?);
+    (a.is_finite() && b.is_finite()).then_some((a, b))
+}
+
+/// A run-up (or run-down) FROM:TO, both speeds >= 0.
+pub fn run_up(s: &str) -> Result<RpmRange, String> {
+    pair(s)
+        .filter(|&(a, b)| a >= 0.0 && b >= 0.0)
+        .map(|(from, to)| RpmRange { from, to })
+        .ok_or_else(|| "give FROM:TO in rpm, both >= 0, e.g. 1500:5000".into())
+}
+
+/// An operating band FROM:TO, 0 <= FROM < TO.
+pub fn band(s: &str) -> Result<RpmRange, String> {
+    pair(s)
+        .filter(|&(a, b)| a >= 0.0 && b > a)
+        .map(|(from, to)| RpmRange { from, to })
+        .ok_or_else(|| "give FROM:TO in rpm, FROM < TO, e.g. 3000:9000".into())
+}
+
+/// A speed table: `(time s, speed rpm)` pairs, times increasing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedTable(pub Vec<(f64, f64)>);
+
+/// A speed table T:RPM,T:RPM,... (times may be negative; speeds >= 0).
+pub fn speed_table(s: &str) -> Result<SpeedTable, String> {
+    let mut table: Vec<(f64, f64)> = Vec::new();
+    for item in s.split(',') {
+        match pair(item) {
+            Some((t, r)) if r >= 0.0 && table.last().is_none_or(|p| t > p.0) => table.push((t, r)),
+            _ => {
+                return Err(
+                    "give T:RPM pairs with times increasing and speeds >= 0, e.g. 0:1500,2:5000"
+                        .into(),
+                )
+            }
+        }
+    }
+    Ok(SpeedTable(table))
+}
+
+/// A length or amplitude >= 0.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite() && *v >= 0.0)
+        .ok_or_else(|| "give a finite value >= 0".into())
 }
 
 /// Output format of what is printed.
@@ -41,7 +121,7 @@ pub enum Format {
 }
 
 /// Subcommands.
-#[derive(Debug, Subcommand)]
+#[derive(Debug, Clone, Subcommand)]
 pub enum Command {
     /// Validate a problem file and print the model: nodes, elements, DOFs,
     /// masses, inertias, and each bearing's linear stiffness and its origin.
@@ -90,9 +170,9 @@ pub enum Command {
     Optimize {
         /// Problem file.
         file: PathBuf,
-        /// Output folder (default results/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
+        /// Output folder and resumption.
+        #[command(flatten)]
+        keep: Keep,
     },
     /// The Pareto fronts of peak response against total power, with and
     /// without the paper's pole/zero rules; writes pareto.csv and pareto.json.
@@ -101,9 +181,9 @@ pub enum Command {
     Pareto {
         /// Problem file.
         file: PathBuf,
-        /// Output folder (default results/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
+        /// Output folder and resumption.
+        #[command(flatten)]
+        keep: Keep,
     },
     /// Nonlinear transient response (Wilson-theta, Hertz ball bearings,
     /// gravity, damper states), from the static equilibrium, at constant
@@ -113,18 +193,19 @@ pub enum Command {
     /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2680 --duration-s 1
     ///
     /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
+    #[command(allow_negative_numbers = true)]
     Transient {
         /// Problem file.
         file: PathBuf,
         /// Constant speed (rpm).
-        #[arg(long, conflicts_with = "run_up")]
+        #[arg(long, conflicts_with = "run_up", value_parser = non_negative)]
         speed_rpm: Option<f64>,
         /// Linear run-up FROM:TO (rpm) over the duration.
-        #[arg(long, conflicts_with = "speed_table")]
-        run_up: Option<String>,
+        #[arg(long, conflicts_with = "speed_table", value_parser = run_up, allow_hyphen_values = true)]
+        run_up: Option<RpmRange>,
         /// Speed table T:RPM,T:RPM,... (s, rpm), linear between points.
-        #[arg(long, conflicts_with = "speed_rpm")]
-        speed_table: Option<String>,
+        #[arg(long, conflicts_with = "speed_rpm", value_parser = speed_table, allow_hyphen_values = true)]
+        speed_table: Option<SpeedTable>,
         /// Start at rest at the centre instead of the static equilibrium.
         #[arg(long)]
         from_rest: bool,
@@ -137,18 +218,19 @@ pub enum Command {
         /// Unbalance case (default: the first in the file).
         #[arg(long)]
         case: Option<String>,
-        /// Dampers: none, hand, or optimized (runs the optimiser first).
-        #[arg(long, default_value = "none")]
-        design: String,
-        /// Output folder (default results/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
+        /// Dampers.
+        #[arg(long, value_enum, default_value_t = DesignChoice::None)]
+        design: DesignChoice,
+        /// Output folder and resumption.
+        #[command(flatten)]
+        keep: Keep,
     },
     /// Read a rotor saved by ROSS (ross.Rotor.save, TOML or JSON) and write
     /// it as a samd-opt problem file, with a header saying where it came
     /// from and what was assumed. Any command also reads a ROSS file directly.
     ///
     /// Example: samd-opt import-ross rotor.toml --out problems/rotor.toml
+    #[command(allow_negative_numbers = true)]
     ImportRoss {
         /// ROSS rotor file (.toml or .json).
         file: PathBuf,
@@ -157,10 +239,10 @@ pub enum Command {
         out: Option<PathBuf>,
         /// Operating band FROM:TO (rpm); ROSS saves none (default: the
         /// rotor's min_w..max_w, else the coefficient tables' range).
-        #[arg(long)]
-        band_rpm: Option<String>,
+        #[arg(long, value_parser = band, allow_hyphen_values = true)]
+        band_rpm: Option<RpmRange>,
         /// Eccentricity on every disk (um) for the unbalance case (default 10).
-        #[arg(long)]
+        #[arg(long, value_parser = non_negative)]
         eccentricity_um: Option<f64>,
     },
     /// Write a problem as a ROSS rotor file, loadable by ross.Rotor.load.
@@ -185,8 +267,24 @@ pub enum Command {
     Run {
         /// Problem file.
         file: PathBuf,
-        /// Output folder (default results/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
+        /// Output folder and resumption.
+        #[command(flatten)]
+        keep: Keep,
     },
+}
+
+impl Command {
+    /// The command as its kept work is stamped with: every argument but
+    /// `--resume`, so that the resumed command matches the interrupted one.
+    pub fn stamp(&self) -> String {
+        let mut c = self.clone();
+        if let Command::Optimize { keep, .. }
+        | Command::Pareto { keep, .. }
+        | Command::Transient { keep, .. }
+        | Command::Run { keep, .. } = &mut c
+        {
+            keep.resume = false;
+        }
+        format!("{c:?}")
+    }
 }

@@ -18,7 +18,9 @@ pub struct InputError {
     pub message: String,
 }
 
-/// Failures of the numerical analyses. Each says what to change.
+/// Failures to compute: a numerical analysis that could not produce its
+/// result. Each says what to change. A verdict about a design (unstable, an
+/// air gap reached) is not an error: it is carried in the results.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum AnalysisError {
     /// A linear system could not be solved (singular dynamic stiffness).
@@ -53,13 +55,16 @@ pub enum AnalysisError {
         /// What to change.
         hint: String,
     },
-    /// A design is unstable (an eigenvalue with positive real part or k_eq <= 0).
-    #[error("unstable design: {detail}")]
-    Unstable {
-        /// What is unstable and by how much.
-        detail: String,
+    /// A ball bearing carries no load at the static equilibrium, so its
+    /// tangent stiffness is zero and the linear analyses have no value for it.
+    #[error("ball bearing \"{bearing}\" carries no load at the static equilibrium under gravity (found in {iterations} Newton steps): the linear analyses have no stiffness for it; give linear_stiffness_n_per_m")]
+    UnloadedBearing {
+        /// The bearing.
+        bearing: String,
+        /// Newton steps the equilibrium took.
+        iterations: usize,
     },
-    /// A transient run could not go on.
+    /// A transient step could not be computed.
     #[error("transient stopped at t = {time_s:.5} s ({speed_rpm:.1} rpm): {detail}; {hint}")]
     TransientFailed {
         /// Simulated time (s).
@@ -79,6 +84,59 @@ pub enum AnalysisError {
         /// What to change.
         hint: String,
     },
+}
+
+/// Settings a transient run cannot start with.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum TransientError {
+    /// The time step or the duration is out of range.
+    #[error("duration {duration_s} s with time step {dt_s} s: need 0 < duration <= {max_duration_s} s, 0 < dt <= {max_dt_s} s, at most {max_steps:.0e} steps")]
+    Settings {
+        /// Simulated time asked for (s).
+        duration_s: f64,
+        /// Time step asked for (s).
+        dt_s: f64,
+        /// Longest run (s).
+        max_duration_s: f64,
+        /// Largest step (s).
+        max_dt_s: f64,
+        /// Most steps.
+        max_steps: f64,
+    },
+    /// The start state does not fit the model.
+    #[error("the start state has {got} values where the model needs {expected} ({what})")]
+    Start {
+        /// Which part of the state.
+        what: &'static str,
+        /// Values needed.
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
+}
+
+/// Kept work that could not be written or read back.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("checkpoint {path}: {detail}")]
+pub struct StoreError {
+    /// The file or folder.
+    pub path: String,
+    /// What went wrong, and what to do.
+    pub detail: String,
+}
+
+/// Why a study (or one of its long jobs) did not finish.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum StudyError {
+    /// An analysis failed to compute.
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+    /// A transient could not start.
+    #[error(transparent)]
+    Transient(#[from] TransientError),
+    /// Kept work could not be written or read.
+    #[error(transparent)]
+    Store(#[from] StoreError),
     /// The user asked to stop (Ctrl-C); completed work is kept.
     #[error("interrupted: {kept} completed pieces of work kept{}", dir.as_ref().map_or(String::new(), |d| format!(" in {d}; run the same command with --resume to continue")))]
     Interrupted {
@@ -86,13 +144,5 @@ pub enum AnalysisError {
         kept: usize,
         /// Where, if anywhere.
         dir: Option<String>,
-    },
-    /// Completed work could not be kept or read back.
-    #[error("checkpoint {path}: {detail}")]
-    Checkpoint {
-        /// The file or folder.
-        path: String,
-        /// What went wrong, and what to do.
-        detail: String,
     },
 }

@@ -1,18 +1,19 @@
-//! The samd-opt binary: parse the command line, call the library, map
-//! errors to exit codes (0 success, 1 result not acceptable, 2 bad input or
-//! failure to run).
+//! The samd-opt binary: parse the command line, call the library, write
+//! what was computed, then map verdicts and errors to exit codes (0
+//! success, 1 a result that is not acceptable, 2 bad input or failure to
+//! run, 130 interrupted).
 
 mod cli;
 
 use anyhow::Context;
 use clap::Parser;
-use cli::{Cli, Command, Format};
-use samd_opt::analysis::rpm_to_rad_s;
+use cli::{Cli, Command, DesignChoice, Format, Keep};
 use samd_opt::analysis::transient::{SpeedProfile, TransientSettings};
-use samd_opt::checkpoint::Checkpoints;
+use samd_opt::checkpoint::{stamp_of, Cancel, Store};
 use samd_opt::input::Problem;
-use samd_opt::study::{Study, StudySettings};
-use samd_opt::{report, AnalysisError, InputError};
+use samd_opt::study::{ModelFacts, Observer, Plan, Study, TransientJob, TransientKey, Work};
+use samd_opt::units::rpm_to_rad_s;
+use samd_opt::{report, InputError, StudyError};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,30 +24,27 @@ fn out_dir(out: &Option<PathBuf>, problem: &Problem) -> PathBuf {
         .unwrap_or_else(|| Path::new("results").join(&problem.name))
 }
 
-/// A problem file, or a rotor saved by ROSS (read as its import would be).
-fn load(file: &Path) -> anyhow::Result<Problem> {
-    Ok(load_any(file, false)?.0)
-}
-
-/// The problem, and whether it came from a ROSS file; tells what a ROSS
-/// import assumed unless `quiet`.
-fn load_any(file: &Path, tell: bool) -> Result<(Problem, bool), InputError> {
+/// A problem file, or a rotor saved by ROSS (read as its import would be);
+/// tells what a ROSS import assumed if `tell`.
+fn load(file: &Path, tell: bool) -> Result<Problem, InputError> {
     let text = read_text(file)?;
     let name = file.display().to_string();
     if samd_opt::input::ross::is_ross(&text) {
-        let stem = file
-            .file_stem()
-            .map_or("rotor".into(), |s| s.to_string_lossy().to_string());
-        let (p, imported) = samd_opt::input::ross::problem(&text, &name, &stem)?;
+        let (p, imported) = samd_opt::input::ross::problem(&text, &name, &stem(file))?;
         if tell {
             eprintln!("{name}: a ROSS rotor");
             for n in &imported.notes {
                 eprintln!("  {n}");
             }
         }
-        return Ok((p, true));
+        return Ok(p);
     }
-    Ok((Problem::from_toml(&text, &name)?, false))
+    Problem::from_toml(&text, &name)
+}
+
+fn stem(file: &Path) -> String {
+    file.file_stem()
+        .map_or("rotor".into(), |s| s.to_string_lossy().to_string())
 }
 
 fn read_text(file: &Path) -> Result<String, InputError> {
@@ -61,25 +59,14 @@ fn read_text(file: &Path) -> Result<String, InputError> {
 
 /// The kept work of a long command in `dir`, stamped with the input file's
 /// bytes and the command, so that a resume cannot mix two problems.
-fn checkpoints(
-    cli: &Cli,
-    file: &Path,
-    dir: &Path,
-    cancel: &Arc<AtomicBool>,
-) -> anyhow::Result<Checkpoints> {
+fn store(command: &Command, keep: &Keep, file: &Path, dir: &Path) -> anyhow::Result<Store> {
     let bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
-    let command = format!("{:?}", cli.command);
-    let stamp = samd_opt::checkpoint::stamp_of(&[
+    let stamp = stamp_of(&[
         env!("CARGO_PKG_VERSION").as_bytes(),
         &bytes,
-        command.as_bytes(),
+        command.stamp().as_bytes(),
     ]);
-    Ok(Checkpoints::open(
-        dir,
-        &stamp,
-        cli.resume,
-        Some(cancel.clone()),
-    )?)
+    Ok(Store::open(dir, &stamp, keep.resume)?)
 }
 
 /// Stage progress: a spinner on a terminal, plain timed lines otherwise
@@ -110,7 +97,7 @@ impl Progress {
     }
 }
 
-impl samd_opt::study::Observer for Progress {
+impl Observer for Progress {
     fn stage(&self, name: &str) {
         match &self.bar {
             Some(b) => b.set_message(name.to_string()),
@@ -143,330 +130,329 @@ impl Drop for Progress {
     }
 }
 
-fn emit(cli: &Cli, text: &str, json: &serde_json::Value) {
+fn emit(cli: &Cli, text: &str, json: &impl serde::Serialize) {
     if cli.quiet {
         return;
     }
     match cli.format {
         Format::Text => print!("{text}"),
-        Format::Json => println!("{}", serde_json::to_string_pretty(json).unwrap_or_default()),
+        Format::Json => print!("{}", report::summary::to_json(json)),
     }
 }
 
-fn run(cli: &Cli, cancel: &Arc<AtomicBool>) -> anyhow::Result<()> {
+fn import_ross(
+    cli: &Cli,
+    file: &Path,
+    out: &Option<PathBuf>,
+    band: Option<cli::RpmRange>,
+    eccentricity_um: Option<f64>,
+) -> anyhow::Result<()> {
+    let options = samd_opt::input::ross::ImportOptions {
+        band_rpm: band.map(|b| [b.from, b.to]),
+        eccentricity_um,
+    };
+    let text = read_text(file)?;
+    let name = file.display().to_string();
+    let (problem, imported) =
+        samd_opt::input::ross::problem_with(&text, &name, &stem(file), &options)?;
+    let dest = out
+        .clone()
+        .unwrap_or_else(|| Path::new("problems").join(format!("{}.toml", stem(file))));
+    let body = samd_opt::input::ross::problem_text(&imported).map_err(anyhow::Error::msg)?;
+    samd_opt::files::write_atomic(&dest, body.as_bytes())
+        .with_context(|| format!("writing {}", dest.display()))?;
+    let mut text = format!(
+        "{}: {} shaft elements, {} disks, {} bearings, {} supports -> {}\n",
+        name,
+        problem.elements.len(),
+        problem.disks.len(),
+        problem.bearings.len(),
+        problem.supports.len(),
+        dest.display()
+    );
+    for n in &imported.notes {
+        text.push_str(&format!("  {n}\n"));
+    }
+    emit(
+        cli,
+        &text,
+        &serde_json::json!({"written": dest, "notes": imported.notes}),
+    );
+    Ok(())
+}
+
+fn export_ross(
+    cli: &Cli,
+    file: &Path,
+    out: &Option<PathBuf>,
+    without_dampers: bool,
+) -> anyhow::Result<()> {
+    let p = load(file, !cli.quiet)?;
+    let b = samd_opt::study::build(&p)?;
+    let k: Vec<f64> = b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect();
+    let (body, notes) = samd_opt::input::ross::export(&p, &k, without_dampers)
+        .map_err(|e| BadArgs(e.to_string()))?;
+    let dest = out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}_ross.toml", p.name)));
+    samd_opt::files::write_atomic(&dest, body.as_bytes())
+        .with_context(|| format!("writing {}", dest.display()))?;
+    let mut text = format!("{} -> {} (ROSS rotor)\n", file.display(), dest.display());
+    for n in &notes {
+        text.push_str(&format!("  {n}\n"));
+    }
+    emit(
+        cli,
+        &text,
+        &serde_json::json!({"written": dest, "notes": notes}),
+    );
+    Ok(())
+}
+
+fn check(cli: &Cli, file: &Path) -> anyhow::Result<()> {
+    let p = load(file, false)?;
+    let b = samd_opt::study::build(&p)?;
+    let facts = ModelFacts::of(&b.model);
+    let json = serde_json::json!({"dofs": facts.dofs, "elements": facts.elements, "total_mass_kg": facts.total_mass_kg, "bearings": b.bearing_stiffness});
+    emit(cli, &report::text::model_text(&p, &b, &facts), &json);
+    Ok(())
+}
+
+fn design(cli: &Cli, file: &Path) -> anyhow::Result<()> {
+    let p = load(file, false)?;
+    let reports = samd_opt::study::hand_damper_reports(&p)?;
+    let text = report::text::design_text(&p, &reports);
+    // every damper's hand design, or none (as summary.json's "dampers")
+    let all = !p.dampers.is_empty() && p.dampers.iter().all(|d| d.hand.is_some());
+    let rows: std::collections::BTreeMap<&str, Vec<report::summary::DamperRow>> = all
+        .then(|| ("hand", reports.iter().map(Into::into).collect()))
+        .into_iter()
+        .collect();
+    emit(cli, &text, &rows);
+    Ok(())
+}
+
+/// The speed profile the transient command asks for (rad/s).
+fn profile(
+    speed_rpm: Option<f64>,
+    run_up: Option<cli::RpmRange>,
+    table: &Option<cli::SpeedTable>,
+    duration_s: f64,
+) -> Result<SpeedProfile, BadArgs> {
+    match (speed_rpm, run_up, table) {
+        (None, None, Some(t)) => Ok(SpeedProfile::Table(
+            t.0.iter().map(|&(t, r)| (t, rpm_to_rad_s(r))).collect(),
+        )),
+        (Some(r), None, _) => Ok(SpeedProfile::Constant(rpm_to_rad_s(r))),
+        (None, Some(r), _) => Ok(SpeedProfile::Ramp {
+            from: rpm_to_rad_s(r.from),
+            to: rpm_to_rad_s(r.to),
+            duration: duration_s,
+        }),
+        _ => Err(BadArgs(
+            "give --speed-rpm RPM, --run-up FROM:TO or --speed-table T:RPM,...".into(),
+        )),
+    }
+}
+
+fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
+    let Command::Transient {
+        file,
+        speed_rpm,
+        run_up,
+        speed_table,
+        from_rest,
+        duration_s,
+        dt_s,
+        case,
+        design,
+        keep,
+    } = &cli.command
+    else {
+        unreachable!("called for the transient command");
+    };
+    let p = load(file, false)?;
+    let profile = profile(*speed_rpm, *run_up, speed_table, *duration_s)?;
+    let settings = TransientSettings {
+        duration_s: *duration_s,
+        dt_s: *dt_s,
+        gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+        ..Default::default()
+    };
+    settings
+        .steps()
+        .map_err(|e| BadArgs(format!("--duration-s {duration_s} / --dt-s {dt_s}: {e}")))?;
+    let case = match case {
+        None => 0,
+        Some(c) => p.cases.iter().position(|x| &x.name == c).ok_or_else(|| {
+            let names: Vec<&str> = p.cases.iter().map(|x| x.name.as_str()).collect();
+            BadArgs(format!(
+                "--case {c}: the file has cases {}",
+                names.join(", ")
+            ))
+        })?,
+    };
+    let b = samd_opt::study::build(&p)?;
+    let dir = out_dir(&keep.out, &p);
+    let store = store(&cli.command, keep, file, &dir)?;
+    let work = Work {
+        store: &store,
+        cancel,
+        observer: &samd_opt::Silent,
+    };
+    let (kind, dampers) = dampers_of(&p, *design, &work)?;
+    let job = TransientJob {
+        design: kind,
+        dampers,
+        case,
+        profile,
+        settings,
+        from_rest: *from_rest,
+        key: TransientKey::Command,
+    };
+    let r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
+    report::write_transient(&r, &dir)
+        .with_context(|| format!("writing results to {}", dir.display()))?;
+    store.finish()?;
+    emit(
+        cli,
+        &report::text::transient_text(&r, &dir),
+        &report::TransientJson::from(&r),
+    );
+    if !r.completed() {
+        return Err(NotAcceptable(
+            "the run reached a physical limit; its history up to there is written".into(),
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// The design `--design` names, and its dampers.
+fn dampers_of(
+    p: &Problem,
+    design: DesignChoice,
+    work: &Work,
+) -> anyhow::Result<(samd_opt::DesignKind, Vec<samd_opt::FittedDamper>)> {
+    use samd_opt::DesignKind;
+    Ok(match design {
+        DesignChoice::None => (DesignKind::Baseline, Vec::new()),
+        DesignChoice::Hand => (
+            DesignKind::Hand,
+            p.hand_dampers().ok_or_else(|| {
+                BadArgs("--design hand: the file has no hand design for every damper".into())
+            })?,
+        ),
+        DesignChoice::Optimized => {
+            let study = Study::run_with(p, Plan::Optimise, work)?;
+            let d = study
+                .design(DesignKind::Optimised)
+                .filter(|d| d.acceptable())
+                .ok_or_else(|| {
+                    NotAcceptable(
+                        "--design optimized: the optimiser found no acceptable design".into(),
+                    )
+                })?;
+            (DesignKind::Optimised, d.dampers.clone())
+        }
+    })
+}
+
+fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
+    let (file, out, keep, plan) = match &cli.command {
+        Command::Campbell { file, out } | Command::Response { file, out } => {
+            (file, out.clone(), None, Plan::Linear)
+        }
+        Command::Optimize { file, keep } => (file, keep.out.clone(), Some(keep), Plan::Optimise),
+        Command::Pareto { file, keep } => (file, keep.out.clone(), Some(keep), Plan::Pareto),
+        Command::Run { file, keep } => (file, keep.out.clone(), Some(keep), Plan::Full),
+        _ => unreachable!("called for the study commands"),
+    };
+    let p = load(file, !cli.quiet)?;
+    let dir = out_dir(&out, &p);
+    // the linear analyses take seconds: only the long jobs keep work
+    let store = match keep {
+        Some(k) => store(&cli.command, k, file, &dir)?,
+        None => Store::none(),
+    };
+    let progress = Progress::new(cli.quiet);
+    let work = Work {
+        store: &store,
+        cancel,
+        observer: &progress,
+    };
+    let study = Study::run_with(&p, plan, &work)?;
+    if let (Some(note), false) = (&study.plan.note, cli.quiet) {
+        eprintln!("  {note}");
+    }
+    progress.stage("charts and report");
+    let files = report::write_study(&study, &dir)
+        .with_context(|| format!("writing results to {}", dir.display()))?;
+    store.finish()?;
+    drop(progress);
+    let mut text = report::text::study_text(&study, &dir);
+    if !matches!(cli.command, Command::Run { .. }) {
+        text.push_str(&format!("{} files written\n", files.len()));
+    }
+    emit(cli, &text, &report::summary(&study));
+    verdicts(&study)
+}
+
+/// Exit 1, once everything is written, if a result is not acceptable.
+fn verdicts(study: &Study) -> anyhow::Result<()> {
+    let mut bad: Vec<String> = study
+        .designs
+        .iter()
+        .filter(|d| !d.acceptable())
+        .map(|d| format!("{} design: {}", d.kind, d.verdict.describe()))
+        .collect();
+    for r in study.transients.iter().filter(|r| !r.completed()) {
+        if let samd_opt::study::Outcome::Stopped(s) = &r.outcome {
+            bad.push(format!(
+                "{}: {}",
+                report::transient_stem(r),
+                s.limit.describe().0
+            ));
+        }
+    }
+    if let Some(o) = &study.optimisation {
+        if !o.optimum.feasible
+            || o.optimum.termination != samd_opt::optimise::slp::Termination::Converged
+        {
+            bad.push(format!(
+                "the optimiser stopped with {:?} (feasible: {}): no acceptable optimum; relax the budget, the bounds or the limits",
+                o.optimum.termination, o.optimum.feasible
+            ));
+        }
+    }
+    if bad.is_empty() {
+        return Ok(());
+    }
+    Err(NotAcceptable(format!("results are written, but {}", bad.join("; "))).into())
+}
+
+fn run(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     match &cli.command {
         Command::ImportRoss {
             file,
             out,
             band_rpm,
             eccentricity_um,
-        } => {
-            let band = match band_rpm {
-                None => None,
-                Some(s) => Some(
-                    s.split_once(':')
-                        .and_then(|(a, b)| {
-                            Some([a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?])
-                        })
-                        .filter(|[a, b]| a.is_finite() && b.is_finite() && *a >= 0.0 && b > a)
-                        .ok_or_else(|| {
-                            BadArgs(format!(
-                                "--band-rpm {s}: give FROM:TO in rpm, FROM < TO, e.g. 3000:9000"
-                            ))
-                        })?,
-                ),
-            };
-            if let Some(e) = eccentricity_um {
-                if !(e.is_finite() && *e >= 0.0) {
-                    return Err(BadArgs(format!(
-                        "--eccentricity-um {e}: give a finite value >= 0"
-                    ))
-                    .into());
-                }
-            }
-            let options = samd_opt::input::ross::ImportOptions {
-                band_rpm: band,
-                eccentricity_um: *eccentricity_um,
-            };
-            let text = read_text(file)?;
-            let stem = file
-                .file_stem()
-                .map_or("rotor".into(), |s| s.to_string_lossy().to_string());
-            let name = file.display().to_string();
-            let (problem, imported) =
-                samd_opt::input::ross::problem_with(&text, &name, &stem, &options)?;
-            let dest = out
-                .clone()
-                .unwrap_or_else(|| Path::new("problems").join(format!("{stem}.toml")));
-            let body =
-                samd_opt::input::ross::problem_text(&imported).map_err(anyhow::Error::msg)?;
-            report::write_atomic(&dest, body.as_bytes())
-                .with_context(|| format!("writing {}", dest.display()))?;
-            let mut text = format!(
-                "{}: {} shaft elements, {} disks, {} bearings, {} supports -> {}\n",
-                name,
-                problem.elements.len(),
-                problem.disks.len(),
-                problem.bearings.len(),
-                problem.supports.len(),
-                dest.display()
-            );
-            for n in &imported.notes {
-                text.push_str(&format!("  {n}\n"));
-            }
-            emit(
-                cli,
-                &text,
-                &serde_json::json!({"written": dest, "notes": imported.notes}),
-            );
-        }
+        } => import_ross(cli, file, out, *band_rpm, *eccentricity_um),
         Command::ExportRoss {
             file,
             out,
             without_dampers,
-        } => {
-            let (p, _) = load_any(file, !cli.quiet)?;
-            let b = p.build()?;
-            let k: Vec<f64> = b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect();
-            let (body, notes) = samd_opt::input::ross::export(&p, &k, *without_dampers)
-                .map_err(|e| BadArgs(e.to_string()))?;
-            let dest = out
-                .clone()
-                .unwrap_or_else(|| PathBuf::from(format!("{}_ross.toml", p.name)));
-            report::write_atomic(&dest, body.as_bytes())
-                .with_context(|| format!("writing {}", dest.display()))?;
-            let mut text = format!("{} -> {} (ROSS rotor)\n", file.display(), dest.display());
-            for n in &notes {
-                text.push_str(&format!("  {n}\n"));
-            }
-            emit(
-                cli,
-                &text,
-                &serde_json::json!({"written": dest, "notes": notes}),
-            );
-        }
-        Command::Check { file } => {
-            let p = load(file)?;
-            let b = p.build()?;
-            let json = serde_json::json!({"dofs": b.model.dofs(), "elements": b.model.elements.len(), "total_mass_kg": b.model.rotor_mass_kg(), "bearings": b.bearing_stiffness});
-            emit(cli, &report::text::model_text(&p, &b), &json);
-        }
-        Command::Design { file } => {
-            let p = load(file)?;
-            let study = Study::run(&p, StudySettings::linear())?;
-            let text = report::text::design_text(&p, &study.c_eq_speeds_rpm());
-            let json = report::summary(&study)["dampers"].clone();
-            emit(cli, &text, &json);
-        }
-        Command::Transient {
-            file,
-            speed_rpm,
-            run_up,
-            speed_table,
-            from_rest,
-            duration_s,
-            dt_s,
-            case,
-            design,
-            out,
-        } => {
-            let p = load(file)?;
-            let profile = match (speed_rpm, run_up) {
-                (None, None) if speed_table.is_some() => {
-                    let text = speed_table.as_deref().unwrap_or_default();
-                    let mut table = Vec::new();
-                    for item in text.split(',') {
-                        let pair = item.split_once(':').and_then(|(t, r)| {
-                            Some((t.trim().parse::<f64>().ok()?, r.trim().parse::<f64>().ok()?))
-                        });
-                        match pair {
-                            Some((t, r)) if t.is_finite() && r.is_finite() && r >= 0.0 && table.last().is_none_or(|p: &(f64, f64)| t > p.0) => table.push((t, rpm_to_rad_s(r))),
-                            _ => return Err(BadArgs(format!("--speed-table {text}: give T:RPM pairs with times increasing, e.g. 0:1500,2:5000")).into()),
-                        }
-                    }
-                    SpeedProfile::Table(table)
-                }
-                (Some(r), None) => SpeedProfile::Constant(rpm_to_rad_s(*r)),
-                (None, Some(s)) => {
-                    let (a, b) = s
-                        .split_once(':')
-                        .and_then(|(a, b)| {
-                            Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?))
-                        })
-                        .filter(|(a, b)| a.is_finite() && b.is_finite() && *a >= 0.0 && *b >= 0.0)
-                        .ok_or_else(|| {
-                            anyhow::anyhow!("--run-up {s}: give FROM:TO in rpm, e.g. 1500:5000")
-                        })?;
-                    SpeedProfile::Ramp {
-                        from: rpm_to_rad_s(a),
-                        to: rpm_to_rad_s(b),
-                        duration: *duration_s,
-                    }
-                }
-                _ => {
-                    return Err(BadArgs(
-                        "give --speed-rpm RPM, --run-up FROM:TO or --speed-table T:RPM,...".into(),
-                    )
-                    .into())
-                }
-            };
-            let sane = duration_s.is_finite()
-                && *duration_s > 0.0
-                && *duration_s <= 60.0
-                && dt_s.is_finite()
-                && *dt_s > 0.0
-                && *dt_s <= 1e-2;
-            if !sane || duration_s / dt_s > 2e6 {
-                return Err(BadArgs(format!("--duration-s {duration_s} / --dt-s {dt_s}: need 0 < duration <= 60 s, 0 < dt <= 0.01 s, at most 2e6 steps")).into());
-            }
-            let case_idx = match case {
-                None => 0,
-                Some(c) => p.cases.iter().position(|x| &x.name == c).ok_or_else(|| {
-                    BadArgs(format!(
-                        "--case {c}: the file has cases {}",
-                        p.cases
-                            .iter()
-                            .map(|x| x.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ))
-                })?,
-            };
-            let b = p.build()?;
-            let dir = out_dir(out, &p);
-            let keep = checkpoints(cli, file, &dir, cancel)?;
-            let dampers = match design.as_str() {
-                "none" => Vec::new(),
-                "hand" => p.hand_dampers().ok_or_else(|| {
-                    BadArgs("--design hand: the file has no hand design for every damper".into())
-                })?,
-                "optimized" => {
-                    let study = Study::run_observed(
-                        &p,
-                        StudySettings {
-                            optimise: true,
-                            pareto: false,
-                            transient: false,
-                        },
-                        &samd_opt::study::Silent,
-                        &keep,
-                    )?;
-                    let d = study
-                        .designs
-                        .iter()
-                        .find(|d| d.label == "optimized")
-                        .ok_or_else(|| {
-                            NotAcceptable(
-                                "--design optimized: the optimiser found no acceptable design"
-                                    .into(),
-                            )
-                        })?;
-                    d.dampers.clone()
-                }
-                other => {
-                    return Err(
-                        BadArgs(format!("--design {other}: use none, hand or optimized")).into(),
-                    )
-                }
-            };
-            let settings = TransientSettings {
-                duration_s: *duration_s,
-                dt_s: *dt_s,
-                gravity_m_per_s2: p.analysis.gravity_m_per_s2,
-                ..Default::default()
-            };
-            let r = samd_opt::transient_study::run(
-                &p,
-                &b,
-                design,
-                &dampers,
-                case_idx,
-                profile,
-                &settings,
-                *from_rest,
-                &keep,
-                "transient",
-            )?;
-            report::write_transient(&r, &b, &dir)
-                .with_context(|| format!("writing results to {}", dir.display()))?;
-            keep.finish()?;
-            let json = report::transient_report_json(&r);
-            let mut text = String::new();
-            for (name, d) in &r.disks {
-                text.push_str(&format!(
-                    "disk {name}: mean ({:.2}, {:.2}) um, 1x major {} um, r_max {:.2} um, max from static {:.2} um at {:.0} rpm\n",
-                    d.mean_x_um, d.mean_y_um, d.one_x_major_um.map_or("-".into(), |v| format!("{v:.2}")), d.r_max_um, d.max_amplitude_um, d.at_rpm
-                ));
-            }
-            text.push_str(&format!(
-                "{} steps in {:.2} s, {:.2} Newton iterations per step, {} factorisations; results in {}\n",
-                r.result.steps,
-                r.seconds,
-                r.newton_per_step,
-                r.result.factorisations,
-                dir.display()
-            ));
-            emit(cli, &text, &json);
-        }
-        Command::Campbell { file, out }
-        | Command::Response { file, out }
-        | Command::Optimize { file, out }
-        | Command::Pareto { file, out }
-        | Command::Run { file, out } => {
-            let (p, from_ross) = load_any(file, !cli.quiet)?;
-            let settings = match cli.command {
-                Command::Campbell { .. } | Command::Response { .. } => StudySettings::linear(),
-                Command::Optimize { .. } => StudySettings {
-                    optimise: true,
-                    pareto: false,
-                    transient: false,
-                },
-                Command::Pareto { .. } => StudySettings {
-                    optimise: true,
-                    pareto: true,
-                    transient: false,
-                },
-                _ if from_ross && p.dampers.is_empty() => {
-                    if !cli.quiet {
-                        eprintln!("  without damper data: the model, Campbell diagram, critical speeds and unbalance response only");
-                    }
-                    StudySettings::linear()
-                }
-                _ => StudySettings::all(),
-            };
-            let dir = out_dir(out, &p);
-            // the linear analyses take seconds: only the long jobs keep work
-            let keep = if settings.optimise || settings.transient {
-                checkpoints(cli, file, &dir, cancel)?
-            } else {
-                Checkpoints::cancellable(cancel.clone())
-            };
-            let progress = Progress::new(cli.quiet);
-            let study = Study::run_observed(&p, settings, &progress, &keep)?;
-            samd_opt::study::Observer::stage(&progress, "charts and report");
-            let files = report::write_study(&study, &dir)
-                .with_context(|| format!("writing results to {}", dir.display()))?;
-            keep.finish()?;
-            drop(progress);
-            let mut text = report::text::study_text(&study, &dir);
-            if !matches!(cli.command, Command::Run { .. }) {
-                text.push_str(&format!("{} files written\n", files.len()));
-            }
-            emit(cli, &text, &report::summary(&study));
-            if let Some(o) = &study.optimisation {
-                if !o.optimum.feasible
-                    || o.optimum.termination != samd_opt::optimise::slp::Termination::Converged
-                {
-                    return Err(NotAcceptable(format!(
-                        "the optimiser stopped with {:?} (feasible: {}); results are written, but no acceptable optimum: relax the budget, the bounds or the limits",
-                        o.optimum.termination, o.optimum.feasible
-                    ))
-                    .into());
-                }
-            }
-        }
+        } => export_ross(cli, file, out, *without_dampers),
+        Command::Check { file } => check(cli, file),
+        Command::Design { file } => design(cli, file),
+        Command::Transient { .. } => transient(cli, cancel),
+        Command::Campbell { .. }
+        | Command::Response { .. }
+        | Command::Optimize { .. }
+        | Command::Pareto { .. }
+        | Command::Run { .. } => study(cli, cancel),
     }
-    Ok(())
 }
 
 /// The command line asks for something impossible (exit code 2).
@@ -494,15 +480,11 @@ impl std::fmt::Display for NotAcceptable {
 impl std::error::Error for NotAcceptable {}
 
 fn exit_code(e: &anyhow::Error) -> u8 {
-    if e.downcast_ref::<InputError>().is_some() {
-        return 2;
-    }
     if e.downcast_ref::<NotAcceptable>().is_some() {
         return 1;
     }
-    match e.downcast_ref::<AnalysisError>() {
-        Some(AnalysisError::Interrupted { .. }) => 130,
-        Some(AnalysisError::Unstable { .. } | AnalysisError::TransientFailed { .. }) => 1,
+    match e.downcast_ref::<StudyError>() {
+        Some(StudyError::Interrupted { .. }) => 130,
         _ => 2,
     }
 }
@@ -521,11 +503,11 @@ fn main() -> ExitCode {
     };
     // Ctrl-C: finish the piece of work in hand, keep it, stop; a second
     // Ctrl-C quits at once (kept work stays whole: files are renamed in)
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = cancel.clone();
+    let flag = Arc::new(AtomicBool::new(false));
+    let handler_flag = flag.clone();
     let quiet = cli.quiet;
     let handler = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
+        if handler_flag.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
         if !quiet {
@@ -535,6 +517,7 @@ fn main() -> ExitCode {
     if let Err(e) = handler {
         eprintln!("warning: Ctrl-C will stop the run without keeping work in hand: {e}");
     }
+    let cancel = Cancel::from_flag(flag);
     match pool.install(|| run(&cli, &cancel)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

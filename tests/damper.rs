@@ -6,7 +6,8 @@ use common::lp_rotor;
 use faer::c64;
 use samd_opt::analysis::modal::state_matrix;
 use samd_opt::analysis::unbalance::response_at;
-use samd_opt::analysis::{orbit_major, FittedDamper, LinearSystem};
+use samd_opt::analysis::{orbit_major, LinearSystem};
+use samd_opt::damper::FittedDamper;
 use samd_opt::damper::{DamperDesign, Impedance, PaperProcedure, MU0_H_PER_M};
 use samd_opt::model::Point;
 
@@ -130,7 +131,7 @@ fn power_identity_and_procedure() {
 #[test]
 fn state_space_damper_equals_harmonic_impedance() {
     let (p, h) = hand();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::new(b.model, h).unwrap();
     let cases = &p.cases[..1];
     let w = 2700.0 * std::f64::consts::PI / 30.0; // inside the window: voltage on
@@ -172,7 +173,7 @@ fn state_space_damper_equals_harmonic_impedance() {
 #[test]
 fn zero_voltage_is_a_spring() {
     let (p, h) = hand();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let w = 3000.0 * std::f64::consts::PI / 30.0;
     let small: Vec<FittedDamper> = h
         .iter()
@@ -233,7 +234,7 @@ fn window_switches_the_voltage() {
 #[test]
 fn isotropic_half_system_equals_full_solve() {
     let (p, h) = hand();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let mut sys = LinearSystem::new(b.model, h).unwrap();
     assert!(matches!(
         sys.harmonic,

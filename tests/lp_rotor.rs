@@ -6,10 +6,11 @@ mod common;
 use common::lp_rotor;
 use samd_opt::analysis::campbell::{campbell, critical_speeds, CampbellSettings};
 use samd_opt::analysis::modal::{modes_at, Whirl};
-use samd_opt::analysis::{rpm_to_rad_s, LinearSystem};
+use samd_opt::analysis::LinearSystem;
+use samd_opt::units::rpm_to_rad_s;
 
 fn rest_frequencies(refine: usize) -> Vec<f64> {
-    let b = lp_rotor().with_refine(refine).build().unwrap();
+    let b = samd_opt::study::build(&lp_rotor().with_refine(refine)).unwrap();
     let sys = LinearSystem::new(b.model, vec![]).unwrap();
     modes_at(&sys, 0.0)
         .unwrap()
@@ -58,7 +59,7 @@ fn default_mesh_is_converged() {
 #[test]
 fn static_equilibrium_carries_the_weight() {
     let p = lp_rotor();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let weight = b.model.rotor_mass_kg() * 9.81;
     let loads: Vec<f64> = b
         .bearing_stiffness
@@ -87,7 +88,7 @@ fn static_equilibrium_on_a_stiff_fine_mesh() {
     for e in &mut p.elements {
         e.section.youngs_modulus_pa *= 2.0;
     }
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let weight = b.model.rotor_mass_kg() * 9.81;
     let total: f64 = b.bearing_stiffness.iter().map(|s| s.static_load_n).sum();
     assert!(
@@ -103,7 +104,7 @@ fn static_equilibrium_on_a_stiff_fine_mesh() {
 #[test]
 fn critical_speeds_beside_the_paper() {
     let p = lp_rotor();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::new(b.model, vec![]).unwrap();
     let speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     let c = campbell(&sys, &speeds, CampbellSettings::default()).unwrap();
@@ -111,7 +112,7 @@ fn critical_speeds_beside_the_paper() {
     let fw: Vec<f64> = crit
         .iter()
         .filter(|c| c.whirl == Whirl::Forward)
-        .map(|c| c.rpm)
+        .map(|c| c.speed_rpm())
         .collect();
     for (ours, paper) in fw.iter().zip([2684.0, 3767.0]) {
         let d = 100.0 * (ours - paper) / paper;
@@ -135,9 +136,8 @@ fn same_numbers_with_any_thread_count() {
             .build()
             .unwrap()
             .install(|| {
-                let s =
-                    samd_opt::study::Study::run(&p, samd_opt::study::StudySettings::all()).unwrap();
-                serde_json::to_string(&samd_opt::report::summary(&s)).unwrap()
+                let s = samd_opt::study::Study::run(&p, samd_opt::study::Plan::Full).unwrap();
+                samd_opt::report::summary::to_json(&samd_opt::report::summary(&s))
             })
     };
     assert_eq!(run(1), run(3));

@@ -4,12 +4,14 @@
 mod common;
 use common::lp_rotor;
 use samd_opt::analysis::unbalance::response_at;
-use samd_opt::analysis::{rpm_to_rad_s, FittedDamper, LinearSystem};
-use samd_opt::checkpoint::Checkpoints;
+use samd_opt::analysis::LinearSystem;
 use samd_opt::damper::DamperDesign;
+use samd_opt::damper::FittedDamper;
 use samd_opt::model::Point;
-use samd_opt::optimise::design::{variables_of, DesignProblem, DesignSpec};
+use samd_opt::optimise::design::{variables_of, DesignProblem};
 use samd_opt::optimise::evaluator::Evaluator;
+use samd_opt::optimise::DesignSpec;
+use samd_opt::units::rpm_to_rad_s;
 
 /// The evaluator on `model` (lp_rotor's, perhaps changed) over `speeds`.
 fn setup_on(
@@ -37,7 +39,7 @@ fn setup() -> (
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor();
-    let model = p.build().unwrap().model;
+    let model = samd_opt::study::build(&p).unwrap().model;
     let speeds: Vec<f64> = (0..=300)
         .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
         .collect();
@@ -88,7 +90,7 @@ fn fast_evaluation_equals_full_solve() {
 fn gradients_match_finite_differences() {
     let (p, _, ev, hand) = setup();
     for rules in [true, false] {
-        let spec = DesignSpec::from_specs(&p.dampers, 0.2, Some(0.15), rules).unwrap();
+        let spec = spec_of(&p, 0.2, Some(0.15), rules);
         let prob = DesignProblem {
             ev: &ev,
             spec: &spec,
@@ -131,7 +133,22 @@ fn gradients_match_finite_differences() {
 }
 
 fn spec(p: &samd_opt::input::Problem, budget: f64, rules: bool) -> DesignSpec {
-    DesignSpec::from_specs(&p.dampers, budget, None, rules).unwrap()
+    spec_of(p, budget, None, rules)
+}
+
+/// The problem's damper limits and bounds at `budget`, with this support
+/// budget and these rules.
+fn spec_of(
+    p: &samd_opt::input::Problem,
+    budget: f64,
+    support_power_budget_w: Option<f64>,
+    pole_zero_rules: bool,
+) -> DesignSpec {
+    DesignSpec {
+        support_power_budget_w,
+        pole_zero_rules,
+        ..samd_opt::study::optimisation::design_spec(p, budget).unwrap()
+    }
 }
 
 fn hand_power(hand: &[DamperDesign]) -> f64 {
@@ -146,16 +163,7 @@ fn lp_rotor_optimum_satisfies_every_constraint() {
     let (p, sys, ev, hand) = setup();
     let budget = hand_power(&hand);
     let s = spec(&p, budget, true);
-    let o = optimise(
-        &ev,
-        &s,
-        std::slice::from_ref(&hand),
-        5,
-        100,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let o = optimise(&ev, &s, std::slice::from_ref(&hand), 5, 100).unwrap();
     assert!(o.feasible, "{o:?}");
     assert!(o.power_w <= budget * (1.0 + 1e-6));
     let fitted = fit(&p, &o.designs);
@@ -179,9 +187,9 @@ fn lp_rotor_optimum_satisfies_every_constraint() {
         assert!(q.current_density_a_per_m2 <= lim.current_density_max_a_per_m2 * tol);
         assert!(q.flux_density_t <= lim.flux_density_max_t * tol);
         assert!(d.v_volt <= lim.v_max_volt * tol && d.gap_m * tol >= lim.gap_min_m);
-        for (k, (lo, hi)) in spec_d.bounds.unwrap().iter().enumerate() {
-            let v = [d.r_ohm, d.n_turns, d.v_volt, d.gap_m, d.k_m_n_per_m][k];
-            assert!(v >= lo / tol && v <= hi * tol, "bound {k}: {v}");
+        for (var, (lo, hi)) in spec_d.bounds.unwrap().iter() {
+            let v = d.get(var);
+            assert!(v >= lo / tol && v <= hi * tol, "bound {var:?}: {v}");
         }
         // support orbit over the band, every 1 rpm, from the full model
         let sp = full.model.x_dof(Point::Support(spec_d.site.support));
@@ -251,16 +259,7 @@ fn lp_rotor_optimum_not_worse_than_hand_where_hand_is_feasible() {
         "the hand design is feasible once relaxed"
     );
     let j_hand = samples.iter().map(|s| s.value).fold(0.0, f64::max);
-    let o = optimise(
-        &ev,
-        &relaxed,
-        std::slice::from_ref(&hand),
-        3,
-        100,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let o = optimise(&ev, &relaxed, std::slice::from_ref(&hand), 3, 100).unwrap();
     println!(
         "relaxed: hand {j_hand:.3} um, optimum {:.3} um",
         o.objective_m * 1e6
@@ -287,16 +286,7 @@ fn scan_around_optimum(budget: f64, rules: bool) {
     use samd_opt::optimise::design::optimise;
     let (p, _, ev, hand) = setup();
     let s = spec(&p, budget, rules);
-    let o = optimise(
-        &ev,
-        &s,
-        std::slice::from_ref(&hand),
-        5,
-        200,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let o = optimise(&ev, &s, std::slice::from_ref(&hand), 5, 200).unwrap();
     assert!(o.feasible);
     let prob = DesignProblem { ev: &ev, spec: &s };
     let x0 = variables_of(&o.designs);
@@ -357,7 +347,7 @@ fn anisotropic_setup() -> (
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor();
-    let mut model = p.build().unwrap().model;
+    let mut model = samd_opt::study::build(&p).unwrap().model;
     model.links.push(samd_opt::model::Link {
         stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
         damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
@@ -471,17 +461,9 @@ fn two_axis_gradients_match_finite_differences() {
 #[test]
 fn optimiser_runs_on_an_anisotropic_rotor() {
     let (p, sys, ev, hand) = anisotropic_setup();
-    let spec = DesignSpec::from_specs(&p.dampers, 0.136, None, false).unwrap();
-    let o = samd_opt::optimise::design::optimise(
-        &ev,
-        &spec,
-        std::slice::from_ref(&hand),
-        3,
-        100,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let spec = spec_of(&p, 0.136, None, false);
+    let o = samd_opt::optimise::design::optimise(&ev, &spec, std::slice::from_ref(&hand), 3, 100)
+        .unwrap();
     assert!(o.feasible, "{o:?}");
     let fitted = fit(&p, &o.designs);
     let full = sys.with_dampers(fitted);

@@ -66,7 +66,7 @@ fn worst_frequency_deviation(name: &str, sys: &LinearSystem, results: &serde_jso
 fn natural_frequencies_match(name: &str, tol: f64) -> f64 {
     let (path, results) = fixture(name);
     let p = import(&path);
-    let built = p.build().unwrap();
+    let built = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::new(built.model, vec![]).unwrap();
     let worst = worst_frequency_deviation(name, &sys, &results);
     assert!(
@@ -81,7 +81,7 @@ fn natural_frequencies_match(name: &str, tol: f64) -> f64 {
 fn unbalance_matches(name: &str, tol: f64) -> f64 {
     let (path, results) = fixture(name);
     let p = import(&path);
-    let built = p.build().unwrap();
+    let built = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::new(built.model, vec![]).unwrap();
     assert!(
         (results["eccentricity_m"].as_f64().unwrap() - ross::ASSUMED_ECCENTRICITY_UM * 1e-6).abs()
@@ -121,11 +121,11 @@ fn critical_speeds_of_the_ross_example() {
     let (path, results) = fixture("rotor_example");
     let p = import(&path);
     let top = p.analysis.campbell.to_rad_s;
-    let study = samd_opt::study::Study::run(&p, samd_opt::study::StudySettings::linear()).unwrap();
+    let study = samd_opt::study::Study::run(&p, samd_opt::study::Plan::Linear).unwrap();
     let ours: Vec<f64> = study.designs[0]
         .critical_speeds
         .iter()
-        .map(|c| samd_opt::analysis::rpm_to_rad_s(c.rpm))
+        .map(|c| c.speed_rad_s)
         .collect();
     let other: Vec<f64> = results["non_lateral_wn_rad_s"]
         .as_array()
@@ -192,7 +192,10 @@ fn speed_dependent_cross_coupled_bearings() {
 /// matrix's largest entry), and so do their speed-dependent parts.
 fn same_model(a: &Problem, b: &Problem, tol: f64) {
     use samd_opt::model::BearingTreatment;
-    let (ma, mb) = (a.build().unwrap().model, b.build().unwrap().model);
+    let (ma, mb) = (
+        samd_opt::study::build(&a).unwrap().model,
+        samd_opt::study::build(&b).unwrap().model,
+    );
     assert_eq!(ma.dofs(), mb.dofs());
     let (x, y) = (
         ma.assemble(BearingTreatment::Linear),
@@ -251,7 +254,7 @@ fn same_model(a: &Problem, b: &Problem, tol: f64) {
 }
 
 fn exported(p: &Problem) -> String {
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let k: Vec<f64> = b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect();
     ross::export(p, &k, true).unwrap().0
 }
@@ -292,7 +295,7 @@ fn the_exported_paper_rotor_is_what_ross_analysed() {
         std::fs::read_to_string(&path).unwrap(),
         "the exporter's output changed: rerun make_fixtures.py lp_rotor_exported"
     );
-    let built = p.build().unwrap();
+    let built = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::new(built.model.clone(), vec![]).unwrap();
     let worst = worst_frequency_deviation("lp_rotor_exported", &sys, &results);
     assert!(worst < 1e-6, "natural frequencies: {worst:.3e}");

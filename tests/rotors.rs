@@ -4,8 +4,10 @@ mod common;
 use common::*;
 use samd_opt::analysis::campbell::{campbell, critical_speeds, CampbellSettings};
 use samd_opt::analysis::modal::{modes_at, Whirl};
-use samd_opt::analysis::unbalance::{response_at, UnbalanceCase};
-use samd_opt::analysis::{orbit_major, rad_s_to_rpm, rpm_to_rad_s, LinearSystem};
+use samd_opt::analysis::unbalance::response_at;
+use samd_opt::analysis::{orbit_major, LinearSystem};
+use samd_opt::model::UnbalanceCase;
+use samd_opt::units::{rad_s_to_rpm, rpm_to_rad_s};
 
 const L: f64 = 0.6;
 const M_DISK: f64 = 5.0;
@@ -46,10 +48,10 @@ fn jeffcott_critical_speed_matches_closed_form() {
             .iter()
             .find(|c| c.whirl == Whirl::Forward)
             .expect("a forward critical speed");
-        let err = (rpm_to_rad_s(fw.rpm) - exact).abs() / exact;
+        let err = (fw.speed_rad_s - exact).abs() / exact;
         println!(
             "k_support {k_support:e}: critical {:.3} rpm, closed form {:.3} rpm, error {err:.2e}",
-            fw.rpm,
+            fw.speed_rpm(),
             rad_s_to_rpm(exact)
         );
         // the shaft keeps 1e-4 of steel's density: 1e-5 of the disk mass

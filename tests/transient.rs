@@ -5,12 +5,15 @@ use common::lp_rotor;
 use faer::c64;
 use samd_opt::analysis::spectrum::orbit_figures;
 use samd_opt::analysis::transient::{
-    simulate, InitialState, Scheme, SpeedProfile, TransientSettings,
+    simulate, InitialState, Limit, Outcome, Quantity, Scheme, SpeedProfile, TransientSettings,
 };
 use samd_opt::analysis::unbalance::response_at;
-use samd_opt::analysis::{orbit_major, rpm_to_rad_s, LinearSystem};
+use samd_opt::analysis::{orbit_major, LinearSystem};
+use samd_opt::damper::FittedDamper;
 use samd_opt::damper::Impedance;
 use samd_opt::model::Point;
+use samd_opt::model::{dof, Axis, Dof};
+use samd_opt::units::rpm_to_rad_s;
 
 /// Disk `i`'s (at `node`) 1x orbit major semi-axis in the history from step
 /// `k0`, and the harmonic one of the amplitudes `x` (first case), at `w`.
@@ -24,14 +27,12 @@ fn one_x_against_harmonic(
 ) -> (f64, f64) {
     let fig = orbit_figures(
         &h.t[k0..],
-        &h.values[2 * i][k0..],
-        &h.values[2 * i + 1][k0..],
+        &h.series(Quantity::Disk(i), Axis::X).unwrap()[k0..],
+        &h.series(Quantity::Disk(i), Axis::Y).unwrap()[k0..],
         w,
     );
-    (
-        fig.one_x_major_m,
-        orbit_major(x[(4 * node, 0)], x[(4 * node + 1, 0)]),
-    )
+    let dx = dof::rotor(node, Dof::X);
+    (fig.one_x_major_m, orbit_major(x[(dx, 0)], x[(dx + 1, 0)]))
 }
 
 // Truth: the harmonic solution. With the bearings as linear springs and no
@@ -41,7 +42,7 @@ fn one_x_against_harmonic(
 #[test]
 fn linear_limit_matches_the_harmonic_response() {
     let p = lp_rotor();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let hand = p.hand_dampers().unwrap();
     let sys = LinearSystem::new(b.model.clone(), hand.clone()).unwrap();
     let w = rpm_to_rad_s(3000.0);
@@ -92,12 +93,8 @@ fn linear_limit_matches_the_harmonic_response() {
     }
     // damper force amplitude against |Z(i w)| |u|
     for (j, d) in hand.iter().enumerate() {
-        let c = h
-            .names
-            .iter()
-            .position(|nm| *nm == format!("damper_{}_fx_n", d.site.name))
-            .unwrap();
-        let amp = h.values[c][k0..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let fx = h.series(Quantity::Damper(j), Axis::X).unwrap();
+        let amp = fx[k0..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let xs = sys.model.x_dof(Point::Support(d.site.support));
         let exact =
             (Impedance::of(&d.design, &d.site.geometry).at(c64::new(0.0, w)) * x[(xs, 0)]).norm();
@@ -138,7 +135,7 @@ fn energy_error_shrinks_with_the_step() {
     // Wilson-theta on purpose and would swamp the order
     let q0: Vec<f64> = (0..n).map(|i| 1e-4 * sys.basis.phi[(i, 0)]).collect();
     let e0 = energy(&sys.matrices.M, &sys.matrices.K, &q0, &vec![0.0; n]);
-    let case = samd_opt::analysis::unbalance::UnbalanceCase {
+    let case = samd_opt::model::UnbalanceCase {
         name: "none".into(),
         phases_rad: vec![0.0],
     };
@@ -186,12 +183,12 @@ fn energy_error_shrinks_with_the_step() {
 #[test]
 fn transient_settles_at_the_static_equilibrium() {
     let p = lp_rotor();
-    let mut b = p.build().unwrap();
+    let mut b = samd_opt::study::build(&p).unwrap();
     for l in &mut b.model.links {
         l.damping_ns_per_m = [[3000.0, 0.0], [0.0, 3000.0]];
     }
     let n = b.model.dofs();
-    let case = samd_opt::analysis::unbalance::UnbalanceCase {
+    let case = samd_opt::model::UnbalanceCase {
         name: "none".into(),
         phases_rad: vec![0.0, 0.0],
     };
@@ -218,7 +215,8 @@ fn transient_settles_at_the_static_equilibrium() {
     .unwrap();
     let q_static = &b.static_equilibrium.as_ref().unwrap().q;
     for d in &model.disks {
-        let (a, e) = (r.last.q[4 * d.node + 1], q_static[4 * d.node + 1]);
+        let y = dof::rotor(d.node, Dof::Y);
+        let (a, e) = (r.last.q[y], q_static[y]);
         println!(
             "disk {} y: transient {:.4} um, static {:.4} um",
             d.name,
@@ -232,43 +230,116 @@ fn transient_settles_at_the_static_equilibrium() {
 // Truth: the physical limits of the state. A damper whose air gap is
 // smaller than its support's static sag (the support's share of the weight
 // over its stiffness, about 60 um on lp_rotor) must stop the run at once,
-// and so must a ball bearing pushed 1 mm into its races, far beyond the
-// Hertz law's range (1 % of the ball diameter).
+// and a gap just above the static sag lets the unbalance at the critical
+// speed carry the support into it a few revolutions later: the run stops
+// there, at the first instant the support's orbit radius (recomputed here
+// from the kept history) reaches the gap, with the history kept up to that
+// instant. A ball bearing pushed 1 mm into its races, far beyond the Hertz
+// law's range (1 % of the ball diameter), stops at once too. The stops are
+// verdicts, not errors.
 #[test]
-fn air_gap_and_bearing_limits_stop_the_run() {
+fn air_gap_and_bearing_limits_stop_the_run_and_keep_the_history() {
     let p = lp_rotor();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let n = b.model.dofs();
     let q0 = b.static_equilibrium.as_ref().unwrap().q.clone();
-    let mut hand = p.hand_dampers().unwrap();
-    for d in &mut hand {
-        // passive (no voltage), so only the gap changes
-        d.design.gap_m = 20e-6;
-        d.design.v_volt = 0.0;
-    }
     let settings = TransientSettings {
-        duration_s: 0.01,
+        duration_s: 0.3,
         ..Default::default()
     };
     let start = InitialState {
         q: q0.clone(),
         v: vec![0.0; n],
-        f: vec![0.0; 2 * hand.len()],
+        f: vec![0.0; 2 * p.dampers.len()],
     };
-    let profile = SpeedProfile::Constant(rpm_to_rad_s(1000.0));
-    let e = simulate(&b.model, &hand, &p.cases[0], &profile, &start, &settings).unwrap_err();
-    assert!(e.to_string().contains("air gap"), "{e}");
+    let passive = |gap_m: f64| -> Vec<FittedDamper> {
+        let mut hand = p.hand_dampers().unwrap();
+        for d in &mut hand {
+            // passive (no voltage), so only the gap changes
+            d.design.gap_m = gap_m;
+            d.design.v_volt = 0.0;
+        }
+        hand
+    };
+    let sag_m = (0..p.dampers.len())
+        .map(|j| {
+            let y = b
+                .model
+                .dof_map()
+                .support(p.dampers[j].site.support, Axis::Y);
+            q0[y].abs()
+        })
+        .fold(0.0, f64::max);
+    let at_once = SpeedProfile::Constant(rpm_to_rad_s(1000.0));
+    let r = simulate(
+        &b.model,
+        &passive(0.5 * sag_m),
+        &p.cases[0],
+        &at_once,
+        &start,
+        &settings,
+    )
+    .unwrap();
+    let Outcome::Stopped(stop) = &r.outcome else {
+        panic!("{:?}", r.outcome)
+    };
+    assert!(
+        matches!(stop.limit, Limit::AirGap { .. }) && stop.time_s == 0.0,
+        "{stop:?}"
+    );
+    assert_eq!((r.history.len(), r.steps_taken), (1, 0));
+
+    // a gap a little above the sag: reached within the run, at the critical speed
+    let gap = 1.05 * sag_m;
+    let crit = SpeedProfile::Constant(rpm_to_rad_s(2820.0));
+    let hand = passive(gap);
+    let r = simulate(&b.model, &hand, &p.cases[0], &crit, &start, &settings).unwrap();
+    let Outcome::Stopped(stop) = &r.outcome else {
+        panic!("{:?}", r.outcome)
+    };
+    let Limit::AirGap {
+        damper,
+        orbit_m,
+        gap_m,
+    } = &stop.limit
+    else {
+        panic!("{stop:?}")
+    };
+    let h = &r.history;
+    assert!(stop.time_s > 0.0 && r.steps_taken < r.steps);
+    assert_eq!(
+        h.len(),
+        r.steps_taken + 1,
+        "every step up to the stop is kept"
+    );
+    assert_eq!(h.t[h.len() - 1], stop.time_s);
+    let j = hand.iter().position(|d| &d.site.name == damper).unwrap();
+    let support = hand[j].site.support;
+    let (sx, sy) = (
+        h.series(Quantity::Support(support), Axis::X).unwrap(),
+        h.series(Quantity::Support(support), Axis::Y).unwrap(),
+    );
+    let radius: Vec<f64> = sx.iter().zip(sy).map(|(x, y)| x.hypot(*y)).collect();
+    assert_eq!((*gap_m, radius[h.len() - 1]), (gap, *orbit_m));
+    assert!(radius[h.len() - 1] >= gap && radius[..h.len() - 1].iter().all(|r| *r < gap));
+
     let bearing = &b.model.bearings[0];
     let mut q = q0;
-    q[4 * bearing.node] += 1e-3;
+    q[dof::rotor(bearing.node, Dof::X)] += 1e-3;
     let start = InitialState {
         q,
         v: vec![0.0; n],
         f: vec![],
     };
-    let e = simulate(&b.model, &[], &p.cases[0], &profile, &start, &settings).unwrap_err();
-    assert!(e.to_string().contains("Hertz law"), "{e}");
-    assert!(e.to_string().contains(&bearing.name), "{e}");
+    let r = simulate(&b.model, &[], &p.cases[0], &at_once, &start, &settings).unwrap();
+    let Outcome::Stopped(stop) = &r.outcome else {
+        panic!("{:?}", r.outcome)
+    };
+    let (what, _) = stop.limit.describe();
+    assert!(
+        what.contains("Hertz law") && what.contains(&bearing.name),
+        "{what}"
+    );
 }
 
 // A rotor on two fluid-film-like bearings whose stiffness and damping
@@ -327,7 +398,7 @@ band_rpm = [3000.0, 7000.0]
 fn a_run_up_follows_speed_dependent_coefficients() {
     let p =
         samd_opt::input::Problem::from_toml(SPEED_TABLE_ROTOR, "speed_table_rotor.toml").unwrap();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let n = b.model.dofs();
     let w = rpm_to_rad_s(6000.0);
     let profile = SpeedProfile::Table(vec![(0.0, rpm_to_rad_s(2000.0)), (0.2, w), (1.2, w)]);
@@ -350,7 +421,8 @@ fn a_run_up_follows_speed_dependent_coefficients() {
     let x_first = response_at(&first, &p.cases, w).unwrap();
     for (i, d) in b.model.disks.iter().enumerate() {
         let (one_x, exact) = one_x_against_harmonic(h, k0, i, d.node, &x, w);
-        let wrong = orbit_major(x_first[(4 * d.node, 0)], x_first[(4 * d.node + 1, 0)]);
+        let dx = dof::rotor(d.node, Dof::X);
+        let wrong = orbit_major(x_first[(dx, 0)], x_first[(dx + 1, 0)]);
         let err = (one_x - exact).abs() / exact;
         println!(
             "disk {}: transient {:.4} um, harmonic at speed {:.4} um ({err:.2e}), with the first coefficients {:.4} um",

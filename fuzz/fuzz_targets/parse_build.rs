@@ -17,7 +17,7 @@ fuzz_target!(|data: &[u8]| {
         Problem::from_toml(text, "fuzz.toml")
     };
     if let Ok(problem) = problem {
-        if let Ok(built) = problem.build() {
+        if let Ok(built) = samd_opt::study::build(&problem) {
             // the export reads everything the build made
             let k: Vec<f64> = built.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect();
             let _ = ross::export(&problem, &k, true);

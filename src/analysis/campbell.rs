@@ -2,8 +2,10 @@
 //! roots of `w_branch(Omega) - Omega`.
 
 use super::modal::{mac, modes_at, ModalResult, Mode, Whirl};
-use super::{rad_s_to_rpm, LinearSystem};
+use super::shape::ModeShape;
+use super::LinearSystem;
 use crate::error::AnalysisError;
+use crate::units::{rad_s_to_rpm, rpm_to_rad_s};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentRoot;
 use rayon::prelude::*;
@@ -43,14 +45,25 @@ pub struct Campbell {
 /// A crossing of a branch with the 1x line.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CriticalSpeed {
-    /// Speed (rpm).
-    pub rpm: f64,
+    /// Speed (rad/s).
+    pub speed_rad_s: f64,
     /// Whirl of the mode at the crossing.
     pub whirl: Whirl,
     /// Branch number.
     pub mode: usize,
     /// Damping ratio at the crossing.
     pub damping_ratio: f64,
+    /// The mode's shape at the crossing: the branch's own mode, followed
+    /// by MAC from the Campbell grid to the root.
+    #[serde(skip)]
+    pub shape: ModeShape,
+}
+
+impl CriticalSpeed {
+    /// Speed (rpm).
+    pub fn speed_rpm(&self) -> f64 {
+        rad_s_to_rpm(self.speed_rad_s)
+    }
 }
 
 /// Settings of a Campbell run.
@@ -215,7 +228,7 @@ pub fn critical_speeds(
             }
         }
     }
-    let tol = super::rpm_to_rad_s(tol_rpm);
+    let tol = rpm_to_rad_s(tol_rpm);
     let mut out: Vec<CriticalSpeed> = brackets
         .into_par_iter()
         .map(|(mode, w0, w1, reference, reference_freq)| {
@@ -243,13 +256,14 @@ pub fn critical_speeds(
             }
             .mode_at(root)?;
             Ok(CriticalSpeed {
-                rpm: rad_s_to_rpm(root),
+                speed_rad_s: root,
                 whirl: pick.whirl,
                 mode,
                 damping_ratio: pick.damping_ratio,
+                shape: ModeShape::new(pick.frequency_rad_s, &pick.shape, &sys.model.dof_map()),
             })
         })
         .collect::<Result<_, AnalysisError>>()?;
-    out.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
+    out.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
     Ok(out)
 }

@@ -3,25 +3,19 @@
 //! Every analysis works on a [`LinearSystem`]: the assembled matrices with
 //! the dampers (if any) and their designs. Speeds are in rad/s inside.
 
-pub mod banded;
+pub(crate) mod banded;
 pub mod campbell;
+pub mod history;
 pub mod modal;
+pub mod shape;
 pub mod spectrum;
+pub mod statics;
 pub mod transient;
 pub mod unbalance;
 
-use crate::damper::{DamperDesign, DamperSite, Impedance};
+use crate::damper::{FittedDamper, Impedance};
 use crate::error::AnalysisError;
 use crate::model::{BearingTreatment, Model, Point, SystemMatrices};
-
-/// A damper with the design it is evaluated at.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FittedDamper {
-    /// Where and how it is built.
-    pub site: DamperSite,
-    /// Its design variables.
-    pub design: DamperDesign,
-}
 
 /// Assembled matrices plus the dampers: what the linear analyses need.
 #[derive(Debug, Clone)]
@@ -89,16 +83,6 @@ impl LinearSystem {
             })
             .collect()
     }
-}
-
-/// Convert rpm to rad/s.
-pub fn rpm_to_rad_s(rpm: f64) -> f64 {
-    rpm * std::f64::consts::PI / 30.0
-}
-
-/// Convert rad/s to rpm.
-pub fn rad_s_to_rpm(rad_s: f64) -> f64 {
-    rad_s * 30.0 / std::f64::consts::PI
 }
 
 /// Forward and backward circle radii of an orbit `x = Re(X e^{iwt})`,

@@ -4,8 +4,9 @@
 //! axis (`f' = w_RL (k_EM u - f)`, force on the support `-(k_m u + f)`), so
 //! the eigenvalues are exact for the frequency-dependent damper.
 
-use super::{rad_s_to_rpm, LinearSystem};
+use super::LinearSystem;
 use crate::error::AnalysisError;
+use crate::units::rad_s_to_rpm;
 use faer::{c64, Mat};
 use serde::Serialize;
 
@@ -95,7 +96,8 @@ pub fn mac(a: &[c64], b: &[c64]) -> f64 {
 pub fn whirl_of(shape: &[c64], rotor_nodes: usize) -> Whirl {
     let (mut fw, mut bw) = (0.0, 0.0);
     for i in 0..rotor_nodes {
-        let (f, b) = super::orbit_radii(shape[4 * i], shape[4 * i + 1]);
+        let x = crate::model::dof::rotor(i, crate::model::Dof::X);
+        let (f, b) = super::orbit_radii(shape[x], shape[x + 1]);
         fw += f * f;
         bw += b * b;
     }

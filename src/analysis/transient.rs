@@ -3,18 +3,27 @@
 //! implicit equations at each step, with the ball bearings' Hertz contact
 //! and clearance, gravity, the unbalance with its run-up terms, and the
 //! dampers' electromagnet states switching with their speed windows.
+//!
+//! The integrator is a stepper, as an argmin solver is: [`Integrator::new`]
+//! validates the settings and sets up the run, [`Integrator::step`] takes
+//! one step, [`Integrator::state`] and [`Integrator::resume`] let an
+//! executor keep and restore a run. It keeps nothing and polls nothing
+//! itself; [`simulate`] is the plain loop. A physical limit (a damper's air
+//! gap, a ball bearing beyond the Hertz law, a diverging displacement) ends
+//! the run with [`Outcome::Stopped`], the history kept up to the stop: that
+//! is a verdict about the design, not a failure to compute.
 
-use super::unbalance::UnbalanceCase;
-use super::{rad_s_to_rpm, FittedDamper};
-use crate::checkpoint::Checkpoints;
-use crate::error::AnalysisError;
-use crate::model::{BallBearing, BearingTreatment, Model, Point};
-use faer::linalg::solvers::Solve;
+pub use super::history::{Channel, History, Quantity};
+use crate::damper::FittedDamper;
+use crate::error::{AnalysisError, TransientError};
+use crate::model::{dof, Axis, BallBearing, BearingTreatment, Dof, Model, Point, UnbalanceCase};
+use crate::units::rad_s_to_rpm;
+use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 /// Shaft speed against time.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub enum SpeedProfile {
     /// Constant speed (rad/s).
     Constant(f64),
@@ -99,7 +108,7 @@ pub enum Scheme {
 }
 
 /// Settings with their defaults.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TransientSettings {
     /// Time step (s); 1e-4.
     pub dt_s: f64,
@@ -135,7 +144,7 @@ impl Default for TransientSettings {
 }
 
 /// The start of a run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InitialState {
     /// Displacements (m, rad).
     pub q: Vec<f64>,
@@ -145,48 +154,274 @@ pub struct InitialState {
     pub f: Vec<f64>,
 }
 
-/// Channels recorded at every step.
+/// Longest run (s).
+pub const MAX_DURATION_S: f64 = 60.0;
+/// Largest time step (s).
+pub const MAX_DT_S: f64 = 1e-2;
+/// Most steps in one run.
+pub const MAX_STEPS: f64 = 2e6;
+
+impl TransientSettings {
+    /// The number of steps of the run, if the time step and the duration
+    /// are in range.
+    pub fn steps(&self) -> Result<usize, TransientError> {
+        let (d, dt) = (self.duration_s, self.dt_s);
+        let sane = d.is_finite()
+            && d > 0.0
+            && d <= MAX_DURATION_S
+            && dt.is_finite()
+            && dt > 0.0
+            && dt <= MAX_DT_S;
+        if !sane || d / dt > MAX_STEPS {
+            return Err(TransientError::Settings {
+                duration_s: d,
+                dt_s: dt,
+                max_duration_s: MAX_DURATION_S,
+                max_dt_s: MAX_DT_S,
+                max_steps: MAX_STEPS,
+            });
+        }
+        Ok((d / dt).round() as usize)
+    }
+}
+
+/// A physical limit a run reached.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limit {
+    /// A damper's support reached its air gap: the armature would strike the magnet.
+    AirGap {
+        /// The damper.
+        damper: String,
+        /// Orbit radius of its support (m).
+        orbit_m: f64,
+        /// Its gap (m).
+        gap_m: f64,
+    },
+    /// A ball bearing is deformed beyond the Hertz law's range.
+    Hertz {
+        /// The bearing.
+        bearing: String,
+        /// Contact deformation (m).
+        deformation_m: f64,
+        /// The largest trusted ([`MAX_CONTACT_STRAIN`] of the ball diameter) (m).
+        allowed_m: f64,
+    },
+    /// A displacement grew beyond [`TransientSettings::divergence_m`].
+    Diverged {
+        /// The largest displacement (m, rad).
+        displacement_m: f64,
+    },
+}
+
+impl Limit {
+    /// What happened, and what to change.
+    pub fn describe(&self) -> (String, &'static str) {
+        match self {
+            Limit::AirGap { damper, orbit_m, gap_m } => (
+                format!(
+                    "the support of damper \"{damper}\" reached its air gap: orbit radius {:.4} mm, gap {:.4} mm",
+                    orbit_m * 1e3,
+                    gap_m * 1e3
+                ),
+                "the armature would strike the magnet: a larger gap, more damping or less unbalance",
+            ),
+            Limit::Hertz { bearing, deformation_m, .. } => (
+                format!(
+                    "ball bearing \"{bearing}\" is deformed by {:.1} um, beyond {} % of the ball diameter: outside the Hertz law, the races would yield",
+                    deformation_m * 1e6,
+                    MAX_CONTACT_STRAIN * 100.0
+                ),
+                "the bearing is overloaded: less unbalance, a stiffer or larger bearing, or more damping",
+            ),
+            Limit::Diverged { displacement_m } => (
+                format!("a displacement reached {displacement_m:.3e} m"),
+                "the response diverges: the design is unstable or the bearing clearance is exceeded; add damping or shorten the run",
+            ),
+        }
+    }
+}
+
+/// Where and why a run stopped early.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stop {
+    /// Simulated time (s).
+    pub time_s: f64,
+    /// Shaft speed then (rad/s).
+    pub speed_rad_s: f64,
+    /// The limit reached.
+    pub limit: Limit,
+}
+
+/// How a run ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct History {
-    /// Time (s).
-    pub t: Vec<f64>,
-    /// Shaft speed (rad/s).
-    pub speed_rad_s: Vec<f64>,
-    /// Channel names, e.g. "LPT_x_m".
-    pub names: Vec<String>,
-    /// `values[channel][step]`.
-    pub values: Vec<Vec<f64>>,
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The whole duration was simulated.
+    Completed,
+    /// A physical limit was reached; the history ends there.
+    Stopped(Stop),
+}
+
+/// Where a run stands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    /// More steps to take.
+    Running,
+    /// Finished, one way or the other.
+    Done(Outcome),
 }
 
 /// The outcome of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TransientResult {
-    /// Recorded channels.
+    /// Recorded channels, up to the end or the stop.
     pub history: History,
     /// State at the end.
     pub last: InitialState,
     /// Newton iterations over all steps.
     pub newton_iterations: usize,
-    /// Steps taken.
+    /// Steps asked for.
     pub steps: usize,
+    /// Steps taken (fewer than `steps` if the run stopped).
+    pub steps_taken: usize,
     /// Jacobian factorisations over all steps.
     pub factorisations: usize,
+    /// Completed, or stopped at a limit.
+    pub outcome: Outcome,
+}
+
+/// The integrator's state between two steps: enough to continue a run
+/// exactly (the same steps from the same numbers).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IntegratorState {
+    /// Steps taken.
+    pub step: usize,
+    /// Displacements (m, rad).
+    pub q: Vec<f64>,
+    /// Velocities.
+    pub v: Vec<f64>,
+    /// Accelerations.
+    pub a: Vec<f64>,
+    /// Electromagnet forces, two per damper (N).
+    pub f: Vec<f64>,
+    /// Newton iterations so far.
+    pub newton_iterations: usize,
+    /// Factorisations so far.
+    pub factorisations: usize,
+}
+
+/// A ball bearing in the time-domain model.
+#[derive(Debug, Clone)]
+struct Ball {
+    node: usize,
+    support: Option<usize>,
+    law: BallBearing,
+    name: String,
 }
 
 /// The time-domain model: matrices without the ball bearings, the bearings'
 /// contact laws, the dampers, and the loads.
-struct Dynamics<'a> {
-    model: &'a Model,
+struct Dynamics {
+    model: Model,
+    dampers: Vec<FittedDamper>,
+    case: UnbalanceCase,
+    profile: SpeedProfile,
     m: Mat<f64>,
     c: Mat<f64>,
     g: Mat<f64>,
     k: Mat<f64>,
     gravity: Vec<f64>,
-    balls: Vec<(usize, Option<usize>, BallBearing)>,
-    case: &'a UnbalanceCase,
+    balls: Vec<Ball>,
+    /// x DOF of each damper's support.
+    sdofs: Vec<usize>,
 }
 
-impl Dynamics<'_> {
+fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
+    let n = x.len();
+    for j in 0..n {
+        let xj = x[j] * scale;
+        if xj != 0.0 {
+            let col = a.col(j);
+            for i in 0..n {
+                out[i] += col[i] * xj;
+            }
+        }
+    }
+}
+
+/// Largest Hertz contact deformation, as a fraction of the ball diameter,
+/// that the contact law is trusted for: beyond it the races would yield.
+pub const MAX_CONTACT_STRAIN: f64 = 0.01;
+
+impl Dynamics {
+    fn new(
+        model: &Model,
+        dampers: &[FittedDamper],
+        case: &UnbalanceCase,
+        profile: &SpeedProfile,
+        settings: &TransientSettings,
+    ) -> Self {
+        // at constant speed the tabulated coefficients are those of that speed
+        let model = match profile {
+            SpeedProfile::Constant(w) if model.speed_dependent() => model.at_speed(*w),
+            _ => model.clone(),
+        };
+        let (lin, treatment) = if settings.linear_bearings {
+            (model.clone(), BearingTreatment::Linear)
+        } else {
+            // bearings without a contact law stay linear springs
+            (model.without_contact_bearings(), BearingTreatment::Omitted)
+        };
+        let mats = lin.assemble(treatment);
+        let mut k = mats.K.clone();
+        let sdofs: Vec<usize> = dampers
+            .iter()
+            .map(|d| model.x_dof(Point::Support(d.site.support)))
+            .collect();
+        for (d, &x) in dampers.iter().zip(&sdofs) {
+            k[(x, x)] += d.design.k_m_n_per_m;
+            k[(x + 1, x + 1)] += d.design.k_m_n_per_m;
+        }
+        let balls = if settings.linear_bearings {
+            Vec::new()
+        } else {
+            model
+                .bearings
+                .iter()
+                .filter_map(|b| {
+                    b.ball.map(|law| Ball {
+                        node: b.node,
+                        support: b.support,
+                        law,
+                        name: b.name.clone(),
+                    })
+                })
+                .collect()
+        };
+        Dynamics {
+            gravity: model.gravity_load(settings.gravity_m_per_s2),
+            model,
+            dampers: dampers.to_vec(),
+            case: case.clone(),
+            profile: profile.clone(),
+            m: mats.M.clone(),
+            c: mats.C.clone(),
+            g: mats.G.clone(),
+            k,
+            balls,
+            sdofs,
+        }
+    }
+
+    /// The shaft's and the support's x DOFs of a ball bearing.
+    fn ball_dofs(&self, b: &Ball) -> (usize, Option<usize>) {
+        (
+            dof::rotor(b.node, Dof::X),
+            b.support.map(|j| self.model.x_dof(Point::Support(j))),
+        )
+    }
+
     /// Add the contact forces at `q` to `out` (shaft and support) and put
     /// each bearing's 2x2 tangent in `tangents`.
     fn bearings_and_tangents(
@@ -196,9 +431,9 @@ impl Dynamics<'_> {
         out: &mut [f64],
         tangents: &mut [[[f64; 2]; 2]],
     ) {
-        for (k, &(node, support, bb)) in self.balls.iter().enumerate() {
-            let a = 4 * node;
-            let b = support.map(|j| self.model.x_dof(Point::Support(j)));
+        for (k, ball) in self.balls.iter().enumerate() {
+            let bb = ball.law;
+            let (a, b) = self.ball_dofs(ball);
             let (dx, dy) = (
                 q[a] - b.map_or(0.0, |i| q[i]),
                 q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
@@ -216,15 +451,15 @@ impl Dynamics<'_> {
         }
     }
 
-    fn unbalance(&self, profile: &SpeedProfile, t: f64, out: &mut [f64]) {
-        let (w, a) = profile.speed(t);
-        let phi = profile.angle(t);
+    fn unbalance(&self, t: f64, out: &mut [f64]) {
+        let (w, a) = self.profile.speed(t);
+        let phi = self.profile.angle(t);
         for (d, disk) in self.model.disks.iter().enumerate() {
             let me = disk.mass_kg * disk.eccentricity_m;
             let ph = phi + self.case.phases_rad.get(d).copied().unwrap_or(0.0);
             let (s, c) = ph.sin_cos();
-            out[4 * disk.node] += me * (w * w * c + a * s);
-            out[4 * disk.node + 1] += me * (w * w * s - a * c);
+            out[dof::rotor(disk.node, Dof::X)] += me * (w * w * c + a * s);
+            out[dof::rotor(disk.node, Dof::Y)] += me * (w * w * s - a * c);
         }
     }
 
@@ -239,512 +474,523 @@ impl Dynamics<'_> {
         }
         self.balls
             .iter()
-            .map(|&(node, _, _)| [own[4 * node], own[4 * node + 1]])
+            .map(|b| {
+                let a = dof::rotor(b.node, Dof::X);
+                [own[a], own[a + 1]]
+            })
             .collect()
     }
-}
 
-fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
-    let n = x.len();
-    for j in 0..n {
-        let xj = x[j] * scale;
-        if xj != 0.0 {
-            let col = a.col(j);
-            for i in 0..n {
-                out[i] += col[i] * xj;
-            }
-        }
-    }
-}
-
-/// Integrate the response from `start` (or rest at the static equilibrium `q0`).
-pub fn simulate(
-    model: &Model,
-    dampers: &[FittedDamper],
-    case: &UnbalanceCase,
-    profile: &SpeedProfile,
-    start: &InitialState,
-    settings: &TransientSettings,
-) -> Result<TransientResult, AnalysisError> {
-    simulate_kept(
-        model,
-        dampers,
-        case,
-        profile,
-        start,
-        settings,
-        &Checkpoints::none(),
-        "",
-    )
-}
-
-/// Largest Hertz contact deformation, as a fraction of the ball diameter,
-/// that the contact law is trusted for: beyond it the races would yield.
-pub const MAX_CONTACT_STRAIN: f64 = 0.01;
-
-/// The physical limits of a state: each damper's support inside its air
-/// gap, each ball bearing's deformation inside the Hertz law's range.
-/// `Err((what happened, what to change))` otherwise.
-fn limits_hold(
-    model: &Model,
-    dampers: &[FittedDamper],
-    sdofs: &[usize],
-    balls: &[(usize, Option<usize>, BallBearing)],
-    q: &[f64],
-) -> Result<(), (String, String)> {
-    for (d, &x) in dampers.iter().zip(sdofs) {
-        let r = q[x].hypot(q[x + 1]);
-        if r >= d.design.gap_m {
-            return Err((
-                format!(
-                    "the support of damper \"{}\" reached its air gap: orbit radius {:.4} mm, gap {:.4} mm",
-                    d.site.name,
-                    r * 1e3,
-                    d.design.gap_m * 1e3
-                ),
-                "the armature would strike the magnet: a larger gap, more damping or less unbalance".into(),
-            ));
-        }
-    }
-    for &(node, support, b) in balls {
-        let (mut ex, mut ey) = (q[4 * node], q[4 * node + 1]);
-        if let Some(j) = support {
-            let x = model.x_dof(Point::Support(j));
-            ex -= q[x];
-            ey -= q[x + 1];
-        }
-        let deformation = ex.hypot(ey) - b.clearance_m;
-        let ball_d = b.outer_race_radius_m - b.inner_race_radius_m;
-        if deformation > MAX_CONTACT_STRAIN * ball_d {
-            let name = model
-                .bearings
-                .iter()
-                .find(|s| s.node == node)
-                .map_or("?", |s| s.name.as_str());
-            return Err((
-                format!(
-                    "ball bearing \"{name}\" is deformed by {:.1} um, beyond {} % of the ball diameter: outside the Hertz law, the races would yield",
-                    deformation * 1e6,
-                    MAX_CONTACT_STRAIN * 100.0
-                ),
-                "the bearing is overloaded: less unbalance, a stiffer or larger bearing, or more damping".into(),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Steps between kept snapshots of a run.
-pub const SNAPSHOT_STEPS: usize = 5000;
-/// Steps between looks at whether the user asked to stop.
-const CANCEL_CHECK_STEPS: usize = 250;
-
-/// The integrator's state after `step` steps; the history recorded up to
-/// then is in `segments` binary files beside it.
-#[derive(Debug, Serialize, Deserialize)]
-struct Snapshot {
-    step: usize,
-    segments: usize,
-    q: Vec<f64>,
-    v: Vec<f64>,
-    a: Vec<f64>,
-    f: Vec<f64>,
-    newton_iterations: usize,
-    factorisations: usize,
-}
-
-/// Keep the history recorded since the last snapshot, then the state.
-fn keep_snapshot(
-    keep: &Checkpoints,
-    key: &str,
-    hist: &History,
-    saved: &mut usize,
-    snap: &mut Snapshot,
-) -> Result<(), AnalysisError> {
-    if keep.dir().is_none() {
-        return Ok(());
-    }
-    let mut rows = Vec::with_capacity((hist.t.len() - *saved) * (2 + hist.values.len()));
-    for k in *saved..hist.t.len() {
-        rows.push(hist.t[k]);
-        rows.push(hist.speed_rad_s[k]);
-        rows.extend(hist.values.iter().map(|c| c[k]));
-    }
-    keep.save_f64s(&format!("{key}-seg{}", snap.segments), &rows)?;
-    snap.segments += 1;
-    *saved = hist.t.len();
-    keep.save(key, &*snap)
-}
-
-/// A kept snapshot and its history, if whole and of this run's shape.
-fn resume_snapshot(
-    keep: &Checkpoints,
-    key: &str,
-    hist: &mut History,
-    n: usize,
-) -> Option<Snapshot> {
-    let snap: Snapshot = keep.load(key)?;
-    if snap.q.len() != n {
-        return None;
-    }
-    let width = 2 + hist.values.len();
-    hist.t.clear();
-    hist.speed_rad_s.clear();
-    hist.values.iter_mut().for_each(Vec::clear);
-    for s in 0..snap.segments {
-        let rows = keep.load_f64s(&format!("{key}-seg{s}"))?;
-        if !rows.len().is_multiple_of(width) {
-            return None;
-        }
-        for r in rows.chunks_exact(width) {
-            hist.t.push(r[0]);
-            hist.speed_rad_s.push(r[1]);
-            for (c, v) in hist.values.iter_mut().zip(&r[2..]) {
-                c.push(*v);
-            }
-        }
-    }
-    (hist.t.len() == snap.step + 1).then_some(snap)
-}
-
-/// [`simulate`], keeping a snapshot every [`SNAPSHOT_STEPS`] steps and at
-/// the end under `key` in `keep`, and continuing from a kept one: the
-/// resumed run takes the same steps from the same state, so its result is
-/// bit-identical. Stops with `Interrupted` (after a last snapshot) when
-/// `keep` is cancelled.
-#[allow(clippy::too_many_arguments)] // simulate's inputs, and where to keep it
-pub fn simulate_kept(
-    model: &Model,
-    dampers: &[FittedDamper],
-    case: &UnbalanceCase,
-    profile: &SpeedProfile,
-    start: &InitialState,
-    settings: &TransientSettings,
-    keep: &Checkpoints,
-    key: &str,
-) -> Result<TransientResult, AnalysisError> {
-    let frozen;
-    let model = match profile {
-        // at constant speed the tabulated coefficients are those of that speed
-        SpeedProfile::Constant(w) if model.speed_dependent() => {
-            frozen = model.at_speed(*w);
-            &frozen
-        }
-        _ => model,
-    };
-    let n = model.dofs();
-    let treatment = if settings.linear_bearings {
-        BearingTreatment::Linear
-    } else {
-        BearingTreatment::Omitted
-    };
-    let mut lin = model.clone();
-    if !settings.linear_bearings {
-        // bearings without a contact law stay linear springs
-        lin.bearings.retain(|b| b.ball.is_none());
-        lin.links.extend(
-            model
-                .bearings
-                .iter()
-                .filter(|b| b.ball.is_none())
-                .map(|b| model.bearing_link(b)),
-        );
-        lin.bearings.clear();
-    }
-    let mats = lin.assemble(treatment);
-    let mut k = mats.K.clone();
-    let sdofs: Vec<usize> = dampers
-        .iter()
-        .map(|d| model.x_dof(Point::Support(d.site.support)))
-        .collect();
-    for (d, &x) in dampers.iter().zip(&sdofs) {
-        k[(x, x)] += d.design.k_m_n_per_m;
-        k[(x + 1, x + 1)] += d.design.k_m_n_per_m;
-    }
-    let balls = if settings.linear_bearings {
-        Vec::new()
-    } else {
-        model
-            .bearings
-            .iter()
-            .filter_map(|b| b.ball.map(|bb| (b.node, b.support, bb)))
-            .collect()
-    };
-    let dyn_ = Dynamics {
-        model,
-        m: mats.M.clone(),
-        c: mats.C.clone(),
-        g: mats.G.clone(),
-        k,
-        gravity: model.gravity_load(settings.gravity_m_per_s2),
-        balls,
-        case,
-    };
-    let dt = settings.dt_s;
-    let steps = (settings.duration_s / dt).round() as usize;
-    let (tau, theta) = match settings.scheme {
-        Scheme::WilsonTheta(th) => (th * dt, th),
-        Scheme::NewmarkAverage => (dt, 1.0),
-    };
-    let (c0, c1, c2) = match settings.scheme {
-        Scheme::WilsonTheta(_) => (6.0 / (tau * tau), 6.0 / tau, 3.0 / tau),
-        Scheme::NewmarkAverage => (4.0 / (dt * dt), 4.0 / dt, 2.0 / dt),
-    };
-    let em = |t: f64| -> Vec<(f64, f64, f64)> {
-        // (k_EM, w_RL, k_m) per damper at time t
-        let (w, _) = profile.speed(t);
-        dampers
+    /// `(k_EM, w_RL, k_m)` per damper at time `t`.
+    fn em(&self, t: f64) -> Vec<(f64, f64, f64)> {
+        let (w, _) = self.profile.speed(t);
+        self.dampers
             .iter()
             .map(|d| {
                 let z = d.site.impedance_at_speed(&d.design, w);
                 (z.k_em_n_per_m, z.w_rl_rad_s, z.k_m_n_per_m)
             })
             .collect()
-    };
-    let forces_at = |t: f64, q: &[f64], v: &[f64], f: &[f64], out: &mut Vec<f64>| {
-        // everything but M a: F_ext + contact - (C + W G) v - K q - damper forces
-        out.iter_mut().zip(&dyn_.gravity).for_each(|(o, g)| *o = *g);
-        dyn_.unbalance(profile, t, out);
-        let (w, _) = profile.speed(t);
-        dyn_.bearings(q, profile.angle(t), out);
-        matvec(&dyn_.c, v, out, -1.0);
-        matvec(&dyn_.g, v, out, -w);
-        matvec(&dyn_.k, q, out, -1.0);
-        for (i, j, dk, dc) in model.speed_delta(w) {
+    }
+
+    /// Everything but `M a` at `t`: F_ext + contact - (C + W G) v - K q - damper forces.
+    fn forces_at(&self, t: f64, q: &[f64], v: &[f64], f: &[f64], out: &mut [f64]) {
+        out.iter_mut().zip(&self.gravity).for_each(|(o, g)| *o = *g);
+        self.unbalance(t, out);
+        let (w, _) = self.profile.speed(t);
+        self.bearings(q, self.profile.angle(t), out);
+        matvec(&self.c, v, out, -1.0);
+        matvec(&self.g, v, out, -w);
+        matvec(&self.k, q, out, -1.0);
+        for (i, j, dk, dc) in self.model.speed_delta(w) {
             out[i] -= dk * q[j] + dc * v[j];
         }
-        for (d, &x) in sdofs.iter().enumerate() {
+        for (d, &x) in self.sdofs.iter().enumerate() {
             out[x] -= f[2 * d];
             out[x + 1] -= f[2 * d + 1];
         }
-    };
-    let mlu = dyn_.m.partial_piv_lu();
-    let (mut q, mut v, mut f) = (start.q.clone(), start.v.clone(), start.f.clone());
-    let mut rhs = vec![0.0; n];
-    forces_at(0.0, &q, &v, &f, &mut rhs);
-    let mut a: Vec<f64> = {
-        let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
-        let s = mlu.solve(&r);
-        (0..n).map(|i| s[(i, 0)]).collect()
-    };
-    // channels: disks, bearing nodes and supports (x, y), contact forces, damper forces
-    let mut names = Vec::new();
-    let mut dofs = Vec::new();
-    for d in &model.disks {
-        names.extend([
-            format!("disk_{}_x_m", d.name),
-            format!("disk_{}_y_m", d.name),
-        ]);
-        dofs.extend([4 * d.node, 4 * d.node + 1]);
     }
-    for b in &model.bearings {
-        names.extend([
-            format!("bearing_{}_x_m", b.name),
-            format!("bearing_{}_y_m", b.name),
-        ]);
-        dofs.extend([4 * b.node, 4 * b.node + 1]);
+
+    /// The physical limits of a state: each damper's support inside its air
+    /// gap, each ball bearing's deformation inside the Hertz law's range.
+    fn limit_reached(&self, q: &[f64]) -> Option<Limit> {
+        for (d, &x) in self.dampers.iter().zip(&self.sdofs) {
+            let r = q[x].hypot(q[x + 1]);
+            if r >= d.design.gap_m {
+                return Some(Limit::AirGap {
+                    damper: d.site.name.clone(),
+                    orbit_m: r,
+                    gap_m: d.design.gap_m,
+                });
+            }
+        }
+        for ball in &self.balls {
+            let b = ball.law;
+            let (a, s) = self.ball_dofs(ball);
+            let (mut ex, mut ey) = (q[a], q[a + 1]);
+            if let Some(x) = s {
+                ex -= q[x];
+                ey -= q[x + 1];
+            }
+            let deformation = ex.hypot(ey) - b.clearance_m;
+            let ball_d = b.outer_race_radius_m - b.inner_race_radius_m;
+            if deformation > MAX_CONTACT_STRAIN * ball_d {
+                return Some(Limit::Hertz {
+                    bearing: ball.name.clone(),
+                    deformation_m: deformation,
+                    allowed_m: MAX_CONTACT_STRAIN * ball_d,
+                });
+            }
+        }
+        None
     }
-    for s in 0..model.supports.len() {
-        let x = model.x_dof(Point::Support(s));
-        names.extend([
-            format!("support_{}_x_m", model.supports[s].name),
-            format!("support_{}_y_m", model.supports[s].name),
-        ]);
-        dofs.extend([x, x + 1]);
+
+    /// The recorded channels and the DOF of each displacement channel.
+    fn channels(&self) -> (Vec<Channel>, Vec<usize>) {
+        let model = &self.model;
+        let map = model.dof_map();
+        let mut channels = Vec::new();
+        let mut dofs = Vec::new();
+        let mut both = |quantity: Quantity, element: &str, x: Option<usize>| {
+            for axis in Axis::BOTH {
+                channels.push(Channel {
+                    quantity,
+                    axis,
+                    element: element.to_string(),
+                });
+                if let Some(x) = x {
+                    dofs.push(x + axis.offset());
+                }
+            }
+        };
+        for (i, d) in model.disks.iter().enumerate() {
+            both(Quantity::Disk(i), &d.name, Some(map.rotor(d.node, Dof::X)));
+        }
+        for (i, b) in model.bearings.iter().enumerate() {
+            both(
+                Quantity::Bearing(i),
+                &b.name,
+                Some(map.rotor(b.node, Dof::X)),
+            );
+        }
+        for (j, s) in model.supports.iter().enumerate() {
+            both(Quantity::Support(j), &s.name, Some(map.support(j, Axis::X)));
+        }
+        for (i, b) in self.balls.iter().enumerate() {
+            both(Quantity::Contact(i), &b.name, None);
+        }
+        for (d, dm) in self.dampers.iter().enumerate() {
+            both(Quantity::Damper(d), &dm.site.name, None);
+        }
+        (channels, dofs)
     }
-    let nd = dofs.len();
-    for &(node, _, _) in &dyn_.balls {
-        let b = model
-            .bearings
+}
+
+/// A factorised Jacobian: `J_lin = A + K_d` and what the push-through
+/// update needs of it.
+struct Factorised {
+    lu: PartialPivLu<f64>,
+    /// `J_lin^-1 U`.
+    z: Mat<f64>,
+    /// `U^T J_lin^-1 U`, row-major.
+    w: Vec<f64>,
+    /// The damper stiffnesses it was built with.
+    kd: Vec<f64>,
+    /// `J_lin^-1` on the sparse DOFs' unit vectors.
+    cols: Mat<f64>,
+}
+
+/// Matrices that change only with the speed or the damper windows.
+struct Cache {
+    a_lin: Option<Mat<f64>>,
+    d_mat: Mat<f64>,
+    lin: Option<Factorised>,
+}
+
+/// The fixed structure of the Newton update.
+struct Structure {
+    /// DOFs where the contact and damper forces act.
+    sparse: Vec<usize>,
+    /// Per bearing axis: the shaft DOF and the support DOF.
+    u_pairs: Vec<(usize, Option<usize>)>,
+    /// One column per bearing axis, +1 on the shaft, -1 on the support.
+    u_mat: Mat<f64>,
+    /// Scheme constants.
+    tau: f64,
+    theta: f64,
+    c0: f64,
+    c1: f64,
+    c2: f64,
+    /// The speed enters the Jacobian through the gyroscopic term.
+    run_up: bool,
+}
+
+/// Scratch vectors of one step.
+struct Scratch {
+    ybuf: Mat<f64>,
+    cbuf: Mat<f64>,
+    tangents: Vec<[[f64; 2]; 2]>,
+    dq: Vec<f64>,
+    qt: Vec<f64>,
+    res: Vec<f64>,
+}
+
+/// A transient run, one step at a time.
+pub struct Integrator {
+    sys: Dynamics,
+    settings: TransientSettings,
+    steps: usize,
+    /// DOF of each displacement channel.
+    recorded: Vec<usize>,
+    structure: Structure,
+    cache: Cache,
+    scratch: Scratch,
+    state: IntegratorState,
+    history: History,
+    done: Option<Outcome>,
+}
+
+impl Structure {
+    fn new(sys: &Dynamics, settings: &TransientSettings) -> Self {
+        let n = sys.model.dofs();
+        let dt = settings.dt_s;
+        let (tau, theta) = match settings.scheme {
+            Scheme::WilsonTheta(th) => (th * dt, th),
+            Scheme::NewmarkAverage => (dt, 1.0),
+        };
+        let (c0, c1, c2) = match settings.scheme {
+            Scheme::WilsonTheta(_) => (6.0 / (tau * tau), 6.0 / tau, 3.0 / tau),
+            Scheme::NewmarkAverage => (4.0 / (dt * dt), 4.0 / dt, 2.0 / dt),
+        };
+        let mut sparse: Vec<usize> = sys
+            .balls
             .iter()
-            .find(|b| b.node == node)
-            .expect("ball bearing site");
-        names.extend([
-            format!("contact_{}_fx_n", b.name),
-            format!("contact_{}_fy_n", b.name),
-        ]);
+            .flat_map(|ball| {
+                let (a, b) = sys.ball_dofs(ball);
+                let mut v = vec![a, a + 1];
+                if let Some(x) = b {
+                    v.extend([x, x + 1]);
+                }
+                v
+            })
+            .chain(sys.sdofs.iter().flat_map(|&x| [x, x + 1]))
+            .collect();
+        sparse.sort_unstable();
+        sparse.dedup();
+        let u_pairs: Vec<(usize, Option<usize>)> = (0..2 * sys.balls.len())
+            .map(|k| {
+                let (a, b) = sys.ball_dofs(&sys.balls[k / 2]);
+                (a + k % 2, b.map(|x| x + k % 2))
+            })
+            .collect();
+        let u_mat = Mat::<f64>::from_fn(n, 2 * sys.balls.len(), |i, k| {
+            let (a, b) = u_pairs[k];
+            if i == a {
+                1.0
+            } else if Some(i) == b {
+                -1.0
+            } else {
+                0.0
+            }
+        });
+        Structure {
+            sparse,
+            u_pairs,
+            u_mat,
+            tau,
+            theta,
+            c0,
+            c1,
+            c2,
+            run_up: !matches!(sys.profile, SpeedProfile::Constant(_)),
+        }
     }
-    for d in dampers {
-        names.extend([
-            format!("damper_{}_fx_n", d.site.name),
-            format!("damper_{}_fy_n", d.site.name),
-        ]);
+}
+
+impl Integrator {
+    /// Set up a run of `model` with `dampers` in unbalance `case` from
+    /// `start`: validates the settings and the start's size, computes the
+    /// initial acceleration and records the first instant. A start already
+    /// beyond a physical limit gives a run that is done at once.
+    pub fn new(
+        model: &Model,
+        dampers: &[FittedDamper],
+        case: &UnbalanceCase,
+        profile: &SpeedProfile,
+        start: &InitialState,
+        settings: &TransientSettings,
+    ) -> Result<Self, TransientError> {
+        let steps = settings.steps()?;
+        let n = model.dofs();
+        for (what, expected, got) in [
+            ("displacements", n, start.q.len()),
+            ("velocities", n, start.v.len()),
+            ("damper forces", 2 * dampers.len(), start.f.len()),
+        ] {
+            if expected != got {
+                return Err(TransientError::Start {
+                    what,
+                    expected,
+                    got,
+                });
+            }
+        }
+        let sys = Dynamics::new(model, dampers, case, profile, settings);
+        let mlu = sys.m.partial_piv_lu();
+        let (q, v, f) = (start.q.clone(), start.v.clone(), start.f.clone());
+        let mut rhs = vec![0.0; n];
+        sys.forces_at(0.0, &q, &v, &f, &mut rhs);
+        let a: Vec<f64> = {
+            let r = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
+            let s = mlu.solve(&r);
+            (0..n).map(|i| s[(i, 0)]).collect()
+        };
+        let (channels, recorded) = sys.channels();
+        let history = History {
+            t: Vec::with_capacity(steps + 1),
+            speed_rad_s: Vec::with_capacity(steps + 1),
+            values: vec![Vec::with_capacity(steps + 1); channels.len()],
+            channels,
+        };
+        let mut it = Integrator {
+            structure: Structure::new(&sys, settings),
+            cache: Cache {
+                a_lin: None,
+                d_mat: Mat::<f64>::zeros(n, n),
+                lin: None,
+            },
+            scratch: Scratch {
+                ybuf: Mat::<f64>::zeros(n, 1),
+                cbuf: Mat::<f64>::zeros(n, 1),
+                tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
+                dq: vec![0.0; n],
+                qt: vec![0.0; n],
+                res: vec![0.0; n],
+            },
+            sys,
+            settings: *settings,
+            steps,
+            recorded,
+            state: IntegratorState {
+                step: 0,
+                q,
+                v,
+                a,
+                f,
+                newton_iterations: 0,
+                factorisations: 0,
+            },
+            history,
+            done: None,
+        };
+        it.record(0.0);
+        it.done = it.stop_at(0.0).map(Outcome::Stopped);
+        Ok(it)
     }
-    let mut hist = History {
-        t: Vec::with_capacity(steps + 1),
-        speed_rad_s: Vec::with_capacity(steps + 1),
-        values: vec![Vec::with_capacity(steps + 1); names.len()],
-        names,
-    };
-    let record = |hist: &mut History, t: f64, q: &[f64], f: &[f64]| {
+
+    /// Steps the run has in all.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The state after the steps taken so far.
+    pub fn state(&self) -> &IntegratorState {
+        &self.state
+    }
+
+    /// The history recorded so far.
+    pub fn history(&self) -> &History {
+        &self.history
+    }
+
+    /// How the run ended, once it has.
+    pub fn outcome(&self) -> Option<&Outcome> {
+        self.done.as_ref()
+    }
+
+    /// Continue from a kept state with its history and, if it had ended
+    /// early, its stop: the run then takes the same steps from the same
+    /// numbers as one never interrupted. `false` (nothing changed) if they
+    /// do not fit this run.
+    pub fn resume(&mut self, state: IntegratorState, history: History, stop: Option<Stop>) -> bool {
+        let n = self.state.q.len();
+        let fits = state.q.len() == n
+            && state.v.len() == n
+            && state.a.len() == n
+            && state.f.len() == self.state.f.len()
+            && state.step <= self.steps
+            && history.channels == self.history.channels
+            && history.len() == state.step + 1;
+        if fits {
+            self.state = state;
+            self.history = history;
+            self.done = match stop {
+                Some(s) => Some(Outcome::Stopped(s)),
+                None if self.state.step == self.steps => Some(Outcome::Completed),
+                None => None,
+            };
+        }
+        fits
+    }
+
+    /// An empty history with this run's channels, to resume into.
+    pub fn empty_history(&self) -> History {
+        self.history.cleared()
+    }
+
+    /// The run's result (the history up to where it is).
+    pub fn finish(self) -> TransientResult {
+        TransientResult {
+            last: InitialState {
+                q: self.state.q,
+                v: self.state.v,
+                f: self.state.f,
+            },
+            newton_iterations: self.state.newton_iterations,
+            steps: self.steps,
+            steps_taken: self.state.step,
+            factorisations: self.state.factorisations,
+            outcome: self.done.unwrap_or(Outcome::Completed),
+            history: self.history,
+        }
+    }
+
+    fn record(&mut self, t: f64) {
+        let (sys, hist, q, f) = (&self.sys, &mut self.history, &self.state.q, &self.state.f);
         hist.t.push(t);
-        hist.speed_rad_s.push(profile.speed(t).0);
-        for (c, &i) in dofs.iter().enumerate() {
+        hist.speed_rad_s.push(sys.profile.speed(t).0);
+        for (c, &i) in self.recorded.iter().enumerate() {
             hist.values[c].push(q[i]);
         }
-        let mut scratch = vec![0.0; n];
-        let contact = dyn_.bearings(q, profile.angle(t), &mut scratch);
-        let mut c = nd;
+        let mut scratch = vec![0.0; q.len()];
+        let contact = sys.bearings(q, sys.profile.angle(t), &mut scratch);
+        let mut c = self.recorded.len();
         for fc in contact {
             hist.values[c].push(fc[0]);
             hist.values[c + 1].push(fc[1]);
             c += 2;
         }
-        let par = em(t);
-        for (d, &x) in sdofs.iter().enumerate() {
+        let par = sys.em(t);
+        for (d, &x) in sys.sdofs.iter().enumerate() {
             // total damper force on the support: -(k_m u + f)
             hist.values[c].push(-(par[d].2 * q[x] + f[2 * d]));
             hist.values[c + 1].push(-(par[d].2 * q[x + 1] + f[2 * d + 1]));
             c += 2;
         }
-    };
-    record(&mut hist, 0.0, &q, &f);
-    let mut newton_total = 0;
-    let mut factorisations = 0usize;
-    let mut first = 0;
-    if let Some(s) = resume_snapshot(keep, key, &mut hist, n) {
-        (q, v, a, f) = (s.q, s.v, s.a, s.f);
-        (first, newton_total, factorisations) = (s.step, s.newton_iterations, s.factorisations);
     }
-    let mut saved = 0;
-    let mut snap = Snapshot {
-        step: first,
-        segments: 0,
-        q: Vec::new(),
-        v: Vec::new(),
-        a: Vec::new(),
-        f: Vec::new(),
-        newton_iterations: 0,
-        factorisations: 0,
-    };
-    if first > 0 {
-        // the kept segments stay; new ones follow them
-        saved = hist.t.len();
-        snap.segments = keep.load::<Snapshot>(key).map_or(0, |s| s.segments);
-    }
-    let mut take_snapshot = |step: usize,
-                             hist: &History,
-                             q: &[f64],
-                             v: &[f64],
-                             a: &[f64],
-                             f: &[f64],
-                             newton: usize,
-                             facts: usize|
-     -> Result<(), AnalysisError> {
-        snap.step = step;
-        snap.q = q.to_vec();
-        snap.v = v.to_vec();
-        snap.a = a.to_vec();
-        snap.f = f.to_vec();
-        snap.newton_iterations = newton;
-        snap.factorisations = facts;
-        keep_snapshot(keep, key, hist, &mut saved, &mut snap)
-    };
-    let mut a_lin: Option<Mat<f64>> = None;
-    let mut d_mat = Mat::<f64>::zeros(n, n);
-    #[allow(clippy::type_complexity)]
-    let mut lin: Option<(
-        faer::linalg::solvers::PartialPivLu<f64>,
-        Mat<f64>,
-        Vec<f64>,
-        Vec<f64>,
-        Mat<f64>,
-    )> = None;
-    let mut ybuf = Mat::<f64>::zeros(n, 1);
-    let mut cbuf = Mat::<f64>::zeros(n, 1);
-    // DOFs where the contact and damper forces act
-    let mut sparse: Vec<usize> = dyn_
-        .balls
-        .iter()
-        .flat_map(|&(node, support, _)| {
-            let mut v = vec![4 * node, 4 * node + 1];
-            if let Some(j) = support {
-                let x = model.x_dof(Point::Support(j));
-                v.extend([x, x + 1]);
-            }
-            v
-        })
-        .chain(sdofs.iter().flat_map(|&x| [x, x + 1]))
-        .collect();
-    sparse.sort_unstable();
-    sparse.dedup();
-    let mut tangents = vec![[[0.0; 2]; 2]; dyn_.balls.len()];
-    let mut dq = vec![0.0; n];
-    let u_pairs: Vec<(usize, Option<usize>)> = (0..2 * dyn_.balls.len())
-        .map(|k| {
-            let (node, support, _) = dyn_.balls[k / 2];
-            (
-                4 * node + k % 2,
-                support.map(|j| model.x_dof(Point::Support(j)) + k % 2),
-            )
-        })
-        .collect();
-    // U: one column per bearing axis, +1 on the shaft, -1 on the support
-    let u_mat = Mat::<f64>::from_fn(n, 2 * dyn_.balls.len(), |i, k| {
-        let (node, support, _) = dyn_.balls[k / 2];
-        let a = 4 * node + k % 2;
-        let b = support.map(|j| model.x_dof(Point::Support(j)) + k % 2);
-        if i == a {
-            1.0
-        } else if Some(i) == b {
-            -1.0
+
+    /// The stop at time `t` if the state is beyond a physical limit.
+    fn stop_at(&self, t: f64) -> Option<Stop> {
+        let worst = self.state.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let limit = if worst > self.settings.divergence_m {
+            Some(Limit::Diverged {
+                displacement_m: worst,
+            })
         } else {
-            0.0
-        }
-    });
-    // the speed enters the Jacobian through the gyroscopic term
-    let run_up = !matches!(profile, SpeedProfile::Constant(_));
-    let mut qt = vec![0.0; n];
-    let mut res = vec![0.0; n];
-    let at_limit = |t: f64, q: &[f64]| {
-        limits_hold(model, dampers, &sdofs, &dyn_.balls, q).map_err(|(detail, hint)| {
-            AnalysisError::TransientFailed {
-                time_s: t,
-                speed_rpm: rad_s_to_rpm(profile.speed(t).0),
-                detail,
-                hint,
-            }
+            self.sys.limit_reached(&self.state.q)
+        };
+        limit.map(|limit| Stop {
+            time_s: t,
+            speed_rad_s: self.sys.profile.speed(t).0,
+            limit,
         })
-    };
-    at_limit(first as f64 * dt, &q)?;
-    for step in first..steps {
-        if step % CANCEL_CHECK_STEPS == 0 && keep.cancelled() {
-            take_snapshot(step, &hist, &q, &v, &a, &f, newton_total, factorisations)?;
-            keep.check()?;
+    }
+
+    /// Take one step. `Done` once the duration is simulated or a physical
+    /// limit is reached (then the state and the history end there); an
+    /// error only when the step cannot be computed.
+    pub fn step(&mut self) -> Result<Status, AnalysisError> {
+        if let Some(o) = &self.done {
+            return Ok(Status::Done(o.clone()));
         }
-        let t = step as f64 * dt;
-        let tt = t + tau;
-        let (w_t, _) = profile.speed(tt);
-        let par = em(tt);
+        let dt = self.settings.dt_s;
+        let t = self.state.step as f64 * dt;
+        let tt = t + self.structure.tau;
+        let (w_t, _) = self.sys.profile.speed(tt);
+        let par = self.sys.em(tt);
+        let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
+        let tau = self.structure.tau;
         // predictor: constant acceleration
-        for i in 0..n {
-            qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
+        for i in 0..q.len() {
+            self.scratch.qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
         }
         let alpha: Vec<f64> = par.iter().map(|p| 0.5 * tau * p.1).collect();
-        let f_theta = |qt: &[f64]| -> Vec<f64> {
-            let mut out = vec![0.0; f.len()];
-            for (d, &x) in sdofs.iter().enumerate() {
-                for ax in 0..2 {
-                    let (u0, u1) = (q[x + ax], qt[x + ax]);
-                    out[2 * d + ax] = (f[2 * d + ax] * (1.0 - alpha[d])
-                        + alpha[d] * par[d].0 * (u0 + u1))
-                        / (1.0 + alpha[d]);
-                }
-            }
-            out
+        let scale = self.scratch.qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
+        self.linear_part(w_t);
+        let b = self.constant_part(tt);
+        self.factorise(&alpha, &par);
+        let (converged, iters) = self.newton(tt, &alpha, &par, &b, scale);
+        self.state.newton_iterations += iters;
+        if !converged {
+            return Err(AnalysisError::TransientFailed {
+                time_s: tt,
+                speed_rpm: rad_s_to_rpm(w_t),
+                detail: format!(
+                    "Newton did not converge in {} iterations",
+                    self.settings.max_newton
+                ),
+                hint: "halve the time step (--dt-s), or check the bearing clearance and contact stiffness".into(),
+            });
+        }
+        self.advance(&alpha, &par);
+        let worst = self.state.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if !worst.is_finite() {
+            return Err(AnalysisError::TransientFailed {
+                time_s: t + dt,
+                speed_rpm: rad_s_to_rpm(self.sys.profile.speed(t + dt).0),
+                detail: format!("a displacement reached {worst:.3e} m"),
+                hint: "the response diverges: the design is unstable or the bearing clearance is exceeded; add damping or shorten the run".into(),
+            });
+        }
+        self.state.step += 1;
+        self.record(t + dt);
+        self.done = match self.stop_at(t + dt) {
+            Some(stop) => Some(Outcome::Stopped(stop)),
+            None if self.state.step == self.steps => Some(Outcome::Completed),
+            None => None,
         };
-        let mut converged = false;
-        let mut iters = 0;
-        let scale = qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
-        // R(qt) = b - A qt + F_contact(qt) - f_theta(qt), with b everything
-        // that does not depend on qt: one matrix-vector product per iteration
-        let (pa, pv): (Vec<f64>, Vec<f64>) = match settings.scheme {
+        Ok(match &self.done {
+            Some(o) => Status::Done(o.clone()),
+            None => Status::Running,
+        })
+    }
+
+    /// `A = c0 M + c2 (C + w G) + K` and `D = C + w G` at speed `w_t`, once
+    /// at constant speed, at every step of a run-up.
+    fn linear_part(&mut self, w_t: f64) {
+        let (s, sys) = (&self.structure, &self.sys);
+        if self.cache.a_lin.is_some() && !s.run_up {
+            return;
+        }
+        let n = sys.model.dofs();
+        let (c0, c2) = (s.c0, s.c2);
+        let mut al = Mat::<f64>::from_fn(n, n, |r, c| {
+            c0 * sys.m[(r, c)] + c2 * (sys.c[(r, c)] + w_t * sys.g[(r, c)]) + sys.k[(r, c)]
+        });
+        let mut d_mat = Mat::<f64>::from_fn(n, n, |r, c| sys.c[(r, c)] + w_t * sys.g[(r, c)]);
+        // bearings and seals whose coefficients follow the speed
+        for (i, j, dk, dc) in sys.model.speed_delta(w_t) {
+            al[(i, j)] += c2 * dc + dk;
+            d_mat[(i, j)] += dc;
+        }
+        self.cache.a_lin = Some(al);
+        self.cache.d_mat = d_mat;
+    }
+
+    /// `b`: everything in the residual that does not depend on the
+    /// displacement at `t + tau`, `R(qt) = b - A qt + F_contact(qt) - f_theta(qt)`.
+    fn constant_part(&self, tt: f64) -> Vec<f64> {
+        let (s, sys) = (&self.structure, &self.sys);
+        let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
+        let n = q.len();
+        let (c0, c1, c2) = (s.c0, s.c1, s.c2);
+        let (pa, pv): (Vec<f64>, Vec<f64>) = match self.settings.scheme {
             Scheme::WilsonTheta(_) => (
                 (0..n)
                     .map(|i| -c0 * q[i] - c1 * v[i] - 2.0 * a[i])
                     .collect(),
                 (0..n)
-                    .map(|i| -c2 * q[i] - 2.0 * v[i] - 0.5 * tau * a[i])
+                    .map(|i| -c2 * q[i] - 2.0 * v[i] - 0.5 * s.tau * a[i])
                     .collect(),
             ),
             Scheme::NewmarkAverage => (
@@ -752,204 +998,245 @@ pub fn simulate_kept(
                 (0..n).map(|i| -c2 * q[i] - v[i]).collect(),
             ),
         };
-        if a_lin.is_none() || run_up {
-            let mut al = Mat::<f64>::from_fn(n, n, |r, c| {
-                c0 * dyn_.m[(r, c)] + c2 * (dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]) + dyn_.k[(r, c)]
-            });
-            d_mat = Mat::<f64>::from_fn(n, n, |r, c| dyn_.c[(r, c)] + w_t * dyn_.g[(r, c)]);
-            // bearings and seals whose coefficients follow the speed
-            for (i, j, dk, dc) in model.speed_delta(w_t) {
-                al[(i, j)] += c2 * dc + dk;
-                d_mat[(i, j)] += dc;
-            }
-            a_lin = Some(al);
-        }
-        let mut b = dyn_.gravity.clone();
-        dyn_.unbalance(profile, tt, &mut b);
-        matvec(&dyn_.m, &pa, &mut b, -1.0);
-        matvec(&d_mat, &pv, &mut b, -1.0);
-        let a_mat = a_lin.as_ref().expect("set above");
-        let phi_t = profile.angle(tt);
-        // exact Newton by the push-through identity: the linear part
-        // J_lin = A + K_d is factorised once per speed, the contact tangents
-        // enter as a rank-2 update per bearing, J = J_lin + U S U^T. With
-        // R(qt) = b - J_lin qt + F_c(qt) - d0 (d0: the damper force's part
-        // that does not move with qt), J_lin^-1 R = c - qt + J_lin^-1 (F_c - d0),
-        // c = J_lin^-1 b once per step, the last term on the few contact and
-        // support DOFs only.
-        let kd: Vec<f64> = sdofs
+        let mut b = sys.gravity.clone();
+        sys.unbalance(tt, &mut b);
+        matvec(&sys.m, &pa, &mut b, -1.0);
+        matvec(&self.cache.d_mat, &pv, &mut b, -1.0);
+        b
+    }
+
+    /// Factorise `J_lin = A + K_d` when the damper stiffnesses change (a
+    /// window switching) or the speed does (a run-up).
+    ///
+    /// Exact Newton by the push-through identity: `J_lin` is factorised
+    /// once per speed, the contact tangents enter as a rank-2 update per
+    /// bearing, `J = J_lin + U S U^T`.
+    fn factorise(&mut self, alpha: &[f64], par: &[(f64, f64, f64)]) {
+        let s = &self.structure;
+        let kd: Vec<f64> = self
+            .sys
+            .sdofs
             .iter()
             .enumerate()
             .map(|(d, _)| alpha[d] * par[d].0 / (1.0 + alpha[d]))
             .collect();
-        if lin.as_ref().is_none_or(|l| l.3 != kd) || run_up {
-            let mut j = a_mat.clone();
-            for (d, &x) in sdofs.iter().enumerate() {
-                j[(x, x)] += kd[d];
-                j[(x + 1, x + 1)] += kd[d];
-            }
-            let lu = j.partial_piv_lu();
-            factorisations += 1;
-            let z = lu.solve(&u_mat);
-            let nb = u_mat.ncols();
-            let w: Vec<f64> = (0..nb * nb)
-                .map(|k| (0..n).map(|i| u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
-                .collect();
-            let e = Mat::<f64>::from_fn(
-                n,
-                sparse.len(),
-                |i, k| if i == sparse[k] { 1.0 } else { 0.0 },
-            );
-            let cols = lu.solve(&e);
-            lin = Some((lu, z, w, kd, cols));
+        if !(self.cache.lin.as_ref().is_none_or(|l| l.kd != kd) || s.run_up) {
+            return;
         }
-        let (lu, z, w, _, cols) = lin.as_ref().expect("factorised above");
+        let n = self.state.q.len();
+        let mut j = self.cache.a_lin.as_ref().expect("set before").clone();
+        for (d, &x) in self.sys.sdofs.iter().enumerate() {
+            j[(x, x)] += kd[d];
+            j[(x + 1, x + 1)] += kd[d];
+        }
+        let lu = j.partial_piv_lu();
+        self.state.factorisations += 1;
+        let z = lu.solve(&s.u_mat);
+        let nb = s.u_mat.ncols();
+        let w: Vec<f64> = (0..nb * nb)
+            .map(|k| (0..n).map(|i| s.u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
+            .collect();
+        let e = Mat::<f64>::from_fn(
+            n,
+            s.sparse.len(),
+            |i, k| {
+                if i == s.sparse[k] {
+                    1.0
+                } else {
+                    0.0
+                }
+            },
+        );
+        let cols = lu.solve(&e);
+        self.cache.lin = Some(Factorised { lu, z, w, kd, cols });
+    }
+
+    /// Newton's iterations on the displacement at `t + tau`, in
+    /// `scratch.qt`; whether they converged, and how many were taken.
+    ///
+    /// With `R(qt) = b - J_lin qt + F_c(qt) - d0` (d0: the damper force's
+    /// part that does not move with qt), `J_lin^-1 R = c - qt + J_lin^-1
+    /// (F_c - d0)`, `c = J_lin^-1 b` once per step, the last term on the few
+    /// contact and support DOFs only.
+    fn newton(
+        &mut self,
+        tt: f64,
+        alpha: &[f64],
+        par: &[(f64, f64, f64)],
+        b: &[f64],
+        scale: f64,
+    ) -> (bool, usize) {
+        let (s, sys, st) = (&self.structure, &self.sys, &self.state);
+        let w = &mut self.scratch;
+        let lin = self.cache.lin.as_ref().expect("factorised before");
+        let n = st.q.len();
+        let phi_t = sys.profile.angle(tt);
         for i in 0..n {
-            cbuf[(i, 0)] = b[i];
+            w.cbuf[(i, 0)] = b[i];
         }
-        lu.solve_in_place(cbuf.as_mut());
-        while iters < settings.max_newton {
+        lin.lu.solve_in_place(w.cbuf.as_mut());
+        let nb = s.u_mat.ncols();
+        let mut iters = 0;
+        while iters < self.settings.max_newton {
             iters += 1;
             // F_c - d0 on the sparse DOFs
-            for &i in &sparse {
-                res[i] = 0.0;
+            for &i in &s.sparse {
+                w.res[i] = 0.0;
             }
-            dyn_.bearings_and_tangents(&qt, phi_t, &mut res, &mut tangents);
-            for (d, &x) in sdofs.iter().enumerate() {
+            sys.bearings_and_tangents(&w.qt, phi_t, &mut w.res, &mut w.tangents);
+            for (d, &x) in sys.sdofs.iter().enumerate() {
                 for ax in 0..2 {
                     let i = 2 * d + ax;
-                    res[x + ax] -= (f[i] * (1.0 - alpha[d]) + alpha[d] * par[d].0 * q[x + ax])
+                    w.res[x + ax] -= (st.f[i] * (1.0 - alpha[d])
+                        + alpha[d] * par[d].0 * st.q[x + ax])
                         / (1.0 + alpha[d]);
                 }
             }
             for i in 0..n {
-                ybuf[(i, 0)] = cbuf[(i, 0)] - qt[i];
+                w.ybuf[(i, 0)] = w.cbuf[(i, 0)] - w.qt[i];
             }
-            for (k, &sd) in sparse.iter().enumerate() {
-                let v = res[sd];
+            for (k, &sd) in s.sparse.iter().enumerate() {
+                let v = w.res[sd];
                 if v != 0.0 {
-                    let col = cols.col(k);
+                    let col = lin.cols.col(k);
                     for i in 0..n {
-                        ybuf[(i, 0)] += col[i] * v;
+                        w.ybuf[(i, 0)] += col[i] * v;
                     }
                 }
             }
-            let y = &ybuf;
-            let nb = u_mat.ncols();
             for i in 0..n {
-                dq[i] = y[(i, 0)];
+                w.dq[i] = w.ybuf[(i, 0)];
             }
             if nb > 0 {
-                // S: the 2x2 tangent of each bearing on its (x, y) relative motion
-                let mut sm = vec![0.0; nb * nb];
-                for (b, kt) in tangents.iter().enumerate() {
-                    for r in 0..2 {
-                        for c in 0..2 {
-                            sm[(2 * b + r) * nb + 2 * b + c] = kt[r][c];
-                        }
-                    }
-                }
-                // (I + S W) c = S U^T y; dq = y - Z c
-                // U is +1 on the shaft DOF and -1 on the support DOF of each column
-                let uty: Vec<f64> = u_pairs
-                    .iter()
-                    .map(|&(a, b)| y[(a, 0)] - b.map_or(0.0, |b| y[(b, 0)]))
-                    .collect();
-                let mut m4 = vec![0.0; nb * nb];
-                let mut rhs4 = vec![0.0; nb];
-                for r in 0..nb {
-                    for c in 0..nb {
-                        m4[r * nb + c] = if r == c { 1.0 } else { 0.0 }
-                            + (0..nb).map(|k| sm[r * nb + k] * w[k * nb + c]).sum::<f64>();
-                    }
-                    rhs4[r] = (0..nb).map(|k| sm[r * nb + k] * uty[k]).sum();
-                }
-                let mm = nalgebra::DMatrix::from_row_slice(nb, nb, &m4);
-                let cc = mm
-                    .lu()
-                    .solve(&nalgebra::DVector::from_vec(rhs4))
-                    .unwrap_or_else(|| nalgebra::DVector::zeros(nb));
-                for i in 0..n {
-                    dq[i] -= (0..nb).map(|k| z[(i, k)] * cc[k]).sum::<f64>();
-                }
+                contact_update(s, lin, &w.tangents, &w.ybuf, &mut w.dq);
             }
             let mut norm = 0.0f64;
             for i in 0..n {
-                qt[i] += dq[i];
-                norm = norm.max(dq[i].abs());
+                w.qt[i] += w.dq[i];
+                norm = norm.max(w.dq[i].abs());
             }
             if !norm.is_finite() {
                 break;
             }
-            if norm <= settings.tolerance * scale {
-                converged = true;
-                break;
+            if norm <= self.settings.tolerance * scale {
+                return (true, iters);
             }
         }
-        newton_total += iters;
-        if !converged {
-            return Err(AnalysisError::TransientFailed {
-                time_s: tt,
-                speed_rpm: rad_s_to_rpm(w_t),
-                detail: format!("Newton did not converge in {} iterations", settings.max_newton),
-                hint: "halve the time step (--dt-s), or check the bearing clearance and contact stiffness".into(),
-            });
-        }
-        // the state at t + dt from the state at t + tau
-        let acc_t: Vec<f64> = match settings.scheme {
+        (false, iters)
+    }
+
+    /// The state at `t + dt` from the converged displacement at `t + tau`.
+    fn advance(&mut self, alpha: &[f64], par: &[(f64, f64, f64)]) {
+        let (s, sdofs) = (&self.structure, &self.sys.sdofs);
+        let qt = &self.scratch.qt;
+        let st = &mut self.state;
+        let n = st.q.len();
+        let (c0, c1, theta, dt) = (s.c0, s.c1, s.theta, self.settings.dt_s);
+        let acc_t: Vec<f64> = match self.settings.scheme {
             Scheme::WilsonTheta(_) => (0..n)
-                .map(|i| c0 * (qt[i] - q[i]) - c1 * v[i] - 2.0 * a[i])
+                .map(|i| c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - 2.0 * st.a[i])
                 .collect(),
             Scheme::NewmarkAverage => (0..n)
-                .map(|i| c0 * (qt[i] - q[i]) - c1 * v[i] - a[i])
+                .map(|i| c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - st.a[i])
                 .collect(),
         };
-        let ft = f_theta(&qt);
+        // the electromagnet forces at t + tau
+        let mut ft = vec![0.0; st.f.len()];
+        for (d, &x) in sdofs.iter().enumerate() {
+            for ax in 0..2 {
+                let (u0, u1) = (st.q[x + ax], qt[x + ax]);
+                ft[2 * d + ax] = (st.f[2 * d + ax] * (1.0 - alpha[d])
+                    + alpha[d] * par[d].0 * (u0 + u1))
+                    / (1.0 + alpha[d]);
+            }
+        }
         for i in 0..n {
-            let a1 = a[i] + (acc_t[i] - a[i]) / theta;
-            let v1 = v[i] + 0.5 * dt * (a[i] + a1);
-            let q1 = q[i] + dt * v[i] + dt * dt / 6.0 * (a1 + 2.0 * a[i]);
-            let q1 = if matches!(settings.scheme, Scheme::NewmarkAverage) {
+            let (q, v, a) = (st.q[i], st.v[i], st.a[i]);
+            let a1 = a + (acc_t[i] - a) / theta;
+            let v1 = v + 0.5 * dt * (a + a1);
+            let q1 = q + dt * v + dt * dt / 6.0 * (a1 + 2.0 * a);
+            let q1 = if matches!(self.settings.scheme, Scheme::NewmarkAverage) {
                 qt[i]
             } else {
                 q1
             };
-            a[i] = a1;
-            v[i] = v1;
-            q[i] = q1;
+            st.a[i] = a1;
+            st.v[i] = v1;
+            st.q[i] = q1;
         }
-        for i in 0..f.len() {
-            f[i] += (ft[i] - f[i]) / theta;
-        }
-        let worst = q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        if !worst.is_finite() || worst > settings.divergence_m {
-            return Err(AnalysisError::TransientFailed {
-                time_s: t + dt,
-                speed_rpm: rad_s_to_rpm(profile.speed(t + dt).0),
-                detail: format!("a displacement reached {:.3e} m", worst),
-                hint: "the response diverges: the design is unstable or the bearing clearance is exceeded; add damping or shorten the run".into(),
-            });
-        }
-        at_limit(t + dt, &q)?;
-        record(&mut hist, t + dt, &q, &f);
-        if (step + 1) % SNAPSHOT_STEPS == 0 || step + 1 == steps {
-            take_snapshot(
-                step + 1,
-                &hist,
-                &q,
-                &v,
-                &a,
-                &f,
-                newton_total,
-                factorisations,
-            )?;
+        for i in 0..st.f.len() {
+            st.f[i] += (ft[i] - st.f[i]) / theta;
         }
     }
-    Ok(TransientResult {
-        history: hist,
-        last: InitialState { q, v, f },
-        newton_iterations: newton_total,
-        steps,
-        factorisations,
-    })
+}
+
+/// The contact tangents' rank-2 update per bearing: with `S` the 2x2
+/// tangent of each bearing on its (x, y) relative motion,
+/// `(I + S W) c = S U^T y`, `dq = y - Z c`.
+fn contact_update(
+    s: &Structure,
+    lin: &Factorised,
+    tangents: &[[[f64; 2]; 2]],
+    y: &Mat<f64>,
+    dq: &mut [f64],
+) {
+    let nb = s.u_mat.ncols();
+    let (z, w) = (&lin.z, &lin.w);
+    let mut sm = vec![0.0; nb * nb];
+    for (b, kt) in tangents.iter().enumerate() {
+        for r in 0..2 {
+            for c in 0..2 {
+                sm[(2 * b + r) * nb + 2 * b + c] = kt[r][c];
+            }
+        }
+    }
+    // U is +1 on the shaft DOF and -1 on the support DOF of each column
+    let uty: Vec<f64> = s
+        .u_pairs
+        .iter()
+        .map(|&(a, b)| y[(a, 0)] - b.map_or(0.0, |b| y[(b, 0)]))
+        .collect();
+    let mut m4 = vec![0.0; nb * nb];
+    let mut rhs4 = vec![0.0; nb];
+    for r in 0..nb {
+        for c in 0..nb {
+            m4[r * nb + c] = if r == c { 1.0 } else { 0.0 }
+                + (0..nb).map(|k| sm[r * nb + k] * w[k * nb + c]).sum::<f64>();
+        }
+        rhs4[r] = (0..nb).map(|k| sm[r * nb + k] * uty[k]).sum();
+    }
+    let mm = nalgebra::DMatrix::from_row_slice(nb, nb, &m4);
+    let cc = mm
+        .lu()
+        .solve(&nalgebra::DVector::from_vec(rhs4))
+        .unwrap_or_else(|| nalgebra::DVector::zeros(nb));
+    for i in 0..dq.len() {
+        dq[i] -= (0..nb).map(|k| z[(i, k)] * cc[k]).sum::<f64>();
+    }
+}
+
+/// Integrate the response from `start` to the end of the run or the first
+/// physical limit: the plain loop over [`Integrator::step`].
+pub fn simulate(
+    model: &Model,
+    dampers: &[FittedDamper],
+    case: &UnbalanceCase,
+    profile: &SpeedProfile,
+    start: &InitialState,
+    settings: &TransientSettings,
+) -> Result<TransientResult, SimulateError> {
+    let mut it = Integrator::new(model, dampers, case, profile, start, settings)?;
+    while it.step()? == Status::Running {}
+    Ok(it.finish())
+}
+
+/// Why [`simulate`] has no result.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimulateError {
+    /// The settings or the start do not fit.
+    #[error(transparent)]
+    Settings(#[from] TransientError),
+    /// A step could not be computed.
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
 }

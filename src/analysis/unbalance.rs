@@ -1,24 +1,16 @@
 //! Synchronous unbalance response:
 //! `(K - Omega^2 M + i Omega (C + Omega G) + Z_dampers(i Omega)) X = F`.
 
-use super::{orbit_major, rad_s_to_rpm, LinearSystem};
+use super::{orbit_major, LinearSystem};
 use crate::error::AnalysisError;
-use crate::model::Point;
+use crate::model::{dof, Dof, Point, UnbalanceCase};
+use crate::units::rad_s_to_rpm;
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentOpt;
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
 use rayon::prelude::*;
 use serde::Serialize;
-
-/// An unbalance distribution: one phase per disk (same order as the model's disks).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct UnbalanceCase {
-    /// Name, e.g. "static" or "couple".
-    pub name: String,
-    /// Phase of each disk's mass centre (rad).
-    pub phases_rad: Vec<f64>,
-}
 
 /// The dynamic stiffness at speed `omega` (the forcing frequency is the speed).
 #[allow(non_snake_case)]
@@ -52,8 +44,8 @@ pub fn unbalance_forces(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64)
             let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
             let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
             // Fx = Re(F e^{i w t}) = amp cos(wt + phi), Fy = amp sin(wt + phi) = Re(-i F e^{iwt})
-            f[(4 * disk.node, c)] += ph;
-            f[(4 * disk.node + 1, c)] += c64::new(0.0, -1.0) * ph;
+            f[(dof::rotor(disk.node, Dof::X), c)] += ph;
+            f[(dof::rotor(disk.node, Dof::Y), c)] += c64::new(0.0, -1.0) * ph;
         }
     }
     f
@@ -135,8 +127,8 @@ impl HarmonicSolver {
         let mut factors = Vec::new();
         // each support right after the rotor node of its bearing keeps the band narrow
         for i in 0..model.rotor_nodes() {
-            u_dofs.extend([4 * i, 4 * i + 3]);
-            partners.extend([4 * i + 1, 4 * i + 2]);
+            u_dofs.extend([dof::rotor(i, Dof::X), dof::rotor(i, Dof::ThetaY)]);
+            partners.extend([dof::rotor(i, Dof::Y), dof::rotor(i, Dof::ThetaX)]);
             factors.extend([c64::new(0.0, -1.0), c64::new(0.0, 1.0)]);
             for b in model.bearings.iter().filter(|b| b.node == i) {
                 if let Some(j) = b.support {

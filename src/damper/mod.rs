@@ -4,8 +4,14 @@
 //! `Z(s) = k_m + k_EM / (1 + s / w_RL)`: a mechanical spring in parallel with
 //! a differential pair of electromagnets biased at constant voltage.
 
+pub mod monomial;
+pub mod var;
+
 use faer::c64;
 use serde::Serialize;
+
+pub use monomial::Monomial;
+pub use var::{PerVar, Var};
 
 /// Vacuum permeability (H/m), CODATA 2018.
 pub const MU0_H_PER_M: f64 = 1.256_637_062_12e-6;
@@ -72,10 +78,15 @@ pub struct DamperProperties {
     pub c_nominal_ns_per_m: f64,
 }
 
+/// Inductance of one electromagnet at the nominal gap, `mu0 N^2 A / (2 G)` (H).
+pub fn inductance_h(n_turns: f64, gap_m: f64, geom: &DamperGeometry) -> f64 {
+    MU0_H_PER_M * n_turns.powi(2) * geom.pole_area_m2 / (2.0 * gap_m)
+}
+
 impl DamperDesign {
     /// Derived quantities for this design built with `geom`.
     pub fn properties(&self, geom: &DamperGeometry) -> DamperProperties {
-        let l0 = MU0_H_PER_M * self.n_turns.powi(2) * geom.pole_area_m2 / (2.0 * self.gap_m);
+        let l0 = inductance_h(self.n_turns, self.gap_m, geom);
         let w_rl = self.r_ohm / l0;
         let k_em = -2.0 * self.v_volt.powi(2) / (self.r_ohm * self.gap_m.powi(2) * w_rl);
         let k_eq = self.k_m_n_per_m + k_em;
@@ -94,6 +105,43 @@ impl DamperDesign {
                 / geom.wire_area_m2(),
             c_nominal_ns_per_m: self.k_m_n_per_m / w_rl,
         }
+    }
+
+    /// One variable's value (SI).
+    pub fn get(&self, v: Var) -> f64 {
+        match v {
+            Var::R => self.r_ohm,
+            Var::N => self.n_turns,
+            Var::V => self.v_volt,
+            Var::G => self.gap_m,
+            Var::Km => self.k_m_n_per_m,
+        }
+    }
+
+    /// The variables.
+    pub fn to_vars(&self) -> PerVar<f64> {
+        PerVar::from_fn(|v| self.get(v))
+    }
+
+    /// The design of these variables (SI).
+    pub fn from_vars(x: &PerVar<f64>) -> Self {
+        DamperDesign {
+            r_ohm: x[Var::R],
+            n_turns: x[Var::N],
+            v_volt: x[Var::V],
+            gap_m: x[Var::G],
+            k_m_n_per_m: x[Var::Km],
+        }
+    }
+
+    /// The logarithms of the variables: the optimiser's coordinates.
+    pub fn to_log(&self) -> PerVar<f64> {
+        PerVar::from_fn(|v| self.get(v).ln())
+    }
+
+    /// The design whose variables have these logarithms.
+    pub fn from_log(x: &PerVar<f64>) -> Self {
+        Self::from_vars(&x.map(|v| v.exp()))
     }
 
     /// The same design with the voltage off: the damper is the spring k_m.
@@ -137,32 +185,34 @@ impl Impedance {
     }
 }
 
-/// Derivatives of Z(s) with respect to `[R, N, V, G, k_m]` (N/m per SI unit).
-pub fn impedance_gradient(design: &DamperDesign, geom: &DamperGeometry, s: c64) -> [c64; 5] {
+/// Derivatives of Z(s) with respect to each variable (N/m per SI unit).
+pub fn impedance_gradient(design: &DamperDesign, geom: &DamperGeometry, s: c64) -> PerVar<c64> {
     let z = Impedance::of(design, geom);
     let (a, w) = (z.k_em_n_per_m, z.w_rl_rad_s);
     let dz_da = c64::new(w, 0.0) / (s + w);
     let dz_dw = s * a / ((s + w) * (s + w));
     // k_EM = -V^2 mu0 N^2 A / (R^2 G^3), w_RL = 2 G R / (mu0 N^2 A)
     let d = design;
-    let da = [
+    let da = PerVar([
         -2.0 * a / d.r_ohm,
         2.0 * a / d.n_turns,
         2.0 * a / d.v_volt.max(f64::MIN_POSITIVE),
         -3.0 * a / d.gap_m,
         0.0,
-    ];
-    let dw = [w / d.r_ohm, -2.0 * w / d.n_turns, 0.0, w / d.gap_m, 0.0];
-    let mut g = [c64::new(0.0, 0.0); 5];
-    for i in 0..5 {
-        g[i] = dz_da * da[i] + dz_dw * dw[i];
-    }
-    g[4] += c64::new(1.0, 0.0);
+    ]);
+    let dw = PerVar([w / d.r_ohm, -2.0 * w / d.n_turns, 0.0, w / d.gap_m, 0.0]);
+    let mut g = PerVar::from_fn(|v| dz_da * da[v] + dz_dw * dw[v]);
+    g[Var::Km] += c64::new(1.0, 0.0);
     if d.v_volt == 0.0 {
         // k_EM = 0 identically; only its V-derivative would need V != 0, and it is 0 there too
-        g[2] = c64::new(0.0, 0.0);
+        g[Var::V] = c64::new(0.0, 0.0);
     }
     g
+}
+
+/// The gradient of Z(s) of a damper whose voltage is off: only k_m acts.
+pub fn switched_off_gradient() -> PerVar<c64> {
+    PerVar::from_fn(|v| c64::new(if v == Var::Km { 1.0 } else { 0.0 }, 0.0))
 }
 
 /// Inputs of the paper's analytic procedure (section 3.2) for one support.
@@ -210,6 +260,24 @@ pub fn paper_damping(damping_ratio: f64, k_s_n_per_m: f64, mass_kg: f64) -> f64 
     damping_ratio * (k_s_n_per_m / mass_kg).sqrt()
 }
 
+/// The paper's k_m for a hand design given by its damping ratio, `k_m = c
+/// w_RL` with the paper's `c` (section 3.2), for a damper on a support of
+/// stiffness `k_s` and mass `m`.
+pub fn paper_k_m(
+    damping_ratio: f64,
+    k_s_n_per_m: f64,
+    mass_kg: f64,
+    r_ohm: f64,
+    n_turns: f64,
+    gap_m: f64,
+    geom: &DamperGeometry,
+) -> f64 {
+    // L0 with its products in the order problem files have always been
+    // read with, so that a hand design keeps its numbers to the last bit
+    let w_rl = r_ohm / (MU0_H_PER_M * n_turns * n_turns * geom.pole_area_m2 / (2.0 * gap_m));
+    paper_damping(damping_ratio, k_s_n_per_m, mass_kg) * w_rl
+}
+
 impl PaperProcedure {
     /// Run the procedure.
     pub fn solve(&self) -> PaperDesign {
@@ -251,6 +319,32 @@ pub struct DamperSite {
     pub geometry: DamperGeometry,
     /// Speeds (rad/s) between which the voltage is on.
     pub window_rad_s: (f64, f64),
+}
+
+/// Limits a real damper must respect (SI).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DamperLimits {
+    /// Supply voltage limit (V).
+    pub v_max_volt: f64,
+    /// Current density limit (A/m^2).
+    pub current_density_max_a_per_m2: f64,
+    /// Bias flux density limit (T).
+    pub flux_density_max_t: f64,
+    /// Smallest buildable gap (m).
+    pub gap_min_m: f64,
+    /// Largest support orbit as a fraction of the gap.
+    pub gap_ratio: f64,
+    /// Required stability margin: k_m >= (1 + margin)(-k_EM).
+    pub stability_margin: f64,
+}
+
+/// A damper with the design it is evaluated at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedDamper {
+    /// Where and how it is built.
+    pub site: DamperSite,
+    /// Its design variables.
+    pub design: DamperDesign,
 }
 
 impl DamperSite {
@@ -300,27 +394,21 @@ mod tests {
         for w in [100.0, 281.0, 440.0, 2000.0] {
             let s = c64::new(0.0, w);
             let grad = impedance_gradient(&d, &g, s);
-            let x = [d.r_ohm, d.n_turns, d.v_volt, d.gap_m, d.k_m_n_per_m];
-            for i in 0..5 {
-                let h = 1e-6 * x[i];
+            let x = d.to_vars();
+            for v in Var::ALL {
+                let h = 1e-6 * x[v];
                 let mut p = x;
                 let mut m = x;
-                p[i] += h;
-                m[i] -= h;
-                let mk = |v: [f64; 5]| DamperDesign {
-                    r_ohm: v[0],
-                    n_turns: v[1],
-                    v_volt: v[2],
-                    gap_m: v[3],
-                    k_m_n_per_m: v[4],
-                };
-                let fd =
-                    (Impedance::of(&mk(p), &g).at(s) - Impedance::of(&mk(m), &g).at(s)) / (2.0 * h);
-                let err = (fd - grad[i]).norm();
+                p[v] += h;
+                m[v] -= h;
+                let mk = DamperDesign::from_vars;
+                let fd = (Impedance::of(&mk(&p), &g).at(s) - Impedance::of(&mk(&m), &g).at(s))
+                    / (2.0 * h);
+                let err = (fd - grad[v]).norm();
                 assert!(
-                    err <= 1e-6 * grad[i].norm().max(1e-3),
-                    "param {i} at {w}: fd {fd} vs {}",
-                    grad[i]
+                    err <= 1e-6 * grad[v].norm().max(1e-3),
+                    "{v:?} at {w}: fd {fd} vs {}",
+                    grad[v]
                 );
             }
         }

@@ -1,23 +1,24 @@
-//! Problem files: parse, validate into SI, and build the FE model.
+//! Problem files: parse, validate into SI, and map onto the FE mesh.
 //!
 //! Parsing keeps the source text so that every error names the file, the
-//! key path and the line (see [`InputError`]).
+//! key path and the line (see [`InputError`]). Input does no physics: the
+//! static equilibrium and the bearings' linearisation are an analysis
+//! (`analysis::statics`), which the study runs on [`Problem::mesh`].
 
 pub mod ross;
-pub mod schema;
-pub mod spans;
+pub(crate) mod schema;
+pub(crate) mod spans;
 
-use crate::analysis::unbalance::UnbalanceCase;
-use crate::analysis::{rpm_to_rad_s, FittedDamper};
-use crate::damper::{DamperDesign, DamperGeometry, DamperSite, MU0_H_PER_M};
-use crate::error::{AnalysisError, InputError};
-use crate::model::bearing::{static_equilibrium, StaticEquilibrium};
-use crate::model::{
-    BallBearing, BeamSection, BearingSite, CoefficientTable, Disk, Link, Matrix2, Model, Point,
-    ShaftElement, SupportMass,
+use crate::damper::{
+    paper_k_m, DamperDesign, DamperGeometry, DamperLimits, DamperSite, FittedDamper, PerVar,
 };
+use crate::error::InputError;
+use crate::model::{
+    BallBearing, BeamSection, BearingEntry, BearingSite, CoefficientTable, Disk, Link, Matrix2,
+    Model, Point, ShaftElement, SupportMass, UnbalanceCase,
+};
+use crate::units::{mm2_to_m2, mm_to_m, rpm_to_rad_s};
 use schema::*;
-use serde::Serialize;
 use std::collections::HashSet;
 
 /// Largest number of points a speed grid may have.
@@ -73,23 +74,6 @@ pub struct BearingSpec {
     pub coefficients: Option<CoefficientTable>,
 }
 
-/// Limits a real damper must respect (SI).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct DamperLimits {
-    /// Supply voltage limit (V).
-    pub v_max_volt: f64,
-    /// Current density limit (A/m^2).
-    pub current_density_max_a_per_m2: f64,
-    /// Bias flux density limit (T).
-    pub flux_density_max_t: f64,
-    /// Smallest buildable gap (m).
-    pub gap_min_m: f64,
-    /// Largest support orbit as a fraction of the gap.
-    pub gap_ratio: f64,
-    /// Required stability margin: k_m >= (1 + margin)(-k_EM).
-    pub stability_margin: f64,
-}
-
 /// A damper as specified.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DamperSpec {
@@ -101,8 +85,8 @@ pub struct DamperSpec {
     pub hand_damping_ratio: Option<f64>,
     /// Physical limits, if given.
     pub limits: Option<DamperLimits>,
-    /// Bounds of `[R, N, V, G, k_m]` for the optimiser (SI), if given.
-    pub bounds: Option<[(f64, f64); 5]>,
+    /// Bounds of each variable for the optimiser (SI), if given.
+    pub bounds: Option<PerVar<(f64, f64)>>,
     /// Band of the pole/zero rules (rad/s): w_z below its start, w_RL above its end.
     pub rule_band_rad_s: (f64, f64),
 }
@@ -201,6 +185,17 @@ pub struct Problem {
     pub optimizer: OptimizerSpec,
     /// Published figures to compare with, and assumptions to state.
     pub reference: Option<Reference>,
+    /// What the file was.
+    pub source: Source,
+}
+
+/// What a problem was read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// A samd-opt problem file.
+    ProblemFile,
+    /// A rotor saved by ROSS, read as its import would be.
+    RossRotor,
 }
 
 /// Published figures the results are compared with (`[reference]`).
@@ -214,36 +209,16 @@ pub struct Reference {
     pub assumptions: Vec<String>,
 }
 
-/// How a bearing's linear stiffness was obtained.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct BearingStiffness {
-    /// Bearing name.
-    pub name: String,
-    /// "hertz_static_equilibrium" or "given".
-    pub method: String,
-    /// Vertical tangent stiffness (N/m).
-    pub vertical_n_per_m: f64,
-    /// Horizontal tangent stiffness (N/m).
-    pub horizontal_n_per_m: f64,
-    /// The isotropic value the linear analyses use (N/m).
-    pub used_n_per_m: f64,
-    /// Static load carried (N).
-    pub static_load_n: f64,
-    /// Balls in contact at equilibrium.
-    pub balls_in_contact: usize,
-}
-
-/// The FE model built from a problem.
+/// A problem mapped onto its refined mesh.
 #[derive(Debug, Clone)]
-pub struct Built {
-    /// The model (refined mesh).
+pub struct Meshed {
+    /// The model (refined mesh); ball bearings not given a stiffness have
+    /// none yet (`analysis::statics` linearises them).
     pub model: Model,
     /// Refined node index of each input node.
     pub input_nodes: Vec<usize>,
-    /// How each bearing's linear stiffness was found.
-    pub bearing_stiffness: Vec<BearingStiffness>,
-    /// The static equilibrium under gravity, if computed.
-    pub static_equilibrium: Option<StaticEquilibrium>,
+    /// Each bearing of the problem, in order, as the model holds it.
+    pub bearings: Vec<BearingEntry>,
 }
 
 struct Fault {
@@ -685,108 +660,18 @@ fn damper(
     };
     let hand = match &raw.hand {
         None => None,
-        Some(h) => {
-            let kh = |f: &str| format!("dampers[{i}].hand.{f}");
-            let r = positive(&kh("r_ohm"), h.r_ohm)?;
-            let n = positive(&kh("n_turns"), h.n_turns)?;
-            let v = non_negative(&kh("v_volt"), h.v_volt)?;
-            let g = positive(&kh("gap_mm"), h.gap_mm)? * 1e-3;
-            Some((r, n, v, g, h))
-        }
+        Some(h) => Some(hand_electrics(h, i)?),
     };
-    let area = match (raw.pole_area_mm2, hand.as_ref().and_then(|h| h.4.l0_mh)) {
-        (Some(a), _) => positive(&k("pole_area_mm2"), a)? * 1e-6,
-        (None, Some(l0)) => {
-            let (_, n, _, g, _) = hand.as_ref().expect("l0 comes from hand");
-            2.0 * g * positive(&format!("dampers[{i}].hand.l0_mh"), l0)? * 1e-3
-                / (MU0_H_PER_M * n * n)
+    let geometry = damper_geometry(raw, i, hand.as_ref())?;
+    let (hand, hand_damping_ratio) = match (&raw.hand, hand) {
+        (Some(h), Some(e)) => {
+            let (d, z) = hand_design(h, e, i, &supports[support], &geometry)?;
+            (Some(d), z)
         }
-        (None, None) => {
-            return Err(fault(
-                k("pole_area_mm2"),
-                "is required (or give hand.l0_mh, from which A = 2 G L0 / (mu0 N^2))",
-            ))
-        }
+        _ => (None, None),
     };
-    let geometry = DamperGeometry {
-        pole_area_m2: area,
-        wire_diameter_m: positive(&k("wire_diameter_mm"), raw.wire_diameter_mm)? * 1e-3,
-        turn_length_m: positive(&k("mean_turn_length_mm"), raw.mean_turn_length_mm)? * 1e-3,
-        resistivity_ohm_m: positive(&k("resistivity_ohm_m"), raw.resistivity_ohm_m)?,
-    };
-    let mut hand_damping_ratio = None;
-    let hand = match hand {
-        None => None,
-        Some((r, n, v, g, h)) => {
-            let kh = |f: &str| format!("dampers[{i}].hand.{f}");
-            let k_m = match (h.k_m_n_per_m, h.damping_ratio) {
-                (Some(km), None) => positive(&kh("k_m_n_per_m"), km)?,
-                (None, Some(z)) => {
-                    let z = positive(&kh("damping_ratio"), z)?;
-                    hand_damping_ratio = Some(z);
-                    let s = &supports[support];
-                    let w_rl = r / (MU0_H_PER_M * n * n * area / (2.0 * g));
-                    crate::damper::paper_damping(z, s.stiffness_n_per_m, s.mass_kg) * w_rl
-                }
-                (Some(_), Some(_)) => {
-                    return Err(fault(
-                        kh("k_m_n_per_m"),
-                        "give k_m_n_per_m or damping_ratio, not both",
-                    ))
-                }
-                (None, None) => {
-                    return Err(fault(
-                        format!("dampers[{i}].hand"),
-                        "give k_m_n_per_m or damping_ratio",
-                    ))
-                }
-            };
-            Some(DamperDesign {
-                r_ohm: r,
-                n_turns: n,
-                v_volt: v,
-                gap_m: g,
-                k_m_n_per_m: k_m,
-            })
-        }
-    };
-    let limits = match &raw.limits {
-        None => None,
-        Some(l) => {
-            let kl = |f: &str| format!("dampers[{i}].limits.{f}");
-            Some(DamperLimits {
-                v_max_volt: positive(&kl("v_max_volt"), l.v_max_volt)?,
-                current_density_max_a_per_m2: positive(
-                    &kl("current_density_max_a_per_mm2"),
-                    l.current_density_max_a_per_mm2,
-                )? * 1e6,
-                flux_density_max_t: positive(&kl("flux_density_max_t"), l.flux_density_max_t)?,
-                gap_min_m: positive(&kl("gap_min_mm"), l.gap_min_mm)? * 1e-3,
-                gap_ratio: positive(&kl("gap_ratio"), l.gap_ratio)?,
-                stability_margin: non_negative(&kl("stability_margin"), l.stability_margin)?,
-            })
-        }
-    };
-    let bounds = match &raw.bounds {
-        None => None,
-        Some(b) => {
-            let kb = |f: &str| format!("dampers[{i}].bounds.{f}");
-            let pos_range = |key: String, v: &[f64], scale: f64| -> Check<(f64, f64)> {
-                let (a, b) = range(&key, v, 0.0)?;
-                if a <= 0.0 {
-                    return Err(fault(key, format!("= [{a}, {b}]: the lower bound must be greater than 0 (the optimiser works in logarithms)")));
-                }
-                Ok((a * scale, b * scale))
-            };
-            Some([
-                pos_range(kb("r_ohm"), &b.r_ohm, 1.0)?,
-                pos_range(kb("n_turns"), &b.n_turns, 1.0)?,
-                pos_range(kb("v_volt"), &b.v_volt, 1.0)?,
-                pos_range(kb("gap_mm"), &b.gap_mm, 1e-3)?,
-                pos_range(kb("k_m_n_per_m"), &b.k_m_n_per_m, 1.0)?,
-            ])
-        }
-    };
+    let limits = raw.limits.as_ref().map(|l| limits(l, i)).transpose()?;
+    let bounds = raw.bounds.as_ref().map(|b| bounds(b, i)).transpose()?;
     let rule_band = match &raw.rule_band_rpm {
         Some(w) => {
             let (a, b) = range(&k("rule_band_rpm"), w, 0.0)?;
@@ -807,6 +692,139 @@ fn damper(
         bounds,
         rule_band_rad_s: rule_band,
     })
+}
+
+/// A hand design's R, N, V and G (SI).
+#[derive(Debug, Clone, Copy)]
+struct HandElectrics {
+    r_ohm: f64,
+    n_turns: f64,
+    v_volt: f64,
+    gap_m: f64,
+}
+
+fn hand_electrics(h: &RawHand, i: usize) -> Check<HandElectrics> {
+    let kh = |f: &str| format!("dampers[{i}].hand.{f}");
+    Ok(HandElectrics {
+        r_ohm: positive(&kh("r_ohm"), h.r_ohm)?,
+        n_turns: positive(&kh("n_turns"), h.n_turns)?,
+        v_volt: non_negative(&kh("v_volt"), h.v_volt)?,
+        gap_m: mm_to_m(positive(&kh("gap_mm"), h.gap_mm)?),
+    })
+}
+
+fn damper_geometry(
+    raw: &RawDamper,
+    i: usize,
+    hand: Option<&HandElectrics>,
+) -> Check<DamperGeometry> {
+    let k = |f: &str| format!("dampers[{i}].{f}");
+    let l0_mh = raw.hand.as_ref().and_then(|h| h.l0_mh);
+    let area = match (raw.pole_area_mm2, hand.zip(l0_mh)) {
+        (Some(a), _) => mm2_to_m2(positive(&k("pole_area_mm2"), a)?),
+        (None, Some((e, l0))) => {
+            2.0 * e.gap_m * positive(&format!("dampers[{i}].hand.l0_mh"), l0)? * 1e-3
+                / (crate::damper::MU0_H_PER_M * e.n_turns * e.n_turns)
+        }
+        (None, None) => {
+            return Err(fault(
+                k("pole_area_mm2"),
+                "is required (or give hand.l0_mh, from which A = 2 G L0 / (mu0 N^2))",
+            ))
+        }
+    };
+    Ok(DamperGeometry {
+        pole_area_m2: area,
+        wire_diameter_m: mm_to_m(positive(&k("wire_diameter_mm"), raw.wire_diameter_mm)?),
+        turn_length_m: mm_to_m(positive(
+            &k("mean_turn_length_mm"),
+            raw.mean_turn_length_mm,
+        )?),
+        resistivity_ohm_m: positive(&k("resistivity_ohm_m"), raw.resistivity_ohm_m)?,
+    })
+}
+
+/// The hand design, and the damping ratio it was made for if its k_m
+/// comes from one (the paper's procedure).
+fn hand_design(
+    h: &RawHand,
+    e: HandElectrics,
+    i: usize,
+    support: &SupportSpec,
+    geometry: &DamperGeometry,
+) -> Check<(DamperDesign, Option<f64>)> {
+    let kh = |f: &str| format!("dampers[{i}].hand.{f}");
+    let (k_m, ratio) = match (h.k_m_n_per_m, h.damping_ratio) {
+        (Some(km), None) => (positive(&kh("k_m_n_per_m"), km)?, None),
+        (None, Some(z)) => {
+            let z = positive(&kh("damping_ratio"), z)?;
+            let k_m = paper_k_m(
+                z,
+                support.stiffness_n_per_m,
+                support.mass_kg,
+                e.r_ohm,
+                e.n_turns,
+                e.gap_m,
+                geometry,
+            );
+            (k_m, Some(z))
+        }
+        (Some(_), Some(_)) => {
+            return Err(fault(
+                kh("k_m_n_per_m"),
+                "give k_m_n_per_m or damping_ratio, not both",
+            ))
+        }
+        (None, None) => {
+            return Err(fault(
+                format!("dampers[{i}].hand"),
+                "give k_m_n_per_m or damping_ratio",
+            ))
+        }
+    };
+    Ok((
+        DamperDesign {
+            r_ohm: e.r_ohm,
+            n_turns: e.n_turns,
+            v_volt: e.v_volt,
+            gap_m: e.gap_m,
+            k_m_n_per_m: k_m,
+        },
+        ratio,
+    ))
+}
+
+fn limits(l: &RawLimits, i: usize) -> Check<DamperLimits> {
+    let kl = |f: &str| format!("dampers[{i}].limits.{f}");
+    Ok(DamperLimits {
+        v_max_volt: positive(&kl("v_max_volt"), l.v_max_volt)?,
+        current_density_max_a_per_m2: positive(
+            &kl("current_density_max_a_per_mm2"),
+            l.current_density_max_a_per_mm2,
+        )? * 1e6,
+        flux_density_max_t: positive(&kl("flux_density_max_t"), l.flux_density_max_t)?,
+        gap_min_m: mm_to_m(positive(&kl("gap_min_mm"), l.gap_min_mm)?),
+        gap_ratio: positive(&kl("gap_ratio"), l.gap_ratio)?,
+        stability_margin: non_negative(&kl("stability_margin"), l.stability_margin)?,
+    })
+}
+
+fn bounds(b: &RawBounds, i: usize) -> Check<PerVar<(f64, f64)>> {
+    let kb = |f: &str| format!("dampers[{i}].bounds.{f}");
+    let pos_range = |key: String, v: &[f64], scale: f64| -> Check<(f64, f64)> {
+        let (a, b) = range(&key, v, 0.0)?;
+        if a <= 0.0 {
+            return Err(fault(key, format!("= [{a}, {b}]: the lower bound must be greater than 0 (the optimiser works in logarithms)")));
+        }
+        Ok((a * scale, b * scale))
+    };
+    Ok(PerVar([
+        pos_range(kb("r_ohm"), &b.r_ohm, 1.0)?,
+        pos_range(kb("n_turns"), &b.n_turns, 1.0)?,
+        pos_range(kb("v_volt"), &b.v_volt, 1.0)?,
+        pos_range(kb("gap_mm"), &b.gap_mm, 1e-3)?,
+        pos_range(kb("k_m_n_per_m"), &b.k_m_n_per_m, 1.0)?,
+    ]))
 }
 
 /// Most input shaft elements, and most elements after refinement: beyond
@@ -857,63 +875,77 @@ fn section(
 /// elements (each its own material, diameters, taper and options).
 /// Returns node positions, elements, and the material disks default to.
 fn shaft(s: &RawShaft, mats: &[Material]) -> Check<(Vec<f64>, Vec<ShaftElement>, String)> {
-    let Some(list) = &s.elements else {
-        let need = |key: &str| {
-            fault(
-                format!("shaft.{key}"),
-                "is required (or give shaft.elements)",
-            )
-        };
-        let name = s.material.as_deref().ok_or_else(|| need("material"))?;
-        let mat = find(mats, "shaft.material", name)?;
-        let od = positive(
-            "shaft.outer_diameter_mm",
-            s.outer_diameter_mm
-                .ok_or_else(|| need("outer_diameter_mm"))?,
-        )? * 1e-3;
-        let id = non_negative(
-            "shaft.inner_diameter_mm",
-            s.inner_diameter_mm.unwrap_or(0.0),
-        )? * 1e-3;
-        let kappa = positive(
-            "shaft.shear_factor",
-            s.shear_factor.ok_or_else(|| need("shear_factor"))?,
-        )?;
-        let z = s.node_z_mm.as_ref().ok_or_else(|| need("node_z_mm"))?;
-        if z.len() < 2 {
-            return Err(fault("shaft.node_z_mm", "needs at least two nodes"));
-        }
-        if z.len() > MAX_ELEMENTS + 1 {
+    match &s.elements {
+        None => uniform_shaft(s, mats),
+        Some(list) => element_shaft(s, list, mats),
+    }
+}
+
+/// One section over `node_z_mm`.
+fn uniform_shaft(s: &RawShaft, mats: &[Material]) -> Check<(Vec<f64>, Vec<ShaftElement>, String)> {
+    let need = |key: &str| {
+        fault(
+            format!("shaft.{key}"),
+            "is required (or give shaft.elements)",
+        )
+    };
+    let name = s.material.as_deref().ok_or_else(|| need("material"))?;
+    let mat = find(mats, "shaft.material", name)?;
+    let od = positive(
+        "shaft.outer_diameter_mm",
+        s.outer_diameter_mm
+            .ok_or_else(|| need("outer_diameter_mm"))?,
+    )? * 1e-3;
+    let id = non_negative(
+        "shaft.inner_diameter_mm",
+        s.inner_diameter_mm.unwrap_or(0.0),
+    )? * 1e-3;
+    let kappa = positive(
+        "shaft.shear_factor",
+        s.shear_factor.ok_or_else(|| need("shear_factor"))?,
+    )?;
+    let z = s.node_z_mm.as_ref().ok_or_else(|| need("node_z_mm"))?;
+    if z.len() < 2 {
+        return Err(fault("shaft.node_z_mm", "needs at least two nodes"));
+    }
+    if z.len() > MAX_ELEMENTS + 1 {
+        return Err(fault(
+            "shaft.node_z_mm",
+            format!("has {} nodes: at most {}", z.len(), MAX_ELEMENTS + 1),
+        ));
+    }
+    for (i, &v) in z.iter().enumerate() {
+        finite(&format!("shaft.node_z_mm[{i}]"), v)?;
+        if i > 0 && v <= z[i - 1] {
             return Err(fault(
-                "shaft.node_z_mm",
-                format!("has {} nodes: at most {}", z.len(), MAX_ELEMENTS + 1),
+                format!("shaft.node_z_mm[{i}]"),
+                format!(
+                    "= {v}: nodes must be strictly increasing (previous is {})",
+                    z[i - 1]
+                ),
             ));
         }
-        for (i, &v) in z.iter().enumerate() {
-            finite(&format!("shaft.node_z_mm[{i}]"), v)?;
-            if i > 0 && v <= z[i - 1] {
-                return Err(fault(
-                    format!("shaft.node_z_mm[{i}]"),
-                    format!(
-                        "= {v}: nodes must be strictly increasing (previous is {})",
-                        z[i - 1]
-                    ),
-                ));
-            }
-        }
-        let z_m: Vec<f64> = z.iter().map(|v| v * 1e-3).collect();
-        let elements = z_m
-            .windows(2)
-            .enumerate()
-            .map(|(i, w)| {
-                Ok(ShaftElement::new(
-                    i,
-                    section("shaft", mat, w[1] - w[0], (od, id), None, kappa)?,
-                ))
-            })
-            .collect::<Check<_>>()?;
-        return Ok((z_m, elements, name.to_string()));
-    };
+    }
+    let z_m: Vec<f64> = z.iter().map(|v| v * 1e-3).collect();
+    let elements = z_m
+        .windows(2)
+        .enumerate()
+        .map(|(i, w)| {
+            Ok(ShaftElement::new(
+                i,
+                section("shaft", mat, w[1] - w[0], (od, id), None, kappa)?,
+            ))
+        })
+        .collect::<Check<_>>()?;
+    Ok((z_m, elements, name.to_string()))
+}
+
+/// A list of elements, each its own material, diameters, taper and options.
+fn element_shaft(
+    s: &RawShaft,
+    list: &[RawElement],
+    mats: &[Material],
+) -> Check<(Vec<f64>, Vec<ShaftElement>, String)> {
     for key in [
         "material",
         "outer_diameter_mm",
@@ -944,74 +976,138 @@ fn shaft(s: &RawShaft, mats: &[Material]) -> Check<(Vec<f64>, Vec<ShaftElement>,
     let mut z = vec![0.0];
     let mut elements = Vec::new();
     for (i, e) in list.iter().enumerate() {
-        let key = format!("shaft.elements[{i}]");
-        let k = |f: &str| format!("{key}.{f}");
-        let mat = find(mats, &k("material"), &e.material)?;
-        let l = positive(&k("length_mm"), e.length_mm)? * 1e-3;
-        let od = positive(&k("outer_diameter_mm"), e.outer_diameter_mm)? * 1e-3;
-        let id = non_negative(&k("inner_diameter_mm"), e.inner_diameter_mm)? * 1e-3;
-        let right = match (e.outer_diameter_right_mm, e.inner_diameter_right_mm) {
-            (None, None) => None,
-            (o, i) => Some((
-                positive(&k("outer_diameter_right_mm"), o.unwrap_or(od * 1e3))? * 1e-3,
-                non_negative(&k("inner_diameter_right_mm"), i.unwrap_or(id * 1e3))? * 1e-3,
-            )),
-        };
-        // the shear factor from the mean diameters, as ROSS computes it
-        let (om, im) = right.map_or((od, id), |(o, i)| ((od + o) / 2.0, (id + i) / 2.0));
-        let nu = mat.youngs_modulus_pa / (2.0 * mat.shear_modulus_pa) - 1.0;
-        let kappa = match (e.shear_factor, e.shear_method.as_deref()) {
-            (Some(v), None) => positive(&k("shear_factor"), v)?,
-            (None, None | Some("cowper")) => crate::model::beam::cowper_shear_factor(im / om, nu),
-            (None, Some("hutchinson")) => crate::model::beam::hutchinson_shear_factor(im / om, nu),
-            (None, Some("none")) => f64::INFINITY,
-            (None, Some(other)) => {
-                return Err(fault(
-                    k("shear_method"),
-                    format!("= \"{other}\": use cowper, hutchinson or none"),
-                ))
-            }
-            (Some(_), Some(_)) => {
-                return Err(fault(
-                    k("shear_method"),
-                    "give shear_factor or shear_method, not both",
-                ))
-            }
-        };
-        let alpha = non_negative(&k("damping_alpha_per_s"), e.damping_alpha_per_s)?;
-        let beta = non_negative(&k("damping_beta_s"), e.damping_beta_s)?;
-        if e.layer {
-            // alongside the previous element, between the same two nodes
-            let Some(prev) = elements.last().map(|p: &ShaftElement| p.section.length_m) else {
-                return Err(fault(
-                    k("layer"),
-                    "the first element cannot be a layer: there is no element to lie alongside",
-                ));
-            };
-            if (l - prev).abs() > 1e-9 * prev {
-                return Err(fault(
-                    k("length_mm"),
-                    format!(
-                        "= {}: a layer must be as long as the element it lies alongside ({} mm)",
-                        l * 1e3,
-                        prev * 1e3
-                    ),
-                ));
-            }
-        } else {
-            z.push(z[z.len() - 1] + l);
+        let (element, layer) = shaft_element(e, i, mats, &elements)?;
+        if !layer {
+            z.push(z[z.len() - 1] + element.section.length_m);
         }
         elements.push(ShaftElement {
-            rotary_inertia: e.rotary_inertia,
-            gyroscopic: e.gyroscopic,
-            proportional_damping: (alpha, beta),
-            ..ShaftElement::new(z.len() - 2, section(&key, mat, l, (od, id), right, kappa)?)
+            left: z.len() - 2,
+            ..element
         });
     }
     Ok((z, elements, list[0].material.clone()))
 }
 
+/// Element `i` of the list (its `left` node still to be set), and whether
+/// it is a layer alongside the previous one.
+fn shaft_element(
+    e: &RawElement,
+    i: usize,
+    mats: &[Material],
+    before: &[ShaftElement],
+) -> Check<(ShaftElement, bool)> {
+    let key = format!("shaft.elements[{i}]");
+    let k = |f: &str| format!("{key}.{f}");
+    let mat = find(mats, &k("material"), &e.material)?;
+    let l = positive(&k("length_mm"), e.length_mm)? * 1e-3;
+    let od = positive(&k("outer_diameter_mm"), e.outer_diameter_mm)? * 1e-3;
+    let id = non_negative(&k("inner_diameter_mm"), e.inner_diameter_mm)? * 1e-3;
+    let right = match (e.outer_diameter_right_mm, e.inner_diameter_right_mm) {
+        (None, None) => None,
+        (o, i) => Some((
+            positive(&k("outer_diameter_right_mm"), o.unwrap_or(od * 1e3))? * 1e-3,
+            non_negative(&k("inner_diameter_right_mm"), i.unwrap_or(id * 1e3))? * 1e-3,
+        )),
+    };
+    // the shear factor from the mean diameters, as ROSS computes it
+    let (om, im) = right.map_or((od, id), |(o, i)| ((od + o) / 2.0, (id + i) / 2.0));
+    let nu = mat.youngs_modulus_pa / (2.0 * mat.shear_modulus_pa) - 1.0;
+    let kappa = match (e.shear_factor, e.shear_method.as_deref()) {
+        (Some(v), None) => positive(&k("shear_factor"), v)?,
+        (None, None | Some("cowper")) => crate::model::beam::cowper_shear_factor(im / om, nu),
+        (None, Some("hutchinson")) => crate::model::beam::hutchinson_shear_factor(im / om, nu),
+        (None, Some("none")) => f64::INFINITY,
+        (None, Some(other)) => {
+            return Err(fault(
+                k("shear_method"),
+                format!("= \"{other}\": use cowper, hutchinson or none"),
+            ))
+        }
+        (Some(_), Some(_)) => {
+            return Err(fault(
+                k("shear_method"),
+                "give shear_factor or shear_method, not both",
+            ))
+        }
+    };
+    let alpha = non_negative(&k("damping_alpha_per_s"), e.damping_alpha_per_s)?;
+    let beta = non_negative(&k("damping_beta_s"), e.damping_beta_s)?;
+    if e.layer {
+        // alongside the previous element, between the same two nodes
+        let Some(prev) = before.last().map(|p: &ShaftElement| p.section.length_m) else {
+            return Err(fault(
+                k("layer"),
+                "the first element cannot be a layer: there is no element to lie alongside",
+            ));
+        };
+        if (l - prev).abs() > 1e-9 * prev {
+            return Err(fault(
+                k("length_mm"),
+                format!(
+                    "= {}: a layer must be as long as the element it lies alongside ({} mm)",
+                    l * 1e3,
+                    prev * 1e3
+                ),
+            ));
+        }
+    }
+    let element = ShaftElement {
+        rotary_inertia: e.rotary_inertia,
+        gyroscopic: e.gyroscopic,
+        proportional_damping: (alpha, beta),
+        ..ShaftElement::new(0, section(&key, mat, l, (od, id), right, kappa)?)
+    };
+    Ok((element, e.layer))
+}
+
 fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
+    let rotor = rotor(raw)?;
+    let nodes = rotor.node_z_m.len();
+    let supports = supports(raw)?;
+    let bearings = bearings(raw, nodes, &supports)?;
+    let cases = cases(raw, &rotor.disks)?;
+    let (b0, b1) = range("operating.band_rpm", &raw.operating.band_rpm, 0.0)?;
+    let band = (rpm_to_rad_s(b0), rpm_to_rad_s(b1));
+    let analysis = analysis_settings(&raw.analysis)?;
+    let dampers = dampers(raw, &supports, band)?;
+    for (i, b) in bearings.iter().enumerate() {
+        if b.ball.is_some()
+            && b.linear_stiffness_n_per_m.is_none()
+            && analysis.gravity_m_per_s2 == 0.0
+        {
+            return Err(fault(format!("bearings[{i}]"), "with analysis.gravity_m_per_s2 = 0 a ball bearing carries no load and its linear stiffness is undefined: give linear_stiffness_n_per_m"));
+        }
+    }
+    Ok(Problem {
+        name: raw.name.clone(),
+        description: raw.description.clone(),
+        file: file.to_string(),
+        node_z_m: rotor.node_z_m,
+        refine: raw.mesh.refine as usize,
+        elements: rotor.elements,
+        disks: rotor.disks,
+        point_masses: rotor.point_masses,
+        supports,
+        bearings,
+        cases,
+        band_rad_s: band,
+        analysis,
+        dampers,
+        optimizer: optimizer(&raw.optimizer, nodes)?,
+        reference: reference(raw)?,
+        source: Source::ProblemFile,
+    })
+}
+
+/// The rotor of a problem: shaft, mesh, disks and point masses.
+struct Rotor {
+    node_z_m: Vec<f64>,
+    elements: Vec<ShaftElement>,
+    disks: Vec<Disk>,
+    point_masses: Vec<(usize, f64)>,
+}
+
+fn rotor(raw: &RawProblem) -> Check<Rotor> {
     if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
         return Err(fault(
             "name",
@@ -1068,18 +1164,27 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             ))
         })
         .collect::<Check<Vec<_>>>()?;
+    Ok(Rotor {
+        node_z_m,
+        elements,
+        disks,
+        point_masses,
+    })
+}
+
+fn supports(raw: &RawProblem) -> Check<Vec<SupportSpec>> {
     unique("supports", raw.supports.iter().map(|d| &d.name))?;
-    let supports: Vec<SupportSpec> =
-        raw.supports
-            .iter()
-            .enumerate()
-            .map(|(i, x)| {
-                let k = |f: &str| format!("supports[{i}].{f}");
-                let table = match &x.coefficients {
-                    Some(c) => Some(coefficients(c, &k("coefficients"))?),
-                    None => None,
-                };
-                let stiffness = match (x.stiffness_n_per_m, &table) {
+    raw.supports
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            let k = |f: &str| format!("supports[{i}].{f}");
+            let table = match &x.coefficients {
+                Some(c) => Some(coefficients(c, &k("coefficients"))?),
+                None => None,
+            };
+            let stiffness =
+                match (x.stiffness_n_per_m, &table) {
                     (Some(v), None) => positive(&k("stiffness_n_per_m"), v)?,
                     (None, Some(t)) => t.at(t.speeds_rad_s[0]).0[0][0],
                     (Some(_), Some(_)) => return Err(fault(
@@ -1093,15 +1198,18 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
                         ))
                     }
                 };
-                Ok(SupportSpec {
-                    name: x.name.clone(),
-                    mass_kg: positive(&k("mass_kg"), x.mass_kg)?,
-                    stiffness_n_per_m: stiffness,
-                    damping_ns_per_m: non_negative(&k("damping_ns_per_m"), x.damping_ns_per_m)?,
-                    coefficients: table,
-                })
+            Ok(SupportSpec {
+                name: x.name.clone(),
+                mass_kg: positive(&k("mass_kg"), x.mass_kg)?,
+                stiffness_n_per_m: stiffness,
+                damping_ns_per_m: non_negative(&k("damping_ns_per_m"), x.damping_ns_per_m)?,
+                coefficients: table,
             })
-            .collect::<Check<_>>()?;
+        })
+        .collect::<Check<_>>()
+}
+
+fn bearings(raw: &RawProblem, nodes: usize, supports: &[SupportSpec]) -> Check<Vec<BearingSpec>> {
     if raw.bearings.is_empty() {
         return Err(fault(
             "bearings",
@@ -1113,7 +1221,7 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         .bearings
         .iter()
         .enumerate()
-        .map(|(i, b)| bearing(b, i, nodes, &supports))
+        .map(|(i, b)| bearing(b, i, nodes, supports))
         .collect::<Check<_>>()?;
     for (i, b) in bearings.iter().enumerate() {
         if let Some(j) = bearings[..i].iter().position(|o| o.node == b.node) {
@@ -1145,11 +1253,15 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             ));
         }
     }
+    Ok(bearings)
+}
+
+fn cases(raw: &RawProblem, disks: &[Disk]) -> Check<Vec<UnbalanceCase>> {
     unique(
         "unbalance_cases",
         raw.unbalance_cases.iter().map(|d| &d.name),
     )?;
-    let cases: Vec<UnbalanceCase> = if raw.unbalance_cases.is_empty() {
+    Ok(if raw.unbalance_cases.is_empty() {
         vec![UnbalanceCase {
             name: "static".into(),
             phases_rad: vec![0.0; disks.len()],
@@ -1181,10 +1293,10 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
                 })
             })
             .collect::<Check<_>>()?
-    };
-    let (b0, b1) = range("operating.band_rpm", &raw.operating.band_rpm, 0.0)?;
-    let band = (rpm_to_rad_s(b0), rpm_to_rad_s(b1));
-    let a = &raw.analysis;
+    })
+}
+
+fn analysis_settings(a: &RawAnalysis) -> Check<AnalysisSettings> {
     let g = non_negative("analysis.gravity_m_per_s2", a.gravity_m_per_s2)?;
     if !(1..=100).contains(&a.branches) {
         return Err(fault(
@@ -1192,7 +1304,7 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             format!("= {}: must be 1..100", a.branches),
         ));
     }
-    let analysis = AnalysisSettings {
+    Ok(AnalysisSettings {
         gravity_m_per_s2: g,
         campbell: grid(
             "analysis.campbell_rpm",
@@ -1207,13 +1319,16 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             a.response_step_rpm,
         )?,
         branches: a.branches as usize,
-    };
+    })
+}
+
+fn dampers(raw: &RawProblem, supports: &[SupportSpec], band: (f64, f64)) -> Check<Vec<DamperSpec>> {
     unique("dampers", raw.dampers.iter().map(|d| &d.name))?;
     let dampers: Vec<DamperSpec> = raw
         .dampers
         .iter()
         .enumerate()
-        .map(|(i, d)| damper(d, i, &supports, band))
+        .map(|(i, d)| damper(d, i, supports, band))
         .collect::<Check<_>>()?;
     for (i, d) in dampers.iter().enumerate() {
         if let Some(j) = dampers[..i]
@@ -1226,13 +1341,11 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             ));
         }
     }
-    for (i, b) in bearings.iter().enumerate() {
-        if b.ball.is_some() && b.linear_stiffness_n_per_m.is_none() && g == 0.0 {
-            return Err(fault(format!("bearings[{i}]"), "with analysis.gravity_m_per_s2 = 0 a ball bearing carries no load and its linear stiffness is undefined: give linear_stiffness_n_per_m"));
-        }
-    }
-    let o = &raw.optimizer;
-    let optimizer = OptimizerSpec {
+    Ok(dampers)
+}
+
+fn optimizer(o: &RawOptimizer, nodes: usize) -> Check<OptimizerSpec> {
+    Ok(OptimizerSpec {
         power_budget_w: o
             .power_budget_w
             .map(|v| positive("optimizer.power_budget_w", v))
@@ -1295,36 +1408,22 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             }
             (a, b)
         },
-    };
-    Ok(Problem {
-        name: raw.name.clone(),
-        description: raw.description.clone(),
-        file: file.to_string(),
-        node_z_m,
-        refine: raw.mesh.refine as usize,
-        elements,
-        disks,
-        point_masses,
-        supports,
-        bearings,
-        cases,
-        band_rad_s: band,
-        analysis,
-        dampers,
-        optimizer,
-        reference: match &raw.reference {
-            None => None,
-            Some(r) => {
-                for (i, &v) in r.forward_critical_speeds_rpm.iter().enumerate() {
-                    positive(&format!("reference.forward_critical_speeds_rpm[{i}]"), v)?;
-                }
-                Some(Reference {
-                    source: r.source.clone(),
-                    forward_critical_speeds_rpm: r.forward_critical_speeds_rpm.clone(),
-                    assumptions: r.assumptions.clone(),
-                })
+    })
+}
+
+fn reference(raw: &RawProblem) -> Check<Option<Reference>> {
+    Ok(match &raw.reference {
+        None => None,
+        Some(r) => {
+            for (i, &v) in r.forward_critical_speeds_rpm.iter().enumerate() {
+                positive(&format!("reference.forward_critical_speeds_rpm[{i}]"), v)?;
             }
-        },
+            Some(Reference {
+                source: r.source.clone(),
+                forward_critical_speeds_rpm: r.forward_critical_speeds_rpm.clone(),
+                assumptions: r.assumptions.clone(),
+            })
+        }
     })
 }
 
@@ -1448,9 +1547,10 @@ impl Problem {
             .collect()
     }
 
-    /// Build the FE model: refine the mesh, place disks, supports and
-    /// bearings, and linearise ball bearings at the static equilibrium.
-    pub fn build(&self) -> Result<Built, AnalysisError> {
+    /// Map the problem onto its refined mesh: nodes, elements, disks,
+    /// point masses, supports and bearings (each with its given stiffness;
+    /// ball bearings without one are linearised by `analysis::statics`).
+    pub fn mesh(&self) -> Meshed {
         let r = self.refine;
         let mut z = Vec::new();
         for w in self.node_z_m.windows(2) {
@@ -1460,14 +1560,13 @@ impl Problem {
         }
         z.push(*self.node_z_m.last().expect("validated: two nodes or more"));
         let input_nodes: Vec<usize> = (0..self.node_z_m.len()).map(|i| i * r).collect();
-        let elements = self
-            .refined_elements()
-            .into_iter()
-            .map(|(_, e)| e)
-            .collect();
-        let mut model = Model {
+        let model = Model {
             node_z_m: z,
-            elements,
+            elements: self
+                .refined_elements()
+                .into_iter()
+                .map(|(_, e)| e)
+                .collect(),
             disks: self
                 .disks
                 .iter()
@@ -1502,104 +1601,64 @@ impl Problem {
                     linear_damping_ns_per_m: b.damping_ns_per_m,
                 })
                 .collect(),
-            links: self
-                .supports
-                .iter()
-                .enumerate()
-                .map(|(j, s)| match &s.coefficients {
-                    Some(t) => table_link(&s.name, Point::Support(j), None, t),
-                    None => Link::isotropic(
-                        &s.name,
-                        Point::Support(j),
-                        None,
-                        s.stiffness_n_per_m,
-                        s.damping_ns_per_m,
-                    ),
-                })
-                .chain(self.bearings.iter().filter_map(|b| {
-                    b.coefficients.as_ref().map(|t| {
-                        table_link(
-                            &b.name,
-                            Point::Rotor(input_nodes[b.node]),
-                            b.support.map(Point::Support),
-                            t,
-                        )
-                    })
-                }))
-                .collect(),
+            links: self.links(&input_nodes),
         };
-        let needs_static = self
-            .bearings
+        Meshed {
+            model,
+            bearings: self.bearing_entries(),
+            input_nodes,
+        }
+    }
+
+    /// The supports' springs to the casing, then the bearings with a
+    /// coefficient table, as links.
+    fn links(&self, input_nodes: &[usize]) -> Vec<Link> {
+        self.supports
             .iter()
-            .any(|b| b.ball.is_some() && b.linear_stiffness_n_per_m.is_none());
-        let static_eq = if needs_static {
-            Some(static_equilibrium(&model, self.analysis.gravity_m_per_s2)?)
-        } else {
-            None
-        };
-        let mut report = Vec::new();
-        // model.bearings holds the bearings without a coefficient table, in order
-        let mut i = 0;
-        for b in &self.bearings {
-            if let Some(t) = &b.coefficients {
-                let (k, _) = t.at(t.speeds_rad_s[0]);
-                report.push(BearingStiffness {
+            .enumerate()
+            .map(|(j, s)| match &s.coefficients {
+                Some(t) => table_link(&s.name, Point::Support(j), None, t),
+                None => Link::isotropic(
+                    &s.name,
+                    Point::Support(j),
+                    None,
+                    s.stiffness_n_per_m,
+                    s.damping_ns_per_m,
+                ),
+            })
+            .chain(self.bearings.iter().filter_map(|b| {
+                b.coefficients.as_ref().map(|t| {
+                    table_link(
+                        &b.name,
+                        Point::Rotor(input_nodes[b.node]),
+                        b.support.map(Point::Support),
+                        t,
+                    )
+                })
+            }))
+            .collect()
+    }
+
+    /// Each bearing as the mesh holds it: a site among the model's
+    /// bearings (those without a table, in order), or a table link.
+    fn bearing_entries(&self) -> Vec<BearingEntry> {
+        let mut index = 0;
+        self.bearings
+            .iter()
+            .map(|b| match &b.coefficients {
+                Some(t) => BearingEntry::Table {
                     name: b.name.clone(),
-                    method: if t.speeds_rad_s.len() > 1 {
-                        "coefficients_over_speed".into()
-                    } else {
-                        "coefficients".into()
-                    },
-                    vertical_n_per_m: k[1][1],
-                    horizontal_n_per_m: k[0][0],
-                    used_n_per_m: k[0][0],
-                    static_load_n: 0.0,
-                    balls_in_contact: 0,
-                });
-                continue;
-            }
-            let entry = match (b.linear_stiffness_n_per_m, &static_eq) {
-                (Some(k), _) => BearingStiffness {
-                    name: b.name.clone(),
-                    method: "given".into(),
-                    vertical_n_per_m: k,
-                    horizontal_n_per_m: k,
-                    used_n_per_m: k,
-                    static_load_n: static_eq.as_ref().map_or(0.0, |s| s.bearing_load_n[i]),
-                    balls_in_contact: 0,
+                    stiffness: t.at(t.speeds_rad_s[0]).0,
+                    over_speed: t.speeds_rad_s.len() > 1,
                 },
-                (None, Some(s)) => {
-                    let kv = s.vertical_stiffness_n_per_m[i];
-                    if !(kv > 0.0) {
-                        return Err(AnalysisError::StaticNotConverged {
-                            iterations: s.iterations,
-                            residual_n: 0.0,
-                            hint: format!("bearing \"{}\" carries no load at equilibrium; give linear_stiffness_n_per_m", b.name),
-                        });
-                    }
-                    model.bearings[i].linear_stiffness_n_per_m = kv;
-                    BearingStiffness {
-                        name: b.name.clone(),
-                        method: "hertz_static_equilibrium".into(),
-                        vertical_n_per_m: kv,
-                        horizontal_n_per_m: s.horizontal_stiffness_n_per_m[i],
-                        used_n_per_m: kv,
-                        static_load_n: s.bearing_load_n[i],
-                        balls_in_contact: s.balls_in_contact[i],
+                None => {
+                    index += 1;
+                    BearingEntry::Site {
+                        index: index - 1,
+                        given: b.linear_stiffness_n_per_m.is_some(),
                     }
                 }
-                (None, None) => unreachable!(
-                    "validated: ball bearings without stiffness trigger the static solve"
-                ),
-            };
-            report.push(entry);
-            i += 1;
-        }
-        Ok(Built {
-            model,
-            input_nodes,
-            bearing_stiffness: report,
-            static_equilibrium: static_eq,
-        })
+            })
+            .collect()
     }
 }

@@ -140,7 +140,7 @@ fn values(v: &[f64]) -> Option<RawValues> {
 }
 
 fn rpm(rad_s: f64) -> f64 {
-    crate::analysis::rad_s_to_rpm(rad_s)
+    crate::units::rad_s_to_rpm(rad_s)
 }
 
 /// What the user tells an import that the ROSS file does not hold.
@@ -653,7 +653,9 @@ pub fn problem_with(
         key: "(document)".into(),
         message: format!("cannot write the imported problem: {e}"),
     })?;
-    Ok((Problem::from_toml(&src, file)?, imported))
+    let mut problem = Problem::from_toml(&src, file)?;
+    problem.source = super::Source::RossRotor;
+    Ok((problem, imported))
 }
 
 /// Why a problem cannot be written as a ROSS rotor.

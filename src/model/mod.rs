@@ -8,12 +8,16 @@
 pub mod beam;
 pub mod bearing;
 pub mod coefficients;
+pub mod dof;
+pub mod unbalance;
 
 use faer::Mat;
 
 pub use beam::BeamSection;
 pub use bearing::BallBearing;
 pub use coefficients::{CoefficientTable, Matrix2};
+pub use dof::{Axis, Dof, DofMap};
+pub use unbalance::UnbalanceCase;
 
 /// A point that carries translations: a rotor node or a support mass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -170,6 +174,28 @@ pub struct Model {
     pub links: Vec<Link>,
 }
 
+/// How a bearing of the problem appears in the model.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BearingEntry {
+    /// `Model::bearings[index]`; `given`: its linear stiffness was given
+    /// (otherwise it is a ball bearing, to linearise at the static equilibrium).
+    Site {
+        /// Index among the model's bearings.
+        index: usize,
+        /// Whether its linear stiffness was given.
+        given: bool,
+    },
+    /// A linear link with a coefficient table.
+    Table {
+        /// Bearing name.
+        name: String,
+        /// Its stiffness at the table's first speed (N/m).
+        stiffness: Matrix2,
+        /// Whether the table has more than one speed.
+        over_speed: bool,
+    },
+}
+
 /// Assembled system matrices, dense.
 #[derive(Debug, Clone)]
 #[allow(non_snake_case)]
@@ -200,14 +226,18 @@ impl Model {
     }
     /// Total number of DOFs.
     pub fn dofs(&self) -> usize {
-        4 * self.rotor_nodes() + 2 * self.supports.len()
+        self.dof_map().len()
+    }
+    /// The DOF layout.
+    pub fn dof_map(&self) -> DofMap {
+        DofMap {
+            rotor_nodes: self.rotor_nodes(),
+            supports: self.supports.len(),
+        }
     }
     /// Index of the x DOF of a point (y is the next one).
     pub fn x_dof(&self, p: Point) -> usize {
-        match p {
-            Point::Rotor(i) => 4 * i,
-            Point::Support(j) => 4 * self.rotor_nodes() + 2 * j,
-        }
+        self.dof_map().point(p, Axis::X)
     }
     /// Rotor mass without support masses (kg).
     pub fn rotor_mass_kg(&self) -> f64 {
@@ -228,7 +258,7 @@ impl Model {
         let mut G = Mat::<f64>::zeros(n, n);
         let mut K = Mat::<f64>::zeros(n, n);
         for e in &self.elements {
-            let base = 4 * e.left;
+            let base = dof::rotor(e.left, Dof::X);
             let me = if e.rotary_inertia {
                 beam::mass(&e.section)
             } else {
@@ -251,7 +281,7 @@ impl Model {
             }
         }
         for d in &self.disks {
-            let b = 4 * d.node;
+            let b = dof::rotor(d.node, Dof::X);
             M[(b, b)] += d.mass_kg;
             M[(b + 1, b + 1)] += d.mass_kg;
             M[(b + 2, b + 2)] += d.diametral_inertia_kg_m2;
@@ -260,8 +290,9 @@ impl Model {
             G[(b + 3, b + 2)] -= d.polar_inertia_kg_m2;
         }
         for &(node, m) in &self.point_masses {
-            M[(4 * node, 4 * node)] += m;
-            M[(4 * node + 1, 4 * node + 1)] += m;
+            let b = dof::rotor(node, Dof::X);
+            M[(b, b)] += m;
+            M[(b + 1, b + 1)] += m;
         }
         for (j, s) in self.supports.iter().enumerate() {
             let b = self.x_dof(Point::Support(j));
@@ -278,6 +309,21 @@ impl Model {
             self.add_link(&mut K, &mut C, l);
         }
         SystemMatrices { M, C, G, K }
+    }
+
+    /// The model for solvers that add the ball bearings' contact forces
+    /// themselves: every bearing without a contact law becomes a linear
+    /// link, and the bearings are left out of the assembly.
+    pub fn without_contact_bearings(&self) -> Model {
+        let mut lin = self.clone();
+        lin.links.extend(
+            self.bearings
+                .iter()
+                .filter(|b| b.ball.is_none())
+                .map(|b| self.bearing_link(b)),
+        );
+        lin.bearings.clear();
+        lin
     }
 
     /// The linear link that stands for a bearing.
@@ -356,7 +402,7 @@ impl Model {
             C[(i, j)] += c;
         }
         if let Point::Rotor(node) = l.a {
-            let r = 4 * node;
+            let r = dof::rotor(node, Dof::X);
             K[(r + 2, r + 2)] += l.rotational_stiffness_n_m_per_rad;
             K[(r + 3, r + 3)] += l.rotational_stiffness_n_m_per_rad;
         }
@@ -368,14 +414,14 @@ impl Model {
         for e in &self.elements {
             let w = beam::weight_load(&e.section, 0.0, -g_m_per_s2);
             for i in 0..8 {
-                f[4 * e.left + i] += w[i];
+                f[dof::rotor(e.left, Dof::X) + i] += w[i];
             }
         }
         for d in &self.disks {
-            f[4 * d.node + 1] -= d.mass_kg * g_m_per_s2;
+            f[dof::rotor(d.node, Dof::Y)] -= d.mass_kg * g_m_per_s2;
         }
         for &(node, m) in &self.point_masses {
-            f[4 * node + 1] -= m * g_m_per_s2;
+            f[dof::rotor(node, Dof::Y)] -= m * g_m_per_s2;
         }
         for (j, s) in self.supports.iter().enumerate() {
             f[self.x_dof(Point::Support(j)) + 1] -= s.mass_kg * g_m_per_s2;

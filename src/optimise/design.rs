@@ -6,91 +6,70 @@
 use super::evaluator::{Evaluator, PointKind, SpeedData};
 use super::lp::{self, Row};
 use super::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
-use crate::analysis::rad_s_to_rpm;
-use crate::checkpoint::Checkpoints;
-use crate::damper::{DamperDesign, MU0_H_PER_M};
+use super::spec::DesignSpec;
+use crate::damper::{DamperDesign, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
-use crate::input::{DamperLimits, DamperSpec};
+use crate::units::rad_s_to_rpm;
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentOpt;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Variables per damper.
-pub const NVAR: usize = 5;
+pub const NVAR: usize = Var::COUNT;
 
-/// One damper's part of a spec: limits, bounds of `[R, N, V, G, k_m]` (SI),
-/// and the band of the pole/zero rules (rad/s).
-pub type DamperSpecPart = (DamperLimits, [(f64, f64); 5], (f64, f64));
-
-/// The optimiser's constraints for one run.
+/// The optimiser's point: the logarithms of every damper's variables,
+/// damper after damper.
 #[derive(Debug, Clone, PartialEq)]
-pub struct DesignSpec {
-    /// Per damper: limits, bounds (SI), rule band (rad/s).
-    pub dampers: Vec<DamperSpecPart>,
-    /// Total power budget, all dampers, both axes (W).
-    pub power_budget_w: f64,
-    /// Per-support budget (W).
-    pub support_power_budget_w: Option<f64>,
-    /// Pole/zero rules on.
-    pub pole_zero_rules: bool,
-}
+pub struct DesignVector(pub Vec<f64>);
 
-impl DesignSpec {
-    /// From the problem's damper specs; `None` if a damper lacks limits or bounds.
-    pub fn from_specs(
-        specs: &[DamperSpec],
-        power_budget_w: f64,
-        support_power_budget_w: Option<f64>,
-        rules: bool,
-    ) -> Option<DesignSpec> {
-        let dampers = specs
-            .iter()
-            .map(|d| Some((d.limits?, d.bounds?, d.rule_band_rad_s)))
-            .collect::<Option<Vec<_>>>()?;
-        Some(DesignSpec {
-            dampers,
-            power_budget_w,
-            support_power_budget_w,
-            pole_zero_rules: rules,
-        })
+impl DesignVector {
+    /// The point of a set of designs.
+    pub fn of(designs: &[DamperDesign]) -> Self {
+        DesignVector(designs.iter().flat_map(|d| d.to_log().0).collect())
+    }
+
+    /// Position of damper `d`'s variable `v` in the vector.
+    pub fn slot(d: usize, v: Var) -> usize {
+        NVAR * d + v.index()
+    }
+
+    /// The logarithm of damper `d`'s variable `v`.
+    pub fn at(&self, d: usize, v: Var) -> f64 {
+        self.0[Self::slot(d, v)]
+    }
+
+    /// Damper `d`'s logarithms.
+    pub fn damper(&self, d: usize) -> PerVar<f64> {
+        damper_log(&self.0, d)
+    }
+
+    /// The designs.
+    pub fn designs(&self) -> Vec<DamperDesign> {
+        designs_of(&self.0)
     }
 }
 
-/// `exp(c + e . x_d) - 1`: most constraints are monomials in the variables.
-#[derive(Debug, Clone, Copy)]
-struct Monomial {
-    name: &'static str,
-    c: f64,
-    e: [f64; 5],
+fn damper_log(x: &[f64], d: usize) -> PerVar<f64> {
+    PerVar::from_fn(|v| x[DesignVector::slot(d, v)])
 }
 
 fn designs_of(x: &[f64]) -> Vec<DamperDesign> {
-    x.chunks(NVAR)
-        .map(|v| DamperDesign {
-            r_ohm: v[0].exp(),
-            n_turns: v[1].exp(),
-            v_volt: v[2].exp(),
-            gap_m: v[3].exp(),
-            k_m_n_per_m: v[4].exp(),
-        })
+    (0..x.len() / NVAR)
+        .map(|d| DamperDesign::from_log(&damper_log(x, d)))
         .collect()
 }
 
 /// Variables of a set of designs.
 pub fn variables_of(designs: &[DamperDesign]) -> Vec<f64> {
-    designs
-        .iter()
-        .flat_map(|d| {
-            [
-                d.r_ohm.ln(),
-                d.n_turns.ln(),
-                d.v_volt.ln(),
-                d.gap_m.ln(),
-                d.k_m_n_per_m.ln(),
-            ]
-        })
-        .collect()
+    DesignVector::of(designs).0
+}
+
+/// A named constraint `m <= 1` of one damper.
+#[derive(Debug, Clone, Copy)]
+struct Limit {
+    name: &'static str,
+    m: Monomial,
 }
 
 /// The problem handed to the SLP.
@@ -131,54 +110,50 @@ impl CostFunction for Curve<'_> {
 }
 
 impl DesignProblem<'_> {
-    fn monomials(&self, d: usize) -> Vec<Monomial> {
-        let (lim, _, band) = &self.spec.dampers[d];
+    /// Damper `d`'s constraints that are monomials, each `<= 1`.
+    fn monomials(&self, d: usize) -> Vec<Limit> {
+        let spec = &self.spec.dampers[d];
+        let (lim, band) = (&spec.limits, spec.rule_band_rad_s);
         let g = &self.ev.sites[d].geometry;
         let aw = g.wire_area_m2();
         let mut v = vec![
-            Monomial {
+            Limit {
                 name: "stability",
-                c: (1.0 + lim.stability_margin).ln() + (MU0_H_PER_M * g.pole_area_m2).ln(),
-                e: [-2.0, 2.0, 2.0, -3.0, -1.0],
+                m: Monomial::neg_k_em(g)
+                    .per_var(Var::Km)
+                    .times(1.0 + lim.stability_margin),
             },
-            Monomial {
+            Limit {
                 name: "coil_resistance",
-                c: (g.resistivity_ohm_m * g.turn_length_m / aw).ln(),
-                e: [-1.0, 1.0, 0.0, 0.0, 0.0],
+                m: Monomial::coil_resistance(g).per_var(Var::R),
             },
-            Monomial {
+            Limit {
                 name: "current_density",
-                c: -(aw * lim.current_density_max_a_per_m2).ln(),
-                e: [-1.0, 0.0, 1.0, 0.0, 0.0],
+                m: Monomial::current().per(aw * lim.current_density_max_a_per_m2),
             },
-            Monomial {
+            Limit {
                 name: "flux_density",
-                c: (MU0_H_PER_M / (2.0 * lim.flux_density_max_t)).ln(),
-                e: [-1.0, 1.0, 1.0, -1.0, 0.0],
+                m: Monomial::flux_density_per(lim.flux_density_max_t),
             },
-            Monomial {
+            Limit {
                 name: "voltage",
-                c: -lim.v_max_volt.ln(),
-                e: [0.0, 0.0, 1.0, 0.0, 0.0],
+                m: Monomial::variable(Var::V).per(lim.v_max_volt),
             },
-            Monomial {
+            Limit {
                 name: "gap_min",
-                c: lim.gap_min_m.ln(),
-                e: [0.0, 0.0, 0.0, -1.0, 0.0],
+                m: Monomial::variable(Var::G).inverse().times(lim.gap_min_m),
             },
         ];
         if self.spec.pole_zero_rules {
-            v.push(Monomial {
+            v.push(Limit {
                 name: "pole_above_band",
-                c: band.1.ln() - (2.0 / (MU0_H_PER_M * g.pole_area_m2)).ln(),
-                e: [-1.0, 2.0, 0.0, -1.0, 0.0],
+                m: Monomial::w_rl(g).inverse().times(band.1),
             });
         }
         if let Some(p) = self.spec.support_power_budget_w {
-            v.push(Monomial {
+            v.push(Limit {
                 name: "support_power",
-                c: (2.0 / p).ln(),
-                e: [-1.0, 0.0, 2.0, 0.0, 0.0],
+                m: Monomial::power().times(2.0 / p),
             });
         }
         v
@@ -273,27 +248,47 @@ impl DesignProblem<'_> {
     ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         let ev = self.ev;
         let designs = designs_of(x);
-        let nd = designs.len();
-        let nv = NVAR * nd;
-        let scale_grad = |g: &[f64], factor: f64| -> Vec<f64> {
-            (0..nv).map(|k| g[k] * x[k].exp() * factor).collect()
-        };
         let stride = ev.points.len() * ev.cases.len();
         let mut amps = vec![0.0; ev.grid.len() * stride];
         let imp = super::evaluator::impedances(&ev.sites, &designs);
         for (k, s) in ev.grid.iter().enumerate() {
             ev.amplitudes_into(s, &designs, &imp, &mut amps[k * stride..(k + 1) * stride]);
         }
+        let samples = self.objective_samples(x, &designs, &amps)?;
+        let mut cons = Vec::new();
+        for d in 0..designs.len() {
+            self.damper_constraints(x, d, &mut cons);
+        }
+        cons.push(self.total_power(x));
+        self.support_orbits(x, &designs, &amps, &mut cons)?;
+        Ok((samples, cons))
+    }
+
+    /// `g * x * factor` per slot: a gradient in the variables made one in
+    /// their logarithms.
+    fn log_gradient(x: &[f64], g: &[f64], factor: f64) -> Vec<f64> {
+        (0..x.len()).map(|k| g[k] * x[k].exp() * factor).collect()
+    }
+
+    /// The objective's samples (um): every local maximum of a disk orbit
+    /// over the band, refined off the grid.
+    fn objective_samples(
+        &self,
+        x: &[f64],
+        designs: &[DamperDesign],
+        amps: &[f64],
+    ) -> Result<Vec<Linearised>, AnalysisError> {
+        let ev = self.ev;
         let mut samples = Vec::new();
         // every peak in the LP is refined: a sample switching between grid and
         // refined values would make the merit jump and stall the trust region
-        for (s, amp, i) in self.grid_peaks(&amps, |k| k == PointKind::Response, 0.5) {
+        for (s, amp, i) in self.grid_peaks(amps, |k| k == PointKind::Response, 0.5) {
             let data = if amp > 0.0 {
-                self.refine(&designs, s, i)?
+                self.refine(designs, s, i)?
             } else {
                 ev.grid[i].clone()
             };
-            let r = ev.response(&data, &designs, true);
+            let r = ev.response(&data, designs, true);
             samples.push(Linearised {
                 name: format!(
                     "{}:{}@{:.1}rpm",
@@ -302,91 +297,106 @@ impl DesignProblem<'_> {
                     rad_s_to_rpm(data.omega)
                 ),
                 value: r.amp[s.point][s.case] * 1e6,
-                grad: scale_grad(&r.grad[s.point][s.case], 1e6),
+                grad: Self::log_gradient(x, &r.grad[s.point][s.case], 1e6),
             });
         }
-        let mut cons = Vec::new();
-        for d in 0..nd {
-            let xd = &x[NVAR * d..NVAR * (d + 1)];
-            let name = &ev.sites[d].name;
-            for m in self.monomials(d) {
-                let v = (m.c + (0..NVAR).map(|i| m.e[i] * xd[i]).sum::<f64>()).exp();
-                let mut grad = vec![0.0; nv];
-                for i in 0..NVAR {
-                    grad[NVAR * d + i] = v * m.e[i];
-                }
-                cons.push(Linearised {
-                    name: format!("{name}.{}", m.name),
-                    value: v - 1.0,
-                    grad,
-                });
+        Ok(samples)
+    }
+
+    /// Damper `d`'s monomial constraints and, with the rules, its zero.
+    fn damper_constraints(&self, x: &[f64], d: usize, cons: &mut Vec<Linearised>) {
+        let nv = x.len();
+        let xd = damper_log(x, d);
+        let name = &self.ev.sites[d].name;
+        for lim in self.monomials(d) {
+            let v = lim.m.log_at(&xd).exp();
+            let mut grad = vec![0.0; nv];
+            for var in Var::ALL {
+                grad[DesignVector::slot(d, var)] = v * lim.m.exps[var];
             }
-            if self.spec.pole_zero_rules {
-                // w_z / w_lo - 1 = (w_RL - w_RL rho) / w_lo - 1, rho = -k_EM / k_m
-                let g = &ev.sites[d].geometry;
-                let band = self.spec.dampers[d].2;
-                let ew = [1.0, -2.0, 0.0, 1.0, 0.0];
-                let er = [-2.0, 2.0, 2.0, -3.0, -1.0];
-                let wrl = ((2.0 / (MU0_H_PER_M * g.pole_area_m2)).ln()
-                    + (0..NVAR).map(|i| ew[i] * xd[i]).sum::<f64>())
-                .exp();
-                let rho = ((MU0_H_PER_M * g.pole_area_m2).ln()
-                    + (0..NVAR).map(|i| er[i] * xd[i]).sum::<f64>())
-                .exp();
-                let mut grad = vec![0.0; nv];
-                for i in 0..NVAR {
-                    grad[NVAR * d + i] = (wrl * ew[i] - wrl * rho * (ew[i] + er[i])) / band.0;
-                }
-                cons.push(Linearised {
-                    name: format!("{name}.zero_below_band"),
-                    value: wrl * (1.0 - rho) / band.0 - 1.0,
-                    grad,
-                });
-            }
+            cons.push(Linearised {
+                name: format!("{name}.{}", lim.name),
+                value: v - 1.0,
+                grad,
+            });
         }
-        // total power: sum 2 V^2 / R over dampers
-        let mut grad = vec![0.0; nv];
+        if self.spec.pole_zero_rules {
+            // w_z / w_lo - 1 = (w_RL - w_RL rho) / w_lo - 1, rho = -k_EM / k_m
+            let g = &self.ev.sites[d].geometry;
+            let band = self.spec.dampers[d].rule_band_rad_s;
+            let (pole, ratio) = (Monomial::w_rl(g), Monomial::neg_k_em(g).per_var(Var::Km));
+            let wrl = pole.log_at(&xd).exp();
+            let rho = ratio.log_at(&xd).exp();
+            let mut grad = vec![0.0; nv];
+            for var in Var::ALL {
+                let (ew, er) = (pole.exps[var], ratio.exps[var]);
+                grad[DesignVector::slot(d, var)] = (wrl * ew - wrl * rho * (ew + er)) / band.0;
+            }
+            cons.push(Linearised {
+                name: format!("{name}.zero_below_band"),
+                value: wrl * (1.0 - rho) / band.0 - 1.0,
+                grad,
+            });
+        }
+    }
+
+    /// The total power, `sum 2 V^2 / R` over dampers (both axes), over the budget.
+    fn total_power(&self, x: &[f64]) -> Linearised {
+        let budget = self.spec.power_budget_w;
+        let power = Monomial::power();
+        let mut grad = vec![0.0; x.len()];
         let mut total = 0.0;
-        for (d, x_d) in x.chunks(NVAR).enumerate() {
-            let p = 2.0 * (2.0 * x_d[2] - x_d[0]).exp();
+        for d in 0..x.len() / NVAR {
+            let p = 2.0 * power.log_at(&damper_log(x, d)).exp();
             total += p;
-            grad[NVAR * d] = -p / self.spec.power_budget_w;
-            grad[NVAR * d + 2] = 2.0 * p / self.spec.power_budget_w;
+            for var in Var::ALL.into_iter().filter(|&v| power.exps[v] != 0.0) {
+                grad[DesignVector::slot(d, var)] = power.exps[var] * p / budget;
+            }
         }
-        cons.push(Linearised {
+        Linearised {
             name: "total_power".into(),
-            value: total / self.spec.power_budget_w - 1.0,
+            value: total / budget - 1.0,
             grad,
-        });
-        // support orbit within eta G
-        for (s, amp, i) in self.grid_peaks(&amps, |k| matches!(k, PointKind::Support(_)), 0.5) {
+        }
+    }
+
+    /// Each damper's support orbit over the band within `gap_ratio * G`.
+    fn support_orbits(
+        &self,
+        x: &[f64],
+        designs: &[DamperDesign],
+        amps: &[f64],
+        cons: &mut Vec<Linearised>,
+    ) -> Result<(), AnalysisError> {
+        let ev = self.ev;
+        for (s, amp, i) in self.grid_peaks(amps, |k| matches!(k, PointKind::Support(_)), 0.5) {
             let PointKind::Support(d) = ev.points[s.point].1 else {
                 continue;
             };
             let data = if amp > 0.0 {
-                self.refine(&designs, s, i)?
+                self.refine(designs, s, i)?
             } else {
                 ev.grid[i].clone()
             };
-            let r = ev.response(&data, &designs, true);
-            let allow = self.spec.dampers[d].0.gap_ratio * designs[d].gap_m;
+            let r = ev.response(&data, designs, true);
+            let allow = self.spec.dampers[d].limits.gap_ratio * designs[d].gap_m;
             let v = r.amp[s.point][s.case] / allow;
-            let mut grad = scale_grad(&r.grad[s.point][s.case], 1.0 / allow);
-            grad[NVAR * d + 3] -= v;
+            let mut grad = Self::log_gradient(x, &r.grad[s.point][s.case], 1.0 / allow);
+            grad[DesignVector::slot(d, Var::G)] -= v;
             cons.push(Linearised {
                 name: format!("{}.support_orbit", ev.sites[d].name),
                 value: v - 1.0,
                 grad,
             });
         }
-        Ok((samples, cons))
+        Ok(())
     }
 
     /// The largest support orbit of damper `d` over the band, peaks refined (m).
     pub fn support_orbit_m(&self, x: &[f64], d: usize) -> Result<f64, AnalysisError> {
         let (_, cons) = self.linearise(x)?;
         let name = format!("{}.support_orbit", self.ev.sites[d].name);
-        let allow = self.spec.dampers[d].0.gap_ratio * x[NVAR * d + 3].exp();
+        let allow = self.spec.dampers[d].limits.gap_ratio * x[DesignVector::slot(d, Var::G)].exp();
         Ok(cons
             .iter()
             .filter(|c| c.name == name)
@@ -405,13 +415,13 @@ impl Minimax for DesignProblem<'_> {
             .spec
             .dampers
             .iter()
-            .flat_map(|d| d.1.map(|b| b.0.ln()))
+            .flat_map(|d| d.bounds.map(|b| b.0.ln()).0)
             .collect();
         let hi = self
             .spec
             .dampers
             .iter()
-            .flat_map(|d| d.1.map(|b| b.1.ln()))
+            .flat_map(|d| d.bounds.map(|b| b.1.ln()).0)
             .collect();
         (lo, hi)
     }
@@ -464,73 +474,77 @@ fn halton(index: usize, dims: usize) -> Vec<f64> {
         .collect()
 }
 
+/// `(columns, coefficient)` of the exponents that are not zero: one LP row.
+fn row(e: &PerVar<f64>) -> Vec<(usize, f64)> {
+    Var::ALL
+        .into_iter()
+        .filter(|&v| e[v] != 0.0)
+        .map(|v| (v.index(), e[v]))
+        .collect()
+}
+
 /// Least power, then least current, for the same dynamics: each damper's
 /// k_m, k_EM and w_RL held, an LP in the logarithms.
 fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
     let mut out = x.to_vec();
     let (lo, hi) = problem.bounds();
     for d in 0..problem.spec.dampers.len() {
-        let r = NVAR * d..NVAR * (d + 1);
-        let xd = &x[r.clone()];
-        let ew = [1.0, -2.0, 0.0, 1.0, 0.0];
-        let ek = [-2.0, 2.0, 2.0, -3.0, 0.0];
-        let dot = |e: &[f64; 5]| (0..NVAR).map(|i| e[i] * xd[i]).sum::<f64>();
-        let row = |e: &[f64; 5]| -> Vec<(usize, f64)> {
-            (0..NVAR)
-                .filter(|&i| e[i] != 0.0)
-                .map(|i| (i, e[i]))
-                .collect()
-        };
+        let xd = damper_log(x, d);
+        let g = &problem.ev.sites[d].geometry;
+        let (ew, ek) = (Monomial::w_rl(g).exps, Monomial::neg_k_em(g).exps);
+        let km = Var::Km.index();
         let eq: Vec<Row> = vec![
-            (row(&ew), dot(&ew)),
-            (row(&ek), dot(&ek)),
-            (vec![(4, 1.0)], xd[4]),
+            (row(&ew), ew.dot(&xd)),
+            (row(&ek), ek.dot(&xd)),
+            (vec![(km, 1.0)], xd[Var::Km]),
         ];
         let mut le: Vec<Row> = problem
             .monomials(d)
             .iter()
-            .map(|m| (row(&m.e), -m.c))
+            .map(|l| (row(&l.m.exps), -l.m.log_coeff))
             .collect();
-        let lim = problem.spec.dampers[d].0;
+        let lim = problem.spec.dampers[d].limits;
         let Ok(orbit) = problem.support_orbit_m(x, d) else {
             continue;
         };
-        le.push((vec![(3, -1.0)], -(orbit / lim.gap_ratio).ln()));
-        for i in 0..NVAR {
-            le.push((vec![(i, 1.0)], hi[NVAR * d + i]));
-            le.push((vec![(i, -1.0)], -lo[NVAR * d + i]));
+        le.push((vec![(Var::G.index(), -1.0)], -(orbit / lim.gap_ratio).ln()));
+        for v in Var::ALL {
+            let k = DesignVector::slot(d, v);
+            le.push((vec![(v.index(), 1.0)], hi[k]));
+            le.push((vec![(v.index(), -1.0)], -lo[k]));
         }
-        let power = [-1.0, 0.0, 2.0, 0.0, 0.0];
-        let current = [-1.0, 0.0, 1.0, 0.0, 0.0];
-        let Ok(step1) = lp::solve(NVAR, &[0.0; NVAR], &power, &eq, &le) else {
+        let (power, current) = (Monomial::power().exps, Monomial::current().exps);
+        let Ok(step1) = lp::solve(NVAR, &[0.0; NVAR], &power.0, &eq, &le) else {
             continue;
         };
-        let p_min = (0..NVAR).map(|i| power[i] * step1[i]).sum::<f64>();
+        let p_min = power.dot(&PerVar(step1[..NVAR].try_into().expect("NVAR values")));
         le.push((row(&power), p_min + 1e-9));
-        let chosen = lp::solve(NVAR, &[0.0; NVAR], &current, &eq, &le).unwrap_or(step1.clone());
+        let chosen = lp::solve(NVAR, &[0.0; NVAR], &current.0, &eq, &le).unwrap_or(step1.clone());
         // keep the tie-break only if it does not raise the power
-        if (0..NVAR).map(|i| power[i] * chosen[i]).sum::<f64>() <= dot(&power) + 1e-9 {
-            out[r].copy_from_slice(&chosen);
+        let chosen_log = PerVar(chosen[..NVAR].try_into().expect("NVAR values"));
+        if power.dot(&chosen_log) <= power.dot(&xd) + 1e-9 {
+            out[DesignVector::slot(d, Var::R)..DesignVector::slot(d + 1, Var::R)]
+                .copy_from_slice(&chosen);
         }
     }
     out
 }
 
-/// Optimise from the given starts (in parallel, deterministic). Each
-/// finished start is kept in `keep` under `key`, so an interrupted
-/// optimisation resumes with the starts it had finished.
-pub fn optimise(
-    ev: &Evaluator,
-    spec: &DesignSpec,
-    extra_starts: &[Vec<DamperDesign>],
+/// The starts of an optimisation: `warm` designs first, then `halton`
+/// Halton points of the bounds; at least one (the first Halton point when
+/// none is asked for).
+pub fn starts(
+    problem: &DesignProblem,
+    warm: &[Vec<DamperDesign>],
     halton_starts: usize,
-    max_iterations: usize,
-    keep: &Checkpoints,
-    key: &str,
-) -> Result<Optimum, AnalysisError> {
-    let problem = DesignProblem { ev, spec };
+) -> Vec<Vec<f64>> {
     let (lo, hi) = problem.bounds();
-    let mut starts: Vec<Vec<f64>> = extra_starts.iter().map(|d| variables_of(d)).collect();
+    let mut starts: Vec<Vec<f64>> = warm.iter().map(|d| variables_of(d)).collect();
+    let halton_starts = if starts.is_empty() {
+        halton_starts.max(1)
+    } else {
+        halton_starts
+    };
     for k in 0..halton_starts {
         let u = halton(k, lo.len());
         starts.push(
@@ -539,22 +553,33 @@ pub fn optimise(
                 .collect(),
         );
     }
-    let settings = SlpSettings {
+    starts
+}
+
+/// The solver's settings for an optimisation with this iteration limit.
+pub fn slp_settings(max_iterations: usize) -> SlpSettings {
+    SlpSettings {
         max_iterations,
         ..Default::default()
-    };
-    let runs: Vec<SlpResult> = starts
-        .par_iter()
-        .enumerate()
-        .map(|(i, x0)| {
-            keep.cached(&format!("{key}-start{i}"), || {
-                slp::solve(&problem, x0, &settings)
-            })
-        })
-        .collect::<Result<_, _>>()?;
+    }
+}
+
+/// Solve from one start.
+pub fn solve_start(
+    problem: &DesignProblem,
+    x0: &[f64],
+    settings: &SlpSettings,
+) -> Result<SlpResult, AnalysisError> {
+    slp::solve(problem, x0, settings)
+}
+
+/// The optimum among finished starts (in start order): the best feasible
+/// objective, ties to the earlier start, else the least violation; then the
+/// tie-break and a last linearisation for the reported figures.
+pub fn select(problem: &DesignProblem, runs: &[SlpResult]) -> Result<Optimum, AnalysisError> {
     let feasible =
         |r: &SlpResult| r.termination != Termination::Infeasible && r.objective.is_finite();
-    let best = runs
+    let Some(best) = runs
         .iter()
         .enumerate()
         .filter(|(_, r)| feasible(r))
@@ -565,14 +590,19 @@ pub fn optimise(
                 .min_by(|a, b| a.1.violation.total_cmp(&b.1.violation).then(a.0.cmp(&b.0)))
         })
         .map(|(i, _)| i)
-        .expect("at least one start");
+    else {
+        return Err(AnalysisError::NonFinite {
+            context: "selecting an optimum".into(),
+            hint: "no start was run: give optimizer.starts >= 1".into(),
+        });
+    };
     let r = &runs[best];
     let at_best = runs
         .iter()
         .filter(|o| feasible(o) && (o.objective - r.objective).abs() <= 1e-3 * r.objective.abs())
         .count();
     let x = if feasible(r) {
-        tie_break(&problem, &r.x)
+        tie_break(problem, &r.x)
     } else {
         r.x.clone()
     };
@@ -581,10 +611,7 @@ pub fn optimise(
     let violation: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
     let designs = designs_of(&x);
     Ok(Optimum {
-        power_w: designs
-            .iter()
-            .map(|d| 2.0 * d.v_volt.powi(2) / d.r_ohm)
-            .sum(),
+        power_w: total_power_w(&designs),
         designs,
         objective_m: objective_um * 1e-6,
         termination: r.termination,
@@ -599,6 +626,33 @@ pub fn optimise(
             .collect(),
         feasible: violation <= 1e-5 && r.termination != Termination::Infeasible,
     })
+}
+
+/// Total electrical power of a set of designs, both axes (W).
+pub fn total_power_w(designs: &[DamperDesign]) -> f64 {
+    designs
+        .iter()
+        .map(|d| 2.0 * d.v_volt.powi(2) / d.r_ohm)
+        .sum()
+}
+
+/// Optimise from the given starts, in parallel, keeping nothing: the
+/// composition of [`starts`], [`solve_start`] and [`select`] (the study
+/// runs the same with its starts kept).
+pub fn optimise(
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    warm: &[Vec<DamperDesign>],
+    halton_starts: usize,
+    max_iterations: usize,
+) -> Result<Optimum, AnalysisError> {
+    let problem = DesignProblem { ev, spec };
+    let settings = slp_settings(max_iterations);
+    let runs = starts(&problem, warm, halton_starts)
+        .par_iter()
+        .map(|x0| solve_start(&problem, x0, &settings))
+        .collect::<Result<Vec<_>, _>>()?;
+    select(&problem, &runs)
 }
 
 /// One point of the Pareto front.
@@ -617,59 +671,35 @@ pub fn budgets(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// The front of objective against power budget (epsilon-constraint).
-/// Budgets are taken in ascending order and each is started from the
-/// previous budget's optimum (feasible there, so the front cannot rise),
-/// from `seeds[k]` (designs known at budget k, e.g. another front's), from
-/// `warm` scaled into the budget, and from `halton_starts` spread points;
-/// the starts of one budget run in parallel.
-#[allow(clippy::too_many_arguments)] // the front's inputs, none derivable from another
-pub fn pareto(
-    ev: &Evaluator,
-    spec: &DesignSpec,
-    budgets: &[f64],
+/// The warm starts of one budget `b` of a front (epsilon-constraint):
+/// the previous budget's optimum if feasible (so the front cannot rise),
+/// `seed` (designs known at this budget, e.g. another front's), and each
+/// of `warm` with its voltage scaled into the budget.
+pub fn budget_starts(
+    previous: Option<&ParetoPoint>,
+    seed: Option<&Vec<DamperDesign>>,
     warm: &[Vec<DamperDesign>],
-    seeds: &[Option<Vec<DamperDesign>>],
-    halton_starts: usize,
-    max_iterations: usize,
-    done: &(dyn Fn(usize) + Sync),
-    keep: &Checkpoints,
-    key: &str,
-) -> Result<Vec<ParetoPoint>, AnalysisError> {
-    let mut out: Vec<ParetoPoint> = Vec::new();
-    for (k, &b) in budgets.iter().enumerate() {
-        done(k);
-        let s = DesignSpec {
-            power_budget_w: b,
-            ..spec.clone()
-        };
-        let mut starts: Vec<Vec<DamperDesign>> = Vec::new();
-        if let Some(prev) = out.last().filter(|p| p.optimum.feasible) {
-            starts.push(prev.optimum.designs.clone());
-        }
-        if let Some(Some(seed)) = seeds.get(k) {
-            starts.push(seed.clone());
-        }
-        for w in warm {
-            // scale the voltage into the budget: P ~ V^2
-            let p: f64 = w.iter().map(|d| 2.0 * d.v_volt.powi(2) / d.r_ohm).sum();
-            let f = if p > b { (b / p).sqrt() * 0.999 } else { 1.0 };
-            starts.push(
-                w.iter()
-                    .map(|d| DamperDesign {
-                        v_volt: d.v_volt * f,
-                        ..*d
-                    })
-                    .collect(),
-            );
-        }
-        let key = format!("{key}-budget{k}");
-        out.push(keep.cached(&key, || {
-            Ok(ParetoPoint {
-                power_budget_w: b,
-                optimum: optimise(ev, &s, &starts, halton_starts, max_iterations, keep, &key)?,
-            })
-        })?);
+    b: f64,
+) -> Vec<Vec<DamperDesign>> {
+    let mut starts: Vec<Vec<DamperDesign>> = Vec::new();
+    if let Some(prev) = previous.filter(|p| p.optimum.feasible) {
+        starts.push(prev.optimum.designs.clone());
     }
-    Ok(out)
+    if let Some(seed) = seed {
+        starts.push(seed.clone());
+    }
+    for w in warm {
+        // scale the voltage into the budget: P ~ V^2
+        let p: f64 = w.iter().map(|d| 2.0 * d.v_volt.powi(2) / d.r_ohm).sum();
+        let f = if p > b { (b / p).sqrt() * 0.999 } else { 1.0 };
+        starts.push(
+            w.iter()
+                .map(|d| DamperDesign {
+                    v_volt: d.v_volt * f,
+                    ..*d
+                })
+                .collect(),
+        );
+    }
+    starts
 }

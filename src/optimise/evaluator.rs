@@ -15,11 +15,14 @@
 //! axis, the full dense solve, and the orbit's major semi-axis as the
 //! amplitude; the identity is the same.
 
-use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver, UnbalanceCase};
-use crate::analysis::{banded, rad_s_to_rpm, LinearSystem};
-use crate::damper::{impedance_gradient, DamperDesign, DamperSite, Impedance};
+use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver};
+use crate::analysis::{banded, LinearSystem};
+use crate::damper::{
+    impedance_gradient, switched_off_gradient, DamperDesign, DamperSite, Impedance, Var,
+};
 use crate::error::AnalysisError;
-use crate::model::Point;
+use crate::model::{Point, UnbalanceCase};
+use crate::units::rad_s_to_rpm;
 use faer::c64;
 
 /// Rotor data at one speed, per slot: a point's x amplitude (isotropic:
@@ -66,12 +69,12 @@ pub struct Evaluator {
 }
 
 /// Amplitudes and their gradients with respect to each damper's
-/// `[R, N, V, G, k_m]` at one speed.
+/// variables at one speed.
 #[derive(Debug, Clone)]
 pub struct Response {
     /// `amp[p][c]` (m).
     pub amp: Vec<Vec<f64>>,
-    /// `grad[p][c][5 d + i]` (m per SI unit of the parameter).
+    /// `grad[p][c][Var::COUNT d + v.index()]` (m per SI unit of the variable).
     pub grad: Vec<Vec<Vec<f64>>>,
 }
 
@@ -353,13 +356,7 @@ impl Evaluator {
             z.push(crate::damper::Impedance::of(&eff, &site.geometry).at(sw));
             let mut g = impedance_gradient(&eff, &site.geometry, sw);
             if !on {
-                g = [
-                    c64::new(0.0, 0.0),
-                    c64::new(0.0, 0.0),
-                    c64::new(0.0, 0.0),
-                    c64::new(0.0, 0.0),
-                    c64::new(1.0, 0.0),
-                ];
+                g = switched_off_gradient();
             }
             dz.push(g);
         }
@@ -430,7 +427,7 @@ impl Evaluator {
         }
         let mut grad = Vec::new();
         if with_grad {
-            grad = vec![vec![vec![0.0; 5 * nd]; nc]; np];
+            grad = vec![vec![vec![0.0; Var::COUNT * nd]; nc]; np];
             for k in 0..nk {
                 let d = k / ax;
                 for q in 0..slots {
@@ -441,8 +438,8 @@ impl Evaluator {
                     }
                     for c in 0..nc {
                         let base = dadx[q][c] * (-vk * y(k, c));
-                        for i in 0..5 {
-                            grad[q / ax][c][5 * d + i] += (base * dz[d][i]).re;
+                        for v in Var::ALL {
+                            grad[q / ax][c][Var::COUNT * d + v.index()] += (base * dz[d][v]).re;
                         }
                     }
                 }

@@ -1,6 +1,14 @@
-//! The damper optimiser (MODEL.md section 7).
+//! The damper optimiser: the design problem (objective, constraints and
+//! gradients over the band), its fast exact evaluation, and a trust-region
+//! SLP solver with its LP adapter. It solves one start at a time and
+//! selects among finished starts; which starts run, in what order, and
+//! what is kept of them is its caller's (the study's) business.
 
 pub mod design;
 pub mod evaluator;
-pub mod lp;
+pub(crate) mod lp;
 pub mod slp;
+pub mod spec;
+
+pub use design::{DesignProblem, DesignVector, Optimum, ParetoPoint};
+pub use spec::{DamperBounds, DesignSpec};

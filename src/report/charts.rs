@@ -1,12 +1,13 @@
 //! Charts (plotters): SVG for the report, PNG beside it. The font is
 //! embedded (DejaVu Sans), so no system font library is needed.
 
-use crate::analysis::modal::Whirl;
-use crate::analysis::{rad_s_to_rpm, rpm_to_rad_s};
 use crate::damper::Impedance;
-use crate::study::{DesignResult, Study};
+use crate::files::write_atomic_with;
+use crate::study::{Axis, DesignKind, DesignResult, Quantity, Study, TransientReport, Whirl};
+use crate::units::{m_to_mm, rad_s_to_hz, rad_s_to_rpm};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::path::Path;
 
 const FONT: &str = "sans-serif";
 
@@ -19,22 +20,12 @@ pub fn fonts() {
     });
 }
 
-/// The design's name in a chart: the transient's "none" is the baseline.
-fn shown(design: &str) -> &str {
-    if design == "none" {
-        "baseline"
-    } else {
-        design
-    }
-}
-
 /// The colour of a design, the same in every chart.
-pub fn design_colour(label: &str) -> RGBColor {
-    match label {
-        "baseline" => RGBColor(90, 90, 90),
-        "hand" => RGBColor(31, 119, 180),
-        "optimized" => RGBColor(214, 39, 40),
-        _ => RGBColor(44, 160, 44),
+pub fn design_colour(kind: DesignKind) -> RGBColor {
+    match kind {
+        DesignKind::Baseline => RGBColor(90, 90, 90),
+        DesignKind::Hand => RGBColor(31, 119, 180),
+        DesignKind::Optimised => RGBColor(214, 39, 40),
     }
 }
 
@@ -45,39 +36,57 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
-/// Draw a chart to SVG text and to a PNG file (written to a temporary name
-/// and renamed). The drawing expression is expanded once per backend.
-#[macro_export]
-macro_rules! render_chart {
-    ($size:expr, $png:expr, $draw:expr) => {{
-        use plotters::prelude::*;
-        $crate::report::charts::fonts();
-        let mut svg = String::new();
-        let result: Result<String, String> = (|| {
-            {
-                let root = SVGBackend::with_string(&mut svg, $size).into_drawing_area();
-                root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
-                ($draw)(&root)?;
-                root.present().map_err(|e| format!("{e:?}"))?;
-            }
-            let path: &std::path::Path = $png;
-            let dir = path.parent().unwrap_or(std::path::Path::new("."));
-            let name = path
-                .file_name()
-                .map(|n| n.to_string_lossy().to_string())
-                .unwrap_or_default();
-            let tmp = dir.join(format!(".tmp-{}-{name}", std::process::id()));
-            {
-                let root = BitMapBackend::new(&tmp, $size).into_drawing_area();
-                root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
-                ($draw)(&root)?;
-                root.present().map_err(|e| format!("{e:?}"))?;
-            }
-            std::fs::rename(&tmp, path).map_err(|e| format!("{e:?}"))?;
-            Ok(std::mem::take(&mut svg))
-        })();
-        result
-    }};
+/// One chart and the results it draws.
+pub enum Chart<'a> {
+    /// Campbell diagram of a design, with the operating band (rpm).
+    Campbell(&'a DesignResult, (f64, f64)),
+    /// Unbalance response of every design in a case, linear or log scale.
+    Response(&'a Study, usize, bool),
+    /// The baseline's mode shapes at its critical speeds.
+    Modes(&'a Study),
+    /// Damper impedance of a design.
+    Damper(&'a Study, &'a DesignResult),
+    /// A transient run.
+    Transient(&'a TransientReport),
+    /// A run-up's waterfall.
+    Waterfall(&'a TransientReport),
+    /// The Pareto fronts.
+    Pareto(&'a Study),
+}
+
+impl Chart<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res {
+        match *self {
+            Chart::Campbell(d, band) => campbell(root, d, band),
+            Chart::Response(study, case, log) => response(root, study, case, log),
+            Chart::Modes(study) => mode_shapes(root, study),
+            Chart::Damper(study, d) => damper(root, study, d),
+            Chart::Transient(r) => transient(root, r),
+            Chart::Waterfall(r) => waterfall(root, r),
+            Chart::Pareto(study) => pareto(root, study),
+        }
+    }
+}
+
+/// Draw a chart to SVG text and to a PNG file (written whole or not at all).
+pub fn render(chart: &Chart, size: (u32, u32), png: &Path) -> Result<String, String> {
+    fonts();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        chart.draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    write_atomic_with(png, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        let io = std::io::Error::other;
+        root.fill(&WHITE).map_err(|e| io(err(e)))?;
+        chart.draw(&root).map_err(io)?;
+        root.present().map_err(|e| io(err(e)))
+    })
+    .map_err(err)?;
+    Ok(svg)
 }
 
 /// The legend box, the same in every chart.
@@ -131,11 +140,11 @@ pub fn campbell<DB: DrawingBackend>(
         .branches
         .iter()
         .flat_map(|b| b.frequency_rad_s.iter())
-        .fold(0.0f64, |a, w| a.max(w / (2.0 * std::f64::consts::PI)))
+        .fold(0.0f64, |a, w| a.max(rad_s_to_hz(*w)))
         .min(x_max / 60.0 * 1.6)
         .max(1.0);
     let mut chart = ChartBuilder::on(root)
-        .caption(format!("Campbell diagram ({})", d.label), (FONT, 22))
+        .caption(format!("Campbell diagram ({})", d.kind), (FONT, 22))
         .margin(12)
         .margin_right(30)
         .x_label_area_size(45)
@@ -153,11 +162,11 @@ pub fn campbell<DB: DrawingBackend>(
     let fw = RGBColor(31, 119, 180);
     let bw = RGBColor(255, 127, 14);
     let (mut fw_labelled, mut bw_labelled) = (false, false);
-    for b in c.branches.iter().filter(|b| {
-        b.frequency_rad_s
-            .iter()
-            .any(|w| w / (2.0 * std::f64::consts::PI) < y_max)
-    }) {
+    for b in c
+        .branches
+        .iter()
+        .filter(|b| b.frequency_rad_s.iter().any(|w| rad_s_to_hz(*w) < y_max))
+    {
         // split each branch into runs of one whirl direction
         let mut start = 0;
         while start < rpm.len() {
@@ -167,7 +176,7 @@ pub fn campbell<DB: DrawingBackend>(
                 end += 1;
             }
             let pts: Vec<(f64, f64)> = (start..=(end + 1).min(rpm.len() - 1))
-                .map(|k| (rpm[k], b.frequency_rad_s[k] / (2.0 * std::f64::consts::PI)))
+                .map(|k| (rpm[k], rad_s_to_hz(b.frequency_rad_s[k])))
                 .collect();
             let colour = if w == Whirl::Backward { bw } else { fw };
             let series = chart
@@ -196,13 +205,13 @@ pub fn campbell<DB: DrawingBackend>(
         .label("1x (synchronous)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
     for (i, cs) in d.critical_speeds.iter().enumerate() {
-        let (x, y) = (cs.rpm, cs.rpm / 60.0);
+        let (x, y) = (cs.speed_rpm(), cs.speed_rpm() / 60.0);
         chart
             .draw_series(std::iter::once(Circle::new((x, y), 5, RED.filled())))
             .map_err(err)?;
         let label = format!(
             "{:.0} rpm {}",
-            cs.rpm,
+            cs.speed_rpm(),
             if cs.whirl == Whirl::Backward {
                 "B"
             } else {
@@ -230,7 +239,7 @@ fn response_lines<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
     f: &dyn Fn(&DesignResult, usize, usize) -> f64,
 ) -> Res {
     for d in &study.designs {
-        let colour = design_colour(&d.label);
+        let colour = design_colour(d.kind);
         for (i, &p) in study.disk_points.iter().enumerate() {
             let pts: Vec<(f64, f64)> = (0..rpm.len()).map(|k| (rpm[k], f(d, k, p))).collect();
             // first disk solid and bold, the others thinner and lighter
@@ -239,7 +248,7 @@ fn response_lines<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
             } else {
                 colour.mix(0.55).stroke_width(1)
             };
-            let label = format!("{} {}", d.label, study.points[p].name);
+            let label = format!("{} {}", d.kind, study.points[p].name);
             chart
                 .draw_series(LineSeries::new(pts, style))
                 .map_err(err)?
@@ -258,6 +267,18 @@ pub fn response<DB: DrawingBackend>(
     log: bool,
 ) -> Res {
     let (top, bottom) = root.split_vertically((root.dim_in_pixel().1 as f64 * 0.68) as u32);
+    response_amplitudes(&top, study, case, log)?;
+    response_phases(&bottom, study, case)
+}
+
+/// The disk orbits' major semi-axes against speed, with the band and each
+/// design's band peak marked.
+fn response_amplitudes<DB: DrawingBackend>(
+    top: &DrawingArea<DB, Shift>,
+    study: &Study,
+    case: usize,
+    log: bool,
+) -> Res {
     let base = &study.designs[0];
     let rpm: Vec<f64> = base
         .sweep
@@ -285,7 +306,7 @@ pub fn response<DB: DrawingBackend>(
     let y_min = all.iter().fold(f64::INFINITY, |a, v| a.min(*v)).max(1e-6);
     let name = &study.problem.cases[case].name;
     if log {
-        let mut chart = ChartBuilder::on(&top)
+        let mut chart = ChartBuilder::on(top)
             .caption(format!("Unbalance response, {name} case"), (FONT, 22))
             .margin(12)
             .margin_right(30)
@@ -305,7 +326,7 @@ pub fn response<DB: DrawingBackend>(
         })?;
         legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     } else {
-        let mut chart = ChartBuilder::on(&top)
+        let mut chart = ChartBuilder::on(top)
             .caption(format!("Unbalance response, {name} case"), (FONT, 22))
             .margin(12)
             .margin_right(30)
@@ -330,7 +351,7 @@ pub fn response<DB: DrawingBackend>(
                 .draw_series(std::iter::once(Circle::new(
                     (x, y),
                     4,
-                    design_colour(&d.label).filled(),
+                    design_colour(d.kind).filled(),
                 )))
                 .map_err(err)?;
             chart
@@ -343,7 +364,23 @@ pub fn response<DB: DrawingBackend>(
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     }
-    let mut chart = ChartBuilder::on(&bottom)
+    Ok(())
+}
+
+/// The phase of each disk's x motion against speed.
+fn response_phases<DB: DrawingBackend>(
+    bottom: &DrawingArea<DB, Shift>,
+    study: &Study,
+    case: usize,
+) -> Res {
+    let rpm: Vec<f64> = study.designs[0]
+        .sweep
+        .speeds_rad_s
+        .iter()
+        .map(|w| rad_s_to_rpm(*w))
+        .collect();
+    let (x0, x1) = (rpm[0], *rpm.last().unwrap_or(&1.0));
+    let mut chart = ChartBuilder::on(bottom)
         .margin(12)
         .margin_right(30)
         .x_label_area_size(40)
@@ -358,7 +395,7 @@ pub fn response<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     for d in &study.designs {
-        let colour = design_colour(&d.label);
+        let colour = design_colour(d.kind);
         for &p in &study.disk_points {
             let pts: Vec<(f64, f64)> = (0..rpm.len())
                 .map(|k| (rpm[k], d.sweep.amplitudes[case][k][p].0.arg().to_degrees()))
@@ -374,51 +411,25 @@ pub fn response<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Deflected shaft of the mode at each critical speed (real part of the x motion).
+/// Deflected shaft of the mode at each critical speed (the real part of
+/// its x motion, from the critical speed's own MAC-tracked shape).
 pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) -> Res {
-    let base = crate::analysis::LinearSystem::with_cutoff(
-        study.built.model.clone(),
-        vec![],
-        Some(2.0 * std::f64::consts::PI * crate::study::MODAL_CUTOFF_HZ),
-    )
-    .map_err(err)?;
     let model = &study.built.model;
     let crit = &study.designs[0].critical_speeds;
     let n = crit.len().max(1);
     let areas = root.split_evenly((n.div_ceil(2), 2.min(n)));
+    let z: Vec<f64> = model.node_z_m.iter().map(|z| m_to_mm(*z)).collect();
     for (cs, area) in crit.iter().zip(areas.iter()) {
-        let r = crate::analysis::modal::modes_at(&base, rpm_to_rad_s(cs.rpm)).map_err(err)?;
-        let Some(m) = r.modes.iter().min_by(|a, b| {
-            (a.frequency_rad_s - rpm_to_rad_s(cs.rpm))
-                .abs()
-                .total_cmp(&(b.frequency_rad_s - rpm_to_rad_s(cs.rpm)).abs())
-        }) else {
-            continue;
-        };
-        let z: Vec<f64> = model.node_z_m.iter().map(|z| z * 1e3).collect();
-        // the shape is phased so its largest component is real: its real
-        // part is the deflected shaft at that instant, signs kept
-        let lead = (0..model.rotor_nodes())
-            .map(|i| m.shape[4 * i])
-            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
-            .unwrap_or(faer::c64::new(1.0, 0.0));
-        let rot = if lead.norm() > 0.0 {
-            lead.conj() / lead.norm()
-        } else {
-            faer::c64::new(1.0, 0.0)
-        };
-        let defl: Vec<f64> = (0..model.rotor_nodes())
-            .map(|i| (m.shape[4 * i] * rot).re)
-            .collect();
-        let scale = defl.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-30);
+        let m = &cs.shape;
+        let defl = &m.x_deflection;
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!(
                     "mode {} at {:.0} rpm ({}, {:.1} Hz)",
                     cs.mode,
-                    cs.rpm,
+                    cs.speed_rpm(),
                     cs.whirl.as_str(),
-                    m.frequency_rad_s / (2.0 * std::f64::consts::PI)
+                    rad_s_to_hz(m.frequency_rad_s)
                 ),
                 (FONT, 15),
             )
@@ -437,7 +448,7 @@ pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &St
             .map_err(err)?;
         chart
             .draw_series(LineSeries::new(
-                z.iter().zip(&defl).map(|(a, b)| (*a, b / scale)),
+                z.iter().zip(defl).map(|(a, b)| (*a, *b)),
                 BLUE.stroke_width(2),
             ))
             .map_err(err)?;
@@ -446,8 +457,8 @@ pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &St
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [
-                        (x - 3.0, defl[d.node] / scale - 0.15),
-                        (x + 3.0, defl[d.node] / scale + 0.15),
+                        (x - 3.0, defl[d.node] - 0.15),
+                        (x + 3.0, defl[d.node] + 0.15),
                     ],
                     RGBColor(120, 120, 120).filled(),
                 )))
@@ -463,11 +474,9 @@ pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &St
                 )))
                 .map_err(err)?;
             if let Some(j) = b.support {
-                let i = model.x_dof(crate::model::Point::Support(j));
-                let s = (m.shape[i] * rot).re / scale;
                 chart
                     .draw_series(std::iter::once(Circle::new(
-                        (x, s),
+                        (x, m.support[j]),
                         4,
                         RED.mix(0.6).filled(),
                     )))
@@ -487,9 +496,14 @@ pub fn damper<DB: DrawingBackend>(
     let nd = design.dampers.len().max(1);
     let cols = root.split_evenly((1, nd));
     let band = study.problem.band_rad_s;
-    for (d, area) in design.dampers.iter().zip(cols.iter()) {
+    for ((d, report), area) in design
+        .dampers
+        .iter()
+        .zip(&design.damper_reports)
+        .zip(cols.iter())
+    {
         let z = Impedance::of(&d.design, &d.site.geometry);
-        let p = d.design.properties(&d.site.geometry);
+        let p = report.properties;
         let (w0, w1) = (10.0f64, 5000.0f64);
         let ws: Vec<f64> = (0..=300)
             .map(|k| (w0.ln() + (w1.ln() - w0.ln()) * k as f64 / 300.0).exp())
@@ -524,7 +538,7 @@ pub fn damper<DB: DrawingBackend>(
             let mut chart = ChartBuilder::on(part)
                 .caption(
                     if k == 0 {
-                        format!("damper {} ({})", d.site.name, design.label)
+                        format!("damper {} ({})", d.site.name, design.kind)
                     } else {
                         String::new()
                     },
@@ -547,7 +561,7 @@ pub fn damper<DB: DrawingBackend>(
             chart
                 .draw_series(LineSeries::new(
                     ws.iter().zip(ys.iter()).map(|(a, b)| (*a, *b)),
-                    design_colour(&design.label).stroke_width(2),
+                    design_colour(design.kind).stroke_width(2),
                 ))
                 .map_err(err)?;
             for (w, c) in [(p.w_z_rad_s, GREEN), (p.w_rl_rad_s, MAGENTA)] {
@@ -587,7 +601,7 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
         (
             "with the pole/zero rules",
             &o.pareto,
-            design_colour("optimized"),
+            design_colour(DesignKind::Optimised),
         ),
         (
             "without the pole/zero rules",
@@ -595,7 +609,7 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
             RGBColor(148, 103, 189),
         ),
     ];
-    let pts = |f: &Vec<crate::optimise::design::ParetoPoint>| -> Vec<(f64, f64)> {
+    let pts = |f: &Vec<crate::study::ParetoPoint>| -> Vec<(f64, f64)> {
         f.iter()
             .filter(|p| p.optimum.feasible)
             .map(|p| (p.optimum.power_w, p.optimum.objective_m * 1e6))
@@ -648,13 +662,18 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
     chart
         .draw_series(LineSeries::new(
             vec![(x0 * 0.7, baseline), (x1 * 1.4, baseline)],
-            design_colour("baseline").stroke_width(1),
+            design_colour(DesignKind::Baseline).stroke_width(1),
         ))
         .map_err(err)?
         .label("baseline (no damper)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], design_colour("baseline")));
+        .legend(|(x, y)| {
+            PathElement::new(
+                vec![(x, y), (x + 14, y)],
+                design_colour(DesignKind::Baseline),
+            )
+        });
     if let Some(j) = o.hand_objective_m {
-        let hand = design_colour("hand");
+        let hand = design_colour(DesignKind::Hand);
         chart
             .draw_series(std::iter::once(Cross::new(
                 (o.spec.power_budget_w, j * 1e6),
@@ -670,42 +689,64 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
 }
 
 /// A transient run: disk displacement from the static position against time
-/// (or speed, for a run-up) on top, the first disk's x spectrum below.
-pub fn transient<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    r: &crate::transient_study::TransientReport,
-    model: &crate::model::Model,
-    q0: &[f64],
-) -> Res {
+/// (or speed, for a run-up) on top, orbits and forces in the middle, the
+/// first disk's x spectrum below.
+pub fn transient<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let height = root.dim_in_pixel().1 as f64;
     let (top, rest) = root.split_vertically((height * 0.38) as u32);
     let (middle, bottom) = rest.split_vertically((height * 0.34) as u32);
     let (orbit_area, force_area) =
         middle.split_horizontally((root.dim_in_pixel().0 as f64 * 0.4) as u32);
+    orbit(&orbit_area, r)?;
+    forces(&force_area, r)?;
+    displacements(&top, r)?;
+    spectrum(&bottom, r)
+}
+
+fn transient_title(r: &TransientReport) -> String {
+    let stopped = if r.completed() {
+        ""
+    } else {
+        " (stopped at a limit)"
+    };
+    match (r.rpm, r.run_up_rpm) {
+        (Some(rpm), _) => format!(
+            "Transient at {rpm:.0} rpm, {} design, {} case{stopped}",
+            r.design, r.case
+        ),
+        (_, Some([a, b])) => format!(
+            "Run-up {a:.0} to {b:.0} rpm, {} design, {} case{stopped}",
+            r.design, r.case
+        ),
+        _ => String::new(),
+    }
+}
+
+/// Each disk's distance from its static position (um).
+fn displacements<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let h = &r.result.history;
     let against_speed = r.run_up_rpm.is_some();
-    orbit(&orbit_area, r, model)?;
-    forces(&force_area, r)?;
     let xs: Vec<f64> = if against_speed {
         h.speed_rad_s.iter().map(|w| rad_s_to_rpm(*w)).collect()
     } else {
         h.t.clone()
     };
     let (x0, x1) = (xs[0], xs[xs.len() - 1].max(xs[0] + 1e-9));
-    let series: Vec<(String, Vec<f64>)> = model
-        .disks
+    let series: Vec<(String, Vec<f64>)> = r
+        .disk_static_m
         .iter()
         .enumerate()
-        .map(|(i, d)| {
-            let (sx, sy) = (q0[4 * d.node], q0[4 * d.node + 1]);
-            let v = (0..h.t.len())
-                .map(|k| {
-                    ((h.values[2 * i][k] - sx).powi(2) + (h.values[2 * i + 1][k] - sy).powi(2))
-                        .sqrt()
-                        * 1e6
-                })
+        .filter_map(|(i, &(sx, sy))| {
+            let x = h.series(Quantity::Disk(i), Axis::X)?;
+            let y = h.series(Quantity::Disk(i), Axis::Y)?;
+            let name = h
+                .channels
+                .iter()
+                .find(|c| c.quantity == Quantity::Disk(i))?;
+            let v = (0..h.len())
+                .map(|k| ((x[k] - sx).powi(2) + (y[k] - sy).powi(2)).sqrt() * 1e6)
                 .collect();
-            (d.name.clone(), v)
+            Some((name.element.clone(), v))
         })
         .collect();
     let y1 = series
@@ -714,19 +755,8 @@ pub fn transient<DB: DrawingBackend>(
         .fold(0.0f64, |a, v| a.max(*v))
         .max(1e-9)
         * 1.1;
-    let title = match (r.rpm, r.run_up_rpm) {
-        (Some(rpm), _) => format!(
-            "Transient at {rpm:.0} rpm, {} design, {} case",
-            r.design, r.case
-        ),
-        (_, Some([a, b])) => format!(
-            "Run-up {a:.0} to {b:.0} rpm, {} design, {} case",
-            r.design, r.case
-        ),
-        _ => String::new(),
-    };
-    let mut chart = ChartBuilder::on(&top)
-        .caption(title, (FONT, 20))
+    let mut chart = ChartBuilder::on(area)
+        .caption(transient_title(r), (FONT, 20))
         .margin(12)
         .margin_right(30)
         .x_label_area_size(40)
@@ -745,10 +775,10 @@ pub fn transient<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
-    let stride = (h.t.len() / 4000).max(1);
+    let stride = (h.len() / 4000).max(1);
     for (i, (name, v)) in series.iter().enumerate() {
         let c = colours[i % 2];
-        let pts: Vec<(f64, f64)> = (0..h.t.len())
+        let pts: Vec<(f64, f64)> = (0..h.len())
             .step_by(stride)
             .map(|k| (xs[k], v[k]))
             .collect();
@@ -758,17 +788,20 @@ pub fn transient<DB: DrawingBackend>(
             .label(format!("disk {name}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)?;
-    let half = h.t.len() / 2;
-    let spec = crate::analysis::spectrum::amplitude_spectrum(&h.values[0][half..], r.dt_s);
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)
+}
+
+/// The first disk's x spectrum over the second half of the run.
+fn spectrum<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let f_max = 500.0f64;
-    let pts: Vec<(f64, f64)> = spec
+    let pts: Vec<(f64, f64)> = r
+        .full_spectrum
         .iter()
         .filter(|l| l.freq_hz <= f_max)
-        .map(|l| (l.freq_hz, l.amp * 1e6))
+        .map(|l| (l.freq_hz, l.amp))
         .collect();
     let a1 = pts.iter().fold(0.0f64, |a, p| a.max(p.1)).max(1e-9) * 1.1;
-    let mut chart = ChartBuilder::on(&bottom)
+    let mut chart = ChartBuilder::on(area)
         .margin(12)
         .margin_right(30)
         .x_label_area_size(40)
@@ -800,18 +833,20 @@ pub fn transient<DB: DrawingBackend>(
 }
 
 /// Orbits of the disks over the last 0.2 s, about their means.
-fn orbit<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    r: &crate::transient_study::TransientReport,
-    model: &crate::model::Model,
-) -> Res {
+fn orbit<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let h = &r.result.history;
-    let k0 = h.t.len().saturating_sub((0.2 / r.dt_s) as usize);
+    let k0 = h.len().saturating_sub((0.2 / r.dt_s) as usize);
     let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
     let mut curves = Vec::new();
     let mut lim = 1e-9f64;
-    for i in 0..model.disks.len() {
-        let (x, y) = (&h.values[2 * i][k0..], &h.values[2 * i + 1][k0..]);
+    for i in 0..r.disk_static_m.len() {
+        let (Some(x), Some(y)) = (
+            h.series(Quantity::Disk(i), Axis::X),
+            h.series(Quantity::Disk(i), Axis::Y),
+        ) else {
+            continue;
+        };
+        let (x, y) = (&x[k0..], &y[k0..]);
         let (mx, my) = (
             x.iter().sum::<f64>() / x.len() as f64,
             y.iter().sum::<f64>() / y.len() as f64,
@@ -849,21 +884,24 @@ fn orbit<DB: DrawingBackend>(
 }
 
 /// Damper forces on the supports (the paper's Fig. 7), or the bearing contact forces without dampers.
-fn forces<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    r: &crate::transient_study::TransientReport,
-) -> Res {
+fn forces<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let h = &r.result.history;
-    let prefix = if h.names.iter().any(|n| n.starts_with("damper_")) {
-        "damper_"
-    } else {
-        "contact_"
-    };
+    let dampers = h
+        .channels
+        .iter()
+        .any(|c| matches!(c.quantity, Quantity::Damper(_)));
     let chans: Vec<usize> = h
-        .names
+        .channels
         .iter()
         .enumerate()
-        .filter(|(_, n)| n.starts_with(prefix) && n.ends_with("_fx_n"))
+        .filter(|(_, c)| {
+            c.axis == Axis::X
+                && if dampers {
+                    matches!(c.quantity, Quantity::Damper(_))
+                } else {
+                    matches!(c.quantity, Quantity::Contact(_))
+                }
+        })
         .map(|(i, _)| i)
         .collect();
     let lim = chans
@@ -871,8 +909,8 @@ fn forces<DB: DrawingBackend>(
         .flat_map(|&c| h.values[c].iter())
         .fold(1e-12f64, |m, v| m.max(v.abs()))
         * 1.1;
-    let (t0, t1) = (h.t[0], h.t[h.t.len() - 1].max(h.t[0] + 1e-9));
-    let title = if prefix == "damper_" {
+    let (t0, t1) = (h.t[0], h.t[h.len() - 1].max(h.t[0] + 1e-9));
+    let title = if dampers {
         "damper forces on the supports, x"
     } else {
         "bearing contact forces, x"
@@ -893,63 +931,46 @@ fn forces<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     let colours = [RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
-    let stride = (h.t.len() / 3000).max(1);
+    let stride = (h.len() / 3000).max(1);
     for (i, &c) in chans.iter().enumerate() {
         let col = colours[i % 2];
-        let name = h.names[c]
-            .trim_start_matches(prefix)
-            .trim_end_matches("_fx_n")
-            .to_string();
-        let pts: Vec<(f64, f64)> = (0..h.t.len())
+        let pts: Vec<(f64, f64)> = (0..h.len())
             .step_by(stride)
             .map(|k| (h.t[k], h.values[c][k]))
             .collect();
         chart
             .draw_series(LineSeries::new(pts, col.stroke_width(1)))
             .map_err(err)?
-            .label(name)
+            .label(h.channels[c].element.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(2)));
     }
-    legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 11)
 }
 
-/// Waterfall of a run-up: amplitude of the first disk's x against speed and
-/// frequency (short-time spectra, 0.2 s windows every 0.05 s), with the 1x line.
-pub fn waterfall<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    r: &crate::transient_study::TransientReport,
-) -> Res {
-    let h = &r.result.history;
-    let win = (0.2 / r.dt_s) as usize;
-    let hop = (0.05 / r.dt_s) as usize;
-    let f_max = 150.0f64;
-    let mut cells = Vec::new();
-    let mut k = 0;
-    while k + win <= h.t.len() {
-        let spec = crate::analysis::spectrum::amplitude_spectrum(&h.values[0][k..k + win], r.dt_s);
-        let rpm = rad_s_to_rpm(h.speed_rad_s[k + win / 2]);
-        for l in spec.iter().filter(|l| l.freq_hz <= f_max) {
-            cells.push((rpm, l.freq_hz, l.amp * 1e6));
-        }
-        k += hop;
-    }
+/// Waterfall of a run-up: the study's spectrogram of the first disk's x
+/// against speed and frequency, with the 1x line.
+pub fn waterfall<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
+    let Some(sg) = &r.spectrogram else {
+        return Ok(());
+    };
+    let cells = &sg.cells;
     if cells.is_empty() {
         return Ok(());
     }
+    let f_max = 150.0f64;
     let top = cells.iter().fold(1e-12f64, |m, c| m.max(c.2));
     let (r0, r1) = cells
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |a, c| {
             (a.0.min(c.0), a.1.max(c.0))
         });
-    let dr = ((r1 - r0) / ((h.t.len() - win) / hop).max(1) as f64).max(1.0);
-    let df = 1.0 / (win as f64 * r.dt_s);
+    let dr = ((r1 - r0) / sg.columns as f64).max(1.0);
+    let df = sg.df_hz;
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
                 "Run-up waterfall, {} design, first disk x (colour: amplitude, log)",
-                shown(&r.design)
+                r.design
             ),
             (FONT, 18),
         )
@@ -992,6 +1013,5 @@ pub fn waterfall<DB: DrawingBackend>(
         .map_err(err)?
         .label("1x")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
-    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)
 }

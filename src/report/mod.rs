@@ -1,57 +1,21 @@
-//! Results on disk: summary.json and CSV tables, each written to a
-//! temporary file in the target folder and renamed, so a killed run leaves
-//! the old file or the new one, never a torn one.
+//! The report: it formats the study's results, and computes nothing.
+//! summary.json ([`summary`]), the CSV tables ([`table`]), the charts and
+//! report.html, and the terminal texts. Every file is written whole or not
+//! at all ([`crate::files`]).
 
 pub mod charts;
 pub mod html;
+pub mod summary;
+pub mod table;
 pub mod text;
 
-use crate::analysis::{orbit_major, rad_s_to_rpm};
-use crate::study::{DesignResult, Study};
-use serde_json::{json, Map, Value};
-use std::fmt::Write as _;
-use std::io::Write as _;
+use crate::damper::DamperDesign;
+use crate::files::write_atomic;
+use crate::study::{DesignKind, DesignResult, Optimisation, ParetoPoint, Study, TransientReport};
+use crate::units::{m_to_mm, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use std::path::{Path, PathBuf};
-
-/// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
-}
-
-fn um(m: f64) -> f64 {
-    m * 1e6
-}
-
-fn peaks_json(d: &DesignResult, case: usize) -> Value {
-    let p = &d.peaks[case];
-    json!({
-        "peak_um": um(p.peak.amplitude_m),
-        "peak_rpm": rad_s_to_rpm(p.peak.speed_rad_s),
-        "band_peak_um": um(p.band_peak.amplitude_m),
-        "band_peak_rpm": rad_s_to_rpm(p.band_peak.speed_rad_s),
-    })
-}
-
-fn critical_json(d: &DesignResult) -> Value {
-    Value::Array(
-        d.critical_speeds
-            .iter()
-            .map(|c| json!({"rpm": c.rpm, "whirl": c.whirl.as_str(), "mode": c.mode, "damping_ratio": c.damping_ratio}))
-            .collect(),
-    )
-}
+use summary::{to_json, Fronts, OutcomeRow, Summary};
+use table::{Row, Table};
 
 /// The problem's reference figures (`[reference]`) beside ours:
 /// `(label, published rpm, samd-opt rpm)` per forward critical speed.
@@ -59,8 +23,8 @@ pub fn reference_rows(study: &Study) -> Vec<(String, f64, Option<f64>)> {
     let forward: Vec<f64> = study.designs[0]
         .critical_speeds
         .iter()
-        .filter(|c| c.whirl.as_str() == "forward")
-        .map(|c| c.rpm)
+        .filter(|c| c.whirl == crate::study::Whirl::Forward)
+        .map(|c| c.speed_rpm())
         .collect();
     study
         .problem
@@ -93,163 +57,65 @@ pub fn assumptions(study: &Study) -> Vec<String> {
     out
 }
 
-/// The summary as JSON.
-pub fn summary(study: &Study) -> Value {
-    let p = &study.problem;
-    let b = &study.built;
-    let base = &study.designs[0];
-    let mut response = Map::new();
-    for (k, case) in p.cases.iter().enumerate() {
-        let mut per = Map::new();
-        for d in &study.designs {
-            per.insert(d.label.clone(), peaks_json(d, k));
-        }
-        response.insert(case.name.clone(), Value::Object(per));
-    }
-    let mut objective = Map::new();
-    for d in &study.designs {
-        objective.insert(d.label.clone(), json!(um(d.objective_m())));
-    }
-    let mut dampers = Map::new();
-    for d in study.designs.iter().filter(|d| !d.dampers.is_empty()) {
-        let list: Vec<Value> = study
-            .damper_reports(&d.dampers)
-            .into_iter()
-            .map(|r| {
-                let (x, q) = (r.design, r.properties);
-                json!({
-                    "name": r.name, "support": r.support, "node": r.node,
-                    "r_ohm": x.r_ohm, "n_turns": x.n_turns, "v_volt": x.v_volt, "gap_m": x.gap_m, "k_m_n_per_m": x.k_m_n_per_m,
-                    "l0_h": q.l0_h, "w_rl_rad_s": q.w_rl_rad_s, "w_z_rad_s": q.w_z_rad_s, "k_em_n_per_m": q.k_em_n_per_m,
-                    "k_eq_n_per_m": q.k_eq_n_per_m, "power_w": q.power_w, "power_support_w": 2.0 * q.power_w,
-                    "current_a": q.current_a, "current_density_a_per_mm2": q.current_density_a_per_m2 * 1e-6,
-                    "flux_density_t": q.flux_density_t, "coil_resistance_ohm": q.coil_resistance_ohm,
-                    "c_nominal_ns_per_m": q.c_nominal_ns_per_m, "c_eq_ns_per_m": r.c_eq_ns_per_m,
-                })
-            })
-            .collect();
-        dampers.insert(d.label.clone(), Value::Array(list));
-    }
-    let reference: Value = match p
-        .reference
-        .as_ref()
-        .filter(|r| !r.forward_critical_speeds_rpm.is_empty())
-    {
-        Some(r) => json!({
-            "source": r.source,
-            "forward_critical_speeds": reference_rows(study)
-                .into_iter()
-                .map(|(_, r, ours)| json!({"reference_rpm": r, "samd_opt_rpm": ours, "difference_percent": ours.map(|o| 100.0 * (o - r) / r)}))
-                .collect::<Vec<_>>(),
-        }),
-        None => Value::Null,
-    };
-    let mut critical = Map::new();
-    for d in &study.designs {
-        critical.insert(d.label.clone(), critical_json(d));
-    }
-    let (optimizer, pareto_list) = match &study.optimisation {
-        Some(o) => optimiser_json(o),
-        None => (Value::Null, Value::Null),
-    };
-    json!({
-        "problem": p.name,
-        "file": p.file,
-        "assumptions": assumptions(study),
-        "model": {
-            "dofs": b.model.dofs(),
-            "elements": b.model.elements.len(),
-            "mesh_refine": p.refine,
-            "total_mass_kg": b.model.rotor_mass_kg(),
-            "bearing_linear_stiffness_n_per_m": b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect::<Vec<_>>(),
-            "bearings": b.bearing_stiffness,
-            "modal_cutoff_hz": crate::study::MODAL_CUTOFF_HZ,
-        },
-        "natural_frequencies_hz": study.natural_frequencies_rad_s.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect::<Vec<_>>(),
-        "critical_speeds": critical_json(base),
-        "critical_speeds_by_design": critical,
-        "stability": study.designs.iter().map(|d| (d.label.clone(), json!({
-            "stable": d.campbell.onset_rad_s.is_none(),
-            "onset_rpm": d.campbell.onset_rad_s.map(rad_s_to_rpm),
-            "max_real_part_per_s": d.campbell.max_real_part,
-        }))).collect::<serde_json::Map<_, _>>(),
-        "reference_comparison": reference,
-        "response": response,
-        "objective_um": objective,
-        "dampers": dampers,
-        "optimizer": optimizer,
-        "pareto": pareto_list.get("with_rules").cloned().unwrap_or(Value::Null),
-        "pareto_without_pole_zero_rules": pareto_list.get("without_pole_zero_rules").cloned().unwrap_or(Value::Null),
-        "pareto_hand": pareto_list.get("hand").cloned().unwrap_or(Value::Null),
-        "transient": transient_json(study),
-    })
-}
-
-fn design_name(label: &str) -> &str {
-    if label == "none" {
-        "baseline"
-    } else {
-        label
-    }
-}
-
-fn transient_json(study: &Study) -> Value {
-    if study.transients.is_empty() {
-        return Value::Null;
-    }
-    let mut constant = Map::new();
-    let mut run_up = Map::new();
-    for r in &study.transients {
-        let worst = r
-            .disks
-            .values()
-            .map(|d| d.max_amplitude_um)
-            .fold(0.0, f64::max);
-        let at = r
-            .disks
-            .values()
-            .max_by(|a, b| a.max_amplitude_um.total_cmp(&b.max_amplitude_um))
-            .map_or(0.0, |d| d.at_rpm);
-        match r.rpm {
-            Some(rpm) => {
-                constant.insert("rpm".into(), json!(rpm));
-                constant.insert("case".into(), json!(r.case));
-                let amp = r
-                    .disks
-                    .values()
-                    .filter_map(|d| d.one_x_major_um)
-                    .fold(0.0, f64::max);
-                constant.insert(design_name(&r.design).into(), json!({"disk_amplitude_um": amp, "r_max_um": r.disks.values().map(|d| d.r_max_um).fold(0.0, f64::max), "disks": r.disks}));
-            }
-            None => {
-                run_up.insert("run_up_rpm".into(), json!(r.run_up_rpm));
-                run_up.insert("case".into(), json!(r.case));
-                run_up.insert(
-                    design_name(&r.design).into(),
-                    json!({"max_disk_amplitude_um": worst, "at_rpm": at, "disks": r.disks}),
-                );
-            }
-        }
-    }
-    json!({"constant_speed": constant, "run_up": run_up, "dt_s": study.transients[0].dt_s, "scheme": "Wilson-theta, theta 1.4, Hertz ball bearings, gravity, damper states"})
+/// The summary.
+pub fn summary(study: &Study) -> Summary {
+    Summary::from(study)
 }
 
 /// transient.json of one run (the `transient` command).
-pub fn transient_report_json(r: &crate::transient_study::TransientReport) -> Value {
-    json!({
-        "rpm": r.rpm, "run_up_rpm": r.run_up_rpm, "duration_s": r.duration_s, "dt_s": r.dt_s,
-        "case": r.case, "design": r.design, "seconds": r.seconds, "newton_per_step": r.newton_per_step,
-        "disks": r.disks,
-        "spectrum": r.spectrum.iter().map(|l| json!({"freq_hz": l.freq_hz, "amp_um": l.amp})).collect::<Vec<_>>(),
-        "varying_compliance_hz": r.varying_compliance_hz,
-    })
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TransientJson<'a> {
+    rpm: Option<f64>,
+    run_up_rpm: Option<[f64; 2]>,
+    duration_s: f64,
+    dt_s: f64,
+    case: &'a str,
+    design: DesignKind,
+    seconds: f64,
+    newton_per_step: f64,
+    disks: &'a std::collections::BTreeMap<String, crate::study::DiskFigures>,
+    spectrum: Vec<SpectralLine>,
+    varying_compliance_hz: Option<f64>,
+    outcome: OutcomeRow,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+struct SpectralLine {
+    freq_hz: f64,
+    amp_um: f64,
+}
+
+impl<'a> From<&'a TransientReport> for TransientJson<'a> {
+    fn from(r: &'a TransientReport) -> Self {
+        TransientJson {
+            rpm: r.rpm,
+            run_up_rpm: r.run_up_rpm,
+            duration_s: r.duration_s,
+            dt_s: r.dt_s,
+            case: &r.case,
+            design: r.design,
+            seconds: r.seconds,
+            newton_per_step: r.newton_per_step,
+            disks: &r.disks,
+            spectrum: r
+                .spectrum
+                .iter()
+                .map(|l| SpectralLine {
+                    freq_hz: l.freq_hz,
+                    amp_um: l.amp,
+                })
+                .collect(),
+            varying_compliance_hz: r.varying_compliance_hz,
+            outcome: OutcomeRow::from(&r.outcome),
+        }
+    }
 }
 
 /// Stem of a transient run's files.
-pub fn transient_stem(r: &crate::transient_study::TransientReport) -> String {
+pub fn transient_stem(r: &TransientReport) -> String {
     format!(
         "transient_{}_{}",
-        design_name(&r.design),
+        r.design,
         if r.rpm.is_some() {
             "constant"
         } else {
@@ -258,167 +124,186 @@ pub fn transient_stem(r: &crate::transient_study::TransientReport) -> String {
     )
 }
 
-fn designs_json(designs: &[crate::damper::DamperDesign]) -> Value {
-    Value::Array(
-        designs
-            .iter()
-            .map(|d| json!({"r_ohm": d.r_ohm, "n_turns": d.n_turns, "v_volt": d.v_volt, "gap_m": d.gap_m, "k_m_n_per_m": d.k_m_n_per_m}))
-            .collect(),
-    )
+/// A row of pareto.csv.
+struct ParetoRow<'a> {
+    front: &'static str,
+    point: &'a ParetoPoint,
 }
 
-fn front_json(front: &[crate::optimise::design::ParetoPoint]) -> Value {
-    Value::Array(
-        front
-            .iter()
-            .map(|pt| {
-                let o = &pt.optimum;
-                json!({
-                    "power_budget_w": pt.power_budget_w,
-                    "power_w": o.power_w,
-                    "objective_um": if o.feasible { json!(um(o.objective_m)) } else { Value::Null },
-                    "feasible": o.feasible,
-                    "termination": o.termination,
-                    "active_constraints": o.active_constraints,
-                    "designs": designs_json(&o.designs),
-                })
-            })
-            .collect(),
-    )
+impl Row for ParetoRow<'_> {
+    fn cells(&self) -> Vec<String> {
+        let op = &self.point.optimum;
+        let mut c = vec![
+            self.front.to_string(),
+            format!("{:.6e}", self.point.power_budget_w),
+            format!("{:.6e}", op.power_w),
+            if op.feasible {
+                format!("{:.6}", m_to_um(op.objective_m))
+            } else {
+                String::new()
+            },
+            op.feasible.to_string(),
+        ];
+        for d in &op.designs {
+            c.extend(design_cells(d));
+        }
+        c
+    }
 }
 
-fn optimiser_json(o: &crate::study::Optimisation) -> (Value, Value) {
-    let opt = &o.optimum;
-    let hand: Vec<Value> = o
-        .hand_constraints
-        .iter()
-        .map(|(n, v)| json!({"constraint": n, "value": v, "violated": *v > crate::study::VIOLATED}))
-        .collect();
-    let violated = o.hand_violations();
-    let optimizer = json!({
-        "termination": opt.termination,
-        "feasible": opt.feasible,
-        "iterations": opt.iterations,
-        "starts": opt.starts,
-        "starts_at_best": opt.starts_at_best,
-        "evaluations": opt.evaluations,
-        "active_constraints": opt.active_constraints,
-        "objective_um": if opt.feasible { json!(um(opt.objective_m)) } else { Value::Null },
-        "power_w": opt.power_w,
-        "power_budget_w": o.spec.power_budget_w,
-        "pole_zero_rules": o.spec.pole_zero_rules,
-        "tie_break": "least total power, then least current, at the same k_m, k_EM and w_RL per damper",
-        "designs": designs_json(&opt.designs),
-        "seconds": "in timings.json (wall time would make summary.json differ between runs)",
-        "hand_design": {
-            "objective_um": o.hand_objective_m.map(um),
-            "feasible": violated.is_empty(),
-            "violated_constraints": violated,
-            "constraints": hand,
-        },
-    });
-    let pareto = json!({
-        "with_rules": front_json(&o.pareto),
-        "without_pole_zero_rules": front_json(&o.pareto_without_rules),
-        "hand": o.hand_objective_m.map(|j| json!({"power_w": o.spec.power_budget_w, "objective_um": um(j)})),
-    });
-    (optimizer, pareto)
+fn design_cells(d: &DamperDesign) -> [String; 5] {
+    [
+        format!("{:.6e}", d.r_ohm),
+        format!("{:.6e}", d.n_turns),
+        format!("{:.6e}", d.v_volt),
+        format!("{:.6e}", m_to_mm(d.gap_m)),
+        format!("{:.6e}", d.k_m_n_per_m),
+    ]
 }
 
 /// pareto.csv: both fronts, one row per budget.
-pub fn pareto_csv(o: &crate::study::Optimisation) -> String {
-    let mut s = String::from("front,power_budget_w,power_w,objective_um,feasible");
-    let nd = o.optimum.designs.len();
-    for d in 0..nd {
-        let _ = write!(
-            s,
-            ",d{d}_r_ohm,d{d}_n_turns,d{d}_v_volt,d{d}_gap_mm,d{d}_k_m_n_per_m"
-        );
-    }
-    s.push('\n');
-    for (name, front) in [
-        ("with_rules", &o.pareto),
-        ("without_pole_zero_rules", &o.pareto_without_rules),
-    ] {
-        for pt in front {
-            let op = &pt.optimum;
-            let j = if op.feasible {
-                format!("{:.6}", um(op.objective_m))
-            } else {
-                String::new()
-            };
-            let _ = write!(
-                s,
-                "{name},{:.6e},{:.6e},{j},{}",
-                pt.power_budget_w, op.power_w, op.feasible
-            );
-            for d in &op.designs {
-                let _ = write!(
-                    s,
-                    ",{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
-                    d.r_ohm,
-                    d.n_turns,
-                    d.v_volt,
-                    d.gap_m * 1e3,
-                    d.k_m_n_per_m
-                );
-            }
-            s.push('\n');
+pub fn pareto_table(o: &Optimisation) -> Table {
+    let mut header: Vec<String> = [
+        "front",
+        "power_budget_w",
+        "power_w",
+        "objective_um",
+        "feasible",
+    ]
+    .map(String::from)
+    .to_vec();
+    for d in 0..o.optimum.designs.len() {
+        for v in ["r_ohm", "n_turns", "v_volt", "gap_mm", "k_m_n_per_m"] {
+            header.push(format!("d{d}_{v}"));
         }
     }
-    s
+    let rows = o
+        .pareto
+        .iter()
+        .map(|point| ParetoRow {
+            front: "with_rules",
+            point,
+        })
+        .chain(o.pareto_without_rules.iter().map(|point| ParetoRow {
+            front: "without_pole_zero_rules",
+            point,
+        }));
+    Table::new(header, rows)
+}
+
+/// A row of campbell.csv: one speed.
+struct CampbellRow<'a> {
+    d: &'a DesignResult,
+    k: usize,
+}
+
+impl Row for CampbellRow<'_> {
+    fn cells(&self) -> Vec<String> {
+        let c = &self.d.campbell;
+        let mut cells = vec![format!("{:.3}", rad_s_to_rpm(c.speeds_rad_s[self.k]))];
+        for b in &c.branches {
+            cells.push(format!("{:.6}", rad_s_to_hz(b.frequency_rad_s[self.k])));
+            cells.push(format!("{:.6e}", b.damping_ratio[self.k]));
+            cells.push(b.whirl[self.k].as_str().to_string());
+        }
+        cells
+    }
 }
 
 /// campbell.csv of one design: speed and, per branch, frequency, damping ratio, whirl.
-pub fn campbell_csv(d: &DesignResult) -> String {
-    let c = &d.campbell;
-    let mut s = String::from("speed_rpm");
-    for b in &c.branches {
-        let _ = write!(s, ",mode{0}_hz,mode{0}_damping_ratio,mode{0}_whirl", b.mode);
+pub fn campbell_table(d: &DesignResult) -> Table {
+    let mut header = vec!["speed_rpm".to_string()];
+    for b in &d.campbell.branches {
+        header.extend([
+            format!("mode{}_hz", b.mode),
+            format!("mode{}_damping_ratio", b.mode),
+            format!("mode{}_whirl", b.mode),
+        ]);
     }
-    s.push('\n');
-    for (k, &w) in c.speeds_rad_s.iter().enumerate() {
-        let _ = write!(s, "{:.3}", rad_s_to_rpm(w));
-        for b in &c.branches {
-            let _ = write!(
-                s,
-                ",{:.6},{:.6e},{}",
-                b.frequency_rad_s[k] / (2.0 * std::f64::consts::PI),
-                b.damping_ratio[k],
-                b.whirl[k].as_str()
-            );
+    let rows = (0..d.campbell.speeds_rad_s.len()).map(|k| CampbellRow { d, k });
+    Table::new(header, rows)
+}
+
+/// A row of response_<case>.csv: one speed.
+struct ResponseRow<'a> {
+    study: &'a Study,
+    case: usize,
+    k: usize,
+}
+
+impl Row for ResponseRow<'_> {
+    fn cells(&self) -> Vec<String> {
+        let w = self.study.designs[0].sweep.speeds_rad_s[self.k];
+        let mut cells = vec![format!("{:.3}", rad_s_to_rpm(w))];
+        for d in &self.study.designs {
+            for (i, (x, _)) in d.sweep.amplitudes[self.case][self.k].iter().enumerate() {
+                cells.push(format!(
+                    "{:.6e}",
+                    m_to_um(d.sweep.major_m(self.case, self.k, i))
+                ));
+                cells.push(format!("{:.3}", x.arg().to_degrees()));
+            }
         }
-        s.push('\n');
+        cells
     }
-    s
 }
 
 /// response_<case>.csv: per speed, per design, per point the major semi-axis (um) and x phase (deg).
-pub fn response_csv(study: &Study, case: usize) -> String {
-    let mut s = String::from("speed_rpm");
+pub fn response_table(study: &Study, case: usize) -> Table {
+    let mut header = vec!["speed_rpm".to_string()];
     for d in &study.designs {
         for p in &study.points {
-            let _ = write!(s, ",{0}_{1}_major_um,{0}_{1}_phase_deg", d.label, p.name);
+            header.push(format!("{}_{}_major_um", d.kind, p.name));
+            header.push(format!("{}_{}_phase_deg", d.kind, p.name));
         }
     }
-    s.push('\n');
-    let speeds = &study.designs[0].sweep.speeds_rad_s;
-    for (k, &w) in speeds.iter().enumerate() {
-        let _ = write!(s, "{:.3}", rad_s_to_rpm(w));
-        for d in &study.designs {
-            for (i, _) in study.points.iter().enumerate() {
-                let (x, y) = d.sweep.amplitudes[case][k][i];
-                let _ = write!(
-                    s,
-                    ",{:.6e},{:.3}",
-                    um(orbit_major(x, y)),
-                    x.arg().to_degrees()
-                );
-            }
+    let rows =
+        (0..study.designs[0].sweep.speeds_rad_s.len()).map(|k| ResponseRow { study, case, k });
+    Table::new(header, rows)
+}
+
+/// A row of a transient history: one recorded instant.
+struct HistoryRow<'a> {
+    r: &'a TransientReport,
+    k: usize,
+}
+
+impl Row for HistoryRow<'_> {
+    fn cells(&self) -> Vec<String> {
+        let h = &self.r.result.history;
+        let mut cells = vec![
+            format!("{:.5}", h.t[self.k]),
+            format!("{:.3}", rad_s_to_rpm(h.speed_rad_s[self.k])),
+        ];
+        for (c, ch) in h.channels.iter().enumerate() {
+            let v = h.values[c][self.k];
+            cells.push(if ch.quantity.is_force() {
+                format!("{v:.5}")
+            } else {
+                format!("{:.5}", m_to_um(v))
+            });
         }
-        s.push('\n');
+        cells
     }
-    s
+}
+
+/// The time histories, every `every`-th step: displacements in um, forces in N.
+pub fn history_table(r: &TransientReport, every: usize) -> Table {
+    let h = &r.result.history;
+    let mut header = vec!["time_s".to_string(), "speed_rpm".to_string()];
+    for ch in &h.channels {
+        let unit = if ch.quantity.is_force() { "n" } else { "um" };
+        header.push(format!(
+            "{}_{}_{}_{unit}",
+            ch.quantity.prefix(),
+            ch.element,
+            ch.component()
+        ));
+    }
+    let rows = (0..h.len())
+        .step_by(every.max(1))
+        .map(|k| HistoryRow { r, k });
+    Table::new(header, rows)
 }
 
 /// Refuse to write a result with a non-finite number in it: JSON would turn
@@ -439,9 +324,9 @@ pub fn check_finite(study: &Study) -> Result<(), String> {
     for d in &study.designs {
         if d.critical_speeds
             .iter()
-            .any(|c| !c.rpm.is_finite() || !c.damping_ratio.is_finite())
+            .any(|c| !c.speed_rad_s.is_finite() || !c.damping_ratio.is_finite())
         {
-            return bad(&format!("critical speed ({})", d.label));
+            return bad(&format!("critical speed ({})", d.kind));
         }
         if d.peaks.iter().any(|p| {
             !(p.peak.amplitude_m.is_finite()
@@ -449,12 +334,12 @@ pub fn check_finite(study: &Study) -> Result<(), String> {
                 && p.peak.speed_rad_s.is_finite()
                 && p.band_peak.speed_rad_s.is_finite())
         }) {
-            return bad(&format!("response peak ({})", d.label));
+            return bad(&format!("response peak ({})", d.kind));
         }
         if d.sweep.amplitudes.iter().flatten().flatten().any(|(x, y)| {
             !(x.re.is_finite() && x.im.is_finite() && y.re.is_finite() && y.im.is_finite())
         }) {
-            return bad(&format!("response amplitude ({})", d.label));
+            return bad(&format!("response amplitude ({})", d.kind));
         }
         if d.campbell.branches.iter().any(|b| {
             b.frequency_rad_s
@@ -462,7 +347,7 @@ pub fn check_finite(study: &Study) -> Result<(), String> {
                 .chain(&b.damping_ratio)
                 .any(|v| !v.is_finite())
         }) {
-            return bad(&format!("Campbell frequency ({})", d.label));
+            return bad(&format!("Campbell frequency ({})", d.kind));
         }
     }
     for r in &study.transients {
@@ -475,7 +360,8 @@ pub fn check_finite(study: &Study) -> Result<(), String> {
     Ok(())
 }
 
-/// Write summary.json and the CSV tables into `dir`; returns the files written.
+/// Write summary.json, the CSV tables, the charts and report.html into
+/// `dir`; returns the files written.
 pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     check_finite(study).map_err(std::io::Error::other)?;
     let mut files = Vec::new();
@@ -486,76 +372,53 @@ pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
         Ok(())
     };
     for d in &study.designs {
-        let name = if d.label == "baseline" {
-            "campbell.csv".to_string()
-        } else {
-            format!("campbell_{}.csv", d.label)
+        let name = match d.kind {
+            DesignKind::Baseline => "campbell.csv".to_string(),
+            k => format!("campbell_{k}.csv"),
         };
-        put(name, campbell_csv(d).into_bytes())?;
+        put(name, campbell_table(d).to_csv())?;
     }
     for (k, case) in study.problem.cases.iter().enumerate() {
         put(
             format!("response_{}.csv", case.name),
-            response_csv(study, k).into_bytes(),
+            response_table(study, k).to_csv(),
         )?;
     }
     if let Some(o) = &study.optimisation {
         if !o.pareto.is_empty() {
-            put("pareto.csv".into(), pareto_csv(o).into_bytes())?;
-            let (_, front) = optimiser_json(o);
-            put(
-                "pareto.json".into(),
-                (serde_json::to_string_pretty(&front).expect("plain data") + "\n").into_bytes(),
-            )?;
+            put("pareto.csv".into(), pareto_table(o).to_csv())?;
+            put("pareto.json".into(), to_json(&Fronts::from(o)).into_bytes())?;
         }
-        let t = json!({"optimizer_seconds": o.seconds, "pareto_seconds": o.pareto_seconds});
-        put(
-            "timings.json".into(),
-            (serde_json::to_string_pretty(&t).expect("plain data") + "\n").into_bytes(),
-        )?;
+        let t =
+            serde_json::json!({"optimizer_seconds": o.seconds, "pareto_seconds": o.pareto_seconds});
+        put("timings.json".into(), to_json(&t).into_bytes())?;
     }
     for r in &study.transients {
         put(
             format!("{}.csv", transient_stem(r)),
-            crate::transient_study::history_csv(r, 10).into_bytes(),
+            history_table(r, 10).to_csv(),
         )?;
     }
     let pages = html::write(study, dir)?;
-    let mut json = serde_json::to_string_pretty(&summary(study)).expect("summary is plain data");
-    json.push('\n');
-    put("summary.json".into(), json.into_bytes())?;
+    put("summary.json".into(), to_json(&summary(study)).into_bytes())?;
     files.extend(pages);
     Ok(files)
 }
 
 /// The files of one `transient` command: transient.json, the histories, a chart.
-pub fn write_transient(
-    r: &crate::transient_study::TransientReport,
-    built: &crate::input::Built,
-    dir: &Path,
-) -> std::io::Result<Vec<PathBuf>> {
+pub fn write_transient(r: &TransientReport, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let stem = transient_stem(r);
     let mut files = Vec::new();
-    let json = serde_json::to_string_pretty(&transient_report_json(r)).expect("plain data") + "\n";
     let p = dir.join("transient.json");
-    write_atomic(&p, json.as_bytes())?;
+    write_atomic(&p, to_json(&TransientJson::from(r)).as_bytes())?;
     files.push(p);
     let p = dir.join(format!("{stem}.csv"));
-    write_atomic(&p, crate::transient_study::history_csv(r, 10).as_bytes())?;
+    write_atomic(&p, &history_table(r, 10).to_csv())?;
     files.push(p);
-    let q0 = built
-        .static_equilibrium
-        .as_ref()
-        .map_or_else(|| vec![0.0; built.model.dofs()], |s| s.q.clone());
     let png = dir.join(format!("{stem}.png"));
-    let svg = crate::render_chart!((900, 650), &png, |root| charts::transient(
-        root,
-        r,
-        &built.model,
-        &q0
-    ))
-    .map_err(std::io::Error::other)?;
+    let svg = charts::render(&charts::Chart::Transient(r), (900, 650), &png)
+        .map_err(std::io::Error::other)?;
     let p = dir.join(format!("{stem}.svg"));
     write_atomic(&p, svg.as_bytes())?;
     files.extend([p, png]);

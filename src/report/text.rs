@@ -1,15 +1,12 @@
 //! Plain-text renderings for the terminal.
 
-use crate::analysis::rad_s_to_rpm;
-use crate::damper::{Impedance, PaperProcedure};
-use crate::input::{Built, Problem};
-use crate::model::BeamSection;
-use crate::study::Study;
+use crate::input::Problem;
+use crate::study::{Built, DamperReport, ModelFacts, Study, TransientReport};
+use crate::units::rad_s_to_rpm;
 use std::fmt::Write as _;
 
 /// What `samd-opt check` prints: the model as built.
-pub fn model_text(problem: &Problem, built: &Built) -> String {
-    let m = &built.model;
+pub fn model_text(problem: &Problem, built: &Built, facts: &ModelFacts) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{}: {}", problem.name, problem.description);
     let _ = writeln!(
@@ -17,24 +14,35 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
         "mesh: {} input nodes, refine {} -> {} nodes, {} Timoshenko elements, {} DOFs ({} rotor + {} support)",
         problem.node_z_m.len(),
         problem.refine,
-        m.rotor_nodes(),
-        m.elements.len(),
-        m.dofs(),
-        4 * m.rotor_nodes(),
-        2 * m.supports.len()
+        facts.rotor_nodes,
+        facts.elements,
+        facts.dofs,
+        facts.rotor_dofs,
+        facts.dofs - facts.rotor_dofs
     );
     let sections: Vec<_> = problem.elements.iter().map(|e| e.section).collect();
-    let uniform = sections.iter().all(|x| {
-        BeamSection {
-            length_m: 0.0,
-            ..*x
-        } == BeamSection {
-            length_m: 0.0,
-            ..sections[0]
-        }
-    });
     let sec = &sections[0];
-    let shaft_mass = m.elements.iter().map(|e| e.section.mass_kg()).sum::<f64>();
+    // the same section apart from its length
+    let uniform = sections.iter().all(|x| {
+        (
+            x.outer_diameter_m,
+            x.inner_diameter_m,
+            x.youngs_modulus_pa,
+            x.shear_modulus_pa,
+            x.density_kg_per_m3,
+            x.shear_factor,
+            x.taper,
+        ) == (
+            sec.outer_diameter_m,
+            sec.inner_diameter_m,
+            sec.youngs_modulus_pa,
+            sec.shear_modulus_pa,
+            sec.density_kg_per_m3,
+            sec.shear_factor,
+            sec.taper,
+        )
+    });
+    let shaft_mass = facts.shaft_mass_kg;
     if uniform {
         let _ = writeln!(
             s,
@@ -109,21 +117,22 @@ pub fn model_text(problem: &Problem, built: &Built) -> String {
     let _ = writeln!(
         s,
         "rotor mass {:.4} kg (without support masses)",
-        m.rotor_mass_kg()
+        facts.total_mass_kg
     );
     s
 }
 
-/// What `samd-opt design` prints: the paper's procedure, per damper.
-pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
+/// What `samd-opt design` prints: the paper's procedure, per damper, from
+/// the study's tables of the hand dampers.
+pub fn design_text(problem: &Problem, reports: &[DamperReport]) -> String {
     let mut s = String::new();
     for d in &problem.dampers {
-        let Some(h) = d.hand else {
+        let (Some(h), Some(r)) = (d.hand, reports.iter().find(|r| r.name == d.site.name)) else {
             let _ = writeln!(s, "damper {}: no hand design in the file", d.site.name);
             continue;
         };
         let sup = &problem.supports[d.site.support];
-        let p = h.properties(&d.site.geometry);
+        let p = r.properties;
         let _ = writeln!(
             s,
             "damper {} on support {} (m = {} kg, k_s = {:.0} N/m)",
@@ -144,17 +153,7 @@ pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
             p.w_rl_rad_s,
             rad_s_to_rpm(p.w_rl_rad_s)
         );
-        if let Some(z) = d.hand_damping_ratio {
-            let proc = PaperProcedure {
-                damping_ratio: z,
-                support_mass_kg: sup.mass_kg,
-                support_stiffness_n_per_m: sup.stiffness_n_per_m,
-                pole_rad_s: p.w_rl_rad_s,
-                zero_rad_s: p.w_z_rad_s,
-                gap_m: h.gap_m,
-                voltage_v: h.v_volt,
-            }
-            .solve();
+        if let (Some(z), Some(proc)) = (d.hand_damping_ratio, r.paper) {
             let _ = writeln!(s, "  zeta = {z}: c = zeta sqrt(k_s/m) = {:.4} (the paper's rule; 2 zeta sqrt(k_s m) = {:.4} N s/m)", proc.c_paper_ns_per_m, proc.c_critical_ns_per_m);
             let _ = writeln!(s, "  k_m = c w_RL = {:.2} N/m", proc.k_m_n_per_m);
             let _ = writeln!(s, "  P = V^2/R = 0.5 G^2 w_RL k_m (1 - w_z/w_RL) = {:.5} W per axis; R = V^2/P = {:.4} ohm; N^2 A = {:.4e} m^2", proc.power_w, proc.r_ohm, proc.n2a_m2);
@@ -176,16 +175,43 @@ pub fn design_text(problem: &Problem, c_eq_rpm: &[f64]) -> String {
             p.coil_resistance_ohm,
             p.c_nominal_ns_per_m
         );
-        let z = Impedance::of(&h, &d.site.geometry);
-        for &rpm in c_eq_rpm {
+        for c in &r.c_eq {
             let _ = writeln!(
                 s,
-                "  exact c_eq at {rpm:8.2} rpm = {:.4} N s/m",
-                z.c_eq_ns_per_m(crate::analysis::rpm_to_rad_s(rpm))
+                "  exact c_eq at {:8.2} rpm = {:.4} N s/m",
+                c.speed_rpm, c.c_eq_ns_per_m
             );
         }
     }
     s
+}
+
+/// What the `transient` command prints.
+pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
+    let mut text = String::new();
+    for (name, d) in &r.disks {
+        text.push_str(&format!(
+            "disk {name}: mean ({:.2}, {:.2}) um, 1x major {} um, r_max {:.2} um, max from static {:.2} um at {:.0} rpm\n",
+            d.mean_x_um, d.mean_y_um, d.one_x_major_um.map_or("-".into(), |v| format!("{v:.2}")), d.r_max_um, d.max_amplitude_um, d.at_rpm
+        ));
+    }
+    if let crate::study::Outcome::Stopped(stop) = &r.outcome {
+        let (what, hint) = stop.limit.describe();
+        text.push_str(&format!(
+            "STOPPED at t = {:.5} s ({:.1} rpm): {what}; {hint}; the figures cover the run up to there\n",
+            stop.time_s,
+            rad_s_to_rpm(stop.speed_rad_s)
+        ));
+    }
+    text.push_str(&format!(
+        "{} steps in {:.2} s, {:.2} Newton iterations per step, {} factorisations; results in {}\n",
+        r.result.steps_taken,
+        r.seconds,
+        r.newton_per_step,
+        r.result.factorisations,
+        dir.display()
+    ));
+    text
 }
 
 /// The closing summary of `samd-opt run`.
@@ -195,10 +221,12 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
         let crit: Vec<String> = d
             .critical_speeds
             .iter()
-            .map(|c| format!("{:.1} ({})", c.rpm, c.whirl.as_str()))
+            .map(|c| format!("{:.1} ({})", c.speed_rpm(), c.whirl.as_str()))
             .collect();
-        let _ = writeln!(s, "{}: critical speeds rpm {}", d.label, crit.join(", "));
-        if let Some(w) = d.campbell.onset_rad_s {
+        let _ = writeln!(s, "{}: critical speeds rpm {}", d.kind, crit.join(", "));
+        if !d.acceptable() {
+            let _ = writeln!(s, "  NOT ACCEPTABLE: {}", d.verdict.describe());
+        } else if let Some(w) = d.campbell.onset_rad_s {
             let _ = writeln!(
                 s,
                 "  UNSTABLE from {:.0} rpm (largest eigenvalue real part {:.3e} 1/s): the responses above that speed are not reached in practice",

@@ -1,0 +1,618 @@
+//! summary.json: a [`Summary`] built from the study's results, with the
+//! units of the edges (rpm, um) in its key names. Serialised through
+//! `serde_json::Value`, whose maps keep their keys sorted, so the file's
+//! layout does not depend on the order of the fields here.
+
+use crate::damper::DamperDesign;
+use crate::study::{
+    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Limit, Optimisation,
+    Outcome, ParetoPoint, PlanRecord, Study, Termination, TransientReport, Verdict, Whirl,
+    MODAL_CUTOFF_HZ, VIOLATED,
+};
+use crate::units::{a_per_m2_to_a_per_mm2, m_to_um, rad_s_to_hz, rad_s_to_rpm};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// A critical speed (rpm).
+#[derive(Debug, Clone, Serialize)]
+pub struct CriticalRow {
+    rpm: f64,
+    whirl: Whirl,
+    mode: usize,
+    damping_ratio: f64,
+}
+
+impl From<&CriticalSpeed> for CriticalRow {
+    fn from(c: &CriticalSpeed) -> Self {
+        CriticalRow {
+            rpm: c.speed_rpm(),
+            whirl: c.whirl,
+            mode: c.mode,
+            damping_ratio: c.damping_ratio,
+        }
+    }
+}
+
+/// The model's figures.
+#[derive(Debug, Clone, Serialize)]
+struct ModelRow {
+    dofs: usize,
+    elements: usize,
+    mesh_refine: usize,
+    total_mass_kg: f64,
+    bearing_linear_stiffness_n_per_m: Vec<f64>,
+    bearings: Vec<BearingStiffness>,
+    modal_cutoff_hz: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct StabilityRow {
+    stable: bool,
+    onset_rpm: Option<f64>,
+    max_real_part_per_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "verdict", rename_all = "snake_case")]
+enum VerdictRow {
+    Stable,
+    NonPositiveStaticStiffness {
+        damper: String,
+        k_eq_n_per_m: f64,
+    },
+    Unstable {
+        onset_rpm: f64,
+        max_real_part_per_s: f64,
+    },
+}
+
+impl From<&Verdict> for VerdictRow {
+    fn from(v: &Verdict) -> Self {
+        match v {
+            Verdict::Stable => VerdictRow::Stable,
+            Verdict::NonPositiveStaticStiffness {
+                damper,
+                k_eq_n_per_m,
+            } => VerdictRow::NonPositiveStaticStiffness {
+                damper: damper.clone(),
+                k_eq_n_per_m: *k_eq_n_per_m,
+            },
+            Verdict::Unstable {
+                onset_rad_s,
+                max_real_part_per_s,
+            } => VerdictRow::Unstable {
+                onset_rpm: rad_s_to_rpm(*onset_rad_s),
+                max_real_part_per_s: *max_real_part_per_s,
+            },
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct ReferenceSpeed {
+    reference_rpm: f64,
+    samd_opt_rpm: Option<f64>,
+    difference_percent: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct ReferenceRow {
+    source: String,
+    forward_critical_speeds: Vec<ReferenceSpeed>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct PeaksRow {
+    peak_um: f64,
+    peak_rpm: f64,
+    band_peak_um: f64,
+    band_peak_rpm: f64,
+}
+
+/// One damper of a design, its tables in the units of the edges.
+#[derive(Debug, Clone, Serialize)]
+pub struct DamperRow {
+    name: String,
+    support: String,
+    node: usize,
+    r_ohm: f64,
+    n_turns: f64,
+    v_volt: f64,
+    gap_m: f64,
+    k_m_n_per_m: f64,
+    l0_h: f64,
+    w_rl_rad_s: f64,
+    w_z_rad_s: f64,
+    k_em_n_per_m: f64,
+    k_eq_n_per_m: f64,
+    power_w: f64,
+    power_support_w: f64,
+    current_a: f64,
+    current_density_a_per_mm2: f64,
+    flux_density_t: f64,
+    coil_resistance_ohm: f64,
+    c_nominal_ns_per_m: f64,
+    /// Keyed by the speed in rpm with two decimals.
+    c_eq_ns_per_m: BTreeMap<String, f64>,
+}
+
+impl From<&DamperReport> for DamperRow {
+    fn from(r: &DamperReport) -> Self {
+        let (x, q) = (r.design, r.properties);
+        DamperRow {
+            name: r.name.clone(),
+            support: r.support.clone(),
+            node: r.node,
+            r_ohm: x.r_ohm,
+            n_turns: x.n_turns,
+            v_volt: x.v_volt,
+            gap_m: x.gap_m,
+            k_m_n_per_m: x.k_m_n_per_m,
+            l0_h: q.l0_h,
+            w_rl_rad_s: q.w_rl_rad_s,
+            w_z_rad_s: q.w_z_rad_s,
+            k_em_n_per_m: q.k_em_n_per_m,
+            k_eq_n_per_m: q.k_eq_n_per_m,
+            power_w: q.power_w,
+            power_support_w: 2.0 * q.power_w,
+            current_a: q.current_a,
+            current_density_a_per_mm2: a_per_m2_to_a_per_mm2(q.current_density_a_per_m2),
+            flux_density_t: q.flux_density_t,
+            coil_resistance_ohm: q.coil_resistance_ohm,
+            c_nominal_ns_per_m: q.c_nominal_ns_per_m,
+            c_eq_ns_per_m: r
+                .c_eq
+                .iter()
+                .map(|c| (format!("{:.2}", c.speed_rpm), c.c_eq_ns_per_m))
+                .collect(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct ConstraintRow {
+    constraint: String,
+    value: f64,
+    violated: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct HandStanding {
+    objective_um: Option<f64>,
+    feasible: bool,
+    violated_constraints: Vec<String>,
+    constraints: Vec<ConstraintRow>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct OptimizerRow {
+    termination: Termination,
+    feasible: bool,
+    iterations: usize,
+    starts: usize,
+    starts_at_best: usize,
+    evaluations: usize,
+    active_constraints: Vec<String>,
+    objective_um: Option<f64>,
+    power_w: f64,
+    power_budget_w: f64,
+    pole_zero_rules: bool,
+    tie_break: &'static str,
+    designs: Vec<DamperDesign>,
+    seconds: &'static str,
+    hand_design: HandStanding,
+}
+
+/// One point of a front.
+#[derive(Debug, Clone, Serialize)]
+pub struct FrontRow {
+    power_budget_w: f64,
+    power_w: f64,
+    objective_um: Option<f64>,
+    feasible: bool,
+    termination: Termination,
+    active_constraints: Vec<String>,
+    designs: Vec<DamperDesign>,
+}
+
+impl From<&ParetoPoint> for FrontRow {
+    fn from(pt: &ParetoPoint) -> Self {
+        let o = &pt.optimum;
+        FrontRow {
+            power_budget_w: pt.power_budget_w,
+            power_w: o.power_w,
+            objective_um: o.feasible.then(|| m_to_um(o.objective_m)),
+            feasible: o.feasible,
+            termination: o.termination,
+            active_constraints: o.active_constraints.clone(),
+            designs: o.designs.clone(),
+        }
+    }
+}
+
+/// The hand design at its own power, beside the fronts.
+#[derive(Debug, Clone, Serialize)]
+pub struct HandPoint {
+    power_w: f64,
+    objective_um: f64,
+}
+
+/// pareto.json: both fronts and the hand design.
+#[derive(Debug, Clone, Serialize)]
+pub struct Fronts {
+    with_rules: Vec<FrontRow>,
+    without_pole_zero_rules: Vec<FrontRow>,
+    hand: Option<HandPoint>,
+}
+
+impl From<&Optimisation> for Fronts {
+    fn from(o: &Optimisation) -> Self {
+        Fronts {
+            with_rules: o.pareto.iter().map(FrontRow::from).collect(),
+            without_pole_zero_rules: o.pareto_without_rules.iter().map(FrontRow::from).collect(),
+            hand: o.hand_objective_m.map(|j| HandPoint {
+                power_w: o.spec.power_budget_w,
+                objective_um: m_to_um(j),
+            }),
+        }
+    }
+}
+
+/// How a transient run ended.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum OutcomeRow {
+    /// To its end.
+    Completed,
+    /// At a physical limit.
+    Stopped {
+        /// When (s).
+        time_s: f64,
+        /// At which speed (rpm).
+        speed_rpm: f64,
+        /// `air_gap`, `hertz` or `diverged`.
+        limit: &'static str,
+        /// The damper or bearing.
+        element: Option<String>,
+        /// What happened.
+        detail: String,
+    },
+}
+
+impl From<&Outcome> for OutcomeRow {
+    fn from(o: &Outcome) -> Self {
+        match o {
+            Outcome::Completed => OutcomeRow::Completed,
+            Outcome::Stopped(s) => {
+                let (limit, element) = match &s.limit {
+                    Limit::AirGap { damper, .. } => ("air_gap", Some(damper.clone())),
+                    Limit::Hertz { bearing, .. } => ("hertz", Some(bearing.clone())),
+                    Limit::Diverged { .. } => ("diverged", None),
+                };
+                OutcomeRow::Stopped {
+                    time_s: s.time_s,
+                    speed_rpm: rad_s_to_rpm(s.speed_rad_s),
+                    limit,
+                    element,
+                    detail: s.limit.describe().0,
+                }
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct ConstantRow {
+    disk_amplitude_um: f64,
+    r_max_um: f64,
+    disks: BTreeMap<String, DiskFigures>,
+    outcome: OutcomeRow,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct RunUpRow {
+    max_disk_amplitude_um: f64,
+    at_rpm: f64,
+    disks: BTreeMap<String, DiskFigures>,
+    outcome: OutcomeRow,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct Runs<T> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rpm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    run_up_rpm: Option<Option<[f64; 2]>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    case: Option<String>,
+    #[serde(flatten)]
+    designs: BTreeMap<&'static str, T>,
+}
+
+impl<T> Default for Runs<T> {
+    fn default() -> Self {
+        Runs {
+            rpm: None,
+            run_up_rpm: None,
+            case: None,
+            designs: BTreeMap::new(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct TransientRow {
+    constant_speed: Runs<ConstantRow>,
+    run_up: Runs<RunUpRow>,
+    dt_s: f64,
+    scheme: &'static str,
+}
+
+/// Everything summary.json holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    problem: String,
+    file: String,
+    assumptions: Vec<String>,
+    model: ModelRow,
+    natural_frequencies_hz: Vec<f64>,
+    critical_speeds: Vec<CriticalRow>,
+    critical_speeds_by_design: BTreeMap<&'static str, Vec<CriticalRow>>,
+    stability: BTreeMap<&'static str, StabilityRow>,
+    verdicts: BTreeMap<&'static str, VerdictRow>,
+    plan: PlanRecord,
+    reference_comparison: Option<ReferenceRow>,
+    response: BTreeMap<String, BTreeMap<&'static str, PeaksRow>>,
+    objective_um: BTreeMap<&'static str, f64>,
+    dampers: BTreeMap<&'static str, Vec<DamperRow>>,
+    optimizer: Option<OptimizerRow>,
+    pareto: Option<Vec<FrontRow>>,
+    pareto_without_pole_zero_rules: Option<Vec<FrontRow>>,
+    pareto_hand: Option<HandPoint>,
+    transient: Option<TransientRow>,
+}
+
+fn peaks_row(d: &DesignResult, case: usize) -> PeaksRow {
+    let p = &d.peaks[case];
+    PeaksRow {
+        peak_um: m_to_um(p.peak.amplitude_m),
+        peak_rpm: rad_s_to_rpm(p.peak.speed_rad_s),
+        band_peak_um: m_to_um(p.band_peak.amplitude_m),
+        band_peak_rpm: rad_s_to_rpm(p.band_peak.speed_rad_s),
+    }
+}
+
+fn optimizer_row(o: &Optimisation) -> OptimizerRow {
+    let opt = &o.optimum;
+    OptimizerRow {
+        termination: opt.termination,
+        feasible: opt.feasible,
+        iterations: opt.iterations,
+        starts: opt.starts,
+        starts_at_best: opt.starts_at_best,
+        evaluations: opt.evaluations,
+        active_constraints: opt.active_constraints.clone(),
+        objective_um: opt.feasible.then(|| m_to_um(opt.objective_m)),
+        power_w: opt.power_w,
+        power_budget_w: o.spec.power_budget_w,
+        pole_zero_rules: o.spec.pole_zero_rules,
+        tie_break:
+            "least total power, then least current, at the same k_m, k_EM and w_RL per damper",
+        designs: opt.designs.clone(),
+        seconds: "in timings.json (wall time would make summary.json differ between runs)",
+        hand_design: HandStanding {
+            objective_um: o.hand_objective_m.map(m_to_um),
+            feasible: o.hand_violations().is_empty(),
+            violated_constraints: o.hand_violations().into_iter().map(String::from).collect(),
+            constraints: o
+                .hand_constraints
+                .iter()
+                .map(|(n, v)| ConstraintRow {
+                    constraint: n.clone(),
+                    value: *v,
+                    violated: *v > VIOLATED,
+                })
+                .collect(),
+        },
+    }
+}
+
+fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
+    let first = transients.first()?;
+    let (mut constant, mut run_up) = (Runs::default(), Runs::default());
+    for r in transients {
+        let disks = || r.disks.clone();
+        let label = r.design.label();
+        match r.rpm {
+            Some(rpm) => {
+                constant.rpm = Some(rpm);
+                constant.case = Some(r.case.clone());
+                let amp = r
+                    .disks
+                    .values()
+                    .filter_map(|d| d.one_x_major_um)
+                    .fold(0.0, f64::max);
+                let r_max = r.disks.values().map(|d| d.r_max_um).fold(0.0, f64::max);
+                constant.designs.insert(
+                    label,
+                    ConstantRow {
+                        disk_amplitude_um: amp,
+                        r_max_um: r_max,
+                        disks: disks(),
+                        outcome: OutcomeRow::from(&r.outcome),
+                    },
+                );
+            }
+            None => {
+                run_up.run_up_rpm = Some(r.run_up_rpm);
+                run_up.case = Some(r.case.clone());
+                let worst = r
+                    .disks
+                    .values()
+                    .map(|d| d.max_amplitude_um)
+                    .fold(0.0, f64::max);
+                let at = r
+                    .disks
+                    .values()
+                    .max_by(|a, b| a.max_amplitude_um.total_cmp(&b.max_amplitude_um))
+                    .map_or(0.0, |d| d.at_rpm);
+                run_up.designs.insert(
+                    label,
+                    RunUpRow {
+                        max_disk_amplitude_um: worst,
+                        at_rpm: at,
+                        disks: disks(),
+                        outcome: OutcomeRow::from(&r.outcome),
+                    },
+                );
+            }
+        }
+    }
+    Some(TransientRow {
+        constant_speed: constant,
+        run_up,
+        dt_s: first.dt_s,
+        scheme: "Wilson-theta, theta 1.4, Hertz ball bearings, gravity, damper states",
+    })
+}
+
+fn reference_row(study: &Study) -> Option<ReferenceRow> {
+    let r = study
+        .problem
+        .reference
+        .as_ref()
+        .filter(|r| !r.forward_critical_speeds_rpm.is_empty())?;
+    Some(ReferenceRow {
+        source: r.source.clone(),
+        forward_critical_speeds: super::reference_rows(study)
+            .into_iter()
+            .map(|(_, r, ours)| ReferenceSpeed {
+                reference_rpm: r,
+                samd_opt_rpm: ours,
+                difference_percent: ours.map(|o| 100.0 * (o - r) / r),
+            })
+            .collect(),
+    })
+}
+
+/// The designs' damper tables.
+pub fn damper_rows(study: &Study) -> BTreeMap<&'static str, Vec<DamperRow>> {
+    study
+        .designs
+        .iter()
+        .filter(|d| !d.dampers.is_empty())
+        .map(|d| {
+            (
+                d.kind.label(),
+                d.damper_reports.iter().map(DamperRow::from).collect(),
+            )
+        })
+        .collect()
+}
+
+impl From<&Study> for Summary {
+    fn from(study: &Study) -> Self {
+        let p = &study.problem;
+        let b = &study.built;
+        let by_design = |f: &dyn Fn(&DesignResult) -> _| {
+            study
+                .designs
+                .iter()
+                .map(|d| (d.kind.label(), f(d)))
+                .collect()
+        };
+        let critical = |d: &DesignResult| {
+            d.critical_speeds
+                .iter()
+                .map(CriticalRow::from)
+                .collect::<Vec<_>>()
+        };
+        Summary {
+            problem: p.name.clone(),
+            file: p.file.clone(),
+            assumptions: super::assumptions(study),
+            model: ModelRow {
+                dofs: study.model.dofs,
+                elements: study.model.elements,
+                mesh_refine: p.refine,
+                total_mass_kg: study.model.total_mass_kg,
+                bearing_linear_stiffness_n_per_m: b
+                    .bearing_stiffness
+                    .iter()
+                    .map(|s| s.used_n_per_m)
+                    .collect(),
+                bearings: b.bearing_stiffness.clone(),
+                modal_cutoff_hz: MODAL_CUTOFF_HZ,
+            },
+            natural_frequencies_hz: study
+                .natural_frequencies_rad_s
+                .iter()
+                .map(|w| rad_s_to_hz(*w))
+                .collect(),
+            critical_speeds: critical(&study.designs[0]),
+            critical_speeds_by_design: by_design(&|d| critical(d)),
+            stability: study
+                .designs
+                .iter()
+                .map(|d| {
+                    (
+                        d.kind.label(),
+                        StabilityRow {
+                            stable: d.campbell.onset_rad_s.is_none(),
+                            onset_rpm: d.campbell.onset_rad_s.map(rad_s_to_rpm),
+                            max_real_part_per_s: d.campbell.max_real_part,
+                        },
+                    )
+                })
+                .collect(),
+            verdicts: study
+                .designs
+                .iter()
+                .map(|d| (d.kind.label(), VerdictRow::from(&d.verdict)))
+                .collect(),
+            plan: study.plan.clone(),
+            reference_comparison: reference_row(study),
+            response: p
+                .cases
+                .iter()
+                .enumerate()
+                .map(|(k, case)| {
+                    (
+                        case.name.clone(),
+                        study
+                            .designs
+                            .iter()
+                            .map(|d| (d.kind.label(), peaks_row(d, k)))
+                            .collect(),
+                    )
+                })
+                .collect(),
+            objective_um: study
+                .designs
+                .iter()
+                .map(|d| (d.kind.label(), m_to_um(d.objective_m())))
+                .collect(),
+            dampers: damper_rows(study),
+            optimizer: study.optimisation.as_ref().map(optimizer_row),
+            pareto: study
+                .optimisation
+                .as_ref()
+                .map(|o| Fronts::from(o).with_rules),
+            pareto_without_pole_zero_rules: study
+                .optimisation
+                .as_ref()
+                .map(|o| Fronts::from(o).without_pole_zero_rules),
+            pareto_hand: study
+                .optimisation
+                .as_ref()
+                .and_then(|o| Fronts::from(o).hand),
+            transient: transient_row(&study.transients),
+        }
+    }
+}
+
+/// `value` as pretty JSON with sorted keys and a final newline.
+pub fn to_json<T: Serialize>(value: &T) -> String {
+    let v = serde_json::to_value(value).expect("plain data");
+    serde_json::to_string_pretty(&v).expect("plain data") + "\n"
+}

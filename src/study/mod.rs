@@ -1,0 +1,474 @@
+//! The study of a problem, and the executor of its long jobs: the model and
+//! its static equilibrium, the linear analyses of each design (baseline,
+//! hand, optimised), the optimiser and the Pareto fronts, and the nonlinear
+//! transient checks. Its results are plain data (they derive `Serialize`)
+//! for the report, which only formats them.
+//!
+//! - `linear`: one design's Campbell diagram, critical speeds, verdict,
+//!   unbalance response and damper tables;
+//! - `optimisation`: the optimiser's executor (starts kept, fronts sequenced);
+//! - `transient_run`: one transient run and its reduction, and the checks;
+//! - `transient`: the transient executor (snapshots, cancellation, resume);
+//! - `work`: what a long job runs with, and the names of kept work;
+//! - `observe`: progress.
+
+pub mod linear;
+pub mod observe;
+pub mod optimisation;
+pub mod transient;
+pub mod transient_run;
+pub mod work;
+
+pub use crate::analysis::campbell::{Branch, Campbell, CriticalSpeed};
+pub use crate::analysis::modal::Whirl;
+pub use crate::analysis::shape::ModeShape;
+pub use crate::analysis::spectrum::Line;
+pub use crate::analysis::statics::{BearingStiffness, StaticEquilibrium, StiffnessSource};
+pub use crate::analysis::transient::{Channel, History, Limit, Outcome, Quantity, Stop};
+pub use crate::analysis::unbalance::{Peak, ResponsePoint, Sweep};
+pub use crate::model::Axis;
+pub use crate::optimise::slp::Termination;
+pub use crate::optimise::{DesignSpec, Optimum, ParetoPoint};
+pub use linear::{CEq, DamperReport};
+pub use observe::{Observer, Silent};
+pub use optimisation::{Optimisation, VIOLATED};
+pub use transient_run::{DiskFigures, Spectrogram, TransientJob, TransientReport};
+pub use work::{TransientKey, Work};
+
+use crate::analysis::modal::modes_at;
+use crate::analysis::statics::linearise_bearings;
+use crate::analysis::LinearSystem;
+use crate::checkpoint::{Cancel, Store};
+use crate::damper::{DamperDesign, FittedDamper};
+use crate::error::{AnalysisError, StudyError};
+use crate::input::{Problem, Source};
+use crate::model::Model;
+use crate::units::rad_s_to_rpm;
+use serde::Serialize;
+use std::fmt;
+
+/// Modes above this (non-rotating, undamped) are left out of the modal
+/// analyses; the harmonic response always uses the full model.
+pub const MODAL_CUTOFF_HZ: f64 = 3000.0;
+
+/// Which damper configuration a result is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub enum DesignKind {
+    /// No dampers.
+    #[serde(rename = "baseline")]
+    Baseline,
+    /// The file's hand design.
+    #[serde(rename = "hand")]
+    Hand,
+    /// The optimiser's design.
+    #[serde(rename = "optimized")]
+    Optimised,
+}
+
+impl DesignKind {
+    /// The name in tables, file names and summary.json.
+    pub fn label(self) -> &'static str {
+        match self {
+            DesignKind::Baseline => "baseline",
+            DesignKind::Hand => "hand",
+            DesignKind::Optimised => "optimized",
+        }
+    }
+}
+
+impl fmt::Display for DesignKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// What a study runs beyond the linear analyses of each design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Plan {
+    /// The linear analyses of the baseline and the hand design.
+    Linear,
+    /// Those and the optimiser at the problem's budget.
+    Optimise,
+    /// Those and the Pareto fronts.
+    Pareto,
+    /// Everything, with the transient checks.
+    Full,
+}
+
+impl Plan {
+    /// Whether the optimiser runs.
+    pub fn optimises(self) -> bool {
+        !matches!(self, Plan::Linear)
+    }
+    /// Whether the fronts run.
+    pub fn fronts(self) -> bool {
+        matches!(self, Plan::Pareto | Plan::Full)
+    }
+    /// Whether the transient checks run.
+    pub fn transients(self) -> bool {
+        matches!(self, Plan::Full)
+    }
+
+    /// The plan that makes sense for `problem`, and why it differs if it
+    /// does: a ROSS rotor without damper data gets the linear analyses only.
+    pub fn effective(self, problem: &Problem) -> PlanRecord {
+        let without_dampers = problem.source == Source::RossRotor && problem.dampers.is_empty();
+        if self == Plan::Full && without_dampers {
+            return PlanRecord {
+                asked: self,
+                ran: Plan::Linear,
+                note: Some("without damper data: the model, Campbell diagram, critical speeds and unbalance response only".into()),
+            };
+        }
+        PlanRecord {
+            asked: self,
+            ran: self,
+            note: None,
+        }
+    }
+}
+
+/// The plan asked for, the plan run, and why they differ.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct PlanRecord {
+    /// Asked for.
+    pub asked: Plan,
+    /// Run.
+    pub ran: Plan,
+    /// Why they differ.
+    pub note: Option<String>,
+}
+
+/// The verdict on a damper configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Every eigenvalue decays over the Campbell range and every damper has
+    /// a positive static stiffness.
+    Stable,
+    /// A damper's static stiffness `k_m + k_EM` is not positive: the support
+    /// would be pulled onto a magnet.
+    NonPositiveStaticStiffness {
+        /// The damper.
+        damper: String,
+        /// `k_m + k_EM` (N/m).
+        k_eq_n_per_m: f64,
+    },
+    /// An eigenvalue grows within the Campbell range.
+    Unstable {
+        /// The first speed at which one grows (rad/s).
+        onset_rad_s: f64,
+        /// The largest real part over the range (1/s).
+        max_real_part_per_s: f64,
+    },
+}
+
+impl Verdict {
+    /// Whether the verdict is [`Verdict::Stable`].
+    pub fn is_stable(&self) -> bool {
+        *self == Verdict::Stable
+    }
+
+    /// What it means, for people, with what to change.
+    pub fn describe(&self) -> String {
+        match self {
+            Verdict::Stable => "stable".into(),
+            Verdict::NonPositiveStaticStiffness { damper, k_eq_n_per_m } => format!(
+                "damper \"{damper}\": k_eq = k_m + k_EM = {k_eq_n_per_m:.1} N/m <= 0; raise k_m or lower V"
+            ),
+            Verdict::Unstable {
+                onset_rad_s,
+                max_real_part_per_s,
+            } => format!(
+                "an eigenvalue grows from {:.0} rpm (largest real part {:.3e} 1/s within the Campbell range); add damping or move the damper zero",
+                rad_s_to_rpm(*onset_rad_s),
+                max_real_part_per_s
+            ),
+        }
+    }
+}
+
+/// Peak response of one design in one unbalance case (SI).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResponsePeaks {
+    /// Largest disk orbit over the whole sweep.
+    pub peak: Peak,
+    /// Largest disk orbit inside the operating band.
+    pub band_peak: Peak,
+}
+
+/// Everything computed for one damper configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignResult {
+    /// Which configuration.
+    pub kind: DesignKind,
+    /// Dampers fitted (empty for the baseline).
+    #[serde(skip)]
+    pub dampers: Vec<FittedDamper>,
+    /// Stable, or why not.
+    pub verdict: Verdict,
+    /// Campbell diagram.
+    pub campbell: Campbell,
+    /// Critical speeds.
+    pub critical_speeds: Vec<CriticalSpeed>,
+    /// Unbalance sweep, all cases (complex amplitudes: in the response CSVs).
+    #[serde(skip)]
+    pub sweep: Sweep,
+    /// Peaks per case, in problem case order.
+    pub peaks: Vec<ResponsePeaks>,
+    /// Each damper's tables.
+    pub damper_reports: Vec<DamperReport>,
+}
+
+impl DesignResult {
+    /// The objective: the largest band peak over the cases (m).
+    pub fn objective_m(&self) -> f64 {
+        self.peaks
+            .iter()
+            .map(|p| p.band_peak.amplitude_m)
+            .fold(0.0, f64::max)
+    }
+
+    /// Whether the verdict lets the design be used: a damper design must be
+    /// stable; the bare rotor's own instability (cross-coupled seals, say)
+    /// is a finding about the rotor.
+    pub fn acceptable(&self) -> bool {
+        self.kind == DesignKind::Baseline || self.verdict.is_stable()
+    }
+}
+
+/// The model as the linear analyses use it: the problem on its refined
+/// mesh, ball bearings linearised at the static equilibrium.
+#[derive(Debug, Clone)]
+pub struct Built {
+    /// The model (refined mesh).
+    pub model: Model,
+    /// Refined node index of each input node.
+    pub input_nodes: Vec<usize>,
+    /// How each bearing's linear stiffness was found.
+    pub bearing_stiffness: Vec<BearingStiffness>,
+    /// The static equilibrium under gravity, if computed.
+    pub static_equilibrium: Option<StaticEquilibrium>,
+}
+
+impl Built {
+    /// The static displacement of every DOF (zero without gravity loads on ball bearings).
+    pub fn static_position(&self) -> Vec<f64> {
+        self.static_equilibrium
+            .as_ref()
+            .map_or_else(|| vec![0.0; self.model.dofs()], |s| s.q.clone())
+    }
+}
+
+/// Mesh the problem and linearise its ball bearings at the static equilibrium.
+pub fn build(problem: &Problem) -> Result<Built, AnalysisError> {
+    let meshed = problem.mesh();
+    let lin = linearise_bearings(
+        meshed.model,
+        &meshed.bearings,
+        problem.analysis.gravity_m_per_s2,
+    )?;
+    Ok(Built {
+        model: lin.model,
+        input_nodes: meshed.input_nodes,
+        bearing_stiffness: lin.stiffness,
+        static_equilibrium: lin.equilibrium,
+    })
+}
+
+/// Facts of the model for the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelFacts {
+    /// DOFs.
+    pub dofs: usize,
+    /// Rotor DOFs (the rest are the supports').
+    pub rotor_dofs: usize,
+    /// Shaft elements of the refined mesh.
+    pub elements: usize,
+    /// Rotor nodes of the refined mesh.
+    pub rotor_nodes: usize,
+    /// Rotor mass without support masses (kg).
+    pub total_mass_kg: f64,
+    /// Shaft mass alone (kg).
+    pub shaft_mass_kg: f64,
+}
+
+impl ModelFacts {
+    /// The facts of `model`.
+    pub fn of(model: &Model) -> Self {
+        ModelFacts {
+            dofs: model.dofs(),
+            rotor_dofs: model.dof_map().rotor_dofs(),
+            elements: model.elements.len(),
+            rotor_nodes: model.rotor_nodes(),
+            total_mass_kg: model.rotor_mass_kg(),
+            shaft_mass_kg: model
+                .elements
+                .iter()
+                .map(|e| e.section.mass_kg())
+                .sum::<f64>(),
+        }
+    }
+}
+
+/// The study of a problem.
+#[derive(Debug, Clone, Serialize)]
+pub struct Study {
+    /// The problem as given.
+    #[serde(skip)]
+    pub problem: Problem,
+    /// The built model.
+    #[serde(skip)]
+    pub built: Built,
+    /// Facts of the model.
+    pub model: ModelFacts,
+    /// What ran.
+    pub plan: PlanRecord,
+    /// Natural frequencies at rest (rad/s), ascending.
+    pub natural_frequencies_rad_s: Vec<f64>,
+    /// Baseline first, then the hand design if the problem has one, then
+    /// the optimised design if the optimiser found a feasible one.
+    pub designs: Vec<DesignResult>,
+    /// Where the response is reported.
+    pub points: Vec<ResponsePoint>,
+    /// Indices into `points` of the disk nodes.
+    pub disk_points: Vec<usize>,
+    /// Speeds (rpm) at which the damper tables give c_eq.
+    pub c_eq_speeds_rpm: Vec<f64>,
+    /// The optimisation, if the problem allows one and it was asked for.
+    pub optimisation: Option<Optimisation>,
+    /// Transient checks: per design, a constant-speed run and a run-up.
+    pub transients: Vec<TransientReport>,
+}
+
+impl Study {
+    /// The design of a kind, if analysed.
+    pub fn design(&self, kind: DesignKind) -> Option<&DesignResult> {
+        self.designs.iter().find(|d| d.kind == kind)
+    }
+
+    /// Whether every verdict lets the results be used: damper designs
+    /// stable, transients to their end.
+    pub fn acceptable(&self) -> bool {
+        self.designs.iter().all(DesignResult::acceptable)
+            && self.transients.iter().all(TransientReport::completed)
+    }
+
+    /// Run the study, keeping nothing and never cancelled.
+    pub fn run(problem: &Problem, plan: Plan) -> Result<Study, StudyError> {
+        let (store, cancel) = (Store::none(), Cancel::never());
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &Silent,
+        };
+        Self::run_with(problem, plan, &work)
+    }
+
+    /// Run the study under `work`: its observer is told each stage, its
+    /// store keeps the long stages' finished work, its token stops them.
+    pub fn run_with(problem: &Problem, plan: Plan, work: &Work) -> Result<Study, StudyError> {
+        let obs = work.observer;
+        let plan = plan.effective(problem);
+        obs.stage("model and static equilibrium");
+        let built = build(problem)?;
+        let base = LinearSystem::with_cutoff(
+            built.model.clone(),
+            vec![],
+            Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
+        )?;
+        let rest = modes_at(&base, 0.0)?;
+        let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
+        let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
+        let analyse = |kind, dampers| {
+            linear::analyse_design(problem, &base, kind, dampers, &points, &disk_points)
+        };
+        obs.stage("baseline: Campbell diagram, critical speeds, unbalance response");
+        let mut designs = vec![analyse(DesignKind::Baseline, vec![])?];
+        if let Some(hand) = problem.hand_dampers().filter(|h| !h.is_empty()) {
+            obs.stage("hand design: Campbell diagram, critical speeds, unbalance response");
+            designs.push(analyse(DesignKind::Hand, hand)?);
+        }
+        let mut optimisation = None;
+        if plan.ran.optimises() {
+            if let Some((ev, spec)) = optimisation::optimiser_setup(problem, &built, &base)? {
+                obs.stage(&format!("optimiser: {} starts", problem.optimizer.starts));
+                let opt =
+                    optimisation::run_optimisation(problem, &ev, spec, plan.ran.fronts(), work)?;
+                if opt.optimum.feasible {
+                    let fitted = fit(problem, &opt.optimum.designs);
+                    designs.push(analyse(DesignKind::Optimised, fitted)?);
+                }
+                optimisation = Some(opt);
+            }
+        }
+        let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
+        for d in &mut designs {
+            d.damper_reports = linear::damper_reports(
+                problem,
+                &d.dampers,
+                &c_eq_speeds_rpm,
+                d.kind == DesignKind::Hand,
+            );
+        }
+        let transients = if plan.ran.transients() {
+            obs.stage(&format!(
+                "transient checks: {} runs with Hertz bearings",
+                2 * designs.len()
+            ));
+            transient_run::transient_checks(problem, &built, &designs, work)?
+        } else {
+            Vec::new()
+        };
+        Ok(Study {
+            problem: problem.clone(),
+            model: ModelFacts::of(&built.model),
+            built,
+            plan,
+            natural_frequencies_rad_s: natural,
+            designs,
+            points,
+            disk_points,
+            c_eq_speeds_rpm,
+            optimisation,
+            transients,
+        })
+    }
+}
+
+/// The problem's dampers with `designs` fitted.
+pub fn fit(problem: &Problem, designs: &[DamperDesign]) -> Vec<FittedDamper> {
+    problem
+        .dampers
+        .iter()
+        .zip(designs)
+        .map(|(d, x)| FittedDamper {
+            site: d.site.clone(),
+            design: *x,
+        })
+        .collect()
+}
+
+/// What the `design` command shows: each hand damper's tables with the
+/// paper's procedure, c_eq at the band edges and the baseline's critical
+/// speeds (only the baseline's Campbell diagram is computed for those).
+pub fn hand_damper_reports(problem: &Problem) -> Result<Vec<DamperReport>, StudyError> {
+    let built = build(problem)?;
+    let base = LinearSystem::with_cutoff(
+        built.model.clone(),
+        vec![],
+        Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
+    )?;
+    let c = crate::analysis::campbell::campbell(
+        &base,
+        &problem.analysis.campbell.speeds(),
+        crate::analysis::campbell::CampbellSettings {
+            branches: problem.analysis.branches,
+        },
+    )?;
+    let crit = crate::analysis::campbell::critical_speeds(&base, &c, 0.01)?;
+    let speeds = linear::c_eq_speeds_rpm(problem, &crit);
+    let hand = problem.hand_dampers().unwrap_or_default();
+    Ok(linear::damper_reports(problem, &hand, &speeds, true))
+}

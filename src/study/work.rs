@@ -1,0 +1,210 @@
+//! The executor's context of a long job, as argmin's executor owns its
+//! loop: where finished work is kept ([`Store`]), whether the user asked to
+//! stop ([`Cancel`]), and who is told the progress. The names under which
+//! work is kept are typed ([`WorkKey`]); their text is the record's file
+//! name, stable within one version of samd-opt (the stamp of a resumable
+//! run holds the version).
+
+use super::observe::Observer;
+use super::DesignKind;
+use crate::checkpoint::{Cancel, Store};
+use crate::error::StudyError;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::fmt;
+
+/// A front of the Pareto sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Front {
+    /// With the pole/zero rules.
+    Rules,
+    /// Without them.
+    Free,
+}
+
+/// The speed profile of a transient check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProfileKind {
+    /// Constant speed.
+    Constant,
+    /// A run-up.
+    RunUp,
+}
+
+/// A transient run whose work is kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TransientKey {
+    /// The `transient` command's run.
+    Command,
+    /// A transient check of the study.
+    Check {
+        /// Of which design.
+        design: DesignKind,
+        /// Which profile.
+        profile: ProfileKind,
+    },
+}
+
+/// One piece of kept work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorkKey {
+    /// One optimiser start: of the optimisation at the problem's budget
+    /// (`budget` None), or of budget `k` of a front.
+    Start {
+        /// The front and budget, if a Pareto point's.
+        budget: Option<(Front, usize)>,
+        /// Start number.
+        index: usize,
+    },
+    /// One budget of a front.
+    Budget {
+        /// The front.
+        front: Front,
+        /// Budget number, ascending.
+        index: usize,
+    },
+    /// The state of a transient run (its last snapshot).
+    Transient(TransientKey),
+    /// A stretch of a transient run's history.
+    Segment {
+        /// The run.
+        run: TransientKey,
+        /// Stretch number.
+        index: usize,
+    },
+}
+
+impl fmt::Display for Front {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Front::Rules => "rules",
+            Front::Free => "free",
+        })
+    }
+}
+
+impl fmt::Display for TransientKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TransientKey::Command => f.write_str("transient"),
+            TransientKey::Check { design, profile } => write!(
+                f,
+                "transient-{design}-{}",
+                match profile {
+                    ProfileKind::Constant => "constant",
+                    ProfileKind::RunUp => "run-up",
+                }
+            ),
+        }
+    }
+}
+
+impl fmt::Display for WorkKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WorkKey::Start {
+                budget: None,
+                index,
+            } => write!(f, "optimum-start{index}"),
+            WorkKey::Start {
+                budget: Some((front, k)),
+                index,
+            } => write!(f, "pareto-{front}-budget{k}-start{index}"),
+            WorkKey::Budget { front, index } => write!(f, "pareto-{front}-budget{index}"),
+            WorkKey::Transient(run) => write!(f, "{run}"),
+            WorkKey::Segment { run, index } => write!(f, "{run}-seg{index}"),
+        }
+    }
+}
+
+/// What a long job runs with.
+#[derive(Clone, Copy)]
+pub struct Work<'a> {
+    /// Where finished work is kept.
+    pub store: &'a Store,
+    /// Whether to stop.
+    pub cancel: &'a Cancel,
+    /// Who is told the progress.
+    pub observer: &'a dyn Observer,
+}
+
+impl Work<'_> {
+    /// The error that says the job stopped, and what it kept.
+    pub fn interrupted(&self) -> StudyError {
+        StudyError::Interrupted {
+            kept: self.store.kept(),
+            dir: self.store.dir().map(|d| d.display().to_string()),
+        }
+    }
+
+    /// `Err(Interrupted)` once the user asked to stop.
+    pub fn check(&self) -> Result<(), StudyError> {
+        if self.cancel.is_set() {
+            return Err(self.interrupted());
+        }
+        Ok(())
+    }
+
+    /// The kept result of `key`, or compute it (unless asked to stop) and keep it.
+    pub fn cached<T: Serialize + DeserializeOwned>(
+        &self,
+        key: &WorkKey,
+        compute: impl FnOnce() -> Result<T, StudyError>,
+    ) -> Result<T, StudyError> {
+        if let Some(v) = self.store.load(key) {
+            return Ok(v);
+        }
+        self.check()?;
+        let v = compute()?;
+        self.store.save(key, &v)?;
+        Ok(v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Truth: the record names the resume test and earlier runs of this
+    // version wait for and read, written out by hand.
+    #[test]
+    fn record_names() {
+        let run = TransientKey::Check {
+            design: DesignKind::Hand,
+            profile: ProfileKind::RunUp,
+        };
+        for (key, name) in [
+            (
+                WorkKey::Start {
+                    budget: None,
+                    index: 3,
+                },
+                "optimum-start3",
+            ),
+            (
+                WorkKey::Start {
+                    budget: Some((Front::Free, 2)),
+                    index: 0,
+                },
+                "pareto-free-budget2-start0",
+            ),
+            (
+                WorkKey::Budget {
+                    front: Front::Rules,
+                    index: 0,
+                },
+                "pareto-rules-budget0",
+            ),
+            (WorkKey::Transient(run), "transient-hand-run-up"),
+            (
+                WorkKey::Segment {
+                    run: TransientKey::Command,
+                    index: 3,
+                },
+                "transient-seg3",
+            ),
+        ] {
+            assert_eq!(key.to_string(), name);
+        }
+    }
+}
