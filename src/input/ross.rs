@@ -158,35 +158,21 @@ pub fn import(text: &str, file: &str, name: &str) -> Result<Imported, InputError
     import_with(text, file, name, &ImportOptions::default())
 }
 
-/// [`import`], with the operating band and the eccentricity given.
-pub fn import_with(
-    text: &str,
-    file: &str,
-    name: &str,
-    options: &ImportOptions,
-) -> Result<Imported, InputError> {
-    let eccentricity_um = options.eccentricity_um.unwrap_or(ASSUMED_ECCENTRICITY_UM);
-    let r = Reader { text, file };
-    let doc = parse(text).ok_or_else(|| InputError {
-        file: file.to_string(),
-        line: 0,
-        column: 0,
-        key: "(document)".into(),
-        message: "not a ROSS rotor file: expected TOML or JSON saved by ross.Rotor.save".into(),
-    })?;
-    let version = doc
-        .get("ross_version")
-        .and_then(Value::as_str)
-        .ok_or_else(|| r.error("ross_version", "missing: not a rotor saved by ROSS"))?
-        .to_string();
-    let mut notes = vec![format!(
-        "imported from {file} (saved by ROSS {version}); lateral model: ROSS's axial and torsional DOFs are dropped"
-    )];
+/// A ROSS file's elements, by class.
+struct Elements<'a> {
+    shafts: Vec<(usize, String, &'a Map<String, Value>)>,
+    disks: Vec<(String, &'a Map<String, Value>)>,
+    bearings: Vec<(String, &'a Map<String, Value>)>,
+    masses: Vec<(String, &'a Map<String, Value>)>,
+}
+
+/// Sort a ROSS file's elements by class, refusing the unmappable ones.
+fn classify<'a>(r: &Reader, doc: &'a Map<String, Value>) -> Result<Elements<'a>, InputError> {
     let mut shafts: Vec<(usize, String, &Map<String, Value>)> = Vec::new();
     let mut disks = Vec::new();
     let mut bearings = Vec::new();
     let mut masses = Vec::new();
-    for (key, v) in &doc {
+    for (key, v) in doc {
         if key == "ross_version" || key == "parameters" || key.starts_with('_') {
             continue;
         }
@@ -219,15 +205,134 @@ pub fn import_with(
             }
         }
     }
-    if shafts.is_empty() {
-        return Err(r.error("ross_version", "the rotor has no shaft elements"));
+    Ok(Elements {
+        shafts,
+        disks,
+        bearings,
+        masses,
+    })
+}
+
+/// The samd-opt material of a ROSS shaft element's material table: one per
+/// distinct ROSS material; same names, other values get a suffix.
+fn material(
+    r: &Reader,
+    key: &str,
+    d: &Map<String, Value>,
+    materials: &mut Vec<RawMaterial>,
+) -> Result<String, InputError> {
+    let m = d
+        .get("material")
+        .and_then(Value::as_object)
+        .ok_or_else(|| {
+            r.error(
+                key,
+                "material: missing (a material table with rho, E and G_s)",
+            )
+        })?;
+    let mname = m
+        .get("name")
+        .and_then(Value::as_str)
+        .unwrap_or("material")
+        .to_string();
+    let (rho, e, g) = (
+        r.number(key, m, "rho")?,
+        r.number(key, m, "E")?,
+        r.number(key, m, "G_s")?,
+    );
+    let mat = RawMaterial {
+        name: mname.clone(),
+        youngs_modulus_gpa: e * 1e-9,
+        density_kg_per_m3: rho,
+        poisson_ratio: None,
+        shear_modulus_gpa: Some(g * 1e-9),
+    };
+    let same_family =
+        |x: &RawMaterial| x.name == mname || x.name.starts_with(&format!("{mname} ("));
+    if let Some(x) = materials.iter().find(|x| {
+        x.youngs_modulus_gpa == mat.youngs_modulus_gpa
+            && x.density_kg_per_m3 == mat.density_kg_per_m3
+            && x.shear_modulus_gpa == mat.shear_modulus_gpa
+            && same_family(x)
+    }) {
+        return Ok(x.name.clone());
     }
-    // ROSS's element order is its `n`; elements sharing an n are layers
+    let count = materials.iter().filter(|x| same_family(x)).count();
+    let name = if count == 0 {
+        mname.clone()
+    } else {
+        format!("{mname} ({})", count + 1)
+    };
+    materials.push(RawMaterial {
+        name: name.clone(),
+        ..mat
+    });
+    Ok(name)
+}
+
+/// One shaft element (`layer`: alongside the previous one).
+fn shaft_element(
+    r: &Reader,
+    key: &str,
+    d: &Map<String, Value>,
+    layer: bool,
+    materials: &mut Vec<RawMaterial>,
+) -> Result<RawElement, InputError> {
+    for k in ["axial_force", "torque"] {
+        if d.get(k).and_then(Value::as_f64).unwrap_or(0.0) != 0.0 {
+            return Err(r.error(
+                key,
+                format!("{k} is not zero: samd-opt has no axial-force or torque stiffening"),
+            ));
+        }
+    }
+    let material = material(r, key, d, materials)?;
+    let (odl, idl) = (r.number(key, d, "odl")?, r.number(key, d, "idl")?);
+    let (odr, idr) = (r.number(key, d, "odr")?, r.number(key, d, "idr")?);
+    let shear = r.flag(d, "shear_effects", true);
+    let method = d
+        .get("shear_method_calc")
+        .and_then(Value::as_str)
+        .unwrap_or("cowper");
+    if shear && method != "cowper" && method != "hutchinson" {
+        return Err(r.error(
+            key,
+            format!("shear_method_calc = \"{method}\": only cowper and hutchinson exist in ROSS"),
+        ));
+    }
+    let tapered = odr != odl || idr != idl;
+    Ok(RawElement {
+        length_mm: r.number(key, d, "L")? * 1e3,
+        material,
+        outer_diameter_mm: odl * 1e3,
+        inner_diameter_mm: idl * 1e3,
+        outer_diameter_right_mm: tapered.then_some(odr * 1e3),
+        inner_diameter_right_mm: tapered.then_some(idr * 1e3),
+        shear_factor: None,
+        shear_method: Some(if shear {
+            method.to_string()
+        } else {
+            "none".into()
+        }),
+        rotary_inertia: r.flag(d, "rotary_inertia", true),
+        gyroscopic: r.flag(d, "gyroscopic", true),
+        damping_alpha_per_s: d.get("alpha").and_then(Value::as_f64).unwrap_or(0.0),
+        damping_beta_s: d.get("beta").and_then(Value::as_f64).unwrap_or(0.0),
+        layer,
+    })
+}
+
+/// The shaft in ROSS's element order (its `n`; elements sharing an n are
+/// layers): materials, elements, and the number of shaft nodes.
+fn shaft(
+    r: &Reader,
+    shafts: &mut [(usize, String, &Map<String, Value>)],
+) -> Result<(Vec<RawMaterial>, Vec<RawElement>, usize), InputError> {
     shafts.sort_by_key(|s| s.0);
     let mut materials: Vec<RawMaterial> = Vec::new();
     let mut elements = Vec::new();
     let mut last_n: Option<usize> = None;
-    for (n, key, d) in &shafts {
+    for (n, key, d) in shafts.iter() {
         let layer = last_n == Some(*n);
         if !layer && *n != last_n.map_or(0, |p| p + 1) {
             return Err(r.error(
@@ -239,110 +344,19 @@ pub fn import_with(
             ));
         }
         last_n = Some(*n);
-        for k in ["axial_force", "torque"] {
-            if d.get(k).and_then(Value::as_f64).unwrap_or(0.0) != 0.0 {
-                return Err(r.error(
-                    key,
-                    format!("{k} is not zero: samd-opt has no axial-force or torque stiffening"),
-                ));
-            }
-        }
-        let m = d
-            .get("material")
-            .and_then(Value::as_object)
-            .ok_or_else(|| {
-                r.error(
-                    key,
-                    "material: missing (a material table with rho, E and G_s)",
-                )
-            })?;
-        let mname = m
-            .get("name")
-            .and_then(Value::as_str)
-            .unwrap_or("material")
-            .to_string();
-        let (rho, e, g) = (
-            r.number(key, m, "rho")?,
-            r.number(key, m, "E")?,
-            r.number(key, m, "G_s")?,
-        );
-        let mat = RawMaterial {
-            name: mname.clone(),
-            youngs_modulus_gpa: e * 1e-9,
-            density_kg_per_m3: rho,
-            poisson_ratio: None,
-            shear_modulus_gpa: Some(g * 1e-9),
-        };
-        // one samd-opt material per distinct ROSS material; same names, other values get a suffix
-        let name_of = |mats: &Vec<RawMaterial>| {
-            mats.iter()
-                .find(|x| {
-                    x.youngs_modulus_gpa == mat.youngs_modulus_gpa
-                        && x.density_kg_per_m3 == mat.density_kg_per_m3
-                        && x.shear_modulus_gpa == mat.shear_modulus_gpa
-                        && (x.name == mname || x.name.starts_with(&format!("{mname} (")))
-                })
-                .map(|x| x.name.clone())
-        };
-        let material = match name_of(&materials) {
-            Some(n) => n,
-            None => {
-                let count = materials
-                    .iter()
-                    .filter(|x| x.name == mname || x.name.starts_with(&format!("{mname} (")))
-                    .count();
-                let name = if count == 0 {
-                    mname.clone()
-                } else {
-                    format!("{mname} ({})", count + 1)
-                };
-                materials.push(RawMaterial {
-                    name: name.clone(),
-                    ..mat
-                });
-                name
-            }
-        };
-        let (odl, idl) = (r.number(key, d, "odl")?, r.number(key, d, "idl")?);
-        let (odr, idr) = (r.number(key, d, "odr")?, r.number(key, d, "idr")?);
-        let shear = r.flag(d, "shear_effects", true);
-        let method = d
-            .get("shear_method_calc")
-            .and_then(Value::as_str)
-            .unwrap_or("cowper");
-        if shear && method != "cowper" && method != "hutchinson" {
-            return Err(r.error(
-                key,
-                format!(
-                    "shear_method_calc = \"{method}\": only cowper and hutchinson exist in ROSS"
-                ),
-            ));
-        }
-        let tapered = odr != odl || idr != idl;
-        elements.push(RawElement {
-            length_mm: r.number(key, d, "L")? * 1e3,
-            material,
-            outer_diameter_mm: odl * 1e3,
-            inner_diameter_mm: idl * 1e3,
-            outer_diameter_right_mm: tapered.then_some(odr * 1e3),
-            inner_diameter_right_mm: tapered.then_some(idr * 1e3),
-            shear_factor: None,
-            shear_method: Some(if shear {
-                method.to_string()
-            } else {
-                "none".into()
-            }),
-            rotary_inertia: r.flag(d, "rotary_inertia", true),
-            gyroscopic: r.flag(d, "gyroscopic", true),
-            damping_alpha_per_s: d.get("alpha").and_then(Value::as_f64).unwrap_or(0.0),
-            damping_beta_s: d.get("beta").and_then(Value::as_f64).unwrap_or(0.0),
-            layer,
-        });
+        elements.push(shaft_element(r, key, d, layer, &mut materials)?);
     }
-    let shaft_nodes = last_n.map_or(0, |n| n + 2);
+    Ok((materials, elements, last_n.map_or(0, |n| n + 2)))
+}
+
+fn disks(
+    r: &Reader,
+    disks: &[(String, &Map<String, Value>)],
+    shaft_nodes: usize,
+    eccentricity_um: f64,
+) -> Result<Vec<RawDisk>, InputError> {
     let mut raw_disks = Vec::new();
-    let mut point_masses = Vec::new();
-    for (key, d) in &disks {
+    for (key, d) in disks {
         let n = r
             .node(key, d, "n")?
             .ok_or_else(|| r.error(key, "n: missing"))?;
@@ -377,79 +391,93 @@ pub fn import_with(
             eccentricity_um,
         });
     }
-    let mut parsed = Vec::new();
-    for (key, d) in &bearings {
-        let n = r
-            .node(key, d, "n")?
-            .ok_or_else(|| r.error(key, "n: missing"))?;
-        for m in ["mxx", "mxy", "myx", "myy"] {
-            if r.numbers(key, d, m)?.iter().any(|&x| x != 0.0) {
-                return Err(r.error(
-                    key,
-                    format!("{m} is not zero: samd-opt has no added-mass coefficients"),
-                ));
-            }
-        }
-        let freq = r.numbers(key, d, "frequency")?;
-        let get = |k: &str| -> Result<Vec<f64>, InputError> {
-            let v = r.numbers(key, d, k)?;
-            if !freq.is_empty() && v.len() != freq.len() && v.len() != 1 {
-                return Err(r.error(
-                    key,
-                    format!("{k} has {} values for {} frequencies", v.len(), freq.len()),
-                ));
-            }
-            Ok(v)
-        };
-        let (kxx, kyy) = (get("kxx")?, get("kyy")?);
-        if kxx.is_empty() {
-            return Err(r.error(key, "kxx: missing"));
-        }
-        let table = freq.len() > 1;
-        let mut c = RawCoefficients {
-            speeds_rpm: table.then(|| freq.iter().map(|&w| rpm(w)).collect()),
-            kxx_n_per_m: Some(values(&kxx).unwrap_or(RawValues::One(0.0))),
-            kxy_n_per_m: values(&get("kxy")?),
-            kyx_n_per_m: values(&get("kyx")?),
-            kyy_n_per_m: values(&kyy),
-            cxx_ns_per_m: values(&get("cxx")?),
-            cxy_ns_per_m: values(&get("cxy")?),
-            cyx_ns_per_m: values(&get("cyx")?),
-            cyy_ns_per_m: values(&get("cyy")?),
-        };
-        // kyy and cyy default to kxx and cxx: write them only where they differ
-        if c.kyy_n_per_m == c.kxx_n_per_m {
-            c.kyy_n_per_m = None;
-        } else if c.kyy_n_per_m.is_none() {
-            c.kyy_n_per_m = Some(RawValues::One(0.0));
-        }
-        if c.cyy_ns_per_m == c.cxx_ns_per_m {
-            c.cyy_ns_per_m = None;
-        } else if c.cyy_ns_per_m.is_none() {
-            c.cyy_ns_per_m = Some(RawValues::One(0.0));
-        }
-        if !table && freq.len() == 1 {
-            notes.push(format!(
-                "{key}: coefficients given at one frequency only; taken as constant"
+    Ok(raw_disks)
+}
+
+/// One bearing or seal: its nodes and coefficient table.
+fn bearing(
+    r: &Reader,
+    key: &str,
+    d: &Map<String, Value>,
+    notes: &mut Vec<String>,
+) -> Result<Bearing, InputError> {
+    let n = r
+        .node(key, d, "n")?
+        .ok_or_else(|| r.error(key, "n: missing"))?;
+    for m in ["mxx", "mxy", "myx", "myy"] {
+        if r.numbers(key, d, m)?.iter().any(|&x| x != 0.0) {
+            return Err(r.error(
+                key,
+                format!("{m} is not zero: samd-opt has no added-mass coefficients"),
             ));
         }
-        parsed.push((
-            key.clone(),
-            Bearing {
-                tag: d
-                    .get("tag")
-                    .and_then(Value::as_str)
-                    .unwrap_or(key)
-                    .to_string(),
-                n,
-                n_link: r.node(key, d, "n_link")?,
-                coefficients: c,
-            },
+    }
+    let freq = r.numbers(key, d, "frequency")?;
+    let get = |k: &str| -> Result<Vec<f64>, InputError> {
+        let v = r.numbers(key, d, k)?;
+        if !freq.is_empty() && v.len() != freq.len() && v.len() != 1 {
+            return Err(r.error(
+                key,
+                format!("{k} has {} values for {} frequencies", v.len(), freq.len()),
+            ));
+        }
+        Ok(v)
+    };
+    let (kxx, kyy) = (get("kxx")?, get("kyy")?);
+    if kxx.is_empty() {
+        return Err(r.error(key, "kxx: missing"));
+    }
+    let table = freq.len() > 1;
+    let mut c = RawCoefficients {
+        speeds_rpm: table.then(|| freq.iter().map(|&w| rpm(w)).collect()),
+        kxx_n_per_m: Some(values(&kxx).unwrap_or(RawValues::One(0.0))),
+        kxy_n_per_m: values(&get("kxy")?),
+        kyx_n_per_m: values(&get("kyx")?),
+        kyy_n_per_m: values(&kyy),
+        cxx_ns_per_m: values(&get("cxx")?),
+        cxy_ns_per_m: values(&get("cxy")?),
+        cyx_ns_per_m: values(&get("cyx")?),
+        cyy_ns_per_m: values(&get("cyy")?),
+    };
+    // kyy and cyy default to kxx and cxx: write them only where they differ
+    if c.kyy_n_per_m == c.kxx_n_per_m {
+        c.kyy_n_per_m = None;
+    } else if c.kyy_n_per_m.is_none() {
+        c.kyy_n_per_m = Some(RawValues::One(0.0));
+    }
+    if c.cyy_ns_per_m == c.cxx_ns_per_m {
+        c.cyy_ns_per_m = None;
+    } else if c.cyy_ns_per_m.is_none() {
+        c.cyy_ns_per_m = Some(RawValues::One(0.0));
+    }
+    if !table && freq.len() == 1 {
+        notes.push(format!(
+            "{key}: coefficients given at one frequency only; taken as constant"
         ));
     }
-    // point masses off the shaft, each on its own node: the supports
+    Ok(Bearing {
+        tag: d
+            .get("tag")
+            .and_then(Value::as_str)
+            .unwrap_or(key)
+            .to_string(),
+        n,
+        n_link: r.node(key, d, "n_link")?,
+        coefficients: c,
+    })
+}
+
+/// Point masses off the shaft, each on its own node, are the supports;
+/// those on the shaft are point masses.
+fn supports(
+    r: &Reader,
+    masses: &[(String, &Map<String, Value>)],
+    parsed: &[(String, Bearing)],
+    shaft_nodes: usize,
+) -> Result<(BTreeMap<usize, RawSupport>, Vec<RawPointMass>), InputError> {
     let mut supports: BTreeMap<usize, RawSupport> = BTreeMap::new();
-    for (key, d) in &masses {
+    let mut point_masses = Vec::new();
+    for (key, d) in masses {
         let n = r
             .node(key, d, "n")?
             .ok_or_else(|| r.error(key, "n: missing"))?;
@@ -501,8 +529,18 @@ pub fn import_with(
             },
         );
     }
+    Ok((supports, point_masses))
+}
+
+/// The bearings on the shaft, each to the ground or to a support.
+fn shaft_bearings(
+    r: &Reader,
+    parsed: &[(String, Bearing)],
+    supports: &BTreeMap<usize, RawSupport>,
+    shaft_nodes: usize,
+) -> Result<Vec<RawBearing>, InputError> {
     let mut raw_bearings = Vec::new();
-    for (key, b) in &parsed {
+    for (key, b) in parsed {
         if b.n >= shaft_nodes {
             match (supports.get(&b.n), b.n_link) {
                 (Some(_), None) => continue, // the support's own stiffness
@@ -535,7 +573,16 @@ pub fn import_with(
     if raw_bearings.is_empty() {
         return Err(r.error("ross_version", "the rotor has no bearing on the shaft"));
     }
-    // ROSS keeps no operating band: take the rated range if saved, else the tables' range
+    Ok(raw_bearings)
+}
+
+/// The operating band (rpm), and where it comes from: ROSS keeps none.
+fn band(
+    options: &ImportOptions,
+    doc: &Map<String, Value>,
+    parsed: &[(String, Bearing)],
+) -> ([f64; 2], &'static str) {
+    // the rated range if saved, else the tables' range
     let params = doc.get("parameters").and_then(Value::as_object);
     let p = |k: &str| params.and_then(|m| m.get(k)).and_then(Value::as_f64);
     let table_speeds: Vec<f64> = parsed
@@ -543,7 +590,7 @@ pub fn import_with(
         .filter_map(|(_, b)| b.coefficients.speeds_rpm.clone())
         .flatten()
         .collect();
-    let (band, why) = match (options.band_rpm, p("min_w"), p("max_w")) {
+    match (options.band_rpm, p("min_w"), p("max_w")) {
         (Some(b), _, _) => (b, "given with the import"),
         (None, Some(a), Some(b)) if b > a => ([rpm(a), rpm(b)], "the rotor's min_w and max_w"),
         _ if !table_speeds.is_empty() => (
@@ -557,7 +604,47 @@ pub fn import_with(
             [1000.0, 10000.0],
             "assumed (ROSS saves no operating range): edit operating.band_rpm",
         ),
-    };
+    }
+}
+
+/// [`import`], with the operating band and the eccentricity given.
+pub fn import_with(
+    text: &str,
+    file: &str,
+    name: &str,
+    options: &ImportOptions,
+) -> Result<Imported, InputError> {
+    let eccentricity_um = options.eccentricity_um.unwrap_or(ASSUMED_ECCENTRICITY_UM);
+    let r = Reader { text, file };
+    let doc = parse(text).ok_or_else(|| InputError {
+        file: file.to_string(),
+        line: 0,
+        column: 0,
+        key: "(document)".into(),
+        message: "not a ROSS rotor file: expected TOML or JSON saved by ross.Rotor.save".into(),
+    })?;
+    let version = doc
+        .get("ross_version")
+        .and_then(Value::as_str)
+        .ok_or_else(|| r.error("ross_version", "missing: not a rotor saved by ROSS"))?
+        .to_string();
+    let mut notes = vec![format!(
+        "imported from {file} (saved by ROSS {version}); lateral model: ROSS's axial and torsional DOFs are dropped"
+    )];
+    let mut el = classify(&r, &doc)?;
+    if el.shafts.is_empty() {
+        return Err(r.error("ross_version", "the rotor has no shaft elements"));
+    }
+    let (materials, elements, shaft_nodes) = shaft(&r, &mut el.shafts)?;
+    let raw_disks = disks(&r, &el.disks, shaft_nodes, eccentricity_um)?;
+    let parsed = el
+        .bearings
+        .iter()
+        .map(|(key, d)| Ok((key.clone(), bearing(&r, key, d, &mut notes)?)))
+        .collect::<Result<Vec<_>, InputError>>()?;
+    let (supports, point_masses) = supports(&r, &el.masses, &parsed, shaft_nodes)?;
+    let raw_bearings = shaft_bearings(&r, &parsed, &supports, shaft_nodes)?;
+    let (band, why) = band(options, &doc, &parsed);
     notes.push(format!(
         "operating band {:.0}..{:.0} rpm: {why}",
         band[0], band[1]
@@ -695,6 +782,265 @@ fn equivalent_shear_modulus(
     Some(0.5 * (lo + hi))
 }
 
+use toml::Value as T;
+
+fn float(v: f64) -> T {
+    T::Float(v)
+}
+
+fn list(v: &[f64]) -> T {
+    T::Array(v.iter().map(|&x| T::Float(x)).collect())
+}
+
+/// A ROSS disk element.
+fn disk_table(tag: &str, n: usize, m: f64, id: f64, ip: f64) -> T {
+    let mut t = toml::Table::new();
+    t.insert("n".into(), T::Integer(n as i64));
+    t.insert("m".into(), T::Float(m));
+    t.insert("Id".into(), T::Float(id));
+    t.insert("Ip".into(), T::Float(ip));
+    t.insert("tag".into(), T::String(tag.into()));
+    t.insert("scale_factor".into(), T::Float(1.0));
+    t.insert("color".into(), T::String("Firebrick".into()));
+    T::Table(t)
+}
+
+/// A ROSS bearing element with a coefficient table.
+fn bearing_table(tag: &str, n: usize, n_link: Option<usize>, table: &[TableEntry]) -> T {
+    let mut t = toml::Table::new();
+    let pick = |f: &dyn Fn(&TableEntry) -> f64| list(&table.iter().map(f).collect::<Vec<_>>());
+    t.insert("kxx".into(), pick(&|e| e.1[0][0]));
+    t.insert("kxy".into(), pick(&|e| e.1[0][1]));
+    t.insert("kyx".into(), pick(&|e| e.1[1][0]));
+    t.insert("kyy".into(), pick(&|e| e.1[1][1]));
+    t.insert("cxx".into(), pick(&|e| e.2[0][0]));
+    t.insert("cxy".into(), pick(&|e| e.2[0][1]));
+    t.insert("cyx".into(), pick(&|e| e.2[1][0]));
+    t.insert("cyy".into(), pick(&|e| e.2[1][1]));
+    let zeros = list(&vec![0.0; table.len()]);
+    for z in ["kzz", "czz", "mxx", "mxy", "myx", "myy", "mzz"] {
+        t.insert(z.into(), zeros.clone());
+    }
+    if table.len() > 1 {
+        t.insert(
+            "frequency".into(),
+            list(&table.iter().map(|e| e.0).collect::<Vec<_>>()),
+        );
+    }
+    t.insert("n".into(), T::Integer(n as i64));
+    if let Some(l) = n_link {
+        t.insert("n_link".into(), T::Integer(l as i64));
+    }
+    t.insert("tag".into(), T::String(tag.into()));
+    t.insert("scale_factor".into(), T::Integer(1));
+    t.insert("color".into(), T::String("#355d7a".into()));
+    T::Table(t)
+}
+
+/// An isotropic constant coefficient table.
+fn iso(k: f64, c: f64) -> Vec<TableEntry> {
+    vec![(0.0, [[k, 0.0], [0.0, k]], [[c, 0.0], [0.0, c]])]
+}
+
+/// A ROSS rotor being written: its elements, notes, and the tags used.
+struct Exporter {
+    doc: toml::Table,
+    notes: Vec<String>,
+    /// ROSS wants every tag unique across element kinds.
+    used: std::collections::HashSet<String>,
+}
+
+impl Exporter {
+    fn tag_for(&mut self, name: &str, kind: &str) -> String {
+        let mut t = name.to_string();
+        if !self.used.insert(t.clone()) {
+            t = format!("{name} ({kind})");
+            let mut k = 2;
+            while !self.used.insert(t.clone()) {
+                t = format!("{name} ({kind} {k})");
+                k += 1;
+            }
+        }
+        t
+    }
+
+    /// The shaft elements of the refined mesh samd-opt analyses.
+    fn shaft(&mut self, problem: &Problem) -> Result<(), ExportError> {
+        let (doc, notes) = (&mut self.doc, &mut self.notes);
+        let r = problem.refine;
+        let elements = problem.refined_elements();
+        if r > 1 {
+            notes.push(format!("mesh.refine = {r}: the refined mesh is written ({} elements), so ROSS analyses the same model", elements.len()));
+        }
+        let mut shear_notes: Vec<String> = Vec::new();
+        for (k, (i, e)) in elements.iter().enumerate() {
+            let s = &e.section;
+            let el = format!("shaft.elements[{i}]");
+            let (odr, idr) = s
+                .taper
+                .map_or((s.outer_diameter_m, s.inner_diameter_m), |t| {
+                    (t.outer_diameter_m, t.inner_diameter_m)
+                });
+            let ratio = 0.5 * (s.inner_diameter_m + idr) / (0.5 * (s.outer_diameter_m + odr));
+            let nu = s.youngs_modulus_pa / (2.0 * s.shear_modulus_pa) - 1.0;
+            let (method, shear, g) = if s.shear_factor.is_infinite() {
+                ("cowper", false, s.shear_modulus_pa)
+            } else if (cowper_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
+                ("cowper", true, s.shear_modulus_pa)
+            } else if (hutchinson_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
+                ("hutchinson", true, s.shear_modulus_pa)
+            } else {
+                let g = equivalent_shear_modulus(s.youngs_modulus_pa, ratio, s.shear_modulus_pa * s.shear_factor, cowper_shear_factor)
+                    .ok_or_else(|| ExportError {
+                        element: el.clone(),
+                        message: format!("shear factor {} cannot be reproduced by ROSS's Cowper rule with any shear modulus", s.shear_factor),
+                    })?;
+                ("cowper", true, g)
+            };
+            let mut mat = toml::Table::new();
+            let mname = if g == s.shear_modulus_pa {
+                format!(
+                    "rho{:.0}_E{:.0}MPa_G{:.0}MPa",
+                    s.density_kg_per_m3,
+                    s.youngs_modulus_pa * 1e-6,
+                    g * 1e-6
+                )
+            } else {
+                let note = format!(
+                    "shear factor {} is not Cowper's ({:.4}); ROSS's material has G_s = {:.4} GPa instead of {:.4} GPa so that its shear parameter is the same (only ROSS's torsional modes would see the difference)",
+                    s.shear_factor,
+                    cowper_shear_factor(ratio, nu),
+                    g * 1e-9,
+                    s.shear_modulus_pa * 1e-9
+                );
+                if !shear_notes.contains(&note) {
+                    shear_notes.push(note);
+                }
+                format!(
+                    "rho{:.0}_E{:.0}MPa_G{:.0}MPa_shear_equivalent",
+                    s.density_kg_per_m3,
+                    s.youngs_modulus_pa * 1e-6,
+                    g * 1e-6
+                )
+            };
+            mat.insert("name".into(), T::String(mname));
+            mat.insert("rho".into(), float(s.density_kg_per_m3));
+            mat.insert("E".into(), float(s.youngs_modulus_pa));
+            mat.insert("G_s".into(), float(g));
+            mat.insert("color".into(), T::String("#525252".into()));
+            let position = e.left;
+            let mut t = toml::Table::new();
+            t.insert("L".into(), float(s.length_m));
+            t.insert("idl".into(), float(s.inner_diameter_m));
+            t.insert("odl".into(), float(s.outer_diameter_m));
+            t.insert("idr".into(), float(idr));
+            t.insert("odr".into(), float(odr));
+            t.insert("material".into(), T::Table(mat));
+            t.insert("n".into(), T::Integer(position as i64));
+            t.insert("axial_force".into(), T::Integer(0));
+            t.insert("torque".into(), T::Integer(0));
+            t.insert("shear_effects".into(), T::Boolean(shear));
+            t.insert("rotary_inertia".into(), T::Boolean(e.rotary_inertia));
+            t.insert("gyroscopic".into(), T::Boolean(e.gyroscopic));
+            t.insert("shear_method_calc".into(), T::String(method.into()));
+            t.insert("tag".into(), T::String(format!("ShaftElement {k}")));
+            t.insert("alpha".into(), float(e.proportional_damping.0));
+            t.insert("beta".into(), float(e.proportional_damping.1));
+            doc.insert(format!("ShaftElement_ShaftElement {k}"), T::Table(t));
+        }
+        notes.extend(
+            shear_notes
+                .into_iter()
+                .map(|n| format!("shaft elements: {n}")),
+        );
+        Ok(())
+    }
+
+    fn disks(&mut self, problem: &Problem) {
+        let r = problem.refine;
+        for d in &problem.disks {
+            let tag = self.tag_for(&d.name, "disk");
+            self.doc.insert(
+                format!("DiskElement_{tag}"),
+                disk_table(
+                    &tag,
+                    d.node * r,
+                    d.mass_kg,
+                    d.diametral_inertia_kg_m2,
+                    d.polar_inertia_kg_m2,
+                ),
+            );
+            if d.eccentricity_m != 0.0 {
+                self.notes.push(format!(
+                    "disk {}: eccentricity {} um left out (ROSS keeps unbalance out of the rotor)",
+                    d.name,
+                    d.eccentricity_m * 1e6
+                ));
+            }
+        }
+        for (k, &(n, m)) in problem.point_masses.iter().enumerate() {
+            // a point mass on the shaft is an inertia-less disk in ROSS
+            let tag = self.tag_for(&format!("point mass {}", k + 1), "disk");
+            self.doc.insert(
+                format!("DiskElement_{tag}"),
+                disk_table(&tag, n * r, m, 0.0, 0.0),
+            );
+        }
+    }
+
+    /// Each support: a point mass off the shaft and its bearing to the ground.
+    fn supports(&mut self, problem: &Problem, shaft_nodes: usize) {
+        for (j, s) in problem.supports.iter().enumerate() {
+            let node = shaft_nodes + j;
+            let mut t = toml::Table::new();
+            t.insert("n".into(), T::Integer(node as i64));
+            t.insert("m".into(), T::Float(s.mass_kg));
+            t.insert("mx".into(), T::Float(s.mass_kg));
+            t.insert("my".into(), T::Float(s.mass_kg));
+            t.insert("mz".into(), T::Float(s.mass_kg));
+            let pm_tag = self.tag_for(&s.name, "support");
+            t.insert("tag".into(), T::String(pm_tag.clone()));
+            t.insert("scale_factor".into(), T::Float(1.0));
+            self.doc.insert(format!("PointMass_{pm_tag}"), T::Table(t));
+            let table = s.coefficients.as_ref().map_or_else(
+                || iso(s.stiffness_n_per_m, s.damping_ns_per_m),
+                |t| t.entries(),
+            );
+            let tag = self.tag_for(&format!("{} to ground", s.name), "bearing");
+            self.doc.insert(
+                format!("BearingElement_{tag}"),
+                bearing_table(&tag, node, None, &table),
+            );
+        }
+    }
+
+    fn bearings(&mut self, problem: &Problem, shaft_nodes: usize, stiffness_n_per_m: &[f64]) {
+        let r = problem.refine;
+        for (i, b) in problem.bearings.iter().enumerate() {
+            let table = match (&b.coefficients, b.ball) {
+                (Some(t), _) => t.entries(),
+                (None, Some(_)) => {
+                    let k = stiffness_n_per_m.get(i).copied().unwrap_or(0.0);
+                    self.notes.push(format!(
+                        "bearing {}: a ball bearing, written as its linear stiffness {k:.4e} N/m (the linear analyses' value; ROSS's linear model has no Hertz contact)",
+                        b.name
+                    ));
+                    iso(k, b.damping_ns_per_m)
+                }
+                (None, None) => iso(
+                    b.linear_stiffness_n_per_m.unwrap_or(0.0),
+                    b.damping_ns_per_m,
+                ),
+            };
+            let tag = self.tag_for(&b.name, "bearing");
+            self.doc.insert(
+                format!("BearingElement_{tag}"),
+                bearing_table(&tag, b.node * r, b.support.map(|j| shaft_nodes + j), &table),
+            );
+        }
+    }
+}
+
 /// Write `problem` as a ROSS rotor (TOML, loadable by `ross.Rotor.load`).
 /// Ball bearings are written as their linearised stiffness (what the
 /// linear analyses use, `bearing_stiffness_n_per_m` from the build);
@@ -704,7 +1050,6 @@ pub fn export(
     bearing_stiffness_n_per_m: &[f64],
     without_dampers: bool,
 ) -> Result<(String, Vec<String>), ExportError> {
-    use toml::Value as T;
     let mut notes = Vec::new();
     if !problem.dampers.is_empty() {
         if !without_dampers {
@@ -721,222 +1066,17 @@ pub fn export(
     let mut doc = toml::Table::new();
     doc.insert("ross_version".into(), T::String("2.3.0".into()));
     doc.insert("parameters".into(), T::Table(toml::Table::new()));
-    let float = |v: f64| T::Float(v);
-    let list = |v: &[f64]| T::Array(v.iter().map(|&x| T::Float(x)).collect());
-    // the mesh samd-opt analyses: each element split `refine` times
-    let r = problem.refine;
-    let elements = problem.refined_elements();
-    if r > 1 {
-        notes.push(format!("mesh.refine = {r}: the refined mesh is written ({} elements), so ROSS analyses the same model", elements.len()));
-    }
-    let mut shear_notes: Vec<String> = Vec::new();
-    for (k, (i, e)) in elements.iter().enumerate() {
-        let s = &e.section;
-        let el = format!("shaft.elements[{i}]");
-        let (odr, idr) = s
-            .taper
-            .map_or((s.outer_diameter_m, s.inner_diameter_m), |t| {
-                (t.outer_diameter_m, t.inner_diameter_m)
-            });
-        let ratio = 0.5 * (s.inner_diameter_m + idr) / (0.5 * (s.outer_diameter_m + odr));
-        let nu = s.youngs_modulus_pa / (2.0 * s.shear_modulus_pa) - 1.0;
-        let (method, shear, g) = if s.shear_factor.is_infinite() {
-            ("cowper", false, s.shear_modulus_pa)
-        } else if (cowper_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
-            ("cowper", true, s.shear_modulus_pa)
-        } else if (hutchinson_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
-            ("hutchinson", true, s.shear_modulus_pa)
-        } else {
-            let g = equivalent_shear_modulus(s.youngs_modulus_pa, ratio, s.shear_modulus_pa * s.shear_factor, cowper_shear_factor)
-                .ok_or_else(|| ExportError {
-                    element: el.clone(),
-                    message: format!("shear factor {} cannot be reproduced by ROSS's Cowper rule with any shear modulus", s.shear_factor),
-                })?;
-            ("cowper", true, g)
-        };
-        let mut mat = toml::Table::new();
-        let mname = if g == s.shear_modulus_pa {
-            format!(
-                "rho{:.0}_E{:.0}MPa_G{:.0}MPa",
-                s.density_kg_per_m3,
-                s.youngs_modulus_pa * 1e-6,
-                g * 1e-6
-            )
-        } else {
-            let note = format!(
-                "shear factor {} is not Cowper's ({:.4}); ROSS's material has G_s = {:.4} GPa instead of {:.4} GPa so that its shear parameter is the same (only ROSS's torsional modes would see the difference)",
-                s.shear_factor,
-                cowper_shear_factor(ratio, nu),
-                g * 1e-9,
-                s.shear_modulus_pa * 1e-9
-            );
-            if !shear_notes.contains(&note) {
-                shear_notes.push(note);
-            }
-            format!(
-                "rho{:.0}_E{:.0}MPa_G{:.0}MPa_shear_equivalent",
-                s.density_kg_per_m3,
-                s.youngs_modulus_pa * 1e-6,
-                g * 1e-6
-            )
-        };
-        mat.insert("name".into(), T::String(mname));
-        mat.insert("rho".into(), float(s.density_kg_per_m3));
-        mat.insert("E".into(), float(s.youngs_modulus_pa));
-        mat.insert("G_s".into(), float(g));
-        mat.insert("color".into(), T::String("#525252".into()));
-        let position = e.left;
-        let mut t = toml::Table::new();
-        t.insert("L".into(), float(s.length_m));
-        t.insert("idl".into(), float(s.inner_diameter_m));
-        t.insert("odl".into(), float(s.outer_diameter_m));
-        t.insert("idr".into(), float(idr));
-        t.insert("odr".into(), float(odr));
-        t.insert("material".into(), T::Table(mat));
-        t.insert("n".into(), T::Integer(position as i64));
-        t.insert("axial_force".into(), T::Integer(0));
-        t.insert("torque".into(), T::Integer(0));
-        t.insert("shear_effects".into(), T::Boolean(shear));
-        t.insert("rotary_inertia".into(), T::Boolean(e.rotary_inertia));
-        t.insert("gyroscopic".into(), T::Boolean(e.gyroscopic));
-        t.insert("shear_method_calc".into(), T::String(method.into()));
-        t.insert("tag".into(), T::String(format!("ShaftElement {k}")));
-        t.insert("alpha".into(), float(e.proportional_damping.0));
-        t.insert("beta".into(), float(e.proportional_damping.1));
-        doc.insert(format!("ShaftElement_ShaftElement {k}"), T::Table(t));
-    }
-    notes.extend(
-        shear_notes
-            .into_iter()
-            .map(|n| format!("shaft elements: {n}")),
-    );
-    let shaft_nodes = (problem.node_z_m.len() - 1) * r + 1;
-    let disk = |tag: &str, n: usize, m: f64, id: f64, ip: f64| {
-        let mut t = toml::Table::new();
-        t.insert("n".into(), T::Integer(n as i64));
-        t.insert("m".into(), T::Float(m));
-        t.insert("Id".into(), T::Float(id));
-        t.insert("Ip".into(), T::Float(ip));
-        t.insert("tag".into(), T::String(tag.into()));
-        t.insert("scale_factor".into(), T::Float(1.0));
-        t.insert("color".into(), T::String("Firebrick".into()));
-        T::Table(t)
+    let mut ex = Exporter {
+        doc,
+        notes,
+        used: std::collections::HashSet::new(),
     };
-    // ROSS wants every tag unique across element kinds
-    let mut used = std::collections::HashSet::new();
-    let mut tag_for = |name: &str, kind: &str| -> String {
-        let mut t = name.to_string();
-        if !used.insert(t.clone()) {
-            t = format!("{name} ({kind})");
-            let mut k = 2;
-            while !used.insert(t.clone()) {
-                t = format!("{name} ({kind} {k})");
-                k += 1;
-            }
-        }
-        t
-    };
-    for d in &problem.disks {
-        let tag = tag_for(&d.name, "disk");
-        doc.insert(
-            format!("DiskElement_{tag}"),
-            disk(
-                &tag,
-                d.node * r,
-                d.mass_kg,
-                d.diametral_inertia_kg_m2,
-                d.polar_inertia_kg_m2,
-            ),
-        );
-        if d.eccentricity_m != 0.0 {
-            notes.push(format!(
-                "disk {}: eccentricity {} um left out (ROSS keeps unbalance out of the rotor)",
-                d.name,
-                d.eccentricity_m * 1e6
-            ));
-        }
-    }
-    for (k, &(n, m)) in problem.point_masses.iter().enumerate() {
-        // a point mass on the shaft is an inertia-less disk in ROSS
-        let tag = tag_for(&format!("point mass {}", k + 1), "disk");
-        doc.insert(format!("DiskElement_{tag}"), disk(&tag, n * r, m, 0.0, 0.0));
-    }
-    let bearing = |tag: &str, n: usize, n_link: Option<usize>, table: &[TableEntry]| {
-        let mut t = toml::Table::new();
-        let pick = |f: &dyn Fn(&TableEntry) -> f64| list(&table.iter().map(f).collect::<Vec<_>>());
-        t.insert("kxx".into(), pick(&|e| e.1[0][0]));
-        t.insert("kxy".into(), pick(&|e| e.1[0][1]));
-        t.insert("kyx".into(), pick(&|e| e.1[1][0]));
-        t.insert("kyy".into(), pick(&|e| e.1[1][1]));
-        t.insert("cxx".into(), pick(&|e| e.2[0][0]));
-        t.insert("cxy".into(), pick(&|e| e.2[0][1]));
-        t.insert("cyx".into(), pick(&|e| e.2[1][0]));
-        t.insert("cyy".into(), pick(&|e| e.2[1][1]));
-        let zeros = list(&vec![0.0; table.len()]);
-        for z in ["kzz", "czz", "mxx", "mxy", "myx", "myy", "mzz"] {
-            t.insert(z.into(), zeros.clone());
-        }
-        if table.len() > 1 {
-            t.insert(
-                "frequency".into(),
-                list(&table.iter().map(|e| e.0).collect::<Vec<_>>()),
-            );
-        }
-        t.insert("n".into(), T::Integer(n as i64));
-        if let Some(l) = n_link {
-            t.insert("n_link".into(), T::Integer(l as i64));
-        }
-        t.insert("tag".into(), T::String(tag.into()));
-        t.insert("scale_factor".into(), T::Integer(1));
-        t.insert("color".into(), T::String("#355d7a".into()));
-        T::Table(t)
-    };
-    let iso = |k: f64, c: f64| vec![(0.0, [[k, 0.0], [0.0, k]], [[c, 0.0], [0.0, c]])];
-    for (j, s) in problem.supports.iter().enumerate() {
-        let node = shaft_nodes + j;
-        let mut t = toml::Table::new();
-        t.insert("n".into(), T::Integer(node as i64));
-        t.insert("m".into(), T::Float(s.mass_kg));
-        t.insert("mx".into(), T::Float(s.mass_kg));
-        t.insert("my".into(), T::Float(s.mass_kg));
-        t.insert("mz".into(), T::Float(s.mass_kg));
-        let pm_tag = tag_for(&s.name, "support");
-        t.insert("tag".into(), T::String(pm_tag.clone()));
-        t.insert("scale_factor".into(), T::Float(1.0));
-        doc.insert(format!("PointMass_{pm_tag}"), T::Table(t));
-        let table = s.coefficients.as_ref().map_or_else(
-            || iso(s.stiffness_n_per_m, s.damping_ns_per_m),
-            |t| t.entries(),
-        );
-        let tag = tag_for(&format!("{} to ground", s.name), "bearing");
-        doc.insert(
-            format!("BearingElement_{tag}"),
-            bearing(&tag, node, None, &table),
-        );
-    }
-    for (i, b) in problem.bearings.iter().enumerate() {
-        let table = match (&b.coefficients, b.ball) {
-            (Some(t), _) => t.entries(),
-            (None, Some(_)) => {
-                let k = bearing_stiffness_n_per_m.get(i).copied().unwrap_or(0.0);
-                notes.push(format!(
-                    "bearing {}: a ball bearing, written as its linear stiffness {k:.4e} N/m (the linear analyses' value; ROSS's linear model has no Hertz contact)",
-                    b.name
-                ));
-                iso(k, b.damping_ns_per_m)
-            }
-            (None, None) => iso(
-                b.linear_stiffness_n_per_m.unwrap_or(0.0),
-                b.damping_ns_per_m,
-            ),
-        };
-        let tag = tag_for(&b.name, "bearing");
-        doc.insert(
-            format!("BearingElement_{tag}"),
-            bearing(&tag, b.node * r, b.support.map(|j| shaft_nodes + j), &table),
-        );
-    }
-    let body = toml::to_string(&doc).map_err(|e| ExportError {
+    ex.shaft(problem)?;
+    let shaft_nodes = (problem.node_z_m.len() - 1) * problem.refine + 1;
+    ex.disks(problem);
+    ex.supports(problem, shaft_nodes);
+    ex.bearings(problem, shaft_nodes, bearing_stiffness_n_per_m);
+    let body = toml::to_string(&ex.doc).map_err(|e| ExportError {
         element: "(document)".into(),
         message: e.to_string(),
     })?;
@@ -944,10 +1084,10 @@ pub fn export(
         "# ROSS rotor written by `samd-opt export-ross` (load with ross.Rotor.load).\n",
     );
     out.push_str(&format!("# from samd-opt problem \"{}\"\n", problem.name));
-    for n in &notes {
+    for n in &ex.notes {
         out.push_str(&format!("# {n}\n"));
     }
     out.push('\n');
     out.push_str(&body);
-    Ok((out, notes))
+    Ok((out, ex.notes))
 }

@@ -110,6 +110,103 @@ fn violation(cons: &[Linearised]) -> f64 {
     cons.iter().map(|c| c.value.max(0.0)).sum()
 }
 
+/// The elastic LP of one step: variables `d` (n), the epigraph `t`, one
+/// slack per constraint; `min t + mu sum slacks` inside the box trust region.
+struct StepLp {
+    nv: usize,
+    q: Vec<f64>,
+    p: Vec<(usize, usize, f64)>,
+    le: Vec<Row>,
+}
+
+#[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
+fn step_lp(
+    samples: &[Linearised],
+    cons: &[Linearised],
+    x: &[f64],
+    (lb, ub): (&[f64], &[f64]),
+    radius: f64,
+    mu: f64,
+    scale: f64,
+    s: &SlpSettings,
+) -> StepLp {
+    let n = x.len();
+    let m = cons.len();
+    let nv = n + 1 + m;
+    let mut q = vec![0.0; nv];
+    q[n] = 1.0;
+    for j in 0..m {
+        q[n + 1 + j] = mu;
+    }
+    let mut pd = vec![0.0; nv];
+    for v in pd.iter_mut().take(n) {
+        *v = s.regularisation * scale;
+    }
+    let mut le: Vec<Row> = Vec::new();
+    for a in samples {
+        let mut row: Vec<(usize, f64)> = a.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
+        row.push((n, -1.0));
+        le.push((row, -a.value));
+    }
+    for (j, c) in cons.iter().enumerate() {
+        let mut row: Vec<(usize, f64)> = c.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
+        row.push((n + 1 + j, -1.0));
+        le.push((row, -c.value));
+        le.push((vec![(n + 1 + j, -1.0)], 0.0));
+    }
+    for i in 0..n {
+        le.push((vec![(i, 1.0)], radius.min(ub[i] - x[i]).max(0.0)));
+        le.push((vec![(i, -1.0)], radius.min(x[i] - lb[i]).max(0.0)));
+    }
+    let p: Vec<(usize, usize, f64)> = (0..n)
+        .filter(|&i| pd[i] != 0.0)
+        .map(|i| (i, i, pd[i]))
+        .collect();
+    StepLp { nv, q, p, le }
+}
+
+/// `x + d`, clipped to the bounds.
+fn stepped(x: &[f64], d: &[f64], lb: &[f64], ub: &[f64]) -> Vec<f64> {
+    x.iter()
+        .zip(d)
+        .zip(lb.iter().zip(ub))
+        .map(|((v, dv), (l, u))| (v + dv).clamp(*l, *u))
+        .collect()
+}
+
+/// A trial point with its samples, constraints and merit.
+type Trial = (Vec<f64>, Vec<Linearised>, Vec<Linearised>, f64);
+
+/// Second-order correction: the constraints' curvature, not the step, made
+/// the trial infeasible (the Maratos effect); re-solve with their values at
+/// the trial point. The corrected trial, if its merit is better.
+#[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
+fn second_order<P: Minimax>(
+    p: &P,
+    lp_: &StepLp,
+    n_samples: usize,
+    cons: &[Linearised],
+    tc: &[Linearised],
+    x: &[f64],
+    d: &[f64],
+    (lb, ub): (&[f64], &[f64]),
+    mu: f64,
+) -> Result<Option<Trial>, P::Error> {
+    let n = x.len();
+    let mut le2 = lp_.le.clone();
+    for (j, c) in cons.iter().enumerate() {
+        let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
+        le2[n_samples + 2 * j].1 = -(tc[j].value - gd);
+    }
+    let Ok(sol2) = lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &le2) else {
+        return Ok(None);
+    };
+    let t2 = stepped(x, &sol2.x[..n], lb, ub);
+    let (s2, c2) = p.evaluate(&t2)?;
+    let phi2 = objective(&s2) + mu * violation(&c2);
+    Ok(Some((t2, s2, c2, phi2)))
+}
+
 /// Run the SLP from `x0` (clipped to the bounds).
 pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult, P::Error> {
     let n = p.dim();
@@ -143,41 +240,8 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             break;
         }
         iterations += 1;
-        let m = cons.len();
-        // variables: d (n), t, slacks (m)
-        let nv = n + 1 + m;
-        let mut q = vec![0.0; nv];
-        q[n] = 1.0;
-        for j in 0..m {
-            q[n + 1 + j] = mu;
-        }
-        let mut pd = vec![0.0; nv];
-        for v in pd.iter_mut().take(n) {
-            *v = s.regularisation * scale;
-        }
-        let mut le: Vec<Row> = Vec::new();
-        for a in &samples {
-            let mut row: Vec<(usize, f64)> =
-                a.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
-            row.push((n, -1.0));
-            le.push((row, -a.value));
-        }
-        for (j, c) in cons.iter().enumerate() {
-            let mut row: Vec<(usize, f64)> =
-                c.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
-            row.push((n + 1 + j, -1.0));
-            le.push((row, -c.value));
-            le.push((vec![(n + 1 + j, -1.0)], 0.0));
-        }
-        for i in 0..n {
-            le.push((vec![(i, 1.0)], radius.min(ub[i] - x[i]).max(0.0)));
-            le.push((vec![(i, -1.0)], radius.min(x[i] - lb[i]).max(0.0)));
-        }
-        let pentries: Vec<(usize, usize, f64)> = (0..n)
-            .filter(|&i| pd[i] != 0.0)
-            .map(|i| (i, i, pd[i]))
-            .collect();
-        let sol = match lp::solve_qp(nv, &pentries, &q, &[], &le) {
+        let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
+        let sol = match lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le) {
             Ok(sol) => sol,
             Err(_) => {
                 radius *= 0.25;
@@ -202,44 +266,20 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             termination = Termination::Converged;
             break;
         }
-        let trial: Vec<f64> = x
-            .iter()
-            .zip(d)
-            .zip(lb.iter().zip(&ub))
-            .map(|((v, dv), (l, u))| (v + dv).clamp(*l, *u))
-            .collect();
+        let mut trial = stepped(&x, d, &lb, &ub);
         let (mut ts, mut tc) = p.evaluate(&trial)?;
         evaluations += 1;
         let mut tphi = merit(&ts, &tc, mu);
-        let mut trial = trial;
         if (phi - tphi) < 0.1 * predicted
             && violation(&tc) > violation(&cons)
             && tc.len() == cons.len()
         {
-            // second-order correction: the constraints' curvature, not the
-            // step, made the trial infeasible (the Maratos effect); re-solve
-            // with their values at the trial point
-            let mut le2 = le.clone();
-            for (j, c) in cons.iter().enumerate() {
-                let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
-                le2[samples.len() + 2 * j].1 = -(tc[j].value - gd);
-            }
-            if let Ok(sol2) = lp::solve_qp(nv, &pentries, &q, &[], &le2) {
-                let d2 = &sol2.x[..n];
-                let t2: Vec<f64> = x
-                    .iter()
-                    .zip(d2)
-                    .zip(lb.iter().zip(&ub))
-                    .map(|((v, dv), (l, u))| (v + dv).clamp(*l, *u))
-                    .collect();
-                let (s2, c2) = p.evaluate(&t2)?;
+            let corrected =
+                second_order(p, &lp_, samples.len(), &cons, &tc, &x, d, (&lb, &ub), mu)?;
+            if let Some((t2, s2, c2, phi2)) = corrected {
                 evaluations += 1;
-                let phi2 = merit(&s2, &c2, mu);
                 if phi2 < tphi {
-                    trial = t2;
-                    ts = s2;
-                    tc = c2;
-                    tphi = phi2;
+                    (trial, ts, tc, tphi) = (t2, s2, c2, phi2);
                 }
             }
         }
