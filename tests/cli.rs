@@ -447,3 +447,265 @@ fn ross_files_import_export_and_run() {
     );
     succeed(bin().args(["check"]).arg(dir.join("lp.toml")));
 }
+
+/// The paper's problem with `edit` applied to its text, in `dir`.
+fn edited_problem(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(problem()).unwrap();
+    let edited = edit(text.clone());
+    assert_ne!(edited, text, "the edit must change the problem");
+    let path = dir.join(name);
+    std::fs::write(&path, edited).unwrap();
+    path
+}
+
+// Truth: the paper's design rules, recomputed here from the file's numbers
+// (L0 given, w_RL = R / L0, k_m = zeta sqrt(k_s / m) w_RL, k_EM = -2 V^2 /
+// (R G^2 w_RL)): at ten times the LPC voltage k_m + k_EM < 0. The verdict
+// is a result: the run writes everything, the baseline's results equal
+// those of the unchanged problem (the baseline has no damper), and exits 1.
+#[test]
+fn an_unstable_hand_design_is_a_verdict_written_with_the_results() {
+    let dir = temp_dir("verdict");
+    let file = edited_problem(&dir, "unstable.toml", |t| {
+        t.replacen("v_volt = 0.2\n", "v_volt = 2.0\n", 1)
+    });
+    let out = run_out(&["response", file.to_str().unwrap()], &dir.join("out"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("results are written") && err.contains("LPC") && !err.contains("panicked"),
+        "{err}"
+    );
+    let read = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+    };
+    let s = read(&dir.join("out"));
+    let v = &s["verdicts"]["hand"];
+    assert_eq!(v["verdict"], "non_positive_static_stiffness");
+    assert_eq!(v["damper"], "LPC");
+    let (r, l0, v_volt, g) = (1.1, 2.5e-3, 2.0, 0.5e-3);
+    let w_rl = r / l0;
+    let k_m = 0.0043 * (300e3f64 / 0.287).sqrt() * w_rl;
+    let k_eq = k_m - 2.0 * v_volt * v_volt / (r * g * g * w_rl);
+    let got = v["k_eq_n_per_m"].as_f64().unwrap();
+    assert!(
+        k_eq < 0.0 && (got - k_eq).abs() < 1e-9 * k_eq.abs(),
+        "{got} vs {k_eq}"
+    );
+    assert_eq!(s["verdicts"]["baseline"]["verdict"], "stable");
+    // the baseline's results are there, and are those of the unchanged problem
+    let plain = dir.join("plain");
+    succeed(
+        bin()
+            .args(["response", problem().to_str().unwrap(), "--quiet", "--out"])
+            .arg(&plain),
+    );
+    let p = read(&plain);
+    for key in ["critical_speeds", "natural_frequencies_hz"] {
+        assert_eq!(s[key], p[key], "{key}");
+    }
+    for case in ["static", "couple"] {
+        assert_eq!(
+            s["response"][case]["baseline"],
+            p["response"][case]["baseline"]
+        );
+    }
+    assert!(dir.join("out/response_static.csv").exists() && dir.join("out/report.html").exists());
+}
+
+// Truth: the air gap itself. A passive LPT damper (no voltage) with a
+// 70 um gap, a little above its support's static sag, lets the support
+// reach the gap within the first revolutions at the critical speed; the
+// hand design's runs stop there, at the first recorded instant whose
+// support orbit radius, read back from the history CSV, is the gap (to
+// the CSV's rounding). The baseline's runs go to their end, and everything
+// is written before the exit code says the result is not acceptable.
+#[test]
+fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs() {
+    let dir = temp_dir("airgap");
+    let file = edited_problem(&dir, "airgap.toml", |t| {
+        t.replacen(
+            "v_volt = 0.242\ngap_mm = 0.5\n",
+            "v_volt = 0.0\ngap_mm = 0.07\n",
+            1,
+        )
+        .replace("pareto_budgets = 16", "pareto_budgets = 2")
+        .replace("starts = 8", "starts = 2")
+    });
+    let out = run_out(
+        &["run", file.to_str().unwrap(), "--quiet"],
+        &dir.join("out"),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("air gap") && err.contains("results are written"),
+        "{err}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+            .unwrap();
+    for profile in ["constant_speed", "run_up"] {
+        let t = &s["transient"][profile];
+        assert_eq!(t["baseline"]["outcome"]["status"], "completed", "{profile}");
+        assert!(
+            t["baseline"]["disks"]["LPT"]["max_amplitude_um"]
+                .as_f64()
+                .unwrap()
+                > 0.0
+        );
+        let o = &t["hand"]["outcome"];
+        assert_eq!(
+            (&o["status"], &o["limit"], &o["element"]),
+            (
+                &serde_json::json!("stopped"),
+                &serde_json::json!("air_gap"),
+                &serde_json::json!("LPT")
+            ),
+            "{profile}: {o}"
+        );
+    }
+    let stop = s["transient"]["constant_speed"]["hand"]["outcome"]["time_s"]
+        .as_f64()
+        .unwrap();
+    // every 10th step is written, and the instant of the stop
+    let read = |name: &str| {
+        let mut r = csv::Reader::from_path(dir.join("out").join(name)).unwrap();
+        let head: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+        let rows: Vec<Vec<f64>> = r
+            .records()
+            .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+            .collect();
+        (head, rows)
+    };
+    let (head, rows) = read("transient_hand_constant.csv");
+    let (sx, sy) = (
+        head.iter().position(|h| h == "support_LPT_x_um").unwrap(),
+        head.iter().position(|h| h == "support_LPT_y_um").unwrap(),
+    );
+    let radius: Vec<f64> = rows.iter().map(|r| r[sx].hypot(r[sy])).collect();
+    let last = rows.last().unwrap();
+    // the history ends at the stop, where the orbit has reached the gap
+    assert!(
+        stop > 0.0 && stop < 0.5 && (last[0] - stop).abs() < 1e-5,
+        "{stop} {}",
+        last[0]
+    );
+    assert!(radius[radius.len() - 1] >= 70.0 - 1e-4, "{radius:?}");
+    assert!(radius[..radius.len() - 1].iter().all(|r| *r < 70.0));
+    let (base_head, base_rows) = read("transient_baseline_constant.csv");
+    assert_eq!(
+        base_head.len(),
+        head.len() - 4,
+        "the baseline has no damper forces"
+    );
+    assert_eq!(
+        base_rows.len(),
+        1 + 5000 / 10,
+        "0.5 s at 1e-4 s, every 10th step"
+    );
+}
+
+// Truth: the CSV grammar, read back by the csv crate's reader; and the
+// library's own history of the same run, which the CSV must hold to its
+// printed rounding. The names hold a comma, quotes and `_m`, which must
+// reach the header whole and unaltered.
+#[test]
+fn csv_round_trip_with_names_holding_commas_quotes_and_underscore_m() {
+    let dir = temp_dir("csv-names");
+    let file = edited_problem(&dir, "names.toml", |t| {
+        t.replacen(
+            "name = \"LPT\"                   # low-pressure turbine",
+            "name = \"LPT, turbine\"",
+            1,
+        )
+        .replacen(
+            "name = \"LPC\"                   # low-pressure compressor",
+            "name = \"m_rear\"",
+            1,
+        )
+        .replace(
+            "[[supports]]\nname = \"LPT\"",
+            "[[supports]]\nname = 'say \"x\"'",
+        )
+        .replace("support = \"LPT\"", "support = 'say \"x\"'")
+    });
+    let out = run_out(
+        &[
+            "transient",
+            file.to_str().unwrap(),
+            "--speed-rpm",
+            "2680",
+            "--duration-s",
+            "0.05",
+            "--quiet",
+        ],
+        &dir.join("t"),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut r = csv::Reader::from_path(dir.join("t/transient_baseline_constant.csv")).unwrap();
+    let head: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    for h in [
+        "disk_LPT, turbine_x_um",
+        "disk_m_rear_y_um",
+        "support_say \"x\"_x_um",
+        "contact_LPC_fx_n",
+    ] {
+        assert!(head.iter().any(|x| x == h), "{h} not in {head:?}");
+    }
+    let rows: Vec<Vec<f64>> = r
+        .records()
+        .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // the same run through the library
+    let p = samd_opt::Problem::from_file(&file).unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let n = b.model.dofs();
+    let settings = samd_opt::TransientSettings {
+        duration_s: 0.05,
+        gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+        ..Default::default()
+    };
+    let start = samd_opt::analysis::transient::InitialState {
+        q: b.static_position(),
+        v: vec![0.0; n],
+        f: vec![],
+    };
+    let profile = samd_opt::SpeedProfile::Constant(samd_opt::units::rpm_to_rad_s(2680.0));
+    let res = samd_opt::simulate(&b.model, &[], &p.cases[0], &profile, &start, &settings).unwrap();
+    let h = &res.history;
+    assert_eq!(rows.len(), h.len().div_ceil(10));
+    for (k, row) in rows.iter().enumerate() {
+        assert!((row[0] - h.t[10 * k]).abs() <= 5e-6);
+        for (c, ch) in h.channels.iter().enumerate() {
+            let scale = if ch.quantity.is_force() { 1.0 } else { 1e6 };
+            let v = h.values[c][10 * k] * scale;
+            assert!(
+                (row[2 + c] - v).abs() <= 5e-6 * 1.0001,
+                "row {k} column {c}: {} vs {v}",
+                row[2 + c]
+            );
+        }
+    }
+    // a response table with the support's name in its columns
+    let out = run_out(
+        &["response", file.to_str().unwrap(), "--quiet"],
+        &dir.join("r"),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut r = csv::Reader::from_path(dir.join("r/response_static.csv")).unwrap();
+    let head: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert!(
+        head.iter().any(|x| x == "hand_support_say \"x\"_major_um"),
+        "{head:?}"
+    );
+    assert!(r.records().all(|x| x.unwrap().len() == head.len()));
+}

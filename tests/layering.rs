@@ -99,8 +99,8 @@ fn code_only(text: &str) -> String {
                 }
                 j += 1;
             }
-            for k in i..j.min(c.len()) {
-                out.push(blank(c[k]));
+            for &ch in &c[i..j.min(c.len())] {
+                out.push(blank(ch));
             }
             i = j;
         } else if c[i] == '"' {

@@ -193,8 +193,8 @@ fn speed_dependent_cross_coupled_bearings() {
 fn same_model(a: &Problem, b: &Problem, tol: f64) {
     use samd_opt::model::BearingTreatment;
     let (ma, mb) = (
-        samd_opt::study::build(&a).unwrap().model,
-        samd_opt::study::build(&b).unwrap().model,
+        samd_opt::study::build(a).unwrap().model,
+        samd_opt::study::build(b).unwrap().model,
     );
     assert_eq!(ma.dofs(), mb.dofs());
     let (x, y) = (
@@ -254,7 +254,7 @@ fn same_model(a: &Problem, b: &Problem, tol: f64) {
 }
 
 fn exported(p: &Problem) -> String {
-    let b = samd_opt::study::build(&p).unwrap();
+    let b = samd_opt::study::build(p).unwrap();
     let k: Vec<f64> = b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect();
     ross::export(p, &k, true).unwrap().0
 }

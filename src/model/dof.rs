@@ -117,7 +117,11 @@ impl DofMap {
             (Point::Rotor(i / PER_NODE), dof)
         } else {
             let k = i - self.rotor_dofs();
-            let dof = if k % PER_SUPPORT == 0 { Dof::X } else { Dof::Y };
+            let dof = if k.is_multiple_of(PER_SUPPORT) {
+                Dof::X
+            } else {
+                Dof::Y
+            };
             (Point::Support(k / PER_SUPPORT), dof)
         }
     }

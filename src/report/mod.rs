@@ -287,7 +287,8 @@ impl Row for HistoryRow<'_> {
     }
 }
 
-/// The time histories, every `every`-th step: displacements in um, forces in N.
+/// The time histories, every `every`-th step (and the last instant of a
+/// run that stopped at a limit): displacements in um, forces in N.
 pub fn history_table(r: &TransientReport, every: usize) -> Table {
     let h = &r.result.history;
     let mut header = vec!["time_s".to_string(), "speed_rpm".to_string()];
@@ -300,10 +301,11 @@ pub fn history_table(r: &TransientReport, every: usize) -> Table {
             ch.component()
         ));
     }
-    let rows = (0..h.len())
-        .step_by(every.max(1))
-        .map(|k| HistoryRow { r, k });
-    Table::new(header, rows)
+    let mut steps: Vec<usize> = (0..h.len()).step_by(every.max(1)).collect();
+    if !r.completed() && steps.last() != Some(&(h.len() - 1)) {
+        steps.push(h.len() - 1);
+    }
+    Table::new(header, steps.into_iter().map(|k| HistoryRow { r, k }))
 }
 
 /// Refuse to write a result with a non-finite number in it: JSON would turn

@@ -118,13 +118,16 @@ pub fn run_kept(
     }
     loop {
         let before = it.state().step;
-        if it.outcome().is_none() && before % CANCEL_CHECK_STEPS == 0 && work.cancel.is_set() {
+        if it.outcome().is_none()
+            && before.is_multiple_of(CANCEL_CHECK_STEPS)
+            && work.cancel.is_set()
+        {
             kept.snapshot(work.store, &it)?;
             return Err(work.interrupted());
         }
         match it.step()? {
             Status::Running => {
-                if it.state().step % SNAPSHOT_STEPS == 0 {
+                if it.state().step.is_multiple_of(SNAPSHOT_STEPS) {
                     kept.snapshot(work.store, &it)?;
                 }
             }
