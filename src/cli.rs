@@ -201,10 +201,10 @@ pub enum Command {
         #[arg(long, conflicts_with = "run_up", value_parser = non_negative)]
         speed_rpm: Option<f64>,
         /// Linear run-up FROM:TO (rpm) over the duration.
-        #[arg(long, conflicts_with = "speed_table", value_parser = run_up, allow_hyphen_values = true)]
+        #[arg(long, conflicts_with = "speed_table", value_parser = run_up, allow_hyphen_values = true, value_name = "FROM:TO")]
         run_up: Option<RpmRange>,
         /// Speed table T:RPM,T:RPM,... (s, rpm), linear between points.
-        #[arg(long, conflicts_with = "speed_rpm", value_parser = speed_table, allow_hyphen_values = true)]
+        #[arg(long, conflicts_with = "speed_rpm", value_parser = speed_table, allow_hyphen_values = true, value_name = "T:RPM,...")]
         speed_table: Option<SpeedTable>,
         /// Start at rest at the centre instead of the static equilibrium.
         #[arg(long)]
@@ -239,7 +239,7 @@ pub enum Command {
         out: Option<PathBuf>,
         /// Operating band FROM:TO (rpm); ROSS saves none (default: the
         /// rotor's min_w..max_w, else the coefficient tables' range).
-        #[arg(long, value_parser = band, allow_hyphen_values = true)]
+        #[arg(long, value_parser = band, allow_hyphen_values = true, value_name = "FROM:TO")]
         band_rpm: Option<RpmRange>,
         /// Eccentricity on every disk (um) for the unbalance case (default 10).
         #[arg(long, value_parser = non_negative)]

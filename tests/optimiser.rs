@@ -48,14 +48,7 @@ fn setup() -> (
 
 /// The problem's dampers with `designs` fitted.
 fn fit(p: &samd_opt::input::Problem, designs: &[DamperDesign]) -> Vec<FittedDamper> {
-    p.dampers
-        .iter()
-        .zip(designs)
-        .map(|(d, x)| FittedDamper {
-            site: d.site.clone(),
-            design: *x,
-        })
-        .collect()
+    samd_opt::study::fit(p, designs)
 }
 
 // Truth: the full FE harmonic solve with the dampers in the matrix. The

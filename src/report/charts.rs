@@ -259,6 +259,16 @@ fn response_lines<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
     Ok(())
 }
 
+/// The speeds of the unbalance sweeps (rpm).
+fn sweep_rpm(study: &Study) -> Vec<f64> {
+    study.designs[0]
+        .sweep
+        .speeds_rad_s
+        .iter()
+        .map(|w| rad_s_to_rpm(*w))
+        .collect()
+}
+
 /// Unbalance response of every design in one case: disk amplitudes (top) and phase (bottom).
 pub fn response<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -279,13 +289,7 @@ fn response_amplitudes<DB: DrawingBackend>(
     case: usize,
     log: bool,
 ) -> Res {
-    let base = &study.designs[0];
-    let rpm: Vec<f64> = base
-        .sweep
-        .speeds_rad_s
-        .iter()
-        .map(|w| rad_s_to_rpm(*w))
-        .collect();
+    let rpm = sweep_rpm(study);
     let (x0, x1) = (rpm[0], *rpm.last().unwrap_or(&1.0));
     let band = (
         rad_s_to_rpm(study.problem.band_rad_s.0),
@@ -373,12 +377,7 @@ fn response_phases<DB: DrawingBackend>(
     study: &Study,
     case: usize,
 ) -> Res {
-    let rpm: Vec<f64> = study.designs[0]
-        .sweep
-        .speeds_rad_s
-        .iter()
-        .map(|w| rad_s_to_rpm(*w))
-        .collect();
+    let rpm = sweep_rpm(study);
     let (x0, x1) = (rpm[0], *rpm.last().unwrap_or(&1.0));
     let mut chart = ChartBuilder::on(bottom)
         .margin(12)

@@ -277,6 +277,16 @@ pub fn build(problem: &Problem) -> Result<Built, AnalysisError> {
     })
 }
 
+/// The model's linear system without dampers, modes above
+/// [`MODAL_CUTOFF_HZ`] left out of the modal analyses.
+pub fn base_system(built: &Built) -> Result<LinearSystem, AnalysisError> {
+    LinearSystem::with_cutoff(
+        built.model.clone(),
+        vec![],
+        Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
+    )
+}
+
 /// Facts of the model for the report.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelFacts {
@@ -373,11 +383,7 @@ impl Study {
         let plan = plan.effective(problem);
         obs.stage("model and static equilibrium");
         let built = build(problem)?;
-        let base = LinearSystem::with_cutoff(
-            built.model.clone(),
-            vec![],
-            Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
-        )?;
+        let base = base_system(&built)?;
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
@@ -454,12 +460,7 @@ pub fn fit(problem: &Problem, designs: &[DamperDesign]) -> Vec<FittedDamper> {
 /// paper's procedure, c_eq at the band edges and the baseline's critical
 /// speeds (only the baseline's Campbell diagram is computed for those).
 pub fn hand_damper_reports(problem: &Problem) -> Result<Vec<DamperReport>, StudyError> {
-    let built = build(problem)?;
-    let base = LinearSystem::with_cutoff(
-        built.model.clone(),
-        vec![],
-        Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
-    )?;
+    let base = base_system(&build(problem)?)?;
     let c = crate::analysis::campbell::campbell(
         &base,
         &problem.analysis.campbell.speeds(),
