@@ -287,6 +287,18 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             );
         }
     }
+    for r in &study.transients {
+        if let crate::study::Outcome::Stopped(stop) = &r.outcome {
+            let _ = writeln!(
+                s,
+                "{}: STOPPED at t = {:.5} s ({:.1} rpm): {}",
+                super::transient_stem(r),
+                stop.time_s,
+                rad_s_to_rpm(stop.speed_rad_s),
+                stop.limit.describe().0
+            );
+        }
+    }
     let _ = writeln!(s, "results in {}", out.display());
     s
 }
