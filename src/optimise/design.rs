@@ -4,8 +4,9 @@
 //! physical limits (MODEL.md section 7).
 
 use super::evaluator::{Evaluator, PointKind, SpeedData};
+use super::front::{self, AtBudget, Budgeted, Solve};
 use super::lp::{self, Row};
-use super::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
+use super::slp::{Linearised, Minimax, SlpSettings, Termination};
 use super::spec::DesignSpec;
 use crate::damper::{DamperDesign, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
@@ -241,11 +242,22 @@ impl DesignProblem<'_> {
         }
     }
 
-    /// Objective samples (um) and constraints at `x`, with gradients in `x`.
+    /// Objective samples (um) and constraints at `x`, with gradients in
+    /// `x`: the constraints of [`Budgeted::without_budget`], then the
+    /// power budget of the spec.
     pub fn linearise(
         &self,
         x: &[f64],
     ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        AtBudget {
+            problem: self,
+            budget_w: self.spec.power_budget_w,
+        }
+        .evaluate(x)
+    }
+
+    /// Samples and every constraint but the power budget.
+    fn unbudgeted(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         let ev = self.ev;
         let designs = designs_of(x);
         let stride = ev.points.len() * ev.cases.len();
@@ -259,7 +271,6 @@ impl DesignProblem<'_> {
         for d in 0..designs.len() {
             self.damper_constraints(x, d, &mut cons);
         }
-        cons.push(self.total_power(x));
         self.support_orbits(x, &designs, &amps, &mut cons)?;
         Ok((samples, cons))
     }
@@ -340,9 +351,9 @@ impl DesignProblem<'_> {
         }
     }
 
-    /// The total power, `sum 2 V^2 / R` over dampers (both axes), over the budget.
+    /// The total power, `sum 2 V^2 / R` over dampers (both axes), in W,
+    /// with its gradient in the logarithms.
     fn total_power(&self, x: &[f64]) -> Linearised {
-        let budget = self.spec.power_budget_w;
         let power = Monomial::power();
         let mut grad = vec![0.0; x.len()];
         let mut total = 0.0;
@@ -350,12 +361,12 @@ impl DesignProblem<'_> {
             let p = 2.0 * power.log_at(&damper_log(x, d)).exp();
             total += p;
             for var in Var::ALL.into_iter().filter(|&v| power.exps[v] != 0.0) {
-                grad[DesignVector::slot(d, var)] = power.exps[var] * p / budget;
+                grad[DesignVector::slot(d, var)] = power.exps[var] * p;
             }
         }
         Linearised {
-            name: "total_power".into(),
-            value: total / budget - 1.0,
+            name: front::BUDGET.into(),
+            value: total,
             grad,
         }
     }
@@ -405,30 +416,69 @@ impl DesignProblem<'_> {
     }
 }
 
-impl Minimax for DesignProblem<'_> {
+impl Budgeted for DesignProblem<'_> {
     type Error = AnalysisError;
     fn dim(&self) -> usize {
         NVAR * self.spec.dampers.len()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        let lo = self
-            .spec
-            .dampers
-            .iter()
-            .flat_map(|d| d.bounds.map(|b| b.0.ln()).0)
-            .collect();
-        let hi = self
-            .spec
-            .dampers
-            .iter()
-            .flat_map(|d| d.bounds.map(|b| b.1.ln()).0)
-            .collect();
-        (lo, hi)
+        let side = |f: fn(&(f64, f64)) -> f64| {
+            self.spec
+                .dampers
+                .iter()
+                .flat_map(|d| d.bounds.map(|b| f(&b).ln()).0)
+                .collect()
+        };
+        (side(|b| b.0), side(|b| b.1))
+    }
+    fn without_budget(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        self.unbudgeted(x)
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        self.total_power(x)
+    }
+    /// Every voltage scaled by the same factor (P ~ V^2), to 0.999 of the budget.
+    fn into_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+        let p = self.total_power(x).value;
+        let mut out = x.to_vec();
+        if p > budget_w {
+            let shift = 0.5 * (budget_w / p).ln() + 0.999f64.ln();
+            for d in 0..x.len() / NVAR {
+                out[DesignVector::slot(d, Var::V)] += shift;
+            }
+        }
+        out
+    }
+}
+
+impl Minimax for DesignProblem<'_> {
+    type Error = AnalysisError;
+    fn dim(&self) -> usize {
+        Budgeted::dim(self)
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        Budgeted::bounds(self)
     }
     fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         self.linearise(x)
     }
 }
+
+/// A distinct local optimum among the starts of an optimisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LocalOptimum {
+    /// Objective (m).
+    pub objective_m: f64,
+    /// Total power (W).
+    pub power_w: f64,
+    /// Starts that reached it (within [`SAME_OPTIMUM`]).
+    pub starts: usize,
+    /// The designs of the first start that reached it (not tie-broken).
+    pub designs: Vec<DamperDesign>,
+}
+
+/// Two objectives closer than this (relative) are the same optimum.
+pub const SAME_OPTIMUM: f64 = 1e-3;
 
 /// The outcome of an optimisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -445,8 +495,10 @@ pub struct Optimum {
     pub iterations: usize,
     /// Starts run.
     pub starts: usize,
-    /// Starts that reached the best objective (within 0.1 %).
+    /// Starts that reached the best objective (within [`SAME_OPTIMUM`]).
     pub starts_at_best: usize,
+    /// The distinct feasible local optima the starts reached, best first.
+    pub local_optima: Vec<LocalOptimum>,
     /// Problem evaluations over all starts.
     pub evaluations: usize,
     /// Constraints active at the optimum.
@@ -487,7 +539,7 @@ fn row(e: &PerVar<f64>) -> Vec<(usize, f64)> {
 /// k_m, k_EM and w_RL held, an LP in the logarithms.
 fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
     let mut out = x.to_vec();
-    let (lo, hi) = problem.bounds();
+    let (lo, hi) = Budgeted::bounds(problem);
     for d in 0..problem.spec.dampers.len() {
         let xd = damper_log(x, d);
         let g = &problem.ev.sites[d].geometry;
@@ -530,16 +582,54 @@ fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
     out
 }
 
-/// The starts of an optimisation: `warm` designs first, then `halton`
-/// Halton points of the bounds; at least one (the first Halton point when
-/// none is asked for).
+/// Corner designs of the bounds, voltage at its largest: per damper R and
+/// N at their upper bounds, and G and k_m at each pair of their bounds,
+/// in the order (G low, k_m high), (G high, k_m low), (G low, k_m low),
+/// (G high, k_m high). Strong damping at the smallest gap and a soft,
+/// wide damper are the two kinds of optimum lp_rotor has (README); the
+/// four corners reach both from any budget.
+pub fn corner_designs(spec: &DesignSpec) -> Vec<Vec<DamperDesign>> {
+    [(false, true), (true, false), (false, false), (true, true)]
+        .into_iter()
+        .map(|(g_high, k_high)| {
+            spec.dampers
+                .iter()
+                .map(|d| {
+                    let pick = |v: Var, high: bool| {
+                        let (lo, hi) = d.bounds[v];
+                        if high {
+                            hi
+                        } else {
+                            lo
+                        }
+                    };
+                    DamperDesign {
+                        r_ohm: pick(Var::R, true),
+                        n_turns: pick(Var::N, true),
+                        v_volt: pick(Var::V, true).min(d.limits.v_max_volt),
+                        gap_m: pick(Var::G, g_high),
+                        k_m_n_per_m: pick(Var::Km, k_high),
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The starts of an optimisation: `warm` designs first, each moved into
+/// the budget, then `halton` Halton points of the bounds; at least one
+/// (the first Halton point when none is asked for).
 pub fn starts(
     problem: &DesignProblem,
     warm: &[Vec<DamperDesign>],
     halton_starts: usize,
 ) -> Vec<Vec<f64>> {
-    let (lo, hi) = problem.bounds();
-    let mut starts: Vec<Vec<f64>> = warm.iter().map(|d| variables_of(d)).collect();
+    let (lo, hi) = Budgeted::bounds(problem);
+    let budget = problem.spec.power_budget_w;
+    let mut starts: Vec<Vec<f64>> = warm
+        .iter()
+        .map(|d| problem.into_budget(&variables_of(d), budget))
+        .collect();
     let halton_starts = if starts.is_empty() {
         halton_starts.max(1)
     } else {
@@ -564,47 +654,69 @@ pub fn slp_settings(max_iterations: usize) -> SlpSettings {
     }
 }
 
-/// Solve from one start.
+/// Solve from one start at the spec's budget.
 pub fn solve_start(
     problem: &DesignProblem,
     x0: &[f64],
     settings: &SlpSettings,
-) -> Result<SlpResult, AnalysisError> {
-    slp::solve(problem, x0, settings)
+) -> Result<Solve, AnalysisError> {
+    front::solve_at_budget(problem, problem.spec.power_budget_w, x0, settings)
 }
 
-/// The optimum among finished starts (in start order): the best feasible
-/// objective, ties to the earlier start, else the least violation; then the
-/// tie-break and a last linearisation for the reported figures.
-pub fn select(problem: &DesignProblem, runs: &[SlpResult]) -> Result<Optimum, AnalysisError> {
-    let feasible =
-        |r: &SlpResult| r.termination != Termination::Infeasible && r.objective.is_finite();
-    let Some(best) = runs
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| feasible(r))
-        .min_by(|a, b| a.1.objective.total_cmp(&b.1.objective).then(a.0.cmp(&b.0)))
+/// The distinct feasible optima among `solves` at `budget_w`, best first,
+/// each with the number of solves that reached it.
+pub fn local_optima(solves: &[&Solve], budget_w: f64, tolerance: f64) -> Vec<LocalOptimum> {
+    let mut order: Vec<usize> = (0..solves.len())
+        .filter(|&i| solves[i].feasible_at(budget_w, tolerance))
+        .collect();
+    order.sort_by(|&i, &j| solves[i].objective.total_cmp(&solves[j].objective).then(i.cmp(&j)));
+    let mut out: Vec<LocalOptimum> = Vec::new();
+    for i in order {
+        let s = solves[i];
+        let j = s.objective * 1e-6;
+        match out
+            .iter_mut()
+            .find(|b| (j - b.objective_m).abs() <= SAME_OPTIMUM * b.objective_m.abs())
+        {
+            Some(b) => b.starts += 1,
+            None => out.push(LocalOptimum {
+                objective_m: j,
+                power_w: s.power_w,
+                starts: 1,
+                designs: designs_of(&s.result.x),
+            }),
+        }
+    }
+    out
+}
+
+/// The optimum among finished solves (in start order): the best design
+/// feasible at the spec's budget, ties to the earlier start, else the one
+/// with the least violation; then the tie-break and a last linearisation
+/// for the reported figures.
+pub fn select(problem: &DesignProblem, solves: &[&Solve]) -> Result<Optimum, AnalysisError> {
+    let budget = problem.spec.power_budget_w;
+    let tol = SlpSettings::default().feasibility;
+    let over = |s: &Solve| s.violation + (s.power_w / budget - 1.0).max(0.0);
+    let Some(best) = (0..solves.len())
+        .filter(|&i| solves[i].feasible_at(budget, tol))
+        .min_by(|&a, &b| solves[a].objective.total_cmp(&solves[b].objective).then(a.cmp(&b)))
         .or_else(|| {
-            runs.iter()
-                .enumerate()
-                .min_by(|a, b| a.1.violation.total_cmp(&b.1.violation).then(a.0.cmp(&b.0)))
+            (0..solves.len()).min_by(|&a, &b| over(solves[a]).total_cmp(&over(solves[b])).then(a.cmp(&b)))
         })
-        .map(|(i, _)| i)
     else {
         return Err(AnalysisError::NonFinite {
             context: "selecting an optimum".into(),
             hint: "no start was run: give optimizer.starts >= 1".into(),
         });
     };
-    let r = &runs[best];
-    let at_best = runs
-        .iter()
-        .filter(|o| feasible(o) && (o.objective - r.objective).abs() <= 1e-3 * r.objective.abs())
-        .count();
-    let x = if feasible(r) {
-        tie_break(problem, &r.x)
+    let r = solves[best];
+    let found = r.feasible_at(budget, tol);
+    let branches = local_optima(solves, budget, tol);
+    let x = if found {
+        tie_break(problem, &r.result.x)
     } else {
-        r.x.clone()
+        r.result.x.clone()
     };
     let (samples, cons) = problem.linearise(&x)?;
     let objective_um = samples.iter().map(|s| s.value).fold(0.0, f64::max);
@@ -614,17 +726,18 @@ pub fn select(problem: &DesignProblem, runs: &[SlpResult]) -> Result<Optimum, An
         power_w: total_power_w(&designs),
         designs,
         objective_m: objective_um * 1e-6,
-        termination: r.termination,
-        iterations: r.iterations,
-        starts: runs.len(),
-        starts_at_best: at_best,
-        evaluations: runs.iter().map(|o| o.evaluations).sum(),
+        termination: r.result.termination,
+        iterations: r.result.iterations,
+        starts: solves.len(),
+        starts_at_best: branches.first().map_or(0, |b| b.starts),
+        local_optima: branches,
+        evaluations: solves.iter().map(|o| o.result.evaluations).sum(),
         active_constraints: cons
             .iter()
             .filter(|c| c.value > -1e-4)
             .map(|c| c.name.clone())
             .collect(),
-        feasible: violation <= 1e-5 && r.termination != Termination::Infeasible,
+        feasible: found && violation <= 1e-5,
     })
 }
 
@@ -652,54 +765,5 @@ pub fn optimise(
         .par_iter()
         .map(|x0| solve_start(&problem, x0, &settings))
         .collect::<Result<Vec<_>, _>>()?;
-    select(&problem, &runs)
-}
-
-/// One point of the Pareto front.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ParetoPoint {
-    /// Budget (W).
-    pub power_budget_w: f64,
-    /// The optimum there.
-    pub optimum: Optimum,
-}
-
-/// Log-spaced budgets between `lo` and `hi` (W).
-pub fn budgets(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|k| (lo.ln() + (hi.ln() - lo.ln()) * k as f64 / (n - 1).max(1) as f64).exp())
-        .collect()
-}
-
-/// The warm starts of one budget `b` of a front (epsilon-constraint):
-/// the previous budget's optimum if feasible (so the front cannot rise),
-/// `seed` (designs known at this budget, e.g. another front's), and each
-/// of `warm` with its voltage scaled into the budget.
-pub fn budget_starts(
-    previous: Option<&ParetoPoint>,
-    seed: Option<&Vec<DamperDesign>>,
-    warm: &[Vec<DamperDesign>],
-    b: f64,
-) -> Vec<Vec<DamperDesign>> {
-    let mut starts: Vec<Vec<DamperDesign>> = Vec::new();
-    if let Some(prev) = previous.filter(|p| p.optimum.feasible) {
-        starts.push(prev.optimum.designs.clone());
-    }
-    if let Some(seed) = seed {
-        starts.push(seed.clone());
-    }
-    for w in warm {
-        // scale the voltage into the budget: P ~ V^2
-        let p: f64 = w.iter().map(|d| 2.0 * d.v_volt.powi(2) / d.r_ohm).sum();
-        let f = if p > b { (b / p).sqrt() * 0.999 } else { 1.0 };
-        starts.push(
-            w.iter()
-                .map(|d| DamperDesign {
-                    v_volt: d.v_volt * f,
-                    ..*d
-                })
-                .collect(),
-        );
-    }
-    starts
+    select(&problem, &runs.iter().collect::<Vec<_>>())
 }

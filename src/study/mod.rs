@@ -28,12 +28,12 @@ pub use crate::analysis::transient::{Channel, History, Limit, Outcome, Quantity,
 pub use crate::analysis::unbalance::{Peak, ResponsePoint, Sweep};
 pub use crate::model::Axis;
 pub use crate::optimise::slp::Termination;
-pub use crate::optimise::{DesignSpec, Optimum, ParetoPoint};
+pub use crate::optimise::{LocalOptimum, DesignSpec, LeastPowerPoint, Optimum, ParetoFold, ParetoPoint};
 pub use linear::{CEq, DamperReport};
 pub use observe::{Observer, Silent};
-pub use optimisation::{Optimisation, VIOLATED};
+pub use optimisation::{FoldBranch, FoldDamper, FoldReport, Optimisation, VIOLATED};
 pub use transient_run::{DiskFigures, Spectrogram, TransientJob, TransientReport};
-pub use work::{TransientKey, Work};
+pub use work::{Front, TransientKey, Work};
 
 use crate::analysis::modal::modes_at;
 use crate::analysis::statics::linearise_bearings;
@@ -399,9 +399,14 @@ impl Study {
         let mut optimisation = None;
         if plan.ran.optimises() {
             if let Some((ev, spec)) = optimisation::optimiser_setup(problem, &built, &base)? {
-                obs.stage(&format!("optimiser: {} starts", problem.optimizer.starts));
-                let opt =
-                    optimisation::run_optimisation(problem, &ev, spec, plan.ran.fronts(), work)?;
+                let opt = optimisation::run_optimisation(
+                    problem,
+                    &base,
+                    &ev,
+                    spec,
+                    plan.ran.fronts(),
+                    work,
+                )?;
                 if opt.optimum.feasible {
                     let fitted = fit(problem, &opt.optimum.designs);
                     designs.push(analyse(DesignKind::Optimised, fitted)?);

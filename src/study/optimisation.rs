@@ -1,21 +1,25 @@
 //! The optimiser's executor: it builds the design problem from the input
-//! (evaluator on the band grid, named bounds and limits), runs the starts
-//! of each optimisation in parallel with every finished start kept, and
-//! sequences the Pareto fronts budget by budget.
+//! (evaluator on the band grid, named bounds and limits), runs the Pareto
+//! fronts with every solve kept, then the optimisation at the problem's
+//! budget from the hand design, the corner designs and the fronts'
+//! designs, and explains each fold of a front from the linear analyses of
+//! the designs on its two sides.
 
-use super::observe::Observer;
+use super::observe::{Counter, Observer};
 use super::work::{Front, Work, WorkKey};
 use super::Built;
+use crate::analysis::campbell::{campbell, critical_speeds, CampbellSettings, CriticalSpeed};
+use crate::analysis::modal::Whirl;
 use crate::analysis::LinearSystem;
-use crate::damper::DamperDesign;
-use crate::error::StudyError;
+use crate::damper::{DamperDesign, Impedance};
+use crate::error::{AnalysisError, StudyError};
 use crate::input::Problem;
 use crate::model::Point;
-use crate::optimise::design::{
-    self, budget_starts, budgets, variables_of, DesignProblem, Optimum, ParetoPoint,
-};
+use crate::optimise::design::{self, variables_of, DesignProblem, Optimum};
 use crate::optimise::evaluator::Evaluator;
-use crate::optimise::{DamperBounds, DesignSpec};
+use crate::optimise::front::{FrontSettings, Job, Runner, Solve};
+use crate::optimise::pareto::{self, budgets, FoldSide, ParetoFold, ParetoFront};
+use crate::optimise::{DamperBounds, DesignSpec, LeastPowerPoint, ParetoPoint};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -37,6 +41,12 @@ pub struct Optimisation {
     pub pareto: Vec<ParetoPoint>,
     /// Front without the pole/zero rules.
     pub pareto_without_rules: Vec<ParetoPoint>,
+    /// The least-power pass of the front with the rules.
+    pub least_power: Vec<LeastPowerPoint>,
+    /// The least-power pass of the front without them.
+    pub least_power_without_rules: Vec<LeastPowerPoint>,
+    /// The folds of both fronts, each explained.
+    pub folds: Vec<FoldReport>,
     /// Wall time of the optimisation at the budget (s); not in summary.json.
     #[serde(skip)]
     pub seconds: f64,
@@ -127,86 +137,221 @@ pub fn optimiser_setup(
     )))
 }
 
+/// One damper on one side of a fold.
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldDamper {
+    /// Damper name.
+    pub name: String,
+    /// Gap G (m).
+    pub gap_m: f64,
+    /// Mechanical stiffness k_m (N/m).
+    pub k_m_n_per_m: f64,
+    /// Electromagnetic stiffness k_EM (N/m).
+    pub k_em_n_per_m: f64,
+    /// Largest support orbit over the band (m), peaks refined.
+    pub support_orbit_m: f64,
+    /// Its limit, gap_ratio G (m).
+    pub orbit_limit_m: f64,
+    /// Exact c_eq at each forward critical speed of this side's design, in
+    /// their order (N s/m).
+    pub c_eq_ns_per_m: Vec<f64>,
+    /// The support's own viscous damping, which the baseline has (N s/m).
+    pub baseline_damping_ns_per_m: f64,
+}
+
+/// The linear facts of the design on one side of a fold (steady state,
+/// linear model).
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldBranch {
+    /// The branch's optimum there.
+    pub side: FoldSide,
+    /// Critical speeds with the dampers fitted, and their damping ratios.
+    pub critical_speeds: Vec<CriticalSpeed>,
+    /// Each damper.
+    pub dampers: Vec<FoldDamper>,
+}
+
+/// A fold of a front with the linear analyses of its two sides.
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldReport {
+    /// Which front.
+    pub front: Front,
+    /// The fold.
+    pub fold: ParetoFold,
+    /// The baseline's critical speeds, for comparison.
+    pub baseline_critical_speeds: Vec<CriticalSpeed>,
+    /// The lower branch at the fold.
+    pub from: FoldBranch,
+    /// The upper branch at the fold.
+    pub to: FoldBranch,
+}
+
+/// Critical speeds of `sys` over the problem's Campbell grid.
+fn criticals(problem: &Problem, sys: &LinearSystem) -> Result<Vec<CriticalSpeed>, AnalysisError> {
+    let settings = CampbellSettings {
+        branches: problem.analysis.branches,
+    };
+    let c = campbell(sys, &problem.analysis.campbell.speeds(), settings)?;
+    critical_speeds(sys, &c, 0.01)
+}
+
+/// One side of a fold analysed: critical speeds, support orbits, c_eq.
+fn fold_branch(
+    problem: &Problem,
+    base: &LinearSystem,
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    side: &FoldSide,
+) -> Result<FoldBranch, AnalysisError> {
+    let fitted = super::fit(problem, &side.designs);
+    let crit = criticals(problem, &base.with_dampers(fitted.clone()))?;
+    let forward: Vec<f64> = crit
+        .iter()
+        .filter(|c| c.whirl == Whirl::Forward)
+        .map(|c| c.speed_rad_s)
+        .collect();
+    let at = spec.with_budget(side.power_w.max(f64::MIN_POSITIVE));
+    let prob = DesignProblem { ev, spec: &at };
+    let x = variables_of(&side.designs);
+    let dampers = fitted
+        .iter()
+        .enumerate()
+        .map(|(d, f)| {
+            let p = f.design.properties(&f.site.geometry);
+            let z = Impedance::of(&f.design, &f.site.geometry);
+            Ok(FoldDamper {
+                name: f.site.name.clone(),
+                gap_m: f.design.gap_m,
+                k_m_n_per_m: f.design.k_m_n_per_m,
+                k_em_n_per_m: p.k_em_n_per_m,
+                support_orbit_m: prob.support_orbit_m(&x, d)?,
+                orbit_limit_m: spec.dampers[d].limits.gap_ratio * f.design.gap_m,
+                c_eq_ns_per_m: forward.iter().map(|&w| z.c_eq_ns_per_m(w)).collect(),
+                baseline_damping_ns_per_m: problem.supports[f.site.support].damping_ns_per_m,
+            })
+        })
+        .collect::<Result<_, AnalysisError>>()?;
+    Ok(FoldBranch {
+        side: side.clone(),
+        critical_speeds: crit,
+        dampers,
+    })
+}
+
+/// Every fold of both fronts, explained by its two sides.
+fn fold_reports(
+    problem: &Problem,
+    base: &LinearSystem,
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    rules: &ParetoFront,
+    free: &ParetoFront,
+) -> Result<Vec<FoldReport>, AnalysisError> {
+    let all: Vec<(Front, &ParetoFold, DesignSpec)> = rules
+        .folds
+        .iter()
+        .map(|f| (Front::Rules, f, spec.clone()))
+        .chain(free.folds.iter().map(|f| (Front::Free, f, spec.without_rules())))
+        .collect();
+    if all.is_empty() {
+        return Ok(Vec::new());
+    }
+    let baseline = criticals(problem, base)?;
+    all.par_iter()
+        .map(|(front, fold, spec)| {
+            Ok(FoldReport {
+                front: *front,
+                fold: (*fold).clone(),
+                baseline_critical_speeds: baseline.clone(),
+                from: fold_branch(problem, base, ev, spec, &fold.from)?,
+                to: fold_branch(problem, base, ev, spec, &fold.to)?,
+            })
+        })
+        .collect()
+}
+
 /// Optimise from `warm` and `halton` spread starts, in parallel, each
-/// finished start kept (`budget`: of which Pareto point, if one).
+/// finished start kept.
 fn optimise_kept(
     work: &Work,
     problem: &DesignProblem,
     warm: &[Vec<DamperDesign>],
     halton: usize,
     max_iterations: usize,
-    budget: Option<(Front, usize)>,
 ) -> Result<Optimum, StudyError> {
     let settings = design::slp_settings(max_iterations);
     let runs = design::starts(problem, warm, halton)
         .par_iter()
         .enumerate()
         .map(|(index, x0)| {
-            work.cached(&WorkKey::Start { budget, index }, || {
+            work.cached(&WorkKey::Start { index }, || {
                 Ok(design::solve_start(problem, x0, &settings)?)
             })
         })
         .collect::<Result<Vec<_>, StudyError>>()?;
-    Ok(design::select(problem, &runs)?)
+    Ok(design::select(problem, &runs.iter().collect::<Vec<_>>())?)
 }
 
-/// One front of objective against power budget (epsilon-constraint).
-/// Budgets are taken in ascending order and each is started from the
-/// previous budget's optimum, from `seeds[k]` and from `warm` scaled into
-/// the budget (see [`design::budget_starts`]); each budget is kept.
-struct FrontRun<'a> {
-    ev: &'a Evaluator,
-    spec: &'a DesignSpec,
-    budgets: &'a [f64],
-    warm: &'a [Vec<DamperDesign>],
-    max_iterations: usize,
+/// The study's runner of a front's solves: each kept under its job's name,
+/// a kept one taken as it is; the progress told per solve.
+struct Kept<'a> {
+    work: &'a Work<'a>,
+    front: Front,
+    counter: &'a Counter<'a>,
 }
 
-impl FrontRun<'_> {
+impl Runner<AnalysisError> for Kept<'_> {
+    type Error = StudyError;
     fn run(
         &self,
-        work: &Work,
-        front: Front,
-        seeds: &[Option<Vec<DamperDesign>>],
-        done: &dyn Fn(usize),
-    ) -> Result<Vec<ParetoPoint>, StudyError> {
-        let mut out: Vec<ParetoPoint> = Vec::new();
-        for (k, &b) in self.budgets.iter().enumerate() {
-            done(k);
-            let s = self.spec.with_budget(b);
-            let starts = budget_starts(
-                out.last(),
-                seeds.get(k).and_then(Option::as_ref),
-                self.warm,
-                b,
-            );
-            let point = work.cached(&WorkKey::Budget { front, index: k }, || {
-                let problem = DesignProblem {
-                    ev: self.ev,
-                    spec: &s,
-                };
-                Ok(ParetoPoint {
-                    power_budget_w: b,
-                    optimum: optimise_kept(
-                        work,
-                        &problem,
-                        &starts,
-                        1,
-                        self.max_iterations,
-                        Some((front, k)),
-                    )?,
-                })
-            })?;
-            out.push(point);
-        }
-        Ok(out)
+        job: &Job,
+        solve: &(dyn Fn() -> Result<Solve, AnalysisError> + Sync),
+    ) -> Result<Solve, StudyError> {
+        let _item = self.counter.item();
+        let key = WorkKey::Front {
+            front: self.front,
+            job: *job,
+        };
+        self.work.cached(&key, || Ok(solve()?))
     }
 }
 
+/// The starts of the optimisation at the problem's budget: the hand
+/// design, the corner designs, and with fronts the designs of the budgets
+/// on either side of it and every least-power design (each moved into the
+/// budget); the rest of `optimizer.starts` as Halton points.
+fn budget_starts(
+    spec: &DesignSpec,
+    hand: &[Vec<DamperDesign>],
+    fronts: &[&ParetoFront],
+) -> Vec<Vec<DamperDesign>> {
+    let mut warm: Vec<Vec<DamperDesign>> = hand.to_vec();
+    warm.extend(design::corner_designs(spec));
+    let b = spec.power_budget_w;
+    for f in fronts {
+        let below = f.points.iter().rposition(|p| p.power_budget_w <= b);
+        let above = f.points.iter().position(|p| p.power_budget_w > b);
+        for k in [below, above].into_iter().flatten() {
+            for br in &f.points[k].optimum.local_optima {
+                warm.push(br.designs.clone());
+            }
+        }
+        warm.extend(
+            f.least_power
+                .iter()
+                .filter(|l| l.feasible)
+                .map(|l| l.designs.clone()),
+        );
+    }
+    warm
+}
+
 /// The optimum at the problem's budget, the hand design's standing, and
-/// (with `pareto`) both fronts.
+/// (with `pareto`) both fronts, which run first so that their designs
+/// start the optimisation too.
 pub fn run_optimisation(
     problem: &Problem,
+    base: &LinearSystem,
     ev: &Evaluator,
     spec: DesignSpec,
     pareto: bool,
@@ -215,16 +360,25 @@ pub fn run_optimisation(
     let o = &problem.optimizer;
     let hand: Option<Vec<DamperDesign>> = problem.dampers.iter().map(|d| d.hand).collect();
     let warm: Vec<Vec<DamperDesign>> = hand.clone().into_iter().collect();
-    let halton = o.starts.saturating_sub(warm.len());
     let t = std::time::Instant::now();
+    let (front, free) = if pareto {
+        fronts(problem, ev, &spec, &warm, work)?
+    } else {
+        Default::default()
+    };
+    let folds = fold_reports(problem, base, ev, &spec, &front, &free)?;
+    let pareto_seconds = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let cold = warm.len() + design::corner_designs(&spec).len();
+    let starts = budget_starts(&spec, &warm, &[&front, &free][..2 * usize::from(pareto)]);
     let problem_at_budget = DesignProblem { ev, spec: &spec };
+    work.observer.stage(&format!("optimiser: {} starts", starts.len() + o.starts.saturating_sub(cold)));
     let optimum = optimise_kept(
         work,
         &problem_at_budget,
-        &warm,
-        halton,
+        &starts,
+        o.starts.saturating_sub(cold),
         o.max_iterations,
-        None,
     )?;
     let seconds = t.elapsed().as_secs_f64();
     let (hand_constraints, hand_objective_m) = match &hand {
@@ -237,65 +391,55 @@ pub fn run_optimisation(
         }
         None => (Vec::new(), None),
     };
-    let t = std::time::Instant::now();
-    let (front, free) = if pareto {
-        fronts(problem, ev, &spec, &warm, &optimum, work)?
-    } else {
-        (Vec::new(), Vec::new())
-    };
     Ok(Optimisation {
         spec,
         optimum,
         hand_constraints,
         hand_objective_m,
-        pareto: front,
-        pareto_without_rules: free,
+        pareto: front.points,
+        pareto_without_rules: free.points,
+        least_power: front.least_power,
+        least_power_without_rules: free.least_power,
+        folds,
         seconds,
-        pareto_seconds: t.elapsed().as_secs_f64(),
+        pareto_seconds,
     })
 }
 
-/// The fronts with and without the pole/zero rules.
+/// The fronts with and without the pole/zero rules: the second is guided
+/// by the first (the rules only remove designs, so each optimum with them
+/// is a design without them).
 fn fronts(
     problem: &Problem,
     ev: &Evaluator,
     spec: &DesignSpec,
     warm: &[Vec<DamperDesign>],
-    optimum: &Optimum,
     work: &Work,
-) -> Result<(Vec<ParetoPoint>, Vec<ParetoPoint>), StudyError> {
+) -> Result<(ParetoFront, ParetoFront), StudyError> {
     let o = &problem.optimizer;
     let obs: &dyn Observer = work.observer;
-    obs.stage(&format!("Pareto fronts: 2 x {} budgets", o.pareto_budgets));
     let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
-    let mut starts = warm.to_vec();
-    if optimum.feasible {
-        starts.push(optimum.designs.clone());
-    }
-    let total = 2 * b.len();
-    let rules = FrontRun {
-        ev,
-        spec,
-        budgets: &b,
-        warm: &starts,
-        max_iterations: o.max_iterations,
+    let seeds = pareto::seeds(spec, warm);
+    let settings = FrontSettings::new(design::slp_settings(o.max_iterations));
+    // a count of solves for the progress: the spread and about three per
+    // budget after it (the count is a guide, the front decides)
+    let expected = b.len() * (seeds.len() + 3);
+    let run = |front: Front, spec: &DesignSpec, guides: &[ParetoPoint], stage: &str| {
+        obs.stage(&format!("{stage}: {} budgets", b.len()));
+        let counter = Counter::new(obs, "solves", expected);
+        let runner = Kept {
+            work,
+            front,
+            counter: &counter,
+        };
+        pareto::pareto_front(ev, spec, &b, &seeds, guides, &runner, &settings)
     };
-    let front = rules.run(work, Front::Rules, &[], &|k| {
-        obs.step("Pareto fronts, budgets", k, total)
-    })?;
-    // the rules only remove designs: each rules optimum seeds the free front
-    let seeds: Vec<Option<Vec<DamperDesign>>> = front
-        .iter()
-        .map(|p| p.optimum.feasible.then(|| p.optimum.designs.clone()))
-        .collect();
-    let spec_free = spec.without_rules();
-    let half = b.len();
-    let free = FrontRun {
-        spec: &spec_free,
-        ..rules
-    }
-    .run(work, Front::Free, &seeds, &|k| {
-        obs.step("Pareto fronts, budgets", half + k, total)
-    })?;
-    Ok((front, free))
+    let rules = run(Front::Rules, spec, &[], "Pareto front with the pole/zero rules")?;
+    let free = run(
+        Front::Free,
+        &spec.without_rules(),
+        &rules.points,
+        "Pareto front without the pole/zero rules",
+    )?;
+    Ok((rules, free))
 }

@@ -7,6 +7,7 @@
 
 use super::observe::Observer;
 use super::DesignKind;
+use crate::optimise::front::Job;
 use crate::checkpoint::{Cancel, Store};
 use crate::error::StudyError;
 use serde::de::DeserializeOwned;
@@ -14,7 +15,8 @@ use serde::Serialize;
 use std::fmt;
 
 /// A front of the Pareto sweep.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Front {
     /// With the pole/zero rules.
     Rules,
@@ -48,20 +50,17 @@ pub enum TransientKey {
 /// One piece of kept work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WorkKey {
-    /// One optimiser start: of the optimisation at the problem's budget
-    /// (`budget` None), or of budget `k` of a front.
+    /// One start of the optimisation at the problem's budget.
     Start {
-        /// The front and budget, if a Pareto point's.
-        budget: Option<(Front, usize)>,
         /// Start number.
         index: usize,
     },
-    /// One budget of a front.
-    Budget {
+    /// One solve of a front.
+    Front {
         /// The front.
         front: Front,
-        /// Budget number, ascending.
-        index: usize,
+        /// The solve.
+        job: Job,
     },
     /// The state of a transient run (its last snapshot).
     Transient(TransientKey),
@@ -102,15 +101,8 @@ impl fmt::Display for TransientKey {
 impl fmt::Display for WorkKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            WorkKey::Start {
-                budget: None,
-                index,
-            } => write!(f, "optimum-start{index}"),
-            WorkKey::Start {
-                budget: Some((front, k)),
-                index,
-            } => write!(f, "pareto-{front}-budget{k}-start{index}"),
-            WorkKey::Budget { front, index } => write!(f, "pareto-{front}-budget{index}"),
+            WorkKey::Start { index } => write!(f, "optimum-start{index}"),
+            WorkKey::Front { front, job } => write!(f, "pareto-{front}-{job}"),
             WorkKey::Transient(run) => write!(f, "{run}"),
             WorkKey::Segment { run, index } => write!(f, "{run}-seg{index}"),
         }
@@ -164,6 +156,7 @@ impl Work<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::optimise::front::Pass;
 
     // Truth: the record names the resume test and earlier runs of this
     // version wait for and read, written out by hand.
@@ -174,26 +167,39 @@ mod tests {
             profile: ProfileKind::RunUp,
         };
         for (key, name) in [
+            (WorkKey::Start { index: 3 }, "optimum-start3"),
             (
-                WorkKey::Start {
-                    budget: None,
-                    index: 3,
+                WorkKey::Front {
+                    front: Front::Free,
+                    job: Job {
+                        pass: Pass::Spread,
+                        budget: 2,
+                        start: 0,
+                    },
                 },
-                "optimum-start3",
+                "pareto-free-spread-budget2-start0",
             ),
             (
-                WorkKey::Start {
-                    budget: Some((Front::Free, 2)),
-                    index: 0,
-                },
-                "pareto-free-budget2-start0",
-            ),
-            (
-                WorkKey::Budget {
+                WorkKey::Front {
                     front: Front::Rules,
-                    index: 0,
+                    job: Job {
+                        pass: Pass::Down,
+                        budget: 4,
+                        start: 17,
+                    },
                 },
-                "pareto-rules-budget0",
+                "pareto-rules-down-budget4-from17",
+            ),
+            (
+                WorkKey::Front {
+                    front: Front::Rules,
+                    job: Job {
+                        pass: Pass::FoldUpper,
+                        budget: 13,
+                        start: 2,
+                    },
+                },
+                "pareto-rules-fold-upper-budget13-step2",
             ),
             (WorkKey::Transient(run), "transient-hand-run-up"),
             (

@@ -1,0 +1,736 @@
+//! Pareto fronts of objective against power, computed so that a branch of
+//! optima cannot be missed between two budgets.
+//!
+//! A front is a family of local problems: minimise the objective with the
+//! power within a budget (the epsilon-constraint, [`AtBudget`]). Where the
+//! problem has more than one basin, the optimum can jump from one branch
+//! to another between budgets (a fold), and a branch that appears between
+//! two budgets is not reached by continuing the lower budget's optimum
+//! upward. So every budget is solved from several spread starts, then in
+//! rounds, all in parallel and each job at most once: upward from the
+//! lower budget's best design, downward from the higher budget's (moved
+//! into the budget), and the least-power problem (minimise the power with
+//! the objective at most a target, [`LeastPower`]) at each budget's
+//! objective. The front is the lower envelope of every design found: at
+//! each budget the best design whose power it allows, so it cannot rise
+//! with the budget. A fold is where the continuation of a budget's best
+//! does not reach the next budget's best; it is then located by bisection
+//! on the budget, each side continued from its own branch.
+//!
+//! Determinism: which jobs run depends only on the results of earlier
+//! rounds, each job's result only on its start, and every choice breaks
+//! ties by job order, so the front is the same with any thread count. The
+//! caller runs each solve through a [`Runner`], which may keep it (the
+//! study's store) or take a kept one; this module keeps nothing.
+
+use super::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A design problem as a front sees it: an objective (the largest of its
+/// samples), constraints that do not depend on the budget, and a power.
+pub trait Budgeted: Sync {
+    /// The error of an evaluation.
+    type Error: Send;
+    /// Number of variables.
+    fn dim(&self) -> usize;
+    /// Lower and upper bounds of the variables.
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>);
+    /// Objective samples and every constraint but the budget, at `x`.
+    #[allow(clippy::type_complexity)] // the SLP's own pair
+    fn without_budget(&self, x: &[f64])
+        -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error>;
+    /// The power at `x` (W), with its gradient.
+    fn power(&self, x: &[f64]) -> Linearised;
+    /// A start at budget `budget_w` made from `x`: `x` itself if its power
+    /// is within the budget, else a point that keeps what it can of `x`
+    /// with its power inside.
+    fn into_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64>;
+}
+
+/// The name of the power budget's constraint.
+pub const BUDGET: &str = "total_power";
+
+/// The epsilon-constraint problem: the objective, with the power within
+/// `budget_w` as the last constraint.
+pub struct AtBudget<'a, B: ?Sized> {
+    /// The problem.
+    pub problem: &'a B,
+    /// The budget (W).
+    pub budget_w: f64,
+}
+
+impl<B: Budgeted + ?Sized> Minimax for AtBudget<'_, B> {
+    type Error = B::Error;
+    fn dim(&self) -> usize {
+        self.problem.dim()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.problem.bounds()
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), B::Error> {
+        let (samples, mut cons) = self.problem.without_budget(x)?;
+        let p = self.problem.power(x);
+        cons.push(Linearised {
+            name: BUDGET.into(),
+            value: p.value / self.budget_w - 1.0,
+            grad: p.grad.iter().map(|g| g / self.budget_w).collect(),
+        });
+        Ok((samples, cons))
+    }
+}
+
+/// The least-power problem: minimise the power (over `reference_w`, so
+/// that the objective is near 1) with every objective sample at most
+/// `target` and the other constraints as they are.
+pub struct LeastPower<'a, B: ?Sized> {
+    /// The problem.
+    pub problem: &'a B,
+    /// The largest objective allowed.
+    pub target: f64,
+    /// The power the objective is measured in (W).
+    pub reference_w: f64,
+}
+
+impl<B: Budgeted + ?Sized> Minimax for LeastPower<'_, B> {
+    type Error = B::Error;
+    fn dim(&self) -> usize {
+        self.problem.dim()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.problem.bounds()
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), B::Error> {
+        let (samples, mut cons) = self.problem.without_budget(x)?;
+        for s in samples {
+            cons.push(Linearised {
+                name: format!("target:{}", s.name),
+                value: s.value / self.target - 1.0,
+                grad: s.grad.iter().map(|g| g / self.target).collect(),
+            });
+        }
+        let p = self.problem.power(x);
+        let power = Linearised {
+            name: "power".into(),
+            value: p.value / self.reference_w,
+            grad: p.grad.iter().map(|g| g / self.reference_w).collect(),
+        };
+        Ok((vec![power], cons))
+    }
+}
+
+/// The largest sample (the objective), `-inf` without samples.
+fn objective_of(samples: &[Linearised]) -> f64 {
+    samples
+        .iter()
+        .map(|s| s.value)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// One finished solve: the solver's result with the figures a front needs
+/// of its point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Solve {
+    /// The solver's result.
+    pub result: SlpResult,
+    /// The objective at the point (its largest sample).
+    pub objective: f64,
+    /// The power at the point (W).
+    pub power_w: f64,
+    /// Sum of the violations of the constraints other than the budget (and,
+    /// for the least-power problem, the target).
+    pub violation: f64,
+}
+
+impl Solve {
+    /// Whether the point is a design at budget `budget_w`: every
+    /// constraint holds within `tolerance` (normalised), the power too.
+    pub fn feasible_at(&self, budget_w: f64, tolerance: f64) -> bool {
+        self.violation <= tolerance
+            && self.objective.is_finite()
+            && self.power_w <= budget_w * (1.0 + tolerance)
+    }
+}
+
+/// Solve the epsilon-constraint problem at `budget_w` from `x0`.
+pub fn solve_at_budget<B: Budgeted + ?Sized>(
+    problem: &B,
+    budget_w: f64,
+    x0: &[f64],
+    settings: &SlpSettings,
+) -> Result<Solve, B::Error> {
+    let result = slp::solve(&AtBudget { problem, budget_w }, x0, settings)?;
+    let p = problem.power(&result.x).value;
+    let over = (p / budget_w - 1.0).max(0.0);
+    Ok(Solve {
+        objective: result.objective,
+        power_w: p,
+        violation: (result.violation - over).max(0.0),
+        result,
+    })
+}
+
+/// Solve the least-power problem for `target` from `x0`.
+pub fn solve_least_power<B: Budgeted + ?Sized>(
+    problem: &B,
+    target: f64,
+    x0: &[f64],
+    settings: &SlpSettings,
+) -> Result<Solve, B::Error> {
+    let reference_w = problem.power(x0).value.max(f64::MIN_POSITIVE);
+    let result = slp::solve(
+        &LeastPower {
+            problem,
+            target,
+            reference_w,
+        },
+        x0,
+        settings,
+    )?;
+    let (samples, cons) = problem.without_budget(&result.x)?;
+    Ok(Solve {
+        objective: objective_of(&samples),
+        power_w: problem.power(&result.x).value,
+        violation: cons.iter().map(|c| c.value.max(0.0)).sum(),
+        result,
+    })
+}
+
+/// Which pass a solve belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pass {
+    /// From a spread start (the caller's seeds).
+    Spread,
+    /// From the next lower budget's best design.
+    Up,
+    /// From the next higher budget's best design, moved into the budget.
+    Down,
+    /// From a design of another front that beats this front's best.
+    Guide,
+    /// The least-power problem at a budget's objective.
+    LeastPower,
+    /// A bisection step of a fold, continuing the lower budget's branch.
+    FoldLower,
+    /// A bisection step of a fold, continuing the higher budget's branch.
+    FoldUpper,
+}
+
+impl Pass {
+    fn label(self) -> &'static str {
+        match self {
+            Pass::Spread => "spread",
+            Pass::Up => "up",
+            Pass::Down => "down",
+            Pass::Guide => "guide",
+            Pass::LeastPower => "least-power",
+            Pass::FoldLower => "fold-lower",
+            Pass::FoldUpper => "fold-upper",
+        }
+    }
+}
+
+/// One job of a front, by what it solves: stable across runs, so that a
+/// kept solve is found again under the same name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Job {
+    /// The pass.
+    pub pass: Pass,
+    /// The budget solved at (index), or for a fold the budget below it.
+    pub budget: usize,
+    /// The start: seed number (spread), number of the solve started from
+    /// (up, down, guide, least power), bisection step (folds).
+    pub start: usize,
+}
+
+impl fmt::Display for Job {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.pass {
+            Pass::FoldLower | Pass::FoldUpper => write!(
+                f,
+                "{}-budget{}-step{}",
+                self.pass.label(),
+                self.budget,
+                self.start
+            ),
+            Pass::Spread => write!(f, "spread-budget{}-start{}", self.budget, self.start),
+            _ => write!(
+                f,
+                "{}-budget{}-from{}",
+                self.pass.label(),
+                self.budget,
+                self.start
+            ),
+        }
+    }
+}
+
+/// Who runs each solve of a front: it may keep the result, or return one
+/// kept from an earlier run under the same job; it must return what
+/// `solve` would.
+pub trait Runner<E>: Sync {
+    /// Its error (an evaluation's error among them).
+    type Error: Send + From<E>;
+    /// Run (or recall) `job`.
+    fn run(
+        &self,
+        job: &Job,
+        solve: &(dyn Fn() -> Result<Solve, E> + Sync),
+    ) -> Result<Solve, Self::Error>;
+}
+
+/// A runner that runs every solve and keeps nothing.
+pub struct Direct;
+
+impl<E: Send> Runner<E> for Direct {
+    type Error = E;
+    fn run(
+        &self,
+        _job: &Job,
+        solve: &(dyn Fn() -> Result<Solve, E> + Sync),
+    ) -> Result<Solve, E> {
+        solve()
+    }
+}
+
+/// Settings of a front.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrontSettings {
+    /// The solver's settings for every solve.
+    pub slp: SlpSettings,
+    /// Rounds of continuation after the spread, at most (each adds only
+    /// the jobs that earlier rounds made new).
+    pub rounds: usize,
+    /// Two objectives closer than this (relative) are the same optimum;
+    /// a continuation this much worse than a budget's best marks a fold.
+    pub distinct: f64,
+    /// Bisection of a fold stops when its bracket is this narrow
+    /// (relative): 1e-3, a fold to 0.1 % in budget.
+    pub fold_tolerance: f64,
+}
+
+impl FrontSettings {
+    /// The defaults around the solver's settings.
+    pub fn new(slp: SlpSettings) -> Self {
+        FrontSettings {
+            slp,
+            rounds: 64,
+            distinct: 1e-3,
+            fold_tolerance: 1e-3,
+        }
+    }
+}
+
+/// One solve of a front, with its job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// What was solved.
+    pub job: Job,
+    /// The solve.
+    pub solve: Solve,
+    /// For the least-power pass: the target (the objective's limit).
+    pub target: Option<f64>,
+}
+
+/// A fold: between `bracket_w.0` and `bracket_w.1` the front's optimum
+/// leaves the branch continued from below for another.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fold {
+    /// The grid budget below the fold (index).
+    pub lower: usize,
+    /// The bracket (W): below `.0` the lower branch is the better, at
+    /// `.1` the upper one; `.1 / .0 - 1` is at most the tolerance.
+    pub bracket_w: (f64, f64),
+    /// The lower branch's optimum at the bracket's lower end.
+    pub from: Solve,
+    /// The upper branch's optimum at the bracket's upper end.
+    pub to: Solve,
+    /// Every bisection step: its budget (W), then each branch's solve there.
+    pub steps: Vec<(f64, Solve, Solve)>,
+}
+
+/// A computed front.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Front {
+    /// Budgets (W), ascending.
+    pub budgets_w: Vec<f64>,
+    /// Every solve of the spread and the rounds, in job order.
+    pub records: Vec<Record>,
+    /// Per budget, the record of the best design it allows (the lower
+    /// envelope), if any design is feasible there.
+    pub best: Vec<Option<usize>>,
+    /// Folds, by budget.
+    pub folds: Vec<Fold>,
+}
+
+impl Front {
+    /// The records feasible at budget `k`, best first (ties by job order).
+    pub fn feasible_at(&self, k: usize, tolerance: f64) -> Vec<usize> {
+        let b = self.budgets_w[k];
+        let mut v: Vec<usize> = (0..self.records.len())
+            .filter(|&i| self.records[i].solve.feasible_at(b, tolerance))
+            .collect();
+        v.sort_by(|&i, &j| {
+            let (a, c) = (&self.records[i].solve, &self.records[j].solve);
+            a.objective.total_cmp(&c.objective).then(i.cmp(&j))
+        });
+        v
+    }
+
+    /// The best objective at budget `k`, if any design is feasible there.
+    pub fn objective_at(&self, k: usize) -> Option<f64> {
+        self.best[k].map(|i| self.records[i].solve.objective)
+    }
+
+    /// The distinct local optima solved at budget `k` (passes that solve
+    /// the epsilon-constraint problem there), best first: two optima
+    /// within `distinct` of each other are one.
+    pub fn branches_at(&self, k: usize, s: &FrontSettings) -> Vec<usize> {
+        let b = self.budgets_w[k];
+        let mut out: Vec<usize> = Vec::new();
+        for i in self.feasible_at(k, s.slp.feasibility) {
+            let r = &self.records[i];
+            let at_k = r.job.budget == k
+                && matches!(r.job.pass, Pass::Spread | Pass::Up | Pass::Down | Pass::Guide);
+            let new = out.iter().all(|&j| {
+                let o = self.records[j].solve.objective;
+                (r.solve.objective - o).abs() > s.distinct * o.abs()
+            });
+            if at_k && new && r.solve.power_w <= b * (1.0 + s.slp.feasibility) {
+                out.push(i);
+            }
+        }
+        out
+    }
+}
+
+/// The state of a front between rounds.
+struct Rounds<'a, B: ?Sized> {
+    problem: &'a B,
+    budgets_w: &'a [f64],
+    settings: &'a FrontSettings,
+    records: Vec<Record>,
+    best: Vec<Option<usize>>,
+    /// Per budget, the design its continuations and least power start
+    /// from: the best, unless the best beats it by less than `distinct`
+    /// (so that improvements at the solver's noise start no new jobs).
+    anchor: Vec<Option<usize>>,
+    done: std::collections::HashSet<Job>,
+}
+
+impl<B: Budgeted + ?Sized> Rounds<'_, B> {
+    /// Add finished jobs, recompute the envelope and move the anchors.
+    fn add(&mut self, records: Vec<Record>) {
+        self.records.extend(records);
+        let s = self.settings;
+        self.best = (0..self.budgets_w.len())
+            .map(|k| envelope(&self.records, self.budgets_w[k], s))
+            .collect();
+        for k in 0..self.budgets_w.len() {
+            let objective = |i: usize| self.records[i].solve.objective;
+            let moved = match (self.anchor[k], self.best[k]) {
+                (None, b) => b,
+                (Some(a), Some(b)) if objective(b) < objective(a) - s.distinct * objective(a).abs() => {
+                    Some(b)
+                }
+                (a, _) => a,
+            };
+            self.anchor[k] = moved;
+        }
+    }
+
+    /// The next round's jobs: each budget continued from its neighbours'
+    /// best designs and each best's least power, unless done already;
+    /// with `guides`, a budget whose guide beats its best.
+    fn jobs(&self, guides: &[Option<(f64, Vec<f64>)>]) -> Vec<(Job, Vec<f64>, Option<f64>)> {
+        let n = self.budgets_w.len();
+        let mut out = Vec::new();
+        let mut push = |job: Job, x: Vec<f64>, target: Option<f64>| {
+            if !self.done.contains(&job) && !out.iter().any(|(j, _, _)| *j == job) {
+                out.push((job, x, target));
+            }
+        };
+        for k in 0..n {
+            let b = self.budgets_w[k];
+            if let Some(i) = (k > 0).then(|| self.anchor[k - 1]).flatten() {
+                let job = Job {
+                    pass: Pass::Up,
+                    budget: k,
+                    start: i,
+                };
+                push(job, self.records[i].solve.result.x.clone(), None);
+            }
+            if let Some(i) = self.anchor.get(k + 1).copied().flatten() {
+                let job = Job {
+                    pass: Pass::Down,
+                    budget: k,
+                    start: i,
+                };
+                let x = self.problem.into_budget(&self.records[i].solve.result.x, b);
+                push(job, x, None);
+            }
+            if let Some(i) = self.anchor[k].filter(|&i| self.records[i].job.pass != Pass::LeastPower) {
+                let job = Job {
+                    pass: Pass::LeastPower,
+                    budget: k,
+                    start: i,
+                };
+                let r = &self.records[i].solve;
+                push(job, r.result.x.clone(), Some(r.objective));
+            }
+            if let Some((j, x)) = guides.get(k).and_then(Option::as_ref) {
+                let beaten = self.anchor[k].is_none_or(|i| {
+                    let o = self.records[i].solve.objective;
+                    *j < o * (1.0 - self.settings.distinct)
+                });
+                if beaten {
+                    let job = Job {
+                        pass: Pass::Guide,
+                        budget: k,
+                        start: 0,
+                    };
+                    push(job, self.problem.into_budget(x, b), None);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The best design budget `budget_w` allows among `records`: the least
+/// objective, and among the designs within the solver's tolerance of it
+/// (`slp.tolerance`, relative) the least power, ties to the earlier job.
+/// The objective of the envelope cannot rise with the budget by more
+/// than that tolerance.
+fn envelope(records: &[Record], budget_w: f64, s: &FrontSettings) -> Option<usize> {
+    let feasible: Vec<usize> = (0..records.len())
+        .filter(|&i| records[i].solve.feasible_at(budget_w, s.slp.feasibility))
+        .collect();
+    let least = feasible
+        .iter()
+        .map(|&i| records[i].solve.objective)
+        .fold(f64::INFINITY, f64::min);
+    let near = least + s.slp.tolerance * least.abs();
+    feasible
+        .into_iter()
+        .filter(|&i| records[i].solve.objective <= near)
+        .min_by(|&i, &j| {
+            let (a, c) = (&records[i].solve, &records[j].solve);
+            a.power_w.total_cmp(&c.power_w).then(i.cmp(&j))
+        })
+}
+
+/// Run `jobs` in parallel through `runner`, in order.
+fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    budgets_w: &[f64],
+    jobs: &[(Job, Vec<f64>, Option<f64>)],
+    runner: &R,
+    s: &SlpSettings,
+) -> Result<Vec<Record>, R::Error> {
+    jobs.par_iter()
+        .map(|(job, x0, target)| {
+            let solve = runner.run(job, &|| match target {
+                Some(t) => solve_least_power(problem, *t, x0, s),
+                None => solve_at_budget(problem, budgets_w[job.budget], x0, s),
+            })?;
+            Ok(Record {
+                job: *job,
+                solve,
+                target: *target,
+            })
+        })
+        .collect()
+}
+
+/// The front of `problem` over `budgets_w` (ascending): every budget from
+/// each of `seeds` moved into it, then rounds of continuation and least
+/// power, then the folds located. `guides[k]`, if given, is a design known
+/// at budget `k` with its objective (another front's): a budget it beats
+/// is solved from it too.
+pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    budgets_w: &[f64],
+    seeds: &[Vec<f64>],
+    guides: &[Option<(f64, Vec<f64>)>],
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<Front, R::Error> {
+    let mut st = Rounds {
+        problem,
+        budgets_w,
+        settings,
+        records: Vec::new(),
+        best: vec![None; budgets_w.len()],
+        anchor: vec![None; budgets_w.len()],
+        done: Default::default(),
+    };
+    let mut jobs: Vec<(Job, Vec<f64>, Option<f64>)> = Vec::new();
+    for (k, &b) in budgets_w.iter().enumerate() {
+        for (i, x) in seeds.iter().enumerate() {
+            let job = Job {
+                pass: Pass::Spread,
+                budget: k,
+                start: i,
+            };
+            jobs.push((job, problem.into_budget(x, b), None));
+        }
+    }
+    for _ in 0..=settings.rounds {
+        if jobs.is_empty() {
+            break;
+        }
+        let records = run_jobs(problem, budgets_w, &jobs, runner, &settings.slp)?;
+        st.done.extend(jobs.iter().map(|j| j.0));
+        st.add(records);
+        jobs = st.jobs(guides);
+    }
+    let anchors = st.anchor;
+    let mut front = Front {
+        budgets_w: budgets_w.to_vec(),
+        records: st.records,
+        best: st.best,
+        folds: Vec::new(),
+    };
+    front.folds = folds(problem, &front, &anchors, runner, settings)?;
+    Ok(front)
+}
+
+/// Whether the record of `job`, or the design of record `start` itself
+/// if it was solved at `k` already, reaches `target`'s objective at budget `k`.
+fn reaches(front: &Front, pass: Pass, k: usize, start: usize, target: usize, s: &FrontSettings) -> bool {
+    let goal = front.records[target].solve.objective;
+    let ok = |r: &Record| {
+        r.solve.feasible_at(front.budgets_w[k], s.slp.feasibility)
+            && r.solve.objective <= goal + s.distinct * goal.abs()
+    };
+    let job = Job {
+        pass,
+        budget: k,
+        start,
+    };
+    let own = &front.records[start];
+    (own.job.budget == k && ok(own)) || front.records.iter().any(|r| r.job == job && ok(r))
+}
+
+/// The grid budgets below a possible fold: `k` where the best designs of
+/// `k` and `k + 1` differ and the continuation of one of them does not
+/// reach the other's optimum (upward from `k`, or downward from `k + 1`).
+fn fold_candidates(front: &Front, anchors: &[Option<usize>], s: &FrontSettings) -> Vec<usize> {
+    (0..front.budgets_w.len().saturating_sub(1))
+        .filter(|&k| {
+            let (Some(lo), Some(hi)) = (anchors[k], anchors[k + 1]) else {
+                return false;
+            };
+            lo != hi
+                && !(reaches(front, Pass::Up, k + 1, lo, hi, s)
+                    && reaches(front, Pass::Down, k, hi, lo, s))
+        })
+        .collect()
+}
+
+/// Locate each fold by bisection on the budget (folds in parallel; at each
+/// step both branches are solved, in parallel): the upper branch, moved
+/// into the step's budget, must beat the lower one by `distinct` for the
+/// fold to lie below the step.
+fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    front: &Front,
+    anchors: &[Option<usize>],
+    runner: &R,
+    s: &FrontSettings,
+) -> Result<Vec<Fold>, R::Error> {
+    let found: Vec<Option<Fold>> = fold_candidates(front, anchors, s)
+        .par_iter()
+        .map(|&k| {
+            let lo = anchors[k].expect("a fold has designs on both sides");
+            let hi = anchors[k + 1].expect("a fold has designs on both sides");
+            let mut fold = Fold {
+                lower: k,
+                bracket_w: (front.budgets_w[k], front.budgets_w[k + 1]),
+                from: front.records[lo].solve.clone(),
+                to: front.records[hi].solve.clone(),
+                steps: Vec::new(),
+            };
+            let tol = s.slp.feasibility;
+            while fold.bracket_w.1 / fold.bracket_w.0 - 1.0 > s.fold_tolerance {
+                let m = (fold.bracket_w.0 * fold.bracket_w.1).sqrt();
+                let step = fold.steps.len();
+                let job = |pass| Job {
+                    pass,
+                    budget: k,
+                    start: step,
+                };
+                let x_up = problem.into_budget(&fold.to.result.x, m);
+                let (lower, upper) = rayon::join(
+                    || {
+                        runner.run(&job(Pass::FoldLower), &|| {
+                            solve_at_budget(problem, m, &fold.from.result.x, &s.slp)
+                        })
+                    },
+                    || {
+                        runner.run(&job(Pass::FoldUpper), &|| {
+                            solve_at_budget(problem, m, &x_up, &s.slp)
+                        })
+                    },
+                );
+                let (lower, upper) = (lower?, upper?);
+                let lower_j = if lower.feasible_at(m, tol) {
+                    lower.objective.min(fold.from.objective)
+                } else {
+                    fold.from.objective
+                };
+                let upper_wins = upper.feasible_at(m, tol)
+                    && upper.objective < lower_j * (1.0 - s.distinct);
+                if upper_wins {
+                    fold.bracket_w.1 = m;
+                    fold.to = upper.clone();
+                } else {
+                    fold.bracket_w.0 = m;
+                    if lower.feasible_at(m, tol) && lower.objective <= fold.from.objective {
+                        fold.from = lower.clone();
+                    }
+                }
+                fold.steps.push((m, lower, upper));
+            }
+            // the upper branch never beat the lower one: one branch, no fold
+            let won = fold.steps.iter().any(|(m, l, u)| {
+                let lj = if l.feasible_at(*m, tol) { l.objective } else { f64::INFINITY };
+                u.feasible_at(*m, tol) && u.objective < lj.min(fold.from.objective) * (1.0 - s.distinct)
+            }) || fold.bracket_w.1 < front.budgets_w[k + 1];
+            Ok(won.then_some(fold))
+        })
+        .collect::<Result<_, R::Error>>()?;
+    Ok(found.into_iter().flatten().collect())
+}
+
+/// Continuation alone, one way: each budget of `budgets_w` solved from the
+/// previous one's optimum (ascending with `upward`, descending without),
+/// the first from `x0`. `None` where the solve found no feasible design
+/// (the next budget is then started from the last feasible optimum).
+pub fn continuation<B: Budgeted + ?Sized>(
+    problem: &B,
+    budgets_w: &[f64],
+    x0: &[f64],
+    upward: bool,
+    s: &SlpSettings,
+) -> Result<Vec<Option<Solve>>, B::Error> {
+    let n = budgets_w.len();
+    let mut out: Vec<Option<Solve>> = vec![None; n];
+    let mut x = x0.to_vec();
+    let order: Vec<usize> = if upward {
+        (0..n).collect()
+    } else {
+        (0..n).rev().collect()
+    };
+    for k in order {
+        let b = budgets_w[k];
+        let r = solve_at_budget(problem, b, &problem.into_budget(&x, b), s)?;
+        if r.feasible_at(b, s.feasibility) && r.result.termination != Termination::Infeasible {
+            x = r.result.x.clone();
+            out[k] = Some(r);
+        }
+    }
+    Ok(out)
+}
