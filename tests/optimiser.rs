@@ -375,7 +375,7 @@ fn anisotropic_setup() -> (
     let out = setup_on(p, model, &speeds);
     assert!(matches!(
         out.1.harmonic,
-        samd_opt::analysis::unbalance::HarmonicSolver::General
+        samd_opt::analysis::unbalance::HarmonicSolver::Banded(_)
     ));
     assert_eq!(out.2.axes, 2);
     out
@@ -507,4 +507,74 @@ fn optimiser_runs_on_an_anisotropic_rotor() {
         o.termination
     );
     assert!(grid_max <= o.objective_m * (1.0 + 1e-6) && grid_max >= 0.97 * o.objective_m);
+}
+
+/// The evaluator on lp_rotor refined to 776 DOFs (anisotropic if asked),
+/// on a coarse band grid.
+fn large_setup(
+    anisotropic: bool,
+) -> (
+    samd_opt::input::Problem,
+    LinearSystem,
+    Evaluator,
+    Vec<DamperDesign>,
+) {
+    let p = lp_rotor().with_refine(32);
+    let mut model = p.build().unwrap().model;
+    assert_eq!(model.dofs(), 776);
+    if anisotropic {
+        model.links.push(samd_opt::model::Link {
+            stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
+            damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
+            ..samd_opt::model::Link::isotropic(
+                "seal",
+                Point::Rotor(model.disks[0].node),
+                None,
+                0.0,
+                0.0,
+            )
+        });
+    }
+    let speeds: Vec<f64> = (0..=30)
+        .map(|k| rpm_to_rad_s(2500.0 + 50.0 * k as f64))
+        .collect();
+    setup_on(p, model, &speeds)
+}
+
+// Truth: faer's dense LU of the full 776-DOF FE system with the dampers in
+// the matrix, at grid speeds and at speeds between them (where the
+// optimiser's peak refinement solves the rotor), for the isotropic rotor
+// (half system) and the anisotropic one (both axes, banded). Both are
+// backward-stable solves, so they agree to round-off times the condition
+// number: up to 6e10 at this mesh (rotations and translations of 2 mm
+// elements near the critical speeds; tests/harmonic.rs measures it),
+// against 2.4e8 on the coarse mesh and its 1e-9 above: 250 times that
+// would be 2.5e-7, the test holds 1e-7.
+#[test]
+fn fast_evaluation_equals_full_solve_on_a_776_dof_mesh() {
+    for anisotropic in [false, true] {
+        let (p, sys, ev, hand) = large_setup(anisotropic);
+        let mut dense = sys.with_dampers(fit(&p, &hand));
+        dense.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+        let mut worst = 0.0f64;
+        let off_grid = [2612.3, 2684.0, 3767.0].map(rpm_to_rad_s);
+        let data: Vec<_> = [0, 9, 17, 30]
+            .iter()
+            .map(|&k| ev.grid[k].clone())
+            .chain(off_grid.iter().map(|&w| ev.speed_data(w).unwrap()))
+            .collect();
+        for s in &data {
+            let fast = ev.response(s, &hand, false);
+            let x = response_at(&dense, &p.cases, s.omega).unwrap();
+            for (i, (pt, _)) in ev.points.iter().enumerate() {
+                let dof = dense.model.x_dof(*pt);
+                for c in 0..p.cases.len() {
+                    let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
+                    worst = worst.max((fast.amp[i][c] - exact).abs() / exact);
+                }
+            }
+        }
+        println!("776 DOFs, anisotropic {anisotropic}: fast evaluation against the dense FE solve {worst:.2e}");
+        assert!(worst < 1e-7, "anisotropic {anisotropic}: {worst:e}");
+    }
 }

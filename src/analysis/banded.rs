@@ -1,7 +1,157 @@
-//! Dense-stored banded LU with partial pivoting (the scheme of LAPACK's
-//! gbtrf/gbtrs), for the small, narrow systems of a shaft-line FE model.
+//! Banded LU with partial pivoting (the scheme of LAPACK's gbtrf/gbtrs),
+//! for the narrow systems of a shaft-line FE model: dense-stored for small
+//! matrices, band-stored ([`Band`]) for the harmonic solves, whose cost and
+//! memory then grow as `n (kl + ku)` and `n kl (kl + ku)`, not `n^2`.
 
 use faer::c64;
+
+/// A square complex matrix with `kl` sub- and `ku` super-diagonals in band
+/// storage, with room for the `kl` super-diagonals that row interchanges
+/// fill in: row `i` keeps columns `i - kl ..= i + kl + ku`, contiguous.
+/// Each row also keeps the last column it may be nonzero in (its profile),
+/// so that rows narrower than the band cost their own width only. Kept
+/// between solves of the same size so that its memory is reused.
+#[derive(Debug, Clone, Default)]
+pub struct Band {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    data: Vec<c64>,
+    ends: Vec<usize>,
+}
+
+impl Band {
+    /// Make this the zero `n x n` matrix of bandwidths `kl`, `ku`, keeping
+    /// the allocation; `ends[i]`, if given, is the last column row `i` may
+    /// be nonzero in (at most `i + ku`), else the band's edge.
+    pub fn reset(&mut self, n: usize, kl: usize, ku: usize, ends: Option<&[usize]>) {
+        self.n = n;
+        self.kl = kl;
+        self.ku = ku;
+        self.data.clear();
+        self.data.resize(n * (2 * kl + ku + 1), c64::new(0.0, 0.0));
+        self.ends.clear();
+        match ends {
+            Some(e) => {
+                debug_assert!(
+                    e.len() == n && e.iter().enumerate().all(|(i, &j)| j >= i && j <= i + ku)
+                );
+                self.ends.extend_from_slice(e);
+            }
+            None => self
+                .ends
+                .extend((0..n).map(|i| (i + ku).min(n.saturating_sub(1)))),
+        }
+    }
+
+    /// Order.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Row `i` from column `i - kl` on (`2 kl + ku + 1` entries, the first
+    /// ones before column 0 unused), for filling the matrix.
+    pub fn row_mut(&mut self, i: usize) -> &mut [c64] {
+        let ld = 2 * self.kl + self.ku + 1;
+        &mut self.data[i * ld..(i + 1) * ld]
+    }
+
+    /// Add `v` to entry `(i, j)`, which must lie within row `i`'s profile.
+    pub fn add(&mut self, i: usize, j: usize, v: c64) {
+        debug_assert!(j + self.kl >= i && j <= self.ends[i]);
+        let ld = 2 * self.kl + self.ku + 1;
+        self.data[i * ld + j + self.kl - i] += v;
+    }
+
+    /// Solve `A X = B` in place, destroying `A`; `b` is n x nrhs row-major.
+    /// The operations of [`solve_in_place`] on the dense-stored matrix, in
+    /// its order, less those on entries outside the rows' profiles (zeros
+    /// that stay zero): the same bits. Returns the ratio of the smallest to
+    /// the largest pivot magnitude (0 for a singular matrix, in which case
+    /// `b` is garbage).
+    pub fn solve_in_place(&mut self, b: &mut [c64], nrhs: usize) -> f64 {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        debug_assert_eq!(b.len(), n * nrhs);
+        let ld = 2 * kl + ku + 1;
+        let (a, ends) = (&mut self.data, &mut self.ends);
+        // entry (i, j) is at i * ld + j + kl - i
+        let at = |i: usize, j: usize| i * ld + j + kl - i;
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for k in 0..n {
+            let last_row = (k + kl).min(n - 1);
+            let mut p = k;
+            let mut best = a[at(k, k)].norm_sqr();
+            for i in k + 1..=last_row {
+                let v = a[at(i, k)].norm_sqr();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            if best == 0.0 || !best.is_finite() {
+                return 0.0;
+            }
+            if p != k {
+                let last = ends[k].max(ends[p]);
+                let (top, bottom) = a.split_at_mut(p * ld);
+                top[at(k, k)..=at(k, last)]
+                    .swap_with_slice(&mut bottom[k + kl - p..=last + kl - p]);
+                ends.swap(k, p);
+                let (top, bottom) = b.split_at_mut(p * nrhs);
+                top[k * nrhs..(k + 1) * nrhs].swap_with_slice(&mut bottom[..nrhs]);
+            }
+            // squared magnitudes: `best` is the pivot's
+            lo = lo.min(best);
+            hi = hi.max(best);
+            let inv = c64::new(1.0, 0.0) / a[at(k, k)];
+            let end = ends[k];
+            let cols = end - k;
+            let (upper, lower) = a.split_at_mut((k + 1) * ld);
+            let pivot_row = &upper[at(k, k + 1)..at(k, k + 1) + cols];
+            let (b_upper, b_lower) = b.split_at_mut((k + 1) * nrhs);
+            let b_pivot = &b_upper[k * nrhs..];
+            // a zero right-hand side row changes no other (0 - l 0 = 0)
+            let b_zero = b_pivot.iter().all(|v| *v == c64::new(0.0, 0.0));
+            for i in k + 1..=last_row {
+                let row = &mut lower[(i - k - 1) * ld..(i - k) * ld];
+                let first = k + kl - i; // column k in row i
+                let l = row[first] * inv;
+                if l == c64::new(0.0, 0.0) {
+                    continue;
+                }
+                for (x, &u) in row[first + 1..first + 1 + cols].iter_mut().zip(pivot_row) {
+                    *x -= l * u;
+                }
+                ends[i] = ends[i].max(end);
+                if !b_zero {
+                    let bi = &mut b_lower[(i - k - 1) * nrhs..(i - k) * nrhs];
+                    for (x, &u) in bi.iter_mut().zip(b_pivot) {
+                        *x -= l * u;
+                    }
+                }
+            }
+        }
+        for k in (0..n).rev() {
+            let inv = c64::new(1.0, 0.0) / a[at(k, k)];
+            let row = &a[at(k, k + 1)..at(k, k + 1) + ends[k] - k];
+            let (upper, lower) = b.split_at_mut((k + 1) * nrhs);
+            let bk = &mut upper[k * nrhs..];
+            for (&u, bj) in row.iter().zip(lower.chunks_exact(nrhs)) {
+                for (s, &v) in bk.iter_mut().zip(bj) {
+                    *s -= u * v;
+                }
+            }
+            for s in bk.iter_mut() {
+                *s *= inv;
+            }
+        }
+        if hi > 0.0 {
+            (lo / hi).sqrt()
+        } else {
+            0.0
+        }
+    }
+}
 
 /// Solve `A X = B` in place for a matrix with `kl` sub- and `ku`
 /// super-diagonals, stored row-major and dense in `a` (n x n); `b` is
@@ -137,6 +287,66 @@ mod tests {
             for r in 0..2 {
                 assert!((b[i * 2 + r] - x[(i, r)]).norm() < 1e-9 * x[(i, r)].norm().max(1.0));
             }
+        }
+    }
+
+    // Truth: the dense-stored solve (itself checked against faer above) on
+    // the same matrices. Band storage with row profiles must do the same
+    // operations on every entry that can be nonzero, so the same bits; and
+    // faer's dense LU to round-off. Rows of different widths, small
+    // diagonals that force interchanges, several right-hand sides.
+    #[test]
+    fn band_storage_gives_the_dense_stored_bits() {
+        let n = 23;
+        let (kl, ku) = (3, 4);
+        let mut seed = 987654321u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        // row i reaches column i + ku only on every third row
+        let ends: Vec<usize> = (0..n)
+            .map(|i| (i + if i % 3 == 0 { ku } else { 2 }).min(n - 1))
+            .collect();
+        let mut dense = vec![c64::new(0.0, 0.0); n * n];
+        for i in 0..n {
+            for j in i.saturating_sub(kl)..=ends[i] {
+                dense[i * n + j] = c64::new(rnd(), rnd());
+            }
+            dense[i * n + i] *= 1e-3;
+        }
+        let nrhs = 3;
+        let rhs: Vec<c64> = (0..n * nrhs)
+            .map(|k| {
+                // leading zero rows, as the unbalance forces have
+                if k / nrhs < 5 {
+                    c64::new(0.0, 0.0)
+                } else {
+                    c64::new(rnd(), rnd())
+                }
+            })
+            .collect();
+        let mut band = Band::default();
+        band.reset(n, kl, ku, Some(&ends));
+        for i in 0..n {
+            for j in i.saturating_sub(kl)..=ends[i] {
+                band.add(i, j, dense[i * n + j]);
+            }
+        }
+        let full = faer::Mat::<c64>::from_fn(n, n, |i, j| dense[i * n + j]);
+        let b = faer::Mat::<c64>::from_fn(n, nrhs, |i, r| rhs[i * nrhs + r]);
+        let x = full.partial_piv_lu().solve(&b);
+        let (mut xb, mut xd) = (rhs.clone(), rhs.clone());
+        let rb = band.solve_in_place(&mut xb, nrhs);
+        let rd = solve_in_place(&mut dense, n, kl, ku, &mut xd, nrhs);
+        assert!(rb > 0.0 && (rb - rd).abs() <= 1e-12 * rd);
+        for k in 0..n * nrhs {
+            assert_eq!(xb[k].re.to_bits(), xd[k].re.to_bits(), "entry {k}");
+            assert_eq!(xb[k].im.to_bits(), xd[k].im.to_bits(), "entry {k}");
+            let e = x[(k / nrhs, k % nrhs)];
+            assert!((xb[k] - e).norm() < 1e-9 * e.norm().max(1.0));
         }
     }
 }

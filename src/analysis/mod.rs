@@ -5,6 +5,7 @@
 
 pub mod banded;
 pub mod campbell;
+pub mod harmonic;
 pub mod modal;
 pub mod spectrum;
 pub mod transient;

@@ -1,6 +1,7 @@
 //! Synchronous unbalance response:
 //! `(K - Omega^2 M + i Omega (C + Omega G) + Z_dampers(i Omega)) X = F`.
 
+use super::harmonic::{self, HarmonicWorkspace};
 use super::{orbit_major, rad_s_to_rpm, LinearSystem};
 use crate::error::AnalysisError;
 use crate::model::Point;
@@ -96,11 +97,16 @@ pub fn solve_checked(
 /// `theta_x = i theta_y` on rotations. The x-z plane equations then carry
 /// everything, in half the unknowns:
 /// `H_r[a, b] = H[a, b] + t_b H[a, b']`, with `b'` the y-z partner of `b` and
-/// `t_b` its factor. Anything else is solved in full.
+/// `t_b` its factor. Anything else is solved in full, in band storage
+/// (module [`super::harmonic`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum HarmonicSolver {
-    /// The full complex system.
+    /// The full complex system, dense LU: the reference the band solves are
+    /// tested and benchmarked against.
     General,
+    /// The full complex system (both axes), banded: anisotropic,
+    /// cross-coupled and speed-dependent rotors.
+    Banded(Box<super::harmonic::BandedSystem>),
     /// The forward-whirl half system.
     Isotropic(Box<HalfSystem>),
 }
@@ -116,92 +122,30 @@ pub struct HalfSystem {
     pub partners: Vec<usize>,
     /// Partner amplitude over own amplitude: -i for translations, +i for rotations.
     pub factors: Vec<c64>,
-    /// Row-major n_r x n_r coefficient matrices.
+    /// The coefficient matrices in band storage: row `a`, column `b` at
+    /// `a (kl + ku + 1) + b + kl - a`.
     pub p: [Vec<c64>; 3],
     /// Lower and upper bandwidth.
     pub bands: (usize, usize),
+    /// The unknown of each DOF: its own (x-z plane) or its partner's.
+    pub pos: Vec<usize>,
+    /// First column of each row's nonzeros.
+    pub starts: Vec<usize>,
+    /// Last column of each row's nonzeros (its profile).
+    pub ends: Vec<usize>,
 }
 
 impl HarmonicSolver {
     /// Choose the solver for `sys`, checking isotropy numerically.
     pub fn for_system(model: &crate::model::Model, m: &crate::model::SystemMatrices) -> Self {
-        let n = model.dofs();
-        if model.speed_dependent() {
-            // isotropy at one speed says nothing about the others
-            return HarmonicSolver::General;
+        // isotropy at one speed says nothing about the others
+        let half = (!model.speed_dependent())
+            .then(|| HalfSystem::new(model, m))
+            .flatten();
+        match half {
+            Some(h) => HarmonicSolver::Isotropic(Box::new(h)),
+            None => HarmonicSolver::Banded(Box::new(super::harmonic::BandedSystem::new(model, m))),
         }
-        let mut u_dofs = Vec::new();
-        let mut partners = Vec::new();
-        let mut factors = Vec::new();
-        // each support right after the rotor node of its bearing keeps the band narrow
-        for i in 0..model.rotor_nodes() {
-            u_dofs.extend([4 * i, 4 * i + 3]);
-            partners.extend([4 * i + 1, 4 * i + 2]);
-            factors.extend([c64::new(0.0, -1.0), c64::new(0.0, 1.0)]);
-            for b in model.bearings.iter().filter(|b| b.node == i) {
-                if let Some(j) = b.support {
-                    let x = model.x_dof(Point::Support(j));
-                    u_dofs.push(x);
-                    partners.push(x + 1);
-                    factors.push(c64::new(0.0, -1.0));
-                }
-            }
-        }
-        for j in 0..model.supports.len() {
-            let x = model.x_dof(Point::Support(j));
-            if !u_dofs.contains(&x) {
-                u_dofs.push(x);
-                partners.push(x + 1);
-                factors.push(c64::new(0.0, -1.0));
-            }
-        }
-        // the y-z equations must hold for the forward solution:
-        // A[a', b] + A[a', b'] t_b = t_a (A[a, b] + A[a, b'] t_b) for A in M, C, G, K
-        for a_mat in [&m.M, &m.C, &m.G, &m.K] {
-            let scale = (0..n).map(|i| a_mat[(i, i)].abs()).fold(0.0, f64::max).max(
-                (0..n)
-                    .flat_map(|i| (0..n).map(move |j| (i, j)))
-                    .map(|(i, j)| a_mat[(i, j)].abs())
-                    .fold(0.0, f64::max),
-            );
-            for (ia, &a) in u_dofs.iter().enumerate() {
-                for (ib, &b) in u_dofs.iter().enumerate() {
-                    let (ap, bp, ta, tb) = (partners[ia], partners[ib], factors[ia], factors[ib]);
-                    let lhs = c64::new(a_mat[(ap, b)], 0.0) + tb * a_mat[(ap, bp)];
-                    let rhs = ta * (c64::new(a_mat[(a, b)], 0.0) + tb * a_mat[(a, bp)]);
-                    if (lhs - rhs).norm() > 1e-12 * scale {
-                        return HarmonicSolver::General;
-                    }
-                }
-            }
-        }
-        let nr = u_dofs.len();
-        let red = |a_mat: &Mat<f64>| -> Vec<c64> {
-            let mut out = vec![c64::new(0.0, 0.0); nr * nr];
-            for a in 0..nr {
-                for b in 0..nr {
-                    out[a * nr + b] = c64::new(a_mat[(u_dofs[a], u_dofs[b])], 0.0)
-                        + factors[b] * a_mat[(u_dofs[a], partners[b])];
-                }
-            }
-            out
-        };
-        let (k, c, g, mm) = (red(&m.K), red(&m.C), red(&m.G), red(&m.M));
-        let i = c64::new(0.0, 1.0);
-        let p = [
-            k,
-            c.iter().map(|v| i * v).collect(),
-            g.iter().zip(&mm).map(|(g, m)| i * g - m).collect(),
-        ];
-        let zero = c64::new(0.0, 0.0);
-        let bands = super::banded::bandwidths(nr, |a, b| p.iter().any(|pk| pk[a * nr + b] != zero));
-        HarmonicSolver::Isotropic(Box::new(HalfSystem {
-            u_dofs,
-            partners,
-            factors,
-            p,
-            bands,
-        }))
     }
 }
 
@@ -211,49 +155,26 @@ pub fn response_at(
     cases: &[UnbalanceCase],
     omega: f64,
 ) -> Result<Mat<c64>, AnalysisError> {
-    let f = unbalance_forces(sys, cases, omega);
-    let HarmonicSolver::Isotropic(h) = &sys.harmonic else {
+    if sys.harmonic == HarmonicSolver::General {
         return solve_checked(
             &dynamic_stiffness(sys, omega),
-            &f,
+            &unbalance_forces(sys, cases, omega),
             "solving the unbalance response",
             omega,
         );
-    };
-    let nr = h.u_dofs.len();
-    let nc = cases.len();
-    let w2 = omega * omega;
-    let mut a: Vec<c64> = (0..nr * nr)
-        .map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2)
-        .collect();
-    let s = c64::new(0.0, omega);
-    for (x, z) in sys.damper_impedances(omega) {
-        let d = h
-            .u_dofs
-            .iter()
-            .position(|&u| u == x)
-            .expect("support x DOFs are in the x-z plane");
-        a[d * nr + d] += z.at(s);
     }
-    let mut b: Vec<c64> = (0..nr * nc)
-        .map(|k| f[(h.u_dofs[k / nc], k % nc)])
-        .collect();
-    let ratio = super::banded::solve_in_place(&mut a, nr, h.bands.0, h.bands.1, &mut b, nc);
-    if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
-        return Err(AnalysisError::Singular {
-            context: "solving the unbalance response".into(),
-            speed_rpm: rad_s_to_rpm(omega),
-            pivot_ratio: ratio,
-        });
-    }
-    let mut x = Mat::<c64>::zeros(sys.dofs(), nc);
-    for c in 0..nc {
-        for k in 0..nr {
-            x[(h.u_dofs[k], c)] = b[k * nc + c];
-            x[(h.partners[k], c)] = h.factors[k] * b[k * nc + c];
-        }
-    }
-    Ok(x)
+    let mut ws = HarmonicWorkspace::default();
+    harmonic::solve(
+        sys,
+        cases,
+        &[],
+        omega,
+        &mut ws,
+        "solving the unbalance response",
+    )?;
+    Ok(Mat::<c64>::from_fn(sys.dofs(), cases.len(), |i, c| {
+        ws.value(&sys.harmonic, i, c)
+    }))
 }
 
 /// Where the response is reported.
@@ -285,7 +206,9 @@ impl Sweep {
     }
 }
 
-/// Sweep the response over `speeds_rad_s` in parallel (order kept).
+/// Sweep the response over `speeds_rad_s` in parallel (order kept; each
+/// speed solved alone, in its thread's workspace, so the same bits with
+/// any number of threads).
 pub fn sweep(
     sys: &LinearSystem,
     cases: &[UnbalanceCase],
@@ -294,15 +217,18 @@ pub fn sweep(
 ) -> Result<Sweep, AnalysisError> {
     let per_speed: Vec<Vec<Vec<(c64, c64)>>> = speeds_rad_s
         .par_iter()
-        .map(|&w| {
-            let x = response_at(sys, cases, w)?;
+        .map_init(HarmonicWorkspace::default, |ws, &w| {
+            harmonic::solve(sys, cases, &[], w, ws, "solving the unbalance response")?;
             Ok((0..cases.len())
                 .map(|c| {
                     points
                         .iter()
                         .map(|p| {
                             let i = sys.model.x_dof(p.point);
-                            (x[(i, c)], x[(i + 1, c)])
+                            (
+                                ws.value(&sys.harmonic, i, c),
+                                ws.value(&sys.harmonic, i + 1, c),
+                            )
                         })
                         .collect()
                 })
@@ -332,17 +258,23 @@ struct NegAmplitude<'a> {
     sys: &'a LinearSystem,
     case: &'a UnbalanceCase,
     points: Vec<Point>,
+    ws: std::cell::RefCell<HarmonicWorkspace>,
 }
 
 impl NegAmplitude<'_> {
     fn amplitude(&self, w: f64) -> Result<f64, AnalysisError> {
-        let x = response_at(self.sys, std::slice::from_ref(self.case), w)?;
+        let ws = &mut *self.ws.borrow_mut();
+        let case = std::slice::from_ref(self.case);
+        harmonic::solve(self.sys, case, &[], w, ws, "solving the unbalance response")?;
         Ok(self
             .points
             .iter()
             .map(|&p| {
                 let i = self.sys.model.x_dof(p);
-                orbit_major(x[(i, 0)], x[(i + 1, 0)])
+                orbit_major(
+                    ws.value(&self.sys.harmonic, i, 0),
+                    ws.value(&self.sys.harmonic, i + 1, 0),
+                )
             })
             .fold(0.0, f64::max))
     }
@@ -406,6 +338,7 @@ pub fn peak(
         sys,
         case: &cases[case],
         points: point_idx.iter().map(|&p| sweep.points[p].point).collect(),
+        ws: Default::default(),
     };
     let tol = 1e-7;
     let res = Executor::new(

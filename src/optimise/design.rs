@@ -6,6 +6,7 @@
 use super::evaluator::{Evaluator, PointKind, SpeedData};
 use super::lp::{self, Row};
 use super::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
+use crate::analysis::harmonic::HarmonicWorkspace;
 use crate::analysis::rad_s_to_rpm;
 use crate::checkpoint::Checkpoints;
 use crate::damper::{DamperDesign, MU0_H_PER_M};
@@ -15,6 +16,7 @@ use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentOpt;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 /// Variables per damper.
 pub const NVAR: usize = 5;
@@ -115,17 +117,21 @@ struct Curve<'a> {
     impedances: Vec<(crate::damper::Impedance, crate::damper::Impedance)>,
     point: usize,
     case: usize,
+    ws: &'a RefCell<HarmonicWorkspace>,
+    /// The rotor at every speed tried: the search ends on one of them.
+    tried: &'a RefCell<Vec<SpeedData>>,
 }
 
 impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let s = self.ev.speed_data(*w)?;
+        let s = self.ev.speed_data_with(*w, &mut self.ws.borrow_mut())?;
         let nc = self.ev.cases.len();
         let mut buf = vec![0.0; self.ev.points.len() * nc];
         self.ev
             .amplitudes_into(&s, self.designs, &self.impedances, &mut buf);
+        self.tried.borrow_mut().push(s);
         Ok(-buf[self.point * nc + self.case])
     }
 }
@@ -229,6 +235,7 @@ impl DesignProblem<'_> {
         designs: &[DamperDesign],
         s: PeakSample,
         i: usize,
+        ws: &RefCell<HarmonicWorkspace>,
     ) -> Result<SpeedData, AnalysisError> {
         let ev = self.ev;
         let n = ev.grid.len();
@@ -239,12 +246,15 @@ impl DesignProblem<'_> {
         if hi - lo <= 0.0 {
             return Ok(ev.grid[i].clone());
         }
+        let tried = RefCell::new(Vec::new());
         let curve = Curve {
             ev,
             designs,
             impedances: super::evaluator::impedances(&ev.sites, designs),
             point: s.point,
             case: s.case,
+            ws,
+            tried: &tried,
         };
         let res = Executor::new(
             curve,
@@ -257,7 +267,11 @@ impl DesignProblem<'_> {
             hint: "check the model".into(),
         })?;
         let w = *res.state().get_best_param().unwrap_or(&s.omega);
-        let data = ev.speed_data(w)?;
+        let found = tried.take().into_iter().find(|t| t.omega == w);
+        let data = match found {
+            Some(t) => t,
+            None => ev.speed_data_with(w, &mut ws.borrow_mut())?,
+        };
         let grid_amp = ev.response(&ev.grid[i], designs, false).amp[s.point][s.case];
         if ev.response(&data, designs, false).amp[s.point][s.case] >= grid_amp {
             Ok(data)
@@ -285,11 +299,12 @@ impl DesignProblem<'_> {
             ev.amplitudes_into(s, &designs, &imp, &mut amps[k * stride..(k + 1) * stride]);
         }
         let mut samples = Vec::new();
+        let ws = RefCell::new(HarmonicWorkspace::default());
         // every peak in the LP is refined: a sample switching between grid and
         // refined values would make the merit jump and stall the trust region
         for (s, amp, i) in self.grid_peaks(&amps, |k| k == PointKind::Response, 0.5) {
             let data = if amp > 0.0 {
-                self.refine(&designs, s, i)?
+                self.refine(&designs, s, i, &ws)?
             } else {
                 ev.grid[i].clone()
             };
@@ -364,7 +379,7 @@ impl DesignProblem<'_> {
                 continue;
             };
             let data = if amp > 0.0 {
-                self.refine(&designs, s, i)?
+                self.refine(&designs, s, i, &ws)?
             } else {
                 ev.grid[i].clone()
             };

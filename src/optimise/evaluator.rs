@@ -12,11 +12,12 @@
 //! of the forward whirl, banded solve) and one unit load per damper. Any
 //! other rotor (anisotropic, cross-coupled or speed-dependent bearings)
 //! keeps both axes: two amplitudes per point, a unit load per damper and
-//! axis, the full dense solve, and the orbit's major semi-axis as the
+//! axis, the full two-axis banded solve, and the orbit's major semi-axis as the
 //! amplitude; the identity is the same.
 
-use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver, UnbalanceCase};
-use crate::analysis::{banded, rad_s_to_rpm, LinearSystem};
+use crate::analysis::harmonic::{self, HarmonicWorkspace};
+use crate::analysis::unbalance::{HarmonicSolver, UnbalanceCase};
+use crate::analysis::{banded, LinearSystem};
 use crate::damper::{impedance_gradient, DamperDesign, DamperSite, Impedance};
 use crate::error::AnalysisError;
 use crate::model::Point;
@@ -143,7 +144,7 @@ impl Evaluator {
         let sys = base.with_dampers(Vec::new());
         let axes = match sys.harmonic {
             HarmonicSolver::Isotropic(_) => 1,
-            HarmonicSolver::General => 2,
+            HarmonicSolver::General | HarmonicSolver::Banded(_) => 2,
         };
         let mut points: Vec<(Point, PointKind)> =
             response.iter().map(|&p| (p, PointKind::Response)).collect();
@@ -164,113 +165,63 @@ impl Evaluator {
         use rayon::prelude::*;
         ev.grid = speeds
             .par_iter()
-            .map(|&w| ev.speed_data(w))
+            .map_init(HarmonicWorkspace::default, |ws, &w| {
+                ev.speed_data_with(w, ws)
+            })
             .collect::<Result<_, _>>()?;
         Ok(ev)
     }
 
     /// Solve the rotor at one speed for the unbalance and the unit support loads.
     pub fn speed_data(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
-        let HarmonicSolver::Isotropic(h) = &self.sys.harmonic else {
-            return self.speed_data_two_axes(omega);
-        };
-        let nr = h.u_dofs.len();
-        let (nc, nd) = (self.cases.len(), self.sites.len());
-        let nrhs = nc + nd;
-        let w2 = omega * omega;
-        let mut a: Vec<c64> = (0..nr * nr)
-            .map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2)
-            .collect();
-        let f = unbalance_forces(&self.sys, &self.cases, omega);
-        let pos = |dof: usize| {
-            h.u_dofs
-                .iter()
-                .position(|&u| u == dof)
-                .expect("x DOFs are in the half system")
-        };
-        let mut b = vec![c64::new(0.0, 0.0); nr * nrhs];
-        for k in 0..nr {
-            for c in 0..nc {
-                b[k * nrhs + c] = f[(h.u_dofs[k], c)];
-            }
-        }
-        for (d, s) in self.sites.iter().enumerate() {
-            b[pos(self.sys.model.x_dof(Point::Support(s.support))) * nrhs + nc + d] =
-                c64::new(1.0, 0.0);
-        }
-        let ratio = banded::solve_in_place(&mut a, nr, h.bands.0, h.bands.1, &mut b, nrhs);
-        if !(ratio > 1e-15) {
-            return Err(AnalysisError::Singular {
-                context: "precomputing the rotor for the optimiser".into(),
-                speed_rpm: rad_s_to_rpm(omega),
-                pivot_ratio: ratio,
-            });
-        }
-        let rows: Vec<usize> = self
-            .points
-            .iter()
-            .map(|(p, _)| pos(self.sys.model.x_dof(*p)))
-            .collect();
-        Ok(SpeedData {
-            omega,
-            x0: rows
-                .iter()
-                .map(|&r| (0..nc).map(|c| b[r * nrhs + c]).collect())
-                .collect(),
-            w: rows
-                .iter()
-                .map(|&r| (0..nd).map(|d| b[r * nrhs + nc + d]).collect())
-                .collect(),
-        })
+        self.speed_data_with(omega, &mut HarmonicWorkspace::default())
     }
 
-    /// [`Evaluator::speed_data`] for a rotor that is not isotropic: the full
-    /// dense solve, both axes of every point and every damper.
-    fn speed_data_two_axes(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
-        let (nc, nd) = (self.cases.len(), self.sites.len());
-        let h = crate::analysis::unbalance::dynamic_stiffness(&self.sys, omega);
-        let f = unbalance_forces(&self.sys, &self.cases, omega);
-        let n = h.nrows();
-        let rhs = faer::Mat::<c64>::from_fn(n, nc + 2 * nd, |i, j| {
-            if j < nc {
-                f[(i, j)]
-            } else {
-                let k = j - nc;
-                let dof = self
-                    .sys
-                    .model
-                    .x_dof(Point::Support(self.sites[k / 2].support))
-                    + k % 2;
-                if i == dof {
-                    c64::new(1.0, 0.0)
-                } else {
-                    c64::new(0.0, 0.0)
-                }
-            }
-        });
-        let x = crate::analysis::unbalance::solve_checked(
-            &h,
-            &rhs,
-            "precomputing the rotor for the optimiser",
+    /// [`Evaluator::speed_data`] in a workspace kept across calls: the
+    /// banded solve of the rotor's half system (isotropic) or full system
+    /// (any other), so its cost grows as the number of DOFs, not its square.
+    pub fn speed_data_with(
+        &self,
+        omega: f64,
+        ws: &mut HarmonicWorkspace,
+    ) -> Result<SpeedData, AnalysisError> {
+        let (nc, ax) = (self.cases.len(), self.axes);
+        let model = &self.sys.model;
+        // one unit load per damper and axis: damper k / ax on axis k % ax
+        let loads: Vec<usize> = self
+            .sites
+            .iter()
+            .flat_map(|s| {
+                let x = model.x_dof(Point::Support(s.support));
+                (0..ax).map(move |a| x + a)
+            })
+            .collect();
+        harmonic::solve(
+            &self.sys,
+            &self.cases,
+            &loads,
             omega,
+            ws,
+            "precomputing the rotor for the optimiser",
         )?;
         let rows: Vec<usize> = self
             .points
             .iter()
             .flat_map(|(p, _)| {
-                let d = self.sys.model.x_dof(*p);
-                [d, d + 1]
+                let x = model.x_dof(*p);
+                (0..ax).map(move |a| x + a)
             })
             .collect();
+        let h = &self.sys.harmonic;
         Ok(SpeedData {
             omega,
             x0: rows
                 .iter()
-                .map(|&r| (0..nc).map(|c| x[(r, c)]).collect())
+                .map(|&r| (0..nc).map(|c| ws.value(h, r, c)).collect())
                 .collect(),
             w: rows
                 .iter()
-                .map(|&r| (0..2 * nd).map(|k| x[(r, nc + k)]).collect())
+                .map(|&r| (0..loads.len()).map(|k| ws.value(h, r, nc + k)).collect())
                 .collect(),
         })
     }

@@ -1,0 +1,437 @@
+//! The harmonic solves of [`super::unbalance`] and the optimiser's
+//! precompute, in band storage.
+//!
+//! A shaft line couples each node to its neighbours only, so with the DOFs
+//! ordered along the shaft (each support right after the lowest rotor node
+//! it hangs from) the dynamic stiffness is banded: a few diagonals, however
+//! long the shaft. It is assembled and factorised in band storage, in a
+//! workspace that each thread keeps across speeds, so a solve costs
+//! `O(n kl (kl + ku))` and allocates nothing once the workspace has grown:
+//! the forward-whirl half system of an isotropic rotor as much as the full
+//! two-axis system of an anisotropic, cross-coupled or speed-dependent one.
+
+use super::banded::Band;
+use super::unbalance::{dynamic_stiffness, solve_checked, HalfSystem, HarmonicSolver};
+use super::unbalance::{unbalance_forces, UnbalanceCase};
+use super::{rad_s_to_rpm, LinearSystem};
+use crate::error::AnalysisError;
+use crate::model::{Model, Point, SystemMatrices};
+use faer::{c64, Mat};
+
+/// The points in solve order: each rotor node, then the supports that hang
+/// from it (by a bearing or a link, directly or through other supports), by
+/// the lowest such node; supports tied to no rotor node come last.
+pub fn point_order(model: &Model) -> Vec<Point> {
+    let ns = model.supports.len();
+    let mut attach = vec![usize::MAX; ns];
+    let mut pairs: Vec<(Point, Point)> = model
+        .bearings
+        .iter()
+        .filter_map(|b| b.support.map(|s| (Point::Rotor(b.node), Point::Support(s))))
+        .collect();
+    pairs.extend(model.links.iter().filter_map(|l| l.b.map(|b| (l.a, b))));
+    // a support on a support takes the lowest node of the chain: repeat
+    // until nothing changes (at most one pass per support)
+    for _ in 0..=ns {
+        let mut changed = false;
+        for &(p, q) in &pairs {
+            for (s, other) in [(p, q), (q, p)] {
+                let Point::Support(j) = s else { continue };
+                let node = match other {
+                    Point::Rotor(i) => i,
+                    Point::Support(k) => attach[k],
+                };
+                if node < attach[j] {
+                    attach[j] = node;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let mut order = Vec::with_capacity(model.rotor_nodes() + ns);
+    for i in 0..model.rotor_nodes() {
+        order.push(Point::Rotor(i));
+        order.extend((0..ns).filter(|&j| attach[j] == i).map(Point::Support));
+    }
+    order.extend(
+        (0..ns)
+            .filter(|&j| attach[j] >= model.rotor_nodes())
+            .map(Point::Support),
+    );
+    order
+}
+
+/// Lower and upper bandwidth of the pattern `nz(a, b)` of an n x n matrix
+/// widened by the entries `extra`, and the first and last column of each row.
+fn profile(
+    n: usize,
+    nz: impl Fn(usize, usize) -> bool,
+    extra: impl Iterator<Item = (usize, usize)>,
+) -> ((usize, usize), Vec<usize>, Vec<usize>) {
+    let (mut kl, mut ku) = (0, 0);
+    let mut starts: Vec<usize> = (0..n).collect();
+    let mut ends: Vec<usize> = (0..n).collect();
+    let mut note = |a: usize, b: usize| {
+        if a > b {
+            kl = kl.max(a - b);
+        } else {
+            ku = ku.max(b - a);
+        }
+        starts[a] = starts[a].min(b);
+        ends[a] = ends[a].max(b);
+    };
+    for a in 0..n {
+        for b in 0..n {
+            if nz(a, b) {
+                note(a, b);
+            }
+        }
+    }
+    for (a, b) in extra {
+        note(a, b);
+    }
+    ((kl, ku), starts, ends)
+}
+
+/// The full complex system `K - w^2 M + i w (C + w G)` (both axes of every
+/// point), DOFs in [`point_order`], in band storage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandedSystem {
+    /// DOF of each unknown, in solve order.
+    pub order: Vec<usize>,
+    /// Unknown of each DOF.
+    pub pos: Vec<usize>,
+    /// Lower and upper bandwidth, speed-dependent links and dampers included.
+    pub bands: (usize, usize),
+    /// First column of each row's nonzeros.
+    pub starts: Vec<usize>,
+    /// Last column of each row's nonzeros (its profile).
+    pub ends: Vec<usize>,
+    /// K, C, G and M of the band rows: row `a`, column `b` at
+    /// `a (kl + ku + 1) + b + kl - a`.
+    kcgm: [Vec<f64>; 4],
+}
+
+impl BandedSystem {
+    /// Order the DOFs of `model` and keep the bands of its matrices `m`.
+    pub fn new(model: &Model, m: &SystemMatrices) -> Self {
+        let mut order = Vec::with_capacity(model.dofs());
+        for p in point_order(model) {
+            let x = model.x_dof(p);
+            let count = match p {
+                Point::Rotor(_) => 4,
+                Point::Support(_) => 2,
+            };
+            order.extend(x..x + count);
+        }
+        let n = order.len();
+        let mut pos = vec![usize::MAX; n];
+        for (k, &d) in order.iter().enumerate() {
+            pos[d] = k;
+        }
+        // the speed-dependent links' entries are there at every speed, with
+        // any values: their pattern at the first speed is theirs at all
+        let w0 = model
+            .links
+            .iter()
+            .find_map(|l| l.table.as_ref().map(|t| t.speeds_rad_s[0]))
+            .unwrap_or(0.0);
+        let delta = model.speed_delta(w0);
+        let mats = [&m.K, &m.C, &m.G, &m.M];
+        let (bands, starts, ends) = profile(
+            n,
+            |a, b| a == b || mats.iter().any(|m| m[(order[a], order[b])] != 0.0),
+            delta.iter().map(|&(i, j, _, _)| (pos[i], pos[j])),
+        );
+        let (kl, ku) = bands;
+        let w = kl + ku + 1;
+        let kcgm = mats.map(|a| {
+            let mut v = vec![0.0; n * w];
+            for r in 0..n {
+                for c in r.saturating_sub(kl)..=(r + ku).min(n - 1) {
+                    v[r * w + c + kl - r] = a[(order[r], order[c])];
+                }
+            }
+            v
+        });
+        BandedSystem {
+            order,
+            pos,
+            bands,
+            starts,
+            ends,
+            kcgm,
+        }
+    }
+
+    /// `H(omega)` with the dampers and the speed-dependent links, in `a`.
+    fn assemble(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        let (kl, ku) = self.bands;
+        let n = self.order.len();
+        let w = kl + ku + 1;
+        a.reset(n, kl, ku, Some(&self.ends));
+        let [k, c, g, m] = &self.kcgm;
+        for r in 0..n {
+            let row = a.row_mut(r);
+            for col in self.starts[r]..=self.ends[r] {
+                let e = r * w + col + kl - r;
+                // the expression of `dynamic_stiffness`, entry by entry
+                row[col + kl - r] =
+                    c64::new(k[e] - omega * omega * m[e], omega * (c[e] + omega * g[e]));
+            }
+        }
+        let s = c64::new(0.0, omega);
+        for (x, z) in sys.damper_impedances(omega) {
+            let zz = z.at(s);
+            a.add(self.pos[x], self.pos[x], zz);
+            a.add(self.pos[x + 1], self.pos[x + 1], zz);
+        }
+        for (i, j, dk, dc) in sys.model.speed_delta(omega) {
+            a.add(self.pos[i], self.pos[j], c64::new(dk, omega * dc));
+        }
+    }
+}
+
+impl HalfSystem {
+    /// `H_r(omega) = P0 + omega P1 + omega^2 P2` with the dampers, in `a`.
+    fn assemble(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        let (kl, ku) = self.bands;
+        let n = self.u_dofs.len();
+        let w = kl + ku + 1;
+        a.reset(n, kl, ku, Some(&self.ends));
+        let w2 = omega * omega;
+        for r in 0..n {
+            let row = a.row_mut(r);
+            for col in self.starts[r]..=self.ends[r] {
+                let e = r * w + col + kl - r;
+                row[col + kl - r] = self.p[0][e] + self.p[1][e] * omega + self.p[2][e] * w2;
+            }
+        }
+        let s = c64::new(0.0, omega);
+        for (x, z) in sys.damper_impedances(omega) {
+            let d = self.pos[x];
+            debug_assert_eq!(self.u_dofs[d], x, "support x DOFs are in the x-z plane");
+            a.add(d, d, z.at(s));
+        }
+    }
+
+    /// The forward-whirl half system of `model`, or `None` if the rotor is
+    /// not isotropic: its y-z equations must hold for the forward solution,
+    /// `A[a', b] + A[a', b'] t_b = t_a (A[a, b] + A[a, b'] t_b)` for A in M,
+    /// C, G, K, with `b'` the y-z partner of `b` and `t_b` its factor.
+    pub fn new(model: &Model, m: &SystemMatrices) -> Option<HalfSystem> {
+        let n = model.dofs();
+        let (mut u_dofs, mut partners, mut factors) = (Vec::new(), Vec::new(), Vec::new());
+        let (minus_i, plus_i) = (c64::new(0.0, -1.0), c64::new(0.0, 1.0));
+        for p in point_order(model) {
+            let x = model.x_dof(p);
+            match p {
+                Point::Rotor(_) => {
+                    u_dofs.extend([x, x + 3]);
+                    partners.extend([x + 1, x + 2]);
+                    factors.extend([minus_i, plus_i]);
+                }
+                Point::Support(_) => {
+                    u_dofs.push(x);
+                    partners.push(x + 1);
+                    factors.push(minus_i);
+                }
+            }
+        }
+        let mut pos = vec![usize::MAX; n];
+        for (k, (&u, &p)) in u_dofs.iter().zip(&partners).enumerate() {
+            pos[u] = k;
+            pos[p] = k;
+        }
+        if pos.contains(&usize::MAX) {
+            return None;
+        }
+        for a_mat in [&m.M, &m.C, &m.G, &m.K] {
+            if !forward_whirl_holds(a_mat, &u_dofs, &partners, &factors, &pos) {
+                return None;
+            }
+        }
+        let nr = u_dofs.len();
+        let reduced = |a_mat: &Mat<f64>, a: usize, b: usize| {
+            c64::new(a_mat[(u_dofs[a], u_dofs[b])], 0.0)
+                + factors[b] * a_mat[(u_dofs[a], partners[b])]
+        };
+        let i = c64::new(0.0, 1.0);
+        let coefficients = |a: usize, b: usize| {
+            [
+                reduced(&m.K, a, b),
+                i * reduced(&m.C, a, b),
+                i * reduced(&m.G, a, b) - reduced(&m.M, a, b),
+            ]
+        };
+        let zero = c64::new(0.0, 0.0);
+        let (bands, starts, ends) = profile(
+            nr,
+            |a, b| a == b || coefficients(a, b).iter().any(|v| *v != zero),
+            std::iter::empty(),
+        );
+        let (kl, ku) = bands;
+        let w = kl + ku + 1;
+        let mut p = [vec![zero; nr * w], vec![zero; nr * w], vec![zero; nr * w]];
+        for a in 0..nr {
+            for b in a.saturating_sub(kl)..=(a + ku).min(nr - 1) {
+                let e = a * w + b + kl - a;
+                [p[0][e], p[1][e], p[2][e]] = coefficients(a, b);
+            }
+        }
+        Some(HalfSystem {
+            u_dofs,
+            partners,
+            factors,
+            p,
+            bands,
+            pos,
+            starts,
+            ends,
+        })
+    }
+}
+
+/// The forward-whirl condition on one matrix, checked where it can fail:
+/// only pairs with a nonzero among their four entries (both sides vanish
+/// elsewhere), found by scanning each row once.
+fn forward_whirl_holds(
+    a_mat: &Mat<f64>,
+    u_dofs: &[usize],
+    partners: &[usize],
+    factors: &[c64],
+    pos: &[usize],
+) -> bool {
+    let n = a_mat.nrows();
+    let mut scale = 0.0f64;
+    for j in 0..n {
+        for i in 0..n {
+            scale = scale.max(a_mat[(i, j)].abs());
+        }
+    }
+    let mut cols = Vec::new();
+    for (ia, &a) in u_dofs.iter().enumerate() {
+        let ap = partners[ia];
+        cols.clear();
+        cols.extend(
+            (0..n)
+                .filter(|&j| a_mat[(a, j)] != 0.0 || a_mat[(ap, j)] != 0.0)
+                .map(|j| pos[j]),
+        );
+        for &ib in &cols {
+            let (b, bp, ta, tb) = (u_dofs[ib], partners[ib], factors[ia], factors[ib]);
+            let lhs = c64::new(a_mat[(ap, b)], 0.0) + tb * a_mat[(ap, bp)];
+            let rhs = ta * (c64::new(a_mat[(a, b)], 0.0) + tb * a_mat[(a, bp)]);
+            if (lhs - rhs).norm() > 1e-12 * scale {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// What a thread keeps between harmonic solves: the factorised matrix and
+/// the solution, grown once and reused at every speed.
+#[derive(Debug, Clone, Default)]
+pub struct HarmonicWorkspace {
+    a: Band,
+    x: Vec<c64>,
+    nrhs: usize,
+}
+
+impl HarmonicWorkspace {
+    /// Column `col` of the last solution at `dof` (m or rad): the unbalance
+    /// cases first, then the unit loads, as given to [`solve`].
+    pub fn value(&self, solver: &HarmonicSolver, dof: usize, col: usize) -> c64 {
+        match solver {
+            HarmonicSolver::General => self.x[dof * self.nrhs + col],
+            HarmonicSolver::Banded(b) => self.x[b.pos[dof] * self.nrhs + col],
+            HarmonicSolver::Isotropic(h) => {
+                let k = h.pos[dof];
+                let v = self.x[k * self.nrhs + col];
+                if h.u_dofs[k] == dof {
+                    v
+                } else {
+                    h.factors[k] * v
+                }
+            }
+        }
+    }
+}
+
+/// Solve `sys` at speed `omega` (rad/s) for the unbalance forces of `cases`
+/// and a unit force at each DOF of `unit_loads` (for the half system of an
+/// isotropic rotor, x DOFs only: the forward-whirl load), into `ws`; read
+/// the solution with [`HarmonicWorkspace::value`]. A singular or non-finite
+/// system is an error naming `context`.
+pub fn solve(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    unit_loads: &[usize],
+    omega: f64,
+    ws: &mut HarmonicWorkspace,
+    context: &str,
+) -> Result<(), AnalysisError> {
+    let nc = cases.len();
+    let nrhs = nc + unit_loads.len();
+    ws.nrhs = nrhs;
+    let slot = |dof: usize| -> Option<usize> {
+        match &sys.harmonic {
+            HarmonicSolver::General => Some(dof),
+            HarmonicSolver::Banded(b) => Some(b.pos[dof]),
+            // the y rows are not unknowns of the half system
+            HarmonicSolver::Isotropic(h) => Some(h.pos[dof]).filter(|&k| h.u_dofs[k] == dof),
+        }
+    };
+    match &sys.harmonic {
+        HarmonicSolver::General => {
+            let f = unbalance_forces(sys, cases, omega);
+            let rhs = Mat::<c64>::from_fn(sys.dofs(), nrhs, |i, j| {
+                if j < nc {
+                    f[(i, j)]
+                } else {
+                    c64::new(if unit_loads[j - nc] == i { 1.0 } else { 0.0 }, 0.0)
+                }
+            });
+            let x = solve_checked(&dynamic_stiffness(sys, omega), &rhs, context, omega)?;
+            ws.x.clear();
+            ws.x.extend((0..sys.dofs() * nrhs).map(|k| x[(k / nrhs, k % nrhs)]));
+            return Ok(());
+        }
+        HarmonicSolver::Banded(b) => b.assemble(sys, omega, &mut ws.a),
+        HarmonicSolver::Isotropic(h) => h.assemble(sys, omega, &mut ws.a),
+    }
+    let n = ws.a.n();
+    ws.x.clear();
+    ws.x.resize(n * nrhs, c64::new(0.0, 0.0));
+    // the forces of `unbalance_forces`, summed in the same order
+    for (c, case) in cases.iter().enumerate() {
+        for (d, disk) in sys.model.disks.iter().enumerate() {
+            let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
+            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
+            let x = sys.model.x_dof(Point::Rotor(disk.node));
+            if let Some(k) = slot(x) {
+                ws.x[k * nrhs + c] += ph;
+            }
+            if let Some(k) = slot(x + 1) {
+                ws.x[k * nrhs + c] += c64::new(0.0, -1.0) * ph;
+            }
+        }
+    }
+    for (u, &dof) in unit_loads.iter().enumerate() {
+        let k = slot(dof).expect("unit loads of the half system are on x DOFs");
+        ws.x[k * nrhs + nc + u] = c64::new(1.0, 0.0);
+    }
+    let ratio = ws.a.solve_in_place(&mut ws.x, nrhs);
+    if !(ratio > 1e-15) || ws.x.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+        return Err(AnalysisError::Singular {
+            context: context.into(),
+            speed_rpm: rad_s_to_rpm(omega),
+            pivot_ratio: ratio,
+        });
+    }
+    Ok(())
+}
