@@ -1,5 +1,7 @@
 //! Benchmarks on problems/lp_rotor.toml: the unbalance sweep and the
-//! Campbell diagram, one thread (the figures in benches/README.md).
+//! Campbell diagram, one thread (the figures in benches/README.md); the
+//! harmonic solves and sweeps of ROSS's compressor and of lp_rotor at 776
+//! DOFs (benches/lp_rotor_refine32.toml), with one and two threads.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use samd_opt::analysis::campbell::{campbell, CampbellSettings};
@@ -48,6 +50,10 @@ fn benches(c: &mut Criterion) {
     g.bench_function("unbalance_sweep_1101_speeds_2_cases", |bch| {
         bch.iter(|| pool.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
     });
+    let pool2 = threads(2);
+    g.bench_function("unbalance_sweep_1101_speeds_2_cases_2_threads", |bch| {
+        bch.iter(|| pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
+    });
     g.bench_function("campbell_61_speeds", |bch| {
         bch.iter(|| {
             pool.install(|| {
@@ -88,6 +94,63 @@ fn benches(c: &mut Criterion) {
     });
     g.finish();
     ross_compressor(c, &pool);
+    lp_rotor_776(c, &pool);
+}
+
+fn threads(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
+}
+
+/// lp_rotor at 776 DOFs: one solve of the half system against the dense
+/// LU of the full system, one of the anisotropic rotor (a seal with cross
+/// terms at the LPT disk), and the sweep with one and two threads.
+fn lp_rotor_776(c: &mut Criterion, pool: &rayon::ThreadPool) {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/lp_rotor_refine32.toml");
+    let p = Problem::from_file(&path).unwrap();
+    let b = p.build().unwrap();
+    let cutoff = Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ);
+    let sys = LinearSystem::with_cutoff(b.model.clone(), vec![], cutoff).unwrap();
+    let (points, _) = response_points(&p, &b);
+    let speeds = p.analysis.response.speeds();
+    let mut general = sys.clone();
+    general.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+    let mut aniso = b.model.clone();
+    aniso.links.push(samd_opt::model::Link {
+        stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
+        damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
+        ..samd_opt::model::Link::isotropic(
+            "seal",
+            samd_opt::model::Point::Rotor(aniso.disks[0].node),
+            None,
+            0.0,
+            0.0,
+        )
+    });
+    let aniso = LinearSystem::with_cutoff(aniso, vec![], cutoff).unwrap();
+    let mut g = c.benchmark_group("lp_rotor_776");
+    g.sample_size(10);
+    g.bench_function("one_harmonic_solve_full_dense", |bch| {
+        bch.iter(|| response_at(&general, &p.cases, black_box(300.0)).unwrap())
+    });
+    g.sample_size(20);
+    g.bench_function("one_harmonic_solve", |bch| {
+        bch.iter(|| response_at(&sys, &p.cases, black_box(300.0)).unwrap())
+    });
+    g.bench_function("one_harmonic_solve_anisotropic", |bch| {
+        bch.iter(|| response_at(&aniso, &p.cases, black_box(300.0)).unwrap())
+    });
+    let pool2 = threads(2);
+    g.bench_function("unbalance_sweep_1101_speeds_2_cases", |bch| {
+        bch.iter(|| pool.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
+    });
+    g.bench_function("unbalance_sweep_1101_speeds_2_cases_2_threads", |bch| {
+        bch.iter(|| pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
+    });
+    g.finish();
 }
 
 /// ROSS's compressor example (91 elements, 14 bearings and seals with
@@ -111,6 +174,34 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     g.bench_function("one_harmonic_solve_coefficients_over_speed", |bch| {
         bch.iter(|| response_at(&sys, &p.cases, black_box(w)).unwrap())
     });
+    // 1101 speeds over the response range; baseline of the same run: the
+    // dense LU of the full system at every speed
+    let grid = p.analysis.response.speeds();
+    let (lo, hi) = (grid[0], grid[grid.len() - 1]);
+    let sweep_speeds: Vec<f64> = (0..=1100)
+        .map(|k| lo + (hi - lo) * k as f64 / 1100.0)
+        .collect();
+    let points: Vec<samd_opt::analysis::unbalance::ResponsePoint> = response_points(&p, &b).0;
+    let mut dense = sys.clone();
+    dense.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+    g.sample_size(10);
+    g.bench_function("unbalance_sweep_1101_speeds_full_dense", |bch| {
+        bch.iter(|| {
+            pool.install(|| sweep(&dense, &p.cases, &points, black_box(&sweep_speeds)).unwrap())
+        })
+    });
+    g.bench_function("unbalance_sweep_1101_speeds", |bch| {
+        bch.iter(|| {
+            pool.install(|| sweep(&sys, &p.cases, &points, black_box(&sweep_speeds)).unwrap())
+        })
+    });
+    let pool2 = threads(2);
+    g.bench_function("unbalance_sweep_1101_speeds_2_threads", |bch| {
+        bch.iter(|| {
+            pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&sweep_speeds)).unwrap())
+        })
+    });
+    g.sample_size(20);
     let speeds: Vec<f64> = (0..=30).map(|k| 40.0 * k as f64).collect();
     g.bench_function("campbell_31_speeds", |bch| {
         bch.iter(|| {

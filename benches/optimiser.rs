@@ -1,5 +1,6 @@
-//! Benchmarks of the damper optimiser on problems/lp_rotor.toml, one thread
-//! (figures in benches/README.md).
+//! Benchmarks of the damper optimiser on problems/lp_rotor.toml, one thread,
+//! and on the same rotor at 776 DOFs (benches/lp_rotor_refine32.toml), one
+//! and two threads (figures in benches/README.md).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use samd_opt::analysis::unbalance::response_at;
@@ -76,6 +77,60 @@ fn benches(c: &mut Criterion) {
             })
         })
     });
+    g.finish();
+    large(c, &pool);
+}
+
+/// The optimiser on lp_rotor at 776 DOFs: its precompute (one solve per
+/// band speed), the parts of an evaluation that do not solve the rotor
+/// (the band by the reduced evaluation) and those that do (the peak
+/// refinements off the grid), and the whole optimisation.
+fn large(c: &mut Criterion, pool: &rayon::ThreadPool) {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/lp_rotor_refine32.toml");
+    let p = Problem::from_file(&path).unwrap();
+    let b = p.build().unwrap();
+    let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
+    let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
+    let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    let x = variables_of(&hand);
+    let prob = DesignProblem {
+        ev: &ev,
+        spec: &spec,
+    };
+    let pool2 = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let mut g = c.benchmark_group("optimiser_776");
+    g.sample_size(10);
+    g.bench_function("precompute_301_speeds", |bch| {
+        bch.iter(|| pool.install(|| optimiser_setup(&p, &b, black_box(&base)).unwrap()))
+    });
+    g.bench_function("band_by_reduced_evaluation", |bch| {
+        bch.iter(|| ev.grid_objective(black_box(&hand)))
+    });
+    g.bench_function("objective_and_constraints_with_refined_peaks", |bch| {
+        bch.iter(|| prob.linearise(black_box(&x)).unwrap())
+    });
+    for (threads, pl) in [(1, pool), (2, &pool2)] {
+        g.bench_function(format!("optimisation_8_starts_{threads}_threads"), |bch| {
+            bch.iter(|| {
+                pl.install(|| {
+                    optimise(
+                        &ev,
+                        &spec,
+                        std::slice::from_ref(&hand),
+                        7,
+                        p.optimizer.max_iterations,
+                        &samd_opt::checkpoint::Checkpoints::none(),
+                        "",
+                    )
+                    .unwrap()
+                })
+            })
+        });
+    }
     g.finish();
 }
 

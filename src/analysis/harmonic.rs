@@ -64,17 +64,39 @@ pub fn point_order(model: &Model) -> Vec<Point> {
     order
 }
 
-/// Lower and upper bandwidth of the pattern `nz(a, b)` of an n x n matrix
-/// widened by the entries `extra`, and the first and last column of each row.
+/// The columns of each row's nonzeros in the dense matrices `mats` (one
+/// pass over each, column by column as they are stored), and the largest
+/// magnitude in each.
+fn row_patterns(mats: &[&Mat<f64>]) -> (Vec<Vec<usize>>, Vec<f64>) {
+    let n = mats.first().map_or(0, |m| m.nrows());
+    let mut rows = vec![Vec::new(); n];
+    let mut largest = vec![0.0f64; mats.len()];
+    for j in 0..n {
+        for i in 0..n {
+            let mut nonzero = false;
+            for (a, big) in mats.iter().zip(largest.iter_mut()) {
+                let v = a[(i, j)];
+                *big = big.max(v.abs());
+                nonzero |= v != 0.0;
+            }
+            if nonzero {
+                rows[i].push(j);
+            }
+        }
+    }
+    (rows, largest)
+}
+
+/// Lower and upper bandwidth of an n x n matrix with nonzeros at `entries`
+/// (and on the diagonal), and the first and last column of each row.
 fn profile(
     n: usize,
-    nz: impl Fn(usize, usize) -> bool,
-    extra: impl Iterator<Item = (usize, usize)>,
+    entries: impl Iterator<Item = (usize, usize)>,
 ) -> ((usize, usize), Vec<usize>, Vec<usize>) {
     let (mut kl, mut ku) = (0, 0);
     let mut starts: Vec<usize> = (0..n).collect();
     let mut ends: Vec<usize> = (0..n).collect();
-    let mut note = |a: usize, b: usize| {
+    for (a, b) in entries {
         if a > b {
             kl = kl.max(a - b);
         } else {
@@ -82,16 +104,6 @@ fn profile(
         }
         starts[a] = starts[a].min(b);
         ends[a] = ends[a].max(b);
-    };
-    for a in 0..n {
-        for b in 0..n {
-            if nz(a, b) {
-                note(a, b);
-            }
-        }
-    }
-    for (a, b) in extra {
-        note(a, b);
     }
     ((kl, ku), starts, ends)
 }
@@ -141,17 +153,20 @@ impl BandedSystem {
             .unwrap_or(0.0);
         let delta = model.speed_delta(w0);
         let mats = [&m.K, &m.C, &m.G, &m.M];
+        let (rows, _) = row_patterns(&mats);
         let (bands, starts, ends) = profile(
             n,
-            |a, b| a == b || mats.iter().any(|m| m[(order[a], order[b])] != 0.0),
-            delta.iter().map(|&(i, j, _, _)| (pos[i], pos[j])),
+            (0..n)
+                .flat_map(|i| rows[i].iter().map(move |&j| (i, j)))
+                .chain(delta.iter().map(|&(i, j, _, _)| (i, j)))
+                .map(|(i, j)| (pos[i], pos[j])),
         );
         let (kl, ku) = bands;
         let w = kl + ku + 1;
         let kcgm = mats.map(|a| {
             let mut v = vec![0.0; n * w];
             for r in 0..n {
-                for c in r.saturating_sub(kl)..=(r + ku).min(n - 1) {
+                for c in starts[r]..=ends[r] {
                     v[r * w + c + kl - r] = a[(order[r], order[c])];
                 }
             }
@@ -249,8 +264,10 @@ impl HalfSystem {
         if pos.contains(&usize::MAX) {
             return None;
         }
-        for a_mat in [&m.M, &m.C, &m.G, &m.K] {
-            if !forward_whirl_holds(a_mat, &u_dofs, &partners, &factors, &pos) {
+        let mats = [&m.M, &m.C, &m.G, &m.K];
+        let (rows, largest) = row_patterns(&mats);
+        for (a_mat, scale) in mats.iter().zip(largest) {
+            if !forward_whirl_holds(a_mat, scale, &rows, &u_dofs, &partners, &factors, &pos) {
                 return None;
             }
         }
@@ -268,16 +285,20 @@ impl HalfSystem {
             ]
         };
         let zero = c64::new(0.0, 0.0);
+        // H_r[a, b] can be nonzero only where row u_a of the matrices has b's
+        // own or its partner's column
+        let pos_ref = &pos;
         let (bands, starts, ends) = profile(
             nr,
-            |a, b| a == b || coefficients(a, b).iter().any(|v| *v != zero),
-            std::iter::empty(),
+            (0..nr)
+                .flat_map(|a| rows[u_dofs[a]].iter().map(move |&j| (a, pos_ref[j])))
+                .filter(|&(a, b)| coefficients(a, b).iter().any(|v| *v != zero)),
         );
         let (kl, ku) = bands;
         let w = kl + ku + 1;
         let mut p = [vec![zero; nr * w], vec![zero; nr * w], vec![zero; nr * w]];
         for a in 0..nr {
-            for b in a.saturating_sub(kl)..=(a + ku).min(nr - 1) {
+            for b in starts[a]..=ends[a] {
                 let e = a * w + b + kl - a;
                 [p[0][e], p[1][e], p[2][e]] = coefficients(a, b);
             }
@@ -295,33 +316,22 @@ impl HalfSystem {
     }
 }
 
-/// The forward-whirl condition on one matrix, checked where it can fail:
-/// only pairs with a nonzero among their four entries (both sides vanish
-/// elsewhere), found by scanning each row once.
+/// The forward-whirl condition on one matrix (largest entry `scale`,
+/// nonzero columns by row `rows`), checked where it can fail: only pairs
+/// with a nonzero among their four entries (both sides vanish elsewhere).
 fn forward_whirl_holds(
     a_mat: &Mat<f64>,
+    scale: f64,
+    rows: &[Vec<usize>],
     u_dofs: &[usize],
     partners: &[usize],
     factors: &[c64],
     pos: &[usize],
 ) -> bool {
-    let n = a_mat.nrows();
-    let mut scale = 0.0f64;
-    for j in 0..n {
-        for i in 0..n {
-            scale = scale.max(a_mat[(i, j)].abs());
-        }
-    }
-    let mut cols = Vec::new();
     for (ia, &a) in u_dofs.iter().enumerate() {
         let ap = partners[ia];
-        cols.clear();
-        cols.extend(
-            (0..n)
-                .filter(|&j| a_mat[(a, j)] != 0.0 || a_mat[(ap, j)] != 0.0)
-                .map(|j| pos[j]),
-        );
-        for &ib in &cols {
+        for &j in rows[a].iter().chain(&rows[ap]) {
+            let ib = pos[j];
             let (b, bp, ta, tb) = (u_dofs[ib], partners[ib], factors[ia], factors[ib]);
             let lhs = c64::new(a_mat[(ap, b)], 0.0) + tb * a_mat[(ap, bp)];
             let rhs = ta * (c64::new(a_mat[(a, b)], 0.0) + tb * a_mat[(a, bp)]);

@@ -120,13 +120,25 @@ struct Curve<'a> {
     ws: &'a RefCell<HarmonicWorkspace>,
     /// The rotor at every speed tried: the search ends on one of them.
     tried: &'a RefCell<Vec<SpeedData>>,
+    /// The search's first speed, the same at every search of the interval,
+    /// and the rotor there once solved.
+    start: (f64, &'a std::sync::OnceLock<SpeedData>),
 }
 
 impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let s = self.ev.speed_data_with(*w, &mut self.ws.borrow_mut())?;
+        let s = match self.start.1.get() {
+            Some(s) if *w == self.start.0 => s.clone(),
+            _ => {
+                let s = self.ev.speed_data_with(*w, &mut self.ws.borrow_mut())?;
+                if *w == self.start.0 {
+                    let _ = self.start.1.set(s.clone());
+                }
+                s
+            }
+        };
         let nc = self.ev.cases.len();
         let mut buf = vec![0.0; self.ev.points.len() * nc];
         self.ev
@@ -255,6 +267,11 @@ impl DesignProblem<'_> {
             case: s.case,
             ws,
             tried: &tried,
+            // where Brent's method starts: lo + (3 - sqrt 5) / 2 (hi - lo)
+            start: (
+                lo + (3f64 - 5f64.sqrt()) / 2f64 * (hi - lo),
+                &ev.search_starts[i],
+            ),
         };
         let res = Executor::new(
             curve,

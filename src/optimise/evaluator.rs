@@ -64,6 +64,9 @@ pub struct Evaluator {
     /// Axes kept per point and per damper: 1 (isotropic rotor, forward
     /// whirl) or 2 (any other rotor).
     pub axes: usize,
+    /// The rotor where the peak search of each grid interval starts (the
+    /// same speed every time), kept once solved.
+    pub(crate) search_starts: Vec<std::sync::OnceLock<SpeedData>>,
 }
 
 /// Amplitudes and their gradients with respect to each damper's
@@ -161,6 +164,7 @@ impl Evaluator {
             support_points,
             grid: Vec::new(),
             axes,
+            search_starts: speeds.iter().map(|_| Default::default()).collect(),
         };
         use rayon::prelude::*;
         ev.grid = speeds
