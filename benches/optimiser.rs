@@ -10,17 +10,33 @@ use samd_opt::optimise::design::{optimise, variables_of, DesignProblem};
 use samd_opt::study::optimiser_setup;
 use std::hint::black_box;
 
+/// A problem file of the crate, its model, the bare rotor, the optimiser's
+/// evaluator and constraints, and the hand designs.
+fn load(
+    file: &str,
+) -> (
+    Problem,
+    samd_opt::input::Built,
+    LinearSystem,
+    samd_opt::optimise::evaluator::Evaluator,
+    samd_opt::optimise::design::DesignSpec,
+    Vec<samd_opt::damper::DamperDesign>,
+) {
+    let p =
+        Problem::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
+    let b = p.build().unwrap();
+    let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
+    let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
+    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    (p, b, base, ev, spec, hand)
+}
+
 fn benches(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
-    let p = Problem::from_file(&path).unwrap();
-    let b = p.build().unwrap();
-    let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
-    let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
-    let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    let (p, _, base, ev, spec, hand) = load("problems/lp_rotor.toml");
     let x = variables_of(&hand);
     let prob = DesignProblem {
         ev: &ev,
@@ -62,20 +78,7 @@ fn benches(c: &mut Criterion) {
         bch.iter(|| prob.linearise(black_box(&x)).unwrap())
     });
     g.bench_function("optimisation_8_starts", |bch| {
-        bch.iter(|| {
-            pool.install(|| {
-                optimise(
-                    &ev,
-                    &spec,
-                    std::slice::from_ref(&hand),
-                    7,
-                    p.optimizer.max_iterations,
-                    &samd_opt::checkpoint::Checkpoints::none(),
-                    "",
-                )
-                .unwrap()
-            })
-        })
+        bch.iter(|| pool.install(|| eight_starts(&ev, &spec, &hand, p.optimizer.max_iterations)))
     });
     g.finish();
     large(c, &pool);
@@ -86,13 +89,7 @@ fn benches(c: &mut Criterion) {
 /// (the band by the reduced evaluation) and those that do (the peak
 /// refinements off the grid), and the whole optimisation.
 fn large(c: &mut Criterion, pool: &rayon::ThreadPool) {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/lp_rotor_refine32.toml");
-    let p = Problem::from_file(&path).unwrap();
-    let b = p.build().unwrap();
-    let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
-    let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
-    let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    let (p, b, base, ev, spec, hand) = load("benches/lp_rotor_refine32.toml");
     let x = variables_of(&hand);
     let prob = DesignProblem {
         ev: &ev,
@@ -115,23 +112,29 @@ fn large(c: &mut Criterion, pool: &rayon::ThreadPool) {
     });
     for (threads, pl) in [(1, pool), (2, &pool2)] {
         g.bench_function(format!("optimisation_8_starts_{threads}_threads"), |bch| {
-            bch.iter(|| {
-                pl.install(|| {
-                    optimise(
-                        &ev,
-                        &spec,
-                        std::slice::from_ref(&hand),
-                        7,
-                        p.optimizer.max_iterations,
-                        &samd_opt::checkpoint::Checkpoints::none(),
-                        "",
-                    )
-                    .unwrap()
-                })
-            })
+            bch.iter(|| pl.install(|| eight_starts(&ev, &spec, &hand, p.optimizer.max_iterations)))
         });
     }
     g.finish();
+}
+
+/// The optimisation of the problem files: the hand design and 7 Halton starts.
+fn eight_starts(
+    ev: &samd_opt::optimise::evaluator::Evaluator,
+    spec: &samd_opt::optimise::design::DesignSpec,
+    hand: &[samd_opt::damper::DamperDesign],
+    max_iterations: usize,
+) -> samd_opt::optimise::design::Optimum {
+    optimise(
+        ev,
+        spec,
+        &[hand.to_vec()],
+        7,
+        max_iterations,
+        &samd_opt::checkpoint::Checkpoints::none(),
+        "",
+    )
+    .unwrap()
 }
 
 criterion_group!(group, benches);

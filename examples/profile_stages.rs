@@ -48,8 +48,7 @@ fn main() {
     let _ = modes_at(&base, 0.0).unwrap();
     println!("modes at rest: {:.4} s", t.elapsed().as_secs_f64());
     let (points, disk_points) = response_points(&p, &b);
-    let designs = vec![("baseline", vec![]), ("hand", p.hand_dampers().unwrap())];
-    for (label, d) in designs {
+    let analyse = |label: &str, d: Vec<samd_opt::analysis::FittedDamper>| {
         let sys = base.with_dampers(d);
         let t = Instant::now();
         let c = campbell(
@@ -75,32 +74,18 @@ fn main() {
         );
         let t = Instant::now();
         for k in 0..p.cases.len() {
-            peak(
-                &sys,
-                &p.cases,
-                &sw,
-                k,
-                &disk_points,
-                rs[0],
-                *rs.last().unwrap(),
-            )
-            .unwrap();
-            peak(
-                &sys,
-                &p.cases,
-                &sw,
-                k,
-                &disk_points,
-                p.band_rad_s.0,
-                p.band_rad_s.1,
-            )
-            .unwrap();
+            let (lo, hi) = (rs[0], *rs.last().unwrap());
+            peak(&sys, &p.cases, &sw, k, &disk_points, lo, hi).unwrap();
+            let (lo, hi) = p.band_rad_s;
+            peak(&sys, &p.cases, &sw, k, &disk_points, lo, hi).unwrap();
         }
         println!(
             "{label}: peak refinement: {:.4} s",
             t.elapsed().as_secs_f64()
         );
-    }
+    };
+    analyse("baseline", vec![]);
+    analyse("hand", p.hand_dampers().unwrap());
     let t = Instant::now();
     let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
     println!(
@@ -138,4 +123,14 @@ fn main() {
         t.elapsed().as_secs_f64(),
         o.objective_m
     );
+    let fitted = p
+        .dampers
+        .iter()
+        .zip(&o.designs)
+        .map(|(d, x)| samd_opt::analysis::FittedDamper {
+            site: d.site.clone(),
+            design: *x,
+        })
+        .collect();
+    analyse("optimized", fitted);
 }

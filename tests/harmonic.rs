@@ -12,7 +12,7 @@ use samd_opt::analysis::unbalance::{
 };
 use samd_opt::analysis::{rpm_to_rad_s, LinearSystem};
 use samd_opt::input::{ross, Problem};
-use samd_opt::model::{Link, Model, Point};
+use samd_opt::model::Model;
 use samd_opt::study::response_points;
 
 fn ross_problem(name: &str) -> Problem {
@@ -26,11 +26,7 @@ fn ross_problem(name: &str) -> Problem {
 fn anisotropic(refine: usize) -> (Problem, Model) {
     let p = lp_rotor().with_refine(refine);
     let mut model = p.build().unwrap().model;
-    model.links.push(Link {
-        stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
-        damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
-        ..Link::isotropic("seal", Point::Rotor(model.disks[0].node), None, 0.0, 0.0)
-    });
+    common::add_seal(&mut model);
     (p, model)
 }
 

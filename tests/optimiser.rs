@@ -358,17 +358,7 @@ fn anisotropic_setup() -> (
 ) {
     let p = lp_rotor();
     let mut model = p.build().unwrap().model;
-    model.links.push(samd_opt::model::Link {
-        stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
-        damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
-        ..samd_opt::model::Link::isotropic(
-            "seal",
-            Point::Rotor(model.disks[0].node),
-            None,
-            0.0,
-            0.0,
-        )
-    });
+    common::add_seal(&mut model);
     let speeds: Vec<f64> = (0..=60)
         .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
         .collect();
@@ -523,17 +513,7 @@ fn large_setup(
     let mut model = p.build().unwrap().model;
     assert_eq!(model.dofs(), 776);
     if anisotropic {
-        model.links.push(samd_opt::model::Link {
-            stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
-            damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
-            ..samd_opt::model::Link::isotropic(
-                "seal",
-                Point::Rotor(model.disks[0].node),
-                None,
-                0.0,
-                0.0,
-            )
-        });
+        common::add_seal(&mut model);
     }
     let speeds: Vec<f64> = (0..=30)
         .map(|k| rpm_to_rad_s(2500.0 + 50.0 * k as f64))

@@ -79,18 +79,9 @@ impl Band {
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for k in 0..n {
             let last_row = (k + kl).min(n - 1);
-            let mut p = k;
-            let mut best = a[at(k, k)].norm_sqr();
-            for i in k + 1..=last_row {
-                let v = a[at(i, k)].norm_sqr();
-                if v > best {
-                    best = v;
-                    p = i;
-                }
-            }
-            if best == 0.0 || !best.is_finite() {
+            let Some((p, best)) = pivot(k, last_row, |i| a[at(i, k)].norm_sqr()) else {
                 return 0.0;
-            }
+            };
             if p != k {
                 let last = ends[k].max(ends[p]);
                 let (top, bottom) = a.split_at_mut(p * ld);
@@ -153,6 +144,22 @@ impl Band {
     }
 }
 
+/// The row of the largest squared magnitude `norm_sqr(i)` among rows
+/// `k..=last_row` of column k (the first of equals), and that magnitude;
+/// `None` if it is zero or not finite (a singular matrix).
+fn pivot(k: usize, last_row: usize, norm_sqr: impl Fn(usize) -> f64) -> Option<(usize, f64)> {
+    let mut p = k;
+    let mut best = norm_sqr(k);
+    for i in k + 1..=last_row {
+        let v = norm_sqr(i);
+        if v > best {
+            best = v;
+            p = i;
+        }
+    }
+    (best != 0.0 && best.is_finite()).then_some((p, best))
+}
+
 /// Solve `A X = B` in place for a matrix with `kl` sub- and `ku`
 /// super-diagonals, stored row-major and dense in `a` (n x n); `b` is
 /// n x nrhs row-major. Returns the ratio of the smallest to the largest
@@ -172,18 +179,9 @@ pub fn solve_in_place(
     for k in 0..n {
         let last_row = (k + kl).min(n - 1);
         let last_col = (k + width).min(n - 1);
-        let mut p = k;
-        let mut best = a[k * n + k].norm_sqr();
-        for i in k + 1..=last_row {
-            let v = a[i * n + k].norm_sqr();
-            if v > best {
-                best = v;
-                p = i;
-            }
-        }
-        if best == 0.0 || !best.is_finite() {
+        let Some((p, _)) = pivot(k, last_row, |i| a[i * n + k].norm_sqr()) else {
             return 0.0;
-        }
+        };
         if p != k {
             for j in k..=last_col {
                 a.swap(k * n + j, p * n + j);
@@ -251,19 +249,23 @@ mod tests {
     use super::*;
     use faer::linalg::solvers::Solve;
 
+    /// Seeded uniform numbers on [-0.5, 0.5) (a linear congruential generator).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        }
+    }
+
     // Truth: faer's dense LU on the same banded system (random, seeded),
     // including a matrix whose leading entries force row swaps.
     #[test]
     fn matches_dense_lu() {
         let n = 17;
         let (kl, ku) = (3, 2);
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut rnd = uniform(12345);
         let mut a = vec![c64::new(0.0, 0.0); n * n];
         for i in 0..n {
             for j in 0..n {
@@ -299,13 +301,7 @@ mod tests {
     fn band_storage_gives_the_dense_stored_bits() {
         let n = 23;
         let (kl, ku) = (3, 4);
-        let mut seed = 987654321u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut rnd = uniform(987654321);
         // row i reaches column i + ku only on every third row
         let ends: Vec<usize> = (0..n)
             .map(|i| (i + if i % 3 == 0 { ku } else { 2 }).min(n - 1))

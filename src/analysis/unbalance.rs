@@ -155,7 +155,7 @@ pub fn response_at(
     cases: &[UnbalanceCase],
     omega: f64,
 ) -> Result<Mat<c64>, AnalysisError> {
-    if sys.harmonic == HarmonicSolver::General {
+    if matches!(sys.harmonic, HarmonicSolver::General) {
         return solve_checked(
             &dynamic_stiffness(sys, omega),
             &unbalance_forces(sys, cases, omega),

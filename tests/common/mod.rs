@@ -57,6 +57,17 @@ pub fn disk(node: usize, m: f64, ip: f64, id: f64, e: f64) -> Disk {
     }
 }
 
+/// Make `model` anisotropic and cross-coupled: a seal from its first disk
+/// to the ground with kxx != kyy and skew stiffness, so that no
+/// forward-whirl half system exists and both axes are solved.
+pub fn add_seal(model: &mut Model) {
+    model.links.push(Link {
+        stiffness_n_per_m: [[1.0e3, 1.0e3], [-1.0e3, 3.0e3]],
+        damping_ns_per_m: [[30.0, 0.0], [0.0, 10.0]],
+        ..Link::isotropic("seal", Point::Rotor(model.disks[0].node), None, 0.0, 0.0)
+    });
+}
+
 pub fn lp_rotor() -> samd_opt::input::Problem {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
     samd_opt::input::Problem::from_file(&path).expect("lp_rotor.toml is valid")
