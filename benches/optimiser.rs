@@ -4,10 +4,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use samd_opt::analysis::unbalance::response_at;
-use samd_opt::analysis::{FittedDamper, LinearSystem};
+use samd_opt::analysis::LinearSystem;
+use samd_opt::damper::FittedDamper;
 use samd_opt::input::Problem;
 use samd_opt::optimise::design::{optimise, variables_of, DesignProblem};
-use samd_opt::study::optimiser_setup;
+use samd_opt::study::optimisation::optimiser_setup;
 use std::hint::black_box;
 
 /// A problem file of the crate, its model, the bare rotor, the optimiser's
@@ -16,15 +17,15 @@ fn load(
     file: &str,
 ) -> (
     Problem,
-    samd_opt::input::Built,
+    samd_opt::study::Built,
     LinearSystem,
     samd_opt::optimise::evaluator::Evaluator,
-    samd_opt::optimise::design::DesignSpec,
+    samd_opt::optimise::spec::DesignSpec,
     Vec<samd_opt::damper::DamperDesign>,
 ) {
     let p =
         Problem::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
-    let b = p.build().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
     let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
     let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
     let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
@@ -80,8 +81,26 @@ fn benches(c: &mut Criterion) {
     g.bench_function("optimisation_8_starts", |bch| {
         bch.iter(|| pool.install(|| eight_starts(&ev, &spec, &hand, p.optimizer.max_iterations)))
     });
+    peak_search_solves(&mut g, &ev);
     g.finish();
     large(c, &pool);
+}
+
+/// One rotor solve of the peak searches, between grid speeds 150 and 151:
+/// the banded FE solve (the search before issue 17, the same-run baseline)
+/// and the rotor reduced on the three grid speeds around it.
+fn peak_search_solves(
+    g: &mut criterion::BenchmarkGroup<criterion::measurement::WallTime>,
+    ev: &samd_opt::optimise::evaluator::Evaluator,
+) {
+    let w = 0.4 * ev.grid[150].omega + 0.6 * ev.grid[151].omega;
+    let mut ws = samd_opt::analysis::harmonic::HarmonicWorkspace::default();
+    g.bench_function("peak_search_solve_banded_fe", |bch| {
+        bch.iter(|| ev.speed_data_with(black_box(w), &mut ws).unwrap())
+    });
+    g.bench_function("peak_search_solve_reduced", |bch| {
+        bch.iter(|| ev.speed_data_near(150, black_box(w)).unwrap())
+    });
 }
 
 /// The optimiser on lp_rotor at 776 DOFs: its precompute (one solve per
@@ -110,6 +129,7 @@ fn large(c: &mut Criterion, pool: &rayon::ThreadPool) {
     g.bench_function("objective_and_constraints_with_refined_peaks", |bch| {
         bch.iter(|| prob.linearise(black_box(&x)).unwrap())
     });
+    peak_search_solves(&mut g, &ev);
     for (threads, pl) in [(1, pool), (2, &pool2)] {
         g.bench_function(format!("optimisation_8_starts_{threads}_threads"), |bch| {
             bch.iter(|| pl.install(|| eight_starts(&ev, &spec, &hand, p.optimizer.max_iterations)))
@@ -121,20 +141,11 @@ fn large(c: &mut Criterion, pool: &rayon::ThreadPool) {
 /// The optimisation of the problem files: the hand design and 7 Halton starts.
 fn eight_starts(
     ev: &samd_opt::optimise::evaluator::Evaluator,
-    spec: &samd_opt::optimise::design::DesignSpec,
+    spec: &samd_opt::optimise::spec::DesignSpec,
     hand: &[samd_opt::damper::DamperDesign],
     max_iterations: usize,
 ) -> samd_opt::optimise::design::Optimum {
-    optimise(
-        ev,
-        spec,
-        &[hand.to_vec()],
-        7,
-        max_iterations,
-        &samd_opt::checkpoint::Checkpoints::none(),
-        "",
-    )
-    .unwrap()
+    optimise(ev, spec, &[hand.to_vec()], 7, max_iterations).unwrap()
 }
 
 criterion_group!(group, benches);

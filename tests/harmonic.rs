@@ -10,10 +10,11 @@ use samd_opt::analysis::harmonic::BandedSystem;
 use samd_opt::analysis::unbalance::{
     dynamic_stiffness, response_at, sweep, unbalance_forces, HarmonicSolver,
 };
-use samd_opt::analysis::{rpm_to_rad_s, LinearSystem};
+use samd_opt::analysis::LinearSystem;
 use samd_opt::input::{ross, Problem};
 use samd_opt::model::Model;
-use samd_opt::study::response_points;
+use samd_opt::study::linear::response_points;
+use samd_opt::units::rpm_to_rad_s;
 
 fn ross_problem(name: &str) -> Problem {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/ross/{name}"));
@@ -25,7 +26,7 @@ fn ross_problem(name: &str) -> Problem {
 /// cross-coupled: a seal at the LPT disk with kxx != kyy and skew terms.
 fn anisotropic(refine: usize) -> (Problem, Model) {
     let p = lp_rotor().with_refine(refine);
-    let mut model = p.build().unwrap().model;
+    let mut model = samd_opt::study::build(&p).unwrap().model;
     common::add_seal(&mut model);
     (p, model)
 }
@@ -146,7 +147,7 @@ fn banded_general_solve_equals_dense_lu() {
         "linked_supports.json",
     ] {
         let p = ross_problem(name);
-        let model = p.build().unwrap().model;
+        let model = samd_opt::study::build(&p).unwrap().model;
         let sys = LinearSystem::new(model, vec![]).unwrap();
         let speeds: Vec<f64> = (0..6).map(|k| 50.0 + 190.0 * k as f64).collect();
         cases.push((name.into(), sys, p, speeds));
@@ -187,12 +188,12 @@ fn half_and_full_band_solves_of_isotropic_rotors_equal_dense_lu() {
     let mut systems = Vec::new();
     for refine in [2, 32] {
         let p = lp_rotor().with_refine(refine);
-        let b = p.build().unwrap();
+        let b = samd_opt::study::build(&p).unwrap();
         let sys = LinearSystem::with_cutoff(b.model, p.hand_dampers().unwrap(), Some(1.0)).unwrap();
         systems.push((format!("lp_rotor refine {refine}"), sys, p));
     }
     let p = ross_problem("lp_rotor_exported.toml");
-    let sys = LinearSystem::new(p.build().unwrap().model, vec![]).unwrap();
+    let sys = LinearSystem::new(samd_opt::study::build(&p).unwrap().model, vec![]).unwrap();
     systems.push(("lp_rotor through ROSS".into(), sys, p));
     for (name, sys, p) in &systems {
         assert!(
@@ -234,10 +235,10 @@ fn sweeps_are_bit_identical_with_one_and_two_threads() {
         ("lp_rotor refine 32", p32),
         ("compressor", compressor),
     ] {
-        let b = p.build().unwrap();
+        let b = samd_opt::study::build(&p).unwrap();
         let dampers = p.hand_dampers().unwrap_or_default();
         let sys = LinearSystem::with_cutoff(b.model.clone(), dampers, Some(1.0)).unwrap();
-        let (points, _) = response_points(&p, &b);
+        let (points, _) = response_points(&p, &b.input_nodes);
         let speeds: Vec<f64> = (0..=200)
             .map(|k| rpm_to_rad_s(500.0 + 27.5 * k as f64))
             .collect();

@@ -4,12 +4,14 @@
 mod common;
 use common::lp_rotor;
 use samd_opt::analysis::unbalance::response_at;
-use samd_opt::analysis::{rpm_to_rad_s, FittedDamper, LinearSystem};
-use samd_opt::checkpoint::Checkpoints;
+use samd_opt::analysis::LinearSystem;
 use samd_opt::damper::DamperDesign;
+use samd_opt::damper::FittedDamper;
 use samd_opt::model::Point;
-use samd_opt::optimise::design::{variables_of, DesignProblem, DesignSpec};
+use samd_opt::optimise::design::{variables_of, DesignProblem};
 use samd_opt::optimise::evaluator::Evaluator;
+use samd_opt::optimise::DesignSpec;
+use samd_opt::units::rpm_to_rad_s;
 
 /// The evaluator on `model` (lp_rotor's, perhaps changed) over `speeds`.
 fn setup_on(
@@ -37,7 +39,7 @@ fn setup() -> (
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor();
-    let model = p.build().unwrap().model;
+    let model = samd_opt::study::build(&p).unwrap().model;
     let speeds: Vec<f64> = (0..=300)
         .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
         .collect();
@@ -46,14 +48,7 @@ fn setup() -> (
 
 /// The problem's dampers with `designs` fitted.
 fn fit(p: &samd_opt::input::Problem, designs: &[DamperDesign]) -> Vec<FittedDamper> {
-    p.dampers
-        .iter()
-        .zip(designs)
-        .map(|(d, x)| FittedDamper {
-            site: d.site.clone(),
-            design: *x,
-        })
-        .collect()
+    samd_opt::study::fit(p, designs)
 }
 
 // Truth: the full FE harmonic solve with the dampers in the matrix. The
@@ -88,7 +83,7 @@ fn fast_evaluation_equals_full_solve() {
 fn gradients_match_finite_differences() {
     let (p, _, ev, hand) = setup();
     for rules in [true, false] {
-        let spec = DesignSpec::from_specs(&p.dampers, 0.2, Some(0.15), rules).unwrap();
+        let spec = spec_of(&p, 0.2, Some(0.15), rules);
         let prob = DesignProblem {
             ev: &ev,
             spec: &spec,
@@ -131,7 +126,22 @@ fn gradients_match_finite_differences() {
 }
 
 fn spec(p: &samd_opt::input::Problem, budget: f64, rules: bool) -> DesignSpec {
-    DesignSpec::from_specs(&p.dampers, budget, None, rules).unwrap()
+    spec_of(p, budget, None, rules)
+}
+
+/// The problem's damper limits and bounds at `budget`, with this support
+/// budget and these rules.
+fn spec_of(
+    p: &samd_opt::input::Problem,
+    budget: f64,
+    support_power_budget_w: Option<f64>,
+    pole_zero_rules: bool,
+) -> DesignSpec {
+    DesignSpec {
+        support_power_budget_w,
+        pole_zero_rules,
+        ..samd_opt::study::optimisation::design_spec(p, budget).unwrap()
+    }
 }
 
 fn hand_power(hand: &[DamperDesign]) -> f64 {
@@ -146,16 +156,7 @@ fn lp_rotor_optimum_satisfies_every_constraint() {
     let (p, sys, ev, hand) = setup();
     let budget = hand_power(&hand);
     let s = spec(&p, budget, true);
-    let o = optimise(
-        &ev,
-        &s,
-        std::slice::from_ref(&hand),
-        5,
-        100,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let o = optimise(&ev, &s, std::slice::from_ref(&hand), 5, 100).unwrap();
     assert!(o.feasible, "{o:?}");
     assert!(o.power_w <= budget * (1.0 + 1e-6));
     let fitted = fit(&p, &o.designs);
@@ -179,9 +180,9 @@ fn lp_rotor_optimum_satisfies_every_constraint() {
         assert!(q.current_density_a_per_m2 <= lim.current_density_max_a_per_m2 * tol);
         assert!(q.flux_density_t <= lim.flux_density_max_t * tol);
         assert!(d.v_volt <= lim.v_max_volt * tol && d.gap_m * tol >= lim.gap_min_m);
-        for (k, (lo, hi)) in spec_d.bounds.unwrap().iter().enumerate() {
-            let v = [d.r_ohm, d.n_turns, d.v_volt, d.gap_m, d.k_m_n_per_m][k];
-            assert!(v >= lo / tol && v <= hi * tol, "bound {k}: {v}");
+        for (var, (lo, hi)) in spec_d.bounds.unwrap().iter() {
+            let v = d.get(var);
+            assert!(v >= lo / tol && v <= hi * tol, "bound {var:?}: {v}");
         }
         // support orbit over the band, every 1 rpm, from the full model
         let sp = full.model.x_dof(Point::Support(spec_d.site.support));
@@ -251,16 +252,7 @@ fn lp_rotor_optimum_not_worse_than_hand_where_hand_is_feasible() {
         "the hand design is feasible once relaxed"
     );
     let j_hand = samples.iter().map(|s| s.value).fold(0.0, f64::max);
-    let o = optimise(
-        &ev,
-        &relaxed,
-        std::slice::from_ref(&hand),
-        3,
-        100,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let o = optimise(&ev, &relaxed, std::slice::from_ref(&hand), 3, 100).unwrap();
     println!(
         "relaxed: hand {j_hand:.3} um, optimum {:.3} um",
         o.objective_m * 1e6
@@ -287,16 +279,7 @@ fn scan_around_optimum(budget: f64, rules: bool) {
     use samd_opt::optimise::design::optimise;
     let (p, _, ev, hand) = setup();
     let s = spec(&p, budget, rules);
-    let o = optimise(
-        &ev,
-        &s,
-        std::slice::from_ref(&hand),
-        5,
-        200,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let o = optimise(&ev, &s, std::slice::from_ref(&hand), 5, 200).unwrap();
     assert!(o.feasible);
     let prob = DesignProblem { ev: &ev, spec: &s };
     let x0 = variables_of(&o.designs);
@@ -357,7 +340,7 @@ fn anisotropic_setup() -> (
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor();
-    let mut model = p.build().unwrap().model;
+    let mut model = samd_opt::study::build(&p).unwrap().model;
     common::add_seal(&mut model);
     let speeds: Vec<f64> = (0..=60)
         .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
@@ -369,6 +352,30 @@ fn anisotropic_setup() -> (
     ));
     assert_eq!(out.2.axes, 2);
     out
+}
+
+/// lp_rotor with a cross-coupled seal at its first disk whose coefficients
+/// follow a table over the band (a kink at 3200 rpm), on a 25 rpm grid.
+fn speed_dependent_setup() -> (
+    samd_opt::input::Problem,
+    LinearSystem,
+    Evaluator,
+    Vec<DamperDesign>,
+) {
+    let p = lp_rotor();
+    let mut model = samd_opt::study::build(&p).unwrap().model;
+    let speeds = [2000.0, 3200.0, 4500.0].map(rpm_to_rad_s);
+    let k = [1.0e3, 4.0e3, 2.0e3].map(|v| [[v, 0.5 * v], [-0.5 * v, 2.0 * v]]);
+    let c = [20.0, 40.0, 30.0].map(|v| [[v, 0.0], [0.0, 0.5 * v]]);
+    let table = samd_opt::model::CoefficientTable::new(&speeds, &k, &c);
+    let node = Point::Rotor(model.disks[0].node);
+    model
+        .links
+        .push(samd_opt::model::Link::tabulated("seal", node, None, table));
+    let grid: Vec<f64> = (0..=60)
+        .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
+        .collect();
+    setup_on(p, model, &grid)
 }
 
 // Truth: the full FE harmonic solve with the dampers in the matrix, for a
@@ -461,17 +468,9 @@ fn two_axis_gradients_match_finite_differences() {
 #[test]
 fn optimiser_runs_on_an_anisotropic_rotor() {
     let (p, sys, ev, hand) = anisotropic_setup();
-    let spec = DesignSpec::from_specs(&p.dampers, 0.136, None, false).unwrap();
-    let o = samd_opt::optimise::design::optimise(
-        &ev,
-        &spec,
-        std::slice::from_ref(&hand),
-        3,
-        100,
-        &Checkpoints::none(),
-        "",
-    )
-    .unwrap();
+    let spec = spec_of(&p, 0.136, None, false);
+    let o = samd_opt::optimise::design::optimise(&ev, &spec, std::slice::from_ref(&hand), 3, 100)
+        .unwrap();
     assert!(o.feasible, "{o:?}");
     let fitted = fit(&p, &o.designs);
     let full = sys.with_dampers(fitted);
@@ -510,7 +509,7 @@ fn large_setup(
     Vec<DamperDesign>,
 ) {
     let p = lp_rotor().with_refine(32);
-    let mut model = p.build().unwrap().model;
+    let mut model = samd_opt::study::build(&p).unwrap().model;
     assert_eq!(model.dofs(), 776);
     if anisotropic {
         common::add_seal(&mut model);
@@ -556,5 +555,77 @@ fn fast_evaluation_equals_full_solve_on_a_776_dof_mesh() {
         }
         println!("776 DOFs, anisotropic {anisotropic}: fast evaluation against the dense FE solve {worst:.2e}");
         assert!(worst < 1e-7, "anisotropic {anisotropic}: {worst:e}");
+    }
+}
+
+/// The largest relative difference between the reduced rotor around grid
+/// speed `i` and the dense FE solve with the dampers in the matrix, over
+/// speeds across the interval `[w_{i-1}, w_{i+1}]`.
+fn reduced_error(
+    p: &samd_opt::input::Problem,
+    sys: &LinearSystem,
+    ev: &Evaluator,
+    hand: &[DamperDesign],
+    i: usize,
+) -> f64 {
+    let mut dense = sys.with_dampers(fit(p, hand));
+    dense.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+    let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
+    let mut worst = 0.0f64;
+    for t in [0.0, 0.13, 0.31, 0.5, 0.62, 0.77, 0.95, 1.0] {
+        let w = lo + t * (hi - lo);
+        let fast = ev.response(&ev.speed_data_near(i, w).unwrap(), hand, false);
+        let x = response_at(&dense, &p.cases, w).unwrap();
+        for (k, (pt, _)) in ev.points.iter().enumerate() {
+            let dof = dense.model.x_dof(*pt);
+            for c in 0..p.cases.len() {
+                let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
+                worst = worst.max((fast.amp[k][c] - exact).abs() / exact);
+            }
+        }
+    }
+    worst
+}
+
+// Truth: faer's dense LU of the full FE system with the dampers in the
+// matrix, at speeds across grid intervals (where the optimiser's peak
+// searches go), against the rotor reduced on its exact solutions at the
+// interval's three grid speeds: isotropic and anisotropic, at 56 and 776
+// DOFs, grids of 5 to 50 rpm. The reduced model must be as good as the
+// banded solve of the full rotor: the same bounds as the tests above
+// (round-off times the condition number, 1e-9 at 56 DOFs, 1e-7 at 776),
+// here at speeds between the grid's, where it only interpolates.
+#[test]
+fn reduced_rotor_between_grid_speeds_equals_full_solve() {
+    let (p, sys, ev, hand) = setup();
+    for i in [1, 24, 60, 150, 299] {
+        let e = reduced_error(&p, &sys, &ev, &hand, i);
+        assert!(e < 1e-9, "lp_rotor, around grid speed {i}: {e:e}");
+    }
+    let (p, sys, ev, hand) = anisotropic_setup();
+    for i in [1, 5, 20, 40, 59] {
+        let e = reduced_error(&p, &sys, &ev, &hand, i);
+        assert!(
+            e < 1e-9,
+            "anisotropic lp_rotor, around grid speed {i}: {e:e}"
+        );
+    }
+    let (p, sys, ev, hand) = speed_dependent_setup();
+    for i in [1, 20, 33, 59] {
+        let e = reduced_error(&p, &sys, &ev, &hand, i);
+        assert!(
+            e < 1e-9,
+            "speed-dependent seal, around grid speed {i}: {e:e}"
+        );
+    }
+    for anisotropic in [false, true] {
+        let (p, sys, ev, hand) = large_setup(anisotropic);
+        for i in [1, 5, 17, 29] {
+            let e = reduced_error(&p, &sys, &ev, &hand, i);
+            assert!(
+                e < 1e-7,
+                "776 DOFs, anisotropic {anisotropic}, around {i}: {e:e}"
+            );
+        }
     }
 }

@@ -227,27 +227,27 @@ pub fn solve_in_place(
     }
 }
 
-/// Lower and upper bandwidth of the nonzero pattern `nz(i, j)` of an n x n matrix.
-pub fn bandwidths(n: usize, nz: impl Fn(usize, usize) -> bool) -> (usize, usize) {
-    let (mut kl, mut ku) = (0, 0);
-    for i in 0..n {
-        for j in 0..n {
-            if nz(i, j) {
-                if i > j {
-                    kl = kl.max(i - j);
-                } else {
-                    ku = ku.max(j - i);
-                }
-            }
-        }
-    }
-    (kl, ku)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use faer::linalg::solvers::Solve;
+
+    /// Lower and upper bandwidth of the nonzero pattern `nz(i, j)` of an n x n matrix.
+    fn bandwidths(n: usize, nz: impl Fn(usize, usize) -> bool) -> (usize, usize) {
+        let (mut kl, mut ku) = (0, 0);
+        for i in 0..n {
+            for j in 0..n {
+                if nz(i, j) {
+                    if i > j {
+                        kl = kl.max(i - j);
+                    } else {
+                        ku = ku.max(j - i);
+                    }
+                }
+            }
+        }
+        (kl, ku)
+    }
 
     /// Seeded uniform numbers on [-0.5, 0.5) (a linear congruential generator).
     fn uniform(mut seed: u64) -> impl FnMut() -> f64 {

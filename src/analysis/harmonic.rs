@@ -12,10 +12,10 @@
 
 use super::banded::Band;
 use super::unbalance::{dynamic_stiffness, solve_checked, HalfSystem, HarmonicSolver};
-use super::unbalance::{unbalance_forces, UnbalanceCase};
-use super::{rad_s_to_rpm, LinearSystem};
+use super::LinearSystem;
 use crate::error::AnalysisError;
-use crate::model::{Model, Point, SystemMatrices};
+use crate::model::{dof, Dof, Model, Point, SystemMatrices, UnbalanceCase};
+use crate::units::rad_s_to_rpm;
 use faer::{c64, Mat};
 
 /// The points in solve order: each rotor node, then the supports that hang
@@ -134,8 +134,8 @@ impl BandedSystem {
         for p in point_order(model) {
             let x = model.x_dof(p);
             let count = match p {
-                Point::Rotor(_) => 4,
-                Point::Support(_) => 2,
+                Point::Rotor(_) => dof::PER_NODE,
+                Point::Support(_) => dof::PER_SUPPORT,
             };
             order.extend(x..x + count);
         }
@@ -244,9 +244,9 @@ impl HalfSystem {
         for p in point_order(model) {
             let x = model.x_dof(p);
             match p {
-                Point::Rotor(_) => {
-                    u_dofs.extend([x, x + 3]);
-                    partners.extend([x + 1, x + 2]);
+                Point::Rotor(i) => {
+                    u_dofs.extend([dof::rotor(i, Dof::X), dof::rotor(i, Dof::ThetaY)]);
+                    partners.extend([dof::rotor(i, Dof::Y), dof::rotor(i, Dof::ThetaX)]);
                     factors.extend([minus_i, plus_i]);
                 }
                 Point::Support(_) => {
@@ -356,19 +356,111 @@ impl HarmonicWorkspace {
     /// Column `col` of the last solution at `dof` (m or rad): the unbalance
     /// cases first, then the unit loads, as given to [`solve`].
     pub fn value(&self, solver: &HarmonicSolver, dof: usize, col: usize) -> c64 {
-        match solver {
-            HarmonicSolver::General => self.x[dof * self.nrhs + col],
-            HarmonicSolver::Banded(b) => self.x[b.pos[dof] * self.nrhs + col],
+        let (k, factor) = solver.unknown(dof);
+        factor * self.x[k * self.nrhs + col]
+    }
+
+    /// The last solution in solve order, unknown by unknown (`nrhs` values each).
+    pub fn solution(&self) -> &[c64] {
+        &self.x
+    }
+}
+
+impl HarmonicSolver {
+    /// The unknown that carries `dof` and the factor from it to `dof`'s
+    /// amplitude (1, or the forward-whirl factor of a y-z partner).
+    pub fn unknown(&self, dof: usize) -> (usize, c64) {
+        let one = c64::new(1.0, 0.0);
+        match self {
+            HarmonicSolver::General => (dof, one),
+            HarmonicSolver::Banded(b) => (b.pos[dof], one),
             HarmonicSolver::Isotropic(h) => {
                 let k = h.pos[dof];
-                let v = self.x[k * self.nrhs + col];
-                if h.u_dofs[k] == dof {
-                    v
-                } else {
-                    h.factors[k] * v
+                (
+                    k,
+                    if h.u_dofs[k] == dof {
+                        one
+                    } else {
+                        h.factors[k]
+                    },
+                )
+            }
+        }
+    }
+
+    /// The unknown whose equation a force at `dof` enters; `None` for the y
+    /// rows of the half system (the forward whirl carries them).
+    pub(crate) fn equation(&self, dof: usize) -> Option<usize> {
+        let (k, factor) = self.unknown(dof);
+        (factor == c64::new(1.0, 0.0)).then_some(k)
+    }
+
+    /// Every stored entry `(row, column)` of the coefficients `[P0, P1, P2]`
+    /// of `H(w) = P0 + w P1 + w^2 P2`, in solve order, without the dampers
+    /// and the speed-dependent links; nothing for the dense solver.
+    pub(crate) fn for_each_coefficient(&self, mut f: impl FnMut(usize, usize, [c64; 3])) {
+        let i = c64::new(0.0, 1.0);
+        match self {
+            HarmonicSolver::General => {}
+            HarmonicSolver::Banded(b) => {
+                let (kl, ku) = b.bands;
+                let w = kl + ku + 1;
+                let [k, c, g, m] = &b.kcgm;
+                for r in 0..b.order.len() {
+                    for col in b.starts[r]..=b.ends[r] {
+                        let e = r * w + col + kl - r;
+                        let p1 = i * c[e];
+                        f(r, col, [c64::new(k[e], 0.0), p1, i * g[e] - m[e]]);
+                    }
+                }
+            }
+            HarmonicSolver::Isotropic(h) => {
+                let (kl, ku) = h.bands;
+                let w = kl + ku + 1;
+                for r in 0..h.u_dofs.len() {
+                    for col in h.starts[r]..=h.ends[r] {
+                        let e = r * w + col + kl - r;
+                        f(r, col, [h.p[0][e], h.p[1][e], h.p[2][e]]);
+                    }
                 }
             }
         }
+    }
+}
+
+/// The right-hand sides of [`solve`] into `x` (unknowns x `nrhs`, zeroed
+/// first): the unbalance forces of `cases` at `omega`, summed in the order
+/// of `unbalance_forces`, then a unit force at each DOF of `unit_loads`.
+pub(crate) fn fill_rhs(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    unit_loads: &[usize],
+    omega: f64,
+    x: &mut Vec<c64>,
+    unknowns: usize,
+) {
+    let nc = cases.len();
+    let nrhs = nc + unit_loads.len();
+    let h = &sys.harmonic;
+    x.clear();
+    x.resize(unknowns * nrhs, c64::new(0.0, 0.0));
+    for (c, case) in cases.iter().enumerate() {
+        for (d, disk) in sys.model.disks.iter().enumerate() {
+            let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
+            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
+            if let Some(k) = h.equation(dof::rotor(disk.node, Dof::X)) {
+                x[k * nrhs + c] += ph;
+            }
+            if let Some(k) = h.equation(dof::rotor(disk.node, Dof::Y)) {
+                x[k * nrhs + c] += c64::new(0.0, -1.0) * ph;
+            }
+        }
+    }
+    for (u, &load) in unit_loads.iter().enumerate() {
+        let k = h
+            .equation(load)
+            .expect("unit loads of the half system are on x DOFs");
+        x[k * nrhs + nc + u] = c64::new(1.0, 0.0);
     }
 }
 
@@ -385,56 +477,22 @@ pub fn solve(
     ws: &mut HarmonicWorkspace,
     context: &str,
 ) -> Result<(), AnalysisError> {
-    let nc = cases.len();
-    let nrhs = nc + unit_loads.len();
+    let nrhs = cases.len() + unit_loads.len();
     ws.nrhs = nrhs;
-    let slot = |dof: usize| -> Option<usize> {
-        match &sys.harmonic {
-            HarmonicSolver::General => Some(dof),
-            HarmonicSolver::Banded(b) => Some(b.pos[dof]),
-            // the y rows are not unknowns of the half system
-            HarmonicSolver::Isotropic(h) => Some(h.pos[dof]).filter(|&k| h.u_dofs[k] == dof),
-        }
-    };
     match &sys.harmonic {
         HarmonicSolver::General => {
-            let f = unbalance_forces(sys, cases, omega);
-            let rhs = Mat::<c64>::from_fn(sys.dofs(), nrhs, |i, j| {
-                if j < nc {
-                    f[(i, j)]
-                } else {
-                    c64::new(if unit_loads[j - nc] == i { 1.0 } else { 0.0 }, 0.0)
-                }
-            });
+            let n = sys.dofs();
+            fill_rhs(sys, cases, unit_loads, omega, &mut ws.x, n);
+            let rhs = Mat::<c64>::from_fn(n, nrhs, |i, j| ws.x[i * nrhs + j]);
             let x = solve_checked(&dynamic_stiffness(sys, omega), &rhs, context, omega)?;
             ws.x.clear();
-            ws.x.extend((0..sys.dofs() * nrhs).map(|k| x[(k / nrhs, k % nrhs)]));
+            ws.x.extend((0..n * nrhs).map(|k| x[(k / nrhs, k % nrhs)]));
             return Ok(());
         }
         HarmonicSolver::Banded(b) => b.assemble(sys, omega, &mut ws.a),
         HarmonicSolver::Isotropic(h) => h.assemble(sys, omega, &mut ws.a),
     }
-    let n = ws.a.n();
-    ws.x.clear();
-    ws.x.resize(n * nrhs, c64::new(0.0, 0.0));
-    // the forces of `unbalance_forces`, summed in the same order
-    for (c, case) in cases.iter().enumerate() {
-        for (d, disk) in sys.model.disks.iter().enumerate() {
-            let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
-            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
-            let x = sys.model.x_dof(Point::Rotor(disk.node));
-            if let Some(k) = slot(x) {
-                ws.x[k * nrhs + c] += ph;
-            }
-            if let Some(k) = slot(x + 1) {
-                ws.x[k * nrhs + c] += c64::new(0.0, -1.0) * ph;
-            }
-        }
-    }
-    for (u, &dof) in unit_loads.iter().enumerate() {
-        let k = slot(dof).expect("unit loads of the half system are on x DOFs");
-        ws.x[k * nrhs + nc + u] = c64::new(1.0, 0.0);
-    }
+    fill_rhs(sys, cases, unit_loads, omega, &mut ws.x, ws.a.n());
     let ratio = ws.a.solve_in_place(&mut ws.x, nrhs);
     if !(ratio > 1e-15) || ws.x.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
         return Err(AnalysisError::Singular {

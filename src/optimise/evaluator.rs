@@ -16,12 +16,16 @@
 //! amplitude; the identity is the same.
 
 use crate::analysis::harmonic::{self, HarmonicWorkspace};
-use crate::analysis::unbalance::{HarmonicSolver, UnbalanceCase};
+use crate::analysis::reduced::ReducedHarmonic;
+use crate::analysis::unbalance::HarmonicSolver;
 use crate::analysis::{banded, LinearSystem};
-use crate::damper::{impedance_gradient, DamperDesign, DamperSite, Impedance};
+use crate::damper::{
+    impedance_gradient, switched_off_gradient, DamperDesign, DamperSite, Impedance, Var,
+};
 use crate::error::AnalysisError;
-use crate::model::Point;
+use crate::model::{Point, UnbalanceCase};
 use faer::c64;
+use std::sync::OnceLock;
 
 /// Rotor data at one speed, per slot: a point's x amplitude (isotropic:
 /// the forward whirl, one slot per point), or its x and y amplitudes (two
@@ -64,18 +68,19 @@ pub struct Evaluator {
     /// Axes kept per point and per damper: 1 (isotropic rotor, forward
     /// whirl) or 2 (any other rotor).
     pub axes: usize,
-    /// The rotor where the peak search of each grid interval starts (the
-    /// same speed every time), kept once solved.
-    pub(crate) search_starts: Vec<std::sync::OnceLock<SpeedData>>,
+    /// The rotor's full solution at each grid speed (in its solver's order).
+    solutions: Vec<Vec<c64>>,
+    /// The rotor reduced around each grid speed, made when first needed.
+    reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
 }
 
 /// Amplitudes and their gradients with respect to each damper's
-/// `[R, N, V, G, k_m]` at one speed.
+/// variables at one speed.
 #[derive(Debug, Clone)]
 pub struct Response {
     /// `amp[p][c]` (m).
     pub amp: Vec<Vec<f64>>,
-    /// `grad[p][c][5 d + i]` (m per SI unit of the parameter).
+    /// `grad[p][c][Var::COUNT d + v.index()]` (m per SI unit of the variable).
     pub grad: Vec<Vec<Vec<f64>>>,
 }
 
@@ -164,16 +169,43 @@ impl Evaluator {
             support_points,
             grid: Vec::new(),
             axes,
-            search_starts: speeds.iter().map(|_| Default::default()).collect(),
+            solutions: Vec::new(),
+            reduced: speeds.iter().map(|_| OnceLock::new()).collect(),
         };
         use rayon::prelude::*;
-        ev.grid = speeds
+        let solved: Vec<(SpeedData, Vec<c64>)> = speeds
             .par_iter()
             .map_init(HarmonicWorkspace::default, |ws, &w| {
-                ev.speed_data_with(w, ws)
+                let data = ev.speed_data_with(w, ws)?;
+                Ok((data, ws.solution().to_vec()))
             })
-            .collect::<Result<_, _>>()?;
+            .collect::<Result<_, AnalysisError>>()?;
+        (ev.grid, ev.solutions) = solved.into_iter().unzip();
         Ok(ev)
+    }
+
+    /// One unit load per damper and axis: damper `k / axes` on axis `k % axes`.
+    fn unit_loads(&self) -> Vec<usize> {
+        let model = &self.sys.model;
+        self.sites
+            .iter()
+            .flat_map(|s| {
+                let x = model.x_dof(Point::Support(s.support));
+                (0..self.axes).map(move |a| x + a)
+            })
+            .collect()
+    }
+
+    /// The DOFs of the slots, in slot order.
+    fn slot_dofs(&self) -> Vec<usize> {
+        let model = &self.sys.model;
+        self.points
+            .iter()
+            .flat_map(|(p, _)| {
+                let x = model.x_dof(*p);
+                (0..self.axes).map(move |a| x + a)
+            })
+            .collect()
     }
 
     /// Solve the rotor at one speed for the unbalance and the unit support loads.
@@ -189,17 +221,7 @@ impl Evaluator {
         omega: f64,
         ws: &mut HarmonicWorkspace,
     ) -> Result<SpeedData, AnalysisError> {
-        let (nc, ax) = (self.cases.len(), self.axes);
-        let model = &self.sys.model;
-        // one unit load per damper and axis: damper k / ax on axis k % ax
-        let loads: Vec<usize> = self
-            .sites
-            .iter()
-            .flat_map(|s| {
-                let x = model.x_dof(Point::Support(s.support));
-                (0..ax).map(move |a| x + a)
-            })
-            .collect();
+        let loads = self.unit_loads();
         harmonic::solve(
             &self.sys,
             &self.cases,
@@ -208,26 +230,56 @@ impl Evaluator {
             ws,
             "precomputing the rotor for the optimiser",
         )?;
-        let rows: Vec<usize> = self
-            .points
+        let h = &self.sys.harmonic;
+        let values: Vec<Vec<c64>> = self
+            .slot_dofs()
             .iter()
-            .flat_map(|(p, _)| {
-                let x = model.x_dof(*p);
-                (0..ax).map(move |a| x + a)
+            .map(|&r| {
+                (0..self.cases.len() + loads.len())
+                    .map(|k| ws.value(h, r, k))
+                    .collect()
             })
             .collect();
-        let h = &self.sys.harmonic;
-        Ok(SpeedData {
-            omega,
-            x0: rows
-                .iter()
-                .map(|&r| (0..nc).map(|c| ws.value(h, r, c)).collect())
-                .collect(),
-            w: rows
-                .iter()
-                .map(|&r| (0..loads.len()).map(|k| ws.value(h, r, nc + k)).collect())
-                .collect(),
-        })
+        Ok(self.split(omega, values))
+    }
+
+    /// The rotor at `omega` between grid speeds `i - 1` and `i + 1`, from
+    /// its model reduced on the exact solutions at those three speeds: equal
+    /// to [`Evaluator::speed_data`] at them to round-off, and between them
+    /// at a cost that does not grow with the number of DOFs. The dense
+    /// solver has no reduced model: it solves in full.
+    pub fn speed_data_near(&self, i: usize, omega: f64) -> Result<SpeedData, AnalysisError> {
+        let reduced = self.reduced[i].get_or_init(|| {
+            let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
+            let solutions: Vec<&[c64]> = self.solutions[around].iter().map(|s| &s[..]).collect();
+            ReducedHarmonic::new(
+                &self.sys,
+                &self.cases,
+                &self.unit_loads(),
+                &solutions,
+                &self.slot_dofs(),
+            )
+        });
+        match reduced {
+            Some(r) => {
+                let values = r.solve(&self.sys, omega, "refining a peak for the optimiser")?;
+                Ok(self.split(omega, values))
+            }
+            None => self.speed_data(omega),
+        }
+    }
+
+    /// Slot values (the unbalance cases, then the unit loads) as speed data.
+    fn split(&self, omega: f64, values: Vec<Vec<c64>>) -> SpeedData {
+        let nc = self.cases.len();
+        let (x0, w) = values
+            .into_iter()
+            .map(|mut v| {
+                let w = v.split_off(nc);
+                (v, w)
+            })
+            .unzip();
+        SpeedData { omega, x0, w }
     }
 
     /// Amplitudes `out[p * n_cases + c]` (m) for `designs` at one speed,
@@ -308,13 +360,7 @@ impl Evaluator {
             z.push(crate::damper::Impedance::of(&eff, &site.geometry).at(sw));
             let mut g = impedance_gradient(&eff, &site.geometry, sw);
             if !on {
-                g = [
-                    c64::new(0.0, 0.0),
-                    c64::new(0.0, 0.0),
-                    c64::new(0.0, 0.0),
-                    c64::new(0.0, 0.0),
-                    c64::new(1.0, 0.0),
-                ];
+                g = switched_off_gradient();
             }
             dz.push(g);
         }
@@ -385,7 +431,7 @@ impl Evaluator {
         }
         let mut grad = Vec::new();
         if with_grad {
-            grad = vec![vec![vec![0.0; 5 * nd]; nc]; np];
+            grad = vec![vec![vec![0.0; Var::COUNT * nd]; nc]; np];
             for k in 0..nk {
                 let d = k / ax;
                 for q in 0..slots {
@@ -396,8 +442,8 @@ impl Evaluator {
                     }
                     for c in 0..nc {
                         let base = dadx[q][c] * (-vk * y(k, c));
-                        for i in 0..5 {
-                            grad[q / ax][c][5 * d + i] += (base * dz[d][i]).re;
+                        for v in Var::ALL {
+                            grad[q / ax][c][Var::COUNT * d + v.index()] += (base * dz[d][v]).re;
                         }
                     }
                 }
