@@ -12,7 +12,7 @@ use samd_opt::units::rpm_to_rad_s;
 use std::hint::black_box;
 
 fn setup() -> (Problem, samd_opt::study::Built, LinearSystem) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+    let path = samd_opt_benches::repo_file("problems/lp_rotor.toml");
     let p = Problem::from_file(&path).unwrap();
     let b = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::with_cutoff(
@@ -95,8 +95,7 @@ fn benches(c: &mut Criterion) {
 /// ROSS's compressor example (91 elements, 14 bearings and seals with
 /// speed tables, 220 DOFs): the cost of speed-dependent coefficients.
 fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ross/compressor_example.toml");
+    let path = samd_opt_benches::repo_file("tests/ross/compressor_example.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let (p, _) = samd_opt::input::ross::problem(&text, "compressor", "compressor").unwrap();
     let b = samd_opt::study::build(&p).unwrap();

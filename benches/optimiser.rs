@@ -15,7 +15,7 @@ fn benches(c: &mut Criterion) {
         .num_threads(1)
         .build()
         .unwrap();
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+    let path = samd_opt_benches::repo_file("problems/lp_rotor.toml");
     let p = Problem::from_file(&path).unwrap();
     let b = samd_opt::study::build(&p).unwrap();
     let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();

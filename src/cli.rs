@@ -3,6 +3,28 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
+/// `--version`: the version and the commit it was built from.
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("SAMD_OPT_COMMIT"),
+    ")"
+);
+
+/// Which chart files to write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum ChartChoice {
+    /// SVG, inlined in report.html (what the report needs).
+    #[default]
+    Svg,
+    /// PNG, linked from report.html.
+    Png,
+    /// SVG and PNG.
+    Both,
+    /// No charts (report.html has the tables only).
+    None,
+}
+
 /// samd-opt designs semi-active magnetic dampers (SAMD) for flexible rotors:
 /// it builds the finite element model of the rotor from a TOML problem file,
 /// finds its critical speeds, computes the unbalance response and evaluates
@@ -10,13 +32,14 @@ use std::path::PathBuf;
 ///
 /// Example: samd-opt run problems/lp_rotor.toml
 #[derive(Debug, Parser)]
-#[command(name = "samd-opt", version, about, long_about)]
+#[command(name = "samd-opt", version = VERSION, about, long_about)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long, global = true)]
+    /// Worker threads, 1 or more (default: all cores). Results do not
+    /// depend on it.
+    #[arg(long, global = true, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub threads: Option<usize>,
     /// Print nothing but errors.
     #[arg(long, global = true)]
@@ -26,12 +49,24 @@ pub struct Cli {
     pub format: Format,
 }
 
+/// Where a command writes, and which chart files.
+#[derive(Debug, Clone, Args)]
+pub struct Output {
+    /// Output folder (default: see above). A folder that holds a richer
+    /// run, or another command's results, is refused.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Chart files to write.
+    #[arg(long, value_enum, default_value_t = ChartChoice::Svg)]
+    pub charts: ChartChoice,
+}
+
 /// Where a long command writes, and whether it continues kept work.
 #[derive(Debug, Clone, Args)]
 pub struct Keep {
-    /// Output folder (default results/<name>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
+    /// Output folder and charts.
+    #[command(flatten)]
+    pub output: Output,
     /// Continue an interrupted run from the work it kept in
     /// OUT/.checkpoint; the result is the same as an uninterrupted run's.
     /// Give the same command and input as before.
@@ -42,8 +77,9 @@ pub struct Keep {
 /// The dampers of a transient run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum DesignChoice {
-    /// No dampers (the baseline).
-    None,
+    /// No dampers (the baseline; also "none").
+    #[value(alias = "none")]
+    Baseline,
     /// The file's hand design.
     Hand,
     /// The optimiser's design (runs the optimiser first).
@@ -140,31 +176,39 @@ pub enum Command {
         /// Problem file.
         file: PathBuf,
     },
-    /// Campbell diagram and critical speeds (baseline and hand design);
-    /// writes campbell*.csv.
+    /// Campbell diagram, critical speeds, stability and mode shapes of the
+    /// baseline and the hand design (no unbalance response). Writes to
+    /// results/<name>-campbell/: campbell.csv, campbell_hand.csv, the
+    /// Campbell, mode-shape and damper charts, summary.json, report.html,
+    /// manifest.json, timings.json.
     ///
     /// Example: samd-opt campbell problems/lp_rotor.toml --out /tmp/lp
     Campbell {
         /// Problem file.
         file: PathBuf,
-        /// Output folder (default results/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
+        /// Output folder and charts.
+        #[command(flatten)]
+        output: Output,
     },
-    /// Unbalance response sweeps per case (baseline and hand design);
-    /// writes response_<case>.csv.
+    /// What campbell does, and the unbalance response of every case.
+    /// Writes to results/<name>-response/: campbell*.csv,
+    /// response_<case>.csv, the Campbell, response, support-orbit,
+    /// mode-shape and damper charts, summary.json, report.html,
+    /// manifest.json, timings.json.
     ///
     /// Example: samd-opt response problems/lp_rotor.toml
     Response {
         /// Problem file.
         file: PathBuf,
-        /// Output folder (default results/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
+        /// Output folder and charts.
+        #[command(flatten)]
+        output: Output,
     },
     /// Optimise the dampers at the problem's power budget: minimise the
     /// largest disk orbit over the band and the unbalance cases, subject to
     /// the pole/zero rules, the budget, stability and the physical limits.
+    /// Writes what response writes, for the optimised design too, to
+    /// results/<name>-optimize/.
     ///
     /// Example: samd-opt optimize problems/lp_rotor.toml
     Optimize {
@@ -175,7 +219,9 @@ pub enum Command {
         keep: Keep,
     },
     /// The Pareto fronts of peak response against total power, with and
-    /// without the paper's pole/zero rules; writes pareto.csv and pareto.json.
+    /// without the paper's pole/zero rules. Writes what optimize writes and
+    /// pareto.csv, pareto.json and the Pareto chart, to
+    /// results/<name>-pareto/.
     ///
     /// Example: samd-opt pareto problems/lp_rotor.toml
     Pareto {
@@ -187,10 +233,13 @@ pub enum Command {
     },
     /// Nonlinear transient response (Wilson-theta, Hertz ball bearings,
     /// gravity, damper states), from the static equilibrium, at constant
-    /// speed or in a run-up; writes transient.json, the time histories
-    /// (CSV) and a chart.
+    /// speed or in a run-up. Writes to results/<name>-transient/:
+    /// transient.json, the time history transient_<design>_<profile>.csv,
+    /// its chart, manifest.json, timings.json. run's check at the first
+    /// forward critical speed is --speed-rpm 2820.3 --case couple
+    /// --duration-s 0.5 for lp_rotor.
     ///
-    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2680 --duration-s 1
+    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple --duration-s 0.5
     ///
     /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
     #[command(allow_negative_numbers = true)]
@@ -219,7 +268,7 @@ pub enum Command {
         #[arg(long)]
         case: Option<String>,
         /// Dampers.
-        #[arg(long, value_enum, default_value_t = DesignChoice::None)]
+        #[arg(long, value_enum, default_value_t = DesignChoice::Baseline)]
         design: DesignChoice,
         /// Output folder and resumption.
         #[command(flatten)]
@@ -260,8 +309,11 @@ pub enum Command {
     },
     /// The whole job: model, Campbell diagram, critical speeds, unbalance
     /// response of the baseline, the hand design and the optimised design,
-    /// the Pareto fronts, nonlinear transient checks; writes summary.json,
-    /// the tables, the charts and report.html to results/<name>/ (or --out).
+    /// the Pareto fronts, nonlinear transient checks. Writes to
+    /// results/<name>/: summary.json (the verdict's facts under
+    /// "findings"), report.html (the verdict first), campbell*.csv,
+    /// response_<case>.csv, pareto.csv, pareto.json, transient_*.csv, the
+    /// charts, manifest.json, timings.json.
     ///
     /// Example: samd-opt run problems/lp_rotor.toml
     Run {
@@ -275,7 +327,8 @@ pub enum Command {
 
 impl Command {
     /// The command as its kept work is stamped with: every argument but
-    /// `--resume`, so that the resumed command matches the interrupted one.
+    /// `--resume` and `--charts`, so that the resumed command matches the
+    /// interrupted one.
     pub fn stamp(&self) -> String {
         let mut c = self.clone();
         if let Command::Optimize { keep, .. }
@@ -284,6 +337,7 @@ impl Command {
         | Command::Run { keep, .. } = &mut c
         {
             keep.resume = false;
+            keep.output.charts = ChartChoice::Svg;
         }
         format!("{c:?}")
     }

@@ -1,10 +1,12 @@
 //! Files written whole or not at all: every output and every kept piece of
 //! work goes to a temporary file in the target folder, is flushed to disk,
 //! and is renamed into place, so a run killed at any moment leaves the old
-//! file or the new one, never a torn one.
+//! file or the new one, never a torn one. A [`Batch`] does the same for
+//! many files at once with one wait for the disk instead of one per file.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// The temporary name beside `path`: the same folder, so the rename is
 /// atomic, and the same extension, for writers that pick the format by it.
@@ -42,6 +44,105 @@ pub fn write_atomic_with(
     std::fs::rename(&tmp, path)
 }
 
+/// Many files written together: each to a temporary file beside its
+/// target (from any thread), then, at [`Batch::commit`], all flushed to
+/// disk concurrently (the file system commits them together: one wait,
+/// not one per file) and renamed into place in name order. A crash leaves
+/// each file old or new, never torn; a batch dropped uncommitted removes
+/// its temporary files.
+pub struct Batch {
+    dir: PathBuf,
+    staged: Mutex<Vec<(PathBuf, PathBuf)>>,
+}
+
+impl Batch {
+    /// A batch of files in `dir`, created if needed.
+    pub fn new(dir: &Path) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)?;
+        Ok(Batch {
+            dir: dir.to_path_buf(),
+            staged: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// Stage `bytes` as `name`.
+    pub fn put(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
+        self.put_with(name, |tmp| std::fs::write(tmp, bytes))
+    }
+
+    /// Let `write` fill the temporary file of `name` (for writers that want
+    /// a path, such as an image encoder).
+    pub fn put_with(
+        &self,
+        name: &str,
+        write: impl FnOnce(&Path) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        let path = self.dir.join(name);
+        let tmp = temporary(&path);
+        if let Err(e) = write(&tmp) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+        self.staged
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push((tmp, path));
+        Ok(())
+    }
+
+    /// Flush every staged file to disk, then rename each into place;
+    /// returns the files written, in name order.
+    pub fn commit(self) -> std::io::Result<Vec<PathBuf>> {
+        let mut staged = std::mem::take(
+            &mut *self
+                .staged
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner),
+        );
+        staged.sort_by(|a, b| a.1.cmp(&b.1));
+        let synced: std::io::Result<()> = std::thread::scope(|s| {
+            let handles: Vec<_> = staged
+                .chunks(staged.len().div_ceil(16).max(1))
+                .map(|chunk| {
+                    s.spawn(move || {
+                        chunk
+                            .iter()
+                            .try_for_each(|(tmp, _)| std::fs::File::open(tmp)?.sync_all())
+                    })
+                })
+                .collect();
+            handles.into_iter().try_for_each(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(std::io::Error::other("a flush thread panicked")))
+            })
+        });
+        let result = synced.and_then(|()| {
+            staged
+                .iter()
+                .try_for_each(|(tmp, path)| std::fs::rename(tmp, path))
+        });
+        if let Err(e) = result {
+            for (tmp, _) in &staged {
+                let _ = std::fs::remove_file(tmp);
+            }
+            return Err(e);
+        }
+        Ok(staged.into_iter().map(|(_, p)| p).collect())
+    }
+}
+
+impl Drop for Batch {
+    fn drop(&mut self) {
+        let staged = self
+            .staged
+            .get_mut()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        for (tmp, _) in staged.drain(..) {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -62,6 +163,30 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("a.txt")]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    // Truth: the bytes read back are the bytes staged, in name order, and
+    // nothing temporary is left, also for a batch dropped uncommitted.
+    #[test]
+    fn a_batch_is_written_whole_and_a_dropped_one_leaves_nothing() {
+        let dir = std::env::temp_dir().join(format!("samd-batch-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let b = Batch::new(&dir).unwrap();
+        b.put("b.txt", b"two").unwrap();
+        b.put("a.txt", b"one").unwrap();
+        let written = b.commit().unwrap();
+        assert_eq!(written, vec![dir.join("a.txt"), dir.join("b.txt")]);
+        assert_eq!(std::fs::read(dir.join("b.txt")).unwrap(), b"two");
+        let dropped = Batch::new(&dir).unwrap();
+        dropped.put("c.txt", b"three").unwrap();
+        drop(dropped);
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a.txt", "b.txt"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -7,26 +7,51 @@ mod cli;
 
 use anyhow::Context;
 use clap::Parser;
-use cli::{Cli, Command, DesignChoice, Format, Keep};
+use cli::{ChartChoice, Cli, Command, DesignChoice, Format, Keep};
 use samd_opt::analysis::transient::{SpeedProfile, TransientSettings};
 use samd_opt::checkpoint::{stamp_of, Cancel, Store};
 use samd_opt::input::Problem;
+use samd_opt::report::output::{self, Holds};
+use samd_opt::report::{charts::Formats, Provenance};
 use samd_opt::study::{ModelFacts, Observer, Plan, Study, TransientJob, TransientKey, Work};
 use samd_opt::units::rpm_to_rad_s;
-use samd_opt::{report, InputError, StudyError};
+use samd_opt::{report, StudyError};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
-fn out_dir(out: &Option<PathBuf>, problem: &Problem) -> PathBuf {
-    out.clone()
-        .unwrap_or_else(|| Path::new("results").join(&problem.name))
+/// The results folder: `--out`, else results/<name> for `run` and
+/// results/<name>-<command> for the others, so that no partial command
+/// lands on a full run.
+fn out_dir(out: &Option<PathBuf>, problem: &Problem, holds: Holds) -> PathBuf {
+    out.clone().unwrap_or_else(|| {
+        let name = match holds {
+            Holds::Full => problem.name.clone(),
+            h => format!("{}-{}", problem.name, h.command()),
+        };
+        Path::new("results").join(name)
+    })
+}
+
+fn formats(c: ChartChoice) -> Formats {
+    match c {
+        ChartChoice::Svg => Formats::Svg,
+        ChartChoice::Png => Formats::Png,
+        ChartChoice::Both => Formats::Both,
+        ChartChoice::None => Formats::None,
+    }
+}
+
+/// The provenance of results from `file`.
+fn provenance(file: &Path) -> anyhow::Result<Provenance> {
+    let bytes = std::fs::read(file).map_err(|e| Unreadable(file.to_path_buf(), e))?;
+    Ok(Provenance::of(&file.display().to_string(), &bytes))
 }
 
 /// A problem file, or a rotor saved by ROSS (read as its import would be);
 /// tells what a ROSS import assumed if `tell`.
-fn load(file: &Path, tell: bool) -> Result<Problem, InputError> {
+fn load(file: &Path, tell: bool) -> anyhow::Result<Problem> {
     let text = read_text(file)?;
     let name = file.display().to_string();
     if samd_opt::input::ross::is_ross(&text) {
@@ -39,7 +64,7 @@ fn load(file: &Path, tell: bool) -> Result<Problem, InputError> {
         }
         return Ok(p);
     }
-    Problem::from_toml(&text, &name)
+    Ok(Problem::from_toml(&text, &name)?)
 }
 
 fn stem(file: &Path) -> String {
@@ -47,15 +72,21 @@ fn stem(file: &Path) -> String {
         .map_or("rotor".into(), |s| s.to_string_lossy().to_string())
 }
 
-fn read_text(file: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(file).map_err(|e| InputError {
-        file: file.display().to_string(),
-        line: 0,
-        column: 0,
-        key: "(file)".into(),
-        message: format!("cannot read: {e}"),
-    })
+fn read_text(file: &Path) -> anyhow::Result<String> {
+    Ok(std::fs::read_to_string(file).map_err(|e| Unreadable(file.to_path_buf(), e))?)
 }
+
+/// A file that cannot be read (exit code 2).
+#[derive(Debug)]
+struct Unreadable(PathBuf, std::io::Error);
+
+impl std::fmt::Display for Unreadable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: cannot read: {}", self.0.display(), self.1)
+    }
+}
+
+impl std::error::Error for Unreadable {}
 
 /// The kept work of a long command in `dir`, stamped with the input file's
 /// bytes and the command, so that a resume cannot mix two problems.
@@ -70,12 +101,20 @@ fn store(command: &Command, keep: &Keep, file: &Path, dir: &Path) -> anyhow::Res
 }
 
 /// Stage progress: a spinner on a terminal, plain timed lines otherwise
-/// (CI, pipes), nothing with --quiet.
+/// (CI, pipes: at each stage, then at most every two seconds), nothing
+/// with --quiet. It keeps each stage's start for timings.json.
 struct Progress {
     start: std::time::Instant,
     bar: Option<indicatif::ProgressBar>,
     quiet: bool,
+    /// When the last plain line was printed.
+    last_line: Mutex<std::time::Instant>,
+    /// Each stage's name and start (s from the start).
+    stages: Mutex<Vec<(String, f64)>>,
 }
+
+/// Seconds between plain progress lines within a stage.
+const LINE_EVERY_S: f64 = 2.0;
 
 impl Progress {
     fn new(quiet: bool) -> Self {
@@ -89,20 +128,44 @@ impl Progress {
             b.enable_steady_tick(std::time::Duration::from_millis(120));
             b
         });
+        let start = std::time::Instant::now();
         Progress {
-            start: std::time::Instant::now(),
+            start,
             bar,
             quiet,
+            last_line: Mutex::new(start),
+            stages: Mutex::new(Vec::new()),
         }
+    }
+
+    /// Each stage's wall time (s), up to now.
+    fn stage_seconds(&self) -> Vec<(String, f64)> {
+        let stages = self.stages.lock().unwrap_or_else(|e| e.into_inner());
+        let now = self.start.elapsed().as_secs_f64();
+        stages
+            .iter()
+            .enumerate()
+            .map(|(i, (n, t))| {
+                let end = stages.get(i + 1).map_or(now, |s| s.1);
+                (n.clone(), end - t)
+            })
+            .collect()
     }
 }
 
 impl Observer for Progress {
     fn stage(&self, name: &str) {
+        let t = self.start.elapsed().as_secs_f64();
+        self.stages
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((name.to_string(), t));
         match &self.bar {
             Some(b) => b.set_message(name.to_string()),
             None if !self.quiet => {
-                eprintln!("[{:7.2} s] {name}", self.start.elapsed().as_secs_f64())
+                *self.last_line.lock().unwrap_or_else(|e| e.into_inner()) =
+                    std::time::Instant::now();
+                eprintln!("[{t:7.2} s] {name}")
             }
             None => {}
         }
@@ -110,12 +173,15 @@ impl Observer for Progress {
     fn step(&self, stage: &str, done: usize, total: usize) {
         match &self.bar {
             Some(b) => b.set_message(format!("{stage}: {done}/{total}")),
-            // plain lines: a few per stage, not one per item
-            None if !self.quiet && (done == total || done.is_multiple_of((total / 4).max(1))) => {
-                eprintln!(
-                    "[{:7.2} s]   {stage}: {done}/{total}",
-                    self.start.elapsed().as_secs_f64()
-                )
+            None if !self.quiet => {
+                let mut last = self.last_line.lock().unwrap_or_else(|e| e.into_inner());
+                if done == total || last.elapsed().as_secs_f64() >= LINE_EVERY_S {
+                    *last = std::time::Instant::now();
+                    eprintln!(
+                        "[{:7.2} s]   {stage}: {done}/{total}",
+                        self.start.elapsed().as_secs_f64()
+                    )
+                }
             }
             None => {}
         }
@@ -272,6 +338,7 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         unreachable!("called for the transient command");
     };
     let p = load(file, false)?;
+    let prov = provenance(file)?;
     let profile = profile(*speed_rpm, *run_up, speed_table, *duration_s)?;
     let settings = TransientSettings {
         duration_s: *duration_s,
@@ -292,13 +359,27 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
             ))
         })?,
     };
+    if *design == DesignChoice::Hand && p.hand_dampers().is_none() {
+        return Err(
+            BadArgs("--design hand: the file has no hand design for every damper".into()).into(),
+        );
+    }
+    let window = samd_opt::study::findings::ONE_X_WINDOW_S;
+    if speed_rpm.is_some() && *duration_s < 2.0 * window && !cli.quiet {
+        eprintln!(
+            "warning: the 1x orbit is fitted over the last {window} s; a {duration_s} s run gives it {}, from the start: the figures are not those of a steady orbit (give --duration-s of a few envelope time constants 1/(zeta w))",
+            if *duration_s < window { "the whole run" } else { "less than the run's second half" }
+        );
+    }
     let b = samd_opt::study::build(&p)?;
-    let dir = out_dir(&keep.out, &p);
+    let dir = out_dir(&keep.output.out, &p, Holds::Transient);
+    let before = output::admit(&dir, Holds::Transient)?;
     let store = store(&cli.command, keep, file, &dir)?;
+    let progress = Progress::new(cli.quiet);
     let work = Work {
         store: &store,
         cancel,
-        observer: &samd_opt::Silent,
+        observer: &progress,
     };
     let (kind, dampers) = dampers_of(&p, *design, &work)?;
     let job = TransientJob {
@@ -310,14 +391,20 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         from_rest: *from_rest,
         key: TransientKey::Command,
     };
+    progress.stage(&format!(
+        "transient: {} design, {} case, {} s",
+        kind, p.cases[case].name, duration_s
+    ));
     let r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
-    report::write_transient(&r, &dir)
+    let files = report::write_transient(&r, &dir, formats(keep.output.charts), Some(&prov))
         .with_context(|| format!("writing results to {}", dir.display()))?;
+    output::settle(&dir, Holds::Transient, before.as_ref(), &files)?;
     store.finish()?;
+    drop(progress);
     emit(
         cli,
         &report::text::transient_text(&r, &dir),
-        &report::TransientJson::from(&r),
+        &report::TransientJson::new(&r, Some(&prov)),
     );
     if !r.completed() {
         return Err(NotAcceptable(
@@ -336,7 +423,7 @@ fn dampers_of(
 ) -> anyhow::Result<(samd_opt::DesignKind, Vec<samd_opt::FittedDamper>)> {
     use samd_opt::DesignKind;
     Ok(match design {
-        DesignChoice::None => (DesignKind::Baseline, Vec::new()),
+        DesignChoice::Baseline => (DesignKind::Baseline, Vec::new()),
         DesignChoice::Hand => (
             DesignKind::Hand,
             p.hand_dampers().ok_or_else(|| {
@@ -360,16 +447,19 @@ fn dampers_of(
 
 fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     let (file, out, keep, plan) = match &cli.command {
-        Command::Campbell { file, out } | Command::Response { file, out } => {
-            (file, out.clone(), None, Plan::Linear)
-        }
-        Command::Optimize { file, keep } => (file, keep.out.clone(), Some(keep), Plan::Optimise),
-        Command::Pareto { file, keep } => (file, keep.out.clone(), Some(keep), Plan::Pareto),
-        Command::Run { file, keep } => (file, keep.out.clone(), Some(keep), Plan::Full),
+        Command::Campbell { file, output } => (file, output, None, Plan::Campbell),
+        Command::Response { file, output } => (file, output, None, Plan::Linear),
+        Command::Optimize { file, keep } => (file, &keep.output, Some(keep), Plan::Optimise),
+        Command::Pareto { file, keep } => (file, &keep.output, Some(keep), Plan::Pareto),
+        Command::Run { file, keep } => (file, &keep.output, Some(keep), Plan::Full),
         _ => unreachable!("called for the study commands"),
     };
     let p = load(file, !cli.quiet)?;
-    let dir = out_dir(&out, &p);
+    let prov = provenance(file)?;
+    let holds = Holds::of(plan);
+    let dir = out_dir(&out.out, &p, holds);
+    // refused before any work: nothing is written into an occupied folder
+    let before = output::admit(&dir, holds)?;
     // the linear analyses take seconds: only the long jobs keep work
     let store = match keep {
         Some(k) => store(&cli.command, k, file, &dir)?,
@@ -385,16 +475,24 @@ fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     if let (Some(note), false) = (&study.plan.note, cli.quiet) {
         eprintln!("  {note}");
     }
+    let stages = progress.stage_seconds();
     progress.stage("charts and report");
-    let files = report::write_study(&study, &dir)
+    let options = report::WriteOptions {
+        charts: formats(out.charts),
+        provenance: Some(&prov),
+        stages: &stages,
+    };
+    let files = report::write_study(&study, &dir, &options)
         .with_context(|| format!("writing results to {}", dir.display()))?;
+    output::settle(&dir, holds, before.as_ref(), &files)?;
     store.finish()?;
     drop(progress);
-    let mut text = report::text::study_text(&study, &dir);
-    if !matches!(cli.command, Command::Run { .. }) {
-        text.push_str(&format!("{} files written\n", files.len()));
-    }
-    emit(cli, &text, &report::summary(&study));
+    let text = report::text::study_text(&study, &dir, files.len());
+    emit(
+        cli,
+        &text,
+        &report::summary::Summary::new(&study, Some(&prov)),
+    );
     verdicts(&study)
 }
 

@@ -2,12 +2,12 @@
 //! embedded (DejaVu Sans), so no system font library is needed.
 
 use crate::damper::Impedance;
-use crate::files::write_atomic_with;
+use crate::files::Batch;
 use crate::study::{Axis, DesignKind, DesignResult, Quantity, Study, TransientReport, Whirl};
-use crate::units::{m_to_mm, rad_s_to_hz, rad_s_to_rpm};
+use crate::units::{m_to_mm, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 const FONT: &str = "sans-serif";
 
@@ -52,6 +52,8 @@ pub enum Chart<'a> {
     Waterfall(&'a TransientReport),
     /// The Pareto fronts.
     Pareto(&'a Study),
+    /// The damped supports' orbits against the air-gap limit.
+    SupportOrbits(&'a Study),
 }
 
 impl Chart<'_> {
@@ -64,28 +66,71 @@ impl Chart<'_> {
             Chart::Transient(r) => transient(root, r),
             Chart::Waterfall(r) => waterfall(root, r),
             Chart::Pareto(study) => pareto(root, study),
+            Chart::SupportOrbits(study) => support_orbits(root, study),
         }
     }
 }
 
-/// Draw a chart to SVG text and to a PNG file (written whole or not at all).
-pub fn render(chart: &Chart, size: (u32, u32), png: &Path) -> Result<String, String> {
-    fonts();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        chart.draw(&root)?;
-        root.present().map_err(err)?;
+/// Which chart files a command writes (`--charts`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Formats {
+    /// SVG files (the page inlines them).
+    Svg,
+    /// PNG files (the page links them).
+    Png,
+    /// Both.
+    Both,
+    /// No charts.
+    None,
+}
+
+impl Formats {
+    /// Whether SVG is drawn.
+    pub fn svg(self) -> bool {
+        matches!(self, Formats::Svg | Formats::Both)
     }
-    write_atomic_with(png, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        let io = std::io::Error::other;
-        root.fill(&WHITE).map_err(|e| io(err(e)))?;
-        chart.draw(&root).map_err(io)?;
-        root.present().map_err(|e| io(err(e)))
-    })
-    .map_err(err)?;
+    /// Whether PNG is drawn.
+    pub fn png(self) -> bool {
+        matches!(self, Formats::Png | Formats::Both)
+    }
+}
+
+/// Draw a chart in the formats asked for, as `stem.svg` and `stem.png`
+/// staged in `batch`; returns the SVG text, if drawn.
+pub fn render(
+    chart: &Chart,
+    size: (u32, u32),
+    formats: Formats,
+    batch: &Batch,
+    stem: &str,
+) -> Result<Option<String>, String> {
+    fonts();
+    let svg = if formats.svg() {
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            chart.draw(&root)?;
+            root.present().map_err(err)?;
+        }
+        batch
+            .put(&format!("{stem}.svg"), svg.as_bytes())
+            .map_err(err)?;
+        Some(svg)
+    } else {
+        None
+    };
+    if formats.png() {
+        batch
+            .put_with(&format!("{stem}.png"), |tmp| {
+                let root = BitMapBackend::new(tmp, size).into_drawing_area();
+                let io = std::io::Error::other;
+                root.fill(&WHITE).map_err(|e| io(err(e)))?;
+                chart.draw(&root).map_err(io)?;
+                root.present().map_err(|e| io(err(e)))
+            })
+            .map_err(err)?;
+    }
     Ok(svg)
 }
 
@@ -127,6 +172,52 @@ fn band_rect<DB: DrawingBackend, X: Ranged<ValueType = f64>, Y: Ranged<ValueType
     Ok(())
 }
 
+/// Axis tick text: integers without a decimal point, others with the
+/// digits they need, very large or small values in exponent form.
+pub fn tick(v: &f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+        return format!("{v:.0e}");
+    }
+    if (v - v.round()).abs() <= 1e-9 * a.max(1.0) {
+        return format!("{:.0}", v.round());
+    }
+    let s = format!("{v:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The colours of the disks and the elements named after them, the same
+/// in every panel of a chart.
+const ELEMENT_COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+/// The colour of element `name` among `names` (disks first, in model
+/// order): an element named after a disk shares its colour.
+fn element_colour(names: &[String], name: &str) -> RGBColor {
+    let i = names.iter().position(|n| n == name).unwrap_or(names.len());
+    ELEMENT_COLOURS[i % ELEMENT_COLOURS.len()]
+}
+
+/// The line style of a design in the response charts: the baseline wide
+/// and light under the others, so that a design drawn over it leaves it
+/// visible.
+fn design_style(kind: DesignKind, disk: usize) -> ShapeStyle {
+    let c = design_colour(kind);
+    let (alpha, width) = match kind {
+        DesignKind::Baseline => (0.45, 5),
+        DesignKind::Hand => (1.0, 2),
+        DesignKind::Optimised => (1.0, 1),
+    };
+    let alpha = if disk == 0 { alpha } else { alpha * 0.6 };
+    c.mix(alpha).stroke_width(width)
+}
+
 /// Campbell diagram of one design.
 pub fn campbell<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -136,15 +227,30 @@ pub fn campbell<DB: DrawingBackend>(
     let c = &d.campbell;
     let rpm: Vec<f64> = c.speeds_rad_s.iter().map(|w| rad_s_to_rpm(*w)).collect();
     let x_max = *rpm.last().unwrap_or(&1.0);
-    let y_max = c
+    let one_x_top = x_max / 60.0;
+    // the branches that reach below the 1x line's top, and that line
+    let shown: Vec<_> = c
         .branches
         .iter()
+        .filter(|b| {
+            b.frequency_rad_s
+                .iter()
+                .any(|w| rad_s_to_hz(*w) < one_x_top)
+        })
+        .collect();
+    let y_max = shown
+        .iter()
         .flat_map(|b| b.frequency_rad_s.iter())
-        .fold(0.0f64, |a, w| a.max(rad_s_to_hz(*w)))
-        .min(x_max / 60.0 * 1.6)
-        .max(1.0);
+        .map(|w| rad_s_to_hz(*w))
+        .filter(|f| *f < 2.0 * one_x_top)
+        .fold(one_x_top, f64::max)
+        * 1.08;
+    let hidden = c.branches.len() - shown.len();
     let mut chart = ChartBuilder::on(root)
-        .caption(format!("Campbell diagram ({})", d.kind), (FONT, 22))
+        .caption(
+            format!("Campbell diagram, {} design (linear)", d.kind),
+            (FONT, 22),
+        )
         .margin(12)
         .margin_right(30)
         .x_label_area_size(45)
@@ -153,83 +259,136 @@ pub fn campbell<DB: DrawingBackend>(
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("shaft speed (rpm)")
+        .x_desc(if hidden > 0 {
+            format!("shaft speed (rpm); {hidden} branches above the 1x line not drawn")
+        } else {
+            "shaft speed (rpm)".to_string()
+        })
         .y_desc("natural frequency (Hz)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FONT, 14))
         .draw()
         .map_err(err)?;
     band_rect(&mut chart, band_rpm, (0.0, y_max), true)?;
-    let fw = RGBColor(31, 119, 180);
-    let bw = RGBColor(255, 127, 14);
-    let (mut fw_labelled, mut bw_labelled) = (false, false);
-    for b in c
-        .branches
-        .iter()
-        .filter(|b| b.frequency_rad_s.iter().any(|w| rad_s_to_hz(*w) < y_max))
-    {
-        // split each branch into runs of one whirl direction
-        let mut start = 0;
-        while start < rpm.len() {
-            let w = b.whirl[start];
-            let mut end = start;
-            while end + 1 < rpm.len() && b.whirl[end + 1] == w {
-                end += 1;
-            }
-            let pts: Vec<(f64, f64)> = (start..=(end + 1).min(rpm.len() - 1))
-                .map(|k| (rpm[k], rad_s_to_hz(b.frequency_rad_s[k])))
-                .collect();
-            let colour = if w == Whirl::Backward { bw } else { fw };
-            let series = chart
-                .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
-                .map_err(err)?;
-            if w == Whirl::Backward && !bw_labelled {
-                series.label("backward whirl").legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 14, y)], bw.stroke_width(2))
-                });
-                bw_labelled = true;
-            } else if w != Whirl::Backward && !fw_labelled {
-                series.label("forward whirl").legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 14, y)], fw.stroke_width(2))
-                });
-                fw_labelled = true;
-            }
-            start = end + 1;
-        }
-    }
+    campbell_branches(&mut chart, &shown, &rpm)?;
     chart
         .draw_series(LineSeries::new(
-            vec![(0.0, 0.0), (x_max, x_max / 60.0)],
+            vec![(0.0, 0.0), (x_max, one_x_top)],
             BLACK.stroke_width(1),
         ))
         .map_err(err)?
         .label("1x (synchronous)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
-    for (i, cs) in d.critical_speeds.iter().enumerate() {
+    campbell_criticals(&mut chart, d, x_max, y_max)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;
+    Ok(())
+}
+
+type Cart =
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>;
+
+/// The branches, split into runs of one whirl: forward wide and solid,
+/// backward dashed on top, so that coincident branches both show.
+fn campbell_branches<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, Cart>,
+    shown: &[&crate::study::Branch],
+    rpm: &[f64],
+) -> Res {
+    let fw = RGBColor(31, 119, 180);
+    let bw = RGBColor(255, 127, 14);
+    let (mut fw_labelled, mut bw_labelled) = (false, false);
+    for pass in [Whirl::Forward, Whirl::Backward] {
+        for b in shown {
+            let mut start = 0;
+            while start < rpm.len() {
+                let w = b.whirl[start];
+                let mut end = start;
+                while end + 1 < rpm.len() && b.whirl[end + 1] == w {
+                    end += 1;
+                }
+                let backward = w == Whirl::Backward;
+                if backward == (pass == Whirl::Backward) {
+                    let pts: Vec<(f64, f64)> = (start..=(end + 1).min(rpm.len() - 1))
+                        .map(|k| (rpm[k], rad_s_to_hz(b.frequency_rad_s[k])))
+                        .collect();
+                    if backward {
+                        let s = chart
+                            .draw_series(DashedLineSeries::new(pts, 7, 5, bw.stroke_width(2)))
+                            .map_err(err)?;
+                        if !bw_labelled {
+                            s.label("backward whirl (dashed)").legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 14, y)], bw.stroke_width(2))
+                            });
+                            bw_labelled = true;
+                        }
+                    } else {
+                        let s = chart
+                            .draw_series(LineSeries::new(pts, fw.mix(0.8).stroke_width(4)))
+                            .map_err(err)?;
+                        if !fw_labelled {
+                            s.label("forward whirl").legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 14, y)], fw.stroke_width(4))
+                            });
+                            fw_labelled = true;
+                        }
+                    }
+                }
+                start = end + 1;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The critical speeds: forward as filled dots, backward as rings, each
+/// labelled with its speed; labels of close crossings stacked apart.
+fn campbell_criticals<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, Cart>,
+    d: &DesignResult,
+    x_max: f64,
+    y_max: f64,
+) -> Res {
+    let mut last_y = f64::NEG_INFINITY;
+    for cs in &d.critical_speeds {
         let (x, y) = (cs.speed_rpm(), cs.speed_rpm() / 60.0);
-        chart
-            .draw_series(std::iter::once(Circle::new((x, y), 5, RED.filled())))
-            .map_err(err)?;
+        let backward = cs.whirl == Whirl::Backward;
+        if backward {
+            chart
+                .draw_series(std::iter::once(Circle::new((x, y), 6, RED.stroke_width(2))))
+                .map_err(err)?;
+        } else {
+            chart
+                .draw_series(std::iter::once(Circle::new((x, y), 4, RED.filled())))
+                .map_err(err)?;
+        }
         let label = format!(
             "{:.0} rpm {}",
             cs.speed_rpm(),
-            if cs.whirl == Whirl::Backward {
-                "B"
-            } else {
-                "F"
-            }
+            if backward { "B" } else { "F" }
         );
-        // alternate the labels below and above the line: close crossings stay readable
-        let dy = if i % 2 == 0 { -0.04 } else { 0.06 };
+        // below the line and to the right, pushed down under the previous label
+        let ly = (y - 0.035 * y_max).min(last_y - 0.045 * y_max);
+        let ly = if ly.is_finite() {
+            ly
+        } else {
+            y - 0.035 * y_max
+        };
+        last_y = ly;
         chart
             .draw_series(std::iter::once(Text::new(
                 label,
-                (x + 0.012 * x_max, y + dy * y_max),
+                (x + 0.012 * x_max, ly),
                 (FONT, 13),
             )))
             .map_err(err)?;
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;
     Ok(())
+}
+
+/// The name of disk `i` of the study.
+fn disk_name(study: &Study, i: usize) -> &str {
+    study.problem.disks.get(i).map_or("", |d| d.name.as_str())
 }
 
 fn response_lines<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
@@ -239,20 +398,17 @@ fn response_lines<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
     f: &dyn Fn(&DesignResult, usize, usize) -> f64,
 ) -> Res {
     for d in &study.designs {
-        let colour = design_colour(d.kind);
         for (i, &p) in study.disk_points.iter().enumerate() {
             let pts: Vec<(f64, f64)> = (0..rpm.len()).map(|k| (rpm[k], f(d, k, p))).collect();
-            // first disk solid and bold, the others thinner and lighter
-            let style = if i == 0 {
-                colour.stroke_width(2)
+            let style = design_style(d.kind, i);
+            let label = format!("{}, disk {}", d.kind, disk_name(study, i));
+            let s = if i == 0 {
+                chart.draw_series(LineSeries::new(pts, style))
             } else {
-                colour.mix(0.55).stroke_width(1)
-            };
-            let label = format!("{} {}", d.kind, study.points[p].name);
-            chart
-                .draw_series(LineSeries::new(pts, style))
-                .map_err(err)?
-                .label(label)
+                chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+            }
+            .map_err(err)?;
+            s.label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], style));
         }
     }
@@ -281,6 +437,65 @@ pub fn response<DB: DrawingBackend>(
     response_phases(&bottom, study, case)
 }
 
+/// The band peaks of each design, labelled with the design's name and
+/// value, the labels stacked in one column so that none overlaps another.
+fn peak_labels<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, Cart>,
+    study: &Study,
+    case: usize,
+    (x0, x1): (f64, f64),
+    y_max: f64,
+) -> Res {
+    let mut peaks: Vec<(DesignKind, f64, f64)> = study
+        .designs
+        .iter()
+        .map(|d| {
+            let pk = d.peaks[case].band_peak;
+            (
+                d.kind,
+                rad_s_to_rpm(pk.speed_rad_s),
+                m_to_um(pk.amplitude_m),
+            )
+        })
+        .collect();
+    peaks.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let span = x1 - x0;
+    let right = peaks.iter().map(|p| p.1).fold(x0, f64::max);
+    let left_side = right + 0.35 * span > x1;
+    let column = if left_side {
+        peaks.iter().map(|p| p.1).fold(x1, f64::min) - 0.03 * span
+    } else {
+        right + 0.03 * span
+    };
+    let anchor = if left_side { HPos::Right } else { HPos::Left };
+    let mut prev = f64::INFINITY;
+    for (kind, x, y) in peaks {
+        let ly = y.min(prev - 0.065 * y_max);
+        prev = ly;
+        let c = design_colour(kind);
+        chart
+            .draw_series(std::iter::once(Circle::new((x, y), 4, c.filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(x, y), (column, ly)],
+                c.stroke_width(1),
+            ))
+            .map_err(err)?;
+        let style = TextStyle::from((FONT, 13).into_font())
+            .color(&c)
+            .pos(Pos::new(anchor, VPos::Center));
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!("{kind}: {y:.1} um at {x:.0} rpm"),
+                (column, ly),
+                style,
+            )))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
 /// The disk orbits' major semi-axes against speed, with the band and each
 /// design's band peak marked.
 fn response_amplitudes<DB: DrawingBackend>(
@@ -303,75 +518,63 @@ fn response_amplitudes<DB: DrawingBackend>(
             study
                 .disk_points
                 .iter()
-                .flat_map(move |&p| (0..nk).map(move |k| d.sweep.major_m(case, k, p) * 1e6))
+                .flat_map(move |&p| (0..nk).map(move |k| m_to_um(d.sweep.major_m(case, k, p))))
         })
         .collect();
     let y_max = all.iter().fold(0.0f64, |a, v| a.max(*v)) * 1.15;
     let y_min = all.iter().fold(f64::INFINITY, |a, v| a.min(*v)).max(1e-6);
     let name = &study.problem.cases[case].name;
-    if log {
-        let mut chart = ChartBuilder::on(top)
-            .caption(format!("Unbalance response, {name} case"), (FONT, 22))
+    let caption = format!("Unbalance response, {name} case (linear steady state, nominal)");
+    let builder = |area| {
+        let mut b = ChartBuilder::on(area);
+        b.caption(&caption, (FONT, 20))
             .margin(12)
             .margin_right(30)
             .x_label_area_size(35)
-            .y_label_area_size(70)
+            .y_label_area_size(70);
+        b
+    };
+    if log {
+        let mut chart = builder(top)
             .build_cartesian_2d(x0..x1, (y_min..y_max).log_scale())
             .map_err(err)?;
         chart
             .configure_mesh()
-            .y_desc("orbit major semi-axis (um)")
+            .y_desc("disk orbit major semi-axis (um)")
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .label_style((FONT, 14))
             .draw()
             .map_err(err)?;
         band_rect(&mut chart, band, (y_min, y_max), false)?;
         response_lines(&mut chart, study, &rpm, &|d, k, p| {
-            (d.sweep.major_m(case, k, p) * 1e6).max(y_min)
+            m_to_um(d.sweep.major_m(case, k, p)).max(y_min)
         })?;
         legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     } else {
-        let mut chart = ChartBuilder::on(top)
-            .caption(format!("Unbalance response, {name} case"), (FONT, 22))
-            .margin(12)
-            .margin_right(30)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
+        let mut chart = builder(top)
             .build_cartesian_2d(x0..x1, 0.0..y_max)
             .map_err(err)?;
         chart
             .configure_mesh()
-            .y_desc("orbit major semi-axis (um)")
+            .y_desc("disk orbit major semi-axis (um)")
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .label_style((FONT, 14))
             .draw()
             .map_err(err)?;
         band_rect(&mut chart, band, (0.0, y_max), true)?;
         response_lines(&mut chart, study, &rpm, &|d, k, p| {
-            d.sweep.major_m(case, k, p) * 1e6
+            m_to_um(d.sweep.major_m(case, k, p))
         })?;
-        for d in &study.designs {
-            let pk = d.peaks[case].band_peak;
-            let (x, y) = (rad_s_to_rpm(pk.speed_rad_s), pk.amplitude_m * 1e6);
-            chart
-                .draw_series(std::iter::once(Circle::new(
-                    (x, y),
-                    4,
-                    design_colour(d.kind).filled(),
-                )))
-                .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{y:.1} um"),
-                    (x + 0.01 * (x1 - x0), y),
-                    (FONT, 12),
-                )))
-                .map_err(err)?;
-        }
+        peak_labels(&mut chart, study, case, (x0, x1), y_max)?;
         legend(&mut chart, SeriesLabelPosition::UpperRight, 12)?;
     }
     Ok(())
 }
 
-/// The phase of each disk's x motion against speed.
+/// The phase of each disk's x motion against speed, as lines broken where
+/// the phase wraps at +-180 deg.
 fn response_phases<DB: DrawingBackend>(
     bottom: &DrawingArea<DB, Shift>,
     study: &Study,
@@ -390,22 +593,110 @@ fn response_phases<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("shaft speed (rpm)")
         .y_desc("phase of x (deg)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FONT, 14))
         .draw()
         .map_err(err)?;
     for d in &study.designs {
-        let colour = design_colour(d.kind);
-        for &p in &study.disk_points {
-            let pts: Vec<(f64, f64)> = (0..rpm.len())
-                .map(|k| (rpm[k], d.sweep.amplitudes[case][k][p].0.arg().to_degrees()))
+        for (i, &p) in study.disk_points.iter().enumerate() {
+            let style = design_style(d.kind, i);
+            let ph: Vec<f64> = (0..rpm.len())
+                .map(|k| d.sweep.amplitudes[case][k][p].0.arg().to_degrees())
+                .collect();
+            let mut start = 0;
+            for k in 1..=rpm.len() {
+                if k == rpm.len() || (ph[k] - ph[k - 1]).abs() > 180.0 {
+                    let pts: Vec<(f64, f64)> = (start..k).map(|j| (rpm[j], ph[j])).collect();
+                    if i == 0 {
+                        chart.draw_series(LineSeries::new(pts, style))
+                    } else {
+                        chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                    }
+                    .map_err(err)?;
+                    start = k;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Each damped support's orbit against speed, the largest over the cases,
+/// per design, with the air-gap limit eta G of each design's damper.
+pub fn support_orbits<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) -> Res {
+    let mut supports: Vec<&str> = Vec::new();
+    for c in &study.support_orbits {
+        if !supports.contains(&c.support.as_str()) {
+            supports.push(&c.support);
+        }
+    }
+    let rpm = sweep_rpm(study);
+    let (x0, x1) = (rpm[0], *rpm.last().unwrap_or(&1.0));
+    let band = (
+        rad_s_to_rpm(study.problem.band_rad_s.0),
+        rad_s_to_rpm(study.problem.band_rad_s.1),
+    );
+    let areas = root.split_evenly((1, supports.len().max(1)));
+    for (s, area) in supports.iter().zip(areas.iter()) {
+        let curves: Vec<_> = study
+            .support_orbits
+            .iter()
+            .filter(|c| c.support == *s)
+            .collect();
+        let y_max = curves
+            .iter()
+            .flat_map(|c| c.major_m.iter().copied().chain(c.limit_m))
+            .fold(0.0f64, f64::max)
+            * 1e6
+            * 1.12;
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("support {s}"), (FONT, 17))
+            .margin(10)
+            .margin_right(20)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, 0.0..y_max.max(1e-3))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("shaft speed (rpm)")
+            .y_desc("support orbit major semi-axis (um)")
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .label_style((FONT, 12))
+            .draw()
+            .map_err(err)?;
+        band_rect(&mut chart, band, (0.0, y_max), true)?;
+        for c in &curves {
+            let style = design_style(c.design, 0);
+            let pts: Vec<(f64, f64)> = rpm
+                .iter()
+                .zip(&c.major_m)
+                .map(|(x, m)| (*x, m_to_um(*m)))
                 .collect();
             chart
-                .draw_series(
-                    pts.into_iter()
-                        .map(|xy| Circle::new(xy, 1, colour.filled())),
-                )
-                .map_err(err)?;
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(err)?
+                .label(c.design.to_string())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], style));
+            if let Some(l) = c.limit_m {
+                let col = design_colour(c.design);
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(x0, m_to_um(l)), (x1, m_to_um(l))],
+                        9,
+                        5,
+                        col.stroke_width(2),
+                    ))
+                    .map_err(err)?
+                    .label(format!("{} limit eta G = {:.0} um", c.design, m_to_um(l)))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 6, y)], col.stroke_width(2))
+                    });
+            }
         }
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
     }
     Ok(())
 }

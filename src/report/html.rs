@@ -1,62 +1,84 @@
 //! report.html: one self-contained page (inline SVG, no network).
 
-use super::charts::{render, Chart as Figure};
-use crate::files::write_atomic;
+use super::charts::{render, Chart as Figure, Formats};
+use crate::files::Batch;
+use crate::study::findings::worst_constraints;
 use crate::study::{DamperReport, DesignKind, Optimisation, Study, VIOLATED};
 use crate::units::{h_to_mh, m_to_mm, rad_s_to_hz, rad_s_to_rpm};
+use rayon::prelude::*;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
-/// A rendered chart: file stem and SVG text.
-pub struct Chart {
+/// A chart of the page: file stem, title, what it draws, size (px).
+pub struct Planned<'a> {
     /// File stem (`campbell`, `response_static`, ...).
     pub name: String,
     /// Title in the report.
     pub title: String,
+    /// The chart.
+    pub figure: Figure<'a>,
+    /// Size (px).
+    pub size: (u32, u32),
+}
+
+/// A drawn chart: file stem, title, and SVG text if SVG was drawn.
+pub struct Drawn {
+    /// File stem.
+    pub name: String,
+    /// Title in the report.
+    pub title: String,
     /// SVG text.
-    pub svg: String,
+    pub svg: Option<String>,
 }
 
-fn io(e: String) -> std::io::Error {
-    std::io::Error::other(format!("drawing a chart: {e}"))
-}
-
-/// Draw every chart of the study into `dir` (SVG and PNG); returns them for the page.
-pub fn charts(study: &Study, dir: &Path) -> std::io::Result<Vec<Chart>> {
-    std::fs::create_dir_all(dir)?;
+/// Every chart of the study, in page order.
+pub fn plan(study: &Study) -> Vec<Planned<'_>> {
     let mut out = Vec::new();
     let band = (
         rad_s_to_rpm(study.problem.band_rad_s.0),
         rad_s_to_rpm(study.problem.band_rad_s.1),
     );
-    let mut push = |name: String, title: String, fig: Figure, size: (u32, u32)| {
-        let png = dir.join(format!("{name}.png"));
-        let svg = render(&fig, size, &png).map_err(io)?;
-        write_atomic(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
-        out.push(Chart { name, title, svg });
-        std::io::Result::Ok(())
+    let mut push = |name: String, title: String, figure, size| {
+        out.push(Planned {
+            name,
+            title,
+            figure,
+            size,
+        })
     };
     for d in &study.designs {
         let name = match d.kind {
             DesignKind::Baseline => "campbell".to_string(),
             k => format!("campbell_{k}"),
         };
-        let title = format!("Campbell diagram, {} design", d.kind);
-        push(name, title, Figure::Campbell(d, band), (900, 600))?;
+        let title = format!("Campbell diagram, {} design (linear, steady speed)", d.kind);
+        push(name, title, Figure::Campbell(d, band), (900, 600));
     }
-    for (k, case) in study.problem.cases.iter().enumerate() {
-        for log in [false, true] {
-            let name = format!("response_{}{}", case.name, if log { "_log" } else { "" });
-            let title = format!(
-                "Unbalance response, {} case{}",
-                case.name,
-                if log { " (log scale)" } else { "" }
+    if study.plan.ran.sweeps() {
+        for (k, case) in study.problem.cases.iter().enumerate() {
+            for log in [false, true] {
+                let name = format!("response_{}{}", case.name, if log { "_log" } else { "" });
+                let title = format!(
+                    "Unbalance response, {} case (linear steady state, nominal){}",
+                    case.name,
+                    if log { ", log scale" } else { "" }
+                );
+                push(name, title, Figure::Response(study, k, log), (900, 700));
+            }
+        }
+        if !study.support_orbits.is_empty() {
+            let title =
+                "Support orbits against the air-gap limit eta G (linear steady state, worst case)"
+                    .to_string();
+            push(
+                "support_orbits".into(),
+                title,
+                Figure::SupportOrbits(study),
+                (900, 560),
             );
-            push(name, title, Figure::Response(study, k, log), (900, 700))?;
         }
     }
-    let title = "Mode shapes at the critical speeds (baseline)".to_string();
-    push("modes".into(), title, Figure::Modes(study), (900, 650))?;
+    let title = "Mode shapes at the critical speeds (baseline, linear)".to_string();
+    push("modes".into(), title, Figure::Modes(study), (900, 650));
     for d in study.designs.iter().filter(|d| !d.dampers.is_empty()) {
         let title = format!("Damper impedance, {} design", d.kind);
         push(
@@ -64,25 +86,28 @@ pub fn charts(study: &Study, dir: &Path) -> std::io::Result<Vec<Chart>> {
             title,
             Figure::Damper(study, d),
             (900, 700),
-        )?;
+        );
     }
     for r in &study.transients {
         let name = super::transient_stem(r);
         let what = match (r.rpm, r.run_up_rpm) {
-            (Some(rpm), _) => format!("Transient at {rpm:.0} rpm"),
+            (Some(rpm), _) => format!("Transient at a constant {rpm:.0} rpm"),
             (_, Some([a, b])) => format!("Run-up {a:.0} to {b:.0} rpm"),
             _ => String::new(),
         };
-        let title = format!("{what}, {} design (nonlinear bearings, gravity)", r.design);
-        push(name.clone(), title, Figure::Transient(r), (900, 650))?;
+        let title = format!(
+            "{what}, {} design, {} case (nonlinear: Hertz bearings, gravity)",
+            r.design, r.case
+        );
+        push(name.clone(), title, Figure::Transient(r), (900, 650));
         if r.run_up_rpm.is_some() {
-            let title = format!("Run-up waterfall, {} design", r.design);
+            let title = format!("Run-up waterfall, {} design (nonlinear)", r.design);
             push(
                 format!("{name}_waterfall"),
                 title,
                 Figure::Waterfall(r),
                 (900, 550),
-            )?;
+            );
         }
     }
     if study
@@ -90,19 +115,47 @@ pub fn charts(study: &Study, dir: &Path) -> std::io::Result<Vec<Chart>> {
         .as_ref()
         .is_some_and(|o| !o.pareto.is_empty())
     {
-        let title = "Pareto fronts: peak response against power".to_string();
-        push("pareto".into(), title, Figure::Pareto(study), (900, 600))?;
+        let title = "Pareto fronts: peak response against power (linear steady state)".to_string();
+        push("pareto".into(), title, Figure::Pareto(study), (900, 600));
     }
-    Ok(out)
+    out
 }
 
-fn esc(s: &str) -> String {
+/// Draw every chart, in parallel, into `batch` in the formats asked for.
+pub fn draw(study: &Study, formats: Formats, batch: &Batch) -> std::io::Result<Vec<Drawn>> {
+    if formats == Formats::None {
+        return Ok(Vec::new());
+    }
+    plan(study)
+        .into_par_iter()
+        .map(|c| {
+            let svg = render(&c.figure, c.size, formats, batch, &c.name)
+                .map_err(|e| std::io::Error::other(format!("drawing chart {}: {e}", c.name)))?;
+            Ok(Drawn {
+                name: c.name,
+                title: c.title,
+                svg,
+            })
+        })
+        .collect()
+}
+
+pub(super) fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
 }
 
-fn table(s: &mut String, head: &[&str], rows: &[Vec<String>]) {
+pub(super) fn table(s: &mut String, head: &[&str], rows: &[Vec<String>]) {
+    let rows: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| r.iter().map(|c| esc(c)).collect())
+        .collect();
+    table_html(s, head, &rows);
+}
+
+/// A table whose cells are HTML already (links).
+pub(super) fn table_html(s: &mut String, head: &[&str], rows: &[Vec<String>]) {
     s.push_str("<table><tr>");
     for h in head {
         let _ = write!(s, "<th>{}</th>", esc(h));
@@ -111,7 +164,7 @@ fn table(s: &mut String, head: &[&str], rows: &[Vec<String>]) {
     for r in rows {
         s.push_str("<tr>");
         for c in r {
-            let _ = write!(s, "<td>{}</td>", esc(c));
+            let _ = write!(s, "<td>{c}</td>");
         }
         s.push_str("</tr>");
     }
@@ -136,12 +189,18 @@ fn model_section(s: &mut String, study: &Study) {
         rows.push(vec![
             format!("bearing {} stiffness (N/m)", bs.name),
             format!(
-                "{:.4e} ({}; vertical {:.4e}, horizontal {:.4e}, load {:.2} N)",
+                "{:.4e} ({}; vertical {:.4e}, horizontal {}, load {:.2} N on {} ball{})",
                 bs.used_n_per_m,
                 bs.method,
                 bs.vertical_n_per_m,
-                bs.horizontal_n_per_m,
-                bs.static_load_n
+                if bs.horizontal_n_per_m == 0.0 {
+                    "0 at this cage position: the linear analyses use the vertical value in both directions".to_string()
+                } else {
+                    format!("{:.4e}", bs.horizontal_n_per_m)
+                },
+                bs.static_load_n,
+                bs.balls_in_contact,
+                if bs.balls_in_contact == 1 { "" } else { "s" }
             ),
         ]);
     }
@@ -160,7 +219,7 @@ fn model_section(s: &mut String, study: &Study) {
 
 fn critical_section(s: &mut String, study: &Study) {
     let p = &study.problem;
-    s.push_str("<h2>Critical speeds and peak response</h2>");
+    s.push_str("<h2>Critical speeds and peak response</h2><p>Linear; peaks are the unbalance response at steady speed with the nominal unbalance of each case.</p>");
     let mut rows = Vec::new();
     for d in &study.designs {
         let crit: Vec<String> = d
@@ -265,7 +324,11 @@ fn damper_rows(study: &Study, cols: &[&DamperReport]) -> Vec<Vec<String>> {
         format!("{:.4}", r.properties.c_nominal_ns_per_m)
     });
     for (k, rpm) in study.c_eq_speeds_rpm.iter().enumerate() {
-        add(&format!("exact c_eq at {rpm:.0} rpm (N s/m)"), &|r| {
+        let what = study
+            .c_eq_speed_labels
+            .get(k)
+            .map_or(String::new(), |l| format!(", {l}"));
+        add(&format!("exact c_eq at {rpm:.0} rpm{what} (N s/m)"), &|r| {
             r.c_eq
                 .get(k)
                 .map_or("-".into(), |c| format!("{:.4}", c.c_eq_ns_per_m))
@@ -322,16 +385,17 @@ fn optimiser_section(s: &mut String, o: &Optimisation) {
             op.active_constraints.join(", "),
         ],
     ];
-    table(s, &["", ""], &rows);
-    s.push_str("<h3>Constraint status of the hand design</h3>");
-    let rows: Vec<Vec<String>> = o
-        .hand_constraints
+    table(s, &["quantity", "value"], &rows);
+    s.push_str("<h3>Constraint status of the hand design</h3><p>Linear steady state, nominal unbalance, at the problem's budget. Each constraint is its quantity over its limit, minus 1: it holds at 0 or below. A constraint sampled at several response peaks is shown at its worst.</p>");
+    let rows: Vec<Vec<String>> = worst_constraints(&o.hand_constraints)
         .iter()
-        .map(|(n, v)| {
+        .map(|c| {
             vec![
-                n.clone(),
-                format!("{v:+.4}"),
-                if *v > VIOLATED {
+                c.name.clone(),
+                super::verdict::constraint_words(&c.name),
+                format!("{:+.4}", c.value),
+                c.samples.to_string(),
+                if c.value > VIOLATED {
                     "violated".into()
                 } else {
                     "ok".into()
@@ -341,13 +405,19 @@ fn optimiser_section(s: &mut String, o: &Optimisation) {
         .collect();
     table(
         s,
-        &["constraint (value <= 0 holds)", "value", "status"],
+        &[
+            "constraint",
+            "what",
+            "value (<= 0 holds)",
+            "samples",
+            "status",
+        ],
         &rows,
     );
 }
 
 /// The page.
-pub fn page(study: &Study, charts: &[Chart]) -> String {
+pub fn page(study: &Study, charts: &[Drawn], options: &super::WriteOptions) -> String {
     let p = &study.problem;
     let mut s = String::new();
     let _ = write!(
@@ -355,11 +425,15 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>samd-opt: {name}</title><style>\
          body{{font-family:sans-serif;max-width:1000px;margin:auto;padding:1em;color:#222}}\
          table{{border-collapse:collapse;margin:0.5em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}\
-         th{{background:#eee}}svg{{max-width:100%;height:auto}}.note{{background:#fff6e0;padding:0.5em;border-left:4px solid #e0a000}}\
+         th{{background:#eee}}svg,img{{max-width:100%;height:auto}}.note{{background:#fff6e0;padding:0.5em;border-left:4px solid #e0a000}}\
+         .verdict{{background:#eef4fb;padding:0.2em 1em 0.6em;border-left:4px solid #1f77b4}}.verdict h3{{margin:0.6em 0 0.2em}}\
+         .verdict p{{margin:0.15em 0}}.prov{{color:#555;font-size:90%}}\
          </style></head><body><h1>samd-opt report: {name}</h1><p>{desc}</p>",
         name = esc(&p.name),
         desc = esc(&p.description)
     );
+    super::sections::provenance(&mut s, study, options.provenance);
+    super::sections::verdict(&mut s, study);
     for a in super::assumptions(study) {
         s.push_str(&format!("<p class=\"note\">{}</p>", esc(&a)));
     }
@@ -368,31 +442,17 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
     damper_section(&mut s, study);
     if let Some(o) = &study.optimisation {
         optimiser_section(&mut s, o);
+        super::sections::pareto(&mut s, study, o);
     }
-    s.push_str("<h2>Charts</h2>");
-    for c in charts {
-        let _ = write!(s, "<h3>{}</h3>\n{}\n", esc(&c.title), c.svg);
-    }
-    s.push_str(
-        "<p>Tables as CSV and everything as summary.json sit beside this page.</p></body></html>\n",
-    );
+    super::sections::transients(&mut s, study);
+    super::sections::charts(&mut s, charts, options.charts);
+    super::sections::files(&mut s, study);
+    s.push_str("</body></html>\n");
     s
 }
 
-/// Write the charts and report.html; returns the files written.
-pub fn write(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let charts = charts(study, dir)?;
-    let mut files: Vec<PathBuf> = charts
-        .iter()
-        .flat_map(|c| {
-            [
-                dir.join(format!("{}.svg", c.name)),
-                dir.join(format!("{}.png", c.name)),
-            ]
-        })
-        .collect();
-    let path = dir.join("report.html");
-    write_atomic(&path, page(study, &charts).as_bytes())?;
-    files.push(path);
-    Ok(files)
+/// Draw the charts and stage them and report.html in `batch`.
+pub fn write(study: &Study, batch: &Batch, options: &super::WriteOptions) -> std::io::Result<()> {
+    let drawn = draw(study, options.charts, batch)?;
+    batch.put("report.html", page(study, &drawn, options).as_bytes())
 }

@@ -5,14 +5,18 @@
 
 pub mod charts;
 pub mod html;
+pub mod output;
+pub mod sections;
 pub mod summary;
 pub mod table;
 pub mod text;
+pub mod verdict;
 
 use crate::damper::DamperDesign;
-use crate::files::write_atomic;
+use crate::files::{write_atomic, Batch};
 use crate::study::{DesignKind, DesignResult, Optimisation, ParetoPoint, Study, TransientReport};
 use crate::units::{m_to_mm, m_to_um, rad_s_to_hz, rad_s_to_rpm};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use summary::{to_json, Fronts, OutcomeRow, Summary};
 use table::{Row, Table};
@@ -57,12 +61,47 @@ pub fn assumptions(study: &Study) -> Vec<String> {
     out
 }
 
-/// The summary.
-pub fn summary(study: &Study) -> Summary {
-    Summary::from(study)
+/// samd-opt's version.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The git commit samd-opt was built from ("unknown" without git; "-dirty"
+/// when its sources differed from it).
+pub const COMMIT: &str = env!("SAMD_OPT_COMMIT");
+
+/// Where results come from: samd-opt's version and commit, the input file
+/// and the SHA-256 of its bytes (`sha256sum FILE` prints the same).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Provenance {
+    /// samd-opt's version.
+    pub samd_opt_version: &'static str,
+    /// Its commit.
+    pub samd_opt_commit: &'static str,
+    /// The input file as given.
+    pub input_file: String,
+    /// SHA-256 of its bytes, hex.
+    pub input_sha256: String,
 }
 
-/// transient.json of one run (the `transient` command).
+impl Provenance {
+    /// The provenance of results from `file`, whose bytes are `bytes`.
+    pub fn of(file: &str, bytes: &[u8]) -> Self {
+        use sha2::Digest as _;
+        let hash = sha2::Sha256::digest(bytes);
+        Provenance {
+            samd_opt_version: VERSION,
+            samd_opt_commit: COMMIT,
+            input_file: file.to_string(),
+            input_sha256: hash.iter().map(|b| format!("{b:02x}")).collect(),
+        }
+    }
+}
+
+/// The summary, without provenance (for callers of the library).
+pub fn summary(study: &Study) -> Summary {
+    Summary::new(study, None)
+}
+
+/// transient.json of one run (the `transient` command). No wall time:
+/// the same run gives the same bytes.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TransientJson<'a> {
     rpm: Option<f64>,
@@ -71,12 +110,12 @@ pub struct TransientJson<'a> {
     dt_s: f64,
     case: &'a str,
     design: DesignKind,
-    seconds: f64,
     newton_per_step: f64,
     disks: &'a std::collections::BTreeMap<String, crate::study::DiskFigures>,
     spectrum: Vec<SpectralLine>,
     varying_compliance_hz: Option<f64>,
     outcome: OutcomeRow,
+    provenance: Option<&'a Provenance>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -85,8 +124,9 @@ struct SpectralLine {
     amp_um: f64,
 }
 
-impl<'a> From<&'a TransientReport> for TransientJson<'a> {
-    fn from(r: &'a TransientReport) -> Self {
+impl<'a> TransientJson<'a> {
+    /// The JSON of run `r`, from the input of `provenance`.
+    pub fn new(r: &'a TransientReport, provenance: Option<&'a Provenance>) -> Self {
         TransientJson {
             rpm: r.rpm,
             run_up_rpm: r.run_up_rpm,
@@ -94,7 +134,7 @@ impl<'a> From<&'a TransientReport> for TransientJson<'a> {
             dt_s: r.dt_s,
             case: &r.case,
             design: r.design,
-            seconds: r.seconds,
+            provenance,
             newton_per_step: r.newton_per_step,
             disks: &r.disks,
             spectrum: r
@@ -248,7 +288,7 @@ impl Row for ResponseRow<'_> {
     }
 }
 
-/// response_<case>.csv: per speed, per design, per point the major semi-axis (um) and x phase (deg).
+/// `response_<case>.csv`: per speed, per design, per point the major semi-axis (um) and x phase (deg).
 pub fn response_table(study: &Study, case: usize) -> Table {
     let mut header = vec!["speed_rpm".to_string()];
     for d in &study.designs {
@@ -362,67 +402,103 @@ pub fn check_finite(study: &Study) -> Result<(), String> {
     Ok(())
 }
 
+/// How a study's results are written.
+pub struct WriteOptions<'a> {
+    /// Which chart files to draw.
+    pub charts: charts::Formats,
+    /// Where the results come from.
+    pub provenance: Option<&'a Provenance>,
+    /// Wall time of each stage before the report (s), for timings.json.
+    pub stages: &'a [(String, f64)],
+}
+
 /// Write summary.json, the CSV tables, the charts and report.html into
-/// `dir`; returns the files written.
-pub fn write_study(study: &Study, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+/// `dir` (one [`Batch`]), then timings.json; returns the files written.
+pub fn write_study(
+    study: &Study,
+    dir: &Path,
+    options: &WriteOptions,
+) -> std::io::Result<Vec<PathBuf>> {
     check_finite(study).map_err(std::io::Error::other)?;
-    let mut files = Vec::new();
-    let mut put = |name: String, bytes: Vec<u8>| -> std::io::Result<()> {
-        let path = dir.join(name);
-        write_atomic(&path, &bytes)?;
-        files.push(path);
-        Ok(())
-    };
+    let t = std::time::Instant::now();
+    let batch = Batch::new(dir)?;
     for d in &study.designs {
         let name = match d.kind {
             DesignKind::Baseline => "campbell.csv".to_string(),
             k => format!("campbell_{k}.csv"),
         };
-        put(name, campbell_table(d).to_csv())?;
+        batch.put(&name, &campbell_table(d).to_csv())?;
     }
-    for (k, case) in study.problem.cases.iter().enumerate() {
-        put(
-            format!("response_{}.csv", case.name),
-            response_table(study, k).to_csv(),
-        )?;
+    if study.plan.ran.sweeps() {
+        for (k, case) in study.problem.cases.iter().enumerate() {
+            batch.put(
+                &format!("response_{}.csv", case.name),
+                &response_table(study, k).to_csv(),
+            )?;
+        }
     }
     if let Some(o) = &study.optimisation {
         if !o.pareto.is_empty() {
-            put("pareto.csv".into(), pareto_table(o).to_csv())?;
-            put("pareto.json".into(), to_json(&Fronts::from(o)).into_bytes())?;
+            batch.put("pareto.csv", &pareto_table(o).to_csv())?;
+            batch.put("pareto.json", to_json(&Fronts::from(o)).as_bytes())?;
         }
-        let t =
-            serde_json::json!({"optimizer_seconds": o.seconds, "pareto_seconds": o.pareto_seconds});
-        put("timings.json".into(), to_json(&t).into_bytes())?;
     }
     for r in &study.transients {
-        put(
-            format!("{}.csv", transient_stem(r)),
-            history_table(r, 10).to_csv(),
+        batch.put(
+            &format!("{}.csv", transient_stem(r)),
+            &history_table(r, 10).to_csv(),
         )?;
     }
-    let pages = html::write(study, dir)?;
-    put("summary.json".into(), to_json(&summary(study)).into_bytes())?;
-    files.extend(pages);
+    let summary = Summary::new(study, options.provenance);
+    html::write(study, &batch, options)?;
+    batch.put("summary.json", to_json(&summary).as_bytes())?;
+    let mut files = batch.commit()?;
+    let mut stages: Vec<serde_json::Value> = options
+        .stages
+        .iter()
+        .map(|(n, s)| serde_json::json!({"stage": n, "seconds": s}))
+        .collect();
+    stages.push(
+        serde_json::json!({"stage": "charts and report", "seconds": t.elapsed().as_secs_f64()}),
+    );
+    let mut timings = serde_json::json!({ "stages": stages });
+    if let Some(o) = &study.optimisation {
+        timings["optimizer_seconds"] = o.seconds.into();
+        timings["pareto_seconds"] = o.pareto_seconds.into();
+    }
+    let path = dir.join("timings.json");
+    write_atomic(&path, to_json(&timings).as_bytes())?;
+    files.push(path);
     Ok(files)
 }
 
-/// The files of one `transient` command: transient.json, the histories, a chart.
-pub fn write_transient(r: &TransientReport, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir)?;
+/// The files of one `transient` command: transient.json, the history, a
+/// chart in the formats asked for.
+pub fn write_transient(
+    r: &TransientReport,
+    dir: &Path,
+    charts: charts::Formats,
+    provenance: Option<&Provenance>,
+) -> std::io::Result<Vec<PathBuf>> {
+    let batch = Batch::new(dir)?;
+    batch.put(
+        "transient.json",
+        to_json(&TransientJson::new(r, provenance)).as_bytes(),
+    )?;
     let stem = transient_stem(r);
-    let mut files = Vec::new();
-    let p = dir.join("transient.json");
-    write_atomic(&p, to_json(&TransientJson::from(r)).as_bytes())?;
-    files.push(p);
-    let p = dir.join(format!("{stem}.csv"));
-    write_atomic(&p, &history_table(r, 10).to_csv())?;
-    files.push(p);
-    let png = dir.join(format!("{stem}.png"));
-    let svg = charts::render(&charts::Chart::Transient(r), (900, 650), &png)
-        .map_err(std::io::Error::other)?;
-    let p = dir.join(format!("{stem}.svg"));
-    write_atomic(&p, svg.as_bytes())?;
-    files.extend([p, png]);
+    batch.put(&format!("{stem}.csv"), &history_table(r, 10).to_csv())?;
+    charts::render(
+        &charts::Chart::Transient(r),
+        (900, 650),
+        charts,
+        &batch,
+        &stem,
+    )
+    .map_err(std::io::Error::other)?;
+    let mut files = batch.commit()?;
+    let path = dir.join("timings.json");
+    let t = serde_json::json!({"integration_seconds": r.seconds});
+    write_atomic(&path, to_json(&t).as_bytes())?;
+    files.push(path);
     Ok(files)
 }

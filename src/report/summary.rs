@@ -5,9 +5,9 @@
 
 use crate::damper::DamperDesign;
 use crate::study::{
-    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Limit, Optimisation,
-    Outcome, ParetoPoint, PlanRecord, Study, Termination, TransientReport, Verdict, Whirl,
-    MODAL_CUTOFF_HZ, VIOLATED,
+    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Findings, Limit,
+    Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination, TransientReport, Verdict,
+    Whirl, MODAL_CUTOFF_HZ, VIOLATED,
 };
 use crate::units::{a_per_m2_to_a_per_mm2, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use serde::Serialize;
@@ -361,8 +361,13 @@ pub struct Summary {
     stability: BTreeMap<&'static str, StabilityRow>,
     verdicts: BTreeMap<&'static str, VerdictRow>,
     plan: PlanRecord,
+    provenance: Option<super::Provenance>,
+    findings: Findings,
     reference_comparison: Option<ReferenceRow>,
+    /// Absent for `campbell` (no unbalance sweep).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     response: BTreeMap<String, BTreeMap<&'static str, PeaksRow>>,
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     objective_um: BTreeMap<&'static str, f64>,
     dampers: BTreeMap<&'static str, Vec<DamperRow>>,
     optimizer: Option<OptimizerRow>,
@@ -510,8 +515,9 @@ pub fn damper_rows(study: &Study) -> BTreeMap<&'static str, Vec<DamperRow>> {
         .collect()
 }
 
-impl From<&Study> for Summary {
-    fn from(study: &Study) -> Self {
+impl Summary {
+    /// The summary of `study`, from the input of `provenance`.
+    pub fn new(study: &Study, provenance: Option<&super::Provenance>) -> Self {
         let p = &study.problem;
         let b = &study.built;
         let by_design = |f: &dyn Fn(&DesignResult) -> _| {
@@ -571,11 +577,14 @@ impl From<&Study> for Summary {
                 .map(|d| (d.kind.label(), VerdictRow::from(&d.verdict)))
                 .collect(),
             plan: study.plan.clone(),
+            provenance: provenance.cloned(),
+            findings: study.findings.clone(),
             reference_comparison: reference_row(study),
             response: p
                 .cases
                 .iter()
                 .enumerate()
+                .filter(|_| study.plan.ran.sweeps())
                 .map(|(k, case)| {
                     (
                         case.name.clone(),
@@ -590,6 +599,7 @@ impl From<&Study> for Summary {
             objective_um: study
                 .designs
                 .iter()
+                .filter(|d| !d.peaks.is_empty())
                 .map(|d| (d.kind.label(), m_to_um(d.objective_m())))
                 .collect(),
             dampers: damper_rows(study),

@@ -190,9 +190,12 @@ pub fn design_text(problem: &Problem, reports: &[DamperReport]) -> String {
 pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
     let mut text = String::new();
     for (name, d) in &r.disks {
+        let one_x = d
+            .one_x_major_um
+            .map_or(String::new(), |v| format!("1x major {v:.2} um, "));
         text.push_str(&format!(
-            "disk {name}: mean ({:.2}, {:.2}) um, 1x major {} um, r_max {:.2} um, max from static {:.2} um at {:.0} rpm\n",
-            d.mean_x_um, d.mean_y_um, d.one_x_major_um.map_or("-".into(), |v| format!("{v:.2}")), d.r_max_um, d.max_amplitude_um, d.at_rpm
+            "disk {name}: mean ({:.2}, {:.2}) um over the last 0.2 s, {one_x}r_max {:.2} um, max from static {:.2} um at {:.0} rpm\n",
+            d.mean_x_um, d.mean_y_um, d.r_max_um, d.max_amplitude_um, d.at_rpm
         ));
     }
     if let crate::study::Outcome::Stopped(stop) = &r.outcome {
@@ -214,8 +217,10 @@ pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
     text
 }
 
-/// The closing summary of `samd-opt run`.
-pub fn study_text(study: &Study, out: &std::path::Path) -> String {
+/// The closing summary of a study command: per design, its critical
+/// speeds and peaks; the optimiser; the verdict; the files, the last line
+/// naming report.html.
+pub fn study_text(study: &Study, out: &std::path::Path, files: usize) -> String {
     let mut s = String::new();
     for d in &study.designs {
         let crit: Vec<String> = d
@@ -223,7 +228,12 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             .iter()
             .map(|c| format!("{:.1} ({})", c.speed_rpm(), c.whirl.as_str()))
             .collect();
-        let _ = writeln!(s, "{}: critical speeds rpm {}", d.kind, crit.join(", "));
+        let _ = writeln!(
+            s,
+            "{}: critical speeds rpm {} (linear)",
+            d.kind,
+            crit.join(", ")
+        );
         if !d.acceptable() {
             let _ = writeln!(s, "  NOT ACCEPTABLE: {}", d.verdict.describe());
         } else if let Some(w) = d.campbell.onset_rad_s {
@@ -234,11 +244,17 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
                 d.campbell.max_real_part
             );
         }
-        for (k, case) in study.problem.cases.iter().enumerate() {
+        for (k, case) in study
+            .problem
+            .cases
+            .iter()
+            .enumerate()
+            .filter(|_| !d.peaks.is_empty())
+        {
             let p = &d.peaks[k];
             let _ = writeln!(
                 s,
-                "  {}: peak {:.2} um at {:.1} rpm; band peak {:.2} um at {:.1} rpm",
+                "  {}: peak {:.2} um at {:.1} rpm; band peak {:.2} um at {:.1} rpm (linear steady state, nominal)",
                 case.name,
                 p.peak.amplitude_m * 1e6,
                 rad_s_to_rpm(p.peak.speed_rad_s),
@@ -246,11 +262,6 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
                 rad_s_to_rpm(p.band_peak.speed_rad_s)
             );
         }
-        let _ = writeln!(
-            s,
-            "  objective (max band peak over cases): {:.3} um",
-            d.objective_m() * 1e6
-        );
     }
     if let Some(o) = &study.optimisation {
         let op = &o.optimum;
@@ -259,13 +270,6 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             "optimizer: {:?}, feasible {}, {} iterations, {}/{} starts at the best, {} evaluations, {:.2} s",
             op.termination, op.feasible, op.iterations, op.starts_at_best, op.starts, op.evaluations, o.seconds
         );
-        let _ = writeln!(
-            s,
-            "  power {:.4} W of {:.4} W budget; active: {}",
-            op.power_w,
-            o.spec.power_budget_w,
-            op.active_constraints.join(", ")
-        );
         for (site, d) in study.problem.dampers.iter().zip(&op.designs) {
             let p = d.properties(&site.site.geometry);
             let _ = writeln!(
@@ -273,10 +277,6 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
                 "  {}: R {:.3} ohm, N {:.0}, V {:.3} V, G {:.3} mm, k_m {:.1} N/m -> w_z {:.1}, w_RL {:.1} rad/s",
                 site.site.name, d.r_ohm, d.n_turns, d.v_volt, d.gap_m * 1e3, d.k_m_n_per_m, p.w_z_rad_s, p.w_rl_rad_s
             );
-        }
-        let bad = o.hand_violations();
-        if !bad.is_empty() {
-            let _ = writeln!(s, "  the hand design violates: {}", bad.join(", "));
         }
         if !o.pareto.is_empty() {
             let _ = writeln!(
@@ -299,6 +299,22 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             );
         }
     }
-    let _ = writeln!(s, "results in {}", out.display());
+    let paragraphs = super::verdict::paragraphs(study);
+    if !paragraphs.is_empty() {
+        let _ = writeln!(s, "\nVERDICT");
+        for p in paragraphs {
+            let _ = writeln!(s, "{}:", p.heading);
+            for line in p.sentences {
+                let _ = writeln!(s, "  {line}");
+            }
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(
+        s,
+        "{files} files in {}; the report: {}",
+        out.display(),
+        out.join("report.html").display()
+    );
     s
 }

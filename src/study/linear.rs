@@ -5,7 +5,7 @@
 
 use super::{DesignKind, DesignResult, ResponsePeaks, Verdict};
 use crate::analysis::campbell::{campbell, critical_speeds, CampbellSettings, CriticalSpeed};
-use crate::analysis::unbalance::{peak, sweep, ResponsePoint};
+use crate::analysis::unbalance::{peak, sweep, ResponsePoint, Sweep};
 use crate::analysis::LinearSystem;
 use crate::damper::{
     DamperDesign, DamperProperties, FittedDamper, Impedance, PaperDesign, PaperProcedure,
@@ -76,6 +76,17 @@ pub fn c_eq_speeds_rpm(problem: &Problem, baseline: &[CriticalSpeed]) -> Vec<f64
         rad_s_to_rpm(problem.band_rad_s.1),
     ];
     v.extend(baseline.iter().map(|c| c.speed_rpm()));
+    v
+}
+
+/// What each of [`c_eq_speeds_rpm`] is, in the same order.
+pub fn c_eq_speed_labels(baseline: &[CriticalSpeed]) -> Vec<String> {
+    let mut v = vec!["band start".to_string(), "band end".to_string()];
+    v.extend(
+        baseline
+            .iter()
+            .map(|c| format!("baseline critical speed, {} whirl", c.whirl.as_str())),
+    );
     v
 }
 
@@ -154,7 +165,8 @@ fn verdict(dampers: &[FittedDamper], c: &crate::analysis::campbell::Campbell) ->
     }
 }
 
-/// Analyse one damper configuration.
+/// Analyse one damper configuration; without `sweeps`, its modal
+/// analyses only (no unbalance sweep, no peaks).
 pub fn analyse_design(
     problem: &Problem,
     base: &LinearSystem,
@@ -162,6 +174,7 @@ pub fn analyse_design(
     dampers: Vec<FittedDamper>,
     points: &[ResponsePoint],
     disk_points: &[usize],
+    sweeps: bool,
 ) -> Result<DesignResult, AnalysisError> {
     let sys = base.with_dampers(dampers.clone());
     let speeds = problem.analysis.campbell.speeds();
@@ -173,6 +186,22 @@ pub fn analyse_design(
         },
     )?;
     let crit = critical_speeds(&sys, &c, 0.01)?;
+    if !sweeps {
+        return Ok(DesignResult {
+            kind,
+            verdict: verdict(&dampers, &c),
+            dampers,
+            campbell: c,
+            critical_speeds: crit,
+            sweep: Sweep {
+                speeds_rad_s: Vec::new(),
+                points: points.to_vec(),
+                amplitudes: vec![Vec::new(); problem.cases.len()],
+            },
+            peaks: Vec::new(),
+            damper_reports: Vec::new(),
+        });
+    }
     let resp_speeds = problem.analysis.response.speeds();
     let sw = sweep(&sys, &problem.cases, points, &resp_speeds)?;
     let (lo, hi) = (

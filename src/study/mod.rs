@@ -10,8 +10,10 @@
 //! - `transient_run`: one transient run and its reduction, and the checks;
 //! - `transient`: the transient executor (snapshots, cancellation, resume);
 //! - `work`: what a long job runs with, and the names of kept work;
+//! - `findings`: what decides the design, for the verdict;
 //! - `observe`: progress.
 
+pub mod findings;
 pub mod linear;
 pub mod observe;
 pub mod optimisation;
@@ -29,6 +31,7 @@ pub use crate::analysis::unbalance::{Peak, ResponsePoint, Sweep};
 pub use crate::model::Axis;
 pub use crate::optimise::slp::Termination;
 pub use crate::optimise::{DesignSpec, Optimum, ParetoPoint};
+pub use findings::{Findings, SupportOrbitCurve};
 pub use linear::{CEq, DamperReport};
 pub use observe::{Observer, Silent};
 pub use optimisation::{Optimisation, VIOLATED};
@@ -44,7 +47,7 @@ use crate::error::{AnalysisError, StudyError};
 use crate::input::{Problem, Source};
 use crate::model::Model;
 use crate::units::rad_s_to_rpm;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Modes above this (non-rotating, undamped) are left out of the modal
@@ -83,10 +86,13 @@ impl fmt::Display for DesignKind {
 }
 
 /// What a study runs beyond the linear analyses of each design.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Plan {
-    /// The linear analyses of the baseline and the hand design.
+    /// The modal analyses of the baseline and the hand design: Campbell
+    /// diagrams, critical speeds, stability, damper tables; no unbalance sweep.
+    Campbell,
+    /// Those and the unbalance response.
     Linear,
     /// Those and the optimiser at the problem's budget.
     Optimise,
@@ -97,9 +103,13 @@ pub enum Plan {
 }
 
 impl Plan {
+    /// Whether the unbalance response is swept.
+    pub fn sweeps(self) -> bool {
+        !matches!(self, Plan::Campbell)
+    }
     /// Whether the optimiser runs.
     pub fn optimises(self) -> bool {
-        !matches!(self, Plan::Linear)
+        !matches!(self, Plan::Campbell | Plan::Linear)
     }
     /// Whether the fronts run.
     pub fn fronts(self) -> bool {
@@ -346,10 +356,17 @@ pub struct Study {
     pub disk_points: Vec<usize>,
     /// Speeds (rpm) at which the damper tables give c_eq.
     pub c_eq_speeds_rpm: Vec<f64>,
+    /// What each of those speeds is (band start, a critical speed, ...).
+    pub c_eq_speed_labels: Vec<String>,
     /// The optimisation, if the problem allows one and it was asked for.
     pub optimisation: Option<Optimisation>,
     /// Transient checks: per design, a constant-speed run and a run-up.
     pub transients: Vec<TransientReport>,
+    /// What decides the design.
+    pub findings: Findings,
+    /// The supports' orbits over the sweep, for the chart; not in summary.json.
+    #[serde(skip)]
+    pub support_orbits: Vec<SupportOrbitCurve>,
 }
 
 impl Study {
@@ -387,13 +404,19 @@ impl Study {
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
+        let sweeps = plan.ran.sweeps();
         let analyse = |kind, dampers| {
-            linear::analyse_design(problem, &base, kind, dampers, &points, &disk_points)
+            linear::analyse_design(problem, &base, kind, dampers, &points, &disk_points, sweeps)
         };
-        obs.stage("baseline: Campbell diagram, critical speeds, unbalance response");
+        let what = if sweeps {
+            "Campbell diagram, critical speeds, unbalance response"
+        } else {
+            "Campbell diagram, critical speeds"
+        };
+        obs.stage(&format!("baseline: {what}"));
         let mut designs = vec![analyse(DesignKind::Baseline, vec![])?];
         if let Some(hand) = problem.hand_dampers().filter(|h| !h.is_empty()) {
-            obs.stage("hand design: Campbell diagram, critical speeds, unbalance response");
+            obs.stage(&format!("hand design: {what}"));
             designs.push(analyse(DesignKind::Hand, hand)?);
         }
         let mut optimisation = None;
@@ -410,6 +433,7 @@ impl Study {
             }
         }
         let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
+        let c_eq_speed_labels = linear::c_eq_speed_labels(&designs[0].critical_speeds);
         for d in &mut designs {
             d.damper_reports = linear::damper_reports(
                 problem,
@@ -427,6 +451,15 @@ impl Study {
         } else {
             Vec::new()
         };
+        let (findings, support_orbits) = findings::Inputs {
+            problem,
+            designs: &designs,
+            points: &points,
+            disk_points: &disk_points,
+            optimisation: optimisation.as_ref(),
+            transients: &transients,
+        }
+        .findings();
         Ok(Study {
             problem: problem.clone(),
             model: ModelFacts::of(&built.model),
@@ -437,8 +470,11 @@ impl Study {
             points,
             disk_points,
             c_eq_speeds_rpm,
+            c_eq_speed_labels,
             optimisation,
             transients,
+            findings,
+            support_orbits,
         })
     }
 }

@@ -1,0 +1,258 @@
+//! The parts of report.html that say what decides the design and where
+//! everything is: provenance, the verdict, the Pareto points and the
+//! transient figures as tables, the charts, and links to the files.
+
+use super::charts::Formats;
+use super::html::{esc, table, table_html, Drawn};
+use super::Provenance;
+use crate::study::findings::BoundFinding;
+use crate::study::{DesignKind, Optimisation, ParetoPoint, Study};
+use crate::units::m_to_um;
+use std::fmt::Write as _;
+
+/// Where the results come from: samd-opt's version and commit, the input
+/// file and its SHA-256.
+pub fn provenance(s: &mut String, study: &Study, p: Option<&Provenance>) {
+    let _ = match p {
+        Some(p) => write!(
+            s,
+            "<p class=\"prov\">samd-opt {} (commit {}), input <code>{}</code>, SHA-256 <code>{}</code>; plan: {:?}.</p>",
+            esc(p.samd_opt_version),
+            esc(p.samd_opt_commit),
+            esc(&p.input_file),
+            esc(&p.input_sha256),
+            study.plan.ran
+        ),
+        None => write!(
+            s,
+            "<p class=\"prov\">samd-opt {} (commit {}), input <code>{}</code>.</p>",
+            super::VERSION,
+            super::COMMIT,
+            esc(&study.problem.file)
+        ),
+    };
+}
+
+/// The verdict, first on the page.
+pub fn verdict(s: &mut String, study: &Study) {
+    let paragraphs = super::verdict::paragraphs(study);
+    if paragraphs.is_empty() {
+        return;
+    }
+    s.push_str("<div class=\"verdict\" id=\"verdict\"><h2>Verdict</h2>");
+    for p in paragraphs {
+        let _ = write!(s, "<h3>{}</h3>", esc(p.heading));
+        for line in p.sentences {
+            let _ = write!(s, "<p>{}</p>", esc(&line));
+        }
+    }
+    s.push_str("</div>\n");
+}
+
+fn bounds_text(b: &[BoundFinding]) -> String {
+    b.iter()
+        .map(|b| format!("{} {} {}", b.damper, b.variable, b.bound))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn pareto_rows(
+    front: &str,
+    points: &[ParetoPoint],
+    bounds: &[Vec<BoundFinding>],
+    chosen: Option<f64>,
+) -> Vec<Vec<String>> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let o = &p.optimum;
+            vec![
+                front.to_string(),
+                format!("{:.4}", p.power_budget_w),
+                format!("{:.4}", o.power_w),
+                if o.feasible {
+                    format!("{:.1}", m_to_um(o.objective_m))
+                } else {
+                    "no feasible design".into()
+                },
+                format!("{:?}", o.termination),
+                o.active_constraints.join(", "),
+                bounds.get(k).map_or(String::new(), |b| bounds_text(b)),
+                if chosen.is_some_and(|c| (c - p.power_budget_w).abs() <= 1e-9 * c) {
+                    "the problem's budget".into()
+                } else {
+                    String::new()
+                },
+            ]
+        })
+        .collect()
+}
+
+/// The Pareto points as a table.
+pub fn pareto(s: &mut String, study: &Study, o: &Optimisation) {
+    if o.pareto.is_empty() {
+        return;
+    }
+    s.push_str("<h2>Pareto points</h2><p>Linear steady state, nominal unbalance: the optimum at each total power budget (all dampers, both axes), with and without the paper's pole/zero rules. A budget whose optimum repeats a smaller budget's did not need the extra power. <a href=\"pareto.csv\">pareto.csv</a> has every design variable.</p>");
+    let f = &study.findings;
+    let chosen = Some(o.spec.power_budget_w);
+    let mut rows = pareto_rows("with rules", &o.pareto, &f.pareto_on_bounds, chosen);
+    rows.extend(pareto_rows(
+        "without rules",
+        &o.pareto_without_rules,
+        &f.pareto_free_on_bounds,
+        None,
+    ));
+    table(
+        s,
+        &[
+            "front",
+            "budget (W)",
+            "power used (W)",
+            "objective (um)",
+            "termination",
+            "binding constraints",
+            "variables on a bound",
+            "",
+        ],
+        &rows,
+    );
+}
+
+/// The transient checks' figures as a table.
+pub fn transients(s: &mut String, study: &Study) {
+    let f = &study.findings;
+    if f.transients.is_empty() {
+        return;
+    }
+    s.push_str("<h2>Transient checks</h2><p>Nonlinear (Hertz ball bearings with clearance, gravity, damper states), from the static equilibrium. Steady: the run gives the nearest forward mode enough envelope time constants 1/(zeta w) before its 1x window (constant speed), or crosses its half-power band slowly enough to build it (run-up). The histories are in the transient_*.csv files.</p>");
+    let rows: Vec<Vec<String>> = f
+        .transients
+        .iter()
+        .map(|t| {
+            let profile = match &t.profile {
+                crate::study::findings::TransientProfile::Constant { speed_rpm } => {
+                    format!("constant {speed_rpm:.0} rpm")
+                }
+                crate::study::findings::TransientProfile::RunUp {
+                    from_rpm,
+                    to_rpm,
+                    rate_rpm_per_s,
+                } => format!("run-up {from_rpm:.0} to {to_rpm:.0} rpm, {rate_rpm_per_s:.0} rpm/s"),
+            };
+            let stem = esc(&format!(
+                "transient_{}_{}",
+                t.design,
+                match t.profile {
+                    crate::study::findings::TransientProfile::Constant { .. } => "constant",
+                    crate::study::findings::TransientProfile::RunUp { .. } => "run_up",
+                }
+            ));
+            vec![
+                t.design.to_string(),
+                esc(&t.case),
+                profile,
+                format!("{:.2}", t.duration_s),
+                if t.completed {
+                    "completed".into()
+                } else {
+                    "stopped at a limit".into()
+                },
+                t.one_x_major_m
+                    .map_or("-".into(), |x| format!("{:.1}", m_to_um(x))),
+                format!(
+                    "{:.1} at {:.0} rpm",
+                    m_to_um(t.max_amplitude_m),
+                    t.max_at_rpm
+                ),
+                format!("{:.1}", m_to_um(t.linear_m)),
+                t.mode.as_ref().map_or("-".into(), |m| {
+                    format!("{:.2} ({:.2} s)", m.time_constants, m.time_constant_s)
+                }),
+                if t.steady { "yes".into() } else { "no".into() },
+                format!("<a href=\"{stem}.csv\">{stem}.csv</a>"),
+            ]
+        })
+        .collect();
+    table_html(
+        s,
+        &[
+            "design",
+            "case",
+            "speed",
+            "duration (s)",
+            "outcome",
+            "1x major, last 0.2 s (um)",
+            "largest displacement (um)",
+            "linear steady state (um)",
+            "time constants (1/(zeta w))",
+            "steady",
+            "history",
+        ],
+        &rows,
+    );
+}
+
+/// The charts: inline SVG, or the PNG files linked, or a note.
+pub fn charts(s: &mut String, charts: &[Drawn], formats: Formats) {
+    s.push_str("<h2>Charts</h2>");
+    if formats == Formats::None {
+        s.push_str("<p>No charts: the run was given <code>--charts none</code>.</p>");
+        return;
+    }
+    for c in charts {
+        let _ = write!(s, "<h3 id=\"{}\">{}</h3>\n", esc(&c.name), esc(&c.title));
+        match &c.svg {
+            Some(svg) => {
+                s.push_str(svg);
+                s.push('\n');
+            }
+            None => {
+                let _ = writeln!(s, "<img src=\"{0}.png\" alt=\"{0}\">", esc(&c.name));
+            }
+        }
+    }
+}
+
+/// Links to the tables and the summary beside the page.
+pub fn files(s: &mut String, study: &Study) {
+    let mut names: Vec<String> = study
+        .designs
+        .iter()
+        .map(|d| match d.kind {
+            DesignKind::Baseline => "campbell.csv".to_string(),
+            k => format!("campbell_{k}.csv"),
+        })
+        .collect();
+    if study.plan.ran.sweeps() {
+        names.extend(
+            study
+                .problem
+                .cases
+                .iter()
+                .map(|c| format!("response_{}.csv", c.name)),
+        );
+    }
+    if study
+        .optimisation
+        .as_ref()
+        .is_some_and(|o| !o.pareto.is_empty())
+    {
+        names.extend(["pareto.csv".to_string(), "pareto.json".to_string()]);
+    }
+    names.extend(
+        study
+            .transients
+            .iter()
+            .map(|r| format!("{}.csv", super::transient_stem(r))),
+    );
+    names.push("summary.json".into());
+    s.push_str("<h2>Files</h2><p>Beside this page: ");
+    let links: Vec<String> = names
+        .iter()
+        .map(|n| format!("<a href=\"{0}\">{0}</a>", esc(n)))
+        .collect();
+    s.push_str(&links.join(", "));
+    s.push_str(". Wall times are in timings.json, kept out of summary.json so that it is the same for the same input.</p>\n");
+}
