@@ -9,15 +9,37 @@ fn run_out(args: &[&str], dir: &Path) -> std::process::Output {
     bin().args(args).arg("--out").arg(dir).output().unwrap()
 }
 
+/// One full run of lp_rotor (two threads, SVG and PNG charts) shared by
+/// the tests that read it: its folder and what it printed.
+fn full_run() -> &'static (std::path::PathBuf, std::process::Output) {
+    static RUN: std::sync::OnceLock<(std::path::PathBuf, std::process::Output)> =
+        std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = temp_dir("full-run");
+        let out = run_out(
+            &[
+                "run",
+                problem().to_str().unwrap(),
+                "--threads",
+                "2",
+                "--charts",
+                "both",
+            ],
+            &dir,
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (dir, out)
+    })
+}
+
 #[test]
 fn run_writes_the_summary_and_tables() {
-    let dir = temp_dir("run");
-    let out = run_out(&["run", problem().to_str().unwrap()], &dir);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (dir, out) = full_run();
+    let dir = dir.as_path();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         stdout.contains("critical speeds") && stdout.contains("objective"),
@@ -162,8 +184,8 @@ fn run_writes_the_summary_and_tables() {
         .count();
     assert_eq!(report.matches("<svg").count(), charts, "every chart inline");
     assert!(
-        charts >= 20,
-        "3 Campbell, 4 response, modes, 2 damper, Pareto, 6 transient, 3 waterfall: {charts}"
+        charts >= 21,
+        "3 Campbell, 4 response, support orbits, modes, 2 damper, Pareto, 6 transient, 3 waterfall: {charts}"
     );
     assert!(
         !report.contains("http://")
@@ -212,24 +234,190 @@ fn optimize_and_campbell_subcommands() {
     }
 }
 
+// Truth: determinism. The shared run (two threads, SVG and PNG) and a
+// run with one thread and SVG only write the same summary.json bytes.
 #[test]
 fn summary_is_identical_with_one_or_two_threads() {
-    let read = |threads: &str| {
-        let dir = temp_dir(&format!("threads{threads}"));
-        let out = run_out(
-            &[
-                "run",
+    let dir = temp_dir("threads1");
+    let out = run_out(
+        &[
+            "run",
+            problem().to_str().unwrap(),
+            "--quiet",
+            "--threads",
+            "1",
+        ],
+        &dir,
+    );
+    assert!(out.status.success());
+    assert_eq!(
+        std::fs::read(dir.join("summary.json")).unwrap(),
+        std::fs::read(full_run().0.join("summary.json")).unwrap()
+    );
+}
+
+// Truth: the run's own printed verdict and the facts it rests on, read
+// back from summary.json: the last line names report.html; the page
+// opens with the verdict, draws the binding constraint (support orbits
+// against eta G), and names samd-opt's version and the input's SHA-256
+// as sha256sum computes it.
+#[test]
+fn the_report_opens_with_the_verdict_and_says_where_it_comes_from() {
+    let (dir, out) = full_run();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last = stdout.lines().last().unwrap();
+    assert!(last.ends_with("report.html"), "{last}");
+    assert!(stdout.contains("VERDICT") && stdout.contains("The hand design is infeasible"));
+    let report = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let verdict = report.find("id=\"verdict\"").expect("a verdict section");
+    let model = report.find("<h2>Model</h2>").unwrap();
+    assert!(verdict < model, "the verdict comes first");
+    assert!(report.contains("id=\"support_orbits\"") && report.contains("eta G"));
+    assert!(report.contains(&format!("samd-opt {}", env!("CARGO_PKG_VERSION"))));
+    let sha = std::process::Command::new("sha256sum")
+        .arg(problem())
+        .output()
+        .unwrap();
+    let sha = String::from_utf8_lossy(&sha.stdout);
+    let sha = sha.split_whitespace().next().unwrap();
+    assert_eq!(sha.len(), 64);
+    assert!(
+        report.contains(sha),
+        "report.html names the input's SHA-256"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["provenance"]["input_sha256"], sha);
+    // the verdict's numbers are the summary's
+    let base = s["objective_um"]["baseline"].as_f64().unwrap();
+    let opt = s["objective_um"]["optimized"].as_f64().unwrap();
+    let change = 100.0 * (opt - base) / base;
+    assert!(
+        stdout.contains(&format!("({change:+.1} % against the baseline)")),
+        "{change}"
+    );
+    let f = &s["findings"];
+    assert_eq!(f["hand"]["feasible"], false);
+    for t in f["transients"].as_array().unwrap() {
+        // 0.5 s at the critical speed and a 1200 rpm/s run-up: neither is steady
+        assert_eq!(t["steady"], false, "{t}");
+    }
+    // links to the tables, relative
+    assert!(
+        report.contains("<a href=\"pareto.csv\">") && report.contains("<a href=\"summary.json\">")
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["holds"], "full");
+}
+
+// Truth: the full run's own bytes. A partial command given the run's
+// folder is refused (exit 2) and leaves summary.json as it was; by
+// default it writes a folder of its own; a second run into that folder
+// with fewer chart formats leaves no stale PNG behind.
+#[test]
+fn a_partial_command_never_overwrites_a_full_run() {
+    let (dir, _) = full_run();
+    let before = std::fs::read(dir.join("summary.json")).unwrap();
+    for cmd in ["campbell", "response", "optimize"] {
+        let out = run_out(&[cmd, problem().to_str().unwrap()], dir);
+        assert_eq!(out.status.code(), Some(2), "{cmd}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("holds the results of `samd-opt run`"), "{err}");
+    }
+    let out = run_out(
+        &[
+            "transient",
+            problem().to_str().unwrap(),
+            "--speed-rpm",
+            "2000",
+            "--duration-s",
+            "0.01",
+        ],
+        dir,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), before);
+    let own = temp_dir("partial");
+    let out = bin()
+        .current_dir(&own)
+        .args(["campbell", problem().to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(own.join("results/lp_rotor-campbell/campbell.csv").exists());
+    assert!(!own.join("results/lp_rotor").exists());
+    let d = own.join("response");
+    succeed(
+        bin()
+            .args([
+                "response",
                 problem().to_str().unwrap(),
                 "--quiet",
-                "--threads",
-                threads,
-            ],
-            &dir,
-        );
-        assert!(out.status.success());
-        std::fs::read(dir.join("summary.json")).unwrap()
-    };
-    assert_eq!(read("1"), read("2"));
+                "--charts",
+                "both",
+                "--out",
+            ])
+            .arg(&d),
+    );
+    assert!(d.join("response_couple.png").exists());
+    succeed(
+        bin()
+            .args(["response", problem().to_str().unwrap(), "--quiet", "--out"])
+            .arg(&d),
+    );
+    let pngs = std::fs::read_dir(&d)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "png")
+        })
+        .count();
+    assert_eq!(pngs, 0, "no stale PNG beside the new SVGs");
+    // a richer command may replace a poorer one's results
+    let out = run_out(&["campbell", problem().to_str().unwrap(), "--quiet"], &d);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "campbell over response is refused"
+    );
+    let help =
+        String::from_utf8_lossy(&bin().args(["campbell", "--help"]).output().unwrap().stdout)
+            .to_string();
+    assert!(
+        help.contains("results/<name>-campbell/") && help.contains("summary.json"),
+        "{help}"
+    );
+}
+
+// Truth: what the command line promises: --threads 0 is refused, a file
+// that does not exist is named without a position.
+#[test]
+fn threads_zero_is_refused_and_a_missing_file_is_named_plainly() {
+    let out = bin()
+        .args(["check", "nosuch.toml", "--threads", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = bin().args(["check", "nosuch.toml"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nosuch.toml: cannot read") && !err.contains("0:0"),
+        "{err}"
+    );
+}
+
+// Truth: the README of a clone links only what a clone has.
+#[test]
+fn readme_has_no_link_outside_the_repository() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    assert!(!readme.contains("../shared"));
+    assert!(!readme.contains("MODEL.md"));
 }
 
 #[test]
@@ -305,17 +493,10 @@ fn transient_subcommand_writes_its_files() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in [
-        "rpm",
-        "duration_s",
-        "case",
-        "design",
-        "seconds",
-        "disks",
-        "spectrum",
-    ] {
+    for key in ["rpm", "duration_s", "case", "design", "disks", "spectrum"] {
         assert!(!v[key].is_null(), "{key}");
     }
+    assert!(v["seconds"].is_null(), "no wall time in transient.json");
     for disk in ["LPT", "LPC"] {
         for key in [
             "mean_x_um",
@@ -343,6 +524,25 @@ fn transient_subcommand_writes_its_files() {
         &dir,
     );
     assert_eq!(bad.status.code(), Some(2));
+    // Truth: determinism; the same run again gives the same transient.json bytes
+    let again = temp_dir("transient-again");
+    let out = run_out(
+        &[
+            "transient",
+            problem().to_str().unwrap(),
+            "--speed-rpm",
+            "2680",
+            "--duration-s",
+            "0.3",
+            "--quiet",
+        ],
+        &again,
+    );
+    assert!(out.status.success());
+    assert_eq!(
+        std::fs::read(dir.join("transient.json")).unwrap(),
+        std::fs::read(again.join("transient.json")).unwrap()
+    );
 }
 
 #[test]

@@ -214,8 +214,11 @@ fn design_style(kind: DesignKind, disk: usize) -> ShapeStyle {
         DesignKind::Hand => (1.0, 2),
         DesignKind::Optimised => (1.0, 1),
     };
-    let alpha = if disk == 0 { alpha } else { alpha * 0.6 };
-    c.mix(alpha).stroke_width(width)
+    if disk == 0 {
+        c.mix(alpha).stroke_width(width)
+    } else {
+        c.mix(alpha * 0.7).stroke_width(width.div_ceil(2))
+    }
 }
 
 /// Campbell diagram of one design.
@@ -709,17 +712,18 @@ pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &St
     let n = crit.len().max(1);
     let areas = root.split_evenly((n.div_ceil(2), 2.min(n)));
     let z: Vec<f64> = model.node_z_m.iter().map(|z| m_to_mm(*z)).collect();
+    let mut first = true;
     for (cs, area) in crit.iter().zip(areas.iter()) {
         let m = &cs.shape;
         let defl = &m.x_deflection;
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!(
-                    "mode {} at {:.0} rpm ({}, {:.1} Hz)",
-                    cs.mode,
+                    "{:.0} rpm, {} whirl ({:.1} Hz, branch {})",
                     cs.speed_rpm(),
                     cs.whirl.as_str(),
-                    rad_s_to_hz(m.frequency_rad_s)
+                    rad_s_to_hz(m.frequency_rad_s),
+                    cs.mode
                 ),
                 (FONT, 15),
             )
@@ -732,7 +736,9 @@ pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &St
         chart
             .configure_mesh()
             .x_desc("axial position (mm)")
-            .y_desc("x deflection (normalised)")
+            .y_desc("x, real part (normalised)")
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .label_style((FONT, 11))
             .draw()
             .map_err(err)?;
@@ -741,37 +747,46 @@ pub fn mode_shapes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &St
                 z.iter().zip(defl).map(|(a, b)| (*a, *b)),
                 BLUE.stroke_width(2),
             ))
-            .map_err(err)?;
-        for d in &model.disks {
-            let x = z[d.node];
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
+            .map_err(err)?
+            .label("shaft")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 12, y)], BLUE.stroke_width(2)));
+        let grey = RGBColor(120, 120, 120);
+        chart
+            .draw_series(model.disks.iter().map(|d| {
+                let x = z[d.node];
+                Rectangle::new(
                     [
                         (x - 3.0, defl[d.node] - 0.15),
                         (x + 3.0, defl[d.node] + 0.15),
                     ],
-                    RGBColor(120, 120, 120).filled(),
-                )))
-                .map_err(err)?;
-        }
-        for b in &model.bearings {
-            let x = z[b.node];
-            chart
-                .draw_series(std::iter::once(TriangleMarker::new(
-                    (x, -1.2),
-                    8,
-                    RED.filled(),
-                )))
-                .map_err(err)?;
-            if let Some(j) = b.support {
-                chart
-                    .draw_series(std::iter::once(Circle::new(
-                        (x, m.support[j]),
-                        4,
-                        RED.mix(0.6).filled(),
-                    )))
-                    .map_err(err)?;
-            }
+                    grey.filled(),
+                )
+            }))
+            .map_err(err)?
+            .label("disk")
+            .legend(move |(x, y)| Rectangle::new([(x + 3, y - 5), (x + 9, y + 5)], grey.filled()));
+        chart
+            .draw_series(
+                model
+                    .bearings
+                    .iter()
+                    .map(|b| TriangleMarker::new((z[b.node], -1.2), 8, RED.filled())),
+            )
+            .map_err(err)?
+            .label("bearing")
+            .legend(|(x, y)| TriangleMarker::new((x + 6, y), 6, RED.filled()));
+        let support_colour = RED.mix(0.6);
+        chart
+            .draw_series(model.bearings.iter().filter_map(|b| {
+                b.support
+                    .map(|j| Circle::new((z[b.node], m.support[j]), 4, support_colour.filled()))
+            }))
+            .map_err(err)?
+            .label("support mass (its x)")
+            .legend(move |(x, y)| Circle::new((x + 6, y), 4, support_colour.filled()));
+        if first {
+            legend(&mut chart, SeriesLabelPosition::LowerRight, 10)?;
+            first = false;
         }
     }
     Ok(())
@@ -817,8 +832,15 @@ pub fn damper<DB: DrawingBackend>(
             let (lo, hi) = ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, v| {
                 (a.0.min(*v), a.1.max(*v))
             });
+            // the nominal c_eq is drawn to scale unless it is far above the curve
+            let nominal_fits = p.c_nominal_ns_per_m <= 2.0 * hi;
             let (lo, hi) = if k == 2 {
-                (0.0, hi.max(p.c_nominal_ns_per_m) * 1.1)
+                let top = if nominal_fits {
+                    hi.max(p.c_nominal_ns_per_m)
+                } else {
+                    hi
+                };
+                (0.0, top * 1.15)
             } else {
                 (
                     lo - 0.05 * (hi - lo).abs() - 1e-9,
@@ -828,7 +850,7 @@ pub fn damper<DB: DrawingBackend>(
             let mut chart = ChartBuilder::on(part)
                 .caption(
                     if k == 0 {
-                        format!("damper {} ({})", d.site.name, design.kind)
+                        format!("damper {} ({} design)", d.site.name, design.kind)
                     } else {
                         String::new()
                     },
@@ -844,40 +866,92 @@ pub fn damper<DB: DrawingBackend>(
                 .configure_mesh()
                 .x_desc("frequency (rad/s)")
                 .y_desc(*desc)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
                 .label_style((FONT, 11))
                 .draw()
                 .map_err(err)?;
-            band_rect(&mut chart, band, (lo, hi), false)?;
+            band_rect(&mut chart, band, (lo, hi), k == 0)?;
             chart
                 .draw_series(LineSeries::new(
                     ws.iter().zip(ys.iter()).map(|(a, b)| (*a, *b)),
                     design_colour(design.kind).stroke_width(2),
                 ))
                 .map_err(err)?;
-            for (w, c) in [(p.w_z_rad_s, GREEN), (p.w_rl_rad_s, MAGENTA)] {
-                chart
+            for (w, c, name) in [
+                (p.w_z_rad_s, GREEN, "zero w_z"),
+                (p.w_rl_rad_s, MAGENTA, "pole w_RL"),
+            ] {
+                let s = chart
                     .draw_series(LineSeries::new(vec![(w, lo), (w, hi)], c.stroke_width(1)))
                     .map_err(err)?;
+                if k == 0 {
+                    s.label(format!("{name} = {w:.0} rad/s"))
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 12, y)], c.stroke_width(2))
+                        });
+                }
             }
             if k == 2 {
-                chart
-                    .draw_series(LineSeries::new(
-                        vec![
-                            (p.w_z_rad_s, p.c_nominal_ns_per_m),
-                            (p.w_rl_rad_s, p.c_nominal_ns_per_m),
-                        ],
-                        BLACK.stroke_width(1),
-                    ))
-                    .map_err(err)?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        format!("nominal k_m/w_RL = {:.2}", p.c_nominal_ns_per_m),
-                        (p.w_z_rad_s, p.c_nominal_ns_per_m * 1.02),
-                        (FONT, 11),
-                    )))
-                    .map_err(err)?;
+                damper_c_eq_lines(
+                    &mut chart,
+                    study,
+                    d,
+                    p.c_nominal_ns_per_m,
+                    nominal_fits,
+                    (w0, w1),
+                    hi,
+                )?;
+            }
+            if k != 1 {
+                legend(&mut chart, SeriesLabelPosition::UpperRight, 10)?;
             }
         }
+    }
+    Ok(())
+}
+
+type LogCart = Cartesian2d<
+    plotters::coord::combinators::LogCoord<f64>,
+    plotters::coord::types::RangedCoordf64,
+>;
+
+/// On the c_eq panel: the paper's nominal k_m/w_RL and the support's own
+/// viscous damping, as dashed lines across (or named in the legend when
+/// off the scale).
+fn damper_c_eq_lines<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, LogCart>,
+    study: &Study,
+    d: &crate::damper::FittedDamper,
+    nominal: f64,
+    nominal_fits: bool,
+    (w0, w1): (f64, f64),
+    hi: f64,
+) -> Res {
+    let c_s = study.problem.supports[d.site.support].damping_ns_per_m;
+    for (value, colour, name) in [
+        (nominal, BLACK, "nominal c = k_m/w_RL"),
+        (c_s, RGBColor(90, 90, 90), "support's own damping c_s"),
+    ] {
+        let fits = value <= hi && (value != nominal || nominal_fits);
+        let y = if fits { value } else { hi * 0.97 };
+        let label = if fits {
+            format!("{name} = {value:.2} N s/m")
+        } else {
+            format!("{name} = {value:.2} N s/m (off the scale)")
+        };
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(w0, y), (w1, y)],
+                6,
+                4,
+                colour.stroke_width(if fits { 1 } else { 0 }),
+            ))
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 12, y)], colour.stroke_width(1))
+            });
     }
     Ok(())
 }
@@ -933,6 +1007,8 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
         .configure_mesh()
         .x_desc("total electrical power, all dampers (W)")
         .y_desc("peak disk orbit in the band (um)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FONT, 14))
         .draw()
         .map_err(err)?;
@@ -949,21 +1025,21 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
             .draw_series(p.into_iter().map(|xy| Circle::new(xy, 4, colour.filled())))
             .map_err(err)?;
     }
+    let grey = design_colour(DesignKind::Baseline);
     chart
-        .draw_series(LineSeries::new(
+        .draw_series(DashedLineSeries::new(
             vec![(x0 * 0.7, baseline), (x1 * 1.4, baseline)],
-            design_colour(DesignKind::Baseline).stroke_width(1),
+            10,
+            6,
+            grey.stroke_width(2),
         ))
         .map_err(err)?
-        .label("baseline (no damper)")
-        .legend(|(x, y)| {
-            PathElement::new(
-                vec![(x, y), (x + 14, y)],
-                design_colour(DesignKind::Baseline),
-            )
-        });
+        .label(format!("baseline (no damper), {baseline:.1} um"))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], grey.stroke_width(2)));
+    pareto_marks(&mut chart, study, o, x0 * 0.7)?;
     if let Some(j) = o.hand_objective_m {
         let hand = design_colour(DesignKind::Hand);
+        let feasible = study.findings.hand.as_ref().is_none_or(|h| h.feasible);
         chart
             .draw_series(std::iter::once(Cross::new(
                 (o.spec.power_budget_w, j * 1e6),
@@ -971,10 +1047,86 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
                 hand.stroke_width(3),
             )))
             .map_err(err)?
-            .label("hand design (violates the spec)")
+            .label(if feasible {
+                "hand design"
+            } else {
+                "hand design (violates the spec)"
+            })
             .legend(move |(x, y)| Cross::new((x + 7, y), 5, hand.stroke_width(2)));
     }
     legend(&mut chart, SeriesLabelPosition::LowerLeft, 13)?;
+    Ok(())
+}
+
+type LogXCart = Cartesian2d<
+    plotters::coord::combinators::LogCoord<f64>,
+    plotters::coord::types::RangedCoordf64,
+>;
+
+/// On the Pareto chart: budgets without a feasible design (at the
+/// bottom, at their budget), points with a variable on a bound, and the
+/// optimum at the problem's budget.
+fn pareto_marks<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, LogXCart>,
+    study: &Study,
+    o: &crate::study::Optimisation,
+    x_left: f64,
+) -> Res {
+    let f = &study.findings;
+    let infeasible: Vec<(f64, f64)> = o
+        .pareto
+        .iter()
+        .chain(&o.pareto_without_rules)
+        .filter(|p| !p.optimum.feasible && p.power_budget_w >= x_left)
+        .map(|p| (p.power_budget_w, 0.0))
+        .collect();
+    if !infeasible.is_empty() {
+        chart
+            .draw_series(
+                infeasible
+                    .into_iter()
+                    .map(|xy| TriangleMarker::new(xy, 6, BLACK.filled())),
+            )
+            .map_err(err)?
+            .label("budget with no feasible design")
+            .legend(|(x, y)| TriangleMarker::new((x + 7, y), 5, BLACK.filled()));
+    }
+    let bounded: Vec<(f64, f64)> = [
+        (&o.pareto, &f.pareto_on_bounds),
+        (&o.pareto_without_rules, &f.pareto_free_on_bounds),
+    ]
+    .into_iter()
+    .flat_map(|(front, bounds)| {
+        front
+            .iter()
+            .zip(bounds.iter())
+            .filter(|(p, b)| p.optimum.feasible && !b.is_empty())
+            .map(|(p, _)| (p.optimum.power_w, m_to_um(p.optimum.objective_m)))
+    })
+    .collect();
+    if !bounded.is_empty() {
+        chart
+            .draw_series(
+                bounded
+                    .into_iter()
+                    .map(|xy| Circle::new(xy, 8, BLACK.stroke_width(1))),
+            )
+            .map_err(err)?
+            .label("a variable on its bound (table below)")
+            .legend(|(x, y)| Circle::new((x + 7, y), 6, BLACK.stroke_width(1)));
+    }
+    if o.optimum.feasible {
+        let c = design_colour(DesignKind::Optimised);
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (o.optimum.power_w, m_to_um(o.optimum.objective_m)),
+                11,
+                c.stroke_width(3),
+            )))
+            .map_err(err)?
+            .label("the optimum at the problem's budget")
+            .legend(move |(x, y)| Circle::new((x + 7, y), 6, c.stroke_width(2)));
+    }
     Ok(())
 }
 
@@ -1039,12 +1191,14 @@ fn displacements<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &Transien
             Some((name.element.clone(), v))
         })
         .collect();
+    // headroom for the legend above the largest excursion
     let y1 = series
         .iter()
         .flat_map(|s| s.1.iter())
         .fold(0.0f64, |a, v| a.max(*v))
         .max(1e-9)
-        * 1.1;
+        * 1.4;
+    let names = disk_names(r);
     let mut chart = ChartBuilder::on(area)
         .caption(transient_title(r), (FONT, 20))
         .margin(12)
@@ -1061,13 +1215,14 @@ fn displacements<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &Transien
             "time (s)"
         })
         .y_desc("disk displacement from static (um)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FONT, 13))
         .draw()
         .map_err(err)?;
-    let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
     let stride = (h.len() / 4000).max(1);
-    for (i, (name, v)) in series.iter().enumerate() {
-        let c = colours[i % 2];
+    for (name, v) in &series {
+        let c = element_colour(&names, name);
         let pts: Vec<(f64, f64)> = (0..h.len())
             .step_by(stride)
             .map(|k| (xs[k], v[k]))
@@ -1078,7 +1233,34 @@ fn displacements<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &Transien
             .label(format!("disk {name}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 12)
+}
+
+/// The disks' names in model order: the colours of every panel follow them.
+fn disk_names(r: &TransientReport) -> Vec<String> {
+    let h = &r.result.history;
+    (0..r.disk_static_m.len())
+        .filter_map(|i| {
+            h.channels
+                .iter()
+                .find(|c| c.quantity == Quantity::Disk(i))
+                .map(|c| c.element.clone())
+        })
+        .collect()
+}
+
+/// The speed range (rpm) of history instants `k0..`, as text.
+fn rpm_range(r: &TransientReport, k0: usize) -> String {
+    let h = &r.result.history;
+    let (a, b) = (
+        rad_s_to_rpm(h.speed_rad_s[k0.min(h.len() - 1)]),
+        rad_s_to_rpm(h.speed_rad_s[h.len() - 1]),
+    );
+    if (a - b).abs() < 0.5 {
+        format!("{b:.0} rpm")
+    } else {
+        format!("{a:.0}-{b:.0} rpm")
+    }
 }
 
 /// The first disk's x spectrum over the second half of the run.
@@ -1100,7 +1282,12 @@ fn spectrum<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientRepo
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("frequency (Hz), first disk x, second half of the run")
+        .x_desc(format!(
+            "frequency (Hz): first disk x, second half of the run ({})",
+            rpm_range(r, r.result.history.len() / 2)
+        ))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .y_desc("amplitude (um)")
         .label_style((FONT, 13))
         .draw()
@@ -1126,7 +1313,7 @@ fn spectrum<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientRepo
 fn orbit<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let h = &r.result.history;
     let k0 = h.len().saturating_sub((0.2 / r.dt_s) as usize);
-    let colours = [RGBColor(31, 119, 180), RGBColor(255, 127, 14)];
+    let names = disk_names(r);
     let mut curves = Vec::new();
     let mut lim = 1e-9f64;
     for i in 0..r.disk_static_m.len() {
@@ -1151,7 +1338,13 @@ fn orbit<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport)
     }
     let lim = lim * 1.1;
     let mut chart = ChartBuilder::on(area)
-        .caption("disk orbits, last 0.2 s", (FONT, 14))
+        .caption(
+            format!(
+                "disk orbits about their means, last 0.2 s ({})",
+                rpm_range(r, k0)
+            ),
+            (FONT, 13),
+        )
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(50)
@@ -1165,7 +1358,7 @@ fn orbit<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport)
         .draw()
         .map_err(err)?;
     for (i, pts) in curves.into_iter().enumerate() {
-        let c = colours[i % 2];
+        let c = element_colour(&names, names.get(i).map_or("", String::as_str));
         chart
             .draw_series(LineSeries::new(pts, c.stroke_width(1)))
             .map_err(err)?;
@@ -1173,72 +1366,95 @@ fn orbit<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport)
     Ok(())
 }
 
-/// Damper forces on the supports (the paper's Fig. 7), or the bearing contact forces without dampers.
+/// The magnitude of the damper forces on the supports (the paper's
+/// Fig. 7), or of the bearing contact forces without dampers, each
+/// element in the colour of the disk it is named after.
 fn forces<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let h = &r.result.history;
     let dampers = h
         .channels
         .iter()
         .any(|c| matches!(c.quantity, Quantity::Damper(_)));
-    let chans: Vec<usize> = h
+    let kind = |q: Quantity| {
+        if dampers {
+            matches!(q, Quantity::Damper(_))
+        } else {
+            matches!(q, Quantity::Contact(_))
+        }
+    };
+    // (element, x channel, y channel)
+    let pairs: Vec<(String, usize, usize)> = h
         .channels
         .iter()
         .enumerate()
-        .filter(|(_, c)| {
-            c.axis == Axis::X
-                && if dampers {
-                    matches!(c.quantity, Quantity::Damper(_))
-                } else {
-                    matches!(c.quantity, Quantity::Contact(_))
-                }
+        .filter(|(_, c)| c.axis == Axis::X && kind(c.quantity))
+        .filter_map(|(i, c)| {
+            let j = h
+                .channels
+                .iter()
+                .position(|d| d.quantity == c.quantity && d.axis == Axis::Y)?;
+            Some((c.element.clone(), i, j))
         })
-        .map(|(i, _)| i)
         .collect();
-    let lim = chans
+    let mag = |i: usize, j: usize, k: usize| h.values[i][k].hypot(h.values[j][k]);
+    let lim = pairs
         .iter()
-        .flat_map(|&c| h.values[c].iter())
-        .fold(1e-12f64, |m, v| m.max(v.abs()))
-        * 1.1;
+        .flat_map(|&(_, i, j)| (0..h.len()).map(move |k| mag(i, j, k)))
+        .fold(1e-12f64, f64::max)
+        * 1.35;
     let (t0, t1) = (h.t[0], h.t[h.len() - 1].max(h.t[0] + 1e-9));
     let title = if dampers {
-        "damper forces on the supports, x"
+        "damper force magnitude on the supports"
     } else {
-        "bearing contact forces, x"
+        "bearing contact force magnitude"
     };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 14))
+        .caption(title, (FONT, 13))
         .margin(8)
         .margin_right(20)
         .x_label_area_size(30)
         .y_label_area_size(55)
-        .build_cartesian_2d(t0..t1, -lim..lim)
+        .build_cartesian_2d(t0..t1, 0.0..lim)
         .map_err(err)?;
     chart
         .configure_mesh()
         .x_desc("time (s)")
-        .y_desc("force (N)")
+        .y_desc("|F| (N)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FONT, 11))
         .draw()
         .map_err(err)?;
-    let colours = [RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+    let names = disk_names(r);
     let stride = (h.len() / 3000).max(1);
-    for (i, &c) in chans.iter().enumerate() {
-        let col = colours[i % 2];
+    for (name, i, j) in &pairs {
+        let col = element_colour(&names, name);
         let pts: Vec<(f64, f64)> = (0..h.len())
             .step_by(stride)
-            .map(|k| (h.t[k], h.values[c][k]))
+            .map(|k| (h.t[k], mag(*i, *j, k)))
             .collect();
         chart
-            .draw_series(LineSeries::new(pts, col.stroke_width(1)))
+            .draw_series(LineSeries::new(pts, col.mix(0.8).stroke_width(1)))
             .map_err(err)?
-            .label(h.channels[c].element.clone())
+            .label(name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col.stroke_width(2)));
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight, 11)
 }
 
+/// The waterfall's colour of amplitude `a` against the largest `top`:
+/// three decades from white to dark red.
+fn heat(a: f64, top: f64) -> RGBColor {
+    let level = ((a / top).log10() / 3.0 + 1.0).clamp(0.0, 1.0);
+    RGBColor(
+        255 - (90.0 * level) as u8,
+        (255.0 * (1.0 - level)) as u8,
+        (255.0 * (1.0 - level).powi(2)) as u8,
+    )
+}
+
 /// Waterfall of a run-up: the study's spectrogram of the first disk's x
-/// against speed and frequency, with the 1x line.
+/// against speed and frequency, with the 1x line and a colour bar.
 pub fn waterfall<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &TransientReport) -> Res {
     let Some(sg) = &r.spectrogram else {
         return Ok(());
@@ -1247,7 +1463,7 @@ pub fn waterfall<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &Transien
     if cells.is_empty() {
         return Ok(());
     }
-    let f_max = 150.0f64;
+    let f_max = cells.iter().fold(0.0f64, |m, c| m.max(c.1));
     let top = cells.iter().fold(1e-12f64, |m, c| m.max(c.2));
     let (r0, r1) = cells
         .iter()
@@ -1256,42 +1472,41 @@ pub fn waterfall<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &Transien
         });
     let dr = ((r1 - r0) / sg.columns as f64).max(1.0);
     let df = sg.df_hz;
-    let mut chart = ChartBuilder::on(root)
+    let width = root.dim_in_pixel().0;
+    let (main, bar) = root.split_horizontally(width.saturating_sub(110));
+    let mut chart = ChartBuilder::on(&main)
         .caption(
             format!(
-                "Run-up waterfall, {} design, first disk x (colour: amplitude, log)",
-                r.design
+                "Run-up waterfall, {} design, first disk x ({:.2} s windows, {:.1} Hz lines)",
+                r.design,
+                1.0 / df,
+                df
             ),
-            (FONT, 18),
+            (FONT, 17),
         )
         .margin(12)
-        .margin_right(30)
+        .margin_right(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
         .build_cartesian_2d(r0 - dr / 2.0..r1 + dr / 2.0, 0.0..f_max)
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("shaft speed (rpm)")
+        .x_desc("shaft speed at the window's middle (rpm)")
         .y_desc("frequency (Hz)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style((FONT, 13))
         .draw()
         .map_err(err)?;
     chart
         .draw_series(cells.iter().map(|&(rpm, f, a)| {
-            // three decades of amplitude from white to dark red
-            let level = ((a / top).log10() / 3.0 + 1.0).clamp(0.0, 1.0);
-            let c = RGBColor(
-                255,
-                (255.0 * (1.0 - level)) as u8,
-                (255.0 * (1.0 - level).powi(2)) as u8,
-            );
             Rectangle::new(
                 [
                     (rpm - dr / 2.0, f - df / 2.0),
                     (rpm + dr / 2.0, f + df / 2.0),
                 ],
-                c.filled(),
+                heat(a, top).filled(),
             )
         }))
         .map_err(err)?;
@@ -1303,5 +1518,38 @@ pub fn waterfall<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &Transien
         .map_err(err)?
         .label("1x")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK));
-    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 12)?;
+    colour_bar(&bar, top)
+}
+
+/// The waterfall's colour bar: amplitude (um) on a log scale.
+fn colour_bar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, top: f64) -> Res {
+    let lo = top * 1e-3;
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(40)
+        .margin_bottom(52)
+        .margin_right(10)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..1.0, (lo..top).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc("amplitude (um)")
+        .y_label_formatter(&tick)
+        .label_style((FONT, 11))
+        .draw()
+        .map_err(err)?;
+    let n = 60;
+    chart
+        .draw_series((0..n).map(|k| {
+            let (a, b) = (
+                lo * 1e3f64.powf(k as f64 / n as f64),
+                lo * 1e3f64.powf((k + 1) as f64 / n as f64),
+            );
+            Rectangle::new([(0.0, a), (1.0, b)], heat(b, top).filled())
+        }))
+        .map_err(err)?;
+    Ok(())
 }

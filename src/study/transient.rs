@@ -127,8 +127,14 @@ pub fn run_kept(
         }
         match it.step()? {
             Status::Running => {
-                if it.state().step.is_multiple_of(SNAPSHOT_STEPS) {
+                let step = it.state().step;
+                if step.is_multiple_of(SNAPSHOT_STEPS) {
                     kept.snapshot(work.store, &it)?;
+                }
+                // the transient command's one run tells its progress; the
+                // study's checks are counted run by run instead
+                if run == TransientKey::Command && step.is_multiple_of(CANCEL_CHECK_STEPS) {
+                    work.observer.step("transient, steps", step, it.steps());
                 }
             }
             Status::Done(_) => {

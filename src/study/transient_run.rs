@@ -37,7 +37,7 @@ pub struct DiskFigures {
 }
 
 /// Short-time amplitude spectra of the first disk's x motion over a
-/// run-up: 0.2 s windows every 0.05 s, lines up to 150 Hz.
+/// run-up: [`WATERFALL_WINDOW_S`] windows every 0.05 s, lines up to 150 Hz.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Spectrogram {
     /// `(speed at the window's middle (rpm), frequency (Hz), amplitude (um))`.
@@ -248,9 +248,14 @@ fn reduce(
     }
 }
 
+/// The waterfall's window (s): 2.5 Hz lines, fine enough to part modes
+/// 10 Hz apart (lp_rotor's 47 and 59 Hz forward modes); a run-up of
+/// 1200 rpm/s moves 480 rpm within one.
+pub const WATERFALL_WINDOW_S: f64 = 0.4;
+
 /// Short-time spectra of `x` (m) against the speed.
 fn spectrogram(x: &[f64], speed_rad_s: &[f64], dt: f64) -> Spectrogram {
-    let win = (0.2 / dt) as usize;
+    let win = (WATERFALL_WINDOW_S / dt) as usize;
     let hop = ((0.05 / dt) as usize).max(1);
     let f_max = 150.0f64;
     let mut cells = Vec::new();
