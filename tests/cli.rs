@@ -42,7 +42,7 @@ fn run_writes_the_summary_and_tables() {
     let dir = dir.as_path();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
-        stdout.contains("critical speeds") && stdout.contains("objective"),
+        stdout.contains("critical speeds") && stdout.contains("VERDICT"),
         "{stdout}"
     );
     let summary: serde_json::Value =

@@ -234,7 +234,7 @@ fn critical_section(s: &mut String, study: &Study) {
             })
             .collect();
         let mut r = vec![d.kind.label().to_string(), crit.join(", ")];
-        for (k, _) in p.cases.iter().enumerate() {
+        for (k, _) in p.cases.iter().enumerate().filter(|_| !d.peaks.is_empty()) {
             let pk = d.peaks[k].band_peak;
             r.push(format!(
                 "{:.2} at {:.0}",
@@ -242,16 +242,20 @@ fn critical_section(s: &mut String, study: &Study) {
                 rad_s_to_rpm(pk.speed_rad_s)
             ));
         }
-        r.push(format!("{:.2}", d.objective_m() * 1e6));
+        if !d.peaks.is_empty() {
+            r.push(format!("{:.2}", d.objective_m() * 1e6));
+        }
         rows.push(r);
     }
     let mut head: Vec<String> = vec!["design".into(), "critical speeds (rpm, F/B whirl)".into()];
-    head.extend(
-        p.cases
-            .iter()
-            .map(|c| format!("band peak, {} (um at rpm)", c.name)),
-    );
-    head.push("objective (um)".into());
+    if study.plan.ran.sweeps() {
+        head.extend(
+            p.cases
+                .iter()
+                .map(|c| format!("band peak, {} (um at rpm)", c.name)),
+        );
+        head.push("objective (um)".into());
+    }
     table(
         s,
         &head.iter().map(String::as_str).collect::<Vec<_>>(),
