@@ -23,8 +23,7 @@ fn load(
     samd_opt::optimise::spec::DesignSpec,
     Vec<samd_opt::damper::DamperDesign>,
 ) {
-    let p =
-        Problem::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
+    let p = Problem::from_file(&samd_opt_benches::repo_file(file)).unwrap();
     let b = samd_opt::study::build(&p).unwrap();
     let base = LinearSystem::new(b.model.clone(), vec![]).unwrap();
     let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
