@@ -13,17 +13,23 @@ use samd_opt::optimise::evaluator::Evaluator;
 use samd_opt::optimise::DesignSpec;
 use samd_opt::units::rpm_to_rad_s;
 
-/// The evaluator on `model` (lp_rotor's, perhaps changed) over `speeds`.
-fn setup_on(
-    p: samd_opt::input::Problem,
-    model: samd_opt::model::Model,
-    speeds: &[f64],
-) -> (
+/// A problem, its bare rotor, the optimiser's evaluator and the hand designs.
+type Setup = (
     samd_opt::input::Problem,
     LinearSystem,
     Evaluator,
     Vec<DamperDesign>,
-) {
+);
+
+/// `count + 1` speeds from 2500 rpm on, `step_rpm` apart (rad/s).
+fn rpm_grid(step_rpm: f64, count: usize) -> Vec<f64> {
+    (0..=count)
+        .map(|k| rpm_to_rad_s(2500.0 + step_rpm * k as f64))
+        .collect()
+}
+
+/// The evaluator on `model` (lp_rotor's, perhaps changed) over `speeds`.
+fn setup_on(p: samd_opt::input::Problem, model: samd_opt::model::Model, speeds: &[f64]) -> Setup {
     let resp: Vec<Point> = model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
     let sys = LinearSystem::new(model, vec![]).unwrap();
     let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
@@ -32,18 +38,10 @@ fn setup_on(
     (p, sys, ev, hand)
 }
 
-fn setup() -> (
-    samd_opt::input::Problem,
-    LinearSystem,
-    Evaluator,
-    Vec<DamperDesign>,
-) {
+fn setup() -> Setup {
     let p = lp_rotor();
     let model = samd_opt::study::build(&p).unwrap().model;
-    let speeds: Vec<f64> = (0..=300)
-        .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
-        .collect();
-    setup_on(p, model, &speeds)
+    setup_on(p, model, &rpm_grid(5.0, 300))
 }
 
 /// The problem's dampers with `designs` fitted.
@@ -333,19 +331,11 @@ fn scan_around_optimum(budget: f64, rules: bool) {
 /// lp_rotor made anisotropic and cross-coupled: a spring to the ground at
 /// the LPT disk with kxx != kyy and cross terms, so the fast evaluation
 /// keeps both axes (no forward-whirl half system).
-fn anisotropic_setup() -> (
-    samd_opt::input::Problem,
-    LinearSystem,
-    Evaluator,
-    Vec<DamperDesign>,
-) {
+fn anisotropic_setup() -> Setup {
     let p = lp_rotor();
     let mut model = samd_opt::study::build(&p).unwrap().model;
     common::add_seal(&mut model);
-    let speeds: Vec<f64> = (0..=60)
-        .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
-        .collect();
-    let out = setup_on(p, model, &speeds);
+    let out = setup_on(p, model, &rpm_grid(25.0, 60));
     assert!(matches!(
         out.1.harmonic,
         samd_opt::analysis::unbalance::HarmonicSolver::Banded(_)
@@ -356,12 +346,7 @@ fn anisotropic_setup() -> (
 
 /// lp_rotor with a cross-coupled seal at its first disk whose coefficients
 /// follow a table over the band (a kink at 3200 rpm), on a 25 rpm grid.
-fn speed_dependent_setup() -> (
-    samd_opt::input::Problem,
-    LinearSystem,
-    Evaluator,
-    Vec<DamperDesign>,
-) {
+fn speed_dependent_setup() -> Setup {
     let p = lp_rotor();
     let mut model = samd_opt::study::build(&p).unwrap().model;
     let speeds = [2000.0, 3200.0, 4500.0].map(rpm_to_rad_s);
@@ -372,10 +357,7 @@ fn speed_dependent_setup() -> (
     model
         .links
         .push(samd_opt::model::Link::tabulated("seal", node, None, table));
-    let grid: Vec<f64> = (0..=60)
-        .map(|k| rpm_to_rad_s(2500.0 + 25.0 * k as f64))
-        .collect();
-    setup_on(p, model, &grid)
+    setup_on(p, model, &rpm_grid(25.0, 60))
 }
 
 // Truth: the full FE harmonic solve with the dampers in the matrix, for a
@@ -500,24 +482,14 @@ fn optimiser_runs_on_an_anisotropic_rotor() {
 
 /// The evaluator on lp_rotor refined to 776 DOFs (anisotropic if asked),
 /// on a coarse band grid.
-fn large_setup(
-    anisotropic: bool,
-) -> (
-    samd_opt::input::Problem,
-    LinearSystem,
-    Evaluator,
-    Vec<DamperDesign>,
-) {
+fn large_setup(anisotropic: bool) -> Setup {
     let p = lp_rotor().with_refine(32);
     let mut model = samd_opt::study::build(&p).unwrap().model;
     assert_eq!(model.dofs(), 776);
     if anisotropic {
         common::add_seal(&mut model);
     }
-    let speeds: Vec<f64> = (0..=30)
-        .map(|k| rpm_to_rad_s(2500.0 + 50.0 * k as f64))
-        .collect();
-    setup_on(p, model, &speeds)
+    setup_on(p, model, &rpm_grid(50.0, 30))
 }
 
 // Truth: faer's dense LU of the full 776-DOF FE system with the dampers in
@@ -533,49 +505,34 @@ fn large_setup(
 fn fast_evaluation_equals_full_solve_on_a_776_dof_mesh() {
     for anisotropic in [false, true] {
         let (p, sys, ev, hand) = large_setup(anisotropic);
-        let mut dense = sys.with_dampers(fit(&p, &hand));
-        dense.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
-        let mut worst = 0.0f64;
         let off_grid = [2612.3, 2684.0, 3767.0].map(rpm_to_rad_s);
         let data: Vec<_> = [0, 9, 17, 30]
             .iter()
             .map(|&k| ev.grid[k].clone())
             .chain(off_grid.iter().map(|&w| ev.speed_data(w).unwrap()))
             .collect();
-        for s in &data {
-            let fast = ev.response(s, &hand, false);
-            let x = response_at(&dense, &p.cases, s.omega).unwrap();
-            for (i, (pt, _)) in ev.points.iter().enumerate() {
-                let dof = dense.model.x_dof(*pt);
-                for c in 0..p.cases.len() {
-                    let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
-                    worst = worst.max((fast.amp[i][c] - exact).abs() / exact);
-                }
-            }
-        }
+        let worst = error_against_dense(&p, &sys, &ev, &hand, &data);
         println!("776 DOFs, anisotropic {anisotropic}: fast evaluation against the dense FE solve {worst:.2e}");
         assert!(worst < 1e-7, "anisotropic {anisotropic}: {worst:e}");
     }
 }
 
-/// The largest relative difference between the reduced rotor around grid
-/// speed `i` and the dense FE solve with the dampers in the matrix, over
-/// speeds across the interval `[w_{i-1}, w_{i+1}]`.
-fn reduced_error(
+/// The largest relative difference between the amplitudes of `data` (the
+/// evaluator's, with `hand`) and the dense FE solve with the dampers in the
+/// matrix at the same speeds.
+fn error_against_dense(
     p: &samd_opt::input::Problem,
     sys: &LinearSystem,
     ev: &Evaluator,
     hand: &[DamperDesign],
-    i: usize,
+    data: &[samd_opt::optimise::evaluator::SpeedData],
 ) -> f64 {
     let mut dense = sys.with_dampers(fit(p, hand));
     dense.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
-    let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
     let mut worst = 0.0f64;
-    for t in [0.0, 0.13, 0.31, 0.5, 0.62, 0.77, 0.95, 1.0] {
-        let w = lo + t * (hi - lo);
-        let fast = ev.response(&ev.speed_data_near(i, w).unwrap(), hand, false);
-        let x = response_at(&dense, &p.cases, w).unwrap();
+    for s in data {
+        let fast = ev.response(s, hand, false);
+        let x = response_at(&dense, &p.cases, s.omega).unwrap();
         for (k, (pt, _)) in ev.points.iter().enumerate() {
             let dof = dense.model.x_dof(*pt);
             for c in 0..p.cases.len() {
@@ -585,6 +542,23 @@ fn reduced_error(
         }
     }
     worst
+}
+
+/// [`error_against_dense`] of the reduced rotor around grid speed `i`, at
+/// speeds across the interval `[w_{i-1}, w_{i+1}]`.
+fn reduced_error(
+    p: &samd_opt::input::Problem,
+    sys: &LinearSystem,
+    ev: &Evaluator,
+    hand: &[DamperDesign],
+    i: usize,
+) -> f64 {
+    let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
+    let data: Vec<_> = [0.0, 0.13, 0.31, 0.5, 0.62, 0.77, 0.95, 1.0]
+        .iter()
+        .map(|t| ev.speed_data_near(i, lo + t * (hi - lo)).unwrap())
+        .collect();
+    error_against_dense(p, sys, ev, hand, &data)
 }
 
 // Truth: faer's dense LU of the full FE system with the dampers in the
