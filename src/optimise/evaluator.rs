@@ -12,18 +12,20 @@
 //! of the forward whirl, banded solve) and one unit load per damper. Any
 //! other rotor (anisotropic, cross-coupled or speed-dependent bearings)
 //! keeps both axes: two amplitudes per point, a unit load per damper and
-//! axis, the full dense solve, and the orbit's major semi-axis as the
+//! axis, the full two-axis banded solve, and the orbit's major semi-axis as the
 //! amplitude; the identity is the same.
 
-use crate::analysis::unbalance::{unbalance_forces, HarmonicSolver};
+use crate::analysis::harmonic::{self, HarmonicWorkspace};
+use crate::analysis::reduced::ReducedHarmonic;
+use crate::analysis::unbalance::HarmonicSolver;
 use crate::analysis::{banded, LinearSystem};
 use crate::damper::{
     impedance_gradient, switched_off_gradient, DamperDesign, DamperSite, Impedance, Var,
 };
 use crate::error::AnalysisError;
 use crate::model::{Point, UnbalanceCase};
-use crate::units::rad_s_to_rpm;
 use faer::c64;
+use std::sync::OnceLock;
 
 /// Rotor data at one speed, per slot: a point's x amplitude (isotropic:
 /// the forward whirl, one slot per point), or its x and y amplitudes (two
@@ -66,6 +68,10 @@ pub struct Evaluator {
     /// Axes kept per point and per damper: 1 (isotropic rotor, forward
     /// whirl) or 2 (any other rotor).
     pub axes: usize,
+    /// The rotor's full solution at each grid speed (in its solver's order).
+    solutions: Vec<Vec<c64>>,
+    /// The rotor reduced around each grid speed, made when first needed.
+    reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
 }
 
 /// Amplitudes and their gradients with respect to each damper's
@@ -146,7 +152,7 @@ impl Evaluator {
         let sys = base.with_dampers(Vec::new());
         let axes = match sys.harmonic {
             HarmonicSolver::Isotropic(_) => 1,
-            HarmonicSolver::General => 2,
+            HarmonicSolver::General | HarmonicSolver::Banded(_) => 2,
         };
         let mut points: Vec<(Point, PointKind)> =
             response.iter().map(|&p| (p, PointKind::Response)).collect();
@@ -163,119 +169,117 @@ impl Evaluator {
             support_points,
             grid: Vec::new(),
             axes,
+            solutions: Vec::new(),
+            reduced: speeds.iter().map(|_| OnceLock::new()).collect(),
         };
         use rayon::prelude::*;
-        ev.grid = speeds
+        let solved: Vec<(SpeedData, Vec<c64>)> = speeds
             .par_iter()
-            .map(|&w| ev.speed_data(w))
-            .collect::<Result<_, _>>()?;
+            .map_init(HarmonicWorkspace::default, |ws, &w| {
+                let data = ev.speed_data_with(w, ws)?;
+                Ok((data, ws.solution().to_vec()))
+            })
+            .collect::<Result<_, AnalysisError>>()?;
+        (ev.grid, ev.solutions) = solved.into_iter().unzip();
         Ok(ev)
+    }
+
+    /// One unit load per damper and axis: damper `k / axes` on axis `k % axes`.
+    fn unit_loads(&self) -> Vec<usize> {
+        let model = &self.sys.model;
+        self.sites
+            .iter()
+            .flat_map(|s| {
+                let x = model.x_dof(Point::Support(s.support));
+                (0..self.axes).map(move |a| x + a)
+            })
+            .collect()
+    }
+
+    /// The DOFs of the slots, in slot order.
+    fn slot_dofs(&self) -> Vec<usize> {
+        let model = &self.sys.model;
+        self.points
+            .iter()
+            .flat_map(|(p, _)| {
+                let x = model.x_dof(*p);
+                (0..self.axes).map(move |a| x + a)
+            })
+            .collect()
     }
 
     /// Solve the rotor at one speed for the unbalance and the unit support loads.
     pub fn speed_data(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
-        let HarmonicSolver::Isotropic(h) = &self.sys.harmonic else {
-            return self.speed_data_two_axes(omega);
-        };
-        let nr = h.u_dofs.len();
-        let (nc, nd) = (self.cases.len(), self.sites.len());
-        let nrhs = nc + nd;
-        let w2 = omega * omega;
-        let mut a: Vec<c64> = (0..nr * nr)
-            .map(|k| h.p[0][k] + h.p[1][k] * omega + h.p[2][k] * w2)
-            .collect();
-        let f = unbalance_forces(&self.sys, &self.cases, omega);
-        let pos = |dof: usize| {
-            h.u_dofs
-                .iter()
-                .position(|&u| u == dof)
-                .expect("x DOFs are in the half system")
-        };
-        let mut b = vec![c64::new(0.0, 0.0); nr * nrhs];
-        for k in 0..nr {
-            for c in 0..nc {
-                b[k * nrhs + c] = f[(h.u_dofs[k], c)];
-            }
-        }
-        for (d, s) in self.sites.iter().enumerate() {
-            b[pos(self.sys.model.x_dof(Point::Support(s.support))) * nrhs + nc + d] =
-                c64::new(1.0, 0.0);
-        }
-        let ratio = banded::solve_in_place(&mut a, nr, h.bands.0, h.bands.1, &mut b, nrhs);
-        if !(ratio > 1e-15) {
-            return Err(AnalysisError::Singular {
-                context: "precomputing the rotor for the optimiser".into(),
-                speed_rpm: rad_s_to_rpm(omega),
-                pivot_ratio: ratio,
-            });
-        }
-        let rows: Vec<usize> = self
-            .points
-            .iter()
-            .map(|(p, _)| pos(self.sys.model.x_dof(*p)))
-            .collect();
-        Ok(SpeedData {
-            omega,
-            x0: rows
-                .iter()
-                .map(|&r| (0..nc).map(|c| b[r * nrhs + c]).collect())
-                .collect(),
-            w: rows
-                .iter()
-                .map(|&r| (0..nd).map(|d| b[r * nrhs + nc + d]).collect())
-                .collect(),
-        })
+        self.speed_data_with(omega, &mut HarmonicWorkspace::default())
     }
 
-    /// [`Evaluator::speed_data`] for a rotor that is not isotropic: the full
-    /// dense solve, both axes of every point and every damper.
-    fn speed_data_two_axes(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
-        let (nc, nd) = (self.cases.len(), self.sites.len());
-        let h = crate::analysis::unbalance::dynamic_stiffness(&self.sys, omega);
-        let f = unbalance_forces(&self.sys, &self.cases, omega);
-        let n = h.nrows();
-        let rhs = faer::Mat::<c64>::from_fn(n, nc + 2 * nd, |i, j| {
-            if j < nc {
-                f[(i, j)]
-            } else {
-                let k = j - nc;
-                let dof = self
-                    .sys
-                    .model
-                    .x_dof(Point::Support(self.sites[k / 2].support))
-                    + k % 2;
-                if i == dof {
-                    c64::new(1.0, 0.0)
-                } else {
-                    c64::new(0.0, 0.0)
-                }
-            }
-        });
-        let x = crate::analysis::unbalance::solve_checked(
-            &h,
-            &rhs,
-            "precomputing the rotor for the optimiser",
+    /// [`Evaluator::speed_data`] in a workspace kept across calls: the
+    /// banded solve of the rotor's half system (isotropic) or full system
+    /// (any other), so its cost grows as the number of DOFs, not its square.
+    pub fn speed_data_with(
+        &self,
+        omega: f64,
+        ws: &mut HarmonicWorkspace,
+    ) -> Result<SpeedData, AnalysisError> {
+        let loads = self.unit_loads();
+        harmonic::solve(
+            &self.sys,
+            &self.cases,
+            &loads,
             omega,
+            ws,
+            "precomputing the rotor for the optimiser",
         )?;
-        let rows: Vec<usize> = self
-            .points
+        let h = &self.sys.harmonic;
+        let values: Vec<Vec<c64>> = self
+            .slot_dofs()
             .iter()
-            .flat_map(|(p, _)| {
-                let d = self.sys.model.x_dof(*p);
-                [d, d + 1]
+            .map(|&r| {
+                (0..self.cases.len() + loads.len())
+                    .map(|k| ws.value(h, r, k))
+                    .collect()
             })
             .collect();
-        Ok(SpeedData {
-            omega,
-            x0: rows
-                .iter()
-                .map(|&r| (0..nc).map(|c| x[(r, c)]).collect())
-                .collect(),
-            w: rows
-                .iter()
-                .map(|&r| (0..2 * nd).map(|k| x[(r, nc + k)]).collect())
-                .collect(),
-        })
+        Ok(self.split(omega, values))
+    }
+
+    /// The rotor at `omega` between grid speeds `i - 1` and `i + 1`, from
+    /// its model reduced on the exact solutions at those three speeds: equal
+    /// to [`Evaluator::speed_data`] at them to round-off, and between them
+    /// at a cost that does not grow with the number of DOFs. The dense
+    /// solver has no reduced model: it solves in full.
+    pub fn speed_data_near(&self, i: usize, omega: f64) -> Result<SpeedData, AnalysisError> {
+        let reduced = self.reduced[i].get_or_init(|| {
+            let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
+            let solutions: Vec<&[c64]> = self.solutions[around].iter().map(|s| &s[..]).collect();
+            ReducedHarmonic::new(
+                &self.sys,
+                &self.cases,
+                &self.unit_loads(),
+                &solutions,
+                &self.slot_dofs(),
+            )
+        });
+        match reduced {
+            Some(r) => {
+                let values = r.solve(&self.sys, omega, "refining a peak for the optimiser")?;
+                Ok(self.split(omega, values))
+            }
+            None => self.speed_data(omega),
+        }
+    }
+
+    /// Slot values (the unbalance cases, then the unit loads) as speed data.
+    fn split(&self, omega: f64, values: Vec<Vec<c64>>) -> SpeedData {
+        let nc = self.cases.len();
+        let (x0, w) = values
+            .into_iter()
+            .map(|mut v| {
+                let w = v.split_off(nc);
+                (v, w)
+            })
+            .unzip();
+        SpeedData { omega, x0, w }
     }
 
     /// Amplitudes `out[p * n_cases + c]` (m) for `designs` at one speed,

@@ -1,0 +1,247 @@
+//! A rotor's harmonic system reduced around a few speeds: its Galerkin
+//! projection on the span of its exact solutions there.
+//!
+//! If the exact solution at a speed lies in the span of the basis, the
+//! projected system gives it back, so the reduced model is exact at the
+//! speeds its basis was solved at and a rational interpolant in between. It
+//! has a few unknowns (speeds times right-hand sides) however many DOFs the
+//! rotor has: what the optimiser's off-grid peak searches need, at a cost
+//! that does not grow with the model.
+
+use super::banded;
+use super::harmonic::fill_rhs;
+use super::unbalance::HarmonicSolver;
+use super::LinearSystem;
+use crate::error::AnalysisError;
+use crate::model::UnbalanceCase;
+use crate::units::rad_s_to_rpm;
+use faer::c64;
+
+/// A basis vector whose part outside the others' span is below this
+/// fraction of its length adds nothing the others do not carry.
+const DEPENDENT: f64 = 1e-10;
+
+const ZERO: c64 = c64::new(0.0, 0.0);
+
+/// The harmonic system `H(w) = P0 + w P1 + w^2 P2` (with the dampers and
+/// the speed-dependent links) projected on an orthonormal basis `V`.
+#[derive(Debug, Clone)]
+pub struct ReducedHarmonic {
+    /// Unknowns of the reduced system.
+    m: usize,
+    /// Unbalance cases among the right-hand sides.
+    nc: usize,
+    /// Right-hand sides.
+    nrhs: usize,
+    /// `V^H P_k V`, m x m row-major.
+    a: [Vec<c64>; 3],
+    /// `V^H` of the right-hand sides (m x nrhs): the unbalance at 1 rad/s
+    /// (it grows as w^2), then the unit loads.
+    rhs: Vec<c64>,
+    /// The rows of `V` where dampers and speed-dependent links act, by unknown.
+    rows: Vec<(usize, Vec<c64>)>,
+    /// `V` at the outputs, times each output's forward-whirl factor.
+    out: Vec<Vec<c64>>,
+}
+
+impl ReducedHarmonic {
+    /// Project `sys` on its solutions `solutions` (each as
+    /// [`super::harmonic::HarmonicWorkspace::solution`] gives it, for
+    /// `cases` and `unit_loads`), keeping the amplitudes at the DOFs
+    /// `outputs`. `None` for the dense solver, which has no stored
+    /// coefficients to project.
+    pub fn new(
+        sys: &LinearSystem,
+        cases: &[UnbalanceCase],
+        unit_loads: &[usize],
+        solutions: &[&[c64]],
+        outputs: &[usize],
+    ) -> Option<ReducedHarmonic> {
+        let h = &sys.harmonic;
+        if matches!(h, HarmonicSolver::General) {
+            return None;
+        }
+        let nrhs = cases.len() + unit_loads.len();
+        let n = solutions.first().map_or(0, |s| s.len() / nrhs);
+        let v = orthonormal_rows(n, nrhs, solutions);
+        let m = v.len() / n.max(1);
+        let mut w = [vec![ZERO; n * m], vec![ZERO; n * m], vec![ZERO; n * m]];
+        h.for_each_coefficient(|r, c, p| {
+            for (wk, pk) in w.iter_mut().zip(p) {
+                for (x, &y) in wk[r * m..(r + 1) * m]
+                    .iter_mut()
+                    .zip(&v[c * m..(c + 1) * m])
+                {
+                    *x += pk * y;
+                }
+            }
+        });
+        let a = w.map(|wk| project(&v, &wk, n, m, m));
+        let mut f = Vec::new();
+        fill_rhs(sys, cases, unit_loads, 1.0, &mut f, n);
+        let rhs = project(&v, &f, n, m, nrhs);
+        let row = |k: usize| v[k * m..(k + 1) * m].to_vec();
+        let mut acting: Vec<usize> = sys
+            .damper_impedances(0.0)
+            .iter()
+            .flat_map(|&(x, _)| [x, x + 1])
+            .chain(speed_delta_dofs(sys))
+            .filter_map(|dof| h.equation(dof))
+            .collect();
+        acting.sort_unstable();
+        acting.dedup();
+        let out = outputs
+            .iter()
+            .map(|&dof| {
+                let (k, factor) = h.unknown(dof);
+                row(k).into_iter().map(|x| factor * x).collect()
+            })
+            .collect();
+        Some(ReducedHarmonic {
+            m,
+            nc: cases.len(),
+            nrhs,
+            a,
+            rhs,
+            rows: acting.into_iter().map(|k| (k, row(k))).collect(),
+            out,
+        })
+    }
+
+    /// The amplitudes at the outputs at speed `omega` (rad/s):
+    /// `out[o][col]`, the unbalance cases first, then the unit loads. A
+    /// singular reduced system is an error naming `context`.
+    pub fn solve(
+        &self,
+        sys: &LinearSystem,
+        omega: f64,
+        context: &str,
+    ) -> Result<Vec<Vec<c64>>, AnalysisError> {
+        let (m, nrhs) = (self.m, self.nrhs);
+        let w2 = omega * omega;
+        let mut hr: Vec<c64> = (0..m * m)
+            .map(|e| self.a[0][e] + self.a[1][e] * omega + self.a[2][e] * w2)
+            .collect();
+        let h = &sys.harmonic;
+        let s = c64::new(0.0, omega);
+        for (x, z) in sys.damper_impedances(omega) {
+            let zz = z.at(s);
+            for k in [x, x + 1].into_iter().filter_map(|d| h.equation(d)) {
+                self.add_outer(&mut hr, k, k, zz);
+            }
+        }
+        for (i, j, dk, dc) in sys.model.speed_delta(omega) {
+            if let (Some(ki), Some(kj)) = (h.equation(i), h.equation(j)) {
+                self.add_outer(&mut hr, ki, kj, c64::new(dk, omega * dc));
+            }
+        }
+        let mut b: Vec<c64> = self
+            .rhs
+            .iter()
+            .enumerate()
+            .map(|(e, &f)| if e % nrhs < self.nc { f * w2 } else { f })
+            .collect();
+        let ratio = banded::solve_in_place(&mut hr, m, m.max(1) - 1, m.max(1) - 1, &mut b, nrhs);
+        if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+            return Err(AnalysisError::Singular {
+                context: context.into(),
+                speed_rpm: rad_s_to_rpm(omega),
+                pivot_ratio: ratio,
+            });
+        }
+        Ok(self
+            .out
+            .iter()
+            .map(|o| {
+                (0..nrhs)
+                    .map(|col| {
+                        o.iter()
+                            .enumerate()
+                            .map(|(a, &x)| x * b[a * nrhs + col])
+                            .sum()
+                    })
+                    .collect()
+            })
+            .collect())
+    }
+
+    /// `hr += v conj(V[ki])^T V[kj]`: an entry of the full system, projected.
+    fn add_outer(&self, hr: &mut [c64], ki: usize, kj: usize, v: c64) {
+        let row = |k: usize| {
+            &self
+                .rows
+                .iter()
+                .find(|(r, _)| *r == k)
+                .expect("the rows where dampers and links act are kept")
+                .1
+        };
+        let (vi, vj) = (row(ki), row(kj));
+        for (a, &x) in vi.iter().enumerate() {
+            let xa = x.conj() * v;
+            for (e, &y) in hr[a * self.m..(a + 1) * self.m].iter_mut().zip(vj) {
+                *e += xa * y;
+            }
+        }
+    }
+}
+
+/// The DOFs of the speed-dependent links' entries (the same at every speed).
+fn speed_delta_dofs(sys: &LinearSystem) -> Vec<usize> {
+    let w0 = sys
+        .model
+        .links
+        .iter()
+        .find_map(|l| l.table.as_ref().map(|t| t.speeds_rad_s[0]))
+        .unwrap_or(0.0);
+    sys.model
+        .speed_delta(w0)
+        .into_iter()
+        .flat_map(|(i, j, _, _)| [i, j])
+        .collect()
+}
+
+/// An orthonormal basis of the columns of `solutions` (each n x nrhs
+/// row-major), by modified Gram-Schmidt done twice, dependent columns left
+/// out; returned row-major, n x m.
+fn orthonormal_rows(n: usize, nrhs: usize, solutions: &[&[c64]]) -> Vec<c64> {
+    let mut basis: Vec<Vec<c64>> = Vec::new();
+    for s in solutions {
+        for col in 0..nrhs {
+            let mut x: Vec<c64> = (0..n).map(|r| s[r * nrhs + col]).collect();
+            let before = norm(&x);
+            for _ in 0..2 {
+                for q in &basis {
+                    let d: c64 = q.iter().zip(&x).map(|(a, b)| a.conj() * b).sum();
+                    for (xi, &qi) in x.iter_mut().zip(q) {
+                        *xi -= d * qi;
+                    }
+                }
+            }
+            let after = norm(&x);
+            if after > DEPENDENT * before && after > 0.0 {
+                basis.push(x.into_iter().map(|v| v / after).collect());
+            }
+        }
+    }
+    let m = basis.len();
+    (0..n * m).map(|e| basis[e % m][e / m]).collect()
+}
+
+fn norm(x: &[c64]) -> f64 {
+    x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt()
+}
+
+/// `V^H X` for `V` n x m and `X` n x cols, both row-major: m x cols.
+fn project(v: &[c64], x: &[c64], n: usize, m: usize, cols: usize) -> Vec<c64> {
+    let mut out = vec![ZERO; m * cols];
+    for r in 0..n {
+        let (vr, xr) = (&v[r * m..(r + 1) * m], &x[r * cols..(r + 1) * cols]);
+        for (a, &va) in vr.iter().enumerate() {
+            let va = va.conj();
+            for (o, &xv) in out[a * cols..(a + 1) * cols].iter_mut().zip(xr) {
+                *o += va * xv;
+            }
+        }
+    }
+    out
+}
