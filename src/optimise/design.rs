@@ -434,7 +434,10 @@ impl Budgeted for DesignProblem<'_> {
         };
         (side(|b| b.0), side(|b| b.1))
     }
-    fn without_budget(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+    fn without_budget(
+        &self,
+        x: &[f64],
+    ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         self.unbudgeted(x)
     }
     fn power(&self, x: &[f64]) -> Linearised {
@@ -672,7 +675,12 @@ pub fn local_optima(solves: &[&Solve], budget_w: f64, tolerance: f64) -> Vec<Loc
     let mut order: Vec<usize> = (0..solves.len())
         .filter(|&i| solves[i].feasible_at(budget_w, tolerance))
         .collect();
-    order.sort_by(|&i, &j| solves[i].objective.total_cmp(&solves[j].objective).then(i.cmp(&j)));
+    order.sort_by(|&i, &j| {
+        solves[i]
+            .objective
+            .total_cmp(&solves[j].objective)
+            .then(i.cmp(&j))
+    });
     let mut out: Vec<LocalOptimum> = Vec::new();
     for i in order {
         let s = solves[i];
@@ -703,9 +711,15 @@ pub fn select(problem: &DesignProblem, solves: &[&Solve]) -> Result<Optimum, Ana
     let over = |s: &Solve| s.violation + (s.power_w / budget - 1.0).max(0.0);
     let Some(best) = (0..solves.len())
         .filter(|&i| solves[i].feasible_at(budget, tol))
-        .min_by(|&a, &b| solves[a].objective.total_cmp(&solves[b].objective).then(a.cmp(&b)))
+        .min_by(|&a, &b| {
+            solves[a]
+                .objective
+                .total_cmp(&solves[b].objective)
+                .then(a.cmp(&b))
+        })
         .or_else(|| {
-            (0..solves.len()).min_by(|&a, &b| over(solves[a]).total_cmp(&over(solves[b])).then(a.cmp(&b)))
+            (0..solves.len())
+                .min_by(|&a, &b| over(solves[a]).total_cmp(&over(solves[b])).then(a.cmp(&b)))
         })
     else {
         return Err(AnalysisError::NonFinite {

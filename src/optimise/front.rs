@@ -39,8 +39,7 @@ pub trait Budgeted: Sync {
     fn bounds(&self) -> (Vec<f64>, Vec<f64>);
     /// Objective samples and every constraint but the budget, at `x`.
     #[allow(clippy::type_complexity)] // the SLP's own pair
-    fn without_budget(&self, x: &[f64])
-        -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error>;
+    fn without_budget(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error>;
     /// The power at `x` (W), with its gradient.
     fn power(&self, x: &[f64]) -> Linearised;
     /// A start at budget `budget_w` made from `x`: `x` itself if its power
@@ -285,11 +284,7 @@ pub struct Direct;
 
 impl<E: Send> Runner<E> for Direct {
     type Error = E;
-    fn run(
-        &self,
-        _job: &Job,
-        solve: &(dyn Fn() -> Result<Solve, E> + Sync),
-    ) -> Result<Solve, E> {
+    fn run(&self, _job: &Job, solve: &(dyn Fn() -> Result<Solve, E> + Sync)) -> Result<Solve, E> {
         solve()
     }
 }
@@ -392,7 +387,10 @@ impl Front {
         for i in self.feasible_at(k, s.slp.feasibility) {
             let r = &self.records[i];
             let at_k = r.job.budget == k
-                && matches!(r.job.pass, Pass::Spread | Pass::Up | Pass::Down | Pass::Guide);
+                && matches!(
+                    r.job.pass,
+                    Pass::Spread | Pass::Up | Pass::Down | Pass::Guide
+                );
             let new = out.iter().all(|&j| {
                 let o = self.records[j].solve.objective;
                 (r.solve.objective - o).abs() > s.distinct * o.abs()
@@ -431,7 +429,9 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
             let objective = |i: usize| self.records[i].solve.objective;
             let moved = match (self.anchor[k], self.best[k]) {
                 (None, b) => b,
-                (Some(a), Some(b)) if objective(b) < objective(a) - s.distinct * objective(a).abs() => {
+                (Some(a), Some(b))
+                    if objective(b) < objective(a) - s.distinct * objective(a).abs() =>
+                {
                     Some(b)
                 }
                 (a, _) => a,
@@ -470,7 +470,9 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
                 let x = self.problem.into_budget(&self.records[i].solve.result.x, b);
                 push(job, x, None);
             }
-            if let Some(i) = self.anchor[k].filter(|&i| self.records[i].job.pass != Pass::LeastPower) {
+            if let Some(i) =
+                self.anchor[k].filter(|&i| self.records[i].job.pass != Pass::LeastPower)
+            {
                 let job = Job {
                     pass: Pass::LeastPower,
                     budget: k,
@@ -599,7 +601,14 @@ pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
 
 /// Whether the record of `job`, or the design of record `start` itself
 /// if it was solved at `k` already, reaches `target`'s objective at budget `k`.
-fn reaches(front: &Front, pass: Pass, k: usize, start: usize, target: usize, s: &FrontSettings) -> bool {
+fn reaches(
+    front: &Front,
+    pass: Pass,
+    k: usize,
+    start: usize,
+    target: usize,
+    s: &FrontSettings,
+) -> bool {
     let goal = front.records[target].solve.objective;
     let ok = |r: &Record| {
         r.solve.feasible_at(front.budgets_w[k], s.slp.feasibility)
@@ -681,8 +690,8 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 } else {
                     fold.from.objective
                 };
-                let upper_wins = upper.feasible_at(m, tol)
-                    && upper.objective < lower_j * (1.0 - s.distinct);
+                let upper_wins =
+                    upper.feasible_at(m, tol) && upper.objective < lower_j * (1.0 - s.distinct);
                 if upper_wins {
                     fold.bracket_w.1 = m;
                     fold.to = upper.clone();
@@ -696,8 +705,13 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
             }
             // the upper branch never beat the lower one: one branch, no fold
             let won = fold.steps.iter().any(|(m, l, u)| {
-                let lj = if l.feasible_at(*m, tol) { l.objective } else { f64::INFINITY };
-                u.feasible_at(*m, tol) && u.objective < lj.min(fold.from.objective) * (1.0 - s.distinct)
+                let lj = if l.feasible_at(*m, tol) {
+                    l.objective
+                } else {
+                    f64::INFINITY
+                };
+                u.feasible_at(*m, tol)
+                    && u.objective < lj.min(fold.from.objective) * (1.0 - s.distinct)
             }) || fold.bracket_w.1 < front.budgets_w[k + 1];
             Ok(won.then_some(fold))
         })

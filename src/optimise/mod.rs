@@ -14,6 +14,6 @@ pub mod pareto;
 pub mod slp;
 pub mod spec;
 
-pub use design::{LocalOptimum, DesignProblem, DesignVector, Optimum};
+pub use design::{DesignProblem, DesignVector, LocalOptimum, Optimum};
 pub use pareto::{LeastPowerPoint, ParetoFold, ParetoFront, ParetoPoint};
 pub use spec::{DamperBounds, DesignSpec};

@@ -201,7 +201,11 @@ fn point(
         solves.insert(0, &f.records[best].solve);
     }
     let mut optimum = select(&problem, &solves)?;
-    let local: Vec<&Solve> = solves.iter().skip(f.best[k].is_some() as usize).copied().collect();
+    let local: Vec<&Solve> = solves
+        .iter()
+        .skip(f.best[k].is_some() as usize)
+        .copied()
+        .collect();
     let found: Vec<LocalOptimum> = local_optima(&local, b, s.slp.feasibility);
     optimum.starts = local.len();
     optimum.starts_at_best = found

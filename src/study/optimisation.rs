@@ -251,7 +251,11 @@ fn fold_reports(
         .folds
         .iter()
         .map(|f| (Front::Rules, f, spec.clone()))
-        .chain(free.folds.iter().map(|f| (Front::Free, f, spec.without_rules())))
+        .chain(
+            free.folds
+                .iter()
+                .map(|f| (Front::Free, f, spec.without_rules())),
+        )
         .collect();
     if all.is_empty() {
         return Ok(Vec::new());
@@ -372,7 +376,10 @@ pub fn run_optimisation(
     let cold = warm.len() + design::corner_designs(&spec).len();
     let starts = budget_starts(&spec, &warm, &[&front, &free][..2 * usize::from(pareto)]);
     let problem_at_budget = DesignProblem { ev, spec: &spec };
-    work.observer.stage(&format!("optimiser: {} starts", starts.len() + o.starts.saturating_sub(cold)));
+    work.observer.stage(&format!(
+        "optimiser: {} starts",
+        starts.len() + o.starts.saturating_sub(cold)
+    ));
     let optimum = optimise_kept(
         work,
         &problem_at_budget,
@@ -434,7 +441,12 @@ fn fronts(
         };
         pareto::pareto_front(ev, spec, &b, &seeds, guides, &runner, &settings)
     };
-    let rules = run(Front::Rules, spec, &[], "Pareto front with the pole/zero rules")?;
+    let rules = run(
+        Front::Rules,
+        spec,
+        &[],
+        "Pareto front with the pole/zero rules",
+    )?;
     let free = run(
         Front::Free,
         &spec.without_rules(),

@@ -7,9 +7,9 @@
 
 use super::observe::Observer;
 use super::DesignKind;
-use crate::optimise::front::Job;
 use crate::checkpoint::{Cancel, Store};
 use crate::error::StudyError;
+use crate::optimise::front::Job;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::fmt;

@@ -1,0 +1,356 @@
+//! The Pareto front's passes on a problem built here, whose two basins
+//! and their optima are known independently of the solver.
+
+use samd_opt::optimise::front::{self, Budgeted, Direct, FrontSettings};
+use samd_opt::optimise::slp::{Linearised, SlpSettings};
+use std::convert::Infallible;
+
+/// Two basins in u (wells at u = -1 and u = +1, a barrier of height K
+/// between them), power v. Branch A (u near -1) costs little power and
+/// gains little from it: J = 1 - 0.1 v; branch B (u near +1) starts worse
+/// and gains much: J = 2 - 1.5 v. They cross near v = 1 / 1.4.
+struct TwoBasins;
+
+const K: f64 = 1.0;
+
+/// Relative accuracy of a solved optimum: ten times the SLP's stopping
+/// tolerance (1e-6 of the merit), for the steps it stops short by.
+const ACCURACY: f64 = 1e-5;
+
+fn j(u: f64, v: f64) -> f64 {
+    K * (u * u - 1.0).powi(2)
+        + 0.5 * (1.0 - u) * (1.0 - 0.1 * v)
+        + 0.5 * (1.0 + u) * (2.0 - 1.5 * v)
+}
+
+fn grad_j(u: f64, v: f64) -> [f64; 2] {
+    [
+        4.0 * K * u * (u * u - 1.0) - 0.5 * (1.0 - 0.1 * v) + 0.5 * (2.0 - 1.5 * v),
+        -0.05 * (1.0 - u) - 0.75 * (1.0 + u),
+    ]
+}
+
+impl Budgeted for TwoBasins {
+    type Error = Infallible;
+    fn dim(&self) -> usize {
+        2
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-1.6, 0.0], vec![1.6, 1.0])
+    }
+    fn without_budget(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Infallible> {
+        let sample = Linearised {
+            name: "J".into(),
+            value: j(x[0], x[1]),
+            grad: grad_j(x[0], x[1]).to_vec(),
+        };
+        Ok((vec![sample], Vec::new()))
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        Linearised {
+            name: "power".into(),
+            value: x[1],
+            grad: vec![0.0, 1.0],
+        }
+    }
+    fn into_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+        vec![x[0], x[1].min(budget_w)]
+    }
+}
+
+/// The least of `f` on [a, b] by golden section (f unimodal there).
+fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+    let r = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..200 {
+        let (c, d) = (b - r * (b - a), a + r * (b - a));
+        if f(c) < f(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    f(0.5 * (a + b))
+}
+
+/// Each branch's optimum at budget b: J falls with v on both wells, so
+/// v = b, and u is the well's minimum (independent 1-D searches).
+fn branch_a(b: f64) -> f64 {
+    golden(|u| j(u, b), -1.6, -0.4)
+}
+fn branch_b(b: f64) -> f64 {
+    golden(|u| j(u, b), 0.4, 1.6)
+}
+
+/// The budget where the branches cross, by bisection on the closed forms.
+fn crossing() -> f64 {
+    let (mut lo, mut hi) = (0.2, 1.0);
+    for _ in 0..100 {
+        let m = 0.5 * (lo + hi);
+        if branch_b(m) < branch_a(m) {
+            hi = m;
+        } else {
+            lo = m;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+fn settings() -> FrontSettings {
+    FrontSettings::new(SlpSettings {
+        max_iterations: 200,
+        ..Default::default()
+    })
+}
+
+fn grid() -> Vec<f64> {
+    (0..9).map(|k| 0.2 + 0.1 * k as f64).collect()
+}
+
+#[test]
+fn upward_continuation_misses_a_branch_the_front_finds() {
+    // Truth: the closed-form problem's two wells, minimised in the test by
+    // golden section; each well is a local optimum at every budget (the
+    // barrier's curvature 8K outweighs the tilt), so continuing A upward
+    // stays on A past the crossing, where B is better.
+    let s = settings();
+    let b = grid();
+    let cross = crossing();
+    assert!(
+        cross > 0.6 && cross < 0.8,
+        "the crossing lies inside the grid: {cross}"
+    );
+    let up = front::continuation(&TwoBasins, &b, &[-1.2, 0.1], true, &s.slp).unwrap();
+    for (k, &bk) in b.iter().enumerate() {
+        let r = up[k]
+            .as_ref()
+            .expect("branch A is feasible at every budget");
+        assert!(
+            (r.objective - branch_a(bk)).abs() <= ACCURACY * branch_a(bk),
+            "upward continuation stays on branch A at {bk}: {} against {}",
+            r.objective,
+            branch_a(bk)
+        );
+    }
+    assert!(
+        branch_b(1.0) < 0.6 * branch_a(1.0),
+        "the miss is large at the top"
+    );
+
+    let f = front::front(
+        &TwoBasins,
+        &b,
+        &[vec![-1.2, 0.1], vec![1.2, 0.1]],
+        &[],
+        &Direct,
+        &s,
+    )
+    .unwrap();
+    for (k, &bk) in b.iter().enumerate() {
+        let best = branch_a(bk).min(branch_b(bk));
+        let got = f.objective_at(k).expect("a design at every budget");
+        assert!(
+            (got - best).abs() <= ACCURACY * best,
+            "front at {bk}: {got} against {best}"
+        );
+        let branches = f.branches_at(k, &s);
+        assert_eq!(branches.len(), 2, "both branches kept at {bk}");
+        let js: Vec<f64> = branches
+            .iter()
+            .map(|&i| f.records[i].solve.objective)
+            .collect();
+        let mut want = [branch_a(bk), branch_b(bk)];
+        want.sort_by(f64::total_cmp);
+        for (g, w) in js.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= ACCURACY * w,
+                "branch at {bk}: {g} against {w}"
+            );
+        }
+    }
+    // the front cannot rise with the budget
+    for k in 1..b.len() {
+        assert!(f.objective_at(k).unwrap() <= f.objective_at(k - 1).unwrap() * (1.0 + 1e-9));
+    }
+    // Truth: the crossing of the two closed-form branches. The bisection
+    // calls the upper branch the better only when it wins by `distinct`
+    // (0.1 %), which moves the fold up by at most 0.1 % J / (dJ/db): about
+    // 0.1 % in budget here.
+    assert_eq!(
+        f.folds.len(),
+        1,
+        "one fold: {:?}",
+        f.folds.iter().map(|x| x.bracket_w).collect::<Vec<_>>()
+    );
+    let (lo, hi) = f.folds[0].bracket_w;
+    assert!(
+        hi / lo - 1.0 <= s.fold_tolerance,
+        "bracket {lo}..{hi} within 0.1 %"
+    );
+    assert!(
+        hi >= cross && lo <= cross * (1.0 + 2e-3),
+        "fold {lo}..{hi} at the crossing {cross}"
+    );
+    assert!((f.folds[0].from.objective - branch_a(lo)).abs() <= ACCURACY * branch_a(lo));
+    assert!((f.folds[0].to.objective - branch_b(hi)).abs() <= ACCURACY * branch_b(hi));
+}
+
+#[test]
+fn the_front_is_the_same_with_one_and_two_threads() {
+    // Truth: determinism; every choice of the front breaks ties by job
+    // order, so the thread count cannot change a number.
+    let s = settings();
+    let b = grid();
+    let seeds = [vec![-1.2, 0.1], vec![1.2, 0.1]];
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| front::front(&TwoBasins, &b, &seeds, &[], &Direct, &s).unwrap())
+    };
+    assert_eq!(run(1), run(2));
+}
+
+mod common;
+use samd_opt::damper::DamperDesign;
+use samd_opt::optimise::design::{self, corner_designs, variables_of, DesignProblem};
+use samd_opt::optimise::evaluator::Evaluator;
+use samd_opt::optimise::front::{solve_least_power, Solve};
+use samd_opt::optimise::pareto::{self, budgets, ParetoFront};
+use samd_opt::optimise::DesignSpec;
+
+/// Peak disk orbit (um) that separates lp_rotor's two branches with the
+/// rules: the high one near 750 um, the low one near 120-130 um.
+const BRANCHES_SPLIT_UM: f64 = 400.0;
+
+fn lp_setup() -> (Evaluator, DesignSpec, Vec<DamperDesign>) {
+    let p = common::lp_rotor();
+    let built = samd_opt::study::build(&p).unwrap();
+    let base = samd_opt::study::base_system(&built).unwrap();
+    let (ev, spec) = samd_opt::study::optimisation::optimiser_setup(&p, &built, &base)
+        .unwrap()
+        .unwrap();
+    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    (ev, spec, hand)
+}
+
+/// The single-budget optimum as `optimize` runs it without a front: the
+/// hand design, the corner designs and Halton points up to 8 starts.
+fn single_budget_um(ev: &Evaluator, spec: &DesignSpec, hand: &[DamperDesign], b: f64) -> f64 {
+    let s = spec.with_budget(b);
+    let mut warm = vec![hand.to_vec()];
+    warm.extend(corner_designs(&s));
+    let halton = 8usize.saturating_sub(warm.len());
+    let o = design::optimise(ev, &s, &warm, halton, 200).unwrap();
+    assert!(o.feasible, "a design at {b} W");
+    o.objective_m * 1e6
+}
+
+fn lp_front(ev: &Evaluator, spec: &DesignSpec, hand: &[DamperDesign], b: &[f64]) -> ParetoFront {
+    let seeds = pareto::seeds(spec, &[hand.to_vec()]);
+    let settings = FrontSettings::new(design::slp_settings(200));
+    pareto::pareto_front(ev, spec, b, &seeds, &[], &Direct, &settings).unwrap()
+}
+
+#[test]
+fn lp_rotor_front_across_the_fold_is_the_envelope_and_folds_where_single_optima_jump() {
+    let (ev, spec, hand) = lp_setup();
+    let b = budgets(2.9, 3.2, 9);
+    let f = lp_front(&ev, &spec, &hand, &b);
+    let j: Vec<f64> = f
+        .points
+        .iter()
+        .map(|p| p.optimum.objective_m * 1e6)
+        .collect();
+    // Truth: a budget allows every design a smaller one does, so the best
+    // objective cannot rise with it.
+    for k in 1..j.len() {
+        assert!(j[k] <= j[k - 1] * (1.0 + 1e-6), "monotone: {j:?}");
+    }
+    // Truth: the lower envelope of three passes run here, independently of
+    // the front's own bookkeeping: upward continuation from the front's
+    // design at the lowest budget, downward from its design at the highest,
+    // and at each budget the least power for the front's objective there.
+    let problem = DesignProblem {
+        ev: &ev,
+        spec: &spec,
+    };
+    let slp = design::slp_settings(200);
+    let x = |k: usize| variables_of(&f.points[k].optimum.designs);
+    let up = front::continuation(&problem, &b, &x(0), true, &slp).unwrap();
+    let down = front::continuation(&problem, &b, &x(b.len() - 1), false, &slp).unwrap();
+    let least: Vec<Solve> = (0..b.len())
+        .map(|k| solve_least_power(&problem, j[k], &x(k), &slp).unwrap())
+        .collect();
+    let all: Vec<&Solve> = up.iter().chain(&down).flatten().chain(&least).collect();
+    for (k, &bk) in b.iter().enumerate() {
+        let env = all
+            .iter()
+            .filter(|s| s.feasible_at(bk, slp.feasibility))
+            .map(|s| s.objective)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (j[k] - env).abs() <= 1e-3 * env,
+            "front {} against the envelope {env} at {bk} W",
+            j[k]
+        );
+    }
+    // the fold is crossed: high branch at the bottom, low at the top
+    assert!(
+        j[0] > BRANCHES_SPLIT_UM && j[b.len() - 1] < BRANCHES_SPLIT_UM,
+        "{j:?}"
+    );
+    assert_eq!(f.folds.len(), 1, "one fold: {:?}", f.folds);
+    let fold = &f.folds[0];
+    assert!(fold.from.objective_m * 1e6 > BRANCHES_SPLIT_UM);
+    assert!(fold.to.objective_m * 1e6 < BRANCHES_SPLIT_UM);
+    // Truth: bisection on the budget with single-budget optima (the
+    // `optimize` starts, no front), run here; it must bracket the same jump.
+    let (mut lo, mut hi) = (b[0], b[b.len() - 1]);
+    while hi / lo - 1.0 > 1e-3 {
+        let m = (lo * hi).sqrt();
+        if single_budget_um(&ev, &spec, &hand, m) < BRANCHES_SPLIT_UM {
+            hi = m;
+        } else {
+            lo = m;
+        }
+    }
+    let (flo, fhi) = fold.bracket_w;
+    assert!(
+        fhi >= lo * (1.0 - 2e-3) && flo <= hi * (1.0 + 2e-3),
+        "the front's fold {flo}..{fhi} W against bisection's {lo}..{hi} W"
+    );
+}
+
+#[test]
+fn lp_rotor_single_budget_optima_beside_the_fold_are_the_fronts_branches() {
+    // Truth: the front's branch on either side of its fold (high below,
+    // low above); `optimize`'s starts at one budget must reach the same.
+    let (ev, spec, hand) = lp_setup();
+    let b = budgets(2.9, 3.2, 9);
+    let f = lp_front(&ev, &spec, &hand, &b);
+    let fold = &f.folds[0];
+    let below = fold.bracket_w.0 * 0.995;
+    let above = fold.bracket_w.1 * 1.005;
+    let at = |w: f64| {
+        let k = b.iter().rposition(|&x| x <= w).unwrap();
+        f.points[k].optimum.objective_m * 1e6
+    };
+    let jb = single_budget_um(&ev, &spec, &hand, below);
+    let ja = single_budget_um(&ev, &spec, &hand, above);
+    assert!(
+        jb > BRANCHES_SPLIT_UM && at(below) > BRANCHES_SPLIT_UM,
+        "below: {jb}"
+    );
+    assert!(ja < BRANCHES_SPLIT_UM, "above: {ja}");
+    assert!(
+        (jb - fold.from.objective_m * 1e6).abs() <= 0.01 * jb,
+        "below {jb} against {}",
+        fold.from.objective_m * 1e6
+    );
+    assert!(
+        (ja - fold.to.objective_m * 1e6).abs() <= 0.02 * ja,
+        "above {ja} against {}",
+        fold.to.objective_m * 1e6
+    );
+}
