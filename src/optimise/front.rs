@@ -501,25 +501,15 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
 }
 
 /// The best design budget `budget_w` allows among `records`: the least
-/// objective, and among the designs within the solver's tolerance of it
-/// (`slp.tolerance`, relative) the least power, ties to the earlier job.
-/// The objective of the envelope cannot rise with the budget by more
-/// than that tolerance.
+/// objective, ties to the earlier job. A budget allows every design a
+/// smaller one does, so the envelope cannot rise with the budget (a
+/// tie-break towards less power among near-equal objectives could).
 fn envelope(records: &[Record], budget_w: f64, s: &FrontSettings) -> Option<usize> {
-    let feasible: Vec<usize> = (0..records.len())
+    (0..records.len())
         .filter(|&i| records[i].solve.feasible_at(budget_w, s.slp.feasibility))
-        .collect();
-    let least = feasible
-        .iter()
-        .map(|&i| records[i].solve.objective)
-        .fold(f64::INFINITY, f64::min);
-    let near = least + s.slp.tolerance * least.abs();
-    feasible
-        .into_iter()
-        .filter(|&i| records[i].solve.objective <= near)
         .min_by(|&i, &j| {
             let (a, c) = (&records[i].solve, &records[j].solve);
-            a.power_w.total_cmp(&c.power_w).then(i.cmp(&j))
+            a.objective.total_cmp(&c.objective).then(i.cmp(&j))
         })
 }
 

@@ -5,7 +5,8 @@
 
 use crate::damper::DamperDesign;
 use crate::study::{
-    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Findings, Limit,
+    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Findings, FoldBranch,
+    FoldReport, Front, Limit,
     Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination, TransientReport, Verdict,
     Whirl, MODAL_CUTOFF_HZ, VIOLATED,
 };
@@ -258,6 +259,99 @@ impl From<&Optimisation> for Fronts {
     }
 }
 
+/// One damper on one side of a fold (linear steady state, nominal).
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldDamperRow {
+    name: String,
+    gap_mm: f64,
+    k_m_n_per_m: f64,
+    k_em_n_per_m: f64,
+    support_orbit_um: f64,
+    orbit_limit_um: f64,
+    /// Exact c_eq at each forward critical speed of this side's design.
+    c_eq_ns_per_m: Vec<f64>,
+    baseline_damping_ns_per_m: f64,
+}
+
+/// One side of a fold: the branch's optimum at that end of the bracket.
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldSideRow {
+    objective_um: f64,
+    power_w: f64,
+    /// Forward critical speeds with these dampers, and their damping ratios.
+    forward_critical_speeds_rpm: Vec<f64>,
+    forward_damping_ratios: Vec<f64>,
+    dampers: Vec<FoldDamperRow>,
+    designs: Vec<DamperDesign>,
+}
+
+/// A fold of a front: below `budget_w` the optimum lies on the branch of
+/// `from_um`, from it on the branch of `to_um`.
+#[derive(Debug, Clone, Serialize)]
+pub struct FoldRow {
+    front: &'static str,
+    budget_w: f64,
+    bracket_w: [f64; 2],
+    from_um: f64,
+    to_um: f64,
+    baseline_forward_critical_speeds_rpm: Vec<f64>,
+    baseline_forward_damping_ratios: Vec<f64>,
+    from: FoldSideRow,
+    to: FoldSideRow,
+}
+
+fn forward(c: &[CriticalSpeed]) -> (Vec<f64>, Vec<f64>) {
+    c.iter()
+        .filter(|c| c.whirl == Whirl::Forward)
+        .map(|c| (rad_s_to_rpm(c.speed_rad_s), c.damping_ratio))
+        .unzip()
+}
+
+fn fold_side(b: &FoldBranch) -> FoldSideRow {
+    let (speeds, zetas) = forward(&b.critical_speeds);
+    FoldSideRow {
+        objective_um: m_to_um(b.side.objective_m),
+        power_w: b.side.power_w,
+        forward_critical_speeds_rpm: speeds,
+        forward_damping_ratios: zetas,
+        dampers: b
+            .dampers
+            .iter()
+            .map(|d| FoldDamperRow {
+                name: d.name.clone(),
+                gap_mm: d.gap_m * 1e3,
+                k_m_n_per_m: d.k_m_n_per_m,
+                k_em_n_per_m: d.k_em_n_per_m,
+                support_orbit_um: m_to_um(d.support_orbit_m),
+                orbit_limit_um: m_to_um(d.orbit_limit_m),
+                c_eq_ns_per_m: d.c_eq_ns_per_m.clone(),
+                baseline_damping_ns_per_m: d.baseline_damping_ns_per_m,
+            })
+            .collect(),
+        designs: b.side.designs.clone(),
+    }
+}
+
+impl From<&FoldReport> for FoldRow {
+    fn from(f: &FoldReport) -> Self {
+        let (speeds, zetas) = forward(&f.baseline_critical_speeds);
+        FoldRow {
+            front: match f.front {
+                Front::Rules => "with_rules",
+                Front::Free => "without_pole_zero_rules",
+            },
+            budget_w: f.fold.budget_w(),
+            bracket_w: [f.fold.bracket_w.0, f.fold.bracket_w.1],
+            from_um: m_to_um(f.fold.from.objective_m),
+            to_um: m_to_um(f.fold.to.objective_m),
+            baseline_forward_critical_speeds_rpm: speeds,
+            baseline_forward_damping_ratios: zetas,
+            from: fold_side(&f.from),
+            to: fold_side(&f.to),
+        }
+    }
+}
+
 /// How a transient run ended.
 #[derive(Debug, Clone, Serialize)]
 #[serde(tag = "status", rename_all = "snake_case")]
@@ -374,6 +468,8 @@ pub struct Summary {
     pareto: Option<Vec<FrontRow>>,
     pareto_without_pole_zero_rules: Option<Vec<FrontRow>>,
     pareto_hand: Option<HandPoint>,
+    /// Where a front's optimum jumps between branches.
+    pareto_folds: Option<Vec<FoldRow>>,
     transient: Option<TransientRow>,
 }
 
@@ -616,6 +712,11 @@ impl Summary {
                 .optimisation
                 .as_ref()
                 .and_then(|o| Fronts::from(o).hand),
+            pareto_folds: study
+                .optimisation
+                .as_ref()
+                .filter(|o| !o.pareto.is_empty())
+                .map(|o| o.folds.iter().map(FoldRow::from).collect()),
             transient: transient_row(&study.transients),
         }
     }
