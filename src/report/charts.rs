@@ -1013,18 +1013,27 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
         .draw()
         .map_err(err)?;
     for (name, f, colour) in fronts {
-        let p = pts(f);
+        let folds: Vec<f64> = o
+            .folds
+            .iter()
+            .filter(|r| std::ptr::eq(f, front_of(o, r.front)))
+            .map(|r| r.fold.budget_w())
+            .collect();
+        for (i, seg) in segments(f, &folds).into_iter().enumerate() {
+            let series = chart
+                .draw_series(LineSeries::new(seg, colour.stroke_width(2)))
+                .map_err(err)?;
+            if i == 0 {
+                series.label(name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
+                });
+            }
+        }
         chart
-            .draw_series(LineSeries::new(p.clone(), colour.stroke_width(2)))
-            .map_err(err)?
-            .label(name)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
-            });
-        chart
-            .draw_series(p.into_iter().map(|xy| Circle::new(xy, 4, colour.filled())))
+            .draw_series(pts(f).into_iter().map(|xy| Circle::new(xy, 4, colour.filled())))
             .map_err(err)?;
     }
+    fold_marks(&mut chart, o)?;
     let grey = design_colour(DesignKind::Baseline);
     chart
         .draw_series(DashedLineSeries::new(
@@ -1055,6 +1064,61 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
             .legend(move |(x, y)| Cross::new((x + 7, y), 5, hand.stroke_width(2)));
     }
     legend(&mut chart, SeriesLabelPosition::LowerLeft, 13)?;
+    Ok(())
+}
+
+/// The front `which` of `o`.
+fn front_of(o: &crate::study::Optimisation, which: crate::study::Front) -> &Vec<crate::study::ParetoPoint> {
+    match which {
+        crate::study::Front::Rules => &o.pareto,
+        crate::study::Front::Free => &o.pareto_without_rules,
+    }
+}
+
+/// The feasible points of a front (power, um) in runs that no fold
+/// crosses: a line between two branches would show designs that do not
+/// exist.
+fn segments(f: &[crate::study::ParetoPoint], folds: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    let mut last: Option<f64> = None;
+    for p in f.iter().filter(|p| p.optimum.feasible) {
+        let b = p.power_budget_w;
+        let jumped = last.is_some_and(|l| folds.iter().any(|&w| w > l && w <= b * (1.0 + 1e-12)));
+        if jumped {
+            out.push(Vec::new());
+        }
+        if let Some(seg) = out.last_mut() {
+            seg.push((p.optimum.power_w, m_to_um(p.optimum.objective_m)));
+        }
+        last = Some(b);
+    }
+    out.retain(|s| !s.is_empty());
+    out
+}
+
+/// Each fold: a dotted vertical at its budget between the objectives of
+/// the two branches there.
+fn fold_marks<DB: DrawingBackend>(
+    chart: &mut ChartContext<DB, LogXCart>,
+    o: &crate::study::Optimisation,
+) -> Res {
+    for (i, r) in o.folds.iter().enumerate() {
+        let w = r.fold.budget_w();
+        let (a, b) = (m_to_um(r.fold.from.objective_m), m_to_um(r.fold.to.objective_m));
+        let series = chart
+            .draw_series(DashedLineSeries::new(
+                vec![(w, a), (w, b)],
+                4,
+                4,
+                BLACK.stroke_width(2),
+            ))
+            .map_err(err)?;
+        if i == 0 {
+            series
+                .label("fold: the optimum jumps between branches")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.stroke_width(2)));
+        }
+    }
     Ok(())
 }
 

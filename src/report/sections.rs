@@ -6,7 +6,7 @@ use super::charts::Formats;
 use super::html::{esc, table, table_html, Drawn};
 use super::Provenance;
 use crate::study::findings::BoundFinding;
-use crate::study::{DesignKind, Optimisation, ParetoPoint, Study};
+use crate::study::{DesignKind, FoldBranch, FoldReport, Front, Optimisation, ParetoPoint, Study, Whirl};
 use crate::units::m_to_um;
 use std::fmt::Write as _;
 
@@ -104,6 +104,9 @@ pub fn pareto(s: &mut String, study: &Study, o: &Optimisation) {
         &f.pareto_free_on_bounds,
         None,
     ));
+    for r in &o.folds {
+        let _ = write!(s, "<p>{}</p>", esc(&fold_words(r)));
+    }
     table(
         s,
         &[
@@ -255,4 +258,60 @@ pub fn files(s: &mut String, study: &Study) {
         .collect();
     s.push_str(&links.join(", "));
     s.push_str(". Wall times are in timings.json, kept out of summary.json so that it is the same for the same input.</p>\n");
+}
+
+/// Forward critical speeds (rpm) and damping ratios of a list, as text.
+fn forward_text(c: &[crate::study::CriticalSpeed]) -> (String, String) {
+    let f: Vec<_> = c.iter().filter(|c| c.whirl == Whirl::Forward).collect();
+    (
+        f.iter().map(|c| format!("{:.0}", c.speed_rpm())).collect::<Vec<_>>().join(" and "),
+        f.iter().map(|c| format!("{:.4}", c.damping_ratio)).collect::<Vec<_>>().join(" and "),
+    )
+}
+
+/// Each damper of a fold's side: gap, stiffness, orbit against its limit,
+/// c_eq at the forward critical speeds against the support's own damping.
+fn dampers_text(b: &FoldBranch) -> String {
+    b.dampers
+        .iter()
+        .map(|d| {
+            let c: Vec<String> = d.c_eq_ns_per_m.iter().map(|c| format!("{c:.2}")).collect();
+            format!(
+                "{}: G {:.2} mm, k_m {:.0} N/m, support orbit {:.0} um against eta G {:.0} um, c_eq {} N s/m against the support's own {:.1} N s/m",
+                d.name,
+                d.gap_m * 1e3,
+                d.k_m_n_per_m,
+                m_to_um(d.support_orbit_m),
+                m_to_um(d.orbit_limit_m),
+                c.join(" and "),
+                d.baseline_damping_ns_per_m
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// A fold in words, with the mechanism from the linear analyses of its two
+/// sides (linear steady state, nominal unbalance).
+pub fn fold_words(r: &FoldReport) -> String {
+    let front = match r.front {
+        Front::Rules => "with the pole/zero rules",
+        Front::Free => "without the pole/zero rules",
+    };
+    let f = &r.fold;
+    let (base_w, base_z) = forward_text(&r.baseline_critical_speeds);
+    let (from_w, from_z) = forward_text(&r.from.critical_speeds);
+    let (to_w, to_z) = forward_text(&r.to.critical_speeds);
+    let gap = |b: &FoldBranch| b.dampers.iter().map(|d| d.gap_m).fold(0.0, f64::max);
+    let power_ratio = (gap(&r.from) / gap(&r.to)).powi(2);
+    format!(
+        "Fold of the front {front} at {:.4} W (bracketed {:.4}-{:.4} W, linear steady state, nominal unbalance): below it the best design is on a branch at {:.1} um, from it on another at {:.1} um; both branches exist on either side and the front keeps each one's designs. The forward critical speeds move little, {from_w} rpm on the first branch and {to_w} rpm on the second (baseline {base_w} rpm); what changes is their damping ratios, {from_z} against {to_z} (baseline {base_z}). First branch: {}. Second branch: {}. The mechanism is the support-orbit limit: on the first branch the orbits hold the gap wide; once the damping is strong the orbits shrink, the gap can fall to its minimum, and since c_eq grows as V^2/(R G^2) the same damping costs about (G/G_min)^2 = {power_ratio:.0} times less power, so the two branches overlap in budget and the optimum jumps.",
+        f.budget_w(),
+        f.bracket_w.0,
+        f.bracket_w.1,
+        m_to_um(f.from.objective_m),
+        m_to_um(f.to.objective_m),
+        dampers_text(&r.from),
+        dampers_text(&r.to),
+    )
 }

@@ -285,6 +285,9 @@ pub fn study_text(study: &Study, out: &std::path::Path, files: usize) -> String 
                 o.pareto.len(),
                 o.pareto_seconds
             );
+            for r in &o.folds {
+                let _ = writeln!(s, "  {}", super::sections::fold_words(r));
+            }
         }
     }
     for r in &study.transients {
