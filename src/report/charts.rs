@@ -1030,7 +1030,11 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
             }
         }
         chart
-            .draw_series(pts(f).into_iter().map(|xy| Circle::new(xy, 4, colour.filled())))
+            .draw_series(
+                pts(f)
+                    .into_iter()
+                    .map(|xy| Circle::new(xy, 4, colour.filled())),
+            )
             .map_err(err)?;
     }
     fold_marks(&mut chart, o)?;
@@ -1068,7 +1072,10 @@ pub fn pareto<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) 
 }
 
 /// The front `which` of `o`.
-fn front_of(o: &crate::study::Optimisation, which: crate::study::Front) -> &Vec<crate::study::ParetoPoint> {
+fn front_of(
+    o: &crate::study::Optimisation,
+    which: crate::study::Front,
+) -> &Vec<crate::study::ParetoPoint> {
     match which {
         crate::study::Front::Rules => &o.pareto,
         crate::study::Front::Free => &o.pareto_without_rules,
@@ -1104,7 +1111,10 @@ fn fold_marks<DB: DrawingBackend>(
 ) -> Res {
     for (i, r) in o.folds.iter().enumerate() {
         let w = r.fold.budget_w();
-        let (a, b) = (m_to_um(r.fold.from.objective_m), m_to_um(r.fold.to.objective_m));
+        let (a, b) = (
+            m_to_um(r.fold.from.objective_m),
+            m_to_um(r.fold.to.objective_m),
+        );
         let series = chart
             .draw_series(DashedLineSeries::new(
                 vec![(w, a), (w, b)],
@@ -1116,7 +1126,9 @@ fn fold_marks<DB: DrawingBackend>(
         if i == 0 {
             series
                 .label("fold: the optimum jumps between branches")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], BLACK.stroke_width(2)));
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], BLACK.stroke_width(2))
+                });
         }
     }
     Ok(())

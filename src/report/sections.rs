@@ -6,7 +6,9 @@ use super::charts::Formats;
 use super::html::{esc, table, table_html, Drawn};
 use super::Provenance;
 use crate::study::findings::BoundFinding;
-use crate::study::{DesignKind, FoldBranch, FoldReport, Front, Optimisation, ParetoPoint, Study, Whirl};
+use crate::study::{
+    DesignKind, FoldBranch, FoldReport, Front, Optimisation, ParetoPoint, Study, Whirl,
+};
 use crate::units::m_to_um;
 use std::fmt::Write as _;
 
@@ -264,8 +266,14 @@ pub fn files(s: &mut String, study: &Study) {
 fn forward_text(c: &[crate::study::CriticalSpeed]) -> (String, String) {
     let f: Vec<_> = c.iter().filter(|c| c.whirl == Whirl::Forward).collect();
     (
-        f.iter().map(|c| format!("{:.0}", c.speed_rpm())).collect::<Vec<_>>().join(" and "),
-        f.iter().map(|c| format!("{:.4}", c.damping_ratio)).collect::<Vec<_>>().join(" and "),
+        f.iter()
+            .map(|c| format!("{:.0}", c.speed_rpm()))
+            .collect::<Vec<_>>()
+            .join(" and "),
+        f.iter()
+            .map(|c| format!("{:.4}", c.damping_ratio))
+            .collect::<Vec<_>>()
+            .join(" and "),
     )
 }
 

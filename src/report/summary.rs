@@ -6,9 +6,8 @@
 use crate::damper::DamperDesign;
 use crate::study::{
     BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Findings, FoldBranch,
-    FoldReport, Front, Limit,
-    Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination, TransientReport, Verdict,
-    Whirl, MODAL_CUTOFF_HZ, VIOLATED,
+    FoldReport, Front, Limit, Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination,
+    TransientReport, Verdict, Whirl, MODAL_CUTOFF_HZ, VIOLATED,
 };
 use crate::units::{a_per_m2_to_a_per_mm2, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use serde::Serialize;
@@ -185,6 +184,14 @@ struct HandStanding {
     constraints: Vec<ConstraintRow>,
 }
 
+/// A distinct optimum reached by the starts at the problem's budget.
+#[derive(Debug, Clone, Serialize)]
+struct LocalOptimumRow {
+    objective_um: f64,
+    power_w: f64,
+    starts: usize,
+}
+
 #[derive(Debug, Clone, Serialize)]
 struct OptimizerRow {
     termination: Termination,
@@ -192,6 +199,8 @@ struct OptimizerRow {
     iterations: usize,
     starts: usize,
     starts_at_best: usize,
+    /// Every distinct optimum the starts reached, best first.
+    local_optima: Vec<LocalOptimumRow>,
     evaluations: usize,
     active_constraints: Vec<String>,
     objective_um: Option<f64>,
@@ -491,6 +500,15 @@ fn optimizer_row(o: &Optimisation) -> OptimizerRow {
         iterations: opt.iterations,
         starts: opt.starts,
         starts_at_best: opt.starts_at_best,
+        local_optima: opt
+            .local_optima
+            .iter()
+            .map(|l| LocalOptimumRow {
+                objective_um: m_to_um(l.objective_m),
+                power_w: l.power_w,
+                starts: l.starts,
+            })
+            .collect(),
         evaluations: opt.evaluations,
         active_constraints: opt.active_constraints.clone(),
         objective_um: opt.feasible.then(|| m_to_um(opt.objective_m)),

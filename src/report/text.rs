@@ -270,6 +270,24 @@ pub fn study_text(study: &Study, out: &std::path::Path, files: usize) -> String 
             "optimizer: {:?}, feasible {}, {} iterations, {}/{} starts at the best, {} evaluations, {:.2} s",
             op.termination, op.feasible, op.iterations, op.starts_at_best, op.starts, op.evaluations, o.seconds
         );
+        if op.local_optima.len() > 1 {
+            let list: Vec<String> = op
+                .local_optima
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{:.1} um ({} starts)",
+                        crate::units::m_to_um(l.objective_m),
+                        l.starts
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "  distinct optima the starts reached (linear steady state, nominal): {}",
+                list.join(", ")
+            );
+        }
         for (site, d) in study.problem.dampers.iter().zip(&op.designs) {
             let p = d.properties(&site.site.geometry);
             let _ = writeln!(
