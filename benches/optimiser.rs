@@ -1,4 +1,5 @@
-//! Benchmarks of the damper optimiser on problems/lp_rotor.toml, one thread,
+//! Benchmarks of the damper optimiser on problems/lp_rotor.toml, one thread
+//! (both Pareto fronts with one and two threads),
 //! and on the same rotor at 776 DOFs (benches/lp_rotor_refine32.toml), one
 //! and two threads (figures in benches/README.md).
 
@@ -82,7 +83,44 @@ fn benches(c: &mut Criterion) {
     });
     peak_search_solves(&mut g, &ev);
     g.finish();
+    fronts(c, &p, &ev, &spec, &hand);
     large(c, &pool);
+}
+
+/// Both Pareto fronts of lp_rotor (16 budgets each, with the rules, then
+/// without them guided by the first), as `samd-opt pareto` runs them but
+/// keeping nothing, with one and two threads.
+fn fronts(
+    c: &mut Criterion,
+    p: &Problem,
+    ev: &samd_opt::optimise::evaluator::Evaluator,
+    spec: &samd_opt::optimise::spec::DesignSpec,
+    hand: &[samd_opt::damper::DamperDesign],
+) {
+    use samd_opt::optimise::front::{Direct, FrontSettings};
+    use samd_opt::optimise::pareto::{budgets, pareto_front, seeds};
+    let o = &p.optimizer;
+    let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
+    let seeds = seeds(spec, &[hand.to_vec()]);
+    let settings = FrontSettings::new(samd_opt::optimise::design::slp_settings(o.max_iterations));
+    let both = || {
+        let rules = pareto_front(ev, spec, &b, &seeds, &[], &Direct, &settings).unwrap();
+        let free = spec.without_rules();
+        let free = pareto_front(ev, &free, &b, &seeds, &rules.points, &Direct, &settings).unwrap();
+        (rules, free)
+    };
+    let mut g = c.benchmark_group("pareto");
+    g.sample_size(10);
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        g.bench_function(format!("both_fronts_16_budgets_{threads}_threads"), |bch| {
+            bch.iter(|| pool.install(both))
+        });
+    }
+    g.finish();
 }
 
 /// One rotor solve of the peak searches, between grid speeds 150 and 151:

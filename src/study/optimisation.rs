@@ -340,10 +340,14 @@ fn budget_starts(
                 warm.push(br.designs.clone());
             }
         }
+        // the least-power designs between the neighbouring budgets: the
+        // others are another budget's, and each is a start of ~0.1 s
+        let lo = below.map_or(0.0, |k| f.points[k].power_budget_w);
+        let hi = above.map_or(f64::INFINITY, |k| f.points[k].power_budget_w);
         warm.extend(
             f.least_power
                 .iter()
-                .filter(|l| l.feasible)
+                .filter(|l| l.feasible && l.power_w >= lo * 0.999 && l.power_w <= hi * 1.001)
                 .map(|l| l.designs.clone()),
         );
     }
