@@ -63,7 +63,7 @@ fn a_run_killed_part_way_resumes_to_the_same_summary() {
     let mut child = start(&args, &cut);
     // killed once the first Pareto point of the free front is kept: the
     // optimiser and the rules front are done, the rest is not
-    wait_for(&cut, "pareto-free-budget0.toml", &mut child);
+    wait_for(&cut, "pareto-free-spread-budget0-start0.toml", &mut child);
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     assert!(

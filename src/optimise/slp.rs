@@ -65,10 +65,6 @@ pub struct SlpSettings {
     /// Quadratic regularisation of the step (1e-6): picks the shortest step
     /// where the LP has many solutions.
     pub regularisation: f64,
-    /// Initial penalty on the violation, per unit of the starting
-    /// objective's magnitude (1); it grows as the steps need (see
-    /// [`solve`]).
-    pub penalty: f64,
 }
 
 impl Default for SlpSettings {
@@ -80,7 +76,6 @@ impl Default for SlpSettings {
             tolerance: 1e-6,
             feasibility: 1e-6,
             regularisation: 1e-6,
-            penalty: 1.0,
         }
     }
 }
@@ -212,115 +207,21 @@ fn second_order<P: Minimax>(
     Ok(Some((t2, s2, c2, phi2)))
 }
 
-/// Penalty increases a step may take while it is steered: the last one
-/// stands for the least violation the linearisation allows.
-const STEER_LIMIT: f64 = 1e4;
-
-/// Why no step came out of an iteration's subproblem.
-enum NoStep {
-    /// The LP failed (clarabel's status): shrink the region.
-    Failed,
-    /// The linearised violation cannot fall inside the region: a
-    /// stationary point of the violation, if the region is not tiny.
-    Stationary,
-}
-
-/// The current point of a run, what is known there and the penalty.
-struct Iterate {
-    x: Vec<f64>,
-    samples: Vec<Linearised>,
-    cons: Vec<Linearised>,
-    mu: f64,
-    phi: f64,
-}
-
-impl Iterate {
-    fn merit(&self, samples: &[Linearised], cons: &[Linearised]) -> f64 {
-        objective(samples) + self.mu * violation(cons)
-    }
-
-    fn set_mu(&mut self, mu: f64) {
-        self.mu = mu;
-        self.phi = objective(&self.samples) + mu * violation(&self.cons);
-    }
-}
-
-/// Sum of the step's slacks: the violation the linearisation predicts.
-fn linear_violation(sol: &lp::Solution, n: usize) -> f64 {
-    sol.x[n + 1..].iter().map(|v| v.max(0.0)).sum()
-}
-
-/// The step of one iteration, with the penalty steered (Byrd, Nocedal and
-/// Waltz 2008): a penalty too small for the constraints' multipliers gives
-/// steps that trade violation for objective and crawl; one too large makes
-/// the violation that the constraints' curvature leaves after every step
-/// outweigh the predicted decrease and also crawls. So the penalty starts
-/// small and grows only until the step removes at least a tenth of the
-/// violation the linearisation can remove (all of it where it can).
-fn steered_step(
-    it: &mut Iterate,
-    (lb, ub): (&[f64], &[f64]),
-    radius: f64,
-    scale: f64,
-    s: &SlpSettings,
-) -> Result<(StepLp, lp::Solution), NoStep> {
-    let n = it.x.len();
-    let solve_at = |mu: f64| {
-        let lp_ = step_lp(&it.samples, &it.cons, &it.x, (lb, ub), radius, mu, scale, s);
-        lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le)
-            .map(|sol| (lp_, sol))
-            .map_err(|_| NoStep::Failed)
-    };
-    let first = solve_at(it.mu)?;
-    if linear_violation(&first.1, n) <= s.feasibility {
-        return Ok(first);
-    }
-    let v0 = violation(&it.cons);
-    let least = solve_at(it.mu * STEER_LIMIT)?;
-    let best = linear_violation(&least.1, n);
-    if v0 > s.feasibility && v0 - best <= 1e-3 * v0 {
-        return Err(NoStep::Stationary);
-    }
-    let enough = |l: f64| {
-        if best <= s.feasibility {
-            l <= s.feasibility
-        } else {
-            v0 - l >= 0.1 * (v0 - best)
-        }
-    };
-    let (mut mu, mut step) = (it.mu, first);
-    while !enough(linear_violation(&step.1, n)) {
-        mu *= 10.0;
-        if mu >= it.mu * STEER_LIMIT {
-            it.set_mu(it.mu * STEER_LIMIT);
-            return Ok(least);
-        }
-        step = solve_at(mu)?;
-    }
-    it.set_mu(mu);
-    Ok(step)
-}
-
 /// Run the SLP from `x0` (clipped to the bounds).
 pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult, P::Error> {
     let n = p.dim();
     let (lb, ub) = p.bounds();
-    let x: Vec<f64> = x0
+    let mut x: Vec<f64> = x0
         .iter()
         .zip(lb.iter().zip(&ub))
         .map(|(v, (l, u))| v.clamp(*l, *u))
         .collect();
-    let (samples, cons) = p.evaluate(&x)?;
+    let (mut samples, mut cons) = p.evaluate(&x)?;
     let mut evaluations = 1;
     let scale = objective(&samples).abs().max(1e-12);
-    let mut it = Iterate {
-        x,
-        samples,
-        cons,
-        mu: 0.0,
-        phi: 0.0,
-    };
-    it.set_mu(s.penalty * scale);
+    let mut mu = 100.0 * scale;
+    let merit = |sm: &[Linearised], c: &[Linearised], mu: f64| objective(sm) + mu * violation(c);
+    let mut phi = merit(&samples, &cons, mu);
     let mut restoring = 0;
     let mut radius = s.radius;
     let mut termination = Termination::IterationLimit;
@@ -329,28 +230,20 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     loop {
         if iterations >= s.max_iterations + restoring {
             // out of iterations: spend a few on feasibility before giving up
-            if violation(&it.cons) > s.feasibility && restoring == 0 {
+            if violation(&cons) > s.feasibility && restoring == 0 {
                 restoring = 20;
-                it.set_mu(it.mu * 1e3);
+                mu *= 1e3;
+                phi = merit(&samples, &cons, mu);
                 radius = radius.max(1e-3);
                 continue;
             }
             break;
         }
         iterations += 1;
-        // a small prediction inside a shrunken region says nothing about
-        // stationarity: it is checked on a region of fixed size first
-        let recheck = |radius: &mut f64, checks: &mut usize| {
-            let again = *checks < 2 && *radius < s.radius * 0.2;
-            if again {
-                *radius = s.radius * 0.2;
-                *checks += 1;
-            }
-            again
-        };
-        let (lp_, sol) = match steered_step(&mut it, (&lb, &ub), radius, scale, s) {
-            Ok(step) => step,
-            Err(NoStep::Failed) => {
+        let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
+        let sol = match lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le) {
+            Ok(sol) => sol,
+            Err(_) => {
                 radius *= 0.25;
                 if radius < s.min_radius {
                     termination = Termination::RadiusCollapsed;
@@ -358,43 +251,31 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
                 }
                 continue;
             }
-            Err(NoStep::Stationary) => {
-                if recheck(&mut radius, &mut checks) {
-                    continue;
-                }
-                termination = Termination::Infeasible;
-                break;
-            }
         };
         let z = &sol.x;
         let d = &z[..n];
-        let predicted = it.phi - (z[n] + it.mu * linear_violation(&sol, n));
-        if predicted <= s.tolerance * it.phi.abs().max(scale) {
-            if recheck(&mut radius, &mut checks) {
+        let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
+        if predicted <= s.tolerance * phi.abs().max(scale) {
+            // a small prediction inside a shrunken region says nothing
+            // about stationarity: check it on a region of fixed size first
+            if checks < 2 && radius < s.radius * 0.2 {
+                radius = s.radius * 0.2;
+                checks += 1;
                 continue;
             }
             termination = Termination::Converged;
             break;
         }
-        let mut trial = stepped(&it.x, d, &lb, &ub);
+        let mut trial = stepped(&x, d, &lb, &ub);
         let (mut ts, mut tc) = p.evaluate(&trial)?;
         evaluations += 1;
-        let mut tphi = it.merit(&ts, &tc);
-        if (it.phi - tphi) < 0.1 * predicted
-            && violation(&tc) > violation(&it.cons)
-            && tc.len() == it.cons.len()
+        let mut tphi = merit(&ts, &tc, mu);
+        if (phi - tphi) < 0.1 * predicted
+            && violation(&tc) > violation(&cons)
+            && tc.len() == cons.len()
         {
-            let corrected = second_order(
-                p,
-                &lp_,
-                it.samples.len(),
-                &it.cons,
-                &tc,
-                &it.x,
-                d,
-                (&lb, &ub),
-                it.mu,
-            )?;
+            let corrected =
+                second_order(p, &lp_, samples.len(), &cons, &tc, &x, d, (&lb, &ub), mu)?;
             if let Some((t2, s2, c2, phi2)) = corrected {
                 evaluations += 1;
                 if phi2 < tphi {
@@ -402,10 +283,13 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
                 }
             }
         }
-        let rho = (it.phi - tphi) / predicted;
+        let rho = (phi - tphi) / predicted;
         let step = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if rho > 0.1 && tphi.is_finite() {
-            (it.x, it.samples, it.cons, it.phi) = (trial, ts, tc, tphi);
+            x = trial;
+            samples = ts;
+            cons = tc;
+            phi = tphi;
             checks = 0;
             // expand on a fair model too: the steps of a linear model sit on
             // the trust region, so a radius that only grows at 0.75 crawls
@@ -423,20 +307,19 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             break;
         }
     }
-    let viol = violation(&it.cons);
+    let viol = violation(&cons);
     if viol > s.feasibility {
         termination = Termination::Infeasible;
     }
-    let active = it
-        .cons
+    let active = cons
         .iter()
         .filter(|c| c.value > -1e-4)
         .map(|c| c.name.clone())
         .collect();
     Ok(SlpResult {
-        objective: objective(&it.samples),
+        objective: objective(&samples),
         violation: viol,
-        x: it.x,
+        x,
         iterations,
         evaluations,
         termination,
