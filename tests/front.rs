@@ -53,7 +53,7 @@ impl Budgeted for TwoBasins {
             grad: vec![0.0, 1.0],
         }
     }
-    fn into_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
         vec![x[0], x[1].min(budget_w)]
     }
 }

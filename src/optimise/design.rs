@@ -429,7 +429,7 @@ impl Budgeted for DesignProblem<'_> {
             self.spec
                 .dampers
                 .iter()
-                .flat_map(|d| d.bounds.map(|b| f(&b).ln()).0)
+                .flat_map(|d| d.bounds.map(|b| f(b).ln()).0)
                 .collect()
         };
         (side(|b| b.0), side(|b| b.1))
@@ -444,7 +444,7 @@ impl Budgeted for DesignProblem<'_> {
         self.total_power(x)
     }
     /// Every voltage scaled by the same factor (P ~ V^2), to 0.999 of the budget.
-    fn into_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
         let p = self.total_power(x).value;
         let mut out = x.to_vec();
         if p > budget_w {
@@ -634,7 +634,7 @@ pub fn starts(
     let budget = problem.spec.power_budget_w;
     let mut starts: Vec<Vec<f64>> = warm
         .iter()
-        .map(|d| problem.into_budget(&variables_of(d), budget))
+        .map(|d| problem.within_budget(&variables_of(d), budget))
         .collect();
     let halton_starts = if starts.is_empty() {
         halton_starts.max(1)

@@ -45,7 +45,7 @@ pub trait Budgeted: Sync {
     /// A start at budget `budget_w` made from `x`: `x` itself if its power
     /// is within the budget, else a point that keeps what it can of `x`
     /// with its power inside.
-    fn into_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64>;
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64>;
 }
 
 /// The name of the power budget's constraint.
@@ -467,7 +467,9 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
                     budget: k,
                     start: i,
                 };
-                let x = self.problem.into_budget(&self.records[i].solve.result.x, b);
+                let x = self
+                    .problem
+                    .within_budget(&self.records[i].solve.result.x, b);
                 push(job, x, None);
             }
             if let Some(i) =
@@ -492,7 +494,7 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
                         budget: k,
                         start: 0,
                     };
-                    push(job, self.problem.into_budget(x, b), None);
+                    push(job, self.problem.within_budget(x, b), None);
                 }
             }
         }
@@ -566,7 +568,7 @@ pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 budget: k,
                 start: i,
             };
-            jobs.push((job, problem.into_budget(x, b), None));
+            jobs.push((job, problem.within_budget(x, b), None));
         }
     }
     for _ in 0..=settings.rounds {
@@ -661,7 +663,7 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                     budget: k,
                     start: step,
                 };
-                let x_up = problem.into_budget(&fold.to.result.x, m);
+                let x_up = problem.within_budget(&fold.to.result.x, m);
                 let (lower, upper) = rayon::join(
                     || {
                         runner.run(&job(Pass::FoldLower), &|| {
@@ -730,7 +732,7 @@ pub fn continuation<B: Budgeted + ?Sized>(
     };
     for k in order {
         let b = budgets_w[k];
-        let r = solve_at_budget(problem, b, &problem.into_budget(&x, b), s)?;
+        let r = solve_at_budget(problem, b, &problem.within_budget(&x, b), s)?;
         if r.feasible_at(b, s.feasibility) && r.result.termination != Termination::Infeasible {
             x = r.result.x.clone();
             out[k] = Some(r);
