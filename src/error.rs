@@ -113,6 +113,9 @@ pub enum TransientError {
         /// Values given.
         got: usize,
     },
+    /// The model could not be reduced to its bearing and support DOFs.
+    #[error("reducing the model for the transient: {0}")]
+    Reduction(AnalysisError),
 }
 
 /// Kept work that could not be written or read back.

@@ -5,8 +5,10 @@
 
 pub(crate) mod banded;
 pub mod campbell;
+pub mod excursion;
 pub mod history;
 pub mod modal;
+pub mod reduction;
 pub mod shape;
 pub mod spectrum;
 pub mod statics;

@@ -16,7 +16,9 @@
 pub use super::history::{Channel, History, Quantity};
 use crate::damper::FittedDamper;
 use crate::error::{AnalysisError, TransientError};
-use crate::model::{dof, Axis, BallBearing, BearingTreatment, Dof, Model, Point, UnbalanceCase};
+use super::excursion::{row_value, Row, RunPeaks, Tracker};
+use super::reduction::{craig_bampton, Reduction};
+use crate::model::{dof, Axis, BallBearing, BearingTreatment, Dof, Model, UnbalanceCase};
 use crate::units::rad_s_to_rpm;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::Mat;
@@ -126,6 +128,18 @@ pub struct TransientSettings {
     pub max_newton: usize,
     /// A displacement beyond this (m) is a diverging run; 0.01.
     pub divergence_m: f64,
+    /// Integrate a Craig-Bampton reduction on the bearing and support DOFs,
+    /// keeping fixed-interface modes up to this frequency (Hz), instead of
+    /// the full model; `None` (the default): the full model.
+    pub reduction_cutoff_hz: Option<f64>,
+    /// Angle of the ball cage at t = 0 (rad), from ball 1 along +x; 0.
+    pub cage_start_rad: f64,
+    /// In a run-up, factorise the Jacobian again only when the speed has
+    /// moved this far (rad/s) from the one it was built at, the residual
+    /// staying exact (a modified Newton); `None` (the default): at every step.
+    pub refactor_rad_s: Option<f64>,
+    /// Record the history at every step; without it only the peaks are kept.
+    pub record: bool,
 }
 
 impl Default for TransientSettings {
@@ -139,6 +153,10 @@ impl Default for TransientSettings {
             tolerance: 1e-6,
             max_newton: 30,
             divergence_m: 0.01,
+            reduction_cutoff_hz: None,
+            cage_start_rad: 0.0,
+            refactor_rad_s: None,
+            record: true,
         }
     }
 }
@@ -289,6 +307,8 @@ pub struct TransientResult {
     pub factorisations: usize,
     /// Completed, or stopped at a limit.
     pub outcome: Outcome,
+    /// The largest excursions from the start, refined between steps.
+    pub peaks: RunPeaks,
 }
 
 /// The integrator's state between two steps: enough to continue a run
@@ -314,16 +334,26 @@ pub struct IntegratorState {
 /// A ball bearing in the time-domain model.
 #[derive(Debug, Clone)]
 struct Ball {
-    node: usize,
-    support: Option<usize>,
     law: BallBearing,
     name: String,
+    /// Coordinate of the shaft's x at the bearing.
+    shaft: usize,
+    /// Coordinate of the support's x, if the outer race sits on one.
+    outer: Option<usize>,
 }
+
+
 
 /// The time-domain model: matrices without the ball bearings, the bearings'
 /// contact laws, the dampers, and the loads.
+///
+/// It works in coordinates `z`: the model's DOFs themselves, or those of a
+/// Craig-Bampton [`Reduction`] (`q = T z`) whose first coordinates are the
+/// bearing and support DOFs, so the contact and damper forces act on
+/// coordinates that are physical displacements either way.
 struct Dynamics {
     model: Model,
+    basis: Option<Reduction>,
     dampers: Vec<FittedDamper>,
     case: UnbalanceCase,
     profile: SpeedProfile,
@@ -333,8 +363,11 @@ struct Dynamics {
     k: Mat<f64>,
     gravity: Vec<f64>,
     balls: Vec<Ball>,
-    /// x DOF of each damper's support.
+    /// Coordinate of each damper's support x.
     sdofs: Vec<usize>,
+    /// Per disk, its x and y.
+    disks: Vec<[Row; 2]>,
+    cage_start_rad: f64,
 }
 
 fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
@@ -361,7 +394,7 @@ impl Dynamics {
         case: &UnbalanceCase,
         profile: &SpeedProfile,
         settings: &TransientSettings,
-    ) -> Self {
+    ) -> Result<Self, AnalysisError> {
         // at constant speed the tabulated coefficients are those of that speed
         let model = match profile {
             SpeedProfile::Constant(w) if model.speed_dependent() => model.at_speed(*w),
@@ -375,51 +408,180 @@ impl Dynamics {
         };
         let mats = lin.assemble(treatment);
         let mut k = mats.K.clone();
-        let sdofs: Vec<usize> = dampers
+        let map = model.dof_map();
+        let support_x: Vec<usize> = dampers
             .iter()
-            .map(|d| model.x_dof(Point::Support(d.site.support)))
+            .map(|d| map.support(d.site.support, Axis::X))
             .collect();
-        for (d, &x) in dampers.iter().zip(&sdofs) {
+        for (d, &x) in dampers.iter().zip(&support_x) {
             k[(x, x)] += d.design.k_m_n_per_m;
             k[(x + 1, x + 1)] += d.design.k_m_n_per_m;
         }
-        let balls = if settings.linear_bearings {
+        let contact: Vec<&crate::model::BearingSite> = if settings.linear_bearings {
             Vec::new()
         } else {
-            model
-                .bearings
-                .iter()
-                .filter_map(|b| {
-                    b.ball.map(|law| Ball {
-                        node: b.node,
-                        support: b.support,
-                        law,
-                        name: b.name.clone(),
-                    })
-                })
-                .collect()
+            model.bearings.iter().filter(|b| b.ball.is_some()).collect()
         };
-        Dynamics {
-            gravity: model.gravity_load(settings.gravity_m_per_s2),
+        let gravity = model.gravity_load(settings.gravity_m_per_s2);
+        let basis = match settings.reduction_cutoff_hz {
+            None => None,
+            Some(hz) => {
+                // the interface: where contact and damper forces act
+                let mut interface: Vec<usize> = contact
+                    .iter()
+                    .flat_map(|b| [dof::rotor(b.node, Dof::X), dof::rotor(b.node, Dof::Y)])
+                    .chain((0..model.supports.len()).flat_map(|j| {
+                        let x = map.support(j, Axis::X);
+                        [x, x + 1]
+                    }))
+                    .collect();
+                interface.sort_unstable();
+                interface.dedup();
+                let mut loads = vec![gravity.clone()];
+                for d in &model.disks {
+                    for dof_ in [Dof::X, Dof::Y] {
+                        let mut f = vec![0.0; map.len()];
+                        f[dof::rotor(d.node, dof_)] = 1.0;
+                        loads.push(f);
+                    }
+                }
+                Some(craig_bampton(
+                    &mats.M,
+                    &k,
+                    &interface,
+                    2.0 * std::f64::consts::PI * hz,
+                    &loads,
+                )?)
+            }
+        };
+        // a physical DOF in the working coordinates
+        let coordinate = |i: usize| -> usize {
+            basis
+                .as_ref()
+                .map_or(i, |b| b.coordinate_of(i).expect("an interface DOF"))
+        };
+        let row = |i: usize| -> Row {
+            match &basis {
+                None => vec![(i, 1.0)],
+                Some(b) => b
+                    .row(i)
+                    .into_iter()
+                    .enumerate()
+                    .filter(|(_, c)| *c != 0.0)
+                    .collect(),
+            }
+        };
+        let balls = contact
+            .iter()
+            .filter_map(|b| {
+                b.ball.map(|law| Ball {
+                    law,
+                    name: b.name.clone(),
+                    shaft: coordinate(dof::rotor(b.node, Dof::X)),
+                    outer: b.support.map(|j| coordinate(map.support(j, Axis::X))),
+                })
+            })
+            .collect();
+        let disks = model
+            .disks
+            .iter()
+            .map(|d| {
+                [
+                    row(dof::rotor(d.node, Dof::X)),
+                    row(dof::rotor(d.node, Dof::Y)),
+                ]
+            })
+            .collect();
+        let sdofs = support_x.iter().map(|&x| coordinate(x)).collect();
+        let (m, c, g, k, gravity) = match &basis {
+            None => (mats.M, mats.C, mats.G, k, gravity),
+            Some(b) => (
+                b.project(&mats.M),
+                b.project(&mats.C),
+                b.project(&mats.G),
+                b.project(&k),
+                b.project_vector(&gravity),
+            ),
+        };
+        Ok(Dynamics {
+            gravity,
+            basis,
             model,
             dampers: dampers.to_vec(),
             case: case.clone(),
             profile: profile.clone(),
-            m: mats.M.clone(),
-            c: mats.C.clone(),
-            g: mats.G.clone(),
+            m,
+            c,
+            g,
             k,
             balls,
             sdofs,
+            disks,
+            cage_start_rad: settings.cage_start_rad,
+        })
+    }
+
+    /// Number of coordinates.
+    fn len(&self) -> usize {
+        self.m.nrows()
+    }
+
+    /// A physical DOF in the working coordinates.
+    fn row(&self, i: usize) -> Row {
+        match &self.basis {
+            None => vec![(i, 1.0)],
+            Some(b) => b
+                .row(i)
+                .into_iter()
+                .enumerate()
+                .filter(|(_, c)| *c != 0.0)
+                .collect(),
         }
     }
 
-    /// The shaft's and the support's x DOFs of a ball bearing.
+    /// Physical displacements from working coordinates.
+    fn physical(&self, z: &[f64]) -> Vec<f64> {
+        match &self.basis {
+            None => z.to_vec(),
+            Some(b) => (0..b.t.nrows())
+                .map(|i| (0..b.len()).map(|c| b.t[(i, c)] * z[c]).sum())
+                .collect(),
+        }
+    }
+
+    /// The shaft's and the support's x coordinates of a ball bearing.
     fn ball_dofs(&self, b: &Ball) -> (usize, Option<usize>) {
-        (
-            dof::rotor(b.node, Dof::X),
-            b.support.map(|j| self.model.x_dof(Point::Support(j))),
-        )
+        (b.shaft, b.outer)
+    }
+
+    /// Speed-dependent coefficients' change from the assembled ones at
+    /// `speed_rad_s`, `(row, column, dK, dC)` in the working coordinates.
+    fn speed_delta(&self, speed_rad_s: f64) -> Vec<(usize, usize, f64, f64)> {
+        let delta = self.model.speed_delta(speed_rad_s);
+        let Some(b) = &self.basis else {
+            return delta;
+        };
+        if delta.is_empty() {
+            return delta;
+        }
+        let r = b.len();
+        let (mut dk, mut dc) = (vec![0.0; r * r], vec![0.0; r * r]);
+        for (i, j, vk, vc) in delta {
+            let (ri, rj) = (b.row(i), b.row(j));
+            for a in 0..r {
+                if ri[a] == 0.0 {
+                    continue;
+                }
+                for c in 0..r {
+                    dk[a * r + c] += ri[a] * vk * rj[c];
+                    dc[a * r + c] += ri[a] * vc * rj[c];
+                }
+            }
+        }
+        (0..r * r)
+            .filter(|&e| dk[e] != 0.0 || dc[e] != 0.0)
+            .map(|e| (e / r, e % r, dk[e], dc[e]))
+            .collect()
     }
 
     /// Add the contact forces at `q` to `out` (shaft and support) and put
@@ -438,8 +600,8 @@ impl Dynamics {
                 q[a] - b.map_or(0.0, |i| q[i]),
                 q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
             );
-            let cage =
-                phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
+            let cage = self.cage_start_rad
+                + phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
             let (f, kt) = bb.force_and_stiffness(dx, dy, cage);
             out[a] += f[0];
             out[a + 1] += f[1];
@@ -454,12 +616,17 @@ impl Dynamics {
     fn unbalance(&self, t: f64, out: &mut [f64]) {
         let (w, a) = self.profile.speed(t);
         let phi = self.profile.angle(t);
-        for (d, disk) in self.model.disks.iter().enumerate() {
+        for (d, (disk, rows)) in self.model.disks.iter().zip(&self.disks).enumerate() {
             let me = disk.mass_kg * disk.eccentricity_m;
             let ph = phi + self.case.phases_rad.get(d).copied().unwrap_or(0.0);
             let (s, c) = ph.sin_cos();
-            out[dof::rotor(disk.node, Dof::X)] += me * (w * w * c + a * s);
-            out[dof::rotor(disk.node, Dof::Y)] += me * (w * w * s - a * c);
+            let (fx, fy) = (me * (w * w * c + a * s), me * (w * w * s - a * c));
+            for &(k, v) in &rows[0] {
+                out[k] += fx * v;
+            }
+            for &(k, v) in &rows[1] {
+                out[k] += fy * v;
+            }
         }
     }
 
@@ -474,9 +641,22 @@ impl Dynamics {
         }
         self.balls
             .iter()
-            .map(|b| {
-                let a = dof::rotor(b.node, Dof::X);
-                [own[a], own[a + 1]]
+            .map(|b| [own[b.shaft], own[b.shaft + 1]])
+            .collect()
+    }
+
+    /// `(k_EM, w_RL, k_m)` per damper over the step from `t` to `t + dt`:
+    /// the electromagnet stiffness scaled by the part of the step the
+    /// damper's window is on, so that a run depends continuously on the
+    /// switching speeds (the switch falls inside a step, not on one).
+    fn em_step(&self, t: f64, dt: f64) -> Vec<(f64, f64, f64)> {
+        let (w0, w1) = (self.profile.speed(t).0, self.profile.speed(t + dt).0);
+        self.dampers
+            .iter()
+            .map(|d| {
+                let z = crate::damper::Impedance::of(&d.design, &d.site.geometry);
+                let on = d.site.on_fraction(w0, w1);
+                (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
             })
             .collect()
     }
@@ -502,7 +682,7 @@ impl Dynamics {
         matvec(&self.c, v, out, -1.0);
         matvec(&self.g, v, out, -w);
         matvec(&self.k, q, out, -1.0);
-        for (i, j, dk, dc) in self.model.speed_delta(w) {
+        for (i, j, dk, dc) in self.speed_delta(w) {
             out[i] -= dk * q[j] + dc * v[j];
         }
         for (d, &x) in self.sdofs.iter().enumerate() {
@@ -546,7 +726,7 @@ impl Dynamics {
     }
 
     /// The recorded channels and the DOF of each displacement channel.
-    fn channels(&self) -> (Vec<Channel>, Vec<usize>) {
+    fn channels(&self) -> (Vec<Channel>, Vec<Row>) {
         let model = &self.model;
         let map = model.dof_map();
         let mut channels = Vec::new();
@@ -559,7 +739,7 @@ impl Dynamics {
                     element: element.to_string(),
                 });
                 if let Some(x) = x {
-                    dofs.push(x + axis.offset());
+                    dofs.push(self.row(x + axis.offset()));
                 }
             }
         };
@@ -596,6 +776,9 @@ struct Factorised {
     w: Vec<f64>,
     /// The damper stiffnesses it was built with.
     kd: Vec<f64>,
+    /// The linear part and the speed it was built at.
+    a_ref: Mat<f64>,
+    speed_rad_s: f64,
     /// `J_lin^-1` on the sparse DOFs' unit vectors.
     cols: Mat<f64>,
 }
@@ -605,6 +788,9 @@ struct Cache {
     a_lin: Option<Mat<f64>>,
     d_mat: Mat<f64>,
     lin: Option<Factorised>,
+    /// `A - A_ref` when the factorisation was built at another speed
+    /// (the modified Newton of [`TransientSettings::refactor_rad_s`]).
+    stale: Option<Mat<f64>>,
 }
 
 /// The fixed structure of the Newton update.
@@ -640,19 +826,20 @@ pub struct Integrator {
     sys: Dynamics,
     settings: TransientSettings,
     steps: usize,
-    /// DOF of each displacement channel.
-    recorded: Vec<usize>,
+    /// Each displacement channel in the working coordinates.
+    recorded: Vec<Row>,
     structure: Structure,
     cache: Cache,
     scratch: Scratch,
     state: IntegratorState,
     history: History,
     done: Option<Outcome>,
+    peaks: Tracker,
 }
 
 impl Structure {
     fn new(sys: &Dynamics, settings: &TransientSettings) -> Self {
-        let n = sys.model.dofs();
+        let n = sys.len();
         let dt = settings.dt_s;
         let (tau, theta) = match settings.scheme {
             Scheme::WilsonTheta(th) => (th * dt, th),
@@ -735,9 +922,18 @@ impl Integrator {
                 });
             }
         }
-        let sys = Dynamics::new(model, dampers, case, profile, settings);
+        let sys = Dynamics::new(model, dampers, case, profile, settings)
+            .map_err(TransientError::Reduction)?;
+        let (q, v) = match &sys.basis {
+            None => (start.q.clone(), start.v.clone()),
+            Some(b) => {
+                let m = model.without_contact_bearings().assemble(BearingTreatment::Omitted).M;
+                (b.coordinates(&m, &start.q), b.coordinates(&m, &start.v))
+            }
+        };
+        let f = start.f.clone();
+        let n = sys.len();
         let mlu = sys.m.partial_piv_lu();
-        let (q, v, f) = (start.q.clone(), start.v.clone(), start.f.clone());
         let mut rhs = vec![0.0; n];
         sys.forces_at(0.0, &q, &v, &f, &mut rhs);
         let a: Vec<f64> = {
@@ -752,12 +948,20 @@ impl Integrator {
             values: vec![Vec::with_capacity(steps + 1); channels.len()],
             channels,
         };
+        let support_rows: Vec<[Row; 2]> = sys
+            .sdofs
+            .iter()
+            .map(|&x| [vec![(x, 1.0)], vec![(x + 1, 1.0)]])
+            .collect();
+        let peaks = Tracker::new(&sys.disks, &support_rows, &q, &v, profile);
         let mut it = Integrator {
+            peaks,
             structure: Structure::new(&sys, settings),
             cache: Cache {
                 a_lin: None,
                 d_mat: Mat::<f64>::zeros(n, n),
                 lin: None,
+                stale: None,
             },
             scratch: Scratch {
                 ybuf: Mat::<f64>::zeros(n, 1),
@@ -783,7 +987,9 @@ impl Integrator {
             history,
             done: None,
         };
-        it.record(0.0);
+        if settings.record {
+            it.record(0.0);
+        }
         it.done = it.stop_at(0.0).map(Outcome::Stopped);
         Ok(it)
     }
@@ -842,10 +1048,11 @@ impl Integrator {
     pub fn finish(self) -> TransientResult {
         TransientResult {
             last: InitialState {
-                q: self.state.q,
-                v: self.state.v,
+                q: self.sys.physical(&self.state.q),
+                v: self.sys.physical(&self.state.v),
                 f: self.state.f,
             },
+            peaks: self.peaks.refined(),
             newton_iterations: self.state.newton_iterations,
             steps: self.steps,
             steps_taken: self.state.step,
@@ -859,8 +1066,8 @@ impl Integrator {
         let (sys, hist, q, f) = (&self.sys, &mut self.history, &self.state.q, &self.state.f);
         hist.t.push(t);
         hist.speed_rad_s.push(sys.profile.speed(t).0);
-        for (c, &i) in self.recorded.iter().enumerate() {
-            hist.values[c].push(q[i]);
+        for (c, row) in self.recorded.iter().enumerate() {
+            hist.values[c].push(row_value(row, q));
         }
         let mut scratch = vec![0.0; q.len()];
         let contact = sys.bearings(q, sys.profile.angle(t), &mut scratch);
@@ -879,9 +1086,30 @@ impl Integrator {
         }
     }
 
+    /// The largest displacement: of any DOF for the full model, of the
+    /// recorded points and the interface for a reduced one (its modal
+    /// coordinates are not displacements).
+    fn largest_displacement(&self) -> f64 {
+        let q = &self.state.q;
+        match &self.sys.basis {
+            None => q.iter().fold(0.0f64, |m, x| m.max(x.abs())),
+            Some(b) => self
+                .recorded
+                .iter()
+                .map(|r| row_value(r, q).abs())
+                .chain(q[..b.interface.len()].iter().map(|x| x.abs()))
+                .fold(0.0f64, f64::max),
+        }
+    }
+
+    /// The peaks so far (on the step grid; [`TransientResult::peaks`] refines them).
+    pub fn peaks(&self) -> RunPeaks {
+        self.peaks.refined()
+    }
+
     /// The stop at time `t` if the state is beyond a physical limit.
     fn stop_at(&self, t: f64) -> Option<Stop> {
-        let worst = self.state.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let worst = self.largest_displacement();
         let limit = if worst > self.settings.divergence_m {
             Some(Limit::Diverged {
                 displacement_m: worst,
@@ -907,7 +1135,7 @@ impl Integrator {
         let t = self.state.step as f64 * dt;
         let tt = t + self.structure.tau;
         let (w_t, _) = self.sys.profile.speed(tt);
-        let par = self.sys.em(tt);
+        let par = self.sys.em_step(t, dt);
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
         let tau = self.structure.tau;
         // predictor: constant acceleration
@@ -918,7 +1146,7 @@ impl Integrator {
         let scale = self.scratch.qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
         self.linear_part(w_t);
         let b = self.constant_part(tt);
-        self.factorise(&alpha, &par);
+        self.factorise(&alpha, &par, w_t);
         let (converged, iters) = self.newton(tt, &alpha, &par, &b, scale);
         self.state.newton_iterations += iters;
         if !converged {
@@ -933,7 +1161,7 @@ impl Integrator {
             });
         }
         self.advance(&alpha, &par);
-        let worst = self.state.q.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let worst = self.largest_displacement();
         if !worst.is_finite() {
             return Err(AnalysisError::TransientFailed {
                 time_s: t + dt,
@@ -943,7 +1171,10 @@ impl Integrator {
             });
         }
         self.state.step += 1;
-        self.record(t + dt);
+        if self.settings.record {
+            self.record(t + dt);
+        }
+        self.peaks.track(&self.state.q, &self.state.v, t + dt);
         self.done = match self.stop_at(t + dt) {
             Some(stop) => Some(Outcome::Stopped(stop)),
             None if self.state.step == self.steps => Some(Outcome::Completed),
@@ -962,14 +1193,14 @@ impl Integrator {
         if self.cache.a_lin.is_some() && !s.run_up {
             return;
         }
-        let n = sys.model.dofs();
+        let n = sys.len();
         let (c0, c2) = (s.c0, s.c2);
         let mut al = Mat::<f64>::from_fn(n, n, |r, c| {
             c0 * sys.m[(r, c)] + c2 * (sys.c[(r, c)] + w_t * sys.g[(r, c)]) + sys.k[(r, c)]
         });
         let mut d_mat = Mat::<f64>::from_fn(n, n, |r, c| sys.c[(r, c)] + w_t * sys.g[(r, c)]);
         // bearings and seals whose coefficients follow the speed
-        for (i, j, dk, dc) in sys.model.speed_delta(w_t) {
+        for (i, j, dk, dc) in sys.speed_delta(w_t) {
             al[(i, j)] += c2 * dc + dk;
             d_mat[(i, j)] += dc;
         }
@@ -1011,7 +1242,7 @@ impl Integrator {
     /// Exact Newton by the push-through identity: `J_lin` is factorised
     /// once per speed, the contact tangents enter as a rank-2 update per
     /// bearing, `J = J_lin + U S U^T`.
-    fn factorise(&mut self, alpha: &[f64], par: &[(f64, f64, f64)]) {
+    fn factorise(&mut self, alpha: &[f64], par: &[(f64, f64, f64)], w_t: f64) {
         let s = &self.structure;
         let kd: Vec<f64> = self
             .sys
@@ -1020,11 +1251,23 @@ impl Integrator {
             .enumerate()
             .map(|(d, _)| alpha[d] * par[d].0 / (1.0 + alpha[d]))
             .collect();
-        if !(self.cache.lin.as_ref().is_none_or(|l| l.kd != kd) || s.run_up) {
+        let a_lin = self.cache.a_lin.as_ref().expect("set before");
+        let fresh = match (&self.cache.lin, self.settings.refactor_rad_s) {
+            (None, _) => false,
+            (Some(l), _) if l.kd != kd => false,
+            (Some(_), _) if !s.run_up => true,
+            (Some(_), None) => false,
+            (Some(l), Some(x)) => (l.speed_rad_s - w_t).abs() <= x,
+        };
+        if fresh {
+            // keep the factorisation; the residual stays exact with A - A_ref
+            let l = self.cache.lin.as_ref().expect("matched Some");
+            self.cache.stale = (s.run_up && l.speed_rad_s != w_t).then(|| a_lin - &l.a_ref);
             return;
         }
+        self.cache.stale = None;
         let n = self.state.q.len();
-        let mut j = self.cache.a_lin.as_ref().expect("set before").clone();
+        let mut j = a_lin.clone();
         for (d, &x) in self.sys.sdofs.iter().enumerate() {
             j[(x, x)] += kd[d];
             j[(x + 1, x + 1)] += kd[d];
@@ -1048,7 +1291,16 @@ impl Integrator {
             },
         );
         let cols = lu.solve(&e);
-        self.cache.lin = Some(Factorised { lu, z, w, kd, cols });
+        let a_ref = a_lin.clone();
+        self.cache.lin = Some(Factorised {
+            lu,
+            z,
+            w,
+            kd,
+            cols,
+            a_ref,
+            speed_rad_s: w_t,
+        });
     }
 
     /// Newton's iterations on the displacement at `t + tau`, in
@@ -1102,6 +1354,16 @@ impl Integrator {
                     for i in 0..n {
                         w.ybuf[(i, 0)] += col[i] * v;
                     }
+                }
+            }
+            if let Some(delta) = &self.cache.stale {
+                // y = J_ref^-1 R(qt) with the linear part at this speed:
+                // subtract J_ref^-1 (A - A_ref) qt
+                let dq_lin = Mat::<f64>::from_fn(n, 1, |i, _| w.qt[i]);
+                let mut corr = delta * &dq_lin;
+                lin.lu.solve_in_place(corr.as_mut());
+                for i in 0..n {
+                    w.ybuf[(i, 0)] -= corr[(i, 0)];
                 }
             }
             for i in 0..n {

@@ -356,6 +356,17 @@ impl DamperSite {
             Impedance::of(&design.switched_off(), &self.geometry)
         }
     }
+    /// The part of a linear speed segment from `w0` to `w1` (rad/s) that lies
+    /// inside the window: 1 or 0 away from its edges, in between at one.
+    pub fn on_fraction(&self, w0: f64, w1: f64) -> f64 {
+        let (lo, hi) = self.window_rad_s;
+        if w0 == w1 {
+            return if self.is_on(w0) { 1.0 } else { 0.0 };
+        }
+        let (a, b) = (w0.min(w1), w0.max(w1));
+        ((b.min(hi) - a.max(lo)).max(0.0) / (b - a)).clamp(0.0, 1.0)
+    }
+
     /// Whether the voltage is on at this speed.
     pub fn is_on(&self, omega_rad_s: f64) -> bool {
         omega_rad_s >= self.window_rad_s.0 && omega_rad_s <= self.window_rad_s.1
