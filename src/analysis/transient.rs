@@ -71,6 +71,34 @@ impl SpeedProfile {
         }
     }
 
+    /// Time (s) the speed spends between `lo` and `hi` (rad/s) during the
+    /// first `duration_s` seconds: how long a damper with that window is on.
+    pub fn time_within(&self, lo: f64, hi: f64, duration_s: f64) -> f64 {
+        // the speed is linear between these instants
+        let mut knots = vec![0.0];
+        match self {
+            SpeedProfile::Constant(_) => {}
+            SpeedProfile::Ramp { duration, .. } => knots.push(duration.min(duration_s)),
+            SpeedProfile::Table(v) => knots.extend(v.iter().map(|p| p.0).filter(|&t| t > 0.0 && t < duration_s)),
+        }
+        knots.push(duration_s);
+        let mut total = 0.0;
+        for w in knots.windows(2) {
+            let (t0, t1) = (w[0], w[1]);
+            if t1 <= t0 {
+                continue;
+            }
+            let (w0, w1) = (self.speed(t0).0, self.speed(t1 - 1e-12 * (t1 - t0)).0);
+            let (a, b) = (w0.min(w1), w0.max(w1));
+            total += if b == a {
+                if a >= lo && a <= hi { t1 - t0 } else { 0.0 }
+            } else {
+                (t1 - t0) * ((b.min(hi) - a.max(lo)).max(0.0) / (b - a))
+            };
+        }
+        total
+    }
+
     /// Shaft angle (rad) at `t`: the integral of the speed.
     pub fn angle(&self, t: f64) -> f64 {
         match self {

@@ -6,6 +6,7 @@
 //! (`analysis::statics`), which the study runs on [`Problem::mesh`].
 
 pub mod ross;
+pub mod run_up;
 pub(crate) mod schema;
 pub(crate) mod spans;
 
@@ -183,6 +184,10 @@ pub struct Problem {
     pub dampers: Vec<DamperSpec>,
     /// Optimiser settings.
     pub optimizer: OptimizerSpec,
+    /// How the machine is run up through its band, if the file says.
+    pub run_up: Option<run_up::RunUpSpec>,
+    /// What the optimised design is judged on.
+    pub objective: run_up::Objective,
     /// Published figures to compare with, and assumptions to state.
     pub reference: Option<Reference>,
     /// What the file was.
@@ -1066,6 +1071,11 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     let supports = supports(raw)?;
     let bearings = bearings(raw, nodes, &supports)?;
     let cases = cases(raw, &rotor.disks)?;
+    let run_up = raw
+        .run_up
+        .as_ref()
+        .map(|r| run_up::run_up(r, &cases))
+        .transpose()?;
     let (b0, b1) = range("operating.band_rpm", &raw.operating.band_rpm, 0.0)?;
     let band = (rpm_to_rad_s(b0), rpm_to_rad_s(b1));
     let analysis = analysis_settings(&raw.analysis)?;
@@ -1094,6 +1104,17 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         analysis,
         dampers,
         optimizer: optimizer(&raw.optimizer, nodes)?,
+        run_up,
+        objective: {
+            let o = run_up::Objective::from(raw.design.objective);
+            if o == run_up::Objective::RunUp && raw.run_up.is_none() {
+                return Err(fault(
+                    "design.objective",
+                    "= \"run_up\": the file has no [run_up] profile to judge the design on",
+                ));
+            }
+            o
+        },
         reference: reference(raw)?,
         source: Source::ProblemFile,
     })

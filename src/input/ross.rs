@@ -697,6 +697,8 @@ pub fn import_with(
         },
         dampers: Vec::new(),
         optimizer: RawOptimizer::default(),
+        design: Default::default(),
+        run_up: None,
         // the report states what the import assumed
         reference: Some(RawReference {
             source: format!("the ROSS file {file}"),

@@ -31,8 +31,66 @@ pub struct RawProblem {
     pub dampers: Vec<RawDamper>,
     #[serde(default)]
     pub optimizer: RawOptimizer,
+    #[serde(default)]
+    pub design: RawDesign,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub run_up: Option<RawRunUp>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<RawReference>,
+}
+
+/// What the design is judged on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawObjective {
+    /// The steady-state (harmonic) peak over the band.
+    #[default]
+    Steady,
+    /// The peak over the run-up profile (nonlinear transient).
+    RunUp,
+}
+
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDesign {
+    #[serde(default)]
+    pub objective: RawObjective,
+}
+
+/// How the machine is run through its band: a ramp or a speed-time table.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRunUp {
+    pub from_rpm: Option<f64>,
+    pub to_rpm: Option<f64>,
+    pub rate_rpm_per_s: Option<f64>,
+    /// `[[t_s, rpm], ...]`, times increasing.
+    pub speed_table: Option<Vec<Vec<f64>>>,
+    /// Unbalance cases to run (default: every case).
+    pub cases: Option<Vec<String>>,
+    #[serde(default = "cage_phases")]
+    pub cage_phases: i64,
+    pub rates_rpm_per_s: Option<Vec<f64>>,
+    #[serde(default = "reduction_cutoff")]
+    pub reduction_cutoff_hz: f64,
+    pub energy_budget_j: Option<f64>,
+    #[serde(default = "window_min")]
+    pub window_min_rpm: f64,
+    #[serde(default = "run_up_dt")]
+    pub dt_s: f64,
+}
+
+fn cage_phases() -> i64 {
+    4
+}
+fn reduction_cutoff() -> f64 {
+    1000.0
+}
+fn window_min() -> f64 {
+    100.0
+}
+fn run_up_dt() -> f64 {
+    1e-4
 }
 
 /// Published figures the results are compared with, and the modelling

@@ -67,9 +67,64 @@ pub fn variables_of(designs: &[DamperDesign]) -> Vec<f64> {
 
 /// A named constraint `m <= 1` of one damper.
 #[derive(Debug, Clone, Copy)]
-struct Limit {
-    name: &'static str,
-    m: Monomial,
+pub(crate) struct Limit {
+    pub(crate) name: &'static str,
+    pub(crate) m: Monomial,
+}
+
+/// A damper's physical limits as monomials `<= 1`: stability with its
+/// margin, coil resistance, current density, flux density, voltage and
+/// smallest gap; then the pole rule if given (`pole <= 1`) and the
+/// per-support power budget if there is one.
+pub(crate) fn limits(
+    spec: &super::spec::DamperBounds,
+    g: &crate::damper::DamperGeometry,
+    pole: Option<Monomial>,
+    support_power_budget_w: Option<f64>,
+) -> Vec<Limit> {
+    let lim = &spec.limits;
+    let aw = g.wire_area_m2();
+    let mut v = vec![
+        Limit {
+            name: "stability",
+            m: Monomial::neg_k_em(g)
+                .per_var(Var::Km)
+                .times(1.0 + lim.stability_margin),
+        },
+        Limit {
+            name: "coil_resistance",
+            m: Monomial::coil_resistance(g).per_var(Var::R),
+        },
+        Limit {
+            name: "current_density",
+            m: Monomial::current().per(aw * lim.current_density_max_a_per_m2),
+        },
+        Limit {
+            name: "flux_density",
+            m: Monomial::flux_density_per(lim.flux_density_max_t),
+        },
+        Limit {
+            name: "voltage",
+            m: Monomial::variable(Var::V).per(lim.v_max_volt),
+        },
+        Limit {
+            name: "gap_min",
+            m: Monomial::variable(Var::G).inverse().times(lim.gap_min_m),
+        },
+    ];
+    if let Some(m) = pole {
+        v.push(Limit {
+            name: "pole_above_band",
+            m,
+        });
+    }
+    if let Some(p) = support_power_budget_w {
+        v.push(Limit {
+            name: "support_power",
+            m: Monomial::power().times(2.0 / p),
+        });
+    }
+    v
 }
 
 /// The problem handed to the SLP.
@@ -113,50 +168,12 @@ impl DesignProblem<'_> {
     /// Damper `d`'s constraints that are monomials, each `<= 1`.
     fn monomials(&self, d: usize) -> Vec<Limit> {
         let spec = &self.spec.dampers[d];
-        let (lim, band) = (&spec.limits, spec.rule_band_rad_s);
         let g = &self.ev.sites[d].geometry;
-        let aw = g.wire_area_m2();
-        let mut v = vec![
-            Limit {
-                name: "stability",
-                m: Monomial::neg_k_em(g)
-                    .per_var(Var::Km)
-                    .times(1.0 + lim.stability_margin),
-            },
-            Limit {
-                name: "coil_resistance",
-                m: Monomial::coil_resistance(g).per_var(Var::R),
-            },
-            Limit {
-                name: "current_density",
-                m: Monomial::current().per(aw * lim.current_density_max_a_per_m2),
-            },
-            Limit {
-                name: "flux_density",
-                m: Monomial::flux_density_per(lim.flux_density_max_t),
-            },
-            Limit {
-                name: "voltage",
-                m: Monomial::variable(Var::V).per(lim.v_max_volt),
-            },
-            Limit {
-                name: "gap_min",
-                m: Monomial::variable(Var::G).inverse().times(lim.gap_min_m),
-            },
-        ];
-        if self.spec.pole_zero_rules {
-            v.push(Limit {
-                name: "pole_above_band",
-                m: Monomial::w_rl(g).inverse().times(band.1),
-            });
-        }
-        if let Some(p) = self.spec.support_power_budget_w {
-            v.push(Limit {
-                name: "support_power",
-                m: Monomial::power().times(2.0 / p),
-            });
-        }
-        v
+        let pole = self
+            .spec
+            .pole_zero_rules
+            .then(|| Monomial::w_rl(g).inverse().times(spec.rule_band_rad_s.1));
+        limits(spec, g, pole, self.spec.support_power_budget_w)
     }
 
     /// Local maxima of the amplitude curves of the points `kind` selects,

@@ -8,6 +8,7 @@ pub mod design;
 pub mod evaluator;
 pub(crate) mod lp;
 pub mod slp;
+pub mod run_up;
 pub mod spec;
 
 pub use design::{DesignProblem, DesignVector, Optimum, ParetoPoint};

@@ -1,0 +1,479 @@
+//! The run-up design problem: the dampers judged on how far the disks move
+//! while the machine runs through its profile, from the nonlinear
+//! transient (Hertz ball bearings with clearance, gravity, the
+//! electromagnet states, the semi-active windows), and each damper's
+//! switch-on and switch-off speeds chosen with its five variables.
+//!
+//! Variables per damper: `ln [R, N, V, G, k_m, w_on, w_off]`. The rotor
+//! sees a damper only through `k_m`, `k_EM`, `w_RL` and its window, so the
+//! objective's sensitivities are taken there, by forward differences (five
+//! extra runs per damper, each a change of one of them alone), and carried
+//! to the variables through the monomials exactly. The nonlinear run-up peak
+//! scatters by a percent or two with details no design controls (the cage
+//! angle at the start, round-off: the shaft rattles in the bearing
+//! clearance), so the difference steps are wide ([`FD_STEP`]: a secant over
+//! the scatter, not a tangent to it) and the solver stops once it predicts
+//! less than [`NOISE`] of improvement.
+
+use super::design::{limits, NVAR};
+use super::slp::{Linearised, Minimax};
+use super::spec::DesignSpec;
+use crate::analysis::excursion::RunPeaks;
+use crate::analysis::transient::{
+    simulate, InitialState, SimulateError, SpeedProfile, TransientSettings,
+};
+use crate::damper::{DamperDesign, DamperSite, FittedDamper, Monomial, PerVar, Var};
+use crate::error::AnalysisError;
+use crate::model::{Model, UnbalanceCase};
+use rayon::prelude::*;
+
+/// Variables per damper: the five design variables and the window.
+pub const NRUN: usize = NVAR + 2;
+/// Slot of the switch-on speed in a damper's variables.
+pub const ON: usize = NVAR;
+/// Slot of the switch-off speed.
+pub const OFF: usize = NVAR + 1;
+/// Step of the forward differences, in the logarithms.
+pub const FD_STEP: f64 = 0.05;
+/// Step of the window speeds' differences, in their logarithms (about 1.5 %).
+pub const FD_WINDOW_STEP: f64 = 0.015;
+/// Relative scatter of the nonlinear run-up peak the solver cannot see
+/// below (measured on lp_rotor: +-1..2 %).
+pub const NOISE: f64 = 0.01;
+
+/// A run-up of one rotor: the transient set up once, run for any designs.
+#[derive(Debug, Clone)]
+pub struct RunUpModel {
+    /// The model (bearings with their contact laws).
+    pub model: Model,
+    /// Damper sites in design order (their windows are replaced per design).
+    pub sites: Vec<DamperSite>,
+    /// The unbalance cases run.
+    pub cases: Vec<UnbalanceCase>,
+    /// The speed profile.
+    pub profile: SpeedProfile,
+    /// Its duration (s).
+    pub duration_s: f64,
+    /// Start displacement (the static equilibrium).
+    pub start_q: Vec<f64>,
+    /// The integrator's settings (full or reduced model, time step).
+    pub settings: TransientSettings,
+}
+
+/// A design and its windows (rad/s), per damper.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Windowed {
+    /// The five variables.
+    pub designs: Vec<DamperDesign>,
+    /// `(on, off)` speeds (rad/s).
+    pub windows: Vec<(f64, f64)>,
+}
+
+impl Windowed {
+    /// The fitted dampers on `sites`.
+    pub fn fitted(&self, sites: &[DamperSite]) -> Vec<FittedDamper> {
+        sites
+            .iter()
+            .zip(&self.designs)
+            .zip(&self.windows)
+            .map(|((s, d), w)| FittedDamper {
+                site: DamperSite {
+                    window_rad_s: *w,
+                    ..s.clone()
+                },
+                design: *d,
+            })
+            .collect()
+    }
+
+    /// From the optimiser's variables.
+    pub fn of(x: &[f64]) -> Self {
+        let nd = x.len() / NRUN;
+        Windowed {
+            designs: (0..nd)
+                .map(|d| DamperDesign::from_log(&PerVar::from_fn(|v| x[NRUN * d + v.index()])))
+                .collect(),
+            windows: (0..nd)
+                .map(|d| (x[NRUN * d + ON].exp(), x[NRUN * d + OFF].exp()))
+                .collect(),
+        }
+    }
+
+    /// The optimiser's variables.
+    pub fn variables(&self) -> Vec<f64> {
+        self.designs
+            .iter()
+            .zip(&self.windows)
+            .flat_map(|(d, w)| {
+                let mut v = d.to_log().0.to_vec();
+                v.extend([w.0.ln(), w.1.ln()]);
+                v
+            })
+            .collect()
+    }
+}
+
+impl RunUpModel {
+    /// The peaks of each case, for the designs with their windows, the cage
+    /// starting at `cage_start_rad`; the cases run in parallel.
+    pub fn peaks(&self, w: &Windowed, cage_start_rad: f64) -> Result<Vec<RunPeaks>, AnalysisError> {
+        let jobs: Vec<usize> = (0..self.cases.len()).collect();
+        jobs.par_iter()
+            .map(|&c| self.run(w, c, cage_start_rad))
+            .collect()
+    }
+
+    /// One case.
+    pub fn run(&self, w: &Windowed, case: usize, cage_start_rad: f64) -> Result<RunPeaks, AnalysisError> {
+        let dampers = w.fitted(&self.sites);
+        let n = self.start_q.len();
+        let start = InitialState {
+            q: self.start_q.clone(),
+            v: vec![0.0; n],
+            f: vec![0.0; 2 * dampers.len()],
+        };
+        let settings = TransientSettings {
+            cage_start_rad,
+            ..self.settings
+        };
+        match simulate(&self.model, &dampers, &self.cases[case], &self.profile, &start, &settings) {
+            Ok(r) => Ok(r.peaks),
+            Err(SimulateError::Analysis(e)) => Err(e),
+            Err(SimulateError::Settings(e)) => Err(AnalysisError::NonFinite {
+                context: format!("setting up the run-up: {e}"),
+                hint: "check [run_up]".into(),
+            }),
+        }
+    }
+
+    /// Electrical energy of one run-up, all dampers, both axes (J): each
+    /// pair takes `V^2 / R` while its window is on.
+    pub fn energy_j(&self, w: &Windowed) -> f64 {
+        w.designs
+            .iter()
+            .zip(&w.windows)
+            .map(|(d, win)| {
+                2.0 * d.v_volt.powi(2) / d.r_ohm
+                    * self.profile.time_within(win.0, win.1, self.duration_s)
+            })
+            .sum()
+    }
+}
+
+/// What the run-up problem asks for besides the steady design's limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunUpSpec {
+    /// Bounds, limits, power budget and rules of the five variables.
+    pub design: DesignSpec,
+    /// Where the windows may lie (rad/s): the profile's speeds.
+    pub window_range_rad_s: (f64, f64),
+    /// Narrowest window (rad/s).
+    pub window_min_rad_s: f64,
+    /// Energy budget per run-up (J).
+    pub energy_budget_j: Option<f64>,
+}
+
+/// The problem handed to the SLP.
+pub struct RunUpProblem<'a> {
+    /// The run-up the designs are judged on (a reduced model, usually).
+    pub model: &'a RunUpModel,
+    /// The constraints.
+    pub spec: &'a RunUpSpec,
+}
+
+/// One perturbation of the forward differences: which damper, which of
+/// its dynamic parameters, and the change of the variables that makes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Param {
+    Km,
+    KEm,
+    WRl,
+    On,
+    Off,
+}
+
+const PARAMS: [Param; 5] = [Param::Km, Param::KEm, Param::WRl, Param::On, Param::Off];
+
+impl Param {
+    fn step(self) -> f64 {
+        match self {
+            Param::On | Param::Off => FD_WINDOW_STEP,
+            _ => FD_STEP,
+        }
+    }
+
+    /// The variables moved by the step, changing this parameter alone
+    /// (`-k_EM ~ R^-2 N^2 V^2 G^-3`, `w_RL ~ R N^-2 G`).
+    fn apply(self, x: &mut [f64], d: usize) {
+        let h = self.step();
+        let slot = |v: Var| NRUN * d + v.index();
+        match self {
+            Param::Km => x[slot(Var::Km)] += h,
+            Param::KEm => x[slot(Var::V)] += 0.5 * h,
+            Param::WRl => {
+                x[slot(Var::R)] += h;
+                x[slot(Var::V)] += h;
+            }
+            Param::On => x[NRUN * d + ON] += h,
+            Param::Off => x[NRUN * d + OFF] += h,
+        }
+    }
+
+    /// d ln(parameter) / d x for the variables of its damper.
+    fn exponents(self, g: &crate::damper::DamperGeometry) -> [f64; NRUN] {
+        let mut e = [0.0; NRUN];
+        match self {
+            Param::Km => e[Var::Km.index()] = 1.0,
+            Param::KEm => e[..NVAR].copy_from_slice(&Monomial::neg_k_em(g).exps.0),
+            Param::WRl => e[..NVAR].copy_from_slice(&Monomial::w_rl(g).exps.0),
+            Param::On => e[ON] = 1.0,
+            Param::Off => e[OFF] = 1.0,
+        }
+        e
+    }
+}
+
+/// A value at the base point and at each perturbation, for one output.
+struct Differenced {
+    base: f64,
+    /// Per damper, per parameter.
+    perturbed: Vec<[f64; 5]>,
+}
+
+impl RunUpProblem<'_> {
+    fn dampers(&self) -> usize {
+        self.spec.design.dampers.len()
+    }
+
+    /// The gradient in the variables of an output known at the base point
+    /// and at every perturbation, through the parameters' exponents.
+    fn gradient(&self, o: &Differenced, scale: f64) -> Vec<f64> {
+        let nd = self.dampers();
+        let mut grad = vec![0.0; NRUN * nd];
+        for d in 0..nd {
+            let g = &self.model.sites[d].geometry;
+            for (k, p) in PARAMS.iter().enumerate() {
+                let dp = (o.perturbed[d][k] - o.base) / p.step() * scale;
+                let e = p.exponents(g);
+                for v in 0..NRUN {
+                    grad[NRUN * d + v] += dp * e[v];
+                }
+            }
+        }
+        grad
+    }
+
+    /// Every run the evaluation needs: the base point, then each damper's
+    /// five perturbations; each in every case.
+    fn runs(&self, x: &[f64]) -> Result<Vec<Vec<RunPeaks>>, AnalysisError> {
+        let nd = self.dampers();
+        let mut points = vec![x.to_vec()];
+        for d in 0..nd {
+            for p in PARAMS {
+                let mut y = x.to_vec();
+                p.apply(&mut y, d);
+                points.push(y);
+            }
+        }
+        let nc = self.model.cases.len();
+        let jobs: Vec<(usize, usize)> = (0..points.len())
+            .flat_map(|k| (0..nc).map(move |c| (k, c)))
+            .collect();
+        let flat: Vec<RunPeaks> = jobs
+            .par_iter()
+            .map(|&(k, c)| self.model.run(&Windowed::of(&points[k]), c, 0.0))
+            .collect::<Result<_, _>>()?;
+        Ok(flat.chunks(nc).map(|c| c.to_vec()).collect())
+    }
+
+    /// Damper `d`'s monomial limits, its rules over its window, and the
+    /// window's order.
+    fn damper_constraints(&self, x: &[f64], d: usize, cons: &mut Vec<Linearised>) {
+        let nv = x.len();
+        let spec = &self.spec.design.dampers[d];
+        let site = &self.model.sites[d];
+        let g = &site.geometry;
+        let xd = PerVar::from_fn(|v| x[NRUN * d + v.index()]);
+        let (on, off) = (x[NRUN * d + ON], x[NRUN * d + OFF]);
+        let mut push = |name: String, log_value: f64, exps: [f64; NRUN]| {
+            let v = log_value.exp();
+            let mut grad = vec![0.0; nv];
+            for k in 0..NRUN {
+                grad[NRUN * d + k] = v * exps[k];
+            }
+            cons.push(Linearised {
+                name,
+                value: v - 1.0,
+                grad,
+            });
+        };
+        for l in limits(spec, g, None, self.spec.design.support_power_budget_w) {
+            let mut e = [0.0; NRUN];
+            e[..NVAR].copy_from_slice(&l.m.exps.0);
+            push(format!("{}.{}", site.name, l.name), l.m.log_at(&xd), e);
+        }
+        if self.spec.design.pole_zero_rules {
+            // w_off / w_RL <= 1
+            let pole = Monomial::w_rl(g);
+            let mut e = [0.0; NRUN];
+            for v in Var::ALL {
+                e[v.index()] = -pole.exps[v];
+            }
+            e[OFF] = 1.0;
+            push(format!("{}.pole_above_window", site.name), off - pole.log_at(&xd), e);
+        }
+        // w_on + w_min <= w_off
+        let m = self.spec.window_min_rad_s;
+        let (w_on, w_off) = (on.exp(), off.exp());
+        let mut grad = vec![0.0; nv];
+        grad[NRUN * d + ON] = w_on / w_off;
+        grad[NRUN * d + OFF] = -(w_on + m) / w_off;
+        cons.push(Linearised {
+            name: format!("{}.window_order", site.name),
+            value: (w_on + m) / w_off - 1.0,
+            grad,
+        });
+        if self.spec.design.pole_zero_rules {
+            // w_z / w_on = w_RL (1 - rho) / w_on <= 1, rho = -k_EM / k_m
+            let (pole, ratio) = (Monomial::w_rl(g), Monomial::neg_k_em(g).per_var(Var::Km));
+            let (wrl, rho) = (pole.log_at(&xd).exp(), ratio.log_at(&xd).exp());
+            let value = wrl * (1.0 - rho) / w_on;
+            let mut grad = vec![0.0; nv];
+            for v in Var::ALL {
+                let (ew, er) = (pole.exps[v], ratio.exps[v]);
+                grad[NRUN * d + v.index()] = (wrl * ew - wrl * rho * (ew + er)) / w_on;
+            }
+            grad[NRUN * d + ON] = -value;
+            cons.push(Linearised {
+                name: format!("{}.zero_below_window", site.name),
+                value: value - 1.0,
+                grad,
+            });
+        }
+    }
+
+    /// Total power over the budget, and energy per run-up over its budget.
+    fn power_and_energy(&self, x: &[f64], cons: &mut Vec<Linearised>) {
+        let nd = self.dampers();
+        let budget = self.spec.design.power_budget_w;
+        let power = Monomial::power();
+        let mut grad = vec![0.0; x.len()];
+        let mut total = 0.0;
+        for d in 0..nd {
+            let xd = PerVar::from_fn(|v| x[NRUN * d + v.index()]);
+            let p = 2.0 * power.log_at(&xd).exp();
+            total += p;
+            for v in Var::ALL {
+                grad[NRUN * d + v.index()] = power.exps[v] * p / budget;
+            }
+        }
+        cons.push(Linearised {
+            name: "total_power".into(),
+            value: total / budget - 1.0,
+            grad,
+        });
+        let Some(e_max) = self.spec.energy_budget_j else {
+            return;
+        };
+        let w = Windowed::of(x);
+        let e = self.model.energy_j(&w);
+        let mut grad = vec![0.0; x.len()];
+        for d in 0..nd {
+            let xd = PerVar::from_fn(|v| x[NRUN * d + v.index()]);
+            let p = 2.0 * power.log_at(&xd).exp();
+            let t_on = self.model.profile.time_within(w.windows[d].0, w.windows[d].1, self.model.duration_s);
+            for v in Var::ALL {
+                grad[NRUN * d + v.index()] = power.exps[v] * p * t_on / e_max;
+            }
+            // the time in the window, by central differences of a piecewise-linear function
+            for (slot, k) in [(ON, 0), (OFF, 1)] {
+                let h: f64 = 1e-6;
+                let at = |s: f64| {
+                    let mut win = w.windows[d];
+                    if k == 0 {
+                        win.0 *= s;
+                    } else {
+                        win.1 *= s;
+                    }
+                    self.model.profile.time_within(win.0, win.1, self.model.duration_s)
+                };
+                grad[NRUN * d + slot] = p * (at((h).exp()) - at((-h).exp())) / (2.0 * h) / e_max;
+            }
+        }
+        cons.push(Linearised {
+            name: "run_up_energy".into(),
+            value: e / e_max - 1.0,
+            grad,
+        });
+    }
+}
+
+impl Minimax for RunUpProblem<'_> {
+    type Error = AnalysisError;
+
+    fn dim(&self) -> usize {
+        NRUN * self.dampers()
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let (wlo, whi) = self.spec.window_range_rad_s;
+        let side = |pick: fn(&(f64, f64)) -> f64, w: f64| -> Vec<f64> {
+            self.spec
+                .design
+                .dampers
+                .iter()
+                .flat_map(|d| {
+                    let mut v: Vec<f64> = d.bounds.0.iter().map(|b| pick(b).ln()).collect();
+                    v.extend([w.ln(), w.ln()]);
+                    v
+                })
+                .collect()
+        };
+        (side(|b| b.0, wlo), side(|b| b.1, whi))
+    }
+
+    fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        let runs = self.runs(x)?;
+        let nd = self.dampers();
+        let nc = self.model.cases.len();
+        let differenced = |f: &dyn Fn(&RunPeaks) -> f64, c: usize| Differenced {
+            base: f(&runs[0][c]),
+            perturbed: (0..nd)
+                .map(|d| std::array::from_fn(|k| f(&runs[1 + 5 * d + k][c])))
+                .collect(),
+        };
+        let mut samples = Vec::new();
+        for c in 0..nc {
+            for (i, disk) in self.model.model.disks.iter().enumerate() {
+                let o = differenced(&|r: &RunPeaks| r.disks[i].distance_m, c);
+                samples.push(Linearised {
+                    name: format!("{}:{}", self.model.cases[c].name, disk.name),
+                    value: o.base * 1e6,
+                    grad: self.gradient(&o, 1e6),
+                });
+            }
+        }
+        let mut cons = Vec::new();
+        for d in 0..nd {
+            self.damper_constraints(x, d, &mut cons);
+        }
+        self.power_and_energy(x, &mut cons);
+        // each support's run-up orbit within gap_ratio G, in every case
+        for d in 0..nd {
+            let g_m = x[NRUN * d + Var::G.index()].exp();
+            let allow = self.spec.design.dampers[d].limits.gap_ratio * g_m;
+            for c in 0..nc {
+                let o = differenced(&|r: &RunPeaks| r.supports[d].distance_m, c);
+                let value = o.base / allow;
+                let mut grad = self.gradient(&o, 1.0 / allow);
+                grad[NRUN * d + Var::G.index()] -= value;
+                cons.push(Linearised {
+                    name: format!("{}.support_orbit", self.model.sites[d].name),
+                    value: value - 1.0,
+                    grad,
+                });
+            }
+        }
+        Ok((samples, cons))
+    }
+}
