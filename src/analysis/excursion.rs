@@ -39,6 +39,9 @@ pub struct RunPeaks {
     pub disks: Vec<Excursion>,
     /// Per damper, of its support mass.
     pub supports: Vec<Excursion>,
+    /// Whether the run stopped at a physical limit before its end (the
+    /// peaks then cover it up to the stop).
+    pub stopped: bool,
 }
 
 impl RunPeaks {
@@ -219,6 +222,7 @@ impl Tracker {
         RunPeaks {
             disks: self.disks.iter().map(ex).collect(),
             supports: self.supports.iter().map(ex).collect(),
+            stopped: false,
         }
     }
 }

@@ -364,6 +364,8 @@ pub struct IntegratorState {
 struct Ball {
     law: BallBearing,
     name: String,
+    /// `(cos, sin)` of each ball's angle with the cage at 0.
+    base: Vec<(f64, f64)>,
     /// Coordinate of the shaft's x at the bearing.
     shaft: usize,
     /// Coordinate of the support's x, if the outer race sits on one.
@@ -505,6 +507,12 @@ impl Dynamics {
                 b.ball.map(|law| Ball {
                     law,
                     name: b.name.clone(),
+                    base: (0..law.balls)
+                        .map(|j| {
+                            let (s, c) = law.ball_angle_rad(j, 0.0).sin_cos();
+                            (c, s)
+                        })
+                        .collect(),
                     shaft: coordinate(dof::rotor(b.node, Dof::X)),
                     outer: b.support.map(|j| coordinate(map.support(j, Axis::X))),
                 })
@@ -630,7 +638,9 @@ impl Dynamics {
             );
             let cage = self.cage_start_rad
                 + phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
-            let (f, kt) = bb.force_and_stiffness(dx, dy, cage);
+            let (sc, cc) = cage.sin_cos();
+            let turned = ball.base.iter().map(|&(c, s)| (c * cc - s * sc, s * cc + c * sc));
+            let (f, kt) = bb.contacts(dx, dy, turned);
             out[a] += f[0];
             out[a + 1] += f[1];
             if let Some(b) = b {
@@ -807,6 +817,9 @@ struct Factorised {
     /// The linear part and the speed it was built at.
     a_ref: Mat<f64>,
     speed_rad_s: f64,
+    /// `J_lin^-1 G`, row-major, in a run-up without speed tables: the
+    /// Jacobian at another speed differs by `c2 (w - w_ref) G` only.
+    h_gyro: Option<Vec<f64>>,
     /// `J_lin^-1` on the sparse DOFs' unit vectors.
     cols: Mat<f64>,
 }
@@ -837,6 +850,10 @@ struct Structure {
     c2: f64,
     /// The speed enters the Jacobian through the gyroscopic term.
     run_up: bool,
+    /// A run-up whose Jacobian is kept over a speed step and corrected by
+    /// the gyroscopic term alone: the linear part is built only when it is
+    /// factorised, and `D = C + w G` never.
+    lazy_gyro: bool,
 }
 
 /// Scratch vectors of one step.
@@ -847,6 +864,7 @@ struct Scratch {
     dq: Vec<f64>,
     qt: Vec<f64>,
     res: Vec<f64>,
+    small: SmallSystem,
 }
 
 /// A transient run, one step at a time.
@@ -918,6 +936,9 @@ impl Structure {
             c1,
             c2,
             run_up: !matches!(sys.profile, SpeedProfile::Constant(_)),
+            lazy_gyro: !matches!(sys.profile, SpeedProfile::Constant(_))
+                && settings.refactor_rad_s.is_some()
+                && !sys.model.speed_dependent(),
         }
     }
 }
@@ -998,6 +1019,7 @@ impl Integrator {
                 dq: vec![0.0; n],
                 qt: vec![0.0; n],
                 res: vec![0.0; n],
+                small: SmallSystem::new(2 * sys.balls.len()),
             },
             sys,
             settings: *settings,
@@ -1080,7 +1102,10 @@ impl Integrator {
                 v: self.sys.physical(&self.state.v),
                 f: self.state.f,
             },
-            peaks: self.peaks.refined(),
+            peaks: RunPeaks {
+                stopped: matches!(self.done, Some(Outcome::Stopped(_))),
+                ..self.peaks.refined()
+            },
             newton_iterations: self.state.newton_iterations,
             steps: self.steps,
             steps_taken: self.state.step,
@@ -1172,9 +1197,15 @@ impl Integrator {
         }
         let alpha: Vec<f64> = par.iter().map(|p| 0.5 * tau * p.1).collect();
         let scale = self.scratch.qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
-        self.linear_part(w_t);
-        let b = self.constant_part(tt);
-        self.factorise(&alpha, &par, w_t);
+        let kd: Vec<f64> = (0..par.len())
+            .map(|d| alpha[d] * par[d].0 / (1.0 + alpha[d]))
+            .collect();
+        let refactor = self.needs_factorisation(&kd, w_t);
+        if refactor || !self.structure.lazy_gyro {
+            self.linear_part(w_t);
+        }
+        let b = self.constant_part(tt, w_t);
+        self.factorise(kd, w_t, refactor);
         let (converged, iters) = self.newton(tt, &alpha, &par, &b, scale);
         self.state.newton_iterations += iters;
         if !converged {
@@ -1238,7 +1269,7 @@ impl Integrator {
 
     /// `b`: everything in the residual that does not depend on the
     /// displacement at `t + tau`, `R(qt) = b - A qt + F_contact(qt) - f_theta(qt)`.
-    fn constant_part(&self, tt: f64) -> Vec<f64> {
+    fn constant_part(&self, tt: f64, w_t: f64) -> Vec<f64> {
         let (s, sys) = (&self.structure, &self.sys);
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
         let n = q.len();
@@ -1260,7 +1291,12 @@ impl Integrator {
         let mut b = sys.gravity.clone();
         sys.unbalance(tt, &mut b);
         matvec(&sys.m, &pa, &mut b, -1.0);
-        matvec(&self.cache.d_mat, &pv, &mut b, -1.0);
+        if s.lazy_gyro {
+            matvec(&sys.c, &pv, &mut b, -1.0);
+            matvec(&sys.g, &pv, &mut b, -w_t);
+        } else {
+            matvec(&self.cache.d_mat, &pv, &mut b, -1.0);
+        }
         b
     }
 
@@ -1270,29 +1306,26 @@ impl Integrator {
     /// Exact Newton by the push-through identity: `J_lin` is factorised
     /// once per speed, the contact tangents enter as a rank-2 update per
     /// bearing, `J = J_lin + U S U^T`.
-    fn factorise(&mut self, alpha: &[f64], par: &[(f64, f64, f64)], w_t: f64) {
+    fn needs_factorisation(&self, kd: &[f64], w_t: f64) -> bool {
+        match (&self.cache.lin, self.settings.refactor_rad_s) {
+            (None, _) => true,
+            (Some(l), _) if l.kd != kd => true,
+            (Some(_), _) if !self.structure.run_up => false,
+            (Some(_), None) => true,
+            (Some(l), Some(x)) => (l.speed_rad_s - w_t).abs() > x,
+        }
+    }
+
+    fn factorise(&mut self, kd: Vec<f64>, w_t: f64, refactor: bool) {
         let s = &self.structure;
-        let kd: Vec<f64> = self
-            .sys
-            .sdofs
-            .iter()
-            .enumerate()
-            .map(|(d, _)| alpha[d] * par[d].0 / (1.0 + alpha[d]))
-            .collect();
-        let a_lin = self.cache.a_lin.as_ref().expect("set before");
-        let fresh = match (&self.cache.lin, self.settings.refactor_rad_s) {
-            (None, _) => false,
-            (Some(l), _) if l.kd != kd => false,
-            (Some(_), _) if !s.run_up => true,
-            (Some(_), None) => false,
-            (Some(l), Some(x)) => (l.speed_rad_s - w_t).abs() <= x,
-        };
-        if fresh {
+        if !refactor {
             // keep the factorisation; the residual stays exact with A - A_ref
-            let l = self.cache.lin.as_ref().expect("matched Some");
-            self.cache.stale = (s.run_up && l.speed_rad_s != w_t).then(|| a_lin - &l.a_ref);
+            let l = self.cache.lin.as_ref().expect("factorised before");
+            self.cache.stale = (s.run_up && l.speed_rad_s != w_t && l.h_gyro.is_none())
+                .then(|| self.cache.a_lin.as_ref().expect("set before") - &l.a_ref);
             return;
         }
+        let a_lin = self.cache.a_lin.as_ref().expect("set before");
         self.cache.stale = None;
         let n = self.state.q.len();
         let mut j = a_lin.clone();
@@ -1320,6 +1353,16 @@ impl Integrator {
         );
         let cols = lu.solve(&e);
         let a_ref = a_lin.clone();
+        let h_gyro = (s.run_up && self.settings.refactor_rad_s.is_some() && !self.sys.model.speed_dependent()).then(|| {
+            let h = lu.solve(&self.sys.g);
+            let mut v = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    v[i * n + j] = h[(i, j)];
+                }
+            }
+            v
+        });
         self.cache.lin = Some(Factorised {
             lu,
             z,
@@ -1328,6 +1371,7 @@ impl Integrator {
             cols,
             a_ref,
             speed_rad_s: w_t,
+            h_gyro,
         });
     }
 
@@ -1351,6 +1395,7 @@ impl Integrator {
         let lin = self.cache.lin.as_ref().expect("factorised before");
         let n = st.q.len();
         let phi_t = sys.profile.angle(tt);
+        let w_t = sys.profile.speed(tt).0;
         for i in 0..n {
             w.cbuf[(i, 0)] = b[i];
         }
@@ -1384,7 +1429,18 @@ impl Integrator {
                     }
                 }
             }
-            if let Some(delta) = &self.cache.stale {
+            if let (Some(h), true) = (&lin.h_gyro, lin.speed_rad_s != w_t) {
+                // y = J_ref^-1 R(qt) at this speed: J_lin - J_ref = c2 (w - w_ref) G
+                let k = s.c2 * (w_t - lin.speed_rad_s);
+                for i in 0..n {
+                    let row = &h[i * n..(i + 1) * n];
+                    let mut acc = 0.0;
+                    for j in 0..n {
+                        acc += row[j] * w.qt[j];
+                    }
+                    w.ybuf[(i, 0)] -= k * acc;
+                }
+            } else if let Some(delta) = &self.cache.stale {
                 // y = J_ref^-1 R(qt) with the linear part at this speed:
                 // subtract J_ref^-1 (A - A_ref) qt
                 let dq_lin = Mat::<f64>::from_fn(n, 1, |i, _| w.qt[i]);
@@ -1398,7 +1454,7 @@ impl Integrator {
                 w.dq[i] = w.ybuf[(i, 0)];
             }
             if nb > 0 {
-                contact_update(s, lin, &w.tangents, &w.ybuf, &mut w.dq);
+                contact_update(s, lin, &w.tangents, &w.ybuf, &mut w.dq, &mut w.small);
             }
             let mut norm = 0.0f64;
             for i in 0..n {
@@ -1469,40 +1525,106 @@ fn contact_update(
     tangents: &[[[f64; 2]; 2]],
     y: &Mat<f64>,
     dq: &mut [f64],
+    small: &mut SmallSystem,
 ) {
     let nb = s.u_mat.ncols();
     let (z, w) = (&lin.z, &lin.w);
-    let mut sm = vec![0.0; nb * nb];
-    for (b, kt) in tangents.iter().enumerate() {
-        for r in 0..2 {
-            for c in 0..2 {
-                sm[(2 * b + r) * nb + 2 * b + c] = kt[r][c];
+    // U is +1 on the shaft DOF and -1 on the support DOF of each column
+    for (k, &(a, b)) in s.u_pairs.iter().enumerate() {
+        small.uty[k] = y[(a, 0)] - b.map_or(0.0, |b| y[(b, 0)]);
+    }
+    // S is block diagonal: each bearing's 2x2 tangent on its own two columns
+    for r in 0..nb {
+        let (bearing, row) = (r / 2, r % 2);
+        let kt = &tangents[bearing][row];
+        for c in 0..nb {
+            small.m[r * nb + c] = if r == c { 1.0 } else { 0.0 }
+                + kt[0] * w[(2 * bearing) * nb + c]
+                + kt[1] * w[(2 * bearing + 1) * nb + c];
+        }
+        small.rhs[r] = kt[0] * small.uty[2 * bearing] + kt[1] * small.uty[2 * bearing + 1];
+    }
+    if !small.solve(nb) {
+        return;
+    }
+    for k in 0..nb {
+        let ck = small.rhs[k];
+        if ck != 0.0 {
+            let col = z.col(k);
+            for i in 0..dq.len() {
+                dq[i] -= col[i] * ck;
             }
         }
     }
-    // U is +1 on the shaft DOF and -1 on the support DOF of each column
-    let uty: Vec<f64> = s
-        .u_pairs
-        .iter()
-        .map(|&(a, b)| y[(a, 0)] - b.map_or(0.0, |b| y[(b, 0)]))
-        .collect();
-    let mut m4 = vec![0.0; nb * nb];
-    let mut rhs4 = vec![0.0; nb];
-    for r in 0..nb {
-        for c in 0..nb {
-            m4[r * nb + c] = if r == c { 1.0 } else { 0.0 }
-                + (0..nb).map(|k| sm[r * nb + k] * w[k * nb + c]).sum::<f64>();
+}
+
+/// The few-unknown system `(I + S W) c = S U^T y` of the contact update,
+/// solved in place by Gaussian elimination with partial pivoting.
+struct SmallSystem {
+    m: Vec<f64>,
+    rhs: Vec<f64>,
+    uty: Vec<f64>,
+}
+
+impl SmallSystem {
+    fn new(nb: usize) -> Self {
+        SmallSystem {
+            m: vec![0.0; nb * nb],
+            rhs: vec![0.0; nb],
+            uty: vec![0.0; nb],
         }
-        rhs4[r] = (0..nb).map(|k| sm[r * nb + k] * uty[k]).sum();
     }
-    let mm = nalgebra::DMatrix::from_row_slice(nb, nb, &m4);
-    let cc = mm
-        .lu()
-        .solve(&nalgebra::DVector::from_vec(rhs4))
-        .unwrap_or_else(|| nalgebra::DVector::zeros(nb));
-    for i in 0..dq.len() {
-        dq[i] -= (0..nb).map(|k| z[(i, k)] * cc[k]).sum::<f64>();
+
+    /// `rhs` becomes the solution; `false` for a singular matrix.
+    fn solve(&mut self, n: usize) -> bool {
+        let (a, b) = (&mut self.m, &mut self.rhs);
+        for k in 0..n {
+            let p = (k..n)
+                .max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))
+                .unwrap_or(k);
+            if a[p * n + k] == 0.0 || !a[p * n + k].is_finite() {
+                return false;
+            }
+            if p != k {
+                for j in 0..n {
+                    a.swap(k * n + j, p * n + j);
+                }
+                b.swap(k, p);
+            }
+            for i in k + 1..n {
+                let l = a[i * n + k] / a[k * n + k];
+                if l != 0.0 {
+                    for j in k..n {
+                        a[i * n + j] -= l * a[k * n + j];
+                    }
+                    b[i] -= l * b[k];
+                }
+            }
+        }
+        for k in (0..n).rev() {
+            let mut v = b[k];
+            for j in k + 1..n {
+                v -= a[k * n + j] * b[j];
+            }
+            b[k] = v / a[k * n + k];
+        }
+        true
     }
+}
+
+/// The number of coordinates the integrator works in for `model` with
+/// `dampers` under `settings`: its DOFs, or the size of its reduction.
+pub fn coordinates(
+    model: &Model,
+    dampers: &[FittedDamper],
+    settings: &TransientSettings,
+) -> Result<usize, AnalysisError> {
+    let profile = SpeedProfile::Constant(0.0);
+    let case = UnbalanceCase {
+        name: String::new(),
+        phases_rad: Vec::new(),
+    };
+    Ok(Dynamics::new(model, dampers, &case, &profile, settings)?.len())
 }
 
 /// Integrate the response from `start` to the end of the run or the first

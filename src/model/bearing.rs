@@ -45,15 +45,33 @@ impl BallBearing {
         dy: f64,
         cage_rad: f64,
     ) -> ([f64; 2], [[f64; 2]; 2]) {
+        self.contacts(
+            dx,
+            dy,
+            (0..self.balls).map(|j| {
+                let (s, c) = self.ball_angle_rad(j, cage_rad).sin_cos();
+                (c, s)
+            }),
+        )
+    }
+
+    /// [`BallBearing::force_and_stiffness`] with the balls' angles given
+    /// as `(cos, sin)`: a transient turns a table of them with the cage
+    /// instead of taking a sine and a cosine per ball and step.
+    pub fn contacts(
+        &self,
+        dx: f64,
+        dy: f64,
+        angles: impl Iterator<Item = (f64, f64)>,
+    ) -> ([f64; 2], [[f64; 2]; 2]) {
         let mut f = [0.0; 2];
         let mut k = [[0.0; 2]; 2];
-        for j in 0..self.balls {
-            let th = self.ball_angle_rad(j, cage_rad);
-            let (s, c) = th.sin_cos();
+        for (c, s) in angles {
             let delta = dx * c + dy * s - self.clearance_m;
             if delta > 0.0 {
-                let load = self.contact_stiffness_n_per_m1_5 * delta * delta.sqrt();
-                let kt = 1.5 * self.contact_stiffness_n_per_m1_5 * delta.sqrt();
+                let root = delta.sqrt();
+                let load = self.contact_stiffness_n_per_m1_5 * delta * root;
+                let kt = 1.5 * self.contact_stiffness_n_per_m1_5 * root;
                 f[0] -= load * c;
                 f[1] -= load * s;
                 k[0][0] += kt * c * c;

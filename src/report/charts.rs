@@ -26,6 +26,7 @@ pub fn design_colour(kind: DesignKind) -> RGBColor {
         DesignKind::Baseline => RGBColor(90, 90, 90),
         DesignKind::Hand => RGBColor(31, 119, 180),
         DesignKind::Optimised => RGBColor(214, 39, 40),
+        DesignKind::OptimisedRunUp => RGBColor(148, 103, 189),
     }
 }
 

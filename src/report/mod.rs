@@ -5,6 +5,7 @@
 
 pub mod charts;
 pub mod html;
+pub mod run_up;
 pub mod summary;
 pub mod table;
 pub mod text;

@@ -134,6 +134,8 @@ pub struct DamperRow {
     c_nominal_ns_per_m: f64,
     /// Keyed by the speed in rpm with two decimals.
     c_eq_ns_per_m: BTreeMap<String, f64>,
+    /// Speeds between which the voltage is on (rpm).
+    window_rpm: [f64; 2],
 }
 
 impl From<&DamperReport> for DamperRow {
@@ -143,6 +145,7 @@ impl From<&DamperReport> for DamperRow {
             name: r.name.clone(),
             support: r.support.clone(),
             node: r.node,
+            window_rpm: [rad_s_to_rpm(r.window_rad_s.0), rad_s_to_rpm(r.window_rad_s.1)],
             r_ohm: x.r_ohm,
             n_turns: x.n_turns,
             v_volt: x.v_volt,
@@ -303,10 +306,19 @@ impl From<&Outcome> for OutcomeRow {
 
 #[derive(Debug, Clone, Serialize)]
 struct ConstantRow {
+    /// 1x orbit major semi-axis over the last 0.2 s, largest disk: the
+    /// nonlinear steady state if `steady`.
     disk_amplitude_um: f64,
     r_max_um: f64,
     disks: BTreeMap<String, DiskFigures>,
     outcome: OutcomeRow,
+    /// The envelope stopped changing (1x orbit within 1 % over the last two windows).
+    steady: Option<bool>,
+    envelope_change: Option<f64>,
+    /// Time constants of the least damped mode simulated.
+    time_constants: Option<f64>,
+    /// The linear harmonic response at this speed, largest disk.
+    linear_um: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -342,7 +354,8 @@ impl<T> Default for Runs<T> {
 
 #[derive(Debug, Clone, Serialize)]
 struct TransientRow {
-    constant_speed: Runs<ConstantRow>,
+    /// One entry per forward critical speed in the band.
+    constant_speed: Vec<Runs<ConstantRow>>,
     run_up: Runs<RunUpRow>,
     dt_s: f64,
     scheme: &'static str,
@@ -370,6 +383,8 @@ pub struct Summary {
     pareto_without_pole_zero_rules: Option<Vec<FrontRow>>,
     pareto_hand: Option<HandPoint>,
     transient: Option<TransientRow>,
+    run_up: Option<super::run_up::RunUpSummary>,
+    optimizer_run_up: Option<super::run_up::RunUpOptimizerRow>,
 }
 
 fn peaks_row(d: &DesignResult, case: usize) -> PeaksRow {
@@ -419,12 +434,21 @@ fn optimizer_row(o: &Optimisation) -> OptimizerRow {
 
 fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
     let first = transients.first()?;
-    let (mut constant, mut run_up) = (Runs::default(), Runs::default());
+    let (mut constant, mut run_up): (Vec<Runs<ConstantRow>>, Runs<RunUpRow>) =
+        (Vec::new(), Runs::default());
     for r in transients {
         let disks = || r.disks.clone();
         let label = r.design.label();
         match r.rpm {
             Some(rpm) => {
+                let at = match constant.iter().position(|c| c.rpm == Some(rpm)) {
+                    Some(i) => i,
+                    None => {
+                        constant.push(Runs::default());
+                        constant.len() - 1
+                    }
+                };
+                let constant = &mut constant[at];
                 constant.rpm = Some(rpm);
                 constant.case = Some(r.case.clone());
                 let amp = r
@@ -440,6 +464,10 @@ fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
                         r_max_um: r_max,
                         disks: disks(),
                         outcome: OutcomeRow::from(&r.outcome),
+                        steady: r.steady.as_ref().map(|s| s.steady),
+                        envelope_change: r.steady.as_ref().map(|s| s.envelope_change),
+                        time_constants: r.steady.as_ref().map(|s| s.time_constants),
+                        linear_um: r.steady.as_ref().map(|s| m_to_um(s.linear_m)),
                     },
                 );
             }
@@ -607,6 +635,8 @@ impl From<&Study> for Summary {
                 .as_ref()
                 .and_then(|o| Fronts::from(o).hand),
             transient: transient_row(&study.transients),
+            run_up: super::run_up::summary(study),
+            optimizer_run_up: super::run_up::optimizer_row(study),
         }
     }
 }

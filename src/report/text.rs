@@ -287,6 +287,7 @@ pub fn study_text(study: &Study, out: &std::path::Path) -> String {
             );
         }
     }
+    s.push_str(&super::run_up::text(study));
     for r in &study.transients {
         if let crate::study::Outcome::Stopped(stop) = &r.outcome {
             let _ = writeln!(

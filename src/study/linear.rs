@@ -36,6 +36,8 @@ pub struct DamperReport {
     pub node: usize,
     /// The design.
     pub design: DamperDesign,
+    /// Speeds between which its voltage is on (rad/s).
+    pub window_rad_s: (f64, f64),
     /// Derived quantities.
     pub properties: DamperProperties,
     /// Exact c_eq at the band edges and the baseline's critical speeds.
@@ -105,6 +107,7 @@ pub fn damper_reports(
                 support: support.name.clone(),
                 node,
                 design: d.design,
+                window_rad_s: d.site.window_rad_s,
                 properties,
                 c_eq: speeds_rpm
                     .iter()

@@ -15,6 +15,7 @@
 pub mod linear;
 pub mod observe;
 pub mod optimisation;
+pub mod run_up;
 pub mod transient;
 pub mod transient_run;
 pub mod work;
@@ -63,6 +64,9 @@ pub enum DesignKind {
     /// The optimiser's design.
     #[serde(rename = "optimized")]
     Optimised,
+    /// The optimiser's design for the run-up, with its windows.
+    #[serde(rename = "optimized_run_up")]
+    OptimisedRunUp,
 }
 
 impl DesignKind {
@@ -72,6 +76,7 @@ impl DesignKind {
             DesignKind::Baseline => "baseline",
             DesignKind::Hand => "hand",
             DesignKind::Optimised => "optimized",
+            DesignKind::OptimisedRunUp => "optimized_run_up",
         }
     }
 }
@@ -108,6 +113,18 @@ impl Plan {
     /// Whether the transient checks run.
     pub fn transients(self) -> bool {
         matches!(self, Plan::Full)
+    }
+    /// Whether the run-up study runs for `problem`: with everything, or
+    /// with the optimiser when the design is judged on the run-up.
+    pub fn runs_up(self, problem: &Problem) -> bool {
+        problem.run_up.is_some()
+            && match self {
+                Plan::Full => true,
+                Plan::Optimise | Plan::Pareto => {
+                    problem.objective == crate::input::run_up::Objective::RunUp
+                }
+                Plan::Linear => false,
+            }
     }
 
     /// The plan that makes sense for `problem`, and why it differs if it
@@ -350,6 +367,9 @@ pub struct Study {
     pub optimisation: Option<Optimisation>,
     /// Transient checks: per design, a constant-speed run and a run-up.
     pub transients: Vec<TransientReport>,
+    /// Every design on the problem's run-up, and the run-up optimum, if
+    /// the problem has a run-up and the plan runs it.
+    pub run_up: Option<run_up::RunUpStudy>,
 }
 
 impl Study {
@@ -409,6 +429,29 @@ impl Study {
                 optimisation = Some(opt);
             }
         }
+        let mut run_up_optimum = None;
+        if let (true, Some(input), Some(opt)) =
+            (plan.ran.runs_up(problem), &problem.run_up, &optimisation)
+        {
+            obs.stage("run-up optimiser: dampers and windows on the reduced model");
+            let setup = run_up::Setup::new(problem, &built, input);
+            let spec = run_up::spec_of(&opt.spec, input);
+            // one start: the steady optimum, else the hand design (each
+            // start costs eleven runs per case and iteration)
+            let warm: Vec<_> = designs
+                .iter()
+                .rev()
+                .find(|d| matches!(d.kind, DesignKind::Optimised | DesignKind::Hand))
+                .map(|d| run_up::windowed(&d.dampers))
+                .into_iter()
+                .collect();
+            let max_it = problem.optimizer.max_iterations.min(run_up::MAX_ITERATIONS);
+            run_up_optimum = run_up::optimise(&setup, &spec, &warm, max_it, work)?;
+            if let Some(o) = run_up_optimum.as_ref().filter(|o| o.feasible) {
+                let fitted = run_up::windowed_dampers(problem, &o.designs, &o.windows_rad_s);
+                designs.push(analyse(DesignKind::OptimisedRunUp, fitted)?);
+            }
+        }
         let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
         for d in &mut designs {
             d.damper_reports = linear::damper_reports(
@@ -423,9 +466,24 @@ impl Study {
                 "transient checks: {} runs with Hertz bearings",
                 2 * designs.len()
             ));
-            transient_run::transient_checks(problem, &built, &designs, work)?
+            transient_run::transient_checks(problem, &built, &base, &designs, work)?
         } else {
             Vec::new()
+        };
+        let run_up = match (&problem.run_up, plan.ran.runs_up(problem)) {
+            (Some(input), true) => {
+                obs.stage("run-up: every design on the full and the reduced model");
+                Some(run_up::study(
+                    problem,
+                    &built,
+                    input,
+                    &designs,
+                    run_up_optimum,
+                    &transients,
+                    work,
+                )?)
+            }
+            _ => None,
         };
         Ok(Study {
             problem: problem.clone(),
@@ -439,6 +497,7 @@ impl Study {
             c_eq_speeds_rpm,
             optimisation,
             transients,
+            run_up,
         })
     }
 }

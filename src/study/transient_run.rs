@@ -14,7 +14,7 @@ use crate::damper::FittedDamper;
 use crate::error::StudyError;
 use crate::input::Problem;
 use crate::model::{Axis, Dof};
-use crate::units::{rad_s_to_rpm, rpm_to_rad_s};
+use crate::units::rad_s_to_rpm;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -73,6 +73,8 @@ pub struct TransientReport {
     pub varying_compliance_hz: Option<f64>,
     /// Newton iterations per step, on average.
     pub newton_per_step: f64,
+    /// A constant-speed check's steady state, and the linear value beside it.
+    pub steady: Option<SteadyCheck>,
     /// The whole spectrum the peaks come from (um); not in summary.json.
     #[serde(skip)]
     pub full_spectrum: Vec<Line>,
@@ -240,6 +242,7 @@ fn reduce(
         spectrum: peaks(&full_spectrum, 8),
         varying_compliance_hz,
         newton_per_step: result.newton_iterations as f64 / result.steps.max(1) as f64,
+        steady: None,
         spectrogram: run_up_rpm.map(|_| spectrogram(signal, &h.speed_rad_s, dt)),
         full_spectrum,
         disk_static_m,
@@ -270,56 +273,145 @@ fn spectrogram(x: &[f64], speed_rad_s: &[f64], dt: f64) -> Spectrogram {
     }
 }
 
-/// Constant speed at the baseline's first forward critical speed (0.5 s)
-/// and a run-up through the band (2 s), for every design, in the case that
-/// governs the baseline's objective; the runs go in parallel.
+/// Time constants of the least damped mode a constant-speed check runs
+/// for: the start-up transient has decayed to e^-5 = 0.7 % by then.
+pub const TIME_CONSTANTS: f64 = 5.0;
+/// Shortest and longest constant-speed check (s).
+pub const CHECK_SECONDS: (f64, f64) = (0.5, 20.0);
+/// The 1x orbit changing by less than this between the last two windows
+/// of a constant-speed run: its envelope has stopped changing.
+pub const STEADY_CHANGE: f64 = 0.01;
+
+/// Whether a constant-speed run reached its steady state, and the linear
+/// (harmonic) amplitude it is to be set beside.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SteadyCheck {
+    /// The envelope stopped changing (the 1x orbit moved by less than
+    /// [`STEADY_CHANGE`] between the last two windows).
+    pub steady: bool,
+    /// The relative change of the 1x orbit between those windows.
+    pub envelope_change: f64,
+    /// Time constants `1 / (zeta w)` of the least damped mode at this speed simulated.
+    pub time_constants: f64,
+    /// The time constant (s).
+    pub time_constant_s: f64,
+    /// The largest disk orbit of the linear harmonic response at this speed (m).
+    pub linear_m: f64,
+}
+
+/// The duration of a constant-speed check at `speed` for a design whose
+/// mode there has damping ratio `zeta`: [`TIME_CONSTANTS`] of it, within
+/// [`CHECK_SECONDS`].
+pub fn check_duration_s(zeta: f64, speed_rad_s: f64) -> (f64, f64) {
+    let tau = 1.0 / (zeta.max(1e-6) * speed_rad_s.max(1e-6));
+    ((TIME_CONSTANTS * tau).clamp(CHECK_SECONDS.0, CHECK_SECONDS.1), tau)
+}
+
+/// The 1x orbit major semi-axis of every disk over the last two windows
+/// of `width_s` of a run: `(earlier, last)`, the largest over the disks.
+fn envelope(h: &crate::analysis::transient::History, disks: usize, width_s: f64, dt: f64) -> (f64, f64) {
+    let w = ((width_s / dt).round() as usize).max(2);
+    if h.len() < 2 * w {
+        return (0.0, 0.0);
+    }
+    let n = h.len();
+    let omega = h.speed_rad_s[n - 1];
+    let one_x = |a: usize, b: usize| -> f64 {
+        (0..disks)
+            .map(|i| {
+                let x = h.series(Quantity::Disk(i), Axis::X).expect("recorded");
+                let y = h.series(Quantity::Disk(i), Axis::Y).expect("recorded");
+                orbit_figures(&h.t[a..b], &x[a..b], &y[a..b], omega).one_x_major_m
+            })
+            .fold(0.0, f64::max)
+    };
+    (one_x(n - 2 * w, n - w), one_x(n - w, n))
+}
+
+/// The nonlinear steady checks and the run-up check of every design, in
+/// the case that governs the baseline's objective: a constant-speed run at
+/// each of the baseline's forward critical speeds in the band, long enough
+/// for its start-up transient to decay (the steady state of the nonlinear
+/// model, to set beside the linear one), and a run through the problem's
+/// run-up profile (or, without one, 0.8 to 1.1 times the band in 2 s). The
+/// runs go in parallel.
 pub fn transient_checks(
     problem: &Problem,
     built: &Built,
+    base: &crate::analysis::LinearSystem,
     designs: &[DesignResult],
     work: &Work,
 ) -> Result<Vec<TransientReport>, StudyError> {
-    let base = &designs[0];
+    let base_design = &designs[0];
     let case = (0..problem.cases.len())
         .max_by(|&a, &b| {
-            base.peaks[a]
+            base_design.peaks[a]
                 .band_peak
                 .amplitude_m
-                .total_cmp(&base.peaks[b].band_peak.amplitude_m)
+                .total_cmp(&base_design.peaks[b].band_peak.amplitude_m)
         })
         .unwrap_or(0);
-    // the critical speed as printed in rpm, back in rad/s: the checks have
-    // always run at this value (an ulp from the root at most), kept so
-    // that their results do not move
-    let crit = base
+    let (lo, hi) = problem.band_rad_s;
+    let mut crits: Vec<f64> = base_design
         .critical_speeds
         .iter()
-        .find(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
-        .map_or(problem.band_rad_s.0, |c| rpm_to_rad_s(c.speed_rpm()));
-    let (lo, hi) = problem.band_rad_s;
+        .filter(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
+        .map(|c| c.speed_rad_s)
+        .filter(|&w| w >= lo && w <= hi)
+        .take(3)
+        .collect();
+    if crits.is_empty() {
+        crits.push(
+            base_design
+                .critical_speeds
+                .iter()
+                .find(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
+                .map_or(lo, |c| c.speed_rad_s),
+        );
+    }
     let settings = TransientSettings {
         gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
         ..Default::default()
     };
+    let (run_up, run_up_s) = match &problem.run_up {
+        Some(r) => (super::run_up::profile_of(&r.operation), r.operation.duration_s()),
+        None => (
+            SpeedProfile::Ramp {
+                from: 0.8 * lo,
+                to: 1.1 * hi,
+                duration: 2.0,
+            },
+            2.0,
+        ),
+    };
     let mut jobs = Vec::new();
+    let mut checks = Vec::new();
     for d in designs {
-        for (profile, duration, kind) in [
-            (SpeedProfile::Constant(crit), 0.5, ProfileKind::Constant),
-            (
-                SpeedProfile::Ramp {
-                    from: 0.8 * lo,
-                    to: 1.1 * hi,
-                    duration: 2.0,
-                },
-                2.0,
-                ProfileKind::RunUp,
-            ),
-        ] {
+        for (k, &w) in crits.iter().enumerate() {
+            // the design's own mode nearest this speed sets how long to run
+            let zeta = d
+                .critical_speeds
+                .iter()
+                .filter(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
+                .min_by(|a, b| (a.speed_rad_s - w).abs().total_cmp(&(b.speed_rad_s - w).abs()))
+                .map_or(0.005, |c| c.damping_ratio);
+            let (duration, tau) = check_duration_s(zeta, w);
+            let sys = base.with_dampers(d.dampers.clone());
+            let x = crate::analysis::unbalance::response_at(&sys, &problem.cases[case..=case], w)?;
+            let linear_m = built
+                .model
+                .disks
+                .iter()
+                .map(|disk| {
+                    let i = built.model.dof_map().rotor(disk.node, Dof::X);
+                    crate::analysis::orbit_major(x[(i, 0)], x[(i + 1, 0)])
+                })
+                .fold(0.0, f64::max);
             jobs.push(TransientJob {
                 design: d.kind,
                 dampers: d.dampers.clone(),
                 case,
-                profile,
+                profile: SpeedProfile::Constant(w),
                 settings: TransientSettings {
                     duration_s: duration,
                     ..settings
@@ -327,16 +419,50 @@ pub fn transient_checks(
                 from_rest: false,
                 key: TransientKey::Check {
                     design: d.kind,
-                    profile: kind,
+                    profile: ProfileKind::Constant(k),
                 },
             });
+            checks.push(Some((tau, linear_m)));
         }
+        jobs.push(TransientJob {
+            design: d.kind,
+            dampers: d.dampers.clone(),
+            case,
+            profile: run_up.clone(),
+            settings: TransientSettings {
+                duration_s: run_up_s,
+                refactor_rad_s: Some(super::run_up::REFACTOR_RAD_S),
+                ..settings
+            },
+            from_rest: false,
+            key: TransientKey::Check {
+                design: d.kind,
+                profile: ProfileKind::RunUp,
+            },
+        });
+        checks.push(None);
     }
     let counter = super::observe::Counter::new(work.observer, "transient checks", jobs.len());
+    let ndisks = built.model.disks.len();
     jobs.par_iter()
-        .map(|job| {
+        .zip(&checks)
+        .map(|(job, check)| {
             let _item = counter.item();
-            run(problem, built, job, work)
+            let mut r = run(problem, built, job, work)?;
+            if let (Some((tau, linear_m)), SpeedProfile::Constant(w)) = (check, &job.profile) {
+                // windows of ten revolutions, at least 0.2 s
+                let width = (10.0 * 2.0 * std::f64::consts::PI / w).max(0.2);
+                let (a, b) = envelope(&r.result.history, ndisks, width, job.settings.dt_s);
+                let change = if b > 0.0 { (b - a).abs() / b } else { f64::INFINITY };
+                r.steady = Some(SteadyCheck {
+                    steady: r.completed() && change < STEADY_CHANGE,
+                    envelope_change: change,
+                    time_constants: r.result.steps_taken as f64 * job.settings.dt_s / tau,
+                    time_constant_s: *tau,
+                    linear_m: *linear_m,
+                });
+            }
+            Ok(r)
         })
         .collect()
 }

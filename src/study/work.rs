@@ -25,8 +25,8 @@ pub enum Front {
 /// The speed profile of a transient check.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ProfileKind {
-    /// Constant speed.
-    Constant,
+    /// Constant speed, at the k-th forward critical speed of the checks.
+    Constant(usize),
     /// A run-up.
     RunUp,
 }
@@ -63,6 +63,11 @@ pub enum WorkKey {
         /// Budget number, ascending.
         index: usize,
     },
+    /// One start of the run-up optimiser.
+    RunUpStart {
+        /// Start number.
+        index: usize,
+    },
     /// The state of a transient run (its last snapshot).
     Transient(TransientKey),
     /// A stretch of a transient run's history.
@@ -91,8 +96,9 @@ impl fmt::Display for TransientKey {
                 f,
                 "transient-{design}-{}",
                 match profile {
-                    ProfileKind::Constant => "constant",
-                    ProfileKind::RunUp => "run-up",
+                    ProfileKind::Constant(0) => "constant".to_string(),
+                    ProfileKind::Constant(k) => format!("constant{}", k + 1),
+                    ProfileKind::RunUp => "run-up".to_string(),
                 }
             ),
         }
@@ -111,6 +117,7 @@ impl fmt::Display for WorkKey {
                 index,
             } => write!(f, "pareto-{front}-budget{k}-start{index}"),
             WorkKey::Budget { front, index } => write!(f, "pareto-{front}-budget{index}"),
+            WorkKey::RunUpStart { index } => write!(f, "run-up-start{index}"),
             WorkKey::Transient(run) => write!(f, "{run}"),
             WorkKey::Segment { run, index } => write!(f, "{run}-seg{index}"),
         }
