@@ -134,8 +134,15 @@ fn a_slow_linear_run_up_reaches_the_steady_peak() {
     }
     let (lo, hi) = (rpm_to_rad_s(3300.0), rpm_to_rad_s(3850.0));
     let (steady, at) = steady_peak(&p, 0, lo, hi);
-    println!("steady peak {:.3} um at {:.1} rpm", steady * 1e6, at * 60.0 / std::f64::consts::TAU);
-    assert!(at > lo + 1.0 && at < hi - 1.0, "the steady peak is not a resonance inside the run");
+    println!(
+        "steady peak {:.3} um at {:.1} rpm",
+        steady * 1e6,
+        at * 60.0 / std::f64::consts::TAU
+    );
+    assert!(
+        at > lo + 1.0 && at < hi - 1.0,
+        "the steady peak is not a resonance inside the run"
+    );
     let mut last = f64::INFINITY;
     for rate_rpm_per_s in [400.0, 100.0, 25.0] {
         let s = setup_at(&p, &ramp(3300.0, 3850.0, rate_rpm_per_s));

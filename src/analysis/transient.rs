@@ -13,11 +13,11 @@
 //! the run with [`Outcome::Stopped`], the history kept up to the stop: that
 //! is a verdict about the design, not a failure to compute.
 
+use super::excursion::{row_value, Row, RunPeaks, Tracker};
 pub use super::history::{Channel, History, Quantity};
+use super::reduction::{craig_bampton, Reduction};
 use crate::damper::FittedDamper;
 use crate::error::{AnalysisError, TransientError};
-use super::excursion::{row_value, Row, RunPeaks, Tracker};
-use super::reduction::{craig_bampton, Reduction};
 use crate::model::{dof, Axis, BallBearing, BearingTreatment, Dof, Model, UnbalanceCase};
 use crate::units::rad_s_to_rpm;
 use faer::linalg::solvers::{PartialPivLu, Solve};
@@ -79,7 +79,9 @@ impl SpeedProfile {
         match self {
             SpeedProfile::Constant(_) => {}
             SpeedProfile::Ramp { duration, .. } => knots.push(duration.min(duration_s)),
-            SpeedProfile::Table(v) => knots.extend(v.iter().map(|p| p.0).filter(|&t| t > 0.0 && t < duration_s)),
+            SpeedProfile::Table(v) => {
+                knots.extend(v.iter().map(|p| p.0).filter(|&t| t > 0.0 && t < duration_s))
+            }
         }
         knots.push(duration_s);
         let mut total = 0.0;
@@ -91,7 +93,11 @@ impl SpeedProfile {
             let (w0, w1) = (self.speed(t0).0, self.speed(t1 - 1e-12 * (t1 - t0)).0);
             let (a, b) = (w0.min(w1), w0.max(w1));
             total += if b == a {
-                if a >= lo && a <= hi { t1 - t0 } else { 0.0 }
+                if a >= lo && a <= hi {
+                    t1 - t0
+                } else {
+                    0.0
+                }
             } else {
                 (t1 - t0) * ((b.min(hi) - a.max(lo)).max(0.0) / (b - a))
             };
@@ -372,8 +378,6 @@ struct Ball {
     outer: Option<usize>,
 }
 
-
-
 /// The time-domain model: matrices without the ball bearings, the bearings'
 /// contact laws, the dampers, and the loads.
 ///
@@ -411,6 +415,40 @@ fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
             }
         }
     }
+}
+
+/// The Craig-Bampton basis of a run: the interface where contact and
+/// damper forces act (ball-bearing journals, every support), the
+/// fixed-interface modes below `hz`, and static vectors of gravity and of
+/// unit loads at the disks, where the unbalance acts.
+fn reduction(
+    model: &Model,
+    contact: &[&crate::model::BearingSite],
+    gravity: &[f64],
+    m: &faer::Mat<f64>,
+    k: &faer::Mat<f64>,
+    hz: f64,
+) -> Result<Reduction, AnalysisError> {
+    let map = model.dof_map();
+    let mut interface: Vec<usize> = contact
+        .iter()
+        .flat_map(|b| [dof::rotor(b.node, Dof::X), dof::rotor(b.node, Dof::Y)])
+        .chain((0..model.supports.len()).flat_map(|j| {
+            let x = map.support(j, Axis::X);
+            [x, x + 1]
+        }))
+        .collect();
+    interface.sort_unstable();
+    interface.dedup();
+    let mut loads = vec![gravity.to_vec()];
+    for d in &model.disks {
+        for dof_ in [Dof::X, Dof::Y] {
+            let mut f = vec![0.0; map.len()];
+            f[dof::rotor(d.node, dof_)] = 1.0;
+            loads.push(f);
+        }
+    }
+    craig_bampton(m, k, &interface, 2.0 * std::f64::consts::PI * hz, &loads)
 }
 
 /// Largest Hertz contact deformation, as a fraction of the ball diameter,
@@ -453,37 +491,10 @@ impl Dynamics {
             model.bearings.iter().filter(|b| b.ball.is_some()).collect()
         };
         let gravity = model.gravity_load(settings.gravity_m_per_s2);
-        let basis = match settings.reduction_cutoff_hz {
-            None => None,
-            Some(hz) => {
-                // the interface: where contact and damper forces act
-                let mut interface: Vec<usize> = contact
-                    .iter()
-                    .flat_map(|b| [dof::rotor(b.node, Dof::X), dof::rotor(b.node, Dof::Y)])
-                    .chain((0..model.supports.len()).flat_map(|j| {
-                        let x = map.support(j, Axis::X);
-                        [x, x + 1]
-                    }))
-                    .collect();
-                interface.sort_unstable();
-                interface.dedup();
-                let mut loads = vec![gravity.clone()];
-                for d in &model.disks {
-                    for dof_ in [Dof::X, Dof::Y] {
-                        let mut f = vec![0.0; map.len()];
-                        f[dof::rotor(d.node, dof_)] = 1.0;
-                        loads.push(f);
-                    }
-                }
-                Some(craig_bampton(
-                    &mats.M,
-                    &k,
-                    &interface,
-                    2.0 * std::f64::consts::PI * hz,
-                    &loads,
-                )?)
-            }
-        };
+        let basis = settings
+            .reduction_cutoff_hz
+            .map(|hz| reduction(&model, &contact, &gravity, &mats.M, &k, hz))
+            .transpose()?;
         // a physical DOF in the working coordinates
         let coordinate = |i: usize| -> usize {
             basis
@@ -639,7 +650,10 @@ impl Dynamics {
             let cage = self.cage_start_rad
                 + phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
             let (sc, cc) = cage.sin_cos();
-            let turned = ball.base.iter().map(|&(c, s)| (c * cc - s * sc, s * cc + c * sc));
+            let turned = ball
+                .base
+                .iter()
+                .map(|&(c, s)| (c * cc - s * sc, s * cc + c * sc));
             let (f, kt) = bb.contacts(dx, dy, turned);
             out[a] += f[0];
             out[a + 1] += f[1];
@@ -976,7 +990,10 @@ impl Integrator {
         let (q, v) = match &sys.basis {
             None => (start.q.clone(), start.v.clone()),
             Some(b) => {
-                let m = model.without_contact_bearings().assemble(BearingTreatment::Omitted).M;
+                let m = model
+                    .without_contact_bearings()
+                    .assemble(BearingTreatment::Omitted)
+                    .M;
                 (b.coordinates(&m, &start.q), b.coordinates(&m, &start.v))
             }
         };
@@ -1353,7 +1370,10 @@ impl Integrator {
         );
         let cols = lu.solve(&e);
         let a_ref = a_lin.clone();
-        let h_gyro = (s.run_up && self.settings.refactor_rad_s.is_some() && !self.sys.model.speed_dependent()).then(|| {
+        let h_gyro = (s.run_up
+            && self.settings.refactor_rad_s.is_some()
+            && !self.sys.model.speed_dependent())
+        .then(|| {
             let h = lu.solve(&self.sys.g);
             let mut v = vec![0.0; n * n];
             for i in 0..n {

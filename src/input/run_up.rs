@@ -130,10 +130,12 @@ pub const MAX_RUN_UP_S: f64 = 60.0;
 
 fn operation(r: &RawRunUp) -> Check<Operation> {
     match (&r.speed_table, r.from_rpm, r.to_rpm, r.rate_rpm_per_s) {
-        (Some(_), Some(_), _, _) | (Some(_), _, Some(_), _) | (Some(_), _, _, Some(_)) => Err(fault(
-            "run_up.speed_table",
-            "give either speed_table or from_rpm, to_rpm and rate_rpm_per_s, not both",
-        )),
+        (Some(_), Some(_), _, _) | (Some(_), _, Some(_), _) | (Some(_), _, _, Some(_)) => {
+            Err(fault(
+                "run_up.speed_table",
+                "give either speed_table or from_rpm, to_rpm and rate_rpm_per_s, not both",
+            ))
+        }
         (Some(table), None, None, None) => {
             if table.len() < 2 {
                 return Err(fault(
@@ -145,15 +147,24 @@ fn operation(r: &RawRunUp) -> Check<Operation> {
             for (i, p) in table.iter().enumerate() {
                 let key = format!("run_up.speed_table[{i}]");
                 if p.len() != 2 {
-                    return Err(fault(key, format!("has {} values: give [t_s, rpm]", p.len())));
+                    return Err(fault(
+                        key,
+                        format!("has {} values: give [t_s, rpm]", p.len()),
+                    ));
                 }
                 let (t, rpm) = (finite(&key, p[0])?, finite(&key, p[1])?);
                 if rpm < 0.0 {
-                    return Err(fault(key, format!("= [{t}, {rpm}]: the speed must not be negative")));
+                    return Err(fault(
+                        key,
+                        format!("= [{t}, {rpm}]: the speed must not be negative"),
+                    ));
                 }
                 match out.last() {
                     None if t != 0.0 => {
-                        return Err(fault(key, format!("= [{t}, {rpm}]: the table starts at t = 0")))
+                        return Err(fault(
+                            key,
+                            format!("= [{t}, {rpm}]: the table starts at t = 0"),
+                        ))
                     }
                     Some(&(t0, _)) if t <= t0 => {
                         return Err(fault(key, format!("= [{t}, {rpm}]: times must increase")))
@@ -209,7 +220,10 @@ pub(super) fn run_up(r: &RawRunUp, cases: &[UnbalanceCase]) -> Check<RunUpSpec> 
         None => (0..cases.len()).collect(),
         Some(names) => {
             if names.is_empty() {
-                return Err(fault("run_up.cases", "is empty: name a case, or leave it out for every case"));
+                return Err(fault(
+                    "run_up.cases",
+                    "is empty: name a case, or leave it out for every case",
+                ));
             }
             names
                 .iter()
@@ -260,7 +274,10 @@ pub(super) fn run_up(r: &RawRunUp, cases: &[UnbalanceCase]) -> Check<RunUpSpec> 
     let cutoff = positive("run_up.reduction_cutoff_hz", r.reduction_cutoff_hz)?;
     let dt = positive("run_up.dt_s", r.dt_s)?;
     if dt > 1e-3 {
-        return Err(fault("run_up.dt_s", format!("= {dt}: at most 1e-3 s (the bearing contact needs small steps)")));
+        return Err(fault(
+            "run_up.dt_s",
+            format!("= {dt}: at most 1e-3 s (the bearing contact needs small steps)"),
+        ));
     }
     Ok(RunUpSpec {
         operation,

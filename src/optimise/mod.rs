@@ -7,8 +7,8 @@
 pub mod design;
 pub mod evaluator;
 pub(crate) mod lp;
-pub mod slp;
 pub mod run_up;
+pub mod slp;
 pub mod spec;
 
 pub use design::{DesignProblem, DesignVector, Optimum, ParetoPoint};

@@ -124,7 +124,12 @@ impl RunUpModel {
     }
 
     /// One case.
-    pub fn run(&self, w: &Windowed, case: usize, cage_start_rad: f64) -> Result<RunPeaks, AnalysisError> {
+    pub fn run(
+        &self,
+        w: &Windowed,
+        case: usize,
+        cage_start_rad: f64,
+    ) -> Result<RunPeaks, AnalysisError> {
         let dampers = w.fitted(&self.sites);
         let n = self.start_q.len();
         let start = InitialState {
@@ -136,7 +141,14 @@ impl RunUpModel {
             cage_start_rad,
             ..self.settings
         };
-        match simulate(&self.model, &dampers, &self.cases[case], &self.profile, &start, &settings) {
+        match simulate(
+            &self.model,
+            &dampers,
+            &self.cases[case],
+            &self.profile,
+            &start,
+            &settings,
+        ) {
             Ok(r) => Ok(r.peaks),
             Err(SimulateError::Analysis(e)) => Err(e),
             Err(SimulateError::Settings(e)) => Err(AnalysisError::NonFinite {
@@ -320,7 +332,11 @@ impl RunUpProblem<'_> {
                 e[v.index()] = -pole.exps[v];
             }
             e[OFF] = 1.0;
-            push(format!("{}.pole_above_window", site.name), off - pole.log_at(&xd), e);
+            push(
+                format!("{}.pole_above_window", site.name),
+                off - pole.log_at(&xd),
+                e,
+            );
         }
         // w_on + w_min <= w_off
         let m = self.spec.window_min_rad_s;
@@ -381,7 +397,11 @@ impl RunUpProblem<'_> {
         for d in 0..nd {
             let xd = PerVar::from_fn(|v| x[NRUN * d + v.index()]);
             let p = 2.0 * power.log_at(&xd).exp();
-            let t_on = self.model.profile.time_within(w.windows[d].0, w.windows[d].1, self.model.duration_s);
+            let t_on = self.model.profile.time_within(
+                w.windows[d].0,
+                w.windows[d].1,
+                self.model.duration_s,
+            );
             for v in Var::ALL {
                 grad[NRUN * d + v.index()] = power.exps[v] * p * t_on / e_max;
             }
@@ -395,7 +415,9 @@ impl RunUpProblem<'_> {
                     } else {
                         win.1 *= s;
                     }
-                    self.model.profile.time_within(win.0, win.1, self.model.duration_s)
+                    self.model
+                        .profile
+                        .time_within(win.0, win.1, self.model.duration_s)
                 };
                 grad[NRUN * d + slot] = p * (at((h).exp()) - at((-h).exp())) / (2.0 * h) / e_max;
             }

@@ -84,7 +84,12 @@ pub struct RunUpOptimizerRow {
 
 fn design_row(study: &Study, d: &RunUpDesign) -> RunUpDesignRow {
     let full: &RunUpMeasure = &d.full;
-    let names: Vec<String> = study.problem.dampers.iter().map(|x| x.site.name.clone()).collect();
+    let names: Vec<String> = study
+        .problem
+        .dampers
+        .iter()
+        .map(|x| x.site.name.clone())
+        .collect();
     RunUpDesignRow {
         max_disk_amplitude_um: m_to_um(full.mean_m),
         max_disk_amplitude_worst_um: m_to_um(full.range_m.1),
@@ -167,7 +172,6 @@ pub fn optimizer_row(study: &Study) -> Option<RunUpOptimizerRow> {
     })
 }
 
-
 /// The run-up in `run`'s text: the cross table of every design on both
 /// measures, each with its scenario, and the constant-speed checks beside
 /// the linear values.
@@ -221,9 +225,9 @@ pub fn text(study: &Study) -> String {
         "design", "steady peak um", "run-up peak um", "predicted", "energy J"
     );
     for d in &r.designs {
-        let steady = study
-            .design(d.kind)
-            .map_or("-".to_string(), |x| format!("{:.1}", m_to_um(x.objective_m())));
+        let steady = study.design(d.kind).map_or("-".to_string(), |x| {
+            format!("{:.1}", m_to_um(x.objective_m()))
+        });
         let _ = writeln!(
             s,
             "  {:<18} {:>16} {:>9.1} [{:.1}, {:.1}] {:>12.1} {:>12.3}",

@@ -184,7 +184,11 @@ impl Setup {
         let full = RunUpModel {
             model: built.model.clone(),
             sites: problem.dampers.iter().map(|d| d.site.clone()).collect(),
-            cases: spec.cases.iter().map(|&c| problem.cases[c].clone()).collect(),
+            cases: spec
+                .cases
+                .iter()
+                .map(|&c| problem.cases[c].clone())
+                .collect(),
             profile: profile_of(op),
             duration_s: duration,
             start_q: built.static_position(),
@@ -252,7 +256,13 @@ pub fn windowed_dampers(
         designs: designs.to_vec(),
         windows: windows.to_vec(),
     }
-    .fitted(&problem.dampers.iter().map(|d| d.site.clone()).collect::<Vec<_>>())
+    .fitted(
+        &problem
+            .dampers
+            .iter()
+            .map(|d| d.site.clone())
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// A design's dampers with their windows.
@@ -341,6 +351,30 @@ pub fn optimise(
     }))
 }
 
+/// The run-up optimum of `problem` from one start: the steady optimum
+/// among `designs`, else the hand design (each start costs eleven runs per
+/// case and iteration).
+pub fn optimise_from(
+    problem: &Problem,
+    built: &Built,
+    input: &InputRunUp,
+    design: &DesignSpec,
+    designs: &[DesignResult],
+    work: &Work,
+) -> Result<Option<RunUpOptimum>, StudyError> {
+    let setup = Setup::new(problem, built, input);
+    let spec = spec_of(design, input);
+    let warm: Vec<_> = designs
+        .iter()
+        .rev()
+        .find(|d| matches!(d.kind, DesignKind::Optimised | DesignKind::Hand))
+        .map(|d| windowed(&d.dampers))
+        .into_iter()
+        .collect();
+    let max_it = problem.optimizer.max_iterations.min(MAX_ITERATIONS);
+    optimise(&setup, &spec, &warm, max_it, work)
+}
+
 /// The measure of one design from its runs: `peaks[start][case]`.
 fn measure(model: &RunUpModel, peaks: &[Vec<RunPeaks>]) -> RunUpMeasure {
     let mut per_start = Vec::new();
@@ -365,14 +399,23 @@ fn measure(model: &RunUpModel, peaks: &[Vec<RunPeaks>]) -> RunUpMeasure {
     let mean = per_start.iter().sum::<f64>() / per_start.len().max(1) as f64;
     let range = per_start
         .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
     RunUpMeasure {
         per_start_m: per_start,
         mean_m: mean,
         range_m: range,
         at_rad_s: worst.1,
-        case: model.cases.get(worst.2).map_or(String::new(), |c| c.name.clone()),
-        disk: model.model.disks.get(worst.3).map_or(String::new(), |d| d.name.clone()),
+        case: model
+            .cases
+            .get(worst.2)
+            .map_or(String::new(), |c| c.name.clone()),
+        disk: model
+            .model
+            .disks
+            .get(worst.3)
+            .map_or(String::new(), |d| d.name.clone()),
         support_max_m: support_max,
         stopped: peaks.iter().flatten().any(|p| p.stopped),
     }
@@ -414,7 +457,11 @@ pub fn study(
             })
             .map(|r| r.result.peaks.clone())
     };
-    let counter = Counter::new(work.observer, "run-up: designs over the cage angles", jobs.len());
+    let counter = Counter::new(
+        work.observer,
+        "run-up: designs over the cage angles",
+        jobs.len(),
+    );
     let flat: Vec<RunPeaks> = jobs
         .par_iter()
         .map(|&(d, full, k, c)| {
@@ -458,12 +505,9 @@ pub fn study(
         .collect();
     let rates = rate_study(problem, built, input, designs, work)?;
     let mut facts = setup.facts.clone();
-    facts.reduced_coordinates = crate::analysis::transient::coordinates(
-        &setup.reduced.model,
-        &[],
-        &setup.reduced.settings,
-    )
-    .unwrap_or(0);
+    facts.reduced_coordinates =
+        crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
+            .unwrap_or(0);
     Ok(RunUpStudy {
         profile: facts,
         designs: out,
@@ -496,7 +540,9 @@ fn rate_study(
         .map(|&(d, r, c)| {
             let _item = counter.item();
             work.check()?;
-            let p = setups[r].reduced.run(&windowed(&designs[d].dampers), c, 0.0)?;
+            let p = setups[r]
+                .reduced
+                .run(&windowed(&designs[d].dampers), c, 0.0)?;
             Ok(p.disk_max_m())
         })
         .collect::<Result<_, StudyError>>()?;

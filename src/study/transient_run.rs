@@ -37,7 +37,7 @@ pub struct DiskFigures {
 }
 
 /// Short-time amplitude spectra of the first disk's x motion over a
-/// run-up: 0.2 s windows every 0.05 s, lines up to 150 Hz.
+/// run-up: [`WATERFALL_WINDOW_S`] windows every 0.05 s, lines up to 150 Hz.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Spectrogram {
     /// `(speed at the window's middle (rpm), frequency (Hz), amplitude (um))`.
@@ -251,9 +251,14 @@ fn reduce(
     }
 }
 
+/// The waterfall's window (s): 2.5 Hz lines, fine enough to part modes
+/// 10 Hz apart (lp_rotor's 47 and 59 Hz forward modes); a run-up of
+/// 1200 rpm/s moves 480 rpm within one.
+pub const WATERFALL_WINDOW_S: f64 = 0.4;
+
 /// Short-time spectra of `x` (m) against the speed.
 fn spectrogram(x: &[f64], speed_rad_s: &[f64], dt: f64) -> Spectrogram {
-    let win = (0.2 / dt) as usize;
+    let win = (WATERFALL_WINDOW_S / dt) as usize;
     let hop = ((0.05 / dt) as usize).max(1);
     let f_max = 150.0f64;
     let mut cells = Vec::new();
@@ -304,12 +309,20 @@ pub struct SteadyCheck {
 /// [`CHECK_SECONDS`].
 pub fn check_duration_s(zeta: f64, speed_rad_s: f64) -> (f64, f64) {
     let tau = 1.0 / (zeta.max(1e-6) * speed_rad_s.max(1e-6));
-    ((TIME_CONSTANTS * tau).clamp(CHECK_SECONDS.0, CHECK_SECONDS.1), tau)
+    (
+        (TIME_CONSTANTS * tau).clamp(CHECK_SECONDS.0, CHECK_SECONDS.1),
+        tau,
+    )
 }
 
 /// The 1x orbit major semi-axis of every disk over the last two windows
 /// of `width_s` of a run: `(earlier, last)`, the largest over the disks.
-fn envelope(h: &crate::analysis::transient::History, disks: usize, width_s: f64, dt: f64) -> (f64, f64) {
+fn envelope(
+    h: &crate::analysis::transient::History,
+    disks: usize,
+    width_s: f64,
+    dt: f64,
+) -> (f64, f64) {
     let w = ((width_s / dt).round() as usize).max(2);
     if h.len() < 2 * w {
         return (0.0, 0.0);
@@ -326,6 +339,35 @@ fn envelope(h: &crate::analysis::transient::History, disks: usize, width_s: f64,
             .fold(0.0, f64::max)
     };
     (one_x(n - 2 * w, n - w), one_x(n - w, n))
+}
+
+/// The baseline's forward critical speeds in the band (at most three),
+/// else its first forward one, else the band's lower end (rad/s).
+fn check_speeds_rad_s(base: &DesignResult, (lo, hi): (f64, f64)) -> Vec<f64> {
+    let forward = || {
+        base.critical_speeds
+            .iter()
+            .filter(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
+            .map(|c| c.speed_rad_s)
+    };
+    let crits: Vec<f64> = forward().filter(|&w| w >= lo && w <= hi).take(3).collect();
+    if crits.is_empty() {
+        vec![forward().next().unwrap_or(lo)]
+    } else {
+        crits
+    }
+}
+
+/// The largest disk orbit major semi-axis of the first case of `x` (m).
+fn largest_disk_orbit_m(model: &crate::model::Model, x: &faer::Mat<faer::c64>) -> f64 {
+    model
+        .disks
+        .iter()
+        .map(|disk| {
+            let i = model.dof_map().rotor(disk.node, Dof::X);
+            crate::analysis::orbit_major(x[(i, 0)], x[(i + 1, 0)])
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The nonlinear steady checks and the run-up check of every design, in
@@ -352,29 +394,16 @@ pub fn transient_checks(
         })
         .unwrap_or(0);
     let (lo, hi) = problem.band_rad_s;
-    let mut crits: Vec<f64> = base_design
-        .critical_speeds
-        .iter()
-        .filter(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
-        .map(|c| c.speed_rad_s)
-        .filter(|&w| w >= lo && w <= hi)
-        .take(3)
-        .collect();
-    if crits.is_empty() {
-        crits.push(
-            base_design
-                .critical_speeds
-                .iter()
-                .find(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
-                .map_or(lo, |c| c.speed_rad_s),
-        );
-    }
+    let crits = check_speeds_rad_s(base_design, (lo, hi));
     let settings = TransientSettings {
         gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
         ..Default::default()
     };
     let (run_up, run_up_s) = match &problem.run_up {
-        Some(r) => (super::run_up::profile_of(&r.operation), r.operation.duration_s()),
+        Some(r) => (
+            super::run_up::profile_of(&r.operation),
+            r.operation.duration_s(),
+        ),
         None => (
             SpeedProfile::Ramp {
                 from: 0.8 * lo,
@@ -393,20 +422,16 @@ pub fn transient_checks(
                 .critical_speeds
                 .iter()
                 .filter(|c| c.whirl == crate::analysis::modal::Whirl::Forward)
-                .min_by(|a, b| (a.speed_rad_s - w).abs().total_cmp(&(b.speed_rad_s - w).abs()))
+                .min_by(|a, b| {
+                    (a.speed_rad_s - w)
+                        .abs()
+                        .total_cmp(&(b.speed_rad_s - w).abs())
+                })
                 .map_or(0.005, |c| c.damping_ratio);
             let (duration, tau) = check_duration_s(zeta, w);
             let sys = base.with_dampers(d.dampers.clone());
             let x = crate::analysis::unbalance::response_at(&sys, &problem.cases[case..=case], w)?;
-            let linear_m = built
-                .model
-                .disks
-                .iter()
-                .map(|disk| {
-                    let i = built.model.dof_map().rotor(disk.node, Dof::X);
-                    crate::analysis::orbit_major(x[(i, 0)], x[(i + 1, 0)])
-                })
-                .fold(0.0, f64::max);
+            let linear_m = largest_disk_orbit_m(&built.model, &x);
             jobs.push(TransientJob {
                 design: d.kind,
                 dampers: d.dampers.clone(),
@@ -453,7 +478,11 @@ pub fn transient_checks(
                 // windows of ten revolutions, at least 0.2 s
                 let width = (10.0 * 2.0 * std::f64::consts::PI / w).max(0.2);
                 let (a, b) = envelope(&r.result.history, ndisks, width, job.settings.dt_s);
-                let change = if b > 0.0 { (b - a).abs() / b } else { f64::INFINITY };
+                let change = if b > 0.0 {
+                    (b - a).abs() / b
+                } else {
+                    f64::INFINITY
+                };
                 r.steady = Some(SteadyCheck {
                     steady: r.completed() && change < STEADY_CHANGE,
                     envelope_change: change,
