@@ -84,6 +84,19 @@ pub enum DesignChoice {
     Hand,
     /// The optimiser's design (runs the optimiser first).
     Optimized,
+    /// The run-up optimiser's design with its semi-active windows (runs
+    /// both optimisers first; the file needs a [run_up]).
+    OptimizedRunUp,
+}
+
+/// What the optimiser minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ObjectiveChoice {
+    /// The linear steady-state band peak (the dampers always on).
+    Steady,
+    /// The nonlinear run-up peak over the file's [run_up] profile, the
+    /// windows chosen too (after the steady optimum, from it).
+    RunUp,
 }
 
 /// A speed range FROM:TO (rpm).
@@ -214,6 +227,9 @@ pub enum Command {
     Optimize {
         /// Problem file.
         file: PathBuf,
+        /// What to minimise (default: the file's [design] objective).
+        #[arg(long, value_enum)]
+        objective: Option<ObjectiveChoice>,
         /// Output folder and resumption.
         #[command(flatten)]
         keep: Keep,

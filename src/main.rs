@@ -7,7 +7,7 @@ mod cli;
 
 use anyhow::Context;
 use clap::Parser;
-use cli::{ChartChoice, Cli, Command, DesignChoice, Format, Keep};
+use cli::{ChartChoice, Cli, Command, DesignChoice, Format, Keep, ObjectiveChoice};
 use samd_opt::analysis::transient::{SpeedProfile, TransientSettings};
 use samd_opt::checkpoint::{stamp_of, Cancel, Store};
 use samd_opt::input::Problem;
@@ -442,6 +442,27 @@ fn dampers_of(
                 })?;
             (DesignKind::Optimised, d.dampers.clone())
         }
+        DesignChoice::OptimizedRunUp => {
+            if p.run_up.is_none() {
+                return Err(BadArgs(
+                    "--design optimized-run-up: the file has no [run_up] profile".into(),
+                )
+                .into());
+            }
+            let mut q = p.clone();
+            q.objective = samd_opt::input::run_up::Objective::RunUp;
+            let study = Study::run_with(&q, Plan::Optimise, work)?;
+            let d = study
+                .design(DesignKind::OptimisedRunUp)
+                .filter(|d| d.acceptable())
+                .ok_or_else(|| {
+                    NotAcceptable(
+                        "--design optimized-run-up: the run-up optimiser found no acceptable design"
+                            .into(),
+                    )
+                })?;
+            (DesignKind::OptimisedRunUp, d.dampers.clone())
+        }
     })
 }
 
@@ -449,12 +470,29 @@ fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     let (file, out, keep, plan) = match &cli.command {
         Command::Campbell { file, output } => (file, output, None, Plan::Campbell),
         Command::Response { file, output } => (file, output, None, Plan::Linear),
-        Command::Optimize { file, keep } => (file, &keep.output, Some(keep), Plan::Optimise),
+        Command::Optimize { file, keep, .. } => (file, &keep.output, Some(keep), Plan::Optimise),
         Command::Pareto { file, keep } => (file, &keep.output, Some(keep), Plan::Pareto),
         Command::Run { file, keep } => (file, &keep.output, Some(keep), Plan::Full),
         _ => unreachable!("called for the study commands"),
     };
-    let p = load(file, !cli.quiet)?;
+    let mut p = load(file, !cli.quiet)?;
+    if let Command::Optimize {
+        objective: Some(o), ..
+    } = &cli.command
+    {
+        p.objective = match o {
+            ObjectiveChoice::Steady => samd_opt::input::run_up::Objective::Steady,
+            ObjectiveChoice::RunUp if p.run_up.is_none() => {
+                return Err(BadArgs(format!(
+                    "--objective run-up: {} has no [run_up] profile",
+                    file.display()
+                ))
+                .into())
+            }
+            ObjectiveChoice::RunUp => samd_opt::input::run_up::Objective::RunUp,
+        };
+    }
+    let p = p;
     let prov = provenance(file)?;
     let holds = Holds::of(plan);
     let dir = out_dir(&out.out, &p, holds);

@@ -168,7 +168,8 @@ impl RunUpModel {
                 2.0 * d.v_volt.powi(2) / d.r_ohm
                     * self.profile.time_within(win.0, win.1, self.duration_s)
             })
-            .sum()
+            // not sum(): an empty f64 sum is -0.0
+            .fold(0.0, |a, e| a + e)
     }
 }
 

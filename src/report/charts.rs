@@ -55,6 +55,8 @@ pub enum Chart<'a> {
     Pareto(&'a Study),
     /// The damped supports' orbits against the air-gap limit.
     SupportOrbits(&'a Study),
+    /// The run-up peak against the rate of the run-up.
+    RunUpRates(&'a Study),
 }
 
 impl Chart<'_> {
@@ -68,6 +70,7 @@ impl Chart<'_> {
             Chart::Waterfall(r) => waterfall(root, r),
             Chart::Pareto(study) => pareto(root, study),
             Chart::SupportOrbits(study) => support_orbits(root, study),
+            Chart::RunUpRates(study) => run_up_rates(root, study),
         }
     }
 }
@@ -702,6 +705,66 @@ pub fn support_orbits<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: 
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
     }
+    Ok(())
+}
+
+/// Each design's run-up peak against the rate (log scale), beside its
+/// steady band peak: the peak grows toward the steady one as the run-up
+/// slows.
+pub fn run_up_rates<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, study: &Study) -> Res {
+    let Some(r) = &study.run_up else {
+        return Ok(());
+    };
+    let pts: Vec<(f64, f64)> = r
+        .rates
+        .iter()
+        .flat_map(|c| c.points.iter().map(|&(a, m)| (rad_s_to_rpm(a), m_to_um(m))))
+        .collect();
+    if pts.is_empty() {
+        return Ok(());
+    }
+    let (x0, x1) = pts
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+    let y1 = pts.iter().fold(0.0f64, |a, p| a.max(p.1)) * 1.15;
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            "Run-up peak against the rate (nonlinear, reduced model)",
+            (FONT, 20),
+        )
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d((0.9 * x0..1.1 * x1).log_scale(), 0.0..y1.max(1e-3))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("run-up rate (rpm/s)")
+        .y_desc("largest disk excursion during the run-up (um)")
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .label_style((FONT, 12))
+        .draw()
+        .map_err(err)?;
+    for c in &r.rates {
+        let style = design_style(c.kind, 0);
+        let line: Vec<(f64, f64)> = c
+            .points
+            .iter()
+            .map(|&(a, m)| (rad_s_to_rpm(a), m_to_um(m)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), style))
+            .map_err(err)?
+            .label(c.kind.to_string())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], style));
+        let col = design_colour(c.kind);
+        chart
+            .draw_series(line.iter().map(|&p| Circle::new(p, 3, col.filled())))
+            .map_err(err)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 11)?;
     Ok(())
 }
 

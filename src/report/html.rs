@@ -110,6 +110,17 @@ pub fn plan(study: &Study) -> Vec<Planned<'_>> {
             );
         }
     }
+    if study.run_up.as_ref().is_some_and(|r| !r.rates.is_empty()) {
+        let title =
+            "Run-up peak against the rate (nonlinear transient, reduced model, cage angle 0)"
+                .to_string();
+        push(
+            "run_up_rates".into(),
+            title,
+            Figure::RunUpRates(study),
+            (900, 560),
+        );
+    }
     if study
         .optimisation
         .as_ref()
@@ -449,6 +460,7 @@ pub fn page(study: &Study, charts: &[Drawn], options: &super::WriteOptions) -> S
         super::sections::pareto(&mut s, study, o);
     }
     super::sections::transients(&mut s, study);
+    super::run_up::html(&mut s, study);
     super::sections::charts(&mut s, charts, options.charts);
     super::sections::files(&mut s, study);
     s.push_str("</body></html>\n");

@@ -152,17 +152,18 @@ impl<'a> TransientJson<'a> {
     }
 }
 
-/// Stem of a transient run's files.
+/// Stem of a transient run's files: a constant-speed run is named by its
+/// speed too, since a study runs one at each critical speed.
 pub fn transient_stem(r: &TransientReport) -> String {
-    format!(
-        "transient_{}_{}",
-        r.design,
-        if r.rpm.is_some() {
-            "constant"
-        } else {
-            "run_up"
-        }
-    )
+    match r.rpm {
+        Some(rpm) => constant_stem(&r.design.to_string(), rpm),
+        None => format!("transient_{}_run_up", r.design),
+    }
+}
+
+/// Stem of a constant-speed transient's files.
+pub fn constant_stem(design: &str, speed_rpm: f64) -> String {
+    format!("transient_{design}_constant_{speed_rpm:.0}_rpm")
 }
 
 /// A row of pareto.csv.
@@ -443,6 +444,10 @@ pub fn write_study(
             batch.put("pareto.csv", &pareto_table(o).to_csv())?;
             batch.put("pareto.json", to_json(&Fronts::from(o)).as_bytes())?;
         }
+    }
+    if let (Some(d), Some(r)) = (run_up::design_table(study), run_up::rate_table(study)) {
+        batch.put("run_up.csv", &d.to_csv())?;
+        batch.put("run_up_rates.csv", &r.to_csv())?;
     }
     for r in &study.transients {
         batch.put(

@@ -137,6 +137,7 @@ fn legacy_files(dir: &Path) -> Vec<String> {
             "modes",
             "damper_",
             "support_orbits",
+            "run_up",
         ]
         .iter()
         .any(|p| n.starts_with(p));

@@ -173,36 +173,10 @@ pub fn optimizer_row(study: &Study) -> Option<RunUpOptimizerRow> {
 }
 
 /// The run-up in `run`'s text: the cross table of every design on both
-/// measures, each with its scenario, and the constant-speed checks beside
-/// the linear values.
+/// measures, each with its scenario.
 pub fn text(study: &Study) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    for r in &study.transients {
-        if let (Some(rpm), Some(c)) = (r.rpm, &r.steady) {
-            let amp = r
-                .disks
-                .values()
-                .filter_map(|d| d.one_x_major_um)
-                .fold(0.0, f64::max);
-            let _ = writeln!(
-                s,
-                "{} at {:.0} rpm ({}), nonlinear transient {:.1} time constants: 1x {:.1} um {} against linear steady state {:.1} um ({:+.1} %)",
-                r.design,
-                rpm,
-                r.case,
-                c.time_constants,
-                amp,
-                if c.steady {
-                    "(steady)".to_string()
-                } else {
-                    format!("(NOT steady: the 1x envelope still moves {:.1} % between its last windows)", 100.0 * c.envelope_change)
-                },
-                m_to_um(c.linear_m),
-                100.0 * (amp - m_to_um(c.linear_m)) / m_to_um(c.linear_m)
-            );
-        }
-    }
     let Some(r) = &study.run_up else {
         return s;
     };
@@ -256,4 +230,180 @@ pub fn text(study: &Study) -> String {
         );
     }
     s
+}
+
+/// One design's row of run_up.csv.
+struct DesignCsv<'a>(&'a Study, &'a RunUpDesign);
+
+impl super::table::Row for DesignCsv<'_> {
+    fn cells(&self) -> Vec<String> {
+        let (study, d) = (self.0, self.1);
+        let steady = study.design(d.kind).map_or(String::new(), |x| {
+            format!("{:.4}", m_to_um(x.objective_m()))
+        });
+        let windows = d
+            .windows_rad_s
+            .iter()
+            .map(|w| format!("{:.1}-{:.1}", rad_s_to_rpm(w.0), rad_s_to_rpm(w.1)))
+            .collect::<Vec<_>>()
+            .join(" ");
+        vec![
+            d.kind.label().to_string(),
+            steady,
+            format!("{:.4}", m_to_um(d.full.mean_m)),
+            format!("{:.4}", m_to_um(d.full.range_m.0)),
+            format!("{:.4}", m_to_um(d.full.range_m.1)),
+            format!("{:.4}", m_to_um(d.predicted.mean_m)),
+            format!("{:.1}", rad_s_to_rpm(d.full.at_rad_s)),
+            d.full.case.clone(),
+            d.full.disk.clone(),
+            format!("{:.6}", d.energy_j),
+            windows,
+            d.full.stopped.to_string(),
+        ]
+    }
+}
+
+/// run_up.csv: every design on the run-up measure beside its steady peak.
+pub fn design_table(study: &Study) -> Option<super::table::Table> {
+    let r = study.run_up.as_ref()?;
+    Some(super::table::Table::new(
+        [
+            "design",
+            "steady_band_peak_um",
+            "run_up_peak_mean_um",
+            "run_up_peak_min_um",
+            "run_up_peak_max_um",
+            "run_up_peak_reduced_model_um",
+            "at_rpm",
+            "case",
+            "disk",
+            "energy_per_run_up_j",
+            "windows_rpm",
+            "stopped_at_a_limit",
+        ]
+        .map(String::from)
+        .to_vec(),
+        r.designs.iter().map(|d| DesignCsv(study, d)),
+    ))
+}
+
+struct RateCsv(f64, Vec<f64>);
+
+impl super::table::Row for RateCsv {
+    fn cells(&self) -> Vec<String> {
+        std::iter::once(format!("{:.1}", rad_s_to_rpm(self.0)))
+            .chain(self.1.iter().map(|&v| format!("{:.4}", m_to_um(v))))
+            .collect()
+    }
+}
+
+/// run_up_rates.csv: the run-up peak against the rate, a column per design.
+pub fn rate_table(study: &Study) -> Option<super::table::Table> {
+    let r = study.run_up.as_ref()?;
+    let first = r.rates.first()?;
+    let header = std::iter::once("rate_rpm_per_s".to_string())
+        .chain(
+            r.rates
+                .iter()
+                .map(|c| format!("{}_peak_um", c.kind.label())),
+        )
+        .collect();
+    let rows = (0..first.points.len()).map(|k| {
+        RateCsv(
+            first.points[k].0,
+            r.rates.iter().map(|c| c.points[k].1).collect(),
+        )
+    });
+    Some(super::table::Table::new(header, rows))
+}
+
+/// The run-up section of report.html: the scenario, the table of every
+/// design on both measures, whether the differences stand above the
+/// scatter, and the optimiser's outcome.
+pub fn html(s: &mut String, study: &Study) {
+    use super::html::esc;
+    use std::fmt::Write as _;
+    let Some(r) = &study.run_up else {
+        return;
+    };
+    let p = &r.profile;
+    let _ = write!(
+        s,
+        "<h2>Run-up</h2><p>Scenario: a run-up from {:.0} to {:.0} rpm at {:.0} rpm/s ({:.1} s), cases {}; nonlinear transient (Hertz ball bearings with clearance, gravity, the dampers' electromagnet states, their semi-active windows), full FE model ({} DOFs). The shaft rattles in the bearing clearance, so the peak depends on details no design controls: each design is run from {} cage start angles over one ball pitch, and its run-up peak is their mean, with the smallest and largest beside it. The optimiser judges designs on a Craig-Bampton model of the same rotor ({} coordinates, fixed-interface modes below {:.0} Hz); its figure is the 'reduced model' column.</p>",
+        rad_s_to_rpm(p.from_rad_s),
+        rad_s_to_rpm(p.to_rad_s),
+        rad_s_to_rpm(p.rate_rad_s2),
+        p.duration_s,
+        esc(&p.cases.join(", ")),
+        p.full_dofs,
+        p.cage_starts_rad.len(),
+        p.reduced_coordinates,
+        p.reduction_cutoff_hz
+    );
+    let rows: Vec<Vec<String>> = r
+        .designs
+        .iter()
+        .map(|d| {
+            let steady = study
+                .design(d.kind)
+                .map_or("-".into(), |x| format!("{:.1}", m_to_um(x.objective_m())));
+            vec![
+                d.kind.to_string(),
+                steady,
+                format!(
+                    "{:.1} [{:.1}, {:.1}]",
+                    m_to_um(d.full.mean_m),
+                    m_to_um(d.full.range_m.0),
+                    m_to_um(d.full.range_m.1)
+                ),
+                format!("{:.1}", m_to_um(d.predicted.mean_m)),
+                format!(
+                    "{:.0} rpm, {}, {}",
+                    rad_s_to_rpm(d.full.at_rad_s),
+                    esc(&d.full.case),
+                    esc(&d.full.disk)
+                ),
+                format!("{:.3}", d.energy_j),
+                d.windows_rad_s
+                    .iter()
+                    .map(|w| format!("{:.0}-{:.0}", rad_s_to_rpm(w.0), rad_s_to_rpm(w.1)))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if d.beyond_scatter {
+                    "yes".into()
+                } else {
+                    "no".into()
+                },
+            ]
+        })
+        .collect();
+    super::html::table_html(
+        s,
+        &[
+            "design",
+            "steady band peak (um; linear, nominal)",
+            "run-up peak (um; nonlinear, mean [range] over cage angles)",
+            "reduced model (um)",
+            "where",
+            "energy per run-up (J)",
+            "windows (rpm)",
+            "differs from the baseline beyond the scatter",
+        ],
+        &rows,
+    );
+    if r.designs.iter().skip(1).all(|d| !d.beyond_scatter) {
+        s.push_str("<p>No design's run-up peak differs from the baseline's by more than the scatter over the cage start angles: at this power budget the dampers cannot be told apart from the baseline in a run-up. The steady-state figures, where the response builds up for many time constants, are where the dampers act.</p>");
+    }
+    if let Some(o) = &r.optimum {
+        let _ = write!(
+            s,
+            "<p>Run-up optimiser: {:?} after {} iterations ({} evaluations, each a run per case and difference), {}; active: {}.</p>",
+            o.termination,
+            o.iterations,
+            o.evaluations,
+            if o.feasible { "feasible" } else { "infeasible: no design is reported" },
+            esc(&o.active_constraints.join(", "))
+        );
+    }
 }

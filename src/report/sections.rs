@@ -141,14 +141,14 @@ pub fn transients(s: &mut String, study: &Study) {
                     rate_rpm_per_s,
                 } => format!("run-up {from_rpm:.0} to {to_rpm:.0} rpm, {rate_rpm_per_s:.0} rpm/s"),
             };
-            let stem = esc(&format!(
-                "transient_{}_{}",
-                t.design,
-                match t.profile {
-                    crate::study::findings::TransientProfile::Constant { .. } => "constant",
-                    crate::study::findings::TransientProfile::RunUp { .. } => "run_up",
+            let stem = esc(&match t.profile {
+                crate::study::findings::TransientProfile::Constant { speed_rpm } => {
+                    super::constant_stem(&t.design.to_string(), speed_rpm)
                 }
-            ));
+                crate::study::findings::TransientProfile::RunUp { .. } => {
+                    format!("transient_{}_run_up", t.design)
+                }
+            });
             vec![
                 t.design.to_string(),
                 esc(&t.case),
@@ -247,6 +247,9 @@ pub fn files(s: &mut String, study: &Study) {
             .iter()
             .map(|r| format!("{}.csv", super::transient_stem(r))),
     );
+    if study.run_up.is_some() {
+        names.extend(["run_up.csv".to_string(), "run_up_rates.csv".to_string()]);
+    }
     names.push("summary.json".into());
     s.push_str("<h2>Files</h2><p>Beside this page: ");
     let links: Vec<String> = names

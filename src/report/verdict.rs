@@ -258,13 +258,18 @@ pub fn transient_sentence(t: &TransientFinding) -> String {
     };
     let steady = match (&t.mode, &t.profile) {
         (Some(m), TransientProfile::Constant { .. }) => format!(
-            "{} steady: the {:.0} rpm mode (zeta {:.4}) builds with time constant 1/(zeta w) = {:.2} s, and the run gives it {:.2} of them before its 1x window ({} needed)",
+            "{} steady: the {:.0} rpm mode (zeta {:.4}) builds with time constant 1/(zeta w) = {:.2} s, and the run gives it {:.2} of them before its 1x window ({} needed){}",
             if t.steady { "it is" } else { "it is NOT" },
             m.critical_rpm,
             m.damping_ratio,
             m.time_constant_s,
             m.time_constants,
-            STEADY_TIME_CONSTANTS
+            STEADY_TIME_CONSTANTS,
+            t.envelope_change.map_or(String::new(), |c| format!(
+                "; its 1x envelope moves {:.1} % between its last two windows ({:.0} % allowed)",
+                100.0 * c,
+                100.0 * crate::study::transient_run::STEADY_CHANGE
+            ))
         ),
         (Some(m), TransientProfile::RunUp { .. }) => format!(
             "{}: it crosses the half-power band of the {:.0} rpm mode (zeta {:.4}) in {:.2} time constants (1/(zeta w) = {:.2} s; {} needed to build the resonance)",
@@ -298,6 +303,56 @@ fn transient_paragraph(f: &Findings) -> Option<Paragraph> {
     })
 }
 
+/// The run-up study: every design's run-up peak beside its steady one, and
+/// whether any stands out of the scatter.
+fn run_up_paragraph(study: &Study) -> Option<Paragraph> {
+    let r = study.run_up.as_ref()?;
+    let p = &r.profile;
+    let mut sentences = vec![format!(
+        "Scenario: run-up {:.0} to {:.0} rpm at {:.0} rpm/s, cases {}; nonlinear transient (Hertz ball bearings with clearance, gravity, damper states and windows), full model, mean over {} cage start angles [smallest, largest].",
+        rad_s_to_rpm(p.from_rad_s),
+        rad_s_to_rpm(p.to_rad_s),
+        rad_s_to_rpm(p.rate_rad_s2),
+        p.cases.join(", "),
+        p.cage_starts_rad.len()
+    )];
+    for d in &r.designs {
+        sentences.push(format!(
+            "{}: {:.1} um [{:.1}, {:.1}] at {:.0} rpm ({} case, disk {}){}; energy {:.3} J per run-up.",
+            d.kind,
+            m_to_um(d.full.mean_m),
+            m_to_um(d.full.range_m.0),
+            m_to_um(d.full.range_m.1),
+            rad_s_to_rpm(d.full.at_rad_s),
+            d.full.case,
+            d.full.disk,
+            if d.kind == crate::study::DesignKind::Baseline {
+                ""
+            } else if d.beyond_scatter {
+                ", apart from the baseline beyond the scatter"
+            } else {
+                ", within the scatter of the baseline"
+            },
+            d.energy_j
+        ));
+    }
+    if r.designs.iter().skip(1).all(|d| !d.beyond_scatter) {
+        sentences.push("No design changes the run-up peak by more than the scatter over the cage start angles: a run-up crosses the critical speeds too fast for the resonance to build, and the dampers' equivalent damping at this budget is small against the supports' own (Damping added, above).".into());
+    }
+    if let Some(o) = &r.optimum {
+        sentences.push(format!(
+            "Run-up optimiser (reduced model, cage angle 0): {:?} after {} iterations, {}.",
+            o.termination,
+            o.iterations,
+            if o.feasible { "feasible" } else { "infeasible" }
+        ));
+    }
+    Some(Paragraph {
+        heading: "Run-up (nonlinear transient through the profile)",
+        sentences,
+    })
+}
+
 /// The verdict's paragraphs, most decisive first.
 pub fn paragraphs(study: &Study) -> Vec<Paragraph> {
     let f = &study.findings;
@@ -310,6 +365,7 @@ pub fn paragraphs(study: &Study) -> Vec<Paragraph> {
     out.extend(damping_paragraph(f));
     out.extend(orbit_paragraph(f));
     out.extend(transient_paragraph(f));
+    out.extend(run_up_paragraph(study));
     let unstable: Vec<String> = study
         .designs
         .iter()

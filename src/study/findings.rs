@@ -209,8 +209,12 @@ pub struct TransientFinding {
     /// speed (constant), or the first one it passes (run-up).
     pub mode: Option<ModeTiming>,
     /// Whether the response had time to reach its steady amplitude
-    /// ([`STEADY_TIME_CONSTANTS`]).
+    /// ([`STEADY_TIME_CONSTANTS`]) and, where measured, its 1x envelope
+    /// stopped moving.
     pub steady: bool,
+    /// Constant speed: the 1x envelope's relative change between the last
+    /// two windows.
+    pub envelope_change: Option<f64>,
 }
 
 /// Everything the verdict says.
@@ -525,7 +529,10 @@ impl Inputs<'_> {
                     .map(|c| timing(c, (r.duration_s - ONE_X_WINDOW_S).max(0.0)));
                 (
                     TransientProfile::Constant { speed_rpm: rpm },
-                    self.disk_max(d, case, k).0,
+                    // the harmonic solve at the run's own speed, where the check made one
+                    r.steady
+                        .as_ref()
+                        .map_or_else(|| self.disk_max(d, case, k).0, |c| c.linear_m),
                     mode,
                 )
             }
@@ -556,9 +563,15 @@ impl Inputs<'_> {
         Some(TransientFinding {
             design: r.design,
             case: r.case.clone(),
-            steady: mode
-                .as_ref()
-                .is_some_and(|m| m.time_constants >= STEADY_TIME_CONSTANTS),
+            // the envelope test where the check made one: long enough and no longer moving
+            steady: r.steady.as_ref().map_or_else(
+                || {
+                    mode.as_ref()
+                        .is_some_and(|m| m.time_constants >= STEADY_TIME_CONSTANTS)
+                },
+                |c| c.steady,
+            ),
+            envelope_change: r.steady.as_ref().map(|c| c.envelope_change),
             profile,
             duration_s: r.duration_s,
             completed: r.outcome == Outcome::Completed,

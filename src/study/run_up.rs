@@ -88,6 +88,9 @@ pub struct RunUpDesign {
     pub predicted: RunUpMeasure,
     /// Electrical energy of one run-up, all dampers, both axes (J).
     pub energy_j: f64,
+    /// Whether its mean run-up peak differs from the baseline's by more
+    /// than the two half-ranges over the cage start angles together.
+    pub beyond_scatter: bool,
 }
 
 /// The run-up optimum.
@@ -241,7 +244,7 @@ impl Setup {
 
 /// Iterations of the run-up optimiser at most: each costs a run per case
 /// and per difference (eleven for two dampers).
-pub const MAX_ITERATIONS: usize = 8;
+pub const MAX_ITERATIONS: usize = 5;
 /// First trust radius of the run-up optimiser (in the logarithms): a
 /// refinement about its start, not a global search.
 pub const RADIUS: f64 = 0.2;
@@ -500,9 +503,11 @@ pub fn study(
                 full: measure(&setup.full, &per(d, true)),
                 predicted: measure(&setup.reduced, &per(d, false)),
                 energy_j: setup.full.energy_j(&w),
+                beyond_scatter: false,
             }
         })
         .collect();
+    let out = mark_scatter(out);
     let rates = rate_study(problem, built, input, designs, work)?;
     let mut facts = setup.facts.clone();
     facts.reduced_coordinates =
@@ -514,6 +519,18 @@ pub fn study(
         optimum,
         rates,
     })
+}
+
+/// Mark each design whose run-up peak stands out of the scatter against
+/// the baseline's (the first design).
+fn mark_scatter(mut out: Vec<RunUpDesign>) -> Vec<RunUpDesign> {
+    let half = |m: &RunUpMeasure| 0.5 * (m.range_m.1 - m.range_m.0);
+    if let Some(base) = out.first().map(|d| d.full.clone()) {
+        for d in out.iter_mut().skip(1) {
+            d.beyond_scatter = (d.full.mean_m - base.mean_m).abs() > half(&d.full) + half(&base);
+        }
+    }
+    out
 }
 
 /// Each design's run-up peak at each rate of `input.rates_rad_s2`, on the

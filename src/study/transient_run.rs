@@ -284,8 +284,11 @@ pub const TIME_CONSTANTS: f64 = 5.0;
 /// Shortest and longest constant-speed check (s).
 pub const CHECK_SECONDS: (f64, f64) = (0.5, 20.0);
 /// The 1x orbit changing by less than this between the last two windows
-/// of a constant-speed run: its envelope has stopped changing.
-pub const STEADY_CHANGE: f64 = 0.01;
+/// of a constant-speed run: its envelope has stopped changing. Not tighter:
+/// with the bearings' clearance the shaft rattles, and the 1x amplitude of
+/// a run that has settled still wanders by 1 to 4 % (lp_rotor, 2820 and
+/// 3558 rpm, 4.5 to 4.7 time constants).
+pub const STEADY_CHANGE: f64 = 0.05;
 
 /// Whether a constant-speed run reached its steady state, and the linear
 /// (harmonic) amplitude it is to be set beside.
