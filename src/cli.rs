@@ -274,9 +274,12 @@ pub enum Command {
         /// Start at rest at the centre instead of the static equilibrium.
         #[arg(long)]
         from_rest: bool,
-        /// Simulated time (s).
-        #[arg(long, default_value_t = 1.0)]
-        duration_s: f64,
+        /// Simulated time (s). Default: at constant speed, five time
+        /// constants 1/(zeta w) of the design's forward mode nearest the
+        /// speed (0.5 to 20 s), so that the run reaches its steady state
+        /// (transient.json says whether it did); a run-up 1 s.
+        #[arg(long)]
+        duration_s: Option<f64>,
         /// Time step (s).
         #[arg(long, default_value_t = 1e-4)]
         dt_s: f64,

@@ -321,6 +321,18 @@ fn profile(
     }
 }
 
+/// A constant-speed run too short for its 1x fit or its mode to settle.
+fn short_run_warning(cli: &Cli, duration_s: f64, tau_s: f64) {
+    let window = samd_opt::study::findings::ONE_X_WINDOW_S;
+    let needed = samd_opt::study::findings::STEADY_TIME_CONSTANTS * tau_s + window;
+    if duration_s < needed && !cli.quiet {
+        eprintln!(
+            "warning: a {duration_s} s run gives the nearest forward mode (time constant 1/(zeta w) = {tau_s:.2} s) less than {} time constants before its last {window} s, where the 1x orbit is fitted: the figures are not those of a steady orbit (leave --duration-s out for a run that reaches it)",
+            samd_opt::study::findings::STEADY_TIME_CONSTANTS
+        );
+    }
+}
+
 fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     let Command::Transient {
         file,
@@ -339,16 +351,23 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     };
     let p = load(file, false)?;
     let prov = provenance(file)?;
-    let profile = profile(*speed_rpm, *run_up, speed_table, *duration_s)?;
-    let settings = TransientSettings {
-        duration_s: *duration_s,
+    let given_s = duration_s.unwrap_or(1.0);
+    let profile = profile(*speed_rpm, *run_up, speed_table, given_s)?;
+    let mut settings = TransientSettings {
+        duration_s: given_s,
         dt_s: *dt_s,
         gravity_m_per_s2: p.analysis.gravity_m_per_s2,
         ..Default::default()
     };
-    settings
-        .steps()
-        .map_err(|e| BadArgs(format!("--duration-s {duration_s} / --dt-s {dt_s}: {e}")))?;
+    let check_steps = |s: &TransientSettings| {
+        s.steps().map(|_| ()).map_err(|e| {
+            BadArgs(format!(
+                "--duration-s {} / --dt-s {dt_s}: {e}",
+                s.duration_s
+            ))
+        })
+    };
+    check_steps(&settings)?;
     let case = match case {
         None => 0,
         Some(c) => p.cases.iter().position(|x| &x.name == c).ok_or_else(|| {
@@ -364,13 +383,6 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
             BadArgs("--design hand: the file has no hand design for every damper".into()).into(),
         );
     }
-    let window = samd_opt::study::findings::ONE_X_WINDOW_S;
-    if speed_rpm.is_some() && *duration_s < 2.0 * window && !cli.quiet {
-        eprintln!(
-            "warning: the 1x orbit is fitted over the last {window} s; a {duration_s} s run gives it {}, from the start: the figures are not those of a steady orbit (give --duration-s of a few envelope time constants 1/(zeta w))",
-            if *duration_s < window { "the whole run" } else { "less than the run's second half" }
-        );
-    }
     let b = samd_opt::study::build(&p)?;
     let dir = out_dir(&keep.output.out, &p, Holds::Transient);
     let before = output::admit(&dir, Holds::Transient)?;
@@ -382,6 +394,17 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         observer: &progress,
     };
     let (kind, dampers) = dampers_of(&p, *design, &work)?;
+    let steady = match profile {
+        SpeedProfile::Constant(w) => {
+            let (auto_s, tau, linear_m) =
+                samd_opt::study::transient_run::steady_plan(&p, &b, &dampers, case, w)?;
+            settings.duration_s = duration_s.unwrap_or(auto_s);
+            check_steps(&settings)?;
+            short_run_warning(cli, settings.duration_s, tau);
+            Some((w, tau, linear_m))
+        }
+        _ => None,
+    };
     let job = TransientJob {
         design: kind,
         dampers,
@@ -393,9 +416,20 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     };
     progress.stage(&format!(
         "transient: {} design, {} case, {} s",
-        kind, p.cases[case].name, duration_s
+        kind, p.cases[case].name, job.settings.duration_s
     ));
-    let r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
+    let mut r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
+    if let Some((w, tau, linear_m)) = steady {
+        let n = b.model.disks.len();
+        r.steady = Some(samd_opt::study::transient_run::judge_steady(
+            &r,
+            w,
+            tau,
+            linear_m,
+            n,
+            job.settings.dt_s,
+        ));
+    }
     let files = report::write_transient(&r, &dir, formats(keep.output.charts), Some(&prov))
         .with_context(|| format!("writing results to {}", dir.display()))?;
     output::settle(&dir, Holds::Transient, before.as_ref(), &files)?;

@@ -299,8 +299,22 @@ fn the_report_opens_with_the_verdict_and_says_where_it_comes_from() {
     let f = &s["findings"];
     assert_eq!(f["hand"]["feasible"], false);
     for t in f["transients"].as_array().unwrap() {
-        // 0.5 s at the critical speed and a 1200 rpm/s run-up: neither is steady
-        assert_eq!(t["steady"], false, "{t}");
+        // the verdict follows its stated rule: a constant-speed check is
+        // steady when it simulated 3 time constants 1/(zeta w) of the mode
+        // before its 1x window and its envelope moved less than 5 %; a
+        // 500 rpm/s run-up crosses the half-power band 2 zeta w in well
+        // under one time constant and never is
+        let tc = t["mode"]["time_constants"].as_f64().unwrap();
+        match t["profile"]["profile"].as_str().unwrap() {
+            "constant" => {
+                let rule = tc >= 3.0 && t["envelope_change"].as_f64().unwrap() < 0.05;
+                assert_eq!(t["steady"], rule, "{t}");
+            }
+            _ => {
+                assert!(tc < 0.2, "{t}");
+                assert_eq!(t["steady"], false, "{t}");
+            }
+        }
     }
     // links to the tables, relative
     assert!(
@@ -516,8 +530,12 @@ fn transient_subcommand_writes_its_files() {
     }
     assert!(
         dir.join("transient.json").exists()
-            && dir.join("transient_baseline_constant.csv").exists()
-            && dir.join("transient_baseline_constant.svg").exists()
+            && dir
+                .join("transient_baseline_constant_2680_rpm.csv")
+                .exists()
+            && dir
+                .join("transient_baseline_constant_2680_rpm.svg")
+                .exists()
     );
     let bad = run_out(
         &["transient", problem().to_str().unwrap(), "--run-up", "abc"],
@@ -732,6 +750,14 @@ fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs()
         .replace("pareto_budgets = 16", "pareto_budgets = 2")
         .replace("starts = 8", "starts = 2")
     });
+    // without the file's run-up profile (its study is not what this test is
+    // about): the run-up check then crosses the band in 2 s
+    let text = std::fs::read_to_string(&file).unwrap();
+    let (a, b) = (
+        text.find("\n[run_up]").unwrap(),
+        text.find("\n[design]").unwrap(),
+    );
+    std::fs::write(&file, format!("{}{}", &text[..a], &text[b..])).unwrap();
     let out = run_out(
         &["run", file.to_str().unwrap(), "--quiet"],
         &dir.join("out"),
@@ -746,7 +772,11 @@ fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs()
         serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
             .unwrap();
     for profile in ["constant_speed", "run_up"] {
-        let t = &s["transient"][profile];
+        // a constant-speed check at each forward critical speed: the first
+        let t = match profile {
+            "constant_speed" => &s["transient"][profile][0],
+            _ => &s["transient"][profile],
+        };
         assert_eq!(t["baseline"]["outcome"]["status"], "completed", "{profile}");
         assert!(
             t["baseline"]["disks"]["LPT"]["max_amplitude_um"]
@@ -765,9 +795,9 @@ fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs()
             "{profile}: {o}"
         );
     }
-    let stop = s["transient"]["constant_speed"]["hand"]["outcome"]["time_s"]
-        .as_f64()
-        .unwrap();
+    let first = &s["transient"]["constant_speed"][0];
+    let stop = first["hand"]["outcome"]["time_s"].as_f64().unwrap();
+    let rpm = first["rpm"].as_f64().unwrap();
     // every 10th step is written, and the instant of the stop
     let read = |name: &str| {
         let mut r = csv::Reader::from_path(dir.join("out").join(name)).unwrap();
@@ -778,7 +808,7 @@ fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs()
             .collect();
         (head, rows)
     };
-    let (head, rows) = read("transient_hand_constant.csv");
+    let (head, rows) = read(&format!("transient_hand_constant_{rpm:.0}_rpm.csv"));
     let (sx, sy) = (
         head.iter().position(|h| h == "support_LPT_x_um").unwrap(),
         head.iter().position(|h| h == "support_LPT_y_um").unwrap(),
@@ -793,16 +823,26 @@ fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs()
     );
     assert!(radius[radius.len() - 1] >= 70.0 - 1e-4, "{radius:?}");
     assert!(radius[..radius.len() - 1].iter().all(|r| *r < 70.0));
-    let (base_head, base_rows) = read("transient_baseline_constant.csv");
+    let (base_head, base_rows) = read(&format!("transient_baseline_constant_{rpm:.0}_rpm.csv"));
     assert_eq!(
         base_head.len(),
         head.len() - 4,
         "the baseline has no damper forces"
     );
+    // the check lasts five time constants of the baseline's mode there
+    let duration = s["findings"]["transients"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["design"] == "baseline" && t["profile"]["profile"] == "constant")
+        .unwrap()["duration_s"]
+        .as_f64()
+        .unwrap();
+    let steps = (duration / 1e-4).round() as usize;
     assert_eq!(
         base_rows.len(),
-        1 + 5000 / 10,
-        "0.5 s at 1e-4 s, every 10th step"
+        1 + steps / 10,
+        "{duration} s at 1e-4 s, every 10th step"
     );
 }
 
@@ -847,7 +887,8 @@ fn csv_round_trip_with_names_holding_commas_quotes_and_underscore_m() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let mut r = csv::Reader::from_path(dir.join("t/transient_baseline_constant.csv")).unwrap();
+    let mut r =
+        csv::Reader::from_path(dir.join("t/transient_baseline_constant_2680_rpm.csv")).unwrap();
     let head: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
     for h in [
         "disk_LPT, turbine_x_um",

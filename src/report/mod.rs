@@ -117,6 +117,11 @@ pub struct TransientJson<'a> {
     varying_compliance_hz: Option<f64>,
     outcome: OutcomeRow,
     provenance: Option<&'a Provenance>,
+    /// Constant speed: whether the run reached its steady state, the
+    /// envelope time constants it simulated, and the linear steady state
+    /// beside it (SI: s, m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steady: Option<&'a crate::study::transient_run::SteadyCheck>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -148,6 +153,7 @@ impl<'a> TransientJson<'a> {
                 .collect(),
             varying_compliance_hz: r.varying_compliance_hz,
             outcome: OutcomeRow::from(&r.outcome),
+            steady: r.steady.as_ref(),
         }
     }
 }

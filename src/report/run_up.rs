@@ -39,6 +39,10 @@ pub struct RunUpDesignRow {
     disk: String,
     /// Per damper, the largest distance of its support from its static position.
     max_support_orbit_um: BTreeMap<String, f64>,
+    /// Per damper, the air-gap limit eta G of that orbit.
+    support_orbit_limit_um: BTreeMap<String, f64>,
+    /// Every support orbit inside its limit (full model, every cage angle and case).
+    support_orbits_within_limits: bool,
     /// Electrical energy per run-up, all dampers, both axes.
     energy_j: f64,
     /// The same figure from the reduced model the optimiser uses.
@@ -103,6 +107,12 @@ fn design_row(study: &Study, d: &RunUpDesign) -> RunUpDesignRow {
             .zip(&full.support_max_m)
             .map(|(n, &v)| (n.clone(), m_to_um(v)))
             .collect(),
+        support_orbit_limit_um: names
+            .iter()
+            .zip(&d.support_limits_m)
+            .filter_map(|(n, l)| l.map(|l| (n.clone(), m_to_um(l))))
+            .collect(),
+        support_orbits_within_limits: d.orbits_within_limits,
         energy_j: d.energy_j,
         predicted_um: m_to_um(d.predicted.mean_m),
         predicted_error_percent: 100.0 * (d.predicted.mean_m - full.mean_m) / full.mean_m,
@@ -389,6 +399,7 @@ pub fn html(s: &mut String, study: &Study) {
             "energy per run-up (J)",
             "windows (rpm)",
             "differs from the baseline beyond the scatter",
+            "support orbits against eta G (um; full model, worst)",
         ],
         &rows,
     );

@@ -336,6 +336,12 @@ fn run_up_paragraph(study: &Study) -> Option<Paragraph> {
             d.energy_j
         ));
     }
+    for d in r.designs.iter().filter(|d| !d.orbits_within_limits) {
+        sentences.push(format!(
+            "{}: a support's run-up orbit leaves its air-gap limit eta G on the full model (the magnets would touch).",
+            d.kind
+        ));
+    }
     if r.designs.iter().skip(1).all(|d| !d.beyond_scatter) {
         sentences.push("No design changes the run-up peak by more than the scatter over the cage start angles: a run-up crosses the critical speeds too fast for the resonance to build, and the dampers' equivalent damping at this budget is small against the supports' own (Damping added, above).".into());
     }

@@ -91,6 +91,12 @@ pub struct RunUpDesign {
     /// Whether its mean run-up peak differs from the baseline's by more
     /// than the two half-ranges over the cage start angles together.
     pub beyond_scatter: bool,
+    /// Per damper, the air-gap limit `eta G` of its support's orbit (m),
+    /// where the file gives limits.
+    pub support_limits_m: Vec<Option<f64>>,
+    /// Whether every support's largest run-up orbit on the full model, over
+    /// the cage angles and cases, stays inside its limit.
+    pub orbits_within_limits: bool,
 }
 
 /// The run-up optimum.
@@ -497,10 +503,24 @@ pub fn study(
         .enumerate()
         .map(|(d, res)| {
             let w = windowed(&res.dampers);
+            let full = measure(&setup.full, &per(d, true));
+            let support_limits_m: Vec<Option<f64>> = problem
+                .dampers
+                .iter()
+                .zip(&w.designs)
+                .map(|(spec, x)| spec.limits.map(|l| l.gap_ratio * x.gap_m))
+                .collect();
+            let orbits_within_limits = full
+                .support_max_m
+                .iter()
+                .zip(&support_limits_m)
+                .all(|(o, l)| l.is_none_or(|l| *o <= l));
             RunUpDesign {
                 kind: res.kind,
                 windows_rad_s: w.windows.clone(),
-                full: measure(&setup.full, &per(d, true)),
+                full,
+                support_limits_m,
+                orbits_within_limits,
                 predicted: measure(&setup.reduced, &per(d, false)),
                 energy_j: setup.full.energy_j(&w),
                 beyond_scatter: false,

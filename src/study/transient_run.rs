@@ -318,6 +318,66 @@ pub fn check_duration_s(zeta: f64, speed_rad_s: f64) -> (f64, f64) {
     )
 }
 
+/// Whether a finished constant-speed run at `w` reached its steady state:
+/// it ran to its end, gave the mode of time constant `tau` at least
+/// [`super::findings::STEADY_TIME_CONSTANTS`] of them, and its 1x envelope moved by less
+/// than [`STEADY_CHANGE`] between its last two windows (ten revolutions,
+/// at least 0.2 s, each).
+pub fn judge_steady(
+    r: &TransientReport,
+    w: f64,
+    tau: f64,
+    linear_m: f64,
+    ndisks: usize,
+    dt_s: f64,
+) -> SteadyCheck {
+    let width = (10.0 * 2.0 * std::f64::consts::PI / w).max(0.2);
+    let (a, b) = envelope(&r.result.history, ndisks, width, dt_s);
+    let change = if b > 0.0 {
+        (b - a).abs() / b
+    } else {
+        f64::INFINITY
+    };
+    let time_constants = r.result.steps_taken as f64 * dt_s / tau;
+    SteadyCheck {
+        steady: r.completed()
+            && change < STEADY_CHANGE
+            && time_constants >= super::findings::STEADY_TIME_CONSTANTS,
+        envelope_change: change,
+        time_constants,
+        time_constant_s: tau,
+        linear_m,
+    }
+}
+
+/// What a constant-speed run at `w` with `dampers` in `case` needs to be
+/// judged steady: its duration (from the modal analysis at `w`: the
+/// forward mode nearest `w`, see [`check_duration_s`]), the mode's time
+/// constant, and the linear steady state there (m).
+pub fn steady_plan(
+    problem: &Problem,
+    built: &Built,
+    dampers: &[FittedDamper],
+    case: usize,
+    w: f64,
+) -> Result<(f64, f64, f64), StudyError> {
+    let sys = crate::analysis::LinearSystem::new(built.model.clone(), dampers.to_vec())?;
+    let modes = crate::analysis::modal::modes_at(&sys, w)?;
+    let zeta = modes
+        .modes
+        .iter()
+        .filter(|m| m.whirl == crate::analysis::modal::Whirl::Forward && m.damping_ratio > 0.0)
+        .min_by(|a, b| {
+            (a.frequency_rad_s - w)
+                .abs()
+                .total_cmp(&(b.frequency_rad_s - w).abs())
+        })
+        .map_or(0.005, |m| m.damping_ratio);
+    let (duration, tau) = check_duration_s(zeta, w);
+    let x = crate::analysis::unbalance::response_at(&sys, &problem.cases[case..=case], w)?;
+    Ok((duration, tau, largest_disk_orbit_m(&built.model, &x)))
+}
+
 /// The 1x orbit major semi-axis of every disk over the last two windows
 /// of `width_s` of a run: `(earlier, last)`, the largest over the disks.
 fn envelope(
@@ -478,21 +538,14 @@ pub fn transient_checks(
             let _item = counter.item();
             let mut r = run(problem, built, job, work)?;
             if let (Some((tau, linear_m)), SpeedProfile::Constant(w)) = (check, &job.profile) {
-                // windows of ten revolutions, at least 0.2 s
-                let width = (10.0 * 2.0 * std::f64::consts::PI / w).max(0.2);
-                let (a, b) = envelope(&r.result.history, ndisks, width, job.settings.dt_s);
-                let change = if b > 0.0 {
-                    (b - a).abs() / b
-                } else {
-                    f64::INFINITY
-                };
-                r.steady = Some(SteadyCheck {
-                    steady: r.completed() && change < STEADY_CHANGE,
-                    envelope_change: change,
-                    time_constants: r.result.steps_taken as f64 * job.settings.dt_s / tau,
-                    time_constant_s: *tau,
-                    linear_m: *linear_m,
-                });
+                r.steady = Some(judge_steady(
+                    &r,
+                    *w,
+                    *tau,
+                    *linear_m,
+                    ndisks,
+                    job.settings.dt_s,
+                ));
             }
             Ok(r)
         })
