@@ -40,6 +40,18 @@ pub enum AnalysisError {
         /// Shaft speed (rpm).
         speed_rpm: f64,
     },
+    /// Eigenvalue estimates could not be refined to distinct modes of the
+    /// full model, even from the widest basis.
+    #[error(
+        "eigenvalues at {speed_rpm:.2} rpm could not be confirmed on the full model: {detail}; \
+         lower the analysis range or check the model for near-zero masses or extreme stiffnesses"
+    )]
+    EigenNotConverged {
+        /// Shaft speed (rpm).
+        speed_rpm: f64,
+        /// What failed.
+        detail: String,
+    },
     /// The mass matrix is not positive definite.
     #[error("mass matrix is singular or not positive definite: every DOF needs mass or inertia")]
     MassNotPositive,

@@ -1,7 +1,11 @@
-//! Campbell diagram with branches tracked by MAC, and critical speeds as the
-//! roots of `w_branch(Omega) - Omega`.
+//! Campbell diagram with branches tracked by MAC, critical speeds as the
+//! roots of `w_branch(Omega) - Omega`, and the instability onset as the root
+//! of the growth rate; every eigenvalue the full model's.
 
-use super::modal::{mac, modes_at, ModalResult, Mode, Whirl};
+use super::modal::{
+    mac, mode_near, modes_from_level, verified_from, EigenAccuracy, ModalResult, Mode, Whirl,
+    UNSTABLE_GROWTH,
+};
 use super::{rad_s_to_rpm, LinearSystem};
 use crate::error::AnalysisError;
 use argmin::core::{CostFunction, Executor, State};
@@ -36,8 +40,15 @@ pub struct Campbell {
     pub max_real_part: f64,
     /// Largest relative growth `Re / |lambda|` over all speeds.
     pub max_growth: f64,
-    /// The first speed at which an eigenvalue grows (rad/s), if any.
+    /// The speed at which the first eigenvalue starts to grow (rad/s), if
+    /// any: the root of the largest growth rate `Re / |lambda|` between the
+    /// last stable and the first unstable grid speed (the first speed itself
+    /// when the rotor is unstable there).
     pub onset_rad_s: Option<f64>,
+    /// How the eigenvalues were found and how accurate they are, over all
+    /// speeds; `verified` means a wider basis confirmed the basis level at
+    /// the first and the last speed.
+    pub accuracy: EigenAccuracy,
 }
 
 /// A crossing of a branch with the 1x line.
@@ -88,17 +99,85 @@ fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> V
     out
 }
 
+/// The basis level a Campbell diagram uses: the narrowest that a wider one
+/// confirms at the first and at the last speed (both checked in parallel).
+fn checked_level(sys: &LinearSystem, speeds: &[f64]) -> Result<(usize, bool), AnalysisError> {
+    let (first, last) = (speeds[0], speeds[speeds.len() - 1]);
+    let (a, b) = rayon::join(
+        || verified_from(sys, 0, first),
+        || verified_from(sys, 0, last),
+    );
+    let (a, b) = (a?, b?);
+    let level = a.accuracy.basis_level.max(b.accuracy.basis_level);
+    Ok((level, a.accuracy.verified && b.accuracy.verified))
+}
+
 /// Campbell diagram over `speeds_rad_s` (computed in parallel, tracked in order).
 pub fn campbell(
     sys: &LinearSystem,
     speeds_rad_s: &[f64],
     settings: CampbellSettings,
 ) -> Result<Campbell, AnalysisError> {
+    if speeds_rad_s.is_empty() {
+        return Err(AnalysisError::EigenFailed { speed_rpm: 0.0 });
+    }
+    let (level, verified) = checked_level(sys, speeds_rad_s)?;
     let results: Vec<ModalResult> = speeds_rad_s
         .par_iter()
-        .map(|&w| modes_at(sys, w))
+        .map(|&w| modes_from_level(sys, level, w))
         .collect::<Result<_, _>>()?;
-    track(speeds_rad_s, &results, settings)
+    let mut c = track(speeds_rad_s, &results, settings)?;
+    c.accuracy.verified = verified;
+    c.onset_rad_s = onset(sys, level, speeds_rad_s, &results)?;
+    Ok(c)
+}
+
+/// The analysis error inside an argmin error (what the cost function
+/// returned), or a generic failure at `omega`.
+fn solver_error(e: argmin::core::Error, omega: f64) -> AnalysisError {
+    e.downcast::<AnalysisError>()
+        .unwrap_or(AnalysisError::EigenFailed {
+            speed_rpm: rad_s_to_rpm(omega),
+        })
+}
+
+/// The largest growth rate at `omega`, less the instability threshold.
+struct Growth<'a> {
+    sys: &'a LinearSystem,
+    level: usize,
+}
+
+impl CostFunction for Growth<'_> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, omega: &f64) -> Result<f64, argmin::core::Error> {
+        Ok(modes_from_level(self.sys, self.level, *omega)?.max_growth - UNSTABLE_GROWTH)
+    }
+}
+
+/// The instability onset: the root of the growth rate between the last
+/// stable and the first unstable grid speed, by Brent's method to 1e-9 of
+/// the speed range (or the first speed, when unstable there).
+fn onset(
+    sys: &LinearSystem,
+    level: usize,
+    speeds: &[f64],
+    results: &[ModalResult],
+) -> Result<Option<f64>, AnalysisError> {
+    let Some(s) = results.iter().position(|r| r.max_growth > UNSTABLE_GROWTH) else {
+        return Ok(None);
+    };
+    if s == 0 {
+        return Ok(Some(speeds[0]));
+    }
+    let (w0, w1) = (speeds[s - 1], speeds[s]);
+    let fail = |e| solver_error(e, w0);
+    let tol = 1e-9 * (speeds[speeds.len() - 1] - speeds[0]).abs().max(1.0);
+    let res = Executor::new(Growth { sys, level }, BrentRoot::new(w0, w1, tol))
+        .configure(|st| st.param(0.5 * (w0 + w1)).max_iters(100))
+        .run()
+        .map_err(fail)?;
+    Ok(Some(*res.state().get_best_param().unwrap_or(&w1)))
 }
 
 fn track(
@@ -154,37 +233,37 @@ fn track(
         .iter()
         .map(|r| r.max_growth)
         .fold(f64::NEG_INFINITY, f64::max);
-    let onset_rad_s = results
-        .iter()
-        .zip(speeds)
-        .find(|(r, _)| r.max_growth > crate::analysis::modal::UNSTABLE_GROWTH)
-        .map(|(_, &w)| w);
+    let mut accuracy = results[0].accuracy.clone();
+    for r in &results[1..] {
+        accuracy.merge(&r.accuracy);
+    }
     Ok(Campbell {
         speeds_rad_s: speeds.to_vec(),
         branches,
         max_real_part,
         max_growth,
-        onset_rad_s,
+        onset_rad_s: None,
+        accuracy,
     })
 }
 
 struct Crossing<'a> {
     sys: &'a LinearSystem,
+    level: usize,
     reference: Vec<faer::c64>,
     reference_freq: f64,
 }
 
 impl Crossing<'_> {
     fn mode_at(&self, omega: f64) -> Result<Mode, AnalysisError> {
-        let r = modes_at(self.sys, omega)?;
-        let k = assign(
-            std::slice::from_ref(&self.reference),
-            &[self.reference_freq],
-            &r.modes,
-        )[0];
-        r.modes.get(k).cloned().ok_or(AnalysisError::EigenFailed {
-            speed_rpm: rad_s_to_rpm(omega),
-        })
+        mode_near(
+            self.sys,
+            self.level,
+            omega,
+            &self.reference,
+            self.reference_freq,
+        )
+        .map(|(m, _)| m)
     }
 }
 
@@ -221,12 +300,11 @@ pub fn critical_speeds(
         .map(|(mode, w0, w1, reference, reference_freq)| {
             let problem = Crossing {
                 sys,
+                level: c.accuracy.basis_level,
                 reference: reference.clone(),
                 reference_freq,
             };
-            let fail = |_| AnalysisError::EigenFailed {
-                speed_rpm: rad_s_to_rpm(w0),
-            };
+            let fail = |e| solver_error(e, w0);
             let root = if (problem.cost(&w0).map_err(fail)?).abs() == 0.0 {
                 w0
             } else {
@@ -238,6 +316,7 @@ pub fn critical_speeds(
             };
             let pick = Crossing {
                 sys,
+                level: c.accuracy.basis_level,
                 reference,
                 reference_freq,
             }

@@ -3,9 +3,13 @@
 //! Every analysis works on a [`LinearSystem`]: the assembled matrices with
 //! the dampers (if any) and their designs. Speeds are in rad/s inside.
 
+pub mod band;
 pub mod banded;
+pub mod basis;
 pub mod campbell;
+pub mod krylov;
 pub mod modal;
+pub mod quadratic;
 pub mod spectrum;
 pub mod transient;
 pub mod unbalance;
@@ -32,36 +36,64 @@ pub struct LinearSystem {
     pub matrices: SystemMatrices,
     /// Dampers fitted to supports; empty for the baseline.
     pub dampers: Vec<FittedDamper>,
-    /// The modal basis of the modal analyses.
+    /// The narrowest basis of the modal analyses' estimates.
     pub basis: modal::ModalBasis,
+    /// Every basis level, and the sparse full model the eigenvalues are
+    /// refined on (shared: the same for every damper design).
+    pub bases: std::sync::Arc<basis::Bases>,
     /// How harmonic responses are solved.
     pub harmonic: unbalance::HarmonicSolver,
 }
 
 impl LinearSystem {
-    /// Assemble `model`, fit `dampers`, and keep every mode in the modal basis.
+    /// Assemble `model`, fit `dampers`; the modal analyses find every
+    /// eigenvalue (estimates in the complete modal basis, refined on the
+    /// full model): for tests and small models.
     pub fn new(model: Model, dampers: Vec<FittedDamper>) -> Result<Self, AnalysisError> {
         Self::with_cutoff(model, dampers, None)
     }
 
-    /// As [`LinearSystem::new`], keeping only modes below `cutoff_rad_s`
-    /// (non-rotating, undamped) in the modal analyses; harmonic analyses
-    /// always use the full matrices.
+    /// As [`LinearSystem::new`], with the modal analyses finding the full
+    /// model's eigenvalues with `|lambda|` up to `cutoff_rad_s` (the
+    /// commands' path): estimates from undamped modes up to the cutoff plus
+    /// static corrections (wider levels for checks), refined on the full
+    /// model. Harmonic analyses always use the full matrices.
     pub fn with_cutoff(
         model: Model,
         dampers: Vec<FittedDamper>,
         cutoff_rad_s: Option<f64>,
     ) -> Result<Self, AnalysisError> {
         let matrices = model.assemble(BearingTreatment::Linear);
-        let basis = modal::ModalBasis::new(&matrices, cutoff_rad_s)?;
+        let bases = basis::Bases::new(&model, &matrices, cutoff_rad_s)?;
         let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
         Ok(LinearSystem {
             model,
             matrices,
             dampers,
-            basis,
+            basis: bases.levels[0].clone(),
+            bases: std::sync::Arc::new(bases),
             harmonic,
         })
+    }
+
+    /// How the eigenvalues are found with basis level `level`, in words.
+    pub fn eigen_method(&self, level: usize) -> String {
+        let b = &self.bases.levels[level];
+        let modes = match self.bases.method {
+            basis::BasisMethod::Dense => "dense symmetric eigen-solution",
+            basis::BasisMethod::Lanczos => "block Lanczos, Sturm-checked",
+        };
+        let statics = b.len() - b.modes;
+        format!(
+            "estimates from {} undamped modes ({modes}){}, each eigenvalue refined on the full {}-DOF model (quadratic eigenproblem with the electromagnet states; two-sided inverse iteration with a band LU)",
+            b.modes,
+            if statics > 0 {
+                format!(" and {statics} static correction vectors")
+            } else {
+                String::new()
+            },
+            self.dofs()
+        )
     }
 
     /// The same matrices and basis with other dampers (no reassembly).
