@@ -161,6 +161,53 @@ fn ross_compressor_with_speed_dependent_bearings_and_seals() {
     unbalance_matches("compressor_example", 1e-2);
 }
 
+// Truth: ROSS's own eigenvalues (its full first-order model) of its
+// compressor example, recorded in the fixture: heavy, speed-dependent and
+// cross-coupled bearing and seal damping (log decrements 0.6 to 7.7).
+// Through the commands' path (the study's range, estimates refined on the
+// full model) every lateral mode ROSS lists at each speed inside its tables
+// has a samd-opt mode with its log decrement within 0.1 % and its damped
+// frequency within 0.01 %. (Before, the commands' truncated basis gave log
+// decrements 12-36 % below ROSS's.)
+#[test]
+fn compressor_log_decrements_on_the_commands_path() {
+    let (path, results) = fixture("compressor_example");
+    let p = import(&path);
+    let built = p.build().unwrap();
+    let range = 2.0 * std::f64::consts::PI * samd_opt::study::MODAL_CUTOFF_HZ;
+    let sys = LinearSystem::with_cutoff(built.model, vec![], Some(range)).unwrap();
+    let (mut worst_ld, mut worst_wd) = (0.0f64, 0.0f64);
+    for at in results["modes"].as_array().unwrap() {
+        let w = f64s(&at["speed_rad_s"]);
+        let ours = modes_at(&sys, w).unwrap();
+        for m in at["modes"].as_array().unwrap() {
+            let (wd, ld) = (f64s(&m["wd_rad_s"]), f64s(&m["log_dec"]));
+            let best = ours
+                .modes
+                .iter()
+                .min_by(|a, b| {
+                    (a.frequency_rad_s - wd)
+                        .abs()
+                        .total_cmp(&(b.frequency_rad_s - wd).abs())
+                })
+                .unwrap();
+            let (dwd, dld) = (
+                (best.frequency_rad_s / wd - 1.0).abs(),
+                (best.log_decrement() / ld - 1.0).abs(),
+            );
+            println!(
+                "{w:.2} rad/s: ROSS wd {wd:.3} log dec {ld:.4}, samd-opt {:.3} {:.4} ({dwd:.1e}, {dld:.1e})",
+                best.frequency_rad_s,
+                best.log_decrement()
+            );
+            worst_ld = worst_ld.max(dld);
+            worst_wd = worst_wd.max(dwd);
+        }
+    }
+    assert!(worst_ld < 1e-3, "log decrements: {worst_ld:.3e}");
+    assert!(worst_wd < 1e-4, "damped frequencies: {worst_wd:.3e}");
+}
+
 #[test]
 fn ross_rotor_with_internal_damping() {
     // constant coefficients: the same element matrices as ROSS, to round-off

@@ -224,11 +224,23 @@ pub struct Bases {
 }
 
 impl Bases {
-    /// The bases of `model` (assembled as `m`) for eigenvalues up to `range_rad_s`.
+    /// The bases of `model` (assembled as `m`) for eigenvalues up to
+    /// `range_rad_s`, the modes found densely up to [`DENSE_BASIS_DOFS`]
+    /// DOFs and by Lanczos above.
     pub fn new(
         model: &Model,
         m: &SystemMatrices,
         range_rad_s: Option<f64>,
+    ) -> Result<Self, AnalysisError> {
+        Self::with_method(model, m, range_rad_s, None)
+    }
+
+    /// As [`Bases::new`], with the way the modes are found given (`None`: by size).
+    pub fn with_method(
+        model: &Model,
+        m: &SystemMatrices,
+        range_rad_s: Option<f64>,
+        method: Option<BasisMethod>,
     ) -> Result<Self, AnalysisError> {
         let pairs: Vec<(usize, usize)> =
             model.speed_delta(0.0).iter().map(|e| (e.0, e.1)).collect();
@@ -256,7 +268,8 @@ impl Bases {
             })?;
         let loads = Mat::<f64>::from_fn(n, local.len(), |i, c| f64::from(u8::from(local[c] == i)));
         let statics = stiff.solve(&loads);
-        let (phi, w2, method) = if n <= DENSE_BASIS_DOFS {
+        let dense = method.map_or(n <= DENSE_BASIS_DOFS, |m| m == BasisMethod::Dense);
+        let (phi, w2, method) = if dense {
             let (p, w) = dense_modes(m)?;
             (p, w, BasisMethod::Dense)
         } else {

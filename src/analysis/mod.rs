@@ -63,8 +63,20 @@ impl LinearSystem {
         dampers: Vec<FittedDamper>,
         cutoff_rad_s: Option<f64>,
     ) -> Result<Self, AnalysisError> {
+        Self::with_basis_method(model, dampers, cutoff_rad_s, None)
+    }
+
+    /// As [`LinearSystem::with_cutoff`], with the way the estimate bases'
+    /// undamped modes are found given (`None`: dense for small models,
+    /// Lanczos for large ones): tests run both paths on one model.
+    pub fn with_basis_method(
+        model: Model,
+        dampers: Vec<FittedDamper>,
+        cutoff_rad_s: Option<f64>,
+        method: Option<basis::BasisMethod>,
+    ) -> Result<Self, AnalysisError> {
         let matrices = model.assemble(BearingTreatment::Linear);
-        let bases = basis::Bases::new(&model, &matrices, cutoff_rad_s)?;
+        let bases = basis::Bases::with_method(&model, &matrices, cutoff_rad_s, method)?;
         let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
         Ok(LinearSystem {
             model,

@@ -263,10 +263,13 @@ fn project_entries(phi: &Mat<f64>, entries: &[(usize, usize, f64, f64)]) -> (Mat
 /// Estimates within this relative distance of each other are refined as
 /// one cluster (a symmetric rotor's pairs at rest are exactly double).
 const CLUSTER: f64 = 1e-3;
-/// An estimate that moved more than this (relative) under refinement, or
-/// whose shape matches the refined one's by less than [`SAME_MODE_MAC`],
-/// came from a basis too narrow for it: the next level is tried.
-const WIDEN_SHIFT: f64 = 1e-2;
+/// An estimate of an eigenvalue inside the range that moved more than this
+/// (relative) under refinement, or whose shape the refined cluster's span
+/// holds by less than [`SAME_MODE_MAC`], came from a basis too narrow for
+/// it: the next level is tried. (Heavily damped modes move by a few per cent
+/// from a basis of the range's undamped modes alone; that the refined set
+/// is complete, the next level checks.)
+const WIDEN_SHIFT: f64 = 5e-2;
 /// See [`WIDEN_SHIFT`].
 const SAME_MODE_MAC: f64 = 0.9;
 /// Estimates up to this factor above the range are refined (the refined
@@ -541,7 +544,11 @@ fn gram_schmidt(cols: &mut Vec<Vec<c64>>, drop: f64) -> usize {
 
 /// Refine every estimate; `Err(why)` when the basis level is not good
 /// enough. The refined vectors are full (DOFs then states, model order).
-fn refine_all(pencils: &[Pencil], est: &[Estimate]) -> Result<Vec<(usize, Refined)>, String> {
+fn refine_all(
+    pencils: &[Pencil],
+    est: &[Estimate],
+    range_rad_s: f64,
+) -> Result<Vec<(usize, Refined)>, String> {
     let mut lus: Vec<_> = pencils.iter().map(Pencil::workspace).collect();
     let mut out: Vec<(usize, Refined)> = Vec::with_capacity(est.len());
     for (g, group) in clusters(est).into_iter().enumerate() {
@@ -585,6 +592,9 @@ fn refine_all(pencils: &[Pencil], est: &[Estimate]) -> Result<Vec<(usize, Refine
         let n = pencils[0].dofs_full();
         let span: Vec<&[c64]> = found.iter().map(|r| &r.vector[..n]).collect();
         for (&i, r) in group.iter().zip(found.iter()) {
+            if r.lambda.norm() > range_rad_s {
+                continue;
+            }
             let mac = subspace_mac(&est[i].vector[..n], &span);
             if r.estimate_shift > WIDEN_SHIFT || mac < SAME_MODE_MAC {
                 return Err(format!(
@@ -622,7 +632,8 @@ fn attempt(
 ) -> Result<Result<ModalResult, String>, AnalysisError> {
     let pencils = pencils(sys, omega_rad_s);
     let est = estimates(sys, level, omega_rad_s)?;
-    let refined = match refine_all(&pencils, &est) {
+    let range = sys.bases.range_rad_s.unwrap_or(f64::INFINITY);
+    let refined = match refine_all(&pencils, &est, range) {
         Ok(r) => r,
         Err(why) => return Ok(Err(why)),
     };
@@ -712,7 +723,7 @@ fn assemble(
 
 /// The modes at `omega` from the narrowest basis level at or above `level`
 /// whose estimates all refine to distinct modes of the full model.
-pub(crate) fn modes_from_level(
+pub fn modes_from_level(
     sys: &LinearSystem,
     level: usize,
     omega_rad_s: f64,
@@ -731,7 +742,7 @@ pub(crate) fn modes_from_level(
 }
 
 /// Whether two results hold the same eigenvalues (to 1e-9 relative).
-pub(crate) fn same_eigenvalues(a: &ModalResult, b: &ModalResult) -> bool {
+pub fn same_eigenvalues(a: &ModalResult, b: &ModalResult) -> bool {
     let values = |r: &ModalResult| -> Vec<c64> {
         let mut v: Vec<c64> = r.modes.iter().map(|m| m.eigenvalue).collect();
         v.extend(r.real_eigenvalues.iter().map(|&x| c64::new(x, 0.0)));
@@ -820,7 +831,8 @@ pub(crate) fn mode_near(
                 rigid: est[i].rigid,
             })
             .collect();
-        let refined = match refine_all(&pencils, &group) {
+        let range = sys.bases.range_rad_s.unwrap_or(f64::INFINITY);
+        let refined = match refine_all(&pencils, &group, range) {
             Ok(r) => r,
             Err(w) => {
                 why = w;
@@ -890,4 +902,35 @@ fn projection(reference: &[c64], modes: &[Mode]) -> Vec<c64> {
         }
     }
     out
+}
+
+/// The natural frequencies of a system at one speed (at rest, in the
+/// summary), each named for what it is.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NaturalFrequencies {
+    /// `|lambda|` of each mode (rad/s): its natural frequency `omega_n` in
+    /// `lambda = -zeta omega_n +- i omega_n sqrt(1 - zeta^2)`, which
+    /// rotordynamics calls the undamped natural frequency (ROSS's `wn`).
+    pub undamped_rad_s: Vec<f64>,
+    /// `Im lambda` (rad/s): the damped natural frequency (ROSS's `wd`).
+    pub damped_rad_s: Vec<f64>,
+    /// `-Re lambda / |lambda|`.
+    pub damping_ratios: Vec<f64>,
+    /// `-2 pi Re lambda / Im lambda`.
+    pub log_decrements: Vec<f64>,
+    /// How they were found and how accurate they are.
+    pub accuracy: EigenAccuracy,
+}
+
+impl ModalResult {
+    /// The oscillating modes' natural frequencies, ascending damped frequency.
+    pub fn natural_frequencies(&self) -> NaturalFrequencies {
+        NaturalFrequencies {
+            undamped_rad_s: self.modes.iter().map(|m| m.eigenvalue.norm()).collect(),
+            damped_rad_s: self.modes.iter().map(|m| m.frequency_rad_s).collect(),
+            damping_ratios: self.modes.iter().map(|m| m.damping_ratio).collect(),
+            log_decrements: self.modes.iter().map(Mode::log_decrement).collect(),
+            accuracy: self.accuracy.clone(),
+        }
+    }
 }

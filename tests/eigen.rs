@@ -1,0 +1,284 @@
+//! The eigenvalues the commands give are the full model's: heavily damped,
+//! cross-coupled and anisotropic rotors with a damper's electromagnet
+//! states, on the commands' path (`LinearSystem::with_cutoff` with the
+//! study's range), against the full first-order eigenproblem built and
+//! solved densely here, independently of the program's solver.
+
+mod common;
+use common::*;
+use faer::c64;
+use samd_opt::analysis::basis::BasisMethod;
+use samd_opt::analysis::campbell::{campbell, CampbellSettings};
+use samd_opt::analysis::modal::{modes_at, ModalResult};
+use samd_opt::analysis::{FittedDamper, LinearSystem};
+use samd_opt::model::{CoefficientTable, Link, Model, Point, SupportMass};
+use samd_opt::study::MODAL_CUTOFF_HZ;
+
+const RANGE: f64 = 2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ;
+
+/// A 0.8 m shaft on two bearings with damping near critical for its first
+/// modes, between the rotor and two support masses on springs. `isotropic`:
+/// both bearings the same in both planes (cross-coupling only skew);
+/// otherwise one is anisotropic and cross-coupled (`kxy != -kyx`).
+fn heavily_damped(isotropic: bool) -> Model {
+    let s = section(0.05, 0.0, RHO, 0.886);
+    let mut m = shaft(0.8, 40, s);
+    m.disks = vec![
+        disk(20, 25.0, 0.30, 0.15, 0.0),
+        disk(32, 10.0, 0.12, 0.06, 0.0),
+    ];
+    m.supports = vec![
+        SupportMass {
+            name: "a".into(),
+            mass_kg: 5.0,
+        },
+        SupportMass {
+            name: "b".into(),
+            mass_kg: 5.0,
+        },
+    ];
+    // about 2 sqrt(k m) = 4.4e4 N s/m is critical for the rotor's share of mass
+    let (k, c) = if isotropic {
+        ([[2e7, 4e6], [-4e6, 2e7]], [[3e4, 0.0], [0.0, 3e4]])
+    } else {
+        ([[2e7, 4e6], [-1e6, 3e7]], [[2.5e4, 2e3], [2e3, 3.5e4]])
+    };
+    let bearing = |node: usize, support: usize| Link {
+        name: format!("bearing {node}"),
+        a: Point::Rotor(node),
+        b: Some(Point::Support(support)),
+        stiffness_n_per_m: k,
+        damping_ns_per_m: c,
+        rotational_stiffness_n_m_per_rad: 0.0,
+        table: None,
+    };
+    m.links = vec![
+        bearing(4, 0),
+        Link {
+            stiffness_n_per_m: [[2.5e7, 0.0], [0.0, 2.5e7]],
+            damping_ns_per_m: [[3e4, 0.0], [0.0, 3e4]],
+            ..bearing(36, 1)
+        },
+        Link::isotropic("support a", Point::Support(0), None, 5e6, 2e3),
+        Link::isotropic("support b", Point::Support(1), None, 5e6, 2e3),
+    ];
+    m
+}
+
+/// A damper on support b, voltage on at every speed, with an
+/// electromagnet stiffness large enough to move the modes.
+fn damper() -> FittedDamper {
+    let hand = lp_rotor().hand_dampers().unwrap();
+    let mut d = hand[0].clone();
+    d.site.support = 1;
+    d.site.window_rad_s = (0.0, f64::INFINITY);
+    d.design.v_volt *= 5.0;
+    d.design.k_m_n_per_m = 2e4;
+    d
+}
+
+/// Every eigenvalue of the first-order form with state `[w q, q', f]`
+/// (`w` a frequency scale that keeps the matrix balanced), from a dense
+/// LU of M and a dense eigen-solution, written here from the equations of
+/// motion: `M q'' + (C + W G + dC) q' + (K + dK) q = -(k_m u + f)` at each
+/// damper DOF `u`, `f' = w_RL (k_EM u - f)`.
+fn first_order_eigenvalues(sys: &LinearSystem, spin: f64) -> Vec<c64> {
+    use faer::linalg::solvers::Solve;
+    let n = sys.dofs();
+    let mm = &sys.matrices;
+    let mut k = mm.K.clone();
+    let mut c = faer::Mat::<f64>::from_fn(n, n, |i, j| mm.C[(i, j)] + spin * mm.G[(i, j)]);
+    for (i, j, dk, dc) in sys.model.speed_delta(spin) {
+        k[(i, j)] += dk;
+        c[(i, j)] += dc;
+    }
+    let dampers = sys.damper_impedances(spin);
+    let nf = 2 * dampers.len();
+    let mut e = faer::Mat::<f64>::zeros(n, nf);
+    for (d, (x, z)) in dampers.iter().enumerate() {
+        for a in 0..2 {
+            k[(x + a, x + a)] += z.k_m_n_per_m;
+            e[(x + a, 2 * d + a)] = 1.0;
+        }
+    }
+    let lu = mm.M.partial_piv_lu();
+    let (mk, mc, me) = (lu.solve(&k), lu.solve(&c), lu.solve(&e));
+    // a scale near the top of the spectrum balances the matrix: its
+    // round-off is eps w |lambda| rather than eps w_max^2 / w
+    let w = (0..n)
+        .map(|i| mm.K[(i, i)].abs() / mm.M[(i, i)])
+        .fold(0.0f64, f64::max)
+        .sqrt()
+        / 4.0;
+    let dim = 2 * n + nf;
+    let mut a = faer::Mat::<f64>::zeros(dim, dim);
+    for i in 0..n {
+        a[(i, n + i)] = w;
+        for j in 0..n {
+            a[(n + i, j)] = -mk[(i, j)] / w;
+            a[(n + i, n + j)] = -mc[(i, j)];
+        }
+        for f in 0..nf {
+            a[(n + i, 2 * n + f)] = -me[(i, f)];
+        }
+    }
+    for (d, (x, z)) in dampers.iter().enumerate() {
+        for ax in 0..2 {
+            let r = 2 * n + 2 * d + ax;
+            a[(r, x + ax)] = z.w_rl_rad_s * z.k_em_n_per_m / w;
+            a[(r, r)] = -z.w_rl_rad_s;
+        }
+    }
+    let eig = a.eigenvalues().unwrap();
+    eig.into_iter().filter(|l| l.im >= 0.0).collect()
+}
+
+/// samd-opt's eigenvalues at `spin` against the dense truth: every one of
+/// them within `tol` (relative to |lambda|) of a true one, its log
+/// decrement within `tol` too (its damping ratio above zeta = 0.5), and
+/// every true one inside 0.98 of the range found. Returns the worst
+/// deviations (eigenvalue, log decrement).
+fn compare(sys: &LinearSystem, spin: f64, tol: f64) -> (f64, f64) {
+    let ours: ModalResult = modes_at(sys, spin).unwrap();
+    let truth = first_order_eigenvalues(sys, spin);
+    let mut found: Vec<c64> = ours.modes.iter().map(|m| m.eigenvalue).collect();
+    found.extend(ours.real_eigenvalues.iter().map(|&r| c64::new(r, 0.0)));
+    let nearest = |l: c64, set: &[c64]| {
+        set.iter()
+            .copied()
+            .min_by(|a, b| (a - l).norm().total_cmp(&(b - l).norm()))
+            .unwrap()
+    };
+    let (mut worst, mut worst_ld) = (0.0f64, 0.0f64);
+    for &l in &found {
+        let t = nearest(l, &truth);
+        let dev = (l - t).norm() / t.norm();
+        worst = worst.max(dev);
+        assert!(
+            dev < tol,
+            "at {spin} rad/s: {l} vs the truth's {t} ({dev:.2e})"
+        );
+        // near the split into two real eigenvalues a pair's imaginary part is
+        // ill-conditioned (a Jordan point: a perturbation d moves it by
+        // sqrt(d)), in any solver: above zeta = 0.5 the damping ratio is compared
+        let zeta = -t.re / t.norm();
+        if t.im > 1e-9 * t.norm() && zeta <= 0.5 {
+            let (ld, ldt) = (-l.re / l.im, -t.re / t.im);
+            let d = (ld / ldt - 1.0).abs();
+            worst_ld = worst_ld.max(d);
+            assert!(d < tol, "log decrement at {spin} rad/s, {t}: {d:.2e}");
+        } else if t.im > 1e-9 * t.norm() {
+            let d = ((-l.re / l.norm()) / zeta - 1.0).abs();
+            assert!(d < tol, "damping ratio at {spin} rad/s, {t}: {d:.2e}");
+        }
+    }
+    for &t in truth.iter().filter(|t| t.norm() < 0.98 * RANGE) {
+        let l = nearest(t, &found);
+        assert!(
+            (l - t).norm() < tol * t.norm(),
+            "at {spin} rad/s the true eigenvalue {t} is missing (nearest {l})"
+        );
+    }
+    (worst, worst_ld)
+}
+
+// Truth: the full first-order eigenproblem, built from the equations of
+// motion and solved densely in this test. A rotor with bearing damping near
+// critical (log decrements of order 1, an overdamped pair), anisotropic and
+// cross-coupled bearings, gyroscopic disks and a damper with its
+// electromagnet states, on the commands' path: every eigenvalue and log
+// decrement to 1e-6 (the demand; about 1e-10 is found), and none
+// missing. The truncated basis alone (what the commands gave before) is
+// off by more than the tolerance here (2e-5 to 2e-4 on the anisotropic rotor).
+#[test]
+fn heavily_damped_rotor_has_the_full_models_eigenvalues() {
+    for isotropic in [false, true] {
+        let sys = LinearSystem::with_cutoff(heavily_damped(isotropic), vec![damper()], Some(RANGE))
+            .unwrap();
+        for spin in [0.0, 400.0, 1500.0] {
+            let (dev, ld) = compare(&sys, spin, 1e-6);
+            let r = modes_at(&sys, spin).unwrap();
+            let acc = r.accuracy.clone();
+            let lds: Vec<String> = r
+                .modes
+                .iter()
+                .take(6)
+                .map(|m| format!("{:.2}", m.log_decrement()))
+                .collect();
+            println!(
+                "log decrements {} ..., {} real eigenvalues; basis {} modes",
+                lds.join(", "),
+                r.real_eigenvalues.len(),
+                sys.basis.modes
+            );
+            println!(
+                "isotropic {isotropic}, {spin} rad/s: eigenvalues {dev:.1e}, log decrements {ld:.1e} from the truth; the estimates were {:.1e} off; stated error bound {:.1e}",
+                acc.max_estimate_shift, acc.max_relative_error
+            );
+            assert!(
+                acc.max_estimate_shift > 2e-6,
+                "a test that would pass truncated"
+            );
+            assert!(acc.verified && acc.max_relative_error < 1e-9);
+        }
+    }
+}
+
+// Truth: the same dense first-order solution. The Lanczos path that large
+// models take (block shift-invert Lanczos, Sturm-checked) gives the same
+// eigenvalues as the dense path, both against the truth.
+#[test]
+fn lanczos_basis_gives_the_full_models_eigenvalues() {
+    let sys = LinearSystem::with_basis_method(
+        heavily_damped(false),
+        vec![damper()],
+        Some(RANGE),
+        Some(BasisMethod::Lanczos),
+    )
+    .unwrap();
+    assert_eq!(sys.bases.method, BasisMethod::Lanczos);
+    for spin in [0.0, 900.0] {
+        let (dev, ld) = compare(&sys, spin, 1e-6);
+        println!("Lanczos basis, {spin} rad/s: {dev:.1e}, log decrements {ld:.1e}");
+    }
+}
+
+// Truth: the dense first-order solution at the reported onset speed: the
+// largest growth rate Re / |lambda| of the true eigenvalues in the range is
+// zero there (to 1e-7), negative just below, positive just above. The
+// destabilising cross-coupling grows with speed (a seal's table).
+#[test]
+fn instability_onset_is_the_root_of_the_growth_rate() {
+    let mut model = heavily_damped(true);
+    let q = |w: f64| [[0.0, 3e3 * w], [-3e3 * w, 0.0]];
+    let zero = [[0.0; 2]; 2];
+    model.links.push(Link::tabulated(
+        "seal",
+        Point::Rotor(20),
+        None,
+        CoefficientTable::new(&[0.0, 1000.0], &[q(0.0), q(1000.0)], &[zero, zero]),
+    ));
+    let sys = LinearSystem::with_cutoff(model, vec![], Some(RANGE)).unwrap();
+    let speeds: Vec<f64> = (0..=20).map(|k| 100.0 * k as f64).collect();
+    let c = campbell(&sys, &speeds, CampbellSettings::default()).unwrap();
+    let onset = c.onset_rad_s.expect("the seal destabilises the rotor");
+    let growth = |w: f64| {
+        first_order_eigenvalues(&sys, w)
+            .into_iter()
+            .filter(|l| l.norm() < RANGE)
+            .map(|l| l.re / l.norm())
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    println!(
+        "onset {onset:.6} rad/s; growth there {:.2e}, 0.1 % below {:.2e}, above {:.2e}",
+        growth(onset),
+        growth(0.999 * onset),
+        growth(1.001 * onset)
+    );
+    assert!(
+        speeds.iter().all(|&s| (s - onset).abs() > 1.0),
+        "not a grid point"
+    );
+    assert!(growth(onset).abs() < 1e-7);
+    assert!(growth(0.999 * onset) < 0.0 && growth(1.001 * onset) > 0.0);
+}
