@@ -20,8 +20,10 @@ use crate::optimise::evaluator::Evaluator;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-/// Modes above this (non-rotating, undamped) are left out of the modal
-/// analyses; the harmonic response always uses the full model.
+/// The modal analyses find the full model's eigenvalues with `|lambda|`
+/// up to 2 pi times this (estimates from the undamped modes below it plus
+/// static corrections, each refined on the full model); the harmonic
+/// response always uses the full model.
 pub const MODAL_CUTOFF_HZ: f64 = 3000.0;
 
 /// Peak response of one design in one unbalance case (SI).
@@ -84,8 +86,11 @@ pub struct Study {
     pub problem: Problem,
     /// The built model.
     pub built: Built,
-    /// Natural frequencies at rest (rad/s), ascending.
+    /// Damped natural frequencies at rest (rad/s, `Im lambda`), ascending.
     pub natural_frequencies_rad_s: Vec<f64>,
+    /// Undamped and damped natural frequencies, damping ratios and log
+    /// decrements at rest, with their accuracy.
+    pub at_rest: crate::analysis::modal::NaturalFrequencies,
     /// Baseline first, then the hand design if the problem has one.
     pub designs: Vec<DesignResult>,
     /// Where the response is reported.
@@ -519,6 +524,7 @@ impl Study {
         )?;
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
+        let at_rest = rest.natural_frequencies();
         let (points, disk_points) = response_points(problem, &built);
         obs.stage("baseline: Campbell diagram, critical speeds, unbalance response");
         let mut designs = vec![analyse_design(
@@ -583,6 +589,7 @@ impl Study {
             problem: problem.clone(),
             built,
             natural_frequencies_rad_s: natural,
+            at_rest,
             designs,
             points,
             disk_points,

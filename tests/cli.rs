@@ -34,8 +34,33 @@ fn run_writes_the_summary_and_tables() {
             .len(),
         2
     );
-    let f = summary["natural_frequencies_hz"].as_array().unwrap();
+    let rest = &summary["natural_frequencies_at_rest"];
+    let f = rest["damped_hz"].as_array().unwrap();
     assert!(f.len() >= 8 && f.windows(2).all(|w| w[0].as_f64() <= w[1].as_f64()));
+    // |lambda| >= Im lambda, and the damping ratio ties them: wd = wn sqrt(1 - zeta^2)
+    for (k, wd) in f.iter().enumerate() {
+        let (wd, wn) = (
+            wd.as_f64().unwrap(),
+            rest["undamped_hz"][k].as_f64().unwrap(),
+        );
+        let zeta = rest["damping_ratios"][k].as_f64().unwrap();
+        assert!(
+            (wd - wn * (1.0 - zeta * zeta).sqrt()).abs() <= 1e-9 * wn,
+            "mode {k}"
+        );
+    }
+    let eig = &summary["eigenvalues"];
+    assert_eq!(eig["range_hz"], 3000.0);
+    assert!(
+        eig["campbell"]["baseline"]["max_relative_error"]
+            .as_f64()
+            .unwrap()
+            < 1e-9
+    );
+    assert!(eig["at_rest"]["method"]
+        .as_str()
+        .unwrap()
+        .contains("refined on the full"));
     let crit = summary["critical_speeds"].as_array().unwrap();
     assert!(
         crit.iter().any(|c| c["whirl"] == "forward")

@@ -201,7 +201,7 @@ pub fn page(study: &Study, charts: &[Chart]) -> String {
         .map(|w| format!("{:.2}", w / (2.0 * std::f64::consts::PI)))
         .collect();
     rows.push(vec![
-        "natural frequencies at rest (Hz)".into(),
+        "damped natural frequencies at rest (Hz)".into(),
         f.join(", "),
     ]);
     table(&mut s, &["quantity", "value"], &rows);

@@ -163,9 +163,18 @@ pub fn summary(study: &Study) -> Value {
             "total_mass_kg": b.model.rotor_mass_kg(),
             "bearing_linear_stiffness_n_per_m": b.bearing_stiffness.iter().map(|s| s.used_n_per_m).collect::<Vec<_>>(),
             "bearings": b.bearing_stiffness,
-            "modal_cutoff_hz": crate::study::MODAL_CUTOFF_HZ,
         },
-        "natural_frequencies_hz": study.natural_frequencies_rad_s.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect::<Vec<_>>(),
+        "natural_frequencies_at_rest": {
+            "undamped_hz": study.at_rest.undamped_rad_s.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect::<Vec<_>>(),
+            "damped_hz": study.at_rest.damped_rad_s.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect::<Vec<_>>(),
+            "damping_ratios": study.at_rest.damping_ratios,
+            "log_decrements": study.at_rest.log_decrements,
+        },
+        "eigenvalues": {
+            "range_hz": crate::study::MODAL_CUTOFF_HZ,
+            "at_rest": study.at_rest.accuracy,
+            "campbell": study.designs.iter().map(|d| (d.label.clone(), json!(d.campbell.accuracy))).collect::<serde_json::Map<_, _>>(),
+        },
         "critical_speeds": critical_json(base),
         "critical_speeds_by_design": critical,
         "stability": study.designs.iter().map(|d| (d.label.clone(), json!({
