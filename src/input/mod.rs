@@ -260,11 +260,23 @@ fn fault(key: impl Into<String>, message: impl Into<String>) -> Fault {
 
 type Check<T> = Result<T, Fault>;
 
+/// The largest magnitude any key accepts, in the key's own unit. No rotor
+/// quantity comes near it (stiffnesses are below 1e13 N/m, the largest
+/// speeds 1e6 rpm), while values near f64's limit make the products the
+/// model forms (stiffness times stiffness in a factorization, a Hertz load)
+/// overflow and fail far from their cause.
+const MAX_MAGNITUDE: f64 = 1e20;
+
 fn finite(key: &str, v: f64) -> Check<f64> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
+    if !v.is_finite() {
         Err(fault(key, format!("= {v}: must be a finite number")))
+    } else if v.abs() > MAX_MAGNITUDE {
+        Err(fault(
+            key,
+            format!("= {v:e}: beyond the accepted magnitude of {MAX_MAGNITUDE:e} (check the unit in the key's name)"),
+        ))
+    } else {
+        Ok(v)
     }
 }
 
@@ -964,11 +976,14 @@ fn shaft(s: &RawShaft, mats: &[Material]) -> Check<(Vec<f64>, Vec<ShaftElement>,
             (Some(v), None) => positive(&k("shear_factor"), v)?,
             (None, None | Some("cowper")) => crate::model::beam::cowper_shear_factor(im / om, nu),
             (None, Some("hutchinson")) => crate::model::beam::hutchinson_shear_factor(im / om, nu),
+            (None, Some("ross_hutchinson")) => {
+                crate::model::beam::ross_hutchinson_shear_factor(im / om, nu)
+            }
             (None, Some("none")) => f64::INFINITY,
             (None, Some(other)) => {
                 return Err(fault(
                     k("shear_method"),
-                    format!("= \"{other}\": use cowper, hutchinson or none"),
+                    format!("= \"{other}\": use cowper, hutchinson, ross_hutchinson or none"),
                 ))
             }
             (Some(_), Some(_)) => {

@@ -15,7 +15,7 @@
 use super::schema::*;
 use crate::error::InputError;
 use crate::input::Problem;
-use crate::model::beam::{cowper_shear_factor, hutchinson_shear_factor};
+use crate::model::beam::{cowper_shear_factor, ross_hutchinson_shear_factor};
 use crate::model::coefficients::TableEntry;
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
@@ -327,10 +327,11 @@ pub fn import_with(
             outer_diameter_right_mm: tapered.then_some(odr * 1e3),
             inner_diameter_right_mm: tapered.then_some(idr * 1e3),
             shear_factor: None,
-            shear_method: Some(if shear {
-                method.to_string()
-            } else {
-                "none".into()
+            // ROSS's "hutchinson" is its own formula, not the published one
+            shear_method: Some(match (shear, method) {
+                (false, _) => "none".into(),
+                (true, "hutchinson") => "ross_hutchinson".into(),
+                (true, m) => m.to_string(),
             }),
             rotary_inertia: r.flag(d, "rotary_inertia", true),
             gyroscopic: r.flag(d, "gyroscopic", true),
@@ -742,7 +743,9 @@ pub fn export(
             ("cowper", false, s.shear_modulus_pa)
         } else if (cowper_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
             ("cowper", true, s.shear_modulus_pa)
-        } else if (hutchinson_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
+        } else if (ross_hutchinson_shear_factor(ratio, nu) / s.shear_factor - 1.0).abs() < 1e-12 {
+            // ROSS's "hutchinson" is samd-opt's ross_hutchinson; the published
+            // Hutchinson factor goes through the equivalent shear modulus below
             ("hutchinson", true, s.shear_modulus_pa)
         } else {
             let g = equivalent_shear_modulus(s.youngs_modulus_pa, ratio, s.shear_modulus_pa * s.shear_factor, cowper_shear_factor)

@@ -152,8 +152,23 @@ pub fn cowper_shear_factor(r: f64, nu: f64) -> f64 {
     6.0 * r12 * (1.0 + nu) / (r12 * (7.0 + 6.0 * nu) + r2 * (20.0 + 12.0 * nu))
 }
 
-/// Hutchinson's (2001) shear coefficient, the other choice ROSS offers.
+/// Hutchinson's (2001) shear coefficient of a hollow circular section
+/// (J. Appl. Mech. 68, 87-92): with outer and inner radii `a`, `b`,
+/// `6 (a^2 + b^2)^2 (1 + nu)^2 / [7 a^4 + 34 a^2 b^2 + 7 b^4
+/// + nu (12 a^4 + 48 a^2 b^2 + 12 b^4) + nu^2 (4 a^4 + 16 a^2 b^2 + 4 b^4)]`,
+/// here in the ratio `r = b / a`. A solid circle gets
+/// `6 (1 + nu)^2 / (7 + 12 nu + 4 nu^2)` (0.925 at nu = 0.3), a thin tube
+/// `(1 + nu) / (2 + nu)`.
 pub fn hutchinson_shear_factor(r: f64, nu: f64) -> f64 {
+    (1.0 + nu) * ross_hutchinson_shear_factor(r, nu)
+}
+
+/// What ROSS 2.3 computes under the name "hutchinson": Hutchinson's
+/// formula with one factor `(1 + nu)` of the numerator missing (0.712
+/// for a solid circle at nu = 0.3, against the published 0.925). The ROSS
+/// import uses it (`shear_method = "ross_hutchinson"`) so that ROSS's
+/// rotors keep ROSS's numbers.
+pub fn ross_hutchinson_shear_factor(r: f64, nu: f64) -> f64 {
     let r2 = r * r;
     let r12 = (1.0 + r2).powi(2);
     6.0 * r12 * (1.0 + nu)
@@ -425,6 +440,32 @@ mod tests {
             shear_factor: 0.65,
             taper: None,
         }
+    }
+
+    // Truth: Hutchinson (2001)'s published values: a solid circle
+    // 6 (1 + nu)^2 / (7 + 12 nu + 4 nu^2) (0.925 at nu = 0.3, the value
+    // Stephen's 2001 discussion of the paper also gives), a thin tube
+    // (1 + nu) / (2 + nu), and the hollow formula in radii a, b at
+    // b / a = 0.6; ROSS's variant lacks one factor (1 + nu) (0.712).
+    #[test]
+    fn hutchinson_shear_factor_is_the_published_one() {
+        let nu: f64 = 0.3;
+        let solid = 6.0 * (1.0 + nu).powi(2) / (7.0 + 12.0 * nu + 4.0 * nu * nu);
+        assert!((hutchinson_shear_factor(0.0, nu) - solid).abs() < 1e-15);
+        assert!((hutchinson_shear_factor(0.0, nu) - 0.925).abs() < 5e-4);
+        let thin = (1.0 + nu) / (2.0 + nu);
+        assert!((hutchinson_shear_factor(1.0 - 1e-9, nu) - thin).abs() < 1e-8);
+        let (a, b): (f64, f64) = (1.0, 0.6);
+        let (a2, b2) = (a * a, b * b);
+        let hollow = 6.0 * (a2 + b2).powi(2) * (1.0 + nu).powi(2)
+            / (7.0 * a2 * a2
+                + 34.0 * a2 * b2
+                + 7.0 * b2 * b2
+                + nu * (12.0 * a2 * a2 + 48.0 * a2 * b2 + 12.0 * b2 * b2)
+                + nu * nu * (4.0 * a2 * a2 + 16.0 * a2 * b2 + 4.0 * b2 * b2));
+        assert!((hutchinson_shear_factor(b / a, nu) - hollow).abs() < 1e-14);
+        assert!((ross_hutchinson_shear_factor(0.0, nu) - 0.712).abs() < 5e-4);
+        assert!((ross_hutchinson_shear_factor(0.6, nu) * (1.0 + nu) - hollow).abs() < 1e-14);
     }
 
     // Truth: energy matrices are symmetric, the gyroscopic one skew; the mass

@@ -244,7 +244,7 @@ pub fn static_equilibrium(
             return Err(AnalysisError::StaticNotConverged {
                 iterations,
                 residual_n: norm(&r),
-                hint: "the vertical stiffness matrix is singular: the rotor needs bearings or supports".into(),
+                hint: "the vertical stiffness matrix is singular or out of range: the rotor needs bearings or supports, or a stiffness is extreme".into(),
             });
         }
         // a stiff, fine mesh leaves a residual at the round-off of K q, above

@@ -1,9 +1,14 @@
 //! Speed-dependent linear coefficients (fluid-film bearings, seals), as
 //! tables over speed interpolated the way ROSS interpolates them: one
 //! value is constant, two are joined linearly, three by a quadratic, four
-//! or more by a cubic spline (not-a-knot, which is what FITPACK's smoothing
-//! spline becomes at these tables' scale). Outside the table the end
-//! pieces are extrapolated, as ROSS does.
+//! or more by the interpolating not-a-knot cubic spline. ROSS 2.3 fits
+//! four or more with FITPACK's smoothing spline (scipy's
+//! `UnivariateSpline`, smoothing factor = number of points, in the
+//! coefficient's SI unit): for large coefficients (stiffness in N/m) that is
+//! the interpolating spline to 1e-8..4e-5, for small ones (damping of a
+//! few hundred N s/m) it no longer passes through the points; samd-opt
+//! keeps the table's values. Outside the table the end pieces are
+//! extrapolated, as ROSS does.
 
 /// One coefficient against speed.
 #[derive(Debug, Clone, PartialEq)]
