@@ -10,8 +10,9 @@
 //! for the frequency-dependent damper; the estimates are checked against the
 //! refined pairs (shift and shape) and against a wider basis.
 
-use super::{rad_s_to_rpm, LinearSystem};
+use super::LinearSystem;
 use crate::error::AnalysisError;
+use crate::units::rad_s_to_rpm;
 use faer::{c64, Mat};
 use serde::Serialize;
 
@@ -105,7 +106,8 @@ pub fn whirl_of(shape: &[c64], rotor_nodes: usize) -> Whirl {
     let i = c64::new(0.0, 1.0);
     for n in 0..rotor_nodes {
         // the squared forward and backward radii (times 4) of the node's orbit
-        let (x, y) = (shape[4 * n], shape[4 * n + 1]);
+        let xi = crate::model::dof::rotor(n, crate::model::Dof::X);
+        let (x, y) = (shape[xi], shape[xi + 1]);
         fw += (x + i * y).norm_sqr();
         bw += (x - i * y).norm_sqr();
     }
