@@ -10,7 +10,8 @@ use faer::c64;
 use samd_opt::analysis::basis::BasisMethod;
 use samd_opt::analysis::campbell::{campbell, CampbellSettings};
 use samd_opt::analysis::modal::{modes_at, ModalResult};
-use samd_opt::analysis::{FittedDamper, LinearSystem};
+use samd_opt::analysis::LinearSystem;
+use samd_opt::damper::FittedDamper;
 use samd_opt::model::{CoefficientTable, Link, Model, Point, SupportMass};
 use samd_opt::study::MODAL_CUTOFF_HZ;
 

@@ -173,9 +173,8 @@ fn ross_compressor_with_speed_dependent_bearings_and_seals() {
 fn compressor_log_decrements_on_the_commands_path() {
     let (path, results) = fixture("compressor_example");
     let p = import(&path);
-    let built = p.build().unwrap();
-    let range = 2.0 * std::f64::consts::PI * samd_opt::study::MODAL_CUTOFF_HZ;
-    let sys = LinearSystem::with_cutoff(built.model, vec![], Some(range)).unwrap();
+    let built = samd_opt::study::build(&p).unwrap();
+    let sys = samd_opt::study::base_system(&built).unwrap();
     let (mut worst_ld, mut worst_wd) = (0.0f64, 0.0f64);
     for at in results["modes"].as_array().unwrap() {
         let w = f64s(&at["speed_rad_s"]);
