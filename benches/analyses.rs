@@ -89,11 +89,34 @@ fn benches(c: &mut Criterion) {
         })
     });
     g.finish();
+    lp_rotor_refined(c, &pool);
     ross_compressor(c, &pool);
 }
 
+/// lp_rotor with every input element split in 32 (`mesh.refine = 32`): the Lanczos estimate basis and the refinement on the banded
+/// full model, the commands' path for large models.
+fn lp_rotor_refined(c: &mut Criterion, pool: &rayon::ThreadPool) {
+    let path = samd_opt_benches::repo_file("problems/lp_rotor.toml");
+    let p = Problem::from_file(&path).unwrap().with_refine(32);
+    let b = samd_opt::study::build(&p).unwrap();
+    let sys = samd_opt::study::base_system(&b).unwrap();
+    eprintln!("lp_rotor, mesh.refine = 32: {} DOFs", b.model.dofs());
+    let speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
+    let mut g = c.benchmark_group("lp_rotor_refine32");
+    g.sample_size(10);
+    g.bench_function("campbell_61_speeds", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                campbell(&sys, black_box(&speeds), CampbellSettings::default()).unwrap()
+            })
+        })
+    });
+    g.finish();
+}
+
 /// ROSS's compressor example (91 elements, 14 bearings and seals with
-/// speed tables, 220 DOFs): the cost of speed-dependent coefficients.
+/// speed tables, 224 DOFs): the cost of speed-dependent coefficients, and
+/// the Campbell diagram with exact eigenvalues.
 fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     let path = samd_opt_benches::repo_file("tests/ross/compressor_example.toml");
     let text = std::fs::read_to_string(&path).unwrap();
@@ -112,8 +135,11 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     g.bench_function("one_harmonic_solve_coefficients_over_speed", |bch| {
         bch.iter(|| response_at(&sys, &p.cases, black_box(w)).unwrap())
     });
-    let speeds: Vec<f64> = (0..=30).map(|k| 40.0 * k as f64).collect();
-    g.bench_function("campbell_31_speeds", |bch| {
+    // inside the bearings' and seals' tables, as the ROSS 2.3 comparison
+    // (benches/README.md) runs them
+    let (lo, hi) = (418.879_020_478_639_06, 1151.917_306_316_257_5);
+    let speeds: Vec<f64> = (0..=60).map(|k| lo + (hi - lo) * k as f64 / 60.0).collect();
+    g.bench_function("campbell_61_speeds", |bch| {
         bch.iter(|| {
             pool.install(|| {
                 campbell(&sys, black_box(&speeds), CampbellSettings::default()).unwrap()

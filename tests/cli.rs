@@ -197,7 +197,7 @@ fn run_writes_the_summary_and_tables() {
     ] {
         assert!(report.contains(needle), "report.html lacks {needle}");
     }
-    let charts = std::fs::read_dir(&dir)
+    let charts = std::fs::read_dir(dir)
         .unwrap()
         .filter(|e| {
             e.as_ref()
@@ -218,7 +218,7 @@ fn run_writes_the_summary_and_tables() {
         "no network references"
     );
     // no temporary files left behind
-    assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e
+    assert!(std::fs::read_dir(dir).unwrap().all(|e| !e
         .unwrap()
         .file_name()
         .to_string_lossy()

@@ -202,7 +202,7 @@ pub fn charts(s: &mut String, charts: &[Drawn], formats: Formats) {
         return;
     }
     for c in charts {
-        let _ = write!(s, "<h3 id=\"{}\">{}</h3>\n", esc(&c.name), esc(&c.title));
+        let _ = writeln!(s, "<h3 id=\"{}\">{}</h3>", esc(&c.name), esc(&c.title));
         match &c.svg {
             Some(svg) => {
                 s.push_str(svg);
