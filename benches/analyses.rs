@@ -137,7 +137,7 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     });
     // inside the bearings' and seals' tables, as the ROSS 2.3 comparison
     // (benches/README.md) runs them
-    let (lo, hi) = (418.879_020_478_639_06, 1151.917_306_316_257_5);
+    let (lo, hi) = (418.879_020_478_639_06, 1_151.917_306_316_257_5);
     let speeds: Vec<f64> = (0..=60).map(|k| lo + (hi - lo) * k as f64 / 60.0).collect();
     g.bench_function("campbell_61_speeds", |bch| {
         bch.iter(|| {

@@ -429,11 +429,14 @@ fn clusters(est: &[Estimate]) -> Vec<Vec<usize>> {
 
 /// How much of `x` (DOF part) lies in the span of `basis` (orthonormalised):
 /// the MAC of one vector with a subspace.
-fn subspace_mac(x: &[c64], basis: &[&[c64]]) -> f64 {
+/// An orthonormal basis of the span of `vectors` by Gram-Schmidt with
+/// `passes` orthogonalisation passes; vectors whose remainder is below 1e-10
+/// are dropped.
+fn orthonormal<'a>(vectors: impl Iterator<Item = &'a [c64]>, passes: usize) -> Vec<Vec<c64>> {
     let mut q: Vec<Vec<c64>> = Vec::new();
-    for b in basis {
+    for b in vectors {
         let mut v = b.to_vec();
-        for _ in 0..2 {
+        for _ in 0..passes {
             for e in &q {
                 let p: c64 = e.iter().zip(&v).map(|(a, b)| a.conj() * b).sum();
                 for (vi, ei) in v.iter_mut().zip(e) {
@@ -446,6 +449,11 @@ fn subspace_mac(x: &[c64], basis: &[&[c64]]) -> f64 {
             q.push(v.into_iter().map(|a| a / nv).collect());
         }
     }
+    q
+}
+
+fn subspace_mac(x: &[c64], basis: &[&[c64]]) -> f64 {
+    let q = orthonormal(basis.iter().copied(), 2);
     let xx: f64 = x.iter().map(|a| a.norm_sqr()).sum();
     if xx == 0.0 {
         return 0.0;
@@ -870,20 +878,7 @@ pub(crate) fn mode_near(
 /// `reference` projected on the span of the modes' shapes, unit norm,
 /// phased so its largest component is real.
 fn projection(reference: &[c64], modes: &[Mode]) -> Vec<c64> {
-    let mut q: Vec<Vec<c64>> = Vec::new();
-    for m in modes {
-        let mut v = m.shape.clone();
-        for e in &q {
-            let p: c64 = e.iter().zip(&v).map(|(a, b)| a.conj() * b).sum();
-            for (vi, ei) in v.iter_mut().zip(e) {
-                *vi -= p * ei;
-            }
-        }
-        let nv = v.iter().map(|a| a.norm_sqr()).sum::<f64>().sqrt();
-        if nv > 1e-10 {
-            q.push(v.into_iter().map(|a| a / nv).collect());
-        }
-    }
+    let q = orthonormal(modes.iter().map(|m| m.shape.as_slice()), 1);
     let mut out = vec![c64::new(0.0, 0.0); reference.len()];
     for e in &q {
         let p: c64 = e.iter().zip(reference).map(|(a, b)| a.conj() * b).sum();
