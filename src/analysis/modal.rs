@@ -475,7 +475,9 @@ fn subspace_mac(x: &[c64], basis: &[&[c64]]) -> f64 {
 fn pencils(sys: &LinearSystem, omega_rad_s: f64) -> Vec<Pencil> {
     let families = match sys.harmonic {
         super::unbalance::HarmonicSolver::Isotropic(_) => vec![Family::Forward, Family::Backward],
-        super::unbalance::HarmonicSolver::General => vec![Family::All],
+        super::unbalance::HarmonicSolver::General | super::unbalance::HarmonicSolver::Banded(_) => {
+            vec![Family::All]
+        }
     };
     families
         .into_iter()
