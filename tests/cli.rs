@@ -56,8 +56,33 @@ fn run_writes_the_summary_and_tables() {
             .len(),
         2
     );
-    let f = summary["natural_frequencies_hz"].as_array().unwrap();
+    let rest = &summary["natural_frequencies_at_rest"];
+    let f = rest["damped_hz"].as_array().unwrap();
     assert!(f.len() >= 8 && f.windows(2).all(|w| w[0].as_f64() <= w[1].as_f64()));
+    // |lambda| >= Im lambda, and the damping ratio ties them: wd = wn sqrt(1 - zeta^2)
+    for (k, wd) in f.iter().enumerate() {
+        let (wd, wn) = (
+            wd.as_f64().unwrap(),
+            rest["undamped_hz"][k].as_f64().unwrap(),
+        );
+        let zeta = rest["damping_ratios"][k].as_f64().unwrap();
+        assert!(
+            (wd - wn * (1.0 - zeta * zeta).sqrt()).abs() <= 1e-9 * wn,
+            "mode {k}"
+        );
+    }
+    let eig = &summary["eigenvalues"];
+    assert_eq!(eig["range_hz"], 3000.0);
+    assert!(
+        eig["campbell"]["baseline"]["max_relative_error"]
+            .as_f64()
+            .unwrap()
+            < 1e-9
+    );
+    assert!(eig["at_rest"]["method"]
+        .as_str()
+        .unwrap()
+        .contains("refined on the full"));
     let crit = summary["critical_speeds"].as_array().unwrap();
     assert!(
         crit.iter().any(|c| c["whirl"] == "forward")
@@ -172,7 +197,7 @@ fn run_writes_the_summary_and_tables() {
     ] {
         assert!(report.contains(needle), "report.html lacks {needle}");
     }
-    let charts = std::fs::read_dir(&dir)
+    let charts = std::fs::read_dir(dir)
         .unwrap()
         .filter(|e| {
             e.as_ref()
@@ -193,7 +218,7 @@ fn run_writes_the_summary_and_tables() {
         "no network references"
     );
     // no temporary files left behind
-    assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e
+    assert!(std::fs::read_dir(dir).unwrap().all(|e| !e
         .unwrap()
         .file_name()
         .to_string_lossy()
@@ -719,7 +744,7 @@ fn an_unstable_hand_design_is_a_verdict_written_with_the_results() {
             .arg(&plain),
     );
     let p = read(&plain);
-    for key in ["critical_speeds", "natural_frequencies_hz"] {
+    for key in ["critical_speeds", "natural_frequencies_at_rest"] {
         assert_eq!(s[key], p[key], "{key}");
     }
     for case in ["static", "couple"] {

@@ -149,13 +149,15 @@ struct Curve<'a> {
     impedances: Vec<(crate::damper::Impedance, crate::damper::Impedance)>,
     point: usize,
     case: usize,
+    /// The grid speed the search is around.
+    interval: usize,
 }
 
 impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let s = self.ev.speed_data(*w)?;
+        let s = self.ev.speed_data_near(self.interval, *w)?;
         let nc = self.ev.cases.len();
         let mut buf = vec![0.0; self.ev.points.len() * nc];
         self.ev
@@ -237,6 +239,7 @@ impl DesignProblem<'_> {
             impedances: super::evaluator::impedances(&ev.sites, designs),
             point: s.point,
             case: s.case,
+            interval: i,
         };
         let res = Executor::new(
             curve,
@@ -249,7 +252,7 @@ impl DesignProblem<'_> {
             hint: "check the model".into(),
         })?;
         let w = *res.state().get_best_param().unwrap_or(&s.omega);
-        let data = ev.speed_data(w)?;
+        let data = ev.speed_data_near(i, w)?;
         let grid_amp = ev.response(&ev.grid[i], designs, false).amp[s.point][s.case];
         if ev.response(&data, designs, false).amp[s.point][s.case] >= grid_amp {
             Ok(data)

@@ -222,7 +222,7 @@ fn model_section(s: &mut String, study: &Study) {
         .map(|w| format!("{:.2}", rad_s_to_hz(*w)))
         .collect();
     rows.push(vec![
-        "natural frequencies at rest (Hz)".into(),
+        "damped natural frequencies at rest (Hz)".into(),
         f.join(", "),
     ]);
     table(s, &["quantity", "value"], &rows);

@@ -5,9 +5,9 @@
 
 use crate::damper::DamperDesign;
 use crate::study::{
-    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Findings, Limit,
-    Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination, TransientReport, Verdict,
-    Whirl, MODAL_CUTOFF_HZ, VIOLATED,
+    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, EigenAccuracy,
+    Findings, Limit, Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination,
+    TransientReport, Verdict, Whirl, MODAL_CUTOFF_HZ, VIOLATED,
 };
 use crate::units::{a_per_m2_to_a_per_mm2, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use serde::Serialize;
@@ -42,7 +42,23 @@ struct ModelRow {
     total_mass_kg: f64,
     bearing_linear_stiffness_n_per_m: Vec<f64>,
     bearings: Vec<BearingStiffness>,
-    modal_cutoff_hz: f64,
+}
+
+/// The oscillating modes at rest, each figure named for what it is.
+#[derive(Debug, Clone, Serialize)]
+struct AtRestRow {
+    undamped_hz: Vec<f64>,
+    damped_hz: Vec<f64>,
+    damping_ratios: Vec<f64>,
+    log_decrements: Vec<f64>,
+}
+
+/// How the eigenvalues were found and how accurate they are.
+#[derive(Debug, Clone, Serialize)]
+struct EigenvaluesRow {
+    range_hz: f64,
+    at_rest: EigenAccuracy,
+    campbell: BTreeMap<&'static str, EigenAccuracy>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -371,7 +387,8 @@ pub struct Summary {
     file: String,
     assumptions: Vec<String>,
     model: ModelRow,
-    natural_frequencies_hz: Vec<f64>,
+    natural_frequencies_at_rest: AtRestRow,
+    eigenvalues: EigenvaluesRow,
     critical_speeds: Vec<CriticalRow>,
     critical_speeds_by_design: BTreeMap<&'static str, Vec<CriticalRow>>,
     stability: BTreeMap<&'static str, StabilityRow>,
@@ -393,6 +410,10 @@ pub struct Summary {
     transient: Option<TransientRow>,
     run_up: Option<super::run_up::RunUpSummary>,
     optimizer_run_up: Option<super::run_up::RunUpOptimizerRow>,
+}
+
+fn hz(rad_s: &[f64]) -> Vec<f64> {
+    rad_s.iter().map(|w| rad_s_to_hz(*w)).collect()
 }
 
 fn peaks_row(d: &DesignResult, case: usize) -> PeaksRow {
@@ -579,13 +600,22 @@ impl Summary {
                     .map(|s| s.used_n_per_m)
                     .collect(),
                 bearings: b.bearing_stiffness.clone(),
-                modal_cutoff_hz: MODAL_CUTOFF_HZ,
             },
-            natural_frequencies_hz: study
-                .natural_frequencies_rad_s
-                .iter()
-                .map(|w| rad_s_to_hz(*w))
-                .collect(),
+            natural_frequencies_at_rest: AtRestRow {
+                undamped_hz: hz(&study.at_rest.undamped_rad_s),
+                damped_hz: hz(&study.at_rest.damped_rad_s),
+                damping_ratios: study.at_rest.damping_ratios.clone(),
+                log_decrements: study.at_rest.log_decrements.clone(),
+            },
+            eigenvalues: EigenvaluesRow {
+                range_hz: MODAL_CUTOFF_HZ,
+                at_rest: study.at_rest.accuracy.clone(),
+                campbell: study
+                    .designs
+                    .iter()
+                    .map(|d| (d.kind.label(), d.campbell.accuracy.clone()))
+                    .collect(),
+            },
             critical_speeds: critical(&study.designs[0]),
             critical_speeds_by_design: by_design(&|d| critical(d)),
             stability: study

@@ -23,7 +23,7 @@ pub mod transient_run;
 pub mod work;
 
 pub use crate::analysis::campbell::{Branch, Campbell, CriticalSpeed};
-pub use crate::analysis::modal::Whirl;
+pub use crate::analysis::modal::{EigenAccuracy, NaturalFrequencies, Whirl};
 pub use crate::analysis::shape::ModeShape;
 pub use crate::analysis::spectrum::Line;
 pub use crate::analysis::statics::{BearingStiffness, StaticEquilibrium, StiffnessSource};
@@ -51,8 +51,10 @@ use crate::units::rad_s_to_rpm;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// Modes above this (non-rotating, undamped) are left out of the modal
-/// analyses; the harmonic response always uses the full model.
+/// The modal analyses find the full model's eigenvalues with `|lambda|`
+/// up to 2 pi times this (estimates from the undamped modes below it plus
+/// static corrections, each refined on the full model); the harmonic
+/// response always uses the full model.
 pub const MODAL_CUTOFF_HZ: f64 = 3000.0;
 
 /// Which damper configuration a result is of.
@@ -304,8 +306,8 @@ pub fn build(problem: &Problem) -> Result<Built, AnalysisError> {
     })
 }
 
-/// The model's linear system without dampers, modes above
-/// [`MODAL_CUTOFF_HZ`] left out of the modal analyses.
+/// The model's linear system without dampers; its modal analyses give the
+/// full model's eigenvalues up to [`MODAL_CUTOFF_HZ`].
 pub fn base_system(built: &Built) -> Result<LinearSystem, AnalysisError> {
     LinearSystem::with_cutoff(
         built.model.clone(),
@@ -362,8 +364,11 @@ pub struct Study {
     pub model: ModelFacts,
     /// What ran.
     pub plan: PlanRecord,
-    /// Natural frequencies at rest (rad/s), ascending.
+    /// Damped natural frequencies at rest (rad/s, `Im lambda`), ascending.
     pub natural_frequencies_rad_s: Vec<f64>,
+    /// Undamped and damped natural frequencies, damping ratios and log
+    /// decrements at rest, with their accuracy.
+    pub at_rest: NaturalFrequencies,
     /// Baseline first, then the hand design if the problem has one, then
     /// the optimised design if the optimiser found a feasible one.
     pub designs: Vec<DesignResult>,
@@ -423,6 +428,7 @@ impl Study {
         let base = base_system(&built)?;
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
+        let at_rest = rest.natural_frequencies();
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
         let sweeps = plan.ran.sweeps();
         let analyse = |kind, dampers| {
@@ -513,6 +519,7 @@ impl Study {
             built,
             plan,
             natural_frequencies_rad_s: natural,
+            at_rest,
             designs,
             points,
             disk_points,

@@ -1,0 +1,505 @@
+//! The harmonic solves of [`super::unbalance`] and the optimiser's
+//! precompute, in band storage.
+//!
+//! A shaft line couples each node to its neighbours only, so with the DOFs
+//! ordered along the shaft (each support right after the lowest rotor node
+//! it hangs from) the dynamic stiffness is banded: a few diagonals, however
+//! long the shaft. It is assembled and factorised in band storage, in a
+//! workspace that each thread keeps across speeds, so a solve costs
+//! `O(n kl (kl + ku))` and allocates nothing once the workspace has grown:
+//! the forward-whirl half system of an isotropic rotor as much as the full
+//! two-axis system of an anisotropic, cross-coupled or speed-dependent one.
+
+use super::banded::Band;
+use super::unbalance::{dynamic_stiffness, solve_checked, HalfSystem, HarmonicSolver};
+use super::LinearSystem;
+use crate::error::AnalysisError;
+use crate::model::{dof, Dof, Model, Point, SystemMatrices, UnbalanceCase};
+use crate::units::rad_s_to_rpm;
+use faer::{c64, Mat};
+
+/// The points in solve order: each rotor node, then the supports that hang
+/// from it (by a bearing or a link, directly or through other supports), by
+/// the lowest such node; supports tied to no rotor node come last.
+pub fn point_order(model: &Model) -> Vec<Point> {
+    let ns = model.supports.len();
+    let mut attach = vec![usize::MAX; ns];
+    let mut pairs: Vec<(Point, Point)> = model
+        .bearings
+        .iter()
+        .filter_map(|b| b.support.map(|s| (Point::Rotor(b.node), Point::Support(s))))
+        .collect();
+    pairs.extend(model.links.iter().filter_map(|l| l.b.map(|b| (l.a, b))));
+    // a support on a support takes the lowest node of the chain: repeat
+    // until nothing changes (at most one pass per support)
+    for _ in 0..=ns {
+        let mut changed = false;
+        for &(p, q) in &pairs {
+            for (s, other) in [(p, q), (q, p)] {
+                let Point::Support(j) = s else { continue };
+                let node = match other {
+                    Point::Rotor(i) => i,
+                    Point::Support(k) => attach[k],
+                };
+                if node < attach[j] {
+                    attach[j] = node;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let mut order = Vec::with_capacity(model.rotor_nodes() + ns);
+    for i in 0..model.rotor_nodes() {
+        order.push(Point::Rotor(i));
+        order.extend((0..ns).filter(|&j| attach[j] == i).map(Point::Support));
+    }
+    order.extend(
+        (0..ns)
+            .filter(|&j| attach[j] >= model.rotor_nodes())
+            .map(Point::Support),
+    );
+    order
+}
+
+/// The columns of each row's nonzeros in the dense matrices `mats` (one
+/// pass over each, column by column as they are stored), and the largest
+/// magnitude in each.
+fn row_patterns(mats: &[&Mat<f64>]) -> (Vec<Vec<usize>>, Vec<f64>) {
+    let n = mats.first().map_or(0, |m| m.nrows());
+    let mut rows = vec![Vec::new(); n];
+    let mut largest = vec![0.0f64; mats.len()];
+    for j in 0..n {
+        for i in 0..n {
+            let mut nonzero = false;
+            for (a, big) in mats.iter().zip(largest.iter_mut()) {
+                let v = a[(i, j)];
+                *big = big.max(v.abs());
+                nonzero |= v != 0.0;
+            }
+            if nonzero {
+                rows[i].push(j);
+            }
+        }
+    }
+    (rows, largest)
+}
+
+/// Lower and upper bandwidth of an n x n matrix with nonzeros at `entries`
+/// (and on the diagonal), and the first and last column of each row.
+fn profile(
+    n: usize,
+    entries: impl Iterator<Item = (usize, usize)>,
+) -> ((usize, usize), Vec<usize>, Vec<usize>) {
+    let (mut kl, mut ku) = (0, 0);
+    let mut starts: Vec<usize> = (0..n).collect();
+    let mut ends: Vec<usize> = (0..n).collect();
+    for (a, b) in entries {
+        if a > b {
+            kl = kl.max(a - b);
+        } else {
+            ku = ku.max(b - a);
+        }
+        starts[a] = starts[a].min(b);
+        ends[a] = ends[a].max(b);
+    }
+    ((kl, ku), starts, ends)
+}
+
+/// The full complex system `K - w^2 M + i w (C + w G)` (both axes of every
+/// point), DOFs in [`point_order`], in band storage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandedSystem {
+    /// DOF of each unknown, in solve order.
+    pub order: Vec<usize>,
+    /// Unknown of each DOF.
+    pub pos: Vec<usize>,
+    /// Lower and upper bandwidth, speed-dependent links and dampers included.
+    pub bands: (usize, usize),
+    /// First column of each row's nonzeros.
+    pub starts: Vec<usize>,
+    /// Last column of each row's nonzeros (its profile).
+    pub ends: Vec<usize>,
+    /// K, C, G and M of the band rows: row `a`, column `b` at
+    /// `a (kl + ku + 1) + b + kl - a`.
+    kcgm: [Vec<f64>; 4],
+}
+
+impl BandedSystem {
+    /// Order the DOFs of `model` and keep the bands of its matrices `m`.
+    pub fn new(model: &Model, m: &SystemMatrices) -> Self {
+        let mut order = Vec::with_capacity(model.dofs());
+        for p in point_order(model) {
+            let x = model.x_dof(p);
+            let count = match p {
+                Point::Rotor(_) => dof::PER_NODE,
+                Point::Support(_) => dof::PER_SUPPORT,
+            };
+            order.extend(x..x + count);
+        }
+        let n = order.len();
+        let mut pos = vec![usize::MAX; n];
+        for (k, &d) in order.iter().enumerate() {
+            pos[d] = k;
+        }
+        // the speed-dependent links' entries are there at every speed, with
+        // any values: their pattern at the first speed is theirs at all
+        let w0 = model
+            .links
+            .iter()
+            .find_map(|l| l.table.as_ref().map(|t| t.speeds_rad_s[0]))
+            .unwrap_or(0.0);
+        let delta = model.speed_delta(w0);
+        let mats = [&m.K, &m.C, &m.G, &m.M];
+        let (rows, _) = row_patterns(&mats);
+        let (bands, starts, ends) = profile(
+            n,
+            (0..n)
+                .flat_map(|i| rows[i].iter().map(move |&j| (i, j)))
+                .chain(delta.iter().map(|&(i, j, _, _)| (i, j)))
+                .map(|(i, j)| (pos[i], pos[j])),
+        );
+        let (kl, ku) = bands;
+        let w = kl + ku + 1;
+        let kcgm = mats.map(|a| {
+            let mut v = vec![0.0; n * w];
+            for r in 0..n {
+                for c in starts[r]..=ends[r] {
+                    v[r * w + c + kl - r] = a[(order[r], order[c])];
+                }
+            }
+            v
+        });
+        BandedSystem {
+            order,
+            pos,
+            bands,
+            starts,
+            ends,
+            kcgm,
+        }
+    }
+
+    /// `H(omega)` with the dampers and the speed-dependent links, in `a`.
+    fn assemble(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        let (kl, ku) = self.bands;
+        let n = self.order.len();
+        let w = kl + ku + 1;
+        a.reset(n, kl, ku, Some(&self.ends));
+        let [k, c, g, m] = &self.kcgm;
+        for r in 0..n {
+            let row = a.row_mut(r);
+            for col in self.starts[r]..=self.ends[r] {
+                let e = r * w + col + kl - r;
+                // the expression of `dynamic_stiffness`, entry by entry
+                row[col + kl - r] =
+                    c64::new(k[e] - omega * omega * m[e], omega * (c[e] + omega * g[e]));
+            }
+        }
+        let s = c64::new(0.0, omega);
+        for (x, z) in sys.damper_impedances(omega) {
+            let zz = z.at(s);
+            a.add(self.pos[x], self.pos[x], zz);
+            a.add(self.pos[x + 1], self.pos[x + 1], zz);
+        }
+        for (i, j, dk, dc) in sys.model.speed_delta(omega) {
+            a.add(self.pos[i], self.pos[j], c64::new(dk, omega * dc));
+        }
+    }
+}
+
+impl HalfSystem {
+    /// `H_r(omega) = P0 + omega P1 + omega^2 P2` with the dampers, in `a`.
+    fn assemble(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        let (kl, ku) = self.bands;
+        let n = self.u_dofs.len();
+        let w = kl + ku + 1;
+        a.reset(n, kl, ku, Some(&self.ends));
+        let w2 = omega * omega;
+        for r in 0..n {
+            let row = a.row_mut(r);
+            for col in self.starts[r]..=self.ends[r] {
+                let e = r * w + col + kl - r;
+                row[col + kl - r] = self.p[0][e] + self.p[1][e] * omega + self.p[2][e] * w2;
+            }
+        }
+        let s = c64::new(0.0, omega);
+        for (x, z) in sys.damper_impedances(omega) {
+            let d = self.pos[x];
+            debug_assert_eq!(self.u_dofs[d], x, "support x DOFs are in the x-z plane");
+            a.add(d, d, z.at(s));
+        }
+    }
+
+    /// The forward-whirl half system of `model`, or `None` if the rotor is
+    /// not isotropic: its y-z equations must hold for the forward solution,
+    /// `A[a', b] + A[a', b'] t_b = t_a (A[a, b] + A[a, b'] t_b)` for A in M,
+    /// C, G, K, with `b'` the y-z partner of `b` and `t_b` its factor.
+    pub fn new(model: &Model, m: &SystemMatrices) -> Option<HalfSystem> {
+        let n = model.dofs();
+        let (mut u_dofs, mut partners, mut factors) = (Vec::new(), Vec::new(), Vec::new());
+        let (minus_i, plus_i) = (c64::new(0.0, -1.0), c64::new(0.0, 1.0));
+        for p in point_order(model) {
+            let x = model.x_dof(p);
+            match p {
+                Point::Rotor(i) => {
+                    u_dofs.extend([dof::rotor(i, Dof::X), dof::rotor(i, Dof::ThetaY)]);
+                    partners.extend([dof::rotor(i, Dof::Y), dof::rotor(i, Dof::ThetaX)]);
+                    factors.extend([minus_i, plus_i]);
+                }
+                Point::Support(_) => {
+                    u_dofs.push(x);
+                    partners.push(x + 1);
+                    factors.push(minus_i);
+                }
+            }
+        }
+        let mut pos = vec![usize::MAX; n];
+        for (k, (&u, &p)) in u_dofs.iter().zip(&partners).enumerate() {
+            pos[u] = k;
+            pos[p] = k;
+        }
+        if pos.contains(&usize::MAX) {
+            return None;
+        }
+        let mats = [&m.M, &m.C, &m.G, &m.K];
+        let (rows, largest) = row_patterns(&mats);
+        for (a_mat, scale) in mats.iter().zip(largest) {
+            if !forward_whirl_holds(a_mat, scale, &rows, &u_dofs, &partners, &factors, &pos) {
+                return None;
+            }
+        }
+        let nr = u_dofs.len();
+        let reduced = |a_mat: &Mat<f64>, a: usize, b: usize| {
+            c64::new(a_mat[(u_dofs[a], u_dofs[b])], 0.0)
+                + factors[b] * a_mat[(u_dofs[a], partners[b])]
+        };
+        let i = c64::new(0.0, 1.0);
+        let coefficients = |a: usize, b: usize| {
+            [
+                reduced(&m.K, a, b),
+                i * reduced(&m.C, a, b),
+                i * reduced(&m.G, a, b) - reduced(&m.M, a, b),
+            ]
+        };
+        let zero = c64::new(0.0, 0.0);
+        // H_r[a, b] can be nonzero only where row u_a of the matrices has b's
+        // own or its partner's column
+        let pos_ref = &pos;
+        let (bands, starts, ends) = profile(
+            nr,
+            (0..nr)
+                .flat_map(|a| rows[u_dofs[a]].iter().map(move |&j| (a, pos_ref[j])))
+                .filter(|&(a, b)| coefficients(a, b).iter().any(|v| *v != zero)),
+        );
+        let (kl, ku) = bands;
+        let w = kl + ku + 1;
+        let mut p = [vec![zero; nr * w], vec![zero; nr * w], vec![zero; nr * w]];
+        for a in 0..nr {
+            for b in starts[a]..=ends[a] {
+                let e = a * w + b + kl - a;
+                [p[0][e], p[1][e], p[2][e]] = coefficients(a, b);
+            }
+        }
+        Some(HalfSystem {
+            u_dofs,
+            partners,
+            factors,
+            p,
+            bands,
+            pos,
+            starts,
+            ends,
+        })
+    }
+}
+
+/// The forward-whirl condition on one matrix (largest entry `scale`,
+/// nonzero columns by row `rows`), checked where it can fail: only pairs
+/// with a nonzero among their four entries (both sides vanish elsewhere).
+fn forward_whirl_holds(
+    a_mat: &Mat<f64>,
+    scale: f64,
+    rows: &[Vec<usize>],
+    u_dofs: &[usize],
+    partners: &[usize],
+    factors: &[c64],
+    pos: &[usize],
+) -> bool {
+    for (ia, &a) in u_dofs.iter().enumerate() {
+        let ap = partners[ia];
+        for &j in rows[a].iter().chain(&rows[ap]) {
+            let ib = pos[j];
+            let (b, bp, ta, tb) = (u_dofs[ib], partners[ib], factors[ia], factors[ib]);
+            let lhs = c64::new(a_mat[(ap, b)], 0.0) + tb * a_mat[(ap, bp)];
+            let rhs = ta * (c64::new(a_mat[(a, b)], 0.0) + tb * a_mat[(a, bp)]);
+            if (lhs - rhs).norm() > 1e-12 * scale {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// What a thread keeps between harmonic solves: the factorised matrix and
+/// the solution, grown once and reused at every speed.
+#[derive(Debug, Clone, Default)]
+pub struct HarmonicWorkspace {
+    a: Band,
+    x: Vec<c64>,
+    nrhs: usize,
+}
+
+impl HarmonicWorkspace {
+    /// Column `col` of the last solution at `dof` (m or rad): the unbalance
+    /// cases first, then the unit loads, as given to [`solve`].
+    pub fn value(&self, solver: &HarmonicSolver, dof: usize, col: usize) -> c64 {
+        let (k, factor) = solver.unknown(dof);
+        factor * self.x[k * self.nrhs + col]
+    }
+
+    /// The last solution in solve order, unknown by unknown (`nrhs` values each).
+    pub fn solution(&self) -> &[c64] {
+        &self.x
+    }
+}
+
+impl HarmonicSolver {
+    /// The unknown that carries `dof` and the factor from it to `dof`'s
+    /// amplitude (1, or the forward-whirl factor of a y-z partner).
+    pub fn unknown(&self, dof: usize) -> (usize, c64) {
+        let one = c64::new(1.0, 0.0);
+        match self {
+            HarmonicSolver::General => (dof, one),
+            HarmonicSolver::Banded(b) => (b.pos[dof], one),
+            HarmonicSolver::Isotropic(h) => {
+                let k = h.pos[dof];
+                (
+                    k,
+                    if h.u_dofs[k] == dof {
+                        one
+                    } else {
+                        h.factors[k]
+                    },
+                )
+            }
+        }
+    }
+
+    /// The unknown whose equation a force at `dof` enters; `None` for the y
+    /// rows of the half system (the forward whirl carries them).
+    pub(crate) fn equation(&self, dof: usize) -> Option<usize> {
+        let (k, factor) = self.unknown(dof);
+        (factor == c64::new(1.0, 0.0)).then_some(k)
+    }
+
+    /// Every stored entry `(row, column)` of the coefficients `[P0, P1, P2]`
+    /// of `H(w) = P0 + w P1 + w^2 P2`, in solve order, without the dampers
+    /// and the speed-dependent links; nothing for the dense solver.
+    pub(crate) fn for_each_coefficient(&self, mut f: impl FnMut(usize, usize, [c64; 3])) {
+        let i = c64::new(0.0, 1.0);
+        match self {
+            HarmonicSolver::General => {}
+            HarmonicSolver::Banded(b) => {
+                let (kl, ku) = b.bands;
+                let w = kl + ku + 1;
+                let [k, c, g, m] = &b.kcgm;
+                for r in 0..b.order.len() {
+                    for col in b.starts[r]..=b.ends[r] {
+                        let e = r * w + col + kl - r;
+                        let p1 = i * c[e];
+                        f(r, col, [c64::new(k[e], 0.0), p1, i * g[e] - m[e]]);
+                    }
+                }
+            }
+            HarmonicSolver::Isotropic(h) => {
+                let (kl, ku) = h.bands;
+                let w = kl + ku + 1;
+                for r in 0..h.u_dofs.len() {
+                    for col in h.starts[r]..=h.ends[r] {
+                        let e = r * w + col + kl - r;
+                        f(r, col, [h.p[0][e], h.p[1][e], h.p[2][e]]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The right-hand sides of [`solve`] into `x` (unknowns x `nrhs`, zeroed
+/// first): the unbalance forces of `cases` at `omega`, summed in the order
+/// of `unbalance_forces`, then a unit force at each DOF of `unit_loads`.
+pub(crate) fn fill_rhs(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    unit_loads: &[usize],
+    omega: f64,
+    x: &mut Vec<c64>,
+    unknowns: usize,
+) {
+    let nc = cases.len();
+    let nrhs = nc + unit_loads.len();
+    let h = &sys.harmonic;
+    x.clear();
+    x.resize(unknowns * nrhs, c64::new(0.0, 0.0));
+    for (c, case) in cases.iter().enumerate() {
+        for (d, disk) in sys.model.disks.iter().enumerate() {
+            let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
+            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
+            if let Some(k) = h.equation(dof::rotor(disk.node, Dof::X)) {
+                x[k * nrhs + c] += ph;
+            }
+            if let Some(k) = h.equation(dof::rotor(disk.node, Dof::Y)) {
+                x[k * nrhs + c] += c64::new(0.0, -1.0) * ph;
+            }
+        }
+    }
+    for (u, &load) in unit_loads.iter().enumerate() {
+        let k = h
+            .equation(load)
+            .expect("unit loads of the half system are on x DOFs");
+        x[k * nrhs + nc + u] = c64::new(1.0, 0.0);
+    }
+}
+
+/// Solve `sys` at speed `omega` (rad/s) for the unbalance forces of `cases`
+/// and a unit force at each DOF of `unit_loads` (for the half system of an
+/// isotropic rotor, x DOFs only: the forward-whirl load), into `ws`; read
+/// the solution with [`HarmonicWorkspace::value`]. A singular or non-finite
+/// system is an error naming `context`.
+pub fn solve(
+    sys: &LinearSystem,
+    cases: &[UnbalanceCase],
+    unit_loads: &[usize],
+    omega: f64,
+    ws: &mut HarmonicWorkspace,
+    context: &str,
+) -> Result<(), AnalysisError> {
+    let nrhs = cases.len() + unit_loads.len();
+    ws.nrhs = nrhs;
+    match &sys.harmonic {
+        HarmonicSolver::General => {
+            let n = sys.dofs();
+            fill_rhs(sys, cases, unit_loads, omega, &mut ws.x, n);
+            let rhs = Mat::<c64>::from_fn(n, nrhs, |i, j| ws.x[i * nrhs + j]);
+            let x = solve_checked(&dynamic_stiffness(sys, omega), &rhs, context, omega)?;
+            ws.x.clear();
+            ws.x.extend((0..n * nrhs).map(|k| x[(k / nrhs, k % nrhs)]));
+            return Ok(());
+        }
+        HarmonicSolver::Banded(b) => b.assemble(sys, omega, &mut ws.a),
+        HarmonicSolver::Isotropic(h) => h.assemble(sys, omega, &mut ws.a),
+    }
+    fill_rhs(sys, cases, unit_loads, omega, &mut ws.x, ws.a.n());
+    let ratio = ws.a.solve_in_place(&mut ws.x, nrhs);
+    if !(ratio > 1e-15) || ws.x.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+        return Err(AnalysisError::Singular {
+            context: context.into(),
+            speed_rpm: rad_s_to_rpm(omega),
+            pivot_ratio: ratio,
+        });
+    }
+    Ok(())
+}
