@@ -250,12 +250,14 @@ pub enum Command {
     /// Nonlinear transient response (Wilson-theta, Hertz ball bearings,
     /// gravity, damper states), from the static equilibrium, at constant
     /// speed or in a run-up. Writes to results/<name>-transient/:
-    /// transient.json, the time history transient_<design>_<profile>.csv,
-    /// its chart, manifest.json, timings.json. run's check at the first
-    /// forward critical speed is --speed-rpm 2820.3 --case couple
-    /// --duration-s 0.5 for lp_rotor.
+    /// transient.json (with, at constant speed, whether the run reached its
+    /// steady state), the time history transient_<design>_constant_<rpm>_rpm.csv
+    /// or transient_<design>_run_up.csv, its chart, manifest.json,
+    /// timings.json. run's check at the first forward critical speed is
+    /// --speed-rpm 2820.3 --case couple for lp_rotor (its duration, five
+    /// time constants of the mode, is the default).
     ///
-    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple --duration-s 0.5
+    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple
     ///
     /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
     #[command(allow_negative_numbers = true)]

@@ -142,7 +142,7 @@ fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
     };
     assert_eq!(figures(&whole), figures(&cut));
     assert_eq!(
-        std::fs::read(whole.join("transient_hand_constant.csv")).unwrap(),
-        std::fs::read(cut.join("transient_hand_constant.csv")).unwrap()
+        std::fs::read(whole.join("transient_hand_constant_2800_rpm.csv")).unwrap(),
+        std::fs::read(cut.join("transient_hand_constant_2800_rpm.csv")).unwrap()
     );
 }

@@ -417,6 +417,20 @@ fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
     }
 }
 
+/// Physical DOF `i` as a sparse row over the working coordinates: itself
+/// in the full model, its row of the basis in the reduced one.
+fn basis_row(basis: Option<&Reduction>, i: usize) -> Row {
+    match basis {
+        None => vec![(i, 1.0)],
+        Some(b) => b
+            .row(i)
+            .into_iter()
+            .enumerate()
+            .filter(|(_, c)| *c != 0.0)
+            .collect(),
+    }
+}
+
 /// The Craig-Bampton basis of a run: the interface where contact and
 /// damper forces act (ball-bearing journals, every support), the
 /// fixed-interface modes below `hz`, and static vectors of gravity and of
@@ -501,17 +515,7 @@ impl Dynamics {
                 .as_ref()
                 .map_or(i, |b| b.coordinate_of(i).expect("an interface DOF"))
         };
-        let row = |i: usize| -> Row {
-            match &basis {
-                None => vec![(i, 1.0)],
-                Some(b) => b
-                    .row(i)
-                    .into_iter()
-                    .enumerate()
-                    .filter(|(_, c)| *c != 0.0)
-                    .collect(),
-            }
-        };
+        let row = |i: usize| basis_row(basis.as_ref(), i);
         let balls = contact
             .iter()
             .filter_map(|b| {
@@ -575,15 +579,7 @@ impl Dynamics {
 
     /// A physical DOF in the working coordinates.
     fn row(&self, i: usize) -> Row {
-        match &self.basis {
-            None => vec![(i, 1.0)],
-            Some(b) => b
-                .row(i)
-                .into_iter()
-                .enumerate()
-                .filter(|(_, c)| *c != 0.0)
-                .collect(),
-        }
+        basis_row(self.basis.as_ref(), i)
     }
 
     /// Physical displacements from working coordinates.
