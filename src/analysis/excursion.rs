@@ -245,7 +245,7 @@ mod tests {
             [r, 0.0]
         };
         let vel = |t: f64| [-(t - 0.3).sin(), 0.0];
-        let mut tr = Tracker::new(&[rows.clone()], &[], &[0.0, 0.0], &[0.0, 0.0], &profile);
+        let mut tr = Tracker::new(std::slice::from_ref(&rows), &[], &[0.0, 0.0], &[0.0, 0.0], &profile);
         for k in 1..20 {
             let t = 0.2 * k as f64 - 0.1;
             let (p, v) = (pos(t), vel(t));
