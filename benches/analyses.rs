@@ -151,11 +151,28 @@ fn lp_rotor_776(c: &mut Criterion, pool: &rayon::ThreadPool) {
     g.bench_function("unbalance_sweep_1101_speeds_2_cases_2_threads", |bch| {
         bch.iter(|| pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
     });
+    // the Lanczos estimate basis and the refinement on the banded full
+    // model: the commands' path for large models
+    let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
+    g.sample_size(10);
+    g.bench_function("campbell_61_speeds", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                campbell(
+                    &sys,
+                    black_box(&campbell_speeds),
+                    CampbellSettings::default(),
+                )
+                .unwrap()
+            })
+        })
+    });
     g.finish();
 }
 
 /// ROSS's compressor example (91 elements, 14 bearings and seals with
-/// speed tables, 220 DOFs): the cost of speed-dependent coefficients.
+/// speed tables, 224 DOFs): the cost of speed-dependent coefficients, and
+/// the Campbell diagram with exact eigenvalues.
 fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     let path = samd_opt_benches::repo_file("tests/ross/compressor_example.toml");
     let text = std::fs::read_to_string(&path).unwrap();
@@ -203,8 +220,11 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
         })
     });
     g.sample_size(20);
-    let speeds: Vec<f64> = (0..=30).map(|k| 40.0 * k as f64).collect();
-    g.bench_function("campbell_31_speeds", |bch| {
+    // inside the bearings' and seals' tables, as the ROSS 2.3 comparison
+    // (benches/README.md) runs them
+    let (a, z) = (418.879_020_478_639_06, 1_151.917_306_316_257_5);
+    let speeds: Vec<f64> = (0..=60).map(|k| a + (z - a) * k as f64 / 60.0).collect();
+    g.bench_function("campbell_61_speeds", |bch| {
         bch.iter(|| {
             pool.install(|| {
                 campbell(&sys, black_box(&speeds), CampbellSettings::default()).unwrap()

@@ -84,6 +84,19 @@ pub enum DesignChoice {
     Hand,
     /// The optimiser's design (runs the optimiser first).
     Optimized,
+    /// The run-up optimiser's design with its semi-active windows (runs
+    /// both optimisers first; the file needs a [run_up]).
+    OptimizedRunUp,
+}
+
+/// What the optimiser minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ObjectiveChoice {
+    /// The linear steady-state band peak (the dampers always on).
+    Steady,
+    /// The nonlinear run-up peak over the file's [run_up] profile, the
+    /// windows chosen too (after the steady optimum, from it).
+    RunUp,
 }
 
 /// A speed range FROM:TO (rpm).
@@ -214,6 +227,9 @@ pub enum Command {
     Optimize {
         /// Problem file.
         file: PathBuf,
+        /// What to minimise (default: the file's [design] objective).
+        #[arg(long, value_enum)]
+        objective: Option<ObjectiveChoice>,
         /// Output folder and resumption.
         #[command(flatten)]
         keep: Keep,
@@ -234,12 +250,14 @@ pub enum Command {
     /// Nonlinear transient response (Wilson-theta, Hertz ball bearings,
     /// gravity, damper states), from the static equilibrium, at constant
     /// speed or in a run-up. Writes to results/<name>-transient/:
-    /// transient.json, the time history transient_<design>_<profile>.csv,
-    /// its chart, manifest.json, timings.json. run's check at the first
-    /// forward critical speed is --speed-rpm 2820.3 --case couple
-    /// --duration-s 0.5 for lp_rotor.
+    /// transient.json (with, at constant speed, whether the run reached its
+    /// steady state), the time history transient_<design>_constant_<rpm>_rpm.csv
+    /// or transient_<design>_run_up.csv, its chart, manifest.json,
+    /// timings.json. run's check at the first forward critical speed is
+    /// --speed-rpm 2820.3 --case couple for lp_rotor (its duration, five
+    /// time constants of the mode, is the default).
     ///
-    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple --duration-s 0.5
+    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple
     ///
     /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
     #[command(allow_negative_numbers = true)]
@@ -258,9 +276,12 @@ pub enum Command {
         /// Start at rest at the centre instead of the static equilibrium.
         #[arg(long)]
         from_rest: bool,
-        /// Simulated time (s).
-        #[arg(long, default_value_t = 1.0)]
-        duration_s: f64,
+        /// Simulated time (s). Default: at constant speed, five time
+        /// constants 1/(zeta w) of the design's forward mode nearest the
+        /// speed (0.5 to 20 s), so that the run reaches its steady state
+        /// (transient.json says whether it did); a run-up 1 s.
+        #[arg(long)]
+        duration_s: Option<f64>,
         /// Time step (s).
         #[arg(long, default_value_t = 1e-4)]
         dt_s: f64,

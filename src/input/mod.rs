@@ -6,6 +6,7 @@
 //! (`analysis::statics`), which the study runs on [`Problem::mesh`].
 
 pub mod ross;
+pub mod run_up;
 pub(crate) mod schema;
 pub(crate) mod spans;
 
@@ -183,6 +184,10 @@ pub struct Problem {
     pub dampers: Vec<DamperSpec>,
     /// Optimiser settings.
     pub optimizer: OptimizerSpec,
+    /// How the machine is run up through its band, if the file says.
+    pub run_up: Option<run_up::RunUpSpec>,
+    /// What the optimised design is judged on.
+    pub objective: run_up::Objective,
     /// Published figures to compare with, and assumptions to state.
     pub reference: Option<Reference>,
     /// What the file was.
@@ -235,11 +240,23 @@ fn fault(key: impl Into<String>, message: impl Into<String>) -> Fault {
 
 type Check<T> = Result<T, Fault>;
 
+/// The largest magnitude any key accepts, in the key's own unit. No rotor
+/// quantity comes near it (stiffnesses are below 1e13 N/m, the largest
+/// speeds 1e6 rpm), while values near f64's limit make the products the
+/// model forms (stiffness times stiffness in a factorization, a Hertz load)
+/// overflow and fail far from their cause.
+const MAX_MAGNITUDE: f64 = 1e20;
+
 fn finite(key: &str, v: f64) -> Check<f64> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
+    if !v.is_finite() {
         Err(fault(key, format!("= {v}: must be a finite number")))
+    } else if v.abs() > MAX_MAGNITUDE {
+        Err(fault(
+            key,
+            format!("= {v:e}: beyond the accepted magnitude of {MAX_MAGNITUDE:e} (check the unit in the key's name)"),
+        ))
+    } else {
+        Ok(v)
     }
 }
 
@@ -1016,11 +1033,14 @@ fn shaft_element(
         (Some(v), None) => positive(&k("shear_factor"), v)?,
         (None, None | Some("cowper")) => crate::model::beam::cowper_shear_factor(im / om, nu),
         (None, Some("hutchinson")) => crate::model::beam::hutchinson_shear_factor(im / om, nu),
+        (None, Some("ross_hutchinson")) => {
+            crate::model::beam::ross_hutchinson_shear_factor(im / om, nu)
+        }
         (None, Some("none")) => f64::INFINITY,
         (None, Some(other)) => {
             return Err(fault(
                 k("shear_method"),
-                format!("= \"{other}\": use cowper, hutchinson or none"),
+                format!("= \"{other}\": use cowper, hutchinson, ross_hutchinson or none"),
             ))
         }
         (Some(_), Some(_)) => {
@@ -1066,6 +1086,11 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     let supports = supports(raw)?;
     let bearings = bearings(raw, nodes, &supports)?;
     let cases = cases(raw, &rotor.disks)?;
+    let run_up = raw
+        .run_up
+        .as_ref()
+        .map(|r| run_up::run_up(r, &cases))
+        .transpose()?;
     let (b0, b1) = range("operating.band_rpm", &raw.operating.band_rpm, 0.0)?;
     let band = (rpm_to_rad_s(b0), rpm_to_rad_s(b1));
     let analysis = analysis_settings(&raw.analysis)?;
@@ -1094,6 +1119,17 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
         analysis,
         dampers,
         optimizer: optimizer(&raw.optimizer, nodes)?,
+        run_up,
+        objective: {
+            let o = run_up::Objective::from(raw.design.objective);
+            if o == run_up::Objective::RunUp && raw.run_up.is_none() {
+                return Err(fault(
+                    "design.objective",
+                    "= \"run_up\": the file has no [run_up] profile to judge the design on",
+                ));
+            }
+            o
+        },
         reference: reference(raw)?,
         source: Source::ProblemFile,
     })

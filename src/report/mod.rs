@@ -6,6 +6,7 @@
 pub mod charts;
 pub mod html;
 pub mod output;
+pub mod run_up;
 pub mod sections;
 pub mod summary;
 pub mod table;
@@ -116,6 +117,11 @@ pub struct TransientJson<'a> {
     varying_compliance_hz: Option<f64>,
     outcome: OutcomeRow,
     provenance: Option<&'a Provenance>,
+    /// Constant speed: whether the run reached its steady state, the
+    /// envelope time constants it simulated, and the linear steady state
+    /// beside it (SI: s, m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steady: Option<&'a crate::study::transient_run::SteadyCheck>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -147,21 +153,23 @@ impl<'a> TransientJson<'a> {
                 .collect(),
             varying_compliance_hz: r.varying_compliance_hz,
             outcome: OutcomeRow::from(&r.outcome),
+            steady: r.steady.as_ref(),
         }
     }
 }
 
-/// Stem of a transient run's files.
+/// Stem of a transient run's files: a constant-speed run is named by its
+/// speed too, since a study runs one at each critical speed.
 pub fn transient_stem(r: &TransientReport) -> String {
-    format!(
-        "transient_{}_{}",
-        r.design,
-        if r.rpm.is_some() {
-            "constant"
-        } else {
-            "run_up"
-        }
-    )
+    match r.rpm {
+        Some(rpm) => constant_stem(&r.design.to_string(), rpm),
+        None => format!("transient_{}_run_up", r.design),
+    }
+}
+
+/// Stem of a constant-speed transient's files.
+pub fn constant_stem(design: &str, speed_rpm: f64) -> String {
+    format!("transient_{design}_constant_{speed_rpm:.0}_rpm")
 }
 
 /// A row of pareto.csv.
@@ -442,6 +450,10 @@ pub fn write_study(
             batch.put("pareto.csv", &pareto_table(o).to_csv())?;
             batch.put("pareto.json", to_json(&Fronts::from(o)).as_bytes())?;
         }
+    }
+    if let (Some(d), Some(r)) = (run_up::design_table(study), run_up::rate_table(study)) {
+        batch.put("run_up.csv", &d.to_csv())?;
+        batch.put("run_up_rates.csv", &r.to_csv())?;
     }
     for r in &study.transients {
         batch.put(

@@ -5,9 +5,9 @@
 
 use crate::damper::DamperDesign;
 use crate::study::{
-    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, Findings, FoldBranch,
-    FoldReport, Front, Limit, Optimisation, Outcome, ParetoPoint, PlanRecord, Study, Termination,
-    TransientReport, Verdict, Whirl, MODAL_CUTOFF_HZ, VIOLATED,
+    BearingStiffness, CriticalSpeed, DamperReport, DesignResult, DiskFigures, EigenAccuracy,
+    Findings, FoldBranch, FoldReport, Front, Limit, Optimisation, Outcome, ParetoPoint, PlanRecord,
+    Study, Termination, TransientReport, Verdict, Whirl, MODAL_CUTOFF_HZ, VIOLATED,
 };
 use crate::units::{a_per_m2_to_a_per_mm2, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use serde::Serialize;
@@ -42,7 +42,23 @@ struct ModelRow {
     total_mass_kg: f64,
     bearing_linear_stiffness_n_per_m: Vec<f64>,
     bearings: Vec<BearingStiffness>,
-    modal_cutoff_hz: f64,
+}
+
+/// The oscillating modes at rest, each figure named for what it is.
+#[derive(Debug, Clone, Serialize)]
+struct AtRestRow {
+    undamped_hz: Vec<f64>,
+    damped_hz: Vec<f64>,
+    damping_ratios: Vec<f64>,
+    log_decrements: Vec<f64>,
+}
+
+/// How the eigenvalues were found and how accurate they are.
+#[derive(Debug, Clone, Serialize)]
+struct EigenvaluesRow {
+    range_hz: f64,
+    at_rest: EigenAccuracy,
+    campbell: BTreeMap<&'static str, EigenAccuracy>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -134,6 +150,8 @@ pub struct DamperRow {
     c_nominal_ns_per_m: f64,
     /// Keyed by the speed in rpm with two decimals.
     c_eq_ns_per_m: BTreeMap<String, f64>,
+    /// Speeds between which the voltage is on (rpm).
+    window_rpm: [f64; 2],
 }
 
 impl From<&DamperReport> for DamperRow {
@@ -143,6 +161,10 @@ impl From<&DamperReport> for DamperRow {
             name: r.name.clone(),
             support: r.support.clone(),
             node: r.node,
+            window_rpm: [
+                rad_s_to_rpm(r.window_rad_s.0),
+                rad_s_to_rpm(r.window_rad_s.1),
+            ],
             r_ohm: x.r_ohm,
             n_turns: x.n_turns,
             v_volt: x.v_volt,
@@ -406,10 +428,19 @@ impl From<&Outcome> for OutcomeRow {
 
 #[derive(Debug, Clone, Serialize)]
 struct ConstantRow {
+    /// 1x orbit major semi-axis over the last 0.2 s, largest disk: the
+    /// nonlinear steady state if `steady`.
     disk_amplitude_um: f64,
     r_max_um: f64,
     disks: BTreeMap<String, DiskFigures>,
     outcome: OutcomeRow,
+    /// The envelope stopped changing (1x orbit within 1 % over the last two windows).
+    steady: Option<bool>,
+    envelope_change: Option<f64>,
+    /// Time constants of the least damped mode simulated.
+    time_constants: Option<f64>,
+    /// The linear harmonic response at this speed, largest disk.
+    linear_um: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -445,7 +476,8 @@ impl<T> Default for Runs<T> {
 
 #[derive(Debug, Clone, Serialize)]
 struct TransientRow {
-    constant_speed: Runs<ConstantRow>,
+    /// One entry per forward critical speed in the band.
+    constant_speed: Vec<Runs<ConstantRow>>,
     run_up: Runs<RunUpRow>,
     dt_s: f64,
     scheme: &'static str,
@@ -458,7 +490,8 @@ pub struct Summary {
     file: String,
     assumptions: Vec<String>,
     model: ModelRow,
-    natural_frequencies_hz: Vec<f64>,
+    natural_frequencies_at_rest: AtRestRow,
+    eigenvalues: EigenvaluesRow,
     critical_speeds: Vec<CriticalRow>,
     critical_speeds_by_design: BTreeMap<&'static str, Vec<CriticalRow>>,
     stability: BTreeMap<&'static str, StabilityRow>,
@@ -480,6 +513,12 @@ pub struct Summary {
     /// Where a front's optimum jumps between branches.
     pareto_folds: Option<Vec<FoldRow>>,
     transient: Option<TransientRow>,
+    run_up: Option<super::run_up::RunUpSummary>,
+    optimizer_run_up: Option<super::run_up::RunUpOptimizerRow>,
+}
+
+fn hz(rad_s: &[f64]) -> Vec<f64> {
+    rad_s.iter().map(|w| rad_s_to_hz(*w)).collect()
 }
 
 fn peaks_row(d: &DesignResult, case: usize) -> PeaksRow {
@@ -538,12 +577,21 @@ fn optimizer_row(o: &Optimisation) -> OptimizerRow {
 
 fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
     let first = transients.first()?;
-    let (mut constant, mut run_up) = (Runs::default(), Runs::default());
+    let (mut constant, mut run_up): (Vec<Runs<ConstantRow>>, Runs<RunUpRow>) =
+        (Vec::new(), Runs::default());
     for r in transients {
         let disks = || r.disks.clone();
         let label = r.design.label();
         match r.rpm {
             Some(rpm) => {
+                let at = match constant.iter().position(|c| c.rpm == Some(rpm)) {
+                    Some(i) => i,
+                    None => {
+                        constant.push(Runs::default());
+                        constant.len() - 1
+                    }
+                };
+                let constant = &mut constant[at];
                 constant.rpm = Some(rpm);
                 constant.case = Some(r.case.clone());
                 let amp = r
@@ -559,6 +607,10 @@ fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
                         r_max_um: r_max,
                         disks: disks(),
                         outcome: OutcomeRow::from(&r.outcome),
+                        steady: r.steady.as_ref().map(|s| s.steady),
+                        envelope_change: r.steady.as_ref().map(|s| s.envelope_change),
+                        time_constants: r.steady.as_ref().map(|s| s.time_constants),
+                        linear_um: r.steady.as_ref().map(|s| m_to_um(s.linear_m)),
                     },
                 );
             }
@@ -662,13 +714,22 @@ impl Summary {
                     .map(|s| s.used_n_per_m)
                     .collect(),
                 bearings: b.bearing_stiffness.clone(),
-                modal_cutoff_hz: MODAL_CUTOFF_HZ,
             },
-            natural_frequencies_hz: study
-                .natural_frequencies_rad_s
-                .iter()
-                .map(|w| rad_s_to_hz(*w))
-                .collect(),
+            natural_frequencies_at_rest: AtRestRow {
+                undamped_hz: hz(&study.at_rest.undamped_rad_s),
+                damped_hz: hz(&study.at_rest.damped_rad_s),
+                damping_ratios: study.at_rest.damping_ratios.clone(),
+                log_decrements: study.at_rest.log_decrements.clone(),
+            },
+            eigenvalues: EigenvaluesRow {
+                range_hz: MODAL_CUTOFF_HZ,
+                at_rest: study.at_rest.accuracy.clone(),
+                campbell: study
+                    .designs
+                    .iter()
+                    .map(|d| (d.kind.label(), d.campbell.accuracy.clone()))
+                    .collect(),
+            },
             critical_speeds: critical(&study.designs[0]),
             critical_speeds_by_design: by_design(&|d| critical(d)),
             stability: study
@@ -736,6 +797,8 @@ impl Summary {
                 .filter(|o| !o.pareto.is_empty())
                 .map(|o| o.folds.iter().map(FoldRow::from).collect()),
             transient: transient_row(&study.transients),
+            run_up: super::run_up::summary(study),
+            optimizer_run_up: super::run_up::optimizer_row(study),
         }
     }
 }

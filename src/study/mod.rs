@@ -17,12 +17,13 @@ pub mod findings;
 pub mod linear;
 pub mod observe;
 pub mod optimisation;
+pub mod run_up;
 pub mod transient;
 pub mod transient_run;
 pub mod work;
 
 pub use crate::analysis::campbell::{Branch, Campbell, CriticalSpeed};
-pub use crate::analysis::modal::Whirl;
+pub use crate::analysis::modal::{EigenAccuracy, NaturalFrequencies, Whirl};
 pub use crate::analysis::shape::ModeShape;
 pub use crate::analysis::spectrum::Line;
 pub use crate::analysis::statics::{BearingStiffness, StaticEquilibrium, StiffnessSource};
@@ -52,8 +53,10 @@ use crate::units::rad_s_to_rpm;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// Modes above this (non-rotating, undamped) are left out of the modal
-/// analyses; the harmonic response always uses the full model.
+/// The modal analyses find the full model's eigenvalues with `|lambda|`
+/// up to 2 pi times this (estimates from the undamped modes below it plus
+/// static corrections, each refined on the full model); the harmonic
+/// response always uses the full model.
 pub const MODAL_CUTOFF_HZ: f64 = 3000.0;
 
 /// Which damper configuration a result is of.
@@ -68,6 +71,9 @@ pub enum DesignKind {
     /// The optimiser's design.
     #[serde(rename = "optimized")]
     Optimised,
+    /// The optimiser's design for the run-up, with its windows.
+    #[serde(rename = "optimized_run_up")]
+    OptimisedRunUp,
 }
 
 impl DesignKind {
@@ -77,6 +83,7 @@ impl DesignKind {
             DesignKind::Baseline => "baseline",
             DesignKind::Hand => "hand",
             DesignKind::Optimised => "optimized",
+            DesignKind::OptimisedRunUp => "optimized_run_up",
         }
     }
 }
@@ -120,6 +127,18 @@ impl Plan {
     /// Whether the transient checks run.
     pub fn transients(self) -> bool {
         matches!(self, Plan::Full)
+    }
+    /// Whether the run-up study runs for `problem`: with everything, or
+    /// with the optimiser when the design is judged on the run-up.
+    pub fn runs_up(self, problem: &Problem) -> bool {
+        problem.run_up.is_some()
+            && match self {
+                Plan::Full => true,
+                Plan::Optimise | Plan::Pareto => {
+                    problem.objective == crate::input::run_up::Objective::RunUp
+                }
+                Plan::Campbell | Plan::Linear => false,
+            }
     }
 
     /// The plan that makes sense for `problem`, and why it differs if it
@@ -289,8 +308,8 @@ pub fn build(problem: &Problem) -> Result<Built, AnalysisError> {
     })
 }
 
-/// The model's linear system without dampers, modes above
-/// [`MODAL_CUTOFF_HZ`] left out of the modal analyses.
+/// The model's linear system without dampers; its modal analyses give the
+/// full model's eigenvalues up to [`MODAL_CUTOFF_HZ`].
 pub fn base_system(built: &Built) -> Result<LinearSystem, AnalysisError> {
     LinearSystem::with_cutoff(
         built.model.clone(),
@@ -347,8 +366,11 @@ pub struct Study {
     pub model: ModelFacts,
     /// What ran.
     pub plan: PlanRecord,
-    /// Natural frequencies at rest (rad/s), ascending.
+    /// Damped natural frequencies at rest (rad/s, `Im lambda`), ascending.
     pub natural_frequencies_rad_s: Vec<f64>,
+    /// Undamped and damped natural frequencies, damping ratios and log
+    /// decrements at rest, with their accuracy.
+    pub at_rest: NaturalFrequencies,
     /// Baseline first, then the hand design if the problem has one, then
     /// the optimised design if the optimiser found a feasible one.
     pub designs: Vec<DesignResult>,
@@ -364,6 +386,9 @@ pub struct Study {
     pub optimisation: Option<Optimisation>,
     /// Transient checks: per design, a constant-speed run and a run-up.
     pub transients: Vec<TransientReport>,
+    /// Every design on the problem's run-up, and the run-up optimum, if
+    /// the problem has a run-up and the plan runs it.
+    pub run_up: Option<run_up::RunUpStudy>,
     /// What decides the design.
     pub findings: Findings,
     /// The supports' orbits over the sweep, for the chart; not in summary.json.
@@ -405,6 +430,7 @@ impl Study {
         let base = base_system(&built)?;
         let rest = modes_at(&base, 0.0)?;
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
+        let at_rest = rest.natural_frequencies();
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
         let sweeps = plan.ran.sweeps();
         let analyse = |kind, dampers| {
@@ -439,6 +465,18 @@ impl Study {
                 optimisation = Some(opt);
             }
         }
+        let run_up_optimum = match (plan.ran.runs_up(problem), &problem.run_up, &optimisation) {
+            (true, Some(input), Some(opt)) => {
+                obs.stage("run-up optimiser: dampers and windows on the reduced model");
+                let o = run_up::optimise_from(problem, &built, input, &opt.spec, &designs, work)?;
+                if let Some(o) = o.as_ref().filter(|o| o.feasible) {
+                    let fitted = run_up::windowed_dampers(problem, &o.designs, &o.windows_rad_s);
+                    designs.push(analyse(DesignKind::OptimisedRunUp, fitted)?);
+                }
+                o
+            }
+            _ => None,
+        };
         let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
         let c_eq_speed_labels = linear::c_eq_speed_labels(&designs[0].critical_speeds);
         for d in &mut designs {
@@ -454,9 +492,24 @@ impl Study {
                 "transient checks: {} runs with Hertz bearings",
                 2 * designs.len()
             ));
-            transient_run::transient_checks(problem, &built, &designs, work)?
+            transient_run::transient_checks(problem, &built, &base, &designs, work)?
         } else {
             Vec::new()
+        };
+        let run_up = match (&problem.run_up, plan.ran.runs_up(problem)) {
+            (Some(input), true) => {
+                obs.stage("run-up: every design on the full and the reduced model");
+                Some(run_up::study(
+                    problem,
+                    &built,
+                    input,
+                    &designs,
+                    run_up_optimum,
+                    &transients,
+                    work,
+                )?)
+            }
+            _ => None,
         };
         let (findings, support_orbits) = findings::Inputs {
             problem,
@@ -473,6 +526,7 @@ impl Study {
             built,
             plan,
             natural_frequencies_rad_s: natural,
+            at_rest,
             designs,
             points,
             disk_points,
@@ -480,6 +534,7 @@ impl Study {
             c_eq_speed_labels,
             optimisation,
             transients,
+            run_up,
             findings,
             support_orbits,
         })

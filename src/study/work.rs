@@ -27,8 +27,8 @@ pub enum Front {
 /// The speed profile of a transient check.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ProfileKind {
-    /// Constant speed.
-    Constant,
+    /// Constant speed, at the k-th forward critical speed of the checks.
+    Constant(usize),
     /// A run-up.
     RunUp,
 }
@@ -62,6 +62,11 @@ pub enum WorkKey {
         /// The solve.
         job: Job,
     },
+    /// One start of the run-up optimiser.
+    RunUpStart {
+        /// Start number.
+        index: usize,
+    },
     /// The state of a transient run (its last snapshot).
     Transient(TransientKey),
     /// A stretch of a transient run's history.
@@ -90,8 +95,9 @@ impl fmt::Display for TransientKey {
                 f,
                 "transient-{design}-{}",
                 match profile {
-                    ProfileKind::Constant => "constant",
-                    ProfileKind::RunUp => "run-up",
+                    ProfileKind::Constant(0) => "constant".to_string(),
+                    ProfileKind::Constant(k) => format!("constant{}", k + 1),
+                    ProfileKind::RunUp => "run-up".to_string(),
                 }
             ),
         }
@@ -103,6 +109,7 @@ impl fmt::Display for WorkKey {
         match self {
             WorkKey::Start { index } => write!(f, "optimum-start{index}"),
             WorkKey::Front { front, job } => write!(f, "pareto-{front}-{job}"),
+            WorkKey::RunUpStart { index } => write!(f, "run-up-start{index}"),
             WorkKey::Transient(run) => write!(f, "{run}"),
             WorkKey::Segment { run, index } => write!(f, "{run}-seg{index}"),
         }
