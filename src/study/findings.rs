@@ -325,6 +325,19 @@ impl Inputs<'_> {
             .position(|p| p.point == Point::Support(j))
     }
 
+    /// Each support that carries a damper and is swept: its index, its
+    /// spec and its response point.
+    fn damped_supports(
+        &self,
+    ) -> impl Iterator<Item = (usize, &crate::input::SupportSpec, usize)> + '_ {
+        self.problem
+            .supports
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| self.problem.dampers.iter().any(|x| x.site.support == *j))
+            .filter_map(|(j, s)| Some((j, s, self.support_point(j)?)))
+    }
+
     /// The largest disk orbit of `d` in `case` at sweep index `k` (m), and its disk.
     fn disk_max(&self, d: &DesignResult, case: usize, k: usize) -> (f64, usize) {
         self.disk_points
@@ -426,13 +439,7 @@ impl Inputs<'_> {
     fn support_curves(&self) -> Vec<SupportOrbitCurve> {
         let mut out = Vec::new();
         for d in self.designs.iter().filter(|d| !d.peaks.is_empty()) {
-            for (j, s) in self.problem.supports.iter().enumerate() {
-                let Some(p) = self.support_point(j) else {
-                    continue;
-                };
-                if !self.problem.dampers.iter().any(|x| x.site.support == j) {
-                    continue;
-                }
+            for (j, s, p) in self.damped_supports() {
                 let major_m = (0..d.sweep.speeds_rad_s.len())
                     .map(|k| {
                         (0..d.sweep.amplitudes.len())
@@ -455,13 +462,7 @@ impl Inputs<'_> {
         let (lo, hi) = self.problem.band_rad_s;
         let mut out = Vec::new();
         for d in self.designs.iter().filter(|d| !d.peaks.is_empty()) {
-            for (j, s) in self.problem.supports.iter().enumerate() {
-                let Some(p) = self.support_point(j) else {
-                    continue;
-                };
-                if !self.problem.dampers.iter().any(|x| x.site.support == j) {
-                    continue;
-                }
+            for (j, s, p) in self.damped_supports() {
                 let mut worst = (0.0, 0.0, 0usize);
                 for (k, &w) in d.sweep.speeds_rad_s.iter().enumerate() {
                     if w < lo || w > hi {
