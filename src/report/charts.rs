@@ -3,6 +3,7 @@
 
 use crate::damper::Impedance;
 use crate::files::Batch;
+use crate::report::glyphs::Glyphs;
 use crate::study::{Axis, DesignKind, DesignResult, Quantity, Study, TransientReport, Whirl};
 use crate::units::{m_to_mm, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use plotters::coord::Shift;
@@ -127,7 +128,7 @@ pub fn render(
     if formats.png() {
         batch
             .put_with(&format!("{stem}.png"), |tmp| {
-                let root = BitMapBackend::new(tmp, size).into_drawing_area();
+                let root = Glyphs(BitMapBackend::new(tmp, size)).into_drawing_area();
                 let io = std::io::Error::other;
                 root.fill(&WHITE).map_err(|e| io(err(e)))?;
                 chart.draw(&root).map_err(io)?;

@@ -4,6 +4,7 @@
 //! at all ([`crate::files`]).
 
 pub mod charts;
+mod glyphs;
 pub mod html;
 pub mod output;
 pub mod run_up;
