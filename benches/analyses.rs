@@ -8,8 +8,9 @@ use samd_opt::analysis::campbell::{campbell, CampbellSettings};
 use samd_opt::analysis::unbalance::{response_at, sweep};
 use samd_opt::analysis::LinearSystem;
 use samd_opt::input::Problem;
-use samd_opt::study::linear::response_points;
+use samd_opt::study::linear::{analyse_design, response_points};
 use samd_opt::study::MODAL_CUTOFF_HZ;
+use samd_opt::study::{DesignKind, Plan, Study};
 use samd_opt::units::rpm_to_rad_s;
 use std::hint::black_box;
 
@@ -167,7 +168,37 @@ fn lp_rotor_776(c: &mut Criterion, pool: &rayon::ThreadPool) {
             })
         })
     });
+    // what `samd-opt response` computes (the report aside), with 1 and 2
+    // threads: the study as it runs, and the order it had before (at-rest
+    // modes, then the baseline, then the hand design, one after another)
+    for (n, pool) in [(1, threads(1)), (2, pool2)] {
+        g.bench_function(format!("response_study_{n}_threads"), |bch| {
+            bch.iter(|| pool.install(|| Study::run(black_box(&p), Plan::Linear).unwrap()))
+        });
+        g.bench_function(
+            format!("response_study_design_after_design_{n}_threads"),
+            |bch| bch.iter(|| pool.install(|| design_after_design(black_box(&p)))),
+        );
+    }
     g.finish();
+}
+
+/// The response study's analyses in the order of the code before the
+/// designs ran side by side (the bench's same-run baseline).
+fn design_after_design(p: &Problem) -> usize {
+    let built = samd_opt::study::build(p).unwrap();
+    let base = samd_opt::study::base_system(&built).unwrap();
+    let rest = samd_opt::analysis::modal::modes_at(&base, 0.0).unwrap();
+    let (points, disks) = response_points(p, &built.input_nodes);
+    let mut n = rest.modes.len();
+    for (kind, dampers) in [
+        (DesignKind::Baseline, vec![]),
+        (DesignKind::Hand, p.hand_dampers().unwrap()),
+    ] {
+        let d = analyse_design(p, &base, kind, dampers, &points, &disks, true).unwrap();
+        n += d.critical_speeds.len();
+    }
+    n
 }
 
 /// ROSS's compressor example (91 elements, 14 bearings and seals with

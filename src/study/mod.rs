@@ -428,9 +428,6 @@ impl Study {
         obs.stage("model and static equilibrium");
         let built = build(problem)?;
         let base = base_system(&built)?;
-        let rest = modes_at(&base, 0.0)?;
-        let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
-        let at_rest = rest.natural_frequencies();
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
         let sweeps = plan.ran.sweeps();
         let analyse = |kind, dampers| {
@@ -441,12 +438,29 @@ impl Study {
         } else {
             "Campbell diagram, critical speeds"
         };
-        obs.stage(&format!("baseline: {what}"));
-        let mut designs = vec![analyse(DesignKind::Baseline, vec![])?];
-        if let Some(hand) = problem.hand_dampers().filter(|h| !h.is_empty()) {
-            obs.stage(&format!("hand design: {what}"));
-            designs.push(analyse(DesignKind::Hand, hand)?);
-        }
+        let hand = problem.hand_dampers().filter(|h| !h.is_empty());
+        let who = if hand.is_some() {
+            "baseline and hand design"
+        } else {
+            "baseline"
+        };
+        obs.stage(&format!("{who}: {what}"));
+        // the designs are independent: analysed side by side, each from
+        // the same inputs, so the results do not depend on the threads
+        let ((rest, baseline), hand) = rayon::join(
+            || {
+                rayon::join(
+                    || modes_at(&base, 0.0),
+                    || analyse(DesignKind::Baseline, vec![]),
+                )
+            },
+            || hand.map(|h| analyse(DesignKind::Hand, h)).transpose(),
+        );
+        let rest = rest?;
+        let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
+        let at_rest = rest.natural_frequencies();
+        let mut designs = vec![baseline?];
+        designs.extend(hand?);
         let mut optimisation = None;
         if plan.ran.optimises() {
             if let Some((ev, spec)) = optimisation::optimiser_setup(problem, &built, &base)? {
