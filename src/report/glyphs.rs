@@ -227,19 +227,28 @@ impl DrawingBackend for Glyphs<'_> {
 mod tests {
     use super::*;
 
-    /// Renders `text` in black on white to a PNG of `size` (w, h) at the
-    /// anchor (x, y), top left, and reads the file back as coverage (0 to
-    /// 1) per pixel, row by row.
-    fn png_coverage(text: &str, font_size: f64, size: (u32, u32), at: (i32, i32)) -> Vec<Vec<f64>> {
+    /// Renders `text` in black on white, turned by `turn`, to a PNG of
+    /// `size` (w, h) at the anchor (x, y), top left, and reads the file
+    /// back as coverage (0 to 1) per pixel, row by row.
+    fn png_coverage(
+        text: &str,
+        font_size: f64,
+        turn: FontTransform,
+        size: (u32, u32),
+        at: (i32, i32),
+    ) -> Vec<Vec<f64>> {
         let dir = std::env::temp_dir().join(format!("samd-glyphs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join(format!("label-{font_size}.png"));
+        // one file per call: the tests run in parallel in one process
+        let file = dir.join(format!("label-{text}-{font_size}-{turn:?}.png"));
         // plotters' text size estimates read its own font table
         crate::report::charts::fonts();
         {
             let root = Glyphs(BitMapBackend::new(&file, size)).into_drawing_area();
             root.fill(&WHITE).unwrap();
-            let style = TextStyle::from(("sans-serif", font_size).into_font()).color(&BLACK);
+            let style = TextStyle::from(("sans-serif", font_size).into_font())
+                .color(&BLACK)
+                .transform(turn);
             root.draw_text(text, &style, at).unwrap();
             root.present().unwrap();
         }
@@ -297,7 +306,7 @@ mod tests {
     fn the_decimal_point_sits_on_the_digits_baseline() {
         for size in 20..=32 {
             let size = f64::from(size);
-            let cov = png_coverage("4.4", size, (64, 48), (4, 6));
+            let cov = png_coverage("4.4", size, FontTransform::None, (64, 48), (4, 6));
             let glyphs = glyph_columns(&cov);
             assert_eq!(glyphs.len(), 3, "size {size}: three separate glyphs");
             let four = bottom_edge(&cov, glyphs[0].clone());
@@ -315,27 +324,13 @@ mod tests {
         }
     }
 
-    // Truth: a text turned by a quarter turn is the same pixels turned
-    // (the rotation is exact on the pixel grid): the column sums of the
-    // turned text are the row sums of the upright one.
+    // Truth: a quarter turn is exact on the pixel grid, so every pixel of
+    // a text turned about its anchor is the upright text's pixel turned
+    // (as the SVG's rotate(90) turns the drawing, clockwise on the page).
     #[test]
     fn turned_text_is_the_upright_text_turned() {
-        let upright = png_coverage("0.5", 20.0, (60, 60), (10, 30));
-        let dir = std::env::temp_dir().join(format!("samd-glyphs-turn-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("turned.png");
-        crate::report::charts::fonts();
-        {
-            let root = Glyphs(BitMapBackend::new(&file, (60, 60))).into_drawing_area();
-            root.fill(&WHITE).unwrap();
-            let style = TextStyle::from(("sans-serif", 20.0).into_font())
-                .color(&BLACK)
-                .transform(FontTransform::Rotate90);
-            root.draw_text("0.5", &style, (30, 10)).unwrap();
-            root.present().unwrap();
-        }
-        let img = image::open(&file).unwrap().to_luma8();
-        std::fs::remove_file(&file).unwrap();
+        let upright = png_coverage("0.5", 20.0, FontTransform::None, (60, 60), (10, 30));
+        let turned = png_coverage("0.5", 20.0, FontTransform::Rotate90, (60, 60), (30, 10));
         // upright pixel (x, y) relative to (10, 30) lands on (-y - 1, x)
         // relative to (30, 10)
         for y in 0..60i32 {
@@ -344,9 +339,9 @@ mod tests {
                 if !(0..60).contains(&tx) || !(0..60).contains(&ty) {
                     continue;
                 }
-                let turned = 1.0 - f64::from(img.get_pixel(tx as u32, ty as u32).0[0]) / 255.0;
+                let got = turned[ty as usize][tx as usize];
                 let want = upright[y as usize][x as usize];
-                assert!((turned - want).abs() < 0.01, "pixel ({x}, {y})");
+                assert!((got - want).abs() < 0.01, "pixel ({x}, {y})");
             }
         }
     }
