@@ -240,7 +240,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("samd-glyphs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         // one file per call: the tests run in parallel in one process
-        let file = dir.join(format!("label-{text}-{font_size}-{turn:?}.png"));
+        let way = turn.transform(1, 0);
+        let file = dir.join(format!("label-{text}-{font_size}-{}-{}.png", way.0, way.1));
         // plotters' text size estimates read its own font table
         crate::report::charts::fonts();
         {
