@@ -296,20 +296,15 @@ impl Pencil {
 
     /// `out = T(lambda) x` (`derivative`: `T'(lambda) x`).
     pub fn apply(&self, lambda: c64, x: &[c64], out: &mut [c64], derivative: bool) {
-        out.fill(c64::new(0.0, 0.0));
-        let l2 = lambda * lambda;
-        for &(i, j, m, c, k) in &self.entries {
-            let t = if derivative {
-                lambda * 2.0 * m + c
-            } else {
-                l2 * m + lambda * c + k
-            };
-            out[i] += t * x[j];
-        }
+        self.apply_side(lambda, x, out, derivative, false);
     }
 
     /// `out = T(lambda)^H y` (`derivative`: `T'(lambda)^H y`).
     pub fn apply_adjoint(&self, lambda: c64, y: &[c64], out: &mut [c64], derivative: bool) {
+        self.apply_side(lambda, y, out, derivative, true);
+    }
+
+    fn apply_side(&self, lambda: c64, x: &[c64], out: &mut [c64], derivative: bool, adjoint: bool) {
         out.fill(c64::new(0.0, 0.0));
         let l2 = lambda * lambda;
         for &(i, j, m, c, k) in &self.entries {
@@ -318,7 +313,11 @@ impl Pencil {
             } else {
                 l2 * m + lambda * c + k
             };
-            out[j] += t.conj() * y[i];
+            if adjoint {
+                out[j] += t.conj() * x[i];
+            } else {
+                out[i] += t * x[j];
+            }
         }
     }
 
@@ -617,6 +616,43 @@ fn projected_roots(p: &[Mat<c64>; 3], sigma: c64) -> Option<Vec<(c64, Vec<c64>)>
 /// start vectors `x0` (band ordering) on the full model. For real
 /// estimates (`real`, with real `x0`) the iteration stays real.
 ///
+/// One step on every column of the right (`adjoint` false) or left
+/// vectors: with no `shift`, inverse iteration `T(sigma)^-1 T'(sigma) x`
+/// with the LU just made; with the current eigenvalue estimates, the
+/// residual step `x - T(sigma)^-1 T(lambda_c) x` that reuses it.
+fn inverse_step(
+    pencil: &Pencil,
+    lu: &BandLu,
+    cols: &mut [Vec<c64>],
+    sigma: c64,
+    shift: Option<&[c64]>,
+    adjoint: bool,
+    (tmp, r): (&mut [c64], &mut [c64]),
+) {
+    for (c, col) in cols.iter_mut().enumerate() {
+        match shift {
+            None => {
+                pencil.apply_side(sigma, col, tmp, true, adjoint);
+                solve_side(lu, tmp, adjoint);
+                col.copy_from_slice(tmp);
+            }
+            Some(lambda) => {
+                pencil.apply_side(lambda[c], col, r, false, adjoint);
+                solve_side(lu, r, adjoint);
+                col.iter_mut().zip(r.iter()).for_each(|(v, d)| *v -= d);
+            }
+        }
+    }
+}
+
+fn solve_side(lu: &BandLu, b: &mut [c64], adjoint: bool) {
+    if adjoint {
+        lu.solve_adjoint(b);
+    } else {
+        lu.solve(b);
+    }
+}
+
 /// Steps alternate: inverse iteration with a fresh LU of `T(sigma)` at the
 /// current values, then a residual inverse iteration `x - T(sigma)^-1
 /// T(lambda) x` with the same LU (Neumaier), whose change certifies a good
@@ -668,28 +704,13 @@ pub fn refine_cluster(
                 pencil.factor_at(sigma, lu);
             }
         }
-        for (c, col) in x.iter_mut().enumerate() {
-            if fresh {
-                pencil.apply(sigma, col, &mut tmp, true);
-                lu.solve(&mut tmp);
-                col.copy_from_slice(&tmp);
-            } else {
-                pencil.apply(current[c], col, &mut r, false);
-                lu.solve(&mut r);
-                col.iter_mut().zip(&r).for_each(|(v, d)| *v -= d);
-            }
-        }
-        for (c, col) in y.iter_mut().enumerate() {
-            if fresh {
-                pencil.apply_adjoint(sigma, col, &mut tmp, true);
-                lu.solve_adjoint(&mut tmp);
-                col.copy_from_slice(&tmp);
-            } else {
-                pencil.apply_adjoint(current[c], col, &mut r, false);
-                lu.solve_adjoint(&mut r);
-                col.iter_mut().zip(&r).for_each(|(v, d)| *v -= d);
-            }
-        }
+        let shift = if fresh {
+            None
+        } else {
+            Some(current.as_slice())
+        };
+        inverse_step(pencil, lu, &mut x, sigma, shift, false, (&mut tmp, &mut r));
+        inverse_step(pencil, lu, &mut y, sigma, shift, true, (&mut tmp, &mut r));
         if !orthonormalise(&mut x) {
             return Err(RefineFailure::Dependent);
         }
