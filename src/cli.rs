@@ -230,6 +230,10 @@ pub enum Command {
         /// What to minimise (default: the file's [design] objective).
         #[arg(long, value_enum)]
         objective: Option<ObjectiveChoice>,
+        /// Also minimise the worst case over the file's [[uncertain]]
+        /// tolerances (default: the file's [design] robust).
+        #[arg(long)]
+        robust: bool,
         /// Output folder and resumption.
         #[command(flatten)]
         keep: Keep,

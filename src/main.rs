@@ -526,6 +526,16 @@ fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
             ObjectiveChoice::RunUp => samd_opt::input::run_up::Objective::RunUp,
         };
     }
+    if let Command::Optimize { robust: true, .. } = &cli.command {
+        if p.tolerances.is_empty() {
+            return Err(BadArgs(format!(
+                "--robust: {} states no tolerances ([[uncertain]])",
+                file.display()
+            ))
+            .into());
+        }
+        p.robust.robust = true;
+    }
     let p = p;
     let prov = provenance(file)?;
     let holds = Holds::of(plan);

@@ -9,6 +9,7 @@ pub mod ross;
 pub mod run_up;
 pub(crate) mod schema;
 pub(crate) mod spans;
+pub mod uncertain;
 
 use crate::damper::{
     paper_k_m, DamperDesign, DamperGeometry, DamperLimits, DamperSite, FittedDamper, PerVar,
@@ -190,6 +191,10 @@ pub struct Problem {
     pub objective: run_up::Objective,
     /// Published figures to compare with, and assumptions to state.
     pub reference: Option<Reference>,
+    /// Manufacturing tolerances (`[[uncertain]]`).
+    pub tolerances: crate::model::tolerance::Tolerances,
+    /// The robust design's settings.
+    pub robust: uncertain::RobustSpec,
     /// What the file was.
     pub source: Source,
 }
@@ -1095,6 +1100,28 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
     let band = (rpm_to_rad_s(b0), rpm_to_rad_s(b1));
     let analysis = analysis_settings(&raw.analysis)?;
     let dampers = dampers(raw, &supports, band)?;
+    let tolerances = uncertain::tolerances(
+        &raw.uncertain,
+        &uncertain::Items {
+            supports: &supports,
+            bearings: {
+                let mut site = 0;
+                bearings
+                    .iter()
+                    .map(|b| {
+                        let index = b.coefficients.is_none().then(|| {
+                            site += 1;
+                            site - 1
+                        });
+                        (b.name.clone(), index)
+                    })
+                    .collect()
+            },
+            disks: &rotor.disks,
+            dampers: &dampers,
+        },
+    )?;
+    uncertain::no_overlap(&tolerances)?;
     for (i, b) in bearings.iter().enumerate() {
         if b.ball.is_some()
             && b.linear_stiffness_n_per_m.is_none()
@@ -1131,6 +1158,8 @@ fn validate(raw: &RawProblem, file: &str) -> Check<Problem> {
             o
         },
         reference: reference(raw)?,
+        robust: uncertain::robust_spec(raw.robust.as_ref(), raw.design.robust, &tolerances)?,
+        tolerances,
         source: Source::ProblemFile,
     })
 }

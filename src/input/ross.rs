@@ -700,6 +700,8 @@ pub fn import_with(
         optimizer: RawOptimizer::default(),
         design: Default::default(),
         run_up: None,
+        uncertain: Vec::new(),
+        robust: None,
         // the report states what the import assumed
         reference: Some(RawReference {
             source: format!("the ROSS file {file}"),

@@ -37,6 +37,10 @@ pub struct RawProblem {
     pub run_up: Option<RawRunUp>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<RawReference>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub uncertain: Vec<super::uncertain::RawUncertain>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<super::uncertain::RawRobust>,
 }
 
 /// What the design is judged on.
@@ -55,6 +59,8 @@ pub enum RawObjective {
 pub struct RawDesign {
     #[serde(default)]
     pub objective: RawObjective,
+    #[serde(default)]
+    pub robust: bool,
 }
 
 /// How the machine is run through its band: a ramp or a speed-time table.

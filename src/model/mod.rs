@@ -9,6 +9,7 @@ pub mod beam;
 pub mod bearing;
 pub mod coefficients;
 pub mod dof;
+pub mod tolerance;
 pub mod unbalance;
 
 use faer::Mat;

@@ -11,6 +11,7 @@ pub mod evaluator;
 pub mod front;
 pub(crate) mod lp;
 pub mod pareto;
+pub mod robust;
 pub mod run_up;
 pub mod slp;
 pub mod spec;

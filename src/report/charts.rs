@@ -27,6 +27,7 @@ pub fn design_colour(kind: DesignKind) -> RGBColor {
         DesignKind::Hand => RGBColor(31, 119, 180),
         DesignKind::Optimised => RGBColor(214, 39, 40),
         DesignKind::OptimisedRunUp => RGBColor(148, 103, 189),
+        DesignKind::Robust => RGBColor(44, 160, 44),
     }
 }
 
@@ -216,7 +217,7 @@ fn design_style(kind: DesignKind, disk: usize) -> ShapeStyle {
     let (alpha, width) = match kind {
         DesignKind::Baseline => (0.45, 5),
         DesignKind::Hand => (1.0, 2),
-        DesignKind::Optimised | DesignKind::OptimisedRunUp => (1.0, 1),
+        DesignKind::Optimised | DesignKind::OptimisedRunUp | DesignKind::Robust => (1.0, 1),
     };
     if disk == 0 {
         c.mix(alpha).stroke_width(width)

@@ -461,6 +461,7 @@ pub fn page(study: &Study, charts: &[Drawn], options: &super::WriteOptions) -> S
     }
     super::sections::transients(&mut s, study);
     super::run_up::html(&mut s, study);
+    super::robust::html(&mut s, study);
     super::sections::charts(&mut s, charts, options.charts);
     super::sections::files(&mut s, study);
     s.push_str("</body></html>\n");

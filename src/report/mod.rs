@@ -6,6 +6,7 @@
 pub mod charts;
 pub mod html;
 pub mod output;
+pub mod robust;
 pub mod run_up;
 pub mod sections;
 pub mod summary;
@@ -454,6 +455,10 @@ pub fn write_study(
     if let (Some(d), Some(r)) = (run_up::design_table(study), run_up::rate_table(study)) {
         batch.put("run_up.csv", &d.to_csv())?;
         batch.put("run_up_rates.csv", &r.to_csv())?;
+    }
+    if let (Some(t), Some(svg)) = (robust::table(study), robust::cdf_svg(study)) {
+        batch.put("monte_carlo.csv", &t.to_csv())?;
+        batch.put("monte_carlo_cdf.svg", svg.as_bytes())?;
     }
     for r in &study.transients {
         batch.put(

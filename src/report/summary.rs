@@ -515,6 +515,8 @@ pub struct Summary {
     transient: Option<TransientRow>,
     run_up: Option<super::run_up::RunUpSummary>,
     optimizer_run_up: Option<super::run_up::RunUpOptimizerRow>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    robust: Option<super::robust::RobustSummary>,
 }
 
 fn hz(rad_s: &[f64]) -> Vec<f64> {
@@ -799,6 +801,7 @@ impl Summary {
             transient: transient_row(&study.transients),
             run_up: super::run_up::summary(study),
             optimizer_run_up: super::run_up::optimizer_row(study),
+            robust: super::robust::summary(study),
         }
     }
 }

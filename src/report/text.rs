@@ -309,6 +309,7 @@ pub fn study_text(study: &Study, out: &std::path::Path, files: usize) -> String 
         }
     }
     s.push_str(&super::run_up::text(study));
+    s.push_str(&super::robust::text(study));
     for r in &study.transients {
         if let crate::study::Outcome::Stopped(stop) = &r.outcome {
             let _ = writeln!(

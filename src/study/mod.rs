@@ -17,6 +17,7 @@ pub mod findings;
 pub mod linear;
 pub mod observe;
 pub mod optimisation;
+pub mod robust;
 pub mod run_up;
 pub mod transient;
 pub mod transient_run;
@@ -74,6 +75,9 @@ pub enum DesignKind {
     /// The optimiser's design for the run-up, with its windows.
     #[serde(rename = "optimized_run_up")]
     OptimisedRunUp,
+    /// The robust optimiser's design: the worst case over the tolerances.
+    #[serde(rename = "robust")]
+    Robust,
 }
 
 impl DesignKind {
@@ -84,6 +88,7 @@ impl DesignKind {
             DesignKind::Hand => "hand",
             DesignKind::Optimised => "optimized",
             DesignKind::OptimisedRunUp => "optimized_run_up",
+            DesignKind::Robust => "robust",
         }
     }
 }
@@ -389,6 +394,9 @@ pub struct Study {
     /// Every design on the problem's run-up, and the run-up optimum, if
     /// the problem has a run-up and the plan runs it.
     pub run_up: Option<run_up::RunUpStudy>,
+    /// The robust design: the robust optimum, worst cases and Monte Carlo
+    /// under the problem's tolerances, if it states any and the plan optimises.
+    pub robust: Option<robust::RobustStudy>,
     /// What decides the design.
     pub findings: Findings,
     /// The supports' orbits over the sweep, for the chart; not in summary.json.
@@ -448,6 +456,7 @@ impl Study {
             designs.push(analyse(DesignKind::Hand, hand)?);
         }
         let mut optimisation = None;
+        let mut robust_study = None;
         if plan.ran.optimises() {
             if let Some((ev, spec)) = optimisation::optimiser_setup(problem, &built, &base)? {
                 let opt = optimisation::run_optimisation(
@@ -461,6 +470,20 @@ impl Study {
                 if opt.optimum.feasible {
                     let fitted = fit(problem, &opt.optimum.designs);
                     designs.push(analyse(DesignKind::Optimised, fitted)?);
+                }
+                if !problem.tolerances.is_empty() {
+                    let ev = std::sync::Arc::new(ev);
+                    let t = std::time::Instant::now();
+                    let o = robust::optimise(problem, &ev, &opt.spec, &opt.optimum.designs, work)?;
+                    let seconds = t.elapsed().as_secs_f64();
+                    if let Some(r) = o.as_ref().filter(|r| r.optimum.feasible) {
+                        obs.stage(&format!("robust design: {what}"));
+                        let fitted = fit(problem, &r.optimum.designs);
+                        designs.push(analyse(DesignKind::Robust, fitted)?);
+                    }
+                    robust_study = Some(robust::verify(
+                        problem, &ev, &opt.spec, o, &designs, work, seconds,
+                    )?);
                 }
                 optimisation = Some(opt);
             }
@@ -535,6 +558,7 @@ impl Study {
             optimisation,
             transients,
             run_up,
+            robust: robust_study,
             findings,
             support_orbits,
         })

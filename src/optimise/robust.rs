@@ -1,0 +1,643 @@
+//! Robust design under manufacturing tolerances: a design's worst case over
+//! a scenario set, the robust optimum (the worst case minimised, the set
+//! grown adaptively), and the Monte Carlo of a design's band peak.
+//!
+//! A scenario is one factor per tolerance coordinate. Rotor-side factors
+//! (support stiffness, mass and damping, bearing stiffness, eccentricity)
+//! make a model of their own, so a scenario carries its own exact
+//! push-through [`Evaluator`] (one rotor solve per band speed); damper-side
+//! factors (k_m, G, R as built) shift the optimiser's variables, the
+//! logarithms, by `ln f`, so a scenario's gradient in the nominal design is
+//! its evaluator's gradient at the shifted point, exactly.
+//!
+//! In every scenario the design must keep what the tolerances can break:
+//! each support orbit within `gap_ratio G` (G as built), the electromagnet's
+//! stability margin, the current and flux density. The design rules (coil
+//! resistance, voltage, smallest gap, pole/zero rules) and the power
+//! budget are on the nominal design: they say what is specified and
+//! ordered, which the tolerances do not change.
+//!
+//! The robust problem is a minimax like the nominal one (the objective is
+//! the largest of its samples), its samples and constraints the union of
+//! every scenario's, so the SLP solves it unchanged.
+
+use super::design::{self, DesignProblem, LocalOptimum, Optimum};
+use super::evaluator::{Evaluator, PointKind};
+use super::front::{self, Budgeted, Solve};
+use super::slp::{Linearised, Minimax, SlpSettings};
+use super::spec::DesignSpec;
+use crate::analysis::LinearSystem;
+use crate::damper::DamperDesign;
+use crate::error::AnalysisError;
+use crate::model::tolerance::{Scenario, Tolerances};
+use crate::model::Point;
+use faer::c64;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::sync::Arc;
+
+/// Constraints every scenario keeps (by the suffix of their names); the
+/// others only the nominal scenario.
+const IN_EVERY_SCENARIO: [&str; 4] = [
+    ".support_orbit",
+    ".stability",
+    ".current_density",
+    ".flux_density",
+];
+
+/// One scenario with its rotor precomputed.
+#[derive(Debug, Clone)]
+pub struct Member {
+    /// The factors.
+    pub scenario: Scenario,
+    /// The rotor of the scenario (the nominal one's if only damper factors differ).
+    pub ev: Arc<Evaluator>,
+    /// The shift of the design variables the damper factors make.
+    pub shift: Vec<f64>,
+    /// Whether it is the nominal scenario (it keeps every constraint).
+    pub nominal: bool,
+}
+
+/// The rotor of scenario `s`: the nominal evaluator's grid, cases, points
+/// and sites on the scenario's model.
+pub fn member(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    s: Scenario,
+) -> Result<Member, AnalysisError> {
+    let ev = if tol.rotor_is_nominal(&s) {
+        nominal.clone()
+    } else {
+        let model = tol.apply(&nominal.sys.model, &s);
+        // no modal cutoff: the evaluator solves harmonics only, and the
+        // complete dense basis is the cheapest for these small models
+        let sys = LinearSystem::with_cutoff(model, Vec::new(), None)?;
+        let response: Vec<Point> = nominal
+            .points
+            .iter()
+            .filter(|p| p.1 == PointKind::Response)
+            .map(|p| p.0)
+            .collect();
+        let speeds: Vec<f64> = nominal.grid.iter().map(|g| g.omega).collect();
+        Arc::new(Evaluator::new(
+            &sys,
+            &nominal.sites,
+            &nominal.cases,
+            &response,
+            &speeds,
+        )?)
+    };
+    Ok(Member {
+        shift: tol.design_shift(&s, nominal.sites.len()),
+        nominal: s == tol.nominal(),
+        scenario: s,
+        ev,
+    })
+}
+
+/// Every scenario's rotor, in parallel, in order.
+pub fn members(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    scenarios: Vec<Scenario>,
+) -> Result<Vec<Member>, AnalysisError> {
+    scenarios
+        .into_par_iter()
+        .map(|s| member(nominal, tol, s))
+        .collect()
+}
+
+/// One scenario's samples (um) and kept constraints at nominal point `x`,
+/// gradients in `x`.
+#[allow(clippy::type_complexity)] // the SLP's own pair
+fn scenario_terms(
+    m: &Member,
+    spec: &DesignSpec,
+    x: &[f64],
+) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+    let xs: Vec<f64> = x.iter().zip(&m.shift).map(|(a, b)| a + b).collect();
+    let (samples, cons) = DesignProblem { ev: &m.ev, spec }.without_budget(&xs)?;
+    let cons = if m.nominal {
+        cons
+    } else {
+        cons.into_iter()
+            .filter(|c| IN_EVERY_SCENARIO.iter().any(|s| c.name.ends_with(s)))
+            .collect()
+    };
+    Ok((samples, cons))
+}
+
+/// A design's measure in one scenario: its band peak (m) and its largest
+/// kept constraint value (normalised, > 0 violated).
+pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), AnalysisError> {
+    let (samples, cons) = scenario_terms(m, spec, x)?;
+    Ok((
+        samples.iter().map(|s| s.value).fold(0.0, f64::max) * 1e-6,
+        cons.iter()
+            .map(|c| c.value)
+            .fold(f64::NEG_INFINITY, f64::max),
+    ))
+}
+
+/// The band peak without dampers (m): the largest response-point orbit
+/// over the grid and the cases, each local maximum of at least half the
+/// largest refined by a golden-section search between its grid neighbours.
+pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
+    let nc = ev.cases.len();
+    let ax = ev.axes;
+    let amp = |x0: &[Vec<c64>], p: usize, c: usize| -> f64 {
+        if ax == 1 {
+            x0[p][c].norm()
+        } else {
+            let (x, y) = (x0[2 * p][c], x0[2 * p + 1][c]);
+            let i = c64::new(0.0, 1.0);
+            ((x + i * y) * 0.5).norm() + ((x - i * y) * 0.5).norm()
+        }
+    };
+    let responses: Vec<usize> = (0..ev.points.len())
+        .filter(|&p| ev.points[p].1 == PointKind::Response)
+        .collect();
+    let n = ev.grid.len();
+    let mut best: f64 = 0.0;
+    for &p in &responses {
+        for c in 0..nc {
+            let a: Vec<f64> = ev.grid.iter().map(|s| amp(&s.x0, p, c)).collect();
+            let max = a.iter().cloned().fold(0.0, f64::max);
+            for i in 0..n {
+                let left = i == 0 || a[i] >= a[i - 1];
+                let right = i + 1 == n || a[i] >= a[i + 1];
+                if !(left && right && a[i] >= 0.5 * max) {
+                    continue;
+                }
+                best = best.max(a[i]);
+                let (mut lo, mut hi) = (
+                    ev.grid[i.saturating_sub(1)].omega,
+                    ev.grid[(i + 1).min(n - 1)].omega,
+                );
+                let f = |w: f64| -> Result<f64, AnalysisError> {
+                    Ok(amp(&ev.speed_data_near(i, w)?.x0, p, c))
+                };
+                let g = 0.5 * (5f64.sqrt() - 1.0);
+                let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+                let (mut f1, mut f2) = (f(x1)?, f(x2)?);
+                while hi - lo > 1e-9 * hi.max(1.0) {
+                    if f1 > f2 {
+                        (hi, x2, f2) = (x2, x1, f1);
+                        x1 = hi - g * (hi - lo);
+                        f1 = f(x1)?;
+                    } else {
+                        (lo, x1, f1) = (x1, x2, f2);
+                        x2 = lo + g * (hi - lo);
+                        f2 = f(x2)?;
+                    }
+                }
+                best = best.max(f1.max(f2));
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// A design's band peak in a scenario (m): the optimiser's refined peak
+/// for dampers, [`baseline_peak_m`] without (`designs` `None`).
+pub fn peak_m(
+    m: &Member,
+    spec: &DesignSpec,
+    designs: Option<&[DamperDesign]>,
+) -> Result<f64, AnalysisError> {
+    match designs {
+        None => baseline_peak_m(&m.ev),
+        Some(d) => Ok(measure(m, spec, &design::variables_of(d))?.0),
+    }
+}
+
+/// The robust problem: the union of every scenario's samples and kept
+/// constraints; bounds and power of the nominal design.
+pub struct RobustProblem<'a> {
+    /// The scenario set; the first is the nominal scenario.
+    pub members: &'a [Member],
+    /// The constraints.
+    pub spec: &'a DesignSpec,
+}
+
+impl RobustProblem<'_> {
+    fn nominal(&self) -> DesignProblem<'_> {
+        DesignProblem {
+            ev: &self.members[0].ev,
+            spec: self.spec,
+        }
+    }
+}
+
+impl Budgeted for RobustProblem<'_> {
+    type Error = AnalysisError;
+    fn dim(&self) -> usize {
+        Budgeted::dim(&self.nominal())
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        Budgeted::bounds(&self.nominal())
+    }
+    fn without_budget(
+        &self,
+        x: &[f64],
+    ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        let parts = self
+            .members
+            .par_iter()
+            .map(|m| scenario_terms(m, self.spec, x))
+            .collect::<Result<Vec<_>, _>>()?;
+        let (mut samples, mut cons) = (Vec::new(), Vec::new());
+        for (k, (s, c)) in parts.into_iter().enumerate() {
+            let tag = |mut l: Linearised| {
+                l.name = format!("s{k}:{}", l.name);
+                l
+            };
+            samples.extend(s.into_iter().map(tag));
+            cons.extend(c.into_iter().map(tag));
+        }
+        Ok((samples, cons))
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        self.nominal().power(x)
+    }
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+        self.nominal().within_budget(x, budget_w)
+    }
+}
+
+/// How the robust optimisation is run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobustSettings {
+    /// Scenarios of the sampled check.
+    pub check_samples: usize,
+    /// Seed of the check.
+    pub seed: u64,
+    /// A check scenario joins the set if its peak exceeds the set's worst
+    /// by more than this fraction (or it violates a kept constraint).
+    pub tolerance: f64,
+    /// Most rounds.
+    pub max_rounds: usize,
+    /// SLP iterations per start.
+    pub max_iterations: usize,
+}
+
+/// One round of the scenario set's growth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Round {
+    /// Scenarios in the set.
+    pub scenarios: usize,
+    /// The robust optimum's worst peak over the set (m).
+    pub set_worst_m: f64,
+    /// Its worst peak over the check's scenarios (m).
+    pub check_worst_m: f64,
+    /// Its largest kept constraint over the check (normalised).
+    pub check_worst_constraint: f64,
+    /// Whether the check added a scenario.
+    pub added: bool,
+}
+
+/// The robust optimum and how it was found.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobustOptimum {
+    /// The optimum (objective: the worst case over the final set).
+    pub optimum: Optimum,
+    /// The final scenario set, nominal first.
+    pub scenarios: Vec<Scenario>,
+    /// Indices into `scenarios` of those whose peak is within 1e-3 of the
+    /// worst at the optimum, or whose constraints are active.
+    pub binding: Vec<usize>,
+    /// The rounds.
+    pub rounds: Vec<Round>,
+    /// The check's scenarios (fixed over the rounds).
+    #[serde(skip)]
+    pub check: Vec<Member>,
+    /// The final set's members.
+    #[serde(skip)]
+    pub members: Vec<Member>,
+}
+
+/// The corner at which each coordinate is at the end where the peak of
+/// `x` is larger, one coordinate at a time (the linearised worst corner).
+fn sensitivity_corner(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    x: &[f64],
+) -> Result<Scenario, AnalysisError> {
+    let ends = tol.ends();
+    let probes: Vec<Scenario> = (0..tol.dim())
+        .flat_map(|k| [tol.axis(k, ends[k].0), tol.axis(k, ends[k].1)])
+        .collect();
+    let peaks = members(nominal, tol, probes)?
+        .par_iter()
+        .map(|m| Ok(measure(m, spec, x)?.0))
+        .collect::<Result<Vec<f64>, AnalysisError>>()?;
+    let high: Vec<bool> = (0..tol.dim())
+        .map(|k| peaks[2 * k + 1] > peaks[2 * k])
+        .collect();
+    Ok(tol.corner(&high))
+}
+
+/// The best feasible solve (ties to the earlier), else the least violated,
+/// as an [`Optimum`] of the robust problem.
+fn select(
+    problem: &RobustProblem,
+    solves: &[Solve],
+    evaluations: usize,
+) -> Result<Optimum, AnalysisError> {
+    let budget = problem.spec.power_budget_w;
+    let tol = SlpSettings::default().feasibility;
+    let over = |s: &Solve| s.violation + (s.power_w / budget - 1.0).max(0.0);
+    let best = (0..solves.len())
+        .filter(|&i| solves[i].feasible_at(budget, tol))
+        .min_by(|&a, &b| solves[a].objective.total_cmp(&solves[b].objective))
+        .or_else(|| {
+            (0..solves.len()).min_by(|&a, &b| over(&solves[a]).total_cmp(&over(&solves[b])))
+        })
+        .ok_or_else(|| AnalysisError::NonFinite {
+            context: "selecting the robust optimum".into(),
+            hint: "no start was run".into(),
+        })?;
+    let r = &solves[best];
+    let (samples, cons) = front::AtBudget {
+        problem,
+        budget_w: budget,
+    }
+    .evaluate(&r.result.x)?;
+    let objective_um = samples.iter().map(|s| s.value).fold(0.0, f64::max);
+    let violation: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
+    let designs = design::DesignVector(r.result.x.clone()).designs();
+    let refs: Vec<&Solve> = solves.iter().collect();
+    let local_optima: Vec<LocalOptimum> = design::local_optima(&refs, budget, tol);
+    Ok(Optimum {
+        power_w: design::total_power_w(&designs),
+        designs,
+        objective_m: objective_um * 1e-6,
+        termination: r.result.termination,
+        iterations: r.result.iterations,
+        starts: solves.len(),
+        starts_at_best: local_optima.first().map_or(0, |b| b.starts),
+        local_optima,
+        evaluations,
+        active_constraints: cons
+            .iter()
+            .filter(|c| c.value > -1e-4)
+            .map(|c| c.name.clone())
+            .collect(),
+        feasible: r.feasible_at(budget, tol) && violation <= 1e-5,
+    })
+}
+
+/// Minimise the worst case over the tolerances: from the nominal and the
+/// linearised worst corner of `warm[0]`, solve the robust problem from
+/// the warm designs and the corner designs (then from the last optimum), check it on
+/// `check_samples` scenarios of the tolerance box (uniform points and
+/// corners, fixed over the rounds), and add the check's worst scenario
+/// while it is worse than the set's worst by more than the tolerance or
+/// breaks a kept constraint.
+pub fn robust_optimise(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    warm: &[Vec<DamperDesign>],
+    settings: &RobustSettings,
+) -> Result<RobustOptimum, AnalysisError> {
+    let slp = design::slp_settings(settings.max_iterations);
+    let feasibility = slp.feasibility;
+    let x_warm: Vec<Vec<f64>> = warm.iter().map(|d| design::variables_of(d)).collect();
+    let mut first = vec![tol.nominal()];
+    if let Some(x) = x_warm.first() {
+        let c = sensitivity_corner(nominal, tol, spec, x)?;
+        if !first.contains(&c) {
+            first.push(c);
+        }
+    }
+    let mut set = members(nominal, tol, first)?;
+    let check = members(
+        nominal,
+        tol,
+        (0..settings.check_samples as u64)
+            .map(|i| tol.search_point(settings.seed, i))
+            .collect(),
+    )?;
+    let mut rounds = Vec::new();
+    // the corners reach the wide-gap designs a scenario's support orbit may need
+    let mut starts = x_warm.clone();
+    starts.extend(
+        design::corner_designs(spec)
+            .iter()
+            .map(|d| design::variables_of(d)),
+    );
+    let mut evaluations = 0;
+    loop {
+        let problem = RobustProblem {
+            members: &set,
+            spec,
+        };
+        let budget = spec.power_budget_w;
+        let solves = starts
+            .par_iter()
+            .map(|x0| {
+                let x0 = problem.within_budget(x0, budget);
+                front::solve_at_budget(&problem, budget, &x0, &slp)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        evaluations += solves.iter().map(|s| s.result.evaluations).sum::<usize>();
+        let optimum = select(&problem, &solves, evaluations)?;
+        let x = design::variables_of(&optimum.designs);
+        let set_worst = set
+            .par_iter()
+            .map(|m| Ok(measure(m, spec, &x)?.0))
+            .collect::<Result<Vec<f64>, AnalysisError>>()?
+            .into_iter()
+            .fold(0.0, f64::max);
+        let checked = check
+            .par_iter()
+            .map(|m| measure(m, spec, &x))
+            .collect::<Result<Vec<_>, AnalysisError>>()?;
+        // the check's worst: by how much it exceeds the set's worst, or a constraint
+        let excess =
+            |&(j, v): &(f64, f64)| (j / set_worst - 1.0 - settings.tolerance).max(v - feasibility);
+        let worst = (0..checked.len()).max_by(|&a, &b| {
+            excess(&checked[a])
+                .total_cmp(&excess(&checked[b]))
+                .then(b.cmp(&a))
+        });
+        let add = worst.filter(|&k| {
+            excess(&checked[k]) > 0.0 && !set.iter().any(|m| m.scenario == check[k].scenario)
+        });
+        rounds.push(Round {
+            scenarios: set.len(),
+            set_worst_m: set_worst,
+            check_worst_m: checked.iter().map(|c| c.0).fold(0.0, f64::max),
+            check_worst_constraint: checked
+                .iter()
+                .map(|c| c.1)
+                .fold(f64::NEG_INFINITY, f64::max),
+            added: add.is_some(),
+        });
+        match add {
+            Some(k) if rounds.len() < settings.max_rounds => {
+                set.push(check[k].clone());
+                starts = vec![x];
+            }
+            _ => {
+                let binding = binding(&set, spec, &x, set_worst)?;
+                return Ok(RobustOptimum {
+                    optimum,
+                    scenarios: set.iter().map(|m| m.scenario.clone()).collect(),
+                    binding,
+                    rounds,
+                    check,
+                    members: set,
+                });
+            }
+        }
+    }
+}
+
+/// The set's scenarios that decide the optimum: peak within 1e-3 of the
+/// worst, or a kept constraint active.
+fn binding(
+    set: &[Member],
+    spec: &DesignSpec,
+    x: &[f64],
+    worst: f64,
+) -> Result<Vec<usize>, AnalysisError> {
+    let m = set
+        .par_iter()
+        .map(|m| measure(m, spec, x))
+        .collect::<Result<Vec<_>, AnalysisError>>()?;
+    Ok((0..set.len())
+        .filter(|&k| m[k].0 >= worst * (1.0 - 1e-3) || m[k].1 > -1e-4)
+        .collect())
+}
+
+/// Each design's worst band peak (m) over `scenarios`.
+pub fn worst_case_m(
+    scenarios: &[&Member],
+    spec: &DesignSpec,
+    designs: &[Option<Vec<DamperDesign>>],
+) -> Result<Vec<f64>, AnalysisError> {
+    let per: Vec<Vec<f64>> = scenarios
+        .par_iter()
+        .map(|m| {
+            designs
+                .iter()
+                .map(|d| peak_m(m, spec, d.as_deref()))
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .collect::<Result<_, _>>()?;
+    Ok((0..designs.len())
+        .map(|d| per.iter().map(|p| p[d]).fold(0.0, f64::max))
+        .collect())
+}
+
+/// One Monte Carlo sample: its factors and each design's figures in it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sample {
+    /// Sample index (its stream of the seed).
+    pub index: u64,
+    /// The factors.
+    pub scenario: Scenario,
+    /// Each design's band peak (m).
+    pub peak_m: Vec<f64>,
+    /// Whether each design keeps its support orbits, stability margin,
+    /// current and flux density in the sample (the baseline: true).
+    pub holds: Vec<bool>,
+    /// Whether each damper of each design, as built, has a positive static
+    /// stiffness `k_m + k_EM` (the baseline: true).
+    pub static_stable: Vec<bool>,
+}
+
+/// `samples` draws of the tolerance distributions for `seed`, each design
+/// evaluated in each, in parallel: sample `i` depends on `(seed, i)` only,
+/// so the samples are the same with any thread count.
+pub fn monte_carlo(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    designs: &[Option<Vec<DamperDesign>>],
+    samples: usize,
+    seed: u64,
+) -> Result<Vec<Sample>, AnalysisError> {
+    (0..samples as u64)
+        .into_par_iter()
+        .map(|index| {
+            let m = member(nominal, tol, tol.sample(seed, index))?;
+            let mut out = Sample {
+                index,
+                scenario: m.scenario.clone(),
+                peak_m: Vec::new(),
+                holds: Vec::new(),
+                static_stable: Vec::new(),
+            };
+            for d in designs {
+                match d {
+                    None => {
+                        out.peak_m.push(baseline_peak_m(&m.ev)?);
+                        out.holds.push(true);
+                        out.static_stable.push(true);
+                    }
+                    Some(d) => {
+                        let (j, v) = measure(&m, spec, &design::variables_of(d))?;
+                        out.peak_m.push(j);
+                        out.holds.push(v <= SlpSettings::default().feasibility);
+                        let built = tol.built_designs(d, &m.scenario);
+                        out.static_stable.push(
+                            built
+                                .iter()
+                                .zip(&m.ev.sites)
+                                .all(|(b, s)| b.properties(&s.geometry).k_eq_n_per_m > 0.0),
+                        );
+                    }
+                }
+            }
+            Ok(out)
+        })
+        .collect()
+}
+
+/// Percentiles and yield of one design's samples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Distribution {
+    /// Median band peak (m).
+    pub p50_m: f64,
+    /// 90th percentile (m).
+    pub p90_m: f64,
+    /// 99th percentile (m).
+    pub p99_m: f64,
+    /// Largest (m).
+    pub max_m: f64,
+    /// Fraction of samples with the peak at most the limit, if one is given.
+    pub yield_fraction: Option<f64>,
+    /// Fraction of samples in which the design keeps its kept constraints.
+    pub holds_fraction: f64,
+    /// Fraction of samples with every damper statically stable.
+    pub static_stable_fraction: f64,
+}
+
+/// The `p`-quantile of sorted values by the nearest rank: the
+/// `ceil(p n)`-th smallest.
+pub fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let n = sorted.len();
+    let k = ((p * n as f64).ceil() as usize).clamp(1, n);
+    sorted[k - 1]
+}
+
+/// Design `d`'s distribution over `samples`.
+pub fn distribution(samples: &[Sample], d: usize, limit_m: Option<f64>) -> Distribution {
+    let mut v: Vec<f64> = samples.iter().map(|s| s.peak_m[d]).collect();
+    v.sort_by(f64::total_cmp);
+    let n = samples.len().max(1) as f64;
+    let frac = |f: &dyn Fn(&Sample) -> bool| samples.iter().filter(|s| f(s)).count() as f64 / n;
+    Distribution {
+        p50_m: quantile(&v, 0.5),
+        p90_m: quantile(&v, 0.9),
+        p99_m: quantile(&v, 0.99),
+        max_m: v.last().copied().unwrap_or(0.0),
+        yield_fraction: limit_m.map(|l| frac(&|s| s.peak_m[d] <= l)),
+        holds_fraction: frac(&|s| s.holds[d]),
+        static_stable_fraction: frac(&|s| s.static_stable[d]),
+    }
+}

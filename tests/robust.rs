@@ -1,0 +1,276 @@
+//! Robust design under tolerances: the scenarios' models against models
+//! built from changed problem files, the robust optimum against the
+//! nominal one, and the Monte Carlo's determinism, zero-width limit and
+//! convergence.
+
+mod common;
+use common::lp_rotor;
+use samd_opt::analysis::LinearSystem;
+use samd_opt::damper::DamperDesign;
+use samd_opt::input::Problem;
+use samd_opt::model::tolerance::{Distribution, Parameter, Tolerance, Tolerances};
+use samd_opt::model::Point;
+use samd_opt::optimise::design::{self, variables_of, DesignProblem};
+use samd_opt::optimise::evaluator::Evaluator;
+use samd_opt::optimise::robust::{self, RobustSettings};
+use samd_opt::optimise::DesignSpec;
+use samd_opt::units::rpm_to_rad_s;
+use std::sync::Arc;
+
+/// lp_rotor's evaluator on a 10 rpm grid over the band, its spec and hand designs.
+fn setup_of(p: &Problem) -> (Arc<Evaluator>, DesignSpec, Vec<DamperDesign>) {
+    let built = samd_opt::study::build(p).unwrap();
+    let sys = LinearSystem::with_cutoff(built.model.clone(), vec![], None).unwrap();
+    let resp: Vec<Point> = built
+        .model
+        .disks
+        .iter()
+        .map(|d| Point::Rotor(d.node))
+        .collect();
+    let speeds: Vec<f64> = (0..=150)
+        .map(|k| rpm_to_rad_s(2500.0 + 10.0 * k as f64))
+        .collect();
+    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
+    let ev = Evaluator::new(&sys, &sites, &p.cases, &resp, &speeds).unwrap();
+    let spec = samd_opt::study::optimisation::design_spec(p, 1.0).unwrap();
+    let hand = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    (Arc::new(ev), spec, hand)
+}
+
+fn one(parameter: Parameter, items: Vec<usize>, names: &[&str], pct: f64) -> Tolerance {
+    Tolerance {
+        parameter,
+        items,
+        item_names: names.iter().map(|s| s.to_string()).collect(),
+        low: 1.0 - pct / 100.0,
+        high: 1.0 + pct / 100.0,
+        distribution: Distribution::Uniform,
+    }
+}
+
+// Truth: an independent model built from the problem with the support
+// stiffness, support mass and eccentricity changed in the input: the
+// scenario's model must give the same band peaks (to 1e-9).
+#[test]
+fn a_scenario_is_the_rotor_with_its_parameters_changed() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let tol = Tolerances(vec![
+        one(Parameter::SupportStiffness, vec![0], &["LPT"], 20.0),
+        one(Parameter::SupportMass, vec![1], &["LPC"], 20.0),
+        one(Parameter::Eccentricity, vec![0], &["LPT"], 20.0),
+    ]);
+    let s = samd_opt::model::tolerance::Scenario(vec![1.15, 0.9, 1.1]);
+    let m = robust::member(&ev, &tol, s).unwrap();
+    let mut q = p.clone();
+    q.supports[0].stiffness_n_per_m *= 1.15;
+    q.supports[1].mass_kg *= 0.9;
+    q.disks[0].eccentricity_m *= 1.1;
+    let (ev_q, _, _) = setup_of(&q);
+    let direct = robust::member(
+        &ev_q,
+        &Tolerances::default(),
+        samd_opt::model::tolerance::Scenario(vec![]),
+    )
+    .unwrap();
+    for d in [None, Some(&hand[..])] {
+        let a = robust::peak_m(&m, &spec, d).unwrap();
+        let b = robust::peak_m(&direct, &spec, d).unwrap();
+        assert!((a - b).abs() <= 1e-9 * b, "{a} vs {b}");
+    }
+    // and the change is not nothing
+    let nominal = robust::peak_m(
+        &robust::member(&ev, &tol, tol.nominal()).unwrap(),
+        &spec,
+        None,
+    )
+    .unwrap();
+    let changed = robust::peak_m(&m, &spec, None).unwrap();
+    assert!((changed / nominal - 1.0).abs() > 1e-3);
+}
+
+fn damper_tolerances() -> Tolerances {
+    Tolerances(vec![
+        one(Parameter::DamperKm, vec![0, 1], &["LPC", "LPT"], 5.0),
+        one(Parameter::DamperGap, vec![0, 1], &["LPC", "LPT"], 5.0),
+    ])
+}
+
+// Truth: a counter-based draw per sample makes the Monte Carlo the same
+// with one thread and with two (two rayon pools), bit for bit.
+#[test]
+fn monte_carlo_is_the_same_with_any_thread_count() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let mut tol = damper_tolerances();
+    tol.0.push(one(
+        Parameter::SupportStiffness,
+        vec![0, 1],
+        &["LPT", "LPC"],
+        10.0,
+    ));
+    let designs = vec![None, Some(hand)];
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| robust::monte_carlo(&ev, &tol, &spec, &designs, 24, 5).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a, b);
+    assert!(a[0].peak_m[0] != a[1].peak_m[0]);
+}
+
+// Truth: with every range of zero width each sample is the nominal rotor
+// and designs, so every figure equals the nominal evaluation exactly; and
+// the rotor rebuilt with factors 1 (not the nominal's precompute) agrees
+// with it to round-off.
+#[test]
+fn zero_width_tolerances_give_the_nominal_result() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let mut tol = damper_tolerances();
+    tol.0.push(one(
+        Parameter::SupportStiffness,
+        vec![0, 1],
+        &["LPT", "LPC"],
+        0.0,
+    ));
+    tol.0.push(one(
+        Parameter::Eccentricity,
+        vec![0, 1],
+        &["LPT", "LPC"],
+        0.0,
+    ));
+    for t in &mut tol.0 {
+        (t.low, t.high) = (1.0, 1.0);
+    }
+    let designs = vec![None, Some(hand.clone())];
+    let mc = robust::monte_carlo(&ev, &tol, &spec, &designs, 16, 3).unwrap();
+    let (samples, _) = DesignProblem {
+        ev: &ev,
+        spec: &spec,
+    }
+    .linearise(&variables_of(&hand))
+    .unwrap();
+    let nominal = samples.iter().map(|s| s.value).fold(0.0, f64::max) * 1e-6;
+    let base = robust::baseline_peak_m(&ev).unwrap();
+    for s in &mc {
+        assert_eq!(s.peak_m[1], nominal);
+        assert_eq!(s.peak_m[0], base);
+    }
+    // the rebuilt rotor: one factor off 1 by nothing but the path
+    let rebuilt_tol = Tolerances(vec![one(Parameter::SupportMass, vec![0], &["LPT"], 1.0)]);
+    let m = robust::member(
+        &ev,
+        &rebuilt_tol,
+        samd_opt::model::tolerance::Scenario(vec![1.0 + f64::EPSILON]),
+    )
+    .unwrap();
+    let j = robust::peak_m(&m, &spec, Some(&hand)).unwrap();
+    assert!((j - nominal).abs() <= 1e-9 * nominal, "{j} vs {nominal}");
+}
+
+// Truth: the sample median's standard error falls as 1/sqrt(N)
+// (asymptotic normality of sample quantiles: sd = sqrt(p (1 - p) / N) /
+// f(q)). Over 12 seeds the spread of the p50 estimate at N = 40 must be
+// about twice that at N = 160 (ratio 2; accepted 1.3..3.2 for the
+// estimate's own scatter with 12 seeds).
+#[test]
+fn percentiles_converge_as_one_over_root_n() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let tol = damper_tolerances();
+    let designs = vec![Some(hand)];
+    let spread = |n: usize| {
+        let p50: Vec<f64> = (0..12)
+            .map(|seed| {
+                let mc = robust::monte_carlo(&ev, &tol, &spec, &designs, n, 100 + seed).unwrap();
+                robust::distribution(&mc, 0, None).p50_m
+            })
+            .collect();
+        let m = p50.iter().sum::<f64>() / p50.len() as f64;
+        (p50.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (p50.len() - 1) as f64).sqrt()
+    };
+    let (s40, s160) = (spread(40), spread(160));
+    let ratio = s40 / s160;
+    assert!(
+        (1.3..3.2).contains(&ratio),
+        "spread {s40:e} at 40, {s160:e} at 160: ratio {ratio}"
+    );
+}
+
+// Truth: the definitions. The nominal optimum minimises the nominal peak,
+// so the robust optimum is not better there (to the SLP's 1e-3); the
+// robust optimum minimises the worst case over its set with every kept
+// constraint in every scenario, so over the set and the check, and over
+// Monte Carlo samples, its worst case is not above the nominal optimum's
+// worst case (1 % for the check's finite sampling).
+#[test]
+fn robust_optimum_against_the_nominal_one() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let tol = Tolerances(vec![
+        one(
+            Parameter::SupportStiffness,
+            vec![0, 1],
+            &["LPT", "LPC"],
+            10.0,
+        ),
+        one(Parameter::DamperKm, vec![0, 1], &["LPC", "LPT"], 5.0),
+        one(Parameter::DamperGap, vec![0, 1], &["LPC", "LPT"], 5.0),
+    ]);
+    let nominal = design::optimise(&ev, &spec, &[hand.clone()], 4, 200).unwrap();
+    assert!(nominal.feasible);
+    let settings = RobustSettings {
+        check_samples: 24,
+        seed: 9,
+        tolerance: 0.01,
+        max_rounds: 4,
+        max_iterations: 200,
+    };
+    let r = robust::robust_optimise(
+        &ev,
+        &tol,
+        &spec,
+        &[nominal.designs.clone(), hand],
+        &settings,
+    )
+    .unwrap();
+    assert!(r.optimum.feasible, "{:?}", r.rounds);
+    let x = variables_of(&r.optimum.designs);
+    let at_nominal = robust::measure(&r.members[0], &spec, &x).unwrap().0;
+    assert!(
+        at_nominal >= nominal.objective_m * (1.0 - 1e-3),
+        "{at_nominal} < {}",
+        nominal.objective_m
+    );
+    for m in &r.members {
+        let (_, worst_constraint) = robust::measure(m, &spec, &x).unwrap();
+        assert!(
+            worst_constraint <= 1e-5,
+            "{worst_constraint} in {:?}",
+            m.scenario
+        );
+    }
+    let all: Vec<&robust::Member> = r.members.iter().chain(&r.check).collect();
+    let ds = vec![
+        Some(nominal.designs.clone()),
+        Some(r.optimum.designs.clone()),
+    ];
+    let worst = robust::worst_case_m(&all, &spec, &ds).unwrap();
+    assert!(
+        worst[1] <= worst[0] * 1.01,
+        "robust {} nominal {}",
+        worst[1],
+        worst[0]
+    );
+    let mc = robust::monte_carlo(&ev, &tol, &spec, &ds, 48, 2).unwrap();
+    let mc_max = robust::distribution(&mc, 1, None).max_m;
+    assert!(
+        mc_max <= worst[0] * 1.01,
+        "robust MC max {mc_max} vs nominal worst {}",
+        worst[0]
+    );
+}
