@@ -221,7 +221,7 @@ fn robust_optimum_against_the_nominal_one() {
         one(Parameter::DamperKm, vec![0, 1], &["LPC", "LPT"], 5.0),
         one(Parameter::DamperGap, vec![0, 1], &["LPC", "LPT"], 5.0),
     ]);
-    let nominal = design::optimise(&ev, &spec, &[hand.clone()], 4, 200).unwrap();
+    let nominal = design::optimise(&ev, &spec, std::slice::from_ref(&hand), 4, 200).unwrap();
     assert!(nominal.feasible);
     let settings = RobustSettings {
         check_samples: 24,

@@ -173,7 +173,7 @@ impl Tolerances {
             self.coordinates()
                 .map(|(t, _)| {
                     let u = g.next_f64();
-                    if index % 2 == 0 {
+                    if index.is_multiple_of(2) {
                         t.low + (t.high - t.low) * u
                     } else if u < 0.5 {
                         t.low

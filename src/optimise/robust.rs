@@ -301,6 +301,9 @@ pub struct Round {
 pub struct RobustOptimum {
     /// The optimum (objective: the worst case over the final set).
     pub optimum: Optimum,
+    /// Its violated constraints (`s<scenario>:<constraint>`, normalised
+    /// value > 0), empty if it is feasible.
+    pub violated: Vec<(String, f64)>,
     /// The final scenario set, nominal first.
     pub scenarios: Vec<Scenario>,
     /// Indices into `scenarios` of those whose peak is within 1e-3 of the
@@ -344,7 +347,7 @@ fn select(
     problem: &RobustProblem,
     solves: &[Solve],
     evaluations: usize,
-) -> Result<Optimum, AnalysisError> {
+) -> Result<(Optimum, Vec<(String, f64)>), AnalysisError> {
     let budget = problem.spec.power_budget_w;
     let tol = SlpSettings::default().feasibility;
     let over = |s: &Solve| s.violation + (s.power_w / budget - 1.0).max(0.0);
@@ -369,7 +372,12 @@ fn select(
     let designs = design::DesignVector(r.result.x.clone()).designs();
     let refs: Vec<&Solve> = solves.iter().collect();
     let local_optima: Vec<LocalOptimum> = design::local_optima(&refs, budget, tol);
-    Ok(Optimum {
+    let violated = cons
+        .iter()
+        .filter(|c| c.value > 1e-6)
+        .map(|c| (c.name.clone(), c.value))
+        .collect();
+    let optimum = Optimum {
         power_w: design::total_power_w(&designs),
         designs,
         objective_m: objective_um * 1e-6,
@@ -385,7 +393,8 @@ fn select(
             .map(|c| c.name.clone())
             .collect(),
         feasible: r.feasible_at(budget, tol) && violation <= 1e-5,
-    })
+    };
+    Ok((optimum, violated))
 }
 
 /// Minimise the worst case over the tolerances: from the nominal and the
@@ -443,7 +452,7 @@ pub fn robust_optimise(
             })
             .collect::<Result<Vec<_>, _>>()?;
         evaluations += solves.iter().map(|s| s.result.evaluations).sum::<usize>();
-        let optimum = select(&problem, &solves, evaluations)?;
+        let (optimum, violated) = select(&problem, &solves, evaluations)?;
         let x = design::variables_of(&optimum.designs);
         let set_worst = set
             .par_iter()
@@ -485,6 +494,7 @@ pub fn robust_optimise(
                 let binding = binding(&set, spec, &x, set_worst)?;
                 return Ok(RobustOptimum {
                     optimum,
+                    violated,
                     scenarios: set.iter().map(|m| m.scenario.clone()).collect(),
                     binding,
                     rounds,

@@ -56,6 +56,12 @@ pub struct RobustSummary {
     worst_case_um: BTreeMap<&'static str, f64>,
     monte_carlo: McSummary,
     robust_optimum_feasible: Option<bool>,
+    /// The worst case over the scenario set the robust optimiser reached,
+    /// feasible or not.
+    robust_optimum_worst_case_um: Option<f64>,
+    /// The constraints the robust optimiser's best design breaks, by
+    /// scenario (`s<index>:`), normalised (> 0 violated).
+    robust_optimum_violated: BTreeMap<String, f64>,
     tolerances: Vec<ToleranceRow>,
 }
 
@@ -139,6 +145,12 @@ pub fn summary(study: &Study) -> Option<RobustSummary> {
                 .collect(),
         },
         robust_optimum_feasible: r.optimum.as_ref().map(|o| o.optimum.feasible),
+        robust_optimum_worst_case_um: r.optimum.as_ref().map(|o| m_to_um(o.optimum.objective_m)),
+        robust_optimum_violated: r
+            .optimum
+            .iter()
+            .flat_map(|o| o.violated.iter().cloned())
+            .collect(),
         tolerances: tolerance_rows(r),
     })
 }
@@ -285,7 +297,7 @@ pub fn html(s: &mut String, study: &Study) {
     s.push_str("</table><p>Stability in the samples: each damper's static stiffness k_m + k_EM with k_m, G and R as built (the condition the electromagnet's negative stiffness can break); the eigenvalues are checked on the nominal designs only (Campbell diagrams above). 'Constraints hold': every support orbit within gap_ratio G (G as built), the stability margin, current and flux density in the sample.</p>");
     match &r.optimum {
         Some(o) => {
-            let _ = write!(s, "<p>Robust optimiser: the worst band peak over a scenario set minimised, each scenario's support orbits, stability margin, current and flux density held, the design rules and the power budget on the nominal design. The set started from the nominal rotor and the linearised worst corner of the nominal optimum and grew in {} rounds to {} scenarios (the check's worst added while more than the tolerance worse than the set's worst or breaking a constraint). Worst case over the set: {:.1} um ({}).</p>", r.rounds.len(), r.scenario_count, m_to_um(o.optimum.objective_m), if o.optimum.feasible { "feasible in every scenario" } else { "no design feasible in every scenario was found: the robust design is not analysed" });
+            let _ = write!(s, "<p>Robust optimiser: the worst band peak over a scenario set minimised, each scenario's support orbits, stability margin, current and flux density held, the design rules and the power budget on the nominal design. The set started from the nominal rotor and the linearised worst corner of the nominal optimum and grew in {} rounds to {} scenarios (the check's worst added while more than the tolerance worse than the set's worst or breaking a constraint). Worst case over the set: {:.1} um ({}).</p>", r.rounds.len(), r.scenario_count, m_to_um(o.optimum.objective_m), if o.optimum.feasible { "feasible in every scenario".to_string() } else { format!("no design feasible in every scenario was found at the budget, so no robust design is analysed; the best one breaks {}", esc(&o.violated.iter().map(|(n, v)| format!("{n} (+{:.1} %)", 100.0 * v)).collect::<Vec<_>>().join(", "))) });
         }
         None => s.push_str("<p>No robust optimisation ([design] robust = false): the worst case is over the worst-case search's scenarios.</p>"),
     }
@@ -311,6 +323,17 @@ pub fn text(study: &Study) -> String {
             .find(|w| w.0 == *k)
             .map(|w| m_to_um(w.1));
         let _ = writeln!(s, "    {:<10} worst case {} um; Monte Carlo ({} samples) p50 {:.1}, p90 {:.1}, p99 {:.1} um{}", k.label(), cell(worst), mc.samples, m_to_um(d.p50_m), m_to_um(d.p90_m), m_to_um(d.p99_m), d.yield_fraction.zip(mc.limit_m).map_or(String::new(), |(y, l)| format!(", yield {:.1} % at {:.0} um", 100.0 * y, m_to_um(l))));
+    }
+    if let Some(o) = r.optimum.as_ref().filter(|o| !o.optimum.feasible) {
+        let _ = writeln!(
+            s,
+            "    robust optimiser: no design keeps every constraint in every scenario at the budget; its best breaks {}",
+            o.violated
+                .iter()
+                .map(|(n, v)| format!("{n} (+{:.1} %)", 100.0 * v))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     s
 }
