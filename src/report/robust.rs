@@ -301,7 +301,12 @@ pub fn html(s: &mut String, study: &Study) {
         }
         None => s.push_str("<p>No robust optimisation ([design] robust = false): the worst case is over the worst-case search's scenarios.</p>"),
     }
-    s.push_str("<p><img src=\"monte_carlo_cdf.svg\" alt=\"Monte Carlo CDF of the band peak\"></p>");
+    // inline like every chart of the page (it stands alone); the file beside it too
+    if let Some(svg) = cdf_svg(study) {
+        s.push_str("<p>");
+        s.push_str(&svg);
+        s.push_str("</p>");
+    }
 }
 
 /// The robust lines of the text summary.
