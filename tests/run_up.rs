@@ -5,11 +5,15 @@ mod common;
 use common::lp_rotor;
 use samd_opt::analysis::unbalance::response_at;
 use samd_opt::analysis::{orbit_major, LinearSystem};
+use samd_opt::damper::Var;
 use samd_opt::input::run_up::Operation;
 use samd_opt::input::Problem;
 use samd_opt::model::{dof, Dof, Link, Point};
-use samd_opt::optimise::run_up::{RunUpModel, Windowed};
-use samd_opt::study::run_up::Setup;
+use samd_opt::optimise::run_up::{
+    RunUpModel, RunUpProblem, RunUpSpec, Windowed, FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
+};
+use samd_opt::optimise::slp::Minimax;
+use samd_opt::study::run_up::{spec_of, Setup};
 use samd_opt::units::rpm_to_rad_s;
 
 /// The problem's run-up in the linear limit (bearings as their linearised
@@ -251,4 +255,276 @@ fn run_up_energy_is_power_times_time_in_window() {
     println!("energy {got:.6} J, closed form {exact:.6} J");
     // rpm conversions and the profile's time lookup round differently
     assert!((got - exact).abs() <= 1e-9 * exact, "{got} {exact}");
+}
+
+/// The design problem of lp_rotor's run-up at the hand design's power, with
+/// an energy budget so that its constraint is checked too.
+fn design_problem_spec(p: &Problem, s: &Setup, w: &Windowed) -> RunUpSpec {
+    let hand = p.hand_dampers().unwrap();
+    let budget: f64 = hand
+        .iter()
+        .map(|d| 2.0 * d.design.properties(&d.site.geometry).power_w)
+        .sum();
+    let design = samd_opt::study::optimisation::design_spec(p, budget).unwrap();
+    let input = p.run_up.clone().unwrap();
+    let mut spec = spec_of(&design, &input);
+    spec.energy_budget_j = Some(1.5 * s.reduced.energy_j(w));
+    spec
+}
+
+/// Per case, every disk's and then every support's largest excursion (m).
+fn excursions(model: &RunUpModel, x: &[f64]) -> Vec<f64> {
+    model
+        .peaks(&Windowed::of(x), 0.0)
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.disks.iter().chain(&r.supports).map(|e| e.distance_m))
+        .collect()
+}
+
+/// The change of the optimiser's variables that moves one of the dynamic
+/// parameters the rotor sees (k_m, k_EM, w_RL, w_on, w_off) by `h` in its
+/// logarithm and nothing else, from k_EM ~ R^-2 N^2 V^2 G^-3 and
+/// w_RL ~ R N^-2 G (MODEL.md).
+fn parameter_direction(d: usize, p: usize) -> Vec<(usize, f64)> {
+    let at = |v: Var| NRUN * d + v.index();
+    match p {
+        0 => vec![(at(Var::Km), 1.0)],
+        1 => vec![(at(Var::V), 0.5)],
+        2 => vec![(at(Var::R), 1.0), (at(Var::V), 1.0)],
+        3 => vec![(NRUN * d + ON, 1.0)],
+        _ => vec![(NRUN * d + OFF, 1.0)],
+    }
+}
+
+/// Relative round-off of one run's peaks (its Newton iterations stop at
+/// 1e-6 of the largest displacement and converge linearly from there):
+/// the central differences' noise is this over their step.
+const FLOOR: f64 = 1e-9;
+/// Points across a window speed's difference step.
+const GRID: usize = 4;
+
+// Truth: central differences with small steps, and the mean value theorem.
+// In the linear limit (the bearings as their linearised springs, no
+// clearance, no gravity) the run-up peaks are smooth functions of the
+// design, so a central difference with a step of 1e-3 in the logarithms
+// (O(h^2): 1e-6 relative) is the derivative. The optimiser's gradients are
+// forward differences in the dynamic parameters of each damper (k_m, k_EM,
+// w_RL with h = FD_STEP = 0.05; the window speeds with FD_WINDOW_STEP =
+// 0.015), carried to the seven variables by the monomials' exponents.
+//
+// R, N, V, G, k_m: a forward difference errs by h f''/2 + O(h^2), and f''
+// is measured from the second difference f(+h) - 2 f + f(-h) at the
+// optimiser's own step, so each component may differ from the truth by
+// sum_p |d ln p / d x_v| |f(+h_p) - 2 f + f(-h_p)| / (2 h_p), with 30 % for
+// the O(h^2) remainder (the measured errors are 75-80 % of the bound).
+//
+// Window speeds: switching a damper on excites the rotor's free vibration,
+// which beats against the approaching resonance, so the peak ripples with
+// the switch-on speed (period about 100 rpm at 500 rpm/s, amplitude 1e-4 of
+// the peak). The optimiser's step (37 rpm) is a secant over that ripple, not
+// a tangent (its h^2 term is as large as its h term, so no curvature bound
+// holds). The truth there is the mean value theorem: a forward difference
+// is the derivative at some point of its step, so it must lie between the
+// smallest and largest derivative measured by central differences at GRID
+// + 1 points across [x, x + h_w], with 10 % of that range for the extremes
+// the grid misses (a sinusoid's peak between points 9 rpm apart).
+//
+// Checked: every disk sample (the objective) and every support-orbit
+// constraint, in each case, against all 14 variables; and the closed-form
+// constraints (monomial limits, power, pole and zero rules, window order,
+// energy) against central differences of their values.
+#[test]
+fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
+    use rayon::prelude::*;
+    let p = lp_rotor();
+    let input = p.run_up.clone().unwrap();
+    let s = setup_at(&p, &input.operation);
+    let w = hand(&p);
+    let spec = design_problem_spec(&p, &s, &w);
+    let problem = RunUpProblem {
+        model: &s.reduced,
+        spec: &spec,
+    };
+    let x = w.variables();
+    let nv = x.len();
+    let (samples, cons) = problem.evaluate(&x).unwrap();
+    let f0 = excursions(&s.reduced, &x);
+    let nd = w.designs.len();
+    // f at x +- h_p along each parameter's direction, and at x +- h_c e_v
+    let h_c = 1e-3;
+    let mut points: Vec<Vec<f64>> = Vec::new();
+    for d in 0..nd {
+        for k in 0..5 {
+            let h = if k >= 3 { FD_WINDOW_STEP } else { FD_STEP };
+            for sign in [1.0, -1.0] {
+                let mut y = x.clone();
+                for (i, c) in parameter_direction(d, k) {
+                    y[i] += sign * h * c;
+                }
+                points.push(y);
+            }
+        }
+    }
+    for v in 0..nv {
+        for sign in [1.0, -1.0] {
+            let mut y = x.clone();
+            y[v] += sign * h_c;
+            points.push(y);
+        }
+    }
+    // the window speeds: central differences at GRID points across the
+    // optimiser's step [x, x + h_w]
+    let windows: Vec<usize> = (0..nd)
+        .flat_map(|d| [NRUN * d + ON, NRUN * d + OFF])
+        .collect();
+    for &v in &windows {
+        for j in 1..=GRID {
+            for sign in [1.0, -1.0] {
+                let mut y = x.clone();
+                y[v] += FD_WINDOW_STEP * j as f64 / GRID as f64 + sign * h_c;
+                points.push(y);
+            }
+        }
+    }
+    let f: Vec<Vec<f64>> = points
+        .par_iter()
+        .map(|y| excursions(&s.reduced, y))
+        .collect();
+    let (curv, rest) = f.split_at(10 * nd);
+    let (central, across) = rest.split_at(2 * nv);
+    let no = f0.len();
+    // bound[o][v]: the forward differences' truncation error
+    let bound = |o: usize, v: usize| -> f64 {
+        let mut b = 0.0;
+        for d in 0..nd {
+            let geometry = &s.reduced.sites[d].geometry;
+            let expo = |k: usize| -> f64 {
+                let m = match k {
+                    1 => samd_opt::damper::Monomial::neg_k_em(geometry),
+                    2 => samd_opt::damper::Monomial::w_rl(geometry),
+                    _ => {
+                        let own = match k {
+                            0 => NRUN * d + Var::Km.index(),
+                            3 => NRUN * d + ON,
+                            _ => NRUN * d + OFF,
+                        };
+                        return if v == own { 1.0 } else { 0.0 };
+                    }
+                };
+                if v / NRUN == d && v % NRUN < Var::COUNT {
+                    m.exps.0[v % NRUN]
+                } else {
+                    0.0
+                }
+            };
+            for k in 0..5 {
+                let h = if k >= 3 { FD_WINDOW_STEP } else { FD_STEP };
+                let (fp, fm) = (curv[(5 * d + k) * 2][o], curv[(5 * d + k) * 2 + 1][o]);
+                b += expo(k).abs() * (fp - 2.0 * f0[o] + fm).abs() / (2.0 * h);
+            }
+        }
+        b
+    };
+    let truth = |o: usize, v: usize| (central[2 * v][o] - central[2 * v + 1][o]) / (2.0 * h_c);
+    let per_case = no / s.reduced.cases.len();
+    let ndisk = s.reduced.model.disks.len();
+    let (mut checked, mut significant, mut window_checked) = (0, 0, 0);
+    for o in 0..no {
+        let (c, j) = (o / per_case, o % per_case);
+        let (name, grad, scale): (String, Vec<f64>, f64) = if j < ndisk {
+            let l = &samples[c * ndisk + j];
+            (l.name.clone(), l.grad.clone(), 1e6)
+        } else {
+            // support d's orbit over eta G: the G part is the closed form
+            let d = j - ndisk;
+            let name = format!("{}.support_orbit", s.reduced.sites[d].name);
+            let l = cons.iter().filter(|l| l.name == name).nth(c).unwrap();
+            let g_slot = NRUN * d + Var::G.index();
+            let allow = spec.design.dampers[d].limits.gap_ratio * x[g_slot].exp();
+            let mut g = l.grad.clone();
+            g[g_slot] += l.value + 1.0;
+            (name, g, 1.0 / allow)
+        };
+        for v in 0..nv {
+            let (fd, exact) = (grad[v] / scale, truth(o, v));
+            let err = (fd - exact).abs();
+            if let Some(wi) = windows.iter().position(|&u| u == v) {
+                // the derivative across the step, by central differences
+                let slopes: Vec<f64> = std::iter::once(exact)
+                    .chain((0..GRID).map(|j| {
+                        let k = 2 * (wi * GRID + j);
+                        (across[k][o] - across[k + 1][o]) / (2.0 * h_c)
+                    }))
+                    .collect();
+                let lo = slopes.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = slopes.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let margin = 0.1 * (hi - lo) + FLOOR * f0[o] / h_c;
+                println!(
+                    "{name} case {c} x[{v}] (window): forward {fd:.6e}, derivative at the base {exact:.6e}, across the step [{lo:.6e}, {hi:.6e}]"
+                );
+                assert!(
+                    fd >= lo - margin && fd <= hi + margin,
+                    "{name} x[{v}]: {fd:e} outside [{lo:e}, {hi:e}]"
+                );
+                window_checked += 1;
+                continue;
+            }
+            let tol = 1.3 * bound(o, v) + FLOOR * f0[o] / h_c;
+            println!(
+                "{name} case {c} x[{v}]: forward {fd:.6e}, central {exact:.6e}, error {err:.2e}, bound {tol:.2e}"
+            );
+            assert!(
+                err <= tol,
+                "{name} x[{v}]: {fd:e} against {exact:e} (bound {tol:e})"
+            );
+            checked += 1;
+            if exact.abs() > 1e-3 * f0[o] {
+                significant += 1;
+            }
+        }
+    }
+    assert!(significant > 0, "no sensitivity to check");
+    println!(
+        "{checked} simulated components checked, {significant} above 1e-3 of their value, {window_checked} window components"
+    );
+
+    // the closed-form constraints: a one-step run costs nothing and leaves
+    // them as they are (they do not depend on the transient)
+    let mut cheap = s.reduced.clone();
+    cheap.settings.duration_s = cheap.settings.dt_s;
+    let quick = RunUpProblem {
+        model: &cheap,
+        spec: &spec,
+    };
+    let closed = |y: &[f64]| -> Vec<(String, f64)> {
+        let (_, c) = quick.evaluate(y).unwrap();
+        c.into_iter()
+            .filter(|l| !l.name.ends_with("support_orbit"))
+            .map(|l| (l.name, l.value))
+            .collect()
+    };
+    let h = 1e-5;
+    let mut n_closed = 0;
+    for v in 0..nv {
+        let (mut yp, mut ym) = (x.clone(), x.clone());
+        yp[v] += h;
+        ym[v] -= h;
+        let (cp, cm) = (closed(&yp), closed(&ym));
+        for l in cons.iter().filter(|l| !l.name.ends_with("support_orbit")) {
+            let at = |c: &[(String, f64)]| c.iter().find(|(n, _)| *n == l.name).unwrap().1;
+            let exact = (at(&cp) - at(&cm)) / (2.0 * h);
+            // O(h^2) of a monomial (exponents below 4): 1e-9 relative; round-off 1e-16/h
+            let tol = 1e-7 * (1.0 + l.value.abs());
+            assert!(
+                (l.grad[v] - exact).abs() <= tol,
+                "{} x[{v}]: {} against {exact}",
+                l.name,
+                l.grad[v]
+            );
+            n_closed += 1;
+        }
+    }
+    assert!(cons.iter().any(|l| l.name == "run_up_energy"));
+    println!("{n_closed} closed-form constraint components checked");
 }
