@@ -528,3 +528,225 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
     assert!(cons.iter().any(|l| l.name == "run_up_energy"));
     println!("{n_closed} closed-form constraint components checked");
 }
+
+// Truth: the constraints' own definitions, evaluated on the full FE model
+// by the test, and the scatter of the measure. `samd-opt optimize
+// --objective run-up` on lp_rotor (the commands' path: the steady optimum,
+// then the run-up optimiser on the reduced model from it, then every design
+// re-simulated on the full model from 4 cage start angles, both cases; the
+// rate study left out to bound the cost). The run-up optimum must then
+// satisfy, on the full model: each support's largest run-up orbit (about
+// its static position, over the cage angles and cases) <= eta G; the total
+// power 2 V^2/R per damper <= the budget; the pole above the window
+// (w_off <= w_RL) and the zero below it (w_RL (1 + k_EM/k_m) <= w_on); the
+// window inside the profile and at least the narrowest window wide; its
+// energy per run-up = sum 2 V^2/R (time inside the window) by the closed
+// form of a ramp. And it must not be worse on the run-up measure (the
+// ensemble mean over the cage angles) than the steady optimum beyond the
+// measured scatter: the tolerance is the two designs' half-ranges over the
+// cage angles together (the same test that marks a design beyond the
+// scatter), printed beside it.
+#[test]
+fn the_run_up_optimum_holds_on_the_full_model() {
+    let mut p = lp_rotor();
+    p.objective = samd_opt::input::run_up::Objective::RunUp;
+    p.run_up.as_mut().unwrap().rates_rad_s2.clear();
+    let s = samd_opt::study::Study::run(&p, samd_opt::study::Plan::Optimise).unwrap();
+    let ru = s.run_up.as_ref().expect("the run-up study ran");
+    let opt = ru.optimum.as_ref().expect("the run-up optimiser ran");
+    assert!(
+        opt.feasible,
+        "the run-up optimum is infeasible on the reduced model"
+    );
+    let find = |k: samd_opt::study::DesignKind| ru.designs.iter().find(|d| d.kind == k).unwrap();
+    let mine = find(samd_opt::study::DesignKind::OptimisedRunUp);
+    let steady = find(samd_opt::study::DesignKind::Optimised);
+    let input = p.run_up.as_ref().unwrap();
+    let (from, to) = input.operation.speed_range_rad_s();
+    let rate = input.operation.mean_rate_rad_s2();
+    let spec = &s.optimisation.as_ref().unwrap().spec;
+    let rel = 1e-4; // the SLP accepts a violation of 1e-5 of each limit
+    let mut power = 0.0;
+    let mut energy = 0.0;
+    for (d, (x, &(on, off))) in opt.designs.iter().zip(&opt.windows_rad_s).enumerate() {
+        let site = &p.dampers[d].site;
+        let eta = p.dampers[d]
+            .limits
+            .expect("lp_rotor gives limits")
+            .gap_ratio;
+        let orbit = mine.full.support_max_m[d];
+        println!(
+            "{}: full-model run-up orbit {:.2} um, eta G {:.2} um",
+            site.name,
+            orbit * 1e6,
+            eta * x.gap_m * 1e6
+        );
+        assert!(
+            orbit <= eta * x.gap_m * (1.0 + rel),
+            "{} orbit beyond eta G",
+            site.name
+        );
+        let z = samd_opt::damper::Impedance::of(x, &site.geometry);
+        let zero = z.w_rl_rad_s * (1.0 + z.k_em_n_per_m / z.k_m_n_per_m);
+        println!(
+            "{}: window {:.0}..{:.0} rpm, pole {:.0} rpm, zero {:.0} rpm",
+            site.name,
+            on * 9.549,
+            off * 9.549,
+            z.w_rl_rad_s * 9.549,
+            zero * 9.549
+        );
+        assert!(off <= z.w_rl_rad_s * (1.0 + rel), "pole inside the window");
+        assert!(zero <= on * (1.0 + rel), "zero inside the window");
+        assert!(
+            on >= from * (1.0 - rel) && off <= to * (1.0 + rel),
+            "window outside the profile"
+        );
+        assert!(
+            off - on >= input.window_min_rad_s * (1.0 - rel),
+            "window too narrow"
+        );
+        let pair = 2.0 * x.v_volt.powi(2) / x.r_ohm;
+        power += pair;
+        energy += pair * (off.min(to) - on.max(from)).max(0.0) / rate;
+    }
+    println!("power {power:.4} W, budget {:.4} W", spec.power_budget_w);
+    assert!(power <= spec.power_budget_w * (1.0 + rel));
+    println!("energy {:.6} J, closed form {energy:.6} J", mine.energy_j);
+    assert!((mine.energy_j - energy).abs() <= 1e-9 * energy.max(1e-12));
+    if let Some(e_max) = input.energy_budget_j {
+        assert!(mine.energy_j <= e_max * (1.0 + rel));
+    }
+    let half = |m: &samd_opt::study::run_up::RunUpMeasure| 0.5 * (m.range_m.1 - m.range_m.0);
+    let tol = half(&mine.full) + half(&steady.full);
+    println!(
+        "run-up peak, full model, mean over {} cage angles: run-up optimum {:.2} um [{:.2}, {:.2}], steady optimum {:.2} um [{:.2}, {:.2}], scatter {:.2} um; reduced model predicted {:.2} um",
+        mine.full.per_start_m.len(),
+        mine.full.mean_m * 1e6,
+        mine.full.range_m.0 * 1e6,
+        mine.full.range_m.1 * 1e6,
+        steady.full.mean_m * 1e6,
+        steady.full.range_m.0 * 1e6,
+        steady.full.range_m.1 * 1e6,
+        tol * 1e6,
+        mine.predicted.mean_m * 1e6
+    );
+    assert!(
+        mine.full.per_start_m.len() >= 2,
+        "no ensemble to measure the scatter on"
+    );
+    assert!(mine.full.mean_m <= steady.full.mean_m + tol);
+}
+
+/// tapered_rotor.toml with its two linear bearings replaced by lp_rotor's
+/// ball bearings (Hertz, 8 balls, 20 um clearance) on the ground: another
+/// layout (a tapered shaft, two overhung-free disks, no support masses, no
+/// dampers) with the nonlinear contact.
+fn tapered_on_balls() -> Problem {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/tapered_rotor.toml"),
+    )
+    .unwrap();
+    let (head, rest) = text.split_at(text.find("[[bearings]]").unwrap());
+    let tail = &rest[rest.find("[[unbalance_cases]]").unwrap()..];
+    let ball = |name: &str, node: usize| {
+        format!(
+            "[[bearings]]\nname = \"{name}\"\nnode = {node}\ntype = \"ball\"\nballs = 8\nclearance_um = 20.0\ncontact_stiffness_n_per_m1_5 = 3.527e9\ninner_race_radius_mm = 20.046\nouter_race_radius_mm = 31.95\n\n"
+        )
+    };
+    let text = format!(
+        "{head}{}{}{tail}",
+        ball("Bearing 0", 2),
+        ball("Bearing 1", 12)
+    );
+    Problem::from_toml(&text, "tapered_on_balls.toml").unwrap()
+}
+
+// Truth: the full FE model with the nonlinear bearings (Hertz contact with
+// clearance, gravity, from the static equilibrium). The run-up peak is
+// chaotic there (the shaft rattles in the clearance; runup-notes: +-1..2 %
+// over the cage start angle), so the reduced model cannot match run by run;
+// its ensemble mean over the cage start angles must match the full model's
+// within the scatter both show: |mean_reduced - mean_full| <= the two
+// half-ranges over the cage angles together. On lp_rotor (hand dampers with
+// their windows, its profile, both cases) and on the tapered rotor on ball
+// bearings (another layout, through its first two critical speeds).
+#[test]
+fn the_reduced_run_up_matches_the_full_model_with_nonlinear_bearings() {
+    use rayon::prelude::*;
+    let p = lp_rotor();
+    let input = p.run_up.clone().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let lp = Setup::new(&p, &b, &input);
+    let t = tapered_on_balls();
+    let bt = samd_opt::study::build(&t).unwrap();
+    let spec = samd_opt::input::run_up::RunUpSpec {
+        cases: vec![0],
+        ..input.clone()
+    };
+    let tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));
+    let none = Windowed {
+        designs: vec![],
+        windows: vec![],
+    };
+    for (name, s, w) in [
+        ("lp_rotor", &lp, hand(&p)),
+        ("tapered on balls", &tap, none),
+    ] {
+        let nc = s.full.cases.len();
+        let jobs: Vec<(bool, f64, usize)> = [true, false]
+            .into_iter()
+            .flat_map(|full| {
+                s.cage_starts_rad
+                    .iter()
+                    .flat_map(move |&a| (0..nc).map(move |c| (full, a, c)))
+            })
+            .collect();
+        let peaks: Vec<f64> = jobs
+            .par_iter()
+            .map(|&(full, a, c)| {
+                let m = if full { &s.full } else { &s.reduced };
+                m.run(&w, c, a).unwrap().disk_max_m()
+            })
+            .collect();
+        let per_start = |full: bool| -> Vec<f64> {
+            s.cage_starts_rad
+                .iter()
+                .map(|&a| {
+                    jobs.iter()
+                        .zip(&peaks)
+                        .filter(|(j, _)| j.0 == full && j.1 == a)
+                        .map(|(_, p)| *p)
+                        .fold(0.0, f64::max)
+                })
+                .collect()
+        };
+        let stats = |v: &[f64]| {
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+            (mean, 0.5 * (hi - lo))
+        };
+        let (full, red) = (per_start(true), per_start(false));
+        let ((mf, hf), (mr, hr)) = (stats(&full), stats(&red));
+        println!(
+            "{name}: full {:.2} um +- {:.2} ({:?}), reduced {:.2} um +- {:.2} ({:?}), difference {:.2} % of the full",
+            mf * 1e6,
+            hf * 1e6,
+            full.iter().map(|x| (x * 1e8).round() / 100.0).collect::<Vec<_>>(),
+            mr * 1e6,
+            hr * 1e6,
+            red.iter().map(|x| (x * 1e8).round() / 100.0).collect::<Vec<_>>(),
+            100.0 * (mr - mf) / mf
+        );
+        assert!(
+            hf > 0.0 && hr > 0.0,
+            "{name}: no scatter; the bearings are not nonlinear"
+        );
+        assert!(
+            (mr - mf).abs() <= hf + hr,
+            "{name}: the reduced model is off beyond the scatter"
+        );
+    }
+}
