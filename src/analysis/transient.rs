@@ -402,16 +402,17 @@ struct Dynamics {
     /// Per disk, its x and y.
     disks: Vec<[Row; 2]>,
     cage_start_rad: f64,
+    /// Each damper's impedance with its voltage on.
+    impedances: Vec<crate::damper::Impedance>,
 }
 
 fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
-    let n = x.len();
-    for j in 0..n {
-        let xj = x[j] * scale;
+    for (j, &x) in x.iter().enumerate() {
+        let xj = x * scale;
         if xj != 0.0 {
-            let col = a.col(j);
-            for i in 0..n {
-                out[i] += col[i] * xj;
+            let col = a.col(j).try_as_col_major().expect("contiguous").as_slice();
+            for (o, c) in out.iter_mut().zip(col) {
+                *o += c * xj;
             }
         }
     }
@@ -569,6 +570,10 @@ impl Dynamics {
             sdofs,
             disks,
             cage_start_rad: settings.cage_start_rad,
+            impedances: dampers
+                .iter()
+                .map(|d| crate::damper::Impedance::of(&d.design, &d.site.geometry))
+                .collect(),
         })
     }
 
@@ -701,8 +706,8 @@ impl Dynamics {
         let (w0, w1) = (self.profile.speed(t).0, self.profile.speed(t + dt).0);
         self.dampers
             .iter()
-            .map(|d| {
-                let z = crate::damper::Impedance::of(&d.design, &d.site.geometry);
+            .zip(&self.impedances)
+            .map(|(d, z)| {
                 let on = d.site.on_fraction(w0, w1);
                 (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
             })
@@ -827,9 +832,9 @@ struct Factorised {
     /// The linear part and the speed it was built at.
     a_ref: Mat<f64>,
     speed_rad_s: f64,
-    /// `J_lin^-1 G`, row-major, in a run-up without speed tables: the
-    /// Jacobian at another speed differs by `c2 (w - w_ref) G` only.
-    h_gyro: Option<Vec<f64>>,
+    /// `J_lin^-1 G` in a run-up without speed tables: the Jacobian at
+    /// another speed differs by `c2 (w - w_ref) G` only.
+    h_gyro: Option<Mat<f64>>,
     /// `J_lin^-1` on the sparse DOFs' unit vectors.
     cols: Mat<f64>,
 }
@@ -868,7 +873,15 @@ struct Structure {
 
 /// Scratch vectors of one step.
 struct Scratch {
-    ybuf: Mat<f64>,
+    ybuf: Vec<f64>,
+    /// The constant part of the residual and its two products.
+    b: Vec<f64>,
+    pa: Vec<f64>,
+    pv: Vec<f64>,
+    /// `J_ref^-1 G qt`.
+    acc: Vec<f64>,
+    /// `J_lin^-1 b` of the step.
+    c: Vec<f64>,
     cbuf: Mat<f64>,
     tangents: Vec<[[f64; 2]; 2]>,
     dq: Vec<f64>,
@@ -1026,7 +1039,12 @@ impl Integrator {
                 stale: None,
             },
             scratch: Scratch {
-                ybuf: Mat::<f64>::zeros(n, 1),
+                ybuf: vec![0.0; n],
+                b: vec![0.0; n],
+                pa: vec![0.0; n],
+                pv: vec![0.0; n],
+                acc: vec![0.0; n],
+                c: vec![0.0; n],
                 cbuf: Mat::<f64>::zeros(n, 1),
                 tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
                 dq: vec![0.0; n],
@@ -1175,7 +1193,11 @@ impl Integrator {
 
     /// The stop at time `t` if the state is beyond a physical limit.
     fn stop_at(&self, t: f64) -> Option<Stop> {
-        let worst = self.largest_displacement();
+        self.stop_with(t, self.largest_displacement())
+    }
+
+    /// The same with the largest displacement known.
+    fn stop_with(&self, t: f64, worst: f64) -> Option<Stop> {
         let limit = if worst > self.settings.divergence_m {
             Some(Limit::Diverged {
                 displacement_m: worst,
@@ -1217,9 +1239,15 @@ impl Integrator {
         if refactor || !self.structure.lazy_gyro {
             self.linear_part(w_t);
         }
-        let b = self.constant_part(tt, w_t);
+        let (mut pa, mut pv, mut b) = (
+            std::mem::take(&mut self.scratch.pa),
+            std::mem::take(&mut self.scratch.pv),
+            std::mem::take(&mut self.scratch.b),
+        );
+        self.constant_part(tt, w_t, &mut pa, &mut pv, &mut b);
         self.factorise(kd, w_t, refactor);
         let (converged, iters) = self.newton(tt, &alpha, &par, &b, scale);
+        (self.scratch.pa, self.scratch.pv, self.scratch.b) = (pa, pv, b);
         self.state.newton_iterations += iters;
         if !converged {
             return Err(AnalysisError::TransientFailed {
@@ -1247,7 +1275,7 @@ impl Integrator {
             self.record(t + dt);
         }
         self.peaks.track(&self.state.q, &self.state.v, t + dt);
-        self.done = match self.stop_at(t + dt) {
+        self.done = match self.stop_with(t + dt, worst) {
             Some(stop) => Some(Outcome::Stopped(stop)),
             None if self.state.step == self.steps => Some(Outcome::Completed),
             None => None,
@@ -1282,35 +1310,34 @@ impl Integrator {
 
     /// `b`: everything in the residual that does not depend on the
     /// displacement at `t + tau`, `R(qt) = b - A qt + F_contact(qt) - f_theta(qt)`.
-    fn constant_part(&self, tt: f64, w_t: f64) -> Vec<f64> {
+    fn constant_part(&self, tt: f64, w_t: f64, pa: &mut [f64], pv: &mut [f64], b: &mut [f64]) {
         let (s, sys) = (&self.structure, &self.sys);
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
         let n = q.len();
         let (c0, c1, c2) = (s.c0, s.c1, s.c2);
-        let (pa, pv): (Vec<f64>, Vec<f64>) = match self.settings.scheme {
-            Scheme::WilsonTheta(_) => (
-                (0..n)
-                    .map(|i| -c0 * q[i] - c1 * v[i] - 2.0 * a[i])
-                    .collect(),
-                (0..n)
-                    .map(|i| -c2 * q[i] - 2.0 * v[i] - 0.5 * s.tau * a[i])
-                    .collect(),
-            ),
-            Scheme::NewmarkAverage => (
-                (0..n).map(|i| -c0 * q[i] - c1 * v[i] - a[i]).collect(),
-                (0..n).map(|i| -c2 * q[i] - v[i]).collect(),
-            ),
-        };
-        let mut b = sys.gravity.clone();
-        sys.unbalance(tt, &mut b);
-        matvec(&sys.m, &pa, &mut b, -1.0);
-        if s.lazy_gyro {
-            matvec(&sys.c, &pv, &mut b, -1.0);
-            matvec(&sys.g, &pv, &mut b, -w_t);
-        } else {
-            matvec(&self.cache.d_mat, &pv, &mut b, -1.0);
+        match self.settings.scheme {
+            Scheme::WilsonTheta(_) => {
+                for i in 0..n {
+                    pa[i] = -c0 * q[i] - c1 * v[i] - 2.0 * a[i];
+                    pv[i] = -c2 * q[i] - 2.0 * v[i] - 0.5 * s.tau * a[i];
+                }
+            }
+            Scheme::NewmarkAverage => {
+                for i in 0..n {
+                    pa[i] = -c0 * q[i] - c1 * v[i] - a[i];
+                    pv[i] = -c2 * q[i] - v[i];
+                }
+            }
         }
-        b
+        b.copy_from_slice(&sys.gravity);
+        sys.unbalance(tt, b);
+        matvec(&sys.m, pa, b, -1.0);
+        if s.lazy_gyro {
+            matvec(&sys.c, pv, b, -1.0);
+            matvec(&sys.g, pv, b, -w_t);
+        } else {
+            matvec(&self.cache.d_mat, pv, b, -1.0);
+        }
     }
 
     /// Factorise `J_lin = A + K_d` when the damper stiffnesses change (a
@@ -1369,16 +1396,7 @@ impl Integrator {
         let h_gyro = (s.run_up
             && self.settings.refactor_rad_s.is_some()
             && !self.sys.model.speed_dependent())
-        .then(|| {
-            let h = lu.solve(&self.sys.g);
-            let mut v = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..n {
-                    v[i * n + j] = h[(i, j)];
-                }
-            }
-            v
-        });
+        .then(|| lu.solve(&self.sys.g));
         self.cache.lin = Some(Factorised {
             lu,
             z,
@@ -1416,7 +1434,15 @@ impl Integrator {
             w.cbuf[(i, 0)] = b[i];
         }
         lin.lu.solve_in_place(w.cbuf.as_mut());
+        for i in 0..n {
+            w.c[i] = w.cbuf[(i, 0)];
+        }
         let nb = s.u_mat.ncols();
+        let gyro = lin
+            .h_gyro
+            .as_ref()
+            .filter(|_| lin.speed_rad_s != w_t)
+            .map(|h| (h, s.c2 * (w_t - lin.speed_rad_s)));
         let mut iters = 0;
         while iters < self.settings.max_newton {
             iters += 1;
@@ -1433,28 +1459,35 @@ impl Integrator {
                         / (1.0 + alpha[d]);
                 }
             }
-            for i in 0..n {
-                w.ybuf[(i, 0)] = w.cbuf[(i, 0)] - w.qt[i];
+            for ((y, c), q) in w.ybuf.iter_mut().zip(&w.c).zip(&w.qt) {
+                *y = c - q;
             }
             for (k, &sd) in s.sparse.iter().enumerate() {
                 let v = w.res[sd];
                 if v != 0.0 {
-                    let col = lin.cols.col(k);
-                    for i in 0..n {
-                        w.ybuf[(i, 0)] += col[i] * v;
+                    let col = lin
+                        .cols
+                        .col(k)
+                        .try_as_col_major()
+                        .expect("contiguous")
+                        .as_slice();
+                    for (y, c) in w.ybuf.iter_mut().zip(col) {
+                        *y += c * v;
                     }
                 }
             }
-            if let (Some(h), true) = (&lin.h_gyro, lin.speed_rad_s != w_t) {
-                // y = J_ref^-1 R(qt) at this speed: J_lin - J_ref = c2 (w - w_ref) G
-                let k = s.c2 * (w_t - lin.speed_rad_s);
-                for i in 0..n {
-                    let row = &h[i * n..(i + 1) * n];
-                    let mut acc = 0.0;
-                    for j in 0..n {
-                        acc += row[j] * w.qt[j];
+            if let Some((h, k)) = gyro {
+                // y = J_ref^-1 R(qt) at this speed: J_lin - J_ref = c2 (w - w_ref) G;
+                // (H qt)_i summed over j in order, all rows at once
+                w.acc.iter_mut().for_each(|a| *a = 0.0);
+                for (j, &q) in w.qt.iter().enumerate() {
+                    let col = h.col(j).try_as_col_major().expect("contiguous").as_slice();
+                    for (a, c) in w.acc.iter_mut().zip(col) {
+                        *a += c * q;
                     }
-                    w.ybuf[(i, 0)] -= k * acc;
+                }
+                for (y, a) in w.ybuf.iter_mut().zip(&w.acc) {
+                    *y -= k * a;
                 }
             } else if let Some(delta) = &self.cache.stale {
                 // y = J_ref^-1 R(qt) with the linear part at this speed:
@@ -1463,12 +1496,10 @@ impl Integrator {
                 let mut corr = delta * &dq_lin;
                 lin.lu.solve_in_place(corr.as_mut());
                 for i in 0..n {
-                    w.ybuf[(i, 0)] -= corr[(i, 0)];
+                    w.ybuf[i] -= corr[(i, 0)];
                 }
             }
-            for i in 0..n {
-                w.dq[i] = w.ybuf[(i, 0)];
-            }
+            w.dq.copy_from_slice(&w.ybuf);
             if nb > 0 {
                 contact_update(s, lin, &w.tangents, &w.ybuf, &mut w.dq, &mut w.small);
             }
@@ -1539,7 +1570,7 @@ fn contact_update(
     s: &Structure,
     lin: &Factorised,
     tangents: &[[[f64; 2]; 2]],
-    y: &Mat<f64>,
+    y: &[f64],
     dq: &mut [f64],
     small: &mut SmallSystem,
 ) {
@@ -1547,7 +1578,7 @@ fn contact_update(
     let (z, w) = (&lin.z, &lin.w);
     // U is +1 on the shaft DOF and -1 on the support DOF of each column
     for (k, &(a, b)) in s.u_pairs.iter().enumerate() {
-        small.uty[k] = y[(a, 0)] - b.map_or(0.0, |b| y[(b, 0)]);
+        small.uty[k] = y[a] - b.map_or(0.0, |b| y[b]);
     }
     // S is block diagonal: each bearing's 2x2 tangent on its own two columns
     for r in 0..nb {
@@ -1566,9 +1597,9 @@ fn contact_update(
     for k in 0..nb {
         let ck = small.rhs[k];
         if ck != 0.0 {
-            let col = z.col(k);
-            for i in 0..dq.len() {
-                dq[i] -= col[i] * ck;
+            let col = z.col(k).try_as_col_major().expect("contiguous").as_slice();
+            for (d, c) in dq.iter_mut().zip(col) {
+                *d -= c * ck;
             }
         }
     }
