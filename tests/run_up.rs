@@ -446,8 +446,8 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
             g[g_slot] += l.value + 1.0;
             (name, g, 1.0 / allow)
         };
-        for v in 0..nv {
-            let (fd, exact) = (grad[v] / scale, truth(o, v));
+        for (v, g) in grad.iter().enumerate() {
+            let (fd, exact) = (g / scale, truth(o, v));
             let err = (fd - exact).abs();
             if let Some(wi) = windows.iter().position(|&u| u == v) {
                 // the derivative across the step, by central differences
