@@ -5,11 +5,15 @@ mod common;
 use common::lp_rotor;
 use samd_opt::analysis::unbalance::response_at;
 use samd_opt::analysis::{orbit_major, LinearSystem};
+use samd_opt::damper::Var;
 use samd_opt::input::run_up::Operation;
 use samd_opt::input::Problem;
 use samd_opt::model::{dof, Dof, Link, Point};
-use samd_opt::optimise::run_up::{RunUpModel, Windowed};
-use samd_opt::study::run_up::Setup;
+use samd_opt::optimise::run_up::{
+    RunUpModel, RunUpProblem, RunUpSpec, Windowed, FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
+};
+use samd_opt::optimise::slp::Minimax;
+use samd_opt::study::run_up::{spec_of, Setup};
 use samd_opt::units::rpm_to_rad_s;
 
 /// The problem's run-up in the linear limit (bearings as their linearised
@@ -251,4 +255,498 @@ fn run_up_energy_is_power_times_time_in_window() {
     println!("energy {got:.6} J, closed form {exact:.6} J");
     // rpm conversions and the profile's time lookup round differently
     assert!((got - exact).abs() <= 1e-9 * exact, "{got} {exact}");
+}
+
+/// The design problem of lp_rotor's run-up at the hand design's power, with
+/// an energy budget so that its constraint is checked too.
+fn design_problem_spec(p: &Problem, s: &Setup, w: &Windowed) -> RunUpSpec {
+    let hand = p.hand_dampers().unwrap();
+    let budget: f64 = hand
+        .iter()
+        .map(|d| 2.0 * d.design.properties(&d.site.geometry).power_w)
+        .sum();
+    let design = samd_opt::study::optimisation::design_spec(p, budget).unwrap();
+    let input = p.run_up.clone().unwrap();
+    let mut spec = spec_of(&design, &input);
+    spec.energy_budget_j = Some(1.5 * s.reduced.energy_j(w));
+    spec
+}
+
+/// Per case, every disk's and then every support's largest excursion (m).
+fn excursions(model: &RunUpModel, x: &[f64]) -> Vec<f64> {
+    model
+        .peaks(&Windowed::of(x), 0.0)
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.disks.iter().chain(&r.supports).map(|e| e.distance_m))
+        .collect()
+}
+
+/// The change of the optimiser's variables that moves one of the dynamic
+/// parameters the rotor sees (k_m, k_EM, w_RL, w_on, w_off) by `h` in its
+/// logarithm and nothing else, from k_EM ~ R^-2 N^2 V^2 G^-3 and
+/// w_RL ~ R N^-2 G (MODEL.md).
+fn parameter_direction(d: usize, p: usize) -> Vec<(usize, f64)> {
+    let at = |v: Var| NRUN * d + v.index();
+    match p {
+        0 => vec![(at(Var::Km), 1.0)],
+        1 => vec![(at(Var::V), 0.5)],
+        2 => vec![(at(Var::R), 1.0), (at(Var::V), 1.0)],
+        3 => vec![(NRUN * d + ON, 1.0)],
+        _ => vec![(NRUN * d + OFF, 1.0)],
+    }
+}
+
+/// Relative round-off of one run's peaks (its Newton iterations stop at
+/// 1e-6 of the largest displacement and converge linearly from there):
+/// the central differences' noise is this over their step.
+const FLOOR: f64 = 1e-9;
+/// Points across a window speed's difference step.
+const GRID: usize = 4;
+
+// Truth: central differences with small steps, and the mean value theorem.
+// In the linear limit (the bearings as their linearised springs, no
+// clearance, no gravity) the run-up peaks are smooth functions of the
+// design, so a central difference with a step of 1e-3 in the logarithms
+// (O(h^2): 1e-6 relative) is the derivative. The optimiser's gradients are
+// forward differences in the dynamic parameters of each damper (k_m, k_EM,
+// w_RL with h = FD_STEP = 0.05; the window speeds with FD_WINDOW_STEP =
+// 0.015), carried to the seven variables by the monomials' exponents.
+//
+// R, N, V, G, k_m: a forward difference errs by h f''/2 + O(h^2), and f''
+// is measured from the second difference f(+h) - 2 f + f(-h) at the
+// optimiser's own step, so each component may differ from the truth by
+// sum_p |d ln p / d x_v| |f(+h_p) - 2 f + f(-h_p)| / (2 h_p), with 30 % for
+// the O(h^2) remainder (the measured errors are 75-80 % of the bound).
+//
+// Window speeds: switching a damper on excites the rotor's free vibration,
+// which beats against the approaching resonance, so the peak ripples with
+// the switch-on speed (period about 100 rpm at 500 rpm/s, amplitude 1e-4 of
+// the peak). The optimiser's step (37 rpm) is a secant over that ripple, not
+// a tangent (its h^2 term is as large as its h term, so no curvature bound
+// holds). The truth there is the mean value theorem: a forward difference
+// is the derivative at some point of its step, so it must lie between the
+// smallest and largest derivative measured by central differences at GRID
+// + 1 points across [x, x + h_w], with 10 % of that range for the extremes
+// the grid misses (a sinusoid's peak between points 9 rpm apart).
+//
+// Checked: every disk sample (the objective) and every support-orbit
+// constraint, in each case, against all 14 variables; and the closed-form
+// constraints (monomial limits, power, pole and zero rules, window order,
+// energy) against central differences of their values.
+#[test]
+fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
+    use rayon::prelude::*;
+    let p = lp_rotor();
+    let input = p.run_up.clone().unwrap();
+    let s = setup_at(&p, &input.operation);
+    let w = hand(&p);
+    let spec = design_problem_spec(&p, &s, &w);
+    let problem = RunUpProblem {
+        model: &s.reduced,
+        spec: &spec,
+    };
+    let x = w.variables();
+    let nv = x.len();
+    let (samples, cons) = problem.evaluate(&x).unwrap();
+    let f0 = excursions(&s.reduced, &x);
+    let nd = w.designs.len();
+    // f at x +- h_p along each parameter's direction, and at x +- h_c e_v
+    let h_c = 1e-3;
+    let mut points: Vec<Vec<f64>> = Vec::new();
+    for d in 0..nd {
+        for k in 0..5 {
+            let h = if k >= 3 { FD_WINDOW_STEP } else { FD_STEP };
+            for sign in [1.0, -1.0] {
+                let mut y = x.clone();
+                for (i, c) in parameter_direction(d, k) {
+                    y[i] += sign * h * c;
+                }
+                points.push(y);
+            }
+        }
+    }
+    for v in 0..nv {
+        for sign in [1.0, -1.0] {
+            let mut y = x.clone();
+            y[v] += sign * h_c;
+            points.push(y);
+        }
+    }
+    // the window speeds: central differences at GRID points across the
+    // optimiser's step [x, x + h_w]
+    let windows: Vec<usize> = (0..nd)
+        .flat_map(|d| [NRUN * d + ON, NRUN * d + OFF])
+        .collect();
+    for &v in &windows {
+        for j in 1..=GRID {
+            for sign in [1.0, -1.0] {
+                let mut y = x.clone();
+                y[v] += FD_WINDOW_STEP * j as f64 / GRID as f64 + sign * h_c;
+                points.push(y);
+            }
+        }
+    }
+    let f: Vec<Vec<f64>> = points
+        .par_iter()
+        .map(|y| excursions(&s.reduced, y))
+        .collect();
+    let (curv, rest) = f.split_at(10 * nd);
+    let (central, across) = rest.split_at(2 * nv);
+    let no = f0.len();
+    // bound[o][v]: the forward differences' truncation error
+    let bound = |o: usize, v: usize| -> f64 {
+        let mut b = 0.0;
+        for d in 0..nd {
+            let geometry = &s.reduced.sites[d].geometry;
+            let expo = |k: usize| -> f64 {
+                let m = match k {
+                    1 => samd_opt::damper::Monomial::neg_k_em(geometry),
+                    2 => samd_opt::damper::Monomial::w_rl(geometry),
+                    _ => {
+                        let own = match k {
+                            0 => NRUN * d + Var::Km.index(),
+                            3 => NRUN * d + ON,
+                            _ => NRUN * d + OFF,
+                        };
+                        return if v == own { 1.0 } else { 0.0 };
+                    }
+                };
+                if v / NRUN == d && v % NRUN < Var::COUNT {
+                    m.exps.0[v % NRUN]
+                } else {
+                    0.0
+                }
+            };
+            for k in 0..5 {
+                let h = if k >= 3 { FD_WINDOW_STEP } else { FD_STEP };
+                let (fp, fm) = (curv[(5 * d + k) * 2][o], curv[(5 * d + k) * 2 + 1][o]);
+                b += expo(k).abs() * (fp - 2.0 * f0[o] + fm).abs() / (2.0 * h);
+            }
+        }
+        b
+    };
+    let truth = |o: usize, v: usize| (central[2 * v][o] - central[2 * v + 1][o]) / (2.0 * h_c);
+    let per_case = no / s.reduced.cases.len();
+    let ndisk = s.reduced.model.disks.len();
+    let (mut checked, mut significant, mut window_checked) = (0, 0, 0);
+    for o in 0..no {
+        let (c, j) = (o / per_case, o % per_case);
+        let (name, grad, scale): (String, Vec<f64>, f64) = if j < ndisk {
+            let l = &samples[c * ndisk + j];
+            (l.name.clone(), l.grad.clone(), 1e6)
+        } else {
+            // support d's orbit over eta G: the G part is the closed form
+            let d = j - ndisk;
+            let name = format!("{}.support_orbit", s.reduced.sites[d].name);
+            let l = cons.iter().filter(|l| l.name == name).nth(c).unwrap();
+            let g_slot = NRUN * d + Var::G.index();
+            let allow = spec.design.dampers[d].limits.gap_ratio * x[g_slot].exp();
+            let mut g = l.grad.clone();
+            g[g_slot] += l.value + 1.0;
+            (name, g, 1.0 / allow)
+        };
+        for (v, g) in grad.iter().enumerate() {
+            let (fd, exact) = (g / scale, truth(o, v));
+            let err = (fd - exact).abs();
+            if let Some(wi) = windows.iter().position(|&u| u == v) {
+                // the derivative across the step, by central differences
+                let slopes: Vec<f64> = std::iter::once(exact)
+                    .chain((0..GRID).map(|j| {
+                        let k = 2 * (wi * GRID + j);
+                        (across[k][o] - across[k + 1][o]) / (2.0 * h_c)
+                    }))
+                    .collect();
+                let lo = slopes.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = slopes.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let margin = 0.1 * (hi - lo) + FLOOR * f0[o] / h_c;
+                println!(
+                    "{name} case {c} x[{v}] (window): forward {fd:.6e}, derivative at the base {exact:.6e}, across the step [{lo:.6e}, {hi:.6e}]"
+                );
+                assert!(
+                    fd >= lo - margin && fd <= hi + margin,
+                    "{name} x[{v}]: {fd:e} outside [{lo:e}, {hi:e}]"
+                );
+                window_checked += 1;
+                continue;
+            }
+            let tol = 1.3 * bound(o, v) + FLOOR * f0[o] / h_c;
+            println!(
+                "{name} case {c} x[{v}]: forward {fd:.6e}, central {exact:.6e}, error {err:.2e}, bound {tol:.2e}"
+            );
+            assert!(
+                err <= tol,
+                "{name} x[{v}]: {fd:e} against {exact:e} (bound {tol:e})"
+            );
+            checked += 1;
+            if exact.abs() > 1e-3 * f0[o] {
+                significant += 1;
+            }
+        }
+    }
+    assert!(significant > 0, "no sensitivity to check");
+    println!(
+        "{checked} simulated components checked, {significant} above 1e-3 of their value, {window_checked} window components"
+    );
+
+    // the closed-form constraints: a one-step run costs nothing and leaves
+    // them as they are (they do not depend on the transient)
+    let mut cheap = s.reduced.clone();
+    cheap.settings.duration_s = cheap.settings.dt_s;
+    let quick = RunUpProblem {
+        model: &cheap,
+        spec: &spec,
+    };
+    let closed = |y: &[f64]| -> Vec<(String, f64)> {
+        let (_, c) = quick.evaluate(y).unwrap();
+        c.into_iter()
+            .filter(|l| !l.name.ends_with("support_orbit"))
+            .map(|l| (l.name, l.value))
+            .collect()
+    };
+    let h = 1e-5;
+    let mut n_closed = 0;
+    for v in 0..nv {
+        let (mut yp, mut ym) = (x.clone(), x.clone());
+        yp[v] += h;
+        ym[v] -= h;
+        let (cp, cm) = (closed(&yp), closed(&ym));
+        for l in cons.iter().filter(|l| !l.name.ends_with("support_orbit")) {
+            let at = |c: &[(String, f64)]| c.iter().find(|(n, _)| *n == l.name).unwrap().1;
+            let exact = (at(&cp) - at(&cm)) / (2.0 * h);
+            // O(h^2) of a monomial (exponents below 4): 1e-9 relative; round-off 1e-16/h
+            let tol = 1e-7 * (1.0 + l.value.abs());
+            assert!(
+                (l.grad[v] - exact).abs() <= tol,
+                "{} x[{v}]: {} against {exact}",
+                l.name,
+                l.grad[v]
+            );
+            n_closed += 1;
+        }
+    }
+    assert!(cons.iter().any(|l| l.name == "run_up_energy"));
+    println!("{n_closed} closed-form constraint components checked");
+}
+
+// Truth: the constraints' own definitions, evaluated on the full FE model
+// by the test, and the scatter of the measure. `samd-opt optimize
+// --objective run-up` on lp_rotor (the commands' path: the steady optimum,
+// then the run-up optimiser on the reduced model from it, then every design
+// re-simulated on the full model from 4 cage start angles, both cases; the
+// rate study left out to bound the cost). The run-up optimum must then
+// satisfy, on the full model: each support's largest run-up orbit (about
+// its static position, over the cage angles and cases) <= eta G; the total
+// power 2 V^2/R per damper <= the budget; the pole above the window
+// (w_off <= w_RL) and the zero below it (w_RL (1 + k_EM/k_m) <= w_on); the
+// window inside the profile and at least the narrowest window wide; its
+// energy per run-up = sum 2 V^2/R (time inside the window) by the closed
+// form of a ramp. And it must not be worse on the run-up measure (the
+// ensemble mean over the cage angles) than the steady optimum beyond the
+// measured scatter: the tolerance is the two designs' half-ranges over the
+// cage angles together (the same test that marks a design beyond the
+// scatter), printed beside it.
+#[test]
+fn the_run_up_optimum_holds_on_the_full_model() {
+    let mut p = lp_rotor();
+    p.objective = samd_opt::input::run_up::Objective::RunUp;
+    p.run_up.as_mut().unwrap().rates_rad_s2.clear();
+    let s = samd_opt::study::Study::run(&p, samd_opt::study::Plan::Optimise).unwrap();
+    let ru = s.run_up.as_ref().expect("the run-up study ran");
+    let opt = ru.optimum.as_ref().expect("the run-up optimiser ran");
+    assert!(
+        opt.feasible,
+        "the run-up optimum is infeasible on the reduced model"
+    );
+    let find = |k: samd_opt::study::DesignKind| ru.designs.iter().find(|d| d.kind == k).unwrap();
+    let mine = find(samd_opt::study::DesignKind::OptimisedRunUp);
+    let steady = find(samd_opt::study::DesignKind::Optimised);
+    let input = p.run_up.as_ref().unwrap();
+    let (from, to) = input.operation.speed_range_rad_s();
+    let rate = input.operation.mean_rate_rad_s2();
+    let spec = &s.optimisation.as_ref().unwrap().spec;
+    let rel = 1e-4; // the SLP accepts a violation of 1e-5 of each limit
+    let mut power = 0.0;
+    let mut energy = 0.0;
+    for (d, (x, &(on, off))) in opt.designs.iter().zip(&opt.windows_rad_s).enumerate() {
+        let site = &p.dampers[d].site;
+        let eta = p.dampers[d]
+            .limits
+            .expect("lp_rotor gives limits")
+            .gap_ratio;
+        let orbit = mine.full.support_max_m[d];
+        println!(
+            "{}: full-model run-up orbit {:.2} um, eta G {:.2} um",
+            site.name,
+            orbit * 1e6,
+            eta * x.gap_m * 1e6
+        );
+        assert!(
+            orbit <= eta * x.gap_m * (1.0 + rel),
+            "{} orbit beyond eta G",
+            site.name
+        );
+        let z = samd_opt::damper::Impedance::of(x, &site.geometry);
+        let zero = z.w_rl_rad_s * (1.0 + z.k_em_n_per_m / z.k_m_n_per_m);
+        println!(
+            "{}: window {:.0}..{:.0} rpm, pole {:.0} rpm, zero {:.0} rpm",
+            site.name,
+            on * 9.549,
+            off * 9.549,
+            z.w_rl_rad_s * 9.549,
+            zero * 9.549
+        );
+        assert!(off <= z.w_rl_rad_s * (1.0 + rel), "pole inside the window");
+        assert!(zero <= on * (1.0 + rel), "zero inside the window");
+        assert!(
+            on >= from * (1.0 - rel) && off <= to * (1.0 + rel),
+            "window outside the profile"
+        );
+        assert!(
+            off - on >= input.window_min_rad_s * (1.0 - rel),
+            "window too narrow"
+        );
+        let pair = 2.0 * x.v_volt.powi(2) / x.r_ohm;
+        power += pair;
+        energy += pair * (off.min(to) - on.max(from)).max(0.0) / rate;
+    }
+    println!("power {power:.4} W, budget {:.4} W", spec.power_budget_w);
+    assert!(power <= spec.power_budget_w * (1.0 + rel));
+    println!("energy {:.6} J, closed form {energy:.6} J", mine.energy_j);
+    assert!((mine.energy_j - energy).abs() <= 1e-9 * energy.max(1e-12));
+    if let Some(e_max) = input.energy_budget_j {
+        assert!(mine.energy_j <= e_max * (1.0 + rel));
+    }
+    let half = |m: &samd_opt::study::run_up::RunUpMeasure| 0.5 * (m.range_m.1 - m.range_m.0);
+    let tol = half(&mine.full) + half(&steady.full);
+    println!(
+        "run-up peak, full model, mean over {} cage angles: run-up optimum {:.2} um [{:.2}, {:.2}], steady optimum {:.2} um [{:.2}, {:.2}], scatter {:.2} um; reduced model predicted {:.2} um",
+        mine.full.per_start_m.len(),
+        mine.full.mean_m * 1e6,
+        mine.full.range_m.0 * 1e6,
+        mine.full.range_m.1 * 1e6,
+        steady.full.mean_m * 1e6,
+        steady.full.range_m.0 * 1e6,
+        steady.full.range_m.1 * 1e6,
+        tol * 1e6,
+        mine.predicted.mean_m * 1e6
+    );
+    assert!(
+        mine.full.per_start_m.len() >= 2,
+        "no ensemble to measure the scatter on"
+    );
+    assert!(mine.full.mean_m <= steady.full.mean_m + tol);
+}
+
+/// tapered_rotor.toml with its two linear bearings replaced by lp_rotor's
+/// ball bearings (Hertz, 8 balls, 20 um clearance) on the ground: another
+/// layout (a tapered shaft, two overhung-free disks, no support masses, no
+/// dampers) with the nonlinear contact.
+fn tapered_on_balls() -> Problem {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/tapered_rotor.toml"),
+    )
+    .unwrap();
+    let (head, rest) = text.split_at(text.find("[[bearings]]").unwrap());
+    let tail = &rest[rest.find("[[unbalance_cases]]").unwrap()..];
+    let ball = |name: &str, node: usize| {
+        format!(
+            "[[bearings]]\nname = \"{name}\"\nnode = {node}\ntype = \"ball\"\nballs = 8\nclearance_um = 20.0\ncontact_stiffness_n_per_m1_5 = 3.527e9\ninner_race_radius_mm = 20.046\nouter_race_radius_mm = 31.95\n\n"
+        )
+    };
+    let text = format!(
+        "{head}{}{}{tail}",
+        ball("Bearing 0", 2),
+        ball("Bearing 1", 12)
+    );
+    Problem::from_toml(&text, "tapered_on_balls.toml").unwrap()
+}
+
+// Truth: the full FE model with the nonlinear bearings (Hertz contact with
+// clearance, gravity, from the static equilibrium). The run-up peak is
+// chaotic there (the shaft rattles in the clearance; runup-notes: +-1..2 %
+// over the cage start angle), so the reduced model cannot match run by run;
+// its ensemble mean over the cage start angles must match the full model's
+// within the scatter both show: |mean_reduced - mean_full| <= the two
+// half-ranges over the cage angles together. On lp_rotor (hand dampers with
+// their windows, its profile, both cases) and on the tapered rotor on ball
+// bearings (another layout, through its first two critical speeds).
+#[test]
+fn the_reduced_run_up_matches_the_full_model_with_nonlinear_bearings() {
+    use rayon::prelude::*;
+    let p = lp_rotor();
+    let input = p.run_up.clone().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let lp = Setup::new(&p, &b, &input);
+    let t = tapered_on_balls();
+    let bt = samd_opt::study::build(&t).unwrap();
+    let spec = samd_opt::input::run_up::RunUpSpec {
+        cases: vec![0],
+        ..input.clone()
+    };
+    let tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));
+    let none = Windowed {
+        designs: vec![],
+        windows: vec![],
+    };
+    for (name, s, w) in [
+        ("lp_rotor", &lp, hand(&p)),
+        ("tapered on balls", &tap, none),
+    ] {
+        let nc = s.full.cases.len();
+        let jobs: Vec<(bool, f64, usize)> = [true, false]
+            .into_iter()
+            .flat_map(|full| {
+                s.cage_starts_rad
+                    .iter()
+                    .flat_map(move |&a| (0..nc).map(move |c| (full, a, c)))
+            })
+            .collect();
+        let peaks: Vec<f64> = jobs
+            .par_iter()
+            .map(|&(full, a, c)| {
+                let m = if full { &s.full } else { &s.reduced };
+                m.run(&w, c, a).unwrap().disk_max_m()
+            })
+            .collect();
+        let per_start = |full: bool| -> Vec<f64> {
+            s.cage_starts_rad
+                .iter()
+                .map(|&a| {
+                    jobs.iter()
+                        .zip(&peaks)
+                        .filter(|(j, _)| j.0 == full && j.1 == a)
+                        .map(|(_, p)| *p)
+                        .fold(0.0, f64::max)
+                })
+                .collect()
+        };
+        let stats = |v: &[f64]| {
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+            (mean, 0.5 * (hi - lo))
+        };
+        let (full, red) = (per_start(true), per_start(false));
+        let ((mf, hf), (mr, hr)) = (stats(&full), stats(&red));
+        println!(
+            "{name}: full {:.2} um +- {:.2} ({:?}), reduced {:.2} um +- {:.2} ({:?}), difference {:.2} % of the full",
+            mf * 1e6,
+            hf * 1e6,
+            full.iter().map(|x| (x * 1e8).round() / 100.0).collect::<Vec<_>>(),
+            mr * 1e6,
+            hr * 1e6,
+            red.iter().map(|x| (x * 1e8).round() / 100.0).collect::<Vec<_>>(),
+            100.0 * (mr - mf) / mf
+        );
+        assert!(
+            hf > 0.0 && hr > 0.0,
+            "{name}: no scatter; the bearings are not nonlinear"
+        );
+        assert!(
+            (mr - mf).abs() <= hf + hr,
+            "{name}: the reduced model is off beyond the scatter"
+        );
+    }
 }
