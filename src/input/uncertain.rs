@@ -162,20 +162,10 @@ pub(super) fn tolerances(raw: &[RawUncertain], items: &Items) -> Check<Tolerance
         .map(Tolerances)
 }
 
-fn tolerance(u: &RawUncertain, i: usize, items: &Items) -> Check<Tolerance> {
-    let k = |f: &str| format!("uncertain[{i}].{f}");
-    let names: Vec<String> = Parameter::ALL
-        .iter()
-        .map(|p| p.name().to_string())
-        .collect();
-    let parameter = Parameter::from_name(&u.parameter).ok_or_else(|| {
-        fault(
-            k("parameter"),
-            format!("= \"{}\": one of {}", u.parameter, names.join(", ")),
-        )
-    })?;
-    // (name, index) of every item the parameter may apply to
-    let candidates: Vec<(String, Option<usize>)> = match parameter {
+/// `(name, index)` of every item a parameter may apply to (no index: the
+/// item's coefficients are a table, which carries its own tolerance).
+fn candidates(parameter: Parameter, items: &Items) -> Vec<(String, Option<usize>)> {
+    match parameter {
         Parameter::SupportStiffness | Parameter::SupportDamping => items
             .supports
             .iter()
@@ -201,7 +191,50 @@ fn tolerance(u: &RawUncertain, i: usize, items: &Items) -> Check<Tolerance> {
             .enumerate()
             .map(|(j, d)| (d.site.name.clone(), Some(j)))
             .collect(),
-    };
+    }
+}
+
+/// The distribution an entry names, with its sigma where it needs one.
+fn distribution(u: &RawUncertain, k: &dyn Fn(&str) -> String) -> Check<Distribution> {
+    Ok(match (u.distribution.as_str(), u.sigma_pct) {
+        ("uniform", None) => Distribution::Uniform,
+        ("uniform", Some(_)) => {
+            return Err(fault(
+                k("sigma_pct"),
+                "is for distribution = \"normal\" only",
+            ))
+        }
+        ("normal", Some(s)) => Distribution::Normal {
+            sigma: positive(&k("sigma_pct"), s)? / 100.0,
+        },
+        ("normal", None) => {
+            return Err(fault(
+                k("distribution"),
+                "= \"normal\" needs sigma_pct (the standard deviation, percent)",
+            ))
+        }
+        (d, _) => {
+            return Err(fault(
+                k("distribution"),
+                format!("= \"{d}\": \"uniform\" or \"normal\" (truncated to range_pct)"),
+            ))
+        }
+    })
+}
+
+fn tolerance(u: &RawUncertain, i: usize, items: &Items) -> Check<Tolerance> {
+    let k = |f: &str| format!("uncertain[{i}].{f}");
+    let names: Vec<String> = Parameter::ALL
+        .iter()
+        .map(|p| p.name().to_string())
+        .collect();
+    let parameter = Parameter::from_name(&u.parameter).ok_or_else(|| {
+        fault(
+            k("parameter"),
+            format!("= \"{}\": one of {}", u.parameter, names.join(", ")),
+        )
+    })?;
+    let candidates = candidates(parameter, items);
     let chosen: Vec<String> = match &u.items {
         Some(v) if v.is_empty() => {
             return Err(fault(
@@ -266,30 +299,7 @@ fn tolerance(u: &RawUncertain, i: usize, items: &Items) -> Check<Tolerance> {
             ),
         ));
     }
-    let distribution = match (u.distribution.as_str(), u.sigma_pct) {
-        ("uniform", None) => Distribution::Uniform,
-        ("uniform", Some(_)) => {
-            return Err(fault(
-                k("sigma_pct"),
-                "is for distribution = \"normal\" only",
-            ))
-        }
-        ("normal", Some(s)) => Distribution::Normal {
-            sigma: positive(&k("sigma_pct"), s)? / 100.0,
-        },
-        ("normal", None) => {
-            return Err(fault(
-                k("distribution"),
-                "= \"normal\" needs sigma_pct (the standard deviation, percent)",
-            ))
-        }
-        (d, _) => {
-            return Err(fault(
-                k("distribution"),
-                format!("= \"{d}\": \"uniform\" or \"normal\" (truncated to range_pct)"),
-            ))
-        }
-    };
+    let distribution = distribution(u, &k)?;
     Ok(Tolerance {
         parameter,
         items: indices,

@@ -8,7 +8,6 @@
 //! depend on which thread draws it or in which order.
 
 use super::{Model, Point};
-use crate::damper::{DamperDesign, Var};
 use serde::Serialize;
 
 /// A parameter that scatters, as a factor on its nominal value.
@@ -65,14 +64,12 @@ impl Parameter {
         Self::ALL.into_iter().find(|p| p.name() == name)
     }
 
-    /// The damper variable it scatters, for a damper-side parameter.
-    pub fn damper_var(self) -> Option<Var> {
-        match self {
-            Parameter::DamperKm => Some(Var::Km),
-            Parameter::DamperGap => Some(Var::G),
-            Parameter::DamperResistance => Some(Var::R),
-            _ => None,
-        }
+    /// Whether it scatters a damper (as built) rather than the rotor.
+    pub fn is_damper_side(self) -> bool {
+        matches!(
+            self,
+            Parameter::DamperKm | Parameter::DamperGap | Parameter::DamperResistance
+        )
     }
 }
 
@@ -118,7 +115,7 @@ pub struct Tolerances(pub Vec<Tolerance>);
 
 impl Tolerances {
     /// `(tolerance, item)` of each coordinate.
-    fn coordinates(&self) -> impl Iterator<Item = (&Tolerance, usize)> {
+    pub fn coordinates(&self) -> impl Iterator<Item = (&Tolerance, usize)> {
         self.0
             .iter()
             .flat_map(|t| t.items.iter().map(move |&i| (t, i)))
@@ -212,7 +209,7 @@ impl Tolerances {
     pub fn rotor_is_nominal(&self, s: &Scenario) -> bool {
         self.coordinates()
             .zip(&s.0)
-            .all(|((t, _), &f)| t.parameter.damper_var().is_some() || f == 1.0)
+            .all(|((t, _), &f)| t.parameter.is_damper_side() || f == 1.0)
     }
 
     /// The model of scenario `s`: each rotor-side factor applied to its item.
@@ -240,38 +237,6 @@ impl Tolerances {
             }
         }
         m
-    }
-
-    /// The shift of the optimiser's variables (the logarithms of each
-    /// damper's `[R, N, V, G, k_m]`, `vars` per damper) that scenario `s`
-    /// makes: `ln f` on each scattered damper variable.
-    pub fn design_shift(&self, s: &Scenario, dampers: usize) -> Vec<f64> {
-        let vars = Var::COUNT;
-        let mut shift = vec![0.0; vars * dampers];
-        for ((t, item), &f) in self.coordinates().zip(&s.0) {
-            if let Some(v) = t.parameter.damper_var() {
-                if item < dampers {
-                    shift[vars * item + v.index()] += f.ln();
-                }
-            }
-        }
-        shift
-    }
-
-    /// The designs as built in scenario `s`.
-    pub fn built_designs(&self, designs: &[DamperDesign], s: &Scenario) -> Vec<DamperDesign> {
-        let shift = self.design_shift(s, designs.len());
-        designs
-            .iter()
-            .enumerate()
-            .map(|(d, x)| {
-                let mut log = x.to_log();
-                for v in Var::ALL {
-                    log[v] += shift[Var::COUNT * d + v.index()];
-                }
-                DamperDesign::from_log(&log)
-            })
-            .collect()
     }
 }
 

@@ -27,9 +27,9 @@ use super::front::{self, Budgeted, Solve};
 use super::slp::{Linearised, Minimax, SlpSettings};
 use super::spec::DesignSpec;
 use crate::analysis::LinearSystem;
-use crate::damper::DamperDesign;
+use crate::damper::{DamperDesign, Var};
 use crate::error::AnalysisError;
-use crate::model::tolerance::{Scenario, Tolerances};
+use crate::model::tolerance::{Parameter, Scenario, Tolerances};
 use crate::model::Point;
 use faer::c64;
 use rayon::prelude::*;
@@ -88,7 +88,7 @@ pub fn member(
         )?)
     };
     Ok(Member {
-        shift: tol.design_shift(&s, nominal.sites.len()),
+        shift: design_shift(tol, &s, nominal.sites.len()),
         nominal: s == tol.nominal(),
         scenario: s,
         ev,
@@ -593,7 +593,7 @@ pub fn monte_carlo(
                         let (j, v) = measure(&m, spec, &design::variables_of(d))?;
                         out.peak_m.push(j);
                         out.holds.push(v <= SlpSettings::default().feasibility);
-                        let built = tol.built_designs(d, &m.scenario);
+                        let built = built_designs(tol, d, &m.scenario);
                         out.static_stable.push(
                             built
                                 .iter()
@@ -650,4 +650,50 @@ pub fn distribution(samples: &[Sample], d: usize, limit_m: Option<f64>) -> Distr
         holds_fraction: frac(&|s| s.holds[d]),
         static_stable_fraction: frac(&|s| s.static_stable[d]),
     }
+}
+
+/// The damper variable a damper-side parameter scatters.
+fn damper_var(p: Parameter) -> Option<Var> {
+    match p {
+        Parameter::DamperKm => Some(Var::Km),
+        Parameter::DamperGap => Some(Var::G),
+        Parameter::DamperResistance => Some(Var::R),
+        _ => None,
+    }
+}
+
+/// The shift of the optimiser's variables (the logarithms of each
+/// damper's `[R, N, V, G, k_m]`, `Var::COUNT` per damper) that scenario `s`
+/// makes: `ln f` on each scattered damper variable.
+pub fn design_shift(tol: &Tolerances, s: &Scenario, dampers: usize) -> Vec<f64> {
+    let vars = Var::COUNT;
+    let mut shift = vec![0.0; vars * dampers];
+    for ((t, item), &f) in tol.coordinates().zip(&s.0) {
+        if let Some(v) = damper_var(t.parameter) {
+            if item < dampers {
+                shift[vars * item + v.index()] += f.ln();
+            }
+        }
+    }
+    shift
+}
+
+/// The designs as built in scenario `s`.
+pub fn built_designs(
+    tol: &Tolerances,
+    designs: &[DamperDesign],
+    s: &Scenario,
+) -> Vec<DamperDesign> {
+    let shift = design_shift(tol, s, designs.len());
+    designs
+        .iter()
+        .enumerate()
+        .map(|(d, x)| {
+            let mut log = x.to_log();
+            for v in Var::ALL {
+                log[v] += shift[Var::COUNT * d + v.index()];
+            }
+            DamperDesign::from_log(&log)
+        })
+        .collect()
 }

@@ -76,7 +76,7 @@ pub struct ToleranceRow {
 }
 
 fn tolerance_rows(r: &RobustStudy) -> Vec<ToleranceRow> {
-    use crate::model::tolerance::Distribution as D;
+    use crate::study::Distribution as D;
     r.tolerances
         .0
         .iter()

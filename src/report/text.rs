@@ -217,6 +217,56 @@ pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
     text
 }
 
+/// The optimiser's lines of [`study_text`]: its termination, the distinct
+/// optima, the designs and the Pareto fronts.
+fn optimisation_text(study: &Study, s: &mut String) {
+    if let Some(o) = &study.optimisation {
+        let op = &o.optimum;
+        let _ = writeln!(
+            s,
+            "optimizer: {:?}, feasible {}, {} iterations, {}/{} starts at the best, {} evaluations, {:.2} s",
+            op.termination, op.feasible, op.iterations, op.starts_at_best, op.starts, op.evaluations, o.seconds
+        );
+        if op.local_optima.len() > 1 {
+            let list: Vec<String> = op
+                .local_optima
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{:.1} um ({} starts)",
+                        crate::units::m_to_um(l.objective_m),
+                        l.starts
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "  distinct optima the starts reached (linear steady state, nominal): {}",
+                list.join(", ")
+            );
+        }
+        for (site, d) in study.problem.dampers.iter().zip(&op.designs) {
+            let p = d.properties(&site.site.geometry);
+            let _ = writeln!(
+                s,
+                "  {}: R {:.3} ohm, N {:.0}, V {:.3} V, G {:.3} mm, k_m {:.1} N/m -> w_z {:.1}, w_RL {:.1} rad/s",
+                site.site.name, d.r_ohm, d.n_turns, d.v_volt, d.gap_m * 1e3, d.k_m_n_per_m, p.w_z_rad_s, p.w_rl_rad_s
+            );
+        }
+        if !o.pareto.is_empty() {
+            let _ = writeln!(
+                s,
+                "  Pareto fronts: {} budgets each, {:.2} s",
+                o.pareto.len(),
+                o.pareto_seconds
+            );
+            for r in &o.folds {
+                let _ = writeln!(s, "  {}", super::sections::fold_words(r));
+            }
+        }
+    }
+}
+
 /// The closing summary of a study command: per design, its critical
 /// speeds and peaks; the optimiser; the verdict; the files, the last line
 /// naming report.html.
@@ -263,51 +313,7 @@ pub fn study_text(study: &Study, out: &std::path::Path, files: usize) -> String 
             );
         }
     }
-    if let Some(o) = &study.optimisation {
-        let op = &o.optimum;
-        let _ = writeln!(
-            s,
-            "optimizer: {:?}, feasible {}, {} iterations, {}/{} starts at the best, {} evaluations, {:.2} s",
-            op.termination, op.feasible, op.iterations, op.starts_at_best, op.starts, op.evaluations, o.seconds
-        );
-        if op.local_optima.len() > 1 {
-            let list: Vec<String> = op
-                .local_optima
-                .iter()
-                .map(|l| {
-                    format!(
-                        "{:.1} um ({} starts)",
-                        crate::units::m_to_um(l.objective_m),
-                        l.starts
-                    )
-                })
-                .collect();
-            let _ = writeln!(
-                s,
-                "  distinct optima the starts reached (linear steady state, nominal): {}",
-                list.join(", ")
-            );
-        }
-        for (site, d) in study.problem.dampers.iter().zip(&op.designs) {
-            let p = d.properties(&site.site.geometry);
-            let _ = writeln!(
-                s,
-                "  {}: R {:.3} ohm, N {:.0}, V {:.3} V, G {:.3} mm, k_m {:.1} N/m -> w_z {:.1}, w_RL {:.1} rad/s",
-                site.site.name, d.r_ohm, d.n_turns, d.v_volt, d.gap_m * 1e3, d.k_m_n_per_m, p.w_z_rad_s, p.w_rl_rad_s
-            );
-        }
-        if !o.pareto.is_empty() {
-            let _ = writeln!(
-                s,
-                "  Pareto fronts: {} budgets each, {:.2} s",
-                o.pareto.len(),
-                o.pareto_seconds
-            );
-            for r in &o.folds {
-                let _ = writeln!(s, "  {}", super::sections::fold_words(r));
-            }
-        }
-    }
+    optimisation_text(study, &mut s);
     s.push_str(&super::run_up::text(study));
     s.push_str(&super::robust::text(study));
     for r in &study.transients {

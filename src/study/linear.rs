@@ -238,3 +238,19 @@ pub fn analyse_design(
         damper_reports: Vec::new(),
     })
 }
+
+/// Each design's damper reports (c_eq at the baseline's critical speeds).
+pub fn attach_damper_reports(
+    problem: &Problem,
+    designs: &mut [DesignResult],
+    c_eq_speeds_rpm: &[f64],
+) {
+    for d in designs {
+        d.damper_reports = damper_reports(
+            problem,
+            &d.dampers,
+            c_eq_speeds_rpm,
+            d.kind == DesignKind::Hand,
+        );
+    }
+}

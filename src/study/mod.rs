@@ -30,6 +30,7 @@ pub use crate::analysis::spectrum::Line;
 pub use crate::analysis::statics::{BearingStiffness, StaticEquilibrium, StiffnessSource};
 pub use crate::analysis::transient::{Channel, History, Limit, Outcome, Quantity, Stop};
 pub use crate::analysis::unbalance::{Peak, ResponsePoint, Sweep};
+pub use crate::model::tolerance::Distribution;
 pub use crate::model::Axis;
 pub use crate::optimise::slp::Termination;
 pub use crate::optimise::{
@@ -469,39 +470,19 @@ impl Study {
         let at_rest = rest.natural_frequencies();
         let mut designs = vec![baseline?];
         designs.extend(hand?);
-        let mut optimisation = None;
-        let mut robust_study = None;
-        if plan.ran.optimises() {
-            if let Some((ev, spec)) = optimisation::optimiser_setup(problem, &built, &base)? {
-                let opt = optimisation::run_optimisation(
-                    problem,
-                    &base,
-                    &ev,
-                    spec,
-                    plan.ran.fronts(),
-                    work,
-                )?;
-                if opt.optimum.feasible {
-                    let fitted = fit(problem, &opt.optimum.designs);
-                    designs.push(analyse(DesignKind::Optimised, fitted)?);
-                }
-                if !problem.tolerances.is_empty() {
-                    let ev = std::sync::Arc::new(ev);
-                    let t = std::time::Instant::now();
-                    let o = robust::optimise(problem, &ev, &opt.spec, &opt.optimum.designs, work)?;
-                    let seconds = t.elapsed().as_secs_f64();
-                    if let Some(r) = o.as_ref().filter(|r| r.optimum.feasible) {
-                        obs.stage(&format!("robust design: {what}"));
-                        let fitted = fit(problem, &r.optimum.designs);
-                        designs.push(analyse(DesignKind::Robust, fitted)?);
-                    }
-                    robust_study = Some(robust::verify(
-                        problem, &ev, &opt.spec, o, &designs, work, seconds,
-                    )?);
-                }
-                optimisation = Some(opt);
-            }
-        }
+        let (optimisation, robust_study) = if plan.ran.optimises() {
+            optimise_stage(
+                problem,
+                &built,
+                &base,
+                plan.ran.fronts(),
+                &mut designs,
+                &analyse,
+                work,
+            )?
+        } else {
+            (None, None)
+        };
         let run_up_optimum = match (plan.ran.runs_up(problem), &problem.run_up, &optimisation) {
             (true, Some(input), Some(opt)) => {
                 obs.stage("run-up optimiser: dampers and windows on the reduced model");
@@ -516,14 +497,7 @@ impl Study {
         };
         let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
         let c_eq_speed_labels = linear::c_eq_speed_labels(&designs[0].critical_speeds);
-        for d in &mut designs {
-            d.damper_reports = linear::damper_reports(
-                problem,
-                &d.dampers,
-                &c_eq_speeds_rpm,
-                d.kind == DesignKind::Hand,
-            );
-        }
+        linear::attach_damper_reports(problem, &mut designs, &c_eq_speeds_rpm);
         let transients = if plan.ran.transients() {
             obs.stage(&format!(
                 "transient checks: {} runs with Hertz bearings",
@@ -577,6 +551,44 @@ impl Study {
             support_orbits,
         })
     }
+}
+
+/// The nominal optimum (and the Pareto fronts if asked), then the robust
+/// design when the problem states tolerances; each feasible optimum is
+/// analysed like the hand design and joins `designs`.
+fn optimise_stage(
+    problem: &Problem,
+    built: &Built,
+    base: &LinearSystem,
+    fronts: bool,
+    designs: &mut Vec<DesignResult>,
+    analyse: &dyn Fn(DesignKind, Vec<FittedDamper>) -> Result<DesignResult, AnalysisError>,
+    work: &Work,
+) -> Result<(Option<Optimisation>, Option<robust::RobustStudy>), StudyError> {
+    let Some((ev, spec)) = optimisation::optimiser_setup(problem, built, base)? else {
+        return Ok((None, None));
+    };
+    let opt = optimisation::run_optimisation(problem, base, &ev, spec, fronts, work)?;
+    if opt.optimum.feasible {
+        let fitted = fit(problem, &opt.optimum.designs);
+        designs.push(analyse(DesignKind::Optimised, fitted)?);
+    }
+    let mut robust_study = None;
+    if !problem.tolerances.is_empty() {
+        let ev = std::sync::Arc::new(ev);
+        let t = std::time::Instant::now();
+        let o = robust::optimise(problem, &ev, &opt.spec, &opt.optimum.designs, work)?;
+        let seconds = t.elapsed().as_secs_f64();
+        if let Some(r) = o.as_ref().filter(|r| r.optimum.feasible) {
+            work.observer.stage("robust design: its analyses");
+            let fitted = fit(problem, &r.optimum.designs);
+            designs.push(analyse(DesignKind::Robust, fitted)?);
+        }
+        robust_study = Some(robust::verify(
+            problem, &ev, &opt.spec, o, designs, work, seconds,
+        )?);
+    }
+    Ok((Some(opt), robust_study))
 }
 
 /// The problem's dampers with `designs` fitted.
