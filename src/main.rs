@@ -369,14 +369,23 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     };
     check_steps(&settings)?;
     let case = match case {
-        None => 0,
-        Some(c) => p.cases.iter().position(|x| &x.name == c).ok_or_else(|| {
-            let names: Vec<&str> = p.cases.iter().map(|x| x.name.as_str()).collect();
-            BadArgs(format!(
-                "--case {c}: the file has cases {}",
-                names.join(", ")
-            ))
-        })?,
+        None => p.cases.iter().position(|x| x.is_concrete()).unwrap_or(0),
+        Some(c) => p
+            .cases
+            .iter()
+            .position(|x| &x.name == c && x.is_concrete())
+            .ok_or_else(|| {
+                let names: Vec<&str> = p
+                    .cases
+                    .iter()
+                    .filter(|x| x.is_concrete())
+                    .map(|x| x.name.as_str())
+                    .collect();
+                BadArgs(format!(
+                    "--case {c}: a transient runs one of the cases with phases: {} (worst_phase cases are envelopes over the phases)",
+                    names.join(", ")
+                ))
+            })?,
     };
     if *design == DesignChoice::Hand && p.hand_dampers().is_none() {
         return Err(

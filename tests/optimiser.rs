@@ -379,10 +379,25 @@ fn fast_evaluation_equals_full_solve_on_an_anisotropic_rotor() {
             &mut buf,
         );
         let x = response_at(&full, &p.cases, s.omega).unwrap();
+        // a worst-phase case has no one solution: its truth is the sweep's
+        // envelope, itself checked against brute force (tests/worst_phase.rs)
+        let pts: Vec<_> = ev
+            .points
+            .iter()
+            .map(|(pt, _)| samd_opt::analysis::unbalance::ResponsePoint {
+                name: String::new(),
+                point: *pt,
+            })
+            .collect();
+        let env = samd_opt::analysis::unbalance::sweep(&full, &p.cases, &pts, &[s.omega]).unwrap();
         for (i, (pt, _)) in ev.points.iter().enumerate() {
             let dof = full.model.x_dof(*pt);
             for c in 0..p.cases.len() {
-                let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
+                let exact = if p.cases[c].is_concrete() {
+                    samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)])
+                } else {
+                    env.major_m(c, 0, i)
+                };
                 let rel = (fast.amp[i][c] - exact).abs() / exact;
                 worst = worst.max(rel);
                 assert!(rel < 1e-9, "speed {k} point {i} case {c}: {rel:e}");
@@ -441,6 +456,69 @@ fn two_axis_gradients_match_finite_differences() {
         }
     }
     println!("two-axis gradients against central differences: {worst:.2e}");
+}
+
+// Truth: central finite differences of the worst-phase objective samples
+// and support-orbit constraints in every variable, on the anisotropic
+// rotor (the worst phases found by a search at each point and speed; the
+// gradient from the envelope theorem at the maximising phases) and on the
+// isotropic one (the sum of the single-disk moduli).
+#[test]
+fn worst_phase_gradients_match_finite_differences() {
+    for anisotropic in [true, false] {
+        let mut p = lp_rotor();
+        p.cases.retain(|c| !c.is_concrete());
+        assert_eq!(p.cases.len(), 1);
+        let mut model = samd_opt::study::build(&p).unwrap().model;
+        if anisotropic {
+            common::add_seal(&mut model);
+        }
+        let (p, _, ev, hand) = setup_on(p, model, &rpm_grid(25.0, 60));
+        assert_eq!(ev.axes, if anisotropic { 2 } else { 1 });
+        let spec = spec_of(&p, 0.2, Some(0.15), true);
+        let prob = DesignProblem {
+            ev: &ev,
+            spec: &spec,
+        };
+        let mut x0 = variables_of(&hand);
+        for (i, v) in x0.iter_mut().enumerate() {
+            *v += 0.03 * ((i % 3) as f64 - 1.0);
+        }
+        let (s0, c0) = prob.linearise(&x0).unwrap();
+        let orbits: Vec<_> = c0
+            .iter()
+            .filter(|c| c.name.ends_with("support_orbit"))
+            .collect();
+        assert!(!s0.is_empty() && !orbits.is_empty());
+        assert!(s0.iter().all(|a| a.name.starts_with("worst_phase")));
+        let h = 1e-5;
+        let mut worst = 0.0f64;
+        for i in 0..x0.len() {
+            let (mut xp, mut xm) = (x0.clone(), x0.clone());
+            xp[i] += h;
+            xm[i] -= h;
+            let (sp, cp) = prob.linearise(&xp).unwrap();
+            let (sm, cm) = prob.linearise(&xm).unwrap();
+            let pairs = s0
+                .iter()
+                .zip(sp.iter().zip(&sm))
+                .chain(c0.iter().zip(cp.iter().zip(&cm)))
+                .filter(|(a, _)| !a.name.contains('.') || a.name.ends_with("support_orbit"));
+            for (a, (ap, am)) in pairs {
+                assert_eq!((&a.name, &a.name), (&ap.name, &am.name));
+                let fd = (ap.value - am.value) / (2.0 * h);
+                let err = (fd - a.grad[i]).abs() / (1.0 + a.value.abs());
+                worst = worst.max(err);
+                assert!(
+                    err <= 1e-5,
+                    "anisotropic {anisotropic}: {} d/dx{i}: fd {fd} vs {}",
+                    a.name,
+                    a.grad[i]
+                );
+            }
+        }
+        println!("anisotropic {anisotropic}: worst-phase gradients against central differences {worst:.1e}");
+    }
 }
 
 // Truth: the full FE solve of the optimum. On the anisotropic rotor the

@@ -66,10 +66,7 @@ fn jeffcott_unbalance_response_matches_closed_form() {
     let c_disk = 40.0;
     let (m, k) = jeffcott(1e12, c_disk);
     let sys = LinearSystem::new(m, vec![]).unwrap();
-    let case = UnbalanceCase {
-        name: "u".into(),
-        phases_rad: vec![0.3],
-    };
+    let case = UnbalanceCase::phased("u", vec![0.3]);
     let wn = (k / M_DISK).sqrt();
     for ratio in [0.5, 0.98, 1.0, 1.5, 3.0] {
         let w = ratio * wn;

@@ -135,10 +135,7 @@ fn energy_error_shrinks_with_the_step() {
     // Wilson-theta on purpose and would swamp the order
     let q0: Vec<f64> = (0..n).map(|i| 1e-4 * sys.basis.phi[(i, 0)]).collect();
     let e0 = energy(&sys.matrices.M, &sys.matrices.K, &q0, &vec![0.0; n]);
-    let case = samd_opt::model::UnbalanceCase {
-        name: "none".into(),
-        phases_rad: vec![0.0],
-    };
+    let case = samd_opt::model::UnbalanceCase::phased("none", vec![0.0]);
     let run = |dt: f64, scheme: Scheme| {
         let st = TransientSettings {
             dt_s: dt,
@@ -188,10 +185,7 @@ fn transient_settles_at_the_static_equilibrium() {
         l.damping_ns_per_m = [[3000.0, 0.0], [0.0, 3000.0]];
     }
     let n = b.model.dofs();
-    let case = samd_opt::model::UnbalanceCase {
-        name: "none".into(),
-        phases_rad: vec![0.0, 0.0],
-    };
+    let case = samd_opt::model::UnbalanceCase::phased("none", vec![0.0, 0.0]);
     let mut model = b.model.clone();
     for d in &mut model.disks {
         d.eccentricity_m = 0.0;

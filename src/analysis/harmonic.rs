@@ -446,8 +446,11 @@ pub(crate) fn fill_rhs(
     x.resize(unknowns * nrhs, c64::new(0.0, 0.0));
     for (c, case) in cases.iter().enumerate() {
         for (d, disk) in sys.model.disks.iter().enumerate() {
+            let Some(phase) = case.disk_phase_rad(d) else {
+                continue;
+            };
             let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
-            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
+            let ph = c64::from_polar(amp, phase);
             if let Some(k) = h.equation(dof::rotor(disk.node, Dof::X)) {
                 x[k * nrhs + c] += ph;
             }

@@ -20,6 +20,7 @@ pub mod spectrum;
 pub mod statics;
 pub mod transient;
 pub mod unbalance;
+pub mod worst_phase;
 
 use crate::damper::{FittedDamper, Impedance};
 use crate::error::AnalysisError;

@@ -665,8 +665,11 @@ impl Dynamics {
         let (w, a) = self.profile.speed(t);
         let phi = self.profile.angle(t);
         for (d, (disk, rows)) in self.model.disks.iter().zip(&self.disks).enumerate() {
+            let Some(phase) = self.case.disk_phase_rad(d) else {
+                continue;
+            };
             let me = disk.mass_kg * disk.eccentricity_m;
-            let ph = phi + self.case.phases_rad.get(d).copied().unwrap_or(0.0);
+            let ph = phi + phase;
             let (s, c) = ph.sin_cos();
             let (fx, fy) = (me * (w * w * c + a * s), me * (w * w * s - a * c));
             for &(k, v) in &rows[0] {
@@ -1636,10 +1639,7 @@ pub fn coordinates(
     settings: &TransientSettings,
 ) -> Result<usize, AnalysisError> {
     let profile = SpeedProfile::Constant(0.0);
-    let case = UnbalanceCase {
-        name: String::new(),
-        phases_rad: Vec::new(),
-    };
+    let case = UnbalanceCase::phased("", Vec::new());
     Ok(Dynamics::new(model, dampers, &case, &profile, settings)?.len())
 }
 

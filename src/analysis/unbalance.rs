@@ -42,8 +42,11 @@ pub fn unbalance_forces(sys: &LinearSystem, cases: &[UnbalanceCase], omega: f64)
     let mut f = Mat::<c64>::zeros(n, cases.len());
     for (c, case) in cases.iter().enumerate() {
         for (d, disk) in sys.model.disks.iter().enumerate() {
+            let Some(phase) = case.disk_phase_rad(d) else {
+                continue;
+            };
             let amp = disk.mass_kg * disk.eccentricity_m * omega * omega;
-            let ph = c64::from_polar(amp, case.phases_rad.get(d).copied().unwrap_or(0.0));
+            let ph = c64::from_polar(amp, phase);
             // Fx = Re(F e^{i w t}) = amp cos(wt + phi), Fy = amp sin(wt + phi) = Re(-i F e^{iwt})
             f[(dof::rotor(disk.node, Dof::X), c)] += ph;
             f[(dof::rotor(disk.node, Dof::Y), c)] += c64::new(0.0, -1.0) * ph;
@@ -141,7 +144,9 @@ impl HarmonicSolver {
     }
 }
 
-/// Complex amplitudes of every DOF (m, rad), one column per case.
+/// Complex amplitudes of every DOF (m, rad), one column per case (concrete
+/// cases: a worst-phase case has no one solution; expand it with
+/// [`UnbalanceCase::columns`]).
 pub fn response_at(
     sys: &LinearSystem,
     cases: &[UnbalanceCase],
@@ -198,6 +203,17 @@ impl Sweep {
     }
 }
 
+/// The orbit `(X, Y)` of `case` at a point, from the amplitudes there of
+/// its columns ([`UnbalanceCase::columns`]): the column itself for a
+/// concrete case, the worst phases' orbit for a worst-phase one.
+pub fn case_orbit(case: &UnbalanceCase, cols: &[(c64, c64)]) -> (c64, c64) {
+    if case.is_concrete() {
+        cols[0]
+    } else {
+        super::worst_phase::worst_phase(cols).orbit(cols)
+    }
+}
+
 /// Sweep the response over `speeds_rad_s` in parallel (order kept; each
 /// speed solved alone, in its thread's workspace, so the same bits with
 /// any number of threads).
@@ -207,20 +223,29 @@ pub fn sweep(
     points: &[ResponsePoint],
     speeds_rad_s: &[f64],
 ) -> Result<Sweep, AnalysisError> {
+    let (cols, ranges) = UnbalanceCase::columns(cases, sys.model.disks.len());
     let per_speed: Vec<Vec<Vec<(c64, c64)>>> = speeds_rad_s
         .par_iter()
         .map_init(HarmonicWorkspace::default, |ws, &w| {
-            harmonic::solve(sys, cases, &[], w, ws, "solving the unbalance response")?;
-            Ok((0..cases.len())
-                .map(|c| {
+            harmonic::solve(sys, &cols, &[], w, ws, "solving the unbalance response")?;
+            Ok(cases
+                .iter()
+                .zip(&ranges)
+                .map(|(case, r)| {
                     points
                         .iter()
                         .map(|p| {
                             let i = sys.model.x_dof(p.point);
-                            (
-                                ws.value(&sys.harmonic, i, c),
-                                ws.value(&sys.harmonic, i + 1, c),
-                            )
+                            let xy: Vec<(c64, c64)> = r
+                                .clone()
+                                .map(|c| {
+                                    (
+                                        ws.value(&sys.harmonic, i, c),
+                                        ws.value(&sys.harmonic, i + 1, c),
+                                    )
+                                })
+                                .collect();
+                            case_orbit(case, &xy)
                         })
                         .collect()
                 })
@@ -257,16 +282,30 @@ impl NegAmplitude<'_> {
     fn amplitude(&self, w: f64) -> Result<f64, AnalysisError> {
         let ws = &mut *self.ws.borrow_mut();
         let case = std::slice::from_ref(self.case);
-        harmonic::solve(self.sys, case, &[], w, ws, "solving the unbalance response")?;
+        let (cols, _) = UnbalanceCase::columns(case, self.sys.model.disks.len());
+        harmonic::solve(
+            self.sys,
+            &cols,
+            &[],
+            w,
+            ws,
+            "solving the unbalance response",
+        )?;
         Ok(self
             .points
             .iter()
             .map(|&p| {
                 let i = self.sys.model.x_dof(p);
-                orbit_major(
-                    ws.value(&self.sys.harmonic, i, 0),
-                    ws.value(&self.sys.harmonic, i + 1, 0),
-                )
+                let xy: Vec<(c64, c64)> = (0..cols.len())
+                    .map(|c| {
+                        (
+                            ws.value(&self.sys.harmonic, i, c),
+                            ws.value(&self.sys.harmonic, i + 1, c),
+                        )
+                    })
+                    .collect();
+                let (x, y) = case_orbit(self.case, &xy);
+                orbit_major(x, y)
             })
             .fold(0.0, f64::max))
     }

@@ -15,8 +15,8 @@ use crate::damper::{
 };
 use crate::error::InputError;
 use crate::model::{
-    BallBearing, BeamSection, BearingEntry, BearingSite, CoefficientTable, Disk, Link, Matrix2,
-    Model, Point, ShaftElement, SupportMass, UnbalanceCase,
+    BallBearing, BeamSection, BearingEntry, BearingSite, CaseKind, CoefficientTable, Disk, Link,
+    Matrix2, Model, Point, ShaftElement, SupportMass, UnbalanceCase,
 };
 use crate::units::{mm2_to_m2, mm_to_m, rpm_to_rad_s};
 use schema::*;
@@ -1298,38 +1298,54 @@ fn cases(raw: &RawProblem, disks: &[Disk]) -> Check<Vec<UnbalanceCase>> {
         raw.unbalance_cases.iter().map(|d| &d.name),
     )?;
     Ok(if raw.unbalance_cases.is_empty() {
-        vec![UnbalanceCase {
-            name: "static".into(),
-            phases_rad: vec![0.0; disks.len()],
-        }]
+        vec![UnbalanceCase::phased("static", vec![0.0; disks.len()])]
     } else {
         raw.unbalance_cases
             .iter()
             .enumerate()
-            .map(|(i, c)| {
-                let key = format!("unbalance_cases[{i}].disk_phase_deg");
-                if c.disk_phase_deg.len() != disks.len() {
-                    return Err(fault(
-                        key,
-                        format!(
-                            "has {} phases for {} disks: give one per disk, in file order",
-                            c.disk_phase_deg.len(),
-                            disks.len()
-                        ),
-                    ));
-                }
-                let phases = c
-                    .disk_phase_deg
-                    .iter()
-                    .map(|&p| finite(&key, p).map(f64::to_radians))
-                    .collect::<Check<_>>()?;
-                Ok(UnbalanceCase {
-                    name: c.name.clone(),
-                    phases_rad: phases,
-                })
-            })
+            .map(|(i, c)| case(i, c, disks))
             .collect::<Check<_>>()?
     })
+}
+
+fn case(i: usize, c: &RawCase, disks: &[Disk]) -> Check<UnbalanceCase> {
+    let key = format!("unbalance_cases[{i}].disk_phase_deg");
+    match (c.kind.as_deref(), &c.disk_phase_deg) {
+        (Some("worst_phase"), None) => Ok(UnbalanceCase {
+            name: c.name.clone(),
+            phases_rad: vec![0.0; disks.len()],
+            kind: CaseKind::WorstPhase,
+        }),
+        (Some("worst_phase"), Some(_)) => Err(fault(
+            key,
+            "is given for a worst_phase case: it takes the worst phases itself; leave the phases out",
+        )),
+        (None | Some("phases"), None) => Err(fault(
+            key,
+            "is missing: give one phase per disk, in file order, or kind = \"worst_phase\"",
+        )),
+        (None | Some("phases"), Some(deg)) => {
+            if deg.len() != disks.len() {
+                return Err(fault(
+                    key,
+                    format!(
+                        "has {} phases for {} disks: give one per disk, in file order",
+                        deg.len(),
+                        disks.len()
+                    ),
+                ));
+            }
+            let phases = deg
+                .iter()
+                .map(|&p| finite(&key, p).map(f64::to_radians))
+                .collect::<Check<_>>()?;
+            Ok(UnbalanceCase::phased(c.name.clone(), phases))
+        }
+        (Some(other), _) => Err(fault(
+            format!("unbalance_cases[{i}].kind"),
+            format!("= \"{other}\": must be \"phases\" or \"worst_phase\""),
+        )),
+    }
 }
 
 fn analysis_settings(a: &RawAnalysis) -> Check<AnalysisSettings> {

@@ -662,7 +662,8 @@ pub fn import_with(
         notes.push(format!("unbalance: ROSS saves none; {eccentricity_um} um eccentricity {how} on every disk, all in phase"));
         vec![RawCase {
             name: "in_phase".into(),
-            disk_phase_deg: vec![0.0; raw_disks.len()],
+            kind: None,
+            disk_phase_deg: Some(vec![0.0; raw_disks.len()]),
         }]
     };
     notes.push("no damper data: the optimiser and the transient checks do not run; add [[dampers]] with supports to design dampers".into());

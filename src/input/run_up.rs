@@ -216,8 +216,12 @@ pub(super) fn run_up(r: &RawRunUp, cases: &[UnbalanceCase]) -> Check<RunUpSpec> 
             format!("the profile lasts {duration:.1} s, longer than the transient's limit of {MAX_RUN_UP_S} s: a faster rate or a shorter range"),
         ));
     }
-    let case_idx = match &r.cases {
-        None => (0..cases.len()).collect(),
+    // a transient runs one distribution of phases: a worst-phase case is
+    // an envelope over them, not one run
+    let case_idx: Vec<usize> = match &r.cases {
+        None => (0..cases.len())
+            .filter(|&c| cases[c].is_concrete())
+            .collect(),
         Some(names) => {
             if names.is_empty() {
                 return Err(fault(
@@ -229,17 +233,34 @@ pub(super) fn run_up(r: &RawRunUp, cases: &[UnbalanceCase]) -> Check<RunUpSpec> 
                 .iter()
                 .enumerate()
                 .map(|(i, n)| {
-                    cases.iter().position(|c| &c.name == n).ok_or_else(|| {
-                        let all: Vec<&str> = cases.iter().map(|c| c.name.as_str()).collect();
+                    let all: Vec<&str> = cases
+                        .iter()
+                        .filter(|c| c.is_concrete())
+                        .map(|c| c.name.as_str())
+                        .collect();
+                    let bad = |why: &str| {
                         fault(
                             format!("run_up.cases[{i}]"),
-                            format!("= \"{n}\": the file has cases {}", all.join(", ")),
+                            format!("= \"{n}\": {why}; the run-up can run {}", all.join(", ")),
                         )
-                    })
+                    };
+                    match cases.iter().position(|c| &c.name == n) {
+                        None => Err(bad("no such case")),
+                        Some(c) if !cases[c].is_concrete() => Err(bad(
+                            "is a worst_phase case, an envelope over the phases, not one distribution a transient can run",
+                        )),
+                        Some(c) => Ok(c),
+                    }
                 })
                 .collect::<Check<Vec<usize>>>()?
         }
     };
+    if case_idx.is_empty() {
+        return Err(fault(
+            "run_up.cases",
+            "has nothing to run: every unbalance case is worst_phase; add a case with disk_phase_deg",
+        ));
+    }
     if !(1..=64).contains(&r.cage_phases) {
         return Err(fault(
             "run_up.cage_phases",

@@ -341,7 +341,10 @@ pub struct RawBearing {
 #[serde(deny_unknown_fields)]
 pub struct RawCase {
     pub name: String,
-    pub disk_phase_deg: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disk_phase_deg: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

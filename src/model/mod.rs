@@ -17,7 +17,7 @@ pub use beam::BeamSection;
 pub use bearing::BallBearing;
 pub use coefficients::{CoefficientTable, Matrix2};
 pub use dof::{Axis, Dof, DofMap};
-pub use unbalance::UnbalanceCase;
+pub use unbalance::{CaseKind, UnbalanceCase};
 
 /// A point that carries translations: a rotor node or a support mass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

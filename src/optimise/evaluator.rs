@@ -34,7 +34,7 @@ use std::sync::OnceLock;
 pub struct SpeedData {
     /// Speed (rad/s).
     pub omega: f64,
-    /// `X0[slot][c]`: undamped response for case c.
+    /// `X0[slot][c]`: undamped response for load column c.
     pub x0: Vec<Vec<c64>>,
     /// `W[slot][k]`: response to a unit force at damper DOF k (damper
     /// `k / axes`, axis `k % axes`).
@@ -59,6 +59,9 @@ pub struct Evaluator {
     pub sites: Vec<DamperSite>,
     /// Unbalance cases.
     pub cases: Vec<UnbalanceCase>,
+    /// The load columns the rotor is solved for (a worst-phase case holds
+    /// one per disk), and each case's columns among them.
+    pub columns: (Vec<UnbalanceCase>, Vec<std::ops::Range<usize>>),
     /// Points of interest: response nodes, then each damper's support.
     pub points: Vec<(Point, PointKind)>,
     /// Index of each damper's support among the points.
@@ -161,10 +164,12 @@ impl Evaluator {
             support_points.push(points.len());
             points.push((Point::Support(s.support), PointKind::Support(d)));
         }
+        let columns = UnbalanceCase::columns(cases, sys.model.disks.len());
         let mut ev = Evaluator {
             sys,
             sites: sites.to_vec(),
             cases: cases.to_vec(),
+            columns,
             points,
             support_points,
             grid: Vec::new(),
@@ -222,9 +227,10 @@ impl Evaluator {
         ws: &mut HarmonicWorkspace,
     ) -> Result<SpeedData, AnalysisError> {
         let loads = self.unit_loads();
+        let cols = &self.columns.0;
         harmonic::solve(
             &self.sys,
-            &self.cases,
+            cols,
             &loads,
             omega,
             ws,
@@ -235,7 +241,7 @@ impl Evaluator {
             .slot_dofs()
             .iter()
             .map(|&r| {
-                (0..self.cases.len() + loads.len())
+                (0..cols.len() + loads.len())
                     .map(|k| ws.value(h, r, k))
                     .collect()
             })
@@ -254,7 +260,7 @@ impl Evaluator {
             let solutions: Vec<&[c64]> = self.solutions[around].iter().map(|s| &s[..]).collect();
             ReducedHarmonic::new(
                 &self.sys,
-                &self.cases,
+                &self.columns.0,
                 &self.unit_loads(),
                 &solutions,
                 &self.slot_dofs(),
@@ -269,9 +275,9 @@ impl Evaluator {
         }
     }
 
-    /// Slot values (the unbalance cases, then the unit loads) as speed data.
+    /// Slot values (the load columns, then the unit loads) as speed data.
     fn split(&self, omega: f64, values: Vec<Vec<c64>>) -> SpeedData {
-        let nc = self.cases.len();
+        let nc = self.columns.0.len();
         let (x0, w) = values
             .into_iter()
             .map(|mut v| {
@@ -324,19 +330,26 @@ impl Evaluator {
             let det = one / (a * d - b * c);
             [[d * det, -b * det], [-c * det, a * det]]
         };
-        for c in 0..nc {
-            let mut y = [c64::new(0.0, 0.0); 2];
-            for i in 0..nd {
-                for j in 0..nd {
-                    y[i] += inv[i][j] * s.x0[sp[j]][c];
+        let ranges = &self.columns.1;
+        for p in 0..s.x0.len() {
+            out[p * nc..(p + 1) * nc].fill(0.0);
+        }
+        // a forward whirl has b = 0: a worst-phase case sums its columns' moduli
+        for (c, r) in ranges.iter().enumerate() {
+            for col in r.clone() {
+                let mut y = [c64::new(0.0, 0.0); 2];
+                for i in 0..nd {
+                    for j in 0..nd {
+                        y[i] += inv[i][j] * s.x0[sp[j]][col];
+                    }
                 }
-            }
-            for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
-                let mut v = x0[c];
-                for d in 0..nd {
-                    v -= w[d] * z[d] * y[d];
+                for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
+                    let mut v = x0[col];
+                    for d in 0..nd {
+                        v -= w[d] * z[d] * y[d];
+                    }
+                    out[p * nc + c] += v.norm();
                 }
-                out[p * nc + c] = v.norm();
             }
         }
     }
@@ -345,7 +358,7 @@ impl Evaluator {
     pub fn response(&self, s: &SpeedData, designs: &[DamperDesign], with_grad: bool) -> Response {
         let (np, nc, nd, ax) = (
             self.points.len(),
-            self.cases.len(),
+            self.columns.0.len(),
             self.sites.len(),
             self.axes,
         );
@@ -411,27 +424,13 @@ impl Evaluator {
                 }
             }
         }
-        // amplitude per point, and its derivative with respect to each slot
-        let mut amp = vec![vec![0.0; nc]; np];
-        let mut dadx = vec![vec![c64::new(0.0, 0.0); nc]; slots];
-        for p in 0..np {
-            for c in 0..nc {
-                if ax == 1 {
-                    amp[p][c] = x[p][c].norm();
-                    if amp[p][c] > 0.0 {
-                        dadx[p][c] = x[p][c].conj() / amp[p][c];
-                    }
-                } else {
-                    let (a, gx, gy) = major_and_gradient(x[2 * p][c], x[2 * p + 1][c]);
-                    amp[p][c] = a;
-                    dadx[2 * p][c] = gx;
-                    dadx[2 * p + 1][c] = gy;
-                }
-            }
-        }
+        let (amp, dadx) = self.amplitudes_of(&x);
         let mut grad = Vec::new();
         if with_grad {
-            grad = vec![vec![vec![0.0; Var::COUNT * nd]; nc]; np];
+            let case_of: Vec<usize> = (0..self.columns.1.len())
+                .flat_map(|c| self.columns.1[c].clone().map(move |_| c))
+                .collect();
+            grad = vec![vec![vec![0.0; Var::COUNT * nd]; self.cases.len()]; np];
             for k in 0..nk {
                 let d = k / ax;
                 for q in 0..slots {
@@ -443,12 +442,60 @@ impl Evaluator {
                     for c in 0..nc {
                         let base = dadx[q][c] * (-vk * y(k, c));
                         for v in Var::ALL {
-                            grad[q / ax][c][Var::COUNT * d + v.index()] += (base * dz[d][v]).re;
+                            grad[q / ax][case_of[c]][Var::COUNT * d + v.index()] +=
+                                (base * dz[d][v]).re;
                         }
                     }
                 }
             }
         }
         Response { amp, grad }
+    }
+
+    /// Each case's amplitude per point from the load columns' slot values
+    /// `x[slot][column]`, and its derivative with respect to each
+    /// `dadx[slot][column]` (`d amp = Re(dadx dx)`). A worst-phase case
+    /// takes its maximum over the phases (module
+    /// [`crate::analysis::worst_phase`]) and the derivative at the
+    /// maximising phases (envelope theorem).
+    fn amplitudes_of(&self, x: &[Vec<c64>]) -> (Vec<Vec<f64>>, Vec<Vec<c64>>) {
+        let (cols, ranges) = &self.columns;
+        let (np, ax) = (self.points.len(), self.axes);
+        let zero = c64::new(0.0, 0.0);
+        let mut amp = vec![vec![0.0; ranges.len()]; np];
+        let mut dadx = vec![vec![zero; cols.len()]; np * ax];
+        for p in 0..np {
+            for (c, r) in ranges.iter().enumerate() {
+                if ax == 1 {
+                    // forward whirl: the major is |X|, and b = 0 makes the
+                    // worst phases add the moduli
+                    for col in r.clone() {
+                        let a = x[p][col].norm();
+                        amp[p][c] += a;
+                        if a > 0.0 {
+                            dadx[p][col] = x[p][col].conj() / a;
+                        }
+                    }
+                } else if self.cases[c].is_concrete() {
+                    let col = r.start;
+                    let (a, gx, gy) = major_and_gradient(x[2 * p][col], x[2 * p + 1][col]);
+                    amp[p][c] = a;
+                    dadx[2 * p][col] = gx;
+                    dadx[2 * p + 1][col] = gy;
+                } else {
+                    let xy: Vec<(c64, c64)> = r
+                        .clone()
+                        .map(|col| (x[2 * p][col], x[2 * p + 1][col]))
+                        .collect();
+                    let w = crate::analysis::worst_phase::worst_phase(&xy);
+                    amp[p][c] = w.major_m;
+                    for (col, (gx, gy)) in r.clone().zip(w.gradients(&xy)) {
+                        dadx[2 * p][col] = gx;
+                        dadx[2 * p + 1][col] = gy;
+                    }
+                }
+            }
+        }
+        (amp, dadx)
     }
 }

@@ -448,7 +448,9 @@ pub fn transient_checks(
     work: &Work,
 ) -> Result<Vec<TransientReport>, StudyError> {
     let base_design = &designs[0];
+    // concrete phases only: a worst-phase case is no one transient's forcing
     let case = (0..problem.cases.len())
+        .filter(|&c| problem.cases[c].is_concrete())
         .max_by(|&a, &b| {
             base_design.peaks[a]
                 .band_peak
