@@ -81,6 +81,23 @@ fn benches(c: &mut Criterion) {
     g.bench_function("optimisation_8_starts", |bch| {
         bch.iter(|| pool.install(|| eight_starts(&ev, &spec, &hand, p.optimizer.max_iterations)))
     });
+    // the same two benches with the old case set (static and couple, no
+    // worst_phase), for the cost of the worst-phase case in the same run
+    let mut p2 = p.clone();
+    p2.cases.retain(|c| c.is_concrete());
+    let b2 = samd_opt::study::build(&p2).unwrap();
+    let (ev2, spec2) = optimiser_setup(&p2, &b2, &base).unwrap().unwrap();
+    let prob2 = DesignProblem {
+        ev: &ev2,
+        spec: &spec2,
+    };
+    g.bench_function(
+        "objective_and_constraints_with_refined_peaks_static_couple",
+        |bch| bch.iter(|| prob2.linearise(black_box(&x)).unwrap()),
+    );
+    g.bench_function("optimisation_8_starts_static_couple", |bch| {
+        bch.iter(|| pool.install(|| eight_starts(&ev2, &spec2, &hand, p.optimizer.max_iterations)))
+    });
     peak_search_solves(&mut g, &ev);
     g.finish();
     fronts(c, &p, &ev, &spec, &hand);

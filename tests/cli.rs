@@ -88,7 +88,7 @@ fn run_writes_the_summary_and_tables() {
         crit.iter().any(|c| c["whirl"] == "forward")
             && crit.iter().any(|c| c["whirl"] == "backward")
     );
-    for case in ["static", "couple"] {
+    for case in ["static", "couple", "worst_phase"] {
         for design in ["baseline", "hand"] {
             let r = &summary["response"][case][design];
             for key in ["peak_um", "peak_rpm", "band_peak_um", "band_peak_rpm"] {
@@ -747,7 +747,7 @@ fn an_unstable_hand_design_is_a_verdict_written_with_the_results() {
     for key in ["critical_speeds", "natural_frequencies_at_rest"] {
         assert_eq!(s[key], p[key], "{key}");
     }
-    for case in ["static", "couple"] {
+    for case in ["static", "couple", "worst_phase"] {
         assert_eq!(
             s["response"][case]["baseline"],
             p["response"][case]["baseline"]

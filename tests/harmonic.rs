@@ -249,7 +249,8 @@ fn sweeps_are_bit_identical_with_one_and_two_threads() {
             let x = response_at(&sys, &p.cases, speeds[s]).unwrap();
             for (k, pt) in points.iter().enumerate() {
                 let d = sys.model.x_dof(pt.point);
-                for c in 0..p.cases.len() {
+                // a worst-phase case is an envelope: no one solve gives it
+                for c in (0..p.cases.len()).filter(|&c| p.cases[c].is_concrete()) {
                     let bits = |v: c64| (v.re.to_bits(), v.im.to_bits());
                     assert_eq!(bits(one.amplitudes[c][s][k].0), bits(x[(d, c)]), "{name}");
                     assert_eq!(

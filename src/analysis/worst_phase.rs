@@ -149,11 +149,15 @@ pub fn worst_phase(xy: &[(c64, c64)]) -> WorstPhase {
 }
 
 impl WorstPhase {
-    /// The phases (rad) that realise the worst orbit: `phi_d = -arg r_d(D)`,
-    /// so every term adds in phase (disk 0's phase is not fixed at 0).
+    /// The phases (rad) that realise the worst orbit: `phi_d = -arg r_d(D)`
+    /// (every term adds in phase), less disk 0's, so that disk 0 is at 0 as
+    /// in the fixed-phase cases (a common phase changes no orbit's size).
     pub fn phases_rad(&self, xy: &[(c64, c64)]) -> Vec<f64> {
+        let first = xy
+            .first()
+            .map_or(0.0, |&(x, y)| term(x, y, self.delta_rad).arg());
         xy.iter()
-            .map(|&(x, y)| -term(x, y, self.delta_rad).arg())
+            .map(|&(x, y)| first - term(x, y, self.delta_rad).arg())
             .collect()
     }
 
