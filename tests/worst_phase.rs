@@ -200,16 +200,15 @@ fn worst_phase_bounds_static_and_couple_on_lp_rotor() {
         .map(|k| samd_opt::units::rpm_to_rad_s(2500.0 + 10.0 * k as f64))
         .collect();
     let sw = sweep(&sys, &p.cases, &points, &speeds).unwrap();
-    for s in 0..speeds.len() {
-        for q in 0..points.len() {
+    for (s, speed) in speeds.iter().enumerate() {
+        for (q, point) in points.iter().enumerate() {
             let w = sw.major_m(wc, s, q);
             for c in (0..p.cases.len()).filter(|&c| c != wc) {
                 let a = sw.major_m(c, s, q);
                 assert!(
                     w >= a * (1.0 - 1e-12),
-                    "{} at {} rad/s: worst phase {w:e} below {} {a:e}",
-                    points[q].name,
-                    speeds[s],
+                    "{} at {speed} rad/s: worst phase {w:e} below {} {a:e}",
+                    point.name,
                     p.cases[c].name
                 );
             }
