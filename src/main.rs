@@ -333,6 +333,29 @@ fn short_run_warning(cli: &Cli, duration_s: f64, tau_s: f64) {
     }
 }
 
+/// The case `--case` names (a case with phases: a worst_phase case is an
+/// envelope over the phases, not one forcing), or the first such case.
+fn transient_case(p: &samd_opt::input::Problem, case: Option<&String>) -> Result<usize, BadArgs> {
+    let Some(c) = case else {
+        return Ok(p.cases.iter().position(|x| x.is_concrete()).unwrap_or(0));
+    };
+    p.cases
+        .iter()
+        .position(|x| &x.name == c && x.is_concrete())
+        .ok_or_else(|| {
+            let names: Vec<&str> = p
+                .cases
+                .iter()
+                .filter(|x| x.is_concrete())
+                .map(|x| x.name.as_str())
+                .collect();
+            BadArgs(format!(
+                "--case {c}: a transient runs one of the cases with phases: {} (worst_phase cases are envelopes over the phases)",
+                names.join(", ")
+            ))
+        })
+}
+
 fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     let Command::Transient {
         file,
@@ -368,25 +391,7 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         })
     };
     check_steps(&settings)?;
-    let case = match case {
-        None => p.cases.iter().position(|x| x.is_concrete()).unwrap_or(0),
-        Some(c) => p
-            .cases
-            .iter()
-            .position(|x| &x.name == c && x.is_concrete())
-            .ok_or_else(|| {
-                let names: Vec<&str> = p
-                    .cases
-                    .iter()
-                    .filter(|x| x.is_concrete())
-                    .map(|x| x.name.as_str())
-                    .collect();
-                BadArgs(format!(
-                    "--case {c}: a transient runs one of the cases with phases: {} (worst_phase cases are envelopes over the phases)",
-                    names.join(", ")
-                ))
-            })?,
-    };
+    let case = transient_case(&p, case.as_ref())?;
     if *design == DesignChoice::Hand && p.hand_dampers().is_none() {
         return Err(
             BadArgs("--design hand: the file has no hand design for every damper".into()).into(),
