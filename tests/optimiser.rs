@@ -312,7 +312,14 @@ fn scan_around_optimum(budget: f64, rules: bool) {
             continue;
         }
         let (samples, cons) = prob.linearise(x).unwrap();
-        if cons.iter().all(|c| c.value <= 0.0) {
+        // feasible as the optimiser accepts it (SlpSettings::feasibility):
+        // with the worst_phase case the optimum is a vertex where the
+        // couple and worst_phase orbits of a support (equal to 1e-4) are
+        // both active, so a strict test finds every slice point outside
+        if cons
+            .iter()
+            .all(|c| c.value <= samd_opt::optimise::slp::SlpSettings::default().feasibility)
+        {
             feasible += 1;
             let j = samples.iter().map(|s| s.value).fold(0.0, f64::max);
             assert!(
@@ -611,10 +618,26 @@ fn error_against_dense(
     for s in data {
         let fast = ev.response(s, hand, false);
         let x = response_at(&dense, &p.cases, s.omega).unwrap();
+        // a worst-phase case is the envelope of the dense solve's per-disk
+        // columns (the sweep's, checked against brute force in
+        // tests/worst_phase.rs)
+        let pts: Vec<_> = ev
+            .points
+            .iter()
+            .map(|(pt, _)| samd_opt::analysis::unbalance::ResponsePoint {
+                name: String::new(),
+                point: *pt,
+            })
+            .collect();
+        let env = samd_opt::analysis::unbalance::sweep(&dense, &p.cases, &pts, &[s.omega]).unwrap();
         for (k, (pt, _)) in ev.points.iter().enumerate() {
             let dof = dense.model.x_dof(*pt);
             for c in 0..p.cases.len() {
-                let exact = samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]);
+                let exact = if p.cases[c].is_concrete() {
+                    samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)])
+                } else {
+                    env.major_m(c, 0, k)
+                };
                 worst = worst.max((fast.amp[k][c] - exact).abs() / exact);
             }
         }
