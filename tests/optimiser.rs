@@ -388,14 +388,7 @@ fn fast_evaluation_equals_full_solve_on_an_anisotropic_rotor() {
         let x = response_at(&full, &p.cases, s.omega).unwrap();
         // a worst-phase case has no one solution: its truth is the sweep's
         // envelope, itself checked against brute force (tests/worst_phase.rs)
-        let pts: Vec<_> = ev
-            .points
-            .iter()
-            .map(|(pt, _)| samd_opt::analysis::unbalance::ResponsePoint {
-                name: String::new(),
-                point: *pt,
-            })
-            .collect();
+        let pts = response_points(&ev);
         let env = samd_opt::analysis::unbalance::sweep(&full, &p.cases, &pts, &[s.omega]).unwrap();
         for (i, (pt, _)) in ev.points.iter().enumerate() {
             let dof = full.model.x_dof(*pt);
@@ -621,14 +614,7 @@ fn error_against_dense(
         // a worst-phase case is the envelope of the dense solve's per-disk
         // columns (the sweep's, checked against brute force in
         // tests/worst_phase.rs)
-        let pts: Vec<_> = ev
-            .points
-            .iter()
-            .map(|(pt, _)| samd_opt::analysis::unbalance::ResponsePoint {
-                name: String::new(),
-                point: *pt,
-            })
-            .collect();
+        let pts = response_points(ev);
         let env = samd_opt::analysis::unbalance::sweep(&dense, &p.cases, &pts, &[s.omega]).unwrap();
         for (k, (pt, _)) in ev.points.iter().enumerate() {
             let dof = dense.model.x_dof(*pt);
@@ -703,4 +689,15 @@ fn reduced_rotor_between_grid_speeds_equals_full_solve() {
             );
         }
     }
+}
+
+/// The evaluator's points as the sweep takes them.
+fn response_points(ev: &Evaluator) -> Vec<samd_opt::analysis::unbalance::ResponsePoint> {
+    ev.points
+        .iter()
+        .map(|(pt, _)| samd_opt::analysis::unbalance::ResponsePoint {
+            name: String::new(),
+            point: *pt,
+        })
+        .collect()
 }

@@ -102,13 +102,7 @@ fn damper_tolerances() -> Tolerances {
 fn monte_carlo_is_the_same_with_any_thread_count() {
     let p = lp_rotor();
     let (ev, spec, hand) = setup_of(&p);
-    let mut tol = damper_tolerances();
-    tol.0.push(one(
-        Parameter::SupportStiffness,
-        vec![0, 1],
-        &["LPT", "LPC"],
-        10.0,
-    ));
+    let tol = with_support_stiffness(10.0);
     let designs = vec![None, Some(hand)];
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
@@ -130,13 +124,7 @@ fn monte_carlo_is_the_same_with_any_thread_count() {
 fn zero_width_tolerances_give_the_nominal_result() {
     let p = lp_rotor();
     let (ev, spec, hand) = setup_of(&p);
-    let mut tol = damper_tolerances();
-    tol.0.push(one(
-        Parameter::SupportStiffness,
-        vec![0, 1],
-        &["LPT", "LPC"],
-        0.0,
-    ));
+    let mut tol = with_support_stiffness(0.0);
     tol.0.push(one(
         Parameter::Eccentricity,
         vec![0, 1],
@@ -273,4 +261,16 @@ fn robust_optimum_against_the_nominal_one() {
         "robust MC max {mc_max} vs nominal worst {}",
         worst[0]
     );
+}
+
+/// The dampers' tolerances and both supports' stiffness within `pct`.
+fn with_support_stiffness(pct: f64) -> Tolerances {
+    let mut tol = damper_tolerances();
+    tol.0.push(one(
+        Parameter::SupportStiffness,
+        vec![0, 1],
+        &["LPT", "LPC"],
+        pct,
+    ));
+    tol
 }
