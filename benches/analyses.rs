@@ -57,18 +57,7 @@ fn benches(c: &mut Criterion) {
     g.bench_function("unbalance_sweep_1101_speeds_2_cases_2_threads", |bch| {
         bch.iter(|| pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
     });
-    g.bench_function("campbell_61_speeds", |bch| {
-        bch.iter(|| {
-            pool.install(|| {
-                campbell(
-                    &sys,
-                    black_box(&campbell_speeds),
-                    CampbellSettings::default(),
-                )
-                .unwrap()
-            })
-        })
-    });
+    bench_campbell(&mut g, &pool, &sys, &campbell_speeds);
     // one simulated second, nonlinear bearings, gravity, hand dampers
     let hand = p.hand_dampers().unwrap();
     let n = b.model.dofs();
@@ -156,18 +145,7 @@ fn lp_rotor_776(c: &mut Criterion, pool: &rayon::ThreadPool) {
     // model: the commands' path for large models
     let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     g.sample_size(10);
-    g.bench_function("campbell_61_speeds", |bch| {
-        bch.iter(|| {
-            pool.install(|| {
-                campbell(
-                    &sys,
-                    black_box(&campbell_speeds),
-                    CampbellSettings::default(),
-                )
-                .unwrap()
-            })
-        })
-    });
+    bench_campbell(&mut g, pool, &sys, &campbell_speeds);
     // what `samd-opt response` computes (the report aside), with 1 and 2
     // threads: the study as it runs, and the order it had before (at-rest
     // modes, then the baseline, then the hand design, one after another)
@@ -255,14 +233,22 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     // (benches/README.md) runs them
     let (a, z) = (418.879_020_478_639_06, 1_151.917_306_316_257_5);
     let speeds: Vec<f64> = (0..=60).map(|k| a + (z - a) * k as f64 / 60.0).collect();
+    bench_campbell(&mut g, pool, &sys, &speeds);
+    g.finish();
+}
+
+/// The 61-speed Campbell diagram on `pool`, under one name in every group.
+fn bench_campbell(
+    g: &mut criterion::BenchmarkGroup<criterion::measurement::WallTime>,
+    pool: &rayon::ThreadPool,
+    sys: &LinearSystem,
+    speeds: &[f64],
+) {
     g.bench_function("campbell_61_speeds", |bch| {
         bch.iter(|| {
-            pool.install(|| {
-                campbell(&sys, black_box(&speeds), CampbellSettings::default()).unwrap()
-            })
+            pool.install(|| campbell(sys, black_box(speeds), CampbellSettings::default()).unwrap())
         })
     });
-    g.finish();
 }
 
 criterion_group!(group, benches);

@@ -21,7 +21,8 @@ fn benches(c: &mut Criterion) {
     let base = samd_opt::study::base_system(&b).unwrap();
     let (ev, spec) = optimiser_setup(&p, &b, &base).unwrap().unwrap();
     let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
-    let nominal = pool.install(|| optimise(&ev, &spec, &[hand.clone()], 4, 200).unwrap());
+    let nominal =
+        pool.install(|| optimise(&ev, &spec, std::slice::from_ref(&hand), 4, 200).unwrap());
     let ev = Arc::new(ev);
     let tol = &p.tolerances;
     let settings = RobustSettings {
@@ -52,7 +53,9 @@ fn benches(c: &mut Criterion) {
     // warm, Halton starts to 8), then the robust one from its optimum
     g.bench_function("nominal_optimisation_2_threads", |bch| {
         bch.iter(|| {
-            pool.install(|| black_box(optimise(&ev, &spec, &[hand.clone()], 7, 200).unwrap()))
+            pool.install(|| {
+                black_box(optimise(&ev, &spec, std::slice::from_ref(&hand), 7, 200).unwrap())
+            })
         })
     });
     g.bench_function("robust_optimisation_2_threads", |bch| {
