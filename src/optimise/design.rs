@@ -753,26 +753,50 @@ pub fn select(problem: &DesignProblem, solves: &[&Solve]) -> Result<Optimum, Ana
         r.result.x.clone()
     };
     let (samples, cons) = problem.linearise(&x)?;
+    let evaluations = solves.iter().map(|o| o.result.evaluations).sum();
+    Ok(optimum_at(
+        &x,
+        (&samples, &cons),
+        r,
+        solves.len(),
+        branches,
+        evaluations,
+        found,
+    ))
+}
+
+/// The reported optimum at `x` from its last linearisation: objective,
+/// power, active constraints, feasible only if the solve `r` that found it
+/// was (`found`) and the linearisation agrees.
+pub(crate) fn optimum_at(
+    x: &[f64],
+    (samples, cons): (&[Linearised], &[Linearised]),
+    r: &Solve,
+    starts: usize,
+    local_optima: Vec<LocalOptimum>,
+    evaluations: usize,
+    found: bool,
+) -> Optimum {
     let objective_um = samples.iter().map(|s| s.value).fold(0.0, f64::max);
     let violation: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
-    let designs = designs_of(&x);
-    Ok(Optimum {
+    let designs = designs_of(x);
+    Optimum {
         power_w: total_power_w(&designs),
         designs,
         objective_m: objective_um * 1e-6,
         termination: r.result.termination,
         iterations: r.result.iterations,
-        starts: solves.len(),
-        starts_at_best: branches.first().map_or(0, |b| b.starts),
-        local_optima: branches,
-        evaluations: solves.iter().map(|o| o.result.evaluations).sum(),
+        starts,
+        starts_at_best: local_optima.first().map_or(0, |b| b.starts),
+        local_optima,
+        evaluations,
         active_constraints: cons
             .iter()
             .filter(|c| c.value > -1e-4)
             .map(|c| c.name.clone())
             .collect(),
         feasible: found && violation <= 1e-5,
-    })
+    }
 }
 
 /// Total electrical power of a set of designs, both axes (W).

@@ -367,9 +367,6 @@ fn select(
         budget_w: budget,
     }
     .evaluate(&r.result.x)?;
-    let objective_um = samples.iter().map(|s| s.value).fold(0.0, f64::max);
-    let violation: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
-    let designs = design::DesignVector(r.result.x.clone()).designs();
     let refs: Vec<&Solve> = solves.iter().collect();
     let local_optima: Vec<LocalOptimum> = design::local_optima(&refs, budget, tol);
     let violated = cons
@@ -377,23 +374,15 @@ fn select(
         .filter(|c| c.value > 1e-6)
         .map(|c| (c.name.clone(), c.value))
         .collect();
-    let optimum = Optimum {
-        power_w: design::total_power_w(&designs),
-        designs,
-        objective_m: objective_um * 1e-6,
-        termination: r.result.termination,
-        iterations: r.result.iterations,
-        starts: solves.len(),
-        starts_at_best: local_optima.first().map_or(0, |b| b.starts),
+    let optimum = design::optimum_at(
+        &r.result.x,
+        (&samples, &cons),
+        r,
+        solves.len(),
         local_optima,
         evaluations,
-        active_constraints: cons
-            .iter()
-            .filter(|c| c.value > -1e-4)
-            .map(|c| c.name.clone())
-            .collect(),
-        feasible: r.feasible_at(budget, tol) && violation <= 1e-5,
-    };
+        r.feasible_at(budget, tol),
+    );
     Ok((optimum, violated))
 }
 
