@@ -2,7 +2,9 @@
 //! m, N); rpm, Hz, mm and um appear only in what is read from or written for
 //! people, in names that say so (`speed_rpm`, `gap_mm`). Each conversion is
 //! one multiplication or division, always the same one, so a value that goes
-//! out and comes back is the same number wherever it is converted.
+//! out and comes back is the same number wherever it is converted. What goes
+//! out to people is [`tidy`]: a file's 4000 rpm comes back as 4000, not as
+//! 3999.9999999999995, the last bit of the two roundings it went through.
 
 use std::f64::consts::PI;
 
@@ -13,12 +15,12 @@ pub fn rpm_to_rad_s(rpm: f64) -> f64 {
 
 /// rad/s to rpm.
 pub fn rad_s_to_rpm(rad_s: f64) -> f64 {
-    rad_s * 30.0 / PI
+    tidy(rad_s * 30.0 / PI)
 }
 
 /// rad/s to Hz.
 pub fn rad_s_to_hz(rad_s: f64) -> f64 {
-    rad_s / (2.0 * PI)
+    tidy(rad_s / (2.0 * PI))
 }
 
 /// Hz to rad/s.
@@ -33,7 +35,7 @@ pub fn mm_to_m(mm: f64) -> f64 {
 
 /// m to mm.
 pub fn m_to_mm(m: f64) -> f64 {
-    m * 1e3
+    tidy(m * 1e3)
 }
 
 /// um to m.
@@ -43,7 +45,7 @@ pub fn um_to_m(um: f64) -> f64 {
 
 /// m to um.
 pub fn m_to_um(m: f64) -> f64 {
-    m * 1e6
+    tidy(m * 1e6)
 }
 
 /// mm^2 to m^2.
@@ -58,7 +60,7 @@ pub fn a_per_mm2_to_a_per_m2(a_per_mm2: f64) -> f64 {
 
 /// A/m^2 to A/mm^2.
 pub fn a_per_m2_to_a_per_mm2(a_per_m2: f64) -> f64 {
-    a_per_m2 * 1e-6
+    tidy(a_per_m2 * 1e-6)
 }
 
 /// GPa to Pa.
@@ -68,7 +70,7 @@ pub fn gpa_to_pa(gpa: f64) -> f64 {
 
 /// Pa to GPa.
 pub fn pa_to_gpa(pa: f64) -> f64 {
-    pa * 1e-9
+    tidy(pa * 1e-9)
 }
 
 /// mH to H.
@@ -78,7 +80,28 @@ pub fn mh_to_h(mh: f64) -> f64 {
 
 /// H to mH.
 pub fn h_to_mh(h: f64) -> f64 {
-    h * 1e3
+    tidy(h * 1e3)
+}
+
+/// `x`, or the number of 12 significant digits within 4 ulps of it: the
+/// round-off of a conversion taken off what is written for people, and
+/// nothing more (a computed value is 4 ulps from such a number about once in
+/// 2500).
+pub fn tidy(x: f64) -> f64 {
+    if !x.is_finite() || x == 0.0 {
+        return x;
+    }
+    let e = x.abs().log10().floor() as i32;
+    if e.abs() > 280 {
+        return x;
+    }
+    let scale = 10f64.powi(11 - e);
+    let s = (x * scale).round() / scale;
+    if (s - x).abs() <= 4.0 * f64::EPSILON * x.abs() {
+        s
+    } else {
+        x
+    }
 }
 
 #[cfg(test)]
@@ -94,5 +117,27 @@ mod tests {
         assert!((hz_to_rad_s(1.0) - 2.0 * PI).abs() < 1e-15);
         assert_eq!(m_to_mm(mm_to_m(0.5)), 0.5);
         assert_eq!(m_to_um(um_to_m(10.0)), 10.0);
+    }
+
+    // Truth: a round number read from a file and written back is the same
+    // number (the decimal the user typed), whatever the conversions' last
+    // bits; a value that is not 4 ulps from a 12-digit decimal is untouched.
+    #[test]
+    fn round_trips_give_back_what_was_read() {
+        for rpm in [2000.0, 2500.0, 4000.0, 4500.0, 1234.5, 0.25, 60000.0] {
+            assert_eq!(rad_s_to_rpm(rpm_to_rad_s(rpm)), rpm);
+        }
+        for um in [1100.0, 20.0, 0.3, 300.0, 1e-3] {
+            assert_eq!(m_to_um(um_to_m(um)), um);
+        }
+        for mm in [0.3, 2.0, 1.7, 25.4] {
+            assert_eq!(m_to_mm(mm_to_m(mm)), mm);
+        }
+        assert_eq!(rad_s_to_hz(hz_to_rad_s(47.0)), 47.0);
+        let computed = 2820.3485476130045_f64;
+        assert_eq!(tidy(computed), computed);
+        assert_eq!(tidy(-0.0010999999999999998), -0.0011);
+        assert_eq!(tidy(f64::MIN_POSITIVE), f64::MIN_POSITIVE);
+        assert!(tidy(f64::NAN).is_nan());
     }
 }
