@@ -42,16 +42,57 @@ fn benches(c: &mut Criterion) {
         .sum();
     let design = samd_opt::study::optimisation::design_spec(&p, budget).unwrap();
     let spec = spec_of(&design, &input);
-    let problem = RunUpProblem {
-        model: &setup.reduced,
-        spec: &spec,
-    };
+    let problem = RunUpProblem::new(&setup.reduced, &spec);
     let x = w.variables();
     g.bench_function(
         "run_up_problem_evaluation_2_cases_with_differences",
         |bch| bch.iter(|| pool.install(|| problem.evaluate(black_box(&x)).unwrap())),
     );
+    // the same runs each from its start, as the evaluation ran them before
+    // its differences continued the base run (issue 12, session 5)
+    let points = every_point(&x);
+    g.bench_function("run_up_problem_runs_each_from_its_start_2_cases", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                for y in &points {
+                    for c in 0..2 {
+                        black_box(setup.reduced.run(&Windowed::of(y), c, 0.0).unwrap());
+                    }
+                }
+            })
+        })
+    });
+    // a trial point the solver may reject: its values alone (the base runs)
+    g.bench_function("run_up_problem_trial_values_only_2_cases", |bch| {
+        bch.iter(|| pool.install(|| problem.trial(black_box(&x)).unwrap()))
+    });
     g.finish();
+}
+
+/// The base point and each damper's five differences (k_m, k_EM, w_RL,
+/// w_on, w_off), as the run-up problem moves the variables.
+fn every_point(x: &[f64]) -> Vec<Vec<f64>> {
+    use samd_opt::damper::Var;
+    use samd_opt::optimise::run_up::{FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON};
+    let mut out = vec![x.to_vec()];
+    for d in 0..x.len() / NRUN {
+        let at = |v: Var| NRUN * d + v.index();
+        let moves: [Vec<(usize, f64)>; 5] = [
+            vec![(at(Var::Km), FD_STEP)],
+            vec![(at(Var::V), 0.5 * FD_STEP)],
+            vec![(at(Var::R), FD_STEP), (at(Var::V), FD_STEP)],
+            vec![(NRUN * d + ON, FD_WINDOW_STEP)],
+            vec![(NRUN * d + OFF, FD_WINDOW_STEP)],
+        ];
+        for m in moves {
+            let mut y = x.to_vec();
+            for (i, h) in m {
+                y[i] += h;
+            }
+            out.push(y);
+        }
+    }
+    out
 }
 
 criterion_group!(group, benches);

@@ -342,10 +342,7 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
     let s = setup_at(&p, &input.operation);
     let w = hand(&p);
     let spec = design_problem_spec(&p, &s, &w);
-    let problem = RunUpProblem {
-        model: &s.reduced,
-        spec: &spec,
-    };
+    let problem = RunUpProblem::new(&s.reduced, &spec);
     let x = w.variables();
     let nv = x.len();
     let (samples, cons) = problem.evaluate(&x).unwrap();
@@ -493,10 +490,7 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
     // them as they are (they do not depend on the transient)
     let mut cheap = s.reduced.clone();
     cheap.settings.duration_s = cheap.settings.dt_s;
-    let quick = RunUpProblem {
-        model: &cheap,
-        spec: &spec,
-    };
+    let quick = RunUpProblem::new(&cheap, &spec);
     let closed = |y: &[f64]| -> Vec<(String, f64)> {
         let (_, c) = quick.evaluate(y).unwrap();
         c.into_iter()
@@ -749,4 +743,170 @@ fn the_reduced_run_up_matches_the_full_model_with_nonlinear_bearings() {
             "{name}: the reduced model is off beyond the scatter"
         );
     }
+}
+
+/// The optimiser's differences of `w`: each damper's k_m, k_EM, w_RL, w_on
+/// and w_off moved by its step, and the windows moved the other way too.
+fn differenced_designs(w: &Windowed) -> Vec<(String, Windowed)> {
+    let x = w.variables();
+    let mut out = Vec::new();
+    for d in 0..w.designs.len() {
+        for (k, name) in ["k_m", "k_em", "w_rl", "w_on", "w_off"].iter().enumerate() {
+            let h = if k < 3 { FD_STEP } else { FD_WINDOW_STEP };
+            for sign in [1.0, -1.0] {
+                if k < 3 && sign < 0.0 {
+                    continue;
+                }
+                let mut y = x.clone();
+                for (v, c) in parameter_direction(d, k) {
+                    y[v] += sign * c * h;
+                }
+                out.push((format!("damper {d} {name} {sign:+}"), Windowed::of(&y)));
+            }
+        }
+    }
+    out
+}
+
+fn same_bits(
+    a: &samd_opt::analysis::excursion::RunPeaks,
+    b: &samd_opt::analysis::excursion::RunPeaks,
+) -> bool {
+    let bits = |p: &samd_opt::analysis::excursion::RunPeaks| -> Vec<u64> {
+        p.disks
+            .iter()
+            .chain(&p.supports)
+            .flat_map(|e| [e.distance_m, e.time_s, e.speed_rad_s].map(f64::to_bits))
+            .collect()
+    };
+    a.stopped == b.stopped && bits(a) == bits(b)
+}
+
+// Truth: each perturbed design's own run from the start (the uninterrupted
+// run). Before a damper's window first opens its electromagnet force is
+// exactly zero whatever its k_EM and w_RL (MODEL.md: F_em follows
+// k_EM u through the lag w_RL, and k_EM is zero with the voltage off), so
+// a difference of k_EM, w_RL or of a window cannot act before the window
+// opens (or, for w_off, before it closes): the run continued from the base
+// run's state at that step must give the same peaks to the last bit. A
+// change of k_m acts from the first step and must not be continued from
+// the base run. Nonlinear bearings, gravity, both cases, reduced and full
+// model, on a 1 s ramp through the hand windows (2500 to 4000 rpm).
+#[test]
+fn a_difference_continued_from_the_base_run_is_its_own_run_to_the_last_bit() {
+    let p = lp_rotor();
+    let b = samd_opt::study::build(&p).unwrap();
+    let spec = p.run_up.as_ref().unwrap();
+    let s = Setup::at(&p, &b, spec, &ramp(2000.0, 4500.0, 2500.0));
+    // through the optimiser's variables, as its points are
+    let w = Windowed::of(&hand(&p).variables());
+    let variants = differenced_designs(&w);
+    let designs: Vec<Windowed> = variants.iter().map(|v| v.1.clone()).collect();
+    let mut continued = 0;
+    for (model, cases) in [(&s.reduced, vec![0, 1]), (&s.full, vec![1])] {
+        let steps = model.settings.steps().unwrap();
+        for c in cases {
+            let (base, forks) = model.run_forking(&w, &designs, c, 0.0).unwrap();
+            assert!(
+                same_bits(&base, &model.run(&w, c, 0.0).unwrap()),
+                "the base run itself"
+            );
+            for ((name, v), fork) in variants.iter().zip(forks) {
+                let own = model.run(v, c, 0.0).unwrap();
+                if name.contains("k_m") {
+                    assert!(fork.is_none(), "{name}: k_m acts from the first step");
+                    continue;
+                }
+                let fork = fork.unwrap_or_else(|| panic!("{name}: not continued"));
+                // the windows open at 2500 rpm, a fifth into the ramp
+                let from = fork.state().step;
+                assert!(
+                    from > steps / 6,
+                    "{name}: continued from step {from} of {steps}"
+                );
+                let got = samd_opt::optimise::run_up::to_end(fork).unwrap();
+                assert!(
+                    same_bits(&got, &own),
+                    "{name}, case {c}, continued from step {from}: {:?} against its own run {:?}",
+                    got.disks,
+                    own.disks
+                );
+                continued += 1;
+            }
+        }
+    }
+    assert_eq!(continued, 3 * 2 * 6);
+}
+
+/// The run-up problem with every trial point evaluated in full (the
+/// solver's default), to check the values-only trials against.
+struct Eager<'a>(&'a RunUpProblem<'a>);
+
+impl Minimax for Eager<'_> {
+    type Error = samd_opt::error::AnalysisError;
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.bounds()
+    }
+    fn evaluate(
+        &self,
+        x: &[f64],
+    ) -> Result<
+        (
+            Vec<samd_opt::optimise::slp::Linearised>,
+            Vec<samd_opt::optimise::slp::Linearised>,
+        ),
+        Self::Error,
+    > {
+        self.0.evaluate(x)
+    }
+}
+
+// Truth: the solver's own path when every trial point is evaluated in full
+// with its differences (each run from its start, one thread). Evaluating a
+// trial's values alone, its differences only once it is accepted and
+// continued from the base run, on two threads, must give the same
+// iterates, evaluations and optimum to the last bit: the values are the
+// same runs, and an accepted point's gradients the same differences.
+#[test]
+fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() {
+    let p = lp_rotor();
+    let b = samd_opt::study::build(&p).unwrap();
+    let spec_in = p.run_up.as_ref().unwrap();
+    let s = Setup::at(&p, &b, spec_in, &ramp(2000.0, 4500.0, 2500.0));
+    let w = hand(&p);
+    let spec = design_problem_spec(&p, &s, &w);
+    let problem = RunUpProblem::new(&s.reduced, &spec);
+    let settings = samd_opt::optimise::slp::SlpSettings {
+        max_iterations: 3,
+        radius: 0.2,
+        tolerance: samd_opt::optimise::run_up::NOISE,
+        ..Default::default()
+    };
+    let x0 = w.variables();
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
+    let eager = pool(1)
+        .install(|| samd_opt::optimise::slp::solve(&Eager(&problem), &x0, &settings).unwrap());
+    let lazy =
+        pool(2).install(|| samd_opt::optimise::slp::solve(&problem, &x0, &settings).unwrap());
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&lazy.x), bits(&eager.x));
+    assert_eq!(lazy.objective.to_bits(), eager.objective.to_bits());
+    assert_eq!(
+        (lazy.iterations, lazy.evaluations, lazy.termination),
+        (eager.iterations, eager.evaluations, eager.termination)
+    );
+    assert_eq!(lazy.active, eager.active);
+    assert!(lazy.evaluations > 1, "no trial point was evaluated");
+    println!(
+        "{} iterations, {} evaluations, {:?}",
+        lazy.iterations, lazy.evaluations, lazy.termination
+    );
 }

@@ -385,6 +385,7 @@ struct Ball {
 /// Craig-Bampton [`Reduction`] (`q = T z`) whose first coordinates are the
 /// bearing and support DOFs, so the contact and damper forces act on
 /// coordinates that are physical displacements either way.
+#[derive(Clone)]
 struct Dynamics {
     model: Model,
     basis: Option<Reduction>,
@@ -404,6 +405,10 @@ struct Dynamics {
     cage_start_rad: f64,
     /// Each damper's impedance with its voltage on.
     impedances: Vec<crate::damper::Impedance>,
+    /// The nonzeros of `m`, `c` and `g`, where few (the unreduced model).
+    nz: [Option<Sparse>; 3],
+    /// The columns of `g` with a nonzero: those of `J^-1 G` are zero elsewhere.
+    g_cols: Vec<usize>,
 }
 
 fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
@@ -413,6 +418,59 @@ fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
             let col = a.col(j).try_as_col_major().expect("contiguous").as_slice();
             for (o, c) in out.iter_mut().zip(col) {
                 *o += c * xj;
+            }
+        }
+    }
+}
+
+/// A matrix's nonzeros column by column: the products of an unreduced FE
+/// matrix (banded, most of it zero) skip its zeros.
+#[derive(Clone)]
+struct Sparse {
+    start: Vec<usize>,
+    rows: Vec<usize>,
+    vals: Vec<f64>,
+}
+
+impl Sparse {
+    /// The nonzeros of `a`, if they are fewer than a third of it (a dense
+    /// product is faster otherwise).
+    fn of(a: &Mat<f64>) -> Option<Self> {
+        let nz = (0..a.ncols())
+            .map(|j| (0..a.nrows()).filter(|&i| a[(i, j)] != 0.0).count())
+            .sum::<usize>();
+        if 3 * nz > a.nrows() * a.ncols() {
+            return None;
+        }
+        let mut s = Sparse {
+            start: vec![0],
+            rows: Vec::with_capacity(nz),
+            vals: Vec::with_capacity(nz),
+        };
+        for j in 0..a.ncols() {
+            for i in (0..a.nrows()).filter(|&i| a[(i, j)] != 0.0) {
+                s.rows.push(i);
+                s.vals.push(a[(i, j)]);
+            }
+            s.start.push(s.rows.len());
+        }
+        Some(s)
+    }
+}
+
+/// `out += scale a x` as [`matvec`] sums it (column by column, in order),
+/// over the nonzeros of `a` alone where `nz` has them: a zero entry's
+/// product adds nothing to the sum.
+fn product(a: &Mat<f64>, nz: Option<&Sparse>, x: &[f64], out: &mut [f64], scale: f64) {
+    let Some(s) = nz else {
+        return matvec(a, x, out, scale);
+    };
+    for (j, &x) in x.iter().enumerate() {
+        let xj = x * scale;
+        if xj != 0.0 {
+            let span = s.start[j]..s.start[j + 1];
+            for (&i, &c) in s.rows[span.clone()].iter().zip(&s.vals[span]) {
+                out[i] += c * xj;
             }
         }
     }
@@ -464,6 +522,83 @@ fn reduction(
         }
     }
     craig_bampton(m, k, &interface, 2.0 * std::f64::consts::PI * hz, &loads)
+}
+
+/// `(k_EM, w_RL, k_m)` per damper over the step from `t` to `t + dt` of
+/// `profile` (see [`Dynamics::em_step`]).
+fn em_step(
+    profile: &SpeedProfile,
+    dampers: &[FittedDamper],
+    impedances: &[crate::damper::Impedance],
+    t: f64,
+    dt: f64,
+) -> Vec<(f64, f64, f64)> {
+    let (w0, w1) = (profile.speed(t).0, profile.speed(t + dt).0);
+    dampers
+        .iter()
+        .zip(impedances)
+        .map(|(d, z)| {
+            let on = d.site.on_fraction(w0, w1);
+            (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
+        })
+        .collect()
+}
+
+fn impedances(dampers: &[FittedDamper]) -> Vec<crate::damper::Impedance> {
+    dampers
+        .iter()
+        .map(|d| crate::damper::Impedance::of(&d.design, &d.site.geometry))
+        .collect()
+}
+
+/// Whether two sets of dampers are the same to the rotor while their
+/// electromagnets are off: the same sites, `k_m` and air gaps.
+fn same_mechanics(a: &[FittedDamper], b: &[FittedDamper]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(x, y)| {
+            x.site.name == y.site.name
+                && x.site.support == y.site.support
+                && x.design.k_m_n_per_m == y.design.k_m_n_per_m
+                && x.design.gap_m == y.design.gap_m
+        })
+}
+
+/// How many steps of a run with dampers `b` are the same, to the last bit,
+/// as those of the same run with dampers `a`: all of them up to the first
+/// step where an electromagnet acts differently. Before a damper's window
+/// first opens its electromagnet force is exactly zero whatever its `k_EM`
+/// and `w_RL`, so a change of either, or of the window, changes nothing
+/// until then; a change of what the rotor always sees (`k_m`, the site,
+/// the air gap) changes the run from its first step (0).
+pub fn shared_steps(
+    profile: &SpeedProfile,
+    settings: &TransientSettings,
+    a: &[FittedDamper],
+    b: &[FittedDamper],
+) -> usize {
+    let Ok(steps) = settings.steps() else {
+        return 0;
+    };
+    if !same_mechanics(a, b) {
+        return 0;
+    }
+    let (za, zb) = (impedances(a), impedances(b));
+    let (mut acted, dt) = (vec![false; a.len()], settings.dt_s);
+    for s in 0..steps {
+        // the time exactly as the stepper computes it
+        let t = s as f64 * dt;
+        let (pa, pb) = (
+            em_step(profile, a, &za, t, dt),
+            em_step(profile, b, &zb, t, dt),
+        );
+        for d in 0..a.len() {
+            acted[d] |= pa[d].0 != 0.0 || pb[d].0 != 0.0;
+            if pa[d].0 != pb[d].0 || (acted[d] && pa[d].1 != pb[d].1) {
+                return s;
+            }
+        }
+    }
+    steps
 }
 
 /// Largest Hertz contact deformation, as a fraction of the ball diameter,
@@ -555,7 +690,13 @@ impl Dynamics {
                 b.project_vector(&gravity),
             ),
         };
+        let nz = [Sparse::of(&m), Sparse::of(&c), Sparse::of(&g)];
+        let g_cols = (0..g.ncols())
+            .filter(|&j| (0..g.nrows()).any(|i| g[(i, j)] != 0.0))
+            .collect();
         Ok(Dynamics {
+            nz,
+            g_cols,
             gravity,
             basis,
             model,
@@ -570,10 +711,7 @@ impl Dynamics {
             sdofs,
             disks,
             cage_start_rad: settings.cage_start_rad,
-            impedances: dampers
-                .iter()
-                .map(|d| crate::damper::Impedance::of(&d.design, &d.site.geometry))
-                .collect(),
+            impedances: impedances(dampers),
         })
     }
 
@@ -706,15 +844,7 @@ impl Dynamics {
     /// damper's window is on, so that a run depends continuously on the
     /// switching speeds (the switch falls inside a step, not on one).
     fn em_step(&self, t: f64, dt: f64) -> Vec<(f64, f64, f64)> {
-        let (w0, w1) = (self.profile.speed(t).0, self.profile.speed(t + dt).0);
-        self.dampers
-            .iter()
-            .zip(&self.impedances)
-            .map(|(d, z)| {
-                let on = d.site.on_fraction(w0, w1);
-                (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
-            })
-            .collect()
+        em_step(&self.profile, &self.dampers, &self.impedances, t, dt)
     }
 
     /// `(k_EM, w_RL, k_m)` per damper at time `t`.
@@ -824,6 +954,7 @@ impl Dynamics {
 
 /// A factorised Jacobian: `J_lin = A + K_d` and what the push-through
 /// update needs of it.
+#[derive(Clone)]
 struct Factorised {
     lu: PartialPivLu<f64>,
     /// `J_lin^-1 U`.
@@ -843,6 +974,7 @@ struct Factorised {
 }
 
 /// Matrices that change only with the speed or the damper windows.
+#[derive(Clone)]
 struct Cache {
     a_lin: Option<Mat<f64>>,
     d_mat: Mat<f64>,
@@ -853,6 +985,7 @@ struct Cache {
 }
 
 /// The fixed structure of the Newton update.
+#[derive(Clone)]
 struct Structure {
     /// DOFs where the contact and damper forces act.
     sparse: Vec<usize>,
@@ -875,6 +1008,7 @@ struct Structure {
 }
 
 /// Scratch vectors of one step.
+#[derive(Clone)]
 struct Scratch {
     ybuf: Vec<f64>,
     /// The constant part of the residual and its two products.
@@ -894,6 +1028,7 @@ struct Scratch {
 }
 
 /// A transient run, one step at a time.
+#[derive(Clone)]
 pub struct Integrator {
     sys: Dynamics,
     settings: TransientSettings,
@@ -1123,6 +1258,20 @@ impl Integrator {
         fits
     }
 
+    /// Go on with `dampers` instead of the run's own, from the steps taken
+    /// so far: the run then continues as one with `dampers` from its start
+    /// would, provided the steps so far are [`shared_steps`] of the two.
+    /// `false` (nothing changed) if `dampers` differ in what the rotor sees
+    /// from the first step (their number, sites, `k_m`, air gaps).
+    pub fn refit(&mut self, dampers: &[FittedDamper]) -> bool {
+        let fits = same_mechanics(&self.sys.dampers, dampers);
+        if fits {
+            self.sys.dampers = dampers.to_vec();
+            self.sys.impedances = impedances(dampers);
+        }
+        fits
+    }
+
     /// An empty history with this run's channels, to resume into.
     pub fn empty_history(&self) -> History {
         self.history.cleared()
@@ -1334,10 +1483,11 @@ impl Integrator {
         }
         b.copy_from_slice(&sys.gravity);
         sys.unbalance(tt, b);
-        matvec(&sys.m, pa, b, -1.0);
+        let [m_nz, c_nz, g_nz] = &sys.nz;
+        product(&sys.m, m_nz.as_ref(), pa, b, -1.0);
         if s.lazy_gyro {
-            matvec(&sys.c, pv, b, -1.0);
-            matvec(&sys.g, pv, b, -w_t);
+            product(&sys.c, c_nz.as_ref(), pv, b, -1.0);
+            product(&sys.g, g_nz.as_ref(), pv, b, -w_t);
         } else {
             matvec(&self.cache.d_mat, pv, b, -1.0);
         }
@@ -1483,7 +1633,8 @@ impl Integrator {
                 // y = J_ref^-1 R(qt) at this speed: J_lin - J_ref = c2 (w - w_ref) G;
                 // (H qt)_i summed over j in order, all rows at once
                 w.acc.iter_mut().for_each(|a| *a = 0.0);
-                for (j, &q) in w.qt.iter().enumerate() {
+                for &j in &sys.g_cols {
+                    let q = w.qt[j];
                     let col = h.col(j).try_as_col_major().expect("contiguous").as_slice();
                     for (a, c) in w.acc.iter_mut().zip(col) {
                         *a += c * q;
@@ -1610,6 +1761,7 @@ fn contact_update(
 
 /// The few-unknown system `(I + S W) c = S U^T y` of the contact update,
 /// solved in place by Gaussian elimination with partial pivoting.
+#[derive(Clone)]
 struct SmallSystem {
     m: Vec<f64>,
     rhs: Vec<f64>,
@@ -1698,4 +1850,44 @@ pub enum SimulateError {
     /// A step could not be computed.
     #[error(transparent)]
     Analysis(#[from] AnalysisError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Truth: the dense column-by-column sum of every entry, zeros included
+    // (`matvec`). Leaving out exact zeros adds nothing to any partial sum,
+    // so the sparse product of a banded matrix must equal it to the last
+    // bit, for vectors of both signs with zero entries among them.
+    #[test]
+    fn the_sparse_product_is_the_dense_sum_to_the_last_bit() {
+        let n = 40;
+        let a = Mat::<f64>::from_fn(n, n, |i, j| {
+            let d = i.abs_diff(j);
+            if d <= 3 {
+                ((i * 7 + j * 13) % 11) as f64 * 0.37 - 1.9 + d as f64 * 1e-3
+            } else {
+                0.0
+            }
+        });
+        let nz = Sparse::of(&a).expect("a band of 7 in 40 is sparse");
+        assert!(Sparse::of(&Mat::<f64>::from_fn(5, 5, |_, _| 1.0)).is_none());
+        for k in 0..5 {
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    if (i + k) % 5 == 0 {
+                        0.0
+                    } else {
+                        ((i * 31 + k * 17) % 23) as f64 * 1.7e-3 - 0.019
+                    }
+                })
+                .collect();
+            let (mut dense, mut sparse) = (vec![0.25; n], vec![0.25; n]);
+            matvec(&a, &x, &mut dense, -1.3);
+            product(&a, Some(&nz), &x, &mut sparse, -1.3);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&sparse), bits(&dense));
+        }
+    }
 }

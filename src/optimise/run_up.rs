@@ -20,12 +20,13 @@ use super::slp::{Linearised, Minimax};
 use super::spec::DesignSpec;
 use crate::analysis::excursion::RunPeaks;
 use crate::analysis::transient::{
-    simulate, InitialState, SimulateError, SpeedProfile, TransientSettings,
+    shared_steps, InitialState, Integrator, SpeedProfile, Status, TransientSettings,
 };
 use crate::damper::{DamperDesign, DamperSite, FittedDamper, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
 use crate::model::{Model, UnbalanceCase};
 use rayon::prelude::*;
+use std::sync::Mutex;
 
 /// Variables per damper: the five design variables and the window.
 pub const NRUN: usize = NVAR + 2;
@@ -130,6 +131,16 @@ impl RunUpModel {
         case: usize,
         cage_start_rad: f64,
     ) -> Result<RunPeaks, AnalysisError> {
+        to_end(self.integrator(w, case, cage_start_rad)?)
+    }
+
+    /// One case of the designs `w`, at its start.
+    fn integrator(
+        &self,
+        w: &Windowed,
+        case: usize,
+        cage_start_rad: f64,
+    ) -> Result<Integrator, AnalysisError> {
         let dampers = w.fitted(&self.sites);
         let n = self.start_q.len();
         let start = InitialState {
@@ -141,21 +152,64 @@ impl RunUpModel {
             cage_start_rad,
             ..self.settings
         };
-        match simulate(
+        Integrator::new(
             &self.model,
             &dampers,
             &self.cases[case],
             &self.profile,
             &start,
             &settings,
-        ) {
-            Ok(r) => Ok(r.peaks),
-            Err(SimulateError::Analysis(e)) => Err(e),
-            Err(SimulateError::Settings(e)) => Err(AnalysisError::NonFinite {
-                context: format!("setting up the run-up: {e}"),
-                hint: "check [run_up]".into(),
-            }),
+        )
+        .map_err(|e| AnalysisError::NonFinite {
+            context: format!("setting up the run-up: {e}"),
+            hint: "check [run_up]".into(),
+        })
+    }
+
+    /// One case of `w`, leaving for each of `variants` whose run shares
+    /// its first steps with this one ([`shared_steps`]) a copy of the run
+    /// after those steps, refitted with the variant's dampers: continued
+    /// to its end, each gives that variant's run to the last bit, without
+    /// its common part. `None` for a variant that differs from the start.
+    pub fn run_forking(
+        &self,
+        w: &Windowed,
+        variants: &[Windowed],
+        case: usize,
+        cage_start_rad: f64,
+    ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
+        let own = w.fitted(&self.sites);
+        let fitted: Vec<_> = variants.iter().map(|v| v.fitted(&self.sites)).collect();
+        let at: Vec<usize> = fitted
+            .iter()
+            .map(|v| shared_steps(&self.profile, &self.settings, &own, v))
+            .collect();
+        let mut forks: Vec<Option<Integrator>> = vec![None; variants.len()];
+        let mut it = self.integrator(w, case, cage_start_rad)?;
+        loop {
+            let s = it.state().step;
+            for (k, &a) in at.iter().enumerate() {
+                if a == s && a > 0 {
+                    forks[k] = Some(it.clone());
+                }
+            }
+            if it.step()? != Status::Running {
+                break;
+            }
         }
+        // a run that ended inside the common part ends the variant's the same way
+        for (k, &a) in at.iter().enumerate() {
+            if a > 0 && forks[k].is_none() {
+                forks[k] = Some(it.clone());
+            }
+        }
+        for (f, d) in forks.iter_mut().zip(&fitted) {
+            if let Some(f) = f {
+                let fits = f.refit(d);
+                debug_assert!(fits, "shared steps imply the same mechanics");
+            }
+        }
+        Ok((it.finish().peaks, forks))
     }
 
     /// Electrical energy of one run-up, all dampers, both axes (J): each
@@ -171,6 +225,12 @@ impl RunUpModel {
             // not sum(): an empty f64 sum is -0.0
             .fold(0.0, |a, e| a + e)
     }
+}
+
+/// A run continued to its end: its peaks.
+pub fn to_end(mut it: Integrator) -> Result<RunPeaks, AnalysisError> {
+    while it.step()? == Status::Running {}
+    Ok(it.finish().peaks)
 }
 
 /// What the run-up problem asks for besides the steady design's limits.
@@ -192,7 +252,20 @@ pub struct RunUpProblem<'a> {
     pub model: &'a RunUpModel,
     /// The constraints.
     pub spec: &'a RunUpSpec,
+    /// The base runs of the latest trial points, with their forks: an
+    /// accepted trial's differences continue from them.
+    trials: Mutex<Vec<BaseRuns>>,
 }
+
+/// A point's runs in each case, and the forks of its differences.
+struct BaseRuns {
+    x: Vec<f64>,
+    cases: Vec<(RunPeaks, Vec<Option<Integrator>>)>,
+}
+
+/// Trial points whose base runs are kept (one per start running at once
+/// is enough; a point not kept is run again, to the same numbers).
+const KEPT_TRIALS: usize = 4;
 
 /// One perturbation of the forward differences: which damper, which of
 /// its dynamic parameters, and the change of the variables that makes it.
@@ -253,6 +326,17 @@ struct Differenced {
     perturbed: Vec<[f64; 5]>,
 }
 
+impl<'a> RunUpProblem<'a> {
+    /// The problem of designing for `model`'s run-up within `spec`.
+    pub fn new(model: &'a RunUpModel, spec: &'a RunUpSpec) -> Self {
+        RunUpProblem {
+            model,
+            spec,
+            trials: Mutex::new(Vec::new()),
+        }
+    }
+}
+
 impl RunUpProblem<'_> {
     fn dampers(&self) -> usize {
         self.spec.design.dampers.len()
@@ -276,27 +360,70 @@ impl RunUpProblem<'_> {
         grad
     }
 
-    /// Every run the evaluation needs: the base point, then each damper's
-    /// five perturbations; each in every case.
+    /// Each damper's five perturbations of `x`, in order.
+    fn perturbed(&self, x: &[f64]) -> Vec<Windowed> {
+        (0..self.dampers())
+            .flat_map(|d| {
+                PARAMS.iter().map(move |p| {
+                    let mut y = x.to_vec();
+                    p.apply(&mut y, d);
+                    Windowed::of(&y)
+                })
+            })
+            .collect()
+    }
+
+    /// The base point's run in every case (in parallel), with the forks of
+    /// its perturbations.
+    fn base_runs(&self, x: &[f64]) -> Result<BaseRuns, AnalysisError> {
+        let (w, variants) = (Windowed::of(x), self.perturbed(x));
+        let cases: Vec<usize> = (0..self.model.cases.len()).collect();
+        Ok(BaseRuns {
+            x: x.to_vec(),
+            cases: cases
+                .par_iter()
+                .map(|&c| self.model.run_forking(&w, &variants, c, 0.0))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+
+    /// Every run the evaluation needs, `[point][case]`: the base point,
+    /// then each damper's five perturbations. A perturbation continues the
+    /// base run from where it first acts differently (bit-identical to its
+    /// own run from the start); the base runs of a trial point are reused.
     fn runs(&self, x: &[f64]) -> Result<Vec<Vec<RunPeaks>>, AnalysisError> {
-        let nd = self.dampers();
-        let mut points = vec![x.to_vec()];
-        for d in 0..nd {
-            for p in PARAMS {
-                let mut y = x.to_vec();
-                p.apply(&mut y, d);
-                points.push(y);
-            }
+        let kept = {
+            let mut t = self.trials.lock().expect("not poisoned");
+            t.iter().position(|b| b.x == x).map(|i| t.remove(i))
+        };
+        let base = match kept {
+            Some(b) => b,
+            None => self.base_runs(x)?,
+        };
+        let variants = self.perturbed(x);
+        let nc = base.cases.len();
+        let mut jobs: Vec<(usize, usize, Option<Integrator>)> = Vec::new();
+        let mut peaks: Vec<RunPeaks> = Vec::with_capacity(nc);
+        for (c, (p, forks)) in base.cases.into_iter().enumerate() {
+            peaks.push(p);
+            jobs.extend(forks.into_iter().enumerate().map(|(k, f)| (k, c, f)));
         }
-        let nc = self.model.cases.len();
-        let jobs: Vec<(usize, usize)> = (0..points.len())
-            .flat_map(|k| (0..nc).map(move |c| (k, c)))
-            .collect();
         let flat: Vec<RunPeaks> = jobs
-            .par_iter()
-            .map(|&(k, c)| self.model.run(&Windowed::of(&points[k]), c, 0.0))
+            .into_par_iter()
+            .map(|(k, c, fork)| match fork {
+                Some(it) => to_end(it),
+                None => self.model.run(&variants[k], c, 0.0),
+            })
             .collect::<Result<_, _>>()?;
-        Ok(flat.chunks(nc).map(|c| c.to_vec()).collect())
+        let mut out = vec![peaks];
+        for k in 0..variants.len() {
+            out.push(
+                (0..nc)
+                    .map(|c| flat[c * variants.len() + k].clone())
+                    .collect(),
+            );
+        }
+        Ok(out)
     }
 
     /// Damper `d`'s monomial limits, its rules over its window, and the
@@ -456,7 +583,32 @@ impl Minimax for RunUpProblem<'_> {
     }
 
     fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
-        let runs = self.runs(x)?;
+        Ok(self.assemble(x, &self.runs(x)?))
+    }
+
+    /// The base runs alone (their perturbations' runs continue from them if
+    /// the point is accepted): the values, without the runs' gradients.
+    fn trial(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        let base = self.base_runs(x)?;
+        let peaks: Vec<RunPeaks> = base.cases.iter().map(|c| c.0.clone()).collect();
+        let runs = vec![peaks; 1 + 5 * self.dampers()];
+        let out = self.assemble(x, &runs);
+        let mut t = self.trials.lock().expect("not poisoned");
+        if t.len() >= KEPT_TRIALS {
+            t.remove(0);
+        }
+        t.push(base);
+        Ok(out)
+    }
+
+    fn trial_values_only(&self) -> bool {
+        true
+    }
+}
+
+impl RunUpProblem<'_> {
+    /// The samples and constraints from the runs `[point][case]`.
+    fn assemble(&self, x: &[f64], runs: &[Vec<RunPeaks>]) -> (Vec<Linearised>, Vec<Linearised>) {
         let nd = self.dampers();
         let nc = self.model.cases.len();
         let differenced = |f: &dyn Fn(&RunPeaks) -> f64, c: usize| Differenced {
@@ -497,6 +649,6 @@ impl Minimax for RunUpProblem<'_> {
                 });
             }
         }
-        Ok((samples, cons))
+        (samples, cons)
     }
 }

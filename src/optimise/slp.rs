@@ -33,6 +33,18 @@ pub trait Minimax {
     fn bounds(&self) -> (Vec<f64>, Vec<f64>);
     /// Objective samples (the objective is their maximum) and constraints.
     fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error>;
+    /// The same at a trial point, which the solver may reject: the values
+    /// exactly as [`Minimax::evaluate`] gives them, the gradients left out
+    /// (any) when [`Minimax::trial_values_only`] says so. By default
+    /// [`Minimax::evaluate`].
+    fn trial(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error> {
+        self.evaluate(x)
+    }
+    /// Whether [`Minimax::trial`] leaves the gradients out (they cost more
+    /// than the values): an accepted trial is evaluated again, with them.
+    fn trial_values_only(&self) -> bool {
+        false
+    }
 }
 
 /// Why the solver stopped.
@@ -202,7 +214,7 @@ fn second_order<P: Minimax>(
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
-    let (s2, c2) = p.evaluate(&t2)?;
+    let (s2, c2) = p.trial(&t2)?;
     let phi2 = objective(&s2) + mu * violation(&c2);
     Ok(Some((t2, s2, c2, phi2)))
 }
@@ -267,7 +279,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             break;
         }
         let mut trial = stepped(&x, d, &lb, &ub);
-        let (mut ts, mut tc) = p.evaluate(&trial)?;
+        let (mut ts, mut tc) = p.trial(&trial)?;
         evaluations += 1;
         let mut tphi = merit(&ts, &tc, mu);
         if (phi - tphi) < 0.1 * predicted
@@ -286,6 +298,10 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         let rho = (phi - tphi) / predicted;
         let step = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if rho > 0.1 && tphi.is_finite() {
+            if p.trial_values_only() {
+                // the same values, now with their gradients
+                (ts, tc) = p.evaluate(&trial)?;
+            }
             x = trial;
             samples = ts;
             cons = tc;

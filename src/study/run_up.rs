@@ -304,10 +304,7 @@ pub fn optimise(
     if warm.is_empty() {
         return Ok(None);
     }
-    let problem = RunUpProblem {
-        model: &setup.reduced,
-        spec,
-    };
+    let problem = RunUpProblem::new(&setup.reduced, spec);
     let settings = SlpSettings {
         max_iterations,
         radius: RADIUS,
