@@ -768,6 +768,14 @@ fn differenced_designs(w: &Windowed) -> Vec<(String, Windowed)> {
     out
 }
 
+/// lp_rotor's run-up as the file sets it (nonlinear bearings, gravity,
+/// from the static position) on a 1 s ramp through the hand windows.
+fn fast_ramp(p: &Problem) -> Setup {
+    let b = samd_opt::study::build(p).unwrap();
+    let spec = p.run_up.as_ref().unwrap();
+    Setup::at(p, &b, spec, &ramp(2000.0, 4500.0, 2500.0))
+}
+
 fn same_bits(
     a: &samd_opt::analysis::excursion::RunPeaks,
     b: &samd_opt::analysis::excursion::RunPeaks,
@@ -795,9 +803,7 @@ fn same_bits(
 #[test]
 fn a_difference_continued_from_the_base_run_is_its_own_run_to_the_last_bit() {
     let p = lp_rotor();
-    let b = samd_opt::study::build(&p).unwrap();
-    let spec = p.run_up.as_ref().unwrap();
-    let s = Setup::at(&p, &b, spec, &ramp(2000.0, 4500.0, 2500.0));
+    let s = fast_ramp(&p);
     // through the optimiser's variables, as its points are
     let w = Windowed::of(&hand(&p).variables());
     let variants = differenced_designs(&w);
@@ -873,9 +879,7 @@ impl Minimax for Eager<'_> {
 #[test]
 fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() {
     let p = lp_rotor();
-    let b = samd_opt::study::build(&p).unwrap();
-    let spec_in = p.run_up.as_ref().unwrap();
-    let s = Setup::at(&p, &b, spec_in, &ramp(2000.0, 4500.0, 2500.0));
+    let s = fast_ramp(&p);
     let w = hand(&p);
     let spec = design_problem_spec(&p, &s, &w);
     let problem = RunUpProblem::new(&s.reduced, &spec);
