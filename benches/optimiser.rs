@@ -115,17 +115,12 @@ fn fronts(
     hand: &[samd_opt::damper::DamperDesign],
 ) {
     use samd_opt::optimise::front::{Direct, FrontSettings};
-    use samd_opt::optimise::pareto::{budgets, pareto_front, seeds};
+    use samd_opt::optimise::pareto::{both_fronts, budgets, seeds};
     let o = &p.optimizer;
     let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
     let seeds = seeds(spec, &[hand.to_vec()]);
     let settings = FrontSettings::new(samd_opt::optimise::design::slp_settings(o.max_iterations));
-    let both = || {
-        let rules = pareto_front(ev, spec, &b, &seeds, &[], &Direct, &settings).unwrap();
-        let free = spec.without_rules();
-        let free = pareto_front(ev, &free, &b, &seeds, &rules.points, &Direct, &settings).unwrap();
-        (rules, free)
-    };
+    let both = || both_fronts(ev, spec, &b, &seeds, &Direct, &Direct, &settings).unwrap();
     let mut g = c.benchmark_group("pareto");
     g.sample_size(10);
     for threads in [1, 2] {

@@ -1,7 +1,7 @@
 //! The Pareto front's passes on a problem built here, whose two basins
 //! and their optima are known independently of the solver.
 
-use samd_opt::optimise::front::{self, Budgeted, Direct, FrontSettings};
+use samd_opt::optimise::front::{self, Budgeted, Direct, FrontSettings, Pass};
 use samd_opt::optimise::slp::{Linearised, SlpSettings};
 use std::convert::Infallible;
 
@@ -106,6 +106,19 @@ fn grid() -> Vec<f64> {
     (0..9).map(|k| 0.2 + 0.1 * k as f64).collect()
 }
 
+/// The front of the closed-form problem from a start in each well.
+fn two_basin_front(b: &[f64], s: &FrontSettings) -> front::Front {
+    front::front(
+        &TwoBasins,
+        b,
+        &[vec![-1.2, 0.1], vec![1.2, 0.1]],
+        &[],
+        &Direct,
+        s,
+    )
+    .unwrap()
+}
+
 #[test]
 fn upward_continuation_misses_a_branch_the_front_finds() {
     // Truth: the closed-form problem's two wells, minimised in the test by
@@ -136,15 +149,7 @@ fn upward_continuation_misses_a_branch_the_front_finds() {
         "the miss is large at the top"
     );
 
-    let f = front::front(
-        &TwoBasins,
-        &b,
-        &[vec![-1.2, 0.1], vec![1.2, 0.1]],
-        &[],
-        &Direct,
-        &s,
-    )
-    .unwrap();
+    let f = two_basin_front(&b, &s);
     for (k, &bk) in b.iter().enumerate() {
         let best = branch_a(bk).min(branch_b(bk));
         let got = f.objective_at(k).expect("a design at every budget");
@@ -209,6 +214,31 @@ fn the_front_is_the_same_with_one_and_two_threads() {
             .install(|| front::front(&TwoBasins, &b, &seeds, &[], &Direct, &s).unwrap())
     };
     assert_eq!(run(1), run(2));
+}
+
+#[test]
+fn a_front_from_stopped_spread_solves_is_the_closed_form_front() {
+    // Truth: the closed-form branches (minimised in the test by golden
+    // section). Spread solves stopped after 2 iterations, far from either
+    // well, must still give the front min(A, B) at every budget and keep
+    // both branches: the stopped solves are resumed.
+    let mut s = settings();
+    s.spread_iterations = 2;
+    let b = grid();
+    let f = two_basin_front(&b, &s);
+    assert!(
+        f.records.iter().any(|r| r.job.pass == Pass::Resume),
+        "some spread solves were stopped and resumed"
+    );
+    for (k, &bk) in b.iter().enumerate() {
+        let best = branch_a(bk).min(branch_b(bk));
+        let got = f.objective_at(k).expect("a design at every budget");
+        assert!(
+            (got - best).abs() <= ACCURACY * best,
+            "front at {bk}: {got} against {best}"
+        );
+        assert_eq!(f.branches_at(k, &s).len(), 2, "both branches kept at {bk}");
+    }
 }
 
 mod common;
@@ -353,4 +383,25 @@ fn lp_rotor_single_budget_optima_beside_the_fold_are_the_fronts_branches() {
         "above {ja} against {}",
         fold.to.objective_m * 1e6
     );
+}
+
+#[test]
+fn lp_rotor_both_fronts_are_the_same_with_one_and_two_threads() {
+    // Truth: determinism; the second front's spread runs beside the first
+    // front, and every choice breaks ties by job order, so the thread
+    // count cannot change a number of either front.
+    let (ev, spec, hand) = lp_setup();
+    let b = budgets(0.5, 5.0, 4);
+    let seeds = pareto::seeds(&spec, &[hand]);
+    let settings = FrontSettings::new(design::slp_settings(200));
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                pareto::both_fronts(&ev, &spec, &b, &seeds, &Direct, &Direct, &settings).unwrap()
+            })
+    };
+    assert_eq!(run(1), run(2));
 }

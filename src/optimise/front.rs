@@ -6,7 +6,8 @@
 //! problem has more than one basin, the optimum can jump from one branch
 //! to another between budgets (a fold), and a branch that appears between
 //! two budgets is not reached by continuing the lower budget's optimum
-//! upward. So every budget is solved from several spread starts, then in
+//! upward. So every budget is solved from several spread starts (scouts
+//! with a low iteration limit, resumed where they stopped feasible), then in
 //! rounds, all in parallel and each job at most once: upward from the
 //! lower budget's best design, downward from the higher budget's (moved
 //! into the budget), and the least-power problem (minimise the power with
@@ -214,6 +215,9 @@ pub enum Pass {
     FoldLower,
     /// A bisection step of a fold, continuing the higher budget's branch.
     FoldUpper,
+    /// A spread solve stopped at the spread's iteration limit, continued
+    /// from where it stopped.
+    Resume,
 }
 
 impl Pass {
@@ -226,6 +230,7 @@ impl Pass {
             Pass::LeastPower => "least-power",
             Pass::FoldLower => "fold-lower",
             Pass::FoldUpper => "fold-upper",
+            Pass::Resume => "resume",
         }
     }
 }
@@ -303,6 +308,12 @@ pub struct FrontSettings {
     /// Bisection of a fold stops when its bracket is this narrow
     /// (relative): 1e-3, a fold to 0.1 % in budget.
     pub fold_tolerance: f64,
+    /// Iteration limit of the spread's solves (at most the solver's; 40):
+    /// a spread solve is a scout. One stopped there feasible is resumed
+    /// with the rest of the solver's iterations (every branch it reaches
+    /// is kept); one still infeasible is given up, since every budget is
+    /// also continued from its neighbours' best designs.
+    pub spread_iterations: usize,
 }
 
 impl FrontSettings {
@@ -313,6 +324,8 @@ impl FrontSettings {
             rounds: 64,
             distinct: 1e-3,
             fold_tolerance: 1e-3,
+            // on lp_rotor's fronts (benches/README.md, issue 17 session 5)
+            spread_iterations: slp.max_iterations.min(40),
         }
     }
 }
@@ -389,7 +402,7 @@ impl Front {
             let at_k = r.job.budget == k
                 && matches!(
                     r.job.pass,
-                    Pass::Spread | Pass::Up | Pass::Down | Pass::Guide
+                    Pass::Spread | Pass::Up | Pass::Down | Pass::Guide | Pass::Resume
                 );
             let new = out.iter().all(|&j| {
                 let o = self.records[j].solve.objective;
@@ -483,6 +496,14 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
                 let r = &self.records[i].solve;
                 push(job, r.result.x.clone(), Some(r.objective));
             }
+            for i in self.truncated(k) {
+                let job = Job {
+                    pass: Pass::Resume,
+                    budget: k,
+                    start: i,
+                };
+                push(job, self.records[i].solve.result.x.clone(), None);
+            }
             if let Some((j, x)) = guides.get(k).and_then(Option::as_ref) {
                 let beaten = self.anchor[k].is_none_or(|i| {
                     let o = self.records[i].solve.objective;
@@ -499,6 +520,24 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
             }
         }
         out
+    }
+}
+
+impl<B: ?Sized> Rounds<'_, B> {
+    /// The spread solves at budget `k` stopped feasible at the spread's
+    /// limit.
+    fn truncated(&self, k: usize) -> Vec<usize> {
+        let s = self.settings;
+        (0..self.records.len())
+            .filter(|&i| {
+                let r = &self.records[i];
+                r.job.pass == Pass::Spread
+                    && r.job.budget == k
+                    && r.solve.result.termination == Termination::IterationLimit
+                    && s.spread_iterations < s.slp.max_iterations
+                    && r.solve.feasible_at(self.budgets_w[k], s.slp.feasibility)
+            })
+            .collect()
     }
 }
 
@@ -521,10 +560,22 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     budgets_w: &[f64],
     jobs: &[(Job, Vec<f64>, Option<f64>)],
     runner: &R,
-    s: &SlpSettings,
+    fs: &FrontSettings,
 ) -> Result<Vec<Record>, R::Error> {
+    let limit = |max_iterations| SlpSettings {
+        max_iterations,
+        ..fs.slp
+    };
+    let spread = limit(fs.spread_iterations.min(fs.slp.max_iterations));
+    // a resumed solve has what its spread solve left of the solver's limit
+    let resume = limit(fs.slp.max_iterations - spread.max_iterations);
     jobs.par_iter()
         .map(|(job, x0, target)| {
+            let s = match job.pass {
+                Pass::Spread => &spread,
+                Pass::Resume => &resume,
+                _ => &fs.slp,
+            };
             let solve = runner.run(job, &|| match target {
                 Some(t) => solve_least_power(problem, *t, x0, s),
                 None => solve_at_budget(problem, budgets_w[job.budget], x0, s),
@@ -539,14 +590,51 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
 }
 
 /// The front of `problem` over `budgets_w` (ascending): every budget from
-/// each of `seeds` moved into it, then rounds of continuation and least
-/// power, then the folds located. `guides[k]`, if given, is a design known
-/// at budget `k` with its objective (another front's): a budget it beats
-/// is solved from it too.
+/// each of `seeds` moved into it ([`spread`]), then [`front_after_spread`].
 pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     problem: &B,
     budgets_w: &[f64],
     seeds: &[Vec<f64>],
+    guides: &[Option<(f64, Vec<f64>)>],
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<Front, R::Error> {
+    let spread = spread(problem, budgets_w, seeds, runner, settings)?;
+    front_after_spread(problem, budgets_w, spread, guides, runner, settings)
+}
+
+/// The spread of a front: every budget from each of `seeds` moved into
+/// it, in parallel. It does not depend on any other front, so a caller may
+/// run it beside one.
+pub fn spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    budgets_w: &[f64],
+    seeds: &[Vec<f64>],
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<Vec<Record>, R::Error> {
+    let mut jobs: Vec<(Job, Vec<f64>, Option<f64>)> = Vec::new();
+    for (k, &b) in budgets_w.iter().enumerate() {
+        for (i, x) in seeds.iter().enumerate() {
+            let job = Job {
+                pass: Pass::Spread,
+                budget: k,
+                start: i,
+            };
+            jobs.push((job, problem.within_budget(x, b), None));
+        }
+    }
+    run_jobs(problem, budgets_w, &jobs, runner, settings)
+}
+
+/// The front from its `spread` ([`spread`]'s records): rounds of
+/// continuation, resumption and least power, then the folds located.
+/// `guides[k]`, if given, is a design known at budget `k` with its
+/// objective (another front's): a budget it beats is solved from it too.
+pub fn front_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    budgets_w: &[f64],
+    spread: Vec<Record>,
     guides: &[Option<(f64, Vec<f64>)>],
     runner: &R,
     settings: &FrontSettings,
@@ -560,22 +648,14 @@ pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         anchor: vec![None; budgets_w.len()],
         done: Default::default(),
     };
-    let mut jobs: Vec<(Job, Vec<f64>, Option<f64>)> = Vec::new();
-    for (k, &b) in budgets_w.iter().enumerate() {
-        for (i, x) in seeds.iter().enumerate() {
-            let job = Job {
-                pass: Pass::Spread,
-                budget: k,
-                start: i,
-            };
-            jobs.push((job, problem.within_budget(x, b), None));
-        }
-    }
-    for _ in 0..=settings.rounds {
+    st.done.extend(spread.iter().map(|r| r.job));
+    st.add(spread);
+    let mut jobs = st.jobs(guides);
+    for _ in 0..settings.rounds {
         if jobs.is_empty() {
             break;
         }
-        let records = run_jobs(problem, budgets_w, &jobs, runner, &settings.slp)?;
+        let records = run_jobs(problem, budgets_w, &jobs, runner, settings)?;
         st.done.extend(jobs.iter().map(|j| j.0));
         st.add(records);
         jobs = st.jobs(guides);

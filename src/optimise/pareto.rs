@@ -126,6 +126,73 @@ pub fn pareto_front<R: Runner<AnalysisError>>(
     runner: &R,
     settings: &FrontSettings,
 ) -> Result<ParetoFront, R::Error> {
+    let spread = spread(ev, spec, budgets_w, seeds, runner, settings)?;
+    pareto_front_after_spread(ev, spec, budgets_w, spread, guides, runner, settings)
+}
+
+/// Both fronts of `spec`'s problem: with its pole/zero rules, and without
+/// them guided by the first (the rules only remove designs, so each
+/// optimum with them is a design without them). The second front's spread
+/// needs no guides and runs beside the first front, which keeps both
+/// cores busy through the first front's rounds of few jobs; every result
+/// is the same as one front after the other.
+#[allow(clippy::too_many_arguments)] // two fronts' runners beside the front's data
+pub fn both_fronts<R: Runner<AnalysisError>, F: Runner<AnalysisError, Error = R::Error>>(
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    budgets_w: &[f64],
+    seeds: &[Vec<f64>],
+    rules_runner: &R,
+    free_runner: &F,
+    settings: &FrontSettings,
+) -> Result<(ParetoFront, ParetoFront), R::Error> {
+    let free = spec.without_rules();
+    let (rules, free_spread) = rayon::join(
+        || pareto_front(ev, spec, budgets_w, seeds, &[], rules_runner, settings),
+        || spread(ev, &free, budgets_w, seeds, free_runner, settings),
+    );
+    let rules = rules?;
+    let free = pareto_front_after_spread(
+        ev,
+        &free,
+        budgets_w,
+        free_spread?,
+        &rules.points,
+        free_runner,
+        settings,
+    )?;
+    Ok((rules, free))
+}
+
+/// The spread of the front of `spec`'s problem ([`front::spread`]): it
+/// needs no guides, so it may run beside the front that guides it.
+pub fn spread<R: Runner<AnalysisError>>(
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    budgets_w: &[f64],
+    seeds: &[Vec<f64>],
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<Vec<front::Record>, R::Error> {
+    front::spread(
+        &DesignProblem { ev, spec },
+        budgets_w,
+        seeds,
+        runner,
+        settings,
+    )
+}
+
+/// [`pareto_front`] from the front's `spread` ([`spread`]).
+pub fn pareto_front_after_spread<R: Runner<AnalysisError>>(
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    budgets_w: &[f64],
+    spread: Vec<front::Record>,
+    guides: &[ParetoPoint],
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<ParetoFront, R::Error> {
     let problem = DesignProblem { ev, spec };
     let guides: Vec<Option<(f64, Vec<f64>)>> = guides
         .iter()
@@ -135,7 +202,7 @@ pub fn pareto_front<R: Runner<AnalysisError>>(
                 .then(|| (o.objective_m * 1e6, variables_of(&o.designs)))
         })
         .collect();
-    let f = front::front(&problem, budgets_w, seeds, &guides, runner, settings)?;
+    let f = front::front_after_spread(&problem, budgets_w, spread, &guides, runner, settings)?;
     let points = (0..budgets_w.len())
         .into_par_iter()
         .map(|k| point(ev, spec, &f, k, settings))
@@ -225,5 +292,8 @@ fn point(
 
 /// Whether a pass solves the epsilon-constraint problem at its budget.
 fn local_pass(p: Pass) -> bool {
-    matches!(p, Pass::Spread | Pass::Up | Pass::Down | Pass::Guide)
+    matches!(
+        p,
+        Pass::Spread | Pass::Up | Pass::Down | Pass::Guide | Pass::Resume
+    )
 }

@@ -417,9 +417,7 @@ pub fn run_optimisation(
     })
 }
 
-/// The fronts with and without the pole/zero rules: the second is guided
-/// by the first (the rules only remove designs, so each optimum with them
-/// is a design without them).
+/// The fronts with and without the pole/zero rules ([`pareto::both_fronts`]).
 fn fronts(
     problem: &Problem,
     ev: &Evaluator,
@@ -435,27 +433,23 @@ fn fronts(
     // a count of solves for the progress: the spread and about three per
     // budget after it (the count is a guide, the front decides)
     let expected = b.len() * (seeds.len() + 3);
-    let run = |front: Front, spec: &DesignSpec, guides: &[ParetoPoint], stage: &str| {
-        obs.stage(&format!("{stage}: {} budgets", b.len()));
-        let counter = Counter::new(obs, "solves", expected);
-        let runner = Kept {
-            work,
-            front,
-            counter: &counter,
-        };
-        pareto::pareto_front(ev, spec, &b, &seeds, guides, &runner, &settings)
+    obs.stage(&format!(
+        "Pareto fronts with and without the pole/zero rules: {} budgets each",
+        b.len()
+    ));
+    let counter = Counter::new(obs, "solves", 2 * expected);
+    let runner = |front: Front| Kept {
+        work,
+        front,
+        counter: &counter,
     };
-    let rules = run(
-        Front::Rules,
+    Ok(pareto::both_fronts(
+        ev,
         spec,
-        &[],
-        "Pareto front with the pole/zero rules",
-    )?;
-    let free = run(
-        Front::Free,
-        &spec.without_rules(),
-        &rules.points,
-        "Pareto front without the pole/zero rules",
-    )?;
-    Ok((rules, free))
+        &b,
+        &seeds,
+        &runner(Front::Rules),
+        &runner(Front::Free),
+        &settings,
+    )?)
 }

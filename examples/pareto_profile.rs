@@ -1,0 +1,98 @@
+//! Profile of both Pareto fronts of lp_rotor: every solve logged (pass,
+//! budget, iterations, seconds, objective), totals per pass, the fronts
+//! printed. `cargo run --release --example pareto_profile -- THREADS`.
+
+use samd_opt::input::Problem;
+use samd_opt::optimise::front::{FrontSettings, Job, Runner, Solve};
+use samd_opt::optimise::pareto::{both_fronts, budgets, seeds};
+use std::sync::Mutex;
+use std::time::Instant;
+
+struct Log(Mutex<Vec<(Job, usize, f64, f64, String)>>);
+
+impl<E: Send> Runner<E> for Log {
+    type Error = E;
+    fn run(&self, job: &Job, solve: &(dyn Fn() -> Result<Solve, E> + Sync)) -> Result<Solve, E> {
+        let t = Instant::now();
+        let s = solve()?;
+        let dt = t.elapsed().as_secs_f64();
+        self.0.lock().unwrap().push((
+            *job,
+            s.result.iterations,
+            dt,
+            s.objective,
+            format!("{:?}", s.result.termination),
+        ));
+        Ok(s)
+    }
+}
+
+fn main() {
+    let threads: usize = std::env::args().nth(1).map_or(2, |a| a.parse().unwrap());
+    let verbose = std::env::args().nth(2).is_some();
+    let p = Problem::from_file(std::path::Path::new("problems/lp_rotor.toml")).unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let base = samd_opt::study::base_system(&b).unwrap();
+    let (ev, spec) = samd_opt::study::optimisation::optimiser_setup(&p, &b, &base)
+        .unwrap()
+        .unwrap();
+    let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    let o = &p.optimizer;
+    let bw = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
+    let seeds = seeds(&spec, &[hand.clone()]);
+    let mut settings =
+        FrontSettings::new(samd_opt::optimise::design::slp_settings(o.max_iterations));
+    if let Ok(v) = std::env::var("SPREAD") {
+        settings.spread_iterations = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("MARGIN") {
+        settings.resume_margin = v.parse().unwrap();
+    }
+    eprintln!(
+        "spread {} margin {}",
+        settings.spread_iterations, settings.resume_margin
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let t = Instant::now();
+    let (l1, l2) = (Log(Mutex::new(vec![])), Log(Mutex::new(vec![])));
+    let (rules, free) =
+        pool.install(|| both_fronts(&ev, &spec, &bw, &seeds, &l1, &l2, &settings).unwrap());
+    println!(
+        "both fronts: {:.3} s wall, {threads} threads",
+        t.elapsed().as_secs_f64()
+    );
+    for (name, log) in [("rules", &l1), ("free", &l2)] {
+        let v = log.0.lock().unwrap();
+        let mut by: std::collections::BTreeMap<String, (usize, usize, f64, f64)> =
+            Default::default();
+        for (j, it, dt, _, _) in v.iter() {
+            let e = by.entry(format!("{:?}", j.pass)).or_default();
+            e.0 += 1;
+            e.1 += it;
+            e.2 += dt;
+            e.3 = e.3.max(*dt);
+        }
+        for (k, (n, it, dt, mx)) in by {
+            println!("{name} {k}: {n} solves, {it} iterations, {dt:.2} s, longest {mx:.2}");
+        }
+        if verbose {
+            for (j, it, dt, obj, term) in v.iter() {
+                println!("  {j} it {it} {dt:.3}s obj {obj:.6} {term}");
+            }
+        }
+    }
+    for (name, f) in [("rules", &rules), ("free", &free)] {
+        for pt in &f.points {
+            println!(
+                "{name} {:.6e} {:.12e} {}",
+                pt.power_budget_w, pt.optimum.objective_m, pt.optimum.feasible
+            );
+        }
+        for fo in &f.folds {
+            println!("{name} fold {:?}", fo.bracket_w);
+        }
+    }
+}
