@@ -432,3 +432,230 @@ fn a_run_up_follows_speed_dependent_coefficients() {
         );
     }
 }
+
+/// lp_rotor's first forward critical speed without dampers (2820 rpm,
+/// summary.json `critical_speeds`), where `run` makes its first check.
+const FIRST_CRITICAL_RPM: f64 = 2820.35;
+/// Its second one (3558 rpm).
+const SECOND_CRITICAL_RPM: f64 = 3558.04;
+
+/// lp_rotor, its build, and the couple case (the one `run`'s checks use).
+fn lp_couple() -> (samd_opt::input::Problem, samd_opt::study::Built, usize) {
+    let p = lp_rotor();
+    let b = samd_opt::study::build(&p).unwrap();
+    let case = p.cases.iter().position(|c| c.name == "couple").unwrap();
+    (p, b, case)
+}
+
+// Truth: the harmonic solution. Step 1 of the decomposition (linear
+// bearings, gravity, from the static equilibrium, for twice as long as
+// `run`'s check, on the reduced model) must give the harmonic largest-disk
+// orbit within the 0.5 % of `linear_limit_matches_the_harmonic_response`:
+// without dampers at both forward critical speeds, with the hand ones at
+// the second (at the first their linear orbit reaches the LPC air gap, a
+// verdict, not a steady state). At the second the resonance is sharp
+// enough that the step's period error shows: 1.8 % at dt 1e-4, 0.5 % at
+// 5e-5, 0.1 % at 2.5e-5 (second order); it is tested at 2.5e-5.
+#[test]
+fn the_linear_bearing_step_equals_the_harmonic_response() {
+    use samd_opt::study::mechanisms::{mechanism_duration_s, mechanism_run, BearingModel};
+    let (p, b, case) = lp_couple();
+    for (dampers, rpm, dt_s) in [
+        (vec![], FIRST_CRITICAL_RPM, 1e-4),
+        (vec![], SECOND_CRITICAL_RPM, 2.5e-5),
+        (p.hand_dampers().unwrap(), SECOND_CRITICAL_RPM, 2.5e-5),
+    ] {
+        let w = rpm_to_rad_s(rpm);
+        let (check_s, tau, _) =
+            samd_opt::study::transient_run::steady_plan(&p, &b, &dampers, case, w).unwrap();
+        let duration = mechanism_duration_s(check_s);
+        let sys = LinearSystem::new(b.model.clone(), dampers.clone()).unwrap();
+        let x = response_at(&sys, &p.cases[case..=case], w).unwrap();
+        let exact = b
+            .model
+            .disks
+            .iter()
+            .map(|d| {
+                let i = dof::rotor(d.node, Dof::X);
+                orbit_major(x[(i, 0)], x[(i + 1, 0)])
+            })
+            .fold(0.0, f64::max);
+        let settings = TransientSettings {
+            gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+            reduction_cutoff_hz: Some(samd_opt::study::mechanisms::MECHANISM_CUTOFF_HZ),
+            dt_s,
+            ..Default::default()
+        };
+        let t0 = std::time::Instant::now();
+        let r = mechanism_run(
+            &p,
+            &b,
+            &dampers,
+            case,
+            w,
+            duration,
+            BearingModel::LinearBearings,
+            settings,
+        )
+        .unwrap();
+        let err = (r.amplitude_m - exact).abs() / exact;
+        println!(
+            "{} dampers, {rpm} rpm: {duration:.2} s ({:.1} tau), linear bearings {:.2} um, harmonic {:.2} um ({err:.2e}), steady {} ({:.1e}), {:?}, {:.2} s wall",
+            dampers.len(),
+            duration / tau,
+            r.amplitude_m * 1e6,
+            exact * 1e6,
+            r.steady,
+            r.envelope_change,
+            r.outcome,
+            t0.elapsed().as_secs_f64()
+        );
+        assert!(r.steady);
+        assert!(err < 5e-3, "{err}");
+    }
+}
+
+/// The largest disk's 1x orbit major semi-axis over the last 0.2 s of `r` at `w` (m).
+fn largest_one_x(r: &samd_opt::analysis::transient::TransientResult, disks: usize, w: f64) -> f64 {
+    let h = &r.history;
+    let k0 = h.len() - (0.2 / (h.t[1] - h.t[0])).round() as usize;
+    (0..disks)
+        .map(|i| {
+            orbit_figures(
+                &h.t[k0..],
+                &h.series(Quantity::Disk(i), Axis::X).unwrap()[k0..],
+                &h.series(Quantity::Disk(i), Axis::Y).unwrap()[k0..],
+                w,
+            )
+            .one_x_major_m
+        })
+        .fold(0.0, f64::max)
+}
+
+// Truth: the same physics by two paths. Step 2 of the decomposition (the
+// clearance overridden to zero in the settings, its static start from the
+// statics on a zero-clearance copy of the model) against lp_rotor built
+// from its problem file with `clearance_um = 0` and run as the checks run
+// (its own clearance, its own static equilibrium): on the full model they
+// must agree to rounding (1e-9), and the reduced model the decomposition
+// uses must agree within 0.5 % (the bound of the reduced run-up test),
+// without dampers at both forward critical speeds.
+#[test]
+fn zero_clearance_by_the_settings_equals_a_bearing_without_clearance() {
+    use samd_opt::study::mechanisms::{mechanism_run, BearingModel, MECHANISM_CUTOFF_HZ};
+    let (p, b, case) = lp_couple();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    assert_eq!(text.matches("clearance_um = 20.0").count(), 2);
+    let p0 = samd_opt::input::Problem::from_toml(
+        &text.replace("clearance_um = 20.0", "clearance_um = 0.0"),
+        "lp_rotor_no_clearance.toml",
+    )
+    .unwrap();
+    let b0 = samd_opt::study::build(&p0).unwrap();
+    assert!(b0
+        .model
+        .bearings
+        .iter()
+        .all(|s| s.ball.unwrap().clearance_m == 0.0));
+    let n = b.model.dofs();
+    for rpm in [FIRST_CRITICAL_RPM, SECOND_CRITICAL_RPM] {
+        let w = rpm_to_rad_s(rpm);
+        let (duration_s, _, _) =
+            samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
+        let settings = TransientSettings {
+            gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+            duration_s,
+            ..Default::default()
+        };
+        let start = InitialState {
+            q: b0.static_position(),
+            v: vec![0.0; n],
+            f: vec![],
+        };
+        let own = simulate(
+            &b0.model,
+            &[],
+            &p0.cases[case],
+            &SpeedProfile::Constant(w),
+            &start,
+            &settings,
+        )
+        .unwrap();
+        let own = largest_one_x(&own, b.model.disks.len(), w);
+        let step = |cutoff: Option<f64>| {
+            let s = TransientSettings {
+                reduction_cutoff_hz: cutoff,
+                ..settings
+            };
+            mechanism_run(
+                &p,
+                &b,
+                &[],
+                case,
+                w,
+                duration_s,
+                BearingModel::HertzNoClearance,
+                s,
+            )
+            .unwrap()
+            .amplitude_m
+        };
+        let (full, reduced) = (step(None), step(Some(MECHANISM_CUTOFF_HZ)));
+        let (e_full, e_red) = ((full - own).abs() / own, (reduced - own).abs() / own);
+        println!(
+            "{rpm} rpm: clearance 0 in the file {:.4} um, step 2 full {:.4} um ({e_full:.1e}), reduced {:.4} um ({e_red:.1e})",
+            own * 1e6,
+            full * 1e6,
+            reduced * 1e6
+        );
+        assert!(e_full < 1e-9, "{e_full}");
+        assert!(e_red < 5e-3, "{e_red}");
+    }
+}
+
+// Truth: convergence under refinement. Step 2 (Hertz contact without
+// clearance, lp_rotor without dampers at its first forward critical
+// speed, reduced model) at dt 2e-4, 1e-4, 5e-5, 2.5e-5: the change of the
+// steady amplitude at each halving must fall, by at least half each time
+// (the scheme is second order: a quarter in the limit).
+#[test]
+fn the_zero_clearance_step_converges_under_step_halving() {
+    use samd_opt::study::mechanisms::{mechanism_run, BearingModel, MECHANISM_CUTOFF_HZ};
+    let (p, b, case) = lp_couple();
+    let w = rpm_to_rad_s(FIRST_CRITICAL_RPM);
+    let (duration_s, _, _) =
+        samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
+    let amps: Vec<f64> = [2e-4, 1e-4, 5e-5, 2.5e-5]
+        .iter()
+        .map(|&dt_s| {
+            let settings = TransientSettings {
+                gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+                reduction_cutoff_hz: Some(MECHANISM_CUTOFF_HZ),
+                dt_s,
+                ..Default::default()
+            };
+            mechanism_run(
+                &p,
+                &b,
+                &[],
+                case,
+                w,
+                duration_s,
+                BearingModel::HertzNoClearance,
+                settings,
+            )
+            .unwrap()
+            .amplitude_m
+        })
+        .collect();
+    let changes: Vec<f64> = amps.windows(2).map(|a| (a[1] - a[0]).abs()).collect();
+    println!(
+        "amplitudes {:?} um, changes {:?} um",
+        amps.iter().map(|a| a * 1e6).collect::<Vec<_>>(),
+        changes.iter().map(|a| a * 1e6).collect::<Vec<_>>()
+    );
+    for c in changes.windows(2) {
+        assert!(c[1] < 0.5 * c[0], "no convergence: {changes:?}");
+    }
+}

@@ -174,6 +174,10 @@ pub struct TransientSettings {
     pub refactor_rad_s: Option<f64>,
     /// Record the history at every step; without it only the peaks are kept.
     pub record: bool,
+    /// Every ball bearing's radial clearance (m) instead of its own, the
+    /// rest of its Hertz law kept (zero: the contact nonlinearity without
+    /// the clearance); `None` (the default): each bearing's own.
+    pub bearing_clearance_m: Option<f64>,
 }
 
 impl Default for TransientSettings {
@@ -191,6 +195,7 @@ impl Default for TransientSettings {
             cage_start_rad: 0.0,
             refactor_rad_s: None,
             record: true,
+            bearing_clearance_m: None,
         }
     }
 }
@@ -521,7 +526,10 @@ impl Dynamics {
             .iter()
             .filter_map(|b| {
                 b.ball.map(|law| Ball {
-                    law,
+                    law: BallBearing {
+                        clearance_m: settings.bearing_clearance_m.unwrap_or(law.clearance_m),
+                        ..law
+                    },
                     name: b.name.clone(),
                     base: (0..law.balls)
                         .map(|j| {

@@ -8,6 +8,8 @@
 //!   unbalance response and damper tables;
 //! - `optimisation`: the optimiser's executor (starts kept, fronts sequenced);
 //! - `transient_run`: one transient run and its reduction, and the checks;
+//! - `mechanisms`: a constant-speed check's difference from the linear
+//!   steady state, bearing model by bearing model;
 //! - `transient`: the transient executor (snapshots, cancellation, resume);
 //! - `work`: what a long job runs with, and the names of kept work;
 //! - `findings`: what decides the design, for the verdict;
@@ -15,6 +17,7 @@
 
 pub mod findings;
 pub mod linear;
+pub mod mechanisms;
 pub mod observe;
 pub mod optimisation;
 pub mod robust;

@@ -75,6 +75,9 @@ pub struct TransientReport {
     pub newton_per_step: f64,
     /// A constant-speed check's steady state, and the linear value beside it.
     pub steady: Option<SteadyCheck>,
+    /// A constant-speed check's difference from the linear value, step by
+    /// step of the bearing model.
+    pub mechanisms: Option<super::mechanisms::Mechanisms>,
     /// The whole spectrum the peaks come from (um); not in summary.json.
     #[serde(skip)]
     pub full_spectrum: Vec<Line>,
@@ -243,6 +246,7 @@ fn reduce(
         varying_compliance_hz,
         newton_per_step: result.newton_iterations as f64 / result.steps.max(1) as f64,
         steady: None,
+        mechanisms: None,
         spectrogram: run_up_rpm.map(|_| spectrogram(signal, &h.speed_rad_s, dt)),
         full_spectrum,
         disk_static_m,
@@ -380,7 +384,7 @@ pub fn steady_plan(
 
 /// The 1x orbit major semi-axis of every disk over the last two windows
 /// of `width_s` of a run: `(earlier, last)`, the largest over the disks.
-fn envelope(
+pub(super) fn envelope(
     h: &crate::analysis::transient::History,
     disks: usize,
     width_s: f64,
@@ -534,7 +538,8 @@ pub fn transient_checks(
     }
     let counter = super::observe::Counter::new(work.observer, "transient checks", jobs.len());
     let ndisks = built.model.disks.len();
-    jobs.par_iter()
+    let mut reports = jobs
+        .par_iter()
         .zip(&checks)
         .map(|(job, check)| {
             let _item = counter.item();
@@ -551,5 +556,90 @@ pub fn transient_checks(
             }
             Ok(r)
         })
-        .collect()
+        .collect::<Result<Vec<_>, StudyError>>()?;
+    attach_mechanisms(problem, built, &jobs, &mut reports, work)?;
+    Ok(reports)
+}
+
+/// Decompose each constant-speed check's difference from the linear value
+/// ([`super::mechanisms`]): its linear-bearing and zero-clearance runs, in
+/// parallel, on the reduced model, beside the check itself and the
+/// design's run-up peak.
+fn attach_mechanisms(
+    problem: &Problem,
+    built: &Built,
+    jobs: &[TransientJob],
+    reports: &mut [TransientReport],
+    work: &Work,
+) -> Result<(), StudyError> {
+    use super::mechanisms::{mechanism_run, BearingModel, MechanismRun, Mechanisms};
+    let extra: Vec<(usize, BearingModel)> = reports
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.steady.is_some())
+        .flat_map(|(i, _)| {
+            [BearingModel::LinearBearings, BearingModel::HertzNoClearance].map(|m| (i, m))
+        })
+        .collect();
+    let counter = super::observe::Counter::new(work.observer, "bearing-model steps", extra.len());
+    let runs = extra
+        .par_iter()
+        .map(|&(i, model)| {
+            let _item = counter.item();
+            if work.cancel.is_set() {
+                return Err(work.interrupted());
+            }
+            let (job, r) = (&jobs[i], &reports[i]);
+            let SpeedProfile::Constant(w) = job.profile else {
+                unreachable!("steady checks run at constant speed")
+            };
+            mechanism_run(
+                problem,
+                built,
+                &job.dampers,
+                job.case,
+                w,
+                super::mechanisms::mechanism_duration_s(r.duration_s),
+                model,
+                TransientSettings {
+                    reduction_cutoff_hz: Some(super::mechanisms::MECHANISM_CUTOFF_HZ),
+                    ..job.settings
+                },
+            )
+        })
+        .collect::<Result<Vec<MechanismRun>, StudyError>>()?;
+    let peaks: Vec<(DesignKind, (f64, f64))> = reports
+        .iter()
+        .filter(|r| r.run_up_rpm.is_some())
+        .filter_map(|r| {
+            r.disks
+                .values()
+                .max_by(|a, b| a.max_amplitude_um.total_cmp(&b.max_amplitude_um))
+                .map(|d| (r.design, (d.at_rpm, d.max_amplitude_um * 1e-6)))
+        })
+        .collect();
+    for (pair, run) in extra.chunks(2).zip(runs.chunks(2)) {
+        let r = &mut reports[pair[0].0];
+        let check = MechanismRun {
+            bearing_model: BearingModel::HertzClearance,
+            scenario: BearingModel::HertzClearance.scenario(),
+            amplitude_m: r
+                .disks
+                .values()
+                .filter_map(|d| d.one_x_major_um)
+                .fold(0.0, f64::max)
+                * 1e-6,
+            steady: r.steady.as_ref().is_some_and(|s| s.steady),
+            envelope_change: r
+                .steady
+                .as_ref()
+                .map_or(f64::INFINITY, |s| s.envelope_change),
+            outcome: r.outcome.clone(),
+        };
+        let linear_m = r.steady.as_ref().map_or(0.0, |s| s.linear_m);
+        let mut m = Mechanisms::new(linear_m, [run[0].clone(), run[1].clone(), check]);
+        m.run_up_peak = peaks.iter().find(|p| p.0 == r.design).map(|p| p.1);
+        r.mechanisms = Some(m);
+    }
+    Ok(())
 }
