@@ -8,7 +8,7 @@ use common::lp_rotor;
 use samd_opt::analysis::LinearSystem;
 use samd_opt::damper::DamperDesign;
 use samd_opt::input::Problem;
-use samd_opt::model::tolerance::{Distribution, Parameter, Tolerance, Tolerances};
+use samd_opt::model::tolerance::{Distribution, Parameter, Scenario, Tolerance, Tolerances};
 use samd_opt::model::Point;
 use samd_opt::optimise::design::{self, variables_of, DesignProblem};
 use samd_opt::optimise::evaluator::Evaluator;
@@ -273,4 +273,142 @@ fn with_support_stiffness(pct: f64) -> Tolerances {
         pct,
     ));
     tol
+}
+
+/// lp_rotor's evaluator as [`setup_of`] builds it, on `model` (the
+/// problem's, changed) instead of the problem's own.
+fn evaluator_on(p: &Problem, model: samd_opt::model::Model) -> Arc<Evaluator> {
+    let sys = LinearSystem::with_cutoff(model.clone(), vec![], None).unwrap();
+    let resp: Vec<Point> = model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
+    let speeds: Vec<f64> = (0..=150)
+        .map(|k| rpm_to_rad_s(2500.0 + 10.0 * k as f64))
+        .collect();
+    let sites: Vec<_> = p.dampers.iter().map(|d| d.site.clone()).collect();
+    Arc::new(Evaluator::new(&sys, &sites, &p.cases, &resp, &speeds).unwrap())
+}
+
+/// The largest difference between two speed data sets' values, relative
+/// to the largest value of each load column (the unbalance columns and
+/// the unit loads) over the slots.
+fn speed_data_error(
+    a: &samd_opt::optimise::evaluator::SpeedData,
+    b: &samd_opt::optimise::evaluator::SpeedData,
+) -> f64 {
+    let col_err = |x: &dyn Fn(usize) -> Vec<(f64, f64)>, n: usize| {
+        (0..n)
+            .map(|c| {
+                let v = x(c);
+                let scale = v.iter().map(|p| p.1).fold(0.0, f64::max);
+                v.iter().map(|p| p.0).fold(0.0, f64::max) / scale
+            })
+            .fold(0.0, f64::max)
+    };
+    let x0 = |c: usize| {
+        a.x0.iter()
+            .zip(&b.x0)
+            .map(|(p, q)| ((p[c] - q[c]).norm(), q[c].norm()))
+            .collect()
+    };
+    let w = |c: usize| {
+        a.w.iter()
+            .zip(&b.w)
+            .map(|(p, q)| ((p[c] - q[c]).norm(), q[c].norm()))
+            .collect()
+    };
+    col_err(&x0, b.x0[0].len()).max(col_err(&w, b.w[0].len()))
+}
+
+/// The push-through rotor against the rebuilt one's full FE solve at every
+/// grid speed and at three speeds off the grid, to the rebuilt rotor's own
+/// round-off (the largest difference of its two routes, the full solve and
+/// its reduced model, at the grid speeds; 1e-10 at least); returns the
+/// largest error of the off-grid update of the reduced nominal rotor and
+/// the largest round-off floor.
+fn check_update(ev: &Arc<Evaluator>, tol: &Tolerances, scenarios: &[Scenario]) -> (f64, f64) {
+    let pushed = robust::members(ev, tol, scenarios.to_vec()).unwrap();
+    let (mut off, mut floors) = (0.0f64, 0.0f64);
+    for (m, s) in pushed.iter().zip(scenarios) {
+        let r = robust::member_rebuilt(ev, tol, s.clone()).unwrap();
+        assert!(!Arc::ptr_eq(&m.ev, ev), "{s:?} left the rotor nominal");
+        // the round-off of the rebuilt rotor: its own two routes (the full
+        // solve and its reduced model at the grid speed) differ by it
+        let (mut e, mut floor) = (0.0f64, 0.0f64);
+        for (k, (a, b)) in m.ev.grid.iter().zip(&r.ev.grid).enumerate() {
+            e = e.max(speed_data_error(a, b));
+            floor = floor.max(speed_data_error(
+                &r.ev.speed_data_near(k, b.omega).unwrap(),
+                b,
+            ));
+        }
+        for k in [20, 75, 140] {
+            let w = 0.5 * (ev.grid[k].omega + ev.grid[k + 1].omega);
+            let full = r.ev.speed_data(w).unwrap();
+            e = e.max(speed_data_error(&m.ev.speed_data(w).unwrap(), &full));
+            off = off.max(speed_data_error(
+                &m.ev.speed_data_near(k, w).unwrap(),
+                &full,
+            ));
+        }
+        assert!(
+            e <= 1e-10f64.max(4.0 * floor),
+            "{s:?}: {e:e}, floor {floor:e}"
+        );
+        floors = floors.max(floor);
+    }
+    (off, floors)
+}
+
+fn lp_rotor_tolerances(p: &Problem) -> Tolerances {
+    p.tolerances.clone()
+}
+
+// Truth: the scenario's rotor rebuilt (its model changed, assembled and
+// solved in full at each speed) is the same linear system as the nominal
+// one updated by the push-through identity: every response at every
+// grid speed and at speeds off the grid (the unbalance columns and the
+// unit loads at the dampers, relative to each column's largest value)
+// agrees to the round-off of the rebuilt rotor's own solves (its full
+// solve against its reduced model at the grid speeds: 1e-11 far from the
+// criticals, up to 8e-10 near them; the bound is 4 times that), for each
+// rotor-side tolerance kind alone at both ends of its range and for
+// random scenarios of lp_rotor's file. The update of the reduced nominal
+// rotor off the grid (the peak refinement's) meets the same bound: the
+// reduced model's interpolation error is below the round-off here.
+#[test]
+fn a_pushed_through_scenario_is_the_rebuilt_rotor() {
+    let p = lp_rotor();
+    let (ev, _, _) = setup_of(&p);
+    let tol = lp_rotor_tolerances(&p);
+    let ends = tol.ends();
+    let mut scenarios = Vec::new();
+    for (k, ((t, _), e)) in tol.coordinates().zip(&ends).enumerate() {
+        if !t.parameter.is_damper_side() {
+            scenarios.push(tol.axis(k, e.0));
+            scenarios.push(tol.axis(k, e.1));
+        }
+    }
+    scenarios.extend((0..6).map(|i| tol.sample(11, i)));
+    let (off, floor) = check_update(&ev, &tol, &scenarios);
+    assert!(off <= 4.0 * floor, "off-grid {off:e}, floor {floor:e}");
+}
+
+// Truth: as above, on a rotor that is not isotropic (one support spring
+// stiffer vertically, so both axes are kept and the update acts on 2x2
+// blocks per point).
+#[test]
+fn a_pushed_through_scenario_of_an_anisotropic_rotor_is_the_rebuilt_rotor() {
+    let p = lp_rotor();
+    let mut model = samd_opt::study::build(&p).unwrap().model;
+    let link = model
+        .links
+        .iter_mut()
+        .find(|l| l.a == Point::Support(0) && l.b.is_none())
+        .unwrap();
+    link.stiffness_n_per_m[1][1] *= 1.4;
+    let ev = evaluator_on(&p, model);
+    assert_eq!(ev.axes, 2);
+    let tol = lp_rotor_tolerances(&p);
+    let scenarios: Vec<Scenario> = (0..4).map(|i| tol.sample(12, i)).collect();
+    let (off, floor) = check_update(&ev, &tol, &scenarios);
+    assert!(off <= 4.0 * floor, "off-grid {off:e}, floor {floor:e}");
 }

@@ -25,7 +25,7 @@ use crate::damper::{
 use crate::error::AnalysisError;
 use crate::model::{Point, UnbalanceCase};
 use faer::c64;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// Rotor data at one speed, per slot: a point's x amplitude (isotropic:
 /// the forward whirl, one slot per point), or its x and y amplitudes (two
@@ -75,6 +75,17 @@ pub struct Evaluator {
     solutions: Vec<Vec<c64>>,
     /// The rotor reduced around each grid speed, made when first needed.
     reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
+    /// A rotor updated from another's (a tolerance scenario's): how it is
+    /// solved off the grid, in place of `sys`, `solutions` and `reduced`.
+    off_grid: Option<Arc<dyn OffGrid>>,
+}
+
+/// How an updated rotor ([`Evaluator::updated`]) is solved off its grid.
+pub trait OffGrid: std::fmt::Debug + Send + Sync {
+    /// Its speed data at `omega`, solved in full.
+    fn speed_data(&self, omega: f64) -> Result<SpeedData, AnalysisError>;
+    /// Its speed data at `omega` between grid speeds `i - 1` and `i + 1`.
+    fn speed_data_near(&self, i: usize, omega: f64) -> Result<SpeedData, AnalysisError>;
 }
 
 /// Amplitudes and their gradients with respect to each damper's
@@ -176,6 +187,7 @@ impl Evaluator {
             axes,
             solutions: Vec::new(),
             reduced: speeds.iter().map(|_| OnceLock::new()).collect(),
+            off_grid: None,
         };
         use rayon::prelude::*;
         let solved: Vec<(SpeedData, Vec<c64>)> = speeds
@@ -187,6 +199,36 @@ impl Evaluator {
             .collect::<Result<_, AnalysisError>>()?;
         (ev.grid, ev.solutions) = solved.into_iter().unzip();
         Ok(ev)
+    }
+
+    /// The rotor `nominal` with another grid, `grid` (the same speeds),
+    /// solved off the grid by `off_grid`: a tolerance scenario's rotor
+    /// updated from the nominal one ([`super::rotor_update`]). Its `sys` is
+    /// the nominal one's, which it never solves.
+    pub fn updated(nominal: &Evaluator, grid: Vec<SpeedData>, off_grid: Arc<dyn OffGrid>) -> Self {
+        Evaluator {
+            sys: nominal.sys.clone(),
+            sites: nominal.sites.clone(),
+            cases: nominal.cases.clone(),
+            columns: nominal.columns.clone(),
+            points: nominal.points.clone(),
+            support_points: nominal.support_points.clone(),
+            grid,
+            axes: nominal.axes,
+            solutions: Vec::new(),
+            reduced: Vec::new(),
+            off_grid: Some(off_grid),
+        }
+    }
+
+    /// The DOFs of the unit loads, in the order of [`SpeedData::w`].
+    pub fn unit_load_dofs(&self) -> Vec<usize> {
+        self.unit_loads()
+    }
+
+    /// The DOFs of the slots, in the order of [`SpeedData::x0`].
+    pub fn slot_dof_list(&self) -> Vec<usize> {
+        self.slot_dofs()
     }
 
     /// One unit load per damper and axis: damper `k / axes` on axis `k % axes`.
@@ -226,6 +268,9 @@ impl Evaluator {
         omega: f64,
         ws: &mut HarmonicWorkspace,
     ) -> Result<SpeedData, AnalysisError> {
+        if let Some(u) = &self.off_grid {
+            return u.speed_data(omega);
+        }
         let loads = self.unit_loads();
         let cols = &self.columns.0;
         harmonic::solve(
@@ -255,6 +300,9 @@ impl Evaluator {
     /// at a cost that does not grow with the number of DOFs. The dense
     /// solver has no reduced model: it solves in full.
     pub fn speed_data_near(&self, i: usize, omega: f64) -> Result<SpeedData, AnalysisError> {
+        if let Some(u) = &self.off_grid {
+            return u.speed_data_near(i, omega);
+        }
         let reduced = self.reduced[i].get_or_init(|| {
             let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
             let solutions: Vec<&[c64]> = self.solutions[around].iter().map(|s| &s[..]).collect();

@@ -12,6 +12,7 @@ pub mod front;
 pub(crate) mod lp;
 pub mod pareto;
 pub mod robust;
+pub mod rotor_update;
 pub mod run_up;
 pub mod slp;
 pub mod spec;

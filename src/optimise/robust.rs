@@ -24,6 +24,7 @@
 use super::design::{self, DesignProblem, LocalOptimum, Optimum};
 use super::evaluator::{Evaluator, PointKind};
 use super::front::{self, Budgeted, Solve};
+use super::rotor_update::RotorBasis;
 use super::slp::{Linearised, Minimax, SlpSettings};
 use super::spec::DesignSpec;
 use crate::analysis::LinearSystem;
@@ -58,9 +59,47 @@ pub struct Member {
     pub nominal: bool,
 }
 
-/// The rotor of scenario `s`: the nominal evaluator's grid, cases, points
-/// and sites on the scenario's model.
+/// The rotor of scenario `s`, updated from the nominal one
+/// ([`RotorBasis`]; one nominal solve for this scenario alone: many
+/// scenarios share one basis in [`members`]).
 pub fn member(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    s: Scenario,
+) -> Result<Member, AnalysisError> {
+    if tol.rotor_is_nominal(&s) {
+        return Ok(member_of(nominal, None, tol, s));
+    }
+    let basis = Arc::new(RotorBasis::new(nominal, tol)?);
+    Ok(member_of(nominal, Some(&basis), tol, s))
+}
+
+/// The rotor of scenario `s`: the nominal one if only damper factors
+/// differ, else updated from the nominal one by `basis` (which must serve
+/// `tol`).
+fn member_of(
+    nominal: &Arc<Evaluator>,
+    basis: Option<&Arc<RotorBasis>>,
+    tol: &Tolerances,
+    s: Scenario,
+) -> Member {
+    let ev = match basis {
+        Some(b) if !tol.rotor_is_nominal(&s) => Arc::new(b.evaluator(&s)),
+        _ => nominal.clone(),
+    };
+    Member {
+        shift: design_shift(tol, &s, nominal.sites.len()),
+        nominal: s == tol.nominal(),
+        scenario: s,
+        ev,
+    }
+}
+
+/// The rotor of scenario `s` rebuilt: the nominal evaluator's grid, cases,
+/// points and sites precomputed on the scenario's model (its own FE
+/// assembly and solves). The same rotor as [`member`]'s by another route:
+/// the baseline of the benches and the tests.
+pub fn member_rebuilt(
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     s: Scenario,
@@ -95,16 +134,30 @@ pub fn member(
     })
 }
 
-/// Every scenario's rotor, in parallel, in order.
+/// The basis every rotor-side scenario of `tol` is updated from, unless
+/// `scenarios` leave the rotor nominal.
+fn basis_for(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    scenarios: &[Scenario],
+) -> Result<Option<Arc<RotorBasis>>, AnalysisError> {
+    if scenarios.iter().all(|s| tol.rotor_is_nominal(s)) {
+        return Ok(None);
+    }
+    Ok(Some(Arc::new(RotorBasis::new(nominal, tol)?)))
+}
+
+/// Every scenario's rotor, in parallel, in order, updated from one basis.
 pub fn members(
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     scenarios: Vec<Scenario>,
 ) -> Result<Vec<Member>, AnalysisError> {
-    scenarios
+    let basis = basis_for(nominal, tol, &scenarios)?;
+    Ok(scenarios
         .into_par_iter()
-        .map(|s| member(nominal, tol, s))
-        .collect()
+        .map(|s| member_of(nominal, basis.as_ref(), tol, s))
+        .collect())
 }
 
 /// One scenario's samples (um) and kept constraints at nominal point `x`,
@@ -551,9 +604,41 @@ pub struct Sample {
 
 /// `samples` draws of the tolerance distributions for `seed`, each design
 /// evaluated in each, in parallel: sample `i` depends on `(seed, i)` only,
-/// so the samples are the same with any thread count.
+/// so the samples are the same with any thread count. Each sample's rotor
+/// is updated from one nominal basis ([`RotorBasis`]).
 pub fn monte_carlo(
     nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    designs: &[Option<Vec<DamperDesign>>],
+    samples: usize,
+    seed: u64,
+) -> Result<Vec<Sample>, AnalysisError> {
+    let basis = if tol.is_empty() {
+        None
+    } else {
+        Some(Arc::new(RotorBasis::new(nominal, tol)?))
+    };
+    let make = |s: Scenario| Ok(member_of(nominal, basis.as_ref(), tol, s));
+    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+}
+
+/// [`monte_carlo`] with each sample's rotor rebuilt ([`member_rebuilt`]):
+/// the baseline of the benches and the tests.
+pub fn monte_carlo_rebuilt(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    designs: &[Option<Vec<DamperDesign>>],
+    samples: usize,
+    seed: u64,
+) -> Result<Vec<Sample>, AnalysisError> {
+    let make = |s: Scenario| member_rebuilt(nominal, tol, s);
+    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+}
+
+fn monte_carlo_by(
+    make: &(dyn Fn(Scenario) -> Result<Member, AnalysisError> + Sync),
     tol: &Tolerances,
     spec: &DesignSpec,
     designs: &[Option<Vec<DamperDesign>>],
@@ -563,7 +648,7 @@ pub fn monte_carlo(
     (0..samples as u64)
         .into_par_iter()
         .map(|index| {
-            let m = member(nominal, tol, tol.sample(seed, index))?;
+            let m = make(tol.sample(seed, index))?;
             let mut out = Sample {
                 index,
                 scenario: m.scenario.clone(),

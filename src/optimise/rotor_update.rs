@@ -1,0 +1,375 @@
+//! A tolerance scenario's rotor from the nominal one's by exact low-rank
+//! updates, not by rebuilding it.
+//!
+//! Every rotor-side tolerance changes the harmonic system `H` at a few
+//! DOFs: a support's stiffness, damping and mass act at the support's DOFs
+//! (`dk + i w dc - w^2 dm` per axis, like a damper's impedance), a
+//! bearing's linear stiffness between its shaft node and its support
+//! (`dk [[1, -1], [-1, 1]]` per axis). So the scenario's system is
+//! `H + U D(w) U^T` with `U` the unit vectors of those update DOFs, and
+//! by the push-through (Woodbury) identity its response to any load is
+//! `x = x0 - W_U D (I + W_UU D)^-1 x0_U`, with `x0` the nominal response
+//! and `W_U` the nominal responses to unit loads at the update DOFs: exact,
+//! a dense solve of the update DOFs' size per speed. Eccentricity scales
+//! each disk's unbalance force, so the nominal responses to each disk's
+//! unbalance alone are added to the load columns with the factor - 1.
+//!
+//! The nominal rotor is solved once per run ([`RotorBasis::new`]) at the
+//! grid speeds for its load columns, each toleranced disk alone, the unit
+//! loads at the dampers and at the update DOFs. A scenario's grid is then
+//! the update at each speed; off the grid (the peak refinements) the same
+//! update is made on the nominal rotor reduced around the grid speed on
+//! those solutions ([`ReducedHarmonic`]): that is the scenario's full
+//! system projected on a basis that holds its exact solutions at the
+//! three grid speeds, equal to them there to round-off.
+
+use super::evaluator::{Evaluator, OffGrid, SpeedData};
+use crate::analysis::harmonic::{self, HarmonicWorkspace};
+use crate::analysis::reduced::ReducedHarmonic;
+use crate::error::AnalysisError;
+use crate::model::tolerance::{Parameter, Scenario, Tolerances};
+use crate::model::{CaseKind, Model, Point, UnbalanceCase};
+use faer::c64;
+use rayon::prelude::*;
+use std::sync::{Arc, OnceLock};
+
+const ZERO: c64 = c64::new(0.0, 0.0);
+
+/// The nominal rotor's responses that every scenario's update needs.
+#[derive(Debug)]
+pub struct RotorBasis {
+    /// The nominal evaluator.
+    pub nominal: Arc<Evaluator>,
+    /// The tolerances the basis serves.
+    tol: Tolerances,
+    /// The update DOFs (x, and y for a two-axis rotor).
+    dofs: Vec<usize>,
+    /// The disks whose eccentricity scatters.
+    disks: Vec<usize>,
+    /// `phase[c][k]`: load column c's factor on disk `disks[k]`'s
+    /// unbalance alone (`exp(i phase)`, or 0 if the column does not load it).
+    phase: Vec<Vec<c64>>,
+    /// Load columns: the nominal ones, then each toleranced disk alone.
+    cols: Vec<UnbalanceCase>,
+    /// Unit loads: the dampers', then the update DOFs'.
+    loads: Vec<usize>,
+    /// Output DOFs: the evaluator's slots, then the update DOFs.
+    outputs: Vec<usize>,
+    /// `grid[speed][output][column]`, the columns as `cols` then `loads`.
+    grid: Vec<Vec<Vec<c64>>>,
+    /// The full solutions at the grid speeds, for the reduced models.
+    solutions: Vec<Vec<c64>>,
+    /// The extended rotor reduced around each grid speed, made when first needed.
+    reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
+}
+
+/// What one scenario changes, in the basis's update DOFs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RotorChange {
+    /// `[dK, dC, dM]`, each n x n row-major (n update DOFs): `D(w) = dK + i w
+    /// dC - w^2 dM`.
+    d: [Vec<c64>; 3],
+    /// Each toleranced disk's eccentricity factor minus 1.
+    ecc: Vec<f64>,
+}
+
+/// A scenario's rotor: the basis and its change, for the evaluator's
+/// off-grid speeds.
+#[derive(Debug)]
+pub struct Updated {
+    basis: Arc<RotorBasis>,
+    change: RotorChange,
+}
+
+impl OffGrid for Updated {
+    fn speed_data(&self, omega: f64) -> Result<SpeedData, AnalysisError> {
+        let mut ws = HarmonicWorkspace::default();
+        let values = self.basis.solve(omega, &mut ws)?.0;
+        Ok(self.basis.update(omega, &values, &self.change))
+    }
+    fn speed_data_near(&self, i: usize, omega: f64) -> Result<SpeedData, AnalysisError> {
+        let b = &self.basis;
+        let reduced = b.reduced[i].get_or_init(|| {
+            let around = i.saturating_sub(1)..=(i + 1).min(b.grid.len() - 1);
+            let solutions: Vec<&[c64]> = b.solutions[around].iter().map(|s| &s[..]).collect();
+            ReducedHarmonic::new(&b.nominal.sys, &b.cols, &b.loads, &solutions, &b.outputs)
+        });
+        match reduced {
+            Some(r) => {
+                let values = r.solve(&b.nominal.sys, omega, "refining a peak of a scenario")?;
+                Ok(b.update(omega, &values, &self.change))
+            }
+            None => self.speed_data(omega),
+        }
+    }
+}
+
+/// The update DOFs of `tol` on `model` with `axes` axes per point, sorted.
+fn update_dofs(tol: &Tolerances, model: &Model, axes: usize) -> Vec<usize> {
+    let mut points = Vec::new();
+    for (t, item) in tol.coordinates() {
+        match t.parameter {
+            Parameter::SupportStiffness | Parameter::SupportDamping | Parameter::SupportMass => {
+                points.push(Point::Support(item))
+            }
+            Parameter::BearingStiffness => {
+                let b = &model.bearings[item];
+                points.push(Point::Rotor(b.node));
+                points.extend(b.support.map(Point::Support));
+            }
+            _ => {}
+        }
+    }
+    let mut dofs: Vec<usize> = points
+        .iter()
+        .flat_map(|&p| {
+            let x = model.x_dof(p);
+            (0..axes).map(move |a| x + a)
+        })
+        .collect();
+    dofs.sort_unstable();
+    dofs.dedup();
+    dofs
+}
+
+impl RotorBasis {
+    /// Solve the nominal rotor of `nominal` at its grid speeds for what
+    /// the scenarios of `tol` update.
+    pub fn new(nominal: &Arc<Evaluator>, tol: &Tolerances) -> Result<Self, AnalysisError> {
+        let model = &nominal.sys.model;
+        let dofs = update_dofs(tol, model, nominal.axes);
+        let mut disks: Vec<usize> = tol
+            .coordinates()
+            .filter(|(t, _)| t.parameter == Parameter::Eccentricity)
+            .map(|(_, i)| i)
+            .collect();
+        disks.sort_unstable();
+        disks.dedup();
+        let mut cols = nominal.columns.0.clone();
+        let phase = cols
+            .iter()
+            .map(|c| {
+                disks
+                    .iter()
+                    .map(|&d| {
+                        c.disk_phase_rad(d)
+                            .map_or(ZERO, |p| c64::from_polar(1.0, p))
+                    })
+                    .collect()
+            })
+            .collect();
+        cols.extend(disks.iter().map(|&d| UnbalanceCase {
+            name: format!("disk {d} alone"),
+            phases_rad: vec![0.0; model.disks.len()],
+            kind: CaseKind::Disk(d),
+        }));
+        let mut loads = nominal.unit_load_dofs();
+        loads.extend(&dofs);
+        let mut outputs = nominal.slot_dof_list();
+        outputs.extend(&dofs);
+        let mut basis = RotorBasis {
+            nominal: nominal.clone(),
+            tol: tol.clone(),
+            dofs,
+            disks,
+            phase,
+            cols,
+            loads,
+            outputs,
+            grid: Vec::new(),
+            solutions: Vec::new(),
+            reduced: nominal.grid.iter().map(|_| OnceLock::new()).collect(),
+        };
+        let solved: Vec<(Vec<Vec<c64>>, Vec<c64>)> = nominal
+            .grid
+            .par_iter()
+            .map_init(HarmonicWorkspace::default, |ws, s| basis.solve(s.omega, ws))
+            .collect::<Result<_, AnalysisError>>()?;
+        (basis.grid, basis.solutions) = solved.into_iter().unzip();
+        Ok(basis)
+    }
+
+    /// The nominal rotor's values at the outputs at `omega`, and its full
+    /// solution.
+    fn solve(
+        &self,
+        omega: f64,
+        ws: &mut HarmonicWorkspace,
+    ) -> Result<(Vec<Vec<c64>>, Vec<c64>), AnalysisError> {
+        let sys = &self.nominal.sys;
+        harmonic::solve(
+            sys,
+            &self.cols,
+            &self.loads,
+            omega,
+            ws,
+            "precomputing the rotor for the tolerance scenarios",
+        )?;
+        let n = self.cols.len() + self.loads.len();
+        let values = self
+            .outputs
+            .iter()
+            .map(|&r| (0..n).map(|k| ws.value(&sys.harmonic, r, k)).collect())
+            .collect();
+        Ok((values, ws.solution().to_vec()))
+    }
+
+    /// What scenario `s` changes.
+    pub fn change(&self, s: &Scenario) -> RotorChange {
+        let model = &self.nominal.sys.model;
+        let n = self.dofs.len();
+        let mut d = [vec![ZERO; n * n], vec![ZERO; n * n], vec![ZERO; n * n]];
+        let at = |dof: usize| self.dofs.binary_search(&dof).ok();
+        // the half system of an isotropic rotor carries y as a factor on x
+        let y_factor = |x: usize| self.nominal.sys.harmonic.unknown(x + 1).1;
+        let axes = self.nominal.axes;
+        let mut add = |kind: usize, a: usize, b: usize, m: [[f64; 2]; 2]| {
+            for i in 0..axes {
+                for j in 0..axes {
+                    let (Some(r), Some(c)) = (at(a + i), at(b + j)) else {
+                        continue;
+                    };
+                    d[kind][r * n + c] += if axes == 2 {
+                        c64::new(m[i][j], 0.0)
+                    } else {
+                        y_factor(b) * m[0][1] + m[0][0]
+                    };
+                }
+            }
+        };
+        let mut ecc = vec![0.0; self.disks.len()];
+        for ((t, item), &f) in self.tol.coordinates().zip(&s.0) {
+            let g = f - 1.0;
+            let diag = |v: f64| [[v, 0.0], [0.0, v]];
+            let scaled = |m: [[f64; 2]; 2]| m.map(|r| r.map(|v| v * g));
+            let sx = model.x_dof(Point::Support(item));
+            // a tabulated link's scaled reference cancels in its speed delta
+            let link = model
+                .links
+                .iter()
+                .find(|l| l.a == Point::Support(item) && l.b.is_none() && l.table.is_none());
+            match t.parameter {
+                Parameter::SupportStiffness => {
+                    if let Some(l) = link {
+                        add(0, sx, sx, scaled(l.stiffness_n_per_m));
+                    }
+                }
+                Parameter::SupportDamping => {
+                    if let Some(l) = link {
+                        add(1, sx, sx, scaled(l.damping_ns_per_m));
+                    }
+                }
+                Parameter::SupportMass => add(2, sx, sx, diag(g * model.supports[item].mass_kg)),
+                Parameter::BearingStiffness => {
+                    let b = &model.bearings[item];
+                    let k = diag(g * b.linear_stiffness_n_per_m);
+                    let r = model.x_dof(Point::Rotor(b.node));
+                    add(0, r, r, k);
+                    if let Some(j) = b.support {
+                        let sj = model.x_dof(Point::Support(j));
+                        let minus = k.map(|row| row.map(|v| -v));
+                        add(0, sj, sj, k);
+                        add(0, r, sj, minus);
+                        add(0, sj, r, minus);
+                    }
+                }
+                Parameter::Eccentricity => {
+                    let k = self.disks.binary_search(&item).expect("listed");
+                    ecc[k] += g;
+                }
+                _ => {}
+            }
+        }
+        RotorChange { d, ecc }
+    }
+
+    /// The scenario's speed data at `omega` from the nominal values
+    /// `values[output][column]` there.
+    fn update(&self, omega: f64, values: &[Vec<c64>], ch: &RotorChange) -> SpeedData {
+        let ev = &self.nominal;
+        let (nc, ne) = (ev.columns.0.len(), self.disks.len());
+        let nk = ev.unit_load_dofs().len();
+        let n = self.dofs.len();
+        let slots = values.len() - n;
+        let ext = nc + ne;
+        // eccentricity: each load column plus its disks' parts scaled
+        let x: Vec<Vec<c64>> = values
+            .iter()
+            .map(|v| {
+                let mut row: Vec<c64> = v[..nc].to_vec();
+                for (c, r) in row.iter_mut().enumerate() {
+                    for k in 0..ne {
+                        *r += v[nc + k] * self.phase[c][k] * ch.ecc[k];
+                    }
+                }
+                row.extend_from_slice(&v[ext..ext + nk]);
+                row
+            })
+            .collect();
+        let wu = |r: usize, a: usize| values[r][ext + nk + a];
+        let (w, w2) = (c64::new(0.0, omega), omega * omega);
+        let dd: Vec<c64> = (0..n * n)
+            .map(|e| ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e])
+            .collect();
+        // G = W_U D for every output row; M = I + G at the update rows
+        let g: Vec<Vec<c64>> = values
+            .iter()
+            .enumerate()
+            .map(|(r, _)| {
+                (0..n)
+                    .map(|b| (0..n).map(|a| wu(r, a) * dd[a * n + b]).sum())
+                    .collect()
+            })
+            .collect();
+        let cols = nc + nk;
+        let mut m = vec![ZERO; n * n];
+        let mut y = vec![ZERO; n * cols];
+        for i in 0..n {
+            for j in 0..n {
+                m[i * n + j] = g[slots + i][j] + if i == j { c64::new(1.0, 0.0) } else { ZERO };
+            }
+            y[i * cols..(i + 1) * cols].copy_from_slice(&x[slots + i]);
+        }
+        crate::analysis::banded::solve_in_place(
+            &mut m,
+            n,
+            n.saturating_sub(1),
+            n.saturating_sub(1),
+            &mut y,
+            cols,
+        );
+        let mut x0 = Vec::with_capacity(slots);
+        let mut wd = Vec::with_capacity(slots);
+        for (r, xr) in x.iter().take(slots).enumerate() {
+            let mut out = xr.clone();
+            for (c, o) in out.iter_mut().enumerate() {
+                for a in 0..n {
+                    *o -= g[r][a] * y[a * cols + c];
+                }
+            }
+            wd.push(out.split_off(nc));
+            x0.push(out);
+        }
+        SpeedData { omega, x0, w: wd }
+    }
+
+    /// The evaluator of scenario `s`: the nominal one's grid updated.
+    pub fn evaluator(self: &Arc<Self>, s: &Scenario) -> Evaluator {
+        let change = self.change(s);
+        let grid = self
+            .nominal
+            .grid
+            .iter()
+            .zip(&self.grid)
+            .map(|(g, v)| self.update(g.omega, v, &change))
+            .collect();
+        Evaluator::updated(
+            &self.nominal,
+            grid,
+            Arc::new(Updated {
+                basis: self.clone(),
+                change,
+            }),
+        )
+    }
+}
