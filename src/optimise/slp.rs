@@ -219,6 +219,20 @@ fn second_order<P: Minimax>(
     Ok(Some((t2, s2, c2, phi2)))
 }
 
+/// An accepted trial's samples and constraints with their gradients: the
+/// same values, evaluated again where the trial left the gradients out.
+fn with_gradients<P: Minimax>(
+    p: &P,
+    x: &[f64],
+    trial: (Vec<Linearised>, Vec<Linearised>),
+) -> Result<(Vec<Linearised>, Vec<Linearised>), P::Error> {
+    if p.trial_values_only() {
+        p.evaluate(x)
+    } else {
+        Ok(trial)
+    }
+}
+
 /// Run the SLP from `x0` (clipped to the bounds).
 pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult, P::Error> {
     let n = p.dim();
@@ -298,13 +312,8 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         let rho = (phi - tphi) / predicted;
         let step = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if rho > 0.1 && tphi.is_finite() {
-            if p.trial_values_only() {
-                // the same values, now with their gradients
-                (ts, tc) = p.evaluate(&trial)?;
-            }
+            (samples, cons) = with_gradients(p, &trial, (ts, tc))?;
             x = trial;
-            samples = ts;
-            cons = tc;
             phi = tphi;
             checks = 0;
             // expand on a fair model too: the steps of a linear model sit on
