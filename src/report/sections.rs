@@ -197,6 +197,84 @@ pub fn transients(s: &mut String, study: &Study) {
         ],
         &rows,
     );
+    mechanisms(s, &f.transients);
+}
+
+/// Per forward critical speed checked, the steady state with the bearing
+/// model changed one step at a time, and a sentence per design on the step
+/// that makes the difference.
+fn mechanisms(s: &mut String, transients: &[crate::study::findings::TransientFinding]) {
+    use crate::study::findings::TransientProfile;
+    let mut speeds: Vec<f64> = Vec::new();
+    for t in transients.iter().filter(|t| t.mechanisms.is_some()) {
+        if let TransientProfile::Constant { speed_rpm } = t.profile {
+            if !speeds.contains(&speed_rpm) {
+                speeds.push(speed_rpm);
+            }
+        }
+    }
+    if speeds.is_empty() {
+        return;
+    }
+    s.push_str("<h3>Why the nonlinear steady state differs from the linear one</h3><p>The same constant-speed run (same design, case and speed, steady state, largest disk's 1x orbit major semi-axis), the bearing model changed one step at a time: (1) linear bearings, the isotropic Hertz tangent at the static equilibrium the linear analyses use, with gravity (reduced Craig-Bampton model, twice the check's length; it must equal the harmonic solution: what it misses is the integration); (2) Hertz contact with zero clearance, every ball preloaded by gravity (reduced model); (3) Hertz contact with the clearance: the check above (full model). Each ratio is a step's amplitude over the one before it.</p>");
+    let um = |m: f64| format!("{:.1}", m_to_um(m));
+    let run = |r: &crate::study::mechanisms::MechanismRun, ratio: f64| {
+        let note = match (&r.outcome, r.steady) {
+            (crate::study::Outcome::Stopped(_), _) => ", stopped at a limit",
+            (_, false) => ", not steady",
+            _ => "",
+        };
+        format!("{} (x{ratio:.2}{note})", um(r.amplitude_m))
+    };
+    for rpm in speeds {
+        let _ = write!(s, "<p><b>Constant {rpm:.0} rpm</b></p>");
+        let mut sentences = String::new();
+        let rows: Vec<Vec<String>> = transients
+            .iter()
+            .filter(|t| t.profile == TransientProfile::Constant { speed_rpm: rpm })
+            .filter_map(|t| t.mechanisms.as_ref().map(|m| (t, m)))
+            .map(|(t, m)| {
+                let peak = m.run_up_peak.map_or(String::new(), |(at, amp)| {
+                    format!(
+                        " The nonlinear run-up check peaks at {at:.0} rpm ({} um).",
+                        um(amp)
+                    )
+                });
+                let _ = write!(
+                    sentences,
+                    "<li>{}: linear {} um, linear bearings {} um (x{:.2}), Hertz without clearance {} um (x{:.2}), with the clearance {} um (x{:.2}): the difference is made by {}.{peak}</li>",
+                    t.design,
+                    um(m.linear_harmonic_m),
+                    um(m.runs[0].amplitude_m),
+                    m.ratios[0],
+                    um(m.runs[1].amplitude_m),
+                    m.ratios[1],
+                    um(m.runs[2].amplitude_m),
+                    m.ratios[2],
+                    esc(m.dominant.describe())
+                );
+                vec![
+                    t.design.to_string(),
+                    um(m.linear_harmonic_m),
+                    run(&m.runs[0], m.ratios[0]),
+                    run(&m.runs[1], m.ratios[1]),
+                    run(&m.runs[2], m.ratios[2]),
+                ]
+            })
+            .collect();
+        table_html(
+            s,
+            &[
+                "design",
+                "linear, harmonic (um)",
+                "(1) linear bearings, transient (um)",
+                "(2) Hertz, zero clearance (um)",
+                "(3) Hertz with clearance: the check (um)",
+            ],
+            &rows,
+        );
+        let _ = write!(s, "<ul>{sentences}</ul>");
+    }
 }
 
 /// The charts: inline SVG, or the PNG files linked, or a note.

@@ -441,6 +441,67 @@ struct ConstantRow {
     time_constants: Option<f64>,
     /// The linear harmonic response at this speed, largest disk.
     linear_um: Option<f64>,
+    /// The difference from `linear_um`, bearing model by bearing model.
+    mechanisms: Option<MechanismsRow>,
+}
+
+/// One check's steady state with the bearing model changed one step at a
+/// time (same design, case, speed; largest disk's 1x orbit major semi-axis).
+#[derive(Debug, Clone, Serialize)]
+struct MechanismsRow {
+    /// Linear harmonic solution.
+    linear_harmonic_um: f64,
+    /// Step 1: linear bearings (transient, reduced model).
+    linear_bearings_um: f64,
+    /// Step 2: Hertz contact, zero clearance (transient, reduced model).
+    hertz_no_clearance_um: f64,
+    /// Step 3: Hertz contact with the clearance: the check itself (full model).
+    hertz_clearance_um: f64,
+    /// Step 1 over the harmonic, 2 over 1, 3 over 2.
+    ratios: [f64; 3],
+    /// Each step's run ran to its end with a settled envelope.
+    steady: [bool; 3],
+    /// The step whose ratio is farthest from one.
+    dominant: crate::study::mechanisms::Dominant,
+    /// Where the design's nonlinear run-up check peaked, and how high.
+    nonlinear_run_up_peak_rpm: Option<f64>,
+    nonlinear_run_up_peak_um: Option<f64>,
+    /// What each figure is.
+    scenarios: BTreeMap<&'static str, &'static str>,
+}
+
+fn mechanisms_row(m: &crate::study::mechanisms::Mechanisms) -> MechanismsRow {
+    let um = |i: usize| m_to_um(m.runs[i].amplitude_m);
+    let keys = [
+        "linear_bearings_um",
+        "hertz_no_clearance_um",
+        "hertz_clearance_um",
+    ];
+    let mut scenarios: BTreeMap<&'static str, &'static str> = keys
+        .iter()
+        .zip(&m.runs)
+        .map(|(k, r)| (*k, r.scenario))
+        .collect();
+    scenarios.insert(
+        "linear_harmonic_um",
+        "linear (harmonic solution), linearised bearings, steady state",
+    );
+    scenarios.insert(
+        "nonlinear_run_up_peak_um",
+        "nonlinear run-up check (Hertz bearings with clearance), largest disk displacement",
+    );
+    MechanismsRow {
+        linear_harmonic_um: m_to_um(m.linear_harmonic_m),
+        linear_bearings_um: um(0),
+        hertz_no_clearance_um: um(1),
+        hertz_clearance_um: um(2),
+        ratios: m.ratios,
+        steady: [m.runs[0].steady, m.runs[1].steady, m.runs[2].steady],
+        dominant: m.dominant,
+        nonlinear_run_up_peak_rpm: m.run_up_peak.map(|p| p.0),
+        nonlinear_run_up_peak_um: m.run_up_peak.map(|p| m_to_um(p.1)),
+        scenarios,
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -613,6 +674,7 @@ fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
                         envelope_change: r.steady.as_ref().map(|s| s.envelope_change),
                         time_constants: r.steady.as_ref().map(|s| s.time_constants),
                         linear_um: r.steady.as_ref().map(|s| m_to_um(s.linear_m)),
+                        mechanisms: r.mechanisms.as_ref().map(mechanisms_row),
                     },
                 );
             }

@@ -215,6 +215,9 @@ pub struct TransientFinding {
     /// Constant speed: the 1x envelope's relative change between the last
     /// two windows.
     pub envelope_change: Option<f64>,
+    /// Constant speed: the difference from the linear value, bearing model
+    /// by bearing model.
+    pub mechanisms: Option<super::mechanisms::Mechanisms>,
 }
 
 /// Everything the verdict says.
@@ -573,6 +576,7 @@ impl Inputs<'_> {
                 |c| c.steady,
             ),
             envelope_change: r.steady.as_ref().map(|c| c.envelope_change),
+            mechanisms: r.mechanisms.clone(),
             profile,
             duration_s: r.duration_s,
             completed: r.outcome == Outcome::Completed,

@@ -139,6 +139,17 @@ pub enum Dominant {
     Clearance,
 }
 
+impl Dominant {
+    /// What the step changes, in words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Dominant::Integration => "the integration and the run's length (harmonic to the linear-bearing transient; it should be about 1)",
+            Dominant::BearingLinearisation => "the bearing linearisation: the Hertz stiffness moving with the orbit about the static load, all balls in contact",
+            Dominant::Clearance => "the clearance: one ball at the bottom carries the weight with no horizontal stiffness at that cage position, and the shaft rattles",
+        }
+    }
+}
+
 /// The decomposition of one check's difference from the linear value.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Mechanisms {
@@ -146,6 +157,9 @@ pub struct Mechanisms {
     pub linear_harmonic_m: f64,
     /// Step 1, 2, 3.
     pub runs: [MechanismRun; 3],
+    /// Each step's amplitude over the one before it: step 1 over the
+    /// harmonic, step 2 over step 1, step 3 over step 2.
+    pub ratios: [f64; 3],
     /// The step whose amplitude ratio is farthest from one.
     pub dominant: Dominant,
     /// Where the design's nonlinear run-up check peaked (rpm), and its
@@ -157,28 +171,25 @@ pub struct Mechanisms {
 impl Mechanisms {
     /// Put the three steps beside the harmonic value.
     pub fn new(linear_harmonic_m: f64, runs: [MechanismRun; 3]) -> Self {
-        let ratio = |a: f64, b: f64| (a.max(1e-30) / b.max(1e-30)).ln().abs();
-        let steps = [
-            (
-                Dominant::Integration,
-                ratio(runs[0].amplitude_m, linear_harmonic_m),
-            ),
-            (
-                Dominant::BearingLinearisation,
-                ratio(runs[1].amplitude_m, runs[0].amplitude_m),
-            ),
-            (
-                Dominant::Clearance,
-                ratio(runs[2].amplitude_m, runs[1].amplitude_m),
-            ),
+        let ratio = |a: f64, b: f64| a.max(1e-30) / b.max(1e-30);
+        let ratios = [
+            ratio(runs[0].amplitude_m, linear_harmonic_m),
+            ratio(runs[1].amplitude_m, runs[0].amplitude_m),
+            ratio(runs[2].amplitude_m, runs[1].amplitude_m),
         ];
-        let dominant = steps
-            .iter()
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or(Dominant::Clearance, |s| s.0);
+        let dominant = [
+            Dominant::Integration,
+            Dominant::BearingLinearisation,
+            Dominant::Clearance,
+        ]
+        .into_iter()
+        .zip(ratios)
+        .max_by(|a, b| a.1.ln().abs().total_cmp(&b.1.ln().abs()))
+        .map_or(Dominant::Clearance, |s| s.0);
         Mechanisms {
             linear_harmonic_m,
             runs,
+            ratios,
             dominant,
             run_up_peak: None,
         }
