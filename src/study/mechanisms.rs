@@ -164,7 +164,7 @@ pub struct Mechanisms {
     pub dominant: Dominant,
     /// Where the design's nonlinear run-up check peaked (rpm), and its
     /// largest disk displacement there (m): the nonlinear resonance, if
-    /// the run-up passed it.
+    /// the run-up peaked within 10 % of this check's speed.
     pub run_up_peak: Option<(f64, f64)>,
 }
 

@@ -638,7 +638,12 @@ fn attach_mechanisms(
         };
         let linear_m = r.steady.as_ref().map_or(0.0, |s| s.linear_m);
         let mut m = Mechanisms::new(linear_m, [run[0].clone(), run[1].clone(), check]);
-        m.run_up_peak = peaks.iter().find(|p| p.0 == r.design).map(|p| p.1);
+        // the run-up's peak is this resonance's only if it lies near it
+        let near = |rpm: f64| r.rpm.is_some_and(|c| (rpm - c).abs() <= 0.1 * c);
+        m.run_up_peak = peaks
+            .iter()
+            .find(|p| p.0 == r.design && near(p.1 .0))
+            .map(|p| p.1);
         r.mechanisms = Some(m);
     }
     Ok(())
