@@ -317,6 +317,23 @@ pub struct FrontSettings {
 }
 
 impl FrontSettings {
+    /// Whether `r` is a spread solve stopped at the spread's limit (not an
+    /// optimum: resumed where feasible).
+    pub fn stopped_scout(&self, r: &Record) -> bool {
+        r.job.pass == Pass::Spread
+            && r.solve.result.termination == Termination::IterationLimit
+            && self.spread_iterations < self.slp.max_iterations
+    }
+
+    /// Whether `r` solves the epsilon-constraint problem at its budget to
+    /// the end: a local optimum there (or the solver's best try).
+    pub fn local_solve(&self, r: &Record) -> bool {
+        matches!(
+            r.job.pass,
+            Pass::Spread | Pass::Up | Pass::Down | Pass::Guide | Pass::Resume
+        ) && !self.stopped_scout(r)
+    }
+
     /// The defaults around the solver's settings.
     pub fn new(slp: SlpSettings) -> Self {
         FrontSettings {
@@ -399,11 +416,7 @@ impl Front {
         let mut out: Vec<usize> = Vec::new();
         for i in self.feasible_at(k, s.slp.feasibility) {
             let r = &self.records[i];
-            let at_k = r.job.budget == k
-                && matches!(
-                    r.job.pass,
-                    Pass::Spread | Pass::Up | Pass::Down | Pass::Guide | Pass::Resume
-                );
+            let at_k = r.job.budget == k && s.local_solve(r);
             let new = out.iter().all(|&j| {
                 let o = self.records[j].solve.objective;
                 (r.solve.objective - o).abs() > s.distinct * o.abs()
@@ -531,10 +544,8 @@ impl<B: ?Sized> Rounds<'_, B> {
         (0..self.records.len())
             .filter(|&i| {
                 let r = &self.records[i];
-                r.job.pass == Pass::Spread
-                    && r.job.budget == k
-                    && r.solve.result.termination == Termination::IterationLimit
-                    && s.spread_iterations < s.slp.max_iterations
+                r.job.budget == k
+                    && s.stopped_scout(r)
                     && r.solve.feasible_at(self.budgets_w[k], s.slp.feasibility)
             })
             .collect()

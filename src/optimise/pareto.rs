@@ -260,7 +260,7 @@ fn point(
     let mut solves: Vec<&Solve> = f
         .records
         .iter()
-        .filter(|r| r.job.budget == k && local_pass(r.job.pass))
+        .filter(|r| r.job.budget == k && s.local_solve(r))
         .map(|r| &r.solve)
         .collect();
     if let Some(best) = f.best[k] {
@@ -288,12 +288,4 @@ fn point(
         power_budget_w: b,
         optimum,
     })
-}
-
-/// Whether a pass solves the epsilon-constraint problem at its budget.
-fn local_pass(p: Pass) -> bool {
-    matches!(
-        p,
-        Pass::Spread | Pass::Up | Pass::Down | Pass::Guide | Pass::Resume
-    )
 }
