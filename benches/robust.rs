@@ -49,6 +49,14 @@ fn benches(c: &mut Criterion) {
             })
         })
     });
+    // each sample's rotor updated from the nominal one (push-through)
+    g.bench_function("monte_carlo_2000_four_designs_2_threads_pushed", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                black_box(robust::monte_carlo_pushed(&ev, tol, &spec, &designs, 2000, 1).unwrap())
+            })
+        })
+    });
     // the nominal optimisation as `optimize` runs it (hand and 4 corners
     // warm, Halton starts to 8), then the robust one from its optimum
     g.bench_function("nominal_optimisation_2_threads", |bch| {

@@ -325,10 +325,10 @@ fn speed_data_error(
 /// largest error of the off-grid update of the reduced nominal rotor and
 /// the largest round-off floor.
 fn check_update(ev: &Arc<Evaluator>, tol: &Tolerances, scenarios: &[Scenario]) -> (f64, f64) {
-    let pushed = robust::members(ev, tol, scenarios.to_vec()).unwrap();
+    let pushed = robust::members_pushed(ev, tol, scenarios.to_vec()).unwrap();
     let (mut off, mut floors) = (0.0f64, 0.0f64);
     for (m, s) in pushed.iter().zip(scenarios) {
-        let r = robust::member_rebuilt(ev, tol, s.clone()).unwrap();
+        let r = robust::member(ev, tol, s.clone()).unwrap();
         assert!(!Arc::ptr_eq(&m.ev, ev), "{s:?} left the rotor nominal");
         // the round-off of the rebuilt rotor: its own two routes (the full
         // solve and its reduced model at the grid speed) differ by it
@@ -411,4 +411,44 @@ fn a_pushed_through_scenario_of_an_anisotropic_rotor_is_the_rebuilt_rotor() {
     let scenarios: Vec<Scenario> = (0..4).map(|i| tol.sample(12, i)).collect();
     let (off, floor) = check_update(&ev, &tol, &scenarios);
     assert!(off <= 4.0 * floor, "off-grid {off:e}, floor {floor:e}");
+}
+
+// Truth: the Monte Carlo with every sample's rotor rebuilt (its own FE
+// assembly and solves) is the same computation by another route: each
+// sample's band peak, so every percentile, agrees with the push-through
+// Monte Carlo to the solves' round-off (bounded by 1e-8 relative; the
+// figures are the refined peaks, whose off-grid solves go through two
+// different reduced models, each exact at the grid speeds).
+#[test]
+fn monte_carlo_percentiles_match_the_rebuilt_rotors() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let tol = lp_rotor_tolerances(&p);
+    let designs = vec![None, Some(hand)];
+    let a = robust::monte_carlo_pushed(&ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let b = robust::monte_carlo(&ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let mut worst = 0.0f64;
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.scenario, y.scenario);
+        assert_eq!((&x.holds, &x.static_stable), (&y.holds, &y.static_stable));
+        for (u, v) in x.peak_m.iter().zip(&y.peak_m) {
+            worst = worst.max((u - v).abs() / v);
+        }
+    }
+    for d in 0..designs.len() {
+        let (u, v) = (
+            robust::distribution(&a, d, Some(1e-3)),
+            robust::distribution(&b, d, Some(1e-3)),
+        );
+        for (s, t) in [
+            (u.p50_m, v.p50_m),
+            (u.p90_m, v.p90_m),
+            (u.p99_m, v.p99_m),
+            (u.max_m, v.max_m),
+        ] {
+            assert!((s - t).abs() <= 1e-8 * t, "design {d}: {s} vs {t}");
+        }
+    }
+    eprintln!("largest relative difference of a sample's peak: {worst:e}");
+    assert!(worst <= 1e-8, "{worst:e}");
 }

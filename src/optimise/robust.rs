@@ -4,8 +4,10 @@
 //!
 //! A scenario is one factor per tolerance coordinate. Rotor-side factors
 //! (support stiffness, mass and damping, bearing stiffness, eccentricity)
-//! make a model of their own, so a scenario carries its own exact
-//! push-through [`Evaluator`] (one rotor solve per band speed); damper-side
+//! make a rotor of their own, so a scenario carries its own exact
+//! push-through [`Evaluator`]: rebuilt ([`member`]), or updated from the
+//! nominal rotor's by a small dense solve per band speed
+//! ([`members_pushed`], [`super::rotor_update`]); damper-side
 //! factors (k_m, G, R as built) shift the optimiser's variables, the
 //! logarithms, by `ln f`, so a scenario's gradient in the nominal design is
 //! its evaluator's gradient at the shifted point, exactly.
@@ -59,21 +61,6 @@ pub struct Member {
     pub nominal: bool,
 }
 
-/// The rotor of scenario `s`, updated from the nominal one
-/// ([`RotorBasis`]; one nominal solve for this scenario alone: many
-/// scenarios share one basis in [`members`]).
-pub fn member(
-    nominal: &Arc<Evaluator>,
-    tol: &Tolerances,
-    s: Scenario,
-) -> Result<Member, AnalysisError> {
-    if tol.rotor_is_nominal(&s) {
-        return Ok(member_of(nominal, None, tol, s));
-    }
-    let basis = Arc::new(RotorBasis::new(nominal, tol)?);
-    Ok(member_of(nominal, Some(&basis), tol, s))
-}
-
 /// The rotor of scenario `s`: the nominal one if only damper factors
 /// differ, else updated from the nominal one by `basis` (which must serve
 /// `tol`).
@@ -97,9 +84,10 @@ fn member_of(
 
 /// The rotor of scenario `s` rebuilt: the nominal evaluator's grid, cases,
 /// points and sites precomputed on the scenario's model (its own FE
-/// assembly and solves). The same rotor as [`member`]'s by another route:
-/// the baseline of the benches and the tests.
-pub fn member_rebuilt(
+/// assembly and solves). The same rotor as [`members_pushed`]'s by another
+/// route; the default while the pushed rotor's off-grid solves cost more
+/// (benches/README.md, 2026-12-15 session 5).
+pub fn member(
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     s: Scenario,
@@ -147,8 +135,21 @@ fn basis_for(
     Ok(Some(Arc::new(RotorBasis::new(nominal, tol)?)))
 }
 
-/// Every scenario's rotor, in parallel, in order, updated from one basis.
+/// Every scenario's rotor, in parallel, in order, rebuilt ([`member`]).
 pub fn members(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    scenarios: Vec<Scenario>,
+) -> Result<Vec<Member>, AnalysisError> {
+    scenarios
+        .into_par_iter()
+        .map(|s| member(nominal, tol, s))
+        .collect()
+}
+
+/// Every scenario's rotor, in parallel, in order, updated from one basis
+/// ([`RotorBasis`]).
+pub fn members_pushed(
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     scenarios: Vec<Scenario>,
@@ -602,11 +603,9 @@ pub struct Sample {
     pub static_stable: Vec<bool>,
 }
 
-/// `samples` draws of the tolerance distributions for `seed`, each design
-/// evaluated in each, in parallel: sample `i` depends on `(seed, i)` only,
-/// so the samples are the same with any thread count. Each sample's rotor
-/// is updated from one nominal basis ([`RotorBasis`]).
-pub fn monte_carlo(
+/// [`monte_carlo`] with each sample's rotor updated from one nominal
+/// basis ([`RotorBasis`]) instead of rebuilt.
+pub fn monte_carlo_pushed(
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     spec: &DesignSpec,
@@ -623,9 +622,11 @@ pub fn monte_carlo(
     monte_carlo_by(&make, tol, spec, designs, samples, seed)
 }
 
-/// [`monte_carlo`] with each sample's rotor rebuilt ([`member_rebuilt`]):
-/// the baseline of the benches and the tests.
-pub fn monte_carlo_rebuilt(
+/// `samples` draws of the tolerance distributions for `seed`, each design
+/// evaluated in each, in parallel: sample `i` depends on `(seed, i)` only,
+/// so the samples are the same with any thread count. Each sample's rotor
+/// is rebuilt ([`member`]).
+pub fn monte_carlo(
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     spec: &DesignSpec,
@@ -633,7 +634,7 @@ pub fn monte_carlo_rebuilt(
     samples: usize,
     seed: u64,
 ) -> Result<Vec<Sample>, AnalysisError> {
-    let make = |s: Scenario| member_rebuilt(nominal, tol, s);
+    let make = |s: Scenario| member(nominal, tol, s);
     monte_carlo_by(&make, tol, spec, designs, samples, seed)
 }
 
