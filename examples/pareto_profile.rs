@@ -45,13 +45,7 @@ fn main() {
     if let Ok(v) = std::env::var("SPREAD") {
         settings.spread_iterations = v.parse().unwrap();
     }
-    if let Ok(v) = std::env::var("MARGIN") {
-        settings.resume_margin = v.parse().unwrap();
-    }
-    eprintln!(
-        "spread {} margin {}",
-        settings.spread_iterations, settings.resume_margin
-    );
+    eprintln!("spread {}", settings.spread_iterations);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

@@ -443,7 +443,7 @@ fn fronts(
         front,
         counter: &counter,
     };
-    Ok(pareto::both_fronts(
+    pareto::both_fronts(
         ev,
         spec,
         &b,
@@ -451,5 +451,5 @@ fn fronts(
         &runner(Front::Rules),
         &runner(Front::Free),
         &settings,
-    )?)
+    )
 }
