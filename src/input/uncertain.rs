@@ -85,9 +85,6 @@ pub struct RobustSpec {
     pub seed: u64,
     /// The band-peak limit of the yield (m), if given.
     pub limit_m: Option<f64>,
-    /// The same limit as the file gives it (um), for reports: the round
-    /// trip through metres would print 1100 um as 1099.9999999999998.
-    pub limit_um: Option<f64>,
     /// Scenarios of each sampled check of the worst-case search.
     pub check_samples: usize,
     /// The check adds a scenario only if it is worse than the set's worst
@@ -146,7 +143,6 @@ pub(super) fn robust_spec(
                 format!("= {}: must not be negative", r.seed),
             ));
         },
-        limit_um: r.limit_um,
         limit_m: r
             .limit_um
             .map(|v| positive("robust.limit_um", v).map(|v| v * 1e-6))

@@ -123,7 +123,7 @@ pub fn summary(study: &Study) -> Option<RobustSummary> {
         monte_carlo: McSummary {
             samples: mc.samples,
             seed: mc.seed,
-            limit_um: mc.limit_um,
+            limit_um: mc.limit_m.map(m_to_um),
             scenario: "band peak (linear, steady state) over the Monte Carlo samples of the tolerance distributions",
             designs: mc
                 .designs
@@ -327,7 +327,7 @@ pub fn text(study: &Study) -> String {
             .iter()
             .find(|w| w.0 == *k)
             .map(|w| m_to_um(w.1));
-        let _ = writeln!(s, "    {:<10} worst case {} um; Monte Carlo ({} samples) p50 {:.1}, p90 {:.1}, p99 {:.1} um{}", k.label(), cell(worst), mc.samples, m_to_um(d.p50_m), m_to_um(d.p90_m), m_to_um(d.p99_m), d.yield_fraction.zip(mc.limit_um).map_or(String::new(), |(y, l)| format!(", yield {:.1} % at {:.0} um", 100.0 * y, l)));
+        let _ = writeln!(s, "    {:<10} worst case {} um; Monte Carlo ({} samples) p50 {:.1}, p90 {:.1}, p99 {:.1} um{}", k.label(), cell(worst), mc.samples, m_to_um(d.p50_m), m_to_um(d.p90_m), m_to_um(d.p99_m), d.yield_fraction.zip(mc.limit_m).map_or(String::new(), |(y, l)| format!(", yield {:.1} % at {:.0} um", 100.0 * y, m_to_um(l))));
     }
     if let Some(o) = r.optimum.as_ref().filter(|o| !o.optimum.feasible) {
         let _ = writeln!(

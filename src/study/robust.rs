@@ -35,8 +35,6 @@ pub struct MonteCarlo {
     pub seed: u64,
     /// The yield's limit on the band peak (m), if the problem gives one.
     pub limit_m: Option<f64>,
-    /// The same limit as the problem file gives it (um), for reports.
-    pub limit_um: Option<f64>,
     /// Each design's distribution, in study order.
     pub designs: Vec<(DesignKind, Distribution)>,
     /// The samples, for the CSV and the chart; not in summary.json.
@@ -197,7 +195,6 @@ pub fn verify(
             samples: r.samples,
             seed: r.seed,
             limit_m: r.limit_m,
-            limit_um: r.limit_um,
             designs: list
                 .iter()
                 .enumerate()
