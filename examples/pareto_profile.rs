@@ -8,7 +8,10 @@ use samd_opt::optimise::pareto::{both_fronts, budgets, seeds};
 use std::sync::Mutex;
 use std::time::Instant;
 
-struct Log(Mutex<Vec<(Job, usize, f64, f64, String)>>);
+/// One solve: its job, SLP iterations, seconds, objective and termination.
+type Entry = (Job, usize, f64, f64, String);
+
+struct Log(Mutex<Vec<Entry>>);
 
 impl<E: Send> Runner<E> for Log {
     type Error = E;
@@ -39,7 +42,7 @@ fn main() {
     let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
     let o = &p.optimizer;
     let bw = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
-    let seeds = seeds(&spec, &[hand.clone()]);
+    let seeds = seeds(&spec, std::slice::from_ref(&hand));
     let mut settings =
         FrontSettings::new(samd_opt::optimise::design::slp_settings(o.max_iterations));
     if let Ok(v) = std::env::var("SPREAD") {
