@@ -220,7 +220,38 @@ pub enum BearingTreatment {
     Omitted,
 }
 
+impl Link {
+    /// Whether the link can only store or dissipate energy: constant
+    /// coefficients, symmetric and positive semi-definite stiffness and
+    /// damping (a cross-coupled `kxy != kyx` or a speed table can feed a
+    /// whirl).
+    pub fn is_passive(&self) -> bool {
+        let psd = |m: &[[f64; 2]; 2]| {
+            m[0][1] == m[1][0]
+                && m[0][0] >= 0.0
+                && m[1][1] >= 0.0
+                && m[0][0] * m[1][1] >= m[0][1] * m[0][1]
+        };
+        self.table.is_none()
+            && psd(&self.stiffness_n_per_m)
+            && psd(&self.damping_ns_per_m)
+            && self.rotational_stiffness_n_m_per_rad >= 0.0
+    }
+}
+
 impl Model {
+    /// Whether every part but the dampers is passive: the shaft (no
+    /// internal damping), disks and masses are; bearings are isotropic
+    /// springs and dampers with non-negative coefficients; every link
+    /// [`Link::is_passive`]. Then a damper with `k_m + k_EM > 0` (itself
+    /// passive) leaves the rotor stable at every speed.
+    pub fn is_passive(&self) -> bool {
+        self.bearings
+            .iter()
+            .all(|b| b.linear_stiffness_n_per_m >= 0.0 && b.linear_damping_ns_per_m >= 0.0)
+            && self.links.iter().all(Link::is_passive)
+    }
+
     /// Number of rotor nodes.
     pub fn rotor_nodes(&self) -> usize {
         self.node_z_m.len()
@@ -434,6 +465,25 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // Truth: a link stores or dissipates energy iff its coefficient
+    // matrices are symmetric and positive semi-definite: a spring-damper is
+    // passive; a seal's cross-coupled stiffness (kxy = -kyx, the follower
+    // force that drives oil whirl) and a negative spring are not.
+    #[test]
+    fn passive_links_are_symmetric_and_semidefinite() {
+        let spring = Link::isotropic("s", Point::Support(0), None, 1e6, 10.0);
+        assert!(spring.is_passive());
+        let mut seal = spring.clone();
+        seal.stiffness_n_per_m = [[1e6, 2e5], [-2e5, 1e6]];
+        assert!(!seal.is_passive());
+        let mut negative = spring.clone();
+        negative.stiffness_n_per_m = [[-1.0, 0.0], [0.0, 1e6]];
+        assert!(!negative.is_passive());
+        let mut indefinite = spring.clone();
+        indefinite.damping_ns_per_m = [[1.0, 2.0], [2.0, 1.0]];
+        assert!(!indefinite.is_passive());
+    }
 
     fn two_element_model() -> Model {
         let s = BeamSection {

@@ -35,6 +35,9 @@ pub struct McSummary {
     seed: u64,
     limit_um: Option<f64>,
     scenario: &'static str,
+    /// Whether a sample's `static_stable` proves it stable: the rotor but
+    /// its dampers is passive (docs/model.md, section 4).
+    static_stable_proves_stability: bool,
     designs: BTreeMap<&'static str, McRow>,
 }
 
@@ -125,6 +128,7 @@ pub fn summary(study: &Study) -> Option<RobustSummary> {
             seed: mc.seed,
             limit_um: mc.limit_m.map(m_to_um),
             scenario: "band peak (linear, steady state) over the Monte Carlo samples of the tolerance distributions",
+            static_stable_proves_stability: mc.passive_rotor,
             designs: mc
                 .designs
                 .iter()
@@ -294,7 +298,9 @@ pub fn html(s: &mut String, study: &Study) {
             .map(|w| m_to_um(w.1));
         let _ = write!(s, "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{}</td><td>{:.1} %</td><td>{:.1} %</td></tr>", k.label(), cell(nominal), cell(worst), m_to_um(d.p50_m), m_to_um(d.p90_m), m_to_um(d.p99_m), m_to_um(d.max_m), d.yield_fraction.map_or("-".into(), |y| format!("{:.1} %", 100.0 * y)), 100.0 * d.holds_fraction, 100.0 * d.static_stable_fraction);
     }
-    s.push_str("</table><p>Stability in the samples: each damper's static stiffness k_m + k_EM with k_m, G and R as built (the condition the electromagnet's negative stiffness can break); the eigenvalues are checked on the nominal designs only (Campbell diagrams above). 'Constraints hold': every support orbit within gap_ratio G (G as built), the stability margin, current and flux density in the sample.</p>");
+    s.push_str("</table><p>Stability in the samples: each damper's static stiffness k_m + k_EM with k_m, G and R as built (the condition the electromagnet's negative stiffness can break). ");
+    s.push_str(if mc.passive_rotor { "With it positive the damper is passive (a spring k_m + k_EM beside a spring -k_EM in series with a dashpot -k_EM/w_RL), and every other part of this rotor is passive too (no cross-coupled stiffness, no speed-dependent coefficients; the tolerances scale springs, masses and dampers), so a sample with it positive cannot gain energy at any speed: the column is a proof of stability, not only a static test." } else { "This rotor has cross-coupled or speed-dependent coefficients, so the column is not a proof of stability." });
+    s.push_str(" The eigenvalues are computed on the nominal designs (Campbell diagrams above). 'Constraints hold': every support orbit within gap_ratio G (G as built), the stability margin, current and flux density in the sample.</p>");
     match &r.optimum {
         Some(o) => {
             let _ = write!(s, "<p>Robust optimiser: the worst band peak over a scenario set minimised, each scenario's support orbits, stability margin, current and flux density held, the design rules and the power budget on the nominal design. The set started from the nominal rotor and the linearised worst corner of the nominal optimum and grew in {} rounds to {} scenarios (the check's worst added while more than the tolerance worse than the set's worst or breaking a constraint). Worst case over the set: {:.1} um ({}).</p>", r.rounds.len(), r.scenario_count, m_to_um(o.optimum.objective_m), if o.optimum.feasible { "feasible in every scenario".to_string() } else { format!("no design feasible in every scenario was found at the budget, so no robust design is analysed; the best one breaks {}", esc(&o.violated.iter().map(|(n, v)| format!("{n} (+{:.1} %)", 100.0 * v)).collect::<Vec<_>>().join(", "))) });

@@ -35,6 +35,10 @@ pub struct MonteCarlo {
     pub seed: u64,
     /// The yield's limit on the band peak (m), if the problem gives one.
     pub limit_m: Option<f64>,
+    /// Whether the rotor but its dampers is passive (every scenario is:
+    /// the tolerances scale springs, masses and dampers), so that the
+    /// samples' `k_m + k_EM > 0` proves their stability.
+    pub passive_rotor: bool,
     /// Each design's distribution, in study order.
     pub designs: Vec<(DesignKind, Distribution)>,
     /// The samples, for the CSV and the chart; not in summary.json.
@@ -195,6 +199,7 @@ pub fn verify(
             samples: r.samples,
             seed: r.seed,
             limit_m: r.limit_m,
+            passive_rotor: ev.sys.model.is_passive(),
             designs: list
                 .iter()
                 .enumerate()
