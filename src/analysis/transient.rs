@@ -1756,15 +1756,8 @@ fn contact_update(
     if !small.solve(nb) {
         return;
     }
-    for k in 0..nb {
-        let ck = small.rhs[k];
-        if ck != 0.0 {
-            let col = z.col(k).try_as_col_major().expect("contiguous").as_slice();
-            for (d, c) in dq.iter_mut().zip(col) {
-                *d -= c * ck;
-            }
-        }
-    }
+    // dq -= Z c, bit for bit: c * (-ck) is -(c * ck) exactly
+    matvec(z, &small.rhs[..nb], dq, -1.0);
 }
 
 /// The few-unknown system `(I + S W) c = S U^T y` of the contact update,
