@@ -222,9 +222,10 @@ fn with_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 }
 
 // Truth: each speed of a sweep is solved alone, so the sweep is the same
-// to the last bit with one thread and with two (and with one thread per
-// speed: the single solves of `response_at`), for the half system, the
-// full banded system (ROSS compressor) and a 776-DOF rotor.
+// to the last bit with one thread, two and three (pieces of other lengths
+// and bounds, each in its own workspace) and with one thread per speed
+// (the single solves of `response_at`), for the half system, the full
+// banded system (ROSS compressor) and a 776-DOF rotor.
 #[test]
 fn sweeps_are_bit_identical_with_one_and_two_threads() {
     let lp = lp_rotor();
@@ -244,7 +245,8 @@ fn sweeps_are_bit_identical_with_one_and_two_threads() {
             .collect();
         let one = with_threads(1, || sweep(&sys, &p.cases, &points, &speeds).unwrap());
         let two = with_threads(2, || sweep(&sys, &p.cases, &points, &speeds).unwrap());
-        assert!(one == two, "{name}: the sweeps differ");
+        let three = with_threads(3, || sweep(&sys, &p.cases, &points, &speeds).unwrap());
+        assert!(one == two && one == three, "{name}: the sweeps differ");
         for s in [0, 77, 200] {
             let x = response_at(&sys, &p.cases, speeds[s]).unwrap();
             for (k, pt) in points.iter().enumerate() {

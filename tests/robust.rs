@@ -97,21 +97,32 @@ fn damper_tolerances() -> Tolerances {
 }
 
 // Truth: a counter-based draw per sample makes the Monte Carlo the same
-// with one thread and with two (two rayon pools), bit for bit.
+// with one thread and with two (two rayon pools), bit for bit: each
+// sample's rotor rebuilt, and each updated from the nominal basis (whose
+// grid solves are themselves split over the threads).
 #[test]
 fn monte_carlo_is_the_same_with_any_thread_count() {
     let p = lp_rotor();
     let (ev, spec, hand) = setup_of(&p);
     let tol = with_support_stiffness(10.0);
     let designs = vec![None, Some(hand)];
-    let run = |threads: usize| {
+    let run = |threads: usize, pushed: bool| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| robust::monte_carlo(&ev, &tol, &spec, &designs, 24, 5).unwrap())
+            .install(|| {
+                if pushed {
+                    robust::monte_carlo_pushed(&ev, &tol, &spec, &designs, 12, 5).unwrap()
+                } else {
+                    robust::monte_carlo(&ev, &tol, &spec, &designs, 24, 5).unwrap()
+                }
+            })
     };
-    let (a, b) = (run(1), run(2));
+    let (a, b) = (run(1, false), run(2, false));
+    assert_eq!(a, b);
+    assert!(a[0].peak_m[0] != a[1].peak_m[0]);
+    let (a, b) = (run(1, true), run(2, true));
     assert_eq!(a, b);
     assert!(a[0].peak_m[0] != a[1].peak_m[0]);
 }

@@ -182,8 +182,15 @@ impl BandedSystem {
         }
     }
 
-    /// `H(omega)` with the dampers and the speed-dependent links, in `a`.
-    fn assemble(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+    /// `H(omega)` with the dampers and the speed-dependent links, in `a`
+    /// (`delta` holds the links' entries: kept so as not to allocate).
+    fn assemble(
+        &self,
+        sys: &LinearSystem,
+        omega: f64,
+        a: &mut Band,
+        delta: &mut Vec<(usize, usize, f64, f64)>,
+    ) {
         let (kl, ku) = self.bands;
         let n = self.order.len();
         let w = kl + ku + 1;
@@ -199,12 +206,13 @@ impl BandedSystem {
             }
         }
         let s = c64::new(0.0, omega);
-        for (x, z) in sys.damper_impedances(omega) {
+        for (x, z) in sys.each_damper_impedance(omega) {
             let zz = z.at(s);
             a.add(self.pos[x], self.pos[x], zz);
             a.add(self.pos[x + 1], self.pos[x + 1], zz);
         }
-        for (i, j, dk, dc) in sys.model.speed_delta(omega) {
+        sys.model.speed_delta_into(omega, delta);
+        for &(i, j, dk, dc) in delta.iter() {
             a.add(self.pos[i], self.pos[j], c64::new(dk, omega * dc));
         }
     }
@@ -226,7 +234,7 @@ impl HalfSystem {
             }
         }
         let s = c64::new(0.0, omega);
-        for (x, z) in sys.damper_impedances(omega) {
+        for (x, z) in sys.each_damper_impedance(omega) {
             let d = self.pos[x];
             debug_assert_eq!(self.u_dofs[d], x, "support x DOFs are in the x-z plane");
             a.add(d, d, z.at(s));
@@ -343,6 +351,26 @@ fn forward_whirl_holds(
     true
 }
 
+/// Pieces per thread of a parallel loop over speeds.
+const PIECES_PER_THREAD: usize = 8;
+
+/// Fewest speeds in a piece: below this a piece costs more to hand out and
+/// to give a workspace than its solves.
+const MIN_PIECE: usize = 8;
+
+/// The length of the contiguous pieces a parallel loop over `n` speeds is
+/// cut into, each solved in order in one workspace: a fixed partition of
+/// [`PIECES_PER_THREAD`] pieces per thread of the current pool. A thread
+/// cannot share the speeds of a piece it has started, so the pieces are
+/// short enough that one thread stopped by the machine (other processes)
+/// holds back the loop's end by little, and long enough that a piece's
+/// workspace and hand-out cost nothing beside its solves. rayon's adaptive
+/// splits leave a quarter of the speeds in one piece with two threads.
+pub fn piece_len(n: usize) -> usize {
+    n.div_ceil(PIECES_PER_THREAD * rayon::current_num_threads())
+        .max(MIN_PIECE)
+}
+
 /// What a thread keeps between harmonic solves: the factorised matrix and
 /// the solution, grown once and reused at every speed.
 #[derive(Debug, Clone, Default)]
@@ -350,6 +378,7 @@ pub struct HarmonicWorkspace {
     a: Band,
     x: Vec<c64>,
     nrhs: usize,
+    delta: Vec<(usize, usize, f64, f64)>,
 }
 
 impl HarmonicWorkspace {
@@ -492,7 +521,7 @@ pub fn solve(
             ws.x.extend((0..n * nrhs).map(|k| x[(k / nrhs, k % nrhs)]));
             return Ok(());
         }
-        HarmonicSolver::Banded(b) => b.assemble(sys, omega, &mut ws.a),
+        HarmonicSolver::Banded(b) => b.assemble(sys, omega, &mut ws.a, &mut ws.delta),
         HarmonicSolver::Isotropic(h) => h.assemble(sys, omega, &mut ws.a),
     }
     fill_rhs(sys, cases, unit_loads, omega, &mut ws.x, ws.a.n());

@@ -122,15 +122,21 @@ impl LinearSystem {
 
     /// Each damper's impedance at shaft speed `omega`, with its x DOF.
     pub fn damper_impedances(&self, omega_rad_s: f64) -> Vec<(usize, Impedance)> {
-        self.dampers
-            .iter()
-            .map(|d| {
-                (
-                    self.model.x_dof(Point::Support(d.site.support)),
-                    d.site.impedance_at_speed(&d.design, omega_rad_s),
-                )
-            })
-            .collect()
+        self.each_damper_impedance(omega_rad_s).collect()
+    }
+
+    /// [`LinearSystem::damper_impedances`] one by one, allocating nothing
+    /// (the harmonic sweeps' per-speed assembly).
+    pub fn each_damper_impedance(
+        &self,
+        omega_rad_s: f64,
+    ) -> impl Iterator<Item = (usize, Impedance)> + '_ {
+        self.dampers.iter().map(move |d| {
+            (
+                self.model.x_dof(Point::Support(d.site.support)),
+                d.site.impedance_at_speed(&d.design, omega_rad_s),
+            )
+        })
     }
 }
 

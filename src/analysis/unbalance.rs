@@ -215,8 +215,9 @@ pub fn case_orbit(case: &UnbalanceCase, cols: &[(c64, c64)]) -> (c64, c64) {
 }
 
 /// Sweep the response over `speeds_rad_s` in parallel (order kept; each
-/// speed solved alone, in its thread's workspace, so the same bits with
-/// any number of threads).
+/// speed solved alone, so the same bits with any number of threads), in
+/// the contiguous pieces of [`harmonic::piece_len`], each in one workspace.
+/// A failed solve reports the lowest failing speed, whatever the threads.
 pub fn sweep(
     sys: &LinearSystem,
     cases: &[UnbalanceCase],
@@ -224,37 +225,54 @@ pub fn sweep(
     speeds_rad_s: &[f64],
 ) -> Result<Sweep, AnalysisError> {
     let (cols, ranges) = UnbalanceCase::columns(cases, sys.model.disks.len());
-    let per_speed: Vec<Vec<Vec<(c64, c64)>>> = speeds_rad_s
-        .par_iter()
-        .map_init(HarmonicWorkspace::default, |ws, &w| {
-            harmonic::solve(sys, &cols, &[], w, ws, "solving the unbalance response")?;
-            Ok(cases
-                .iter()
-                .zip(&ranges)
-                .map(|(case, r)| {
-                    points
-                        .iter()
-                        .map(|p| {
-                            let i = sys.model.x_dof(p.point);
-                            let xy: Vec<(c64, c64)> = r
-                                .clone()
-                                .map(|c| {
-                                    (
-                                        ws.value(&sys.harmonic, i, c),
-                                        ws.value(&sys.harmonic, i + 1, c),
-                                    )
-                                })
-                                .collect();
+    let dofs: Vec<usize> = points.iter().map(|p| sys.model.x_dof(p.point)).collect();
+    // `[case][speed of the piece][point]`
+    let piece = |speeds: &[f64]| -> Result<Vec<Vec<Vec<(c64, c64)>>>, AnalysisError> {
+        let mut ws = HarmonicWorkspace::default();
+        let mut xy = Vec::new();
+        let mut out: Vec<Vec<_>> = (0..cases.len())
+            .map(|_| Vec::with_capacity(speeds.len()))
+            .collect();
+        for &w in speeds {
+            harmonic::solve(
+                sys,
+                &cols,
+                &[],
+                w,
+                &mut ws,
+                "solving the unbalance response",
+            )?;
+            for ((case, r), o) in cases.iter().zip(&ranges).zip(&mut out) {
+                o.push(
+                    dofs.iter()
+                        .map(|&i| {
+                            xy.clear();
+                            xy.extend(r.clone().map(|c| {
+                                (
+                                    ws.value(&sys.harmonic, i, c),
+                                    ws.value(&sys.harmonic, i + 1, c),
+                                )
+                            }));
                             case_orbit(case, &xy)
                         })
-                        .collect()
-                })
-                .collect())
-        })
-        .collect::<Result<_, AnalysisError>>()?;
-    let amplitudes = (0..cases.len())
-        .map(|c| per_speed.iter().map(|s| s[c].clone()).collect())
+                        .collect(),
+                );
+            }
+        }
+        Ok(out)
+    };
+    let pieces: Vec<_> = speeds_rad_s
+        .par_chunks(harmonic::piece_len(speeds_rad_s.len()))
+        .map(piece)
         .collect();
+    let mut amplitudes: Vec<Vec<Vec<(c64, c64)>>> = (0..cases.len())
+        .map(|_| Vec::with_capacity(speeds_rad_s.len()))
+        .collect();
+    for p in pieces {
+        for (a, part) in amplitudes.iter_mut().zip(p?) {
+            a.extend(part);
+        }
+    }
     Ok(Sweep {
         speeds_rad_s: speeds_rad_s.to_vec(),
         points: points.to_vec(),

@@ -372,9 +372,21 @@ impl Model {
     /// The DOF entries `(row, column, stiffness, damping)` of link `l`
     /// with coefficients `k`, `c`.
     fn link_entries(&self, l: &Link, k: &Matrix2, c: &Matrix2) -> Vec<(usize, usize, f64, f64)> {
+        let mut out = Vec::with_capacity(16);
+        self.push_link_entries(l, k, c, &mut out);
+        out
+    }
+
+    /// The entries of [`Model::link_entries`], appended to `out`.
+    fn push_link_entries(
+        &self,
+        l: &Link,
+        k: &Matrix2,
+        c: &Matrix2,
+        out: &mut Vec<(usize, usize, f64, f64)>,
+    ) {
         let a = self.x_dof(l.a);
         let b = l.b.map(|p| self.x_dof(p));
-        let mut out = Vec::with_capacity(16);
         for i in 0..2 {
             for j in 0..2 {
                 let (vk, vc) = (k[i][j], c[i][j]);
@@ -386,7 +398,6 @@ impl Model {
                 }
             }
         }
-        out
     }
 
     /// Whether any link's coefficients change with speed.
@@ -399,6 +410,14 @@ impl Model {
     /// nothing depends on speed.
     pub fn speed_delta(&self, speed_rad_s: f64) -> Vec<(usize, usize, f64, f64)> {
         let mut out = Vec::new();
+        self.speed_delta_into(speed_rad_s, &mut out);
+        out
+    }
+
+    /// [`Model::speed_delta`] into `out` (cleared first), keeping its
+    /// allocation: the harmonic sweeps call it at every speed.
+    pub fn speed_delta_into(&self, speed_rad_s: f64, out: &mut Vec<(usize, usize, f64, f64)>) {
+        out.clear();
         for l in &self.links {
             if let Some(t) = &l.table {
                 let (k, c) = t.at(speed_rad_s);
@@ -410,10 +429,9 @@ impl Model {
                         dc[i][j] -= l.damping_ns_per_m[i][j];
                     }
                 }
-                out.extend(self.link_entries(l, &dk, &dc));
+                self.push_link_entries(l, &dk, &dc, out);
             }
         }
-        out
     }
 
     /// The model with every speed-dependent link fixed at `speed_rad_s`.
