@@ -1,7 +1,8 @@
 //! Benchmarks of the robust design on problems/lp_rotor.toml with its
 //! tolerances, two threads: the Monte Carlo of 2000 samples (the four
-//! designs of `run`), and the robust optimisation against the nominal one
-//! in the same run (figures in benches/README.md).
+//! designs of `run`, also with one thread: the parallel efficiency), and
+//! the robust optimisation against the nominal one in the same run
+//! (figures in benches/README.md).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use samd_opt::input::Problem;
@@ -42,13 +43,24 @@ fn benches(c: &mut Criterion) {
     ];
     let mut g = c.benchmark_group("robust");
     g.sample_size(10);
-    g.bench_function("monte_carlo_2000_four_designs_2_threads", |bch| {
-        bch.iter(|| {
-            pool.install(|| {
-                black_box(robust::monte_carlo(&ev, tol, &spec, &designs, 2000, 1).unwrap())
+    // the parallel efficiency: the same Monte Carlo with one thread, in the
+    // same run
+    let pool1 = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for (name, pool) in [
+        ("monte_carlo_2000_four_designs_1_thread", &pool1),
+        ("monte_carlo_2000_four_designs_2_threads", &pool),
+    ] {
+        g.bench_function(name, |bch| {
+            bch.iter(|| {
+                pool.install(|| {
+                    black_box(robust::monte_carlo(&ev, tol, &spec, &designs, 2000, 1).unwrap())
+                })
             })
-        })
-    });
+        });
+    }
     // each sample's rotor updated from the nominal one (push-through)
     g.bench_function("monte_carlo_2000_four_designs_2_threads_pushed", |bch| {
         bch.iter(|| {
