@@ -365,7 +365,8 @@ const MIN_PIECE: usize = 8;
 /// short enough that one thread stopped by the machine (other processes)
 /// holds back the loop's end by little, and long enough that a piece's
 /// workspace and hand-out cost nothing beside its solves. rayon's adaptive
-/// splits leave a quarter of the speeds in one piece with two threads.
+/// splits left about a fifth of the speeds in each piece with two threads
+/// (benches/README.md, issue 17 session 6).
 pub fn piece_len(n: usize) -> usize {
     n.div_ceil(PIECES_PER_THREAD * rayon::current_num_threads())
         .max(MIN_PIECE)

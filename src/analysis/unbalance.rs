@@ -217,7 +217,8 @@ pub fn case_orbit(case: &UnbalanceCase, cols: &[(c64, c64)]) -> (c64, c64) {
 /// Sweep the response over `speeds_rad_s` in parallel (order kept; each
 /// speed solved alone, so the same bits with any number of threads), in
 /// the contiguous pieces of [`harmonic::piece_len`], each in one workspace.
-/// A failed solve reports the lowest failing speed, whatever the threads.
+/// A failed solve reports the first failing speed in order, whatever the
+/// threads.
 pub fn sweep(
     sys: &LinearSystem,
     cases: &[UnbalanceCase],
