@@ -1032,6 +1032,9 @@ struct Scratch {
     dq: Vec<f64>,
     qt: Vec<f64>,
     res: Vec<f64>,
+    /// The acceleration and the electromagnet forces at `t + tau`.
+    acc_t: Vec<f64>,
+    ft: Vec<f64>,
     small: SmallSystem,
 }
 
@@ -1196,6 +1199,8 @@ impl Integrator {
                 dq: vec![0.0; n],
                 qt: vec![0.0; n],
                 res: vec![0.0; n],
+                acc_t: vec![0.0; n],
+                ft: vec![0.0; 2 * dampers.len()],
                 small: SmallSystem::new(2 * sys.balls.len()),
             },
             sys,
@@ -1683,20 +1688,23 @@ impl Integrator {
     /// The state at `t + dt` from the converged displacement at `t + tau`.
     fn advance(&mut self, alpha: &[f64], par: &[(f64, f64, f64)]) {
         let (s, sdofs) = (&self.structure, &self.sys.sdofs);
-        let qt = &self.scratch.qt;
+        let (qt, acc_t, ft) = (
+            &self.scratch.qt,
+            &mut self.scratch.acc_t,
+            &mut self.scratch.ft,
+        );
         let st = &mut self.state;
         let n = st.q.len();
         let (c0, c1, theta, dt) = (s.c0, s.c1, s.theta, self.settings.dt_s);
-        let acc_t: Vec<f64> = match self.settings.scheme {
-            Scheme::WilsonTheta(_) => (0..n)
-                .map(|i| c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - 2.0 * st.a[i])
-                .collect(),
-            Scheme::NewmarkAverage => (0..n)
-                .map(|i| c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - st.a[i])
-                .collect(),
+        // the acceleration at t + tau: c0 dq - c1 v - 2 a (Wilson-theta), - a (Newmark)
+        let a_coef = match self.settings.scheme {
+            Scheme::WilsonTheta(_) => 2.0,
+            Scheme::NewmarkAverage => 1.0,
         };
+        for i in 0..n {
+            acc_t[i] = c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - a_coef * st.a[i];
+        }
         // the electromagnet forces at t + tau
-        let mut ft = vec![0.0; st.f.len()];
         for (d, &x) in sdofs.iter().enumerate() {
             for ax in 0..2 {
                 let (u0, u1) = (st.q[x + ax], qt[x + ax]);

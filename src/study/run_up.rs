@@ -427,10 +427,70 @@ fn measure(model: &RunUpModel, peaks: &[Vec<RunPeaks>]) -> RunUpMeasure {
     }
 }
 
+/// One run of the study: a design on a model of one setup, one case, one
+/// cage start angle.
+#[derive(Clone, Copy, PartialEq)]
+struct Job {
+    design: usize,
+    /// `None`: the profile's own setup; `Some(r)`: the rate study's `r`-th.
+    rate: Option<usize>,
+    full: bool,
+    start: usize,
+    case: usize,
+}
+
+impl Job {
+    /// A run of the cross table.
+    fn cross(design: usize, full: bool, start: usize, case: usize) -> Self {
+        Job {
+            design,
+            rate: None,
+            full,
+            start,
+            case,
+        }
+    }
+
+    /// The rate study's run of `design` at rate `r` in `case` (the reduced
+    /// model from cage angle 0): the cross table's own where the rate's
+    /// setup is the profile's (`rates[r]` is `None`).
+    fn at_rate(rates: &[Option<Setup>], design: usize, r: usize, case: usize) -> Self {
+        Job {
+            rate: rates[r].as_ref().map(|_| r),
+            ..Job::cross(design, false, 0, case)
+        }
+    }
+
+    /// Every run of the study, each once: the cross table's, then the rate
+    /// study's not among them.
+    fn all(designs: usize, starts: usize, cases: usize, rates: &[Option<Setup>]) -> Vec<Job> {
+        let mut jobs: Vec<Job> = Vec::new();
+        for d in 0..designs {
+            for full in [true, false] {
+                for k in 0..starts {
+                    jobs.extend((0..cases).map(|c| Job::cross(d, full, k, c)));
+                }
+            }
+        }
+        for d in 0..designs {
+            for r in 0..rates.len() {
+                for c in 0..cases {
+                    let j = Job::at_rate(rates, d, r, c);
+                    if !jobs.contains(&j) {
+                        jobs.push(j);
+                    }
+                }
+            }
+        }
+        jobs
+    }
+}
+
 /// Every design on the run-up measure (full and reduced model, every cage
-/// start angle and case), and the rate study; the runs go in parallel. A
-/// check run of the same design, case and cage angle 0 (`checks`) is used
-/// instead of running it again.
+/// start angle and case), and the rate study; the runs go in parallel, in
+/// one pool, the longest first. A check run of the same design, case and
+/// cage angle 0 (`checks`) is used instead of running it again, and a rate
+/// of the study equal to the profile's takes its runs from the designs'.
 pub fn study(
     problem: &Problem,
     built: &Built,
@@ -441,56 +501,78 @@ pub fn study(
     work: &Work,
 ) -> Result<RunUpStudy, StudyError> {
     let setup = Setup::new(problem, built, input);
-    let nk = setup.cage_starts_rad.len();
-    let nc = setup.full.cases.len();
-    // (design, full?, start, case)
-    let jobs: Vec<(usize, bool, usize, usize)> = (0..designs.len())
-        .flat_map(|d| {
-            [true, false].into_iter().flat_map(move |full| {
-                (0..nk).flat_map(move |k| (0..nc).map(move |c| (d, full, k, c)))
-            })
+    let rates: Vec<Option<Setup>> = input
+        .rates_rad_s2
+        .iter()
+        .map(|&r| {
+            let op = input.operation.at_rate(r);
+            (op != input.operation).then(|| Setup::at(problem, built, input, &op))
         })
         .collect();
-    let reused = |d: usize, full: bool, k: usize, c: usize| -> Option<RunPeaks> {
-        (full && k == 0).then_some(())?;
+    let nk = setup.cage_starts_rad.len();
+    let nc = setup.full.cases.len();
+    let jobs = Job::all(designs.len(), nk, nc, &rates);
+    let reused = |j: &Job| -> Option<RunPeaks> {
+        (j.full && j.start == 0 && j.rate.is_none()).then_some(())?;
         checks
             .iter()
             .find(|r| {
-                r.design == designs[d].kind
+                r.design == designs[j.design].kind
                     && r.run_up_rpm.is_some()
-                    && r.case == setup.full.cases[c].name
+                    && r.case == setup.full.cases[j.case].name
                     && r.duration_s == setup.full.duration_s
             })
             .map(|r| r.result.peaks.clone())
     };
+    let reduced_coordinates =
+        crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
+            .unwrap_or(0);
+    let model_of = |j: &Job| -> &RunUpModel {
+        let s = j.rate.and_then(|r| rates[r].as_ref()).unwrap_or(&setup);
+        if j.full {
+            &s.full
+        } else {
+            &s.reduced
+        }
+    };
+    // a run's cost: its steps times its coordinates (reused runs cost nothing)
+    let cost = |j: &Job| -> f64 {
+        if reused(j).is_some() {
+            return 0.0;
+        }
+        let m = model_of(j);
+        let n = if j.full {
+            setup.facts.full_dofs
+        } else {
+            reduced_coordinates
+        };
+        m.duration_s / m.settings.dt_s * n as f64
+    };
     let counter = Counter::new(
         work.observer,
-        "run-up: designs over the cage angles",
+        "run-up: designs over the cage angles and rates",
         jobs.len(),
     );
-    let flat: Vec<RunPeaks> = jobs
-        .par_iter()
-        .map(|&(d, full, k, c)| {
-            let _item = counter.item();
-            if let Some(p) = reused(d, full, k, c) {
-                return Ok(p);
-            }
-            let model = if full { &setup.full } else { &setup.reduced };
-            work.check()?;
-            Ok(model.run(&windowed(&designs[d].dampers), c, setup.cage_starts_rad[k])?)
-        })
-        .collect::<Result<_, StudyError>>()?;
+    let flat: Vec<RunPeaks> = longest_first(&jobs, cost, |j| {
+        let _item = counter.item();
+        if let Some(p) = reused(j) {
+            return Ok(p);
+        }
+        work.check()?;
+        let start = setup.cage_starts_rad[j.start];
+        Ok(model_of(j).run(&windowed(&designs[j.design].dampers), j.case, start)?)
+    })?;
+    let peaks_of = |j: Job| -> &RunPeaks {
+        &flat[jobs
+            .iter()
+            .position(|&x| x == j)
+            .expect("every job is listed")]
+    };
     let per = |d: usize, full: bool| -> Vec<Vec<RunPeaks>> {
         (0..nk)
             .map(|k| {
                 (0..nc)
-                    .map(|c| {
-                        let i = jobs
-                            .iter()
-                            .position(|&j| j == (d, full, k, c))
-                            .expect("every job is listed");
-                        flat[i].clone()
-                    })
+                    .map(|c| peaks_of(Job::cross(d, full, k, c)).clone())
                     .collect()
             })
             .collect()
@@ -498,44 +580,106 @@ pub fn study(
     let out: Vec<RunUpDesign> = designs
         .iter()
         .enumerate()
-        .map(|(d, res)| {
-            let w = windowed(&res.dampers);
-            let full = measure(&setup.full, &per(d, true));
-            let support_limits_m: Vec<Option<f64>> = problem
-                .dampers
-                .iter()
-                .zip(&w.designs)
-                .map(|(spec, x)| spec.limits.map(|l| l.gap_ratio * x.gap_m))
-                .collect();
-            let orbits_within_limits = full
-                .support_max_m
-                .iter()
-                .zip(&support_limits_m)
-                .all(|(o, l)| l.is_none_or(|l| *o <= l));
-            RunUpDesign {
-                kind: res.kind,
-                windows_rad_s: w.windows.clone(),
-                full,
-                support_limits_m,
-                orbits_within_limits,
-                predicted: measure(&setup.reduced, &per(d, false)),
-                energy_j: setup.full.energy_j(&w),
-                beyond_scatter: false,
-            }
+        .map(|(d, res)| design_of(problem, &setup, res, &per(d, true), &per(d, false)))
+        .collect();
+    // each design's run-up peak at each rate, on the reduced model from cage angle 0
+    let curves: Vec<RateCurve> = designs
+        .iter()
+        .enumerate()
+        .map(|(d, res)| RateCurve {
+            kind: res.kind,
+            points: (0..rates.len())
+                .map(|r| {
+                    let peak = (0..nc)
+                        .map(|c| peaks_of(Job::at_rate(&rates, d, r, c)).disk_max_m())
+                        .fold(0.0, f64::max);
+                    (input.rates_rad_s2[r], peak)
+                })
+                .collect(),
         })
         .collect();
-    let out = mark_scatter(out);
-    let rates = rate_study(problem, built, input, designs, work)?;
     let mut facts = setup.facts.clone();
-    facts.reduced_coordinates =
-        crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
-            .unwrap_or(0);
+    facts.reduced_coordinates = reduced_coordinates;
     Ok(RunUpStudy {
         profile: facts,
-        designs: out,
+        designs: mark_scatter(out),
         optimum,
-        rates,
+        rates: curves,
     })
+}
+
+/// One design of the cross table from its runs, `peaks[start][case]` on
+/// the full and on the reduced model.
+fn design_of(
+    problem: &Problem,
+    setup: &Setup,
+    res: &DesignResult,
+    full_peaks: &[Vec<RunPeaks>],
+    reduced_peaks: &[Vec<RunPeaks>],
+) -> RunUpDesign {
+    let w = windowed(&res.dampers);
+    let full = measure(&setup.full, full_peaks);
+    let support_limits_m: Vec<Option<f64>> = problem
+        .dampers
+        .iter()
+        .zip(&w.designs)
+        .map(|(spec, x)| spec.limits.map(|l| l.gap_ratio * x.gap_m))
+        .collect();
+    let orbits_within_limits = full
+        .support_max_m
+        .iter()
+        .zip(&support_limits_m)
+        .all(|(o, l)| l.is_none_or(|l| *o <= l));
+    RunUpDesign {
+        kind: res.kind,
+        windows_rad_s: w.windows.clone(),
+        full,
+        support_limits_m,
+        orbits_within_limits,
+        predicted: measure(&setup.reduced, reduced_peaks),
+        energy_j: setup.full.energy_j(&w),
+        beyond_scatter: false,
+    }
+}
+
+/// `f` of each job, on the rayon pool's threads, the costliest started
+/// first (so no long run is left for one thread at the end); each result
+/// in its job's place, whatever the order the runs took. The first error
+/// (in the jobs' order, of those run) stops the jobs not yet started.
+fn longest_first<J: Sync, T: Send>(
+    jobs: &[J],
+    cost: impl Fn(&J) -> f64,
+    f: impl Fn(&J) -> Result<T, StudyError> + Sync,
+) -> Result<Vec<T>, StudyError> {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let costs: Vec<f64> = jobs.iter().map(cost).collect();
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]).then(a.cmp(&b)));
+    let (next, failed) = (AtomicUsize::new(0), AtomicBool::new(false));
+    let slots: Vec<Mutex<Option<Result<T, StudyError>>>> =
+        jobs.iter().map(|_| Mutex::new(None)).collect();
+    let workers = rayon::current_num_threads().clamp(1, jobs.len().max(1));
+    (0..workers).into_par_iter().for_each(|_| {
+        while !failed.load(Ordering::Relaxed) {
+            let Some(&j) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                break;
+            };
+            let r = f(&jobs[j]);
+            failed.fetch_or(r.is_err(), Ordering::Relaxed);
+            *slots[j].lock().expect("no job panics") = Some(r);
+        }
+    });
+    let mut out = Vec::with_capacity(jobs.len());
+    for slot in slots {
+        match slot.into_inner().expect("no job panics") {
+            Some(Ok(v)) => out.push(v),
+            Some(Err(e)) => return Err(e),
+            // not started after another job failed: its error follows
+            None => {}
+        }
+    }
+    Ok(out)
 }
 
 /// Mark each design whose run-up peak stands out of the scatter against
@@ -550,52 +694,54 @@ fn mark_scatter(mut out: Vec<RunUpDesign>) -> Vec<RunUpDesign> {
     out
 }
 
-/// Each design's run-up peak at each rate of `input.rates_rad_s2`, on the
-/// reduced model from cage angle 0.
-fn rate_study(
-    problem: &Problem,
-    built: &Built,
-    input: &InputRunUp,
-    designs: &[DesignResult],
-    work: &Work,
-) -> Result<Vec<RateCurve>, StudyError> {
-    let setups: Vec<Setup> = input
-        .rates_rad_s2
-        .iter()
-        .map(|&r| Setup::at(problem, built, input, &input.operation.at_rate(r)))
-        .collect();
-    let nc = input.cases.len();
-    let jobs: Vec<(usize, usize, usize)> = (0..designs.len())
-        .flat_map(|d| (0..setups.len()).flat_map(move |r| (0..nc).map(move |c| (d, r, c))))
-        .collect();
-    let counter = Counter::new(work.observer, "run-up: rate study", jobs.len());
-    let flat: Vec<f64> = jobs
-        .par_iter()
-        .map(|&(d, r, c)| {
-            let _item = counter.item();
-            work.check()?;
-            let p = setups[r]
-                .reduced
-                .run(&windowed(&designs[d].dampers), c, 0.0)?;
-            Ok(p.disk_max_m())
-        })
-        .collect::<Result<_, StudyError>>()?;
-    Ok(designs
-        .iter()
-        .enumerate()
-        .map(|(d, res)| RateCurve {
-            kind: res.kind,
-            points: (0..setups.len())
-                .map(|r| {
-                    let peak = (0..nc)
-                        .map(|c| {
-                            let i = jobs.iter().position(|&j| j == (d, r, c)).expect("listed");
-                            flat[i]
-                        })
-                        .fold(0.0, f64::max);
-                    (input.rates_rad_s2[r], peak)
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pool(n: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn every_job_s_result_is_in_its_own_place_whatever_the_order() {
+        // Truth: a sequential map of the same jobs; the costs put the jobs
+        // in an order unlike theirs (some equal), so a result in the wrong
+        // place shows
+        let jobs: Vec<u64> = (0..37).collect();
+        let cost = |j: &u64| ((j * 7) % 5) as f64;
+        let f = |j: &u64| -> Result<u64, StudyError> { Ok(j * j + 3) };
+        let expected: Vec<u64> = jobs.iter().map(|j| f(j).unwrap()).collect();
+        for n in [1, 2, 3] {
+            let got = pool(n).install(|| longest_first(&jobs, cost, f)).unwrap();
+            assert_eq!(got, expected, "{n} threads");
+        }
+        let none: Vec<u64> = Vec::new();
+        assert!(longest_first(&none, cost, f).unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_failing_job_s_error_is_returned() {
+        // Truth: job 5 fails, so no result can be returned; the error is its
+        // own (it says how many pieces of work: 5)
+        let jobs: Vec<usize> = (0..12).collect();
+        let f = |j: &usize| -> Result<usize, StudyError> {
+            if *j == 5 {
+                Err(StudyError::Interrupted {
+                    kept: *j,
+                    dir: None,
                 })
-                .collect(),
-        })
-        .collect())
+            } else {
+                Ok(*j)
+            }
+        };
+        for n in [1, 2] {
+            let e = pool(n)
+                .install(|| longest_first(&jobs, |j| *j as f64, f))
+                .unwrap_err();
+            assert!(e.to_string().contains(" 5 completed"), "{n} threads: {e}");
+        }
+    }
 }
