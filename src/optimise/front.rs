@@ -577,7 +577,12 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         max_iterations,
         ..fs.slp
     };
-    let spread = limit(fs.spread_iterations.min(fs.slp.max_iterations));
+    let spread = SlpSettings {
+        // a scout still infeasible at its limit is given up: restoring
+        // its feasibility first made none of lp_rotor's scouts feasible
+        restoration_iterations: 0,
+        ..limit(fs.spread_iterations.min(fs.slp.max_iterations))
+    };
     // a resumed solve has what its spread solve left of the solver's limit
     let resume = limit(fs.slp.max_iterations - spread.max_iterations);
     jobs.par_iter()

@@ -77,6 +77,10 @@ pub struct SlpSettings {
     /// Quadratic regularisation of the step (1e-6): picks the shortest step
     /// where the LP has many solutions.
     pub regularisation: f64,
+    /// Iterations spent, at the limit, on restoring feasibility with a
+    /// thousandfold penalty if the point is still infeasible (20; 0 for a
+    /// scout whose infeasible end is given up anyway).
+    pub restoration_iterations: usize,
 }
 
 impl Default for SlpSettings {
@@ -88,6 +92,7 @@ impl Default for SlpSettings {
             tolerance: 1e-6,
             feasibility: 1e-6,
             regularisation: 1e-6,
+            restoration_iterations: 20,
         }
     }
 }
@@ -256,8 +261,8 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     loop {
         if iterations >= s.max_iterations + restoring {
             // out of iterations: spend a few on feasibility before giving up
-            if violation(&cons) > s.feasibility && restoring == 0 {
-                restoring = 20;
+            if violation(&cons) > s.feasibility && restoring == 0 && s.restoration_iterations > 0 {
+                restoring = s.restoration_iterations;
                 mu *= 1e3;
                 phi = merit(&samples, &cons, mu);
                 radius = radius.max(1e-3);
