@@ -8,6 +8,11 @@
 //! (without it the steps along a curved active constraint, the power
 //! budget, crawl). A damped-BFGS curvature model was tried and removed: on
 //! lp_rotor it inflated on the non-smooth maximum and stalled the steps.
+//! Tried again on the fronts (issue 17 session 6) as a QP step with a
+//! damped BFGS model of the Lagrangian from the step's own multipliers
+//! (stationarity checked by the plain step, violated constraints left out
+//! of the model): more iterations than the plain step on both fronts and
+//! the low branch's optima up to 0.5 % worse (benches/README.md).
 
 use super::lp::{self, Row};
 use serde::{Deserialize, Serialize};
@@ -458,6 +463,37 @@ mod tests {
             "{r:?}"
         );
         assert_eq!(r.active.len(), 2);
+    }
+
+    // Truth: min x s.t. (x - 5)^2 <= 1 has its feasible set [4, 6] and its
+    // optimum x = 4 in closed form. From x = -10 two iterations of 0.5-wide
+    // steps cannot reach it: without restoration the solver stops at its
+    // limit and says infeasible; with the restoration's 20 iterations it
+    // reaches the feasible set (the steps' radius doubles).
+    #[test]
+    fn restoration_iterations_are_honoured() {
+        let p = Fn(1, vec![-20.0], vec![20.0], |x: &[f64]| {
+            (
+                vec![lin("f", x[0], vec![1.0])],
+                vec![lin(
+                    "ring",
+                    (x[0] - 5.0).powi(2) - 1.0,
+                    vec![2.0 * (x[0] - 5.0)],
+                )],
+            )
+        });
+        let limited = |restoration_iterations| SlpSettings {
+            max_iterations: 2,
+            restoration_iterations,
+            ..Default::default()
+        };
+        let none = solve(&p, &[-10.0], &limited(0)).unwrap();
+        assert_eq!(none.iterations, 2);
+        assert_eq!(none.termination, Termination::Infeasible);
+        let restored = solve(&p, &[-10.0], &limited(20)).unwrap();
+        assert!(restored.iterations > 2 && restored.iterations <= 22);
+        assert!(restored.violation <= 1e-6, "{restored:?}");
+        assert!((4.0 - 1e-6..=6.0).contains(&restored.x[0]), "{restored:?}");
     }
 
     // Truth: an infeasible problem is reported as such, not as an optimum.
