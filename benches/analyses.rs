@@ -57,7 +57,9 @@ fn benches(c: &mut Criterion) {
     g.bench_function("unbalance_sweep_1101_speeds_2_cases_2_threads", |bch| {
         bch.iter(|| pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
     });
+    // the speeds in parallel: one and two threads in one run (issue 17)
     bench_campbell(&mut g, &pool, &sys, &campbell_speeds);
+    bench_campbell(&mut g, &pool2, &sys, &campbell_speeds);
     // one simulated second, nonlinear bearings, gravity, hand dampers
     let hand = p.hand_dampers().unwrap();
     let n = b.model.dofs();
@@ -146,6 +148,21 @@ fn lp_rotor_776(c: &mut Criterion, pool: &rayon::ThreadPool) {
     let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     g.sample_size(10);
     bench_campbell(&mut g, pool, &sys, &campbell_speeds);
+    bench_campbell(&mut g, &pool2, &sys, &campbell_speeds);
+    // the hand design's diagram: the dampers' electromagnet states
+    let hand = sys.with_dampers(p.hand_dampers().unwrap());
+    g.bench_function("campbell_61_speeds_hand_dampers", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                campbell(
+                    &hand,
+                    black_box(&campbell_speeds),
+                    CampbellSettings::default(),
+                )
+                .unwrap()
+            })
+        })
+    });
     // what `samd-opt response` computes (the report aside), with 1 and 2
     // threads: the study as it runs, and the order it had before (at-rest
     // modes, then the baseline, then the hand design, one after another)
@@ -237,14 +254,19 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     g.finish();
 }
 
-/// The 61-speed Campbell diagram on `pool`, under one name in every group.
+/// The 61-speed Campbell diagram on `pool`, under one name in every group
+/// (with `_2_threads` when the pool has two).
 fn bench_campbell(
     g: &mut criterion::BenchmarkGroup<criterion::measurement::WallTime>,
     pool: &rayon::ThreadPool,
     sys: &LinearSystem,
     speeds: &[f64],
 ) {
-    g.bench_function("campbell_61_speeds", |bch| {
+    let name = match pool.current_num_threads() {
+        1 => "campbell_61_speeds".to_string(),
+        n => format!("campbell_61_speeds_{n}_threads"),
+    };
+    g.bench_function(name, |bch| {
         bch.iter(|| {
             pool.install(|| campbell(sys, black_box(speeds), CampbellSettings::default()).unwrap())
         })

@@ -283,3 +283,87 @@ fn instability_onset_is_the_root_of_the_growth_rate() {
     assert!(growth(onset).abs() < 1e-7);
     assert!(growth(0.999 * onset) < 0.0 && growth(1.001 * onset) > 0.0);
 }
+
+/// lp_rotor with every element split in `refine`, with the hand dampers,
+/// on the commands' path (the basis found as `method` says, `None`: by size).
+fn lp_rotor_refined(refine: usize, method: Option<BasisMethod>) -> LinearSystem {
+    let mut p = lp_rotor();
+    p.refine = refine;
+    let b = samd_opt::study::build(&p).unwrap();
+    LinearSystem::with_basis_method(b.model, p.hand_dampers().unwrap(), Some(RANGE), method)
+        .unwrap()
+}
+
+// Truth: the dense first-order solution. On a finely meshed shaft (lp_rotor
+// at 152 DOFs, Lanczos basis, the hand dampers' electromagnet states; faer's
+// dense eigen-solution of the truth does not return at 296 DOFs) the
+// stiff element matrices leave the low modes' refinement scattering at
+// round-off (1e-12 to 1e-10 relative), where it now ends as soon as the
+// pair's backward error is a few eps: every eigenvalue still within 1e-8
+// of the truth (log decrements to the 1e-6), none missing, and the
+// stated error bound covers the deviation found.
+#[test]
+fn refinement_ended_at_round_off_gives_the_full_models_eigenvalues() {
+    let sys = lp_rotor_refined(6, Some(BasisMethod::Lanczos));
+    assert_eq!(sys.bases.method, BasisMethod::Lanczos);
+    for spin in [0.0, 300.0, 628.0] {
+        let (dev, ld) = compare(&sys, spin, 1e-6);
+        let acc = modes_at(&sys, spin).unwrap().accuracy;
+        println!(
+            "{} DOFs, {spin} rad/s: eigenvalues {dev:.1e}, log decrements {ld:.1e} from the truth; stated bound {:.1e}, backward error {:.1e}",
+            sys.dofs(),
+            acc.max_relative_error,
+            acc.max_backward_error
+        );
+        assert!(dev < 1e-8, "eigenvalues {dev:.2e} from the truth");
+        assert!(acc.max_relative_error <= samd_opt::analysis::quadratic::ACCEPTED);
+    }
+}
+
+// Truth: determinism. The Campbell diagram's speeds run in parallel; the
+// diagram (every eigenvalue, shape, branch and the accuracy) is the same
+// with one and with two threads, on the heavily damped anisotropic rotor
+// and on lp_rotor at 296 DOFs.
+#[test]
+fn campbell_is_identical_with_one_and_two_threads() {
+    let systems = [
+        LinearSystem::with_cutoff(heavily_damped(false), vec![damper()], Some(RANGE)).unwrap(),
+        lp_rotor_refined(12, None),
+    ];
+    let speeds: Vec<f64> = (0..=12).map(|k| 50.0 * k as f64).collect();
+    for sys in &systems {
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| campbell(sys, &speeds, CampbellSettings::default()).unwrap())
+        };
+        assert_eq!(run(1), run(2));
+    }
+}
+
+// Truth: gyroscopic splitting. At rest a symmetric rotor's eigenvalues are
+// double (forward and backward whirl at one frequency); with speed the
+// backward one falls below the forward one, so of each pair at rest the
+// branch numbered first is the backward whirl, whichever of the two
+// round-off made lower at rest.
+#[test]
+fn at_rest_the_lower_numbered_branch_of_a_pair_is_the_backward_one() {
+    let sys = lp_rotor_refined(2, None);
+    let speeds: Vec<f64> = (0..=10).map(|k| 30.0 * k as f64).collect();
+    let c = campbell(&sys, &speeds, CampbellSettings::default()).unwrap();
+    let mut pairs = 0;
+    for w in c.branches.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let (fa, fb) = (a.frequency_rad_s[0], b.frequency_rad_s[0]);
+        if (fa - fb).abs() > 1e-9 * fa {
+            continue;
+        }
+        pairs += 1;
+        assert_eq!(a.whirl[1], samd_opt::analysis::modal::Whirl::Backward);
+        assert_eq!(b.whirl[1], samd_opt::analysis::modal::Whirl::Forward);
+        assert!(a.frequency_rad_s[1] < b.frequency_rad_s[1]);
+    }
+    assert!(pairs >= 4, "{pairs} double eigenvalues at rest");
+}

@@ -207,8 +207,9 @@ impl BandLu {
                 }
             }
             let piv = self.at(k, k);
-            lo = lo.min(piv.norm());
-            hi = hi.max(piv.norm());
+            // squared magnitudes: no hypot per pivot
+            lo = lo.min(piv.norm_sqr());
+            hi = hi.max(piv.norm_sqr());
             let inv = c64::new(1.0, 0.0) / piv;
             let (upper, lower) = self.a.split_at_mut((k + 1) * w);
             let row_k = &upper[k * w + kl..k * w + kl + (last_col - k) + 1];
@@ -230,7 +231,7 @@ impl BandLu {
         }
         self.factored = true;
         if hi > 0.0 {
-            lo / hi
+            lo.sqrt() / hi.sqrt()
         } else {
             0.0
         }

@@ -113,8 +113,12 @@ fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> V
 }
 
 /// The basis level a Campbell diagram uses: the narrowest that a wider one
-/// confirms at the first and at the last speed (both checked in parallel).
-fn checked_level(sys: &LinearSystem, speeds: &[f64]) -> Result<(usize, bool), AnalysisError> {
+/// confirms at the first and at the last speed (both checked in parallel),
+/// whether both were confirmed, and the two speeds' results.
+fn checked_level(
+    sys: &LinearSystem,
+    speeds: &[f64],
+) -> Result<(usize, bool, [ModalResult; 2]), AnalysisError> {
     let (first, last) = (speeds[0], speeds[speeds.len() - 1]);
     let (a, b) = rayon::join(
         || verified_from(sys, 0, first),
@@ -122,7 +126,8 @@ fn checked_level(sys: &LinearSystem, speeds: &[f64]) -> Result<(usize, bool), An
     );
     let (a, b) = (a?, b?);
     let level = a.accuracy.basis_level.max(b.accuracy.basis_level);
-    Ok((level, a.accuracy.verified && b.accuracy.verified))
+    let verified = a.accuracy.verified && b.accuracy.verified;
+    Ok((level, verified, [a, b]))
 }
 
 /// Campbell diagram over `speeds_rad_s` (computed in parallel, tracked in order).
@@ -134,15 +139,36 @@ pub fn campbell(
     if speeds_rad_s.is_empty() {
         return Err(AnalysisError::EigenFailed { speed_rpm: 0.0 });
     }
-    let (level, verified) = checked_level(sys, speeds_rad_s)?;
+    let (level, verified, ends) = checked_level(sys, speeds_rad_s)?;
+    let last = speeds_rad_s.len() - 1;
     let results: Vec<ModalResult> = speeds_rad_s
         .par_iter()
-        .map(|&w| modes_from_level(sys, level, w))
+        .enumerate()
+        .map(|(s, &w)| {
+            // the check's result at the first or last speed is the one this
+            // level gives there (each level's solve is deterministic), when
+            // it came from this level
+            let end = [(0, &ends[0]), (last, &ends[1])]
+                .into_iter()
+                .find(|(at, r)| *at == s && r.accuracy.basis_level == level);
+            match end {
+                Some((_, r)) => Ok(at_level(sys, r.clone())),
+                None => modes_from_level(sys, level, w),
+            }
+        })
         .collect::<Result<_, _>>()?;
     let mut c = track(speeds_rad_s, &results, settings)?;
     c.accuracy.verified = verified;
     c.onset_rad_s = onset(sys, level, speeds_rad_s, &results)?;
     Ok(c)
+}
+
+/// A verified result as [`modes_from_level`] gives it: `verified` only
+/// when the level is the complete basis.
+fn at_level(sys: &LinearSystem, mut r: ModalResult) -> ModalResult {
+    r.accuracy.verified =
+        sys.bases.complete && r.accuracy.basis_level + 1 == sys.bases.levels.len();
+    r
 }
 
 /// The analysis error inside an argmin error (what the cost function
@@ -193,6 +219,33 @@ fn onset(
     Ok(Some(*res.state().get_best_param().unwrap_or(&w1)))
 }
 
+/// The branches' modes at the first speed: ascending frequency, and in a
+/// double eigenvalue (a symmetric rotor at rest, equal to 1e-9 relative)
+/// the backward whirl first, the one that falls with speed; which of the
+/// two round-off makes lower would otherwise number the branches.
+fn first_order(modes: &[Mode], nb: usize) -> Vec<usize> {
+    let rank = |w: Whirl| match w {
+        Whirl::Backward => 0,
+        Whirl::Mixed => 1,
+        Whirl::Forward => 2,
+    };
+    let mut order: Vec<usize> = (0..modes.len()).collect();
+    let mut start = 0;
+    while start < modes.len() {
+        let mut end = start + 1;
+        while end < modes.len() && {
+            let (a, b) = (modes[end - 1].eigenvalue, modes[end].eigenvalue);
+            (a - b).norm() <= 1e-9 * a.norm().max(b.norm())
+        } {
+            end += 1;
+        }
+        order[start..end].sort_by_key(|&k| (rank(modes[k].whirl), k));
+        start = end;
+    }
+    order.truncate(nb);
+    order
+}
+
 fn track(
     speeds: &[f64],
     results: &[ModalResult],
@@ -214,7 +267,7 @@ fn track(
     let mut freqs: Vec<f64> = Vec::new();
     for (s, r) in results.iter().enumerate() {
         let picks: Vec<usize> = if s == 0 {
-            (0..nb).collect()
+            first_order(&r.modes, nb)
         } else {
             assign(&shapes, &freqs, &r.modes)
         };

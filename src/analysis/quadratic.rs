@@ -214,13 +214,16 @@ impl Pencil {
             }
         }
         let (mut kl, mut ku) = (0, 0);
-        let mut norms = [0.0f64; 3];
-        for &(i, j, m, c, k) in &entries {
+        for &(i, j, ..) in &entries {
             if i > j {
                 kl = kl.max(i - j);
             } else {
                 ku = ku.max(j - i);
             }
+        }
+        let entries = merged(entries, dim, (kl, ku));
+        let mut norms = [0.0f64; 3];
+        for &(_, _, m, c, k) in &entries {
             norms[0] = norms[0].max(m.norm());
             norms[1] = norms[1].max(c.norm());
             norms[2] = norms[2].max(k.norm());
@@ -321,6 +324,30 @@ impl Pencil {
         }
     }
 
+    /// `T(lambda) x` into `out.0` and `T(lambda)^H y` into `out.1` in one
+    /// pass (`derivative`: `T'(lambda)`), each summed in the order of
+    /// [`Pencil::apply`] and [`Pencil::apply_adjoint`].
+    fn apply_both(
+        &self,
+        lambda: c64,
+        (x, y): (&[c64], &[c64]),
+        (ox, oy): (&mut [c64], &mut [c64]),
+        derivative: bool,
+    ) {
+        ox.fill(c64::new(0.0, 0.0));
+        oy.fill(c64::new(0.0, 0.0));
+        let l2 = lambda * lambda;
+        for &(i, j, m, c, k) in &self.entries {
+            let t = if derivative {
+                lambda * 2.0 * m + c
+            } else {
+                l2 * m + lambda * c + k
+            };
+            ox[i] += t * x[j];
+            oy[j] += t.conj() * y[i];
+        }
+    }
+
     /// Assemble `T(sigma)` into `lu` and factorise it; the pivot ratio.
     pub fn factor_at(&self, sigma: c64, lu: &mut BandLu) -> f64 {
         lu.clear();
@@ -367,6 +394,34 @@ impl Pencil {
             / (norm(x) * (a * a * self.norms[0] + a * self.norms[1] + self.norms[2]))
                 .max(f64::MIN_POSITIVE)
     }
+}
+
+type Entry = (usize, usize, c64, c64, c64);
+
+/// The entries with repeated positions added up (a half pencil folds each
+/// partner column onto its own: the gyroscopic and cross terms land where
+/// the plane's own terms are), row by row, columns ascending: each pass
+/// over them then touches every position once.
+fn merged(entries: Vec<Entry>, dim: usize, (kl, ku): (usize, usize)) -> Vec<Entry> {
+    let width = kl + ku + 1;
+    let zero = c64::new(0.0, 0.0);
+    let mut slot = vec![usize::MAX; dim * width];
+    let mut sums: Vec<Entry> = Vec::with_capacity(entries.len());
+    for (i, j, m, c, k) in entries {
+        let at = i * width + j + kl - i;
+        if slot[at] == usize::MAX {
+            slot[at] = sums.len();
+            sums.push((i, j, zero, zero, zero));
+        }
+        let e = &mut sums[slot[at]];
+        e.2 += m;
+        e.3 += c;
+        e.4 += k;
+    }
+    slot.into_iter()
+        .filter(|&s| s != usize::MAX)
+        .map(|s| sums[s])
+        .collect()
 }
 
 type Layout = (Vec<Role>, Vec<usize>, Vec<(usize, Option<(usize, c64)>)>);
@@ -533,6 +588,12 @@ pub const CONVERGED: f64 = 1e-12;
 /// Largest accepted relative correction when the iteration stalls at the
 /// round-off of a stiff model (its residual cannot fall below eps |K| |x|).
 pub const ACCEPTED: f64 = 1e-9;
+/// A relative backward error ([`Pencil::backward_error`]) at which a pair
+/// is exact for the model perturbed at round-off (a few eps): further steps
+/// only scatter the eigenvalue within its condition number times eps, as
+/// the stiff low modes of a finely meshed shaft do (1e-11 to 1e-10), so a
+/// correction up to [`ACCEPTED`] ends the iteration there.
+pub const ROUND_OFF: f64 = 1e-15;
 const MAX_ITERATIONS: usize = 8;
 
 /// Roots nearest `sigma` of the k x k quadratic `lambda^2 A + lambda B + C`,
@@ -616,40 +677,32 @@ fn projected_roots(p: &[Mat<c64>; 3], sigma: c64) -> Option<Vec<(c64, Vec<c64>)>
 /// start vectors `x0` (band ordering) on the full model. For real
 /// estimates (`real`, with real `x0`) the iteration stays real.
 ///
-/// One step on every column of the right (`adjoint` false) or left
-/// vectors: with no `shift`, inverse iteration `T(sigma)^-1 T'(sigma) x`
-/// with the LU just made; with the current eigenvalue estimates, the
-/// residual step `x - T(sigma)^-1 T(lambda_c) x` that reuses it.
-fn inverse_step(
+/// One step on every column of the right and the left vectors (column `c`
+/// of each with the same shift): with no `shift`, inverse iteration
+/// `T(sigma)^-1 T'(sigma) x` (and `T(sigma)^-H T'(sigma)^H y`) with the LU
+/// just made; with the current eigenvalue estimates, the residual step
+/// `x - T(sigma)^-1 T(lambda_c) x` that reuses it. Both sides come from one
+/// pass over the entries.
+fn inverse_steps(
     pencil: &Pencil,
     lu: &BandLu,
-    cols: &mut [Vec<c64>],
+    (x, y): (&mut [Vec<c64>], &mut [Vec<c64>]),
     sigma: c64,
     shift: Option<&[c64]>,
-    adjoint: bool,
-    (tmp, r): (&mut [c64], &mut [c64]),
+    (tx, ty): (&mut [c64], &mut [c64]),
 ) {
-    for (c, col) in cols.iter_mut().enumerate() {
-        match shift {
-            None => {
-                pencil.apply_side(sigma, col, tmp, true, adjoint);
-                solve_side(lu, tmp, adjoint);
-                col.copy_from_slice(tmp);
-            }
-            Some(lambda) => {
-                pencil.apply_side(lambda[c], col, r, false, adjoint);
-                solve_side(lu, r, adjoint);
-                col.iter_mut().zip(r.iter()).for_each(|(v, d)| *v -= d);
-            }
+    for (c, (xc, yc)) in x.iter_mut().zip(y.iter_mut()).enumerate() {
+        let lambda = shift.map_or(sigma, |l| l[c]);
+        pencil.apply_both(lambda, (xc, yc), (tx, ty), shift.is_none());
+        lu.solve(tx);
+        lu.solve_adjoint(ty);
+        if shift.is_none() {
+            xc.copy_from_slice(tx);
+            yc.copy_from_slice(ty);
+        } else {
+            xc.iter_mut().zip(tx.iter()).for_each(|(v, d)| *v -= d);
+            yc.iter_mut().zip(ty.iter()).for_each(|(v, d)| *v -= d);
         }
-    }
-}
-
-fn solve_side(lu: &BandLu, b: &mut [c64], adjoint: bool) {
-    if adjoint {
-        lu.solve_adjoint(b);
-    } else {
-        lu.solve(b);
     }
 }
 
@@ -709,8 +762,14 @@ pub fn refine_cluster(
         } else {
             Some(current.as_slice())
         };
-        inverse_step(pencil, lu, &mut x, sigma, shift, false, (&mut tmp, &mut r));
-        inverse_step(pencil, lu, &mut y, sigma, shift, true, (&mut tmp, &mut r));
+        inverse_steps(
+            pencil,
+            lu,
+            (&mut x, &mut y),
+            sigma,
+            shift,
+            (&mut tmp, &mut r),
+        );
         if !orthonormalise(&mut x) {
             return Err(RefineFailure::Dependent);
         }
@@ -731,7 +790,15 @@ pub fn refine_cluster(
         current = next;
         let stalled = it >= 3 && change >= 0.5 * last;
         last = change;
-        if it > 0 && (change <= CONVERGED || (stalled && change <= ACCEPTED)) {
+        if it == 0 || change > ACCEPTED {
+            x = vecs;
+            continue;
+        }
+        let errors: Vec<f64> = (0..k)
+            .map(|s| pencil.backward_error(current[s], &vecs[s]))
+            .collect();
+        let at_round_off = errors.iter().all(|&e| e <= ROUND_OFF);
+        if change <= CONVERGED || stalled || at_round_off {
             let mut check = vecs.clone();
             if k > 1 && !orthonormalise(&mut check) {
                 return Err(RefineFailure::Dependent);
@@ -739,7 +806,7 @@ pub fn refine_cluster(
             return Ok((0..k)
                 .map(|s| Refined {
                     lambda: current[s],
-                    backward_error: pencil.backward_error(current[s], &vecs[s]),
+                    backward_error: errors[s],
                     vector: vecs[s].clone(),
                     last_correction: change,
                     estimate_shift: (current[s] - mu[s]).norm() / current[s].norm(),
