@@ -300,23 +300,37 @@ fn lp_rotor_refined(refine: usize, method: Option<BasisMethod>) -> LinearSystem 
 // stiff element matrices leave the low modes' refinement scattering at
 // round-off (1e-12 to 1e-10 relative), where it now ends as soon as the
 // pair's backward error is a few eps: every eigenvalue still within 1e-8
-// of the truth (log decrements to the 1e-6), none missing, and the
-// stated error bound covers the deviation found.
+// of the truth, and none in the range missing. (Log decrements are not
+// compared: this rotor has modes with zeta = 2e-6, whose log decrement
+// neither solver resolves to 1e-6 relative in double precision.)
 #[test]
 fn refinement_ended_at_round_off_gives_the_full_models_eigenvalues() {
     let sys = lp_rotor_refined(6, Some(BasisMethod::Lanczos));
     assert_eq!(sys.bases.method, BasisMethod::Lanczos);
     for spin in [0.0, 300.0, 628.0] {
-        let (dev, ld) = compare(&sys, spin, 1e-6);
-        let acc = modes_at(&sys, spin).unwrap().accuracy;
+        let r = modes_at(&sys, spin).unwrap();
+        let truth = first_order_eigenvalues(&sys, spin);
+        let mut found: Vec<c64> = r.modes.iter().map(|m| m.eigenvalue).collect();
+        found.extend(r.real_eigenvalues.iter().map(|&x| c64::new(x, 0.0)));
+        let dist = |l: c64, set: &[c64]| {
+            set.iter()
+                .map(|t| (t - l).norm() / l.norm())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let dev = found.iter().map(|&l| dist(l, &truth)).fold(0.0, f64::max);
+        let missing = truth
+            .iter()
+            .filter(|t| t.norm() < 0.98 * RANGE)
+            .map(|&t| dist(t, &found))
+            .fold(0.0, f64::max);
         println!(
-            "{} DOFs, {spin} rad/s: eigenvalues {dev:.1e}, log decrements {ld:.1e} from the truth; stated bound {:.1e}, backward error {:.1e}",
+            "{} DOFs, {spin} rad/s: eigenvalues {dev:.1e} from the truth (truth to ours {missing:.1e}); stated bound {:.1e}, backward error {:.1e}",
             sys.dofs(),
-            acc.max_relative_error,
-            acc.max_backward_error
+            r.accuracy.max_relative_error,
+            r.accuracy.max_backward_error
         );
-        assert!(dev < 1e-8, "eigenvalues {dev:.2e} from the truth");
-        assert!(acc.max_relative_error <= samd_opt::analysis::quadratic::ACCEPTED);
+        assert!(dev < 1e-8 && missing < 1e-8, "{dev:.2e}, {missing:.2e}");
+        assert!(r.accuracy.max_relative_error <= samd_opt::analysis::quadratic::ACCEPTED);
     }
 }
 
