@@ -214,6 +214,9 @@ pub fn case_orbit(case: &UnbalanceCase, cols: &[(c64, c64)]) -> (c64, c64) {
     }
 }
 
+/// Orbit semi-axes `[case][speed][point]`.
+type CaseOrbits = Vec<Vec<Vec<(c64, c64)>>>;
+
 /// Sweep the response over `speeds_rad_s` in parallel (order kept; each
 /// speed solved alone, so the same bits with any number of threads), in
 /// the contiguous pieces of [`harmonic::piece_len`], each in one workspace.
@@ -228,7 +231,7 @@ pub fn sweep(
     let (cols, ranges) = UnbalanceCase::columns(cases, sys.model.disks.len());
     let dofs: Vec<usize> = points.iter().map(|p| sys.model.x_dof(p.point)).collect();
     // `[case][speed of the piece][point]`
-    let piece = |speeds: &[f64]| -> Result<Vec<Vec<Vec<(c64, c64)>>>, AnalysisError> {
+    let piece = |speeds: &[f64]| -> Result<CaseOrbits, AnalysisError> {
         let mut ws = HarmonicWorkspace::default();
         let mut xy = Vec::new();
         let mut out: Vec<Vec<_>> = (0..cases.len())
