@@ -307,15 +307,21 @@ impl Pencil {
         self.apply_side(lambda, y, out, derivative, true);
     }
 
+    /// An entry of `T(lambda)` (`derivative`: of `T'(lambda)`), `l2` = lambda^2.
+    #[inline]
+    fn entry_value(lambda: c64, l2: c64, (m, c, k): (c64, c64, c64), derivative: bool) -> c64 {
+        if derivative {
+            lambda * 2.0 * m + c
+        } else {
+            l2 * m + lambda * c + k
+        }
+    }
+
     fn apply_side(&self, lambda: c64, x: &[c64], out: &mut [c64], derivative: bool, adjoint: bool) {
         out.fill(c64::new(0.0, 0.0));
         let l2 = lambda * lambda;
         for &(i, j, m, c, k) in &self.entries {
-            let t = if derivative {
-                lambda * 2.0 * m + c
-            } else {
-                l2 * m + lambda * c + k
-            };
+            let t = Self::entry_value(lambda, l2, (m, c, k), derivative);
             if adjoint {
                 out[j] += t.conj() * x[i];
             } else {
@@ -338,11 +344,7 @@ impl Pencil {
         oy.fill(c64::new(0.0, 0.0));
         let l2 = lambda * lambda;
         for &(i, j, m, c, k) in &self.entries {
-            let t = if derivative {
-                lambda * 2.0 * m + c
-            } else {
-                l2 * m + lambda * c + k
-            };
+            let t = Self::entry_value(lambda, l2, (m, c, k), derivative);
             ox[i] += t * x[j];
             oy[j] += t.conj() * y[i];
         }
