@@ -9,6 +9,8 @@
 //! moment the first thread ran out of work to the end.
 //! `cargo run --release --example parallel_profile -- [sweeps|mc|tail] [REPEATS]`.
 
+mod common;
+
 use samd_opt::analysis::unbalance::sweep;
 use samd_opt::analysis::LinearSystem;
 use samd_opt::input::Problem;
@@ -149,13 +151,7 @@ fn sweeps(repeats: usize) {
 }
 
 fn monte_carlo(repeats: usize) {
-    let p = Problem::from_file(std::path::Path::new("problems/lp_rotor.toml")).unwrap();
-    let b = samd_opt::study::build(&p).unwrap();
-    let base = samd_opt::study::base_system(&b).unwrap();
-    let (ev, spec) = samd_opt::study::optimisation::optimiser_setup(&p, &b, &base)
-        .unwrap()
-        .unwrap();
-    let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    let (p, ev, spec, hand) = common::lp_rotor_optimiser();
     let ev = Arc::new(ev);
     let designs = vec![None, Some(hand.clone()), Some(hand)];
     let n = std::env::var("SAMPLES").map_or(400, |v| v.parse().unwrap());

@@ -2,7 +2,8 @@
 //! budget, iterations, seconds, objective), totals per pass, the fronts
 //! printed. `cargo run --release --example pareto_profile -- THREADS`.
 
-use samd_opt::input::Problem;
+mod common;
+
 use samd_opt::optimise::front::{FrontSettings, Job, Runner, Solve};
 use samd_opt::optimise::pareto::{both_fronts, budgets, seeds};
 use std::sync::Mutex;
@@ -33,13 +34,7 @@ impl<E: Send> Runner<E> for Log {
 fn main() {
     let threads: usize = std::env::args().nth(1).map_or(2, |a| a.parse().unwrap());
     let verbose = std::env::args().nth(2).is_some();
-    let p = Problem::from_file(std::path::Path::new("problems/lp_rotor.toml")).unwrap();
-    let b = samd_opt::study::build(&p).unwrap();
-    let base = samd_opt::study::base_system(&b).unwrap();
-    let (ev, spec) = samd_opt::study::optimisation::optimiser_setup(&p, &b, &base)
-        .unwrap()
-        .unwrap();
-    let hand: Vec<_> = p.dampers.iter().map(|d| d.hand.unwrap()).collect();
+    let (p, ev, spec, hand) = common::lp_rotor_optimiser();
     let o = &p.optimizer;
     let bw = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
     let seeds = seeds(&spec, std::slice::from_ref(&hand));
