@@ -53,6 +53,24 @@ fn benches(c: &mut Criterion) {
     g.bench_function("unbalance_sweep_1101_speeds_2_cases", |bch| {
         bch.iter(|| pool.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
     });
+    // the same sweep on a thread whose vector registers' upper halves are
+    // in use, as faer's matrix-product kernels left them before the
+    // vendored fix (vendor/private-gemm-x86): the baseline of the fix
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        g.bench_function(
+            "unbalance_sweep_1101_speeds_2_cases_dirty_vector_state",
+            |bch| {
+                bch.iter(|| {
+                    pool.install(|| {
+                        // SAFETY: AVX is present (checked above)
+                        unsafe { dirty_upper_vector_state() };
+                        sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()
+                    })
+                })
+            },
+        );
+    }
     let pool2 = threads(2);
     g.bench_function("unbalance_sweep_1101_speeds_2_cases_2_threads", |bch| {
         bch.iter(|| pool2.install(|| sweep(&sys, &p.cases, &points, black_box(&speeds)).unwrap()))
@@ -89,6 +107,13 @@ fn benches(c: &mut Criterion) {
     g.finish();
     ross_compressor(c, &pool);
     lp_rotor_776(c, &pool);
+}
+
+/// An all-ones YMM register: the upper halves in use until a `vzeroupper`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn dirty_upper_vector_state() {
+    std::arch::asm!("vpcmpeqd ymm0, ymm0, ymm0", out("ymm0") _);
 }
 
 fn threads(n: usize) -> rayon::ThreadPool {
