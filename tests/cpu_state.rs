@@ -51,14 +51,14 @@ mod x86 {
     // all-ones YMM register sets the upper-state bit and `vzeroupper`
     // clears it (so the check below can fail); then lp_rotor's model and
     // its dense modal basis (faer's eigen-solution and products, the calls
-    // that left the state dirty before the patch) leave it clear.
+    // that left the state dirty before the patch), a Campbell diagram and a
+    // dense complex LU leave it clear.
     #[test]
     fn dense_kernels_leave_the_upper_vector_state_clean() {
-        let Some(start) = in_use() else {
+        if in_use().is_none() {
             eprintln!("XINUSE not reported by this processor: nothing to check");
             return;
-        };
-        let _ = start;
+        }
         unsafe { dirty_upper() };
         let dirty = in_use().unwrap();
         unsafe { clean_upper() };
@@ -82,6 +82,31 @@ mod x86 {
             0,
             "the dense modal basis left the upper vector state in use (XINUSE {after:#x})"
         );
-        drop(sys);
+        // the other dense kernels of a run on this thread: a Campbell
+        // diagram (eigen-solutions, products) and the full complex
+        // system's dense LU
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let speeds: Vec<f64> = (0..5).map(|k| 200.0 * k as f64).collect();
+        let campbell_state = pool.install(|| {
+            samd_opt::analysis::campbell::campbell(&sys, &speeds, Default::default()).unwrap();
+            in_use().unwrap()
+        });
+        let mut general = sys.clone();
+        general.harmonic = samd_opt::analysis::unbalance::HarmonicSolver::General;
+        samd_opt::analysis::unbalance::response_at(&general, &p.cases, 300.0).unwrap();
+        let lu_state = in_use().unwrap();
+        assert_eq!(
+            campbell_state & UPPER,
+            0,
+            "Campbell diagram: XINUSE {campbell_state:#x}"
+        );
+        assert_eq!(
+            lu_state & UPPER,
+            0,
+            "dense complex LU: XINUSE {lu_state:#x}"
+        );
     }
 }
