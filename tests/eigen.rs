@@ -84,6 +84,12 @@ fn damper() -> FittedDamper {
 /// motion: `M q'' + (C + W G + dC) q' + (K + dK) q = -(k_m u + f)` at each
 /// damper DOF `u`, `f' = w_RL (k_EM u - f)`.
 fn first_order_eigenvalues(sys: &LinearSystem, spin: f64) -> Vec<c64> {
+    let eig = first_order_matrix(sys, spin).eigenvalues().unwrap();
+    eig.into_iter().filter(|l| l.im >= 0.0).collect()
+}
+
+/// The first-order matrix of [`first_order_eigenvalues`].
+fn first_order_matrix(sys: &LinearSystem, spin: f64) -> faer::Mat<f64> {
     use faer::linalg::solvers::Solve;
     let n = sys.dofs();
     let mm = &sys.matrices;
@@ -130,8 +136,98 @@ fn first_order_eigenvalues(sys: &LinearSystem, spin: f64) -> Vec<c64> {
             a[(r, r)] = -z.w_rl_rad_s;
         }
     }
-    let eig = a.eigenvalues().unwrap();
-    eig.into_iter().filter(|l| l.im >= 0.0).collect()
+    a
+}
+
+/// `sigma`-shifted inverse iteration on `a` (or its adjoint): a unit vector
+/// `v` and the residual `|(a - sigma) v|`, an upper bound on the smallest
+/// singular value of `a - sigma` (computed to about eps |a|).
+fn inverse_iteration(a: &faer::Mat<c64>, sigma: c64, adjoint: bool) -> (Vec<c64>, f64) {
+    use faer::linalg::solvers::Solve;
+    let n = a.nrows();
+    let shifted = faer::Mat::<c64>::from_fn(n, n, |i, j| {
+        let v = if adjoint { a[(j, i)].conj() } else { a[(i, j)] };
+        let s = if adjoint { sigma.conj() } else { sigma };
+        if i == j {
+            v - s
+        } else {
+            v
+        }
+    });
+    let lu = shifted.partial_piv_lu();
+    let unit = |x: &faer::Mat<c64>| {
+        let norm = (0..n).map(|i| x[(i, 0)].norm_sqr()).sum::<f64>().sqrt();
+        (
+            faer::Mat::<c64>::from_fn(n, 1, |i, _| x[(i, 0)] / norm),
+            norm,
+        )
+    };
+    let (mut x, _) = unit(&faer::Mat::<c64>::from_fn(n, 1, |i, _| {
+        c64::new(1.0 + (0.37 * i as f64).sin(), (0.11 * i as f64).cos())
+    }));
+    let mut residual = f64::INFINITY;
+    for _ in 0..4 {
+        let (v, growth) = unit(&lu.solve(&x));
+        residual = 1.0 / growth;
+        x = v;
+    }
+    ((0..n).map(|i| x[(i, 0)]).collect(), residual)
+}
+
+// Truth: the first-order matrix A built here from the equations of motion
+// (lp_rotor at 152 DOFs, hand dampers, 628 rad/s). Its dense eigenvalues
+// are uncertain by eps |A| kappa / |lambda| (|A|_F 5e8 against |lambda|
+// 300 and kappa 2e4 for the lowest modes: 1e-5), so they cannot check
+// the refined eigenvalues to their stated 1e-11, and they differ from
+// them by up to 1e-8. The residual can: each refined eigenvalue is an
+// eigenvalue of A perturbed by at most 2 eps |A| (smallest singular value
+// of A - lambda I), where faer's dense ones need up to 25 eps; and the two
+// agree within the dense value's own error bound.
+#[test]
+fn refined_eigenvalues_are_the_first_order_matrix_s_to_round_off() {
+    let sys = lp_rotor_refined(6, None);
+    let spin = 628.0;
+    let a = first_order_matrix(&sys, spin);
+    let n = a.nrows();
+    let norm_a = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .map(|(i, j)| a[(i, j)].powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let dense = a.eigenvalues().unwrap();
+    let ac = faer::Mat::<c64>::from_fn(n, n, |i, j| c64::new(a[(i, j)], 0.0));
+    let ours = modes_at(&sys, spin).unwrap();
+    let (mut worst_ours, mut worst_dense) = (0.0f64, 0.0f64);
+    for m in ours.modes.iter().take(12) {
+        let l = m.eigenvalue;
+        let d = dense
+            .iter()
+            .copied()
+            .min_by(|x, y| (x - l).norm().total_cmp(&(y - l).norm()))
+            .unwrap();
+        let (x, dense_residual) = inverse_iteration(&ac, d, false);
+        let (y, _) = inverse_iteration(&ac, d, true);
+        let yx: c64 = x.iter().zip(&y).map(|(x, y)| y.conj() * x).sum();
+        let dense_bound = f64::EPSILON * norm_a / yx.norm() / d.norm();
+        let (_, residual) = inverse_iteration(&ac, l, false);
+        worst_ours = worst_ours.max(residual / norm_a);
+        worst_dense = worst_dense.max(dense_residual / norm_a);
+        assert!(
+            residual <= 2.0 * f64::EPSILON * norm_a,
+            "{l}: residual {:.2e} |A|",
+            residual / norm_a
+        );
+        assert!(
+            (l - d).norm() <= dense_bound * d.norm(),
+            "{l} against the dense {d}: {:.2e} beyond the dense bound {dense_bound:.2e}",
+            (l - d).norm() / d.norm()
+        );
+    }
+    // the dense solution is the less accurate one
+    assert!(
+        worst_dense > 10.0 * worst_ours,
+        "{worst_dense:.2e} vs {worst_ours:.2e}"
+    );
 }
 
 /// samd-opt's eigenvalues at `spin` against the dense truth: every one of
