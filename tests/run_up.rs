@@ -539,7 +539,8 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
 // ensemble mean over the cage angles) than the steady optimum beyond the
 // measured scatter: the tolerance is the two designs' half-ranges over the
 // cage angles together (the same test that marks a design beyond the
-// scatter), printed beside it.
+// scatter), printed beside it. And the reduced model's prediction of its
+// run-up measure must be within 2 % of the full model's (issue 12's rule).
 #[test]
 fn the_run_up_optimum_holds_on_the_full_model() {
     let mut p = lp_rotor();
@@ -630,6 +631,10 @@ fn the_run_up_optimum_holds_on_the_full_model() {
         "no ensemble to measure the scatter on"
     );
     assert!(mine.full.mean_m <= steady.full.mean_m + tol);
+    // issue 12's rule: the faster model's prediction of the optimum within 2 %
+    let err = (mine.predicted.mean_m - mine.full.mean_m) / mine.full.mean_m;
+    println!("predicted against re-simulated: {:+.2} %", 100.0 * err);
+    assert!(err.abs() <= 0.02, "predicted {err:+.4} of the full model");
 }
 
 /// tapered_rotor.toml with its two linear bearings replaced by lp_rotor's
@@ -656,18 +661,47 @@ fn tapered_on_balls() -> Problem {
     Problem::from_toml(&text, "tapered_on_balls.toml").unwrap()
 }
 
-// Truth: the full FE model with the nonlinear bearings (Hertz contact with
-// clearance, gravity, from the static equilibrium). The run-up peak is
-// chaotic there (the shaft rattles in the clearance; runup-notes: +-1..2 %
-// over the cage start angle), so the reduced model cannot match run by run;
-// its ensemble mean over the cage start angles must match the full model's
-// within the scatter both show: |mean_reduced - mean_full| <= the two
-// half-ranges over the cage angles together. On lp_rotor (hand dampers with
-// their windows, its profile, both cases) and on the tapered rotor on ball
-// bearings (another layout, through its first two critical speeds).
-#[test]
-fn the_reduced_run_up_matches_the_full_model_with_nonlinear_bearings() {
+/// The ensemble over `m`'s cage start angles of `w`'s run-up: per start
+/// the largest disk excursion over the cases (m), their mean and half-range.
+fn ensemble(m: &RunUpModel, w: &Windowed, starts: &[f64]) -> (Vec<f64>, f64, f64) {
     use rayon::prelude::*;
+    let nc = m.cases.len();
+    let jobs: Vec<(f64, usize)> = starts
+        .iter()
+        .flat_map(|&a| (0..nc).map(move |c| (a, c)))
+        .collect();
+    let peaks: Vec<f64> = jobs
+        .par_iter()
+        .map(|&(a, c)| m.run(w, c, a).unwrap().disk_max_m())
+        .collect();
+    let per: Vec<f64> = peaks
+        .chunks(nc)
+        .map(|p| p.iter().fold(0.0, |x: f64, y| x.max(*y)))
+        .collect();
+    let mean = per.iter().sum::<f64>() / per.len() as f64;
+    let (lo, hi) = per
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+    (per, mean, 0.5 * (hi - lo))
+}
+
+// Truth: the full FE model with the nonlinear bearings (Hertz contact with
+// clearance, gravity, from the static equilibrium), converged in its time
+// step: halving its step changes its ensemble mean (over the cage start
+// angles; the run-up peak is chaotic run by run, runup-notes) by less than
+// 1 %, checked here. The reduced model (Craig-Bampton, generalised-alpha)
+// at the step the optimiser uses must then give the ensemble mean within
+// the issue's 2 % of the converged full model's, and within the scatter
+// both show. On lp_rotor (hand dampers with their windows, its profile,
+// both cases; the file's reduced_dt_s, 2e-4 s) and on the tapered rotor
+// on ball bearings (another layout, through its first two critical
+// speeds), where the full model needs a finer step (Wilson-theta at its
+// dt_s of 1e-4 s reads about 20 % low there; generalised-alpha converges
+// at 1e-4 s) and so does the reduced one (5e-5 s). The errors at the
+// step's multiples are printed (benches/README.md, session 7).
+#[test]
+fn the_reduced_run_up_s_step_error_is_within_2_percent_of_the_converged_full_model() {
+    use samd_opt::analysis::transient::Scheme;
     let p = lp_rotor();
     let input = p.run_up.clone().unwrap();
     let b = samd_opt::study::build(&p).unwrap();
@@ -676,6 +710,7 @@ fn the_reduced_run_up_matches_the_full_model_with_nonlinear_bearings() {
     let bt = samd_opt::study::build(&t).unwrap();
     let spec = samd_opt::input::run_up::RunUpSpec {
         cases: vec![0],
+        reduced_dt_s: 5e-5,
         ..input.clone()
     };
     let tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));
@@ -683,64 +718,54 @@ fn the_reduced_run_up_matches_the_full_model_with_nonlinear_bearings() {
         designs: vec![],
         windows: vec![],
     };
-    for (name, s, w) in [
-        ("lp_rotor", &lp, hand(&p)),
-        ("tapered on balls", &tap, none),
+    // the full model's reference: its own scheme and step where converged
+    let mut tap_full = tap.full.clone();
+    tap_full.settings.scheme = Scheme::GeneralisedAlpha(0.7);
+    for (name, s, full, w) in [
+        ("lp_rotor", &lp, lp.full.clone(), hand(&p)),
+        ("tapered on balls", &tap, tap_full, none),
     ] {
-        let nc = s.full.cases.len();
-        let jobs: Vec<(bool, f64, usize)> = [true, false]
-            .into_iter()
-            .flat_map(|full| {
-                s.cage_starts_rad
-                    .iter()
-                    .flat_map(move |&a| (0..nc).map(move |c| (full, a, c)))
-            })
-            .collect();
-        let peaks: Vec<f64> = jobs
-            .par_iter()
-            .map(|&(full, a, c)| {
-                let m = if full { &s.full } else { &s.reduced };
-                m.run(&w, c, a).unwrap().disk_max_m()
-            })
-            .collect();
-        let per_start = |full: bool| -> Vec<f64> {
-            s.cage_starts_rad
-                .iter()
-                .map(|&a| {
-                    jobs.iter()
-                        .zip(&peaks)
-                        .filter(|(j, _)| j.0 == full && j.1 == a)
-                        .map(|(_, p)| *p)
-                        .fold(0.0, f64::max)
-                })
-                .collect()
+        let at = |m: &RunUpModel, dt: f64| {
+            let mut m = m.clone();
+            m.settings.dt_s = dt;
+            ensemble(&m, &w, &s.cage_starts_rad)
         };
-        let stats = |v: &[f64]| {
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
-            let (lo, hi) = v
-                .iter()
-                .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
-            (mean, 0.5 * (hi - lo))
-        };
-        let (full, red) = (per_start(true), per_start(false));
-        let ((mf, hf), (mr, hr)) = (stats(&full), stats(&red));
+        let dt = full.settings.dt_s;
+        let (f1, mf1, _) = at(&full, dt);
+        let (f2, mf2, hf) = at(&full, dt / 2.0);
         println!(
-            "{name}: full {:.2} um +- {:.2} ({:?}), reduced {:.2} um +- {:.2} ({:?}), difference {:.2} % of the full",
-            mf * 1e6,
-            hf * 1e6,
-            full.iter().map(|x| (x * 1e8).round() / 100.0).collect::<Vec<_>>(),
-            mr * 1e6,
-            hr * 1e6,
-            red.iter().map(|x| (x * 1e8).round() / 100.0).collect::<Vec<_>>(),
-            100.0 * (mr - mf) / mf
+            "{name}: full model {:?} at {dt} s: {:.2} um {f1:?}, at {} s: {:.2} um {f2:?}",
+            full.settings.scheme,
+            mf1 * 1e6,
+            dt / 2.0,
+            mf2 * 1e6
         );
+        assert!(
+            (mf1 - mf2).abs() <= 0.01 * mf2,
+            "{name}: the full model is not converged in its step"
+        );
+        let step = s.reduced.settings.dt_s;
+        let mut checked = None;
+        for h in [2e-4, 1e-4, 5e-5] {
+            let (r, mr, hr) = at(&s.reduced, h);
+            println!(
+                "{name}: reduced at {h} s: {:.2} um +- {:.2} {r:?}, {:+.2} % of the full",
+                mr * 1e6,
+                hr * 1e6,
+                100.0 * (mr - mf2) / mf2
+            );
+            if h == step {
+                checked = Some((mr, hr));
+            }
+        }
+        let (mr, hr) = checked.expect("the reduced model's step is among those measured");
         assert!(
             hf > 0.0 && hr > 0.0,
             "{name}: no scatter; the bearings are not nonlinear"
         );
         assert!(
-            (mr - mf).abs() <= hf + hr,
-            "{name}: the reduced model is off beyond the scatter"
+            (mr - mf2).abs() <= 0.02 * mf2 && (mr - mf2).abs() <= hf + hr,
+            "{name}: the reduced model at its step is off the full model"
         );
     }
 }

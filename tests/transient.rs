@@ -115,9 +115,11 @@ fn energy(m: &faer::Mat<f64>, k: &faer::Mat<f64>, q: &[f64], v: &[f64]) -> f64 {
     e
 }
 
-// Truth: an undamped, non-rotating system conserves energy; both schemes'
+// Truth: an undamped, non-rotating system conserves energy; the schemes'
 // error shrinks at least as their order (2) predicts when the step is halved,
-// and the average-acceleration Newmark scheme conserves it to round-off.
+// and the average-acceleration Newmark scheme conserves it to round-off, as
+// does generalised-alpha at spectral radius 1 (Chung and Hulbert 1993: then
+// alpha_m = alpha_f = 1/2, the trapezoidal rule again).
 #[test]
 fn energy_error_shrinks_with_the_step() {
     let s = common::section(0.02, 0.0, common::RHO, 0.886);
@@ -172,6 +174,18 @@ fn energy_error_shrinks_with_the_step() {
     let newmark = run(2e-4, Scheme::NewmarkAverage);
     println!("Newmark average acceleration energy error {newmark:e}");
     assert!(newmark < 1e-8);
+    let alpha: Vec<f64> = [4e-4, 2e-4, 1e-4]
+        .iter()
+        .map(|&dt| run(dt, Scheme::GeneralisedAlpha(0.7)))
+        .collect();
+    println!("generalised-alpha (rho 0.7) energy errors {alpha:?}");
+    assert!(
+        alpha[1] < alpha[0] / 3.5 && alpha[2] < alpha[1] / 3.5,
+        "{alpha:?}"
+    );
+    let trapezoidal = run(2e-4, Scheme::GeneralisedAlpha(1.0));
+    println!("generalised-alpha (rho 1) energy error {trapezoidal:e}");
+    assert!(trapezoidal < 1e-8);
 }
 
 // Truth: the static solver. Started at rest at the centre (inside the

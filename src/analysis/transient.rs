@@ -141,6 +141,21 @@ pub enum Scheme {
     WilsonTheta(f64),
     /// Newmark, average acceleration (gamma 1/2, beta 1/4).
     NewmarkAverage,
+    /// Generalised-alpha (Chung and Hulbert 1993) with this spectral radius
+    /// at infinite frequency (0..1): second order, its dissipation
+    /// confined to the high frequencies (1: none, the trapezoidal rule).
+    GeneralisedAlpha(f64),
+}
+
+/// The generalised-alpha constants `(alpha_m, alpha_f, gamma, beta)` of
+/// spectral radius `rho` at infinite frequency (Chung and Hulbert 1993):
+/// the equation of motion holds with the inertia at `t + (1 - alpha_m) dt`
+/// and every other force at `t + (1 - alpha_f) dt`.
+pub fn generalised_alpha(rho: f64) -> (f64, f64, f64, f64) {
+    let am = (2.0 * rho - 1.0) / (rho + 1.0);
+    let af = rho / (rho + 1.0);
+    let gamma = 0.5 - am + af;
+    (am, af, gamma, 0.25 * (1.0 - am + af).powi(2))
 }
 
 /// Settings with their defaults.
@@ -416,6 +431,11 @@ struct Dynamics {
     g_cols: Vec<usize>,
 }
 
+/// Column `j` of `a` as a slice.
+fn column(a: &Mat<f64>, j: usize) -> &[f64] {
+    a.col(j).try_as_col_major().expect("contiguous").as_slice()
+}
+
 fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
     for (j, &x) in x.iter().enumerate() {
         let xj = x * scale;
@@ -537,16 +557,14 @@ fn em_step(
     impedances: &[crate::damper::Impedance],
     t: f64,
     dt: f64,
-) -> Vec<(f64, f64, f64)> {
+    out: &mut Vec<(f64, f64, f64)>,
+) {
     let (w0, w1) = (profile.speed(t).0, profile.speed(t + dt).0);
-    dampers
-        .iter()
-        .zip(impedances)
-        .map(|(d, z)| {
-            let on = d.site.on_fraction(w0, w1);
-            (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
-        })
-        .collect()
+    out.clear();
+    out.extend(dampers.iter().zip(impedances).map(|(d, z)| {
+        let on = d.site.on_fraction(w0, w1);
+        (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
+    }));
 }
 
 fn impedances(dampers: &[FittedDamper]) -> Vec<crate::damper::Impedance> {
@@ -589,13 +607,12 @@ pub fn shared_steps(
     }
     let (za, zb) = (impedances(a), impedances(b));
     let (mut acted, dt) = (vec![false; a.len()], settings.dt_s);
+    let (mut pa, mut pb) = (Vec::new(), Vec::new());
     for s in 0..steps {
         // the time exactly as the stepper computes it
         let t = s as f64 * dt;
-        let (pa, pb) = (
-            em_step(profile, a, &za, t, dt),
-            em_step(profile, b, &zb, t, dt),
-        );
+        em_step(profile, a, &za, t, dt, &mut pa);
+        em_step(profile, b, &zb, t, dt, &mut pb);
         for d in 0..a.len() {
             acted[d] |= pa[d].0 != 0.0 || pb[d].0 != 0.0;
             if pa[d].0 != pb[d].0 || (acted[d] && pa[d].1 != pb[d].1) {
@@ -851,8 +868,8 @@ impl Dynamics {
     /// the electromagnet stiffness scaled by the part of the step the
     /// damper's window is on, so that a run depends continuously on the
     /// switching speeds (the switch falls inside a step, not on one).
-    fn em_step(&self, t: f64, dt: f64) -> Vec<(f64, f64, f64)> {
-        em_step(&self.profile, &self.dampers, &self.impedances, t, dt)
+    fn em_step(&self, t: f64, dt: f64, out: &mut Vec<(f64, f64, f64)>) {
+        em_step(&self.profile, &self.dampers, &self.impedances, t, dt, out)
     }
 
     /// `(k_EM, w_RL, k_m)` per damper at time `t`.
@@ -965,6 +982,9 @@ impl Dynamics {
 #[derive(Clone)]
 struct Factorised {
     lu: PartialPivLu<f64>,
+    /// `J_lin^-1`, for a reduced model (a dense product beats the
+    /// triangular solves at its size).
+    inverse: Option<Mat<f64>>,
     /// `J_lin^-1 U`.
     z: Mat<f64>,
     /// `U^T J_lin^-1 U`, row-major.
@@ -1035,6 +1055,11 @@ struct Scratch {
     /// The acceleration and the electromagnet forces at `t + tau`.
     acc_t: Vec<f64>,
     ft: Vec<f64>,
+    /// `(k_EM, w_RL, k_m)` per damper over the step, the lags' `alpha` and
+    /// the damper stiffnesses of the Jacobian.
+    par: Vec<(f64, f64, f64)>,
+    alpha: Vec<f64>,
+    kd: Vec<f64>,
     small: SmallSystem,
 }
 
@@ -1062,10 +1087,23 @@ impl Structure {
         let (tau, theta) = match settings.scheme {
             Scheme::WilsonTheta(th) => (th * dt, th),
             Scheme::NewmarkAverage => (dt, 1.0),
+            Scheme::GeneralisedAlpha(rho) => {
+                let af = generalised_alpha(rho).1;
+                ((1.0 - af) * dt, 1.0 - af)
+            }
         };
         let (c0, c1, c2) = match settings.scheme {
             Scheme::WilsonTheta(_) => (6.0 / (tau * tau), 6.0 / tau, 3.0 / tau),
             Scheme::NewmarkAverage => (4.0 / (dt * dt), 4.0 / dt, 2.0 / dt),
+            Scheme::GeneralisedAlpha(rho) => {
+                // d a_m / d u, d v_f / d u with u the displacement at t + tau
+                let (am, af, gamma, beta) = generalised_alpha(rho);
+                (
+                    (1.0 - am) / ((1.0 - af) * beta * dt * dt),
+                    (1.0 - am) / (beta * dt),
+                    gamma / (beta * dt),
+                )
+            }
         };
         let mut sparse: Vec<usize> = sys
             .balls
@@ -1201,6 +1239,9 @@ impl Integrator {
                 res: vec![0.0; n],
                 acc_t: vec![0.0; n],
                 ft: vec![0.0; 2 * dampers.len()],
+                par: Vec::with_capacity(dampers.len()),
+                alpha: Vec::with_capacity(dampers.len()),
+                kd: Vec::with_capacity(dampers.len()),
                 small: SmallSystem::new(2 * sys.balls.len()),
             },
             sys,
@@ -1388,18 +1429,24 @@ impl Integrator {
         let t = self.state.step as f64 * dt;
         let tt = t + self.structure.tau;
         let (w_t, _) = self.sys.profile.speed(tt);
-        let par = self.sys.em_step(t, dt);
+        // the step's damper parameters, in buffers kept from step to step
+        let (mut par, mut alpha, mut kd) = (
+            std::mem::take(&mut self.scratch.par),
+            std::mem::take(&mut self.scratch.alpha),
+            std::mem::take(&mut self.scratch.kd),
+        );
+        self.sys.em_step(t, dt, &mut par);
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
         let tau = self.structure.tau;
         // predictor: constant acceleration
         for i in 0..q.len() {
             self.scratch.qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
         }
-        let alpha: Vec<f64> = par.iter().map(|p| 0.5 * tau * p.1).collect();
+        alpha.clear();
+        alpha.extend(par.iter().map(|p| 0.5 * tau * p.1));
         let scale = self.scratch.qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
-        let kd: Vec<f64> = (0..par.len())
-            .map(|d| alpha[d] * par[d].0 / (1.0 + alpha[d]))
-            .collect();
+        kd.clear();
+        kd.extend((0..par.len()).map(|d| alpha[d] * par[d].0 / (1.0 + alpha[d])));
         let refactor = self.needs_factorisation(&kd, w_t);
         if refactor || !self.structure.lazy_gyro {
             self.linear_part(w_t);
@@ -1410,7 +1457,7 @@ impl Integrator {
             std::mem::take(&mut self.scratch.b),
         );
         self.constant_part(tt, w_t, &mut pa, &mut pv, &mut b);
-        self.factorise(kd, w_t, refactor);
+        self.factorise(&kd, w_t, refactor);
         let (converged, iters) = self.newton(tt, &alpha, &par, &b, scale);
         (self.scratch.pa, self.scratch.pv, self.scratch.b) = (pa, pv, b);
         self.state.newton_iterations += iters;
@@ -1426,6 +1473,7 @@ impl Integrator {
             });
         }
         self.advance(&alpha, &par);
+        (self.scratch.par, self.scratch.alpha, self.scratch.kd) = (par, alpha, kd);
         let worst = self.largest_displacement();
         if !worst.is_finite() {
             return Err(AnalysisError::TransientFailed {
@@ -1493,10 +1541,34 @@ impl Integrator {
                     pv[i] = -c2 * q[i] - v[i];
                 }
             }
+            Scheme::GeneralisedAlpha(rho) => {
+                // a_m = (1 - am) a1 + am a and v_f = (1 - af) v1 + af v,
+                // with q1 = (u - af q) / (1 - af) and Newmark's a1, v1
+                let (am, af, gamma, beta) = generalised_alpha(rho);
+                let dt = self.settings.dt_s;
+                let ka = am - (1.0 - am) * (0.5 / beta - 1.0);
+                let kv = 1.0 - (1.0 - af) * gamma / beta;
+                let kva = (1.0 - af) * dt * ((1.0 - gamma) - gamma * (0.5 / beta - 1.0));
+                for i in 0..n {
+                    pa[i] = -c0 * q[i] - c1 * v[i] + ka * a[i];
+                    pv[i] = -c2 * q[i] + kv * v[i] + kva * a[i];
+                }
+            }
         }
         b.copy_from_slice(&sys.gravity);
         sys.unbalance(tt, b);
         let [m_nz, c_nz, g_nz] = &sys.nz;
+        if s.lazy_gyro && sys.nz.iter().all(Option::is_none) {
+            // dense (a reduced model): the three products in one pass over b
+            for j in 0..n {
+                let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j]);
+                let (cm, cc, cg) = (column(&sys.m, j), column(&sys.c, j), column(&sys.g, j));
+                for i in 0..n {
+                    b[i] += cm[i] * xa + cc[i] * xc + cg[i] * xg;
+                }
+            }
+            return;
+        }
         product(&sys.m, m_nz.as_ref(), pa, b, -1.0);
         if s.lazy_gyro {
             product(&sys.c, c_nz.as_ref(), pv, b, -1.0);
@@ -1522,7 +1594,7 @@ impl Integrator {
         }
     }
 
-    fn factorise(&mut self, kd: Vec<f64>, w_t: f64, refactor: bool) {
+    fn factorise(&mut self, kd: &[f64], w_t: f64, refactor: bool) {
         let s = &self.structure;
         if !refactor {
             // keep the factorisation; the residual stays exact with A - A_ref
@@ -1563,11 +1635,19 @@ impl Integrator {
             && self.settings.refactor_rad_s.is_some()
             && !self.sys.model.speed_dependent())
         .then(|| lu.solve(&self.sys.g));
+        // a small dense system (the reduced model): J_lin^-1 itself, so
+        // that a step's solve is one product
+        let inverse = self
+            .sys
+            .basis
+            .is_some()
+            .then(|| lu.solve(Mat::<f64>::identity(n, n)));
         self.cache.lin = Some(Factorised {
             lu,
+            inverse,
             z,
             w,
-            kd,
+            kd: kd.to_vec(),
             cols,
             a_ref,
             speed_rad_s: w_t,
@@ -1596,12 +1676,17 @@ impl Integrator {
         let n = st.q.len();
         let phi_t = sys.profile.angle(tt);
         let w_t = sys.profile.speed(tt).0;
-        for i in 0..n {
-            w.cbuf[(i, 0)] = b[i];
-        }
-        lin.lu.solve_in_place(w.cbuf.as_mut());
-        for i in 0..n {
-            w.c[i] = w.cbuf[(i, 0)];
+        if let Some(inv) = &lin.inverse {
+            w.c.iter_mut().for_each(|c| *c = 0.0);
+            matvec(inv, b, &mut w.c, 1.0);
+        } else {
+            for i in 0..n {
+                w.cbuf[(i, 0)] = b[i];
+            }
+            lin.lu.solve_in_place(w.cbuf.as_mut());
+            for i in 0..n {
+                w.c[i] = w.cbuf[(i, 0)];
+            }
         }
         let nb = s.u_mat.ncols();
         let gyro = lin
@@ -1696,10 +1781,13 @@ impl Integrator {
         let st = &mut self.state;
         let n = st.q.len();
         let (c0, c1, theta, dt) = (s.c0, s.c1, s.theta, self.settings.dt_s);
+        if let Scheme::GeneralisedAlpha(rho) = self.settings.scheme {
+            return generalised_alpha_advance(rho, dt, theta, qt, alpha, par, sdofs, st);
+        }
         // the acceleration at t + tau: c0 dq - c1 v - 2 a (Wilson-theta), - a (Newmark)
         let a_coef = match self.settings.scheme {
             Scheme::WilsonTheta(_) => 2.0,
-            Scheme::NewmarkAverage => 1.0,
+            _ => 1.0,
         };
         for i in 0..n {
             acc_t[i] = c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - a_coef * st.a[i];
@@ -1730,6 +1818,40 @@ impl Integrator {
         for i in 0..st.f.len() {
             st.f[i] += (ft[i] - st.f[i]) / theta;
         }
+    }
+}
+
+/// The generalised-alpha state at `t + dt` from the converged displacement
+/// `u` at `t + tau`, `tau = (1 - alpha_f) dt = theta dt`: Newmark's update
+/// of `q1 = (u - alpha_f q) / (1 - alpha_f)`; the electromagnet forces as
+/// the other schemes advance them (trapezoidal over `tau`, carried to
+/// `t + dt`).
+#[allow(clippy::too_many_arguments)]
+fn generalised_alpha_advance(
+    rho: f64,
+    dt: f64,
+    theta: f64,
+    u: &[f64],
+    alpha: &[f64],
+    par: &[(f64, f64, f64)],
+    sdofs: &[usize],
+    st: &mut IntegratorState,
+) {
+    let (_, af, gamma, beta) = generalised_alpha(rho);
+    for (d, &x) in sdofs.iter().enumerate() {
+        for ax in 0..2 {
+            let (u0, u1, f) = (st.q[x + ax], u[x + ax], st.f[2 * d + ax]);
+            let ft = (f * (1.0 - alpha[d]) + alpha[d] * par[d].0 * (u0 + u1)) / (1.0 + alpha[d]);
+            st.f[2 * d + ax] = f + (ft - f) / theta;
+        }
+    }
+    for i in 0..st.q.len() {
+        let (q, v, a) = (st.q[i], st.v[i], st.a[i]);
+        let q1 = (u[i] - af * q) / (1.0 - af);
+        let a1 = (q1 - q - dt * v) / (beta * dt * dt) - (0.5 / beta - 1.0) * a;
+        st.v[i] = v + dt * ((1.0 - gamma) * a + gamma * a1);
+        st.a[i] = a1;
+        st.q[i] = q1;
     }
 }
 

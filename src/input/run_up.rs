@@ -123,6 +123,8 @@ pub struct RunUpSpec {
     pub window_min_rad_s: f64,
     /// Time step of the transient (s).
     pub dt_s: f64,
+    /// Time step of the reduced model the optimiser evaluates designs on (s).
+    pub reduced_dt_s: f64,
 }
 
 /// Longest run-up profile (s): the transient's own limit.
@@ -293,13 +295,18 @@ pub(super) fn run_up(r: &RawRunUp, cases: &[UnbalanceCase]) -> Check<RunUpSpec> 
             .collect::<Check<Vec<f64>>>()?,
     };
     let cutoff = positive("run_up.reduction_cutoff_hz", r.reduction_cutoff_hz)?;
-    let dt = positive("run_up.dt_s", r.dt_s)?;
-    if dt > 1e-3 {
-        return Err(fault(
-            "run_up.dt_s",
-            format!("= {dt}: at most 1e-3 s (the bearing contact needs small steps)"),
-        ));
-    }
+    let step = |key: &str, dt: f64| -> Check<f64> {
+        let dt = positive(key, dt)?;
+        if dt > 1e-3 {
+            return Err(fault(
+                key,
+                format!("= {dt}: at most 1e-3 s (the bearing contact needs small steps)"),
+            ));
+        }
+        Ok(dt)
+    };
+    let dt = step("run_up.dt_s", r.dt_s)?;
+    let reduced_dt = step("run_up.reduced_dt_s", r.reduced_dt_s.unwrap_or(dt))?;
     Ok(RunUpSpec {
         operation,
         cases: case_idx,
@@ -312,5 +319,6 @@ pub(super) fn run_up(r: &RawRunUp, cases: &[UnbalanceCase]) -> Check<RunUpSpec> 
             .transpose()?,
         window_min_rad_s: rpm_to_rad_s(positive("run_up.window_min_rpm", r.window_min_rpm)?),
         dt_s: dt,
+        reduced_dt_s: reduced_dt,
     })
 }

@@ -84,6 +84,8 @@ pub struct RawRunUp {
     pub window_min_rpm: f64,
     #[serde(default = "run_up_dt")]
     pub dt_s: f64,
+    /// The reduced model's step (default: `dt_s`).
+    pub reduced_dt_s: Option<f64>,
 }
 
 fn cage_phases() -> i64 {

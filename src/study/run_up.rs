@@ -7,14 +7,15 @@
 //! a chaotic response), so each design is run from several cage start
 //! angles and the measure is their mean, with the spread beside it. The
 //! optimiser evaluates designs on a Craig-Bampton reduction of the same
-//! model (same contact laws, same integrator and step); every design it
-//! reports is run again on the full model, and both figures are reported.
+//! model (same contact laws; a second-order integrator at the file's
+//! `reduced_dt_s`, its error measured); every design it reports is run
+//! again on the full model, and both figures are reported.
 
 use super::observe::Counter;
 use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
-use crate::analysis::transient::{SpeedProfile, TransientSettings};
+use crate::analysis::transient::{Scheme, SpeedProfile, TransientSettings};
 use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
@@ -29,6 +30,15 @@ use serde::Serialize;
 /// run-up factorises its Jacobian once per step of this size, the residual
 /// exact at every step.
 pub const REFACTOR_RAD_S: f64 = 1.0;
+
+/// The reduced model's scheme: generalised-alpha, second order, with a
+/// little dissipation at its highest frequencies. Wilson-theta's
+/// dissipation reaches down to the modes that carry the run-up peak: on
+/// the reduced model it read 1.6 % low at 1e-4 s and 3 % low at 2e-4 s
+/// against the full model (benches/README.md, issue 12 session 7).
+pub const REDUCED_SCHEME: Scheme = Scheme::GeneralisedAlpha(REDUCED_RHO);
+/// Its spectral radius at infinite frequency.
+pub const REDUCED_RHO: f64 = 0.7;
 
 /// The profile as the study ran it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -206,6 +216,8 @@ impl Setup {
         let reduced = RunUpModel {
             settings: TransientSettings {
                 reduction_cutoff_hz: Some(spec.reduction_cutoff_hz),
+                scheme: REDUCED_SCHEME,
+                dt_s: spec.reduced_dt_s,
                 ..settings
             },
             ..full.clone()

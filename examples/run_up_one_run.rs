@@ -1,0 +1,52 @@
+//! One reduced run of lp_rotor's run-up profile as the optimiser evaluates
+//! it (hand dampers, case 0, cage angle 0), as the bench
+//! `run_up_5s_reduced_model_one_case` times it: for instruction counts
+//! (`valgrind --tool=callgrind`) and the run's work (steps, Newton
+//! iterations, factorisations). `REPEATS` (default 1) runs.
+
+use samd_opt::analysis::transient::{InitialState, Integrator, Status};
+use samd_opt::input::Problem;
+use samd_opt::study::run_up::Setup;
+
+fn main() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+    let p = Problem::from_file(&path).unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let input = p.run_up.clone().unwrap();
+    let setup = Setup::new(&p, &b, &input);
+    let hand = p.hand_dampers().unwrap();
+    let m = &setup.reduced;
+    let repeats: usize = std::env::args().nth(1).map_or(1, |a| a.parse().unwrap());
+    let t0 = std::time::Instant::now();
+    for _ in 0..repeats {
+        let n = m.start_q.len();
+        let start = InitialState {
+            q: m.start_q.clone(),
+            v: vec![0.0; n],
+            f: vec![0.0; 2 * hand.len()],
+        };
+        let mut it = Integrator::new(
+            &m.model,
+            &hand,
+            &m.cases[0],
+            &m.profile,
+            &start,
+            &m.settings,
+        )
+        .unwrap();
+        while it.step().unwrap() == Status::Running {}
+        let r = it.finish();
+        println!(
+            "steps {}, Newton iterations {} ({:.3} a step), factorisations {}, peak {:.4} um",
+            r.steps_taken,
+            r.newton_iterations,
+            r.newton_iterations as f64 / r.steps_taken as f64,
+            r.factorisations,
+            r.peaks.disk_max_m() * 1e6
+        );
+    }
+    println!(
+        "{:.1} ms a run",
+        t0.elapsed().as_secs_f64() * 1e3 / repeats as f64
+    );
+}
