@@ -9,6 +9,9 @@
 //! DESIGN: hand or none; MODEL: full or reduced; SCHEME: wilson,
 //! newmark or alpha:RHO (generalised-alpha).
 
+#[path = "../tests/common/tapered.rs"]
+mod tapered;
+
 use rayon::prelude::*;
 use samd_opt::analysis::transient::Scheme;
 use samd_opt::input::run_up::Operation;
@@ -16,27 +19,10 @@ use samd_opt::input::Problem;
 use samd_opt::optimise::run_up::Windowed;
 use samd_opt::study::run_up::Setup;
 use samd_opt::units::rpm_to_rad_s;
+use tapered::tapered_on_balls;
 
 fn repo(path: &str) -> String {
     std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
-}
-
-/// tapered_rotor.toml on lp_rotor's ball bearings (as tests/run_up.rs).
-fn tapered_on_balls() -> Problem {
-    let text = repo("problems/tapered_rotor.toml");
-    let (head, rest) = text.split_at(text.find("[[bearings]]").unwrap());
-    let tail = &rest[rest.find("[[unbalance_cases]]").unwrap()..];
-    let ball = |name: &str, node: usize| {
-        format!(
-            "[[bearings]]\nname = \"{name}\"\nnode = {node}\ntype = \"ball\"\nballs = 8\nclearance_um = 20.0\ncontact_stiffness_n_per_m1_5 = 3.527e9\ninner_race_radius_mm = 20.046\nouter_race_radius_mm = 31.95\n\n"
-        )
-    };
-    let text = format!(
-        "{head}{}{}{tail}",
-        ball("Bearing 0", 2),
-        ball("Bearing 1", 12)
-    );
-    Problem::from_toml(&text, "tapered_on_balls.toml").unwrap()
 }
 
 fn main() {

@@ -3,6 +3,8 @@
 
 use samd_opt::model::{BeamSection, Disk, Link, Model, Point, ShaftElement};
 
+pub mod tapered;
+
 pub const E: f64 = 207e9;
 pub const RHO: f64 = 7840.0;
 
