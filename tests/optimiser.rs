@@ -8,7 +8,7 @@ use samd_opt::analysis::LinearSystem;
 use samd_opt::damper::DamperDesign;
 use samd_opt::damper::FittedDamper;
 use samd_opt::model::Point;
-use samd_opt::optimise::design::{variables_of, DesignProblem};
+use samd_opt::optimise::design::{variables_of, DesignProblem, DesignVector};
 use samd_opt::optimise::evaluator::Evaluator;
 use samd_opt::optimise::DesignSpec;
 use samd_opt::units::rpm_to_rad_s;
@@ -700,4 +700,79 @@ fn response_points(ev: &Evaluator) -> Vec<samd_opt::analysis::unbalance::Respons
             point: *pt,
         })
         .collect()
+}
+
+// Truth: the full FE solve with the dampers in the matrix (banded, not the
+// evaluator's push-through, its reduced rotor or its Brent search), scanned
+// on 401 speeds across four grid intervals around each objective sample and
+// refined by the parabola through the scan's best speed and its neighbours
+// (0.05 rpm apart, against peaks some 50 rpm wide: the parabola's error is
+// below 1e-12). Each sample is a refined peak and must equal its curve's
+// true maximum there to the evaluator's exactness (1e-9, the tests above).
+#[test]
+fn refined_peaks_equal_a_fine_scan_of_the_full_solve() {
+    let (p, sys, ev, hand) = setup();
+    let spec = spec(&p, 0.2, true);
+    let prob = DesignProblem {
+        ev: &ev,
+        spec: &spec,
+    };
+    let mut perturbed = variables_of(&hand);
+    for (i, v) in perturbed.iter_mut().enumerate() {
+        *v += 0.05 * ((i % 3) as f64 - 1.0);
+    }
+    for x in [variables_of(&hand), perturbed] {
+        let designs = DesignVector(x.clone()).designs();
+        let full = sys.with_dampers(fit(&p, &designs));
+        let (samples, _) = prob.linearise(&x).unwrap();
+        assert!(samples.len() >= 2, "{samples:?}");
+        for s in &samples {
+            // "{case}:{point}@{speed}rpm"
+            let (case, rest) = s.name.split_once(':').unwrap();
+            let (point, rpm) = rest.split_once('@').unwrap();
+            let c = p.cases.iter().position(|k| k.name == case).unwrap();
+            if !p.cases[c].is_concrete() {
+                // a worst-phase case's peaks: tests/worst_phase.rs
+                continue;
+            }
+            let dof = full
+                .model
+                .x_dof(ev.points[point.parse::<usize>().unwrap()].0);
+            let rpm: f64 = rpm.trim_end_matches("rpm").parse().unwrap();
+            let j = ev
+                .grid
+                .iter()
+                .enumerate()
+                .min_by(|a, b| {
+                    let d = |w: f64| (w - rpm_to_rad_s(rpm)).abs();
+                    d(a.1.omega).total_cmp(&d(b.1.omega))
+                })
+                .unwrap()
+                .0;
+            let (lo, hi) = (ev.grid[j.max(2) - 2].omega, ev.grid[(j + 2).min(300)].omega);
+            let amp = |w: f64| {
+                let x = response_at(&full, &p.cases, w).unwrap();
+                samd_opt::analysis::orbit_major(x[(dof, c)], x[(dof + 1, c)]) * 1e6
+            };
+            let h = (hi - lo) / 400.0;
+            let k = (0..=400)
+                .map(|k| (k, amp(lo + h * k as f64)))
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap()
+                .0;
+            assert!(0 < k && k < 400, "{}: the peak is inside the scan", s.name);
+            let w = lo + h * k as f64;
+            let (am, a0, ap) = (amp(w - h), amp(w), amp(w + h));
+            let (b, q) = ((ap - am) / 2.0, (ap + am - 2.0 * a0) / 2.0);
+            let exact = a0 - b * b / (4.0 * q);
+            let rel = (s.value - exact).abs() / exact;
+            println!("{}: {} um, scan {exact} um, {rel:.1e}", s.name, s.value);
+            assert!(
+                rel < 1e-9,
+                "{}: {} um against {exact} um ({rel:e})",
+                s.name,
+                s.value
+            );
+        }
+    }
 }

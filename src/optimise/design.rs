@@ -152,6 +152,9 @@ struct Curve<'a> {
     case: usize,
     /// The grid speed the search is around.
     interval: usize,
+    /// Every point's amplitudes at the last speed tried (kept across the
+    /// search's evaluations).
+    buf: std::cell::RefCell<Vec<f64>>,
 }
 
 impl CostFunction for Curve<'_> {
@@ -160,7 +163,8 @@ impl CostFunction for Curve<'_> {
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
         let s = self.ev.speed_data_near(self.interval, *w)?;
         let nc = self.ev.cases.len();
-        let mut buf = vec![0.0; self.ev.points.len() * nc];
+        let mut buf = self.buf.borrow_mut();
+        buf.resize(self.ev.points.len() * nc, 0.0);
         self.ev
             .amplitudes_into(&s, self.designs, &self.impedances, &mut buf);
         Ok(-buf[self.point * nc + self.case])
@@ -241,10 +245,14 @@ impl DesignProblem<'_> {
             point: s.point,
             case: s.case,
             interval: i,
+            buf: Default::default(),
         };
+        // 1e-7 of the speed: the amplitude is flat at its peak, so it is
+        // found to about 1e-14 of itself times the peak's Q^2 (1e-11 at a
+        // Q of 30), below the evaluation's own error (tests/optimiser.rs)
         let res = Executor::new(
             curve,
-            BrentOpt::new(lo, hi).set_tolerance(1e-8, 1e-10 * (hi - lo)),
+            BrentOpt::new(lo, hi).set_tolerance(1e-7, 1e-10 * (hi - lo)),
         )
         .configure(|st| st.max_iters(40))
         .run()
@@ -598,8 +606,12 @@ fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
         // keep the tie-break only if it does not raise the power
         let chosen_log = PerVar(chosen[..NVAR].try_into().expect("NVAR values"));
         if power.dot(&chosen_log) <= power.dot(&xd) + 1e-9 {
-            out[DesignVector::slot(d, Var::R)..DesignVector::slot(d + 1, Var::R)]
-                .copy_from_slice(&chosen);
+            // the LP holds its bounds to its tolerance (1e-8): a design
+            // reported beyond a bound by that much is put back on it
+            for v in Var::ALL {
+                let k = DesignVector::slot(d, v);
+                out[k] = chosen[v.index()].clamp(lo[k], hi[k]);
+            }
         }
     }
     out
@@ -673,6 +685,7 @@ pub fn starts(
 pub fn slp_settings(max_iterations: usize) -> SlpSettings {
     SlpSettings {
         max_iterations,
+        step_refinement: false,
         ..Default::default()
     }
 }

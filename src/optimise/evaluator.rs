@@ -118,6 +118,13 @@ fn major_and_gradient(x: c64, y: c64) -> (f64, c64, c64) {
     (nf + nb, (uf + ub) * 0.5, (uf - ub) * (i * 0.5))
 }
 
+/// `|v|` without `hypot`'s guards against overflow and underflow: an
+/// amplitude (m) squares to far inside f64's range, and `hypot` was 9 % of
+/// a Pareto front's time. Within an ulp or two of `v.norm()`.
+fn modulus(v: c64) -> f64 {
+    v.norm_sqr().sqrt()
+}
+
 /// Each damper's impedance with the voltage on and off, for [`Evaluator::amplitudes_into`].
 pub fn impedances(sites: &[DamperSite], designs: &[DamperDesign]) -> Vec<(Impedance, Impedance)> {
     sites
@@ -396,7 +403,7 @@ impl Evaluator {
                     for d in 0..nd {
                         v -= w[d] * z[d] * y[d];
                     }
-                    out[p * nc + c] += v.norm();
+                    out[p * nc + c] += modulus(v);
                 }
             }
         }
@@ -518,7 +525,7 @@ impl Evaluator {
                     // forward whirl: the major is |X|, and b = 0 makes the
                     // worst phases add the moduli
                     for col in r.clone() {
-                        let a = x[p][col].norm();
+                        let a = modulus(x[p][col]);
                         amp[p][c] += a;
                         if a > 0.0 {
                             dadx[p][col] = x[p][col].conj() / a;

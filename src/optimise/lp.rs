@@ -52,6 +52,25 @@ pub fn solve_qp(
     eq: &[Row],
     le: &[Row],
 ) -> Result<Solution, LpFailure> {
+    solve_qp_refined(n, p, q, eq, le, true)
+}
+
+/// [`solve_qp`], with each interior-point step's KKT solve refined
+/// iteratively (`refine`, clarabel's default) or not. The method's
+/// stopping tests are on the true residuals either way, so both meet the
+/// same tolerances; without the refinement a step costs a factorisation
+/// and two triangular solves less refined: a third of the LP time on
+/// lp_rotor's fronts, the optima moved by 1e-7 at most (benches/README.md,
+/// issue 17 session 7). An SLP step, whose worth the solver checks on the
+/// true problem, does without; a reported design's LP keeps it.
+pub fn solve_qp_refined(
+    n: usize,
+    p: &[(usize, usize, f64)],
+    q: &[f64],
+    eq: &[Row],
+    le: &[Row],
+    refine: bool,
+) -> Result<Solution, LpFailure> {
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     for &(i, j, v) in p {
         debug_assert!(i <= j, "upper triangle only");
@@ -80,6 +99,7 @@ pub fn solve_qp(
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(200)
+        .iterative_refinement_enable(refine)
         .build()
         .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
     let mut solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)

@@ -86,6 +86,10 @@ pub struct SlpSettings {
     /// thousandfold penalty if the point is still infeasible (20; 0 for a
     /// scout whose infeasible end is given up anyway).
     pub restoration_iterations: usize,
+    /// Whether each step's LP refines its KKT solves (true, clarabel's
+    /// default; false for the damper design, where it was a third of the
+    /// LP time: [`lp::solve_qp_refined`]).
+    pub step_refinement: bool,
 }
 
 impl Default for SlpSettings {
@@ -98,6 +102,7 @@ impl Default for SlpSettings {
             feasibility: 1e-6,
             regularisation: 1e-6,
             restoration_iterations: 20,
+            step_refinement: true,
         }
     }
 }
@@ -213,6 +218,7 @@ fn second_order<P: Minimax>(
     d: &[f64],
     (lb, ub): (&[f64], &[f64]),
     mu: f64,
+    refine: bool,
 ) -> Result<Option<Trial>, P::Error> {
     let n = x.len();
     let mut le2 = lp_.le.clone();
@@ -220,7 +226,7 @@ fn second_order<P: Minimax>(
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
         le2[n_samples + 2 * j].1 = -(tc[j].value - gd);
     }
-    let Ok(sol2) = lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &le2) else {
+    let Ok(sol2) = lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &le2, refine) else {
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
@@ -277,17 +283,18 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         iterations += 1;
         let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
-        let sol = match lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le) {
-            Ok(sol) => sol,
-            Err(_) => {
-                radius *= 0.25;
-                if radius < s.min_radius {
-                    termination = Termination::RadiusCollapsed;
-                    break;
+        let sol =
+            match lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le, s.step_refinement) {
+                Ok(sol) => sol,
+                Err(_) => {
+                    radius *= 0.25;
+                    if radius < s.min_radius {
+                        termination = Termination::RadiusCollapsed;
+                        break;
+                    }
+                    continue;
                 }
-                continue;
-            }
-        };
+            };
         let z = &sol.x;
         let d = &z[..n];
         let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
@@ -310,8 +317,18 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             && violation(&tc) > violation(&cons)
             && tc.len() == cons.len()
         {
-            let corrected =
-                second_order(p, &lp_, samples.len(), &cons, &tc, &x, d, (&lb, &ub), mu)?;
+            let corrected = second_order(
+                p,
+                &lp_,
+                samples.len(),
+                &cons,
+                &tc,
+                &x,
+                d,
+                (&lb, &ub),
+                mu,
+                s.step_refinement,
+            )?;
             if let Some((t2, s2, c2, phi2)) = corrected {
                 evaluations += 1;
                 if phi2 < tphi {
