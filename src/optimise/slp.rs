@@ -144,6 +144,8 @@ struct StepLp {
     q: Vec<f64>,
     p: Vec<(usize, usize, f64)>,
     le: Vec<Row>,
+    /// [`SlpSettings::step_refinement`].
+    refine: bool,
 }
 
 #[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
@@ -189,7 +191,13 @@ fn step_lp(
         .filter(|&i| pd[i] != 0.0)
         .map(|i| (i, i, pd[i]))
         .collect();
-    StepLp { nv, q, p, le }
+    StepLp {
+        nv,
+        q,
+        p,
+        le,
+        refine: s.step_refinement,
+    }
 }
 
 /// `x + d`, clipped to the bounds.
@@ -218,7 +226,6 @@ fn second_order<P: Minimax>(
     d: &[f64],
     (lb, ub): (&[f64], &[f64]),
     mu: f64,
-    refine: bool,
 ) -> Result<Option<Trial>, P::Error> {
     let n = x.len();
     let mut le2 = lp_.le.clone();
@@ -226,7 +233,7 @@ fn second_order<P: Minimax>(
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
         le2[n_samples + 2 * j].1 = -(tc[j].value - gd);
     }
-    let Ok(sol2) = lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &le2, refine) else {
+    let Ok(sol2) = lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &le2, lp_.refine) else {
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
@@ -283,18 +290,17 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         iterations += 1;
         let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
-        let sol =
-            match lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le, s.step_refinement) {
-                Ok(sol) => sol,
-                Err(_) => {
-                    radius *= 0.25;
-                    if radius < s.min_radius {
-                        termination = Termination::RadiusCollapsed;
-                        break;
-                    }
-                    continue;
+        let sol = match lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le, lp_.refine) {
+            Ok(sol) => sol,
+            Err(_) => {
+                radius *= 0.25;
+                if radius < s.min_radius {
+                    termination = Termination::RadiusCollapsed;
+                    break;
                 }
-            };
+                continue;
+            }
+        };
         let z = &sol.x;
         let d = &z[..n];
         let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
@@ -317,18 +323,8 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             && violation(&tc) > violation(&cons)
             && tc.len() == cons.len()
         {
-            let corrected = second_order(
-                p,
-                &lp_,
-                samples.len(),
-                &cons,
-                &tc,
-                &x,
-                d,
-                (&lb, &ub),
-                mu,
-                s.step_refinement,
-            )?;
+            let corrected =
+                second_order(p, &lp_, samples.len(), &cons, &tc, &x, d, (&lb, &ub), mu)?;
             if let Some((t2, s2, c2, phi2)) = corrected {
                 evaluations += 1;
                 if phi2 < tphi {
