@@ -86,6 +86,10 @@ pub struct SlpSettings {
     /// thousandfold penalty if the point is still infeasible (20; 0 for a
     /// scout whose infeasible end is given up anyway).
     pub restoration_iterations: usize,
+    /// Whether each step's LP refines its KKT solves (true, clarabel's
+    /// default; false for the damper design, where it was a third of the
+    /// LP time: [`lp::solve_qp_refined`]).
+    pub step_refinement: bool,
 }
 
 impl Default for SlpSettings {
@@ -98,6 +102,7 @@ impl Default for SlpSettings {
             feasibility: 1e-6,
             regularisation: 1e-6,
             restoration_iterations: 20,
+            step_refinement: true,
         }
     }
 }
@@ -139,6 +144,8 @@ struct StepLp {
     q: Vec<f64>,
     p: Vec<(usize, usize, f64)>,
     le: Vec<Row>,
+    /// [`SlpSettings::step_refinement`].
+    refine: bool,
 }
 
 #[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
@@ -184,7 +191,13 @@ fn step_lp(
         .filter(|&i| pd[i] != 0.0)
         .map(|i| (i, i, pd[i]))
         .collect();
-    StepLp { nv, q, p, le }
+    StepLp {
+        nv,
+        q,
+        p,
+        le,
+        refine: s.step_refinement,
+    }
 }
 
 /// `x + d`, clipped to the bounds.
@@ -220,7 +233,7 @@ fn second_order<P: Minimax>(
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
         le2[n_samples + 2 * j].1 = -(tc[j].value - gd);
     }
-    let Ok(sol2) = lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &le2) else {
+    let Ok(sol2) = lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &le2, lp_.refine) else {
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
@@ -277,7 +290,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         iterations += 1;
         let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
-        let sol = match lp::solve_qp(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le) {
+        let sol = match lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le, lp_.refine) {
             Ok(sol) => sol,
             Err(_) => {
                 radius *= 0.25;
