@@ -3,8 +3,8 @@
 //! of the growth rate; every eigenvalue the full model's.
 
 use super::modal::{
-    mac, mode_near, modes_from_level, verified_from, EigenAccuracy, ModalResult, Mode, Whirl,
-    UNSTABLE_GROWTH,
+    mac_with_norms, mode_near, modes_from_level, norm_sqr, verified_from, EigenAccuracy,
+    ModalResult, Mode, Whirl, UNSTABLE_GROWTH,
 };
 use super::shape::ModeShape;
 use super::LinearSystem;
@@ -92,12 +92,15 @@ impl Default for CampbellSettings {
 
 /// Greedy MAC assignment: for each previous shape the best unused current mode.
 fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> Vec<usize> {
-    let mut pairs = Vec::new();
+    let mut pairs = Vec::with_capacity(previous.len() * current.len());
+    let current_norms: Vec<f64> = current.iter().map(|m| norm_sqr(&m.shape)).collect();
     for (b, shape) in previous.iter().enumerate() {
+        let norm = norm_sqr(shape);
         for (k, m) in current.iter().enumerate() {
             let closeness =
                 1.0 / (1.0 + ((m.frequency_rad_s - prev_freq[b]) / prev_freq[b].max(1.0)).abs());
-            pairs.push((mac(shape, &m.shape) + 1e-3 * closeness, b, k));
+            let mac = mac_with_norms(shape, norm, &m.shape, current_norms[k]);
+            pairs.push((mac + 1e-3 * closeness, b, k));
         }
     }
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
@@ -318,18 +321,33 @@ struct Crossing<'a> {
     level: usize,
     reference: Vec<faer::c64>,
     reference_freq: f64,
+    /// Every mode found, by the speed's bits: the root Brent returns is a
+    /// speed it evaluated, whose mode is then taken from here, not solved
+    /// again (each solve is deterministic: the same mode to the bit).
+    found: &'a std::sync::Mutex<Vec<(u64, Mode)>>,
 }
 
 impl Crossing<'_> {
     fn mode_at(&self, omega: f64) -> Result<Mode, AnalysisError> {
-        mode_near(
+        let known = |f: &Vec<(u64, Mode)>| {
+            f.iter()
+                .find(|(w, _)| *w == omega.to_bits())
+                .map(|(_, m)| m.clone())
+        };
+        if let Some(m) = known(&self.found.lock().expect("not poisoned")) {
+            return Ok(m);
+        }
+        let m = mode_near(
             self.sys,
             self.level,
             omega,
             &self.reference,
             self.reference_freq,
         )
-        .map(|(m, _)| m)
+        .map(|(m, _)| m)?;
+        let mut f = self.found.lock().expect("not poisoned");
+        f.push((omega.to_bits(), m.clone()));
+        Ok(m)
     }
 }
 
@@ -364,11 +382,13 @@ pub fn critical_speeds(
     let mut out: Vec<CriticalSpeed> = brackets
         .into_par_iter()
         .map(|(mode, w0, w1, reference, reference_freq)| {
+            let found = std::sync::Mutex::new(Vec::new());
             let problem = Crossing {
                 sys,
                 level: c.accuracy.basis_level,
                 reference: reference.clone(),
                 reference_freq,
+                found: &found,
             };
             let fail = |e| solver_error(e, w0);
             let root = if (problem.cost(&w0).map_err(fail)?).abs() == 0.0 {
@@ -385,6 +405,7 @@ pub fn critical_speeds(
                 level: c.accuracy.basis_level,
                 reference,
                 reference_freq,
+                found: &found,
             }
             .mode_at(root)?;
             Ok(CriticalSpeed {

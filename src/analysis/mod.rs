@@ -31,8 +31,9 @@ use crate::model::{BearingTreatment, Model, Point, SystemMatrices};
 pub struct LinearSystem {
     /// The FE model.
     pub model: Model,
-    /// Its matrices with the bearings' linear coefficients.
-    pub matrices: SystemMatrices,
+    /// Its matrices with the bearings' linear coefficients (dense, shared:
+    /// the same for every damper design, 19 MB at 776 DOFs, not copied).
+    pub matrices: std::sync::Arc<SystemMatrices>,
     /// Dampers fitted to supports; empty for the baseline.
     pub dampers: Vec<FittedDamper>,
     /// The narrowest basis of the modal analyses' estimates.
@@ -75,16 +76,68 @@ impl LinearSystem {
         method: Option<basis::BasisMethod>,
     ) -> Result<Self, AnalysisError> {
         let matrices = model.assemble(BearingTreatment::Linear);
-        let bases = basis::Bases::with_method(&model, &matrices, cutoff_rad_s, method)?;
-        let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
+        // independent of each other, both on the commands' serial path
+        let (bases, harmonic) = rayon::join(
+            || basis::Bases::with_method(&model, &matrices, cutoff_rad_s, method),
+            || unbalance::HarmonicSolver::for_system(&model, &matrices),
+        );
+        let bases = bases?;
         Ok(LinearSystem {
             model,
-            matrices,
+            matrices: std::sync::Arc::new(matrices),
             dampers,
             basis: bases.levels[0].clone(),
             bases: std::sync::Arc::new(bases),
             harmonic,
         })
+    }
+
+    /// This system with the modal bases of [`LinearSystem::with_cutoff`]
+    /// (from a [`LinearSystem::harmonic_only`] one: the study sweeps while
+    /// the bases are found). The same system as `with_cutoff` gives.
+    pub fn with_modal_bases(mut self, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
+        let bases = basis::Bases::with_method(&self.model, &self.matrices, cutoff_rad_s, None)?;
+        self.basis = bases.levels[0].clone();
+        self.bases = std::sync::Arc::new(bases);
+        Ok(self)
+    }
+
+    /// A system for harmonic analyses only (the robust optimiser's rebuilt
+    /// rotors: the evaluator solves unbalance responses and never a modal
+    /// analysis; the study's sweeps while the bases are found): no modal
+    /// basis is computed, which at 56 DOFs is a dense
+    /// eigen-solution and an eighth of a Monte Carlo sample. Its modal
+    /// analyses fail with [`AnalysisError::EigenNotConverged`] ("no basis"),
+    /// never with wrong modes; its harmonic responses are those of
+    /// [`LinearSystem::new`] to the bit (the same matrices and solver).
+    pub fn harmonic_only(model: Model, dampers: Vec<FittedDamper>) -> Self {
+        let matrices = model.assemble(BearingTreatment::Linear);
+        let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
+        let pairs: Vec<(usize, usize)> =
+            model.speed_delta(0.0).iter().map(|e| (e.0, e.1)).collect();
+        let sparse = quadratic::SparseModel::new(&matrices, &pairs);
+        let basis = modal::ModalBasis {
+            phi: faer::Mat::zeros(model.dofs(), 0),
+            omega2: Vec::new(),
+            C: faer::Mat::zeros(0, 0),
+            G: faer::Mat::zeros(0, 0),
+            K_skew: None,
+            modes: 0,
+        };
+        LinearSystem {
+            model,
+            matrices: std::sync::Arc::new(matrices),
+            dampers,
+            basis,
+            bases: std::sync::Arc::new(basis::Bases {
+                range_rad_s: None,
+                levels: Vec::new(),
+                complete: false,
+                method: basis::BasisMethod::Dense,
+                sparse,
+            }),
+            harmonic,
+        }
     }
 
     /// How the eigenvalues are found with basis level `level`, in words.

@@ -100,6 +100,26 @@ pub fn mac(a: &[c64], b: &[c64]) -> f64 {
     ab.norm_sqr() / (aa * bb)
 }
 
+/// `sum |a_i|^2` summed as [`mac`] sums it.
+pub(crate) fn norm_sqr(a: &[c64]) -> f64 {
+    a.iter().fold(0.0, |s, x| s + x.norm_sqr())
+}
+
+/// [`mac`] of two shapes of one length with their [`norm_sqr`] given: the
+/// same value to the bit (each sum in the same order), one pass instead of
+/// three when many pairs share shapes (the Campbell tracking).
+pub(crate) fn mac_with_norms(a: &[c64], aa: f64, b: &[c64], bb: f64) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let ab = a
+        .iter()
+        .zip(b)
+        .fold(c64::new(0.0, 0.0), |s, (x, y)| s + x.conj() * y);
+    if aa == 0.0 || bb == 0.0 {
+        return 0.0;
+    }
+    ab.norm_sqr() / (aa * bb)
+}
+
 /// Whirl from the rotor-node translations of a shape.
 pub fn whirl_of(shape: &[c64], rotor_nodes: usize) -> Whirl {
     let (mut fw, mut bw) = (0.0, 0.0);
@@ -340,8 +360,10 @@ fn estimates(
         let mut full = vec![c64::new(0.0, 0.0); full_len];
         for j in 0..m {
             let eta = u[(j, k)] / b.scale(j);
-            for i in 0..n {
-                full[i] += eta * b.phi[(i, j)];
+            // a column as a slice: the same sums in the same order, without
+            // an index check per entry (this mapping was half the estimates' cost)
+            for (f, &p) in full[..n].iter_mut().zip(b.phi.col_as_slice(j)) {
+                *f += eta * p;
             }
         }
         for f in n..full_len {

@@ -96,9 +96,8 @@ pub fn member(
         nominal.clone()
     } else {
         let model = tol.apply(&nominal.sys.model, &s);
-        // no modal cutoff: the evaluator solves harmonics only, and the
-        // complete dense basis is the cheapest for these small models
-        let sys = LinearSystem::with_cutoff(model, Vec::new(), None)?;
+        // the evaluator solves harmonics only: no modal basis
+        let sys = LinearSystem::harmonic_only(model, Vec::new());
         let response: Vec<Point> = nominal
             .points
             .iter()

@@ -440,11 +440,16 @@ pub fn write_study(
         batch.put(&name, &campbell_table(d).to_csv())?;
     }
     if study.plan.ran.sweeps() {
-        for (k, case) in study.problem.cases.iter().enumerate() {
-            batch.put(
-                &format!("response_{}.csv", case.name),
-                &response_table(study, k).to_csv(),
-            )?;
+        // a table of every design and point at every speed per case (a
+        // sixth of the report's time at 776 DOFs): made side by side
+        use rayon::prelude::*;
+        let cases = &study.problem.cases;
+        let tables: Vec<Vec<u8>> = (0..cases.len())
+            .into_par_iter()
+            .map(|k| response_table(study, k).to_csv())
+            .collect();
+        for (case, csv) in cases.iter().zip(&tables) {
+            batch.put(&format!("response_{}.csv", case.name), csv)?;
         }
     }
     if let Some(o) = &study.optimisation {

@@ -168,6 +168,41 @@ fn verdict(dampers: &[FittedDamper], c: &crate::analysis::campbell::Campbell) ->
     }
 }
 
+/// The harmonic half of a configuration's analyses: the unbalance sweep
+/// over the response grid and each case's peaks (over the grid and in the
+/// band). It needs no modal basis: `sys` may be
+/// [`LinearSystem::harmonic_only`].
+pub fn harmonic_part(
+    problem: &Problem,
+    sys: &LinearSystem,
+    points: &[ResponsePoint],
+    disk_points: &[usize],
+) -> Result<(Sweep, Vec<ResponsePeaks>), AnalysisError> {
+    let resp_speeds = problem.analysis.response.speeds();
+    let sw = sweep(sys, &problem.cases, points, &resp_speeds)?;
+    let (lo, hi) = (
+        resp_speeds[0],
+        *resp_speeds.last().expect("grid has points"),
+    );
+    let peaks = (0..problem.cases.len())
+        .map(|k| {
+            Ok(ResponsePeaks {
+                peak: peak(sys, &problem.cases, &sw, k, disk_points, lo, hi)?,
+                band_peak: peak(
+                    sys,
+                    &problem.cases,
+                    &sw,
+                    k,
+                    disk_points,
+                    problem.band_rad_s.0,
+                    problem.band_rad_s.1,
+                )?,
+            })
+        })
+        .collect::<Result<_, AnalysisError>>()?;
+    Ok((sw, peaks))
+}
+
 /// Analyse one damper configuration; without `sweeps`, its modal
 /// analyses only (no unbalance sweep, no peaks).
 pub fn analyse_design(
@@ -179,6 +214,25 @@ pub fn analyse_design(
     disk_points: &[usize],
     sweeps: bool,
 ) -> Result<DesignResult, AnalysisError> {
+    let harmonic = if sweeps {
+        let sys = base.with_dampers(dampers.clone());
+        Some(harmonic_part(problem, &sys, points, disk_points)?)
+    } else {
+        None
+    };
+    analyse_modes(problem, base, kind, dampers, points, harmonic)
+}
+
+/// [`analyse_design`] with its harmonic half ([`harmonic_part`]) already
+/// solved, or `None` for the modal analyses only.
+pub fn analyse_modes(
+    problem: &Problem,
+    base: &LinearSystem,
+    kind: DesignKind,
+    dampers: Vec<FittedDamper>,
+    points: &[ResponsePoint],
+    harmonic: Option<(Sweep, Vec<ResponsePeaks>)>,
+) -> Result<DesignResult, AnalysisError> {
     let sys = base.with_dampers(dampers.clone());
     let speeds = problem.analysis.campbell.speeds();
     let c = campbell(
@@ -189,51 +243,21 @@ pub fn analyse_design(
         },
     )?;
     let crit = critical_speeds(&sys, &c, 0.01)?;
-    if !sweeps {
-        return Ok(DesignResult {
-            kind,
-            verdict: verdict(&dampers, &c),
-            dampers,
-            campbell: c,
-            critical_speeds: crit,
-            sweep: Sweep {
-                speeds_rad_s: Vec::new(),
-                points: points.to_vec(),
-                amplitudes: vec![Vec::new(); problem.cases.len()],
-            },
-            peaks: Vec::new(),
-            damper_reports: Vec::new(),
-        });
-    }
-    let resp_speeds = problem.analysis.response.speeds();
-    let sw = sweep(&sys, &problem.cases, points, &resp_speeds)?;
-    let (lo, hi) = (
-        resp_speeds[0],
-        *resp_speeds.last().expect("grid has points"),
-    );
-    let peaks = (0..problem.cases.len())
-        .map(|k| {
-            Ok(ResponsePeaks {
-                peak: peak(&sys, &problem.cases, &sw, k, disk_points, lo, hi)?,
-                band_peak: peak(
-                    &sys,
-                    &problem.cases,
-                    &sw,
-                    k,
-                    disk_points,
-                    problem.band_rad_s.0,
-                    problem.band_rad_s.1,
-                )?,
-            })
-        })
-        .collect::<Result<_, AnalysisError>>()?;
+    let (sweep, peaks) = harmonic.unwrap_or_else(|| {
+        let empty = Sweep {
+            speeds_rad_s: Vec::new(),
+            points: points.to_vec(),
+            amplitudes: vec![Vec::new(); problem.cases.len()],
+        };
+        (empty, Vec::new())
+    });
     Ok(DesignResult {
         kind,
         verdict: verdict(&dampers, &c),
         dampers,
         campbell: c,
         critical_speeds: crit,
-        sweep: sw,
+        sweep,
         peaks,
         damper_reports: Vec::new(),
     })

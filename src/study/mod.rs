@@ -46,7 +46,7 @@ pub use optimisation::{FoldBranch, FoldDamper, FoldReport, Optimisation, VIOLATE
 pub use transient_run::{DiskFigures, Spectrogram, TransientJob, TransientReport};
 pub use work::{Front, TransientKey, Work};
 
-use crate::analysis::modal::modes_at;
+use crate::analysis::modal::{modes_at, ModalResult};
 use crate::analysis::statics::linearise_bearings;
 use crate::analysis::LinearSystem;
 use crate::checkpoint::{Cancel, Store};
@@ -320,11 +320,12 @@ pub fn build(problem: &Problem) -> Result<Built, AnalysisError> {
 /// The model's linear system without dampers; its modal analyses give the
 /// full model's eigenvalues up to [`MODAL_CUTOFF_HZ`].
 pub fn base_system(built: &Built) -> Result<LinearSystem, AnalysisError> {
-    LinearSystem::with_cutoff(
-        built.model.clone(),
-        vec![],
-        Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ),
-    )
+    LinearSystem::with_cutoff(built.model.clone(), vec![], modal_cutoff_rad_s())
+}
+
+/// [`MODAL_CUTOFF_HZ`] in rad/s, as the systems take it.
+fn modal_cutoff_rad_s() -> Option<f64> {
+    Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ)
 }
 
 /// Facts of the model for the report.
@@ -439,12 +440,8 @@ impl Study {
         let plan = plan.effective(problem);
         obs.stage("model and static equilibrium");
         let built = build(problem)?;
-        let base = base_system(&built)?;
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
         let sweeps = plan.ran.sweeps();
-        let analyse = |kind, dampers| {
-            linear::analyse_design(problem, &base, kind, dampers, &points, &disk_points, sweeps)
-        };
         let what = if sweeps {
             "Campbell diagram, critical speeds, unbalance response"
         } else {
@@ -457,22 +454,13 @@ impl Study {
             "baseline"
         };
         obs.stage(&format!("{who}: {what}"));
-        // the designs are independent: analysed side by side, each from
-        // the same inputs, so the results do not depend on the threads
-        let ((rest, baseline), hand) = rayon::join(
-            || {
-                rayon::join(
-                    || modes_at(&base, 0.0),
-                    || analyse(DesignKind::Baseline, vec![]),
-                )
-            },
-            || hand.map(|h| analyse(DesignKind::Hand, h)).transpose(),
-        );
-        let rest = rest?;
+        let (base, rest, mut designs) =
+            first_designs(problem, &built, (&points, &disk_points), sweeps, hand)?;
+        let analyse = |kind, dampers| {
+            linear::analyse_design(problem, &base, kind, dampers, &points, &disk_points, sweeps)
+        };
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let at_rest = rest.natural_frequencies();
-        let mut designs = vec![baseline?];
-        designs.extend(hand?);
         let (optimisation, robust_study) = if plan.ran.optimises() {
             optimise_stage(
                 problem,
@@ -554,6 +542,56 @@ impl Study {
             support_orbits,
         })
     }
+}
+
+/// The model's base system, its modes at rest, and the baseline's and the
+/// hand design's linear analyses. The unbalance sweeps need no modal
+/// basis: they run while the bases are found (one thread's Lanczos solve at
+/// hundreds of DOFs, which would otherwise hold up every other core), then
+/// the designs' modal analyses side by side. Each result comes from the
+/// same inputs whatever runs beside it: the same numbers with any threads.
+fn first_designs(
+    problem: &Problem,
+    built: &Built,
+    (points, disk_points): (&[ResponsePoint], &[usize]),
+    sweeps: bool,
+    hand: Option<Vec<FittedDamper>>,
+) -> Result<(LinearSystem, ModalResult, Vec<DesignResult>), StudyError> {
+    let harmonic = LinearSystem::harmonic_only(built.model.clone(), vec![]);
+    let sweep = |dampers: Vec<FittedDamper>| {
+        let sys = harmonic.with_dampers(dampers);
+        linear::harmonic_part(problem, &sys, points, disk_points)
+    };
+    let (base, (responses, hand_responses)) = rayon::join(
+        || harmonic.clone().with_modal_bases(modal_cutoff_rad_s()),
+        || match sweeps {
+            true => rayon::join(
+                || sweep(vec![]).map(Some),
+                || hand.clone().map(sweep).transpose(),
+            ),
+            false => (Ok(None), Ok(None)),
+        },
+    );
+    let (base, responses, hand_responses) = (base?, responses?, hand_responses?);
+    let analyse = |kind, dampers, harmonic| {
+        linear::analyse_modes(problem, &base, kind, dampers, points, harmonic)
+    };
+    let ((rest, baseline), hand) = rayon::join(
+        || {
+            rayon::join(
+                || modes_at(&base, 0.0),
+                || analyse(DesignKind::Baseline, vec![], responses),
+            )
+        },
+        || {
+            hand.map(|h| analyse(DesignKind::Hand, h, hand_responses))
+                .transpose()
+        },
+    );
+    let rest = rest?;
+    let mut designs = vec![baseline?];
+    designs.extend(hand?);
+    Ok((base, rest, designs))
 }
 
 /// The nominal optimum (and the Pareto fronts if asked), then the robust
