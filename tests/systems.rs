@@ -102,8 +102,8 @@ fn bases_added_later_give_the_same_modes() {
         let mut r2 = 0.0;
         for i in 0..n {
             let mut r = c64::new(0.0, 0.0);
-            for j in 0..n {
-                r += (l * l * m.M[(i, j)] + l * m.C[(i, j)] + m.K[(i, j)]) * x[j];
+            for (j, xj) in x.iter().enumerate() {
+                r += (l * l * m.M[(i, j)] + l * m.C[(i, j)] + m.K[(i, j)]) * xj;
             }
             r2 += r.norm_sqr();
         }
