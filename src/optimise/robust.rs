@@ -453,7 +453,13 @@ pub fn robust_optimise(
     warm: &[Vec<DamperDesign>],
     settings: &RobustSettings,
 ) -> Result<RobustOptimum, AnalysisError> {
-    let slp = design::slp_settings(settings.max_iterations);
+    // the worst case over the scenarios is a nonsmooth minimax whose
+    // optimum moved by 1.9e-6 without the step LPs' iterative refinement
+    // (the fronts' and the optimiser's optima by at most 1.2e-7): kept on
+    let slp = SlpSettings {
+        step_refinement: true,
+        ..design::slp_settings(settings.max_iterations)
+    };
     let feasibility = slp.feasibility;
     let x_warm: Vec<Vec<f64>> = warm.iter().map(|d| design::variables_of(d)).collect();
     let mut first = vec![tol.nominal()];
