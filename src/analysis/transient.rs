@@ -1795,10 +1795,13 @@ impl Integrator {
         // the electromagnet forces at t + tau
         for (d, &x) in sdofs.iter().enumerate() {
             for ax in 0..2 {
-                let (u0, u1) = (st.q[x + ax], qt[x + ax]);
-                ft[2 * d + ax] = (st.f[2 * d + ax] * (1.0 - alpha[d])
-                    + alpha[d] * par[d].0 * (u0 + u1))
-                    / (1.0 + alpha[d]);
+                ft[2 * d + ax] = em_force_at_tau(
+                    st.f[2 * d + ax],
+                    alpha[d],
+                    par[d].0,
+                    st.q[x + ax],
+                    qt[x + ax],
+                );
             }
         }
         for i in 0..n {
@@ -1821,6 +1824,13 @@ impl Integrator {
     }
 }
 
+/// A damper's electromagnet force at `t + tau` from `f` at `t`: the lag
+/// `f' = w_RL (k_EM u - f)` by the trapezoidal rule over `tau` (`alpha =
+/// w_RL tau / 2`), the support displacement going from `u0` to `u1`.
+fn em_force_at_tau(f: f64, alpha: f64, k_em: f64, u0: f64, u1: f64) -> f64 {
+    (f * (1.0 - alpha) + alpha * k_em * (u0 + u1)) / (1.0 + alpha)
+}
+
 /// The generalised-alpha state at `t + dt` from the converged displacement
 /// `u` at `t + tau`, `tau = (1 - alpha_f) dt = theta dt`: Newmark's update
 /// of `q1 = (u - alpha_f q) / (1 - alpha_f)`; the electromagnet forces as
@@ -1840,8 +1850,8 @@ fn generalised_alpha_advance(
     let (_, af, gamma, beta) = generalised_alpha(rho);
     for (d, &x) in sdofs.iter().enumerate() {
         for ax in 0..2 {
-            let (u0, u1, f) = (st.q[x + ax], u[x + ax], st.f[2 * d + ax]);
-            let ft = (f * (1.0 - alpha[d]) + alpha[d] * par[d].0 * (u0 + u1)) / (1.0 + alpha[d]);
+            let f = st.f[2 * d + ax];
+            let ft = em_force_at_tau(f, alpha[d], par[d].0, st.q[x + ax], u[x + ax]);
             st.f[2 * d + ax] = f + (ft - f) / theta;
         }
     }
