@@ -537,10 +537,12 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
 // window inside the profile and at least the narrowest window wide; its
 // energy per run-up = sum 2 V^2/R (time inside the window) by the closed
 // form of a ramp. And it must not be worse on the run-up measure (the
-// ensemble mean over the cage angles) than the steady optimum beyond the
-// measured scatter: the tolerance is the two designs' half-ranges over the
-// cage angles together (the same test that marks a design beyond the
-// scatter), printed beside it. And the reduced model's prediction of its
+// ensemble mean over the cage angles, full model) than the steady optimum
+// (issue 12's rule; the optimiser's end point and its start, the steady
+// optimum, are both judged on the full model and the better feasible one
+// is reported, so this fails if that choice is lost), nor than any
+// feasible candidate; the scatter over the cage angles (the two designs'
+// half-ranges together) is printed beside it. And the reduced model's prediction of its
 // run-up measure must be within 2 % of the full model's (issue 12's rule).
 #[test]
 fn the_run_up_optimum_holds_on_the_full_model() {
@@ -631,7 +633,23 @@ fn the_run_up_optimum_holds_on_the_full_model() {
         mine.full.per_start_m.len() >= 2,
         "no ensemble to measure the scatter on"
     );
-    assert!(mine.full.mean_m <= steady.full.mean_m + tol);
+    // issue 12's rule: not worse on the run-up measure than the steady
+    // optimum (the optimiser's start), whichever candidate it reports
+    assert!(
+        mine.full.mean_m <= steady.full.mean_m,
+        "the run-up optimum reads {:.3} um on the full model, the steady optimum {:.3} um",
+        mine.full.mean_m * 1e6,
+        steady.full.mean_m * 1e6
+    );
+    for c in &opt.candidates {
+        println!(
+            "candidate {:?}: full model {:.2} um, feasible {}",
+            c.origin,
+            c.full.mean_m * 1e6,
+            c.feasible
+        );
+        assert!(!c.feasible || mine.full.mean_m <= c.full.mean_m);
+    }
     // issue 12's rule: the faster model's prediction of the optimum within 2 %
     let err = (mine.predicted.mean_m - mine.full.mean_m) / mine.full.mean_m;
     println!("predicted against re-simulated: {:+.2} %", 100.0 * err);

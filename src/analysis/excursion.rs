@@ -10,7 +10,7 @@
 //! off the speed grid.
 
 use super::transient::SpeedProfile;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A linear combination of coordinates, `sum c_k z_k`: one physical DOF in
 /// the integrator's coordinates.
@@ -22,7 +22,7 @@ pub fn row_value(row: &Row, z: &[f64]) -> f64 {
 }
 
 /// One largest excursion.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Excursion {
     /// Distance from the start position (m).
     pub distance_m: f64,
@@ -33,7 +33,7 @@ pub struct Excursion {
 }
 
 /// The largest excursions of a run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunPeaks {
     /// Per disk, in model order.
     pub disks: Vec<Excursion>,

@@ -2,7 +2,7 @@
 //! every design on both measures (the steady-state peak and the run-up
 //! peak) with the scenario of each, the run-up optimiser, the rate study.
 
-use crate::study::run_up::{RunUpDesign, RunUpMeasure};
+use crate::study::run_up::{Origin, RunUpDesign, RunUpMeasure, RunUpOptimum};
 use crate::study::{Study, Termination};
 use crate::units::{m_to_um, rad_s_to_rpm};
 use serde::Serialize;
@@ -84,6 +84,22 @@ pub struct RunUpOptimizerRow {
     /// Its own objective: the reduced model from cage angle 0.
     objective_um: f64,
     model: &'static str,
+    /// The end point and the start on the full model; the optimum is the
+    /// better feasible one.
+    candidates: Vec<CandidateRow>,
+    /// Which one: `end_point` or `start`.
+    chosen: Origin,
+}
+
+/// A candidate of the run-up optimum on the full model.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateRow {
+    origin: Origin,
+    /// Nonlinear run-up, full model, nominal rotor: mean over the cage
+    /// start angles of the largest disk excursion.
+    max_disk_amplitude_um: f64,
+    spread_um: [f64; 2],
+    feasible: bool,
 }
 
 fn design_row(study: &Study, d: &RunUpDesign) -> RunUpDesignRow {
@@ -178,8 +194,47 @@ pub fn optimizer_row(study: &Study) -> Option<RunUpOptimizerRow> {
         active_constraints: o.active_constraints.clone(),
         feasible: o.feasible,
         objective_um: m_to_um(o.objective_m),
-        model: "reduced (Craig-Bampton) model, cage angle 0; the design is re-run on the full model in run_up.designs.optimized_run_up",
+        model: "reduced (Craig-Bampton) model, cage angle 0; its end point and its start re-run on the full model (candidates), the better feasible one reported in run_up.designs.optimized_run_up",
+        candidates: o
+            .candidates
+            .iter()
+            .map(|c| CandidateRow {
+                origin: c.origin,
+                max_disk_amplitude_um: m_to_um(c.full.mean_m),
+                spread_um: [m_to_um(c.full.range_m.0), m_to_um(c.full.range_m.1)],
+                feasible: c.feasible,
+            })
+            .collect(),
+        chosen: o.chosen,
     })
+}
+
+/// How the run-up optimum was chosen between the optimiser's end point and
+/// its start on the full model, as a sentence (empty where they are one).
+fn choice(o: &RunUpOptimum, starts: usize) -> String {
+    let [end, start] =
+        [Origin::EndPoint, Origin::Start].map(|w| o.candidates.iter().find(|c| c.origin == w));
+    let (Some(end), Some(start)) = (end, start) else {
+        return String::new();
+    };
+    let figure = |c: &crate::study::run_up::Candidate| {
+        format!(
+            "{:.1} um [{:.1}, {:.1}]{}",
+            m_to_um(c.full.mean_m),
+            m_to_um(c.full.range_m.0),
+            m_to_um(c.full.range_m.1),
+            if c.feasible { "" } else { ", infeasible" }
+        )
+    };
+    let verdict = match o.chosen {
+        Origin::EndPoint => "the end point is the run-up optimum".to_string(),
+        Origin::Start => "the gain the optimiser found on the reduced model from one cage angle does not hold on the full model, so its start is kept as the run-up optimum".to_string(),
+    };
+    format!(
+        "On the full model (nonlinear run-up, nominal rotor, mean over {starts} cage start angles [spread]) its end point reads {} against its start's {}: {verdict}.",
+        figure(end),
+        figure(start)
+    )
 }
 
 /// The run-up in `run`'s text: the cross table of every design on both
@@ -238,6 +293,10 @@ pub fn text(study: &Study) -> String {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        let c = choice(o, p.cage_starts_rad.len());
+        if !c.is_empty() {
+            let _ = writeln!(s, "  {c}");
+        }
     }
     s
 }
@@ -416,5 +475,9 @@ pub fn html(s: &mut String, study: &Study) {
             if o.feasible { "feasible" } else { "infeasible: no design is reported" },
             esc(&o.active_constraints.join(", "))
         );
+        let c = choice(o, r.profile.cage_starts_rad.len());
+        if !c.is_empty() {
+            let _ = write!(s, "<p>{}</p>", esc(&c));
+        }
     }
 }

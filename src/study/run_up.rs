@@ -130,6 +130,39 @@ pub struct RunUpOptimum {
     pub active_constraints: Vec<String>,
     /// Whether every constraint holds (on the reduced model).
     pub feasible: bool,
+    /// The optimiser's end point and its start, judged on the full model
+    /// (the measure of the cross table): the optimum is the better one.
+    pub candidates: Vec<Candidate>,
+    /// Which candidate is the optimum.
+    pub chosen: Origin,
+}
+
+/// Where a candidate of the run-up optimum comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Origin {
+    /// Where the optimiser stopped.
+    EndPoint,
+    /// Where it started (the steady optimum, or the hand design).
+    Start,
+}
+
+/// A candidate of the run-up optimum on the full model.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Candidate {
+    /// Which one.
+    pub origin: Origin,
+    /// The full model's run-up measure over the ensemble.
+    pub full: RunUpMeasure,
+    /// Whether every constraint holds: the support orbits on the full
+    /// model, the rest (design rules, power, energy) as the optimiser sees them.
+    pub feasible: bool,
+    /// The design.
+    #[serde(skip)]
+    pub windowed: Windowed,
+    /// Its runs, `[cage start][case]`, for the cross table.
+    #[serde(skip)]
+    pub peaks: Vec<Vec<RunPeaks>>,
 }
 
 /// One design's run-up peak against the rate.
@@ -260,9 +293,10 @@ impl Setup {
     }
 }
 
-/// Iterations of the run-up optimiser at most: each costs a run per case
-/// and per difference (eleven for two dampers).
-pub const MAX_ITERATIONS: usize = 5;
+/// Iterations of the run-up optimiser at most: an accepted step costs a
+/// run per case and per difference (eleven for two dampers), a rejected
+/// one a run per case. lp_rotor's converges in 10.
+pub const MAX_ITERATIONS: usize = 20;
 /// First trust radius of the run-up optimiser (in the logarithms): a
 /// refinement about its start, not a global search.
 pub const RADIUS: f64 = 0.2;
@@ -306,6 +340,11 @@ pub fn spec_of(design: &DesignSpec, input: &InputRunUp) -> RunUpSpec {
 
 /// Optimise the dampers and their windows for the run-up, from `warm`
 /// starts (the steady optimum, the hand design), each kept in the store.
+/// The optimiser sees the reduced model from one cage angle, which cannot
+/// tell designs apart below the scatter of the peak; so the best start's
+/// end point and the start itself are run on the full model over the
+/// ensemble (the cross table's measure), and the better feasible one is
+/// the optimum: a step the full model does not confirm is not taken.
 pub fn optimise(
     setup: &Setup,
     spec: &RunUpSpec,
@@ -342,7 +381,8 @@ pub fn optimise(
             })
         })
         .collect::<Result<_, StudyError>>()?;
-    let feasible = |r: &SlpResult| r.termination != Termination::Infeasible && r.violation <= 1e-5;
+    let feasible =
+        |r: &SlpResult| r.termination != Termination::Infeasible && r.violation <= FEASIBILITY;
     let best = runs
         .iter()
         .enumerate()
@@ -355,18 +395,148 @@ pub fn optimise(
         .map(|(i, _)| i)
         .expect("at least one start");
     let r = &runs[best];
-    let w = Windowed::of(&r.x);
+    // the start as given where the bounds leave it (the cross table runs
+    // the same design: a chaotic run-up must see the same bits to agree)
+    let start = {
+        let v = warm[best].variables();
+        let x0: Vec<f64> = v
+            .iter()
+            .zip(lo.iter().zip(&hi))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect();
+        if x0 == v {
+            warm[best].clone()
+        } else {
+            Windowed::of(&x0)
+        }
+    };
+    let end = Windowed::of(&r.x);
+    let mut picks = vec![(Origin::EndPoint, end)];
+    if picks[0].1 != start {
+        picks.push((Origin::Start, start));
+    }
+    let candidates = picks
+        .into_iter()
+        .enumerate()
+        .map(|(index, (origin, w))| {
+            let peaks = work
+                .cached(&WorkKey::RunUpCandidate { index }, || {
+                    full_runs(setup, &w, work)
+                })?
+                .into_peaks();
+            let full = measure(&setup.full, &peaks);
+            let (_, cons) = problem.trial(&w.variables())?;
+            let rest: f64 = cons
+                .iter()
+                .filter(|c| !c.name.ends_with(".support_orbit"))
+                .map(|c| c.value.max(0.0))
+                .sum();
+            let orbits =
+                full.support_max_m
+                    .iter()
+                    .zip(&w.designs)
+                    .enumerate()
+                    .all(|(d, (o, x))| {
+                        *o <= spec.design.dampers[d].limits.gap_ratio
+                            * x.gap_m
+                            * (1.0 + FEASIBILITY)
+                    });
+            Ok(Candidate {
+                origin,
+                full,
+                feasible: rest <= FEASIBILITY && orbits,
+                windowed: w,
+                peaks,
+            })
+        })
+        .collect::<Result<Vec<_>, StudyError>>()?;
+    // the feasible one of the smaller mean; the end point on a tie
+    let pick = candidates
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            (!a.1.feasible)
+                .cmp(&!b.1.feasible)
+                .then(a.1.full.mean_m.total_cmp(&b.1.full.mean_m))
+                .then(a.0.cmp(&b.0))
+        })
+        .map(|(i, _)| i)
+        .expect("the end point is a candidate");
+    let chosen = &candidates[pick];
+    let (objective_m, active_constraints, feasible_reduced) = match chosen.origin {
+        Origin::EndPoint => (r.objective * 1e-6, r.active.clone(), feasible(r)),
+        Origin::Start => {
+            let (samples, cons) = problem.trial(&chosen.windowed.variables())?;
+            let peak = samples
+                .iter()
+                .map(|s| s.value)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let violation: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
+            (
+                peak * 1e-6,
+                cons.iter()
+                    .filter(|c| c.value > -1e-4)
+                    .map(|c| c.name.clone())
+                    .collect(),
+                violation <= FEASIBILITY,
+            )
+        }
+    };
     Ok(Some(RunUpOptimum {
-        designs: w.designs,
-        windows_rad_s: w.windows,
-        objective_m: r.objective * 1e-6,
+        designs: chosen.windowed.designs.clone(),
+        windows_rad_s: chosen.windowed.windows.clone(),
+        objective_m,
         termination: r.termination,
         iterations: r.iterations,
         evaluations: runs.iter().map(|o| o.evaluations).sum(),
         starts: runs.len(),
-        active_constraints: r.active.clone(),
-        feasible: feasible(r),
+        active_constraints,
+        feasible: feasible_reduced,
+        chosen: chosen.origin,
+        candidates,
     }))
+}
+
+/// The constraints' tolerance: the SLP's own.
+const FEASIBILITY: f64 = 1e-5;
+
+/// A candidate's full-model runs as the store keeps them (a table per
+/// cage start: the store's format has no arrays of arrays of tables).
+#[derive(Serialize, serde::Deserialize)]
+struct FullRuns {
+    starts: Vec<StartRuns>,
+}
+
+#[derive(Serialize, serde::Deserialize)]
+struct StartRuns {
+    cases: Vec<RunPeaks>,
+}
+
+impl FullRuns {
+    fn into_peaks(self) -> Vec<Vec<RunPeaks>> {
+        self.starts.into_iter().map(|s| s.cases).collect()
+    }
+}
+
+/// `w`'s full-model runs over the cage starts and cases, in parallel.
+fn full_runs(setup: &Setup, w: &Windowed, work: &Work) -> Result<FullRuns, StudyError> {
+    let nc = setup.full.cases.len();
+    let jobs: Vec<(usize, usize)> = (0..setup.cage_starts_rad.len())
+        .flat_map(|k| (0..nc).map(move |c| (k, c)))
+        .collect();
+    let flat: Vec<RunPeaks> = jobs
+        .par_iter()
+        .map(|&(k, c)| {
+            work.check()?;
+            Ok(setup.full.run(w, c, setup.cage_starts_rad[k])?)
+        })
+        .collect::<Result<_, StudyError>>()?;
+    Ok(FullRuns {
+        starts: flat
+            .chunks(nc)
+            .map(|c| StartRuns { cases: c.to_vec() })
+            .collect(),
+    })
 }
 
 /// The run-up optimum of `problem` from one start: the steady optimum
@@ -500,8 +670,9 @@ impl Job {
 
 /// Every design on the run-up measure (full and reduced model, every cage
 /// start angle and case), and the rate study; the runs go in parallel, in
-/// one pool, the longest first. A check run of the same design, case and
-/// cage angle 0 (`checks`) is used instead of running it again, and a rate
+/// one pool, the longest first. The full-model runs of the optimum's
+/// candidates, and a check run of the same design, case and cage angle 0
+/// (`checks`), are used instead of running them again, and a rate
 /// of the study equal to the profile's takes its runs from the designs'.
 pub fn study(
     problem: &Problem,
@@ -524,8 +695,14 @@ pub fn study(
     let nk = setup.cage_starts_rad.len();
     let nc = setup.full.cases.len();
     let jobs = Job::all(designs.len(), nk, nc, &rates);
+    let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
     let reused = |j: &Job| -> Option<RunPeaks> {
-        (j.full && j.start == 0 && j.rate.is_none()).then_some(())?;
+        (j.full && j.rate.is_none()).then_some(())?;
+        let w = windowed(&designs[j.design].dampers);
+        if let Some(c) = candidates.iter().find(|c| c.windowed == w) {
+            return Some(c.peaks[j.start][j.case].clone());
+        }
+        (j.start == 0).then_some(())?;
         checks
             .iter()
             .find(|r| {

@@ -67,6 +67,12 @@ pub enum WorkKey {
         /// Start number.
         index: usize,
     },
+    /// The full model's runs of one candidate of the run-up optimum (its
+    /// end point, 0, or its start, 1), over the cage angles and cases.
+    RunUpCandidate {
+        /// Candidate number.
+        index: usize,
+    },
     /// The state of a transient run (its last snapshot).
     Transient(TransientKey),
     /// A stretch of a transient run's history.
@@ -110,6 +116,7 @@ impl fmt::Display for WorkKey {
             WorkKey::Start { index } => write!(f, "optimum-start{index}"),
             WorkKey::Front { front, job } => write!(f, "pareto-{front}-{job}"),
             WorkKey::RunUpStart { index } => write!(f, "run-up-start{index}"),
+            WorkKey::RunUpCandidate { index } => write!(f, "run-up-candidate{index}"),
             WorkKey::Transient(run) => write!(f, "{run}"),
             WorkKey::Segment { run, index } => write!(f, "{run}-seg{index}"),
         }
@@ -208,6 +215,7 @@ mod tests {
                 },
                 "pareto-rules-fold-upper-budget13-step2",
             ),
+            (WorkKey::RunUpCandidate { index: 1 }, "run-up-candidate1"),
             (WorkKey::Transient(run), "transient-hand-run-up"),
             (
                 WorkKey::Segment {
