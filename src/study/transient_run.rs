@@ -536,11 +536,23 @@ pub fn transient_checks(
         });
         checks.push(None);
     }
-    let counter = super::observe::Counter::new(work.observer, "transient checks", jobs.len());
+    // a design equal to an earlier one (the run-up optimum kept at the
+    // steady optimum) takes that one's runs under its own name
+    let same = |a: &TransientJob, b: &TransientJob| {
+        (&a.dampers, a.case, &a.profile, &a.settings, a.from_rest)
+            == (&b.dampers, b.case, &b.profile, &b.settings, b.from_rest)
+    };
+    let first: Vec<usize> = (0..jobs.len())
+        .map(|i| (0..i).find(|&j| same(&jobs[i], &jobs[j])).unwrap_or(i))
+        .collect();
+    let unique: Vec<usize> = (0..jobs.len()).filter(|&i| first[i] == i).collect();
+    let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) =
+        unique.iter().map(|&i| (jobs[i].clone(), checks[i])).unzip();
+    let counter = super::observe::Counter::new(work.observer, "transient checks", jobs_u.len());
     let ndisks = built.model.disks.len();
-    let mut reports = jobs
+    let mut reports = jobs_u
         .par_iter()
-        .zip(&checks)
+        .zip(&checks_u)
         .map(|(job, check)| {
             let _item = counter.item();
             let mut r = run(problem, built, job, work)?;
@@ -557,8 +569,18 @@ pub fn transient_checks(
             Ok(r)
         })
         .collect::<Result<Vec<_>, StudyError>>()?;
-    attach_mechanisms(problem, built, &jobs, &mut reports, work)?;
-    Ok(reports)
+    attach_mechanisms(problem, built, &jobs_u, &mut reports, work)?;
+    Ok(jobs
+        .iter()
+        .zip(&first)
+        .map(|(job, f)| {
+            let from = unique.iter().position(|u| u == f).expect("first is unique");
+            TransientReport {
+                design: job.design,
+                ..reports[from].clone()
+            }
+        })
+        .collect())
 }
 
 /// Decompose each constant-speed check's difference from the linear value
