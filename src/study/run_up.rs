@@ -694,12 +694,18 @@ pub fn study(
         .collect();
     let nk = setup.cage_starts_rad.len();
     let nc = setup.full.cases.len();
-    let jobs = Job::all(designs.len(), nk, nc, &rates);
+    // a design equal to an earlier one (the run-up optimum kept at the
+    // steady optimum) is that one's runs
+    let own: Vec<Windowed> = designs.iter().map(|d| windowed(&d.dampers)).collect();
+    let first: Vec<usize> = (0..own.len())
+        .map(|i| (0..i).find(|&j| own[j] == own[i]).unwrap_or(i))
+        .collect();
+    let mut jobs = Job::all(designs.len(), nk, nc, &rates);
+    jobs.retain(|j| first[j.design] == j.design);
     let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
     let reused = |j: &Job| -> Option<RunPeaks> {
         (j.full && j.rate.is_none()).then_some(())?;
-        let w = windowed(&designs[j.design].dampers);
-        if let Some(c) = candidates.iter().find(|c| c.windowed == w) {
+        if let Some(c) = candidates.iter().find(|c| c.windowed == own[j.design]) {
             return Some(c.peaks[j.start][j.case].clone());
         }
         (j.start == 0).then_some(())?;
@@ -749,9 +755,13 @@ pub fn study(
         }
         work.check()?;
         let start = setup.cage_starts_rad[j.start];
-        Ok(model_of(j).run(&windowed(&designs[j.design].dampers), j.case, start)?)
+        Ok(model_of(j).run(&own[j.design], j.case, start)?)
     })?;
     let peaks_of = |j: Job| -> &RunPeaks {
+        let j = Job {
+            design: first[j.design],
+            ..j
+        };
         &flat[jobs
             .iter()
             .position(|&x| x == j)
