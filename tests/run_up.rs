@@ -934,3 +934,78 @@ fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() 
         lazy.iterations, lazy.evaluations, lazy.termination
     );
 }
+
+// Truth: the full model's converged run-up peak, by generalised-alpha at
+// 5e-5 s on the tapered rotor on ball bearings (the ensemble mean over the
+// cage angles; the step-error test above finds it converged, 368.1 and
+// 366.5 um at 1e-4 and 5e-5 s) and by Wilson-theta at 5e-5 s on lp_rotor
+// (converged: 0.1 % per halving). The run-up study's step check (the
+// baseline from cage angle 0 at the full model's step and at half of it)
+// must say "not converged" where the full model at its step is off that
+// truth by more than the check's tolerance (the tapered rotor on
+// Wilson-theta at 1e-4 s reads about 20 % low), and "converged" where it
+// is within it (lp_rotor without dampers at its 1e-4 s).
+#[test]
+fn the_step_check_flags_the_unconverged_full_model_and_passes_the_converged_one() {
+    use samd_opt::analysis::transient::Scheme;
+    use samd_opt::study::run_up::step_check;
+    let none = Windowed {
+        designs: vec![],
+        windows: vec![],
+    };
+    let p = lp_rotor();
+    let b = samd_opt::study::build(&p).unwrap();
+    let lp = Setup::new(&p, &b, p.run_up.as_ref().unwrap());
+    let t = tapered_on_balls();
+    let bt = samd_opt::study::build(&t).unwrap();
+    let spec = samd_opt::input::run_up::RunUpSpec {
+        cases: vec![0],
+        ..p.run_up.clone().unwrap()
+    };
+    let tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));
+    for (name, s, truth_scheme, expect_converged) in [
+        ("lp_rotor", &lp, Scheme::WilsonTheta(1.4), true),
+        (
+            "tapered on balls",
+            &tap,
+            Scheme::GeneralisedAlpha(0.7),
+            false,
+        ),
+    ] {
+        let at = |dt: f64, scheme: Scheme| {
+            let mut m = s.full.clone();
+            m.settings.dt_s = dt;
+            m.settings.scheme = scheme;
+            m
+        };
+        let dt = s.full.settings.dt_s;
+        let largest = |m: &RunUpModel| {
+            m.peaks(&none, s.cage_starts_rad[0])
+                .unwrap()
+                .iter()
+                .map(|r| r.disk_max_m())
+                .fold(0.0, f64::max)
+        };
+        let (per, mean, half) = ensemble(&s.full, &none, &s.cage_starts_rad);
+        let c = step_check(
+            dt,
+            per[0],
+            largest(&at(dt / 2.0, s.full.settings.scheme)),
+            2.0 * half / mean,
+        );
+        let (_, truth, _) = ensemble(&at(5e-5, truth_scheme), &none, &s.cage_starts_rad);
+        let error = (mean - truth) / truth;
+        println!(
+            "{name}: step check {:+.2} % (tolerance {:.2} %, converged {}); the ensemble at {dt} s {:.2} um against the converged {:.2} um: {:+.2} %",
+            100.0 * c.change,
+            100.0 * c.tolerance,
+            c.converged,
+            mean * 1e6,
+            truth * 1e6,
+            100.0 * error
+        );
+        assert_eq!(c.converged, expect_converged, "{name}");
+        // the verdict matches the error the check stands for
+        assert_eq!(error.abs() <= c.tolerance, expect_converged, "{name}");
+    }
+}

@@ -2,7 +2,7 @@
 //! every design on both measures (the steady-state peak and the run-up
 //! peak) with the scenario of each, the run-up optimiser, the rate study.
 
-use crate::study::run_up::{Origin, RunUpDesign, RunUpMeasure, RunUpOptimum};
+use crate::study::run_up::{Origin, RunUpDesign, RunUpMeasure, RunUpOptimum, StepCheck};
 use crate::study::{Study, Termination};
 use crate::units::{m_to_um, rad_s_to_rpm};
 use serde::Serialize;
@@ -60,6 +60,8 @@ pub struct RunUpDesignRow {
 pub struct RunUpSummary {
     profile: ProfileRow,
     scenario: &'static str,
+    /// The full model's time step checked by halving it.
+    step_check: StepCheckRow,
     designs: BTreeMap<&'static str, RunUpDesignRow>,
     /// Per design, the run-up peak against the rate (reduced model, cage angle 0).
     rates: BTreeMap<&'static str, Vec<RatePointRow>>,
@@ -159,6 +161,15 @@ pub fn summary(study: &Study) -> Option<RunUpSummary> {
             reduction_cutoff_hz: p.reduction_cutoff_hz,
         },
         scenario: "run-up, nonlinear transient (Hertz ball bearings with clearance, gravity, damper states and windows), full FE model, mean over the cage start angles",
+        step_check: StepCheckRow {
+            scenario: "nonlinear run-up, full model, nominal rotor, the baseline from cage angle 0, largest over the cases, at dt_s and at dt_s / 2",
+            dt_s: r.step_check.dt_s,
+            max_disk_amplitude_um: m_to_um(r.step_check.peak_m),
+            half_step_max_disk_amplitude_um: m_to_um(r.step_check.half_step_peak_m),
+            change_percent: 100.0 * r.step_check.change,
+            tolerance_percent: 100.0 * r.step_check.tolerance,
+            converged: r.step_check.converged,
+        },
         designs: r
             .designs
             .iter()
@@ -211,7 +222,7 @@ pub fn optimizer_row(study: &Study) -> Option<RunUpOptimizerRow> {
 
 /// How the run-up optimum was chosen between the optimiser's end point and
 /// its start on the full model, as a sentence (empty where they are one).
-fn choice(o: &RunUpOptimum, starts: usize) -> String {
+pub fn choice(o: &RunUpOptimum, starts: usize) -> String {
     let [end, start] =
         [Origin::EndPoint, Origin::Start].map(|w| o.candidates.iter().find(|c| c.origin == w));
     let (Some(end), Some(start)) = (end, start) else {
@@ -235,6 +246,40 @@ fn choice(o: &RunUpOptimum, starts: usize) -> String {
         figure(end),
         figure(start)
     )
+}
+
+/// The full model's step check as a sentence.
+pub fn step_sentence(c: &StepCheck) -> String {
+    let head = format!(
+        "Time step: the full model's run-up peak (nonlinear run-up, nominal rotor, the baseline from cage angle 0, largest over the cases) reads {:.1} um at {:.1e} s and {:.1} um at half that step, {:+.1} %",
+        m_to_um(c.peak_m),
+        c.dt_s,
+        m_to_um(c.half_step_peak_m),
+        100.0 * c.change
+    );
+    if c.converged {
+        format!(
+            "{head}, inside the {:.1} % a chaotic run-up moves under any perturbation: converged in its step."
+        , 100.0 * c.tolerance)
+    } else {
+        format!(
+            "{head}, beyond the {:.1} % a chaotic run-up moves under any perturbation: the run-up figures are NOT converged in the step and carry an error of that size; set [run_up] dt_s to {:.1e} s or less and run again.",
+            100.0 * c.tolerance,
+            0.25 * c.dt_s
+        )
+    }
+}
+
+/// `run_up.step_check` of summary.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepCheckRow {
+    scenario: &'static str,
+    dt_s: f64,
+    max_disk_amplitude_um: f64,
+    half_step_max_disk_amplitude_um: f64,
+    change_percent: f64,
+    tolerance_percent: f64,
+    converged: bool,
 }
 
 /// The run-up in `run`'s text: the cross table of every design on both
@@ -298,6 +343,7 @@ pub fn text(study: &Study) -> String {
             let _ = writeln!(s, "  {c}");
         }
     }
+    let _ = writeln!(s, "  {}", step_sentence(&r.step_check));
     s
 }
 
@@ -480,4 +526,5 @@ pub fn html(s: &mut String, study: &Study) {
             let _ = write!(s, "<p>{}</p>", esc(&c));
         }
     }
+    let _ = write!(s, "<p>{}</p>", esc(&step_sentence(&r.step_check)));
 }

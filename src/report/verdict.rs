@@ -352,7 +352,12 @@ fn run_up_paragraph(study: &Study) -> Option<Paragraph> {
             o.iterations,
             if o.feasible { "feasible" } else { "infeasible" }
         ));
+        let c = super::run_up::choice(o, p.cage_starts_rad.len());
+        if !c.is_empty() {
+            sentences.push(c);
+        }
     }
+    sentences.push(super::run_up::step_sentence(&r.step_check));
     Some(Paragraph {
         heading: "Run-up (nonlinear transient through the profile)",
         sentences,

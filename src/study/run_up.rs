@@ -175,11 +175,41 @@ pub struct RateCurve {
     pub points: Vec<(f64, f64)>,
 }
 
+/// Whether the full model's run-up peak is converged in its time step:
+/// the first design (the baseline) from cage angle 0 again at half the step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepCheck {
+    /// The full model's step (s).
+    pub dt_s: f64,
+    /// The largest disk excursion over the cases at that step (m).
+    pub peak_m: f64,
+    /// The same at half the step (m).
+    pub half_step_peak_m: f64,
+    /// `(half - full) / half`.
+    pub change: f64,
+    /// The change allowed: the chaotic scatter a perturbation alone brings
+    /// (the design's range over the cage angles, relative), at least
+    /// [`STEP_TOLERANCE`].
+    pub tolerance: f64,
+    /// Whether the change is inside it.
+    pub converged: bool,
+}
+
+/// The least change a halving of the step may bring before the run-up is
+/// said not to be converged: single runs of lp_rotor's run-up, converged in
+/// its step as an ensemble (0.1 % per halving), move by up to 3 % under a
+/// halving, as under any perturbation (the chaos of the rattle in the
+/// clearance); an unconverged step moves them by far more (17 % on the
+/// tapered rotor on ball bearings at 1e-4 s).
+pub const STEP_TOLERANCE: f64 = 0.05;
+
 /// Everything the run-up study found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunUpStudy {
     /// The profile.
     pub profile: ProfileFacts,
+    /// The full model's time step checked.
+    pub step_check: StepCheck,
     /// Each design on the run-up measure.
     pub designs: Vec<RunUpDesign>,
     /// The run-up optimum, if optimised.
@@ -617,6 +647,8 @@ struct Job {
     /// `None`: the profile's own setup; `Some(r)`: the rate study's `r`-th.
     rate: Option<usize>,
     full: bool,
+    /// The full model at half its step (the step check).
+    half_step: bool,
     start: usize,
     case: usize,
 }
@@ -628,6 +660,7 @@ impl Job {
             design,
             rate: None,
             full,
+            half_step: false,
             start,
             case,
         }
@@ -643,10 +676,19 @@ impl Job {
         }
     }
 
-    /// Every run of the study, each once: the cross table's, then the rate
-    /// study's not among them.
+    /// The step check's run of `case`: the first design on the full model
+    /// from cage angle 0 at half the step.
+    fn half_step(case: usize) -> Self {
+        Job {
+            half_step: true,
+            ..Job::cross(0, true, 0, case)
+        }
+    }
+
+    /// Every run of the study, each once: the step check's, the cross
+    /// table's, then the rate study's not among them.
     fn all(designs: usize, starts: usize, cases: usize, rates: &[Option<Setup>]) -> Vec<Job> {
-        let mut jobs: Vec<Job> = Vec::new();
+        let mut jobs: Vec<Job> = (0..cases).map(Job::half_step).collect();
         for d in 0..designs {
             for full in [true, false] {
                 for k in 0..starts {
@@ -704,7 +746,7 @@ pub fn study(
     jobs.retain(|j| first[j.design] == j.design);
     let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
     let reused = |j: &Job| -> Option<RunPeaks> {
-        (j.full && j.rate.is_none()).then_some(())?;
+        (j.full && j.rate.is_none() && !j.half_step).then_some(())?;
         if let Some(c) = candidates.iter().find(|c| c.windowed == own[j.design]) {
             return Some(c.peaks[j.start][j.case].clone());
         }
@@ -722,9 +764,18 @@ pub fn study(
     let reduced_coordinates =
         crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
             .unwrap_or(0);
+    let half = RunUpModel {
+        settings: TransientSettings {
+            dt_s: 0.5 * setup.full.settings.dt_s,
+            ..setup.full.settings
+        },
+        ..setup.full.clone()
+    };
     let model_of = |j: &Job| -> &RunUpModel {
         let s = j.rate.and_then(|r| rates[r].as_ref()).unwrap_or(&setup);
-        if j.full {
+        if j.half_step {
+            &half
+        } else if j.full {
             &s.full
         } else {
             &s.reduced
@@ -799,12 +850,39 @@ pub fn study(
         .collect();
     let mut facts = setup.facts.clone();
     facts.reduced_coordinates = reduced_coordinates;
+    let largest = |f: &dyn Fn(usize) -> Job| {
+        (0..nc)
+            .map(|c| peaks_of(f(c)).disk_max_m())
+            .fold(0.0, f64::max)
+    };
+    let step_check = step_check(
+        setup.full.settings.dt_s,
+        largest(&|c| Job::cross(0, true, 0, c)),
+        largest(&Job::half_step),
+        (out[0].full.range_m.1 - out[0].full.range_m.0) / out[0].full.mean_m,
+    );
     Ok(RunUpStudy {
         profile: facts,
+        step_check,
         designs: mark_scatter(out),
         optimum,
         rates: curves,
     })
+}
+
+/// The step check from the peak at the step `dt_s` and at half of it, the
+/// tolerance from `scatter`, the ensemble's range over its mean.
+pub fn step_check(dt_s: f64, peak_m: f64, half_step_peak_m: f64, scatter: f64) -> StepCheck {
+    let change = (half_step_peak_m - peak_m) / half_step_peak_m;
+    let tolerance = STEP_TOLERANCE.max(scatter);
+    StepCheck {
+        dt_s,
+        peak_m,
+        half_step_peak_m,
+        change,
+        tolerance,
+        converged: change.abs() <= tolerance,
+    }
 }
 
 /// One design of the cross table from its runs, `peaks[start][case]` on
