@@ -21,7 +21,7 @@ use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
 use crate::input::Problem;
 use crate::optimise::run_up::{RunUpModel, RunUpProblem, RunUpSpec, Windowed, NOISE};
-use crate::optimise::slp::{self, Minimax, SlpResult, SlpSettings, Termination};
+use crate::optimise::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
 use crate::optimise::DesignSpec;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -163,6 +163,20 @@ pub struct Candidate {
     /// Its runs, `[cage start][case]`, for the cross table.
     #[serde(skip)]
     pub peaks: Vec<Vec<RunPeaks>>,
+    /// As the optimiser sees it.
+    #[serde(skip)]
+    pub reduced: Reduced,
+}
+
+/// A design as the run-up optimiser sees it: the reduced model from cage angle 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reduced {
+    /// The objective (m).
+    pub objective_m: f64,
+    /// Constraints active (within 1e-4).
+    pub active: Vec<String>,
+    /// Whether every constraint holds.
+    pub feasible: bool,
 }
 
 /// One design's run-up peak against the rate.
@@ -448,37 +462,7 @@ pub fn optimise(
     let candidates = picks
         .into_iter()
         .enumerate()
-        .map(|(index, (origin, w))| {
-            let peaks = work
-                .cached(&WorkKey::RunUpCandidate { index }, || {
-                    full_runs(setup, &w, work)
-                })?
-                .into_peaks();
-            let full = measure(&setup.full, &peaks);
-            let (_, cons) = problem.trial(&w.variables())?;
-            let rest: f64 = cons
-                .iter()
-                .filter(|c| !c.name.ends_with(".support_orbit"))
-                .map(|c| c.value.max(0.0))
-                .sum();
-            let orbits =
-                full.support_max_m
-                    .iter()
-                    .zip(&w.designs)
-                    .enumerate()
-                    .all(|(d, (o, x))| {
-                        *o <= spec.design.dampers[d].limits.gap_ratio
-                            * x.gap_m
-                            * (1.0 + FEASIBILITY)
-                    });
-            Ok(Candidate {
-                origin,
-                full,
-                feasible: rest <= FEASIBILITY && orbits,
-                windowed: w,
-                peaks,
-            })
-        })
+        .map(|(index, (origin, w))| candidate(setup, spec, &problem, index, origin, w, work))
         .collect::<Result<Vec<_>, StudyError>>()?;
     // the feasible one of the smaller mean; the end point on a tie
     let pick = candidates
@@ -496,20 +480,8 @@ pub fn optimise(
     let (objective_m, active_constraints, feasible_reduced) = match chosen.origin {
         Origin::EndPoint => (r.objective * 1e-6, r.active.clone(), feasible(r)),
         Origin::Start => {
-            let (samples, cons) = problem.trial(&chosen.windowed.variables())?;
-            let peak = samples
-                .iter()
-                .map(|s| s.value)
-                .fold(f64::NEG_INFINITY, f64::max);
-            let violation: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
-            (
-                peak * 1e-6,
-                cons.iter()
-                    .filter(|c| c.value > -1e-4)
-                    .map(|c| c.name.clone())
-                    .collect(),
-                violation <= FEASIBILITY,
-            )
+            let o = &chosen.reduced;
+            (o.objective_m, o.active.clone(), o.feasible)
         }
     };
     Ok(Some(RunUpOptimum {
@@ -525,6 +497,61 @@ pub fn optimise(
         chosen: chosen.origin,
         candidates,
     }))
+}
+
+/// Candidate `index` of the run-up optimum, `w` from `origin`: its runs on
+/// the full model (kept in the store) and its constraints.
+fn candidate(
+    setup: &Setup,
+    spec: &RunUpSpec,
+    problem: &RunUpProblem,
+    index: usize,
+    origin: Origin,
+    w: Windowed,
+    work: &Work,
+) -> Result<Candidate, StudyError> {
+    let peaks = work
+        .cached(&WorkKey::RunUpCandidate { index }, || {
+            full_runs(setup, &w, work)
+        })?
+        .into_peaks();
+    let full = measure(&setup.full, &peaks);
+    let (samples, cons) = problem.trial(&w.variables())?;
+    let over = |c: &&Linearised| c.value.max(0.0);
+    let violation = |skip_orbits: bool| -> f64 {
+        cons.iter()
+            .filter(|c| !(skip_orbits && c.name.ends_with(".support_orbit")))
+            .map(|c| over(&c))
+            .sum()
+    };
+    let orbits = full
+        .support_max_m
+        .iter()
+        .zip(&w.designs)
+        .enumerate()
+        .all(|(d, (o, x))| {
+            *o <= spec.design.dampers[d].limits.gap_ratio * x.gap_m * (1.0 + FEASIBILITY)
+        });
+    Ok(Candidate {
+        origin,
+        full,
+        feasible: violation(true) <= FEASIBILITY && orbits,
+        reduced: Reduced {
+            objective_m: 1e-6
+                * samples
+                    .iter()
+                    .map(|s| s.value)
+                    .fold(f64::NEG_INFINITY, f64::max),
+            active: cons
+                .iter()
+                .filter(|c| c.value > -1e-4)
+                .map(|c| c.name.clone())
+                .collect(),
+            feasible: violation(false) <= FEASIBILITY,
+        },
+        windowed: w,
+        peaks,
+    })
 }
 
 /// The constraints' tolerance: the SLP's own.

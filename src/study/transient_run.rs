@@ -548,11 +548,34 @@ pub fn transient_checks(
     let unique: Vec<usize> = (0..jobs.len()).filter(|&i| first[i] == i).collect();
     let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) =
         unique.iter().map(|&i| (jobs[i].clone(), checks[i])).unzip();
-    let counter = super::observe::Counter::new(work.observer, "transient checks", jobs_u.len());
+    let reports = run_checks(problem, built, &jobs_u, &checks_u, work)?;
+    Ok(jobs
+        .iter()
+        .zip(&first)
+        .map(|(job, f)| {
+            let from = unique.iter().position(|u| u == f).expect("first is unique");
+            TransientReport {
+                design: job.design,
+                ..reports[from].clone()
+            }
+        })
+        .collect())
+}
+
+/// Run `jobs` in parallel, each constant-speed one judged steady against
+/// its `checks` entry `(time constant, linear value)`, and their mechanisms.
+fn run_checks(
+    problem: &Problem,
+    built: &Built,
+    jobs: &[TransientJob],
+    checks: &[Option<(f64, f64)>],
+    work: &Work,
+) -> Result<Vec<TransientReport>, StudyError> {
+    let counter = super::observe::Counter::new(work.observer, "transient checks", jobs.len());
     let ndisks = built.model.disks.len();
-    let mut reports = jobs_u
+    let mut reports = jobs
         .par_iter()
-        .zip(&checks_u)
+        .zip(checks)
         .map(|(job, check)| {
             let _item = counter.item();
             let mut r = run(problem, built, job, work)?;
@@ -569,18 +592,8 @@ pub fn transient_checks(
             Ok(r)
         })
         .collect::<Result<Vec<_>, StudyError>>()?;
-    attach_mechanisms(problem, built, &jobs_u, &mut reports, work)?;
-    Ok(jobs
-        .iter()
-        .zip(&first)
-        .map(|(job, f)| {
-            let from = unique.iter().position(|u| u == f).expect("first is unique");
-            TransientReport {
-                design: job.design,
-                ..reports[from].clone()
-            }
-        })
-        .collect())
+    attach_mechanisms(problem, built, jobs, &mut reports, work)?;
+    Ok(reports)
 }
 
 /// Decompose each constant-speed check's difference from the linear value
