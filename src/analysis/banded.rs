@@ -179,7 +179,7 @@ pub fn solve_in_place(
     for k in 0..n {
         let last_row = (k + kl).min(n - 1);
         let last_col = (k + width).min(n - 1);
-        let Some((p, _)) = pivot(k, last_row, |i| a[i * n + k].norm_sqr()) else {
+        let Some((p, best)) = pivot(k, last_row, |i| a[i * n + k].norm_sqr()) else {
             return 0.0;
         };
         if p != k {
@@ -190,38 +190,48 @@ pub fn solve_in_place(
                 b.swap(k * nrhs + r, p * nrhs + r);
             }
         }
-        let piv = a[k * n + k];
-        lo = lo.min(piv.norm());
-        hi = hi.max(piv.norm());
-        let inv = c64::new(1.0, 0.0) / piv;
-        for i in k + 1..=last_row {
-            let l = a[i * n + k] * inv;
+        // squared magnitudes (`best` is the pivot's): no `hypot` per pivot
+        lo = lo.min(best);
+        hi = hi.max(best);
+        let inv = c64::new(1.0, 0.0) / a[k * n + k];
+        // row slices, not indices: the same operations in the same order
+        // (bit-identical), without a bounds check per entry
+        let (top, bottom) = a.split_at_mut((k + 1) * n);
+        let pivot_row = &top[k * n + k + 1..=k * n + last_col];
+        let (b_top, b_bottom) = b.split_at_mut((k + 1) * nrhs);
+        let b_pivot = &b_top[k * nrhs..];
+        for i in 0..last_row - k {
+            let row = &mut bottom[i * n..(i + 1) * n];
+            let l = row[k] * inv;
             if l == c64::new(0.0, 0.0) {
                 continue;
             }
-            for j in k + 1..=last_col {
-                let u = a[k * n + j];
-                a[i * n + j] -= l * u;
+            for (x, &u) in row[k + 1..=last_col].iter_mut().zip(pivot_row) {
+                *x -= l * u;
             }
-            for r in 0..nrhs {
-                let u = b[k * nrhs + r];
-                b[i * nrhs + r] -= l * u;
+            for (x, &u) in b_bottom[i * nrhs..(i + 1) * nrhs].iter_mut().zip(b_pivot) {
+                *x -= l * u;
             }
         }
     }
     for k in (0..n).rev() {
         let last_col = (k + width).min(n - 1);
         let inv = c64::new(1.0, 0.0) / a[k * n + k];
-        for r in 0..nrhs {
-            let mut s = b[k * nrhs + r];
-            for j in k + 1..=last_col {
-                s -= a[k * n + j] * b[j * nrhs + r];
+        let row = &a[k * n + k + 1..=k * n + last_col];
+        let (upper, lower) = b.split_at_mut((k + 1) * nrhs);
+        let bk = &mut upper[k * nrhs..];
+        // each right-hand side's sum runs over j ascending, as one by one
+        for (&u, bj) in row.iter().zip(lower.chunks_exact(nrhs.max(1))) {
+            for (s, &v) in bk.iter_mut().zip(bj) {
+                *s -= u * v;
             }
-            b[k * nrhs + r] = s * inv;
+        }
+        for s in bk.iter_mut() {
+            *s *= inv;
         }
     }
     if hi > 0.0 {
-        lo / hi
+        (lo / hi).sqrt()
     } else {
         0.0
     }

@@ -117,7 +117,26 @@ impl ReducedHarmonic {
         omega: f64,
         context: &str,
     ) -> Result<Vec<Vec<c64>>, AnalysisError> {
-        let (m, nrhs) = (self.m, self.nrhs);
+        let outputs: Vec<usize> = (0..self.out.len()).collect();
+        let cols: Vec<usize> = (0..self.nrhs).collect();
+        self.solve_some(sys, omega, context, &outputs, &cols)
+    }
+
+    /// [`ReducedHarmonic::solve`] for the outputs `outputs` and the
+    /// right-hand sides `cols` only: `out[i][col]` for output `outputs[i]`,
+    /// zero in the columns left out. The elimination of each right-hand
+    /// side and each output's sum do not depend on the others, so every
+    /// value is the full solve's to the bit (what a peak search of one
+    /// curve needs, at a fraction of the cost).
+    pub fn solve_some(
+        &self,
+        sys: &LinearSystem,
+        omega: f64,
+        context: &str,
+        outputs: &[usize],
+        cols: &[usize],
+    ) -> Result<Vec<Vec<c64>>, AnalysisError> {
+        let (m, nrhs, nk) = (self.m, self.nrhs, cols.len());
         let w2 = omega * omega;
         let mut hr: Vec<c64> = (0..m * m)
             .map(|e| self.a[0][e] + self.a[1][e] * omega + self.a[2][e] * w2)
@@ -135,13 +154,19 @@ impl ReducedHarmonic {
                 self.add_outer(&mut hr, ki, kj, c64::new(dk, omega * dc));
             }
         }
-        let mut b: Vec<c64> = self
-            .rhs
-            .iter()
-            .enumerate()
-            .map(|(e, &f)| if e % nrhs < self.nc { f * w2 } else { f })
+        let mut b: Vec<c64> = (0..m)
+            .flat_map(|a| {
+                cols.iter().map(move |&c| {
+                    let f = self.rhs[a * nrhs + c];
+                    if c < self.nc {
+                        f * w2
+                    } else {
+                        f
+                    }
+                })
+            })
             .collect();
-        let ratio = banded::solve_in_place(&mut hr, m, m.max(1) - 1, m.max(1) - 1, &mut b, nrhs);
+        let ratio = banded::solve_in_place(&mut hr, m, m.max(1) - 1, m.max(1) - 1, &mut b, nk);
         if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
             return Err(AnalysisError::Singular {
                 context: context.into(),
@@ -149,18 +174,18 @@ impl ReducedHarmonic {
                 pivot_ratio: ratio,
             });
         }
-        Ok(self
-            .out
+        Ok(outputs
             .iter()
-            .map(|o| {
-                (0..nrhs)
-                    .map(|col| {
-                        o.iter()
-                            .enumerate()
-                            .map(|(a, &x)| x * b[a * nrhs + col])
-                            .sum()
-                    })
-                    .collect()
+            .map(|&o| {
+                let mut row = vec![ZERO; nrhs];
+                for (i, &col) in cols.iter().enumerate() {
+                    row[col] = self.out[o]
+                        .iter()
+                        .enumerate()
+                        .map(|(a, &x)| x * b[a * nk + i])
+                        .sum();
+                }
+                row
             })
             .collect())
     }

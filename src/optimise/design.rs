@@ -3,7 +3,7 @@
 //! constraints the pole/zero rules, the power budget, stability and the
 //! physical limits (MODEL.md section 7).
 
-use super::evaluator::{Evaluator, PointKind, SpeedData};
+use super::evaluator::{Evaluator, PointKind, Response, SpeedData};
 use super::front::{self, AtBudget, Budgeted, Solve};
 use super::lp::{self, Row};
 use super::slp::{Linearised, Minimax, SlpSettings, Termination};
@@ -152,8 +152,8 @@ struct Curve<'a> {
     case: usize,
     /// The grid speed the search is around.
     interval: usize,
-    /// Every point's amplitudes at the last speed tried (kept across the
-    /// search's evaluations).
+    /// Every point's amplitudes at the last speed tried, where the rotor
+    /// is solved in full (kept across the search's evaluations).
     buf: std::cell::RefCell<Vec<f64>>,
 }
 
@@ -161,13 +161,16 @@ impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let s = self.ev.speed_data_near(self.interval, *w)?;
-        let nc = self.ev.cases.len();
-        let mut buf = self.buf.borrow_mut();
-        buf.resize(self.ev.points.len() * nc, 0.0);
-        self.ev
-            .amplitudes_into(&s, self.designs, &self.impedances, &mut buf);
-        Ok(-buf[self.point * nc + self.case])
+        let amp = self.ev.amplitude_near(
+            self.interval,
+            *w,
+            self.designs,
+            &self.impedances,
+            self.point,
+            self.case,
+            &mut self.buf.borrow_mut(),
+        )?;
+        Ok(-amp)
     }
 }
 
@@ -228,7 +231,7 @@ impl DesignProblem<'_> {
         designs: &[DamperDesign],
         s: PeakSample,
         i: usize,
-    ) -> Result<SpeedData, AnalysisError> {
+    ) -> Result<(SpeedData, Response), AnalysisError> {
         let ev = self.ev;
         let n = ev.grid.len();
         let (lo, hi) = (
@@ -236,7 +239,7 @@ impl DesignProblem<'_> {
             ev.grid[(i + 1).min(n - 1)].omega,
         );
         if hi - lo <= 0.0 {
-            return Ok(ev.grid[i].clone());
+            return Ok((ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true)));
         }
         let curve = Curve {
             ev,
@@ -263,10 +266,13 @@ impl DesignProblem<'_> {
         let w = *res.state().get_best_param().unwrap_or(&s.omega);
         let data = ev.speed_data_near(i, w)?;
         let grid_amp = ev.response(&ev.grid[i], designs, false).amp[s.point][s.case];
-        if ev.response(&data, designs, false).amp[s.point][s.case] >= grid_amp {
-            Ok(data)
+        // the amplitudes do not depend on `with_grad`: the sample's own
+        // response, gradients and all, decides
+        let refined = ev.response(&data, designs, true);
+        if refined.amp[s.point][s.case] >= grid_amp {
+            Ok((data, refined))
         } else {
-            Ok(ev.grid[i].clone())
+            Ok((ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true)))
         }
     }
 
@@ -322,12 +328,11 @@ impl DesignProblem<'_> {
         // every peak in the LP is refined: a sample switching between grid and
         // refined values would make the merit jump and stall the trust region
         for (s, amp, i) in self.grid_peaks(amps, |k| k == PointKind::Response, 0.5) {
-            let data = if amp > 0.0 {
+            let (data, r) = if amp > 0.0 {
                 self.refine(designs, s, i)?
             } else {
-                ev.grid[i].clone()
+                (ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true))
             };
-            let r = ev.response(&data, designs, true);
             samples.push(Linearised {
                 name: format!(
                     "{}:{}@{:.1}rpm",
@@ -412,12 +417,11 @@ impl DesignProblem<'_> {
             let PointKind::Support(d) = ev.points[s.point].1 else {
                 continue;
             };
-            let data = if amp > 0.0 {
+            let (_, r) = if amp > 0.0 {
                 self.refine(designs, s, i)?
             } else {
-                ev.grid[i].clone()
+                (ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true))
             };
-            let r = ev.response(&data, designs, true);
             let allow = self.spec.dampers[d].limits.gap_ratio * designs[d].gap_m;
             let v = r.amp[s.point][s.case] / allow;
             let mut grad = Self::log_gradient(x, &r.grad[s.point][s.case], 1.0 / allow);

@@ -27,6 +27,9 @@ use crate::model::{Point, UnbalanceCase};
 use faer::c64;
 use std::sync::{Arc, OnceLock};
 
+/// The context of a peak search's singular reduced rotor.
+const PEAK: &str = "refining a peak for the optimiser";
+
 /// Rotor data at one speed, per slot: a point's x amplitude (isotropic:
 /// the forward whirl, one slot per point), or its x and y amplitudes (two
 /// slots per point, `axes` = 2).
@@ -310,24 +313,89 @@ impl Evaluator {
         if let Some(u) = &self.off_grid {
             return u.speed_data_near(i, omega);
         }
-        let reduced = self.reduced[i].get_or_init(|| {
-            let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
-            let solutions: Vec<&[c64]> = self.solutions[around].iter().map(|s| &s[..]).collect();
-            ReducedHarmonic::new(
-                &self.sys,
-                &self.columns.0,
-                &self.unit_loads(),
-                &solutions,
-                &self.slot_dofs(),
-            )
-        });
-        match reduced {
+        match self.reduced_near(i) {
             Some(r) => {
-                let values = r.solve(&self.sys, omega, "refining a peak for the optimiser")?;
+                let values = r.solve(&self.sys, omega, PEAK)?;
                 Ok(self.split(omega, values))
             }
             None => self.speed_data(omega),
         }
+    }
+
+    /// The rotor reduced around grid speed `i` (built on first use).
+    fn reduced_near(&self, i: usize) -> Option<&ReducedHarmonic> {
+        self.reduced[i]
+            .get_or_init(|| {
+                let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
+                let solutions: Vec<&[c64]> =
+                    self.solutions[around].iter().map(|s| &s[..]).collect();
+                ReducedHarmonic::new(
+                    &self.sys,
+                    &self.columns.0,
+                    &self.unit_loads(),
+                    &solutions,
+                    &self.slot_dofs(),
+                )
+            })
+            .as_ref()
+    }
+
+    /// The amplitude (m) of point `point` in case `case` for `designs` at
+    /// `omega` between grid speeds `i - 1` and `i + 1`: what
+    /// [`Evaluator::amplitudes_into`] gives there from
+    /// [`Evaluator::speed_data_near`], to the bit, with the reduced rotor
+    /// solved only for that point, the supports, the case's load columns
+    /// and the unit loads (one peak search's curve).
+    #[allow(clippy::too_many_arguments)] // one curve's data, each its own quantity
+    pub fn amplitude_near(
+        &self,
+        i: usize,
+        omega: f64,
+        designs: &[DamperDesign],
+        impedances: &[(Impedance, Impedance)],
+        point: usize,
+        case: usize,
+        buf: &mut Vec<f64>,
+    ) -> Result<f64, AnalysisError> {
+        let nc = self.cases.len();
+        let closed_form = self.sites.len() <= 2 && self.axes == 1;
+        let reduced = self
+            .off_grid
+            .is_none()
+            .then(|| self.reduced_near(i))
+            .flatten();
+        let (Some(r), true) = (reduced, closed_form) else {
+            let s = self.speed_data_near(i, omega)?;
+            buf.resize(self.points.len() * nc, 0.0);
+            self.amplitudes_into(&s, designs, impedances, buf);
+            return Ok(buf[point * nc + case]);
+        };
+        let ncols = self.columns.0.len();
+        let mut outputs = self.support_points.clone();
+        outputs.push(point);
+        let cols: Vec<usize> = self.columns.1[case]
+            .clone()
+            .chain(ncols..ncols + self.sites.len())
+            .collect();
+        let values = r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?;
+        // the points left out keep empty rows: nothing reads them
+        let mut s = SpeedData {
+            omega,
+            x0: vec![Vec::new(); self.points.len()],
+            w: vec![Vec::new(); self.points.len()],
+        };
+        for (&o, mut v) in outputs.iter().zip(values) {
+            s.w[o] = v.split_off(ncols);
+            s.x0[o] = v;
+        }
+        let (z, inv) = self.closed_form(&s, impedances);
+        Ok(self.columns.1[case]
+            .clone()
+            .map(|col| {
+                let y = self.support_solution(&s, &inv, col);
+                modulus(self.pushed_through(&s.x0[point], &s.w[point], &z, &y, col))
+            })
+            .fold(0.0, |a, m| a + m))
     }
 
     /// Slot values (the load columns, then the unit loads) as speed data.
@@ -361,6 +429,30 @@ impl Evaluator {
             }
             return;
         }
+        let (z, inv) = self.closed_form(s, impedances);
+        let ranges = &self.columns.1;
+        for p in 0..s.x0.len() {
+            out[p * nc..(p + 1) * nc].fill(0.0);
+        }
+        // a forward whirl has b = 0: a worst-phase case sums its columns' moduli
+        for (c, r) in ranges.iter().enumerate() {
+            for col in r.clone() {
+                let y = self.support_solution(s, &inv, col);
+                for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
+                    out[p * nc + c] += modulus(self.pushed_through(x0, w, &z, &y, col));
+                }
+            }
+        }
+    }
+
+    /// One or two dampers' impedances at `s`'s speed and the inverse of
+    /// `M = I + W_ss D`, in closed form.
+    fn closed_form(
+        &self,
+        s: &SpeedData,
+        impedances: &[(Impedance, Impedance)],
+    ) -> ([c64; 2], [[c64; 2]; 2]) {
+        let nd = self.sites.len();
         let sw = c64::new(0.0, s.omega);
         let one = c64::new(1.0, 0.0);
         let mut z = [c64::new(0.0, 0.0); 2];
@@ -373,7 +465,6 @@ impl Evaluator {
             };
         }
         let sp = &self.support_points;
-        // inverse of M = I + W_ss D
         let inv: [[c64; 2]; 2] = if nd == 1 {
             [
                 [one / (one + s.w[sp[0]][0] * z[0]), c64::new(0.0, 0.0)],
@@ -385,28 +476,28 @@ impl Evaluator {
             let det = one / (a * d - b * c);
             [[d * det, -b * det], [-c * det, a * det]]
         };
-        let ranges = &self.columns.1;
-        for p in 0..s.x0.len() {
-            out[p * nc..(p + 1) * nc].fill(0.0);
-        }
-        // a forward whirl has b = 0: a worst-phase case sums its columns' moduli
-        for (c, r) in ranges.iter().enumerate() {
-            for col in r.clone() {
-                let mut y = [c64::new(0.0, 0.0); 2];
-                for i in 0..nd {
-                    for j in 0..nd {
-                        y[i] += inv[i][j] * s.x0[sp[j]][col];
-                    }
-                }
-                for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
-                    let mut v = x0[col];
-                    for d in 0..nd {
-                        v -= w[d] * z[d] * y[d];
-                    }
-                    out[p * nc + c] += modulus(v);
-                }
+        (z, inv)
+    }
+
+    /// `M^-1 X0_s` of load column `col`: the dampers' displacements.
+    fn support_solution(&self, s: &SpeedData, inv: &[[c64; 2]; 2], col: usize) -> [c64; 2] {
+        let (nd, sp) = (self.sites.len(), &self.support_points);
+        let mut y = [c64::new(0.0, 0.0); 2];
+        for i in 0..nd {
+            for j in 0..nd {
+                y[i] += inv[i][j] * s.x0[sp[j]][col];
             }
         }
+        y
+    }
+
+    /// A point's response `X0 - W D y` in load column `col`.
+    fn pushed_through(&self, x0: &[c64], w: &[c64], z: &[c64; 2], y: &[c64; 2], col: usize) -> c64 {
+        let mut v = x0[col];
+        for d in 0..self.sites.len() {
+            v -= w[d] * z[d] * y[d];
+        }
+        v
     }
 
     /// Amplitudes (and gradients if `with_grad`) for `designs` at one speed.
