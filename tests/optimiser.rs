@@ -776,3 +776,43 @@ fn refined_peaks_equal_a_fine_scan_of_the_full_solve() {
         }
     }
 }
+
+// Truth: the rotor reduced around a grid speed, solved for every output and
+// right-hand side (bounded against faer's dense LU of the full FE system by
+// `reduced_rotor_between_grid_speeds_equals_full_solve`), then pushed
+// through for the design. A peak search's curve solves the reduced rotor
+// for its own point, the supports, its case's load columns and the unit
+// loads only: the elimination of each right-hand side and each output's sum
+// do not depend on the others, so the amplitude must be the same to the
+// bit, at every point and case, isotropic (the curve's own solve) and
+// anisotropic (the full solve).
+#[test]
+fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
+    for (name, (_, _, ev, hand)) in [("isotropic", setup()), ("anisotropic", anisotropic_setup())] {
+        let imp = samd_opt::optimise::evaluator::impedances(&ev.sites, &hand);
+        let nc = ev.cases.len();
+        let mut full = vec![0.0; ev.points.len() * nc];
+        let mut buf = Vec::new();
+        for i in [1, 20, 40] {
+            let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
+            for t in [0.0, 0.38, 0.5, 0.91] {
+                let w = lo + t * (hi - lo);
+                let s = ev.speed_data_near(i, w).unwrap();
+                ev.amplitudes_into(&s, &hand, &imp, &mut full);
+                for p in 0..ev.points.len() {
+                    for c in 0..nc {
+                        let a = ev
+                            .amplitude_near(i, w, &hand, &imp, p, c, &mut buf)
+                            .unwrap();
+                        assert_eq!(
+                            a.to_bits(),
+                            full[p * nc + c].to_bits(),
+                            "{name}, grid speed {i}, t {t}, point {p}, case {c}: {a:e} against {:e}",
+                            full[p * nc + c]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
