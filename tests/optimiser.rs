@@ -785,7 +785,9 @@ fn refined_peaks_equal_a_fine_scan_of_the_full_solve() {
 // loads only: the elimination of each right-hand side and each output's sum
 // do not depend on the others, so the amplitude must be the same to the
 // bit, at every point and case, isotropic (the curve's own solve) and
-// anisotropic (the full solve).
+// anisotropic (the full solve); so must the response, gradients and all,
+// at that point and case, from the curve's speed data (its values there,
+// zeros elsewhere: each load column and point is pushed through alone).
 #[test]
 fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
     for (name, (_, _, ev, hand)) in [("isotropic", setup()), ("anisotropic", anisotropic_setup())] {
@@ -799,9 +801,10 @@ fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
                 let w = lo + t * (hi - lo);
                 let s = ev.speed_data_near(i, w).unwrap();
                 ev.amplitudes_into(&s, &hand, &imp, &mut full);
+                let r = ev.response(&s, &hand, true);
                 for p in 0..ev.points.len() {
                     for c in 0..nc {
-                        let a = ev
+                        let (a, data) = ev
                             .amplitude_near(i, w, &hand, &imp, p, c, &mut buf)
                             .unwrap();
                         assert_eq!(
@@ -810,6 +813,11 @@ fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
                             "{name}, grid speed {i}, t {t}, point {p}, case {c}: {a:e} against {:e}",
                             full[p * nc + c]
                         );
+                        // the sample taken from the curve's own data
+                        let rc = ev.response(&data, &hand, true);
+                        assert_eq!(rc.amp[p][c].to_bits(), r.amp[p][c].to_bits());
+                        let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(bits(&rc.grad[p][c]), bits(&r.grad[p][c]));
                     }
                 }
             }

@@ -155,13 +155,15 @@ struct Curve<'a> {
     /// Every point's amplitudes at the last speed tried, where the rotor
     /// is solved in full (kept across the search's evaluations).
     buf: std::cell::RefCell<Vec<f64>>,
+    /// The speed data of every speed tried, for the best one's sample.
+    tried: &'a std::cell::RefCell<Vec<SpeedData>>,
 }
 
 impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let amp = self.ev.amplitude_near(
+        let (amp, data) = self.ev.amplitude_near(
             self.interval,
             *w,
             self.designs,
@@ -170,6 +172,7 @@ impl CostFunction for Curve<'_> {
             self.case,
             &mut self.buf.borrow_mut(),
         )?;
+        self.tried.borrow_mut().push(data);
         Ok(-amp)
     }
 }
@@ -241,6 +244,7 @@ impl DesignProblem<'_> {
         if hi - lo <= 0.0 {
             return Ok((ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true)));
         }
+        let tried = std::cell::RefCell::new(Vec::new());
         let curve = Curve {
             ev,
             designs,
@@ -249,6 +253,7 @@ impl DesignProblem<'_> {
             case: s.case,
             interval: i,
             buf: Default::default(),
+            tried: &tried,
         };
         // 1e-7 of the speed: the amplitude is flat at its peak, so it is
         // found to about 1e-14 of itself times the peak's Q^2 (1e-11 at a
@@ -264,7 +269,17 @@ impl DesignProblem<'_> {
             hint: "check the model".into(),
         })?;
         let w = *res.state().get_best_param().unwrap_or(&s.omega);
-        let data = ev.speed_data_near(i, w)?;
+        // the best speed was tried: its data is the search's own (only
+        // this sample's point and case are read from it)
+        let found = tried
+            .take()
+            .into_iter()
+            .rev()
+            .find(|d| d.omega.to_bits() == w.to_bits());
+        let data = match found {
+            Some(d) => d,
+            None => ev.speed_data_near(i, w)?,
+        };
         let grid_amp = ev.response(&ev.grid[i], designs, false).amp[s.point][s.case];
         // the amplitudes do not depend on `with_grad`: the sample's own
         // response, gradients and all, decides

@@ -341,11 +341,14 @@ impl Evaluator {
     }
 
     /// The amplitude (m) of point `point` in case `case` for `designs` at
-    /// `omega` between grid speeds `i - 1` and `i + 1`: what
-    /// [`Evaluator::amplitudes_into`] gives there from
+    /// `omega` between grid speeds `i - 1` and `i + 1`, with the speed data
+    /// it came from: what [`Evaluator::amplitudes_into`] gives there from
     /// [`Evaluator::speed_data_near`], to the bit, with the reduced rotor
     /// solved only for that point, the supports, the case's load columns
-    /// and the unit loads (one peak search's curve).
+    /// and the unit loads (one peak search's curve). The speed data holds
+    /// those values and zeros elsewhere: [`Evaluator::response`] of it is
+    /// the full data's, to the bit, at that point and case (each load
+    /// column and each point is pushed through on its own), and only there.
     #[allow(clippy::too_many_arguments)] // one curve's data, each its own quantity
     pub fn amplitude_near(
         &self,
@@ -356,7 +359,7 @@ impl Evaluator {
         point: usize,
         case: usize,
         buf: &mut Vec<f64>,
-    ) -> Result<f64, AnalysisError> {
+    ) -> Result<(f64, SpeedData), AnalysisError> {
         let nc = self.cases.len();
         let closed_form = self.sites.len() <= 2 && self.axes == 1;
         let reduced = self
@@ -368,7 +371,7 @@ impl Evaluator {
             let s = self.speed_data_near(i, omega)?;
             buf.resize(self.points.len() * nc, 0.0);
             self.amplitudes_into(&s, designs, impedances, buf);
-            return Ok(buf[point * nc + case]);
+            return Ok((buf[point * nc + case], s));
         };
         let ncols = self.columns.0.len();
         let mut outputs = self.support_points.clone();
@@ -378,24 +381,25 @@ impl Evaluator {
             .chain(ncols..ncols + self.sites.len())
             .collect();
         let values = r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?;
-        // the points left out keep empty rows: nothing reads them
+        let zero = c64::new(0.0, 0.0);
         let mut s = SpeedData {
             omega,
-            x0: vec![Vec::new(); self.points.len()],
-            w: vec![Vec::new(); self.points.len()],
+            x0: vec![vec![zero; ncols]; self.points.len()],
+            w: vec![vec![zero; self.sites.len()]; self.points.len()],
         };
         for (&o, mut v) in outputs.iter().zip(values) {
             s.w[o] = v.split_off(ncols);
             s.x0[o] = v;
         }
         let (z, inv) = self.closed_form(&s, impedances);
-        Ok(self.columns.1[case]
+        let amplitude = self.columns.1[case]
             .clone()
             .map(|col| {
                 let y = self.support_solution(&s, &inv, col);
                 modulus(self.pushed_through(&s.x0[point], &s.w[point], &z, &y, col))
             })
-            .fold(0.0, |a, m| a + m))
+            .fold(0.0, |a, m| a + m);
+        Ok((amplitude, s))
     }
 
     /// Slot values (the load columns, then the unit loads) as speed data.
