@@ -916,3 +916,68 @@ fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() 
         lazy.iterations, lazy.evaluations, lazy.termination
     );
 }
+
+// Truth: stopping Newton on the contraction rate changes only how far each
+// step's iteration is carried, not the equations it solves, so the two
+// stops' states differ by no more than the tolerance they both meet (1e-6
+// of the largest displacement a step, summed over the steps) over a
+// stretch short enough that the contacts' chaos has not amplified the
+// difference (0.02 s, 100 steps, of lp_rotor's reduced run-up from the
+// static position, the hand dampers: the difference measured 3e-13 m after
+// 10 steps, 5e-11 after 50, 5e-10 after 150, then growing about 25-fold
+// every 0.1 s, 6e-7 m after 0.2 s); and the rate saves the iteration that
+// only confirms a small correction.
+#[test]
+fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
+    use samd_opt::analysis::transient::{InitialState, Integrator, NewtonStop, Status};
+    let p = lp_rotor();
+    let input = p.run_up.clone().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let setup = Setup::new(&p, &b, &input);
+    let dampers = p.hand_dampers().unwrap();
+    let m = &setup.reduced;
+    assert_eq!(m.settings.newton_stop, NewtonStop::Contraction);
+    let run = |stop: NewtonStop, d: f64| {
+        let n = m.start_q.len();
+        let start = InitialState {
+            q: m.start_q.clone(),
+            v: vec![0.0; n],
+            f: vec![0.0; 2 * dampers.len()],
+        };
+        let mut settings = m.settings;
+        settings.newton_stop = stop;
+        settings.duration_s = d;
+        let mut it = Integrator::new(
+            &m.model,
+            &dampers,
+            &m.cases[0],
+            &m.profile,
+            &start,
+            &settings,
+        )
+        .unwrap();
+        while it.step().unwrap() == Status::Running {}
+        it.finish()
+    };
+    let (plain, rate) = (
+        run(NewtonStop::Correction, 0.02),
+        run(NewtonStop::Contraction, 0.02),
+    );
+    let scale = plain.last.q.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let apart = plain
+        .last
+        .q
+        .iter()
+        .zip(&rate.last.q)
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    let allowed = 1e-6 * scale * plain.steps_taken as f64;
+    println!(
+        "after {} steps: apart {apart:.3e} m (allowed {allowed:.3e}); Newton iterations {} and {}",
+        plain.steps_taken, plain.newton_iterations, rate.newton_iterations
+    );
+    assert!(
+        apart <= allowed,
+        "the two stops' states part by more than the tolerance"
+    );
+    assert!(rate.newton_iterations < plain.newton_iterations);
+}

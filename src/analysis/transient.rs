@@ -158,6 +158,22 @@ pub fn generalised_alpha(rho: f64) -> (f64, f64, f64, f64) {
     (am, af, gamma, 0.25 * (1.0 - am + af).powi(2))
 }
 
+/// When a step's Newton iterations have converged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum NewtonStop {
+    /// When the last correction is within the tolerance: the accepted
+    /// displacement is then far closer than the tolerance, at the price of
+    /// one iteration that only shows the correction is small.
+    Correction,
+    /// Also when the error left, estimated from the contraction rate
+    /// `theta = |dx_k| / |dx_k-1|` of the step's last two corrections as
+    /// `theta / (1 - theta) |dx_k|` (Hairer and Wanner, Radau5), is within
+    /// the tolerance: the iteration that only confirms is saved. The rate
+    /// is the step's own (from its second iteration on), so a resumed run
+    /// takes the same iterations.
+    Contraction,
+}
+
 /// Settings with their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TransientSettings {
@@ -175,6 +191,8 @@ pub struct TransientSettings {
     pub tolerance: f64,
     /// Newton iterations before the step is refused; 30.
     pub max_newton: usize,
+    /// When Newton's iterations stop; [`NewtonStop::Correction`].
+    pub newton_stop: NewtonStop,
     /// A displacement beyond this (m) is a diverging run; 0.01.
     pub divergence_m: f64,
     /// Integrate a Craig-Bampton reduction on the bearing and support DOFs,
@@ -205,6 +223,7 @@ impl Default for TransientSettings {
             linear_bearings: false,
             tolerance: 1e-6,
             max_newton: 30,
+            newton_stop: NewtonStop::Correction,
             divergence_m: 0.01,
             reduction_cutoff_hz: None,
             cage_start_rad: 0.0,
@@ -797,10 +816,24 @@ impl Dynamics {
 
     /// Add the contact forces at `q` to `out` (shaft and support) and put
     /// each bearing's 2x2 tangent in `tangents`.
+    /// `(sin, cos)` of each ball bearing's cage angle at shaft angle `phi`:
+    /// once a step, not once an iteration.
+    fn cages(&self, phi: f64, out: &mut Vec<(f64, f64)>) {
+        out.clear();
+        out.extend(self.balls.iter().map(|ball| {
+            let bb = ball.law;
+            let cage = self.cage_start_rad
+                + phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
+            cage.sin_cos()
+        }));
+    }
+
+    /// Contact forces added to `out` and tangents of each ball bearing with
+    /// its cage at `cages` (of [`Dynamics::cages`]).
     fn bearings_and_tangents(
         &self,
         q: &[f64],
-        phi: f64,
+        cages: &[(f64, f64)],
         out: &mut [f64],
         tangents: &mut [[[f64; 2]; 2]],
     ) {
@@ -811,9 +844,7 @@ impl Dynamics {
                 q[a] - b.map_or(0.0, |i| q[i]),
                 q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
             );
-            let cage = self.cage_start_rad
-                + phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
-            let (sc, cc) = cage.sin_cos();
+            let (sc, cc) = cages[k];
             let turned = ball
                 .base
                 .iter()
@@ -854,7 +885,9 @@ impl Dynamics {
     fn bearings(&self, q: &[f64], phi: f64, out: &mut [f64]) -> Vec<[f64; 2]> {
         let mut tangents = vec![[[0.0; 2]; 2]; self.balls.len()];
         let mut own = vec![0.0; out.len()];
-        self.bearings_and_tangents(q, phi, &mut own, &mut tangents);
+        let mut cages = Vec::with_capacity(self.balls.len());
+        self.cages(phi, &mut cages);
+        self.bearings_and_tangents(q, &cages, &mut own, &mut tangents);
         for (o, v) in out.iter_mut().zip(&own) {
             *o += v;
         }
@@ -1049,6 +1082,8 @@ struct Scratch {
     c: Vec<f64>,
     cbuf: Mat<f64>,
     tangents: Vec<[[f64; 2]; 2]>,
+    /// Each ball bearing's cage `(sin, cos)` at `t + tau`.
+    cages: Vec<(f64, f64)>,
     dq: Vec<f64>,
     qt: Vec<f64>,
     res: Vec<f64>,
@@ -1234,6 +1269,7 @@ impl Integrator {
                 c: vec![0.0; n],
                 cbuf: Mat::<f64>::zeros(n, 1),
                 tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
+                cages: Vec::with_capacity(sys.balls.len()),
                 dq: vec![0.0; n],
                 qt: vec![0.0; n],
                 res: vec![0.0; n],
@@ -1674,7 +1710,7 @@ impl Integrator {
         let w = &mut self.scratch;
         let lin = self.cache.lin.as_ref().expect("factorised before");
         let n = st.q.len();
-        let phi_t = sys.profile.angle(tt);
+        sys.cages(sys.profile.angle(tt), &mut w.cages);
         let w_t = sys.profile.speed(tt).0;
         if let Some(inv) = &lin.inverse {
             w.c.iter_mut().for_each(|c| *c = 0.0);
@@ -1694,6 +1730,9 @@ impl Integrator {
             .as_ref()
             .filter(|_| lin.speed_rad_s != w_t)
             .map(|h| (h, s.c2 * (w_t - lin.speed_rad_s)));
+        let tolerance = self.settings.tolerance * scale;
+        let by_rate = self.settings.newton_stop == NewtonStop::Contraction;
+        let mut last = f64::INFINITY;
         let mut iters = 0;
         while iters < self.settings.max_newton {
             iters += 1;
@@ -1701,7 +1740,7 @@ impl Integrator {
             for &i in &s.sparse {
                 w.res[i] = 0.0;
             }
-            sys.bearings_and_tangents(&w.qt, phi_t, &mut w.res, &mut w.tangents);
+            sys.bearings_and_tangents(&w.qt, &w.cages, &mut w.res, &mut w.tangents);
             for (d, &x) in sys.sdofs.iter().enumerate() {
                 for ax in 0..2 {
                     let i = 2 * d + ax;
@@ -1763,9 +1802,15 @@ impl Integrator {
             if !norm.is_finite() {
                 break;
             }
-            if norm <= self.settings.tolerance * scale {
+            if norm <= tolerance {
                 return (true, iters);
             }
+            // the first correction has no rate of its own: it is not judged by one
+            let theta = norm / last;
+            if by_rate && iters > 1 && theta < 1.0 && theta / (1.0 - theta) * norm <= tolerance {
+                return (true, iters);
+            }
+            last = norm;
         }
         (false, iters)
     }

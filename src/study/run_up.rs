@@ -15,7 +15,7 @@ use super::observe::Counter;
 use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
-use crate::analysis::transient::{Scheme, SpeedProfile, TransientSettings};
+use crate::analysis::transient::{NewtonStop, Scheme, SpeedProfile, TransientSettings};
 use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
@@ -218,6 +218,7 @@ impl Setup {
                 reduction_cutoff_hz: Some(spec.reduction_cutoff_hz),
                 scheme: REDUCED_SCHEME,
                 dt_s: spec.reduced_dt_s,
+                newton_stop: NewtonStop::Contraction,
                 ..settings
             },
             ..full.clone()
