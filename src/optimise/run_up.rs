@@ -124,6 +124,17 @@ impl RunUpModel {
             .collect()
     }
 
+    /// The same run-up at another time step.
+    pub fn at_step(&self, dt_s: f64) -> Self {
+        RunUpModel {
+            settings: TransientSettings {
+                dt_s,
+                ..self.settings
+            },
+            ..self.clone()
+        }
+    }
+
     /// One case.
     pub fn run(
         &self,

@@ -15,7 +15,7 @@ use super::observe::Counter;
 use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
-use crate::analysis::transient::{Scheme, SpeedProfile, TransientSettings};
+use crate::analysis::transient::{NewtonStop, Scheme, SpeedProfile, TransientSettings};
 use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
@@ -295,6 +295,7 @@ impl Setup {
                 reduction_cutoff_hz: Some(spec.reduction_cutoff_hz),
                 scheme: REDUCED_SCHEME,
                 dt_s: spec.reduced_dt_s,
+                newton_stop: NewtonStop::Contraction,
                 ..settings
             },
             ..full.clone()
@@ -772,32 +773,11 @@ pub fn study(
     let mut jobs = Job::all(designs.len(), nk, nc, &rates);
     jobs.retain(|j| first[j.design] == j.design);
     let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
-    let reused = |j: &Job| -> Option<RunPeaks> {
-        (j.full && j.rate.is_none() && !j.half_step).then_some(())?;
-        if let Some(c) = candidates.iter().find(|c| c.windowed == own[j.design]) {
-            return Some(c.peaks[j.start][j.case].clone());
-        }
-        (j.start == 0).then_some(())?;
-        checks
-            .iter()
-            .find(|r| {
-                r.design == designs[j.design].kind
-                    && r.run_up_rpm.is_some()
-                    && r.case == setup.full.cases[j.case].name
-                    && r.duration_s == setup.full.duration_s
-            })
-            .map(|r| r.result.peaks.clone())
-    };
+    let reused = |j: &Job| kept_run(j, &setup, designs, &own[j.design], candidates, checks);
     let reduced_coordinates =
         crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
             .unwrap_or(0);
-    let half = RunUpModel {
-        settings: TransientSettings {
-            dt_s: 0.5 * setup.full.settings.dt_s,
-            ..setup.full.settings
-        },
-        ..setup.full.clone()
-    };
+    let half = setup.full.at_step(0.5 * setup.full.settings.dt_s);
     let model_of = |j: &Job| -> &RunUpModel {
         let s = j.rate.and_then(|r| rates[r].as_ref()).unwrap_or(&setup);
         if j.half_step {
@@ -859,29 +839,17 @@ pub fn study(
         .enumerate()
         .map(|(d, res)| design_of(problem, &setup, res, &per(d, true), &per(d, false)))
         .collect();
-    // each design's run-up peak at each rate, on the reduced model from cage angle 0
-    let curves: Vec<RateCurve> = designs
-        .iter()
-        .enumerate()
-        .map(|(d, res)| RateCurve {
-            kind: res.kind,
-            points: (0..rates.len())
-                .map(|r| {
-                    let peak = (0..nc)
-                        .map(|c| peaks_of(Job::at_rate(&rates, d, r, c)).disk_max_m())
-                        .fold(0.0, f64::max);
-                    (input.rates_rad_s2[r], peak)
-                })
-                .collect(),
-        })
-        .collect();
-    let mut facts = setup.facts.clone();
-    facts.reduced_coordinates = reduced_coordinates;
     let largest = |f: &dyn Fn(usize) -> Job| {
         (0..nc)
             .map(|c| peaks_of(f(c)).disk_max_m())
             .fold(0.0, f64::max)
     };
+    // each design's run-up peak at each rate, on the reduced model from cage angle 0
+    let curves = rate_curves(designs, &input.rates_rad_s2, |d, r| {
+        largest(&|c| Job::at_rate(&rates, d, r, c))
+    });
+    let mut facts = setup.facts.clone();
+    facts.reduced_coordinates = reduced_coordinates;
     let step_check = step_check(
         setup.full.settings.dt_s,
         largest(&|c| Job::cross(0, true, 0, c)),
@@ -895,6 +863,53 @@ pub fn study(
         optimum,
         rates: curves,
     })
+}
+
+/// A full-model run of the cross table already made: by the run-up
+/// optimiser's candidates (any cage angle), or by a transient check (cage
+/// angle 0).
+fn kept_run(
+    j: &Job,
+    setup: &Setup,
+    designs: &[DesignResult],
+    own: &Windowed,
+    candidates: &[Candidate],
+    checks: &[TransientReport],
+) -> Option<RunPeaks> {
+    (j.full && j.rate.is_none() && !j.half_step).then_some(())?;
+    if let Some(c) = candidates.iter().find(|c| c.windowed == *own) {
+        return Some(c.peaks[j.start][j.case].clone());
+    }
+    (j.start == 0).then_some(())?;
+    checks
+        .iter()
+        .find(|r| {
+            r.design == designs[j.design].kind
+                && r.run_up_rpm.is_some()
+                && r.case == setup.full.cases[j.case].name
+                && r.duration_s == setup.full.duration_s
+        })
+        .map(|r| r.result.peaks.clone())
+}
+
+/// Each design's run-up peak at each rate (`peak(design, rate)`).
+fn rate_curves(
+    designs: &[DesignResult],
+    rates_rad_s2: &[f64],
+    peak: impl Fn(usize, usize) -> f64,
+) -> Vec<RateCurve> {
+    designs
+        .iter()
+        .enumerate()
+        .map(|(d, res)| RateCurve {
+            kind: res.kind,
+            points: rates_rad_s2
+                .iter()
+                .enumerate()
+                .map(|(r, &rate)| (rate, peak(d, r)))
+                .collect(),
+        })
+        .collect()
 }
 
 /// The step check from the peak at the step `dt_s` and at half of it, the
