@@ -442,20 +442,23 @@ pub fn optimise(
     let r = &runs[best];
     // the start as given where the bounds leave it (the cross table runs
     // the same design: a chaotic run-up must see the same bits to agree)
-    let start = {
-        let v = warm[best].variables();
-        let x0: Vec<f64> = v
-            .iter()
-            .zip(lo.iter().zip(&hi))
-            .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect();
-        if x0 == v {
-            warm[best].clone()
-        } else {
-            Windowed::of(&x0)
-        }
+    let v = warm[best].variables();
+    let x0: Vec<f64> = v
+        .iter()
+        .zip(lo.iter().zip(&hi))
+        .map(|(v, (l, h))| v.clamp(*l, *h))
+        .collect();
+    let start = if x0 == v {
+        warm[best].clone()
+    } else {
+        Windowed::of(&x0)
     };
-    let end = Windowed::of(&r.x);
+    // an optimiser that took no step ends on its start's own bits
+    let end = if r.x == x0 {
+        start.clone()
+    } else {
+        Windowed::of(&r.x)
+    };
     let mut picks = vec![(Origin::EndPoint, end)];
     if picks[0].1 != start {
         picks.push((Origin::Start, start));
