@@ -226,7 +226,14 @@ pub fn choice(o: &RunUpOptimum, starts: usize) -> String {
     let [end, start] =
         [Origin::EndPoint, Origin::Start].map(|w| o.candidates.iter().find(|c| c.origin == w));
     let (Some(end), Some(start)) = (end, start) else {
-        return String::new();
+        return end.map_or(String::new(), |e| {
+            format!(
+                "It took no step from its start (the steady optimum, or the hand design without one): the run-up optimum is that design, {:.1} um [{:.1}, {:.1}] on the full model (nonlinear run-up, nominal rotor, mean over {starts} cage start angles [spread]).",
+                m_to_um(e.full.mean_m),
+                m_to_um(e.full.range_m.0),
+                m_to_um(e.full.range_m.1)
+            )
+        });
     };
     let figure = |c: &crate::study::run_up::Candidate| {
         format!(
