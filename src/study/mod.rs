@@ -491,8 +491,8 @@ impl Study {
         linear::attach_damper_reports(problem, &mut designs, &c_eq_speeds_rpm);
         let transients = if plan.ran.transients() {
             obs.stage(&format!(
-                "transient checks: {} runs with Hertz bearings",
-                2 * designs.len()
+                "transient checks: {} designs at their forward critical speeds and over the run-up, Hertz bearings",
+                designs.len()
             ));
             transient_run::transient_checks(problem, &built, &base, &designs, work)?
         } else {
