@@ -814,8 +814,6 @@ impl Dynamics {
             .collect()
     }
 
-    /// Add the contact forces at `q` to `out` (shaft and support) and put
-    /// each bearing's 2x2 tangent in `tangents`.
     /// `(sin, cos)` of each ball bearing's cage angle at shaft angle `phi`:
     /// once a step, not once an iteration.
     fn cages(&self, phi: f64, out: &mut Vec<(f64, f64)>) {
@@ -828,8 +826,9 @@ impl Dynamics {
         }));
     }
 
-    /// Contact forces added to `out` and tangents of each ball bearing with
-    /// its cage at `cages` (of [`Dynamics::cages`]).
+    /// Add the contact forces at `q` to `out` (shaft and support) and put
+    /// each bearing's 2x2 tangent in `tangents`, each cage at `cages` (of
+    /// [`Dynamics::cages`]).
     fn bearings_and_tangents(
         &self,
         q: &[f64],

@@ -126,15 +126,25 @@ pub struct SlpResult {
     pub active: Vec<String>,
 }
 
-fn objective(samples: &[Linearised]) -> f64 {
+/// The minimax objective: the largest sample.
+pub fn objective(samples: &[Linearised]) -> f64 {
     samples
         .iter()
         .map(|s| s.value)
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
-fn violation(cons: &[Linearised]) -> f64 {
+/// The sum of constraint violations.
+pub fn violation(cons: &[Linearised]) -> f64 {
     cons.iter().map(|c| c.value.max(0.0)).sum()
+}
+
+/// The names of the constraints active (within 1e-4).
+pub fn active(cons: &[Linearised]) -> Vec<String> {
+    cons.iter()
+        .filter(|c| c.value > -1e-4)
+        .map(|c| c.name.clone())
+        .collect()
 }
 
 /// The elastic LP of one step: variables `d` (n), the epigraph `t`, one
@@ -359,11 +369,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     if viol > s.feasibility {
         termination = Termination::Infeasible;
     }
-    let active = cons
-        .iter()
-        .filter(|c| c.value > -1e-4)
-        .map(|c| c.name.clone())
-        .collect();
+    let active = active(&cons);
     Ok(SlpResult {
         objective: objective(&samples),
         violation: viol,

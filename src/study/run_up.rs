@@ -409,20 +409,24 @@ pub fn optimise(
         ..Default::default()
     };
     let (lo, hi) = problem.bounds();
-    let counter = Counter::new(work.observer, "run-up optimiser, starts", warm.len());
-    let runs: Vec<SlpResult> = warm
-        .par_iter()
-        .enumerate()
-        .map(|(index, w)| {
-            let _item = counter.item();
-            let x0: Vec<f64> = w
-                .variables()
+    let x0s: Vec<Vec<f64>> = warm
+        .iter()
+        .map(|w| {
+            w.variables()
                 .iter()
                 .zip(lo.iter().zip(&hi))
                 .map(|(v, (l, h))| v.clamp(*l, *h))
-                .collect();
+                .collect()
+        })
+        .collect();
+    let counter = Counter::new(work.observer, "run-up optimiser, starts", warm.len());
+    let runs: Vec<SlpResult> = x0s
+        .par_iter()
+        .enumerate()
+        .map(|(index, x0)| {
+            let _item = counter.item();
             work.cached(&WorkKey::RunUpStart { index }, || {
-                Ok(slp::solve(&problem, &x0, &settings)?)
+                Ok(slp::solve(&problem, x0, &settings)?)
             })
         })
         .collect::<Result<_, StudyError>>()?;
@@ -442,19 +446,14 @@ pub fn optimise(
     let r = &runs[best];
     // the start as given where the bounds leave it (the cross table runs
     // the same design: a chaotic run-up must see the same bits to agree)
-    let v = warm[best].variables();
-    let x0: Vec<f64> = v
-        .iter()
-        .zip(lo.iter().zip(&hi))
-        .map(|(v, (l, h))| v.clamp(*l, *h))
-        .collect();
-    let start = if x0 == v {
+    let x0 = &x0s[best];
+    let start = if *x0 == warm[best].variables() {
         warm[best].clone()
     } else {
-        Windowed::of(&x0)
+        Windowed::of(x0)
     };
     // an optimiser that took no step ends on its start's own bits
-    let end = if r.x == x0 {
+    let end = if r.x == *x0 {
         start.clone()
     } else {
         Windowed::of(&r.x)
@@ -521,13 +520,12 @@ fn candidate(
         .into_peaks();
     let full = measure(&setup.full, &peaks);
     let (samples, cons) = problem.trial(&w.variables())?;
-    let over = |c: &&Linearised| c.value.max(0.0);
-    let violation = |skip_orbits: bool| -> f64 {
-        cons.iter()
-            .filter(|c| !(skip_orbits && c.name.ends_with(".support_orbit")))
-            .map(|c| over(&c))
-            .sum()
-    };
+    // the reduced model's orbits are replaced by the full model's
+    let rest: Vec<Linearised> = cons
+        .iter()
+        .filter(|c| !c.name.ends_with(".support_orbit"))
+        .cloned()
+        .collect();
     let orbits = full
         .support_max_m
         .iter()
@@ -539,19 +537,11 @@ fn candidate(
     Ok(Candidate {
         origin,
         full,
-        feasible: violation(true) <= FEASIBILITY && orbits,
+        feasible: slp::violation(&rest) <= FEASIBILITY && orbits,
         reduced: Reduced {
-            objective_m: 1e-6
-                * samples
-                    .iter()
-                    .map(|s| s.value)
-                    .fold(f64::NEG_INFINITY, f64::max),
-            active: cons
-                .iter()
-                .filter(|c| c.value > -1e-4)
-                .map(|c| c.name.clone())
-                .collect(),
-            feasible: violation(false) <= FEASIBILITY,
+            objective_m: 1e-6 * slp::objective(&samples),
+            active: slp::active(&cons),
+            feasible: slp::violation(&cons) <= FEASIBILITY,
         },
         windowed: w,
         peaks,
