@@ -286,9 +286,20 @@ pub enum Command {
         /// (transient.json says whether it did); a run-up 1 s.
         #[arg(long)]
         duration_s: Option<f64>,
-        /// Time step (s).
+        /// Time step (s). The run is made again at half this step and
+        /// from a cage angle 1 mrad further, beside it (in parallel), and
+        /// transient.json's `step_check` says whether the halving moved its
+        /// figure by more than 5 % or twice what the perturbation did (not
+        /// converged in the step: set a smaller one). A halving sees a
+        /// step error only in its asymptotic range: fast run-ups on
+        /// Wilson-theta can read several % low at 1e-4 s while a halving
+        /// moves them less.
         #[arg(long, default_value_t = 1e-4)]
         dt_s: f64,
+        /// Leave out the runs of the step check (a quarter of the work;
+        /// the figures' step error then goes unchecked).
+        #[arg(long)]
+        no_step_check: bool,
         /// Unbalance case (default: the first in the file).
         #[arg(long)]
         case: Option<String>,

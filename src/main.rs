@@ -365,6 +365,7 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         from_rest,
         duration_s,
         dt_s,
+        no_step_check,
         case,
         design,
         keep,
@@ -429,20 +430,35 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         key: TransientKey::Command,
     };
     progress.stage(&format!(
-        "transient: {} design, {} case, {} s",
-        kind, p.cases[case].name, job.settings.duration_s
+        "transient: {} design, {} case, {} s{}",
+        kind,
+        p.cases[case].name,
+        job.settings.duration_s,
+        if *no_step_check {
+            ""
+        } else {
+            ", and again at half the step"
+        }
     ));
-    let mut r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
-    if let Some((w, tau, linear_m)) = steady {
-        let n = b.model.disks.len();
-        r.steady = Some(samd_opt::study::transient_run::judge_steady(
-            &r,
-            w,
-            tau,
-            linear_m,
-            n,
-            job.settings.dt_s,
-        ));
+    let n = b.model.disks.len();
+    let judge = |r: &mut samd_opt::study::TransientReport| {
+        if let Some((w, tau, linear_m)) = steady {
+            r.steady = Some(samd_opt::study::transient_run::judge_steady(
+                r, w, tau, linear_m, n, r.dt_s,
+            ));
+        }
+    };
+    let r = if *no_step_check {
+        let mut r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
+        judge(&mut r);
+        r
+    } else {
+        samd_opt::study::transient_run::run_checked(&p, &b, &job, &work, judge)?
+    };
+    if let Some(c) = r.step_check.as_ref().filter(|c| !c.check.converged) {
+        if !cli.quiet {
+            eprintln!("warning: {}", report::text::run_step_sentence(c));
+        }
     }
     let files = report::write_transient(&r, &dir, formats(keep.output.charts), Some(&prov))
         .with_context(|| format!("writing results to {}", dir.display()))?;

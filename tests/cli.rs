@@ -536,6 +536,20 @@ fn transient_subcommand_writes_its_files() {
         assert!(!v[key].is_null(), "{key}");
     }
     assert!(v["seconds"].is_null(), "no wall time in transient.json");
+    // the run again at half the step and from a perturbed cage angle
+    let check = &v["step_check"];
+    for key in [
+        "dt_s",
+        "value_um",
+        "half_step_value_um",
+        "perturbed_value_um",
+        "scatter_percent",
+        "change_percent",
+        "tolerance_percent",
+    ] {
+        assert!(check[key].as_f64().unwrap().is_finite(), "step_check.{key}");
+    }
+    assert!(check["converged"].is_boolean() && check["figure"].is_string());
     for disk in ["LPT", "LPC"] {
         for key in [
             "mean_x_um",

@@ -9,10 +9,15 @@ use samd_opt::analysis::transient::{
 };
 use samd_opt::analysis::unbalance::response_at;
 use samd_opt::analysis::{orbit_major, LinearSystem};
+use samd_opt::checkpoint::{Cancel, Store};
 use samd_opt::damper::FittedDamper;
 use samd_opt::damper::Impedance;
 use samd_opt::model::Point;
 use samd_opt::model::{dof, Axis, Dof};
+use samd_opt::study::observe::Silent;
+use samd_opt::study::transient_run::{run, run_checked, TransientJob};
+use samd_opt::study::work::{TransientKey, Work};
+use samd_opt::study::DesignKind;
 use samd_opt::units::rpm_to_rad_s;
 
 /// Disk `i`'s (at `node`) 1x orbit major semi-axis in the history from step
@@ -672,4 +677,178 @@ fn the_zero_clearance_step_converges_under_step_halving() {
     for c in changes.windows(2) {
         assert!(c[1] < 0.5 * c[0], "no convergence: {changes:?}");
     }
+}
+
+/// A transient of `p` without dampers in `case`, Wilson-theta at 1e-4 s
+/// from the static equilibrium: the `transient` command's defaults.
+fn baseline_job(
+    p: &samd_opt::input::Problem,
+    case: usize,
+    profile: SpeedProfile,
+    duration_s: f64,
+) -> TransientJob {
+    TransientJob {
+        design: DesignKind::Baseline,
+        dampers: vec![],
+        case,
+        profile,
+        settings: TransientSettings {
+            duration_s,
+            gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+            ..Default::default()
+        },
+        from_rest: false,
+        key: TransientKey::Command,
+    }
+}
+
+// Truth: each rotor's run-up peak (the largest excursion of a disk from
+// its static position, the first case, cage angle 0) from
+// generalised-alpha (rho 0.7) at a quarter of the command's default step,
+// 2.5e-5 s: a scheme other than the command's Wilson-theta, at a step
+// where the two schemes' ensembles agree (lp_rotor's profile: 449.2 and
+// 448.6 um over three cage angles). The `transient` command's step check
+// (the run again at half the step) must say "not converged" where the
+// figure at its 1e-4 s step is off that truth by more than the check's
+// tolerance (the tapered rotor on ball bearings: 14 % low on
+// Wilson-theta), and "converged" where it is within it (lp_rotor's own
+// run-up profile without dampers: 2.9 % low). A single run through the
+// clearance is chaotic (cage angles alone move lp_rotor's by 1-3 %), hence
+// the tolerance (5 %, or twice what a perturbed cage angle moves the run
+// by); and a halving tells only an error in its asymptotic
+// range: lp_rotor run up at 1200-1500 rpm/s reads 6-7 % low at 1e-4 s
+// while the halving moves it by 2 %, which the check cannot see.
+#[test]
+fn the_transient_step_check_flags_an_unconverged_run_and_passes_a_converged_one() {
+    let (store, cancel) = (Store::none(), Cancel::never());
+    let work = Work {
+        store: &store,
+        cancel: &cancel,
+        observer: &Silent,
+    };
+    let ramp = |from: f64, to: f64, rate_rpm_per_s: f64| SpeedProfile::Ramp {
+        from: rpm_to_rad_s(from),
+        to: rpm_to_rad_s(to),
+        duration: (to - from) / rate_rpm_per_s,
+    };
+    for (name, p, profile, expect_converged) in [
+        ("lp_rotor", lp_rotor(), ramp(2000.0, 4500.0, 500.0), true),
+        (
+            "tapered on balls",
+            common::tapered::tapered_on_balls(),
+            ramp(1500.0, 6000.0, 1000.0),
+            false,
+        ),
+    ] {
+        let b = samd_opt::study::build(&p).unwrap();
+        let SpeedProfile::Ramp { duration, .. } = profile else {
+            unreachable!()
+        };
+        let job = baseline_job(&p, 0, profile, duration);
+        let r = run_checked(&p, &b, &job, &work, |_| {}).unwrap();
+        let c = r.step_check.as_ref().unwrap();
+        let truth_job = TransientJob {
+            settings: TransientSettings {
+                dt_s: 2.5e-5,
+                scheme: Scheme::GeneralisedAlpha(0.7),
+                ..job.settings
+            },
+            ..job.clone()
+        };
+        let largest = |r: &samd_opt::study::TransientReport| {
+            1e-6 * r
+                .disks
+                .values()
+                .map(|d| d.max_amplitude_um)
+                .fold(0.0, f64::max)
+        };
+        let truth = largest(&run(&p, &b, &truth_job, &work).unwrap());
+        let error = (c.check.peak_m - truth) / truth;
+        println!(
+            "{name}: step check {:+.2} % (scatter {:.2} %, tolerance {:.1} %, converged {}); {:.2} um at {} s against {:.2} um converged: {:+.2} %",
+            100.0 * c.check.change,
+            100.0 * c.scatter,
+            100.0 * c.check.tolerance,
+            c.check.converged,
+            c.check.peak_m * 1e6,
+            c.check.dt_s,
+            truth * 1e6,
+            100.0 * error
+        );
+        assert_eq!(
+            c.check.peak_m,
+            largest(&r),
+            "{name}: the figure checked is the run's own"
+        );
+        assert_eq!(c.check.converged, expect_converged, "{name}");
+        // the verdict matches the error the check stands for
+        assert_eq!(error.abs() <= c.check.tolerance, expect_converged, "{name}");
+    }
+}
+
+// Truth: lp_rotor's settled orbit at its first forward critical speed
+// (couple case, no dampers, Hertz bearings with clearance, five time
+// constants of the mode: `run`'s check) is chaotic: by generalised-alpha
+// at 2.5e-5 s, a step where the step error is far below the scatter, the
+// largest 1x orbit from three cage angles spans a range. A run at the
+// command's 1e-4 s inside that range (widened by the check's 5 %) has no
+// step error the scatter does not hide, and the check must not call it
+// unconverged: its tolerance takes the perturbed run's scatter.
+#[test]
+fn the_transient_step_check_does_not_take_a_chaotic_orbit_s_scatter_for_a_step_error() {
+    let (store, cancel) = (Store::none(), Cancel::never());
+    let work = Work {
+        store: &store,
+        cancel: &cancel,
+        observer: &Silent,
+    };
+    let (p, b, case) = lp_couple();
+    let w = rpm_to_rad_s(2820.3);
+    let (duration, _, _) =
+        samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
+    let job = baseline_job(&p, case, SpeedProfile::Constant(w), duration);
+    let r = run_checked(&p, &b, &job, &work, |_| {}).unwrap();
+    let c = r.step_check.as_ref().unwrap();
+    let fine: Vec<f64> = [0.0, 0.3, 0.6]
+        .iter()
+        .map(|&cage| {
+            let j = TransientJob {
+                settings: TransientSettings {
+                    dt_s: 2.5e-5,
+                    scheme: Scheme::GeneralisedAlpha(0.7),
+                    cage_start_rad: cage,
+                    ..job.settings
+                },
+                ..job.clone()
+            };
+            let r = run(&p, &b, &j, &work).unwrap();
+            1e-6 * r
+                .disks
+                .values()
+                .map(|d| d.one_x_major_um.unwrap())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let (lo, hi) = (
+        fine.iter().copied().fold(f64::INFINITY, f64::min),
+        fine.iter().copied().fold(0.0, f64::max),
+    );
+    println!(
+        "1x orbit {:.2} um at 1e-4 s, {:.2} um at 5e-5 s ({:+.2} %), perturbed scatter {:.2} %, tolerance {:.1} %; converged runs {:.2?} um",
+        c.check.peak_m * 1e6,
+        c.check.half_step_peak_m * 1e6,
+        100.0 * c.check.change,
+        100.0 * c.scatter,
+        100.0 * c.check.tolerance,
+        fine.iter().map(|x| x * 1e6).collect::<Vec<_>>()
+    );
+    let tol = samd_opt::study::run_up::STEP_TOLERANCE;
+    assert!(
+        c.check.peak_m >= lo * (1.0 - tol) && c.check.peak_m <= hi * (1.0 + tol),
+        "the run at 1e-4 s lies inside the converged runs' range"
+    );
+    assert!(
+        c.check.converged,
+        "the check takes the scatter for what it is"
+    );
 }

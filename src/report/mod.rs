@@ -124,6 +124,41 @@ pub struct TransientJson<'a> {
     /// beside it (SI: s, m).
     #[serde(skip_serializing_if = "Option::is_none")]
     steady: Option<&'a crate::study::transient_run::SteadyCheck>,
+    /// The same run at half the step: whether the figures are converged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    step_check: Option<RunStepCheckRow>,
+}
+
+/// transient.json's `step_check`.
+#[derive(Debug, Clone, serde::Serialize)]
+struct RunStepCheckRow {
+    figure: &'static str,
+    dt_s: f64,
+    value_um: f64,
+    half_step_value_um: f64,
+    perturbed_value_um: f64,
+    scatter_percent: f64,
+    change_percent: f64,
+    tolerance_percent: f64,
+    same_outcome: bool,
+    converged: bool,
+}
+
+impl From<&crate::study::transient_run::RunStepCheck> for RunStepCheckRow {
+    fn from(c: &crate::study::transient_run::RunStepCheck) -> Self {
+        RunStepCheckRow {
+            figure: c.figure,
+            dt_s: c.check.dt_s,
+            value_um: crate::units::m_to_um(c.check.peak_m),
+            half_step_value_um: crate::units::m_to_um(c.check.half_step_peak_m),
+            perturbed_value_um: crate::units::m_to_um(c.perturbed_m),
+            scatter_percent: 100.0 * c.scatter,
+            change_percent: 100.0 * c.check.change,
+            tolerance_percent: 100.0 * c.check.tolerance,
+            same_outcome: c.same_outcome,
+            converged: c.check.converged,
+        }
+    }
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -156,6 +191,7 @@ impl<'a> TransientJson<'a> {
             varying_compliance_hz: r.varying_compliance_hz,
             outcome: OutcomeRow::from(&r.outcome),
             steady: r.steady.as_ref(),
+            step_check: r.step_check.as_ref().map(RunStepCheckRow::from),
         }
     }
 }

@@ -206,6 +206,10 @@ pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
             rad_s_to_rpm(stop.speed_rad_s)
         ));
     }
+    if let Some(c) = &r.step_check {
+        text.push_str(&run_step_sentence(c));
+        text.push('\n');
+    }
     text.push_str(&format!(
         "{} steps in {:.2} s, {:.2} Newton iterations per step, {} factorisations; results in {}\n",
         r.result.steps_taken,
@@ -215,6 +219,37 @@ pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
         dir.display()
     ));
     text
+}
+
+/// The transient command's step check as a sentence, with the step to set
+/// where the figures are not converged.
+pub fn run_step_sentence(c: &crate::study::transient_run::RunStepCheck) -> String {
+    let k = &c.check;
+    let head = format!(
+        "time step: the {} reads {:.2} um at {:.1e} s and {:.2} um at half that step, {:+.1} %",
+        c.figure,
+        crate::units::m_to_um(k.peak_m),
+        k.dt_s,
+        crate::units::m_to_um(k.half_step_peak_m),
+        100.0 * k.change
+    );
+    let tol = format!(
+        "{:.0} % (the larger of {:.0} % and twice the {:.1} % a cage started {} rad further moves it by)",
+        100.0 * k.tolerance,
+        100.0 * crate::study::run_up::STEP_TOLERANCE,
+        100.0 * c.scatter,
+        crate::study::transient_run::CAGE_PERTURBATION_RAD
+    );
+    let again = format!("run again with --dt-s {:.1e} or less", 0.25 * k.dt_s);
+    match (k.converged, c.same_outcome) {
+        (true, _) => format!("{head}, within {tol}: converged in the step"),
+        (false, true) => format!(
+            "{head}, beyond {tol}: NOT converged in the step, the figures carry an error of that size; {again}"
+        ),
+        (false, false) => format!(
+            "{head}; the runs at the two steps or from the two cage angles did not all end alike (a limit reached in some): NOT converged in the step; {again}"
+        ),
+    }
 }
 
 /// The optimiser's lines of [`study_text`]: its termination, the distinct

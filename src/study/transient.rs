@@ -131,10 +131,19 @@ pub fn run_kept(
                 if step.is_multiple_of(SNAPSHOT_STEPS) {
                     kept.snapshot(work.store, &it)?;
                 }
-                // the transient command's one run tells its progress; the
+                // the transient command's runs tell their progress; the
                 // study's checks are counted run by run instead
-                if run == TransientKey::Command && step.is_multiple_of(CANCEL_CHECK_STEPS) {
-                    work.observer.step("transient, steps", step, it.steps());
+                if step.is_multiple_of(CANCEL_CHECK_STEPS) {
+                    match run {
+                        TransientKey::Command => {
+                            work.observer.step("transient, steps", step, it.steps())
+                        }
+                        TransientKey::CommandHalfStep => {
+                            work.observer
+                                .step("its half-step check, steps", step, it.steps())
+                        }
+                        TransientKey::CommandPerturbed | TransientKey::Check { .. } => {}
+                    }
                 }
             }
             Status::Done(_) => {

@@ -78,6 +78,9 @@ pub struct TransientReport {
     /// A constant-speed check's difference from the linear value, step by
     /// step of the bearing model.
     pub mechanisms: Option<super::mechanisms::Mechanisms>,
+    /// The same run at half the step, where it was run: whether the
+    /// figures are converged in the step.
+    pub step_check: Option<RunStepCheck>,
     /// The whole spectrum the peaks come from (um); not in summary.json.
     #[serde(skip)]
     pub full_spectrum: Vec<Line>,
@@ -154,6 +157,127 @@ pub fn run(
     let result = run_kept(work, job.key, it)?;
     let seconds = t0.elapsed().as_secs_f64();
     Ok(reduce(built, job, &case.name, &q0, result, seconds))
+}
+
+/// How far [`run_checked`]'s perturbed run starts the ball cage from the
+/// run's own start (rad): far too little to change a run that is not
+/// chaotic (a thousandth of a ball's pitch of 0.8 rad), enough for one
+/// through the clearance's rattle to take another path.
+pub const CAGE_PERTURBATION_RAD: f64 = 1e-3;
+
+/// Run one transient as [`run`] does and, beside it in parallel, the same
+/// run at half its step and the same run from a cage angle perturbed by
+/// [`CAGE_PERTURBATION_RAD`], each finished by `finish` (a constant-speed
+/// run's steady check), to say whether its figures are converged in the
+/// step. An implicit scheme stays stable at any step but loses amplitude
+/// and phase where the step does not resolve the contacts' and the stiff
+/// modes' periods, and no a priori bound tells by how much; and a run
+/// through the clearance is chaotic, so a halving moves it by what any
+/// perturbation does besides its step error: the perturbed run measures
+/// that part.
+pub fn run_checked(
+    problem: &Problem,
+    built: &Built,
+    job: &TransientJob,
+    work: &Work,
+    finish: impl Fn(&mut TransientReport) + Sync,
+) -> Result<TransientReport, StudyError> {
+    let half = TransientJob {
+        settings: TransientSettings {
+            dt_s: 0.5 * job.settings.dt_s,
+            ..job.settings
+        },
+        key: TransientKey::CommandHalfStep,
+        ..job.clone()
+    };
+    let perturbed = TransientJob {
+        settings: TransientSettings {
+            cage_start_rad: job.settings.cage_start_rad + CAGE_PERTURBATION_RAD,
+            ..job.settings
+        },
+        key: TransientKey::CommandPerturbed,
+        ..job.clone()
+    };
+    let finished = |job: &TransientJob| {
+        run(problem, built, job, work).map(|mut r| {
+            finish(&mut r);
+            r
+        })
+    };
+    // the half step, the longest, first: it alone takes as long as the other two
+    let (at_half, (at_step, other)) = rayon::join(
+        || finished(&half),
+        || rayon::join(|| finished(job), || finished(&perturbed)),
+    );
+    let mut r = at_step?;
+    r.step_check = Some(judge_step(&r, &at_half?, &other?));
+    Ok(r)
+}
+
+/// Whether a run's figure moved under a halving of its step by more than
+/// a perturbation alone moves it, and which figure: [`run_checked`]'s
+/// verdict.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunStepCheck {
+    /// The figure compared.
+    pub figure: &'static str,
+    /// The figure of the run from the perturbed cage angle (m).
+    pub perturbed_m: f64,
+    /// `|perturbed - run| / run`: the chaotic scatter.
+    pub scatter: f64,
+    /// The three runs ended alike (all completed, or all stopped at a
+    /// limit); otherwise the step is not converged whatever the figures say.
+    pub same_outcome: bool,
+    /// The figure at the step and at half of it, within the larger of
+    /// [`super::run_up::STEP_TOLERANCE`] and twice the scatter.
+    #[serde(flatten)]
+    pub check: super::run_up::StepCheck,
+}
+
+/// The figure a run's step is judged by, the one its report leads with: at
+/// constant speed the largest 1x orbit of a disk over the last 0.2 s (the
+/// steady orbit), otherwise the largest excursion of a disk from its
+/// static position over the run (m).
+fn headline_m(r: &TransientReport) -> (&'static str, f64) {
+    let largest =
+        |f: &dyn Fn(&DiskFigures) -> f64| 1e-6 * r.disks.values().map(f).fold(0.0, f64::max);
+    if r.rpm.is_some() {
+        (
+            "largest 1x orbit major semi-axis of a disk over the last 0.2 s",
+            largest(&|d| d.one_x_major_um.unwrap_or(0.0)),
+        )
+    } else {
+        (
+            "largest excursion of a disk from its static position over the run",
+            largest(&|d| d.max_amplitude_um),
+        )
+    }
+}
+
+/// The step check of run `r` against the same run `half` at half its step
+/// and `perturbed` from a perturbed start: the halving's change is within
+/// [`super::run_up::STEP_TOLERANCE`] or twice the change the perturbation
+/// brought, where that is more (two paths of a chaotic run differ by up to
+/// about twice a typical difference whatever the step).
+pub fn judge_step(
+    r: &TransientReport,
+    half: &TransientReport,
+    perturbed: &TransientReport,
+) -> RunStepCheck {
+    let (figure, at_step) = headline_m(r);
+    let (_, at_half) = headline_m(half);
+    let (_, perturbed_m) = headline_m(perturbed);
+    let scatter = (perturbed_m - at_step).abs() / at_step;
+    let same_outcome = r.completed() == half.completed() && r.completed() == perturbed.completed();
+    let mut check = super::run_up::step_check(r.dt_s, at_step, at_half, 2.0 * scatter);
+    check.converged &= same_outcome;
+    RunStepCheck {
+        figure,
+        perturbed_m,
+        scatter,
+        same_outcome,
+        check,
+    }
 }
 
 /// The figures of a finished run.
@@ -247,6 +371,7 @@ fn reduce(
         newton_per_step: result.newton_iterations as f64 / result.steps.max(1) as f64,
         steady: None,
         mechanisms: None,
+        step_check: None,
         spectrogram: run_up_rpm.map(|_| spectrogram(signal, &h.speed_rad_s, dt)),
         full_spectrum,
         disk_static_m,

@@ -38,6 +38,11 @@ pub enum ProfileKind {
 pub enum TransientKey {
     /// The `transient` command's run.
     Command,
+    /// The `transient` command's run again at half its step, its step check.
+    CommandHalfStep,
+    /// The `transient` command's run again from a perturbed cage angle, the
+    /// chaotic scatter its step check allows.
+    CommandPerturbed,
     /// A transient check of the study.
     Check {
         /// Of which design.
@@ -97,6 +102,8 @@ impl fmt::Display for TransientKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             TransientKey::Command => f.write_str("transient"),
+            TransientKey::CommandHalfStep => f.write_str("transient-half-step"),
+            TransientKey::CommandPerturbed => f.write_str("transient-perturbed"),
             TransientKey::Check { design, profile } => write!(
                 f,
                 "transient-{design}-{}",
@@ -223,6 +230,13 @@ mod tests {
                     index: 3,
                 },
                 "transient-seg3",
+            ),
+            (
+                WorkKey::Segment {
+                    run: TransientKey::CommandHalfStep,
+                    index: 2,
+                },
+                "transient-half-step-seg2",
             ),
         ] {
             assert_eq!(key.to_string(), name);
