@@ -852,3 +852,42 @@ fn the_transient_step_check_does_not_take_a_chaotic_orbit_s_scatter_for_a_step_e
         "the check takes the scatter for what it is"
     );
 }
+
+// Truth: sensitivity to the initial state is what parts a chaotic run from
+// a regular one. Without clearance (balls preloaded by gravity: a smooth,
+// stiff contact whose settled orbit at lp_rotor's first forward critical
+// speed is periodic and attracts every nearby start) starting the cage 1
+// mrad further, as `run`'s checks do for their scatter, must leave the
+// settled 1x orbit where it was (within 0.1 %: the perturbation changes
+// the run, not the physics); with the file's 20 um clearance (the balls
+// rattle) the same perturbation must move it by far more (ten times).
+#[test]
+fn a_perturbed_cage_moves_only_a_chaotic_settled_orbit() {
+    let (store, cancel) = (Store::none(), Cancel::never());
+    let work = Work {
+        store: &store,
+        cancel: &cancel,
+        observer: &Silent,
+    };
+    let (p, b, case) = lp_couple();
+    let w = rpm_to_rad_s(FIRST_CRITICAL_RPM);
+    let (duration, _, _) =
+        samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
+    let largest = |r: &samd_opt::study::TransientReport| {
+        r.disks
+            .values()
+            .map(|d| d.one_x_major_um.unwrap())
+            .fold(0.0, f64::max)
+    };
+    let scatter = |clearance: Option<f64>| {
+        let mut job = baseline_job(&p, case, SpeedProfile::Constant(w), duration);
+        job.settings.bearing_clearance_m = clearance;
+        let a = largest(&run(&p, &b, &job, &work).unwrap());
+        let z = largest(&run(&p, &b, &job.perturbed(), &work).unwrap());
+        (z - a).abs() / a
+    };
+    let (regular, chaotic) = (scatter(Some(0.0)), scatter(None));
+    println!("1 mrad of cage: {regular:.2e} without clearance, {chaotic:.2e} with it");
+    assert!(regular < 1e-3, "{regular}");
+    assert!(chaotic > 10.0 * regular, "{chaotic} against {regular}");
+}

@@ -166,6 +166,8 @@ pub fn transients(s: &mut String, study: &Study) {
                 },
                 t.one_x_major_m
                     .map_or("-".into(), |x| format!("{:.1}", m_to_um(x))),
+                t.perturbed_one_x_m
+                    .map_or("-".into(), |x| format!("{:.1}", m_to_um(x))),
                 format!(
                     "{:.1} at {:.0} rpm",
                     m_to_um(t.max_amplitude_m),
@@ -189,6 +191,7 @@ pub fn transients(s: &mut String, study: &Study) {
             "duration (s)",
             "outcome",
             "1x major, last 0.2 s (um)",
+            "the same from a cage 1 mrad further (um)",
             "largest displacement (um)",
             "linear steady state (um)",
             "time constants (1/(zeta w))",

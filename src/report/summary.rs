@@ -441,6 +441,9 @@ struct ConstantRow {
     time_constants: Option<f64>,
     /// The linear harmonic response at this speed, largest disk.
     linear_um: Option<f64>,
+    /// `disk_amplitude_um` of the same run from a cage angle 1 mrad
+    /// further: through the clearance the settled orbit is chaotic.
+    perturbed_disk_amplitude_um: Option<f64>,
     /// The difference from `linear_um`, bearing model by bearing model.
     mechanisms: Option<MechanismsRow>,
 }
@@ -674,6 +677,11 @@ fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
                         envelope_change: r.steady.as_ref().map(|s| s.envelope_change),
                         time_constants: r.steady.as_ref().map(|s| s.time_constants),
                         linear_um: r.steady.as_ref().map(|s| m_to_um(s.linear_m)),
+                        perturbed_disk_amplitude_um: r
+                            .steady
+                            .as_ref()
+                            .and_then(|s| s.perturbed_m)
+                            .map(m_to_um),
                         mechanisms: r.mechanisms.as_ref().map(mechanisms_row),
                     },
                 );

@@ -246,8 +246,13 @@ pub fn transient_sentence(t: &TransientFinding) -> String {
     };
     let figures = match t.one_x_major_m {
         Some(x) => format!(
-            "1x orbit {:.1} um over the last 0.2 s, largest displacement {:.1} um",
+            "1x orbit {:.1} um over the last 0.2 s{}, largest displacement {:.1} um",
             m_to_um(x),
+            t.perturbed_one_x_m.map_or(String::new(), |p| format!(
+                " ({:.1} um from a cage started 1 mrad further: through the clearance the settled orbit is chaotic, {:.0} % apart)",
+                m_to_um(p),
+                100.0 * (p - x).abs() / x
+            )),
             m_to_um(t.max_amplitude_m)
         ),
         None => format!(

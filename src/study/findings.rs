@@ -218,6 +218,10 @@ pub struct TransientFinding {
     /// Constant speed: the difference from the linear value, bearing model
     /// by bearing model.
     pub mechanisms: Option<super::mechanisms::Mechanisms>,
+    /// Constant speed, `run`'s checks: the largest 1x orbit of the same run
+    /// from a cage angle 1 mrad further (m), the settled orbit's chaotic
+    /// scatter.
+    pub perturbed_one_x_m: Option<f64>,
 }
 
 /// Everything the verdict says.
@@ -577,6 +581,7 @@ impl Inputs<'_> {
             ),
             envelope_change: r.steady.as_ref().map(|c| c.envelope_change),
             mechanisms: r.mechanisms.clone(),
+            perturbed_one_x_m: r.steady.as_ref().and_then(|c| c.perturbed_m),
             profile,
             duration_s: r.duration_s,
             completed: r.outcome == Outcome::Completed,

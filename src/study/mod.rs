@@ -491,7 +491,7 @@ impl Study {
         linear::attach_damper_reports(problem, &mut designs, &c_eq_speeds_rpm);
         let transients = if plan.ran.transients() {
             obs.stage(&format!(
-                "transient checks: {} designs at their forward critical speeds and over the run-up, Hertz bearings",
+                "transient checks: {} designs at their forward critical speeds (each also from a cage 1 mrad further) and over the run-up, Hertz bearings",
                 designs.len()
             ));
             transient_run::transient_checks(problem, &built, &base, &designs, work)?

@@ -105,6 +105,21 @@ impl TransientReport {
     }
 }
 
+impl TransientJob {
+    /// The same run from a cage angle [`CAGE_PERTURBATION_RAD`] further,
+    /// kept under its own name.
+    pub fn perturbed(&self) -> TransientJob {
+        TransientJob {
+            settings: TransientSettings {
+                cage_start_rad: self.settings.cage_start_rad + CAGE_PERTURBATION_RAD,
+                ..self.settings
+            },
+            key: self.key.perturbed(),
+            ..self.clone()
+        }
+    }
+}
+
 /// One transient run of a problem.
 #[derive(Debug, Clone)]
 pub struct TransientJob {
@@ -190,14 +205,7 @@ pub fn run_checked(
         key: TransientKey::CommandHalfStep,
         ..job.clone()
     };
-    let perturbed = TransientJob {
-        settings: TransientSettings {
-            cage_start_rad: job.settings.cage_start_rad + CAGE_PERTURBATION_RAD,
-            ..job.settings
-        },
-        key: TransientKey::CommandPerturbed,
-        ..job.clone()
-    };
+    let perturbed = job.perturbed();
     let finished = |job: &TransientJob| {
         run(problem, built, job, work).map(|mut r| {
             finish(&mut r);
@@ -434,6 +442,11 @@ pub struct SteadyCheck {
     pub time_constant_s: f64,
     /// The largest disk orbit of the linear harmonic response at this speed (m).
     pub linear_m: f64,
+    /// `run`'s checks: the same run's largest 1x orbit from a cage angle
+    /// [`CAGE_PERTURBATION_RAD`] further (m); through the clearance's
+    /// rattle the settled orbit is chaotic, and the two differ by its scatter.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub perturbed_m: Option<f64>,
 }
 
 /// The duration of a constant-speed check at `speed` for a design whose
@@ -476,6 +489,7 @@ pub fn judge_steady(
         time_constants,
         time_constant_s: tau,
         linear_m,
+        perturbed_m: None,
     }
 }
 
@@ -703,17 +717,19 @@ fn run_checks(
         .zip(checks)
         .map(|(job, check)| {
             let _item = counter.item();
-            let mut r = run(problem, built, job, work)?;
-            if let (Some((tau, linear_m)), SpeedProfile::Constant(w)) = (check, &job.profile) {
-                r.steady = Some(judge_steady(
-                    &r,
-                    *w,
-                    *tau,
-                    *linear_m,
-                    ndisks,
-                    job.settings.dt_s,
-                ));
-            }
+            let (Some((tau, linear_m)), SpeedProfile::Constant(w)) = (check, &job.profile) else {
+                return run(problem, built, job, work);
+            };
+            // the settled orbit's chaotic scatter: the same run from a perturbed cage
+            let (r, twin) = rayon::join(
+                || run(problem, built, job, work),
+                || run(problem, built, &job.perturbed(), work),
+            );
+            let mut r = r?;
+            r.steady = Some(SteadyCheck {
+                perturbed_m: Some(headline_m(&twin?).1),
+                ..judge_steady(&r, *w, *tau, *linear_m, ndisks, job.settings.dt_s)
+            });
             Ok(r)
         })
         .collect::<Result<Vec<_>, StudyError>>()?;

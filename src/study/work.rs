@@ -29,6 +29,9 @@ pub enum Front {
 pub enum ProfileKind {
     /// Constant speed, at the k-th forward critical speed of the checks.
     Constant(usize),
+    /// The same from a cage angle [`super::transient_run::CAGE_PERTURBATION_RAD`]
+    /// further: the chaotic scatter of the k-th check's orbit.
+    ConstantPerturbed(usize),
     /// A run-up.
     RunUp,
 }
@@ -98,6 +101,23 @@ impl fmt::Display for Front {
     }
 }
 
+impl TransientKey {
+    /// The key of the same run from a perturbed cage angle, the chaotic
+    /// scatter its figures are read against.
+    pub fn perturbed(self) -> TransientKey {
+        match self {
+            TransientKey::Check {
+                design,
+                profile: ProfileKind::Constant(k),
+            } => TransientKey::Check {
+                design,
+                profile: ProfileKind::ConstantPerturbed(k),
+            },
+            _ => TransientKey::CommandPerturbed,
+        }
+    }
+}
+
 impl fmt::Display for TransientKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -110,6 +130,8 @@ impl fmt::Display for TransientKey {
                 match profile {
                     ProfileKind::Constant(0) => "constant".to_string(),
                     ProfileKind::Constant(k) => format!("constant{}", k + 1),
+                    ProfileKind::ConstantPerturbed(0) => "constant-perturbed".to_string(),
+                    ProfileKind::ConstantPerturbed(k) => format!("constant{}-perturbed", k + 1),
                     ProfileKind::RunUp => "run-up".to_string(),
                 }
             ),
@@ -224,6 +246,16 @@ mod tests {
             ),
             (WorkKey::RunUpCandidate { index: 1 }, "run-up-candidate1"),
             (WorkKey::Transient(run), "transient-hand-run-up"),
+            (
+                WorkKey::Transient(
+                    TransientKey::Check {
+                        design: DesignKind::Optimised,
+                        profile: ProfileKind::Constant(1),
+                    }
+                    .perturbed(),
+                ),
+                "transient-optimized-constant2-perturbed",
+            ),
             (
                 WorkKey::Segment {
                     run: TransientKey::Command,
