@@ -37,7 +37,7 @@ fn main() {
         while it.step().unwrap() == Status::Running {}
         let r = it.finish();
         println!(
-            "steps {}, Newton iterations {} ({:.3} a step), factorisations {}, peak {:.4} um",
+            "steps {}, Newton iterations {} ({:.3} a step), factorisations {}, peak {:.9} um",
             r.steps_taken,
             r.newton_iterations,
             r.newton_iterations as f64 / r.steps_taken as f64,

@@ -21,6 +21,15 @@ pub fn row_value(row: &Row, z: &[f64]) -> f64 {
     row.iter().map(|&(k, c)| c * z[k]).sum()
 }
 
+/// Whether `x.hypot(y) < r` for certain, from `x^2 + y^2` alone (no
+/// `hypot`): below `r` by a margin (1e-12 relative) far beyond the
+/// roundings of either; `false` where unsure (then ask `hypot`), and for
+/// `r` so small that the squares could underflow.
+pub fn certainly_within(x: f64, y: f64, r: f64) -> bool {
+    let inner = r * (1.0 - 1e-12);
+    r > 1e-100 && x * x + y * y < inner * inner
+}
+
 /// One largest excursion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Excursion {
@@ -83,6 +92,14 @@ impl Point {
     }
 
     fn track(&mut self, s: Sample) {
+        if certainly_within(s.p[0], s.p[1], self.best_distance) {
+            // what the test below finds, without the hypot
+            if let Some((_, _, next @ None)) = &mut self.best {
+                *next = Some(s);
+            }
+            self.prev = s;
+            return;
+        }
         let d = s.p[0].hypot(s.p[1]);
         if d > self.best_distance {
             self.best_distance = d;

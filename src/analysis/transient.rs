@@ -13,7 +13,7 @@
 //! the run with [`Outcome::Stopped`], the history kept up to the stop: that
 //! is a verdict about the design, not a failure to compute.
 
-use super::excursion::{row_value, Row, RunPeaks, Tracker};
+use super::excursion::{certainly_within, row_value, Row, RunPeaks, Tracker};
 pub use super::history::{Channel, History, Quantity};
 use super::reduction::{craig_bampton, Reduction};
 use crate::damper::FittedDamper;
@@ -814,28 +814,41 @@ impl Dynamics {
             .collect()
     }
 
-    /// `(sin, cos)` of each ball bearing's cage angle at shaft angle `phi`:
-    /// once a step, not once an iteration.
-    fn cages(&self, phi: f64, out: &mut Vec<(f64, f64)>) {
+    /// Each ball's `(cos, sin)` at shaft angle `phi`, bearing after bearing:
+    /// once a step, not once an iteration. Bearings whose cages turn alike
+    /// share one `sin_cos` (the same angle to the bit).
+    fn ball_angles(&self, phi: f64, out: &mut Vec<(f64, f64)>) {
         out.clear();
-        out.extend(self.balls.iter().map(|ball| {
+        let mut last: Option<(f64, (f64, f64))> = None;
+        for ball in &self.balls {
             let bb = ball.law;
             let cage = self.cage_start_rad
                 + phi * bb.inner_race_radius_m / (bb.outer_race_radius_m + bb.inner_race_radius_m);
-            cage.sin_cos()
-        }));
+            let (sc, cc) = match last {
+                Some((a, sc)) if a.to_bits() == cage.to_bits() => sc,
+                _ => cage.sin_cos(),
+            };
+            last = Some((cage, (sc, cc)));
+            out.extend(
+                ball.base
+                    .iter()
+                    .map(|&(c, s)| (c * cc - s * sc, s * cc + c * sc)),
+            );
+        }
     }
 
-    /// Add the contact forces at `q` to `out` (shaft and support) and put
-    /// each bearing's 2x2 tangent in `tangents`, each cage at `cages` (of
-    /// [`Dynamics::cages`]).
-    fn bearings_and_tangents(
+    /// Each ball bearing's contact force at `q`, `fu[2 k]`, `fu[2 k + 1]`
+    /// (x, y on the shaft of bearing `k`; the support takes minus it), and
+    /// its 2x2 tangent in `tangents`, the balls at `angles` (of
+    /// [`Dynamics::ball_angles`]).
+    fn contacts(
         &self,
         q: &[f64],
-        cages: &[(f64, f64)],
-        out: &mut [f64],
+        angles: &[(f64, f64)],
+        fu: &mut [f64],
         tangents: &mut [[[f64; 2]; 2]],
     ) {
+        let mut first = 0;
         for (k, ball) in self.balls.iter().enumerate() {
             let bb = ball.law;
             let (a, b) = self.ball_dofs(ball);
@@ -843,40 +856,71 @@ impl Dynamics {
                 q[a] - b.map_or(0.0, |i| q[i]),
                 q[a + 1] - b.map_or(0.0, |i| q[i + 1]),
             );
-            let (sc, cc) = cages[k];
-            let turned = ball
-                .base
-                .iter()
-                .map(|&(c, s)| (c * cc - s * sc, s * cc + c * sc));
-            let (f, kt) = bb.contacts(dx, dy, turned);
+            let own = &angles[first..first + ball.base.len()];
+            first += ball.base.len();
+            let (f, kt) = bb.contacts(dx, dy, own.iter().copied());
+            fu[2 * k] = f[0];
+            fu[2 * k + 1] = f[1];
+            tangents[k] = kt;
+        }
+    }
+
+    /// Add the contact forces at `q` to `out` (shaft and support) and put
+    /// each bearing's 2x2 tangent in `tangents`, the balls at `angles` (of
+    /// [`Dynamics::ball_angles`]).
+    fn bearings_and_tangents(
+        &self,
+        q: &[f64],
+        angles: &[(f64, f64)],
+        fu: &mut [f64],
+        out: &mut [f64],
+        tangents: &mut [[[f64; 2]; 2]],
+    ) {
+        self.contacts(q, angles, fu, tangents);
+        for (k, ball) in self.balls.iter().enumerate() {
+            let (a, b) = self.ball_dofs(ball);
+            let f = [fu[2 * k], fu[2 * k + 1]];
             out[a] += f[0];
             out[a + 1] += f[1];
             if let Some(b) = b {
                 out[b] -= f[0];
                 out[b + 1] -= f[1];
             }
-            tangents[k] = kt;
         }
     }
 
-    fn unbalance(&self, t: f64, out: &mut [f64]) {
+    /// Each disk's unbalance force at `t`, `(disk, fx, fy)` (disks without a
+    /// phase in the case have none). Disks at the same angle share one
+    /// `sin_cos`.
+    fn unbalance_each(&self, t: f64, mut each: impl FnMut(usize, f64, f64)) {
         let (w, a) = self.profile.speed(t);
         let phi = self.profile.angle(t);
-        for (d, (disk, rows)) in self.model.disks.iter().zip(&self.disks).enumerate() {
+        let mut last: Option<(f64, (f64, f64))> = None;
+        for (d, disk) in self.model.disks.iter().enumerate() {
             let Some(phase) = self.case.disk_phase_rad(d) else {
                 continue;
             };
             let me = disk.mass_kg * disk.eccentricity_m;
             let ph = phi + phase;
-            let (s, c) = ph.sin_cos();
-            let (fx, fy) = (me * (w * w * c + a * s), me * (w * w * s - a * c));
+            let (s, c) = match last {
+                Some((x, sc)) if x.to_bits() == ph.to_bits() => sc,
+                _ => ph.sin_cos(),
+            };
+            last = Some((ph, (s, c)));
+            each(d, me * (w * w * c + a * s), me * (w * w * s - a * c));
+        }
+    }
+
+    fn unbalance(&self, t: f64, out: &mut [f64]) {
+        self.unbalance_each(t, |d, fx, fy| {
+            let rows = &self.disks[d];
             for &(k, v) in &rows[0] {
                 out[k] += fx * v;
             }
             for &(k, v) in &rows[1] {
                 out[k] += fy * v;
             }
-        }
+        });
     }
 
     /// Contact forces on the shaft (added to `out` on shaft and support), one
@@ -884,9 +928,10 @@ impl Dynamics {
     fn bearings(&self, q: &[f64], phi: f64, out: &mut [f64]) -> Vec<[f64; 2]> {
         let mut tangents = vec![[[0.0; 2]; 2]; self.balls.len()];
         let mut own = vec![0.0; out.len()];
-        let mut cages = Vec::with_capacity(self.balls.len());
-        self.cages(phi, &mut cages);
-        self.bearings_and_tangents(q, &cages, &mut own, &mut tangents);
+        let mut angles = Vec::new();
+        let mut fu = vec![0.0; 2 * self.balls.len()];
+        self.ball_angles(phi, &mut angles);
+        self.bearings_and_tangents(q, &angles, &mut fu, &mut own, &mut tangents);
         for (o, v) in out.iter_mut().zip(&own) {
             *o += v;
         }
@@ -938,6 +983,9 @@ impl Dynamics {
     /// gap, each ball bearing's deformation inside the Hertz law's range.
     fn limit_reached(&self, q: &[f64]) -> Option<Limit> {
         for (d, &x) in self.dampers.iter().zip(&self.sdofs) {
+            if certainly_within(q[x], q[x + 1], d.design.gap_m) {
+                continue;
+            }
             let r = q[x].hypot(q[x + 1]);
             if r >= d.design.gap_m {
                 return Some(Limit::AirGap {
@@ -955,8 +1003,11 @@ impl Dynamics {
                 ex -= q[x];
                 ey -= q[x + 1];
             }
-            let deformation = ex.hypot(ey) - b.clearance_m;
             let ball_d = b.outer_race_radius_m - b.inner_race_radius_m;
+            if certainly_within(ex, ey, b.clearance_m + MAX_CONTACT_STRAIN * ball_d) {
+                continue;
+            }
+            let deformation = ex.hypot(ey) - b.clearance_m;
             if deformation > MAX_CONTACT_STRAIN * ball_d {
                 return Some(Limit::Hertz {
                     bearing: ball.name.clone(),
@@ -1031,6 +1082,29 @@ struct Factorised {
     h_gyro: Option<Mat<f64>>,
     /// `J_lin^-1` on the sparse DOFs' unit vectors.
     cols: Mat<f64>,
+    /// A reduced run-up's operators of the constant part (see [`Dense`]).
+    dense: Option<Dense>,
+}
+
+/// What a reduced run-up's step applies of one factorisation: with
+/// `J_lin^-1 M`, `J_lin^-1 C` (and `J_lin^-1 G`, [`Factorised::h_gyro`]) the
+/// step's `J_lin^-1 b` is one pass over the state, without `b` and a solve
+/// of it; `J_lin^-1` of gravity and of each disk's unit loads put the loads
+/// in directly.
+#[derive(Clone)]
+struct Dense {
+    m: Mat<f64>,
+    c: Mat<f64>,
+    gravity: Vec<f64>,
+    /// Per disk, `J_lin^-1` of its x and y unit loads (rows of the basis).
+    disks: Vec<[Vec<f64>; 2]>,
+}
+
+/// `out += a x`.
+fn axpy(a: f64, x: &[f64], out: &mut [f64]) {
+    for (o, x) in out.iter_mut().zip(x) {
+        *o += a * x;
+    }
 }
 
 /// Matrices that change only with the speed or the damper windows.
@@ -1081,8 +1155,10 @@ struct Scratch {
     c: Vec<f64>,
     cbuf: Mat<f64>,
     tangents: Vec<[[f64; 2]; 2]>,
-    /// Each ball bearing's cage `(sin, cos)` at `t + tau`.
-    cages: Vec<(f64, f64)>,
+    /// Each ball's `(cos, sin)` at `t + tau`.
+    angles: Vec<(f64, f64)>,
+    /// Each ball bearing's contact force, x and y (the columns of `U`).
+    fu: Vec<f64>,
     dq: Vec<f64>,
     qt: Vec<f64>,
     res: Vec<f64>,
@@ -1268,7 +1344,8 @@ impl Integrator {
                 c: vec![0.0; n],
                 cbuf: Mat::<f64>::zeros(n, 1),
                 tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
-                cages: Vec::with_capacity(sys.balls.len()),
+                angles: Vec::new(),
+                fu: vec![0.0; 2 * sys.balls.len()],
                 dq: vec![0.0; n],
                 qt: vec![0.0; n],
                 res: vec![0.0; n],
@@ -1491,9 +1568,15 @@ impl Integrator {
             std::mem::take(&mut self.scratch.pv),
             std::mem::take(&mut self.scratch.b),
         );
-        self.constant_part(tt, w_t, &mut pa, &mut pv, &mut b);
         self.factorise(&kd, w_t, refactor);
-        let (converged, iters) = self.newton(tt, &alpha, &par, &b, scale);
+        let dense = self.cache.lin.as_ref().is_some_and(|l| l.dense.is_some());
+        let (converged, iters) = if dense {
+            self.state_terms(&mut pa, &mut pv);
+            self.newton_dense(tt, &alpha, &par, &pa, &pv, scale)
+        } else {
+            self.constant_part(tt, w_t, &mut pa, &mut pv, &mut b);
+            self.newton(tt, &alpha, &par, &b, scale)
+        };
         (self.scratch.pa, self.scratch.pv, self.scratch.b) = (pa, pv, b);
         self.state.newton_iterations += iters;
         if !converged {
@@ -1560,6 +1643,34 @@ impl Integrator {
     /// displacement at `t + tau`, `R(qt) = b - A qt + F_contact(qt) - f_theta(qt)`.
     fn constant_part(&self, tt: f64, w_t: f64, pa: &mut [f64], pv: &mut [f64], b: &mut [f64]) {
         let (s, sys) = (&self.structure, &self.sys);
+        let n = self.state.q.len();
+        self.state_terms(pa, pv);
+        b.copy_from_slice(&sys.gravity);
+        sys.unbalance(tt, b);
+        let [m_nz, c_nz, g_nz] = &sys.nz;
+        if s.lazy_gyro && sys.nz.iter().all(Option::is_none) {
+            // dense (a reduced model): the three products in one pass over b
+            for j in 0..n {
+                let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j]);
+                let (cm, cc, cg) = (column(&sys.m, j), column(&sys.c, j), column(&sys.g, j));
+                for i in 0..n {
+                    b[i] += cm[i] * xa + cc[i] * xc + cg[i] * xg;
+                }
+            }
+            return;
+        }
+        product(&sys.m, m_nz.as_ref(), pa, b, -1.0);
+        if s.lazy_gyro {
+            product(&sys.c, c_nz.as_ref(), pv, b, -1.0);
+            product(&sys.g, g_nz.as_ref(), pv, b, -w_t);
+        } else {
+            matvec(&self.cache.d_mat, pv, b, -1.0);
+        }
+    }
+
+    /// The state's part of the residual: `b = F - M pa - D pv`.
+    fn state_terms(&self, pa: &mut [f64], pv: &mut [f64]) {
+        let s = &self.structure;
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
         let n = q.len();
         let (c0, c1, c2) = (s.c0, s.c1, s.c2);
@@ -1589,27 +1700,6 @@ impl Integrator {
                     pv[i] = -c2 * q[i] + kv * v[i] + kva * a[i];
                 }
             }
-        }
-        b.copy_from_slice(&sys.gravity);
-        sys.unbalance(tt, b);
-        let [m_nz, c_nz, g_nz] = &sys.nz;
-        if s.lazy_gyro && sys.nz.iter().all(Option::is_none) {
-            // dense (a reduced model): the three products in one pass over b
-            for j in 0..n {
-                let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j]);
-                let (cm, cc, cg) = (column(&sys.m, j), column(&sys.c, j), column(&sys.g, j));
-                for i in 0..n {
-                    b[i] += cm[i] * xa + cc[i] * xc + cg[i] * xg;
-                }
-            }
-            return;
-        }
-        product(&sys.m, m_nz.as_ref(), pa, b, -1.0);
-        if s.lazy_gyro {
-            product(&sys.c, c_nz.as_ref(), pv, b, -1.0);
-            product(&sys.g, g_nz.as_ref(), pv, b, -w_t);
-        } else {
-            matvec(&self.cache.d_mat, pv, b, -1.0);
         }
     }
 
@@ -1677,6 +1767,35 @@ impl Integrator {
             .basis
             .is_some()
             .then(|| lu.solve(Mat::<f64>::identity(n, n)));
+        let dense = inverse
+            .as_ref()
+            .filter(|_| h_gyro.is_some() && s.lazy_gyro)
+            .map(|inv| {
+                // products with J_lin^-1 (as the old step's c = J_lin^-1 b was)
+                let apply = |x: &[f64]| {
+                    let mut out = vec![0.0; n];
+                    matvec(inv, x, &mut out, 1.0);
+                    out
+                };
+                let unit = |row: &Row| {
+                    let mut x = vec![0.0; n];
+                    for &(k, v) in row {
+                        x[k] += v;
+                    }
+                    apply(&x)
+                };
+                Dense {
+                    m: inv * &self.sys.m,
+                    c: inv * &self.sys.c,
+                    gravity: apply(&self.sys.gravity),
+                    disks: self
+                        .sys
+                        .disks
+                        .iter()
+                        .map(|[x, y]| [unit(x), unit(y)])
+                        .collect(),
+                }
+            });
         self.cache.lin = Some(Factorised {
             lu,
             inverse,
@@ -1687,6 +1806,7 @@ impl Integrator {
             a_ref,
             speed_rad_s: w_t,
             h_gyro,
+            dense,
         });
     }
 
@@ -1709,7 +1829,7 @@ impl Integrator {
         let w = &mut self.scratch;
         let lin = self.cache.lin.as_ref().expect("factorised before");
         let n = st.q.len();
-        sys.cages(sys.profile.angle(tt), &mut w.cages);
+        sys.ball_angles(sys.profile.angle(tt), &mut w.angles);
         let w_t = sys.profile.speed(tt).0;
         if let Some(inv) = &lin.inverse {
             w.c.iter_mut().for_each(|c| *c = 0.0);
@@ -1739,7 +1859,7 @@ impl Integrator {
             for &i in &s.sparse {
                 w.res[i] = 0.0;
             }
-            sys.bearings_and_tangents(&w.qt, &w.cages, &mut w.res, &mut w.tangents);
+            sys.bearings_and_tangents(&w.qt, &w.angles, &mut w.fu, &mut w.res, &mut w.tangents);
             for (d, &x) in sys.sdofs.iter().enumerate() {
                 for ax in 0..2 {
                     let i = 2 * d + ax;
@@ -1810,6 +1930,143 @@ impl Integrator {
                 return (true, iters);
             }
             last = norm;
+        }
+        (false, iters)
+    }
+
+    /// [`Integrator::newton`] for a reduced run-up ([`Dense`]): the same
+    /// iteration on the same equations, its products regrouped. `J_ref^-1
+    /// R(qt) = c - qt + Z f(qt)` with `c = J_ref^-1 (b - d0) - k H qt` (`H =
+    /// J_ref^-1 G`, `k = c2 (w - w_ref)`) built in one pass over the state and
+    /// the predictor, then moved by `-k H dq` after each correction, and `Z f`
+    /// the contact forces through `J_ref^-1 U`: the contact update then
+    /// costs `dq = (c - qt) + Z (f - c')` with `U^T Z = W` known.
+    fn newton_dense(
+        &mut self,
+        tt: f64,
+        alpha: &[f64],
+        par: &[(f64, f64, f64)],
+        pa: &[f64],
+        pv: &[f64],
+        scale: f64,
+    ) -> (bool, usize) {
+        let (s, sys, st) = (&self.structure, &self.sys, &self.state);
+        let w = &mut self.scratch;
+        let lin = self.cache.lin.as_ref().expect("factorised before");
+        let (Some(ops), Some(h), Some(inv)) = (&lin.dense, &lin.h_gyro, &lin.inverse) else {
+            unreachable!("a dense factorisation has its operators")
+        };
+        let n = st.q.len();
+        sys.ball_angles(sys.profile.angle(tt), &mut w.angles);
+        let w_t = sys.profile.speed(tt).0;
+        let k = if lin.speed_rad_s != w_t {
+            s.c2 * (w_t - lin.speed_rad_s)
+        } else {
+            0.0
+        };
+        // c = J^-1 (F - M pa - (C + w G) pv - d0) - k H qt
+        w.c.copy_from_slice(&ops.gravity);
+        sys.unbalance_each(tt, |d, fx, fy| {
+            let [x, y] = &ops.disks[d];
+            for ((c, x), y) in w.c.iter_mut().zip(x).zip(y) {
+                *c += fx * x + fy * y;
+            }
+        });
+        for j in 0..n {
+            let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j] - k * w.qt[j]);
+            let (cm, cc, cg) = (column(&ops.m, j), column(&ops.c, j), column(h, j));
+            for (((c, m), cc), g) in w.c.iter_mut().zip(cm).zip(cc).zip(cg) {
+                *c += m * xa + cc * xc + g * xg;
+            }
+        }
+        for (d, &x) in sys.sdofs.iter().enumerate() {
+            for ax in 0..2 {
+                let i = 2 * d + ax;
+                let d0 = (st.f[i] * (1.0 - alpha[d]) + alpha[d] * par[d].0 * st.q[x + ax])
+                    / (1.0 + alpha[d]);
+                if d0 != 0.0 {
+                    axpy(-d0, column(inv, x + ax), &mut w.c);
+                }
+            }
+        }
+        let nb = s.u_mat.ncols();
+        let tolerance = self.settings.tolerance * scale;
+        let by_rate = self.settings.newton_stop == NewtonStop::Contraction;
+        let mut last = f64::INFINITY;
+        let mut iters = 0;
+        while iters < self.settings.max_newton {
+            iters += 1;
+            sys.contacts(&w.qt, &w.angles, &mut w.fu, &mut w.tangents);
+            for ((y, c), q) in w.ybuf.iter_mut().zip(&w.c).zip(&w.qt) {
+                *y = c - q;
+            }
+            if nb > 0 {
+                let small = &mut w.small;
+                // U^T y = U^T (c - qt) + W f
+                for (r, &(a, b)) in s.u_pairs.iter().enumerate() {
+                    let wf: f64 = (0..nb).map(|c| lin.w[r * nb + c] * w.fu[c]).sum();
+                    small.uty[r] = w.ybuf[a] - b.map_or(0.0, |b| w.ybuf[b]) + wf;
+                }
+                let solved = if nb == 4 {
+                    // two ball bearings: the same operations at a size the compiler unrolls
+                    let uty = <[f64; 4]>::try_from(&small.uty[..4]).expect("4");
+                    let solved = contact_solve::<4, 16>(&w.tangents, &lin.w, &uty);
+                    if let Some(c) = solved {
+                        small.rhs[..4].copy_from_slice(&c);
+                    }
+                    solved.is_some()
+                } else {
+                    small.contact_system(&w.tangents, &lin.w, nb);
+                    small.solve(nb)
+                };
+                if solved {
+                    for (g, c) in w.fu.iter_mut().zip(&small.rhs) {
+                        *g -= c;
+                    }
+                }
+            }
+            w.dq.copy_from_slice(&w.ybuf);
+            for (c, &g) in w.fu.iter().enumerate() {
+                axpy(g, column(&lin.z, c), &mut w.dq);
+            }
+            let mut norm = 0.0f64;
+            for (q, d) in w.qt.iter_mut().zip(&w.dq) {
+                *q += d;
+                norm = norm.max(d.abs());
+            }
+            if !norm.is_finite() {
+                break;
+            }
+            if norm <= tolerance {
+                return (true, iters);
+            }
+            // the first correction has no rate of its own: it is not judged by one
+            let theta = norm / last;
+            if by_rate && iters > 1 && theta < 1.0 && theta / (1.0 - theta) * norm <= tolerance {
+                return (true, iters);
+            }
+            last = norm;
+            if k != 0.0 {
+                // c -= k H dq, four columns a pass
+                let cols = &sys.g_cols;
+                let mut quads = cols.chunks_exact(4);
+                for q in &mut quads {
+                    let x = [
+                        -k * w.dq[q[0]],
+                        -k * w.dq[q[1]],
+                        -k * w.dq[q[2]],
+                        -k * w.dq[q[3]],
+                    ];
+                    let (h0, h1) = (&column(h, q[0])[..n], &column(h, q[1])[..n]);
+                    let (h2, h3) = (&column(h, q[2])[..n], &column(h, q[3])[..n]);
+                    for (i, c) in w.c[..n].iter_mut().enumerate() {
+                        *c += h0[i] * x[0] + h1[i] * x[1] + h2[i] * x[2] + h3[i] * x[3];
+                    }
+                }
+                for &j in quads.remainder() {
+                    axpy(-k * w.dq[j], column(h, j), &mut w.c);
+                }
+            }
         }
         (false, iters)
     }
@@ -1926,17 +2183,7 @@ fn contact_update(
     for (k, &(a, b)) in s.u_pairs.iter().enumerate() {
         small.uty[k] = y[a] - b.map_or(0.0, |b| y[b]);
     }
-    // S is block diagonal: each bearing's 2x2 tangent on its own two columns
-    for r in 0..nb {
-        let (bearing, row) = (r / 2, r % 2);
-        let kt = &tangents[bearing][row];
-        for c in 0..nb {
-            small.m[r * nb + c] = if r == c { 1.0 } else { 0.0 }
-                + kt[0] * w[(2 * bearing) * nb + c]
-                + kt[1] * w[(2 * bearing + 1) * nb + c];
-        }
-        small.rhs[r] = kt[0] * small.uty[2 * bearing] + kt[1] * small.uty[2 * bearing + 1];
-    }
+    small.contact_system(tangents, w, nb);
     if !small.solve(nb) {
         return;
     }
@@ -1959,6 +2206,22 @@ impl SmallSystem {
             m: vec![0.0; nb * nb],
             rhs: vec![0.0; nb],
             uty: vec![0.0; nb],
+        }
+    }
+
+    /// `I + S W` and `S U^T y` from `uty` (`U^T y`), the tangents `S` and
+    /// `W` (row-major).
+    fn contact_system(&mut self, tangents: &[[[f64; 2]; 2]], w: &[f64], nb: usize) {
+        // S is block diagonal: each bearing's 2x2 tangent on its own two columns
+        for r in 0..nb {
+            let (bearing, row) = (r / 2, r % 2);
+            let kt = &tangents[bearing][row];
+            for c in 0..nb {
+                self.m[r * nb + c] = if r == c { 1.0 } else { 0.0 }
+                    + kt[0] * w[(2 * bearing) * nb + c]
+                    + kt[1] * w[(2 * bearing + 1) * nb + c];
+            }
+            self.rhs[r] = kt[0] * self.uty[2 * bearing] + kt[1] * self.uty[2 * bearing + 1];
         }
     }
 
@@ -1997,6 +2260,66 @@ impl SmallSystem {
         }
         true
     }
+}
+
+/// [`SmallSystem::contact_system`] and [`SmallSystem::solve`] at a fixed
+/// size `N` (`NN = N N`), the same operations in the same order: the
+/// solution, or `None` for a singular matrix.
+fn contact_solve<const N: usize, const NN: usize>(
+    tangents: &[[[f64; 2]; 2]],
+    w: &[f64],
+    uty: &[f64; N],
+) -> Option<[f64; N]> {
+    let w = <&[f64; NN]>::try_from(&w[..NN]).expect("N x N");
+    let (mut m, mut rhs) = ([0.0; NN], [0.0; N]);
+    for r in 0..N {
+        let (bearing, row) = (r / 2, r % 2);
+        let kt = &tangents[bearing][row];
+        for c in 0..N {
+            m[r * N + c] = if r == c { 1.0 } else { 0.0 }
+                + kt[0] * w[(2 * bearing) * N + c]
+                + kt[1] * w[(2 * bearing + 1) * N + c];
+        }
+        rhs[r] = kt[0] * uty[2 * bearing] + kt[1] * uty[2 * bearing + 1];
+    }
+    eliminate::<N, NN>(&mut m, &mut rhs).then_some(rhs)
+}
+
+/// [`SmallSystem::solve`]'s elimination at a fixed size `N` (`NN = N N`):
+/// the same operations in the same order.
+fn eliminate<const N: usize, const NN: usize>(a: &mut [f64; NN], b: &mut [f64; N]) -> bool {
+    let n = N;
+    for k in 0..n {
+        let p = (k..n)
+            .max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))
+            .unwrap_or(k);
+        if a[p * n + k] == 0.0 || !a[p * n + k].is_finite() {
+            return false;
+        }
+        if p != k {
+            for j in 0..n {
+                a.swap(k * n + j, p * n + j);
+            }
+            b.swap(k, p);
+        }
+        for i in k + 1..n {
+            let l = a[i * n + k] / a[k * n + k];
+            if l != 0.0 {
+                for j in k..n {
+                    a[i * n + j] -= l * a[k * n + j];
+                }
+                b[i] -= l * b[k];
+            }
+        }
+    }
+    for k in (0..n).rev() {
+        let mut v = b[k];
+        for j in k + 1..n {
+            v -= a[k * n + j] * b[j];
+        }
+        b[k] = v / a[k * n + k];
+    }
+    true
 }
 
 /// The number of coordinates the integrator works in for `model` with
