@@ -1997,15 +1997,13 @@ impl Integrator {
         while iters < self.settings.max_newton {
             iters += 1;
             sys.contacts(&w.qt, &w.angles, &mut w.fu, &mut w.tangents);
-            for ((y, c), q) in w.ybuf.iter_mut().zip(&w.c).zip(&w.qt) {
-                *y = c - q;
-            }
+            let (c, qt) = (&w.c, &w.qt);
             if nb > 0 {
                 let small = &mut w.small;
                 // U^T y = U^T (c - qt) + W f
                 for (r, &(a, b)) in s.u_pairs.iter().enumerate() {
                     let wf: f64 = (0..nb).map(|c| lin.w[r * nb + c] * w.fu[c]).sum();
-                    small.uty[r] = w.ybuf[a] - b.map_or(0.0, |b| w.ybuf[b]) + wf;
+                    small.uty[r] = (c[a] - qt[a]) - b.map_or(0.0, |b| c[b] - qt[b]) + wf;
                 }
                 let solved = if nb == 4 {
                     // two ball bearings: the same operations at a size the compiler unrolls
@@ -2025,14 +2023,28 @@ impl Integrator {
                     }
                 }
             }
-            w.dq.copy_from_slice(&w.ybuf);
-            for (c, &g) in w.fu.iter().enumerate() {
-                axpy(g, column(&lin.z, c), &mut w.dq);
-            }
+            // dq = (c - qt) + Z (f - c'), the columns summed in order; qt += dq
             let mut norm = 0.0f64;
-            for (q, d) in w.qt.iter_mut().zip(&w.dq) {
-                *q += d;
-                norm = norm.max(d.abs());
+            let (c, qt, dq, g) = (&w.c[..n], &mut w.qt[..n], &mut w.dq[..n], &w.fu);
+            if let [g0, g1, g2, g3] = g[..] {
+                let (z0, z1) = (&column(&lin.z, 0)[..n], &column(&lin.z, 1)[..n]);
+                let (z2, z3) = (&column(&lin.z, 2)[..n], &column(&lin.z, 3)[..n]);
+                for i in 0..n {
+                    let d = c[i] - qt[i] + z0[i] * g0 + z1[i] * g1 + z2[i] * g2 + z3[i] * g3;
+                    dq[i] = d;
+                    qt[i] += d;
+                    norm = norm.max(d.abs());
+                }
+            } else {
+                for i in 0..n {
+                    let mut d = c[i] - qt[i];
+                    for (col, &gc) in g.iter().enumerate() {
+                        d += column(&lin.z, col)[i] * gc;
+                    }
+                    dq[i] = d;
+                    qt[i] += d;
+                    norm = norm.max(d.abs());
+                }
             }
             if !norm.is_finite() {
                 break;
