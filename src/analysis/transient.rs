@@ -1918,18 +1918,11 @@ impl Integrator {
                 w.qt[i] += w.dq[i];
                 norm = norm.max(w.dq[i].abs());
             }
-            if !norm.is_finite() {
-                break;
+            match verdict(norm, last, iters, tolerance, by_rate) {
+                Some(true) => return (true, iters),
+                Some(false) => break,
+                None => last = norm,
             }
-            if norm <= tolerance {
-                return (true, iters);
-            }
-            // the first correction has no rate of its own: it is not judged by one
-            let theta = norm / last;
-            if by_rate && iters > 1 && theta < 1.0 && theta / (1.0 - theta) * norm <= tolerance {
-                return (true, iters);
-            }
-            last = norm;
         }
         (false, iters)
     }
@@ -2046,18 +2039,11 @@ impl Integrator {
                     norm = norm.max(d.abs());
                 }
             }
-            if !norm.is_finite() {
-                break;
+            match verdict(norm, last, iters, tolerance, by_rate) {
+                Some(true) => return (true, iters),
+                Some(false) => break,
+                None => last = norm,
             }
-            if norm <= tolerance {
-                return (true, iters);
-            }
-            // the first correction has no rate of its own: it is not judged by one
-            let theta = norm / last;
-            if by_rate && iters > 1 && theta < 1.0 && theta / (1.0 - theta) * norm <= tolerance {
-                return (true, iters);
-            }
-            last = norm;
             if k != 0.0 {
                 // c -= k H dq, four columns a pass
                 let cols = &sys.g_cols;
@@ -2135,6 +2121,21 @@ impl Integrator {
             st.f[i] += (ft[i] - st.f[i]) / theta;
         }
     }
+}
+
+/// A Newton iteration's verdict on the norm of its correction: `Some(true)`
+/// converged, `Some(false)` not finite (give up), `None` go on.
+fn verdict(norm: f64, last: f64, iters: usize, tolerance: f64, by_rate: bool) -> Option<bool> {
+    if !norm.is_finite() {
+        return Some(false);
+    }
+    if norm <= tolerance {
+        return Some(true);
+    }
+    // the first correction has no rate of its own: it is not judged by one
+    let theta = norm / last;
+    (by_rate && iters > 1 && theta < 1.0 && theta / (1.0 - theta) * norm <= tolerance)
+        .then_some(true)
 }
 
 /// A damper's electromagnet force at `t + tau` from `f` at `t`: the lag
@@ -2224,83 +2225,44 @@ impl SmallSystem {
     /// `I + S W` and `S U^T y` from `uty` (`U^T y`), the tangents `S` and
     /// `W` (row-major).
     fn contact_system(&mut self, tangents: &[[[f64; 2]; 2]], w: &[f64], nb: usize) {
-        // S is block diagonal: each bearing's 2x2 tangent on its own two columns
-        for r in 0..nb {
-            let (bearing, row) = (r / 2, r % 2);
-            let kt = &tangents[bearing][row];
-            for c in 0..nb {
-                self.m[r * nb + c] = if r == c { 1.0 } else { 0.0 }
-                    + kt[0] * w[(2 * bearing) * nb + c]
-                    + kt[1] * w[(2 * bearing + 1) * nb + c];
-            }
-            self.rhs[r] = kt[0] * self.uty[2 * bearing] + kt[1] * self.uty[2 * bearing + 1];
-        }
+        fill_contact_system(tangents, w, &self.uty, &mut self.m, &mut self.rhs, nb);
     }
 
     /// `rhs` becomes the solution; `false` for a singular matrix.
     fn solve(&mut self, n: usize) -> bool {
-        let (a, b) = (&mut self.m, &mut self.rhs);
-        for k in 0..n {
-            let p = (k..n)
-                .max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))
-                .unwrap_or(k);
-            if a[p * n + k] == 0.0 || !a[p * n + k].is_finite() {
-                return false;
-            }
-            if p != k {
-                for j in 0..n {
-                    a.swap(k * n + j, p * n + j);
-                }
-                b.swap(k, p);
-            }
-            for i in k + 1..n {
-                let l = a[i * n + k] / a[k * n + k];
-                if l != 0.0 {
-                    for j in k..n {
-                        a[i * n + j] -= l * a[k * n + j];
-                    }
-                    b[i] -= l * b[k];
-                }
-            }
-        }
-        for k in (0..n).rev() {
-            let mut v = b[k];
-            for j in k + 1..n {
-                v -= a[k * n + j] * b[j];
-            }
-            b[k] = v / a[k * n + k];
-        }
-        true
+        eliminate(&mut self.m, &mut self.rhs, n)
     }
 }
 
-/// [`SmallSystem::contact_system`] and [`SmallSystem::solve`] at a fixed
-/// size `N` (`NN = N N`), the same operations in the same order: the
-/// solution, or `None` for a singular matrix.
-fn contact_solve<const N: usize, const NN: usize>(
+/// [`SmallSystem::contact_system`] into `m` and `rhs` (inlined, so that a
+/// fixed size unrolls).
+#[inline(always)]
+fn fill_contact_system(
     tangents: &[[[f64; 2]; 2]],
     w: &[f64],
-    uty: &[f64; N],
-) -> Option<[f64; N]> {
-    let w = <&[f64; NN]>::try_from(&w[..NN]).expect("N x N");
-    let (mut m, mut rhs) = ([0.0; NN], [0.0; N]);
-    for r in 0..N {
+    uty: &[f64],
+    m: &mut [f64],
+    rhs: &mut [f64],
+    nb: usize,
+) {
+    // S is block diagonal: each bearing's 2x2 tangent on its own two columns
+    for r in 0..nb {
         let (bearing, row) = (r / 2, r % 2);
         let kt = &tangents[bearing][row];
-        for c in 0..N {
-            m[r * N + c] = if r == c { 1.0 } else { 0.0 }
-                + kt[0] * w[(2 * bearing) * N + c]
-                + kt[1] * w[(2 * bearing + 1) * N + c];
+        for c in 0..nb {
+            m[r * nb + c] = if r == c { 1.0 } else { 0.0 }
+                + kt[0] * w[(2 * bearing) * nb + c]
+                + kt[1] * w[(2 * bearing + 1) * nb + c];
         }
         rhs[r] = kt[0] * uty[2 * bearing] + kt[1] * uty[2 * bearing + 1];
     }
-    eliminate::<N, NN>(&mut m, &mut rhs).then_some(rhs)
 }
 
-/// [`SmallSystem::solve`]'s elimination at a fixed size `N` (`NN = N N`):
-/// the same operations in the same order.
-fn eliminate<const N: usize, const NN: usize>(a: &mut [f64; NN], b: &mut [f64; N]) -> bool {
-    let n = N;
+/// Gaussian elimination with partial pivoting of the `n x n` row-major
+/// `a`, `b` becoming the solution; `false` for a singular matrix (inlined,
+/// so that a fixed size unrolls).
+#[inline(always)]
+fn eliminate(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     for k in 0..n {
         let p = (k..n)
             .max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))
@@ -2332,6 +2294,19 @@ fn eliminate<const N: usize, const NN: usize>(a: &mut [f64; NN], b: &mut [f64; N
         b[k] = v / a[k * n + k];
     }
     true
+}
+
+/// [`SmallSystem::contact_system`] and [`SmallSystem::solve`] at a fixed
+/// size `N` (`NN = N N`), the same operations in the same order: the
+/// solution, or `None` for a singular matrix.
+fn contact_solve<const N: usize, const NN: usize>(
+    tangents: &[[[f64; 2]; 2]],
+    w: &[f64],
+    uty: &[f64; N],
+) -> Option<[f64; N]> {
+    let (mut m, mut rhs) = ([0.0; NN], [0.0; N]);
+    fill_contact_system(tangents, &w[..NN], uty, &mut m, &mut rhs, N);
+    eliminate(&mut m, &mut rhs, N).then_some(rhs)
 }
 
 /// The number of coordinates the integrator works in for `model` with
