@@ -528,7 +528,7 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
 // by the test, and the scatter of the measure. `samd-opt optimize
 // --objective run-up` on lp_rotor (the commands' path: the steady optimum,
 // then the run-up optimiser on the reduced model from it, then every design
-// re-simulated on the full model from 4 cage start angles, both cases; the
+// re-simulated on the full model from 8 cage start angles, both cases; the
 // rate study left out to bound the cost). The run-up optimum must then
 // satisfy, on the full model: each support's largest run-up orbit (about
 // its static position, over the cage angles and cases) <= eta G; the total
