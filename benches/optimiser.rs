@@ -119,7 +119,9 @@ fn fronts(
     let o = &p.optimizer;
     let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
     let seeds = seeds(spec, &[hand.to_vec()]);
-    let settings = FrontSettings::new(samd_opt::optimise::design::slp_settings(o.max_iterations));
+    let settings = FrontSettings::new(samd_opt::optimise::design::front_slp_settings(
+        o.max_iterations,
+    ));
     let both = || both_fronts(ev, spec, &b, &seeds, &Direct, &Direct, &settings).unwrap();
     let mut g = c.benchmark_group("pareto");
     g.sample_size(10);

@@ -38,8 +38,9 @@ fn main() {
     let o = &p.optimizer;
     let bw = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
     let seeds = seeds(&spec, std::slice::from_ref(&hand));
-    let mut settings =
-        FrontSettings::new(samd_opt::optimise::design::slp_settings(o.max_iterations));
+    let mut settings = FrontSettings::new(samd_opt::optimise::design::front_slp_settings(
+        o.max_iterations,
+    ));
     if let Ok(v) = std::env::var("SPREAD") {
         settings.spread_iterations = v.parse().unwrap();
     }

@@ -241,6 +241,86 @@ fn a_front_from_stopped_spread_solves_is_the_closed_form_front() {
     }
 }
 
+/// The closed-form front once polished ([`FrontSettings::polish_tolerance`],
+/// 1e-3 of the solver's tolerance): ten times its stopping tolerance, as
+/// [`ACCURACY`] is the solver's.
+const POLISHED: f64 = 1e-8;
+
+#[test]
+fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
+    // Truth: the closed-form branches (golden section), at every budget;
+    // the polish takes each budget's best from the rounds' 1e-5 to 1e-8.
+    let s = settings();
+    assert_eq!(s.polish_tolerance, Some(1e-9));
+    let b = grid();
+    let f = two_basin_front(&b, &s);
+    for (k, &bk) in b.iter().enumerate() {
+        let best = branch_a(bk).min(branch_b(bk));
+        let got = f.objective_at(k).expect("a design at every budget");
+        assert!(
+            (got - best).abs() <= POLISHED * best,
+            "polished front at {bk}: {got} against {best}"
+        );
+    }
+}
+
+/// Minimise `-(u + v / 2)` with the power `u^2 + v^2` within the budget:
+/// the optimum is on the circle, `-sqrt(5 b) / 2` at `sqrt(b / 5) (2, 1)`.
+struct OnACircle;
+
+impl Budgeted for OnACircle {
+    type Error = Infallible;
+    fn dim(&self) -> usize {
+        2
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-2.0; 2], vec![2.0; 2])
+    }
+    fn without_budget(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Infallible> {
+        let sample = Linearised {
+            name: "J".into(),
+            value: -(x[0] + 0.5 * x[1]),
+            grad: vec![-1.0, -0.5],
+        };
+        Ok((vec![sample], Vec::new()))
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        Linearised {
+            name: "power".into(),
+            value: x[0] * x[0] + x[1] * x[1],
+            grad: vec![2.0 * x[0], 2.0 * x[1]],
+        }
+    }
+    fn within_budget(&self, x: &[f64], _budget_w: f64) -> Vec<f64> {
+        x.to_vec()
+    }
+}
+
+#[test]
+fn a_solve_along_a_curved_budget_reaches_the_closed_form_with_either_penalty() {
+    // Truth: the closed-form optimum on the circle. From the far side the
+    // solve follows the curved budget; the penalty only has to exceed the
+    // budget's multiplier (sqrt(5 b) / 4 = 0.56 here, 0.56 times the
+    // start's objective), so 10 and 100 reach the same optimum.
+    let b: f64 = 1.0;
+    let want = -(5.0 * b).sqrt() / 2.0;
+    let x0 = [-0.6, -0.8];
+    for penalty in [100.0, 10.0] {
+        let slp = SlpSettings {
+            max_iterations: 200,
+            penalty,
+            ..Default::default()
+        };
+        let r = front::solve_at_budget(&OnACircle, b, &x0, &slp).unwrap();
+        assert!(r.feasible_at(b, slp.feasibility), "{r:?}");
+        assert!(
+            (r.objective - want).abs() <= ACCURACY * want.abs(),
+            "penalty {penalty}: {} against {want}",
+            r.objective
+        );
+    }
+}
+
 mod common;
 use samd_opt::damper::DamperDesign;
 use samd_opt::optimise::design::{self, corner_designs, variables_of, DesignProblem};
@@ -278,7 +358,7 @@ fn single_budget_um(ev: &Evaluator, spec: &DesignSpec, hand: &[DamperDesign], b:
 
 fn lp_front(ev: &Evaluator, spec: &DesignSpec, hand: &[DamperDesign], b: &[f64]) -> ParetoFront {
     let seeds = pareto::seeds(spec, &[hand.to_vec()]);
-    let settings = FrontSettings::new(design::slp_settings(200));
+    let settings = FrontSettings::new(design::front_slp_settings(200));
     pareto::pareto_front(ev, spec, b, &seeds, &[], &Direct, &settings).unwrap()
 }
 
@@ -393,7 +473,7 @@ fn lp_rotor_both_fronts_are_the_same_with_one_and_two_threads() {
     let (ev, spec, hand) = lp_setup();
     let b = budgets(0.5, 5.0, 4);
     let seeds = pareto::seeds(&spec, &[hand]);
-    let settings = FrontSettings::new(design::slp_settings(200));
+    let settings = FrontSettings::new(design::front_slp_settings(200));
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

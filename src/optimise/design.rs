@@ -709,6 +709,18 @@ pub fn slp_settings(max_iterations: usize) -> SlpSettings {
     }
 }
 
+/// The solver's settings of the Pareto fronts: [`slp_settings`] with the
+/// penalty at 10 ([`SlpSettings::penalty`]): the fronts' solves crawled
+/// along the curved power budget at 100 (lp_rotor's fronts: 0.70 of the
+/// iterations at 10, the optima as good, benches/README.md, issue 17
+/// session 9). The single-budget optimiser keeps 100.
+pub fn front_slp_settings(max_iterations: usize) -> SlpSettings {
+    SlpSettings {
+        penalty: 10.0,
+        ..slp_settings(max_iterations)
+    }
+}
+
 /// Solve from one start at the spec's budget.
 pub fn solve_start(
     problem: &DesignProblem,

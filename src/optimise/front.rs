@@ -218,6 +218,9 @@ pub enum Pass {
     /// A spread solve stopped at the spread's iteration limit, continued
     /// from where it stopped.
     Resume,
+    /// A budget's best design after the rounds, solved again to the
+    /// front's tighter tolerance.
+    Polish,
 }
 
 impl Pass {
@@ -231,6 +234,7 @@ impl Pass {
             Pass::FoldLower => "fold-lower",
             Pass::FoldUpper => "fold-upper",
             Pass::Resume => "resume",
+            Pass::Polish => "polish",
         }
     }
 }
@@ -314,6 +318,13 @@ pub struct FrontSettings {
     /// is kept); one still infeasible is given up, since every budget is
     /// also continued from its neighbours' best designs.
     pub spread_iterations: usize,
+    /// The solver's tolerance of the polish: after the rounds, every
+    /// budget's best design is solved again from itself to this tolerance
+    /// (none: no polish). The rounds' solves stop where their predicted
+    /// decrease falls below the solver's tolerance, some 1e-7 of the
+    /// objective short of their optima; the polish takes each budget's
+    /// best the rest of the way.
+    pub polish_tolerance: Option<f64>,
 }
 
 impl FrontSettings {
@@ -343,6 +354,9 @@ impl FrontSettings {
             fold_tolerance: 1e-3,
             // on lp_rotor's fronts (benches/README.md, issue 17 session 5)
             spread_iterations: slp.max_iterations.min(40),
+            // lp_rotor's fronts: every optimum within 1e-10 of main's
+            // or better (benches/README.md, issue 17 session 9)
+            polish_tolerance: Some(slp.tolerance * 1e-3),
         }
     }
 }
@@ -537,6 +551,22 @@ impl<B: Budgeted + ?Sized> Rounds<'_, B> {
 }
 
 impl<B: ?Sized> Rounds<'_, B> {
+    /// The polish's jobs: every budget's best design, solved again at the
+    /// budget from itself.
+    fn polish_jobs(&self) -> Vec<(Job, Vec<f64>, Option<f64>)> {
+        (0..self.budgets_w.len())
+            .filter_map(|k| {
+                let i = self.best[k]?;
+                let job = Job {
+                    pass: Pass::Polish,
+                    budget: k,
+                    start: i,
+                };
+                Some((job, self.records[i].solve.result.x.clone(), None))
+            })
+            .collect()
+    }
+
     /// The spread solves at budget `k` stopped feasible at the spread's
     /// limit.
     fn truncated(&self, k: usize) -> Vec<usize> {
@@ -585,11 +615,16 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     };
     // a resumed solve has what its spread solve left of the solver's limit
     let resume = limit(fs.slp.max_iterations - spread.max_iterations);
+    let polish = SlpSettings {
+        tolerance: fs.polish_tolerance.unwrap_or(fs.slp.tolerance),
+        ..fs.slp
+    };
     jobs.par_iter()
         .map(|(job, x0, target)| {
             let s = match job.pass {
                 Pass::Spread => &spread,
                 Pass::Resume => &resume,
+                Pass::Polish => &polish,
                 _ => &fs.slp,
             };
             let solve = runner.run(job, &|| match target {
@@ -675,6 +710,11 @@ pub fn front_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         st.done.extend(jobs.iter().map(|j| j.0));
         st.add(records);
         jobs = st.jobs(guides);
+    }
+    if settings.polish_tolerance.is_some() {
+        let jobs = st.polish_jobs();
+        let records = run_jobs(problem, budgets_w, &jobs, runner, settings)?;
+        st.add(records);
     }
     let anchors = st.anchor;
     let mut front = Front {

@@ -86,6 +86,14 @@ pub struct SlpSettings {
     /// thousandfold penalty if the point is still infeasible (20; 0 for a
     /// scout whose infeasible end is given up anyway).
     pub restoration_iterations: usize,
+    /// The l1 penalty on the constraints' violations in the merit and the
+    /// step's LP, per unit of the starting objective's magnitude (100). An
+    /// exact penalty needs only to exceed the constraints' multipliers; a
+    /// far larger one narrows the merit's valley along a curved active
+    /// constraint, and the steps crawl along it (lp_rotor's fronts: 10
+    /// takes 0.68 of the iterations of 100, benches/README.md, issue 17
+    /// session 9).
+    pub penalty: f64,
     /// Whether each step's LP refines its KKT solves (true, clarabel's
     /// default; false for the damper design, where it was a third of the
     /// LP time: [`lp::solve_qp_refined`]).
@@ -102,6 +110,7 @@ impl Default for SlpSettings {
             feasibility: 1e-6,
             regularisation: 1e-6,
             restoration_iterations: 20,
+            penalty: 100.0,
             step_refinement: true,
         }
     }
@@ -278,7 +287,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     let (mut samples, mut cons) = p.evaluate(&x)?;
     let mut evaluations = 1;
     let scale = objective(&samples).abs().max(1e-12);
-    let mut mu = 100.0 * scale;
+    let mut mu = s.penalty * scale;
     let merit = |sm: &[Linearised], c: &[Linearised], mu: f64| objective(sm) + mu * violation(c);
     let mut phi = merit(&samples, &cons, mu);
     let mut restoring = 0;

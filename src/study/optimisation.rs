@@ -429,7 +429,7 @@ fn fronts(
     let obs: &dyn Observer = work.observer;
     let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
     let seeds = pareto::seeds(spec, warm);
-    let settings = FrontSettings::new(design::slp_settings(o.max_iterations));
+    let settings = FrontSettings::new(design::front_slp_settings(o.max_iterations));
     // a count of solves for the progress: the spread and about three per
     // budget after it (the count is a guide, the front decides)
     let expected = b.len() * (seeds.len() + 3);
