@@ -325,6 +325,12 @@ pub struct FrontSettings {
     /// objective short of their optima; the polish takes each budget's
     /// best the rest of the way.
     pub polish_tolerance: Option<f64>,
+    /// The solver's penalty ([`SlpSettings::penalty`]) in the folds'
+    /// bisection (100). Near a fold the upper branch meets the edge of its
+    /// feasible set, where the budget's multiplier grows: a penalty of 10
+    /// left its solve infeasible one bisection step above the fold that
+    /// 100 finds (lp_rotor's front without the rules, on both grids).
+    pub fold_penalty: f64,
 }
 
 impl FrontSettings {
@@ -357,6 +363,7 @@ impl FrontSettings {
             // lp_rotor's fronts: every optimum within 1e-10 of main's
             // or better (benches/README.md, issue 17 session 9)
             polish_tolerance: Some(slp.tolerance * 1e-3),
+            fold_penalty: 100.0,
         }
     }
 }
@@ -778,6 +785,10 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     runner: &R,
     s: &FrontSettings,
 ) -> Result<Vec<Fold>, R::Error> {
+    let slp = SlpSettings {
+        penalty: s.fold_penalty,
+        ..s.slp
+    };
     let found: Vec<Option<Fold>> = fold_candidates(front, anchors, s)
         .par_iter()
         .map(|&k| {
@@ -803,12 +814,12 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 let (lower, upper) = rayon::join(
                     || {
                         runner.run(&job(Pass::FoldLower), &|| {
-                            solve_at_budget(problem, m, &fold.from.result.x, &s.slp)
+                            solve_at_budget(problem, m, &fold.from.result.x, &slp)
                         })
                     },
                     || {
                         runner.run(&job(Pass::FoldUpper), &|| {
-                            solve_at_budget(problem, m, &x_up, &s.slp)
+                            solve_at_budget(problem, m, &x_up, &slp)
                         })
                     },
                 );
