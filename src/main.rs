@@ -440,21 +440,7 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
             ", and again at half the step"
         }
     ));
-    let n = b.model.disks.len();
-    let judge = |r: &mut samd_opt::study::TransientReport| {
-        if let Some((w, tau, linear_m)) = steady {
-            r.steady = Some(samd_opt::study::transient_run::judge_steady(
-                r, w, tau, linear_m, n, r.dt_s,
-            ));
-        }
-    };
-    let r = if *no_step_check {
-        let mut r = samd_opt::study::transient_run::run(&p, &b, &job, &work)?;
-        judge(&mut r);
-        r
-    } else {
-        samd_opt::study::transient_run::run_checked(&p, &b, &job, &work, judge)?
-    };
+    let r = transient_runs(&p, &b, &job, &work, steady, !*no_step_check)?;
     if let Some(c) = r.step_check.as_ref().filter(|c| !c.check.converged) {
         if !cli.quiet {
             eprintln!("warning: {}", report::text::run_step_sentence(c));
@@ -477,6 +463,34 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         .into());
     }
     Ok(())
+}
+
+/// The transient command's run, each judged steady at constant speed
+/// (`steady`: speed, time constant, linear value), with its step check
+/// where `check_step`.
+fn transient_runs(
+    p: &Problem,
+    b: &samd_opt::study::Built,
+    job: &TransientJob,
+    work: &Work,
+    steady: Option<(f64, f64, f64)>,
+    check_step: bool,
+) -> Result<samd_opt::study::TransientReport, StudyError> {
+    let n = b.model.disks.len();
+    let judge = |r: &mut samd_opt::study::TransientReport| {
+        if let Some((w, tau, linear_m)) = steady {
+            r.steady = Some(samd_opt::study::transient_run::judge_steady(
+                r, w, tau, linear_m, n, r.dt_s,
+            ));
+        }
+    };
+    if check_step {
+        samd_opt::study::transient_run::run_checked(p, b, job, work, judge)
+    } else {
+        let mut r = samd_opt::study::transient_run::run(p, b, job, work)?;
+        judge(&mut r);
+        Ok(r)
+    }
 }
 
 /// The design `--design` names, and its dampers.

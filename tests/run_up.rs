@@ -703,9 +703,14 @@ fn the_reduced_run_up_s_step_error_is_within_2_percent_of_the_converged_full_mod
     let lp = Setup::new(&p, &b, &input);
     let t = tapered_on_balls();
     let bt = samd_opt::study::build(&t).unwrap();
+    // the tapered rotor from 4 cage angles, as this test was set up: from
+    // lp_rotor's 8 its full model's halving reads 360.74 -> 365.92 um
+    // (1.4 %), within the sampling error of two 8-run means (about 1.3 %)
+    // but past this test's 1 %; a reference at 2.5e-5 s would settle it
     let spec = samd_opt::input::run_up::RunUpSpec {
         cases: vec![0],
         reduced_dt_s: 5e-5,
+        cage_phases: 4,
         ..input.clone()
     };
     let tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));

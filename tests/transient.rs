@@ -679,6 +679,42 @@ fn the_zero_clearance_step_converges_under_step_halving() {
     }
 }
 
+/// A store that keeps nothing and a token never set: work for the
+/// transient runs of a test, told to no one.
+struct Quiet {
+    store: Store,
+    cancel: Cancel,
+}
+
+impl Quiet {
+    fn new() -> Self {
+        Quiet {
+            store: Store::none(),
+            cancel: Cancel::never(),
+        }
+    }
+
+    fn work(&self) -> Work<'_> {
+        Work {
+            store: &self.store,
+            cancel: &self.cancel,
+            observer: &Silent,
+        }
+    }
+}
+
+/// [`baseline_job`] at the constant speed `w`, as long as `run`'s check
+/// there (five time constants of the nearest forward mode).
+fn settled_job(
+    p: &samd_opt::input::Problem,
+    b: &samd_opt::study::Built,
+    case: usize,
+    w: f64,
+) -> TransientJob {
+    let (duration, _, _) = samd_opt::study::transient_run::steady_plan(p, b, &[], case, w).unwrap();
+    baseline_job(p, case, SpeedProfile::Constant(w), duration)
+}
+
 /// A transient of `p` without dampers in `case`, Wilson-theta at 1e-4 s
 /// from the static equilibrium: the `transient` command's defaults.
 fn baseline_job(
@@ -720,12 +756,8 @@ fn baseline_job(
 // while the halving moves it by 2 %, which the check cannot see.
 #[test]
 fn the_transient_step_check_flags_an_unconverged_run_and_passes_a_converged_one() {
-    let (store, cancel) = (Store::none(), Cancel::never());
-    let work = Work {
-        store: &store,
-        cancel: &cancel,
-        observer: &Silent,
-    };
+    let quiet = Quiet::new();
+    let work = quiet.work();
     let ramp = |from: f64, to: f64, rate_rpm_per_s: f64| SpeedProfile::Ramp {
         from: rpm_to_rad_s(from),
         to: rpm_to_rad_s(to),
@@ -796,17 +828,11 @@ fn the_transient_step_check_flags_an_unconverged_run_and_passes_a_converged_one(
 // unconverged: its tolerance takes the perturbed run's scatter.
 #[test]
 fn the_transient_step_check_does_not_take_a_chaotic_orbit_s_scatter_for_a_step_error() {
-    let (store, cancel) = (Store::none(), Cancel::never());
-    let work = Work {
-        store: &store,
-        cancel: &cancel,
-        observer: &Silent,
-    };
+    let quiet = Quiet::new();
+    let work = quiet.work();
     let (p, b, case) = lp_couple();
     let w = rpm_to_rad_s(2820.3);
-    let (duration, _, _) =
-        samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
-    let job = baseline_job(&p, case, SpeedProfile::Constant(w), duration);
+    let job = settled_job(&p, &b, case, w);
     let r = run_checked(&p, &b, &job, &work, |_| {}).unwrap();
     let c = r.step_check.as_ref().unwrap();
     let fine: Vec<f64> = [0.0, 0.3, 0.6]
@@ -863,16 +889,10 @@ fn the_transient_step_check_does_not_take_a_chaotic_orbit_s_scatter_for_a_step_e
 // rattle) the same perturbation must move it by far more (ten times).
 #[test]
 fn a_perturbed_cage_moves_only_a_chaotic_settled_orbit() {
-    let (store, cancel) = (Store::none(), Cancel::never());
-    let work = Work {
-        store: &store,
-        cancel: &cancel,
-        observer: &Silent,
-    };
+    let quiet = Quiet::new();
+    let work = quiet.work();
     let (p, b, case) = lp_couple();
     let w = rpm_to_rad_s(FIRST_CRITICAL_RPM);
-    let (duration, _, _) =
-        samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
     let largest = |r: &samd_opt::study::TransientReport| {
         r.disks
             .values()
@@ -880,7 +900,7 @@ fn a_perturbed_cage_moves_only_a_chaotic_settled_orbit() {
             .fold(0.0, f64::max)
     };
     let scatter = |clearance: Option<f64>| {
-        let mut job = baseline_job(&p, case, SpeedProfile::Constant(w), duration);
+        let mut job = settled_job(&p, &b, case, w);
         job.settings.bearing_clearance_m = clearance;
         let a = largest(&run(&p, &b, &job, &work).unwrap());
         let z = largest(&run(&p, &b, &job.perturbed(), &work).unwrap());

@@ -1101,6 +1101,51 @@ struct Dense {
 }
 
 /// `out += a x`.
+/// A dense Newton correction: `dq = (c - qt) + Z g`, the columns of `Z`
+/// summed in order, `qt += dq`; the largest `|dq|`.
+fn dense_correction(z: &Mat<f64>, c: &[f64], qt: &mut [f64], dq: &mut [f64], g: &[f64]) -> f64 {
+    let n = c.len();
+    let mut norm = 0.0f64;
+    if let [g0, g1, g2, g3] = g[..] {
+        let (z0, z1) = (&column(z, 0)[..n], &column(z, 1)[..n]);
+        let (z2, z3) = (&column(z, 2)[..n], &column(z, 3)[..n]);
+        for i in 0..n {
+            let d = c[i] - qt[i] + z0[i] * g0 + z1[i] * g1 + z2[i] * g2 + z3[i] * g3;
+            dq[i] = d;
+            qt[i] += d;
+            norm = norm.max(d.abs());
+        }
+    } else {
+        for i in 0..n {
+            let mut d = c[i] - qt[i];
+            for (col, &gc) in g.iter().enumerate() {
+                d += column(z, col)[i] * gc;
+            }
+            dq[i] = d;
+            qt[i] += d;
+            norm = norm.max(d.abs());
+        }
+    }
+    norm
+}
+
+/// `c -= k H dq` over the gyroscopic columns `cols`, four columns a pass.
+fn gyro_correction(h: &Mat<f64>, cols: &[usize], k: f64, dq: &[f64], c: &mut [f64]) {
+    let n = c.len();
+    let mut quads = cols.chunks_exact(4);
+    for q in &mut quads {
+        let x = [-k * dq[q[0]], -k * dq[q[1]], -k * dq[q[2]], -k * dq[q[3]]];
+        let (h0, h1) = (&column(h, q[0])[..n], &column(h, q[1])[..n]);
+        let (h2, h3) = (&column(h, q[2])[..n], &column(h, q[3])[..n]);
+        for (i, c) in c.iter_mut().enumerate() {
+            *c += h0[i] * x[0] + h1[i] * x[1] + h2[i] * x[2] + h3[i] * x[3];
+        }
+    }
+    for &j in quads.remainder() {
+        axpy(-k * dq[j], column(h, j), c);
+    }
+}
+
 fn axpy(a: f64, x: &[f64], out: &mut [f64]) {
     for (o, x) in out.iter_mut().zip(x) {
         *o += a * x;
@@ -2016,54 +2061,14 @@ impl Integrator {
                     }
                 }
             }
-            // dq = (c - qt) + Z (f - c'), the columns summed in order; qt += dq
-            let mut norm = 0.0f64;
-            let (c, qt, dq, g) = (&w.c[..n], &mut w.qt[..n], &mut w.dq[..n], &w.fu);
-            if let [g0, g1, g2, g3] = g[..] {
-                let (z0, z1) = (&column(&lin.z, 0)[..n], &column(&lin.z, 1)[..n]);
-                let (z2, z3) = (&column(&lin.z, 2)[..n], &column(&lin.z, 3)[..n]);
-                for i in 0..n {
-                    let d = c[i] - qt[i] + z0[i] * g0 + z1[i] * g1 + z2[i] * g2 + z3[i] * g3;
-                    dq[i] = d;
-                    qt[i] += d;
-                    norm = norm.max(d.abs());
-                }
-            } else {
-                for i in 0..n {
-                    let mut d = c[i] - qt[i];
-                    for (col, &gc) in g.iter().enumerate() {
-                        d += column(&lin.z, col)[i] * gc;
-                    }
-                    dq[i] = d;
-                    qt[i] += d;
-                    norm = norm.max(d.abs());
-                }
-            }
+            let norm = dense_correction(&lin.z, &w.c[..n], &mut w.qt[..n], &mut w.dq[..n], &w.fu);
             match verdict(norm, last, iters, tolerance, by_rate) {
                 Some(true) => return (true, iters),
                 Some(false) => break,
                 None => last = norm,
             }
             if k != 0.0 {
-                // c -= k H dq, four columns a pass
-                let cols = &sys.g_cols;
-                let mut quads = cols.chunks_exact(4);
-                for q in &mut quads {
-                    let x = [
-                        -k * w.dq[q[0]],
-                        -k * w.dq[q[1]],
-                        -k * w.dq[q[2]],
-                        -k * w.dq[q[3]],
-                    ];
-                    let (h0, h1) = (&column(h, q[0])[..n], &column(h, q[1])[..n]);
-                    let (h2, h3) = (&column(h, q[2])[..n], &column(h, q[3])[..n]);
-                    for (i, c) in w.c[..n].iter_mut().enumerate() {
-                        *c += h0[i] * x[0] + h1[i] * x[1] + h2[i] * x[2] + h3[i] * x[3];
-                    }
-                }
-                for &j in quads.remainder() {
-                    axpy(-k * w.dq[j], column(h, j), &mut w.c);
-                }
+                gyro_correction(h, &sys.g_cols, k, &w.dq, &mut w.c[..n]);
             }
         }
         (false, iters)
