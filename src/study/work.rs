@@ -113,7 +113,8 @@ impl TransientKey {
                 design,
                 profile: ProfileKind::ConstantPerturbed(k),
             },
-            _ => TransientKey::CommandPerturbed,
+            TransientKey::Command => TransientKey::CommandPerturbed,
+            other => unreachable!("{other} is not run perturbed"),
         }
     }
 }
