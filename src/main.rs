@@ -477,20 +477,17 @@ fn transient_runs(
     check_step: bool,
 ) -> Result<samd_opt::study::TransientReport, StudyError> {
     let n = b.model.disks.len();
-    let judge = |r: &mut samd_opt::study::TransientReport| {
-        if let Some((w, tau, linear_m)) = steady {
-            r.steady = Some(samd_opt::study::transient_run::judge_steady(
-                r, w, tau, linear_m, n, r.dt_s,
-            ));
-        }
-    };
-    if check_step {
-        samd_opt::study::transient_run::run_checked(p, b, job, work, judge)
+    let mut r = if check_step {
+        samd_opt::study::transient_run::run_checked(p, b, job, work)?
     } else {
-        let mut r = samd_opt::study::transient_run::run(p, b, job, work)?;
-        judge(&mut r);
-        Ok(r)
+        samd_opt::study::transient_run::run(p, b, job, work)?
+    };
+    if let Some((w, tau, linear_m)) = steady {
+        r.steady = Some(samd_opt::study::transient_run::judge_steady(
+            &r, w, tau, linear_m, n, r.dt_s,
+        ));
     }
+    Ok(r)
 }
 
 /// The design `--design` names, and its dampers.

@@ -777,7 +777,7 @@ fn the_transient_step_check_flags_an_unconverged_run_and_passes_a_converged_one(
             unreachable!()
         };
         let job = baseline_job(&p, 0, profile, duration);
-        let r = run_checked(&p, &b, &job, &work, |_| {}).unwrap();
+        let r = run_checked(&p, &b, &job, &work).unwrap();
         let c = r.step_check.as_ref().unwrap();
         let truth_job = TransientJob {
             settings: TransientSettings {
@@ -833,7 +833,7 @@ fn the_transient_step_check_does_not_take_a_chaotic_orbit_s_scatter_for_a_step_e
     let (p, b, case) = lp_couple();
     let w = rpm_to_rad_s(2820.3);
     let job = settled_job(&p, &b, case, w);
-    let r = run_checked(&p, &b, &job, &work, |_| {}).unwrap();
+    let r = run_checked(&p, &b, &job, &work).unwrap();
     let c = r.step_check.as_ref().unwrap();
     let fine: Vec<f64> = [0.0, 0.3, 0.6]
         .iter()

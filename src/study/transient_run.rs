@@ -182,9 +182,8 @@ pub const CAGE_PERTURBATION_RAD: f64 = 1e-3;
 
 /// Run one transient as [`run`] does and, beside it in parallel, the same
 /// run at half its step and the same run from a cage angle perturbed by
-/// [`CAGE_PERTURBATION_RAD`], each finished by `finish` (a constant-speed
-/// run's steady check), to say whether its figures are converged in the
-/// step. An implicit scheme stays stable at any step but loses amplitude
+/// [`CAGE_PERTURBATION_RAD`], to say whether its figures are converged in
+/// the step. An implicit scheme stays stable at any step but loses amplitude
 /// and phase where the step does not resolve the contacts' and the stiff
 /// modes' periods, and no a priori bound tells by how much; and a run
 /// through the clearance is chaotic, so a halving moves it by what any
@@ -195,7 +194,6 @@ pub fn run_checked(
     built: &Built,
     job: &TransientJob,
     work: &Work,
-    finish: impl Fn(&mut TransientReport) + Sync,
 ) -> Result<TransientReport, StudyError> {
     let half = TransientJob {
         settings: TransientSettings {
@@ -206,17 +204,10 @@ pub fn run_checked(
         ..job.clone()
     };
     let perturbed = job.perturbed();
-    let finished = |job: &TransientJob| {
-        run(problem, built, job, work).map(|mut r| {
-            finish(&mut r);
-            r
-        })
-    };
+    let go = |job: &TransientJob| run(problem, built, job, work);
     // the half step, the longest, first: it alone takes as long as the other two
-    let (at_half, (at_step, other)) = rayon::join(
-        || finished(&half),
-        || rayon::join(|| finished(job), || finished(&perturbed)),
-    );
+    let (at_half, (at_step, other)) =
+        rayon::join(|| go(&half), || rayon::join(|| go(job), || go(&perturbed)));
     let mut r = at_step?;
     r.step_check = Some(judge_step(&r, &at_half?, &other?));
     Ok(r)
