@@ -74,6 +74,29 @@ pub struct Keep {
     pub resume: bool,
 }
 
+/// The integration scheme of a transient run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SchemeChoice {
+    /// Wilson-theta, theta 1.4 (the source paper's, and run's): its
+    /// numerical damping and period error read fast run-ups low at 1e-4 s.
+    WilsonTheta,
+    /// Generalised-alpha, spectral radius 0.7 at infinite frequency
+    /// (Chung and Hulbert): second order, its dissipation confined to the
+    /// high frequencies.
+    GeneralisedAlpha,
+}
+
+impl SchemeChoice {
+    /// The scheme with its parameter.
+    pub fn scheme(self) -> samd_opt::analysis::transient::Scheme {
+        use samd_opt::analysis::transient::Scheme;
+        match self {
+            SchemeChoice::WilsonTheta => Scheme::WilsonTheta(1.4),
+            SchemeChoice::GeneralisedAlpha => Scheme::GeneralisedAlpha(0.7),
+        }
+    }
+}
+
 /// The dampers of a transient run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum DesignChoice {
@@ -251,8 +274,8 @@ pub enum Command {
         #[command(flatten)]
         keep: Keep,
     },
-    /// Nonlinear transient response (Wilson-theta, Hertz ball bearings,
-    /// gravity, damper states), from the static equilibrium, at constant
+    /// Nonlinear transient response (Wilson-theta or generalised-alpha,
+    /// Hertz ball bearings, gravity, damper states), from the static equilibrium, at constant
     /// speed or in a run-up. Writes to results/<name>-transient/:
     /// transient.json (with, at constant speed, whether the run reached its
     /// steady state), the time history transient_<design>_constant_<rpm>_rpm.csv
@@ -293,9 +316,15 @@ pub enum Command {
         /// converged in the step: set a smaller one). A halving sees a
         /// step error only in its asymptotic range: fast run-ups on
         /// Wilson-theta can read several % low at 1e-4 s while a halving
-        /// moves them less.
+        /// moves them less (see --scheme).
         #[arg(long, default_value_t = 1e-4)]
         dt_s: f64,
+        /// Integration scheme. On lp_rotor run up at 1200-1500 rpm/s,
+        /// against generalised-alpha at 2.5e-5 s: Wilson-theta at 1e-4 s
+        /// reads 6-7 % low, generalised-alpha at 1e-4 s 0.7-2.3 %; at
+        /// run's 500 rpm/s Wilson-theta reads 1.7 % low.
+        #[arg(long, value_enum, default_value_t = SchemeChoice::WilsonTheta)]
+        scheme: SchemeChoice,
         /// Leave out the runs of the step check (a quarter of the work;
         /// the figures' step error then goes unchecked).
         #[arg(long)]

@@ -365,6 +365,7 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         from_rest,
         duration_s,
         dt_s,
+        scheme,
         no_step_check,
         case,
         design,
@@ -380,6 +381,7 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     let mut settings = TransientSettings {
         duration_s: given_s,
         dt_s: *dt_s,
+        scheme: scheme.scheme(),
         gravity_m_per_s2: p.analysis.gravity_m_per_s2,
         ..Default::default()
     };

@@ -510,6 +510,91 @@ fn bad_input_exits_2_naming_file_key_and_line_and_writes_nothing() {
     assert!(!out_dir.exists());
 }
 
+/// A transient CSV's rows (every 10th step, um and N to 6 decimals) are
+/// the library's history `h`.
+fn assert_table_is_history(rows: &[Vec<f64>], h: &samd_opt::analysis::history::History) {
+    assert_eq!(rows.len(), h.len().div_ceil(10));
+    for (k, row) in rows.iter().enumerate() {
+        assert!((row[0] - h.t[10 * k]).abs() <= 5e-6);
+        for (c, ch) in h.channels.iter().enumerate() {
+            let scale = if ch.quantity.is_force() { 1.0 } else { 1e6 };
+            let v = h.values[c][10 * k] * scale;
+            assert!(
+                (row[2 + c] - v).abs() <= 5e-6 * 1.0001,
+                "row {k} column {c}: {} vs {v}",
+                row[2 + c]
+            );
+        }
+    }
+}
+
+/// Truth: the command's --scheme is the integrator's scheme. The run's
+/// table is the library's run with generalised-alpha (rho_inf 0.7) to the
+/// table's rounding, transient.json names the scheme, and the default is
+/// Wilson-theta 1.4 (run's, the paper's).
+#[test]
+fn the_transient_command_integrates_with_the_scheme_asked_for() {
+    let dir = temp_dir("transient-scheme");
+    let args = |scheme: Option<&'static str>| {
+        let mut a = vec![
+            "transient",
+            "--speed-rpm",
+            "2680",
+            "--duration-s",
+            "0.05",
+            "--no-step-check",
+            "--format",
+            "json",
+        ];
+        if let Some(s) = scheme {
+            a.extend(["--scheme", s]);
+        }
+        a
+    };
+    let path = problem();
+    let json = |scheme, out: &str| -> serde_json::Value {
+        let mut a = args(scheme);
+        a.insert(1, path.to_str().unwrap());
+        let o = run_out(&a, &dir.join(out));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let alpha = json(Some("generalised-alpha"), "alpha");
+    assert_eq!(
+        alpha["scheme"],
+        serde_json::json!({"generalised_alpha": 0.7})
+    );
+    let wilson = json(None, "wilson");
+    assert_eq!(wilson["scheme"], serde_json::json!({"wilson_theta": 1.4}));
+    let rows: Vec<Vec<f64>> =
+        csv::Reader::from_path(dir.join("alpha/transient_baseline_constant_2680_rpm.csv"))
+            .unwrap()
+            .records()
+            .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+            .collect();
+    let p = samd_opt::Problem::from_file(&path).unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let settings = samd_opt::TransientSettings {
+        duration_s: 0.05,
+        scheme: samd_opt::analysis::transient::Scheme::GeneralisedAlpha(0.7),
+        gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+        ..Default::default()
+    };
+    let start = samd_opt::analysis::transient::InitialState {
+        q: b.static_position(),
+        v: vec![0.0; b.model.dofs()],
+        f: vec![],
+    };
+    let profile = samd_opt::SpeedProfile::Constant(samd_opt::units::rpm_to_rad_s(2680.0));
+    let res = samd_opt::simulate(&b.model, &[], &p.cases[0], &profile, &start, &settings).unwrap();
+    assert_table_is_history(&rows, &res.history);
+    // and the two schemes' runs differ (else the table check proves nothing)
+    assert_ne!(
+        alpha["disks"]["LPT"]["max_amplitude_um"],
+        wilson["disks"]["LPT"]["max_amplitude_um"]
+    );
+}
+
 #[test]
 fn transient_subcommand_writes_its_files() {
     let dir = temp_dir("transient");
@@ -957,20 +1042,7 @@ fn csv_round_trip_with_names_holding_commas_quotes_and_underscore_m() {
     };
     let profile = samd_opt::SpeedProfile::Constant(samd_opt::units::rpm_to_rad_s(2680.0));
     let res = samd_opt::simulate(&b.model, &[], &p.cases[0], &profile, &start, &settings).unwrap();
-    let h = &res.history;
-    assert_eq!(rows.len(), h.len().div_ceil(10));
-    for (k, row) in rows.iter().enumerate() {
-        assert!((row[0] - h.t[10 * k]).abs() <= 5e-6);
-        for (c, ch) in h.channels.iter().enumerate() {
-            let scale = if ch.quantity.is_force() { 1.0 } else { 1e6 };
-            let v = h.values[c][10 * k] * scale;
-            assert!(
-                (row[2 + c] - v).abs() <= 5e-6 * 1.0001,
-                "row {k} column {c}: {} vs {v}",
-                row[2 + c]
-            );
-        }
-    }
+    assert_table_is_history(&rows, &res.history);
     // a response table with the support's name in its columns
     let out = run_out(
         &["response", file.to_str().unwrap(), "--quiet"],

@@ -136,6 +136,7 @@ impl SpeedProfile {
 
 /// The integration scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Scheme {
     /// Wilson-theta with this theta (1.4 by default; >= 1.37 is unconditionally stable).
     WilsonTheta(f64),

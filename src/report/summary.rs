@@ -544,7 +544,7 @@ struct TransientRow {
     constant_speed: Vec<Runs<ConstantRow>>,
     run_up: Runs<RunUpRow>,
     dt_s: f64,
-    scheme: &'static str,
+    scheme: String,
 }
 
 /// Everything summary.json holds.
@@ -715,7 +715,10 @@ fn transient_row(transients: &[TransientReport]) -> Option<TransientRow> {
         constant_speed: constant,
         run_up,
         dt_s: first.dt_s,
-        scheme: "Wilson-theta, theta 1.4, Hertz ball bearings, gravity, damper states",
+        scheme: format!(
+            "{}, Hertz ball bearings, gravity, damper states",
+            super::text::scheme_name(first.scheme)
+        ),
     })
 }
 

@@ -211,14 +211,26 @@ pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
         text.push('\n');
     }
     text.push_str(&format!(
-        "{} steps in {:.2} s, {:.2} Newton iterations per step, {} factorisations; results in {}\n",
+        "{} steps of {:.1e} s ({}) in {:.2} s, {:.2} Newton iterations per step, {} factorisations; results in {}\n",
         r.result.steps_taken,
+        r.dt_s,
+        scheme_name(r.scheme),
         r.seconds,
         r.newton_per_step,
         r.result.factorisations,
         dir.display()
     ));
     text
+}
+
+/// A scheme as an engineer names it, with its parameter.
+pub fn scheme_name(s: crate::analysis::transient::Scheme) -> String {
+    use crate::analysis::transient::Scheme;
+    match s {
+        Scheme::WilsonTheta(theta) => format!("Wilson-theta, theta {theta}"),
+        Scheme::NewmarkAverage => "Newmark average acceleration".into(),
+        Scheme::GeneralisedAlpha(rho) => format!("generalised-alpha, rho_inf {rho}"),
+    }
 }
 
 /// The transient command's step check as a sentence, with the step to set

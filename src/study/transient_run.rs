@@ -63,6 +63,8 @@ pub struct TransientReport {
     pub duration_s: f64,
     /// Time step (s).
     pub dt_s: f64,
+    /// Integration scheme, with its parameter.
+    pub scheme: crate::analysis::transient::Scheme,
     /// Completed, or stopped at a physical limit (the figures then cover the run up to the stop).
     pub outcome: Outcome,
     /// Per disk.
@@ -363,6 +365,7 @@ fn reduce(
         run_up_rpm,
         duration_s: job.settings.duration_s,
         dt_s: dt,
+        scheme: job.settings.scheme,
         outcome: result.outcome.clone(),
         disks,
         spectrum: peaks(&full_spectrum, 8),
