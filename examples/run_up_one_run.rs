@@ -2,7 +2,9 @@
 //! it (hand dampers, case 0, cage angle 0), as the bench
 //! `run_up_5s_reduced_model_one_case` times it: for instruction counts
 //! (`valgrind --tool=callgrind`) and the run's work (steps, Newton
-//! iterations, factorisations). `REPEATS` (default 1) runs.
+//! iterations, factorisations). `REPEATS` (default 1) runs; a second
+//! argument `full` runs the full FE model instead, as
+//! `run_up_5s_full_model_one_case` does.
 
 use samd_opt::analysis::transient::{InitialState, Integrator, Status};
 use samd_opt::input::Problem;
@@ -15,8 +17,11 @@ fn main() {
     let input = p.run_up.clone().unwrap();
     let setup = Setup::new(&p, &b, &input);
     let hand = p.hand_dampers().unwrap();
-    let m = &setup.reduced;
     let repeats: usize = std::env::args().nth(1).map_or(1, |a| a.parse().unwrap());
+    let m = match std::env::args().nth(2).as_deref() {
+        Some("full") => &setup.full,
+        _ => &setup.reduced,
+    };
     let t0 = std::time::Instant::now();
     for _ in 0..repeats {
         let n = m.start_q.len();

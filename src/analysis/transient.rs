@@ -1146,6 +1146,98 @@ fn gyro_correction(h: &Mat<f64>, cols: &[usize], k: f64, dq: &[f64], c: &mut [f6
     }
 }
 
+/// `acc = H qt` over the gyroscopic columns `cols`, from zero, the columns
+/// summed in order four a pass (`((acc + h0 q0) + h1 q1) + ...`: the same
+/// sums as one column a pass).
+#[inline(always)]
+fn gyro_product(h: &Mat<f64>, cols: &[usize], qt: &[f64], acc: &mut [f64]) {
+    let n = acc.len();
+    acc.fill(0.0);
+    let mut quads = cols.chunks_exact(4);
+    for q in &mut quads {
+        let x = [qt[q[0]], qt[q[1]], qt[q[2]], qt[q[3]]];
+        let (h0, h1) = (&column(h, q[0])[..n], &column(h, q[1])[..n]);
+        let (h2, h3) = (&column(h, q[2])[..n], &column(h, q[3])[..n]);
+        for i in 0..n {
+            acc[i] = acc[i] + h0[i] * x[0] + h1[i] * x[1] + h2[i] * x[2] + h3[i] * x[3];
+        }
+    }
+    for &j in quads.remainder() {
+        let x = qt[j];
+        for (a, c) in acc.iter_mut().zip(column(h, j)) {
+            *a += c * x;
+        }
+    }
+}
+
+/// The dense passes of a full-model Newton iteration ([`Integrator::newton`]):
+/// `y = c - qt`, plus `J_lin^-1`'s column of each sparse DOF times its force
+/// `res`, minus `k H qt` at a speed off the factorisation's (`gyro`). Run
+/// through [`pulp::Arch::dispatch`], so that the loops get the CPU's widest
+/// vectors (AVX2): the same operations in the same order, so the same bits,
+/// in fewer instructions.
+struct Residual<'a> {
+    c: &'a [f64],
+    qt: &'a [f64],
+    cols: &'a Mat<f64>,
+    sparse: &'a [usize],
+    res: &'a [f64],
+    gyro: Option<(&'a Mat<f64>, f64)>,
+    g_cols: &'a [usize],
+    acc: &'a mut [f64],
+    y: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Residual<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let n = self.y.len();
+        let (c, qt, y) = (&self.c[..n], &self.qt[..n], &mut self.y[..n]);
+        for i in 0..n {
+            y[i] = c[i] - qt[i];
+        }
+        for (k, &sd) in self.sparse.iter().enumerate() {
+            let v = self.res[sd];
+            if v != 0.0 {
+                let col = &column(self.cols, k)[..n];
+                for i in 0..n {
+                    y[i] += col[i] * v;
+                }
+            }
+        }
+        if let Some((h, k)) = self.gyro {
+            // y = J_ref^-1 R(qt) at this speed: J_lin - J_ref = c2 (w - w_ref) G;
+            // (H qt)_i summed over j in order, all rows at once
+            let acc = &mut self.acc[..n];
+            gyro_product(h, self.g_cols, qt, acc);
+            for i in 0..n {
+                y[i] -= k * acc[i];
+            }
+        }
+    }
+}
+
+/// `rhs = J^-1 rhs` as [`Solve::solve_in_place`] computes it (the same
+/// routine and parallelism), its scratch memory in `buf` instead of an
+/// allocation a call.
+fn solve_in_place(
+    lu: &PartialPivLu<f64>,
+    rhs: faer::MatMut<'_, f64>,
+    buf: &mut Vec<std::mem::MaybeUninit<u8>>,
+) {
+    use faer::linalg::lu::partial_pivoting::solve;
+    let par = faer::get_global_parallelism();
+    let req = solve::solve_in_place_scratch::<usize, f64>(lu.L().nrows(), rhs.ncols(), par);
+    let bytes = req.unaligned_bytes_required();
+    if buf.len() < bytes {
+        buf.resize(bytes, std::mem::MaybeUninit::uninit());
+    }
+    let stack = faer::dyn_stack::MemStack::new(&mut buf[..]);
+    solve::solve_in_place_with_conj(lu.L(), lu.U(), lu.P(), faer::Conj::No, rhs, par, stack);
+}
+
 fn axpy(a: f64, x: &[f64], out: &mut [f64]) {
     for (o, x) in out.iter_mut().zip(x) {
         *o += a * x;
@@ -1199,6 +1291,8 @@ struct Scratch {
     /// `J_lin^-1 b` of the step.
     c: Vec<f64>,
     cbuf: Mat<f64>,
+    /// The LU solve's scratch memory, kept from step to step.
+    solve_buf: Vec<std::mem::MaybeUninit<u8>>,
     tangents: Vec<[[f64; 2]; 2]>,
     /// Each ball's `(cos, sin)` at `t + tau`.
     angles: Vec<(f64, f64)>,
@@ -1388,6 +1482,7 @@ impl Integrator {
                 acc: vec![0.0; n],
                 c: vec![0.0; n],
                 cbuf: Mat::<f64>::zeros(n, 1),
+                solve_buf: Vec::new(),
                 tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
                 angles: Vec::new(),
                 fu: vec![0.0; 2 * sys.balls.len()],
@@ -1880,13 +1975,14 @@ impl Integrator {
             w.c.iter_mut().for_each(|c| *c = 0.0);
             matvec(inv, b, &mut w.c, 1.0);
         } else {
-            for i in 0..n {
-                w.cbuf[(i, 0)] = b[i];
-            }
-            lin.lu.solve_in_place(w.cbuf.as_mut());
-            for i in 0..n {
-                w.c[i] = w.cbuf[(i, 0)];
-            }
+            w.cbuf
+                .col_mut(0)
+                .try_as_col_major_mut()
+                .expect("contiguous")
+                .as_slice_mut()
+                .copy_from_slice(b);
+            solve_in_place(&lin.lu, w.cbuf.as_mut(), &mut w.solve_buf);
+            w.c.copy_from_slice(column(&w.cbuf, 0));
         }
         let nb = s.u_mat.ncols();
         let gyro = lin
@@ -1913,38 +2009,18 @@ impl Integrator {
                         / (1.0 + alpha[d]);
                 }
             }
-            for ((y, c), q) in w.ybuf.iter_mut().zip(&w.c).zip(&w.qt) {
-                *y = c - q;
-            }
-            for (k, &sd) in s.sparse.iter().enumerate() {
-                let v = w.res[sd];
-                if v != 0.0 {
-                    let col = lin
-                        .cols
-                        .col(k)
-                        .try_as_col_major()
-                        .expect("contiguous")
-                        .as_slice();
-                    for (y, c) in w.ybuf.iter_mut().zip(col) {
-                        *y += c * v;
-                    }
-                }
-            }
-            if let Some((h, k)) = gyro {
-                // y = J_ref^-1 R(qt) at this speed: J_lin - J_ref = c2 (w - w_ref) G;
-                // (H qt)_i summed over j in order, all rows at once
-                w.acc.iter_mut().for_each(|a| *a = 0.0);
-                for &j in &sys.g_cols {
-                    let q = w.qt[j];
-                    let col = h.col(j).try_as_col_major().expect("contiguous").as_slice();
-                    for (a, c) in w.acc.iter_mut().zip(col) {
-                        *a += c * q;
-                    }
-                }
-                for (y, a) in w.ybuf.iter_mut().zip(&w.acc) {
-                    *y -= k * a;
-                }
-            } else if let Some(delta) = &self.cache.stale {
+            pulp::Arch::new().dispatch(Residual {
+                c: &w.c,
+                qt: &w.qt,
+                cols: &lin.cols,
+                sparse: &s.sparse,
+                res: &w.res,
+                gyro,
+                g_cols: &sys.g_cols,
+                acc: &mut w.acc,
+                y: &mut w.ybuf,
+            });
+            if let (None, Some(delta)) = (gyro, &self.cache.stale) {
                 // y = J_ref^-1 R(qt) with the linear part at this speed:
                 // subtract J_ref^-1 (A - A_ref) qt
                 let dq_lin = Mat::<f64>::from_fn(n, 1, |i, _| w.qt[i]);
@@ -2043,19 +2119,7 @@ impl Integrator {
                     let wf: f64 = (0..nb).map(|c| lin.w[r * nb + c] * w.fu[c]).sum();
                     small.uty[r] = (c[a] - qt[a]) - b.map_or(0.0, |b| c[b] - qt[b]) + wf;
                 }
-                let solved = if nb == 4 {
-                    // two ball bearings: the same operations at a size the compiler unrolls
-                    let uty = <[f64; 4]>::try_from(&small.uty[..4]).expect("4");
-                    let solved = contact_solve::<4, 16>(&w.tangents, &lin.w, &uty);
-                    if let Some(c) = solved {
-                        small.rhs[..4].copy_from_slice(&c);
-                    }
-                    solved.is_some()
-                } else {
-                    small.contact_system(&w.tangents, &lin.w, nb);
-                    small.solve(nb)
-                };
-                if solved {
+                if small.contact_solve(&w.tangents, &lin.w, nb) {
                     for (g, c) in w.fu.iter_mut().zip(&small.rhs) {
                         *g -= c;
                     }
@@ -2201,8 +2265,7 @@ fn contact_update(
     for (k, &(a, b)) in s.u_pairs.iter().enumerate() {
         small.uty[k] = y[a] - b.map_or(0.0, |b| y[b]);
     }
-    small.contact_system(tangents, w, nb);
-    if !small.solve(nb) {
+    if !small.contact_solve(tangents, w, nb) {
         return;
     }
     // dq -= Z c, bit for bit: c * (-ck) is -(c * ck) exactly
@@ -2236,6 +2299,22 @@ impl SmallSystem {
     /// `rhs` becomes the solution; `false` for a singular matrix.
     fn solve(&mut self, n: usize) -> bool {
         eliminate(&mut self.m, &mut self.rhs, n)
+    }
+
+    /// [`SmallSystem::contact_system`] and [`SmallSystem::solve`]; for two
+    /// ball bearings the same operations at a size the compiler unrolls
+    /// ([`contact_solve`]).
+    fn contact_solve(&mut self, tangents: &[[[f64; 2]; 2]], w: &[f64], nb: usize) -> bool {
+        if nb != 4 {
+            self.contact_system(tangents, w, nb);
+            return self.solve(nb);
+        }
+        let uty = <[f64; 4]>::try_from(&self.uty[..4]).expect("4");
+        let solved = contact_solve::<4, 16>(tangents, w, &uty);
+        if let Some(c) = solved {
+            self.rhs[..4].copy_from_slice(&c);
+        }
+        solved.is_some()
     }
 }
 
@@ -2365,7 +2444,8 @@ mod tests {
         let n = 40;
         let a = Mat::<f64>::from_fn(n, n, |i, j| {
             let d = i.abs_diff(j);
-            if d <= 3 {
+            // zeros inside the band too: the runs of nonzeros break there
+            if d <= 3 && (i + 2 * j) % 9 != 0 {
                 ((i * 7 + j * 13) % 11) as f64 * 0.37 - 1.9 + d as f64 * 1e-3
             } else {
                 0.0
