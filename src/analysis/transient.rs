@@ -455,6 +455,7 @@ fn column(a: &Mat<f64>, j: usize) -> &[f64] {
     a.col(j).try_as_col_major().expect("contiguous").as_slice()
 }
 
+#[inline(always)]
 fn matvec(a: &Mat<f64>, x: &[f64], out: &mut [f64], scale: f64) {
     for (j, &x) in x.iter().enumerate() {
         let xj = x * scale;
@@ -504,7 +505,9 @@ impl Sparse {
 
 /// `out += scale a x` as [`matvec`] sums it (column by column, in order),
 /// over the nonzeros of `a` alone where `nz` has them: a zero entry's
-/// product adds nothing to the sum.
+/// product adds nothing to the sum. Not inlined into the vectorised step:
+/// its scatter takes more instructions there (callgrind).
+#[inline(never)]
 fn product(a: &Mat<f64>, nz: Option<&Sparse>, x: &[f64], out: &mut [f64], scale: f64) {
     let Some(s) = nz else {
         return matvec(a, x, out, scale);
@@ -1103,6 +1106,7 @@ struct Dense {
 /// `out += a x`.
 /// A dense Newton correction: `dq = (c - qt) + Z g`, the columns of `Z`
 /// summed in order, `qt += dq`; the largest `|dq|`.
+#[inline(always)]
 fn dense_correction(z: &Mat<f64>, c: &[f64], qt: &mut [f64], dq: &mut [f64], g: &[f64]) -> f64 {
     let n = c.len();
     let mut norm = 0.0f64;
@@ -1130,6 +1134,7 @@ fn dense_correction(z: &Mat<f64>, c: &[f64], qt: &mut [f64], dq: &mut [f64], g: 
 }
 
 /// `c -= k H dq` over the gyroscopic columns `cols`, four columns a pass.
+#[inline(always)]
 fn gyro_correction(h: &Mat<f64>, cols: &[usize], k: f64, dq: &[f64], c: &mut [f64]) {
     let n = c.len();
     let mut quads = cols.chunks_exact(4);
@@ -1172,10 +1177,7 @@ fn gyro_product(h: &Mat<f64>, cols: &[usize], qt: &[f64], acc: &mut [f64]) {
 
 /// The dense passes of a full-model Newton iteration ([`Integrator::newton`]):
 /// `y = c - qt`, plus `J_lin^-1`'s column of each sparse DOF times its force
-/// `res`, minus `k H qt` at a speed off the factorisation's (`gyro`). Run
-/// through [`pulp::Arch::dispatch`], so that the loops get the CPU's widest
-/// vectors (AVX2): the same operations in the same order, so the same bits,
-/// in fewer instructions.
+/// `res`, minus `k H qt` at a speed off the factorisation's (`gyro`).
 struct Residual<'a> {
     c: &'a [f64],
     qt: &'a [f64],
@@ -1188,11 +1190,9 @@ struct Residual<'a> {
     y: &'a mut [f64],
 }
 
-impl pulp::WithSimd for Residual<'_> {
-    type Output = ();
-
+impl Residual<'_> {
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
+    fn run(self) {
         let n = self.y.len();
         let (c, qt, y) = (&self.c[..n], &self.qt[..n], &mut self.y[..n]);
         for i in 0..n {
@@ -1238,6 +1238,7 @@ fn solve_in_place(
     solve::solve_in_place_with_conj(lu.L(), lu.U(), lu.P(), faer::Conj::No, rhs, par, stack);
 }
 
+#[inline(always)]
 fn axpy(a: f64, x: &[f64], out: &mut [f64]) {
     for (o, x) in out.iter_mut().zip(x) {
         *o += a * x;
@@ -1310,6 +1311,21 @@ struct Scratch {
     alpha: Vec<f64>,
     kd: Vec<f64>,
     small: SmallSystem,
+}
+
+/// A step run through [`pulp::Arch::dispatch`], so that its loops are
+/// compiled for the CPU's widest vectors (AVX2 where it has them): the same
+/// operations in the same order (no contraction into fused multiply-adds),
+/// so the same bits, in fewer instructions.
+struct Step<'a>(&'a mut Integrator);
+
+impl pulp::WithSimd for Step<'_> {
+    type Output = Result<Status, AnalysisError>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> Self::Output {
+        self.0.step_here()
+    }
 }
 
 /// A transient run, one step at a time.
@@ -1631,6 +1647,7 @@ impl Integrator {
     /// The largest displacement: of any DOF for the full model, of the
     /// recorded points and the interface for a reduced one (its modal
     /// coordinates are not displacements).
+    #[inline(always)]
     fn largest_displacement(&self) -> f64 {
         let q = &self.state.q;
         match &self.sys.basis {
@@ -1674,6 +1691,13 @@ impl Integrator {
     /// limit is reached (then the state and the history end there); an
     /// error only when the step cannot be computed.
     pub fn step(&mut self) -> Result<Status, AnalysisError> {
+        pulp::Arch::new().dispatch(Step(self))
+    }
+
+    /// [`Integrator::step`], inlined into [`Step`]'s vectorised context with
+    /// what it calls of its own loops.
+    #[inline(always)]
+    fn step_here(&mut self) -> Result<Status, AnalysisError> {
         if let Some(o) = &self.done {
             return Ok(Status::Done(o.clone()));
         }
@@ -1781,6 +1805,7 @@ impl Integrator {
 
     /// `b`: everything in the residual that does not depend on the
     /// displacement at `t + tau`, `R(qt) = b - A qt + F_contact(qt) - f_theta(qt)`.
+    #[inline(always)]
     fn constant_part(&self, tt: f64, w_t: f64, pa: &mut [f64], pv: &mut [f64], b: &mut [f64]) {
         let (s, sys) = (&self.structure, &self.sys);
         let n = self.state.q.len();
@@ -1809,6 +1834,7 @@ impl Integrator {
     }
 
     /// The state's part of the residual: `b = F - M pa - D pv`.
+    #[inline(always)]
     fn state_terms(&self, pa: &mut [f64], pv: &mut [f64]) {
         let s = &self.structure;
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
@@ -1957,6 +1983,7 @@ impl Integrator {
     /// part that does not move with qt), `J_lin^-1 R = c - qt + J_lin^-1
     /// (F_c - d0)`, `c = J_lin^-1 b` once per step, the last term on the few
     /// contact and support DOFs only.
+    #[inline(always)]
     fn newton(
         &mut self,
         tt: f64,
@@ -2009,7 +2036,7 @@ impl Integrator {
                         / (1.0 + alpha[d]);
                 }
             }
-            pulp::Arch::new().dispatch(Residual {
+            Residual {
                 c: &w.c,
                 qt: &w.qt,
                 cols: &lin.cols,
@@ -2019,7 +2046,8 @@ impl Integrator {
                 g_cols: &sys.g_cols,
                 acc: &mut w.acc,
                 y: &mut w.ybuf,
-            });
+            }
+            .run();
             if let (None, Some(delta)) = (gyro, &self.cache.stale) {
                 // y = J_ref^-1 R(qt) with the linear part at this speed:
                 // subtract J_ref^-1 (A - A_ref) qt
@@ -2055,6 +2083,7 @@ impl Integrator {
     /// the predictor, then moved by `-k H dq` after each correction, and `Z f`
     /// the contact forces through `J_ref^-1 U`: the contact update then
     /// costs `dq = (c - qt) + Z (f - c')` with `U^T Z = W` known.
+    #[inline(always)]
     fn newton_dense(
         &mut self,
         tt: f64,
@@ -2139,6 +2168,7 @@ impl Integrator {
     }
 
     /// The state at `t + dt` from the converged displacement at `t + tau`.
+    #[inline(always)]
     fn advance(&mut self, alpha: &[f64], par: &[(f64, f64, f64)]) {
         let (s, sdofs) = (&self.structure, &self.sys.sdofs);
         let (qt, acc_t, ft) = (
@@ -2220,6 +2250,7 @@ fn em_force_at_tau(f: f64, alpha: f64, k_em: f64, u0: f64, u1: f64) -> f64 {
 /// the other schemes advance them (trapezoidal over `tau`, carried to
 /// `t + dt`).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn generalised_alpha_advance(
     rho: f64,
     dt: f64,
@@ -2251,6 +2282,7 @@ fn generalised_alpha_advance(
 /// The contact tangents' rank-2 update per bearing: with `S` the 2x2
 /// tangent of each bearing on its (x, y) relative motion,
 /// `(I + S W) c = S U^T y`, `dq = y - Z c`.
+#[inline(always)]
 fn contact_update(
     s: &Structure,
     lin: &Factorised,
