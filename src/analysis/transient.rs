@@ -2476,7 +2476,7 @@ mod tests {
         let n = 40;
         let a = Mat::<f64>::from_fn(n, n, |i, j| {
             let d = i.abs_diff(j);
-            // zeros inside the band too: the runs of nonzeros break there
+            // zeros inside the band too, skipped as those outside it are
             if d <= 3 && (i + 2 * j) % 9 != 0 {
                 ((i * 7 + j * 13) % 11) as f64 * 0.37 - 1.9 + d as f64 * 1e-3
             } else {
