@@ -74,8 +74,10 @@ pub struct Evaluator {
     /// Axes kept per point and per damper: 1 (isotropic rotor, forward
     /// whirl) or 2 (any other rotor).
     pub axes: usize,
-    /// The rotor's full solution at each grid speed (in its solver's order).
-    solutions: Vec<Vec<c64>>,
+    /// The rotor's full solution at each grid speed (in its solver's
+    /// order): solved with the grid ([`Evaluator::new`]), or when a
+    /// reduced model first needs it ([`Evaluator::with_grid`]).
+    solutions: Vec<OnceLock<Vec<c64>>>,
     /// The rotor reduced around each grid speed, made when first needed.
     reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
     /// A rotor updated from another's (a tolerance scenario's): how it is
@@ -207,8 +209,53 @@ impl Evaluator {
                 Ok((data, ws.solution().to_vec()))
             })
             .collect::<Result<_, AnalysisError>>()?;
-        (ev.grid, ev.solutions) = solved.into_iter().unzip();
+        let (grid, solutions): (Vec<SpeedData>, Vec<Vec<c64>>) = solved.into_iter().unzip();
+        ev.grid = grid;
+        ev.solutions = solutions.into_iter().map(OnceLock::from).collect();
         Ok(ev)
+    }
+
+    /// The rotor of `base` (the system of another rotor than `nominal`'s,
+    /// with `nominal`'s sites, cases and points) with its grid data `grid`
+    /// at `nominal`'s speeds given: a tolerance scenario's grid updated from
+    /// the nominal rotor ([`super::rotor_update::RotorBasis::grid`]). Only
+    /// the grid speeds its peak refinements reduce around are solved in
+    /// full, when first needed, as [`Evaluator::new`] solves them; its
+    /// off-grid data are then those of `Evaluator::new` on `base` to the
+    /// bit wherever the three grid solutions are.
+    pub fn with_grid(base: &LinearSystem, nominal: &Evaluator, grid: Vec<SpeedData>) -> Self {
+        Evaluator {
+            sys: base.with_dampers(Vec::new()),
+            sites: nominal.sites.clone(),
+            cases: nominal.cases.clone(),
+            columns: nominal.columns.clone(),
+            points: nominal.points.clone(),
+            support_points: nominal.support_points.clone(),
+            axes: nominal.axes,
+            solutions: grid.iter().map(|_| OnceLock::new()).collect(),
+            reduced: grid.iter().map(|_| OnceLock::new()).collect(),
+            grid,
+            off_grid: None,
+        }
+    }
+
+    /// The full solution at grid speed `i`, solved if not yet.
+    fn solution(&self, i: usize) -> Result<&[c64], AnalysisError> {
+        if let Some(s) = self.solutions[i].get() {
+            return Ok(s);
+        }
+        let mut ws = HarmonicWorkspace::default();
+        harmonic::solve(
+            &self.sys,
+            &self.columns.0,
+            &self.unit_loads(),
+            self.grid[i].omega,
+            &mut ws,
+            "precomputing the rotor for the optimiser",
+        )?;
+        // another thread may have set the same solution meanwhile
+        let _ = self.solutions[i].set(ws.solution().to_vec());
+        Ok(self.solutions[i].get().expect("set"))
     }
 
     /// The rotor `nominal` with another grid, `grid` (the same speeds),
@@ -313,7 +360,7 @@ impl Evaluator {
         if let Some(u) = &self.off_grid {
             return u.speed_data_near(i, omega);
         }
-        match self.reduced_near(i) {
+        match self.reduced_near(i)? {
             Some(r) => {
                 let values = r.solve(&self.sys, omega, PEAK)?;
                 Ok(self.split(omega, values))
@@ -323,12 +370,19 @@ impl Evaluator {
     }
 
     /// The rotor reduced around grid speed `i` (built on first use).
-    fn reduced_near(&self, i: usize) -> Option<&ReducedHarmonic> {
-        self.reduced[i]
+    fn reduced_near(&self, i: usize) -> Result<Option<&ReducedHarmonic>, AnalysisError> {
+        if let Some(r) = self.reduced[i].get() {
+            return Ok(r.as_ref());
+        }
+        let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
+        // the dense solver has no reduced model: no solutions to solve for it
+        let solutions: Vec<&[c64]> = if matches!(self.sys.harmonic, HarmonicSolver::General) {
+            Vec::new()
+        } else {
+            around.map(|k| self.solution(k)).collect::<Result<_, _>>()?
+        };
+        Ok(self.reduced[i]
             .get_or_init(|| {
-                let around = i.saturating_sub(1)..=(i + 1).min(self.grid.len() - 1);
-                let solutions: Vec<&[c64]> =
-                    self.solutions[around].iter().map(|s| &s[..]).collect();
                 ReducedHarmonic::new(
                     &self.sys,
                     &self.columns.0,
@@ -337,7 +391,36 @@ impl Evaluator {
                     &self.slot_dofs(),
                 )
             })
-            .as_ref()
+            .as_ref())
+    }
+
+    /// The undamped values `x0[slot][col]` of the slots `slots` in load
+    /// column `col` at `omega` between grid speeds `i - 1` and `i + 1`:
+    /// [`Evaluator::speed_data_near`]'s, to the bit, with the reduced rotor
+    /// solved for that column and those slots only (a baseline peak
+    /// search's curve).
+    pub fn x0_near(
+        &self,
+        i: usize,
+        omega: f64,
+        slots: &[usize],
+        col: usize,
+    ) -> Result<Vec<c64>, AnalysisError> {
+        let reduced = match self.off_grid {
+            None => self.reduced_near(i)?,
+            Some(_) => None,
+        };
+        match reduced {
+            Some(r) => Ok(r
+                .solve_some(&self.sys, omega, PEAK, slots, &[col])?
+                .into_iter()
+                .map(|v| v[col])
+                .collect()),
+            None => {
+                let s = self.speed_data_near(i, omega)?;
+                Ok(slots.iter().map(|&k| s.x0[k][col]).collect())
+            }
+        }
     }
 
     /// The amplitude (m) of point `point` in case `case` for `designs` at
@@ -362,11 +445,10 @@ impl Evaluator {
     ) -> Result<(f64, SpeedData), AnalysisError> {
         let nc = self.cases.len();
         let closed_form = self.sites.len() <= 2 && self.axes == 1;
-        let reduced = self
-            .off_grid
-            .is_none()
-            .then(|| self.reduced_near(i))
-            .flatten();
+        let reduced = match self.off_grid {
+            None => self.reduced_near(i)?,
+            Some(_) => None,
+        };
         let (Some(r), true) = (reduced, closed_form) else {
             let s = self.speed_data_near(i, omega)?;
             buf.resize(self.points.len() * nc, 0.0);

@@ -121,6 +121,34 @@ pub fn member(
     })
 }
 
+/// The rotor of scenario `s` with its grid updated from the nominal one
+/// by `basis` ([`RotorBasis::grid`], which must serve `tol`) and its own
+/// system, built as [`member`] builds it, solved in full only at the grid
+/// speeds its peak refinements reduce around ([`Evaluator::with_grid`]):
+/// the rebuilt rotor's off-grid solves, at the cost of a few of its grid
+/// solves instead of every one.
+pub fn member_updated(
+    nominal: &Arc<Evaluator>,
+    basis: Option<&RotorBasis>,
+    tol: &Tolerances,
+    s: Scenario,
+) -> Member {
+    let ev = match basis {
+        Some(b) if !tol.rotor_is_nominal(&s) => {
+            let model = tol.apply(&nominal.sys.model, &s);
+            let sys = LinearSystem::harmonic_only(model, Vec::new());
+            Arc::new(Evaluator::with_grid(&sys, nominal, b.grid(&s)))
+        }
+        _ => nominal.clone(),
+    };
+    Member {
+        shift: design_shift(tol, &s, nominal.sites.len()),
+        nominal: s == tol.nominal(),
+        scenario: s,
+        ev,
+    }
+}
+
 /// The basis every rotor-side scenario of `tol` is updated from, unless
 /// `scenarios` leave the rotor nominal.
 fn basis_for(
@@ -198,14 +226,18 @@ pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), A
 pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     let nc = ev.cases.len();
     let ax = ev.axes;
-    let amp = |x0: &[Vec<c64>], p: usize, c: usize| -> f64 {
+    // a point's orbit from its slots' values (x, and y if two axes)
+    let orbit = |v: &[c64]| -> f64 {
         if ax == 1 {
-            x0[p][c].norm()
+            v[0].norm()
         } else {
-            let (x, y) = (x0[2 * p][c], x0[2 * p + 1][c]);
+            let (x, y) = (v[0], v[1]);
             let i = c64::new(0.0, 1.0);
             ((x + i * y) * 0.5).norm() + ((x - i * y) * 0.5).norm()
         }
+    };
+    let amp = |x0: &[Vec<c64>], p: usize, c: usize| -> f64 {
+        orbit(&[x0[ax * p][c], x0[ax * p + ax - 1][c]])
     };
     let responses: Vec<usize> = (0..ev.points.len())
         .filter(|&p| ev.points[p].1 == PointKind::Response)
@@ -227,8 +259,10 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
                     ev.grid[i.saturating_sub(1)].omega,
                     ev.grid[(i + 1).min(n - 1)].omega,
                 );
+                // the curve's slots alone, solved for its column alone
+                let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
                 let f = |w: f64| -> Result<f64, AnalysisError> {
-                    Ok(amp(&ev.speed_data_near(i, w)?.x0, p, c))
+                    Ok(orbit(&ev.x0_near(i, w, &slots, c)?))
                 };
                 let g = 0.5 * (5f64.sqrt() - 1.0);
                 let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
@@ -624,6 +658,26 @@ pub fn monte_carlo_pushed(
         Some(Arc::new(RotorBasis::new(nominal, tol)?))
     };
     let make = |s: Scenario| Ok(member_of(nominal, basis.as_ref(), tol, s));
+    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+}
+
+/// [`monte_carlo`] with each sample's rotor from [`member_updated`]: its
+/// grid updated from one nominal basis, its own system solved only where
+/// its peaks are refined.
+pub fn monte_carlo_updated(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    designs: &[Option<Vec<DamperDesign>>],
+    samples: usize,
+    seed: u64,
+) -> Result<Vec<Sample>, AnalysisError> {
+    let basis = if tol.is_empty() {
+        None
+    } else {
+        Some(RotorBasis::new(nominal, tol)?)
+    };
+    let make = |s: Scenario| Ok(member_updated(nominal, basis.as_ref(), tol, s));
     monte_carlo_by(&make, tol, spec, designs, samples, seed)
 }
 

@@ -353,16 +353,25 @@ impl RotorBasis {
         SpeedData { omega, x0, w: wd }
     }
 
-    /// The evaluator of scenario `s`: the nominal one's grid updated.
-    pub fn evaluator(self: &Arc<Self>, s: &Scenario) -> Evaluator {
-        let change = self.change(s);
-        let grid = self
-            .nominal
+    /// Scenario `s`'s data at the nominal grid speeds: the nominal one's
+    /// updated.
+    pub fn grid(&self, s: &Scenario) -> Vec<SpeedData> {
+        self.grid_of(&self.change(s))
+    }
+
+    fn grid_of(&self, change: &RotorChange) -> Vec<SpeedData> {
+        self.nominal
             .grid
             .iter()
             .zip(&self.grid)
-            .map(|(g, v)| self.update(g.omega, v, &change))
-            .collect();
+            .map(|(g, v)| self.update(g.omega, v, change))
+            .collect()
+    }
+
+    /// The evaluator of scenario `s`: the nominal one's grid updated.
+    pub fn evaluator(self: &Arc<Self>, s: &Scenario) -> Evaluator {
+        let change = self.change(s);
+        let grid = self.grid_of(&change);
         Evaluator::updated(
             &self.nominal,
             grid,

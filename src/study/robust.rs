@@ -170,7 +170,7 @@ pub fn verify(
         list.len()
     ));
     let t = std::time::Instant::now();
-    let draws = robust::monte_carlo(ev, tol, spec, &ds, r.samples, r.seed)?;
+    let draws = robust::monte_carlo_updated(ev, tol, spec, &ds, r.samples, r.seed)?;
     let monte_carlo_seconds = t.elapsed().as_secs_f64();
     let names = tol.coordinate_names();
     let binding = optimum.as_ref().map_or_else(Vec::new, |o| {
