@@ -125,6 +125,17 @@ fn monte_carlo_is_the_same_with_any_thread_count() {
     let (a, b) = (run(1, true), run(2, true));
     assert_eq!(a, b);
     assert!(a[0].peak_m[0] != a[1].peak_m[0]);
+    // each sample's grid updated, its own system solved where refined
+    let updated = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| robust::monte_carlo_updated(&ev, &tol, &spec, &designs, 24, 5).unwrap())
+    };
+    let (a, b) = (updated(1), updated(2));
+    assert_eq!(a, b);
+    assert!(a[0].peak_m[0] != a[1].peak_m[0]);
 }
 
 // Truth: with every range of zero width each sample is the nominal rotor
@@ -462,4 +473,60 @@ fn monte_carlo_percentiles_match_the_rebuilt_rotors() {
     }
     eprintln!("largest relative difference of a sample's peak: {worst:e}");
     assert!(worst <= 1e-8, "{worst:e}");
+}
+
+// Truth: the scenario's rotor rebuilt (its model changed, assembled and
+// solved in full at every grid speed). The updated rotor's grid (the
+// push-through update of the nominal one) agrees with the rebuilt one's
+// to the rebuilt rotor's own round-off (as above); off the grid both
+// solve the same reduced model of the same system on the same full
+// solutions at the three grid speeds, so they agree to the bit; and so
+// does every Monte Carlo sample's band peak, with its constraints held
+// and its static stability the same, for each rotor-side tolerance kind
+// alone at both ends of its range and for random scenarios of lp_rotor's
+// file.
+#[test]
+fn an_updated_scenario_is_the_rebuilt_rotor() {
+    let p = lp_rotor();
+    let (ev, spec, hand) = setup_of(&p);
+    let tol = lp_rotor_tolerances(&p);
+    let ends = tol.ends();
+    let mut scenarios = Vec::new();
+    for (k, ((t, _), e)) in tol.coordinates().zip(&ends).enumerate() {
+        if !t.parameter.is_damper_side() {
+            scenarios.push(tol.axis(k, e.0));
+            scenarios.push(tol.axis(k, e.1));
+        }
+    }
+    scenarios.extend((0..6).map(|i| tol.sample(11, i)));
+    let basis = robust::basis_of(&ev, &tol).unwrap();
+    let updated = robust::members_updated(&ev, basis.as_ref(), &tol, scenarios.clone());
+    for (m, s) in updated.iter().zip(&scenarios) {
+        let r = robust::member(&ev, &tol, s.clone()).unwrap();
+        assert!(!Arc::ptr_eq(&m.ev, &ev), "{s:?} left the rotor nominal");
+        let (mut e, mut floor) = (0.0f64, 0.0f64);
+        for (k, (a, b)) in m.ev.grid.iter().zip(&r.ev.grid).enumerate() {
+            e = e.max(speed_data_error(a, b));
+            floor = floor.max(speed_data_error(
+                &r.ev.speed_data_near(k, b.omega).unwrap(),
+                b,
+            ));
+        }
+        assert!(
+            e <= 1e-10f64.max(4.0 * floor),
+            "{s:?}: {e:e}, floor {floor:e}"
+        );
+        for k in [0, 20, 75, 149] {
+            let w = 0.5 * (ev.grid[k].omega + ev.grid[k + 1].omega);
+            let (a, b) = (
+                m.ev.speed_data_near(k, w).unwrap(),
+                r.ev.speed_data_near(k, w).unwrap(),
+            );
+            assert_eq!((&a.x0, &a.w), (&b.x0, &b.w), "{s:?} at grid {k}");
+        }
+    }
+    let designs = vec![None, Some(hand)];
+    let a = robust::monte_carlo_updated(&ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let b = robust::monte_carlo(&ev, &tol, &spec, &designs, 40, 7).unwrap();
+    assert_eq!(a, b);
 }

@@ -126,7 +126,8 @@ pub fn member(
 /// system, built as [`member`] builds it, solved in full only at the grid
 /// speeds its peak refinements reduce around ([`Evaluator::with_grid`]):
 /// the rebuilt rotor's off-grid solves, at the cost of a few of its grid
-/// solves instead of every one.
+/// solves instead of every one. `basis` may be `None` only if `tol` leaves
+/// every rotor nominal.
 pub fn member_updated(
     nominal: &Arc<Evaluator>,
     basis: Option<&RotorBasis>,
@@ -171,6 +172,32 @@ pub fn members(
     scenarios
         .into_par_iter()
         .map(|s| member(nominal, tol, s))
+        .collect()
+}
+
+/// The basis [`member_updated`] updates `tol`'s scenarios from, unless
+/// its tolerances are all on the damper side.
+pub fn basis_of(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+) -> Result<Option<RotorBasis>, AnalysisError> {
+    if tol.coordinates().all(|(t, _)| t.parameter.is_damper_side()) {
+        return Ok(None);
+    }
+    Ok(Some(RotorBasis::new(nominal, tol)?))
+}
+
+/// Every scenario's rotor, in parallel, in order, from [`member_updated`]
+/// on `basis`.
+pub fn members_updated(
+    nominal: &Arc<Evaluator>,
+    basis: Option<&RotorBasis>,
+    tol: &Tolerances,
+    scenarios: Vec<Scenario>,
+) -> Vec<Member> {
+    scenarios
+        .into_par_iter()
+        .map(|s| member_updated(nominal, basis, tol, s))
         .collect()
 }
 
@@ -410,6 +437,7 @@ pub struct RobustOptimum {
 /// `x` is larger, one coordinate at a time (the linearised worst corner).
 fn sensitivity_corner(
     nominal: &Arc<Evaluator>,
+    basis: Option<&RotorBasis>,
     tol: &Tolerances,
     spec: &DesignSpec,
     x: &[f64],
@@ -418,7 +446,7 @@ fn sensitivity_corner(
     let probes: Vec<Scenario> = (0..tol.dim())
         .flat_map(|k| [tol.axis(k, ends[k].0), tol.axis(k, ends[k].1)])
         .collect();
-    let peaks = members(nominal, tol, probes)?
+    let peaks = members_updated(nominal, basis, tol, probes)
         .par_iter()
         .map(|m| Ok(measure(m, spec, x)?.0))
         .collect::<Result<Vec<f64>, AnalysisError>>()?;
@@ -496,21 +524,23 @@ pub fn robust_optimise(
     };
     let feasibility = slp.feasibility;
     let x_warm: Vec<Vec<f64>> = warm.iter().map(|d| design::variables_of(d)).collect();
+    let basis = basis_of(nominal, tol)?;
     let mut first = vec![tol.nominal()];
     if let Some(x) = x_warm.first() {
-        let c = sensitivity_corner(nominal, tol, spec, x)?;
+        let c = sensitivity_corner(nominal, basis.as_ref(), tol, spec, x)?;
         if !first.contains(&c) {
             first.push(c);
         }
     }
-    let mut set = members(nominal, tol, first)?;
-    let check = members(
+    let mut set = members_updated(nominal, basis.as_ref(), tol, first);
+    let check = members_updated(
         nominal,
+        basis.as_ref(),
         tol,
         (0..settings.check_samples as u64)
             .map(|i| tol.search_point(settings.seed, i))
             .collect(),
-    )?;
+    );
     let mut rounds = Vec::new();
     // the corners reach the wide-gap designs a scenario's support orbit may need
     let mut starts = x_warm.clone();
@@ -672,11 +702,7 @@ pub fn monte_carlo_updated(
     samples: usize,
     seed: u64,
 ) -> Result<Vec<Sample>, AnalysisError> {
-    let basis = if tol.is_empty() {
-        None
-    } else {
-        Some(RotorBasis::new(nominal, tol)?)
-    };
+    let basis = basis_of(nominal, tol)?;
     let make = |s: Scenario| Ok(member_updated(nominal, basis.as_ref(), tol, s));
     monte_carlo_by(&make, tol, spec, designs, samples, seed)
 }

@@ -150,16 +150,20 @@ pub fn verify(
     let ds: Vec<Option<Vec<DamperDesign>>> = list.iter().map(|d| d.1.clone()).collect();
     let (set, check): (Vec<Member>, Vec<Member>) = match &optimum {
         Some(o) => (o.members.clone(), o.check.clone()),
-        None => (
-            vec![robust::member(ev, tol, tol.nominal())?],
-            robust::members(
-                ev,
-                tol,
-                (0..problem.robust.check_samples as u64)
-                    .map(|i| tol.search_point(problem.robust.seed, i))
-                    .collect(),
-            )?,
-        ),
+        None => {
+            let basis = robust::basis_of(ev, tol)?;
+            (
+                vec![robust::member_updated(ev, None, tol, tol.nominal())],
+                robust::members_updated(
+                    ev,
+                    basis.as_ref(),
+                    tol,
+                    (0..problem.robust.check_samples as u64)
+                        .map(|i| tol.search_point(problem.robust.seed, i))
+                        .collect(),
+                ),
+            )
+        }
     };
     let all: Vec<&Member> = set.iter().chain(&check).collect();
     let worst = robust::worst_case_m(&all, spec, &ds)?;
