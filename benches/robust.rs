@@ -1,6 +1,8 @@
 //! Benchmarks of the robust design on problems/lp_rotor.toml with its
 //! tolerances, two threads: the Monte Carlo of 2000 samples (the four
-//! designs of `run`, also with one thread: the parallel efficiency), and
+//! designs of `run`, also with one thread: the parallel efficiency; each
+//! sample's rotor rebuilt, updated as `run` makes it, or pushed through),
+//! one sample's rotor and peaks (rebuilt against updated), and
 //! the robust optimisation against the nominal one in the same run
 //! (figures in benches/README.md).
 
@@ -56,16 +58,62 @@ fn benches(c: &mut Criterion) {
         g.bench_function(name, |bch| {
             bch.iter(|| {
                 pool.install(|| {
-                    black_box(robust::monte_carlo(&ev, tol, &spec, &designs, 2000, 1).unwrap())
+                    black_box(
+                        robust::monte_carlo(
+                            robust::Route::Rebuilt,
+                            &ev,
+                            tol,
+                            &spec,
+                            &designs,
+                            2000,
+                            1,
+                        )
+                        .unwrap(),
+                    )
                 })
             })
         });
     }
+    // each sample's grid updated from the nominal one, its own system
+    // solved only where its peaks are refined (what `run` does)
+    g.bench_function("monte_carlo_2000_four_designs_2_threads_updated", |bch| {
+        bch.iter(|| {
+            pool.install(|| {
+                black_box(
+                    robust::monte_carlo(robust::Route::Updated, &ev, tol, &spec, &designs, 2000, 1)
+                        .unwrap(),
+                )
+            })
+        })
+    });
+    // one sample, one thread: its rotor and the four designs' band peaks,
+    // rebuilt and updated (the basis made once, outside)
+    let basis = robust::basis_of(&ev, tol).unwrap();
+    let sample = tol.sample(1, 3);
+    g.bench_function("monte_carlo_one_sample_four_designs_rebuilt", |bch| {
+        bch.iter(|| {
+            pool1.install(|| {
+                let m = robust::member(&ev, tol, sample.clone()).unwrap();
+                black_box(robust::worst_case_m(&[&m], &spec, &designs).unwrap())
+            })
+        })
+    });
+    g.bench_function("monte_carlo_one_sample_four_designs_updated", |bch| {
+        bch.iter(|| {
+            pool1.install(|| {
+                let m = robust::member_updated(&ev, basis.as_ref(), tol, sample.clone());
+                black_box(robust::worst_case_m(&[&m], &spec, &designs).unwrap())
+            })
+        })
+    });
     // each sample's rotor updated from the nominal one (push-through)
     g.bench_function("monte_carlo_2000_four_designs_2_threads_pushed", |bch| {
         bch.iter(|| {
             pool.install(|| {
-                black_box(robust::monte_carlo_pushed(&ev, tol, &spec, &designs, 2000, 1).unwrap())
+                black_box(
+                    robust::monte_carlo(robust::Route::Pushed, &ev, tol, &spec, &designs, 2000, 1)
+                        .unwrap(),
+                )
             })
         })
     });

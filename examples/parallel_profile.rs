@@ -159,8 +159,16 @@ fn monte_carlo(repeats: usize) {
         &format!("Monte Carlo {n} samples, 3 designs (baseline, hand twice)"),
         repeats,
         &|| {
-            samd_opt::optimise::robust::monte_carlo(&ev, &p.tolerances, &spec, &designs, n, 1)
-                .unwrap()
+            samd_opt::optimise::robust::monte_carlo(
+                samd_opt::optimise::robust::Route::Rebuilt,
+                &ev,
+                &p.tolerances,
+                &spec,
+                &designs,
+                n,
+                1,
+            )
+            .unwrap()
         },
     );
 }

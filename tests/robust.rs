@@ -113,9 +113,11 @@ fn monte_carlo_is_the_same_with_any_thread_count() {
             .unwrap()
             .install(|| {
                 if pushed {
-                    robust::monte_carlo_pushed(&ev, &tol, &spec, &designs, 12, 5).unwrap()
+                    robust::monte_carlo(robust::Route::Pushed, &ev, &tol, &spec, &designs, 12, 5)
+                        .unwrap()
                 } else {
-                    robust::monte_carlo(&ev, &tol, &spec, &designs, 24, 5).unwrap()
+                    robust::monte_carlo(robust::Route::Rebuilt, &ev, &tol, &spec, &designs, 24, 5)
+                        .unwrap()
                 }
             })
     };
@@ -131,7 +133,10 @@ fn monte_carlo_is_the_same_with_any_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| robust::monte_carlo_updated(&ev, &tol, &spec, &designs, 24, 5).unwrap())
+            .install(|| {
+                robust::monte_carlo(robust::Route::Updated, &ev, &tol, &spec, &designs, 24, 5)
+                    .unwrap()
+            })
     };
     let (a, b) = (updated(1), updated(2));
     assert_eq!(a, b);
@@ -157,7 +162,8 @@ fn zero_width_tolerances_give_the_nominal_result() {
         (t.low, t.high) = (1.0, 1.0);
     }
     let designs = vec![None, Some(hand.clone())];
-    let mc = robust::monte_carlo(&ev, &tol, &spec, &designs, 16, 3).unwrap();
+    let mc =
+        robust::monte_carlo(robust::Route::Rebuilt, &ev, &tol, &spec, &designs, 16, 3).unwrap();
     let (samples, _) = DesignProblem {
         ev: &ev,
         spec: &spec,
@@ -196,7 +202,16 @@ fn percentiles_converge_as_one_over_root_n() {
     let spread = |n: usize| {
         let p50: Vec<f64> = (0..12)
             .map(|seed| {
-                let mc = robust::monte_carlo(&ev, &tol, &spec, &designs, n, 100 + seed).unwrap();
+                let mc = robust::monte_carlo(
+                    robust::Route::Rebuilt,
+                    &ev,
+                    &tol,
+                    &spec,
+                    &designs,
+                    n,
+                    100 + seed,
+                )
+                .unwrap();
                 robust::distribution(&mc, 0, None).p50_m
             })
             .collect();
@@ -276,7 +291,7 @@ fn robust_optimum_against_the_nominal_one() {
         worst[1],
         worst[0]
     );
-    let mc = robust::monte_carlo(&ev, &tol, &spec, &ds, 48, 2).unwrap();
+    let mc = robust::monte_carlo(robust::Route::Rebuilt, &ev, &tol, &spec, &ds, 48, 2).unwrap();
     let mc_max = robust::distribution(&mc, 1, None).max_m;
     assert!(
         mc_max <= worst[0] * 1.01,
@@ -340,6 +355,22 @@ fn speed_data_error(
     col_err(&x0, b.x0[0].len()).max(col_err(&w, b.w[0].len()))
 }
 
+/// The largest error of `ev`'s grid data against the rebuilt rotor
+/// `rebuilt`'s ([`speed_data_error`]), and the rebuilt rotor's round-off:
+/// its own two routes (the full solve and its reduced model at the grid
+/// speed) differ by it.
+fn grid_error(ev: &Evaluator, rebuilt: &Evaluator) -> (f64, f64) {
+    let (mut e, mut floor) = (0.0f64, 0.0f64);
+    for (k, (a, b)) in ev.grid.iter().zip(&rebuilt.grid).enumerate() {
+        e = e.max(speed_data_error(a, b));
+        floor = floor.max(speed_data_error(
+            &rebuilt.speed_data_near(k, b.omega).unwrap(),
+            b,
+        ));
+    }
+    (e, floor)
+}
+
 /// The push-through rotor against the rebuilt one's full FE solve at every
 /// grid speed and at three speeds off the grid, to the rebuilt rotor's own
 /// round-off (the largest difference of its two routes, the full solve and
@@ -352,16 +383,7 @@ fn check_update(ev: &Arc<Evaluator>, tol: &Tolerances, scenarios: &[Scenario]) -
     for (m, s) in pushed.iter().zip(scenarios) {
         let r = robust::member(ev, tol, s.clone()).unwrap();
         assert!(!Arc::ptr_eq(&m.ev, ev), "{s:?} left the rotor nominal");
-        // the round-off of the rebuilt rotor: its own two routes (the full
-        // solve and its reduced model at the grid speed) differ by it
-        let (mut e, mut floor) = (0.0f64, 0.0f64);
-        for (k, (a, b)) in m.ev.grid.iter().zip(&r.ev.grid).enumerate() {
-            e = e.max(speed_data_error(a, b));
-            floor = floor.max(speed_data_error(
-                &r.ev.speed_data_near(k, b.omega).unwrap(),
-                b,
-            ));
-        }
+        let (mut e, floor) = grid_error(&m.ev, &r.ev);
         for k in [20, 75, 140] {
             let w = 0.5 * (ev.grid[k].omega + ev.grid[k + 1].omega);
             let full = r.ev.speed_data(w).unwrap();
@@ -384,6 +406,21 @@ fn lp_rotor_tolerances(p: &Problem) -> Tolerances {
     p.tolerances.clone()
 }
 
+/// Each rotor-side coordinate of `tol` alone at both ends of its range,
+/// then six random scenarios.
+fn rotor_side_scenarios(tol: &Tolerances) -> Vec<Scenario> {
+    let ends = tol.ends();
+    let mut scenarios = Vec::new();
+    for (k, ((t, _), e)) in tol.coordinates().zip(&ends).enumerate() {
+        if !t.parameter.is_damper_side() {
+            scenarios.push(tol.axis(k, e.0));
+            scenarios.push(tol.axis(k, e.1));
+        }
+    }
+    scenarios.extend((0..6).map(|i| tol.sample(11, i)));
+    scenarios
+}
+
 // Truth: the scenario's rotor rebuilt (its model changed, assembled and
 // solved in full at each speed) is the same linear system as the nominal
 // one updated by the push-through identity: every response at every
@@ -401,15 +438,7 @@ fn a_pushed_through_scenario_is_the_rebuilt_rotor() {
     let p = lp_rotor();
     let (ev, _, _) = setup_of(&p);
     let tol = lp_rotor_tolerances(&p);
-    let ends = tol.ends();
-    let mut scenarios = Vec::new();
-    for (k, ((t, _), e)) in tol.coordinates().zip(&ends).enumerate() {
-        if !t.parameter.is_damper_side() {
-            scenarios.push(tol.axis(k, e.0));
-            scenarios.push(tol.axis(k, e.1));
-        }
-    }
-    scenarios.extend((0..6).map(|i| tol.sample(11, i)));
+    let scenarios = rotor_side_scenarios(&tol);
     let (off, floor) = check_update(&ev, &tol, &scenarios);
     assert!(off <= 4.0 * floor, "off-grid {off:e}, floor {floor:e}");
 }
@@ -447,8 +476,8 @@ fn monte_carlo_percentiles_match_the_rebuilt_rotors() {
     let (ev, spec, hand) = setup_of(&p);
     let tol = lp_rotor_tolerances(&p);
     let designs = vec![None, Some(hand)];
-    let a = robust::monte_carlo_pushed(&ev, &tol, &spec, &designs, 40, 7).unwrap();
-    let b = robust::monte_carlo(&ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let a = robust::monte_carlo(robust::Route::Pushed, &ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let b = robust::monte_carlo(robust::Route::Rebuilt, &ev, &tol, &spec, &designs, 40, 7).unwrap();
     let mut worst = 0.0f64;
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.scenario, y.scenario);
@@ -490,28 +519,13 @@ fn an_updated_scenario_is_the_rebuilt_rotor() {
     let p = lp_rotor();
     let (ev, spec, hand) = setup_of(&p);
     let tol = lp_rotor_tolerances(&p);
-    let ends = tol.ends();
-    let mut scenarios = Vec::new();
-    for (k, ((t, _), e)) in tol.coordinates().zip(&ends).enumerate() {
-        if !t.parameter.is_damper_side() {
-            scenarios.push(tol.axis(k, e.0));
-            scenarios.push(tol.axis(k, e.1));
-        }
-    }
-    scenarios.extend((0..6).map(|i| tol.sample(11, i)));
+    let scenarios = rotor_side_scenarios(&tol);
     let basis = robust::basis_of(&ev, &tol).unwrap();
     let updated = robust::members_updated(&ev, basis.as_ref(), &tol, scenarios.clone());
     for (m, s) in updated.iter().zip(&scenarios) {
         let r = robust::member(&ev, &tol, s.clone()).unwrap();
         assert!(!Arc::ptr_eq(&m.ev, &ev), "{s:?} left the rotor nominal");
-        let (mut e, mut floor) = (0.0f64, 0.0f64);
-        for (k, (a, b)) in m.ev.grid.iter().zip(&r.ev.grid).enumerate() {
-            e = e.max(speed_data_error(a, b));
-            floor = floor.max(speed_data_error(
-                &r.ev.speed_data_near(k, b.omega).unwrap(),
-                b,
-            ));
-        }
+        let (e, floor) = grid_error(&m.ev, &r.ev);
         assert!(
             e <= 1e-10f64.max(4.0 * floor),
             "{s:?}: {e:e}, floor {floor:e}"
@@ -526,7 +540,7 @@ fn an_updated_scenario_is_the_rebuilt_rotor() {
         }
     }
     let designs = vec![None, Some(hand)];
-    let a = robust::monte_carlo_updated(&ev, &tol, &spec, &designs, 40, 7).unwrap();
-    let b = robust::monte_carlo(&ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let a = robust::monte_carlo(robust::Route::Updated, &ev, &tol, &spec, &designs, 40, 7).unwrap();
+    let b = robust::monte_carlo(robust::Route::Rebuilt, &ev, &tol, &spec, &designs, 40, 7).unwrap();
     assert_eq!(a, b);
 }

@@ -61,6 +61,21 @@ pub struct Member {
     pub nominal: bool,
 }
 
+/// Scenario `s` with its rotor `ev`.
+fn scenario_member(
+    nominal: &Evaluator,
+    tol: &Tolerances,
+    s: Scenario,
+    ev: Arc<Evaluator>,
+) -> Member {
+    Member {
+        shift: design_shift(tol, &s, nominal.sites.len()),
+        nominal: s == tol.nominal(),
+        scenario: s,
+        ev,
+    }
+}
+
 /// The rotor of scenario `s`: the nominal one if only damper factors
 /// differ, else updated from the nominal one by `basis` (which must serve
 /// `tol`).
@@ -74,12 +89,7 @@ fn member_of(
         Some(b) if !tol.rotor_is_nominal(&s) => Arc::new(b.evaluator(&s)),
         _ => nominal.clone(),
     };
-    Member {
-        shift: design_shift(tol, &s, nominal.sites.len()),
-        nominal: s == tol.nominal(),
-        scenario: s,
-        ev,
-    }
+    scenario_member(nominal, tol, s, ev)
 }
 
 /// The rotor of scenario `s` rebuilt: the nominal evaluator's grid, cases,
@@ -113,12 +123,7 @@ pub fn member(
             &speeds,
         )?)
     };
-    Ok(Member {
-        shift: design_shift(tol, &s, nominal.sites.len()),
-        nominal: s == tol.nominal(),
-        scenario: s,
-        ev,
-    })
+    Ok(scenario_member(nominal, tol, s, ev))
 }
 
 /// The rotor of scenario `s` with its grid updated from the nominal one
@@ -142,12 +147,7 @@ pub fn member_updated(
         }
         _ => nominal.clone(),
     };
-    Member {
-        shift: design_shift(tol, &s, nominal.sites.len()),
-        nominal: s == tol.nominal(),
-        scenario: s,
-        ev,
-    }
+    scenario_member(nominal, tol, s, ev)
 }
 
 /// The basis every rotor-side scenario of `tol` is updated from, unless
@@ -672,46 +672,25 @@ pub struct Sample {
     pub static_stable: Vec<bool>,
 }
 
-/// [`monte_carlo`] with each sample's rotor updated from one nominal
-/// basis ([`RotorBasis`]) instead of rebuilt.
-pub fn monte_carlo_pushed(
-    nominal: &Arc<Evaluator>,
-    tol: &Tolerances,
-    spec: &DesignSpec,
-    designs: &[Option<Vec<DamperDesign>>],
-    samples: usize,
-    seed: u64,
-) -> Result<Vec<Sample>, AnalysisError> {
-    let basis = if tol.is_empty() {
-        None
-    } else {
-        Some(Arc::new(RotorBasis::new(nominal, tol)?))
-    };
-    let make = |s: Scenario| Ok(member_of(nominal, basis.as_ref(), tol, s));
-    monte_carlo_by(&make, tol, spec, designs, samples, seed)
-}
-
-/// [`monte_carlo`] with each sample's rotor from [`member_updated`]: its
-/// grid updated from one nominal basis, its own system solved only where
-/// its peaks are refined.
-pub fn monte_carlo_updated(
-    nominal: &Arc<Evaluator>,
-    tol: &Tolerances,
-    spec: &DesignSpec,
-    designs: &[Option<Vec<DamperDesign>>],
-    samples: usize,
-    seed: u64,
-) -> Result<Vec<Sample>, AnalysisError> {
-    let basis = basis_of(nominal, tol)?;
-    let make = |s: Scenario| Ok(member_updated(nominal, basis.as_ref(), tol, s));
-    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+/// How the Monte Carlo makes each sample's rotor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Route {
+    /// Rebuilt: its own FE assembly and solves at every grid speed ([`member`]).
+    Rebuilt,
+    /// Its grid updated from one nominal basis, its own system solved
+    /// only where its peaks are refined ([`member_updated`]): the rebuilt
+    /// rotor's peaks to the bit, what `run` uses.
+    Updated,
+    /// Updated from one nominal basis on and off the grid ([`RotorBasis`]).
+    Pushed,
 }
 
 /// `samples` draws of the tolerance distributions for `seed`, each design
 /// evaluated in each, in parallel: sample `i` depends on `(seed, i)` only,
 /// so the samples are the same with any thread count. Each sample's rotor
-/// is rebuilt ([`member`]).
+/// is made by `route`.
 pub fn monte_carlo(
+    route: Route,
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     spec: &DesignSpec,
@@ -719,8 +698,20 @@ pub fn monte_carlo(
     samples: usize,
     seed: u64,
 ) -> Result<Vec<Sample>, AnalysisError> {
-    let make = |s: Scenario| member(nominal, tol, s);
-    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+    let run = |make: &(dyn Fn(Scenario) -> Result<Member, AnalysisError> + Sync)| {
+        monte_carlo_by(make, tol, spec, designs, samples, seed)
+    };
+    match route {
+        Route::Rebuilt => run(&|s| member(nominal, tol, s)),
+        Route::Updated => {
+            let basis = basis_of(nominal, tol)?;
+            run(&|s| Ok(member_updated(nominal, basis.as_ref(), tol, s)))
+        }
+        Route::Pushed => {
+            let basis = basis_of(nominal, tol)?.map(Arc::new);
+            run(&|s| Ok(member_of(nominal, basis.as_ref(), tol, s)))
+        }
+    }
 }
 
 fn monte_carlo_by(

@@ -11,7 +11,7 @@ use crate::input::Problem;
 use crate::model::tolerance::Tolerances;
 use crate::optimise::evaluator::Evaluator;
 use crate::optimise::robust::{
-    self, Distribution, Member, RobustOptimum, RobustSettings, Round, Sample,
+    self, Distribution, Member, RobustOptimum, RobustSettings, Round, Route, Sample,
 };
 use crate::optimise::DesignSpec;
 use serde::Serialize;
@@ -174,7 +174,7 @@ pub fn verify(
         list.len()
     ));
     let t = std::time::Instant::now();
-    let draws = robust::monte_carlo_updated(ev, tol, spec, &ds, r.samples, r.seed)?;
+    let draws = robust::monte_carlo(Route::Updated, ev, tol, spec, &ds, r.samples, r.seed)?;
     let monte_carlo_seconds = t.elapsed().as_secs_f64();
     let names = tol.coordinate_names();
     let binding = optimum.as_ref().map_or_else(Vec::new, |o| {
