@@ -61,6 +61,21 @@ pub struct Member {
     pub nominal: bool,
 }
 
+/// Scenario `s` with its rotor `ev`.
+fn scenario_member(
+    nominal: &Evaluator,
+    tol: &Tolerances,
+    s: Scenario,
+    ev: Arc<Evaluator>,
+) -> Member {
+    Member {
+        shift: design_shift(tol, &s, nominal.sites.len()),
+        nominal: s == tol.nominal(),
+        scenario: s,
+        ev,
+    }
+}
+
 /// The rotor of scenario `s`: the nominal one if only damper factors
 /// differ, else updated from the nominal one by `basis` (which must serve
 /// `tol`).
@@ -74,12 +89,7 @@ fn member_of(
         Some(b) if !tol.rotor_is_nominal(&s) => Arc::new(b.evaluator(&s)),
         _ => nominal.clone(),
     };
-    Member {
-        shift: design_shift(tol, &s, nominal.sites.len()),
-        nominal: s == tol.nominal(),
-        scenario: s,
-        ev,
-    }
+    scenario_member(nominal, tol, s, ev)
 }
 
 /// The rotor of scenario `s` rebuilt: the nominal evaluator's grid, cases,
@@ -113,12 +123,31 @@ pub fn member(
             &speeds,
         )?)
     };
-    Ok(Member {
-        shift: design_shift(tol, &s, nominal.sites.len()),
-        nominal: s == tol.nominal(),
-        scenario: s,
-        ev,
-    })
+    Ok(scenario_member(nominal, tol, s, ev))
+}
+
+/// The rotor of scenario `s` with its grid updated from the nominal one
+/// by `basis` ([`RotorBasis::grid`], which must serve `tol`) and its own
+/// system, built as [`member`] builds it, solved in full only at the grid
+/// speeds its peak refinements reduce around ([`Evaluator::with_grid`]):
+/// the rebuilt rotor's off-grid solves, at the cost of a few of its grid
+/// solves instead of every one. `basis` may be `None` only if `tol` leaves
+/// every rotor nominal.
+pub fn member_updated(
+    nominal: &Arc<Evaluator>,
+    basis: Option<&RotorBasis>,
+    tol: &Tolerances,
+    s: Scenario,
+) -> Member {
+    let ev = match basis {
+        Some(b) if !tol.rotor_is_nominal(&s) => {
+            let model = tol.apply(&nominal.sys.model, &s);
+            let sys = LinearSystem::harmonic_only(model, Vec::new());
+            Arc::new(Evaluator::with_grid(&sys, nominal, b.grid(&s)))
+        }
+        _ => nominal.clone(),
+    };
+    scenario_member(nominal, tol, s, ev)
 }
 
 /// The basis every rotor-side scenario of `tol` is updated from, unless
@@ -143,6 +172,32 @@ pub fn members(
     scenarios
         .into_par_iter()
         .map(|s| member(nominal, tol, s))
+        .collect()
+}
+
+/// The basis [`member_updated`] updates `tol`'s scenarios from, unless
+/// its tolerances are all on the damper side.
+pub fn basis_of(
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+) -> Result<Option<RotorBasis>, AnalysisError> {
+    if tol.coordinates().all(|(t, _)| t.parameter.is_damper_side()) {
+        return Ok(None);
+    }
+    Ok(Some(RotorBasis::new(nominal, tol)?))
+}
+
+/// Every scenario's rotor, in parallel, in order, from [`member_updated`]
+/// on `basis`.
+pub fn members_updated(
+    nominal: &Arc<Evaluator>,
+    basis: Option<&RotorBasis>,
+    tol: &Tolerances,
+    scenarios: Vec<Scenario>,
+) -> Vec<Member> {
+    scenarios
+        .into_par_iter()
+        .map(|s| member_updated(nominal, basis, tol, s))
         .collect()
 }
 
@@ -198,14 +253,18 @@ pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), A
 pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     let nc = ev.cases.len();
     let ax = ev.axes;
-    let amp = |x0: &[Vec<c64>], p: usize, c: usize| -> f64 {
+    // a point's orbit from its slots' values (x, and y if two axes)
+    let orbit = |v: &[c64]| -> f64 {
         if ax == 1 {
-            x0[p][c].norm()
+            v[0].norm()
         } else {
-            let (x, y) = (x0[2 * p][c], x0[2 * p + 1][c]);
+            let (x, y) = (v[0], v[1]);
             let i = c64::new(0.0, 1.0);
             ((x + i * y) * 0.5).norm() + ((x - i * y) * 0.5).norm()
         }
+    };
+    let amp = |x0: &[Vec<c64>], p: usize, c: usize| -> f64 {
+        orbit(&[x0[ax * p][c], x0[ax * p + ax - 1][c]])
     };
     let responses: Vec<usize> = (0..ev.points.len())
         .filter(|&p| ev.points[p].1 == PointKind::Response)
@@ -227,8 +286,10 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
                     ev.grid[i.saturating_sub(1)].omega,
                     ev.grid[(i + 1).min(n - 1)].omega,
                 );
+                // the curve's slots alone, solved for its column alone
+                let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
                 let f = |w: f64| -> Result<f64, AnalysisError> {
-                    Ok(amp(&ev.speed_data_near(i, w)?.x0, p, c))
+                    Ok(orbit(&ev.x0_near(i, w, &slots, c)?))
                 };
                 let g = 0.5 * (5f64.sqrt() - 1.0);
                 let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
@@ -376,6 +437,7 @@ pub struct RobustOptimum {
 /// `x` is larger, one coordinate at a time (the linearised worst corner).
 fn sensitivity_corner(
     nominal: &Arc<Evaluator>,
+    basis: Option<&RotorBasis>,
     tol: &Tolerances,
     spec: &DesignSpec,
     x: &[f64],
@@ -384,7 +446,7 @@ fn sensitivity_corner(
     let probes: Vec<Scenario> = (0..tol.dim())
         .flat_map(|k| [tol.axis(k, ends[k].0), tol.axis(k, ends[k].1)])
         .collect();
-    let peaks = members(nominal, tol, probes)?
+    let peaks = members_updated(nominal, basis, tol, probes)
         .par_iter()
         .map(|m| Ok(measure(m, spec, x)?.0))
         .collect::<Result<Vec<f64>, AnalysisError>>()?;
@@ -462,21 +524,23 @@ pub fn robust_optimise(
     };
     let feasibility = slp.feasibility;
     let x_warm: Vec<Vec<f64>> = warm.iter().map(|d| design::variables_of(d)).collect();
+    let basis = basis_of(nominal, tol)?;
     let mut first = vec![tol.nominal()];
     if let Some(x) = x_warm.first() {
-        let c = sensitivity_corner(nominal, tol, spec, x)?;
+        let c = sensitivity_corner(nominal, basis.as_ref(), tol, spec, x)?;
         if !first.contains(&c) {
             first.push(c);
         }
     }
-    let mut set = members(nominal, tol, first)?;
-    let check = members(
+    let mut set = members_updated(nominal, basis.as_ref(), tol, first);
+    let check = members_updated(
         nominal,
+        basis.as_ref(),
         tol,
         (0..settings.check_samples as u64)
             .map(|i| tol.search_point(settings.seed, i))
             .collect(),
-    )?;
+    );
     let mut rounds = Vec::new();
     // the corners reach the wide-gap designs a scenario's support orbit may need
     let mut starts = x_warm.clone();
@@ -608,30 +672,25 @@ pub struct Sample {
     pub static_stable: Vec<bool>,
 }
 
-/// [`monte_carlo`] with each sample's rotor updated from one nominal
-/// basis ([`RotorBasis`]) instead of rebuilt.
-pub fn monte_carlo_pushed(
-    nominal: &Arc<Evaluator>,
-    tol: &Tolerances,
-    spec: &DesignSpec,
-    designs: &[Option<Vec<DamperDesign>>],
-    samples: usize,
-    seed: u64,
-) -> Result<Vec<Sample>, AnalysisError> {
-    let basis = if tol.is_empty() {
-        None
-    } else {
-        Some(Arc::new(RotorBasis::new(nominal, tol)?))
-    };
-    let make = |s: Scenario| Ok(member_of(nominal, basis.as_ref(), tol, s));
-    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+/// How the Monte Carlo makes each sample's rotor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Route {
+    /// Rebuilt: its own FE assembly and solves at every grid speed ([`member`]).
+    Rebuilt,
+    /// Its grid updated from one nominal basis, its own system solved
+    /// only where its peaks are refined ([`member_updated`]): the rebuilt
+    /// rotor's peaks to the bit, what `run` uses.
+    Updated,
+    /// Updated from one nominal basis on and off the grid ([`RotorBasis`]).
+    Pushed,
 }
 
 /// `samples` draws of the tolerance distributions for `seed`, each design
 /// evaluated in each, in parallel: sample `i` depends on `(seed, i)` only,
 /// so the samples are the same with any thread count. Each sample's rotor
-/// is rebuilt ([`member`]).
+/// is made by `route`.
 pub fn monte_carlo(
+    route: Route,
     nominal: &Arc<Evaluator>,
     tol: &Tolerances,
     spec: &DesignSpec,
@@ -639,8 +698,20 @@ pub fn monte_carlo(
     samples: usize,
     seed: u64,
 ) -> Result<Vec<Sample>, AnalysisError> {
-    let make = |s: Scenario| member(nominal, tol, s);
-    monte_carlo_by(&make, tol, spec, designs, samples, seed)
+    let run = |make: &(dyn Fn(Scenario) -> Result<Member, AnalysisError> + Sync)| {
+        monte_carlo_by(make, tol, spec, designs, samples, seed)
+    };
+    match route {
+        Route::Rebuilt => run(&|s| member(nominal, tol, s)),
+        Route::Updated => {
+            let basis = basis_of(nominal, tol)?;
+            run(&|s| Ok(member_updated(nominal, basis.as_ref(), tol, s)))
+        }
+        Route::Pushed => {
+            let basis = basis_of(nominal, tol)?.map(Arc::new);
+            run(&|s| Ok(member_of(nominal, basis.as_ref(), tol, s)))
+        }
+    }
 }
 
 fn monte_carlo_by(

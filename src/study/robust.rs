@@ -11,7 +11,7 @@ use crate::input::Problem;
 use crate::model::tolerance::Tolerances;
 use crate::optimise::evaluator::Evaluator;
 use crate::optimise::robust::{
-    self, Distribution, Member, RobustOptimum, RobustSettings, Round, Sample,
+    self, Distribution, Member, RobustOptimum, RobustSettings, Round, Route, Sample,
 };
 use crate::optimise::DesignSpec;
 use serde::Serialize;
@@ -150,16 +150,20 @@ pub fn verify(
     let ds: Vec<Option<Vec<DamperDesign>>> = list.iter().map(|d| d.1.clone()).collect();
     let (set, check): (Vec<Member>, Vec<Member>) = match &optimum {
         Some(o) => (o.members.clone(), o.check.clone()),
-        None => (
-            vec![robust::member(ev, tol, tol.nominal())?],
-            robust::members(
-                ev,
-                tol,
-                (0..problem.robust.check_samples as u64)
-                    .map(|i| tol.search_point(problem.robust.seed, i))
-                    .collect(),
-            )?,
-        ),
+        None => {
+            let basis = robust::basis_of(ev, tol)?;
+            (
+                vec![robust::member_updated(ev, None, tol, tol.nominal())],
+                robust::members_updated(
+                    ev,
+                    basis.as_ref(),
+                    tol,
+                    (0..problem.robust.check_samples as u64)
+                        .map(|i| tol.search_point(problem.robust.seed, i))
+                        .collect(),
+                ),
+            )
+        }
     };
     let all: Vec<&Member> = set.iter().chain(&check).collect();
     let worst = robust::worst_case_m(&all, spec, &ds)?;
@@ -170,7 +174,7 @@ pub fn verify(
         list.len()
     ));
     let t = std::time::Instant::now();
-    let draws = robust::monte_carlo(ev, tol, spec, &ds, r.samples, r.seed)?;
+    let draws = robust::monte_carlo(Route::Updated, ev, tol, spec, &ds, r.samples, r.seed)?;
     let monte_carlo_seconds = t.elapsed().as_secs_f64();
     let names = tol.coordinate_names();
     let binding = optimum.as_ref().map_or_else(Vec::new, |o| {
