@@ -188,6 +188,67 @@ fn zero_width_tolerances_give_the_nominal_result() {
     assert!((j - nominal).abs() <= 1e-9 * nominal, "{j} vs {nominal}");
 }
 
+// Truth: the baseline's band peak in a scenario is the unbalance
+// response's: the full FE sweep of the undamped rotor, refined by Brent's
+// method on the true response, its largest disk orbit over every case,
+// worst phase included (its relative phases taken at each speed). On
+// lp_rotor the worst-phase peak stands above the couple case's by far more
+// than the tolerance, so a baseline that read one disk's column of the
+// worst-phase case instead of its worst phases fails.
+#[test]
+fn the_baseline_band_peak_is_the_fe_sweep_s_over_every_case() {
+    use samd_opt::analysis::unbalance::{self, ResponsePoint};
+    let p = lp_rotor();
+    let (ev, _, _) = setup_of(&p);
+    let built = samd_opt::study::build(&p).unwrap();
+    let sys = LinearSystem::with_cutoff(built.model.clone(), vec![], None).unwrap();
+    let points: Vec<ResponsePoint> = built
+        .model
+        .disks
+        .iter()
+        .map(|d| ResponsePoint {
+            name: d.name.clone(),
+            point: Point::Rotor(d.node),
+        })
+        .collect();
+    let speeds: Vec<f64> = (0..=300)
+        .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
+        .collect();
+    let sweep = unbalance::sweep(&sys, &p.cases, &points, &speeds).unwrap();
+    let all: Vec<usize> = (0..points.len()).collect();
+    let per_case: Vec<f64> = (0..p.cases.len())
+        .map(|c| {
+            unbalance::peak(
+                &sys,
+                &p.cases,
+                &sweep,
+                c,
+                &all,
+                rpm_to_rad_s(2500.0),
+                rpm_to_rad_s(4000.0),
+            )
+            .unwrap()
+            .amplitude_m
+        })
+        .collect();
+    let truth = per_case.iter().cloned().fold(0.0, f64::max);
+    let worst_phase = p.cases.iter().position(|c| !c.is_concrete()).unwrap();
+    let concrete = (0..p.cases.len())
+        .filter(|&c| c != worst_phase)
+        .map(|c| per_case[c])
+        .fold(0.0, f64::max);
+    let tol = 1e-6;
+    assert!(
+        per_case[worst_phase] > concrete * (1.0 + 20.0 * tol),
+        "the worst phase must govern: {per_case:?}"
+    );
+    let base = robust::baseline_peak_m(&ev).unwrap();
+    assert!(
+        (base - truth).abs() <= tol * truth,
+        "{base} vs the FE sweep's {truth} ({per_case:?})"
+    );
+}
+
 // Truth: the sample median's standard error falls as 1/sqrt(N)
 // (asymptotic normality of sample quantiles: sd = sqrt(p (1 - p) / N) /
 // f(q)). Over 12 seeds the spread of the p50 estimate at N = 40 must be

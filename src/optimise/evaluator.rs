@@ -394,31 +394,36 @@ impl Evaluator {
             .as_ref())
     }
 
-    /// The undamped values `x0[slot][col]` of the slots `slots` in load
-    /// column `col` at `omega` between grid speeds `i - 1` and `i + 1`:
-    /// [`Evaluator::speed_data_near`]'s, to the bit, with the reduced rotor
-    /// solved for that column and those slots only (a baseline peak
-    /// search's curve).
+    /// The undamped values `x0[slot][col]` of the slots `slots` in the
+    /// load columns `cols` (one case's) at `omega` between grid speeds
+    /// `i - 1` and `i + 1`: [`Evaluator::speed_data_near`]'s, to the bit,
+    /// with the reduced rotor solved for those columns and slots only (a
+    /// baseline peak search's curve); `out[k][j]` is slot `slots[k]` in
+    /// column `cols.start + j`.
     pub fn x0_near(
         &self,
         i: usize,
         omega: f64,
         slots: &[usize],
-        col: usize,
-    ) -> Result<Vec<c64>, AnalysisError> {
+        cols: std::ops::Range<usize>,
+    ) -> Result<Vec<Vec<c64>>, AnalysisError> {
         let reduced = match self.off_grid {
             None => self.reduced_near(i)?,
             Some(_) => None,
         };
+        let wanted: Vec<usize> = cols.clone().collect();
         match reduced {
             Some(r) => Ok(r
-                .solve_some(&self.sys, omega, PEAK, slots, &[col])?
+                .solve_some(&self.sys, omega, PEAK, slots, &wanted)?
                 .into_iter()
-                .map(|v| v[col])
+                .map(|v| v[cols.clone()].to_vec())
                 .collect()),
             None => {
                 let s = self.speed_data_near(i, omega)?;
-                Ok(slots.iter().map(|&k| s.x0[k][col]).collect())
+                Ok(slots
+                    .iter()
+                    .map(|&k| s.x0[k][cols.clone()].to_vec())
+                    .collect())
             }
         }
     }

@@ -250,21 +250,26 @@ pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), A
 /// The band peak without dampers (m): the largest response-point orbit
 /// over the grid and the cases, each local maximum of at least half the
 /// largest refined by a golden-section search between its grid neighbours.
+/// A case's orbit is the optimiser's: a worst-phase case's from all of
+/// its load columns (one per disk), at the relative phases that make it
+/// largest.
 pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
-    let nc = ev.cases.len();
     let ax = ev.axes;
-    // a point's orbit from its slots' values (x, and y if two axes)
-    let orbit = |v: &[c64]| -> f64 {
+    let ranges = &ev.columns.1;
+    // a point's orbit in case `c` from its slots' values `v[slot][col]`
+    // (x, and y if two axes) in the case's columns
+    let orbit = |v: &[Vec<c64>], c: usize| -> f64 {
         if ax == 1 {
-            v[0].norm()
-        } else {
-            let (x, y) = (v[0], v[1]);
-            let i = c64::new(0.0, 1.0);
-            ((x + i * y) * 0.5).norm() + ((x - i * y) * 0.5).norm()
+            // forward whirl: the worst phases add the moduli
+            return v[0].iter().map(|x| x.norm()).sum();
         }
-    };
-    let amp = |x0: &[Vec<c64>], p: usize, c: usize| -> f64 {
-        orbit(&[x0[ax * p][c], x0[ax * p + ax - 1][c]])
+        if ev.cases[c].is_concrete() {
+            let (x, y) = (v[0][0], v[1][0]);
+            let i = c64::new(0.0, 1.0);
+            return ((x + i * y) * 0.5).norm() + ((x - i * y) * 0.5).norm();
+        }
+        let xy: Vec<(c64, c64)> = v[0].iter().copied().zip(v[1].iter().copied()).collect();
+        crate::analysis::worst_phase::worst_phase(&xy).major_m
     };
     let responses: Vec<usize> = (0..ev.points.len())
         .filter(|&p| ev.points[p].1 == PointKind::Response)
@@ -272,8 +277,15 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     let n = ev.grid.len();
     let mut best: f64 = 0.0;
     for &p in &responses {
-        for c in 0..nc {
-            let a: Vec<f64> = ev.grid.iter().map(|s| amp(&s.x0, p, c)).collect();
+        let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
+        for (c, cols) in ranges.iter().enumerate() {
+            let on_grid = |x0: &[Vec<c64>]| -> Vec<Vec<c64>> {
+                slots
+                    .iter()
+                    .map(|&k| x0[k][cols.clone()].to_vec())
+                    .collect()
+            };
+            let a: Vec<f64> = ev.grid.iter().map(|s| orbit(&on_grid(&s.x0), c)).collect();
             let max = a.iter().cloned().fold(0.0, f64::max);
             for i in 0..n {
                 let left = i == 0 || a[i] >= a[i - 1];
@@ -282,34 +294,43 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
                     continue;
                 }
                 best = best.max(a[i]);
-                let (mut lo, mut hi) = (
+                let (lo, hi) = (
                     ev.grid[i.saturating_sub(1)].omega,
                     ev.grid[(i + 1).min(n - 1)].omega,
                 );
-                // the curve's slots alone, solved for its column alone
-                let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
+                // the curve's slots alone, solved for its case's columns alone
                 let f = |w: f64| -> Result<f64, AnalysisError> {
-                    Ok(orbit(&ev.x0_near(i, w, &slots, c)?))
+                    Ok(orbit(&ev.x0_near(i, w, &slots, cols.clone())?, c))
                 };
-                let g = 0.5 * (5f64.sqrt() - 1.0);
-                let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-                let (mut f1, mut f2) = (f(x1)?, f(x2)?);
-                while hi - lo > 1e-9 * hi.max(1.0) {
-                    if f1 > f2 {
-                        (hi, x2, f2) = (x2, x1, f1);
-                        x1 = hi - g * (hi - lo);
-                        f1 = f(x1)?;
-                    } else {
-                        (lo, x1, f1) = (x1, x2, f2);
-                        x2 = lo + g * (hi - lo);
-                        f2 = f(x2)?;
-                    }
-                }
-                best = best.max(f1.max(f2));
+                best = best.max(golden_section_max(f, lo, hi)?);
             }
         }
     }
     Ok(best)
+}
+
+/// The largest value of `f` on `[lo, hi]` a golden-section search finds
+/// (to 1e-9 of the interval's upper end).
+fn golden_section_max(
+    f: impl Fn(f64) -> Result<f64, AnalysisError>,
+    mut lo: f64,
+    mut hi: f64,
+) -> Result<f64, AnalysisError> {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (f(x1)?, f(x2)?);
+    while hi - lo > 1e-9 * hi.max(1.0) {
+        if f1 > f2 {
+            (hi, x2, f2) = (x2, x1, f1);
+            x1 = hi - g * (hi - lo);
+            f1 = f(x1)?;
+        } else {
+            (lo, x1, f1) = (x1, x2, f2);
+            x2 = lo + g * (hi - lo);
+            f2 = f(x2)?;
+        }
+    }
+    Ok(f1.max(f2))
 }
 
 /// A design's band peak in a scenario (m): the optimiser's refined peak
