@@ -163,8 +163,10 @@ impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let (amp, data) = self.ev.amplitude_near(
+        let nth = self.tried.borrow().len();
+        let (amp, data) = self.ev.amplitude_in_search(
             self.interval,
+            nth,
             *w,
             self.designs,
             &self.impedances,

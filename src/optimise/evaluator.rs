@@ -78,10 +78,23 @@ pub struct Evaluator {
     solutions: Vec<Vec<c64>>,
     /// The rotor reduced around each grid speed, made when first needed.
     reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
+    /// Around each grid speed, the reduced rotor's full solution at the
+    /// first [`OPENING`] speeds its peak searches try ([`Opening`]).
+    opening: Vec<[OnceLock<Opening>; OPENING]>,
     /// A rotor updated from another's (a tolerance scenario's): how it is
     /// solved off the grid, in place of `sys`, `solutions` and `reduced`.
     off_grid: Option<Arc<dyn OffGrid>>,
 }
+
+/// How many of a peak search's first speeds do not depend on the design:
+/// Brent's search opens with two golden-section points of its interval,
+/// and only then reads the curve's values.
+const OPENING: usize = 2;
+
+/// The speed's bits (the first search to try that opening speed set it)
+/// and the reduced rotor's solution there for every output and right-hand
+/// side (`None` where that solve failed: each search then solves its own).
+type Opening = (u64, Option<Vec<Vec<c64>>>);
 
 /// How an updated rotor ([`Evaluator::updated`]) is solved off its grid.
 pub trait OffGrid: std::fmt::Debug + Send + Sync {
@@ -197,6 +210,7 @@ impl Evaluator {
             axes,
             solutions: Vec::new(),
             reduced: speeds.iter().map(|_| OnceLock::new()).collect(),
+            opening: speeds.iter().map(|_| Default::default()).collect(),
             off_grid: None,
         };
         use rayon::prelude::*;
@@ -227,6 +241,7 @@ impl Evaluator {
             axes: nominal.axes,
             solutions: Vec::new(),
             reduced: Vec::new(),
+            opening: Vec::new(),
             off_grid: Some(off_grid),
         }
     }
@@ -360,6 +375,29 @@ impl Evaluator {
         case: usize,
         buf: &mut Vec<f64>,
     ) -> Result<(f64, SpeedData), AnalysisError> {
+        self.amplitude_in_search(i, usize::MAX, omega, designs, impedances, point, case, buf)
+    }
+
+    /// [`Evaluator::amplitude_near`] as the `nth` speed (from 0) a peak
+    /// search around grid speed `i` tries, to the bit. A search's first
+    /// [`OPENING`] speeds are the same for every design and every curve
+    /// around `i`: there the reduced rotor is solved once for all of them
+    /// (every output and right-hand side, each value the partial solve's
+    /// to the bit, [`ReducedHarmonic::solve_some`]), and each search takes
+    /// its curve's values from it. Any other speed at that rank, and every
+    /// later one, is solved for the curve.
+    #[allow(clippy::too_many_arguments)] // one curve's data, each its own quantity
+    pub fn amplitude_in_search(
+        &self,
+        i: usize,
+        nth: usize,
+        omega: f64,
+        designs: &[DamperDesign],
+        impedances: &[(Impedance, Impedance)],
+        point: usize,
+        case: usize,
+        buf: &mut Vec<f64>,
+    ) -> Result<(f64, SpeedData), AnalysisError> {
         let nc = self.cases.len();
         let closed_form = self.sites.len() <= 2 && self.axes == 1;
         let reduced = self
@@ -380,7 +418,19 @@ impl Evaluator {
             .clone()
             .chain(ncols..ncols + self.sites.len())
             .collect();
-        let values = r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?;
+        let values = match self.opening_solution(i, nth, omega, r) {
+            Some(full) => outputs
+                .iter()
+                .map(|&o| {
+                    let mut row = vec![c64::new(0.0, 0.0); full[o].len()];
+                    for &c in &cols {
+                        row[c] = full[o][c];
+                    }
+                    row
+                })
+                .collect(),
+            None => r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?,
+        };
         let zero = c64::new(0.0, 0.0);
         let mut s = SpeedData {
             omega,
@@ -400,6 +450,24 @@ impl Evaluator {
             })
             .fold(0.0, |a, m| a + m);
         Ok((amplitude, s))
+    }
+
+    /// The reduced rotor `r`'s full solution at `omega` if it is the `nth`
+    /// opening speed of the searches around grid speed `i` (solved by the
+    /// first search there), else `None`.
+    fn opening_solution(
+        &self,
+        i: usize,
+        nth: usize,
+        omega: f64,
+        r: &ReducedHarmonic,
+    ) -> Option<&Vec<Vec<c64>>> {
+        let slot = self.opening.get(i)?.get(nth)?;
+        let (bits, full) =
+            slot.get_or_init(|| (omega.to_bits(), r.solve(&self.sys, omega, PEAK).ok()));
+        (*bits == omega.to_bits())
+            .then_some(full.as_ref())
+            .flatten()
     }
 
     /// Slot values (the load columns, then the unit loads) as speed data.

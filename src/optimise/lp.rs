@@ -27,6 +27,50 @@ pub struct Solution {
     pub z: Vec<f64>,
 }
 
+/// The rows `eq` then `le` as one n-column matrix: the matrix
+/// [`CscMatrix::new_from_triplets`] makes of their entries (columns in
+/// order, each column's rows in order, every entry kept, zeros too), built
+/// in one counting pass instead of a sort. Rows that name a column twice
+/// are summed there, so they go through the triplets.
+fn constraint_matrix(n: usize, eq: &[Row], le: &[Row]) -> CscMatrix<f64> {
+    let rows = || eq.iter().chain(le);
+    let mut colptr = vec![0usize; n + 1];
+    for (cols, _) in rows() {
+        for &(c, _) in cols {
+            colptr[c + 1] += 1;
+        }
+    }
+    for c in 0..n {
+        colptr[c + 1] += colptr[c];
+    }
+    let nnz = colptr[n];
+    let (mut rowval, mut nzval) = (vec![0usize; nnz], vec![0.0; nnz]);
+    let mut next = colptr.clone();
+    let mut repeated = false;
+    for (r, (cols, _)) in rows().enumerate() {
+        for &(c, v) in cols {
+            let k = next[c];
+            repeated |= k > colptr[c] && rowval[k - 1] == r;
+            rowval[k] = r;
+            nzval[k] = v;
+            next[c] += 1;
+        }
+    }
+    let m = eq.len() + le.len();
+    if !repeated {
+        return CscMatrix::new(m, n, colptr, rowval, nzval);
+    }
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    for (r, (cols, _)) in rows().enumerate() {
+        for &(c, v) in cols {
+            ai.push(r);
+            aj.push(c);
+            av.push(v);
+        }
+    }
+    CscMatrix::new_from_triplets(m, n, ai, aj, av)
+}
+
 /// Solve an LP or a QP with diagonal `p_diag`.
 pub fn solve(
     n: usize,
@@ -79,16 +123,8 @@ pub fn solve_qp_refined(
         pv.push(v);
     }
     let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (r, (cols, rhs)) in eq.iter().chain(le.iter()).enumerate() {
-        for &(c, v) in cols {
-            ai.push(r);
-            aj.push(c);
-            av.push(v);
-        }
-        b.push(*rhs);
-    }
-    let a = CscMatrix::new_from_triplets(eq.len() + le.len(), n, ai, aj, av);
+    let a = constraint_matrix(n, eq, le);
+    let b: Vec<f64> = eq.iter().chain(le).map(|(_, rhs)| *rhs).collect();
     let mut cones = Vec::new();
     if !eq.is_empty() {
         cones.push(ZeroConeT(eq.len()));
