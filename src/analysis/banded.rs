@@ -160,6 +160,68 @@ fn pivot(k: usize, last_row: usize, norm_sqr: impl Fn(usize) -> f64) -> Option<(
     (best != 0.0 && best.is_finite()).then_some((p, best))
 }
 
+/// Whether this CPU runs [`sub_scaled`]'s AVX kernel.
+fn has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// `x[j] -= l * u[j]` over `x` (`u` at least as long), each product and
+/// difference rounded as the complex operations round them: the same
+/// result to the bit with AVX (`avx`, [`has_avx`]) or without.
+#[inline]
+fn sub_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx && x.len() >= 2 {
+        // SAFETY: `avx` says the CPU has AVX
+        unsafe { sub_scaled_avx(x, l, u) };
+        return;
+    }
+    let _ = avx;
+    for (x, &u) in x.iter_mut().zip(u) {
+        *x -= l * u;
+    }
+}
+
+/// [`sub_scaled`] two entries a step: `l u = (l.re u.re - l.im u.im,
+/// l.re u.im + l.im u.re)` is `addsub(l.re [u.re, u.im], l.im [u.im,
+/// u.re])`, the same products and sums in the same order, each rounded
+/// once (no fused multiply-add).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn sub_scaled_avx(x: &mut [c64], l: c64, u: &[c64]) {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
+    };
+    let n = x.len();
+    assert!(u.len() >= n);
+    let (re, im) = (_mm256_set1_pd(l.re), _mm256_set1_pd(l.im));
+    let pairs = n / 2;
+    // c64 is `repr(C)` (re, im): two of them are four contiguous f64
+    let xp = x.as_mut_ptr().cast::<f64>();
+    let up = u.as_ptr().cast::<f64>();
+    for k in 0..pairs {
+        // SAFETY: entries 2k and 2k + 1 are inside both slices
+        unsafe {
+            let uv = _mm256_loadu_pd(up.add(4 * k));
+            let swapped = _mm256_permute_pd(uv, 0b0101);
+            let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
+            let xv = _mm256_loadu_pd(xp.add(4 * k));
+            _mm256_storeu_pd(xp.add(4 * k), _mm256_sub_pd(xv, prod));
+        }
+    }
+    if n % 2 == 1 {
+        x[n - 1] -= l * u[n - 1];
+    }
+}
+
 /// Solve `A X = B` in place for a matrix with `kl` sub- and `ku`
 /// super-diagonals, stored row-major and dense in `a` (n x n); `b` is
 /// n x nrhs row-major. Returns the ratio of the smallest to the largest
@@ -175,6 +237,7 @@ pub fn solve_in_place(
     debug_assert_eq!(a.len(), n * n);
     debug_assert_eq!(b.len(), n * nrhs);
     let width = kl + ku;
+    let avx = has_avx();
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for k in 0..n {
         let last_row = (k + kl).min(n - 1);
@@ -206,12 +269,8 @@ pub fn solve_in_place(
             if l == c64::new(0.0, 0.0) {
                 continue;
             }
-            for (x, &u) in row[k + 1..=last_col].iter_mut().zip(pivot_row) {
-                *x -= l * u;
-            }
-            for (x, &u) in b_bottom[i * nrhs..(i + 1) * nrhs].iter_mut().zip(b_pivot) {
-                *x -= l * u;
-            }
+            sub_scaled(avx, &mut row[k + 1..=last_col], l, pivot_row);
+            sub_scaled(avx, &mut b_bottom[i * nrhs..(i + 1) * nrhs], l, b_pivot);
         }
     }
     for k in (0..n).rev() {
@@ -222,9 +281,7 @@ pub fn solve_in_place(
         let bk = &mut upper[k * nrhs..];
         // each right-hand side's sum runs over j ascending, as one by one
         for (&u, bj) in row.iter().zip(lower.chunks_exact(nrhs.max(1))) {
-            for (s, &v) in bk.iter_mut().zip(bj) {
-                *s -= u * v;
-            }
+            sub_scaled(avx, bk, u, bj);
         }
         for s in bk.iter_mut() {
             *s *= inv;

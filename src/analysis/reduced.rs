@@ -138,8 +138,18 @@ impl ReducedHarmonic {
     ) -> Result<Vec<Vec<c64>>, AnalysisError> {
         let (m, nrhs, nk) = (self.m, self.nrhs, cols.len());
         let w2 = omega * omega;
-        let mut hr: Vec<c64> = (0..m * m)
-            .map(|e| self.a[0][e] + self.a[1][e] * omega + self.a[2][e] * w2)
+        // `a0 + a1 w + a2 w^2` part by part (what the complex operations
+        // do, in their order): one pass the compiler can vectorise
+        let [a0, a1, a2] = &self.a;
+        let mut hr: Vec<c64> = a0
+            .iter()
+            .zip(a1.iter().zip(a2))
+            .map(|(x, (y, z))| {
+                c64::new(
+                    x.re + y.re * omega + z.re * w2,
+                    x.im + y.im * omega + z.im * w2,
+                )
+            })
             .collect();
         let h = &sys.harmonic;
         let s = c64::new(0.0, omega);
@@ -154,18 +164,13 @@ impl ReducedHarmonic {
                 self.add_outer(&mut hr, ki, kj, c64::new(dk, omega * dc));
             }
         }
-        let mut b: Vec<c64> = (0..m)
-            .flat_map(|a| {
-                cols.iter().map(move |&c| {
-                    let f = self.rhs[a * nrhs + c];
-                    if c < self.nc {
-                        f * w2
-                    } else {
-                        f
-                    }
-                })
-            })
-            .collect();
+        let mut b: Vec<c64> = Vec::with_capacity(m * nk);
+        for row in self.rhs.chunks_exact(nrhs.max(1)).take(m) {
+            b.extend(
+                cols.iter()
+                    .map(|&c| if c < self.nc { row[c] * w2 } else { row[c] }),
+            );
+        }
         let ratio = banded::solve_in_place(&mut hr, m, m.max(1) - 1, m.max(1) - 1, &mut b, nk);
         if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
             return Err(AnalysisError::Singular {
