@@ -79,17 +79,24 @@ pub struct Evaluator {
     /// The rotor reduced around each grid speed, made when first needed.
     reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
     /// Around each grid speed, the reduced rotor's full solution at the
-    /// first [`OPENING`] speeds its peak searches try ([`Opening`]).
-    opening: Vec<[OnceLock<Opening>; OPENING]>,
+    /// speeds its peak searches open with ([`OPENING`], [`Opening`]).
+    opening: Vec<[OnceLock<Opening>; OPENING_SPEEDS]>,
     /// A rotor updated from another's (a tolerance scenario's): how it is
     /// solved off the grid, in place of `sys`, `solutions` and `reduced`.
     off_grid: Option<Arc<dyn OffGrid>>,
 }
 
-/// How many of a peak search's first speeds do not depend on the design:
-/// Brent's search opens with two golden-section points of its interval,
-/// and only then reads the curve's values.
-const OPENING: usize = 2;
+/// The speeds a peak search opens with do not depend on the design or the
+/// curve, only on the interval: Brent's search tries a golden-section
+/// point of it, then another; the third is one of two golden-section
+/// points (which of the first two was the better decides), since with one
+/// value repeated its parabola is degenerate. Only the fourth is read from
+/// the curve's values. `OPENING[k]` are the slots of the `k`-th speed
+/// tried among [`OPENING_SPEEDS`].
+const OPENING: [std::ops::Range<usize>; 3] = [0..1, 1..2, 2..4];
+
+/// Slots of [`OPENING`].
+const OPENING_SPEEDS: usize = 4;
 
 /// The speed's bits (the first search to try that opening speed set it)
 /// and the reduced rotor's solution there for every output and right-hand
@@ -379,8 +386,8 @@ impl Evaluator {
     }
 
     /// [`Evaluator::amplitude_near`] as the `nth` speed (from 0) a peak
-    /// search around grid speed `i` tries, to the bit. A search's first
-    /// [`OPENING`] speeds are the same for every design and every curve
+    /// search around grid speed `i` tries, to the bit. A search's opening
+    /// speeds ([`OPENING`]) are the same for every design and every curve
     /// around `i`: there the reduced rotor is solved once for all of them
     /// (every output and right-hand side, each value the partial solve's
     /// to the bit, [`ReducedHarmonic::solve_some`]), and each search takes
@@ -452,9 +459,9 @@ impl Evaluator {
         Ok((amplitude, s))
     }
 
-    /// The reduced rotor `r`'s full solution at `omega` if it is the `nth`
-    /// opening speed of the searches around grid speed `i` (solved by the
-    /// first search there), else `None`.
+    /// The reduced rotor `r`'s full solution at `omega` if it is an
+    /// opening speed of rank `nth` of the searches around grid speed `i`
+    /// (solved by the first search there), else `None`.
     fn opening_solution(
         &self,
         i: usize,
@@ -462,12 +469,16 @@ impl Evaluator {
         omega: f64,
         r: &ReducedHarmonic,
     ) -> Option<&Vec<Vec<c64>>> {
-        let slot = self.opening.get(i)?.get(nth)?;
-        let (bits, full) =
-            slot.get_or_init(|| (omega.to_bits(), r.solve(&self.sys, omega, PEAK).ok()));
-        (*bits == omega.to_bits())
-            .then_some(full.as_ref())
-            .flatten()
+        let slots = self.opening.get(i)?;
+        // the first search to try a speed at this rank takes a free slot
+        // for it; another speed at that rank (none, with Brent's search)
+        // finds the slots taken and is solved by its search
+        let full = OPENING.get(nth)?.clone().find_map(|k| {
+            let (bits, full) =
+                slots[k].get_or_init(|| (omega.to_bits(), r.solve(&self.sys, omega, PEAK).ok()));
+            (*bits == omega.to_bits()).then_some(full)
+        })?;
+        full.as_ref()
     }
 
     /// Slot values (the load columns, then the unit loads) as speed data.
