@@ -788,6 +788,8 @@ fn refined_peaks_equal_a_fine_scan_of_the_full_solve() {
 // anisotropic (the full solve); so must the response, gradients and all,
 // at that point and case, from the curve's speed data (its values there,
 // zeros elsewhere: each load column and point is pushed through alone).
+// The same at a search's opening speeds, whose reduced solution is solved
+// once (every output and right-hand side) and shared by every curve.
 #[test]
 fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
     for (name, (_, _, ev, hand)) in [("isotropic", setup()), ("anisotropic", anisotropic_setup())] {
@@ -818,6 +820,22 @@ fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
                         assert_eq!(rc.amp[p][c].to_bits(), r.amp[p][c].to_bits());
                         let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                         assert_eq!(bits(&rc.grad[p][c]), bits(&r.grad[p][c]));
+                        // as a search's opening speed (solved once for
+                        // every curve and kept: the first t of each rank
+                        // takes the slots, the others solve their own)
+                        for nth in 0..4 {
+                            let (a, data) = ev
+                                .amplitude_in_search(i, nth, w, &hand, &imp, p, c, &mut buf)
+                                .unwrap();
+                            assert_eq!(
+                                a.to_bits(),
+                                full[p * nc + c].to_bits(),
+                                "{name}, grid speed {i}, t {t}, point {p}, case {c}, rank {nth}"
+                            );
+                            let rc = ev.response(&data, &hand, true);
+                            assert_eq!(rc.amp[p][c].to_bits(), r.amp[p][c].to_bits());
+                            assert_eq!(bits(&rc.grad[p][c]), bits(&r.grad[p][c]));
+                        }
                     }
                 }
             }
