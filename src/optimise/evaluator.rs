@@ -80,10 +80,30 @@ pub struct Evaluator {
     solutions: Vec<OnceLock<Vec<c64>>>,
     /// The rotor reduced around each grid speed, made when first needed.
     reduced: Vec<OnceLock<Option<ReducedHarmonic>>>,
+    /// Around each grid speed, the reduced rotor's full solution at the
+    /// speeds its peak searches open with ([`OPENING`], [`Opening`]).
+    opening: Vec<[OnceLock<Opening>; OPENING_SPEEDS]>,
     /// A rotor updated from another's (a tolerance scenario's): how it is
     /// solved off the grid, in place of `sys`, `solutions` and `reduced`.
     off_grid: Option<Arc<dyn OffGrid>>,
 }
+
+/// The speeds a peak search opens with do not depend on the design or the
+/// curve, only on the interval: Brent's search tries a golden-section
+/// point of it, then another; the third is one of two golden-section
+/// points (which of the first two was the better decides), since with one
+/// value repeated its parabola is degenerate. Only the fourth is read from
+/// the curve's values. `OPENING[k]` are the slots of the `k`-th speed
+/// tried among [`OPENING_SPEEDS`].
+const OPENING: [std::ops::Range<usize>; 3] = [0..1, 1..2, 2..4];
+
+/// Slots of [`OPENING`].
+const OPENING_SPEEDS: usize = 4;
+
+/// The speed's bits (the first search to try that opening speed set it)
+/// and the reduced rotor's solution there for every output and right-hand
+/// side (`None` where that solve failed: each search then solves its own).
+type Opening = (u64, Option<Vec<Vec<c64>>>);
 
 /// How an updated rotor ([`Evaluator::updated`]) is solved off its grid.
 pub trait OffGrid: std::fmt::Debug + Send + Sync {
@@ -199,6 +219,7 @@ impl Evaluator {
             axes,
             solutions: Vec::new(),
             reduced: speeds.iter().map(|_| OnceLock::new()).collect(),
+            opening: speeds.iter().map(|_| Default::default()).collect(),
             off_grid: None,
         };
         use rayon::prelude::*;
@@ -274,6 +295,7 @@ impl Evaluator {
             axes: nominal.axes,
             solutions: Vec::new(),
             reduced: Vec::new(),
+            opening: Vec::new(),
             off_grid: Some(off_grid),
         }
     }
@@ -448,6 +470,29 @@ impl Evaluator {
         case: usize,
         buf: &mut Vec<f64>,
     ) -> Result<(f64, SpeedData), AnalysisError> {
+        self.amplitude_in_search(i, usize::MAX, omega, designs, impedances, point, case, buf)
+    }
+
+    /// [`Evaluator::amplitude_near`] as the `nth` speed (from 0) a peak
+    /// search around grid speed `i` tries, to the bit. A search's opening
+    /// speeds ([`OPENING`]) are the same for every design and every curve
+    /// around `i`: there the reduced rotor is solved once for all of them
+    /// (every output and right-hand side, each value the partial solve's
+    /// to the bit, [`ReducedHarmonic::solve_some`]), and each search takes
+    /// its curve's values from it. Any other speed at that rank, and every
+    /// later one, is solved for the curve.
+    #[allow(clippy::too_many_arguments)] // one curve's data, each its own quantity
+    pub fn amplitude_in_search(
+        &self,
+        i: usize,
+        nth: usize,
+        omega: f64,
+        designs: &[DamperDesign],
+        impedances: &[(Impedance, Impedance)],
+        point: usize,
+        case: usize,
+        buf: &mut Vec<f64>,
+    ) -> Result<(f64, SpeedData), AnalysisError> {
         let nc = self.cases.len();
         let closed_form = self.sites.len() <= 2 && self.axes == 1;
         let reduced = match self.off_grid {
@@ -467,7 +512,19 @@ impl Evaluator {
             .clone()
             .chain(ncols..ncols + self.sites.len())
             .collect();
-        let values = r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?;
+        let values = match self.opening_solution(i, nth, omega, r) {
+            Some(full) => outputs
+                .iter()
+                .map(|&o| {
+                    let mut row = vec![c64::new(0.0, 0.0); full[o].len()];
+                    for &c in &cols {
+                        row[c] = full[o][c];
+                    }
+                    row
+                })
+                .collect(),
+            None => r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?,
+        };
         let zero = c64::new(0.0, 0.0);
         let mut s = SpeedData {
             omega,
@@ -487,6 +544,28 @@ impl Evaluator {
             })
             .fold(0.0, |a, m| a + m);
         Ok((amplitude, s))
+    }
+
+    /// The reduced rotor `r`'s full solution at `omega` if it is an
+    /// opening speed of rank `nth` of the searches around grid speed `i`
+    /// (solved by the first search there), else `None`.
+    fn opening_solution(
+        &self,
+        i: usize,
+        nth: usize,
+        omega: f64,
+        r: &ReducedHarmonic,
+    ) -> Option<&Vec<Vec<c64>>> {
+        let slots = self.opening.get(i)?;
+        // the first search to try a speed at this rank takes a free slot
+        // for it; another speed at that rank (none, with Brent's search)
+        // finds the slots taken and is solved by its search
+        let full = OPENING.get(nth)?.clone().find_map(|k| {
+            let (bits, full) =
+                slots[k].get_or_init(|| (omega.to_bits(), r.solve(&self.sys, omega, PEAK).ok()));
+            (*bits == omega.to_bits()).then_some(full)
+        })?;
+        full.as_ref()
     }
 
     /// Slot values (the load columns, then the unit loads) as speed data.
