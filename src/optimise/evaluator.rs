@@ -255,6 +255,7 @@ impl Evaluator {
             axes: nominal.axes,
             solutions: grid.iter().map(|_| OnceLock::new()).collect(),
             reduced: grid.iter().map(|_| OnceLock::new()).collect(),
+            opening: grid.iter().map(|_| Default::default()).collect(),
             grid,
             off_grid: None,
         }

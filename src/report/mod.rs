@@ -111,7 +111,7 @@ pub struct TransientJson<'a> {
     run_up_rpm: Option<[f64; 2]>,
     duration_s: f64,
     dt_s: f64,
-    scheme: crate::analysis::transient::Scheme,
+    scheme: crate::study::transient_run::Scheme,
     case: &'a str,
     design: DesignKind,
     newton_per_step: f64,

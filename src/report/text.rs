@@ -224,8 +224,8 @@ pub fn transient_text(r: &TransientReport, dir: &std::path::Path) -> String {
 }
 
 /// A scheme as an engineer names it, with its parameter.
-pub fn scheme_name(s: crate::analysis::transient::Scheme) -> String {
-    use crate::analysis::transient::Scheme;
+pub fn scheme_name(s: crate::study::transient_run::Scheme) -> String {
+    use crate::study::transient_run::Scheme;
     match s {
         Scheme::WilsonTheta(theta) => format!("Wilson-theta, theta {theta}"),
         Scheme::NewmarkAverage => "Newmark average acceleration".into(),

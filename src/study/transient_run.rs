@@ -7,6 +7,8 @@ use super::transient::run_kept;
 use super::work::{ProfileKind, TransientKey, Work};
 use super::{Built, DesignKind, DesignResult};
 use crate::analysis::spectrum::{amplitude_spectrum, orbit_figures, peaks, Line};
+/// The integration scheme a report names (the report reads it from here).
+pub use crate::analysis::transient::Scheme;
 use crate::analysis::transient::{
     InitialState, Integrator, Outcome, Quantity, SpeedProfile, TransientResult, TransientSettings,
 };
@@ -64,7 +66,7 @@ pub struct TransientReport {
     /// Time step (s).
     pub dt_s: f64,
     /// Integration scheme, with its parameter.
-    pub scheme: crate::analysis::transient::Scheme,
+    pub scheme: Scheme,
     /// Completed, or stopped at a physical limit (the figures then cover the run up to the stop).
     pub outcome: Outcome,
     /// Per disk.
