@@ -197,20 +197,12 @@ fn zero_width_tolerances_give_the_nominal_result() {
 // worst-phase case instead of its worst phases fails.
 #[test]
 fn the_baseline_band_peak_is_the_fe_sweep_s_over_every_case() {
-    use samd_opt::analysis::unbalance::{self, ResponsePoint};
+    use samd_opt::analysis::unbalance;
     let p = lp_rotor();
     let (ev, _, _) = setup_of(&p);
     let built = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::with_cutoff(built.model.clone(), vec![], None).unwrap();
-    let points: Vec<ResponsePoint> = built
-        .model
-        .disks
-        .iter()
-        .map(|d| ResponsePoint {
-            name: d.name.clone(),
-            point: Point::Rotor(d.node),
-        })
-        .collect();
+    let points = common::disk_points(&built.model);
     let speeds: Vec<f64> = (0..=300)
         .map(|k| rpm_to_rad_s(2500.0 + 5.0 * k as f64))
         .collect();

@@ -181,15 +181,7 @@ fn worst_phase_bounds_static_and_couple_on_lp_rotor() {
     let built = samd_opt::study::build(&p).unwrap();
     let sys = LinearSystem::new(built.model, vec![]).unwrap();
     let wc = p.cases.iter().position(|c| !c.is_concrete()).unwrap();
-    let mut points: Vec<ResponsePoint> = sys
-        .model
-        .disks
-        .iter()
-        .map(|d| ResponsePoint {
-            name: d.name.clone(),
-            point: Point::Rotor(d.node),
-        })
-        .collect();
+    let mut points = common::disk_points(&sys.model);
     for j in 0..sys.model.supports.len() {
         points.push(ResponsePoint {
             name: format!("support {j}"),

@@ -131,3 +131,15 @@ pub fn succeed(cmd: &mut std::process::Command) -> std::process::Output {
     );
     out
 }
+
+/// A response point at each disk, named by it.
+pub fn disk_points(model: &Model) -> Vec<samd_opt::analysis::unbalance::ResponsePoint> {
+    model
+        .disks
+        .iter()
+        .map(|d| samd_opt::analysis::unbalance::ResponsePoint {
+            name: d.name.clone(),
+            point: Point::Rotor(d.node),
+        })
+        .collect()
+}
