@@ -417,6 +417,15 @@ impl Evaluator {
             .as_ref())
     }
 
+    /// [`Evaluator::reduced_near`], unless the rotor is solved off its grid
+    /// by an update (`off_grid`), which has no reduced rotor of its own.
+    fn own_reduced_near(&self, i: usize) -> Result<Option<&ReducedHarmonic>, AnalysisError> {
+        match self.off_grid {
+            None => self.reduced_near(i),
+            Some(_) => Ok(None),
+        }
+    }
+
     /// The undamped values `x0[slot][col]` of the slots `slots` in the
     /// load columns `cols` (one case's) at `omega` between grid speeds
     /// `i - 1` and `i + 1`: [`Evaluator::speed_data_near`]'s, to the bit,
@@ -430,10 +439,7 @@ impl Evaluator {
         slots: &[usize],
         cols: std::ops::Range<usize>,
     ) -> Result<Vec<Vec<c64>>, AnalysisError> {
-        let reduced = match self.off_grid {
-            None => self.reduced_near(i)?,
-            Some(_) => None,
-        };
+        let reduced = self.own_reduced_near(i)?;
         let wanted: Vec<usize> = cols.clone().collect();
         match reduced {
             Some(r) => Ok(r
@@ -496,10 +502,7 @@ impl Evaluator {
     ) -> Result<(f64, SpeedData), AnalysisError> {
         let nc = self.cases.len();
         let closed_form = self.sites.len() <= 2 && self.axes == 1;
-        let reduced = match self.off_grid {
-            None => self.reduced_near(i)?,
-            Some(_) => None,
-        };
+        let reduced = self.own_reduced_near(i)?;
         let (Some(r), true) = (reduced, closed_form) else {
             let s = self.speed_data_near(i, omega)?;
             buf.resize(self.points.len() * nc, 0.0);

@@ -160,7 +160,7 @@ fn basis_for(
     if scenarios.iter().all(|s| tol.rotor_is_nominal(s)) {
         return Ok(None);
     }
-    Ok(Some(Arc::new(RotorBasis::new(nominal, tol)?)))
+    Ok(basis_of(nominal, tol)?.map(Arc::new))
 }
 
 /// Every scenario's rotor, in parallel, in order, rebuilt ([`member`]).
