@@ -378,13 +378,16 @@ fn transient(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     let prov = provenance(file)?;
     let given_s = duration_s.unwrap_or(1.0);
     let profile = profile(*speed_rpm, *run_up, speed_table, given_s)?;
-    let mut settings = TransientSettings {
-        duration_s: given_s,
-        dt_s: *dt_s,
-        scheme: scheme.scheme(),
-        gravity_m_per_s2: p.analysis.gravity_m_per_s2,
-        ..Default::default()
-    };
+    let mut settings = samd_opt::study::transient_run::settings_for(
+        &profile,
+        TransientSettings {
+            duration_s: given_s,
+            dt_s: *dt_s,
+            scheme: scheme.scheme(),
+            gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+            ..Default::default()
+        },
+    );
     let check_steps = |s: &TransientSettings| {
         s.steps().map(|_| ()).map_err(|e| {
             BadArgs(format!(

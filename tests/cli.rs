@@ -532,6 +532,46 @@ fn assert_table_is_history(rows: &[Vec<f64>], h: &samd_opt::analysis::history::H
 /// table is the library's run with generalised-alpha (rho_inf 0.7) to the
 /// table's rounding, transient.json names the scheme, and the default is
 /// Wilson-theta 1.4 (run's, the paper's).
+/// The command's run-up takes `run`'s modified Newton (README, "The
+/// transient"): its Jacobian is factorised again only once the speed has
+/// moved more than 1 rad/s, not at every step. 2000 to 4500 rpm is 261.8
+/// rad/s, 0.131 rad/s a step of 2000, so between 261.8 / 1.131 = 231 and
+/// 263 factorisations (one at the start); at every step it was 2001.
+#[test]
+fn the_transient_command_s_run_up_factorises_once_per_rad_s_of_speed() {
+    let dir = temp_dir("transient-refactor");
+    let path = problem();
+    let o = run_out(
+        &[
+            "transient",
+            path.to_str().unwrap(),
+            "--run-up",
+            "2000:4500",
+            "--duration-s",
+            "0.2",
+            "--no-step-check",
+        ],
+        &dir.join("out"),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.contains("factorisations"))
+        .expect("the run's line");
+    let count: usize = line
+        .split(" factorisations")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|s| s.parse().ok())
+        .expect("a count before \"factorisations\"");
+    assert!(line.starts_with("2000 steps"), "{line}");
+    assert!(
+        (231..=263).contains(&count),
+        "{count} factorisations: {line}"
+    );
+}
+
 #[test]
 fn the_transient_command_integrates_with_the_scheme_asked_for() {
     let dir = temp_dir("transient-scheme");

@@ -124,6 +124,22 @@ impl TransientJob {
     }
 }
 
+/// `settings` for a run along `profile`: a run-up or speed table takes
+/// the modified Newton of [`super::run_up::REFACTOR_RAD_S`] (its Jacobian
+/// factorised again each 1 rad/s of speed, the residual exact, so the
+/// same step equations to the Newton tolerance), as `run`'s run-ups do;
+/// factorising at every step made a run-up ten times the cost of a
+/// constant-speed run of the same length.
+pub fn settings_for(profile: &SpeedProfile, settings: TransientSettings) -> TransientSettings {
+    TransientSettings {
+        refactor_rad_s: match profile {
+            SpeedProfile::Constant(_) => settings.refactor_rad_s,
+            _ => Some(super::run_up::REFACTOR_RAD_S),
+        },
+        ..settings
+    }
+}
+
 /// One transient run of a problem.
 #[derive(Debug, Clone)]
 pub struct TransientJob {
@@ -658,11 +674,13 @@ pub fn transient_checks(
             dampers: d.dampers.clone(),
             case,
             profile: run_up.clone(),
-            settings: TransientSettings {
-                duration_s: run_up_s,
-                refactor_rad_s: Some(super::run_up::REFACTOR_RAD_S),
-                ..settings
-            },
+            settings: settings_for(
+                &run_up,
+                TransientSettings {
+                    duration_s: run_up_s,
+                    ..settings
+                },
+            ),
             from_rest: false,
             key: TransientKey::Check {
                 design: d.kind,
