@@ -1070,7 +1070,7 @@ impl Dynamics {
 struct Factorised {
     lu: PartialPivLu<f64>,
     /// `J_lin^-1`, for a reduced model (a dense product beats the
-    /// triangular solves at its size).
+    /// triangular solves at its size) and for a [`Dense`] step.
     inverse: Option<Mat<f64>>,
     /// `J_lin^-1 U`.
     z: Mat<f64>,
@@ -1086,12 +1086,14 @@ struct Factorised {
     h_gyro: Option<Mat<f64>>,
     /// `J_lin^-1` on the sparse DOFs' unit vectors.
     cols: Mat<f64>,
-    /// A reduced run-up's operators of the constant part (see [`Dense`]).
+    /// The constant part's operators of a step without a solve (see [`Dense`]).
     dense: Option<Dense>,
 }
 
-/// What a reduced run-up's step applies of one factorisation: with
-/// `J_lin^-1 M`, `J_lin^-1 C` (and `J_lin^-1 G`, [`Factorised::h_gyro`]) the
+/// What a step without a solve applies of one factorisation (a run-up
+/// corrected by the gyroscopic term alone, either model; the full model at
+/// constant speed, `D = C + w G` then in `c`): with `J_lin^-1 M`,
+/// `J_lin^-1 C` (and `J_lin^-1 G`, [`Factorised::h_gyro`]) the
 /// step's `J_lin^-1 b` is one pass over the state, without `b` and a solve
 /// of it; `J_lin^-1` of gravity and of each disk's unit loads put the loads
 /// in directly.
@@ -1110,7 +1112,6 @@ struct Dense {
 #[inline(always)]
 fn dense_correction(z: &Mat<f64>, c: &[f64], qt: &mut [f64], dq: &mut [f64], g: &[f64]) -> f64 {
     let n = c.len();
-    let mut norm = 0.0f64;
     if let [g0, g1, g2, g3] = g[..] {
         let (z0, z1) = (&column(z, 0)[..n], &column(z, 1)[..n]);
         let (z2, z3) = (&column(z, 2)[..n], &column(z, 3)[..n]);
@@ -1118,7 +1119,6 @@ fn dense_correction(z: &Mat<f64>, c: &[f64], qt: &mut [f64], dq: &mut [f64], g: 
             let d = c[i] - qt[i] + z0[i] * g0 + z1[i] * g1 + z2[i] * g2 + z3[i] * g3;
             dq[i] = d;
             qt[i] += d;
-            norm = norm.max(d.abs());
         }
     } else {
         for i in 0..n {
@@ -1128,10 +1128,27 @@ fn dense_correction(z: &Mat<f64>, c: &[f64], qt: &mut [f64], dq: &mut [f64], g: 
             }
             dq[i] = d;
             qt[i] += d;
-            norm = norm.max(d.abs());
         }
     }
-    norm
+    largest_abs(dq)
+}
+
+/// The largest `|x|` (0 for none, NaNs passed over as `f64::max` does),
+/// four lanes at a time: a maximum is exact, so any order gives the same
+/// value, and the lanes vectorise where one running maximum cannot.
+#[inline(always)]
+fn largest_abs(x: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 4];
+    let mut quads = x.chunks_exact(4);
+    for q in &mut quads {
+        for k in 0..4 {
+            lanes[k] = lanes[k].max(q[k].abs());
+        }
+    }
+    for &v in quads.remainder() {
+        lanes[0] = lanes[0].max(v.abs());
+    }
+    lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]))
 }
 
 /// `c -= k H dq` over the gyroscopic columns `cols`, four columns a pass.
@@ -1278,6 +1295,9 @@ struct Structure {
     /// the gyroscopic term alone: the linear part is built only when it is
     /// factorised, and `D = C + w G` never.
     lazy_gyro: bool,
+    /// The full model's step through [`Dense`] where it can (else by the
+    /// LU solve of `J_lin^-1 b`; the tests compare the two).
+    dense_full: bool,
 }
 
 /// Scratch vectors of one step.
@@ -1415,6 +1435,7 @@ impl Structure {
             lazy_gyro: !matches!(sys.profile, SpeedProfile::Constant(_))
                 && settings.refactor_rad_s.is_some()
                 && !sys.model.speed_dependent(),
+            dense_full: true,
         }
     }
 }
@@ -1652,7 +1673,7 @@ impl Integrator {
     fn largest_displacement(&self) -> f64 {
         let q = &self.state.q;
         match &self.sys.basis {
-            None => q.iter().fold(0.0f64, |m, x| m.max(x.abs())),
+            None => largest_abs(q),
             Some(b) => self
                 .recorded
                 .iter()
@@ -1716,12 +1737,14 @@ impl Integrator {
         let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
         let tau = self.structure.tau;
         // predictor: constant acceleration
-        for i in 0..q.len() {
-            self.scratch.qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
+        let n = q.len();
+        let (qt, v, a) = (&mut self.scratch.qt[..n], &v[..n], &a[..n]);
+        for i in 0..n {
+            qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
         }
         alpha.clear();
         alpha.extend(par.iter().map(|p| 0.5 * tau * p.1));
-        let scale = self.scratch.qt.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
+        let scale = largest_abs(&self.scratch.qt).max(1e-9);
         kd.clear();
         kd.extend((0..par.len()).map(|d| alpha[d] * par[d].0 / (1.0 + alpha[d])));
         let refactor = self.needs_factorisation(&kd, w_t);
@@ -1838,8 +1861,9 @@ impl Integrator {
     #[inline(always)]
     fn state_terms(&self, pa: &mut [f64], pv: &mut [f64]) {
         let s = &self.structure;
-        let (q, v, a) = (&self.state.q, &self.state.v, &self.state.a);
-        let n = q.len();
+        let n = self.state.q.len();
+        let (q, v, a) = (&self.state.q[..n], &self.state.v[..n], &self.state.a[..n]);
+        let (pa, pv) = (&mut pa[..n], &mut pv[..n]);
         let (c0, c1, c2) = (s.c0, s.c1, s.c2);
         match self.settings.scheme {
             Scheme::WilsonTheta(_) => {
@@ -1927,42 +1951,51 @@ impl Integrator {
             && self.settings.refactor_rad_s.is_some()
             && !self.sys.model.speed_dependent())
         .then(|| lu.solve(&self.sys.g));
+        // a run whose damping operator is fixed between factorisations (a
+        // run-up corrected by the gyroscopic term alone, or constant speed)
+        // applies J_lin^-1 M and J_lin^-1 D per step instead of solving;
+        // a reduced model only in a run-up (its constant-speed runs keep
+        // their one product with J_lin^-1)
+        let dense_step = match self.sys.basis {
+            Some(_) => h_gyro.is_some() && s.lazy_gyro,
+            None => s.dense_full && ((h_gyro.is_some() && s.lazy_gyro) || !s.run_up),
+        };
         // a small dense system (the reduced model): J_lin^-1 itself, so
         // that a step's solve is one product
-        let inverse = self
-            .sys
-            .basis
-            .is_some()
-            .then(|| lu.solve(Mat::<f64>::identity(n, n)));
-        let dense = inverse
-            .as_ref()
-            .filter(|_| h_gyro.is_some() && s.lazy_gyro)
-            .map(|inv| {
-                // products with J_lin^-1 (as the old step's c = J_lin^-1 b was)
-                let apply = |x: &[f64]| {
-                    let mut out = vec![0.0; n];
-                    matvec(inv, x, &mut out, 1.0);
-                    out
-                };
-                let unit = |row: &Row| {
-                    let mut x = vec![0.0; n];
-                    for &(k, v) in row {
-                        x[k] += v;
-                    }
-                    apply(&x)
-                };
-                Dense {
-                    m: inv * &self.sys.m,
-                    c: inv * &self.sys.c,
-                    gravity: apply(&self.sys.gravity),
-                    disks: self
-                        .sys
-                        .disks
-                        .iter()
-                        .map(|[x, y]| [unit(x), unit(y)])
-                        .collect(),
+        let inverse =
+            (self.sys.basis.is_some() || dense_step).then(|| lu.solve(Mat::<f64>::identity(n, n)));
+        let dense = inverse.as_ref().filter(|_| dense_step).map(|inv| {
+            // products with J_lin^-1 (as the old step's c = J_lin^-1 b was)
+            let apply = |x: &[f64]| {
+                let mut out = vec![0.0; n];
+                matvec(inv, x, &mut out, 1.0);
+                out
+            };
+            let unit = |row: &Row| {
+                let mut x = vec![0.0; n];
+                for &(k, v) in row {
+                    x[k] += v;
                 }
-            });
+                apply(&x)
+            };
+            // a run-up's G through h_gyro; at constant speed D = C + w G
+            let d = if s.run_up {
+                &self.sys.c
+            } else {
+                &self.cache.d_mat
+            };
+            Dense {
+                m: inv * &self.sys.m,
+                c: inv * d,
+                gravity: apply(&self.sys.gravity),
+                disks: self
+                    .sys
+                    .disks
+                    .iter()
+                    .map(|[x, y]| [unit(x), unit(y)])
+                    .collect(),
+            }
+        });
         self.cache.lin = Some(Factorised {
             lu,
             inverse,
@@ -2077,7 +2110,7 @@ impl Integrator {
         (false, iters)
     }
 
-    /// [`Integrator::newton`] for a reduced run-up ([`Dense`]): the same
+    /// [`Integrator::newton`] for a [`Dense`] factorisation: the same
     /// iteration on the same equations, its products regrouped. `J_ref^-1
     /// R(qt) = c - qt + Z f(qt)` with `c = J_ref^-1 (b - d0) - k H qt` (`H =
     /// J_ref^-1 G`, `k = c2 (w - w_ref)`) built in one pass over the state and
@@ -2097,9 +2130,11 @@ impl Integrator {
         let (s, sys, st) = (&self.structure, &self.sys, &self.state);
         let w = &mut self.scratch;
         let lin = self.cache.lin.as_ref().expect("factorised before");
-        let (Some(ops), Some(h), Some(inv)) = (&lin.dense, &lin.h_gyro, &lin.inverse) else {
+        let (Some(ops), Some(inv)) = (&lin.dense, &lin.inverse) else {
             unreachable!("a dense factorisation has its operators")
         };
+        // a run-up's gyroscopic operator (at constant speed G is in ops.c)
+        let h = lin.h_gyro.as_ref();
         let n = st.q.len();
         sys.ball_angles(sys.profile.angle(tt), &mut w.angles);
         let w_t = sys.profile.speed(tt).0;
@@ -2116,11 +2151,24 @@ impl Integrator {
                 *c += fx * x + fy * y;
             }
         });
-        for j in 0..n {
-            let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j] - k * w.qt[j]);
-            let (cm, cc, cg) = (column(&ops.m, j), column(&ops.c, j), column(h, j));
-            for (((c, m), cc), g) in w.c.iter_mut().zip(cm).zip(cc).zip(cg) {
-                *c += m * xa + cc * xc + g * xg;
+        match h {
+            Some(h) => {
+                for j in 0..n {
+                    let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j] - k * w.qt[j]);
+                    let (cm, cc, cg) = (column(&ops.m, j), column(&ops.c, j), column(h, j));
+                    for (((c, m), cc), g) in w.c.iter_mut().zip(cm).zip(cc).zip(cg) {
+                        *c += m * xa + cc * xc + g * xg;
+                    }
+                }
+            }
+            None => {
+                for j in 0..n {
+                    let (xa, xc) = (-pa[j], -pv[j]);
+                    let (cm, cc) = (column(&ops.m, j), column(&ops.c, j));
+                    for ((c, m), cc) in w.c.iter_mut().zip(cm).zip(cc) {
+                        *c += m * xa + cc * xc;
+                    }
+                }
             }
         }
         for (d, &x) in sys.sdofs.iter().enumerate() {
@@ -2161,7 +2209,7 @@ impl Integrator {
                 Some(false) => break,
                 None => last = norm,
             }
-            if k != 0.0 {
+            if let (Some(h), true) = (h, k != 0.0) {
                 gyro_correction(h, &sys.g_cols, k, &w.dq, &mut w.c[..n]);
             }
         }
@@ -2188,8 +2236,13 @@ impl Integrator {
             Scheme::WilsonTheta(_) => 2.0,
             _ => 1.0,
         };
-        for i in 0..n {
-            acc_t[i] = c0 * (qt[i] - st.q[i]) - c1 * st.v[i] - a_coef * st.a[i];
+        {
+            // slices of one length, so that the loop vectorises
+            let (qt, acc_t) = (&qt[..n], &mut acc_t[..n]);
+            let (q, v, a) = (&st.q[..n], &st.v[..n], &st.a[..n]);
+            for i in 0..n {
+                acc_t[i] = c0 * (qt[i] - q[i]) - c1 * v[i] - a_coef * a[i];
+            }
         }
         // the electromagnet forces at t + tau
         for (d, &x) in sdofs.iter().enumerate() {
@@ -2203,19 +2256,18 @@ impl Integrator {
                 );
             }
         }
+        let newmark = matches!(self.settings.scheme, Scheme::NewmarkAverage);
+        let (qt, acc_t) = (&qt[..n], &acc_t[..n]);
+        let (sq, sv, sa) = (&mut st.q[..n], &mut st.v[..n], &mut st.a[..n]);
         for i in 0..n {
-            let (q, v, a) = (st.q[i], st.v[i], st.a[i]);
+            let (q, v, a) = (sq[i], sv[i], sa[i]);
             let a1 = a + (acc_t[i] - a) / theta;
             let v1 = v + 0.5 * dt * (a + a1);
             let q1 = q + dt * v + dt * dt / 6.0 * (a1 + 2.0 * a);
-            let q1 = if matches!(self.settings.scheme, Scheme::NewmarkAverage) {
-                qt[i]
-            } else {
-                q1
-            };
-            st.a[i] = a1;
-            st.v[i] = v1;
-            st.q[i] = q1;
+            let q1 = if newmark { qt[i] } else { q1 };
+            sa[i] = a1;
+            sv[i] = v1;
+            sq[i] = q1;
         }
         for i in 0..st.f.len() {
             st.f[i] += (ft[i] - st.f[i]) / theta;
@@ -2467,6 +2519,116 @@ pub enum SimulateError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// lp_rotor's full model, hand dampers, case 0, from its static
+    /// position at rest: its run-up profile (or `constant_rad_s`) over
+    /// `duration_s`, the step through [`Dense`] or by the LU solve of
+    /// `J_lin^-1 b` (`dense`); the last displacements, the steps and the
+    /// Newton iterations.
+    fn full_run(
+        constant_rad_s: Option<f64>,
+        linear_bearings: bool,
+        duration_s: f64,
+        dense: bool,
+    ) -> (Vec<f64>, usize, usize) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
+        let p = crate::input::Problem::from_file(&path).unwrap();
+        let b = crate::study::build(&p).unwrap();
+        let setup = crate::study::run_up::Setup::new(&p, &b, p.run_up.as_ref().unwrap());
+        let m = &setup.full;
+        let hand = p.hand_dampers().unwrap();
+        let settings = TransientSettings {
+            duration_s,
+            linear_bearings,
+            ..m.settings
+        };
+        let profile = constant_rad_s.map_or(m.profile.clone(), SpeedProfile::Constant);
+        let start = InitialState {
+            q: m.start_q.clone(),
+            v: vec![0.0; m.start_q.len()],
+            f: vec![0.0; 2 * hand.len()],
+        };
+        let mut it =
+            Integrator::new(&m.model, &hand, &m.cases[0], &profile, &start, &settings).unwrap();
+        it.structure.dense_full = dense;
+        while it.step().unwrap() == Status::Running {}
+        let r = it.finish();
+        (r.last.q, r.steps_taken, r.newton_iterations)
+    }
+
+    /// The largest difference of two states and the larger state's size.
+    fn apart(a: &[f64], b: &[f64]) -> (f64, f64) {
+        let d = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        (d, a.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+    }
+
+    // Truth: both steps solve the same Wilson-theta step equations, `J_lin^-1`
+    // applied by the LU's triangular solves (a solve a step) or through the
+    // products `J_lin^-1 M`, `J_lin^-1 C`, `J_lin^-1 G` formed once per
+    // factorisation. With linear bearings the step is linear, Newton's first
+    // correction solves it and the second is round-off: the two runs may
+    // part by round-off alone, far below the Newton tolerance (1e-6 of the
+    // state a step), over a run-up (gyroscopic correction between
+    // factorisations) and at constant speed.
+    #[test]
+    fn the_full_models_dense_step_solves_the_linear_step_equations_to_round_off() {
+        for constant in [None, Some(3558.0 * std::f64::consts::PI / 30.0)] {
+            let (new, steps, iters) = full_run(constant, true, 0.05, true);
+            let (old, _, iters_old) = full_run(constant, true, 0.05, false);
+            let (d, scale) = apart(&new, &old);
+            println!(
+                "{constant:?}: {steps} steps, apart {d:.3e} m of {scale:.3e} m; Newton iterations {iters} and {iters_old}"
+            );
+            assert!(
+                d <= 1e-10 * scale,
+                "the linear runs part by more than round-off"
+            );
+        }
+    }
+
+    // Truth: the same equations with the Hertz contacts; each run stops
+    // Newton within its tolerance (1e-6 of the state), so the two runs may
+    // part by at most that a step, summed over the steps (as the
+    // contraction stop's test bounds it).
+    #[test]
+    fn the_full_models_dense_step_solves_the_same_contact_steps() {
+        for constant in [None, Some(3558.0 * std::f64::consts::PI / 30.0)] {
+            let (new, steps, iters) = full_run(constant, false, 0.02, true);
+            let (old, _, iters_old) = full_run(constant, false, 0.02, false);
+            let (d, scale) = apart(&new, &old);
+            let allowed = 1e-6 * scale * steps as f64;
+            println!(
+                "{constant:?}: {steps} steps, apart {d:.3e} m of {scale:.3e} m (allowed {allowed:.3e}); Newton iterations {iters} and {iters_old}"
+            );
+            assert!(
+                d <= allowed,
+                "the two steps' states part by more than the tolerance"
+            );
+        }
+    }
+
+    // Truth: one running maximum of `|x|` from 0 (`f64::max`, which passes
+    // over NaNs), for every length round the four lanes, signs, NaNs and
+    // infinities among the entries.
+    #[test]
+    fn the_four_lane_maximum_is_the_running_maximum() {
+        for n in 0..23 {
+            for k in 0..4 {
+                let x: Vec<f64> = (0..n)
+                    .map(|i| match (i * 7 + k * 3) % 11 {
+                        0 if k == 1 => f64::NAN,
+                        1 if k == 2 => f64::NEG_INFINITY,
+                        j => (j as f64 - 5.3) * 1.1f64.powi(i as i32),
+                    })
+                    .collect();
+                let running = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                assert_eq!(largest_abs(&x).to_bits(), running.to_bits());
+            }
+        }
+    }
 
     // Truth: the dense column-by-column sum of every entry, zeros included
     // (`matvec`). Leaving out exact zeros adds nothing to any partial sum,
