@@ -1100,13 +1100,13 @@ struct Factorised {
 #[derive(Clone)]
 struct Dense {
     m: Mat<f64>,
+    /// `J_lin^-1 C` in a run-up, `J_lin^-1 D` at constant speed.
     c: Mat<f64>,
     gravity: Vec<f64>,
     /// Per disk, `J_lin^-1` of its x and y unit loads (rows of the basis).
     disks: Vec<[Vec<f64>; 2]>,
 }
 
-/// `out += a x`.
 /// A dense Newton correction: `dq = (c - qt) + Z g`, the columns of `Z`
 /// summed in order, `qt += dq`; the largest `|dq|`.
 #[inline(always)]
@@ -2556,13 +2556,26 @@ mod tests {
         (r.last.q, r.steps_taken, r.newton_iterations)
     }
 
-    /// The largest difference of two states and the larger state's size.
-    fn apart(a: &[f64], b: &[f64]) -> (f64, f64) {
-        let d = a
-            .iter()
-            .zip(b)
-            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        (d, a.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+    /// The run-up and a constant-speed run (3558 rpm) of [`full_run`],
+    /// both ways: per run, how far the last displacements part, the larger
+    /// one's size and the steps.
+    fn both_ways(linear_bearings: bool, duration_s: f64) -> Vec<(f64, f64, usize)> {
+        [None, Some(3558.0 * std::f64::consts::PI / 30.0)]
+            .into_iter()
+            .map(|constant| {
+                let (new, steps, iters) = full_run(constant, linear_bearings, duration_s, true);
+                let (old, _, iters_old) = full_run(constant, linear_bearings, duration_s, false);
+                let d = new
+                    .iter()
+                    .zip(&old)
+                    .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                let scale = largest_abs(&new);
+                println!(
+                    "{constant:?}: {steps} steps, apart {d:.3e} m of {scale:.3e} m; Newton iterations {iters} and {iters_old}"
+                );
+                (d, scale, steps)
+            })
+            .collect()
     }
 
     // Truth: both steps solve the same Wilson-theta step equations, `J_lin^-1`
@@ -2575,13 +2588,7 @@ mod tests {
     // factorisations) and at constant speed.
     #[test]
     fn the_full_models_dense_step_solves_the_linear_step_equations_to_round_off() {
-        for constant in [None, Some(3558.0 * std::f64::consts::PI / 30.0)] {
-            let (new, steps, iters) = full_run(constant, true, 0.05, true);
-            let (old, _, iters_old) = full_run(constant, true, 0.05, false);
-            let (d, scale) = apart(&new, &old);
-            println!(
-                "{constant:?}: {steps} steps, apart {d:.3e} m of {scale:.3e} m; Newton iterations {iters} and {iters_old}"
-            );
+        for (d, scale, _) in both_ways(true, 0.05) {
             assert!(
                 d <= 1e-10 * scale,
                 "the linear runs part by more than round-off"
@@ -2595,16 +2602,9 @@ mod tests {
     // contraction stop's test bounds it).
     #[test]
     fn the_full_models_dense_step_solves_the_same_contact_steps() {
-        for constant in [None, Some(3558.0 * std::f64::consts::PI / 30.0)] {
-            let (new, steps, iters) = full_run(constant, false, 0.02, true);
-            let (old, _, iters_old) = full_run(constant, false, 0.02, false);
-            let (d, scale) = apart(&new, &old);
-            let allowed = 1e-6 * scale * steps as f64;
-            println!(
-                "{constant:?}: {steps} steps, apart {d:.3e} m of {scale:.3e} m (allowed {allowed:.3e}); Newton iterations {iters} and {iters_old}"
-            );
+        for (d, scale, steps) in both_ways(false, 0.02) {
             assert!(
-                d <= allowed,
+                d <= 1e-6 * scale * steps as f64,
                 "the two steps' states part by more than the tolerance"
             );
         }
@@ -2621,7 +2621,7 @@ mod tests {
                     .map(|i| match (i * 7 + k * 3) % 11 {
                         0 if k == 1 => f64::NAN,
                         1 if k == 2 => f64::NEG_INFINITY,
-                        j => (j as f64 - 5.3) * 1.1f64.powi(i as i32),
+                        j => (j as f64 - 5.3) * 1.1f64.powi(i),
                     })
                     .collect();
                 let running = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
