@@ -71,6 +71,23 @@ fn constraint_matrix(n: usize, eq: &[Row], le: &[Row]) -> CscMatrix<f64> {
     CscMatrix::new_from_triplets(m, n, ai, aj, av)
 }
 
+/// An inequality matrix by columns (compressed sparse column: each
+/// column's rows ascending), built where its structure is known, without
+/// the rows of [`Row`].
+pub struct Columns(CscMatrix<f64>);
+
+impl Columns {
+    /// The `rows` x `colptr.len() - 1` matrix of column `c`'s entries
+    /// `rowval[colptr[c]..colptr[c + 1]]`, `nzval[..]` (rows ascending).
+    pub fn new(rows: usize, colptr: Vec<usize>, rowval: Vec<usize>, nzval: Vec<f64>) -> Self {
+        debug_assert!(colptr
+            .windows(2)
+            .all(|w| rowval[w[0]..w[1]].windows(2).all(|r| r[0] < r[1])));
+        let n = colptr.len() - 1;
+        Columns(CscMatrix::new(rows, n, colptr, rowval, nzval))
+    }
+}
+
 /// Solve an LP or a QP with diagonal `p_diag`.
 pub fn solve(
     n: usize,
@@ -115,6 +132,36 @@ pub fn solve_qp_refined(
     le: &[Row],
     refine: bool,
 ) -> Result<Solution, LpFailure> {
+    let a = constraint_matrix(n, eq, le);
+    let b: Vec<f64> = eq.iter().chain(le).map(|(_, rhs)| *rhs).collect();
+    solve_matrix(n, p, q, &a, &b, eq.len(), refine)
+}
+
+/// [`solve_qp_refined`] without equalities, the inequalities `A z <= b`
+/// given as [`Columns`]: the same solve to the bit as of the rows that
+/// make `a` ([`constraint_matrix`]).
+pub fn solve_columns_refined(
+    n: usize,
+    p: &[(usize, usize, f64)],
+    q: &[f64],
+    a: &Columns,
+    b: &[f64],
+    refine: bool,
+) -> Result<Solution, LpFailure> {
+    solve_matrix(n, p, q, &a.0, b, 0, refine)
+}
+
+/// The solve of `min 1/2 z'Pz + q'z` with the first `n_eq` rows of
+/// `A z (=, <=) b` equalities, the rest inequalities.
+fn solve_matrix(
+    n: usize,
+    p: &[(usize, usize, f64)],
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    n_eq: usize,
+    refine: bool,
+) -> Result<Solution, LpFailure> {
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     for &(i, j, v) in p {
         debug_assert!(i <= j, "upper triangle only");
@@ -123,14 +170,13 @@ pub fn solve_qp_refined(
         pv.push(v);
     }
     let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-    let a = constraint_matrix(n, eq, le);
-    let b: Vec<f64> = eq.iter().chain(le).map(|(_, rhs)| *rhs).collect();
+    let n_le = b.len() - n_eq;
     let mut cones = Vec::new();
-    if !eq.is_empty() {
-        cones.push(ZeroConeT(eq.len()));
+    if n_eq > 0 {
+        cones.push(ZeroConeT(n_eq));
     }
-    if !le.is_empty() {
-        cones.push(NonnegativeConeT(le.len()));
+    if n_le > 0 {
+        cones.push(NonnegativeConeT(n_le));
     }
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
@@ -138,7 +184,7 @@ pub fn solve_qp_refined(
         .iterative_refinement_enable(refine)
         .build()
         .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
-    let mut solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)
+    let mut solver = DefaultSolver::new(&p, q, a, b, &cones, settings)
         .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
     solver.solve();
     match solver.solution.status {

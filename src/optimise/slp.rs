@@ -14,7 +14,7 @@
 //! of the model): more iterations than the plain step on both fronts and
 //! the low branch's optima up to 0.5 % worse (benches/README.md).
 
-use super::lp::{self, Row};
+use super::lp;
 use serde::{Deserialize, Serialize};
 
 /// A value with its gradient.
@@ -162,9 +162,48 @@ struct StepLp {
     nv: usize,
     q: Vec<f64>,
     p: Vec<(usize, usize, f64)>,
-    le: Vec<Row>,
+    /// The inequalities' matrix ([`step_matrix`]) and right-hand sides.
+    a: lp::Columns,
+    b: Vec<f64>,
     /// [`SlpSettings::step_refinement`].
     refine: bool,
+}
+
+/// The step LP's inequalities `A z <= b` in rows: each sample `k` (`grad
+/// d - t <= -value`), each constraint `j` (`grad d - s_j <= -value`) then
+/// its slack's sign (`-s_j <= 0`), then each variable's trust region
+/// (`d_i <= upper`, `-d_i <= lower`). Built by columns, each column's
+/// rows ascending: the matrix [`lp::solve_qp_refined`] makes of those rows
+/// (every entry kept, zeros too), without a vector a row.
+fn step_matrix(samples: &[Linearised], cons: &[Linearised], n: usize) -> lp::Columns {
+    let (ns, m) = (samples.len(), cons.len());
+    let rows = ns + 2 * m + 2 * n;
+    let nnz = (ns + m) * n + 2 * n + ns + 2 * m;
+    let mut colptr = Vec::with_capacity(n + 2 + m);
+    let (mut rowval, mut nzval) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
+    colptr.push(0);
+    for i in 0..n {
+        for (k, a) in samples.iter().enumerate() {
+            rowval.push(k);
+            nzval.push(a.grad[i]);
+        }
+        for (j, c) in cons.iter().enumerate() {
+            rowval.push(ns + 2 * j);
+            nzval.push(c.grad[i]);
+        }
+        rowval.extend([ns + 2 * m + 2 * i, ns + 2 * m + 2 * i + 1]);
+        nzval.extend([1.0, -1.0]);
+        colptr.push(rowval.len());
+    }
+    rowval.extend(0..ns);
+    nzval.extend(std::iter::repeat_n(-1.0, ns));
+    colptr.push(rowval.len());
+    for j in 0..m {
+        rowval.extend([ns + 2 * j, ns + 2 * j + 1]);
+        nzval.extend([-1.0, -1.0]);
+        colptr.push(rowval.len());
+    }
+    lp::Columns::new(rows, colptr, rowval, nzval)
 }
 
 #[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
@@ -179,6 +218,7 @@ fn step_lp(
     s: &SlpSettings,
 ) -> StepLp {
     let n = x.len();
+    debug_assert!(samples.iter().chain(cons).all(|a| a.grad.len() == n));
     let m = cons.len();
     let nv = n + 1 + m;
     let mut q = vec![0.0; nv];
@@ -190,21 +230,14 @@ fn step_lp(
     for v in pd.iter_mut().take(n) {
         *v = s.regularisation * scale;
     }
-    let mut le: Vec<Row> = Vec::new();
-    for a in samples {
-        let mut row: Vec<(usize, f64)> = a.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
-        row.push((n, -1.0));
-        le.push((row, -a.value));
-    }
-    for (j, c) in cons.iter().enumerate() {
-        let mut row: Vec<(usize, f64)> = c.grad.iter().enumerate().map(|(i, &g)| (i, g)).collect();
-        row.push((n + 1 + j, -1.0));
-        le.push((row, -c.value));
-        le.push((vec![(n + 1 + j, -1.0)], 0.0));
+    let mut b = Vec::with_capacity(samples.len() + 2 * m + 2 * n);
+    b.extend(samples.iter().map(|a| -a.value));
+    for c in cons {
+        b.extend([-c.value, 0.0]);
     }
     for i in 0..n {
-        le.push((vec![(i, 1.0)], radius.min(ub[i] - x[i]).max(0.0)));
-        le.push((vec![(i, -1.0)], radius.min(x[i] - lb[i]).max(0.0)));
+        b.push(radius.min(ub[i] - x[i]).max(0.0));
+        b.push(radius.min(x[i] - lb[i]).max(0.0));
     }
     let p: Vec<(usize, usize, f64)> = (0..n)
         .filter(|&i| pd[i] != 0.0)
@@ -214,7 +247,8 @@ fn step_lp(
         nv,
         q,
         p,
-        le,
+        a: step_matrix(samples, cons, n),
+        b,
         refine: s.step_refinement,
     }
 }
@@ -247,12 +281,13 @@ fn second_order<P: Minimax>(
     mu: f64,
 ) -> Result<Option<Trial>, P::Error> {
     let n = x.len();
-    let mut le2 = lp_.le.clone();
+    let mut b2 = lp_.b.clone();
     for (j, c) in cons.iter().enumerate() {
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
-        le2[n_samples + 2 * j].1 = -(tc[j].value - gd);
+        b2[n_samples + 2 * j] = -(tc[j].value - gd);
     }
-    let Ok(sol2) = lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &le2, lp_.refine) else {
+    let Ok(sol2) = lp::solve_columns_refined(lp_.nv, &lp_.p, &lp_.q, &lp_.a, &b2, lp_.refine)
+    else {
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
@@ -309,17 +344,18 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         iterations += 1;
         let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
-        let sol = match lp::solve_qp_refined(lp_.nv, &lp_.p, &lp_.q, &[], &lp_.le, lp_.refine) {
-            Ok(sol) => sol,
-            Err(_) => {
-                radius *= 0.25;
-                if radius < s.min_radius {
-                    termination = Termination::RadiusCollapsed;
-                    break;
+        let sol =
+            match lp::solve_columns_refined(lp_.nv, &lp_.p, &lp_.q, &lp_.a, &lp_.b, lp_.refine) {
+                Ok(sol) => sol,
+                Err(_) => {
+                    radius *= 0.25;
+                    if radius < s.min_radius {
+                        termination = Termination::RadiusCollapsed;
+                        break;
+                    }
+                    continue;
                 }
-                continue;
-            }
-        };
+            };
         let z = &sol.x;
         let d = &z[..n];
         let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
