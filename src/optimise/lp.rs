@@ -86,6 +86,37 @@ impl Columns {
         let n = colptr.len() - 1;
         Columns(CscMatrix::new(rows, n, colptr, rowval, nzval))
     }
+
+    /// The matrix clarabel's sorting constructor
+    /// ([`CscMatrix::new_from_triplets`]) makes of `rows` (n columns).
+    #[cfg(test)]
+    pub(crate) fn from_rows_sorted(n: usize, rows: &[Row]) -> Self {
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        for (r, (cols, _)) in rows.iter().enumerate() {
+            for &(c, v) in cols {
+                ai.push(r);
+                aj.push(c);
+                av.push(v);
+            }
+        }
+        Columns(CscMatrix::new_from_triplets(rows.len(), n, ai, aj, av))
+    }
+
+    /// Whether both are the same matrix to the bit (sizes, structure,
+    /// values).
+    #[cfg(test)]
+    pub(crate) fn same_bits(&self, other: &Columns) -> bool {
+        let (a, b) = (&self.0, &other.0);
+        a.m == b.m
+            && a.n == b.n
+            && a.colptr == b.colptr
+            && a.rowval == b.rowval
+            && a.nzval.len() == b.nzval.len()
+            && a.nzval
+                .iter()
+                .zip(&b.nzval)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+    }
 }
 
 /// Solve an LP or a QP with diagonal `p_diag`.

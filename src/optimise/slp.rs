@@ -428,6 +428,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
 
 #[cfg(test)]
 mod tests {
+    use super::lp::Row;
     use super::*;
 
     struct Fn<F>(usize, Vec<f64>, Vec<f64>, F);
@@ -450,6 +451,48 @@ mod tests {
             value,
             grad,
         }
+    }
+
+    // Truth: the step LP's matrix built by columns is the one clarabel's
+    // own sorting constructor makes of the step's rows as written out here
+    // (samples, each constraint then its slack's sign, then each
+    // variable's two trust-region rows), to the bit, zeros kept.
+    #[test]
+    fn step_matrix_is_the_rows_sorted_by_clarabel() {
+        let n = 3;
+        let g = |k: usize| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    if (i + k) % 4 == 0 {
+                        0.0
+                    } else {
+                        (k * n + i) as f64 * 0.37 - 1.1
+                    }
+                })
+                .collect()
+        };
+        let samples: Vec<Linearised> = (0..4).map(|k| lin("s", k as f64, g(k))).collect();
+        let cons: Vec<Linearised> = (4..6).map(|k| lin("c", -(k as f64), g(k))).collect();
+        let (ns, m) = (samples.len(), cons.len());
+        let mut rows: Vec<Row> = Vec::new();
+        for a in &samples {
+            let mut row: Vec<(usize, f64)> = a.grad.iter().copied().enumerate().collect();
+            row.push((n, -1.0));
+            rows.push((row, 0.0));
+        }
+        for (j, c) in cons.iter().enumerate() {
+            let mut row: Vec<(usize, f64)> = c.grad.iter().copied().enumerate().collect();
+            row.push((n + 1 + j, -1.0));
+            rows.push((row, 0.0));
+            rows.push((vec![(n + 1 + j, -1.0)], 0.0));
+        }
+        for i in 0..n {
+            rows.push((vec![(i, 1.0)], 0.0));
+            rows.push((vec![(i, -1.0)], 0.0));
+        }
+        assert_eq!(rows.len(), ns + 2 * m + 2 * n);
+        let sorted = lp::Columns::from_rows_sorted(n + 1 + m, &rows);
+        assert!(step_matrix(&samples, &cons, n).same_bits(&sorted));
     }
 
     // Truth: Charalambous-Conn problem 1 (CB2): min max(x1^2 + x2^4,
