@@ -463,7 +463,7 @@ mod tests {
         let g = |k: usize| -> Vec<f64> {
             (0..n)
                 .map(|i| {
-                    if (i + k) % 4 == 0 {
+                    if (i + k).is_multiple_of(4) {
                         0.0
                     } else {
                         (k * n + i) as f64 * 0.37 - 1.1
