@@ -71,6 +71,54 @@ fn constraint_matrix(n: usize, eq: &[Row], le: &[Row]) -> CscMatrix<f64> {
     CscMatrix::new_from_triplets(m, n, ai, aj, av)
 }
 
+/// An inequality matrix by columns (compressed sparse column: each
+/// column's rows ascending), built where its structure is known, without
+/// the rows of [`Row`].
+pub struct Columns(CscMatrix<f64>);
+
+impl Columns {
+    /// The `rows` x `colptr.len() - 1` matrix of column `c`'s entries
+    /// `rowval[colptr[c]..colptr[c + 1]]`, `nzval[..]` (rows ascending).
+    pub fn new(rows: usize, colptr: Vec<usize>, rowval: Vec<usize>, nzval: Vec<f64>) -> Self {
+        debug_assert!(colptr
+            .windows(2)
+            .all(|w| rowval[w[0]..w[1]].windows(2).all(|r| r[0] < r[1])));
+        let n = colptr.len() - 1;
+        Columns(CscMatrix::new(rows, n, colptr, rowval, nzval))
+    }
+
+    /// The matrix clarabel's sorting constructor
+    /// ([`CscMatrix::new_from_triplets`]) makes of `rows` (n columns).
+    #[cfg(test)]
+    pub(crate) fn from_rows_sorted(n: usize, rows: &[Row]) -> Self {
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        for (r, (cols, _)) in rows.iter().enumerate() {
+            for &(c, v) in cols {
+                ai.push(r);
+                aj.push(c);
+                av.push(v);
+            }
+        }
+        Columns(CscMatrix::new_from_triplets(rows.len(), n, ai, aj, av))
+    }
+
+    /// Whether both are the same matrix to the bit (sizes, structure,
+    /// values).
+    #[cfg(test)]
+    pub(crate) fn same_bits(&self, other: &Columns) -> bool {
+        let (a, b) = (&self.0, &other.0);
+        a.m == b.m
+            && a.n == b.n
+            && a.colptr == b.colptr
+            && a.rowval == b.rowval
+            && a.nzval.len() == b.nzval.len()
+            && a.nzval
+                .iter()
+                .zip(&b.nzval)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+}
+
 /// Solve an LP or a QP with diagonal `p_diag`.
 pub fn solve(
     n: usize,
@@ -115,6 +163,36 @@ pub fn solve_qp_refined(
     le: &[Row],
     refine: bool,
 ) -> Result<Solution, LpFailure> {
+    let a = constraint_matrix(n, eq, le);
+    let b: Vec<f64> = eq.iter().chain(le).map(|(_, rhs)| *rhs).collect();
+    solve_matrix(n, p, q, &a, &b, eq.len(), refine)
+}
+
+/// [`solve_qp_refined`] without equalities, the inequalities `A z <= b`
+/// given as [`Columns`]: the same solve to the bit as of the rows that
+/// make `a` ([`constraint_matrix`]).
+pub fn solve_columns_refined(
+    n: usize,
+    p: &[(usize, usize, f64)],
+    q: &[f64],
+    a: &Columns,
+    b: &[f64],
+    refine: bool,
+) -> Result<Solution, LpFailure> {
+    solve_matrix(n, p, q, &a.0, b, 0, refine)
+}
+
+/// The solve of `min 1/2 z'Pz + q'z` with the first `n_eq` rows of
+/// `A z (=, <=) b` equalities, the rest inequalities.
+fn solve_matrix(
+    n: usize,
+    p: &[(usize, usize, f64)],
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    n_eq: usize,
+    refine: bool,
+) -> Result<Solution, LpFailure> {
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     for &(i, j, v) in p {
         debug_assert!(i <= j, "upper triangle only");
@@ -123,14 +201,13 @@ pub fn solve_qp_refined(
         pv.push(v);
     }
     let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-    let a = constraint_matrix(n, eq, le);
-    let b: Vec<f64> = eq.iter().chain(le).map(|(_, rhs)| *rhs).collect();
+    let n_le = b.len() - n_eq;
     let mut cones = Vec::new();
-    if !eq.is_empty() {
-        cones.push(ZeroConeT(eq.len()));
+    if n_eq > 0 {
+        cones.push(ZeroConeT(n_eq));
     }
-    if !le.is_empty() {
-        cones.push(NonnegativeConeT(le.len()));
+    if n_le > 0 {
+        cones.push(NonnegativeConeT(n_le));
     }
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
@@ -138,7 +215,7 @@ pub fn solve_qp_refined(
         .iterative_refinement_enable(refine)
         .build()
         .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
-    let mut solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)
+    let mut solver = DefaultSolver::new(&p, q, a, b, &cones, settings)
         .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
     solver.solve();
     match solver.solution.status {
