@@ -70,6 +70,25 @@ impl Band {
     /// the largest pivot magnitude (0 for a singular matrix, in which case
     /// `b` is garbage).
     pub fn solve_in_place(&mut self, b: &mut [c64], nrhs: usize) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.solve_in_place_avx(b, nrhs) };
+        }
+        self.solve_in_place_body(b, nrhs)
+    }
+
+    /// [`Band::solve_in_place`] compiled for AVX: the same operations in
+    /// the same order (separate multiplies and adds, never fused), so the
+    /// same bits, in wider registers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn solve_in_place_avx(&mut self, b: &mut [c64], nrhs: usize) -> f64 {
+        self.solve_in_place_body(b, nrhs)
+    }
+
+    #[inline(always)]
+    fn solve_in_place_body(&mut self, b: &mut [c64], nrhs: usize) -> f64 {
         let (n, kl, ku) = (self.n, self.kl, self.ku);
         debug_assert_eq!(b.len(), n * nrhs);
         let ld = 2 * kl + ku + 1;
@@ -175,7 +194,7 @@ fn has_avx() -> bool {
 /// `x[j] -= l * u[j]` over `x` (`u` at least as long), each product and
 /// difference rounded as the complex operations round them: the same
 /// result to the bit with AVX (`avx`, [`has_avx`]) or without.
-#[inline]
+#[inline(always)]
 fn sub_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
     #[cfg(target_arch = "x86_64")]
     if avx && x.len() >= 2 {
@@ -195,6 +214,7 @@ fn sub_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
 /// once (no fused multiply-add).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
+#[inline]
 unsafe fn sub_scaled_avx(x: &mut [c64], l: c64, u: &[c64]) {
     use std::arch::x86_64::{
         _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
@@ -234,10 +254,44 @@ pub fn solve_in_place(
     b: &mut [c64],
     nrhs: usize,
 ) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx() {
+        // SAFETY: the CPU has AVX
+        return unsafe { solve_in_place_avx(a, n, kl, ku, b, nrhs) };
+    }
+    solve_in_place_body(false, a, n, kl, ku, b, nrhs)
+}
+
+/// [`solve_in_place`] compiled for AVX, [`sub_scaled`]'s kernel inlined:
+/// the same operations in the same order (separate multiplies and adds,
+/// never fused), so the same bits, without a call per row operation (the
+/// reduced rotors' 12-unknown solves spent most of their time there).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn solve_in_place_avx(
+    a: &mut [c64],
+    n: usize,
+    kl: usize,
+    ku: usize,
+    b: &mut [c64],
+    nrhs: usize,
+) -> f64 {
+    solve_in_place_body(true, a, n, kl, ku, b, nrhs)
+}
+
+#[inline(always)]
+fn solve_in_place_body(
+    avx: bool,
+    a: &mut [c64],
+    n: usize,
+    kl: usize,
+    ku: usize,
+    b: &mut [c64],
+    nrhs: usize,
+) -> f64 {
     debug_assert_eq!(a.len(), n * n);
     debug_assert_eq!(b.len(), n * nrhs);
     let width = kl + ku;
-    let avx = has_avx();
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for k in 0..n {
         let last_row = (k + kl).min(n - 1);

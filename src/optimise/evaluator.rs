@@ -445,7 +445,11 @@ impl Evaluator {
             Some(r) => Ok(r
                 .solve_some(&self.sys, omega, PEAK, slots, &wanted)?
                 .into_iter()
-                .map(|v| v[cols.clone()].to_vec())
+                .map(|mut v| {
+                    v.truncate(cols.end);
+                    v.drain(..cols.start);
+                    v
+                })
                 .collect()),
             None => {
                 let s = self.speed_data_near(i, omega)?;

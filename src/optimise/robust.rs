@@ -256,19 +256,19 @@ pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), A
 pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     let ax = ev.axes;
     let ranges = &ev.columns.1;
-    // a point's orbit in case `c` from its slots' values `v[slot][col]`
-    // (x, and y if two axes) in the case's columns
-    let orbit = |v: &[Vec<c64>], c: usize| -> f64 {
+    // a point's orbit in case `c` from its x values `x[col]` and, if two
+    // axes, its y values `y[col]` in the case's columns
+    let orbit = |x: &[c64], y: &[c64], c: usize| -> f64 {
         if ax == 1 {
             // forward whirl: the worst phases add the moduli
-            return v[0].iter().map(|x| x.norm()).sum();
+            return x.iter().map(|x| x.norm()).sum();
         }
         if ev.cases[c].is_concrete() {
-            let (x, y) = (v[0][0], v[1][0]);
+            let (x, y) = (x[0], y[0]);
             let i = c64::new(0.0, 1.0);
             return ((x + i * y) * 0.5).norm() + ((x - i * y) * 0.5).norm();
         }
-        let xy: Vec<(c64, c64)> = v[0].iter().copied().zip(v[1].iter().copied()).collect();
+        let xy: Vec<(c64, c64)> = x.iter().copied().zip(y.iter().copied()).collect();
         crate::analysis::worst_phase::worst_phase(&xy).major_m
     };
     let responses: Vec<usize> = (0..ev.points.len())
@@ -279,13 +279,15 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     for &p in &responses {
         let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
         for (c, cols) in ranges.iter().enumerate() {
-            let on_grid = |x0: &[Vec<c64>]| -> Vec<Vec<c64>> {
-                slots
-                    .iter()
-                    .map(|&k| x0[k][cols.clone()].to_vec())
-                    .collect()
-            };
-            let a: Vec<f64> = ev.grid.iter().map(|s| orbit(&on_grid(&s.x0), c)).collect();
+            // on the grid, read in place
+            let a: Vec<f64> = ev
+                .grid
+                .iter()
+                .map(|s| {
+                    let y = slots.get(1).map_or(&[][..], |&k| &s.x0[k][cols.clone()]);
+                    orbit(&s.x0[slots[0]][cols.clone()], y, c)
+                })
+                .collect();
             let max = a.iter().cloned().fold(0.0, f64::max);
             for i in 0..n {
                 let left = i == 0 || a[i] >= a[i - 1];
@@ -300,7 +302,8 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
                 );
                 // the curve's slots alone, solved for its case's columns alone
                 let f = |w: f64| -> Result<f64, AnalysisError> {
-                    Ok(orbit(&ev.x0_near(i, w, &slots, cols.clone())?, c))
+                    let v = ev.x0_near(i, w, &slots, cols.clone())?;
+                    Ok(orbit(&v[0], v.get(1).map_or(&[], |y| &y[..]), c))
                 };
                 best = best.max(golden_section_max(f, lo, hi)?);
             }

@@ -73,6 +73,24 @@ pub struct RotorChange {
     ecc: Vec<f64>,
 }
 
+/// The working memory of [`RotorBasis::update_with`], row-major.
+#[derive(Debug, Default)]
+struct UpdateScratch {
+    /// The load columns with the eccentricities, and the dampers' unit
+    /// loads, per output.
+    x: Vec<c64>,
+    /// `D(w)`.
+    dd: Vec<c64>,
+    /// `W_U D` per output.
+    g: Vec<c64>,
+    /// `I + W_UU D`.
+    m: Vec<c64>,
+    /// The update DOFs' displacements per column.
+    y: Vec<c64>,
+    /// One slot's updated row.
+    o: Vec<c64>,
+}
+
 /// A scenario's rotor: the basis and its change, for the evaluator's
 /// off-grid speeds.
 #[derive(Debug)]
@@ -286,69 +304,91 @@ impl RotorBasis {
     /// The scenario's speed data at `omega` from the nominal values
     /// `values[output][column]` there.
     fn update(&self, omega: f64, values: &[Vec<c64>], ch: &RotorChange) -> SpeedData {
-        let ev = &self.nominal;
-        let (nc, ne) = (ev.columns.0.len(), self.disks.len());
-        let nk = ev.unit_load_dofs().len();
+        self.update_with(omega, values, ch, &mut UpdateScratch::default())
+    }
+
+    /// [`RotorBasis::update`] in scratch memory kept across the speeds of
+    /// a grid: the same operations in the same order, so the same bits,
+    /// with only the speed data's own rows allocated.
+    fn update_with(
+        &self,
+        omega: f64,
+        values: &[Vec<c64>],
+        ch: &RotorChange,
+        sc: &mut UpdateScratch,
+    ) -> SpeedData {
+        let (nc, ne) = (self.nominal.columns.0.len(), self.disks.len());
         let n = self.dofs.len();
+        // the unit loads: the dampers', then the update DOFs'
+        let nk = self.loads.len() - n;
         let slots = values.len() - n;
         let ext = nc + ne;
-        // eccentricity: each load column plus its disks' parts scaled
-        let x: Vec<Vec<c64>> = values
-            .iter()
-            .map(|v| {
-                let mut row: Vec<c64> = v[..nc].to_vec();
-                for (c, r) in row.iter_mut().enumerate() {
-                    for k in 0..ne {
-                        *r += v[nc + k] * self.phase[c][k] * ch.ecc[k];
-                    }
-                }
-                row.extend_from_slice(&v[ext..ext + nk]);
-                row
-            })
-            .collect();
-        let wu = |r: usize, a: usize| values[r][ext + nk + a];
-        let (w, w2) = (c64::new(0.0, omega), omega * omega);
-        let dd: Vec<c64> = (0..n * n)
-            .map(|e| ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e])
-            .collect();
-        // G = W_U D for every output row; M = I + G at the update rows
-        let g: Vec<Vec<c64>> = values
-            .iter()
-            .enumerate()
-            .map(|(r, _)| {
-                (0..n)
-                    .map(|b| (0..n).map(|a| wu(r, a) * dd[a * n + b]).sum())
-                    .collect()
-            })
-            .collect();
         let cols = nc + nk;
-        let mut m = vec![ZERO; n * n];
-        let mut y = vec![ZERO; n * cols];
+        // eccentricity: each load column plus its disks' parts scaled;
+        // `x[row * cols + col]`, the load columns then the dampers' loads
+        sc.x.clear();
+        for v in values {
+            for c in 0..nc {
+                let mut r = v[c];
+                for k in 0..ne {
+                    r += v[nc + k] * self.phase[c][k] * ch.ecc[k];
+                }
+                sc.x.push(r);
+            }
+            sc.x.extend_from_slice(&v[ext..ext + nk]);
+        }
+        let (w, w2) = (c64::new(0.0, omega), omega * omega);
+        sc.dd.clear();
+        sc.dd
+            .extend((0..n * n).map(|e| ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e]));
+        let dd = &sc.dd;
+        // G = W_U D for every output row (`g[row * n + b]`); M = I + G at
+        // the update rows
+        sc.g.clear();
+        for v in values {
+            // the output's responses to the update DOFs' unit loads, W_U;
+            // each sum from zero, term by term, as `Iterator::sum` adds
+            let wu = &v[ext + nk..ext + nk + n];
+            for b in 0..n {
+                let mut acc = ZERO;
+                for (a, &u) in wu.iter().enumerate() {
+                    acc = acc + u * dd[a * n + b];
+                }
+                sc.g.push(acc);
+            }
+        }
+        let (x, g) = (&sc.x, &sc.g);
+        sc.m.clear();
+        sc.y.clear();
         for i in 0..n {
             for j in 0..n {
-                m[i * n + j] = g[slots + i][j] + if i == j { c64::new(1.0, 0.0) } else { ZERO };
+                sc.m.push(g[(slots + i) * n + j] + if i == j { c64::new(1.0, 0.0) } else { ZERO });
             }
-            y[i * cols..(i + 1) * cols].copy_from_slice(&x[slots + i]);
+            sc.y.extend_from_slice(&x[(slots + i) * cols..(slots + i + 1) * cols]);
         }
         crate::analysis::banded::solve_in_place(
-            &mut m,
+            &mut sc.m,
             n,
             n.saturating_sub(1),
             n.saturating_sub(1),
-            &mut y,
+            &mut sc.y,
             cols,
         );
+        // each slot's row `x - G y`, every entry's terms in the order of
+        // the update DOFs
         let mut x0 = Vec::with_capacity(slots);
         let mut wd = Vec::with_capacity(slots);
-        for (r, xr) in x.iter().take(slots).enumerate() {
-            let mut out = xr.clone();
-            for (c, o) in out.iter_mut().enumerate() {
-                for a in 0..n {
-                    *o -= g[r][a] * y[a * cols + c];
+        sc.o.clear();
+        sc.o.resize(cols, ZERO);
+        for r in 0..slots {
+            sc.o.copy_from_slice(&x[r * cols..(r + 1) * cols]);
+            for (a, &ga) in g[r * n..(r + 1) * n].iter().enumerate() {
+                for (o, &ya) in sc.o.iter_mut().zip(&sc.y[a * cols..(a + 1) * cols]) {
+                    *o -= ga * ya;
                 }
             }
-            wd.push(out.split_off(nc));
-            x0.push(out);
+            x0.push(sc.o[..nc].to_vec());
+            wd.push(sc.o[nc..].to_vec());
         }
         SpeedData { omega, x0, w: wd }
     }
@@ -360,11 +400,12 @@ impl RotorBasis {
     }
 
     fn grid_of(&self, change: &RotorChange) -> Vec<SpeedData> {
+        let mut sc = UpdateScratch::default();
         self.nominal
             .grid
             .iter()
             .zip(&self.grid)
-            .map(|(g, v)| self.update(g.omega, v, change))
+            .map(|(g, v)| self.update_with(g.omega, v, change, &mut sc))
             .collect()
     }
 
