@@ -352,7 +352,7 @@ impl RotorBasis {
             for b in 0..n {
                 let mut acc = ZERO;
                 for (a, &u) in wu.iter().enumerate() {
-                    acc = acc + u * dd[a * n + b];
+                    acc += u * dd[a * n + b];
                 }
                 sc.g.push(acc);
             }
