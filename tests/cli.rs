@@ -528,10 +528,6 @@ fn assert_table_is_history(rows: &[Vec<f64>], h: &samd_opt::analysis::history::H
     }
 }
 
-/// Truth: the command's --scheme is the integrator's scheme. The run's
-/// table is the library's run with generalised-alpha (rho_inf 0.7) to the
-/// table's rounding, transient.json names the scheme, and the default is
-/// Wilson-theta 1.4 (run's, the paper's).
 /// The command's run-up takes `run`'s modified Newton (README, "The
 /// transient"): its Jacobian is factorised again only once the speed has
 /// moved more than 1 rad/s, not at every step. 2000 to 4500 rpm is 261.8
@@ -572,6 +568,10 @@ fn the_transient_command_s_run_up_factorises_once_per_rad_s_of_speed() {
     );
 }
 
+/// Truth: the command's --scheme is the integrator's scheme. The run's
+/// table is the library's run with generalised-alpha (rho_inf 0.7) to the
+/// table's rounding, transient.json names the scheme, and the default is
+/// Wilson-theta 1.4 (run's, the paper's).
 #[test]
 fn the_transient_command_integrates_with_the_scheme_asked_for() {
     let dir = temp_dir("transient-scheme");

@@ -104,8 +104,51 @@ fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
     run_to_end(&args, &whole);
 
     let cut = base.join("cut");
-    let mut child = start(&args, &cut);
-    wait_for(&cut, "transient-seg3.bin", &mut child);
+    interrupt_part_way(&args, &cut);
+
+    // a resume of a different command is refused, and keeps the work
+    let mut other = args.to_vec();
+    other[5] = "13";
+    other.push("--resume");
+    let refused = bin().args(&other).arg("--out").arg(&cut).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("different input"));
+
+    resume_and_compare(&args, &whole, &cut, "transient_hand_constant_2800_rpm.csv");
+}
+
+// Truth: the uninterrupted run. A run-up keeps its Jacobian over 1 rad/s
+// of speed (a modified Newton), so a resumed run must rebuild it at the
+// speed the kept state's factorisation was made at, not where it resumes:
+// at the resumed speed the steps part within Newton's tolerance and the
+// chaotic run drifts (an LPC peak 447.09 against 443.40 um before the fix).
+#[test]
+fn a_transient_run_up_stopped_with_ctrl_c_resumes_exactly() {
+    let base = temp_dir("resume-run-up");
+    let p = problem();
+    let args = [
+        "transient",
+        p.to_str().unwrap(),
+        "--run-up",
+        "2000:4500",
+        "--duration-s",
+        "12",
+        "--design",
+        "hand",
+        "--no-step-check",
+    ];
+    let whole = base.join("whole");
+    run_to_end(&args, &whole);
+    let cut = base.join("cut");
+    interrupt_part_way(&args, &cut);
+    resume_and_compare(&args, &whole, &cut, "transient_hand_run_up.csv");
+}
+
+/// Start `args` into `cut`, stop it with Ctrl-C once its fourth history
+/// segment is kept, and check it says what it kept and wrote no result.
+fn interrupt_part_way(args: &[&str], cut: &Path) {
+    let mut child = start(args, cut);
+    wait_for(cut, "transient-seg3.bin", &mut child);
     let pid = child.id().to_string();
     assert!(std::process::Command::new("kill")
         .args(["-INT", &pid])
@@ -120,18 +163,14 @@ fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
         "{stderr}"
     );
     assert!(!cut.join("transient.json").exists());
+}
 
-    // a resume of a different command is refused, and keeps the work
-    let mut other = args.to_vec();
-    other[5] = "13";
-    other.push("--resume");
-    let refused = bin().args(&other).arg("--out").arg(&cut).output().unwrap();
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("different input"));
-
+/// Resume `args` in `cut`: its transient.json (but the wall time) and its
+/// history `csv` the same as the uninterrupted run's in `whole`.
+fn resume_and_compare(args: &[&str], whole: &Path, cut: &Path, csv: &str) {
     let mut resumed = args.to_vec();
     resumed.push("--resume");
-    run_to_end(&resumed, &cut);
+    run_to_end(&resumed, cut);
     let figures = |d: &Path| {
         let mut v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(d.join("transient.json")).unwrap())
@@ -140,9 +179,9 @@ fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
         v.as_object_mut().unwrap().remove("seconds");
         v
     };
-    assert_eq!(figures(&whole), figures(&cut));
+    assert_eq!(figures(whole), figures(cut));
     assert_eq!(
-        std::fs::read(whole.join("transient_hand_constant_2800_rpm.csv")).unwrap(),
-        std::fs::read(cut.join("transient_hand_constant_2800_rpm.csv")).unwrap()
+        std::fs::read(whole.join(csv)).unwrap(),
+        std::fs::read(cut.join(csv)).unwrap()
     );
 }

@@ -403,6 +403,11 @@ pub struct IntegratorState {
     pub newton_iterations: usize,
     /// Factorisations so far.
     pub factorisations: usize,
+    /// The speed (rad/s) and damper stiffnesses (N/m) the Jacobian in use
+    /// was factorised at: a modified Newton keeps it over steps, so a
+    /// resumed run must rebuild it there, not at the speed it resumes at.
+    #[serde(default)]
+    pub factorised_at: Option<(f64, Vec<f64>)>,
 }
 
 /// A ball bearing in the time-domain model.
@@ -649,6 +654,15 @@ pub fn shared_steps(
 /// Largest Hertz contact deformation, as a fraction of the ball diameter,
 /// that the contact law is trusted for: beyond it the races would yield.
 pub const MAX_CONTACT_STRAIN: f64 = 0.01;
+
+/// The largest full model whose step goes through [`Dense`]: its
+/// operators cost three n^3 products a factorisation and three n^2 products
+/// a step, against one LU solve of n^2 a step, a win where the solve's own
+/// overhead dominates (lp_rotor's 56 DOFs: 0.59 of a run-up's
+/// instructions) and a loss at hundreds of DOFs (776: a factorisation 6
+/// times the LU's, 0.127 against 0.021 s). Between the two measured sizes
+/// the crossover is estimated from those counts, not measured.
+pub const DENSE_MAX_DOFS: usize = 100;
 
 impl Dynamics {
     fn new(
@@ -1435,7 +1449,7 @@ impl Structure {
             lazy_gyro: !matches!(sys.profile, SpeedProfile::Constant(_))
                 && settings.refactor_rad_s.is_some()
                 && !sys.model.speed_dependent(),
-            dense_full: true,
+            dense_full: n <= DENSE_MAX_DOFS,
         }
     }
 }
@@ -1546,6 +1560,7 @@ impl Integrator {
                 f,
                 newton_iterations: 0,
                 factorisations: 0,
+                factorised_at: None,
             },
             history,
             done: None,
@@ -1591,6 +1606,12 @@ impl Integrator {
             && history.channels == self.history.channels
             && history.len() == state.step + 1;
         if fits {
+            // the factorisation the run had when its state was kept (not
+            // counted again: the uninterrupted run made it once)
+            if let Some((w, kd)) = state.factorised_at.clone() {
+                self.linear_part(w);
+                self.factorise(&kd, w, true);
+            }
             self.state = state;
             self.history = history;
             self.done = match stop {
@@ -1929,6 +1950,7 @@ impl Integrator {
         }
         let lu = j.partial_piv_lu();
         self.state.factorisations += 1;
+        self.state.factorised_at = Some((w_t, kd.to_vec()));
         let z = lu.solve(&s.u_mat);
         let nb = s.u_mat.ncols();
         let w: Vec<f64> = (0..nb * nb)

@@ -30,8 +30,19 @@ struct Snapshot {
     f: Vec<f64>,
     newton_iterations: usize,
     factorisations: usize,
+    /// The speed and damper stiffnesses of the factorisation in use.
+    #[serde(default)]
+    factorised_at: Option<FactorisedAt>,
     /// Where the run stopped, if it reached a limit.
     stop: Option<Stop>,
+}
+
+/// A factorisation's speed (rad/s) and damper stiffnesses (N/m), as the
+/// store keeps it (a table: its format has no tuples).
+#[derive(Debug, Serialize, Deserialize)]
+struct FactorisedAt {
+    speed_rad_s: f64,
+    kd: Vec<f64>,
 }
 
 /// What of a run is kept so far.
@@ -70,6 +81,10 @@ impl Kept {
             f: s.f.clone(),
             newton_iterations: s.newton_iterations,
             factorisations: s.factorisations,
+            factorised_at: s
+                .factorised_at
+                .clone()
+                .map(|(speed_rad_s, kd)| FactorisedAt { speed_rad_s, kd }),
             stop,
         };
         Ok(store.save(&WorkKey::Transient(self.run), &snap)?)
@@ -109,6 +124,7 @@ pub fn run_kept(
             f: snap.f,
             newton_iterations: snap.newton_iterations,
             factorisations: snap.factorisations,
+            factorised_at: snap.factorised_at.map(|f| (f.speed_rad_s, f.kd)),
         };
         if it.resume(state, history, snap.stop) {
             // the kept segments stay; new ones follow them
