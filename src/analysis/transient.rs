@@ -2549,7 +2549,7 @@ mod tests {
     /// Newton iterations.
     fn full_run(
         constant_rad_s: Option<f64>,
-        linear_bearings: bool,
+        (linear_bearings, scheme): (bool, Option<Scheme>),
         duration_s: f64,
         dense: bool,
     ) -> (Vec<f64>, usize, usize) {
@@ -2562,6 +2562,7 @@ mod tests {
         let settings = TransientSettings {
             duration_s,
             linear_bearings,
+            scheme: scheme.unwrap_or(m.settings.scheme),
             ..m.settings
         };
         let profile = constant_rad_s.map_or(m.profile.clone(), SpeedProfile::Constant);
@@ -2581,12 +2582,12 @@ mod tests {
     /// The run-up and a constant-speed run (3558 rpm) of [`full_run`],
     /// both ways: per run, how far the last displacements part, the larger
     /// one's size and the steps.
-    fn both_ways(linear_bearings: bool, duration_s: f64) -> Vec<(f64, f64, usize)> {
+    fn both_ways(model: (bool, Option<Scheme>), duration_s: f64) -> Vec<(f64, f64, usize)> {
         [None, Some(3558.0 * std::f64::consts::PI / 30.0)]
             .into_iter()
             .map(|constant| {
-                let (new, steps, iters) = full_run(constant, linear_bearings, duration_s, true);
-                let (old, _, iters_old) = full_run(constant, linear_bearings, duration_s, false);
+                let (new, steps, iters) = full_run(constant, model, duration_s, true);
+                let (old, _, iters_old) = full_run(constant, model, duration_s, false);
                 let d = new
                     .iter()
                     .zip(&old)
@@ -2610,7 +2611,7 @@ mod tests {
     // factorisations) and at constant speed.
     #[test]
     fn the_full_models_dense_step_solves_the_linear_step_equations_to_round_off() {
-        for (d, scale, _) in both_ways(true, 0.05) {
+        for (d, scale, _) in both_ways((true, None), 0.05) {
             assert!(
                 d <= 1e-10 * scale,
                 "the linear runs part by more than round-off"
@@ -2624,10 +2625,23 @@ mod tests {
     // contraction stop's test bounds it).
     #[test]
     fn the_full_models_dense_step_solves_the_same_contact_steps() {
-        for (d, scale, steps) in both_ways(false, 0.02) {
+        for (d, scale, steps) in both_ways((false, None), 0.02) {
             assert!(
                 d <= 1e-6 * scale * steps as f64,
                 "the two steps' states part by more than the tolerance"
+            );
+        }
+    }
+
+    // Truth: as the linear test above, with generalised-alpha (rho_inf 0.7;
+    // its own step constants and state terms): the same step equations
+    // both ways, so round-off apart.
+    #[test]
+    fn the_full_models_dense_step_solves_generalised_alpha_s_linear_steps_to_round_off() {
+        for (d, scale, _) in both_ways((true, Some(Scheme::GeneralisedAlpha(0.7))), 0.05) {
+            assert!(
+                d <= 1e-10 * scale,
+                "the linear runs part by more than round-off"
             );
         }
     }
