@@ -2555,24 +2555,44 @@ mod tests {
     ) -> (Vec<f64>, usize, usize) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
         let p = crate::input::Problem::from_file(&path).unwrap();
-        let b = crate::study::build(&p).unwrap();
-        let setup = crate::study::run_up::Setup::new(&p, &b, p.run_up.as_ref().unwrap());
-        let m = &setup.full;
+        let g = p.analysis.gravity_m_per_s2;
+        let meshed = p.mesh();
+        let lin =
+            super::super::statics::linearise_bearings(meshed.model, &meshed.bearings, g).unwrap();
+        let q0 = lin
+            .equilibrium
+            .expect("ball bearings: a static equilibrium")
+            .q;
         let hand = p.hand_dampers().unwrap();
+        // the run-up study's full-model settings: its step, and a modified
+        // Newton over 1 rad/s of speed
         let settings = TransientSettings {
+            dt_s: 1e-4,
             duration_s,
+            gravity_m_per_s2: g,
+            refactor_rad_s: Some(1.0),
+            record: false,
             linear_bearings,
-            scheme: scheme.unwrap_or(m.settings.scheme),
-            ..m.settings
+            scheme: scheme.unwrap_or(Scheme::WilsonTheta(1.4)),
+            ..Default::default()
         };
-        let profile = constant_rad_s.map_or(m.profile.clone(), SpeedProfile::Constant);
+        // lp_rotor's run-up, 2000 to 4500 rpm in 5 s (its [run_up])
+        let rpm = std::f64::consts::PI / 30.0;
+        let profile = constant_rad_s.map_or(
+            SpeedProfile::Ramp {
+                from: 2000.0 * rpm,
+                to: 4500.0 * rpm,
+                duration: 5.0,
+            },
+            SpeedProfile::Constant,
+        );
         let start = InitialState {
-            q: m.start_q.clone(),
-            v: vec![0.0; m.start_q.len()],
+            v: vec![0.0; q0.len()],
+            q: q0,
             f: vec![0.0; 2 * hand.len()],
         };
-        let mut it =
-            Integrator::new(&m.model, &hand, &m.cases[0], &profile, &start, &settings).unwrap();
+        let case = p.cases.iter().find(|c| c.name == "static").unwrap();
+        let mut it = Integrator::new(&lin.model, &hand, case, &profile, &start, &settings).unwrap();
         it.structure.dense_full = dense;
         while it.step().unwrap() == Status::Running {}
         let r = it.finish();
