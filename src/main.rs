@@ -109,8 +109,8 @@ struct Progress {
     quiet: bool,
     /// When the last plain line was printed.
     last_line: Mutex<std::time::Instant>,
-    /// Each stage's name and start (s from the start).
-    stages: Mutex<Vec<(String, f64)>>,
+    /// Each stage's name, start and end once told (s from the start).
+    stages: Mutex<Vec<(String, f64, Option<f64>)>>,
 }
 
 /// Seconds between plain progress lines within a stage.
@@ -138,16 +138,26 @@ impl Progress {
         }
     }
 
-    /// Each stage's wall time (s), up to now.
-    fn stage_seconds(&self) -> Vec<(String, f64)> {
+    /// Seconds since the command's start.
+    fn elapsed_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Each stage's start and wall time (s), up to now: a stage not told
+    /// ended runs to the next one's start.
+    fn stage_times(&self) -> Vec<report::StageTime> {
         let stages = self.stages.lock().unwrap_or_else(|e| e.into_inner());
-        let now = self.start.elapsed().as_secs_f64();
+        let now = self.elapsed_s();
         stages
             .iter()
             .enumerate()
-            .map(|(i, (n, t))| {
-                let end = stages.get(i + 1).map_or(now, |s| s.1);
-                (n.clone(), end - t)
+            .map(|(i, (n, t, end))| {
+                let end = end.unwrap_or_else(|| stages.get(i + 1).map_or(now, |s| s.1));
+                report::StageTime {
+                    stage: n.clone(),
+                    start_s: *t,
+                    seconds: end - t,
+                }
             })
             .collect()
     }
@@ -155,11 +165,11 @@ impl Progress {
 
 impl Observer for Progress {
     fn stage(&self, name: &str) {
-        let t = self.start.elapsed().as_secs_f64();
+        let t = self.elapsed_s();
         self.stages
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .push((name.to_string(), t));
+            .push((name.to_string(), t, None));
         match &self.bar {
             Some(b) => b.set_message(name.to_string()),
             None if !self.quiet => {
@@ -168,6 +178,17 @@ impl Observer for Progress {
                 eprintln!("[{t:7.2} s] {name}")
             }
             None => {}
+        }
+    }
+    fn stage_done(&self, name: &str) {
+        let t = self.elapsed_s();
+        let mut stages = self.stages.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(s) = stages
+            .iter_mut()
+            .rev()
+            .find(|s| s.0 == name && s.2.is_none())
+        {
+            s.2 = Some(t);
         }
     }
     fn step(&self, stage: &str, done: usize, total: usize) {
@@ -603,12 +624,14 @@ fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     if let (Some(note), false) = (&study.plan.note, cli.quiet) {
         eprintln!("  {note}");
     }
-    let stages = progress.stage_seconds();
+    let stages = progress.stage_times();
+    let report_start_s = progress.elapsed_s();
     progress.stage("charts and report");
     let options = report::WriteOptions {
         charts: formats(out.charts),
         provenance: Some(&prov),
         stages: &stages,
+        report_start_s,
     };
     let files = report::write_study(&study, &dir, &options)
         .with_context(|| format!("writing results to {}", dir.display()))?;

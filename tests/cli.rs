@@ -281,6 +281,40 @@ fn summary_is_identical_with_one_or_two_threads() {
     );
 }
 
+// Truth: what timings.json promises: every stage with its start and wall
+// time, each inside the run (ended before the report began, which comes
+// last), the stages that run side by side named once each.
+#[test]
+fn timings_give_each_stage_its_start_and_its_seconds() {
+    let (dir, _) = full_run();
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("timings.json")).unwrap()).unwrap();
+    let stages = t["stages"].as_array().unwrap();
+    let report = stages.last().unwrap();
+    assert_eq!(report["stage"], "charts and report");
+    let report_start = report["start_s"].as_f64().unwrap();
+    for s in stages {
+        let (start, seconds) = (
+            s["start_s"].as_f64().unwrap(),
+            s["seconds"].as_f64().unwrap(),
+        );
+        assert!(start >= 0.0 && seconds >= 0.0, "{s}");
+        if s != report {
+            assert!(
+                start + seconds <= report_start + 1e-9,
+                "{s} ends before the report"
+            );
+        }
+    }
+    for name in ["robust optimiser", "run-up optimiser", "Monte Carlo"] {
+        let n = stages
+            .iter()
+            .filter(|s| s["stage"].as_str().unwrap().starts_with(name))
+            .count();
+        assert_eq!(n, 1, "{name}");
+    }
+}
+
 // Truth: the run's own printed verdict and the facts it rests on, read
 // back from summary.json: the last line names report.html; the page
 // opens with the verdict, draws the binding constraint (support orbits

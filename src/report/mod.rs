@@ -456,8 +456,22 @@ pub struct WriteOptions<'a> {
     pub charts: charts::Formats,
     /// Where the results come from.
     pub provenance: Option<&'a Provenance>,
-    /// Wall time of each stage before the report (s), for timings.json.
-    pub stages: &'a [(String, f64)],
+    /// Each stage before the report, for timings.json.
+    pub stages: &'a [StageTime],
+    /// When the report began (s from the command's start).
+    pub report_start_s: f64,
+}
+
+/// When a stage ran, for timings.json. Independent stages run side by
+/// side, so the stages' seconds can add up to more than the wall time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageTime {
+    /// The stage's name.
+    pub stage: String,
+    /// When it began (s from the command's start).
+    pub start_s: f64,
+    /// Its wall time (s).
+    pub seconds: f64,
 }
 
 /// Write summary.json, the CSV tables, the charts and report.html into
@@ -517,11 +531,13 @@ pub fn write_study(
     let mut stages: Vec<serde_json::Value> = options
         .stages
         .iter()
-        .map(|(n, s)| serde_json::json!({"stage": n, "seconds": s}))
+        .map(|s| serde_json::json!({"stage": s.stage, "start_s": s.start_s, "seconds": s.seconds}))
         .collect();
-    stages.push(
-        serde_json::json!({"stage": "charts and report", "seconds": t.elapsed().as_secs_f64()}),
-    );
+    stages.push(serde_json::json!({
+        "stage": "charts and report",
+        "start_s": options.report_start_s,
+        "seconds": t.elapsed().as_secs_f64()
+    }));
     let mut timings = serde_json::json!({ "stages": stages });
     if let Some(o) = &study.optimisation {
         timings["optimizer_seconds"] = o.seconds.into();

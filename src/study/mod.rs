@@ -41,6 +41,7 @@ pub use crate::optimise::{
 };
 pub use findings::{Findings, SupportOrbitCurve};
 pub use linear::{CEq, DamperReport};
+use observe::Stage;
 pub use observe::{Observer, Silent};
 pub use optimisation::{FoldBranch, FoldDamper, FoldReport, Optimisation, VIOLATED};
 pub use transient_run::{DiskFigures, Spectrogram, TransientJob, TransientReport};
@@ -438,7 +439,7 @@ impl Study {
     pub fn run_with(problem: &Problem, plan: Plan, work: &Work) -> Result<Study, StudyError> {
         let obs = work.observer;
         let plan = plan.effective(problem);
-        obs.stage("model and static equilibrium");
+        let stage = Stage::begin(obs, "model and static equilibrium");
         let built = build(problem)?;
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);
         let sweeps = plan.ran.sweeps();
@@ -453,44 +454,34 @@ impl Study {
         } else {
             "baseline"
         };
-        obs.stage(&format!("{who}: {what}"));
+        drop(stage);
+        let stage = Stage::begin(obs, format!("{who}: {what}"));
         let (base, rest, mut designs) =
             first_designs(problem, &built, (&points, &disk_points), sweeps, hand)?;
+        drop(stage);
         let analyse = |kind, dampers| {
             linear::analyse_design(problem, &base, kind, dampers, &points, &disk_points, sweeps)
         };
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let at_rest = rest.natural_frequencies();
-        let (optimisation, robust_study) = if plan.ran.optimises() {
+        let (optimisation, robust_study, run_up_optimum) = if plan.ran.optimises() {
             optimise_stage(
                 problem,
-                &built,
-                &base,
+                (&built, &base),
                 plan.ran.fronts(),
+                plan.ran.runs_up(problem),
                 &mut designs,
                 &analyse,
                 work,
             )?
         } else {
-            (None, None)
-        };
-        let run_up_optimum = match (plan.ran.runs_up(problem), &problem.run_up, &optimisation) {
-            (true, Some(input), Some(opt)) => {
-                obs.stage("run-up optimiser: dampers and windows on the reduced model");
-                let o = run_up::optimise_from(problem, &built, input, &opt.spec, &designs, work)?;
-                if let Some(o) = o.as_ref().filter(|o| o.feasible) {
-                    let fitted = run_up::windowed_dampers(problem, &o.designs, &o.windows_rad_s);
-                    designs.push(analyse(DesignKind::OptimisedRunUp, fitted)?);
-                }
-                o
-            }
-            _ => None,
+            (None, None, None)
         };
         let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
         let c_eq_speed_labels = linear::c_eq_speed_labels(&designs[0].critical_speeds);
         linear::attach_damper_reports(problem, &mut designs, &c_eq_speeds_rpm);
         let transients = if plan.ran.transients() {
-            obs.stage(&format!(
+            let _stage = Stage::begin(obs, format!(
                 "transient checks: {} designs at their forward critical speeds (each also from a cage 1 mrad further) and over the run-up, Hertz bearings",
                 designs.len()
             ));
@@ -500,7 +491,10 @@ impl Study {
         };
         let run_up = match (&problem.run_up, plan.ran.runs_up(problem)) {
             (Some(input), true) => {
-                obs.stage("run-up: every design on the full and the reduced model");
+                let _stage = Stage::begin(
+                    obs,
+                    "run-up: every design on the full and the reduced model",
+                );
                 Some(run_up::study(
                     problem,
                     &built,
@@ -594,43 +588,78 @@ fn first_designs(
     Ok((base, rest, designs))
 }
 
-/// The nominal optimum (and the Pareto fronts if asked), then the robust
-/// design when the problem states tolerances; each feasible optimum is
-/// analysed like the hand design and joins `designs`.
+/// The nominal optimum (and the Pareto fronts if asked), then side by side
+/// the robust design with every design's Monte Carlo (when the problem
+/// states tolerances) and the run-up optimum (when it asks for one and
+/// `runs_up`): neither needs the other, and each alone leaves a core idle
+/// for a part of its time. Each feasible optimum is analysed like the hand
+/// design and joins `designs`, in that order whichever finished first.
 fn optimise_stage(
     problem: &Problem,
-    built: &Built,
-    base: &LinearSystem,
+    (built, base): (&Built, &LinearSystem),
     fronts: bool,
+    runs_up: bool,
     designs: &mut Vec<DesignResult>,
-    analyse: &dyn Fn(DesignKind, Vec<FittedDamper>) -> Result<DesignResult, AnalysisError>,
+    analyse: &(dyn Fn(DesignKind, Vec<FittedDamper>) -> Result<DesignResult, AnalysisError> + Sync),
     work: &Work,
-) -> Result<(Option<Optimisation>, Option<robust::RobustStudy>), StudyError> {
+) -> Result<Staged, StudyError> {
     let Some((ev, spec)) = optimisation::optimiser_setup(problem, built, base)? else {
-        return Ok((None, None));
+        return Ok((None, None, None));
     };
     let opt = optimisation::run_optimisation(problem, base, &ev, spec, fronts, work)?;
     if opt.optimum.feasible {
         let fitted = fit(problem, &opt.optimum.designs);
         designs.push(analyse(DesignKind::Optimised, fitted)?);
     }
-    let mut robust_study = None;
-    if !problem.tolerances.is_empty() {
-        let ev = std::sync::Arc::new(ev);
+    let ev = std::sync::Arc::new(ev);
+    let nominal: &[DesignResult] = designs;
+    let robust_branch = || -> Result<_, StudyError> {
+        if problem.tolerances.is_empty() {
+            return Ok((None, None));
+        }
         let t = std::time::Instant::now();
         let o = robust::optimise(problem, &ev, &opt.spec, &opt.optimum.designs, work)?;
         let seconds = t.elapsed().as_secs_f64();
+        let mut with_robust = nominal.to_vec();
         if let Some(r) = o.as_ref().filter(|r| r.optimum.feasible) {
-            work.observer.stage("robust design: its analyses");
+            let _stage = Stage::begin(work.observer, "robust design: its analyses");
             let fitted = fit(problem, &r.optimum.designs);
-            designs.push(analyse(DesignKind::Robust, fitted)?);
+            with_robust.push(analyse(DesignKind::Robust, fitted)?);
         }
-        robust_study = Some(robust::verify(
-            problem, &ev, &opt.spec, o, designs, work, seconds,
-        )?);
+        let study = robust::verify(problem, &ev, &opt.spec, o, &with_robust, work, seconds)?;
+        Ok((
+            with_robust.pop().filter(|d| d.kind == DesignKind::Robust),
+            Some(study),
+        ))
+    };
+    let run_up_branch = || -> Result<_, StudyError> {
+        let (true, Some(input)) = (runs_up, &problem.run_up) else {
+            return Ok(None);
+        };
+        let _stage = Stage::begin(
+            work.observer,
+            "run-up optimiser: dampers and windows on the reduced model",
+        );
+        run_up::optimise_from(problem, built, input, &opt.spec, nominal, work)
+    };
+    let (robust_part, run_up_optimum) = rayon::join(robust_branch, run_up_branch);
+    let (robust_design, robust_study) = robust_part?;
+    let run_up_optimum = run_up_optimum?;
+    designs.extend(robust_design);
+    if let Some(o) = run_up_optimum.as_ref().filter(|o| o.feasible) {
+        let fitted = run_up::windowed_dampers(problem, &o.designs, &o.windows_rad_s);
+        designs.push(analyse(DesignKind::OptimisedRunUp, fitted)?);
     }
-    Ok((Some(opt), robust_study))
+    Ok((Some(opt), robust_study, run_up_optimum))
 }
+
+/// What the optimisation stages give: the nominal optimisation, the robust
+/// study, the run-up optimum.
+type Staged = (
+    Option<Optimisation>,
+    Option<robust::RobustStudy>,
+    Option<run_up::RunUpOptimum>,
+);
 
 /// The problem's dampers with `designs` fitted.
 pub fn fit(problem: &Problem, designs: &[DamperDesign]) -> Vec<FittedDamper> {

@@ -5,7 +5,7 @@
 //! designs, and explains each fold of a front from the linear analyses of
 //! the designs on its two sides.
 
-use super::observe::{Counter, Observer};
+use super::observe::{Counter, Observer, Stage};
 use super::work::{Front, Work, WorkKey};
 use super::Built;
 use crate::analysis::campbell::{campbell, critical_speeds, CampbellSettings, CriticalSpeed};
@@ -369,21 +369,34 @@ pub fn run_optimisation(
     let hand: Option<Vec<DamperDesign>> = problem.dampers.iter().map(|d| d.hand).collect();
     let warm: Vec<Vec<DamperDesign>> = hand.clone().into_iter().collect();
     let t = std::time::Instant::now();
+    let stage = pareto.then(|| {
+        Stage::begin(
+            work.observer,
+            format!(
+                "Pareto fronts with and without the pole/zero rules: {} budgets each",
+                o.pareto_budgets
+            ),
+        )
+    });
     let (front, free) = if pareto {
         fronts(problem, ev, &spec, &warm, work)?
     } else {
         Default::default()
     };
     let folds = fold_reports(problem, base, ev, &spec, &front, &free)?;
+    drop(stage);
     let pareto_seconds = t.elapsed().as_secs_f64();
     let t = std::time::Instant::now();
     let cold = warm.len() + design::corner_designs(&spec).len();
     let starts = budget_starts(&spec, &warm, &[&front, &free][..2 * usize::from(pareto)]);
     let problem_at_budget = DesignProblem { ev, spec: &spec };
-    work.observer.stage(&format!(
-        "optimiser: {} starts",
-        starts.len() + o.starts.saturating_sub(cold)
-    ));
+    let _stage = Stage::begin(
+        work.observer,
+        format!(
+            "optimiser: {} starts",
+            starts.len() + o.starts.saturating_sub(cold)
+        ),
+    );
     let optimum = optimise_kept(
         work,
         &problem_at_budget,
@@ -433,10 +446,6 @@ fn fronts(
     // a count of solves for the progress: the spread and about three per
     // budget after it (the count is a guide, the front decides)
     let expected = b.len() * (seeds.len() + 3);
-    obs.stage(&format!(
-        "Pareto fronts with and without the pole/zero rules: {} budgets each",
-        b.len()
-    ));
     let counter = Counter::new(obs, "solves", 2 * expected);
     let runner = |front: Front| Kept {
         work,

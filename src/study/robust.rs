@@ -3,6 +3,7 @@
 //! worst-case search's scenarios, and the Monte Carlo of every design's
 //! band peak under the tolerance distributions.
 
+use super::observe::Stage;
 use super::work::Work;
 use super::{DesignKind, DesignResult};
 use crate::damper::DamperDesign;
@@ -98,11 +99,14 @@ pub fn optimise(
     if !problem.robust.robust || problem.tolerances.is_empty() {
         return Ok(None);
     }
-    work.observer.stage(&format!(
-        "robust optimiser: worst case over {} tolerances, check of {} scenarios",
-        problem.tolerances.dim(),
-        problem.robust.check_samples
-    ));
+    let _stage = Stage::begin(
+        work.observer,
+        format!(
+            "robust optimiser: worst case over {} tolerances, check of {} scenarios",
+            problem.tolerances.dim(),
+            problem.robust.check_samples
+        ),
+    );
     let mut warm = vec![nominal.to_vec()];
     warm.extend(
         problem
@@ -147,6 +151,10 @@ pub fn verify(
 ) -> Result<RobustStudy, StudyError> {
     let tol = &problem.tolerances;
     let list = design_list(designs);
+    let stage = Stage::begin(
+        work.observer,
+        format!("worst case of {} designs over the tolerances", list.len()),
+    );
     let ds: Vec<Option<Vec<DamperDesign>>> = list.iter().map(|d| d.1.clone()).collect();
     let (set, check): (Vec<Member>, Vec<Member>) = match &optimum {
         Some(o) => (o.members.clone(), o.check.clone()),
@@ -167,12 +175,16 @@ pub fn verify(
     };
     let all: Vec<&Member> = set.iter().chain(&check).collect();
     let worst = robust::worst_case_m(&all, spec, &ds)?;
+    drop(stage);
     let r = &problem.robust;
-    work.observer.stage(&format!(
-        "Monte Carlo: {} samples of the tolerances, {} designs",
-        r.samples,
-        list.len()
-    ));
+    let _stage = Stage::begin(
+        work.observer,
+        format!(
+            "Monte Carlo: {} samples of the tolerances, {} designs",
+            r.samples,
+            list.len()
+        ),
+    );
     let t = std::time::Instant::now();
     let draws = robust::monte_carlo(Route::Updated, ev, tol, spec, &ds, r.samples, r.seed)?;
     let monte_carlo_seconds = t.elapsed().as_secs_f64();
