@@ -1113,9 +1113,13 @@ struct Factorised {
 /// in directly.
 #[derive(Clone)]
 struct Dense {
-    m: Mat<f64>,
-    /// `J_lin^-1 C` in a run-up, `J_lin^-1 D` at constant speed.
-    c: Mat<f64>,
+    /// Column `j` of `J_lin^-1 M`, of `J_lin^-1 C` (`J_lin^-1 D` at
+    /// constant speed) and, in a run-up, of `H = J_lin^-1 G`
+    /// ([`Factorised::h_gyro`]): one group a column.
+    ops: Packed,
+    /// `H`'s nonzero columns ([`Dynamics::g_cols`]) four a group, and the
+    /// rest one a group, in a run-up.
+    gyro: Option<(Packed, Packed)>,
     gravity: Vec<f64>,
     /// Per disk, `J_lin^-1` of its x and y unit loads (rows of the basis).
     disks: Vec<[Vec<f64>; 2]>,
@@ -1165,22 +1169,127 @@ fn largest_abs(x: &[f64]) -> f64 {
     lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]))
 }
 
-/// `c -= k H dq` over the gyroscopic columns `cols`, four columns a pass.
+/// Groups of `K` columns of `n` rows packed for [`add_groups`]: strip
+/// after strip of rows ([`strips`]), in each strip group after group, in
+/// each group its `K` columns' rows of the strip, so that a strip reads one
+/// contiguous block in order.
+#[derive(Clone)]
+struct Packed {
+    n: usize,
+    groups: usize,
+    data: Vec<f64>,
+}
+
+/// The strips of `n` rows [`add_groups`] takes, `(first row, rows)`: 16
+/// rows at a time (four AVX registers of sums), then one of 8 and of 4
+/// where they fit, the last rows one by one.
+fn strips(n: usize) -> impl Iterator<Item = (usize, usize)> {
+    let (sixteens, rest) = (n / 16, n % 16);
+    let eight = rest / 8;
+    let four = (rest % 8) / 4;
+    let ones = rest % 4;
+    let widths = std::iter::repeat_n(16, sixteens)
+        .chain(std::iter::repeat_n(8, eight))
+        .chain(std::iter::repeat_n(4, four))
+        .chain(std::iter::repeat_n(1, ones));
+    widths.scan(0, |i, w| {
+        let at = *i;
+        *i += w;
+        Some((at, w))
+    })
+}
+
+impl Packed {
+    /// Group `p`'s `K` columns `column(p, k)`, `groups` of them, each of `n` rows.
+    fn new<'a, const K: usize>(
+        n: usize,
+        groups: usize,
+        column: impl Fn(usize, usize) -> &'a [f64],
+    ) -> Self {
+        let mut data = Vec::with_capacity(n * groups * K);
+        for (i0, w) in strips(n) {
+            for p in 0..groups {
+                for k in 0..K {
+                    data.extend_from_slice(&column(p, k)[i0..i0 + w]);
+                }
+            }
+        }
+        Packed { n, groups, data }
+    }
+}
+
+/// `out[i] += t_i(p)` for the groups `p` of `a` in order, where group `p`
+/// is `K` columns `col_k` with factors `x[K p + k]` and `t_i(p) =
+/// ((col_0[i] x_0 + col_1[i] x_1) + ...)`: the sums a pass per group over
+/// `out` makes (`out[i] += col_0[i] x_0 + col_1[i] x_1 + ...`), so the
+/// same bits, but a strip of rows at a time with the strip's sums held in
+/// registers over all the groups (one load and store of `out` a strip,
+/// not a group).
 #[inline(always)]
-fn gyro_correction(h: &Mat<f64>, cols: &[usize], k: f64, dq: &[f64], c: &mut [f64]) {
-    let n = c.len();
-    let mut quads = cols.chunks_exact(4);
-    for q in &mut quads {
-        let x = [-k * dq[q[0]], -k * dq[q[1]], -k * dq[q[2]], -k * dq[q[3]]];
-        let (h0, h1) = (&column(h, q[0])[..n], &column(h, q[1])[..n]);
-        let (h2, h3) = (&column(h, q[2])[..n], &column(h, q[3])[..n]);
-        for (i, c) in c.iter_mut().enumerate() {
-            *c += h0[i] * x[0] + h1[i] * x[1] + h2[i] * x[2] + h3[i] * x[3];
+fn add_groups<const K: usize>(out: &mut [f64], a: &Packed, x: &[f64]) {
+    let n = out.len();
+    assert_eq!(n, a.n, "packed for this length");
+    let x = &x[..K * a.groups];
+    let mut at = 0;
+    for (i0, w) in strips(n) {
+        let len = K * w * a.groups;
+        let block = &a.data[at..at + len];
+        at += len;
+        match w {
+            16 => add_groups_strip::<K, 16>(&mut out[i0..i0 + 16], block, x),
+            8 => add_groups_strip::<K, 8>(&mut out[i0..i0 + 8], block, x),
+            4 => add_groups_strip::<K, 4>(&mut out[i0..i0 + 4], block, x),
+            _ => add_groups_strip::<K, 1>(&mut out[i0..i0 + 1], block, x),
         }
     }
-    for &j in quads.remainder() {
-        axpy(-k * dq[j], column(h, j), c);
+}
+
+/// [`add_groups`] on one strip of `W` rows, `out` those rows, `block`
+/// their packed columns.
+#[inline(always)]
+fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f64], x: &[f64]) {
+    let out: &mut [f64; W] = out.try_into().expect("a strip of W rows");
+    let mut acc = *out;
+    for (g, xs) in block.chunks_exact(K * W).zip(x.chunks_exact(K)) {
+        let mut t = [0.0f64; W];
+        for k in 0..K {
+            let col: &[f64; W] = g[k * W..(k + 1) * W].try_into().expect("W rows");
+            let xk = xs[k];
+            for l in 0..W {
+                // the first product as it is: 0 + (-0) would be +0
+                t[l] = if k == 0 {
+                    col[l] * xk
+                } else {
+                    t[l] + col[l] * xk
+                };
+            }
+        }
+        for l in 0..W {
+            acc[l] += t[l];
+        }
     }
+    *out = acc;
+}
+
+/// `c -= k H dq` over the gyroscopic columns `cols`, four columns a group
+/// (`c += h0 x0 + h1 x1 + h2 x2 + h3 x3`, `x = -k dq`), then the rest one
+/// at a time (`h`: [`Dense::gyro`]), `x` scratch of `cols`' length.
+#[inline(always)]
+fn gyro_correction(
+    h: &(Packed, Packed),
+    cols: &[usize],
+    k: f64,
+    dq: &[f64],
+    x: &mut [f64],
+    c: &mut [f64],
+) {
+    let x = &mut x[..cols.len()];
+    for (x, &j) in x.iter_mut().zip(cols) {
+        *x = -k * dq[j];
+    }
+    let quads = 4 * h.0.groups;
+    add_groups::<4>(c, &h.0, &x[..quads]);
+    add_groups::<1>(c, &h.1, &x[quads..]);
 }
 
 /// `acc = H qt` over the gyroscopic columns `cols`, from zero, the columns
@@ -1346,6 +1455,10 @@ struct Scratch {
     alpha: Vec<f64>,
     kd: Vec<f64>,
     small: SmallSystem,
+    /// A dense step's factors of `J^-1 M`, `J^-1 C`, `H` (see
+    /// [`Integrator::newton_dense`]) and of the gyroscopic correction.
+    terms: Vec<f64>,
+    gx: Vec<f64>,
 }
 
 /// A step run through [`pulp::Arch::dispatch`], so that its loops are
@@ -1547,6 +1660,8 @@ impl Integrator {
                 alpha: Vec::with_capacity(dampers.len()),
                 kd: Vec::with_capacity(dampers.len()),
                 small: SmallSystem::new(2 * sys.balls.len()),
+                terms: vec![0.0; 3 * n],
+                gx: vec![0.0; n],
             },
             sys,
             settings: *settings,
@@ -2007,8 +2122,22 @@ impl Integrator {
                 &self.cache.d_mat
             };
             Dense {
-                m: inv * &self.sys.m,
-                c: inv * d,
+                ops: {
+                    let (m, c) = (inv * &self.sys.m, inv * d);
+                    match &h_gyro {
+                        Some(h) => Packed::new::<3>(n, n, |j, k| column([&m, &c, h][k], j)),
+                        None => Packed::new::<2>(n, n, |j, k| column([&m, &c][k], j)),
+                    }
+                },
+                gyro: h_gyro.as_ref().map(|h| {
+                    let cols = &self.sys.g_cols;
+                    let quads = cols.len() / 4;
+                    let rest = &cols[4 * quads..];
+                    (
+                        Packed::new::<4>(n, quads, |p, k| column(h, cols[4 * p + k])),
+                        Packed::new::<1>(n, rest.len(), |p, _| column(h, rest[p])),
+                    )
+                }),
                 gravity: apply(&self.sys.gravity),
                 disks: self
                     .sys
@@ -2155,8 +2284,6 @@ impl Integrator {
         let (Some(ops), Some(inv)) = (&lin.dense, &lin.inverse) else {
             unreachable!("a dense factorisation has its operators")
         };
-        // a run-up's gyroscopic operator (at constant speed G is in ops.c)
-        let h = lin.h_gyro.as_ref();
         let n = st.q.len();
         sys.ball_angles(sys.profile.angle(tt), &mut w.angles);
         let w_t = sys.profile.speed(tt).0;
@@ -2173,25 +2300,21 @@ impl Integrator {
                 *c += fx * x + fy * y;
             }
         });
-        match h {
-            Some(h) => {
-                for j in 0..n {
-                    let (xa, xc, xg) = (-pa[j], -pv[j], -w_t * pv[j] - k * w.qt[j]);
-                    let (cm, cc, cg) = (column(&ops.m, j), column(&ops.c, j), column(h, j));
-                    for (((c, m), cc), g) in w.c.iter_mut().zip(cm).zip(cc).zip(cg) {
-                        *c += m * xa + cc * xc + g * xg;
-                    }
-                }
+        // the factors of J^-1 M, J^-1 C and H, column after column
+        let (pa, pv, qt) = (&pa[..n], &pv[..n], &w.qt[..n]);
+        if ops.gyro.is_some() {
+            for ((x, j), (pa, pv)) in w.terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
+                x[0] = -pa;
+                x[1] = -pv;
+                x[2] = -w_t * pv - k * j;
             }
-            None => {
-                for j in 0..n {
-                    let (xa, xc) = (-pa[j], -pv[j]);
-                    let (cm, cc) = (column(&ops.m, j), column(&ops.c, j));
-                    for ((c, m), cc) in w.c.iter_mut().zip(cm).zip(cc) {
-                        *c += m * xa + cc * xc;
-                    }
-                }
+            add_groups::<3>(&mut w.c[..n], &ops.ops, &w.terms);
+        } else {
+            for (x, (pa, pv)) in w.terms.chunks_exact_mut(2).zip(pa.iter().zip(pv)) {
+                x[0] = -pa;
+                x[1] = -pv;
             }
+            add_groups::<2>(&mut w.c[..n], &ops.ops, &w.terms);
         }
         for (d, &x) in sys.sdofs.iter().enumerate() {
             for ax in 0..2 {
@@ -2231,8 +2354,8 @@ impl Integrator {
                 Some(false) => break,
                 None => last = norm,
             }
-            if let (Some(h), true) = (h, k != 0.0) {
-                gyro_correction(h, &sys.g_cols, k, &w.dq, &mut w.c[..n]);
+            if let (Some(h), true) = (&ops.gyro, k != 0.0) {
+                gyro_correction(h, &sys.g_cols, k, &w.dq, &mut w.gx, &mut w.c[..n]);
             }
         }
         (false, iters)
@@ -2344,13 +2467,16 @@ fn generalised_alpha_advance(
             st.f[2 * d + ax] = f + (ft - f) / theta;
         }
     }
-    for i in 0..st.q.len() {
-        let (q, v, a) = (st.q[i], st.v[i], st.a[i]);
+    // slices of one length, so that the loop vectorises
+    let n = st.q.len();
+    let (sq, sv, sa, u) = (&mut st.q[..n], &mut st.v[..n], &mut st.a[..n], &u[..n]);
+    for i in 0..n {
+        let (q, v, a) = (sq[i], sv[i], sa[i]);
         let q1 = (u[i] - af * q) / (1.0 - af);
         let a1 = (q1 - q - dt * v) / (beta * dt * dt) - (0.5 / beta - 1.0) * a;
-        st.v[i] = v + dt * ((1.0 - gamma) * a + gamma * a1);
-        st.a[i] = a1;
-        st.q[i] = q1;
+        sv[i] = v + dt * ((1.0 - gamma) * a + gamma * a1);
+        sa[i] = a1;
+        sq[i] = q1;
     }
 }
 
