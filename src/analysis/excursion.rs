@@ -83,31 +83,60 @@ impl Point {
     fn sample(&self, t: f64, z: &[f64], v: &[f64]) -> Sample {
         Sample {
             t,
-            p: [
-                row_value(&self.rows[0], z) - self.origin[0],
-                row_value(&self.rows[1], z) - self.origin[1],
-            ],
-            v: [row_value(&self.rows[0], v), row_value(&self.rows[1], v)],
+            p: self.position(z),
+            v: self.velocity(v),
         }
     }
 
-    fn track(&mut self, s: Sample) {
-        if certainly_within(s.p[0], s.p[1], self.best_distance) {
+    fn position(&self, z: &[f64]) -> [f64; 2] {
+        [
+            row_value(&self.rows[0], z) - self.origin[0],
+            row_value(&self.rows[1], z) - self.origin[1],
+        ]
+    }
+
+    fn velocity(&self, v: &[f64]) -> [f64; 2] {
+        [row_value(&self.rows[0], v), row_value(&self.rows[1], v)]
+    }
+
+    /// The step at `t` with positions `z`, velocities `v`, the previous
+    /// step's velocities `v_prev`: its velocity (and the previous one's)
+    /// computed only where kept, as the largest sample's neighbours; the
+    /// kept samples are those [`Point::sample`] gives.
+    fn track(&mut self, t: f64, z: &[f64], v: &[f64], v_prev: &[f64]) {
+        let p = self.position(z);
+        // `prev` holds its velocity only once it is kept
+        let sample = |pt: &Point| Sample {
+            t,
+            p,
+            v: pt.velocity(v),
+        };
+        if certainly_within(p[0], p[1], self.best_distance) {
             // what the test below finds, without the hypot
-            if let Some((_, _, next @ None)) = &mut self.best {
-                *next = Some(s);
+            if let Some((_, _, None)) = &self.best {
+                let s = sample(self);
+                if let Some((_, _, next)) = &mut self.best {
+                    *next = Some(s);
+                }
             }
-            self.prev = s;
+            self.prev = Sample { t, p, v: [0.0; 2] };
             return;
         }
-        let d = s.p[0].hypot(s.p[1]);
+        let d = p[0].hypot(p[1]);
         if d > self.best_distance {
+            let before = Sample {
+                v: self.velocity(v_prev),
+                ..self.prev
+            };
             self.best_distance = d;
-            self.best = Some((self.prev, s, None));
-        } else if let Some((_, _, next @ None)) = &mut self.best {
-            *next = Some(s);
+            self.best = Some((before, sample(self), None));
+        } else if let Some((_, _, None)) = &self.best {
+            let s = sample(self);
+            if let Some((_, _, next)) = &mut self.best {
+                *next = Some(s);
+            }
         }
-        self.prev = s;
+        self.prev = Sample { t, p, v: [0.0; 2] };
     }
 
     /// The largest distance on the cubic Hermite interpolant of the two
@@ -186,6 +215,9 @@ pub struct Tracker {
     disks: Vec<Point>,
     supports: Vec<Point>,
     profile: SpeedProfile,
+    /// The last tracked step's velocities (the points' samples keep
+    /// their positions only, until one is kept).
+    v_prev: Vec<f64>,
 }
 
 impl Tracker {
@@ -211,6 +243,7 @@ impl Tracker {
             disks: disks.iter().map(point).collect(),
             supports: supports.iter().map(point).collect(),
             profile: profile.clone(),
+            v_prev: v.to_vec(),
         };
         for p in t.disks.iter_mut().chain(t.supports.iter_mut()) {
             p.prev = p.sample(0.0, z, v);
@@ -221,9 +254,9 @@ impl Tracker {
     /// The state `z`, `v` at time `t`.
     pub fn track(&mut self, z: &[f64], v: &[f64], t: f64) {
         for p in self.disks.iter_mut().chain(self.supports.iter_mut()) {
-            let s = p.sample(t, z, v);
-            p.track(s);
+            p.track(t, z, v, &self.v_prev);
         }
+        self.v_prev.copy_from_slice(v);
     }
 
     /// The peaks, refined between the steps.

@@ -910,6 +910,7 @@ impl Dynamics {
     /// Each disk's unbalance force at `t`, `(disk, fx, fy)` (disks without a
     /// phase in the case have none). Disks at the same angle share one
     /// `sin_cos`.
+    #[inline(always)]
     fn unbalance_each(&self, t: f64, mut each: impl FnMut(usize, f64, f64)) {
         let (w, a) = self.profile.speed(t);
         let phi = self.profile.angle(t);
@@ -1491,6 +1492,11 @@ pub struct Integrator {
     history: History,
     done: Option<Outcome>,
     peaks: Tracker,
+    /// A reduced model's bound of [`Integrator::largest_displacement`],
+    /// per coordinate the largest `|c|` of it in a recorded row (1 for an
+    /// interface coordinate, a displacement itself); empty for the full
+    /// model.
+    bounds: Vec<f64>,
 }
 
 impl Structure {
@@ -1630,8 +1636,22 @@ impl Integrator {
             .map(|&x| [vec![(x, 1.0)], vec![(x + 1, 1.0)]])
             .collect();
         let peaks = Tracker::new(&sys.disks, &support_rows, &q, &v, profile);
+        let bounds = match &sys.basis {
+            None => Vec::new(),
+            Some(b) => (0..sys.len())
+                .map(|k| {
+                    let own = if k < b.interface.len() { 1.0 } else { 0.0 };
+                    recorded
+                        .iter()
+                        .flatten()
+                        .filter(|&&(i, _)| i == k)
+                        .fold(own, |m: f64, &(_, c)| m.max(c.abs()))
+                })
+                .collect(),
+        };
         let mut it = Integrator {
             peaks,
+            bounds,
             structure: Structure::new(&sys, settings),
             cache: Cache {
                 a_lin: None,
@@ -1819,6 +1839,30 @@ impl Integrator {
         }
     }
 
+    /// [`Integrator::largest_displacement`] where it may matter, else an
+    /// upper bound of it below the divergence limit: for a reduced model
+    /// `sum_k b_k |z_k|` ([`Integrator::bounds`]) bounds every recorded
+    /// point and interface coordinate, and a bound below the limit (with a
+    /// margin far beyond the roundings of either sum) answers both of the
+    /// step's questions (finite? beyond the limit?) as the exact value
+    /// does, without the recorded rows' products. A NaN or an infinity in
+    /// `z` makes the bound one too, so the exact value is taken.
+    #[inline(always)]
+    fn largest_displacement_or_bound(&self) -> f64 {
+        if !self.bounds.is_empty() {
+            let bound: f64 = self
+                .bounds
+                .iter()
+                .zip(&self.state.q)
+                .map(|(b, z)| b * z.abs())
+                .sum();
+            if bound * (1.0 + 1e-9) <= self.settings.divergence_m {
+                return bound;
+            }
+        }
+        self.largest_displacement()
+    }
+
     /// The peaks so far (on the step grid; [`TransientResult::peaks`] refines them).
     pub fn peaks(&self) -> RunPeaks {
         self.peaks.refined()
@@ -1916,7 +1960,7 @@ impl Integrator {
         }
         self.advance(&alpha, &par);
         (self.scratch.par, self.scratch.alpha, self.scratch.kd) = (par, alpha, kd);
-        let worst = self.largest_displacement();
+        let worst = self.largest_displacement_or_bound();
         if !worst.is_finite() {
             return Err(AnalysisError::TransientFailed {
                 time_s: t + dt,
@@ -2071,18 +2115,6 @@ impl Integrator {
         let w: Vec<f64> = (0..nb * nb)
             .map(|k| (0..n).map(|i| s.u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
             .collect();
-        let e = Mat::<f64>::from_fn(
-            n,
-            s.sparse.len(),
-            |i, k| {
-                if i == s.sparse[k] {
-                    1.0
-                } else {
-                    0.0
-                }
-            },
-        );
-        let cols = lu.solve(&e);
         let a_ref = a_lin.clone();
         let h_gyro = (s.run_up
             && self.settings.refactor_rad_s.is_some()
@@ -2096,6 +2128,20 @@ impl Integrator {
         let dense_step = match self.sys.basis {
             Some(_) => h_gyro.is_some() && s.lazy_gyro,
             None => s.dense_full && ((h_gyro.is_some() && s.lazy_gyro) || !s.run_up),
+        };
+        // the sparse DOFs' columns of J_lin^-1, for the solved step only
+        // (a dense step takes them from the inverse)
+        let cols = if dense_step {
+            Mat::<f64>::zeros(n, 0)
+        } else {
+            let e = Mat::<f64>::from_fn(n, s.sparse.len(), |i, k| {
+                if i == s.sparse[k] {
+                    1.0
+                } else {
+                    0.0
+                }
+            });
+            lu.solve(&e)
         };
         // a small dense system (the reduced model): J_lin^-1 itself, so
         // that a step's solve is one product
@@ -2338,8 +2384,9 @@ impl Integrator {
             if nb > 0 {
                 let small = &mut w.small;
                 // U^T y = U^T (c - qt) + W f
-                for (r, &(a, b)) in s.u_pairs.iter().enumerate() {
-                    let wf: f64 = (0..nb).map(|c| lin.w[r * nb + c] * w.fu[c]).sum();
+                let fu = &w.fu[..nb];
+                for (r, (&(a, b), wr)) in s.u_pairs.iter().zip(lin.w.chunks_exact(nb)).enumerate() {
+                    let wf: f64 = wr.iter().zip(fu).map(|(w, f)| w * f).sum();
                     small.uty[r] = (c[a] - qt[a]) - b.map_or(0.0, |b| c[b] - qt[b]) + wf;
                 }
                 if small.contact_solve(&w.tangents, &lin.w, nb) {
