@@ -311,4 +311,77 @@ mod tests {
         assert!((peak.time_s - 0.3).abs() < 2e-3, "{peak:?}");
         assert!((peak.distance_m - 2.0).abs() < 1e-5, "{peak:?}");
     }
+
+    // Truth: the refined peak is the largest sample's distance or the
+    // maximum of the Hermite interpolants on its two steps, with the
+    // positions and velocities the run gave at those three steps. A
+    // spiral that grows with a wobble sets a new largest sample many
+    // times (each then needs the step before's velocity), and two points
+    // with different rows track the same state.
+    #[test]
+    fn the_peak_uses_the_velocities_of_its_own_steps() {
+        let profile = SpeedProfile::Constant(1.0);
+        let disk: [Row; 2] = [vec![(0, 1.0), (2, 0.5)], vec![(1, 1.0)]];
+        let support: [Row; 2] = [vec![(2, 1.0)], vec![(0, -0.25), (1, 0.75)]];
+        let z = |t: f64| {
+            let r = t * (1.0 + 0.3 * (5.0 * t).sin());
+            [r * t.cos(), r * t.sin(), 0.2 * (3.0 * t).cos()]
+        };
+        let dz = |t: f64| {
+            let h = 1e-6;
+            let (a, b) = (z(t + h), z(t - h));
+            [0, 1, 2].map(|i| (a[i] - b[i]) / (2.0 * h))
+        };
+        let (z0, v0) = (z(0.0), dz(0.0));
+        let mut tr = Tracker::new(
+            std::slice::from_ref(&disk),
+            std::slice::from_ref(&support),
+            &z0,
+            &v0,
+            &profile,
+        );
+        let mut samples = vec![(0.0, z0, v0)];
+        for k in 1..200 {
+            let t = 0.05 * k as f64;
+            let (zk, vk) = (z(t), dz(t));
+            tr.track(&zk, &vk, t);
+            samples.push((t, zk, vk));
+        }
+        let peaks = tr.refined();
+        for (rows, got) in [(&disk, peaks.disks[0]), (&support, peaks.supports[0])] {
+            let origin = [row_value(&rows[0], &z0), row_value(&rows[1], &z0)];
+            let at = |i: usize| {
+                let (t, zi, vi) = &samples[i];
+                Sample {
+                    t: *t,
+                    p: [
+                        row_value(&rows[0], zi) - origin[0],
+                        row_value(&rows[1], zi) - origin[1],
+                    ],
+                    v: [row_value(&rows[0], vi), row_value(&rows[1], vi)],
+                }
+            };
+            let dist = |i: usize| {
+                let s = at(i);
+                s.p[0].hypot(s.p[1])
+            };
+            // the first of the largest samples, as the tracker keeps it
+            let best = (1..samples.len()).fold(1, |b, i| if dist(i) > dist(b) { i } else { b });
+            let mut expect = (dist(best), at(best).t);
+            for (a, b) in [(best - 1, best), (best, best + 1)] {
+                if b < samples.len() {
+                    let (d, t) = max_on_step(at(a), at(b));
+                    if d > expect.0 {
+                        expect = (d, t);
+                    }
+                }
+            }
+            assert_eq!(
+                got.distance_m.to_bits(),
+                expect.0.to_bits(),
+                "{got:?} {expect:?}"
+            );
+            assert_eq!(got.time_s.to_bits(), expect.1.to_bits());
+        }
+    }
 }

@@ -2131,18 +2131,19 @@ impl Integrator {
         };
         // the sparse DOFs' columns of J_lin^-1, for the solved step only
         // (a dense step takes them from the inverse)
-        let cols = if dense_step {
-            Mat::<f64>::zeros(n, 0)
-        } else {
-            let e = Mat::<f64>::from_fn(n, s.sparse.len(), |i, k| {
-                if i == s.sparse[k] {
-                    1.0
-                } else {
-                    0.0
-                }
-            });
-            lu.solve(&e)
-        };
+        let cols =
+            if dense_step {
+                Mat::<f64>::zeros(n, 0)
+            } else {
+                let e = Mat::<f64>::from_fn(n, s.sparse.len(), |i, k| {
+                    if i == s.sparse[k] {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                });
+                lu.solve(&e)
+            };
         // a small dense system (the reduced model): J_lin^-1 itself, so
         // that a step's solve is one product
         let inverse =
@@ -2842,6 +2843,51 @@ mod tests {
     // Truth: one running maximum of `|x|` from 0 (`f64::max`, which passes
     // over NaNs), for every length round the four lanes, signs, NaNs and
     // infinities among the entries.
+    // Truth: the sums of one pass over `out` per group, in order (`out[i]
+    // += c0[i] x0 + c1[i] x1 + ...`, the step's loops before the packed
+    // strips): the packed strips give them to the bit for every length
+    // 0-40 (each strip width and the rows one by one) and group size,
+    // zeros of either sign among the factors.
+    #[test]
+    fn the_packed_strips_sum_as_one_pass_a_group() {
+        fn check<const K: usize>(n: usize, groups: usize) {
+            let value = |a: usize, b: usize| match (a * 13 + b * 7) % 17 {
+                0 => 0.0,
+                1 => -0.0,
+                j => (j as f64 - 8.7) * 1.37f64.powi((a % 9) as i32) / (b + 1) as f64,
+            };
+            let cols: Vec<Vec<f64>> = (0..K * groups)
+                .map(|c| (0..n).map(|i| value(i, c)).collect())
+                .collect();
+            let x: Vec<f64> = (0..K * groups).map(|c| value(c, 3 * c + 1)).collect();
+            let start: Vec<f64> = (0..n).map(|i| value(i + 5, 2)).collect();
+            let mut passes = start.clone();
+            for p in 0..groups {
+                for (i, o) in passes.iter_mut().enumerate() {
+                    let mut t = cols[K * p][i] * x[K * p];
+                    for k in 1..K {
+                        t += cols[K * p + k][i] * x[K * p + k];
+                    }
+                    *o += t;
+                }
+            }
+            let packed = Packed::new::<K>(n, groups, |p, k| &cols[K * p + k][..]);
+            let mut strips = start;
+            add_groups::<K>(&mut strips, &packed, &x);
+            for (a, b) in strips.iter().zip(&passes) {
+                assert_eq!(a.to_bits(), b.to_bits(), "n {n}, K {K}, groups {groups}");
+            }
+        }
+        for n in 0..41 {
+            for groups in [0, 1, 5, 17] {
+                check::<1>(n, groups);
+                check::<2>(n, groups);
+                check::<3>(n, groups);
+                check::<4>(n, groups);
+            }
+        }
+    }
+
     #[test]
     fn the_four_lane_maximum_is_the_running_maximum() {
         for n in 0..23 {
