@@ -1573,6 +1573,23 @@ impl Structure {
     }
 }
 
+/// [`Integrator::bounds`] of a run in `n` coordinates recording `recorded`.
+fn displacement_bounds(basis: Option<&Reduction>, recorded: &[Row], n: usize) -> Vec<f64> {
+    let Some(b) = basis else {
+        return Vec::new();
+    };
+    (0..n)
+        .map(|k| {
+            let own = if k < b.interface.len() { 1.0 } else { 0.0 };
+            recorded
+                .iter()
+                .flatten()
+                .filter(|&&(i, _)| i == k)
+                .fold(own, |m: f64, &(_, c)| m.max(c.abs()))
+        })
+        .collect()
+}
+
 impl Integrator {
     /// Set up a run of `model` with `dampers` in unbalance `case` from
     /// `start`: validates the settings and the start's size, computes the
@@ -1636,19 +1653,7 @@ impl Integrator {
             .map(|&x| [vec![(x, 1.0)], vec![(x + 1, 1.0)]])
             .collect();
         let peaks = Tracker::new(&sys.disks, &support_rows, &q, &v, profile);
-        let bounds = match &sys.basis {
-            None => Vec::new(),
-            Some(b) => (0..sys.len())
-                .map(|k| {
-                    let own = if k < b.interface.len() { 1.0 } else { 0.0 };
-                    recorded
-                        .iter()
-                        .flatten()
-                        .filter(|&&(i, _)| i == k)
-                        .fold(own, |m: f64, &(_, c)| m.max(c.abs()))
-                })
-                .collect(),
-        };
+        let bounds = displacement_bounds(sys.basis.as_ref(), &recorded, sys.len());
         let mut it = Integrator {
             peaks,
             bounds,
