@@ -83,31 +83,60 @@ impl Point {
     fn sample(&self, t: f64, z: &[f64], v: &[f64]) -> Sample {
         Sample {
             t,
-            p: [
-                row_value(&self.rows[0], z) - self.origin[0],
-                row_value(&self.rows[1], z) - self.origin[1],
-            ],
-            v: [row_value(&self.rows[0], v), row_value(&self.rows[1], v)],
+            p: self.position(z),
+            v: self.velocity(v),
         }
     }
 
-    fn track(&mut self, s: Sample) {
-        if certainly_within(s.p[0], s.p[1], self.best_distance) {
+    fn position(&self, z: &[f64]) -> [f64; 2] {
+        [
+            row_value(&self.rows[0], z) - self.origin[0],
+            row_value(&self.rows[1], z) - self.origin[1],
+        ]
+    }
+
+    fn velocity(&self, v: &[f64]) -> [f64; 2] {
+        [row_value(&self.rows[0], v), row_value(&self.rows[1], v)]
+    }
+
+    /// The step at `t` with positions `z`, velocities `v`, the previous
+    /// step's velocities `v_prev`: its velocity (and the previous one's)
+    /// computed only where kept, as the largest sample's neighbours; the
+    /// kept samples are those [`Point::sample`] gives.
+    fn track(&mut self, t: f64, z: &[f64], v: &[f64], v_prev: &[f64]) {
+        let p = self.position(z);
+        // `prev` holds its velocity only once it is kept
+        let sample = |pt: &Point| Sample {
+            t,
+            p,
+            v: pt.velocity(v),
+        };
+        if certainly_within(p[0], p[1], self.best_distance) {
             // what the test below finds, without the hypot
-            if let Some((_, _, next @ None)) = &mut self.best {
-                *next = Some(s);
+            if let Some((_, _, None)) = &self.best {
+                let s = sample(self);
+                if let Some((_, _, next)) = &mut self.best {
+                    *next = Some(s);
+                }
             }
-            self.prev = s;
+            self.prev = Sample { t, p, v: [0.0; 2] };
             return;
         }
-        let d = s.p[0].hypot(s.p[1]);
+        let d = p[0].hypot(p[1]);
         if d > self.best_distance {
+            let before = Sample {
+                v: self.velocity(v_prev),
+                ..self.prev
+            };
             self.best_distance = d;
-            self.best = Some((self.prev, s, None));
-        } else if let Some((_, _, next @ None)) = &mut self.best {
-            *next = Some(s);
+            self.best = Some((before, sample(self), None));
+        } else if let Some((_, _, None)) = &self.best {
+            let s = sample(self);
+            if let Some((_, _, next)) = &mut self.best {
+                *next = Some(s);
+            }
         }
-        self.prev = s;
+        self.prev = Sample { t, p, v: [0.0; 2] };
     }
 
     /// The largest distance on the cubic Hermite interpolant of the two
@@ -186,6 +215,9 @@ pub struct Tracker {
     disks: Vec<Point>,
     supports: Vec<Point>,
     profile: SpeedProfile,
+    /// The last tracked step's velocities (the points' samples keep
+    /// their positions only, until one is kept).
+    v_prev: Vec<f64>,
 }
 
 impl Tracker {
@@ -211,6 +243,7 @@ impl Tracker {
             disks: disks.iter().map(point).collect(),
             supports: supports.iter().map(point).collect(),
             profile: profile.clone(),
+            v_prev: v.to_vec(),
         };
         for p in t.disks.iter_mut().chain(t.supports.iter_mut()) {
             p.prev = p.sample(0.0, z, v);
@@ -221,9 +254,9 @@ impl Tracker {
     /// The state `z`, `v` at time `t`.
     pub fn track(&mut self, z: &[f64], v: &[f64], t: f64) {
         for p in self.disks.iter_mut().chain(self.supports.iter_mut()) {
-            let s = p.sample(t, z, v);
-            p.track(s);
+            p.track(t, z, v, &self.v_prev);
         }
+        self.v_prev.copy_from_slice(v);
     }
 
     /// The peaks, refined between the steps.
@@ -277,5 +310,78 @@ mod tests {
         let peak = tr.refined().disks[0];
         assert!((peak.time_s - 0.3).abs() < 2e-3, "{peak:?}");
         assert!((peak.distance_m - 2.0).abs() < 1e-5, "{peak:?}");
+    }
+
+    // Truth: the refined peak is the largest sample's distance or the
+    // maximum of the Hermite interpolants on its two steps, with the
+    // positions and velocities the run gave at those three steps. A
+    // spiral that grows with a wobble sets a new largest sample many
+    // times (each then needs the step before's velocity), and two points
+    // with different rows track the same state.
+    #[test]
+    fn the_peak_uses_the_velocities_of_its_own_steps() {
+        let profile = SpeedProfile::Constant(1.0);
+        let disk: [Row; 2] = [vec![(0, 1.0), (2, 0.5)], vec![(1, 1.0)]];
+        let support: [Row; 2] = [vec![(2, 1.0)], vec![(0, -0.25), (1, 0.75)]];
+        let z = |t: f64| {
+            let r = t * (1.0 + 0.3 * (5.0 * t).sin());
+            [r * t.cos(), r * t.sin(), 0.2 * (3.0 * t).cos()]
+        };
+        let dz = |t: f64| {
+            let h = 1e-6;
+            let (a, b) = (z(t + h), z(t - h));
+            [0, 1, 2].map(|i| (a[i] - b[i]) / (2.0 * h))
+        };
+        let (z0, v0) = (z(0.0), dz(0.0));
+        let mut tr = Tracker::new(
+            std::slice::from_ref(&disk),
+            std::slice::from_ref(&support),
+            &z0,
+            &v0,
+            &profile,
+        );
+        let mut samples = vec![(0.0, z0, v0)];
+        for k in 1..200 {
+            let t = 0.05 * k as f64;
+            let (zk, vk) = (z(t), dz(t));
+            tr.track(&zk, &vk, t);
+            samples.push((t, zk, vk));
+        }
+        let peaks = tr.refined();
+        for (rows, got) in [(&disk, peaks.disks[0]), (&support, peaks.supports[0])] {
+            let origin = [row_value(&rows[0], &z0), row_value(&rows[1], &z0)];
+            let at = |i: usize| {
+                let (t, zi, vi) = &samples[i];
+                Sample {
+                    t: *t,
+                    p: [
+                        row_value(&rows[0], zi) - origin[0],
+                        row_value(&rows[1], zi) - origin[1],
+                    ],
+                    v: [row_value(&rows[0], vi), row_value(&rows[1], vi)],
+                }
+            };
+            let dist = |i: usize| {
+                let s = at(i);
+                s.p[0].hypot(s.p[1])
+            };
+            // the first of the largest samples, as the tracker keeps it
+            let best = (1..samples.len()).fold(1, |b, i| if dist(i) > dist(b) { i } else { b });
+            let mut expect = (dist(best), at(best).t);
+            for (a, b) in [(best - 1, best), (best, best + 1)] {
+                if b < samples.len() {
+                    let (d, t) = max_on_step(at(a), at(b));
+                    if d > expect.0 {
+                        expect = (d, t);
+                    }
+                }
+            }
+            assert_eq!(
+                got.distance_m.to_bits(),
+                expect.0.to_bits(),
+                "{got:?} {expect:?}"
+            );
+            assert_eq!(got.time_s.to_bits(), expect.1.to_bits());
+        }
     }
 }
