@@ -9,7 +9,7 @@ use samd_opt::damper::DamperDesign;
 use samd_opt::damper::FittedDamper;
 use samd_opt::model::Point;
 use samd_opt::optimise::design::{variables_of, DesignProblem, DesignVector};
-use samd_opt::optimise::evaluator::Evaluator;
+use samd_opt::optimise::evaluator::{Evaluator, SearchScratch};
 use samd_opt::optimise::DesignSpec;
 use samd_opt::units::rpm_to_rad_s;
 
@@ -796,7 +796,6 @@ fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
         let imp = samd_opt::optimise::evaluator::impedances(&ev.sites, &hand);
         let nc = ev.cases.len();
         let mut full = vec![0.0; ev.points.len() * nc];
-        let mut buf = Vec::new();
         for i in [1, 20, 40] {
             let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
             for t in [0.0, 0.38, 0.5, 0.91] {
@@ -804,40 +803,73 @@ fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
                 let s = ev.speed_data_near(i, w).unwrap();
                 ev.amplitudes_into(&s, &hand, &imp, &mut full);
                 let r = ev.response(&s, &hand, true);
+                let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                 for p in 0..ev.points.len() {
                     for c in 0..nc {
-                        let (a, data) = ev
-                            .amplitude_near(i, w, &hand, &imp, p, c, &mut buf)
-                            .unwrap();
-                        assert_eq!(
-                            a.to_bits(),
-                            full[p * nc + c].to_bits(),
-                            "{name}, grid speed {i}, t {t}, point {p}, case {c}: {a:e} against {:e}",
-                            full[p * nc + c]
-                        );
-                        // the sample taken from the curve's own data
-                        let rc = ev.response(&data, &hand, true);
-                        assert_eq!(rc.amp[p][c].to_bits(), r.amp[p][c].to_bits());
-                        let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                        assert_eq!(bits(&rc.grad[p][c]), bits(&r.grad[p][c]));
-                        // as a search's opening speed (solved once for
-                        // every curve and kept: the first t of each rank
-                        // takes the slots, the others solve their own)
-                        for nth in 0..4 {
-                            let (a, data) = ev
-                                .amplitude_in_search(i, nth, w, &hand, &imp, p, c, &mut buf)
+                        // the speed tried at each rank of a search: its
+                        // opening speeds (solved once for every curve and
+                        // kept: the first t of each rank takes the slots,
+                        // the others solve their own), then a later one
+                        // (the curve's own solve)
+                        let mut scratch = SearchScratch::default();
+                        for nth in 0..5 {
+                            let a = ev
+                                .amplitude_in_search(i, w, &hand, &imp, p, c, &mut scratch)
                                 .unwrap();
+                            assert_eq!(scratch.tried(), nth + 1);
                             assert_eq!(
                                 a.to_bits(),
                                 full[p * nc + c].to_bits(),
-                                "{name}, grid speed {i}, t {t}, point {p}, case {c}, rank {nth}"
+                                "{name}, grid speed {i}, t {t}, point {p}, case {c}, rank {nth}: {a:e} against {:e}",
+                                full[p * nc + c]
                             );
+                            // the sample taken from the curve's own data
+                            let data = ev.tried_data(&scratch, w).unwrap();
                             let rc = ev.response(&data, &hand, true);
                             assert_eq!(rc.amp[p][c].to_bits(), r.amp[p][c].to_bits());
                             assert_eq!(bits(&rc.grad[p][c]), bits(&r.grad[p][c]));
                         }
                     }
                 }
+            }
+        }
+    }
+}
+
+// Truth: the amplitudes do not depend on whether their gradients are
+// taken (the gradient is computed after the amplitude, from it), so a
+// design's values alone (what a scenario's measure reads) must be the
+// linearisation's to the bit: the same samples and constraints, by name,
+// every value the same bits, with no gradients of the refined peaks.
+#[test]
+fn values_without_budget_are_the_linearisation_s_values_to_the_bit() {
+    use samd_opt::optimise::front::Budgeted;
+    let (p, _, ev, hand) = setup();
+    let spec = spec(&p, 0.2, true);
+    let problem = DesignProblem {
+        ev: &ev,
+        spec: &spec,
+    };
+    for scale in [1.0, 0.5, 2.0] {
+        let x: Vec<f64> = variables_of(&hand)
+            .iter()
+            .map(|v| v + f64::ln(scale))
+            .collect();
+        let (samples, cons) = problem.without_budget(&x).unwrap();
+        let (vs, vc) = problem.values_without_budget(&x).unwrap();
+        assert!(!samples.is_empty() && !cons.is_empty());
+        for (a, b, all_peaks) in [(&samples, &vs, true), (&cons, &vc, false)] {
+            assert_eq!(a.len(), b.len());
+            for (a, b) in a.iter().zip(b.iter()) {
+                assert_eq!(a.name, b.name);
+                assert_eq!(a.value.to_bits(), b.value.to_bits(), "{}", a.name);
+                // the refined peaks' gradients are not taken
+                let peak = all_peaks || a.name.ends_with(".support_orbit");
+                assert!(
+                    !a.grad.is_empty() && (b.grad.is_empty() || !peak),
+                    "{}",
+                    a.name
+                );
             }
         }
     }

@@ -23,6 +23,19 @@ const DEPENDENT: f64 = 1e-10;
 
 const ZERO: c64 = c64::new(0.0, 0.0);
 
+/// The working memory of [`ReducedHarmonic::solve_some_in`].
+#[derive(Debug, Clone, Default)]
+pub struct ReducedScratch {
+    /// The reduced system at the speed, then its LU.
+    hr: Vec<c64>,
+    /// The right-hand sides, then the solution.
+    b: Vec<c64>,
+    /// The speed-dependent links' entries.
+    links: Vec<(usize, usize, f64, f64)>,
+    /// The values at the outputs.
+    out: Vec<c64>,
+}
+
 /// The harmonic system `H(w) = P0 + w P1 + w^2 P2` (with the dampers and
 /// the speed-dependent links) projected on an orthonormal basis `V`.
 #[derive(Debug, Clone)]
@@ -136,42 +149,68 @@ impl ReducedHarmonic {
         outputs: &[usize],
         cols: &[usize],
     ) -> Result<Vec<Vec<c64>>, AnalysisError> {
+        let mut scratch = ReducedScratch::default();
+        let values = self.solve_some_in(sys, omega, context, outputs, cols, &mut scratch)?;
+        let nk = cols.len();
+        Ok((0..outputs.len())
+            .map(|i| {
+                let mut row = vec![ZERO; self.nrhs];
+                for (j, &col) in cols.iter().enumerate() {
+                    row[col] = values[i * nk + j];
+                }
+                row
+            })
+            .collect())
+    }
+
+    /// [`ReducedHarmonic::solve_some`] in working memory kept across calls
+    /// (a peak search's evaluations), without an allocation once it has
+    /// grown: output `outputs[i]` in right-hand side `cols[j]` is entry
+    /// `i * cols.len() + j` of the slice returned, the same bits.
+    pub fn solve_some_in<'s>(
+        &self,
+        sys: &LinearSystem,
+        omega: f64,
+        context: &str,
+        outputs: &[usize],
+        cols: &[usize],
+        scratch: &'s mut ReducedScratch,
+    ) -> Result<&'s [c64], AnalysisError> {
         let (m, nrhs, nk) = (self.m, self.nrhs, cols.len());
         let w2 = omega * omega;
+        let ReducedScratch { hr, b, links, out } = scratch;
         // `a0 + a1 w + a2 w^2` part by part (what the complex operations
         // do, in their order): one pass the compiler can vectorise
         let [a0, a1, a2] = &self.a;
-        let mut hr: Vec<c64> = a0
-            .iter()
-            .zip(a1.iter().zip(a2))
-            .map(|(x, (y, z))| {
-                c64::new(
-                    x.re + y.re * omega + z.re * w2,
-                    x.im + y.im * omega + z.im * w2,
-                )
-            })
-            .collect();
+        hr.clear();
+        hr.extend(a0.iter().zip(a1.iter().zip(a2)).map(|(x, (y, z))| {
+            c64::new(
+                x.re + y.re * omega + z.re * w2,
+                x.im + y.im * omega + z.im * w2,
+            )
+        }));
         let h = &sys.harmonic;
         let s = c64::new(0.0, omega);
-        for (x, z) in sys.damper_impedances(omega) {
+        for (x, z) in sys.each_damper_impedance(omega) {
             let zz = z.at(s);
             for k in [x, x + 1].into_iter().filter_map(|d| h.equation(d)) {
-                self.add_outer(&mut hr, k, k, zz);
+                self.add_outer(hr, k, k, zz);
             }
         }
-        for (i, j, dk, dc) in sys.model.speed_delta(omega) {
+        sys.model.speed_delta_into(omega, links);
+        for &(i, j, dk, dc) in links.iter() {
             if let (Some(ki), Some(kj)) = (h.equation(i), h.equation(j)) {
-                self.add_outer(&mut hr, ki, kj, c64::new(dk, omega * dc));
+                self.add_outer(hr, ki, kj, c64::new(dk, omega * dc));
             }
         }
-        let mut b: Vec<c64> = Vec::with_capacity(m * nk);
+        b.clear();
         for row in self.rhs.chunks_exact(nrhs.max(1)).take(m) {
             b.extend(
                 cols.iter()
                     .map(|&c| if c < self.nc { row[c] * w2 } else { row[c] }),
             );
         }
-        let ratio = banded::solve_in_place(&mut hr, m, m.max(1) - 1, m.max(1) - 1, &mut b, nk);
+        let ratio = banded::solve_in_place(hr, m, m.max(1) - 1, m.max(1) - 1, b, nk);
         if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
             return Err(AnalysisError::Singular {
                 context: context.into(),
@@ -179,20 +218,18 @@ impl ReducedHarmonic {
                 pivot_ratio: ratio,
             });
         }
-        Ok(outputs
-            .iter()
-            .map(|&o| {
-                let mut row = vec![ZERO; nrhs];
-                for (i, &col) in cols.iter().enumerate() {
-                    row[col] = self.out[o]
-                        .iter()
-                        .enumerate()
-                        .map(|(a, &x)| x * b[a * nk + i])
-                        .sum();
-                }
-                row
-            })
-            .collect())
+        out.clear();
+        for &o in outputs {
+            let v = &self.out[o];
+            // each sum from zero, term by term in `a`'s order, as
+            // `Iterator::sum` adds
+            out.extend((0..nk).map(|j| {
+                v.iter()
+                    .enumerate()
+                    .fold(ZERO, |acc, (a, &x)| acc + x * b[a * nk + j])
+            }));
+        }
+        Ok(out)
     }
 
     /// `hr += v conj(V[ki])^T V[kj]`: an entry of the full system, projected.

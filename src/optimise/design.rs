@@ -3,7 +3,7 @@
 //! constraints the pole/zero rules, the power budget, stability and the
 //! physical limits (MODEL.md section 7).
 
-use super::evaluator::{Evaluator, PointKind, Response, SpeedData};
+use super::evaluator::{Evaluator, PointKind, Response, SearchScratch, SpeedData};
 use super::front::{self, AtBudget, Budgeted, Solve};
 use super::lp::{self, Row};
 use super::slp::{Linearised, Minimax, SlpSettings, Termination};
@@ -152,29 +152,24 @@ struct Curve<'a> {
     case: usize,
     /// The grid speed the search is around.
     interval: usize,
-    /// Every point's amplitudes at the last speed tried, where the rotor
-    /// is solved in full (kept across the search's evaluations).
-    buf: std::cell::RefCell<Vec<f64>>,
-    /// The speed data of every speed tried, for the best one's sample.
-    tried: &'a std::cell::RefCell<Vec<SpeedData>>,
+    /// The search's working memory and the data of every speed tried,
+    /// for the best one's sample.
+    scratch: &'a std::cell::RefCell<SearchScratch>,
 }
 
 impl CostFunction for Curve<'_> {
     type Param = f64;
     type Output = f64;
     fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
-        let nth = self.tried.borrow().len();
-        let (amp, data) = self.ev.amplitude_in_search(
+        let amp = self.ev.amplitude_in_search(
             self.interval,
-            nth,
             *w,
             self.designs,
             &self.impedances,
             self.point,
             self.case,
-            &mut self.buf.borrow_mut(),
+            &mut self.scratch.borrow_mut(),
         )?;
-        self.tried.borrow_mut().push(data);
         Ok(-amp)
     }
 }
@@ -236,6 +231,7 @@ impl DesignProblem<'_> {
         designs: &[DamperDesign],
         s: PeakSample,
         i: usize,
+        with_grad: bool,
     ) -> Result<(SpeedData, Response), AnalysisError> {
         let ev = self.ev;
         let n = ev.grid.len();
@@ -244,9 +240,12 @@ impl DesignProblem<'_> {
             ev.grid[(i + 1).min(n - 1)].omega,
         );
         if hi - lo <= 0.0 {
-            return Ok((ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true)));
+            return Ok((
+                ev.grid[i].clone(),
+                ev.response(&ev.grid[i], designs, with_grad),
+            ));
         }
-        let tried = std::cell::RefCell::new(Vec::new());
+        let scratch = std::cell::RefCell::new(SearchScratch::default());
         let curve = Curve {
             ev,
             designs,
@@ -254,8 +253,7 @@ impl DesignProblem<'_> {
             point: s.point,
             case: s.case,
             interval: i,
-            buf: Default::default(),
-            tried: &tried,
+            scratch: &scratch,
         };
         // 1e-7 of the speed: the amplitude is flat at its peak, so it is
         // found to about 1e-14 of itself times the peak's Q^2 (1e-11 at a
@@ -273,11 +271,7 @@ impl DesignProblem<'_> {
         let w = *res.state().get_best_param().unwrap_or(&s.omega);
         // the best speed was tried: its data is the search's own (only
         // this sample's point and case are read from it)
-        let found = tried
-            .take()
-            .into_iter()
-            .rev()
-            .find(|d| d.omega.to_bits() == w.to_bits());
+        let found = ev.tried_data(&scratch.borrow(), w);
         let data = match found {
             Some(d) => d,
             None => ev.speed_data_near(i, w)?,
@@ -285,11 +279,14 @@ impl DesignProblem<'_> {
         let grid_amp = ev.response(&ev.grid[i], designs, false).amp[s.point][s.case];
         // the amplitudes do not depend on `with_grad`: the sample's own
         // response, gradients and all, decides
-        let refined = ev.response(&data, designs, true);
+        let refined = ev.response(&data, designs, with_grad);
         if refined.amp[s.point][s.case] >= grid_amp {
             Ok((data, refined))
         } else {
-            Ok((ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true)))
+            Ok((
+                ev.grid[i].clone(),
+                ev.response(&ev.grid[i], designs, with_grad),
+            ))
         }
     }
 
@@ -309,6 +306,26 @@ impl DesignProblem<'_> {
 
     /// Samples and every constraint but the power budget.
     fn unbudgeted(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        self.unbudgeted_with(x, true)
+    }
+
+    /// The values of [`Budgeted::without_budget`]'s samples and
+    /// constraints at `x`, to the bit, their gradients left empty (a
+    /// design's measure in a scenario, which reads values only): the
+    /// amplitudes do not depend on whether gradients are taken.
+    pub fn values_without_budget(
+        &self,
+        x: &[f64],
+    ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        self.unbudgeted_with(x, false)
+    }
+
+    /// [`DesignProblem::unbudgeted`], gradients if `with_grad`.
+    fn unbudgeted_with(
+        &self,
+        x: &[f64],
+        with_grad: bool,
+    ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         let ev = self.ev;
         let designs = designs_of(x);
         let stride = ev.points.len() * ev.cases.len();
@@ -317,12 +334,12 @@ impl DesignProblem<'_> {
         for (k, s) in ev.grid.iter().enumerate() {
             ev.amplitudes_into(s, &designs, &imp, &mut amps[k * stride..(k + 1) * stride]);
         }
-        let samples = self.objective_samples(x, &designs, &amps)?;
+        let samples = self.objective_samples(x, &designs, &amps, with_grad)?;
         let mut cons = Vec::new();
         for d in 0..designs.len() {
             self.damper_constraints(x, d, &mut cons);
         }
-        self.support_orbits(x, &designs, &amps, &mut cons)?;
+        self.support_orbits(x, &designs, &amps, with_grad, &mut cons)?;
         Ok((samples, cons))
     }
 
@@ -339,6 +356,7 @@ impl DesignProblem<'_> {
         x: &[f64],
         designs: &[DamperDesign],
         amps: &[f64],
+        with_grad: bool,
     ) -> Result<Vec<Linearised>, AnalysisError> {
         let ev = self.ev;
         let mut samples = Vec::new();
@@ -346,9 +364,12 @@ impl DesignProblem<'_> {
         // refined values would make the merit jump and stall the trust region
         for (s, amp, i) in self.grid_peaks(amps, |k| k == PointKind::Response, 0.5) {
             let (data, r) = if amp > 0.0 {
-                self.refine(designs, s, i)?
+                self.refine(designs, s, i, with_grad)?
             } else {
-                (ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true))
+                (
+                    ev.grid[i].clone(),
+                    ev.response(&ev.grid[i], designs, with_grad),
+                )
             };
             samples.push(Linearised {
                 name: format!(
@@ -358,7 +379,10 @@ impl DesignProblem<'_> {
                     rad_s_to_rpm(data.omega)
                 ),
                 value: r.amp[s.point][s.case] * 1e6,
-                grad: Self::log_gradient(x, &r.grad[s.point][s.case], 1e6),
+                grad: match with_grad {
+                    true => Self::log_gradient(x, &r.grad[s.point][s.case], 1e6),
+                    false => Vec::new(),
+                },
             });
         }
         Ok(samples)
@@ -427,6 +451,7 @@ impl DesignProblem<'_> {
         x: &[f64],
         designs: &[DamperDesign],
         amps: &[f64],
+        with_grad: bool,
         cons: &mut Vec<Linearised>,
     ) -> Result<(), AnalysisError> {
         let ev = self.ev;
@@ -435,14 +460,20 @@ impl DesignProblem<'_> {
                 continue;
             };
             let (_, r) = if amp > 0.0 {
-                self.refine(designs, s, i)?
+                self.refine(designs, s, i, with_grad)?
             } else {
-                (ev.grid[i].clone(), ev.response(&ev.grid[i], designs, true))
+                (
+                    ev.grid[i].clone(),
+                    ev.response(&ev.grid[i], designs, with_grad),
+                )
             };
             let allow = self.spec.dampers[d].limits.gap_ratio * designs[d].gap_m;
             let v = r.amp[s.point][s.case] / allow;
-            let mut grad = Self::log_gradient(x, &r.grad[s.point][s.case], 1.0 / allow);
-            grad[DesignVector::slot(d, Var::G)] -= v;
+            let mut grad = Vec::new();
+            if with_grad {
+                grad = Self::log_gradient(x, &r.grad[s.point][s.case], 1.0 / allow);
+                grad[DesignVector::slot(d, Var::G)] -= v;
+            }
             cons.push(Linearised {
                 name: format!("{}.support_orbit", ev.sites[d].name),
                 value: v - 1.0,

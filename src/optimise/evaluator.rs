@@ -16,7 +16,7 @@
 //! amplitude; the identity is the same.
 
 use crate::analysis::harmonic::{self, HarmonicWorkspace};
-use crate::analysis::reduced::ReducedHarmonic;
+use crate::analysis::reduced::{ReducedHarmonic, ReducedScratch};
 use crate::analysis::unbalance::HarmonicSolver;
 use crate::analysis::{banded, LinearSystem};
 use crate::damper::{
@@ -104,6 +104,48 @@ const OPENING_SPEEDS: usize = 4;
 /// and the reduced rotor's solution there for every output and right-hand
 /// side (`None` where that solve failed: each search then solves its own).
 type Opening = (u64, Option<Vec<Vec<c64>>>);
+
+/// A peak search's working memory, kept across its evaluations
+/// ([`Evaluator::amplitude_in_search`], [`Evaluator::x0_near`]): the reduced
+/// rotor's solve, the curve's speed data, and what each speed tried gave.
+#[derive(Debug, Default)]
+pub struct SearchScratch {
+    /// The search's grid speed, point and case.
+    curve: Option<(usize, usize, usize)>,
+    reduced: ReducedScratch,
+    /// The curve's outputs (the supports, then its point).
+    outputs: Vec<usize>,
+    /// The curve's right-hand sides (its case's load columns, then the unit loads).
+    cols: Vec<usize>,
+    /// A baseline search's load columns.
+    wanted: Vec<usize>,
+    /// A baseline search's values solved in full (a rotor without a reduced model).
+    values: Vec<c64>,
+    /// The last speed's data: the curve's values, zeros elsewhere.
+    data: Option<SpeedData>,
+    /// Every point's amplitudes, where the rotor is solved in full.
+    buf: Vec<f64>,
+    /// Each speed tried, in order, and where its data are.
+    tried: Vec<(f64, Tried)>,
+    /// The curve's values at the speeds tried, `outputs.len() * cols.len()` each.
+    log: Vec<c64>,
+}
+
+impl SearchScratch {
+    /// How many speeds the search has tried.
+    pub fn tried(&self) -> usize {
+        self.tried.len()
+    }
+}
+
+/// Where a tried speed's data are.
+#[derive(Debug)]
+enum Tried {
+    /// The curve's values from this offset of the log on.
+    Curve(usize),
+    /// Solved in full.
+    Full(SpeedData),
+}
 
 /// How an updated rotor ([`Evaluator::updated`]) is solved off its grid.
 pub trait OffGrid: std::fmt::Debug + Send + Sync {
@@ -426,132 +468,188 @@ impl Evaluator {
         }
     }
 
-    /// The undamped values `x0[slot][col]` of the slots `slots` in the
-    /// load columns `cols` (one case's) at `omega` between grid speeds
-    /// `i - 1` and `i + 1`: [`Evaluator::speed_data_near`]'s, to the bit,
-    /// with the reduced rotor solved for those columns and slots only (a
-    /// baseline peak search's curve); `out[k][j]` is slot `slots[k]` in
-    /// column `cols.start + j`.
-    pub fn x0_near(
+    /// The undamped values of the slots `slots` in the load columns `cols`
+    /// (one case's) at `omega` between grid speeds `i - 1` and `i + 1`:
+    /// [`Evaluator::speed_data_near`]'s, to the bit, with the reduced rotor
+    /// solved for those columns and slots only (a baseline peak search's
+    /// curve), in `scratch`; entry `k * cols.len() + j` is slot `slots[k]`
+    /// in column `cols.start + j`.
+    pub fn x0_near<'s>(
         &self,
         i: usize,
         omega: f64,
         slots: &[usize],
         cols: std::ops::Range<usize>,
-    ) -> Result<Vec<Vec<c64>>, AnalysisError> {
+        scratch: &'s mut SearchScratch,
+    ) -> Result<&'s [c64], AnalysisError> {
         let reduced = self.own_reduced_near(i)?;
-        let wanted: Vec<usize> = cols.clone().collect();
+        let SearchScratch {
+            reduced: rs,
+            wanted,
+            values,
+            ..
+        } = scratch;
+        wanted.clear();
+        wanted.extend(cols.clone());
         match reduced {
-            Some(r) => Ok(r
-                .solve_some(&self.sys, omega, PEAK, slots, &wanted)?
-                .into_iter()
-                .map(|mut v| {
-                    v.truncate(cols.end);
-                    v.drain(..cols.start);
-                    v
-                })
-                .collect()),
+            Some(r) => r.solve_some_in(&self.sys, omega, PEAK, slots, wanted, rs),
             None => {
                 let s = self.speed_data_near(i, omega)?;
-                Ok(slots
-                    .iter()
-                    .map(|&k| s.x0[k][cols.clone()].to_vec())
-                    .collect())
+                values.clear();
+                for &k in slots {
+                    values.extend_from_slice(&s.x0[k][cols.clone()]);
+                }
+                Ok(values)
             }
         }
     }
 
     /// The amplitude (m) of point `point` in case `case` for `designs` at
-    /// `omega` between grid speeds `i - 1` and `i + 1`, with the speed data
-    /// it came from: what [`Evaluator::amplitudes_into`] gives there from
+    /// `omega` between grid speeds `i - 1` and `i + 1`, the next speed a
+    /// peak search around `i` tries (`scratch` keeps the speeds it tried
+    /// and their data, [`SearchScratch::tried`]): what
+    /// [`Evaluator::amplitudes_into`] gives there from
     /// [`Evaluator::speed_data_near`], to the bit, with the reduced rotor
     /// solved only for that point, the supports, the case's load columns
     /// and the unit loads (one peak search's curve). The speed data holds
     /// those values and zeros elsewhere: [`Evaluator::response`] of it is
     /// the full data's, to the bit, at that point and case (each load
     /// column and each point is pushed through on its own), and only there.
-    #[allow(clippy::too_many_arguments)] // one curve's data, each its own quantity
-    pub fn amplitude_near(
-        &self,
-        i: usize,
-        omega: f64,
-        designs: &[DamperDesign],
-        impedances: &[(Impedance, Impedance)],
-        point: usize,
-        case: usize,
-        buf: &mut Vec<f64>,
-    ) -> Result<(f64, SpeedData), AnalysisError> {
-        self.amplitude_in_search(i, usize::MAX, omega, designs, impedances, point, case, buf)
-    }
-
-    /// [`Evaluator::amplitude_near`] as the `nth` speed (from 0) a peak
-    /// search around grid speed `i` tries, to the bit. A search's opening
-    /// speeds ([`OPENING`]) are the same for every design and every curve
-    /// around `i`: there the reduced rotor is solved once for all of them
-    /// (every output and right-hand side, each value the partial solve's
-    /// to the bit, [`ReducedHarmonic::solve_some`]), and each search takes
-    /// its curve's values from it. Any other speed at that rank, and every
-    /// later one, is solved for the curve.
+    ///
+    /// A search's opening speeds ([`OPENING`]) are the same for every
+    /// design and every curve around `i`: there the reduced rotor is
+    /// solved once for all of them (every output and right-hand side, each
+    /// value the partial solve's to the bit,
+    /// [`ReducedHarmonic::solve_some`]), and each search takes its curve's
+    /// values from it. Any other speed at that rank, and every later one,
+    /// is solved for the curve.
     #[allow(clippy::too_many_arguments)] // one curve's data, each its own quantity
     pub fn amplitude_in_search(
         &self,
         i: usize,
-        nth: usize,
         omega: f64,
         designs: &[DamperDesign],
         impedances: &[(Impedance, Impedance)],
         point: usize,
         case: usize,
-        buf: &mut Vec<f64>,
-    ) -> Result<(f64, SpeedData), AnalysisError> {
+        scratch: &mut SearchScratch,
+    ) -> Result<f64, AnalysisError> {
+        // another curve (or interval) starts a search of its own
+        if scratch.curve != Some((i, point, case)) {
+            scratch.curve = Some((i, point, case));
+            scratch.tried.clear();
+            scratch.log.clear();
+            scratch.data = None;
+        }
+        let nth = scratch.tried.len();
         let nc = self.cases.len();
         let closed_form = self.sites.len() <= 2 && self.axes == 1;
         let reduced = self.own_reduced_near(i)?;
         let (Some(r), true) = (reduced, closed_form) else {
             let s = self.speed_data_near(i, omega)?;
+            let buf = &mut scratch.buf;
             buf.resize(self.points.len() * nc, 0.0);
             self.amplitudes_into(&s, designs, impedances, buf);
-            return Ok((buf[point * nc + case], s));
+            let amplitude = buf[point * nc + case];
+            scratch.tried.push((omega, Tried::Full(s)));
+            return Ok(amplitude);
         };
         let ncols = self.columns.0.len();
-        let mut outputs = self.support_points.clone();
+        let SearchScratch {
+            reduced: rs,
+            outputs,
+            cols,
+            data,
+            tried,
+            log,
+            ..
+        } = scratch;
+        outputs.clear();
+        outputs.extend(&self.support_points);
         outputs.push(point);
-        let cols: Vec<usize> = self.columns.1[case]
-            .clone()
-            .chain(ncols..ncols + self.sites.len())
-            .collect();
-        let values = match self.opening_solution(i, nth, omega, r) {
-            Some(full) => outputs
-                .iter()
-                .map(|&o| {
-                    let mut row = vec![c64::new(0.0, 0.0); full[o].len()];
-                    for &c in &cols {
-                        row[c] = full[o][c];
-                    }
-                    row
-                })
-                .collect(),
-            None => r.solve_some(&self.sys, omega, PEAK, &outputs, &cols)?,
+        cols.clear();
+        cols.extend(
+            self.columns.1[case]
+                .clone()
+                .chain(ncols..ncols + self.sites.len()),
+        );
+        // the curve's entries alone are written, the same at every speed:
+        // zeros elsewhere, as in data made fresh
+        let s = data.get_or_insert_with(|| self.zero_data());
+        s.omega = omega;
+        let at = log.len();
+        match self.opening_solution(i, nth, omega, r) {
+            Some(full) => {
+                for &o in outputs.iter() {
+                    log.extend(cols.iter().map(|&c| full[o][c]));
+                }
+            }
+            None => {
+                log.extend_from_slice(r.solve_some_in(&self.sys, omega, PEAK, outputs, cols, rs)?)
+            }
         };
-        let zero = c64::new(0.0, 0.0);
-        let mut s = SpeedData {
-            omega,
-            x0: vec![vec![zero; ncols]; self.points.len()],
-            w: vec![vec![zero; self.sites.len()]; self.points.len()],
-        };
-        for (&o, mut v) in outputs.iter().zip(values) {
-            s.w[o] = v.split_off(ncols);
-            s.x0[o] = v;
-        }
-        let (z, inv) = self.closed_form(&s, impedances);
+        Self::place(s, outputs, cols, ncols, &log[at..]);
+        tried.push((omega, Tried::Curve(at)));
+        let (z, inv) = self.closed_form(s, impedances);
         let amplitude = self.columns.1[case]
             .clone()
             .map(|col| {
-                let y = self.support_solution(&s, &inv, col);
+                let y = self.support_solution(s, &inv, col);
                 modulus(self.pushed_through(&s.x0[point], &s.w[point], &z, &y, col))
             })
             .fold(0.0, |a, m| a + m);
-        Ok((amplitude, s))
+        Ok(amplitude)
+    }
+
+    /// Speed data of zeros at every slot.
+    fn zero_data(&self) -> SpeedData {
+        let zero = c64::new(0.0, 0.0);
+        SpeedData {
+            omega: 0.0,
+            x0: vec![vec![zero; self.columns.0.len()]; self.points.len()],
+            w: vec![vec![zero; self.sites.len()]; self.points.len()],
+        }
+    }
+
+    /// Write a curve's `values` (output `outputs[k]` in column `cols[j]`
+    /// at `k * cols.len() + j`; the load columns, then the unit loads from
+    /// `ncols` on) into `s`.
+    fn place(s: &mut SpeedData, outputs: &[usize], cols: &[usize], ncols: usize, values: &[c64]) {
+        for (&o, v) in outputs.iter().zip(values.chunks_exact(cols.len().max(1))) {
+            for (&c, &x) in cols.iter().zip(v) {
+                if c < ncols {
+                    s.x0[o][c] = x;
+                } else {
+                    s.w[o][c - ncols] = x;
+                }
+            }
+        }
+    }
+
+    /// The speed data a search ([`Evaluator::amplitude_in_search`]) made
+    /// at `omega` (the last of its tries there), if it tried it.
+    pub fn tried_data(&self, scratch: &SearchScratch, omega: f64) -> Option<SpeedData> {
+        let (_, tried) = scratch
+            .tried
+            .iter()
+            .rev()
+            .find(|(w, _)| w.to_bits() == omega.to_bits())?;
+        Some(match tried {
+            Tried::Full(s) => s.clone(),
+            &Tried::Curve(at) => {
+                let mut s = self.zero_data();
+                s.omega = omega;
+                let n = scratch.outputs.len() * scratch.cols.len();
+                Self::place(
+                    &mut s,
+                    &scratch.outputs,
+                    &scratch.cols,
+                    self.columns.0.len(),
+                    &scratch.log[at..at + n],
+                );
+                s
+            }
+        })
     }
 
     /// The reduced rotor `r`'s full solution at `omega` if it is an

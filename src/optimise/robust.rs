@@ -24,7 +24,7 @@
 //! every scenario's, so the SLP solves it unchanged.
 
 use super::design::{self, DesignProblem, LocalOptimum, Optimum};
-use super::evaluator::{Evaluator, PointKind};
+use super::evaluator::{Evaluator, PointKind, SearchScratch};
 use super::front::{self, Budgeted, Solve};
 use super::rotor_update::RotorBasis;
 use super::slp::{Linearised, Minimax, SlpSettings};
@@ -223,8 +223,24 @@ fn scenario_terms(
     spec: &DesignSpec,
     x: &[f64],
 ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+    scenario_terms_with(m, spec, x, true)
+}
+
+/// [`scenario_terms`], gradients only if `with_grad` (the values the same
+/// to the bit either way, [`DesignProblem::values_without_budget`]).
+#[allow(clippy::type_complexity)] // the SLP's own pair
+fn scenario_terms_with(
+    m: &Member,
+    spec: &DesignSpec,
+    x: &[f64],
+    with_grad: bool,
+) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
     let xs: Vec<f64> = x.iter().zip(&m.shift).map(|(a, b)| a + b).collect();
-    let (samples, cons) = DesignProblem { ev: &m.ev, spec }.without_budget(&xs)?;
+    let problem = DesignProblem { ev: &m.ev, spec };
+    let (samples, cons) = match with_grad {
+        true => problem.without_budget(&xs)?,
+        false => problem.values_without_budget(&xs)?,
+    };
     let cons = if m.nominal {
         cons
     } else {
@@ -238,7 +254,8 @@ fn scenario_terms(
 /// A design's measure in one scenario: its band peak (m) and its largest
 /// kept constraint value (normalised, > 0 violated).
 pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), AnalysisError> {
-    let (samples, cons) = scenario_terms(m, spec, x)?;
+    // values only: no gradients taken
+    let (samples, cons) = scenario_terms_with(m, spec, x, false)?;
     Ok((
         samples.iter().map(|s| s.value).fold(0.0, f64::max) * 1e-6,
         cons.iter()
@@ -276,6 +293,7 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
         .collect();
     let n = ev.grid.len();
     let mut best: f64 = 0.0;
+    let mut scratch = SearchScratch::default();
     for &p in &responses {
         let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
         for (c, cols) in ranges.iter().enumerate() {
@@ -300,10 +318,13 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
                     ev.grid[i.saturating_sub(1)].omega,
                     ev.grid[(i + 1).min(n - 1)].omega,
                 );
-                // the curve's slots alone, solved for its case's columns alone
+                // the curve's slots alone, solved for its case's columns
+                // alone, in working memory kept across the search
+                let nk = cols.len();
                 let f = |w: f64| -> Result<f64, AnalysisError> {
-                    let v = ev.x0_near(i, w, &slots, cols.clone())?;
-                    Ok(orbit(&v[0], v.get(1).map_or(&[], |y| &y[..]), c))
+                    let v = ev.x0_near(i, w, &slots, cols.clone(), &mut scratch)?;
+                    let (x, y) = v.split_at(nk);
+                    Ok(orbit(x, y, c))
                 };
                 best = best.max(golden_section_max(f, lo, hi)?);
             }
@@ -315,7 +336,7 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
 /// The largest value of `f` on `[lo, hi]` a golden-section search finds
 /// (to 1e-9 of the interval's upper end).
 fn golden_section_max(
-    f: impl Fn(f64) -> Result<f64, AnalysisError>,
+    mut f: impl FnMut(f64) -> Result<f64, AnalysisError>,
     mut lo: f64,
     mut hi: f64,
 ) -> Result<f64, AnalysisError> {
