@@ -12,7 +12,7 @@ use std::time::Instant;
 /// One solve: its job, SLP iterations, seconds, objective and termination.
 type Entry = (Job, usize, f64, f64, String);
 
-struct Log(Mutex<Vec<Entry>>);
+struct Log(Mutex<Vec<Entry>>, Instant, Mutex<Vec<(f64, f64)>>);
 
 impl<E: Send> Runner<E> for Log {
     type Error = E;
@@ -20,6 +20,8 @@ impl<E: Send> Runner<E> for Log {
         let t = Instant::now();
         let s = solve()?;
         let dt = t.elapsed().as_secs_f64();
+        let start = t.duration_since(self.1).as_secs_f64();
+        self.2.lock().unwrap().push((start, start + dt));
         self.0.lock().unwrap().push((
             *job,
             s.result.iterations,
@@ -50,13 +52,34 @@ fn main() {
         .build()
         .unwrap();
     let t = Instant::now();
-    let (l1, l2) = (Log(Mutex::new(vec![])), Log(Mutex::new(vec![])));
+    let log = || Log(Mutex::new(vec![]), t, Mutex::new(vec![]));
+    let (l1, l2) = (log(), log());
     let (rules, free) =
         pool.install(|| both_fronts(&ev, &spec, &bw, &seeds, &l1, &l2, &settings).unwrap());
     println!(
         "both fronts: {:.3} s wall, {threads} threads",
         t.elapsed().as_secs_f64()
     );
+    if std::env::var_os("TIMELINE").is_some() {
+        // the solves running at each moment: how busy the threads were
+        let mut ev: Vec<(f64, i32)> = Vec::new();
+        for l in [&l1, &l2] {
+            for &(a, b) in l.2.lock().unwrap().iter() {
+                ev.extend([(a, 1), (b, -1)]);
+            }
+        }
+        ev.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut running, mut last) = (0i32, 0.0);
+        let mut busy = vec![0.0; 8];
+        for (t, d) in ev {
+            busy[(running as usize).min(7)] += t - last;
+            running += d;
+            last = t;
+        }
+        println!("seconds with 0, 1, 2, 3+ solves running: {:?}", &busy[..4]);
+        let ends = |l: &Log| l.2.lock().unwrap().iter().map(|x| x.1).fold(0.0, f64::max);
+        println!("last solve ends: rules {:.3} s, free {:.3} s", ends(&l1), ends(&l2));
+    }
     for (name, log) in [("rules", &l1), ("free", &l2)] {
         let v = log.0.lock().unwrap();
         let mut by: std::collections::BTreeMap<String, (usize, usize, f64, f64)> =

@@ -697,6 +697,33 @@ pub fn front_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     runner: &R,
     settings: &FrontSettings,
 ) -> Result<Front, R::Error> {
+    let rounds = rounds_after_spread(problem, budgets_w, spread, guides, runner, settings)?;
+    let folds = locate_folds(problem, &rounds, runner, settings)?;
+    Ok(Front {
+        folds,
+        ..rounds.front
+    })
+}
+
+/// A front before its folds are located: every record, each budget's
+/// best, and the designs the rounds continued from (where a fold is
+/// looked for).
+pub struct Rounded {
+    /// The front, its folds not yet located (empty).
+    pub front: Front,
+    anchors: Vec<Option<usize>>,
+}
+
+/// [`front_after_spread`] but the folds: its records and bests are the
+/// front's, which the folds do not change.
+pub fn rounds_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    budgets_w: &[f64],
+    spread: Vec<Record>,
+    guides: &[Option<(f64, Vec<f64>)>],
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<Rounded, R::Error> {
     let mut st = Rounds {
         problem,
         budgets_w,
@@ -723,15 +750,25 @@ pub fn front_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         let records = run_jobs(problem, budgets_w, &jobs, runner, settings)?;
         st.add(records);
     }
-    let anchors = st.anchor;
-    let mut front = Front {
-        budgets_w: budgets_w.to_vec(),
-        records: st.records,
-        best: st.best,
-        folds: Vec::new(),
-    };
-    front.folds = folds(problem, &front, &anchors, runner, settings)?;
-    Ok(front)
+    Ok(Rounded {
+        front: Front {
+            budgets_w: budgets_w.to_vec(),
+            records: st.records,
+            best: st.best,
+            folds: Vec::new(),
+        },
+        anchors: st.anchor,
+    })
+}
+
+/// The folds of the front of `rounds` ([`Front::folds`]).
+pub fn locate_folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
+    problem: &B,
+    rounds: &Rounded,
+    runner: &R,
+    settings: &FrontSettings,
+) -> Result<Vec<Fold>, R::Error> {
+    folds(problem, &rounds.front, &rounds.anchors, runner, settings)
 }
 
 /// Whether the record of `job`, or the design of record `start` itself

@@ -146,22 +146,82 @@ pub fn both_fronts<R: Runner<AnalysisError>, F: Runner<AnalysisError, Error = R:
     free_runner: &F,
     settings: &FrontSettings,
 ) -> Result<(ParetoFront, ParetoFront), R::Error> {
+    let beside = |_: &ParetoFront| Ok(());
+    let (rules, free, ()) = both_fronts_beside(
+        ev,
+        spec,
+        budgets_w,
+        seeds,
+        rules_runner,
+        free_runner,
+        settings,
+        beside,
+    )?;
+    Ok((rules, free))
+}
+
+/// [`both_fronts`], and `beside` of the front with the rules, run as soon
+/// as that front is complete, beside the rest of the second front. The
+/// second front's rounds need the first front's points only, not its
+/// folds, so the first front's folds run beside them too: the fronts'
+/// last rounds and bisections have fewer jobs than cores, and the two
+/// fronts fill each other's idle cores. Every result is the same as
+/// [`both_fronts`]' one front after the other: each solve depends only
+/// on its start.
+#[allow(clippy::too_many_arguments)] // two fronts' runners beside the front's data
+pub fn both_fronts_beside<R, F, T, W>(
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    budgets_w: &[f64],
+    seeds: &[Vec<f64>],
+    rules_runner: &R,
+    free_runner: &F,
+    settings: &FrontSettings,
+    beside: W,
+) -> Result<(ParetoFront, ParetoFront, T), R::Error>
+where
+    R: Runner<AnalysisError>,
+    F: Runner<AnalysisError, Error = R::Error>,
+    W: FnOnce(&ParetoFront) -> Result<T, R::Error> + Send,
+    T: Send,
+{
     let free = spec.without_rules();
+    let problem = DesignProblem { ev, spec };
     let (rules, free_spread) = rayon::join(
-        || pareto_front(ev, spec, budgets_w, seeds, &[], rules_runner, settings),
+        || {
+            let spread = spread(ev, spec, budgets_w, seeds, rules_runner, settings)?;
+            front::rounds_after_spread(&problem, budgets_w, spread, &[], rules_runner, settings)
+        },
         || spread(ev, &free, budgets_w, seeds, free_runner, settings),
     );
     let rules = rules?;
-    let free = pareto_front_after_spread(
-        ev,
-        &free,
-        budgets_w,
-        free_spread?,
-        &rules.points,
-        free_runner,
-        settings,
-    )?;
-    Ok((rules, free))
+    let (points, least_power) = points_of(ev, spec, &rules.front, settings)?;
+    let guides = points.clone();
+    let (rules, free) = rayon::join(
+        || -> Result<_, R::Error> {
+            let folds = front::locate_folds(&problem, &rules, rules_runner, settings)?;
+            let front = ParetoFront {
+                points,
+                least_power,
+                folds: folds_of(&folds, settings),
+            };
+            let extra = beside(&front)?;
+            Ok((front, extra))
+        },
+        || {
+            pareto_front_after_spread(
+                ev,
+                &free,
+                budgets_w,
+                free_spread?,
+                &guides,
+                free_runner,
+                settings,
+            )
+        },
+    );
+    let (rules, extra) = rules?;
+    Ok((rules, free?, extra))
 }
 
 /// The spread of the front of `spec`'s problem ([`front::spread`]): it
@@ -202,10 +262,32 @@ pub fn pareto_front_after_spread<R: Runner<AnalysisError>>(
                 .then(|| (o.objective_m * 1e6, variables_of(&o.designs)))
         })
         .collect();
-    let f = front::front_after_spread(&problem, budgets_w, spread, &guides, runner, settings)?;
+    let rounds =
+        front::rounds_after_spread(&problem, budgets_w, spread, &guides, runner, settings)?;
+    // the points need the records only: beside the folds' bisection
+    let (points, folds) = rayon::join(
+        || points_of(ev, spec, &rounds.front, settings),
+        || front::locate_folds(&problem, &rounds, runner, settings),
+    );
+    let (points, least_power) = points?;
+    Ok(ParetoFront {
+        points,
+        least_power,
+        folds: folds_of(&folds?, settings),
+    })
+}
+
+/// A front's points and least-power designs, from its records.
+fn points_of(
+    ev: &Evaluator,
+    spec: &DesignSpec,
+    f: &front::Front,
+    settings: &FrontSettings,
+) -> Result<(Vec<ParetoPoint>, Vec<LeastPowerPoint>), AnalysisError> {
+    let budgets_w = &f.budgets_w;
     let points = (0..budgets_w.len())
         .into_par_iter()
-        .map(|k| point(ev, spec, &f, k, settings))
+        .map(|k| point(ev, spec, f, k, settings))
         .collect::<Result<Vec<_>, AnalysisError>>()?;
     let least_power = f
         .records
@@ -220,9 +302,13 @@ pub fn pareto_front_after_spread<R: Runner<AnalysisError>>(
             designs: super::DesignVector(r.solve.result.x.clone()).designs(),
         })
         .collect();
+    Ok((points, least_power))
+}
+
+/// A front's folds in designs.
+fn folds_of(folds: &[front::Fold], settings: &FrontSettings) -> Vec<ParetoFold> {
     let tol = settings.slp.feasibility;
-    let folds = f
-        .folds
+    folds
         .iter()
         .map(|fold| ParetoFold {
             bracket_w: fold.bracket_w,
@@ -237,12 +323,7 @@ pub fn pareto_front_after_spread<R: Runner<AnalysisError>>(
                 })
                 .collect(),
         })
-        .collect();
-    Ok(ParetoFront {
-        points,
-        least_power,
-        folds,
-    })
+        .collect()
 }
 
 /// The point at budget `k`: the envelope's best design, tie-broken, with

@@ -238,40 +238,50 @@ fn fold_branch(
     })
 }
 
-/// Every fold of both fronts, explained by its two sides.
+/// The folds of one front, each explained by its two sides (analysed in
+/// parallel, beside the baseline's critical speeds unless `baseline`
+/// gives them), and the baseline's critical speeds (none without folds).
+#[allow(clippy::too_many_arguments)] // the model, the front, and what is known
 fn fold_reports(
     problem: &Problem,
     base: &LinearSystem,
     ev: &Evaluator,
     spec: &DesignSpec,
-    rules: &ParetoFront,
-    free: &ParetoFront,
-) -> Result<Vec<FoldReport>, AnalysisError> {
-    let all: Vec<(Front, &ParetoFold, DesignSpec)> = rules
-        .folds
-        .iter()
-        .map(|f| (Front::Rules, f, spec.clone()))
-        .chain(
-            free.folds
-                .iter()
-                .map(|f| (Front::Free, f, spec.without_rules())),
-        )
-        .collect();
-    if all.is_empty() {
-        return Ok(Vec::new());
+    front: Front,
+    folds: &[ParetoFold],
+    baseline: Option<Vec<CriticalSpeed>>,
+) -> Result<(Vec<FoldReport>, Option<Vec<CriticalSpeed>>), AnalysisError> {
+    if folds.is_empty() {
+        return Ok((Vec::new(), baseline));
     }
-    let baseline = criticals(problem, base)?;
-    all.par_iter()
-        .map(|(front, fold, spec)| {
-            Ok(FoldReport {
-                front: *front,
-                fold: (*fold).clone(),
-                baseline_critical_speeds: baseline.clone(),
-                from: fold_branch(problem, base, ev, spec, &fold.from)?,
-                to: fold_branch(problem, base, ev, spec, &fold.to)?,
-            })
+    let (baseline, sides) = rayon::join(
+        || baseline.map_or_else(|| criticals(problem, base), Ok),
+        || {
+            folds
+                .par_iter()
+                .map(|fold| {
+                    let (from, to) = rayon::join(
+                        || fold_branch(problem, base, ev, spec, &fold.from),
+                        || fold_branch(problem, base, ev, spec, &fold.to),
+                    );
+                    Ok((from?, to?))
+                })
+                .collect::<Result<Vec<_>, AnalysisError>>()
+        },
+    );
+    let baseline = baseline?;
+    let reports = folds
+        .iter()
+        .zip(sides?)
+        .map(|(fold, (from, to))| FoldReport {
+            front,
+            fold: fold.clone(),
+            baseline_critical_speeds: baseline.clone(),
+            from,
+            to,
         })
-        .collect()
+        .collect();
+    Ok((reports, Some(baseline)))
 }
 
 /// Optimise from `warm` and `halton` spread starts, in parallel, each
@@ -369,12 +379,11 @@ pub fn run_optimisation(
     let hand: Option<Vec<DamperDesign>> = problem.dampers.iter().map(|d| d.hand).collect();
     let warm: Vec<Vec<DamperDesign>> = hand.clone().into_iter().collect();
     let t = std::time::Instant::now();
-    let (front, free) = if pareto {
-        fronts(problem, ev, &spec, &warm, work)?
+    let (front, free, folds) = if pareto {
+        fronts(problem, base, ev, &spec, &warm, work)?
     } else {
         Default::default()
     };
-    let folds = fold_reports(problem, base, ev, &spec, &front, &free)?;
     let pareto_seconds = t.elapsed().as_secs_f64();
     let t = std::time::Instant::now();
     let cold = warm.len() + design::corner_designs(&spec).len();
@@ -417,14 +426,17 @@ pub fn run_optimisation(
     })
 }
 
-/// The fronts with and without the pole/zero rules ([`pareto::both_fronts`]).
+/// The fronts with and without the pole/zero rules
+/// ([`pareto::both_fronts_beside`]) and every fold explained: the folds of
+/// the front with the rules beside the other front's rounds.
 fn fronts(
     problem: &Problem,
+    base: &LinearSystem,
     ev: &Evaluator,
     spec: &DesignSpec,
     warm: &[Vec<DamperDesign>],
     work: &Work,
-) -> Result<(ParetoFront, ParetoFront), StudyError> {
+) -> Result<(ParetoFront, ParetoFront, Vec<FoldReport>), StudyError> {
     let o = &problem.optimizer;
     let obs: &dyn Observer = work.observer;
     let b = budgets(o.pareto_power_w.0, o.pareto_power_w.1, o.pareto_budgets);
@@ -443,7 +455,18 @@ fn fronts(
         front,
         counter: &counter,
     };
-    pareto::both_fronts(
+    let rules_folds = |rules: &ParetoFront| -> Result<_, StudyError> {
+        Ok(fold_reports(
+            problem,
+            base,
+            ev,
+            spec,
+            Front::Rules,
+            &rules.folds,
+            None,
+        )?)
+    };
+    let (rules, free, (mut folds, baseline)) = pareto::both_fronts_beside(
         ev,
         spec,
         &b,
@@ -451,5 +474,18 @@ fn fronts(
         &runner(Front::Rules),
         &runner(Front::Free),
         &settings,
-    )
+        rules_folds,
+    )?;
+    let free_spec = spec.without_rules();
+    let (free_folds, _) = fold_reports(
+        problem,
+        base,
+        ev,
+        &free_spec,
+        Front::Free,
+        &free.folds,
+        baseline,
+    )?;
+    folds.extend(free_folds);
+    Ok((rules, free, folds))
 }
