@@ -70,7 +70,7 @@ fn main() {
         }
         ev.sort_by(|a, b| a.0.total_cmp(&b.0));
         let (mut running, mut last) = (0i32, 0.0);
-        let mut busy = vec![0.0; 8];
+        let mut busy = [0.0; 8];
         for (t, d) in ev {
             busy[(running as usize).min(7)] += t - last;
             running += d;
@@ -78,7 +78,11 @@ fn main() {
         }
         println!("seconds with 0, 1, 2, 3+ solves running: {:?}", &busy[..4]);
         let ends = |l: &Log| l.2.lock().unwrap().iter().map(|x| x.1).fold(0.0, f64::max);
-        println!("last solve ends: rules {:.3} s, free {:.3} s", ends(&l1), ends(&l2));
+        println!(
+            "last solve ends: rules {:.3} s, free {:.3} s",
+            ends(&l1),
+            ends(&l2)
+        );
     }
     for (name, log) in [("rules", &l1), ("free", &l2)] {
         let v = log.0.lock().unwrap();
