@@ -122,7 +122,19 @@ fn fronts(
     let settings = FrontSettings::new(samd_opt::optimise::design::front_slp_settings(
         o.max_iterations,
     ));
-    let both = || both_fronts(ev, spec, &b, &seeds, &Direct, &Direct, &settings).unwrap();
+    let both = || {
+        both_fronts(
+            ev,
+            spec,
+            &b,
+            &seeds,
+            &Direct,
+            &Direct,
+            &settings,
+            |_| Ok(()),
+        )
+        .unwrap()
+    };
     let mut g = c.benchmark_group("pareto");
     g.sample_size(10);
     for threads in [1, 2] {

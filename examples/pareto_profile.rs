@@ -54,8 +54,8 @@ fn main() {
     let t = Instant::now();
     let log = || Log(Mutex::new(vec![]), t, Mutex::new(vec![]));
     let (l1, l2) = (log(), log());
-    let (rules, free) =
-        pool.install(|| both_fronts(&ev, &spec, &bw, &seeds, &l1, &l2, &settings).unwrap());
+    let (rules, free, ()) = pool
+        .install(|| both_fronts(&ev, &spec, &bw, &seeds, &l1, &l2, &settings, |_| Ok(())).unwrap());
     println!(
         "both fronts: {:.3} s wall, {threads} threads",
         t.elapsed().as_secs_f64()

@@ -480,7 +480,10 @@ fn lp_rotor_both_fronts_are_the_same_with_one_and_two_threads() {
             .build()
             .unwrap()
             .install(|| {
-                pareto::both_fronts(&ev, &spec, &b, &seeds, &Direct, &Direct, &settings).unwrap()
+                pareto::both_fronts(&ev, &spec, &b, &seeds, &Direct, &Direct, &settings, |_| {
+                    Ok(())
+                })
+                .unwrap()
             })
     };
     assert_eq!(run(1), run(2));

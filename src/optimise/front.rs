@@ -648,7 +648,8 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
 }
 
 /// The front of `problem` over `budgets_w` (ascending): every budget from
-/// each of `seeds` moved into it ([`spread`]), then [`front_after_spread`].
+/// each of `seeds` moved into it ([`spread`]), then its rounds
+/// ([`rounds_after_spread`]) and its folds ([`locate_folds`]).
 pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     problem: &B,
     budgets_w: &[f64],
@@ -658,7 +659,12 @@ pub fn front<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     settings: &FrontSettings,
 ) -> Result<Front, R::Error> {
     let spread = spread(problem, budgets_w, seeds, runner, settings)?;
-    front_after_spread(problem, budgets_w, spread, guides, runner, settings)
+    let rounds = rounds_after_spread(problem, budgets_w, spread, guides, runner, settings)?;
+    let folds = locate_folds(problem, &rounds, runner, settings)?;
+    Ok(Front {
+        folds,
+        ..rounds.front
+    })
 }
 
 /// The spread of a front: every budget from each of `seeds` moved into
@@ -685,26 +691,6 @@ pub fn spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     run_jobs(problem, budgets_w, &jobs, runner, settings)
 }
 
-/// The front from its `spread` ([`spread`]'s records): rounds of
-/// continuation, resumption and least power, then the folds located.
-/// `guides[k]`, if given, is a design known at budget `k` with its
-/// objective (another front's): a budget it beats is solved from it too.
-pub fn front_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
-    problem: &B,
-    budgets_w: &[f64],
-    spread: Vec<Record>,
-    guides: &[Option<(f64, Vec<f64>)>],
-    runner: &R,
-    settings: &FrontSettings,
-) -> Result<Front, R::Error> {
-    let rounds = rounds_after_spread(problem, budgets_w, spread, guides, runner, settings)?;
-    let folds = locate_folds(problem, &rounds, runner, settings)?;
-    Ok(Front {
-        folds,
-        ..rounds.front
-    })
-}
-
 /// A front before its folds are located: every record, each budget's
 /// best, and the designs the rounds continued from (where a fold is
 /// looked for).
@@ -714,8 +700,11 @@ pub struct Rounded {
     anchors: Vec<Option<usize>>,
 }
 
-/// [`front_after_spread`] but the folds: its records and bests are the
-/// front's, which the folds do not change.
+/// The front from its `spread` ([`spread`]'s records) but its folds:
+/// rounds of continuation, resumption and least power, then the polish.
+/// `guides[k]`, if given, is a design known at budget `k` with its
+/// objective (another front's): a budget it beats is solved from it too.
+/// Its records and bests are the front's: the folds do not change them.
 pub fn rounds_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     problem: &B,
     budgets_w: &[f64],

@@ -132,44 +132,16 @@ pub fn pareto_front<R: Runner<AnalysisError>>(
 
 /// Both fronts of `spec`'s problem: with its pole/zero rules, and without
 /// them guided by the first (the rules only remove designs, so each
-/// optimum with them is a design without them). The second front's spread
-/// needs no guides and runs beside the first front, which keeps both
-/// cores busy through the first front's rounds of few jobs; every result
-/// is the same as one front after the other.
+/// optimum with them is a design without them), and `beside` of the
+/// first, run as soon as it is complete. The second front's spread needs
+/// no guides and runs beside the first front, and its rounds need the
+/// first front's points only, not its folds: the first front's folds and
+/// `beside` run beside them. The fronts' last rounds and bisections have
+/// fewer jobs than cores, so each fills the other's idle cores; every
+/// result is the same as one front after the other (each solve depends
+/// only on its start).
 #[allow(clippy::too_many_arguments)] // two fronts' runners beside the front's data
-pub fn both_fronts<R: Runner<AnalysisError>, F: Runner<AnalysisError, Error = R::Error>>(
-    ev: &Evaluator,
-    spec: &DesignSpec,
-    budgets_w: &[f64],
-    seeds: &[Vec<f64>],
-    rules_runner: &R,
-    free_runner: &F,
-    settings: &FrontSettings,
-) -> Result<(ParetoFront, ParetoFront), R::Error> {
-    let beside = |_: &ParetoFront| Ok(());
-    let (rules, free, ()) = both_fronts_beside(
-        ev,
-        spec,
-        budgets_w,
-        seeds,
-        rules_runner,
-        free_runner,
-        settings,
-        beside,
-    )?;
-    Ok((rules, free))
-}
-
-/// [`both_fronts`], and `beside` of the front with the rules, run as soon
-/// as that front is complete, beside the rest of the second front. The
-/// second front's rounds need the first front's points only, not its
-/// folds, so the first front's folds run beside them too: the fronts'
-/// last rounds and bisections have fewer jobs than cores, and the two
-/// fronts fill each other's idle cores. Every result is the same as
-/// [`both_fronts`]' one front after the other: each solve depends only
-/// on its start.
-#[allow(clippy::too_many_arguments)] // two fronts' runners beside the front's data
-pub fn both_fronts_beside<R, F, T, W>(
+pub fn both_fronts<R, F, T, W>(
     ev: &Evaluator,
     spec: &DesignSpec,
     budgets_w: &[f64],

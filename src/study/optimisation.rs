@@ -427,7 +427,7 @@ pub fn run_optimisation(
 }
 
 /// The fronts with and without the pole/zero rules
-/// ([`pareto::both_fronts_beside`]) and every fold explained: the folds of
+/// ([`pareto::both_fronts`]) and every fold explained: the folds of
 /// the front with the rules beside the other front's rounds.
 fn fronts(
     problem: &Problem,
@@ -466,7 +466,7 @@ fn fronts(
             None,
         )?)
     };
-    let (rules, free, (mut folds, baseline)) = pareto::both_fronts_beside(
+    let (rules, free, (mut folds, baseline)) = pareto::both_fronts(
         ev,
         spec,
         &b,
