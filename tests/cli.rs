@@ -313,6 +313,24 @@ fn timings_give_each_stage_its_start_and_its_seconds() {
             .count();
         assert_eq!(n, 1, "{name}");
     }
+    // each stage's end is told, not taken as the next stage's start: the
+    // robust optimiser runs until its own branch's next stage (the worst
+    // case) begins, though the run-up optimiser began beside it long before
+    let stage = |name: &str| {
+        let s = stages
+            .iter()
+            .find(|s| s["stage"].as_str().unwrap().starts_with(name))
+            .unwrap();
+        (
+            s["start_s"].as_f64().unwrap(),
+            s["seconds"].as_f64().unwrap(),
+        )
+    };
+    let (robust, worst) = (stage("robust optimiser"), stage("worst case of"));
+    assert!(
+        robust.1 >= 0.5 * (worst.0 - robust.0),
+        "the robust optimiser {robust:?} ends where the worst case {worst:?} begins"
+    );
 }
 
 // Truth: the run's own printed verdict and the facts it rests on, read
