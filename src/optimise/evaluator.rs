@@ -108,6 +108,8 @@ type Opening = (u64, Option<Vec<Vec<c64>>>);
 /// A peak search's working memory, kept across its evaluations
 /// ([`Evaluator::amplitude_in_search`], [`Evaluator::x0_near`]): the reduced
 /// rotor's solve, the curve's speed data, and what each speed tried gave.
+/// It knows its curve but not its evaluator: one scratch serves one
+/// evaluator's searches (a fresh one per refinement), never two rotors'.
 #[derive(Debug, Default)]
 pub struct SearchScratch {
     /// The search's grid speed, point and case.

@@ -618,8 +618,10 @@ fn optimise_stage(
             return Ok((None, None));
         }
         let t = std::time::Instant::now();
+        work.check()?;
         let o = robust::optimise(problem, &ev, &opt.spec, &opt.optimum.designs, work)?;
         let seconds = t.elapsed().as_secs_f64();
+        work.check()?;
         let mut with_robust = nominal.to_vec();
         if let Some(r) = o.as_ref().filter(|r| r.optimum.feasible) {
             let _stage = Stage::begin(work.observer, "robust design: its analyses");

@@ -176,6 +176,10 @@ pub fn verify(
     let all: Vec<&Member> = set.iter().chain(&check).collect();
     let worst = robust::worst_case_m(&all, spec, &ds)?;
     drop(stage);
+    // nothing of the robust study is kept: an interrupt stops it here
+    // rather than after the Monte Carlo (the run-up optimiser beside it
+    // waits for this branch)
+    work.check()?;
     let r = &problem.robust;
     let _stage = Stage::begin(
         work.observer,
