@@ -71,17 +71,19 @@ fn row_patterns(mats: &[&Mat<f64>]) -> (Vec<Vec<usize>>, Vec<f64>) {
     let n = mats.first().map_or(0, |m| m.nrows());
     let mut rows = vec![Vec::new(); n];
     let mut largest = vec![0.0f64; mats.len()];
+    let mut nonzero = vec![false; n];
     for j in 0..n {
-        for i in 0..n {
-            let mut nonzero = false;
-            for (a, big) in mats.iter().zip(largest.iter_mut()) {
-                let v = a[(i, j)];
+        nonzero.fill(false);
+        // each matrix's column as a slice: no index checks an entry, each
+        // matrix's largest taken over its entries in the same order
+        for (a, big) in mats.iter().zip(largest.iter_mut()) {
+            for (nz, &v) in nonzero.iter_mut().zip(a.col_as_slice(j)) {
                 *big = big.max(v.abs());
-                nonzero |= v != 0.0;
+                *nz |= v != 0.0;
             }
-            if nonzero {
-                rows[i].push(j);
-            }
+        }
+        for (row, _) in rows.iter_mut().zip(&nonzero).filter(|(_, nz)| **nz) {
+            row.push(j);
         }
     }
     (rows, largest)
@@ -535,4 +537,41 @@ pub fn solve(
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Truth: the definition, entry by entry: row `i` lists column `j`
+    /// where any matrix is nonzero there (a `-0` is zero), ascending, and
+    /// each matrix's largest magnitude over all its entries.
+    #[test]
+    fn row_patterns_by_column_slices_are_the_entrywise_ones() {
+        let n = 7;
+        let entry = |s: usize, i: usize, j: usize| match (i * 5 + j * 3 + s) % 4 {
+            0 => 0.0,
+            1 => -0.0,
+            2 => (i as f64 - j as f64) * (s + 1) as f64,
+            _ => -1.5e-3 * (i + 2 * j + s) as f64,
+        };
+        let mats: Vec<Mat<f64>> = (0..3)
+            .map(|s| Mat::from_fn(n, n, |i, j| entry(s, i, j)))
+            .collect();
+        let refs: Vec<&Mat<f64>> = mats.iter().collect();
+        let (rows, largest) = row_patterns(&refs);
+        for (i, row) in rows.iter().enumerate() {
+            let want: Vec<usize> = (0..n)
+                .filter(|&j| (0..3).any(|s| entry(s, i, j) != 0.0))
+                .collect();
+            assert_eq!(row, &want, "row {i}");
+        }
+        for (s, &big) in largest.iter().enumerate() {
+            let want = (0..n * n)
+                .map(|e| entry(s, e / n, e % n).abs())
+                .fold(0.0, f64::max);
+            assert_eq!(big.to_bits(), want.to_bits(), "matrix {s}");
+        }
+        assert!(rows.iter().any(|r| r.len() < n), "some zeros skipped");
+    }
 }

@@ -69,8 +69,48 @@ pub struct RotorChange {
     /// `[dK, dC, dM]`, each n x n row-major (n update DOFs): `D(w) = dK + i w
     /// dC - w^2 dM`.
     d: [Vec<c64>; 3],
+    /// The entries of `D(w)` that can be nonzero, column by column.
+    pattern: Pattern,
     /// Each toleranced disk's eccentricity factor minus 1.
     ecc: Vec<f64>,
+}
+
+/// The nonzero entries of an n x n row-major matrix by columns: column
+/// `b`'s rows `rows[starts[b]..starts[b + 1]]`, ascending.
+#[derive(Debug, Clone, PartialEq)]
+struct Pattern {
+    starts: Vec<usize>,
+    rows: Vec<usize>,
+}
+
+impl Pattern {
+    /// The entries where any of `mats` (n x n, row-major) is nonzero.
+    fn of(n: usize, mats: &[Vec<c64>]) -> Self {
+        let mut starts = vec![0];
+        let mut rows = Vec::new();
+        for b in 0..n {
+            rows.extend((0..n).filter(|&a| mats.iter().any(|m| m[a * n + b] != ZERO)));
+            starts.push(rows.len());
+        }
+        Pattern { starts, rows }
+    }
+
+    /// `v D` appended to `out` (`out[b] = sum_a v[a] D[a][b]`), `dd` the
+    /// pattern's entries of `D` in its order: each sum from zero over the
+    /// pattern's rows in ascending order. For finite `v` that is the dense
+    /// sum to the bit: a skipped term `v[a] * 0` is a zero (of either
+    /// sign), the sum from `+0` is never `-0` (`+0 + -0` and an exact
+    /// cancellation round to `+0`), and `s + (+-0)` is `s` for every `s`
+    /// that is not `-0`.
+    fn times(&self, v: &[c64], dd: &[c64], out: &mut Vec<c64>) {
+        for w in self.starts.windows(2) {
+            let mut acc = ZERO;
+            for (&a, &d) in self.rows[w[0]..w[1]].iter().zip(&dd[w[0]..w[1]]) {
+                acc += v[a] * d;
+            }
+            out.push(acc);
+        }
+    }
 }
 
 /// The working memory of [`RotorBasis::update_with`], row-major.
@@ -298,7 +338,8 @@ impl RotorBasis {
                 _ => {}
             }
         }
-        RotorChange { d, ecc }
+        let pattern = Pattern::of(n, &d);
+        RotorChange { d, pattern, ecc }
     }
 
     /// The scenario's speed data at `omega` from the nominal values
@@ -328,34 +369,33 @@ impl RotorBasis {
         // `x[row * cols + col]`, the load columns then the dampers' loads
         sc.x.clear();
         for v in values {
-            for c in 0..nc {
-                let mut r = v[c];
-                for k in 0..ne {
-                    r += v[nc + k] * self.phase[c][k] * ch.ecc[k];
+            let alone = &v[nc..ext];
+            for (&v_c, phase) in v[..nc].iter().zip(&self.phase) {
+                let mut r = v_c;
+                for ((&a, &p), &e) in alone.iter().zip(phase).zip(&ch.ecc) {
+                    r += a * p * e;
                 }
                 sc.x.push(r);
             }
             sc.x.extend_from_slice(&v[ext..ext + nk]);
         }
         let (w, w2) = (c64::new(0.0, omega), omega * omega);
+        // `D(w)`'s entries that can be nonzero (most are zero: a bearing
+        // couples its node and support axis by axis)
+        let p = &ch.pattern;
         sc.dd.clear();
-        sc.dd
-            .extend((0..n * n).map(|e| ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e]));
-        let dd = &sc.dd;
-        // G = W_U D for every output row (`g[row * n + b]`); M = I + G at
-        // the update rows
+        sc.dd.extend((0..n).flat_map(|b| {
+            p.rows[p.starts[b]..p.starts[b + 1]].iter().map(move |&a| {
+                let e = a * n + b;
+                ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e]
+            })
+        }));
+        // G = W_U D for every output row (`g[row * n + b]`), W_U the
+        // output's responses to the update DOFs' unit loads (finite: the
+        // solves check); M = I + G at the update rows
         sc.g.clear();
         for v in values {
-            // the output's responses to the update DOFs' unit loads, W_U;
-            // each sum from zero, term by term, as `Iterator::sum` adds
-            let wu = &v[ext + nk..ext + nk + n];
-            for b in 0..n {
-                let mut acc = ZERO;
-                for (a, &u) in wu.iter().enumerate() {
-                    acc += u * dd[a * n + b];
-                }
-                sc.g.push(acc);
-            }
+            p.times(&v[ext + nk..ext + nk + n], &sc.dd, &mut sc.g);
         }
         let (x, g) = (&sc.x, &sc.g);
         sc.m.clear();
@@ -421,5 +461,86 @@ impl RotorBasis {
                 change,
             }),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dense product `v D` as the update made it before the pattern:
+    /// each sum from zero over every row in order.
+    fn dense_times(n: usize, v: &[c64], d: &[c64]) -> Vec<c64> {
+        (0..n)
+            .map(|b| {
+                let mut acc = ZERO;
+                for (a, &u) in v.iter().enumerate() {
+                    acc += u * d[a * n + b];
+                }
+                acc
+            })
+            .collect()
+    }
+
+    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
+    /// Truth: IEEE arithmetic, the dense loop (every term, zeros too).
+    /// Skipping the zero entries of `D` gives the same bits, signs of zero
+    /// included, over factors with signed zeros, exact cancellations
+    /// (products that sum to zero) and a column with no nonzero entry.
+    #[test]
+    fn the_pattern_s_product_is_the_dense_one_to_the_bit() {
+        let n = 5;
+        let c = c64::new;
+        let values = [1.5, -2.25, 0.0, -0.0, 3.0e-300, -7.0e10, 1.0, -1.0];
+        let mut d = vec![ZERO; n * n];
+        // column 0: one entry; column 1: none; column 2: entries that
+        // cancel against each other for some v; column 3: -0 entries kept
+        // zero; column 4: full
+        d[2 * n] = c(2.0, -1.0);
+        d[2] = c(1.0, 1.0);
+        d[n + 2] = c(-1.0, -1.0);
+        d[3 * n + 3] = c(-0.0, -0.0);
+        d[3] = c(-0.0, 0.0);
+        for a in 0..n {
+            d[a * n + 4] = c(0.5 * a as f64 - 1.0, -0.25);
+        }
+        let pattern = Pattern::of(n, &[d.clone()]);
+        assert_eq!(pattern.starts, vec![0, 1, 1, 3, 3, 8]);
+        let dd: Vec<c64> = (0..n)
+            .flat_map(|b| {
+                pattern.rows[pattern.starts[b]..pattern.starts[b + 1]]
+                    .iter()
+                    .map(move |&a| a * n + b)
+            })
+            .map(|e| d[e])
+            .collect();
+        let mut checked = 0;
+        for i in 0..values.len() {
+            for j in 0..values.len() {
+                for k in 0..values.len() {
+                    let v: Vec<c64> = (0..n)
+                        .map(|a| {
+                            let r = values[(i + a * j) % values.len()];
+                            let m = values[(k + a) % values.len()];
+                            c(r, m)
+                        })
+                        .collect();
+                    let mut got = Vec::new();
+                    pattern.times(&v, &dd, &mut got);
+                    assert_eq!(bits(&got), bits(&dense_times(n, &v, &d)), "v = {v:?}");
+                    checked += 1;
+                }
+            }
+        }
+        // with v[0] = v[1] column 2's two terms cancel exactly
+        let v = vec![c(1.0, 2.0), c(1.0, 2.0), ZERO, c(-0.0, -0.0), c(3.0, -0.0)];
+        let mut got = Vec::new();
+        pattern.times(&v, &dd, &mut got);
+        assert_eq!(got[2], ZERO);
+        assert_eq!(bits(&got), bits(&dense_times(n, &v, &d)));
+        assert_eq!(checked, 512);
     }
 }
