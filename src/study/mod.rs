@@ -636,22 +636,28 @@ fn optimise_stage(
     };
     let run_up_branch = || -> Result<_, StudyError> {
         let (true, Some(input)) = (runs_up, &problem.run_up) else {
-            return Ok(None);
+            return Ok((None, None));
         };
         let _stage = Stage::begin(
             work.observer,
             "run-up optimiser: dampers and windows on the reduced model",
         );
-        run_up::optimise_from(problem, built, input, &opt.spec, nominal, work)
+        let o = run_up::optimise_from(problem, built, input, &opt.spec, nominal, work)?;
+        // its linear analyses too, beside the robust branch's Monte Carlo
+        let design = match o.as_ref().filter(|o| o.feasible) {
+            Some(o) => {
+                let fitted = run_up::windowed_dampers(problem, &o.designs, &o.windows_rad_s);
+                Some(analyse(DesignKind::OptimisedRunUp, fitted)?)
+            }
+            None => None,
+        };
+        Ok((o, design))
     };
-    let (robust_part, run_up_optimum) = rayon::join(robust_branch, run_up_branch);
+    let (robust_part, run_up_part) = rayon::join(robust_branch, run_up_branch);
     let (robust_design, robust_study) = robust_part?;
-    let run_up_optimum = run_up_optimum?;
+    let (run_up_optimum, run_up_design) = run_up_part?;
     designs.extend(robust_design);
-    if let Some(o) = run_up_optimum.as_ref().filter(|o| o.feasible) {
-        let fitted = run_up::windowed_dampers(problem, &o.designs, &o.windows_rad_s);
-        designs.push(analyse(DesignKind::OptimisedRunUp, fitted)?);
-    }
+    designs.extend(run_up_design);
     Ok((Some(opt), robust_study, run_up_optimum))
 }
 
