@@ -622,17 +622,19 @@ fn optimise_stage(
         let o = robust::optimise(problem, &ev, &opt.spec, &opt.optimum.designs, work)?;
         let seconds = t.elapsed().as_secs_f64();
         work.check()?;
-        let mut with_robust = nominal.to_vec();
-        if let Some(r) = o.as_ref().filter(|r| r.optimum.feasible) {
-            let _stage = Stage::begin(work.observer, "robust design: its analyses");
-            let fitted = fit(problem, &r.optimum.designs);
-            with_robust.push(analyse(DesignKind::Robust, fitted)?);
-        }
+        let design = match o.as_ref().filter(|r| r.optimum.feasible) {
+            Some(r) => {
+                let _stage = Stage::begin(work.observer, "robust design: its analyses");
+                Some(analyse(
+                    DesignKind::Robust,
+                    fit(problem, &r.optimum.designs),
+                )?)
+            }
+            None => None,
+        };
+        let with_robust: Vec<DesignResult> = nominal.iter().chain(&design).cloned().collect();
         let study = robust::verify(problem, &ev, &opt.spec, o, &with_robust, work, seconds)?;
-        Ok((
-            with_robust.pop().filter(|d| d.kind == DesignKind::Robust),
-            Some(study),
-        ))
+        Ok((design, Some(study)))
     };
     let run_up_branch = || -> Result<_, StudyError> {
         let (true, Some(input)) = (runs_up, &problem.run_up) else {
