@@ -4,6 +4,7 @@
 
 mod common;
 
+use samd_opt::optimise::design::{variables_of, DesignProblem};
 use samd_opt::optimise::front::{FrontSettings, Job, Runner, Solve};
 use samd_opt::optimise::pareto::{both_fronts, budgets, seeds};
 use std::sync::Mutex;
@@ -46,7 +47,13 @@ fn main() {
     if let Ok(v) = std::env::var("SPREAD") {
         settings.spread_iterations = v.parse().unwrap();
     }
-    eprintln!("spread {}", settings.spread_iterations);
+    if std::env::var_os("NO_GIVE_UP").is_some() {
+        settings.scout_give_up = None;
+    }
+    eprintln!(
+        "spread {}, give up {:?}",
+        settings.spread_iterations, settings.scout_give_up
+    );
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -104,10 +111,26 @@ fn main() {
             }
         }
     }
-    for (name, f) in [("rules", &rules), ("free", &free)] {
+    for (name, f, spec) in [
+        ("rules", &rules, &spec),
+        ("free", &free, &spec.without_rules()),
+    ] {
         for pt in &f.points {
+            // where no design is feasible, how far the reported one is:
+            // its constraints' violations, the budget's among them
+            let over = if pt.optimum.feasible {
+                String::new()
+            } else {
+                let s = spec.with_budget(pt.power_budget_w);
+                let problem = DesignProblem { ev: &ev, spec: &s };
+                let (_, cons) = problem
+                    .linearise(&variables_of(&pt.optimum.designs))
+                    .unwrap();
+                let v: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
+                format!(" violation {v:.9e}")
+            };
             println!(
-                "{name} {:.6e} {:.12e} {}",
+                "{name} {:.6e} {:.12e} {}{over}",
                 pt.power_budget_w, pt.optimum.objective_m, pt.optimum.feasible
             );
         }

@@ -24,7 +24,7 @@
 //! caller runs each solve through a [`Runner`], which may keep it (the
 //! study's store) or take a kept one; this module keeps nothing.
 
-use super::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
+use super::slp::{self, GiveUp, Linearised, Minimax, SlpResult, SlpSettings, Termination};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -318,6 +318,13 @@ pub struct FrontSettings {
     /// is kept); one still infeasible is given up, since every budget is
     /// also continued from its neighbours' best designs.
     pub spread_iterations: usize,
+    /// When a scout still infeasible is given up before the spread's limit
+    /// (none: at the limit). lp_rotor's front with the rules has no design
+    /// below 0.136 W: its scouts there stall at a violation near 1 within
+    /// 10-20 iterations and ran to the limit; a scout that reaches a
+    /// design has its violation fall by orders of magnitude in a few
+    /// iterations (benches/README.md, issue 17 session 13).
+    pub scout_give_up: Option<GiveUp>,
     /// The solver's tolerance of the polish: after the rounds, every
     /// budget's best design is solved again from itself to this tolerance
     /// (none: no polish). The rounds' solves stop where their predicted
@@ -360,6 +367,12 @@ impl FrontSettings {
             fold_tolerance: 1e-3,
             // on lp_rotor's fronts (benches/README.md, issue 17 session 5)
             spread_iterations: slp.max_iterations.min(40),
+            // above 0.1, less than 1 % down in 5 iterations (session 13)
+            scout_give_up: Some(GiveUp {
+                violation: 0.1,
+                window: 5,
+                decrease: 0.01,
+            }),
             // lp_rotor's fronts: every optimum within 1e-10 of main's
             // or better (benches/README.md, issue 17 session 9)
             polish_tolerance: Some(slp.tolerance * 1e-3),
@@ -618,6 +631,7 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         // a scout still infeasible at its limit is given up: restoring
         // its feasibility first made none of lp_rotor's scouts feasible
         restoration_iterations: 0,
+        give_up: fs.scout_give_up,
         ..limit(fs.spread_iterations.min(fs.slp.max_iterations))
     };
     // a resumed solve has what its spread solve left of the solver's limit

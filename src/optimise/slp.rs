@@ -98,6 +98,39 @@ pub struct SlpSettings {
     /// default; false for the damper design, where it was a third of the
     /// LP time: [`lp::solve_qp_refined`]).
     pub step_refinement: bool,
+    /// When to give an infeasible solve up before its limit (none: never).
+    pub give_up: Option<GiveUp>,
+}
+
+/// An infeasible solve given up before its limit: where the violation is
+/// above `violation` and fell by less than `decrease` of itself over the
+/// last `window` iterations (attempts, rejected steps among them), the
+/// solve stops and says infeasible. For a solve whose infeasible end is
+/// discarded anyway (a front's scout): a point stalled that far from
+/// feasible is not on its way to a design.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GiveUp {
+    /// The sum of violations above which a stall gives up (normalised).
+    pub violation: f64,
+    /// Iterations the decrease is measured over.
+    pub window: usize,
+    /// The least relative decrease over the window that goes on.
+    pub decrease: f64,
+}
+
+impl GiveUp {
+    /// Whether `history` (the violation at each iteration, the last now)
+    /// says give up.
+    fn stalled(&self, history: &[f64]) -> bool {
+        let Some(&now) = history.last() else {
+            return false;
+        };
+        let n = history.len();
+        n > self.window && now > self.violation && {
+            let then = history[n - 1 - self.window];
+            then - now < self.decrease * then
+        }
+    }
 }
 
 impl Default for SlpSettings {
@@ -112,6 +145,7 @@ impl Default for SlpSettings {
             restoration_iterations: 20,
             penalty: 100.0,
             step_refinement: true,
+            give_up: None,
         }
     }
 }
@@ -330,7 +364,14 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     let mut termination = Termination::IterationLimit;
     let mut iterations = 0;
     let mut checks = 0;
+    let mut history: Vec<f64> = Vec::new();
     loop {
+        if let Some(g) = &s.give_up {
+            history.push(violation(&cons));
+            if g.stalled(&history) {
+                break;
+            }
+        }
         if iterations >= s.max_iterations + restoring {
             // out of iterations: spend a few on feasibility before giving up
             if violation(&cons) > s.feasibility && restoring == 0 && s.restoration_iterations > 0 {
@@ -601,6 +642,62 @@ mod tests {
         assert!(restored.iterations > 2 && restored.iterations <= 22);
         assert!(restored.violation <= 1e-6, "{restored:?}");
         assert!((4.0 - 1e-6..=6.0).contains(&restored.x[0]), "{restored:?}");
+    }
+
+    // Truth: x <= 1 and x >= 2 cannot both hold; the sum of their
+    // violations is at least 1 everywhere (1 on [1, 2]). A solve given up
+    // on a stall stops there infeasible, no later than one run to its
+    // limit. The ring of `restoration_iterations_are_honoured` ((x - 5)^2
+    // <= 1, feasible on [4, 6]) is reached from x = 4.5 - 9 = -4.5 with
+    // the stall rule on: a violation falling by more than 1 % an
+    // iteration is never given up, so the solve is the same to the bit.
+    #[test]
+    fn a_stalled_infeasible_solve_is_given_up_and_a_converging_one_is_not() {
+        let give_up = Some(GiveUp {
+            violation: 0.1,
+            window: 5,
+            decrease: 0.01,
+        });
+        let p = Fn(1, vec![-10.0], vec![10.0], |x: &[f64]| {
+            (
+                vec![lin("f", x[0], vec![1.0])],
+                vec![
+                    lin("a", x[0] - 1.0, vec![1.0]),
+                    lin("b", 2.0 - x[0], vec![-1.0]),
+                ],
+            )
+        });
+        let limited = |give_up| SlpSettings {
+            max_iterations: 40,
+            restoration_iterations: 0,
+            give_up,
+            ..Default::default()
+        };
+        let full = solve(&p, &[5.0], &limited(None)).unwrap();
+        let given_up = solve(&p, &[5.0], &limited(give_up)).unwrap();
+        assert_eq!(given_up.termination, Termination::Infeasible);
+        assert!(given_up.violation >= 1.0 - 1e-12, "{given_up:?}");
+        assert!(
+            given_up.iterations <= full.iterations,
+            "{given_up:?} {full:?}"
+        );
+        let ring = Fn(1, vec![-20.0], vec![20.0], |x: &[f64]| {
+            (
+                vec![lin("f", x[0], vec![1.0])],
+                vec![lin(
+                    "ring",
+                    (x[0] - 5.0).powi(2) - 1.0,
+                    vec![2.0 * (x[0] - 5.0)],
+                )],
+            )
+        });
+        let a = solve(&ring, &[-4.5], &limited(None)).unwrap();
+        let b = solve(&ring, &[-4.5], &limited(give_up)).unwrap();
+        assert!(
+            b.violation <= 1e-6 && (4.0 - 1e-6..=6.0).contains(&b.x[0]),
+            "{b:?}"
+        );
+        assert_eq!(a, b);
     }
 
     // Truth: an infeasible problem is reported as such, not as an optimum.
