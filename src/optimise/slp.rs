@@ -473,6 +473,8 @@ mod tests {
     use super::*;
 
     struct Fn<F>(usize, Vec<f64>, Vec<f64>, F);
+    /// Samples and constraints.
+    type Pair = (Vec<Linearised>, Vec<Linearised>);
     impl<F: std::ops::Fn(&[f64]) -> (Vec<Linearised>, Vec<Linearised>)> Minimax for Fn<F> {
         type Error = ();
         fn dim(&self) -> usize {
@@ -613,14 +615,9 @@ mod tests {
         assert_eq!(r.active.len(), 2);
     }
 
-    // Truth: min x s.t. (x - 5)^2 <= 1 has its feasible set [4, 6] and its
-    // optimum x = 4 in closed form. From x = -10 two iterations of 0.5-wide
-    // steps cannot reach it: without restoration the solver stops at its
-    // limit and says infeasible; with the restoration's 20 iterations it
-    // reaches the feasible set (the steps' radius doubles).
-    #[test]
-    fn restoration_iterations_are_honoured() {
-        let p = Fn(1, vec![-20.0], vec![20.0], |x: &[f64]| {
+    /// min x s.t. (x - 5)^2 <= 1: feasible on [4, 6], the optimum x = 4.
+    fn ring() -> Fn<impl std::ops::Fn(&[f64]) -> Pair> {
+        Fn(1, vec![-20.0], vec![20.0], |x: &[f64]| {
             (
                 vec![lin("f", x[0], vec![1.0])],
                 vec![lin(
@@ -629,7 +626,17 @@ mod tests {
                     vec![2.0 * (x[0] - 5.0)],
                 )],
             )
-        });
+        })
+    }
+
+    // Truth: min x s.t. (x - 5)^2 <= 1 has its feasible set [4, 6] and its
+    // optimum x = 4 in closed form. From x = -10 two iterations of 0.5-wide
+    // steps cannot reach it: without restoration the solver stops at its
+    // limit and says infeasible; with the restoration's 20 iterations it
+    // reaches the feasible set (the steps' radius doubles).
+    #[test]
+    fn restoration_iterations_are_honoured() {
+        let p = ring();
         let limited = |restoration_iterations| SlpSettings {
             max_iterations: 2,
             restoration_iterations,
@@ -681,16 +688,7 @@ mod tests {
             given_up.iterations <= full.iterations,
             "{given_up:?} {full:?}"
         );
-        let ring = Fn(1, vec![-20.0], vec![20.0], |x: &[f64]| {
-            (
-                vec![lin("f", x[0], vec![1.0])],
-                vec![lin(
-                    "ring",
-                    (x[0] - 5.0).powi(2) - 1.0,
-                    vec![2.0 * (x[0] - 5.0)],
-                )],
-            )
-        });
+        let ring = ring();
         let a = solve(&ring, &[-4.5], &limited(None)).unwrap();
         let b = solve(&ring, &[-4.5], &limited(give_up)).unwrap();
         assert!(
