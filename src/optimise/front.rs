@@ -320,10 +320,10 @@ pub struct FrontSettings {
     pub spread_iterations: usize,
     /// When a scout still infeasible is given up before the spread's limit
     /// (none: at the limit). lp_rotor's front with the rules has no design
-    /// below 0.136 W: its scouts there stall at a violation near 1 within
-    /// 10-20 iterations and ran to the limit; a scout that reaches a
-    /// design has its violation fall by orders of magnitude in a few
-    /// iterations (benches/README.md, issue 17 session 13).
+    /// below 0.136 W: its scouts there stall at violations of 0.35-1.05
+    /// within 5-15 iterations and ran on to the limit; a solve that
+    /// reaches a design has its violation fall by orders of magnitude in
+    /// a few iterations (benches/README.md, issue 17 session 13).
     pub scout_give_up: Option<GiveUp>,
     /// The solver's tolerance of the polish: after the rounds, every
     /// budget's best design is solved again from itself to this tolerance
