@@ -835,9 +835,13 @@ impl Dynamics {
     /// Each ball's `(cos, sin)` at shaft angle `phi`, bearing after bearing:
     /// once a step, not once an iteration. Bearings whose cages turn alike
     /// share one `sin_cos` (the same angle to the bit).
+    #[inline(always)]
     fn ball_angles(&self, phi: f64, out: &mut Vec<(f64, f64)>) {
-        out.clear();
+        let balls: usize = self.balls.iter().map(|b| b.base.len()).sum();
+        // written in place: the buffer keeps its length from step to step
+        out.resize(balls, (0.0, 0.0));
         let mut last: Option<(f64, (f64, f64))> = None;
+        let mut first = 0;
         for ball in &self.balls {
             let bb = ball.law;
             let cage = self.cage_start_rad
@@ -847,11 +851,11 @@ impl Dynamics {
                 _ => cage.sin_cos(),
             };
             last = Some((cage, (sc, cc)));
-            out.extend(
-                ball.base
-                    .iter()
-                    .map(|&(c, s)| (c * cc - s * sc, s * cc + c * sc)),
-            );
+            let own = &mut out[first..first + ball.base.len()];
+            first += ball.base.len();
+            for (o, &(c, s)) in own.iter_mut().zip(&ball.base) {
+                *o = (c * cc - s * sc, s * cc + c * sc);
+            }
         }
     }
 
@@ -859,6 +863,7 @@ impl Dynamics {
     /// (x, y on the shaft of bearing `k`; the support takes minus it), and
     /// its 2x2 tangent in `tangents`, the balls at `angles` (of
     /// [`Dynamics::ball_angles`]).
+    #[inline(always)]
     fn contacts(
         &self,
         q: &[f64],
@@ -2589,14 +2594,15 @@ impl SmallSystem {
 
     /// [`SmallSystem::contact_system`] and [`SmallSystem::solve`]; for two
     /// ball bearings the same operations at a size the compiler unrolls
-    /// ([`contact_solve`]).
+    /// ([`contact_solve_4`]).
+    #[inline(always)]
     fn contact_solve(&mut self, tangents: &[[[f64; 2]; 2]], w: &[f64], nb: usize) -> bool {
         if nb != 4 {
             self.contact_system(tangents, w, nb);
             return self.solve(nb);
         }
         let uty = <[f64; 4]>::try_from(&self.uty[..4]).expect("4");
-        let solved = contact_solve::<4, 16>(tangents, w, &uty);
+        let solved = contact_solve_4(tangents, w, &uty);
         if let Some(c) = solved {
             self.rhs[..4].copy_from_slice(&c);
         }
@@ -2668,7 +2674,9 @@ fn eliminate(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
 
 /// [`SmallSystem::contact_system`] and [`SmallSystem::solve`] at a fixed
 /// size `N` (`NN = N N`), the same operations in the same order: the
-/// solution, or `None` for a singular matrix.
+/// solution, or `None` for a singular matrix: the step's solve before
+/// [`contact_solve_4`], which the tests hold it to.
+#[cfg(test)]
 fn contact_solve<const N: usize, const NN: usize>(
     tangents: &[[[f64; 2]; 2]],
     w: &[f64],
@@ -2677,6 +2685,66 @@ fn contact_solve<const N: usize, const NN: usize>(
     let (mut m, mut rhs) = ([0.0; NN], [0.0; N]);
     fill_contact_system(tangents, &w[..NN], uty, &mut m, &mut rhs, N);
     eliminate(&mut m, &mut rhs, N).then_some(rhs)
+}
+
+/// [`contact_solve`] for two ball bearings (`N = 4`), row by row: each
+/// row operation of [`eliminate`] on all four entries of a row at once
+/// (the entries left of the pivot column are never read again, so what
+/// they become does not matter), the pivot the last largest `|a|` as
+/// `max_by` takes it. The same operations on every entry that is read, so
+/// the same bits.
+#[inline(always)]
+fn contact_solve_4(tangents: &[[[f64; 2]; 2]], w: &[f64], uty: &[f64; 4]) -> Option<[f64; 4]> {
+    let w: &[f64; 16] = w[..16].try_into().expect("4x4");
+    let mut a = [[0.0f64; 4]; 4];
+    let mut b = [0.0f64; 4];
+    for (r, (row, br)) in a.iter_mut().zip(&mut b).enumerate() {
+        let (bearing, axis) = (r / 2, r % 2);
+        let kt = &tangents[bearing][axis];
+        let (w0, w1) = (
+            &w[8 * bearing..8 * bearing + 4],
+            &w[8 * bearing + 4..8 * bearing + 8],
+        );
+        for c in 0..4 {
+            let unit = if r == c { 1.0 } else { 0.0 };
+            row[c] = unit + kt[0] * w0[c] + kt[1] * w1[c];
+        }
+        *br = kt[0] * uty[2 * bearing] + kt[1] * uty[2 * bearing + 1];
+    }
+    for k in 0..4 {
+        // |a| has no sign bit, so its bits order as total_cmp does
+        let mut p = k;
+        for i in k + 1..4 {
+            if a[i][k].abs().to_bits() >= a[p][k].abs().to_bits() {
+                p = i;
+            }
+        }
+        if a[p][k] == 0.0 || !a[p][k].is_finite() {
+            return None;
+        }
+        if p != k {
+            a.swap(k, p);
+            b.swap(k, p);
+        }
+        let (pivot, bk) = (a[k], b[k]);
+        for i in k + 1..4 {
+            let l = a[i][k] / pivot[k];
+            if l != 0.0 {
+                for j in 0..4 {
+                    a[i][j] -= l * pivot[j];
+                }
+                b[i] -= l * bk;
+            }
+        }
+    }
+    for k in (0..4).rev() {
+        let mut v = b[k];
+        for j in k + 1..4 {
+            v -= a[k][j] * b[j];
+        }
+        b[k] = v / a[k][k];
+    }
+    Some(b)
 }
 
 /// The number of coordinates the integrator works in for `model` with
@@ -2943,6 +3011,65 @@ mod tests {
             product(&a, Some(&nz), &x, &mut sparse, -1.3);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&sparse), bits(&dense));
+        }
+    }
+    // Truth: the contact update's solve before the row-wise one (the
+    // generic fill and elimination with partial pivoting, `contact_solve`):
+    // the same solution to the bit, or the same refusal, for two bearings
+    // loaded, one or none (zero tangents: the skipped row operations), ties
+    // for the pivot, entries of both signs and spans of magnitude, and a
+    // tangent that is not finite.
+    #[test]
+    fn the_row_wise_contact_solve_is_the_elimination_to_the_bit() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let bits = |x: Option<[f64; 4]>| x.map(|v| v.map(f64::to_bits));
+        for case in 0..4000 {
+            let scale = 10f64.powi((case % 7) as i32 - 3);
+            let mut tangents = [[[0.0; 2]; 2]; 2];
+            for (b, t) in tangents.iter_mut().enumerate() {
+                let loaded = match case % 4 {
+                    0 => true,
+                    1 => b == 0,
+                    2 => b == 1,
+                    _ => case % 8 == 3,
+                };
+                if loaded {
+                    let (d, o) = (next().abs() * 1e8 * scale, next() * 3e7 * scale);
+                    *t = [[d, o], [o, d + next().abs() * 1e7]];
+                }
+            }
+            let mut w = [0.0; 16];
+            for r in 0..4 {
+                for c in r..4 {
+                    let v = if r == c {
+                        next().abs() * 1e-7
+                    } else {
+                        next() * 4e-8
+                    };
+                    w[4 * r + c] = v;
+                    w[4 * c + r] = v;
+                }
+            }
+            if case % 13 == 0 {
+                // equal pivot candidates
+                w[4] = w[0];
+                tangents[0][1] = tangents[0][0];
+            }
+            if case == 7 {
+                tangents[1][0][0] = f64::NAN;
+            }
+            let uty = [next() * 1e-5, next() * 1e-5, -0.0, next() * 1e-6];
+            assert_eq!(
+                bits(contact_solve_4(&tangents, &w, &uty)),
+                bits(contact_solve::<4, 16>(&tangents, &w, &uty)),
+                "case {case}"
+            );
         }
     }
 }

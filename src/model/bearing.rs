@@ -58,6 +58,7 @@ impl BallBearing {
     /// [`BallBearing::force_and_stiffness`] with the balls' angles given
     /// as `(cos, sin)`: a transient turns a table of them with the cage
     /// instead of taking a sine and a cosine per ball and step.
+    #[inline(always)]
     pub fn contacts(
         &self,
         dx: f64,
