@@ -881,7 +881,7 @@ impl Dynamics {
             );
             let own = &angles[first..first + ball.base.len()];
             first += ball.base.len();
-            let (f, kt) = bb.contacts(dx, dy, own.iter().copied());
+            let (f, kt) = bb.contacts_of(dx, dy, own);
             fu[2 * k] = f[0];
             fu[2 * k + 1] = f[1];
             tangents[k] = kt;
@@ -2392,7 +2392,29 @@ impl Integrator {
             iters += 1;
             sys.contacts(&w.qt, &w.angles, &mut w.fu, &mut w.tangents);
             let (c, qt) = (&w.c, &w.qt);
-            if nb > 0 {
+            if nb == 4 {
+                // two ball bearings: the same sums as below on arrays of
+                // their size, U^T y in registers, no scratch
+                let (wm, fu): (&[f64; 16], [f64; 4]) = (
+                    lin.w[..16].try_into().expect("4x4"),
+                    w.fu[..4].try_into().expect("4"),
+                );
+                let mut uty = [0.0f64; 4];
+                for (r, u) in uty.iter_mut().enumerate() {
+                    let (a, b) = s.u_pairs[r];
+                    let wf: f64 = wm[4 * r..4 * r + 4]
+                        .iter()
+                        .zip(&fu)
+                        .map(|(w, f)| w * f)
+                        .sum();
+                    *u = (c[a] - qt[a]) - b.map_or(0.0, |b| c[b] - qt[b]) + wf;
+                }
+                if let Some(x) = contact_solve_4(&w.tangents, &lin.w, &uty) {
+                    for (g, c) in w.fu[..4].iter_mut().zip(&x) {
+                        *g -= c;
+                    }
+                }
+            } else if nb > 0 {
                 let small = &mut w.small;
                 // U^T y = U^T (c - qt) + W f
                 let fu = &w.fu[..nb];

@@ -70,18 +70,64 @@ impl BallBearing {
         for (c, s) in angles {
             let delta = dx * c + dy * s - self.clearance_m;
             if delta > 0.0 {
-                let root = delta.sqrt();
-                let load = self.contact_stiffness_n_per_m1_5 * delta * root;
-                let kt = 1.5 * self.contact_stiffness_n_per_m1_5 * root;
-                f[0] -= load * c;
-                f[1] -= load * s;
-                k[0][0] += kt * c * c;
-                k[0][1] += kt * c * s;
-                k[1][0] += kt * s * c;
-                k[1][1] += kt * s * s;
+                self.add_ball(delta, c, s, &mut f, &mut k);
             }
         }
         (f, k)
+    }
+
+    /// [`BallBearing::contacts`] over a slice of angles, the balls'
+    /// compressions four at a time: most balls sit in the clearance, so a
+    /// group of four without a loaded ball is passed over at once. The
+    /// loaded balls are added in the same order, so the same sums.
+    #[inline(always)]
+    pub fn contacts_of(
+        &self,
+        dx: f64,
+        dy: f64,
+        angles: &[(f64, f64)],
+    ) -> ([f64; 2], [[f64; 2]; 2]) {
+        let mut f = [0.0; 2];
+        let mut k = [[0.0; 2]; 2];
+        let mut quads = angles.chunks_exact(4);
+        for q in &mut quads {
+            // (not `array::from_fn`: its closure is not inlined)
+            let mut delta = [0.0f64; 4];
+            for (d, &(c, s)) in delta.iter_mut().zip(q) {
+                *d = dx * c + dy * s - self.clearance_m;
+            }
+            // no short circuit, so that the four tests are one vector compare
+            let loaded = (delta[0] > 0.0) | (delta[1] > 0.0) | (delta[2] > 0.0) | (delta[3] > 0.0);
+            if loaded {
+                for (&d, &(c, s)) in delta.iter().zip(q) {
+                    if d > 0.0 {
+                        self.add_ball(d, c, s, &mut f, &mut k);
+                    }
+                }
+            }
+        }
+        for &(c, s) in quads.remainder() {
+            let delta = dx * c + dy * s - self.clearance_m;
+            if delta > 0.0 {
+                self.add_ball(delta, c, s, &mut f, &mut k);
+            }
+        }
+        (f, k)
+    }
+
+    /// One ball compressed by `delta > 0` at `(cos, sin)`: its load on the
+    /// shaft into `f`, its tangent into `k`.
+    #[inline(always)]
+    fn add_ball(&self, delta: f64, c: f64, s: f64, f: &mut [f64; 2], k: &mut [[f64; 2]; 2]) {
+        let root = delta.sqrt();
+        let load = self.contact_stiffness_n_per_m1_5 * delta * root;
+        let kt = 1.5 * self.contact_stiffness_n_per_m1_5 * root;
+        f[0] -= load * c;
+        f[1] -= load * s;
+        k[0][0] += kt * c * c;
+        k[0][1] += kt * c * s;
+        k[1][0] += kt * s * c;
+        k[1][1] += kt * s * s;
     }
 
     /// Cage angle that puts ball 1 at the bottom, the position at which
