@@ -3052,7 +3052,7 @@ mod tests {
         };
         let bits = |x: Option<[f64; 4]>| x.map(|v| v.map(f64::to_bits));
         for case in 0..4000 {
-            let scale = 10f64.powi((case % 7) as i32 - 3);
+            let scale = 10f64.powi(case % 7 - 3);
             let mut tangents = [[[0.0; 2]; 2]; 2];
             for (b, t) in tangents.iter_mut().enumerate() {
                 let loaded = match case % 4 {
