@@ -180,7 +180,7 @@ fn pivot(k: usize, last_row: usize, norm_sqr: impl Fn(usize) -> f64) -> Option<(
 }
 
 /// Whether this CPU runs [`sub_scaled`]'s AVX kernel.
-fn has_avx() -> bool {
+pub(crate) fn has_avx() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx")
@@ -195,7 +195,7 @@ fn has_avx() -> bool {
 /// difference rounded as the complex operations round them: the same
 /// result to the bit with AVX (`avx`, [`has_avx`]) or without.
 #[inline(always)]
-fn sub_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
+pub(crate) fn sub_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
     #[cfg(target_arch = "x86_64")]
     if avx && x.len() >= 2 {
         // SAFETY: `avx` says the CPU has AVX
@@ -239,6 +239,92 @@ unsafe fn sub_scaled_avx(x: &mut [c64], l: c64, u: &[c64]) {
     }
     if n % 2 == 1 {
         x[n - 1] -= l * u[n - 1];
+    }
+}
+
+/// `x[j] += l * u[j]` over `x` (`u` at least as long), rounded as the
+/// complex operations round it: the same bits with AVX (`avx`,
+/// [`has_avx`]) or without, as [`sub_scaled`].
+#[inline(always)]
+pub(crate) fn add_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx && x.len() >= 2 {
+        // SAFETY: `avx` says the CPU has AVX
+        unsafe { add_scaled_avx(x, l, u, None) };
+        return;
+    }
+    let _ = avx;
+    for (x, &u) in x.iter_mut().zip(u) {
+        *x += l * u;
+    }
+}
+
+/// `x[j] += l * u[j] * e` over `x` (the complex product, then scaled by
+/// the real `e`), rounded as the complex operations round it: the same
+/// bits with AVX or without, as [`sub_scaled`].
+#[inline(always)]
+pub(crate) fn add_scaled_times(avx: bool, x: &mut [c64], l: c64, u: &[c64], e: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if avx && x.len() >= 2 {
+        // SAFETY: `avx` says the CPU has AVX
+        unsafe { add_scaled_avx(x, l, u, Some(e)) };
+        return;
+    }
+    let _ = avx;
+    for (x, &u) in x.iter_mut().zip(u) {
+        *x += l * u * e;
+    }
+}
+
+/// [`add_scaled`] (`e` `None`) and [`add_scaled_times`] two entries a
+/// step: the product as [`sub_scaled_avx`] forms it, then `* e` on both
+/// parts, then the sum, each rounded once.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn add_scaled_avx(x: &mut [c64], l: c64, u: &[c64], e: Option<f64>) {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd,
+        _mm256_set1_pd, _mm256_storeu_pd,
+    };
+    let n = x.len();
+    assert!(u.len() >= n);
+    let (re, im) = (_mm256_set1_pd(l.re), _mm256_set1_pd(l.im));
+    let pairs = n / 2;
+    let xp = x.as_mut_ptr().cast::<f64>();
+    let up = u.as_ptr().cast::<f64>();
+    match e {
+        None => {
+            for k in 0..pairs {
+                // SAFETY: entries 2k and 2k + 1 are inside both slices
+                unsafe {
+                    let uv = _mm256_loadu_pd(up.add(4 * k));
+                    let swapped = _mm256_permute_pd(uv, 0b0101);
+                    let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
+                    let xv = _mm256_loadu_pd(xp.add(4 * k));
+                    _mm256_storeu_pd(xp.add(4 * k), _mm256_add_pd(xv, prod));
+                }
+            }
+            if n % 2 == 1 {
+                x[n - 1] += l * u[n - 1];
+            }
+        }
+        Some(e) => {
+            let ev = _mm256_set1_pd(e);
+            for k in 0..pairs {
+                // SAFETY: entries 2k and 2k + 1 are inside both slices
+                unsafe {
+                    let uv = _mm256_loadu_pd(up.add(4 * k));
+                    let swapped = _mm256_permute_pd(uv, 0b0101);
+                    let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
+                    let xv = _mm256_loadu_pd(xp.add(4 * k));
+                    _mm256_storeu_pd(xp.add(4 * k), _mm256_add_pd(xv, _mm256_mul_pd(prod, ev)));
+                }
+            }
+            if n % 2 == 1 {
+                x[n - 1] += l * u[n - 1] * e;
+            }
+        }
     }
 }
 
@@ -378,6 +464,67 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         }
+    }
+
+    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
+    /// Truth: IEEE arithmetic, the complex product written out (`l u =
+    /// (l.re u.re - l.im u.im, l.re u.im + l.im u.re)`, each operation
+    /// rounded once, no fused multiply-add), then scaled part by part and
+    /// added entry by entry. The row kernels with and without AVX give
+    /// those bits, signs of zero included, at every length from 0 to 9
+    /// (pairs and an odd last entry), over signed zeros, tiny, huge and
+    /// cancelling entries.
+    #[test]
+    fn row_kernels_are_the_written_out_complex_operations_to_the_bit() {
+        let values = [1.5, -2.25, 0.0, -0.0, 3.0e-300, -7.0e10, 1.0, -1.0, 0.1];
+        let pick = |k: usize| values[k % values.len()];
+        let product = |l: c64, u: c64| c64 {
+            re: l.re * u.re - l.im * u.im,
+            im: l.re * u.im + l.im * u.re,
+        };
+        let mut checked = 0;
+        for n in 0..10 {
+            for seed in 0..40 {
+                let l = c64::new(pick(seed), pick(seed / 3 + 1));
+                let e = pick(seed / 2 + 5);
+                let u: Vec<c64> = (0..n + 1)
+                    .map(|j| c64::new(pick(seed + 2 * j), pick(seed * 7 + j)))
+                    .collect();
+                let x: Vec<c64> = (0..n)
+                    .map(|j| c64::new(pick(seed * 5 + j + 3), pick(seed + 3 * j)))
+                    .collect();
+                let sub: Vec<c64> = x.iter().zip(&u).map(|(&x, &u)| x - product(l, u)).collect();
+                let add: Vec<c64> = x.iter().zip(&u).map(|(&x, &u)| x + product(l, u)).collect();
+                let times: Vec<c64> = x
+                    .iter()
+                    .zip(&u)
+                    .map(|(&x, &u)| {
+                        let p = product(l, u);
+                        c64::new(x.re + p.re * e, x.im + p.im * e)
+                    })
+                    .collect();
+                for avx in [false, has_avx()] {
+                    let mut y = x.clone();
+                    sub_scaled(avx, &mut y, l, &u);
+                    assert_eq!(bits(&y), bits(&sub), "sub, n {n}, seed {seed}, avx {avx}");
+                    let mut y = x.clone();
+                    add_scaled(avx, &mut y, l, &u);
+                    assert_eq!(bits(&y), bits(&add), "add, n {n}, seed {seed}, avx {avx}");
+                    let mut y = x.clone();
+                    add_scaled_times(avx, &mut y, l, &u, e);
+                    assert_eq!(
+                        bits(&y),
+                        bits(&times),
+                        "times, n {n}, seed {seed}, avx {avx}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 400);
     }
 
     // Truth: faer's dense LU on the same banded system (random, seeded),

@@ -70,29 +70,56 @@ impl ReducedHarmonic {
         solutions: &[&[c64]],
         outputs: &[usize],
     ) -> Option<ReducedHarmonic> {
+        #[cfg(target_arch = "x86_64")]
+        if banded::has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { Self::new_avx(sys, cases, unit_loads, solutions, outputs) };
+        }
+        Self::new_body(false, sys, cases, unit_loads, solutions, outputs)
+    }
+
+    /// [`ReducedHarmonic::new`] compiled for AVX, the row kernels
+    /// ([`banded::add_scaled`], [`banded::sub_scaled`]) inlined: the same
+    /// operations in the same order, never fused, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn new_avx(
+        sys: &LinearSystem,
+        cases: &[UnbalanceCase],
+        unit_loads: &[usize],
+        solutions: &[&[c64]],
+        outputs: &[usize],
+    ) -> Option<ReducedHarmonic> {
+        Self::new_body(true, sys, cases, unit_loads, solutions, outputs)
+    }
+
+    #[inline(always)]
+    fn new_body(
+        avx: bool,
+        sys: &LinearSystem,
+        cases: &[UnbalanceCase],
+        unit_loads: &[usize],
+        solutions: &[&[c64]],
+        outputs: &[usize],
+    ) -> Option<ReducedHarmonic> {
         let h = &sys.harmonic;
         if matches!(h, HarmonicSolver::General) {
             return None;
         }
         let nrhs = cases.len() + unit_loads.len();
         let n = solutions.first().map_or(0, |s| s.len() / nrhs);
-        let v = orthonormal_rows(n, nrhs, solutions);
+        let v = orthonormal_rows(avx, n, nrhs, solutions);
         let m = v.len() / n.max(1);
         let mut w = [vec![ZERO; n * m], vec![ZERO; n * m], vec![ZERO; n * m]];
         h.for_each_coefficient(|r, c, p| {
             for (wk, pk) in w.iter_mut().zip(p) {
-                for (x, &y) in wk[r * m..(r + 1) * m]
-                    .iter_mut()
-                    .zip(&v[c * m..(c + 1) * m])
-                {
-                    *x += pk * y;
-                }
+                banded::add_scaled(avx, &mut wk[r * m..(r + 1) * m], pk, &v[c * m..(c + 1) * m]);
             }
         });
-        let a = w.map(|wk| project(&v, &wk, n, m, m));
+        let a = w.map(|wk| project(avx, &v, &wk, n, m, m));
         let mut f = Vec::new();
         fill_rhs(sys, cases, unit_loads, 1.0, &mut f, n);
-        let rhs = project(&v, &f, n, m, nrhs);
+        let rhs = project(avx, &v, &f, n, m, nrhs);
         let row = |k: usize| v[k * m..(k + 1) * m].to_vec();
         let mut acting: Vec<usize> = sys
             .damper_impedances(0.0)
@@ -176,6 +203,43 @@ impl ReducedHarmonic {
         cols: &[usize],
         scratch: &'s mut ReducedScratch,
     ) -> Result<&'s [c64], AnalysisError> {
+        #[cfg(target_arch = "x86_64")]
+        if banded::has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.solve_some_avx(sys, omega, context, outputs, cols, scratch) };
+        }
+        self.solve_some_body(false, sys, omega, context, outputs, cols, scratch)
+    }
+
+    /// [`ReducedHarmonic::solve_some_in`] compiled for AVX, the row kernel
+    /// [`banded::add_scaled`] inlined: the same operations in the same
+    /// order, never fused, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn solve_some_avx<'s>(
+        &self,
+        sys: &LinearSystem,
+        omega: f64,
+        context: &str,
+        outputs: &[usize],
+        cols: &[usize],
+        scratch: &'s mut ReducedScratch,
+    ) -> Result<&'s [c64], AnalysisError> {
+        self.solve_some_body(true, sys, omega, context, outputs, cols, scratch)
+    }
+
+    #[allow(clippy::too_many_arguments)] // solve_some_in's, and the kernels' choice
+    #[inline(always)]
+    fn solve_some_body<'s>(
+        &self,
+        avx: bool,
+        sys: &LinearSystem,
+        omega: f64,
+        context: &str,
+        outputs: &[usize],
+        cols: &[usize],
+        scratch: &'s mut ReducedScratch,
+    ) -> Result<&'s [c64], AnalysisError> {
         let (m, nrhs, nk) = (self.m, self.nrhs, cols.len());
         let w2 = omega * omega;
         let ReducedScratch { hr, b, links, out } = scratch;
@@ -194,13 +258,13 @@ impl ReducedHarmonic {
         for (x, z) in sys.each_damper_impedance(omega) {
             let zz = z.at(s);
             for k in [x, x + 1].into_iter().filter_map(|d| h.equation(d)) {
-                self.add_outer(hr, k, k, zz);
+                self.add_outer(avx, hr, k, k, zz);
             }
         }
         sys.model.speed_delta_into(omega, links);
         for &(i, j, dk, dc) in links.iter() {
             if let (Some(ki), Some(kj)) = (h.equation(i), h.equation(j)) {
-                self.add_outer(hr, ki, kj, c64::new(dk, omega * dc));
+                self.add_outer(avx, hr, ki, kj, c64::new(dk, omega * dc));
             }
         }
         b.clear();
@@ -233,7 +297,8 @@ impl ReducedHarmonic {
     }
 
     /// `hr += v conj(V[ki])^T V[kj]`: an entry of the full system, projected.
-    fn add_outer(&self, hr: &mut [c64], ki: usize, kj: usize, v: c64) {
+    #[inline(always)]
+    fn add_outer(&self, avx: bool, hr: &mut [c64], ki: usize, kj: usize, v: c64) {
         let row = |k: usize| {
             &self
                 .rows
@@ -244,10 +309,7 @@ impl ReducedHarmonic {
         };
         let (vi, vj) = (row(ki), row(kj));
         for (a, &x) in vi.iter().enumerate() {
-            let xa = x.conj() * v;
-            for (e, &y) in hr[a * self.m..(a + 1) * self.m].iter_mut().zip(vj) {
-                *e += xa * y;
-            }
+            banded::add_scaled(avx, &mut hr[a * self.m..(a + 1) * self.m], x.conj() * v, vj);
         }
     }
 }
@@ -270,7 +332,8 @@ fn speed_delta_dofs(sys: &LinearSystem) -> Vec<usize> {
 /// An orthonormal basis of the columns of `solutions` (each n x nrhs
 /// row-major), by modified Gram-Schmidt done twice, dependent columns left
 /// out; returned row-major, n x m.
-fn orthonormal_rows(n: usize, nrhs: usize, solutions: &[&[c64]]) -> Vec<c64> {
+#[inline(always)]
+fn orthonormal_rows(avx: bool, n: usize, nrhs: usize, solutions: &[&[c64]]) -> Vec<c64> {
     let mut basis: Vec<Vec<c64>> = Vec::new();
     for s in solutions {
         for col in 0..nrhs {
@@ -279,9 +342,7 @@ fn orthonormal_rows(n: usize, nrhs: usize, solutions: &[&[c64]]) -> Vec<c64> {
             for _ in 0..2 {
                 for q in &basis {
                     let d: c64 = q.iter().zip(&x).map(|(a, b)| a.conj() * b).sum();
-                    for (xi, &qi) in x.iter_mut().zip(q) {
-                        *xi -= d * qi;
-                    }
+                    banded::sub_scaled(avx, &mut x, d, q);
                 }
             }
             let after = norm(&x);
@@ -299,15 +360,13 @@ fn norm(x: &[c64]) -> f64 {
 }
 
 /// `V^H X` for `V` n x m and `X` n x cols, both row-major: m x cols.
-fn project(v: &[c64], x: &[c64], n: usize, m: usize, cols: usize) -> Vec<c64> {
+#[inline(always)]
+fn project(avx: bool, v: &[c64], x: &[c64], n: usize, m: usize, cols: usize) -> Vec<c64> {
     let mut out = vec![ZERO; m * cols];
     for r in 0..n {
         let (vr, xr) = (&v[r * m..(r + 1) * m], &x[r * cols..(r + 1) * cols]);
         for (a, &va) in vr.iter().enumerate() {
-            let va = va.conj();
-            for (o, &xv) in out[a * cols..(a + 1) * cols].iter_mut().zip(xr) {
-                *o += va * xv;
-            }
+            banded::add_scaled(avx, &mut out[a * cols..(a + 1) * cols], va.conj(), xr);
         }
     }
     out

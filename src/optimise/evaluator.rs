@@ -38,10 +38,125 @@ pub struct SpeedData {
     /// Speed (rad/s).
     pub omega: f64,
     /// `X0[slot][c]`: undamped response for load column c.
-    pub x0: Vec<Vec<c64>>,
+    pub x0: Rows,
     /// `W[slot][k]`: response to a unit force at damper DOF k (damper
     /// `k / axes`, axis `k % axes`).
-    pub w: Vec<Vec<c64>>,
+    pub w: Rows,
+}
+
+/// Rows of one length stored flat, row after row: a speed's slots in one
+/// allocation, not one each (a tolerance scenario's grid made thousands a
+/// sample). `rows[i]` is row i, `rows[i][j]` its entry j.
+#[derive(Clone, Default, PartialEq)]
+pub struct Rows {
+    rows: usize,
+    cols: usize,
+    data: Vec<c64>,
+}
+
+impl Rows {
+    /// No rows yet, each `cols` long, room for `rows` of them.
+    pub fn with_capacity(rows: usize, cols: usize) -> Self {
+        Rows {
+            rows: 0,
+            cols,
+            data: Vec::with_capacity(rows * cols),
+        }
+    }
+
+    /// `rows` rows of `cols` zeros.
+    pub fn zeros(rows: usize, cols: usize) -> Self {
+        Rows {
+            rows,
+            cols,
+            data: vec![c64::new(0.0, 0.0); rows * cols],
+        }
+    }
+
+    /// Append `row` (of the rows' length).
+    pub fn push(&mut self, row: &[c64]) {
+        assert_eq!(row.len(), self.cols, "a row of another length");
+        self.data.extend_from_slice(row);
+        self.rows += 1;
+    }
+
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.rows
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rows == 0
+    }
+
+    /// The rows in order.
+    pub fn iter(&self) -> RowIter<'_> {
+        RowIter {
+            data: &self.data,
+            cols: self.cols,
+            left: self.rows,
+        }
+    }
+}
+
+impl std::fmt::Debug for Rows {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl std::ops::Index<usize> for Rows {
+    type Output = [c64];
+    /// Row `i` (past the last row, a panic, as for a `Vec` of rows, unless
+    /// the rows are empty).
+    #[inline]
+    fn index(&self, i: usize) -> &[c64] {
+        &self.data[i * self.cols..(i + 1) * self.cols]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Rows {
+    #[inline]
+    fn index_mut(&mut self, i: usize) -> &mut [c64] {
+        &mut self.data[i * self.cols..(i + 1) * self.cols]
+    }
+}
+
+/// The rows of [`Rows`] in order.
+#[derive(Debug, Clone)]
+pub struct RowIter<'a> {
+    /// The rows not yet given.
+    data: &'a [c64],
+    cols: usize,
+    left: usize,
+}
+
+impl<'a> Iterator for RowIter<'a> {
+    type Item = &'a [c64];
+    #[inline]
+    fn next(&mut self) -> Option<&'a [c64]> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        let (row, rest) = self.data.split_at(self.cols);
+        self.data = rest;
+        Some(row)
+    }
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        (self.left, Some(self.left))
+    }
+}
+
+impl ExactSizeIterator for RowIter<'_> {}
+
+impl<'a> IntoIterator for &'a Rows {
+    type Item = &'a [c64];
+    type IntoIter = RowIter<'a>;
+    fn into_iter(self) -> RowIter<'a> {
+        self.iter()
+    }
 }
 
 /// What the evaluator reports at a point of interest.
@@ -605,11 +720,10 @@ impl Evaluator {
 
     /// Speed data of zeros at every slot.
     fn zero_data(&self) -> SpeedData {
-        let zero = c64::new(0.0, 0.0);
         SpeedData {
             omega: 0.0,
-            x0: vec![vec![zero; self.columns.0.len()]; self.points.len()],
-            w: vec![vec![zero; self.sites.len()]; self.points.len()],
+            x0: Rows::zeros(self.points.len(), self.columns.0.len()),
+            w: Rows::zeros(self.points.len(), self.sites.len()),
         }
     }
 
@@ -679,13 +793,13 @@ impl Evaluator {
     /// Slot values (the load columns, then the unit loads) as speed data.
     fn split(&self, omega: f64, values: Vec<Vec<c64>>) -> SpeedData {
         let nc = self.columns.0.len();
-        let (x0, w) = values
-            .into_iter()
-            .map(|mut v| {
-                let w = v.split_off(nc);
-                (v, w)
-            })
-            .unzip();
+        let nk = values.first().map_or(0, |v| v.len() - nc);
+        let mut x0 = Rows::with_capacity(values.len(), nc);
+        let mut w = Rows::with_capacity(values.len(), nk);
+        for v in &values {
+            x0.push(&v[..nc]);
+            w.push(&v[nc..]);
+        }
         SpeedData { omega, x0, w }
     }
 
@@ -713,9 +827,10 @@ impl Evaluator {
             out[p * nc..(p + 1) * nc].fill(0.0);
         }
         // a forward whirl has b = 0: a worst-phase case sums its columns' moduli
+        let xs = self.support_rows(s);
         for (c, r) in ranges.iter().enumerate() {
             for col in r.clone() {
-                let y = self.support_solution(s, &inv, col);
+                let y = self.support_solution_of(&xs, &inv, col);
                 for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
                     out[p * nc + c] += modulus(self.pushed_through(x0, w, &z, &y, col));
                 }
@@ -759,11 +874,25 @@ impl Evaluator {
 
     /// `M^-1 X0_s` of load column `col`: the dampers' displacements.
     fn support_solution(&self, s: &SpeedData, inv: &[[c64; 2]; 2], col: usize) -> [c64; 2] {
-        let (nd, sp) = (self.sites.len(), &self.support_points);
+        self.support_solution_of(&self.support_rows(s), inv, col)
+    }
+
+    /// The dampers' supports' rows of `s.x0` (one or two dampers), read once
+    /// for every load column.
+    fn support_rows<'s>(&self, s: &'s SpeedData) -> [&'s [c64]; 2] {
+        let sp = &self.support_points;
+        let row = |d: usize| sp.get(d).map_or(&[][..], |&p| &s.x0[p]);
+        [row(0), row(1)]
+    }
+
+    /// [`Evaluator::support_solution`] from the supports' rows `xs`.
+    #[inline]
+    fn support_solution_of(&self, xs: &[&[c64]; 2], inv: &[[c64; 2]; 2], col: usize) -> [c64; 2] {
+        let nd = self.sites.len();
         let mut y = [c64::new(0.0, 0.0); 2];
         for i in 0..nd {
             for j in 0..nd {
-                y[i] += inv[i][j] * s.x0[sp[j]][col];
+                y[i] += inv[i][j] * xs[j][col];
             }
         }
         y
@@ -921,5 +1050,46 @@ impl Evaluator {
             }
         }
         (amp, dadx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Truth: the nested `Vec` of rows the speed data held before, built
+    /// entry by entry. The flat rows give every row, entry and length, in
+    /// order, through indexing, iteration and writes, with rows of no entries
+    /// (no dampers) and no rows.
+    #[test]
+    fn flat_rows_are_the_nested_rows() {
+        for (rows, cols) in [(4, 3), (3, 1), (2, 0), (0, 2)] {
+            let nested: Vec<Vec<c64>> = (0..rows)
+                .map(|i| {
+                    (0..cols)
+                        .map(|j| c64::new(i as f64, -(j as f64) - 0.5))
+                        .collect()
+                })
+                .collect();
+            let mut flat = Rows::with_capacity(rows, cols);
+            for r in &nested {
+                flat.push(r);
+            }
+            assert_eq!(flat.len(), nested.len());
+            assert_eq!(flat.is_empty(), nested.is_empty());
+            assert_eq!(flat.iter().len(), rows);
+            assert_eq!(format!("{flat:?}"), format!("{nested:?}"));
+            for (i, (a, b)) in flat.iter().zip(&nested).enumerate() {
+                assert_eq!(a, &b[..]);
+                assert_eq!(&flat[i], &b[..]);
+            }
+            let mut zeros = Rows::zeros(rows, cols);
+            for (i, r) in nested.iter().enumerate() {
+                for (j, &v) in r.iter().enumerate() {
+                    zeros[i][j] = v;
+                }
+            }
+            assert_eq!(zeros, flat);
+        }
     }
 }

@@ -23,7 +23,8 @@
 //! system projected on a basis that holds its exact solutions at the
 //! three grid speeds, equal to them there to round-off.
 
-use super::evaluator::{Evaluator, OffGrid, SpeedData};
+use super::evaluator::{Evaluator, OffGrid, Rows, SpeedData};
+use crate::analysis::banded;
 use crate::analysis::harmonic::{self, HarmonicWorkspace};
 use crate::analysis::reduced::ReducedHarmonic;
 use crate::error::AnalysisError;
@@ -46,9 +47,11 @@ pub struct RotorBasis {
     dofs: Vec<usize>,
     /// The disks whose eccentricity scatters.
     disks: Vec<usize>,
-    /// `phase[c][k]`: load column c's factor on disk `disks[k]`'s
-    /// unbalance alone (`exp(i phase)`, or 0 if the column does not load it).
-    phase: Vec<Vec<c64>>,
+    /// `phase[k * nc + c]`: load column c's factor on disk `disks[k]`'s
+    /// unbalance alone (`exp(i phase)`, or 0 if the column does not load
+    /// it), nc the nominal load columns; by disk, so that a disk's terms
+    /// over a row's columns are one pass.
+    phase: Vec<c64>,
     /// Load columns: the nominal ones, then each toleranced disk alone.
     cols: Vec<UnbalanceCase>,
     /// Unit loads: the dampers', then the update DOFs'.
@@ -204,16 +207,13 @@ impl RotorBasis {
         disks.sort_unstable();
         disks.dedup();
         let mut cols = nominal.columns.0.clone();
-        let phase = cols
+        let phase = disks
             .iter()
-            .map(|c| {
-                disks
-                    .iter()
-                    .map(|&d| {
-                        c.disk_phase_rad(d)
-                            .map_or(ZERO, |p| c64::from_polar(1.0, p))
-                    })
-                    .collect()
+            .flat_map(|&d| {
+                cols.iter().map(move |c| {
+                    c.disk_phase_rad(d)
+                        .map_or(ZERO, |p| c64::from_polar(1.0, p))
+                })
             })
             .collect();
         cols.extend(disks.iter().map(|&d| UnbalanceCase {
@@ -358,6 +358,38 @@ impl RotorBasis {
         ch: &RotorChange,
         sc: &mut UpdateScratch,
     ) -> SpeedData {
+        #[cfg(target_arch = "x86_64")]
+        if banded::has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.update_with_avx(omega, values, ch, sc) };
+        }
+        self.update_with_body(false, omega, values, ch, sc)
+    }
+
+    /// [`RotorBasis::update_with`] compiled for AVX, the row kernels
+    /// ([`banded::add_scaled_times`], [`banded::sub_scaled`]) inlined: the
+    /// same operations in the same order, never fused, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn update_with_avx(
+        &self,
+        omega: f64,
+        values: &[Vec<c64>],
+        ch: &RotorChange,
+        sc: &mut UpdateScratch,
+    ) -> SpeedData {
+        self.update_with_body(true, omega, values, ch, sc)
+    }
+
+    #[inline(always)]
+    fn update_with_body(
+        &self,
+        avx: bool,
+        omega: f64,
+        values: &[Vec<c64>],
+        ch: &RotorChange,
+        sc: &mut UpdateScratch,
+    ) -> SpeedData {
         let (nc, ne) = (self.nominal.columns.0.len(), self.disks.len());
         let n = self.dofs.len();
         // the unit loads: the dampers', then the update DOFs'
@@ -367,15 +399,19 @@ impl RotorBasis {
         let cols = nc + nk;
         // eccentricity: each load column plus its disks' parts scaled;
         // `x[row * cols + col]`, the load columns then the dampers' loads
+        // (each entry's terms `a p e` in the order of the disks, as one
+        // entry at a time)
         sc.x.clear();
         for v in values {
-            let alone = &v[nc..ext];
-            for (&v_c, phase) in v[..nc].iter().zip(&self.phase) {
-                let mut r = v_c;
-                for ((&a, &p), &e) in alone.iter().zip(phase).zip(&ch.ecc) {
-                    r += a * p * e;
-                }
-                sc.x.push(r);
+            let at = sc.x.len();
+            sc.x.extend_from_slice(&v[..nc]);
+            let r = &mut sc.x[at..at + nc];
+            for ((&a, &e), phase) in v[nc..ext]
+                .iter()
+                .zip(&ch.ecc)
+                .zip(self.phase.chunks_exact(nc.max(1)))
+            {
+                banded::add_scaled_times(avx, r, a, phase, e);
             }
             sc.x.extend_from_slice(&v[ext..ext + nk]);
         }
@@ -406,7 +442,7 @@ impl RotorBasis {
             }
             sc.y.extend_from_slice(&x[(slots + i) * cols..(slots + i + 1) * cols]);
         }
-        crate::analysis::banded::solve_in_place(
+        banded::solve_in_place(
             &mut sc.m,
             n,
             n.saturating_sub(1),
@@ -416,19 +452,17 @@ impl RotorBasis {
         );
         // each slot's row `x - G y`, every entry's terms in the order of
         // the update DOFs
-        let mut x0 = Vec::with_capacity(slots);
-        let mut wd = Vec::with_capacity(slots);
+        let mut x0 = Rows::with_capacity(slots, nc);
+        let mut wd = Rows::with_capacity(slots, nk);
         sc.o.clear();
         sc.o.resize(cols, ZERO);
         for r in 0..slots {
             sc.o.copy_from_slice(&x[r * cols..(r + 1) * cols]);
-            for (a, &ga) in g[r * n..(r + 1) * n].iter().enumerate() {
-                for (o, &ya) in sc.o.iter_mut().zip(&sc.y[a * cols..(a + 1) * cols]) {
-                    *o -= ga * ya;
-                }
+            for (&ga, ya) in g[r * n..(r + 1) * n].iter().zip(sc.y.chunks_exact(cols)) {
+                banded::sub_scaled(avx, &mut sc.o, ga, ya);
             }
-            x0.push(sc.o[..nc].to_vec());
-            wd.push(sc.o[nc..].to_vec());
+            x0.push(&sc.o[..nc]);
+            wd.push(&sc.o[nc..]);
         }
         SpeedData { omega, x0, w: wd }
     }
