@@ -2104,8 +2104,18 @@ impl Integrator {
                 .then(|| self.cache.a_lin.as_ref().expect("set before") - &l.a_ref);
             return;
         }
-        let a_lin = self.cache.a_lin.as_ref().expect("set before");
         self.cache.stale = None;
+        self.state.factorisations += 1;
+        self.state.factorised_at = Some((w_t, kd.to_vec()));
+        self.cache.lin = Some(self.factorised(kd, w_t));
+    }
+
+    /// `J_lin = A + K_d` at speed `w_t` with the damper stiffnesses `kd`,
+    /// factorised, and what a step applies of it: a function of the run's
+    /// model, settings and linear part at `w_t` alone.
+    fn factorised(&self, kd: &[f64], w_t: f64) -> Factorised {
+        let s = &self.structure;
+        let a_lin = self.cache.a_lin.as_ref().expect("set before");
         let n = self.state.q.len();
         let mut j = a_lin.clone();
         for (d, &x) in self.sys.sdofs.iter().enumerate() {
@@ -2113,8 +2123,6 @@ impl Integrator {
             j[(x + 1, x + 1)] += kd[d];
         }
         let lu = j.partial_piv_lu();
-        self.state.factorisations += 1;
-        self.state.factorised_at = Some((w_t, kd.to_vec()));
         let z = lu.solve(&s.u_mat);
         let nb = s.u_mat.ncols();
         let w: Vec<f64> = (0..nb * nb)
@@ -2199,7 +2207,7 @@ impl Integrator {
                     .collect(),
             }
         });
-        self.cache.lin = Some(Factorised {
+        Factorised {
             lu,
             inverse,
             z,
@@ -2210,7 +2218,7 @@ impl Integrator {
             speed_rad_s: w_t,
             h_gyro,
             dense,
-        });
+        }
     }
 
     /// Newton's iterations on the displacement at `t + tau`, in
