@@ -23,6 +23,9 @@ use crate::units::rad_s_to_rpm;
 use faer::linalg::solvers::{PartialPivLu, Solve};
 use faer::Mat;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex};
 
 /// Shaft speed against time.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -1105,6 +1108,112 @@ struct Factorised {
     dense: Option<Dense>,
 }
 
+/// Factorisations shared by runs that make the same ones. A run's
+/// sequence of Jacobians depends on its model, settings, speed profile and
+/// damper windows, not on its unbalance case, its cage start angle or its
+/// state: a design's runs over several cases and cage angles factorise the
+/// same matrices at the same speeds. The first run to need one makes it,
+/// the others take it, so every run sees the bits it would have made
+/// itself. One per group of such runs ([`Integrator::sharing`]), dropped
+/// when they end (a full-model run-up keeps some 260 of about 200 kB); a
+/// run whose Jacobians differ finds none of its own and makes them, kept
+/// beside the others.
+#[derive(Clone, Default)]
+pub struct SharedFactors(Arc<Mutex<HashMap<FactorKey, Arc<Factorised>>>>);
+
+/// What a factorisation is made of: the run's fixed part (a fingerprint of
+/// its matrices and scheme, [`fixed_fingerprint`]), the speed, the damper
+/// stiffnesses, and at constant speed the damping operator `D` (its
+/// fingerprint) that a [`Dense`] step takes in.
+#[derive(Clone, PartialEq, Eq, Hash)]
+struct FactorKey {
+    fixed: u64,
+    speed: u64,
+    kd: Vec<u64>,
+    damping: Option<u64>,
+}
+
+impl SharedFactors {
+    /// An empty store.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Factorisations kept.
+    pub fn len(&self) -> usize {
+        self.0.lock().expect("not poisoned").len()
+    }
+
+    /// Whether none is kept.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The one kept under `key`, if it was made of the same linear part
+    /// `a_lin` to the bit (the key's fingerprint is no proof).
+    fn find(&self, key: &FactorKey, a_lin: &Mat<f64>) -> Option<Arc<Factorised>> {
+        let map = self.0.lock().expect("not poisoned");
+        map.get(key)
+            .filter(|l| same_bits(&l.a_ref, a_lin))
+            .cloned()
+    }
+
+    /// Keep `lin` under `key`, unless another run kept one first (made of
+    /// the same inputs, so the same bits): the one kept.
+    fn keep(&self, key: FactorKey, lin: Factorised) -> Arc<Factorised> {
+        let mut map = self.0.lock().expect("not poisoned");
+        match map.get(&key) {
+            Some(l) if same_bits(&l.a_ref, &lin.a_ref) => l.clone(),
+            // another linear part under the same fingerprint: the run's own
+            Some(_) => Arc::new(lin),
+            None => map.entry(key).or_insert(Arc::new(lin)).clone(),
+        }
+    }
+}
+
+/// Whether two matrices are the same to the bit.
+fn same_bits(a: &Mat<f64>, b: &Mat<f64>) -> bool {
+    a.nrows() == b.nrows()
+        && a.ncols() == b.ncols()
+        && (0..a.ncols()).all(|j| {
+            column(a, j)
+                .iter()
+                .zip(column(b, j))
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        })
+}
+
+/// Feed a matrix's shape and bits to `h`.
+fn hash_mat(a: &Mat<f64>, h: &mut impl Hasher) {
+    (a.nrows(), a.ncols()).hash(h);
+    for j in 0..a.ncols() {
+        for x in column(a, j) {
+            x.to_bits().hash(h);
+        }
+    }
+}
+
+/// A fingerprint of what a run's factorisations take besides the speed,
+/// the damper stiffnesses and the linear part: its mass, damping,
+/// gyroscopic and stiffness matrices, loads, the contact and damper
+/// coordinates, and the scheme's constants.
+fn fixed_fingerprint(sys: &Dynamics, s: &Structure, settings: &TransientSettings) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for a in [&sys.m, &sys.c, &sys.g, &sys.k, &s.u_mat] {
+        hash_mat(a, &mut h);
+    }
+    sys.gravity.iter().for_each(|x| x.to_bits().hash(&mut h));
+    for &(k, v) in sys.disks.iter().flatten().flatten() {
+        (k, v.to_bits()).hash(&mut h);
+    }
+    (&sys.sdofs, &sys.g_cols, &s.sparse).hash(&mut h);
+    (sys.basis.is_some(), sys.model.speed_dependent()).hash(&mut h);
+    (s.c0.to_bits(), s.c2.to_bits()).hash(&mut h);
+    (s.run_up, s.lazy_gyro, s.dense_full).hash(&mut h);
+    settings.refactor_rad_s.map(f64::to_bits).hash(&mut h);
+    h.finish()
+}
+
 /// What a step without a solve applies of one factorisation (a run-up
 /// corrected by the gyroscopic term alone, either model; the full model at
 /// constant speed, `D = C + w G` then in `c`): with `J_lin^-1 M`,
@@ -1392,7 +1501,9 @@ fn axpy(a: f64, x: &[f64], out: &mut [f64]) {
 struct Cache {
     a_lin: Option<Mat<f64>>,
     d_mat: Mat<f64>,
-    lin: Option<Factorised>,
+    /// Shared with the runs of a [`SharedFactors`]: clones and forks of a
+    /// run share it too.
+    lin: Option<Arc<Factorised>>,
     /// `A - A_ref` when the factorisation was built at another speed
     /// (the modified Newton of [`TransientSettings::refactor_rad_s`]).
     stale: Option<Mat<f64>>,
@@ -1487,6 +1598,9 @@ pub struct Integrator {
     recorded: Vec<Row>,
     structure: Structure,
     cache: Cache,
+    /// Where its factorisations are shared, with its fixed part's
+    /// fingerprint ([`Integrator::sharing`]).
+    shared: Option<(SharedFactors, u64)>,
     scratch: Scratch,
     state: IntegratorState,
     history: History,
@@ -1664,6 +1778,7 @@ impl Integrator {
                 lin: None,
                 stale: None,
             },
+            shared: None,
             scratch: Scratch {
                 ybuf: vec![0.0; n],
                 b: vec![0.0; n],
@@ -1710,6 +1825,15 @@ impl Integrator {
         }
         it.done = it.stop_at(0.0).map(Outcome::Stopped);
         Ok(it)
+    }
+
+    /// The same run, its factorisations shared with the other runs of
+    /// `factors` ([`SharedFactors`]): the same bits as alone, each
+    /// factorisation made once in the group.
+    pub fn sharing(mut self, factors: &SharedFactors) -> Self {
+        let fixed = fixed_fingerprint(&self.sys, &self.structure, &self.settings);
+        self.shared = Some((factors.clone(), fixed));
+        self
     }
 
     /// Steps the run has in all.
@@ -2107,7 +2231,26 @@ impl Integrator {
         self.cache.stale = None;
         self.state.factorisations += 1;
         self.state.factorised_at = Some((w_t, kd.to_vec()));
-        self.cache.lin = Some(self.factorised(kd, w_t));
+        let Some((factors, fixed)) = &self.shared else {
+            self.cache.lin = Some(Arc::new(self.factorised(kd, w_t)));
+            return;
+        };
+        let key = FactorKey {
+            fixed: *fixed,
+            speed: w_t.to_bits(),
+            kd: kd.iter().map(|x| x.to_bits()).collect(),
+            damping: (!s.run_up).then(|| {
+                let mut h = std::collections::hash_map::DefaultHasher::new();
+                hash_mat(&self.cache.d_mat, &mut h);
+                h.finish()
+            }),
+        };
+        let a_lin = self.cache.a_lin.as_ref().expect("set before");
+        let lin = match factors.find(&key, a_lin) {
+            Some(l) => l,
+            None => factors.keep(key, self.factorised(kd, w_t)),
+        };
+        self.cache.lin = Some(lin);
     }
 
     /// `J_lin = A + K_d` at speed `w_t` with the damper stiffnesses `kd`,

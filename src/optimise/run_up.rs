@@ -20,7 +20,8 @@ use super::slp::{Linearised, Minimax};
 use super::spec::DesignSpec;
 use crate::analysis::excursion::RunPeaks;
 use crate::analysis::transient::{
-    shared_steps, InitialState, Integrator, SpeedProfile, Status, TransientSettings,
+    shared_steps, InitialState, Integrator, SharedFactors, SpeedProfile, Status,
+    TransientSettings,
 };
 use crate::damper::{DamperDesign, DamperSite, FittedDamper, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
@@ -116,11 +117,13 @@ impl Windowed {
 
 impl RunUpModel {
     /// The peaks of each case, for the designs with their windows, the cage
-    /// starting at `cage_start_rad`; the cases run in parallel.
+    /// starting at `cage_start_rad`; the cases run in parallel, sharing
+    /// their factorisations.
     pub fn peaks(&self, w: &Windowed, cage_start_rad: f64) -> Result<Vec<RunPeaks>, AnalysisError> {
         let jobs: Vec<usize> = (0..self.cases.len()).collect();
+        let factors = SharedFactors::new();
         jobs.par_iter()
-            .map(|&c| self.run(w, c, cage_start_rad))
+            .map(|&c| self.run_sharing(w, c, cage_start_rad, &factors))
             .collect()
     }
 
@@ -142,15 +145,29 @@ impl RunUpModel {
         case: usize,
         cage_start_rad: f64,
     ) -> Result<RunPeaks, AnalysisError> {
-        to_end(self.integrator(w, case, cage_start_rad)?)
+        to_end(self.integrator(w, case, cage_start_rad, None)?)
     }
 
-    /// One case of the designs `w`, at its start.
+    /// [`RunUpModel::run`], its factorisations shared with the other runs
+    /// of `factors` (the same bits as alone).
+    pub fn run_sharing(
+        &self,
+        w: &Windowed,
+        case: usize,
+        cage_start_rad: f64,
+        factors: &SharedFactors,
+    ) -> Result<RunPeaks, AnalysisError> {
+        to_end(self.integrator(w, case, cage_start_rad, Some(factors))?)
+    }
+
+    /// One case of the designs `w`, at its start, sharing its
+    /// factorisations with the runs of `factors` if given.
     fn integrator(
         &self,
         w: &Windowed,
         case: usize,
         cage_start_rad: f64,
+        factors: Option<&SharedFactors>,
     ) -> Result<Integrator, AnalysisError> {
         let dampers = w.fitted(&self.sites);
         let n = self.start_q.len();
@@ -163,7 +180,7 @@ impl RunUpModel {
             cage_start_rad,
             ..self.settings
         };
-        Integrator::new(
+        let it = Integrator::new(
             &self.model,
             &dampers,
             &self.cases[case],
@@ -174,6 +191,10 @@ impl RunUpModel {
         .map_err(|e| AnalysisError::NonFinite {
             context: format!("setting up the run-up: {e}"),
             hint: "check [run_up]".into(),
+        })?;
+        Ok(match factors {
+            Some(f) => it.sharing(f),
+            None => it,
         })
     }
 
@@ -189,6 +210,19 @@ impl RunUpModel {
         case: usize,
         cage_start_rad: f64,
     ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
+        self.run_forking_sharing(w, variants, case, cage_start_rad, None)
+    }
+
+    /// [`RunUpModel::run_forking`], its factorisations (and its forks')
+    /// shared with the other runs of `factors` if given.
+    pub fn run_forking_sharing(
+        &self,
+        w: &Windowed,
+        variants: &[Windowed],
+        case: usize,
+        cage_start_rad: f64,
+        factors: Option<&SharedFactors>,
+    ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
         let own = w.fitted(&self.sites);
         let fitted: Vec<_> = variants.iter().map(|v| v.fitted(&self.sites)).collect();
         let at: Vec<usize> = fitted
@@ -196,7 +230,7 @@ impl RunUpModel {
             .map(|v| shared_steps(&self.profile, &self.settings, &own, v))
             .collect();
         let mut forks: Vec<Option<Integrator>> = vec![None; variants.len()];
-        let mut it = self.integrator(w, case, cage_start_rad)?;
+        let mut it = self.integrator(w, case, cage_start_rad, factors)?;
         loop {
             let s = it.state().step;
             for (k, &a) in at.iter().enumerate() {
@@ -268,10 +302,13 @@ pub struct RunUpProblem<'a> {
     trials: Mutex<Vec<BaseRuns>>,
 }
 
-/// A point's runs in each case, and the forks of its differences.
+/// A point's runs in each case, and the forks of its differences, with
+/// the factorisations they share (the differences not forked share them
+/// too).
 struct BaseRuns {
     x: Vec<f64>,
     cases: Vec<(RunPeaks, Vec<Option<Integrator>>)>,
+    factors: SharedFactors,
 }
 
 /// Trial points whose base runs are kept (one per start running at once
@@ -385,16 +422,21 @@ impl RunUpProblem<'_> {
     }
 
     /// The base point's run in every case (in parallel), with the forks of
-    /// its perturbations.
+    /// its perturbations, sharing their factorisations.
     fn base_runs(&self, x: &[f64]) -> Result<BaseRuns, AnalysisError> {
         let (w, variants) = (Windowed::of(x), self.perturbed(x));
         let cases: Vec<usize> = (0..self.model.cases.len()).collect();
+        let factors = SharedFactors::new();
         Ok(BaseRuns {
             x: x.to_vec(),
             cases: cases
                 .par_iter()
-                .map(|&c| self.model.run_forking(&w, &variants, c, 0.0))
+                .map(|&c| {
+                    self.model
+                        .run_forking_sharing(&w, &variants, c, 0.0, Some(&factors))
+                })
                 .collect::<Result<_, _>>()?,
+            factors,
         })
     }
 
@@ -413,6 +455,7 @@ impl RunUpProblem<'_> {
         };
         let variants = self.perturbed(x);
         let nc = base.cases.len();
+        let factors = base.factors;
         let mut jobs: Vec<(usize, usize, Option<Integrator>)> = Vec::new();
         let mut peaks: Vec<RunPeaks> = Vec::with_capacity(nc);
         for (c, (p, forks)) in base.cases.into_iter().enumerate() {
@@ -423,7 +466,7 @@ impl RunUpProblem<'_> {
             .into_par_iter()
             .map(|(k, c, fork)| match fork {
                 Some(it) => to_end(it),
-                None => self.model.run(&variants[k], c, 0.0),
+                None => self.model.run_sharing(&variants[k], c, 0.0, &factors),
             })
             .collect::<Result<_, _>>()?;
         let mut out = vec![peaks];

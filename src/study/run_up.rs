@@ -15,7 +15,9 @@ use super::observe::Counter;
 use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
-use crate::analysis::transient::{NewtonStop, Scheme, SpeedProfile, TransientSettings};
+use crate::analysis::transient::{
+    NewtonStop, Scheme, SharedFactors, SpeedProfile, TransientSettings,
+};
 use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
@@ -25,6 +27,8 @@ use crate::optimise::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Te
 use crate::optimise::DesignSpec;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::Mutex;
 
 /// A modified Newton within this speed change (rad/s, about 10 rpm): the
 /// run-up factorises its Jacobian once per step of this size, the residual
@@ -575,11 +579,14 @@ fn full_runs(setup: &Setup, w: &Windowed, work: &Work) -> Result<FullRuns, Study
     let jobs: Vec<(usize, usize)> = (0..setup.cage_starts_rad.len())
         .flat_map(|k| (0..nc).map(move |c| (k, c)))
         .collect();
+    let factors = SharedFactors::new();
     let flat: Vec<RunPeaks> = jobs
         .par_iter()
         .map(|&(k, c)| {
             work.check()?;
-            Ok(setup.full.run(w, c, setup.cage_starts_rad[k])?)
+            Ok(setup
+                .full
+                .run_sharing(w, c, setup.cage_starts_rad[k], &factors)?)
         })
         .collect::<Result<_, StudyError>>()?;
     Ok(FullRuns {
@@ -662,7 +669,7 @@ fn measure(model: &RunUpModel, peaks: &[Vec<RunPeaks>]) -> RunUpMeasure {
 
 /// One run of the study: a design on a model of one setup, one case, one
 /// cage start angle.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
 struct Job {
     design: usize,
     /// `None`: the profile's own setup; `Some(r)`: the rate study's `r`-th.
@@ -703,6 +710,16 @@ impl Job {
         Job {
             half_step: true,
             ..Job::cross(0, true, 0, case)
+        }
+    }
+
+    /// The runs that factorise the same Jacobians as this one: the same
+    /// design on the same model and profile, any cage angle and case.
+    fn group(self) -> Job {
+        Job {
+            start: 0,
+            case: 0,
+            ..self
         }
     }
 
@@ -799,6 +816,14 @@ pub fn study(
         "run-up: designs over the cage angles and rates",
         jobs.len(),
     );
+    // the longest first lists a group's runs together (the same cost, in
+    // the jobs' order), so one group's factorisations are kept at a time
+    // per thread
+    let groups = FactorGroups::new(
+        jobs.iter()
+            .filter(|j| reused(j).is_none())
+            .map(|j| j.group()),
+    );
     let flat: Vec<RunPeaks> = longest_first(&jobs, cost, |j| {
         let _item = counter.item();
         if let Some(p) = reused(j) {
@@ -806,7 +831,10 @@ pub fn study(
         }
         work.check()?;
         let start = setup.cage_starts_rad[j.start];
-        Ok(model_of(j).run(&own[j.design], j.case, start)?)
+        let factors = groups.join(j.group());
+        let run = model_of(j).run_sharing(&own[j.design], j.case, start, &factors);
+        groups.leave(j.group());
+        Ok(run?)
     })?;
     let peaks_of = |j: Job| -> &RunPeaks {
         let j = Job {
@@ -856,6 +884,40 @@ pub fn study(
         optimum,
         rates: curves,
     })
+}
+
+/// The study's groups of runs that share their factorisations, each
+/// with the runs it has still to see end: a group's factorisations are
+/// dropped as its last run ends.
+struct FactorGroups(Mutex<HashMap<Job, (SharedFactors, usize)>>);
+
+impl FactorGroups {
+    /// The groups of the runs to make, one entry a run.
+    fn new(runs: impl Iterator<Item = Job>) -> Self {
+        let mut map: HashMap<Job, (SharedFactors, usize)> = HashMap::new();
+        for g in runs {
+            map.entry(g).or_default().1 += 1;
+        }
+        FactorGroups(Mutex::new(map))
+    }
+
+    /// The factorisations of `group`, for one of its runs.
+    fn join(&self, group: Job) -> SharedFactors {
+        let map = self.0.lock().expect("not poisoned");
+        map.get(&group)
+            .map_or_else(SharedFactors::new, |(f, _)| f.clone())
+    }
+
+    /// One of `group`'s runs has ended.
+    fn leave(&self, group: Job) {
+        let mut map = self.0.lock().expect("not poisoned");
+        if let Some((_, left)) = map.get_mut(&group) {
+            *left -= 1;
+            if *left == 0 {
+                map.remove(&group);
+            }
+        }
+    }
 }
 
 /// A full-model run of the cross table already made: by the run-up
@@ -964,7 +1026,6 @@ fn longest_first<J: Sync, T: Send>(
     f: impl Fn(&J) -> Result<T, StudyError> + Sync,
 ) -> Result<Vec<T>, StudyError> {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-    use std::sync::Mutex;
     let costs: Vec<f64> = jobs.iter().map(cost).collect();
     let mut order: Vec<usize> = (0..jobs.len()).collect();
     order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]).then(a.cmp(&b)));

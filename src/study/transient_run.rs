@@ -10,7 +10,8 @@ use crate::analysis::spectrum::{amplitude_spectrum, orbit_figures, peaks, Line};
 /// The integration scheme a report names (the report reads it from here).
 pub use crate::analysis::transient::Scheme;
 use crate::analysis::transient::{
-    InitialState, Integrator, Outcome, Quantity, SpeedProfile, TransientResult, TransientSettings,
+    InitialState, Integrator, Outcome, Quantity, SharedFactors, SpeedProfile, TransientResult,
+    TransientSettings,
 };
 use crate::damper::FittedDamper;
 use crate::error::StudyError;
@@ -167,6 +168,18 @@ pub fn run(
     job: &TransientJob,
     work: &Work,
 ) -> Result<TransientReport, StudyError> {
+    run_sharing(problem, built, job, work, None)
+}
+
+/// [`run`], its factorisations shared with the other runs of `factors` if
+/// given (the same bits as alone).
+pub fn run_sharing(
+    problem: &Problem,
+    built: &Built,
+    job: &TransientJob,
+    work: &Work,
+    factors: Option<&SharedFactors>,
+) -> Result<TransientReport, StudyError> {
     let n = built.model.dofs();
     let q0 = built.static_position();
     // the static equilibrium unless asked to start at rest at the centre
@@ -189,6 +202,10 @@ pub fn run(
         &start,
         &job.settings,
     )?;
+    let it = match factors {
+        Some(f) => it.sharing(f),
+        None => it,
+    };
     let result = run_kept(work, job.key, it)?;
     let seconds = t0.elapsed().as_secs_f64();
     Ok(reduce(built, job, &case.name, &q0, result, seconds))
@@ -224,10 +241,14 @@ pub fn run_checked(
         ..job.clone()
     };
     let perturbed = job.perturbed();
-    let go = |job: &TransientJob| run(problem, built, job, work);
+    // the run and its perturbed twin factorise the same Jacobians
+    let factors = SharedFactors::new();
+    let go = |job: &TransientJob| run_sharing(problem, built, job, work, Some(&factors));
     // the half step, the longest, first: it alone takes as long as the other two
-    let (at_half, (at_step, other)) =
-        rayon::join(|| go(&half), || rayon::join(|| go(job), || go(&perturbed)));
+    let (at_half, (at_step, other)) = rayon::join(
+        || run(problem, built, &half, work),
+        || rayon::join(|| go(job), || go(&perturbed)),
+    );
     let mut r = at_step?;
     r.step_check = Some(judge_step(&r, &at_half?, &other?));
     Ok(r)
@@ -734,11 +755,11 @@ fn run_checks(
             let (Some((tau, linear_m)), SpeedProfile::Constant(w)) = (check, &job.profile) else {
                 return run(problem, built, job, work);
             };
-            // the settled orbit's chaotic scatter: the same run from a perturbed cage
-            let (r, twin) = rayon::join(
-                || run(problem, built, job, work),
-                || run(problem, built, &job.perturbed(), work),
-            );
+            // the settled orbit's chaotic scatter: the same run from a
+            // perturbed cage (the same factorisations)
+            let factors = SharedFactors::new();
+            let go = |job: &TransientJob| run_sharing(problem, built, job, work, Some(&factors));
+            let (r, twin) = rayon::join(|| go(job), || go(&job.perturbed()));
             let mut r = r?;
             r.steady = Some(SteadyCheck {
                 perturbed_m: Some(headline_m(&twin?).1),
