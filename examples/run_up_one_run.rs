@@ -7,7 +7,8 @@
 //! `run_up_5s_full_model_one_case` does. A third argument `group` runs
 //! instead, each repeat, the design's group of the run-up study (every
 //! cage angle, both cases) with one store of factorisations
-//! ([`SharedFactors`]); `alone`, the same runs each on its own.
+//! ([`SharedFactors`]); `alone`, the same runs each on its own; a fourth,
+//! how many of the cage angles (default all).
 
 use samd_opt::analysis::transient::{InitialState, Integrator, SharedFactors, Status};
 use samd_opt::input::Problem;
@@ -26,9 +27,11 @@ fn main() {
         _ => &setup.reduced,
     };
     let group = std::env::args().nth(3);
+    let angles: usize = std::env::args()
+        .nth(4)
+        .map_or(setup.cage_starts_rad.len(), |a| a.parse().unwrap());
     let runs: Vec<(usize, f64)> = match group {
-        Some(_) => setup
-            .cage_starts_rad
+        Some(_) => setup.cage_starts_rad[..angles]
             .iter()
             .flat_map(|&a| (0..m.cases.len()).map(move |c| (c, a)))
             .collect(),
@@ -77,7 +80,7 @@ fn main() {
         }
     }
     println!(
-        "{:.1} ms a run",
+        "{:.1} ms a repeat",
         t0.elapsed().as_secs_f64() * 1e3 / repeats as f64
     );
 }

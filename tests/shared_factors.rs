@@ -64,7 +64,14 @@ fn bits(r: &TransientResult) -> Vec<u64> {
         .chain(&p.supports)
         .flat_map(|e| [e.distance_m, e.time_s, e.speed_rad_s].map(f64::to_bits))
         .collect();
-    v.extend(r.last.q.iter().chain(&r.last.v).chain(&r.last.f).map(|x| x.to_bits()));
+    v.extend(
+        r.last
+            .q
+            .iter()
+            .chain(&r.last.v)
+            .chain(&r.last.f)
+            .map(|x| x.to_bits()),
+    );
     v.extend([
         r.newton_iterations as u64,
         r.factorisations as u64,

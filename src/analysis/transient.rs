@@ -1153,13 +1153,12 @@ impl SharedFactors {
     /// `a_lin` to the bit (the key's fingerprint is no proof).
     fn find(&self, key: &FactorKey, a_lin: &Mat<f64>) -> Option<Arc<Factorised>> {
         let map = self.0.lock().expect("not poisoned");
-        map.get(key)
-            .filter(|l| same_bits(&l.a_ref, a_lin))
-            .cloned()
+        map.get(key).filter(|l| same_bits(&l.a_ref, a_lin)).cloned()
     }
 
     /// Keep `lin` under `key`, unless another run kept one first (made of
-    /// the same inputs, so the same bits): the one kept.
+    /// the same inputs, so the same bits): the one kept, or `lin` itself
+    /// where the key's holds another linear part.
     fn keep(&self, key: FactorKey, lin: Factorised) -> Arc<Factorised> {
         let mut map = self.0.lock().expect("not poisoned");
         match map.get(&key) {

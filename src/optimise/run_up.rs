@@ -20,8 +20,7 @@ use super::slp::{Linearised, Minimax};
 use super::spec::DesignSpec;
 use crate::analysis::excursion::RunPeaks;
 use crate::analysis::transient::{
-    shared_steps, InitialState, Integrator, SharedFactors, SpeedProfile, Status,
-    TransientSettings,
+    shared_steps, InitialState, Integrator, SharedFactors, SpeedProfile, Status, TransientSettings,
 };
 use crate::damper::{DamperDesign, DamperSite, FittedDamper, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
