@@ -16,7 +16,7 @@ use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
 use crate::analysis::transient::{
-    NewtonStop, Scheme, SharedFactors, SpeedProfile, TransientSettings,
+    coordinates, NewtonStop, Scheme, SharedFactors, SpeedProfile, TransientSettings,
 };
 use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
@@ -785,8 +785,7 @@ pub fn study(
     let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
     let reused = |j: &Job| kept_run(j, &setup, designs, &own[j.design], candidates, checks);
     let reduced_coordinates =
-        crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
-            .unwrap_or(0);
+        coordinates(&setup.reduced.model, &[], &setup.reduced.settings).unwrap_or(0);
     let half = setup.full.at_step(0.5 * setup.full.settings.dt_s);
     let model_of = |j: &Job| -> &RunUpModel {
         let s = j.rate.and_then(|r| rates[r].as_ref()).unwrap_or(&setup);
@@ -804,11 +803,7 @@ pub fn study(
             return 0.0;
         }
         let m = model_of(j);
-        let n = if j.full {
-            setup.facts.full_dofs
-        } else {
-            reduced_coordinates
-        };
+        let n = [reduced_coordinates, setup.facts.full_dofs][usize::from(j.full)];
         m.duration_s / m.settings.dt_s * n as f64
     };
     let counter = Counter::new(
@@ -816,25 +811,15 @@ pub fn study(
         "run-up: designs over the cage angles and rates",
         jobs.len(),
     );
-    // the longest first lists a group's runs together (the same cost, in
-    // the jobs' order), so one group's factorisations are kept at a time
-    // per thread
-    let groups = FactorGroups::new(
-        jobs.iter()
-            .filter(|j| reused(j).is_none())
-            .map(|j| j.group()),
-    );
+    let groups = FactorGroups::new(jobs.iter().filter(|j| reused(j).is_none()));
     let flat: Vec<RunPeaks> = longest_first(&jobs, cost, |j| {
         let _item = counter.item();
         if let Some(p) = reused(j) {
             return Ok(p);
         }
         work.check()?;
-        let start = setup.cage_starts_rad[j.start];
-        let factors = groups.join(j.group());
-        let run = model_of(j).run_sharing(&own[j.design], j.case, start, &factors);
-        groups.leave(j.group());
-        Ok(run?)
+        let (start, m) = (setup.cage_starts_rad[j.start], model_of(j));
+        Ok(groups.within(j, |f| m.run_sharing(&own[j.design], j.case, start, f))?)
     })?;
     let peaks_of = |j: Job| -> &RunPeaks {
         let j = Job {
@@ -888,28 +873,30 @@ pub fn study(
 
 /// The study's groups of runs that share their factorisations, each
 /// with the runs it has still to see end: a group's factorisations are
-/// dropped as its last run ends.
+/// dropped as its last run ends (the longest first lists a group's runs
+/// together: the same cost, in the jobs' order).
 struct FactorGroups(Mutex<HashMap<Job, (SharedFactors, usize)>>);
 
 impl FactorGroups {
-    /// The groups of the runs to make, one entry a run.
-    fn new(runs: impl Iterator<Item = Job>) -> Self {
+    /// The groups of the runs to make.
+    fn new<'a>(runs: impl Iterator<Item = &'a Job>) -> Self {
         let mut map: HashMap<Job, (SharedFactors, usize)> = HashMap::new();
-        for g in runs {
-            map.entry(g).or_default().1 += 1;
+        for j in runs {
+            map.entry(j.group()).or_default().1 += 1;
         }
         FactorGroups(Mutex::new(map))
     }
 
-    /// The factorisations of `group`, for one of its runs.
-    fn join(&self, group: Job) -> SharedFactors {
-        let map = self.0.lock().expect("not poisoned");
-        map.get(&group)
-            .map_or_else(SharedFactors::new, |(f, _)| f.clone())
-    }
-
-    /// One of `group`'s runs has ended.
-    fn leave(&self, group: Job) {
+    /// `run` (the run `job`) with its group's factorisations; the group's
+    /// are dropped when its last run has ended.
+    fn within<T>(&self, job: &Job, run: impl FnOnce(&SharedFactors) -> T) -> T {
+        let group = job.group();
+        let factors = {
+            let map = self.0.lock().expect("not poisoned");
+            map.get(&group)
+                .map_or_else(SharedFactors::new, |(f, _)| f.clone())
+        };
+        let out = run(&factors);
         let mut map = self.0.lock().expect("not poisoned");
         if let Some((_, left)) = map.get_mut(&group) {
             *left -= 1;
@@ -917,6 +904,7 @@ impl FactorGroups {
                 map.remove(&group);
             }
         }
+        out
     }
 }
 
