@@ -15,7 +15,9 @@ use super::observe::Counter;
 use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
-use crate::analysis::transient::{NewtonStop, Scheme, SpeedProfile, TransientSettings};
+use crate::analysis::transient::{
+    coordinates, NewtonStop, Scheme, SharedFactors, SpeedProfile, TransientSettings,
+};
 use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
@@ -25,6 +27,8 @@ use crate::optimise::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Te
 use crate::optimise::DesignSpec;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::Mutex;
 
 /// A modified Newton within this speed change (rad/s, about 10 rpm): the
 /// run-up factorises its Jacobian once per step of this size, the residual
@@ -575,11 +579,14 @@ fn full_runs(setup: &Setup, w: &Windowed, work: &Work) -> Result<FullRuns, Study
     let jobs: Vec<(usize, usize)> = (0..setup.cage_starts_rad.len())
         .flat_map(|k| (0..nc).map(move |c| (k, c)))
         .collect();
+    let factors = SharedFactors::new();
     let flat: Vec<RunPeaks> = jobs
         .par_iter()
         .map(|&(k, c)| {
             work.check()?;
-            Ok(setup.full.run(w, c, setup.cage_starts_rad[k])?)
+            Ok(setup
+                .full
+                .run_sharing(w, c, setup.cage_starts_rad[k], &factors)?)
         })
         .collect::<Result<_, StudyError>>()?;
     Ok(FullRuns {
@@ -662,7 +669,7 @@ fn measure(model: &RunUpModel, peaks: &[Vec<RunPeaks>]) -> RunUpMeasure {
 
 /// One run of the study: a design on a model of one setup, one case, one
 /// cage start angle.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
 struct Job {
     design: usize,
     /// `None`: the profile's own setup; `Some(r)`: the rate study's `r`-th.
@@ -703,6 +710,16 @@ impl Job {
         Job {
             half_step: true,
             ..Job::cross(0, true, 0, case)
+        }
+    }
+
+    /// The runs that factorise the same Jacobians as this one: the same
+    /// design on the same model and profile, any cage angle and case.
+    fn group(self) -> Job {
+        Job {
+            start: 0,
+            case: 0,
+            ..self
         }
     }
 
@@ -768,8 +785,7 @@ pub fn study(
     let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
     let reused = |j: &Job| kept_run(j, &setup, designs, &own[j.design], candidates, checks);
     let reduced_coordinates =
-        crate::analysis::transient::coordinates(&setup.reduced.model, &[], &setup.reduced.settings)
-            .unwrap_or(0);
+        coordinates(&setup.reduced.model, &[], &setup.reduced.settings).unwrap_or(0);
     let half = setup.full.at_step(0.5 * setup.full.settings.dt_s);
     let model_of = |j: &Job| -> &RunUpModel {
         let s = j.rate.and_then(|r| rates[r].as_ref()).unwrap_or(&setup);
@@ -787,11 +803,7 @@ pub fn study(
             return 0.0;
         }
         let m = model_of(j);
-        let n = if j.full {
-            setup.facts.full_dofs
-        } else {
-            reduced_coordinates
-        };
+        let n = [reduced_coordinates, setup.facts.full_dofs][usize::from(j.full)];
         m.duration_s / m.settings.dt_s * n as f64
     };
     let counter = Counter::new(
@@ -799,14 +811,15 @@ pub fn study(
         "run-up: designs over the cage angles and rates",
         jobs.len(),
     );
+    let groups = FactorGroups::new(jobs.iter().filter(|j| reused(j).is_none()));
     let flat: Vec<RunPeaks> = longest_first(&jobs, cost, |j| {
         let _item = counter.item();
         if let Some(p) = reused(j) {
             return Ok(p);
         }
         work.check()?;
-        let start = setup.cage_starts_rad[j.start];
-        Ok(model_of(j).run(&own[j.design], j.case, start)?)
+        let (start, m) = (setup.cage_starts_rad[j.start], model_of(j));
+        Ok(groups.within(j, |f| m.run_sharing(&own[j.design], j.case, start, f))?)
     })?;
     let peaks_of = |j: Job| -> &RunPeaks {
         let j = Job {
@@ -856,6 +869,43 @@ pub fn study(
         optimum,
         rates: curves,
     })
+}
+
+/// The study's groups of runs that share their factorisations, each
+/// with the runs it has still to see end: a group's factorisations are
+/// dropped as its last run ends (the longest first lists a group's runs
+/// together: the same cost, in the jobs' order).
+struct FactorGroups(Mutex<HashMap<Job, (SharedFactors, usize)>>);
+
+impl FactorGroups {
+    /// The groups of the runs to make.
+    fn new<'a>(runs: impl Iterator<Item = &'a Job>) -> Self {
+        let mut map: HashMap<Job, (SharedFactors, usize)> = HashMap::new();
+        for j in runs {
+            map.entry(j.group()).or_default().1 += 1;
+        }
+        FactorGroups(Mutex::new(map))
+    }
+
+    /// `run` (the run `job`) with its group's factorisations; the group's
+    /// are dropped when its last run has ended.
+    fn within<T>(&self, job: &Job, run: impl FnOnce(&SharedFactors) -> T) -> T {
+        let group = job.group();
+        let factors = {
+            let map = self.0.lock().expect("not poisoned");
+            map.get(&group)
+                .map_or_else(SharedFactors::new, |(f, _)| f.clone())
+        };
+        let out = run(&factors);
+        let mut map = self.0.lock().expect("not poisoned");
+        if let Some((_, left)) = map.get_mut(&group) {
+            *left -= 1;
+            if *left == 0 {
+                map.remove(&group);
+            }
+        }
+        out
+    }
 }
 
 /// A full-model run of the cross table already made: by the run-up
@@ -964,7 +1014,6 @@ fn longest_first<J: Sync, T: Send>(
     f: impl Fn(&J) -> Result<T, StudyError> + Sync,
 ) -> Result<Vec<T>, StudyError> {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-    use std::sync::Mutex;
     let costs: Vec<f64> = jobs.iter().map(cost).collect();
     let mut order: Vec<usize> = (0..jobs.len()).collect();
     order.sort_by(|&a, &b| costs[b].total_cmp(&costs[a]).then(a.cmp(&b)));
