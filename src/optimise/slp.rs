@@ -344,15 +344,19 @@ fn with_gradients<P: Minimax>(
     }
 }
 
+/// `x` clipped to the bounds `[lb, ub]`, entry by entry.
+pub fn clipped(x: &[f64], lb: &[f64], ub: &[f64]) -> Vec<f64> {
+    x.iter()
+        .zip(lb.iter().zip(ub))
+        .map(|(v, (l, u))| v.clamp(*l, *u))
+        .collect()
+}
+
 /// Run the SLP from `x0` (clipped to the bounds).
 pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult, P::Error> {
     let n = p.dim();
     let (lb, ub) = p.bounds();
-    let mut x: Vec<f64> = x0
-        .iter()
-        .zip(lb.iter().zip(&ub))
-        .map(|(v, (l, u))| v.clamp(*l, *u))
-        .collect();
+    let mut x = clipped(x0, &lb, &ub);
     let (mut samples, mut cons) = p.evaluate(&x)?;
     let mut evaluations = 1;
     let scale = objective(&samples).abs().max(1e-12);

@@ -415,13 +415,7 @@ pub fn optimise(
     let (lo, hi) = problem.bounds();
     let x0s: Vec<Vec<f64>> = warm
         .iter()
-        .map(|w| {
-            w.variables()
-                .iter()
-                .zip(lo.iter().zip(&hi))
-                .map(|(v, (l, h))| v.clamp(*l, *h))
-                .collect()
-        })
+        .map(|w| slp::clipped(&w.variables(), &lo, &hi))
         .collect();
     let counter = Counter::new(work.observer, "run-up optimiser, starts", warm.len());
     let runs: Vec<SlpResult> = x0s
