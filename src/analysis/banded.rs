@@ -196,33 +196,81 @@ pub(crate) fn has_avx() -> bool {
 /// result to the bit with AVX (`avx`, [`has_avx`]) or without.
 #[inline(always)]
 pub(crate) fn sub_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
+    row_op(avx, x, l, u, RowOp::Sub);
+}
+
+/// `x[j] += l * u[j]` over `x` (`u` at least as long), rounded as
+/// [`sub_scaled`] rounds: the same bits with AVX or without.
+#[inline(always)]
+pub(crate) fn add_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
+    row_op(avx, x, l, u, RowOp::Add);
+}
+
+/// `x[j] += l * u[j] * e` over `x` (the complex product, then scaled by
+/// the real `e`), rounded as [`sub_scaled`] rounds: the same bits with AVX
+/// or without.
+#[inline(always)]
+pub(crate) fn add_scaled_times(avx: bool, x: &mut [c64], l: c64, u: &[c64], e: f64) {
+    row_op(avx, x, l, u, RowOp::AddTimes(e));
+}
+
+/// How a row kernel combines an entry `x` with the product `l u`.
+#[derive(Debug, Clone, Copy)]
+enum RowOp {
+    /// `x - l u`.
+    Sub,
+    /// `x + l u`.
+    Add,
+    /// `x + (l u) e`, `e` real.
+    AddTimes(f64),
+}
+
+impl RowOp {
+    #[inline(always)]
+    fn scalar(self, x: &mut c64, l: c64, u: c64) {
+        match self {
+            RowOp::Sub => *x -= l * u,
+            RowOp::Add => *x += l * u,
+            RowOp::AddTimes(e) => *x += l * u * e,
+        }
+    }
+}
+
+/// The row kernels: AVX (`avx`) for two entries or more, else entry by entry.
+#[inline(always)]
+fn row_op(avx: bool, x: &mut [c64], l: c64, u: &[c64], op: RowOp) {
     #[cfg(target_arch = "x86_64")]
     if avx && x.len() >= 2 {
         // SAFETY: `avx` says the CPU has AVX
-        unsafe { sub_scaled_avx(x, l, u) };
+        unsafe { row_op_avx(x, l, u, op) };
         return;
     }
     let _ = avx;
     for (x, &u) in x.iter_mut().zip(u) {
-        *x -= l * u;
+        op.scalar(x, l, u);
     }
 }
 
-/// [`sub_scaled`] two entries a step: `l u = (l.re u.re - l.im u.im,
+/// [`row_op`] two entries a step: `l u = (l.re u.re - l.im u.im,
 /// l.re u.im + l.im u.re)` is `addsub(l.re [u.re, u.im], l.im [u.im,
 /// u.re])`, the same products and sums in the same order, each rounded
-/// once (no fused multiply-add).
+/// once (no fused multiply-add); then `* e` on both parts, if scaled, and
+/// the difference or sum. Inlined, `op` is a constant and its match folds.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn sub_scaled_avx(x: &mut [c64], l: c64, u: &[c64]) {
+unsafe fn row_op_avx(x: &mut [c64], l: c64, u: &[c64], op: RowOp) {
     use std::arch::x86_64::{
-        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
-        _mm256_storeu_pd, _mm256_sub_pd,
+        _mm256_add_pd, _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd,
+        _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
     };
     let n = x.len();
     assert!(u.len() >= n);
     let (re, im) = (_mm256_set1_pd(l.re), _mm256_set1_pd(l.im));
+    let e = _mm256_set1_pd(match op {
+        RowOp::AddTimes(e) => e,
+        _ => 1.0,
+    });
     let pairs = n / 2;
     // c64 is `repr(C)` (re, im): two of them are four contiguous f64
     let xp = x.as_mut_ptr().cast::<f64>();
@@ -234,97 +282,16 @@ unsafe fn sub_scaled_avx(x: &mut [c64], l: c64, u: &[c64]) {
             let swapped = _mm256_permute_pd(uv, 0b0101);
             let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
             let xv = _mm256_loadu_pd(xp.add(4 * k));
-            _mm256_storeu_pd(xp.add(4 * k), _mm256_sub_pd(xv, prod));
+            let out = match op {
+                RowOp::Sub => _mm256_sub_pd(xv, prod),
+                RowOp::Add => _mm256_add_pd(xv, prod),
+                RowOp::AddTimes(_) => _mm256_add_pd(xv, _mm256_mul_pd(prod, e)),
+            };
+            _mm256_storeu_pd(xp.add(4 * k), out);
         }
     }
     if n % 2 == 1 {
-        x[n - 1] -= l * u[n - 1];
-    }
-}
-
-/// `x[j] += l * u[j]` over `x` (`u` at least as long), rounded as the
-/// complex operations round it: the same bits with AVX (`avx`,
-/// [`has_avx`]) or without, as [`sub_scaled`].
-#[inline(always)]
-pub(crate) fn add_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
-    #[cfg(target_arch = "x86_64")]
-    if avx && x.len() >= 2 {
-        // SAFETY: `avx` says the CPU has AVX
-        unsafe { add_scaled_avx(x, l, u, None) };
-        return;
-    }
-    let _ = avx;
-    for (x, &u) in x.iter_mut().zip(u) {
-        *x += l * u;
-    }
-}
-
-/// `x[j] += l * u[j] * e` over `x` (the complex product, then scaled by
-/// the real `e`), rounded as the complex operations round it: the same
-/// bits with AVX or without, as [`sub_scaled`].
-#[inline(always)]
-pub(crate) fn add_scaled_times(avx: bool, x: &mut [c64], l: c64, u: &[c64], e: f64) {
-    #[cfg(target_arch = "x86_64")]
-    if avx && x.len() >= 2 {
-        // SAFETY: `avx` says the CPU has AVX
-        unsafe { add_scaled_avx(x, l, u, Some(e)) };
-        return;
-    }
-    let _ = avx;
-    for (x, &u) in x.iter_mut().zip(u) {
-        *x += l * u * e;
-    }
-}
-
-/// [`add_scaled`] (`e` `None`) and [`add_scaled_times`] two entries a
-/// step: the product as [`sub_scaled_avx`] forms it, then `* e` on both
-/// parts, then the sum, each rounded once.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-#[inline]
-unsafe fn add_scaled_avx(x: &mut [c64], l: c64, u: &[c64], e: Option<f64>) {
-    use std::arch::x86_64::{
-        _mm256_add_pd, _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd,
-        _mm256_set1_pd, _mm256_storeu_pd,
-    };
-    let n = x.len();
-    assert!(u.len() >= n);
-    let (re, im) = (_mm256_set1_pd(l.re), _mm256_set1_pd(l.im));
-    let pairs = n / 2;
-    let xp = x.as_mut_ptr().cast::<f64>();
-    let up = u.as_ptr().cast::<f64>();
-    match e {
-        None => {
-            for k in 0..pairs {
-                // SAFETY: entries 2k and 2k + 1 are inside both slices
-                unsafe {
-                    let uv = _mm256_loadu_pd(up.add(4 * k));
-                    let swapped = _mm256_permute_pd(uv, 0b0101);
-                    let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
-                    let xv = _mm256_loadu_pd(xp.add(4 * k));
-                    _mm256_storeu_pd(xp.add(4 * k), _mm256_add_pd(xv, prod));
-                }
-            }
-            if n % 2 == 1 {
-                x[n - 1] += l * u[n - 1];
-            }
-        }
-        Some(e) => {
-            let ev = _mm256_set1_pd(e);
-            for k in 0..pairs {
-                // SAFETY: entries 2k and 2k + 1 are inside both slices
-                unsafe {
-                    let uv = _mm256_loadu_pd(up.add(4 * k));
-                    let swapped = _mm256_permute_pd(uv, 0b0101);
-                    let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
-                    let xv = _mm256_loadu_pd(xp.add(4 * k));
-                    _mm256_storeu_pd(xp.add(4 * k), _mm256_add_pd(xv, _mm256_mul_pd(prod, ev)));
-                }
-            }
-            if n % 2 == 1 {
-                x[n - 1] += l * u[n - 1] * e;
-            }
-        }
+        op.scalar(&mut x[n - 1], l, u[n - 1]);
     }
 }
 
