@@ -651,13 +651,18 @@ mod tests {
         assert!((4.0 - 1e-6..=6.0).contains(&restored.x[0]), "{restored:?}");
     }
 
-    // Truth: x <= 1 and x >= 2 cannot both hold; the sum of their
-    // violations is at least 1 everywhere (1 on [1, 2]). A solve given up
-    // on a stall stops there infeasible, no later than one run to its
-    // limit. The ring of `restoration_iterations_are_honoured` ((x - 5)^2
-    // <= 1, feasible on [4, 6]) is reached from x = 4.5 - 9 = -4.5 with
-    // the stall rule on: a violation falling by more than 1 % an
-    // iteration is never given up, so the solve is the same to the bit.
+    // Truth: y <= 1 and y >= 2 cannot both hold; the sum of their
+    // violations is 1 for every y in [1, 2], whatever x. Minimising x
+    // from (1000, 1.5) the solve walks down x on that plateau, its
+    // violation 1 throughout: near x = -1000 when run out (steps
+    // of 0.5, 1, 2, ... take at least 11 iterations), given up by the
+    // stall rule when the violation has not fallen by 1 % over 5
+    // iterations, so after 5 iterations at most, infeasible, its point
+    // the one it stopped at (at most 0.5 + 1 + 2 + 4 + 8 below x = 1000).
+    // The ring of `restoration_iterations_are_honoured` ((x - 5)^2 <= 1,
+    // feasible on [4, 6]) is reached from x = 4.5 - 9 = -4.5 with the
+    // stall rule on: a violation falling by more than 1 % an iteration is
+    // never given up, so the solve is the same to the bit.
     #[test]
     fn a_stalled_infeasible_solve_is_given_up_and_a_converging_one_is_not() {
         let give_up = Some(GiveUp {
@@ -665,29 +670,35 @@ mod tests {
             window: 5,
             decrease: 0.01,
         });
-        let p = Fn(1, vec![-10.0], vec![10.0], |x: &[f64]| {
-            (
-                vec![lin("f", x[0], vec![1.0])],
-                vec![
-                    lin("a", x[0] - 1.0, vec![1.0]),
-                    lin("b", 2.0 - x[0], vec![-1.0]),
-                ],
-            )
-        });
+        let p = Fn(
+            2,
+            vec![-1000.0, -10.0],
+            vec![1000.0, 10.0],
+            |x: &[f64]| {
+                (
+                    vec![lin("f", x[0], vec![1.0, 0.0])],
+                    vec![
+                        lin("a", x[1] - 1.0, vec![0.0, 1.0]),
+                        lin("b", 2.0 - x[1], vec![0.0, -1.0]),
+                    ],
+                )
+            },
+        );
         let limited = |give_up| SlpSettings {
             max_iterations: 40,
             restoration_iterations: 0,
             give_up,
             ..Default::default()
         };
-        let full = solve(&p, &[5.0], &limited(None)).unwrap();
-        let given_up = solve(&p, &[5.0], &limited(give_up)).unwrap();
+        let full = solve(&p, &[1000.0, 1.5], &limited(None)).unwrap();
+        let given_up = solve(&p, &[1000.0, 1.5], &limited(give_up)).unwrap();
+        assert!(full.iterations >= 11, "{full:?}");
+        assert!(full.x[0] < -990.0, "{full:?}");
         assert_eq!(given_up.termination, Termination::Infeasible);
-        assert!(given_up.violation >= 1.0 - 1e-12, "{given_up:?}");
-        assert!(
-            given_up.iterations <= full.iterations,
-            "{given_up:?} {full:?}"
-        );
+        assert!(given_up.iterations <= 5, "{given_up:?}");
+        assert!(given_up.x[0] >= 1000.0 - 15.5 - 1e-9, "{given_up:?}");
+        assert!((given_up.violation - 1.0).abs() <= 1e-12, "{given_up:?}");
+        assert!((given_up.objective - given_up.x[0]).abs() <= 1e-12);
         let ring = ring();
         let a = solve(&ring, &[-4.5], &limited(None)).unwrap();
         let b = solve(&ring, &[-4.5], &limited(give_up)).unwrap();
