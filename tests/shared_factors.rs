@@ -146,3 +146,30 @@ fn a_run_whose_factorisations_differ_from_the_store_s_makes_its_own() {
     }
     assert!(factors.len() > first);
 }
+
+// Truth: each run alone. A store with a cap on its bytes keeps no more
+// than the cap: with none it keeps nothing, with a third of what one run
+// makes it keeps some, fewer than uncapped, and the runs past the cap make
+// their own. Either way every run gives its lone run's bits.
+#[test]
+fn a_capped_store_keeps_no_more_than_its_cap_and_gives_the_same_bits() {
+    let (p, s) = lp_rotor();
+    let hand = p.hand_dampers().unwrap();
+    let m = &s.reduced;
+    let uncapped = SharedFactors::new();
+    let alone = run(m, &hand, 0, 0.0, None);
+    assert_eq!(bits(&run(m, &hand, 0, 0.0, Some(&uncapped))), bits(&alone));
+    let (all, all_bytes) = (uncapped.len(), uncapped.bytes());
+    assert!(all > 10 && all_bytes > 0);
+    for cap in [0, all_bytes / 3] {
+        let factors = SharedFactors::with_cap_bytes(cap);
+        for (case, angle) in [(0, 0.0), (1, 0.0), (0, s.cage_starts_rad[1])] {
+            let shared = run(m, &hand, case, angle, Some(&factors));
+            let alone = run(m, &hand, case, angle, None);
+            assert_eq!(bits(&shared), bits(&alone), "cap {cap}, case {case}");
+            assert!(factors.bytes() <= cap, "cap {cap}");
+        }
+        assert!(factors.len() < all, "cap {cap}");
+        assert_eq!(factors.len() == 0, cap == 0, "cap {cap}");
+    }
+}

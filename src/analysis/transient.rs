@@ -1122,9 +1122,25 @@ struct Factorised {
 /// itself. One per group of such runs ([`Integrator::sharing`]), dropped
 /// when they end (a full-model run-up keeps some 260 of about 200 kB); a
 /// run whose Jacobians differ finds none of its own and makes them, kept
-/// beside the others.
-#[derive(Clone, Default)]
-pub struct SharedFactors(Arc<Mutex<HashMap<FactorKey, Arc<Factorised>>>>);
+/// beside the others. The store holds at most its cap of bytes
+/// ([`SharedFactors::DEFAULT_CAP_BYTES`]): past it a run keeps what it
+/// makes to itself, as alone (the same bits either way), so that a large
+/// model's group costs no more memory than the cap.
+#[derive(Clone)]
+pub struct SharedFactors(Arc<Mutex<Store>>);
+
+/// The factorisations of a [`SharedFactors`] and their bytes.
+struct Store {
+    map: HashMap<FactorKey, Arc<Factorised>>,
+    bytes: usize,
+    cap_bytes: usize,
+}
+
+impl Default for SharedFactors {
+    fn default() -> Self {
+        Self::with_cap_bytes(Self::DEFAULT_CAP_BYTES)
+    }
+}
 
 /// What a factorisation is made of: the run's fixed part (a fingerprint of
 /// its matrices and scheme, [`fixed_fingerprint`]), the speed, the damper
@@ -1139,14 +1155,33 @@ struct FactorKey {
 }
 
 impl SharedFactors {
+    /// The bytes a store keeps at most: a full lp_rotor run-up's group
+    /// keeps some 52 MB; a model of a few hundred DOFs would keep
+    /// gigabytes a group without a cap.
+    pub const DEFAULT_CAP_BYTES: usize = 256 << 20;
+
     /// An empty store.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// An empty store that keeps at most `cap_bytes` of factorisations.
+    pub fn with_cap_bytes(cap_bytes: usize) -> Self {
+        SharedFactors(Arc::new(Mutex::new(Store {
+            map: HashMap::new(),
+            bytes: 0,
+            cap_bytes,
+        })))
+    }
+
     /// Factorisations kept.
     pub fn len(&self) -> usize {
-        self.0.lock().expect("not poisoned").len()
+        self.0.lock().expect("not poisoned").map.len()
+    }
+
+    /// The bytes of the factorisations kept (their matrices and vectors).
+    pub fn bytes(&self) -> usize {
+        self.0.lock().expect("not poisoned").bytes
     }
 
     /// Whether none is kept.
@@ -1157,21 +1192,63 @@ impl SharedFactors {
     /// The one kept under `key`, if it was made of the same linear part
     /// `a_lin` to the bit (the key's fingerprint is no proof).
     fn find(&self, key: &FactorKey, a_lin: &Mat<f64>) -> Option<Arc<Factorised>> {
-        let map = self.0.lock().expect("not poisoned");
-        map.get(key).filter(|l| same_bits(&l.a_ref, a_lin)).cloned()
+        let store = self.0.lock().expect("not poisoned");
+        store
+            .map
+            .get(key)
+            .filter(|l| same_bits(&l.a_ref, a_lin))
+            .cloned()
     }
 
     /// Keep `lin` under `key`, unless another run kept one first (made of
     /// the same inputs, so the same bits): the one kept, or `lin` itself
-    /// where the key's holds another linear part.
+    /// where the key's holds another linear part or the store is full.
     fn keep(&self, key: FactorKey, lin: Factorised) -> Arc<Factorised> {
-        let mut map = self.0.lock().expect("not poisoned");
-        match map.get(&key) {
+        let mut store = self.0.lock().expect("not poisoned");
+        match store.map.get(&key) {
             Some(l) if same_bits(&l.a_ref, &lin.a_ref) => l.clone(),
             // another linear part under the same fingerprint: the run's own
             Some(_) => Arc::new(lin),
-            None => map.entry(key).or_insert(Arc::new(lin)).clone(),
+            None => {
+                let bytes = lin.bytes();
+                if store.bytes + bytes > store.cap_bytes {
+                    return Arc::new(lin);
+                }
+                store.bytes += bytes;
+                let lin = Arc::new(lin);
+                store.map.insert(key, lin.clone());
+                lin
+            }
         }
+    }
+}
+
+impl Factorised {
+    /// Its bytes: its matrices' and vectors' entries, the LU's
+    /// permutations.
+    fn bytes(&self) -> usize {
+        let mat = |m: &Mat<f64>| m.nrows() * m.ncols();
+        let n = self.a_ref.nrows();
+        let mut entries = n * n
+            + mat(&self.z)
+            + self.w.len()
+            + self.kd.len()
+            + mat(&self.a_ref)
+            + mat(&self.cols)
+            + self.inverse.as_ref().map_or(0, mat)
+            + self.h_gyro.as_ref().map_or(0, mat);
+        if let Some(d) = &self.dense {
+            entries += d.ops.data.len()
+                + d.gyro
+                    .as_ref()
+                    .map_or(0, |(a, b)| a.data.len() + b.data.len())
+                + d.gravity.len()
+                + d.disks
+                    .iter()
+                    .map(|[x, y]| x.len() + y.len())
+                    .sum::<usize>();
+        }
+        8 * entries + 2 * n * std::mem::size_of::<usize>()
     }
 }
 
