@@ -170,6 +170,6 @@ fn a_capped_store_keeps_no_more_than_its_cap_and_gives_the_same_bits() {
             assert!(factors.bytes() <= cap, "cap {cap}");
         }
         assert!(factors.len() < all, "cap {cap}");
-        assert_eq!(factors.len() == 0, cap == 0, "cap {cap}");
+        assert_eq!(factors.is_empty(), cap == 0, "cap {cap}");
     }
 }
