@@ -1284,8 +1284,12 @@ fn fixed_fingerprint(sys: &Dynamics, s: &Structure, settings: &TransientSettings
         hash_mat(a, &mut h);
     }
     sys.gravity.iter().for_each(|x| x.to_bits().hash(&mut h));
-    for &(k, v) in sys.disks.iter().flatten().flatten() {
-        (k, v.to_bits()).hash(&mut h);
+    // each row's length too: two splits of the same entries are two loads
+    for row in sys.disks.iter().flatten() {
+        row.len().hash(&mut h);
+        for &(k, v) in row {
+            (k, v.to_bits()).hash(&mut h);
+        }
     }
     (&sys.sdofs, &sys.g_cols, &s.sparse).hash(&mut h);
     (sys.basis.is_some(), sys.model.speed_dependent()).hash(&mut h);
