@@ -8,6 +8,7 @@
 //! band of about eight; support masses, dampers' electromagnet states and
 //! links between arbitrary points are placed by the ordering.
 
+use super::banded::{has_avx, sub_scaled};
 use faer::c64;
 
 /// A symmetric permutation: `order[new] = old`, `position[old] = new`.
@@ -125,7 +126,8 @@ pub fn reverse_cuthill_mckee(adj: &[Vec<usize>]) -> Ordering {
 /// A complex n x n band matrix with `kl` sub- and `ku` super-diagonals,
 /// factorised in place as `P A = L U` (LAPACK gbtrf's scheme, unblocked).
 /// Row `i` is stored from column `i - kl` over `2 kl + ku + 1` entries: the
-/// room pivoting needs above the band.
+/// room pivoting needs above the band. The multipliers of `L` are also kept
+/// column by column, contiguous, for the solves' column sweeps.
 #[derive(Debug, Clone)]
 pub struct BandLu {
     n: usize,
@@ -133,6 +135,9 @@ pub struct BandLu {
     ku: usize,
     width: usize,
     a: Vec<c64>,
+    /// Column `k` of `L` below the diagonal: rows `k + 1 ..= k + kl` at
+    /// `lower[k kl ..]`.
+    lower: Vec<c64>,
     pivots: Vec<usize>,
     factored: bool,
 }
@@ -147,6 +152,7 @@ impl BandLu {
             ku,
             width,
             a: vec![c64::new(0.0, 0.0); n * width],
+            lower: vec![c64::new(0.0, 0.0); n * kl],
             pivots: vec![0; n],
             factored: false,
         }
@@ -179,9 +185,43 @@ impl BandLu {
         self.a[i * self.width + j + self.kl - i]
     }
 
+    /// Row `k` of `U` right of the diagonal, up to the band's last column.
+    #[inline]
+    fn upper_row(&self, k: usize) -> &[c64] {
+        let last = (k + self.kl + self.ku).min(self.n - 1);
+        let from = k * self.width + self.kl + 1;
+        &self.a[from..from + (last - k)]
+    }
+
+    /// Column `k` of `L` below the diagonal, down to the band's last row.
+    #[inline]
+    fn lower_column(&self, k: usize) -> &[c64] {
+        let last = (k + self.kl).min(self.n - 1);
+        &self.lower[k * self.kl..k * self.kl + (last - k)]
+    }
+
     /// Factorise. Returns the ratio of the smallest to the largest pivot
     /// magnitude: 0 when the matrix is singular (then nothing may be solved).
     pub fn factor(&mut self) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.factor_avx() };
+        }
+        self.factor_body(false)
+    }
+
+    /// [`BandLu::factor`] compiled for AVX, its row updates two entries a
+    /// step ([`sub_scaled`]): the same operations in the same order, so the
+    /// same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn factor_avx(&mut self) -> f64 {
+        self.factor_body(true)
+    }
+
+    #[inline(always)]
+    fn factor_body(&mut self, avx: bool) -> f64 {
         let (n, kl, ku, w) = (self.n, self.kl, self.ku, self.width);
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for k in 0..n {
@@ -218,15 +258,16 @@ impl BandLu {
                 let off = kl - (i - k); // column k in row i
                 let l = row_i[off] * inv;
                 row_i[off] = l;
+                self.lower[k * kl + (i - k - 1)] = l;
                 if l == c64::new(0.0, 0.0) {
                     continue;
                 }
-                for (dst, &u) in row_i[off + 1..off + 1 + (last_col - k)]
-                    .iter_mut()
-                    .zip(&row_k[1..])
-                {
-                    *dst -= l * u;
-                }
+                sub_scaled(
+                    avx,
+                    &mut row_i[off + 1..off + 1 + (last_col - k)],
+                    l,
+                    &row_k[1..],
+                );
             }
         }
         self.factored = true;
@@ -239,23 +280,42 @@ impl BandLu {
 
     /// Solve `A x = b` in place (after [`BandLu::factor`]).
     pub fn solve(&self, b: &mut [c64]) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.solve_avx(b) };
+        }
+        self.solve_body(false, b)
+    }
+
+    /// [`BandLu::solve`] compiled for AVX (the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn solve_avx(&self, b: &mut [c64]) {
+        self.solve_body(true, b)
+    }
+
+    /// The forward sweep `b[i] -= L[i, k] b[k]` column by column, then the
+    /// back substitution `b[k] = (b[k] - sum_j U[k, j] b[j]) / U[k, k]`,
+    /// its terms subtracted in ascending `j`.
+    #[inline(always)]
+    fn solve_body(&self, avx: bool, b: &mut [c64]) {
         debug_assert!(self.factored);
-        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let n = self.n;
         for k in 0..n {
             let p = self.pivots[k];
             if p != k {
                 b.swap(k, p);
             }
-            let bk = b[k];
-            for i in k + 1..=(k + kl).min(n - 1) {
-                b[i] -= self.at(i, k) * bk;
-            }
+            let (head, tail) = b.split_at_mut(k + 1);
+            let column = self.lower_column(k);
+            // `l u` with `l = b[k]`: the same two products as `L b[k]`, the
+            // same sum (addition commutes to the bit)
+            sub_scaled(avx, &mut tail[..column.len()], head[k], column);
         }
         for k in (0..n).rev() {
-            let mut s = b[k];
-            for j in k + 1..=(k + kl + ku).min(n - 1) {
-                s -= self.at(k, j) * b[j];
-            }
+            let row = self.upper_row(k);
+            let s = sub_products(avx, b[k], row, &b[k + 1..k + 1 + row.len()], false);
             b[k] = s / self.at(k, k);
         }
     }
@@ -263,27 +323,156 @@ impl BandLu {
     /// Solve `A^H y = b` in place (after [`BandLu::factor`]): with
     /// `U = E_{n-1} P_{n-1} ... E_0 P_0 A`, `y = P_0 E_0^H ... P_{n-1} E_{n-1}^H U^-H b`.
     pub fn solve_adjoint(&self, b: &mut [c64]) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.solve_adjoint_avx(b) };
+        }
+        self.solve_adjoint_body(false, b)
+    }
+
+    /// [`BandLu::solve_adjoint`] compiled for AVX (the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn solve_adjoint_avx(&self, b: &mut [c64]) {
+        self.solve_adjoint_body(true, b)
+    }
+
+    #[inline(always)]
+    fn solve_adjoint_body(&self, avx: bool, b: &mut [c64]) {
         debug_assert!(self.factored);
-        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let n = self.n;
         for k in 0..n {
             let z = b[k] / self.at(k, k).conj();
             b[k] = z;
-            for j in k + 1..=(k + kl + ku).min(n - 1) {
-                b[j] -= self.at(k, j).conj() * z;
-            }
+            let row = self.upper_row(k);
+            sub_scaled_conj(avx, &mut b[k + 1..k + 1 + row.len()], z, row);
         }
         for k in (0..n).rev() {
-            let mut s = b[k];
-            for i in k + 1..=(k + kl).min(n - 1) {
-                s -= self.at(i, k).conj() * b[i];
-            }
-            b[k] = s;
+            let column = self.lower_column(k);
+            b[k] = sub_products(avx, b[k], column, &b[k + 1..k + 1 + column.len()], true);
             let p = self.pivots[k];
             if p != k {
                 b.swap(k, p);
             }
         }
     }
+}
+
+/// `x[j] -= conj(u[j]) z` over `x` (`u` as long), as the complex
+/// operations round it: `l conj(u)` with `l = z` has the same two products
+/// in each part (the sum commutes to the bit); AVX two entries a step.
+#[inline(always)]
+fn sub_scaled_conj(avx: bool, x: &mut [c64], z: c64, u: &[c64]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx && x.len() >= 2 {
+        // SAFETY: `avx` says the CPU has AVX
+        unsafe { sub_scaled_conj_avx(x, z, u) };
+        return;
+    }
+    let _ = avx;
+    for (x, &u) in x.iter_mut().zip(u) {
+        *x -= u.conj() * z;
+    }
+}
+
+/// [`sub_scaled_conj`] two entries a step: `conj(u)` by flipping the
+/// imaginary parts' signs (exact), then the products of
+/// [`super::banded::sub_scaled`]'s kernel, each rounded once.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn sub_scaled_conj_avx(x: &mut [c64], z: c64, u: &[c64]) {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
+        _mm256_setr_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
+    };
+    let n = x.len();
+    assert!(u.len() >= n);
+    let (re, im) = (_mm256_set1_pd(z.re), _mm256_set1_pd(z.im));
+    let flip = _mm256_setr_pd(0.0, -0.0, 0.0, -0.0);
+    let xp = x.as_mut_ptr().cast::<f64>();
+    let up = u.as_ptr().cast::<f64>();
+    for k in 0..n / 2 {
+        // SAFETY: entries 2k and 2k + 1 are inside both slices
+        unsafe {
+            let uv = _mm256_xor_pd(_mm256_loadu_pd(up.add(4 * k)), flip);
+            let swapped = _mm256_permute_pd(uv, 0b0101);
+            let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
+            let xv = _mm256_loadu_pd(xp.add(4 * k));
+            _mm256_storeu_pd(xp.add(4 * k), _mm256_sub_pd(xv, prod));
+        }
+    }
+    if n % 2 == 1 {
+        x[n - 1] -= u[n - 1].conj() * z;
+    }
+}
+
+/// `s - u[0] v[0] - u[1] v[1] - ...` (with `conj`, `conj(u[j])`), the
+/// differences taken in ascending `j`, each product and difference rounded
+/// as the complex operations round them; with AVX the products two at a
+/// time, the differences still one by one.
+#[inline(always)]
+fn sub_products(avx: bool, s: c64, u: &[c64], v: &[c64], conj: bool) -> c64 {
+    #[cfg(target_arch = "x86_64")]
+    if avx && u.len() >= 2 {
+        // SAFETY: `avx` says the CPU has AVX
+        return unsafe { sub_products_avx(s, u, v, conj) };
+    }
+    let _ = avx;
+    let mut s = s;
+    for (&a, &b) in u.iter().zip(v) {
+        s -= if conj { a.conj() } else { a } * b;
+    }
+    s
+}
+
+/// [`sub_products`] with AVX: `a b = (a.re b.re - a.im b.im, a.re b.im +
+/// a.im b.re)` is `addsub([a.re, a.re] b, [a.im, a.im] [b.im, b.re])` (the
+/// same products, each rounded once, summed in the same order; `conj(a)`
+/// flips `a.im`'s sign, exactly).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn sub_products_avx(s: c64, u: &[c64], v: &[c64], conj: bool) -> c64 {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_castpd256_pd128, _mm256_extractf128_pd, _mm256_loadu_pd,
+        _mm256_movedup_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_setr_pd, _mm256_xor_pd,
+        _mm_loadu_pd, _mm_storeu_pd, _mm_sub_pd,
+    };
+    let n = u.len();
+    assert!(v.len() >= n);
+    let flip = if conj {
+        _mm256_setr_pd(-0.0, -0.0, -0.0, -0.0)
+    } else {
+        _mm256_setr_pd(0.0, 0.0, 0.0, 0.0)
+    };
+    let up = u.as_ptr().cast::<f64>();
+    let vp = v.as_ptr().cast::<f64>();
+    let mut out = [s.re, s.im];
+    // SAFETY: `out` holds two f64
+    let mut acc = unsafe { _mm_loadu_pd(out.as_ptr()) };
+    for k in 0..n / 2 {
+        // SAFETY: entries 2k and 2k + 1 are inside both slices
+        unsafe {
+            let a = _mm256_loadu_pd(up.add(4 * k));
+            let b = _mm256_loadu_pd(vp.add(4 * k));
+            let re = _mm256_movedup_pd(a);
+            let im = _mm256_xor_pd(_mm256_permute_pd(a, 0b1111), flip);
+            let swapped = _mm256_permute_pd(b, 0b0101);
+            let prod = _mm256_addsub_pd(_mm256_mul_pd(re, b), _mm256_mul_pd(im, swapped));
+            acc = _mm_sub_pd(acc, _mm256_castpd256_pd128(prod));
+            acc = _mm_sub_pd(acc, _mm256_extractf128_pd(prod, 1));
+        }
+    }
+    // SAFETY: `out` holds two f64
+    unsafe { _mm_storeu_pd(out.as_mut_ptr(), acc) };
+    let mut s = c64::new(out[0], out[1]);
+    if n % 2 == 1 {
+        let a = if conj { u[n - 1].conj() } else { u[n - 1] };
+        s -= a * v[n - 1];
+    }
+    s
 }
 
 /// A real symmetric band matrix (lower half, `k` sub-diagonals) factorised
@@ -415,6 +604,53 @@ mod tests {
         for i in 0..n {
             assert!((bx[i] - x[(i, 0)]).norm() < 1e-10 * x[(i, 0)].norm().max(1.0));
             assert!((by[i] - y[(i, 0)]).norm() < 1e-10 * y[(i, 0)].norm().max(1.0));
+        }
+    }
+
+    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
+    // Truth: the written-out complex operations (the path without AVX, the
+    // loops as LAPACK's gbtrf/gbtrs state them): the AVX kernels give the
+    // same factors, pivot ratio and solutions to the bit, with row swaps,
+    // odd and even row lengths, and no sub-diagonals.
+    #[test]
+    fn band_lu_avx_gives_the_written_out_bits() {
+        if !super::has_avx() {
+            return;
+        }
+        for (n, kl, ku, seed) in [(23, 3, 2, 7u64), (40, 8, 8, 11), (17, 1, 5, 3), (9, 0, 3, 5)] {
+            let mut seed = seed;
+            let mut band = BandLu::new(n, kl, ku);
+            for i in 0..n {
+                for j in i.saturating_sub(kl)..=(i + ku).min(n - 1) {
+                    let mut v = c64::new(rnd(&mut seed), rnd(&mut seed));
+                    if i == j {
+                        v *= 1e-3;
+                    }
+                    band.add(i, j, v);
+                }
+            }
+            let (mut plain, mut wide) = (band.clone(), band.clone());
+            let r_plain = plain.factor_body(false);
+            // SAFETY: the CPU has AVX (checked above)
+            let r_wide = unsafe { wide.factor_avx() };
+            assert_eq!(r_plain.to_bits(), r_wide.to_bits());
+            assert_eq!(plain.pivots, wide.pivots);
+            assert_eq!(bits(&plain.a), bits(&wide.a), "factors, n {n}");
+            assert_eq!(bits(&plain.lower), bits(&wide.lower));
+            let rhs: Vec<c64> = (0..n).map(|_| c64::new(rnd(&mut seed), rnd(&mut seed))).collect();
+            let (mut x_plain, mut x_wide) = (rhs.clone(), rhs.clone());
+            plain.solve_body(false, &mut x_plain);
+            // SAFETY: as above
+            unsafe { wide.solve_avx(&mut x_wide) };
+            assert_eq!(bits(&x_plain), bits(&x_wide), "solve, n {n}");
+            let (mut y_plain, mut y_wide) = (rhs.clone(), rhs);
+            plain.solve_adjoint_body(false, &mut y_plain);
+            // SAFETY: as above
+            unsafe { wide.solve_adjoint_avx(&mut y_wide) };
+            assert_eq!(bits(&y_plain), bits(&y_wide), "adjoint solve, n {n}");
         }
     }
 
