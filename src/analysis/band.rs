@@ -320,6 +320,56 @@ impl BandLu {
         }
     }
 
+    /// [`BandLu::solve`] on `x` and [`BandLu::solve_adjoint`] on `y` at
+    /// once, each sweep's steps on the two vectors interleaved: the same
+    /// operations on each (the same bits), two dependency chains for the
+    /// processor to overlap instead of one.
+    pub fn solve_pair(&self, x: &mut [c64], y: &mut [c64]) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx() {
+            // SAFETY: the CPU has AVX
+            return unsafe { self.solve_pair_avx(x, y) };
+        }
+        self.solve_pair_body(false, x, y)
+    }
+
+    /// [`BandLu::solve_pair`] compiled for AVX (the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn solve_pair_avx(&self, x: &mut [c64], y: &mut [c64]) {
+        self.solve_pair_body(true, x, y)
+    }
+
+    #[inline(always)]
+    fn solve_pair_body(&self, avx: bool, x: &mut [c64], y: &mut [c64]) {
+        debug_assert!(self.factored);
+        let n = self.n;
+        for k in 0..n {
+            let p = self.pivots[k];
+            if p != k {
+                x.swap(k, p);
+            }
+            let (head, tail) = x.split_at_mut(k + 1);
+            let column = self.lower_column(k);
+            sub_scaled(avx, &mut tail[..column.len()], head[k], column);
+            let z = y[k] / self.at(k, k).conj();
+            y[k] = z;
+            let row = self.upper_row(k);
+            sub_scaled_conj(avx, &mut y[k + 1..k + 1 + row.len()], z, row);
+        }
+        for k in (0..n).rev() {
+            let row = self.upper_row(k);
+            let s = sub_products(avx, x[k], row, &x[k + 1..k + 1 + row.len()], false);
+            x[k] = s / self.at(k, k);
+            let column = self.lower_column(k);
+            y[k] = sub_products(avx, y[k], column, &y[k + 1..k + 1 + column.len()], true);
+            let p = self.pivots[k];
+            if p != k {
+                y.swap(k, p);
+            }
+        }
+    }
+
     /// Solve `A^H y = b` in place (after [`BandLu::factor`]): with
     /// `U = E_{n-1} P_{n-1} ... E_0 P_0 A`, `y = P_0 E_0^H ... P_{n-1} E_{n-1}^H U^-H b`.
     pub fn solve_adjoint(&self, b: &mut [c64]) {
@@ -620,7 +670,12 @@ mod tests {
         if !super::has_avx() {
             return;
         }
-        for (n, kl, ku, seed) in [(23, 3, 2, 7u64), (40, 8, 8, 11), (17, 1, 5, 3), (9, 0, 3, 5)] {
+        for (n, kl, ku, seed) in [
+            (23, 3, 2, 7u64),
+            (40, 8, 8, 11),
+            (17, 1, 5, 3),
+            (9, 0, 3, 5),
+        ] {
             let mut seed = seed;
             let mut band = BandLu::new(n, kl, ku);
             for i in 0..n {
@@ -640,7 +695,9 @@ mod tests {
             assert_eq!(plain.pivots, wide.pivots);
             assert_eq!(bits(&plain.a), bits(&wide.a), "factors, n {n}");
             assert_eq!(bits(&plain.lower), bits(&wide.lower));
-            let rhs: Vec<c64> = (0..n).map(|_| c64::new(rnd(&mut seed), rnd(&mut seed))).collect();
+            let rhs: Vec<c64> = (0..n)
+                .map(|_| c64::new(rnd(&mut seed), rnd(&mut seed)))
+                .collect();
             let (mut x_plain, mut x_wide) = (rhs.clone(), rhs.clone());
             plain.solve_body(false, &mut x_plain);
             // SAFETY: as above
@@ -651,6 +708,13 @@ mod tests {
             // SAFETY: as above
             unsafe { wide.solve_adjoint_avx(&mut y_wide) };
             assert_eq!(bits(&y_plain), bits(&y_wide), "adjoint solve, n {n}");
+            let (mut x_pair, mut y_pair) = (y_plain.clone(), x_plain.clone());
+            let (mut x_one, mut y_one) = (x_pair.clone(), y_pair.clone());
+            plain.solve_body(false, &mut x_one);
+            plain.solve_adjoint_body(false, &mut y_one);
+            wide.solve_pair(&mut x_pair, &mut y_pair);
+            assert_eq!(bits(&x_pair), bits(&x_one), "paired solve, n {n}");
+            assert_eq!(bits(&y_pair), bits(&y_one), "paired adjoint solve, n {n}");
         }
     }
 

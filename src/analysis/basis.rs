@@ -242,9 +242,24 @@ impl Bases {
         range_rad_s: Option<f64>,
         method: Option<BasisMethod>,
     ) -> Result<Self, AnalysisError> {
-        let pairs: Vec<(usize, usize)> =
-            model.speed_delta(0.0).iter().map(|e| (e.0, e.1)).collect();
-        let sparse = SparseModel::new(m, &pairs);
+        Self::with_sparse(
+            model,
+            m,
+            range_rad_s,
+            method,
+            SparseModel::of_model(model, m),
+        )
+    }
+
+    /// As [`Bases::with_method`], with the sparse model
+    /// ([`SparseModel::of_model`]) already made.
+    pub fn with_sparse(
+        model: &Model,
+        m: &SystemMatrices,
+        range_rad_s: Option<f64>,
+        method: Option<BasisMethod>,
+        sparse: SparseModel,
+    ) -> Result<Self, AnalysisError> {
         let n = sparse.n;
         let Some(range) = range_rad_s else {
             let full = ModalBasis::new(m, None)?;

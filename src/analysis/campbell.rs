@@ -90,16 +90,71 @@ impl Default for CampbellSettings {
     }
 }
 
-/// Greedy MAC assignment: for each previous shape the best unused current mode.
-fn assign(previous: &[Vec<faer::c64>], prev_freq: &[f64], current: &[Mode]) -> Vec<usize> {
+/// The MAC of every mode at one speed (`previous`) with every mode at the
+/// next (`current`), row by previous mode: what the tracking compares, each
+/// value [`mac_with_norms`] of the two shapes (the same bits as comparing
+/// the branches' copies of them), two current modes a pass over the
+/// previous shape.
+fn mac_table(previous: &[Mode], current: &[Mode]) -> Vec<f64> {
+    let norms: Vec<f64> = current.iter().map(|m| norm_sqr(&m.shape)).collect();
+    let mut out = Vec::with_capacity(previous.len() * current.len());
+    for p in previous {
+        let pn = norm_sqr(&p.shape);
+        let mut k = 0;
+        while k + 1 < current.len() {
+            let (a, b) = mac_pair(
+                &p.shape,
+                pn,
+                (&current[k].shape, norms[k]),
+                (&current[k + 1].shape, norms[k + 1]),
+            );
+            out.push(a);
+            out.push(b);
+            k += 2;
+        }
+        if k < current.len() {
+            out.push(mac_with_norms(&p.shape, pn, &current[k].shape, norms[k]));
+        }
+    }
+    out
+}
+
+/// [`mac_with_norms`] of `a` with two shapes, each sum in its order: two
+/// independent chains of additions in one pass.
+fn mac_pair(
+    a: &[faer::c64],
+    aa: f64,
+    (b, bb): (&[faer::c64], f64),
+    (c, cc): (&[faer::c64], f64),
+) -> (f64, f64) {
+    debug_assert!(a.len() == b.len() && a.len() == c.len());
+    let zero = faer::c64::new(0.0, 0.0);
+    let (ab, ac) = a
+        .iter()
+        .zip(b.iter().zip(c))
+        .fold((zero, zero), |(s, t), (x, (y, z))| {
+            (s + x.conj() * y, t + x.conj() * z)
+        });
+    let mac = |p: faer::c64, pp: f64| {
+        if aa == 0.0 || pp == 0.0 {
+            0.0
+        } else {
+            p.norm_sqr() / (aa * pp)
+        }
+    };
+    (mac(ab, bb), mac(ac, cc))
+}
+
+/// Greedy MAC assignment: for each branch (its mode `previous[b]` at the
+/// last speed, of frequency `prev_freq[b]`) the best unused current mode,
+/// the MACs from [`mac_table`] (`macs`, row by mode at the last speed).
+fn assign(previous: &[usize], prev_freq: &[f64], current: &[Mode], macs: &[f64]) -> Vec<usize> {
     let mut pairs = Vec::with_capacity(previous.len() * current.len());
-    let current_norms: Vec<f64> = current.iter().map(|m| norm_sqr(&m.shape)).collect();
-    for (b, shape) in previous.iter().enumerate() {
-        let norm = norm_sqr(shape);
+    for (b, &p) in previous.iter().enumerate() {
         for (k, m) in current.iter().enumerate() {
             let closeness =
                 1.0 / (1.0 + ((m.frequency_rad_s - prev_freq[b]) / prev_freq[b].max(1.0)).abs());
-            let mac = mac_with_norms(shape, norm, &m.shape, current_norms[k]);
+            let mac = macs[p * current.len() + k];
             pairs.push((mac + 1e-3 * closeness, b, k));
         }
     }
@@ -160,7 +215,13 @@ pub fn campbell(
             }
         })
         .collect::<Result<_, _>>()?;
-    let mut c = track(speeds_rad_s, &results, settings)?;
+    // every speed's MACs with the one before, in parallel: the tracking
+    // that follows is sequential
+    let macs: Vec<Vec<f64>> = (1..results.len())
+        .into_par_iter()
+        .map(|s| mac_table(&results[s - 1].modes, &results[s].modes))
+        .collect();
+    let mut c = track(speeds_rad_s, &results, &macs, settings)?;
     c.accuracy.verified = verified;
     c.onset_rad_s = onset(sys, level, speeds_rad_s, &results)?;
     Ok(c)
@@ -252,6 +313,7 @@ fn first_order(modes: &[Mode], nb: usize) -> Vec<usize> {
 fn track(
     speeds: &[f64],
     results: &[ModalResult],
+    macs: &[Vec<f64>],
     settings: CampbellSettings,
 ) -> Result<Campbell, AnalysisError> {
     let nb = settings
@@ -266,15 +328,16 @@ fn track(
             shapes: Vec::new(),
         })
         .collect();
-    let mut shapes: Vec<Vec<faer::c64>> = Vec::new();
+    // each branch's mode at the last speed, and its frequency
+    let mut previous: Vec<usize> = Vec::new();
     let mut freqs: Vec<f64> = Vec::new();
     for (s, r) in results.iter().enumerate() {
         let picks: Vec<usize> = if s == 0 {
             first_order(&r.modes, nb)
         } else {
-            assign(&shapes, &freqs, &r.modes)
+            assign(&previous, &freqs, &r.modes, &macs[s - 1])
         };
-        shapes.clear();
+        previous.clear();
         freqs.clear();
         for (b, &k) in picks.iter().enumerate() {
             let m = r.modes.get(k).ok_or(AnalysisError::EigenFailed {
@@ -284,7 +347,7 @@ fn track(
             branches[b].damping_ratio.push(m.damping_ratio);
             branches[b].whirl.push(m.whirl);
             branches[b].shapes.push(m.shape.clone());
-            shapes.push(m.shape.clone());
+            previous.push(k);
             freqs.push(m.frequency_rad_s);
         }
     }
@@ -419,4 +482,54 @@ pub fn critical_speeds(
         .collect::<Result<_, AnalysisError>>()?;
     out.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::c64;
+
+    // Truth: the MAC as its definition writes it, |a^H b|^2 / (|a|^2 |b|^2)
+    // summed entry by entry ([`super::super::modal::mac`]): the table the
+    // tracking reads holds it to the bit for every pair, an odd number of
+    // current modes and a zero shape included.
+    #[test]
+    fn mac_table_holds_each_pairs_mac_to_the_bit() {
+        let mut seed = 5u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut mode = |zero: bool| Mode {
+            eigenvalue: c64::new(-1.0, 100.0),
+            frequency_rad_s: 100.0,
+            damping_ratio: 0.01,
+            whirl: Whirl::Forward,
+            shape: (0..37)
+                .map(|_| {
+                    if zero {
+                        c64::new(0.0, 0.0)
+                    } else {
+                        c64::new(rnd(), rnd())
+                    }
+                })
+                .collect(),
+        };
+        let previous: Vec<Mode> = (0..4).map(|k| mode(k == 2)).collect();
+        let current: Vec<Mode> = (0..5).map(|k| mode(k == 3)).collect();
+        let table = mac_table(&previous, &current);
+        assert_eq!(table.len(), 20);
+        for (p, a) in previous.iter().enumerate() {
+            for (k, b) in current.iter().enumerate() {
+                let expected = super::super::modal::mac(&a.shape, &b.shape);
+                assert_eq!(
+                    table[p * 5 + k].to_bits(),
+                    expected.to_bits(),
+                    "pair {p} {k}"
+                );
+            }
+        }
+    }
 }

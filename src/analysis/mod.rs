@@ -96,7 +96,10 @@ impl LinearSystem {
     /// (from a [`LinearSystem::harmonic_only`] one: the study sweeps while
     /// the bases are found). The same system as `with_cutoff` gives.
     pub fn with_modal_bases(mut self, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
-        let bases = basis::Bases::with_method(&self.model, &self.matrices, cutoff_rad_s, None)?;
+        // the same sparse model (the same matrices and links): not made again
+        let sparse = self.bases.sparse.clone();
+        let bases =
+            basis::Bases::with_sparse(&self.model, &self.matrices, cutoff_rad_s, None, sparse)?;
         self.basis = bases.levels[0].clone();
         self.bases = std::sync::Arc::new(bases);
         Ok(self)
@@ -113,9 +116,7 @@ impl LinearSystem {
     pub fn harmonic_only(model: Model, dampers: Vec<FittedDamper>) -> Self {
         let matrices = model.assemble(BearingTreatment::Linear);
         let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
-        let pairs: Vec<(usize, usize)> =
-            model.speed_delta(0.0).iter().map(|e| (e.0, e.1)).collect();
-        let sparse = quadratic::SparseModel::new(&matrices, &pairs);
+        let sparse = quadratic::SparseModel::of_model(&model, &matrices);
         let basis = modal::ModalBasis {
             phi: faer::Mat::zeros(model.dofs(), 0),
             omega2: Vec::new(),

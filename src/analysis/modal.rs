@@ -849,9 +849,15 @@ pub(crate) fn mode_near(
             let closeness = 1.0 / (1.0 + ((f - reference_freq) / reference_freq.max(1.0)).abs());
             subspace_mac(reference, &span) + 1e-3 * closeness
         };
-        let Some(best) = groups
-            .iter()
-            .max_by(|a, b| score(a).total_cmp(&score(b)).then(b[0].cmp(&a[0])))
+        // each group scored once (a comparison would score both sides again)
+        let scores: Vec<f64> = groups.iter().map(score).collect();
+        let Some(best) = (0..groups.len())
+            .max_by(|&a, &b| {
+                scores[a]
+                    .total_cmp(&scores[b])
+                    .then(groups[b][0].cmp(&groups[a][0]))
+            })
+            .map(|g| &groups[g])
         else {
             why = "no oscillating mode".into();
             continue;

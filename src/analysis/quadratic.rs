@@ -20,6 +20,7 @@
 //! rotor at rest).
 
 use super::band::{reverse_cuthill_mckee, BandLu, Ordering};
+use super::banded::has_avx;
 use super::LinearSystem;
 use crate::model::SystemMatrices;
 use faer::{c64, Mat};
@@ -40,15 +41,24 @@ impl SparseModel {
     /// entries (speed-dependent links) and must stay inside the band.
     pub fn new(m: &SystemMatrices, extra: &[(usize, usize)]) -> Self {
         let n = m.M.nrows();
-        let mut entries = Vec::new();
-        for i in 0..n {
-            for j in 0..n {
-                let v = [m.M[(i, j)], m.C[(i, j)], m.G[(i, j)], m.K[(i, j)]];
+        // read column by column, as the dense matrices are stored (row by
+        // row, every entry was a cache miss: 19 MB at 776 DOFs), each row's
+        // entries gathered in ascending column: the row-major list
+        let mut rows: Vec<Vec<(usize, [f64; 4])>> = vec![Vec::new(); n];
+        for j in 0..n {
+            let cols = [&m.M, &m.C, &m.G, &m.K].map(|a| a.col_as_slice(j));
+            for (i, row) in rows.iter_mut().enumerate() {
+                let v = [cols[0][i], cols[1][i], cols[2][i], cols[3][i]];
                 if v.iter().any(|&x| x != 0.0) {
-                    entries.push((i, j, v));
+                    row.push((j, v));
                 }
             }
         }
+        let entries: Vec<(usize, usize, [f64; 4])> = rows
+            .into_iter()
+            .enumerate()
+            .flat_map(|(i, row)| row.into_iter().map(move |(j, v)| (i, j, v)))
+            .collect();
         let mut adj = vec![Vec::new(); n];
         for &(i, j) in entries
             .iter()
@@ -71,6 +81,14 @@ impl SparseModel {
             entries,
             ordering: reverse_cuthill_mckee(&adj),
         }
+    }
+
+    /// The sparse form of a model's assembled matrices, the band ordering
+    /// kept for its speed-dependent links.
+    pub fn of_model(model: &crate::model::Model, m: &SystemMatrices) -> Self {
+        let pairs: Vec<(usize, usize)> =
+            model.speed_delta(0.0).iter().map(|e| (e.0, e.1)).collect();
+        Self::new(m, &pairs)
     }
 
     /// `A B` for the dense n x m matrix `B` and the sparse matrix `which`.
@@ -320,6 +338,14 @@ impl Pencil {
     fn apply_side(&self, lambda: c64, x: &[c64], out: &mut [c64], derivative: bool, adjoint: bool) {
         out.fill(c64::new(0.0, 0.0));
         let l2 = lambda * lambda;
+        if !adjoint {
+            #[cfg(target_arch = "x86_64")]
+            if has_avx() {
+                // SAFETY: the CPU has AVX
+                unsafe { kernels::apply_avx(&self.entries, lambda, l2, x, out, derivative) };
+                return;
+            }
+        }
         for &(i, j, m, c, k) in &self.entries {
             let t = Self::entry_value(lambda, l2, (m, c, k), derivative);
             if adjoint {
@@ -343,6 +369,14 @@ impl Pencil {
         ox.fill(c64::new(0.0, 0.0));
         oy.fill(c64::new(0.0, 0.0));
         let l2 = lambda * lambda;
+        #[cfg(target_arch = "x86_64")]
+        if has_avx() {
+            // SAFETY: the CPU has AVX
+            unsafe {
+                kernels::apply_both_avx(&self.entries, lambda, l2, (x, y), (ox, oy), derivative)
+            };
+            return;
+        }
         for &(i, j, m, c, k) in &self.entries {
             let t = Self::entry_value(lambda, l2, (m, c, k), derivative);
             ox[i] += t * x[j];
@@ -368,23 +402,31 @@ impl Pencil {
     /// The k x k projections `Y^H A X` of `M_a`, `C_a`, `K_a`.
     fn project(&self, y: &[Vec<c64>], x: &[Vec<c64>]) -> [Mat<c64>; 3] {
         let k = x.len();
-        let mut out = [
-            Mat::<c64>::zeros(k, k),
-            Mat::<c64>::zeros(k, k),
-            Mat::<c64>::zeros(k, k),
-        ];
-        for &(i, j, m, c, kk) in &self.entries {
-            for a in 0..k {
-                let ya = y[a][i].conj();
-                for b in 0..k {
-                    let p = ya * x[b][j];
-                    out[0][(a, b)] += p * m;
-                    out[1][(a, b)] += p * c;
-                    out[2][(a, b)] += p * kk;
+        let zero = c64::new(0.0, 0.0);
+        // each sum over the entries in their order, as the matrices' own
+        // entries would take them
+        let mut sums = vec![[zero; 3]; k * k];
+        if has_avx() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX
+            unsafe {
+                kernels::project_avx(&self.entries, y, x, &mut sums)
+            };
+        } else {
+            for &(i, j, m, c, kk) in &self.entries {
+                for a in 0..k {
+                    let ya = y[a][i].conj();
+                    for b in 0..k {
+                        let p = ya * x[b][j];
+                        let s = &mut sums[a * k + b];
+                        s[0] += p * m;
+                        s[1] += p * c;
+                        s[2] += p * kk;
+                    }
                 }
             }
         }
-        out
+        [0, 1, 2].map(|w| Mat::<c64>::from_fn(k, k, |a, b| sums[a * k + b][w]))
     }
 
     /// Backward error of the pair: `||T(lambda) x|| / (||x|| (|lambda|^2 |M| + |lambda| |C| + |K|))`.
@@ -696,8 +738,7 @@ fn inverse_steps(
     for (c, (xc, yc)) in x.iter_mut().zip(y.iter_mut()).enumerate() {
         let lambda = shift.map_or(sigma, |l| l[c]);
         pencil.apply_both(lambda, (xc, yc), (tx, ty), shift.is_none());
-        lu.solve(tx);
-        lu.solve_adjoint(ty);
+        lu.solve_pair(tx, ty);
         if shift.is_none() {
             xc.copy_from_slice(tx);
             yc.copy_from_slice(ty);
@@ -858,4 +899,316 @@ fn matched(
         vecs[slot] = v;
     }
     (next, vecs)
+}
+
+/// The pencil's passes over its entries with AVX: each complex product as
+/// `addsub([a.re, a.re] b, [a.im, a.im] [b.im, b.re])` (the products of
+/// `a b` each rounded once and summed in its order, never fused; `conj`
+/// by flipping a sign, exactly), two products a step, every sum in the
+/// order of the plain loops: the same bits.
+#[cfg(target_arch = "x86_64")]
+mod kernels {
+    use faer::c64;
+    use std::arch::x86_64::*;
+
+    type Entry = super::Entry;
+
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn load(z: &c64) -> __m128d {
+        // SAFETY: c64 is `repr(C)` (re, im), two f64
+        unsafe { _mm_loadu_pd((z as *const c64).cast::<f64>()) }
+    }
+
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn store(z: &mut c64, v: __m128d) {
+        // SAFETY: as in `load`
+        unsafe { _mm_storeu_pd((z as *mut c64).cast::<f64>(), v) }
+    }
+
+    /// `[a b_lo, a' b_hi]` for `a4 = [a, a']` broadcast as `re4 = [a.re,
+    /// a.re, a'.re, a'.re]`, `im4 = [a.im, a.im, a'.im, a'.im]`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn mul2(re4: __m256d, im4: __m256d, b: __m256d) -> __m256d {
+        let swapped = _mm256_permute_pd(b, 0b0101);
+        _mm256_addsub_pd(_mm256_mul_pd(re4, b), _mm256_mul_pd(im4, swapped))
+    }
+
+    /// `a b` for 128-bit `a`, `b`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn mul1(a: __m128d, b: __m128d) -> __m128d {
+        let re = _mm_movedup_pd(a);
+        let im = _mm_permute_pd(a, 0b11);
+        let swapped = _mm_permute_pd(b, 0b01);
+        _mm_addsub_pd(_mm_mul_pd(re, b), _mm_mul_pd(im, swapped))
+    }
+
+    /// [`super::Pencil::entry_value`]: `(l2 m + lambda c) + k`, or
+    /// `(2 lambda) m + c` for the derivative (`two_lambda` = `lambda * 2.0`).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn value(
+        (l2_lambda_re, l2_lambda_im): (__m256d, __m256d),
+        two_lambda: __m128d,
+        (m, c, k): (&c64, &c64, &c64),
+        derivative: bool,
+    ) -> __m128d {
+        unsafe {
+            if derivative {
+                _mm_add_pd(mul1(two_lambda, load(m)), load(c))
+            } else {
+                let mc = _mm256_set_m128d(load(c), load(m));
+                let p = mul2(l2_lambda_re, l2_lambda_im, mc);
+                let sum = _mm_add_pd(_mm256_castpd256_pd128(p), _mm256_extractf128_pd(p, 1));
+                _mm_add_pd(sum, load(k))
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn broadcasts(lambda: c64, l2: c64) -> ((__m256d, __m256d), __m128d) {
+        let two = lambda * 2.0;
+        (
+            (
+                _mm256_setr_pd(l2.re, l2.re, lambda.re, lambda.re),
+                _mm256_setr_pd(l2.im, l2.im, lambda.im, lambda.im),
+            ),
+            _mm_setr_pd(two.re, two.im),
+        )
+    }
+
+    /// `out[i] += t x[j]` over the entries (`out` zeroed by the caller).
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn apply_avx(
+        entries: &[Entry],
+        lambda: c64,
+        l2: c64,
+        x: &[c64],
+        out: &mut [c64],
+        derivative: bool,
+    ) {
+        let (ll, two) = unsafe { broadcasts(lambda, l2) };
+        for (i, j, m, c, k) in entries {
+            unsafe {
+                let t = value(ll, two, (m, c, k), derivative);
+                let sum = _mm_add_pd(load(&out[*i]), mul1(t, load(&x[*j])));
+                store(&mut out[*i], sum);
+            }
+        }
+    }
+
+    /// `ox[i] += t x[j]`, `oy[j] += conj(t) y[i]` over the entries (both
+    /// zeroed by the caller).
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn apply_both_avx(
+        entries: &[Entry],
+        lambda: c64,
+        l2: c64,
+        (x, y): (&[c64], &[c64]),
+        (ox, oy): (&mut [c64], &mut [c64]),
+        derivative: bool,
+    ) {
+        let (ll, two) = unsafe { broadcasts(lambda, l2) };
+        let flip_high = _mm256_setr_pd(0.0, 0.0, -0.0, -0.0);
+        for (i, j, m, c, k) in entries {
+            let (i, j) = (*i, *j);
+            unsafe {
+                let t = value(ll, two, (m, c, k), derivative);
+                let tt = _mm256_set_m128d(t, t);
+                let re4 = _mm256_movedup_pd(tt);
+                // [t.im, t.im, -t.im, -t.im]: the second product is conj(t) y
+                let im4 = _mm256_xor_pd(_mm256_permute_pd(tt, 0b1111), flip_high);
+                let xy = _mm256_set_m128d(load(&y[i]), load(&x[j]));
+                let p = mul2(re4, im4, xy);
+                let sx = _mm_add_pd(load(&ox[i]), _mm256_castpd256_pd128(p));
+                store(&mut ox[i], sx);
+                let sy = _mm_add_pd(load(&oy[j]), _mm256_extractf128_pd(p, 1));
+                store(&mut oy[j], sy);
+            }
+        }
+    }
+
+    /// `sums[a k + b] += [p m, p c, p kk]` with `p = conj(y[a][i]) x[b][j]`
+    /// over the entries.
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn project_avx(
+        entries: &[Entry],
+        y: &[Vec<c64>],
+        x: &[Vec<c64>],
+        sums: &mut [[c64; 3]],
+    ) {
+        let k = x.len();
+        let flip_im = _mm_setr_pd(0.0, -0.0);
+        if k == 1 {
+            // one vector each side (a simple eigenvalue): the three sums in registers
+            let (y0, x0) = (&y[0][..], &x[0][..]);
+            let (mut s01, mut s2) = (_mm256_setzero_pd(), _mm_setzero_pd());
+            for (i, j, m, c, kk) in entries {
+                unsafe {
+                    let p = mul1(_mm_xor_pd(load(&y0[*i]), flip_im), load(&x0[*j]));
+                    let pp = _mm256_set_m128d(p, p);
+                    let mc = _mm256_set_m128d(load(c), load(m));
+                    s01 = _mm256_add_pd(
+                        s01,
+                        mul2(_mm256_movedup_pd(pp), _mm256_permute_pd(pp, 0b1111), mc),
+                    );
+                    s2 = _mm_add_pd(s2, mul1(p, load(kk)));
+                }
+            }
+            unsafe {
+                store(&mut sums[0][0], _mm256_castpd256_pd128(s01));
+                store(&mut sums[0][1], _mm256_extractf128_pd(s01, 1));
+                store(&mut sums[0][2], s2);
+            }
+            return;
+        }
+        for (i, j, m, c, kk) in entries {
+            let (i, j) = (*i, *j);
+            unsafe {
+                let mc = _mm256_set_m128d(load(c), load(m));
+                let kv = load(kk);
+                for a in 0..k {
+                    let ya = _mm_xor_pd(load(&y[a][i]), flip_im);
+                    for b in 0..k {
+                        let p = mul1(ya, load(&x[b][j]));
+                        let pp = _mm256_set_m128d(p, p);
+                        let pmc = mul2(_mm256_movedup_pd(pp), _mm256_permute_pd(pp, 0b1111), mc);
+                        let s = &mut sums[a * k + b];
+                        let s0 = _mm_add_pd(load(&s[0]), _mm256_castpd256_pd128(pmc));
+                        let s1 = _mm_add_pd(load(&s[1]), _mm256_extractf128_pd(pmc, 1));
+                        let s2 = _mm_add_pd(load(&s[2]), mul1(p, kv));
+                        store(&mut s[0], s0);
+                        store(&mut s[1], s1);
+                        store(&mut s[2], s2);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    }
+
+    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
+    /// A pencil of random band entries (some mass entries zero, as the
+    /// electromagnet states' are), in the identity ordering.
+    fn random_pencil(dim: usize, band: usize, seed: &mut u64) -> Pencil {
+        let mut entries = Vec::new();
+        for i in 0..dim {
+            for j in i.saturating_sub(band)..=(i + band).min(dim - 1) {
+                let mut z = || c64::new(rnd(seed), rnd(seed));
+                let m = if (i + j) % 5 == 0 {
+                    c64::new(0.0, 0.0)
+                } else {
+                    z()
+                };
+                entries.push((i, j, m, z(), z()));
+            }
+        }
+        Pencil {
+            dim,
+            dofs: dim,
+            family: Family::All,
+            ordering: Ordering::from_order((0..dim).collect()),
+            bands: (band, band),
+            entries,
+            norms: [1.0; 3],
+            expand: (0..dim).map(|i| (i, None)).collect(),
+            full_len: dim,
+            full_dofs: dim,
+        }
+    }
+
+    // Truth: the written-out complex operations of T(lambda) x, T(lambda)^H y,
+    // T'(lambda) and the projections Y^H {M, C, K} X, each sum in the
+    // entries' order: the passes over the entries (AVX where the CPU has
+    // it) give them to the bit.
+    #[test]
+    fn entry_passes_are_the_written_out_complex_operations_to_the_bit() {
+        let mut seed = 17u64;
+        for (dim, band, k) in [(31, 3, 1), (12, 2, 2), (20, 5, 3)] {
+            let p = random_pencil(dim, band, &mut seed);
+            let vec = |seed: &mut u64| -> Vec<c64> {
+                (0..dim).map(|_| c64::new(rnd(seed), rnd(seed))).collect()
+            };
+            let lambda = c64::new(-3.0 * rnd(&mut seed), 500.0 * rnd(&mut seed));
+            let l2 = lambda * lambda;
+            let (x, y) = (vec(&mut seed), vec(&mut seed));
+            for derivative in [false, true] {
+                let value = |m: c64, c: c64, kk: c64| {
+                    if derivative {
+                        lambda * 2.0 * m + c
+                    } else {
+                        l2 * m + lambda * c + kk
+                    }
+                };
+                let (mut ex, mut ey) =
+                    (vec![c64::new(0.0, 0.0); dim], vec![c64::new(0.0, 0.0); dim]);
+                for &(i, j, m, c, kk) in &p.entries {
+                    let t = value(m, c, kk);
+                    ex[i] += t * x[j];
+                    ey[j] += t.conj() * y[i];
+                }
+                let (mut ox, mut oy) =
+                    (vec![c64::new(1.0, 1.0); dim], vec![c64::new(1.0, 1.0); dim]);
+                p.apply_both(lambda, (&x, &y), (&mut ox, &mut oy), derivative);
+                assert_eq!(
+                    bits(&ox),
+                    bits(&ex),
+                    "T x, dim {dim}, derivative {derivative}"
+                );
+                assert_eq!(
+                    bits(&oy),
+                    bits(&ey),
+                    "T^H y, dim {dim}, derivative {derivative}"
+                );
+                let mut one = vec![c64::new(1.0, 1.0); dim];
+                p.apply(lambda, &x, &mut one, derivative);
+                assert_eq!(bits(&one), bits(&ex), "apply, dim {dim}");
+            }
+            let xs: Vec<Vec<c64>> = (0..k).map(|_| vec(&mut seed)).collect();
+            let ys: Vec<Vec<c64>> = (0..k).map(|_| vec(&mut seed)).collect();
+            let mut expected = [
+                Mat::<c64>::zeros(k, k),
+                Mat::<c64>::zeros(k, k),
+                Mat::<c64>::zeros(k, k),
+            ];
+            for &(i, j, m, c, kk) in &p.entries {
+                for a in 0..k {
+                    let ya = ys[a][i].conj();
+                    for b in 0..k {
+                        let q = ya * xs[b][j];
+                        expected[0][(a, b)] += q * m;
+                        expected[1][(a, b)] += q * c;
+                        expected[2][(a, b)] += q * kk;
+                    }
+                }
+            }
+            let got = p.project(&ys, &xs);
+            for w in 0..3 {
+                for a in 0..k {
+                    for b in 0..k {
+                        let (g, e) = (got[w][(a, b)], expected[w][(a, b)]);
+                        assert_eq!(bits(&[g]), bits(&[e]), "projection {w}, k {k}");
+                    }
+                }
+            }
+        }
+    }
 }
