@@ -311,7 +311,7 @@ impl BandLu {
             let column = self.lower_column(k);
             // `l u` with `l = b[k]`: the same two products as `L b[k]`, the
             // same sum (addition commutes to the bit)
-            sub_scaled(avx, &mut tail[..column.len()], head[k], column);
+            sub_scaled_each(avx, &mut tail[..column.len()], head[k], column, false);
         }
         for k in (0..n).rev() {
             let row = self.upper_row(k);
@@ -351,11 +351,11 @@ impl BandLu {
             }
             let (head, tail) = x.split_at_mut(k + 1);
             let column = self.lower_column(k);
-            sub_scaled(avx, &mut tail[..column.len()], head[k], column);
+            sub_scaled_each(avx, &mut tail[..column.len()], head[k], column, false);
             let z = y[k] / self.at(k, k).conj();
             y[k] = z;
             let row = self.upper_row(k);
-            sub_scaled_conj(avx, &mut y[k + 1..k + 1 + row.len()], z, row);
+            sub_scaled_each(avx, &mut y[k + 1..k + 1 + row.len()], z, row, true);
         }
         for k in (0..n).rev() {
             let row = self.upper_row(k);
@@ -396,7 +396,7 @@ impl BandLu {
             let z = b[k] / self.at(k, k).conj();
             b[k] = z;
             let row = self.upper_row(k);
-            sub_scaled_conj(avx, &mut b[k + 1..k + 1 + row.len()], z, row);
+            sub_scaled_each(avx, &mut b[k + 1..k + 1 + row.len()], z, row, true);
         }
         for k in (0..n).rev() {
             let column = self.lower_column(k);
@@ -409,63 +409,73 @@ impl BandLu {
     }
 }
 
-/// `x[j] -= conj(u[j]) z` over `x` (`u` as long), as the complex
-/// operations round it: `l conj(u)` with `l = z` has the same two products
-/// in each part (the sum commutes to the bit); AVX two entries a step.
+/// `x[j] -= l u[j]` over `x` (`u` as long; `conj`: `l conj(u[j])`), as
+/// the complex operations round it: for the solves' `L[j, k] b[k]` and
+/// `conj(U[k, j]) z`, `l = b[k]` or `z` gives the same two products in
+/// each part (the sum commutes to the bit). With AVX one entry a step in
+/// 128-bit registers: each entry's load meets the store that wrote it
+/// whole (a sweep's steps overlap by all but one entry; pairs would
+/// straddle the last step's stores, which then cannot forward).
 #[inline(always)]
-fn sub_scaled_conj(avx: bool, x: &mut [c64], z: c64, u: &[c64]) {
+fn sub_scaled_each(avx: bool, x: &mut [c64], l: c64, u: &[c64], conj: bool) {
     #[cfg(target_arch = "x86_64")]
-    if avx && x.len() >= 2 {
+    if avx {
         // SAFETY: `avx` says the CPU has AVX
-        unsafe { sub_scaled_conj_avx(x, z, u) };
+        unsafe { sub_scaled_each_avx(x, l, u, conj) };
         return;
     }
     let _ = avx;
     for (x, &u) in x.iter_mut().zip(u) {
-        *x -= u.conj() * z;
+        if conj {
+            *x -= u.conj() * l;
+        } else {
+            *x -= u * l;
+        }
     }
 }
 
-/// [`sub_scaled_conj`] two entries a step: `conj(u)` by flipping the
-/// imaginary parts' signs (exact), then the products of
-/// [`super::banded::sub_scaled`]'s kernel, each rounded once.
+/// [`sub_scaled_each`] with AVX: `l u = addsub([l.re, l.re] u, [l.im,
+/// l.im] [u.im, u.re])`, each product rounded once (never fused), in the
+/// order of `l u`; `conj(u)` by flipping `u.im`'s sign, exactly.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn sub_scaled_conj_avx(x: &mut [c64], z: c64, u: &[c64]) {
+unsafe fn sub_scaled_each_avx(x: &mut [c64], l: c64, u: &[c64], conj: bool) {
     use std::arch::x86_64::{
-        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
-        _mm256_setr_pd, _mm256_storeu_pd, _mm256_sub_pd, _mm256_xor_pd,
+        _mm_addsub_pd, _mm_loadu_pd, _mm_mul_pd, _mm_permute_pd, _mm_set1_pd, _mm_setr_pd,
+        _mm_storeu_pd, _mm_sub_pd, _mm_xor_pd,
     };
     let n = x.len();
     assert!(u.len() >= n);
-    let (re, im) = (_mm256_set1_pd(z.re), _mm256_set1_pd(z.im));
-    let flip = _mm256_setr_pd(0.0, -0.0, 0.0, -0.0);
+    let (re, im) = (_mm_set1_pd(l.re), _mm_set1_pd(l.im));
+    let flip = if conj {
+        _mm_setr_pd(0.0, -0.0)
+    } else {
+        _mm_setr_pd(0.0, 0.0)
+    };
     let xp = x.as_mut_ptr().cast::<f64>();
     let up = u.as_ptr().cast::<f64>();
-    for k in 0..n / 2 {
-        // SAFETY: entries 2k and 2k + 1 are inside both slices
+    for k in 0..n {
+        // SAFETY: entry k is inside both slices
         unsafe {
-            let uv = _mm256_xor_pd(_mm256_loadu_pd(up.add(4 * k)), flip);
-            let swapped = _mm256_permute_pd(uv, 0b0101);
-            let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
-            let xv = _mm256_loadu_pd(xp.add(4 * k));
-            _mm256_storeu_pd(xp.add(4 * k), _mm256_sub_pd(xv, prod));
+            let uv = _mm_xor_pd(_mm_loadu_pd(up.add(2 * k)), flip);
+            let swapped = _mm_permute_pd(uv, 0b01);
+            let prod = _mm_addsub_pd(_mm_mul_pd(re, uv), _mm_mul_pd(im, swapped));
+            let xv = _mm_loadu_pd(xp.add(2 * k));
+            _mm_storeu_pd(xp.add(2 * k), _mm_sub_pd(xv, prod));
         }
-    }
-    if n % 2 == 1 {
-        x[n - 1] -= u[n - 1].conj() * z;
     }
 }
 
 /// `s - u[0] v[0] - u[1] v[1] - ...` (with `conj`, `conj(u[j])`), the
 /// differences taken in ascending `j`, each product and difference rounded
-/// as the complex operations round them; with AVX the products two at a
-/// time, the differences still one by one.
+/// as the complex operations round them; with AVX one entry a step in
+/// 128-bit registers (each `v[j]` loaded whole from the store that wrote
+/// it, one row of the substitution before).
 #[inline(always)]
 fn sub_products(avx: bool, s: c64, u: &[c64], v: &[c64], conj: bool) -> c64 {
     #[cfg(target_arch = "x86_64")]
-    if avx && u.len() >= 2 {
+    if avx {
         // SAFETY: `avx` says the CPU has AVX
         return unsafe { sub_products_avx(s, u, v, conj) };
     }
@@ -477,52 +487,44 @@ fn sub_products(avx: bool, s: c64, u: &[c64], v: &[c64], conj: bool) -> c64 {
     s
 }
 
-/// [`sub_products`] with AVX: `a b = (a.re b.re - a.im b.im, a.re b.im +
-/// a.im b.re)` is `addsub([a.re, a.re] b, [a.im, a.im] [b.im, b.re])` (the
-/// same products, each rounded once, summed in the same order; `conj(a)`
-/// flips `a.im`'s sign, exactly).
+/// [`sub_products`] with AVX: `a b = addsub([a.re, a.re] b, [a.im, a.im]
+/// [b.im, b.re])` (the products of `a b`, each rounded once, summed in its
+/// order; `conj(a)` flips `a.im`'s sign, exactly).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
 unsafe fn sub_products_avx(s: c64, u: &[c64], v: &[c64], conj: bool) -> c64 {
     use std::arch::x86_64::{
-        _mm256_addsub_pd, _mm256_castpd256_pd128, _mm256_extractf128_pd, _mm256_loadu_pd,
-        _mm256_movedup_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_setr_pd, _mm256_xor_pd,
-        _mm_loadu_pd, _mm_storeu_pd, _mm_sub_pd,
+        _mm_addsub_pd, _mm_loadu_pd, _mm_movedup_pd, _mm_mul_pd, _mm_permute_pd, _mm_setr_pd,
+        _mm_storeu_pd, _mm_sub_pd, _mm_xor_pd,
     };
     let n = u.len();
     assert!(v.len() >= n);
     let flip = if conj {
-        _mm256_setr_pd(-0.0, -0.0, -0.0, -0.0)
+        _mm_setr_pd(-0.0, -0.0)
     } else {
-        _mm256_setr_pd(0.0, 0.0, 0.0, 0.0)
+        _mm_setr_pd(0.0, 0.0)
     };
     let up = u.as_ptr().cast::<f64>();
     let vp = v.as_ptr().cast::<f64>();
     let mut out = [s.re, s.im];
     // SAFETY: `out` holds two f64
     let mut acc = unsafe { _mm_loadu_pd(out.as_ptr()) };
-    for k in 0..n / 2 {
-        // SAFETY: entries 2k and 2k + 1 are inside both slices
+    for k in 0..n {
+        // SAFETY: entry k is inside both slices
         unsafe {
-            let a = _mm256_loadu_pd(up.add(4 * k));
-            let b = _mm256_loadu_pd(vp.add(4 * k));
-            let re = _mm256_movedup_pd(a);
-            let im = _mm256_xor_pd(_mm256_permute_pd(a, 0b1111), flip);
-            let swapped = _mm256_permute_pd(b, 0b0101);
-            let prod = _mm256_addsub_pd(_mm256_mul_pd(re, b), _mm256_mul_pd(im, swapped));
-            acc = _mm_sub_pd(acc, _mm256_castpd256_pd128(prod));
-            acc = _mm_sub_pd(acc, _mm256_extractf128_pd(prod, 1));
+            let a = _mm_loadu_pd(up.add(2 * k));
+            let b = _mm_loadu_pd(vp.add(2 * k));
+            let re = _mm_movedup_pd(a);
+            let im = _mm_xor_pd(_mm_permute_pd(a, 0b11), flip);
+            let swapped = _mm_permute_pd(b, 0b01);
+            let prod = _mm_addsub_pd(_mm_mul_pd(re, b), _mm_mul_pd(im, swapped));
+            acc = _mm_sub_pd(acc, prod);
         }
     }
     // SAFETY: `out` holds two f64
     unsafe { _mm_storeu_pd(out.as_mut_ptr(), acc) };
-    let mut s = c64::new(out[0], out[1]);
-    if n % 2 == 1 {
-        let a = if conj { u[n - 1].conj() } else { u[n - 1] };
-        s -= a * v[n - 1];
-    }
-    s
+    c64::new(out[0], out[1])
 }
 
 /// A real symmetric band matrix (lower half, `k` sub-diagonals) factorised

@@ -362,9 +362,7 @@ fn estimates(
             let eta = u[(j, k)] / b.scale(j);
             // a column as a slice: the same sums in the same order, without
             // an index check per entry (this mapping was half the estimates' cost)
-            for (f, &p) in full[..n].iter_mut().zip(b.phi.col_as_slice(j)) {
-                *f += eta * p;
-            }
+            add_real_multiple(&mut full[..n], eta, b.phi.col_as_slice(j));
         }
         for f in n..full_len {
             full[f] = u[(2 * m + f - n, k)];
@@ -392,6 +390,50 @@ fn estimates(
         });
     }
     Ok(out)
+}
+
+/// `f[i] += eta p[i]` for a real `p` (`eta p = (eta.re p, eta.im p)`),
+/// two entries a step with AVX: the same products and sums, the same bits.
+fn add_real_multiple(f: &mut [c64], eta: c64, p: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::banded::has_avx() {
+        // SAFETY: the CPU has AVX
+        unsafe { add_real_multiple_avx(f, eta, p) };
+        return;
+    }
+    for (f, &p) in f.iter_mut().zip(p) {
+        *f += eta * p;
+    }
+}
+
+/// [`add_real_multiple`] with AVX: `[eta.re, eta.im, eta.re, eta.im]`
+/// times `[p0, p0, p1, p1]`, added.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn add_real_multiple_avx(f: &mut [c64], eta: c64, p: &[f64]) {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_castpd128_pd256, _mm256_insertf128_pd, _mm256_loadu_pd,
+        _mm256_mul_pd, _mm256_permute_pd, _mm256_setr_pd, _mm256_storeu_pd, _mm_loadu_pd,
+    };
+    let n = f.len();
+    assert!(p.len() >= n);
+    let e = _mm256_setr_pd(eta.re, eta.im, eta.re, eta.im);
+    let fp = f.as_mut_ptr().cast::<f64>();
+    for k in 0..n / 2 {
+        // SAFETY: entries 2k and 2k + 1 are inside both slices; c64 is
+        // `repr(C)` (re, im)
+        unsafe {
+            let two = _mm_loadu_pd(p.as_ptr().add(2 * k));
+            let both = _mm256_insertf128_pd(_mm256_castpd128_pd256(two), two, 1);
+            // [p0, p1 | p0, p1] -> [p0, p0 | p1, p1]
+            let pp = _mm256_permute_pd(both, 0b1100);
+            let fv = _mm256_loadu_pd(fp.add(4 * k));
+            _mm256_storeu_pd(fp.add(4 * k), _mm256_add_pd(fv, _mm256_mul_pd(e, pp)));
+        }
+    }
+    if n % 2 == 1 {
+        f[n - 1] += eta * p[n - 1];
+    }
 }
 
 /// A rigid-body motion as an eigenpair: the eigenvalue zero.
@@ -958,6 +1000,42 @@ impl ModalResult {
             damping_ratios: self.modes.iter().map(|m| m.damping_ratio).collect(),
             log_decrements: self.modes.iter().map(Mode::log_decrement).collect(),
             accuracy: self.accuracy.clone(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Truth: the written-out `f += eta p` (complex times real: each part
+    // times p, then the sum), entry by entry: the AVX mapping gives it to
+    // the bit, odd and even lengths.
+    #[test]
+    fn real_multiple_is_the_written_out_sum_to_the_bit() {
+        let mut seed = 9u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in [1, 2, 7, 30] {
+            let p: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let f0: Vec<c64> = (0..n).map(|_| c64::new(rnd(), rnd())).collect();
+            let eta = c64::new(rnd(), rnd());
+            let mut expected = f0.clone();
+            for (f, &q) in expected.iter_mut().zip(&p) {
+                *f += eta * q;
+            }
+            let mut got = f0;
+            add_real_multiple(&mut got, eta, &p);
+            for (g, e) in got.iter().zip(&expected) {
+                assert_eq!(
+                    (g.re.to_bits(), g.im.to_bits()),
+                    (e.re.to_bits(), e.im.to_bits())
+                );
+            }
         }
     }
 }

@@ -186,8 +186,10 @@ fn relative_y(
 /// y and theta_x DOFs of the rotor and the y DOFs of the supports.
 struct Vertical<'a> {
     model: &'a Model,
-    /// Stiffness without the ball bearings.
+    /// Stiffness without the ball bearings on the vertical DOFs (`vdofs`
+    /// by `vdofs`), and the same row by row (the residual's order).
     k: Mat<f64>,
+    k_rows: Vec<f64>,
     /// Gravity load.
     f: Vec<f64>,
     /// The vertical-plane DOFs.
@@ -205,7 +207,7 @@ impl<'a> Vertical<'a> {
         let n = model.dofs();
         let mut lin = model.clone();
         lin.bearings.retain(|b| b.ball.is_none());
-        let k = lin.assemble(BearingTreatment::Linear).K;
+        let k = lin.assemble_stiffness(BearingTreatment::Linear);
         let map = model.dof_map();
         let vdofs: Vec<usize> = (0..n)
             .filter(|&i| matches!(map.describe(i).1, Dof::Y | Dof::ThetaX))
@@ -214,9 +216,25 @@ impl<'a> Vertical<'a> {
         for (k, &i) in vdofs.iter().enumerate() {
             pos[i] = k;
         }
+        // read column by column, as the dense K is stored
+        let nv = vdofs.len();
+        let mut kv = Mat::<f64>::zeros(nv, nv);
+        for (b, &j) in vdofs.iter().enumerate() {
+            let col = k.col_as_slice(j);
+            for (a, &i) in vdofs.iter().enumerate() {
+                kv[(a, b)] = col[i];
+            }
+        }
+        let mut k_rows = vec![0.0; nv * nv];
+        for b in 0..nv {
+            for (a, &v) in kv.col_as_slice(b).iter().enumerate() {
+                k_rows[a * nv + b] = v;
+            }
+        }
         Vertical {
             model,
-            k,
+            k: kv,
+            k_rows,
             f: model.gravity_load(gravity_m_per_s2),
             vdofs,
             pos,
@@ -237,10 +255,11 @@ impl<'a> Vertical<'a> {
 
     fn residual(&self, q: &[f64]) -> Vec<f64> {
         let mut r = vec![0.0; q.len()];
-        for &i in &self.vdofs {
+        let nv = self.vdofs.len();
+        for (a, &i) in self.vdofs.iter().enumerate() {
             let mut s = -self.f[i];
-            for &j in &self.vdofs {
-                s += self.k[(i, j)] * q[j];
+            for (&kij, &j) in self.k_rows[a * nv..(a + 1) * nv].iter().zip(&self.vdofs) {
+                s += kij * q[j];
             }
             r[i] = s;
         }
@@ -261,14 +280,7 @@ impl<'a> Vertical<'a> {
 
     /// `K` on the vertical DOFs.
     fn jacobian_base(&self) -> Mat<f64> {
-        let nv = self.vdofs.len();
-        let mut j = Mat::<f64>::zeros(nv, nv);
-        for (a, &i) in self.vdofs.iter().enumerate() {
-            for (b, &k) in self.vdofs.iter().enumerate() {
-                j[(a, b)] = self.k[(i, k)];
-            }
-        }
-        j
+        self.k.clone()
     }
 
     /// Add a spring `k` between a bearing's shaft node and its support.

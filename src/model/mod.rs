@@ -343,6 +343,34 @@ impl Model {
         SystemMatrices { M, C, G, K }
     }
 
+    /// K alone, as [`Model::assemble`] makes it (the same sums in the same
+    /// order): the static equilibrium needs no other matrix, and at 776
+    /// DOFs each dense one is 4.8 MB to clear.
+    #[allow(non_snake_case)]
+    pub fn assemble_stiffness(&self, bearings: BearingTreatment) -> Mat<f64> {
+        let n = self.dofs();
+        let mut K = Mat::<f64>::zeros(n, n);
+        for e in &self.elements {
+            let base = dof::rotor(e.left, Dof::X);
+            let ke = beam::stiffness(&e.section);
+            for i in 0..8 {
+                for j in 0..8 {
+                    K[(base + i, base + j)] += ke[(i, j)];
+                }
+            }
+        }
+        let bearing_links: Vec<Link> = match bearings {
+            BearingTreatment::Linear => {
+                self.bearings.iter().map(|b| self.bearing_link(b)).collect()
+            }
+            BearingTreatment::Omitted => Vec::new(),
+        };
+        for l in self.links.iter().chain(bearing_links.iter()) {
+            self.add_link_parts(&mut K, None, l);
+        }
+        K
+    }
+
     /// The model for solvers that add the ball bearings' contact forces
     /// themselves: every bearing without a contact law becomes a linear
     /// link, and the bearings are left out of the assembly.
@@ -447,9 +475,17 @@ impl Model {
 
     #[allow(non_snake_case)]
     fn add_link(&self, K: &mut Mat<f64>, C: &mut Mat<f64>, l: &Link) {
+        self.add_link_parts(K, Some(C), l);
+    }
+
+    /// [`Model::add_link`], its damping only if `C` is given.
+    #[allow(non_snake_case)]
+    fn add_link_parts(&self, K: &mut Mat<f64>, mut C: Option<&mut Mat<f64>>, l: &Link) {
         for (i, j, k, c) in self.link_entries(l, &l.stiffness_n_per_m, &l.damping_ns_per_m) {
             K[(i, j)] += k;
-            C[(i, j)] += c;
+            if let Some(C) = C.as_deref_mut() {
+                C[(i, j)] += c;
+            }
         }
         if let Point::Rotor(node) = l.a {
             let r = dof::rotor(node, Dof::X);
