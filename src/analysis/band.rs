@@ -278,21 +278,10 @@ impl BandLu {
         }
     }
 
-    /// Solve `A x = b` in place (after [`BandLu::factor`]).
+    /// Solve `A x = b` in place (after [`BandLu::factor`]); the bits of
+    /// [`BandLu::solve_pair`]'s `x`, without AVX (the refinement solves in pairs).
     pub fn solve(&self, b: &mut [c64]) {
-        #[cfg(target_arch = "x86_64")]
-        if has_avx() {
-            // SAFETY: the CPU has AVX
-            return unsafe { self.solve_avx(b) };
-        }
         self.solve_body(false, b)
-    }
-
-    /// [`BandLu::solve`] compiled for AVX (the same bits).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn solve_avx(&self, b: &mut [c64]) {
-        self.solve_body(true, b)
     }
 
     /// The forward sweep `b[i] -= L[i, k] b[k]` column by column, then the
@@ -301,22 +290,54 @@ impl BandLu {
     #[inline(always)]
     fn solve_body(&self, avx: bool, b: &mut [c64]) {
         debug_assert!(self.factored);
-        let n = self.n;
-        for k in 0..n {
-            let p = self.pivots[k];
-            if p != k {
-                b.swap(k, p);
-            }
-            let (head, tail) = b.split_at_mut(k + 1);
-            let column = self.lower_column(k);
-            // `l u` with `l = b[k]`: the same two products as `L b[k]`, the
-            // same sum (addition commutes to the bit)
-            sub_scaled_each(avx, &mut tail[..column.len()], head[k], column, false);
+        for k in 0..self.n {
+            self.forward_step(avx, b, k);
         }
-        for k in (0..n).rev() {
-            let row = self.upper_row(k);
-            let s = sub_products(avx, b[k], row, &b[k + 1..k + 1 + row.len()], false);
-            b[k] = s / self.at(k, k);
+        for k in (0..self.n).rev() {
+            self.back_step(avx, b, k);
+        }
+    }
+
+    /// Step `k` of [`BandLu::solve`]'s forward sweep.
+    #[inline(always)]
+    fn forward_step(&self, avx: bool, b: &mut [c64], k: usize) {
+        let p = self.pivots[k];
+        if p != k {
+            b.swap(k, p);
+        }
+        let (head, tail) = b.split_at_mut(k + 1);
+        let column = self.lower_column(k);
+        // `l u` with `l = b[k]`: the same two products as `L b[k]`, the
+        // same sum (addition commutes to the bit)
+        sub_scaled_each(avx, &mut tail[..column.len()], head[k], column, false);
+    }
+
+    /// Row `k` of [`BandLu::solve`]'s back substitution.
+    #[inline(always)]
+    fn back_step(&self, avx: bool, b: &mut [c64], k: usize) {
+        let row = self.upper_row(k);
+        let s = sub_products(avx, b[k], row, &b[k + 1..k + 1 + row.len()], false);
+        b[k] = s / self.at(k, k);
+    }
+
+    /// Step `k` of [`BandLu::solve_adjoint`]'s forward sweep (`U^H`).
+    #[inline(always)]
+    fn adjoint_forward_step(&self, avx: bool, b: &mut [c64], k: usize) {
+        let z = b[k] / self.at(k, k).conj();
+        b[k] = z;
+        let row = self.upper_row(k);
+        sub_scaled_each(avx, &mut b[k + 1..k + 1 + row.len()], z, row, true);
+    }
+
+    /// Step `k` of [`BandLu::solve_adjoint`]'s back sweep (`L^H`, then the
+    /// row interchange).
+    #[inline(always)]
+    fn adjoint_back_step(&self, avx: bool, b: &mut [c64], k: usize) {
+        let column = self.lower_column(k);
+        b[k] = sub_products(avx, b[k], column, &b[k + 1..k + 1 + column.len()], true);
+        let p = self.pivots[k];
+        if p != k {
+            b.swap(k, p);
         }
     }
 
@@ -343,68 +364,31 @@ impl BandLu {
     #[inline(always)]
     fn solve_pair_body(&self, avx: bool, x: &mut [c64], y: &mut [c64]) {
         debug_assert!(self.factored);
-        let n = self.n;
-        for k in 0..n {
-            let p = self.pivots[k];
-            if p != k {
-                x.swap(k, p);
-            }
-            let (head, tail) = x.split_at_mut(k + 1);
-            let column = self.lower_column(k);
-            sub_scaled_each(avx, &mut tail[..column.len()], head[k], column, false);
-            let z = y[k] / self.at(k, k).conj();
-            y[k] = z;
-            let row = self.upper_row(k);
-            sub_scaled_each(avx, &mut y[k + 1..k + 1 + row.len()], z, row, true);
+        for k in 0..self.n {
+            self.forward_step(avx, x, k);
+            self.adjoint_forward_step(avx, y, k);
         }
-        for k in (0..n).rev() {
-            let row = self.upper_row(k);
-            let s = sub_products(avx, x[k], row, &x[k + 1..k + 1 + row.len()], false);
-            x[k] = s / self.at(k, k);
-            let column = self.lower_column(k);
-            y[k] = sub_products(avx, y[k], column, &y[k + 1..k + 1 + column.len()], true);
-            let p = self.pivots[k];
-            if p != k {
-                y.swap(k, p);
-            }
+        for k in (0..self.n).rev() {
+            self.back_step(avx, x, k);
+            self.adjoint_back_step(avx, y, k);
         }
     }
 
     /// Solve `A^H y = b` in place (after [`BandLu::factor`]): with
-    /// `U = E_{n-1} P_{n-1} ... E_0 P_0 A`, `y = P_0 E_0^H ... P_{n-1} E_{n-1}^H U^-H b`.
+    /// `U = E_{n-1} P_{n-1} ... E_0 P_0 A`, `y = P_0 E_0^H ... P_{n-1} E_{n-1}^H U^-H b`;
+    /// the bits of [`BandLu::solve_pair`]'s `y`, without AVX.
     pub fn solve_adjoint(&self, b: &mut [c64]) {
-        #[cfg(target_arch = "x86_64")]
-        if has_avx() {
-            // SAFETY: the CPU has AVX
-            return unsafe { self.solve_adjoint_avx(b) };
-        }
         self.solve_adjoint_body(false, b)
-    }
-
-    /// [`BandLu::solve_adjoint`] compiled for AVX (the same bits).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn solve_adjoint_avx(&self, b: &mut [c64]) {
-        self.solve_adjoint_body(true, b)
     }
 
     #[inline(always)]
     fn solve_adjoint_body(&self, avx: bool, b: &mut [c64]) {
         debug_assert!(self.factored);
-        let n = self.n;
-        for k in 0..n {
-            let z = b[k] / self.at(k, k).conj();
-            b[k] = z;
-            let row = self.upper_row(k);
-            sub_scaled_each(avx, &mut b[k + 1..k + 1 + row.len()], z, row, true);
+        for k in 0..self.n {
+            self.adjoint_forward_step(avx, b, k);
         }
-        for k in (0..n).rev() {
-            let column = self.lower_column(k);
-            b[k] = sub_products(avx, b[k], column, &b[k + 1..k + 1 + column.len()], true);
-            let p = self.pivots[k];
-            if p != k {
-                b.swap(k, p);
-            }
+        for k in (0..self.n).rev() {
+            self.adjoint_back_step(avx, b, k);
         }
     }
 }
@@ -616,15 +600,34 @@ impl SymmetricBandLdl {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use faer::linalg::solvers::Solve;
 
-    fn rnd(seed: &mut u64) -> f64 {
+    /// A seeded uniform number in [-0.5, 0.5) (the analysis tests' generator).
+    pub(in crate::analysis) fn rnd(seed: &mut u64) -> f64 {
         *seed = seed
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    }
+
+    /// A random band matrix (seeded) with a small diagonal that forces row
+    /// swaps, band-stored and dense.
+    fn random_band(n: usize, kl: usize, ku: usize, seed: &mut u64) -> (BandLu, faer::Mat<c64>) {
+        let mut band = BandLu::new(n, kl, ku);
+        let mut dense = faer::Mat::<c64>::zeros(n, n);
+        for i in 0..n {
+            for j in i.saturating_sub(kl)..=(i + ku).min(n - 1) {
+                let mut v = c64::new(rnd(seed), rnd(seed));
+                if i == j {
+                    v *= 1e-3;
+                }
+                band.add(i, j, v);
+                dense[(i, j)] = v;
+            }
+        }
+        (band, dense)
     }
 
     // Truth: faer's dense LU on the same band matrix (random, seeded, with a
@@ -633,18 +636,7 @@ mod tests {
     fn band_lu_matches_dense_lu_and_its_adjoint() {
         let (n, kl, ku) = (23, 3, 2);
         let mut seed = 7u64;
-        let mut band = BandLu::new(n, kl, ku);
-        let mut dense = faer::Mat::<c64>::zeros(n, n);
-        for i in 0..n {
-            for j in i.saturating_sub(kl)..=(i + ku).min(n - 1) {
-                let mut v = c64::new(rnd(&mut seed), rnd(&mut seed));
-                if i == j {
-                    v *= 1e-3;
-                }
-                band.add(i, j, v);
-                dense[(i, j)] = v;
-            }
-        }
+        let (mut band, dense) = random_band(n, kl, ku, &mut seed);
         let rhs: Vec<c64> = (0..n).map(|i| c64::new(i as f64 + 1.0, -0.5)).collect();
         let b = faer::Mat::<c64>::from_fn(n, 1, |i, _| rhs[i]);
         let x = dense.partial_piv_lu().solve(&b);
@@ -659,7 +651,8 @@ mod tests {
         }
     }
 
-    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
+    /// The bits of complex values, for comparisons to the bit.
+    pub(in crate::analysis) fn bits(v: &[c64]) -> Vec<(u64, u64)> {
         v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
     }
 
@@ -679,16 +672,7 @@ mod tests {
             (9, 0, 3, 5),
         ] {
             let mut seed = seed;
-            let mut band = BandLu::new(n, kl, ku);
-            for i in 0..n {
-                for j in i.saturating_sub(kl)..=(i + ku).min(n - 1) {
-                    let mut v = c64::new(rnd(&mut seed), rnd(&mut seed));
-                    if i == j {
-                        v *= 1e-3;
-                    }
-                    band.add(i, j, v);
-                }
-            }
+            let (band, _) = random_band(n, kl, ku, &mut seed);
             let (mut plain, mut wide) = (band.clone(), band.clone());
             let r_plain = plain.factor_body(false);
             // SAFETY: the CPU has AVX (checked above)
@@ -700,21 +684,15 @@ mod tests {
             let rhs: Vec<c64> = (0..n)
                 .map(|_| c64::new(rnd(&mut seed), rnd(&mut seed)))
                 .collect();
-            let (mut x_plain, mut x_wide) = (rhs.clone(), rhs.clone());
-            plain.solve_body(false, &mut x_plain);
+            let other: Vec<c64> = (0..n)
+                .map(|_| c64::new(rnd(&mut seed), rnd(&mut seed)))
+                .collect();
+            let (mut x_one, mut y_one) = (rhs.clone(), other.clone());
+            plain.solve(&mut x_one);
+            plain.solve_adjoint(&mut y_one);
+            let (mut x_pair, mut y_pair) = (rhs, other);
             // SAFETY: as above
-            unsafe { wide.solve_avx(&mut x_wide) };
-            assert_eq!(bits(&x_plain), bits(&x_wide), "solve, n {n}");
-            let (mut y_plain, mut y_wide) = (rhs.clone(), rhs);
-            plain.solve_adjoint_body(false, &mut y_plain);
-            // SAFETY: as above
-            unsafe { wide.solve_adjoint_avx(&mut y_wide) };
-            assert_eq!(bits(&y_plain), bits(&y_wide), "adjoint solve, n {n}");
-            let (mut x_pair, mut y_pair) = (y_plain.clone(), x_plain.clone());
-            let (mut x_one, mut y_one) = (x_pair.clone(), y_pair.clone());
-            plain.solve_body(false, &mut x_one);
-            plain.solve_adjoint_body(false, &mut y_one);
-            wide.solve_pair(&mut x_pair, &mut y_pair);
+            unsafe { wide.solve_pair_avx(&mut x_pair, &mut y_pair) };
             assert_eq!(bits(&x_pair), bits(&x_one), "paired solve, n {n}");
             assert_eq!(bits(&y_pair), bits(&y_one), "paired adjoint solve, n {n}");
         }

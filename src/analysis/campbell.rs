@@ -496,12 +496,7 @@ mod tests {
     #[test]
     fn mac_table_holds_each_pairs_mac_to_the_bit() {
         let mut seed = 5u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = || super::super::band::tests::rnd(&mut seed);
         let mut mode = |zero: bool| Mode {
             eigenvalue: c64::new(-1.0, 100.0),
             frequency_rad_s: 100.0,

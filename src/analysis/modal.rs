@@ -1014,12 +1014,7 @@ mod tests {
     #[test]
     fn real_multiple_is_the_written_out_sum_to_the_bit() {
         let mut seed = 9u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = || super::super::band::tests::rnd(&mut seed);
         for n in [1, 2, 7, 30] {
             let p: Vec<f64> = (0..n).map(|_| rnd()).collect();
             let f0: Vec<c64> = (0..n).map(|_| c64::new(rnd(), rnd())).collect();

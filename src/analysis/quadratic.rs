@@ -1093,18 +1093,8 @@ mod kernels {
 
 #[cfg(test)]
 mod tests {
+    use super::super::band::tests::{bits, rnd};
     use super::*;
-
-    fn rnd(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((*seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-    }
-
-    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
-        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
-    }
 
     /// A pencil of random band entries (some mass entries zero, as the
     /// electromagnet states' are), in the identity ordering.
