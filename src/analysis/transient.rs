@@ -1248,7 +1248,8 @@ impl Factorised {
                     .map(|[x, y]| x.len() + y.len())
                     .sum::<usize>();
         }
-        8 * entries + 2 * n * std::mem::size_of::<usize>()
+        let pairs = self.dense.as_ref().and_then(|d| d.pairs.as_ref());
+        8 * entries + 2 * n * std::mem::size_of::<usize>() + pairs.map_or(0, Pairs::bytes)
     }
 }
 
@@ -1310,8 +1311,13 @@ fn fixed_fingerprint(sys: &Dynamics, s: &Structure, settings: &TransientSettings
 struct Dense {
     /// Column `j` of `J_lin^-1 M`, of `J_lin^-1 C` (`J_lin^-1 D` at
     /// constant speed) and, in a run-up, of `H = J_lin^-1 G`
-    /// ([`Factorised::h_gyro`]): one group a column.
+    /// ([`Factorised::h_gyro`]): one group a column; in a run-up where
+    /// each column of `J_lin^-1 C` or of `H` is zeros, only the other
+    /// ([`Dense::pairs`]).
     ops: Packed,
+    /// A run-up's `ops` in pairs: which column a group keeps and the
+    /// signs of the zeros it leaves out ([`add_pairs`]).
+    pairs: Option<Pairs>,
     /// `H`'s nonzero columns ([`Dynamics::g_cols`]) four a group, and the
     /// rest one a group, in a run-up.
     gyro: Option<(Packed, Packed)>,
@@ -1466,6 +1472,118 @@ fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f6
     *out = acc;
 }
 
+/// The pairs of a run-up's dense step ([`Dense::pairs`]): per column `j`,
+/// whether the second of its pair is `J_lin^-1 C`'s column `j` (`H`'s is
+/// a zero in every entry) or `H`'s (`J_lin^-1 C`'s is), and the signs of
+/// the zeros left out, `words` of 64 bits a column.
+#[derive(Clone, Debug, PartialEq)]
+struct Pairs {
+    second: Vec<bool>,
+    words: usize,
+    signs: Vec<u64>,
+}
+
+impl Pairs {
+    /// The pairs of `c` and `h`, or `None` if a column of both has an
+    /// entry that is not a zero.
+    fn of(c: &Mat<f64>, h: &Mat<f64>) -> Option<Self> {
+        let zero = |a: &Mat<f64>, j: usize| column(a, j).iter().all(|&v| v == 0.0);
+        let words = c.nrows().div_ceil(64);
+        let (mut second, mut signs) = (Vec::new(), Vec::new());
+        for j in 0..c.ncols() {
+            let left_out = match (zero(c, j), zero(h, j)) {
+                (false, false) => return None,
+                (true, _) => c,
+                (false, true) => h,
+            };
+            second.push(!zero(c, j));
+            let mut w = vec![0u64; words];
+            for (i, v) in column(left_out, j).iter().enumerate() {
+                w[i / 64] |= u64::from(v.is_sign_negative()) << (i % 64);
+            }
+            signs.extend(w);
+        }
+        Some(Pairs {
+            second,
+            words,
+            signs,
+        })
+    }
+
+    /// The zero left out of column `j`'s group at row `i`.
+    fn left_out(&self, j: usize, i: usize) -> f64 {
+        if self.signs[j * self.words + i / 64] >> (i % 64) & 1 == 1 {
+            -0.0
+        } else {
+            0.0
+        }
+    }
+
+    fn bytes(&self) -> usize {
+        self.second.len() + 8 * self.signs.len()
+    }
+}
+
+/// [`add_groups`]`::<3>` of the groups `(m, c, h)` with factors `x3` (three
+/// a group) from `a`, their pairs `(m, c)` or `(m, h)` ([`Pairs`]): the
+/// same sums without the products of the columns of zeros, `x2` the
+/// pairs' factors (two a group). A zero times a finite factor is a zero,
+/// and adding a zero to a partial sum changes it only if that sum is a
+/// zero itself (a zero's sign); so, with every factor finite, each entry
+/// comes out the full sums' value or both are zeros. Where an entry is a
+/// zero or a factor is not finite, the full sums are taken
+/// ([`add_pairs_exact`]): the same bits always. `finite`: whether every
+/// factor of `x3` is finite; `start`, scratch of `out`'s length.
+#[inline(always)]
+fn add_pairs(
+    out: &mut [f64],
+    a: &Packed,
+    pairs: &Pairs,
+    x2: &[f64],
+    finite: bool,
+    x3: impl FnOnce() -> Vec<f64>,
+    start: &mut [f64],
+) {
+    start.copy_from_slice(out);
+    add_groups::<2>(out, a, x2);
+    if finite && !any_zero(out) {
+        return;
+    }
+    out.copy_from_slice(start);
+    add_pairs_exact(out, a, pairs, &x3());
+}
+
+/// [`add_groups`]`::<3>` from the pairs of [`add_pairs`], the zeros of
+/// each group put back: the full sums, zeros' signs and all.
+fn add_pairs_exact(out: &mut [f64], a: &Packed, pairs: &Pairs, x3: &[f64]) {
+    let mut at = 0;
+    for (i0, w) in strips(out.len()) {
+        let block = &a.data[at..at + 2 * w * a.groups];
+        at += 2 * w * a.groups;
+        for (l, o) in out[i0..i0 + w].iter_mut().enumerate() {
+            let mut acc = *o;
+            for (p, g) in block.chunks_exact(2 * w).enumerate() {
+                let (m, kept, zero) = (g[l], g[w + l], pairs.left_out(p, i0 + l));
+                let (c, h) = if pairs.second[p] {
+                    (kept, zero)
+                } else {
+                    (zero, kept)
+                };
+                let t = m * x3[3 * p] + c * x3[3 * p + 1];
+                acc += t + h * x3[3 * p + 2];
+            }
+            *o = acc;
+        }
+    }
+}
+
+/// Whether an entry of `x` is a zero (either sign); no short circuit, so
+/// that it vectorises.
+#[inline(always)]
+fn any_zero(x: &[f64]) -> bool {
+    x.iter().fold(false, |z, &v| z | (v == 0.0))
+}
+
 /// `c -= k H dq` over the gyroscopic columns `cols`, four columns a group
 /// (`c += h0 x0 + h1 x1 + h2 x2 + h3 x3`, `x = -k dq`), then the rest one
 /// at a time (`h`: [`Dense::gyro`]), `x` scratch of `cols`' length.
@@ -1479,12 +1597,29 @@ fn gyro_correction(
     c: &mut [f64],
 ) {
     let x = &mut x[..cols.len()];
-    for (x, &j) in x.iter_mut().zip(cols) {
-        *x = -k * dq[j];
+    match contiguous(cols) {
+        // the same products, over a slice (vectorises)
+        Some(lo) => {
+            for (x, d) in x.iter_mut().zip(&dq[lo..lo + cols.len()]) {
+                *x = -k * d;
+            }
+        }
+        None => {
+            for (x, &j) in x.iter_mut().zip(cols) {
+                *x = -k * dq[j];
+            }
+        }
     }
     let quads = 4 * h.0.groups;
     add_groups::<4>(c, &h.0, &x[..quads]);
     add_groups::<1>(c, &h.1, &x[quads..]);
+}
+
+/// The first of `cols` if they are consecutive (`lo, lo + 1, ...`).
+#[inline(always)]
+fn contiguous(cols: &[usize]) -> Option<usize> {
+    let lo = *cols.first()?;
+    (cols[cols.len() - 1] == lo + cols.len() - 1).then_some(lo)
 }
 
 /// `acc = H qt` over the gyroscopic columns `cols`, from zero, the columns
@@ -2132,7 +2267,8 @@ impl Integrator {
         let tau = self.structure.tau;
         // predictor: constant acceleration
         let n = q.len();
-        let (qt, v, a) = (&mut self.scratch.qt[..n], &v[..n], &a[..n]);
+        // slices of one length, so that the loop vectorises
+        let (qt, q, v, a) = (&mut self.scratch.qt[..n], &q[..n], &v[..n], &a[..n]);
         for i in 0..n {
             qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
         }
@@ -2409,14 +2545,17 @@ impl Integrator {
             } else {
                 &self.cache.d_mat
             };
+            let (m, c) = (inv * &self.sys.m, inv * d);
+            let pairs = h_gyro.as_ref().and_then(|h| Pairs::of(&c, h));
             Dense {
-                ops: {
-                    let (m, c) = (inv * &self.sys.m, inv * d);
-                    match &h_gyro {
-                        Some(h) => Packed::new::<3>(n, n, |j, k| column([&m, &c, h][k], j)),
-                        None => Packed::new::<2>(n, n, |j, k| column([&m, &c][k], j)),
-                    }
+                ops: match (&h_gyro, &pairs) {
+                    (Some(h), Some(p)) => Packed::new::<2>(n, n, |j, k| {
+                        column([&m, if p.second[j] { &c } else { h }][k], j)
+                    }),
+                    (Some(h), None) => Packed::new::<3>(n, n, |j, k| column([&m, &c, h][k], j)),
+                    (None, _) => Packed::new::<2>(n, n, |j, k| column([&m, &c][k], j)),
                 },
+                pairs,
                 gyro: h_gyro.as_ref().map(|h| {
                     let cols = &self.sys.g_cols;
                     let quads = cols.len() / 4;
@@ -2590,7 +2729,35 @@ impl Integrator {
         });
         // the factors of J^-1 M, J^-1 C and H, column after column
         let (pa, pv, qt) = (&pa[..n], &pv[..n], &w.qt[..n]);
-        if ops.gyro.is_some() {
+        if let Some(pairs) = &ops.pairs {
+            // the pairs' factors, and whether every factor of the full
+            // groups is finite (a NaN or an infinity times +0 is not a zero)
+            let mut inf = 0u64;
+            let exp = |v: f64| (!v.to_bits() & (0x7ff << 52) == 0) as u64;
+            let (terms, qts) = (&mut w.terms[..2 * n], &qt[..n]);
+            for (((x, j), (pa, pv)), &sc) in terms
+                .chunks_exact_mut(2)
+                .zip(qts)
+                .zip(pa.iter().zip(pv))
+                .zip(&pairs.second)
+            {
+                let (x1, x2) = (-pv, -w_t * pv - k * j);
+                x[0] = -pa;
+                x[1] = if sc { x1 } else { x2 };
+                inf |= exp(*pa) | exp(x1) | exp(x2);
+            }
+            let full = || {
+                let mut x3 = vec![0.0; 3 * n];
+                for ((x, j), (pa, pv)) in x3.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
+                    x[0] = -pa;
+                    x[1] = -pv;
+                    x[2] = -w_t * pv - k * j;
+                }
+                x3
+            };
+            let (c, start) = (&mut w.c[..n], &mut w.acc[..n]);
+            add_pairs(c, &ops.ops, pairs, &w.terms[..2 * n], inf == 0, full, start);
+        } else if ops.gyro.is_some() {
             for ((x, j), (pa, pv)) in w.terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
                 x[0] = -pa;
                 x[1] = -pv;
@@ -3212,6 +3379,129 @@ mod tests {
                 check::<4>(n, groups);
             }
         }
+    }
+
+    // Truth: `add_groups::<3>` over the full groups `(m, c, h)` (the step's
+    // sums before the pairs, themselves one pass a group: the test above),
+    // with the +0 column of each group written out: the pairs give them to
+    // the bit, zeros' signs included, for every length 1-40, columns of
+    // either kind, both +0, zeros of both signs among the entries, the
+    // factors and the starting values (sums that end in a zero, where the
+    // full sums are taken), and NaN and infinite factors (`+0 x` is then
+    // not a zero).
+    #[test]
+    fn the_pairs_sum_as_the_full_groups_to_the_bit() {
+        let value = |a: usize, b: usize| match (a * 13 + b * 7) % 19 {
+            0 => 0.0,
+            1 => -0.0,
+            j => (j as f64 - 9.7) * 1.37f64.powi((a % 9) as i32) / (b + 1) as f64,
+        };
+        for n in 1..41 {
+            for groups in [0, 1, 6, 17] {
+                for case in 0..4 {
+                    // column kinds: which of c and h is +0 (both for kind 2)
+                    let kind = |p: usize| (p * 5 + case) % 3;
+                    let col = |p: usize, k: usize| -> Vec<f64> {
+                        let zero = (k == 1 && kind(p) != 0) || (k == 2 && kind(p) != 1);
+                        let signed = |i: usize| if (i + p + k) % 3 == 0 { -0.0 } else { 0.0 };
+                        (0..n)
+                            .map(|i| {
+                                if zero {
+                                    signed(i)
+                                } else {
+                                    value(i + case, 3 * p + k)
+                                }
+                            })
+                            .collect()
+                    };
+                    let cols: Vec<Vec<f64>> = (0..3 * groups).map(|c| col(c / 3, c % 3)).collect();
+                    let mut x3: Vec<f64> =
+                        (0..3 * groups).map(|c| value(c, 5 * c + case)).collect();
+                    if case == 3 && groups > 1 {
+                        x3[4] = f64::INFINITY;
+                        x3[3 * groups - 1] = f64::NAN;
+                    }
+                    let start: Vec<f64> = (0..n).map(|i| value(i + 7, case)).collect();
+                    let full = Packed::new::<3>(n, groups, |p, k| &cols[3 * p + k][..]);
+                    let mut truth = start.clone();
+                    add_groups::<3>(&mut truth, &full, &x3);
+                    let mats: Vec<Mat<f64>> = (1..3)
+                        .map(|k| Mat::<f64>::from_fn(n, groups, |i, p| cols[3 * p + k][i]))
+                        .collect();
+                    let pairs = Pairs::of(&mats[0], &mats[1]).expect("c or h zeros");
+                    let second = &pairs.second;
+                    let packed = Packed::new::<2>(n, groups, |p, k| {
+                        &cols[3 * p
+                            + if k == 0 {
+                                0
+                            } else if second[p] {
+                                1
+                            } else {
+                                2
+                            }][..]
+                    });
+                    let x2: Vec<f64> = (0..2 * groups)
+                        .map(|c| {
+                            let p = c / 2;
+                            x3[3 * p
+                                + if c % 2 == 0 {
+                                    0
+                                } else if second[p] {
+                                    1
+                                } else {
+                                    2
+                                }]
+                        })
+                        .collect();
+                    let finite = x3.iter().all(|v| v.is_finite());
+                    let mut out = start.clone();
+                    let mut scratch = vec![0.0; n];
+                    add_pairs(
+                        &mut out,
+                        &packed,
+                        &pairs,
+                        &x2,
+                        finite,
+                        || x3.clone(),
+                        &mut scratch,
+                    );
+                    let mut exact = start.clone();
+                    add_pairs_exact(&mut exact, &packed, &pairs, &x3);
+                    for ((a, b), t) in out.iter().zip(&exact).zip(&truth) {
+                        let what = format!("n {n}, groups {groups}, case {case}");
+                        assert_eq!(a.to_bits(), t.to_bits(), "{what}");
+                        assert_eq!(b.to_bits(), t.to_bits(), "{what}, exact");
+                    }
+                }
+            }
+        }
+        // a column with another entry in both c and h has no pairs
+        let c = Mat::<f64>::from_fn(3, 2, |i, j| if j == 1 && i == 2 { 1.0 } else { 0.0 });
+        let h = Mat::<f64>::from_fn(3, 2, |i, j| {
+            if j == 1 {
+                1e-300
+            } else if i == 0 {
+                -0.0
+            } else {
+                0.0
+            }
+        });
+        assert_eq!(Pairs::of(&c, &h), None);
+        let p = Pairs::of(&c, &Mat::zeros(3, 2)).expect("pairs");
+        assert_eq!(p.second, vec![false, true]);
+        let h = Mat::<f64>::from_fn(3, 2, |i, j| {
+            if j == 0 {
+                2.0
+            } else if i == 1 {
+                -0.0
+            } else {
+                0.0
+            }
+        });
+        let p = Pairs::of(&c, &h).expect("pairs");
+        assert_eq!(p.second, vec![false, true]);
+        let zeros: Vec<u64> = (0..3).map(|i| p.left_out(1, i).to_bits()).collect();
+        assert_eq!(zeros, [0, (-0.0f64).to_bits(), 0]);
     }
 
     #[test]
