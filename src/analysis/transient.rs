@@ -1491,12 +1491,13 @@ impl Pairs {
         let words = c.nrows().div_ceil(64);
         let (mut second, mut signs) = (Vec::new(), Vec::new());
         for j in 0..c.ncols() {
-            let left_out = match (zero(c, j), zero(h, j)) {
+            let c_zero = zero(c, j);
+            let left_out = match (c_zero, c_zero || zero(h, j)) {
                 (false, false) => return None,
                 (true, _) => c,
                 (false, true) => h,
             };
-            second.push(!zero(c, j));
+            second.push(!c_zero);
             let mut w = vec![0u64; words];
             for (i, v) in column(left_out, j).iter().enumerate() {
                 w[i / 64] |= u64::from(v.is_sign_negative()) << (i % 64);
@@ -3131,31 +3132,14 @@ fn contact_solve_4(tangents: &[[[f64; 2]; 2]], w: &[f64], uty: &[f64; 4]) -> Opt
         }
         *br = kt[0] * uty[2 * bearing] + kt[1] * uty[2 * bearing + 1];
     }
-    for k in 0..4 {
-        // |a| has no sign bit, so its bits order as total_cmp does
-        let mut p = k;
-        for i in k + 1..4 {
-            if a[i][k].abs().to_bits() >= a[p][k].abs().to_bits() {
-                p = i;
-            }
-        }
-        if a[p][k] == 0.0 || !a[p][k].is_finite() {
-            return None;
-        }
-        if p != k {
-            a.swap(k, p);
-            b.swap(k, p);
-        }
-        let (pivot, bk) = (a[k], b[k]);
-        for i in k + 1..4 {
-            let l = a[i][k] / pivot[k];
-            if l != 0.0 {
-                for j in 0..4 {
-                    a[i][j] -= l * pivot[j];
-                }
-                b[i] -= l * bk;
-            }
-        }
+    // one column at a time at fixed indices, so that the rows stay in
+    // registers (a swap with a row found at run time would put them in memory)
+    if !(eliminate_4::<0>(&mut a, &mut b)
+        && eliminate_4::<1>(&mut a, &mut b)
+        && eliminate_4::<2>(&mut a, &mut b)
+        && eliminate_4::<3>(&mut a, &mut b))
+    {
+        return None;
     }
     for k in (0..4).rev() {
         let mut v = b[k];
@@ -3165,6 +3149,43 @@ fn contact_solve_4(tangents: &[[[f64; 2]; 2]], w: &[f64], uty: &[f64; 4]) -> Opt
         b[k] = v / a[k][k];
     }
     Some(b)
+}
+
+/// Column `K` of [`contact_solve_4`]'s elimination: the pivot the last
+/// largest `|a|` of rows `K..4` (as `max_by(total_cmp)` takes it: `|a|`
+/// has no sign bit, so its bits order as `total_cmp` does), `false` if it
+/// is a zero or not finite (its bits those of a zero, or at least an
+/// infinity's), the rows swapped and the rows below reduced as
+/// [`eliminate`] does, the entries left of `K` too (never read again).
+#[inline(always)]
+fn eliminate_4<const K: usize>(a: &mut [[f64; 4]; 4], b: &mut [f64; 4]) -> bool {
+    let (mut p, mut best) = (K, a[K][K].abs().to_bits());
+    for (i, row) in a.iter().enumerate().skip(K + 1) {
+        let m = row[K].abs().to_bits();
+        if m >= best {
+            (p, best) = (i, m);
+        }
+    }
+    if best == 0 || best >= f64::INFINITY.to_bits() {
+        return false;
+    }
+    for i in K + 1..4 {
+        if p == i {
+            a.swap(K, i);
+            b.swap(K, i);
+        }
+    }
+    let (pivot, bk) = (a[K], b[K]);
+    for i in K + 1..4 {
+        let l = a[i][K] / pivot[K];
+        if l != 0.0 {
+            for j in 0..4 {
+                a[i][j] -= l * pivot[j];
+            }
+            b[i] -= l * bk;
+        }
+    }
+    true
 }
 
 /// The number of coordinates the integrator works in for `model` with
