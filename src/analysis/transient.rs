@@ -457,6 +457,8 @@ struct Dynamics {
     nz: [Option<Sparse>; 3],
     /// The columns of `g` with a nonzero: those of `J^-1 G` are zero elsewhere.
     g_cols: Vec<usize>,
+    /// [`Dynamics::g_cols`] as runs of consecutive columns, `(first, length)`.
+    g_runs: Vec<(usize, usize)>,
 }
 
 /// Column `j` of `a` as a slice.
@@ -756,10 +758,11 @@ impl Dynamics {
             ),
         };
         let nz = [Sparse::of(&m), Sparse::of(&c), Sparse::of(&g)];
-        let g_cols = (0..g.ncols())
+        let g_cols: Vec<usize> = (0..g.ncols())
             .filter(|&j| (0..g.nrows()).any(|i| g[(i, j)] != 0.0))
             .collect();
         Ok(Dynamics {
+            g_runs: runs_of(&g_cols),
             nz,
             g_cols,
             gravity,
@@ -1489,7 +1492,7 @@ impl Pairs {
     fn of(c: &Mat<f64>, h: &Mat<f64>) -> Option<Self> {
         let zero = |a: &Mat<f64>, j: usize| column(a, j).iter().all(|&v| v == 0.0);
         let words = c.nrows().div_ceil(64);
-        let (mut second, mut signs) = (Vec::new(), Vec::new());
+        let (mut second, mut signs) = (Vec::new(), vec![0u64; words * c.ncols()]);
         for j in 0..c.ncols() {
             let c_zero = zero(c, j);
             let left_out = match (c_zero, c_zero || zero(h, j)) {
@@ -1498,11 +1501,10 @@ impl Pairs {
                 (false, true) => h,
             };
             second.push(!c_zero);
-            let mut w = vec![0u64; words];
+            let w = &mut signs[j * words..(j + 1) * words];
             for (i, v) in column(left_out, j).iter().enumerate() {
-                w[i / 64] |= u64::from(v.is_sign_negative()) << (i % 64);
+                w[i / 64] |= (v.to_bits() >> 63) << (i % 64);
             }
-            signs.extend(w);
         }
         Some(Pairs {
             second,
@@ -1578,49 +1580,49 @@ fn add_pairs_exact(out: &mut [f64], a: &Packed, pairs: &Pairs, x3: &[f64]) {
     }
 }
 
-/// Whether an entry of `x` is a zero (either sign); no short circuit, so
-/// that it vectorises.
+/// Whether an entry of `x` is a zero (either sign): a count, so that it
+/// vectorises (no short circuit).
 #[inline(always)]
 fn any_zero(x: &[f64]) -> bool {
-    x.iter().fold(false, |z, &v| z | (v == 0.0))
+    x.iter().filter(|&&v| v == 0.0).count() != 0
 }
 
-/// `c -= k H dq` over the gyroscopic columns `cols`, four columns a group
+/// `c -= k H dq` over the gyroscopic columns, four columns a group
 /// (`c += h0 x0 + h1 x1 + h2 x2 + h3 x3`, `x = -k dq`), then the rest one
-/// at a time (`h`: [`Dense::gyro`]), `x` scratch of `cols`' length.
+/// at a time (`h`: [`Dense::gyro`]); the columns as `runs` of consecutive
+/// ones ([`Dynamics::g_runs`]), `x` scratch of their number.
 #[inline(always)]
 fn gyro_correction(
     h: &(Packed, Packed),
-    cols: &[usize],
+    runs: &[(usize, usize)],
     k: f64,
     dq: &[f64],
     x: &mut [f64],
     c: &mut [f64],
 ) {
-    let x = &mut x[..cols.len()];
-    match contiguous(cols) {
-        // the same products, over a slice (vectorises)
-        Some(lo) => {
-            for (x, d) in x.iter_mut().zip(&dq[lo..lo + cols.len()]) {
-                *x = -k * d;
-            }
+    let mut at = 0;
+    for &(lo, len) in runs {
+        // the products a column at a time, over slices (vectorises)
+        for (x, d) in x[at..at + len].iter_mut().zip(&dq[lo..lo + len]) {
+            *x = -k * d;
         }
-        None => {
-            for (x, &j) in x.iter_mut().zip(cols) {
-                *x = -k * dq[j];
-            }
-        }
+        at += len;
     }
     let quads = 4 * h.0.groups;
     add_groups::<4>(c, &h.0, &x[..quads]);
-    add_groups::<1>(c, &h.1, &x[quads..]);
+    add_groups::<1>(c, &h.1, &x[quads..at]);
 }
 
-/// The first of `cols` if they are consecutive (`lo, lo + 1, ...`).
-#[inline(always)]
-fn contiguous(cols: &[usize]) -> Option<usize> {
-    let lo = *cols.first()?;
-    (cols[cols.len() - 1] == lo + cols.len() - 1).then_some(lo)
+/// `cols` (ascending) as runs of consecutive columns, `(first, length)`.
+fn runs_of(cols: &[usize]) -> Vec<(usize, usize)> {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for &j in cols {
+        match runs.last_mut() {
+            Some((lo, len)) if *lo + *len == j => *len += 1,
+            _ => runs.push((j, 1)),
+        }
+    }
+    runs
 }
 
 /// `acc = H qt` over the gyroscopic columns `cols`, from zero, the columns
@@ -2745,7 +2747,8 @@ impl Integrator {
                 let (x1, x2) = (-pv, -w_t * pv - k * j);
                 x[0] = -pa;
                 x[1] = if sc { x1 } else { x2 };
-                inf |= exp(*pa) | exp(x1) | exp(x2);
+                // (a finite x2 has a finite pv: 0 times infinity is a NaN)
+                inf |= exp(*pa) | exp(x2);
             }
             let full = || {
                 let mut x3 = vec![0.0; 3 * n];
@@ -2834,7 +2837,7 @@ impl Integrator {
                 None => last = norm,
             }
             if let (Some(h), true) = (&ops.gyro, k != 0.0) {
-                gyro_correction(h, &sys.g_cols, k, &w.dq, &mut w.gx, &mut w.c[..n]);
+                gyro_correction(h, &sys.g_runs, k, &w.dq, &mut w.gx, &mut w.c[..n]);
             }
         }
         (false, iters)
