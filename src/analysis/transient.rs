@@ -3412,7 +3412,7 @@ mod tests {
     // either kind, both +0, zeros of both signs among the entries, the
     // factors and the starting values (sums that end in a zero, where the
     // full sums are taken), and NaN and infinite factors (`+0 x` is then
-    // not a zero).
+    // not a zero; a NaN where the full sums give one).
     #[test]
     fn the_pairs_sum_as_the_full_groups_to_the_bit() {
         let value = |a: usize, b: usize| match (a * 13 + b * 7) % 19 {
@@ -3491,10 +3491,16 @@ mod tests {
                     );
                     let mut exact = start.clone();
                     add_pairs_exact(&mut exact, &packed, &pairs, &x3);
-                    for ((a, b), t) in out.iter().zip(&exact).zip(&truth) {
-                        let what = format!("n {n}, groups {groups}, case {case}");
-                        assert_eq!(a.to_bits(), t.to_bits(), "{what}");
-                        assert_eq!(b.to_bits(), t.to_bits(), "{what}, exact");
+                    // (a NaN's sign and payload are not the arithmetic's:
+                    // the compiler may swap an addition's operands; a NaN
+                    // is matched by a NaN)
+                    let same =
+                        |a: f64, t: f64| a.to_bits() == t.to_bits() || a.is_nan() && t.is_nan();
+                    for ((&a, &b), &t) in out.iter().zip(&exact).zip(&truth) {
+                        let what =
+                            format!("n {n}, groups {groups}, case {case}: {a:e} {b:e} {t:e}");
+                        assert!(same(a, t), "{what}");
+                        assert!(same(b, t), "{what}, exact");
                     }
                 }
             }
