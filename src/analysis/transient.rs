@@ -3427,7 +3427,13 @@ mod tests {
                     let kind = |p: usize| (p * 5 + case) % 3;
                     let col = |p: usize, k: usize| -> Vec<f64> {
                         let zero = (k == 1 && kind(p) != 0) || (k == 2 && kind(p) != 1);
-                        let signed = |i: usize| if (i + p + k) % 3 == 0 { -0.0 } else { 0.0 };
+                        let signed = |i: usize| {
+                            if (i + p + k).is_multiple_of(3) {
+                                -0.0
+                            } else {
+                                0.0
+                            }
+                        };
                         (0..n)
                             .map(|i| {
                                 if zero {
