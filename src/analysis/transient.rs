@@ -1535,8 +1535,10 @@ impl Pairs {
 /// zero itself (a zero's sign); so, with every factor finite, each entry
 /// comes out the full sums' value or both are zeros. Where an entry is a
 /// zero or a factor is not finite, the full sums are taken
-/// ([`add_pairs_exact`]): the same bits always. `finite`: whether every
-/// factor of `x3` is finite; `start`, scratch of `out`'s length.
+/// ([`add_pairs_exact`]): the same bits always (a NaN's sign and payload
+/// apart, which the compiler's order of operands decides). `finite`:
+/// whether every factor of `x3` is finite; `start`, scratch of `out`'s
+/// length.
 #[inline(always)]
 fn add_pairs(
     out: &mut [f64],
