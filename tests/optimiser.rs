@@ -874,3 +874,73 @@ fn values_without_budget_are_the_linearisation_s_values_to_the_bit() {
         }
     }
 }
+
+// Truth: `Evaluator::response`, the full push-through of every point and
+// load column (checked against the full FE solve and finite differences
+// above). A peak refinement's values-only amplitude solves the dampers'
+// system for one case's load columns and pushes one point through: each
+// right-hand side's elimination and each slot's push-through are their own,
+// so the amplitude must be the response's to the bit, at every point and
+// case, isotropic (one slot a point), anisotropic (two: concrete and
+// worst-phase cases) and with speed-dependent links, on the grid, between
+// grid speeds and on a peak search's curve data (zeros elsewhere), for the
+// hand design and a design moved off it.
+#[test]
+fn amplitude_at_is_the_response_s_amplitude_to_the_bit() {
+    let mut checked = 0;
+    for (name, (_, _, ev, hand)) in [
+        ("isotropic", setup()),
+        ("anisotropic", anisotropic_setup()),
+        ("speed-dependent", speed_dependent_setup()),
+    ] {
+        let moved: Vec<f64> = variables_of(&hand)
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + 0.1 * ((k % 3) as f64 - 1.0))
+            .collect();
+        let moved = DesignVector(moved).designs();
+        for designs in [&hand, &moved] {
+            let imp = samd_opt::optimise::evaluator::impedances(&ev.sites, designs);
+            for i in [1, 20, 40] {
+                let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
+                let mut data = vec![ev.grid[i].clone()];
+                data.push(ev.speed_data_near(i, lo + 0.38 * (hi - lo)).unwrap());
+                for s in &data {
+                    let r = ev.response(s, designs, false);
+                    let rg = ev.response(s, designs, true);
+                    for p in 0..ev.points.len() {
+                        for c in 0..ev.cases.len() {
+                            let a = ev.amplitude_at(s, designs, p, c);
+                            assert_eq!(
+                                a.to_bits(),
+                                r.amp[p][c].to_bits(),
+                                "{name}, speed {}, point {p}, case {c}: {a:e} against {:e}",
+                                s.omega,
+                                r.amp[p][c]
+                            );
+                            assert_eq!(a.to_bits(), rg.amp[p][c].to_bits());
+                            checked += 1;
+                        }
+                    }
+                }
+                // a curve's own data: its point, supports and case alone
+                let w = lo + 0.91 * (hi - lo);
+                for p in 0..ev.points.len() {
+                    for c in 0..ev.cases.len() {
+                        let mut scratch = SearchScratch::default();
+                        for _ in 0..5 {
+                            ev.amplitude_in_search(i, w, designs, &imp, p, c, &mut scratch)
+                                .unwrap();
+                        }
+                        let d = ev.tried_data(&scratch, w).unwrap();
+                        let a = ev.amplitude_at(&d, designs, p, c);
+                        let r = ev.response(&d, designs, false);
+                        assert_eq!(a.to_bits(), r.amp[p][c].to_bits(), "{name}, curve data");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 100);
+}

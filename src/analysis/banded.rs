@@ -401,6 +401,77 @@ fn solve_in_place_body(
     }
 }
 
+/// [`solve_in_place`] of a full matrix (`kl = ku = n - 1`) stored with its
+/// right-hand sides as one augmented matrix: `a` is n x (n + nrhs)
+/// row-major, `[A | B]`, and on return its last `nrhs` columns hold `X`.
+/// Each row of the elimination is one row operation over the matrix's
+/// part and the right-hand sides' together, each entry's `x - l u` the
+/// same, in the same order, as the separate solve's: the same bits, one
+/// kernel call a row instead of two (the reduced rotors' 12-unknown
+/// solves). Returns the pivot ratio as [`solve_in_place`] does.
+pub fn solve_augmented_in_place(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx() {
+        // SAFETY: the CPU has AVX
+        return unsafe { solve_augmented_avx(a, n, nrhs) };
+    }
+    solve_augmented_body(false, a, n, nrhs)
+}
+
+/// [`solve_augmented_in_place`] compiled for AVX, the row kernel inlined
+/// (the same operations, never fused, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn solve_augmented_avx(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
+    solve_augmented_body(true, a, n, nrhs)
+}
+
+#[inline(always)]
+fn solve_augmented_body(avx: bool, a: &mut [c64], n: usize, nrhs: usize) -> f64 {
+    let ld = n + nrhs;
+    debug_assert_eq!(a.len(), n * ld);
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for k in 0..n {
+        let Some((p, best)) = pivot(k, n - 1, |i| a[i * ld + k].norm_sqr()) else {
+            return 0.0;
+        };
+        if p != k {
+            // columns k.. of both rows: the matrix's part and the right-hand sides
+            let (top, bottom) = a.split_at_mut(p * ld);
+            top[k * ld + k..(k + 1) * ld].swap_with_slice(&mut bottom[k..ld]);
+        }
+        lo = lo.min(best);
+        hi = hi.max(best);
+        let inv = c64::new(1.0, 0.0) / a[k * ld + k];
+        let (top, bottom) = a.split_at_mut((k + 1) * ld);
+        let pivot_row = &top[k * ld + k + 1..(k + 1) * ld];
+        for row in bottom.chunks_exact_mut(ld) {
+            let l = row[k] * inv;
+            if l == c64::new(0.0, 0.0) {
+                continue;
+            }
+            sub_scaled(avx, &mut row[k + 1..], l, pivot_row);
+        }
+    }
+    for k in (0..n).rev() {
+        let inv = c64::new(1.0, 0.0) / a[k * ld + k];
+        let (upper, lower) = a.split_at_mut((k + 1) * ld);
+        let (row, bk) = upper[k * ld + k + 1..].split_at_mut(n - k - 1);
+        // each right-hand side's sum runs over j ascending, as one by one
+        for (&u, bj) in row.iter().zip(lower.chunks_exact(ld)) {
+            sub_scaled(avx, bk, u, &bj[n..]);
+        }
+        for s in bk.iter_mut() {
+            *s *= inv;
+        }
+    }
+    if hi > 0.0 {
+        (lo / hi).sqrt()
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -525,6 +596,86 @@ mod tests {
                 assert!((b[i * 2 + r] - x[(i, r)]).norm() < 1e-9 * x[(i, r)].norm().max(1.0));
             }
         }
+    }
+
+    // Truth: the dense-stored solve (itself checked against faer above) on
+    // the same full matrices and right-hand sides, kept apart: the
+    // augmented solve makes the same operations on every entry in the same
+    // order, so the same bits (solution and pivot ratio), with and without
+    // AVX; and faer's dense LU to round-off. Orders 1 to 13, 0 to 5
+    // right-hand sides (rows of odd and even length), small diagonals that
+    // force interchanges, exact zeros below the diagonal (rows the
+    // elimination passes over), zero right-hand side rows, and a singular
+    // matrix (ratio 0 both).
+    #[test]
+    fn augmented_solve_gives_the_separate_solve_s_bits() {
+        let mut rnd = uniform(24681357);
+        let mut checked = 0;
+        for n in 1..=13 {
+            for nrhs in 0..=5 {
+                let mut a = vec![c64::new(0.0, 0.0); n * n];
+                for i in 0..n {
+                    for j in 0..n {
+                        // every fifth entry below the diagonal an exact zero
+                        if i <= j || (i * 7 + j) % 5 != 0 {
+                            a[i * n + j] = c64::new(rnd(), rnd());
+                        }
+                    }
+                    a[i * n + i] *= 1e-3;
+                }
+                let b: Vec<c64> = (0..n * nrhs)
+                    .map(|k| match k / nrhs.max(1) % 4 {
+                        1 => c64::new(0.0, 0.0),
+                        _ => c64::new(rnd(), rnd()),
+                    })
+                    .collect();
+                let (mut ad, mut bd) = (a.clone(), b.clone());
+                let w = n.max(1) - 1;
+                let rd = solve_in_place(&mut ad, n, w, w, &mut bd, nrhs);
+                for avx in [false, has_avx()] {
+                    let mut aug = Vec::with_capacity(n * (n + nrhs));
+                    for i in 0..n {
+                        aug.extend_from_slice(&a[i * n..(i + 1) * n]);
+                        aug.extend_from_slice(&b[i * nrhs..(i + 1) * nrhs]);
+                    }
+                    let ra = if avx {
+                        #[cfg(target_arch = "x86_64")]
+                        // SAFETY: `has_avx` said the CPU has AVX
+                        let r = unsafe { solve_augmented_avx(&mut aug, n, nrhs) };
+                        #[cfg(not(target_arch = "x86_64"))]
+                        let r = solve_augmented_body(false, &mut aug, n, nrhs);
+                        r
+                    } else {
+                        solve_augmented_body(false, &mut aug, n, nrhs)
+                    };
+                    assert_eq!(ra.to_bits(), rd.to_bits(), "ratio, n {n}, nrhs {nrhs}");
+                    let x: Vec<c64> = (0..n)
+                        .flat_map(|i| aug[i * (n + nrhs) + n..(i + 1) * (n + nrhs)].to_vec())
+                        .collect();
+                    assert_eq!(bits(&x), bits(&bd), "n {n}, nrhs {nrhs}, avx {avx}");
+                    checked += 1;
+                }
+                if nrhs > 0 {
+                    let full = faer::Mat::<c64>::from_fn(n, n, |i, j| a[i * n + j]);
+                    let rhs = faer::Mat::<c64>::from_fn(n, nrhs, |i, r| b[i * nrhs + r]);
+                    let x = full.partial_piv_lu().solve(&rhs);
+                    for k in 0..n * nrhs {
+                        let e = x[(k / nrhs, k % nrhs)];
+                        assert!((bd[k] - e).norm() < 1e-8 * e.norm().max(1.0), "n {n}");
+                    }
+                }
+            }
+        }
+        assert!(checked >= 13 * 6);
+        // a zero column: singular, ratio 0
+        let n = 4;
+        let mut aug: Vec<c64> = (0..n * (n + 1))
+            .map(|k| match k % (n + 1) {
+                2 => c64::new(0.0, 0.0),
+                _ => c64::new(rnd(), rnd()),
+            })
+            .collect();
+        assert_eq!(solve_augmented_in_place(&mut aug, n, 1), 0.0);
     }
 
     // Truth: the dense-stored solve (itself checked against faer above) on

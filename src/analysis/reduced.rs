@@ -26,10 +26,9 @@ const ZERO: c64 = c64::new(0.0, 0.0);
 /// The working memory of [`ReducedHarmonic::solve_some_in`].
 #[derive(Debug, Clone, Default)]
 pub struct ReducedScratch {
-    /// The reduced system at the speed, then its LU.
+    /// The reduced system at the speed beside its right-hand sides, then
+    /// its LU beside the solution.
     hr: Vec<c64>,
-    /// The right-hand sides, then the solution.
-    b: Vec<c64>,
     /// The speed-dependent links' entries.
     links: Vec<(usize, usize, f64, f64)>,
     /// The values at the outputs.
@@ -242,40 +241,53 @@ impl ReducedHarmonic {
     ) -> Result<&'s [c64], AnalysisError> {
         let (m, nrhs, nk) = (self.m, self.nrhs, cols.len());
         let w2 = omega * omega;
-        let ReducedScratch { hr, b, links, out } = scratch;
+        let ReducedScratch { hr, links, out } = scratch;
+        // the system and its right-hand sides as one augmented matrix, row
+        // by row `[H_r | B_r]` ([`banded::solve_augmented_in_place`]);
         // `a0 + a1 w + a2 w^2` part by part (what the complex operations
-        // do, in their order): one pass the compiler can vectorise
+        // do, in their order)
         let [a0, a1, a2] = &self.a;
+        let ld = m + nk;
         hr.clear();
-        hr.extend(a0.iter().zip(a1.iter().zip(a2)).map(|(x, (y, z))| {
-            c64::new(
-                x.re + y.re * omega + z.re * w2,
-                x.im + y.im * omega + z.im * w2,
-            )
-        }));
+        for r in 0..m {
+            let row = r * m..(r + 1) * m;
+            hr.extend(
+                a0[row.clone()]
+                    .iter()
+                    .zip(a1[row.clone()].iter().zip(&a2[row]))
+                    .map(|(x, (y, z))| {
+                        c64::new(
+                            x.re + y.re * omega + z.re * w2,
+                            x.im + y.im * omega + z.im * w2,
+                        )
+                    }),
+            );
+            let rhs = &self.rhs[r * nrhs..(r + 1) * nrhs];
+            hr.extend(
+                cols.iter()
+                    .map(|&c| if c < self.nc { rhs[c] * w2 } else { rhs[c] }),
+            );
+        }
         let h = &sys.harmonic;
         let s = c64::new(0.0, omega);
         for (x, z) in sys.each_damper_impedance(omega) {
             let zz = z.at(s);
             for k in [x, x + 1].into_iter().filter_map(|d| h.equation(d)) {
-                self.add_outer(avx, hr, k, k, zz);
+                self.add_outer(avx, hr, ld, k, k, zz);
             }
         }
         sys.model.speed_delta_into(omega, links);
         for &(i, j, dk, dc) in links.iter() {
             if let (Some(ki), Some(kj)) = (h.equation(i), h.equation(j)) {
-                self.add_outer(avx, hr, ki, kj, c64::new(dk, omega * dc));
+                self.add_outer(avx, hr, ld, ki, kj, c64::new(dk, omega * dc));
             }
         }
-        b.clear();
-        for row in self.rhs.chunks_exact(nrhs.max(1)).take(m) {
-            b.extend(
-                cols.iter()
-                    .map(|&c| if c < self.nc { row[c] * w2 } else { row[c] }),
-            );
-        }
-        let ratio = banded::solve_in_place(hr, m, m.max(1) - 1, m.max(1) - 1, b, nk);
-        if !(ratio > 1e-15) || b.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+        let ratio = banded::solve_augmented_in_place(hr, m, nk);
+        // the solution: each row's last `nk` entries
+        let solution = || hr.chunks_exact(ld.max(1)).map(|row| &row[m..]);
+        if !(ratio > 1e-15)
+            || solution().any(|r| r.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())))
+        {
             return Err(AnalysisError::Singular {
                 context: context.into(),
                 speed_rpm: rad_s_to_rpm(omega),
@@ -284,21 +296,22 @@ impl ReducedHarmonic {
         }
         out.clear();
         for &o in outputs {
-            let v = &self.out[o];
             // each sum from zero, term by term in `a`'s order, as
-            // `Iterator::sum` adds
-            out.extend((0..nk).map(|j| {
-                v.iter()
-                    .enumerate()
-                    .fold(ZERO, |acc, (a, &x)| acc + x * b[a * nk + j])
-            }));
+            // `Iterator::sum` adds: every column's at once, a row of the
+            // solution a step
+            let at = out.len();
+            out.resize(at + nk, ZERO);
+            for (&x, ba) in self.out[o].iter().zip(solution()) {
+                banded::add_scaled(avx, &mut out[at..], x, ba);
+            }
         }
         Ok(out)
     }
 
-    /// `hr += v conj(V[ki])^T V[kj]`: an entry of the full system, projected.
+    /// `hr += v conj(V[ki])^T V[kj]` (rows `ld` apart): an entry of the
+    /// full system, projected.
     #[inline(always)]
-    fn add_outer(&self, avx: bool, hr: &mut [c64], ki: usize, kj: usize, v: c64) {
+    fn add_outer(&self, avx: bool, hr: &mut [c64], ld: usize, ki: usize, kj: usize, v: c64) {
         let row = |k: usize| {
             &self
                 .rows
@@ -309,7 +322,7 @@ impl ReducedHarmonic {
         };
         let (vi, vj) = (row(ki), row(kj));
         for (a, &x) in vi.iter().enumerate() {
-            banded::add_scaled(avx, &mut hr[a * self.m..(a + 1) * self.m], x.conj() * v, vj);
+            banded::add_scaled(avx, &mut hr[a * ld..a * ld + self.m], x.conj() * v, vj);
         }
     }
 }

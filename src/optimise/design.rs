@@ -3,7 +3,7 @@
 //! constraints the pole/zero rules, the power budget, stability and the
 //! physical limits (MODEL.md section 7).
 
-use super::evaluator::{Evaluator, PointKind, Response, SearchScratch, SpeedData};
+use super::evaluator::{Evaluator, PointKind, SearchScratch, SpeedData};
 use super::front::{self, AtBudget, Budgeted, Solve};
 use super::lp::{self, Row};
 use super::slp::{Linearised, Minimax, SlpSettings, Termination};
@@ -144,6 +144,41 @@ struct PeakSample {
     omega: f64,
 }
 
+/// A peak sample's figures: its speed (rad/s), its amplitude (m) and,
+/// if asked for, its gradient (`Response::grad[point][case]`), each
+/// [`Evaluator::response`]'s at the sample's speed data.
+struct Refined {
+    omega: f64,
+    amp: f64,
+    grad: Vec<f64>,
+}
+
+impl Refined {
+    /// The sample's figures at data `d`: a values-only one by
+    /// [`Evaluator::amplitude_at`] (the response's amplitude to the bit).
+    fn of(
+        ev: &Evaluator,
+        d: &SpeedData,
+        designs: &[DamperDesign],
+        s: PeakSample,
+        with_grad: bool,
+    ) -> Refined {
+        if !with_grad {
+            return Refined {
+                omega: d.omega,
+                amp: ev.amplitude_at(d, designs, s.point, s.case),
+                grad: Vec::new(),
+            };
+        }
+        let mut r = ev.response(d, designs, true);
+        Refined {
+            omega: d.omega,
+            amp: r.amp[s.point][s.case],
+            grad: std::mem::take(&mut r.grad[s.point][s.case]),
+        }
+    }
+}
+
 struct Curve<'a> {
     ev: &'a Evaluator,
     designs: &'a [DamperDesign],
@@ -226,13 +261,25 @@ impl DesignProblem<'_> {
         peaks
     }
 
+    /// A peak sample's value where it is not refined: at grid speed `i`.
+    fn at_grid(
+        &self,
+        designs: &[DamperDesign],
+        s: PeakSample,
+        i: usize,
+        with_grad: bool,
+    ) -> Refined {
+        let g = &self.ev.grid[i];
+        Refined::of(self.ev, g, designs, s, with_grad)
+    }
+
     fn refine(
         &self,
         designs: &[DamperDesign],
         s: PeakSample,
         i: usize,
         with_grad: bool,
-    ) -> Result<(SpeedData, Response), AnalysisError> {
+    ) -> Result<Refined, AnalysisError> {
         let ev = self.ev;
         let n = ev.grid.len();
         let (lo, hi) = (
@@ -240,10 +287,7 @@ impl DesignProblem<'_> {
             ev.grid[(i + 1).min(n - 1)].omega,
         );
         if hi - lo <= 0.0 {
-            return Ok((
-                ev.grid[i].clone(),
-                ev.response(&ev.grid[i], designs, with_grad),
-            ));
+            return Ok(self.at_grid(designs, s, i, with_grad));
         }
         let scratch = std::cell::RefCell::new(SearchScratch::default());
         let curve = Curve {
@@ -276,17 +320,21 @@ impl DesignProblem<'_> {
             Some(d) => d,
             None => ev.speed_data_near(i, w)?,
         };
-        let grid_amp = ev.response(&ev.grid[i], designs, false).amp[s.point][s.case];
-        // the amplitudes do not depend on `with_grad`: the sample's own
+        // the amplitudes do not depend on `with_grad` (nor on the other
+        // points and cases, `Evaluator::amplitude_at`): the sample's own
         // response, gradients and all, decides
-        let refined = ev.response(&data, designs, with_grad);
-        if refined.amp[s.point][s.case] >= grid_amp {
-            Ok((data, refined))
+        let grid_amp = ev.amplitude_at(&ev.grid[i], designs, s.point, s.case);
+        let refined = Refined::of(ev, &data, designs, s, with_grad);
+        if refined.amp >= grid_amp {
+            Ok(refined)
+        } else if with_grad {
+            Ok(self.at_grid(designs, s, i, true))
         } else {
-            Ok((
-                ev.grid[i].clone(),
-                ev.response(&ev.grid[i], designs, with_grad),
-            ))
+            Ok(Refined {
+                omega: ev.grid[i].omega,
+                amp: grid_amp,
+                grad: Vec::new(),
+            })
         }
     }
 
@@ -363,24 +411,21 @@ impl DesignProblem<'_> {
         // every peak in the LP is refined: a sample switching between grid and
         // refined values would make the merit jump and stall the trust region
         for (s, amp, i) in self.grid_peaks(amps, |k| k == PointKind::Response, 0.5) {
-            let (data, r) = if amp > 0.0 {
+            let r = if amp > 0.0 {
                 self.refine(designs, s, i, with_grad)?
             } else {
-                (
-                    ev.grid[i].clone(),
-                    ev.response(&ev.grid[i], designs, with_grad),
-                )
+                self.at_grid(designs, s, i, with_grad)
             };
             samples.push(Linearised {
                 name: format!(
                     "{}:{}@{:.1}rpm",
                     ev.cases[s.case].name,
                     s.point,
-                    rad_s_to_rpm(data.omega)
+                    rad_s_to_rpm(r.omega)
                 ),
-                value: r.amp[s.point][s.case] * 1e6,
+                value: r.amp * 1e6,
                 grad: match with_grad {
-                    true => Self::log_gradient(x, &r.grad[s.point][s.case], 1e6),
+                    true => Self::log_gradient(x, &r.grad, 1e6),
                     false => Vec::new(),
                 },
             });
@@ -459,19 +504,16 @@ impl DesignProblem<'_> {
             let PointKind::Support(d) = ev.points[s.point].1 else {
                 continue;
             };
-            let (_, r) = if amp > 0.0 {
+            let r = if amp > 0.0 {
                 self.refine(designs, s, i, with_grad)?
             } else {
-                (
-                    ev.grid[i].clone(),
-                    ev.response(&ev.grid[i], designs, with_grad),
-                )
+                self.at_grid(designs, s, i, with_grad)
             };
             let allow = self.spec.dampers[d].limits.gap_ratio * designs[d].gap_m;
-            let v = r.amp[s.point][s.case] / allow;
+            let v = r.amp / allow;
             let mut grad = Vec::new();
             if with_grad {
-                grad = Self::log_gradient(x, &r.grad[s.point][s.case], 1.0 / allow);
+                grad = Self::log_gradient(x, &r.grad, 1.0 / allow);
                 grad[DesignVector::slot(d, Var::G)] -= v;
             }
             cons.push(Linearised {

@@ -27,6 +27,10 @@ use crate::model::{Point, UnbalanceCase};
 use faer::c64;
 use std::sync::{Arc, OnceLock};
 
+/// Load columns [`Evaluator::amplitudes_into`]'s closed form takes on the
+/// stack (more take the general loop, the same values).
+const MAX_CLOSED_COLUMNS: usize = 16;
+
 /// The context of a peak search's singular reduced rotor.
 const PEAK: &str = "refining a peak for the optimiser";
 
@@ -823,11 +827,42 @@ impl Evaluator {
         }
         let (z, inv) = self.closed_form(s, impedances);
         let ranges = &self.columns.1;
+        let ncols = self.columns.0.len();
+        let xs = self.support_rows(s);
+        if nd > 0 && ncols > 0 && ncols <= MAX_CLOSED_COLUMNS {
+            // each load column's damper displacements once, each point's
+            // `W D` once (`W D y` is `(W D) y`: the same products), the
+            // points' rows as flat slices
+            let mut ys = [[c64::new(0.0, 0.0); 2]; MAX_CLOSED_COLUMNS];
+            for (col, y) in ys.iter_mut().enumerate().take(ncols) {
+                *y = self.support_solution_of(&xs, &inv, col);
+            }
+            let rows = s.x0.data.chunks_exact(ncols).zip(s.w.data.chunks_exact(nd));
+            for ((x0, w), o) in rows.zip(out.chunks_exact_mut(nc.max(1))) {
+                let mut wz = [c64::new(0.0, 0.0); 2];
+                for d in 0..nd {
+                    wz[d] = w[d] * z[d];
+                }
+                for (r, o) in ranges.iter().zip(o.iter_mut()) {
+                    // a forward whirl has b = 0: a worst-phase case sums its
+                    // columns' moduli, from zero in the columns' order
+                    let mut sum = 0.0;
+                    for (&x, y) in x0[r.clone()].iter().zip(&ys[r.clone()]) {
+                        let mut v = x;
+                        for d in 0..nd {
+                            v -= wz[d] * y[d];
+                        }
+                        sum += modulus(v);
+                    }
+                    *o = sum;
+                }
+            }
+            return;
+        }
         for p in 0..s.x0.len() {
             out[p * nc..(p + 1) * nc].fill(0.0);
         }
         // a forward whirl has b = 0: a worst-phase case sums its columns' moduli
-        let xs = self.support_rows(s);
         for (c, r) in ranges.iter().enumerate() {
             for col in r.clone() {
                 let y = self.support_solution_of(&xs, &inv, col);
@@ -1003,6 +1038,94 @@ impl Evaluator {
             }
         }
         Response { amp, grad }
+    }
+
+    /// `self.response(s, designs, false).amp[point][case]`, to the bit,
+    /// without allocating: the same impedances, the same `M = I + W_ss D`
+    /// solved by the same elimination for the case's load columns alone
+    /// (each right-hand side's elimination is its own), the point's slots
+    /// pushed through in those columns alone, and its amplitude as
+    /// [`Evaluator::amplitudes_of`] takes it. A peak refinement compares
+    /// its grid and refined amplitudes so, and a values-only one reads no
+    /// more.
+    pub fn amplitude_at(
+        &self,
+        s: &SpeedData,
+        designs: &[DamperDesign],
+        point: usize,
+        case: usize,
+    ) -> f64 {
+        const MAX_K: usize = 4;
+        let (nd, ax) = (self.sites.len(), self.axes);
+        let nk = nd * ax;
+        let r = self.columns.1[case].clone();
+        let ncase = r.len();
+        if nk > MAX_K || ncase > MAX_CLOSED_COLUMNS {
+            return self.response(s, designs, false).amp[point][case];
+        }
+        let zero = c64::new(0.0, 0.0);
+        let sw = c64::new(0.0, s.omega);
+        let mut z = [zero; MAX_K];
+        for ((site, design), z) in self.sites.iter().zip(designs).zip(&mut z) {
+            let eff = if site.is_on(s.omega) {
+                *design
+            } else {
+                design.switched_off()
+            };
+            *z = crate::damper::Impedance::of(&eff, &site.geometry).at(sw);
+        }
+        let zk = |k: usize| z[k / ax];
+        let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
+        let wss = |i: usize, j: usize| s.w[support_slot(i)][j];
+        let mut m = [zero; MAX_K * MAX_K];
+        for i in 0..nk {
+            for j in 0..nk {
+                m[i * nk + j] = wss(i, j) * zk(j)
+                    + if i == j {
+                        c64::new(1.0, 0.0)
+                    } else {
+                        c64::new(0.0, 0.0)
+                    };
+            }
+        }
+        let mut y = [zero; MAX_K * MAX_CLOSED_COLUMNS];
+        for i in 0..nk {
+            y[i * ncase..(i + 1) * ncase].copy_from_slice(&s.x0[support_slot(i)][r.clone()]);
+        }
+        banded::solve_in_place(
+            &mut m[..nk * nk],
+            nk,
+            nk.saturating_sub(1),
+            nk.saturating_sub(1),
+            &mut y[..nk * ncase],
+            ncase,
+        );
+        // the point's slots in the case's columns, as `response` pushes them through
+        let mut x = [[zero; MAX_CLOSED_COLUMNS]; 2];
+        for (a, xa) in x.iter_mut().enumerate().take(ax) {
+            let q = point * ax + a;
+            for (j, v) in xa.iter_mut().enumerate().take(ncase) {
+                *v = s.x0[q][r.start + j];
+                for k in 0..nk {
+                    *v -= s.w[q][k] * zk(k) * y[k * ncase + j];
+                }
+            }
+        }
+        if ax == 1 {
+            let mut amp = 0.0;
+            for &v in &x[0][..ncase] {
+                amp += modulus(v);
+            }
+            amp
+        } else if self.cases[case].is_concrete() {
+            major_and_gradient(x[0][0], x[1][0]).0
+        } else {
+            let mut xy = [(zero, zero); MAX_CLOSED_COLUMNS];
+            for (j, p) in xy.iter_mut().enumerate().take(ncase) {
+                *p = (x[0][j], x[1][j]);
+            }
+            crate::analysis::worst_phase::worst_phase(&xy[..ncase]).major_m
+        }
     }
 
     /// Each case's amplitude per point from the load columns' slot values
