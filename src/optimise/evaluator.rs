@@ -830,33 +830,21 @@ impl Evaluator {
         let ncols = self.columns.0.len();
         let xs = self.support_rows(s);
         if nd > 0 && ncols > 0 && ncols <= MAX_CLOSED_COLUMNS {
-            // each load column's damper displacements once, each point's
-            // `W D` once (`W D y` is `(W D) y`: the same products), the
-            // points' rows as flat slices
-            let mut ys = [[c64::new(0.0, 0.0); 2]; MAX_CLOSED_COLUMNS];
-            for (col, y) in ys.iter_mut().enumerate().take(ncols) {
-                *y = self.support_solution_of(&xs, &inv, col);
-            }
-            let rows = s.x0.data.chunks_exact(ncols).zip(s.w.data.chunks_exact(nd));
-            for ((x0, w), o) in rows.zip(out.chunks_exact_mut(nc.max(1))) {
-                let mut wz = [c64::new(0.0, 0.0); 2];
+            // each load column's damper displacements once, by damper
+            let mut ys = [[c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS]; 2];
+            for col in 0..ncols {
+                let y = self.support_solution_of(&xs, &inv, col);
                 for d in 0..nd {
-                    wz[d] = w[d] * z[d];
-                }
-                for (r, o) in ranges.iter().zip(o.iter_mut()) {
-                    // a forward whirl has b = 0: a worst-phase case sums its
-                    // columns' moduli, from zero in the columns' order
-                    let mut sum = 0.0;
-                    for (&x, y) in x0[r.clone()].iter().zip(&ys[r.clone()]) {
-                        let mut v = x;
-                        for d in 0..nd {
-                            v -= wz[d] * y[d];
-                        }
-                        sum += modulus(v);
-                    }
-                    *o = sum;
+                    ys[d][col] = y[d];
                 }
             }
+            #[cfg(target_arch = "x86_64")]
+            if banded::has_avx() {
+                // SAFETY: the CPU has AVX
+                unsafe { self.closed_amplitudes_avx(s, &z, &ys, out) };
+                return;
+            }
+            self.closed_amplitudes_body(false, s, &z, &ys, out);
             return;
         }
         for p in 0..s.x0.len() {
@@ -869,6 +857,56 @@ impl Evaluator {
                 for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
                     out[p * nc + c] += modulus(self.pushed_through(x0, w, &z, &y, col));
                 }
+            }
+        }
+    }
+
+    /// [`Evaluator::closed_amplitudes_body`] compiled for AVX, the row
+    /// kernel inlined (the same operations, never fused: the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn closed_amplitudes_avx(
+        &self,
+        s: &SpeedData,
+        z: &[c64; 2],
+        ys: &[[c64; MAX_CLOSED_COLUMNS]; 2],
+        out: &mut [f64],
+    ) {
+        self.closed_amplitudes_body(true, s, z, ys, out);
+    }
+
+    /// [`Evaluator::amplitudes_into`]'s closed form from the dampers'
+    /// displacements `ys[d][col]`: each point's row `X0 - (W_d Z_d) y_d`,
+    /// damper after damper, over every load column at once
+    /// ([`banded::sub_scaled`]: each entry's `x - (w z) y` as
+    /// [`Evaluator::pushed_through`] makes it), then each case's moduli
+    /// summed from zero in its columns' order.
+    #[inline(always)]
+    fn closed_amplitudes_body(
+        &self,
+        avx: bool,
+        s: &SpeedData,
+        z: &[c64; 2],
+        ys: &[[c64; MAX_CLOSED_COLUMNS]; 2],
+        out: &mut [f64],
+    ) {
+        let (nc, nd, ncols) = (self.cases.len(), self.sites.len(), self.columns.0.len());
+        let mut v = [c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS];
+        let v = &mut v[..ncols];
+        let rows = s.x0.data.chunks_exact(ncols).zip(s.w.data.chunks_exact(nd));
+        for ((x0, w), o) in rows.zip(out.chunks_exact_mut(nc.max(1))) {
+            v.copy_from_slice(x0);
+            for d in 0..nd {
+                banded::sub_scaled(avx, v, w[d] * z[d], &ys[d][..ncols]);
+            }
+            // a forward whirl has b = 0: a worst-phase case sums its
+            // columns' moduli
+            for (r, o) in self.columns.1.iter().zip(o.iter_mut()) {
+                let mut sum = 0.0;
+                for &x in &v[r.clone()] {
+                    sum += modulus(x);
+                }
+                *o = sum;
             }
         }
     }

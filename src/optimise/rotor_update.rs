@@ -105,6 +105,7 @@ impl Pattern {
     /// sign), the sum from `+0` is never `-0` (`+0 + -0` and an exact
     /// cancellation round to `+0`), and `s + (+-0)` is `s` for every `s`
     /// that is not `-0`.
+    #[inline(always)]
     fn times(&self, v: &[c64], dd: &[c64], out: &mut Vec<c64>) {
         for w in self.starts.windows(2) {
             let mut acc = ZERO;
