@@ -1009,16 +1009,7 @@ impl Evaluator {
         // M = I + W_ss D, small and dense: Gauss-Jordan with partial pivoting
         let wss = |i: usize, j: usize| s.w[support_slot(i)][j];
         let mut m = vec![c64::new(0.0, 0.0); nk * nk];
-        for i in 0..nk {
-            for j in 0..nk {
-                m[i * nk + j] = wss(i, j) * zk(j)
-                    + if i == j {
-                        c64::new(1.0, 0.0)
-                    } else {
-                        c64::new(0.0, 0.0)
-                    };
-            }
-        }
+        self.damper_matrix_into(s, &z, &mut m);
         // right-hand sides: X0_s (nc columns) and W_ss columns (nk, for the gradient)
         let ncols = nc + nk;
         let mut rhs = vec![c64::new(0.0, 0.0); nk * ncols];
@@ -1078,6 +1069,23 @@ impl Evaluator {
         Response { amp, grad }
     }
 
+    /// `M = I + W_ss D` (damper DOF `k` of damper `k / axes`, whose
+    /// impedance is `z[k / axes]`) into `m`, row-major.
+    fn damper_matrix_into(&self, s: &SpeedData, z: &[c64], m: &mut [c64]) {
+        let (ax, nk) = (self.axes, z.len() * self.axes);
+        let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
+        for i in 0..nk {
+            for j in 0..nk {
+                m[i * nk + j] = s.w[support_slot(i)][j] * z[j / ax]
+                    + if i == j {
+                        c64::new(1.0, 0.0)
+                    } else {
+                        c64::new(0.0, 0.0)
+                    };
+            }
+        }
+    }
+
     /// `self.response(s, designs, false).amp[point][case]`, to the bit,
     /// without allocating: the same impedances, the same `M = I + W_ss D`
     /// solved by the same elimination for the case's load columns alone
@@ -1114,18 +1122,8 @@ impl Evaluator {
         }
         let zk = |k: usize| z[k / ax];
         let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
-        let wss = |i: usize, j: usize| s.w[support_slot(i)][j];
         let mut m = [zero; MAX_K * MAX_K];
-        for i in 0..nk {
-            for j in 0..nk {
-                m[i * nk + j] = wss(i, j) * zk(j)
-                    + if i == j {
-                        c64::new(1.0, 0.0)
-                    } else {
-                        c64::new(0.0, 0.0)
-                    };
-            }
-        }
+        self.damper_matrix_into(s, &z[..nd], &mut m[..nk * nk]);
         let mut y = [zero; MAX_K * MAX_CLOSED_COLUMNS];
         for i in 0..nk {
             y[i * ncase..(i + 1) * ncase].copy_from_slice(&s.x0[support_slot(i)][r.clone()]);
