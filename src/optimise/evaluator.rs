@@ -27,6 +27,10 @@ use crate::model::{Point, UnbalanceCase};
 use faer::c64;
 use std::sync::{Arc, OnceLock};
 
+/// Load columns [`Evaluator::amplitudes_into`]'s closed form takes on the
+/// stack (more take the general loop, the same values).
+const MAX_CLOSED_COLUMNS: usize = 16;
+
 /// The context of a peak search's singular reduced rotor.
 const PEAK: &str = "refining a peak for the optimiser";
 
@@ -823,17 +827,86 @@ impl Evaluator {
         }
         let (z, inv) = self.closed_form(s, impedances);
         let ranges = &self.columns.1;
+        let ncols = self.columns.0.len();
+        let xs = self.support_rows(s);
+        if nd > 0 && ncols > 0 && ncols <= MAX_CLOSED_COLUMNS {
+            // each load column's damper displacements once, by damper
+            let mut ys = [[c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS]; 2];
+            for col in 0..ncols {
+                let y = self.support_solution_of(&xs, &inv, col);
+                for d in 0..nd {
+                    ys[d][col] = y[d];
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            if banded::has_avx() {
+                // SAFETY: the CPU has AVX
+                unsafe { self.closed_amplitudes_avx(s, &z, &ys, out) };
+                return;
+            }
+            self.closed_amplitudes_body(false, s, &z, &ys, out);
+            return;
+        }
         for p in 0..s.x0.len() {
             out[p * nc..(p + 1) * nc].fill(0.0);
         }
         // a forward whirl has b = 0: a worst-phase case sums its columns' moduli
-        let xs = self.support_rows(s);
         for (c, r) in ranges.iter().enumerate() {
             for col in r.clone() {
                 let y = self.support_solution_of(&xs, &inv, col);
                 for (p, (x0, w)) in s.x0.iter().zip(&s.w).enumerate() {
                     out[p * nc + c] += modulus(self.pushed_through(x0, w, &z, &y, col));
                 }
+            }
+        }
+    }
+
+    /// [`Evaluator::closed_amplitudes_body`] compiled for AVX, the row
+    /// kernel inlined (the same operations, never fused: the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn closed_amplitudes_avx(
+        &self,
+        s: &SpeedData,
+        z: &[c64; 2],
+        ys: &[[c64; MAX_CLOSED_COLUMNS]; 2],
+        out: &mut [f64],
+    ) {
+        self.closed_amplitudes_body(true, s, z, ys, out);
+    }
+
+    /// [`Evaluator::amplitudes_into`]'s closed form from the dampers'
+    /// displacements `ys[d][col]`: each point's row `X0 - (W_d Z_d) y_d`,
+    /// damper after damper, over every load column at once
+    /// ([`banded::sub_scaled`]: each entry's `x - (w z) y` as
+    /// [`Evaluator::pushed_through`] makes it), then each case's moduli
+    /// summed from zero in its columns' order.
+    #[inline(always)]
+    fn closed_amplitudes_body(
+        &self,
+        avx: bool,
+        s: &SpeedData,
+        z: &[c64; 2],
+        ys: &[[c64; MAX_CLOSED_COLUMNS]; 2],
+        out: &mut [f64],
+    ) {
+        let (nc, nd, ncols) = (self.cases.len(), self.sites.len(), self.columns.0.len());
+        let mut v = [c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS];
+        let v = &mut v[..ncols];
+        let rows = s.x0.data.chunks_exact(ncols).zip(s.w.data.chunks_exact(nd));
+        for ((x0, w), o) in rows.zip(out.chunks_exact_mut(nc.max(1))) {
+            v.copy_from_slice(x0);
+            for d in 0..nd {
+                banded::sub_scaled(avx, v, w[d] * z[d], &ys[d][..ncols]);
+            }
+            // a forward whirl has b = 0: a worst-phase case sums its
+            // columns' moduli
+            for (r, o) in self.columns.1.iter().zip(o.iter_mut()) {
+                let mut sum = 0.0;
+                for &x in &v[r.clone()] {
+                    sum += modulus(x);
+                }
+                *o = sum;
             }
         }
     }
@@ -936,16 +1009,7 @@ impl Evaluator {
         // M = I + W_ss D, small and dense: Gauss-Jordan with partial pivoting
         let wss = |i: usize, j: usize| s.w[support_slot(i)][j];
         let mut m = vec![c64::new(0.0, 0.0); nk * nk];
-        for i in 0..nk {
-            for j in 0..nk {
-                m[i * nk + j] = wss(i, j) * zk(j)
-                    + if i == j {
-                        c64::new(1.0, 0.0)
-                    } else {
-                        c64::new(0.0, 0.0)
-                    };
-            }
-        }
+        self.damper_matrix_into(s, &z, &mut m);
         // right-hand sides: X0_s (nc columns) and W_ss columns (nk, for the gradient)
         let ncols = nc + nk;
         let mut rhs = vec![c64::new(0.0, 0.0); nk * ncols];
@@ -1003,6 +1067,101 @@ impl Evaluator {
             }
         }
         Response { amp, grad }
+    }
+
+    /// `M = I + W_ss D` (damper DOF `k` of damper `k / axes`, whose
+    /// impedance is `z[k / axes]`) into `m`, row-major.
+    fn damper_matrix_into(&self, s: &SpeedData, z: &[c64], m: &mut [c64]) {
+        let (ax, nk) = (self.axes, z.len() * self.axes);
+        let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
+        for i in 0..nk {
+            for j in 0..nk {
+                m[i * nk + j] = s.w[support_slot(i)][j] * z[j / ax]
+                    + if i == j {
+                        c64::new(1.0, 0.0)
+                    } else {
+                        c64::new(0.0, 0.0)
+                    };
+            }
+        }
+    }
+
+    /// `self.response(s, designs, false).amp[point][case]`, to the bit,
+    /// without allocating: the same impedances, the same `M = I + W_ss D`
+    /// solved by the same elimination for the case's load columns alone
+    /// (each right-hand side's elimination is its own), the point's slots
+    /// pushed through in those columns alone, and its amplitude as
+    /// [`Evaluator::amplitudes_of`] takes it. A peak refinement compares
+    /// its grid and refined amplitudes so, and a values-only one reads no
+    /// more.
+    pub fn amplitude_at(
+        &self,
+        s: &SpeedData,
+        designs: &[DamperDesign],
+        point: usize,
+        case: usize,
+    ) -> f64 {
+        const MAX_K: usize = 4;
+        let (nd, ax) = (self.sites.len(), self.axes);
+        let nk = nd * ax;
+        let r = self.columns.1[case].clone();
+        let ncase = r.len();
+        if nk > MAX_K || ncase > MAX_CLOSED_COLUMNS {
+            return self.response(s, designs, false).amp[point][case];
+        }
+        let zero = c64::new(0.0, 0.0);
+        let sw = c64::new(0.0, s.omega);
+        let mut z = [zero; MAX_K];
+        for ((site, design), z) in self.sites.iter().zip(designs).zip(&mut z) {
+            let eff = if site.is_on(s.omega) {
+                *design
+            } else {
+                design.switched_off()
+            };
+            *z = crate::damper::Impedance::of(&eff, &site.geometry).at(sw);
+        }
+        let zk = |k: usize| z[k / ax];
+        let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
+        let mut m = [zero; MAX_K * MAX_K];
+        self.damper_matrix_into(s, &z[..nd], &mut m[..nk * nk]);
+        let mut y = [zero; MAX_K * MAX_CLOSED_COLUMNS];
+        for i in 0..nk {
+            y[i * ncase..(i + 1) * ncase].copy_from_slice(&s.x0[support_slot(i)][r.clone()]);
+        }
+        banded::solve_in_place(
+            &mut m[..nk * nk],
+            nk,
+            nk.saturating_sub(1),
+            nk.saturating_sub(1),
+            &mut y[..nk * ncase],
+            ncase,
+        );
+        // the point's slots in the case's columns, as `response` pushes them through
+        let mut x = [[zero; MAX_CLOSED_COLUMNS]; 2];
+        for (a, xa) in x.iter_mut().enumerate().take(ax) {
+            let q = point * ax + a;
+            for (j, v) in xa.iter_mut().enumerate().take(ncase) {
+                *v = s.x0[q][r.start + j];
+                for k in 0..nk {
+                    *v -= s.w[q][k] * zk(k) * y[k * ncase + j];
+                }
+            }
+        }
+        if ax == 1 {
+            let mut amp = 0.0;
+            for &v in &x[0][..ncase] {
+                amp += modulus(v);
+            }
+            amp
+        } else if self.cases[case].is_concrete() {
+            major_and_gradient(x[0][0], x[1][0]).0
+        } else {
+            let mut xy = [(zero, zero); MAX_CLOSED_COLUMNS];
+            for (j, p) in xy.iter_mut().enumerate().take(ncase) {
+                *p = (x[0][j], x[1][j]);
+            }
+            crate::analysis::worst_phase::worst_phase(&xy[..ncase]).major_m
+        }
     }
 
     /// Each case's amplitude per point from the load columns' slot values
