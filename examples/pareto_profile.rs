@@ -47,6 +47,16 @@ fn main() {
     if let Ok(v) = std::env::var("SPREAD") {
         settings.spread_iterations = v.parse().unwrap();
     }
+    let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap());
+    if let Some(t) = env("ROUND_TOL") {
+        settings.round_tolerance = Some(t);
+    }
+    if let Some(t) = env("POLISH_TOL") {
+        settings.polish_tolerance = Some(t);
+    }
+    if let Some(t) = env("POLISH_LP_TOL") {
+        settings.polish_step_tolerance = Some(t);
+    }
     if std::env::var_os("NO_GIVE_UP").is_some() {
         settings.scout_give_up = None;
     }
@@ -129,9 +139,31 @@ fn main() {
                 let v: f64 = cons.iter().map(|c| c.value.max(0.0)).sum();
                 format!(" violation {v:.9e}")
             };
+            // with SLOPE: the front's local slope d ln J / d ln P there,
+            // from the point solved again at the budget times 1 -+ 1e-4
+            // (the polish's settings): compares optima at equal power
+            let slope = if pt.optimum.feasible && std::env::var_os("SLOPE").is_some() {
+                let problem = DesignProblem { ev: &ev, spec };
+                let x = variables_of(&pt.optimum.designs);
+                let polish = samd_opt::optimise::slp::SlpSettings {
+                    tolerance: settings.polish_tolerance.unwrap_or(settings.slp.tolerance),
+                    step_tolerance: settings.polish_step_tolerance,
+                    ..settings.slp
+                };
+                let at = |f: f64| {
+                    let b = pt.optimum.power_w * f;
+                    let s = samd_opt::optimise::front::solve_at_budget(&problem, b, &x, &polish)
+                        .unwrap();
+                    (s.objective, s.power_w)
+                };
+                let ((j0, p0), (j1, p1)) = (at(1.0 - 1e-4), at(1.0 + 1e-4));
+                format!(" slope {:.6e}", (j1 / j0).ln() / (p1 / p0).ln())
+            } else {
+                String::new()
+            };
             println!(
-                "{name} {:.6e} {:.12e} {}{over}",
-                pt.power_budget_w, pt.optimum.objective_m, pt.optimum.feasible
+                "{name} {:.6e} {:.12e} {:.12e} {}{over}{slope}",
+                pt.power_budget_w, pt.optimum.objective_m, pt.optimum.power_w, pt.optimum.feasible
             );
         }
         for fo in &f.folds {

@@ -124,8 +124,14 @@ fn upward_continuation_misses_a_branch_the_front_finds() {
     // Truth: the closed-form problem's two wells, minimised in the test by
     // golden section; each well is a local optimum at every budget (the
     // barrier's curvature 8K outweighs the tilt), so continuing A upward
-    // stays on A past the crossing, where B is better.
-    let s = settings();
+    // stays on A past the crossing, where B is better. Both branches are
+    // checked at the solver's accuracy, so the rounds run to the solver's
+    // tolerance (by default they stop short, and the polish takes only
+    // each budget's best on: the polished test below).
+    let s = FrontSettings {
+        round_tolerance: None,
+        ..settings()
+    };
     let b = grid();
     let cross = crossing();
     assert!(
@@ -242,16 +248,21 @@ fn a_front_from_stopped_spread_solves_is_the_closed_form_front() {
 }
 
 /// The closed-form front once polished ([`FrontSettings::polish_tolerance`],
-/// 1e-3 of the solver's tolerance): ten times its stopping tolerance, as
-/// [`ACCURACY`] is the solver's.
-const POLISHED: f64 = 1e-8;
+/// 1e-5 of the solver's tolerance): a hundred times its stopping
+/// tolerance (the stop is on the predicted decrease; at 0.2-1.0 the
+/// polished optima are 1.03e-10 of the closed form at worst), as
+/// [`ACCURACY`] is ten times the solver's.
+const POLISHED: f64 = 1e-9;
 
 #[test]
 fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
     // Truth: the closed-form branches (golden section), at every budget;
-    // the polish takes each budget's best from the rounds' 1e-5 to 1e-8.
+    // the polish takes each budget's best from the rounds' (stopped at
+    // 30 times the solver's tolerance) to 1e-9, and both branches are
+    // kept at every budget.
     let s = settings();
-    assert_eq!(s.polish_tolerance, Some(1e-9));
+    let near = |t: Option<f64>, want: f64| t.is_some_and(|t| (t / want - 1.0).abs() < 1e-12);
+    assert!(near(s.polish_tolerance, 1e-11) && near(s.round_tolerance, 3e-5));
     let b = grid();
     let f = two_basin_front(&b, &s);
     for (k, &bk) in b.iter().enumerate() {
@@ -261,6 +272,7 @@ fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
             (got - best).abs() <= POLISHED * best,
             "polished front at {bk}: {got} against {best}"
         );
+        assert_eq!(f.branches_at(k, &s).len(), 2, "both branches kept at {bk}");
     }
 }
 

@@ -328,10 +328,19 @@ pub struct FrontSettings {
     /// The solver's tolerance of the polish: after the rounds, every
     /// budget's best design is solved again from itself to this tolerance
     /// (none: no polish). The rounds' solves stop where their predicted
-    /// decrease falls below the solver's tolerance, some 1e-7 of the
-    /// objective short of their optima; the polish takes each budget's
-    /// best the rest of the way.
+    /// decrease falls below their tolerance ([`FrontSettings::round_tolerance`]),
+    /// short of their optima; the polish takes each budget's best the rest
+    /// of the way.
     pub polish_tolerance: Option<f64>,
+    /// The polish's step LPs' tolerance ([`SlpSettings::step_tolerance`];
+    /// none: the solver's).
+    pub polish_step_tolerance: Option<f64>,
+    /// The solver's tolerance of the spread's and the rounds' solves while
+    /// feasible (none: the solver's; while infeasible always the solver's,
+    /// [`SlpSettings::infeasible_tolerance`]): the polish takes each
+    /// budget's best the rest of the way, so they need not reach their
+    /// optima as closely. The folds' bisection keeps the solver's.
+    pub round_tolerance: Option<f64>,
     /// The solver's penalty ([`SlpSettings::penalty`]) in the folds'
     /// bisection (100). Near a fold the upper branch meets the edge of its
     /// feasible set, where the budget's multiplier grows: a penalty of 10
@@ -373,9 +382,14 @@ impl FrontSettings {
                 window: 5,
                 decrease: 0.01,
             }),
-            // lp_rotor's fronts: every optimum within 1e-10 of main's
-            // or better (benches/README.md, issue 17 session 9)
-            polish_tolerance: Some(slp.tolerance * 1e-3),
+            // lp_rotor's fronts (benches/README.md, issue 17 session 14):
+            // rounds to 3e-5 and a polish to 1e-11 on LPs to 1e-10 take
+            // 0.77 of the LPs, every optimum as good to 2.5e-11 at equal
+            // power; rounds to 1e-4 lose 4e-5 where the polish starts in
+            // another basin
+            polish_tolerance: Some(slp.tolerance * 1e-5),
+            polish_step_tolerance: Some(1e-10),
+            round_tolerance: Some(slp.tolerance * 30.0),
             fold_penalty: 100.0,
         }
     }
@@ -625,6 +639,12 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
 ) -> Result<Vec<Record>, R::Error> {
     let limit = |max_iterations| SlpSettings {
         max_iterations,
+        tolerance: fs.round_tolerance.unwrap_or(fs.slp.tolerance),
+        // a loose solve stops short of its optimum, not of feasibility
+        infeasible_tolerance: fs
+            .slp
+            .infeasible_tolerance
+            .or(fs.round_tolerance.map(|_| fs.slp.tolerance)),
         ..fs.slp
     };
     let spread = SlpSettings {
@@ -638,15 +658,17 @@ fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     let resume = limit(fs.slp.max_iterations - spread.max_iterations);
     let polish = SlpSettings {
         tolerance: fs.polish_tolerance.unwrap_or(fs.slp.tolerance),
+        step_tolerance: fs.polish_step_tolerance.or(fs.slp.step_tolerance),
         ..fs.slp
     };
+    let rounds = limit(fs.slp.max_iterations);
     jobs.par_iter()
         .map(|(job, x0, target)| {
             let s = match job.pass {
                 Pass::Spread => &spread,
                 Pass::Resume => &resume,
                 Pass::Polish => &polish,
-                _ => &fs.slp,
+                _ => &rounds,
             };
             let solve = runner.run(job, &|| match target {
                 Some(t) => solve_least_power(problem, *t, x0, s),

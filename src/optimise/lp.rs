@@ -165,12 +165,15 @@ pub fn solve_qp_refined(
 ) -> Result<Solution, LpFailure> {
     let a = constraint_matrix(n, eq, le);
     let b: Vec<f64> = eq.iter().chain(le).map(|(_, rhs)| *rhs).collect();
-    solve_matrix(n, p, q, &a, &b, eq.len(), refine)
+    solve_matrix(n, p, q, &a, &b, eq.len(), refine, None)
 }
 
 /// [`solve_qp_refined`] without equalities, the inequalities `A z <= b`
 /// given as [`Columns`]: the same solve to the bit as of the rows that
-/// make `a` ([`constraint_matrix`]).
+/// make `a` ([`constraint_matrix`]); with `tolerance`, clarabel's gap and
+/// feasibility tolerances at it (absolute and relative; clarabel's 1e-8
+/// without).
+#[allow(clippy::too_many_arguments)] // the LP's data and two settings
 pub fn solve_columns_refined(
     n: usize,
     p: &[(usize, usize, f64)],
@@ -178,12 +181,14 @@ pub fn solve_columns_refined(
     a: &Columns,
     b: &[f64],
     refine: bool,
+    tolerance: Option<f64>,
 ) -> Result<Solution, LpFailure> {
-    solve_matrix(n, p, q, &a.0, b, 0, refine)
+    solve_matrix(n, p, q, &a.0, b, 0, refine, tolerance)
 }
 
 /// The solve of `min 1/2 z'Pz + q'z` with the first `n_eq` rows of
 /// `A z (=, <=) b` equalities, the rest inequalities.
+#[allow(clippy::too_many_arguments)] // the LP's data and two settings
 fn solve_matrix(
     n: usize,
     p: &[(usize, usize, f64)],
@@ -192,6 +197,7 @@ fn solve_matrix(
     b: &[f64],
     n_eq: usize,
     refine: bool,
+    tolerance: Option<f64>,
 ) -> Result<Solution, LpFailure> {
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     for &(i, j, v) in p {
@@ -209,10 +215,15 @@ fn solve_matrix(
     if n_le > 0 {
         cones.push(NonnegativeConeT(n_le));
     }
-    let settings = DefaultSettingsBuilder::default()
+    let mut builder = DefaultSettingsBuilder::default();
+    builder
         .verbose(false)
         .max_iter(200)
-        .iterative_refinement_enable(refine)
+        .iterative_refinement_enable(refine);
+    if let Some(t) = tolerance {
+        builder.tol_gap_abs(t).tol_gap_rel(t).tol_feas(t);
+    }
+    let settings = builder
         .build()
         .map_err(|e| LpFailure::Failed(format!("{e:?}")))?;
     let mut solver = DefaultSolver::new(&p, q, a, b, &cones, settings)

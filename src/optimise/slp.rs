@@ -64,6 +64,9 @@ pub enum Termination {
     IterationLimit,
     /// Converged, but the constraints cannot be met.
     Infeasible,
+    /// Given up infeasible before the limit, stalled far from feasible
+    /// ([`SlpSettings::give_up`]).
+    GivenUp,
 }
 
 /// Settings with their defaults.
@@ -77,6 +80,10 @@ pub struct SlpSettings {
     pub max_iterations: usize,
     /// Relative tolerance on the predicted merit decrease (1e-6).
     pub tolerance: f64,
+    /// The same while the point is infeasible (none: `tolerance`): a solve
+    /// stopped early on a loose `tolerance` must not stop short of
+    /// feasibility, where a point is no design at all.
+    pub infeasible_tolerance: Option<f64>,
     /// Constraint violation accepted as feasible (1e-6).
     pub feasibility: f64,
     /// Quadratic regularisation of the step (1e-6): picks the shortest step
@@ -100,12 +107,15 @@ pub struct SlpSettings {
     pub step_refinement: bool,
     /// When to give an infeasible solve up before its limit (none: never).
     pub give_up: Option<GiveUp>,
+    /// The step LPs' gap and feasibility tolerances (none: clarabel's,
+    /// 1e-8): [`lp::solve_columns_refined`].
+    pub step_tolerance: Option<f64>,
 }
 
 /// An infeasible solve given up before its limit: where the violation is
 /// above `violation` and fell by less than `decrease` of itself over the
-/// last `window` iterations (attempts, rejected steps among them), the
-/// solve stops and says infeasible. For a solve whose infeasible end is
+/// last `window` accepted steps (a rejected step moves nothing, so it
+/// says nothing of a stall), the solve stops ([`Termination::GivenUp`]). For a solve whose infeasible end is
 /// discarded anyway (a front's scout): a point stalled that far from
 /// feasible is not on its way to a design.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,8 +129,8 @@ pub struct GiveUp {
 }
 
 impl GiveUp {
-    /// Whether `history` (the violation at each iteration, the last now)
-    /// says give up.
+    /// Whether `history` (the violation at the start and after each
+    /// accepted step, the last now) says give up.
     fn stalled(&self, history: &[f64]) -> bool {
         let Some(&now) = history.last() else {
             return false;
@@ -140,12 +150,14 @@ impl Default for SlpSettings {
             min_radius: 1e-6,
             max_iterations: 100,
             tolerance: 1e-6,
+            infeasible_tolerance: None,
             feasibility: 1e-6,
             regularisation: 1e-6,
             restoration_iterations: 20,
             penalty: 100.0,
             step_refinement: true,
             give_up: None,
+            step_tolerance: None,
         }
     }
 }
@@ -201,6 +213,8 @@ struct StepLp {
     b: Vec<f64>,
     /// [`SlpSettings::step_refinement`].
     refine: bool,
+    /// [`SlpSettings::step_tolerance`].
+    tolerance: Option<f64>,
 }
 
 /// The step LP's inequalities `A z <= b` in rows: each sample `k` (`grad
@@ -284,6 +298,7 @@ fn step_lp(
         a: step_matrix(samples, cons, n),
         b,
         refine: s.step_refinement,
+        tolerance: s.step_tolerance,
     }
 }
 
@@ -320,8 +335,15 @@ fn second_order<P: Minimax>(
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
         b2[n_samples + 2 * j] = -(tc[j].value - gd);
     }
-    let Ok(sol2) = lp::solve_columns_refined(lp_.nv, &lp_.p, &lp_.q, &lp_.a, &b2, lp_.refine)
-    else {
+    let Ok(sol2) = lp::solve_columns_refined(
+        lp_.nv,
+        &lp_.p,
+        &lp_.q,
+        &lp_.a,
+        &b2,
+        lp_.refine,
+        lp_.tolerance,
+    ) else {
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
@@ -368,11 +390,12 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     let mut termination = Termination::IterationLimit;
     let mut iterations = 0;
     let mut checks = 0;
-    let mut history: Vec<f64> = Vec::new();
+    // the violation at the start and after each accepted step
+    let mut history: Vec<f64> = vec![violation(&cons)];
     loop {
         if let Some(g) = &s.give_up {
-            history.push(violation(&cons));
             if g.stalled(&history) {
+                termination = Termination::GivenUp;
                 break;
             }
         }
@@ -389,22 +412,33 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         iterations += 1;
         let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
-        let sol =
-            match lp::solve_columns_refined(lp_.nv, &lp_.p, &lp_.q, &lp_.a, &lp_.b, lp_.refine) {
-                Ok(sol) => sol,
-                Err(_) => {
-                    radius *= 0.25;
-                    if radius < s.min_radius {
-                        termination = Termination::RadiusCollapsed;
-                        break;
-                    }
-                    continue;
+        let sol = match lp::solve_columns_refined(
+            lp_.nv,
+            &lp_.p,
+            &lp_.q,
+            &lp_.a,
+            &lp_.b,
+            lp_.refine,
+            lp_.tolerance,
+        ) {
+            Ok(sol) => sol,
+            Err(_) => {
+                radius *= 0.25;
+                if radius < s.min_radius {
+                    termination = Termination::RadiusCollapsed;
+                    break;
                 }
-            };
+                continue;
+            }
+        };
         let z = &sol.x;
         let d = &z[..n];
         let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
-        if predicted <= s.tolerance * phi.abs().max(scale) {
+        let tolerance = match s.infeasible_tolerance {
+            Some(t) if violation(&cons) > s.feasibility => t,
+            _ => s.tolerance,
+        };
+        if predicted <= tolerance * phi.abs().max(scale) {
             // a small prediction inside a shrunken region says nothing
             // about stationarity: check it on a region of fixed size first
             if checks < 2 && radius < s.radius * 0.2 {
@@ -439,6 +473,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             x = trial;
             phi = tphi;
             checks = 0;
+            history.push(violation(&cons));
             // expand on a fair model too: the steps of a linear model sit on
             // the trust region, so a radius that only grows at 0.75 crawls
             if rho > 0.5 && step > 0.9 * radius {
@@ -456,7 +491,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
     }
     let viol = violation(&cons);
-    if viol > s.feasibility {
+    if viol > s.feasibility && termination != Termination::GivenUp {
         termination = Termination::Infeasible;
     }
     let active = active(&cons);
@@ -698,7 +733,7 @@ mod tests {
         let given_up = solve(&p, &[1000.0, 1.5], &limited(give_up)).unwrap();
         assert!(full.iterations >= 11, "{full:?}");
         assert!(full.x[0] < -990.0, "{full:?}");
-        assert_eq!(given_up.termination, Termination::Infeasible);
+        assert_eq!(given_up.termination, Termination::GivenUp);
         assert!(given_up.iterations <= 5, "{given_up:?}");
         assert!(given_up.x[0] >= 1000.0 - 15.5 - 1e-9, "{given_up:?}");
         assert!((given_up.violation - 1.0).abs() <= 1e-12, "{given_up:?}");
@@ -711,6 +746,42 @@ mod tests {
             "{b:?}"
         );
         assert_eq!(a, b);
+    }
+
+    // Truth: min 1000 + x s.t. 1 - x <= 0 has its optimum x = 1. From
+    // x = 1 - 1e-5 the step to 1 predicts a merit decrease of about
+    // mu 1e-5 = 100 * 1000 * 1e-5 = 1 (mu the penalty times the objective's
+    // magnitude), below a tolerance of 1e-2 of the merit (about 10): the
+    // solve stops where it started, infeasible. With the infeasible
+    // tolerance at 1e-6 (1e-3 of the merit) it takes the step and ends
+    // feasible at x = 1.
+    #[test]
+    fn a_loose_tolerance_does_not_stop_an_infeasible_solve() {
+        let p = Fn(1, vec![-10.0], vec![10.0], |x: &[f64]| {
+            (
+                vec![lin("f", 1000.0 + x[0], vec![1.0])],
+                vec![lin("g", 1.0 - x[0], vec![-1.0])],
+            )
+        });
+        let loose = SlpSettings {
+            tolerance: 1e-2,
+            ..Default::default()
+        };
+        let x0 = [1.0 - 1e-5];
+        let stopped = solve(&p, &x0, &loose).unwrap();
+        assert_eq!(stopped.termination, Termination::Infeasible, "{stopped:?}");
+        assert_eq!(stopped.x, x0);
+        let on = solve(
+            &p,
+            &x0,
+            &SlpSettings {
+                infeasible_tolerance: Some(1e-6),
+                ..loose
+            },
+        )
+        .unwrap();
+        assert!(on.violation <= 1e-6, "{on:?}");
+        assert!((on.x[0] - 1.0).abs() <= 1e-6, "{on:?}");
     }
 
     // Truth: an infeasible problem is reported as such, not as an optimum.
