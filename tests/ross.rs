@@ -415,3 +415,47 @@ fn what_cannot_be_mapped_is_refused_naming_the_element() {
         assert!(e.line > 0 && e.to_string().contains(says), "{e}");
     }
 }
+
+/// The static equilibrium assembles K alone (`Model::assemble_stiffness`);
+/// the truth is the full assembly's K, whose sums the statics must make in
+/// the same order: every entry to the bit, with the bearings linear and
+/// omitted, on rotors with links, rotational stiffness and point masses
+/// (the ROSS fixtures), lp_rotor and its contact-bearing model.
+#[test]
+fn stiffness_alone_is_the_full_assembly_s_k_to_the_bit() {
+    use samd_opt::model::BearingTreatment;
+    let mut problems: Vec<Problem> = [
+        "compressor_example",
+        "rotor_example_with_damping",
+        "tapered",
+        "linked_supports",
+        "speed_bearings",
+    ]
+    .iter()
+    .map(|name| import(&fixture(name).0))
+    .collect();
+    problems.push(
+        Problem::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml"))
+            .unwrap(),
+    );
+    for p in &problems {
+        let model = samd_opt::study::build(p).unwrap().model;
+        for m in [model.clone(), model.without_contact_bearings()] {
+            for t in [BearingTreatment::Linear, BearingTreatment::Omitted] {
+                let (full, k) = (m.assemble(t).K, m.assemble_stiffness(t));
+                let n = m.dofs();
+                assert_eq!((k.nrows(), k.ncols()), (n, n));
+                for i in 0..n {
+                    for j in 0..n {
+                        assert_eq!(
+                            k[(i, j)].to_bits(),
+                            full[(i, j)].to_bits(),
+                            "K[{i}, {j}] of {} ({t:?})",
+                            p.name
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

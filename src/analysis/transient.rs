@@ -1527,6 +1527,64 @@ impl Pairs {
     }
 }
 
+/// `c += J^-1 M (-pa) + J^-1 C (-pv) + H (-w pv - k qt)`: the factors column
+/// after column, in pairs where one of each column's products is zeros
+/// (the full groups' bits kept, see [`add_pairs`]), else in groups of three
+/// (gyroscopic) or two.
+#[inline(always)]
+fn constant_part(
+    ops: &Dense,
+    (pa, pv, qt): (&[f64], &[f64], &[f64]),
+    (w_t, k): (f64, f64),
+    c: &mut [f64],
+    terms: &mut [f64],
+    acc: &mut [f64],
+) {
+    let n = c.len();
+    if let Some(pairs) = &ops.pairs {
+        // the pairs' factors, and whether every factor of the full
+        // groups is finite (a NaN or an infinity times +0 is not a zero)
+        let mut inf = 0u64;
+        let exp = |v: f64| (!v.to_bits() & (0x7ff << 52) == 0) as u64;
+        let (terms, qts) = (&mut terms[..2 * n], &qt[..n]);
+        for (((x, j), (pa, pv)), &sc) in terms
+            .chunks_exact_mut(2)
+            .zip(qts)
+            .zip(pa.iter().zip(pv))
+            .zip(&pairs.second)
+        {
+            let (x1, x2) = (-pv, -w_t * pv - k * j);
+            x[0] = -pa;
+            x[1] = if sc { x1 } else { x2 };
+            // (a finite x2 has a finite pv: 0 times infinity is a NaN)
+            inf |= exp(*pa) | exp(x2);
+        }
+        let full = || {
+            let mut x3 = vec![0.0; 3 * n];
+            for ((x, j), (pa, pv)) in x3.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
+                x[0] = -pa;
+                x[1] = -pv;
+                x[2] = -w_t * pv - k * j;
+            }
+            x3
+        };
+        add_pairs(c, &ops.ops, pairs, &terms[..2 * n], inf == 0, full, acc);
+    } else if ops.gyro.is_some() {
+        for ((x, j), (pa, pv)) in terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
+            x[0] = -pa;
+            x[1] = -pv;
+            x[2] = -w_t * pv - k * j;
+        }
+        add_groups::<3>(c, &ops.ops, terms);
+    } else {
+        for (x, (pa, pv)) in terms.chunks_exact_mut(2).zip(pa.iter().zip(pv)) {
+            x[0] = -pa;
+            x[1] = -pv;
+        }
+        add_groups::<2>(c, &ops.ops, terms);
+    }
+}
+
 /// [`add_groups`]`::<3>` of the groups `(m, c, h)` with factors `x3` (three
 /// a group) from `a`, their pairs `(m, c)` or `(m, h)` ([`Pairs`]): the
 /// same sums without the products of the columns of zeros, `x2` the
@@ -2732,51 +2790,14 @@ impl Integrator {
                 *c += fx * x + fy * y;
             }
         });
-        // the factors of J^-1 M, J^-1 C and H, column after column
-        let (pa, pv, qt) = (&pa[..n], &pv[..n], &w.qt[..n]);
-        if let Some(pairs) = &ops.pairs {
-            // the pairs' factors, and whether every factor of the full
-            // groups is finite (a NaN or an infinity times +0 is not a zero)
-            let mut inf = 0u64;
-            let exp = |v: f64| (!v.to_bits() & (0x7ff << 52) == 0) as u64;
-            let (terms, qts) = (&mut w.terms[..2 * n], &qt[..n]);
-            for (((x, j), (pa, pv)), &sc) in terms
-                .chunks_exact_mut(2)
-                .zip(qts)
-                .zip(pa.iter().zip(pv))
-                .zip(&pairs.second)
-            {
-                let (x1, x2) = (-pv, -w_t * pv - k * j);
-                x[0] = -pa;
-                x[1] = if sc { x1 } else { x2 };
-                // (a finite x2 has a finite pv: 0 times infinity is a NaN)
-                inf |= exp(*pa) | exp(x2);
-            }
-            let full = || {
-                let mut x3 = vec![0.0; 3 * n];
-                for ((x, j), (pa, pv)) in x3.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
-                    x[0] = -pa;
-                    x[1] = -pv;
-                    x[2] = -w_t * pv - k * j;
-                }
-                x3
-            };
-            let (c, start) = (&mut w.c[..n], &mut w.acc[..n]);
-            add_pairs(c, &ops.ops, pairs, &w.terms[..2 * n], inf == 0, full, start);
-        } else if ops.gyro.is_some() {
-            for ((x, j), (pa, pv)) in w.terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
-                x[0] = -pa;
-                x[1] = -pv;
-                x[2] = -w_t * pv - k * j;
-            }
-            add_groups::<3>(&mut w.c[..n], &ops.ops, &w.terms);
-        } else {
-            for (x, (pa, pv)) in w.terms.chunks_exact_mut(2).zip(pa.iter().zip(pv)) {
-                x[0] = -pa;
-                x[1] = -pv;
-            }
-            add_groups::<2>(&mut w.c[..n], &ops.ops, &w.terms);
-        }
+        constant_part(
+            ops,
+            (&pa[..n], &pv[..n], &w.qt[..n]),
+            (w_t, k),
+            &mut w.c[..n],
+            &mut w.terms,
+            &mut w.acc[..n],
+        );
         for (d, &x) in sys.sdofs.iter().enumerate() {
             for ax in 0..2 {
                 let i = 2 * d + ax;

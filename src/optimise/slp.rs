@@ -115,14 +115,15 @@ pub struct SlpSettings {
 /// An infeasible solve given up before its limit: where the violation is
 /// above `violation` and fell by less than `decrease` of itself over the
 /// last `window` accepted steps (a rejected step moves nothing, so it
-/// says nothing of a stall), the solve stops ([`Termination::GivenUp`]). For a solve whose infeasible end is
-/// discarded anyway (a front's scout): a point stalled that far from
-/// feasible is not on its way to a design.
+/// says nothing of a stall), the solve stops ([`Termination::GivenUp`]).
+/// For a solve whose infeasible end is discarded anyway (a front's
+/// scout): a point stalled that far from feasible is not on its way to a
+/// design.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GiveUp {
     /// The sum of violations above which a stall gives up (normalised).
     pub violation: f64,
-    /// Iterations the decrease is measured over.
+    /// Accepted steps the decrease is measured over.
     pub window: usize,
     /// The least relative decrease over the window that goes on.
     pub decrease: f64,
@@ -139,6 +140,19 @@ impl GiveUp {
         n > self.window && now > self.violation && {
             let then = history[n - 1 - self.window];
             then - now < self.decrease * then
+        }
+    }
+}
+
+impl SlpSettings {
+    /// The relative predicted decrease below which a solve stops, at a
+    /// point of constraint violation `violation`: an infeasible point's
+    /// own tolerance where one is set (a loose solve stops short of its
+    /// optimum, not of feasibility).
+    fn stop_tolerance(&self, violation: f64) -> f64 {
+        match self.infeasible_tolerance {
+            Some(t) if violation > self.feasibility => t,
+            _ => self.tolerance,
         }
     }
 }
@@ -215,6 +229,22 @@ struct StepLp {
     refine: bool,
     /// [`SlpSettings::step_tolerance`].
     tolerance: Option<f64>,
+}
+
+impl StepLp {
+    /// The step LP with right-hand sides `b` (its own, or a second-order
+    /// correction's).
+    fn solve(&self, b: &[f64]) -> Result<lp::Solution, lp::LpFailure> {
+        lp::solve_columns_refined(
+            self.nv,
+            &self.p,
+            &self.q,
+            &self.a,
+            b,
+            self.refine,
+            self.tolerance,
+        )
+    }
 }
 
 /// The step LP's inequalities `A z <= b` in rows: each sample `k` (`grad
@@ -335,15 +365,7 @@ fn second_order<P: Minimax>(
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
         b2[n_samples + 2 * j] = -(tc[j].value - gd);
     }
-    let Ok(sol2) = lp::solve_columns_refined(
-        lp_.nv,
-        &lp_.p,
-        &lp_.q,
-        &lp_.a,
-        &b2,
-        lp_.refine,
-        lp_.tolerance,
-    ) else {
+    let Ok(sol2) = lp_.solve(&b2) else {
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
@@ -394,7 +416,8 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
     let mut history: Vec<f64> = vec![violation(&cons)];
     loop {
         if let Some(g) = &s.give_up {
-            if g.stalled(&history) {
+            // a feasible point is never given up, whatever `g.violation`
+            if g.stalled(&history) && violation(&cons) > s.feasibility {
                 termination = Termination::GivenUp;
                 break;
             }
@@ -412,15 +435,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         iterations += 1;
         let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
-        let sol = match lp::solve_columns_refined(
-            lp_.nv,
-            &lp_.p,
-            &lp_.q,
-            &lp_.a,
-            &lp_.b,
-            lp_.refine,
-            lp_.tolerance,
-        ) {
+        let sol = match lp_.solve(&lp_.b) {
             Ok(sol) => sol,
             Err(_) => {
                 radius *= 0.25;
@@ -434,11 +449,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         let z = &sol.x;
         let d = &z[..n];
         let predicted = phi - (z[n] + mu * z[n + 1..].iter().map(|v| v.max(0.0)).sum::<f64>());
-        let tolerance = match s.infeasible_tolerance {
-            Some(t) if violation(&cons) > s.feasibility => t,
-            _ => s.tolerance,
-        };
-        if predicted <= tolerance * phi.abs().max(scale) {
+        if predicted <= s.stop_tolerance(violation(&cons)) * phi.abs().max(scale) {
             // a small prediction inside a shrunken region says nothing
             // about stationarity: check it on a region of fixed size first
             if checks < 2 && radius < s.radius * 0.2 {
