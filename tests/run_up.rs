@@ -4,6 +4,7 @@
 mod common;
 use common::lp_rotor;
 use common::tapered::tapered_on_balls;
+use samd_opt::analysis::transient::SpeedProfile;
 use samd_opt::analysis::unbalance::response_at;
 use samd_opt::analysis::{orbit_major, LinearSystem};
 use samd_opt::damper::Var;
@@ -11,7 +12,8 @@ use samd_opt::input::run_up::Operation;
 use samd_opt::input::Problem;
 use samd_opt::model::{dof, Dof, Link, Point};
 use samd_opt::optimise::run_up::{
-    RunUpModel, RunUpProblem, RunUpSpec, Windowed, FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
+    EarlyEnd, RunUpModel, RunUpProblem, RunUpSpec, Windowed, EARLY_END_FRACTION, EARLY_END_MARGIN,
+    FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
 };
 use samd_opt::optimise::slp::Minimax;
 use samd_opt::study::run_up::{spec_of, Setup};
@@ -1078,4 +1080,187 @@ fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
         "the two stops' states part by more than the tolerance"
     );
     assert!(rate.newton_iterations < plain.newton_iterations);
+}
+
+/// `dampers`' critical speeds (rad/s, every whirl) over the problem's
+/// Campbell range, and that range's top, as the study finds them.
+fn critical_speeds_of(
+    p: &Problem,
+    dampers: Vec<samd_opt::damper::FittedDamper>,
+) -> (Vec<f64>, f64) {
+    use samd_opt::analysis::campbell::{campbell, critical_speeds, CampbellSettings};
+    let b = samd_opt::study::build(p).unwrap();
+    let sys = samd_opt::study::base_system(&b)
+        .unwrap()
+        .with_dampers(dampers);
+    let speeds = p.analysis.campbell.speeds();
+    let c = campbell(
+        &sys,
+        &speeds,
+        CampbellSettings {
+            branches: p.analysis.branches,
+        },
+    )
+    .unwrap();
+    let crit = critical_speeds(&sys, &c, 0.01).unwrap();
+    (
+        crit.iter().map(|c| c.speed_rad_s).collect(),
+        *speeds.last().unwrap(),
+    )
+}
+
+/// Where the study lets a run of `dampers` along `m`'s profile end: past
+/// the bare rotor's and the design's critical speeds.
+fn early_end_of(
+    p: &Problem,
+    m: &RunUpModel,
+    dampers: Vec<samd_opt::damper::FittedDamper>,
+) -> Option<EarlyEnd> {
+    let (mut crit, known) = critical_speeds_of(p, vec![]);
+    let (own, known_own) = critical_speeds_of(p, dampers);
+    crit.extend(own);
+    EarlyEnd::past(&m.profile, &crit, known.min(known_own))
+}
+
+// Truth: the whole run. A run-up ended early (past every resonance, its
+// motion settled within a quarter of each peak) must report the peaks of
+// the run to the profile's end, to the bit (distance, time and speed of
+// every disk and support): on lp_rotor's nonlinear full model (Hertz
+// bearings with clearance, gravity) with no dampers and with the hand
+// design, both cases, as the run-up study runs them, and on the reduced
+// model at the rate study's slowest rate (125 rpm/s, 20 s). Each must end
+// at least 15 % before the profile does (else the test tests nothing).
+#[test]
+fn a_run_up_ended_once_settled_has_the_whole_run_s_peaks() {
+    let p = lp_rotor();
+    let b = samd_opt::study::build(&p).unwrap();
+    let spec = p.run_up.as_ref().unwrap();
+    let slow = Setup::at(&p, &b, spec, &spec.operation.at_rate(rpm_to_rad_s(125.0)));
+    let profile = Setup::new(&p, &b, spec);
+    let none = Windowed {
+        designs: vec![],
+        windows: vec![],
+    };
+    let hand_fitted = p.hand_dampers().unwrap();
+    for (model, w, fitted) in [
+        (&profile.full, &none, vec![]),
+        (&profile.full, &hand(&p), hand_fitted.clone()),
+        (&slow.reduced, &none, vec![]),
+    ] {
+        let end = early_end_of(&p, model, fitted);
+        assert!(end.is_some(), "lp_rotor's run-up may end early");
+        for case in 0..model.cases.len() {
+            let whole = model.run_ending(w, case, 0.0, None).unwrap();
+            let early = model.run_ending(w, case, 0.0, end).unwrap();
+            println!(
+                "{} designs, case {case}: {} of {} steps, peak {:.3} um at {:.3} s",
+                w.designs.len(),
+                early.steps_taken,
+                whole.steps_taken,
+                early.peaks.disk_max_m() * 1e6,
+                early.peaks.disks[0].time_s
+            );
+            assert_eq!(whole.steps_taken, whole.steps);
+            assert!(
+                (early.steps_taken as f64) < 0.85 * whole.steps_taken as f64,
+                "not ended early: {} of {}",
+                early.steps_taken,
+                whole.steps_taken
+            );
+            assert_eq!(early.peaks, whole.peaks, "the peaks moved");
+        }
+    }
+}
+
+// Truth: the harmonic solution. The argument for ending early is that past
+// the last resonance the forced response falls with the speed: in the
+// linear limit the steady orbit of every disk at each speed from where the
+// run ends to the profile's end (harmonic solves every 10 rpm, hand
+// dampers) stays within the quarter of the run-up's peak the test allows,
+// so what the run would still do is within half the peak; and the run
+// ended early gives the whole run's peaks.
+#[test]
+fn past_where_a_run_up_ends_the_steady_response_is_within_a_quarter_of_its_peak() {
+    let p = lp_rotor();
+    let s = setup_at(&p, &p.run_up.as_ref().unwrap().operation);
+    let w = hand(&p);
+    let end = early_end_of(&p, &s.full, p.hand_dampers().unwrap()).unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let sys = LinearSystem::new(b.model.clone(), p.hand_dampers().unwrap()).unwrap();
+    let SpeedProfile::Ramp { to, .. } = s.full.profile else {
+        unreachable!("a ramp")
+    };
+    for case in 0..s.full.cases.len() {
+        let whole = s.full.run_ending(&w, case, 0.0, None).unwrap();
+        let early = s.full.run_ending(&w, case, 0.0, Some(end)).unwrap();
+        assert!(early.steps_taken < whole.steps_taken, "not ended early");
+        assert_eq!(early.peaks, whole.peaks);
+        let stop = s
+            .full
+            .profile
+            .speed(early.steps_taken as f64 * s.full.settings.dt_s)
+            .0;
+        let mut steady = 0.0f64;
+        let mut at = stop;
+        while at <= to {
+            let x = response_at(&sys, std::slice::from_ref(&s.full.cases[case]), at).unwrap();
+            for d in &b.model.disks {
+                let i = dof::rotor(d.node, Dof::X);
+                steady = steady.max(orbit_major(x[(i, 0)], x[(i + 1, 0)]));
+            }
+            at += rpm_to_rad_s(10.0);
+        }
+        let peak = whole.peaks.disk_max_m();
+        println!(
+            "case {case}: ends at {:.0} rpm, steady beyond {:.3} um, run-up peak {:.3} um",
+            stop * 60.0 / std::f64::consts::TAU,
+            steady * 1e6,
+            peak * 1e6
+        );
+        assert!(
+            steady <= EARLY_END_FRACTION * peak,
+            "the forced response beyond the end is {:.3} of the peak",
+            steady / peak
+        );
+    }
+}
+
+// Truth: the rule itself, case by case. No early end where a resonance
+// lies within the margin of the profile's end (below or above it), where
+// the Campbell diagram does not reach that far, or where the speed does not
+// rise; past the top critical speed by the margin otherwise.
+#[test]
+fn a_run_up_ends_early_only_past_every_resonance_it_reaches() {
+    let ramp = SpeedProfile::Ramp {
+        from: 200.0,
+        to: 500.0,
+        duration: 5.0,
+    };
+    let m = 1.0 + EARLY_END_MARGIN;
+    let past = |crit: &[f64], known: f64| EarlyEnd::past(&ramp, crit, known).map(|e| e.past_rad_s);
+    assert_eq!(past(&[300.0, 350.0, 900.0], 1000.0), Some(350.0 * m));
+    assert_eq!(past(&[], 1000.0), Some(200.0 * m));
+    assert_eq!(
+        past(&[300.0, 470.0], 1000.0),
+        None,
+        "a resonance near the end"
+    );
+    assert_eq!(
+        past(&[300.0, 530.0], 1000.0),
+        None,
+        "a resonance just beyond the end"
+    );
+    assert_eq!(
+        past(&[300.0], 520.0),
+        None,
+        "modes not known up to the end's margin"
+    );
+    let down = SpeedProfile::Ramp {
+        from: 500.0,
+        to: 200.0,
+        duration: 5.0,
+    };
+    assert_eq!(EarlyEnd::past(&down, &[300.0], 1000.0), None, "a run-down");
+    let table = SpeedProfile::Table(vec![(0.0, 200.0), (5.0, 500.0)]);
+    assert_eq!(EarlyEnd::past(&table, &[300.0], 1000.0), None, "a table");
 }

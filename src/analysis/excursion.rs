@@ -259,6 +259,16 @@ impl Tracker {
         self.v_prev.copy_from_slice(v);
     }
 
+    /// Each tracked point's distance from its start at the last step
+    /// tracked, and its largest on the step grid so far: `(now, largest)`,
+    /// the disks then the supports.
+    pub fn distances(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.disks
+            .iter()
+            .chain(&self.supports)
+            .map(|p| (p.prev.p[0].hypot(p.prev.p[1]), p.best_distance))
+    }
+
     /// The peaks, refined between the steps.
     pub fn refined(&self) -> RunPeaks {
         let ex = |p: &Point| {

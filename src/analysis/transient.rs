@@ -2280,6 +2280,11 @@ impl Integrator {
         self.peaks.refined()
     }
 
+    /// What tracks the run's peaks: where each point is now, and its largest so far.
+    pub fn tracker(&self) -> &Tracker {
+        &self.peaks
+    }
+
     /// The stop at time `t` if the state is beyond a physical limit.
     fn stop_at(&self, t: f64) -> Option<Stop> {
         self.stop_with(t, self.largest_displacement())

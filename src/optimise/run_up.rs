@@ -159,6 +159,34 @@ impl RunUpModel {
         to_end(self.integrator(w, case, cage_start_rad, Some(factors))?)
     }
 
+    /// [`RunUpModel::run_sharing`], ended where `end` lets it end (the
+    /// same peaks: see [`EarlyEnd`]).
+    pub fn run_sharing_ending(
+        &self,
+        w: &Windowed,
+        case: usize,
+        cage_start_rad: f64,
+        factors: &SharedFactors,
+        end: Option<EarlyEnd>,
+    ) -> Result<RunPeaks, AnalysisError> {
+        let it = self.integrator(w, case, cage_start_rad, Some(factors))?;
+        to_end_or_early(it, end, &self.profile, self.settings.dt_s)
+    }
+
+    /// One case ended where `end` lets it end: the whole result (its
+    /// steps taken beside the steps of the profile).
+    pub fn run_ending(
+        &self,
+        w: &Windowed,
+        case: usize,
+        cage_start_rad: f64,
+        end: Option<EarlyEnd>,
+    ) -> Result<crate::analysis::transient::TransientResult, AnalysisError> {
+        let mut it = self.integrator(w, case, cage_start_rad, None)?;
+        step_to_end_or_early(&mut it, end, &self.profile, self.settings.dt_s)?;
+        Ok(it.finish())
+    }
+
     /// One case of the designs `w`, at its start, sharing its
     /// factorisations with the runs of `factors` if given.
     fn integrator(
@@ -275,6 +303,121 @@ impl RunUpModel {
 pub fn to_end(mut it: Integrator) -> Result<RunPeaks, AnalysisError> {
     while it.step()? == Status::Running {}
     Ok(it.finish().peaks)
+}
+
+/// Where a rising run-up may end before its profile does, its peaks
+/// settled: beyond every resonance the profile reaches
+/// ([`EarlyEnd::past`]), once every tracked point (each disk and support)
+/// has stayed within [`EARLY_END_FRACTION`] of its own peak for two
+/// windows of [`EARLY_END_REVOLUTIONS`] revolutions each. There the forced
+/// response falls with the speed (no resonance ahead) and the start-up's
+/// and the resonance passage's free motion has decayed: in a linear rotor
+/// what is left can add at most twice that fraction, half the peak, so the
+/// peaks are those of the whole run; the margin is for the bearings'
+/// nonlinearity (benches/README.md, session 15: on lp_rotor every peak of
+/// every run came a second or more before the end, to the bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EarlyEnd {
+    /// The speed past which the run may end (rad/s).
+    pub past_rad_s: f64,
+}
+
+/// The fraction of each point's peak its motion must stay within for the
+/// run to end early.
+pub const EARLY_END_FRACTION: f64 = 0.25;
+/// Revolutions (at the speed then) of each of the two windows that must
+/// stay within it; at least [`EARLY_END_MIN_WINDOW_S`].
+pub const EARLY_END_REVOLUTIONS: f64 = 5.0;
+/// The shortest window (s).
+pub const EARLY_END_MIN_WINDOW_S: f64 = 0.05;
+/// How far beyond a critical speed (relative) its resonance may still
+/// peak: the bearings' clearance and Hertz law move lp_rotor's by about
+/// 1 %, the run-up's lag is in the windows' test.
+pub const EARLY_END_MARGIN: f64 = 0.1;
+
+impl EarlyEnd {
+    /// For a run along `profile` of a rotor whose critical speeds
+    /// (rad/s, every whirl) are `critical_rad_s`, known up to `known_to_rad_s`:
+    /// `None` unless the profile rises only and every resonance it reaches
+    /// (a critical speed up to `1 + EARLY_END_MARGIN` times its end, all
+    /// known) lies `EARLY_END_MARGIN` below its end.
+    pub fn past(
+        profile: &SpeedProfile,
+        critical_rad_s: &[f64],
+        known_to_rad_s: f64,
+    ) -> Option<Self> {
+        let SpeedProfile::Ramp { from, to, .. } = *profile else {
+            return None;
+        };
+        let reach = to * (1.0 + EARLY_END_MARGIN);
+        if !(to > from) || known_to_rad_s < reach {
+            return None;
+        }
+        let top = critical_rad_s
+            .iter()
+            .copied()
+            .filter(|&w| w <= reach)
+            .fold(from, f64::max);
+        let past = top * (1.0 + EARLY_END_MARGIN);
+        (past < to).then_some(EarlyEnd { past_rad_s: past })
+    }
+}
+
+/// A run continued to its end, or to where `end` lets it end: its peaks.
+pub fn to_end_or_early(
+    mut it: Integrator,
+    end: Option<EarlyEnd>,
+    profile: &SpeedProfile,
+    dt_s: f64,
+) -> Result<RunPeaks, AnalysisError> {
+    step_to_end_or_early(&mut it, end, profile, dt_s)?;
+    Ok(it.finish().peaks)
+}
+
+/// Step `it` (a run along `profile` at step `dt_s`) to its end, or to
+/// where `end` lets it end.
+pub fn step_to_end_or_early(
+    it: &mut Integrator,
+    end: Option<EarlyEnd>,
+    profile: &SpeedProfile,
+    dt_s: f64,
+) -> Result<(), AnalysisError> {
+    let past = end.map_or(f64::INFINITY, |e| e.past_rad_s);
+    // each point's largest distance in the window so far, and the
+    // window's steps still to come
+    let mut window: Vec<f64> = Vec::new();
+    let (mut left, mut quiet) = (0usize, 0usize);
+    while it.step()? == Status::Running {
+        let w = profile.speed(it.state().step as f64 * dt_s).0;
+        if w < past {
+            continue;
+        }
+        if window.is_empty() {
+            window = it.tracker().distances().map(|_| 0.0).collect();
+        }
+        for (m, (now, _)) in window.iter_mut().zip(it.tracker().distances()) {
+            *m = m.max(now);
+        }
+        if left > 0 {
+            left -= 1;
+            continue;
+        }
+        // a window ended (the first one, of this step alone, only starts
+        // them): it counts if every point stayed near rest
+        let settled = window
+            .iter()
+            .zip(it.tracker().distances())
+            .all(|(m, (_, peak))| *m <= EARLY_END_FRACTION * peak);
+        quiet = if settled { quiet + 1 } else { 0 };
+        if quiet > 2 {
+            break;
+        }
+        window.iter_mut().for_each(|m| *m = 0.0);
+        let seconds = (EARLY_END_REVOLUTIONS * std::f64::consts::TAU / w.max(1e-9))
+            .max(EARLY_END_MIN_WINDOW_S);
+        left = (seconds / dt_s).ceil() as usize;
+    }
+    Ok(())
 }
 
 /// What the run-up problem asks for besides the steady design's limits.

@@ -22,7 +22,7 @@ use crate::damper::{DamperDesign, FittedDamper};
 use crate::error::StudyError;
 use crate::input::run_up::{Operation, RunUpSpec as InputRunUp};
 use crate::input::Problem;
-use crate::optimise::run_up::{RunUpModel, RunUpProblem, RunUpSpec, Windowed, NOISE};
+use crate::optimise::run_up::{EarlyEnd, RunUpModel, RunUpProblem, RunUpSpec, Windowed, NOISE};
 use crate::optimise::slp::{self, Linearised, Minimax, SlpResult, SlpSettings, Termination};
 use crate::optimise::DesignSpec;
 use rayon::prelude::*;
@@ -813,7 +813,10 @@ pub fn study(
         }
         work.check()?;
         let (start, m) = (setup.cage_starts_rad[j.start], model_of(j));
-        Ok(groups.within(j, |f| m.run_sharing(&own[j.design], j.case, start, f))?)
+        let end = early_end(designs, j.design, &m.profile);
+        Ok(groups.within(j, |f| {
+            m.run_sharing_ending(&own[j.design], j.case, start, f, end)
+        })?)
     })?;
     let peaks_of = |j: Job| -> &RunPeaks {
         let j = Job {
@@ -863,6 +866,24 @@ pub fn study(
         optimum,
         rates: curves,
     })
+}
+
+/// Where a run of design `d` along `profile` may end before the profile
+/// does ([`EarlyEnd`]): beyond its own and the bare rotor's (the first
+/// design's) critical speeds, every whirl (a window switches the dampers
+/// off, which moves them towards the bare rotor's), as far as both
+/// Campbell diagrams reach.
+fn early_end(designs: &[DesignResult], d: usize, profile: &SpeedProfile) -> Option<EarlyEnd> {
+    let pair = [&designs[0], &designs[d]];
+    let critical: Vec<f64> = pair
+        .iter()
+        .flat_map(|r| r.critical_speeds.iter().map(|c| c.speed_rad_s))
+        .collect();
+    let known = pair
+        .iter()
+        .map(|r| r.campbell.speeds_rad_s.last().copied().unwrap_or(0.0))
+        .fold(f64::INFINITY, f64::min);
+    EarlyEnd::past(profile, &critical, known)
 }
 
 /// The study's groups of runs that share their factorisations, each
