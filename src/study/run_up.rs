@@ -399,6 +399,7 @@ pub fn optimise(
     spec: &RunUpSpec,
     warm: &[Windowed],
     max_iterations: usize,
+    ends: impl Fn(&Windowed) -> Option<EarlyEnd>,
     work: &Work,
 ) -> Result<Option<RunUpOptimum>, StudyError> {
     if warm.is_empty() {
@@ -463,7 +464,10 @@ pub fn optimise(
     let candidates = picks
         .into_iter()
         .enumerate()
-        .map(|(index, (origin, w))| candidate(setup, spec, &problem, index, origin, w, work))
+        .map(|(index, (origin, w))| {
+            let end = ends(&w);
+            candidate(setup, spec, &problem, (index, origin), w, end, work)
+        })
         .collect::<Result<Vec<_>, StudyError>>()?;
     // the feasible one of the smaller mean; the end point on a tie
     let pick = candidates
@@ -501,19 +505,20 @@ pub fn optimise(
 }
 
 /// Candidate `index` of the run-up optimum, `w` from `origin`: its runs on
-/// the full model (kept in the store) and its constraints.
+/// the full model (kept in the store; each ended where `end` lets it) and
+/// its constraints.
 fn candidate(
     setup: &Setup,
     spec: &RunUpSpec,
     problem: &RunUpProblem,
-    index: usize,
-    origin: Origin,
+    (index, origin): (usize, Origin),
     w: Windowed,
+    end: Option<EarlyEnd>,
     work: &Work,
 ) -> Result<Candidate, StudyError> {
     let peaks = work
         .cached(&WorkKey::RunUpCandidate { index }, || {
-            full_runs(setup, &w, work)
+            full_runs(setup, &w, end, work)
         })?
         .into_peaks();
     let full = measure(&setup.full, &peaks);
@@ -567,8 +572,14 @@ impl FullRuns {
     }
 }
 
-/// `w`'s full-model runs over the cage starts and cases, in parallel.
-fn full_runs(setup: &Setup, w: &Windowed, work: &Work) -> Result<FullRuns, StudyError> {
+/// `w`'s full-model runs over the cage starts and cases, in parallel, each
+/// ended where `end` lets it.
+fn full_runs(
+    setup: &Setup,
+    w: &Windowed,
+    end: Option<EarlyEnd>,
+    work: &Work,
+) -> Result<FullRuns, StudyError> {
     let nc = setup.full.cases.len();
     let jobs: Vec<(usize, usize)> = (0..setup.cage_starts_rad.len())
         .flat_map(|k| (0..nc).map(move |c| (k, c)))
@@ -580,7 +591,7 @@ fn full_runs(setup: &Setup, w: &Windowed, work: &Work) -> Result<FullRuns, Study
             work.check()?;
             Ok(setup
                 .full
-                .run_sharing(w, c, setup.cage_starts_rad[k], &factors)?)
+                .run_sharing_ending(w, c, setup.cage_starts_rad[k], &factors, end)?)
         })
         .collect::<Result<_, StudyError>>()?;
     Ok(FullRuns {
@@ -612,7 +623,13 @@ pub fn optimise_from(
         .into_iter()
         .collect();
     let max_it = problem.optimizer.max_iterations.min(MAX_ITERATIONS);
-    optimise(&setup, &spec, &warm, max_it, work)
+    // a candidate analysed as a design (its critical speeds known) may end
+    // its runs early, as the study's own runs of it do
+    let ends = |w: &Windowed| {
+        let d = designs.iter().position(|d| windowed(&d.dampers) == *w)?;
+        early_end(designs, d, &setup.full.profile)
+    };
+    optimise(&setup, &spec, &warm, max_it, ends, work)
 }
 
 /// The measure of one design from its runs: `peaks[start][case]`.
