@@ -1264,3 +1264,34 @@ fn a_run_up_ends_early_only_past_every_resonance_it_reaches() {
     let table = SpeedProfile::Table(vec![(0.0, 200.0), (5.0, 500.0)]);
     assert_eq!(EarlyEnd::past(&table, &[300.0], 1000.0), None, "a table");
 }
+
+// Truth: a fresh problem's trial, its runs made anew. A trial at a point
+// the solver evaluated (the run-up optimum's candidates are judged at such
+// points) takes that evaluation's base runs instead of running them again:
+// its samples and constraints (values and gradients) must be those of a
+// trial on a problem that never saw the point, to the bit.
+#[test]
+fn a_trial_at_an_evaluated_point_is_a_fresh_trial_to_the_bit() {
+    let p = lp_rotor();
+    let s = fast_ramp(&p);
+    let w = hand(&p);
+    let spec = design_problem_spec(&p, &s, &w);
+    let x = w.variables();
+    let seen = RunUpProblem::new(&s.reduced, &spec);
+    seen.evaluate(&x).unwrap();
+    let reused = seen.trial(&x).unwrap();
+    let fresh = RunUpProblem::new(&s.reduced, &spec).trial(&x).unwrap();
+    let bits = |l: &[samd_opt::optimise::slp::Linearised]| -> Vec<(String, u64, Vec<u64>)> {
+        l.iter()
+            .map(|c| {
+                (
+                    c.name.clone(),
+                    c.value.to_bits(),
+                    c.grad.iter().map(|g| g.to_bits()).collect(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(bits(&reused.0), bits(&fresh.0), "samples");
+    assert_eq!(bits(&reused.1), bits(&fresh.1), "constraints");
+}

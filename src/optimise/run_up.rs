@@ -442,6 +442,10 @@ pub struct RunUpProblem<'a> {
     /// The base runs of the latest trial points, with their forks: an
     /// accepted trial's differences continue from them.
     trials: Mutex<Vec<BaseRuns>>,
+    /// The base runs' peaks of the latest evaluated points: a trial of one
+    /// of them (the optimum's candidates are judged at points the solver
+    /// evaluated) takes them instead of running them again.
+    evaluated: Mutex<Vec<(Vec<f64>, Vec<RunPeaks>)>>,
 }
 
 /// A point's runs in each case, and the forks of its differences, with
@@ -523,6 +527,7 @@ impl<'a> RunUpProblem<'a> {
             model,
             spec,
             trials: Mutex::new(Vec::new()),
+            evaluated: Mutex::new(Vec::new()),
         }
     }
 }
@@ -611,6 +616,13 @@ impl RunUpProblem<'_> {
                 None => self.model.run_sharing(&variants[k], c, 0.0, &factors),
             })
             .collect::<Result<_, _>>()?;
+        {
+            let mut e = self.evaluated.lock().expect("not poisoned");
+            if e.len() >= KEPT_TRIALS {
+                e.remove(0);
+            }
+            e.push((x.to_vec(), peaks.clone()));
+        }
         let mut out = vec![peaks];
         for k in 0..variants.len() {
             out.push(
@@ -785,6 +797,13 @@ impl Minimax for RunUpProblem<'_> {
     /// The base runs alone (their perturbations' runs continue from them if
     /// the point is accepted): the values, without the runs' gradients.
     fn trial(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
+        let known = {
+            let e = self.evaluated.lock().expect("not poisoned");
+            e.iter().find(|(y, _)| y == x).map(|(_, p)| p.clone())
+        };
+        if let Some(peaks) = known {
+            return Ok(self.assemble(x, &vec![peaks; 1 + 5 * self.dampers()]));
+        }
         let base = self.base_runs(x)?;
         let peaks: Vec<RunPeaks> = base.cases.iter().map(|c| c.0.clone()).collect();
         let runs = vec![peaks; 1 + 5 * self.dampers()];
