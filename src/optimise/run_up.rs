@@ -314,8 +314,8 @@ pub fn to_end(mut it: Integrator) -> Result<RunPeaks, AnalysisError> {
 /// and the resonance passage's free motion has decayed: in a linear rotor
 /// what is left can add at most twice that fraction, half the peak, so the
 /// peaks are those of the whole run; the margin is for the bearings'
-/// nonlinearity (benches/README.md, session 15: on lp_rotor every peak of
-/// every run came a second or more before the end, to the bit).
+/// nonlinearity (benches/README.md, session 15: on lp_rotor every run so
+/// ended has the whole run's peaks, to the bit).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EarlyEnd {
     /// The speed past which the run may end (rad/s).
