@@ -273,6 +273,7 @@ pub fn measure(m: &Member, spec: &DesignSpec, x: &[f64]) -> Result<(f64, f64), A
 pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     let ax = ev.axes;
     let ranges = &ev.columns.1;
+    let ncols = ev.columns.0.len();
     // a point's orbit in case `c` from its x values `x[col]` and, if two
     // axes, its y values `y[col]` in the case's columns
     let orbit = |x: &[c64], y: &[c64], c: usize| -> f64 {
@@ -291,10 +292,15 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
     let responses: Vec<usize> = (0..ev.points.len())
         .filter(|&p| ev.points[p].1 == PointKind::Response)
         .collect();
+    // every response point's slots: the searches' shared solves hold them all
+    let all_slots: Vec<usize> = responses
+        .iter()
+        .flat_map(|&p| ax * p..ax * (p + 1))
+        .collect();
     let n = ev.grid.len();
     let mut best: f64 = 0.0;
-    let mut scratch = SearchScratch::default();
-    for &p in &responses {
+    let mut shared = SharedSolves::default();
+    for (r, &p) in responses.iter().enumerate() {
         let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
         for (c, cols) in ranges.iter().enumerate() {
             // on the grid, read in place
@@ -318,19 +324,65 @@ pub fn baseline_peak_m(ev: &Evaluator) -> Result<f64, AnalysisError> {
                     ev.grid[i.saturating_sub(1)].omega,
                     ev.grid[(i + 1).min(n - 1)].omega,
                 );
-                // the curve's slots alone, solved for its case's columns
-                // alone, in working memory kept across the search
-                let nk = cols.len();
+                // the curve's slots in its case's columns, from the solve
+                // shared by every search around `i` that tries `w`
                 let f = |w: f64| -> Result<f64, AnalysisError> {
-                    let v = ev.x0_near(i, w, &slots, cols.clone(), &mut scratch)?;
-                    let (x, y) = v.split_at(nk);
-                    Ok(orbit(x, y, c))
+                    let v = shared.at(ev, i, w, &all_slots, ncols)?;
+                    let row = |k: usize| &v[k * ncols..(k + 1) * ncols][cols.clone()];
+                    let y = if ax == 2 { row(ax * r + 1) } else { &[][..] };
+                    Ok(orbit(row(ax * r), y, c))
                 };
                 best = best.max(golden_section_max(f, lo, hi)?);
             }
         }
     }
     Ok(best)
+}
+
+/// The undamped values a baseline's peak searches tried, shared between
+/// them: the golden-section searches around one grid speed open at the
+/// same two speeds, and those of one mode (two disks, the static or couple
+/// case beside the worst-phase one) go on trying the same speeds until
+/// their brackets are smaller than the distance between their peaks
+/// (lp_rotor: 3 295 speeds for 5 294 evaluations over 20 samples). Each
+/// speed is solved once for every response slot and load column
+/// ([`Evaluator::x0_near`]): each value that solve's for one curve's slots
+/// and columns to the bit, since neither the elimination of a right-hand
+/// side nor an output's sum depends on the others.
+#[derive(Default)]
+struct SharedSolves {
+    /// `(grid speed, speed's bits)` -> the offset of its values.
+    at: std::collections::BTreeMap<(usize, u64), usize>,
+    /// The values, `slots.len() * ncols` a speed: slot `slots[k]` in
+    /// column `j` at `k * ncols + j`.
+    values: Vec<c64>,
+    scratch: SearchScratch,
+}
+
+impl SharedSolves {
+    /// The values of `slots` in every load column (`ncols`) at `omega`
+    /// between grid speeds `i - 1` and `i + 1`.
+    fn at(
+        &mut self,
+        ev: &Evaluator,
+        i: usize,
+        omega: f64,
+        slots: &[usize],
+        ncols: usize,
+    ) -> Result<&[c64], AnalysisError> {
+        let len = slots.len() * ncols;
+        let start = match self.at.get(&(i, omega.to_bits())) {
+            Some(&start) => start,
+            None => {
+                let v = ev.x0_near(i, omega, slots, 0..ncols, &mut self.scratch)?;
+                let start = self.values.len();
+                self.values.extend_from_slice(v);
+                self.at.insert((i, omega.to_bits()), start);
+                start
+            }
+        };
+        Ok(&self.values[start..start + len])
+    }
 }
 
 /// The largest value of `f` on `[lo, hi]` a golden-section search finds
@@ -611,12 +663,11 @@ pub fn robust_optimise(
         evaluations += solves.iter().map(|s| s.result.evaluations).sum::<usize>();
         let (optimum, violated) = select(&problem, &solves, evaluations)?;
         let x = design::variables_of(&optimum.designs);
-        let set_worst = set
+        let set_measures = set
             .par_iter()
-            .map(|m| Ok(measure(m, spec, &x)?.0))
-            .collect::<Result<Vec<f64>, AnalysisError>>()?
-            .into_iter()
-            .fold(0.0, f64::max);
+            .map(|m| measure(m, spec, &x))
+            .collect::<Result<Vec<_>, AnalysisError>>()?;
+        let set_worst = set_measures.iter().map(|c| c.0).fold(0.0, f64::max);
         let checked = check
             .par_iter()
             .map(|m| measure(m, spec, &x))
@@ -648,7 +699,7 @@ pub fn robust_optimise(
                 starts = vec![x];
             }
             _ => {
-                let binding = binding(&set, spec, &x, set_worst)?;
+                let binding = binding(&set_measures, set_worst);
                 return Ok(RobustOptimum {
                     optimum,
                     violated,
@@ -664,20 +715,24 @@ pub fn robust_optimise(
 }
 
 /// The set's scenarios that decide the optimum: peak within 1e-3 of the
-/// worst, or a kept constraint active.
-fn binding(
-    set: &[Member],
-    spec: &DesignSpec,
-    x: &[f64],
-    worst: f64,
-) -> Result<Vec<usize>, AnalysisError> {
-    let m = set
-        .par_iter()
-        .map(|m| measure(m, spec, x))
-        .collect::<Result<Vec<_>, AnalysisError>>()?;
-    Ok((0..set.len())
+/// worst, or a kept constraint active, from each one's measure `m` at it.
+fn binding(m: &[(f64, f64)], worst: f64) -> Vec<usize> {
+    (0..m.len())
         .filter(|&k| m[k].0 >= worst * (1.0 - 1e-3) || m[k].1 > -1e-4)
-        .collect())
+        .collect()
+}
+
+impl RobustOptimum {
+    /// The optimum's worst band peak (m) over the final set and the
+    /// check, if the last round measured it there: the largest of that
+    /// round's set and check worsts, each [`measure`]'s, so what
+    /// [`worst_case_m`] gives for the optimum's designs over those
+    /// scenarios, to the bit (a maximum does not depend on the order).
+    pub fn worst_over_set_and_check_m(&self) -> Option<f64> {
+        self.rounds
+            .last()
+            .map(|r| r.set_worst_m.max(r.check_worst_m))
+    }
 }
 
 /// Each design's worst band peak (m) over `scenarios`.

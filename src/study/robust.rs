@@ -174,7 +174,24 @@ pub fn verify(
         }
     };
     let all: Vec<&Member> = set.iter().chain(&check).collect();
-    let worst = robust::worst_case_m(&all, spec, &ds)?;
+    // the robust optimum's worst case over these scenarios is its last
+    // round's, measured there: not measured again
+    let known = optimum.as_ref().and_then(|o| {
+        let m = o.worst_over_set_and_check_m()?;
+        Some((o.optimum.designs.clone(), m))
+    });
+    let is_known =
+        |d: &Option<Vec<DamperDesign>>| matches!((d, &known), (Some(d), Some((k, _))) if d == k);
+    let unknown: Vec<Option<Vec<DamperDesign>>> =
+        ds.iter().filter(|d| !is_known(d)).cloned().collect();
+    let mut measured = robust::worst_case_m(&all, spec, &unknown)?.into_iter();
+    let worst: Vec<f64> = ds
+        .iter()
+        .map(|d| match (&known, is_known(d)) {
+            (Some((_, m)), true) => *m,
+            _ => measured.next().expect("one a design not known"),
+        })
+        .collect();
     drop(stage);
     // nothing of the robust study is kept: an interrupt stops it here
     // rather than after the Monte Carlo (the run-up optimiser beside it
