@@ -187,8 +187,8 @@ fn relative_y(
 struct Vertical<'a> {
     model: &'a Model,
     /// Stiffness without the ball bearings on the vertical DOFs (`vdofs`
-    /// by `vdofs`), and the same row by row (the residual's order).
-    k: Mat<f64>,
+    /// by `vdofs`), row by row (the residual's order; the Jacobian's
+    /// matrix is made from it).
     k_rows: Vec<f64>,
     /// Gravity load.
     f: Vec<f64>,
@@ -218,22 +218,15 @@ impl<'a> Vertical<'a> {
         }
         // read column by column, as the dense K is stored
         let nv = vdofs.len();
-        let mut kv = Mat::<f64>::zeros(nv, nv);
+        let mut k_rows = vec![0.0; nv * nv];
         for (b, &j) in vdofs.iter().enumerate() {
             let col = k.col_as_slice(j);
             for (a, &i) in vdofs.iter().enumerate() {
-                kv[(a, b)] = col[i];
-            }
-        }
-        let mut k_rows = vec![0.0; nv * nv];
-        for b in 0..nv {
-            for (a, &v) in kv.col_as_slice(b).iter().enumerate() {
-                k_rows[a * nv + b] = v;
+                k_rows[a * nv + b] = col[i];
             }
         }
         Vertical {
             model,
-            k: kv,
             k_rows,
             f: model.gravity_load(gravity_m_per_s2),
             vdofs,
@@ -280,7 +273,8 @@ impl<'a> Vertical<'a> {
 
     /// `K` on the vertical DOFs.
     fn jacobian_base(&self) -> Mat<f64> {
-        self.k.clone()
+        let nv = self.vdofs.len();
+        Mat::from_fn(nv, nv, |a, b| self.k_rows[a * nv + b])
     }
 
     /// Add a spring `k` between a bearing's shaft node and its support.

@@ -1006,7 +1006,8 @@ impl Evaluator {
         let zk = |k: usize| z[k / ax];
         // the slot of damper DOF k's own support
         let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
-        // M = I + W_ss D, small and dense: Gauss-Jordan with partial pivoting
+        // M = I + W_ss D, small and dense: an LU with partial pivoting
+        // (banded::solve_in_place at full bandwidth)
         let wss = |i: usize, j: usize| s.w[support_slot(i)][j];
         let mut m = vec![c64::new(0.0, 0.0); nk * nk];
         self.damper_matrix_into(s, &z, &mut m);
