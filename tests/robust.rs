@@ -597,3 +597,83 @@ fn an_updated_scenario_is_the_rebuilt_rotor() {
     let b = robust::monte_carlo(robust::Route::Rebuilt, &ev, &tol, &spec, &designs, 40, 7).unwrap();
     assert_eq!(a, b);
 }
+
+/// The baseline's band peak as each golden-section search found it on
+/// its own (one axis): the reduced rotor solved for the curve's slot and
+/// its case's load columns alone at every speed the search tries.
+fn baseline_peak_searched_alone(ev: &Evaluator) -> f64 {
+    use samd_opt::optimise::evaluator::{PointKind, SearchScratch};
+    assert_eq!(ev.axes, 1, "an isotropic rotor's orbit: the moduli added");
+    let n = ev.grid.len();
+    let mut scratch = SearchScratch::default();
+    let mut best: f64 = 0.0;
+    for p in (0..ev.points.len()).filter(|&p| ev.points[p].1 == PointKind::Response) {
+        for cols in &ev.columns.1 {
+            let a: Vec<f64> = ev
+                .grid
+                .iter()
+                .map(|s| s.x0[p][cols.clone()].iter().map(|x| x.norm()).sum())
+                .collect();
+            let max = a.iter().cloned().fold(0.0, f64::max);
+            for i in 0..n {
+                let left = i == 0 || a[i] >= a[i - 1];
+                let right = i + 1 == n || a[i] >= a[i + 1];
+                if !(left && right && a[i] >= 0.5 * max) {
+                    continue;
+                }
+                best = best.max(a[i]);
+                let mut f = |w: f64| -> f64 {
+                    let v = ev.x0_near(i, w, &[p], cols.clone(), &mut scratch).unwrap();
+                    v.iter().map(|x| x.norm()).sum()
+                };
+                let (mut lo, mut hi) = (
+                    ev.grid[i.saturating_sub(1)].omega,
+                    ev.grid[(i + 1).min(n - 1)].omega,
+                );
+                let g = 0.5 * (5f64.sqrt() - 1.0);
+                let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+                let (mut f1, mut f2) = (f(x1), f(x2));
+                while hi - lo > 1e-9 * hi.max(1.0) {
+                    if f1 > f2 {
+                        (hi, x2, f2) = (x2, x1, f1);
+                        x1 = hi - g * (hi - lo);
+                        f1 = f(x1);
+                    } else {
+                        (lo, x1, f1) = (x1, x2, f2);
+                        x2 = lo + g * (hi - lo);
+                        f2 = f(x2);
+                    }
+                }
+                best = best.max(f1.max(f2));
+            }
+        }
+    }
+    best
+}
+
+// Truth: each golden-section search solved on its own, as the baseline
+// searched before its searches shared their solves: at every speed tried,
+// the reduced rotor solved for that curve's slot and its case's columns
+// alone (`Evaluator::x0_near`, checked against the FE sweep by
+// `the_baseline_band_peak_is_the_fe_sweep_s_over_every_case`). Solving
+// each speed once for every response slot and load column changes no
+// value: the band peak is the same to the bit, on the nominal rotor and on
+// four scenarios' rotors (their grids updated, their own reduced rotors
+// off the grid), whose searches around one grid speed try the same speeds.
+#[test]
+fn the_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
+    let p = lp_rotor();
+    let (ev, _, _) = setup_of(&p);
+    let tol = &p.tolerances;
+    let basis = robust::basis_of(&ev, tol).unwrap();
+    let mut rotors = vec![ev.clone()];
+    for i in 0..4 {
+        rotors.push(robust::member_updated(&ev, basis.as_ref(), tol, tol.sample(7, i)).ev);
+    }
+    for e in &rotors {
+        let shared = robust::baseline_peak_m(e).unwrap();
+        let alone = baseline_peak_searched_alone(e);
+        assert!(shared > 0.0);
+        assert_eq!(shared.to_bits(), alone.to_bits(), "{shared} vs {alone}");
+    }
+}

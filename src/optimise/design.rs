@@ -232,26 +232,31 @@ impl DesignProblem<'_> {
         let ev = self.ev;
         let nc = ev.cases.len();
         let stride = ev.points.len() * nc;
+        let n = ev.grid.len();
         let mut peaks = Vec::new();
+        // one curve at a time, read out of the grid's rows into a slice
+        // (the same values, compared as they were, without an index's
+        // arithmetic and checks per read)
+        let mut a = Vec::with_capacity(n);
         for (p, (_, k)) in ev.points.iter().enumerate() {
             if !kind(*k) {
                 continue;
             }
             for c in 0..ev.cases.len() {
-                let a = |i: usize| amps[i * stride + p * nc + c];
-                let n = ev.grid.len();
-                let max = (0..n).map(a).fold(0.0, f64::max);
-                for i in 0..n {
-                    let left = i == 0 || a(i) >= a(i - 1);
-                    let right = i + 1 == n || a(i) >= a(i + 1);
-                    if left && right && a(i) >= keep * max {
+                a.clear();
+                a.extend(amps.chunks_exact(stride).take(n).map(|row| row[p * nc + c]));
+                let max = a.iter().copied().fold(0.0, f64::max);
+                for i in 0..a.len() {
+                    let left = i == 0 || a[i] >= a[i - 1];
+                    let right = i + 1 == n || a[i] >= a[i + 1];
+                    if left && right && a[i] >= keep * max {
                         peaks.push((
                             PeakSample {
                                 point: p,
                                 case: c,
                                 omega: ev.grid[i].omega,
                             },
-                            a(i),
+                            a[i],
                             i,
                         ));
                     }
