@@ -944,3 +944,81 @@ fn amplitude_at_is_the_response_s_amplitude_to_the_bit() {
     }
     assert!(checked > 100);
 }
+
+// Truth: `Evaluator::response` with gradients, every point and case made
+// (checked against the full FE solve and finite differences above). A
+// refined peak's sample with its gradient solves the dampers' system for
+// one case's load columns and the unit loads' columns, pushes one point
+// through and sums its gradient over the same terms in the same order, so
+// amplitude and gradient must be the response's to the bit, at every point
+// and case, isotropic, anisotropic (concrete and worst-phase cases on two
+// axes) and with speed-dependent links, on the grid, between grid speeds
+// and on a peak search's curve data, for the hand design and a design
+// moved off it.
+#[test]
+fn amplitude_and_gradient_at_are_the_response_s_to_the_bit() {
+    let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let mut checked = 0;
+    for (name, (_, _, ev, hand)) in [
+        ("isotropic", setup()),
+        ("anisotropic", anisotropic_setup()),
+        ("speed-dependent", speed_dependent_setup()),
+    ] {
+        let moved: Vec<f64> = variables_of(&hand)
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + 0.1 * ((k % 3) as f64 - 1.0))
+            .collect();
+        let moved = DesignVector(moved).designs();
+        for designs in [&hand, &moved] {
+            let imp = samd_opt::optimise::evaluator::impedances(&ev.sites, designs);
+            for i in [1, 20, 40] {
+                let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
+                let mut data = vec![ev.grid[i].clone()];
+                data.push(ev.speed_data_near(i, lo + 0.38 * (hi - lo)).unwrap());
+                // a curve's own data: its point, supports and case alone
+                let w = lo + 0.91 * (hi - lo);
+                let mut curves = Vec::new();
+                for p in 0..ev.points.len() {
+                    for c in 0..ev.cases.len() {
+                        let mut scratch = SearchScratch::default();
+                        for _ in 0..5 {
+                            ev.amplitude_in_search(i, w, designs, &imp, p, c, &mut scratch)
+                                .unwrap();
+                        }
+                        curves.push((p, c, ev.tried_data(&scratch, w).unwrap()));
+                    }
+                }
+                for s in &data {
+                    let r = ev.response(s, designs, true);
+                    for p in 0..ev.points.len() {
+                        for c in 0..ev.cases.len() {
+                            let (a, g) = ev.amplitude_and_gradient_at(s, designs, p, c);
+                            assert_eq!(
+                                a.to_bits(),
+                                r.amp[p][c].to_bits(),
+                                "{name}, speed {}, point {p}, case {c}",
+                                s.omega
+                            );
+                            assert_eq!(
+                                bits(&g),
+                                bits(&r.grad[p][c]),
+                                "{name}, point {p}, case {c}"
+                            );
+                            assert!(g.iter().any(|&v| v != 0.0));
+                            checked += 1;
+                        }
+                    }
+                }
+                for (p, c, d) in &curves {
+                    let (a, g) = ev.amplitude_and_gradient_at(d, designs, *p, *c);
+                    let r = ev.response(d, designs, true);
+                    assert_eq!(a.to_bits(), r.amp[*p][*c].to_bits(), "{name}, curve data");
+                    assert_eq!(bits(&g), bits(&r.grad[*p][*c]), "{name}, curve data");
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 100);
+}

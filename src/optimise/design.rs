@@ -170,11 +170,11 @@ impl Refined {
                 grad: Vec::new(),
             };
         }
-        let mut r = ev.response(d, designs, true);
+        let (amp, grad) = ev.amplitude_and_gradient_at(d, designs, s.point, s.case);
         Refined {
             omega: d.omega,
-            amp: r.amp[s.point][s.case],
-            grad: std::mem::take(&mut r.grad[s.point][s.case]),
+            amp,
+            grad,
         }
     }
 }

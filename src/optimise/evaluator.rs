@@ -1165,6 +1165,128 @@ impl Evaluator {
         }
     }
 
+    /// `self.response(s, designs, true)`'s amplitude and gradient at
+    /// `point` and `case` (`(amp[point][case], grad[point][case])`), to
+    /// the bit, the others not made: the same impedances and their
+    /// gradients, `M = I + W_ss D` solved by the same elimination for the
+    /// case's load columns and the `W_ss` columns alone, the point's slots
+    /// pushed through in those columns, its amplitude and its derivatives
+    /// as [`Evaluator::amplitudes_of`] takes them, and each gradient entry
+    /// summed over the same terms in the same order (damper DOF, then the
+    /// point's slots, then the case's columns). A refined peak's sample
+    /// with its gradient reads no more.
+    pub fn amplitude_and_gradient_at(
+        &self,
+        s: &SpeedData,
+        designs: &[DamperDesign],
+        point: usize,
+        case: usize,
+    ) -> (f64, Vec<f64>) {
+        const MAX_K: usize = 4;
+        let (nd, ax) = (self.sites.len(), self.axes);
+        let nk = nd * ax;
+        let r = self.columns.1[case].clone();
+        let ncase = r.len();
+        if nk > MAX_K || ncase > MAX_CLOSED_COLUMNS {
+            let mut full = self.response(s, designs, true);
+            return (
+                full.amp[point][case],
+                std::mem::take(&mut full.grad[point][case]),
+            );
+        }
+        let zero = c64::new(0.0, 0.0);
+        let sw = c64::new(0.0, s.omega);
+        let mut z = [zero; MAX_K];
+        let mut dz = Vec::with_capacity(nd);
+        for ((site, design), z) in self.sites.iter().zip(designs).zip(&mut z) {
+            let on = site.is_on(s.omega);
+            let eff = if on { *design } else { design.switched_off() };
+            *z = Impedance::of(&eff, &site.geometry).at(sw);
+            let mut g = impedance_gradient(&eff, &site.geometry, sw);
+            if !on {
+                g = switched_off_gradient();
+            }
+            dz.push(g);
+        }
+        let zk = |k: usize| z[k / ax];
+        let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
+        let mut m = [zero; MAX_K * MAX_K];
+        self.damper_matrix_into(s, &z[..nd], &mut m[..nk * nk]);
+        // right-hand sides: the case's columns of X0_s, then W_ss's (for the gradient)
+        let ncols = ncase + nk;
+        let mut rhs = [zero; MAX_K * (MAX_CLOSED_COLUMNS + MAX_K)];
+        for i in 0..nk {
+            let row = &mut rhs[i * ncols..(i + 1) * ncols];
+            row[..ncase].copy_from_slice(&s.x0[support_slot(i)][r.clone()]);
+            row[ncase..].copy_from_slice(&s.w[support_slot(i)][..nk]);
+        }
+        banded::solve_in_place(
+            &mut m[..nk * nk],
+            nk,
+            nk.saturating_sub(1),
+            nk.saturating_sub(1),
+            &mut rhs[..nk * ncols],
+            ncols,
+        );
+        let y = |k: usize, j: usize| rhs[k * ncols + j];
+        let u = |i: usize, k: usize| rhs[i * ncols + ncase + k];
+        // the point's slots in the case's columns, as `response` pushes them through
+        let mut x = [[zero; MAX_CLOSED_COLUMNS]; 2];
+        for (a, xa) in x.iter_mut().enumerate().take(ax) {
+            let q = point * ax + a;
+            for (j, v) in xa.iter_mut().enumerate().take(ncase) {
+                *v = s.x0[q][r.start + j];
+                for k in 0..nk {
+                    *v -= s.w[q][k] * zk(k) * y(k, j);
+                }
+            }
+        }
+        let mut dadx = [[zero; MAX_CLOSED_COLUMNS]; 2];
+        let amp = if ax == 1 {
+            let mut amp = 0.0;
+            for (v, d) in x[0][..ncase].iter().zip(&mut dadx[0]) {
+                let a = modulus(*v);
+                amp += a;
+                if a > 0.0 {
+                    *d = v.conj() / a;
+                }
+            }
+            amp
+        } else if self.cases[case].is_concrete() {
+            let (a, gx, gy) = major_and_gradient(x[0][0], x[1][0]);
+            dadx[0][0] = gx;
+            dadx[1][0] = gy;
+            a
+        } else {
+            let xy: Vec<(c64, c64)> = (0..ncase).map(|j| (x[0][j], x[1][j])).collect();
+            let w = crate::analysis::worst_phase::worst_phase(&xy);
+            for (j, (gx, gy)) in w.gradients(&xy).into_iter().enumerate() {
+                dadx[0][j] = gx;
+                dadx[1][j] = gy;
+            }
+            w.major_m
+        };
+        let mut grad = vec![0.0; Var::COUNT * nd];
+        for k in 0..nk {
+            let d = k / ax;
+            for (a, dadx) in dadx.iter().enumerate().take(ax) {
+                // v_k = W[:, k] - W D u_k: dX / dZ_k = -v_k y_k
+                let q = point * ax + a;
+                let mut vk = s.w[q][k];
+                for j in 0..nk {
+                    vk -= s.w[q][j] * zk(j) * u(j, k);
+                }
+                for (j, &dj) in dadx.iter().enumerate().take(ncase) {
+                    let base = dj * (-vk * y(k, j));
+                    for v in Var::ALL {
+                        grad[Var::COUNT * d + v.index()] += (base * dz[d][v]).re;
+                    }
+                }
+            }
+        }
+        (amp, grad)
+    }
+
     /// Each case's amplitude per point from the load columns' slot values
     /// `x[slot][column]`, and its derivative with respect to each
     /// `dadx[slot][column]` (`d amp = Re(dadx dx)`). A worst-phase case
