@@ -313,6 +313,24 @@ fn modulus(v: c64) -> f64 {
     v.norm_sqr().sqrt()
 }
 
+/// Damper `design`'s impedance at `sw = i w` on `site` and its gradient
+/// in the damper's variables: switched off outside its window (its
+/// gradient then `switched_off_gradient`'s).
+fn impedance_and_gradient(
+    site: &DamperSite,
+    design: &DamperDesign,
+    sw: c64,
+) -> (c64, crate::damper::PerVar<c64>) {
+    let on = site.is_on(sw.im);
+    let eff = if on { *design } else { design.switched_off() };
+    let z = Impedance::of(&eff, &site.geometry).at(sw);
+    let g = match on {
+        true => impedance_gradient(&eff, &site.geometry, sw),
+        false => switched_off_gradient(),
+    };
+    (z, g)
+}
+
 /// Each damper's impedance with the voltage on and off, for [`Evaluator::amplitudes_into`].
 pub fn impedances(sites: &[DamperSite], designs: &[DamperDesign]) -> Vec<(Impedance, Impedance)> {
     sites
@@ -994,13 +1012,8 @@ impl Evaluator {
         let mut z = Vec::with_capacity(nd);
         let mut dz = Vec::with_capacity(nd);
         for (site, design) in self.sites.iter().zip(designs) {
-            let on = site.is_on(s.omega);
-            let eff = if on { *design } else { design.switched_off() };
-            z.push(crate::damper::Impedance::of(&eff, &site.geometry).at(sw));
-            let mut g = impedance_gradient(&eff, &site.geometry, sw);
-            if !on {
-                g = switched_off_gradient();
-            }
+            let (zd, g) = impedance_and_gradient(site, design, sw);
+            z.push(zd);
             dz.push(g);
         }
         let zk = |k: usize| z[k / ax];
@@ -1199,13 +1212,8 @@ impl Evaluator {
         let mut z = [zero; MAX_K];
         let mut dz = Vec::with_capacity(nd);
         for ((site, design), z) in self.sites.iter().zip(designs).zip(&mut z) {
-            let on = site.is_on(s.omega);
-            let eff = if on { *design } else { design.switched_off() };
-            *z = Impedance::of(&eff, &site.geometry).at(sw);
-            let mut g = impedance_gradient(&eff, &site.geometry, sw);
-            if !on {
-                g = switched_off_gradient();
-            }
+            let (zd, g) = impedance_and_gradient(site, design, sw);
+            *z = zd;
             dz.push(g);
         }
         let zk = |k: usize| z[k / ax];
