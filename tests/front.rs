@@ -276,6 +276,102 @@ fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
     }
 }
 
+/// An objective with an exact knee: `J = max(a - x, 0) + c - d x` (two
+/// samples), power `x + y`. Below the knee (`b < a`) the budget is active:
+/// `x = b`, `y = 0`. Above it the objective falls by `d = 1e-8` per watt,
+/// a hundred times below the solver's tolerance (1e-6 of `J`), and `y`
+/// draws power for nothing: the least objective alone is wherever a solve
+/// stopped on the plateau, at any power up to the budget.
+struct Knee;
+
+const KNEE_W: f64 = 0.5;
+const KNEE_C: f64 = 1.0;
+const KNEE_TILT: f64 = 1e-8;
+
+impl Budgeted for Knee {
+    type Error = Infallible;
+    fn dim(&self) -> usize {
+        2
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![0.0, 0.0], vec![2.0, 1.0])
+    }
+    fn without_budget(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Infallible> {
+        let sample = |name: &str, value: f64, slope: f64| Linearised {
+            name: name.into(),
+            value,
+            grad: vec![slope, 0.0],
+        };
+        let below = sample(
+            "below",
+            KNEE_W - x[0] + KNEE_C - KNEE_TILT * x[0],
+            -1.0 - KNEE_TILT,
+        );
+        let above = sample("above", KNEE_C - KNEE_TILT * x[0], -KNEE_TILT);
+        Ok((vec![below, above], Vec::new()))
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        Linearised {
+            name: "power".into(),
+            value: x[0] + x[1],
+            grad: vec![1.0, 1.0],
+        }
+    }
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+        let p = x[0] + x[1];
+        let f = if p > budget_w { budget_w / p } else { 1.0 };
+        vec![x[0] * f, x[1] * f]
+    }
+}
+
+#[test]
+fn above_a_knee_the_front_reports_the_knees_least_power() {
+    // Truth: the closed form of `Knee`: the least objective at budget b is
+    // J*(b) = max(a - b, 0) + c - d b, and the least power of a design
+    // within the solver's tolerance of it is min(a, b) (to that tolerance:
+    // 1e-6 of J moves x by 1e-6 W at the knee). Every budget above the
+    // knee must report the knee's power, not the budget's, and the front
+    // must stay monotone in objective and power.
+    let s = settings();
+    let b = grid();
+    assert!(b[0] < KNEE_W && b[b.len() - 1] > 1.5 * KNEE_W);
+    let f = front::front(
+        &Knee,
+        &b,
+        &[vec![1.5, 0.5], vec![0.1, 0.0]],
+        &[],
+        &Direct,
+        &s,
+    )
+    .unwrap();
+    let tol = s.slp.tolerance;
+    let mut last: Option<(f64, f64)> = None;
+    for (k, &bk) in b.iter().enumerate() {
+        let want_j = (KNEE_W - bk).max(0.0) + KNEE_C - KNEE_TILT * bk;
+        let want_p = KNEE_W.min(bk);
+        let r = &f.records[f.reported[k].expect("a design at every budget")].solve;
+        assert!(r.feasible_at(bk, s.slp.feasibility), "{bk}: {r:?}");
+        assert!(
+            (r.objective / want_j - 1.0).abs() <= tol + POLISHED,
+            "objective at {bk}: {} against {want_j}",
+            r.objective
+        );
+        assert!(
+            (r.power_w / want_p - 1.0).abs() <= ACCURACY,
+            "power at {bk}: {} against {want_p}",
+            r.power_w
+        );
+        if let Some((j, p)) = last {
+            assert!(r.objective <= j && r.power_w >= p, "monotone at {bk}");
+        }
+        last = Some((r.objective, r.power_w));
+    }
+    // the envelope itself is the polished least objective, at full power
+    // above the knee: the case the report's choice is for
+    let top = &f.records[f.best[b.len() - 1].unwrap()].solve;
+    assert!(top.power_w > 1.5 * KNEE_W, "{top:?}");
+}
+
 /// Minimise `-(u + v / 2)` with the power `u^2 + v^2` within the budget:
 /// the optimum is on the circle, `-sqrt(5 b) / 2` at `sqrt(b / 5) (2, 1)`.
 struct OnACircle;

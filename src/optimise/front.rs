@@ -433,6 +433,10 @@ pub struct Front {
     /// Per budget, the record of the best design it allows (the lower
     /// envelope), if any design is feasible there.
     pub best: Vec<Option<usize>>,
+    /// Per budget, the record reported: `best`, or where a design within
+    /// the solver's tolerance of its objective draws markedly less power,
+    /// the least-power one ([`reported`]); monotone in objective and power.
+    pub reported: Vec<Option<usize>>,
     /// Folds, by budget.
     pub folds: Vec<Fold>,
 }
@@ -629,6 +633,66 @@ fn envelope(records: &[Record], budget_w: f64, s: &FrontSettings) -> Option<usiz
         })
 }
 
+/// The design reported at each budget, in ascending order: the envelope's
+/// best, unless a design the budget allows within the solver's tolerance
+/// of its objective (relative) draws less power by more than `distinct`
+/// (relative): then the least-power such design, ties to the lower
+/// objective, then the earlier job; and the previous budget's pick while
+/// it stays within that tolerance. Where the budget is not active the
+/// objective is flat in the power to about the tolerance, and the least
+/// objective alone reports whichever power the polish's path ended at
+/// (lp_rotor's front with the rules: 5.1 W at the 10-W budget for a peak
+/// 1e-7 better than 3.4 W's). Where the budget is active, a design a few
+/// parts in a million cheaper is the same point to the tolerance, and the
+/// polished best is kept. Made after the rounds, for the report: the
+/// envelope, the anchors and every job are as before.
+///
+/// Monotone in both (budgets ascending, so a design allowed at `k - 1` is
+/// allowed at `k`): a pick that is not kept lies above the limit
+/// `J*(k) (1 + tol)`, which the next pick does not; the cheapest is taken
+/// from the designs drawing at least the previous pick's power; and the
+/// best is not below it either, since a best allowed at `k - 1` would make
+/// `J*(k) = J*(k - 1)`, the same limit, and the previous pick kept.
+fn reported(records: &[Record], budgets_w: &[f64], s: &FrontSettings) -> Vec<Option<usize>> {
+    let mut out: Vec<Option<usize>> = Vec::with_capacity(budgets_w.len());
+    let mut last: Option<usize> = None;
+    for &b in budgets_w {
+        let Some(best) = envelope(records, b, s) else {
+            out.push(None);
+            continue;
+        };
+        let limit = records[best].solve.objective;
+        let limit = limit + s.slp.tolerance * limit.abs();
+        let pick = match last.filter(|&i| records[i].solve.objective <= limit) {
+            Some(i) => i,
+            None => {
+                let floor = last.map_or(f64::NEG_INFINITY, |i| records[i].solve.power_w);
+                let cheapest = (0..records.len())
+                    .filter(|&i| {
+                        let r = &records[i].solve;
+                        r.feasible_at(b, s.slp.feasibility)
+                            && r.objective <= limit
+                            && r.power_w >= floor
+                    })
+                    .min_by(|&i, &j| {
+                        let (a, c) = (&records[i].solve, &records[j].solve);
+                        a.power_w
+                            .total_cmp(&c.power_w)
+                            .then(a.objective.total_cmp(&c.objective))
+                            .then(i.cmp(&j))
+                    });
+                let saves = |i: usize| {
+                    records[i].solve.power_w < records[best].solve.power_w * (1.0 - s.distinct)
+                };
+                cheapest.filter(|&i| saves(i)).unwrap_or(best)
+            }
+        };
+        out.push(Some(pick));
+        last = Some(pick);
+    }
+    out
+}
+
 /// Run `jobs` in parallel through `runner`, in order.
 fn run_jobs<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     problem: &B,
@@ -778,6 +842,7 @@ pub fn rounds_after_spread<B: Budgeted + ?Sized, R: Runner<B::Error>>(
     Ok(Rounded {
         front: Front {
             budgets_w: budgets_w.to_vec(),
+            reported: reported(&st.records, budgets_w, settings),
             records: st.records,
             best: st.best,
             folds: Vec::new(),

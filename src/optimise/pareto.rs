@@ -310,22 +310,18 @@ fn point(
     let b = f.budgets_w[k];
     let spec_b = spec.with_budget(b);
     let problem = DesignProblem { ev, spec: &spec_b };
-    let mut solves: Vec<&Solve> = f
+    let local: Vec<&Solve> = f
         .records
         .iter()
         .filter(|r| r.job.budget == k && s.local_solve(r))
         .map(|r| &r.solve)
         .collect();
-    if let Some(best) = f.best[k] {
-        // the envelope's best first: it is the best the budget allows
-        solves.insert(0, &f.records[best].solve);
-    }
-    let mut optimum = select(&problem, &solves)?;
-    let local: Vec<&Solve> = solves
-        .iter()
-        .skip(f.best[k].is_some() as usize)
-        .copied()
-        .collect();
+    // the reported design (the envelope's best to the solver's tolerance
+    // at the least power); without one, the least violation of the solves
+    let mut optimum = match f.reported[k] {
+        Some(i) => select(&problem, &[&f.records[i].solve])?,
+        None => select(&problem, &local)?,
+    };
     let found: Vec<LocalOptimum> = local_optima(&local, b, s.slp.feasibility);
     optimum.starts = local.len();
     optimum.starts_at_best = found
