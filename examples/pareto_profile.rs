@@ -28,7 +28,10 @@ impl<E: Send> Runner<E> for Log {
             s.result.iterations,
             dt,
             s.objective,
-            format!("{:?}", s.result.termination),
+            format!(
+                "{:?} power {:.9e} violation {:.3e}",
+                s.result.termination, s.power_w, s.violation
+            ),
         ));
         Ok(s)
     }

@@ -259,12 +259,16 @@ fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
     // Truth: the closed-form branches (golden section), at every budget;
     // the polish takes each budget's best from the rounds' (stopped at
     // 30 times the solver's tolerance) to 1e-9, and both branches are
-    // kept at every budget.
+    // kept at every budget, the other to the rounds' accuracy.
     let s = settings();
     let near = |t: Option<f64>, want: f64| t.is_some_and(|t| (t / want - 1.0).abs() < 1e-12);
     assert!(near(s.polish_tolerance, 1e-11) && near(s.round_tolerance, 3e-5));
     let b = grid();
     let f = two_basin_front(&b, &s);
+    // the branch that is not a budget's best is not polished: it stops at
+    // the rounds' tolerance, accurate to ten times it (as ACCURACY is to
+    // the solver's; 3.2e-5 at worst, at 0.3)
+    let rounds = 10.0 * s.round_tolerance.unwrap();
     for (k, &bk) in b.iter().enumerate() {
         let best = branch_a(bk).min(branch_b(bk));
         let got = f.objective_at(k).expect("a design at every budget");
@@ -272,7 +276,14 @@ fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
             (got - best).abs() <= POLISHED * best,
             "polished front at {bk}: {got} against {best}"
         );
-        assert_eq!(f.branches_at(k, &s).len(), 2, "both branches kept at {bk}");
+        let branches = f.branches_at(k, &s);
+        assert_eq!(branches.len(), 2, "both branches kept at {bk}");
+        let other = branch_a(bk).max(branch_b(bk));
+        let j = f.records[branches[1]].solve.objective;
+        assert!(
+            (j - other).abs() <= rounds * other,
+            "the other branch at {bk}: {j} against {other}"
+        );
     }
 }
 

@@ -19,8 +19,12 @@ pub struct ParetoPoint {
     /// Budget (W).
     pub power_budget_w: f64,
     /// The optimum there: the best design the budget allows of every
-    /// design the front found, tie-broken; its `local_optima` are the
-    /// distinct optima solved at this budget.
+    /// design the front found, or where one within the solver's tolerance
+    /// of it draws markedly less power, the least-power one
+    /// ([`front::Front::reported`]), tie-broken. Its `local_optima` are the
+    /// distinct optima solved at this budget: the best polished, the others
+    /// solved to the rounds' tolerance ([`FrontSettings::round_tolerance`],
+    /// 3e-5 of the merit), so within about that of their optima.
     pub optimum: Optimum,
 }
 
