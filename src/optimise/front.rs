@@ -14,9 +14,12 @@
 //! the objective at most a target, [`LeastPower`]) at each budget's
 //! objective. The front is the lower envelope of every design found: at
 //! each budget the best design whose power it allows, so it cannot rise
-//! with the budget. A fold is where the continuation of a budget's best
-//! does not reach the next budget's best; it is then located by bisection
-//! on the budget, each side continued from its own branch.
+//! with the budget; each budget reports that design, or where one within
+//! the solver's tolerance of it draws markedly less power (the budget not
+//! active), the least-power one ([`Front::reported`]). A fold is where the
+//! continuation of a budget's best does not reach the next budget's best;
+//! it is then located by bisection on the budget, each side continued from
+//! its own branch.
 //!
 //! Determinism: which jobs run depends only on the results of earlier
 //! rounds, each job's result only on its start, and every choice breaks
@@ -623,7 +626,8 @@ impl<B: ?Sized> Rounds<'_, B> {
 /// The best design budget `budget_w` allows among `records`: the least
 /// objective, ties to the earlier job. A budget allows every design a
 /// smaller one does, so the envelope cannot rise with the budget (a
-/// tie-break towards less power among near-equal objectives could).
+/// tie-break towards less power among near-equal objectives could: the
+/// report's choice, [`reported`], guards against it and is not fed back).
 fn envelope(records: &[Record], budget_w: f64, s: &FrontSettings) -> Option<usize> {
     (0..records.len())
         .filter(|&i| records[i].solve.feasible_at(budget_w, s.slp.feasibility))
