@@ -19,8 +19,12 @@ pub struct ParetoPoint {
     /// Budget (W).
     pub power_budget_w: f64,
     /// The optimum there: the best design the budget allows of every
-    /// design the front found, tie-broken; its `local_optima` are the
-    /// distinct optima solved at this budget.
+    /// design the front found, or where one within the solver's tolerance
+    /// of it draws markedly less power, the least-power one
+    /// ([`front::Front::reported`]), tie-broken. Its `local_optima` are the
+    /// distinct optima solved at this budget: the best polished, the others
+    /// solved to the rounds' tolerance ([`FrontSettings::round_tolerance`],
+    /// 3e-5 of the merit), so within about that of their optima.
     pub optimum: Optimum,
 }
 
@@ -310,22 +314,18 @@ fn point(
     let b = f.budgets_w[k];
     let spec_b = spec.with_budget(b);
     let problem = DesignProblem { ev, spec: &spec_b };
-    let mut solves: Vec<&Solve> = f
+    let local: Vec<&Solve> = f
         .records
         .iter()
         .filter(|r| r.job.budget == k && s.local_solve(r))
         .map(|r| &r.solve)
         .collect();
-    if let Some(best) = f.best[k] {
-        // the envelope's best first: it is the best the budget allows
-        solves.insert(0, &f.records[best].solve);
-    }
-    let mut optimum = select(&problem, &solves)?;
-    let local: Vec<&Solve> = solves
-        .iter()
-        .skip(f.best[k].is_some() as usize)
-        .copied()
-        .collect();
+    // the reported design (the envelope's best to the solver's tolerance
+    // at the least power); without one, the least violation of the solves
+    let mut optimum = match f.reported[k] {
+        Some(i) => select(&problem, &[&f.records[i].solve])?,
+        None => select(&problem, &local)?,
+    };
     let found: Vec<LocalOptimum> = local_optima(&local, b, s.slp.feasibility);
     optimum.starts = local.len();
     optimum.starts_at_best = found
