@@ -99,12 +99,12 @@ impl Point {
         [row_value(&self.rows[0], v), row_value(&self.rows[1], v)]
     }
 
-    /// The step at `t` with positions `z`, velocities `v`, the previous
-    /// step's velocities `v_prev`: its velocity (and the previous one's)
-    /// computed only where kept, as the largest sample's neighbours; the
-    /// kept samples are those [`Point::sample`] gives.
-    fn track(&mut self, t: f64, z: &[f64], v: &[f64], v_prev: &[f64]) {
-        let p = self.position(z);
+    /// The step at `t` with position `p` (of [`Point::position`]),
+    /// velocities `v`, the previous step's velocities `v_prev`: its
+    /// velocity (and the previous one's) computed only where kept, as the
+    /// largest sample's neighbours; the kept samples are those
+    /// [`Point::sample`] gives.
+    fn track(&mut self, t: f64, p: [f64; 2], v: &[f64], v_prev: &[f64]) {
         // `prev` holds its velocity only once it is kept
         let sample = |pt: &Point| Sample {
             t,
@@ -209,6 +209,99 @@ fn max_on_step(a: Sample, b: Sample) -> (f64, f64) {
     (at(s), a.t + s * h)
 }
 
+/// The points' rows as dense columns, eight rows a block (the last block
+/// padded with rows of zeros): block after block, in a block coordinate
+/// after coordinate, the eight rows' coefficients of it (zeros where a
+/// row has no term), for rows of many terms over few coordinates (a
+/// reduced model's disks), where one broadcast of a coordinate serves
+/// eight rows.
+#[derive(Debug, Clone)]
+struct DenseRows {
+    n: usize,
+    rows: usize,
+    coefs: Vec<f64>,
+    /// The rows' values, eight a block.
+    sums: Vec<f64>,
+}
+
+impl DenseRows {
+    /// The rows over coordinates `0..n`, or `None` where the sparse sums
+    /// are cheaper (few terms a row) or a row's terms are not in
+    /// ascending coordinates (its sums then not in the dense order).
+    fn of(rows: &[&Row]) -> Option<Self> {
+        let n = rows.iter().flat_map(|r| r.iter().map(|t| t.0 + 1)).max()?;
+        let terms: usize = rows.iter().map(|r| r.len()).sum();
+        let blocks = rows.len().div_ceil(8);
+        let ascending = rows.iter().all(|r| r.windows(2).all(|w| w[0].0 < w[1].0));
+        // a block's coordinate about eight instructions, a sparse term nine
+        if !ascending || blocks * 8 * n > 9 * terms {
+            return None;
+        }
+        let mut coefs = vec![0.0; blocks * 8 * n];
+        for (r, row) in rows.iter().enumerate() {
+            for &(k, c) in row.iter() {
+                coefs[(r / 8 * n + k) * 8 + r % 8] = c;
+            }
+        }
+        Some(DenseRows {
+            n,
+            rows: rows.len(),
+            coefs,
+            sums: vec![0.0; blocks * 8],
+        })
+    }
+
+    /// Each row's [`row_value`] at `z`, in `sums`, or `false` (then take
+    /// the sparse sums). The dense sum adds `0 z_k` where a row has no
+    /// term: with `z_k` finite that is a zero, and adding a zero to a
+    /// partial sum changes it only if the sum is itself a zero (its
+    /// sign); so, by induction over the terms in order, each dense sum is
+    /// the sparse one or both are zeros. A `z_k` that is not finite makes
+    /// every dense sum not finite (each has a product with it, a NaN or
+    /// an infinity). Hence `false` where a row's sum is a zero or not
+    /// finite, else the same bits.
+    #[inline(always)]
+    fn values(&mut self, z: &[f64]) -> bool {
+        let z = &z[..self.n];
+        for (block, sums) in self
+            .coefs
+            .chunks_exact(8 * self.n)
+            .zip(self.sums.chunks_exact_mut(8))
+        {
+            // `row_value`'s sum starts at -0.0 (`f64`'s `Sum`)
+            let mut acc = [-0.0f64; 8];
+            for (c, &zk) in block.chunks_exact(8).zip(z) {
+                for l in 0..8 {
+                    acc[l] += c[l] * zk;
+                }
+            }
+            sums.copy_from_slice(&acc);
+        }
+        // a zero or an exponent of all ones, counted (no short circuit)
+        let odd = |s: &f64| (*s == 0.0 || !s.to_bits() & (0x7ff << 52) == 0) as usize;
+        self.sums[..self.rows].iter().map(odd).sum::<usize>() == 0
+    }
+}
+
+/// A step's tracking run through [`pulp::Arch::dispatch`], so that the
+/// dense rows' sums use the CPU's widest vectors: the same operations in
+/// the same order, so the same bits.
+struct Track<'a> {
+    tracker: &'a mut Tracker,
+    z: &'a [f64],
+    v: &'a [f64],
+    t: f64,
+}
+
+impl pulp::WithSimd for Track<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        self.tracker.track_here(self.z, self.v, self.t)
+    }
+}
+
 /// Tracks the disks and the damper supports of a run.
 #[derive(Debug, Clone)]
 pub struct Tracker {
@@ -218,6 +311,9 @@ pub struct Tracker {
     /// The last tracked step's velocities (the points' samples keep
     /// their positions only, until one is kept).
     v_prev: Vec<f64>,
+    /// The points' position rows (disks then supports, x and y), dense,
+    /// where that is cheaper.
+    dense: Option<DenseRows>,
 }
 
 impl Tracker {
@@ -239,11 +335,13 @@ impl Tracker {
                 best_distance: 0.0,
             }
         };
+        let rows: Vec<&Row> = disks.iter().chain(supports).flatten().collect();
         let mut t = Tracker {
             disks: disks.iter().map(point).collect(),
             supports: supports.iter().map(point).collect(),
             profile: profile.clone(),
             v_prev: v.to_vec(),
+            dense: DenseRows::of(&rows),
         };
         for p in t.disks.iter_mut().chain(t.supports.iter_mut()) {
             p.prev = p.sample(0.0, z, v);
@@ -253,8 +351,26 @@ impl Tracker {
 
     /// The state `z`, `v` at time `t`.
     pub fn track(&mut self, z: &[f64], v: &[f64], t: f64) {
-        for p in self.disks.iter_mut().chain(self.supports.iter_mut()) {
-            p.track(t, z, v, &self.v_prev);
+        pulp::Arch::new().dispatch(Track {
+            tracker: self,
+            z,
+            v,
+            t,
+        })
+    }
+
+    /// [`Tracker::track`] in [`Track`]'s vectorised context.
+    #[inline(always)]
+    fn track_here(&mut self, z: &[f64], v: &[f64], t: f64) {
+        let dense = self.dense.as_mut().is_some_and(|d| d.values(z));
+        let sums = self.dense.as_ref().filter(|_| dense).map(|d| &d.sums);
+        let points = self.disks.iter_mut().chain(self.supports.iter_mut());
+        for (i, p) in points.enumerate() {
+            let at = match sums {
+                Some(s) => [s[2 * i] - p.origin[0], s[2 * i + 1] - p.origin[1]],
+                None => p.position(z),
+            };
+            p.track(t, at, v, &self.v_prev);
         }
         self.v_prev.copy_from_slice(v);
     }
@@ -310,6 +426,100 @@ mod tests {
         let peak = tr.refined().disks[0];
         assert!((peak.time_s - 0.3).abs() < 2e-3, "{peak:?}");
         assert!((peak.distance_m - 2.0).abs() < 1e-5, "{peak:?}");
+    }
+
+    // Truth: `row_value`, each row's terms summed in order (the sparse
+    // sums the tracker took before its dense rows): the dense rows give
+    // every row's value to the bit or decline (then the tracker takes the
+    // sparse sums), and decline where a coordinate is not finite; the
+    // tracker with its dense rows and without them keeps the same peaks to
+    // the bit over a run of states with zeros of both signs, rows whose
+    // sums end in a zero, and one infinite coordinate.
+    #[test]
+    fn the_dense_rows_are_the_sparse_sums_to_the_bit() {
+        let value = |i: usize, k: usize| match (i * 7 + k * 3) % 13 {
+            0 => 0.0,
+            1 => -0.0,
+            j => (j as f64 - 6.4) * 1.3f64.powi((i % 7) as i32) / (k + 1) as f64,
+        };
+        let n = 11;
+        // nine rows (two blocks), many terms each; the last two rows
+        // cancel to a zero at z = (1, 1, ...)
+        let mut rows: Vec<Row> = (0..7)
+            .map(|r| {
+                (0..n)
+                    .filter(|k| (k + r) % 4 != 0)
+                    .map(|k| (k, value(k, r)))
+                    .collect()
+            })
+            .collect();
+        rows.push(vec![(0, 1.5), (3, -1.5), (10, 2.0)]);
+        rows.push(vec![(1, -0.5), (2, 0.5), (9, 0.0), (10, 1.0)]);
+        rows.push(vec![(4, 1.0)]);
+        let refs: Vec<&Row> = rows.iter().collect();
+        let mut dense = DenseRows::of(&refs).expect("many terms a row");
+        let mut declined = 0;
+        for case in 0..40 {
+            let mut z: Vec<f64> = (0..n).map(|k| value(k + case, case % 5)).collect();
+            if case % 10 == 3 {
+                z = vec![1.0; n];
+            }
+            if case == 17 {
+                z[5] = f64::INFINITY;
+            }
+            if !dense.values(&z) {
+                declined += 1;
+                continue;
+            }
+            assert_ne!(case, 17, "an infinite coordinate declines");
+            for (r, row) in rows.iter().enumerate() {
+                let sparse = row_value(row, &z);
+                assert_eq!(
+                    dense.sums[r].to_bits(),
+                    sparse.to_bits(),
+                    "case {case}, row {r}"
+                );
+            }
+        }
+        assert!(declined >= 4, "the zero sums and the infinity decline");
+        // rows of one term each over many coordinates (a full model's
+        // DOFs) stay sparse
+        let single: Vec<Row> = (0..8).map(|k| vec![(7 * k, 1.0)]).collect();
+        assert!(DenseRows::of(&single.iter().collect::<Vec<_>>()).is_none());
+        // the tracker itself, dense and sparse, on the same states
+        let profile = SpeedProfile::Constant(1.0);
+        let points: Vec<[Row; 2]> = (0..4)
+            .map(|p| [rows[2 * p].clone(), rows[2 * p + 1].clone()])
+            .collect();
+        let (disks, supports) = points.split_at(2);
+        let z0 = vec![0.0; n];
+        let mut a = Tracker::new(disks, supports, &z0, &z0, &profile);
+        assert!(a.dense.is_some());
+        let mut b = a.clone();
+        b.dense = None;
+        for step in 1..60 {
+            let t = 0.01 * step as f64;
+            let z: Vec<f64> = (0..n)
+                .map(|k| match step % 9 {
+                    4 => 1.0,
+                    5 if k == 2 => f64::INFINITY,
+                    _ => value(k + step, step % 3) * (1.0 + t),
+                })
+                .collect();
+            let v: Vec<f64> = (0..n).map(|k| value(k + 2 * step, 1)).collect();
+            a.track(&z, &v, t);
+            b.track(&z, &v, t);
+        }
+        let (pa, pb) = (a.refined(), b.refined());
+        for (x, y) in pa
+            .disks
+            .iter()
+            .chain(&pa.supports)
+            .zip(pb.disks.iter().chain(&pb.supports))
+        {
+            assert_eq!(x.distance_m.to_bits(), y.distance_m.to_bits());
+            assert_eq!(x.time_s.to_bits(), y.time_s.to_bits());
+        }
     }
 
     // Truth: the refined peak is the largest sample's distance or the

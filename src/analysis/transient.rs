@@ -1381,18 +1381,25 @@ fn largest_abs(x: &[f64]) -> f64 {
 struct Packed {
     n: usize,
     groups: usize,
+    /// Its [`strips`], listed once (not an iterator's chain a call).
+    strips: Vec<(usize, usize)>,
     data: Vec<f64>,
 }
 
-/// The strips of `n` rows [`add_groups`] takes, `(first row, rows)`: 16
-/// rows at a time (four AVX registers of sums), then one of 8 and of 4
-/// where they fit, the last rows one by one.
-fn strips(n: usize) -> impl Iterator<Item = (usize, usize)> {
-    let (sixteens, rest) = (n / 16, n % 16);
-    let eight = rest / 8;
+/// The strips of `n` rows [`add_groups`] takes for groups of `k` columns,
+/// `(first row, rows)`: for one or two columns 28 rows at a time (seven AVX
+/// registers of sums, so that each factor's broadcast and each group's
+/// loop serve 28 rows; with more columns the compiler spills them), else
+/// 16 (four registers); then one of 16, of 8 and of 4 where they fit, the
+/// last rows one by one.
+fn strips(n: usize, k: usize) -> impl Iterator<Item = (usize, usize)> {
+    let (wides, rest) = if k <= 2 { (n / 28, n % 28) } else { (0, n) };
+    let sixteens = rest / 16;
+    let eight = (rest % 16) / 8;
     let four = (rest % 8) / 4;
     let ones = rest % 4;
-    let widths = std::iter::repeat_n(16, sixteens)
+    let widths = std::iter::repeat_n(28, wides)
+        .chain(std::iter::repeat_n(16, sixteens))
         .chain(std::iter::repeat_n(8, eight))
         .chain(std::iter::repeat_n(4, four))
         .chain(std::iter::repeat_n(1, ones));
@@ -1411,14 +1418,20 @@ impl Packed {
         column: impl Fn(usize, usize) -> &'a [f64],
     ) -> Self {
         let mut data = Vec::with_capacity(n * groups * K);
-        for (i0, w) in strips(n) {
+        let strips: Vec<(usize, usize)> = strips(n, K).collect();
+        for &(i0, w) in &strips {
             for p in 0..groups {
                 for k in 0..K {
                     data.extend_from_slice(&column(p, k)[i0..i0 + w]);
                 }
             }
         }
-        Packed { n, groups, data }
+        Packed {
+            n,
+            groups,
+            strips,
+            data,
+        }
     }
 }
 
@@ -1435,11 +1448,14 @@ fn add_groups<const K: usize>(out: &mut [f64], a: &Packed, x: &[f64]) {
     assert_eq!(n, a.n, "packed for this length");
     let x = &x[..K * a.groups];
     let mut at = 0;
-    for (i0, w) in strips(n) {
+    for &(i0, w) in &a.strips {
         let len = K * w * a.groups;
         let block = &a.data[at..at + len];
         at += len;
         match w {
+            // (only groups of one or two columns take 28 rows: the arm is
+            // not compiled for the others)
+            28 if K <= 2 => add_groups_strip::<K, 28>(&mut out[i0..i0 + 28], block, x),
             16 => add_groups_strip::<K, 16>(&mut out[i0..i0 + 16], block, x),
             8 => add_groups_strip::<K, 8>(&mut out[i0..i0 + 8], block, x),
             4 => add_groups_strip::<K, 4>(&mut out[i0..i0 + 4], block, x),
@@ -1455,6 +1471,21 @@ fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f6
     let out: &mut [f64; W] = out.try_into().expect("a strip of W rows");
     let mut acc = *out;
     for (g, xs) in block.chunks_exact(K * W).zip(x.chunks_exact(K)) {
+        if W == 28 {
+            // a row at a time (a register of four): its group's sum, then
+            // the add to `acc` (the same operations as below), so that the
+            // wide strip holds its sums, the factors and one product
+            let cols: [&[f64; W]; K] =
+                std::array::from_fn(|k| g[k * W..(k + 1) * W].try_into().expect("W rows"));
+            for l in 0..W {
+                let mut t = cols[0][l] * xs[0];
+                for k in 1..K {
+                    t += cols[k][l] * xs[k];
+                }
+                acc[l] += t;
+            }
+            continue;
+        }
         let mut t = [0.0f64; W];
         for k in 0..K {
             let col: &[f64; W] = g[k * W..(k + 1) * W].try_into().expect("W rows");
@@ -1546,8 +1577,8 @@ fn constant_part(
         // groups is finite (a NaN or an infinity times +0 is not a zero)
         let mut inf = 0u64;
         let exp = |v: f64| (!v.to_bits() & (0x7ff << 52) == 0) as u64;
-        let (terms, qts) = (&mut terms[..2 * n], &qt[..n]);
-        for (((x, j), (pa, pv)), &sc) in terms
+        let qts = &qt[..n];
+        for (((x, j), (pa, pv)), &sc) in terms[..2 * n]
             .chunks_exact_mut(2)
             .zip(qts)
             .zip(pa.iter().zip(pv))
@@ -1559,16 +1590,14 @@ fn constant_part(
             // (a finite x2 has a finite pv: 0 times infinity is a NaN)
             inf |= exp(*pa) | exp(x2);
         }
-        let full = || {
-            let mut x3 = vec![0.0; 3 * n];
+        let full = |x3: &mut [f64]| {
             for ((x, j), (pa, pv)) in x3.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
                 x[0] = -pa;
                 x[1] = -pv;
                 x[2] = -w_t * pv - k * j;
             }
-            x3
         };
-        add_pairs(c, &ops.ops, pairs, &terms[..2 * n], inf == 0, full, acc);
+        add_pairs(c, &ops.ops, pairs, &mut terms[..3 * n], inf == 0, full, acc);
     } else if ops.gyro.is_some() {
         for ((x, j), (pa, pv)) in terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
             x[0] = -pa;
@@ -1594,33 +1623,37 @@ fn constant_part(
 /// comes out the full sums' value or both are zeros. Where an entry is a
 /// zero or a factor is not finite, the full sums are taken
 /// ([`add_pairs_exact`]): the same bits always (a NaN's sign and payload
-/// apart, which the compiler's order of operands decides). `finite`:
-/// whether every factor of `x3` is finite; `start`, scratch of `out`'s
-/// length.
+/// apart, which the compiler's order of operands decides). `terms`: the
+/// pairs' factors in its first two a group, on the full sums' path the
+/// full factors (three a group, put there by `x3`: scratch kept from step
+/// to step, no allocation); `finite`: whether every factor of the full
+/// groups is finite; `start`, scratch of `out`'s length.
 #[inline(always)]
 fn add_pairs(
     out: &mut [f64],
     a: &Packed,
     pairs: &Pairs,
-    x2: &[f64],
+    terms: &mut [f64],
     finite: bool,
-    x3: impl FnOnce() -> Vec<f64>,
+    x3: impl FnOnce(&mut [f64]),
     start: &mut [f64],
 ) {
     start.copy_from_slice(out);
-    add_groups::<2>(out, a, x2);
+    add_groups::<2>(out, a, &terms[..2 * a.groups]);
     if finite && !any_zero(out) {
         return;
     }
     out.copy_from_slice(start);
-    add_pairs_exact(out, a, pairs, &x3());
+    let x3s = &mut terms[..3 * a.groups];
+    x3(x3s);
+    add_pairs_exact(out, a, pairs, x3s);
 }
 
 /// [`add_groups`]`::<3>` from the pairs of [`add_pairs`], the zeros of
 /// each group put back: the full sums, zeros' signs and all.
 fn add_pairs_exact(out: &mut [f64], a: &Packed, pairs: &Pairs, x3: &[f64]) {
     let mut at = 0;
-    for (i0, w) in strips(out.len()) {
+    for &(i0, w) in &a.strips {
         let block = &a.data[at..at + 2 * w * a.groups];
         at += 2 * w * a.groups;
         for (l, o) in out[i0..i0 + w].iter_mut().enumerate() {
@@ -3386,7 +3419,8 @@ mod tests {
     // Truth: the sums of one pass over `out` per group, in order (`out[i]
     // += c0[i] x0 + c1[i] x1 + ...`, the step's loops before the packed
     // strips): the packed strips give them to the bit for every length
-    // 0-40 (each strip width and the rows one by one) and group size,
+    // 0-60 (each strip width, 28 rows (one or two columns) to 4, and the
+    // rows one by one) and group size,
     // zeros of either sign among the factors.
     #[test]
     fn the_packed_strips_sum_as_one_pass_a_group() {
@@ -3418,7 +3452,7 @@ mod tests {
                 assert_eq!(a.to_bits(), b.to_bits(), "n {n}, K {K}, groups {groups}");
             }
         }
-        for n in 0..41 {
+        for n in 0..61 {
             for groups in [0, 1, 5, 17] {
                 check::<1>(n, groups);
                 check::<2>(n, groups);
@@ -3431,7 +3465,7 @@ mod tests {
     // Truth: `add_groups::<3>` over the full groups `(m, c, h)` (the step's
     // sums before the pairs, themselves one pass a group: the test above),
     // with the +0 column of each group written out: the pairs give them to
-    // the bit, zeros' signs included, for every length 1-40, columns of
+    // the bit, zeros' signs included, for every length 1-60, columns of
     // either kind, both +0, zeros of both signs among the entries, the
     // factors and the starting values (sums that end in a zero, where the
     // full sums are taken), and NaN and infinite factors (`+0 x` is then
@@ -3443,7 +3477,7 @@ mod tests {
             1 => -0.0,
             j => (j as f64 - 9.7) * 1.37f64.powi((a % 9) as i32) / (b + 1) as f64,
         };
-        for n in 1..41 {
+        for n in 1..61 {
             for groups in [0, 1, 6, 17] {
                 for case in 0..4 {
                     // column kinds: which of c and h is +0 (both for kind 2)
@@ -3509,13 +3543,15 @@ mod tests {
                     let finite = x3.iter().all(|v| v.is_finite());
                     let mut out = start.clone();
                     let mut scratch = vec![0.0; n];
+                    let mut terms = vec![f64::NAN; 3 * groups];
+                    terms[..2 * groups].copy_from_slice(&x2);
                     add_pairs(
                         &mut out,
                         &packed,
                         &pairs,
-                        &x2,
+                        &mut terms,
                         finite,
-                        || x3.clone(),
+                        |t| t.copy_from_slice(&x3),
                         &mut scratch,
                     );
                     let mut exact = start.clone();
@@ -3561,6 +3597,51 @@ mod tests {
         assert_eq!(p.second, vec![false, true]);
         let zeros: Vec<u64> = (0..3).map(|i| p.left_out(1, i).to_bits()).collect();
         assert_eq!(zeros, [0, (-0.0f64).to_bits(), 0]);
+    }
+
+    // Truth: the correction written out a row at a time (`dq[i] = c[i] -
+    // qt[i] + z0[i] g0 + ... + z3[i] g3`, `qt[i] += dq[i]`, the step's loop
+    // before the largest was taken in it) and then one running maximum of
+    // `|dq|` from 0: the fused pass gives the same `dq`, `qt` and largest
+    // to the bit, for every length round the quads, zeros of both signs,
+    // NaNs and infinities among the entries (a NaN matched by a NaN).
+    #[test]
+    fn the_correction_takes_its_largest_as_a_second_pass_would() {
+        let value = |i: usize, k: usize| match (i * 11 + k * 5) % 23 {
+            0 => 0.0,
+            1 => -0.0,
+            2 if k == 3 => f64::NAN,
+            3 if k == 4 => f64::INFINITY,
+            j => (j as f64 - 11.3) * 1.21f64.powi((i % 13) as i32) / (k + 1) as f64,
+        };
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
+        for n in 0..27 {
+            for case in 0..6 {
+                let z = Mat::<f64>::from_fn(n, 4, |i, j| value(i + case, j + 5));
+                let g: Vec<f64> = (0..4).map(|j| value(j + 2 * case, 7)).collect();
+                let c: Vec<f64> = (0..n).map(|i| value(i, case)).collect();
+                let qt0: Vec<f64> = (0..n).map(|i| value(i + 3, case + 1)).collect();
+                let (mut qt, mut written) = (qt0.clone(), qt0.clone());
+                let mut truth = vec![0.0; n];
+                for i in 0..n {
+                    let d = c[i] - written[i]
+                        + z[(i, 0)] * g[0]
+                        + z[(i, 1)] * g[1]
+                        + z[(i, 2)] * g[2]
+                        + z[(i, 3)] * g[3];
+                    truth[i] = d;
+                    written[i] += d;
+                }
+                let largest = truth.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let mut dq = vec![0.0; n];
+                let got = dense_correction(&z, &c, &mut qt, &mut dq, &g);
+                assert_eq!(got.to_bits(), largest.to_bits(), "n {n}, case {case}");
+                for i in 0..n {
+                    assert!(same(dq[i], truth[i]), "n {n}, case {case}, row {i}");
+                    assert!(same(qt[i], written[i]), "n {n}, case {case}, row {i}");
+                }
+            }
+        }
     }
 
     #[test]
