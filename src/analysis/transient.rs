@@ -3600,13 +3600,14 @@ mod tests {
     }
 
     // Truth: the correction written out a row at a time (`dq[i] = c[i] -
-    // qt[i] + z0[i] g0 + ... + z3[i] g3`, `qt[i] += dq[i]`, the step's loop
-    // before the largest was taken in it) and then one running maximum of
-    // `|dq|` from 0: the fused pass gives the same `dq`, `qt` and largest
-    // to the bit, for every length round the quads, zeros of both signs,
-    // NaNs and infinities among the entries (a NaN matched by a NaN).
+    // qt[i] + z0[i] g0 + ... + z3[i] g3`, `qt[i] += dq[i]`) and one running
+    // maximum of `|dq|` from 0 (`f64::max`): `dense_correction` (its four
+    // columns' loop and `largest_abs`'s lanes) gives the same `dq`, `qt`
+    // and largest to the bit, for every length round the lanes, zeros of
+    // both signs, NaNs and infinities among the entries (a NaN matched by
+    // a NaN).
     #[test]
-    fn the_correction_takes_its_largest_as_a_second_pass_would() {
+    fn the_dense_correction_is_the_written_out_correction_to_the_bit() {
         let value = |i: usize, k: usize| match (i * 11 + k * 5) % 23 {
             0 => 0.0,
             1 => -0.0,
