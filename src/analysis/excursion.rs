@@ -104,6 +104,7 @@ impl Point {
     /// velocity (and the previous one's) computed only where kept, as the
     /// largest sample's neighbours; the kept samples are those
     /// [`Point::sample`] gives.
+    #[inline(always)]
     fn track(&mut self, t: f64, p: [f64; 2], v: &[f64], v_prev: &[f64]) {
         // `prev` holds its velocity only once it is kept
         let sample = |pt: &Point| Sample {
@@ -349,8 +350,13 @@ impl Tracker {
         t
     }
 
-    /// The state `z`, `v` at time `t`.
+    /// The state `z`, `v` at time `t`: the dense rows' sums in a
+    /// vectorised context, the sparse ones (a full model's rows of one
+    /// term) without its dispatch.
     pub fn track(&mut self, z: &[f64], v: &[f64], t: f64) {
+        if self.dense.is_none() {
+            return self.track_here(z, v, t);
+        }
         pulp::Arch::new().dispatch(Track {
             tracker: self,
             z,
