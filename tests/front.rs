@@ -266,9 +266,9 @@ fn the_polished_front_is_the_closed_form_front_to_the_polish_tolerance() {
     let b = grid();
     let f = two_basin_front(&b, &s);
     // the branch that is not a budget's best is not polished: it stops at
-    // the rounds' tolerance, accurate to ten times it (as ACCURACY is to
-    // the solver's; 3.2e-5 at worst, at 0.3)
-    let rounds = 10.0 * s.round_tolerance.unwrap();
+    // the rounds' tolerance, accurate to twice it (3.2e-5 at worst, at 0.3:
+    // the stopping test is on the merit's step, not on the objective)
+    let rounds = 2.0 * s.round_tolerance.unwrap();
     for (k, &bk) in b.iter().enumerate() {
         let best = branch_a(bk).min(branch_b(bk));
         let got = f.objective_at(k).expect("a design at every budget");

@@ -1119,7 +1119,7 @@ fn early_end_of(
     let (mut crit, known) = critical_speeds_of(p, vec![]);
     let (own, known_own) = critical_speeds_of(p, dampers);
     crit.extend(own);
-    EarlyEnd::past(&m.profile, &crit, known.min(known_own))
+    EarlyEnd::past(&m.profile, &crit, known.min(known_own), &[])
 }
 
 // Truth: the whole run. A run-up ended early (past every resonance, its
@@ -1225,10 +1225,12 @@ fn past_where_a_run_up_ends_the_steady_response_is_within_a_quarter_of_its_peak(
     }
 }
 
-// Truth: the rule itself, case by case. No early end where a resonance
-// lies within the margin of the profile's end (below or above it), where
-// the Campbell diagram does not reach that far, or where the speed does not
-// rise; past the top critical speed by the margin otherwise.
+// Truth: the rule itself, case by case, its single-mode ratios worked by
+// hand. No early end where a resonance or a window edge lies within the
+// margin of the profile's end (below or above it), where a mode above (or
+// the Campbell diagram's end) lifts the forced response more than twice,
+// where the diagram does not reach that far, or where the speed does not
+// rise; past the top critical speed or edge by the margin otherwise.
 #[test]
 fn a_run_up_ends_early_only_past_every_resonance_it_reaches() {
     let ramp = SpeedProfile::Ramp {
@@ -1237,9 +1239,14 @@ fn a_run_up_ends_early_only_past_every_resonance_it_reaches() {
         duration: 5.0,
     };
     let m = 1.0 + EARLY_END_MARGIN;
-    let past = |crit: &[f64], known: f64| EarlyEnd::past(&ramp, crit, known).map(|e| e.past_rad_s);
+    let past =
+        |crit: &[f64], known: f64| EarlyEnd::past(&ramp, crit, known, &[]).map(|e| e.past_rad_s);
     assert_eq!(past(&[300.0, 350.0, 900.0], 1000.0), Some(350.0 * m));
-    assert_eq!(past(&[], 1000.0), Some(200.0 * m));
+    assert_eq!(
+        past(&[], 1000.0),
+        None,
+        "no resonance, but the forced response rises 6.6 times from 220 to 500"
+    );
     assert_eq!(
         past(&[300.0, 470.0], 1000.0),
         None,
@@ -1255,14 +1262,49 @@ fn a_run_up_ends_early_only_past_every_resonance_it_reaches() {
         None,
         "modes not known up to the end's margin"
     );
+    // the undamped single-mode response w^2 / (wc^2 - w^2), by hand: a
+    // mode at 560 lifts it 2.44 times from 440 to 500 (review15), one at
+    // 2000 by 1.31, one at 1000 (the diagram's end) by 1.39
+    assert_eq!(
+        past(&[300.0, 400.0, 560.0], 1000.0),
+        None,
+        "a mode above the end that lifts the forced response"
+    );
+    assert_eq!(
+        past(&[300.0, 400.0], 560.0),
+        None,
+        "the Campbell diagram ends where a mode may lift it"
+    );
+    assert_eq!(past(&[300.0, 400.0, 2000.0], 1000.0), Some(400.0 * m));
+    let edged =
+        |edges: &[f64]| EarlyEnd::past(&ramp, &[300.0, 400.0], 2000.0, edges).map(|e| e.past_rad_s);
+    assert_eq!(
+        edged(&[250.0, 420.0]),
+        Some(420.0 * m),
+        "past a window's edge"
+    );
+    assert_eq!(edged(&[250.0, 480.0]), None, "a window's edge near the end");
+    assert_eq!(
+        edged(&[250.0, 600.0]),
+        Some(400.0 * m),
+        "an edge beyond the end"
+    );
     let down = SpeedProfile::Ramp {
         from: 500.0,
         to: 200.0,
         duration: 5.0,
     };
-    assert_eq!(EarlyEnd::past(&down, &[300.0], 1000.0), None, "a run-down");
+    assert_eq!(
+        EarlyEnd::past(&down, &[300.0], 1000.0, &[]),
+        None,
+        "a run-down"
+    );
     let table = SpeedProfile::Table(vec![(0.0, 200.0), (5.0, 500.0)]);
-    assert_eq!(EarlyEnd::past(&table, &[300.0], 1000.0), None, "a table");
+    assert_eq!(
+        EarlyEnd::past(&table, &[300.0], 1000.0, &[]),
+        None,
+        "a table"
+    );
 }
 
 // Truth: a fresh problem's trial, its runs made anew. A trial at a point

@@ -1459,7 +1459,8 @@ fn add_groups<const K: usize>(out: &mut [f64], a: &Packed, x: &[f64]) {
             16 => add_groups_strip::<K, 16>(&mut out[i0..i0 + 16], block, x),
             8 => add_groups_strip::<K, 8>(&mut out[i0..i0 + 8], block, x),
             4 => add_groups_strip::<K, 4>(&mut out[i0..i0 + 4], block, x),
-            _ => add_groups_strip::<K, 1>(&mut out[i0..i0 + 1], block, x),
+            1 => add_groups_strip::<K, 1>(&mut out[i0..i0 + 1], block, x),
+            _ => unreachable!("strips are 28 (one or two columns), 16, 8, 4 or 1 rows"),
         }
     }
 }

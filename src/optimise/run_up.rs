@@ -306,16 +306,21 @@ pub fn to_end(mut it: Integrator) -> Result<RunPeaks, AnalysisError> {
 }
 
 /// Where a rising run-up may end before its profile does, its peaks
-/// settled: beyond every resonance the profile reaches
-/// ([`EarlyEnd::past`]), once every tracked point (each disk and support)
-/// has stayed within [`EARLY_END_FRACTION`] of its own peak for two
-/// windows of [`EARLY_END_REVOLUTIONS`] revolutions each. There the forced
-/// response falls with the speed (no resonance ahead) and the start-up's
-/// and the resonance passage's free motion has decayed: in a linear rotor
-/// what is left can add at most twice that fraction, half the peak, so the
-/// peaks are those of the whole run; the margin is for the bearings'
-/// nonlinearity (benches/README.md, session 15: on lp_rotor every run so
-/// ended has the whole run's peaks, to the bit).
+/// settled: beyond every resonance the profile reaches and every window
+/// edge ([`EarlyEnd::past`]), once every tracked point (each disk and
+/// support) has stayed within [`EARLY_END_FRACTION`] of its own peak
+/// through three checks in a row: the first step past that speed, then
+/// each window of [`EARLY_END_REVOLUTIONS`] revolutions. There the
+/// start-up's and the resonance passages' free motion has decayed and the
+/// forced response may rise towards the profile's end by at most
+/// [`EARLY_END_RISE`] (the single-mode bound below, from the critical
+/// speeds above it and the Campbell diagram's end): in a linear rotor what
+/// is left then stays below half the peak, so the peaks are those of the
+/// whole run; the margin is for the bearings' nonlinearity. The critical
+/// speeds are those of the Campbell diagram's tracked branches, and
+/// sub-harmonic and ball-pass resonances of the clearance are not among
+/// them: validated on lp_rotor (benches/README.md, session 15: every run
+/// so ended has the whole run's peaks, to the bit; tests/run_up.rs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EarlyEnd {
     /// The speed past which the run may end (rad/s).
@@ -325,26 +330,37 @@ pub struct EarlyEnd {
 /// The fraction of each point's peak its motion must stay within for the
 /// run to end early.
 pub const EARLY_END_FRACTION: f64 = 0.25;
-/// Revolutions (at the speed then) of each of the two windows that must
-/// stay within it; at least [`EARLY_END_MIN_WINDOW_S`].
+/// Revolutions (at the speed then) of each window that must stay within
+/// it; at least [`EARLY_END_MIN_WINDOW_S`].
 pub const EARLY_END_REVOLUTIONS: f64 = 5.0;
 /// The shortest window (s).
 pub const EARLY_END_MIN_WINDOW_S: f64 = 0.05;
-/// How far beyond a critical speed (relative) its resonance may still
-/// peak: the bearings' clearance and Hertz law move lp_rotor's by about
-/// 1 %, the run-up's lag is in the windows' test.
+/// How far beyond a critical speed or a window edge (relative) its
+/// resonance or switch may still peak: the bearings' clearance and Hertz
+/// law move lp_rotor's critical speeds by about 1 %, the run-up's lag is
+/// in the windows' test.
 pub const EARLY_END_MARGIN: f64 = 0.1;
+/// The largest rise of the forced response from the end's speed to the
+/// profile's end that lets a run end: with [`EARLY_END_FRACTION`] it keeps
+/// what is left below half the peak.
+pub const EARLY_END_RISE: f64 = 2.0;
 
 impl EarlyEnd {
     /// For a run along `profile` of a rotor whose critical speeds
-    /// (rad/s, every whirl) are `critical_rad_s`, known up to `known_to_rad_s`:
-    /// `None` unless the profile rises only and every resonance it reaches
-    /// (a critical speed up to `1 + EARLY_END_MARGIN` times its end, all
-    /// known) lies `EARLY_END_MARGIN` below its end.
+    /// (rad/s, every whirl) are `critical_rad_s`, known up to `known_to_rad_s`,
+    /// with its dampers switched at `edges_rad_s`: `None` unless the profile
+    /// rises only, every resonance it reaches (a critical speed up to
+    /// `1 + EARLY_END_MARGIN` times its end, all known) and every edge
+    /// inside it lies `EARLY_END_MARGIN` below its end, and no mode above
+    /// (a critical speed beyond that, or one at the Campbell diagram's end,
+    /// where an unknown mode may lie) lifts the undamped single-mode
+    /// response `w^2 / (wc^2 - w^2)` from there to the end by more than
+    /// [`EARLY_END_RISE`].
     pub fn past(
         profile: &SpeedProfile,
         critical_rad_s: &[f64],
         known_to_rad_s: f64,
+        edges_rad_s: &[f64],
     ) -> Option<Self> {
         let SpeedProfile::Ramp { from, to, .. } = *profile else {
             return None;
@@ -355,11 +371,19 @@ impl EarlyEnd {
         }
         let top = critical_rad_s
             .iter()
+            .chain(edges_rad_s.iter().filter(|&&e| e < to))
             .copied()
             .filter(|&w| w <= reach)
             .fold(from, f64::max);
         let past = top * (1.0 + EARLY_END_MARGIN);
-        (past < to).then_some(EarlyEnd { past_rad_s: past })
+        let forced = |w: f64, wc: f64| w * w / (wc * wc - w * w);
+        let rises = critical_rad_s
+            .iter()
+            .copied()
+            .filter(|&w| w > reach)
+            .chain([known_to_rad_s])
+            .any(|wc| forced(to, wc) > EARLY_END_RISE * forced(past, wc));
+        (past < to && !rises).then_some(EarlyEnd { past_rad_s: past })
     }
 }
 

@@ -887,9 +887,9 @@ pub fn study(
 
 /// Where a run of design `d` along `profile` may end before the profile
 /// does ([`EarlyEnd`]): beyond its own and the bare rotor's (the first
-/// design's) critical speeds, every whirl (a window switches the dampers
-/// off, which moves them towards the bare rotor's), as far as both
-/// Campbell diagrams reach.
+/// design's) critical speeds, every whirl (a safeguard: a window switches
+/// the dampers, and the design's diagram is of the dampers on), and beyond
+/// its dampers' window edges, as far as both Campbell diagrams reach.
 fn early_end(designs: &[DesignResult], d: usize, profile: &SpeedProfile) -> Option<EarlyEnd> {
     let pair = [&designs[0], &designs[d]];
     let critical: Vec<f64> = pair
@@ -900,7 +900,12 @@ fn early_end(designs: &[DesignResult], d: usize, profile: &SpeedProfile) -> Opti
         .iter()
         .map(|r| r.campbell.speeds_rad_s.last().copied().unwrap_or(0.0))
         .fold(f64::INFINITY, f64::min);
-    EarlyEnd::past(profile, &critical, known)
+    let edges: Vec<f64> = windowed(&designs[d].dampers)
+        .windows
+        .iter()
+        .flat_map(|&(on, off)| [on, off])
+        .collect();
+    EarlyEnd::past(profile, &critical, known, &edges)
 }
 
 /// The study's groups of runs that share their factorisations, each
