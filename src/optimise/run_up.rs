@@ -618,7 +618,9 @@ impl RunUpProblem<'_> {
     fn runs(&self, x: &[f64]) -> Result<Vec<Vec<RunPeaks>>, AnalysisError> {
         let kept = {
             let mut t = self.trials.lock().expect("not poisoned");
-            t.iter().position(|b| b.x == x).map(|i| t.remove(i))
+            t.iter()
+                .position(|b| same_bits(&b.x, x))
+                .map(|i| t.remove(i))
         };
         let base = match kept {
             Some(b) => b,
@@ -823,7 +825,9 @@ impl Minimax for RunUpProblem<'_> {
     fn trial(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         let known = {
             let e = self.evaluated.lock().expect("not poisoned");
-            e.iter().find(|(y, _)| y == x).map(|(_, p)| p.clone())
+            e.iter()
+                .find(|(y, _)| same_bits(y, x))
+                .map(|(_, p)| p.clone())
         };
         if let Some(peaks) = known {
             return Ok(self.assemble(x, &vec![peaks; 1 + 5 * self.dampers()]));
@@ -890,4 +894,10 @@ impl RunUpProblem<'_> {
         }
         (samples, cons)
     }
+}
+
+/// Whether two points are the same to the bit (-0.0 is not 0.0: the runs
+/// of one need not be the other's).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits())
 }
