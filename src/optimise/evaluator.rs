@@ -1100,6 +1100,32 @@ impl Evaluator {
         }
     }
 
+    /// The point's slots in the case's columns `r` (at most
+    /// [`MAX_CLOSED_COLUMNS`]), as `response` pushes them through: `X0 - W Z
+    /// y` with `y(k, j)` the dampers' solve for support slot `k`, column `j`.
+    fn point_slots(
+        &self,
+        s: &SpeedData,
+        point: usize,
+        r: std::ops::Range<usize>,
+        z: &[c64],
+        y: impl Fn(usize, usize) -> c64,
+    ) -> [[c64; MAX_CLOSED_COLUMNS]; 2] {
+        let ax = self.axes;
+        let nk = z.len() * ax;
+        let mut x = [[c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS]; 2];
+        for (a, xa) in x.iter_mut().enumerate().take(ax) {
+            let q = point * ax + a;
+            for (j, v) in xa.iter_mut().enumerate().take(r.len()) {
+                *v = s.x0[q][r.start + j];
+                for k in 0..nk {
+                    *v -= s.w[q][k] * z[k / ax] * y(k, j);
+                }
+            }
+        }
+        x
+    }
+
     /// `self.response(s, designs, false).amp[point][case]`, to the bit,
     /// without allocating: the same impedances, the same `M = I + W_ss D`
     /// solved by the same elimination for the case's load columns alone
@@ -1134,7 +1160,6 @@ impl Evaluator {
             };
             *z = crate::damper::Impedance::of(&eff, &site.geometry).at(sw);
         }
-        let zk = |k: usize| z[k / ax];
         let support_slot = |k: usize| self.support_points[k / ax] * ax + k % ax;
         let mut m = [zero; MAX_K * MAX_K];
         self.damper_matrix_into(s, &z[..nd], &mut m[..nk * nk]);
@@ -1150,17 +1175,7 @@ impl Evaluator {
             &mut y[..nk * ncase],
             ncase,
         );
-        // the point's slots in the case's columns, as `response` pushes them through
-        let mut x = [[zero; MAX_CLOSED_COLUMNS]; 2];
-        for (a, xa) in x.iter_mut().enumerate().take(ax) {
-            let q = point * ax + a;
-            for (j, v) in xa.iter_mut().enumerate().take(ncase) {
-                *v = s.x0[q][r.start + j];
-                for k in 0..nk {
-                    *v -= s.w[q][k] * zk(k) * y[k * ncase + j];
-                }
-            }
-        }
+        let x = self.point_slots(s, point, r.clone(), &z[..nd], |k, j| y[k * ncase + j]);
         if ax == 1 {
             let mut amp = 0.0;
             for &v in &x[0][..ncase] {
@@ -1238,17 +1253,7 @@ impl Evaluator {
         );
         let y = |k: usize, j: usize| rhs[k * ncols + j];
         let u = |i: usize, k: usize| rhs[i * ncols + ncase + k];
-        // the point's slots in the case's columns, as `response` pushes them through
-        let mut x = [[zero; MAX_CLOSED_COLUMNS]; 2];
-        for (a, xa) in x.iter_mut().enumerate().take(ax) {
-            let q = point * ax + a;
-            for (j, v) in xa.iter_mut().enumerate().take(ncase) {
-                *v = s.x0[q][r.start + j];
-                for k in 0..nk {
-                    *v -= s.w[q][k] * zk(k) * y(k, j);
-                }
-            }
-        }
+        let x = self.point_slots(s, point, r.clone(), &z[..nd], y);
         let mut dadx = [[zero; MAX_CLOSED_COLUMNS]; 2];
         let amp = if ax == 1 {
             let mut amp = 0.0;
