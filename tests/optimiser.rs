@@ -952,17 +952,21 @@ fn amplitude_at_is_the_response_s_amplitude_to_the_bit() {
 // through and sums its gradient over the same terms in the same order, so
 // amplitude and gradient must be the response's to the bit, at every point
 // and case, isotropic, anisotropic (concrete and worst-phase cases on two
-// axes) and with speed-dependent links, on the grid, between grid speeds
-// and on a peak search's curve data, for the hand design and a design
-// moved off it.
+// axes), with speed-dependent links and with semi-active windows that
+// switch a damper off at some of the speeds, on the grid, between grid
+// speeds and on a peak search's curve data, for the hand design and a
+// design moved off it.
 #[test]
 fn amplitude_and_gradient_at_are_the_response_s_to_the_bit() {
     let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     let mut checked = 0;
+    // (switched off, on): sites at the speeds checked
+    let mut switched = [0usize; 2];
     for (name, (_, _, ev, hand)) in [
         ("isotropic", setup()),
         ("anisotropic", anisotropic_setup()),
         ("speed-dependent", speed_dependent_setup()),
+        ("windowed", windowed_setup()),
     ] {
         let moved: Vec<f64> = variables_of(&hand)
             .iter()
@@ -990,6 +994,9 @@ fn amplitude_and_gradient_at_are_the_response_s_to_the_bit() {
                     }
                 }
                 for s in &data {
+                    for site in &ev.sites {
+                        switched[usize::from(site.is_on(s.omega))] += 1;
+                    }
                     let r = ev.response(s, designs, true);
                     for p in 0..ev.points.len() {
                         for c in 0..ev.cases.len() {
@@ -1021,4 +1028,18 @@ fn amplitude_and_gradient_at_are_the_response_s_to_the_bit() {
         }
     }
     assert!(checked > 100);
+    // review15: the windows must switch a damper off at some speeds checked
+    // (its gradient is then `switched_off_gradient`'s) and leave it on at others
+    assert!(switched[0] >= 4 && switched[1] >= 4, "{switched:?}");
+}
+
+/// lp_rotor on a 5 rpm grid over the band with narrowed semi-active
+/// windows: LPC on from 2650 rpm, LPT up to 2606 rpm, so at the grid speeds
+/// near 2505 and 2600 rpm LPC is switched off and near 2700 rpm LPT is.
+fn windowed_setup() -> Setup {
+    let mut p = lp_rotor();
+    p.dampers[0].site.window_rad_s.0 = rpm_to_rad_s(2650.0);
+    p.dampers[1].site.window_rad_s.1 = rpm_to_rad_s(2606.0);
+    let model = samd_opt::study::build(&p).unwrap().model;
+    setup_on(p, model, &rpm_grid(5.0, 300))
 }

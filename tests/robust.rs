@@ -5,6 +5,7 @@
 
 mod common;
 use common::lp_rotor;
+use faer::c64;
 use samd_opt::analysis::LinearSystem;
 use samd_opt::damper::DamperDesign;
 use samd_opt::input::Problem;
@@ -599,20 +600,42 @@ fn an_updated_scenario_is_the_rebuilt_rotor() {
 }
 
 /// The baseline's band peak as each golden-section search found it on
-/// its own (one axis): the reduced rotor solved for the curve's slot and
-/// its case's load columns alone at every speed the search tries.
+/// its own: the reduced rotor solved for the curve's slots (one per axis)
+/// and its case's load columns alone at every speed the search tries.
+/// One axis: forward whirl, the worst phases' moduli added; two axes: a
+/// concrete case's orbit is its forward and backward circles' radii
+/// added, the worst phase's the worst ellipse's major semi-axis.
 fn baseline_peak_searched_alone(ev: &Evaluator) -> f64 {
     use samd_opt::optimise::evaluator::{PointKind, SearchScratch};
-    assert_eq!(ev.axes, 1, "an isotropic rotor's orbit: the moduli added");
+    let ax = ev.axes;
     let n = ev.grid.len();
     let mut scratch = SearchScratch::default();
     let mut best: f64 = 0.0;
+    let orbit = |v: &[c64], c: usize| -> f64 {
+        if ax == 1 {
+            return v.iter().map(|x| x.norm()).sum();
+        }
+        let (x, y) = v.split_at(v.len() / 2);
+        if ev.cases[c].is_concrete() {
+            let i = c64::new(0.0, 1.0);
+            return ((x[0] + i * y[0]) * 0.5).norm() + ((x[0] - i * y[0]) * 0.5).norm();
+        }
+        let xy: Vec<(c64, c64)> = x.iter().copied().zip(y.iter().copied()).collect();
+        samd_opt::analysis::worst_phase::worst_phase(&xy).major_m
+    };
     for p in (0..ev.points.len()).filter(|&p| ev.points[p].1 == PointKind::Response) {
-        for cols in &ev.columns.1 {
+        let slots: Vec<usize> = (ax * p..ax * (p + 1)).collect();
+        for (c, cols) in ev.columns.1.iter().enumerate() {
             let a: Vec<f64> = ev
                 .grid
                 .iter()
-                .map(|s| s.x0[p][cols.clone()].iter().map(|x| x.norm()).sum())
+                .map(|s| {
+                    let v: Vec<c64> = slots
+                        .iter()
+                        .flat_map(|&k| s.x0[k][cols.clone()].iter().copied())
+                        .collect();
+                    orbit(&v, c)
+                })
                 .collect();
             let max = a.iter().cloned().fold(0.0, f64::max);
             for i in 0..n {
@@ -623,8 +646,10 @@ fn baseline_peak_searched_alone(ev: &Evaluator) -> f64 {
                 }
                 best = best.max(a[i]);
                 let mut f = |w: f64| -> f64 {
-                    let v = ev.x0_near(i, w, &[p], cols.clone(), &mut scratch).unwrap();
-                    v.iter().map(|x| x.norm()).sum()
+                    let v = ev
+                        .x0_near(i, w, &slots, cols.clone(), &mut scratch)
+                        .unwrap();
+                    orbit(v, c)
                 };
                 let (mut lo, mut hi) = (
                     ev.grid[i.saturating_sub(1)].omega,
@@ -668,6 +693,38 @@ fn the_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
     let basis = robust::basis_of(&ev, tol).unwrap();
     let mut rotors = vec![ev.clone()];
     for i in 0..4 {
+        rotors.push(robust::member_updated(&ev, basis.as_ref(), tol, tol.sample(7, i)).ev);
+    }
+    for e in &rotors {
+        let shared = robust::baseline_peak_m(e).unwrap();
+        let alone = baseline_peak_searched_alone(e);
+        assert!(shared > 0.0);
+        assert_eq!(shared.to_bits(), alone.to_bits(), "{shared} vs {alone}");
+    }
+}
+
+// Truth: as above, on a rotor that is not isotropic (one support spring
+// stiffer vertically): both axes are kept, each response point has two
+// slots, and the shared solve's rows must be read as the point's x and y
+// (review15: the two-axis indexing of `baseline_peak_m` had no test).
+// Each search alone, its own two slots solved at every speed it tries,
+// gives the same band peak to the bit, nominal and on two scenarios.
+#[test]
+fn the_two_axis_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
+    let p = lp_rotor();
+    let mut model = samd_opt::study::build(&p).unwrap().model;
+    let link = model
+        .links
+        .iter_mut()
+        .find(|l| l.a == Point::Support(0) && l.b.is_none())
+        .unwrap();
+    link.stiffness_n_per_m[1][1] *= 1.4;
+    let ev = evaluator_on(&p, model);
+    assert_eq!(ev.axes, 2);
+    let tol = &p.tolerances;
+    let basis = robust::basis_of(&ev, tol).unwrap();
+    let mut rotors = vec![ev.clone()];
+    for i in 0..2 {
         rotors.push(robust::member_updated(&ev, basis.as_ref(), tol, tol.sample(7, i)).ev);
     }
     for e in &rotors {
