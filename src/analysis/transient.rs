@@ -1242,10 +1242,9 @@ impl Factorised {
             + self.h_gyro.as_ref().map_or(0, mat);
         if let Some(d) = &self.dense {
             entries += d.ops.data.len()
-                + d.ops.signs.len()
-                + d.gyro.as_ref().map_or(0, |(a, b)| {
-                    a.data.len() + b.data.len() + a.signs.len() + b.signs.len()
-                })
+                + d.gyro
+                    .as_ref()
+                    .map_or(0, |(a, b)| a.data.len() + b.data.len())
                 + d.gravity.len()
                 + d.disks
                     .iter()
@@ -1375,50 +1374,31 @@ fn largest_abs(x: &[f64]) -> f64 {
 }
 
 /// Groups of `K` columns of `n` rows packed for [`add_groups`]: strip
-/// after strip of rows ([`strips`]), in each strip its groups in order
-/// ([`Strip`]), in each group its `K` columns' rows of the strip, so that
-/// a strip reads one contiguous block in order.
+/// after strip of rows ([`strips`]), in each strip group after group, in
+/// each group its `K` columns' rows of the strip, so that a strip reads one
+/// contiguous block in order.
 #[derive(Clone)]
 struct Packed {
     n: usize,
     groups: usize,
-    /// Its strips, listed once (not an iterator's chain a call).
-    strips: Vec<Strip>,
+    /// Its [`strips`], listed once (not an iterator's chain a call).
+    strips: Vec<(usize, usize)>,
     data: Vec<f64>,
-    /// Where groups are left out of strips ([`Packed::skipping`]): the sign
-    /// bit of every entry, bit `(K p + k) n + i` for column `k` of group
-    /// `p` at row `i` (the left-out entries are zeros: their signs are
-    /// their values); else empty.
-    signs: Vec<u64>,
-}
-
-/// A strip of [`Packed`]: rows `i0..i0 + w` and the groups `g0..g1` it
-/// holds; the groups outside are zeros in every row of the strip
-/// ([`Packed::skipping`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Strip {
-    i0: usize,
-    w: usize,
-    g0: usize,
-    g1: usize,
 }
 
 /// The strips of `n` rows [`add_groups`] takes for groups of `k` columns,
 /// `(first row, rows)`: for one or two columns 28 rows at a time (seven AVX
 /// registers of sums, so that each factor's broadcast and each group's
-/// loop serve 28 rows; with more columns the compiler spills them), for
-/// two columns one of 24 where it fits, else 16 (four registers); then one of 16, of 8
-/// and of 4 where they fit, the last rows one by one.
+/// loop serve 28 rows; with more columns the compiler spills them), else
+/// 16 (four registers); then one of 16, of 8 and of 4 where they fit, the
+/// last rows one by one.
 fn strips(n: usize, k: usize) -> impl Iterator<Item = (usize, usize)> {
     let (wides, rest) = if k <= 2 { (n / 28, n % 28) } else { (0, n) };
-    let twenty_four = (k == 2 && rest >= 24) as usize;
-    let rest = rest - 24 * twenty_four;
     let sixteens = rest / 16;
     let eight = (rest % 16) / 8;
     let four = (rest % 8) / 4;
     let ones = rest % 4;
     let widths = std::iter::repeat_n(28, wides)
-        .chain(std::iter::repeat_n(24, twenty_four))
         .chain(std::iter::repeat_n(16, sixteens))
         .chain(std::iter::repeat_n(8, eight))
         .chain(std::iter::repeat_n(4, four))
@@ -1430,36 +1410,6 @@ fn strips(n: usize, k: usize) -> impl Iterator<Item = (usize, usize)> {
     })
 }
 
-/// Rough instructions of a strip of `w` rows and `groups` groups of `k`
-/// columns in [`add_groups`] (AVX: four rows a register), to choose
-/// between strip plans.
-fn strip_cost(w: usize, k: usize, groups: usize) -> usize {
-    let regs = w.div_ceil(4);
-    8 + groups * (k * (2 * regs + 1) + 4)
-}
-
-/// Where the rows of `n` split into blocks that no group's nonzero entries
-/// cross (`span[p]`: group `p`'s first and last rows with a nonzero, `None`
-/// for none): the blocks `(first row, rows)` in order, one of fewer than
-/// 4 rows joined to the next.
-fn row_blocks(n: usize, span: &[Option<(usize, usize)>]) -> Vec<(usize, usize)> {
-    // crossing[r]: a group has nonzeros both above row r and at or below it
-    let mut crossing = vec![false; n + 1];
-    for &(first, last) in span.iter().flatten() {
-        crossing[first + 1..=last]
-            .iter_mut()
-            .for_each(|c| *c = true);
-    }
-    let mut blocks: Vec<(usize, usize)> = Vec::new();
-    for r in 0..n {
-        match blocks.last_mut() {
-            Some((_, len)) if crossing[r] || *len < 4 => *len += 1,
-            _ => blocks.push((r, 1)),
-        }
-    }
-    blocks
-}
-
 impl Packed {
     /// Group `p`'s `K` columns `column(p, k)`, `groups` of them, each of `n` rows.
     fn new<'a, const K: usize>(
@@ -1467,101 +1417,12 @@ impl Packed {
         groups: usize,
         column: impl Fn(usize, usize) -> &'a [f64],
     ) -> Self {
-        let strips = strips(n, K)
-            .map(|(i0, w)| Strip {
-                i0,
-                w,
-                g0: 0,
-                g1: groups,
-            })
-            .collect();
-        Self::of::<K>(n, groups, strips, Vec::new(), column)
-    }
-
-    /// [`Packed::new`] with the groups that are zeros (either sign) in every
-    /// row of a strip left out of it where they lead or trail its groups
-    /// (each strip holds the groups from its first to its last with a
-    /// nonzero entry in its rows), the rows in strips within the blocks
-    /// that no group's nonzeros cross ([`row_blocks`]) where that costs
-    /// less ([`strip_cost`]). A left-out group's products are zeros (with
-    /// finite factors), which change a sum only where it is a zero: see
-    /// [`add_pairs`] for the sums' guard.
-    fn skipping<'a, const K: usize>(
-        n: usize,
-        groups: usize,
-        column: impl Fn(usize, usize) -> &'a [f64],
-    ) -> Self {
-        // each group's first and last rows with a nonzero (early exits:
-        // cheap on dense columns)
-        let nonzero = |v: &f64| *v != 0.0;
-        let span: Vec<Option<(usize, usize)>> = (0..groups)
-            .map(|p| {
-                let first = (0..K).filter_map(|k| column(p, k).iter().position(nonzero));
-                let last = (0..K).filter_map(|k| column(p, k).iter().rposition(nonzero));
-                Some((first.min()?, last.max()?))
-            })
-            .collect();
-        let strip = |i0: usize, w: usize| {
-            let held = |p: usize| {
-                span[p].is_some_and(|(f, l)| f < i0 + w && l >= i0)
-                    && (0..K).any(|k| column(p, k)[i0..i0 + w].iter().any(nonzero))
-            };
-            match (0..groups).find(|&p| held(p)) {
-                None => Strip {
-                    i0,
-                    w,
-                    g0: 0,
-                    g1: 0,
-                },
-                Some(g0) => {
-                    let g1 = (0..groups).rev().find(|&p| held(p)).expect("one held") + 1;
-                    Strip { i0, w, g0, g1 }
-                }
-            }
-        };
-        let plan = |blocks: &[(usize, usize)]| -> Vec<Strip> {
-            blocks
-                .iter()
-                .flat_map(|&(b0, len)| strips(len, K).map(move |(i0, w)| (b0 + i0, w)))
-                .map(|(i0, w)| strip(i0, w))
-                .collect()
-        };
-        let cost =
-            |p: &[Strip]| -> usize { p.iter().map(|s| strip_cost(s.w, K, s.g1 - s.g0)).sum() };
-        let whole = plan(&[(0, n)]);
-        let blocked = plan(&row_blocks(n, &span));
-        let strips = if cost(&blocked) < cost(&whole) {
-            blocked
-        } else {
-            whole
-        };
-        // the left-out entries' signs
-        let mut signs = vec![0u64; (n * K * groups).div_ceil(64)];
-        for s in &strips {
-            for p in (0..s.g0).chain(s.g1..groups) {
-                for k in 0..K {
-                    for (l, v) in column(p, k)[s.i0..s.i0 + s.w].iter().enumerate() {
-                        let b = (K * p + k) * n + s.i0 + l;
-                        signs[b / 64] |= (v.to_bits() >> 63) << (b % 64);
-                    }
-                }
-            }
-        }
-        Self::of::<K>(n, groups, strips, signs, column)
-    }
-
-    fn of<'a, const K: usize>(
-        n: usize,
-        groups: usize,
-        strips: Vec<Strip>,
-        signs: Vec<u64>,
-        column: impl Fn(usize, usize) -> &'a [f64],
-    ) -> Self {
         let mut data = Vec::with_capacity(n * groups * K);
-        for s in &strips {
-            for p in s.g0..s.g1 {
+        let strips: Vec<(usize, usize)> = strips(n, K).collect();
+        for &(i0, w) in &strips {
+            for p in 0..groups {
                 for k in 0..K {
-                    data.extend_from_slice(&column(p, k)[s.i0..s.i0 + s.w]);
+                    data.extend_from_slice(&column(p, k)[i0..i0 + w]);
                 }
             }
         }
@@ -1570,34 +1431,7 @@ impl Packed {
             groups,
             strips,
             data,
-            signs,
         }
-    }
-
-    /// Column `k` of group `p` at row `i0 + l` of strip `s`, whose data
-    /// starts at `block`: its packed entry, or the zero left out.
-    #[inline(always)]
-    fn entry<const K: usize>(&self, s: &Strip, block: &[f64], p: usize, k: usize, l: usize) -> f64 {
-        if (s.g0..s.g1).contains(&p) {
-            block[(K * (p - s.g0) + k) * s.w + l]
-        } else {
-            let b = (K * p + k) * self.n + s.i0 + l;
-            if self.signs[b / 64] >> (b % 64) & 1 == 1 {
-                -0.0
-            } else {
-                0.0
-            }
-        }
-    }
-
-    /// Each strip with its data (groups of `K` columns).
-    fn blocks<const K: usize>(&self) -> impl Iterator<Item = (&Strip, &[f64])> {
-        let mut at = 0;
-        self.strips.iter().map(move |s| {
-            let len = K * s.w * (s.g1 - s.g0);
-            at += len;
-            (s, &self.data[at - len..at])
-        })
     }
 }
 
@@ -1605,8 +1439,7 @@ impl Packed {
 /// is `K` columns `col_k` with factors `x[K p + k]` and `t_i(p) =
 /// ((col_0[i] x_0 + col_1[i] x_1) + ...)`: the sums a pass per group over
 /// `out` makes (`out[i] += col_0[i] x_0 + col_1[i] x_1 + ...`), so the
-/// same bits (but for the groups a strip leaves out, [`Packed::skipping`]),
-/// a strip of rows at a time with the strip's sums held in
+/// same bits, but a strip of rows at a time with the strip's sums held in
 /// registers over all the groups (one load and store of `out` a strip,
 /// not a group).
 #[inline(always)]
@@ -1615,25 +1448,19 @@ fn add_groups<const K: usize>(out: &mut [f64], a: &Packed, x: &[f64]) {
     assert_eq!(n, a.n, "packed for this length");
     let x = &x[..K * a.groups];
     let mut at = 0;
-    for s in &a.strips {
-        let (i0, w) = (s.i0, s.w);
-        let len = K * w * (s.g1 - s.g0);
-        if len == 0 {
-            continue;
-        }
+    for &(i0, w) in &a.strips {
+        let len = K * w * a.groups;
         let block = &a.data[at..at + len];
-        let x = &x[K * s.g0..K * s.g1];
         at += len;
         match w {
-            // (only groups of one or two columns take 28 rows, of two 24:
-            // the arms are not compiled for the others)
+            // (only groups of one or two columns take 28 rows: the arm is
+            // not compiled for the others)
             28 if K <= 2 => add_groups_strip::<K, 28>(&mut out[i0..i0 + 28], block, x),
-            24 if K == 2 => add_groups_strip::<K, 24>(&mut out[i0..i0 + 24], block, x),
             16 => add_groups_strip::<K, 16>(&mut out[i0..i0 + 16], block, x),
             8 => add_groups_strip::<K, 8>(&mut out[i0..i0 + 8], block, x),
             4 => add_groups_strip::<K, 4>(&mut out[i0..i0 + 4], block, x),
             1 => add_groups_strip::<K, 1>(&mut out[i0..i0 + 1], block, x),
-            _ => unreachable!("strips are 28 (one or two columns), 24 (two), 16, 8, 4 or 1 rows"),
+            _ => unreachable!("strips are 28 (one or two columns), 16, 8, 4 or 1 rows"),
         }
     }
 }
@@ -1644,8 +1471,8 @@ fn add_groups<const K: usize>(out: &mut [f64], a: &Packed, x: &[f64]) {
 fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f64], x: &[f64]) {
     let out: &mut [f64; W] = out.try_into().expect("a strip of W rows");
     let mut acc = *out;
-    if W == 28 || W == 24 {
-        for (g, xs) in block.chunks_exact(K * W).zip(x.chunks_exact(K)) {
+    for (g, xs) in block.chunks_exact(K * W).zip(x.chunks_exact(K)) {
+        if W == 28 {
             // a row at a time (a register of four): its group's sum, then
             // the add to `acc` (the same operations as below), so that the
             // wide strip holds its sums, the factors and one product
@@ -1658,15 +1485,8 @@ fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f6
                 }
                 acc[l] += t;
             }
+            continue;
         }
-        *out = acc;
-        return;
-    }
-    // (the factors taken a group at a time, not zipped: in the step the
-    // zip's constructor was then called, not inlined, for these strips)
-    let mut factors = x.chunks_exact(K);
-    for g in block.chunks_exact(K * W) {
-        let Some(xs) = factors.next() else { break };
         let mut t = [0.0f64; W];
         for k in 0..K {
             let col: &[f64; W] = g[k * W..(k + 1) * W].try_into().expect("W rows");
@@ -1778,17 +1598,7 @@ fn constant_part(
                 x[2] = -w_t * pv - k * j;
             }
         };
-        let terms = &mut terms[..3 * n];
-        let finite = inf == 0;
-        add_pairs_vectorised(AddPairs {
-            out: c,
-            a: &ops.ops,
-            pairs,
-            terms,
-            finite,
-            x3: full,
-            start: acc,
-        });
+        add_pairs(c, &ops.ops, pairs, &mut terms[..3 * n], inf == 0, full, acc);
     } else if ops.gyro.is_some() {
         for ((x, j), (pa, pv)) in terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
             x[0] = -pa;
@@ -1840,56 +1650,17 @@ fn add_pairs(
     add_pairs_exact(out, a, pairs, x3s);
 }
 
-/// [`add_pairs`]'s arguments, for a dispatch of its own.
-struct AddPairs<'a, F> {
-    out: &'a mut [f64],
-    a: &'a Packed,
-    pairs: &'a Pairs,
-    terms: &'a mut [f64],
-    finite: bool,
-    x3: F,
-    start: &'a mut [f64],
-}
-
-impl<F: FnOnce(&mut [f64])> pulp::WithSimd for AddPairs<'_, F> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        add_pairs(
-            self.out,
-            self.a,
-            self.pairs,
-            self.terms,
-            self.finite,
-            self.x3,
-            self.start,
-        )
-    }
-}
-
-/// [`add_pairs`] in a function and a vectorised dispatch of its own (the
-/// CPU's widest vectors, as the step's), not inlined into the step: its
-/// strips' loops unrolled there made the step's other loops' code worse
-/// (spilled sums, iterator constructors called, not inlined).
-#[inline(never)]
-fn add_pairs_vectorised<F: FnOnce(&mut [f64])>(args: AddPairs<'_, F>) {
-    pulp::Arch::new().dispatch(args)
-}
-
 /// [`add_groups`]`::<3>` from the pairs of [`add_pairs`], the zeros of
-/// each group put back (those left out of the pairs and of the strips):
-/// the full sums, zeros' signs and all.
+/// each group put back: the full sums, zeros' signs and all.
 fn add_pairs_exact(out: &mut [f64], a: &Packed, pairs: &Pairs, x3: &[f64]) {
-    for (s, block) in a.blocks::<2>() {
-        for (l, o) in out[s.i0..s.i0 + s.w].iter_mut().enumerate() {
+    let mut at = 0;
+    for &(i0, w) in &a.strips {
+        let block = &a.data[at..at + 2 * w * a.groups];
+        at += 2 * w * a.groups;
+        for (l, o) in out[i0..i0 + w].iter_mut().enumerate() {
             let mut acc = *o;
-            for p in 0..a.groups {
-                let (m, kept) = (
-                    a.entry::<2>(s, block, p, 0, l),
-                    a.entry::<2>(s, block, p, 1, l),
-                );
-                let zero = pairs.left_out(p, s.i0 + l);
+            for (p, g) in block.chunks_exact(2 * w).enumerate() {
+                let (m, kept, zero) = (g[l], g[w + l], pairs.left_out(p, i0 + l));
                 let (c, h) = if pairs.second[p] {
                     (kept, zero)
                 } else {
@@ -2880,7 +2651,7 @@ impl Integrator {
             let pairs = h_gyro.as_ref().and_then(|h| Pairs::of(&c, h));
             Dense {
                 ops: match (&h_gyro, &pairs) {
-                    (Some(h), Some(p)) => Packed::skipping::<2>(n, n, |j, k| {
+                    (Some(h), Some(p)) => Packed::new::<2>(n, n, |j, k| {
                         column([&m, if p.second[j] { &c } else { h }][k], j)
                     }),
                     (Some(h), None) => Packed::new::<3>(n, n, |j, k| column([&m, &c, h][k], j)),
@@ -3832,136 +3603,6 @@ mod tests {
         assert_eq!(p.second, vec![false, true]);
         let zeros: Vec<u64> = (0..3).map(|i| p.left_out(1, i).to_bits()).collect();
         assert_eq!(zeros, [0, (-0.0f64).to_bits(), 0]);
-    }
-
-    // Truth: the full sums, one pass a group over `out` (`add_groups` of
-    // `Packed::new`, itself checked against the passes above; the pairs
-    // through `add_groups::<3>` of their full groups): strips that leave
-    // out groups of zeros (`Packed::skipping`, block-diagonal columns as
-    // the full model's rotor and supports give, zeros of both signs
-    // outside the blocks and inside them) give them to the bit, for every
-    // length 1-60 and block boundary, with rows and starting values whose
-    // sums end in a zero of either sign (where the full sums are taken),
-    // and NaN and infinite factors (a NaN matched by a NaN).
-    #[test]
-    fn the_strips_without_their_zero_groups_are_the_full_sums_to_the_bit() {
-        let value = |a: usize, b: usize| match (a * 13 + b * 7) % 19 {
-            0 => 0.0,
-            1 => -0.0,
-            j => (j as f64 - 9.7) * 1.37f64.powi((a % 9) as i32) / (b + 1) as f64,
-        };
-        let signed = |i: usize, c: usize| if (i + 2 * c) % 3 == 0 { -0.0 } else { 0.0 };
-        let same = |a: f64, t: f64| a.to_bits() == t.to_bits() || a.is_nan() && t.is_nan();
-        for n in 1..61 {
-            for case in 0..4 {
-                // rows and groups below `b` one block, the rest another
-                // (the support's block empty in the gyroscopic columns)
-                let b = (3 * n / 4 + case).min(n);
-                let block = |i: usize| i >= b;
-                // pairs: group p is column p of m and of c or h
-                let kind = |p: usize| (p * 5 + case) % 3;
-                let zero_row = |i: usize| case == 2 && i == b;
-                let col = |p: usize, k: usize| -> Vec<f64> {
-                    let zero = (k == 1 && kind(p) != 0) || (k == 2 && kind(p) != 1);
-                    (0..n)
-                        .map(|i| {
-                            if zero || block(i) != block(p) || zero_row(i) {
-                                signed(i, 3 * p + k)
-                            } else {
-                                value(i + case, 3 * p + k)
-                            }
-                        })
-                        .collect()
-                };
-                let groups = n;
-                let cols: Vec<Vec<f64>> = (0..3 * groups).map(|c| col(c / 3, c % 3)).collect();
-                let mut x3: Vec<f64> = (0..3 * groups).map(|c| value(c, 5 * c + case)).collect();
-                if case == 3 && groups > 1 {
-                    x3[4] = f64::INFINITY;
-                    x3[3 * groups - 1] = f64::NAN;
-                }
-                let mut start: Vec<f64> = (0..n).map(|i| value(i + 7, case)).collect();
-                if case == 2 && b < n {
-                    start[b] = -0.0;
-                }
-                let full = Packed::new::<3>(n, groups, |p, k| &cols[3 * p + k][..]);
-                let mut truth = start.clone();
-                add_groups::<3>(&mut truth, &full, &x3);
-                let mats: Vec<Mat<f64>> = (1..3)
-                    .map(|k| Mat::<f64>::from_fn(n, groups, |i, p| cols[3 * p + k][i]))
-                    .collect();
-                let pairs = Pairs::of(&mats[0], &mats[1]).expect("c or h zeros");
-                let pick = |p: usize, k: usize| {
-                    3 * p
-                        + match (k, pairs.second[p]) {
-                            (0, _) => 0,
-                            (_, true) => 1,
-                            _ => 2,
-                        }
-                };
-                let packed = Packed::skipping::<2>(n, groups, |p, k| &cols[pick(p, k)][..]);
-                let x2: Vec<f64> = (0..2 * groups).map(|c| x3[pick(c / 2, c % 2)]).collect();
-                let finite = x3.iter().all(|v| v.is_finite());
-                let mut out = start.clone();
-                let mut scratch = vec![0.0; n];
-                let mut terms = vec![f64::NAN; 3 * groups];
-                terms[..2 * groups].copy_from_slice(&x2);
-                add_pairs(
-                    &mut out,
-                    &packed,
-                    &pairs,
-                    &mut terms,
-                    finite,
-                    |t| t.copy_from_slice(&x3),
-                    &mut scratch,
-                );
-                let mut exact = start.clone();
-                add_pairs_exact(&mut exact, &packed, &pairs, &x3);
-                for ((&a, &e), &t) in out.iter().zip(&exact).zip(&truth) {
-                    let what = format!("n {n}, case {case}: {a:e} {e:e} {t:e}");
-                    assert!(same(a, t), "{what}");
-                    assert!(same(e, t), "{what}, exact");
-                }
-            }
-        }
-        // a block of fewer than 4 rows joins the next; no block crosses a group
-        let span = [
-            Some((0, 5)),
-            Some((6, 6)),
-            Some((7, 9)),
-            None,
-            Some((10, 15)),
-        ];
-        assert_eq!(row_blocks(16, &span), vec![(0, 6), (6, 4), (10, 6)]);
-        // the full model's shape: a rotor of 52 rows and columns, supports of 4
-        let col: Vec<Vec<f64>> = (0..56)
-            .map(|j| {
-                (0..56)
-                    .map(|i| if (i < 52) == (j < 52) { 1.0 } else { -0.0 })
-                    .collect()
-            })
-            .collect();
-        let packed = Packed::skipping::<2>(56, 56, |p, _| &col[p][..]);
-        let strip = |i0, w, g0, g1| Strip { i0, w, g0, g1 };
-        let want = [
-            strip(0, 28, 0, 52),
-            strip(28, 24, 0, 52),
-            strip(52, 4, 52, 56),
-        ];
-        assert_eq!(packed.strips, want);
-        // the supports' columns among the rotor's: the strips hold them
-        let packed = Packed::skipping::<2>(56, 56, |p, _| &col[(p + 26) % 56][..]);
-        let want = [
-            strip(0, 28, 0, 56),
-            strip(28, 24, 0, 56),
-            strip(52, 4, 26, 30),
-        ];
-        assert_eq!(packed.strips, want);
-        // no blocks: the strips of the whole
-        let ones = vec![1.0; 56];
-        let packed = Packed::skipping::<2>(56, 56, |_, _| &ones[..]);
-        let want = [strip(0, 28, 0, 56), strip(28, 28, 0, 56)];
-        assert_eq!(packed.strips, want);
     }
 
     // Truth: the correction written out a row at a time (`dq[i] = c[i] -
