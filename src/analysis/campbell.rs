@@ -199,9 +199,13 @@ pub fn campbell(
     }
     let (level, verified, ends) = checked_level(sys, speeds_rad_s)?;
     let last = speeds_rad_s.len() - 1;
+    // one speed a task: the speeds' eigen-refinements differ in cost, and
+    // rayon's adaptive splits would run a quarter of the speeds (with two
+    // threads) as one sequence no idle thread can take a speed from
     let results: Vec<ModalResult> = speeds_rad_s
         .par_iter()
         .enumerate()
+        .with_max_len(1)
         .map(|(s, &w)| {
             // the check's result at the first or last speed is the one this
             // level gives there (each level's solve is deterministic), when
@@ -219,6 +223,7 @@ pub fn campbell(
     // that follows is sequential
     let macs: Vec<Vec<f64>> = (1..results.len())
         .into_par_iter()
+        .with_max_len(1)
         .map(|s| mac_table(&results[s - 1].modes, &results[s].modes))
         .collect();
     let mut c = track(speeds_rad_s, &results, &macs, settings)?;
@@ -444,6 +449,8 @@ pub fn critical_speeds(
     let tol = rpm_to_rad_s(tol_rpm);
     let mut out: Vec<CriticalSpeed> = brackets
         .into_par_iter()
+        // a few brackets, each a root search: one a task
+        .with_max_len(1)
         .map(|(mode, w0, w1, reference, reference_freq)| {
             let found = std::sync::Mutex::new(Vec::new());
             let problem = Crossing {

@@ -368,7 +368,9 @@ const MIN_PIECE: usize = 8;
 /// holds back the loop's end by little, and long enough that a piece's
 /// workspace and hand-out cost nothing beside its solves. rayon's adaptive
 /// splits left about a fifth of the speeds in each piece with two threads
-/// (benches/README.md, issue 17 session 6).
+/// (benches/README.md, issue 17 session 6); over the pieces they would
+/// still run a quarter of them as one sequence, so each piece is a task
+/// of its own (`with_max_len(1)`).
 pub fn piece_len(n: usize) -> usize {
     n.div_ceil(PIECES_PER_THREAD * rayon::current_num_threads())
         .max(MIN_PIECE)

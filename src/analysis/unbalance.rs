@@ -219,7 +219,8 @@ type CaseOrbits = Vec<Vec<Vec<(c64, c64)>>>;
 
 /// Sweep the response over `speeds_rad_s` in parallel (order kept; each
 /// speed solved alone, so the same bits with any number of threads), in
-/// the contiguous pieces of [`harmonic::piece_len`], each in one workspace.
+/// the contiguous pieces of [`harmonic::piece_len`], each in one workspace
+/// and each a task of its own.
 /// A failed solve reports the first failing speed in order, whatever the
 /// threads.
 pub fn sweep(
@@ -267,6 +268,10 @@ pub fn sweep(
     };
     let pieces: Vec<_> = speeds_rad_s
         .par_chunks(harmonic::piece_len(speeds_rad_s.len()))
+        // each piece a task of its own: rayon's adaptive splits would run
+        // a quarter of the pieces as one sequence no idle thread can take
+        // a piece from (with two threads), the tail of the loop
+        .with_max_len(1)
         .map(piece)
         .collect();
     let mut amplitudes: Vec<Vec<Vec<(c64, c64)>>> = (0..cases.len())
