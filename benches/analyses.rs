@@ -34,9 +34,7 @@ fn benches(c: &mut Criterion) {
         .unwrap();
     let (p, b, sys) = setup();
     let (points, _) = response_points(&p, &b.input_nodes);
-    let speeds: Vec<f64> = (0..=1100)
-        .map(|k| rpm_to_rad_s(500.0 + 5.0 * k as f64))
-        .collect();
+    let speeds = lp_sweep_speeds();
     let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
     let mut g = c.benchmark_group("lp_rotor");
     g.sample_size(20);
@@ -107,6 +105,94 @@ fn benches(c: &mut Criterion) {
     g.finish();
     ross_compressor(c, &pool);
     lp_rotor_776(c, &pool);
+    scheduling(c);
+}
+
+/// The same-run baseline of the loops' scheduling (issue 17, session 16),
+/// two threads: the sweep's pieces (lp_rotor, 56 DOFs, and ROSS's
+/// compressor) and the Campbell diagram's speeds (lp_rotor at 56 and 776
+/// DOFs, at the diagram's basis level) under rayon's adaptive splits, as
+/// before, and one a task, as `sweep` and `campbell` now run them. The
+/// loops alone: no orbits, no tracking.
+fn scheduling(c: &mut Criterion) {
+    use rayon::prelude::*;
+    use samd_opt::analysis::harmonic::{self, HarmonicWorkspace};
+    use samd_opt::analysis::modal::modes_from_level;
+    let pool2 = threads(2);
+    let cutoff = Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ);
+    let load = |path: &str| {
+        let p = Problem::from_file(&samd_opt_benches::repo_file(path)).unwrap();
+        let b = samd_opt::study::build(&p).unwrap();
+        let sys = LinearSystem::with_cutoff(b.model.clone(), vec![], cutoff).unwrap();
+        (p, sys)
+    };
+    let (lp, lp_sys) = load("problems/lp_rotor.toml");
+    let (_, sys776) = load("benches/lp_rotor_refine32.toml");
+    let text = std::fs::read_to_string(samd_opt_benches::repo_file(
+        "tests/ross/compressor_example.toml",
+    ))
+    .unwrap();
+    let (comp, _) = samd_opt::input::ross::problem(&text, "compressor", "compressor").unwrap();
+    let comp_sys =
+        LinearSystem::with_cutoff(samd_opt::study::build(&comp).unwrap().model, vec![], cutoff)
+            .unwrap();
+    let lp_speeds = lp_sweep_speeds();
+    let comp_speeds = response_range_1101(&comp);
+    let campbell_speeds: Vec<f64> = (0..=60).map(|k| rpm_to_rad_s(100.0 * k as f64)).collect();
+    let mut g = c.benchmark_group("scheduling");
+    g.sample_size(20);
+    for (name, sys, cases, speeds) in [
+        ("lp_rotor", &lp_sys, &lp.cases, &lp_speeds),
+        ("ross_compressor", &comp_sys, &comp.cases, &comp_speeds),
+    ] {
+        let (cols, _) = samd_opt::model::UnbalanceCase::columns(cases, sys.model.disks.len());
+        let piece = |c: &[f64]| {
+            let mut ws = HarmonicWorkspace::default();
+            for &w in c {
+                harmonic::solve(sys, &cols, &[], w, &mut ws, "bench").unwrap();
+            }
+            ws.solution()[0]
+        };
+        for one in [false, true] {
+            let tag = if one { "one_a_task" } else { "adaptive_splits" };
+            g.bench_function(format!("{name}_sweep_pieces_{tag}_2_threads"), |bch| {
+                bch.iter(|| {
+                    pool2.install(|| {
+                        let c = black_box(speeds).par_chunks(harmonic::piece_len(speeds.len()));
+                        if one {
+                            c.with_max_len(1).map(piece).collect::<Vec<_>>()
+                        } else {
+                            c.map(piece).collect::<Vec<_>>()
+                        }
+                    })
+                })
+            });
+        }
+    }
+    g.sample_size(10);
+    for (name, sys) in [("lp_rotor", &lp_sys), ("lp_rotor_776", &sys776)] {
+        let level = campbell(sys, &campbell_speeds, CampbellSettings::default())
+            .unwrap()
+            .accuracy
+            .basis_level;
+        let modes = |&w: &f64| modes_from_level(sys, level, w).unwrap().modes.len();
+        for one in [false, true] {
+            let tag = if one { "one_a_task" } else { "adaptive_splits" };
+            g.bench_function(format!("{name}_campbell_speeds_{tag}_2_threads"), |bch| {
+                bch.iter(|| {
+                    pool2.install(|| {
+                        let c = black_box(&campbell_speeds).par_iter();
+                        if one {
+                            c.with_max_len(1).map(modes).collect::<Vec<_>>()
+                        } else {
+                            c.map(modes).collect::<Vec<_>>()
+                        }
+                    })
+                })
+            });
+        }
+    }
+    g.finish();
 }
 
 /// An all-ones YMM register: the upper halves in use until a `vzeroupper`.
@@ -114,6 +200,22 @@ fn benches(c: &mut Criterion) {
 #[target_feature(enable = "avx")]
 unsafe fn dirty_upper_vector_state() {
     std::arch::asm!("vpcmpeqd ymm0, ymm0, ymm0", out("ymm0") _);
+}
+
+/// lp_rotor's 1101 sweep speeds: 500 to 6000 rpm in steps of 5.
+fn lp_sweep_speeds() -> Vec<f64> {
+    (0..=1100)
+        .map(|k| rpm_to_rad_s(500.0 + 5.0 * k as f64))
+        .collect()
+}
+
+/// 1101 speeds over the response range of `p`, ends included.
+fn response_range_1101(p: &Problem) -> Vec<f64> {
+    let grid = p.analysis.response.speeds();
+    let (lo, hi) = (grid[0], grid[grid.len() - 1]);
+    (0..=1100)
+        .map(|k| lo + (hi - lo) * k as f64 / 1100.0)
+        .collect()
 }
 
 fn threads(n: usize) -> rayon::ThreadPool {
@@ -244,11 +346,7 @@ fn ross_compressor(c: &mut Criterion, pool: &rayon::ThreadPool) {
     });
     // 1101 speeds over the response range; baseline of the same run: the
     // dense LU of the full system at every speed
-    let grid = p.analysis.response.speeds();
-    let (lo, hi) = (grid[0], grid[grid.len() - 1]);
-    let sweep_speeds: Vec<f64> = (0..=1100)
-        .map(|k| lo + (hi - lo) * k as f64 / 1100.0)
-        .collect();
+    let sweep_speeds = response_range_1101(&p);
     let points: Vec<samd_opt::analysis::unbalance::ResponsePoint> =
         response_points(&p, &b.input_nodes).0;
     let mut dense = sys.clone();

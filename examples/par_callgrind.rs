@@ -18,7 +18,13 @@ use samd_opt::study::MODAL_CUTOFF_HZ;
 use samd_opt::units::rpm_to_rad_s;
 use std::time::Instant;
 
-fn lp(path: &str) -> (Problem, LinearSystem, Vec<samd_opt::analysis::unbalance::ResponsePoint>) {
+fn lp(
+    path: &str,
+) -> (
+    Problem,
+    LinearSystem,
+    Vec<samd_opt::analysis::unbalance::ResponsePoint>,
+) {
     let p = Problem::from_file(std::path::Path::new(path)).unwrap();
     let b = samd_opt::study::build(&p).unwrap();
     let cutoff = Some(2.0 * std::f64::consts::PI * MODAL_CUTOFF_HZ);
@@ -99,7 +105,7 @@ fn main() {
     let mut n = 0;
     let t0 = Instant::now();
     for _ in 0..repeats {
-        n += pool.install(|| op());
+        n += pool.install(&op);
     }
     eprintln!(
         "{what}: {threads} threads, {:.3} ms a run ({n})",
@@ -136,36 +142,40 @@ fn leaves(repeats: usize) {
         println!("{name}: {items} items, {tasks:.1} tasks a loop, largest task {largest} items ({:.0} % of the loop)", 100.0 * *largest as f64 / items as f64);
     };
     for one in [false, true] {
-        let tag = if one { "one item a task" } else { "adaptive splits" };
+        let tag = if one {
+            "one item a task"
+        } else {
+            "adaptive splits"
+        };
         let sizes = (0..repeats)
-            .map(|_| {
-                let c = speeds.par_chunks(len);
-                let f = |n: usize, c: &[f64]| {
-                    piece(c);
-                    n + 1
-                };
-                if one {
-                    c.with_max_len(1).fold(|| 0, f).collect::<Vec<usize>>()
-                } else {
-                    c.fold(|| 0, f).collect::<Vec<usize>>()
-                }
-            })
+            .map(|_| task_sizes(speeds.par_chunks(len), one, piece))
             .collect();
-        report(&format!("lp_rotor sweep pieces of {len} speeds, {tag}"), sizes);
+        report(
+            &format!("lp_rotor sweep pieces of {len} speeds, {tag}"),
+            sizes,
+        );
         let sizes = (0..repeats)
-            .map(|_| {
-                let c = campbell_speeds.par_iter();
-                let f = |n: usize, &w: &f64| {
-                    modes(w);
-                    n + 1
-                };
-                if one {
-                    c.with_max_len(1).fold(|| 0, f).collect::<Vec<usize>>()
-                } else {
-                    c.fold(|| 0, f).collect::<Vec<usize>>()
-                }
-            })
+            .map(|_| task_sizes(campbell_speeds.par_iter(), one, |&w| modes(w)))
             .collect();
         report(&format!("lp_rotor Campbell speeds, {tag}"), sizes);
+    }
+}
+
+/// The items of each task rayon ran `f` over `items` in, in order: with
+/// its adaptive splits, or with one item a task (`one`).
+fn task_sizes<I: rayon::iter::IndexedParallelIterator>(
+    items: I,
+    one: bool,
+    f: impl Fn(I::Item) + Sync + Send,
+) -> Vec<usize> {
+    use rayon::prelude::*;
+    let count = |n: usize, x: I::Item| {
+        f(x);
+        n + 1
+    };
+    if one {
+        items.with_max_len(1).fold(|| 0, count).collect()
+    } else {
+        items.fold(|| 0, count).collect()
     }
 }
