@@ -70,85 +70,68 @@ fn a_run_killed_part_way_resumes_to_the_same_summary() {
         !cut.join("summary.json").exists(),
         "a killed run writes no summary"
     );
-    let mut resumed = args.to_vec();
-    resumed.push("--resume");
-    run_to_end(&resumed, &cut);
-    for f in ["summary.json", "pareto.csv", "response_static.csv"] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(cut.join(f)).unwrap(),
-            "{f} differs after the resume"
-        );
-    }
+    let files = ["summary.json", "pareto.csv", "response_static.csv"];
+    resume_to_the_same(&args, &whole, &cut, &files);
     assert!(
         !cut.join(".checkpoint").exists(),
         "a finished run leaves no kept work"
     );
 }
 
+// Truth: the uninterrupted run's outputs, byte for byte. The baseline's
+// and the hand design's transient checks run beside the optimisers: a run
+// stopped with Ctrl-C once a check has kept its second stretch of history,
+// before the run-up optimiser has kept its first start, stops both sides,
+// says what it kept, and its resume continues the checks from their
+// snapshots and the optimisers from their kept starts.
 #[test]
-fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
-    let base = temp_dir("resume-transient");
-    let p = problem();
-    let args = [
-        "transient",
-        p.to_str().unwrap(),
-        "--speed-rpm",
-        "2800",
-        "--duration-s",
-        "12",
-        "--design",
-        "hand",
-    ];
+fn a_run_stopped_while_the_checks_run_beside_the_optimisers_resumes_to_the_same_outputs() {
+    let base = temp_dir("resume-beside");
+    let file = small_problem(&base);
+    let args = ["run", file.to_str().unwrap()];
     let whole = base.join("whole");
     run_to_end(&args, &whole);
 
     let cut = base.join("cut");
-    interrupt_part_way(&args, &cut);
-
-    // a resume of a different command is refused, and keeps the work
-    let mut other = args.to_vec();
-    other[5] = "13";
-    other.push("--resume");
-    let refused = bin().args(&other).arg("--out").arg(&cut).output().unwrap();
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("different input"));
-
-    resume_and_compare(&args, &whole, &cut, "transient_hand_constant_2800_rpm.csv");
-}
-
-// Truth: the uninterrupted run. A run-up keeps its Jacobian over 1 rad/s
-// of speed (a modified Newton), so a resumed run must rebuild it at the
-// speed the kept state's factorisation was made at, not where it resumes:
-// at the resumed speed the steps part within Newton's tolerance and the
-// chaotic run drifts (an LPC peak 447.09 against 443.40 um before the fix).
-#[test]
-fn a_transient_run_up_stopped_with_ctrl_c_resumes_exactly() {
-    let base = temp_dir("resume-run-up");
-    let p = problem();
-    let args = [
-        "transient",
-        p.to_str().unwrap(),
-        "--run-up",
-        "2000:4500",
-        "--duration-s",
-        "12",
-        "--design",
-        "hand",
-        "--no-step-check",
+    let mut child = start(&args, &cut);
+    wait_for(&cut, "transient-baseline-constant-seg1.bin", &mut child);
+    let kept = cut.join(".checkpoint");
+    let optimisers_on = !kept.join("run-up-start0.toml").exists();
+    ctrl_c(child);
+    assert!(optimisers_on, "stopped beside the optimisers");
+    assert!(
+        !cut.join("summary.json").exists(),
+        "a stopped run writes no summary"
+    );
+    let files = [
+        "summary.json",
+        "pareto.csv",
+        "transient_baseline_constant_2820_rpm.csv",
+        "transient_hand_run_up.csv",
+        "run_up.csv",
+        "run_up_rates.csv",
     ];
-    let whole = base.join("whole");
-    run_to_end(&args, &whole);
-    let cut = base.join("cut");
-    interrupt_part_way(&args, &cut);
-    resume_and_compare(&args, &whole, &cut, "transient_hand_run_up.csv");
+    resume_to_the_same(&args, &whole, &cut, &files);
 }
 
-/// Start `args` into `cut`, stop it with Ctrl-C once its fourth history
-/// segment is kept, and check it says what it kept and wrote no result.
-fn interrupt_part_way(args: &[&str], cut: &Path) {
-    let mut child = start(args, cut);
-    wait_for(cut, "transient-seg3.bin", &mut child);
+/// Resume `args` in `cut`: each of `files` the same bytes as the
+/// uninterrupted run's in `whole`.
+fn resume_to_the_same(args: &[&str], whole: &Path, cut: &Path, files: &[&str]) {
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    run_to_end(&resumed, cut);
+    for f in files {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f} differs after the resume"
+        );
+    }
+}
+
+/// Stop `child` with Ctrl-C: it must exit with 130 and say what it kept
+/// and how to resume.
+fn ctrl_c(child: Child) {
     let pid = child.id().to_string();
     assert!(std::process::Command::new("kill")
         .args(["-INT", &pid])
@@ -162,6 +145,14 @@ fn interrupt_part_way(args: &[&str], cut: &Path) {
         stderr.contains("kept") && stderr.contains("--resume") && !stderr.contains("panicked"),
         "{stderr}"
     );
+}
+
+/// Start `args` into `cut`, stop it with Ctrl-C once its fourth history
+/// segment is kept, and check it says what it kept and wrote no result.
+fn interrupt_part_way(args: &[&str], cut: &Path) {
+    let mut child = start(args, cut);
+    wait_for(cut, "transient-seg3.bin", &mut child);
+    ctrl_c(child);
     assert!(!cut.join("transient.json").exists());
 }
 

@@ -11,6 +11,8 @@
 //! - `mechanisms`: a constant-speed check's difference from the linear
 //!   steady state, bearing model by bearing model;
 //! - `transient`: the transient executor (snapshots, cancellation, resume);
+//! - `schedule`: each design's transient work as soon as the design is
+//!   known, beside the optimisers;
 //! - `work`: what a long job runs with, and the names of kept work;
 //! - `findings`: what decides the design, for the verdict;
 //! - `observe`: progress.
@@ -22,6 +24,7 @@ pub mod observe;
 pub mod optimisation;
 pub mod robust;
 pub mod run_up;
+mod schedule;
 pub mod transient;
 pub mod transient_run;
 pub mod work;
@@ -464,49 +467,32 @@ impl Study {
         };
         let natural = rest.modes.iter().map(|m| m.frequency_rad_s).collect();
         let at_rest = rest.natural_frequencies();
-        let (optimisation, robust_study, run_up_optimum) = if plan.ran.optimises() {
-            optimise_stage(
-                problem,
-                (&built, &base),
-                plan.ran.fronts(),
-                plan.ran.runs_up(problem),
-                &mut designs,
-                &analyse,
-                work,
-            )?
+        let later = schedule::Transients::new((problem, &built, &base), plan.ran, &designs);
+        let ((optimisation, robust_study, run_up_optimum), parts) = if plan.ran.optimises() {
+            // the first designs' transient work beside every optimiser
+            let first = designs.clone();
+            let (staged, ahead) = rayon::join(
+                || {
+                    optimise_stage(
+                        problem,
+                        (&built, &base),
+                        (plan.ran.fronts(), plan.ran.runs_up(problem)),
+                        &mut designs,
+                        (&analyse, &later),
+                        work,
+                    )
+                },
+                || later.ahead(&first, 0, (&format!("the {who}"), "the optimisers"), work),
+            );
+            let (staged, optimised) = staged?;
+            (staged, vec![ahead?, optimised])
         } else {
-            (None, None, None)
+            ((None, None, None), Vec::new())
         };
         let c_eq_speeds_rpm = linear::c_eq_speeds_rpm(problem, &designs[0].critical_speeds);
         let c_eq_speed_labels = linear::c_eq_speed_labels(&designs[0].critical_speeds);
         linear::attach_damper_reports(problem, &mut designs, &c_eq_speeds_rpm);
-        let transients = if plan.ran.transients() {
-            let _stage = Stage::begin(obs, format!(
-                "transient checks: {} designs at their forward critical speeds (each also from a cage 1 mrad further) and over the run-up, Hertz bearings",
-                designs.len()
-            ));
-            transient_run::transient_checks(problem, &built, &base, &designs, work)?
-        } else {
-            Vec::new()
-        };
-        let run_up = match (&problem.run_up, plan.ran.runs_up(problem)) {
-            (Some(input), true) => {
-                let _stage = Stage::begin(
-                    obs,
-                    "run-up: every design on the full and the reduced model",
-                );
-                Some(run_up::study(
-                    problem,
-                    &built,
-                    input,
-                    &designs,
-                    run_up_optimum,
-                    &transients,
-                    work,
-                )?)
-            }
-            _ => None,
-        };
+        let (transients, run_up) = later.finish(&designs, run_up_optimum, parts, work)?;
         let (findings, support_orbits) = findings::Inputs {
             problem,
             designs: &designs,
@@ -590,27 +576,31 @@ fn first_designs(
 
 /// The nominal optimum (and the Pareto fronts if asked), then side by side
 /// the robust design with every design's Monte Carlo (when the problem
-/// states tolerances) and the run-up optimum (when it asks for one and
-/// `runs_up`): neither needs the other, and each alone leaves a core idle
-/// for a part of its time. Each feasible optimum is analysed like the hand
-/// design and joins `designs`, in that order whichever finished first.
+/// states tolerances), the run-up optimum (when it asks for one and
+/// `runs_up`) and the steady optimum's transient work (`later`): none
+/// needs another, and each alone leaves a core idle for a part of its
+/// time. Each feasible optimum is analysed like the hand design and joins
+/// `designs`, in that order whichever finished first.
 fn optimise_stage(
     problem: &Problem,
     (built, base): (&Built, &LinearSystem),
-    fronts: bool,
-    runs_up: bool,
+    (fronts, runs_up): (bool, bool),
     designs: &mut Vec<DesignResult>,
-    analyse: &(dyn Fn(DesignKind, Vec<FittedDamper>) -> Result<DesignResult, AnalysisError> + Sync),
+    (analyse, later): (&Analyse<'_>, &schedule::Transients<'_>),
     work: &Work,
-) -> Result<Staged, StudyError> {
+) -> Result<(Staged, schedule::Ahead), StudyError> {
     let Some((ev, spec)) = optimisation::optimiser_setup(problem, built, base)? else {
-        return Ok((None, None, None));
+        later.set_warm(None);
+        return Ok(((None, None, None), schedule::Ahead::default()));
     };
     let opt = optimisation::run_optimisation(problem, base, &ev, spec, fronts, work)?;
+    let first = designs.len();
     if opt.optimum.feasible {
         let fitted = fit(problem, &opt.optimum.designs);
         designs.push(analyse(DesignKind::Optimised, fitted)?);
     }
+    let runs_up = runs_up && problem.run_up.is_some();
+    later.set_warm(run_up::warm_start(designs).filter(|_| runs_up));
     let ev = std::sync::Arc::new(ev);
     let nominal: &[DesignResult] = designs;
     let robust_branch = || -> Result<_, StudyError> {
@@ -655,12 +645,28 @@ fn optimise_stage(
         };
         Ok((o, design))
     };
-    let (robust_part, run_up_part) = rayon::join(robust_branch, run_up_branch);
+    let beside = ("the steady optimum", "the robust and the run-up optimisers");
+    let ahead = || later.ahead(nominal, first, beside, work);
+    // the run-up optimiser first: its serial chain of runs is the longest
+    let (run_up_part, (robust_part, ahead)) =
+        rayon::join(run_up_branch, || rayon::join(robust_branch, ahead));
     let (robust_design, robust_study) = robust_part?;
     let (run_up_optimum, run_up_design) = run_up_part?;
+    let ahead = ahead?;
     designs.extend(robust_design);
     designs.extend(run_up_design);
-    Ok((Some(opt), robust_study, run_up_optimum))
+    Ok(((Some(opt), robust_study, run_up_optimum), ahead))
+}
+
+/// A design's linear analyses, as [`linear::analyse_design`] makes them.
+type Analyse<'a> =
+    dyn Fn(DesignKind, Vec<FittedDamper>) -> Result<DesignResult, AnalysisError> + Sync + 'a;
+
+/// For each item, the index of the first item equal to it.
+fn first_equal<T: PartialEq>(items: &[T]) -> Vec<usize> {
+    (0..items.len())
+        .map(|i| (0..i).find(|&j| items[j] == items[i]).unwrap_or(i))
+        .collect()
 }
 
 /// What the optimisation stages give: the nominal optimisation, the robust

@@ -28,7 +28,7 @@ use crate::optimise::DesignSpec;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 /// A modified Newton within this speed change (rad/s, about 10 rpm): the
 /// run-up factorises its Jacobian once per step of this size, the residual
@@ -615,13 +615,7 @@ pub fn optimise_from(
 ) -> Result<Option<RunUpOptimum>, StudyError> {
     let setup = Setup::new(problem, built, input);
     let spec = spec_of(design, input);
-    let warm: Vec<_> = designs
-        .iter()
-        .rev()
-        .find(|d| matches!(d.kind, DesignKind::Optimised | DesignKind::Hand))
-        .map(|d| windowed(&d.dampers))
-        .into_iter()
-        .collect();
+    let warm: Vec<_> = warm_start(designs).into_iter().collect();
     let max_it = problem.optimizer.max_iterations.min(MAX_ITERATIONS);
     // a candidate analysed as a design (its critical speeds known) may end
     // its runs early, as the study's own runs of it do
@@ -630,6 +624,16 @@ pub fn optimise_from(
         early_end(designs, d, &setup.full.profile)
     };
     optimise(&setup, &spec, &warm, max_it, ends, work)
+}
+
+/// Where the run-up optimiser starts among `designs`: the steady optimum,
+/// else the hand design.
+pub fn warm_start(designs: &[DesignResult]) -> Option<Windowed> {
+    designs
+        .iter()
+        .rev()
+        .find(|d| matches!(d.kind, DesignKind::Optimised | DesignKind::Hand))
+        .map(|d| windowed(&d.dampers))
 }
 
 /// The measure of one design from its runs: `peaks[start][case]`.
@@ -759,82 +763,214 @@ impl Job {
     }
 }
 
-/// Every design on the run-up measure (full and reduced model, every cage
-/// start angle and case), and the rate study; the runs go in parallel, in
-/// one pool, the longest first. The full-model runs of the optimum's
-/// candidates, and a check run of the same design, case and cage angle 0
-/// (`checks`), are used instead of running them again, and a rate
-/// of the study equal to the profile's takes its runs from the designs'.
-pub fn study(
-    problem: &Problem,
-    built: &Built,
-    input: &InputRunUp,
-    designs: &[DesignResult],
-    optimum: Option<RunUpOptimum>,
-    checks: &[TransientReport],
-    work: &Work,
-) -> Result<RunUpStudy, StudyError> {
-    let setup = Setup::new(problem, built, input);
-    let rates: Vec<Option<Setup>> = input
-        .rates_rad_s2
-        .iter()
-        .map(|&r| {
-            let op = input.operation.at_rate(r);
-            (op != input.operation).then(|| Setup::at(problem, built, input, &op))
-        })
-        .collect();
-    let nk = setup.cage_starts_rad.len();
-    let nc = setup.full.cases.len();
-    // a design equal to an earlier one (the run-up optimum kept at the
-    // steady optimum) is that one's runs
-    let own: Vec<Windowed> = designs.iter().map(|d| windowed(&d.dampers)).collect();
-    let first: Vec<usize> = (0..own.len())
-        .map(|i| (0..i).find(|&j| own[j] == own[i]).unwrap_or(i))
-        .collect();
-    let mut jobs = Job::all(designs.len(), nk, nc, &rates);
-    jobs.retain(|j| first[j.design] == j.design);
-    let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
-    let reused = |j: &Job| kept_run(j, &setup, designs, &own[j.design], candidates, checks);
-    let reduced_coordinates =
-        coordinates(&setup.reduced.model, &[], &setup.reduced.settings).unwrap_or(0);
-    let half = setup.full.at_step(0.5 * setup.full.settings.dt_s);
-    let model_of = |j: &Job| -> &RunUpModel {
-        let s = j.rate.and_then(|r| rates[r].as_ref()).unwrap_or(&setup);
+/// What the run-up study runs on: the profile's set-up, each rate's where
+/// it differs from the profile's, the step check's model, and the reduced
+/// model's size. Each design's runs need only its own analyses and the
+/// baseline's, so they can be made as soon as the design is known.
+pub struct Prepared {
+    setup: Setup,
+    rates: Vec<Option<Setup>>,
+    half: RunUpModel,
+    reduced_coordinates: usize,
+}
+
+impl Prepared {
+    /// The study's set-up of `input`, the run-up of `problem`.
+    pub fn new(problem: &Problem, built: &Built, input: &InputRunUp) -> Self {
+        let setup = Setup::new(problem, built, input);
+        let rates = input
+            .rates_rad_s2
+            .iter()
+            .map(|&r| {
+                let op = input.operation.at_rate(r);
+                (op != input.operation).then(|| Setup::at(problem, built, input, &op))
+            })
+            .collect();
+        let reduced_coordinates =
+            coordinates(&setup.reduced.model, &[], &setup.reduced.settings).unwrap_or(0);
+        let half = setup.full.at_step(0.5 * setup.full.settings.dt_s);
+        Prepared {
+            setup,
+            rates,
+            half,
+            reduced_coordinates,
+        }
+    }
+
+    /// The model a run is made on.
+    fn model_of(&self, j: &Job) -> &RunUpModel {
+        let s = j
+            .rate
+            .and_then(|r| self.rates[r].as_ref())
+            .unwrap_or(&self.setup);
         if j.half_step {
-            &half
+            &self.half
         } else if j.full {
             &s.full
         } else {
             &s.reduced
         }
+    }
+
+    /// Every run of the study of the designs `own`, each once: a design
+    /// equal to an earlier one (the run-up optimum kept at the steady
+    /// optimum) is that one's runs.
+    fn jobs(&self, own: &[Windowed]) -> Vec<Job> {
+        let first = super::first_equal(own);
+        let (nk, nc) = (
+            self.setup.cage_starts_rad.len(),
+            self.setup.full.cases.len(),
+        );
+        let mut jobs = Job::all(own.len(), nk, nc, &self.rates);
+        jobs.retain(|j| first[j.design] == j.design);
+        jobs
+    }
+
+    /// `jobs` in parallel, in one pool, the longest first (a run's cost:
+    /// its steps times its coordinates; a run `reused` gives costs
+    /// nothing), the runs of a design on one model and profile sharing
+    /// their factorisations; each result in its job's place.
+    fn run(
+        &self,
+        (designs, own): (&[DesignResult], &[Windowed]),
+        jobs: &[Job],
+        reused: impl Fn(&Job) -> Option<RunPeaks> + Sync,
+        stage: &str,
+        work: &Work,
+    ) -> Result<Vec<RunPeaks>, StudyError> {
+        let cost = |j: &Job| -> f64 {
+            if reused(j).is_some() {
+                return 0.0;
+            }
+            let m = self.model_of(j);
+            let n = [self.reduced_coordinates, self.setup.facts.full_dofs][usize::from(j.full)];
+            m.duration_s / m.settings.dt_s * n as f64
+        };
+        let counter = Counter::new(work.observer, stage, jobs.len());
+        let groups = FactorGroups::new(jobs.iter().filter(|j| reused(j).is_none()));
+        longest_first(jobs, cost, |j| {
+            let _item = counter.item();
+            if let Some(p) = reused(j) {
+                return Ok(p);
+            }
+            work.check()?;
+            let (start, m) = (self.setup.cage_starts_rad[j.start], self.model_of(j));
+            let end = early_end(designs, j.design, &m.profile);
+            Ok(groups.within(j, |f| {
+                m.run_sharing_ending(&own[j.design], j.case, start, f, end)
+            })?)
+        })
+    }
+}
+
+/// Runs of the run-up study made ahead of it, beside the optimisers.
+#[derive(Default)]
+pub struct Made(Vec<(Job, RunPeaks)>);
+
+/// The run-up study's runs of `designs[from..]` that nothing made later
+/// can give, made now, in parallel: every run but those a transient check
+/// gives or may give (cage angle 0: `checks` are the checks run so far,
+/// `None` where the plan runs none) and the full-model cross table's of a
+/// design the run-up optimiser may run as its candidate (its start,
+/// `warm`, `Some(None)` where it does not run): those of the designs with
+/// dampers last, once the start is known (not yet known, they are left to
+/// the study). `designs[..from]` are another part's.
+pub fn runs_ahead(
+    prep: &Prepared,
+    designs: &[DesignResult],
+    from: usize,
+    (warm, checks): (&OnceLock<Option<Windowed>>, Option<&[&TransientReport]>),
+    stage: &str,
+    work: &Work,
+) -> Result<Made, StudyError> {
+    let own: Vec<Windowed> = designs.iter().map(|d| windowed(&d.dampers)).collect();
+    // a check of the design ran here: whether it gives a run is known
+    let checked = |d: usize| {
+        checks.is_none_or(|c| {
+            c.iter()
+                .any(|r| r.design == designs[d].kind && r.run_up_rpm.is_some())
+        })
     };
-    // a run's cost: its steps times its coordinates (reused runs cost nothing)
-    let cost = |j: &Job| -> f64 {
-        if reused(j).is_some() {
-            return 0.0;
-        }
-        let m = model_of(j);
-        let n = [reduced_coordinates, setup.facts.full_dofs][usize::from(j.full)];
-        m.duration_s / m.settings.dt_s * n as f64
+    let from_check =
+        |j: &Job| checks.and_then(|c| kept_run(j, &prep.setup, designs, &own[j.design], &[], c));
+    let cross_full = |j: &Job| j.full && j.rate.is_none() && !j.half_step;
+    let free = |j: &Job| j.start != 0 || checked(j.design) && from_check(j).is_none();
+    let gated = |j: &Job| cross_full(j) && !designs[j.design].dampers.is_empty();
+    let jobs = prep.jobs(&own);
+    let mine = |j: &&Job| j.design >= from && (!cross_full(j) || free(j));
+    let first: Vec<Job> = jobs
+        .iter()
+        .filter(mine)
+        .filter(|j| !gated(j))
+        .copied()
+        .collect();
+    let mut made = prep.run((designs, &own), &first, |_| None, stage, work)?;
+    let not_candidate = |j: &Job| {
+        warm.get()
+            .is_some_and(|w| w.as_ref() != Some(&own[j.design]))
     };
-    let counter = Counter::new(
-        work.observer,
-        "run-up: designs over the cage angles and rates",
-        jobs.len(),
-    );
-    let groups = FactorGroups::new(jobs.iter().filter(|j| reused(j).is_none()));
-    let flat: Vec<RunPeaks> = longest_first(&jobs, cost, |j| {
-        let _item = counter.item();
-        if let Some(p) = reused(j) {
-            return Ok(p);
-        }
-        work.check()?;
-        let (start, m) = (setup.cage_starts_rad[j.start], model_of(j));
-        let end = early_end(designs, j.design, &m.profile);
-        Ok(groups.within(j, |f| {
-            m.run_sharing_ending(&own[j.design], j.case, start, f, end)
-        })?)
-    })?;
+    let then: Vec<Job> = jobs
+        .iter()
+        .filter(mine)
+        .filter(|j| gated(j) && not_candidate(j))
+        .copied()
+        .collect();
+    made.extend(prep.run((designs, &own), &then, |_| None, stage, work)?);
+    Ok(Made(first.into_iter().chain(then).zip(made).collect()))
+}
+
+/// Every design on the run-up measure (full and reduced model, every cage
+/// start angle and case), and the rate study; the runs not `made` ahead
+/// go in parallel, in one pool, the longest first. The full-model runs of
+/// the optimum's candidates, and a check run of the same design, case and
+/// cage angle 0 (`checks`), are used instead of running them again, and a
+/// rate of the study equal to the profile's takes its runs from the designs'.
+pub fn study(
+    (problem, prep, input): (&Problem, &Prepared, &InputRunUp),
+    designs: &[DesignResult],
+    optimum: Option<RunUpOptimum>,
+    checks: &[TransientReport],
+    made: &[Made],
+    work: &Work,
+) -> Result<RunUpStudy, StudyError> {
+    let own: Vec<Windowed> = designs.iter().map(|d| windowed(&d.dampers)).collect();
+    let jobs = prep.jobs(&own);
+    let candidates = optimum.as_ref().map_or(&[][..], |o| &o.candidates[..]);
+    let checks: Vec<&TransientReport> = checks.iter().collect();
+    let done: HashMap<Job, &RunPeaks> = made
+        .iter()
+        .flat_map(|m| m.0.iter().map(|(j, p)| (*j, p)))
+        .collect();
+    let reused = |j: &Job| {
+        done.get(j)
+            .map(|p| (*p).clone())
+            .or_else(|| kept_run(j, &prep.setup, designs, &own[j.design], candidates, &checks))
+    };
+    let stage = "run-up: designs over the cage angles and rates";
+    let flat = prep.run((designs, &own), &jobs, reused, stage, work)?;
+    Ok(tables(
+        problem,
+        prep,
+        input,
+        designs,
+        (&jobs, &flat),
+        optimum,
+    ))
+}
+
+/// The study's tables from its runs, `flat[i]` the peaks of `jobs[i]`.
+fn tables(
+    problem: &Problem,
+    prep: &Prepared,
+    input: &InputRunUp,
+    designs: &[DesignResult],
+    (jobs, flat): (&[Job], &[RunPeaks]),
+    optimum: Option<RunUpOptimum>,
+) -> RunUpStudy {
+    let (setup, rates) = (&prep.setup, &prep.rates);
+    let (nk, nc) = (setup.cage_starts_rad.len(), setup.full.cases.len());
+    let own: Vec<Windowed> = designs.iter().map(|d| windowed(&d.dampers)).collect();
+    let first = super::first_equal(&own);
     let peaks_of = |j: Job| -> &RunPeaks {
         let j = Job {
             design: first[j.design],
@@ -857,7 +993,7 @@ pub fn study(
     let out: Vec<RunUpDesign> = designs
         .iter()
         .enumerate()
-        .map(|(d, res)| design_of(problem, &setup, res, &per(d, true), &per(d, false)))
+        .map(|(d, res)| design_of(problem, setup, res, &per(d, true), &per(d, false)))
         .collect();
     let largest = |f: &dyn Fn(usize) -> Job| {
         (0..nc)
@@ -866,23 +1002,23 @@ pub fn study(
     };
     // each design's run-up peak at each rate, on the reduced model from cage angle 0
     let curves = rate_curves(designs, &input.rates_rad_s2, |d, r| {
-        largest(&|c| Job::at_rate(&rates, d, r, c))
+        largest(&|c| Job::at_rate(rates, d, r, c))
     });
     let mut facts = setup.facts.clone();
-    facts.reduced_coordinates = reduced_coordinates;
+    facts.reduced_coordinates = prep.reduced_coordinates;
     let step_check = step_check(
         setup.full.settings.dt_s,
         largest(&|c| Job::cross(0, true, 0, c)),
         largest(&Job::half_step),
         (out[0].full.range_m.1 - out[0].full.range_m.0) / out[0].full.mean_m,
     );
-    Ok(RunUpStudy {
+    RunUpStudy {
         profile: facts,
         step_check,
         designs: mark_scatter(out),
         optimum,
         rates: curves,
-    })
+    }
 }
 
 /// Where a run of design `d` along `profile` may end before the profile
@@ -954,7 +1090,7 @@ fn kept_run(
     designs: &[DesignResult],
     own: &Windowed,
     candidates: &[Candidate],
-    checks: &[TransientReport],
+    checks: &[&TransientReport],
 ) -> Option<RunPeaks> {
     (j.full && j.rate.is_none() && !j.half_step).then_some(())?;
     if let Some(c) = candidates.iter().find(|c| c.windowed == *own) {

@@ -609,55 +609,77 @@ fn largest_disk_orbit_m(model: &crate::model::Model, x: &faer::Mat<faer::c64>) -
         .fold(0.0, f64::max)
 }
 
-/// The nonlinear steady checks and the run-up check of every design, in
-/// the case that governs the baseline's objective: a constant-speed run at
-/// each of the baseline's forward critical speeds in the band, long enough
-/// for its start-up transient to decay (the steady state of the nonlinear
-/// model, to set beside the linear one), and a run through the problem's
-/// run-up profile (or, without one, 0.8 to 1.1 times the band in 2 s). The
-/// runs go in parallel.
-pub fn transient_checks(
-    problem: &Problem,
-    built: &Built,
-    base: &crate::analysis::LinearSystem,
-    designs: &[DesignResult],
-    work: &Work,
-) -> Result<Vec<TransientReport>, StudyError> {
-    let base_design = &designs[0];
-    // concrete phases only: a worst-phase case is no one transient's forcing
-    let case = (0..problem.cases.len())
-        .filter(|&c| problem.cases[c].is_concrete())
-        .max_by(|&a, &b| {
-            base_design.peaks[a]
-                .band_peak
-                .amplitude_m
-                .total_cmp(&base_design.peaks[b].band_peak.amplitude_m)
-        })
-        .unwrap_or(0);
-    let (lo, hi) = problem.band_rad_s;
-    let crits = check_speeds_rad_s(base_design, (lo, hi));
-    let settings = TransientSettings {
-        gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
-        ..Default::default()
-    };
-    let (run_up, run_up_s) = match &problem.run_up {
-        Some(r) => (
-            super::run_up::profile_of(&r.operation),
-            r.operation.duration_s(),
-        ),
-        None => (
-            SpeedProfile::Ramp {
-                from: 0.8 * lo,
-                to: 1.1 * hi,
-                duration: 2.0,
+/// What the nonlinear steady checks and the run-up check of every design
+/// run with: the case that governs the baseline's objective, the
+/// baseline's forward critical speeds in the band (a constant-speed run at
+/// each, long enough for its start-up transient to decay: the steady state
+/// of the nonlinear model, to set beside the linear one), and the
+/// problem's run-up profile (or, without one, 0.8 to 1.1 times the band in
+/// 2 s). A design's checks need only its own linear analyses and the
+/// baseline's, so each runs as soon as its design is known.
+pub struct CheckPlan {
+    case: usize,
+    crits: Vec<f64>,
+    settings: TransientSettings,
+    run_up: SpeedProfile,
+    run_up_s: f64,
+}
+
+/// A check to run, with its steady check's `(time constant, linear
+/// value)` at constant speed.
+type PlannedCheck = (TransientJob, Option<(f64, f64)>);
+
+impl CheckPlan {
+    /// The checks' plan of `problem` from the baseline's analyses.
+    pub fn new(problem: &Problem, base_design: &DesignResult) -> Self {
+        // concrete phases only: a worst-phase case is no one transient's forcing
+        let case = (0..problem.cases.len())
+            .filter(|&c| problem.cases[c].is_concrete())
+            .max_by(|&a, &b| {
+                base_design.peaks[a]
+                    .band_peak
+                    .amplitude_m
+                    .total_cmp(&base_design.peaks[b].band_peak.amplitude_m)
+            })
+            .unwrap_or(0);
+        let (lo, hi) = problem.band_rad_s;
+        let (run_up, run_up_s) = match &problem.run_up {
+            Some(r) => (
+                super::run_up::profile_of(&r.operation),
+                r.operation.duration_s(),
+            ),
+            None => (
+                SpeedProfile::Ramp {
+                    from: 0.8 * lo,
+                    to: 1.1 * hi,
+                    duration: 2.0,
+                },
+                2.0,
+            ),
+        };
+        CheckPlan {
+            case,
+            crits: check_speeds_rad_s(base_design, (lo, hi)),
+            settings: TransientSettings {
+                gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
+                ..Default::default()
             },
-            2.0,
-        ),
-    };
-    let mut jobs = Vec::new();
-    let mut checks = Vec::new();
-    for d in designs {
-        for (k, &w) in crits.iter().enumerate() {
+            run_up,
+            run_up_s,
+        }
+    }
+
+    /// Design `d`'s checks: constant speed at each check speed, then the run-up.
+    fn jobs_of(
+        &self,
+        problem: &Problem,
+        built: &Built,
+        base: &crate::analysis::LinearSystem,
+        d: &DesignResult,
+    ) -> Result<Vec<PlannedCheck>, StudyError> {
+        let (case, settings) = (self.case, self.settings);
+        let mut jobs = Vec::new();
+        for (k, &w) in self.crits.iter().enumerate() {
             // the design's own mode nearest this speed sets how long to run
             let zeta = d
                 .critical_speeds
@@ -673,7 +695,7 @@ pub fn transient_checks(
             let sys = base.with_dampers(d.dampers.clone());
             let x = crate::analysis::unbalance::response_at(&sys, &problem.cases[case..=case], w)?;
             let linear_m = largest_disk_orbit_m(&built.model, &x);
-            jobs.push(TransientJob {
+            let job = TransientJob {
                 design: d.kind,
                 dampers: d.dampers.clone(),
                 case,
@@ -687,53 +709,107 @@ pub fn transient_checks(
                     design: d.kind,
                     profile: ProfileKind::Constant(k),
                 },
-            });
-            checks.push(Some((tau, linear_m)));
+            };
+            jobs.push((job, Some((tau, linear_m))));
         }
-        jobs.push(TransientJob {
+        let run_up = &self.run_up;
+        let settings = TransientSettings {
+            duration_s: self.run_up_s,
+            ..settings
+        };
+        let job = TransientJob {
             design: d.kind,
             dampers: d.dampers.clone(),
             case,
             profile: run_up.clone(),
-            settings: settings_for(
-                &run_up,
-                TransientSettings {
-                    duration_s: run_up_s,
-                    ..settings
-                },
-            ),
+            settings: settings_for(run_up, settings),
             from_rest: false,
             key: TransientKey::Check {
                 design: d.kind,
                 profile: ProfileKind::RunUp,
             },
-        });
-        checks.push(None);
+        };
+        jobs.push((job, None));
+        Ok(jobs)
     }
-    // a design equal to an earlier one (the run-up optimum kept at the
-    // steady optimum) takes that one's runs under its own name
-    let same = |a: &TransientJob, b: &TransientJob| {
-        (&a.dampers, a.case, &a.profile, &a.settings, a.from_rest)
-            == (&b.dampers, b.case, &b.profile, &b.settings, b.from_rest)
-    };
-    let first: Vec<usize> = (0..jobs.len())
-        .map(|i| (0..i).find(|&j| same(&jobs[i], &jobs[j])).unwrap_or(i))
-        .collect();
-    let unique: Vec<usize> = (0..jobs.len()).filter(|&i| first[i] == i).collect();
-    let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) =
-        unique.iter().map(|&i| (jobs[i].clone(), checks[i])).unzip();
-    let reports = run_checks(problem, built, &jobs_u, &checks_u, work)?;
-    Ok(jobs
-        .iter()
-        .zip(&first)
-        .map(|(job, f)| {
-            let from = unique.iter().position(|u| u == f).expect("first is unique");
-            TransientReport {
+
+    /// The checks of `designs`, in order, and the first job equal to each
+    /// (a design equal to an earlier one, the run-up optimum kept at the
+    /// steady optimum, takes that one's runs under its own name).
+    fn jobs(
+        &self,
+        problem: &Problem,
+        built: &Built,
+        base: &crate::analysis::LinearSystem,
+        designs: &[DesignResult],
+    ) -> Result<(Vec<PlannedCheck>, Vec<usize>), StudyError> {
+        let mut jobs = Vec::new();
+        for d in designs {
+            jobs.extend(self.jobs_of(problem, built, base, d)?);
+        }
+        let runs: Vec<_> = jobs
+            .iter()
+            .map(|(a, _)| (&a.dampers, a.case, &a.profile, &a.settings, a.from_rest))
+            .collect();
+        let first = super::first_equal(&runs);
+        Ok((jobs, first))
+    }
+
+    /// The checks of `designs[from..]` not equal to an earlier design's,
+    /// run in parallel now (`designs[..from]` are another part's).
+    pub fn part(
+        &self,
+        (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
+        designs: &[DesignResult],
+        from: usize,
+        work: &Work,
+    ) -> Result<CheckPart, StudyError> {
+        let before = self.jobs(problem, built, base, &designs[..from])?.0.len();
+        let (jobs, first) = self.jobs(problem, built, base, designs)?;
+        let mine: Vec<usize> = (before..jobs.len()).filter(|&i| first[i] == i).collect();
+        let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) =
+            mine.iter().map(|&i| jobs[i].clone()).unzip();
+        let reports = run_checks(problem, built, &jobs_u, &checks_u, work)?;
+        Ok(CheckPart(mine.into_iter().zip(reports).collect()))
+    }
+
+    /// Every design's checks, in the designs' order, from the `parts`
+    /// that ran them.
+    pub fn assemble(
+        &self,
+        (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
+        designs: &[DesignResult],
+        parts: &[CheckPart],
+    ) -> Result<Vec<TransientReport>, StudyError> {
+        let (jobs, first) = self.jobs(problem, built, base, designs)?;
+        let ran = |i: usize| {
+            parts
+                .iter()
+                .flat_map(|p| &p.0)
+                .find(|(j, _)| *j == i)
+                .map(|(_, r)| r)
+                .expect("every first job ran in a part")
+        };
+        Ok(jobs
+            .iter()
+            .zip(&first)
+            .map(|((job, _), &f)| TransientReport {
                 design: job.design,
-                ..reports[from].clone()
-            }
-        })
-        .collect())
+                ..ran(f).clone()
+            })
+            .collect())
+    }
+}
+
+/// Checks run by one part of the study: `(index among every design's
+/// checks, report)`.
+pub struct CheckPart(Vec<(usize, TransientReport)>);
+
+impl CheckPart {
+    /// The reports, each of the design whose checks ran it.
+    pub fn reports(&self) -> impl Iterator<Item = &TransientReport> {
+        self.0.iter().map(|(_, r)| r)
+    }
 }
 
 /// Run `jobs` in parallel, each constant-speed one judged steady against
