@@ -114,6 +114,64 @@ fn a_run_stopped_while_the_checks_run_beside_the_optimisers_resumes_to_the_same_
     resume_to_the_same(&args, &whole, &cut, &files);
 }
 
+#[test]
+fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
+    let base = temp_dir("resume-transient");
+    let p = problem();
+    let args = [
+        "transient",
+        p.to_str().unwrap(),
+        "--speed-rpm",
+        "2800",
+        "--duration-s",
+        "12",
+        "--design",
+        "hand",
+    ];
+    let whole = base.join("whole");
+    run_to_end(&args, &whole);
+
+    let cut = base.join("cut");
+    interrupt_part_way(&args, &cut);
+
+    // a resume of a different command is refused, and keeps the work
+    let mut other = args.to_vec();
+    other[5] = "13";
+    other.push("--resume");
+    let refused = bin().args(&other).arg("--out").arg(&cut).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("different input"));
+
+    resume_and_compare(&args, &whole, &cut, "transient_hand_constant_2800_rpm.csv");
+}
+
+// Truth: the uninterrupted run. A run-up keeps its Jacobian over 1 rad/s
+// of speed (a modified Newton), so a resumed run must rebuild it at the
+// speed the kept state's factorisation was made at, not where it resumes:
+// at the resumed speed the steps part within Newton's tolerance and the
+// chaotic run drifts (an LPC peak 447.09 against 443.40 um before the fix).
+#[test]
+fn a_transient_run_up_stopped_with_ctrl_c_resumes_exactly() {
+    let base = temp_dir("resume-run-up");
+    let p = problem();
+    let args = [
+        "transient",
+        p.to_str().unwrap(),
+        "--run-up",
+        "2000:4500",
+        "--duration-s",
+        "12",
+        "--design",
+        "hand",
+        "--no-step-check",
+    ];
+    let whole = base.join("whole");
+    run_to_end(&args, &whole);
+    let cut = base.join("cut");
+    interrupt_part_way(&args, &cut);
+    resume_and_compare(&args, &whole, &cut, "transient_hand_run_up.csv");
+}
+
 /// Resume `args` in `cut`: each of `files` the same bytes as the
 /// uninterrupted run's in `whole`.
 fn resume_to_the_same(args: &[&str], whole: &Path, cut: &Path, files: &[&str]) {

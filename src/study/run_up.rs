@@ -1104,6 +1104,9 @@ fn kept_run(
                 && r.run_up_rpm.is_some()
                 && r.case == setup.full.cases[j.case].name
                 && r.duration_s == setup.full.duration_s
+                // a check resumed from a kept snapshot has the peaks of its
+                // resumed part only: the study makes the run again
+                && r.whole_peaks
         })
         .map(|r| r.result.peaks.clone())
 }

@@ -104,17 +104,21 @@ fn load(store: &Store, run: TransientKey, it: &Integrator) -> Option<(Snapshot, 
     Some((snap, hist))
 }
 
-/// Run `it` to its end under `work`, keeping its work under `run`.
+/// Run `it` to its end under `work`, keeping its work under `run`; and
+/// whether the result's peaks ([`TransientResult::peaks`]) are the whole
+/// run's: a run continued from a kept snapshot tracks them from there on
+/// only (its history and state are the whole run's, bit for bit).
 pub fn run_kept(
     work: &Work,
     run: TransientKey,
     mut it: Integrator,
-) -> Result<TransientResult, StudyError> {
+) -> Result<(TransientResult, bool), StudyError> {
     let mut kept = Kept {
         run,
         segments: 0,
         saved: 0,
     };
+    let mut whole_peaks = true;
     if let Some((snap, history)) = load(work.store, run, &it) {
         let state = IntegratorState {
             step: snap.step,
@@ -126,7 +130,9 @@ pub fn run_kept(
             factorisations: snap.factorisations,
             factorised_at: snap.factorised_at.map(|f| (f.speed_rad_s, f.kd)),
         };
+        let step = state.step;
         if it.resume(state, history, snap.stop) {
+            whole_peaks = step == 0;
             // the kept segments stay; new ones follow them
             kept.segments = snap.segments;
             kept.saved = it.history().len();
@@ -170,5 +176,5 @@ pub fn run_kept(
             }
         }
     }
-    Ok(it.finish())
+    Ok((it.finish(), whole_peaks))
 }

@@ -101,6 +101,10 @@ pub struct TransientReport {
     /// The histories.
     #[serde(skip)]
     pub result: TransientResult,
+    /// Whether `result.peaks` are the whole run's (not a run continued
+    /// from a kept snapshot, whose peaks start there); not in summary.json.
+    #[serde(skip)]
+    pub whole_peaks: bool,
 }
 
 impl TransientReport {
@@ -206,9 +210,12 @@ pub fn run_sharing(
         Some(f) => it.sharing(f),
         None => it,
     };
-    let result = run_kept(work, job.key, it)?;
+    let (result, whole_peaks) = run_kept(work, job.key, it)?;
     let seconds = t0.elapsed().as_secs_f64();
-    Ok(reduce(built, job, &case.name, &q0, result, seconds))
+    Ok(TransientReport {
+        whole_peaks,
+        ..reduce(built, job, &case.name, &q0, result, seconds)
+    })
 }
 
 /// How far [`run_checked`]'s perturbed run starts the ball cage from the
@@ -417,6 +424,7 @@ fn reduce(
         full_spectrum,
         disk_static_m,
         seconds,
+        whole_peaks: true,
         result,
     }
 }
