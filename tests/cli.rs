@@ -623,7 +623,7 @@ fn the_transient_command_s_run_up_factorises_once_per_rad_s_of_speed() {
 /// Truth: the command's --scheme is the integrator's scheme. The run's
 /// table is the library's run with generalised-alpha (rho_inf 0.7) to the
 /// table's rounding, transient.json names the scheme, and the default is
-/// Wilson-theta 1.4 (run's, the paper's).
+/// Wilson-theta 1.4 (the paper's, and run's at constant speed).
 #[test]
 fn the_transient_command_integrates_with_the_scheme_asked_for() {
     let dir = temp_dir("transient-scheme");

@@ -711,6 +711,7 @@ fn the_reduced_run_up_s_step_error_is_within_2_percent_of_the_converged_full_mod
     // but past this test's 1 %; a reference at 2.5e-5 s would settle it
     let spec = samd_opt::input::run_up::RunUpSpec {
         cases: vec![0],
+        dt_s: 1e-4,
         reduced_dt_s: 5e-5,
         cage_phases: 4,
         ..input.clone()
@@ -943,15 +944,19 @@ fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() 
 }
 
 // Truth: the full model's converged run-up peak, by generalised-alpha at
-// 5e-5 s on the tapered rotor on ball bearings (the ensemble mean over the
-// cage angles; the step-error test above finds it converged, 368.1 and
-// 366.5 um at 1e-4 and 5e-5 s) and by Wilson-theta at 5e-5 s on lp_rotor
-// (converged: 0.1 % per halving). The run-up study's step check (the
-// baseline from cage angle 0 at the full model's step and at half of it)
-// must say "not converged" where the full model at its step is off that
-// truth by more than the check's tolerance (the tapered rotor on
-// Wilson-theta at 1e-4 s reads about 20 % low), and "converged" where it
-// is within it (lp_rotor without dampers at its 1e-4 s).
+// 5e-5 s (the ensemble mean over the cage angles): on the tapered rotor on
+// ball bearings the step-error test above finds it converged (368.1 and
+// 366.5 um at 1e-4 and 5e-5 s); on lp_rotor generalised-alpha at 2.5e-5
+// and 1.25e-5 s and Wilson-theta at 1.25e-5 s agree within the ensemble's
+// sampling error (503.0, 501.0, 502.5 um; Wilson-theta at 5e-5 s, this
+// test's truth until session 16, read 492.3 um: its halving from 1e-4 s
+// had moved it by 0.1 %, benches/README.md session 16). The run-up
+// study's step check (the baseline from cage angle 0 at the full model's
+// step and at half of it) must say "not converged" where the full model at
+// its step is off that truth by more than the check's tolerance (the
+// tapered rotor on Wilson-theta at 1e-4 s, the scheme and step it had
+// until session 16, reads about 20 % low), and "converged" where it is
+// within it (lp_rotor without dampers at its file's 2e-4 s).
 #[test]
 fn the_step_check_flags_the_unconverged_full_model_and_passes_the_converged_one() {
     use samd_opt::analysis::transient::Scheme;
@@ -969,9 +974,16 @@ fn the_step_check_flags_the_unconverged_full_model_and_passes_the_converged_one(
         cases: vec![0],
         ..p.run_up.clone().unwrap()
     };
-    let tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));
+    let mut tap = Setup::at(&t, &bt, &spec, &ramp(1500.0, 6000.0, 1000.0));
+    tap.full.settings.scheme = Scheme::WilsonTheta(1.4);
+    tap.full.settings.dt_s = 1e-4;
     for (name, s, truth_scheme, expect_converged) in [
-        ("lp_rotor", &lp, Scheme::WilsonTheta(1.4), true),
+        (
+            "lp_rotor",
+            &lp,
+            Scheme::GeneralisedAlpha(samd_opt::study::run_up::RUN_UP_RHO),
+            true,
+        ),
         (
             "tapered on balls",
             &tap,

@@ -35,11 +35,25 @@ use std::sync::Mutex;
 /// exact at every step.
 pub const REFACTOR_RAD_S: f64 = 1.0;
 
-/// The reduced model's scheme: generalised-alpha, second order, with a
-/// little dissipation at its highest frequencies. Wilson-theta's
+/// The full model's run-up scheme: generalised-alpha, second order, with
+/// a little dissipation at its highest frequencies. Wilson-theta's
 /// dissipation reaches down to the modes that carry the run-up peak: on
-/// the reduced model it read 1.6 % low at 1e-4 s and 3 % low at 2e-4 s
-/// against the full model (benches/README.md, issue 12 session 7).
+/// lp_rotor's full model at 1e-4 s and at 5e-5 s it read 2 % low against
+/// the converged figure (generalised-alpha and Wilson-theta at 2.5e-5 and
+/// 1.25e-5 s agree), and a halving did not show it; this scheme at 2e-4 s
+/// reads within 0.1 % of it at 0.6 of the cost (benches/README.md,
+/// session 16).
+pub const RUN_UP_SCHEME: Scheme = Scheme::GeneralisedAlpha(RUN_UP_RHO);
+/// Its spectral radius at infinite frequency: at 0.7 the full model at
+/// 2e-4 s read 1.4 to 1.8 % low, at 0.8 and 0.9 within 0.1 %.
+pub const RUN_UP_RHO: f64 = 0.8;
+
+/// The reduced model's scheme: generalised-alpha with a little more
+/// dissipation. At 2e-4 s on lp_rotor its ensemble mean is within 1 % of
+/// its own converged figure (0.8 at 2e-4 s: within 0.3 %, but the
+/// optimiser's path, which this scheme has been validated on, would move);
+/// Wilson-theta there read 1.6 % low at 1e-4 s and 3 % low at 2e-4 s
+/// (benches/README.md, issue 12 session 7).
 pub const REDUCED_SCHEME: Scheme = Scheme::GeneralisedAlpha(REDUCED_RHO);
 /// Its spectral radius at infinite frequency.
 pub const REDUCED_RHO: f64 = 0.7;
@@ -278,6 +292,7 @@ impl Setup {
             duration_s: duration,
             gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
             refactor_rad_s: Some(REFACTOR_RAD_S),
+            scheme: RUN_UP_SCHEME,
             record: false,
             ..Default::default()
         };
@@ -968,6 +983,7 @@ fn kept_run(
                 && r.run_up_rpm.is_some()
                 && r.case == setup.full.cases[j.case].name
                 && r.duration_s == setup.full.duration_s
+                && (r.scheme, r.dt_s) == (setup.full.settings.scheme, setup.full.settings.dt_s)
         })
         .map(|r| r.result.peaks.clone())
 }

@@ -640,10 +640,13 @@ pub fn transient_checks(
         gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
         ..Default::default()
     };
-    let (run_up, run_up_s) = match &problem.run_up {
+    // the run-up on the run-up study's scheme and step, so that the study
+    // takes this run as its own
+    let (run_up, run_up_s, run_up_dt_s) = match &problem.run_up {
         Some(r) => (
             super::run_up::profile_of(&r.operation),
             r.operation.duration_s(),
+            r.dt_s,
         ),
         None => (
             SpeedProfile::Ramp {
@@ -652,6 +655,7 @@ pub fn transient_checks(
                 duration: 2.0,
             },
             2.0,
+            settings.dt_s,
         ),
     };
     let mut jobs = Vec::new();
@@ -699,6 +703,8 @@ pub fn transient_checks(
                 &run_up,
                 TransientSettings {
                     duration_s: run_up_s,
+                    dt_s: run_up_dt_s,
+                    scheme: super::run_up::RUN_UP_SCHEME,
                     ..settings
                 },
             ),
