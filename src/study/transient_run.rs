@@ -631,6 +631,7 @@ pub struct CheckPlan {
     settings: TransientSettings,
     run_up: SpeedProfile,
     run_up_s: f64,
+    run_up_dt_s: f64,
 }
 
 /// A check to run, with its steady check's `(time constant, linear
@@ -651,10 +652,17 @@ impl CheckPlan {
             })
             .unwrap_or(0);
         let (lo, hi) = problem.band_rad_s;
-        let (run_up, run_up_s) = match &problem.run_up {
+        let settings = TransientSettings {
+            gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
+            ..Default::default()
+        };
+        // the run-up on the run-up study's step (and scheme, `jobs_of`),
+        // so that the study takes this run as its own
+        let (run_up, run_up_s, run_up_dt_s) = match &problem.run_up {
             Some(r) => (
                 super::run_up::profile_of(&r.operation),
                 r.operation.duration_s(),
+                r.dt_s,
             ),
             None => (
                 SpeedProfile::Ramp {
@@ -663,17 +671,16 @@ impl CheckPlan {
                     duration: 2.0,
                 },
                 2.0,
+                settings.dt_s,
             ),
         };
         CheckPlan {
             case,
             crits: check_speeds_rad_s(base_design, (lo, hi)),
-            settings: TransientSettings {
-                gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
-                ..Default::default()
-            },
+            settings,
             run_up,
             run_up_s,
+            run_up_dt_s,
         }
     }
 
@@ -723,6 +730,8 @@ impl CheckPlan {
         let run_up = &self.run_up;
         let settings = TransientSettings {
             duration_s: self.run_up_s,
+            dt_s: self.run_up_dt_s,
+            scheme: super::run_up::RUN_UP_SCHEME,
             ..settings
         };
         let job = TransientJob {
