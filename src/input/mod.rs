@@ -27,6 +27,10 @@ use std::collections::HashSet;
 pub const MAX_GRID_POINTS: usize = 200_000;
 /// Largest mesh refinement factor.
 pub const MAX_REFINE: i64 = 50;
+/// Least relative step between neighbouring Pareto budgets: the folds'
+/// bisection resolves 0.1 % of a budget, and at this step the log-spaced
+/// budgets are strictly ascending in floating point (the fronts rely on it).
+pub const MIN_BUDGET_STEP: f64 = 1e-3;
 
 /// A material (SI).
 #[derive(Debug, Clone, PartialEq)]
@@ -1485,6 +1489,20 @@ fn optimizer(o: &RawOptimizer, nodes: usize) -> Check<OptimizerSpec> {
                 return Err(fault(
                     "optimizer.pareto_power_w",
                     "the lowest budget must be greater than 0 (the budgets are log-spaced)",
+                ));
+            }
+            // the front reports each budget's design from the one below
+            // (`front::reported`), and its folds are located to 0.1 % of
+            // the budget: neighbours closer than that are one budget twice
+            let n = o.pareto_budgets.clamp(2, 200) as f64;
+            let step = (b / a).powf(1.0 / (n - 1.0)) - 1.0;
+            if step.is_nan() || step < MIN_BUDGET_STEP {
+                return Err(fault(
+                    "optimizer.pareto_power_w",
+                    format!(
+                        "= [{a}, {b}] with pareto_budgets = {}: neighbouring budgets would be {:.2e} apart (relative), less than {MIN_BUDGET_STEP:e}; widen the range or give fewer budgets",
+                        o.pareto_budgets, step
+                    ),
                 ));
             }
             (a, b)

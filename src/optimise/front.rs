@@ -657,12 +657,20 @@ fn envelope(records: &[Record], budget_w: f64, s: &FrontSettings) -> Option<usiz
 /// from the designs drawing at least the previous pick's power; and the
 /// best is not below it either, since a best allowed at `k - 1` would make
 /// `J*(k) = J*(k - 1)`, the same limit, and the previous pick kept.
+///
+/// The budgets are walked in ascending order whatever order they are
+/// given in (ties in the given order), so the argument holds by
+/// construction; `samd-opt`'s budgets are ascending already
+/// ([`super::pareto::budgets`] of a range the input checks), and for them
+/// the walk is the given order.
 fn reported(records: &[Record], budgets_w: &[f64], s: &FrontSettings) -> Vec<Option<usize>> {
-    let mut out: Vec<Option<usize>> = Vec::with_capacity(budgets_w.len());
+    let mut order: Vec<usize> = (0..budgets_w.len()).collect();
+    order.sort_by(|&i, &j| budgets_w[i].total_cmp(&budgets_w[j]));
+    let mut out: Vec<Option<usize>> = vec![None; budgets_w.len()];
     let mut last: Option<usize> = None;
-    for &b in budgets_w {
+    for k in order {
+        let b = budgets_w[k];
         let Some(best) = envelope(records, b, s) else {
-            out.push(None);
             continue;
         };
         let limit = records[best].solve.objective;
@@ -691,7 +699,7 @@ fn reported(records: &[Record], budgets_w: &[f64], s: &FrontSettings) -> Vec<Opt
                 cheapest.filter(|&i| saves(i)).unwrap_or(best)
             }
         };
-        out.push(Some(pick));
+        out[k] = Some(pick);
         last = Some(pick);
     }
     out
@@ -1017,4 +1025,68 @@ pub fn continuation<B: Budgeted + ?Sized>(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(k: usize, power_w: f64, objective: f64) -> Record {
+        Record {
+            job: Job {
+                pass: Pass::Up,
+                budget: 0,
+                start: k,
+            },
+            solve: Solve {
+                result: SlpResult {
+                    x: vec![power_w],
+                    objective,
+                    violation: 0.0,
+                    iterations: 1,
+                    evaluations: 1,
+                    termination: Termination::Converged,
+                    active: Vec::new(),
+                },
+                objective,
+                power_w,
+                violation: 0.0,
+            },
+            target: None,
+        }
+    }
+
+    // Truth: the definition, walked by hand. Four designs: 1 W at 10, 2 W
+    // at 5, 3 W at 4 and 5 W at 4 (1 - 1e-7), a plateau from 3 W flat to
+    // a tenth of the solver's tolerance. Ascending budgets 1, 2, 4, 6 W
+    // report 1, 2, 3 and 3 W (at 6 W the 3-W design is within the
+    // tolerance of the best and the previous pick). Given in any other
+    // order the budgets report the same designs, each one the budget
+    // allows; walked in the given order, descending, the 3-W pick of 6 and
+    // 4 W would be kept at 2 W, where it draws more than the budget.
+    #[test]
+    fn each_budget_reports_its_ascending_walk_s_design_in_any_order() {
+        let records = vec![
+            record(0, 1.0, 10.0),
+            record(1, 2.0, 5.0),
+            record(2, 3.0, 4.0),
+            record(3, 5.0, 4.0 * (1.0 - 1e-7)),
+        ];
+        let s = FrontSettings::new(SlpSettings::default());
+        let ascending = [1.0, 2.0, 4.0, 6.0];
+        let picks = reported(&records, &ascending, &s);
+        assert_eq!(picks, vec![Some(0), Some(1), Some(2), Some(2)]);
+        for order in [[3, 2, 1, 0], [2, 0, 3, 1], [1, 3, 0, 2]] {
+            let budgets: Vec<f64> = order.iter().map(|&k| ascending[k]).collect();
+            let got = reported(&records, &budgets, &s);
+            for (i, &k) in order.iter().enumerate() {
+                assert_eq!(got[i], picks[k], "budget {} W in {order:?}", budgets[i]);
+                let r = &records[got[i].unwrap()].solve;
+                assert!(r.feasible_at(budgets[i], s.slp.feasibility));
+            }
+        }
+        // a budget without a design reports none, and the walk goes on
+        let got = reported(&records, &[6.0, 0.5, 2.0], &s);
+        assert_eq!(got, vec![Some(2), None, Some(1)]);
+    }
 }

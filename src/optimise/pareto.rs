@@ -99,7 +99,9 @@ pub struct ParetoFront {
     pub folds: Vec<ParetoFold>,
 }
 
-/// Log-spaced budgets between `lo` and `hi` (W).
+/// Log-spaced budgets between `lo` and `hi` (W), ascending where `lo < hi`:
+/// strictly where neighbours are at least `input::MIN_BUDGET_STEP` apart,
+/// as the input checks of `optimizer.pareto_power_w`.
 pub fn budgets(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n)
         .map(|k| (lo.ln() + (hi.ln() - lo.ln()) * k as f64 / (n - 1).max(1) as f64).exp())
