@@ -1153,3 +1153,81 @@ fn csv_round_trip_with_names_holding_commas_quotes_and_underscore_m() {
     );
     assert!(r.records().all(|x| x.unwrap().len() == head.len()));
 }
+
+// Truth: the files' own figures. Without the pole/zero rules and with the
+// problem's budget at the front's 14th grid budget (2.93 W, above the
+// front's plateau at 2.77 W, where the budget does not bind), the front's
+// point there and the optimiser's optimum are the same peak to the
+// solver's tolerance at powers apart by more than the 1e-5 either meets
+// the budget to (review15: 2.7708 W against 2.7711 W). That point, and no
+// other, carries a note in pareto.json, summary.json and report.html that
+// names both powers and both peaks as the files give them, and says the
+// peaks agree within the solver's tolerance exactly when they do.
+#[test]
+fn at_the_problem_s_budget_the_front_s_point_says_why_its_power_is_not_the_optimiser_s() {
+    let dir = temp_dir("budget-note");
+    let budget = samd_opt::optimise::pareto::budgets(0.001, 10.0, 16)[13];
+    let file = edited_problem(&dir, "plateau.toml", |t| {
+        t.replacen(
+            "[optimizer]\n",
+            &format!("[optimizer]\npower_budget_w = {budget:?}\n"),
+            1,
+        )
+        .replacen("pole_zero_rules = true", "pole_zero_rules = false", 1)
+    });
+    let out_dir = dir.join("out");
+    succeed(
+        bin()
+            .args(["pareto", file.to_str().unwrap(), "--quiet", "--out"])
+            .arg(&out_dir),
+    );
+    let read = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join(name)).unwrap()).unwrap()
+    };
+    let (fronts, summary) = (read("pareto.json"), read("summary.json"));
+    let o = &summary["optimizer"];
+    let (pq, jq) = (
+        o["power_w"].as_f64().unwrap(),
+        o["objective_um"].as_f64().unwrap(),
+    );
+    let points = fronts["with_rules"].as_array().unwrap();
+    assert_eq!(summary["pareto"].as_array().unwrap(), points);
+    let mut noted = 0;
+    for p in points {
+        let note = p.get("note").and_then(|n| n.as_str());
+        if p["power_budget_w"].as_f64() != Some(budget) {
+            assert!(note.is_none(), "{p}");
+            continue;
+        }
+        let (pp, jp) = (
+            p["power_w"].as_f64().unwrap(),
+            p["objective_um"].as_f64().unwrap(),
+        );
+        assert!((pp - pq).abs() > 1e-5 * pp.max(pq), "{pp} W against {pq} W");
+        let note = note.expect("the point at the problem's budget explains its power");
+        for figure in [
+            format!("{pq:.6} W"),
+            format!("{pp:.6} W"),
+            format!("{jq:.6} um"),
+            format!("{jp:.6} um"),
+        ] {
+            assert!(note.contains(&figure), "{figure} in {note}");
+        }
+        let same = (jp - jq).abs() <= 1e-6 * jp.min(jq);
+        assert!(same, "lp_rotor's plateau: {jp} um against {jq} um");
+        assert_eq!(
+            note.contains("within the solver's tolerance"),
+            same,
+            "{note}"
+        );
+        let report = std::fs::read_to_string(out_dir.join("report.html")).unwrap();
+        assert!(report.contains("more power no longer lowers the peak"));
+        noted += 1;
+    }
+    assert_eq!(noted, 1);
+    assert!(fronts["without_pole_zero_rules"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|p| p.get("note").is_none()));
+}

@@ -62,7 +62,7 @@ fn pareto_rows(
     front: &str,
     points: &[ParetoPoint],
     bounds: &[Vec<BoundFinding>],
-    chosen: Option<f64>,
+    chosen: Option<&Optimisation>,
 ) -> Vec<Vec<String>> {
     points
         .iter()
@@ -81,10 +81,12 @@ fn pareto_rows(
                 format!("{:?}", o.termination),
                 o.active_constraints.join(", "),
                 bounds.get(k).map_or(String::new(), |b| bounds_text(b)),
-                if chosen.is_some_and(|c| (c - p.power_budget_w).abs() <= 1e-9 * c) {
-                    "the problem's budget".into()
-                } else {
-                    String::new()
+                match chosen.filter(|o| super::summary::at_problem_budget(o, p)) {
+                    Some(o) => match super::summary::budget_point_note(o, p) {
+                        Some(note) => format!("the problem's budget. {note}"),
+                        None => "the problem's budget".into(),
+                    },
+                    None => String::new(),
                 },
             ]
         })
@@ -98,8 +100,7 @@ pub fn pareto(s: &mut String, study: &Study, o: &Optimisation) {
     }
     s.push_str("<h2>Pareto points</h2><p>Linear steady state, nominal unbalance: the optimum at each total power budget (all dampers, both axes), with and without the paper's pole/zero rules. A budget whose optimum repeats a smaller budget's did not need the extra power. <a href=\"pareto.csv\">pareto.csv</a> has every design variable.</p>");
     let f = &study.findings;
-    let chosen = Some(o.spec.power_budget_w);
-    let mut rows = pareto_rows("with rules", &o.pareto, &f.pareto_on_bounds, chosen);
+    let mut rows = pareto_rows("with rules", &o.pareto, &f.pareto_on_bounds, Some(o));
     rows.extend(pareto_rows(
         "without rules",
         &o.pareto_without_rules,
