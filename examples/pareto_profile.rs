@@ -23,6 +23,13 @@ impl<E: Send> Runner<E> for Log {
         let dt = t.elapsed().as_secs_f64();
         let start = t.duration_since(self.1).as_secs_f64();
         self.2.lock().unwrap().push((start, start + dt));
+        if std::env::var_os("TRACE").is_some() {
+            eprintln!(
+                "trace {start:.4} {:.4} {job} it {}",
+                start + dt,
+                s.result.iterations
+            );
+        }
         self.0.lock().unwrap().push((
             *job,
             s.result.iterations,

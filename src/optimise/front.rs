@@ -941,6 +941,9 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 steps: Vec::new(),
             };
             let tol = s.slp.feasibility;
+            // the upper branch's solve at the next step's budget should the
+            // lower branch win this one, solved ahead ([`Ahead`])
+            let mut ahead: Option<Ahead<B::Error>> = None;
             while fold.bracket_w.1 / fold.bracket_w.0 - 1.0 > s.fold_tolerance {
                 let m = (fold.bracket_w.0 * fold.bracket_w.1).sqrt();
                 let step = fold.steps.len();
@@ -950,18 +953,35 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                     start: step,
                 };
                 let x_up = problem.within_budget(&fold.to.result.x, m);
-                let (lower, upper) = rayon::join(
-                    || {
-                        runner.run(&job(Pass::FoldLower), &|| {
-                            solve_at_budget(problem, m, &fold.from.result.x, &slp)
-                        })
-                    },
-                    || {
-                        runner.run(&job(Pass::FoldUpper), &|| {
-                            solve_at_budget(problem, m, &x_up, &slp)
-                        })
-                    },
-                );
+                let upper_here = || solve_at_budget(problem, m, &x_up, &slp);
+                let lower = || {
+                    runner.run(&job(Pass::FoldLower), &|| {
+                        solve_at_budget(problem, m, &fold.from.result.x, &slp)
+                    })
+                };
+                let (lower, upper) = match ahead.take().filter(|a| a.budget_w == m) {
+                    Some(a) => {
+                        let upper = runner.run(&job(Pass::FoldUpper), &a.or(&upper_here));
+                        (lower(), upper)
+                    }
+                    None => {
+                        let (upper, (lower, next)) = rayon::join_context(
+                            |_| runner.run(&job(Pass::FoldUpper), &upper_here),
+                            |c| {
+                                let lower = lower();
+                                // only on a thread of its own (never with
+                                // one thread): the upper solve takes 25-30
+                                // SLP iterations, the lower 3
+                                let next = (c.migrated() && lower.is_ok())
+                                    .then(|| Ahead::of(problem, &fold, &slp, s))
+                                    .flatten();
+                                (lower, next)
+                            },
+                        );
+                        ahead = next;
+                        (lower, upper)
+                    }
+                };
                 let (lower, upper) = (lower?, upper?);
                 let lower_j = if lower.feasible_at(m, tol) {
                     lower.objective.min(fold.from.objective)
@@ -973,6 +993,8 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 if upper_wins {
                     fold.bracket_w.1 = m;
                     fold.to = upper.clone();
+                    // started from the former upper design: not this step's
+                    ahead = None;
                 } else {
                     fold.bracket_w.0 = m;
                     if lower.feasible_at(m, tol) && lower.objective <= fold.from.objective {
@@ -995,6 +1017,54 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         })
         .collect::<Result<_, R::Error>>()?;
     Ok(found.into_iter().flatten().collect())
+}
+
+/// The upper branch's solve of a fold's next bisection step, should the
+/// lower branch win the step in hand, solved beside it. The bisection waits
+/// on the upper solves (25-30 SLP iterations, the lower 3 on lp_rotor); if
+/// the lower branch wins, the bracket becomes `(m, b)` and the upper branch
+/// is unchanged, so the next step's upper solve, at `sqrt(m b)` from the
+/// same design, is known before the step ends. It is the solve the step
+/// would run (the same budget's bits and start), so every step and figure
+/// is as without it; where the upper branch wins it is dropped.
+struct Ahead<E> {
+    budget_w: f64,
+    solve: std::sync::Mutex<Option<Result<Solve, E>>>,
+}
+
+impl<E: Send> Ahead<E> {
+    /// The upper solve at the step after the one at the midpoint of
+    /// `fold`'s bracket, should the lower branch win there; none if the
+    /// bisection would stop there.
+    fn of<B: Budgeted<Error = E> + ?Sized>(
+        problem: &B,
+        fold: &Fold,
+        slp: &SlpSettings,
+        s: &FrontSettings,
+    ) -> Option<Self> {
+        let (a, b) = fold.bracket_w;
+        let m = (a * b).sqrt();
+        if b / m - 1.0 <= s.fold_tolerance {
+            return None;
+        }
+        let next = (m * b).sqrt();
+        let x = problem.within_budget(&fold.to.result.x, next);
+        Some(Ahead {
+            budget_w: next,
+            solve: std::sync::Mutex::new(Some(solve_at_budget(problem, next, &x, slp))),
+        })
+    }
+
+    /// The solve, for a runner: taken once, then `again` if asked twice.
+    fn or<'a>(
+        &'a self,
+        again: &'a (dyn Fn() -> Result<Solve, E> + Sync),
+    ) -> impl Fn() -> Result<Solve, E> + Sync + 'a {
+        move || {
+            let kept = self.solve.lock().map(|mut s| s.take()).unwrap_or(None);
+            kept.unwrap_or_else(again)
+        }
+    }
 }
 
 /// Continuation alone, one way: each budget of `budgets_w` solved from the
