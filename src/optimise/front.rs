@@ -657,12 +657,20 @@ fn envelope(records: &[Record], budget_w: f64, s: &FrontSettings) -> Option<usiz
 /// from the designs drawing at least the previous pick's power; and the
 /// best is not below it either, since a best allowed at `k - 1` would make
 /// `J*(k) = J*(k - 1)`, the same limit, and the previous pick kept.
+///
+/// The budgets are walked in ascending order whatever order they are
+/// given in (ties in the given order), so the argument holds by
+/// construction; `samd-opt`'s budgets are ascending already
+/// ([`super::pareto::budgets`] of a range the input checks), and for them
+/// the walk is the given order.
 fn reported(records: &[Record], budgets_w: &[f64], s: &FrontSettings) -> Vec<Option<usize>> {
-    let mut out: Vec<Option<usize>> = Vec::with_capacity(budgets_w.len());
+    let mut order: Vec<usize> = (0..budgets_w.len()).collect();
+    order.sort_by(|&i, &j| budgets_w[i].total_cmp(&budgets_w[j]));
+    let mut out: Vec<Option<usize>> = vec![None; budgets_w.len()];
     let mut last: Option<usize> = None;
-    for &b in budgets_w {
+    for k in order {
+        let b = budgets_w[k];
         let Some(best) = envelope(records, b, s) else {
-            out.push(None);
             continue;
         };
         let limit = records[best].solve.objective;
@@ -691,7 +699,7 @@ fn reported(records: &[Record], budgets_w: &[f64], s: &FrontSettings) -> Vec<Opt
                 cheapest.filter(|&i| saves(i)).unwrap_or(best)
             }
         };
-        out.push(Some(pick));
+        out[k] = Some(pick);
         last = Some(pick);
     }
     out
@@ -933,6 +941,9 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 steps: Vec::new(),
             };
             let tol = s.slp.feasibility;
+            // the upper branch's solve at the next step's budget should the
+            // lower branch win this one, solved ahead ([`Ahead`])
+            let mut ahead: Option<Ahead<B::Error>> = None;
             while fold.bracket_w.1 / fold.bracket_w.0 - 1.0 > s.fold_tolerance {
                 let m = (fold.bracket_w.0 * fold.bracket_w.1).sqrt();
                 let step = fold.steps.len();
@@ -942,18 +953,35 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                     start: step,
                 };
                 let x_up = problem.within_budget(&fold.to.result.x, m);
-                let (lower, upper) = rayon::join(
-                    || {
-                        runner.run(&job(Pass::FoldLower), &|| {
-                            solve_at_budget(problem, m, &fold.from.result.x, &slp)
-                        })
-                    },
-                    || {
-                        runner.run(&job(Pass::FoldUpper), &|| {
-                            solve_at_budget(problem, m, &x_up, &slp)
-                        })
-                    },
-                );
+                let upper_here = || solve_at_budget(problem, m, &x_up, &slp);
+                let lower = || {
+                    runner.run(&job(Pass::FoldLower), &|| {
+                        solve_at_budget(problem, m, &fold.from.result.x, &slp)
+                    })
+                };
+                let (lower, upper) = match ahead.take().filter(|a| a.budget_w == m) {
+                    Some(a) => {
+                        let upper = runner.run(&job(Pass::FoldUpper), &a.or(&upper_here));
+                        (lower(), upper)
+                    }
+                    None => {
+                        let (upper, (lower, next)) = rayon::join_context(
+                            |_| runner.run(&job(Pass::FoldUpper), &upper_here),
+                            |c| {
+                                let lower = lower();
+                                // only on a thread of its own (never with
+                                // one thread): the upper solve takes 25-30
+                                // SLP iterations, the lower 3
+                                let next = (c.migrated() && lower.is_ok())
+                                    .then(|| Ahead::of(problem, &fold, &slp, s))
+                                    .flatten();
+                                (lower, next)
+                            },
+                        );
+                        ahead = next;
+                        (lower, upper)
+                    }
+                };
                 let (lower, upper) = (lower?, upper?);
                 let lower_j = if lower.feasible_at(m, tol) {
                     lower.objective.min(fold.from.objective)
@@ -965,6 +993,8 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                 if upper_wins {
                     fold.bracket_w.1 = m;
                     fold.to = upper.clone();
+                    // started from the former upper design: not this step's
+                    ahead = None;
                 } else {
                     fold.bracket_w.0 = m;
                     if lower.feasible_at(m, tol) && lower.objective <= fold.from.objective {
@@ -987,6 +1017,54 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
         })
         .collect::<Result<_, R::Error>>()?;
     Ok(found.into_iter().flatten().collect())
+}
+
+/// The upper branch's solve of a fold's next bisection step, should the
+/// lower branch win the step in hand, solved beside it. The bisection waits
+/// on the upper solves (25-30 SLP iterations, the lower 3 on lp_rotor); if
+/// the lower branch wins, the bracket becomes `(m, b)` and the upper branch
+/// is unchanged, so the next step's upper solve, at `sqrt(m b)` from the
+/// same design, is known before the step ends. It is the solve the step
+/// would run (the same budget's bits and start), so every step and figure
+/// is as without it; where the upper branch wins it is dropped.
+struct Ahead<E> {
+    budget_w: f64,
+    solve: std::sync::Mutex<Option<Result<Solve, E>>>,
+}
+
+impl<E: Send> Ahead<E> {
+    /// The upper solve at the step after the one at the midpoint of
+    /// `fold`'s bracket, should the lower branch win there; none if the
+    /// bisection would stop there.
+    fn of<B: Budgeted<Error = E> + ?Sized>(
+        problem: &B,
+        fold: &Fold,
+        slp: &SlpSettings,
+        s: &FrontSettings,
+    ) -> Option<Self> {
+        let (a, b) = fold.bracket_w;
+        let m = (a * b).sqrt();
+        if b / m - 1.0 <= s.fold_tolerance {
+            return None;
+        }
+        let next = (m * b).sqrt();
+        let x = problem.within_budget(&fold.to.result.x, next);
+        Some(Ahead {
+            budget_w: next,
+            solve: std::sync::Mutex::new(Some(solve_at_budget(problem, next, &x, slp))),
+        })
+    }
+
+    /// The solve, for a runner: taken once, then `again` if asked twice.
+    fn or<'a>(
+        &'a self,
+        again: &'a (dyn Fn() -> Result<Solve, E> + Sync),
+    ) -> impl Fn() -> Result<Solve, E> + Sync + 'a {
+        move || {
+            let kept = self.solve.lock().map(|mut s| s.take()).unwrap_or(None);
+            kept.unwrap_or_else(again)
+        }
+    }
 }
 
 /// Continuation alone, one way: each budget of `budgets_w` solved from the
@@ -1017,4 +1095,68 @@ pub fn continuation<B: Budgeted + ?Sized>(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(k: usize, power_w: f64, objective: f64) -> Record {
+        Record {
+            job: Job {
+                pass: Pass::Up,
+                budget: 0,
+                start: k,
+            },
+            solve: Solve {
+                result: SlpResult {
+                    x: vec![power_w],
+                    objective,
+                    violation: 0.0,
+                    iterations: 1,
+                    evaluations: 1,
+                    termination: Termination::Converged,
+                    active: Vec::new(),
+                },
+                objective,
+                power_w,
+                violation: 0.0,
+            },
+            target: None,
+        }
+    }
+
+    // Truth: the definition, walked by hand. Four designs: 1 W at 10, 2 W
+    // at 5, 3 W at 4 and 5 W at 4 (1 - 1e-7), a plateau from 3 W flat to
+    // a tenth of the solver's tolerance. Ascending budgets 1, 2, 4, 6 W
+    // report 1, 2, 3 and 3 W (at 6 W the 3-W design is within the
+    // tolerance of the best and the previous pick). Given in any other
+    // order the budgets report the same designs, each one the budget
+    // allows; walked in the given order, descending, the 3-W pick of 6 and
+    // 4 W would be kept at 2 W, where it draws more than the budget.
+    #[test]
+    fn each_budget_reports_its_ascending_walk_s_design_in_any_order() {
+        let records = vec![
+            record(0, 1.0, 10.0),
+            record(1, 2.0, 5.0),
+            record(2, 3.0, 4.0),
+            record(3, 5.0, 4.0 * (1.0 - 1e-7)),
+        ];
+        let s = FrontSettings::new(SlpSettings::default());
+        let ascending = [1.0, 2.0, 4.0, 6.0];
+        let picks = reported(&records, &ascending, &s);
+        assert_eq!(picks, vec![Some(0), Some(1), Some(2), Some(2)]);
+        for order in [[3, 2, 1, 0], [2, 0, 3, 1], [1, 3, 0, 2]] {
+            let budgets: Vec<f64> = order.iter().map(|&k| ascending[k]).collect();
+            let got = reported(&records, &budgets, &s);
+            for (i, &k) in order.iter().enumerate() {
+                assert_eq!(got[i], picks[k], "budget {} W in {order:?}", budgets[i]);
+                let r = &records[got[i].unwrap()].solve;
+                assert!(r.feasible_at(budgets[i], s.slp.feasibility));
+            }
+        }
+        // a budget without a design reports none, and the walk goes on
+        let got = reported(&records, &[6.0, 0.5, 2.0], &s);
+        assert_eq!(got, vec![Some(2), None, Some(1)]);
+    }
 }
