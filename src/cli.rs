@@ -77,8 +77,9 @@ pub struct Keep {
 /// The integration scheme of a transient run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SchemeChoice {
-    /// Wilson-theta, theta 1.4 (the source paper's, and run's): its
-    /// numerical damping and period error read fast run-ups low at 1e-4 s.
+    /// Wilson-theta, theta 1.4 (the source paper's, and run's constant-speed
+    /// checks'): its numerical damping and period error read run-ups low
+    /// at 1e-4 s (lp_rotor's profile: 2 %).
     WilsonTheta,
     /// Generalised-alpha, spectral radius 0.7 at infinite frequency
     /// (Chung and Hulbert): second order, its dissipation confined to the

@@ -88,7 +88,9 @@ fn a_run_killed_part_way_resumes_to_the_same_summary() {
 fn a_run_stopped_while_the_checks_run_beside_the_optimisers_resumes_to_the_same_outputs() {
     let base = temp_dir("resume-beside");
     let file = small_problem(&base);
-    let args = ["run", file.to_str().unwrap()];
+    // two threads whatever the machine: with one, the join runs the
+    // optimisers to their end before the checks begin
+    let args = ["run", file.to_str().unwrap(), "--threads", "2"];
     let whole = base.join("whole");
     run_to_end(&args, &whole);
 

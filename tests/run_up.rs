@@ -946,9 +946,10 @@ fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() 
 // Truth: the full model's converged run-up peak, by generalised-alpha at
 // 5e-5 s (the ensemble mean over the cage angles): on the tapered rotor on
 // ball bearings the step-error test above finds it converged (368.1 and
-// 366.5 um at 1e-4 and 5e-5 s); on lp_rotor generalised-alpha at 2.5e-5
-// and 1.25e-5 s and Wilson-theta at 1.25e-5 s agree within the ensemble's
-// sampling error (503.0, 501.0, 502.5 um; Wilson-theta at 5e-5 s, this
+// 366.5 um at 1e-4 and 5e-5 s); on lp_rotor generalised-alpha 0.7 at
+// 2.5e-5 and 1.25e-5 s and Wilson-theta at 1.25e-5 s agree within the
+// ensemble's sampling error (503.0, 501.0, 502.5 um; the truth here is
+// generalised-alpha 0.8 at 5e-5 s, between them; Wilson-theta at 5e-5 s, this
 // test's truth until session 16, read 492.3 um: its halving from 1e-4 s
 // had moved it by 0.1 %, benches/README.md session 16). The run-up
 // study's step check (the baseline from cage angle 0 at the full model's

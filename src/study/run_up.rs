@@ -41,11 +41,12 @@ pub const REFACTOR_RAD_S: f64 = 1.0;
 /// lp_rotor's full model at 1e-4 s and at 5e-5 s it read 2 % low against
 /// the converged figure (generalised-alpha and Wilson-theta at 2.5e-5 and
 /// 1.25e-5 s agree), and a halving did not show it; this scheme at 2e-4 s
-/// reads within 0.1 % of it at 0.6 of the cost (benches/README.md,
-/// session 16).
+/// reads within the references' spread (about 0.4 %) at 0.6 of the cost
+/// (benches/README.md, session 16).
 pub const RUN_UP_SCHEME: Scheme = Scheme::GeneralisedAlpha(RUN_UP_RHO);
 /// Its spectral radius at infinite frequency: at 0.7 the full model at
-/// 2e-4 s read 1.4 to 1.8 % low, at 0.8 and 0.9 within 0.1 %.
+/// 2e-4 s read 1.4 to 1.8 % low, at 0.8 (and 0.9, the hand design) within
+/// the references' spread.
 pub const RUN_UP_RHO: f64 = 0.8;
 
 /// The reduced model's scheme: generalised-alpha with a little more
