@@ -368,6 +368,21 @@ fn with_support_stiffness(pct: f64) -> Tolerances {
 
 /// lp_rotor's evaluator as [`setup_of`] builds it, on `model` (the
 /// problem's, changed) instead of the problem's own.
+/// lp_rotor with its first support's spring 1.4 times stiffer vertically:
+/// not isotropic, so the evaluator keeps both axes.
+fn anisotropic_evaluator(p: &Problem) -> Arc<Evaluator> {
+    let mut model = samd_opt::study::build(p).unwrap().model;
+    let link = model
+        .links
+        .iter_mut()
+        .find(|l| l.a == Point::Support(0) && l.b.is_none())
+        .unwrap();
+    link.stiffness_n_per_m[1][1] *= 1.4;
+    let ev = evaluator_on(p, model);
+    assert_eq!(ev.axes, 2);
+    ev
+}
+
 fn evaluator_on(p: &Problem, model: samd_opt::model::Model) -> Arc<Evaluator> {
     let sys = LinearSystem::with_cutoff(model.clone(), vec![], None).unwrap();
     let resp: Vec<Point> = model.disks.iter().map(|d| Point::Rotor(d.node)).collect();
@@ -503,15 +518,7 @@ fn a_pushed_through_scenario_is_the_rebuilt_rotor() {
 #[test]
 fn a_pushed_through_scenario_of_an_anisotropic_rotor_is_the_rebuilt_rotor() {
     let p = lp_rotor();
-    let mut model = samd_opt::study::build(&p).unwrap().model;
-    let link = model
-        .links
-        .iter_mut()
-        .find(|l| l.a == Point::Support(0) && l.b.is_none())
-        .unwrap();
-    link.stiffness_n_per_m[1][1] *= 1.4;
-    let ev = evaluator_on(&p, model);
-    assert_eq!(ev.axes, 2);
+    let ev = anisotropic_evaluator(&p);
     let tol = lp_rotor_tolerances(&p);
     let scenarios: Vec<Scenario> = (0..4).map(|i| tol.sample(12, i)).collect();
     let (off, floor) = check_update(&ev, &tol, &scenarios);
@@ -712,15 +719,7 @@ fn the_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
 #[test]
 fn the_two_axis_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
     let p = lp_rotor();
-    let mut model = samd_opt::study::build(&p).unwrap().model;
-    let link = model
-        .links
-        .iter_mut()
-        .find(|l| l.a == Point::Support(0) && l.b.is_none())
-        .unwrap();
-    link.stiffness_n_per_m[1][1] *= 1.4;
-    let ev = evaluator_on(&p, model);
-    assert_eq!(ev.axes, 2);
+    let ev = anisotropic_evaluator(&p);
     let tol = &p.tolerances;
     let basis = robust::basis_of(&ev, tol).unwrap();
     let mut rotors = vec![ev.clone()];

@@ -81,8 +81,8 @@ fn pareto_rows(
                 format!("{:?}", o.termination),
                 o.active_constraints.join(", "),
                 bounds.get(k).map_or(String::new(), |b| bounds_text(b)),
-                match chosen.filter(|o| super::summary::at_problem_budget(o, p)) {
-                    Some(o) => match super::summary::budget_point_note(o, p) {
+                match chosen.filter(|o| o.at_problem_budget(p)) {
+                    Some(o) => match o.budget_point_note(p) {
                         Some(note) => format!("the problem's budget. {note}"),
                         None => "the problem's budget".into(),
                     },

@@ -56,6 +56,66 @@ pub struct Optimisation {
 }
 
 impl Optimisation {
+    /// Whether `point` is the front's point at the problem's budget (the
+    /// front with the problem's own constraints).
+    pub fn at_problem_budget(&self, point: &ParetoPoint) -> bool {
+        let c = self.spec.power_budget_w;
+        (c - point.power_budget_w).abs() <= 1e-9 * c
+    }
+
+    /// Why the front's point at the problem's budget and the optimiser's
+    /// optimum there report different powers (more than 1e-5 apart, relative,
+    /// both feasible: ten times the tolerance to which either meets the
+    /// budget), in an engineer's words; `None` where they agree. The front
+    /// reports, of the designs within the solver's tolerance of its best peak,
+    /// the least power ([`crate::optimise::front::Front::reported`]); the
+    /// optimiser reports where its own search stopped. Where the budget does
+    /// not bind the peak is flat in the power, and the two are one optimum at
+    /// two powers.
+    pub fn budget_point_note(&self, point: &ParetoPoint) -> Option<String> {
+        let (p, q) = (&point.optimum, &self.optimum);
+        if !self.at_problem_budget(point) || !p.feasible || !q.feasible {
+            return None;
+        }
+        let (pp, pq) = (p.power_w, q.power_w);
+        if (pp - pq).abs() <= 1e-5 * pp.max(pq) {
+            return None;
+        }
+        let tolerance = crate::optimise::slp::SlpSettings::default().tolerance;
+        let (jp, jq) = (
+            crate::units::m_to_um(p.objective_m),
+            crate::units::m_to_um(q.objective_m),
+        );
+        let apart = (jp - jq).abs() / jp.min(jq);
+        let figures = format!(
+            "The optimiser at this budget reports {pq:.6} W for a peak of {jq:.6} um; the front's point {pp:.6} W for {jp:.6} um."
+        );
+        let cheaper = if pp < pq {
+            "front's point"
+        } else {
+            "optimiser's design"
+        };
+        Some(if apart <= tolerance {
+            format!(
+                "{figures} The two peaks agree to {apart:.1e} (relative), within the solver's tolerance of {tolerance:.0e}: here the budget does not bind, more power no longer lowers the peak, and designs drawing anywhere from {:.6} to {:.6} W give the same peak. The front reports the least power among the designs within that tolerance of its best peak; the optimiser reports the design where its own search stopped. Both are the optimum to the solver's precision; the {cheaper} draws {:.6} W less.",
+                pp.min(pq),
+                pp.max(pq),
+                (pp - pq).abs()
+            )
+        } else {
+            let better = if jp < jq {
+                "front's point"
+            } else {
+                "optimiser's design"
+            };
+            format!(
+                "{figures} The peaks are {apart:.1e} apart (relative), more than the solver's tolerance of {tolerance:.0e}: two different local optima (the optimiser also runs starts of its own), not one optimum at two powers; the {better} has the lower peak."
+            )
+        })
+    }
+}
+
+impl Optimisation {
     /// The constraints the hand design violates, each named once (a
     /// constraint sampled at several peaks appears once).
     pub fn hand_violations(&self) -> Vec<&str> {
