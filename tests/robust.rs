@@ -683,6 +683,24 @@ fn baseline_peak_searched_alone(ev: &Evaluator) -> f64 {
     best
 }
 
+/// The baseline's band peak from the shared solves against each search
+/// alone, to the bit, on `ev`'s rotor and on `scenarios` of the problem's
+/// tolerances (their grids updated from `ev`'s).
+fn shared_solves_are_each_search_s_own(p: &Problem, ev: &Arc<Evaluator>, scenarios: u64) {
+    let tol = &p.tolerances;
+    let basis = robust::basis_of(ev, tol).unwrap();
+    let mut rotors = vec![ev.clone()];
+    for i in 0..scenarios {
+        rotors.push(robust::member_updated(ev, basis.as_ref(), tol, tol.sample(7, i)).ev);
+    }
+    for e in &rotors {
+        let shared = robust::baseline_peak_m(e).unwrap();
+        let alone = baseline_peak_searched_alone(e);
+        assert!(shared > 0.0);
+        assert_eq!(shared.to_bits(), alone.to_bits(), "{shared} vs {alone}");
+    }
+}
+
 // Truth: each golden-section search solved on its own, as the baseline
 // searched before its searches shared their solves: at every speed tried,
 // the reduced rotor solved for that curve's slot and its case's columns
@@ -696,18 +714,7 @@ fn baseline_peak_searched_alone(ev: &Evaluator) -> f64 {
 fn the_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
     let p = lp_rotor();
     let (ev, _, _) = setup_of(&p);
-    let tol = &p.tolerances;
-    let basis = robust::basis_of(&ev, tol).unwrap();
-    let mut rotors = vec![ev.clone()];
-    for i in 0..4 {
-        rotors.push(robust::member_updated(&ev, basis.as_ref(), tol, tol.sample(7, i)).ev);
-    }
-    for e in &rotors {
-        let shared = robust::baseline_peak_m(e).unwrap();
-        let alone = baseline_peak_searched_alone(e);
-        assert!(shared > 0.0);
-        assert_eq!(shared.to_bits(), alone.to_bits(), "{shared} vs {alone}");
-    }
+    shared_solves_are_each_search_s_own(&p, &ev, 4);
 }
 
 // Truth: as above, on a rotor that is not isotropic (one support spring
@@ -720,16 +727,5 @@ fn the_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
 fn the_two_axis_baseline_s_shared_solves_give_each_search_s_own_peak_to_the_bit() {
     let p = lp_rotor();
     let ev = anisotropic_evaluator(&p);
-    let tol = &p.tolerances;
-    let basis = robust::basis_of(&ev, tol).unwrap();
-    let mut rotors = vec![ev.clone()];
-    for i in 0..2 {
-        rotors.push(robust::member_updated(&ev, basis.as_ref(), tol, tol.sample(7, i)).ev);
-    }
-    for e in &rotors {
-        let shared = robust::baseline_peak_m(e).unwrap();
-        let alone = baseline_peak_searched_alone(e);
-        assert!(shared > 0.0);
-        assert_eq!(shared.to_bits(), alone.to_bits(), "{shared} vs {alone}");
-    }
+    shared_solves_are_each_search_s_own(&p, &ev, 2);
 }
