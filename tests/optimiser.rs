@@ -893,18 +893,11 @@ fn amplitude_at_is_the_response_s_amplitude_to_the_bit() {
         ("anisotropic", anisotropic_setup()),
         ("speed-dependent", speed_dependent_setup()),
     ] {
-        let moved: Vec<f64> = variables_of(&hand)
-            .iter()
-            .enumerate()
-            .map(|(k, v)| v + 0.1 * ((k % 3) as f64 - 1.0))
-            .collect();
-        let moved = DesignVector(moved).designs();
+        let moved = moved_off(&hand);
         for designs in [&hand, &moved] {
             let imp = samd_opt::optimise::evaluator::impedances(&ev.sites, designs);
             for i in [1, 20, 40] {
-                let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
-                let mut data = vec![ev.grid[i].clone()];
-                data.push(ev.speed_data_near(i, lo + 0.38 * (hi - lo)).unwrap());
+                let (lo, hi, data) = at_and_beside(&ev, i);
                 for s in &data {
                     let r = ev.response(s, designs, false);
                     let rg = ev.response(s, designs, true);
@@ -945,6 +938,30 @@ fn amplitude_at_is_the_response_s_amplitude_to_the_bit() {
     assert!(checked > 100);
 }
 
+/// `hand` with its variables moved by -0.1, 0 and +0.1 in turn.
+fn moved_off(hand: &[DamperDesign]) -> Vec<DamperDesign> {
+    let moved: Vec<f64> = variables_of(hand)
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v + 0.1 * ((k % 3) as f64 - 1.0))
+        .collect();
+    DesignVector(moved).designs()
+}
+
+/// The grid speeds either side of grid speed `i` (rad/s), and the speed
+/// data at `i` and at 0.38 of the way between its neighbours.
+fn at_and_beside(
+    ev: &Evaluator,
+    i: usize,
+) -> (f64, f64, Vec<samd_opt::optimise::evaluator::SpeedData>) {
+    let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
+    let data = vec![
+        ev.grid[i].clone(),
+        ev.speed_data_near(i, lo + 0.38 * (hi - lo)).unwrap(),
+    ];
+    (lo, hi, data)
+}
+
 // Truth: `Evaluator::response` with gradients, every point and case made
 // (checked against the full FE solve and finite differences above). A
 // refined peak's sample with its gradient solves the dampers' system for
@@ -968,18 +985,11 @@ fn amplitude_and_gradient_at_are_the_response_s_to_the_bit() {
         ("speed-dependent", speed_dependent_setup()),
         ("windowed", windowed_setup()),
     ] {
-        let moved: Vec<f64> = variables_of(&hand)
-            .iter()
-            .enumerate()
-            .map(|(k, v)| v + 0.1 * ((k % 3) as f64 - 1.0))
-            .collect();
-        let moved = DesignVector(moved).designs();
+        let moved = moved_off(&hand);
         for designs in [&hand, &moved] {
             let imp = samd_opt::optimise::evaluator::impedances(&ev.sites, designs);
             for i in [1, 20, 40] {
-                let (lo, hi) = (ev.grid[i - 1].omega, ev.grid[i + 1].omega);
-                let mut data = vec![ev.grid[i].clone()];
-                data.push(ev.speed_data_near(i, lo + 0.38 * (hi - lo)).unwrap());
+                let (lo, hi, data) = at_and_beside(&ev, i);
                 // a curve's own data: its point, supports and case alone
                 let w = lo + 0.91 * (hi - lo);
                 let mut curves = Vec::new();
