@@ -96,8 +96,12 @@ impl LinearSystem {
     /// (from a [`LinearSystem::harmonic_only`] one: the study sweeps while
     /// the bases are found). The same system as `with_cutoff` gives.
     pub fn with_modal_bases(mut self, cutoff_rad_s: Option<f64>) -> Result<Self, AnalysisError> {
-        // the same sparse model (the same matrices and links): not made again
-        let sparse = self.bases.sparse.clone();
+        // the same sparse model (the same matrices and links): not made
+        // again, unless the system was made without it
+        let sparse = match self.bases.sparse.n == self.model.dofs() {
+            true => self.bases.sparse.clone(),
+            false => quadratic::SparseModel::of_model(&self.model, &self.matrices),
+        };
         let bases =
             basis::Bases::with_sparse(&self.model, &self.matrices, cutoff_rad_s, None, sparse)?;
         self.basis = bases.levels[0].clone();
@@ -114,9 +118,28 @@ impl LinearSystem {
     /// never with wrong modes; its harmonic responses are those of
     /// [`LinearSystem::new`] to the bit (the same matrices and solver).
     pub fn harmonic_only(model: Model, dampers: Vec<FittedDamper>) -> Self {
+        Self::harmonic_system(model, dampers, true)
+    }
+
+    /// [`LinearSystem::harmonic_only`] without the sparse model the modal
+    /// bases are found on (a tolerance scenario's rotor, which is solved
+    /// and reduced, never analysed for its modes: the sparse model was a
+    /// third of its system's cost, 3 % of a Monte Carlo sample). The same
+    /// harmonic responses to the bit; its modal analyses fail as
+    /// `harmonic_only`'s do, and [`LinearSystem::with_modal_bases`] makes
+    /// the sparse model first.
+    pub fn harmonic_solves_only(model: Model, dampers: Vec<FittedDamper>) -> Self {
+        Self::harmonic_system(model, dampers, false)
+    }
+
+    /// The harmonic-only system, with its sparse model if `sparse`.
+    fn harmonic_system(model: Model, dampers: Vec<FittedDamper>, sparse: bool) -> Self {
         let matrices = model.assemble(BearingTreatment::Linear);
         let harmonic = unbalance::HarmonicSolver::for_system(&model, &matrices);
-        let sparse = quadratic::SparseModel::of_model(&model, &matrices);
+        let sparse = match sparse {
+            true => quadratic::SparseModel::of_model(&model, &matrices),
+            false => quadratic::SparseModel::empty(),
+        };
         let basis = modal::ModalBasis {
             phi: faer::Mat::zeros(model.dofs(), 0),
             omega2: Vec::new(),

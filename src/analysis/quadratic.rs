@@ -83,6 +83,16 @@ impl SparseModel {
         }
     }
 
+    /// No entries, of no DOFs: the place of the sparse model in a system
+    /// made without it ([`super::LinearSystem::harmonic_solves_only`]).
+    pub fn empty() -> Self {
+        SparseModel {
+            n: 0,
+            entries: Vec::new(),
+            ordering: Ordering::from_order(Vec::new()),
+        }
+    }
+
     /// The sparse form of a model's assembled matrices, the band ordering
     /// kept for its speed-dependent links.
     pub fn of_model(model: &crate::model::Model, m: &SystemMatrices) -> Self {

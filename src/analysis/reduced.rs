@@ -249,24 +249,23 @@ impl ReducedHarmonic {
         let [a0, a1, a2] = &self.a;
         let ld = m + nk;
         hr.clear();
-        for r in 0..m {
+        hr.resize(m * ld, ZERO);
+        for (r, out) in hr.chunks_exact_mut(ld.max(1)).enumerate() {
             let row = r * m..(r + 1) * m;
-            hr.extend(
-                a0[row.clone()]
-                    .iter()
-                    .zip(a1[row.clone()].iter().zip(&a2[row]))
-                    .map(|(x, (y, z))| {
-                        c64::new(
-                            x.re + y.re * omega + z.re * w2,
-                            x.im + y.im * omega + z.im * w2,
-                        )
-                    }),
+            let (h, b) = out.split_at_mut(m);
+            polynomial_row(
+                avx,
+                h,
+                &a0[row.clone()],
+                &a1[row.clone()],
+                &a2[row],
+                omega,
+                w2,
             );
             let rhs = &self.rhs[r * nrhs..(r + 1) * nrhs];
-            hr.extend(
-                cols.iter()
-                    .map(|&c| if c < self.nc { rhs[c] * w2 } else { rhs[c] }),
-            );
+            for (b, &c) in b.iter_mut().zip(cols) {
+                *b = if c < self.nc { rhs[c] * w2 } else { rhs[c] };
+            }
         }
         let h = &sys.harmonic;
         let s = c64::new(0.0, omega);
@@ -324,6 +323,49 @@ impl ReducedHarmonic {
         for (a, &x) in vi.iter().enumerate() {
             banded::add_scaled(avx, &mut hr[a * ld..a * ld + self.m], x.conj() * v, vj);
         }
+    }
+}
+
+/// `h = a0 + a1 w + a2 w^2` entry by entry, each part `(x + y w) + z w^2`
+/// rounded as the complex operations round it (no fused multiply-add):
+/// with AVX (`avx`) two entries a step, the same operations on each lane,
+/// so the same bits. The reduced solve's assembly at each speed; written
+/// entry by entry through an iterator it was a third of the solve's own
+/// instructions.
+#[inline(always)]
+fn polynomial_row(avx: bool, h: &mut [c64], a0: &[c64], a1: &[c64], a2: &[c64], w: f64, w2: f64) {
+    let n = h.len();
+    assert!(a0.len() >= n && a1.len() >= n && a2.len() >= n);
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if avx {
+        use std::arch::x86_64::{
+            _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_storeu_pd,
+        };
+        // c64 is `repr(C)` (re, im): two of them are four contiguous f64
+        let (hp, p0, p1, p2) = (
+            h.as_mut_ptr().cast::<f64>(),
+            a0.as_ptr().cast::<f64>(),
+            a1.as_ptr().cast::<f64>(),
+            a2.as_ptr().cast::<f64>(),
+        );
+        // SAFETY: `avx` says the CPU has AVX; entries 2k and 2k + 1 are
+        // inside every slice (the assertion above)
+        unsafe {
+            let (wv, w2v) = (_mm256_set1_pd(w), _mm256_set1_pd(w2));
+            for k in 0..n / 2 {
+                let x = _mm256_loadu_pd(p0.add(4 * k));
+                let y = _mm256_mul_pd(_mm256_loadu_pd(p1.add(4 * k)), wv);
+                let z = _mm256_mul_pd(_mm256_loadu_pd(p2.add(4 * k)), w2v);
+                _mm256_storeu_pd(hp.add(4 * k), _mm256_add_pd(_mm256_add_pd(x, y), z));
+            }
+        }
+        done = n / 2 * 2;
+    }
+    let _ = avx;
+    for j in done..n {
+        let (x, y, z) = (a0[j], a1[j], a2[j]);
+        h[j] = c64::new(x.re + y.re * w + z.re * w2, x.im + y.im * w + z.im * w2);
     }
 }
 

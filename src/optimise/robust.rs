@@ -107,7 +107,7 @@ pub fn member(
     } else {
         let model = tol.apply(&nominal.sys.model, &s);
         // the evaluator solves harmonics only: no modal basis
-        let sys = LinearSystem::harmonic_only(model, Vec::new());
+        let sys = LinearSystem::harmonic_solves_only(model, Vec::new());
         let response: Vec<Point> = nominal
             .points
             .iter()
@@ -142,7 +142,7 @@ pub fn member_updated(
     let ev = match basis {
         Some(b) if !tol.rotor_is_nominal(&s) => {
             let model = tol.apply(&nominal.sys.model, &s);
-            let sys = LinearSystem::harmonic_only(model, Vec::new());
+            let sys = LinearSystem::harmonic_solves_only(model, Vec::new());
             Arc::new(Evaluator::with_grid(&sys, nominal, b.grid(&s)))
         }
         _ => nominal.clone(),
@@ -528,6 +528,10 @@ pub struct RobustOptimum {
     /// The final set's members.
     #[serde(skip)]
     pub members: Vec<Member>,
+    /// The basis the members were updated from (`None` if the tolerances
+    /// are all on the damper side): the Monte Carlo's too, not made again.
+    #[serde(skip)]
+    pub basis: Option<Arc<RotorBasis>>,
 }
 
 /// The corner at which each coordinate is at the end where the peak of
@@ -621,18 +625,18 @@ pub fn robust_optimise(
     };
     let feasibility = slp.feasibility;
     let x_warm: Vec<Vec<f64>> = warm.iter().map(|d| design::variables_of(d)).collect();
-    let basis = basis_of(nominal, tol)?;
+    let basis = basis_of(nominal, tol)?.map(Arc::new);
     let mut first = vec![tol.nominal()];
     if let Some(x) = x_warm.first() {
-        let c = sensitivity_corner(nominal, basis.as_ref(), tol, spec, x)?;
+        let c = sensitivity_corner(nominal, basis.as_deref(), tol, spec, x)?;
         if !first.contains(&c) {
             first.push(c);
         }
     }
-    let mut set = members_updated(nominal, basis.as_ref(), tol, first);
+    let mut set = members_updated(nominal, basis.as_deref(), tol, first);
     let check = members_updated(
         nominal,
-        basis.as_ref(),
+        basis.as_deref(),
         tol,
         (0..settings.check_samples as u64)
             .map(|i| tol.search_point(settings.seed, i))
@@ -708,6 +712,7 @@ pub fn robust_optimise(
                     rounds,
                     check,
                     members: set,
+                    basis,
                 });
             }
         }
@@ -805,13 +810,28 @@ pub fn monte_carlo(
         Route::Rebuilt => run(&|s| member(nominal, tol, s)),
         Route::Updated => {
             let basis = basis_of(nominal, tol)?;
-            run(&|s| Ok(member_updated(nominal, basis.as_ref(), tol, s)))
+            monte_carlo_updated(basis.as_ref(), nominal, tol, spec, designs, samples, seed)
         }
         Route::Pushed => {
             let basis = basis_of(nominal, tol)?.map(Arc::new);
             run(&|s| Ok(member_of(nominal, basis.as_ref(), tol, s)))
         }
     }
+}
+
+/// [`monte_carlo`] by [`Route::Updated`] on `basis`, made by the caller
+/// ([`basis_of`]; `run` takes the robust optimiser's): the same samples.
+pub fn monte_carlo_updated(
+    basis: Option<&RotorBasis>,
+    nominal: &Arc<Evaluator>,
+    tol: &Tolerances,
+    spec: &DesignSpec,
+    designs: &[Option<Vec<DamperDesign>>],
+    samples: usize,
+    seed: u64,
+) -> Result<Vec<Sample>, AnalysisError> {
+    let make = |s| Ok(member_updated(nominal, basis, tol, s));
+    monte_carlo_by(&make, tol, spec, designs, samples, seed)
 }
 
 fn monte_carlo_by(

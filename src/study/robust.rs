@@ -12,7 +12,7 @@ use crate::input::Problem;
 use crate::model::tolerance::Tolerances;
 use crate::optimise::evaluator::Evaluator;
 use crate::optimise::robust::{
-    self, Distribution, Member, RobustOptimum, RobustSettings, Round, Route, Sample,
+    self, Distribution, Member, RobustOptimum, RobustSettings, Round, Sample,
 };
 use crate::optimise::DesignSpec;
 use serde::Serialize;
@@ -156,20 +156,22 @@ pub fn verify(
         format!("worst case of {} designs over the tolerances", list.len()),
     );
     let ds: Vec<Option<Vec<DamperDesign>>> = list.iter().map(|d| d.1.clone()).collect();
-    let (set, check): (Vec<Member>, Vec<Member>) = match &optimum {
-        Some(o) => (o.members.clone(), o.check.clone()),
+    // one basis for the check's scenarios and the Monte Carlo's samples
+    let (set, check, basis): (Vec<Member>, Vec<Member>, _) = match &optimum {
+        Some(o) => (o.members.clone(), o.check.clone(), o.basis.clone()),
         None => {
-            let basis = robust::basis_of(ev, tol)?;
+            let basis = robust::basis_of(ev, tol)?.map(Arc::new);
             (
                 vec![robust::member_updated(ev, None, tol, tol.nominal())],
                 robust::members_updated(
                     ev,
-                    basis.as_ref(),
+                    basis.as_deref(),
                     tol,
                     (0..problem.robust.check_samples as u64)
                         .map(|i| tol.search_point(problem.robust.seed, i))
                         .collect(),
                 ),
+                basis,
             )
         }
     };
@@ -207,7 +209,8 @@ pub fn verify(
         ),
     );
     let t = std::time::Instant::now();
-    let draws = robust::monte_carlo(Route::Updated, ev, tol, spec, &ds, r.samples, r.seed)?;
+    let draws =
+        robust::monte_carlo_updated(basis.as_deref(), ev, tol, spec, &ds, r.samples, r.seed)?;
     let monte_carlo_seconds = t.elapsed().as_secs_f64();
     let names = tol.coordinate_names();
     let binding = optimum.as_ref().map_or_else(Vec::new, |o| {
