@@ -75,17 +75,31 @@ fn benches(c: &mut Criterion) {
         });
     }
     // each sample's grid updated from the nominal one, its own system
-    // solved only where its peaks are refined (what `run` does)
-    g.bench_function("monte_carlo_2000_four_designs_2_threads_updated", |bch| {
-        bch.iter(|| {
-            pool.install(|| {
-                black_box(
-                    robust::monte_carlo(robust::Route::Updated, &ev, tol, &spec, &designs, 2000, 1)
+    // solved only where its peaks are refined (what `run` does), with one
+    // and two threads in the same run: `run`'s parallel efficiency
+    for (name, pool) in [
+        ("monte_carlo_2000_four_designs_1_thread_updated", &pool1),
+        ("monte_carlo_2000_four_designs_2_threads_updated", &pool),
+    ] {
+        g.bench_function(name, |bch| {
+            bch.iter(|| {
+                pool.install(|| {
+                    black_box(
+                        robust::monte_carlo(
+                            robust::Route::Updated,
+                            &ev,
+                            tol,
+                            &spec,
+                            &designs,
+                            2000,
+                            1,
+                        )
                         .unwrap(),
-                )
+                    )
+                })
             })
-        })
-    });
+        });
+    }
     // one sample, one thread: its rotor and the four designs' band peaks,
     // rebuilt and updated (the basis made once, outside)
     let basis = robust::basis_of(&ev, tol).unwrap();

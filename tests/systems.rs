@@ -34,6 +34,13 @@ fn harmonic_only_sweep_solves_the_dense_system() {
     let a = sweep(&only, &p.cases, &points, &speeds).unwrap();
     let b = sweep(&full, &p.cases, &points, &speeds).unwrap();
     assert_eq!(a.amplitudes, b.amplitudes, "not the full system's sweep");
+    // without the sparse model (a tolerance scenario's system): the same
+    let solves = LinearSystem::harmonic_solves_only(built.model.clone(), only.dampers.clone());
+    let c = sweep(&solves, &p.cases, &points, &speeds).unwrap();
+    assert_eq!(
+        c.amplitudes, b.amplitudes,
+        "solves-only: not the full system's sweep"
+    );
     let (mut worst, mut checked) = (0.0f64, 0);
     for (s, &w) in speeds.iter().enumerate() {
         let x = dynamic_stiffness(&only, w)
@@ -61,12 +68,17 @@ fn harmonic_only_sweep_solves_the_dense_system() {
 fn harmonic_only_refuses_a_modal_analysis() {
     let p = lp_rotor();
     let built = samd_opt::study::build(&p).unwrap();
-    let only = LinearSystem::harmonic_only(built.model, vec![]);
-    match modes_at(&only, 0.0) {
-        Err(AnalysisError::EigenNotConverged { detail, .. }) => {
-            assert!(detail.contains("no basis"), "{detail}")
+    // with and without the sparse model
+    for only in [
+        LinearSystem::harmonic_only(built.model.clone(), vec![]),
+        LinearSystem::harmonic_solves_only(built.model, vec![]),
+    ] {
+        match modes_at(&only, 0.0) {
+            Err(AnalysisError::EigenNotConverged { detail, .. }) => {
+                assert!(detail.contains("no basis"), "{detail}")
+            }
+            other => panic!("expected a refusal, got {other:?}"),
         }
-        other => panic!("expected a refusal, got {other:?}"),
     }
 }
 
@@ -84,6 +96,10 @@ fn bases_added_later_give_the_same_modes() {
     let later = LinearSystem::harmonic_only(built.model.clone(), vec![])
         .with_modal_bases(cutoff)
         .unwrap();
+    // made without the sparse model, its bases make it first
+    let later_solves = LinearSystem::harmonic_solves_only(built.model.clone(), vec![])
+        .with_modal_bases(cutoff)
+        .unwrap();
     let (a, b) = (
         modes_at(&at_once, 0.0).unwrap(),
         modes_at(&later, 0.0).unwrap(),
@@ -92,6 +108,7 @@ fn bases_added_later_give_the_same_modes() {
         r.modes.iter().map(|m| m.eigenvalue).collect()
     };
     assert_eq!(values(&a), values(&b));
+    assert_eq!(values(&a), values(&modes_at(&later_solves, 0.0).unwrap()));
     assert!(!a.modes.is_empty());
     let m = &later.matrices;
     let n = later.dofs();

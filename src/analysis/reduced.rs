@@ -426,3 +426,43 @@ fn project(avx: bool, v: &[c64], x: &[c64], n: usize, m: usize, cols: usize) -> 
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bits(v: &[c64]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
+    /// Truth: IEEE arithmetic, each part `(x + y w) + z w^2` as the solve
+    /// assembled it entry by entry before. The row kernel, with AVX and
+    /// without, gives the same bits (signed zeros, tiny and huge parts
+    /// included) for rows of odd and even length.
+    #[test]
+    fn the_polynomial_row_is_the_entrywise_sum_to_the_bit() {
+        let parts = [1.5, -2.25, 0.0, -0.0, 3.0e-300, -7.0e10, 1.0e-17, -1.0];
+        let entry = |k: usize, s: usize| {
+            c64::new(
+                parts[(k + s) % parts.len()],
+                parts[(3 * k + s + 1) % parts.len()],
+            )
+        };
+        for n in [0, 1, 2, 5, 18] {
+            let a: [Vec<c64>; 3] = [0, 1, 2].map(|s| (0..n).map(|k| entry(k, s)).collect());
+            for (w, w2) in [(0.0, 0.0), (314.159, 314.159 * 314.159), (-0.0, 1.0e-300)] {
+                let expected: Vec<c64> = (0..n)
+                    .map(|j| {
+                        let (x, y, z) = (a[0][j], a[1][j], a[2][j]);
+                        c64::new(x.re + y.re * w + z.re * w2, x.im + y.im * w + z.im * w2)
+                    })
+                    .collect();
+                for avx in [false, banded::has_avx()] {
+                    let mut h = vec![ZERO; n];
+                    polynomial_row(avx, &mut h, &a[0], &a[1], &a[2], w, w2);
+                    assert_eq!(bits(&h), bits(&expected), "n = {n}, w = {w}, avx {avx}");
+                }
+            }
+        }
+    }
+}
