@@ -46,55 +46,40 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("robust");
     g.sample_size(10);
     // the parallel efficiency: the same Monte Carlo with one thread, in the
-    // same run
+    // same run; each sample's rotor rebuilt, or its grid updated from the
+    // nominal one, its own system solved only where its peaks are refined
+    // (what `run` does)
     let pool1 = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
-    for (name, pool) in [
-        ("monte_carlo_2000_four_designs_1_thread", &pool1),
-        ("monte_carlo_2000_four_designs_2_threads", &pool),
+    for (name, route, pool) in [
+        (
+            "monte_carlo_2000_four_designs_1_thread",
+            robust::Route::Rebuilt,
+            &pool1,
+        ),
+        (
+            "monte_carlo_2000_four_designs_2_threads",
+            robust::Route::Rebuilt,
+            &pool,
+        ),
+        (
+            "monte_carlo_2000_four_designs_1_thread_updated",
+            robust::Route::Updated,
+            &pool1,
+        ),
+        (
+            "monte_carlo_2000_four_designs_2_threads_updated",
+            robust::Route::Updated,
+            &pool,
+        ),
     ] {
         g.bench_function(name, |bch| {
             bch.iter(|| {
                 pool.install(|| {
                     black_box(
-                        robust::monte_carlo(
-                            robust::Route::Rebuilt,
-                            &ev,
-                            tol,
-                            &spec,
-                            &designs,
-                            2000,
-                            1,
-                        )
-                        .unwrap(),
-                    )
-                })
-            })
-        });
-    }
-    // each sample's grid updated from the nominal one, its own system
-    // solved only where its peaks are refined (what `run` does), with one
-    // and two threads in the same run: `run`'s parallel efficiency
-    for (name, pool) in [
-        ("monte_carlo_2000_four_designs_1_thread_updated", &pool1),
-        ("monte_carlo_2000_four_designs_2_threads_updated", &pool),
-    ] {
-        g.bench_function(name, |bch| {
-            bch.iter(|| {
-                pool.install(|| {
-                    black_box(
-                        robust::monte_carlo(
-                            robust::Route::Updated,
-                            &ev,
-                            tol,
-                            &spec,
-                            &designs,
-                            2000,
-                            1,
-                        )
-                        .unwrap(),
+                        robust::monte_carlo(route, &ev, tol, &spec, &designs, 2000, 1).unwrap(),
                     )
                 })
             })
