@@ -11,8 +11,6 @@ use super::spec::DesignSpec;
 use crate::damper::{DamperDesign, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
 use crate::units::rad_s_to_rpm;
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::brent::BrentOpt;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -192,13 +190,12 @@ struct Curve<'a> {
     scratch: &'a std::cell::RefCell<SearchScratch>,
 }
 
-impl CostFunction for Curve<'_> {
-    type Param = f64;
-    type Output = f64;
-    fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
+impl Curve<'_> {
+    /// The search's cost at `w`: the amplitude's negative.
+    fn cost(&self, w: f64) -> Result<f64, AnalysisError> {
         let amp = self.ev.amplitude_in_search(
             self.interval,
-            *w,
+            w,
             self.designs,
             &self.impedances,
             self.point,
@@ -207,6 +204,91 @@ impl CostFunction for Curve<'_> {
         )?;
         Ok(-amp)
     }
+}
+
+/// Brent's minimisation of `cost` on `[a, b]` with tolerances `eps`
+/// (relative) and `t` (absolute), at most `max_iters` iterations: the
+/// point argmin 0.11's `BrentOpt` under its `Executor` reports as its
+/// best (`get_best_param`), to the bit: the same operations in the same
+/// order, the best moved only where the cost falls strictly, none if the
+/// first cost is not below infinity. Without the executor's state, timer
+/// and counters, which cost a peak search more than its arithmetic.
+fn brent_minimum<E>(
+    (mut a, mut b): (f64, f64),
+    (eps, t): (f64, f64),
+    max_iters: u64,
+    mut cost: impl FnMut(f64) -> Result<f64, E>,
+) -> Result<Option<f64>, E> {
+    let two = 2.0;
+    let c = (3f64 - 5f64.sqrt()) / 2f64;
+    let u = a + c * (b - a);
+    let (mut v, mut w, mut x) = (u, u, u);
+    let f = cost(u)?;
+    let (mut fv, mut fw, mut fx) = (f, f, f);
+    let (mut e, mut d) = (0.0f64, 0.0f64);
+    let mut best: (Option<f64>, f64) = (None, f64::INFINITY);
+    // the executor's update: strictly lower, or both infinite alike
+    let update = |best: &mut (Option<f64>, f64), x: f64, fx: f64| {
+        if fx < best.1
+            || (fx.is_infinite()
+                && best.1.is_infinite()
+                && fx.is_sign_positive() == best.1.is_sign_positive())
+        {
+            *best = (Some(x), fx);
+        }
+    };
+    update(&mut best, x, fx);
+    let mut iter = 0u64;
+    while iter < max_iters && best.1 > f64::NEG_INFINITY {
+        let tol = eps * x.abs() + t;
+        let m = (a + b) / two;
+        if (x - m).abs() <= two * tol - (b - a) / two {
+            break;
+        }
+        let p = (x - v) * (x - v) * (fx - fw) - (x - w) * (x - w) * (fx - fv);
+        let q = two * ((x - w) * (fx - fv) - (x - v) * (fx - fw));
+        let (p, q) = if q >= 0.0 { (p, q) } else { (-p, -q) };
+        d = if e.abs() <= tol || p < q * (a - x) || p > q * (b - x) || two * p.abs() >= q * e.abs()
+        {
+            e = if x < m { b } else { a } - x;
+            c * e
+        } else {
+            e = d;
+            let d = p / q;
+            if x + d - a < two * tol || b - x - d < two * tol {
+                (m - x).signum() * tol
+            } else {
+                d
+            }
+        };
+        let u = x + if d.abs() >= tol { d } else { d.signum() * tol };
+        let fu = cost(u)?;
+        if fu <= fx {
+            if u < x {
+                b = x;
+            } else {
+                a = x;
+            }
+            (v, fv) = (w, fw);
+            (w, fw) = (x, fx);
+            (x, fx) = (u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv) = (w, fw);
+                (w, fw) = (u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
+        }
+        update(&mut best, x, fx);
+        iter += 1;
+    }
+    Ok(best.0)
 }
 
 impl DesignProblem<'_> {
@@ -307,17 +389,12 @@ impl DesignProblem<'_> {
         // 1e-7 of the speed: the amplitude is flat at its peak, so it is
         // found to about 1e-14 of itself times the peak's Q^2 (1e-11 at a
         // Q of 30), below the evaluation's own error (tests/optimiser.rs)
-        let res = Executor::new(
-            curve,
-            BrentOpt::new(lo, hi).set_tolerance(1e-7, 1e-10 * (hi - lo)),
-        )
-        .configure(|st| st.max_iters(40))
-        .run()
-        .map_err(|e| AnalysisError::NonFinite {
-            context: format!("refining a peak for the optimiser: {e}"),
-            hint: "check the model".into(),
-        })?;
-        let w = *res.state().get_best_param().unwrap_or(&s.omega);
+        let best = brent_minimum((lo, hi), (1e-7, 1e-10 * (hi - lo)), 40, |w| curve.cost(w))
+            .map_err(|e| AnalysisError::NonFinite {
+                context: format!("refining a peak for the optimiser: {e}"),
+                hint: "check the model".into(),
+            })?;
+        let w = best.unwrap_or(s.omega);
         // the best speed was tried: its data is the search's own (only
         // this sample's point and case are read from it)
         let found = ev.tried_data(&scratch.borrow(), w);
@@ -532,14 +609,25 @@ impl DesignProblem<'_> {
 
     /// The largest support orbit of damper `d` over the band, peaks refined (m).
     pub fn support_orbit_m(&self, x: &[f64], d: usize) -> Result<f64, AnalysisError> {
-        let (_, cons) = self.linearise(x)?;
-        let name = format!("{}.support_orbit", self.ev.sites[d].name);
-        let allow = self.spec.dampers[d].limits.gap_ratio * x[DesignVector::slot(d, Var::G)].exp();
-        Ok(cons
-            .iter()
-            .filter(|c| c.name == name)
-            .map(|c| (c.value + 1.0) * allow)
-            .fold(0.0, f64::max))
+        Ok(self.support_orbits_m(x)?[d])
+    }
+
+    /// [`DesignProblem::support_orbit_m`] of every damper, from one
+    /// evaluation: its values only, which are the linearisation's to the
+    /// bit ([`DesignProblem::values_without_budget`]).
+    pub fn support_orbits_m(&self, x: &[f64]) -> Result<Vec<f64>, AnalysisError> {
+        let (_, cons) = self.values_without_budget(x)?;
+        Ok((0..self.spec.dampers.len())
+            .map(|d| {
+                let name = format!("{}.support_orbit", self.ev.sites[d].name);
+                let allow =
+                    self.spec.dampers[d].limits.gap_ratio * x[DesignVector::slot(d, Var::G)].exp();
+                cons.iter()
+                    .filter(|c| c.name == name)
+                    .map(|c| (c.value + 1.0) * allow)
+                    .fold(0.0, f64::max)
+            })
+            .collect())
     }
 }
 
@@ -670,6 +758,7 @@ fn row(e: &PerVar<f64>) -> Vec<(usize, f64)> {
 fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
     let mut out = x.to_vec();
     let (lo, hi) = Budgeted::bounds(problem);
+    let orbits = problem.support_orbits_m(x);
     for d in 0..problem.spec.dampers.len() {
         let xd = damper_log(x, d);
         let g = &problem.ev.sites[d].geometry;
@@ -686,7 +775,7 @@ fn tie_break(problem: &DesignProblem, x: &[f64]) -> Vec<f64> {
             .map(|l| (row(&l.m.exps), -l.m.log_coeff))
             .collect();
         let lim = problem.spec.dampers[d].limits;
-        let Ok(orbit) = problem.support_orbit_m(x, d) else {
+        let Ok(orbit) = orbits.as_ref().map(|o| o[d]) else {
             continue;
         };
         le.push((vec![(Var::G.index(), -1.0)], -(orbit / lim.gap_ratio).ln()));
@@ -948,4 +1037,58 @@ pub fn optimise(
         .map(|x0| solve_start(&problem, x0, &settings))
         .collect::<Result<Vec<_>, _>>()?;
     select(&problem, &runs.iter().collect::<Vec<_>>())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::brent_minimum;
+    use argmin::core::{CostFunction, Executor, State};
+    use argmin::solver::brent::BrentOpt;
+
+    struct F(fn(f64) -> f64);
+    impl CostFunction for F {
+        type Param = f64;
+        type Output = f64;
+        fn cost(&self, w: &f64) -> Result<f64, argmin::core::Error> {
+            Ok((self.0)(*w))
+        }
+    }
+
+    // Truth: argmin 0.11's BrentOpt under its Executor (the search the
+    // peak refinement ran before), on curves of the kinds a peak search
+    // meets (a resonance's peak inside the interval and at either end, a
+    // flat curve, a step), with its limit of 40 iterations and with 3: the
+    // same best point to the bit.
+    #[test]
+    fn brent_minimum_is_argmins_brent_to_the_bit() {
+        let curves: [fn(f64) -> f64; 6] = [
+            |w| -1.0 / ((w - 101.3).powi(2) + 0.37),
+            |w| -1.0 / ((w - 95.0).powi(2) + 1e-3),
+            |w| -1.0 / ((w - 110.0).powi(2) + 2.0),
+            |_| -4.2,
+            |w| if w < 103.1 { -1.0 } else { -2.0 },
+            |w| (w - 100.0).sin() * (w * 0.1).exp(),
+        ];
+        let (lo, hi) = (95.0, 110.0);
+        for (k, f) in curves.into_iter().enumerate() {
+            for iters in [40, 3] {
+                let res = Executor::new(
+                    F(f),
+                    BrentOpt::new(lo, hi).set_tolerance(1e-7, 1e-10 * (hi - lo)),
+                )
+                .configure(|st| st.max_iters(iters))
+                .run()
+                .unwrap();
+                let theirs = res.state().get_best_param().copied();
+                let ours =
+                    brent_minimum::<()>((lo, hi), (1e-7, 1e-10 * (hi - lo)), iters, |w| Ok(f(w)))
+                        .unwrap();
+                assert_eq!(
+                    theirs.map(f64::to_bits),
+                    ours.map(f64::to_bits),
+                    "curve {k}, {iters} iterations: {theirs:?} {ours:?}"
+                );
+            }
+        }
+    }
 }

@@ -50,6 +50,145 @@ pub trait Budgeted: Sync {
     /// is within the budget, else a point that keeps what it can of `x`
     /// with its power inside.
     fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64>;
+    /// Where the evaluations at the solves' ends are kept for the solves
+    /// that start there ([`Ends`]; none by default: nowhere).
+    fn ends(&self) -> Option<&Ends> {
+        None
+    }
+}
+
+/// Samples and constraints, as [`Budgeted::without_budget`] gives them.
+type Pair = (Vec<Linearised>, Vec<Linearised>);
+
+/// A point's bits, its key among the [`Ends`].
+fn point_key(x: &[f64]) -> Vec<u64> {
+    x.iter().map(|v| v.to_bits()).collect()
+}
+
+/// The evaluations ([`Budgeted::without_budget`]) at the points the solves
+/// of a front ended at. Most of a front's solves start at another's end
+/// (a continuation up, a least power, a resume, a polish, a fold's lower
+/// branch; a continuation down where the design is within the budget
+/// already), and a least-power solve reads its own end again: an
+/// evaluation depends on its point alone (the same bits with any thread
+/// count and in any order), so a kept one is the evaluation itself, and
+/// only the work is saved, never a figure moved.
+#[derive(Default)]
+pub struct Ends(std::sync::Mutex<std::collections::HashMap<Vec<u64>, Pair>>);
+
+impl Ends {
+    fn get(&self, key: &[u64]) -> Option<Pair> {
+        self.0.lock().ok()?.get(key).cloned()
+    }
+
+    fn keep(&self, key: Vec<u64>, pair: Pair) {
+        if let Ok(mut m) = self.0.lock() {
+            m.insert(key, pair);
+        }
+    }
+}
+
+/// A problem whose solves' ends are kept ([`Ends`]), for one front's solves.
+pub struct Kept<'a, B: ?Sized> {
+    /// The problem.
+    pub problem: &'a B,
+    ends: Ends,
+}
+
+impl<'a, B: ?Sized> Kept<'a, B> {
+    /// `problem` with no end kept yet.
+    pub fn new(problem: &'a B) -> Self {
+        Kept {
+            problem,
+            ends: Ends::default(),
+        }
+    }
+}
+
+impl<B: Budgeted + ?Sized> Budgeted for Kept<'_, B> {
+    type Error = B::Error;
+    fn dim(&self) -> usize {
+        self.problem.dim()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.problem.bounds()
+    }
+    fn without_budget(&self, x: &[f64]) -> Result<Pair, Self::Error> {
+        self.problem.without_budget(x)
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        self.problem.power(x)
+    }
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+        self.problem.within_budget(x, budget_w)
+    }
+    fn ends(&self) -> Option<&Ends> {
+        Some(&self.ends)
+    }
+}
+
+/// One solve's view of its problem: evaluations at kept ends are taken
+/// from them, the others recorded, so that the solve's own end can be
+/// kept ([`Recording::keep_end`]).
+struct Recording<'a, B: ?Sized> {
+    problem: &'a B,
+    ends: Option<&'a Ends>,
+    seen: std::sync::Mutex<Vec<(Vec<u64>, Pair)>>,
+}
+
+impl<'a, B: Budgeted + ?Sized> Recording<'a, B> {
+    fn new(problem: &'a B) -> Self {
+        Recording {
+            problem,
+            ends: problem.ends(),
+            seen: Default::default(),
+        }
+    }
+
+    /// Keep the evaluation at `x`, the solve's end (a point it evaluated).
+    fn keep_end(&self, x: &[f64]) {
+        let Some(ends) = self.ends else {
+            return;
+        };
+        let key = point_key(x);
+        let seen = self.seen.lock().map(|mut s| std::mem::take(&mut *s));
+        if let Some((k, pair)) = seen
+            .ok()
+            .and_then(|s| s.into_iter().rev().find(|(k, _)| *k == key))
+        {
+            ends.keep(k, pair);
+        }
+    }
+}
+
+impl<B: Budgeted + ?Sized> Budgeted for Recording<'_, B> {
+    type Error = B::Error;
+    fn dim(&self) -> usize {
+        self.problem.dim()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.problem.bounds()
+    }
+    fn without_budget(&self, x: &[f64]) -> Result<Pair, Self::Error> {
+        let Some(ends) = self.ends else {
+            return self.problem.without_budget(x);
+        };
+        let key = point_key(x);
+        if let Some(pair) = ends.get(&key) {
+            return Ok(pair);
+        }
+        let pair = self.problem.without_budget(x)?;
+        if let Ok(mut seen) = self.seen.lock() {
+            seen.push((key, pair.clone()));
+        }
+        Ok(pair)
+    }
+    fn power(&self, x: &[f64]) -> Linearised {
+        self.problem.power(x)
+    }
+    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
+        self.problem.within_budget(x, budget_w)
+    }
 }
 
 /// The name of the power budget's constraint.
@@ -163,7 +302,16 @@ pub fn solve_at_budget<B: Budgeted + ?Sized>(
     x0: &[f64],
     settings: &SlpSettings,
 ) -> Result<Solve, B::Error> {
-    let result = slp::solve(&AtBudget { problem, budget_w }, x0, settings)?;
+    let recording = Recording::new(problem);
+    let result = slp::solve(
+        &AtBudget {
+            problem: &recording,
+            budget_w,
+        },
+        x0,
+        settings,
+    )?;
+    recording.keep_end(&result.x);
     let p = problem.power(&result.x).value;
     let over = (p / budget_w - 1.0).max(0.0);
     Ok(Solve {
@@ -182,16 +330,18 @@ pub fn solve_least_power<B: Budgeted + ?Sized>(
     settings: &SlpSettings,
 ) -> Result<Solve, B::Error> {
     let reference_w = problem.power(x0).value.max(f64::MIN_POSITIVE);
+    let recording = Recording::new(problem);
     let result = slp::solve(
         &LeastPower {
-            problem,
+            problem: &recording,
             target,
             reference_w,
         },
         x0,
         settings,
     )?;
-    let (samples, cons) = problem.without_budget(&result.x)?;
+    recording.keep_end(&result.x);
+    let (samples, cons) = recording.without_budget(&result.x)?;
     Ok(Solve {
         objective: objective_of(&samples),
         power_w: problem.power(&result.x).value,
@@ -1124,6 +1274,79 @@ mod tests {
             },
             target: None,
         }
+    }
+
+    /// min (x - 1)^2 + (y + 0.5)^2 + 1 s.t. x + y <= 2, the power
+    /// e^x + e^y; it counts its evaluations.
+    struct Bowl(std::sync::atomic::AtomicUsize);
+
+    impl Budgeted for Bowl {
+        type Error = ();
+        fn dim(&self) -> usize {
+            2
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![-3.0; 2], vec![3.0; 2])
+        }
+        fn without_budget(&self, x: &[f64]) -> Result<Pair, ()> {
+            self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let lin = |name: &str, value, grad| Linearised {
+                name: name.into(),
+                value,
+                grad,
+            };
+            let f = (x[0] - 1.0).powi(2) + (x[1] + 0.5).powi(2) + 1.0;
+            let grad = vec![2.0 * (x[0] - 1.0), 2.0 * (x[1] + 0.5)];
+            Ok((
+                vec![lin("f", f, grad)],
+                vec![lin("sum", x[0] + x[1] - 2.0, vec![1.0, 1.0])],
+            ))
+        }
+        fn power(&self, x: &[f64]) -> Linearised {
+            Linearised {
+                name: BUDGET.into(),
+                value: x[0].exp() + x[1].exp(),
+                grad: vec![x[0].exp(), x[1].exp()],
+            }
+        }
+        fn within_budget(&self, x: &[f64], _budget_w: f64) -> Vec<f64> {
+            x.to_vec()
+        }
+    }
+
+    // Truth: an evaluation depends on its point alone, so one kept at a
+    // solve's end is the one the next solve would make there: the
+    // continuation from a budget's optimum to another budget and the
+    // least power from there are the solves without the kept ends to the
+    // bit, and each skips the evaluation at its start (the least power
+    // also the one at its own end, which it read last).
+    #[test]
+    fn solves_from_kept_ends_are_the_same_solves_without_their_first_evaluation() {
+        let counted = |p: &Bowl| p.0.load(std::sync::atomic::Ordering::Relaxed);
+        let s = SlpSettings::default();
+        let x0 = [-2.0, 2.5];
+        let chain = |p: &dyn Fn(&[f64], Option<f64>, f64) -> Solve| {
+            let a = p(&x0, None, 1.0);
+            let b = p(&a.result.x, None, 2.0);
+            let c = p(&b.result.x, Some(b.objective * 1.01), 2.0);
+            (a, b, c)
+        };
+        let plain = Bowl(Default::default());
+        let run = |x: &[f64], target: Option<f64>, budget: f64| match target {
+            Some(t) => solve_least_power(&plain, t, x, &s).unwrap(),
+            None => solve_at_budget(&plain, budget, x, &s).unwrap(),
+        };
+        let without = chain(&run);
+        let bowl = Bowl(Default::default());
+        let kept = Kept::new(&bowl);
+        let run = |x: &[f64], target: Option<f64>, budget: f64| match target {
+            Some(t) => solve_least_power(&kept, t, x, &s).unwrap(),
+            None => solve_at_budget(&kept, budget, x, &s).unwrap(),
+        };
+        let with = chain(&run);
+        assert_eq!(without, with);
+        assert!(with.1.result.iterations > 0 && with.2.result.iterations > 0);
+        assert_eq!(counted(&bowl) + 3, counted(&plain));
     }
 
     // Truth: the definition, walked by hand. Four designs: 1 W at 10, 2 W

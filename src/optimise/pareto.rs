@@ -6,7 +6,7 @@ use super::design::{
     corner_designs, local_optima, select, variables_of, DesignProblem, LocalOptimum, Optimum,
 };
 use super::evaluator::Evaluator;
-use super::front::{self, FrontSettings, Pass, Runner, Solve};
+use super::front::{self, FrontSettings, Kept, Pass, Runner, Solve};
 use super::spec::DesignSpec;
 use crate::damper::DamperDesign;
 use crate::error::AnalysisError;
@@ -132,8 +132,10 @@ pub fn pareto_front<R: Runner<AnalysisError>>(
     runner: &R,
     settings: &FrontSettings,
 ) -> Result<ParetoFront, R::Error> {
-    let spread = spread(ev, spec, budgets_w, seeds, runner, settings)?;
-    pareto_front_after_spread(ev, spec, budgets_w, spread, guides, runner, settings)
+    let problem = DesignProblem { ev, spec };
+    let problem = Kept::new(&problem);
+    let spread = spread(&problem, budgets_w, seeds, runner, settings)?;
+    pareto_front_after_spread(&problem, budgets_w, spread, guides, runner, settings)
 }
 
 /// Both fronts of `spec`'s problem: with its pole/zero rules, and without
@@ -164,13 +166,17 @@ where
     T: Send,
 {
     let free = spec.without_rules();
-    let problem = DesignProblem { ev, spec };
+    let (problem, free) = (
+        DesignProblem { ev, spec },
+        DesignProblem { ev, spec: &free },
+    );
+    let (problem, free) = (Kept::new(&problem), Kept::new(&free));
     let (rules, free_spread) = rayon::join(
         || {
-            let spread = spread(ev, spec, budgets_w, seeds, rules_runner, settings)?;
+            let spread = spread(&problem, budgets_w, seeds, rules_runner, settings)?;
             front::rounds_after_spread(&problem, budgets_w, spread, &[], rules_runner, settings)
         },
-        || spread(ev, &free, budgets_w, seeds, free_runner, settings),
+        || spread(&free, budgets_w, seeds, free_runner, settings),
     );
     let rules = rules?;
     let (points, least_power) = points_of(ev, spec, &rules.front, settings)?;
@@ -188,7 +194,6 @@ where
         },
         || {
             pareto_front_after_spread(
-                ev,
                 &free,
                 budgets_w,
                 free_spread?,
@@ -202,36 +207,29 @@ where
     Ok((rules, free?, extra))
 }
 
-/// The spread of the front of `spec`'s problem ([`front::spread`]): it
+/// The spread of the front of a design problem ([`front::spread`]): it
 /// needs no guides, so it may run beside the front that guides it.
 pub fn spread<R: Runner<AnalysisError>>(
-    ev: &Evaluator,
-    spec: &DesignSpec,
+    problem: &Kept<DesignProblem>,
     budgets_w: &[f64],
     seeds: &[Vec<f64>],
     runner: &R,
     settings: &FrontSettings,
 ) -> Result<Vec<front::Record>, R::Error> {
-    front::spread(
-        &DesignProblem { ev, spec },
-        budgets_w,
-        seeds,
-        runner,
-        settings,
-    )
+    front::spread(problem, budgets_w, seeds, runner, settings)
 }
 
-/// [`pareto_front`] from the front's `spread` ([`spread`]).
+/// [`pareto_front`] from the front's `spread` ([`spread`], of the same
+/// `problem`, whose solves' ends it goes on from).
 pub fn pareto_front_after_spread<R: Runner<AnalysisError>>(
-    ev: &Evaluator,
-    spec: &DesignSpec,
+    problem: &Kept<DesignProblem>,
     budgets_w: &[f64],
     spread: Vec<front::Record>,
     guides: &[ParetoPoint],
     runner: &R,
     settings: &FrontSettings,
 ) -> Result<ParetoFront, R::Error> {
-    let problem = DesignProblem { ev, spec };
+    let DesignProblem { ev, spec } = *problem.problem;
     let guides: Vec<Option<(f64, Vec<f64>)>> = guides
         .iter()
         .map(|p| {
@@ -240,12 +238,11 @@ pub fn pareto_front_after_spread<R: Runner<AnalysisError>>(
                 .then(|| (o.objective_m * 1e6, variables_of(&o.designs)))
         })
         .collect();
-    let rounds =
-        front::rounds_after_spread(&problem, budgets_w, spread, &guides, runner, settings)?;
+    let rounds = front::rounds_after_spread(problem, budgets_w, spread, &guides, runner, settings)?;
     // the points need the records only: beside the folds' bisection
     let (points, folds) = rayon::join(
         || points_of(ev, spec, &rounds.front, settings),
-        || front::locate_folds(&problem, &rounds, runner, settings),
+        || front::locate_folds(problem, &rounds, runner, settings),
     );
     let (points, least_power) = points?;
     Ok(ParetoFront {

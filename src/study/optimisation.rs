@@ -273,6 +273,7 @@ fn fold_branch(
     let at = spec.with_budget(side.power_w.max(f64::MIN_POSITIVE));
     let prob = DesignProblem { ev, spec: &at };
     let x = variables_of(&side.designs);
+    let orbits = prob.support_orbits_m(&x)?;
     let dampers = fitted
         .iter()
         .enumerate()
@@ -284,7 +285,7 @@ fn fold_branch(
                 gap_m: f.design.gap_m,
                 k_m_n_per_m: f.design.k_m_n_per_m,
                 k_em_n_per_m: p.k_em_n_per_m,
-                support_orbit_m: prob.support_orbit_m(&x, d)?,
+                support_orbit_m: orbits[d],
                 orbit_limit_m: spec.dampers[d].limits.gap_ratio * f.design.gap_m,
                 c_eq_ns_per_m: forward.iter().map(|&w| z.c_eq_ns_per_m(w)).collect(),
                 baseline_damping_ns_per_m: problem.supports[f.site.support].damping_ns_per_m,
