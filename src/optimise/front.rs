@@ -88,11 +88,23 @@ impl Ends {
     }
 }
 
-/// A problem whose solves' ends are kept ([`Ends`]), for one front's solves.
+/// Where a [`Kept`] keeps the ends: its own (a front's problem, whose
+/// solves keep theirs there), a front's (one solve's view of that
+/// problem), or nowhere (a solve of a problem that keeps none).
+enum Keeping<'a> {
+    Own(Ends),
+    Solve(&'a Ends),
+    Off,
+}
+
+/// A problem whose solves' ends are kept ([`Ends`]), for one front's
+/// solves; also one solve's view of it ([`Kept::solving`]).
 pub struct Kept<'a, B: ?Sized> {
     /// The problem.
     pub problem: &'a B,
-    ends: Ends,
+    keeping: Keeping<'a>,
+    /// A solve's evaluations, for the one at its end.
+    seen: std::sync::Mutex<Vec<(Vec<u64>, Pair)>>,
 }
 
 impl<'a, B: ?Sized> Kept<'a, B> {
@@ -100,54 +112,28 @@ impl<'a, B: ?Sized> Kept<'a, B> {
     pub fn new(problem: &'a B) -> Self {
         Kept {
             problem,
-            ends: Ends::default(),
+            keeping: Keeping::Own(Ends::default()),
+            seen: Default::default(),
         }
     }
-}
 
-impl<B: Budgeted + ?Sized> Budgeted for Kept<'_, B> {
-    type Error = B::Error;
-    fn dim(&self) -> usize {
-        self.problem.dim()
-    }
-    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        self.problem.bounds()
-    }
-    fn without_budget(&self, x: &[f64]) -> Result<Pair, Self::Error> {
-        self.problem.without_budget(x)
-    }
-    fn power(&self, x: &[f64]) -> Linearised {
-        self.problem.power(x)
-    }
-    fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
-        self.problem.within_budget(x, budget_w)
-    }
-    fn ends(&self) -> Option<&Ends> {
-        Some(&self.ends)
-    }
-}
-
-/// One solve's view of its problem: evaluations at kept ends are taken
-/// from them, the others recorded, so that the solve's own end can be
-/// kept ([`Recording::keep_end`]).
-struct Recording<'a, B: ?Sized> {
-    problem: &'a B,
-    ends: Option<&'a Ends>,
-    seen: std::sync::Mutex<Vec<(Vec<u64>, Pair)>>,
-}
-
-impl<'a, B: Budgeted + ?Sized> Recording<'a, B> {
-    fn new(problem: &'a B) -> Self {
-        Recording {
+    /// One solve's view of `problem`: evaluations at kept ends are taken
+    /// from them, the others recorded, so that the solve's own end can be
+    /// kept ([`Kept::keep_end`]).
+    fn solving(problem: &'a B) -> Self
+    where
+        B: Budgeted,
+    {
+        Kept {
             problem,
-            ends: problem.ends(),
+            keeping: problem.ends().map_or(Keeping::Off, Keeping::Solve),
             seen: Default::default(),
         }
     }
 
     /// Keep the evaluation at `x`, the solve's end (a point it evaluated).
     fn keep_end(&self, x: &[f64]) {
-        let Some(ends) = self.ends else {
+        let Keeping::Solve(ends) = self.keeping else {
             return;
         };
         let key = point_key(x);
@@ -161,7 +147,7 @@ impl<'a, B: Budgeted + ?Sized> Recording<'a, B> {
     }
 }
 
-impl<B: Budgeted + ?Sized> Budgeted for Recording<'_, B> {
+impl<B: Budgeted + ?Sized> Budgeted for Kept<'_, B> {
     type Error = B::Error;
     fn dim(&self) -> usize {
         self.problem.dim()
@@ -170,7 +156,7 @@ impl<B: Budgeted + ?Sized> Budgeted for Recording<'_, B> {
         self.problem.bounds()
     }
     fn without_budget(&self, x: &[f64]) -> Result<Pair, Self::Error> {
-        let Some(ends) = self.ends else {
+        let Keeping::Solve(ends) = self.keeping else {
             return self.problem.without_budget(x);
         };
         let key = point_key(x);
@@ -188,6 +174,12 @@ impl<B: Budgeted + ?Sized> Budgeted for Recording<'_, B> {
     }
     fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
         self.problem.within_budget(x, budget_w)
+    }
+    fn ends(&self) -> Option<&Ends> {
+        match &self.keeping {
+            Keeping::Own(ends) => Some(ends),
+            _ => None,
+        }
     }
 }
 
@@ -302,7 +294,7 @@ pub fn solve_at_budget<B: Budgeted + ?Sized>(
     x0: &[f64],
     settings: &SlpSettings,
 ) -> Result<Solve, B::Error> {
-    let recording = Recording::new(problem);
+    let recording = Kept::solving(problem);
     let result = slp::solve(
         &AtBudget {
             problem: &recording,
@@ -330,7 +322,7 @@ pub fn solve_least_power<B: Budgeted + ?Sized>(
     settings: &SlpSettings,
 ) -> Result<Solve, B::Error> {
     let reference_w = problem.power(x0).value.max(f64::MIN_POSITIVE);
-    let recording = Recording::new(problem);
+    let recording = Kept::solving(problem);
     let result = slp::solve(
         &LeastPower {
             problem: &recording,
