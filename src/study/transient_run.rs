@@ -684,14 +684,11 @@ impl CheckPlan {
         }
     }
 
-    /// Design `d`'s checks: constant speed at each check speed, then the run-up.
-    fn jobs_of(
-        &self,
-        problem: &Problem,
-        built: &Built,
-        base: &crate::analysis::LinearSystem,
-        d: &DesignResult,
-    ) -> Result<Vec<PlannedCheck>, StudyError> {
+    /// Design `d`'s checks: constant speed at each check speed, each with
+    /// the time constant of the design's mode nearest it, then the run-up.
+    /// No harmonic solve: the linear values are solved for the runs made
+    /// alone ([`CheckPlan::part`]), once each.
+    pub fn jobs_of(&self, d: &DesignResult) -> Vec<(TransientJob, Option<f64>)> {
         let (case, settings) = (self.case, self.settings);
         let mut jobs = Vec::new();
         for (k, &w) in self.crits.iter().enumerate() {
@@ -707,9 +704,6 @@ impl CheckPlan {
                 })
                 .map_or(0.005, |c| c.damping_ratio);
             let (duration, tau) = check_duration_s(zeta, w);
-            let sys = base.with_dampers(d.dampers.clone());
-            let x = crate::analysis::unbalance::response_at(&sys, &problem.cases[case..=case], w)?;
-            let linear_m = largest_disk_orbit_m(&built.model, &x);
             let job = TransientJob {
                 design: d.kind,
                 dampers: d.dampers.clone(),
@@ -725,7 +719,7 @@ impl CheckPlan {
                     profile: ProfileKind::Constant(k),
                 },
             };
-            jobs.push((job, Some((tau, linear_m))));
+            jobs.push((job, Some(tau)));
         }
         let run_up = &self.run_up;
         let settings = TransientSettings {
@@ -747,33 +741,26 @@ impl CheckPlan {
             },
         };
         jobs.push((job, None));
-        Ok(jobs)
+        jobs
     }
 
-    /// The checks of `designs`, in order, and the first job equal to each
-    /// (a design equal to an earlier one, the run-up optimum kept at the
-    /// steady optimum, takes that one's runs under its own name).
-    fn jobs(
-        &self,
-        problem: &Problem,
-        built: &Built,
-        base: &crate::analysis::LinearSystem,
-        designs: &[DesignResult],
-    ) -> Result<(Vec<PlannedCheck>, Vec<usize>), StudyError> {
-        let mut jobs = Vec::new();
-        for d in designs {
-            jobs.extend(self.jobs_of(problem, built, base, d)?);
-        }
+    /// The checks of `designs`, in order, each design's [`CheckPlan::jobs_of`]
+    /// one after the other, and the first job equal to each (a design
+    /// equal to an earlier one, the run-up optimum kept at the steady
+    /// optimum, takes that one's runs under its own name).
+    fn jobs(&self, designs: &[DesignResult]) -> (Vec<(TransientJob, Option<f64>)>, Vec<usize>) {
+        let jobs: Vec<_> = designs.iter().flat_map(|d| self.jobs_of(d)).collect();
         let runs: Vec<_> = jobs
             .iter()
             .map(|(a, _)| (&a.dampers, a.case, &a.profile, &a.settings, a.from_rest))
             .collect();
         let first = super::first_equal(&runs);
-        Ok((jobs, first))
+        (jobs, first)
     }
 
     /// The checks of `designs[from..]` not equal to an earlier design's,
-    /// run in parallel now (`designs[..from]` are another part's).
+    /// run in parallel now (`designs[..from]` are another part's), each
+    /// constant-speed one beside its linear value.
     pub fn part(
         &self,
         (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
@@ -781,24 +768,40 @@ impl CheckPlan {
         from: usize,
         work: &Work,
     ) -> Result<CheckPart, StudyError> {
-        let before = self.jobs(problem, built, base, &designs[..from])?.0.len();
-        let (jobs, first) = self.jobs(problem, built, base, designs)?;
+        // every design has as many checks
+        let before = from * (self.crits.len() + 1);
+        let (jobs, first) = self.jobs(designs);
         let mine: Vec<usize> = (before..jobs.len()).filter(|&i| first[i] == i).collect();
-        let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) =
-            mine.iter().map(|&i| jobs[i].clone()).unzip();
+        let planned = mine
+            .iter()
+            .map(|&i| {
+                let (job, tau) = &jobs[i];
+                let check = match (tau, &job.profile) {
+                    (Some(tau), SpeedProfile::Constant(w)) => {
+                        let sys = base.with_dampers(job.dampers.clone());
+                        let cases = &problem.cases[job.case..=job.case];
+                        let x = crate::analysis::unbalance::response_at(&sys, cases, *w)?;
+                        Some((*tau, largest_disk_orbit_m(&built.model, &x)))
+                    }
+                    _ => None,
+                };
+                Ok((job.clone(), check))
+            })
+            .collect::<Result<Vec<PlannedCheck>, StudyError>>()?;
+        let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) = planned.into_iter().unzip();
         let reports = run_checks(problem, built, &jobs_u, &checks_u, work)?;
         Ok(CheckPart(mine.into_iter().zip(reports).collect()))
     }
 
     /// Every design's checks, in the designs' order, from the `parts`
-    /// that ran them.
+    /// that ran them (no solve: the system is not needed).
     pub fn assemble(
         &self,
-        (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
+        _: (&Problem, &Built, &crate::analysis::LinearSystem),
         designs: &[DesignResult],
         parts: &[CheckPart],
     ) -> Result<Vec<TransientReport>, StudyError> {
-        let (jobs, first) = self.jobs(problem, built, base, designs)?;
+        let (jobs, first) = self.jobs(designs);
         let ran = |i: usize| {
             parts
                 .iter()
