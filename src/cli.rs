@@ -77,13 +77,13 @@ pub struct Keep {
 /// The integration scheme of a transient run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SchemeChoice {
-    /// Wilson-theta, theta 1.4 (the source paper's, and run's constant-speed
-    /// checks'): its numerical damping and period error read run-ups low
-    /// at 1e-4 s (lp_rotor's profile: 2 %).
+    /// Wilson-theta, theta 1.4 (the source paper's): its numerical damping
+    /// and period error read run-ups low at 1e-4 s (lp_rotor's profile:
+    /// 2 %).
     WilsonTheta,
-    /// Generalised-alpha, spectral radius 0.7 at infinite frequency
-    /// (Chung and Hulbert): second order, its dissipation confined to the
-    /// high frequencies.
+    /// Generalised-alpha, spectral radius 0.8 at infinite frequency
+    /// (Chung and Hulbert), run's for its transient checks and run-ups:
+    /// second order, its dissipation confined to the high frequencies.
     GeneralisedAlpha,
 }
 
@@ -93,7 +93,7 @@ impl SchemeChoice {
         use samd_opt::analysis::transient::Scheme;
         match self {
             SchemeChoice::WilsonTheta => Scheme::WilsonTheta(1.4),
-            SchemeChoice::GeneralisedAlpha => Scheme::GeneralisedAlpha(0.7),
+            SchemeChoice::GeneralisedAlpha => samd_opt::study::run_up::RUN_UP_SCHEME,
         }
     }
 }
@@ -282,10 +282,11 @@ pub enum Command {
     /// steady state), the time history transient_<design>_constant_<rpm>_rpm.csv
     /// or transient_<design>_run_up.csv, its chart, manifest.json,
     /// timings.json. run's check at the first forward critical speed is
-    /// --speed-rpm 2820.3 --case couple for lp_rotor (its duration, five
-    /// time constants of the mode, is the default).
+    /// --speed-rpm 2820.3 --case couple --scheme generalised-alpha --dt-s
+    /// 1.25e-4 for lp_rotor (its duration, five time constants of the mode,
+    /// is the default).
     ///
-    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple
+    /// Example: samd-opt transient problems/lp_rotor.toml --speed-rpm 2820.3 --case couple --scheme generalised-alpha --dt-s 1.25e-4
     ///
     /// Example: samd-opt transient problems/lp_rotor.toml --run-up 1500:5000 --duration-s 4 --design hand
     #[command(allow_negative_numbers = true)]
@@ -323,7 +324,9 @@ pub enum Command {
         /// Integration scheme. On lp_rotor run up at 1200-1500 rpm/s,
         /// against generalised-alpha at 2.5e-5 s: Wilson-theta at 1e-4 s
         /// reads 6-7 % low, generalised-alpha at 1e-4 s 0.7-2.3 %; at
-        /// run's 500 rpm/s Wilson-theta reads 1.7 % low.
+        /// run's 500 rpm/s Wilson-theta reads 1.7 % low. run's transient
+        /// checks take generalised-alpha (spectral radius 0.8) at 1.25e-4 s
+        /// at constant speed, at [run_up] dt_s in the run-up.
         #[arg(long, value_enum, default_value_t = SchemeChoice::WilsonTheta)]
         scheme: SchemeChoice,
         /// Leave out the runs of the step check (a quarter of the work;

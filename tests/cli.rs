@@ -621,9 +621,9 @@ fn the_transient_command_s_run_up_factorises_once_per_rad_s_of_speed() {
 }
 
 /// Truth: the command's --scheme is the integrator's scheme. The run's
-/// table is the library's run with generalised-alpha (rho_inf 0.7) to the
-/// table's rounding, transient.json names the scheme, and the default is
-/// Wilson-theta 1.4 (the paper's, and run's at constant speed).
+/// table is the library's run with generalised-alpha (rho_inf 0.8, `run`'s
+/// for its transients) to the table's rounding, transient.json names the
+/// scheme, and the default is Wilson-theta 1.4 (the paper's).
 #[test]
 fn the_transient_command_integrates_with_the_scheme_asked_for() {
     let dir = temp_dir("transient-scheme");
@@ -654,7 +654,7 @@ fn the_transient_command_integrates_with_the_scheme_asked_for() {
     let alpha = json(Some("generalised-alpha"), "alpha");
     assert_eq!(
         alpha["scheme"],
-        serde_json::json!({"generalised_alpha": 0.7})
+        serde_json::json!({"generalised_alpha": 0.8})
     );
     let wilson = json(None, "wilson");
     assert_eq!(wilson["scheme"], serde_json::json!({"wilson_theta": 1.4}));
@@ -668,7 +668,7 @@ fn the_transient_command_integrates_with_the_scheme_asked_for() {
     let b = samd_opt::study::build(&p).unwrap();
     let settings = samd_opt::TransientSettings {
         duration_s: 0.05,
-        scheme: samd_opt::analysis::transient::Scheme::GeneralisedAlpha(0.7),
+        scheme: samd_opt::analysis::transient::Scheme::GeneralisedAlpha(0.8),
         gravity_m_per_s2: p.analysis.gravity_m_per_s2,
         ..Default::default()
     };
@@ -1054,11 +1054,12 @@ fn a_transient_that_reaches_an_air_gap_keeps_its_history_and_the_other_designs()
         .unwrap()["duration_s"]
         .as_f64()
         .unwrap();
-    let steps = (duration / 1e-4).round() as usize;
+    let dt = samd_opt::study::transient_run::CHECK_DT_S;
+    let steps = (duration / dt).round() as usize;
     assert_eq!(
         base_rows.len(),
         1 + steps / 10,
-        "{duration} s at 1e-4 s, every 10th step"
+        "{duration} s at {dt} s, every 10th step"
     );
 }
 

@@ -458,6 +458,66 @@ const FIRST_CRITICAL_RPM: f64 = 2820.35;
 /// Its second one (3558 rpm).
 const SECOND_CRITICAL_RPM: f64 = 3558.04;
 
+// Truth: the harmonic solution, which the linear-bearing run of a check's
+// mechanisms must reach once settled; at lp_rotor's second forward
+// critical speed (no dampers, couple case) the resonance is sharp enough
+// that a step's period error shows (second order: 0.1 % at 2.5e-5 s).
+// `run`'s constant-speed checks moved from Wilson-theta 1.4 at 1e-4 s (the
+// paper's) to `CHECK_SCHEME` at `CHECK_DT_S`, fewer steps, on the evidence
+// that it is at least as exact: here its error must be no larger than
+// Wilson-theta's at 1e-4 s (benches/README.md session 17: 1.4 % against
+// 1.8 %).
+#[test]
+fn the_checks_scheme_and_step_are_at_least_as_exact_as_wilson_theta_at_1e_4_s() {
+    use samd_opt::study::mechanisms::{mechanism_duration_s, mechanism_run, BearingModel};
+    use samd_opt::study::transient_run::{CHECK_DT_S, CHECK_SCHEME};
+    let (p, b, case) = lp_couple();
+    let w = rpm_to_rad_s(SECOND_CRITICAL_RPM);
+    let (check_s, _, _) =
+        samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
+    let sys = LinearSystem::new(b.model.clone(), vec![]).unwrap();
+    let x = response_at(&sys, &p.cases[case..=case], w).unwrap();
+    let harmonic = b
+        .model
+        .disks
+        .iter()
+        .map(|d| {
+            let i = dof::rotor(d.node, Dof::X);
+            orbit_major(x[(i, 0)], x[(i + 1, 0)])
+        })
+        .fold(0.0, f64::max);
+    let error = |scheme, dt_s| {
+        let settings = TransientSettings {
+            gravity_m_per_s2: p.analysis.gravity_m_per_s2,
+            reduction_cutoff_hz: Some(samd_opt::study::mechanisms::MECHANISM_CUTOFF_HZ),
+            dt_s,
+            scheme,
+            ..Default::default()
+        };
+        let duration = mechanism_duration_s(check_s);
+        let r = mechanism_run(
+            &p,
+            &b,
+            &[],
+            case,
+            w,
+            duration,
+            BearingModel::LinearBearings,
+            settings,
+        )
+        .unwrap();
+        assert!(r.steady, "{scheme:?} at {dt_s} s settles");
+        (r.amplitude_m - harmonic).abs() / harmonic
+    };
+    let (check, wilson) = (
+        error(CHECK_SCHEME, CHECK_DT_S),
+        error(Scheme::WilsonTheta(1.4), 1e-4),
+    );
+    println!("against the harmonic {:.3} um: the checks' {check:.2e} in {:.0} % of Wilson-theta's steps, Wilson-theta at 1e-4 s {wilson:.2e}", harmonic * 1e6, 100.0 * 1e-4 / CHECK_DT_S);
+    assert!(CHECK_DT_S >= 1e-4, "no more steps than before");
+    assert!(check <= wilson, "{check} against {wilson}");
+}
+
 /// lp_rotor, its build, and the couple case (the one `run`'s checks use).
 fn lp_couple() -> (samd_opt::input::Problem, samd_opt::study::Built, usize) {
     let p = lp_rotor();

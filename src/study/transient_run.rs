@@ -634,6 +634,22 @@ pub struct CheckPlan {
     run_up_dt_s: f64,
 }
 
+/// The constant-speed checks' scheme: generalised-alpha with spectral
+/// radius 0.8, the run-ups' (second order, its dissipation confined to the
+/// high frequencies).
+pub const CHECK_SCHEME: Scheme = super::run_up::RUN_UP_SCHEME;
+
+/// The constant-speed checks' step (s), and their bearing-model runs'.
+/// Measured on lp_rotor (baseline and hand design at 2820 and 3558 rpm,
+/// couple case, benches/README.md session 17) against the converged
+/// figures (both schemes at 2.5e-5 and 1.25e-5 s, agreeing to 0.1 % on the
+/// regular runs): on the regular bearing-model runs it errs by 0.75 to 0.8
+/// times what Wilson-theta 1.4 at 1e-4 s (the paper's) does (the sharp
+/// linear resonance at 3558 rpm 1.4 % against 1.8 %), and the settled
+/// orbit's mean over 24 cage angles by at most 2.0 % against Wilson-theta's
+/// 2.7 %, in 0.8 of the steps.
+pub const CHECK_DT_S: f64 = 1.25e-4;
+
 /// A check to run, with its steady check's `(time constant, linear
 /// value)` at constant speed.
 type PlannedCheck = (TransientJob, Option<(f64, f64)>);
@@ -654,6 +670,8 @@ impl CheckPlan {
         let (lo, hi) = problem.band_rad_s;
         let settings = TransientSettings {
             gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
+            scheme: CHECK_SCHEME,
+            dt_s: CHECK_DT_S,
             ..Default::default()
         };
         // the run-up on the run-up study's step (and scheme, `jobs_of`),
@@ -671,7 +689,7 @@ impl CheckPlan {
                     duration: 2.0,
                 },
                 2.0,
-                settings.dt_s,
+                TransientSettings::default().dt_s,
             ),
         };
         CheckPlan {
