@@ -475,17 +475,7 @@ fn the_checks_scheme_and_step_are_at_least_as_exact_as_wilson_theta_at_1e_4_s() 
     let w = rpm_to_rad_s(SECOND_CRITICAL_RPM);
     let (check_s, _, _) =
         samd_opt::study::transient_run::steady_plan(&p, &b, &[], case, w).unwrap();
-    let sys = LinearSystem::new(b.model.clone(), vec![]).unwrap();
-    let x = response_at(&sys, &p.cases[case..=case], w).unwrap();
-    let harmonic = b
-        .model
-        .disks
-        .iter()
-        .map(|d| {
-            let i = dof::rotor(d.node, Dof::X);
-            orbit_major(x[(i, 0)], x[(i + 1, 0)])
-        })
-        .fold(0.0, f64::max);
+    let harmonic = harmonic_disk_orbit_m(&p, &b, &[], case, w);
     let error = |scheme, dt_s| {
         let settings = TransientSettings {
             gravity_m_per_s2: p.analysis.gravity_m_per_s2,
@@ -519,6 +509,27 @@ fn the_checks_scheme_and_step_are_at_least_as_exact_as_wilson_theta_at_1e_4_s() 
 }
 
 /// lp_rotor, its build, and the couple case (the one `run`'s checks use).
+/// The largest disk orbit major semi-axis of the harmonic (linear) steady
+/// state at `w` in `case` with `dampers` (m).
+fn harmonic_disk_orbit_m(
+    p: &samd_opt::input::Problem,
+    b: &samd_opt::study::Built,
+    dampers: &[FittedDamper],
+    case: usize,
+    w: f64,
+) -> f64 {
+    let sys = LinearSystem::new(b.model.clone(), dampers.to_vec()).unwrap();
+    let x = response_at(&sys, &p.cases[case..=case], w).unwrap();
+    b.model
+        .disks
+        .iter()
+        .map(|d| {
+            let i = dof::rotor(d.node, Dof::X);
+            orbit_major(x[(i, 0)], x[(i + 1, 0)])
+        })
+        .fold(0.0, f64::max)
+}
+
 fn lp_couple() -> (samd_opt::input::Problem, samd_opt::study::Built, usize) {
     let p = lp_rotor();
     let b = samd_opt::study::build(&p).unwrap();
@@ -548,17 +559,7 @@ fn the_linear_bearing_step_equals_the_harmonic_response() {
         let (check_s, tau, _) =
             samd_opt::study::transient_run::steady_plan(&p, &b, &dampers, case, w).unwrap();
         let duration = mechanism_duration_s(check_s);
-        let sys = LinearSystem::new(b.model.clone(), dampers.clone()).unwrap();
-        let x = response_at(&sys, &p.cases[case..=case], w).unwrap();
-        let exact = b
-            .model
-            .disks
-            .iter()
-            .map(|d| {
-                let i = dof::rotor(d.node, Dof::X);
-                orbit_major(x[(i, 0)], x[(i + 1, 0)])
-            })
-            .fold(0.0, f64::max);
+        let exact = harmonic_disk_orbit_m(&p, &b, &dampers, case, w);
         let settings = TransientSettings {
             gravity_m_per_s2: p.analysis.gravity_m_per_s2,
             reduction_cutoff_hz: Some(samd_opt::study::mechanisms::MECHANISM_CUTOFF_HZ),
