@@ -634,6 +634,22 @@ pub struct CheckPlan {
     run_up_dt_s: f64,
 }
 
+/// The constant-speed checks' scheme: generalised-alpha with spectral
+/// radius 0.8, the run-ups' (second order, its dissipation confined to the
+/// high frequencies).
+pub const CHECK_SCHEME: Scheme = super::run_up::RUN_UP_SCHEME;
+
+/// The constant-speed checks' step (s), and their bearing-model runs'.
+/// Measured on lp_rotor (baseline and hand design at 2820 and 3558 rpm,
+/// couple case, benches/README.md session 17) against the converged
+/// figures (both schemes at 2.5e-5 and 1.25e-5 s, agreeing to 0.1 % on the
+/// regular runs): on the regular bearing-model runs it errs by 0.75 to 0.8
+/// times what Wilson-theta 1.4 at 1e-4 s (the paper's) does (the sharp
+/// linear resonance at 3558 rpm 1.4 % against 1.8 %), and the settled
+/// orbit's mean over 24 cage angles by at most 2.0 % against Wilson-theta's
+/// 2.7 %, in 0.8 of the steps.
+pub const CHECK_DT_S: f64 = 1.25e-4;
+
 /// A check to run, with its steady check's `(time constant, linear
 /// value)` at constant speed.
 type PlannedCheck = (TransientJob, Option<(f64, f64)>);
@@ -654,6 +670,8 @@ impl CheckPlan {
         let (lo, hi) = problem.band_rad_s;
         let settings = TransientSettings {
             gravity_m_per_s2: problem.analysis.gravity_m_per_s2,
+            scheme: CHECK_SCHEME,
+            dt_s: CHECK_DT_S,
             ..Default::default()
         };
         // the run-up on the run-up study's step (and scheme, `jobs_of`),
@@ -671,7 +689,7 @@ impl CheckPlan {
                     duration: 2.0,
                 },
                 2.0,
-                settings.dt_s,
+                TransientSettings::default().dt_s,
             ),
         };
         CheckPlan {
@@ -684,14 +702,11 @@ impl CheckPlan {
         }
     }
 
-    /// Design `d`'s checks: constant speed at each check speed, then the run-up.
-    fn jobs_of(
-        &self,
-        problem: &Problem,
-        built: &Built,
-        base: &crate::analysis::LinearSystem,
-        d: &DesignResult,
-    ) -> Result<Vec<PlannedCheck>, StudyError> {
+    /// Design `d`'s checks: constant speed at each check speed, each with
+    /// the time constant of the design's mode nearest it, then the run-up.
+    /// No harmonic solve: the linear values are solved for the runs made
+    /// alone ([`CheckPlan::part`]), once each.
+    pub fn jobs_of(&self, d: &DesignResult) -> Vec<(TransientJob, Option<f64>)> {
         let (case, settings) = (self.case, self.settings);
         let mut jobs = Vec::new();
         for (k, &w) in self.crits.iter().enumerate() {
@@ -707,9 +722,6 @@ impl CheckPlan {
                 })
                 .map_or(0.005, |c| c.damping_ratio);
             let (duration, tau) = check_duration_s(zeta, w);
-            let sys = base.with_dampers(d.dampers.clone());
-            let x = crate::analysis::unbalance::response_at(&sys, &problem.cases[case..=case], w)?;
-            let linear_m = largest_disk_orbit_m(&built.model, &x);
             let job = TransientJob {
                 design: d.kind,
                 dampers: d.dampers.clone(),
@@ -725,7 +737,7 @@ impl CheckPlan {
                     profile: ProfileKind::Constant(k),
                 },
             };
-            jobs.push((job, Some((tau, linear_m))));
+            jobs.push((job, Some(tau)));
         }
         let run_up = &self.run_up;
         let settings = TransientSettings {
@@ -747,33 +759,26 @@ impl CheckPlan {
             },
         };
         jobs.push((job, None));
-        Ok(jobs)
+        jobs
     }
 
-    /// The checks of `designs`, in order, and the first job equal to each
-    /// (a design equal to an earlier one, the run-up optimum kept at the
-    /// steady optimum, takes that one's runs under its own name).
-    fn jobs(
-        &self,
-        problem: &Problem,
-        built: &Built,
-        base: &crate::analysis::LinearSystem,
-        designs: &[DesignResult],
-    ) -> Result<(Vec<PlannedCheck>, Vec<usize>), StudyError> {
-        let mut jobs = Vec::new();
-        for d in designs {
-            jobs.extend(self.jobs_of(problem, built, base, d)?);
-        }
+    /// The checks of `designs`, in order, each design's [`CheckPlan::jobs_of`]
+    /// one after the other, and the first job equal to each (a design
+    /// equal to an earlier one, the run-up optimum kept at the steady
+    /// optimum, takes that one's runs under its own name).
+    fn jobs(&self, designs: &[DesignResult]) -> (Vec<(TransientJob, Option<f64>)>, Vec<usize>) {
+        let jobs: Vec<_> = designs.iter().flat_map(|d| self.jobs_of(d)).collect();
         let runs: Vec<_> = jobs
             .iter()
             .map(|(a, _)| (&a.dampers, a.case, &a.profile, &a.settings, a.from_rest))
             .collect();
         let first = super::first_equal(&runs);
-        Ok((jobs, first))
+        (jobs, first)
     }
 
     /// The checks of `designs[from..]` not equal to an earlier design's,
-    /// run in parallel now (`designs[..from]` are another part's).
+    /// run in parallel now (`designs[..from]` are another part's), each
+    /// constant-speed one beside its linear value.
     pub fn part(
         &self,
         (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
@@ -781,24 +786,40 @@ impl CheckPlan {
         from: usize,
         work: &Work,
     ) -> Result<CheckPart, StudyError> {
-        let before = self.jobs(problem, built, base, &designs[..from])?.0.len();
-        let (jobs, first) = self.jobs(problem, built, base, designs)?;
+        // every design has as many checks
+        let before = from * (self.crits.len() + 1);
+        let (jobs, first) = self.jobs(designs);
         let mine: Vec<usize> = (before..jobs.len()).filter(|&i| first[i] == i).collect();
-        let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) =
-            mine.iter().map(|&i| jobs[i].clone()).unzip();
+        let planned = mine
+            .iter()
+            .map(|&i| {
+                let (job, tau) = &jobs[i];
+                let check = match (tau, &job.profile) {
+                    (Some(tau), SpeedProfile::Constant(w)) => {
+                        let sys = base.with_dampers(job.dampers.clone());
+                        let cases = &problem.cases[job.case..=job.case];
+                        let x = crate::analysis::unbalance::response_at(&sys, cases, *w)?;
+                        Some((*tau, largest_disk_orbit_m(&built.model, &x)))
+                    }
+                    _ => None,
+                };
+                Ok((job.clone(), check))
+            })
+            .collect::<Result<Vec<PlannedCheck>, StudyError>>()?;
+        let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) = planned.into_iter().unzip();
         let reports = run_checks(problem, built, &jobs_u, &checks_u, work)?;
         Ok(CheckPart(mine.into_iter().zip(reports).collect()))
     }
 
     /// Every design's checks, in the designs' order, from the `parts`
-    /// that ran them.
+    /// that ran them (no solve: the system is not needed).
     pub fn assemble(
         &self,
-        (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
+        _: (&Problem, &Built, &crate::analysis::LinearSystem),
         designs: &[DesignResult],
         parts: &[CheckPart],
     ) -> Result<Vec<TransientReport>, StudyError> {
-        let (jobs, first) = self.jobs(problem, built, base, designs)?;
+        let (jobs, first) = self.jobs(designs);
         let ran = |i: usize| {
             parts
                 .iter()
