@@ -1320,22 +1320,25 @@ fn a_run_up_ends_early_only_past_every_resonance_it_reaches() {
     );
 }
 
-// Truth: a fresh problem's trial, its runs made anew. A trial at a point
-// the solver evaluated (the run-up optimum's candidates are judged at such
-// points) takes that evaluation's base runs instead of running them again:
-// its samples and constraints (values and gradients) must be those of a
-// trial on a problem that never saw the point, to the bit.
-#[test]
-fn a_trial_at_an_evaluated_point_is_a_fresh_trial_to_the_bit() {
+/// lp_rotor's fast ramp, the run-up problem of its hand design and the
+/// hand design's variables.
+fn hand_on_the_fast_ramp() -> (Setup, RunUpSpec, Vec<f64>) {
     let p = lp_rotor();
     let s = fast_ramp(&p);
     let w = hand(&p);
     let spec = design_problem_spec(&p, &s, &w);
-    let x = w.variables();
-    let seen = RunUpProblem::new(&s.reduced, &spec);
-    seen.evaluate(&x).unwrap();
-    let reused = seen.trial(&x).unwrap();
-    let fresh = RunUpProblem::new(&s.reduced, &spec).trial(&x).unwrap();
+    (s, spec, w.variables())
+}
+
+/// Samples and constraints as a [`Minimax`] evaluation gives them.
+type Linearisations = (
+    Vec<samd_opt::optimise::slp::Linearised>,
+    Vec<samd_opt::optimise::slp::Linearised>,
+);
+
+/// That `got` has `truth`'s samples and constraints, names, values and
+/// gradients, to the bit.
+fn same_linearisations(got: &Linearisations, truth: &Linearisations, what: &str) {
     let bits = |l: &[samd_opt::optimise::slp::Linearised]| -> Vec<(String, u64, Vec<u64>)> {
         l.iter()
             .map(|c| {
@@ -1347,6 +1350,46 @@ fn a_trial_at_an_evaluated_point_is_a_fresh_trial_to_the_bit() {
             })
             .collect()
     };
-    assert_eq!(bits(&reused.0), bits(&fresh.0), "samples");
-    assert_eq!(bits(&reused.1), bits(&fresh.1), "constraints");
+    assert_eq!(bits(&got.0), bits(&truth.0), "{what}: samples");
+    assert_eq!(bits(&got.1), bits(&truth.1), "{what}: constraints");
+}
+
+// Truth: a fresh problem's trial, its runs made anew. A trial at a point
+// the solver evaluated (the run-up optimum's candidates are judged at such
+// points) takes that evaluation's base runs instead of running them again:
+// its samples and constraints (values and gradients) must be those of a
+// trial on a problem that never saw the point, to the bit.
+#[test]
+fn a_trial_at_an_evaluated_point_is_a_fresh_trial_to_the_bit() {
+    let (s, spec, x) = hand_on_the_fast_ramp();
+    let seen = RunUpProblem::new(&s.reduced, &spec);
+    seen.evaluate(&x).unwrap();
+    let reused = seen.trial(&x).unwrap();
+    let fresh = RunUpProblem::new(&s.reduced, &spec).trial(&x).unwrap();
+    same_linearisations(&reused, &fresh, "the trial");
+}
+
+// Truth: a fresh problem's trial and evaluation, their runs made anew.
+// The solver proposes a rejected point again when its convergence check
+// restores a radius that does not bind (lp_rotor's run-up optimiser: 2 of
+// its 8 trials); the second trial takes the first one's kept base runs
+// instead of running them again. Its samples and constraints, and the
+// evaluation that may follow it (the forks of the kept runs), must be a
+// fresh problem's, to the bit.
+#[test]
+fn a_trial_at_a_point_tried_before_is_a_fresh_trial_to_the_bit() {
+    let (s, spec, x) = hand_on_the_fast_ramp();
+    let tried = RunUpProblem::new(&s.reduced, &spec);
+    let first = tried.trial(&x).unwrap();
+    let again = tried.trial(&x).unwrap();
+    let evaluated = tried.evaluate(&x).unwrap();
+    let fresh = RunUpProblem::new(&s.reduced, &spec).trial(&x).unwrap();
+    let fresh_evaluated = RunUpProblem::new(&s.reduced, &spec).evaluate(&x).unwrap();
+    for (what, got, truth) in [
+        ("first trial", &first, &fresh),
+        ("second trial", &again, &fresh),
+        ("evaluation", &evaluated, &fresh_evaluated),
+    ] {
+        same_linearisations(got, truth, what);
+    }
 }

@@ -829,6 +829,15 @@ impl Minimax for RunUpProblem<'_> {
                 .find(|(y, _)| same_bits(y, x))
                 .map(|(_, p)| p.clone())
         };
+        // a point tried before (a rejected step proposed again at a smaller
+        // radius that does not bind: the same LP solution) has its base
+        // runs kept, made from the same inputs
+        let known = known.or_else(|| {
+            let t = self.trials.lock().expect("not poisoned");
+            t.iter()
+                .find(|b| same_bits(&b.x, x))
+                .map(|b| b.cases.iter().map(|c| c.0.clone()).collect())
+        });
         if let Some(peaks) = known {
             return Ok(self.assemble(x, &vec![peaks; 1 + 5 * self.dampers()]));
         }
