@@ -48,24 +48,34 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// Whether the user asked to stop: set from outside (the Ctrl-C handler),
-/// polled by the executors between pieces of work.
+/// polled by the executors between pieces of work. A token derived from
+/// another ([`Cancel::derived`]) is set when its parent is or when its own
+/// flag is: side-by-side jobs stop each other on an error with it.
 #[derive(Debug, Clone, Default)]
-pub struct Cancel(Option<Arc<AtomicBool>>);
+pub struct Cancel(Vec<Arc<AtomicBool>>);
 
 impl Cancel {
     /// Never set: library use and tests.
     pub fn never() -> Self {
-        Cancel(None)
+        Cancel(Vec::new())
     }
 
     /// Set when `flag` is.
     pub fn from_flag(flag: Arc<AtomicBool>) -> Self {
-        Cancel(Some(flag))
+        Cancel(vec![flag])
     }
 
-    /// Whether the user asked to stop.
+    /// A token set when this one is or when the returned flag is.
+    pub fn derived(&self) -> (Cancel, Arc<AtomicBool>) {
+        let own = Arc::new(AtomicBool::new(false));
+        let mut flags = self.0.clone();
+        flags.push(own.clone());
+        (Cancel(flags), own)
+    }
+
+    /// Whether the user asked to stop (or a derived token's own flag is set).
     pub fn is_set(&self) -> bool {
-        self.0.as_ref().is_some_and(|c| c.load(Ordering::Relaxed))
+        self.0.iter().any(|c| c.load(Ordering::Relaxed))
     }
 }
 

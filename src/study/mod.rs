@@ -471,8 +471,8 @@ impl Study {
         let ((optimisation, robust_study, run_up_optimum), parts) = if plan.ran.optimises() {
             // the first designs' transient work beside every optimiser
             let first = designs.clone();
-            let (staged, ahead) = rayon::join(
-                || {
+            let ((staged, optimised), ahead) = work.join(
+                |work| {
                     optimise_stage(
                         problem,
                         (&built, &base),
@@ -482,10 +482,9 @@ impl Study {
                         work,
                     )
                 },
-                || later.ahead(&first, 0, (&format!("the {who}"), "the optimisers"), work),
-            );
-            let (staged, optimised) = staged?;
-            (staged, vec![ahead?, optimised])
+                |work| later.ahead(&first, 0, (&format!("the {who}"), "the optimisers"), work),
+            )?;
+            (staged, vec![ahead, optimised])
         } else {
             ((None, None, None), Vec::new())
         };
@@ -603,7 +602,7 @@ fn optimise_stage(
     later.set_warm(run_up::warm_start(designs).filter(|_| runs_up));
     let ev = std::sync::Arc::new(ev);
     let nominal: &[DesignResult] = designs;
-    let robust_branch = || -> Result<_, StudyError> {
+    let robust_branch = |work: &Work| -> Result<_, StudyError> {
         if problem.tolerances.is_empty() {
             return Ok((None, None));
         }
@@ -626,7 +625,7 @@ fn optimise_stage(
         let study = robust::verify(problem, &ev, &opt.spec, o, &with_robust, work, seconds)?;
         Ok((design, Some(study)))
     };
-    let run_up_branch = || -> Result<_, StudyError> {
+    let run_up_branch = |work: &Work| -> Result<_, StudyError> {
         let (true, Some(input)) = (runs_up, &problem.run_up) else {
             return Ok((None, None));
         };
@@ -646,13 +645,10 @@ fn optimise_stage(
         Ok((o, design))
     };
     let beside = ("the steady optimum", "the robust and the run-up optimisers");
-    let ahead = || later.ahead(nominal, first, beside, work);
+    let ahead = |work: &Work| later.ahead(nominal, first, beside, work);
     // the run-up optimiser first: its serial chain of runs is the longest
-    let (run_up_part, (robust_part, ahead)) =
-        rayon::join(run_up_branch, || rayon::join(robust_branch, ahead));
-    let (robust_design, robust_study) = robust_part?;
-    let (run_up_optimum, run_up_design) = run_up_part?;
-    let ahead = ahead?;
+    let ((run_up_optimum, run_up_design), ((robust_design, robust_study), ahead)) =
+        work.join(run_up_branch, |work| work.join(robust_branch, ahead))?;
     designs.extend(robust_design);
     designs.extend(run_up_design);
     Ok(((Some(opt), robust_study, run_up_optimum), ahead))

@@ -181,6 +181,34 @@ impl Work<'_> {
         Ok(())
     }
 
+    /// `a` and `b` side by side (`rayon::join`), each under a token derived
+    /// from this one's that an error of either sets: the other stops at
+    /// its next check instead of running to its end (a transient run
+    /// checks every few hundred steps), and the error reported is the real
+    /// one, not the other's "interrupted" (the left's where both are real,
+    /// as one thread would meet them).
+    pub fn join<A: Send, B: Send>(
+        &self,
+        a: impl FnOnce(&Work) -> Result<A, StudyError> + Send,
+        b: impl FnOnce(&Work) -> Result<B, StudyError> + Send,
+    ) -> Result<(A, B), StudyError> {
+        let (cancel, stop) = self.cancel.derived();
+        let work = Work {
+            cancel: &cancel,
+            ..*self
+        };
+        let failed = |_: &StudyError| stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let ab = rayon::join(
+            || a(&work).inspect_err(failed),
+            || b(&work).inspect_err(failed),
+        );
+        match ab {
+            (Ok(a), Ok(b)) => Ok((a, b)),
+            (Err(left), Err(real)) if is_interrupted(&left) && !is_interrupted(&real) => Err(real),
+            (Err(e), _) | (_, Err(e)) => Err(e),
+        }
+    }
+
     /// The kept result of `key`, or compute it (unless asked to stop) and keep it.
     pub fn cached<T: Serialize + DeserializeOwned>(
         &self,
@@ -197,10 +225,62 @@ impl Work<'_> {
     }
 }
 
+fn is_interrupted(e: &StudyError) -> bool {
+    matches!(e, StudyError::Interrupted { .. })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::optimise::front::Pass;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    // Truth: an error stops its sibling at the sibling's next check, long
+    // before the sibling's own end (a minute), on either side of the
+    // join and through a nested one, and the error reported is the one
+    // raised, not the sibling's "interrupted"; Ctrl-C still interrupts both.
+    #[test]
+    fn an_error_stops_the_side_by_side_work_and_is_the_one_reported() {
+        use crate::error::AnalysisError;
+        use std::time::{Duration, Instant};
+        let real = || StudyError::Analysis(AnalysisError::MassNotPositive);
+        let long = |work: &Work| -> Result<(), StudyError> {
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_secs(60) {
+                work.check()?;
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(())
+        };
+        let failing = |_: &Work| -> Result<(), StudyError> {
+            std::thread::sleep(Duration::from_millis(20));
+            Err(real())
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let (store, flag) = (Store::none(), Arc::new(AtomicBool::new(false)));
+        let cancel = Cancel::from_flag(flag.clone());
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &super::super::Silent,
+        };
+        pool.install(|| {
+            let t = Instant::now();
+            assert_eq!(work.join(failing, long).unwrap_err(), real());
+            assert_eq!(work.join(long, failing).unwrap_err(), real());
+            let nested = work.join(long, |w| w.join(long, failing).map(|_| ()));
+            assert_eq!(nested.unwrap_err(), real());
+            assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+            assert!(!cancel.is_set(), "the parent's token stays clear");
+            flag.store(true, Ordering::Relaxed);
+            let stopped = work.join(long, long).unwrap_err();
+            assert!(is_interrupted(&stopped), "{stopped}");
+        });
+    }
 
     // Truth: the record names the resume test and earlier runs of this
     // version wait for and read, written out by hand.
