@@ -150,6 +150,12 @@ impl Store {
         toml::from_str(&text).ok()
     }
 
+    /// Whether a record of `key` is kept, without reading it (a record
+    /// that exists is whole: it is written whole or not at all).
+    pub fn keeps(&self, key: &impl Display) -> bool {
+        self.path(key, "toml").is_some_and(|p| p.is_file())
+    }
+
     /// Keep a record.
     pub fn save<T: Serialize>(&self, key: &impl Display, value: &T) -> Result<(), StoreError> {
         let Some(path) = self.path(key, "toml") else {

@@ -289,6 +289,12 @@ pub trait Runner<E>: Sync {
         job: &Job,
         solve: &(dyn Fn() -> Result<Solve, E> + Sync),
     ) -> Result<Solve, Self::Error>;
+
+    /// Whether `job` is worth solving ahead of its turn: not where the
+    /// runner would recall it, nor once asked to stop.
+    fn worth_ahead(&self, _job: &Job) -> bool {
+        true
+    }
 }
 
 /// A runner that runs every solve and keeps nothing.
@@ -972,9 +978,15 @@ fn folds<B: Budgeted + ?Sized, R: Runner<B::Error>>(
                                 // only on a thread of its own (never with
                                 // one thread): the upper solve takes 25-30
                                 // SLP iterations, the lower 3
-                                let next = (c.migrated() && lower.is_ok())
-                                    .then(|| Ahead::of(problem, &fold, &slp, s))
-                                    .flatten();
+                                let next_upper = Job {
+                                    start: step + 1,
+                                    ..job(Pass::FoldUpper)
+                                };
+                                let wanted = c.migrated()
+                                    && lower.is_ok()
+                                    && runner.worth_ahead(&next_upper);
+                                let next =
+                                    wanted.then(|| Ahead::of(problem, &fold, &slp, s)).flatten();
                                 (lower, next)
                             },
                         );

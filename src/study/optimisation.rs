@@ -388,6 +388,14 @@ impl Runner<AnalysisError> for Kept<'_> {
         };
         self.work.cached(&key, || Ok(solve()?))
     }
+
+    fn worth_ahead(&self, job: &Job) -> bool {
+        let key = WorkKey::Front {
+            front: self.front,
+            job: *job,
+        };
+        !self.work.store.keeps(&key) && !self.work.cancel.is_set()
+    }
 }
 
 /// The starts of the optimisation at the problem's budget: the hand
