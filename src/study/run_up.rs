@@ -931,7 +931,10 @@ pub fn runs_ahead(
         .filter(|j| gated(j) && not_candidate(j))
         .copied()
         .collect();
-    made.extend(prep.run((designs, &own), &then, |_| None, stage, work)?);
+    // counted apart: under the same name its count would start again
+    let then_stage =
+        format!("{stage}: the full-model cross tables once the run-up optimiser's start is known");
+    made.extend(prep.run((designs, &own), &then, |_| None, &then_stage, work)?);
     Ok(Made(first.into_iter().chain(then).zip(made).collect()))
 }
 
