@@ -67,6 +67,13 @@ fn load(file: &Path, tell: bool) -> anyhow::Result<Problem> {
     Ok(Problem::from_toml(&text, &name)?)
 }
 
+/// Refuse Pareto budgets the fronts cannot tell apart: for the commands
+/// that build fronts, and `check`, which vouches for the file to `run`.
+fn check_front_budgets(file: &Path, p: &Problem) -> anyhow::Result<()> {
+    let text = read_text(file)?;
+    Ok(p.check_front_budgets(&text, &file.display().to_string())?)
+}
+
 fn stem(file: &Path) -> String {
     file.file_stem()
         .map_or("rotor".into(), |s| s.to_string_lossy().to_string())
@@ -298,6 +305,7 @@ fn export_ross(
 
 fn check(cli: &Cli, file: &Path) -> anyhow::Result<()> {
     let p = load(file, false)?;
+    check_front_budgets(file, &p)?;
     let b = samd_opt::study::build(&p)?;
     let facts = ModelFacts::of(&b.model);
     let json = serde_json::json!({"dofs": facts.dofs, "elements": facts.elements, "total_mass_kg": facts.total_mass_kg, "bearings": b.bearing_stiffness});
@@ -577,6 +585,9 @@ fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
         _ => unreachable!("called for the study commands"),
     };
     let mut p = load(file, !cli.quiet)?;
+    if plan.fronts() {
+        check_front_budgets(file, &p)?;
+    }
     if let Command::Optimize {
         objective: Some(o), ..
     } = &cli.command

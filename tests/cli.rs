@@ -1231,3 +1231,103 @@ fn at_the_problem_s_budget_the_front_s_point_says_why_its_power_is_not_the_optim
         .iter()
         .all(|p| p.get("note").is_none()));
 }
+
+// Truth: the definition of the budgets the fronts form: 16 log-spaced over
+// 1.0-1.01 W are (1.01)^(1/15) - 1 = 6.6e-4 apart, under the 0.1 % a fold
+// is located to. Only the fronts form them: `optimize` (one budget, the
+// problem's) and `response` take the file; `pareto` and `run`, which
+// build fronts, refuse it before writing anything, naming the key and its
+// line; `check`, which vouches for the file to `run`, refuses it too.
+#[test]
+fn close_pareto_budgets_are_refused_only_where_fronts_are_built() {
+    let dir = temp_dir("close-budgets");
+    let file = edited_problem(&dir, "close.toml", |t| {
+        t.replacen(
+            "pareto_power_w = [0.001, 10.0]",
+            "pareto_power_w = [1.0, 1.01]",
+            1,
+        )
+    });
+    let file = file.to_str().unwrap();
+    let step = 1.01f64.powf(1.0 / 15.0) - 1.0;
+    assert!(step < samd_opt::input::MIN_BUDGET_STEP, "{step}");
+    for cmd in ["optimize", "response"] {
+        let out = run_out(&[cmd, file, "--quiet"], &dir.join(cmd));
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{cmd}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    assert!(dir.join("optimize/campbell_optimized.csv").exists());
+    assert!(!dir.join("optimize/pareto.csv").exists());
+    for cmd in ["pareto", "run", "check"] {
+        let out_dir = dir.join(cmd);
+        let out = match cmd {
+            "check" => bin().args([cmd, file]).output().unwrap(),
+            _ => run_out(&[cmd, file, "--quiet"], &out_dir),
+        };
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(
+            err.contains("close.toml:189:") && err.contains("optimizer.pareto_power_w"),
+            "{cmd}: {err}"
+        );
+        assert!(!out_dir.exists(), "{cmd} wrote {}", out_dir.display());
+    }
+}
+
+// Truth: the note's definition. At the plateau's budget above (the
+// budget does not bind, the powers differ), the front's point and an
+// optimum whose peak lies ten solver tolerances above or below the
+// point's are two different local optima, the lower peak named as the
+// better; a tenth of a tolerance apart they are one optimum at two powers.
+#[test]
+fn peaks_apart_by_more_than_the_solver_s_tolerance_are_two_different_optima() {
+    let dir = temp_dir("two-optima");
+    let budget = samd_opt::optimise::pareto::budgets(0.001, 10.0, 16)[13];
+    let file = edited_problem(&dir, "plateau.toml", |t| {
+        t.replacen(
+            "[optimizer]\n",
+            &format!("[optimizer]\npower_budget_w = {budget:?}\n"),
+            1,
+        )
+        .replacen("pole_zero_rules = true", "pole_zero_rules = false", 1)
+    });
+    let problem = samd_opt::Problem::from_file(&file).unwrap();
+    let study = samd_opt::study::Study::run(&problem, samd_opt::study::Plan::Pareto).unwrap();
+    let o = study.optimisation.expect("the plan optimises");
+    let point = o
+        .pareto
+        .iter()
+        .find(|p| o.at_problem_budget(p))
+        .expect("a grid budget is the problem's");
+    let tolerance = samd_opt::optimise::slp::SlpSettings::default().tolerance;
+    let peak = point.optimum.objective_m;
+    for (factor, wording) in [
+        (
+            1.0 + 10.0 * tolerance,
+            Some("the front's point has the lower peak"),
+        ),
+        (
+            1.0 - 10.0 * tolerance,
+            Some("the optimiser's design has the lower peak"),
+        ),
+        (1.0 + 0.1 * tolerance, None),
+    ] {
+        let mut other = o.clone();
+        other.optimum.objective_m = peak * factor;
+        let note = other.budget_point_note(point).expect("the powers differ");
+        let two = note.contains("two different local optima");
+        assert_eq!(two, wording.is_some(), "{factor}: {note}");
+        assert_eq!(
+            !two,
+            note.contains("within the solver's tolerance"),
+            "{note}"
+        );
+        if let Some(w) = wording {
+            assert!(note.contains(w), "{w} in {note}");
+        }
+    }
+}

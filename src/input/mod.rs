@@ -1491,20 +1491,6 @@ fn optimizer(o: &RawOptimizer, nodes: usize) -> Check<OptimizerSpec> {
                     "the lowest budget must be greater than 0 (the budgets are log-spaced)",
                 ));
             }
-            // the front reports each budget's design from the one below
-            // (`front::reported`), and its folds are located to 0.1 % of
-            // the budget: neighbours closer than that are one budget twice
-            let n = o.pareto_budgets.clamp(2, 200) as f64;
-            let step = (b / a).powf(1.0 / (n - 1.0)) - 1.0;
-            if step.is_nan() || step < MIN_BUDGET_STEP {
-                return Err(fault(
-                    "optimizer.pareto_power_w",
-                    format!(
-                        "= [{a}, {b}] with pareto_budgets = {}: neighbouring budgets would be {:.2e} apart (relative), less than {MIN_BUDGET_STEP:e}; widen the range or give fewer budgets",
-                        o.pareto_budgets, step
-                    ),
-                ));
-            }
             (a, b)
         },
     })
@@ -1559,6 +1545,31 @@ fn table_link(name: &str, a: Point, b: Option<Point>, t: &CoefficientTable) -> L
 }
 
 impl Problem {
+    /// Refuse `optimizer.pareto_power_w` where neighbouring budgets of the
+    /// fronts would be under [`MIN_BUDGET_STEP`] apart: the front reports
+    /// each budget's design from the one below (`front::reported`), and its
+    /// folds are located to 0.1 % of the budget, so neighbours closer than
+    /// that are one budget twice. Only the fronts form those budgets: the
+    /// commands that build them ask this of the file (`src`, to name the
+    /// line), the others take the file without it.
+    pub fn check_front_budgets(&self, src: &str, file: &str) -> Result<(), InputError> {
+        let ((a, b), n) = (self.optimizer.pareto_power_w, self.optimizer.pareto_budgets);
+        let step = (b / a).powf(1.0 / (n as f64 - 1.0)) - 1.0;
+        if step.is_nan() || step < MIN_BUDGET_STEP {
+            let message = format!(
+                "= [{a}, {b}] with pareto_budgets = {n}: neighbouring budgets would be {step:.2e} apart (relative), less than {MIN_BUDGET_STEP:e}; widen the range or give fewer budgets"
+            );
+            return Err(input_error(
+                src,
+                file,
+                "optimizer.pareto_power_w".into(),
+                message,
+                None,
+            ));
+        }
+        Ok(())
+    }
+
     /// Parse and validate problem text; `file` names it in messages.
     pub fn from_toml(src: &str, file: &str) -> Result<Problem, InputError> {
         let raw: RawProblem = toml::from_str(src).map_err(|e| {
