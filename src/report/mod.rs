@@ -350,34 +350,12 @@ pub fn response_table(study: &Study, case: usize) -> Table {
     Table::new(header, rows)
 }
 
-/// A row of a transient history: one recorded instant.
-struct HistoryRow<'a> {
-    r: &'a TransientReport,
-    k: usize,
-}
-
-impl Row for HistoryRow<'_> {
-    fn cells(&self) -> Vec<String> {
-        let h = &self.r.result.history;
-        let mut cells = vec![
-            format!("{:.5}", h.t[self.k]),
-            format!("{:.3}", rad_s_to_rpm(h.speed_rad_s[self.k])),
-        ];
-        for (c, ch) in h.channels.iter().enumerate() {
-            let v = h.values[c][self.k];
-            cells.push(if ch.quantity.is_force() {
-                format!("{v:.5}")
-            } else {
-                format!("{:.5}", m_to_um(v))
-            });
-        }
-        cells
-    }
-}
-
-/// The time histories, every `every`-th step (and the last instant of a
-/// run that stopped at a limit): displacements in um, forces in N.
-pub fn history_table(r: &TransientReport, every: usize) -> Table {
+/// The time histories as CSV, every `every`-th step (and the last instant
+/// of a run that stopped at a limit): displacements in um, forces in N.
+/// The rows hold numbers only, which CSV never quotes: they are written
+/// straight into the text (megabytes of them), the header through the
+/// `csv` crate ([`Table`]), as the other tables.
+pub fn history_csv(r: &TransientReport, every: usize) -> Vec<u8> {
     let h = &r.result.history;
     let mut header = vec!["time_s".to_string(), "speed_rpm".to_string()];
     for ch in &h.channels {
@@ -393,7 +371,31 @@ pub fn history_table(r: &TransientReport, every: usize) -> Table {
     if !r.completed() && steps.last() != Some(&(h.len() - 1)) {
         steps.push(h.len() - 1);
     }
-    Table::new(header, steps.into_iter().map(|k| HistoryRow { r, k }))
+    let head = Table {
+        header,
+        rows: Vec::new(),
+    }
+    .to_csv();
+    let mut text = String::with_capacity(head.len() * (steps.len() + 1));
+    for k in steps {
+        table::push_fixed(&mut text, h.t[k], 5);
+        text.push(',');
+        table::push_fixed(&mut text, rad_s_to_rpm(h.speed_rad_s[k]), 3);
+        for (c, ch) in h.channels.iter().enumerate() {
+            let v = h.values[c][k];
+            text.push(',');
+            let v = if ch.quantity.is_force() {
+                v
+            } else {
+                m_to_um(v)
+            };
+            table::push_fixed(&mut text, v, 5);
+        }
+        text.push('\n');
+    }
+    let mut csv = head;
+    csv.extend_from_slice(text.as_bytes());
+    csv
 }
 
 /// Refuse to write a result with a non-finite number in it: JSON would turn
@@ -476,6 +478,7 @@ pub struct StageTime {
 
 /// Write summary.json, the CSV tables, the charts and report.html into
 /// `dir` (one [`Batch`]), then timings.json; returns the files written.
+/// The tables and the charts are made side by side: none needs another.
 pub fn write_study(
     study: &Study,
     dir: &Path,
@@ -484,49 +487,21 @@ pub fn write_study(
     check_finite(study).map_err(std::io::Error::other)?;
     let t = std::time::Instant::now();
     let batch = Batch::new(dir)?;
-    for d in &study.designs {
-        let name = match d.kind {
-            DesignKind::Baseline => "campbell.csv".to_string(),
-            k => format!("campbell_{k}.csv"),
-        };
-        batch.put(&name, &campbell_table(d).to_csv())?;
-    }
-    if study.plan.ran.sweeps() {
-        // a table of every design and point at every speed per case (a
-        // sixth of the report's time at 776 DOFs): made side by side
-        use rayon::prelude::*;
-        let cases = &study.problem.cases;
-        let tables: Vec<Vec<u8>> = (0..cases.len())
-            .into_par_iter()
-            .map(|k| response_table(study, k).to_csv())
-            .collect();
-        for (case, csv) in cases.iter().zip(&tables) {
-            batch.put(&format!("response_{}.csv", case.name), csv)?;
-        }
-    }
-    if let Some(o) = &study.optimisation {
-        if !o.pareto.is_empty() {
-            batch.put("pareto.csv", &pareto_table(o).to_csv())?;
-            batch.put("pareto.json", to_json(&Fronts::from(o)).as_bytes())?;
-        }
-    }
-    if let (Some(d), Some(r)) = (run_up::design_table(study), run_up::rate_table(study)) {
-        batch.put("run_up.csv", &d.to_csv())?;
-        batch.put("run_up_rates.csv", &r.to_csv())?;
-    }
-    if let (Some(t), Some(svg)) = (robust::table(study), robust::cdf_svg(study)) {
-        batch.put("monte_carlo.csv", &t.to_csv())?;
-        batch.put("monte_carlo_cdf.svg", svg.as_bytes())?;
-    }
-    for r in &study.transients {
-        batch.put(
-            &format!("{}.csv", transient_stem(r)),
-            &history_table(r, 10).to_csv(),
-        )?;
-    }
-    let summary = Summary::new(study, options.provenance);
-    html::write(study, &batch, options)?;
-    batch.put("summary.json", to_json(&summary).as_bytes())?;
+    let (tables, (page, summary)) = rayon::join(
+        || put_tables(study, &batch),
+        || {
+            rayon::join(
+                || html::write(study, &batch, options),
+                || {
+                    let summary = Summary::new(study, options.provenance);
+                    batch.put("summary.json", to_json(&summary).as_bytes())
+                },
+            )
+        },
+    );
+    tables?;
+    page?;
+    summary?;
     let mut files = batch.commit()?;
     let mut stages: Vec<serde_json::Value> = options
         .stages
@@ -549,6 +524,46 @@ pub fn write_study(
     Ok(files)
 }
 
+/// Stage the CSV tables (and the Monte Carlo chart, drawn with its table)
+/// in `batch`: the large ones side by side.
+fn put_tables(study: &Study, batch: &Batch) -> std::io::Result<()> {
+    use rayon::prelude::*;
+    for d in &study.designs {
+        let name = match d.kind {
+            DesignKind::Baseline => "campbell.csv".to_string(),
+            k => format!("campbell_{k}.csv"),
+        };
+        batch.put(&name, &campbell_table(d).to_csv())?;
+    }
+    if study.plan.ran.sweeps() {
+        // a table of every design and point at every speed per case (a
+        // sixth of the report's time at 776 DOFs)
+        let cases = &study.problem.cases;
+        (0..cases.len()).into_par_iter().try_for_each(|k| {
+            let name = format!("response_{}.csv", cases[k].name);
+            batch.put(&name, &response_table(study, k).to_csv())
+        })?;
+    }
+    if let Some(o) = &study.optimisation {
+        if !o.pareto.is_empty() {
+            batch.put("pareto.csv", &pareto_table(o).to_csv())?;
+            batch.put("pareto.json", to_json(&Fronts::from(o)).as_bytes())?;
+        }
+    }
+    if let (Some(d), Some(r)) = (run_up::design_table(study), run_up::rate_table(study)) {
+        batch.put("run_up.csv", &d.to_csv())?;
+        batch.put("run_up_rates.csv", &r.to_csv())?;
+    }
+    if let (Some(t), Some(svg)) = (robust::table(study), robust::cdf_svg(study)) {
+        batch.put("monte_carlo.csv", &t.to_csv())?;
+        batch.put("monte_carlo_cdf.svg", svg.as_bytes())?;
+    }
+    study
+        .transients
+        .par_iter()
+        .try_for_each(|r| batch.put(&format!("{}.csv", transient_stem(r)), &history_csv(r, 10)))
+}
+
 /// The files of one `transient` command: transient.json, the history, a
 /// chart in the formats asked for.
 pub fn write_transient(
@@ -563,7 +578,7 @@ pub fn write_transient(
         to_json(&TransientJson::new(r, provenance)).as_bytes(),
     )?;
     let stem = transient_stem(r);
-    batch.put(&format!("{stem}.csv"), &history_table(r, 10).to_csv())?;
+    batch.put(&format!("{stem}.csv"), &history_csv(r, 10))?;
     charts::render(
         &charts::Chart::Transient(r),
         (900, 650),
