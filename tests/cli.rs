@@ -1154,6 +1154,21 @@ fn csv_round_trip_with_names_holding_commas_quotes_and_underscore_m() {
     assert!(r.records().all(|x| x.unwrap().len() == head.len()));
 }
 
+/// lp_rotor without the pole/zero rules, its budget at the fronts' 14th
+/// grid budget (on the plateau): the file and the budget.
+fn plateau_problem(dir: &Path) -> (std::path::PathBuf, f64) {
+    let budget = samd_opt::optimise::pareto::budgets(0.001, 10.0, 16)[13];
+    let file = edited_problem(dir, "plateau.toml", |t| {
+        t.replacen(
+            "[optimizer]\n",
+            &format!("[optimizer]\npower_budget_w = {budget:?}\n"),
+            1,
+        )
+        .replacen("pole_zero_rules = true", "pole_zero_rules = false", 1)
+    });
+    (file, budget)
+}
+
 // Truth: the files' own figures. Without the pole/zero rules and with the
 // problem's budget at the front's 14th grid budget (2.93 W, above the
 // front's plateau at 2.77 W, where the budget does not bind), the front's
@@ -1166,15 +1181,7 @@ fn csv_round_trip_with_names_holding_commas_quotes_and_underscore_m() {
 #[test]
 fn at_the_problem_s_budget_the_front_s_point_says_why_its_power_is_not_the_optimiser_s() {
     let dir = temp_dir("budget-note");
-    let budget = samd_opt::optimise::pareto::budgets(0.001, 10.0, 16)[13];
-    let file = edited_problem(&dir, "plateau.toml", |t| {
-        t.replacen(
-            "[optimizer]\n",
-            &format!("[optimizer]\npower_budget_w = {budget:?}\n"),
-            1,
-        )
-        .replacen("pole_zero_rules = true", "pole_zero_rules = false", 1)
-    });
+    let (file, budget) = plateau_problem(&dir);
     let out_dir = dir.join("out");
     succeed(
         bin()
@@ -1286,15 +1293,7 @@ fn close_pareto_budgets_are_refused_only_where_fronts_are_built() {
 #[test]
 fn peaks_apart_by_more_than_the_solver_s_tolerance_are_two_different_optima() {
     let dir = temp_dir("two-optima");
-    let budget = samd_opt::optimise::pareto::budgets(0.001, 10.0, 16)[13];
-    let file = edited_problem(&dir, "plateau.toml", |t| {
-        t.replacen(
-            "[optimizer]\n",
-            &format!("[optimizer]\npower_budget_w = {budget:?}\n"),
-            1,
-        )
-        .replacen("pole_zero_rules = true", "pole_zero_rules = false", 1)
-    });
+    let (file, _) = plateau_problem(&dir);
     let problem = samd_opt::Problem::from_file(&file).unwrap();
     let study = samd_opt::study::Study::run(&problem, samd_opt::study::Plan::Pareto).unwrap();
     let o = study.optimisation.expect("the plan optimises");
