@@ -829,9 +829,9 @@ impl Minimax for RunUpProblem<'_> {
                 .find(|(y, _)| same_bits(y, x))
                 .map(|(_, p)| p.clone())
         };
-        // a point tried before (a rejected step proposed again at a smaller
-        // radius that does not bind: the same LP solution) has its base
-        // runs kept, made from the same inputs
+        // a point tried before (a rejected step the SLP's stationarity
+        // re-check proposes again at a restored radius that does not bind)
+        // has its base runs kept, made from the same inputs
         let known = known.or_else(|| {
             let t = self.trials.lock().expect("not poisoned");
             t.iter()
