@@ -504,7 +504,7 @@ fn the_checks_scheme_and_step_are_at_least_as_exact_as_wilson_theta_at_1e_4_s() 
         error(Scheme::WilsonTheta(1.4), 1e-4),
     );
     println!("against the harmonic {:.3} um: the checks' {check:.2e} in {:.0} % of Wilson-theta's steps, Wilson-theta at 1e-4 s {wilson:.2e}", harmonic * 1e6, 100.0 * 1e-4 / CHECK_DT_S);
-    assert!(CHECK_DT_S >= 1e-4, "no more steps than before");
+    const { assert!(CHECK_DT_S >= 1e-4, "no more steps than before") };
     assert!(check <= wilson, "{check} against {wilson}");
 }
 

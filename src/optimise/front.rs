@@ -1329,7 +1329,8 @@ mod tests {
         let counted = |p: &Bowl| p.0.load(std::sync::atomic::Ordering::Relaxed);
         let s = SlpSettings::default();
         let x0 = [-2.0, 2.5];
-        let chain = |p: &dyn Fn(&[f64], Option<f64>, f64) -> Solve| {
+        type SolveFrom<'a> = &'a dyn Fn(&[f64], Option<f64>, f64) -> Solve;
+        let chain = |p: SolveFrom<'_>| {
             let a = p(&x0, None, 1.0);
             let b = p(&a.result.x, None, 2.0);
             let c = p(&b.result.x, Some(b.objective * 1.01), 2.0);
