@@ -149,7 +149,7 @@ impl<'a> Transients<'a> {
                 );
                 ran.push(plan.part(self.system(), designs, from, work)?);
                 drop(stage);
-                plan.assemble(self.system(), designs, &ran)?
+                plan.assemble(designs, &ran)
             }
             None => Vec::new(),
         };

@@ -812,13 +812,8 @@ impl CheckPlan {
     }
 
     /// Every design's checks, in the designs' order, from the `parts`
-    /// that ran them (no solve: the system is not needed).
-    pub fn assemble(
-        &self,
-        _: (&Problem, &Built, &crate::analysis::LinearSystem),
-        designs: &[DesignResult],
-        parts: &[CheckPart],
-    ) -> Result<Vec<TransientReport>, StudyError> {
+    /// that ran them.
+    pub fn assemble(&self, designs: &[DesignResult], parts: &[CheckPart]) -> Vec<TransientReport> {
         let (jobs, first) = self.jobs(designs);
         let ran = |i: usize| {
             parts
@@ -828,14 +823,13 @@ impl CheckPlan {
                 .map(|(_, r)| r)
                 .expect("every first job ran in a part")
         };
-        Ok(jobs
-            .iter()
+        jobs.iter()
             .zip(&first)
             .map(|((job, _), &f)| TransientReport {
                 design: job.design,
                 ..ran(f).clone()
             })
-            .collect())
+            .collect()
     }
 }
 
