@@ -96,11 +96,13 @@ impl std::fmt::Display for Unreadable {
 impl std::error::Error for Unreadable {}
 
 /// The kept work of a long command in `dir`, stamped with the input file's
-/// bytes and the command, so that a resume cannot mix two problems.
+/// bytes, the command and the integration methods, so that a resume cannot
+/// mix two problems or two methods.
 fn store(command: &Command, keep: &Keep, file: &Path, dir: &Path) -> anyhow::Result<Store> {
     let bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
     let stamp = stamp_of(&[
         env!("CARGO_PKG_VERSION").as_bytes(),
+        samd_opt::study::kept_work_methods().as_bytes(),
         &bytes,
         command.stamp().as_bytes(),
     ]);

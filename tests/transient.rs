@@ -508,7 +508,6 @@ fn the_checks_scheme_and_step_are_at_least_as_exact_as_wilson_theta_at_1e_4_s() 
     assert!(check <= wilson, "{check} against {wilson}");
 }
 
-/// lp_rotor, its build, and the couple case (the one `run`'s checks use).
 /// The largest disk orbit major semi-axis of the harmonic (linear) steady
 /// state at `w` in `case` with `dampers` (m).
 fn harmonic_disk_orbit_m(
@@ -530,6 +529,7 @@ fn harmonic_disk_orbit_m(
         .fold(0.0, f64::max)
 }
 
+/// lp_rotor, its build, and the couple case (the one `run`'s checks use).
 fn lp_couple() -> (samd_opt::input::Problem, samd_opt::study::Built, usize) {
     let p = lp_rotor();
     let b = samd_opt::study::build(&p).unwrap();

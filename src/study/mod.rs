@@ -305,6 +305,20 @@ impl Built {
     }
 }
 
+/// The integration methods a run's kept transient work was made with (the
+/// checks' scheme and step, the run-ups' schemes): part of a store's stamp,
+/// so that a resume cannot go on with another method from a state an
+/// earlier binary kept (the snapshots hold no scheme).
+pub fn kept_work_methods() -> String {
+    format!(
+        "checks {:?} at {:e} s; run-ups {:?}, reduced {:?}",
+        transient_run::CHECK_SCHEME,
+        transient_run::CHECK_DT_S,
+        run_up::RUN_UP_SCHEME,
+        run_up::REDUCED_SCHEME
+    )
+}
+
 /// Mesh the problem and linearise its ball bearings at the static equilibrium.
 pub fn build(problem: &Problem) -> Result<Built, AnalysisError> {
     let meshed = problem.mesh();
