@@ -152,6 +152,10 @@ pub enum StudyError {
     /// Kept work could not be written or read.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// The problem cannot be studied as asked (a library caller's problem
+    /// that the commands would have refused on reading).
+    #[error(transparent)]
+    Input(#[from] InputError),
     /// The user asked to stop (Ctrl-C); completed work is kept.
     #[error("interrupted: {kept} completed pieces of work kept{}", dir.as_ref().map_or(String::new(), |d| format!(" in {d}; run the same command with --resume to continue")))]
     Interrupted {

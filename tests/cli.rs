@@ -1286,6 +1286,34 @@ fn close_pareto_budgets_are_refused_only_where_fronts_are_built() {
     }
 }
 
+// Truth: the same definition as above, asked of the library: a caller of
+// `Study::run` whose problem forms fronts with budgets 6.6e-4 apart is
+// refused with the key named (no file, so no line), before any work; the
+// same problem without fronts (`Plan::Optimize`) is studied.
+#[test]
+fn close_pareto_budgets_are_refused_by_the_library_where_fronts_are_built() {
+    let dir = temp_dir("close-budgets-lib");
+    let file = edited_problem(&dir, "close.toml", |t| {
+        t.replacen(
+            "pareto_power_w = [0.001, 10.0]",
+            "pareto_power_w = [1.0, 1.01]",
+            1,
+        )
+    });
+    let problem = samd_opt::Problem::from_file(&file).unwrap();
+    let err = samd_opt::study::Study::run(&problem, samd_opt::study::Plan::Pareto)
+        .err()
+        .expect("refused");
+    match &err {
+        samd_opt::error::StudyError::Input(e) => {
+            assert_eq!(e.key, "optimizer.pareto_power_w", "{err}");
+            assert!(e.message.contains("6.6"), "{err}");
+        }
+        other => panic!("{other}"),
+    }
+    assert!(samd_opt::study::Study::run(&problem, samd_opt::study::Plan::Optimise).is_ok());
+}
+
 // Truth: the note's definition. At the plateau's budget above (the
 // budget does not bind, the powers differ), the front's point and an
 // optimum whose peak lies ten solver tolerances above or below the

@@ -1553,21 +1553,24 @@ impl Problem {
     /// commands that build them ask this of the file (`src`, to name the
     /// line), the others take the file without it.
     pub fn check_front_budgets(&self, src: &str, file: &str) -> Result<(), InputError> {
+        self.front_budgets_refused()
+            .map_or(Ok(()), |e| Err(input_error(src, file, e.key, e.message, None)))
+    }
+
+    /// [`Problem::check_front_budgets`] without the file: the refusal, if
+    /// any, with no line (for a library caller that built the problem).
+    pub fn front_budgets_refused(&self) -> Option<InputError> {
         let ((a, b), n) = (self.optimizer.pareto_power_w, self.optimizer.pareto_budgets);
         let step = (b / a).powf(1.0 / (n as f64 - 1.0)) - 1.0;
-        if step.is_nan() || step < MIN_BUDGET_STEP {
-            let message = format!(
+        (step.is_nan() || step < MIN_BUDGET_STEP).then(|| InputError {
+            file: "(problem)".into(),
+            line: 0,
+            column: 0,
+            key: "optimizer.pareto_power_w".into(),
+            message: format!(
                 "= [{a}, {b}] with pareto_budgets = {n}: neighbouring budgets would be {step:.2e} apart (relative), less than {MIN_BUDGET_STEP:e}; widen the range or give fewer budgets"
-            );
-            return Err(input_error(
-                src,
-                file,
-                "optimizer.pareto_power_w".into(),
-                message,
-                None,
-            ));
-        }
-        Ok(())
+            ),
+        })
     }
 
     /// Parse and validate problem text; `file` names it in messages.

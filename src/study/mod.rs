@@ -456,6 +456,11 @@ impl Study {
     pub fn run_with(problem: &Problem, plan: Plan, work: &Work) -> Result<Study, StudyError> {
         let obs = work.observer;
         let plan = plan.effective(problem);
+        if plan.ran.fronts() {
+            if let Some(e) = problem.front_budgets_refused() {
+                return Err(e.into());
+            }
+        }
         let stage = Stage::begin(obs, "model and static equilibrium");
         let built = build(problem)?;
         let (points, disk_points) = linear::response_points(problem, &built.input_nodes);

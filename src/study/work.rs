@@ -186,7 +186,9 @@ impl Work<'_> {
     /// its next check instead of running to its end (a transient run
     /// checks every few hundred steps), and the error reported is the real
     /// one, not the other's "interrupted" (the left's where both are real,
-    /// as one thread would meet them).
+    /// as one thread would meet them). A panic on either side stops the
+    /// other too, then goes on unwinding once both have returned (rayon's
+    /// join waits for both).
     pub fn join<A: Send, B: Send>(
         &self,
         a: impl FnOnce(&Work) -> Result<A, StudyError> + Send,
@@ -199,8 +201,14 @@ impl Work<'_> {
         };
         let failed = |_: &StudyError| stop.store(true, std::sync::atomic::Ordering::Relaxed);
         let ab = rayon::join(
-            || a(&work).inspect_err(failed),
-            || b(&work).inspect_err(failed),
+            || {
+                let _guard = StopOnPanic(&stop);
+                a(&work).inspect_err(failed)
+            },
+            || {
+                let _guard = StopOnPanic(&stop);
+                b(&work).inspect_err(failed)
+            },
         );
         match ab {
             (Ok(a), Ok(b)) => Ok((a, b)),
@@ -222,6 +230,18 @@ impl Work<'_> {
         let v = compute()?;
         self.store.save(key, &v)?;
         Ok(v)
+    }
+}
+
+/// Sets its flag if dropped while its thread unwinds: a side of
+/// [`Work::join`] that panics stops its sibling as an error would.
+struct StopOnPanic<'a>(&'a std::sync::atomic::AtomicBool);
+
+impl Drop for StopOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
     }
 }
 
@@ -279,6 +299,46 @@ mod tests {
             flag.store(true, Ordering::Relaxed);
             let stopped = work.join(long, long).unwrap_err();
             assert!(is_interrupted(&stopped), "{stopped}");
+        });
+    }
+
+    // Truth: a panic on one side stops the other at its next check (long
+    // before its own minute), on either side, and the panic still reaches
+    // the caller.
+    #[test]
+    fn a_panic_stops_the_side_by_side_work_and_still_unwinds() {
+        use std::panic::{catch_unwind, AssertUnwindSafe};
+        use std::time::{Duration, Instant};
+        let long = |work: &Work| -> Result<(), StudyError> {
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_secs(60) {
+                work.check()?;
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(())
+        };
+        let panicking = |_: &Work| -> Result<(), StudyError> {
+            std::thread::sleep(Duration::from_millis(20));
+            panic!("a bug on one side")
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let store = Store::none();
+        let cancel = Cancel::from_flag(Arc::new(AtomicBool::new(false)));
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &super::super::Silent,
+        };
+        pool.install(|| {
+            let t = Instant::now();
+            let left = catch_unwind(AssertUnwindSafe(|| work.join(panicking, long)));
+            let right = catch_unwind(AssertUnwindSafe(|| work.join(long, panicking)));
+            assert!(left.is_err() && right.is_err(), "the panic reaches the caller");
+            assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+            assert!(!cancel.is_set(), "the parent's token stays clear");
         });
     }
 
