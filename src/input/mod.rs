@@ -1553,8 +1553,9 @@ impl Problem {
     /// commands that build them ask this of the file (`src`, to name the
     /// line), the others take the file without it.
     pub fn check_front_budgets(&self, src: &str, file: &str) -> Result<(), InputError> {
-        self.front_budgets_refused()
-            .map_or(Ok(()), |e| Err(input_error(src, file, e.key, e.message, None)))
+        self.front_budgets_refused().map_or(Ok(()), |e| {
+            Err(input_error(src, file, e.key, e.message, None))
+        })
     }
 
     /// [`Problem::check_front_budgets`] without the file: the refusal, if

@@ -336,7 +336,10 @@ mod tests {
             let t = Instant::now();
             let left = catch_unwind(AssertUnwindSafe(|| work.join(panicking, long)));
             let right = catch_unwind(AssertUnwindSafe(|| work.join(long, panicking)));
-            assert!(left.is_err() && right.is_err(), "the panic reaches the caller");
+            assert!(
+                left.is_err() && right.is_err(),
+                "the panic reaches the caller"
+            );
             assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
             assert!(!cancel.is_set(), "the parent's token stays clear");
         });
