@@ -127,10 +127,9 @@ struct UpdateScratch {
     dd: Vec<c64>,
     /// `W_U D` per output.
     g: Vec<c64>,
-    /// `I + W_UU D`.
+    /// `[I + W_UU D | X_U]`, then the LU beside the update DOFs'
+    /// displacements per column.
     m: Vec<c64>,
-    /// The update DOFs' displacements per column.
-    y: Vec<c64>,
     /// One slot's updated row.
     o: Vec<c64>,
 }
@@ -418,15 +417,18 @@ impl RotorBasis {
         }
         let (w, w2) = (c64::new(0.0, omega), omega * omega);
         // `D(w)`'s entries that can be nonzero (most are zero: a bearing
-        // couples its node and support axis by axis)
+        // couples its node and support axis by axis), by a plain loop:
+        // `extend` over a `flat_map` grew the vector entry by entry, 6 % of
+        // the update
         let p = &ch.pattern;
         sc.dd.clear();
-        sc.dd.extend((0..n).flat_map(|b| {
-            p.rows[p.starts[b]..p.starts[b + 1]].iter().map(move |&a| {
+        sc.dd.reserve(p.rows.len());
+        for b in 0..n {
+            for &a in &p.rows[p.starts[b]..p.starts[b + 1]] {
                 let e = a * n + b;
-                ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e]
-            })
-        }));
+                sc.dd.push(ch.d[0][e] + w * ch.d[1][e] - w2 * ch.d[2][e]);
+            }
+        }
         // G = W_U D for every output row (`g[row * n + b]`), W_U the
         // output's responses to the update DOFs' unit loads (finite: the
         // solves check); M = I + G at the update rows
@@ -434,32 +436,29 @@ impl RotorBasis {
         for v in values {
             p.times(&v[ext + nk..ext + nk + n], &sc.dd, &mut sc.g);
         }
+        // `[M | Y]` as one augmented matrix, the update rows' load columns
+        // beside M: the separate solve's bits with one row operation a row
+        // instead of two ([`banded::solve_augmented_in_place`])
         let (x, g) = (&sc.x, &sc.g);
+        let ld = n + cols;
         sc.m.clear();
-        sc.y.clear();
         for i in 0..n {
             for j in 0..n {
                 sc.m.push(g[(slots + i) * n + j] + if i == j { c64::new(1.0, 0.0) } else { ZERO });
             }
-            sc.y.extend_from_slice(&x[(slots + i) * cols..(slots + i + 1) * cols]);
+            sc.m.extend_from_slice(&x[(slots + i) * cols..(slots + i + 1) * cols]);
         }
-        banded::solve_in_place(
-            &mut sc.m,
-            n,
-            n.saturating_sub(1),
-            n.saturating_sub(1),
-            &mut sc.y,
-            cols,
-        );
+        banded::solve_augmented_in_place(&mut sc.m, n, cols);
         // each slot's row `x - G y`, every entry's terms in the order of
-        // the update DOFs
+        // the update DOFs, `y` the augmented rows' last `cols` entries
         let mut x0 = Rows::with_capacity(slots, nc);
         let mut wd = Rows::with_capacity(slots, nk);
         sc.o.clear();
         sc.o.resize(cols, ZERO);
         for r in 0..slots {
             sc.o.copy_from_slice(&x[r * cols..(r + 1) * cols]);
-            for (&ga, ya) in g[r * n..(r + 1) * n].iter().zip(sc.y.chunks_exact(cols)) {
+            let ys = sc.m.chunks_exact(ld.max(1)).map(|row| &row[n..]);
+            for (&ga, ya) in g[r * n..(r + 1) * n].iter().zip(ys) {
                 banded::sub_scaled(avx, &mut sc.o, ga, ya);
             }
             x0.push(&sc.o[..nc]);
