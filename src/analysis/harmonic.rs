@@ -11,6 +11,7 @@
 //! two-axis system of an anisotropic, cross-coupled or speed-dependent one.
 
 use super::banded::Band;
+use super::reduced::polynomial_row;
 use super::unbalance::{dynamic_stiffness, solve_checked, HalfSystem, HarmonicSolver};
 use super::LinearSystem;
 use crate::error::AnalysisError;
@@ -68,25 +69,69 @@ pub fn point_order(model: &Model) -> Vec<Point> {
 /// pass over each, column by column as they are stored), and the largest
 /// magnitude in each.
 fn row_patterns(mats: &[&Mat<f64>]) -> (Vec<Vec<usize>>, Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    if super::banded::has_avx() {
+        // SAFETY: the CPU has AVX
+        return unsafe { row_patterns_avx(mats) };
+    }
+    row_patterns_body(mats)
+}
+
+/// [`row_patterns`] compiled for AVX: four magnitudes and four flags an
+/// instruction (a tolerance scenario's half system made it 2 % of a Monte
+/// Carlo sample at 20 instructions an entry).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn row_patterns_avx(mats: &[&Mat<f64>]) -> (Vec<Vec<usize>>, Vec<f64>) {
+    row_patterns_body(mats)
+}
+
+/// Room for a row's nonzeros: a shaft's row has a dozen or so, so one
+/// allocation a row rather than one a doubling.
+const ROW_ROOM: usize = 16;
+
+#[inline(always)]
+fn row_patterns_body(mats: &[&Mat<f64>]) -> (Vec<Vec<usize>>, Vec<f64>) {
     let n = mats.first().map_or(0, |m| m.nrows());
-    let mut rows = vec![Vec::new(); n];
+    let mut rows: Vec<Vec<usize>> = (0..n).map(|_| Vec::with_capacity(ROW_ROOM)).collect();
     let mut largest = vec![0.0f64; mats.len()];
     let mut nonzero = vec![false; n];
     for j in 0..n {
         nonzero.fill(false);
-        // each matrix's column as a slice: no index checks an entry, each
-        // matrix's largest taken over its entries in the same order
+        // each matrix's column as a slice: no index checks an entry; the
+        // flags and the magnitudes in loops of their own, so that each
+        // vectorises
         for (a, big) in mats.iter().zip(largest.iter_mut()) {
-            for (nz, &v) in nonzero.iter_mut().zip(a.col_as_slice(j)) {
-                *big = big.max(v.abs());
+            let col = a.col_as_slice(j);
+            for (nz, &v) in nonzero.iter_mut().zip(col) {
                 *nz |= v != 0.0;
             }
+            *big = big.max(largest_magnitude(col));
         }
         for (row, _) in rows.iter_mut().zip(&nonzero).filter(|(_, nz)| **nz) {
             row.push(j);
         }
     }
     (rows, largest)
+}
+
+/// The largest `|v|` over `col`, from 0, NaNs passed over: `f64::max`'s
+/// fold in four running maxima. A maximum of numbers does not depend on
+/// their order and `f64::max` drops a NaN wherever it meets one, so it is
+/// the fold's in order to the bit (`abs` makes every zero `+0`).
+#[inline(always)]
+fn largest_magnitude(col: &[f64]) -> f64 {
+    let mut m = [0.0f64; 4];
+    let mut quads = col.chunks_exact(4);
+    for q in &mut quads {
+        for (mk, &v) in m.iter_mut().zip(q) {
+            *mk = mk.max(v.abs());
+        }
+    }
+    for &v in quads.remainder() {
+        m[0] = m[0].max(v.abs());
+    }
+    m[0].max(m[1]).max(m[2].max(m[3]))
 }
 
 /// Lower and upper bandwidth of an n x n matrix with nonzeros at `entries`
@@ -223,23 +268,61 @@ impl BandedSystem {
 impl HalfSystem {
     /// `H_r(omega) = P0 + omega P1 + omega^2 P2` with the dampers, in `a`.
     fn assemble(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        #[cfg(target_arch = "x86_64")]
+        if super::banded::has_avx() {
+            // SAFETY: the CPU has AVX
+            unsafe { self.assemble_avx(sys, omega, a) };
+            return;
+        }
+        self.assemble_body(false, sys, omega, a);
+    }
+
+    /// [`HalfSystem::assemble`] compiled for AVX, the row kernel
+    /// ([`polynomial_row`]) inlined: the same operations on each entry,
+    /// never fused, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn assemble_avx(&self, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        self.assemble_body(true, sys, omega, a);
+    }
+
+    #[inline(always)]
+    fn assemble_body(&self, avx: bool, sys: &LinearSystem, omega: f64, a: &mut Band) {
+        self.fill_rows(avx, omega, a);
+        let s = c64::new(0.0, omega);
+        for (x, z) in sys.each_damper_impedance(omega) {
+            let d = self.pos[x];
+            debug_assert_eq!(self.u_dofs[d], x, "support x DOFs are in the x-z plane");
+            a.add(d, d, z.at(s));
+        }
+    }
+
+    /// `P0 + omega P1 + omega^2 P2` in `a`, without the dampers.
+    #[inline(always)]
+    fn fill_rows(&self, avx: bool, omega: f64, a: &mut Band) {
         let (kl, ku) = self.bands;
         let n = self.u_dofs.len();
         let w = kl + ku + 1;
         a.reset(n, kl, ku, Some(&self.ends));
         let w2 = omega * omega;
         for r in 0..n {
-            let row = a.row_mut(r);
-            for col in self.starts[r]..=self.ends[r] {
-                let e = r * w + col + kl - r;
-                row[col + kl - r] = self.p[0][e] + self.p[1][e] * omega + self.p[2][e] * w2;
-            }
-        }
-        let s = c64::new(0.0, omega);
-        for (x, z) in sys.each_damper_impedance(omega) {
-            let d = self.pos[x];
-            debug_assert_eq!(self.u_dofs[d], x, "support x DOFs are in the x-z plane");
-            a.add(d, d, z.at(s));
+            // the row's profile, contiguous in the band row and in each
+            // `P_k`: `(P0 + P1 w) + P2 w^2` entry by entry, as the complex
+            // expression rounds it, two entries a step
+            let (first, last) = (self.starts[r], self.ends[r]);
+            let e = r * w + first + kl - r;
+            let len = last - first + 1;
+            let row = &mut a.row_mut(r)[first + kl - r..first + kl - r + len];
+            let [p0, p1, p2] = &self.p;
+            polynomial_row(
+                avx,
+                row,
+                &p0[e..e + len],
+                &p1[e..e + len],
+                &p2[e..e + len],
+                omega,
+                w2,
+            );
         }
     }
 
@@ -345,7 +428,10 @@ fn forward_whirl_holds(
             let (b, bp, ta, tb) = (u_dofs[ib], partners[ib], factors[ia], factors[ib]);
             let lhs = c64::new(a_mat[(ap, b)], 0.0) + tb * a_mat[(ap, bp)];
             let rhs = ta * (c64::new(a_mat[(a, b)], 0.0) + tb * a_mat[(a, bp)]);
-            if (lhs - rhs).norm() > 1e-12 * scale {
+            let d = lhs - rhs;
+            // an isotropic rotor's sides are equal to the bit (the factors
+            // are +-i: exact): a zero difference holds without its `hypot`
+            if (d.re != 0.0 || d.im != 0.0) && d.norm() > 1e-12 * scale {
                 return false;
             }
         }
@@ -545,35 +631,103 @@ pub fn solve(
 mod tests {
     use super::*;
 
+    /// Truth: IEEE arithmetic, the entrywise expression the assembly used
+    /// before, `p0 + p1 w + p2 w^2` as complex operations round it: every
+    /// entry of every row's profile to the bit (odd and even profiles,
+    /// signed zeros, tiny and huge parts), with AVX and without, and the
+    /// entries outside the profiles zero.
+    #[test]
+    fn the_half_system_s_rows_are_the_entrywise_polynomial_to_the_bit() {
+        let (n, kl, ku) = (6, 2, 3);
+        let w = kl + ku + 1;
+        let starts = vec![0, 0, 1, 1, 2, 5];
+        let ends = vec![3, 1, 5, 4, 5, 5];
+        let parts = [1.5, -0.0, 0.0, 3.0e-300, -7.0e10, 2.5e7, -1.25, 1.0e300];
+        let mut k = 0;
+        let mut next = || {
+            k += 1;
+            c64::new(parts[k % parts.len()], parts[(3 * k + 1) % parts.len()])
+        };
+        let p = [0, 1, 2].map(|_| (0..n * w).map(|_| next()).collect::<Vec<_>>());
+        let h = HalfSystem {
+            u_dofs: (0..n).collect(),
+            partners: (n..2 * n).collect(),
+            factors: vec![c64::new(0.0, -1.0); n],
+            p,
+            bands: (kl, ku),
+            pos: (0..2 * n).map(|d| d % n).collect(),
+            starts: starts.clone(),
+            ends: ends.clone(),
+        };
+        let ld = 2 * kl + ku + 1;
+        for omega in [0.0, 1.0, 314.159, -2.0e-3] {
+            for avx in [false, super::super::banded::has_avx()] {
+                let mut a = Band::default();
+                h.fill_rows(avx, omega, &mut a);
+                for r in 0..n {
+                    let row = a.row_mut(r).to_vec();
+                    for (j, got) in row.iter().enumerate().take(ld) {
+                        let col = (j + r).checked_sub(kl);
+                        let want = match col {
+                            Some(c) if c >= starts[r] && c <= ends[r] => {
+                                let e = r * w + c + kl - r;
+                                h.p[0][e] + h.p[1][e] * omega + h.p[2][e] * (omega * omega)
+                            }
+                            _ => c64::new(0.0, 0.0),
+                        };
+                        assert_eq!(
+                            (got.re.to_bits(), got.im.to_bits()),
+                            (want.re.to_bits(), want.im.to_bits()),
+                            "row {r}, band entry {j}, omega {omega}, avx {avx}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     /// Truth: the definition, entry by entry: row `i` lists column `j`
-    /// where any matrix is nonzero there (a `-0` is zero), ascending, and
-    /// each matrix's largest magnitude over all its entries.
+    /// where any matrix is nonzero there (a `-0` is zero, a NaN is not),
+    /// ascending, and each matrix's largest magnitude over all its
+    /// entries, `f64::max`'s fold in order (a NaN passed over), to the
+    /// bit: orders below, at and past the four-entry runs, with an
+    /// infinity and a NaN among the entries in some.
     #[test]
     fn row_patterns_by_column_slices_are_the_entrywise_ones() {
-        let n = 7;
-        let entry = |s: usize, i: usize, j: usize| match (i * 5 + j * 3 + s) % 4 {
-            0 => 0.0,
-            1 => -0.0,
-            2 => (i as f64 - j as f64) * (s + 1) as f64,
-            _ => -1.5e-3 * (i + 2 * j + s) as f64,
-        };
-        let mats: Vec<Mat<f64>> = (0..3)
-            .map(|s| Mat::from_fn(n, n, |i, j| entry(s, i, j)))
-            .collect();
-        let refs: Vec<&Mat<f64>> = mats.iter().collect();
-        let (rows, largest) = row_patterns(&refs);
-        for (i, row) in rows.iter().enumerate() {
-            let want: Vec<usize> = (0..n)
-                .filter(|&j| (0..3).any(|s| entry(s, i, j) != 0.0))
+        for (n, odd) in [(1, false), (3, true), (7, false), (8, true), (13, true)] {
+            let entry = |s: usize, i: usize, j: usize| match (i * 5 + j * 3 + s) % 4 {
+                _ if odd && (i, j, s) == (n - 1, 0, 1) => f64::NAN,
+                _ if odd && (i, j, s) == (0, n - 1, 2) => f64::NEG_INFINITY,
+                0 => 0.0,
+                1 => -0.0,
+                2 => (i as f64 - j as f64) * (s + 1) as f64,
+                _ => -1.5e-3 * (i + 2 * j + s) as f64,
+            };
+            let mats: Vec<Mat<f64>> = (0..3)
+                .map(|s| Mat::from_fn(n, n, |i, j| entry(s, i, j)))
                 .collect();
-            assert_eq!(row, &want, "row {i}");
+            let refs: Vec<&Mat<f64>> = mats.iter().collect();
+            for avx in [false, true] {
+                let (rows, largest) = match avx {
+                    false => row_patterns_body(&refs),
+                    true => row_patterns(&refs),
+                };
+                for (i, row) in rows.iter().enumerate() {
+                    let want: Vec<usize> = (0..n)
+                        .filter(|&j| (0..3).any(|s| entry(s, i, j) != 0.0))
+                        .collect();
+                    assert_eq!(row, &want, "order {n}, row {i}");
+                }
+                for (s, &big) in largest.iter().enumerate() {
+                    let want = (0..n * n)
+                        .map(|e| entry(s, e / n, e % n).abs())
+                        .fold(0.0, f64::max);
+                    assert_eq!(big.to_bits(), want.to_bits(), "order {n}, matrix {s}");
+                }
+                if n > 1 {
+                    assert!(rows.iter().any(|r| r.len() < n), "some zeros skipped");
+                }
+            }
         }
-        for (s, &big) in largest.iter().enumerate() {
-            let want = (0..n * n)
-                .map(|e| entry(s, e / n, e % n).abs())
-                .fold(0.0, f64::max);
-            assert_eq!(big.to_bits(), want.to_bits(), "matrix {s}");
-        }
-        assert!(rows.iter().any(|r| r.len() < n), "some zeros skipped");
     }
 }

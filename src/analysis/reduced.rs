@@ -329,11 +329,20 @@ impl ReducedHarmonic {
 /// `h = a0 + a1 w + a2 w^2` entry by entry, each part `(x + y w) + z w^2`
 /// rounded as the complex operations round it (no fused multiply-add):
 /// with AVX (`avx`) two entries a step, the same operations on each lane,
-/// so the same bits. The reduced solve's assembly at each speed; written
+/// so the same bits. The reduced solve's assembly at each speed (written
 /// entry by entry through an iterator it was a third of the solve's own
-/// instructions.
+/// instructions), and the half system's band rows
+/// ([`super::harmonic`]).
 #[inline(always)]
-fn polynomial_row(avx: bool, h: &mut [c64], a0: &[c64], a1: &[c64], a2: &[c64], w: f64, w2: f64) {
+pub(super) fn polynomial_row(
+    avx: bool,
+    h: &mut [c64],
+    a0: &[c64],
+    a1: &[c64],
+    a2: &[c64],
+    w: f64,
+    w2: f64,
+) {
     let n = h.len();
     assert!(a0.len() >= n && a1.len() >= n && a2.len() >= n);
     let mut done = 0;
