@@ -2962,6 +2962,13 @@ impl Integrator {
             st.f[i] += (ft[i] - st.f[i]) / theta;
         }
     }
+
+    /// Record the history from the next step on, or no longer: the steps
+    /// are the same either way, so a run read over its last stretch alone
+    /// may record only that (its history then begins there).
+    pub fn set_recording(&mut self, record: bool) {
+        self.settings.record = record;
+    }
 }
 
 /// A Newton iteration's verdict on the norm of its correction: `Some(true)`

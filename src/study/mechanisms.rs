@@ -16,12 +16,14 @@
 //! whose error against the full model is measured in the tests; step 3 is
 //! the full-model check already run.
 
-use super::transient_run::{envelope, STEADY_CHANGE};
+use super::transient_run::{envelope, envelope_steps, STEADY_CHANGE};
+use super::work::Work;
 use super::Built;
 use crate::analysis::spectrum::orbit_figures;
 use crate::analysis::transient::{
-    InitialState, Integrator, Outcome, Quantity, SpeedProfile, Status, TransientSettings,
+    InitialState, Integrator, Outcome, Quantity, SpeedProfile, TransientSettings,
 };
+use crate::checkpoint::{Cancel, Store};
 use crate::damper::FittedDamper;
 use crate::error::StudyError;
 use crate::input::Problem;
@@ -211,36 +213,70 @@ pub fn mechanism_run(
     bearings: BearingModel,
     settings: TransientSettings,
 ) -> Result<MechanismRun, StudyError> {
-    let g = settings.gravity_m_per_s2;
+    let q = mechanism_start(built, bearings, settings.gravity_m_per_s2)?;
+    let (store, cancel) = (Store::none(), Cancel::never());
+    let work = Work {
+        store: &store,
+        cancel: &cancel,
+        observer: &super::Silent,
+    };
+    let run = (dampers, case, w, duration_s);
+    mechanism_run_from((problem, built, &work), run, (bearings, settings), q)
+}
+
+/// Where `bearings`' runs start: the static equilibrium of the model with
+/// that bearing model under gravity `g` (m/s^2), the same for every
+/// design (the dampers carry no static load).
+pub(super) fn mechanism_start(
+    built: &Built,
+    bearings: BearingModel,
+    g: f64,
+) -> Result<Vec<f64>, StudyError> {
+    Ok(if built.static_equilibrium.is_some() {
+        crate::analysis::statics::static_equilibrium(&bearings.static_model(&built.model), g)?.q
+    } else {
+        vec![0.0; built.model.dofs()]
+    })
+}
+
+/// [`mechanism_run`] of `(dampers, case, w, duration_s)` from `q`, its
+/// bearing model's start ([`mechanism_start`]), under `work`'s cancel token.
+pub(super) fn mechanism_run_from(
+    (problem, built, work): (&Problem, &Built, &Work),
+    (dampers, case, w, duration_s): (&[FittedDamper], usize, f64, f64),
+    (bearings, settings): (BearingModel, TransientSettings),
+    q: Vec<f64>,
+) -> Result<MechanismRun, StudyError> {
     let settings = TransientSettings {
         duration_s,
         ..bearings.settings(settings)
     };
     let n = built.model.dofs();
-    let q = if built.static_equilibrium.is_some() {
-        crate::analysis::statics::static_equilibrium(&bearings.static_model(&built.model), g)?.q
-    } else {
-        vec![0.0; n]
-    };
     let start = InitialState {
         q,
         v: vec![0.0; n],
         f: vec![0.0; 2 * dampers.len()],
     };
     let profile = SpeedProfile::Constant(w);
-    let mut it = Integrator::new(
-        &built.model,
-        dampers,
-        &problem.cases[case],
-        &profile,
-        &start,
-        &settings,
-    )?;
-    while it.step()? == Status::Running {}
-    let r = it.finish();
+    let new = |record: bool| {
+        let settings = TransientSettings { record, ..settings };
+        Integrator::new(
+            &built.model,
+            dampers,
+            &problem.cases[case],
+            &profile,
+            &start,
+            &settings,
+        )
+    };
+    let width = (10.0 * std::f64::consts::TAU / w).max(0.2);
+    let tail = (0.2 / settings.dt_s).round() as usize;
+    // the orbit's last 0.2 s and the envelope's two windows: no more is read
+    let keep = tail.max(2 * envelope_steps(width, settings.dt_s));
+    let r = super::transient_run::run_tail(new, keep, work)?;
     let h = &r.history;
     let ndisks = built.model.disks.len();
-    let tail = ((0.2 / settings.dt_s).round() as usize).min(h.len());
+    let tail = tail.min(h.len());
     let k0 = h.len() - tail;
     let amplitude_m = (0..ndisks)
         .map(|i| {
@@ -249,7 +285,6 @@ pub fn mechanism_run(
             orbit_figures(&h.t[k0..], &x[k0..], &y[k0..], w).one_x_major_m
         })
         .fold(0.0, f64::max);
-    let width = (10.0 * std::f64::consts::TAU / w).max(0.2);
     let (a, b) = envelope(h, ndisks, width, settings.dt_s);
     let change = if b > 0.0 {
         (b - a).abs() / b

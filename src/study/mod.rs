@@ -25,6 +25,7 @@ pub mod optimisation;
 pub mod robust;
 pub mod run_up;
 mod schedule;
+mod shared_run;
 pub mod transient;
 pub mod transient_run;
 pub mod work;
@@ -306,12 +307,14 @@ impl Built {
 }
 
 /// The integration methods a run's kept transient work was made with (the
-/// checks' scheme and step, the run-ups' schemes): part of a store's stamp,
+/// checks' scheme and step, the run-ups' schemes, and a run-up candidate's
+/// run that is a design's run-up check made as that check, to the
+/// profile's end, so its kept peaks are that run's): part of a store's stamp,
 /// so that a resume cannot go on with another method from a state an
 /// earlier binary kept (the snapshots hold no scheme).
 pub fn kept_work_methods() -> String {
     format!(
-        "checks {:?} at {:e} s; run-ups {:?}, reduced {:?}",
+        "checks {:?} at {:e} s; run-ups {:?}, reduced {:?}; a candidate's run that is a check's to the profile's end",
         transient_run::CHECK_SCHEME,
         transient_run::CHECK_DT_S,
         run_up::RUN_UP_SCHEME,
@@ -603,7 +606,7 @@ fn optimise_stage(
     work: &Work,
 ) -> Result<(Staged, schedule::Ahead), StudyError> {
     let Some((ev, spec)) = optimisation::optimiser_setup(problem, built, base)? else {
-        later.set_warm(None);
+        later.set_warm(None, designs);
         return Ok(((None, None, None), schedule::Ahead::default()));
     };
     let opt = optimisation::run_optimisation(problem, base, &ev, spec, fronts, work)?;
@@ -613,7 +616,7 @@ fn optimise_stage(
         designs.push(analyse(DesignKind::Optimised, fitted)?);
     }
     let runs_up = runs_up && problem.run_up.is_some();
-    later.set_warm(run_up::warm_start(designs).filter(|_| runs_up));
+    later.set_warm(run_up::warm_start(designs).filter(|_| runs_up), designs);
     let ev = std::sync::Arc::new(ev);
     let nominal: &[DesignResult] = designs;
     let robust_branch = |work: &Work| -> Result<_, StudyError> {
@@ -647,7 +650,8 @@ fn optimise_stage(
             work.observer,
             "run-up optimiser: dampers and windows on the reduced model",
         );
-        let o = run_up::optimise_from(problem, built, input, &opt.spec, nominal, work)?;
+        let on = (problem, built, Some(later.shared()));
+        let o = run_up::optimise_from(on, input, &opt.spec, nominal, work)?;
         // its linear analyses too, beside the robust branch's Monte Carlo
         let design = match o.as_ref().filter(|o| o.feasible) {
             Some(o) => {

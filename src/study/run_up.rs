@@ -12,6 +12,7 @@
 //! again on the full model, and both figures are reported.
 
 use super::observe::Counter;
+use super::shared_run::{Claim, RunUpChecks};
 use super::work::{Work, WorkKey};
 use super::{Built, DesignKind, DesignResult, TransientReport};
 use crate::analysis::excursion::RunPeaks;
@@ -410,8 +411,8 @@ pub fn spec_of(design: &DesignSpec, input: &InputRunUp) -> RunUpSpec {
 /// end point and the start itself are run on the full model over the
 /// ensemble (the cross table's measure), and the better feasible one is
 /// the optimum: a step the full model does not confirm is not taken.
-pub fn optimise(
-    setup: &Setup,
+pub(super) fn optimise(
+    (setup, checks): (&Setup, Option<&RunUpChecks>),
     spec: &RunUpSpec,
     warm: &[Windowed],
     max_iterations: usize,
@@ -482,7 +483,14 @@ pub fn optimise(
         .enumerate()
         .map(|(index, (origin, w))| {
             let end = ends(&w);
-            candidate(setup, spec, &problem, (index, origin), w, end, work)
+            candidate(
+                (setup, checks),
+                spec,
+                &problem,
+                (index, origin),
+                (w, end),
+                work,
+            )
         })
         .collect::<Result<Vec<_>, StudyError>>()?;
     // the feasible one of the smaller mean; the end point on a tie
@@ -524,17 +532,16 @@ pub fn optimise(
 /// the full model (kept in the store; each ended where `end` lets it) and
 /// its constraints.
 fn candidate(
-    setup: &Setup,
+    (setup, checks): (&Setup, Option<&RunUpChecks>),
     spec: &RunUpSpec,
     problem: &RunUpProblem,
     (index, origin): (usize, Origin),
-    w: Windowed,
-    end: Option<EarlyEnd>,
+    (w, end): (Windowed, Option<EarlyEnd>),
     work: &Work,
 ) -> Result<Candidate, StudyError> {
     let peaks = work
         .cached(&WorkKey::RunUpCandidate { index }, || {
-            full_runs(setup, &w, end, work)
+            full_runs((setup, checks), &w, end, work)
         })?
         .into_peaks();
     let full = measure(&setup.full, &peaks);
@@ -589,9 +596,11 @@ impl FullRuns {
 }
 
 /// `w`'s full-model runs over the cage starts and cases, in parallel, each
-/// ended where `end` lets it.
+/// ended where `end` lets it; the one that is a design's run-up check
+/// (`checks`) that check's run, to the profile's end, made once
+/// ([`RunUpChecks`]), its factorisations the others'.
 fn full_runs(
-    setup: &Setup,
+    (setup, checks): (&Setup, Option<&RunUpChecks>),
     w: &Windowed,
     end: Option<EarlyEnd>,
     work: &Work,
@@ -600,14 +609,30 @@ fn full_runs(
     let jobs: Vec<(usize, usize)> = (0..setup.cage_starts_rad.len())
         .flat_map(|k| (0..nc).map(move |c| (k, c)))
         .collect();
-    let factors = SharedFactors::new();
+    let claim = checks.and_then(|s| Some((s, s.claim(w, &setup.full)?)));
+    let factors = match &claim {
+        Some((_, (_, Claim::Took(_, Some(f))))) => f.clone(),
+        _ => SharedFactors::new(),
+    };
     let flat: Vec<RunPeaks> = jobs
         .par_iter()
         .map(|&(k, c)| {
             work.check()?;
-            Ok(setup
-                .full
-                .run_sharing_ending(w, c, setup.cage_starts_rad[k], &factors, end)?)
+            let start = setup.cage_starts_rad[k];
+            let Some((checks, (_, claim))) = claim.as_ref().filter(|m| (k, c) == (0, m.1 .0))
+            else {
+                return Ok(setup.full.run_sharing_ending(w, c, start, &factors, end)?);
+            };
+            let made = match claim {
+                Claim::Took(peaks, _) => peaks.clone(),
+                Claim::Make(job) => checks.make(job, &factors, work)?,
+                Claim::Own => None,
+            };
+            // the check's run is to the profile's end: so is its own
+            match made {
+                Some(p) => Ok(p),
+                None => Ok(setup.full.run_sharing_ending(w, c, start, &factors, None)?),
+            }
         })
         .collect::<Result<_, StudyError>>()?;
     Ok(FullRuns {
@@ -621,9 +646,8 @@ fn full_runs(
 /// The run-up optimum of `problem` from one start: the steady optimum
 /// among `designs`, else the hand design (each start costs eleven runs per
 /// case and iteration).
-pub fn optimise_from(
-    problem: &Problem,
-    built: &Built,
+pub(super) fn optimise_from(
+    (problem, built, checks): (&Problem, &Built, Option<&RunUpChecks>),
     input: &InputRunUp,
     design: &DesignSpec,
     designs: &[DesignResult],
@@ -639,7 +663,7 @@ pub fn optimise_from(
         let d = designs.iter().position(|d| windowed(&d.dampers) == *w)?;
         early_end(designs, d, &setup.full.profile)
     };
-    optimise(&setup, &spec, &warm, max_it, ends, work)
+    optimise((&setup, checks), &spec, &warm, max_it, ends, work)
 }
 
 /// Where the run-up optimiser starts among `designs`: the steady optimum,
@@ -848,7 +872,7 @@ impl Prepared {
     /// their factorisations; each result in its job's place.
     fn run(
         &self,
-        (designs, own): (&[DesignResult], &[Windowed]),
+        (designs, own, checks): (&[DesignResult], &[Windowed], Option<&RunUpChecks>),
         jobs: &[Job],
         reused: impl Fn(&Job) -> Option<RunPeaks> + Sync,
         stage: &str,
@@ -863,7 +887,13 @@ impl Prepared {
             m.duration_s / m.settings.dt_s * n as f64
         };
         let counter = Counter::new(work.observer, stage, jobs.len());
-        let groups = FactorGroups::new(jobs.iter().filter(|j| reused(j).is_none()));
+        // a design's full-model cross table factorises what its run-up
+        // check did
+        let seed = |g: &Job| {
+            let cross = g.full && g.rate.is_none() && !g.half_step;
+            checks.filter(|_| cross)?.take_factors(&own[g.design])
+        };
+        let groups = FactorGroups::new(jobs.iter().filter(|j| reused(j).is_none()), seed);
         longest_first(jobs, cost, |j| {
             let _item = counter.item();
             if let Some(p) = reused(j) {
@@ -890,12 +920,14 @@ pub struct Made(Vec<(Job, RunPeaks)>);
 /// design the run-up optimiser may run as its candidate (its start,
 /// `warm`, `Some(None)` where it does not run): those of the designs with
 /// dampers last, once the start is known (not yet known, they are left to
-/// the study). `designs[..from]` are another part's.
-pub fn runs_ahead(
+/// the study). A design's full-model cross table begins with its run-up
+/// check's factorisations (`shared`). `designs[..from]` are another part's.
+pub(super) fn runs_ahead(
     prep: &Prepared,
     designs: &[DesignResult],
     from: usize,
     (warm, checks): (&OnceLock<Option<Windowed>>, Option<&[&TransientReport]>),
+    shared: Option<&RunUpChecks>,
     stage: &str,
     work: &Work,
 ) -> Result<Made, StudyError> {
@@ -920,7 +952,7 @@ pub fn runs_ahead(
         .filter(|j| !gated(j))
         .copied()
         .collect();
-    let mut made = prep.run((designs, &own), &first, |_| None, stage, work)?;
+    let mut made = prep.run((designs, &own, shared), &first, |_| None, stage, work)?;
     let not_candidate = |j: &Job| {
         warm.get()
             .is_some_and(|w| w.as_ref() != Some(&own[j.design]))
@@ -934,7 +966,7 @@ pub fn runs_ahead(
     // counted apart: under the same name its count would start again
     let then_stage =
         format!("{stage}: the full-model cross tables once the run-up optimiser's start is known");
-    made.extend(prep.run((designs, &own), &then, |_| None, &then_stage, work)?);
+    made.extend(prep.run((designs, &own, shared), &then, |_| None, &then_stage, work)?);
     Ok(Made(first.into_iter().chain(then).zip(made).collect()))
 }
 
@@ -944,11 +976,13 @@ pub fn runs_ahead(
 /// the optimum's candidates, and a check run of the same design, case and
 /// cage angle 0 (`checks`), are used instead of running them again, and a
 /// rate of the study equal to the profile's takes its runs from the designs'.
-pub fn study(
+/// A design's full-model cross table begins with its run-up check's
+/// factorisations where no group has taken them yet (`shared`).
+pub(super) fn study(
     (problem, prep, input): (&Problem, &Prepared, &InputRunUp),
     designs: &[DesignResult],
     optimum: Option<RunUpOptimum>,
-    checks: &[TransientReport],
+    (checks, shared): (&[TransientReport], Option<&RunUpChecks>),
     made: &[Made],
     work: &Work,
 ) -> Result<RunUpStudy, StudyError> {
@@ -966,7 +1000,7 @@ pub fn study(
             .or_else(|| kept_run(j, &prep.setup, designs, &own[j.design], candidates, &checks))
     };
     let stage = "run-up: designs over the cage angles and rates";
-    let flat = prep.run((designs, &own), &jobs, reused, stage, work)?;
+    let flat = prep.run((designs, &own, shared), &jobs, reused, stage, work)?;
     Ok(tables(
         problem,
         prep,
@@ -1070,11 +1104,18 @@ fn early_end(designs: &[DesignResult], d: usize, profile: &SpeedProfile) -> Opti
 struct FactorGroups(Mutex<HashMap<Job, (SharedFactors, usize)>>);
 
 impl FactorGroups {
-    /// The groups of the runs to make.
-    fn new<'a>(runs: impl Iterator<Item = &'a Job>) -> Self {
+    /// The groups of the runs to make, each begun with `seed`'s
+    /// factorisations of it where it has some.
+    fn new<'a>(
+        runs: impl Iterator<Item = &'a Job>,
+        seed: impl Fn(&Job) -> Option<SharedFactors>,
+    ) -> Self {
         let mut map: HashMap<Job, (SharedFactors, usize)> = HashMap::new();
         for j in runs {
-            map.entry(j.group()).or_default().1 += 1;
+            let g = j.group();
+            map.entry(g)
+                .or_insert_with(|| (seed(&g).unwrap_or_default(), 0))
+                .1 += 1;
         }
         FactorGroups(Mutex::new(map))
     }

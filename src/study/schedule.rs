@@ -14,6 +14,7 @@
 
 use super::observe::Stage;
 use super::run_up::{self, Made, Prepared, RunUpOptimum, RunUpStudy};
+use super::shared_run::RunUpChecks;
 use super::transient_run::{CheckPart, CheckPlan};
 use super::work::Work;
 use super::{Built, DesignResult, Plan, TransientReport};
@@ -36,6 +37,8 @@ pub(super) struct Transients<'a> {
     run_up: Option<(&'a InputRunUp, Prepared)>,
     /// The run-up optimiser's start (`None`: it does not run), once known.
     warm: OnceLock<Option<Windowed>>,
+    /// The designs' run-up checks, each the run-up study's run too.
+    shared: RunUpChecks<'a>,
 }
 
 /// The transient work of some designs, made ahead of the end.
@@ -68,12 +71,30 @@ impl<'a> Transients<'a> {
                 .then(|| CheckPlan::new(problem, &designs[0])),
             run_up,
             warm: OnceLock::new(),
+            shared: RunUpChecks::new(problem, built),
         }
     }
 
-    /// Where the run-up optimiser starts (`None`: it does not run).
-    pub(super) fn set_warm(&self, warm: Option<Windowed>) {
+    /// Where the run-up optimiser starts (`None`: it does not run), one of
+    /// `designs`: its candidate there may make that design's run-up check.
+    pub(super) fn set_warm(&self, warm: Option<Windowed>, designs: &[DesignResult]) {
+        // the first design of those bits: its checks are the others'
+        let checked = warm
+            .as_ref()
+            .and_then(|w| designs.iter().find(|d| run_up::windowed(&d.dampers) == *w));
+        if let (Some(plan), Some(d)) = (&self.checks, checked) {
+            let jobs = plan.jobs_of(d);
+            let run_up = jobs.iter().rev().find(|(_, tau)| tau.is_none());
+            if let Some((job, _)) = run_up {
+                self.shared.offer(job);
+            }
+        }
         let _ = self.warm.set(warm);
+    }
+
+    /// The run-up checks, for the run-up optimiser's candidates.
+    pub(super) fn shared(&self) -> &RunUpChecks<'a> {
+        &self.shared
     }
 
     fn system(&self) -> (&'a Problem, &'a Built, &'a LinearSystem) {
@@ -99,7 +120,7 @@ impl<'a> Transients<'a> {
                 let _stage = Stage::begin(work.observer, format!(
                     "transient checks of {who} beside {beside}: at the forward critical speeds (each also from a cage 1 mrad further) and over the run-up, Hertz bearings"
                 ));
-                Some(plan.part(self.system(), designs, from, work)?)
+                Some(plan.part(self.system(), (designs, from), &self.shared, work)?)
             }
             None => None,
         };
@@ -112,7 +133,8 @@ impl<'a> Transients<'a> {
                 let ran: Option<Vec<&TransientReport>> =
                     checks.as_ref().map(|c| c.reports().collect());
                 let known = (&self.warm, ran.as_deref());
-                run_up::runs_ahead(prep, designs, from, known, stage.name(), work)?
+                let shared = Some(&self.shared);
+                run_up::runs_ahead(prep, designs, from, known, shared, stage.name(), work)?
             }
             None => Made::default(),
         };
@@ -147,7 +169,7 @@ impl<'a> Transients<'a> {
                         designs.len()
                     ),
                 );
-                ran.push(plan.part(self.system(), designs, from, work)?);
+                ran.push(plan.part(self.system(), (designs, from), &self.shared, work)?);
                 drop(stage);
                 plan.assemble(designs, &ran)
             }
@@ -164,7 +186,7 @@ impl<'a> Transients<'a> {
                     setup,
                     designs,
                     optimum,
-                    &transients,
+                    (&transients, Some(&self.shared)),
                     &made,
                     work,
                 )?)

@@ -3,15 +3,16 @@
 //! to the figures an engineer reads: orbits per disk, the spectrum of the
 //! first disk's motion and, for a run-up, its spectrogram (the waterfall).
 
-use super::transient::run_kept;
+use super::shared_run::RunUpChecks;
+use super::transient::{run_kept, CANCEL_CHECK_STEPS};
 use super::work::{ProfileKind, TransientKey, Work};
 use super::{Built, DesignKind, DesignResult};
 use crate::analysis::spectrum::{amplitude_spectrum, orbit_figures, peaks, Line};
 /// The integration scheme a report names (the report reads it from here).
 pub use crate::analysis::transient::Scheme;
 use crate::analysis::transient::{
-    InitialState, Integrator, Outcome, Quantity, SharedFactors, SpeedProfile, TransientResult,
-    TransientSettings,
+    InitialState, Integrator, Outcome, Quantity, SharedFactors, SpeedProfile, Status,
+    TransientResult, TransientSettings,
 };
 use crate::damper::FittedDamper;
 use crate::error::StudyError;
@@ -184,14 +185,29 @@ pub fn run_sharing(
     work: &Work,
     factors: Option<&SharedFactors>,
 ) -> Result<TransientReport, StudyError> {
+    let ran = integrate(problem, built, job, work, factors)?;
+    Ok(report(problem, built, job, ran))
+}
+
+/// A run integrated, not yet reduced: its result, whether its peaks are
+/// the whole run's ([`run_kept`]), and the integration's wall time (s).
+pub(super) type Ran = (TransientResult, bool, f64);
+
+/// [`run_sharing`]'s integration.
+pub(super) fn integrate(
+    problem: &Problem,
+    built: &Built,
+    job: &TransientJob,
+    work: &Work,
+    factors: Option<&SharedFactors>,
+) -> Result<Ran, StudyError> {
     let n = built.model.dofs();
-    let q0 = built.static_position();
     // the static equilibrium unless asked to start at rest at the centre
     let start = InitialState {
         q: if job.from_rest {
             vec![0.0; n]
         } else {
-            q0.clone()
+            built.static_position()
         },
         v: vec![0.0; n],
         f: vec![0.0; 2 * job.dampers.len()],
@@ -211,11 +227,111 @@ pub fn run_sharing(
         None => it,
     };
     let (result, whole_peaks) = run_kept(work, job.key, it)?;
-    let seconds = t0.elapsed().as_secs_f64();
-    Ok(TransientReport {
+    Ok((result, whole_peaks, t0.elapsed().as_secs_f64()))
+}
+
+/// A run to its end, its history recorded over its last `keep` instants
+/// alone (a figure of the run's end reads no more), `new(record)` the run
+/// from its start recording from there or not: the steps, and so those
+/// instants, are the bits of a run recording all. A run that stops before
+/// its end is made again recording all (its last instants are not those
+/// kept). The cancel token is looked at every [`CANCEL_CHECK_STEPS`] steps;
+/// nothing is kept.
+pub(super) fn run_tail(
+    new: impl Fn(bool) -> Result<Integrator, crate::error::TransientError>,
+    keep: usize,
+    work: &Work,
+) -> Result<TransientResult, StudyError> {
+    let it = new(false)?;
+    // the first instant kept: 0 is recorded by the start itself
+    let from = (it.steps() + 1).saturating_sub(keep);
+    let to_end = |mut it: Integrator, from: usize| -> Result<TransientResult, StudyError> {
+        loop {
+            let step = it.state().step;
+            if step.is_multiple_of(CANCEL_CHECK_STEPS) && work.cancel.is_set() {
+                return Err(work.interrupted());
+            }
+            if step + 1 == from {
+                it.set_recording(true);
+            }
+            if it.step()? != Status::Running {
+                return Ok(it.finish());
+            }
+        }
+    };
+    let r = if from == 0 {
+        to_end(new(true)?, 0)?
+    } else {
+        to_end(it, from)?
+    };
+    if from > 0 && r.outcome != Outcome::Completed {
+        return to_end(new(true)?, 0);
+    }
+    Ok(r)
+}
+
+/// [`headline_m`] of constant-speed `job`'s run, and nothing else of it:
+/// its largest 1x orbit over the last 0.2 s, that stretch alone recorded
+/// ([`run_tail`]), its factorisations shared with the runs of `factors`.
+fn orbit_of(
+    problem: &Problem,
+    built: &Built,
+    job: &TransientJob,
+    work: &Work,
+    factors: &SharedFactors,
+) -> Result<f64, StudyError> {
+    let (dt, q) = (job.settings.dt_s, built.static_position());
+    let n = q.len();
+    let start = InitialState {
+        q,
+        v: vec![0.0; n],
+        f: vec![0.0; 2 * job.dampers.len()],
+    };
+    let new = |record: bool| {
+        let settings = TransientSettings {
+            record,
+            ..job.settings
+        };
+        let case = &problem.cases[job.case];
+        Integrator::new(
+            &built.model,
+            &job.dampers,
+            case,
+            &job.profile,
+            &start,
+            &settings,
+        )
+        .map(|it| it.sharing(factors))
+    };
+    let tail = (0.2 / dt).round() as usize;
+    let r = run_tail(new, tail, work)?;
+    let h = &r.history;
+    let k0 = h.len() - tail.min(h.len());
+    let w_end = h.speed_rad_s[h.len() - 1];
+    // as `reduce` and `headline_m` make it: a figure per disk name, in um
+    let mut um = BTreeMap::new();
+    for (i, d) in built.model.disks.iter().enumerate() {
+        let x = h.series(Quantity::Disk(i), Axis::X).expect("recorded");
+        let y = h.series(Quantity::Disk(i), Axis::Y).expect("recorded");
+        let fig = orbit_figures(&h.t[k0..], &x[k0..], &y[k0..], w_end);
+        um.insert(d.name.clone(), fig.one_x_major_m * 1e6);
+    }
+    Ok(1e-6 * um.into_values().fold(0.0, f64::max))
+}
+
+/// The report of `job`'s run `ran`.
+pub(super) fn report(
+    problem: &Problem,
+    built: &Built,
+    job: &TransientJob,
+    (result, whole_peaks, seconds): Ran,
+) -> TransientReport {
+    let q0 = built.static_position();
+    let case = &problem.cases[job.case].name;
+    TransientReport {
         whole_peaks,
-        ..reduce(built, job, &case.name, &q0, result, seconds)
-    })
+        ..reduce(built, job, case, &q0, result, seconds)
+    }
 }
 
 /// How far [`run_checked`]'s perturbed run starts the ball cage from the
@@ -570,7 +686,7 @@ pub(super) fn envelope(
     width_s: f64,
     dt: f64,
 ) -> (f64, f64) {
-    let w = ((width_s / dt).round() as usize).max(2);
+    let w = envelope_steps(width_s, dt);
     if h.len() < 2 * w {
         return (0.0, 0.0);
     }
@@ -586,6 +702,11 @@ pub(super) fn envelope(
             .fold(0.0, f64::max)
     };
     (one_x(n - 2 * w, n - w), one_x(n - w, n))
+}
+
+/// The instants of each of [`envelope`]'s windows of `width_s`.
+pub(super) fn envelope_steps(width_s: f64, dt: f64) -> usize {
+    ((width_s / dt).round() as usize).max(2)
 }
 
 /// The baseline's forward critical speeds in the band (at most three),
@@ -779,11 +900,11 @@ impl CheckPlan {
     /// The checks of `designs[from..]` not equal to an earlier design's,
     /// run in parallel now (`designs[..from]` are another part's), each
     /// constant-speed one beside its linear value.
-    pub fn part(
+    pub(super) fn part(
         &self,
         (problem, built, base): (&Problem, &Built, &crate::analysis::LinearSystem),
-        designs: &[DesignResult],
-        from: usize,
+        (designs, from): (&[DesignResult], usize),
+        shared: &RunUpChecks,
         work: &Work,
     ) -> Result<CheckPart, StudyError> {
         // every design has as many checks
@@ -807,7 +928,7 @@ impl CheckPlan {
             })
             .collect::<Result<Vec<PlannedCheck>, StudyError>>()?;
         let (jobs_u, checks_u): (Vec<TransientJob>, Vec<_>) = planned.into_iter().unzip();
-        let reports = run_checks(problem, built, &jobs_u, &checks_u, work)?;
+        let reports = run_checks((problem, built, shared), &jobs_u, &checks_u, work)?;
         Ok(CheckPart(mine.into_iter().zip(reports).collect()))
     }
 
@@ -847,8 +968,7 @@ impl CheckPart {
 /// Run `jobs` in parallel, each constant-speed one judged steady against
 /// its `checks` entry `(time constant, linear value)`, and their mechanisms.
 fn run_checks(
-    problem: &Problem,
-    built: &Built,
+    (problem, built, shared): (&Problem, &Built, &RunUpChecks),
     jobs: &[TransientJob],
     checks: &[Option<(f64, f64)>],
     work: &Work,
@@ -861,16 +981,21 @@ fn run_checks(
         .map(|(job, check)| {
             let _item = counter.item();
             let (Some((tau, linear_m)), SpeedProfile::Constant(w)) = (check, &job.profile) else {
-                return run(problem, built, job, work);
+                // a run-up: the run-up study's run too, made once
+                let ran = shared.check(job, work)?;
+                return Ok(report(problem, built, job, ran));
             };
             // the settled orbit's chaotic scatter: the same run from a
-            // perturbed cage (the same factorisations)
+            // perturbed cage (the same factorisations), of which only that
+            // orbit is read (not kept: a resume makes it again)
             let factors = SharedFactors::new();
-            let go = |job: &TransientJob| run_sharing(problem, built, job, work, Some(&factors));
-            let (r, twin) = rayon::join(|| go(job), || go(&job.perturbed()));
+            let (r, twin) = rayon::join(
+                || run_sharing(problem, built, job, work, Some(&factors)),
+                || orbit_of(problem, built, &job.perturbed(), work, &factors),
+            );
             let mut r = r?;
             r.steady = Some(SteadyCheck {
-                perturbed_m: Some(headline_m(&twin?).1),
+                perturbed_m: Some(twin?),
                 ..judge_steady(&r, *w, *tau, *linear_m, ndisks, job.settings.dt_s)
             });
             Ok(r)
@@ -891,7 +1016,8 @@ fn attach_mechanisms(
     reports: &mut [TransientReport],
     work: &Work,
 ) -> Result<(), StudyError> {
-    use super::mechanisms::{mechanism_run, BearingModel, MechanismRun, Mechanisms};
+    use super::mechanisms::{mechanism_run_from, mechanism_start};
+    use super::mechanisms::{BearingModel, MechanismRun, Mechanisms};
     let extra: Vec<(usize, BearingModel)> = reports
         .iter()
         .enumerate()
@@ -900,6 +1026,16 @@ fn attach_mechanisms(
             [BearingModel::LinearBearings, BearingModel::HertzNoClearance].map(|m| (i, m))
         })
         .collect();
+    // each bearing model's static equilibrium, every design's start
+    let steps = [BearingModel::LinearBearings, BearingModel::HertzNoClearance];
+    let g = problem.analysis.gravity_m_per_s2;
+    let starts = match extra.is_empty() {
+        true => Vec::new(),
+        false => steps
+            .par_iter()
+            .map(|&m| mechanism_start(built, m, g))
+            .collect::<Result<Vec<_>, StudyError>>()?,
+    };
     let counter = super::observe::Counter::new(work.observer, "bearing-model steps", extra.len());
     let runs = extra
         .par_iter()
@@ -912,19 +1048,14 @@ fn attach_mechanisms(
             let SpeedProfile::Constant(w) = job.profile else {
                 unreachable!("steady checks run at constant speed")
             };
-            mechanism_run(
-                problem,
-                built,
-                &job.dampers,
-                job.case,
-                w,
-                super::mechanisms::mechanism_duration_s(r.duration_s),
-                model,
-                TransientSettings {
-                    reduction_cutoff_hz: Some(super::mechanisms::MECHANISM_CUTOFF_HZ),
-                    ..job.settings
-                },
-            )
+            let duration = super::mechanisms::mechanism_duration_s(r.duration_s);
+            let settings = TransientSettings {
+                reduction_cutoff_hz: Some(super::mechanisms::MECHANISM_CUTOFF_HZ),
+                ..job.settings
+            };
+            let q = starts[steps.iter().position(|&s| s == model).expect("a step")].clone();
+            let run = (&job.dampers[..], job.case, w, duration);
+            mechanism_run_from((problem, built, work), run, (model, settings), q)
         })
         .collect::<Result<Vec<MechanismRun>, StudyError>>()?;
     let peaks: Vec<(DesignKind, (f64, f64))> = reports

@@ -1,0 +1,216 @@
+//! A design's recorded run-up check and the run-up study's run of the
+//! same design and case from cage angle 0 are one run: the study takes the
+//! check's peaks, the check's factorisations are those of the design's
+//! other cage angles and cases on the full model. So the check's run is
+//! made once and its factorisations handed on: to the study's group of the
+//! design's full-model cross table, or to the run-up optimiser's candidate
+//! of that design (whose runs are that cross table). The candidate starts
+//! beside the checks; where it asks first, it makes the check's run itself
+//! (the check's way: recorded, to the profile's end) and the check takes
+//! it; where it finds the run being made, it makes its own to the same end,
+//! from the same inputs. Every path gives the bits of the one run, so the
+//! figures never depend on which came first.
+
+use super::transient_run::{integrate, Ran, TransientJob};
+use super::work::Work;
+use super::Built;
+use crate::analysis::excursion::RunPeaks;
+use crate::analysis::transient::{SharedFactors, TransientSettings};
+use crate::checkpoint::Store;
+use crate::error::StudyError;
+use crate::input::Problem;
+use crate::optimise::run_up::{RunUpModel, Windowed};
+use std::sync::Mutex;
+
+/// The designs' run-up checks, each made once for whoever asks first.
+pub(super) struct RunUpChecks<'a> {
+    problem: &'a Problem,
+    built: &'a Built,
+    entries: Mutex<Vec<Entry>>,
+}
+
+/// One design's run-up check.
+struct Entry {
+    job: TransientJob,
+    state: State,
+}
+
+enum State {
+    /// Offered, not begun: whoever asks first makes it.
+    Free,
+    /// Being made.
+    Making,
+    /// Made.
+    Made {
+        /// Its peaks, if the whole run's (not a check resumed from a kept
+        /// snapshot).
+        peaks: Option<RunPeaks>,
+        /// The run, for the check, where the candidate made it.
+        run: Option<Ran>,
+        /// Its factorisations, until a group of runs takes them.
+        factors: Option<SharedFactors>,
+    },
+}
+
+/// What a run-up candidate has of its design's check, for its run of one
+/// case from cage angle 0.
+pub(super) enum Claim {
+    /// Made: its peaks (`None`: not the whole run's) and its factorisations.
+    Took(Option<RunPeaks>, Option<SharedFactors>),
+    /// Not begun: the candidate makes it, as the check.
+    Make(TransientJob),
+    /// Being made: the candidate makes its own, to the profile's end.
+    Own,
+}
+
+impl<'a> RunUpChecks<'a> {
+    /// None yet, for the checks of `problem`.
+    pub(super) fn new(problem: &'a Problem, built: &'a Built) -> Self {
+        RunUpChecks {
+            problem,
+            built,
+            entries: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// Offer the run-up check `job` to whoever asks first (a candidate may).
+    pub(super) fn offer(&self, job: &TransientJob) {
+        let mut entries = self.entries.lock().expect("not poisoned");
+        if !entries.iter().any(|e| e.job.key == job.key) {
+            entries.push(Entry {
+                job: job.clone(),
+                state: State::Free,
+            });
+        }
+    }
+
+    /// The run-up check `job`'s run: the candidate's where it made it,
+    /// else made now (a duplicate where the candidate is making it).
+    pub(super) fn check(&self, job: &TransientJob, work: &Work) -> Result<Ran, StudyError> {
+        let mine = {
+            let mut entries = self.entries.lock().expect("not poisoned");
+            match entries.iter_mut().find(|e| e.job.key == job.key) {
+                None => {
+                    entries.push(Entry {
+                        job: job.clone(),
+                        state: State::Making,
+                    });
+                    true
+                }
+                Some(e) => match &mut e.state {
+                    State::Free => {
+                        e.state = State::Making;
+                        true
+                    }
+                    State::Made { run, .. } => match run.take() {
+                        Some(ran) => return Ok(ran),
+                        None => false,
+                    },
+                    State::Making => false,
+                },
+            }
+        };
+        let factors = SharedFactors::new();
+        if !mine {
+            // the same run made beside the candidate's: kept nowhere, so
+            // that the two do not write one record at once
+            let none = Store::none();
+            let apart = Work {
+                store: &none,
+                ..*work
+            };
+            return integrate(self.problem, self.built, job, &apart, Some(&factors));
+        }
+        let ran = integrate(self.problem, self.built, job, work, Some(&factors));
+        let made = ran.as_ref().ok().map(|(result, whole, _)| State::Made {
+            peaks: whole.then(|| result.peaks.clone()),
+            run: None,
+            factors: Some(factors),
+        });
+        self.settle(job, made);
+        ran
+    }
+
+    /// Candidate `w`'s claim on its design's check, the run of case `case`
+    /// of `model` (the full model's profile) from cage angle 0, if a check
+    /// is that run.
+    pub(super) fn claim(&self, w: &Windowed, model: &RunUpModel) -> Option<(usize, Claim)> {
+        let mut entries = self.entries.lock().expect("not poisoned");
+        let (case, e) = entries.iter_mut().find_map(|e| {
+            let case = self.same_run(&e.job, w, model)?;
+            Some((case, e))
+        })?;
+        let claim = match &mut e.state {
+            State::Free => {
+                e.state = State::Making;
+                Claim::Make(e.job.clone())
+            }
+            State::Making => Claim::Own,
+            State::Made { peaks, factors, .. } => Claim::Took(peaks.clone(), factors.take()),
+        };
+        Some((case, claim))
+    }
+
+    /// Make the claimed check `job` with `factors`, for the check to take:
+    /// its peaks, if the whole run's.
+    pub(super) fn make(
+        &self,
+        job: &TransientJob,
+        factors: &SharedFactors,
+        work: &Work,
+    ) -> Result<Option<RunPeaks>, StudyError> {
+        match integrate(self.problem, self.built, job, work, Some(factors)) {
+            Ok(ran) => {
+                let peaks = ran.1.then(|| ran.0.peaks.clone());
+                let made = State::Made {
+                    peaks: peaks.clone(),
+                    run: Some(ran),
+                    factors: None,
+                };
+                self.settle(job, Some(made));
+                Ok(peaks)
+            }
+            Err(e) => {
+                self.settle(job, None);
+                Err(e)
+            }
+        }
+    }
+
+    /// The factorisations of the run-up check of the design `w`, once made,
+    /// for the first group of runs to ask.
+    pub(super) fn take_factors(&self, w: &Windowed) -> Option<SharedFactors> {
+        let mut entries = self.entries.lock().expect("not poisoned");
+        entries.iter_mut().find_map(|e| match &mut e.state {
+            State::Made { factors, .. } if super::run_up::windowed(&e.job.dampers) == *w => {
+                factors.take()
+            }
+            _ => None,
+        })
+    }
+
+    /// `job`'s state once made (`None`: it failed, free again).
+    fn settle(&self, job: &TransientJob, made: Option<State>) {
+        let mut entries = self.entries.lock().expect("not poisoned");
+        if let Some(e) = entries.iter_mut().find(|e| e.job.key == job.key) {
+            e.state = made.unwrap_or(State::Free);
+        }
+    }
+
+    /// The case of `model` whose run of `w` from cage angle 0 is `job`'s,
+    /// input for input (its recording apart), if one is.
+    fn same_run(&self, job: &TransientJob, w: &Windowed, model: &RunUpModel) -> Option<usize> {
+        let settings = TransientSettings {
+            cage_start_rad: 0.0,
+            record: job.settings.record,
+            ..model.settings
+        };
+        let same = !job.from_rest
+            && job.settings == settings
+            && job.profile == model.profile
+            && job.dampers == w.fitted(&model.sites)
+            && self.built.static_position() == model.start_q;
+        let case = &self.problem.cases[job.case];
+        model.cases.iter().position(|c| c == case).filter(|_| same)
+    }
+}
