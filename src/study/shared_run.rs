@@ -214,3 +214,88 @@ impl<'a> RunUpChecks<'a> {
         model.cases.iter().position(|c| c == case).filter(|_| same)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::checkpoint::Cancel;
+    use crate::study::run_up::{windowed, Setup};
+    use crate::study::transient_run::CheckPlan;
+
+    fn lp_rotor() -> Problem {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/lp_rotor.toml");
+        Problem::from_file(std::path::Path::new(path)).unwrap()
+    }
+
+    /// Every float of `a` and `b` the same bits (their debug text: the
+    /// shortest text that reads back to each float's bits).
+    fn same_bits<T: std::fmt::Debug>(a: &T, b: &T) -> bool {
+        format!("{a:?}") == format!("{b:?}")
+    }
+
+    // Truth: the check's run made alone (as the checks made it before they
+    // were shared), and the run-up model's own run of that case from cage
+    // angle 0 to the profile's end (the study's and the candidate's way).
+    // Whoever makes the shared run, each side gets those bits.
+    #[test]
+    fn a_design_s_run_up_check_has_its_bits_whoever_makes_it() {
+        let p = lp_rotor();
+        let b = crate::study::build(&p).unwrap();
+        let (points, disks) = crate::study::linear::response_points(&p, &b.input_nodes);
+        let hand = p.hand_dampers();
+        let (_, _, designs) =
+            crate::study::first_designs(&p, &b, (&points, &disks), true, hand).unwrap();
+        let plan = CheckPlan::new(&p, &designs[0]);
+        let (job, _) = plan.jobs_of(&designs[1]).pop().unwrap();
+        let setup = Setup::new(&p, &b, p.run_up.as_ref().unwrap());
+        let w = windowed(&designs[1].dampers);
+        let (store, cancel) = (Store::none(), Cancel::never());
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &crate::study::Silent,
+        };
+        let alone = integrate(&p, &b, &job, &work, None).unwrap();
+        assert!(alone.1, "a run made whole has the whole run's peaks");
+
+        // the candidate first: it makes the check's run, the check takes it
+        let shared = RunUpChecks::new(&p, &b);
+        shared.offer(&job);
+        let Some((case, Claim::Make(made_job))) = shared.claim(&w, &setup.full) else {
+            panic!("a check offered and not begun is the candidate's to make");
+        };
+        assert_eq!(setup.full.cases[case], p.cases[job.case]);
+        assert!(matches!(
+            shared.claim(&w, &setup.full),
+            Some((_, Claim::Own))
+        ));
+        let factors = SharedFactors::new();
+        let peaks = shared.make(&made_job, &factors, &work).unwrap().unwrap();
+        assert!(same_bits(&peaks, &alone.0.peaks));
+        let taken = shared.check(&job, &work).unwrap();
+        assert!(same_bits(&taken.0.history, &alone.0.history));
+
+        // the check first: the candidate takes its peaks and factorisations
+        let shared = RunUpChecks::new(&p, &b);
+        let ran = shared.check(&job, &work).unwrap();
+        assert!(same_bits(&ran.0.history, &alone.0.history));
+        let Some((_, Claim::Took(Some(peaks), Some(factors)))) = shared.claim(&w, &setup.full)
+        else {
+            panic!("a check made is the candidate's to take");
+        };
+        assert!(same_bits(&peaks, &alone.0.peaks));
+        assert!(!factors.is_empty());
+        assert!(shared.take_factors(&w).is_none(), "taken once");
+
+        // being made: the candidate's own run to the profile's end
+        let own = setup
+            .full
+            .run_sharing_ending(&w, case, 0.0, &SharedFactors::new(), None)
+            .unwrap();
+        assert!(same_bits(&own, &alone.0.peaks));
+        // another design's runs are not the check's
+        assert!(shared
+            .claim(&windowed(&designs[0].dampers), &setup.full)
+            .is_none());
+    }
+}

@@ -1098,3 +1098,120 @@ fn attach_mechanisms(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::checkpoint::{Cancel, Store};
+
+    fn lp_rotor() -> (Problem, Built) {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/lp_rotor.toml");
+        let p = Problem::from_file(std::path::Path::new(path)).unwrap();
+        let b = crate::study::build(&p).unwrap();
+        (p, b)
+    }
+
+    /// A check-like constant-speed run of the hand design at 2820 rpm.
+    fn job(p: &Problem, settings: TransientSettings) -> TransientJob {
+        TransientJob {
+            design: DesignKind::Hand,
+            dampers: p.hand_dampers().unwrap(),
+            case: p.cases.iter().position(|c| c.name == "couple").unwrap(),
+            profile: SpeedProfile::Constant(2820.0 * std::f64::consts::PI / 30.0),
+            settings,
+            from_rest: false,
+            key: TransientKey::Check {
+                design: DesignKind::Hand,
+                profile: ProfileKind::Constant(0),
+            },
+        }
+    }
+
+    // Truth: the same run recording every instant. Its last `keep`
+    // instants are those a run recording them alone holds, bit for bit;
+    // and one that stops before its end (here at once, its divergence
+    // limit below the static sag) is made again recording all.
+    #[test]
+    fn a_run_recording_its_last_stretch_alone_has_those_instants_bits() {
+        let (p, b) = lp_rotor();
+        let (store, cancel) = (Store::none(), Cancel::never());
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &crate::study::Silent,
+        };
+        let settings = TransientSettings {
+            dt_s: CHECK_DT_S,
+            duration_s: 0.3,
+            scheme: CHECK_SCHEME,
+            reduction_cutoff_hz: Some(super::super::mechanisms::MECHANISM_CUTOFF_HZ),
+            ..Default::default()
+        };
+        for (divergence_m, keep) in [(0.01, 700), (1e-9, 700), (0.01, 5000)] {
+            let j = job(&p, settings);
+            let q = b.static_position();
+            let start = InitialState {
+                v: vec![0.0; q.len()],
+                q,
+                f: vec![0.0; 2 * j.dampers.len()],
+            };
+            let new = |record: bool| {
+                let s = TransientSettings {
+                    record,
+                    divergence_m,
+                    ..j.settings
+                };
+                Integrator::new(
+                    &b.model,
+                    &j.dampers,
+                    &p.cases[j.case],
+                    &j.profile,
+                    &start,
+                    &s,
+                )
+            };
+            let mut all = new(true).unwrap();
+            while all.step().unwrap() == Status::Running {}
+            let all = all.finish();
+            let tail = run_tail(new, keep, &work).unwrap();
+            let (h, t) = (&all.history, &tail.history);
+            let from = match all.outcome {
+                Outcome::Completed => h.len().saturating_sub(keep),
+                _ => 0,
+            };
+            assert_eq!(t.len(), h.len() - from, "keep {keep}, limit {divergence_m}");
+            assert_eq!(format!("{:?}", &h.t[from..]), format!("{:?}", t.t));
+            for (a, b) in h.values.iter().zip(&t.values) {
+                assert_eq!(format!("{:?}", &a[from..]), format!("{b:?}"));
+            }
+            assert_eq!(all.outcome, tail.outcome);
+        }
+    }
+
+    // Truth: the figure the perturbed twin gave as a whole run, its report's
+    // headline (the largest 1x orbit of a disk over the last 0.2 s).
+    #[test]
+    fn a_twin_s_orbit_is_its_whole_run_s_headline() {
+        let (p, b) = lp_rotor();
+        let (store, cancel) = (Store::none(), Cancel::never());
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &crate::study::Silent,
+        };
+        let j = job(
+            &p,
+            TransientSettings {
+                dt_s: CHECK_DT_S,
+                duration_s: 0.5,
+                scheme: CHECK_SCHEME,
+                ..Default::default()
+            },
+        )
+        .perturbed();
+        let whole = run(&p, &b, &j, &work).unwrap();
+        let orbit = orbit_of(&p, &b, &j, &work, &SharedFactors::new()).unwrap();
+        assert_eq!(headline_m(&whole).1.to_bits(), orbit.to_bits());
+        assert!(orbit > 0.0);
+    }
+}
