@@ -46,7 +46,7 @@ enum State {
         /// snapshot).
         peaks: Option<RunPeaks>,
         /// The run, for the check, where the candidate made it.
-        run: Option<Ran>,
+        run: Option<Box<Ran>>,
         /// Its factorisations, until a group of runs takes them.
         factors: Option<SharedFactors>,
     },
@@ -103,7 +103,7 @@ impl<'a> RunUpChecks<'a> {
                         true
                     }
                     State::Made { run, .. } => match run.take() {
-                        Some(ran) => return Ok(ran),
+                        Some(ran) => return Ok(*ran),
                         None => false,
                     },
                     State::Making => false,
@@ -164,7 +164,7 @@ impl<'a> RunUpChecks<'a> {
                 let peaks = ran.1.then(|| ran.0.peaks.clone());
                 let made = State::Made {
                     peaks: peaks.clone(),
-                    run: Some(ran),
+                    run: Some(Box::new(ran)),
                     factors: None,
                 };
                 self.settle(job, Some(made));

@@ -1111,6 +1111,15 @@ mod tests {
         (p, b)
     }
 
+    /// Work kept nowhere, never cancelled, told to no one.
+    fn silent<'a>(store: &'a Store, cancel: &'a Cancel) -> Work<'a> {
+        Work {
+            store,
+            cancel,
+            observer: &crate::study::Silent,
+        }
+    }
+
     /// A check-like constant-speed run of the hand design at 2820 rpm.
     fn job(p: &Problem, settings: TransientSettings) -> TransientJob {
         TransientJob {
@@ -1135,11 +1144,7 @@ mod tests {
     fn a_run_recording_its_last_stretch_alone_has_those_instants_bits() {
         let (p, b) = lp_rotor();
         let (store, cancel) = (Store::none(), Cancel::never());
-        let work = Work {
-            store: &store,
-            cancel: &cancel,
-            observer: &crate::study::Silent,
-        };
+        let work = silent(&store, &cancel);
         let settings = TransientSettings {
             dt_s: CHECK_DT_S,
             duration_s: 0.3,
@@ -1194,11 +1199,7 @@ mod tests {
     fn a_twin_s_orbit_is_its_whole_run_s_headline() {
         let (p, b) = lp_rotor();
         let (store, cancel) = (Store::none(), Cancel::never());
-        let work = Work {
-            store: &store,
-            cancel: &cancel,
-            observer: &crate::study::Silent,
-        };
+        let work = silent(&store, &cancel);
         let j = job(
             &p,
             TransientSettings {
