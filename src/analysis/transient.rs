@@ -593,11 +593,13 @@ fn em_step(
     out: &mut Vec<(f64, f64, f64)>,
 ) {
     let (w0, w1) = (profile.speed(t).0, profile.speed(t + dt).0);
-    out.clear();
-    out.extend(dampers.iter().zip(impedances).map(|(d, z)| {
+    // written in place: the buffer keeps its length from step to step (an
+    // `extend` was a call of its own a step)
+    out.resize(dampers.len(), (0.0, 0.0, 0.0));
+    for (o, (d, z)) in out.iter_mut().zip(dampers.iter().zip(impedances)) {
         let on = d.site.on_fraction(w0, w1);
-        (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m)
-    }));
+        *o = (z.k_em_n_per_m * on, z.w_rl_rad_s, z.k_m_n_per_m);
+    }
 }
 
 fn impedances(dampers: &[FittedDamper]) -> Vec<crate::damper::Impedance> {
@@ -977,18 +979,6 @@ impl Dynamics {
     /// switching speeds (the switch falls inside a step, not on one).
     fn em_step(&self, t: f64, dt: f64, out: &mut Vec<(f64, f64, f64)>) {
         em_step(&self.profile, &self.dampers, &self.impedances, t, dt, out)
-    }
-
-    /// `(k_EM, w_RL, k_m)` per damper at time `t`.
-    fn em(&self, t: f64) -> Vec<(f64, f64, f64)> {
-        let (w, _) = self.profile.speed(t);
-        self.dampers
-            .iter()
-            .map(|d| {
-                let z = d.site.impedance_at_speed(&d.design, w);
-                (z.k_em_n_per_m, z.w_rl_rad_s, z.k_m_n_per_m)
-            })
-            .collect()
     }
 
     /// Everything but `M a` at `t`: F_ext + contact - (C + W G) v - K q - damper forces.
@@ -1888,6 +1878,16 @@ struct Scratch {
     /// [`Integrator::newton_dense`]) and of the gyroscopic correction.
     terms: Vec<f64>,
     gx: Vec<f64>,
+    rec: RecordScratch,
+}
+
+/// [`Integrator::record`]'s buffers of the contact forces.
+#[derive(Clone)]
+struct RecordScratch {
+    angles: Vec<(f64, f64)>,
+    fu: Vec<f64>,
+    own: Vec<f64>,
+    tangents: Vec<[[f64; 2]; 2]>,
 }
 
 /// A step run through [`pulp::Arch::dispatch`], so that its loops are
@@ -2119,6 +2119,12 @@ impl Integrator {
                 small: SmallSystem::new(2 * sys.balls.len()),
                 terms: vec![0.0; 3 * n],
                 gx: vec![0.0; n],
+                rec: RecordScratch {
+                    angles: Vec::new(),
+                    fu: vec![0.0; 2 * sys.balls.len()],
+                    own: vec![0.0; n],
+                    tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
+                },
             },
             sys,
             settings: *settings,
@@ -2246,24 +2252,29 @@ impl Integrator {
 
     fn record(&mut self, t: f64) {
         let (sys, hist, q, f) = (&self.sys, &mut self.history, &self.state.q, &self.state.f);
+        let rec = &mut self.scratch.rec;
+        let w = sys.profile.speed(t).0;
         hist.t.push(t);
-        hist.speed_rad_s.push(sys.profile.speed(t).0);
+        hist.speed_rad_s.push(w);
         for (c, row) in self.recorded.iter().enumerate() {
             hist.values[c].push(row_value(row, q));
         }
-        let mut scratch = vec![0.0; q.len()];
-        let contact = sys.bearings(q, sys.profile.angle(t), &mut scratch);
+        // the contact forces on the shaft (`Dynamics::bearings`' sums),
+        // in buffers kept from step to step
+        sys.ball_angles(sys.profile.angle(t), &mut rec.angles);
+        rec.own.fill(0.0);
+        sys.bearings_and_tangents(q, &rec.angles, &mut rec.fu, &mut rec.own, &mut rec.tangents);
         let mut c = self.recorded.len();
-        for fc in contact {
-            hist.values[c].push(fc[0]);
-            hist.values[c + 1].push(fc[1]);
+        for b in &sys.balls {
+            hist.values[c].push(rec.own[b.shaft]);
+            hist.values[c + 1].push(rec.own[b.shaft + 1]);
             c += 2;
         }
-        let par = sys.em(t);
-        for (d, &x) in sys.sdofs.iter().enumerate() {
+        for ((d, &x), dm) in sys.sdofs.iter().enumerate().zip(&sys.dampers) {
             // total damper force on the support: -(k_m u + f)
-            hist.values[c].push(-(par[d].2 * q[x] + f[2 * d]));
-            hist.values[c + 1].push(-(par[d].2 * q[x + 1] + f[2 * d + 1]));
+            let k_m = dm.site.impedance_at_speed(&dm.design, w).k_m_n_per_m;
+            hist.values[c].push(-(k_m * q[x] + f[2 * d]));
+            hist.values[c + 1].push(-(k_m * q[x + 1] + f[2 * d + 1]));
             c += 2;
         }
     }
@@ -2446,17 +2457,36 @@ impl Integrator {
         }
         let n = sys.len();
         let (c0, c2) = (s.c0, s.c2);
-        let mut al = Mat::<f64>::from_fn(n, n, |r, c| {
-            c0 * sys.m[(r, c)] + c2 * (sys.c[(r, c)] + w_t * sys.g[(r, c)]) + sys.k[(r, c)]
-        });
-        let mut d_mat = Mat::<f64>::from_fn(n, n, |r, c| sys.c[(r, c)] + w_t * sys.g[(r, c)]);
+        // column by column over slices (an entry's operations as before)
+        let mut al = Mat::<f64>::zeros(n, n);
+        for j in 0..n {
+            let (m, c) = (&column(&sys.m, j)[..n], &column(&sys.c, j)[..n]);
+            let (g, k) = (&column(&sys.g, j)[..n], &column(&sys.k, j)[..n]);
+            let a = al
+                .col_mut(j)
+                .try_as_col_major_mut()
+                .expect("contiguous")
+                .as_slice_mut();
+            for i in 0..n {
+                a[i] = c0 * m[i] + c2 * (c[i] + w_t * g[i]) + k[i];
+            }
+        }
+        // a run-up corrected by the gyroscopic term alone never reads `D`
+        // (its residual takes `C` and `G` apart, its factorisations `C`)
+        let lazy = s.lazy_gyro;
+        let mut d_mat =
+            (!lazy).then(|| Mat::<f64>::from_fn(n, n, |r, c| sys.c[(r, c)] + w_t * sys.g[(r, c)]));
         // bearings and seals whose coefficients follow the speed
         for (i, j, dk, dc) in sys.speed_delta(w_t) {
             al[(i, j)] += c2 * dc + dk;
-            d_mat[(i, j)] += dc;
+            if let Some(d) = &mut d_mat {
+                d[(i, j)] += dc;
+            }
         }
         self.cache.a_lin = Some(al);
-        self.cache.d_mat = d_mat;
+        if let Some(d) = d_mat {
+            self.cache.d_mat = d;
+        }
     }
 
     /// `b`: everything in the residual that does not depend on the
