@@ -1890,6 +1890,18 @@ struct RecordScratch {
     tangents: Vec<[[f64; 2]; 2]>,
 }
 
+impl RecordScratch {
+    /// For `n` coordinates and `bearings` ball bearings.
+    fn new(n: usize, bearings: usize) -> Self {
+        RecordScratch {
+            angles: Vec::new(),
+            fu: vec![0.0; 2 * bearings],
+            own: vec![0.0; n],
+            tangents: vec![[[0.0; 2]; 2]; bearings],
+        }
+    }
+}
+
 /// A step run through [`pulp::Arch::dispatch`], so that its loops are
 /// compiled for the CPU's widest vectors (AVX2 where it has them): the same
 /// operations in the same order (no contraction into fused multiply-adds),
@@ -2119,12 +2131,7 @@ impl Integrator {
                 small: SmallSystem::new(2 * sys.balls.len()),
                 terms: vec![0.0; 3 * n],
                 gx: vec![0.0; n],
-                rec: RecordScratch {
-                    angles: Vec::new(),
-                    fu: vec![0.0; 2 * sys.balls.len()],
-                    own: vec![0.0; n],
-                    tangents: vec![[[0.0; 2]; 2]; sys.balls.len()],
-                },
+                rec: RecordScratch::new(n, sys.balls.len()),
             },
             sys,
             settings: *settings,
