@@ -10,6 +10,7 @@ use samd_opt::damper::FittedDamper;
 use samd_opt::model::Point;
 use samd_opt::optimise::design::{variables_of, DesignProblem, DesignVector};
 use samd_opt::optimise::evaluator::{Evaluator, SearchScratch};
+use samd_opt::optimise::slp::Linearised;
 use samd_opt::optimise::DesignSpec;
 use samd_opt::units::rpm_to_rad_s;
 
@@ -850,13 +851,20 @@ fn values_without_budget_are_the_linearisation_s_values_to_the_bit() {
         ev: &ev,
         spec: &spec,
     };
+    // a copy of the rotor keeps none of its evaluations: the values are
+    // searched for, not the gradients' evaluation read again
+    let copy = ev.clone();
+    let values = DesignProblem {
+        ev: &copy,
+        spec: &spec,
+    };
     for scale in [1.0, 0.5, 2.0] {
         let x: Vec<f64> = variables_of(&hand)
             .iter()
             .map(|v| v + f64::ln(scale))
             .collect();
         let (samples, cons) = problem.without_budget(&x).unwrap();
-        let (vs, vc) = problem.values_without_budget(&x).unwrap();
+        let (vs, vc) = values.values_without_budget(&x).unwrap();
         assert!(!samples.is_empty() && !cons.is_empty());
         for (a, b, all_peaks) in [(&samples, &vs, true), (&cons, &vc, false)] {
             assert_eq!(a.len(), b.len());
@@ -872,6 +880,75 @@ fn values_without_budget_are_the_linearisation_s_values_to_the_bit() {
                 );
             }
         }
+    }
+}
+
+/// Every name, value and gradient entry of two evaluations, to the bit.
+fn assert_same_evaluation(
+    a: &(Vec<Linearised>, Vec<Linearised>),
+    b: &(Vec<Linearised>, Vec<Linearised>),
+) {
+    for (a, b) in [(&a.0, &b.0), (&a.1, &b.1)] {
+        assert_eq!(a.len(), b.len());
+        for (a, b) in a.iter().zip(b) {
+            assert_eq!(a.name, b.name);
+            assert_eq!(a.value.to_bits(), b.value.to_bits(), "{}", a.name);
+            let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.grad), bits(&b.grad), "{}", a.name);
+        }
+    }
+}
+
+// Truth: the evaluation made afresh: on a copy of the rotor (which keeps no
+// evaluations) on a thread of its own (whose searches' memory is new). An
+// evaluation depends on its point alone, so one kept by its rotor (read
+// again at the same point, with gradients or its values only) and one made
+// with a thread's memory that served other designs and another rotor's
+// searches before (lp_rotor's, and with a seal, whose two axes are
+// solved in full) must be the fresh one to the bit: names, values, every
+// gradient entry.
+#[test]
+fn kept_evaluations_and_reused_search_memory_are_fresh_evaluations_to_the_bit() {
+    use samd_opt::optimise::front::Budgeted;
+    let (p, _, ev, hand) = setup();
+    let (pa, _, eva, hand_a) = anisotropic_setup();
+    let (spec, spec_a) = (spec(&p, 0.2, true), spec(&pa, 0.2, true));
+    let on = |ev: &Evaluator, spec: &DesignSpec, x: &[f64], grad: bool| {
+        let problem = DesignProblem { ev, spec };
+        match grad {
+            true => problem.without_budget(x).unwrap(),
+            false => problem.values_without_budget(x).unwrap(),
+        }
+    };
+    let fresh = |ev: &Evaluator, spec: &DesignSpec, x: &[f64], grad: bool| {
+        let copy = ev.clone();
+        std::thread::scope(|t| t.spawn(|| on(&copy, spec, x, grad)).join().unwrap())
+    };
+    let moved = |hand: &[DamperDesign], scale: f64| -> Vec<f64> {
+        variables_of(hand)
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + f64::ln(scale) * (k % 3) as f64)
+            .collect()
+    };
+    let (x1, x2, xa) = (moved(&hand, 1.0), moved(&hand, 0.7), moved(&hand_a, 1.3));
+    // the same point again, values after gradients, and gradients after
+    // values at a point first evaluated without them
+    let order = [
+        (false, &x1, true),
+        (false, &x2, true),
+        (true, &xa, true),
+        (false, &x1, false),
+        (false, &x2, true),
+        (true, &xa, false),
+        (false, &x1, true),
+        (true, &xa, true),
+    ];
+    for (aniso, x, grad) in order {
+        let (ev, spec) = if aniso { (&eva, &spec_a) } else { (&ev, &spec) };
+        let got = on(ev, spec, x, grad);
+        assert!(!got.0.is_empty() && !got.1.is_empty());
+        assert_same_evaluation(&got, &fresh(ev, spec, x, grad));
     }
 }
 

@@ -13,6 +13,8 @@ use crate::error::AnalysisError;
 use crate::units::rad_s_to_rpm;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Variables per damper.
 pub const NVAR: usize = Var::COUNT;
@@ -145,6 +147,7 @@ struct PeakSample {
 /// A peak sample's figures: its speed (rad/s), its amplitude (m) and,
 /// if asked for, its gradient (`Response::grad[point][case]`), each
 /// [`Evaluator::response`]'s at the sample's speed data.
+#[derive(Debug)]
 struct Refined {
     omega: f64,
     amp: f64,
@@ -177,33 +180,106 @@ impl Refined {
     }
 }
 
+/// The dampers' impedances (switched on, off) of a design.
+type Impedances = [(crate::damper::Impedance, crate::damper::Impedance)];
+
 struct Curve<'a> {
     ev: &'a Evaluator,
     designs: &'a [DamperDesign],
-    impedances: Vec<(crate::damper::Impedance, crate::damper::Impedance)>,
+    impedances: &'a Impedances,
     point: usize,
     case: usize,
     /// The grid speed the search is around.
     interval: usize,
-    /// The search's working memory and the data of every speed tried,
-    /// for the best one's sample.
-    scratch: &'a std::cell::RefCell<SearchScratch>,
 }
 
 impl Curve<'_> {
-    /// The search's cost at `w`: the amplitude's negative.
-    fn cost(&self, w: f64) -> Result<f64, AnalysisError> {
+    /// The search's cost at `w`: the amplitude's negative; `scratch` keeps
+    /// the data of every speed tried, for the best one's sample.
+    fn cost(&self, w: f64, scratch: &mut SearchScratch) -> Result<f64, AnalysisError> {
         let amp = self.ev.amplitude_in_search(
             self.interval,
             w,
             self.designs,
-            &self.impedances,
+            self.impedances,
             self.point,
             self.case,
-            &mut self.scratch.borrow_mut(),
+            scratch,
         )?;
         Ok(-amp)
     }
+}
+
+/// A design's refined peaks: the local maxima of the disks' curves over
+/// the grid (the objective's samples), then the supports' (their orbits'
+/// constraints), each refined off the grid where it is above zero.
+#[derive(Debug)]
+struct Peaks {
+    objective: Vec<(PeakSample, Refined)>,
+    supports: Vec<(PeakSample, Refined)>,
+}
+
+/// The refined peaks of the designs evaluated on one rotor
+/// ([`Evaluator::evaluated`]), by the bits of their variables, and whether
+/// with gradients. A design's peaks depend on its point alone (the same
+/// bits in any order and with any thread count, as the fronts' kept ends
+/// rely on), so kept ones are the searches themselves, and gradients
+/// taken leave the values as they are (`Evaluator::amplitude_at`). Both
+/// fronts, the scouts of one front and the single-budget optimiser's
+/// starts meet at the same points, which the fronts' kept ends do not
+/// catch: 259 of `run`'s 5210 evaluations of lp_rotor's nominal rotor,
+/// 76 of its tolerance scenarios'.
+#[derive(Default)]
+pub struct Evaluated(std::sync::Mutex<HashMap<Vec<u64>, (bool, Arc<Peaks>)>>);
+
+impl Evaluated {
+    /// The peaks kept at `key`, if they have the gradients asked for.
+    fn get(&self, key: &[u64], with_grad: bool) -> Option<Arc<Peaks>> {
+        let kept = self.0.lock().ok()?;
+        let (grad, peaks) = kept.get(key)?;
+        (*grad || !with_grad).then(|| peaks.clone())
+    }
+
+    /// Keep `peaks` at `key`, unless peaks with gradients are kept there.
+    fn keep(&self, key: Vec<u64>, with_grad: bool, peaks: Arc<Peaks>) {
+        if let Ok(mut kept) = self.0.lock() {
+            let entry = kept.entry(key).or_insert((with_grad, peaks.clone()));
+            if with_grad && !entry.0 {
+                *entry = (true, peaks);
+            }
+        }
+    }
+}
+
+/// A copy keeps nothing: its rotor's peaks are found again.
+impl Clone for Evaluated {
+    fn clone(&self) -> Self {
+        Evaluated::default()
+    }
+}
+
+impl std::fmt::Debug for Evaluated {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |k| k.len());
+        write!(f, "Evaluated({n} designs)")
+    }
+}
+
+/// An evaluation's working memory: the grid's amplitudes and the peak
+/// searches'.
+#[derive(Default)]
+struct Scratch {
+    amps: Vec<f64>,
+    search: SearchScratch,
+}
+
+thread_local! {
+    /// The evaluations' working memory on this thread, lent to one at a
+    /// time ([`DesignProblem::unbudgeted_with`]): the sweep writes every
+    /// amplitude and each search restarts its scratch, so only the memory
+    /// is reused, never a value (a fresh one a search and a zeroed grid an
+    /// evaluation were 0.9 G of the optimisers' 58 G instructions).
+    static SCRATCH: std::cell::Cell<Scratch> = Default::default();
 }
 
 /// Brent's minimisation of `cost` on `[a, b]` with tolerances `eps`
@@ -362,10 +438,11 @@ impl DesignProblem<'_> {
 
     fn refine(
         &self,
-        designs: &[DamperDesign],
+        (designs, impedances): (&[DamperDesign], &Impedances),
         s: PeakSample,
         i: usize,
         with_grad: bool,
+        scratch: &mut SearchScratch,
     ) -> Result<Refined, AnalysisError> {
         let ev = self.ev;
         let n = ev.grid.len();
@@ -376,37 +453,41 @@ impl DesignProblem<'_> {
         if hi - lo <= 0.0 {
             return Ok(self.at_grid(designs, s, i, with_grad));
         }
-        let scratch = std::cell::RefCell::new(SearchScratch::default());
+        scratch.restart();
         let curve = Curve {
             ev,
             designs,
-            impedances: super::evaluator::impedances(&ev.sites, designs),
+            impedances,
             point: s.point,
             case: s.case,
             interval: i,
-            scratch: &scratch,
         };
         // 1e-7 of the speed: the amplitude is flat at its peak, so it is
         // found to about 1e-14 of itself times the peak's Q^2 (1e-11 at a
         // Q of 30), below the evaluation's own error (tests/optimiser.rs)
-        let best = brent_minimum((lo, hi), (1e-7, 1e-10 * (hi - lo)), 40, |w| curve.cost(w))
-            .map_err(|e| AnalysisError::NonFinite {
-                context: format!("refining a peak for the optimiser: {e}"),
-                hint: "check the model".into(),
-            })?;
+        let best = brent_minimum((lo, hi), (1e-7, 1e-10 * (hi - lo)), 40, |w| {
+            curve.cost(w, scratch)
+        })
+        .map_err(|e| AnalysisError::NonFinite {
+            context: format!("refining a peak for the optimiser: {e}"),
+            hint: "check the model".into(),
+        })?;
         let w = best.unwrap_or(s.omega);
         // the best speed was tried: its data is the search's own (only
         // this sample's point and case are read from it)
-        let found = ev.tried_data(&scratch.borrow(), w);
-        let data = match found {
+        let near;
+        let data = match ev.tried_data_in(scratch, w) {
             Some(d) => d,
-            None => ev.speed_data_near(i, w)?,
+            None => {
+                near = ev.speed_data_near(i, w)?;
+                &near
+            }
         };
         // the amplitudes do not depend on `with_grad` (nor on the other
         // points and cases, `Evaluator::amplitude_at`): the sample's own
         // response, gradients and all, decides
         let grid_amp = ev.amplitude_at(&ev.grid[i], designs, s.point, s.case);
-        let refined = Refined::of(ev, &data, designs, s, with_grad);
+        let refined = Refined::of(ev, data, designs, s, with_grad);
         if refined.amp >= grid_amp {
             Ok(refined)
         } else if with_grad {
@@ -456,21 +537,71 @@ impl DesignProblem<'_> {
         x: &[f64],
         with_grad: bool,
     ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
-        let ev = self.ev;
         let designs = designs_of(x);
-        let stride = ev.points.len() * ev.cases.len();
-        let mut amps = vec![0.0; ev.grid.len() * stride];
-        let imp = super::evaluator::impedances(&ev.sites, &designs);
-        for (k, s) in ev.grid.iter().enumerate() {
-            ev.amplitudes_into(s, &designs, &imp, &mut amps[k * stride..(k + 1) * stride]);
-        }
-        let samples = self.objective_samples(x, &designs, &amps, with_grad)?;
+        let peaks = self.peaks(x, &designs, with_grad)?;
+        let samples = self.objective_samples(x, &peaks.objective, with_grad);
         let mut cons = Vec::new();
         for d in 0..designs.len() {
             self.damper_constraints(x, d, &mut cons);
         }
-        self.support_orbits(x, &designs, &amps, with_grad, &mut cons)?;
+        self.support_orbits(x, &designs, &peaks.supports, with_grad, &mut cons);
         Ok((samples, cons))
+    }
+
+    /// The refined peaks of the design at `x` (`designs`), gradients if
+    /// `with_grad`: the rotor's evaluation kept ([`Evaluated`]), or made.
+    fn peaks(
+        &self,
+        x: &[f64],
+        designs: &[DamperDesign],
+        with_grad: bool,
+    ) -> Result<Arc<Peaks>, AnalysisError> {
+        let ev = self.ev;
+        let key: Vec<u64> = x.iter().map(|v| v.to_bits()).collect();
+        if let Some(p) = ev.evaluated.get(&key, with_grad) {
+            return Ok(p);
+        }
+        let stride = ev.points.len() * ev.cases.len();
+        // the thread's memory, or a fresh one where an evaluation on this
+        // thread holds it already (one waiting on a lazily built model)
+        let Scratch {
+            mut amps,
+            search: mut scratch,
+        } = SCRATCH.take();
+        amps.resize(ev.grid.len() * stride, 0.0);
+        let imp = super::evaluator::impedances(&ev.sites, designs);
+        for (k, s) in ev.grid.iter().enumerate() {
+            ev.amplitudes_into(s, designs, &imp, &mut amps[k * stride..(k + 1) * stride]);
+        }
+        // every peak in the LP is refined: a sample switching between grid
+        // and refined values would make the merit jump and stall the trust
+        // region
+        let mut refined = |kind: fn(PointKind) -> bool| -> Result<_, AnalysisError> {
+            let mut out = Vec::new();
+            for (s, amp, i) in self.grid_peaks(&amps, kind, 0.5) {
+                let r = if amp > 0.0 {
+                    self.refine((designs, &imp), s, i, with_grad, &mut scratch)?
+                } else {
+                    self.at_grid(designs, s, i, with_grad)
+                };
+                out.push((s, r));
+            }
+            Ok(out)
+        };
+        let found = refined(|k| k == PointKind::Response).and_then(|objective| {
+            let supports = refined(|k| matches!(k, PointKind::Support(_)))?;
+            Ok(Peaks {
+                objective,
+                supports,
+            })
+        });
+        SCRATCH.set(Scratch {
+            amps,
+            search: scratch,
+        });
+        let peaks = Arc::new(found?);
+        ev.evaluated.keep(key, with_grad, peaks.clone());
+        Ok(peaks)
     }
 
     /// `g * x * factor` per slot: a gradient in the variables made one in
@@ -480,25 +611,17 @@ impl DesignProblem<'_> {
     }
 
     /// The objective's samples (um): every local maximum of a disk orbit
-    /// over the band, refined off the grid.
+    /// over the band, refined off the grid (`peaks`).
     fn objective_samples(
         &self,
         x: &[f64],
-        designs: &[DamperDesign],
-        amps: &[f64],
+        peaks: &[(PeakSample, Refined)],
         with_grad: bool,
-    ) -> Result<Vec<Linearised>, AnalysisError> {
+    ) -> Vec<Linearised> {
         let ev = self.ev;
-        let mut samples = Vec::new();
-        // every peak in the LP is refined: a sample switching between grid and
-        // refined values would make the merit jump and stall the trust region
-        for (s, amp, i) in self.grid_peaks(amps, |k| k == PointKind::Response, 0.5) {
-            let r = if amp > 0.0 {
-                self.refine(designs, s, i, with_grad)?
-            } else {
-                self.at_grid(designs, s, i, with_grad)
-            };
-            samples.push(Linearised {
+        peaks
+            .iter()
+            .map(|(s, r)| Linearised {
                 name: format!(
                     "{}:{}@{:.1}rpm",
                     ev.cases[s.case].name,
@@ -510,9 +633,8 @@ impl DesignProblem<'_> {
                     true => Self::log_gradient(x, &r.grad, 1e6),
                     false => Vec::new(),
                 },
-            });
-        }
-        Ok(samples)
+            })
+            .collect()
     }
 
     /// Damper `d`'s monomial constraints and, with the rules, its zero.
@@ -572,24 +694,20 @@ impl DesignProblem<'_> {
         }
     }
 
-    /// Each damper's support orbit over the band within `gap_ratio * G`.
+    /// Each damper's support orbit over the band within `gap_ratio * G`,
+    /// from its refined peaks `peaks`.
     fn support_orbits(
         &self,
         x: &[f64],
         designs: &[DamperDesign],
-        amps: &[f64],
+        peaks: &[(PeakSample, Refined)],
         with_grad: bool,
         cons: &mut Vec<Linearised>,
-    ) -> Result<(), AnalysisError> {
+    ) {
         let ev = self.ev;
-        for (s, amp, i) in self.grid_peaks(amps, |k| matches!(k, PointKind::Support(_)), 0.5) {
+        for (s, r) in peaks {
             let PointKind::Support(d) = ev.points[s.point].1 else {
                 continue;
-            };
-            let r = if amp > 0.0 {
-                self.refine(designs, s, i, with_grad)?
-            } else {
-                self.at_grid(designs, s, i, with_grad)
             };
             let allow = self.spec.dampers[d].limits.gap_ratio * designs[d].gap_m;
             let v = r.amp / allow;
@@ -604,7 +722,6 @@ impl DesignProblem<'_> {
                 grad,
             });
         }
-        Ok(())
     }
 
     /// The largest support orbit of damper `d` over the band, peaks refined (m).

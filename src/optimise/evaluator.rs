@@ -205,6 +205,9 @@ pub struct Evaluator {
     /// A rotor updated from another's (a tolerance scenario's): how it is
     /// solved off the grid, in place of `sys`, `solutions` and `reduced`.
     off_grid: Option<Arc<dyn OffGrid>>,
+    /// The designs evaluated on this rotor and their refined peaks
+    /// ([`super::design::DesignProblem`]'s evaluations, kept).
+    pub(crate) evaluated: super::design::Evaluated,
 }
 
 /// The speeds a peak search opens with do not depend on the design or the
@@ -227,8 +230,9 @@ type Opening = (u64, Option<Vec<Vec<c64>>>);
 /// A peak search's working memory, kept across its evaluations
 /// ([`Evaluator::amplitude_in_search`], [`Evaluator::x0_near`]): the reduced
 /// rotor's solve, the curve's speed data, and what each speed tried gave.
-/// It knows its curve but not its evaluator: one scratch serves one
-/// evaluator's searches (a fresh one per refinement), never two rotors'.
+/// It knows its curve but not its evaluator: a search started with
+/// [`SearchScratch::restart`] takes nothing from the searches before it,
+/// so one scratch may serve every search of a thread, whatever rotor.
 #[derive(Debug, Default)]
 pub struct SearchScratch {
     /// The search's grid speed, point and case.
@@ -256,6 +260,12 @@ impl SearchScratch {
     /// How many speeds the search has tried.
     pub fn tried(&self) -> usize {
         self.tried.len()
+    }
+
+    /// Forget the search before: the next speed tried opens a search, as
+    /// with a fresh scratch (its memory kept, not its values).
+    pub fn restart(&mut self) {
+        self.curve = None;
     }
 }
 
@@ -402,6 +412,7 @@ impl Evaluator {
             reduced: speeds.iter().map(|_| OnceLock::new()).collect(),
             opening: speeds.iter().map(|_| Default::default()).collect(),
             off_grid: None,
+            evaluated: Default::default(),
         };
         use rayon::prelude::*;
         let solved: Vec<(SpeedData, Vec<c64>)> = speeds
@@ -439,6 +450,7 @@ impl Evaluator {
             opening: grid.iter().map(|_| Default::default()).collect(),
             grid,
             off_grid: None,
+            evaluated: Default::default(),
         }
     }
 
@@ -479,6 +491,7 @@ impl Evaluator {
             reduced: Vec::new(),
             opening: Vec::new(),
             off_grid: Some(off_grid),
+            evaluated: Default::default(),
         }
     }
 
@@ -678,7 +691,7 @@ impl Evaluator {
             scratch.curve = Some((i, point, case));
             scratch.tried.clear();
             scratch.log.clear();
-            scratch.data = None;
+            self.clear_data(&mut scratch.data);
         }
         let nth = scratch.tried.len();
         let nc = self.cases.len();
@@ -740,6 +753,19 @@ impl Evaluator {
         Ok(amplitude)
     }
 
+    /// `data` made zeros at every slot, as [`Evaluator::zero_data`] makes
+    /// them, in its own memory where it has this rotor's shape, else none.
+    fn clear_data(&self, data: &mut Option<SpeedData>) {
+        let (np, nc, nd) = (self.points.len(), self.columns.0.len(), self.sites.len());
+        match data {
+            Some(s) if (s.x0.rows, s.x0.cols, s.w.rows, s.w.cols) == (np, nc, np, nd) => {
+                s.x0.data.fill(c64::new(0.0, 0.0));
+                s.w.data.fill(c64::new(0.0, 0.0));
+            }
+            _ => *data = None,
+        }
+    }
+
     /// Speed data of zeros at every slot.
     fn zero_data(&self) -> SpeedData {
         SpeedData {
@@ -788,6 +814,38 @@ impl Evaluator {
                 s
             }
         })
+    }
+
+    /// [`Evaluator::tried_data`] in the search's own memory: the curve's
+    /// values at `omega` written over the last speed's (the same slots at
+    /// every speed of a curve, zeros elsewhere), so the same data.
+    pub fn tried_data_in<'s>(
+        &self,
+        scratch: &'s mut SearchScratch,
+        omega: f64,
+    ) -> Option<&'s SpeedData> {
+        let SearchScratch {
+            outputs,
+            cols,
+            data,
+            tried,
+            log,
+            ..
+        } = scratch;
+        let (_, tried) = tried
+            .iter()
+            .rev()
+            .find(|(w, _)| w.to_bits() == omega.to_bits())?;
+        match tried {
+            Tried::Full(s) => Some(s),
+            &Tried::Curve(at) => {
+                let s = data.as_mut()?;
+                s.omega = omega;
+                let n = outputs.len() * cols.len();
+                Self::place(s, outputs, cols, self.columns.0.len(), &log[at..at + n]);
+                Some(s)
+            }
+        }
     }
 
     /// The reduced rotor `r`'s full solution at `omega` if it is an
