@@ -825,7 +825,7 @@ fn peak_search_amplitude_equals_the_full_reduced_solve_to_the_bit() {
                                 full[p * nc + c]
                             );
                             // the sample taken from the curve's own data
-                            let data = ev.tried_data(&scratch, w).unwrap();
+                            let data = ev.tried_data(&mut scratch, w).cloned().unwrap();
                             let rc = ev.response(&data, &hand, true);
                             assert_eq!(rc.amp[p][c].to_bits(), r.amp[p][c].to_bits());
                             assert_eq!(bits(&rc.grad[p][c]), bits(&r.grad[p][c]));
@@ -1002,7 +1002,7 @@ fn amplitude_at_is_the_response_s_amplitude_to_the_bit() {
                             ev.amplitude_in_search(i, w, designs, &imp, p, c, &mut scratch)
                                 .unwrap();
                         }
-                        let d = ev.tried_data(&scratch, w).unwrap();
+                        let d = ev.tried_data(&mut scratch, w).cloned().unwrap();
                         let a = ev.amplitude_at(&d, designs, p, c);
                         let r = ev.response(&d, designs, false);
                         assert_eq!(a.to_bits(), r.amp[p][c].to_bits(), "{name}, curve data");
@@ -1077,7 +1077,7 @@ fn amplitude_and_gradient_at_are_the_response_s_to_the_bit() {
                             ev.amplitude_in_search(i, w, designs, &imp, p, c, &mut scratch)
                                 .unwrap();
                         }
-                        curves.push((p, c, ev.tried_data(&scratch, w).unwrap()));
+                        curves.push((p, c, ev.tried_data(&mut scratch, w).cloned().unwrap()));
                     }
                 }
                 for s in &data {

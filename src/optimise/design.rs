@@ -476,7 +476,7 @@ impl DesignProblem<'_> {
         // the best speed was tried: its data is the search's own (only
         // this sample's point and case are read from it)
         let near;
-        let data = match ev.tried_data_in(scratch, w) {
+        let data = match ev.tried_data(scratch, w) {
             Some(d) => d,
             None => {
                 near = ev.speed_data_near(i, w)?;

@@ -791,58 +791,27 @@ impl Evaluator {
     }
 
     /// The speed data a search ([`Evaluator::amplitude_in_search`]) made
-    /// at `omega` (the last of its tries there), if it tried it.
-    pub fn tried_data(&self, scratch: &SearchScratch, omega: f64) -> Option<SpeedData> {
-        let (_, tried) = scratch
-            .tried
-            .iter()
-            .rev()
-            .find(|(w, _)| w.to_bits() == omega.to_bits())?;
-        Some(match tried {
-            Tried::Full(s) => s.clone(),
-            &Tried::Curve(at) => {
-                let mut s = self.zero_data();
-                s.omega = omega;
-                let n = scratch.outputs.len() * scratch.cols.len();
-                Self::place(
-                    &mut s,
-                    &scratch.outputs,
-                    &scratch.cols,
-                    self.columns.0.len(),
-                    &scratch.log[at..at + n],
-                );
-                s
-            }
-        })
-    }
-
-    /// [`Evaluator::tried_data`] in the search's own memory: the curve's
-    /// values at `omega` written over the last speed's (the same slots at
-    /// every speed of a curve, zeros elsewhere), so the same data.
-    pub fn tried_data_in<'s>(
+    /// at `omega` (the last of its tries there), if it tried it: in the
+    /// search's own memory, the curve's values there written over the last
+    /// speed's (the same slots at every speed of a curve, zeros elsewhere).
+    pub fn tried_data<'s>(
         &self,
         scratch: &'s mut SearchScratch,
         omega: f64,
     ) -> Option<&'s SpeedData> {
-        let SearchScratch {
-            outputs,
-            cols,
-            data,
-            tried,
-            log,
-            ..
-        } = scratch;
-        let (_, tried) = tried
+        let (_, tried) = scratch
+            .tried
             .iter()
             .rev()
             .find(|(w, _)| w.to_bits() == omega.to_bits())?;
         match tried {
             Tried::Full(s) => Some(s),
             &Tried::Curve(at) => {
-                let s = data.as_mut()?;
+                let s = scratch.data.as_mut()?;
                 s.omega = omega;
-                let n = outputs.len() * cols.len();
-                Self::place(s, outputs, cols, self.columns.0.len(), &log[at..at + n]);
+                let (outputs, cols) = (&scratch.outputs, &scratch.cols);
+                let values = &scratch.log[at..at + outputs.len() * cols.len()];
+                Self::place(s, outputs, cols, self.columns.0.len(), values);
                 Some(s)
             }
         }
