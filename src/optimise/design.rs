@@ -230,7 +230,10 @@ struct Peaks {
 /// catch: 259 of `run`'s 5210 evaluations of lp_rotor's nominal rotor,
 /// 76 of its tolerance scenarios'.
 #[derive(Default)]
-pub struct Evaluated(std::sync::Mutex<HashMap<Vec<u64>, (bool, Arc<Peaks>)>>);
+pub struct Evaluated(std::sync::Mutex<KeptPeaks>);
+
+/// Peaks by their design's bits, and whether with gradients.
+type KeptPeaks = HashMap<Vec<u64>, (bool, Arc<Peaks>)>;
 
 impl Evaluated {
     /// The peaks kept at `key`, if they have the gradients asked for.
