@@ -518,10 +518,17 @@ impl FrontSettings {
         ) && !self.stopped_scout(r)
     }
 
-    /// The defaults around the solver's settings.
+    /// The defaults around the solver's settings; the step LPs on their
+    /// attainable rows ([`slp::StepRows::Attainable`]: on lp_rotor's fronts
+    /// 0.5 of the LPs' instructions, every feasible optimum within 3.1e-9
+    /// but the rules front's 2.93 W twin, at equal power the same;
+    /// benches/README.md, issue 17 session 18).
     pub fn new(slp: SlpSettings) -> Self {
         FrontSettings {
-            slp,
+            slp: SlpSettings {
+                step_rows: slp::StepRows::Attainable,
+                ..slp
+            },
             rounds: 64,
             distinct: 1e-3,
             fold_tolerance: 1e-3,

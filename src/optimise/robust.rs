@@ -27,7 +27,7 @@ use super::design::{self, DesignProblem, LocalOptimum, Optimum};
 use super::evaluator::{Evaluator, PointKind, SearchScratch};
 use super::front::{self, Budgeted, Solve};
 use super::rotor_update::RotorBasis;
-use super::slp::{Linearised, Minimax, SlpSettings};
+use super::slp::{Linearised, Minimax, SlpSettings, StepRows};
 use super::spec::DesignSpec;
 use crate::analysis::LinearSystem;
 use crate::damper::{DamperDesign, Var};
@@ -621,6 +621,10 @@ pub fn robust_optimise(
     // (the fronts' and the optimiser's optima by at most 1.2e-7): kept on
     let slp = SlpSettings {
         step_refinement: true,
+        // three quarters of the scenarios' rows are out of the trust
+        // region's reach: the step LPs on the rest take a fraction of the
+        // work, the same optimum (benches/README.md, issue 17 session 18)
+        step_rows: StepRows::Attainable,
         ..design::slp_settings(settings.max_iterations)
     };
     let feasibility = slp.feasibility;

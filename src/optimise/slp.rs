@@ -110,6 +110,10 @@ pub struct SlpSettings {
     /// The step LPs' gap and feasibility tolerances (none: clarabel's,
     /// 1e-8): [`lp::solve_columns_refined`].
     pub step_tolerance: Option<f64>,
+    /// The rows each step LP is solved on (every row: [`StepRows::All`]).
+    /// [`StepRows::Attainable`] is the same LP's optimum on fewer rows, but
+    /// the solver's iterates, so the path's last bits, are not the same.
+    pub step_rows: StepRows,
 }
 
 /// An infeasible solve given up before its limit: where the violation is
@@ -172,6 +176,7 @@ impl Default for SlpSettings {
             step_refinement: true,
             give_up: None,
             step_tolerance: None,
+            step_rows: StepRows::All,
         }
     }
 }
@@ -218,33 +223,153 @@ pub fn active(cons: &[Linearised]) -> Vec<String> {
 
 /// The elastic LP of one step: variables `d` (n), the epigraph `t`, one
 /// slack per constraint; `min t + mu sum slacks` inside the box trust region.
-struct StepLp {
-    nv: usize,
+struct StepLp<'a> {
+    samples: &'a [Linearised],
+    cons: &'a [Linearised],
+    n: usize,
     q: Vec<f64>,
     p: Vec<(usize, usize, f64)>,
-    /// The inequalities' matrix ([`step_matrix`]) and right-hand sides.
-    a: lp::Columns,
+    /// The right-hand sides of every row ([`step_matrix`]'s order).
     b: Vec<f64>,
     /// [`SlpSettings::step_refinement`].
     refine: bool,
     /// [`SlpSettings::step_tolerance`].
     tolerance: Option<f64>,
+    /// [`SlpSettings::step_rows`].
+    rows: StepRows,
 }
 
-impl StepLp {
+impl StepLp<'_> {
     /// The step LP with right-hand sides `b` (its own, or a second-order
-    /// correction's).
+    /// correction's), solved on every row or on those that can be active
+    /// ([`StepRows`]). The solution has every variable and every row's
+    /// multiplier: a left-out constraint's slack and a left-out row's
+    /// multiplier are 0, their values at the full LP's optimum.
     fn solve(&self, b: &[f64]) -> Result<lp::Solution, lp::LpFailure> {
-        lp::solve_columns_refined(
-            self.nv,
+        let (n, ns, m) = (self.n, self.samples.len(), self.cons.len());
+        let (ks, kc) = match self.rows {
+            StepRows::All => ((0..ns).collect(), (0..m).collect()),
+            StepRows::Attainable => attainable(self.samples, self.cons, n, b),
+        };
+        if ks.len() == ns && kc.len() == m {
+            let a = step_matrix(&grads(self.samples), &grads(self.cons), n);
+            return lp::solve_columns_refined(
+                n + 1 + m,
+                &self.p,
+                &self.q,
+                &a,
+                b,
+                self.refine,
+                self.tolerance,
+            );
+        }
+        let sg: Vec<&[f64]> = ks
+            .iter()
+            .map(|&k| self.samples[k].grad.as_slice())
+            .collect();
+        let cg: Vec<&[f64]> = kc.iter().map(|&j| self.cons[j].grad.as_slice()).collect();
+        let a = step_matrix(&sg, &cg, n);
+        let mut q: Vec<f64> = self.q[..=n].to_vec();
+        q.extend(kc.iter().map(|&j| self.q[n + 1 + j]));
+        let mut br: Vec<f64> = ks.iter().map(|&k| b[k]).collect();
+        for &j in &kc {
+            br.extend([b[ns + 2 * j], b[ns + 2 * j + 1]]);
+        }
+        br.extend_from_slice(&b[ns + 2 * m..]);
+        let sol = lp::solve_columns_refined(
+            n + 1 + kc.len(),
             &self.p,
-            &self.q,
-            &self.a,
-            b,
+            &q,
+            &a,
+            &br,
             self.refine,
             self.tolerance,
-        )
+        )?;
+        let mut x = vec![0.0; n + 1 + m];
+        x[..=n].copy_from_slice(&sol.x[..=n]);
+        let mut z = vec![0.0; b.len()];
+        for (r, &k) in ks.iter().enumerate() {
+            z[k] = sol.z[r];
+        }
+        let nk = ks.len();
+        for (r, &j) in kc.iter().enumerate() {
+            x[n + 1 + j] = sol.x[n + 1 + r];
+            z[ns + 2 * j] = sol.z[nk + 2 * r];
+            z[ns + 2 * j + 1] = sol.z[nk + 2 * r + 1];
+        }
+        z[ns + 2 * m..].copy_from_slice(&sol.z[nk + 2 * kc.len()..]);
+        Ok(lp::Solution { x, z })
     }
+}
+
+/// The gradients of `v`.
+fn grads(v: &[Linearised]) -> Vec<&[f64]> {
+    v.iter().map(|a| a.grad.as_slice()).collect()
+}
+
+/// Which rows a step LP is solved on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepRows {
+    /// Every sample's and every constraint's.
+    All,
+    /// Those that can be active somewhere in the trust region: a sample
+    /// whose linearisation is below another's everywhere in the box never
+    /// sets the epigraph `t`, and a constraint whose linearisation holds
+    /// everywhere in it keeps its slack at 0. Leaving them (and such a
+    /// constraint's slack) out leaves the LP's optimum where it is, exactly.
+    /// On lp_rotor's fronts about half the constraints and samples are out
+    /// of reach (the robust optimiser's scenarios: three quarters), and the
+    /// step LPs take 0.5 of the instructions (benches/README.md, issue 17
+    /// session 18).
+    Attainable,
+}
+
+/// The relative margin by which a row must be out of reach to be left
+/// out: far above the rounding of its bounds (a few ulps), so no row the
+/// optimum could touch is dropped.
+const REACH_MARGIN: f64 = 1e-9;
+
+/// The samples and constraints of the step LP with right-hand sides `b`
+/// that can be active in its box ([`StepRows::Attainable`]), in order.
+fn attainable(
+    samples: &[Linearised],
+    cons: &[Linearised],
+    n: usize,
+    b: &[f64],
+) -> (Vec<usize>, Vec<usize>) {
+    let (ns, m) = (samples.len(), cons.len());
+    let box_ = &b[ns + 2 * m..];
+    // the least and greatest of grad . d over the box, and the size of
+    // its terms (for the margin)
+    let range = |g: &[f64]| {
+        let (mut lo, mut hi, mut size) = (0.0, 0.0, 0.0);
+        for (i, &gi) in g.iter().enumerate().take(n) {
+            let (u, l) = (gi * box_[2 * i], -gi * box_[2 * i + 1]);
+            lo += u.min(l);
+            hi += u.max(l);
+            size += u.abs().max(l.abs());
+        }
+        (lo, hi, size)
+    };
+    let ranges: Vec<(f64, f64, f64)> = samples.iter().map(|a| range(&a.grad)).collect();
+    // t is at least every sample's least value in the box
+    let floor = (0..ns)
+        .map(|k| ranges[k].0 - b[k])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let ks = (0..ns)
+        .filter(|&k| {
+            let (_, hi, size) = ranges[k];
+            hi - b[k] + REACH_MARGIN * (size + b[k].abs() + floor.abs()) >= floor
+        })
+        .collect();
+    let kc = (0..m)
+        .filter(|&j| {
+            let rhs = b[ns + 2 * j];
+            let (_, hi, size) = range(&cons[j].grad);
+            hi + REACH_MARGIN * (size + rhs.abs()) >= rhs
+        })
+        .collect();
+    (ks, kc)
 }
 
 /// The step LP's inequalities `A z <= b` in rows: each sample `k` (`grad
@@ -252,8 +377,9 @@ impl StepLp {
 /// its slack's sign (`-s_j <= 0`), then each variable's trust region
 /// (`d_i <= upper`, `-d_i <= lower`). Built by columns, each column's
 /// rows ascending: the matrix [`lp::solve_qp_refined`] makes of those rows
-/// (every entry kept, zeros too), without a vector a row.
-fn step_matrix(samples: &[Linearised], cons: &[Linearised], n: usize) -> lp::Columns {
+/// (every entry kept, zeros too), without a vector a row. `samples` and
+/// `cons` are the gradients.
+fn step_matrix(samples: &[&[f64]], cons: &[&[f64]], n: usize) -> lp::Columns {
     let (ns, m) = (samples.len(), cons.len());
     let rows = ns + 2 * m + 2 * n;
     let nnz = (ns + m) * n + 2 * n + ns + 2 * m;
@@ -263,11 +389,11 @@ fn step_matrix(samples: &[Linearised], cons: &[Linearised], n: usize) -> lp::Col
     for i in 0..n {
         for (k, a) in samples.iter().enumerate() {
             rowval.push(k);
-            nzval.push(a.grad[i]);
+            nzval.push(a[i]);
         }
         for (j, c) in cons.iter().enumerate() {
             rowval.push(ns + 2 * j);
-            nzval.push(c.grad[i]);
+            nzval.push(c[i]);
         }
         rowval.extend([ns + 2 * m + 2 * i, ns + 2 * m + 2 * i + 1]);
         nzval.extend([1.0, -1.0]);
@@ -285,16 +411,16 @@ fn step_matrix(samples: &[Linearised], cons: &[Linearised], n: usize) -> lp::Col
 }
 
 #[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
-fn step_lp(
-    samples: &[Linearised],
-    cons: &[Linearised],
+fn step_lp<'a>(
+    samples: &'a [Linearised],
+    cons: &'a [Linearised],
     x: &[f64],
     (lb, ub): (&[f64], &[f64]),
     radius: f64,
     mu: f64,
     scale: f64,
     s: &SlpSettings,
-) -> StepLp {
+) -> StepLp<'a> {
     let n = x.len();
     debug_assert!(samples.iter().chain(cons).all(|a| a.grad.len() == n));
     let m = cons.len();
@@ -322,13 +448,15 @@ fn step_lp(
         .map(|i| (i, i, pd[i]))
         .collect();
     StepLp {
-        nv,
+        samples,
+        cons,
+        n,
         q,
         p,
-        a: step_matrix(samples, cons, n),
         b,
         refine: s.step_refinement,
         tolerance: s.step_tolerance,
+        rows: s.step_rows,
     }
 }
 
@@ -585,7 +713,55 @@ mod tests {
         }
         assert_eq!(rows.len(), ns + 2 * m + 2 * n);
         let sorted = lp::Columns::from_rows_sorted(n + 1 + m, &rows);
-        assert!(step_matrix(&samples, &cons, n).same_bits(&sorted));
+        assert!(step_matrix(&grads(&samples), &grads(&cons), n).same_bits(&sorted));
+    }
+
+    // Truth: min t s.t. t >= d (f1), t >= -5 + d / 2 (f2), -3 + d <= 0
+    // (g1), -1/2 - d <= 0 (g2), |d| <= 1 has its optimum at d = t = -1/2
+    // (g2 active, the slacks 0) in closed form. In the box f2 is at most
+    // -4.5, below f1's least value -1, and g1 at most -2: both out of
+    // reach, so the attainable LP keeps f1 and g2 alone and has the same
+    // optimum, the left-out slack and multipliers 0.
+    #[test]
+    fn the_attainable_step_lp_drops_the_rows_out_of_reach_and_keeps_the_optimum() {
+        let samples = vec![lin("f1", 0.0, vec![1.0]), lin("f2", -5.0, vec![0.5])];
+        let cons = vec![lin("g1", -3.0, vec![1.0]), lin("g2", -0.5, vec![-1.0])];
+        let solve = |step_rows| {
+            let s = SlpSettings {
+                step_rows,
+                ..Default::default()
+            };
+            let lp_ = step_lp(
+                &samples,
+                &cons,
+                &[0.0],
+                (&[-10.0], &[10.0]),
+                1.0,
+                100.0,
+                1.0,
+                &s,
+            );
+            assert_eq!(attainable(&samples, &cons, 1, &lp_.b), (vec![0], vec![1]));
+            lp_.solve(&lp_.b).unwrap()
+        };
+        for rows in [StepRows::All, StepRows::Attainable] {
+            let sol = solve(rows);
+            assert_eq!(sol.x.len(), 4);
+            assert_eq!(sol.z.len(), 2 + 4 + 2);
+            assert!((sol.x[0] + 0.5).abs() < 1e-7, "{rows:?} {:?}", sol.x);
+            assert!((sol.x[1] + 0.5).abs() < 1e-7, "{rows:?} {:?}", sol.x);
+            assert!(
+                sol.x[2].abs() < 1e-7 && sol.x[3].abs() < 1e-7,
+                "{:?}",
+                sol.x
+            );
+        }
+        let sol = solve(StepRows::Attainable);
+        // f2's row, g1's two rows and g1's slack left out: exactly 0
+        assert_eq!(
+            (sol.z[1], sol.z[2], sol.z[3], sol.x[2]),
+            (0.0, 0.0, 0.0, 0.0)
+        );
     }
 
     // Truth: Charalambous-Conn problem 1 (CB2): min max(x1^2 + x2^4,
