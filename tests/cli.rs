@@ -1301,9 +1301,9 @@ fn close_pareto_budgets_are_refused_by_the_library_where_fronts_are_built() {
         )
     });
     let problem = samd_opt::Problem::from_file(&file).unwrap();
-    let err = samd_opt::study::Study::run(&problem, samd_opt::study::Plan::Pareto)
-        .err()
-        .expect("refused");
+    let Err(err) = samd_opt::study::Study::run(&problem, samd_opt::study::Plan::Pareto) else {
+        panic!("not refused")
+    };
     match &err {
         samd_opt::error::StudyError::Input(e) => {
             assert_eq!(e.key, "optimizer.pareto_power_w", "{err}");

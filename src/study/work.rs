@@ -256,6 +256,16 @@ mod tests {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
 
+    /// Work of a minute that checks its token every millisecond.
+    fn long(work: &Work) -> Result<(), StudyError> {
+        let t = std::time::Instant::now();
+        while t.elapsed() < std::time::Duration::from_secs(60) {
+            work.check()?;
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        Ok(())
+    }
+
     // Truth: an error stops its sibling at the sibling's next check, long
     // before the sibling's own end (a minute), on either side of the
     // join and through a nested one, and the error reported is the one
@@ -265,14 +275,6 @@ mod tests {
         use crate::error::AnalysisError;
         use std::time::{Duration, Instant};
         let real = || StudyError::Analysis(AnalysisError::MassNotPositive);
-        let long = |work: &Work| -> Result<(), StudyError> {
-            let t = Instant::now();
-            while t.elapsed() < Duration::from_secs(60) {
-                work.check()?;
-                std::thread::sleep(Duration::from_millis(1));
-            }
-            Ok(())
-        };
         let failing = |_: &Work| -> Result<(), StudyError> {
             std::thread::sleep(Duration::from_millis(20));
             Err(real())
@@ -309,14 +311,6 @@ mod tests {
     fn a_panic_stops_the_side_by_side_work_and_still_unwinds() {
         use std::panic::{catch_unwind, AssertUnwindSafe};
         use std::time::{Duration, Instant};
-        let long = |work: &Work| -> Result<(), StudyError> {
-            let t = Instant::now();
-            while t.elapsed() < Duration::from_secs(60) {
-                work.check()?;
-                std::thread::sleep(Duration::from_millis(1));
-            }
-            Ok(())
-        };
         let panicking = |_: &Work| -> Result<(), StudyError> {
             std::thread::sleep(Duration::from_millis(20));
             panic!("a bug on one side")
