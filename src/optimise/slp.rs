@@ -243,8 +243,10 @@ impl StepLp<'_> {
     /// The step LP with right-hand sides `b` (its own, or a second-order
     /// correction's), solved on every row or on those that can be active
     /// ([`StepRows`]). The solution has every variable and every row's
-    /// multiplier: a left-out constraint's slack and a left-out row's
-    /// multiplier are 0, their values at the full LP's optimum.
+    /// multiplier: a left-out constraint's slack and a left-out sample's
+    /// multiplier are 0, their values at the full LP's optimum; a left-out
+    /// constraint's two multipliers are given as 0 too (the slack sign's
+    /// is `mu` in the full LP: nothing reads them).
     fn solve(&self, b: &[f64]) -> Result<lp::Solution, lp::LpFailure> {
         let (n, ns, m) = (self.n, self.samples.len(), self.cons.len());
         let (ks, kc) = match self.rows {
@@ -359,14 +361,16 @@ fn attainable(
     let ks = (0..ns)
         .filter(|&k| {
             let (_, hi, size) = ranges[k];
-            hi - b[k] + REACH_MARGIN * (size + b[k].abs() + floor.abs()) >= floor
+            // written so that a row that is not finite is kept (the LP
+            // then fails as it would on every row)
+            !(hi - b[k] + REACH_MARGIN * (size + b[k].abs() + floor.abs()) < floor)
         })
         .collect();
     let kc = (0..m)
         .filter(|&j| {
             let rhs = b[ns + 2 * j];
             let (_, hi, size) = range(&cons[j].grad);
-            hi + REACH_MARGIN * (size + rhs.abs()) >= rhs
+            !(hi + REACH_MARGIN * (size + rhs.abs()) < rhs)
         })
         .collect();
     (ks, kc)

@@ -244,7 +244,8 @@ pub(super) fn run_tail(
 ) -> Result<TransientResult, StudyError> {
     let it = new(false)?;
     // the first instant kept: 0 is recorded by the start itself
-    let from = (it.steps() + 1).saturating_sub(keep);
+    // at least the last instant: a reader takes the history's end
+    let from = (it.steps() + 1).saturating_sub(keep.max(1));
     let to_end = |mut it: Integrator, from: usize| -> Result<TransientResult, StudyError> {
         loop {
             let step = it.state().step;
