@@ -256,6 +256,22 @@ mod tests {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
 
+    /// `f` on work under `cancel` (no store, silent), inside a pool of
+    /// `threads` threads.
+    fn in_pool(threads: usize, cancel: &Cancel, f: impl FnOnce(&Work) + Send) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let store = Store::none();
+        let work = Work {
+            store: &store,
+            cancel,
+            observer: &super::super::Silent,
+        };
+        pool.install(|| f(&work));
+    }
+
     /// Work of a minute that checks its token every millisecond.
     fn long(work: &Work) -> Result<(), StudyError> {
         let t = std::time::Instant::now();
@@ -279,18 +295,9 @@ mod tests {
             std::thread::sleep(Duration::from_millis(20));
             Err(real())
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(3)
-            .build()
-            .unwrap();
-        let (store, flag) = (Store::none(), Arc::new(AtomicBool::new(false)));
+        let flag = Arc::new(AtomicBool::new(false));
         let cancel = Cancel::from_flag(flag.clone());
-        let work = Work {
-            store: &store,
-            cancel: &cancel,
-            observer: &super::super::Silent,
-        };
-        pool.install(|| {
+        in_pool(3, &cancel, |work| {
             let t = Instant::now();
             assert_eq!(work.join(failing, long).unwrap_err(), real());
             assert_eq!(work.join(long, failing).unwrap_err(), real());
@@ -315,18 +322,8 @@ mod tests {
             std::thread::sleep(Duration::from_millis(20));
             panic!("a bug on one side")
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        let store = Store::none();
         let cancel = Cancel::from_flag(Arc::new(AtomicBool::new(false)));
-        let work = Work {
-            store: &store,
-            cancel: &cancel,
-            observer: &super::super::Silent,
-        };
-        pool.install(|| {
+        in_pool(2, &cancel, |work| {
             let t = Instant::now();
             let left = catch_unwind(AssertUnwindSafe(|| work.join(panicking, long)));
             let right = catch_unwind(AssertUnwindSafe(|| work.join(long, panicking)));
