@@ -295,6 +295,63 @@ unsafe fn row_op_avx(x: &mut [c64], l: c64, u: &[c64], op: RowOp) {
     }
 }
 
+/// `o[j] -= g[a] y_a[j]` for every `a` in turn and every `j <
+/// o.len()`, `y_a` row `a` of `ys` (`ld` apart) from entry `at` on: what
+/// [`sub_scaled`] of `g[a]` and `y_a` over `o` for each `a` in turn
+/// gives, to the bit (each entry's products and differences the same, in
+/// the same order, rounded once), with AVX (`avx`) two entries a step held
+/// in a register over every `a` instead of a row operation per term. The
+/// augmented solve's back substitution and the grid update's slot rows,
+/// whose rows of 3-6 entries made the kernels' set-up most of their cost.
+#[inline(always)]
+pub(crate) fn sub_products(avx: bool, o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize) {
+    let cols = o.len();
+    assert!(g.is_empty() || ys.len() >= (g.len() - 1) * ld + at + cols);
+    let mut j = 0;
+    #[cfg(target_arch = "x86_64")]
+    if avx {
+        // SAFETY: `avx` says the CPU has AVX; the assertion bounds the rows
+        unsafe { sub_products_avx(o, g, ys, ld, at) };
+        j = cols - cols % 2;
+    }
+    let _ = avx;
+    for j in j..cols {
+        for (a, &l) in g.iter().enumerate() {
+            RowOp::Sub.scalar(&mut o[j], l, ys[a * ld + at + j]);
+        }
+    }
+}
+
+/// [`sub_products`]' pairs of entries, each product as [`row_op_avx`]
+/// makes it. The caller asserts that every `y_a` holds `o.len()` entries.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn sub_products_avx(o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize) {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
+    };
+    let pairs = o.len() / 2;
+    let (op, yp) = (o.as_mut_ptr().cast::<f64>(), ys.as_ptr().cast::<f64>());
+    for k in 0..pairs {
+        // SAFETY: entries 2k and 2k + 1 of `o` and of each `y_a` are
+        // inside their slices (the caller's assertion)
+        unsafe {
+            let mut s = _mm256_loadu_pd(op.add(4 * k));
+            for (a, l) in g.iter().enumerate() {
+                let u = _mm256_loadu_pd(yp.add(2 * (a * ld + at) + 4 * k));
+                let prod = _mm256_addsub_pd(
+                    _mm256_mul_pd(_mm256_set1_pd(l.re), u),
+                    _mm256_mul_pd(_mm256_set1_pd(l.im), _mm256_permute_pd(u, 0b0101)),
+                );
+                s = _mm256_sub_pd(s, prod);
+            }
+            _mm256_storeu_pd(op.add(4 * k), s);
+        }
+    }
+}
+
 /// Solve `A X = B` in place for a matrix with `kl` sub- and `ku`
 /// super-diagonals, stored row-major and dense in `a` (n x n); `b` is
 /// n x nrhs row-major. Returns the ratio of the smallest to the largest
@@ -458,9 +515,7 @@ fn solve_augmented_body(avx: bool, a: &mut [c64], n: usize, nrhs: usize) -> f64 
         let (upper, lower) = a.split_at_mut((k + 1) * ld);
         let (row, bk) = upper[k * ld + k + 1..].split_at_mut(n - k - 1);
         // each right-hand side's sum runs over j ascending, as one by one
-        for (&u, bj) in row.iter().zip(lower.chunks_exact(ld)) {
-            sub_scaled(avx, bk, u, &bj[n..]);
-        }
+        sub_products(avx, bk, row, lower, ld, n);
         for s in bk.iter_mut() {
             *s *= inv;
         }
@@ -563,6 +618,37 @@ mod tests {
             }
         }
         assert!(checked >= 400);
+    }
+
+    /// Truth: IEEE arithmetic, the row kernel applied once per term
+    /// ([`sub_scaled`] without AVX, the written-out complex operations).
+    /// Holding each pair of entries in a register over every term gives
+    /// the same bits, for even and odd row lengths, signed zeros, tiny and
+    /// huge parts, with AVX and without; no term leaves `o` as it was.
+    #[test]
+    fn products_held_in_registers_are_the_row_kernel_s_bits() {
+        const P: [f64; 10] = [
+            0.0, -0.0, 1.5, -2.75, 3.0e-300, -4.0e150, 1.0e-8, -7.0e10, 1.0, 0.3,
+        ];
+        let part = |k: usize| P[(k * 7 + k / 10) % P.len()];
+        let c = c64::new;
+        for (terms, cols) in [(0, 3), (1, 1), (2, 2), (4, 6), (4, 7), (3, 9), (11, 4)] {
+            let (ld, at) = (terms + cols + 1, terms);
+            let ys: Vec<c64> = (0..terms.max(1) * ld)
+                .map(|k| c(part(k), part(5 * k + 2)))
+                .collect();
+            let g: Vec<c64> = (0..terms).map(|a| c(part(a + 4), part(a + 9))).collect();
+            let x: Vec<c64> = (0..cols).map(|j| c(part(j + 6), part(2 * j))).collect();
+            let mut want = x.clone();
+            for (a, &l) in g.iter().enumerate() {
+                sub_scaled(false, &mut want, l, &ys[a * ld + at..]);
+            }
+            for avx in [false, has_avx()] {
+                let mut got = x.clone();
+                sub_products(avx, &mut got, &g, &ys, ld, at);
+                assert_eq!(bits(&got), bits(&want), "{terms} terms, {cols} columns");
+            }
+        }
     }
 
     // Truth: faer's dense LU on the same banded system (random, seeded),

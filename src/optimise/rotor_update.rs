@@ -106,13 +106,90 @@ impl Pattern {
     /// cancellation round to `+0`), and `s + (+-0)` is `s` for every `s`
     /// that is not `-0`.
     #[inline(always)]
-    fn times(&self, v: &[c64], dd: &[c64], out: &mut Vec<c64>) {
-        for w in self.starts.windows(2) {
+    fn times(&self, v: &[c64], dd: &[c64], out: &mut [c64]) {
+        for (w, o) in self.starts.windows(2).zip(out) {
             let mut acc = ZERO;
             for (&a, &d) in self.rows[w[0]..w[1]].iter().zip(&dd[w[0]..w[1]]) {
                 acc += v[a] * d;
             }
-            out.push(acc);
+            *o = acc;
+        }
+    }
+
+    /// [`Pattern::times`] of every row `rows(r)` (r < count) into `out`
+    /// (`out[r * n + b]`): with AVX (`avx`) two rows a step, one in each
+    /// half of the registers, each half the one-row loop's products and
+    /// sums in its order (`acc + d v` with `d v = (d.re v.re - d.im v.im,
+    /// d.im v.re + d.re v.im)`, each rounded once, never fused), so the
+    /// same bits; an odd last row by the one-row loop. The update's `W_U D`
+    /// rows, a quarter of its instructions one row and one entry at a time.
+    #[inline(always)]
+    fn times_rows<'v>(
+        &self,
+        avx: bool,
+        count: usize,
+        rows: impl Fn(usize) -> &'v [c64],
+        dd: &[c64],
+        out: &mut [c64],
+    ) {
+        let n = self.starts.len() - 1;
+        let mut r = 0;
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            while r + 1 < count {
+                let (o0, o1) = out[r * n..(r + 2) * n].split_at_mut(n);
+                // SAFETY: `avx` says the CPU has AVX
+                unsafe { self.times_two_avx(rows(r), rows(r + 1), dd, o0, o1) };
+                r += 2;
+            }
+        }
+        let _ = avx;
+        for r in r..count {
+            self.times(rows(r), dd, &mut out[r * n..(r + 1) * n]);
+        }
+    }
+
+    /// [`Pattern::times`] of `v0` into `o0` and of `v1` into `o1` at once.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn times_two_avx(
+        &self,
+        v0: &[c64],
+        v1: &[c64],
+        dd: &[c64],
+        o0: &mut [c64],
+        o1: &mut [c64],
+    ) {
+        use std::arch::x86_64::{
+            _mm256_add_pd, _mm256_addsub_pd, _mm256_castpd128_pd256, _mm256_castpd256_pd128,
+            _mm256_extractf128_pd, _mm256_insertf128_pd, _mm256_movedup_pd, _mm256_mul_pd,
+            _mm256_permute_pd, _mm256_setzero_pd, _mm_loadu_pd, _mm_storeu_pd,
+        };
+        for (w, (o0, o1)) in self.starts.windows(2).zip(o0.iter_mut().zip(o1.iter_mut())) {
+            let mut acc = _mm256_setzero_pd();
+            for (&a, dd) in self.rows[w[0]..w[1]].iter().zip(&dd[w[0]..w[1]]) {
+                let (x0, x1) = (&v0[a], &v1[a]);
+                // SAFETY: each pointer is one c64, `repr(C)` (re, im)
+                unsafe {
+                    let lo = _mm_loadu_pd((x0 as *const c64).cast::<f64>());
+                    let hi = _mm_loadu_pd((x1 as *const c64).cast::<f64>());
+                    let v = _mm256_insertf128_pd(_mm256_castpd128_pd256(lo), hi, 1);
+                    let dl = _mm_loadu_pd((dd as *const c64).cast::<f64>());
+                    let d = _mm256_insertf128_pd(_mm256_castpd128_pd256(dl), dl, 1);
+                    // `d v`: d [v.re, v.re] then, swapped, d [v.im, v.im]
+                    let prod = _mm256_addsub_pd(
+                        _mm256_mul_pd(d, _mm256_movedup_pd(v)),
+                        _mm256_mul_pd(_mm256_permute_pd(d, 0b0101), _mm256_permute_pd(v, 0b1111)),
+                    );
+                    acc = _mm256_add_pd(acc, prod);
+                }
+            }
+            // SAFETY: each pointer is one c64
+            unsafe {
+                _mm_storeu_pd((o0 as *mut c64).cast(), _mm256_castpd256_pd128(acc));
+                _mm_storeu_pd((o1 as *mut c64).cast(), _mm256_extractf128_pd(acc, 1));
+            }
         }
     }
 }
@@ -433,9 +510,9 @@ impl RotorBasis {
         // output's responses to the update DOFs' unit loads (finite: the
         // solves check); M = I + G at the update rows
         sc.g.clear();
-        for v in values {
-            p.times(&v[ext + nk..ext + nk + n], &sc.dd, &mut sc.g);
-        }
+        sc.g.resize(values.len() * n, ZERO);
+        let w_u = |r: usize| &values[r][ext + nk..ext + nk + n];
+        p.times_rows(avx, values.len(), w_u, &sc.dd, &mut sc.g);
         // `[M | Y]` as one augmented matrix, the update rows' load columns
         // beside M: the separate solve's bits with one row operation a row
         // instead of two ([`banded::solve_augmented_in_place`])
@@ -457,10 +534,7 @@ impl RotorBasis {
         sc.o.resize(cols, ZERO);
         for r in 0..slots {
             sc.o.copy_from_slice(&x[r * cols..(r + 1) * cols]);
-            let ys = sc.m.chunks_exact(ld.max(1)).map(|row| &row[n..]);
-            for (&ga, ya) in g[r * n..(r + 1) * n].iter().zip(ys) {
-                banded::sub_scaled(avx, &mut sc.o, ga, ya);
-            }
+            banded::sub_products(avx, &mut sc.o, &g[r * n..(r + 1) * n], &sc.m, ld, n);
             x0.push(&sc.o[..nc]);
             wd.push(&sc.o[nc..]);
         }
@@ -562,7 +636,7 @@ mod tests {
                             c(r, m)
                         })
                         .collect();
-                    let mut got = Vec::new();
+                    let mut got = vec![ZERO; n];
                     pattern.times(&v, &dd, &mut got);
                     assert_eq!(bits(&got), bits(&dense_times(n, &v, &d)), "v = {v:?}");
                     checked += 1;
@@ -571,10 +645,70 @@ mod tests {
         }
         // with v[0] = v[1] column 2's two terms cancel exactly
         let v = vec![c(1.0, 2.0), c(1.0, 2.0), ZERO, c(-0.0, -0.0), c(3.0, -0.0)];
-        let mut got = Vec::new();
+        let mut got = vec![ZERO; n];
         pattern.times(&v, &dd, &mut got);
         assert_eq!(got[2], ZERO);
         assert_eq!(bits(&got), bits(&dense_times(n, &v, &d)));
         assert_eq!(checked, 512);
+    }
+
+    /// A deterministic spread of parts: signed zeros, tiny, huge and
+    /// ordinary magnitudes of both signs.
+    fn part(k: usize) -> f64 {
+        const P: [f64; 10] = [
+            0.0, -0.0, 1.5, -2.75, 3.0e-300, -4.0e150, 1.0e-8, -7.0e10, 1.0, 0.3,
+        ];
+        P[(k * 7 + k / 10) % P.len()]
+    }
+
+    /// Truth: IEEE arithmetic, the one-row loop ([`Pattern::times`],
+    /// checked above against the dense sum). The two-rows-a-step AVX
+    /// kernel gives every row's bits, for even and odd numbers of rows,
+    /// with AVX and without.
+    #[test]
+    fn two_rows_a_step_are_the_one_row_loop_s_bits() {
+        let n = 5;
+        let c = c64::new;
+        let mut d = vec![ZERO; n * n];
+        for (e, a, b) in [
+            (0, 2, 0),
+            (1, 0, 2),
+            (2, 1, 2),
+            (3, 4, 2),
+            (4, 3, 3),
+            (5, 0, 4),
+        ] {
+            d[a * n + b] = c(part(e + 3), part(2 * e + 1));
+        }
+        for a in 0..n {
+            d[a * n + 4] = c(part(a + 11), -0.25);
+        }
+        let pattern = Pattern::of(n, &[d.clone()]);
+        let dd: Vec<c64> = (0..n)
+            .flat_map(|b| {
+                pattern.rows[pattern.starts[b]..pattern.starts[b + 1]]
+                    .iter()
+                    .map(move |&a| a * n + b)
+            })
+            .map(|e| d[e])
+            .collect();
+        for count in [1, 2, 3, 6, 7] {
+            let rows: Vec<Vec<c64>> = (0..count)
+                .map(|r| {
+                    (0..n)
+                        .map(|a| c(part(r * n + a), part(3 * r + a + 5)))
+                        .collect()
+                })
+                .collect();
+            let mut want = vec![ZERO; count * n];
+            for (r, v) in rows.iter().enumerate() {
+                pattern.times(v, &dd, &mut want[r * n..(r + 1) * n]);
+            }
+            for avx in [false, banded::has_avx()] {
+                let mut got = vec![c(9.0, 9.0); count * n];
+                pattern.times_rows(avx, count, |r| &rows[r], &dd, &mut got);
+                assert_eq!(bits(&got), bits(&want), "{count} rows, avx {avx}");
+            }
+        }
     }
 }
