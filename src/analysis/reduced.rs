@@ -405,7 +405,7 @@ fn orthonormal_rows(avx: bool, n: usize, nrhs: usize, solutions: &[&[c64]]) -> V
             let before = norm(&x);
             for _ in 0..2 {
                 for q in &basis {
-                    let d: c64 = q.iter().zip(&x).map(|(a, b)| a.conj() * b).sum();
+                    let d = conj_dot(avx, q, &x);
                     banded::sub_scaled(avx, &mut x, d, q);
                 }
             }
@@ -415,8 +415,70 @@ fn orthonormal_rows(avx: bool, n: usize, nrhs: usize, solutions: &[&[c64]]) -> V
             }
         }
     }
-    let m = basis.len();
-    (0..n * m).map(|e| basis[e % m][e / m]).collect()
+    // row by row, each row the basis vectors' entries
+    let mut v = Vec::with_capacity(n * basis.len());
+    for r in 0..n {
+        v.extend(basis.iter().map(|q| q[r]));
+    }
+    v
+}
+
+/// `sum_i conj(q_i) x_i` over the shorter slice, as `Iterator::sum` of
+/// the products gives it: from zero, one term at a time in order, each
+/// product `conj(q) x = (q.re x.re - (-q.im) x.im, q.re x.im + (-q.im)
+/// x.re)` rounded as the complex operations round it. With AVX (`avx`)
+/// the products two at a time (the sum still term by term): the same
+/// bits. The Gram-Schmidt's dot products, half of a reduced model's own
+/// instructions entry by entry.
+#[inline(always)]
+fn conj_dot(avx: bool, q: &[c64], x: &[c64]) -> c64 {
+    let n = q.len().min(x.len());
+    let mut acc = ZERO;
+    let mut i = 0;
+    #[cfg(target_arch = "x86_64")]
+    if avx {
+        // SAFETY: `avx` says the CPU has AVX
+        acc = unsafe { conj_dot_avx(&q[..n], &x[..n]) };
+        i = n - n % 2;
+    }
+    let _ = avx;
+    for (a, b) in q[i..n].iter().zip(&x[i..n]) {
+        acc += a.conj() * b;
+    }
+    acc
+}
+
+/// [`conj_dot`]'s pairs of terms (slices of one length).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn conj_dot_avx(q: &[c64], x: &[c64]) -> c64 {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_castpd256_pd128, _mm256_extractf128_pd, _mm256_loadu_pd,
+        _mm256_movedup_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd, _mm256_xor_pd,
+        _mm_add_pd, _mm_setzero_pd, _mm_storeu_pd,
+    };
+    assert_eq!(q.len(), x.len());
+    let (qp, xp) = (q.as_ptr().cast::<f64>(), x.as_ptr().cast::<f64>());
+    let sign = _mm256_set1_pd(-0.0);
+    let mut acc = _mm_setzero_pd();
+    for k in 0..q.len() / 2 {
+        // SAFETY: entries 2k and 2k + 1 of both slices
+        unsafe {
+            let a = _mm256_loadu_pd(qp.add(4 * k));
+            let b = _mm256_loadu_pd(xp.add(4 * k));
+            // `conj(a) b`: a.re [b.re, b.im], then -a.im [b.im, b.re]
+            let re = _mm256_mul_pd(_mm256_movedup_pd(a), b);
+            let minus_im = _mm256_xor_pd(_mm256_permute_pd(a, 0b1111), sign);
+            let prod = _mm256_addsub_pd(re, _mm256_mul_pd(minus_im, _mm256_permute_pd(b, 0b0101)));
+            acc = _mm_add_pd(acc, _mm256_castpd256_pd128(prod));
+            acc = _mm_add_pd(acc, _mm256_extractf128_pd(prod, 1));
+        }
+    }
+    let mut out = [0.0; 2];
+    // SAFETY: two f64
+    unsafe { _mm_storeu_pd(out.as_mut_ptr(), acc) };
+    c64::new(out[0], out[1])
 }
 
 fn norm(x: &[c64]) -> f64 {
@@ -442,6 +504,35 @@ mod tests {
 
     fn bits(v: &[c64]) -> Vec<(u64, u64)> {
         v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
+    /// Truth: IEEE arithmetic, `Iterator::sum` of the complex products
+    /// `conj(q) x` (what the Gram-Schmidt summed before). The products two
+    /// at a time with AVX, and without, give the same bits, for odd and
+    /// even lengths, signed zeros, tiny and huge parts, and slices of
+    /// unequal length (the shorter one's terms).
+    #[test]
+    fn the_conjugate_dot_product_is_the_iterator_sum_to_the_bit() {
+        let parts = [
+            1.5, -2.25, 0.0, -0.0, 3.0e-300, -7.0e10, 1.0e-17, -1.0, 4.0e150,
+        ];
+        let entry = |k: usize, s: usize| {
+            c64::new(
+                parts[(k + s) % parts.len()],
+                parts[(5 * k + s + 2) % parts.len()],
+            )
+        };
+        for (nq, nx) in [(0, 0), (1, 1), (2, 2), (7, 7), (28, 28), (5, 9), (12, 3)] {
+            for s in 0..parts.len() {
+                let q: Vec<c64> = (0..nq).map(|k| entry(k, s)).collect();
+                let x: Vec<c64> = (0..nx).map(|k| entry(k + 3, 2 * s + 1)).collect();
+                let want: c64 = q.iter().zip(&x).map(|(a, b)| a.conj() * b).sum();
+                for avx in [false, banded::has_avx()] {
+                    let got = conj_dot(avx, &q, &x);
+                    assert_eq!(bits(&[got]), bits(&[want]), "{nq}, {nx}, {s}, avx {avx}");
+                }
+            }
+        }
     }
 
     /// Truth: IEEE arithmetic, each part `(x + y w) + z w^2` as the solve
