@@ -444,7 +444,7 @@ impl RotorBasis {
     }
 
     /// [`RotorBasis::update_with`] compiled for AVX, the row kernels
-    /// ([`banded::add_scaled_times`], [`banded::sub_scaled`]) inlined: the
+    /// ([`banded::add_scaled_times`], [`banded::sub_products`]) inlined: the
     /// same operations in the same order, never fused, so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
@@ -590,6 +590,17 @@ mod tests {
             .collect()
     }
 
+    /// The entries of `d` (n x n, row-major) on `pattern`, in its order.
+    fn entries(pattern: &Pattern, n: usize, d: &[c64]) -> Vec<c64> {
+        (0..n)
+            .flat_map(|b| {
+                pattern.rows[pattern.starts[b]..pattern.starts[b + 1]]
+                    .iter()
+                    .map(move |&a| d[a * n + b])
+            })
+            .collect()
+    }
+
     fn bits(v: &[c64]) -> Vec<(u64, u64)> {
         v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
     }
@@ -617,14 +628,7 @@ mod tests {
         }
         let pattern = Pattern::of(n, &[d.clone()]);
         assert_eq!(pattern.starts, vec![0, 1, 1, 3, 3, 8]);
-        let dd: Vec<c64> = (0..n)
-            .flat_map(|b| {
-                pattern.rows[pattern.starts[b]..pattern.starts[b + 1]]
-                    .iter()
-                    .map(move |&a| a * n + b)
-            })
-            .map(|e| d[e])
-            .collect();
+        let dd = entries(&pattern, n, &d);
         let mut checked = 0;
         for i in 0..values.len() {
             for j in 0..values.len() {
@@ -684,14 +688,7 @@ mod tests {
             d[a * n + 4] = c(part(a + 11), -0.25);
         }
         let pattern = Pattern::of(n, &[d.clone()]);
-        let dd: Vec<c64> = (0..n)
-            .flat_map(|b| {
-                pattern.rows[pattern.starts[b]..pattern.starts[b + 1]]
-                    .iter()
-                    .map(move |&a| a * n + b)
-            })
-            .map(|e| d[e])
-            .collect();
+        let dd = entries(&pattern, n, &d);
         for count in [1, 2, 3, 6, 7] {
             let rows: Vec<Vec<c64>> = (0..count)
                 .map(|r| {
