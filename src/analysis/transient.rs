@@ -46,7 +46,9 @@ pub enum SpeedProfile {
 }
 
 impl SpeedProfile {
-    /// Speed (rad/s) and acceleration (rad/s^2) at `t`.
+    /// Speed (rad/s) and acceleration (rad/s^2) at `t`. Inlined where a
+    /// step asks for it (a few times a step), the table's search apart.
+    #[inline(always)]
     pub fn speed(&self, t: f64) -> (f64, f64) {
         match self {
             SpeedProfile::Constant(w) => (*w, 0.0),
@@ -58,19 +60,7 @@ impl SpeedProfile {
                     (from + a * t, a)
                 }
             }
-            SpeedProfile::Table(v) => {
-                let k = v.iter().position(|p| p.0 > t).unwrap_or(v.len());
-                if k == 0 {
-                    (v[0].1, 0.0)
-                } else if k == v.len() {
-                    (v[v.len() - 1].1, 0.0)
-                } else {
-                    let (t0, w0) = v[k - 1];
-                    let (t1, w1) = v[k];
-                    let a = (w1 - w0) / (t1 - t0);
-                    (w0 + a * (t - t0), a)
-                }
-            }
+            SpeedProfile::Table(v) => table_speed(v, t),
         }
     }
 
@@ -108,7 +98,9 @@ impl SpeedProfile {
         total
     }
 
-    /// Shaft angle (rad) at `t`: the integral of the speed.
+    /// Shaft angle (rad) at `t`: the integral of the speed. Inlined as
+    /// [`SpeedProfile::speed`] is.
+    #[inline(always)]
     pub fn angle(&self, t: f64) -> f64 {
         match self {
             SpeedProfile::Constant(w) => w * t,
@@ -116,25 +108,45 @@ impl SpeedProfile {
                 let tr = t.min(*duration);
                 from * tr + 0.5 * (to - from) / duration * tr * tr + to * (t - tr)
             }
-            SpeedProfile::Table(v) => {
-                let mut phi = 0.0;
-                let mut prev = (0.0f64.min(v[0].0), v[0].1);
-                for &(ti, wi) in v.iter() {
-                    let t1 = ti.min(t);
-                    if t1 > prev.0 {
-                        let (wa, _) = self.speed(prev.0);
-                        let (wb, _) = self.speed(t1);
-                        phi += 0.5 * (wa + wb) * (t1 - prev.0);
-                    }
-                    if ti >= t {
-                        return phi;
-                    }
-                    prev = (ti, wi);
-                }
-                phi + v[v.len() - 1].1 * (t - prev.0).max(0.0)
-            }
+            SpeedProfile::Table(v) => table_angle(v, t),
         }
     }
+}
+
+/// [`SpeedProfile::speed`] of a table.
+#[inline(never)]
+fn table_speed(v: &[(f64, f64)], t: f64) -> (f64, f64) {
+    let k = v.iter().position(|p| p.0 > t).unwrap_or(v.len());
+    if k == 0 {
+        (v[0].1, 0.0)
+    } else if k == v.len() {
+        (v[v.len() - 1].1, 0.0)
+    } else {
+        let (t0, w0) = v[k - 1];
+        let (t1, w1) = v[k];
+        let a = (w1 - w0) / (t1 - t0);
+        (w0 + a * (t - t0), a)
+    }
+}
+
+/// [`SpeedProfile::angle`] of a table.
+#[inline(never)]
+fn table_angle(v: &[(f64, f64)], t: f64) -> f64 {
+    let mut phi = 0.0;
+    let mut prev = (0.0f64.min(v[0].0), v[0].1);
+    for &(ti, wi) in v.iter() {
+        let t1 = ti.min(t);
+        if t1 > prev.0 {
+            let (wa, _) = table_speed(v, prev.0);
+            let (wb, _) = table_speed(v, t1);
+            phi += 0.5 * (wa + wb) * (t1 - prev.0);
+        }
+        if ti >= t {
+            return phi;
+        }
+        prev = (ti, wi);
+    }
+    phi + v[v.len() - 1].1 * (t - prev.0).max(0.0)
 }
 
 /// The integration scheme.
@@ -459,6 +471,11 @@ struct Dynamics {
     g_cols: Vec<usize>,
     /// [`Dynamics::g_cols`] as runs of consecutive columns, `(first, length)`.
     g_runs: Vec<(usize, usize)>,
+    /// Per limit of [`Dynamics::limit_reached`] (the dampers', then the
+    /// ball bearings'), its coordinates' x (the shaft's and the outer
+    /// race's for a bearing) and the square of its radius within which
+    /// [`certainly_within`] holds ([`Dynamics::within_limits`]).
+    limit_checks: Vec<(usize, Option<usize>, f64)>,
 }
 
 /// Column `j` of `a` as a slice.
@@ -763,7 +780,7 @@ impl Dynamics {
         let g_cols: Vec<usize> = (0..g.ncols())
             .filter(|&j| (0..g.nrows()).any(|i| g[(i, j)] != 0.0))
             .collect();
-        Ok(Dynamics {
+        let mut sys = Dynamics {
             g_runs: runs_of(&g_cols),
             nz,
             g_cols,
@@ -782,6 +799,48 @@ impl Dynamics {
             disks,
             cage_start_rad: settings.cage_start_rad,
             impedances: impedances(dampers),
+            limit_checks: Vec::new(),
+        };
+        sys.limit_checks = sys.limit_checks();
+        Ok(sys)
+    }
+
+    /// [`Dynamics::limit_checks`]: each limit's radius `r` (a damper's air
+    /// gap, a bearing's clearance and Hertz range) as `certainly_within`
+    /// squares it, `(r (1 - 1e-12))^2`, or minus infinity where it holds
+    /// nowhere (`r` not above 1e-100).
+    fn limit_checks(&self) -> Vec<(usize, Option<usize>, f64)> {
+        let squared = |r: f64| {
+            let inner = r * (1.0 - 1e-12);
+            if r > 1e-100 {
+                inner * inner
+            } else {
+                f64::NEG_INFINITY
+            }
+        };
+        let supports = (self.dampers.iter().zip(&self.sdofs))
+            .map(|(d, &x)| (x, None, squared(d.design.gap_m)));
+        let balls = self.balls.iter().map(|ball| {
+            let b = ball.law;
+            let ball_d = b.outer_race_radius_m - b.inner_race_radius_m;
+            let (a, s) = self.ball_dofs(ball);
+            (a, s, squared(b.clearance_m + MAX_CONTACT_STRAIN * ball_d))
+        });
+        supports.chain(balls).collect()
+    }
+
+    /// Whether `q` is within every limit by [`certainly_within`]'s test
+    /// (the same sums and squares as [`Dynamics::limit_reached`]'s, the
+    /// radii squared once): then that finds no limit.
+    #[inline(always)]
+    fn within_limits(&self, q: &[f64]) -> bool {
+        self.limit_checks.iter().all(|&(a, s, r2)| {
+            let (mut x, mut y) = (q[a], q[a + 1]);
+            if let Some(s) = s {
+                x -= q[s];
+                y -= q[s + 1];
+            }
+            x * x + y * y < r2
         })
     }
 
@@ -1251,10 +1310,13 @@ fn same_bits(a: &Mat<f64>, b: &Mat<f64>) -> bool {
     a.nrows() == b.nrows()
         && a.ncols() == b.ncols()
         && (0..a.ncols()).all(|j| {
-            column(a, j)
+            // the differing bits of a column at once (no exit at the first
+            // entry, so that the loop vectorises)
+            let diff = column(a, j)
                 .iter()
                 .zip(column(b, j))
-                .all(|(x, y)| x.to_bits() == y.to_bits())
+                .fold(0u64, |d, (x, y)| d | (x.to_bits() ^ y.to_bits()));
+            diff == 0
         })
 }
 
@@ -2227,6 +2289,7 @@ impl Integrator {
         if fits {
             self.sys.dampers = dampers.to_vec();
             self.sys.impedances = impedances(dampers);
+            self.sys.limit_checks = self.sys.limit_checks();
         }
         fits
     }
@@ -2278,8 +2341,9 @@ impl Integrator {
             c += 2;
         }
         for ((d, &x), dm) in sys.sdofs.iter().enumerate().zip(&sys.dampers) {
-            // total damper force on the support: -(k_m u + f)
-            let k_m = dm.site.impedance_at_speed(&dm.design, w).k_m_n_per_m;
+            // total damper force on the support: -(k_m u + f); k_m is the
+            // design's, on or off (`impedance_at_speed`'s without the rest)
+            let k_m = dm.design.k_m_n_per_m;
             hist.values[c].push(-(k_m * q[x] + f[2 * d]));
             hist.values[c + 1].push(-(k_m * q[x + 1] + f[2 * d + 1]));
             c += 2;
@@ -2342,8 +2406,21 @@ impl Integrator {
         self.stop_with(t, self.largest_displacement())
     }
 
-    /// The same with the largest displacement known.
+    /// The same with the largest displacement known, or a bound of it
+    /// ([`Integrator::largest_displacement_or_bound`]): at a step, where
+    /// the state is certainly within every limit, by a test inlined into
+    /// the step; else [`Integrator::stop_checked`].
+    #[inline(always)]
     fn stop_with(&self, t: f64, worst: f64) -> Option<Stop> {
+        if !(worst > self.settings.divergence_m) && self.sys.within_limits(&self.state.q) {
+            return None;
+        }
+        self.stop_checked(t, worst)
+    }
+
+    /// [`Integrator::stop_with`]'s limits one by one.
+    #[inline(never)]
+    fn stop_checked(&self, t: f64, worst: f64) -> Option<Stop> {
         let limit = if worst > self.settings.divergence_m {
             Some(Limit::Diverged {
                 displacement_m: worst,
@@ -2392,11 +2469,16 @@ impl Integrator {
         for i in 0..n {
             qt[i] = q[i] + tau * v[i] + 0.5 * tau * tau * a[i];
         }
-        alpha.clear();
-        alpha.extend(par.iter().map(|p| 0.5 * tau * p.1));
+        // written in place, as `em_step`'s (an `extend` was a call of its own)
+        alpha.resize(par.len(), 0.0);
+        for (a, p) in alpha.iter_mut().zip(&par) {
+            *a = 0.5 * tau * p.1;
+        }
         let scale = largest_abs(&self.scratch.qt).max(1e-9);
-        kd.clear();
-        kd.extend((0..par.len()).map(|d| alpha[d] * par[d].0 / (1.0 + alpha[d])));
+        kd.resize(par.len(), 0.0);
+        for ((k, a), p) in kd.iter_mut().zip(&alpha).zip(&par) {
+            *k = a * p.0 / (1.0 + a);
+        }
         let refactor = self.needs_factorisation(&kd, w_t);
         if refactor || !self.structure.lazy_gyro {
             self.linear_part(w_t);
@@ -3346,10 +3428,23 @@ mod tests {
     /// Newton iterations.
     fn full_run(
         constant_rad_s: Option<f64>,
-        (linear_bearings, scheme): (bool, Option<Scheme>),
+        model: (bool, Option<Scheme>),
         duration_s: f64,
         dense: bool,
     ) -> (Vec<f64>, usize, usize) {
+        let mut it = full_integrator(constant_rad_s, model, duration_s);
+        it.structure.dense_full = dense;
+        while it.step().unwrap() == Status::Running {}
+        let r = it.finish();
+        (r.last.q, r.steps_taken, r.newton_iterations)
+    }
+
+    /// [`full_run`]'s integrator, before its first step.
+    fn full_integrator(
+        constant_rad_s: Option<f64>,
+        (linear_bearings, scheme): (bool, Option<Scheme>),
+        duration_s: f64,
+    ) -> Integrator {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
         let p = crate::input::Problem::from_file(&path).unwrap();
         let g = p.analysis.gravity_m_per_s2;
@@ -3389,11 +3484,7 @@ mod tests {
             f: vec![0.0; 2 * hand.len()],
         };
         let case = p.cases.iter().find(|c| c.name == "static").unwrap();
-        let mut it = Integrator::new(&lin.model, &hand, case, &profile, &start, &settings).unwrap();
-        it.structure.dense_full = dense;
-        while it.step().unwrap() == Status::Running {}
-        let r = it.finish();
-        (r.last.q, r.steps_taken, r.newton_iterations)
+        Integrator::new(&lin.model, &hand, case, &profile, &start, &settings).unwrap()
     }
 
     /// The run-up and a constant-speed run (3558 rpm) of [`full_run`],
@@ -3416,6 +3507,70 @@ mod tests {
                 (d, scale, steps)
             })
             .collect()
+    }
+
+    // Truth: the physical limits as MODEL.md states them, written out: a
+    // damper's support orbit `hypot(x, y)` at or beyond its air gap, a ball
+    // bearing's eccentricity (shaft less outer race) less its clearance
+    // beyond MAX_CONTACT_STRAIN of the ball diameter. The step's stop test,
+    // which asks no limit one by one where the state is certainly within
+    // them all, stops exactly where these find a limit, with the same
+    // limit first, over states swept across every limit.
+    #[test]
+    fn the_stop_test_finds_the_limits_written_out() {
+        let mut it = full_integrator(None, (false, None), 0.01);
+        let checks = it.sys.limit_checks.clone();
+        assert_eq!(checks.len(), 4, "two dampers, two ball bearings");
+        // every coordinate a limit reads, and the largest limit's radius
+        let dofs: Vec<usize> = (checks.iter())
+            .flat_map(|&(a, s, _)| std::iter::once(a).chain(s))
+            .flat_map(|x| [x, x + 1])
+            .collect();
+        let reach = checks.iter().map(|c| c.2.sqrt()).fold(0.0, f64::max);
+        let sys = it.sys.clone();
+        let written_out = |q: &[f64]| -> Option<&'static str> {
+            for (d, &x) in sys.dampers.iter().zip(&sys.sdofs) {
+                if q[x].hypot(q[x + 1]) >= d.design.gap_m {
+                    return Some("air gap");
+                }
+            }
+            for ball in &sys.balls {
+                let b = ball.law;
+                let (ox, oy) = ball.outer.map_or((0.0, 0.0), |o| (q[o], q[o + 1]));
+                let e = (q[ball.shaft] - ox).hypot(q[ball.shaft + 1] - oy);
+                let ball_d = b.outer_race_radius_m - b.inner_race_radius_m;
+                if e - b.clearance_m > MAX_CONTACT_STRAIN * ball_d {
+                    return Some("Hertz");
+                }
+            }
+            None
+        };
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let (mut stops, n) = ([0usize; 2], it.state.q.len());
+        for k in 0..6000 {
+            let mut q = vec![0.0; n];
+            for &i in &dofs {
+                // swept from rest to beyond every limit
+                q[i] = 2.0 * reach * (k as f64 / 6000.0) * next();
+            }
+            it.state.q = q;
+            let stop = it.stop_with(0.0, largest_abs(&it.state.q));
+            let kind = stop.map(|s| match s.limit {
+                Limit::AirGap { .. } => "air gap",
+                Limit::Hertz { .. } => "Hertz",
+                Limit::Diverged { .. } => "diverged",
+            });
+            assert_eq!(kind, written_out(&it.state.q), "state {k}");
+            stops[kind.is_some() as usize] += 1;
+        }
+        // the sweep crossed the limits
+        assert!(stops[0] > 1000 && stops[1] > 1000, "{stops:?}");
     }
 
     // Truth: both steps solve the same Wilson-theta step equations, `J_lin^-1`
