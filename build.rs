@@ -3,6 +3,7 @@
 //! repository (a source tarball, `cargo install` from a copy) it is
 //! "unknown"; a tree whose sources differ from the commit gets "-dirty".
 
+use std::path::Path;
 use std::process::Command;
 
 fn git(args: &[&str]) -> Option<String> {
@@ -17,14 +18,28 @@ fn main() {
     for p in ["src", "Cargo.toml", "Cargo.lock", "build.rs"] {
         println!("cargo:rerun-if-changed={p}");
     }
+    // cargo reruns a script that watches a missing path at every build, so
+    // only paths that exist are watched: a branch whose ref lives in
+    // packed-refs is watched there and by its directory (where a loose ref
+    // would appear); a missing packed-refs needs no watch (packing the refs
+    // removes the loose ref, which is watched)
+    let watch = |path: &Path| {
+        if path.exists() {
+            println!("cargo:rerun-if-changed={}", path.display());
+        }
+    };
     for p in ["HEAD", "packed-refs"] {
         if let Some(path) = git(&["rev-parse", "--git-path", p]) {
-            println!("cargo:rerun-if-changed={path}");
+            watch(Path::new(&path));
         }
     }
     if let Some(head) = git(&["symbolic-ref", "-q", "HEAD"]) {
         if let Some(path) = git(&["rev-parse", "--git-path", &head]) {
-            println!("cargo:rerun-if-changed={path}");
+            let path = Path::new(&path);
+            match path.exists() {
+                true => watch(path),
+                false => path.parent().into_iter().for_each(watch),
+            }
         }
     }
     let commit = match git(&["rev-parse", "--short=12", "HEAD"]) {
