@@ -582,11 +582,16 @@ fn assert_table_is_history(rows: &[Vec<f64>], h: &samd_opt::analysis::history::H
 
 /// The command's run-up takes `run`'s modified Newton (README, "The
 /// transient"): its Jacobian is factorised again only once the speed has
-/// moved more than 1 rad/s, not at every step. 2000 to 4500 rpm is 261.8
-/// rad/s, 0.131 rad/s a step of 2000, so between 261.8 / 1.131 = 231 and
-/// 263 factorisations (one at the start); at every step it was 2001.
+/// moved more than 1 rad/s from the one it was built at, not at every
+/// step, and after the first (at the start speed) each is built 1 rad/s
+/// ahead, so that it serves 2 rad/s. 2000 to 4500 rpm is 261.8 rad/s,
+/// 0.131 rad/s a step of 2000: one at the start, one past its first 1 to
+/// 1.131 rad/s, then one each 2 to 2.131 rad/s over the remaining 260.7
+/// to 260.8, so between 2 + 260.7 / 2.131 = 124 and 2 + 260.8 / 2 = 132
+/// factorisations (one more either way for the last step's rounding); at
+/// every step it was 2001.
 #[test]
-fn the_transient_command_s_run_up_factorises_once_per_rad_s_of_speed() {
+fn the_transient_command_s_run_up_factorises_once_per_2_rad_s_of_speed() {
     let dir = temp_dir("transient-refactor");
     let path = problem();
     let o = run_out(
@@ -615,7 +620,7 @@ fn the_transient_command_s_run_up_factorises_once_per_rad_s_of_speed() {
         .expect("a count before \"factorisations\"");
     assert!(line.starts_with("2000 steps"), "{line}");
     assert!(
-        (231..=263).contains(&count),
+        (123..=133).contains(&count),
         "{count} factorisations: {line}"
     );
 }

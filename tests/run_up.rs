@@ -1095,6 +1095,76 @@ fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
     assert!(rate.newton_iterations < plain.newton_iterations);
 }
 
+// Truth: a run-up's modified Newton keeps its residual exact (the
+// factorisation at a reference speed, the gyroscopic term of the speed's
+// change carried in the residual), so the factorisation's speed changes
+// only the path of each step's iteration, not the equations it solves: the
+// full model's run-up with its Jacobian factorised at every step (Newton
+// proper), every 1 rad/s (`run`'s) and every 4 rad/s differ by no more than
+// the tolerance they all meet (1e-6 of the largest displacement a step,
+// summed over the steps) over 0.1 s (500 steps, some 5 rad/s of lp_rotor's
+// profile, the hand dampers; measured 2e-12 m and 1e-11 m apart against
+// 4.7e-8 m allowed, before the contacts' chaos amplifies the difference;
+// the same 1 519 iterations). And the
+// iterations a step are the same within 3 %: the lagged gyroscopic term's
+// contraction rate (about 1.5e-4 per rad/s) stays far below the contacts',
+// which set how many iterations a step takes.
+#[test]
+fn the_run_up_s_refactorisation_step_changes_not_the_steps_solved() {
+    use samd_opt::analysis::transient::{InitialState, Integrator, Status};
+    let p = lp_rotor();
+    let input = p.run_up.clone().unwrap();
+    let b = samd_opt::study::build(&p).unwrap();
+    let setup = Setup::new(&p, &b, &input);
+    let dampers = p.hand_dampers().unwrap();
+    let m = &setup.full;
+    let run = |refactor_rad_s: Option<f64>| {
+        let n = m.start_q.len();
+        let start = InitialState {
+            q: m.start_q.clone(),
+            v: vec![0.0; n],
+            f: vec![0.0; 2 * dampers.len()],
+        };
+        let mut settings = m.settings;
+        settings.refactor_rad_s = refactor_rad_s;
+        settings.duration_s = 0.1;
+        let mut it = Integrator::new(
+            &m.model,
+            &dampers,
+            &m.cases[0],
+            &m.profile,
+            &start,
+            &settings,
+        )
+        .unwrap();
+        while it.step().unwrap() == Status::Running {}
+        it.finish()
+    };
+    let newton = run(None);
+    let scale = newton.last.q.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let allowed = m.settings.tolerance * scale * newton.steps_taken as f64;
+    for grid in [1.0, 4.0] {
+        let r = run(Some(grid));
+        let apart = newton
+            .last
+            .q
+            .iter()
+            .zip(&r.last.q)
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        println!(
+            "every {grid} rad/s: {} factorisations ({} at every step), apart {apart:.3e} m (allowed {allowed:.3e}); Newton iterations {} ({} at every step)",
+            r.factorisations, newton.factorisations, r.newton_iterations, newton.newton_iterations
+        );
+        assert!(
+            apart <= allowed,
+            "the factorisation's speed moved the steps by more than the tolerance"
+        );
+        assert!(r.factorisations < newton.factorisations);
+        let more = r.newton_iterations.abs_diff(newton.newton_iterations) as f64;
+        assert!(more <= 0.03 * newton.newton_iterations as f64);
+    }
+}
+
 /// `dampers`' critical speeds (rad/s, every whirl) over the problem's
 /// Campbell range, and that range's top, as the study finds them.
 fn critical_speeds_of(

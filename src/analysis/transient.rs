@@ -207,7 +207,9 @@ pub struct TransientSettings {
     pub cage_start_rad: f64,
     /// In a run-up, factorise the Jacobian again only when the speed has
     /// moved this far (rad/s) from the one it was built at, the residual
-    /// staying exact (a modified Newton); `None` (the default): at every step.
+    /// staying exact (a modified Newton); after the first, the full model's
+    /// are each built this far ahead on the profile, so that it serves twice this span
+    /// (`Integrator::reference_speed`); `None` (the default): at every step.
     pub refactor_rad_s: Option<f64>,
     /// Record the history at every step; without it only the peaks are kept.
     pub record: bool,
@@ -2398,15 +2400,19 @@ impl Integrator {
         kd.clear();
         kd.extend((0..par.len()).map(|d| alpha[d] * par[d].0 / (1.0 + alpha[d])));
         let refactor = self.needs_factorisation(&kd, w_t);
+        let w_ref = match refactor {
+            true => self.reference_speed(tt, w_t),
+            false => w_t,
+        };
         if refactor || !self.structure.lazy_gyro {
-            self.linear_part(w_t);
+            self.linear_part(w_ref);
         }
         let (mut pa, mut pv, mut b) = (
             std::mem::take(&mut self.scratch.pa),
             std::mem::take(&mut self.scratch.pv),
             std::mem::take(&mut self.scratch.b),
         );
-        self.factorise(&kd, w_t, refactor);
+        self.factorise(&kd, w_ref, refactor);
         let dense = self.cache.lin.as_ref().is_some_and(|l| l.dense.is_some());
         let (converged, iters) = if dense {
             self.state_terms(&mut pa, &mut pv);
@@ -2577,6 +2583,36 @@ impl Integrator {
             (Some(_), None) => true,
             (Some(l), Some(x)) => (l.speed_rad_s - w_t).abs() > x,
         }
+    }
+
+    /// The speed a run-up refactorising at `tt` (speed `w_t`) factorises
+    /// at: where the profile will be [`TransientSettings::refactor_rad_s`]
+    /// further on (at most that far from `w_t`), so that the factorisation
+    /// serves the speeds on both sides of it, twice the span it would from
+    /// `w_t` with the same largest speed change `|w - w_ref|` (the
+    /// gyroscopic term the residual carries, and the contraction rate it
+    /// costs the iteration, no larger). Only where that term is all a speed
+    /// change moves (a run-up corrected by it alone), on the full model (the
+    /// reduced model's runs feed the run-up optimiser's search, whose path
+    /// moves with any bit of them: on lp_rotor to 16 evaluations from 9 and
+    /// a design of its own for `run` to check, more work in all, not less),
+    /// and not for the first factorisation: the run's start, from its
+    /// static position, is Newton proper as before. Else `w_t`.
+    fn reference_speed(&self, tt: f64, w_t: f64) -> f64 {
+        let (Some(x), true, None, Some(_)) = (
+            self.settings.refactor_rad_s,
+            self.structure.lazy_gyro,
+            &self.sys.basis,
+            &self.cache.lin,
+        ) else {
+            return w_t;
+        };
+        let rate = self.sys.profile.speed(tt).1.abs();
+        if !(rate > 0.0 && x > 0.0) {
+            return w_t;
+        }
+        let ahead = self.sys.profile.speed(tt + x / rate).0;
+        w_t + (ahead - w_t).clamp(-x, x)
     }
 
     fn factorise(&mut self, kd: &[f64], w_t: f64, refactor: bool) {
