@@ -407,10 +407,14 @@ impl DesignProblem<'_> {
                 a.clear();
                 a.extend(amps.chunks_exact(stride).take(n).map(|row| row[p * nc + c]));
                 let max = a.iter().copied().fold(0.0, f64::max);
+                // the threshold first: most speeds are below it, and the
+                // three tests are the same whatever their order
+                let floor = keep * max;
                 for i in 0..a.len() {
-                    let left = i == 0 || a[i] >= a[i - 1];
-                    let right = i + 1 == n || a[i] >= a[i + 1];
-                    if left && right && a[i] >= keep * max {
+                    if a[i] >= floor
+                        && (i == 0 || a[i] >= a[i - 1])
+                        && (i + 1 == n || a[i] >= a[i + 1])
+                    {
                         peaks.push((
                             PeakSample {
                                 point: p,
@@ -542,12 +546,17 @@ impl DesignProblem<'_> {
     ) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
         let designs = designs_of(x);
         let peaks = self.peaks(x, &designs, with_grad)?;
-        let samples = self.objective_samples(x, &peaks.objective, with_grad);
+        // the variables' values, for every sample's gradient
+        let ex: Vec<f64> = match with_grad {
+            true => x.iter().map(|v| v.exp()).collect(),
+            false => Vec::new(),
+        };
+        let samples = self.objective_samples(&ex, &peaks.objective, with_grad);
         let mut cons = Vec::new();
         for d in 0..designs.len() {
             self.damper_constraints(x, d, &mut cons);
         }
-        self.support_orbits(x, &designs, &peaks.supports, with_grad, &mut cons);
+        self.support_orbits(&ex, &designs, &peaks.supports, with_grad, &mut cons);
         Ok((samples, cons))
     }
 
@@ -607,17 +616,19 @@ impl DesignProblem<'_> {
         Ok(peaks)
     }
 
-    /// `g * x * factor` per slot: a gradient in the variables made one in
-    /// their logarithms.
-    fn log_gradient(x: &[f64], g: &[f64], factor: f64) -> Vec<f64> {
-        (0..x.len()).map(|k| g[k] * x[k].exp() * factor).collect()
+    /// `g * e * factor` per slot, `e` the variables' values (the
+    /// exponentials of their logarithms `x`, made once per evaluation): a
+    /// gradient in the variables made one in their logarithms.
+    fn log_gradient(e: &[f64], g: &[f64], factor: f64) -> Vec<f64> {
+        (0..e.len()).map(|k| g[k] * e[k] * factor).collect()
     }
 
     /// The objective's samples (um): every local maximum of a disk orbit
-    /// over the band, refined off the grid (`peaks`).
+    /// over the band, refined off the grid (`peaks`); `e` the variables'
+    /// values (for the gradients).
     fn objective_samples(
         &self,
-        x: &[f64],
+        e: &[f64],
         peaks: &[(PeakSample, Refined)],
         with_grad: bool,
     ) -> Vec<Linearised> {
@@ -633,7 +644,7 @@ impl DesignProblem<'_> {
                 ),
                 value: r.amp * 1e6,
                 grad: match with_grad {
-                    true => Self::log_gradient(x, &r.grad, 1e6),
+                    true => Self::log_gradient(e, &r.grad, 1e6),
                     false => Vec::new(),
                 },
             })
@@ -698,10 +709,11 @@ impl DesignProblem<'_> {
     }
 
     /// Each damper's support orbit over the band within `gap_ratio * G`,
-    /// from its refined peaks `peaks`.
+    /// from its refined peaks `peaks`; `e` the variables' values (for the
+    /// gradients).
     fn support_orbits(
         &self,
-        x: &[f64],
+        e: &[f64],
         designs: &[DamperDesign],
         peaks: &[(PeakSample, Refined)],
         with_grad: bool,
@@ -716,7 +728,7 @@ impl DesignProblem<'_> {
             let v = r.amp / allow;
             let mut grad = Vec::new();
             if with_grad {
-                grad = Self::log_gradient(x, &r.grad, 1.0 / allow);
+                grad = Self::log_gradient(e, &r.grad, 1.0 / allow);
                 grad[DesignVector::slot(d, Var::G)] -= v;
             }
             cons.push(Linearised {

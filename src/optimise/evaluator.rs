@@ -686,12 +686,25 @@ impl Evaluator {
         case: usize,
         scratch: &mut SearchScratch,
     ) -> Result<f64, AnalysisError> {
-        // another curve (or interval) starts a search of its own
+        let ncols = self.columns.0.len();
+        // another curve (or interval) starts a search of its own: its
+        // outputs (the supports, then its point) and right-hand sides (its
+        // case's load columns, then the unit loads) are the same at every
+        // speed it tries
         if scratch.curve != Some((i, point, case)) {
             scratch.curve = Some((i, point, case));
             scratch.tried.clear();
             scratch.log.clear();
             self.clear_data(&mut scratch.data);
+            scratch.outputs.clear();
+            scratch.outputs.extend(&self.support_points);
+            scratch.outputs.push(point);
+            scratch.cols.clear();
+            scratch.cols.extend(
+                self.columns.1[case]
+                    .clone()
+                    .chain(ncols..ncols + self.sites.len()),
+            );
         }
         let nth = scratch.tried.len();
         let nc = self.cases.len();
@@ -706,7 +719,6 @@ impl Evaluator {
             scratch.tried.push((omega, Tried::Full(s)));
             return Ok(amplitude);
         };
-        let ncols = self.columns.0.len();
         let SearchScratch {
             reduced: rs,
             outputs,
@@ -716,19 +728,10 @@ impl Evaluator {
             log,
             ..
         } = scratch;
-        outputs.clear();
-        outputs.extend(&self.support_points);
-        outputs.push(point);
-        cols.clear();
-        cols.extend(
-            self.columns.1[case]
-                .clone()
-                .chain(ncols..ncols + self.sites.len()),
-        );
-        // the curve's entries alone are written, the same at every speed:
-        // zeros elsewhere, as in data made fresh
-        let s = data.get_or_insert_with(|| self.zero_data());
-        s.omega = omega;
+        // the curve's entries alone are written (by `tried_data`, the best
+        // speed's), the same at every speed: zeros elsewhere, as in data
+        // made fresh
+        data.get_or_insert_with(|| self.zero_data());
         let at = log.len();
         match self.opening_solution(i, nth, omega, r) {
             Some(full) => {
@@ -740,17 +743,48 @@ impl Evaluator {
                 log.extend_from_slice(r.solve_some_in(&self.sys, omega, PEAK, outputs, cols, rs)?)
             }
         };
-        Self::place(s, outputs, cols, ncols, &log[at..]);
         tried.push((omega, Tried::Curve(at)));
-        let (z, inv) = self.closed_form(s, impedances);
-        let amplitude = self.columns.1[case]
-            .clone()
-            .map(|col| {
-                let y = self.support_solution(s, &inv, col);
-                modulus(self.pushed_through(&s.x0[point], &s.w[point], &z, &y, col))
-            })
-            .fold(0.0, |a, m| a + m);
-        Ok(amplitude)
+        Ok(self.curve_amplitude(omega, impedances, point, cols.len(), &log[at..]))
+    }
+
+    /// [`Evaluator::amplitude_in_search`]'s amplitude from the curve's
+    /// values at `omega` (output `k` in right-hand side `j` at `k * nk +
+    /// j`, its outputs the supports, then the point; its case's load
+    /// columns, then the unit loads): the speed data's they would be
+    /// written into read in place, so the same operations on the same
+    /// values as [`Evaluator::closed_form`], [`Evaluator::support_solution_of`]
+    /// and [`Evaluator::pushed_through`] there, the same bits. A support
+    /// that is the point reads the point's values (written over its own).
+    fn curve_amplitude(
+        &self,
+        omega: f64,
+        impedances: &[(Impedance, Impedance)],
+        point: usize,
+        nk: usize,
+        values: &[c64],
+    ) -> f64 {
+        let nd = self.sites.len();
+        let ncase = nk - nd;
+        let row = |k: usize| &values[k * nk..(k + 1) * nk];
+        let sp = &self.support_points;
+        let support = |d: usize| row(if sp[d] == point { nd } else { d });
+        let (z, inv) = self.closed_form_at(omega, |a, b| support(a)[ncase + b], impedances);
+        let at = row(nd);
+        let mut amplitude = 0.0;
+        for j in 0..ncase {
+            let mut y = [c64::new(0.0, 0.0); 2];
+            for (a, y) in y.iter_mut().enumerate().take(nd) {
+                for b in 0..nd {
+                    *y += inv[a][b] * support(b)[j];
+                }
+            }
+            let mut v = at[j];
+            for d in 0..nd {
+                v -= at[ncase + d] * z[d] * y[d];
+            }
+            amplitude += modulus(v);
+        }
+        amplitude
     }
 
     /// `data` made zeros at every slot, as [`Evaluator::zero_data`] makes
@@ -963,36 +997,43 @@ impl Evaluator {
         s: &SpeedData,
         impedances: &[(Impedance, Impedance)],
     ) -> ([c64; 2], [[c64; 2]; 2]) {
+        let sp = &self.support_points;
+        self.closed_form_at(s.omega, |a, b| s.w[sp[a]][b], impedances)
+    }
+
+    /// [`Evaluator::closed_form`] at `omega` from `W_ss`'s entries
+    /// `wss(a, b)` (support `a`'s response to damper `b`'s unit load).
+    #[inline(always)]
+    fn closed_form_at(
+        &self,
+        omega: f64,
+        wss: impl Fn(usize, usize) -> c64,
+        impedances: &[(Impedance, Impedance)],
+    ) -> ([c64; 2], [[c64; 2]; 2]) {
         let nd = self.sites.len();
-        let sw = c64::new(0.0, s.omega);
+        let sw = c64::new(0.0, omega);
         let one = c64::new(1.0, 0.0);
         let mut z = [c64::new(0.0, 0.0); 2];
         for d in 0..nd {
             let (on, off) = &impedances[d];
-            z[d] = if self.sites[d].is_on(s.omega) {
+            z[d] = if self.sites[d].is_on(omega) {
                 on.at(sw)
             } else {
                 off.at(sw)
             };
         }
-        let sp = &self.support_points;
         let inv: [[c64; 2]; 2] = if nd == 1 {
             [
-                [one / (one + s.w[sp[0]][0] * z[0]), c64::new(0.0, 0.0)],
+                [one / (one + wss(0, 0) * z[0]), c64::new(0.0, 0.0)],
                 [c64::new(0.0, 0.0); 2],
             ]
         } else {
-            let (a, b) = (one + s.w[sp[0]][0] * z[0], s.w[sp[0]][1] * z[1]);
-            let (c, d) = (s.w[sp[1]][0] * z[0], one + s.w[sp[1]][1] * z[1]);
+            let (a, b) = (one + wss(0, 0) * z[0], wss(0, 1) * z[1]);
+            let (c, d) = (wss(1, 0) * z[0], one + wss(1, 1) * z[1]);
             let det = one / (a * d - b * c);
             [[d * det, -b * det], [-c * det, a * det]]
         };
         (z, inv)
-    }
-
-    /// `M^-1 X0_s` of load column `col`: the dampers' displacements.
-    fn support_solution(&self, s: &SpeedData, inv: &[[c64; 2]; 2], col: usize) -> [c64; 2] {
-        self.support_solution_of(&self.support_rows(s), inv, col)
     }
 
     /// The dampers' supports' rows of `s.x0` (one or two dampers), read once
@@ -1003,7 +1044,8 @@ impl Evaluator {
         [row(0), row(1)]
     }
 
-    /// [`Evaluator::support_solution`] from the supports' rows `xs`.
+    /// `M^-1 X0_s` of load column `col` from the supports' rows `xs`: the
+    /// dampers' displacements.
     #[inline]
     fn support_solution_of(&self, xs: &[&[c64]; 2], inv: &[[c64; 2]; 2], col: usize) -> [c64; 2] {
         let nd = self.sites.len();
