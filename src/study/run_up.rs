@@ -31,9 +31,10 @@ use serde::Serialize;
 use std::collections::HashMap;
 use std::sync::{Mutex, OnceLock};
 
-/// A modified Newton within this speed change (rad/s, about 10 rpm): the
-/// run-up factorises its Jacobian once per step of this size, the residual
-/// exact at every step.
+/// A modified Newton within this speed change (rad/s, about 10 rpm): no
+/// step's speed is further than this from its Jacobian's (the full model
+/// builds each Jacobian this far ahead, so refactorises once per twice this
+/// change), the residual exact at every step.
 pub const REFACTOR_RAD_S: f64 = 1.0;
 
 /// The full model's run-up scheme: generalised-alpha, second order, with
