@@ -214,8 +214,8 @@ fn main() {
     }
 }
 
-/// The predictors' errors against the converged stage displacement `u = af q
-/// + (1 - af) q1` of generalised-alpha, over every coordinate and over the ball
+/// The predictors' errors against the converged stage displacement
+/// `u = af q + (1 - af) q1` of generalised-alpha, over every coordinate and over the ball
 /// bearings' contact displacements (shaft less support), in units of the step's
 /// tolerance: the constant-acceleration predictor (the scheme's), the same
 /// with the jerk from the last two accelerations, the quadratic extrapolation

@@ -1042,7 +1042,7 @@ fn the_step_check_flags_the_unconverged_full_model_and_passes_the_converged_one(
 // only confirms a small correction.
 #[test]
 fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
-    use samd_opt::analysis::transient::{InitialState, Integrator, NewtonStop, Status};
+    use samd_opt::analysis::transient::NewtonStop;
     let p = lp_rotor();
     let input = p.run_up.clone().unwrap();
     let b = samd_opt::study::build(&p).unwrap();
@@ -1051,26 +1051,10 @@ fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
     let m = &setup.reduced;
     assert_eq!(m.settings.newton_stop, NewtonStop::Contraction);
     let run = |stop: NewtonStop, d: f64| {
-        let n = m.start_q.len();
-        let start = InitialState {
-            q: m.start_q.clone(),
-            v: vec![0.0; n],
-            f: vec![0.0; 2 * dampers.len()],
-        };
         let mut settings = m.settings;
         settings.newton_stop = stop;
         settings.duration_s = d;
-        let mut it = Integrator::new(
-            &m.model,
-            &dampers,
-            &m.cases[0],
-            &m.profile,
-            &start,
-            &settings,
-        )
-        .unwrap();
-        while it.step().unwrap() == Status::Running {}
-        it.finish()
+        case_0_from_start(m, &dampers, &settings)
     };
     let (plain, rate) = (
         run(NewtonStop::Correction, 0.02),
@@ -1095,6 +1079,26 @@ fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
     assert!(rate.newton_iterations < plain.newton_iterations);
 }
 
+/// `m`'s run of its first case from its start at rest with `dampers` and
+/// `settings`, to the settings' end.
+fn case_0_from_start(
+    m: &RunUpModel,
+    dampers: &[samd_opt::damper::FittedDamper],
+    settings: &samd_opt::analysis::transient::TransientSettings,
+) -> samd_opt::analysis::transient::TransientResult {
+    use samd_opt::analysis::transient::{InitialState, Integrator, Status};
+    let n = m.start_q.len();
+    let start = InitialState {
+        q: m.start_q.clone(),
+        v: vec![0.0; n],
+        f: vec![0.0; 2 * dampers.len()],
+    };
+    let mut it =
+        Integrator::new(&m.model, dampers, &m.cases[0], &m.profile, &start, settings).unwrap();
+    while it.step().unwrap() == Status::Running {}
+    it.finish()
+}
+
 // Truth: a run-up's modified Newton keeps its residual exact (the
 // factorisation at a reference speed, the gyroscopic term of the speed's
 // change carried in the residual), so the factorisation's speed changes
@@ -1111,7 +1115,6 @@ fn the_contraction_stop_solves_the_same_steps_as_the_correction_stop() {
 // which set how many iterations a step takes.
 #[test]
 fn the_run_up_s_refactorisation_step_changes_not_the_steps_solved() {
-    use samd_opt::analysis::transient::{InitialState, Integrator, Status};
     let p = lp_rotor();
     let input = p.run_up.clone().unwrap();
     let b = samd_opt::study::build(&p).unwrap();
@@ -1119,26 +1122,10 @@ fn the_run_up_s_refactorisation_step_changes_not_the_steps_solved() {
     let dampers = p.hand_dampers().unwrap();
     let m = &setup.full;
     let run = |refactor_rad_s: Option<f64>| {
-        let n = m.start_q.len();
-        let start = InitialState {
-            q: m.start_q.clone(),
-            v: vec![0.0; n],
-            f: vec![0.0; 2 * dampers.len()],
-        };
         let mut settings = m.settings;
         settings.refactor_rad_s = refactor_rad_s;
         settings.duration_s = 0.1;
-        let mut it = Integrator::new(
-            &m.model,
-            &dampers,
-            &m.cases[0],
-            &m.profile,
-            &start,
-            &settings,
-        )
-        .unwrap();
-        while it.step().unwrap() == Status::Running {}
-        it.finish()
+        case_0_from_start(m, &dampers, &settings)
     };
     let newton = run(None);
     let scale = newton.last.q.iter().fold(0.0f64, |a, x| a.max(x.abs()));
