@@ -20,9 +20,9 @@ fn main() {
     }
     // cargo reruns a script that watches a missing path at every build, so
     // only paths that exist are watched: a branch whose ref lives in
-    // packed-refs is watched there and by its directory (where a loose ref
-    // would appear); a missing packed-refs needs no watch (packing the refs
-    // removes the loose ref, which is watched)
+    // packed-refs is watched there and by a directory; a missing
+    // packed-refs needs no watch (packing the refs removes the loose ref,
+    // which is watched)
     let watch = |path: &Path| {
         if path.exists() {
             println!("cargo:rerun-if-changed={}", path.display());
@@ -36,9 +36,16 @@ fn main() {
     if let Some(head) = git(&["symbolic-ref", "-q", "HEAD"]) {
         if let Some(path) = git(&["rev-parse", "--git-path", &head]) {
             let path = Path::new(&path);
+            // else its nearest directory that exists, where the loose ref
+            // will appear (packing the refs removes a branch's empty
+            // directories: `refs/heads/a` of branch `a/b`)
             match path.exists() {
                 true => watch(path),
-                false => path.parent().into_iter().for_each(watch),
+                false => path
+                    .ancestors()
+                    .find(|d| d.exists())
+                    .into_iter()
+                    .for_each(watch),
             }
         }
     }

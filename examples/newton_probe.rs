@@ -8,7 +8,8 @@
 //! `cargo run --release --example newton_probe -- MODE [STEPS]`
 //! MODE: `full` (the run-up study's full model, case 0, cage 0), `reduced`
 //! (its reduced model), `check` (the baseline's constant-speed check at
-//! lp_rotor's first check speed, couple case, the checks' scheme and step).
+//! lp_rotor's first check speed, couple case, the checks' scheme and step),
+//! `check2` (the same at its second check speed).
 
 use samd_opt::analysis::transient::{InitialState, Integrator, NewtonStop, Status};
 use samd_opt::input::Problem;
@@ -19,6 +20,10 @@ use samd_opt::TransientSettings;
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
+    if a.is_empty() {
+        eprintln!("usage: newton_probe full|reduced|check|check2 [STEPS]");
+        std::process::exit(2);
+    }
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/lp_rotor.toml");
     let p = Problem::from_file(&path).unwrap();
     let b = samd_opt::study::build(&p).unwrap();

@@ -2669,17 +2669,19 @@ impl Integrator {
 
     /// The speed a run-up refactorising at `tt` (speed `w_t`) factorises
     /// at: where the profile will be [`TransientSettings::refactor_rad_s`]
-    /// further on (at most that far from `w_t`), so that the factorisation
-    /// serves the speeds on both sides of it, twice the span it would from
-    /// `w_t` with the same largest speed change `|w - w_ref|` (the
-    /// gyroscopic term the residual carries, and the contraction rate it
-    /// costs the iteration, no larger). Only where that term is all a speed
-    /// change moves (a run-up corrected by it alone), on the full model (the
-    /// reduced model's runs feed the run-up optimiser's search, whose path
-    /// moves with any bit of them: on lp_rotor to 16 evaluations from 9 and
-    /// a design of its own for `run` to check, more work in all, not less),
-    /// and not for the first factorisation: the run's start, from its
-    /// static position, is Newton proper as before. Else `w_t`.
+    /// further on, at most that far from `w_t`. The factorisation then
+    /// serves the speeds on both sides of it: twice the span it would from
+    /// `w_t`, with the same largest change `|w - w_ref|` (so the gyroscopic
+    /// term the residual carries, and the contraction it costs Newton, no
+    /// larger).
+    ///
+    /// Only where that term is all a speed change moves (a run-up corrected
+    /// by it alone), on the full model, and not at the first factorisation
+    /// (the run's start, from its static position, is Newton proper); else
+    /// `w_t`. Not on the reduced model: its runs feed the run-up
+    /// optimiser's search, whose path moves with any bit of them (on
+    /// lp_rotor to 16 evaluations from 9 and a design of its own for `run`
+    /// to check: more work in all, not less).
     fn reference_speed(&self, tt: f64, w_t: f64) -> f64 {
         let (Some(x), true, None, Some(_)) = (
             self.settings.refactor_rad_s,
@@ -3478,6 +3480,26 @@ mod tests {
     /// [`full_run`]'s integrator, before its first step.
     fn full_integrator(
         constant_rad_s: Option<f64>,
+        model: (bool, Option<Scheme>),
+        duration_s: f64,
+    ) -> Integrator {
+        // lp_rotor's run-up, 2000 to 4500 rpm in 5 s (its [run_up])
+        let rpm = std::f64::consts::PI / 30.0;
+        let profile = constant_rad_s.map_or(
+            SpeedProfile::Ramp {
+                from: 2000.0 * rpm,
+                to: 4500.0 * rpm,
+                duration: 5.0,
+            },
+            SpeedProfile::Constant,
+        );
+        integrator_on(&profile, model, duration_s)
+    }
+
+    /// lp_rotor's full model with the hand dampers on `profile`, before its
+    /// first step.
+    fn integrator_on(
+        profile: &SpeedProfile,
         (linear_bearings, scheme): (bool, Option<Scheme>),
         duration_s: f64,
     ) -> Integrator {
@@ -3504,23 +3526,59 @@ mod tests {
             scheme: scheme.unwrap_or(Scheme::WilsonTheta(1.4)),
             ..Default::default()
         };
-        // lp_rotor's run-up, 2000 to 4500 rpm in 5 s (its [run_up])
-        let rpm = std::f64::consts::PI / 30.0;
-        let profile = constant_rad_s.map_or(
-            SpeedProfile::Ramp {
-                from: 2000.0 * rpm,
-                to: 4500.0 * rpm,
-                duration: 5.0,
-            },
-            SpeedProfile::Constant,
-        );
         let start = InitialState {
             v: vec![0.0; q0.len()],
             q: q0,
             f: vec![0.0; 2 * hand.len()],
         };
         let case = p.cases.iter().find(|c| c.name == "static").unwrap();
-        Integrator::new(&lin.model, &hand, case, &profile, &start, &settings).unwrap()
+        Integrator::new(&lin.model, &hand, case, profile, &start, &settings).unwrap()
+    }
+
+    // Truth: the modified Newton's promise (TransientSettings::refactor_rad_s):
+    // whatever the profile does (rise, hold, fall, then constant past its
+    // end), every step's speed lies within refactor_rad_s (1 rad/s) of the
+    // speed its Jacobian was built at, up to the speed's change within the
+    // step (0.02 rad/s here); building each Jacobian ahead serves 2 rad/s of
+    // travel, so the 26 rad/s this profile travels need at most 0.6 of the
+    // 26 factorisations one per 1 rad/s would take; at constant speed one.
+    #[test]
+    fn every_step_is_within_the_refactorisation_band_of_its_jacobian() {
+        let rpm = std::f64::consts::PI / 30.0;
+        let table = vec![
+            (0.0, 2000.0 * rpm),
+            (0.05, 2100.0 * rpm),
+            (0.10, 2100.0 * rpm),
+            (0.15, 1950.0 * rpm),
+        ];
+        let travel = (100.0 + 150.0) * rpm;
+        let profile = SpeedProfile::Table(table);
+        let alpha = (false, Some(Scheme::GeneralisedAlpha(0.8)));
+        let mut it = integrator_on(&profile, alpha, 0.2);
+        let (x, dt) = (1.0, it.settings.dt_s);
+        assert_eq!(it.settings.refactor_rad_s, Some(x));
+        let mut largest = 0.0f64;
+        while it.step().unwrap() == Status::Running {
+            let s = it.state();
+            let w = profile.speed(s.step as f64 * dt).0;
+            let (w_ref, _) = s.factorised_at.clone().expect("factorised");
+            largest = largest.max((w - w_ref).abs());
+        }
+        let made = it.state().factorisations;
+        println!(
+            "largest |w - w_ref| {largest:.4} rad/s, {made} factorisations over {travel:.1} rad/s"
+        );
+        assert!(
+            largest <= x + 0.02,
+            "a step {largest} rad/s from its Jacobian"
+        );
+        assert!(
+            made as f64 <= 0.6 * travel / x + 2.0,
+            "{made} factorisations"
+        );
+        let mut constant = integrator_on(&SpeedProfile::Constant(2000.0 * rpm), alpha, 0.01);
+        while constant.step().unwrap() == Status::Running {}
+        assert_eq!(constant.state().factorisations, 1);
     }
 
     /// The run-up and a constant-speed run (3558 rpm) of [`full_run`],

@@ -309,16 +309,18 @@ impl Built {
 /// The integration methods a run's kept transient work was made with (the
 /// checks' scheme and step, the run-ups' schemes, and a run-up candidate's
 /// run that is a design's run-up check made as that check, to the
-/// profile's end, so its kept peaks are that run's): part of a store's stamp,
+/// profile's end, so its kept peaks are that run's; the speed ahead the full
+/// model's run-ups factorise at): part of a store's stamp,
 /// so that a resume cannot go on with another method from a state an
 /// earlier binary kept (the snapshots hold no scheme).
 pub fn kept_work_methods() -> String {
     format!(
-        "checks {:?} at {:e} s; run-ups {:?}, reduced {:?}; a candidate's run that is a check's to the profile's end",
+        "checks {:?} at {:e} s; run-ups {:?}, reduced {:?}; a candidate's run that is a check's to the profile's end; full run-ups factorised {:e} rad/s ahead",
         transient_run::CHECK_SCHEME,
         transient_run::CHECK_DT_S,
         run_up::RUN_UP_SCHEME,
-        run_up::REDUCED_SCHEME
+        run_up::REDUCED_SCHEME,
+        run_up::REFACTOR_RAD_S
     )
 }
 
