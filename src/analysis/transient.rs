@@ -220,8 +220,10 @@ pub struct TransientSettings {
     /// In a run-up, factorise the Jacobian again only when the speed has
     /// moved this far (rad/s) from the one it was built at, the residual
     /// staying exact (a modified Newton); after the first, the full model's
-    /// are each built this far ahead on the profile, so that it serves twice this span
-    /// (`Integrator::reference_speed`); `None` (the default): at every step.
+    /// are each built this far ahead on the profile, so that each serves
+    /// twice this span, where the gyroscopic term is all a speed change
+    /// moves (not with speed-dependent bearings or seals:
+    /// `Integrator::reference_speed`); `None` (the default): at every step.
     pub refactor_rad_s: Option<f64>,
     /// Record the history at every step; without it only the peaks are kept.
     pub record: bool,
