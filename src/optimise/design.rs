@@ -787,6 +787,13 @@ impl Budgeted for DesignProblem<'_> {
     fn power(&self, x: &[f64]) -> Linearised {
         self.total_power(x)
     }
+    /// Its rotor keeps every design's refined peaks ([`Evaluated`]): an
+    /// evaluation seen before is only its constraints made again, about
+    /// 1/25 of a search's work, less than the copies of every evaluation a
+    /// front's kept ends would make (benches/README.md, issue 17 session 20).
+    fn keeps_evaluations(&self) -> bool {
+        true
+    }
     /// Every voltage scaled by the same factor (P ~ V^2), to 0.999 of the budget.
     fn within_budget(&self, x: &[f64], budget_w: f64) -> Vec<f64> {
         let p = self.total_power(x).value;

@@ -55,6 +55,18 @@ pub trait Budgeted: Sync {
     fn ends(&self) -> Option<&Ends> {
         None
     }
+    /// Where a solve's step LPs' outcomes are kept ([`slp::KeptSteps`];
+    /// none by default: nowhere).
+    fn kept_steps(&self) -> Option<&slp::KeptSteps> {
+        None
+    }
+    /// Whether it keeps its own evaluations, so that an evaluation at a
+    /// point seen before costs little (false by default): a front then
+    /// keeps no ends for it ([`Ends`]), whose copies of every evaluation
+    /// would cost more than they save.
+    fn keeps_evaluations(&self) -> bool {
+        false
+    }
 }
 
 /// Samples and constraints, as [`Budgeted::without_budget`] gives them.
@@ -72,17 +84,22 @@ fn point_key(x: &[f64]) -> Vec<u64> {
 /// already), and a least-power solve reads its own end again: an
 /// evaluation depends on its point alone (the same bits with any thread
 /// count and in any order), so a kept one is the evaluation itself, and
-/// only the work is saved, never a figure moved.
+/// only the work is saved, never a figure moved. With them, the front's
+/// step LPs' outcomes ([`slp::KeptSteps`]), for its solves from one start
+/// at different budgets.
 #[derive(Default)]
-pub struct Ends(std::sync::Mutex<std::collections::HashMap<Vec<u64>, Pair>>);
+pub struct Ends {
+    ends: std::sync::Mutex<std::collections::HashMap<Vec<u64>, Pair>>,
+    steps: slp::KeptSteps,
+}
 
 impl Ends {
     fn get(&self, key: &[u64]) -> Option<Pair> {
-        self.0.lock().ok()?.get(key).cloned()
+        self.ends.lock().ok()?.get(key).cloned()
     }
 
     fn keep(&self, key: Vec<u64>, pair: Pair) {
-        if let Ok(mut m) = self.0.lock() {
+        if let Ok(mut m) = self.ends.lock() {
             m.insert(key, pair);
         }
     }
@@ -132,10 +149,16 @@ impl<'a, B: ?Sized> Kept<'a, B> {
     }
 
     /// Keep the evaluation at `x`, the solve's end (a point it evaluated).
-    fn keep_end(&self, x: &[f64]) {
+    fn keep_end(&self, x: &[f64])
+    where
+        B: Budgeted,
+    {
         let Keeping::Solve(ends) = self.keeping else {
             return;
         };
+        if self.problem.keeps_evaluations() {
+            return;
+        }
         let key = point_key(x);
         let seen = self.seen.lock().map(|mut s| std::mem::take(&mut *s));
         if let Some((k, pair)) = seen
@@ -159,6 +182,9 @@ impl<B: Budgeted + ?Sized> Budgeted for Kept<'_, B> {
         let Keeping::Solve(ends) = self.keeping else {
             return self.problem.without_budget(x);
         };
+        if self.problem.keeps_evaluations() {
+            return self.problem.without_budget(x);
+        }
         let key = point_key(x);
         if let Some(pair) = ends.get(&key) {
             return Ok(pair);
@@ -180,6 +206,15 @@ impl<B: Budgeted + ?Sized> Budgeted for Kept<'_, B> {
             Keeping::Own(ends) => Some(ends),
             _ => None,
         }
+    }
+    fn kept_steps(&self) -> Option<&slp::KeptSteps> {
+        match &self.keeping {
+            Keeping::Solve(ends) => Some(&ends.steps),
+            _ => None,
+        }
+    }
+    fn keeps_evaluations(&self) -> bool {
+        self.problem.keeps_evaluations()
     }
 }
 
@@ -212,6 +247,9 @@ impl<B: Budgeted + ?Sized> Minimax for AtBudget<'_, B> {
             grad: p.grad.iter().map(|g| g / self.budget_w).collect(),
         });
         Ok((samples, cons))
+    }
+    fn kept_steps(&self) -> Option<&slp::KeptSteps> {
+        self.problem.kept_steps()
     }
 }
 
@@ -251,6 +289,9 @@ impl<B: Budgeted + ?Sized> Minimax for LeastPower<'_, B> {
             grad: p.grad.iter().map(|g| g / self.reference_w).collect(),
         };
         Ok((vec![power], cons))
+    }
+    fn kept_steps(&self) -> Option<&slp::KeptSteps> {
+        self.problem.kept_steps()
     }
 }
 

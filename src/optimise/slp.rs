@@ -50,6 +50,70 @@ pub trait Minimax {
     fn trial_values_only(&self) -> bool {
         false
     }
+    /// Where the outcomes of its step LPs are kept for a solve that meets
+    /// the same LP again ([`KeptSteps`]; none by default: nowhere).
+    fn kept_steps(&self) -> Option<&KeptSteps> {
+        None
+    }
+}
+
+/// A step LP's outcome, as [`lp::solve_columns_refined`] gives it.
+type StepOutcome = Result<lp::Solution, lp::LpFailure>;
+
+/// The outcomes of step LPs, by every bit of their data and settings
+/// ([`StepLp::key`]). clarabel is deterministic, so a kept outcome is the
+/// solve's own to the bit, whichever solve or thread made it first: only
+/// the work is saved. A front's solves from one start at budgets their
+/// first steps do not reach solve the same LPs (the budget's row is out
+/// of reach, [`StepRows::Attainable`]): 302 of `run`'s 6 320 LPs on
+/// lp_rotor (benches/README.md, issue 17 session 19).
+#[derive(Default)]
+pub struct KeptSteps(std::sync::Mutex<StepsByBits>);
+
+/// Outcomes by their LPs' bits ([`KeptSteps`]).
+type StepsByBits =
+    std::collections::HashMap<Vec<u64>, StepOutcome, std::hash::BuildHasherDefault<BitsHasher>>;
+
+/// A multiply-rotate hash of 8-byte words, for keys that are bits of
+/// floats made by the program (no adversary to guard against): the
+/// default SipHash of a step LP's few hundred words cost a tenth of the
+/// LP's work its kept outcome saved.
+#[derive(Default)]
+struct BitsHasher(u64);
+
+impl std::hash::Hasher for BitsHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        let mut words = bytes.chunks_exact(8);
+        for w in &mut words {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(w);
+            self.write_u64(u64::from_le_bytes(b));
+        }
+        for &b in words.remainder() {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+impl KeptSteps {
+    fn get(&self, key: &[u64]) -> Option<StepOutcome> {
+        self.0.lock().ok()?.get(key).cloned()
+    }
+
+    fn keep(&self, key: Vec<u64>, outcome: StepOutcome) {
+        if let Ok(mut m) = self.0.lock() {
+            m.insert(key, outcome);
+        }
+    }
 }
 
 /// Why the solver stopped.
@@ -237,9 +301,48 @@ struct StepLp<'a> {
     tolerance: Option<f64>,
     /// [`SlpSettings::step_rows`].
     rows: StepRows,
+    /// [`Minimax::kept_steps`].
+    kept: Option<&'a KeptSteps>,
 }
 
 impl StepLp<'_> {
+    /// The step LP with right-hand sides `b`, its outcome kept
+    /// ([`KeptSteps`]) or solved ([`StepLp::solve_rows`]).
+    fn solve(&self, b: &[f64]) -> StepOutcome {
+        let Some(kept) = self.kept else {
+            return self.solve_rows(b);
+        };
+        let key = self.key(b);
+        if let Some(outcome) = kept.get(&key) {
+            return outcome;
+        }
+        let outcome = self.solve_rows(b);
+        kept.keep(key, outcome.clone());
+        outcome
+    }
+
+    /// Every bit the outcome of [`StepLp::solve_rows`] with right-hand
+    /// sides `b` depends on: the sizes and settings, then `q`, `P`, `b`
+    /// and every gradient (the sizes fix where each part ends).
+    fn key(&self, b: &[f64]) -> Vec<u64> {
+        let (n, ns, m) = (self.n, self.samples.len(), self.cons.len());
+        let bits = |v: &f64| v.to_bits();
+        let mut key = Vec::with_capacity(8 + 3 * self.p.len() + 2 * b.len() + (ns + m) * n);
+        key.extend([n, ns, m, self.p.len(), b.len()].map(|v| v as u64));
+        key.push(self.refine as u64);
+        key.push(self.tolerance.map_or(u64::MAX, |t| t.to_bits()));
+        key.push(self.rows as u64);
+        key.extend(self.q.iter().map(bits));
+        for &(i, j, v) in &self.p {
+            key.extend([i as u64, j as u64, v.to_bits()]);
+        }
+        key.extend(b.iter().map(bits));
+        for a in self.samples.iter().chain(self.cons) {
+            key.extend(a.grad[..n].iter().map(bits));
+        }
+        key
+    }
+
     /// The step LP with right-hand sides `b` (its own, or a second-order
     /// correction's), solved on every row or on those that can be active
     /// ([`StepRows`]). The solution has every variable and every row's
@@ -247,7 +350,7 @@ impl StepLp<'_> {
     /// multiplier are 0, their values at the full LP's optimum; a left-out
     /// constraint's two multipliers are given as 0 too (the slack sign's
     /// is `mu` in the full LP: nothing reads them).
-    fn solve(&self, b: &[f64]) -> Result<lp::Solution, lp::LpFailure> {
+    fn solve_rows(&self, b: &[f64]) -> StepOutcome {
         let (n, ns, m) = (self.n, self.samples.len(), self.cons.len());
         let (ks, kc) = match self.rows {
             StepRows::All => ((0..ns).collect(), (0..m).collect()),
@@ -461,6 +564,7 @@ fn step_lp<'a>(
         refine: s.step_refinement,
         tolerance: s.step_tolerance,
         rows: s.step_rows,
+        kept: None,
     }
 }
 
@@ -566,7 +670,10 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             break;
         }
         iterations += 1;
-        let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
+        let lp_ = StepLp {
+            kept: p.kept_steps(),
+            ..step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s)
+        };
         let sol = match lp_.solve(&lp_.b) {
             Ok(sol) => sol,
             Err(_) => {
@@ -813,6 +920,80 @@ mod tests {
 
     // Truth: Hock-Schittkowski 22: min (x1 - 2)^2 + (x2 - 1)^2 s.t.
     // x1 + x2 <= 2, x1^2 <= x2; optimum 1 at (1, 1), both constraints active.
+    /// A problem whose step LPs' outcomes are kept ([`KeptSteps`]).
+    struct Keeping<'a, P>(&'a P, KeptSteps);
+    impl<P: Minimax> Minimax for Keeping<'_, P> {
+        type Error = P::Error;
+        fn dim(&self) -> usize {
+            self.0.dim()
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            self.0.bounds()
+        }
+        fn evaluate(&self, x: &[f64]) -> Result<Pair, P::Error> {
+            self.0.evaluate(x)
+        }
+        fn kept_steps(&self) -> Option<&KeptSteps> {
+            Some(&self.1)
+        }
+    }
+
+    // Truth: the same solve with no outcome kept (clarabel run on every
+    // step LP). Hock-Schittkowski 22 solved from one start twice with the
+    // outcomes kept, then from another start (LPs of its own): each result
+    // is the plain solve's to the bit, the second solve of the first start
+    // takes every LP from the first's, and a setting the LP reads (its
+    // tolerance) keys its LPs apart.
+    #[test]
+    fn kept_step_outcomes_give_the_solves_without_them_to_the_bit() {
+        let p = Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
+            let (a, b) = (x[0], x[1]);
+            (
+                vec![lin(
+                    "f",
+                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
+                    vec![2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+                )],
+                vec![
+                    lin("sum", a + b - 2.0, vec![1.0, 1.0]),
+                    lin("parabola", a * a - b, vec![2.0 * a, -1.0]),
+                ],
+            )
+        });
+        let s = SlpSettings::default();
+        let loose = SlpSettings {
+            step_tolerance: Some(1e-6),
+            ..s
+        };
+        let kept = Keeping(&p, KeptSteps::default());
+        let count = |k: &Keeping<'_, _>| k.1 .0.lock().unwrap().len();
+        // the results' every float by its bits
+        let bits = |r: &SlpResult| {
+            let mut v: Vec<u64> = r.x.iter().map(|x| x.to_bits()).collect();
+            v.extend([r.objective.to_bits(), r.violation.to_bits()]);
+            (
+                v,
+                r.iterations,
+                r.evaluations,
+                r.termination,
+                r.active.clone(),
+            )
+        };
+        let first = solve(&kept, &[2.0, 2.0], &s).unwrap();
+        assert_eq!(bits(&first), bits(&solve(&p, &[2.0, 2.0], &s).unwrap()));
+        let lps = count(&kept);
+        assert!(lps >= first.iterations.min(3), "{lps} LPs kept");
+        assert_eq!(bits(&solve(&kept, &[2.0, 2.0], &s).unwrap()), bits(&first));
+        assert_eq!(count(&kept), lps, "the same solve is every LP kept");
+        let other = solve(&kept, &[-3.0, 4.0], &s).unwrap();
+        assert_eq!(bits(&other), bits(&solve(&p, &[-3.0, 4.0], &s).unwrap()));
+        assert!(count(&kept) > lps);
+        let before = count(&kept);
+        let l = solve(&kept, &[2.0, 2.0], &loose).unwrap();
+        assert_eq!(bits(&l), bits(&solve(&p, &[2.0, 2.0], &loose).unwrap()));
+        assert!(count(&kept) > before, "another tolerance, other LPs");
+    }
+
     #[test]
     fn hock_schittkowski_22() {
         let p = Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
