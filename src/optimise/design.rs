@@ -789,8 +789,9 @@ impl Budgeted for DesignProblem<'_> {
     }
     /// Its rotor keeps every design's refined peaks ([`Evaluated`]): an
     /// evaluation seen before is only its constraints made again, about
-    /// 1/25 of a search's work, less than the copies of every evaluation a
-    /// front's kept ends would make (benches/README.md, issue 17 session 20).
+    /// 1/20 of an evaluation's work, less than the copies of every
+    /// evaluation a front's kept ends would make (benches/README.md, issue
+    /// 17 session 20).
     fn keeps_evaluations(&self) -> bool {
         true
     }
