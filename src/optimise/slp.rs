@@ -920,6 +920,25 @@ mod tests {
 
     // Truth: Hock-Schittkowski 22: min (x1 - 2)^2 + (x2 - 1)^2 s.t.
     // x1 + x2 <= 2, x1^2 <= x2; optimum 1 at (1, 1), both constraints active.
+    /// Hock-Schittkowski problem 22: min (a - 2)^2 + (b - 1)^2 with
+    /// a + b <= 2 and a^2 <= b; its optimum 1 at (1, 1).
+    fn hock_schittkowski_22_problem() -> Fn<impl std::ops::Fn(&[f64]) -> Pair> {
+        Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
+            let (a, b) = (x[0], x[1]);
+            (
+                vec![lin(
+                    "f",
+                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
+                    vec![2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+                )],
+                vec![
+                    lin("sum", a + b - 2.0, vec![1.0, 1.0]),
+                    lin("parabola", a * a - b, vec![2.0 * a, -1.0]),
+                ],
+            )
+        })
+    }
+
     /// A problem whose step LPs' outcomes are kept ([`KeptSteps`]).
     struct Keeping<'a, P>(&'a P, KeptSteps);
     impl<P: Minimax> Minimax for Keeping<'_, P> {
@@ -946,20 +965,7 @@ mod tests {
     // tolerance) keys its LPs apart.
     #[test]
     fn kept_step_outcomes_give_the_solves_without_them_to_the_bit() {
-        let p = Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
-            let (a, b) = (x[0], x[1]);
-            (
-                vec![lin(
-                    "f",
-                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
-                    vec![2.0 * (a - 2.0), 2.0 * (b - 1.0)],
-                )],
-                vec![
-                    lin("sum", a + b - 2.0, vec![1.0, 1.0]),
-                    lin("parabola", a * a - b, vec![2.0 * a, -1.0]),
-                ],
-            )
-        });
+        let p = hock_schittkowski_22_problem();
         let s = SlpSettings::default();
         let loose = SlpSettings {
             step_tolerance: Some(1e-6),
@@ -996,20 +1002,7 @@ mod tests {
 
     #[test]
     fn hock_schittkowski_22() {
-        let p = Fn(2, vec![-10.0; 2], vec![10.0; 2], |x: &[f64]| {
-            let (a, b) = (x[0], x[1]);
-            (
-                vec![lin(
-                    "f",
-                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
-                    vec![2.0 * (a - 2.0), 2.0 * (b - 1.0)],
-                )],
-                vec![
-                    lin("sum", a + b - 2.0, vec![1.0, 1.0]),
-                    lin("parabola", a * a - b, vec![2.0 * a, -1.0]),
-                ],
-            )
-        });
+        let p = hock_schittkowski_22_problem();
         let r = solve(&p, &[2.0, 2.0], &SlpSettings::default()).unwrap();
         assert!(
             matches!(
