@@ -475,14 +475,181 @@ pub fn solve_augmented_in_place(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
     solve_augmented_body(false, a, n, nrhs)
 }
 
-/// [`solve_augmented_in_place`] compiled for AVX, the row kernel inlined
-/// (the same operations, never fused, so the same bits).
+/// [`solve_augmented_in_place`] with AVX, by pointers into the rows: the
+/// same operations on every entry in the same order as
+/// [`solve_augmented_body`] (the pivot, `1 / a_kk`, `l = a_ik (1 /
+/// a_kk)`, the rows passed over where `l` is zero, `x - l u` two entries
+/// a step as [`row_op_avx`] rounds it, the back substitution's sums as
+/// [`sub_products_avx`] makes them, each entry scaled as `*=` scales it),
+/// so the same bits. What it saves is bookkeeping: the slices' bounds,
+/// the chunks' lengths (an integer division a pivot) and a pivot's
+/// reciprocal made twice (the diagonal keeps it from the elimination to
+/// the back substitution: row `k` is final once its pivot is taken). On
+/// rows of 4-18 entries that bookkeeping was two thirds of the solve.
+/// The last `nrhs` columns are the body's to the bit, a singular matrix's
+/// partial values too; the matrix's part is left with the reciprocals on
+/// its diagonal.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn solve_augmented_avx(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
-    solve_augmented_body(true, a, n, nrhs)
+    let ld = n + nrhs;
+    assert_eq!(a.len(), n * ld, "an n x (n + nrhs) augmented matrix");
+    let p = a.as_mut_ptr();
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for k in 0..n {
+        // SAFETY (this loop): every entry read or written is in row k..n,
+        // column k..ld, inside the asserted length
+        let d = unsafe { p.add(k * ld + k) };
+        // [`pivot`]'s choice: the first of the largest moduli squared
+        let (mut piv, mut best) = (k, unsafe { (*d).norm_sqr() });
+        for i in k + 1..n {
+            let v = unsafe { (*p.add(i * ld + k)).norm_sqr() };
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if !(best != 0.0 && best.is_finite()) {
+            return 0.0;
+        }
+        if piv != k {
+            // columns k.. of both rows: the matrix's part and the right-hand sides
+            unsafe { std::ptr::swap_nonoverlapping(d, p.add(piv * ld + k), ld - k) };
+        }
+        lo = lo.min(best);
+        hi = hi.max(best);
+        let inv = c64::new(1.0, 0.0) / unsafe { *d };
+        unsafe { *d = inv };
+        let (u, len) = (unsafe { d.add(1) }.cast_const(), ld - k - 1);
+        for i in k + 1..n {
+            let row = unsafe { p.add(i * ld + k) };
+            let l = unsafe { *row } * inv;
+            if l == c64::new(0.0, 0.0) {
+                continue;
+            }
+            unsafe { sub_scaled_raw(row.add(1), l, u, len) };
+        }
+    }
+    for k in (0..n).rev() {
+        // SAFETY: row k's entries from k on and rows k + 1..n's last
+        // `nrhs`, inside the asserted length
+        unsafe {
+            let inv = *p.add(k * ld + k);
+            let (g, o) = (p.add(k * ld + k + 1).cast_const(), p.add(k * ld + n));
+            let ys = p.add((k + 1) * ld + n).cast_const();
+            sub_products_raw(o, nrhs, g, n - k - 1, ys, ld);
+            scale_raw(o, nrhs, inv);
+        }
+    }
+    if hi > 0.0 {
+        (lo / hi).sqrt()
+    } else {
+        0.0
+    }
 }
 
+/// `x[j] -= l u[j]` for `j < len`: [`row_op_avx`]'s pairs and its scalar
+/// last entry, by pointers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn sub_scaled_raw(x: *mut c64, l: c64, u: *const c64, len: usize) {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
+    };
+    let (re, im) = (_mm256_set1_pd(l.re), _mm256_set1_pd(l.im));
+    let (xp, up) = (x.cast::<f64>(), u.cast::<f64>());
+    // SAFETY: the caller's `len` entries of `x` and `u`
+    unsafe {
+        for k in 0..len / 2 {
+            let uv = _mm256_loadu_pd(up.add(4 * k));
+            let swapped = _mm256_permute_pd(uv, 0b0101);
+            let prod = _mm256_addsub_pd(_mm256_mul_pd(re, uv), _mm256_mul_pd(im, swapped));
+            let xv = _mm256_loadu_pd(xp.add(4 * k));
+            _mm256_storeu_pd(xp.add(4 * k), _mm256_sub_pd(xv, prod));
+        }
+        if len % 2 == 1 {
+            RowOp::Sub.scalar(&mut *x.add(len - 1), l, *u.add(len - 1));
+        }
+    }
+}
+
+/// `o[j] -= g[a] y_a[j]` for every `a < terms` in turn and every `j <
+/// cols`, `y_a` at `ys + a ld`: [`sub_products`]' operations, by pointers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn sub_products_raw(
+    o: *mut c64,
+    cols: usize,
+    g: *const c64,
+    terms: usize,
+    ys: *const c64,
+    ld: usize,
+) {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
+    };
+    let (op, yp) = (o.cast::<f64>(), ys.cast::<f64>());
+    // SAFETY: the caller's `cols` entries of `o` and of each `y_a`, `terms` of `g`
+    unsafe {
+        for k in 0..cols / 2 {
+            let mut s = _mm256_loadu_pd(op.add(4 * k));
+            for a in 0..terms {
+                let l = *g.add(a);
+                let u = _mm256_loadu_pd(yp.add(2 * a * ld + 4 * k));
+                let prod = _mm256_addsub_pd(
+                    _mm256_mul_pd(_mm256_set1_pd(l.re), u),
+                    _mm256_mul_pd(_mm256_set1_pd(l.im), _mm256_permute_pd(u, 0b0101)),
+                );
+                s = _mm256_sub_pd(s, prod);
+            }
+            _mm256_storeu_pd(op.add(4 * k), s);
+        }
+        if cols % 2 == 1 {
+            let j = cols - 1;
+            for a in 0..terms {
+                RowOp::Sub.scalar(&mut *o.add(j), *g.add(a), *ys.add(a * ld + j));
+            }
+        }
+    }
+}
+
+/// `o[j] *= v` for `j < cols`, two entries a step: `(o.re v.re - o.im
+/// v.im, o.im v.re + o.re v.im)`, the products with their operands in
+/// `MulAssign`'s order and its sums, so its bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn scale_raw(o: *mut c64, cols: usize, v: c64) {
+    use std::arch::x86_64::{
+        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
+        _mm256_storeu_pd,
+    };
+    let (re, im) = (_mm256_set1_pd(v.re), _mm256_set1_pd(v.im));
+    let op = o.cast::<f64>();
+    // SAFETY: the caller's `cols` entries of `o`
+    unsafe {
+        for k in 0..cols / 2 {
+            let s = _mm256_loadu_pd(op.add(4 * k));
+            // [o.re v.re, o.im v.re] and [o.im v.im, o.re v.im]
+            let prod = _mm256_addsub_pd(
+                _mm256_mul_pd(s, re),
+                _mm256_mul_pd(_mm256_permute_pd(s, 0b0101), im),
+            );
+            _mm256_storeu_pd(op.add(4 * k), prod);
+        }
+        if cols % 2 == 1 {
+            *o.add(cols - 1) *= v;
+        }
+    }
+}
+
+/// [`solve_augmented_in_place`] by slices and the row kernels (AVX if
+/// `avx`): without AVX the solve, and the truth the AVX kernel's tests
+/// compare with.
 #[inline(always)]
 fn solve_augmented_body(avx: bool, a: &mut [c64], n: usize, nrhs: usize) -> f64 {
     let ld = n + nrhs;
@@ -753,15 +920,76 @@ mod tests {
             }
         }
         assert!(checked >= 13 * 6);
-        // a zero column: singular, ratio 0
-        let n = 4;
-        let mut aug: Vec<c64> = (0..n * (n + 1))
-            .map(|k| match k % (n + 1) {
-                2 => c64::new(0.0, 0.0),
-                _ => c64::new(rnd(), rnd()),
-            })
-            .collect();
-        assert_eq!(solve_augmented_in_place(&mut aug, n, 1), 0.0);
+        // a zero column: singular, ratio 0, and the right-hand sides'
+        // partial values the plain body's to the bit (the grid update
+        // reads them whatever the ratio)
+        for nrhs in [1, 2, 5] {
+            let n = 4;
+            let aug: Vec<c64> = (0..n * (n + nrhs))
+                .map(|k| match k % (n + nrhs) {
+                    2 => c64::new(0.0, 0.0),
+                    _ => c64::new(rnd(), rnd()),
+                })
+                .collect();
+            let mut plain = aug.clone();
+            assert_eq!(solve_augmented_body(false, &mut plain, n, nrhs), 0.0);
+            let mut fast = aug.clone();
+            assert_eq!(solve_augmented_in_place(&mut fast, n, nrhs), 0.0);
+            let last = |v: &[c64]| -> Vec<c64> {
+                (0..n)
+                    .flat_map(|i| v[i * (n + nrhs) + n..(i + 1) * (n + nrhs)].to_vec())
+                    .collect()
+            };
+            assert_eq!(bits(&last(&fast)), bits(&last(&plain)), "nrhs {nrhs}");
+        }
+    }
+
+    // Truth: the plain body by slices and the row kernels without AVX
+    // (itself the separate solve's bits, above) on the orders and widths
+    // the reduced rotors and the grid update solve and past them (1 to
+    // 24 unknowns, 0 to 9 right-hand sides: odd and even rows and columns),
+    // with interchanges, exact zeros below the diagonal, signed zeros, and
+    // tiny and huge entries: the AVX kernel by pointers gives the same
+    // solution and pivot ratio to the bit.
+    #[test]
+    fn the_augmented_kernel_by_pointers_is_the_plain_body_s_bits() {
+        if !has_avx() {
+            return;
+        }
+        let mut rnd = uniform(97531);
+        let special = [0.0, -0.0, 1e-300, -3e200, 1.0];
+        let mut checked = 0;
+        for n in 1..=24 {
+            for nrhs in 0..=9 {
+                let ld = n + nrhs;
+                let aug: Vec<c64> = (0..n * ld)
+                    .map(|k| {
+                        let (i, j) = (k / ld, k % ld);
+                        match (i * 11 + j * 3 + n) % 7 {
+                            0 if i > j => c64::new(0.0, 0.0),
+                            1 => c64::new(special[(i + j) % 5], rnd()),
+                            _ if i == j => c64::new(rnd() * 1e-3, rnd() * 1e-3),
+                            _ => c64::new(rnd(), rnd()),
+                        }
+                    })
+                    .collect();
+                let mut plain = aug.clone();
+                let rp = solve_augmented_body(false, &mut plain, n, nrhs);
+                let mut fast = aug;
+                let rf = solve_augmented_in_place(&mut fast, n, nrhs);
+                assert_eq!(rf.to_bits(), rp.to_bits(), "ratio, n {n}, nrhs {nrhs}");
+                for i in 0..n {
+                    let row = i * ld + n..(i + 1) * ld;
+                    assert_eq!(
+                        bits(&fast[row.clone()]),
+                        bits(&plain[row]),
+                        "n {n}, nrhs {nrhs}, row {i}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 24 * 10);
     }
 
     // Truth: the dense-stored solve (itself checked against faer above) on
