@@ -208,7 +208,8 @@ pub(crate) fn add_scaled(avx: bool, x: &mut [c64], l: c64, u: &[c64]) {
 
 /// `x[j] += l * u[j] * e` over `x` (the complex product, then scaled by
 /// the real `e`), rounded as [`sub_scaled`] rounds: the same bits with AVX
-/// or without.
+/// or without. The truth [`add_products_times`] is tested against.
+#[cfg(test)]
 #[inline(always)]
 pub(crate) fn add_scaled_times(avx: bool, x: &mut [c64], l: c64, u: &[c64], e: f64) {
     row_op(avx, x, l, u, RowOp::AddTimes(e));
@@ -346,6 +347,65 @@ unsafe fn sub_products_avx(o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: 
                     _mm256_mul_pd(_mm256_set1_pd(l.im), _mm256_permute_pd(u, 0b0101)),
                 );
                 s = _mm256_sub_pd(s, prod);
+            }
+            _mm256_storeu_pd(op.add(4 * k), s);
+        }
+    }
+}
+
+/// `o[j] += (l[a] u_a[j]) e[a]` for every `a` in turn and every `j <
+/// o.len()`, `u_a` the `a`-th run of `o.len()` entries of `us`: what
+/// [`add_scaled_times`] of `l[a]`, `u_a` and `e[a]` over `o` for each `a`
+/// in turn gives, to the bit (each entry's products, scalings and sums the
+/// same, in the same order, each rounded once), with AVX (`avx`) two
+/// entries a step held in a register over every `a`. The grid update's
+/// eccentricity terms, rows of 4 entries and 2 disks, where a row
+/// operation per term was mostly its set-up.
+#[inline(always)]
+pub(crate) fn add_products_times(avx: bool, o: &mut [c64], l: &[c64], e: &[f64], us: &[c64]) {
+    let cols = o.len();
+    let terms = l.len().min(e.len());
+    assert!(us.len() >= terms * cols);
+    let mut j = 0;
+    #[cfg(target_arch = "x86_64")]
+    if avx {
+        // SAFETY: `avx` says the CPU has AVX; the assertion bounds the runs
+        unsafe { add_products_times_avx(o, &l[..terms], &e[..terms], us) };
+        j = cols - cols % 2;
+    }
+    let _ = avx;
+    for j in j..cols {
+        for a in 0..terms {
+            RowOp::AddTimes(e[a]).scalar(&mut o[j], l[a], us[a * cols + j]);
+        }
+    }
+}
+
+/// [`add_products_times`]' pairs of entries, each term as [`row_op_avx`]
+/// makes it. The caller asserts that `us` holds `l.len()` runs of
+/// `o.len()` entries and that `e` is as long as `l`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn add_products_times_avx(o: &mut [c64], l: &[c64], e: &[f64], us: &[c64]) {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd,
+        _mm256_set1_pd, _mm256_storeu_pd,
+    };
+    let cols = o.len();
+    let (op, up) = (o.as_mut_ptr().cast::<f64>(), us.as_ptr().cast::<f64>());
+    for k in 0..cols / 2 {
+        // SAFETY: entries 2k and 2k + 1 of `o` and of each run of `us`
+        // are inside their slices (the caller's assertion)
+        unsafe {
+            let mut s = _mm256_loadu_pd(op.add(4 * k));
+            for (a, (l, &e)) in l.iter().zip(e).enumerate() {
+                let u = _mm256_loadu_pd(up.add(2 * a * cols + 4 * k));
+                let prod = _mm256_addsub_pd(
+                    _mm256_mul_pd(_mm256_set1_pd(l.re), u),
+                    _mm256_mul_pd(_mm256_set1_pd(l.im), _mm256_permute_pd(u, 0b0101)),
+                );
+                s = _mm256_add_pd(s, _mm256_mul_pd(prod, _mm256_set1_pd(e)));
             }
             _mm256_storeu_pd(op.add(4 * k), s);
         }
@@ -813,6 +873,38 @@ mod tests {
             for avx in [false, has_avx()] {
                 let mut got = x.clone();
                 sub_products(avx, &mut got, &g, &ys, ld, at);
+                assert_eq!(bits(&got), bits(&want), "{terms} terms, {cols} columns");
+            }
+        }
+    }
+
+    /// Truth: IEEE arithmetic, the row kernel applied once per term
+    /// ([`add_scaled_times`] without AVX, the written-out complex
+    /// operations scaled part by part). Holding each pair of entries in a
+    /// register over every term gives the same bits, for even and odd row
+    /// lengths, signed zeros, tiny and huge parts and scales, with AVX and
+    /// without; no term leaves `o` as it was.
+    #[test]
+    fn scaled_products_held_in_registers_are_the_row_kernel_s_bits() {
+        const P: [f64; 10] = [
+            0.0, -0.0, 1.5, -2.75, 3.0e-300, -4.0e150, 1.0e-8, -7.0e10, 1.0, 0.3,
+        ];
+        let part = |k: usize| P[(k * 7 + k / 10) % P.len()];
+        let c = c64::new;
+        for (terms, cols) in [(0, 3), (1, 1), (2, 2), (2, 4), (2, 5), (3, 9), (11, 4)] {
+            let us: Vec<c64> = (0..terms * cols)
+                .map(|k| c(part(k + 1), part(3 * k + 2)))
+                .collect();
+            let l: Vec<c64> = (0..terms).map(|a| c(part(a + 4), part(a + 9))).collect();
+            let e: Vec<f64> = (0..terms).map(|a| part(2 * a + 3) - 0.5).collect();
+            let x: Vec<c64> = (0..cols).map(|j| c(part(j + 6), part(2 * j))).collect();
+            let mut want = x.clone();
+            for a in 0..terms {
+                add_scaled_times(false, &mut want, l[a], &us[a * cols..], e[a]);
+            }
+            for avx in [false, has_avx()] {
+                let mut got = x.clone();
+                add_products_times(avx, &mut got, &l, &e, &us);
                 assert_eq!(bits(&got), bits(&want), "{terms} terms, {cols} columns");
             }
         }

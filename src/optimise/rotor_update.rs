@@ -473,24 +473,19 @@ impl RotorBasis {
         let nk = self.loads.len() - n;
         let slots = values.len() - n;
         let ext = nc + ne;
-        let cols = nc + nk;
         // eccentricity: each load column plus its disks' parts scaled;
         // `x[row * cols + col]`, the load columns then the dampers' loads
         // (each entry's terms `a p e` in the order of the disks, as one
-        // entry at a time)
+        // entry at a time; every disk's term of an entry held in a
+        // register, [`banded::add_products_times`])
+        let cols = nc + nk;
         sc.x.clear();
-        for v in values {
-            let at = sc.x.len();
-            sc.x.extend_from_slice(&v[..nc]);
-            let r = &mut sc.x[at..at + nc];
-            for ((&a, &e), phase) in v[nc..ext]
-                .iter()
-                .zip(&ch.ecc)
-                .zip(self.phase.chunks_exact(nc.max(1)))
-            {
-                banded::add_scaled_times(avx, r, a, phase, e);
-            }
-            sc.x.extend_from_slice(&v[ext..ext + nk]);
+        sc.x.resize(values.len() * cols, ZERO);
+        for (v, r) in values.iter().zip(sc.x.chunks_exact_mut(cols.max(1))) {
+            let (r, w) = r.split_at_mut(nc);
+            r.copy_from_slice(&v[..nc]);
+            banded::add_products_times(avx, r, &v[nc..ext], &ch.ecc, &self.phase);
+            w.copy_from_slice(&v[ext..ext + nk]);
         }
         let (w, w2) = (c64::new(0.0, omega), omega * omega);
         // `D(w)`'s entries that can be nonzero (most are zero: a bearing
@@ -520,9 +515,9 @@ impl RotorBasis {
         let ld = n + cols;
         sc.m.clear();
         for i in 0..n {
-            for j in 0..n {
-                sc.m.push(g[(slots + i) * n + j] + if i == j { c64::new(1.0, 0.0) } else { ZERO });
-            }
+            // by a sized iterator: one reservation a row, not a push an entry
+            let row = g[(slots + i) * n..(slots + i + 1) * n].iter().enumerate();
+            sc.m.extend(row.map(|(j, &v)| v + if i == j { c64::new(1.0, 0.0) } else { ZERO }));
             sc.m.extend_from_slice(&x[(slots + i) * cols..(slots + i + 1) * cols]);
         }
         banded::solve_augmented_in_place(&mut sc.m, n, cols);
