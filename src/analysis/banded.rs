@@ -302,53 +302,71 @@ unsafe fn row_op_avx(x: &mut [c64], l: c64, u: &[c64], op: RowOp) {
 /// gives, to the bit (each entry's products and differences the same, in
 /// the same order, rounded once), with AVX (`avx`) two entries a step held
 /// in a register over every `a` instead of a row operation per term. The
-/// augmented solve's back substitution and the grid update's slot rows,
-/// whose rows of 3-6 entries made the kernels' set-up most of their cost.
+/// grid update's slot rows, whose rows of 3-6 entries made the kernels'
+/// set-up most of their cost.
 #[inline(always)]
 pub(crate) fn sub_products(avx: bool, o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize) {
+    products(avx, o, g, ys, ld, at, RowOp::Sub);
+}
+
+/// `o[j] += g[a] y_a[j]` for every `a` in turn, as [`sub_products`]: what
+/// [`add_scaled`] of each term in turn gives, to the bit. The reduced
+/// solve's outputs, each a sum over the solution's rows of 4-6 entries.
+#[inline(always)]
+pub(crate) fn add_products(avx: bool, o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize) {
+    products(avx, o, g, ys, ld, at, RowOp::Add);
+}
+
+/// [`sub_products`] and [`add_products`], `op` the one or the other.
+#[inline(always)]
+fn products(avx: bool, o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize, op: RowOp) {
     let cols = o.len();
     assert!(g.is_empty() || ys.len() >= (g.len() - 1) * ld + at + cols);
     let mut j = 0;
     #[cfg(target_arch = "x86_64")]
     if avx {
         // SAFETY: `avx` says the CPU has AVX; the assertion bounds the rows
-        unsafe { sub_products_avx(o, g, ys, ld, at) };
+        unsafe { products_avx(o, g, ys, ld, at, op) };
         j = cols - cols % 2;
     }
     let _ = avx;
     for j in j..cols {
         for (a, &l) in g.iter().enumerate() {
-            RowOp::Sub.scalar(&mut o[j], l, ys[a * ld + at + j]);
+            op.scalar(&mut o[j], l, ys[a * ld + at + j]);
         }
     }
 }
 
-/// [`sub_products`]' pairs of entries, each product as [`row_op_avx`]
-/// makes it. The caller asserts that every `y_a` holds `o.len()` entries.
+/// [`products`]' pairs of entries, each product as [`row_op_avx`] makes
+/// it. The caller asserts that every `y_a` holds `o.len()` entries.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn sub_products_avx(o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize) {
+unsafe fn products_avx(o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usize, op: RowOp) {
     use std::arch::x86_64::{
-        _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd, _mm256_set1_pd,
-        _mm256_storeu_pd, _mm256_sub_pd,
+        _mm256_add_pd, _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd,
+        _mm256_set1_pd, _mm256_storeu_pd, _mm256_sub_pd,
     };
     let pairs = o.len() / 2;
-    let (op, yp) = (o.as_mut_ptr().cast::<f64>(), ys.as_ptr().cast::<f64>());
+    let (op_, yp) = (o.as_mut_ptr().cast::<f64>(), ys.as_ptr().cast::<f64>());
     for k in 0..pairs {
         // SAFETY: entries 2k and 2k + 1 of `o` and of each `y_a` are
         // inside their slices (the caller's assertion)
         unsafe {
-            let mut s = _mm256_loadu_pd(op.add(4 * k));
+            let mut s = _mm256_loadu_pd(op_.add(4 * k));
             for (a, l) in g.iter().enumerate() {
                 let u = _mm256_loadu_pd(yp.add(2 * (a * ld + at) + 4 * k));
                 let prod = _mm256_addsub_pd(
                     _mm256_mul_pd(_mm256_set1_pd(l.re), u),
                     _mm256_mul_pd(_mm256_set1_pd(l.im), _mm256_permute_pd(u, 0b0101)),
                 );
-                s = _mm256_sub_pd(s, prod);
+                s = match op {
+                    RowOp::Sub => _mm256_sub_pd(s, prod),
+                    RowOp::Add => _mm256_add_pd(s, prod),
+                    RowOp::AddTimes(e) => _mm256_add_pd(s, _mm256_mul_pd(prod, _mm256_set1_pd(e))),
+                };
             }
-            _mm256_storeu_pd(op.add(4 * k), s);
+            _mm256_storeu_pd(op_.add(4 * k), s);
         }
     }
 }
@@ -540,7 +558,7 @@ pub fn solve_augmented_in_place(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
 /// [`solve_augmented_body`] (the pivot, `1 / a_kk`, `l = a_ik (1 /
 /// a_kk)`, the rows passed over where `l` is zero, `x - l u` two entries
 /// a step as [`row_op_avx`] rounds it, the back substitution's sums as
-/// [`sub_products_avx`] makes them, each entry scaled as `*=` scales it),
+/// [`products_avx`] makes them, each entry scaled as `*=` scales it),
 /// so the same bits. What it saves is bookkeeping: the slices' bounds,
 /// the chunks' lengths (an integer division a pivot) and a pivot's
 /// reciprocal made twice (the diagonal keeps it from the elimination to
@@ -848,7 +866,8 @@ mod tests {
     }
 
     /// Truth: IEEE arithmetic, the row kernel applied once per term
-    /// ([`sub_scaled`] without AVX, the written-out complex operations).
+    /// ([`sub_scaled`] and [`add_scaled`] without AVX, the written-out
+    /// complex operations).
     /// Holding each pair of entries in a register over every term gives
     /// the same bits, for even and odd row lengths, signed zeros, tiny and
     /// huge parts, with AVX and without; no term leaves `o` as it was.
@@ -866,14 +885,22 @@ mod tests {
                 .collect();
             let g: Vec<c64> = (0..terms).map(|a| c(part(a + 4), part(a + 9))).collect();
             let x: Vec<c64> = (0..cols).map(|j| c(part(j + 6), part(2 * j))).collect();
-            let mut want = x.clone();
+            let (mut want, mut want_add) = (x.clone(), x.clone());
             for (a, &l) in g.iter().enumerate() {
                 sub_scaled(false, &mut want, l, &ys[a * ld + at..]);
+                add_scaled(false, &mut want_add, l, &ys[a * ld + at..]);
             }
             for avx in [false, has_avx()] {
                 let mut got = x.clone();
                 sub_products(avx, &mut got, &g, &ys, ld, at);
                 assert_eq!(bits(&got), bits(&want), "{terms} terms, {cols} columns");
+                let mut got = x.clone();
+                add_products(avx, &mut got, &g, &ys, ld, at);
+                assert_eq!(
+                    bits(&got),
+                    bits(&want_add),
+                    "add, {terms} terms, {cols} columns"
+                );
             }
         }
     }

@@ -282,11 +282,13 @@ impl ReducedHarmonic {
             }
         }
         let ratio = banded::solve_augmented_in_place(hr, m, nk);
-        // the solution: each row's last `nk` entries
-        let solution = || hr.chunks_exact(ld.max(1)).map(|row| &row[m..]);
-        if !(ratio > 1e-15)
-            || solution().any(|r| r.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())))
-        {
+        // the solution: each row's last `nk` entries; whether every part
+        // is finite by a fold over them all (no exit a part)
+        let finite = hr
+            .chunks_exact(ld.max(1))
+            .flat_map(|row| &row[m..])
+            .fold(true, |ok, v| ok & v.re.is_finite() & v.im.is_finite());
+        if !(ratio > 1e-15) || !finite {
             return Err(AnalysisError::Singular {
                 context: context.into(),
                 speed_rpm: rad_s_to_rpm(omega),
@@ -296,13 +298,11 @@ impl ReducedHarmonic {
         out.clear();
         for &o in outputs {
             // each sum from zero, term by term in `a`'s order, as
-            // `Iterator::sum` adds: every column's at once, a row of the
-            // solution a step
+            // `Iterator::sum` adds: every column's at once, each pair of
+            // columns held in a register over the solution's rows
             let at = out.len();
             out.resize(at + nk, ZERO);
-            for (&x, ba) in self.out[o].iter().zip(solution()) {
-                banded::add_scaled(avx, &mut out[at..], x, ba);
-            }
+            banded::add_products(avx, &mut out[at..], &self.out[o], hr, ld, m);
         }
         Ok(out)
     }

@@ -207,8 +207,6 @@ struct UpdateScratch {
     /// `[I + W_UU D | X_U]`, then the LU beside the update DOFs'
     /// displacements per column.
     m: Vec<c64>,
-    /// One slot's updated row.
-    o: Vec<c64>,
 }
 
 /// A scenario's rotor: the basis and its change, for the evaluator's
@@ -511,27 +509,27 @@ impl RotorBasis {
         // `[M | Y]` as one augmented matrix, the update rows' load columns
         // beside M: the separate solve's bits with one row operation a row
         // instead of two ([`banded::solve_augmented_in_place`])
-        let (x, g) = (&sc.x, &sc.g);
         let ld = n + cols;
         sc.m.clear();
-        for i in 0..n {
-            // by a sized iterator: one reservation a row, not a push an entry
-            let row = g[(slots + i) * n..(slots + i + 1) * n].iter().enumerate();
-            sc.m.extend(row.map(|(j, &v)| v + if i == j { c64::new(1.0, 0.0) } else { ZERO }));
-            sc.m.extend_from_slice(&x[(slots + i) * cols..(slots + i + 1) * cols]);
+        sc.m.resize(n * ld, ZERO);
+        for (i, row) in sc.m.chunks_exact_mut(ld.max(1)).enumerate() {
+            let (m, y) = row.split_at_mut(n);
+            for (j, (m, &v)) in m.iter_mut().zip(&sc.g[(slots + i) * n..]).enumerate() {
+                *m = v + if i == j { c64::new(1.0, 0.0) } else { ZERO };
+            }
+            y.copy_from_slice(&sc.x[(slots + i) * cols..(slots + i + 1) * cols]);
         }
         banded::solve_augmented_in_place(&mut sc.m, n, cols);
-        // each slot's row `x - G y`, every entry's terms in the order of
-        // the update DOFs, `y` the augmented rows' last `cols` entries
+        // each slot's row `x - G y` in place in `x` (its rows are read no
+        // more), every entry's terms in the order of the update DOFs, `y`
+        // the augmented rows' last `cols` entries
         let mut x0 = Rows::with_capacity(slots, nc);
         let mut wd = Rows::with_capacity(slots, nk);
-        sc.o.clear();
-        sc.o.resize(cols, ZERO);
         for r in 0..slots {
-            sc.o.copy_from_slice(&x[r * cols..(r + 1) * cols]);
-            banded::sub_products(avx, &mut sc.o, &g[r * n..(r + 1) * n], &sc.m, ld, n);
-            x0.push(&sc.o[..nc]);
-            wd.push(&sc.o[nc..]);
+            let o = &mut sc.x[r * cols..(r + 1) * cols];
+            banded::sub_products(avx, o, &sc.g[r * n..(r + 1) * n], &sc.m, ld, n);
+            x0.push(&o[..nc]);
+            wd.push(&o[nc..]);
         }
         SpeedData { omega, x0, w: wd }
     }
