@@ -3,8 +3,13 @@
 //!
 //! Each finished piece of work (one optimiser start, one Pareto budget, one
 //! transient run, a stretch of a long transient) is one file under
-//! `OUT/.checkpoint/`, written whole or not at all ([`crate::files`]), so a
-//! file that exists is whole. Records are TOML, because TOML keeps
+//! `OUT/.checkpoint/`, renamed into place once written, and closed by a
+//! seal (its length and a hash of its bytes) that every read checks. The
+//! files are not flushed to disk ([`crate::files::replace_unflushed`]): a
+//! killed run leaves each whole (the rename is atomic), a system crash may
+//! leave one torn, and a torn one fails its seal and is refused, so its
+//! work is only done again; a complete run deletes the folder before the
+//! disk has seen most of it. Records are TOML, because TOML keeps
 //! infinities and every f64 exactly (shortest round-trip digits): a resumed
 //! run reads back the very numbers it would have computed, and its final
 //! result is bit-identical to an uninterrupted run's. Long float series
@@ -28,6 +33,11 @@ use std::sync::Arc;
 /// The folder's name inside the output folder.
 pub const FOLDER: &str = ".checkpoint";
 const STAMP: &str = "stamp";
+/// How every kept file ends: `\n# seal `, the body's length and its
+/// [`seal_hash`] in 16 hex digits each, and a newline (a comment, for the
+/// TOML records).
+const SEAL_START: &[u8] = b"\n# seal ";
+const SEAL_LEN: usize = SEAL_START.len() + 16 + 1 + 16 + 1;
 
 /// A stamp of the things a result depends on: FNV-1a (64 bit) over the
 /// parts, each followed by a separator so that ("ab", "c") and ("a", "bc")
@@ -39,6 +49,46 @@ pub fn stamp_of(parts: &[&[u8]]) -> String {
         .copied()
         .collect();
     format!("{:016x}", fnv1a(&joined))
+}
+
+/// A 64-bit hash of `bytes` eight at a time (a kept history is megabytes):
+/// each step (an xor, a multiply by an odd constant, a shift-xor) is a
+/// bijection of the state, so a change in the bytes changes the hash
+/// unless a later word cancels it exactly, a chance of about 2^-64 for the
+/// zeros, stale blocks and truncations a crash leaves.
+fn seal_hash(bytes: &[u8]) -> u64 {
+    let mix = |h: u64, w: u64| {
+        let h = (h ^ w).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        h ^ (h >> 32)
+    };
+    let words = bytes.chunks_exact(8);
+    let mut last = [0u8; 8];
+    last[..words.remainder().len()].copy_from_slice(words.remainder());
+    let h = words.fold(0xcbf2_9ce4_8422_2325 ^ bytes.len() as u64, |h, w| {
+        mix(h, u64::from_le_bytes(w.try_into().expect("8 bytes")))
+    });
+    mix(h, u64::from_le_bytes(last))
+}
+
+/// `body` with its seal after it.
+fn sealed(mut body: Vec<u8>) -> Vec<u8> {
+    let seal = format!("{:016x} {:016x}\n", body.len(), seal_hash(&body));
+    body.extend_from_slice(SEAL_START);
+    body.extend_from_slice(seal.as_bytes());
+    body
+}
+
+/// The body of a kept file if its seal holds: its length and hash are
+/// the body's. Anything else (empty, cut short, bytes changed, no seal)
+/// is refused.
+fn unsealed(bytes: &[u8]) -> Option<&[u8]> {
+    let split = bytes.len().checked_sub(SEAL_LEN)?;
+    let (body, seal) = bytes.split_at(split);
+    let fields = std::str::from_utf8(seal.strip_prefix(SEAL_START)?.strip_suffix(b"\n")?).ok()?;
+    let (len, hash) = fields.split_once(' ')?;
+    let len = usize::from_str_radix(len, 16).ok()?;
+    let hash = u64::from_str_radix(hash, 16).ok()?;
+    (len == body.len() && hash == seal_hash(body)).then_some(body)
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -108,17 +158,17 @@ impl Store {
                 path: dir.display().to_string(),
                 detail: detail.into(),
             };
-            match std::fs::read_to_string(&stamp_file) {
-                Ok(s) if s.trim() == stamp => {}
-                Ok(_) => return Err(refuse("the kept work is for a different input or command; run without --resume to start over")),
-                Err(_) => return Err(refuse("no interrupted run to resume here; run without --resume")),
+            match read_sealed(&stamp_file) {
+                Some(s) if s == stamp.as_bytes() => {}
+                Some(_) => return Err(refuse("the kept work is for a different input or command; run without --resume to start over")),
+                None => return Err(refuse("no interrupted run to resume here; run without --resume")),
             }
         } else {
             if dir.exists() {
                 std::fs::remove_dir_all(&dir).map_err(|e| io_error(&dir, e))?;
             }
             std::fs::create_dir_all(&dir).map_err(|e| io_error(&dir, e))?;
-            write(&stamp_file, stamp.as_bytes())?;
+            write(&stamp_file, stamp.as_bytes().to_vec())?;
         }
         Ok(Store { dir: Some(dir) })
     }
@@ -146,14 +196,14 @@ impl Store {
 
     /// A kept record, if there is a whole one.
     pub fn load<T: DeserializeOwned>(&self, key: &impl Display) -> Option<T> {
-        let text = std::fs::read_to_string(self.path(key, "toml")?).ok()?;
-        toml::from_str(&text).ok()
+        let bytes = read_sealed(&self.path(key, "toml")?)?;
+        toml::from_str(std::str::from_utf8(&bytes).ok()?).ok()
     }
 
-    /// Whether a record of `key` is kept, without reading it (a record
-    /// that exists is whole: it is written whole or not at all).
+    /// Whether a whole record of `key` is kept, without parsing it.
     pub fn keeps(&self, key: &impl Display) -> bool {
-        self.path(key, "toml").is_some_and(|p| p.is_file())
+        self.path(key, "toml")
+            .is_some_and(|p| read_sealed(&p).is_some())
     }
 
     /// Keep a record.
@@ -162,12 +212,12 @@ impl Store {
             return Ok(());
         };
         let text = toml::to_string(value).map_err(|e| io_error(&path, e))?;
-        write(&path, text.as_bytes())
+        write(&path, text.into_bytes())
     }
 
     /// Kept float series, if whole.
     pub fn load_f64s(&self, key: &impl Display) -> Option<Vec<f64>> {
-        let bytes = std::fs::read(self.path(key, "bin")?).ok()?;
+        let bytes = read_sealed(&self.path(key, "bin")?)?;
         if !bytes.len().is_multiple_of(8) {
             return None;
         }
@@ -184,8 +234,11 @@ impl Store {
         let Some(path) = self.path(key, "bin") else {
             return Ok(());
         };
-        let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-        write(&path, &bytes)
+        let mut bytes = Vec::with_capacity(8 * values.len() + SEAL_LEN);
+        for v in values {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        write(&path, bytes)
     }
 
     /// The job is done and its results written: the kept work goes.
@@ -197,8 +250,16 @@ impl Store {
     }
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
-    crate::files::write_atomic(path, bytes).map_err(|e| io_error(path, e))
+fn write(path: &Path, body: Vec<u8>) -> Result<(), StoreError> {
+    crate::files::replace_unflushed(path, &sealed(body)).map_err(|e| io_error(path, e))
+}
+
+/// The body of the kept file at `path`, if it is there and its seal holds.
+fn read_sealed(path: &Path) -> Option<Vec<u8>> {
+    let mut bytes = std::fs::read(path).ok()?;
+    let len = unsealed(&bytes)?.len();
+    bytes.truncate(len);
+    Some(bytes)
 }
 
 #[cfg(test)]
@@ -244,6 +305,66 @@ mod tests {
         assert_eq!(again.kept(), 1);
         again.finish().unwrap();
         assert!(!dir.join(FOLDER).exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    // Truth: what a crash can leave of a file written but not flushed to
+    // disk (any prefix of it, an empty one included; the right length with
+    // a block zeroed or another file's bytes in it; the old version of the
+    // file) is never read back as the saved value: every such file is
+    // refused, and only the whole one is read.
+    #[test]
+    fn a_torn_or_changed_kept_file_is_refused() {
+        let dir = std::env::temp_dir().join(format!("samd-torn-{}", std::process::id()));
+        let c = Store::open(&dir, "s1", false).unwrap();
+        let r = R {
+            x: vec![1.5, -2.0e-300, 7.0],
+            worst: 0.25,
+            name: "torn".into(),
+        };
+        let series: Vec<f64> = (0..300).map(|i| f64::from(i) * 0.1).collect();
+        c.save(&"r", &r).unwrap();
+        c.save_f64s(&"h", &series).unwrap();
+        let record = dir.join(FOLDER).join("r.toml");
+        let history = dir.join(FOLDER).join("h.bin");
+        let whole_record = std::fs::read(&record).unwrap();
+        let whole_history = std::fs::read(&history).unwrap();
+        let is_refused = |path: &Path, bytes: &[u8]| {
+            std::fs::write(path, bytes).unwrap();
+            if path == record {
+                c.load::<R>(&"r").is_none() && !c.keeps(&"r")
+            } else {
+                c.load_f64s(&"h").is_none()
+            }
+        };
+        for (path, whole) in [(&record, &whole_record), (&history, &whole_history)] {
+            for cut in 0..whole.len() {
+                assert!(is_refused(path, &whole[..cut]), "{path:?} cut at {cut}");
+            }
+            for at in (0..whole.len()).step_by(7) {
+                let mut changed = whole.clone();
+                changed[at] ^= 0x10;
+                assert!(is_refused(path, &changed), "{path:?} byte {at} changed");
+            }
+            let mut zeroed = whole.clone();
+            zeroed[..whole.len().min(512)].fill(0);
+            assert!(is_refused(path, &zeroed), "{path:?} zeroed");
+        }
+        // the other file's bytes under this one's name, and a file from
+        // before the seals (the bare body)
+        assert!(is_refused(&record, &whole_history));
+        let body = toml::to_string(&r).unwrap();
+        assert!(toml::from_str::<R>(&body).is_ok());
+        assert!(is_refused(&record, body.as_bytes()));
+        // the whole files are read back
+        std::fs::write(&record, &whole_record).unwrap();
+        std::fs::write(&history, &whole_history).unwrap();
+        assert_eq!(c.load::<R>(&"r").unwrap(), r);
+        assert!(c.keeps(&"r"));
+        assert_eq!(c.load_f64s(&"h").unwrap(), series);
+        // a torn stamp is no interrupted run
+        std::fs::write(dir.join(FOLDER).join(STAMP), b"s1").unwrap();
+        assert!(Store::open(&dir, "s1", true).is_err());
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -1,8 +1,12 @@
-//! Files written whole or not at all: every output and every kept piece of
-//! work goes to a temporary file in the target folder, is flushed to disk,
-//! and is renamed into place, so a run killed at any moment leaves the old
-//! file or the new one, never a torn one. A [`Batch`] does the same for
-//! many files at once with one wait for the disk instead of one per file.
+//! Files written whole or not at all: every output goes to a temporary
+//! file in the target folder, is flushed to disk, and is renamed into
+//! place, so a run killed at any moment, or the machine losing power,
+//! leaves the old file or the new one, never a torn one. A [`Batch`] does
+//! the same for many files at once with one wait for the disk instead of
+//! one per file. Kept pieces of work ([`crate::checkpoint`]) are renamed
+//! into place unflushed ([`replace_unflushed`]): their reader refuses a
+//! torn one, and a complete run deletes them before the disk ever sees
+//! them.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -37,11 +41,28 @@ pub fn write_atomic_with(
     std::fs::create_dir_all(dir)?;
     let tmp = temporary(path);
     let result = write(&tmp).and_then(|()| std::fs::File::open(&tmp)?.sync_all());
+    settle(&tmp, path, result)
+}
+
+/// Write `bytes` to `path` in an existing folder through a temporary file
+/// renamed into place, not flushed to disk: a killed process leaves the
+/// old file or the new one (the rename is atomic), but a system crash
+/// may leave the new name with a torn or empty file. Only for files whose
+/// reader detects that and whose loss costs only work done again: a flush
+/// is a wait for the disk in the middle of the computation.
+pub fn replace_unflushed(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temporary(path);
+    let result = std::fs::write(&tmp, bytes);
+    settle(&tmp, path, result)
+}
+
+/// Rename `tmp` to `path` if it was written, else remove it.
+fn settle(tmp: &Path, path: &Path, result: std::io::Result<()>) -> std::io::Result<()> {
     if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
+        let _ = std::fs::remove_file(tmp);
         return Err(e);
     }
-    std::fs::rename(&tmp, path)
+    std::fs::rename(tmp, path)
 }
 
 /// Many files written together: each to a temporary file beside its

@@ -174,6 +174,48 @@ fn a_transient_run_up_stopped_with_ctrl_c_resumes_exactly() {
     resume_and_compare(&args, &whole, &cut, "transient_hand_run_up.csv");
 }
 
+// Truth: the uninterrupted run. The kept files are not flushed to disk,
+// so a system crash may leave one torn: here a kept stretch of history
+// with a block of zeros in it (its length unchanged, as a crash can leave
+// a file whose blocks were never written) and the run's snapshot cut
+// short. The resume must refuse both and give the uninterrupted run's
+// history, not one with the zeros in it.
+#[test]
+fn a_transient_resumed_over_torn_kept_files_refuses_them_and_is_exact() {
+    let base = temp_dir("resume-torn");
+    let p = problem();
+    let args = [
+        "transient",
+        p.to_str().unwrap(),
+        "--speed-rpm",
+        "2800",
+        "--duration-s",
+        "12",
+        "--design",
+        "hand",
+        "--no-step-check",
+    ];
+    let whole = base.join("whole");
+    run_to_end(&args, &whole);
+    let cut = base.join("cut");
+    interrupt_part_way(&args, &cut);
+    let kept = cut.join(".checkpoint");
+    let segment = kept.join("transient-seg1.bin");
+    let mut bytes = std::fs::read(&segment).unwrap();
+    let n = bytes.len();
+    bytes[n / 4..n / 2].fill(0);
+    std::fs::write(&segment, bytes).unwrap();
+    resume_and_compare(&args, &whole, &cut, "transient_hand_constant_2800_rpm.csv");
+
+    // the same with the snapshot cut short (the segments whole)
+    let cut = base.join("cut-snapshot");
+    interrupt_part_way(&args, &cut);
+    let snapshot = cut.join(".checkpoint").join("transient.toml");
+    let bytes = std::fs::read(&snapshot).unwrap();
+    std::fs::write(&snapshot, &bytes[..bytes.len() - 30]).unwrap();
+    resume_and_compare(&args, &whole, &cut, "transient_hand_constant_2800_rpm.csv");
+}
+
 /// Resume `args` in `cut`: each of `files` the same bytes as the
 /// uninterrupted run's in `whole`.
 fn resume_to_the_same(args: &[&str], whole: &Path, cut: &Path, files: &[&str]) {

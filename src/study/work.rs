@@ -336,6 +336,38 @@ mod tests {
         });
     }
 
+    // Truth: a kept record that a crash tore (here cut in half) is not
+    // trusted: the work is done again, its result is the computed one, and
+    // the record kept afterwards is whole; a whole record is read back and
+    // nothing is computed.
+    #[test]
+    fn a_torn_record_is_computed_again_not_trusted() {
+        let dir = std::env::temp_dir().join(format!("samd-work-torn-{}", std::process::id()));
+        let store = Store::open(&dir, "s", false).unwrap();
+        let cancel = Cancel::never();
+        let work = Work {
+            store: &store,
+            cancel: &cancel,
+            observer: &super::super::Silent,
+        };
+        let key = WorkKey::Start { index: 0 };
+        let kept = vec![0.5, 0.25];
+        work.cached(&key, || Ok(kept.clone())).unwrap();
+        let path = store.dir().unwrap().join(format!("{key}.toml"));
+        let whole = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &whole[..whole.len() / 2]).unwrap();
+        let computed = vec![3.0, -1.0];
+        let again: Vec<f64> = work.cached(&key, || Ok(computed.clone())).unwrap();
+        assert_eq!(again, computed);
+        let read: Vec<f64> = work
+            .cached(&key, || -> Result<Vec<f64>, StudyError> {
+                panic!("a whole record is computed again")
+            })
+            .unwrap();
+        assert_eq!(read, computed);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     // Truth: the record names the resume test and earlier runs of this
     // version wait for and read, written out by hand.
     #[test]
