@@ -310,9 +310,9 @@ mod tests {
 
     // Truth: what a crash can leave of a file written but not flushed to
     // disk (any prefix of it, an empty one included; the right length with
-    // a block zeroed or another file's bytes in it; the old version of the
-    // file) is never read back as the saved value: every such file is
-    // refused, and only the whole one is read.
+    // a byte changed, a block zeroed or another file's bytes in it; a
+    // file of an earlier version without the seal) is never read back:
+    // every such file is refused, and only the whole one is read.
     #[test]
     fn a_torn_or_changed_kept_file_is_refused() {
         let dir = std::env::temp_dir().join(format!("samd-torn-{}", std::process::id()));
@@ -350,9 +350,12 @@ mod tests {
             zeroed[..whole.len().min(512)].fill(0);
             assert!(is_refused(path, &zeroed), "{path:?} zeroed");
         }
-        // the other file's bytes under this one's name, and a file from
-        // before the seals (the bare body)
-        assert!(is_refused(&record, &whole_history));
+        // another file's bytes in this one's blocks, and a file from before
+        // the seals (the bare body)
+        let mut mixed = whole_record.clone();
+        let n = mixed.len().min(whole_history.len()) / 2;
+        mixed[..n].copy_from_slice(&whole_history[..n]);
+        assert!(is_refused(&record, &mixed));
         let body = toml::to_string(&r).unwrap();
         assert!(toml::from_str::<R>(&body).is_ok());
         assert!(is_refused(&record, body.as_bytes()));

@@ -120,16 +120,7 @@ fn a_run_stopped_while_the_checks_run_beside_the_optimisers_resumes_to_the_same_
 fn a_transient_stopped_with_ctrl_c_says_what_it_kept_and_resumes_exactly() {
     let base = temp_dir("resume-transient");
     let p = problem();
-    let args = [
-        "transient",
-        p.to_str().unwrap(),
-        "--speed-rpm",
-        "2800",
-        "--duration-s",
-        "12",
-        "--design",
-        "hand",
-    ];
+    let args = hand_transient(p.to_str().unwrap());
     let whole = base.join("whole");
     run_to_end(&args, &whole);
 
@@ -184,17 +175,8 @@ fn a_transient_run_up_stopped_with_ctrl_c_resumes_exactly() {
 fn a_transient_resumed_over_torn_kept_files_refuses_them_and_is_exact() {
     let base = temp_dir("resume-torn");
     let p = problem();
-    let args = [
-        "transient",
-        p.to_str().unwrap(),
-        "--speed-rpm",
-        "2800",
-        "--duration-s",
-        "12",
-        "--design",
-        "hand",
-        "--no-step-check",
-    ];
+    let mut args = hand_transient(p.to_str().unwrap()).to_vec();
+    args.push("--no-step-check");
     let whole = base.join("whole");
     run_to_end(&args, &whole);
     let cut = base.join("cut");
@@ -214,6 +196,20 @@ fn a_transient_resumed_over_torn_kept_files_refuses_them_and_is_exact() {
     let bytes = std::fs::read(&snapshot).unwrap();
     std::fs::write(&snapshot, &bytes[..bytes.len() - 30]).unwrap();
     resume_and_compare(&args, &whole, &cut, "transient_hand_constant_2800_rpm.csv");
+}
+
+/// The hand design's 12 s transient at 2800 rpm of the problem `p`.
+fn hand_transient(p: &str) -> [&str; 8] {
+    [
+        "transient",
+        p,
+        "--speed-rpm",
+        "2800",
+        "--duration-s",
+        "12",
+        "--design",
+        "hand",
+    ]
 }
 
 /// Resume `args` in `cut`: each of `files` the same bytes as the

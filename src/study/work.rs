@@ -350,17 +350,21 @@ mod tests {
             cancel: &cancel,
             observer: &super::super::Silent,
         };
+        #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+        struct Piece {
+            x: Vec<f64>,
+        }
         let key = WorkKey::Start { index: 0 };
-        let kept = vec![0.5, 0.25];
+        let kept = Piece { x: vec![0.5, 0.25] };
         work.cached(&key, || Ok(kept.clone())).unwrap();
         let path = store.dir().unwrap().join(format!("{key}.toml"));
         let whole = std::fs::read(&path).unwrap();
         std::fs::write(&path, &whole[..whole.len() / 2]).unwrap();
-        let computed = vec![3.0, -1.0];
-        let again: Vec<f64> = work.cached(&key, || Ok(computed.clone())).unwrap();
+        let computed = Piece { x: vec![3.0, -1.0] };
+        let again = work.cached(&key, || Ok(computed.clone())).unwrap();
         assert_eq!(again, computed);
-        let read: Vec<f64> = work
-            .cached(&key, || -> Result<Vec<f64>, StudyError> {
+        let read = work
+            .cached(&key, || -> Result<Piece, StudyError> {
                 panic!("a whole record is computed again")
             })
             .unwrap();
