@@ -604,7 +604,9 @@ fn reduction(
 }
 
 /// `(k_EM, w_RL, k_m)` per damper over the step from `t` to `t + dt` of
-/// `profile` (see [`Dynamics::em_step`]).
+/// `profile` (see [`Dynamics::em_step`]). Inlined into the step (its speeds
+/// too: a call of its own a step was some 30 instructions).
+#[inline(always)]
 fn em_step(
     profile: &SpeedProfile,
     dampers: &[FittedDamper],
@@ -1040,6 +1042,7 @@ impl Dynamics {
     /// the electromagnet stiffness scaled by the part of the step the
     /// damper's window is on, so that a run depends continuously on the
     /// switching speeds (the switch falls inside a step, not on one).
+    #[inline(always)]
     fn em_step(&self, t: f64, dt: f64, out: &mut Vec<(f64, f64, f64)>) {
         em_step(&self.profile, &self.dampers, &self.impedances, t, dt, out)
     }
@@ -1447,15 +1450,19 @@ struct Packed {
 /// registers of sums, so that each factor's broadcast and each group's
 /// loop serve 28 rows; with more columns the compiler spills them), else
 /// 16 (four registers); then one of 16, of 8 and of 4 where they fit, the
-/// last rows one by one.
+/// last rows one by one. A lone last row after strips of 16 (a reduced
+/// model of 17 coordinates) joins the last of them, a strip of 17: its
+/// row then shares that strip's broadcasts and loop.
 fn strips(n: usize, k: usize) -> impl Iterator<Item = (usize, usize)> {
     let (wides, rest) = if k <= 2 { (n / 28, n % 28) } else { (0, n) };
-    let sixteens = rest / 16;
+    let seventeen = (rest >= 17 && rest % 16 == 1) as usize;
+    let sixteens = rest / 16 - seventeen;
     let eight = (rest % 16) / 8;
     let four = (rest % 8) / 4;
-    let ones = rest % 4;
+    let ones = rest % 4 - seventeen;
     let widths = std::iter::repeat_n(28, wides)
         .chain(std::iter::repeat_n(16, sixteens))
+        .chain(std::iter::repeat_n(17, seventeen))
         .chain(std::iter::repeat_n(8, eight))
         .chain(std::iter::repeat_n(4, four))
         .chain(std::iter::repeat_n(1, ones));
@@ -1500,33 +1507,62 @@ impl Packed {
 /// not a group).
 #[inline(always)]
 fn add_groups<const K: usize>(out: &mut [f64], a: &Packed, x: &[f64]) {
+    add_groups_from::<K>(None, out, a, x)
+}
+
+/// [`add_groups`] with the sums started from `from` (of `out`'s length,
+/// where given) instead of `out`'s own values: `out = from + ...`, the
+/// same operations.
+#[inline(always)]
+fn add_groups_from<const K: usize>(from: Option<&[f64]>, out: &mut [f64], a: &Packed, x: &[f64]) {
     let n = out.len();
     assert_eq!(n, a.n, "packed for this length");
+    let from = from.map(|f| &f[..n]);
     let x = &x[..K * a.groups];
     let mut at = 0;
     for &(i0, w) in &a.strips {
         let len = K * w * a.groups;
         let block = &a.data[at..at + len];
         at += len;
+        let (f, o) = (from.map(|f| &f[i0..i0 + w]), &mut out[i0..i0 + w]);
         match w {
             // (only groups of one or two columns take 28 rows: the arm is
             // not compiled for the others)
-            28 if K <= 2 => add_groups_strip::<K, 28>(&mut out[i0..i0 + 28], block, x),
-            16 => add_groups_strip::<K, 16>(&mut out[i0..i0 + 16], block, x),
-            8 => add_groups_strip::<K, 8>(&mut out[i0..i0 + 8], block, x),
-            4 => add_groups_strip::<K, 4>(&mut out[i0..i0 + 4], block, x),
-            1 => add_groups_strip::<K, 1>(&mut out[i0..i0 + 1], block, x),
-            _ => unreachable!("strips are 28 (one or two columns), 16, 8, 4 or 1 rows"),
+            28 if K <= 2 => add_groups_strip::<K, 28>(f, o, block, x),
+            16 => add_groups_strip::<K, 16>(f, o, block, x),
+            17 => add_groups_strip::<K, 17>(f, o, block, x),
+            8 => add_groups_strip::<K, 8>(f, o, block, x),
+            4 => add_groups_strip::<K, 4>(f, o, block, x),
+            1 => add_groups_strip::<K, 1>(f, o, block, x),
+            _ => unreachable!("strips are 28 (one or two columns), 17, 16, 8, 4 or 1 rows"),
         }
     }
 }
 
-/// [`add_groups`] on one strip of `W` rows, `out` those rows, `block`
-/// their packed columns.
+/// [`add_groups_from`] on one strip of `W` rows, `out` (and `from`) those
+/// rows, `block` their packed columns.
 #[inline(always)]
-fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f64], x: &[f64]) {
+fn add_groups_strip<const K: usize, const W: usize>(
+    from: Option<&[f64]>,
+    out: &mut [f64],
+    block: &[f64],
+    x: &[f64],
+) {
     let out: &mut [f64; W] = out.try_into().expect("a strip of W rows");
-    let mut acc = *out;
+    let start = match from {
+        Some(f) => f.try_into().expect("a strip of W rows"),
+        None => *out,
+    };
+    *out = strip_sums::<K, W>(start, block, x);
+}
+
+/// [`add_groups_strip`]'s sums from `acc`, the strip's values before.
+#[inline(always)]
+fn strip_sums<const K: usize, const W: usize>(
+    mut acc: [f64; W],
+    block: &[f64],
+    x: &[f64],
+) -> [f64; W] {
     for (g, xs) in block.chunks_exact(K * W).zip(x.chunks_exact(K)) {
         if W == 28 {
             // a row at a time (a register of four): its group's sum, then
@@ -1560,7 +1596,7 @@ fn add_groups_strip<const K: usize, const W: usize>(out: &mut [f64], block: &[f6
             acc[l] += t[l];
         }
     }
-    *out = acc;
+    acc
 }
 
 /// The pairs of a run-up's dense step ([`Dense::pairs`]): per column `j`,
@@ -1578,7 +1614,10 @@ impl Pairs {
     /// The pairs of `c` and `h`, or `None` if a column of both has an
     /// entry that is not a zero.
     fn of(c: &Mat<f64>, h: &Mat<f64>) -> Option<Self> {
-        let zero = |a: &Mat<f64>, j: usize| column(a, j).iter().all(|&v| v == 0.0);
+        // counted, not short-circuited, and the signs a word at a time, so
+        // that both loops vectorise (a factorisation's scan of the full
+        // model's 56 x 56 took some 60 k instructions entry by entry)
+        let zero = |a: &Mat<f64>, j: usize| column(a, j).iter().filter(|&&v| v != 0.0).count() == 0;
         let words = c.nrows().div_ceil(64);
         let (mut second, mut signs) = (Vec::new(), vec![0u64; words * c.ncols()]);
         for j in 0..c.ncols() {
@@ -1590,8 +1629,8 @@ impl Pairs {
             };
             second.push(!c_zero);
             let w = &mut signs[j * words..(j + 1) * words];
-            for (i, v) in column(left_out, j).iter().enumerate() {
-                w[i / 64] |= (v.to_bits() >> 63) << (i % 64);
+            for (word, chunk) in w.iter_mut().zip(column(left_out, j).chunks(64)) {
+                *word = sign_bits(chunk);
             }
         }
         Some(Pairs {
@@ -1615,10 +1654,18 @@ impl Pairs {
     }
 }
 
+/// The sign bits of up to 64 values, the first in bit 0.
+fn sign_bits(x: &[f64]) -> u64 {
+    x.iter()
+        .enumerate()
+        .fold(0, |w, (i, v)| w | (v.to_bits() >> 63) << i)
+}
+
 /// `c += J^-1 M (-pa) + J^-1 C (-pv) + H (-w pv - k qt)`: the factors column
 /// after column, in pairs where one of each column's products is zeros
 /// (the full groups' bits kept, see [`add_pairs`]), else in groups of three
-/// (gyroscopic) or two.
+/// (gyroscopic) or two. `true` where the sums are in `acc` instead (the
+/// pairs', [`add_pairs`]), `c` then as it was.
 #[inline(always)]
 fn constant_part(
     ops: &Dense,
@@ -1627,7 +1674,7 @@ fn constant_part(
     c: &mut [f64],
     terms: &mut [f64],
     acc: &mut [f64],
-) {
+) -> bool {
     let n = c.len();
     if let Some(pairs) = &ops.pairs {
         // the pairs' factors, and whether every factor of the full
@@ -1654,7 +1701,7 @@ fn constant_part(
                 x[2] = -w_t * pv - k * j;
             }
         };
-        add_pairs(c, &ops.ops, pairs, &mut terms[..3 * n], inf == 0, full, acc);
+        return add_pairs(c, &ops.ops, pairs, &mut terms[..3 * n], inf == 0, full, acc);
     } else if ops.gyro.is_some() {
         for ((x, j), (pa, pv)) in terms.chunks_exact_mut(3).zip(qt).zip(pa.iter().zip(pv)) {
             x[0] = -pa;
@@ -1669,6 +1716,7 @@ fn constant_part(
         }
         add_groups::<2>(c, &ops.ops, terms);
     }
+    false
 }
 
 /// [`add_groups`]`::<3>` of the groups `(m, c, h)` with factors `x3` (three
@@ -1684,7 +1732,11 @@ fn constant_part(
 /// pairs' factors in its first two a group, on the full sums' path the
 /// full factors (three a group, put there by `x3`: scratch kept from step
 /// to step, no allocation); `finite`: whether every factor of the full
-/// groups is finite; `start`, scratch of `out`'s length.
+/// groups is finite; `sums`, scratch of `out`'s length. The pairs' sums
+/// go into `sums` (from `out`'s values, which stay as they were, so that
+/// the full sums need no copy to start again): `true` where they are
+/// taken (the result is then `sums`, for the caller to swap in), `false`
+/// where the full sums are (in `out`).
 #[inline(always)]
 fn add_pairs(
     out: &mut [f64],
@@ -1693,17 +1745,16 @@ fn add_pairs(
     terms: &mut [f64],
     finite: bool,
     x3: impl FnOnce(&mut [f64]),
-    start: &mut [f64],
-) {
-    start.copy_from_slice(out);
-    add_groups::<2>(out, a, &terms[..2 * a.groups]);
-    if finite && !any_zero(out) {
-        return;
+    sums: &mut [f64],
+) -> bool {
+    add_groups_from::<2>(Some(out), sums, a, &terms[..2 * a.groups]);
+    if finite && !any_zero(sums) {
+        return true;
     }
-    out.copy_from_slice(start);
     let x3s = &mut terms[..3 * a.groups];
     x3(x3s);
     add_pairs_exact(out, a, pairs, x3s);
+    false
 }
 
 /// [`add_groups`]`::<3>` from the pairs of [`add_pairs`], the zeros of
@@ -1897,6 +1948,11 @@ struct Structure {
     c0: f64,
     c1: f64,
     c2: f64,
+    /// Generalised-alpha's `(alpha_m, alpha_f, gamma, beta)` and its state
+    /// terms' factors `(ka, kv, kva)` ([`Integrator::state_terms`]): made
+    /// once, not every step (zeros for the other schemes).
+    ga: (f64, f64, f64, f64),
+    ga_terms: (f64, f64, f64),
     /// The speed enters the Jacobian through the gyroscopic term.
     run_up: bool,
     /// A run-up whose Jacobian is kept over a speed step and corrected by
@@ -2064,6 +2120,18 @@ impl Structure {
                 0.0
             }
         });
+        let (ga, ga_terms) = match settings.scheme {
+            Scheme::GeneralisedAlpha(rho) => {
+                // a_m = (1 - am) a1 + am a and v_f = (1 - af) v1 + af v,
+                // with q1 = (u - af q) / (1 - af) and Newmark's a1, v1
+                let (am, af, gamma, beta) = generalised_alpha(rho);
+                let ka = am - (1.0 - am) * (0.5 / beta - 1.0);
+                let kv = 1.0 - (1.0 - af) * gamma / beta;
+                let kva = (1.0 - af) * dt * ((1.0 - gamma) - gamma * (0.5 / beta - 1.0));
+                ((am, af, gamma, beta), (ka, kv, kva))
+            }
+            _ => ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        };
         Structure {
             sparse,
             u_pairs,
@@ -2073,6 +2141,8 @@ impl Structure {
             c0,
             c1,
             c2,
+            ga,
+            ga_terms,
             run_up: !matches!(sys.profile, SpeedProfile::Constant(_)),
             lazy_gyro: !matches!(sys.profile, SpeedProfile::Constant(_))
                 && settings.refactor_rad_s.is_some()
@@ -2637,14 +2707,8 @@ impl Integrator {
                     pv[i] = -c2 * q[i] - v[i];
                 }
             }
-            Scheme::GeneralisedAlpha(rho) => {
-                // a_m = (1 - am) a1 + am a and v_f = (1 - af) v1 + af v,
-                // with q1 = (u - af q) / (1 - af) and Newmark's a1, v1
-                let (am, af, gamma, beta) = generalised_alpha(rho);
-                let dt = self.settings.dt_s;
-                let ka = am - (1.0 - am) * (0.5 / beta - 1.0);
-                let kv = 1.0 - (1.0 - af) * gamma / beta;
-                let kva = (1.0 - af) * dt * ((1.0 - gamma) - gamma * (0.5 / beta - 1.0));
+            Scheme::GeneralisedAlpha(_) => {
+                let (ka, kv, kva) = s.ga_terms;
                 for i in 0..n {
                     pa[i] = -c0 * q[i] - c1 * v[i] + ka * a[i];
                     pv[i] = -c2 * q[i] + kv * v[i] + kva * a[i];
@@ -2750,8 +2814,13 @@ impl Integrator {
         let lu = j.partial_piv_lu();
         let z = lu.solve(&s.u_mat);
         let nb = s.u_mat.ncols();
+        // W = U^T Z row-major, each entry summed in order over the rows (on
+        // the columns' slices: an indexed entry was a bounds check of both)
         let w: Vec<f64> = (0..nb * nb)
-            .map(|k| (0..n).map(|i| s.u_mat[(i, k / nb)] * z[(i, k % nb)]).sum())
+            .map(|k| {
+                let (u, zc) = (column(&s.u_mat, k / nb), column(&z, k % nb));
+                u[..n].iter().zip(&zc[..n]).map(|(u, z)| u * z).sum()
+            })
             .collect();
         let a_ref = a_lin.clone();
         let h_gyro = (s.run_up
@@ -2988,7 +3057,7 @@ impl Integrator {
                 *c += fx * x + fy * y;
             }
         });
-        constant_part(
+        let in_acc = constant_part(
             ops,
             (&pa[..n], &pv[..n], &w.qt[..n]),
             (w_t, k),
@@ -2996,6 +3065,9 @@ impl Integrator {
             &mut w.terms,
             &mut w.acc[..n],
         );
+        if in_acc {
+            std::mem::swap(&mut w.c, &mut w.acc);
+        }
         for (d, &x) in sys.sdofs.iter().enumerate() {
             for ax in 0..2 {
                 let i = 2 * d + ax;
@@ -3076,8 +3148,8 @@ impl Integrator {
         let st = &mut self.state;
         let n = st.q.len();
         let (c0, c1, theta, dt) = (s.c0, s.c1, s.theta, self.settings.dt_s);
-        if let Scheme::GeneralisedAlpha(rho) = self.settings.scheme {
-            return generalised_alpha_advance(rho, dt, theta, qt, alpha, par, sdofs, st);
+        if let Scheme::GeneralisedAlpha(_) = self.settings.scheme {
+            return generalised_alpha_advance(s.ga, dt, theta, qt, alpha, par, sdofs, st);
         }
         // the acceleration at t + tau: c0 dq - c1 v - 2 a (Wilson-theta), - a (Newmark)
         let a_coef = match self.settings.scheme {
@@ -3160,7 +3232,7 @@ fn em_force_at_tau(f: f64, alpha: f64, k_em: f64, u0: f64, u1: f64) -> f64 {
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn generalised_alpha_advance(
-    rho: f64,
+    (_, af, gamma, beta): (f64, f64, f64, f64),
     dt: f64,
     theta: f64,
     u: &[f64],
@@ -3169,7 +3241,6 @@ fn generalised_alpha_advance(
     sdofs: &[usize],
     st: &mut IntegratorState,
 ) {
-    let (_, af, gamma, beta) = generalised_alpha(rho);
     for (d, &x) in sdofs.iter().enumerate() {
         for ax in 0..2 {
             let f = st.f[2 * d + ax];
@@ -3765,6 +3836,50 @@ mod tests {
         }
     }
 
+    // Truth: the definition of the pairs, column by column: a column of
+    // `c` that is all zeros leaves `c` out, else one of `h` that is all
+    // zeros leaves `h` out, else there are no pairs; and each left-out
+    // zero's sign is the entry's own, for lengths over several 64-bit words
+    // (1-140) and zeros of both signs anywhere in a column.
+    #[test]
+    fn the_pairs_keep_each_left_out_zero_s_sign() {
+        for n in [1, 17, 56, 63, 64, 65, 127, 128, 129, 140] {
+            let sign = |i: usize, j: usize| (i * 7 + j * 3) % 5 < 2;
+            let zeros = |i: usize, j: usize| if sign(i, j) { -0.0 } else { 0.0 };
+            let value = |i: usize, j: usize| 1.0 + (i + 2 * j) as f64;
+            // column j: c zeros where j is even, else h zeros
+            let c = Mat::<f64>::from_fn(
+                n,
+                9,
+                |i, j| if j % 2 == 0 { zeros(i, j) } else { value(i, j) },
+            );
+            let h = Mat::<f64>::from_fn(
+                n,
+                9,
+                |i, j| if j % 2 == 0 { value(i, j) } else { zeros(i, j) },
+            );
+            let pairs = Pairs::of(&c, &h).expect("one of each column zeros");
+            for j in 0..9 {
+                assert_eq!(pairs.second[j], j % 2 == 1, "n {n}, column {j}");
+                for i in 0..n {
+                    assert_eq!(
+                        pairs.left_out(j, i).to_bits(),
+                        zeros(i, j).to_bits(),
+                        "n {n}, ({i}, {j})"
+                    );
+                }
+            }
+            // a nonzero in both c and h (the last row, NaN included) refuses
+            for last in [1e-300, f64::NAN] {
+                let mut c2 = c.clone();
+                c2[(n - 1, 4)] = last;
+                let mut h2 = h.clone();
+                h2[(n - 1, 4)] = 1.0;
+                assert!(Pairs::of(&c2, &h2).is_none(), "n {n}");
+            }
+        }
+    }
+
     // Truth: `add_groups::<3>` over the full groups `(m, c, h)` (the step's
     // sums before the pairs, themselves one pass a group: the test above),
     // with the +0 column of each group written out: the pairs give them to
@@ -3848,7 +3963,7 @@ mod tests {
                     let mut scratch = vec![0.0; n];
                     let mut terms = vec![f64::NAN; 3 * groups];
                     terms[..2 * groups].copy_from_slice(&x2);
-                    add_pairs(
+                    let in_scratch = add_pairs(
                         &mut out,
                         &packed,
                         &pairs,
@@ -3857,6 +3972,14 @@ mod tests {
                         |t| t.copy_from_slice(&x3),
                         &mut scratch,
                     );
+                    if in_scratch {
+                        // the pairs' sums taken: `out` as it was
+                        assert!(start
+                            .iter()
+                            .zip(&out)
+                            .all(|(a, b)| a.to_bits() == b.to_bits()));
+                        out = scratch;
+                    }
                     let mut exact = start.clone();
                     add_pairs_exact(&mut exact, &packed, &pairs, &x3);
                     // (a NaN's sign and payload are not the arithmetic's:
