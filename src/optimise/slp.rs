@@ -305,7 +305,12 @@ struct StepLp<'a> {
     kept: Option<&'a KeptSteps>,
 }
 
-impl StepLp<'_> {
+impl<'a> StepLp<'a> {
+    /// The same LP, its outcomes kept in `kept` ([`Minimax::kept_steps`]).
+    fn kept_in(self, kept: Option<&'a KeptSteps>) -> Self {
+        StepLp { kept, ..self }
+    }
+
     /// The step LP with right-hand sides `b`, its outcome kept
     /// ([`KeptSteps`]) or solved ([`StepLp::solve_rows`]).
     fn solve(&self, b: &[f64]) -> StepOutcome {
@@ -670,10 +675,8 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
             break;
         }
         iterations += 1;
-        let lp_ = StepLp {
-            kept: p.kept_steps(),
-            ..step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s)
-        };
+        let lp_ = step_lp(&samples, &cons, &x, (&lb, &ub), radius, mu, scale, s);
+        let lp_ = lp_.kept_in(p.kept_steps());
         let sol = match lp_.solve(&lp_.b) {
             Ok(sol) => sol,
             Err(_) => {
