@@ -250,12 +250,31 @@ impl RunUpModel {
         cage_start_rad: f64,
         factors: Option<&SharedFactors>,
     ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
+        let at = self.fork_steps(w, variants);
+        self.run_forking_at(w, (variants, &at), case, cage_start_rad, factors)
+    }
+
+    /// Where each of `variants` first acts differently from `w`
+    /// ([`shared_steps`]): the same in every case and from every cage angle.
+    fn fork_steps(&self, w: &Windowed, variants: &[Windowed]) -> Vec<usize> {
         let own = w.fitted(&self.sites);
-        let fitted: Vec<_> = variants.iter().map(|v| v.fitted(&self.sites)).collect();
-        let at: Vec<usize> = fitted
+        variants
             .iter()
-            .map(|v| shared_steps(&self.profile, &self.settings, &own, v))
-            .collect();
+            .map(|v| shared_steps(&self.profile, &self.settings, &own, &v.fitted(&self.sites)))
+            .collect()
+    }
+
+    /// [`RunUpModel::run_forking_sharing`] with the variants' fork steps
+    /// `at` ([`RunUpModel::fork_steps`]) known.
+    fn run_forking_at(
+        &self,
+        w: &Windowed,
+        (variants, at): (&[Windowed], &[usize]),
+        case: usize,
+        cage_start_rad: f64,
+        factors: Option<&SharedFactors>,
+    ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
+        let fitted: Vec<_> = variants.iter().map(|v| v.fitted(&self.sites)).collect();
         let mut forks: Vec<Option<Integrator>> = vec![None; variants.len()];
         let mut it = self.integrator(w, case, cage_start_rad, factors)?;
         loop {
@@ -596,6 +615,7 @@ impl RunUpProblem<'_> {
     /// its perturbations, sharing their factorisations.
     fn base_runs(&self, x: &[f64]) -> Result<BaseRuns, AnalysisError> {
         let (w, variants) = (Windowed::of(x), self.perturbed(x));
+        let at = self.model.fork_steps(&w, &variants);
         let cases: Vec<usize> = (0..self.model.cases.len()).collect();
         let factors = SharedFactors::new();
         Ok(BaseRuns {
@@ -603,8 +623,9 @@ impl RunUpProblem<'_> {
             cases: cases
                 .par_iter()
                 .map(|&c| {
+                    let (variants, at) = (&variants[..], &at[..]);
                     self.model
-                        .run_forking_sharing(&w, &variants, c, 0.0, Some(&factors))
+                        .run_forking_at(&w, (variants, at), c, 0.0, Some(&factors))
                 })
                 .collect::<Result<_, _>>()?,
             factors,
