@@ -865,6 +865,16 @@ mod tests {
         assert!(checked >= 400);
     }
 
+    /// The products tests' entry parts: signed zeros, tiny and huge
+    /// magnitudes and plain values in a fixed order, so that each kernel
+    /// meets every kind in every lane.
+    fn hard_part(k: usize) -> f64 {
+        const P: [f64; 10] = [
+            0.0, -0.0, 1.5, -2.75, 3.0e-300, -4.0e150, 1.0e-8, -7.0e10, 1.0, 0.3,
+        ];
+        P[(k * 7 + k / 10) % P.len()]
+    }
+
     /// Truth: IEEE arithmetic, the row kernel applied once per term
     /// ([`sub_scaled`] and [`add_scaled`] without AVX, the written-out
     /// complex operations).
@@ -873,10 +883,7 @@ mod tests {
     /// huge parts, with AVX and without; no term leaves `o` as it was.
     #[test]
     fn products_held_in_registers_are_the_row_kernel_s_bits() {
-        const P: [f64; 10] = [
-            0.0, -0.0, 1.5, -2.75, 3.0e-300, -4.0e150, 1.0e-8, -7.0e10, 1.0, 0.3,
-        ];
-        let part = |k: usize| P[(k * 7 + k / 10) % P.len()];
+        let part = hard_part;
         let c = c64::new;
         for (terms, cols) in [(0, 3), (1, 1), (2, 2), (4, 6), (4, 7), (3, 9), (11, 4)] {
             let (ld, at) = (terms + cols + 1, terms);
@@ -913,10 +920,7 @@ mod tests {
     /// without; no term leaves `o` as it was.
     #[test]
     fn scaled_products_held_in_registers_are_the_row_kernel_s_bits() {
-        const P: [f64; 10] = [
-            0.0, -0.0, 1.5, -2.75, 3.0e-300, -4.0e150, 1.0e-8, -7.0e10, 1.0, 0.3,
-        ];
-        let part = |k: usize| P[(k * 7 + k / 10) % P.len()];
+        let part = hard_part;
         let c = c64::new;
         for (terms, cols) in [(0, 3), (1, 1), (2, 2), (2, 4), (2, 5), (3, 9), (11, 4)] {
             let us: Vec<c64> = (0..terms * cols)
