@@ -161,6 +161,7 @@ impl Store {
             match read_sealed(&stamp_file) {
                 Some(s) if s == stamp.as_bytes() => {}
                 Some(_) => return Err(refuse("the kept work is for a different input or command; run without --resume to start over")),
+                None if stamp_file.exists() => return Err(refuse("the kept work's stamp is damaged or was kept by an earlier samd-opt build (unsealed); run without --resume to start over")),
                 None => return Err(refuse("no interrupted run to resume here; run without --resume")),
             }
         } else {

@@ -382,6 +382,7 @@ unsafe fn products_avx(o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usiz
 #[inline(always)]
 pub(crate) fn add_products_times(avx: bool, o: &mut [c64], l: &[c64], e: &[f64], us: &[c64]) {
     let cols = o.len();
+    debug_assert_eq!(l.len(), e.len(), "one scale a term");
     let terms = l.len().min(e.len());
     assert!(us.len() >= terms * cols);
     let mut j = 0;
@@ -543,7 +544,9 @@ fn solve_in_place_body(
 /// part and the right-hand sides' together, each entry's `x - l u` the
 /// same, in the same order, as the separate solve's: the same bits, one
 /// kernel call a row instead of two (the reduced rotors' 12-unknown
-/// solves). Returns the pivot ratio as [`solve_in_place`] does.
+/// solves). Returns the pivot ratio as [`solve_in_place`] does. The
+/// first `n` columns are left as scratch (their values differ between the
+/// AVX and the plain path): read only the last `nrhs`.
 pub fn solve_augmented_in_place(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if has_avx() {
@@ -610,11 +613,13 @@ unsafe fn solve_augmented_avx(a: &mut [c64], n: usize, nrhs: usize) -> f64 {
     }
     for k in (0..n).rev() {
         // SAFETY: row k's entries from k on and rows k + 1..n's last
-        // `nrhs`, inside the asserted length
+        // `nrhs`, inside the asserted length. The last row has no rows
+        // below it: its `ys` would lie past the end, so it is made by
+        // `wrapping_add` (never read there: no terms)
         unsafe {
             let inv = *p.add(k * ld + k);
             let (g, o) = (p.add(k * ld + k + 1).cast_const(), p.add(k * ld + n));
-            let ys = p.add((k + 1) * ld + n).cast_const();
+            let ys = p.wrapping_add((k + 1) * ld + n).cast_const();
             sub_products_raw(o, nrhs, g, n - k - 1, ys, ld);
             scale_raw(o, nrhs, inv);
         }
