@@ -250,32 +250,34 @@ impl RunUpModel {
         cage_start_rad: f64,
         factors: Option<&SharedFactors>,
     ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
-        let at = self.fork_steps(w, variants);
-        self.run_forking_at(w, (variants, &at), case, cage_start_rad, factors)
+        let forks = self.forks(w, variants);
+        self.run_forking_at(w, &forks, case, cage_start_rad, factors)
     }
 
-    /// Where each of `variants` first acts differently from `w`
-    /// ([`shared_steps`]): the same in every case and from every cage angle.
-    fn fork_steps(&self, w: &Windowed, variants: &[Windowed]) -> Vec<usize> {
+    /// Each of `variants`' dampers and the step where it first acts
+    /// differently from `w` ([`shared_steps`]): the same in every case and
+    /// from every cage angle, so found once for all of a point's runs.
+    fn forks(&self, w: &Windowed, variants: &[Windowed]) -> Forks {
         let own = w.fitted(&self.sites);
-        variants
+        let fitted: Vec<_> = variants.iter().map(|v| v.fitted(&self.sites)).collect();
+        let at = fitted
             .iter()
-            .map(|v| shared_steps(&self.profile, &self.settings, &own, &v.fitted(&self.sites)))
-            .collect()
+            .map(|v| shared_steps(&self.profile, &self.settings, &own, v))
+            .collect();
+        Forks { fitted, at }
     }
 
-    /// [`RunUpModel::run_forking_sharing`] with the variants' fork steps
-    /// `at` ([`RunUpModel::fork_steps`]) known.
+    /// [`RunUpModel::run_forking_sharing`] with the variants' [`Forks`]
+    /// known.
     fn run_forking_at(
         &self,
         w: &Windowed,
-        (variants, at): (&[Windowed], &[usize]),
+        Forks { fitted, at }: &Forks,
         case: usize,
         cage_start_rad: f64,
         factors: Option<&SharedFactors>,
     ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
-        let fitted: Vec<_> = variants.iter().map(|v| v.fitted(&self.sites)).collect();
-        let mut forks: Vec<Option<Integrator>> = vec![None; variants.len()];
+        let mut forks: Vec<Option<Integrator>> = vec![None; fitted.len()];
         let mut it = self.integrator(w, case, cage_start_rad, factors)?;
         loop {
             let s = it.state().step;
@@ -294,7 +296,7 @@ impl RunUpModel {
                 forks[k] = Some(it.clone());
             }
         }
-        for (f, d) in forks.iter_mut().zip(&fitted) {
+        for (f, d) in forks.iter_mut().zip(fitted) {
             if let Some(f) = f {
                 let fits = f.refit(d);
                 debug_assert!(fits, "shared steps imply the same mechanics");
@@ -316,6 +318,13 @@ impl RunUpModel {
             // not sum(): an empty f64 sum is -0.0
             .fold(0.0, |a, e| a + e)
     }
+}
+
+/// A point's forks: each variant's fitted dampers and the step where its
+/// run leaves the point's.
+struct Forks {
+    fitted: Vec<Vec<FittedDamper>>,
+    at: Vec<usize>,
 }
 
 /// A run continued to its end: its peaks.
@@ -615,7 +624,7 @@ impl RunUpProblem<'_> {
     /// its perturbations, sharing their factorisations.
     fn base_runs(&self, x: &[f64]) -> Result<BaseRuns, AnalysisError> {
         let (w, variants) = (Windowed::of(x), self.perturbed(x));
-        let at = self.model.fork_steps(&w, &variants);
+        let forks = self.model.forks(&w, &variants);
         let cases: Vec<usize> = (0..self.model.cases.len()).collect();
         let factors = SharedFactors::new();
         Ok(BaseRuns {
@@ -623,9 +632,8 @@ impl RunUpProblem<'_> {
             cases: cases
                 .par_iter()
                 .map(|&c| {
-                    let (variants, at) = (&variants[..], &at[..]);
                     self.model
-                        .run_forking_at(&w, (variants, at), c, 0.0, Some(&factors))
+                        .run_forking_at(&w, &forks, c, 0.0, Some(&factors))
                 })
                 .collect::<Result<_, _>>()?,
             factors,
