@@ -10,6 +10,7 @@ use samd_opt::damper::FittedDamper;
 use samd_opt::model::Point;
 use samd_opt::optimise::design::{variables_of, DesignProblem, DesignVector};
 use samd_opt::optimise::evaluator::{Evaluator, SearchScratch};
+use samd_opt::optimise::name::{Bound, What};
 use samd_opt::optimise::slp::Linearised;
 use samd_opt::optimise::DesignSpec;
 use samd_opt::units::rpm_to_rad_s;
@@ -225,10 +226,10 @@ fn lp_rotor_optimum_not_worse_than_hand_where_hand_is_feasible() {
     }
     .linearise(&variables_of(&hand))
     .unwrap();
-    let violated: Vec<&str> = cons
+    let violated: Vec<String> = cons
         .iter()
         .filter(|c| c.value > 0.0)
-        .map(|c| c.name.as_str())
+        .map(|c| c.name.to_string())
         .collect();
     assert!(
         violated.iter().any(|n| n.ends_with("zero_below_band"))
@@ -488,10 +489,10 @@ fn worst_phase_gradients_match_finite_differences() {
         let (s0, c0) = prob.linearise(&x0).unwrap();
         let orbits: Vec<_> = c0
             .iter()
-            .filter(|c| c.name.ends_with("support_orbit"))
+            .filter(|c| c.name.bound() == Some(Bound::SupportOrbit))
             .collect();
         assert!(!s0.is_empty() && !orbits.is_empty());
-        assert!(s0.iter().all(|a| a.name.starts_with("worst_phase")));
+        assert!(s0.iter().all(|a| a.name.to_string().starts_with("worst_phase")));
         let h = 1e-5;
         let mut worst = 0.0f64;
         for i in 0..x0.len() {
@@ -504,7 +505,10 @@ fn worst_phase_gradients_match_finite_differences() {
                 .iter()
                 .zip(sp.iter().zip(&sm))
                 .chain(c0.iter().zip(cp.iter().zip(&cm)))
-                .filter(|(a, _)| !a.name.contains('.') || a.name.ends_with("support_orbit"));
+                .filter(|(a, _)| {
+                    // the power and the orbits: a sample's name has its speed, which moves
+                    matches!(a.name.what, What::Text(_)) || a.name.bound() == Some(Bound::SupportOrbit)
+                });
             for (a, (ap, am)) in pairs {
                 assert_eq!((&a.name, &a.name), (&ap.name, &am.name));
                 let fd = (ap.value - am.value) / (2.0 * h);
@@ -729,7 +733,8 @@ fn refined_peaks_equal_a_fine_scan_of_the_full_solve() {
         assert!(samples.len() >= 2, "{samples:?}");
         for s in &samples {
             // "{case}:{point}@{speed}rpm"
-            let (case, rest) = s.name.split_once(':').unwrap();
+            let name = s.name.to_string();
+            let (case, rest) = name.split_once(':').unwrap();
             let (point, rpm) = rest.split_once('@').unwrap();
             let c = p.cases.iter().position(|k| k.name == case).unwrap();
             if !p.cases[c].is_concrete() {
@@ -872,7 +877,7 @@ fn values_without_budget_are_the_linearisation_s_values_to_the_bit() {
                 assert_eq!(a.name, b.name);
                 assert_eq!(a.value.to_bits(), b.value.to_bits(), "{}", a.name);
                 // the refined peaks' gradients are not taken
-                let peak = all_peaks || a.name.ends_with(".support_orbit");
+                let peak = all_peaks || a.name.bound() == Some(Bound::SupportOrbit);
                 assert!(
                     !a.grad.is_empty() && (b.grad.is_empty() || !peak),
                     "{}",

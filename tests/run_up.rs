@@ -15,6 +15,7 @@ use samd_opt::optimise::run_up::{
     EarlyEnd, RunUpModel, RunUpProblem, RunUpSpec, Windowed, EARLY_END_FRACTION, EARLY_END_MARGIN,
     FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
 };
+use samd_opt::optimise::name::Bound;
 use samd_opt::optimise::slp::Minimax;
 use samd_opt::study::run_up::{spec_of, Setup};
 use samd_opt::units::rpm_to_rad_s;
@@ -434,12 +435,12 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
         let (c, j) = (o / per_case, o % per_case);
         let (name, grad, scale): (String, Vec<f64>, f64) = if j < ndisk {
             let l = &samples[c * ndisk + j];
-            (l.name.clone(), l.grad.clone(), 1e6)
+            (l.name.to_string(), l.grad.clone(), 1e6)
         } else {
             // support d's orbit over eta G: the G part is the closed form
             let d = j - ndisk;
             let name = format!("{}.support_orbit", s.reduced.sites[d].name);
-            let l = cons.iter().filter(|l| l.name == name).nth(c).unwrap();
+            let l = cons.iter().filter(|l| l.name.to_string() == name).nth(c).unwrap();
             let g_slot = NRUN * d + Var::G.index();
             let allow = spec.design.dampers[d].limits.gap_ratio * x[g_slot].exp();
             let mut g = l.grad.clone();
@@ -497,8 +498,8 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
     let closed = |y: &[f64]| -> Vec<(String, f64)> {
         let (_, c) = quick.evaluate(y).unwrap();
         c.into_iter()
-            .filter(|l| !l.name.ends_with("support_orbit"))
-            .map(|l| (l.name, l.value))
+            .filter(|l| l.name.bound() != Some(Bound::SupportOrbit))
+            .map(|l| (l.name.to_string(), l.value))
             .collect()
     };
     let h = 1e-5;
@@ -508,8 +509,9 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
         yp[v] += h;
         ym[v] -= h;
         let (cp, cm) = (closed(&yp), closed(&ym));
-        for l in cons.iter().filter(|l| !l.name.ends_with("support_orbit")) {
-            let at = |c: &[(String, f64)]| c.iter().find(|(n, _)| *n == l.name).unwrap().1;
+        for l in cons.iter().filter(|l| l.name.bound() != Some(Bound::SupportOrbit)) {
+            let name = l.name.to_string();
+            let at = |c: &[(String, f64)]| c.iter().find(|(n, _)| *n == name).unwrap().1;
             let exact = (at(&cp) - at(&cm)) / (2.0 * h);
             // O(h^2) of a monomial (exponents below 4): 1e-9 relative; round-off 1e-16/h
             let tol = 1e-7 * (1.0 + l.value.abs());
@@ -522,7 +524,7 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
             n_closed += 1;
         }
     }
-    assert!(cons.iter().any(|l| l.name == "run_up_energy"));
+    assert!(cons.iter().any(|l| l.name.to_string() == "run_up_energy"));
     println!("{n_closed} closed-form constraint components checked");
 }
 
@@ -1400,7 +1402,7 @@ fn same_linearisations(got: &Linearisations, truth: &Linearisations, what: &str)
         l.iter()
             .map(|c| {
                 (
-                    c.name.clone(),
+                    c.name.to_string(),
                     c.value.to_bits(),
                     c.grad.iter().map(|g| g.to_bits()).collect(),
                 )

@@ -10,7 +10,7 @@ use super::slp::{Linearised, Minimax, SlpSettings, Termination};
 use super::spec::DesignSpec;
 use crate::damper::{DamperDesign, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
-use crate::units::rad_s_to_rpm;
+use super::name::{Bound, Label, Name, What};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -69,7 +69,7 @@ pub fn variables_of(designs: &[DamperDesign]) -> Vec<f64> {
 /// A named constraint `m <= 1` of one damper.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Limit {
-    pub(crate) name: &'static str,
+    pub(crate) bound: Bound,
     pub(crate) m: Monomial,
 }
 
@@ -87,41 +87,41 @@ pub(crate) fn limits(
     let aw = g.wire_area_m2();
     let mut v = vec![
         Limit {
-            name: "stability",
+            bound: Bound::Stability,
             m: Monomial::neg_k_em(g)
                 .per_var(Var::Km)
                 .times(1.0 + lim.stability_margin),
         },
         Limit {
-            name: "coil_resistance",
+            bound: Bound::CoilResistance,
             m: Monomial::coil_resistance(g).per_var(Var::R),
         },
         Limit {
-            name: "current_density",
+            bound: Bound::CurrentDensity,
             m: Monomial::current().per(aw * lim.current_density_max_a_per_m2),
         },
         Limit {
-            name: "flux_density",
+            bound: Bound::FluxDensity,
             m: Monomial::flux_density_per(lim.flux_density_max_t),
         },
         Limit {
-            name: "voltage",
+            bound: Bound::Voltage,
             m: Monomial::variable(Var::V).per(lim.v_max_volt),
         },
         Limit {
-            name: "gap_min",
+            bound: Bound::GapMin,
             m: Monomial::variable(Var::G).inverse().times(lim.gap_min_m),
         },
     ];
     if let Some(m) = pole {
         v.push(Limit {
-            name: "pole_above_band",
+            bound: Bound::PoleAboveBand,
             m,
         });
     }
     if let Some(p) = support_power_budget_w {
         v.push(Limit {
-            name: "support_power",
+            bound: Bound::SupportPower,
             m: Monomial::power().times(2.0 / p),
         });
     }
@@ -552,7 +552,9 @@ impl DesignProblem<'_> {
             false => Vec::new(),
         };
         let samples = self.objective_samples(&ex, &peaks.objective, with_grad);
-        let mut cons = Vec::new();
+        // room for every damper's limits and rules, the orbits and the
+        // budget the problems on this one add
+        let mut cons = Vec::with_capacity(10 * designs.len() + peaks.supports.len() + 1);
         for d in 0..designs.len() {
             self.damper_constraints(x, d, &mut cons);
         }
@@ -636,12 +638,12 @@ impl DesignProblem<'_> {
         peaks
             .iter()
             .map(|(s, r)| Linearised {
-                name: format!(
-                    "{}:{}@{:.1}rpm",
-                    ev.cases[s.case].name,
-                    s.point,
-                    rad_s_to_rpm(r.omega)
-                ),
+                name: Name::of(What::Peak {
+                    case: s.case,
+                    label: Label::new(&ev.cases[s.case].name),
+                    point: s.point,
+                    omega: r.omega,
+                }),
                 value: r.amp * 1e6,
                 grad: match with_grad {
                     true => Self::log_gradient(e, &r.grad, 1e6),
@@ -663,7 +665,7 @@ impl DesignProblem<'_> {
                 grad[DesignVector::slot(d, var)] = v * lim.m.exps[var];
             }
             cons.push(Linearised {
-                name: format!("{name}.{}", lim.name),
+                name: Name::damper(d, name, lim.bound),
                 value: v - 1.0,
                 grad,
             });
@@ -681,7 +683,7 @@ impl DesignProblem<'_> {
                 grad[DesignVector::slot(d, var)] = (wrl * ew - wrl * rho * (ew + er)) / band.0;
             }
             cons.push(Linearised {
-                name: format!("{name}.zero_below_band"),
+                name: Name::damper(d, name, Bound::ZeroBelowBand),
                 value: wrl * (1.0 - rho) / band.0 - 1.0,
                 grad,
             });
@@ -702,7 +704,7 @@ impl DesignProblem<'_> {
             }
         }
         Linearised {
-            name: front::BUDGET.into(),
+            name: Name::text(front::BUDGET),
             value: total,
             grad,
         }
@@ -732,7 +734,7 @@ impl DesignProblem<'_> {
                 grad[DesignVector::slot(d, Var::G)] -= v;
             }
             cons.push(Linearised {
-                name: format!("{}.support_orbit", ev.sites[d].name),
+                name: Name::damper(d, &ev.sites[d].name, Bound::SupportOrbit),
                 value: v - 1.0,
                 grad,
             });
@@ -751,11 +753,10 @@ impl DesignProblem<'_> {
         let (_, cons) = self.values_without_budget(x)?;
         Ok((0..self.spec.dampers.len())
             .map(|d| {
-                let name = format!("{}.support_orbit", self.ev.sites[d].name);
                 let allow =
                     self.spec.dampers[d].limits.gap_ratio * x[DesignVector::slot(d, Var::G)].exp();
                 cons.iter()
-                    .filter(|c| c.name == name)
+                    .filter(|c| c.name.site() == Some(d) && c.name.bound() == Some(Bound::SupportOrbit))
                     .map(|c| (c.value + 1.0) * allow)
                     .fold(0.0, f64::max)
             })
@@ -1146,7 +1147,7 @@ pub(crate) fn optimum_at(
         active_constraints: cons
             .iter()
             .filter(|c| c.value > -1e-4)
-            .map(|c| c.name.clone())
+            .map(|c| c.name.to_string())
             .collect(),
         feasible: found && violation <= 1e-5,
     }

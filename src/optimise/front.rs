@@ -27,6 +27,7 @@
 //! caller runs each solve through a [`Runner`], which may keep it (the
 //! study's store) or take a kept one; this module keeps nothing.
 
+use super::name::Name;
 use super::slp::{self, GiveUp, Linearised, Minimax, SlpResult, SlpSettings, Termination};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -242,9 +243,9 @@ impl<B: Budgeted + ?Sized> Minimax for AtBudget<'_, B> {
         let (samples, mut cons) = self.problem.without_budget(x)?;
         let p = self.problem.power(x);
         cons.push(Linearised {
-            name: BUDGET.into(),
+            name: Name::text(BUDGET),
             value: p.value / self.budget_w - 1.0,
-            grad: p.grad.iter().map(|g| g / self.budget_w).collect(),
+            grad: scaled(p.grad, self.budget_w),
         });
         Ok((samples, cons))
     }
@@ -275,24 +276,36 @@ impl<B: Budgeted + ?Sized> Minimax for LeastPower<'_, B> {
     }
     fn evaluate(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), B::Error> {
         let (samples, mut cons) = self.problem.without_budget(x)?;
+        cons.reserve(samples.len());
         for s in samples {
             cons.push(Linearised {
-                name: format!("target:{}", s.name),
+                name: Name {
+                    target: true,
+                    ..s.name
+                },
                 value: s.value / self.target - 1.0,
-                grad: s.grad.iter().map(|g| g / self.target).collect(),
+                grad: scaled(s.grad, self.target),
             });
         }
         let p = self.problem.power(x);
         let power = Linearised {
-            name: "power".into(),
+            name: Name::text("power"),
             value: p.value / self.reference_w,
-            grad: p.grad.iter().map(|g| g / self.reference_w).collect(),
+            grad: scaled(p.grad, self.reference_w),
         };
         Ok((vec![power], cons))
     }
     fn kept_steps(&self) -> Option<&slp::KeptSteps> {
         self.problem.kept_steps()
     }
+}
+
+/// `grad`, each entry over `by`, in its own memory.
+fn scaled(mut grad: Vec<f64>, by: f64) -> Vec<f64> {
+    for g in &mut grad {
+        *g /= by;
+    }
+    grad
 }
 
 /// The largest sample (the objective), `-inf` without samples.

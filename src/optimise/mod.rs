@@ -10,6 +10,7 @@ pub mod design;
 pub mod evaluator;
 pub mod front;
 pub(crate) mod lp;
+pub mod name;
 pub mod pareto;
 pub mod robust;
 pub mod rotor_update;

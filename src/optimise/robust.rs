@@ -26,6 +26,7 @@
 use super::design::{self, DesignProblem, LocalOptimum, Optimum};
 use super::evaluator::{Evaluator, PointKind, SearchScratch};
 use super::front::{self, Budgeted, Solve};
+use super::name::Bound;
 use super::rotor_update::RotorBasis;
 use super::slp::{Linearised, Minimax, SlpSettings, StepRows};
 use super::spec::DesignSpec;
@@ -39,13 +40,13 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::sync::Arc;
 
-/// Constraints every scenario keeps (by the suffix of their names); the
-/// others only the nominal scenario.
-const IN_EVERY_SCENARIO: [&str; 4] = [
-    ".support_orbit",
-    ".stability",
-    ".current_density",
-    ".flux_density",
+/// Constraints every scenario keeps (by what they bound); the others only
+/// the nominal scenario.
+const IN_EVERY_SCENARIO: [Bound; 4] = [
+    Bound::SupportOrbit,
+    Bound::Stability,
+    Bound::CurrentDensity,
+    Bound::FluxDensity,
 ];
 
 /// One scenario with its rotor precomputed.
@@ -245,7 +246,7 @@ fn scenario_terms_with(
         cons
     } else {
         cons.into_iter()
-            .filter(|c| IN_EVERY_SCENARIO.iter().any(|s| c.name.ends_with(s)))
+            .filter(|c| c.name.bound().is_some_and(|b| IN_EVERY_SCENARIO.contains(&b)))
             .collect()
     };
     Ok((samples, cons))
@@ -460,7 +461,7 @@ impl Budgeted for RobustProblem<'_> {
         let (mut samples, mut cons) = (Vec::new(), Vec::new());
         for (k, (s, c)) in parts.into_iter().enumerate() {
             let tag = |mut l: Linearised| {
-                l.name = format!("s{k}:{}", l.name);
+                l.name.scenario = Some(k);
                 l
             };
             samples.extend(s.into_iter().map(tag));
@@ -588,7 +589,7 @@ fn select(
     let violated = cons
         .iter()
         .filter(|c| c.value > 1e-6)
-        .map(|c| (c.name.clone(), c.value))
+        .map(|c| (c.name.to_string(), c.value))
         .collect();
     let optimum = design::optimum_at(
         &r.result.x,

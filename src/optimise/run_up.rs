@@ -16,6 +16,7 @@
 //! less than [`NOISE`] of improvement.
 
 use super::design::{limits, NVAR};
+use super::name::{Bound, Label, Name, What};
 use super::slp::{Linearised, Minimax};
 use super::spec::DesignSpec;
 use crate::analysis::excursion::RunPeaks;
@@ -698,7 +699,7 @@ impl RunUpProblem<'_> {
         let g = &site.geometry;
         let xd = PerVar::from_fn(|v| x[NRUN * d + v.index()]);
         let (on, off) = (x[NRUN * d + ON], x[NRUN * d + OFF]);
-        let mut push = |name: String, log_value: f64, exps: [f64; NRUN]| {
+        let mut push = |name: Name, log_value: f64, exps: [f64; NRUN]| {
             let v = log_value.exp();
             let mut grad = vec![0.0; nv];
             for k in 0..NRUN {
@@ -713,7 +714,7 @@ impl RunUpProblem<'_> {
         for l in limits(spec, g, None, self.spec.design.support_power_budget_w) {
             let mut e = [0.0; NRUN];
             e[..NVAR].copy_from_slice(&l.m.exps.0);
-            push(format!("{}.{}", site.name, l.name), l.m.log_at(&xd), e);
+            push(Name::damper(d, &site.name, l.bound), l.m.log_at(&xd), e);
         }
         if self.spec.design.pole_zero_rules {
             // w_off / w_RL <= 1
@@ -724,7 +725,7 @@ impl RunUpProblem<'_> {
             }
             e[OFF] = 1.0;
             push(
-                format!("{}.pole_above_window", site.name),
+                Name::damper(d, &site.name, Bound::PoleAboveWindow),
                 off - pole.log_at(&xd),
                 e,
             );
@@ -736,7 +737,7 @@ impl RunUpProblem<'_> {
         grad[NRUN * d + ON] = w_on / w_off;
         grad[NRUN * d + OFF] = -(w_on + m) / w_off;
         cons.push(Linearised {
-            name: format!("{}.window_order", site.name),
+            name: Name::damper(d, &site.name, Bound::WindowOrder),
             value: (w_on + m) / w_off - 1.0,
             grad,
         });
@@ -752,7 +753,7 @@ impl RunUpProblem<'_> {
             }
             grad[NRUN * d + ON] = -value;
             cons.push(Linearised {
-                name: format!("{}.zero_below_window", site.name),
+                name: Name::damper(d, &site.name, Bound::ZeroBelowWindow),
                 value: value - 1.0,
                 grad,
             });
@@ -775,7 +776,7 @@ impl RunUpProblem<'_> {
             }
         }
         cons.push(Linearised {
-            name: "total_power".into(),
+            name: Name::text("total_power"),
             value: total / budget - 1.0,
             grad,
         });
@@ -814,7 +815,7 @@ impl RunUpProblem<'_> {
             }
         }
         cons.push(Linearised {
-            name: "run_up_energy".into(),
+            name: Name::text("run_up_energy"),
             value: e / e_max - 1.0,
             grad,
         });
@@ -903,7 +904,11 @@ impl RunUpProblem<'_> {
             for (i, disk) in self.model.model.disks.iter().enumerate() {
                 let o = differenced(&|r: &RunPeaks| r.disks[i].distance_m, c);
                 samples.push(Linearised {
-                    name: format!("{}:{}", self.model.cases[c].name, disk.name),
+                    name: Name::of(What::Disk {
+                        case: c,
+                        label: Label::new(&self.model.cases[c].name),
+                        disk: Label::new(&disk.name),
+                    }),
                     value: o.base * 1e6,
                     grad: self.gradient(&o, 1e6),
                 });
@@ -924,7 +929,7 @@ impl RunUpProblem<'_> {
                 let mut grad = self.gradient(&o, 1.0 / allow);
                 grad[NRUN * d + Var::G.index()] -= value;
                 cons.push(Linearised {
-                    name: format!("{}.support_orbit", self.model.sites[d].name),
+                    name: Name::damper(d, &self.model.sites[d].name, Bound::SupportOrbit),
                     value: value - 1.0,
                     grad,
                 });

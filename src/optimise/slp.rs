@@ -15,13 +15,14 @@
 //! the low branch's optima up to 0.5 % worse (benches/README.md).
 
 use super::lp;
+use super::name::Name;
 use serde::{Deserialize, Serialize};
 
 /// A value with its gradient.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linearised {
-    /// What it is (for reports).
-    pub name: String,
+    /// What it is (for reports; text by [`std::fmt::Display`]).
+    pub name: Name,
     /// Value.
     pub value: f64,
     /// Gradient.
@@ -281,7 +282,7 @@ pub fn violation(cons: &[Linearised]) -> f64 {
 pub fn active(cons: &[Linearised]) -> Vec<String> {
     cons.iter()
         .filter(|c| c.value > -1e-4)
-        .map(|c| c.name.clone())
+        .map(|c| c.name.to_string())
         .collect()
 }
 

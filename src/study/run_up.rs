@@ -550,7 +550,7 @@ fn candidate(
     // the reduced model's orbits are replaced by the full model's
     let rest: Vec<Linearised> = cons
         .iter()
-        .filter(|c| !c.name.ends_with(".support_orbit"))
+        .filter(|c| c.name.bound() != Some(crate::optimise::name::Bound::SupportOrbit))
         .cloned()
         .collect();
     let orbits = full
