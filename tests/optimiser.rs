@@ -492,7 +492,9 @@ fn worst_phase_gradients_match_finite_differences() {
             .filter(|c| c.name.bound() == Some(Bound::SupportOrbit))
             .collect();
         assert!(!s0.is_empty() && !orbits.is_empty());
-        assert!(s0.iter().all(|a| a.name.to_string().starts_with("worst_phase")));
+        assert!(s0
+            .iter()
+            .all(|a| a.name.to_string().starts_with("worst_phase")));
         let h = 1e-5;
         let mut worst = 0.0f64;
         for i in 0..x0.len() {
@@ -507,7 +509,8 @@ fn worst_phase_gradients_match_finite_differences() {
                 .chain(c0.iter().zip(cp.iter().zip(&cm)))
                 .filter(|(a, _)| {
                     // the power and the orbits: a sample's name has its speed, which moves
-                    matches!(a.name.what, What::Text(_)) || a.name.bound() == Some(Bound::SupportOrbit)
+                    matches!(a.name.what, What::Text(_))
+                        || a.name.bound() == Some(Bound::SupportOrbit)
                 });
             for (a, (ap, am)) in pairs {
                 assert_eq!((&a.name, &a.name), (&ap.name, &am.name));

@@ -11,11 +11,11 @@ use samd_opt::damper::Var;
 use samd_opt::input::run_up::Operation;
 use samd_opt::input::Problem;
 use samd_opt::model::{dof, Dof, Link, Point};
+use samd_opt::optimise::name::Bound;
 use samd_opt::optimise::run_up::{
     EarlyEnd, RunUpModel, RunUpProblem, RunUpSpec, Windowed, EARLY_END_FRACTION, EARLY_END_MARGIN,
     FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
 };
-use samd_opt::optimise::name::Bound;
 use samd_opt::optimise::slp::Minimax;
 use samd_opt::study::run_up::{spec_of, Setup};
 use samd_opt::units::rpm_to_rad_s;
@@ -440,7 +440,11 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
             // support d's orbit over eta G: the G part is the closed form
             let d = j - ndisk;
             let name = format!("{}.support_orbit", s.reduced.sites[d].name);
-            let l = cons.iter().filter(|l| l.name.to_string() == name).nth(c).unwrap();
+            let l = cons
+                .iter()
+                .filter(|l| l.name.to_string() == name)
+                .nth(c)
+                .unwrap();
             let g_slot = NRUN * d + Var::G.index();
             let allow = spec.design.dampers[d].limits.gap_ratio * x[g_slot].exp();
             let mut g = l.grad.clone();
@@ -509,7 +513,10 @@ fn run_up_sensitivities_match_central_differences_in_the_linear_limit() {
         yp[v] += h;
         ym[v] -= h;
         let (cp, cm) = (closed(&yp), closed(&ym));
-        for l in cons.iter().filter(|l| l.name.bound() != Some(Bound::SupportOrbit)) {
+        for l in cons
+            .iter()
+            .filter(|l| l.name.bound() != Some(Bound::SupportOrbit))
+        {
             let name = l.name.to_string();
             let at = |c: &[(String, f64)]| c.iter().find(|(n, _)| *n == name).unwrap().1;
             let exact = (at(&cp) - at(&cm)) / (2.0 * h);

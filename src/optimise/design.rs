@@ -6,11 +6,11 @@
 use super::evaluator::{Evaluator, PointKind, SearchScratch, SpeedData};
 use super::front::{self, AtBudget, Budgeted, Solve};
 use super::lp::{self, Row};
+use super::name::{Bound, Label, Name, What};
 use super::slp::{Linearised, Minimax, SlpSettings, Termination};
 use super::spec::DesignSpec;
 use crate::damper::{DamperDesign, Monomial, PerVar, Var};
 use crate::error::AnalysisError;
-use super::name::{Bound, Label, Name, What};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -756,7 +756,9 @@ impl DesignProblem<'_> {
                 let allow =
                     self.spec.dampers[d].limits.gap_ratio * x[DesignVector::slot(d, Var::G)].exp();
                 cons.iter()
-                    .filter(|c| c.name.site() == Some(d) && c.name.bound() == Some(Bound::SupportOrbit))
+                    .filter(|c| {
+                        c.name.site() == Some(d) && c.name.bound() == Some(Bound::SupportOrbit)
+                    })
                     .map(|c| (c.value + 1.0) * allow)
                     .fold(0.0, f64::max)
             })

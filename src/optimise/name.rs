@@ -19,7 +19,10 @@ pub struct Label(Repr);
 #[derive(Clone, PartialEq, Eq)]
 enum Repr {
     /// The first `len` bytes, the rest zero (so that equal texts are equal).
-    Inline { len: u8, bytes: [u8; INLINE] },
+    Inline {
+        len: u8,
+        bytes: [u8; INLINE],
+    },
     Heap(Box<str>),
 }
 
@@ -30,7 +33,10 @@ impl Label {
             n if n <= INLINE => {
                 let mut bytes = [0; INLINE];
                 bytes[..n].copy_from_slice(s.as_bytes());
-                Label(Repr::Inline { len: n as u8, bytes })
+                Label(Repr::Inline {
+                    len: n as u8,
+                    bytes,
+                })
             }
             _ => Label(Repr::Heap(s.into())),
         }
@@ -252,7 +258,10 @@ mod tests {
         };
         // 1500 rpm is 50 pi rad/s; 1234.56 rpm rounds to one decimal
         let w = 1500.0 * std::f64::consts::PI / 30.0;
-        assert_eq!(peak("worst_phase", 3, w).to_string(), "worst_phase:3@1500.0rpm");
+        assert_eq!(
+            peak("worst_phase", 3, w).to_string(),
+            "worst_phase:3@1500.0rpm"
+        );
         let w2 = 1234.56 * std::f64::consts::PI / 30.0;
         assert_eq!(peak("static", 0, w2).to_string(), "static:0@1234.6rpm");
         let lpt = Name::damper(1, "LPT", Bound::SupportOrbit);
@@ -277,7 +286,13 @@ mod tests {
     // script (the long ones on the heap).
     #[test]
     fn labels_keep_their_text_at_any_length() {
-        for s in ["", "a", "exactly_twenty_two_byt", "twenty-three bytes long", "räder über 22 Bytes lang"] {
+        for s in [
+            "",
+            "a",
+            "exactly_twenty_two_byt",
+            "twenty-three bytes long",
+            "räder über 22 Bytes lang",
+        ] {
             assert_eq!(Label::new(s).as_str(), s);
             assert_eq!(Label::new(s), Label::new(s));
         }

@@ -246,7 +246,11 @@ fn scenario_terms_with(
         cons
     } else {
         cons.into_iter()
-            .filter(|c| c.name.bound().is_some_and(|b| IN_EVERY_SCENARIO.contains(&b)))
+            .filter(|c| {
+                c.name
+                    .bound()
+                    .is_some_and(|b| IN_EVERY_SCENARIO.contains(&b))
+            })
             .collect()
     };
     Ok((samples, cons))
@@ -458,7 +462,11 @@ impl Budgeted for RobustProblem<'_> {
             .par_iter()
             .map(|m| scenario_terms(m, self.spec, x))
             .collect::<Result<Vec<_>, _>>()?;
-        let (mut samples, mut cons) = (Vec::new(), Vec::new());
+        let (mut samples, mut cons) = (
+            Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum()),
+            // and the budget's row the problems on this one add
+            Vec::with_capacity(parts.iter().map(|p| p.1.len()).sum::<usize>() + 1),
+        );
         for (k, (s, c)) in parts.into_iter().enumerate() {
             let tag = |mut l: Linearised| {
                 l.name.scenario = Some(k);

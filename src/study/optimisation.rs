@@ -487,7 +487,9 @@ pub fn run_optimisation(
         Some(h) => {
             let (samples, cons) = problem_at_budget.linearise(&variables_of(h))?;
             (
-                cons.into_iter().map(|c| (c.name.to_string(), c.value)).collect(),
+                cons.into_iter()
+                    .map(|c| (c.name.to_string(), c.value))
+                    .collect(),
                 Some(samples.iter().map(|s| s.value).fold(0.0, f64::max) * 1e-6),
             )
         }
