@@ -989,9 +989,14 @@ impl Dynamics {
     /// phase in the case have none). Disks at the same angle share one
     /// `sin_cos`.
     #[inline(always)]
-    fn unbalance_each(&self, t: f64, mut each: impl FnMut(usize, f64, f64)) {
-        let (w, a) = self.profile.speed(t);
-        let phi = self.profile.angle(t);
+    fn unbalance_each(&self, t: f64, each: impl FnMut(usize, f64, f64)) {
+        self.unbalance_at(self.profile.speed(t), self.profile.angle(t), each)
+    }
+
+    /// [`Dynamics::unbalance_each`] at the speed, acceleration and angle
+    /// `(w, a)`, `phi` of its time, where the step has them already.
+    #[inline(always)]
+    fn unbalance_at(&self, (w, a): (f64, f64), phi: f64, mut each: impl FnMut(usize, f64, f64)) {
         let mut last: Option<(f64, (f64, f64))> = None;
         for (d, disk) in self.model.disks.iter().enumerate() {
             let Some(phase) = self.case.disk_phase_rad(d) else {
@@ -1913,10 +1918,12 @@ fn solve_in_place(
     solve::solve_in_place_with_conj(lu.L(), lu.U(), lu.P(), faer::Conj::No, rhs, par, stack);
 }
 
+/// `out += a x`, `x` and `out` of one length (so that the loop vectorises).
 #[inline(always)]
 fn axpy(a: f64, x: &[f64], out: &mut [f64]) {
-    for (o, x) in out.iter_mut().zip(x) {
-        *o += a * x;
+    assert_eq!(x.len(), out.len(), "one length");
+    for i in 0..out.len() {
+        out[i] += a * x[i];
     }
 }
 
@@ -2526,7 +2533,7 @@ impl Integrator {
         let dt = self.settings.dt_s;
         let t = self.state.step as f64 * dt;
         let tt = t + self.structure.tau;
-        let (w_t, _) = self.sys.profile.speed(tt);
+        let (w_t, accel) = self.sys.profile.speed(tt);
         // the step's damper parameters, in buffers kept from step to step
         let (mut par, mut alpha, mut kd) = (
             std::mem::take(&mut self.scratch.par),
@@ -2570,7 +2577,8 @@ impl Integrator {
         let dense = self.cache.lin.as_ref().is_some_and(|l| l.dense.is_some());
         let (converged, iters) = if dense {
             self.state_terms(&mut pa, &mut pv);
-            self.newton_dense(tt, &alpha, &par, &pa, &pv, scale)
+            let at = ((w_t, accel), self.sys.profile.angle(tt));
+            self.newton_dense(at, &alpha, &par, &pa, &pv, scale)
         } else {
             self.constant_part(tt, w_t, &mut pa, &mut pv, &mut b);
             self.newton(tt, &alpha, &par, &b, scale)
@@ -2624,8 +2632,13 @@ impl Integrator {
         }
         let n = sys.len();
         let (c0, c2) = (s.c0, s.c2);
-        // column by column over slices (an entry's operations as before)
-        let mut al = Mat::<f64>::zeros(n, n);
+        // column by column over slices (an entry's operations as before),
+        // into the last linear part's matrix where there is one (each entry
+        // is written: an allocation and its zeros a factorisation saved)
+        let mut al = match self.cache.a_lin.take() {
+            Some(a) if (a.nrows(), a.ncols()) == (n, n) => a,
+            _ => Mat::<f64>::zeros(n, n),
+        };
         for j in 0..n {
             let (m, c) = (&column(&sys.m, j)[..n], &column(&sys.c, j)[..n]);
             let (g, k) = (&column(&sys.g, j)[..n], &column(&sys.k, j)[..n]);
@@ -3025,10 +3038,13 @@ impl Integrator {
     /// the predictor, then moved by `-k H dq` after each correction, and `Z f`
     /// the contact forces through `J_ref^-1 U`: the contact update then
     /// costs `dq = (c - qt) + Z (f - c')` with `U^T Z = W` known.
+    ///
+    /// `((w, a), phi)`: the speed, acceleration and angle at the step's
+    /// `t + tau` (the step's, not evaluated again here).
     #[inline(always)]
     fn newton_dense(
         &mut self,
-        tt: f64,
+        ((w_t, accel), phi): ((f64, f64), f64),
         alpha: &[f64],
         par: &[(f64, f64, f64)],
         pa: &[f64],
@@ -3042,8 +3058,7 @@ impl Integrator {
             unreachable!("a dense factorisation has its operators")
         };
         let n = st.q.len();
-        sys.ball_angles(sys.profile.angle(tt), &mut w.angles);
-        let w_t = sys.profile.speed(tt).0;
+        sys.ball_angles(phi, &mut w.angles);
         let k = if lin.speed_rad_s != w_t {
             s.c2 * (w_t - lin.speed_rad_s)
         } else {
@@ -3051,10 +3066,12 @@ impl Integrator {
         };
         // c = J^-1 (F - M pa - (C + w G) pv - d0) - k H qt
         w.c.copy_from_slice(&ops.gravity);
-        sys.unbalance_each(tt, |d, fx, fy| {
+        sys.unbalance_at((w_t, accel), phi, |d, fx, fy| {
+            // slices of one length, so that the loop vectorises
             let [x, y] = &ops.disks[d];
-            for ((c, x), y) in w.c.iter_mut().zip(x).zip(y) {
-                *c += fx * x + fy * y;
+            let (c, x, y) = (&mut w.c[..n], &x[..n], &y[..n]);
+            for i in 0..n {
+                c[i] += fx * x[i] + fy * y[i];
             }
         });
         let in_acc = constant_part(
@@ -3074,7 +3091,7 @@ impl Integrator {
                 let d0 = (st.f[i] * (1.0 - alpha[d]) + alpha[d] * par[d].0 * st.q[x + ax])
                     / (1.0 + alpha[d]);
                 if d0 != 0.0 {
-                    axpy(-d0, column(inv, x + ax), &mut w.c);
+                    axpy(-d0, &column(inv, x + ax)[..n], &mut w.c[..n]);
                 }
             }
         }
