@@ -248,8 +248,11 @@ impl ReducedHarmonic {
         // do, in their order)
         let [a0, a1, a2] = &self.a;
         let ld = m + nk;
-        hr.clear();
-        hr.resize(m * ld, ZERO);
+        // every entry is written below: sized, not zeroed, at each speed
+        if hr.len() != m * ld {
+            hr.clear();
+            hr.resize(m * ld, ZERO);
+        }
         for (r, out) in hr.chunks_exact_mut(ld.max(1)).enumerate() {
             let row = r * m..(r + 1) * m;
             let (h, b) = out.split_at_mut(m);
@@ -296,13 +299,12 @@ impl ReducedHarmonic {
             });
         }
         out.clear();
-        for &o in outputs {
+        out.resize(outputs.len() * nk, ZERO);
+        for (&o, out) in outputs.iter().zip(out.chunks_exact_mut(nk.max(1))) {
             // each sum from zero, term by term in `a`'s order, as
             // `Iterator::sum` adds: every column's at once, each pair of
             // columns held in a register over the solution's rows
-            let at = out.len();
-            out.resize(at + nk, ZERO);
-            banded::add_products(avx, &mut out[at..], &self.out[o], hr, ld, m);
+            banded::add_products(avx, out, &self.out[o], hr, ld, m);
         }
         Ok(out)
     }
