@@ -371,29 +371,38 @@ unsafe fn products_avx(o: &mut [c64], g: &[c64], ys: &[c64], ld: usize, at: usiz
     }
 }
 
-/// `o[j] += (l[a] u_a[j]) e[a]` for every `a` in turn and every `j <
-/// o.len()`, `u_a` the `a`-th run of `o.len()` entries of `us`: what
-/// [`add_scaled_times`] of `l[a]`, `u_a` and `e[a]` over `o` for each `a`
-/// in turn gives, to the bit (each entry's products, scalings and sums the
-/// same, in the same order, each rounded once), with AVX (`avx`) two
-/// entries a step held in a register over every `a`. The grid update's
-/// eccentricity terms, rows of 4 entries and 2 disks, where a row
+/// `o[j] = x[j] + (l[a] u_a[j]) e[a]` summed over every `a` in turn,
+/// for every `j < o.len()`, `u_a` the `a`-th run of `o.len()` entries of
+/// `us`: what copying `x` into `o`, then [`add_scaled_times`] of `l[a]`,
+/// `u_a` and `e[a]` over `o` for each `a` in turn gives, to the bit (each
+/// entry's products, scalings and sums the same, in the same order, each
+/// rounded once), with AVX (`avx`) two entries a step held in a register
+/// over every `a`, started from `x` (no copy into `o` first). The grid
+/// update's eccentricity terms, rows of 4 entries and 2 disks, where a row
 /// operation per term was mostly its set-up.
 #[inline(always)]
-pub(crate) fn add_products_times(avx: bool, o: &mut [c64], l: &[c64], e: &[f64], us: &[c64]) {
+pub(crate) fn add_products_times(
+    avx: bool,
+    o: &mut [c64],
+    x: &[c64],
+    l: &[c64],
+    e: &[f64],
+    us: &[c64],
+) {
     let cols = o.len();
     debug_assert_eq!(l.len(), e.len(), "one scale a term");
     let terms = l.len().min(e.len());
-    assert!(us.len() >= terms * cols);
+    assert!(us.len() >= terms * cols && x.len() >= cols);
     let mut j = 0;
     #[cfg(target_arch = "x86_64")]
     if avx {
         // SAFETY: `avx` says the CPU has AVX; the assertion bounds the runs
-        unsafe { add_products_times_avx(o, &l[..terms], &e[..terms], us) };
+        unsafe { add_products_times_avx(o, x, &l[..terms], &e[..terms], us) };
         j = cols - cols % 2;
     }
     let _ = avx;
     for j in j..cols {
+        o[j] = x[j];
         for a in 0..terms {
             RowOp::AddTimes(e[a]).scalar(&mut o[j], l[a], us[a * cols + j]);
         }
@@ -402,22 +411,26 @@ pub(crate) fn add_products_times(avx: bool, o: &mut [c64], l: &[c64], e: &[f64],
 
 /// [`add_products_times`]' pairs of entries, each term as [`row_op_avx`]
 /// makes it. The caller asserts that `us` holds `l.len()` runs of
-/// `o.len()` entries and that `e` is as long as `l`.
+/// `o.len()` entries, `x` at least `o.len()` and `e` as many as `l`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn add_products_times_avx(o: &mut [c64], l: &[c64], e: &[f64], us: &[c64]) {
+unsafe fn add_products_times_avx(o: &mut [c64], x: &[c64], l: &[c64], e: &[f64], us: &[c64]) {
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_addsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_permute_pd,
         _mm256_set1_pd, _mm256_storeu_pd,
     };
     let cols = o.len();
-    let (op, up) = (o.as_mut_ptr().cast::<f64>(), us.as_ptr().cast::<f64>());
+    let (op, xp, up) = (
+        o.as_mut_ptr().cast::<f64>(),
+        x.as_ptr().cast::<f64>(),
+        us.as_ptr().cast::<f64>(),
+    );
     for k in 0..cols / 2 {
-        // SAFETY: entries 2k and 2k + 1 of `o` and of each run of `us`
-        // are inside their slices (the caller's assertion)
+        // SAFETY: entries 2k and 2k + 1 of `o`, `x` and of each run of
+        // `us` are inside their slices (the caller's assertion)
         unsafe {
-            let mut s = _mm256_loadu_pd(op.add(4 * k));
+            let mut s = _mm256_loadu_pd(xp.add(4 * k));
             for (a, (l, &e)) in l.iter().zip(e).enumerate() {
                 let u = _mm256_loadu_pd(up.add(2 * a * cols + 4 * k));
                 let prod = _mm256_addsub_pd(
@@ -922,7 +935,8 @@ mod tests {
     /// operations scaled part by part). Holding each pair of entries in a
     /// register over every term gives the same bits, for even and odd row
     /// lengths, signed zeros, tiny and huge parts and scales, with AVX and
-    /// without; no term leaves `o` as it was.
+    /// without, started from the source row whatever the output held; no
+    /// term gives the source.
     #[test]
     fn scaled_products_held_in_registers_are_the_row_kernel_s_bits() {
         let part = hard_part;
@@ -939,8 +953,9 @@ mod tests {
                 add_scaled_times(false, &mut want, l[a], &us[a * cols..], e[a]);
             }
             for avx in [false, has_avx()] {
-                let mut got = x.clone();
-                add_products_times(avx, &mut got, &l, &e, &us);
+                // started from `x`, written over whatever `o` held
+                let mut got = vec![c(9.0, -9.0); cols];
+                add_products_times(avx, &mut got, &x, &l, &e, &us);
                 assert_eq!(bits(&got), bits(&want), "{terms} terms, {cols} columns");
             }
         }

@@ -50,12 +50,34 @@ pub struct SpeedData {
 
 /// Rows of one length stored flat, row after row: a speed's slots in one
 /// allocation, not one each (a tolerance scenario's grid made thousands a
-/// sample). `rows[i]` is row i, `rows[i][j]` its entry j.
-#[derive(Clone, Default, PartialEq)]
+/// sample), or a part of one allocation shared by every speed of a grid
+/// ([`Rows::shared`]: a scenario's grid of 301 speeds made 602 allocations
+/// and frees a sample, a tenth of its update). `rows[i]` is row i,
+/// `rows[i][j]` its entry j.
+#[derive(Clone, Default)]
 pub struct Rows {
     rows: usize,
     cols: usize,
-    data: Vec<c64>,
+    data: Store,
+}
+
+/// Where [`Rows`] keep their entries.
+#[derive(Clone)]
+enum Store {
+    /// Their own.
+    Own(Vec<c64>),
+    /// Entries `start..end` of `buf` (`rows * cols` of them).
+    Shared {
+        buf: Arc<Vec<c64>>,
+        start: usize,
+        end: usize,
+    },
+}
+
+impl Default for Store {
+    fn default() -> Self {
+        Store::Own(Vec::new())
+    }
 }
 
 impl Rows {
@@ -64,7 +86,7 @@ impl Rows {
         Rows {
             rows: 0,
             cols,
-            data: Vec::with_capacity(rows * cols),
+            data: Store::Own(Vec::with_capacity(rows * cols)),
         }
     }
 
@@ -73,14 +95,53 @@ impl Rows {
         Rows {
             rows,
             cols,
-            data: vec![c64::new(0.0, 0.0); rows * cols],
+            data: Store::Own(vec![c64::new(0.0, 0.0); rows * cols]),
+        }
+    }
+
+    /// `rows` rows of `cols` entries, `buf`'s from `start` on (read in
+    /// place, not copied; written, they are copied first).
+    pub(crate) fn shared(buf: &Arc<Vec<c64>>, start: usize, rows: usize, cols: usize) -> Self {
+        assert!(start + rows * cols <= buf.len(), "rows past the buffer");
+        Rows {
+            rows,
+            cols,
+            data: Store::Shared {
+                buf: buf.clone(),
+                start,
+                end: start + rows * cols,
+            },
+        }
+    }
+
+    /// Every row's entries, row after row.
+    #[inline]
+    pub(crate) fn flat(&self) -> &[c64] {
+        match &self.data {
+            Store::Own(v) => v,
+            Store::Shared { buf, start, end } => &buf[*start..*end],
+        }
+    }
+
+    /// Every row's entries, row after row, to write in place (shared
+    /// ones copied into the rows' own memory first).
+    pub(crate) fn flat_mut(&mut self) -> &mut [c64] {
+        if let Store::Shared { .. } = self.data {
+            self.data = Store::Own(self.flat().to_vec());
+        }
+        match &mut self.data {
+            Store::Own(v) => v,
+            Store::Shared { .. } => unreachable!("made its own above"),
         }
     }
 
     /// Append `row` (of the rows' length).
     pub fn push(&mut self, row: &[c64]) {
         assert_eq!(row.len(), self.cols, "a row of another length");
-        self.data.extend_from_slice(row);
+        self.flat_mut();
+        if let Store::Own(v) = &mut self.data {
+            v.extend_from_slice(row);
+        }
         self.rows += 1;
     }
 
@@ -97,10 +158,17 @@ impl Rows {
     /// The rows in order.
     pub fn iter(&self) -> RowIter<'_> {
         RowIter {
-            data: &self.data,
+            data: self.flat(),
             cols: self.cols,
             left: self.rows,
         }
+    }
+}
+
+/// Equal rows: the same shape and entries, wherever they are kept.
+impl PartialEq for Rows {
+    fn eq(&self, other: &Self) -> bool {
+        (self.rows, self.cols) == (other.rows, other.cols) && self.flat() == other.flat()
     }
 }
 
@@ -116,14 +184,15 @@ impl std::ops::Index<usize> for Rows {
     /// the rows are empty).
     #[inline]
     fn index(&self, i: usize) -> &[c64] {
-        &self.data[i * self.cols..(i + 1) * self.cols]
+        &self.flat()[i * self.cols..(i + 1) * self.cols]
     }
 }
 
 impl std::ops::IndexMut<usize> for Rows {
     #[inline]
     fn index_mut(&mut self, i: usize) -> &mut [c64] {
-        &mut self.data[i * self.cols..(i + 1) * self.cols]
+        let cols = self.cols;
+        &mut self.flat_mut()[i * cols..(i + 1) * cols]
     }
 }
 
@@ -793,8 +862,8 @@ impl Evaluator {
         let (np, nc, nd) = (self.points.len(), self.columns.0.len(), self.sites.len());
         match data {
             Some(s) if (s.x0.rows, s.x0.cols, s.w.rows, s.w.cols) == (np, nc, np, nd) => {
-                s.x0.data.fill(c64::new(0.0, 0.0));
-                s.w.data.fill(c64::new(0.0, 0.0));
+                s.x0.flat_mut().fill(c64::new(0.0, 0.0));
+                s.w.flat_mut().fill(c64::new(0.0, 0.0));
             }
             _ => *data = None,
         }
@@ -904,10 +973,13 @@ impl Evaluator {
             }
             return;
         }
-        let (z, inv) = self.closed_form(s, impedances);
+        // the rows' entries found once for the closed form, the supports
+        // and the points (not at each read)
+        let (x0, w) = ((s.x0.flat(), s.x0.cols), (s.w.flat(), s.w.cols));
+        let (z, inv) = self.closed_form(s.omega, w, impedances);
         let ranges = &self.columns.1;
         let ncols = self.columns.0.len();
-        let xs = self.support_rows(s);
+        let xs = self.support_rows(x0);
         if nd > 0 && ncols > 0 && ncols <= MAX_CLOSED_COLUMNS {
             // each load column's damper displacements once, by damper
             let mut ys = [[c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS]; 2];
@@ -920,10 +992,10 @@ impl Evaluator {
             #[cfg(target_arch = "x86_64")]
             if banded::has_avx() {
                 // SAFETY: the CPU has AVX
-                unsafe { self.closed_amplitudes_avx(s, &z, &ys, out) };
+                unsafe { self.closed_amplitudes_avx((x0.0, w.0), &z, &ys, out) };
                 return;
             }
-            self.closed_amplitudes_body(false, s, &z, &ys, out);
+            self.closed_amplitudes_body(false, (x0.0, w.0), &z, &ys, out);
             return;
         }
         for p in 0..s.x0.len() {
@@ -946,7 +1018,7 @@ impl Evaluator {
     #[target_feature(enable = "avx")]
     unsafe fn closed_amplitudes_avx(
         &self,
-        s: &SpeedData,
+        s: (&[c64], &[c64]),
         z: &[c64; 2],
         ys: &[[c64; MAX_CLOSED_COLUMNS]; 2],
         out: &mut [f64],
@@ -964,7 +1036,7 @@ impl Evaluator {
     fn closed_amplitudes_body(
         &self,
         avx: bool,
-        s: &SpeedData,
+        (x0, w): (&[c64], &[c64]),
         z: &[c64; 2],
         ys: &[[c64; MAX_CLOSED_COLUMNS]; 2],
         out: &mut [f64],
@@ -972,7 +1044,7 @@ impl Evaluator {
         let (nc, nd, ncols) = (self.cases.len(), self.sites.len(), self.columns.0.len());
         let mut v = [c64::new(0.0, 0.0); MAX_CLOSED_COLUMNS];
         let v = &mut v[..ncols];
-        let rows = s.x0.data.chunks_exact(ncols).zip(s.w.data.chunks_exact(nd));
+        let rows = x0.chunks_exact(ncols).zip(w.chunks_exact(nd));
         for ((x0, w), o) in rows.zip(out.chunks_exact_mut(nc.max(1))) {
             v.copy_from_slice(x0);
             for d in 0..nd {
@@ -990,15 +1062,17 @@ impl Evaluator {
         }
     }
 
-    /// One or two dampers' impedances at `s`'s speed and the inverse of
-    /// `M = I + W_ss D`, in closed form.
+    /// One or two dampers' impedances at `omega` and the inverse of `M = I
+    /// + W_ss D`, in closed form, from the speed data's `w` rows (flat,
+    /// `nk` a row).
     fn closed_form(
         &self,
-        s: &SpeedData,
+        omega: f64,
+        (w, nk): (&[c64], usize),
         impedances: &[(Impedance, Impedance)],
     ) -> ([c64; 2], [[c64; 2]; 2]) {
         let sp = &self.support_points;
-        self.closed_form_at(s.omega, |a, b| s.w[sp[a]][b], impedances)
+        self.closed_form_at(omega, |a, b| w[sp[a] * nk + b], impedances)
     }
 
     /// [`Evaluator::closed_form`] at `omega` from `W_ss`'s entries
@@ -1036,11 +1110,11 @@ impl Evaluator {
         (z, inv)
     }
 
-    /// The dampers' supports' rows of `s.x0` (one or two dampers), read once
-    /// for every load column.
-    fn support_rows<'s>(&self, s: &'s SpeedData) -> [&'s [c64]; 2] {
+    /// The dampers' supports' rows of the speed data's `x0` (flat, `nc` a
+    /// row; one or two dampers), read once for every load column.
+    fn support_rows<'s>(&self, (x0, nc): (&'s [c64], usize)) -> [&'s [c64]; 2] {
         let sp = &self.support_points;
-        let row = |d: usize| sp.get(d).map_or(&[][..], |&p| &s.x0[p]);
+        let row = |d: usize| sp.get(d).map_or(&[][..], |&p| &x0[p * nc..(p + 1) * nc]);
         [row(0), row(1)]
     }
 
@@ -1455,5 +1529,48 @@ mod tests {
             }
             assert_eq!(zeros, flat);
         }
+    }
+
+    /// Truth: the rows' own copies (pushed row by row, checked against the
+    /// nested rows above). Rows read in place from a buffer shared by a
+    /// grid's speeds give every row, entry, length and debug form of
+    /// their part of it, compare equal to the own rows, and a write to one
+    /// of them changes it alone: the buffer and the other speeds' rows
+    /// keep their entries.
+    #[test]
+    fn shared_rows_are_their_part_of_the_buffer() {
+        let (rows, cols, speeds) = (3, 2, 4);
+        let entry = |k: usize| c64::new(k as f64, -0.5 * k as f64);
+        let buf = Arc::new((0..speeds * rows * cols).map(entry).collect::<Vec<_>>());
+        for k in 0..speeds {
+            let start = k * rows * cols;
+            let shared = Rows::shared(&buf, start, rows, cols);
+            let mut own = Rows::with_capacity(rows, cols);
+            for r in 0..rows {
+                let row: Vec<c64> = (0..cols).map(|j| entry(start + r * cols + j)).collect();
+                own.push(&row);
+            }
+            assert_eq!(shared, own);
+            assert_eq!(shared.len(), rows);
+            assert_eq!(shared.flat(), own.flat());
+            assert_eq!(format!("{shared:?}"), format!("{own:?}"));
+            for (r, (a, b)) in shared.iter().zip(own.iter()).enumerate() {
+                assert_eq!(a, b);
+                assert_eq!(&shared[r], b);
+            }
+            let mut written = shared.clone();
+            written[1][0] = c64::new(-7.0, 7.0);
+            assert_eq!(written[1][0], c64::new(-7.0, 7.0));
+            assert_ne!(written, shared);
+            assert_eq!(shared, own, "the shared rows untouched");
+            let mut pushed = shared.clone();
+            pushed.push(&[entry(99), entry(100)]);
+            assert_eq!(
+                (pushed.len(), &pushed[rows][..]),
+                (rows + 1, &[entry(99), entry(100)][..])
+            );
+        }
+        let all: Vec<c64> = (0..speeds * rows * cols).map(entry).collect();
+        assert_eq!(*buf, all, "the buffer keeps its entries");
     }
 }

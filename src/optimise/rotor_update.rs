@@ -197,9 +197,6 @@ impl Pattern {
 /// The working memory of [`RotorBasis::update_with`], row-major.
 #[derive(Debug, Default)]
 struct UpdateScratch {
-    /// The load columns with the eccentricities, and the dampers' unit
-    /// loads, per output.
-    x: Vec<c64>,
     /// `D(w)`.
     dd: Vec<c64>,
     /// `W_U D` per output.
@@ -420,25 +417,41 @@ impl RotorBasis {
     /// The scenario's speed data at `omega` from the nominal values
     /// `values[output][column]` there.
     fn update(&self, omega: f64, values: &[Vec<c64>], ch: &RotorChange) -> SpeedData {
-        self.update_with(omega, values, ch, &mut UpdateScratch::default())
+        let (slots, nc, nk) = self.shape();
+        let (mut x0, mut w) = (Rows::zeros(slots, nc), Rows::zeros(slots, nk));
+        let sc = &mut UpdateScratch::default();
+        self.update_with(omega, values, ch, sc, (x0.flat_mut(), w.flat_mut()));
+        SpeedData { omega, x0, w }
+    }
+
+    /// The speed data's slots, load columns and unit loads.
+    fn shape(&self) -> (usize, usize, usize) {
+        let n = self.dofs.len();
+        (
+            self.outputs.len() - n,
+            self.nominal.columns.0.len(),
+            self.loads.len() - n,
+        )
     }
 
     /// [`RotorBasis::update`] in scratch memory kept across the speeds of
-    /// a grid: the same operations in the same order, so the same bits,
-    /// with only the speed data's own rows allocated.
+    /// a grid, into `out` (the slots' rows of `x0` and of `w`, each row
+    /// after row): the same operations in the same order, so the same
+    /// bits.
     fn update_with(
         &self,
         omega: f64,
         values: &[Vec<c64>],
         ch: &RotorChange,
         sc: &mut UpdateScratch,
-    ) -> SpeedData {
+        out: (&mut [c64], &mut [c64]),
+    ) {
         #[cfg(target_arch = "x86_64")]
         if banded::has_avx() {
             // SAFETY: the CPU has AVX
-            return unsafe { self.update_with_avx(omega, values, ch, sc) };
+            return unsafe { self.update_with_avx(omega, values, ch, sc, out) };
         }
-        self.update_with_body(false, omega, values, ch, sc)
+        self.update_with_body(false, omega, values, ch, sc, out)
     }
 
     /// [`RotorBasis::update_with`] compiled for AVX, the row kernels
@@ -452,8 +465,9 @@ impl RotorBasis {
         values: &[Vec<c64>],
         ch: &RotorChange,
         sc: &mut UpdateScratch,
-    ) -> SpeedData {
-        self.update_with_body(true, omega, values, ch, sc)
+        out: (&mut [c64], &mut [c64]),
+    ) {
+        self.update_with_body(true, omega, values, ch, sc, out)
     }
 
     #[inline(always)]
@@ -464,26 +478,42 @@ impl RotorBasis {
         values: &[Vec<c64>],
         ch: &RotorChange,
         sc: &mut UpdateScratch,
-    ) -> SpeedData {
+        (xs, ws): (&mut [c64], &mut [c64]),
+    ) {
         let (nc, ne) = (self.nominal.columns.0.len(), self.disks.len());
         let n = self.dofs.len();
         // the unit loads: the dampers', then the update DOFs'
         let nk = self.loads.len() - n;
         let slots = values.len() - n;
         let ext = nc + ne;
-        // eccentricity: each load column plus its disks' parts scaled;
-        // `x[row * cols + col]`, the load columns then the dampers' loads
-        // (each entry's terms `a p e` in the order of the disks, as one
-        // entry at a time; every disk's term of an entry held in a
-        // register, [`banded::add_products_times`])
         let cols = nc + nk;
-        sc.x.clear();
-        sc.x.resize(values.len() * cols, ZERO);
-        for (v, r) in values.iter().zip(sc.x.chunks_exact_mut(cols.max(1))) {
-            let (r, w) = r.split_at_mut(nc);
-            r.copy_from_slice(&v[..nc]);
-            banded::add_products_times(avx, r, &v[nc..ext], &ch.ecc, &self.phase);
-            w.copy_from_slice(&v[ext..ext + nk]);
+        let ld = n + cols;
+        let rows = values.len();
+        // `G` and `[M | Y]` are written entry by entry below: sized, not
+        // zeroed, at each speed
+        if sc.g.len() != rows * n {
+            sc.g.clear();
+            sc.g.resize(rows * n, ZERO);
+        }
+        if sc.m.len() != n * ld {
+            sc.m.clear();
+            sc.m.resize(n * ld, ZERO);
+        }
+        // eccentricity: each load column plus its disks' parts scaled (each
+        // entry's terms `a p e` in the order of the disks, as one entry at
+        // a time; every disk's term of an entry held in a register,
+        // [`banded::add_products_times`]), then the dampers' loads: the
+        // slot rows written straight into the speed data, the update rows
+        // as `Y` beside `M`
+        assert!(xs.len() == slots * nc && ws.len() == slots * nk);
+        for (r, v) in values.iter().enumerate() {
+            let (x, u) = if r < slots {
+                (&mut xs[r * nc..(r + 1) * nc], &mut ws[r * nk..(r + 1) * nk])
+            } else {
+                sc.m[(r - slots) * ld + n..(r - slots + 1) * ld].split_at_mut(nc)
+            };
+            banded::add_products_times(avx, x, &v[..nc], &v[nc..ext], &ch.ecc, &self.phase);
+            u.copy_from_slice(&v[ext..ext + nk]);
         }
         let (w, w2) = (c64::new(0.0, omega), omega * omega);
         // `D(w)`'s entries that can be nonzero (most are zero: a bearing
@@ -502,36 +532,26 @@ impl RotorBasis {
         // G = W_U D for every output row (`g[row * n + b]`), W_U the
         // output's responses to the update DOFs' unit loads (finite: the
         // solves check); M = I + G at the update rows
-        sc.g.clear();
-        sc.g.resize(values.len() * n, ZERO);
         let w_u = |r: usize| &values[r][ext + nk..ext + nk + n];
-        p.times_rows(avx, values.len(), w_u, &sc.dd, &mut sc.g);
+        p.times_rows(avx, rows, w_u, &sc.dd, &mut sc.g);
         // `[M | Y]` as one augmented matrix, the update rows' load columns
         // beside M: the separate solve's bits with one row operation a row
         // instead of two ([`banded::solve_augmented_in_place`])
-        let ld = n + cols;
-        sc.m.clear();
-        sc.m.resize(n * ld, ZERO);
-        for (i, row) in sc.m.chunks_exact_mut(ld.max(1)).enumerate() {
-            let (m, y) = row.split_at_mut(n);
-            for (j, (m, &v)) in m.iter_mut().zip(&sc.g[(slots + i) * n..]).enumerate() {
+        for i in 0..n {
+            let g = &sc.g[(slots + i) * n..(slots + i + 1) * n];
+            for (j, (m, &v)) in sc.m[i * ld..i * ld + n].iter_mut().zip(g).enumerate() {
                 *m = v + if i == j { c64::new(1.0, 0.0) } else { ZERO };
             }
-            y.copy_from_slice(&sc.x[(slots + i) * cols..(slots + i + 1) * cols]);
         }
         banded::solve_augmented_in_place(&mut sc.m, n, cols);
-        // each slot's row `x - G y` in place in `x` (its rows are read no
-        // more), every entry's terms in the order of the update DOFs, `y`
-        // the augmented rows' last `cols` entries
-        let mut x0 = Rows::with_capacity(slots, nc);
-        let mut wd = Rows::with_capacity(slots, nk);
+        // each slot's rows `x - G y` in place in the speed data, every
+        // entry's terms in the order of the update DOFs, `y` the augmented
+        // rows' last `cols` entries (the load columns, then the dampers')
         for r in 0..slots {
-            let o = &mut sc.x[r * cols..(r + 1) * cols];
-            banded::sub_products(avx, o, &sc.g[r * n..(r + 1) * n], &sc.m, ld, n);
-            x0.push(&o[..nc]);
-            wd.push(&o[nc..]);
+            let g = &sc.g[r * n..(r + 1) * n];
+            banded::sub_products(avx, &mut xs[r * nc..(r + 1) * nc], g, &sc.m, ld, n);
+            banded::sub_products(avx, &mut ws[r * nk..(r + 1) * nk], g, &sc.m, ld, n + nc);
         }
-        SpeedData { omega, x0, w: wd }
     }
 
     /// Scenario `s`'s data at the nominal grid speeds: the nominal one's
@@ -540,13 +560,31 @@ impl RotorBasis {
         self.grid_of(&self.change(s))
     }
 
+    /// The grid's speed data, every speed's rows in one allocation for
+    /// `x0` and one for `w`, shared by the speeds ([`Rows::shared`]).
     fn grid_of(&self, change: &RotorChange) -> Vec<SpeedData> {
+        let (slots, nc, nk) = self.shape();
+        let speeds = self.nominal.grid.len().min(self.grid.len());
+        let (mut xs, mut ws) = (
+            Vec::with_capacity(speeds * slots * nc),
+            Vec::with_capacity(speeds * slots * nk),
+        );
+        // each speed written in the scratch, then appended: zeroing the
+        // whole grid first cost more than the copies
         let mut sc = UpdateScratch::default();
-        self.nominal
-            .grid
-            .iter()
-            .zip(&self.grid)
-            .map(|(g, v)| self.update_with(g.omega, v, change, &mut sc))
+        let (mut x, mut w) = (vec![ZERO; slots * nc], vec![ZERO; slots * nk]);
+        for (g, v) in self.nominal.grid.iter().zip(&self.grid) {
+            self.update_with(g.omega, v, change, &mut sc, (&mut x, &mut w));
+            xs.extend_from_slice(&x);
+            ws.extend_from_slice(&w);
+        }
+        let (xs, ws) = (Arc::new(xs), Arc::new(ws));
+        (self.nominal.grid.iter().take(speeds).enumerate())
+            .map(|(k, g)| SpeedData {
+                omega: g.omega,
+                x0: Rows::shared(&xs, k * slots * nc, slots, nc),
+                w: Rows::shared(&ws, k * slots * nk, slots, nk),
+            })
             .collect()
     }
 
