@@ -66,14 +66,22 @@ fn settle(tmp: &Path, path: &Path, result: std::io::Result<()>) -> std::io::Resu
 }
 
 /// Many files written together: each to a temporary file beside its
-/// target (from any thread), then, at [`Batch::commit`], all flushed to
-/// disk concurrently (the file system commits them together: one wait,
-/// not one per file) and renamed into place in name order. A crash leaves
-/// each file old or new, never torn; a batch dropped uncommitted removes
-/// its temporary files.
+/// target (from any thread), its flush to disk begun at once on a thread
+/// of its own, so that the disk writes one file while the next is made;
+/// at [`Batch::commit`], every flush waited for (the file system commits
+/// those still open together: one wait, not one per file), then the files
+/// renamed into place in name order. A crash leaves each file old or new,
+/// never torn; a batch dropped uncommitted removes its temporary files.
 pub struct Batch {
     dir: PathBuf,
-    staged: Mutex<Vec<(PathBuf, PathBuf)>>,
+    staged: Mutex<Vec<Staged>>,
+}
+
+/// A staged file: its temporary name, its name, its flush under way.
+struct Staged {
+    tmp: PathBuf,
+    path: PathBuf,
+    flush: std::thread::JoinHandle<std::io::Result<()>>,
 }
 
 impl Batch {
@@ -88,7 +96,11 @@ impl Batch {
 
     /// Stage `bytes` as `name`.
     pub fn put(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
-        self.put_with(name, |tmp| std::fs::write(tmp, bytes))
+        self.stage(name, |tmp| {
+            let mut f = std::fs::File::create(tmp)?;
+            f.write_all(bytes)?;
+            Ok(f)
+        })
     }
 
     /// Let `write` fill the temporary file of `name` (for writers that want
@@ -98,21 +110,47 @@ impl Batch {
         name: &str,
         write: impl FnOnce(&Path) -> std::io::Result<()>,
     ) -> std::io::Result<()> {
+        self.stage(name, |tmp| {
+            write(tmp)?;
+            std::fs::File::open(tmp)
+        })
+    }
+
+    /// Let `write` fill the temporary file of `name` and hand it back
+    /// open, then begin its flush.
+    fn stage(
+        &self,
+        name: &str,
+        write: impl FnOnce(&Path) -> std::io::Result<std::fs::File>,
+    ) -> std::io::Result<()> {
         let path = self.dir.join(name);
         let tmp = temporary(&path);
-        if let Err(e) = write(&tmp) {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
-        }
+        let file = match write(&tmp) {
+            Ok(f) => f,
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e);
+            }
+        };
+        let flush = std::thread::Builder::new()
+            .name("flush".into())
+            .spawn(move || file.sync_all());
+        let flush = match flush {
+            Ok(f) => f,
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e);
+            }
+        };
         self.staged
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .push((tmp, path));
+            .push(Staged { tmp, path, flush });
         Ok(())
     }
 
-    /// Flush every staged file to disk, then rename each into place;
-    /// returns the files written, in name order.
+    /// Wait for every staged file's flush to disk, then rename each into
+    /// place; returns the files written, in name order.
     pub fn commit(self) -> std::io::Result<Vec<PathBuf>> {
         let mut staged = std::mem::take(
             &mut *self
@@ -120,35 +158,29 @@ impl Batch {
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner),
         );
-        staged.sort_by(|a, b| a.1.cmp(&b.1));
-        let synced: std::io::Result<()> = std::thread::scope(|s| {
-            let handles: Vec<_> = staged
-                .chunks(staged.len().div_ceil(16).max(1))
-                .map(|chunk| {
-                    s.spawn(move || {
-                        chunk
-                            .iter()
-                            .try_for_each(|(tmp, _)| std::fs::File::open(tmp)?.sync_all())
-                    })
-                })
-                .collect();
-            handles.into_iter().try_for_each(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(std::io::Error::other("a flush thread panicked")))
-            })
-        });
+        staged.sort_by(|a, b| a.path.cmp(&b.path));
+        let mut names = Vec::with_capacity(staged.len());
+        let mut synced = Ok(());
+        for s in staged {
+            let flushed = s
+                .flush
+                .join()
+                .unwrap_or_else(|_| Err(std::io::Error::other("a flush thread panicked")));
+            synced = synced.and(flushed);
+            names.push((s.tmp, s.path));
+        }
         let result = synced.and_then(|()| {
-            staged
+            names
                 .iter()
                 .try_for_each(|(tmp, path)| std::fs::rename(tmp, path))
         });
         if let Err(e) = result {
-            for (tmp, _) in &staged {
+            for (tmp, _) in &names {
                 let _ = std::fs::remove_file(tmp);
             }
             return Err(e);
         }
-        Ok(staged.into_iter().map(|(_, p)| p).collect())
+        Ok(names.into_iter().map(|(_, p)| p).collect())
     }
 }
 
@@ -158,8 +190,9 @@ impl Drop for Batch {
             .staged
             .get_mut()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
-        for (tmp, _) in staged.drain(..) {
-            let _ = std::fs::remove_file(tmp);
+        // a flush still under way flushes a file no name leads to
+        for s in staged.drain(..) {
+            let _ = std::fs::remove_file(s.tmp);
         }
     }
 }

@@ -227,12 +227,18 @@ impl Drop for Progress {
 }
 
 fn emit(cli: &Cli, text: &str, json: &impl serde::Serialize) {
+    emit_with(cli, text, || json);
+}
+
+/// [`emit`] with the JSON made only if it is printed (a study's summary
+/// is made again from the whole study).
+fn emit_with<J: serde::Serialize>(cli: &Cli, text: &str, json: impl FnOnce() -> J) {
     if cli.quiet {
         return;
     }
     match cli.format {
         Format::Text => print!("{text}"),
-        Format::Json => print!("{}", report::summary::to_json(json)),
+        Format::Json => print!("{}", report::summary::to_json(&json())),
     }
 }
 
@@ -652,12 +658,15 @@ fn study(cli: &Cli, cancel: &Cancel) -> anyhow::Result<()> {
     store.finish()?;
     drop(progress);
     let text = report::text::study_text(&study, &dir, files.len());
-    emit(
-        cli,
-        &text,
-        &report::summary::Summary::new(&study, Some(&prov)),
-    );
-    verdicts(&study)
+    emit_with(cli, &text, || {
+        report::summary::Summary::new(&study, Some(&prov))
+    });
+    let verdict = verdicts(&study);
+    // Everything is written: the process's exit returns the study's memory
+    // at once, where its destructors would free its many allocations one
+    // by one on one thread while the other cores idle (some 0.06 s).
+    std::mem::forget(study);
+    verdict
 }
 
 /// Exit 1, once everything is written, if a result is not acceptable.

@@ -1,11 +1,9 @@
 //! report.html: one self-contained page (inline SVG, no network).
 
-use super::charts::{render, Chart as Figure, Formats};
-use crate::files::Batch;
+use super::charts::Chart as Figure;
 use crate::study::findings::worst_constraints;
 use crate::study::{DamperReport, DesignKind, Optimisation, Study, VIOLATED};
 use crate::units::{h_to_mh, m_to_mm, rad_s_to_hz, rad_s_to_rpm};
-use rayon::prelude::*;
 use std::fmt::Write as _;
 
 /// A chart of the page: file stem, title, what it draws, size (px).
@@ -130,25 +128,6 @@ pub fn plan(study: &Study) -> Vec<Planned<'_>> {
         push("pareto".into(), title, Figure::Pareto(study), (900, 600));
     }
     out
-}
-
-/// Draw every chart, in parallel, into `batch` in the formats asked for.
-pub fn draw(study: &Study, formats: Formats, batch: &Batch) -> std::io::Result<Vec<Drawn>> {
-    if formats == Formats::None {
-        return Ok(Vec::new());
-    }
-    plan(study)
-        .into_par_iter()
-        .map(|c| {
-            let svg = render(&c.figure, c.size, formats, batch, &c.name)
-                .map_err(|e| std::io::Error::other(format!("drawing chart {}: {e}", c.name)))?;
-            Ok(Drawn {
-                name: c.name,
-                title: c.title,
-                svg,
-            })
-        })
-        .collect()
 }
 
 pub(super) fn esc(s: &str) -> String {
@@ -431,8 +410,13 @@ fn optimiser_section(s: &mut String, o: &Optimisation) {
     );
 }
 
-/// The page.
-pub fn page(study: &Study, charts: &[Drawn], options: &super::WriteOptions) -> String {
+/// The page, with its charts drawn and the Monte Carlo's chart (`cdf`).
+pub fn page(
+    study: &Study,
+    charts: &[&Drawn],
+    cdf: Option<&str>,
+    options: &super::WriteOptions,
+) -> String {
     let p = &study.problem;
     let mut s = String::new();
     let _ = write!(
@@ -461,15 +445,9 @@ pub fn page(study: &Study, charts: &[Drawn], options: &super::WriteOptions) -> S
     }
     super::sections::transients(&mut s, study);
     super::run_up::html(&mut s, study);
-    super::robust::html(&mut s, study);
+    super::robust::html(&mut s, study, cdf);
     super::sections::charts(&mut s, charts, options.charts);
     super::sections::files(&mut s, study);
     s.push_str("</body></html>\n");
     s
-}
-
-/// Draw the charts and stage them and report.html in `batch`.
-pub fn write(study: &Study, batch: &Batch, options: &super::WriteOptions) -> std::io::Result<()> {
-    let drawn = draw(study, options.charts, batch)?;
-    batch.put("report.html", page(study, &drawn, options).as_bytes())
 }

@@ -7,6 +7,7 @@ pub mod charts;
 mod glyphs;
 pub mod html;
 pub mod output;
+mod pieces;
 pub mod robust;
 pub mod run_up;
 pub mod sections;
@@ -21,7 +22,7 @@ use crate::study::{DesignKind, DesignResult, Optimisation, ParetoPoint, Study, T
 use crate::units::{m_to_mm, m_to_um, rad_s_to_hz, rad_s_to_rpm};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use summary::{to_json, Fronts, OutcomeRow, Summary};
+use summary::{to_json, OutcomeRow, Summary};
 use table::{Row, Table};
 
 /// The problem's reference figures (`[reference]`) beside ours:
@@ -312,32 +313,12 @@ pub fn campbell_table(d: &DesignResult) -> Table {
     Table::new(header, rows)
 }
 
-/// A row of response_<case>.csv: one speed.
-struct ResponseRow<'a> {
-    study: &'a Study,
-    case: usize,
-    k: usize,
-}
-
-impl Row for ResponseRow<'_> {
-    fn cells(&self) -> Vec<String> {
-        let w = self.study.designs[0].sweep.speeds_rad_s[self.k];
-        let mut cells = vec![format!("{:.3}", rad_s_to_rpm(w))];
-        for d in &self.study.designs {
-            for (i, (x, _)) in d.sweep.amplitudes[self.case][self.k].iter().enumerate() {
-                cells.push(format!(
-                    "{:.6e}",
-                    m_to_um(d.sweep.major_m(self.case, self.k, i))
-                ));
-                cells.push(format!("{:.3}", x.arg().to_degrees()));
-            }
-        }
-        cells
-    }
-}
-
-/// `response_<case>.csv`: per speed, per design, per point the major semi-axis (um) and x phase (deg).
-pub fn response_table(study: &Study, case: usize) -> Table {
+/// `response_<case>.csv`: per speed, per design, per point the major
+/// semi-axis (um) and x phase (deg). The rows hold numbers only, which
+/// CSV never quotes: they are written straight into the text, the header
+/// through the `csv` crate ([`Table`]).
+pub fn response_csv(study: &Study, case: usize) -> Vec<u8> {
+    use std::fmt::Write as _;
     let mut header = vec!["speed_rpm".to_string()];
     for d in &study.designs {
         for p in &study.points {
@@ -345,9 +326,25 @@ pub fn response_table(study: &Study, case: usize) -> Table {
             header.push(format!("{}_{}_phase_deg", d.kind, p.name));
         }
     }
-    let rows =
-        (0..study.designs[0].sweep.speeds_rad_s.len()).map(|k| ResponseRow { study, case, k });
-    Table::new(header, rows)
+    let mut csv = Table {
+        header,
+        rows: Vec::new(),
+    }
+    .to_csv();
+    let speeds = &study.designs[0].sweep.speeds_rad_s;
+    let mut text = String::with_capacity(csv.len() * (speeds.len() + 1));
+    for (k, &w) in speeds.iter().enumerate() {
+        table::push_fixed(&mut text, rad_s_to_rpm(w), 3);
+        for d in &study.designs {
+            for (i, (x, _)) in d.sweep.amplitudes[case][k].iter().enumerate() {
+                let _ = write!(text, ",{:.6e},", m_to_um(d.sweep.major_m(case, k, i)));
+                table::push_fixed(&mut text, x.arg().to_degrees(), 3);
+            }
+        }
+        text.push('\n');
+    }
+    csv.extend_from_slice(text.as_bytes());
+    csv
 }
 
 /// The time histories as CSV, every `every`-th step (and the last instant
@@ -478,7 +475,8 @@ pub struct StageTime {
 
 /// Write summary.json, the CSV tables, the charts and report.html into
 /// `dir` (one [`Batch`]), then timings.json; returns the files written.
-/// The tables and the charts are made side by side: none needs another.
+/// The tables and the charts are made side by side ([`pieces`]): none
+/// needs another.
 pub fn write_study(
     study: &Study,
     dir: &Path,
@@ -487,21 +485,7 @@ pub fn write_study(
     check_finite(study).map_err(std::io::Error::other)?;
     let t = std::time::Instant::now();
     let batch = Batch::new(dir)?;
-    let (tables, (page, summary)) = rayon::join(
-        || put_tables(study, &batch),
-        || {
-            rayon::join(
-                || html::write(study, &batch, options),
-                || {
-                    let summary = Summary::new(study, options.provenance);
-                    batch.put("summary.json", to_json(&summary).as_bytes())
-                },
-            )
-        },
-    );
-    tables?;
-    page?;
-    summary?;
+    pieces::put_all(study, &batch, options)?;
     let mut files = batch.commit()?;
     let mut stages: Vec<serde_json::Value> = options
         .stages
@@ -522,46 +506,6 @@ pub fn write_study(
     write_atomic(&path, to_json(&timings).as_bytes())?;
     files.push(path);
     Ok(files)
-}
-
-/// Stage the CSV tables (and the Monte Carlo chart, drawn with its table)
-/// in `batch`: the large ones side by side.
-fn put_tables(study: &Study, batch: &Batch) -> std::io::Result<()> {
-    use rayon::prelude::*;
-    for d in &study.designs {
-        let name = match d.kind {
-            DesignKind::Baseline => "campbell.csv".to_string(),
-            k => format!("campbell_{k}.csv"),
-        };
-        batch.put(&name, &campbell_table(d).to_csv())?;
-    }
-    if study.plan.ran.sweeps() {
-        // a table of every design and point at every speed per case (a
-        // sixth of the report's time at 776 DOFs)
-        let cases = &study.problem.cases;
-        (0..cases.len()).into_par_iter().try_for_each(|k| {
-            let name = format!("response_{}.csv", cases[k].name);
-            batch.put(&name, &response_table(study, k).to_csv())
-        })?;
-    }
-    if let Some(o) = &study.optimisation {
-        if !o.pareto.is_empty() {
-            batch.put("pareto.csv", &pareto_table(o).to_csv())?;
-            batch.put("pareto.json", to_json(&Fronts::from(o)).as_bytes())?;
-        }
-    }
-    if let (Some(d), Some(r)) = (run_up::design_table(study), run_up::rate_table(study)) {
-        batch.put("run_up.csv", &d.to_csv())?;
-        batch.put("run_up_rates.csv", &r.to_csv())?;
-    }
-    if let (Some(t), Some(svg)) = (robust::table(study), robust::cdf_svg(study)) {
-        batch.put("monte_carlo.csv", &t.to_csv())?;
-        batch.put("monte_carlo_cdf.svg", svg.as_bytes())?;
-    }
-    study
-        .transients
-        .par_iter()
-        .try_for_each(|r| batch.put(&format!("{}.csv", transient_stem(r)), &history_csv(r, 10)))
 }
 
 /// The files of one `transient` command: transient.json, the history, a

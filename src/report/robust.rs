@@ -260,8 +260,9 @@ fn cell(v: Option<f64>) -> String {
     v.map_or("-".into(), |v| format!("{v:.1}"))
 }
 
-/// The robust section of the page.
-pub fn html(s: &mut String, study: &Study) {
+/// The robust section of the page, with the Monte Carlo's chart (`cdf`,
+/// [`cdf_svg`], made once for the page and its file).
+pub fn html(s: &mut String, study: &Study, cdf: Option<&str>) {
     use super::html::esc;
     let Some(r) = &study.robust else {
         return;
@@ -308,7 +309,7 @@ pub fn html(s: &mut String, study: &Study) {
         None => s.push_str("<p>No robust optimisation ([design] robust = false): the worst case is over the worst-case search's scenarios.</p>"),
     }
     // inline like every chart of the page (it stands alone); the file beside it too
-    if let Some(svg) = cdf_svg(study) {
+    if let Some(svg) = cdf {
         s.push_str("<p>");
         s.push_str(&svg);
         s.push_str("</p>");

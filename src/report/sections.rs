@@ -282,7 +282,7 @@ fn mechanisms(s: &mut String, transients: &[crate::study::findings::TransientFin
 }
 
 /// The charts: inline SVG, or the PNG files linked, or a note.
-pub fn charts(s: &mut String, charts: &[Drawn], formats: Formats) {
+pub fn charts(s: &mut String, charts: &[&Drawn], formats: Formats) {
     s.push_str("<h2>Charts</h2>");
     if formats == Formats::None {
         s.push_str("<p>No charts: the run was given <code>--charts none</code>.</p>");
