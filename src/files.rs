@@ -243,4 +243,36 @@ mod tests {
         assert_eq!(names, ["a.txt", "b.txt"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    // Truth: the batch's promise with its flushes begun at staging: before
+    // the commit no file has its name (however far its flush got), a
+    // writer that fails leaves nothing, and after the commit every file has
+    // the bytes staged for it and nothing temporary is left.
+    #[test]
+    fn nothing_is_named_before_the_commit() {
+        let dir = std::env::temp_dir().join(format!("samd-staged-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let b = Batch::new(&dir).unwrap();
+        let big: Vec<u8> = (0..3_000_000u32).map(|i| (i % 251) as u8).collect();
+        b.put("big.bin", &big).unwrap();
+        b.put_with("b.txt", |tmp| std::fs::write(tmp, b"two"))
+            .unwrap();
+        let failed = b.put_with("c.txt", |_| Err(std::io::Error::other("no")));
+        assert!(failed.is_err());
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        for name in ["big.bin", "b.txt", "c.txt"] {
+            assert!(!dir.join(name).exists(), "{name} before the commit");
+        }
+        let written = b.commit().unwrap();
+        assert_eq!(written, vec![dir.join("b.txt"), dir.join("big.bin")]);
+        assert_eq!(std::fs::read(dir.join("big.bin")).unwrap(), big);
+        assert_eq!(std::fs::read(dir.join("b.txt")).unwrap(), b"two");
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["b.txt", "big.bin"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

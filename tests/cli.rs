@@ -260,9 +260,12 @@ fn optimize_and_campbell_subcommands() {
 }
 
 // Truth: determinism. The shared run (two threads, SVG and PNG) and a
-// run with one thread and SVG only write the same summary.json bytes.
+// run with one thread and SVG only write the same bytes in every file the
+// second writes (summary.json, report.html, every table and SVG chart),
+// whichever thread made which file; timings.json (wall times) and
+// manifest.json (the PNGs listed) apart.
 #[test]
-fn summary_is_identical_with_one_or_two_threads() {
+fn every_file_is_identical_with_one_or_two_threads() {
     let dir = temp_dir("threads1");
     let out = run_out(
         &[
@@ -275,10 +278,20 @@ fn summary_is_identical_with_one_or_two_threads() {
         &dir,
     );
     assert!(out.status.success());
-    assert_eq!(
-        std::fs::read(dir.join("summary.json")).unwrap(),
-        std::fs::read(full_run().0.join("summary.json")).unwrap()
-    );
+    let mut compared = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name();
+        if name == "timings.json" || name == "manifest.json" {
+            continue;
+        }
+        assert_eq!(
+            std::fs::read(dir.join(&name)).unwrap(),
+            std::fs::read(full_run().0.join(&name)).unwrap(),
+            "{name:?}"
+        );
+        compared += 1;
+    }
+    assert!(compared > 50, "{compared} files");
 }
 
 // Truth: what timings.json promises: every stage with its start and wall

@@ -183,8 +183,8 @@ impl Shared<'_> {
         match piece {
             Piece::MonteCarlo => {
                 let cdf = robust::cdf_svg(study);
-                if let (Some(t), Some(svg)) = (robust::table(study), &cdf) {
-                    batch.put("monte_carlo.csv", &t.to_csv())?;
+                if let (Some(t), Some(svg)) = (robust::csv(study), &cdf) {
+                    batch.put("monte_carlo.csv", &t)?;
                     batch.put("monte_carlo_cdf.svg", svg.as_bytes())?;
                 }
                 let _ = self.cdf.set(cdf);

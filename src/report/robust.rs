@@ -3,7 +3,7 @@
 //! optimum's scenario set, each design's worst case, and each design's
 //! Monte Carlo distribution with the yield, each figure with its scenario.
 
-use super::table::{Row, Table};
+use super::table::Table;
 use crate::study::robust::RobustStudy;
 use crate::study::{DesignKind, Study};
 use crate::units::m_to_um;
@@ -159,15 +159,12 @@ pub fn summary(study: &Study) -> Option<RobustSummary> {
     })
 }
 
-struct SampleRow(Vec<String>);
-impl Row for SampleRow {
-    fn cells(&self) -> Vec<String> {
-        self.0.clone()
-    }
-}
-
-/// monte_carlo.csv: per sample its factors and each design's band peak (um).
-pub fn table(study: &Study) -> Option<Table> {
+/// monte_carlo.csv: per sample its factors and each design's band peak
+/// (um). The rows hold numbers and booleans only, which CSV never quotes:
+/// they are written straight into the text, the header through the `csv`
+/// crate ([`Table`]).
+pub fn csv(study: &Study) -> Option<Vec<u8>> {
+    use super::table::push_fixed;
     let r = study.robust.as_ref()?;
     let mc = &r.monte_carlo;
     let mut header = vec!["sample".to_string()];
@@ -176,16 +173,27 @@ pub fn table(study: &Study) -> Option<Table> {
         header.push(format!("{}_band_peak_um", k.label()));
         header.push(format!("{}_constraints_hold", k.label()));
     }
-    let rows = mc.draws.iter().map(|s| {
-        let mut v = vec![s.index.to_string()];
-        v.extend(s.scenario.0.iter().map(|f| format!("{f:.6}")));
-        for d in 0..mc.designs.len() {
-            v.push(format!("{:.4}", m_to_um(s.peak_m[d])));
-            v.push(s.holds[d].to_string());
+    let mut csv = Table {
+        header,
+        rows: Vec::new(),
+    }
+    .to_csv();
+    let mut text = String::with_capacity(csv.len() * (mc.draws.len() + 1));
+    for s in &mc.draws {
+        let _ = write!(text, "{}", s.index);
+        for f in &s.scenario.0 {
+            text.push(',');
+            push_fixed(&mut text, *f, 6);
         }
-        SampleRow(v)
-    });
-    Some(Table::new(header, rows))
+        for d in 0..mc.designs.len() {
+            text.push(',');
+            push_fixed(&mut text, m_to_um(s.peak_m[d]), 4);
+            text.push_str(if s.holds[d] { ",true" } else { ",false" });
+        }
+        text.push('\n');
+    }
+    csv.extend_from_slice(text.as_bytes());
+    Some(csv)
 }
 
 fn colour(k: DesignKind) -> &'static str {
