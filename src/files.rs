@@ -201,6 +201,16 @@ impl Drop for Batch {
 mod tests {
     use super::*;
 
+    /// The names in `dir`, sorted.
+    fn names_in(dir: &Path) -> Vec<String> {
+        let mut names: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        names
+    }
+
     // Truth: the bytes read back are the bytes written, and no temporary
     // file is left beside them, also when the writer fails.
     #[test]
@@ -212,11 +222,7 @@ mod tests {
         assert_eq!(std::fs::read(&path).unwrap(), b"second");
         let failed = write_atomic_with(&dir.join("b.txt"), |_| Err(std::io::Error::other("no")));
         assert!(failed.is_err() && !dir.join("b.txt").exists());
-        let names: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
-        assert_eq!(names, vec![std::ffi::OsString::from("a.txt")]);
+        assert_eq!(names_in(&dir), ["a.txt"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -235,12 +241,7 @@ mod tests {
         let dropped = Batch::new(&dir).unwrap();
         dropped.put("c.txt", b"three").unwrap();
         drop(dropped);
-        let mut names: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
-        names.sort();
-        assert_eq!(names, ["a.txt", "b.txt"]);
+        assert_eq!(names_in(&dir), ["a.txt", "b.txt"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -267,12 +268,7 @@ mod tests {
         assert_eq!(written, vec![dir.join("b.txt"), dir.join("big.bin")]);
         assert_eq!(std::fs::read(dir.join("big.bin")).unwrap(), big);
         assert_eq!(std::fs::read(dir.join("b.txt")).unwrap(), b"two");
-        let mut names: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
-        names.sort();
-        assert_eq!(names, ["b.txt", "big.bin"]);
+        assert_eq!(names_in(&dir), ["b.txt", "big.bin"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
