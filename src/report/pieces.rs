@@ -90,7 +90,7 @@ fn order(study: &Study, charts: &[Planned], first: &[usize]) -> Vec<Piece> {
             (h.len() * (h.channels.len() + 2), i)
         })
         .collect();
-    histories.sort_by(|a, b| b.0.cmp(&a.0));
+    histories.sort_by_key(|h| std::cmp::Reverse(h.0));
     out.extend(histories.into_iter().map(|h| Piece::History(h.1)));
     out
 }

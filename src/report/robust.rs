@@ -319,7 +319,7 @@ pub fn html(s: &mut String, study: &Study, cdf: Option<&str>) {
     // inline like every chart of the page (it stands alone); the file beside it too
     if let Some(svg) = cdf {
         s.push_str("<p>");
-        s.push_str(&svg);
+        s.push_str(svg);
         s.push_str("</p>");
     }
 }
