@@ -4,7 +4,7 @@
 mod common;
 use common::lp_rotor;
 use common::tapered::tapered_on_balls;
-use samd_opt::analysis::transient::SpeedProfile;
+use samd_opt::analysis::transient::{InitialState, Integrator, SpeedProfile, Status};
 use samd_opt::analysis::unbalance::response_at;
 use samd_opt::analysis::{orbit_major, LinearSystem};
 use samd_opt::damper::Var;
@@ -13,7 +13,7 @@ use samd_opt::input::Problem;
 use samd_opt::model::{dof, Dof, Link, Point};
 use samd_opt::optimise::run_up::{
     EarlyEnd, RunUpModel, RunUpProblem, RunUpSpec, Windowed, EARLY_END_FRACTION, EARLY_END_MARGIN,
-    FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
+    EARLY_END_MIN_WINDOW_S, EARLY_END_REVOLUTIONS, FD_STEP, FD_WINDOW_STEP, NRUN, OFF, ON,
 };
 use samd_opt::optimise::slp::Minimax;
 use samd_opt::study::run_up::{spec_of, Setup};
@@ -898,12 +898,56 @@ impl Minimax for Eager<'_> {
     }
 }
 
+/// The run-up problem as the solver sees it, counting the trials it
+/// gives up as they run ([`Minimax::trial_unless`]).
+struct GivenUp<'a>(&'a RunUpProblem<'a>, std::sync::atomic::AtomicUsize);
+
+type Values = (
+    Vec<samd_opt::optimise::slp::Linearised>,
+    Vec<samd_opt::optimise::slp::Linearised>,
+);
+
+impl Minimax for GivenUp<'_> {
+    type Error = samd_opt::error::AnalysisError;
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.bounds()
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Values, Self::Error> {
+        self.0.evaluate(x)
+    }
+    fn trial(&self, x: &[f64]) -> Result<Values, Self::Error> {
+        self.0.trial(x)
+    }
+    fn trial_values_only(&self) -> bool {
+        self.0.trial_values_only()
+    }
+    fn trial_unless(
+        &self,
+        x: &[f64],
+        rejected: &dyn Fn(
+            &[samd_opt::optimise::slp::Linearised],
+            &[samd_opt::optimise::slp::Linearised],
+        ) -> bool,
+    ) -> Result<Option<Values>, Self::Error> {
+        let out = self.0.trial_unless(x, rejected)?;
+        if out.is_none() {
+            self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        Ok(out)
+    }
+}
+
 // Truth: the solver's own path when every trial point is evaluated in full
 // with its differences (each run from its start, one thread). Evaluating a
 // trial's values alone, its differences only once it is accepted and
-// continued from the base run, on two threads, must give the same
+// continued from the base run, a second-order correction's runs given up
+// where it is certainly rejected, on two threads, must give the same
 // iterates, evaluations and optimum to the last bit: the values are the
-// same runs, and an accepted point's gradients the same differences.
+// same runs, an accepted point's gradients the same differences, and a
+// correction given up is rejected as its whole trial would be.
 #[test]
 fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() {
     let p = lp_rotor();
@@ -926,8 +970,9 @@ fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() 
     };
     let eager = pool(1)
         .install(|| samd_opt::optimise::slp::solve(&Eager(&problem), &x0, &settings).unwrap());
+    let counted = GivenUp(&problem, Default::default());
     let lazy =
-        pool(2).install(|| samd_opt::optimise::slp::solve(&problem, &x0, &settings).unwrap());
+        pool(2).install(|| samd_opt::optimise::slp::solve(&counted, &x0, &settings).unwrap());
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&lazy.x), bits(&eager.x));
     assert_eq!(lazy.objective.to_bits(), eager.objective.to_bits());
@@ -937,8 +982,10 @@ fn values_only_trials_and_continued_differences_leave_the_optimiser_unchanged() 
     );
     assert_eq!(lazy.active, eager.active);
     assert!(lazy.evaluations > 1, "no trial point was evaluated");
+    let given_up = counted.1.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(given_up > 0, "no correction was given up as it ran");
     println!(
-        "{} iterations, {} evaluations, {:?}",
+        "{} iterations, {} evaluations, {:?}, {given_up} corrections given up",
         lazy.iterations, lazy.evaluations, lazy.termination
     );
 }
@@ -1086,7 +1133,6 @@ fn case_0_from_start(
     dampers: &[samd_opt::damper::FittedDamper],
     settings: &samd_opt::analysis::transient::TransientSettings,
 ) -> samd_opt::analysis::transient::TransientResult {
-    use samd_opt::analysis::transient::{InitialState, Integrator, Status};
     let n = m.start_q.len();
     let start = InitialState {
         q: m.start_q.clone(),
@@ -1238,6 +1284,94 @@ fn a_run_up_ended_once_settled_has_the_whole_run_s_peaks() {
                 whole.steps_taken
             );
             assert_eq!(early.peaks, whole.peaks, "the peaks moved");
+        }
+    }
+}
+
+/// The step where a run of `w` in `case` ends by the early end's rule as
+/// written, every point's distance its `hypot`: from the first step past
+/// `end`'s speed, each window (of [`EARLY_END_REVOLUTIONS`] revolutions at
+/// least [`EARLY_END_MIN_WINDOW_S`]) counts as settled if every distance
+/// in it is within [`EARLY_END_FRACTION`] of the point's peak at the
+/// window's end; the third settled window in a row ends the run.
+fn end_by_every_distance(m: &RunUpModel, w: &Windowed, case: usize, end: EarlyEnd) -> usize {
+    let n = m.start_q.len();
+    let start = InitialState {
+        q: m.start_q.clone(),
+        v: vec![0.0; n],
+        f: vec![0.0; 2 * w.designs.len()],
+    };
+    let fitted = w.fitted(&m.sites);
+    let mut it = Integrator::new(
+        &m.model,
+        &fitted,
+        &m.cases[case],
+        &m.profile,
+        &start,
+        &m.settings,
+    )
+    .unwrap();
+    let dt = m.settings.dt_s;
+    // every step's distances and peaks since the window began, and the
+    // window's length in steps (the first is the first step alone)
+    let mut seen: Vec<Vec<(f64, f64)>> = Vec::new();
+    let (mut due, mut quiet) = (1, 0);
+    while it.step().unwrap() == Status::Running {
+        let speed = m.profile.speed(it.state().step as f64 * dt).0;
+        if speed < end.past_rad_s {
+            continue;
+        }
+        let now: Vec<(f64, f64)> = it
+            .tracker()
+            .positions()
+            .map(|(p, peak)| (p[0].hypot(p[1]), peak))
+            .collect();
+        seen.push(now.clone());
+        if seen.len() < due {
+            continue;
+        }
+        let settled =
+            (0..now.len()).all(|i| seen.iter().all(|s| s[i].0 <= EARLY_END_FRACTION * now[i].1));
+        quiet = if settled { quiet + 1 } else { 0 };
+        if quiet > 2 {
+            break;
+        }
+        seen.clear();
+        let length =
+            (EARLY_END_REVOLUTIONS * std::f64::consts::TAU / speed).max(EARLY_END_MIN_WINDOW_S);
+        due = (length / dt).ceil() as usize + 1;
+    }
+    it.state().step
+}
+
+// Truth: the early end's rule as written (`end_by_every_distance`: every
+// tracked point's distance at every step past the end's speed, its
+// `hypot`). The run ended early, which skips the distances of the steps
+// certainly within their share of the peak, must end at that same step:
+// on lp_rotor's reduced run-up, no dampers and the hand design, both
+// cases, each ending before the profile does (else this tests nothing).
+#[test]
+fn a_run_up_ends_early_where_its_every_distance_says() {
+    let p = lp_rotor();
+    let b = samd_opt::study::build(&p).unwrap();
+    let s = Setup::new(&p, &b, p.run_up.as_ref().unwrap());
+    let none = Windowed {
+        designs: vec![],
+        windows: vec![],
+    };
+    for (w, fitted) in [(none, vec![]), (hand(&p), p.hand_dampers().unwrap())] {
+        let end = early_end_of(&p, &s.reduced, fitted).expect("lp_rotor's run-up may end early");
+        for case in 0..s.reduced.cases.len() {
+            let early = s.reduced.run_ending(&w, case, 0.0, Some(end)).unwrap();
+            let truth = end_by_every_distance(&s.reduced, &w, case, end);
+            println!(
+                "{} designs, case {case}: ended at step {} of {}, the rule's {truth}",
+                w.designs.len(),
+                early.steps_taken,
+                early.steps
+            );
+            assert!(early.steps_taken < early.steps, "not ended early");
+            assert_eq!(early.steps_taken, truth);
         }
     }
 }
@@ -1449,4 +1583,53 @@ fn a_trial_at_a_point_tried_before_is_a_fresh_trial_to_the_bit() {
     ] {
         same_linearisations(got, truth, what);
     }
+}
+
+// Truth: a fresh problem's trial and evaluation, their runs made to their
+// ends. A trial handed a test (`trial_unless`) is given up where the test
+// holds of values its runs have reached so far: each of those must be at
+// most the whole trial's own (the peaks only grow along a run, and every
+// value with them), it must be given up before its runs end (else this
+// tests nothing), asked again it must be given up at once, and going on
+// from where it stopped it must be the fresh trial to the bit, and its
+// evaluation the fresh one's.
+#[test]
+fn a_trial_given_up_as_it_runs_goes_on_to_a_fresh_trial_s_bits() {
+    use samd_opt::optimise::slp::{objective, Linearised};
+    let (s, spec, x) = hand_on_the_fast_ramp();
+    let fresh = RunUpProblem::new(&s.reduced, &spec).trial(&x).unwrap();
+    let fresh_evaluated = RunUpProblem::new(&s.reduced, &spec).evaluate(&x).unwrap();
+    let half = 0.5 * objective(&fresh.0);
+    let handed: std::sync::Mutex<Vec<(Vec<f64>, Vec<f64>)>> = Default::default();
+    let rejected = |sm: &[Linearised], c: &[Linearised]| {
+        let values = |l: &[Linearised]| l.iter().map(|v| v.value).collect::<Vec<_>>();
+        handed.lock().unwrap().push((values(sm), values(c)));
+        objective(sm) >= half
+    };
+    let tried = RunUpProblem::new(&s.reduced, &spec);
+    assert!(tried.trial_unless(&x, &rejected).unwrap().is_none());
+    let tests = handed.lock().unwrap().len();
+    let stretches = (s.reduced.duration_s / s.reduced.settings.dt_s / 250.0).ceil() as usize;
+    println!("given up after {tests} tests of at most {stretches}");
+    assert!(tests < stretches, "not given up before the runs' end");
+    for (sm, c) in handed.lock().unwrap().iter() {
+        assert_eq!((sm.len(), c.len()), (fresh.0.len(), fresh.1.len()));
+        for (low, whole) in sm.iter().zip(&fresh.0).chain(c.iter().zip(&fresh.1)) {
+            assert!(
+                *low <= whole.value,
+                "{low} above the whole trial's {}",
+                whole.value
+            );
+        }
+    }
+    assert!(tried.trial_unless(&x, &rejected).unwrap().is_none());
+    assert_eq!(
+        handed.lock().unwrap().len(),
+        tests + 1,
+        "asked again, it ran on"
+    );
+    let whole = tried.trial_unless(&x, &|_, _| false).unwrap().unwrap();
+    same_linearisations(&whole, &fresh, "the trial gone on");
+    let evaluated = tried.evaluate(&x).unwrap();
+    same_linearisations(&evaluated, &fresh_evaluated, "its evaluation");
 }

@@ -381,14 +381,33 @@ impl Tracker {
         self.v_prev.copy_from_slice(v);
     }
 
-    /// Each tracked point's distance from its start at the last step
-    /// tracked, and its largest on the step grid so far: `(now, largest)`,
-    /// the disks then the supports.
-    pub fn distances(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+    /// Each tracked point's position from its start at the last step
+    /// tracked (its distance is the `hypot` of the two, left to a caller
+    /// that needs it: a test against a share of the peak mostly decides
+    /// without it, [`certainly_within`]), and its largest distance on the
+    /// step grid so far: `(now, largest)`, the disks then the supports.
+    pub fn positions(&self) -> impl Iterator<Item = ([f64; 2], f64)> + '_ {
         self.disks
             .iter()
             .chain(&self.supports)
-            .map(|p| (p.prev.p[0].hypot(p.prev.p[1]), p.best_distance))
+            .map(|p| (p.prev.p, p.best_distance))
+    }
+
+    /// The largest distances on the step grid so far, when unknown: each
+    /// at most its point's refined peak ([`Tracker::refined`]) at the end
+    /// of any run this one goes on to, which starts from it and only
+    /// takes more.
+    pub fn on_grid(&self) -> RunPeaks {
+        let ex = |p: &Point| Excursion {
+            distance_m: p.best_distance,
+            time_s: f64::NAN,
+            speed_rad_s: f64::NAN,
+        };
+        RunPeaks {
+            disks: self.disks.iter().map(ex).collect(),
+            supports: self.supports.iter().map(ex).collect(),
+            stopped: false,
+        }
     }
 
     /// The peaks, refined between the steps.

@@ -18,7 +18,7 @@
 use super::design::{limits, NVAR};
 use super::slp::{Linearised, Minimax};
 use super::spec::DesignSpec;
-use crate::analysis::excursion::RunPeaks;
+use crate::analysis::excursion::{certainly_within, RunPeaks};
 use crate::analysis::transient::{
     shared_steps, InitialState, Integrator, SharedFactors, SpeedProfile, Status, TransientSettings,
 };
@@ -272,37 +272,31 @@ impl RunUpModel {
     fn run_forking_at(
         &self,
         w: &Windowed,
-        Forks { fitted, at }: &Forks,
+        forks: &Forks,
         case: usize,
         cage_start_rad: f64,
         factors: Option<&SharedFactors>,
     ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
-        let mut forks: Vec<Option<Integrator>> = vec![None; fitted.len()];
-        let mut it = self.integrator(w, case, cage_start_rad, factors)?;
-        loop {
-            let s = it.state().step;
-            for (k, &a) in at.iter().enumerate() {
-                if a == s && a > 0 {
-                    forks[k] = Some(it.clone());
-                }
-            }
-            if it.step()? != Status::Running {
-                break;
-            }
-        }
-        // a run that ended inside the common part ends the variant's the same way
-        for (k, &a) in at.iter().enumerate() {
-            if a > 0 && forks[k].is_none() {
-                forks[k] = Some(it.clone());
-            }
-        }
-        for (f, d) in forks.iter_mut().zip(fitted) {
-            if let Some(f) = f {
-                let fits = f.refit(d);
-                debug_assert!(fits, "shared steps imply the same mechanics");
-            }
-        }
-        Ok((it.finish().peaks, forks))
+        let mut run = self.forking(w, forks, case, cage_start_rad, factors)?;
+        run.advance(forks, usize::MAX)?;
+        Ok(run.finish(forks))
+    }
+
+    /// [`RunUpModel::run_forking_at`] at its start, to be stepped
+    /// ([`ForkingRun::advance`]).
+    fn forking(
+        &self,
+        w: &Windowed,
+        forks: &Forks,
+        case: usize,
+        cage_start_rad: f64,
+        factors: Option<&SharedFactors>,
+    ) -> Result<ForkingRun, AnalysisError> {
+        Ok(ForkingRun {
+            it: self.integrator(w, case, cage_start_rad, factors)?,
+            forks: vec![None; forks.fitted.len()],
+            ended: false,
+        })
     }
 
     /// Electrical energy of one run-up, all dampers, both axes (J): each
@@ -325,6 +319,68 @@ impl RunUpModel {
 struct Forks {
     fitted: Vec<Vec<FittedDamper>>,
     at: Vec<usize>,
+}
+
+/// A run of [`RunUpModel::run_forking_at`] on its way: stepped in stretches
+/// it is the same run, to the bit, as stepped at once.
+struct ForkingRun {
+    it: Integrator,
+    /// The copies left so far, per variant.
+    forks: Vec<Option<Integrator>>,
+    /// Whether the run has ended (its last step taken).
+    ended: bool,
+}
+
+impl ForkingRun {
+    /// Up to `steps` more steps, leaving each variant its copy at its
+    /// fork's step.
+    fn advance(&mut self, forks: &Forks, steps: usize) -> Result<(), AnalysisError> {
+        for _ in 0..steps {
+            if self.ended {
+                break;
+            }
+            let s = self.it.state().step;
+            for (k, &a) in forks.at.iter().enumerate() {
+                if a == s && a > 0 {
+                    self.forks[k] = Some(self.it.clone());
+                }
+            }
+            self.ended = self.it.step()? != Status::Running;
+        }
+        Ok(())
+    }
+
+    /// The peaks on the step grid so far (each at most the run's own at
+    /// its end, [`Tracker::on_grid`](crate::analysis::excursion::Tracker::on_grid)),
+    /// or the run's own once ended.
+    fn peaks_so_far(&self) -> RunPeaks {
+        if self.ended {
+            // what `finish` gives, but its stop (not a value)
+            self.it.tracker().refined()
+        } else {
+            self.it.tracker().on_grid()
+        }
+    }
+
+    /// The ended run's peaks and the variants' copies, refitted with their
+    /// dampers.
+    fn finish(self, Forks { fitted, at }: &Forks) -> (RunPeaks, Vec<Option<Integrator>>) {
+        debug_assert!(self.ended, "a run finished before its end");
+        let (it, mut forks) = (self.it, self.forks);
+        // a run that ended inside the common part ends the variant's the same way
+        for (k, &a) in at.iter().enumerate() {
+            if a > 0 && forks[k].is_none() {
+                forks[k] = Some(it.clone());
+            }
+        }
+        for (f, d) in forks.iter_mut().zip(fitted) {
+            if let Some(f) = f {
+                let fits = f.refit(d);
+                debug_assert!(fits, "shared steps imply the same mechanics");
+            }
+        }
+        (it.finish().peaks, forks)
+    }
 }
 
 /// A run continued to its end: its peaks.
@@ -445,10 +501,16 @@ pub fn step_to_end_or_early(
             continue;
         }
         if window.is_empty() {
-            window = it.tracker().distances().map(|_| 0.0).collect();
+            window = it.tracker().positions().map(|_| 0.0).collect();
         }
-        for (m, (now, _)) in window.iter_mut().zip(it.tracker().distances()) {
-            *m = m.max(now);
+        for (m, (now, peak)) in window.iter_mut().zip(it.tracker().positions()) {
+            // a step certainly within its share of the peak so far is
+            // within the window's end's (the peak only grows, the share is
+            // exact): it cannot unsettle the window, its distance is not
+            // needed; the others' largest decides as the whole window's
+            if !certainly_within(now[0], now[1], EARLY_END_FRACTION * peak) {
+                *m = m.max(now[0].hypot(now[1]));
+            }
         }
         if left > 0 {
             left -= 1;
@@ -458,7 +520,7 @@ pub fn step_to_end_or_early(
         // them): it counts if every point stayed near rest
         let settled = window
             .iter()
-            .zip(it.tracker().distances())
+            .zip(it.tracker().positions())
             .all(|(m, (_, peak))| *m <= EARLY_END_FRACTION * peak);
         quiet = if settled { quiet + 1 } else { 0 };
         if quiet > 2 {
@@ -491,9 +553,10 @@ pub struct RunUpProblem<'a> {
     pub model: &'a RunUpModel,
     /// The constraints.
     pub spec: &'a RunUpSpec,
-    /// The base runs of the latest trial points, with their forks: an
-    /// accepted trial's differences continue from them.
-    trials: Mutex<Vec<BaseRuns>>,
+    /// The base runs of the latest trial points, with their forks, ended
+    /// or given up on their way: an accepted trial's differences continue
+    /// from them, a trial tried again goes on from them.
+    trials: Mutex<Vec<TrialRuns>>,
     /// The base runs' peaks of the latest evaluated points: a trial of one
     /// of them (the optimum's candidates are judged at points the solver
     /// evaluated) takes them instead of running them again.
@@ -504,10 +567,41 @@ pub struct RunUpProblem<'a> {
 /// the factorisations they share (the differences not forked share them
 /// too).
 struct BaseRuns {
-    x: Vec<f64>,
     cases: Vec<(RunPeaks, Vec<Option<Integrator>>)>,
     factors: SharedFactors,
 }
+
+/// A trial point's runs in each case on their way (or ended), with the
+/// forks of its differences and the factorisations they share.
+struct TrialRuns {
+    x: Vec<f64>,
+    runs: Vec<ForkingRun>,
+    forks: Forks,
+    factors: SharedFactors,
+}
+
+impl TrialRuns {
+    /// Each run `steps` further (in parallel).
+    fn advance(&mut self, steps: usize) -> Result<(), AnalysisError> {
+        let forks = &self.forks;
+        self.runs
+            .par_iter_mut()
+            .try_for_each(|r| r.advance(forks, steps))
+    }
+
+    /// The ended runs' peaks and forks.
+    fn ended(self) -> BaseRuns {
+        let forks = &self.forks;
+        BaseRuns {
+            cases: self.runs.into_iter().map(|r| r.finish(forks)).collect(),
+            factors: self.factors,
+        }
+    }
+}
+
+/// Steps a trial given up as it runs takes between its tests: a test is
+/// some thousandth of a stretch's steps.
+const TRIAL_STRETCH: usize = 250;
 
 /// Trial points whose base runs are kept (one per start running at once
 /// is enough; a point not kept is run again, to the same numbers).
@@ -623,21 +717,105 @@ impl RunUpProblem<'_> {
     /// The base point's run in every case (in parallel), with the forks of
     /// its perturbations, sharing their factorisations.
     fn base_runs(&self, x: &[f64]) -> Result<BaseRuns, AnalysisError> {
+        let mut runs = self.trial_runs(x)?;
+        runs.advance(usize::MAX)?;
+        Ok(runs.ended())
+    }
+
+    /// [`RunUpProblem::base_runs`] at their start.
+    fn trial_runs(&self, x: &[f64]) -> Result<TrialRuns, AnalysisError> {
         let (w, variants) = (Windowed::of(x), self.perturbed(x));
         let forks = self.model.forks(&w, &variants);
-        let cases: Vec<usize> = (0..self.model.cases.len()).collect();
         let factors = SharedFactors::new();
-        Ok(BaseRuns {
+        let runs = (0..self.model.cases.len())
+            .into_par_iter()
+            .map(|c| self.model.forking(&w, &forks, c, 0.0, Some(&factors)))
+            .collect::<Result<_, _>>()?;
+        Ok(TrialRuns {
             x: x.to_vec(),
-            cases: cases
-                .par_iter()
-                .map(|&c| {
-                    self.model
-                        .run_forking_at(&w, &forks, c, 0.0, Some(&factors))
-                })
-                .collect::<Result<_, _>>()?,
+            runs,
+            forks,
             factors,
         })
+    }
+
+    /// The values-only samples and constraints of `runs` from their peaks
+    /// so far: the trial's own once they have ended, lower bounds of them
+    /// before (each peak only grows, and every value with it).
+    fn values_so_far(&self, runs: &TrialRuns) -> (Vec<Linearised>, Vec<Linearised>) {
+        let peaks: Vec<RunPeaks> = runs.runs.iter().map(ForkingRun::peaks_so_far).collect();
+        self.assemble(&runs.x, &vec![peaks; 1 + 5 * self.dampers()])
+    }
+
+    /// `runs` continued to their ends, or (`false`) only until `rejected`
+    /// holds of their values so far, tested every [`TRIAL_STRETCH`] steps.
+    fn go_on(
+        &self,
+        runs: &mut TrialRuns,
+        rejected: Option<&dyn Fn(&[Linearised], &[Linearised]) -> bool>,
+    ) -> Result<bool, AnalysisError> {
+        let Some(rejected) = rejected else {
+            runs.advance(usize::MAX)?;
+            return Ok(true);
+        };
+        while !runs.runs.iter().all(|r| r.ended) {
+            let (s, c) = self.values_so_far(runs);
+            if rejected(&s, &c) {
+                return Ok(false);
+            }
+            runs.advance(TRIAL_STRETCH)?;
+        }
+        Ok(true)
+    }
+
+    /// [`Minimax::trial_unless`], `rejected` or not: a point evaluated
+    /// lately takes its base runs' peaks, a point tried lately goes on from
+    /// its runs (ended or given up), and a point new to the store is run
+    /// and kept.
+    fn tried(
+        &self,
+        x: &[f64],
+        rejected: Option<&dyn Fn(&[Linearised], &[Linearised]) -> bool>,
+    ) -> Result<Option<(Vec<Linearised>, Vec<Linearised>)>, AnalysisError> {
+        let known = {
+            let e = self.evaluated.lock().expect("not poisoned");
+            e.iter()
+                .find(|(y, _)| same_bits(y, x))
+                .map(|(_, p)| p.clone())
+        };
+        if let Some(peaks) = known {
+            return Ok(Some(self.assemble(x, &vec![peaks; 1 + 5 * self.dampers()])));
+        }
+        // a point tried before (a rejected step the SLP's stationarity
+        // re-check proposes again at a restored radius that does not bind)
+        // has its base runs kept, made from the same inputs; taken out
+        // while they go on, put back in their place
+        let kept = {
+            let mut t = self.trials.lock().expect("not poisoned");
+            t.iter()
+                .position(|b| same_bits(&b.x, x))
+                .map(|i| (i, t.remove(i)))
+        };
+        let (place, mut runs) = match kept {
+            Some((i, r)) => (Some(i), r),
+            None => (None, self.trial_runs(x)?),
+        };
+        let ended = self.go_on(&mut runs, rejected)?;
+        let out = ended.then(|| self.values_so_far(&runs));
+        let mut t = self.trials.lock().expect("not poisoned");
+        match place {
+            Some(i) => {
+                let i = i.min(t.len());
+                t.insert(i, runs);
+            }
+            None => {
+                if t.len() >= KEPT_TRIALS {
+                    t.remove(0);
+                }
+                t.push(runs);
+            }
+        }
+        Ok(out)
     }
 
     /// Every run the evaluation needs, `[point][case]`: the base point,
@@ -652,7 +830,10 @@ impl RunUpProblem<'_> {
                 .map(|i| t.remove(i))
         };
         let base = match kept {
-            Some(b) => b,
+            Some(mut b) => {
+                b.advance(usize::MAX)?;
+                b.ended()
+            }
             None => self.base_runs(x)?,
         };
         let variants = self.perturbed(x);
@@ -852,34 +1033,18 @@ impl Minimax for RunUpProblem<'_> {
     /// The base runs alone (their perturbations' runs continue from them if
     /// the point is accepted): the values, without the runs' gradients.
     fn trial(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), AnalysisError> {
-        let known = {
-            let e = self.evaluated.lock().expect("not poisoned");
-            e.iter()
-                .find(|(y, _)| same_bits(y, x))
-                .map(|(_, p)| p.clone())
-        };
-        // a point tried before (a rejected step the SLP's stationarity
-        // re-check proposes again at a restored radius that does not bind)
-        // has its base runs kept, made from the same inputs
-        let known = known.or_else(|| {
-            let t = self.trials.lock().expect("not poisoned");
-            t.iter()
-                .find(|b| same_bits(&b.x, x))
-                .map(|b| b.cases.iter().map(|c| c.0.clone()).collect())
-        });
-        if let Some(peaks) = known {
-            return Ok(self.assemble(x, &vec![peaks; 1 + 5 * self.dampers()]));
-        }
-        let base = self.base_runs(x)?;
-        let peaks: Vec<RunPeaks> = base.cases.iter().map(|c| c.0.clone()).collect();
-        let runs = vec![peaks; 1 + 5 * self.dampers()];
-        let out = self.assemble(x, &runs);
-        let mut t = self.trials.lock().expect("not poisoned");
-        if t.len() >= KEPT_TRIALS {
-            t.remove(0);
-        }
-        t.push(base);
-        Ok(out)
+        Ok(self.tried(x, None)?.expect("a trial not given up ends"))
+    }
+
+    /// [`Minimax::trial`], its runs (the cases side by side) given up
+    /// where `rejected` holds of their peaks so far: a peak (of a disk or
+    /// a support) only grows along a run, and the values with it.
+    fn trial_unless(
+        &self,
+        x: &[f64],
+        rejected: &dyn Fn(&[Linearised], &[Linearised]) -> bool,
+    ) -> Result<Option<(Vec<Linearised>, Vec<Linearised>)>, AnalysisError> {
+        self.tried(x, Some(rejected))
     }
 
     fn trial_values_only(&self) -> bool {

@@ -45,6 +45,19 @@ pub trait Minimax {
     fn trial(&self, x: &[f64]) -> Result<(Vec<Linearised>, Vec<Linearised>), Self::Error> {
         self.evaluate(x)
     }
+    /// [`Minimax::trial`], or `None` once `rejected` holds of lower bounds
+    /// of its values (each sample and constraint at most its value at
+    /// `x`, in [`Minimax::evaluate`]'s order): the solver asks so where it
+    /// rejects the trial whatever its values above those, and `rejected`
+    /// stays true as any of them grows. By default the whole trial.
+    fn trial_unless(
+        &self,
+        x: &[f64],
+        rejected: &dyn Fn(&[Linearised], &[Linearised]) -> bool,
+    ) -> Result<Option<(Vec<Linearised>, Vec<Linearised>)>, Self::Error> {
+        let _ = rejected;
+        self.trial(x).map(Some)
+    }
     /// Whether [`Minimax::trial`] leaves the gradients out (they cost more
     /// than the values): an accepted trial is evaluated again, with them.
     fn trial_values_only(&self) -> bool {
@@ -587,7 +600,9 @@ type Trial = (Vec<f64>, Vec<Linearised>, Vec<Linearised>, f64);
 
 /// Second-order correction: the constraints' curvature, not the step, made
 /// the trial infeasible (the Maratos effect); re-solve with their values at
-/// the trial point. The corrected trial, if its merit is better.
+/// the trial point. The corrected trial, if its merit is better; one
+/// `rejected` as it runs ([`Minimax::trial_unless`]) has an infinite merit
+/// and no values.
 #[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
 fn second_order<P: Minimax>(
     p: &P,
@@ -599,6 +614,7 @@ fn second_order<P: Minimax>(
     d: &[f64],
     (lb, ub): (&[f64], &[f64]),
     mu: f64,
+    rejected: &dyn Fn(&[Linearised], &[Linearised]) -> bool,
 ) -> Result<Option<Trial>, P::Error> {
     let n = x.len();
     let mut b2 = lp_.b.clone();
@@ -610,7 +626,9 @@ fn second_order<P: Minimax>(
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
-    let (s2, c2) = p.trial(&t2)?;
+    let Some((s2, c2)) = p.trial_unless(&t2, rejected)? else {
+        return Ok(Some((t2, Vec::new(), Vec::new(), f64::INFINITY)));
+    };
     let phi2 = objective(&s2) + mu * violation(&c2);
     Ok(Some((t2, s2, c2, phi2)))
 }
@@ -706,12 +724,31 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         let (mut ts, mut tc) = p.trial(&trial)?;
         evaluations += 1;
         let mut tphi = merit(&ts, &tc, mu);
+        let accepts = move |tphi: f64| (phi - tphi) / predicted > 0.1 && tphi.is_finite();
         if (phi - tphi) < 0.1 * predicted
             && violation(&tc) > violation(&cons)
             && tc.len() == cons.len()
         {
-            let corrected =
-                second_order(p, &lp_, samples.len(), &cons, &tc, &x, d, (&lb, &ub), mu)?;
+            // where the trial is rejected, a correction whose merit is
+            // certainly no better than the acceptance's bound is rejected
+            // too, whichever is kept: the radius is the same, the values
+            // unread, so its run may end there
+            let no_better = |s2: &[Linearised], c2: &[Linearised]| {
+                let low = merit(s2, c2, mu);
+                !accepts(tphi) && predicted > 0.0 && mu >= 0.0 && (phi - low) / predicted <= 0.1
+            };
+            let corrected = second_order(
+                p,
+                &lp_,
+                samples.len(),
+                &cons,
+                &tc,
+                &x,
+                d,
+                (&lb, &ub),
+                mu,
+                &no_better,
+            )?;
             if let Some((t2, s2, c2, phi2)) = corrected {
                 evaluations += 1;
                 if phi2 < tphi {
@@ -721,7 +758,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         let rho = (phi - tphi) / predicted;
         let step = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        if rho > 0.1 && tphi.is_finite() {
+        if accepts(tphi) {
             (samples, cons) = with_gradients(p, &trial, (ts, tc))?;
             x = trial;
             phi = tphi;
