@@ -124,15 +124,18 @@ pub fn craig_bampton(
         .map(|c| (0..no).map(|i| phi[(i, c)]).collect())
         .collect();
     let modes = cols.len();
+    // `moo` by rows, each a slice: the sums below go along a row, which
+    // the column-major matrix holds strided
+    let rows: Vec<f64> = (0..no)
+        .flat_map(|i| (0..no).map(move |j| (i, j)))
+        .map(|(i, j)| moo[(i, j)])
+        .collect();
     let mdot = |a: &[f64], b: &[f64]| -> f64 {
         let mut s = 0.0;
-        for i in 0..no {
-            if a[i] != 0.0 {
-                let mut row = 0.0;
-                for j in 0..no {
-                    row += moo[(i, j)] * b[j];
-                }
-                s += a[i] * row;
+        for (&ai, m) in a.iter().zip(rows.chunks_exact(no.max(1))) {
+            if ai != 0.0 {
+                let row = m.iter().zip(b).fold(0.0, |r, (mij, bj)| r + mij * bj);
+                s += ai * row;
             }
         }
         s
