@@ -598,27 +598,32 @@ fn stepped(x: &[f64], d: &[f64], lb: &[f64], ub: &[f64]) -> Vec<f64> {
 /// A trial point with its samples, constraints and merit.
 type Trial = (Vec<f64>, Vec<Linearised>, Vec<Linearised>, f64);
 
+/// Whether a trial of merit `tphi` is taken, from merit `phi` and the
+/// step's `predicted` improvement.
+fn accepted(phi: f64, predicted: f64, tphi: f64) -> bool {
+    (phi - tphi) / predicted > 0.1 && tphi.is_finite()
+}
+
 /// Second-order correction: the constraints' curvature, not the step, made
 /// the trial infeasible (the Maratos effect); re-solve with their values at
-/// the trial point. The corrected trial, if its merit is better; one
-/// `rejected` as it runs ([`Minimax::trial_unless`]) has an infinite merit
-/// and no values.
-#[allow(clippy::too_many_arguments)] // the step's data, each its own quantity
+/// the trial point. The corrected trial, if its merit is better. Where the
+/// trial (merit `tphi`) is rejected, a correction whose merit is certainly
+/// no better than the acceptance's bound is rejected too, whichever is
+/// kept: the radius is the same, its values unread, so its runs may end
+/// there ([`Minimax::trial_unless`]); one given up so has an infinite
+/// merit and no values.
 fn second_order<P: Minimax>(
     p: &P,
     lp_: &StepLp,
-    n_samples: usize,
-    cons: &[Linearised],
     tc: &[Linearised],
     x: &[f64],
     d: &[f64],
     (lb, ub): (&[f64], &[f64]),
-    mu: f64,
-    rejected: &dyn Fn(&[Linearised], &[Linearised]) -> bool,
+    (phi, predicted, tphi, mu): (f64, f64, f64, f64),
 ) -> Result<Option<Trial>, P::Error> {
-    let n = x.len();
+    let (n, n_samples) = (x.len(), lp_.samples.len());
     let mut b2 = lp_.b.clone();
-    for (j, c) in cons.iter().enumerate() {
+    for (j, c) in lp_.cons.iter().enumerate() {
         let gd: f64 = c.grad.iter().zip(d).map(|(g, v)| g * v).sum();
         b2[n_samples + 2 * j] = -(tc[j].value - gd);
     }
@@ -626,10 +631,15 @@ fn second_order<P: Minimax>(
         return Ok(None);
     };
     let t2 = stepped(x, &sol2.x[..n], lb, ub);
-    let Some((s2, c2)) = p.trial_unless(&t2, rejected)? else {
+    let merit = |s: &[Linearised], c: &[Linearised]| objective(s) + mu * violation(c);
+    let trial_taken = accepted(phi, predicted, tphi);
+    let no_better = |s2: &[Linearised], c2: &[Linearised]| {
+        !trial_taken && predicted > 0.0 && mu >= 0.0 && (phi - merit(s2, c2)) / predicted <= 0.1
+    };
+    let Some((s2, c2)) = p.trial_unless(&t2, &no_better)? else {
         return Ok(Some((t2, Vec::new(), Vec::new(), f64::INFINITY)));
     };
-    let phi2 = objective(&s2) + mu * violation(&c2);
+    let phi2 = merit(&s2, &c2);
     Ok(Some((t2, s2, c2, phi2)))
 }
 
@@ -724,31 +734,12 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         let (mut ts, mut tc) = p.trial(&trial)?;
         evaluations += 1;
         let mut tphi = merit(&ts, &tc, mu);
-        let accepts = move |tphi: f64| (phi - tphi) / predicted > 0.1 && tphi.is_finite();
         if (phi - tphi) < 0.1 * predicted
             && violation(&tc) > violation(&cons)
             && tc.len() == cons.len()
         {
-            // where the trial is rejected, a correction whose merit is
-            // certainly no better than the acceptance's bound is rejected
-            // too, whichever is kept: the radius is the same, the values
-            // unread, so its run may end there
-            let no_better = |s2: &[Linearised], c2: &[Linearised]| {
-                let low = merit(s2, c2, mu);
-                !accepts(tphi) && predicted > 0.0 && mu >= 0.0 && (phi - low) / predicted <= 0.1
-            };
-            let corrected = second_order(
-                p,
-                &lp_,
-                samples.len(),
-                &cons,
-                &tc,
-                &x,
-                d,
-                (&lb, &ub),
-                mu,
-                &no_better,
-            )?;
+            let corrected =
+                second_order(p, &lp_, &tc, &x, d, (&lb, &ub), (phi, predicted, tphi, mu))?;
             if let Some((t2, s2, c2, phi2)) = corrected {
                 evaluations += 1;
                 if phi2 < tphi {
@@ -758,7 +749,7 @@ pub fn solve<P: Minimax>(p: &P, x0: &[f64], s: &SlpSettings) -> Result<SlpResult
         }
         let rho = (phi - tphi) / predicted;
         let step = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        if accepts(tphi) {
+        if accepted(phi, predicted, tphi) {
             (samples, cons) = with_gradients(p, &trial, (ts, tc))?;
             x = trial;
             phi = tphi;
