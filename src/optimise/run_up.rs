@@ -16,7 +16,7 @@
 //! less than [`NOISE`] of improvement.
 
 use super::design::{limits, NVAR};
-use super::slp::{Linearised, Minimax};
+use super::slp::{Linearised, Minimax, Rejected, Values};
 use super::spec::DesignSpec;
 use crate::analysis::excursion::{certainly_within, RunPeaks};
 use crate::analysis::transient::{
@@ -752,7 +752,7 @@ impl RunUpProblem<'_> {
     fn go_on(
         &self,
         runs: &mut TrialRuns,
-        rejected: Option<&dyn Fn(&[Linearised], &[Linearised]) -> bool>,
+        rejected: Option<&Rejected<'_>>,
     ) -> Result<bool, AnalysisError> {
         let Some(rejected) = rejected else {
             runs.advance(usize::MAX)?;
@@ -775,8 +775,8 @@ impl RunUpProblem<'_> {
     fn tried(
         &self,
         x: &[f64],
-        rejected: Option<&dyn Fn(&[Linearised], &[Linearised]) -> bool>,
-    ) -> Result<Option<(Vec<Linearised>, Vec<Linearised>)>, AnalysisError> {
+        rejected: Option<&Rejected<'_>>,
+    ) -> Result<Option<Values>, AnalysisError> {
         let known = {
             let e = self.evaluated.lock().expect("not poisoned");
             e.iter()
@@ -1042,8 +1042,8 @@ impl Minimax for RunUpProblem<'_> {
     fn trial_unless(
         &self,
         x: &[f64],
-        rejected: &dyn Fn(&[Linearised], &[Linearised]) -> bool,
-    ) -> Result<Option<(Vec<Linearised>, Vec<Linearised>)>, AnalysisError> {
+        rejected: &Rejected<'_>,
+    ) -> Result<Option<Values>, AnalysisError> {
         self.tried(x, Some(rejected))
     }
 

@@ -28,6 +28,12 @@ pub struct Linearised {
     pub grad: Vec<f64>,
 }
 
+/// A point's samples and constraints.
+pub type Values = (Vec<Linearised>, Vec<Linearised>);
+
+/// A test of a trial's values so far ([`Minimax::trial_unless`]).
+pub type Rejected<'a> = dyn Fn(&[Linearised], &[Linearised]) -> bool + 'a;
+
 /// The problem as the solver sees it.
 pub trait Minimax {
     /// The error of an evaluation.
@@ -53,8 +59,8 @@ pub trait Minimax {
     fn trial_unless(
         &self,
         x: &[f64],
-        rejected: &dyn Fn(&[Linearised], &[Linearised]) -> bool,
-    ) -> Result<Option<(Vec<Linearised>, Vec<Linearised>)>, Self::Error> {
+        rejected: &Rejected<'_>,
+    ) -> Result<Option<Values>, Self::Error> {
         let _ = rejected;
         self.trial(x).map(Some)
     }
