@@ -66,22 +66,14 @@ fn settle(tmp: &Path, path: &Path, result: std::io::Result<()>) -> std::io::Resu
 }
 
 /// Many files written together: each to a temporary file beside its
-/// target (from any thread), its flush to disk begun at once on a thread
-/// of its own, so that the disk writes one file while the next is made;
-/// at [`Batch::commit`], every flush waited for (the file system commits
-/// those still open together: one wait, not one per file), then the files
-/// renamed into place in name order. A crash leaves each file old or new,
-/// never torn; a batch dropped uncommitted removes its temporary files.
+/// target (from any thread), then, at [`Batch::commit`], all flushed to
+/// disk concurrently (the file system commits them together: one wait,
+/// not one per file) and renamed into place in name order. A crash leaves
+/// each file old or new, never torn; a batch dropped uncommitted removes
+/// its temporary files.
 pub struct Batch {
     dir: PathBuf,
-    staged: Mutex<Vec<Staged>>,
-}
-
-/// A staged file: its temporary name, its name, its flush under way.
-struct Staged {
-    tmp: PathBuf,
-    path: PathBuf,
-    flush: std::thread::JoinHandle<std::io::Result<()>>,
+    staged: Mutex<Vec<(PathBuf, PathBuf)>>,
 }
 
 impl Batch {
@@ -96,11 +88,7 @@ impl Batch {
 
     /// Stage `bytes` as `name`.
     pub fn put(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
-        self.stage(name, |tmp| {
-            let mut f = std::fs::File::create(tmp)?;
-            f.write_all(bytes)?;
-            Ok(f)
-        })
+        self.put_with(name, |tmp| std::fs::write(tmp, bytes))
     }
 
     /// Let `write` fill the temporary file of `name` (for writers that want
@@ -110,47 +98,21 @@ impl Batch {
         name: &str,
         write: impl FnOnce(&Path) -> std::io::Result<()>,
     ) -> std::io::Result<()> {
-        self.stage(name, |tmp| {
-            write(tmp)?;
-            std::fs::File::open(tmp)
-        })
-    }
-
-    /// Let `write` fill the temporary file of `name` and hand it back
-    /// open, then begin its flush.
-    fn stage(
-        &self,
-        name: &str,
-        write: impl FnOnce(&Path) -> std::io::Result<std::fs::File>,
-    ) -> std::io::Result<()> {
         let path = self.dir.join(name);
         let tmp = temporary(&path);
-        let file = match write(&tmp) {
-            Ok(f) => f,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e);
-            }
-        };
-        let flush = std::thread::Builder::new()
-            .name("flush".into())
-            .spawn(move || file.sync_all());
-        let flush = match flush {
-            Ok(f) => f,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e);
-            }
-        };
+        if let Err(e) = write(&tmp) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
         self.staged
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .push(Staged { tmp, path, flush });
+            .push((tmp, path));
         Ok(())
     }
 
-    /// Wait for every staged file's flush to disk, then rename each into
-    /// place; returns the files written, in name order.
+    /// Flush every staged file to disk, then rename each into place;
+    /// returns the files written, in name order.
     pub fn commit(self) -> std::io::Result<Vec<PathBuf>> {
         let mut staged = std::mem::take(
             &mut *self
@@ -158,29 +120,35 @@ impl Batch {
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner),
         );
-        staged.sort_by(|a, b| a.path.cmp(&b.path));
-        let mut names = Vec::with_capacity(staged.len());
-        let mut synced = Ok(());
-        for s in staged {
-            let flushed = s
-                .flush
-                .join()
-                .unwrap_or_else(|_| Err(std::io::Error::other("a flush thread panicked")));
-            synced = synced.and(flushed);
-            names.push((s.tmp, s.path));
-        }
+        staged.sort_by(|a, b| a.1.cmp(&b.1));
+        let synced: std::io::Result<()> = std::thread::scope(|s| {
+            let handles: Vec<_> = staged
+                .chunks(staged.len().div_ceil(16).max(1))
+                .map(|chunk| {
+                    s.spawn(move || {
+                        chunk
+                            .iter()
+                            .try_for_each(|(tmp, _)| std::fs::File::open(tmp)?.sync_all())
+                    })
+                })
+                .collect();
+            handles.into_iter().try_for_each(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(std::io::Error::other("a flush thread panicked")))
+            })
+        });
         let result = synced.and_then(|()| {
-            names
+            staged
                 .iter()
                 .try_for_each(|(tmp, path)| std::fs::rename(tmp, path))
         });
         if let Err(e) = result {
-            for (tmp, _) in &names {
+            for (tmp, _) in &staged {
                 let _ = std::fs::remove_file(tmp);
             }
             return Err(e);
         }
-        Ok(names.into_iter().map(|(_, p)| p).collect())
+        Ok(staged.into_iter().map(|(_, p)| p).collect())
     }
 }
 
@@ -190,9 +158,8 @@ impl Drop for Batch {
             .staged
             .get_mut()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
-        // a flush still under way flushes a file no name leads to
-        for s in staged.drain(..) {
-            let _ = std::fs::remove_file(s.tmp);
+        for (tmp, _) in staged.drain(..) {
+            let _ = std::fs::remove_file(tmp);
         }
     }
 }
@@ -200,16 +167,6 @@ impl Drop for Batch {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The names in `dir`, sorted.
-    fn names_in(dir: &Path) -> Vec<String> {
-        let mut names: Vec<_> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
-        names.sort();
-        names
-    }
 
     // Truth: the bytes read back are the bytes written, and no temporary
     // file is left beside them, also when the writer fails.
@@ -222,7 +179,11 @@ mod tests {
         assert_eq!(std::fs::read(&path).unwrap(), b"second");
         let failed = write_atomic_with(&dir.join("b.txt"), |_| Err(std::io::Error::other("no")));
         assert!(failed.is_err() && !dir.join("b.txt").exists());
-        assert_eq!(names_in(&dir), ["a.txt"]);
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("a.txt")]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -241,34 +202,12 @@ mod tests {
         let dropped = Batch::new(&dir).unwrap();
         dropped.put("c.txt", b"three").unwrap();
         drop(dropped);
-        assert_eq!(names_in(&dir), ["a.txt", "b.txt"]);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    // Truth: the batch's promise with its flushes begun at staging: before
-    // the commit no file has its name (however far its flush got), a
-    // writer that fails leaves nothing, and after the commit every file has
-    // the bytes staged for it and nothing temporary is left.
-    #[test]
-    fn nothing_is_named_before_the_commit() {
-        let dir = std::env::temp_dir().join(format!("samd-staged-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let b = Batch::new(&dir).unwrap();
-        let big: Vec<u8> = (0..3_000_000u32).map(|i| (i % 251) as u8).collect();
-        b.put("big.bin", &big).unwrap();
-        b.put_with("b.txt", |tmp| std::fs::write(tmp, b"two"))
-            .unwrap();
-        let failed = b.put_with("c.txt", |_| Err(std::io::Error::other("no")));
-        assert!(failed.is_err());
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        for name in ["big.bin", "b.txt", "c.txt"] {
-            assert!(!dir.join(name).exists(), "{name} before the commit");
-        }
-        let written = b.commit().unwrap();
-        assert_eq!(written, vec![dir.join("b.txt"), dir.join("big.bin")]);
-        assert_eq!(std::fs::read(dir.join("big.bin")).unwrap(), big);
-        assert_eq!(std::fs::read(dir.join("b.txt")).unwrap(), b"two");
-        assert_eq!(names_in(&dir), ["b.txt", "big.bin"]);
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a.txt", "b.txt"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
