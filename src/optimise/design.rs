@@ -639,7 +639,6 @@ impl DesignProblem<'_> {
             .iter()
             .map(|(s, r)| Linearised {
                 name: Name::of(What::Peak {
-                    case: s.case,
                     label: Label::new(&ev.cases[s.case].name),
                     point: s.point,
                     omega: r.omega,

@@ -134,11 +134,9 @@ pub enum What {
         /// What it bounds.
         bound: Bound,
     },
-    /// A band peak of point `point` in case `case` at `omega` (rad/s):
+    /// A band peak of point `point` in a case at `omega` (rad/s):
     /// `{label}:{point}@{rpm:.1}rpm`.
     Peak {
-        /// The case's index.
-        case: usize,
         /// The case's name.
         label: Label,
         /// The point's index.
@@ -148,8 +146,6 @@ pub enum What {
     },
     /// A disk's run-up peak in a case: `{label}:{disk}`.
     Disk {
-        /// The case's index.
-        case: usize,
         /// The case's name.
         label: Label,
         /// The disk's name.
@@ -250,7 +246,6 @@ mod tests {
     fn names_read_as_the_formatted_texts_did() {
         let peak = |case: &str, point, omega| {
             Name::of(What::Peak {
-                case: 0,
                 label: Label::new(case),
                 point,
                 omega,
@@ -274,7 +269,6 @@ mod tests {
         target.target = true;
         assert_eq!(target.to_string(), "target:s0:couple:5@1500.0rpm");
         let disk = Name::of(What::Disk {
-            case: 0,
             label: Label::new("static"),
             disk: Label::new("LPT"),
         });

@@ -1070,7 +1070,6 @@ impl RunUpProblem<'_> {
                 let o = differenced(&|r: &RunPeaks| r.disks[i].distance_m, c);
                 samples.push(Linearised {
                     name: Name::of(What::Disk {
-                        case: c,
                         label: Label::new(&self.model.cases[c].name),
                         disk: Label::new(&disk.name),
                     }),
