@@ -252,7 +252,9 @@ impl RunUpModel {
         factors: Option<&SharedFactors>,
     ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
         let forks = self.forks(w, variants);
-        self.run_forking_at(w, &forks, case, cage_start_rad, factors)
+        let mut run = self.forking(w, &forks, case, cage_start_rad, factors)?;
+        run.advance(&forks, usize::MAX)?;
+        Ok(run.finish(&forks))
     }
 
     /// Each of `variants`' dampers and the step where it first acts
@@ -269,22 +271,7 @@ impl RunUpModel {
     }
 
     /// [`RunUpModel::run_forking_sharing`] with the variants' [`Forks`]
-    /// known.
-    fn run_forking_at(
-        &self,
-        w: &Windowed,
-        forks: &Forks,
-        case: usize,
-        cage_start_rad: f64,
-        factors: Option<&SharedFactors>,
-    ) -> Result<(RunPeaks, Vec<Option<Integrator>>), AnalysisError> {
-        let mut run = self.forking(w, forks, case, cage_start_rad, factors)?;
-        run.advance(forks, usize::MAX)?;
-        Ok(run.finish(forks))
-    }
-
-    /// [`RunUpModel::run_forking_at`] at its start, to be stepped
-    /// ([`ForkingRun::advance`]).
+    /// known, at its start, to be stepped ([`ForkingRun::advance`]).
     fn forking(
         &self,
         w: &Windowed,
@@ -322,7 +309,7 @@ struct Forks {
     at: Vec<usize>,
 }
 
-/// A run of [`RunUpModel::run_forking_at`] on its way: stepped in stretches
+/// A run of [`RunUpModel::run_forking_sharing`] on its way: stepped in stretches
 /// it is the same run, to the bit, as stepped at once.
 struct ForkingRun {
     it: Integrator,
