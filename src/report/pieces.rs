@@ -11,7 +11,7 @@ use super::summary::{to_json, Fronts, Summary};
 use super::{campbell_table, history_csv, pareto_table, response_csv, robust, run_up};
 use super::{transient_stem, WriteOptions};
 use crate::files::Batch;
-use crate::study::{DesignKind, Study, TransientReport};
+use crate::study::{DesignKind, Study};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 
@@ -45,32 +45,10 @@ fn chart_weight(c: &Chart) -> f64 {
     }
 }
 
-/// Whether two histories' CSVs are the same bytes: the same channels,
-/// every number bit for bit, and both runs completed or both stopped.
-fn same_history(a: &TransientReport, b: &TransientReport) -> bool {
-    let bits = |x: &[f64], y: &[f64]| {
-        x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())
-    };
-    let (h, g) = (&a.result.history, &b.result.history);
-    a.completed() == b.completed()
-        && h.channels == g.channels
-        && bits(&h.t, &g.t)
-        && bits(&h.speed_rad_s, &g.speed_rad_s)
-        && h.values.len() == g.values.len()
-        && h.values.iter().zip(&g.values).all(|(x, y)| bits(x, y))
-}
-
-/// For each transient, the first one whose history is the same.
-fn first_same_history(t: &[TransientReport]) -> Vec<usize> {
-    (0..t.len())
-        .map(|i| (0..i).find(|&j| same_history(&t[j], &t[i])).unwrap_or(i))
-        .collect()
-}
-
 /// The pieces in the order they are taken: those the page shows first
 /// (the Monte Carlo's, then the charts, longest first), then the tables,
 /// the histories last, longest first: the last pieces are short.
-fn order(study: &Study, charts: &[Planned], first: &[usize]) -> Vec<Piece> {
+fn order(study: &Study, charts: &[Planned]) -> Vec<Piece> {
     let mut shown: Vec<(f64, Piece)> = charts
         .iter()
         .enumerate()
@@ -84,7 +62,6 @@ fn order(study: &Study, charts: &[Planned], first: &[usize]) -> Vec<Piece> {
     }
     out.extend([Piece::Summary, Piece::Small]);
     let mut histories: Vec<(usize, usize)> = (0..study.transients.len())
-        .filter(|&i| first[i] == i)
         .map(|i| {
             let h = &study.transients[i].result.history;
             (h.len() * (h.channels.len() + 2), i)
@@ -101,7 +78,6 @@ struct Shared<'a> {
     batch: &'a Batch,
     options: &'a WriteOptions<'a>,
     charts: Vec<Planned<'a>>,
-    first: Vec<usize>,
     pieces: Vec<Piece>,
     next: AtomicUsize,
     /// Pieces the page shows not yet made.
@@ -119,8 +95,7 @@ pub fn put_all(study: &Study, batch: &Batch, options: &WriteOptions) -> std::io:
         Formats::None => Vec::new(),
         _ => html::plan(study),
     };
-    let first = first_same_history(&study.transients);
-    let pieces = order(study, &charts, &first);
+    let pieces = order(study, &charts);
     let shared = Shared {
         study,
         batch,
@@ -128,7 +103,6 @@ pub fn put_all(study: &Study, batch: &Batch, options: &WriteOptions) -> std::io:
         drawn: charts.iter().map(|_| OnceLock::new()).collect(),
         unshown: AtomicUsize::new(charts.len() + 1),
         charts,
-        first,
         pieces,
         next: AtomicUsize::new(0),
         cdf: OnceLock::new(),
@@ -209,12 +183,8 @@ impl Shared<'_> {
             }
             Piece::Small => small_tables(study, batch)?,
             Piece::History(i) => {
-                let csv = history_csv(&study.transients[i], 10);
-                for (j, r) in study.transients.iter().enumerate() {
-                    if self.first[j] == i {
-                        batch.put(&format!("{}.csv", transient_stem(r)), &csv)?;
-                    }
-                }
+                let r = &study.transients[i];
+                batch.put(&format!("{}.csv", transient_stem(r)), &history_csv(r, 10))?;
             }
         }
         Ok(())
